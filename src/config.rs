@@ -1,0 +1,500 @@
+//! Presets: every hyperparameter of the paper's Tables II-IV (and the choices its
+//! text leaves open) as one serde struct, loaded from TOML and validated.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The presets shipped in `presets/`, embedded so the binary runs from anywhere.
+pub const SHIPPED: &[(&str, &str)] = &[
+    ("paper", include_str!("../presets/paper.toml")),
+    ("reference-code", include_str!("../presets/reference-code.toml")),
+    ("quick", include_str!("../presets/quick.toml")),
+];
+
+#[derive(Debug, thiserror::Error)]
+pub enum PresetError {
+    #[error("cannot read preset {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("preset {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("preset {path}: `{key}` = {value}, expected {expected}")]
+    Invalid {
+        path: String,
+        key: String,
+        value: String,
+        expected: String,
+    },
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub name: String,
+    pub description: String,
+    pub dmp: DmpConfig,
+    pub reward: RewardConfig,
+    pub task: TaskConfig,
+    pub demo: DemoConfig,
+    pub agent: AgentConfig,
+    pub train: TrainConfig,
+}
+
+/// How the multi-DoF DMP is integrated (notes section 1).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Eq. (7)-(8) as printed: tau*xdd = Ka(Kb(g-x)-xd) + zeta*gain*f, zeta decays by dt/tau*omega.
+    Paper,
+    /// The authors' released code: xdd = tau*Ka(Kb(g-x)-xd) + zeta*gain*f, zeta decays by tau*dt*omega.
+    Reference,
+}
+
+/// The norm of (x_g - x_i) that scales the forcing term.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum GainNorm {
+    L2,
+    Linf,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DmpConfig {
+    pub formulation: Formulation,
+    pub gain_norm: GainNorm,
+    pub k_alpha: [[f64; 3]; 3],
+    pub k_beta: [[f64; 3]; 3],
+    pub tau: f64,
+    pub omega: f64,
+    /// Sampling time Delta t (s).
+    pub dt: f64,
+    /// Episode length T (steps).
+    pub steps: usize,
+    /// |f| <= action_limit per component (f_lower = -limit, f_upper = +limit).
+    pub action_limit: f64,
+}
+
+/// Where the obstacle term measures its distance from (notes section 2).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleShape {
+    /// Eq. (10): horizontal distance, only while 0 < z < top.
+    Band,
+    /// Released code: horizontal distance below the top, 3-D distance to the top centre above it.
+    Capped,
+}
+
+/// The terminal dead-zone xi of Eq. (11).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum DeadZone {
+    /// As printed: d - eps.
+    Linear,
+    /// As named in the text and used in code: (d - eps)^2.
+    Squared,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RewardConfig {
+    /// alpha_1..alpha_5 of Eq. (9).
+    pub alpha: [f64; 5],
+    /// Dead-zone scalar eps_T (m), also the goal tolerance of Eq. (12).
+    pub eps_terminal: f64,
+    pub dead_zone: DeadZone,
+    pub obstacle_shape: ObstacleShape,
+    /// eta(dist - r_b, eps0_b, eps1_b).
+    pub obstacle_eps0: f64,
+    pub obstacle_eps1: f64,
+    /// eta(z + ground_shift, eps0_d, eps1_d); 0 in the paper, 0.05 in the released code.
+    pub ground_shift: f64,
+    pub ground_eps0: f64,
+    pub ground_eps1: f64,
+    /// The "large number" eta takes at or below eps0; also caps eta.
+    pub apf_large: f64,
+    /// Released code: the episode ends, with reward 0, once ||x - x_g|| <= eps_T.
+    pub end_at_goal: bool,
+    /// Eq. (12): d = 1 at t = T. Spinning Up treats the time limit as not terminal.
+    pub time_limit_terminal: bool,
+}
+
+/// How the obstacle's centre is placed in a sampling domain.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleAnchor {
+    /// Midpoint of the start and the sampled goal (paper, training domain).
+    GoalMidpoint,
+    /// Midpoint of the start and the goal domain's centre (paper, test domain).
+    CentreMidpoint,
+    /// A fixed (x, y) (released code).
+    Fixed([f64; 2]),
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DomainConfig {
+    pub goal_centre: [f64; 3],
+    pub goal_half_range: [f64; 3],
+    pub obstacle_anchor: ObstacleAnchor,
+    /// Nominal height of the obstacle top (m); the z half-range perturbs it.
+    pub obstacle_top: f64,
+    pub obstacle_half_range: [f64; 3],
+    /// Goals closer than this to the start are rejected and resampled (m).
+    pub min_goal_distance: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Fixed initial position x_i (m).
+    pub start: [f64; 3],
+    /// Cylinder radius r_b (m).
+    pub obstacle_radius: f64,
+    pub train: DomainConfig,
+    pub test: DomainConfig,
+    /// The fixed-goal test case of section VI-E.
+    pub fixed_goal: [f64; 3],
+    pub fixed_obstacle: [f64; 3],
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DemoConfig {
+    /// Sampling time of the recorded hand trajectories (s).
+    pub record_dt: f64,
+    /// Uniform average speed after normalisation (m/s).
+    pub normalised_speed: f64,
+    /// PID action regeneration gains K_P, K_D.
+    pub k_p: f64,
+    pub k_d: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AgentConfig {
+    pub actor_hidden: Vec<usize>,
+    pub critic_hidden: Vec<usize>,
+    /// Discount gamma.
+    pub gamma: f64,
+    /// Target factor lambda of Eq. (4).
+    pub polyak: f64,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    /// sigma^2 of the Gaussian action noise, in raw action units.
+    pub action_noise_variance: f64,
+    /// N_R.
+    pub replay_size: usize,
+    /// N_D; DIR imports as many into the replay buffer.
+    pub demo_size: usize,
+    /// lambda_BC.
+    pub lambda_bc: f64,
+    /// N_D^Q and N_R^Q (refined critic batch).
+    pub critic_demo_batch: usize,
+    pub critic_replay_batch: usize,
+    /// N_D^pi and N_R^pi.
+    pub actor_demo_batch: usize,
+    pub actor_replay_batch: usize,
+    /// Batch size of the agents without a demo buffer (DEMO-DMP, DDPG-DMP), critic and actor.
+    pub plain_batch: usize,
+    /// Spinning Up schedule: from this many environment steps on...
+    pub update_after: usize,
+    /// ...every `update_every` steps run `update_every` gradient updates.
+    pub update_every: usize,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// N, episodes per run.
+    pub episodes: usize,
+    /// Test-domain episodes per policy in evaluation.
+    pub eval_episodes: usize,
+    /// Seeds per agent in the study.
+    pub seeds: usize,
+}
+
+impl Preset {
+    /// Loads a preset file, or a shipped preset by name or by its `presets/NAME.toml` path
+    /// when no such file exists.
+    pub fn load(path: &Path) -> Result<Preset, PresetError> {
+        let shown = path.display().to_string();
+        match std::fs::read_to_string(path) {
+            Ok(text) => Preset::parse(&text, &shown),
+            Err(source) => match shipped(path) {
+                Some(text) => Preset::parse(text, &shown),
+                None => Err(PresetError::Read {
+                    path: shown,
+                    source,
+                }),
+            },
+        }
+    }
+
+    /// The shipped preset of this name (`paper`, `reference-code`, `quick`).
+    pub fn shipped(name: &str) -> Result<Preset, PresetError> {
+        let text = shipped(Path::new(name)).ok_or_else(|| PresetError::Read {
+            path: name.to_string(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no shipped preset"),
+        })?;
+        Preset::parse(text, &format!("presets/{name}.toml"))
+    }
+
+    pub fn parse(text: &str, path: &str) -> Result<Preset, PresetError> {
+        let preset: Preset = toml::from_str(text).map_err(|e| PresetError::Parse {
+            path: path.to_string(),
+            message: e.to_string().trim_end().replace('\n', " "),
+        })?;
+        preset.validate(path)?;
+        Ok(preset)
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self, path: &str) -> Result<(), PresetError> {
+        let mut v = Validator { path };
+        let d = &self.dmp;
+        v.matrix_diag_positive("dmp.k_alpha", &d.k_alpha)?;
+        v.matrix_diag_positive("dmp.k_beta", &d.k_beta)?;
+        v.range("dmp.tau", d.tau, 1e-6, 1e3)?;
+        v.range("dmp.omega", d.omega, 0.0, 1e3)?;
+        v.range("dmp.dt", d.dt, 1e-6, 1.0)?;
+        v.count("dmp.steps", d.steps, 1, 1_000_000)?;
+        v.range("dmp.action_limit", d.action_limit, 1e-9, 1e6)?;
+
+        let r = &self.reward;
+        for (i, a) in r.alpha.iter().enumerate() {
+            v.range(&format!("reward.alpha[{i}]"), *a, 0.0, 1e12)?;
+        }
+        v.range("reward.eps_terminal", r.eps_terminal, 1e-9, 10.0)?;
+        v.range("reward.obstacle_eps0", r.obstacle_eps0, -10.0, 10.0)?;
+        v.range("reward.obstacle_eps1", r.obstacle_eps1, -10.0, 10.0)?;
+        v.range("reward.ground_shift", r.ground_shift, -10.0, 10.0)?;
+        v.range("reward.ground_eps0", r.ground_eps0, -10.0, 10.0)?;
+        v.range("reward.ground_eps1", r.ground_eps1, -10.0, 10.0)?;
+        v.range("reward.apf_large", r.apf_large, 0.0, 1e12)?;
+
+        let t = &self.task;
+        v.vector("task.start", &t.start, -10.0, 10.0)?;
+        v.range("task.obstacle_radius", t.obstacle_radius, 1e-6, 10.0)?;
+        v.vector("task.fixed_goal", &t.fixed_goal, -10.0, 10.0)?;
+        v.vector("task.fixed_obstacle", &t.fixed_obstacle, -10.0, 10.0)?;
+        for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
+            v.vector(&format!("{name}.goal_centre"), &dom.goal_centre, -10.0, 10.0)?;
+            v.vector(&format!("{name}.goal_half_range"), &dom.goal_half_range, 0.0, 10.0)?;
+            v.vector(
+                &format!("{name}.obstacle_half_range"),
+                &dom.obstacle_half_range,
+                0.0,
+                10.0,
+            )?;
+            v.range(&format!("{name}.obstacle_top"), dom.obstacle_top, -10.0, 10.0)?;
+            if let ObstacleAnchor::Fixed(xy) = &dom.obstacle_anchor {
+                v.vector(&format!("{name}.obstacle_anchor.fixed"), xy, -10.0, 10.0)?;
+            }
+            v.range(
+                &format!("{name}.min_goal_distance"),
+                dom.min_goal_distance,
+                0.0,
+                10.0,
+            )?;
+            // The farthest corner of the goal box must clear the rejection radius.
+            let far = (0..3)
+                .map(|i| {
+                    let a = (dom.goal_centre[i] - dom.goal_half_range[i] - t.start[i]).abs();
+                    let b = (dom.goal_centre[i] + dom.goal_half_range[i] - t.start[i]).abs();
+                    a.max(b).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            if far <= dom.min_goal_distance {
+                return Err(v.invalid(
+                    &format!("{name}.min_goal_distance"),
+                    dom.min_goal_distance,
+                    &format!("less than the farthest goal's distance to the start ({far:.3} m)"),
+                ));
+            }
+        }
+
+        let m = &self.demo;
+        v.range("demo.record_dt", m.record_dt, 1e-6, 1.0)?;
+        v.range("demo.normalised_speed", m.normalised_speed, 1e-6, 100.0)?;
+        v.range("demo.k_p", m.k_p, 0.0, 1e9)?;
+        v.range("demo.k_d", m.k_d, 0.0, 1e9)?;
+
+        let a = &self.agent;
+        for (key, sizes) in [
+            ("agent.actor_hidden", &a.actor_hidden),
+            ("agent.critic_hidden", &a.critic_hidden),
+        ] {
+            if sizes.is_empty() || sizes.iter().any(|&n| n == 0 || n > 4096) {
+                return Err(v.invalid_text(key, &format!("{sizes:?}"), "1 to 4096 units per layer, at least one layer"));
+            }
+        }
+        v.range("agent.gamma", a.gamma, 0.0, 1.0)?;
+        v.range("agent.polyak", a.polyak, 0.0, 1.0)?;
+        v.range("agent.actor_lr", a.actor_lr, 1e-12, 1.0)?;
+        v.range("agent.critic_lr", a.critic_lr, 1e-12, 1.0)?;
+        v.range("agent.action_noise_variance", a.action_noise_variance, 0.0, 1e3)?;
+        v.count("agent.replay_size", a.replay_size, 1, 100_000_000)?;
+        v.count("agent.demo_size", a.demo_size, 1, 100_000_000)?;
+        v.range("agent.lambda_bc", a.lambda_bc, 0.0, 1e6)?;
+        v.count("agent.critic_demo_batch", a.critic_demo_batch, 0, 100_000)?;
+        v.count("agent.critic_replay_batch", a.critic_replay_batch, 1, 100_000)?;
+        v.count("agent.actor_demo_batch", a.actor_demo_batch, 1, 100_000)?;
+        v.count("agent.actor_replay_batch", a.actor_replay_batch, 1, 100_000)?;
+        v.count("agent.plain_batch", a.plain_batch, 1, 100_000)?;
+        v.count("agent.update_after", a.update_after, 0, 1_000_000_000)?;
+        v.count("agent.update_every", a.update_every, 1, 1_000_000)?;
+
+        let n = &self.train;
+        v.count("train.episodes", n.episodes, 1, 10_000_000)?;
+        v.count("train.eval_episodes", n.eval_episodes, 1, 10_000_000)?;
+        v.count("train.seeds", n.seeds, 1, 10_000)?;
+        Ok(())
+    }
+
+    /// The preset as TOML text (stored beside runs so they are self-describing).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a preset always serialises")
+    }
+}
+
+fn shipped(path: &Path) -> Option<&'static str> {
+    let stem = path.file_stem()?.to_str()?;
+    let in_presets = path
+        .parent()
+        .map(|p| p.as_os_str().is_empty() || p.ends_with("presets"))
+        .unwrap_or(true);
+    let named = path.extension().is_none_or(|e| e == "toml");
+    SHIPPED
+        .iter()
+        .find(|(name, _)| *name == stem && in_presets && named)
+        .map(|(_, text)| *text)
+}
+
+struct Validator<'a> {
+    path: &'a str,
+}
+
+impl Validator<'_> {
+    fn invalid(&self, key: &str, value: f64, expected: &str) -> PresetError {
+        self.invalid_text(key, &value.to_string(), expected)
+    }
+
+    fn invalid_text(&self, key: &str, value: &str, expected: &str) -> PresetError {
+        PresetError::Invalid {
+            path: self.path.to_string(),
+            key: key.to_string(),
+            value: value.to_string(),
+            expected: expected.to_string(),
+        }
+    }
+
+    fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64) -> Result<(), PresetError> {
+        if value.is_finite() && value >= lo && value <= hi {
+            Ok(())
+        } else {
+            Err(self.invalid(key, value, &format!("a finite number in [{lo}, {hi}]")))
+        }
+    }
+
+    fn count(&mut self, key: &str, value: usize, lo: usize, hi: usize) -> Result<(), PresetError> {
+        if (lo..=hi).contains(&value) {
+            Ok(())
+        } else {
+            Err(self.invalid_text(key, &value.to_string(), &format!("an integer in [{lo}, {hi}]")))
+        }
+    }
+
+    fn vector(&mut self, key: &str, value: &[f64], lo: f64, hi: f64) -> Result<(), PresetError> {
+        for (i, x) in value.iter().enumerate() {
+            self.range(&format!("{key}[{i}]"), *x, lo, hi)?;
+        }
+        Ok(())
+    }
+
+    fn matrix_diag_positive(&mut self, key: &str, m: &[[f64; 3]; 3]) -> Result<(), PresetError> {
+        for (i, row) in m.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                let lo = if i == j { 1e-9 } else { -1e6 };
+                self.range(&format!("{key}[{i}][{j}]"), *x, lo, 1e6)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_presets_load_and_validate() {
+        for (name, _) in SHIPPED {
+            let p = Preset::shipped(name).unwrap();
+            assert_eq!(&p.name, name);
+        }
+    }
+
+    #[test]
+    fn paper_preset_holds_the_paper_tables() {
+        let p = Preset::shipped("paper").unwrap();
+        assert_eq!(p.dmp.k_alpha[0][0], 10.0);
+        assert_eq!(p.dmp.k_beta[2][2], 1.2);
+        assert_eq!((p.dmp.tau, p.dmp.omega, p.dmp.dt), (0.25, 6.0, 0.02));
+        assert_eq!(p.dmp.steps, 250);
+        assert_eq!(p.reward.alpha, [0.001, 10.0, 0.001, 0.001, 1e5]);
+        assert_eq!((p.reward.obstacle_eps0, p.reward.obstacle_eps1), (0.05, 0.045));
+        assert_eq!((p.reward.ground_eps0, p.reward.ground_eps1), (0.01, 0.05));
+        assert_eq!(p.agent.gamma, 0.99);
+        assert_eq!(p.agent.polyak, 0.995);
+        assert_eq!(p.agent.replay_size, 1_000_000);
+        assert_eq!(p.agent.demo_size, 50_000);
+        assert_eq!(
+            (p.agent.critic_demo_batch, p.agent.critic_replay_batch),
+            (450, 50)
+        );
+        assert_eq!((p.agent.actor_demo_batch, p.agent.actor_replay_batch), (100, 500));
+        assert_eq!(p.agent.lambda_bc, 2.0);
+        assert_eq!(p.train.episodes, 500);
+    }
+
+    #[test]
+    fn an_out_of_range_value_names_file_key_value_and_range() {
+        let text = Preset::shipped("paper").unwrap().to_toml().replace("tau = 0.25", "tau = -1.0");
+        let err = Preset::parse(&text, "mine.toml").unwrap_err().to_string();
+        assert!(err.contains("mine.toml"), "{err}");
+        assert!(err.contains("dmp.tau"), "{err}");
+        assert!(err.contains("-1"), "{err}");
+        assert!(err.contains("[0.000001, 1000]"), "{err}");
+    }
+
+    #[test]
+    fn an_unknown_key_is_rejected() {
+        let text = Preset::shipped("paper")
+            .unwrap()
+            .to_toml()
+            .replace("tau = 0.25", "tau = 0.25\ntua = 3");
+        let err = Preset::parse(&text, "typo.toml").unwrap_err().to_string();
+        assert!(err.contains("typo.toml") && err.contains("tua"), "{err}");
+    }
+
+    #[test]
+    fn a_wrong_type_is_rejected() {
+        let text = Preset::shipped("paper")
+            .unwrap()
+            .to_toml()
+            .replace("steps = 250", "steps = \"many\"");
+        let err = Preset::parse(&text, "t.toml").unwrap_err().to_string();
+        assert!(err.contains("steps"), "{err}");
+    }
+
+    #[test]
+    fn a_missing_file_that_is_not_shipped_is_an_error() {
+        let err = Preset::load(Path::new("/nonexistent/mine.toml")).unwrap_err();
+        assert!(err.to_string().contains("/nonexistent/mine.toml"));
+        assert!(Preset::load(Path::new("presets/paper.toml")).is_ok());
+    }
+}

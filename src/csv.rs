@@ -1,0 +1,128 @@
+//! Reading numeric CSV files with errors that name the file, the line and the value.
+
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path} line {line}: {message}")]
+    Row {
+        path: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+}
+
+/// A numeric table: rows of `columns` finite numbers; a first line that is not
+/// numeric is taken as a header and skipped; blank lines are skipped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    pub header: Option<Vec<String>>,
+    pub rows: Vec<Vec<f64>>,
+    /// The 1-based file line of each row, for error messages downstream.
+    pub lines: Vec<usize>,
+}
+
+pub fn read_table(path: &Path, columns: usize) -> Result<Table, CsvError> {
+    let shown = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| CsvError::Read {
+        path: shown.clone(),
+        source,
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| CsvError::File {
+        path: shown.clone(),
+        message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+    })?;
+    parse_table(&text, columns, &shown)
+}
+
+pub fn parse_table(text: &str, columns: usize, path: &str) -> Result<Table, CsvError> {
+    let mut table = Table {
+        header: None,
+        rows: Vec::new(),
+        lines: Vec::new(),
+    };
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let raw = raw.trim();
+        if raw.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = raw.split(',').map(str::trim).collect();
+        let first_content = table.rows.is_empty() && table.header.is_none();
+        if first_content && fields.iter().any(|f| f.parse::<f64>().is_err()) {
+            if fields.len() != columns {
+                return Err(row_error(path, line, format!(
+                    "header has {} columns, expected {columns}", fields.len()
+                )));
+            }
+            table.header = Some(fields.iter().map(|f| f.to_string()).collect());
+            continue;
+        }
+        if fields.len() != columns {
+            return Err(row_error(path, line, format!(
+                "{} columns, expected {columns}", fields.len()
+            )));
+        }
+        let mut row = Vec::with_capacity(columns);
+        for (c, f) in fields.iter().enumerate() {
+            let v: f64 = f.parse().map_err(|_| {
+                row_error(path, line, format!("column {} is {:?}, expected a number", c + 1, clip(f)))
+            })?;
+            if !v.is_finite() {
+                return Err(row_error(path, line, format!(
+                    "column {} is {f}, expected a finite number", c + 1
+                )));
+            }
+            row.push(v);
+        }
+        table.rows.push(row);
+        table.lines.push(line);
+    }
+    Ok(table)
+}
+
+fn row_error(path: &str, line: usize, message: String) -> CsvError {
+    CsvError::Row {
+        path: path.to_string(),
+        line,
+        message,
+    }
+}
+
+/// At most 40 characters of a bad field, so junk does not flood the terminal.
+fn clip(s: &str) -> String {
+    s.chars().take(40).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_is_optional() {
+        let t = parse_table("fx,fy,fz\n1,2,3\n\n4,5,6\n", 3, "a.csv").unwrap();
+        assert_eq!(t.header.unwrap(), ["fx", "fy", "fz"]);
+        assert_eq!(t.rows, vec![vec![1.0, 2.0, 3.0], vec![4.0, 5.0, 6.0]]);
+        assert_eq!(t.lines, vec![2, 4]);
+        assert!(parse_table("1,2,3\n", 3, "a.csv").unwrap().header.is_none());
+    }
+
+    #[test]
+    fn errors_name_file_line_and_value() {
+        let e = parse_table("1,2,3\n1,x,3\n", 3, "a.csv").unwrap_err().to_string();
+        assert_eq!(e, "a.csv line 2: column 2 is \"x\", expected a number");
+        let e = parse_table("1,2,3\n1,NaN,3\n", 3, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("finite"), "{e}");
+        let e = parse_table("1,2\n", 3, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("2 columns, expected 3"), "{e}");
+        let e = parse_table("1,2,3\nfx,fy,fz\n", 3, "a.csv").unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
+    }
+}

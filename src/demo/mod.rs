@@ -1,0 +1,1 @@
+//! Human demonstrations (paper section IV).
