@@ -13,10 +13,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
 
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
-    #[error("cannot read preset {path}: {source}")]
+    #[error("cannot read preset {path}: {cause}")]
     Read {
         path: String,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("preset {path}: {message}")]
     Parse { path: String, message: String },
@@ -223,12 +223,9 @@ impl Preset {
         let shown = path.display().to_string();
         match std::fs::read_to_string(path) {
             Ok(text) => Preset::parse(&text, &shown),
-            Err(source) => match shipped(path) {
+            Err(cause) => match shipped(path) {
                 Some(text) => Preset::parse(text, &shown),
-                None => Err(PresetError::Read {
-                    path: shown,
-                    source,
-                }),
+                None => Err(PresetError::Read { path: shown, cause }),
             },
         }
     }
@@ -237,7 +234,7 @@ impl Preset {
     pub fn shipped(name: &str) -> Result<Preset, PresetError> {
         let text = shipped(Path::new(name)).ok_or_else(|| PresetError::Read {
             path: name.to_string(),
-            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no shipped preset"),
+            cause: std::io::Error::new(std::io::ErrorKind::NotFound, "no shipped preset"),
         })?;
         Preset::parse(text, &format!("presets/{name}.toml"))
     }

@@ -4,10 +4,10 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {cause}")]
     Read {
         path: String,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{path} line {line}: {message}")]
     Row {
@@ -31,9 +31,9 @@ pub struct Table {
 
 pub fn read_table(path: &Path, columns: usize) -> Result<Table, CsvError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| CsvError::Read {
+    let bytes = std::fs::read(path).map_err(|cause| CsvError::Read {
         path: shown.clone(),
-        source,
+        cause,
     })?;
     let text = String::from_utf8(bytes).map_err(|e| CsvError::File {
         path: shown.clone(),

@@ -124,7 +124,8 @@ impl Mlp {
             output,
             params: vec![0.0; count],
         };
-        for layer in mlp.layers() {
+        for l in 0..sizes.len() - 1 {
+            let layer = mlp.layer(l);
             let bound = 1.0 / (layer.fan_in as f32).sqrt();
             let uniform = Uniform::new_inclusive(-bound, bound);
             let end = layer.biases().end;
@@ -205,17 +206,21 @@ impl Mlp {
         ws
     }
 
-    fn layers(&self) -> impl DoubleEndedIterator<Item = Layer> + '_ {
-        let mut offset = 0;
-        self.sizes.windows(2).map(move |pair| {
-            let layer = Layer {
-                fan_in: pair[0],
-                fan_out: pair[1],
-                offset,
-            };
-            offset += (pair[0] + 1) * pair[1];
-            layer
-        })
+    /// Layer `l` (0 = first), its offset summed over the layers before it.
+    fn layer(&self, l: usize) -> Layer {
+        let offset = self.sizes[..=l]
+            .windows(2)
+            .map(|pair| (pair[0] + 1) * pair[1])
+            .sum();
+        Layer {
+            fan_in: self.sizes[l],
+            fan_out: self.sizes[l + 1],
+            offset,
+        }
+    }
+
+    fn layers(&self) -> impl DoubleEndedIterator<Item = Layer> + ExactSizeIterator + '_ {
+        (0..self.sizes.len() - 1).map(|l| self.layer(l))
     }
 
     /// Outputs (`batch × output_dim`) for `input` (`batch × input_dim`), kept in `ws` for a backward pass.
@@ -326,8 +331,10 @@ impl Mlp {
         let [grad_z, grad_x] = grad;
         grad_z[..d_output.len()].copy_from_slice(d_output);
         let last = self.sizes.len() - 2;
-        self.output
-            .backward(&mut grad_z[..d_output.len()], &acts[last + 1][..d_output.len()]);
+        self.output.backward(
+            &mut grad_z[..d_output.len()],
+            &acts[last + 1][..d_output.len()],
+        );
 
         for (l, layer) in self.layers().enumerate().rev() {
             let x = &acts[l][..rows * layer.fan_in];
@@ -506,7 +513,7 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
-    /// f64 reference forward; returns every layer's output (pre-activation kept for kinks).
+    /// f64 reference forward; returns the input and every layer's output.
     fn reference_forward(mlp: &Mlp, params: &[f64], input: &[f64], batch: usize) -> Vec<Vec<f64>> {
         let mut acts = vec![input.to_vec()];
         let last = mlp.sizes.len() - 2;
@@ -536,7 +543,7 @@ mod tests {
         acts
     }
 
-    /// Loss Σ c·y in f64, and whether any hidden unit is within `margin` of its kink.
+    /// Reference loss Σ c·y in f64.
     fn reference_loss(mlp: &Mlp, params: &[f64], input: &[f64], batch: usize, c: &[f64]) -> f64 {
         let acts = reference_forward(mlp, params, input, batch);
         acts.last().unwrap().iter().zip(c).map(|(y, c)| y * c).sum()
@@ -599,7 +606,10 @@ mod tests {
         }
 
         let frozen = mlp.input_grad(&c, &mut ws).to_vec();
-        assert_eq!(frozen, d_input, "input_grad must match backward_with_input_grad");
+        assert_eq!(
+            frozen, d_input,
+            "input_grad must match backward_with_input_grad"
+        );
     }
 
     #[test]
@@ -745,15 +755,28 @@ mod tests {
             let var = weights.iter().map(|p| p * p).sum::<f32>() / n;
             let max = weights.iter().fold(0.0f32, |m, p| m.max(p.abs()));
             assert!(mean.abs() < 4.0 * bound / (3.0 * n).sqrt(), "mean {mean}");
-            assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.1, "variance {var}");
+            assert!(
+                (var / (bound * bound / 3.0) - 1.0).abs() < 0.1,
+                "variance {var}"
+            );
             assert!(max > 0.95 * bound, "max {max} of bound {bound}");
         }
     }
 
     #[test]
     fn same_seed_gives_same_network() {
-        let a = Mlp::new(&[3, 4, 1], Output::Linear, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
-        let b = Mlp::new(&[3, 4, 1], Output::Linear, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let a = Mlp::new(
+            &[3, 4, 1],
+            Output::Linear,
+            &mut ChaCha8Rng::seed_from_u64(3),
+        )
+        .unwrap();
+        let b = Mlp::new(
+            &[3, 4, 1],
+            Output::Linear,
+            &mut ChaCha8Rng::seed_from_u64(3),
+        )
+        .unwrap();
         assert_eq!(a, b);
     }
 
