@@ -2,8 +2,16 @@
 //! demonstrations, with a multi-DoF dynamic movement primitive as the environment
 //! (Zhang, Hong, Soufi Enayati, Najjaran: IBC-DMP).
 
+pub mod agent;
+pub mod checkpoint;
 pub mod config;
 pub mod csv;
 pub mod demo;
 pub mod dmp;
+pub mod fsutil;
+pub mod nn;
+pub mod policy;
+pub mod run;
+pub mod session;
 pub mod task;
+pub mod train;

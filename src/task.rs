@@ -32,6 +32,54 @@ pub struct Transition {
     pub done: bool,
 }
 
+impl Transition {
+    /// Bytes of the little-endian binary layout: 25 f32 (obs, action, reward, next_obs, done as 0/1).
+    pub const BYTES: usize = 4 * (2 * OBS_DIM + ACT_DIM + 2);
+
+    /// The 25 columns in the authors' CSV order.
+    pub fn columns(&self) -> [f32; 25] {
+        let mut c = [0.0f32; 25];
+        c[..10].copy_from_slice(&self.obs);
+        c[10..13].copy_from_slice(&self.action);
+        c[13] = self.reward;
+        c[14..24].copy_from_slice(&self.next_obs);
+        c[24] = self.done as u8 as f32;
+        c
+    }
+
+    /// From the 25 columns; `None` if a value is not finite or `done` is not 0 or 1.
+    pub fn from_columns(c: &[f32; 25]) -> Option<Transition> {
+        if c.iter().any(|v| !v.is_finite()) || (c[24] != 0.0 && c[24] != 1.0) {
+            return None;
+        }
+        Some(Transition {
+            obs: c[..10].try_into().ok()?,
+            action: c[10..13].try_into().ok()?,
+            reward: c[13],
+            next_obs: c[14..24].try_into().ok()?,
+            done: c[24] == 1.0,
+        })
+    }
+
+    pub fn write_le(&self, out: &mut Vec<u8>) {
+        for v in self.columns() {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+
+    /// Reads one transition from `Transition::BYTES` bytes.
+    pub fn read_le(bytes: &[u8]) -> Option<Transition> {
+        if bytes.len() != Self::BYTES {
+            return None;
+        }
+        let mut c = [0.0f32; 25];
+        for (v, b) in c.iter_mut().zip(bytes.chunks_exact(4)) {
+            *v = f32::from_le_bytes(b.try_into().ok()?);
+        }
+        Transition::from_columns(&c)
+    }
+}
+
 /// APF eta(x, eps0, eps1) of Eq. (10): `large` at or below eps0 (and never above it),
 /// the barrier between eps0 and eps1, 0 from eps1 on. With eps1 <= eps0 the barrier
 /// band is empty and eta is a flat penalty (the paper's obstacle constants).
@@ -444,6 +492,24 @@ mod tests {
         assert_eq!(r.terminal_cost(&near), 0.0);
         let far = Vec3::new(0.3, 0.35, 0.11);
         assert!((r.terminal_cost(&far) - 1e5 * 0.02).abs() < 1e-6);
+    }
+
+    #[test]
+    fn transition_bytes_round_trip() {
+        let t = Transition {
+            obs: std::array::from_fn(|i| i as f32 * 0.5),
+            action: [1.0, -2.0, 3.5],
+            reward: -7.25,
+            next_obs: std::array::from_fn(|i| -(i as f32)),
+            done: true,
+        };
+        let mut bytes = vec![];
+        t.write_le(&mut bytes);
+        assert_eq!(bytes.len(), Transition::BYTES);
+        assert_eq!(Transition::read_le(&bytes), Some(t));
+        assert_eq!(Transition::read_le(&bytes[1..]), None);
+        bytes[96..].copy_from_slice(&0.5f32.to_le_bytes());
+        assert_eq!(Transition::read_le(&bytes), None);
     }
 
     #[test]

@@ -4,7 +4,7 @@ use rand::distributions::{Distribution, Uniform};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::NnError;
+use super::{kernels, NnError};
 
 /// What the last layer applies to its pre-activation `z`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -19,7 +19,7 @@ impl Output {
     fn apply(self, z: &mut [f32]) {
         if let Output::TanhScaled(scale) = self {
             for v in z {
-                *v = scale * v.tanh();
+                *v = scale * kernels::tanh(*v);
             }
         }
     }
@@ -242,21 +242,12 @@ impl Mlp {
             let (before, after) = ws.acts.split_at_mut(l + 1);
             let x = &before[l][..batch * layer.fan_in];
             let z = &mut after[0][..batch * layer.fan_out];
-            // Z = X·Wᵀ: W (fan_out × fan_in) read transposed through its strides.
-            gemm(
-                batch,
-                layer.fan_in,
-                layer.fan_out,
-                MatRef::row_major(x, layer.fan_in),
-                MatRef::transposed(&self.params[layer.weights()], layer.fan_in),
-                0.0,
-                z,
-            );
+            kernels::x_wt(x, &self.params[layer.weights()], z, layer.fan_in);
             let bias = &self.params[layer.biases()];
             if l < last {
-                add_bias_relu(z, bias);
+                kernels::add_bias_relu(z, bias);
             } else {
-                add_bias(z, bias);
+                kernels::add_bias(z, bias);
                 self.output.apply(z);
             }
         }
@@ -340,32 +331,14 @@ impl Mlp {
             let x = &acts[l][..rows * layer.fan_in];
             let gz = &grad_z[..rows * layer.fan_out];
             if let Some(grads) = grads.as_deref_mut() {
-                // dW += Gᵀ·X, with Gᵀ read through strides.
-                gemm(
-                    layer.fan_out,
-                    rows,
-                    layer.fan_in,
-                    MatRef::transposed(gz, layer.fan_out),
-                    MatRef::row_major(x, layer.fan_in),
-                    1.0,
-                    &mut grads[layer.weights()],
-                );
-                add_column_sums(&mut grads[layer.biases()], gz);
+                kernels::add_gt_x(gz, x, &mut grads[layer.weights()], layer.fan_in);
+                kernels::add_column_sums(&mut grads[layer.biases()], gz);
             }
             if l > 0 || want_input_grad {
-                // dX = G·W
                 let gx = &mut grad_x[..rows * layer.fan_in];
-                gemm(
-                    rows,
-                    layer.fan_out,
-                    layer.fan_in,
-                    MatRef::row_major(gz, layer.fan_out),
-                    MatRef::row_major(&self.params[layer.weights()], layer.fan_in),
-                    0.0,
-                    gx,
-                );
+                kernels::g_w(gz, &self.params[layer.weights()], gx, layer.fan_in);
                 if l > 0 {
-                    relu_backward(gx, x);
+                    kernels::relu_backward(gx, x);
                 }
                 std::mem::swap(grad_z, grad_x);
             }
@@ -407,103 +380,6 @@ impl Workspace {
 fn grow(buffer: &mut Vec<f32>, len: usize) {
     if buffer.len() < len {
         buffer.resize(len, 0.0);
-    }
-}
-
-/// A read-only matrix view: element (i, j) is `data[i·row_stride + j·col_stride]`.
-#[derive(Clone, Copy)]
-struct MatRef<'a> {
-    data: &'a [f32],
-    row_stride: usize,
-    col_stride: usize,
-}
-
-impl<'a> MatRef<'a> {
-    /// Row-major matrix with `cols` columns.
-    fn row_major(data: &'a [f32], cols: usize) -> Self {
-        MatRef {
-            data,
-            row_stride: cols,
-            col_stride: 1,
-        }
-    }
-
-    /// Transpose of a row-major matrix with `cols` columns.
-    fn transposed(data: &'a [f32], cols: usize) -> Self {
-        MatRef {
-            data,
-            row_stride: 1,
-            col_stride: cols,
-        }
-    }
-
-    fn check(&self, rows: usize, cols: usize) {
-        if rows > 0 && cols > 0 {
-            let last = (rows - 1) * self.row_stride + (cols - 1) * self.col_stride;
-            assert!(last < self.data.len(), "gemm: matrix view out of bounds");
-        }
-    }
-}
-
-/// `C (m × n, row-major) = A (m × k) · B (k × n) + beta·C` through `matrixmultiply::sgemm`.
-fn gemm(m: usize, k: usize, n: usize, a: MatRef, b: MatRef, beta: f32, c: &mut [f32]) {
-    a.check(m, k);
-    b.check(k, n);
-    assert_eq!(c.len(), m * n, "gemm: output has the wrong length");
-    if m == 0 || n == 0 {
-        return;
-    }
-    // SAFETY: the views were bounds-checked for their shapes above, `c` holds
-    // exactly m × n values, and `c` cannot alias `a` or `b` (it is `&mut`).
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.data.as_ptr(),
-            a.row_stride as isize,
-            a.col_stride as isize,
-            b.data.as_ptr(),
-            b.row_stride as isize,
-            b.col_stride as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
-}
-
-fn add_bias(z: &mut [f32], bias: &[f32]) {
-    for row in z.chunks_exact_mut(bias.len()) {
-        for (v, &b) in row.iter_mut().zip(bias) {
-            *v += b;
-        }
-    }
-}
-
-fn add_bias_relu(z: &mut [f32], bias: &[f32]) {
-    for row in z.chunks_exact_mut(bias.len()) {
-        for (v, &b) in row.iter_mut().zip(bias) {
-            *v = (*v + b).max(0.0);
-        }
-    }
-}
-
-/// dL/dz = dL/da · [a > 0], the mask as 0.0/1.0 without a branch.
-fn relu_backward(grad: &mut [f32], activation: &[f32]) {
-    for (g, &a) in grad.iter_mut().zip(activation) {
-        *g *= f32::from(u8::from(a > 0.0));
-    }
-}
-
-/// `sums[j] += Σ_i g[i][j]` for row-major `g` with `sums.len()` columns.
-fn add_column_sums(sums: &mut [f32], g: &[f32]) {
-    for row in g.chunks_exact(sums.len()) {
-        for (s, &v) in sums.iter_mut().zip(row) {
-            *s += v;
-        }
     }
 }
 

@@ -7,6 +7,7 @@
 
 mod adam;
 mod bench;
+mod kernels;
 mod mlp;
 
 pub use adam::Adam;

@@ -1,0 +1,499 @@
+//! The dual-buffer DDPG agent of section V and its variants (section VI-C).
+//! It knows networks, buffers and losses; nothing of DMPs, terminals or sockets.
+
+pub mod replay;
+
+use crate::config::AgentConfig;
+use crate::nn::{self, Adam, Mlp, Output, Workspace};
+use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use rand::Rng;
+use replay::{Batch, ReplayBuffer};
+use serde::{Deserialize, Serialize};
+
+/// The agents of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentKind {
+    /// DIR + the IBC actor loss (Eq. 13-15) + the refined critic batch.
+    Ibc,
+    /// DIR only.
+    Demo,
+    /// No demonstrations; replay initialised from uniformly sampled actions.
+    Ddpg,
+    /// The explicit BC loss of Eq. (5) in place of IBC.
+    Ebc,
+    /// Explicit BC with the Q-filter of Nair et al. 2018 (beyond the paper).
+    Qfilter,
+}
+
+impl AgentKind {
+    pub const ALL: [AgentKind; 5] = [
+        AgentKind::Ibc,
+        AgentKind::Demo,
+        AgentKind::Ddpg,
+        AgentKind::Ebc,
+        AgentKind::Qfilter,
+    ];
+
+    /// The paper's name for the agent.
+    pub fn label(self) -> &'static str {
+        match self {
+            AgentKind::Ibc => "IBC-DMP",
+            AgentKind::Demo => "DEMO-DMP",
+            AgentKind::Ddpg => "DDPG-DMP",
+            AgentKind::Ebc => "EBC-DMP",
+            AgentKind::Qfilter => "QF-EBC-DMP",
+        }
+    }
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentKind::Ibc => "ibc",
+            AgentKind::Demo => "demo",
+            AgentKind::Ddpg => "ddpg",
+            AgentKind::Ebc => "ebc",
+            AgentKind::Qfilter => "qfilter",
+        }
+    }
+
+    /// Has a demo buffer (BC term and refined critic batch).
+    pub fn uses_demo_buffer(self) -> bool {
+        matches!(self, AgentKind::Ibc | AgentKind::Ebc | AgentKind::Qfilter)
+    }
+
+    /// Initialises the replay buffer with demonstrations (DIR).
+    pub fn imports_demos(self) -> bool {
+        self != AgentKind::Ddpg
+    }
+}
+
+impl std::str::FromStr for AgentKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        AgentKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| format!("agent {s:?}: expected one of ibc, demo, ddpg, ebc, qfilter"))
+    }
+}
+
+impl std::fmt::Display for AgentKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Losses and values of one gradient update.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    /// lambda_BC times the BC term (IBC, EBC or Q-filtered EBC); 0 without a demo buffer.
+    pub bc_loss: f64,
+    /// Mean Q(s, a) over the critic batch.
+    pub mean_q: f64,
+}
+
+/// The learnable state: source and target networks and their optimisers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Networks {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    pub actor_target: Mlp,
+    pub critic_target: Mlp,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+}
+
+impl Networks {
+    /// Algorithm 1, lines 2-3: random source networks, targets copied from them.
+    pub fn new(cfg: &AgentConfig, action_limit: f64, rng: &mut impl Rng) -> Result<Networks, nn::NnError> {
+        let sizes = |input: usize, hidden: &[usize], output: usize| {
+            let mut s = vec![input];
+            s.extend_from_slice(hidden);
+            s.push(output);
+            s
+        };
+        let actor = Mlp::new(
+            &sizes(OBS_DIM, &cfg.actor_hidden, ACT_DIM),
+            Output::TanhScaled(action_limit as f32),
+            rng,
+        )?;
+        let critic = Mlp::new(&sizes(OBS_DIM + ACT_DIM, &cfg.critic_hidden, 1), Output::Linear, rng)?;
+        Ok(Networks {
+            actor_opt: Adam::new(actor.num_params(), cfg.actor_lr as f32),
+            critic_opt: Adam::new(critic.num_params(), cfg.critic_lr as f32),
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+        })
+    }
+
+    /// Checks that the networks fit the agent's dimensions and are finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let dims = |m: &Mlp| (m.input_dim(), m.output_dim());
+        if dims(&self.actor) != (OBS_DIM, ACT_DIM) || dims(&self.actor_target) != (OBS_DIM, ACT_DIM) {
+            return Err(format!("actor maps {:?}, expected ({OBS_DIM}, {ACT_DIM})", dims(&self.actor)));
+        }
+        if dims(&self.critic) != (OBS_DIM + ACT_DIM, 1) || dims(&self.critic_target) != (OBS_DIM + ACT_DIM, 1) {
+            return Err(format!("critic maps {:?}, expected ({}, 1)", dims(&self.critic), OBS_DIM + ACT_DIM));
+        }
+        if self.actor.sizes() != self.actor_target.sizes() || self.critic.sizes() != self.critic_target.sizes() {
+            return Err("target networks differ in shape from the source networks".into());
+        }
+        self.actor_opt.validate(self.actor.num_params()).map_err(|e| e.to_string())?;
+        self.critic_opt.validate(self.critic.num_params()).map_err(|e| e.to_string())?;
+        if !self.all_finite() {
+            return Err("a network weight is not finite".into());
+        }
+        Ok(())
+    }
+
+    pub fn all_finite(&self) -> bool {
+        [&self.actor, &self.critic, &self.actor_target, &self.critic_target]
+            .iter()
+            .all(|m| m.all_finite())
+    }
+}
+
+/// Reused buffers so the update loop does not allocate.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    critic_batch: Batch,
+    actor_replay: Batch,
+    actor_demo: Batch,
+    critic_in: Vec<f32>,
+    target_in: Vec<f32>,
+    actor_in: Vec<f32>,
+    q_in: Vec<f32>,
+    label: Vec<f32>,
+    d_q: Vec<f32>,
+    d_action: Vec<f32>,
+    actor_grad: Vec<f32>,
+    critic_grad: Vec<f32>,
+    ws_actor: Workspace,
+    ws_actor_target: Workspace,
+    ws_critic: Workspace,
+    ws_critic_target: Workspace,
+    ws_critic_pi: Workspace,
+}
+
+/// Rows [s_i, a_i] of the critic's input.
+fn stack(out: &mut Vec<f32>, obs: &[f32], action: &[f32]) {
+    for (s, a) in obs.chunks_exact(OBS_DIM).zip(action.chunks_exact(ACT_DIM)) {
+        out.extend_from_slice(s);
+        out.extend_from_slice(a);
+    }
+}
+
+/// The agent: networks, the preset's hyperparameters and scratch space.
+#[derive(Debug, Clone)]
+pub struct Agent {
+    pub kind: AgentKind,
+    pub nets: Networks,
+    pub cfg: AgentConfig,
+    scratch: Scratch,
+}
+
+impl Agent {
+    pub fn new(kind: AgentKind, nets: Networks, cfg: AgentConfig) -> Agent {
+        let mut agent = Agent {
+            kind,
+            nets,
+            cfg,
+            scratch: Scratch::default(),
+        };
+        agent.set_learning_rates();
+        agent
+    }
+
+    /// Applies the configured learning rates (after a live change of the preset).
+    pub fn set_learning_rates(&mut self) {
+        self.nets.actor_opt.lr = self.cfg.actor_lr as f32;
+        self.nets.critic_opt.lr = self.cfg.critic_lr as f32;
+    }
+
+    /// pi_theta(s), deterministic.
+    pub fn act(&mut self, obs: &[f64; OBS_DIM]) -> [f64; ACT_DIM] {
+        let input: [f32; OBS_DIM] = obs.map(|v| v as f32);
+        let a = self.nets.actor.forward(&input, 1, &mut self.scratch.ws_actor);
+        [a[0] as f64, a[1] as f64, a[2] as f64]
+    }
+
+    /// One gradient update of Algorithm 1 (lines 15-20): fresh, independent batches;
+    /// the critic step on the refined batch, then the actor step with the critic frozen,
+    /// then the targets.
+    pub fn update(&mut self, replay: &ReplayBuffer, demo: &[Transition], rng: &mut impl Rng) -> UpdateStats {
+        let cfg = &self.cfg;
+        let nets = &mut self.nets;
+        let s = &mut self.scratch;
+        let with_demo = self.kind.uses_demo_buffer() && !demo.is_empty();
+        let gamma = cfg.gamma as f32;
+
+        // B^Q = B_D^Q u B_R^Q (refined critic batch) or a plain replay batch.
+        let (critic_demo, critic_replay) = if with_demo {
+            (cfg.critic_demo_batch, cfg.critic_replay_batch)
+        } else {
+            (0, cfg.plain_batch)
+        };
+        let b = &mut s.critic_batch;
+        b.clear();
+        b.sample_from(demo, critic_demo, rng);
+        b.sample_from(replay.transitions(), critic_replay, rng);
+        let n = b.len;
+
+        // Eq. (6) labels: l = r + gamma (1 - d) Q'(s', pi'(s')).
+        let next_action = nets.actor_target.forward(&b.next_obs, n, &mut s.ws_actor_target);
+        s.target_in.clear();
+        stack(&mut s.target_in, &b.next_obs, next_action);
+        let q_next = nets.critic_target.forward(&s.target_in, n, &mut s.ws_critic_target);
+        s.label.clear();
+        s.label.extend((0..n).map(|i| b.reward[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
+
+        // Eq. (6) critic loss and its gradient.
+        s.critic_in.clear();
+        stack(&mut s.critic_in, &b.obs, &b.action);
+        let q = nets.critic.forward(&s.critic_in, n, &mut s.ws_critic);
+        let (mut critic_loss, mut mean_q) = (0.0f64, 0.0f64);
+        s.d_q.clear();
+        for (qi, li) in q.iter().zip(&s.label) {
+            let e = qi - li;
+            critic_loss += (e * e) as f64;
+            mean_q += *qi as f64;
+            s.d_q.push(2.0 * e / n as f32);
+        }
+        critic_loss /= n as f64;
+        mean_q /= n as f64;
+        s.critic_grad.clear();
+        s.critic_grad.resize(nets.critic.num_params(), 0.0);
+        nets.critic.backward(&s.d_q, &mut s.ws_critic, &mut s.critic_grad);
+        nets.critic_opt.step(nets.critic.params_mut(), &s.critic_grad);
+
+        // Actor batches B_R^pi and B_D^pi.
+        let (actor_demo, actor_replay) = if with_demo {
+            (cfg.actor_demo_batch, cfg.actor_replay_batch)
+        } else {
+            (0, cfg.plain_batch)
+        };
+        s.actor_replay.clear();
+        s.actor_replay.sample_from(replay.transitions(), actor_replay, rng);
+        s.actor_demo.clear();
+        s.actor_demo.sample_from(demo, actor_demo, rng);
+        let (nr, nd) = (s.actor_replay.len, s.actor_demo.len);
+        let m = nr + nd;
+        s.actor_in.clear();
+        s.actor_in.extend_from_slice(&s.actor_replay.obs);
+        s.actor_in.extend_from_slice(&s.actor_demo.obs);
+        let pi = nets.actor.forward(&s.actor_in, m, &mut s.ws_actor);
+
+        // Critic rows: [s, pi(s)] for every actor row, then [s_D, a_D] for the energy.
+        let needs_demo_q = matches!(self.kind, AgentKind::Ibc | AgentKind::Qfilter);
+        s.q_in.clear();
+        stack(&mut s.q_in, &s.actor_in, pi);
+        if needs_demo_q {
+            stack(&mut s.q_in, &s.actor_demo.obs, &s.actor_demo.action);
+        }
+        let rows = m + if needs_demo_q { nd } else { 0 };
+        let q_all = nets.critic.forward(&s.q_in, rows, &mut s.ws_critic_pi);
+
+        // Eq. (13): L_A = -mean_R Q(s, pi(s)) + lambda_BC * L_BC(B_D).
+        let lambda = cfg.lambda_bc as f32;
+        let mut actor_loss = -(q_all[..nr].iter().map(|&v| v as f64).sum::<f64>()) / nr.max(1) as f64;
+        s.d_q.clear();
+        s.d_q.resize(m, 0.0);
+        s.d_q[..nr].fill(-1.0 / nr.max(1) as f32);
+        // Q-filter mask for the explicit BC term (1 everywhere for plain EBC).
+        s.d_action.clear();
+        s.d_action.resize(m * ACT_DIM, 0.0);
+        let mut bc = 0.0f64;
+        for j in 0..nd {
+            let row = nr + j;
+            match self.kind {
+                AgentKind::Ibc => {
+                    // Eq. (14)-(15): ReLU(Q(s, a_D) - Q(s, pi(s))), Q(s, a_D) constant.
+                    let td = q_all[m + j] - q_all[row];
+                    let active = (td > 0.0) as u8 as f32;
+                    bc += (td * active) as f64;
+                    s.d_q[row] = -lambda * active / nd as f32;
+                }
+                AgentKind::Ebc | AgentKind::Qfilter => {
+                    // Eq. (5): ||a_D - pi(s)||^2, Q-filtered where Q(s, a_D) > Q(s, pi(s)).
+                    let keep = match self.kind {
+                        AgentKind::Qfilter => (q_all[m + j] > q_all[row]) as u8 as f32,
+                        _ => 1.0,
+                    };
+                    for k in 0..ACT_DIM {
+                        let e = pi[row * ACT_DIM + k] - s.actor_demo.action[j * ACT_DIM + k];
+                        bc += (keep * e * e) as f64;
+                        s.d_action[row * ACT_DIM + k] = keep * 2.0 * lambda * e / nd as f32;
+                    }
+                }
+                AgentKind::Demo | AgentKind::Ddpg => {}
+            }
+        }
+        let bc_loss = if nd > 0 { lambda as f64 * bc / nd as f64 } else { 0.0 };
+        actor_loss += bc_loss;
+
+        // dL/da through the frozen critic, then into the actor.
+        let d_in = nets.critic.input_grad(&s.d_q, &mut s.ws_critic_pi);
+        for (i, row) in d_in.chunks_exact(OBS_DIM + ACT_DIM).enumerate() {
+            for k in 0..ACT_DIM {
+                s.d_action[i * ACT_DIM + k] += row[OBS_DIM + k];
+            }
+        }
+        s.actor_grad.clear();
+        s.actor_grad.resize(nets.actor.num_params(), 0.0);
+        nets.actor.backward(&s.d_action, &mut s.ws_actor, &mut s.actor_grad);
+        nets.actor_opt.step(nets.actor.params_mut(), &s.actor_grad);
+
+        // Eq. (4): Polyak averaging of the targets.
+        let rho = cfg.polyak as f32;
+        nn::polyak(nets.actor_target.params_mut(), nets.actor.params(), rho);
+        nn::polyak(nets.critic_target.params_mut(), nets.critic.params(), rho);
+
+        UpdateStats {
+            critic_loss,
+            actor_loss,
+            bc_loss,
+            mean_q,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Preset;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn transition(rng: &mut ChaCha8Rng, action: [f32; 3]) -> Transition {
+        Transition {
+            obs: std::array::from_fn(|_| rng.gen_range(-0.5..0.5)),
+            action,
+            reward: rng.gen_range(-1.0..0.0),
+            next_obs: std::array::from_fn(|_| rng.gen_range(-0.5..0.5)),
+            done: false,
+        }
+    }
+
+    fn agent(kind: AgentKind) -> Agent {
+        let p = Preset::shipped("quick").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        Agent::new(kind, Networks::new(&p.agent, 5.0, &mut rng).unwrap(), p.agent)
+    }
+
+    fn q(a: &Agent, s: &[f32; OBS_DIM], act: [f32; 3]) -> f32 {
+        let mut x = s.to_vec();
+        x.extend_from_slice(&act);
+        a.nets.critic.forward(&x, 1, &mut Workspace::default())[0]
+    }
+
+    /// Demonstrations whose action is worse (under the critic) than the policy's,
+    /// or better, at random states.
+    fn demos(a: &mut Agent, rng: &mut ChaCha8Rng, better: bool) -> Vec<Transition> {
+        let mut out = vec![];
+        while out.len() < 32 {
+            let t = transition(rng, [0.0; 3]);
+            let pi = a.act(&t.obs.map(|v| v as f64)).map(|v| v as f32);
+            let q_pi = q(a, &t.obs, pi);
+            for _ in 0..50 {
+                let cand: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-5.0..5.0));
+                if (q(a, &t.obs, cand) > q_pi) == better {
+                    out.push(Transition { action: cand, ..t });
+                    break;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn ibc_term_is_zero_where_the_policy_beats_the_demonstration() {
+        let mut a = agent(AgentKind::Ibc);
+        a.cfg.critic_lr = 0.0;
+        a.set_learning_rates();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let worse = demos(&mut a, &mut rng, false);
+        let mut replay = ReplayBuffer::new(100);
+        replay.import_demos(&worse);
+        // The same update without the IBC term (lambda_BC = 0) moves the actor identically.
+        let mut plain = a.clone();
+        plain.cfg.lambda_bc = 0.0;
+        let stats = a.update(&replay, &worse, &mut ChaCha8Rng::seed_from_u64(9));
+        plain.update(&replay, &worse, &mut ChaCha8Rng::seed_from_u64(9));
+        assert_eq!(stats.bc_loss, 0.0);
+        assert_eq!(a.nets.actor.params(), plain.nets.actor.params());
+        // A better demonstration makes the term positive and changes the update.
+        let better = demos(&mut a, &mut rng, true);
+        let mut b = a.clone();
+        let stats = b.update(&replay, &better, &mut ChaCha8Rng::seed_from_u64(9));
+        assert!(stats.bc_loss > 0.0);
+    }
+
+    #[test]
+    fn ibc_raises_q_of_the_policy_where_the_demonstration_is_better() {
+        // Freeze learning of the critic (lr 0) and give the demo actions a higher Q:
+        // the IBC term must push Q(s, pi(s)) up on the demo states.
+        let mut a = agent(AgentKind::Ibc);
+        a.cfg.critic_lr = 0.0;
+        a.cfg.actor_lr = 1e-3;
+        a.set_learning_rates();
+        a.cfg.actor_replay_batch = 1;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let states: Vec<_> = (0..32).map(|_| transition(&mut rng, [0.0; 3])).collect();
+        // For each state pick the better of two extreme actions under the current critic.
+        let demos: Vec<_> = states
+            .iter()
+            .map(|t| {
+                let (lo, hi) = ([-5.0f32; 3], [5.0f32; 3]);
+                let best = if q(&a, &t.obs, lo) > q(&a, &t.obs, hi) { lo } else { hi };
+                Transition { action: best, ..*t }
+            })
+            .collect();
+        let gap = |a: &mut Agent| -> f32 {
+            demos
+                .iter()
+                .map(|t| {
+                    let pi = a.act(&t.obs.map(|v| v as f64)).map(|v| v as f32);
+                    (q(a, &t.obs, t.action) - q(a, &t.obs, pi)).max(0.0)
+                })
+                .sum()
+        };
+        let mut replay = ReplayBuffer::new(100);
+        replay.import_demos(&demos);
+        let before = gap(&mut a);
+        assert!(before > 0.0);
+        for _ in 0..200 {
+            a.update(&replay, &demos, &mut rng);
+        }
+        let after = gap(&mut a);
+        assert!(after < 0.5 * before, "IBC gap {before} -> {after}");
+    }
+
+    #[test]
+    fn targets_follow_by_polyak_averaging() {
+        let mut a = agent(AgentKind::Demo);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [1.0, -1.0, 0.5])).collect();
+        let mut replay = ReplayBuffer::new(100);
+        replay.import_demos(&demos);
+        let target_before = a.nets.actor_target.params().to_vec();
+        a.update(&replay, &[], &mut rng);
+        let rho = a.cfg.polyak as f32;
+        for ((t, b), s) in a.nets.actor_target.params().iter().zip(&target_before).zip(a.nets.actor.params()) {
+            assert!((t - (rho * b + (1.0 - rho) * s)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn agent_names_parse() {
+        for k in AgentKind::ALL {
+            assert_eq!(k.name().parse::<AgentKind>().unwrap(), k);
+        }
+        assert!("sac".parse::<AgentKind>().unwrap_err().contains("expected one of"));
+    }
+}

@@ -1,0 +1,107 @@
+//! A trained policy as plain data: the actor and what it needs to plan, saved on
+//! its own (small) for probing, evaluation and the hardware task.
+
+use crate::agent::AgentKind;
+use crate::config::Preset;
+use crate::fsutil;
+use crate::nn::{Mlp, Workspace};
+use crate::task::{ACT_DIM, OBS_DIM};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const POLICY_FORMAT: &str = "ibc-dmp-policy";
+pub const POLICY_VERSION: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("cannot read policy {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
+    #[error("{path} is not an ibc-dmp policy file: {message}")]
+    Format { path: String, message: String },
+    #[error("cannot write policy {path}: {cause}")]
+    Write { path: String, cause: std::io::Error },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Policy {
+    pub format: String,
+    pub version: u32,
+    pub agent: AgentKind,
+    /// The preset it was trained with (the DMP and task it plans for).
+    pub preset: Preset,
+    /// Training episodes behind it.
+    pub episode: usize,
+    pub actor: Mlp,
+}
+
+impl Policy {
+    pub fn new(agent: AgentKind, preset: &Preset, episode: usize, actor: Mlp) -> Policy {
+        Policy {
+            format: POLICY_FORMAT.into(),
+            version: POLICY_VERSION,
+            agent,
+            preset: preset.clone(),
+            episode,
+            actor,
+        }
+    }
+
+    /// f = pi(X), deterministic.
+    pub fn act(&self, obs: &[f64; OBS_DIM], ws: &mut Workspace) -> [f64; ACT_DIM] {
+        let input = obs.map(|v| v as f32);
+        let a = self.actor.forward(&input, 1, ws);
+        std::array::from_fn(|k| a[k] as f64)
+    }
+
+    /// A closure for `task::rollout`.
+    pub fn controller(&self) -> impl FnMut(&[f64; OBS_DIM]) -> [f64; ACT_DIM] + '_ {
+        let mut ws = self.actor.workspace(1);
+        move |obs| self.act(obs, &mut ws)
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), PolicyError> {
+        let json = serde_json::to_vec(self).expect("a policy always serialises");
+        fsutil::write_atomic(path, &json).map_err(|cause| PolicyError::Write {
+            path: path.display().to_string(),
+            cause,
+        })
+    }
+
+    pub fn load(path: &Path) -> Result<Policy, PolicyError> {
+        let shown = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|cause| PolicyError::Read {
+            path: shown.clone(),
+            cause,
+        })?;
+        Policy::from_json(&bytes, &shown)
+    }
+
+    pub fn from_json(bytes: &[u8], shown: &str) -> Result<Policy, PolicyError> {
+        let format = |message: String| PolicyError::Format {
+            path: shown.to_string(),
+            message,
+        };
+        let value: serde_json::Value =
+            serde_json::from_slice(bytes).map_err(|e| format(format!("not JSON ({e})")))?;
+        if value.get("format").and_then(|f| f.as_str()) != Some(POLICY_FORMAT) {
+            return Err(format(format!("expected \"format\": \"{POLICY_FORMAT}\"")));
+        }
+        let version = value.get("version").and_then(|v| v.as_u64());
+        if version != Some(POLICY_VERSION as u64) {
+            return Err(format(format!("version {version:?}, expected {POLICY_VERSION}")));
+        }
+        let policy: Policy = serde_json::from_value(value).map_err(|e| format(e.to_string()))?;
+        policy
+            .preset
+            .validate(shown)
+            .map_err(|e| format(e.to_string()))?;
+        let dims = (policy.actor.input_dim(), policy.actor.output_dim());
+        if dims != (OBS_DIM, ACT_DIM) {
+            return Err(format(format!("actor maps {dims:?}, expected ({OBS_DIM}, {ACT_DIM})")));
+        }
+        if !policy.actor.all_finite() {
+            return Err(format("an actor weight is not finite".into()));
+        }
+        Ok(policy)
+    }
+}

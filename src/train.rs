@@ -1,0 +1,325 @@
+//! Algorithm 1: training an IBC-DMP agent (and its variants), one episode at a time.
+
+use crate::agent::replay::ReplayBuffer;
+use crate::agent::{Agent, AgentKind, Networks, UpdateStats};
+use crate::config::Preset;
+use crate::policy::Policy;
+use crate::task::{self, Env, Transition};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("agent {agent} needs demonstration transitions, but the demonstration set is empty")]
+    NoDemonstrations { agent: AgentKind },
+    #[error("cannot build the networks: {0}")]
+    Networks(#[from] crate::nn::NnError),
+    #[error("training diverged in episode {episode}: {what} is not finite; the last good checkpoint is kept")]
+    Diverged { episode: usize, what: String },
+}
+
+/// One event per training episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeEvent {
+    /// 1-based episode number.
+    pub episode: usize,
+    pub l_ar: f64,
+    #[serde(rename = "return")]
+    pub total_reward: f64,
+    pub final_error: f64,
+    pub collided: bool,
+    pub steps: usize,
+    /// Means over this episode's gradient updates (absent before the first update).
+    pub critic_loss: Option<f64>,
+    pub actor_loss: Option<f64>,
+    pub bc_loss: Option<f64>,
+    pub mean_q: Option<f64>,
+    pub updates: usize,
+    pub replay_size: usize,
+    pub demo_size: usize,
+    /// Share of the replay buffer that is still demonstration data (DIR).
+    pub replay_demo_share: f64,
+    pub updates_per_s: f64,
+    pub total_steps: usize,
+}
+
+/// Everything a run needs to continue exactly where it stopped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainerState {
+    pub preset: Preset,
+    pub kind: AgentKind,
+    pub seed: u64,
+    /// Episodes completed.
+    pub episode: usize,
+    pub total_steps: usize,
+    pub nets: Networks,
+    #[serde(skip)]
+    pub replay: ReplayBuffer,
+    #[serde(skip)]
+    pub demo_buffer: Vec<Transition>,
+    pub rng_scene: ChaCha8Rng,
+    pub rng_noise: ChaCha8Rng,
+    pub rng_batch: ChaCha8Rng,
+    /// The events so far (the L-AR curve).
+    pub history: Vec<EpisodeEvent>,
+}
+
+impl Default for ReplayBuffer {
+    fn default() -> Self {
+        ReplayBuffer::new(1)
+    }
+}
+
+/// Independent random streams, so that e.g. a batch size does not change the scenes.
+fn stream(seed: u64, id: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(id);
+    rng
+}
+
+pub struct Trainer {
+    pub state: TrainerState,
+    agent: Agent,
+}
+
+impl Trainer {
+    /// Algorithm 1, lines 1-3: fill the buffers, initialise the networks.
+    pub fn new(preset: &Preset, kind: AgentKind, seed: u64, demos: &[Transition]) -> Result<Trainer, TrainError> {
+        let cfg = &preset.agent;
+        let mut rng_init = stream(seed, 0);
+        let needs_demos = kind.uses_demo_buffer() || kind.imports_demos();
+        if needs_demos && demos.is_empty() {
+            return Err(TrainError::NoDemonstrations { agent: kind });
+        }
+        // Line 1: N_D demonstration transitions, shuffled, into both buffers.
+        let mut drawn: Vec<Transition> = demos.to_vec();
+        drawn.shuffle(&mut rng_init);
+        drawn.truncate(cfg.demo_size);
+        let mut replay = ReplayBuffer::new(cfg.replay_size);
+        match kind {
+            AgentKind::Ddpg => {
+                // As many as DIR would import.
+                let count = if demos.is_empty() { cfg.demo_size } else { drawn.len() };
+                for t in random_transitions(preset, count, &mut rng_init) {
+                    replay.push(t);
+                }
+            }
+            _ => replay.import_demos(&drawn),
+        }
+        let demo_buffer = if kind.uses_demo_buffer() { drawn } else { Vec::new() };
+        // Lines 2-3.
+        let nets = Networks::new(cfg, preset.dmp.action_limit, &mut rng_init)?;
+        let state = TrainerState {
+            preset: preset.clone(),
+            kind,
+            seed,
+            episode: 0,
+            total_steps: 0,
+            nets,
+            replay,
+            demo_buffer,
+            rng_scene: stream(seed, 1),
+            rng_noise: stream(seed, 2),
+            rng_batch: stream(seed, 3),
+            history: Vec::new(),
+        };
+        Ok(Trainer::resume(state))
+    }
+
+    /// Continues from a saved state.
+    pub fn resume(state: TrainerState) -> Trainer {
+        let agent = Agent::new(state.kind, state.nets.clone(), state.preset.agent.clone());
+        Trainer { state, agent }
+    }
+
+    /// The state with the current networks, e.g. for a checkpoint.
+    pub fn snapshot_state(&mut self) -> &TrainerState {
+        self.state.nets = self.agent.nets.clone();
+        &self.state
+    }
+
+    /// The current deterministic policy.
+    pub fn policy(&self) -> Policy {
+        Policy::new(
+            self.state.kind,
+            &self.state.preset,
+            self.state.episode,
+            self.agent.nets.actor.clone(),
+        )
+    }
+
+    /// Changes hyperparameters between episodes.
+    pub fn set_preset(&mut self, preset: Preset) {
+        self.agent.cfg = preset.agent.clone();
+        self.agent.set_learning_rates();
+        self.state.preset = preset;
+    }
+
+    /// Algorithm 1, lines 4-23, for one episode i.
+    pub fn run_episode(&mut self) -> Result<EpisodeEvent, TrainError> {
+        let st = &mut self.state;
+        let p = &st.preset;
+        let cfg = &p.agent;
+        let noise = Normal::new(0.0, cfg.action_noise_variance.sqrt()).expect("variance validated >= 0");
+        let limit = p.dmp.action_limit;
+        let started = Instant::now();
+        // Line 5: sample x_i, x_b, x_g. Line 6: s_0 = X_0.
+        let scene = task::sample_scene(&p.task, &p.task.train, &mut st.rng_scene);
+        let mut env = Env::new(p, scene);
+        let mut rewards = Vec::with_capacity(p.dmp.steps);
+        let mut collided = false;
+        let mut sum = UpdateStats::default();
+        let mut updates = 0usize;
+        while !env.is_done() {
+            // Line 8: observe s_t. Line 9: a_t = pi(s_t) + eps_t.
+            let s = env.observation();
+            let pi = self.agent.act(&s);
+            let a: [f64; 3] = std::array::from_fn(|k| (pi[k] + noise.sample(&mut st.rng_noise)).clamp(-limit, limit));
+            // Lines 10-12: DMP update, s'_t, r_t, d_t.
+            let step = env.step(a);
+            rewards.push(step.reward);
+            collided |= step.collided;
+            // Line 13: store {s, a, s', r, d}.
+            st.replay.push(Transition {
+                obs: s.map(|v| v as f32),
+                action: step.action.map(|v| v as f32),
+                reward: step.reward as f32,
+                next_obs: step.obs.map(|v| v as f32),
+                done: step.terminal,
+            });
+            st.total_steps += 1;
+            // Lines 14-21: UPDATE every `update_every` steps from `update_after` on,
+            // as many updates as steps (Spinning Up).
+            if st.total_steps >= cfg.update_after && st.total_steps % cfg.update_every == 0 {
+                for _ in 0..cfg.update_every {
+                    let u = self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                    sum.critic_loss += u.critic_loss;
+                    sum.actor_loss += u.actor_loss;
+                    sum.bc_loss += u.bc_loss;
+                    sum.mean_q += u.mean_q;
+                    updates += 1;
+                }
+            }
+        }
+        st.episode += 1;
+        let episode = st.episode;
+        let mean = |v: f64| (updates > 0).then(|| v / updates as f64);
+        let end = env.state().x;
+        let event = EpisodeEvent {
+            episode,
+            l_ar: task::l_ar(&rewards),
+            total_reward: rewards.iter().sum(),
+            final_error: (end - crate::dmp::Vec3::from(scene.goal)).norm(),
+            collided,
+            steps: rewards.len(),
+            critic_loss: mean(sum.critic_loss),
+            actor_loss: mean(sum.actor_loss),
+            bc_loss: mean(sum.bc_loss),
+            mean_q: mean(sum.mean_q),
+            updates,
+            replay_size: st.replay.len(),
+            demo_size: st.demo_buffer.len(),
+            replay_demo_share: st.replay.demo_share(),
+            updates_per_s: updates as f64 / started.elapsed().as_secs_f64().max(1e-9),
+            total_steps: st.total_steps,
+        };
+        // Divergence guard.
+        let losses = [event.critic_loss, event.actor_loss, event.bc_loss, event.mean_q];
+        if losses.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(TrainError::Diverged { episode, what: "a loss".into() });
+        }
+        if !self.agent.nets.all_finite() {
+            return Err(TrainError::Diverged { episode, what: "a network weight".into() });
+        }
+        st.history.push(event.clone());
+        Ok(event)
+    }
+}
+
+/// DDPG-DMP's replay initialisation: training-domain episodes under uniformly sampled actions.
+pub fn random_transitions(preset: &Preset, count: usize, rng: &mut impl Rng) -> Vec<Transition> {
+    let limit = preset.dmp.action_limit;
+    let mut out = Vec::with_capacity(count);
+    while out.len() < count {
+        let scene = task::sample_scene(&preset.task, &preset.task.train, rng);
+        let mut env = Env::new(preset, scene);
+        while !env.is_done() && out.len() < count {
+            let s = env.observation();
+            let a: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-limit..=limit));
+            let step = env.step(a);
+            out.push(Transition {
+                obs: s.map(|v| v as f32),
+                action: step.action.map(|v| v as f32),
+                reward: step.reward as f32,
+                next_obs: step.obs.map(|v| v as f32),
+                done: step.terminal,
+            });
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Demonstrations for tests: a simple arc-around controller's transitions.
+    pub(crate) fn test_demos(preset: &Preset, n: usize) -> Vec<Transition> {
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let mut out = Vec::new();
+        while out.len() < n {
+            let scene = task::sample_scene(&preset.task, &preset.task.train, &mut rng);
+            let mut env = Env::new(preset, scene);
+            while !env.is_done() {
+                let s = env.observation();
+                // Push sideways, away from the obstacle, early in the episode.
+                let away = [s[6], s[7], 0.5];
+                let a = away.map(|v| (v * 40.0).clamp(-5.0, 5.0));
+                let step = env.step(a);
+                out.push(Transition {
+                    obs: s.map(|v| v as f32),
+                    action: step.action.map(|v| v as f32),
+                    reward: step.reward as f32,
+                    next_obs: step.obs.map(|v| v as f32),
+                    done: step.terminal,
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn same_preset_and_seed_give_identical_runs() {
+        let p = Preset::shipped("quick").unwrap();
+        let demos = test_demos(&p, 2000);
+        let run = |seed| {
+            let mut t = Trainer::new(&p, AgentKind::Ibc, seed, &demos).unwrap();
+            (0..3).map(|_| t.run_episode().unwrap().l_ar).collect::<Vec<_>>()
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5), run(6));
+    }
+
+    #[test]
+    fn ddpg_replay_starts_with_as_many_random_transitions_as_dir_imports() {
+        let p = Preset::shipped("quick").unwrap();
+        let demos = test_demos(&p, 5000);
+        let ddpg = Trainer::new(&p, AgentKind::Ddpg, 1, &demos).unwrap();
+        let demo = Trainer::new(&p, AgentKind::Demo, 1, &demos).unwrap();
+        assert_eq!(ddpg.state.replay.len(), p.agent.demo_size);
+        assert_eq!(demo.state.replay.len(), p.agent.demo_size);
+        assert_eq!(ddpg.state.replay.demo_share(), 0.0);
+        assert_eq!(demo.state.replay.demo_share(), 1.0);
+        assert!(demo.state.demo_buffer.is_empty());
+        let ibc = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
+        assert_eq!(ibc.state.demo_buffer.len(), p.agent.demo_size);
+        assert!(matches!(
+            Trainer::new(&p, AgentKind::Ibc, 1, &[]),
+            Err(TrainError::NoDemonstrations { .. })
+        ));
+    }
+}
