@@ -152,6 +152,21 @@ impl Trainer {
         )
     }
 
+    /// Wall times (s) of `timed` gradient updates after `warmup` untimed ones.
+    pub fn time_updates(&mut self, warmup: usize, timed: usize) -> Vec<f64> {
+        let st = &mut self.state;
+        for _ in 0..warmup {
+            self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+        }
+        (0..timed)
+            .map(|_| {
+                let t = Instant::now();
+                self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                t.elapsed().as_secs_f64()
+            })
+            .collect()
+    }
+
     /// Changes hyperparameters between episodes.
     pub fn set_preset(&mut self, preset: Preset) {
         self.agent.cfg = preset.agent.clone();
@@ -194,7 +209,7 @@ impl Trainer {
             st.total_steps += 1;
             // Lines 14-21: UPDATE every `update_every` steps from `update_after` on,
             // as many updates as steps (Spinning Up).
-            if st.total_steps >= cfg.update_after && st.total_steps % cfg.update_every == 0 {
+            if st.total_steps >= cfg.update_after && st.total_steps.is_multiple_of(cfg.update_every) {
                 for _ in 0..cfg.update_every {
                     let u = self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
                     sum.critic_loss += u.critic_loss;

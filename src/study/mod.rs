@@ -1,0 +1,245 @@
+//! The paper's study (sections VI-D to VI-F): every (agent, seed) trained and
+//! evaluated, then the tables and figures.
+
+pub mod plot;
+pub mod report;
+
+use crate::agent::AgentKind;
+use crate::eval::EvalReport;
+use serde::{Deserialize, Serialize};
+
+/// What one (agent, seed) run of the study leaves in its `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub agent: AgentKind,
+    pub seed: u64,
+    /// The preset's name.
+    pub preset: String,
+    pub episodes: usize,
+    /// L-AR per training episode (L_1 .. L_N).
+    pub curve: Vec<f64>,
+    /// Collision per training episode.
+    pub curve_collided: Vec<bool>,
+    /// L_N, the ultimate training score.
+    pub final_l_ar: f64,
+    pub eval: EvalReport,
+    pub train_seconds: f64,
+}
+
+use crate::config::Preset;
+use crate::fsutil;
+use crate::run::RunDir;
+use crate::session::{Event, Session};
+use crate::task::Transition;
+use crate::train::Trainer;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("--shard {0}: expected i/n with 1 <= i <= n")]
+    Shard(String),
+    #[error("{agent} seed {seed}: {message}")]
+    Run { agent: AgentKind, seed: u64, message: String },
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+}
+
+/// One (agent, seed) of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Job {
+    pub agent: AgentKind,
+    pub seed: u64,
+}
+
+impl Job {
+    pub fn dir(&self, out: &Path) -> PathBuf {
+        out.join("runs").join(format!("{}-s{}", self.agent, self.seed))
+    }
+}
+
+/// Parses "i/n" (1-based).
+pub fn parse_shard(text: &str) -> Result<(usize, usize), StudyError> {
+    let bad = || StudyError::Shard(text.to_string());
+    let (i, n) = text.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// Every (agent, seed), seeds 1..=seeds, and the slice `shard = (i, n)` of them.
+pub fn jobs(agents: &[AgentKind], seeds: usize, shard: (usize, usize)) -> Vec<Job> {
+    let all = agents
+        .iter()
+        .flat_map(|&agent| (1..=seeds as u64).map(move |seed| Job { agent, seed }));
+    all.enumerate()
+        .filter(|(k, _)| k % shard.1 == shard.0 - 1)
+        .map(|(_, j)| j)
+        .collect()
+}
+
+/// Progress of the study's jobs, for a client to draw.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    Started { job: Job, done: usize },
+    Episode { job: Job, episode: usize, l_ar: f64 },
+    Evaluating { job: Job },
+    Finished { job: Job, summary: Box<RunSummary> },
+    Skipped { job: Job },
+}
+
+/// Trains (or resumes) and evaluates one job, writing its run directory and summary.
+pub fn run_job(
+    preset: &Preset,
+    job: Job,
+    episodes: usize,
+    out: &Path,
+    demos: &[Transition],
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<RunSummary, StudyError> {
+    let fail = |message: String| StudyError::Run {
+        agent: job.agent,
+        seed: job.seed,
+        message,
+    };
+    let dir = job.dir(out);
+    let summary_path = dir.join("summary.json");
+    if let Ok(text) = std::fs::read_to_string(&summary_path) {
+        if let Ok(s) = serde_json::from_str::<RunSummary>(&text) {
+            if s.episodes == episodes && s.preset == preset.name {
+                progress(Progress::Skipped { job });
+                return Ok(s);
+            }
+        }
+    }
+    let started = Instant::now();
+    let (run, trainer) = if dir.join("checkpoint.bin").exists() {
+        let (run, state, _) = RunDir::resume(&dir).map_err(|e| fail(e.to_string()))?;
+        (run, Trainer::resume(state))
+    } else {
+        let mut trainer = Trainer::new(preset, job.agent, job.seed, demos).map_err(|e| fail(e.to_string()))?;
+        let run = RunDir::create(&dir, trainer.snapshot_state(), episodes).map_err(|e| fail(e.to_string()))?;
+        (run, trainer)
+    };
+    progress(Progress::Started { job, done: trainer.state.episode });
+    let session = Session::start(trainer, episodes, Some(run), 25);
+    let mut failure = None;
+    for event in session.events() {
+        match &event {
+            Event::Episode(e) => progress(Progress::Episode { job, episode: e.episode, l_ar: e.l_ar }),
+            Event::Failed { message, .. } => failure = Some(message.clone()),
+            _ => {}
+        }
+        if event.is_final() {
+            break;
+        }
+    }
+    let policy = session.policy();
+    session.join();
+    if let Some(message) = failure {
+        return Err(fail(message));
+    }
+    progress(Progress::Evaluating { job });
+    let state = crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
+    let eval = crate::eval::evaluate(&policy, preset, preset.train.eval_episodes, job.seed);
+    let summary = RunSummary {
+        agent: job.agent,
+        seed: job.seed,
+        preset: preset.name.clone(),
+        episodes,
+        curve: state.history.iter().map(|e| e.l_ar).collect(),
+        curve_collided: state.history.iter().map(|e| e.collided).collect(),
+        final_l_ar: state.history.last().map_or(f64::NAN, |e| e.l_ar),
+        eval,
+        train_seconds: started.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_vec(&summary).expect("summaries serialise");
+    fsutil::write_atomic(&summary_path, &json).map_err(|e| StudyError::File {
+        path: summary_path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    progress(Progress::Finished { job, summary: Box::new(summary.clone()) });
+    Ok(summary)
+}
+
+/// Runs the jobs on `threads` worker threads; returns every summary (in job order).
+pub fn run_jobs(
+    preset: &Preset,
+    jobs: &[Job],
+    episodes: usize,
+    out: &Path,
+    demos: &[Transition],
+    threads: usize,
+    progress: &(dyn Fn(Progress) + Sync),
+) -> Result<Vec<RunSummary>, StudyError> {
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<Result<RunSummary, StudyError>>>> = Mutex::new(jobs.iter().map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1).min(jobs.len().max(1)) {
+            scope.spawn(|| loop {
+                let k = {
+                    let mut n = next.lock().unwrap_or_else(|p| p.into_inner());
+                    let k = *n;
+                    *n += 1;
+                    k
+                };
+                let Some(&job) = jobs.get(k) else { break };
+                let demos = if job.agent == AgentKind::Ddpg { &[][..] } else { demos };
+                let r = run_job(preset, job, episodes, out, demos, progress);
+                results.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(r);
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_jobs() {
+        let agents = [AgentKind::Ibc, AgentKind::Ddpg];
+        let all = jobs(&agents, 5, (1, 1));
+        assert_eq!(all.len(), 10);
+        let mut merged: Vec<Job> = (1..=3).flat_map(|i| jobs(&agents, 5, (i, 3))).collect();
+        merged.sort_by_key(|j| (j.agent, j.seed));
+        assert_eq!(merged, all);
+        assert_eq!(parse_shard("2/3").unwrap(), (2, 3));
+        for bad in ["0/3", "4/3", "x", "1/0", "1/2/3"] {
+            assert!(parse_shard(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_tiny_study_runs_resumes_and_skips_finished_jobs() {
+        let mut p = Preset::shipped("quick").unwrap();
+        p.dmp.steps = 60;
+        p.agent.update_after = 60;
+        p.train.eval_episodes = 3;
+        let demos = crate::train::random_transitions(&p, 1000, &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2));
+        let out = tempfile::tempdir().unwrap();
+        let js = jobs(&[AgentKind::Ibc, AgentKind::Ddpg], 2, (1, 1));
+        let quiet = |_: Progress| {};
+        let first = run_jobs(&p, &js, 3, out.path(), &demos, 2, &quiet).unwrap();
+        assert_eq!(first.len(), 4);
+        assert!(first.iter().all(|s| s.curve.len() == 3 && s.eval.episodes == 3));
+        let skipped = std::sync::atomic::AtomicUsize::new(0);
+        let count = |e: Progress| {
+            if matches!(e, Progress::Skipped { .. }) {
+                skipped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        };
+        let again = run_jobs(&p, &js, 3, out.path(), &demos, 1, &count).unwrap();
+        assert_eq!(again, first);
+        assert_eq!(skipped.into_inner(), 4);
+    }
+}
