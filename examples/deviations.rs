@@ -39,7 +39,10 @@ fn main() {
             let mut p = paper.clone();
             p.dmp.formulation = form;
             p.dmp.gain_norm = norm;
-            println!("    {form:?} formulation, {norm:?} gain: {:.4} m", sideways_reach(&p, fixed));
+            println!(
+                "    {form:?} formulation, {norm:?} gain: {:.4} m",
+                sideways_reach(&p, fixed)
+            );
         }
     }
 
@@ -48,7 +51,11 @@ fn main() {
         let ep = task::rollout(p, fixed, |_| [0.0; 3]);
         println!(
             "    preset {:<15} L-AR {:.4}, steps {}, final error {:.4} m, collided {}",
-            p.name, ep.l_ar, ep.steps(), ep.final_error, ep.collided
+            p.name,
+            ep.l_ar,
+            ep.steps(),
+            ep.final_error,
+            ep.collided
         );
     }
 

@@ -34,7 +34,8 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 pub fn encode(state: &TrainerState) -> Vec<u8> {
     let json = serde_json::to_vec(state).expect("a trainer state always serialises");
-    let mut out = Vec::with_capacity(json.len() + (state.replay.len() + state.demo_buffer.len()) * 101 + 64);
+    let mut out =
+        Vec::with_capacity(json.len() + (state.replay.len() + state.demo_buffer.len()) * 101 + 64);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
     out.extend_from_slice(&(json.len() as u64).to_le_bytes());
@@ -59,18 +60,24 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
         message,
     };
     if bytes.len() < MAGIC.len() + 4 || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(foreign("it does not start with the checkpoint magic".into()));
+        return Err(foreign(
+            "it does not start with the checkpoint magic".into(),
+        ));
     }
     let version = u32::from_le_bytes(bytes[16..20].try_into().unwrap());
     if version != VERSION {
-        return Err(foreign(format!("format version {version}, this build reads {VERSION}")));
+        return Err(foreign(format!(
+            "format version {version}, this build reads {VERSION}"
+        )));
     }
     if bytes.len() < 36 {
         return Err(corrupt("truncated header".into()));
     }
     let (body, tail) = bytes.split_at(bytes.len() - 8);
     if fnv1a(body) != u64::from_le_bytes(tail.try_into().unwrap()) {
-        return Err(corrupt("checksum mismatch (truncated or damaged file)".into()));
+        return Err(corrupt(
+            "checksum mismatch (truncated or damaged file)".into(),
+        ));
     }
     let json_len = u64::from_le_bytes(body[20..28].try_into().unwrap()) as usize;
     let json = body
@@ -86,7 +93,10 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
         .ok_or_else(|| corrupt("demo buffer header is truncated".into()))?;
     let rest = &rest[8..];
     if count.checked_mul(Transition::BYTES) != Some(rest.len()) {
-        return Err(corrupt(format!("demo buffer claims {count} transitions, file holds {} bytes", rest.len())));
+        return Err(corrupt(format!(
+            "demo buffer claims {count} transitions, file holds {} bytes",
+            rest.len()
+        )));
     }
     let demo_buffer = rest
         .chunks_exact(Transition::BYTES)
@@ -99,7 +109,10 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
         .preset
         .validate(path)
         .map_err(|e| corrupt(format!("preset: {e}")))?;
-    state.nets.validate().map_err(|e| corrupt(format!("networks: {e}")))?;
+    state
+        .nets
+        .validate()
+        .map_err(|e| corrupt(format!("networks: {e}")))?;
     if state.history.len() != state.episode {
         return Err(corrupt(format!(
             "{} events for {} episodes",
@@ -155,7 +168,10 @@ mod tests {
         assert!(state.replay == orig.replay, "replay differs");
         assert!(state.demo_buffer == orig.demo_buffer, "demo buffer differs");
         assert!(state.history == orig.history, "history differs");
-        assert!(state.rng_batch == orig.rng_batch && state.rng_noise == orig.rng_noise, "rng differs");
+        assert!(
+            state.rng_batch == orig.rng_batch && state.rng_noise == orig.rng_noise,
+            "rng differs"
+        );
         assert!(state.preset == orig.preset, "preset differs");
         assert!(state == *orig, "state differs");
         let mut resumed = Trainer::resume(state);
@@ -167,7 +183,10 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(strip(&resumed.state.history), strip(&full));
-        assert_eq!(resumed.snapshot_state().nets, straight.snapshot_state().nets);
+        assert_eq!(
+            resumed.snapshot_state().nets,
+            straight.snapshot_state().nets
+        );
     }
 
     #[test]
@@ -175,16 +194,26 @@ mod tests {
         let p = Preset::shipped("quick").unwrap();
         let mut t = Trainer::new(&p, AgentKind::Demo, 1, &demos(&p)).unwrap();
         let bytes = encode(t.snapshot_state());
-        let err = decode(b"hello world, not a checkpoint", "x.bin").unwrap_err().to_string();
+        let err = decode(b"hello world, not a checkpoint", "x.bin")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("x.bin is not an ibc-dmp checkpoint"), "{err}");
-        let err = decode(&bytes[..bytes.len() / 2], "x.bin").unwrap_err().to_string();
+        let err = decode(&bytes[..bytes.len() / 2], "x.bin")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("corrupt"), "{err}");
         let mut damaged = bytes.clone();
         damaged[100] ^= 0xff;
-        assert!(decode(&damaged, "x.bin").unwrap_err().to_string().contains("checksum"));
+        assert!(decode(&damaged, "x.bin")
+            .unwrap_err()
+            .to_string()
+            .contains("checksum"));
         let mut newer = bytes.clone();
         newer[16] = 9;
-        assert!(decode(&newer, "x.bin").unwrap_err().to_string().contains("version 9"));
+        assert!(decode(&newer, "x.bin")
+            .unwrap_err()
+            .to_string()
+            .contains("version 9"));
         assert!(decode(&[], "x.bin").is_err());
     }
 }

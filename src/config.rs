@@ -7,17 +7,17 @@ use std::path::Path;
 /// The presets shipped in `presets/`, embedded so the binary runs from anywhere.
 pub const SHIPPED: &[(&str, &str)] = &[
     ("paper", include_str!("../presets/paper.toml")),
-    ("reference-code", include_str!("../presets/reference-code.toml")),
+    (
+        "reference-code",
+        include_str!("../presets/reference-code.toml"),
+    ),
     ("quick", include_str!("../presets/quick.toml")),
 ];
 
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
     #[error("cannot read preset {path}: {cause}")]
-    Read {
-        path: String,
-        cause: std::io::Error,
-    },
+    Read { path: String, cause: std::io::Error },
     #[error("preset {path}: {message}")]
     Parse { path: String, message: String },
     #[error("preset {path}: `{key}` = {value}, expected {expected}")]
@@ -278,15 +278,30 @@ impl Preset {
         v.vector("task.fixed_goal", &t.fixed_goal, -10.0, 10.0)?;
         v.vector("task.fixed_obstacle", &t.fixed_obstacle, -10.0, 10.0)?;
         for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
-            v.vector(&format!("{name}.goal_centre"), &dom.goal_centre, -10.0, 10.0)?;
-            v.vector(&format!("{name}.goal_half_range"), &dom.goal_half_range, 0.0, 10.0)?;
+            v.vector(
+                &format!("{name}.goal_centre"),
+                &dom.goal_centre,
+                -10.0,
+                10.0,
+            )?;
+            v.vector(
+                &format!("{name}.goal_half_range"),
+                &dom.goal_half_range,
+                0.0,
+                10.0,
+            )?;
             v.vector(
                 &format!("{name}.obstacle_half_range"),
                 &dom.obstacle_half_range,
                 0.0,
                 10.0,
             )?;
-            v.range(&format!("{name}.obstacle_top"), dom.obstacle_top, -10.0, 10.0)?;
+            v.range(
+                &format!("{name}.obstacle_top"),
+                dom.obstacle_top,
+                -10.0,
+                10.0,
+            )?;
             if let ObstacleAnchor::Fixed(xy) = &dom.obstacle_anchor {
                 v.vector(&format!("{name}.obstacle_anchor.fixed"), xy, -10.0, 10.0)?;
             }
@@ -326,19 +341,33 @@ impl Preset {
             ("agent.critic_hidden", &a.critic_hidden),
         ] {
             if sizes.is_empty() || sizes.iter().any(|&n| n == 0 || n > 4096) {
-                return Err(v.invalid_text(key, &format!("{sizes:?}"), "1 to 4096 units per layer, at least one layer"));
+                return Err(v.invalid_text(
+                    key,
+                    &format!("{sizes:?}"),
+                    "1 to 4096 units per layer, at least one layer",
+                ));
             }
         }
         v.range("agent.gamma", a.gamma, 0.0, 1.0)?;
         v.range("agent.polyak", a.polyak, 0.0, 1.0)?;
         v.range("agent.actor_lr", a.actor_lr, 1e-12, 1.0)?;
         v.range("agent.critic_lr", a.critic_lr, 1e-12, 1.0)?;
-        v.range("agent.action_noise_variance", a.action_noise_variance, 0.0, 1e3)?;
+        v.range(
+            "agent.action_noise_variance",
+            a.action_noise_variance,
+            0.0,
+            1e3,
+        )?;
         v.count("agent.replay_size", a.replay_size, 1, 100_000_000)?;
         v.count("agent.demo_size", a.demo_size, 1, 100_000_000)?;
         v.range("agent.lambda_bc", a.lambda_bc, 0.0, 1e6)?;
         v.count("agent.critic_demo_batch", a.critic_demo_batch, 0, 100_000)?;
-        v.count("agent.critic_replay_batch", a.critic_replay_batch, 1, 100_000)?;
+        v.count(
+            "agent.critic_replay_batch",
+            a.critic_replay_batch,
+            1,
+            100_000,
+        )?;
         v.count("agent.actor_demo_batch", a.actor_demo_batch, 1, 100_000)?;
         v.count("agent.actor_replay_batch", a.actor_replay_batch, 1, 100_000)?;
         v.count("agent.plain_batch", a.plain_batch, 1, 100_000)?;
@@ -401,7 +430,11 @@ impl Validator<'_> {
         if (lo..=hi).contains(&value) {
             Ok(())
         } else {
-            Err(self.invalid_text(key, &value.to_string(), &format!("an integer in [{lo}, {hi}]")))
+            Err(self.invalid_text(
+                key,
+                &value.to_string(),
+                &format!("an integer in [{lo}, {hi}]"),
+            ))
         }
     }
 
@@ -443,7 +476,10 @@ mod tests {
         assert_eq!((p.dmp.tau, p.dmp.omega, p.dmp.dt), (0.25, 6.0, 0.02));
         assert_eq!(p.dmp.steps, 250);
         assert_eq!(p.reward.alpha, [0.001, 10.0, 0.001, 0.001, 1e5]);
-        assert_eq!((p.reward.obstacle_eps0, p.reward.obstacle_eps1), (0.05, 0.045));
+        assert_eq!(
+            (p.reward.obstacle_eps0, p.reward.obstacle_eps1),
+            (0.05, 0.045)
+        );
         assert_eq!((p.reward.ground_eps0, p.reward.ground_eps1), (0.01, 0.05));
         assert_eq!(p.agent.gamma, 0.99);
         assert_eq!(p.agent.polyak, 0.995);
@@ -453,14 +489,20 @@ mod tests {
             (p.agent.critic_demo_batch, p.agent.critic_replay_batch),
             (450, 50)
         );
-        assert_eq!((p.agent.actor_demo_batch, p.agent.actor_replay_batch), (100, 500));
+        assert_eq!(
+            (p.agent.actor_demo_batch, p.agent.actor_replay_batch),
+            (100, 500)
+        );
         assert_eq!(p.agent.lambda_bc, 2.0);
         assert_eq!(p.train.episodes, 500);
     }
 
     #[test]
     fn an_out_of_range_value_names_file_key_value_and_range() {
-        let text = Preset::shipped("paper").unwrap().to_toml().replace("tau = 0.25", "tau = -1.0");
+        let text = Preset::shipped("paper")
+            .unwrap()
+            .to_toml()
+            .replace("tau = 0.25", "tau = -1.0");
         let err = Preset::parse(&text, "mine.toml").unwrap_err().to_string();
         assert!(err.contains("mine.toml"), "{err}");
         assert!(err.contains("dmp.tau"), "{err}");

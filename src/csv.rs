@@ -5,10 +5,7 @@ use std::path::Path;
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
     #[error("cannot read {path}: {cause}")]
-    Read {
-        path: String,
-        cause: std::io::Error,
-    },
+    Read { path: String, cause: std::io::Error },
     #[error("{path} line {line}: {message}")]
     Row {
         path: String,
@@ -37,7 +34,10 @@ pub fn read_table(path: &Path, columns: usize) -> Result<Table, CsvError> {
     })?;
     let text = String::from_utf8(bytes).map_err(|e| CsvError::File {
         path: shown.clone(),
-        message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+        message: format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ),
     })?;
     parse_table(&text, columns, &shown)
 }
@@ -58,27 +58,37 @@ pub fn parse_table(text: &str, columns: usize, path: &str) -> Result<Table, CsvE
         let first_content = table.rows.is_empty() && table.header.is_none();
         if first_content && fields.iter().any(|f| f.parse::<f64>().is_err()) {
             if fields.len() != columns {
-                return Err(row_error(path, line, format!(
-                    "header has {} columns, expected {columns}", fields.len()
-                )));
+                return Err(row_error(
+                    path,
+                    line,
+                    format!("header has {} columns, expected {columns}", fields.len()),
+                ));
             }
             table.header = Some(fields.iter().map(|f| f.to_string()).collect());
             continue;
         }
         if fields.len() != columns {
-            return Err(row_error(path, line, format!(
-                "{} columns, expected {columns}", fields.len()
-            )));
+            return Err(row_error(
+                path,
+                line,
+                format!("{} columns, expected {columns}", fields.len()),
+            ));
         }
         let mut row = Vec::with_capacity(columns);
         for (c, f) in fields.iter().enumerate() {
             let v: f64 = f.parse().map_err(|_| {
-                row_error(path, line, format!("column {} is {:?}, expected a number", c + 1, clip(f)))
+                row_error(
+                    path,
+                    line,
+                    format!("column {} is {:?}, expected a number", c + 1, clip(f)),
+                )
             })?;
             if !v.is_finite() {
-                return Err(row_error(path, line, format!(
-                    "column {} is {f}, expected a finite number", c + 1
-                )));
+                return Err(row_error(
+                    path,
+                    line,
+                    format!("column {} is {f}, expected a finite number", c + 1),
+                ));
             }
             row.push(v);
         }
@@ -116,13 +126,22 @@ mod tests {
 
     #[test]
     fn errors_name_file_line_and_value() {
-        let e = parse_table("1,2,3\n1,x,3\n", 3, "a.csv").unwrap_err().to_string();
+        let e = parse_table("1,2,3\n1,x,3\n", 3, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "a.csv line 2: column 2 is \"x\", expected a number");
-        let e = parse_table("1,2,3\n1,NaN,3\n", 3, "a.csv").unwrap_err().to_string();
+        let e = parse_table("1,2,3\n1,NaN,3\n", 3, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2") && e.contains("finite"), "{e}");
         let e = parse_table("1,2\n", 3, "a.csv").unwrap_err().to_string();
-        assert!(e.contains("line 1") && e.contains("2 columns, expected 3"), "{e}");
-        let e = parse_table("1,2,3\nfx,fy,fz\n", 3, "a.csv").unwrap_err().to_string();
+        assert!(
+            e.contains("line 1") && e.contains("2 columns, expected 3"),
+            "{e}"
+        );
+        let e = parse_table("1,2,3\nfx,fy,fz\n", 3, "a.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2"), "{e}");
     }
 }

@@ -157,7 +157,10 @@ mod tests {
                 for d in 0..3 {
                     let want = goal[d] + spring_damper(c, k, start[d] - goal[d], t);
                     let got = traj[i].x[d];
-                    assert!((got - want).abs() < 2e-5, "{form:?} t={t} d={d}: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() < 2e-5,
+                        "{form:?} t={t} d={d}: {got} vs {want}"
+                    );
                 }
             }
         }
@@ -184,7 +187,11 @@ mod tests {
             let goal = Vec3::new(0.3, 0.35, 0.08);
             let dmp = Dmp::new(&c, Vec3::new(0.0, 0.0, 0.05), goal);
             let last = roll(&dmp, c.steps)[c.steps];
-            assert!((last.x - goal).norm() < 0.01, "{form:?}: {}", (last.x - goal).norm());
+            assert!(
+                (last.x - goal).norm() < 0.01,
+                "{form:?}: {}",
+                (last.x - goal).norm()
+            );
         }
     }
 

@@ -88,7 +88,9 @@ impl Policy {
         }
         let version = value.get("version").and_then(|v| v.as_u64());
         if version != Some(POLICY_VERSION as u64) {
-            return Err(format(format!("version {version:?}, expected {POLICY_VERSION}")));
+            return Err(format(format!(
+                "version {version:?}, expected {POLICY_VERSION}"
+            )));
         }
         let policy: Policy = serde_json::from_value(value).map_err(|e| format(e.to_string()))?;
         policy
@@ -97,7 +99,9 @@ impl Policy {
             .map_err(|e| format(e.to_string()))?;
         let dims = (policy.actor.input_dim(), policy.actor.output_dim());
         if dims != (OBS_DIM, ACT_DIM) {
-            return Err(format(format!("actor maps {dims:?}, expected ({OBS_DIM}, {ACT_DIM})")));
+            return Err(format(format!(
+                "actor maps {dims:?}, expected ({OBS_DIM}, {ACT_DIM})"
+            )));
         }
         if !policy.actor.all_finite() {
             return Err(format("an actor weight is not finite".into()));

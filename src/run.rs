@@ -96,7 +96,11 @@ impl RunDir {
         // Episodes after the checkpoint are replayed exactly, so their log lines go.
         let mut log = Vec::new();
         for e in &state.history {
-            log.extend_from_slice(serde_json::to_string(e).expect("events serialise").as_bytes());
+            log.extend_from_slice(
+                serde_json::to_string(e)
+                    .expect("events serialise")
+                    .as_bytes(),
+            );
             log.push(b'\n');
         }
         let p = path.join("events.jsonl");
@@ -106,7 +110,10 @@ impl RunDir {
 
     fn open_log(path: &Path) -> Result<RunDir, RunError> {
         let log = path.join("events.jsonl");
-        let events = OpenOptions::new().append(true).open(&log).map_err(io(&log))?;
+        let events = OpenOptions::new()
+            .append(true)
+            .open(&log)
+            .map_err(io(&log))?;
         Ok(RunDir {
             path: path.to_path_buf(),
             events,
@@ -130,10 +137,17 @@ impl RunDir {
     /// Writes the checkpoint and the policy beside it.
     pub fn checkpoint(&self, state: &TrainerState) -> Result<(), RunError> {
         checkpoint::save(state, &self.path.join("checkpoint.bin"))?;
-        let policy = Policy::new(state.kind, &state.preset, state.episode, state.nets.actor.clone());
-        policy.save(&self.path.join("policy.json")).map_err(|e| RunError::Invalid {
-            path: self.path.display().to_string(),
-            message: e.to_string(),
-        })
+        let policy = Policy::new(
+            state.kind,
+            &state.preset,
+            state.episode,
+            state.nets.actor.clone(),
+        );
+        policy
+            .save(&self.path.join("policy.json"))
+            .map_err(|e| RunError::Invalid {
+                path: self.path.display().to_string(),
+                message: e.to_string(),
+            })
     }
 }

@@ -39,24 +39,45 @@ pub struct HyperChange {
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum Event {
     Episode(EpisodeEvent),
-    Paused { episode: usize },
-    Resumed { episode: usize },
-    Saved { episode: usize },
-    HyperChanged { episode: usize, change: HyperChange },
+    Paused {
+        episode: usize,
+    },
+    Resumed {
+        episode: usize,
+    },
+    Saved {
+        episode: usize,
+    },
+    HyperChanged {
+        episode: usize,
+        change: HyperChange,
+    },
     /// A command could not be applied; the run goes on unchanged.
-    Rejected { message: String },
+    Rejected {
+        message: String,
+    },
     /// The episode target was reached.
-    Finished { episode: usize },
+    Finished {
+        episode: usize,
+    },
     /// Stopped on request.
-    Stopped { episode: usize },
+    Stopped {
+        episode: usize,
+    },
     /// Training cannot go on (divergence, disk error); the last good checkpoint is kept.
-    Failed { episode: usize, message: String },
+    Failed {
+        episode: usize,
+        message: String,
+    },
 }
 
 impl Event {
     /// The session is over after this event.
     pub fn is_final(&self) -> bool {
-        matches!(self, Event::Finished { .. } | Event::Stopped { .. } | Event::Failed { .. })
+        matches!(
+            self,
+            Event::Finished { .. } | Event::Stopped { .. } | Event::Failed { .. }
+        )
     }
 }
 
@@ -71,7 +92,12 @@ impl Session {
     /// Starts training on a new thread until `episodes` are done. With a run
     /// directory, every episode is logged and a checkpoint written every
     /// `checkpoint_every` episodes and at the end.
-    pub fn start(mut trainer: Trainer, episodes: usize, mut run: Option<RunDir>, checkpoint_every: usize) -> Session {
+    pub fn start(
+        mut trainer: Trainer,
+        episodes: usize,
+        mut run: Option<RunDir>,
+        checkpoint_every: usize,
+    ) -> Session {
         let (command_tx, command_rx) = mpsc::channel::<Command>();
         let (event_tx, event_rx) = mpsc::channel::<Event>();
         let policy = Arc::new(RwLock::new(Arc::new(trainer.policy())));
@@ -83,7 +109,9 @@ impl Session {
             };
             let save = |trainer: &mut Trainer, run: &Option<RunDir>| -> Result<(), String> {
                 match run {
-                    Some(dir) => dir.checkpoint(trainer.snapshot_state()).map_err(|e| e.to_string()),
+                    Some(dir) => dir
+                        .checkpoint(trainer.snapshot_state())
+                        .map_err(|e| e.to_string()),
                     None => Ok(()),
                 }
             };
@@ -159,15 +187,22 @@ impl Session {
                         } else {
                             Ok(())
                         };
-                        *shared.write().unwrap_or_else(|p| p.into_inner()) = Arc::new(trainer.policy());
+                        *shared.write().unwrap_or_else(|p| p.into_inner()) =
+                            Arc::new(trainer.policy());
                         send(Event::Episode(event));
                         if let Err(message) = logged.and(saved) {
-                            send(Event::Failed { episode: episode + 1, message });
+                            send(Event::Failed {
+                                episode: episode + 1,
+                                message,
+                            });
                             return;
                         }
                     }
                     Err(e) => {
-                        send(Event::Failed { episode: episode + 1, message: e.to_string() });
+                        send(Event::Failed {
+                            episode: episode + 1,
+                            message: e.to_string(),
+                        });
                         return;
                     }
                 }
@@ -219,7 +254,8 @@ fn apply(trainer: &Trainer, change: &HyperChange) -> Result<crate::config::Prese
     if let Some(v) = change.action_noise_variance {
         a.action_noise_variance = v;
     }
-    p.validate("hyperparameter change").map_err(|e| e.to_string())?;
+    p.validate("hyperparameter change")
+        .map_err(|e| e.to_string())?;
     Ok(p)
 }
 
@@ -231,7 +267,11 @@ mod tests {
 
     fn trainer() -> Trainer {
         let p = Preset::shipped("quick").unwrap();
-        let demos = crate::train::random_transitions(&p, 2000, &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1));
+        let demos = crate::train::random_transitions(
+            &p,
+            2000,
+            &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1),
+        );
         Trainer::new(&p, AgentKind::Ibc, 3, &demos).unwrap()
     }
 
@@ -259,9 +299,16 @@ mod tests {
             ..Default::default()
         }));
         let events = collect(&s);
-        assert!(matches!(events.last(), Some(Event::Finished { episode: 3 })));
-        assert!(events.iter().any(|e| matches!(e, Event::Rejected { message } if message.contains("lambda_bc"))));
-        assert!(events.iter().any(|e| matches!(e, Event::HyperChanged { .. })));
+        assert!(matches!(
+            events.last(),
+            Some(Event::Finished { episode: 3 })
+        ));
+        assert!(events
+            .iter()
+            .any(|e| matches!(e, Event::Rejected { message } if message.contains("lambda_bc"))));
+        assert!(events
+            .iter()
+            .any(|e| matches!(e, Event::HyperChanged { .. })));
         let episodes: Vec<_> = events
             .iter()
             .filter_map(|e| match e {
@@ -279,8 +326,13 @@ mod tests {
         let s = Session::start(trainer(), 1000, None, 10);
         s.send(Command::Pause);
         let first = s.events().recv().unwrap();
-        let Event::Paused { episode } = first else { panic!("{first:?}") };
-        assert!(s.events().recv_timeout(std::time::Duration::from_millis(200)).is_err());
+        let Event::Paused { episode } = first else {
+            panic!("{first:?}")
+        };
+        assert!(s
+            .events()
+            .recv_timeout(std::time::Duration::from_millis(200))
+            .is_err());
         assert_eq!(s.policy().episode, episode);
         s.send(Command::Resume);
         s.send(Command::Stop);

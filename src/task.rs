@@ -155,9 +155,19 @@ impl Reward {
             smoothness: xdd.norm_squared(),
             goal: (x - self.goal).norm_squared(),
             obstacle: obstacle_distance.map_or(0.0, |d| {
-                eta(d - self.radius, c.obstacle_eps0, c.obstacle_eps1, c.apf_large)
+                eta(
+                    d - self.radius,
+                    c.obstacle_eps0,
+                    c.obstacle_eps1,
+                    c.apf_large,
+                )
             }),
-            ground: eta(x[2] + c.ground_shift, c.ground_eps0, c.ground_eps1, c.apf_large),
+            ground: eta(
+                x[2] + c.ground_shift,
+                c.ground_eps0,
+                c.ground_eps1,
+                c.apf_large,
+            ),
         }
     }
 
@@ -390,7 +400,11 @@ pub fn sample_scene(task: &TaskConfig, domain: &DomainConfig, rng: &mut impl Rng
         ObstacleAnchor::CentreMidpoint => midpoint(domain.goal_centre),
         ObstacleAnchor::Fixed(xy) => *xy,
     };
-    let obstacle = uniform(rng, [xy[0], xy[1], domain.obstacle_top], domain.obstacle_half_range);
+    let obstacle = uniform(
+        rng,
+        [xy[0], xy[1], domain.obstacle_top],
+        domain.obstacle_half_range,
+    );
     Scene {
         start,
         goal,

@@ -88,7 +88,12 @@ pub struct Trainer {
 
 impl Trainer {
     /// Algorithm 1, lines 1-3: fill the buffers, initialise the networks.
-    pub fn new(preset: &Preset, kind: AgentKind, seed: u64, demos: &[Transition]) -> Result<Trainer, TrainError> {
+    pub fn new(
+        preset: &Preset,
+        kind: AgentKind,
+        seed: u64,
+        demos: &[Transition],
+    ) -> Result<Trainer, TrainError> {
         let cfg = &preset.agent;
         let mut rng_init = stream(seed, 0);
         let needs_demos = kind.uses_demo_buffer() || kind.imports_demos();
@@ -103,14 +108,22 @@ impl Trainer {
         match kind {
             AgentKind::Ddpg => {
                 // As many as DIR would import.
-                let count = if demos.is_empty() { cfg.demo_size } else { drawn.len() };
+                let count = if demos.is_empty() {
+                    cfg.demo_size
+                } else {
+                    drawn.len()
+                };
                 for t in random_transitions(preset, count, &mut rng_init) {
                     replay.push(t);
                 }
             }
             _ => replay.import_demos(&drawn),
         }
-        let demo_buffer = if kind.uses_demo_buffer() { drawn } else { Vec::new() };
+        let demo_buffer = if kind.uses_demo_buffer() {
+            drawn
+        } else {
+            Vec::new()
+        };
         // Lines 2-3.
         let nets = Networks::new(cfg, preset.dmp.action_limit, &mut rng_init)?;
         let state = TrainerState {
@@ -156,12 +169,14 @@ impl Trainer {
     pub fn time_updates(&mut self, warmup: usize, timed: usize) -> Vec<f64> {
         let st = &mut self.state;
         for _ in 0..warmup {
-            self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+            self.agent
+                .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
         }
         (0..timed)
             .map(|_| {
                 let t = Instant::now();
-                self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                self.agent
+                    .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
                 t.elapsed().as_secs_f64()
             })
             .collect()
@@ -179,7 +194,8 @@ impl Trainer {
         let st = &mut self.state;
         let p = &st.preset;
         let cfg = &p.agent;
-        let noise = Normal::new(0.0, cfg.action_noise_variance.sqrt()).expect("variance validated >= 0");
+        let noise =
+            Normal::new(0.0, cfg.action_noise_variance.sqrt()).expect("variance validated >= 0");
         let limit = p.dmp.action_limit;
         let started = Instant::now();
         // Line 5: sample x_i, x_b, x_g. Line 6: s_0 = X_0.
@@ -193,7 +209,9 @@ impl Trainer {
             // Line 8: observe s_t. Line 9: a_t = pi(s_t) + eps_t.
             let s = env.observation();
             let pi = self.agent.act(&s);
-            let a: [f64; 3] = std::array::from_fn(|k| (pi[k] + noise.sample(&mut st.rng_noise)).clamp(-limit, limit));
+            let a: [f64; 3] = std::array::from_fn(|k| {
+                (pi[k] + noise.sample(&mut st.rng_noise)).clamp(-limit, limit)
+            });
             // Lines 10-12: DMP update, s'_t, r_t, d_t.
             let step = env.step(a);
             rewards.push(step.reward);
@@ -209,9 +227,12 @@ impl Trainer {
             st.total_steps += 1;
             // Lines 14-21: UPDATE every `update_every` steps from `update_after` on,
             // as many updates as steps (Spinning Up).
-            if st.total_steps >= cfg.update_after && st.total_steps.is_multiple_of(cfg.update_every) {
+            if st.total_steps >= cfg.update_after && st.total_steps.is_multiple_of(cfg.update_every)
+            {
                 for _ in 0..cfg.update_every {
-                    let u = self.agent.update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                    let u = self
+                        .agent
+                        .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
                     sum.critic_loss += u.critic_loss;
                     sum.actor_loss += u.actor_loss;
                     sum.bc_loss += u.bc_loss;
@@ -243,12 +264,23 @@ impl Trainer {
             total_steps: st.total_steps,
         };
         // Divergence guard.
-        let losses = [event.critic_loss, event.actor_loss, event.bc_loss, event.mean_q];
+        let losses = [
+            event.critic_loss,
+            event.actor_loss,
+            event.bc_loss,
+            event.mean_q,
+        ];
         if losses.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(TrainError::Diverged { episode, what: "a loss".into() });
+            return Err(TrainError::Diverged {
+                episode,
+                what: "a loss".into(),
+            });
         }
         if !self.agent.nets.all_finite() {
-            return Err(TrainError::Diverged { episode, what: "a network weight".into() });
+            return Err(TrainError::Diverged {
+                episode,
+                what: "a network weight".into(),
+            });
         }
         st.history.push(event.clone());
         Ok(event)
@@ -313,7 +345,9 @@ mod tests {
         let demos = test_demos(&p, 2000);
         let run = |seed| {
             let mut t = Trainer::new(&p, AgentKind::Ibc, seed, &demos).unwrap();
-            (0..3).map(|_| t.run_episode().unwrap().l_ar).collect::<Vec<_>>()
+            (0..3)
+                .map(|_| t.run_episode().unwrap().l_ar)
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5), run(6));

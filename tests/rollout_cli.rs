@@ -10,7 +10,11 @@ fn ibcdmp() -> Command {
 
 fn json(args: &[&str]) -> Value {
     let out = ibcdmp().args(args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -24,8 +28,18 @@ fn csv(text: &str) -> tempfile::NamedTempFile {
 fn zero_rollout_json_has_every_field() {
     let v = json(&["rollout", "--zero", "--json"]);
     for key in [
-        "preset", "formulation", "steps", "positions", "velocities", "actions", "rewards",
-        "l_ar", "return", "final_error", "collided", "terminated_early",
+        "preset",
+        "formulation",
+        "steps",
+        "positions",
+        "velocities",
+        "actions",
+        "rewards",
+        "l_ar",
+        "return",
+        "final_error",
+        "collided",
+        "terminated_early",
     ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
@@ -36,7 +50,12 @@ fn zero_rollout_json_has_every_field() {
     assert_eq!(v["actions"].as_array().unwrap().len(), n);
     assert_eq!(v["rewards"].as_array().unwrap().len(), n);
     assert_eq!(v["positions"][0], serde_json::json!([0.0, 0.0, 0.05]));
-    let sum: f64 = v["rewards"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).sum();
+    let sum: f64 = v["rewards"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap())
+        .sum();
     assert!((v["l_ar"].as_f64().unwrap() + (1.0 - sum).ln()).abs() < 1e-9);
 }
 
@@ -46,8 +65,14 @@ fn the_first_step_follows_eq_8_by_hand() {
     // xdd0 = tau*Ka*Kb*(g - x0) + 1 * ||g - x0|| * f.
     let actions = csv(&"1,-2,0.5\n".repeat(250));
     let v = json(&[
-        "rollout", "--actions", actions.path().to_str().unwrap(), "--json",
-        "--goal", "0.3,0.4,0.05", "--obstacle", "0.9,0.9,0.16",
+        "rollout",
+        "--actions",
+        actions.path().to_str().unwrap(),
+        "--json",
+        "--goal",
+        "0.3,0.4,0.05",
+        "--obstacle",
+        "0.9,0.9,0.16",
     ]);
     let gain = 0.5;
     let f = [1.0, -2.0, 0.5];
@@ -63,7 +88,12 @@ fn the_first_step_follows_eq_8_by_hand() {
 #[test]
 fn actions_are_clipped_to_the_limit() {
     let actions = csv(&format!("fx,fy,fz\n{}", "9,-9,3\n".repeat(250)));
-    let v = json(&["rollout", "--actions", actions.path().to_str().unwrap(), "--json"]);
+    let v = json(&[
+        "rollout",
+        "--actions",
+        actions.path().to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(v["actions"][0], serde_json::json!([5.0, -5.0, 3.0]));
 }
 
@@ -80,7 +110,13 @@ fn both_formulations_and_the_released_code_reading() {
         .unwrap()
         .replace("formulation = \"reference\"", "formulation = \"paper\"");
     let literal = csv(&text);
-    let v = json(&["rollout", "--zero", "--json", "--preset", literal.path().to_str().unwrap()]);
+    let v = json(&[
+        "rollout",
+        "--zero",
+        "--json",
+        "--preset",
+        literal.path().to_str().unwrap(),
+    ]);
     assert_eq!(v["formulation"], "paper");
     assert!(v["final_error"].as_f64().unwrap() < 0.01);
 }
@@ -97,17 +133,40 @@ fn fails_with(args: &[&str], needle: &str) {
 #[test]
 fn bad_input_is_a_one_line_error_with_exit_code_2() {
     let short = csv("1,2,3\n");
-    fails_with(&["rollout", "--actions", short.path().to_str().unwrap()], "expected at least 250");
+    fails_with(
+        &["rollout", "--actions", short.path().to_str().unwrap()],
+        "expected at least 250",
+    );
     let nan = csv(&format!("{}1,NaN,3\n", "1,2,3\n".repeat(5)));
-    fails_with(&["rollout", "--actions", nan.path().to_str().unwrap()], "line 6");
+    fails_with(
+        &["rollout", "--actions", nan.path().to_str().unwrap()],
+        "line 6",
+    );
     let cols = csv("1,2,3\n1,2,3,4\n");
-    fails_with(&["rollout", "--actions", cols.path().to_str().unwrap()], "line 2: 4 columns, expected 3");
+    fails_with(
+        &["rollout", "--actions", cols.path().to_str().unwrap()],
+        "line 2: 4 columns, expected 3",
+    );
     let junk = csv("1,2,3\n1,abc,3\n");
-    fails_with(&["rollout", "--actions", junk.path().to_str().unwrap()], "\"abc\"");
+    fails_with(
+        &["rollout", "--actions", junk.path().to_str().unwrap()],
+        "\"abc\"",
+    );
     fails_with(&["rollout", "--zero", "--goal", "1,2"], "--goal");
     fails_with(&["rollout", "--zero", "--start", "0,inf,0"], "finite");
-    fails_with(&["rollout", "--zero", "--preset", "/no/such.toml"], "/no/such.toml");
+    fails_with(
+        &["rollout", "--zero", "--preset", "/no/such.toml"],
+        "/no/such.toml",
+    );
     fails_with(&["rollout", "--actions", "/no/such.csv"], "/no/such.csv");
     let bad = csv("name = 3\n");
-    fails_with(&["rollout", "--zero", "--preset", bad.path().to_str().unwrap()], "preset");
+    fails_with(
+        &[
+            "rollout",
+            "--zero",
+            "--preset",
+            bad.path().to_str().unwrap(),
+        ],
+        "preset",
+    );
 }

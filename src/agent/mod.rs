@@ -109,7 +109,11 @@ pub struct Networks {
 
 impl Networks {
     /// Algorithm 1, lines 2-3: random source networks, targets copied from them.
-    pub fn new(cfg: &AgentConfig, action_limit: f64, rng: &mut impl Rng) -> Result<Networks, nn::NnError> {
+    pub fn new(
+        cfg: &AgentConfig,
+        action_limit: f64,
+        rng: &mut impl Rng,
+    ) -> Result<Networks, nn::NnError> {
         let sizes = |input: usize, hidden: &[usize], output: usize| {
             let mut s = vec![input];
             s.extend_from_slice(hidden);
@@ -121,7 +125,11 @@ impl Networks {
             Output::TanhScaled(action_limit as f32),
             rng,
         )?;
-        let critic = Mlp::new(&sizes(OBS_DIM + ACT_DIM, &cfg.critic_hidden, 1), Output::Linear, rng)?;
+        let critic = Mlp::new(
+            &sizes(OBS_DIM + ACT_DIM, &cfg.critic_hidden, 1),
+            Output::Linear,
+            rng,
+        )?;
         Ok(Networks {
             actor_opt: Adam::new(actor.num_params(), cfg.actor_lr as f32),
             critic_opt: Adam::new(critic.num_params(), cfg.critic_lr as f32),
@@ -135,17 +143,33 @@ impl Networks {
     /// Checks that the networks fit the agent's dimensions and are finite.
     pub fn validate(&self) -> Result<(), String> {
         let dims = |m: &Mlp| (m.input_dim(), m.output_dim());
-        if dims(&self.actor) != (OBS_DIM, ACT_DIM) || dims(&self.actor_target) != (OBS_DIM, ACT_DIM) {
-            return Err(format!("actor maps {:?}, expected ({OBS_DIM}, {ACT_DIM})", dims(&self.actor)));
+        if dims(&self.actor) != (OBS_DIM, ACT_DIM) || dims(&self.actor_target) != (OBS_DIM, ACT_DIM)
+        {
+            return Err(format!(
+                "actor maps {:?}, expected ({OBS_DIM}, {ACT_DIM})",
+                dims(&self.actor)
+            ));
         }
-        if dims(&self.critic) != (OBS_DIM + ACT_DIM, 1) || dims(&self.critic_target) != (OBS_DIM + ACT_DIM, 1) {
-            return Err(format!("critic maps {:?}, expected ({}, 1)", dims(&self.critic), OBS_DIM + ACT_DIM));
+        if dims(&self.critic) != (OBS_DIM + ACT_DIM, 1)
+            || dims(&self.critic_target) != (OBS_DIM + ACT_DIM, 1)
+        {
+            return Err(format!(
+                "critic maps {:?}, expected ({}, 1)",
+                dims(&self.critic),
+                OBS_DIM + ACT_DIM
+            ));
         }
-        if self.actor.sizes() != self.actor_target.sizes() || self.critic.sizes() != self.critic_target.sizes() {
+        if self.actor.sizes() != self.actor_target.sizes()
+            || self.critic.sizes() != self.critic_target.sizes()
+        {
             return Err("target networks differ in shape from the source networks".into());
         }
-        self.actor_opt.validate(self.actor.num_params()).map_err(|e| e.to_string())?;
-        self.critic_opt.validate(self.critic.num_params()).map_err(|e| e.to_string())?;
+        self.actor_opt
+            .validate(self.actor.num_params())
+            .map_err(|e| e.to_string())?;
+        self.critic_opt
+            .validate(self.critic.num_params())
+            .map_err(|e| e.to_string())?;
         if !self.all_finite() {
             return Err("a network weight is not finite".into());
         }
@@ -153,9 +177,14 @@ impl Networks {
     }
 
     pub fn all_finite(&self) -> bool {
-        [&self.actor, &self.critic, &self.actor_target, &self.critic_target]
-            .iter()
-            .all(|m| m.all_finite())
+        [
+            &self.actor,
+            &self.critic,
+            &self.actor_target,
+            &self.critic_target,
+        ]
+        .iter()
+        .all(|m| m.all_finite())
     }
 }
 
@@ -219,14 +248,22 @@ impl Agent {
     /// pi_theta(s), deterministic.
     pub fn act(&mut self, obs: &[f64; OBS_DIM]) -> [f64; ACT_DIM] {
         let input: [f32; OBS_DIM] = obs.map(|v| v as f32);
-        let a = self.nets.actor.forward(&input, 1, &mut self.scratch.ws_actor);
+        let a = self
+            .nets
+            .actor
+            .forward(&input, 1, &mut self.scratch.ws_actor);
         [a[0] as f64, a[1] as f64, a[2] as f64]
     }
 
     /// One gradient update of Algorithm 1 (lines 15-20): fresh, independent batches;
     /// the critic step on the refined batch, then the actor step with the critic frozen,
     /// then the targets.
-    pub fn update(&mut self, replay: &ReplayBuffer, demo: &[Transition], rng: &mut impl Rng) -> UpdateStats {
+    pub fn update(
+        &mut self,
+        replay: &ReplayBuffer,
+        demo: &[Transition],
+        rng: &mut impl Rng,
+    ) -> UpdateStats {
         let cfg = &self.cfg;
         let nets = &mut self.nets;
         let s = &mut self.scratch;
@@ -246,12 +283,17 @@ impl Agent {
         let n = b.len;
 
         // Eq. (6) labels: l = r + gamma (1 - d) Q'(s', pi'(s')).
-        let next_action = nets.actor_target.forward(&b.next_obs, n, &mut s.ws_actor_target);
+        let next_action = nets
+            .actor_target
+            .forward(&b.next_obs, n, &mut s.ws_actor_target);
         s.target_in.clear();
         stack(&mut s.target_in, &b.next_obs, next_action);
-        let q_next = nets.critic_target.forward(&s.target_in, n, &mut s.ws_critic_target);
+        let q_next = nets
+            .critic_target
+            .forward(&s.target_in, n, &mut s.ws_critic_target);
         s.label.clear();
-        s.label.extend((0..n).map(|i| b.reward[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
+        s.label
+            .extend((0..n).map(|i| b.reward[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
 
         // Eq. (6) critic loss and its gradient.
         s.critic_in.clear();
@@ -269,8 +311,10 @@ impl Agent {
         mean_q /= n as f64;
         s.critic_grad.clear();
         s.critic_grad.resize(nets.critic.num_params(), 0.0);
-        nets.critic.backward(&s.d_q, &mut s.ws_critic, &mut s.critic_grad);
-        nets.critic_opt.step(nets.critic.params_mut(), &s.critic_grad);
+        nets.critic
+            .backward(&s.d_q, &mut s.ws_critic, &mut s.critic_grad);
+        nets.critic_opt
+            .step(nets.critic.params_mut(), &s.critic_grad);
 
         // Actor batches B_R^pi and B_D^pi.
         let (actor_demo, actor_replay) = if with_demo {
@@ -279,7 +323,8 @@ impl Agent {
             (0, cfg.plain_batch)
         };
         s.actor_replay.clear();
-        s.actor_replay.sample_from(replay.transitions(), actor_replay, rng);
+        s.actor_replay
+            .sample_from(replay.transitions(), actor_replay, rng);
         s.actor_demo.clear();
         s.actor_demo.sample_from(demo, actor_demo, rng);
         let (nr, nd) = (s.actor_replay.len, s.actor_demo.len);
@@ -301,7 +346,8 @@ impl Agent {
 
         // Eq. (13): L_A = -mean_R Q(s, pi(s)) + lambda_BC * L_BC(B_D).
         let lambda = cfg.lambda_bc as f32;
-        let mut actor_loss = -(q_all[..nr].iter().map(|&v| v as f64).sum::<f64>()) / nr.max(1) as f64;
+        let mut actor_loss =
+            -(q_all[..nr].iter().map(|&v| v as f64).sum::<f64>()) / nr.max(1) as f64;
         s.d_q.clear();
         s.d_q.resize(m, 0.0);
         s.d_q[..nr].fill(-1.0 / nr.max(1) as f32);
@@ -334,7 +380,11 @@ impl Agent {
                 AgentKind::Demo | AgentKind::Ddpg => {}
             }
         }
-        let bc_loss = if nd > 0 { lambda as f64 * bc / nd as f64 } else { 0.0 };
+        let bc_loss = if nd > 0 {
+            lambda as f64 * bc / nd as f64
+        } else {
+            0.0
+        };
         actor_loss += bc_loss;
 
         // dL/da through the frozen critic, then into the actor.
@@ -346,7 +396,8 @@ impl Agent {
         }
         s.actor_grad.clear();
         s.actor_grad.resize(nets.actor.num_params(), 0.0);
-        nets.actor.backward(&s.d_action, &mut s.ws_actor, &mut s.actor_grad);
+        nets.actor
+            .backward(&s.d_action, &mut s.ws_actor, &mut s.actor_grad);
         nets.actor_opt.step(nets.actor.params_mut(), &s.actor_grad);
 
         // Eq. (4): Polyak averaging of the targets.
@@ -383,7 +434,11 @@ mod tests {
     fn agent(kind: AgentKind) -> Agent {
         let p = Preset::shipped("quick").unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        Agent::new(kind, Networks::new(&p.agent, 5.0, &mut rng).unwrap(), p.agent)
+        Agent::new(
+            kind,
+            Networks::new(&p.agent, 5.0, &mut rng).unwrap(),
+            p.agent,
+        )
     }
 
     fn q(a: &Agent, s: &[f32; OBS_DIM], act: [f32; 3]) -> f32 {
@@ -450,7 +505,11 @@ mod tests {
             .iter()
             .map(|t| {
                 let (lo, hi) = ([-5.0f32; 3], [5.0f32; 3]);
-                let best = if q(&a, &t.obs, lo) > q(&a, &t.obs, hi) { lo } else { hi };
+                let best = if q(&a, &t.obs, lo) > q(&a, &t.obs, hi) {
+                    lo
+                } else {
+                    hi
+                };
                 Transition { action: best, ..*t }
             })
             .collect();
@@ -478,15 +537,81 @@ mod tests {
     fn targets_follow_by_polyak_averaging() {
         let mut a = agent(AgentKind::Demo);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [1.0, -1.0, 0.5])).collect();
+        let demos: Vec<_> = (0..64)
+            .map(|_| transition(&mut rng, [1.0, -1.0, 0.5]))
+            .collect();
         let mut replay = ReplayBuffer::new(100);
         replay.import_demos(&demos);
         let target_before = a.nets.actor_target.params().to_vec();
         a.update(&replay, &[], &mut rng);
         let rho = a.cfg.polyak as f32;
-        for ((t, b), s) in a.nets.actor_target.params().iter().zip(&target_before).zip(a.nets.actor.params()) {
+        for ((t, b), s) in a
+            .nets
+            .actor_target
+            .params()
+            .iter()
+            .zip(&target_before)
+            .zip(a.nets.actor.params())
+        {
             assert!((t - (rho * b + (1.0 - rho) * s)).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn the_critic_fits_terminal_rewards_and_the_actor_climbs_it() {
+        // Every transition terminal: the critic's label is the reward itself, here
+        // the best at action (1, -1, 0.5); the actor must move towards that action.
+        let mut p = Preset::shipped("quick").unwrap();
+        p.agent.critic_hidden = vec![64, 64];
+        let nets = Networks::new(&p.agent, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let mut a = Agent::new(AgentKind::Demo, nets, p.agent);
+        a.cfg.critic_lr = 3e-3;
+        a.cfg.actor_lr = 1e-3;
+        a.set_learning_rates();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let best = [1.0f32, -1.0, 0.5];
+        let data: Vec<_> = (0..2000)
+            .map(|_| {
+                let action: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-5.0..5.0));
+                let cost: f32 = (0..3).map(|k| (action[k] - best[k]).powi(2)).sum();
+                let t = transition(&mut rng, action);
+                Transition {
+                    obs: [0.0; OBS_DIM],
+                    reward: -cost,
+                    done: true,
+                    ..t
+                }
+            })
+            .collect();
+        let mut replay = ReplayBuffer::new(4000);
+        for t in &data {
+            replay.push(*t);
+        }
+        let initial = (0..3)
+            .map(|k| (a.act(&[0.0; OBS_DIM])[k] - best[k] as f64).powi(2))
+            .sum::<f64>();
+        let first = a.update(&replay, &[], &mut rng);
+        let mut last = first;
+        for _ in 0..4000 {
+            last = a.update(&replay, &[], &mut rng);
+        }
+        assert!(
+            last.critic_loss < 0.05 * first.critic_loss,
+            "{} -> {}",
+            first.critic_loss,
+            last.critic_loss
+        );
+        // The action's true cost falls well below both the initial policy's and a random action's (~28).
+        let cost = |pi: [f64; 3]| {
+            (0..3)
+                .map(|k| (pi[k] - best[k] as f64).powi(2))
+                .sum::<f64>()
+        };
+        let after = cost(a.act(&[0.0; OBS_DIM]));
+        assert!(
+            after < 0.5 && after < 0.5 * initial,
+            "cost {initial} -> {after}"
+        );
     }
 
     #[test]
@@ -494,6 +619,9 @@ mod tests {
         for k in AgentKind::ALL {
             assert_eq!(k.name().parse::<AgentKind>().unwrap(), k);
         }
-        assert!("sac".parse::<AgentKind>().unwrap_err().contains("expected one of"));
+        assert!("sac"
+            .parse::<AgentKind>()
+            .unwrap_err()
+            .contains("expected one of"));
     }
 }

@@ -91,7 +91,9 @@ impl ReplayBuffer {
     /// Reads the binary form; returns the buffer and the bytes after it.
     pub fn read_le(bytes: &[u8]) -> Result<(ReplayBuffer, &[u8]), String> {
         let word = |i: usize| -> Result<usize, String> {
-            let b = bytes.get(8 * i..8 * i + 8).ok_or("replay buffer header is truncated")?;
+            let b = bytes
+                .get(8 * i..8 * i + 8)
+                .ok_or("replay buffer header is truncated")?;
             usize::try_from(u64::from_le_bytes(b.try_into().unwrap())).map_err(|e| e.to_string())
         };
         let (capacity, head, count) = (word(0)?, word(1)?, word(2)?);
@@ -99,16 +101,23 @@ impl ReplayBuffer {
         let body = count
             .checked_mul(record)
             .filter(|&n| n <= bytes.len() - 24)
-            .ok_or_else(|| format!("replay buffer claims {count} transitions, more than the file holds"))?;
+            .ok_or_else(|| {
+                format!("replay buffer claims {count} transitions, more than the file holds")
+            })?;
         let mut rb = ReplayBuffer::new(capacity);
         rb.head = head;
         for (i, chunk) in bytes[24..24 + body].chunks_exact(record).enumerate() {
-            let t = Transition::read_le(&chunk[..Transition::BYTES])
-                .ok_or_else(|| format!("replay transition {i} is not finite or has a bad done flag"))?;
+            let t = Transition::read_le(&chunk[..Transition::BYTES]).ok_or_else(|| {
+                format!("replay transition {i} is not finite or has a bad done flag")
+            })?;
             let demo = match chunk[Transition::BYTES] {
                 0 => false,
                 1 => true,
-                f => return Err(format!("replay transition {i} has demo flag {f}, expected 0 or 1")),
+                f => {
+                    return Err(format!(
+                        "replay transition {i} has demo flag {f}, expected 0 or 1"
+                    ))
+                }
             };
             rb.data.push(t);
             rb.from_demo.push(demo);
@@ -244,8 +253,12 @@ mod tests {
         assert_eq!(b.obs.len(), 50);
         for i in 0..5 {
             let r = b.reward[i];
-            assert!(b.obs[i * OBS_DIM..(i + 1) * OBS_DIM].iter().all(|&v| v == r));
-            assert!(b.action[i * ACT_DIM..(i + 1) * ACT_DIM].iter().all(|&v| v == r));
+            assert!(b.obs[i * OBS_DIM..(i + 1) * OBS_DIM]
+                .iter()
+                .all(|&v| v == r));
+            assert!(b.action[i * ACT_DIM..(i + 1) * ACT_DIM]
+                .iter()
+                .all(|&v| v == r));
         }
     }
 

@@ -1,1 +1,135 @@
-//! Human demonstrations (paper section IV).
+//! Human demonstrations (paper section IV): hand trajectories in, demo buffer out.
+//!
+//! The chain, in the paper's order:
+//! - [`format`]: the documented trajectory format (`data/README.md`) and its
+//!   validating loader; bad trials are skipped with a reason, bad files are errors;
+//! - [`synth`]: synthetic hand trajectories that follow the recording protocol of
+//!   section IV-A (the real recordings cannot be downloaded here);
+//! - [`normalise`]: section IV-B, uniform average speed by time scaling, and Table I;
+//! - [`translate`]: section IV-C, PID action regeneration through the training DMP;
+//! - [`buffer`]: the demo buffer on disk, binary and the authors' 25-column CSV;
+//! - [`bench`]: timing of the whole chain (also `benches/demos.rs`).
+
+pub mod bench;
+pub mod buffer;
+pub mod format;
+pub mod normalise;
+pub mod synth;
+pub mod translate;
+
+pub use bench::{time_chain, ChainTiming};
+pub use buffer::{
+    decode_transitions, encode_transitions, load_transitions, parse_transitions_csv,
+    read_transitions_csv, save_transitions, transitions_csv, write_transitions_csv,
+};
+pub use format::{
+    format_trials, load_trials, load_trials_with_table, parse_trials, trial_table_path,
+    write_trials, SkippedTrial, Trial, TrialSet,
+};
+pub use normalise::{
+    normalise, path_stats, table_one, KinematicSummary, Normalised, PathStats, Summary, TableOne,
+};
+pub use synth::{synthesise, SynthConfig};
+pub use translate::{
+    build, build_with, hand_reference, BuildOptions, BuildReport, DemoBuild, DemoGoal,
+    ErrorSummary, TrialPaths, TrialReport,
+};
+
+use std::path::Path;
+
+/// The shipped synthetic set (written by `ibcdmp demos synth --trials 544 --seed 7`).
+pub const SHIPPED_TRAJECTORIES: &str = include_str!("../../data/demos/synthetic-544.csv");
+/// Its per-trial table of goal and obstacle.
+pub const SHIPPED_TABLE: &str = include_str!("../../data/demos/synthetic-544.trials.csv");
+/// Where the shipped set lives in the source tree (shown in reports).
+pub const SHIPPED_PATH: &str = "data/demos/synthetic-544.csv";
+/// The seed and trial count that reproduce the shipped set.
+pub const SHIPPED_SEED: u64 = 7;
+pub const SHIPPED_TRIALS: usize = 544;
+
+/// The embedded default set: synthetic, labelled so wherever it is shown.
+pub fn shipped_trials() -> Result<TrialSet, DemoError> {
+    parse_trials(
+        SHIPPED_TRAJECTORIES,
+        SHIPPED_PATH,
+        SHIPPED_TABLE,
+        "data/demos/synthetic-544.trials.csv",
+    )
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    // `error`, not `source`: the message carries it, so `{:#}` does not repeat it.
+    #[error("cannot read {path}: {error}")]
+    Read { path: String, error: std::io::Error },
+    #[error("cannot write {path}: {error}")]
+    Write { path: String, error: std::io::Error },
+    #[error("{path}: not UTF-8 text (invalid byte at offset {offset})")]
+    NotText { path: String, offset: usize },
+    #[error("{path} line {line}: {message}")]
+    Line {
+        path: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+    #[error("{source_name}: no valid trials ({skipped} skipped{first})")]
+    NoTrials {
+        source_name: String,
+        skipped: usize,
+        first: String,
+    },
+    #[error(transparent)]
+    Csv(#[from] crate::csv::CsvError),
+}
+
+/// Writes a file atomically: a temporary file in the same directory, fsync, rename.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DemoError> {
+    use std::io::Write;
+    let shown = path.display().to_string();
+    let err = |error| DemoError::Write {
+        path: shown.clone(),
+        error,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| {
+            err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a file name",
+            ))
+        })?
+        .to_string_lossy()
+        .into_owned();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, path)?;
+        // Persist the rename too; not every platform can open a directory.
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(err)
+}
+
+/// At most 40 characters of a bad field, so junk does not flood the terminal.
+pub(crate) fn clip_field(s: &str) -> String {
+    let mut out: String = s.chars().take(40).collect();
+    if s.chars().count() > 40 {
+        out.push('…');
+    }
+    out
+}

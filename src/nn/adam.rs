@@ -139,11 +139,16 @@ impl Adam {
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v);
-        for (((p, &g), m), v) in iter {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-        }
+        super::kernels::wide(
+            #[inline(always)]
+            || {
+                for (((p, &g), m), v) in iter {
+                    *m = b1 * *m + (1.0 - b1) * g;
+                    *v = b2 * *v + (1.0 - b2) * g * g;
+                    *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+                }
+            },
+        );
     }
 }
 

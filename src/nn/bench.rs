@@ -13,17 +13,26 @@ const ACTION_DIM: usize = 3;
 const ACTOR_SIZES: [usize; 5] = [STATE_DIM, 64, 128, 64, ACTION_DIM];
 const CRITIC_SIZES: [usize; 5] = [STATE_DIM + ACTION_DIM, 64, 128, 64, 1];
 
-/// Median wall-clock times of network passes on one thread.
+/// Wall-clock times of network passes on one thread.
 #[derive(Debug, Clone, Copy)]
 pub struct BenchReport {
-    /// Runs each median is taken over.
+    /// Runs each timing is taken over.
     pub runs: usize,
     /// Critic 13-64-128-64-1 forward plus parameter-gradient backward at batch 500.
-    pub critic_forward_backward_500: Duration,
+    pub critic_forward_backward_500: Timing,
     /// Actor 10-64-128-64-3 forward at batch 600.
-    pub actor_forward_600: Duration,
+    pub actor_forward_600: Timing,
     /// A whole DDPG update's passes, Adam steps and Polyak averaging.
-    pub ddpg_update: Duration,
+    pub ddpg_update: Timing,
+}
+
+/// Median and fastest of repeated runs (the fastest shows the machine undisturbed).
+#[derive(Debug, Clone, Copy)]
+pub struct Timing {
+    /// Median run.
+    pub median: Duration,
+    /// Fastest run.
+    pub min: Duration,
 }
 
 /// Multiply-adds of a forward pass through `sizes` for `batch` samples.
@@ -54,7 +63,7 @@ impl fmt::Display for BenchReport {
         let critic_macs = 3 * forward_macs(&CRITIC_SIZES, 500) - 500 * 13 * 64;
         let actor_macs = forward_macs(&ACTOR_SIZES, 600);
         let update_macs = ddpg_update_macs();
-        writeln!(f, "median of {} runs, one thread:", self.runs)?;
+        writeln!(f, "{} runs, one thread (median, fastest):", self.runs)?;
         let rows = [
             (
                 "critic fwd+bwd @500",
@@ -67,17 +76,18 @@ impl fmt::Display for BenchReport {
         for (name, macs, t) in rows {
             writeln!(
                 f,
-                "  {name:<20} {:>9.1} µs  {:>6.1}M MAC  {:>5.1} GFLOP/s",
-                t.as_secs_f64() * 1e6,
+                "  {name:<20} {:>7.1} µs {:>7.1} µs  {:>5.1}M MAC  {:>5.1} GFLOP/s at the median",
+                t.median.as_secs_f64() * 1e6,
+                t.min.as_secs_f64() * 1e6,
                 macs as f64 / 1e6,
-                rate(macs, t)
+                rate(macs, t.median)
             )?;
         }
         Ok(())
     }
 }
 
-fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
+fn time_runs(runs: usize, mut f: impl FnMut()) -> Timing {
     for _ in 0..runs.div_ceil(10).max(3) {
         f();
     }
@@ -89,7 +99,10 @@ fn median_time(runs: usize, mut f: impl FnMut()) -> Duration {
         })
         .collect();
     times.sort_unstable();
-    times[times.len() / 2]
+    Timing {
+        median: times[times.len() / 2],
+        min: times[0],
+    }
 }
 
 fn random_vec(rng: &mut impl Rng, len: usize) -> Vec<f32> {
@@ -139,15 +152,15 @@ pub fn bench_forward_backward(runs: usize) -> BenchReport {
     let mut d_actions = vec![0.0; 600 * ACTION_DIM];
     let d_q_actor = vec![-1.0 / 600.0; 600];
 
-    let critic_forward_backward_500 = median_time(runs, || {
+    let critic_forward_backward_500 = time_runs(runs, || {
         critic.forward(&critic_input, 500, &mut critic_ws);
         critic.backward(&d_q, &mut critic_ws, &mut critic_grads);
     });
-    let actor_forward_600 = median_time(runs, || {
+    let actor_forward_600 = time_runs(runs, || {
         actor.forward(&states[..600 * STATE_DIM], 600, &mut actor_ws);
     });
 
-    let ddpg_update = median_time(runs, || {
+    let ddpg_update = time_runs(runs, || {
         // Critic step: target Q from the target networks, then the critic's own gradient.
         let next_actions = actor_target.forward(&next_states, 500, &mut target_actor_ws);
         concat_rows(&next_states, next_actions, &mut target_input);
@@ -199,7 +212,7 @@ mod tests {
     #[test]
     fn bench_runs() {
         let report = bench_forward_backward(1);
-        assert!(report.ddpg_update > Duration::ZERO);
+        assert!(report.ddpg_update.min > Duration::ZERO);
     }
 
     /// `cargo test --release nn::bench -- --ignored --nocapture`

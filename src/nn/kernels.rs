@@ -13,11 +13,10 @@ pub(super) fn x_wt(x: &[f32], w: &[f32], z: &mut [f32], fan_in: usize) {
     let fan_out = w.len() / fan_in;
     let batch = x.len() / fan_in;
     if fan_out <= NARROW {
-        for (x_row, z_row) in x.chunks_exact(fan_in).zip(z.chunks_exact_mut(fan_out)) {
-            for (z, w_row) in z_row.iter_mut().zip(w.chunks_exact(fan_in)) {
-                *z = dot(x_row, w_row);
-            }
-        }
+        wide(
+            #[inline(always)]
+            || narrow_x_wt(x, w, z, fan_in),
+        );
     } else {
         let wt = MatRef::transposed(w, fan_in);
         gemm(
@@ -37,11 +36,16 @@ pub(super) fn add_gt_x(g: &[f32], x: &[f32], dw: &mut [f32], fan_in: usize) {
     let fan_out = dw.len() / fan_in;
     let batch = x.len() / fan_in;
     if fan_out <= NARROW {
-        for (g_row, x_row) in g.chunks_exact(fan_out).zip(x.chunks_exact(fan_in)) {
-            for (&g, dw_row) in g_row.iter().zip(dw.chunks_exact_mut(fan_in)) {
-                axpy(g, x_row, dw_row);
-            }
-        }
+        wide(
+            #[inline(always)]
+            || {
+                for (g_row, x_row) in g.chunks_exact(fan_out).zip(x.chunks_exact(fan_in)) {
+                    for (&g, dw_row) in g_row.iter().zip(dw.chunks_exact_mut(fan_in)) {
+                        axpy(g, x_row, dw_row);
+                    }
+                }
+            },
+        );
     } else {
         let gt = MatRef::transposed(g, fan_out);
         gemm(
@@ -61,12 +65,17 @@ pub(super) fn g_w(g: &[f32], w: &[f32], dx: &mut [f32], fan_in: usize) {
     let fan_out = w.len() / fan_in;
     let batch = dx.len() / fan_in;
     if fan_out <= NARROW {
-        for (g_row, dx_row) in g.chunks_exact(fan_out).zip(dx.chunks_exact_mut(fan_in)) {
-            dx_row.fill(0.0);
-            for (&g, w_row) in g_row.iter().zip(w.chunks_exact(fan_in)) {
-                axpy(g, w_row, dx_row);
-            }
-        }
+        wide(
+            #[inline(always)]
+            || {
+                for (g_row, dx_row) in g.chunks_exact(fan_out).zip(dx.chunks_exact_mut(fan_in)) {
+                    dx_row.fill(0.0);
+                    for (&g, w_row) in g_row.iter().zip(w.chunks_exact(fan_in)) {
+                        axpy(g, w_row, dx_row);
+                    }
+                }
+            },
+        );
     } else {
         let g = MatRef::row_major(g, fan_out);
         gemm(
@@ -81,7 +90,19 @@ pub(super) fn g_w(g: &[f32], w: &[f32], dx: &mut [f32], fan_in: usize) {
     }
 }
 
+/// [`x_wt`] as one dot product per output; inlined so the dot products vectorise inside [`wide`].
+#[inline(always)]
+fn narrow_x_wt(x: &[f32], w: &[f32], z: &mut [f32], fan_in: usize) {
+    let fan_out = w.len() / fan_in;
+    for (x_row, z_row) in x.chunks_exact(fan_in).zip(z.chunks_exact_mut(fan_out)) {
+        for (z, w_row) in z_row.iter_mut().zip(w.chunks_exact(fan_in)) {
+            *z = dot(x_row, w_row);
+        }
+    }
+}
+
 /// Dot product with eight independent accumulators, so it vectorises without reassociation.
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let (a_chunks, b_chunks) = (a.chunks_exact(8), b.chunks_exact(8));
     let tail: f32 = (a_chunks.remainder().iter())
@@ -98,6 +119,7 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// `y += alpha·x`.
+#[inline(always)]
 fn axpy(alpha: f32, x: &[f32], y: &mut [f32]) {
     for (y, &x) in y.iter_mut().zip(x) {
         *y += alpha * x;
@@ -106,42 +128,89 @@ fn axpy(alpha: f32, x: &[f32], y: &mut [f32]) {
 
 /// Adds `bias` to every row of `z`.
 pub(super) fn add_bias(z: &mut [f32], bias: &[f32]) {
-    for row in z.chunks_exact_mut(bias.len()) {
-        for (v, &b) in row.iter_mut().zip(bias) {
-            *v += b;
-        }
-    }
+    wide(
+        #[inline(always)]
+        || {
+            for row in z.chunks_exact_mut(bias.len()) {
+                for (v, &b) in row.iter_mut().zip(bias) {
+                    *v += b;
+                }
+            }
+        },
+    );
 }
 
 /// Adds `bias` to every row of `z`, then applies ReLU (`max`, no branch).
 pub(super) fn add_bias_relu(z: &mut [f32], bias: &[f32]) {
-    for row in z.chunks_exact_mut(bias.len()) {
-        for (v, &b) in row.iter_mut().zip(bias) {
-            *v = (*v + b).max(0.0);
-        }
-    }
+    wide(
+        #[inline(always)]
+        || {
+            for row in z.chunks_exact_mut(bias.len()) {
+                for (v, &b) in row.iter_mut().zip(bias) {
+                    *v = (*v + b).max(0.0);
+                }
+            }
+        },
+    );
 }
 
 /// dL/dz = dL/da · [a > 0], the mask as 0.0/1.0 without a branch.
 pub(super) fn relu_backward(grad: &mut [f32], activation: &[f32]) {
-    for (g, &a) in grad.iter_mut().zip(activation) {
-        *g *= f32::from(u8::from(a > 0.0));
-    }
+    wide(
+        #[inline(always)]
+        || {
+            for (g, &a) in grad.iter_mut().zip(activation) {
+                *g *= f32::from(u8::from(a > 0.0));
+            }
+        },
+    );
 }
 
 /// `sums[j] += Σ_i g[i][j]` for row-major `g` with `sums.len()` columns.
 pub(super) fn add_column_sums(sums: &mut [f32], g: &[f32]) {
-    for row in g.chunks_exact(sums.len()) {
-        for (s, &v) in sums.iter_mut().zip(row) {
-            *s += v;
-        }
-    }
+    wide(
+        #[inline(always)]
+        || {
+            for row in g.chunks_exact(sums.len()) {
+                for (s, &v) in sums.iter_mut().zip(row) {
+                    *s += v;
+                }
+            }
+        },
+    );
+}
+
+/// `z = scale·tanh(z)` elementwise.
+pub(super) fn scaled_tanh(z: &mut [f32], scale: f32) {
+    wide(
+        #[inline(always)]
+        || {
+            for v in z {
+                *v = scale * tanh(*v);
+            }
+        },
+    );
+}
+
+/// Turns dL/dy into dL/dz for `y = scale·tanh(z)`, given `y`.
+pub(super) fn scaled_tanh_backward(grad: &mut [f32], y: &[f32], scale: f32) {
+    // d(s·tanh z)/dz = s·(1 − tanh²z) = s − y²/s
+    let inv_scale = 1.0 / scale;
+    wide(
+        #[inline(always)]
+        || {
+            for (g, &y) in grad.iter_mut().zip(y) {
+                *g *= scale - y * y * inv_scale;
+            }
+        },
+    );
 }
 
 /// tanh as a [13/6] rational function (Eigen's `generic_fast_tanh_float`), relative error < 4e-7.
 ///
 /// Branch-free, so loops over it vectorise, unlike the libm call.
-pub(super) fn tanh(x: f32) -> f32 {
+#[inline(always)]
+fn tanh(x: f32) -> f32 {
     // Beyond ±7.9 tanh rounds to ±1 in f32; near 0 tanh(x) = x in f32.
     let clamped = x.clamp(-7.905_311, 7.905_311);
     let x2 = clamped * clamped;
@@ -161,6 +230,27 @@ pub(super) fn tanh(x: f32) -> f32 {
     } else {
         r
     }
+}
+
+/// Runs `f` compiled for AVX2 and FMA when the CPU has them, else for the baseline target.
+///
+/// Mark `f` `#[inline(always)]` so its loops are compiled inside the AVX2 copy,
+/// where they vectorise 8 wide instead of SSE2's 4; results are bit-identical
+/// (Rust never fuses multiply-adds by itself).
+#[inline(always)]
+pub(super) fn wide<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features `avx2_fma` is compiled with.
+        return unsafe { avx2_fma(f) };
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn avx2_fma<R>(f: impl FnOnce() -> R) -> R {
+    f()
 }
 
 /// A read-only matrix view: element (i, j) is `data[i·row_stride + j·col_stride]`.
@@ -303,7 +393,7 @@ mod tests {
     }
 
     #[test]
-    fn relu_backward_masks_without_branching_semantics() {
+    fn relu_backward_zeroes_gradient_where_unit_was_off() {
         let mut g = vec![1.0, 2.0, 3.0, 4.0];
         relu_backward(&mut g, &[0.0, 0.5, -0.0, 2.0]);
         assert_eq!(g, [0.0, 2.0, 0.0, 4.0]);

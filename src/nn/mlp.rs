@@ -11,27 +11,21 @@ use super::{kernels, NnError};
 pub enum Output {
     /// `y = z` (critic).
     Linear,
-    /// `y = scale·tanh(z)` (actor with bounded actions).
+    /// `y = scale·tanh(z)` (actor with bounded actions); tanh to a relative 4e-7.
     TanhScaled(f32),
 }
 
 impl Output {
     fn apply(self, z: &mut [f32]) {
         if let Output::TanhScaled(scale) = self {
-            for v in z {
-                *v = scale * kernels::tanh(*v);
-            }
+            kernels::scaled_tanh(z, scale);
         }
     }
 
     /// Turns dL/dy into dL/dz in place, given the outputs `y`.
     fn backward(self, grad: &mut [f32], y: &[f32]) {
         if let Output::TanhScaled(scale) = self {
-            // d(s·tanh z)/dz = s·(1 − tanh²z) = s − y²/s
-            let inv_scale = 1.0 / scale;
-            for (g, &y) in grad.iter_mut().zip(y) {
-                *g *= scale - y * y * inv_scale;
-            }
+            kernels::scaled_tanh_backward(grad, y, scale);
         }
     }
 }
@@ -199,10 +193,12 @@ impl Mlp {
         vec![0.0; self.params.len()]
     }
 
-    /// A workspace sized for batches up to `max_batch`.
+    /// A workspace sized for batches up to `max_batch` (it grows if a larger batch comes).
     pub fn workspace(&self, max_batch: usize) -> Workspace {
         let mut ws = Workspace::default();
         ws.prepare(&self.sizes, max_batch);
+        // Holds no forward pass yet: a backward before one must not run on zeros.
+        ws.batch = 0;
         ws
     }
 
@@ -254,9 +250,10 @@ impl Mlp {
         &ws.acts[last + 1][..batch * self.output_dim()]
     }
 
-    /// Accumulates dL/dparams into `grads` from dL/d(output) of the last `forward` on `ws`.
+    /// Accumulates dL/dparams into `grads` from dL/d(output) of this network's last `forward` on `ws`.
     ///
-    /// `d_output` is `rows × output_dim` for the first `rows ≤ batch` samples of that forward.
+    /// `d_output` is `rows × output_dim` for the first `rows ≤ batch` samples of that
+    /// forward (so a forward of 700 can serve a backward over its first 600).
     ///
     /// # Panics
     /// If `grads` or `d_output` has the wrong length, or `ws` holds no forward of this network.
@@ -303,7 +300,7 @@ impl Mlp {
             self.sizes
         );
         assert!(
-            d_output.len() % out_dim == 0 && d_output.len() / out_dim <= ws.batch,
+            d_output.len().is_multiple_of(out_dim) && d_output.len() / out_dim <= ws.batch,
             "backward: d_output of {} values is not rows × output_dim {out_dim} with rows ≤ batch {}",
             d_output.len(),
             ws.batch
@@ -600,6 +597,16 @@ mod tests {
         let mut grads = a.zero_grads();
         a.backward(&[], &mut ws, &mut grads);
         assert!(grads.iter().all(|&g| g == 0.0));
+    }
+
+    #[test]
+    #[should_panic(expected = "rows ≤ batch 0")]
+    fn backward_before_forward_panics() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let a = Mlp::new(&[3, 5, 2], Output::Linear, &mut rng).unwrap();
+        let mut ws = a.workspace(4);
+        let mut grads = a.zero_grads();
+        a.backward(&[1.0, 1.0], &mut ws, &mut grads);
     }
 
     #[test]

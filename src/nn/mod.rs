@@ -11,7 +11,7 @@ mod kernels;
 mod mlp;
 
 pub use adam::Adam;
-pub use bench::{bench_forward_backward, BenchReport};
+pub use bench::{bench_forward_backward, BenchReport, Timing};
 pub use mlp::{Mlp, Output, Workspace};
 
 /// Errors from building or loading a network or optimiser state.
@@ -61,9 +61,14 @@ pub fn polyak(target: &mut [f32], source: &[f32], rho: f32) {
         source.len()
     );
     let keep = 1.0 - rho;
-    for (t, &s) in target.iter_mut().zip(source) {
-        *t = rho * *t + keep * s;
-    }
+    kernels::wide(
+        #[inline(always)]
+        || {
+            for (t, &s) in target.iter_mut().zip(source) {
+                *t = rho * *t + keep * s;
+            }
+        },
+    );
 }
 
 /// True if every value is finite (no NaN or infinity).

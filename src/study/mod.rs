@@ -41,7 +41,11 @@ pub enum StudyError {
     #[error("--shard {0}: expected i/n with 1 <= i <= n")]
     Shard(String),
     #[error("{agent} seed {seed}: {message}")]
-    Run { agent: AgentKind, seed: u64, message: String },
+    Run {
+        agent: AgentKind,
+        seed: u64,
+        message: String,
+    },
     #[error("{path}: {message}")]
     File { path: String, message: String },
 }
@@ -55,7 +59,8 @@ pub struct Job {
 
 impl Job {
     pub fn dir(&self, out: &Path) -> PathBuf {
-        out.join("runs").join(format!("{}-s{}", self.agent, self.seed))
+        out.join("runs")
+            .join(format!("{}-s{}", self.agent, self.seed))
     }
 }
 
@@ -63,7 +68,10 @@ impl Job {
 pub fn parse_shard(text: &str) -> Result<(usize, usize), StudyError> {
     let bad = || StudyError::Shard(text.to_string());
     let (i, n) = text.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
     if n == 0 || i == 0 || i > n {
         return Err(bad());
     }
@@ -120,16 +128,25 @@ pub fn run_job(
         let (run, state, _) = RunDir::resume(&dir).map_err(|e| fail(e.to_string()))?;
         (run, Trainer::resume(state))
     } else {
-        let mut trainer = Trainer::new(preset, job.agent, job.seed, demos).map_err(|e| fail(e.to_string()))?;
-        let run = RunDir::create(&dir, trainer.snapshot_state(), episodes).map_err(|e| fail(e.to_string()))?;
+        let mut trainer =
+            Trainer::new(preset, job.agent, job.seed, demos).map_err(|e| fail(e.to_string()))?;
+        let run = RunDir::create(&dir, trainer.snapshot_state(), episodes)
+            .map_err(|e| fail(e.to_string()))?;
         (run, trainer)
     };
-    progress(Progress::Started { job, done: trainer.state.episode });
+    progress(Progress::Started {
+        job,
+        done: trainer.state.episode,
+    });
     let session = Session::start(trainer, episodes, Some(run), 25);
     let mut failure = None;
     for event in session.events() {
         match &event {
-            Event::Episode(e) => progress(Progress::Episode { job, episode: e.episode, l_ar: e.l_ar }),
+            Event::Episode(e) => progress(Progress::Episode {
+                job,
+                episode: e.episode,
+                l_ar: e.l_ar,
+            }),
             Event::Failed { message, .. } => failure = Some(message.clone()),
             _ => {}
         }
@@ -143,7 +160,8 @@ pub fn run_job(
         return Err(fail(message));
     }
     progress(Progress::Evaluating { job });
-    let state = crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
+    let state =
+        crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
     let eval = crate::eval::evaluate(&policy, preset, preset.train.eval_episodes, job.seed);
     let summary = RunSummary {
         agent: job.agent,
@@ -161,7 +179,10 @@ pub fn run_job(
         path: summary_path.display().to_string(),
         message: e.to_string(),
     })?;
-    progress(Progress::Finished { job, summary: Box::new(summary.clone()) });
+    progress(Progress::Finished {
+        job,
+        summary: Box::new(summary.clone()),
+    });
     Ok(summary)
 }
 
@@ -176,7 +197,8 @@ pub fn run_jobs(
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Vec<RunSummary>, StudyError> {
     let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<Result<RunSummary, StudyError>>>> = Mutex::new(jobs.iter().map(|_| None).collect());
+    let results: Mutex<Vec<Option<Result<RunSummary, StudyError>>>> =
+        Mutex::new(jobs.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..threads.max(1).min(jobs.len().max(1)) {
             scope.spawn(|| loop {
@@ -187,7 +209,11 @@ pub fn run_jobs(
                     k
                 };
                 let Some(&job) = jobs.get(k) else { break };
-                let demos = if job.agent == AgentKind::Ddpg { &[][..] } else { demos };
+                let demos = if job.agent == AgentKind::Ddpg {
+                    &[][..]
+                } else {
+                    demos
+                };
                 let r = run_job(preset, job, episodes, out, demos, progress);
                 results.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(r);
             });
@@ -225,13 +251,19 @@ mod tests {
         p.dmp.steps = 60;
         p.agent.update_after = 60;
         p.train.eval_episodes = 3;
-        let demos = crate::train::random_transitions(&p, 1000, &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2));
+        let demos = crate::train::random_transitions(
+            &p,
+            1000,
+            &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2),
+        );
         let out = tempfile::tempdir().unwrap();
         let js = jobs(&[AgentKind::Ibc, AgentKind::Ddpg], 2, (1, 1));
         let quiet = |_: Progress| {};
         let first = run_jobs(&p, &js, 3, out.path(), &demos, 2, &quiet).unwrap();
         assert_eq!(first.len(), 4);
-        assert!(first.iter().all(|s| s.curve.len() == 3 && s.eval.episodes == 3));
+        assert!(first
+            .iter()
+            .all(|s| s.curve.len() == 3 && s.eval.episodes == 3));
         let skipped = std::sync::atomic::AtomicUsize::new(0);
         let count = |e: Progress| {
             if matches!(e, Progress::Skipped { .. }) {

@@ -1,0 +1,224 @@
+//! `ibcdmp train` and `ibcdmp eval`: the first clients of a training session.
+
+use super::{demo_transitions, emit, load_policy};
+use anyhow::{bail, Result};
+use ibc_dmp::agent::AgentKind;
+use ibc_dmp::config::Preset;
+use ibc_dmp::eval::{self, EvalReport};
+use ibc_dmp::run::RunDir;
+use ibc_dmp::session::{Event, Session};
+use ibc_dmp::train::Trainer;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Preset file or shipped preset name.
+    #[arg(long, default_value = "presets/paper.toml")]
+    preset: PathBuf,
+    /// ibc, demo, ddpg, ebc or qfilter.
+    #[arg(long, default_value = "ibc")]
+    agent: AgentKind,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Episodes to reach (default: the preset's train.episodes).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Run directory (default runs/<agent>-s<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long, conflicts_with_all = ["agent", "seed", "out", "preset", "demos"])]
+    resume: Option<PathBuf>,
+    /// Demonstration transitions (a buffer from `demos build`, or 25-column CSV);
+    /// default: the shipped synthetic set.
+    #[arg(long)]
+    demos: Option<PathBuf>,
+    /// Write a checkpoint every this many episodes (and at the end).
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
+    /// One JSON event per line on stdout instead of a progress bar.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn train(args: TrainArgs) -> Result<()> {
+    let (dir, trainer, target) = match &args.resume {
+        Some(path) => {
+            let (dir, state, mut info) = RunDir::resume(path)?;
+            if let Some(n) = args.episodes {
+                info.episodes = n;
+                RunDir::write_info(path, &info)?;
+            }
+            let episodes = info.episodes;
+            (dir, Trainer::resume(state), episodes)
+        }
+        None => {
+            let preset = Preset::load(&args.preset)?;
+            let episodes = args.episodes.unwrap_or(preset.train.episodes);
+            let demos = if args.agent == AgentKind::Ddpg {
+                Vec::new()
+            } else {
+                demo_transitions(&preset, args.demos.as_deref())?
+            };
+            let mut trainer = Trainer::new(&preset, args.agent, args.seed, &demos)?;
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("runs/{}-s{}", args.agent, args.seed)));
+            let dir = RunDir::create(&out, trainer.snapshot_state(), episodes)?;
+            (dir, trainer, episodes)
+        }
+    };
+    let path = dir.path.clone();
+    let kind = trainer.state.kind;
+    let done = trainer.state.episode;
+    if !args.json {
+        eprintln!(
+            "training {} (seed {}) on preset `{}` to episode {target} in {}{}",
+            kind.label(),
+            trainer.state.seed,
+            trainer.state.preset.name,
+            path.display(),
+            if done > 0 {
+                format!(", resuming after episode {done}")
+            } else {
+                String::new()
+            }
+        );
+    }
+    let session = Session::start(trainer, target, Some(dir), args.checkpoint_every);
+    let bar = (!args.json && std::io::stderr().is_terminal()).then(|| {
+        let b = ProgressBar::new(target as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40.cyan/blue} {pos}/{len} episodes  {msg}  [{elapsed} < {eta}]",
+            )
+            .expect("valid template"),
+        );
+        b.set_position(done as u64);
+        b
+    });
+    let mut recent: Vec<f64> = Vec::new();
+    let mut outcome = Ok(());
+    for event in session.events() {
+        if args.json {
+            emit(&serde_json::to_string(&event)?);
+        }
+        match &event {
+            Event::Episode(e) => {
+                recent.push(e.l_ar);
+                let window = &recent[recent.len().saturating_sub(10)..];
+                let mean = window.iter().sum::<f64>() / window.len() as f64;
+                if let Some(b) = &bar {
+                    b.set_position(e.episode as u64);
+                    b.set_message(format!(
+                        "L-AR {:.3} (last 10: {mean:.3})  {:.0} updates/s",
+                        e.l_ar, e.updates_per_s
+                    ));
+                } else if !args.json && e.episode % 10 == 0 {
+                    eprintln!(
+                        "episode {:>5}  L-AR {:.3}  last-10 mean {mean:.3}",
+                        e.episode, e.l_ar
+                    );
+                }
+            }
+            Event::Failed { message, .. } => outcome = Err(anyhow::anyhow!("{message}")),
+            _ => {}
+        }
+        if event.is_final() {
+            break;
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    session.join();
+    outcome?;
+    if !args.json {
+        eprintln!(
+            "done: {}/policy.json (evaluate with `ibcdmp eval --policy {}`)",
+            path.display(),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// policy.json, checkpoint.bin, or a run directory.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Preset for the test domain (default: the policy's own).
+    #[arg(long)]
+    preset: Option<PathBuf>,
+    /// Test-domain episodes (default: the preset's train.eval_episodes).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Seed of the test scenes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn evaluate(args: EvalArgs) -> Result<()> {
+    let policy = load_policy(&args.policy)?;
+    let preset = match &args.preset {
+        Some(p) => Preset::load(p)?,
+        None => policy.preset.clone(),
+    };
+    let episodes = args.episodes.unwrap_or(preset.train.eval_episodes);
+    if episodes == 0 {
+        bail!("--episodes 0: expected at least 1");
+    }
+    let report = eval::evaluate(&policy, &preset, episodes, args.seed);
+    if args.json {
+        #[derive(serde::Serialize)]
+        struct Out<'a> {
+            agent: AgentKind,
+            trained_episodes: usize,
+            preset: &'a str,
+            #[serde(flatten)]
+            report: &'a EvalReport,
+        }
+        emit(&serde_json::to_string(&Out {
+            agent: policy.agent,
+            trained_episodes: policy.episode,
+            preset: &preset.name,
+            report: &report,
+        })?);
+    } else {
+        print_eval(&policy.agent, policy.episode, &report, &args.policy);
+    }
+    Ok(())
+}
+
+fn print_eval(agent: &AgentKind, trained: usize, r: &EvalReport, path: &Path) {
+    emit(&format!(
+        "{} ({} training episodes) from {}",
+        agent.label(),
+        trained,
+        path.display()
+    ));
+    emit(&format!(
+        "  test domain, {} episodes: L-AR {:.4} +- {:.4}, collision rate {:.1} %, mean final error {:.4} m",
+        r.episodes,
+        r.l_ar_mean,
+        r.l_ar_std,
+        100.0 * r.collision_rate,
+        r.final_error_mean
+    ));
+    emit(&format!(
+        "  fixed goal: L-AR {:.4}, final error {:.4} m, {}",
+        r.fixed.l_ar,
+        r.fixed.final_error,
+        if r.fixed.collided {
+            "COLLIDED"
+        } else {
+            "no collision"
+        }
+    ));
+}
