@@ -39,13 +39,7 @@ fn checksum(bytes: &[u8]) -> u64 {
 
 /// The 25 values of a transition in column order.
 pub fn row(t: &Transition) -> [f32; COLUMNS] {
-    let mut r = [0.0f32; COLUMNS];
-    r[..OBS_DIM].copy_from_slice(&t.obs);
-    r[OBS_DIM..OBS_DIM + ACT_DIM].copy_from_slice(&t.action);
-    r[OBS_DIM + ACT_DIM] = t.reward;
-    r[OBS_DIM + ACT_DIM + 1..COLUMNS - 1].copy_from_slice(&t.next_obs);
-    r[COLUMNS - 1] = if t.done { 1.0 } else { 0.0 };
-    r
+    t.columns()
 }
 
 /// A transition from 25 values; the error names the offending column (1-based).
@@ -62,18 +56,7 @@ pub fn from_row(r: &[f32; COLUMNS]) -> Result<Transition, String> {
     if done != 0.0 && done != 1.0 {
         return Err(format!("done is {done}, expected 0 or 1"));
     }
-    let mut t = Transition {
-        obs: [0.0; OBS_DIM],
-        action: [0.0; ACT_DIM],
-        reward: r[OBS_DIM + ACT_DIM],
-        next_obs: [0.0; OBS_DIM],
-        done: done == 1.0,
-    };
-    t.obs.copy_from_slice(&r[..OBS_DIM]);
-    t.action.copy_from_slice(&r[OBS_DIM..OBS_DIM + ACT_DIM]);
-    t.next_obs
-        .copy_from_slice(&r[OBS_DIM + ACT_DIM + 1..COLUMNS - 1]);
-    Ok(t)
+    Transition::from_columns(r).ok_or_else(|| "not a transition".to_string())
 }
 
 /// `obs_0..obs_9, act_0..act_2, rew, obs2_0..obs2_9, done`.
@@ -95,9 +78,7 @@ pub fn encode_transitions(transitions: &[Transition]) -> Vec<u8> {
     bytes.extend_from_slice(&(transitions.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&[0u8; 8]);
     for t in transitions {
-        for v in row(t) {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
+        t.write_le(&mut bytes);
     }
     let sum = checksum(&bytes[HEADER..]);
     bytes[24..32].copy_from_slice(&sum.to_le_bytes());
