@@ -6,6 +6,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use cli::emit;
 use ibc_dmp::config::Preset;
+use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
 
 #[derive(Parser, Debug)]
@@ -53,6 +54,9 @@ fn main() {
     }
 }
 
+/// The shipped IBC-DMP policy, trained with the paper's preset.
+const SHIPPED_POLICY: &[u8] = include_bytes!("../data/policies/ibc-paper.json");
+
 /// What `cargo run --release` shows until the terminal UI exists.
 fn overview() -> Result<()> {
     let preset = Preset::shipped("paper")?;
@@ -63,6 +67,13 @@ fn overview() -> Result<()> {
         preset.name
     ));
     cli::rollout::print_summary(&preset, &task::rollout(&preset, scene, |_| [0.0; 3]));
+    let policy = Policy::from_json(SHIPPED_POLICY, "data/policies/ibc-paper.json")?;
+    emit(&format!(
+        "The shipped {} policy ({} training episodes, data/policies/ibc-paper.json):",
+        policy.agent.label(),
+        policy.episode
+    ));
+    cli::rollout::print_summary(&preset, &task::rollout(&preset, scene, policy.controller()));
     emit("\nCommands (ibcdmp <command> --help for flags):");
     for (name, what) in [
         ("rollout", "roll out one episode (--zero, --actions FILE.csv or --policy FILE), --json for the trajectory"),
