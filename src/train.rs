@@ -340,6 +340,35 @@ mod tests {
     }
 
     #[test]
+    fn a_short_run_on_the_quick_preset_raises_l_ar() {
+        let p = Preset::shipped("quick").unwrap();
+        let demos = crate::demo::build(&crate::demo::shipped_trials().unwrap(), &p).transitions;
+        let mut t = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
+        let l: Vec<f64> = (0..16).map(|_| t.run_episode().unwrap().l_ar).collect();
+        let first = l[..3].iter().sum::<f64>() / 3.0;
+        let mut late = l[9..].to_vec();
+        late.sort_by(f64::total_cmp);
+        let median = late[late.len() / 2];
+        assert!(median > first + 1.0, "first {first:.2}, late median {median:.2}: {l:?}");
+    }
+
+    #[test]
+    fn divergence_stops_the_run_with_a_clear_error() {
+        let p = Preset::shipped("quick").unwrap();
+        let mut t = Trainer::new(&p, AgentKind::Demo, 1, &test_demos(&p, 2000)).unwrap();
+        t.run_episode().unwrap();
+        let mut wild = p.clone();
+        wild.agent.critic_lr = 1e30;
+        wild.agent.actor_lr = 1e30;
+        t.set_preset(wild);
+        let err = (0..5).find_map(|_| t.run_episode().err()).expect("diverges");
+        assert!(matches!(err, TrainError::Diverged { .. }), "{err}");
+        assert!(err.to_string().contains("not finite"), "{err}");
+        // The failed episode is not in the history.
+        assert!(t.state.history.len() < t.state.episode);
+    }
+
+    #[test]
     fn same_preset_and_seed_give_identical_runs() {
         let p = Preset::shipped("quick").unwrap();
         let demos = test_demos(&p, 2000);

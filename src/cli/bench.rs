@@ -37,6 +37,8 @@ struct BenchReport {
     env_steps_per_s: f64,
     /// Training episodes (T steps and their updates) per second, IBC-DMP.
     episodes_per_s: f64,
+    /// Median of the demonstration chain for the shipped set: load, Table I, build.
+    demo_chain_ms: f64,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -72,6 +74,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     let episodes_per_s = args.episodes.max(1) as f64 / started.elapsed().as_secs_f64();
 
+    let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
+
     let report = BenchReport {
         preset: preset.name.clone(),
         full_update_ms,
@@ -80,6 +84,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         updates_per_s: 1e3 / full_update_ms,
         env_steps_per_s,
         episodes_per_s,
+        demo_chain_ms: chain.total.median_ms,
     };
     if args.json {
         emit(&serde_json::to_string(&report)?);
