@@ -78,11 +78,10 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), StudyError> {
     Ok((i, n))
 }
 
-/// Every (agent, seed), seeds 1..=seeds, and the slice `shard = (i, n)` of them.
+/// Every (agent, seed), seeds 1..=seeds, seed by seed (so a study cut short has
+/// every agent at the same seeds), and the slice `shard = (i, n)` of them.
 pub fn jobs(agents: &[AgentKind], seeds: usize, shard: (usize, usize)) -> Vec<Job> {
-    let all = agents
-        .iter()
-        .flat_map(|&agent| (1..=seeds as u64).map(move |seed| Job { agent, seed }));
+    let all = (1..=seeds as u64).flat_map(|seed| agents.iter().map(move |&agent| Job { agent, seed }));
     all.enumerate()
         .filter(|(k, _)| k % shard.1 == shard.0 - 1)
         .map(|(_, j)| j)
