@@ -349,7 +349,10 @@ mod tests {
         let mut late = l[9..].to_vec();
         late.sort_by(f64::total_cmp);
         let median = late[late.len() / 2];
-        assert!(median > first + 1.0, "first {first:.2}, late median {median:.2}: {l:?}");
+        assert!(
+            median > first + 1.0,
+            "first {first:.2}, late median {median:.2}: {l:?}"
+        );
     }
 
     #[test]
@@ -361,7 +364,9 @@ mod tests {
         wild.agent.critic_lr = 1e30;
         wild.agent.actor_lr = 1e30;
         t.set_preset(wild);
-        let err = (0..5).find_map(|_| t.run_episode().err()).expect("diverges");
+        let err = (0..5)
+            .find_map(|_| t.run_episode().err())
+            .expect("diverges");
         assert!(matches!(err, TrainError::Diverged { .. }), "{err}");
         assert!(err.to_string().contains("not finite"), "{err}");
         // The failed episode is not in the history.

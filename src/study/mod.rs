@@ -81,7 +81,8 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), StudyError> {
 /// Every (agent, seed), seeds 1..=seeds, seed by seed (so a study cut short has
 /// every agent at the same seeds), and the slice `shard = (i, n)` of them.
 pub fn jobs(agents: &[AgentKind], seeds: usize, shard: (usize, usize)) -> Vec<Job> {
-    let all = (1..=seeds as u64).flat_map(|seed| agents.iter().map(move |&agent| Job { agent, seed }));
+    let all =
+        (1..=seeds as u64).flat_map(|seed| agents.iter().map(move |&agent| Job { agent, seed }));
     all.enumerate()
         .filter(|(k, _)| k % shard.1 == shard.0 - 1)
         .map(|(_, j)| j)
@@ -233,8 +234,11 @@ mod tests {
     #[test]
     fn shards_partition_the_jobs() {
         let agents = [AgentKind::Ibc, AgentKind::Ddpg];
-        let all = jobs(&agents, 5, (1, 1));
+        let mut all = jobs(&agents, 5, (1, 1));
         assert_eq!(all.len(), 10);
+        // Seed by seed: every agent of seed 1 first.
+        assert_eq!((all[0].seed, all[1].seed, all[2].seed), (1, 1, 2));
+        all.sort_by_key(|j| (j.agent, j.seed));
         let mut merged: Vec<Job> = (1..=3).flat_map(|i| jobs(&agents, 5, (i, 3))).collect();
         merged.sort_by_key(|j| (j.agent, j.seed));
         assert_eq!(merged, all);
