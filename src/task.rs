@@ -33,6 +33,17 @@ pub struct Transition {
 }
 
 impl Transition {
+    /// The transition {s, a, r, s', d} of one environment step taken from state `obs`.
+    pub fn from_step(obs: &[f64; OBS_DIM], step: &Step) -> Transition {
+        Transition {
+            obs: obs.map(|v| v as f32),
+            action: step.action.map(|v| v as f32),
+            reward: step.reward as f32,
+            next_obs: step.obs.map(|v| v as f32),
+            done: step.terminal,
+        }
+    }
+
     /// Bytes of the little-endian binary layout: 25 f32 (obs, action, reward, next_obs, done as 0/1).
     pub const BYTES: usize = 4 * (2 * OBS_DIM + ACT_DIM + 2);
 

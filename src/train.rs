@@ -217,13 +217,7 @@ impl Trainer {
             rewards.push(step.reward);
             collided |= step.collided;
             // Line 13: store {s, a, s', r, d}.
-            st.replay.push(Transition {
-                obs: s.map(|v| v as f32),
-                action: step.action.map(|v| v as f32),
-                reward: step.reward as f32,
-                next_obs: step.obs.map(|v| v as f32),
-                done: step.terminal,
-            });
+            st.replay.push(Transition::from_step(&s, &step));
             st.total_steps += 1;
             // Lines 14-21: UPDATE every `update_every` steps from `update_after` on,
             // as many updates as steps (Spinning Up).
@@ -298,13 +292,7 @@ pub fn random_transitions(preset: &Preset, count: usize, rng: &mut impl Rng) -> 
             let s = env.observation();
             let a: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-limit..=limit));
             let step = env.step(a);
-            out.push(Transition {
-                obs: s.map(|v| v as f32),
-                action: step.action.map(|v| v as f32),
-                reward: step.reward as f32,
-                next_obs: step.obs.map(|v| v as f32),
-                done: step.terminal,
-            });
+            out.push(Transition::from_step(&s, &step));
         }
     }
     out
@@ -327,13 +315,7 @@ mod tests {
                 let away = [s[6], s[7], 0.5];
                 let a = away.map(|v| (v * 40.0).clamp(-5.0, 5.0));
                 let step = env.step(a);
-                out.push(Transition {
-                    obs: s.map(|v| v as f32),
-                    action: step.action.map(|v| v as f32),
-                    reward: step.reward as f32,
-                    next_obs: step.obs.map(|v| v as f32),
-                    done: step.terminal,
-                });
+                out.push(Transition::from_step(&s, &step));
             }
         }
         out

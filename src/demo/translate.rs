@@ -12,7 +12,7 @@ use super::format::{distance, SkippedTrial, Trial, TrialSet, MIN_GOAL_DISTANCE};
 use super::normalise::{normalise, Normalised};
 use crate::config::Preset;
 use crate::dmp::Vec3;
-use crate::task::{Env, Scene, Transition, OBS_DIM};
+use crate::task::{Env, Scene, Transition};
 use serde::{Deserialize, Serialize};
 
 /// Which point is the DMP's goal x_g for a demonstration.
@@ -273,13 +273,7 @@ fn translate_trial(
         if step.obs.iter().any(|v| !v.is_finite()) || !step.reward.is_finite() {
             return Err(format!("the DMP state is not finite at step {}", k + 1));
         }
-        transitions.push(Transition {
-            obs: to_f32(&obs),
-            action: step.action.map(|a| a as f32),
-            reward: step.reward as f32,
-            next_obs: to_f32(&step.obs),
-            done: step.terminal,
-        });
+        transitions.push(Transition::from_step(&obs, &step));
         let x = env.state().x;
         dmp.push([x[0], x[1], x[2]]);
         errors.push((x - Vec3::from(hand_x[k + 1])).norm());
@@ -321,10 +315,6 @@ fn translate_trial(
         errors,
         motion_steps,
     })
-}
-
-fn to_f32(v: &[f64; OBS_DIM]) -> [f32; OBS_DIM] {
-    v.map(|x| x as f32)
 }
 
 #[cfg(test)]
