@@ -3,6 +3,7 @@
 
 use ibc_dmp::config::{Formulation, GainNorm, Preset};
 use ibc_dmp::dmp::Vec3;
+use ibc_dmp::eval::mean_std;
 use ibc_dmp::task::{self, Scene};
 use rand::{Rng, SeedableRng};
 
@@ -20,12 +21,6 @@ fn sideways_reach(preset: &Preset, scene: Scene) -> f64 {
             (r - line * r.dot(&line)).norm()
         })
         .fold(0.0, f64::max)
-}
-
-fn mean_std(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let s = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
-    (m, s)
 }
 
 fn main() {
