@@ -172,6 +172,17 @@ pub struct DemoConfig {
     pub k_d: f64,
 }
 
+/// A bound on the critic's TD labels of Eq. (6).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetClip {
+    /// As in the paper: l = r + gamma (1 - d) Q'(s', pi'(s')).
+    #[default]
+    None,
+    /// l = min(0, ...): every reward is <= 0, so no true Q value is above 0.
+    Nonpositive,
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct AgentConfig {
@@ -203,6 +214,9 @@ pub struct AgentConfig {
     pub update_after: usize,
     /// ...every `update_every` steps run `update_every` gradient updates.
     pub update_every: usize,
+    /// Beyond the paper; absent in files written before it existed.
+    #[serde(default)]
+    pub target_clip: TargetClip,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

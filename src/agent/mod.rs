@@ -3,7 +3,7 @@
 
 pub mod replay;
 
-use crate::config::AgentConfig;
+use crate::config::{AgentConfig, TargetClip};
 use crate::nn::{self, Adam, Mlp, Output, Workspace};
 use crate::task::{Transition, ACT_DIM, OBS_DIM};
 use rand::Rng;
@@ -294,6 +294,9 @@ impl Agent {
         s.label.clear();
         s.label
             .extend((0..n).map(|i| b.reward[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
+        if cfg.target_clip == TargetClip::Nonpositive {
+            s.label.iter_mut().for_each(|l| *l = l.min(0.0));
+        }
 
         // Eq. (6) critic loss and its gradient.
         s.critic_in.clear();
@@ -555,6 +558,37 @@ mod tests {
         {
             assert!((t - (rho * b + (1.0 - rho) * s)).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn nonpositive_target_clip_caps_the_labels_at_zero() {
+        // A critic (and its target) that says Q = +50 everywhere, rewards in [-1, 0]:
+        // Eq. (6) labels are near 49, the clipped ones exactly 0.
+        let critic_loss = |clip: TargetClip| {
+            let mut a = agent(AgentKind::Demo);
+            a.cfg.target_clip = clip;
+            for net in [&mut a.nets.critic, &mut a.nets.critic_target] {
+                let n = net.num_params();
+                let p = net.params_mut();
+                p[..n - 1].fill(0.0);
+                p[n - 1] = 50.0;
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [0.0; 3])).collect();
+            let mut replay = ReplayBuffer::new(100);
+            replay.import_demos(&demos);
+            a.update(&replay, &[], &mut rng).critic_loss
+        };
+        let plain = critic_loss(TargetClip::None);
+        let clipped = critic_loss(TargetClip::Nonpositive);
+        assert!(
+            plain < 4.0,
+            "Eq. (6): (50 - (r + 0.99 * 50))^2 <= 2.25, got {plain}"
+        );
+        assert!(
+            (clipped - 2500.0).abs() < 1e-3,
+            "clipped: 50^2, got {clipped}"
+        );
     }
 
     #[test]
