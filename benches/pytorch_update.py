@@ -9,8 +9,11 @@ of both targets under no_grad. Batches are drawn from tensors of the bench's siz
 
     python3 -m venv venv && venv/bin/pip install torch
     venv/bin/python benches/pytorch_update.py --updates 1000 --json
+    ibcdmp bench --pytorch venv/bin/python      # runs this script beside ours
 
 Prints the median, p10 and p90 wall time of one update in milliseconds.
+The defaults are the paper preset's sizes; `ibcdmp bench --pytorch` passes the
+preset's own.
 """
 
 import argparse
@@ -22,6 +25,10 @@ import torch
 from torch import nn
 
 OBS, ACT, LIMIT = 10, 3, 5.0
+
+
+def sizes(text):
+    return [int(v) for v in text.split(",")]
 
 
 def mlp(sizes, out=None):
@@ -36,18 +43,18 @@ def mlp(sizes, out=None):
 
 
 class Actor(nn.Module):
-    def __init__(self):
+    def __init__(self, hidden):
         super().__init__()
-        self.net = mlp([OBS, 64, 128, 64, ACT], nn.Tanh())
+        self.net = mlp([OBS, *hidden, ACT], nn.Tanh())
 
     def forward(self, obs):
         return LIMIT * self.net(obs)
 
 
 class Critic(nn.Module):
-    def __init__(self):
+    def __init__(self, hidden):
         super().__init__()
-        self.net = mlp([OBS + ACT, 64, 128, 64, 1])
+        self.net = mlp([OBS + ACT, *hidden, 1])
 
     def forward(self, obs, act):
         return self.net(torch.cat([obs, act], dim=-1)).squeeze(-1)
@@ -57,18 +64,28 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--updates", type=int, default=1000)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--actor-hidden", type=sizes, default=[64, 128, 64])
+    parser.add_argument("--critic-hidden", type=sizes, default=[64, 128, 64])
+    parser.add_argument(
+        "--batches",
+        type=sizes,
+        default=[450, 50, 100, 500],
+        help="critic demo, critic replay, actor demo, actor replay",
+    )
+    parser.add_argument("--buffer", type=int, default=50_000)
     args = parser.parse_args()
+    critic_demo, critic_replay, actor_demo, actor_replay = args.batches
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
     gamma, polyak, lam = 0.99, 0.995, 2.0
-    replay = torch.randn(50_000, 25)
-    demo = torch.randn(50_000, 25)
+    replay = torch.randn(args.buffer, 25)
+    demo = torch.randn(args.buffer, 25)
     replay[:, 24] = (replay[:, 24] > 1.5).float()
     demo[:, 24] = (demo[:, 24] > 1.5).float()
 
-    actor, critic = Actor(), Critic()
-    actor_targ, critic_targ = Actor(), Critic()
+    actor, critic = Actor(args.actor_hidden), Critic(args.critic_hidden)
+    actor_targ, critic_targ = Actor(args.actor_hidden), Critic(args.critic_hidden)
     actor_targ.load_state_dict(actor.state_dict())
     critic_targ.load_state_dict(critic.state_dict())
     for p in list(actor_targ.parameters()) + list(critic_targ.parameters()):
@@ -81,8 +98,8 @@ def main():
         return rows[:, :10], rows[:, 10:13], rows[:, 13], rows[:, 14:24], rows[:, 24]
 
     def update():
-        # Critic step on B^Q = 450 demo + 50 replay, Eq. (6).
-        parts = [sample(demo, 450), sample(replay, 50)]
+        # Critic step on B^Q (450 demo + 50 replay in the paper), Eq. (6).
+        parts = [sample(demo, critic_demo), sample(replay, critic_replay)]
         o, a, r, o2, d = (torch.cat(cols) for cols in zip(*parts))
         q = critic(o, a)
         with torch.no_grad():
@@ -95,15 +112,15 @@ def main():
         # Actor step, critic frozen: Eq. (13)-(15).
         for p in critic.parameters():
             p.requires_grad = False
-        o_r = sample(replay, 500)[0]
-        o_d, a_d = sample(demo, 100)[:2]
-        # One actor and one critic pass over all 600 rows, as ours does.
+        o_r = sample(replay, actor_replay)[0]
+        o_d, a_d = sample(demo, actor_demo)[:2]
+        # One actor and one critic pass over all rows, as ours does.
         o_all = torch.cat([o_r, o_d])
         q_pi = critic(o_all, actor(o_all))
         with torch.no_grad():
             q_demo = critic(o_d, a_d)
-        ibc = torch.relu(q_demo - q_pi[500:]).mean()
-        actor_loss = -q_pi[:500].mean() + lam * ibc
+        ibc = torch.relu(q_demo - q_pi[actor_replay:]).mean()
+        actor_loss = -q_pi[:actor_replay].mean() + lam * ibc
         actor_opt.zero_grad()
         actor_loss.backward()
         actor_opt.step()

@@ -1,7 +1,7 @@
 //! `ibcdmp bench`: gradient updates, environment steps and episodes per second.
 
 use super::emit;
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::config::Preset;
 use ibc_dmp::task;
@@ -9,7 +9,9 @@ use ibc_dmp::train::{self, Trainer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
@@ -24,6 +26,21 @@ pub struct BenchArgs {
     episodes: usize,
     #[arg(long)]
     json: bool,
+    /// Also time the same update in PyTorch on one thread with this Python
+    /// (one with torch installed), and report the speed-up.
+    #[arg(long, value_name = "PYTHON")]
+    pytorch: Option<PathBuf>,
+}
+
+/// The PyTorch twin of the full update, run by `--pytorch`.
+const PYTORCH_SCRIPT: &str = include_str!("../../benches/pytorch_update.py");
+
+#[derive(Serialize, serde::Deserialize)]
+struct PytorchReport {
+    torch: String,
+    full_update_ms: f64,
+    full_update_ms_p10: f64,
+    full_update_ms_p90: f64,
 }
 
 #[derive(Serialize)]
@@ -39,6 +56,70 @@ struct BenchReport {
     episodes_per_s: f64,
     /// Median of the demonstration chain for the shipped set: load, Table I, build.
     demo_chain_ms: f64,
+    /// With `--pytorch`: the same update in PyTorch, one thread, and ours' speed-up over it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pytorch: Option<PytorchReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    speedup_vs_pytorch: Option<f64>,
+}
+
+/// Runs the embedded PyTorch script with `python` at the preset's sizes.
+fn time_pytorch(python: &Path, preset: &Preset, updates: usize) -> Result<PytorchReport> {
+    let a = &preset.agent;
+    let list = |v: &[usize]| {
+        v.iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let mut child = Command::new(python)
+        .args(["-", "--json", "--updates", &updates.to_string()])
+        .args(["--actor-hidden", &list(&a.actor_hidden)])
+        .args(["--critic-hidden", &list(&a.critic_hidden)])
+        .args([
+            "--batches",
+            &list(&[
+                a.critic_demo_batch,
+                a.critic_replay_batch,
+                a.actor_demo_batch,
+                a.actor_replay_batch,
+            ]),
+        ])
+        .args(["--buffer", &a.demo_size.to_string()])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("--pytorch {}: cannot start it", python.display()))?;
+    // An interpreter that exits without reading closes the pipe: its status and
+    // stderr below say why.
+    let sent = (child.stdin.take().expect("stdin is piped")).write_all(PYTORCH_SCRIPT.as_bytes());
+    if let Err(e) = sent {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            bail!(
+                "--pytorch {}: cannot send it the script: {e}",
+                python.display()
+            );
+        }
+    }
+    let out = child.wait_with_output()?;
+    if !out.status.success() {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        bail!(
+            "--pytorch {}: the PyTorch benchmark failed ({}): {}",
+            python.display(),
+            out.status,
+            stderr.lines().last().unwrap_or("no message")
+        );
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.trim()).with_context(|| {
+        format!(
+            "--pytorch {}: expected one JSON line with full_update_ms, got {:?}",
+            python.display(),
+            stdout.trim()
+        )
+    })
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -53,6 +134,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
 
     let updates = args.updates.max(10);
+    // First, so a bad interpreter fails before the long part.
+    let pytorch = match &args.pytorch {
+        Some(python) => Some(time_pytorch(python, &preset, updates)?),
+        None => None,
+    };
     let mut times = trainer.time_updates(updates / 5 + 1, updates);
     times.sort_by(f64::total_cmp);
     let full_update_ms = percentile(&times, 0.5) * 1e3;
@@ -85,6 +171,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
         env_steps_per_s,
         episodes_per_s,
         demo_chain_ms: chain.total.median_ms,
+        speedup_vs_pytorch: pytorch.as_ref().map(|p| p.full_update_ms / full_update_ms),
+        pytorch,
     };
     if args.json {
         emit(&serde_json::to_string(&report)?);
@@ -108,6 +196,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "training, end to end: {:.2} episodes/s",
             report.episodes_per_s
         ));
+        if let (Some(p), Some(speedup)) = (&report.pytorch, report.speedup_vs_pytorch) {
+            emit(&format!(
+                "PyTorch {} (one thread), same update: median {:.3} ms (p10 {:.3}, p90 {:.3}); ours is {speedup:.2}x faster",
+                p.torch, p.full_update_ms, p.full_update_ms_p10, p.full_update_ms_p90
+            ));
+        }
     }
     Ok(())
 }

@@ -1,0 +1,111 @@
+//! `ibcdmp bench`: the JSON it promises, and the wiring of `--pytorch` to the
+//! PyTorch twin of the update (through a stand-in interpreter, since torch is
+//! not part of the test machine).
+
+use assert_cmd::Command;
+use serde_json::Value;
+use std::os::unix::fs::PermissionsExt;
+
+fn bench(extra: &[&str]) -> std::process::Output {
+    Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args([
+            "bench",
+            "--preset",
+            "quick",
+            "--updates",
+            "20",
+            "--episodes",
+            "1",
+        ])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn json_has_the_promised_rates() {
+    let o = bench(&["--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "full_update_ms",
+        "updates_per_s",
+        "env_steps_per_s",
+        "episodes_per_s",
+    ] {
+        let x = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing: {v}"));
+        assert!(x.is_finite() && x > 0.0, "{key} = {x}");
+    }
+    let ms = v["full_update_ms"].as_f64().unwrap();
+    let per_s = v["updates_per_s"].as_f64().unwrap();
+    assert!((ms * per_s - 1e3).abs() < 1e-6);
+    assert!(v.get("pytorch").is_none());
+}
+
+/// An executable that answers as the PyTorch script does and records what it was given.
+fn stand_in(dir: &std::path::Path, answer: &str) -> std::path::PathBuf {
+    let path = dir.join("python");
+    let script = format!(
+        "#!/bin/sh\necho \"$@\" > '{args}'\ncat > '{stdin}'\n{answer}\n",
+        args = dir.join("args").display(),
+        stdin = dir.join("stdin").display(),
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+#[test]
+fn pytorch_gets_the_script_and_the_presets_sizes_and_gives_the_speedup() {
+    let tmp = tempfile::tempdir().unwrap();
+    let python = stand_in(
+        tmp.path(),
+        r#"echo '{"torch":"stand-in","full_update_ms":80.0,"full_update_ms_p10":70.0,"full_update_ms_p90":90.0}'"#,
+    );
+    let o = bench(&["--json", "--pytorch", python.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pytorch"]["torch"], "stand-in");
+    let ours = v["full_update_ms"].as_f64().unwrap();
+    let speedup = v["speedup_vs_pytorch"].as_f64().unwrap();
+    assert!((speedup - 80.0 / ours).abs() < 1e-9 * speedup);
+
+    // The quick preset's networks and batches (critic 45+5, actor 10+50, 4000 demos).
+    let args = std::fs::read_to_string(tmp.path().join("args")).unwrap();
+    assert_eq!(
+        args.trim(),
+        "- --json --updates 20 --actor-hidden 32,32 --critic-hidden 32,32 --batches 45,5,10,50 --buffer 4000"
+    );
+    let script = std::fs::read_to_string(tmp.path().join("stdin")).unwrap();
+    assert!(script.contains("torch.set_num_threads(1)"));
+}
+
+#[test]
+fn a_bad_interpreter_is_a_one_line_error() {
+    let o = bench(&["--pytorch", "/nonexistent/python"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--pytorch /nonexistent/python: cannot start it"),
+        "{err}"
+    );
+
+    let tmp = tempfile::tempdir().unwrap();
+    let python = stand_in(
+        tmp.path(),
+        "echo 'ModuleNotFoundError: No module named torch' >&2; exit 1",
+    );
+    let o = bench(&["--pytorch", python.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("No module named torch"), "{err}");
+
+    let python = stand_in(tmp.path(), "echo 'not json'");
+    let o = bench(&["--pytorch", python.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("expected one JSON line"), "{err}");
+}
