@@ -12,6 +12,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../presets/reference-code.toml"),
     ),
     ("quick", include_str!("../presets/quick.toml")),
+    (
+        "paper-target-clip",
+        include_str!("../presets/paper-target-clip.toml"),
+    ),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -244,7 +248,7 @@ impl Preset {
         }
     }
 
-    /// The shipped preset of this name (`paper`, `reference-code`, `quick`).
+    /// The shipped preset of this name (`paper`, `reference-code`, `quick`, `paper-target-clip`).
     pub fn shipped(name: &str) -> Result<Preset, PresetError> {
         let text = shipped(Path::new(name)).ok_or_else(|| PresetError::Read {
             path: name.to_string(),
@@ -480,6 +484,18 @@ mod tests {
             let p = Preset::shipped(name).unwrap();
             assert_eq!(&p.name, name);
         }
+    }
+
+    #[test]
+    fn paper_target_clip_is_the_paper_preset_but_for_the_clip() {
+        let paper = Preset::shipped("paper").unwrap();
+        let mut clip = Preset::shipped("paper-target-clip").unwrap();
+        assert_eq!(paper.agent.target_clip, TargetClip::None);
+        assert_eq!(clip.agent.target_clip, TargetClip::Nonpositive);
+        clip.agent.target_clip = TargetClip::None;
+        clip.name = paper.name.clone();
+        clip.description = paper.description.clone();
+        assert_eq!(clip, paper);
     }
 
     #[test]
