@@ -388,3 +388,49 @@ mod tests {
         ));
     }
 }
+
+/// Bit-for-bit regression guard: refactors of the agent, trainer or session must
+/// not change a single weight.
+#[cfg(test)]
+mod golden {
+    use super::*;
+
+    fn fingerprint(kind: AgentKind) -> u64 {
+        let p = Preset::shipped("quick").unwrap();
+        let demos = crate::demo::build(&crate::demo::shipped_trials().unwrap(), &p).transitions;
+        let mut t = Trainer::new(&p, kind, 1, &demos).unwrap();
+        let mut bits: Vec<u64> = Vec::new();
+        for _ in 0..3 {
+            let e = t.run_episode().unwrap();
+            bits.extend(
+                [
+                    e.l_ar,
+                    e.critic_loss.unwrap_or(0.0),
+                    e.mean_q.unwrap_or(0.0),
+                ]
+                .map(f64::to_bits),
+            );
+        }
+        let policy = t.policy();
+        bits.extend(policy.actor.params().iter().map(|v| v.to_bits() as u64));
+        bits.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+            (h ^ b).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    }
+
+    #[test]
+    fn three_quick_episodes_of_every_agent_are_bit_identical_to_the_recorded_ones() {
+        let got: Vec<(AgentKind, u64)> = AgentKind::ALL
+            .iter()
+            .map(|&k| (k, fingerprint(k)))
+            .collect();
+        let want: [(AgentKind, u64); 5] = [
+            (AgentKind::Ibc, 0x34ae2f1c10dfbaad),
+            (AgentKind::Demo, 0x3fef0f003b7c4cf0),
+            (AgentKind::Ddpg, 0xf98d5a7d811a91dd),
+            (AgentKind::Ebc, 0xf7db1800470dcba4),
+            (AgentKind::Qfilter, 0x028fcb2be4e21ca0),
+        ];
+        assert_eq!(got, want);
+    }
+}
