@@ -8,7 +8,8 @@
 use crate::agent::replay::ReplayBuffer;
 use crate::fsutil;
 use crate::task::Transition;
-use crate::train::TrainerState;
+use crate::train::Snapshot;
+use std::borrow::Cow;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 16] = b"IBCDMP-CHECKPNT\n";
@@ -32,7 +33,7 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-pub fn encode(state: &TrainerState) -> Vec<u8> {
+pub fn encode(state: &Snapshot) -> Vec<u8> {
     let json = serde_json::to_vec(state).expect("a trainer state always serialises");
     let mut out =
         Vec::with_capacity(json.len() + (state.replay.len() + state.demo_buffer.len()) * 101 + 64);
@@ -42,7 +43,7 @@ pub fn encode(state: &TrainerState) -> Vec<u8> {
     out.extend_from_slice(&json);
     state.replay.write_le(&mut out);
     out.extend_from_slice(&(state.demo_buffer.len() as u64).to_le_bytes());
-    for t in &state.demo_buffer {
+    for t in state.demo_buffer.iter() {
         t.write_le(&mut out);
     }
     let sum = fnv1a(&out);
@@ -50,7 +51,7 @@ pub fn encode(state: &TrainerState) -> Vec<u8> {
     out
 }
 
-pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError> {
+pub fn decode(bytes: &[u8], path: &str) -> Result<Snapshot<'static>, CheckpointError> {
     let foreign = |message: String| CheckpointError::Foreign {
         path: path.to_string(),
         message,
@@ -83,7 +84,7 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
     let json = body
         .get(28..28usize.saturating_add(json_len))
         .ok_or_else(|| corrupt("state section is truncated".into()))?;
-    let mut state: TrainerState =
+    let mut state: Snapshot =
         serde_json::from_slice(json).map_err(|e| corrupt(format!("state section: {e}")))?;
     let rest = &body[28 + json_len..];
     let (replay, rest) = ReplayBuffer::read_le(rest).map_err(corrupt)?;
@@ -103,8 +104,8 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
         .map(Transition::read_le)
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| corrupt("a demo transition is not finite".into()))?;
-    state.replay = replay;
-    state.demo_buffer = demo_buffer;
+    state.replay = Cow::Owned(replay);
+    state.demo_buffer = Cow::Owned(demo_buffer);
     state
         .preset
         .validate(path)
@@ -123,14 +124,14 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<TrainerState, CheckpointError>
     Ok(state)
 }
 
-pub fn save(state: &TrainerState, path: &Path) -> Result<(), CheckpointError> {
+pub fn save(state: &Snapshot, path: &Path) -> Result<(), CheckpointError> {
     fsutil::write_atomic(path, &encode(state)).map_err(|cause| CheckpointError::Write {
         path: path.display().to_string(),
         cause,
     })
 }
 
-pub fn load(path: &Path) -> Result<TrainerState, CheckpointError> {
+pub fn load(path: &Path) -> Result<Snapshot<'static>, CheckpointError> {
     let shown = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|cause| CheckpointError::Read {
         path: shown.clone(),
@@ -161,9 +162,9 @@ mod tests {
         let mut first = Trainer::new(&p, AgentKind::Ibc, 11, &d).unwrap();
         first.run_episode().unwrap();
         first.run_episode().unwrap();
-        let bytes = encode(first.snapshot_state());
+        let bytes = encode(&first.snapshot());
         let state = decode(&bytes, "mem").unwrap();
-        let orig = first.snapshot_state();
+        let orig = first.snapshot();
         assert!(state.nets == orig.nets, "networks differ");
         assert!(state.replay == orig.replay, "replay differs");
         assert!(state.demo_buffer == orig.demo_buffer, "demo buffer differs");
@@ -173,7 +174,7 @@ mod tests {
             "rng differs"
         );
         assert!(state.preset == orig.preset, "preset differs");
-        assert!(state == *orig, "state differs");
+        assert!(state == orig, "state differs");
         let mut resumed = Trainer::resume(state);
         resumed.run_episode().unwrap();
         resumed.run_episode().unwrap();
@@ -182,18 +183,15 @@ mod tests {
                 .map(|e| (e.l_ar, e.critic_loss, e.actor_loss, e.total_steps))
                 .collect::<Vec<_>>()
         };
-        assert_eq!(strip(&resumed.state.history), strip(&full));
-        assert_eq!(
-            resumed.snapshot_state().nets,
-            straight.snapshot_state().nets
-        );
+        assert_eq!(strip(resumed.history()), strip(&full));
+        assert_eq!(resumed.snapshot().nets, straight.snapshot().nets);
     }
 
     #[test]
     fn foreign_truncated_and_damaged_files_are_clear_errors() {
         let p = Preset::shipped("quick").unwrap();
-        let mut t = Trainer::new(&p, AgentKind::Demo, 1, &demos(&p)).unwrap();
-        let bytes = encode(t.snapshot_state());
+        let t = Trainer::new(&p, AgentKind::Demo, 1, &demos(&p)).unwrap();
+        let bytes = encode(&t.snapshot());
         let err = decode(b"hello world, not a checkpoint", "x.bin")
             .unwrap_err()
             .to_string();

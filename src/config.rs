@@ -234,6 +234,20 @@ pub struct TrainConfig {
     pub seeds: usize,
 }
 
+/// Hyperparameters that may change during a run; absent fields stay as they are.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HyperChange {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lambda_bc: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actor_lr: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critic_lr: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_noise_variance: Option<f64>,
+}
+
 impl Preset {
     /// Loads a preset file, or a shipped preset by name or by its `presets/NAME.toml` path
     /// when no such file exists.
@@ -400,6 +414,26 @@ impl Preset {
     }
 
     /// The preset as TOML text (stored beside runs so they are self-describing).
+    /// This preset with a live change of hyperparameters applied, validated.
+    pub fn with_change(&self, change: &HyperChange) -> Result<Preset, PresetError> {
+        let mut p = self.clone();
+        let a = &mut p.agent;
+        if let Some(v) = change.lambda_bc {
+            a.lambda_bc = v;
+        }
+        if let Some(v) = change.actor_lr {
+            a.actor_lr = v;
+        }
+        if let Some(v) = change.critic_lr {
+            a.critic_lr = v;
+        }
+        if let Some(v) = change.action_noise_variance {
+            a.action_noise_variance = v;
+        }
+        p.validate("hyperparameter change")?;
+        Ok(p)
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a preset always serialises")
     }

@@ -3,6 +3,7 @@
 //! (Zhang, Hong, Soufi Enayati, Najjaran: IBC-DMP).
 
 pub mod agent;
+pub mod app;
 pub mod checkpoint;
 pub mod config;
 pub mod csv;
@@ -10,6 +11,7 @@ pub mod demo;
 pub mod dmp;
 pub mod eval;
 pub mod fsutil;
+pub mod hub;
 pub mod nn;
 pub mod policy;
 pub mod run;

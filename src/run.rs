@@ -3,16 +3,17 @@
 //! ```text
 //! DIR/preset.toml       the preset the run started with
 //! DIR/run.json          agent, seed, episode target
-//! DIR/events.jsonl      one JSON event per episode (the log)
+//! DIR/events.jsonl      the log: one JSON line per episode, and one per change made during the run
 //! DIR/checkpoint.bin    everything to resume (see checkpoint.rs)
 //! DIR/policy.json       the latest actor, small, for probing and evaluation
 //! ```
 
 use crate::agent::AgentKind;
 use crate::checkpoint::{self, CheckpointError};
+use crate::config::HyperChange;
 use crate::fsutil;
 use crate::policy::Policy;
-use crate::train::{EpisodeEvent, TrainerState};
+use crate::train::{EpisodeEvent, Snapshot};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -44,6 +45,47 @@ pub struct RunInfo {
     pub episodes: usize,
 }
 
+/// A change made during a run, logged between the episodes it falls between.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum RunNote {
+    /// Hyperparameters changed after `episode` episodes.
+    HyperChanged { episode: usize, change: HyperChange },
+}
+
+impl RunNote {
+    /// Episodes completed when the note was made.
+    pub fn episode(&self) -> usize {
+        match self {
+            RunNote::HyperChanged { episode, .. } => *episode,
+        }
+    }
+}
+
+/// One line of events.jsonl.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum LogLine {
+    Note(RunNote),
+    Episode(EpisodeEvent),
+}
+
+impl LogLine {
+    /// A note has an `event` tag; an episode line has none.
+    pub fn parse(line: &[u8]) -> Result<LogLine, serde_json::Error> {
+        let value: serde_json::Value = serde_json::from_slice(line)?;
+        if value.get("event").is_some() {
+            Ok(LogLine::Note(serde_json::from_value(value)?))
+        } else {
+            Ok(LogLine::Episode(serde_json::from_value(value)?))
+        }
+    }
+}
+
+fn json_line(line: &LogLine) -> String {
+    serde_json::to_string(line).expect("log lines serialise") + "\n"
+}
+
 pub struct RunDir {
     pub path: PathBuf,
     events: File,
@@ -51,7 +93,7 @@ pub struct RunDir {
 
 impl RunDir {
     /// Starts a new run directory (it may exist but must not hold a checkpoint).
-    pub fn create(path: &Path, state: &TrainerState, episodes: usize) -> Result<RunDir, RunError> {
+    pub fn create(path: &Path, state: &Snapshot, episodes: usize) -> Result<RunDir, RunError> {
         std::fs::create_dir_all(path).map_err(io(path))?;
         let ckpt = path.join("checkpoint.bin");
         if ckpt.exists() {
@@ -76,7 +118,7 @@ impl RunDir {
     }
 
     /// Opens a run to resume: its checkpoint, and the log cut back to the checkpoint's episode.
-    pub fn resume(path: &Path) -> Result<(RunDir, TrainerState, RunInfo), RunError> {
+    pub fn resume(path: &Path) -> Result<(RunDir, Snapshot<'static>, RunInfo), RunError> {
         let info_path = path.join("run.json");
         let text = std::fs::read_to_string(&info_path).map_err(io(&info_path))?;
         let info: RunInfo = serde_json::from_str(&text).map_err(|e| RunError::Invalid {
@@ -93,18 +135,28 @@ impl RunDir {
                 ),
             });
         }
-        // Episodes after the checkpoint are replayed exactly, so their log lines go.
-        let mut log = Vec::new();
-        for e in &state.history {
-            log.extend_from_slice(
-                serde_json::to_string(e)
-                    .expect("events serialise")
-                    .as_bytes(),
-            );
-            log.push(b'\n');
-        }
+        // Episodes after the checkpoint are replayed exactly, so their log lines go;
+        // notes up to the checkpoint stay, each after the episode it followed.
         let p = path.join("events.jsonl");
-        fsutil::write_atomic(&p, &log).map_err(io(&p))?;
+        let old = std::fs::read_to_string(&p).unwrap_or_default();
+        let notes: Vec<RunNote> = old
+            .lines()
+            .filter_map(|l| match LogLine::parse(l.as_bytes()) {
+                Ok(LogLine::Note(n)) => Some(n),
+                _ => None,
+            })
+            .filter(|n| n.episode() <= state.episode)
+            .collect();
+        let mut log = String::new();
+        for episode in 0..=state.episode {
+            if let Some(e) = episode.checked_sub(1).and_then(|i| state.history.get(i)) {
+                log += &json_line(&LogLine::Episode(e.clone()));
+            }
+            for n in notes.iter().filter(|n| n.episode() == episode) {
+                log += &json_line(&LogLine::Note(n.clone()));
+            }
+        }
+        fsutil::write_atomic(&p, log.as_bytes()).map_err(io(&p))?;
         Ok((RunDir::open_log(path)?, state, info))
     }
 
@@ -126,16 +178,17 @@ impl RunDir {
         fsutil::write_atomic(&p, &json).map_err(io(&p))
     }
 
-    /// Appends one event line to the log.
-    pub fn log(&mut self, event: &EpisodeEvent) -> Result<(), RunError> {
-        let line = serde_json::to_string(event).expect("events serialise");
+    /// Appends one line to the log.
+    pub fn log(&mut self, line: &LogLine) -> Result<(), RunError> {
         let p = self.path.join("events.jsonl");
-        writeln!(self.events, "{line}").map_err(io(&p))?;
+        self.events
+            .write_all(json_line(line).as_bytes())
+            .map_err(io(&p))?;
         self.events.flush().map_err(io(&p))
     }
 
     /// Writes the checkpoint and the policy beside it.
-    pub fn checkpoint(&self, state: &TrainerState) -> Result<(), RunError> {
+    pub fn checkpoint(&self, state: &Snapshot) -> Result<(), RunError> {
         checkpoint::save(state, &self.path.join("checkpoint.bin"))?;
         let policy = Policy::new(
             state.kind,

@@ -1,12 +1,14 @@
 //! A live training session: the trainer on its own thread, driven by commands,
-//! publishing one event per episode and a snapshot of the current policy.
-//! The CLI, the terminal UI and the browser view are thin clients of it.
+//! publishing its events through a hub (any number of subscribers) and a snapshot
+//! of the current policy. The CLI, the console and the browser view are its clients.
 
+use crate::config::HyperChange;
+use crate::hub::{Hub, Subscriber};
 use crate::policy::Policy;
-use crate::run::RunDir;
-use crate::train::{EpisodeEvent, Trainer};
+use crate::run::{LogLine, RunDir, RunError, RunNote};
+use crate::train::{EpisodeEvent, TrainError, Trainer};
 use serde::{Deserialize, Serialize};
-use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
+use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, RwLock};
 use std::thread::JoinHandle;
 
@@ -22,16 +24,6 @@ pub enum Command {
     Save,
     /// Change hyperparameters from the next episode on.
     Set(HyperChange),
-}
-
-/// Hyperparameters that may change during a run; absent fields stay as they are.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HyperChange {
-    pub lambda_bc: Option<f64>,
-    pub actor_lr: Option<f64>,
-    pub critic_lr: Option<f64>,
-    pub action_noise_variance: Option<f64>,
 }
 
 /// What a session reports.
@@ -81,9 +73,167 @@ impl Event {
     }
 }
 
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+/// What the worker does after a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Flow {
+    Continue,
+    End,
+}
+
+/// The training thread's state: the trainer, where it logs, and who listens.
+struct Worker {
+    trainer: Trainer,
+    target: usize,
+    run: Option<RunDir>,
+    checkpoint_every: usize,
+    paused: bool,
+    events: Hub<Event>,
+    policy: Arc<RwLock<Arc<Policy>>>,
+}
+
+impl Worker {
+    fn episode(&self) -> usize {
+        self.trainer.episode()
+    }
+
+    fn save(&self) -> Result<(), RunError> {
+        match &self.run {
+            Some(dir) => dir.checkpoint(&self.trainer.snapshot()),
+            None => Ok(()),
+        }
+    }
+
+    fn publish(&self, event: Event) {
+        self.events.publish(event);
+    }
+
+    /// Applies one command and reports it.
+    fn handle(&mut self, command: Command) -> Flow {
+        let episode = self.episode();
+        match command {
+            Command::Pause => {
+                self.paused = true;
+                self.publish(Event::Paused { episode });
+            }
+            Command::Resume => {
+                self.paused = false;
+                self.publish(Event::Resumed { episode });
+            }
+            Command::Save => match self.save() {
+                Ok(()) => self.publish(Event::Saved { episode }),
+                Err(e) => self.publish(Event::Rejected {
+                    message: e.to_string(),
+                }),
+            },
+            Command::Set(change) => match self.change(&change) {
+                Ok(()) => self.publish(Event::HyperChanged { episode, change }),
+                Err(message) => self.publish(Event::Rejected { message }),
+            },
+            Command::Stop => {
+                match self.save() {
+                    Ok(()) => self.publish(Event::Stopped { episode }),
+                    Err(e) => self.publish(Event::Failed {
+                        episode,
+                        message: e.to_string(),
+                    }),
+                }
+                return Flow::End;
+            }
+        }
+        Flow::Continue
+    }
+
+    /// A validated change of hyperparameters, logged, and checkpointed so that a
+    /// resumed run has it too.
+    fn change(&mut self, change: &HyperChange) -> Result<(), String> {
+        let preset = self
+            .trainer
+            .preset()
+            .with_change(change)
+            .map_err(|e| e.to_string())?;
+        self.trainer.set_preset(preset);
+        if let Some(dir) = self.run.as_mut() {
+            let note = RunNote::HyperChanged {
+                episode: self.trainer.episode(),
+                change: change.clone(),
+            };
+            dir.log(&LogLine::Note(note)).map_err(|e| e.to_string())?;
+        }
+        self.save().map_err(|e| e.to_string())
+    }
+
+    /// One episode, logged; or the end of the run once the target is reached.
+    fn step(&mut self) -> Result<Event, SessionError> {
+        if self.episode() >= self.target {
+            self.save()?;
+            return Ok(Event::Finished {
+                episode: self.episode(),
+            });
+        }
+        let event = self.trainer.run_episode()?;
+        *self.policy.write().unwrap_or_else(|p| p.into_inner()) = Arc::new(self.trainer.policy());
+        if let Some(dir) = self.run.as_mut() {
+            dir.log(&LogLine::Episode(event.clone()))?;
+        }
+        if event.episode % self.checkpoint_every.max(1) == 0 {
+            self.save()?;
+        }
+        Ok(Event::Episode(event))
+    }
+
+    /// Commands first (all that wait, or the next one while paused), then an episode.
+    fn run(mut self, commands: Receiver<Command>) {
+        loop {
+            let command = if self.paused {
+                match commands.recv() {
+                    Ok(c) => Some(c),
+                    Err(_) => {
+                        // Every client is gone while paused: keep what there is.
+                        let _ = self.save();
+                        break;
+                    }
+                }
+            } else {
+                commands.try_recv().ok()
+            };
+            if let Some(c) = command {
+                if self.handle(c) == Flow::End {
+                    break;
+                }
+                continue;
+            }
+            match self.step() {
+                Ok(event) => {
+                    let last = event.is_final();
+                    self.publish(event);
+                    if last {
+                        break;
+                    }
+                }
+                Err(e) => {
+                    self.publish(Event::Failed {
+                        episode: self.episode() + 1,
+                        message: e.to_string(),
+                    });
+                    break;
+                }
+            }
+        }
+        self.events.close();
+    }
+}
+
 pub struct Session {
     commands: Sender<Command>,
-    events: Receiver<Event>,
+    events: Hub<Event>,
     policy: Arc<RwLock<Arc<Policy>>>,
     handle: Option<JoinHandle<()>>,
 }
@@ -93,124 +243,27 @@ impl Session {
     /// directory, every episode is logged and a checkpoint written every
     /// `checkpoint_every` episodes and at the end.
     pub fn start(
-        mut trainer: Trainer,
+        trainer: Trainer,
         episodes: usize,
-        mut run: Option<RunDir>,
+        run: Option<RunDir>,
         checkpoint_every: usize,
     ) -> Session {
-        let (command_tx, command_rx) = mpsc::channel::<Command>();
-        let (event_tx, event_rx) = mpsc::channel::<Event>();
+        let (commands, command_rx) = mpsc::channel::<Command>();
+        let events = Hub::new();
         let policy = Arc::new(RwLock::new(Arc::new(trainer.policy())));
-        let shared = Arc::clone(&policy);
-        let handle = std::thread::spawn(move || {
-            // A client that went away does not stop training; its events are dropped.
-            let send = |e: Event| {
-                let _ = event_tx.send(e);
-            };
-            let save = |trainer: &mut Trainer, run: &Option<RunDir>| -> Result<(), String> {
-                match run {
-                    Some(dir) => dir
-                        .checkpoint(trainer.snapshot_state())
-                        .map_err(|e| e.to_string()),
-                    None => Ok(()),
-                }
-            };
-            let mut paused = false;
-            loop {
-                let episode = trainer.state.episode;
-                let command = if paused {
-                    command_rx.recv().ok()
-                } else {
-                    match command_rx.try_recv() {
-                        Ok(c) => Some(c),
-                        Err(TryRecvError::Empty) => None,
-                        Err(TryRecvError::Disconnected) => None,
-                    }
-                };
-                match command {
-                    Some(Command::Pause) => {
-                        paused = true;
-                        send(Event::Paused { episode });
-                        continue;
-                    }
-                    Some(Command::Resume) => {
-                        paused = false;
-                        send(Event::Resumed { episode });
-                        continue;
-                    }
-                    Some(Command::Save) => {
-                        match save(&mut trainer, &run) {
-                            Ok(()) => send(Event::Saved { episode }),
-                            Err(message) => send(Event::Rejected { message }),
-                        }
-                        continue;
-                    }
-                    Some(Command::Set(change)) => {
-                        match apply(&trainer, &change) {
-                            Ok(preset) => {
-                                trainer.set_preset(preset);
-                                send(Event::HyperChanged { episode, change });
-                            }
-                            Err(message) => send(Event::Rejected { message }),
-                        }
-                        continue;
-                    }
-                    Some(Command::Stop) => {
-                        match save(&mut trainer, &run) {
-                            Ok(()) => send(Event::Stopped { episode }),
-                            Err(message) => send(Event::Failed { episode, message }),
-                        }
-                        return;
-                    }
-                    None if paused => {
-                        // Every client is gone while paused: keep what there is.
-                        let _ = save(&mut trainer, &run);
-                        return;
-                    }
-                    None => {}
-                }
-                if episode >= episodes {
-                    match save(&mut trainer, &run) {
-                        Ok(()) => send(Event::Finished { episode }),
-                        Err(message) => send(Event::Failed { episode, message }),
-                    }
-                    return;
-                }
-                match trainer.run_episode() {
-                    Ok(event) => {
-                        let logged = match run.as_mut() {
-                            Some(dir) => dir.log(&event).map_err(|e| e.to_string()),
-                            None => Ok(()),
-                        };
-                        let saved = if event.episode % checkpoint_every.max(1) == 0 {
-                            save(&mut trainer, &run)
-                        } else {
-                            Ok(())
-                        };
-                        *shared.write().unwrap_or_else(|p| p.into_inner()) =
-                            Arc::new(trainer.policy());
-                        send(Event::Episode(event));
-                        if let Err(message) = logged.and(saved) {
-                            send(Event::Failed {
-                                episode: episode + 1,
-                                message,
-                            });
-                            return;
-                        }
-                    }
-                    Err(e) => {
-                        send(Event::Failed {
-                            episode: episode + 1,
-                            message: e.to_string(),
-                        });
-                        return;
-                    }
-                }
-            }
-        });
+        let worker = Worker {
+            trainer,
+            target: episodes,
+            run,
+            checkpoint_every,
+            paused: false,
+            events: events.clone(),
+            policy: Arc::clone(&policy),
+        };
+        let handle = std::thread::spawn(move || worker.run(command_rx));
         Session {
-            commands: command_tx,
-            events: event_rx,
+            commands,
+            events,
             policy,
             handle: Some(handle),
         }
@@ -221,8 +274,9 @@ impl Session {
         let _ = self.commands.send(command);
     }
 
-    pub fn events(&self) -> &Receiver<Event> {
-        &self.events
+    /// Every event of the session, from its first; iterating waits for the next.
+    pub fn subscribe(&self) -> Subscriber<Event> {
+        self.events.subscribe_from_start()
     }
 
     /// The current policy, for probing while training goes on.
@@ -236,27 +290,6 @@ impl Session {
             let _ = h.join();
         }
     }
-}
-
-/// The preset with a change applied, validated.
-fn apply(trainer: &Trainer, change: &HyperChange) -> Result<crate::config::Preset, String> {
-    let mut p = trainer.state.preset.clone();
-    let a = &mut p.agent;
-    if let Some(v) = change.lambda_bc {
-        a.lambda_bc = v;
-    }
-    if let Some(v) = change.actor_lr {
-        a.actor_lr = v;
-    }
-    if let Some(v) = change.critic_lr {
-        a.critic_lr = v;
-    }
-    if let Some(v) = change.action_noise_variance {
-        a.action_noise_variance = v;
-    }
-    p.validate("hyperparameter change")
-        .map_err(|e| e.to_string())?;
-    Ok(p)
 }
 
 #[cfg(test)]
@@ -276,15 +309,7 @@ mod tests {
     }
 
     fn collect(s: &Session) -> Vec<Event> {
-        let mut out = vec![];
-        while let Ok(e) = s.events().recv() {
-            let last = e.is_final();
-            out.push(e);
-            if last {
-                break;
-            }
-        }
-        out
+        s.subscribe().collect()
     }
 
     #[test]
@@ -324,20 +349,52 @@ mod tests {
     #[test]
     fn pause_holds_training_until_resume_and_stop_ends_it() {
         let s = Session::start(trainer(), 1000, None, 10);
+        let mut events = s.subscribe();
         s.send(Command::Pause);
-        let first = s.events().recv().unwrap();
-        let Event::Paused { episode } = first else {
-            panic!("{first:?}")
+        // Episodes may run before the pause arrives; none after it.
+        let episode = loop {
+            match events.recv() {
+                Some(Event::Paused { episode }) => break episode,
+                Some(Event::Episode(_)) => continue,
+                other => panic!("{other:?}"),
+            }
         };
-        assert!(s
-            .events()
-            .recv_timeout(std::time::Duration::from_millis(200))
-            .is_err());
+        // Commands are taken in order while paused: a save answers before any episode.
+        s.send(Command::Save);
+        assert_eq!(events.recv(), Some(Event::Saved { episode }));
         assert_eq!(s.policy().episode, episode);
         s.send(Command::Resume);
+        assert_eq!(events.recv(), Some(Event::Resumed { episode }));
         s.send(Command::Stop);
-        let events = collect(&s);
-        assert!(matches!(events.last(), Some(Event::Stopped { .. })));
+        let rest: Vec<Event> = events.collect();
+        assert!(
+            matches!(rest.last(), Some(Event::Stopped { .. })),
+            "{rest:?}"
+        );
         s.join();
+    }
+
+    #[test]
+    fn a_hyperparameter_change_is_logged_and_survives_a_resume() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        let t = trainer();
+        let run = RunDir::create(&dir, &t.snapshot(), 2).unwrap();
+        let s = Session::start(t, 2, Some(run), 10);
+        s.send(Command::Set(HyperChange {
+            lambda_bc: Some(0.5),
+            ..Default::default()
+        }));
+        assert!(matches!(
+            collect(&s).last(),
+            Some(Event::Finished { episode: 2 })
+        ));
+        s.join();
+        let log = || std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+        let before = log();
+        assert!(before.contains(r#""event":"hyper_changed""#), "{before}");
+        let (_, state, _) = RunDir::resume(&dir).unwrap();
+        assert_eq!(state.preset.agent.lambda_bc, 0.5);
+        assert_eq!(log(), before);
     }
 }

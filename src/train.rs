@@ -10,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
@@ -47,25 +48,27 @@ pub struct EpisodeEvent {
     pub total_steps: usize,
 }
 
-/// Everything a run needs to continue exactly where it stopped.
+/// Everything a run needs to continue exactly where it stopped: what a checkpoint
+/// holds. Built on demand from the trainer (borrowed), or read back (owned).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainerState {
-    pub preset: Preset,
+pub struct Snapshot<'a> {
+    pub preset: Cow<'a, Preset>,
     pub kind: AgentKind,
     pub seed: u64,
     /// Episodes completed.
     pub episode: usize,
     pub total_steps: usize,
-    pub nets: Networks,
+    pub nets: Cow<'a, Networks>,
+    /// Stored beside the JSON, in binary (checkpoint.rs).
     #[serde(skip)]
-    pub replay: ReplayBuffer,
+    pub replay: Cow<'a, ReplayBuffer>,
     #[serde(skip)]
-    pub demo_buffer: Vec<Transition>,
-    pub rng_scene: ChaCha8Rng,
-    pub rng_noise: ChaCha8Rng,
-    pub rng_batch: ChaCha8Rng,
+    pub demo_buffer: Cow<'a, [Transition]>,
+    pub rng_scene: Cow<'a, ChaCha8Rng>,
+    pub rng_noise: Cow<'a, ChaCha8Rng>,
+    pub rng_batch: Cow<'a, ChaCha8Rng>,
     /// The events so far (the L-AR curve).
-    pub history: Vec<EpisodeEvent>,
+    pub history: Cow<'a, [EpisodeEvent]>,
 }
 
 impl Default for ReplayBuffer {
@@ -81,9 +84,20 @@ fn stream(seed: u64, id: u64) -> ChaCha8Rng {
     rng
 }
 
+/// A training run in memory. The agent owns the networks, the trainer the
+/// buffers, the random streams and the one preset.
 pub struct Trainer {
-    pub state: TrainerState,
+    preset: Preset,
+    seed: u64,
+    episode: usize,
+    total_steps: usize,
     agent: Agent,
+    replay: ReplayBuffer,
+    demo_buffer: Vec<Transition>,
+    rng_scene: ChaCha8Rng,
+    rng_noise: ChaCha8Rng,
+    rng_batch: ChaCha8Rng,
+    history: Vec<EpisodeEvent>,
 }
 
 impl Trainer {
@@ -126,80 +140,125 @@ impl Trainer {
         };
         // Lines 2-3.
         let nets = Networks::new(cfg, preset.dmp.action_limit, &mut rng_init)?;
-        let state = TrainerState {
+        Ok(Trainer {
             preset: preset.clone(),
-            kind,
             seed,
             episode: 0,
             total_steps: 0,
-            nets,
+            agent: Agent::new(kind, nets),
             replay,
             demo_buffer,
             rng_scene: stream(seed, 1),
             rng_noise: stream(seed, 2),
             rng_batch: stream(seed, 3),
             history: Vec::new(),
-        };
-        Ok(Trainer::resume(state))
+        })
     }
 
-    /// Continues from a saved state.
-    pub fn resume(state: TrainerState) -> Trainer {
-        let agent = Agent::new(state.kind, state.nets.clone(), state.preset.agent.clone());
-        Trainer { state, agent }
+    /// Continues from a checkpoint's snapshot.
+    pub fn resume(s: Snapshot) -> Trainer {
+        Trainer {
+            preset: s.preset.into_owned(),
+            seed: s.seed,
+            episode: s.episode,
+            total_steps: s.total_steps,
+            agent: Agent::new(s.kind, s.nets.into_owned()),
+            replay: s.replay.into_owned(),
+            demo_buffer: s.demo_buffer.into_owned(),
+            rng_scene: s.rng_scene.into_owned(),
+            rng_noise: s.rng_noise.into_owned(),
+            rng_batch: s.rng_batch.into_owned(),
+            history: s.history.into_owned(),
+        }
     }
 
-    /// The state with the current networks, e.g. for a checkpoint.
-    pub fn snapshot_state(&mut self) -> &TrainerState {
-        self.state.nets = self.agent.nets.clone();
-        &self.state
+    /// The state as it is now, for a checkpoint.
+    pub fn snapshot(&self) -> Snapshot<'_> {
+        Snapshot {
+            preset: Cow::Borrowed(&self.preset),
+            kind: self.agent.kind,
+            seed: self.seed,
+            episode: self.episode,
+            total_steps: self.total_steps,
+            nets: Cow::Borrowed(&self.agent.nets),
+            replay: Cow::Borrowed(&self.replay),
+            demo_buffer: Cow::Borrowed(&self.demo_buffer),
+            rng_scene: Cow::Borrowed(&self.rng_scene),
+            rng_noise: Cow::Borrowed(&self.rng_noise),
+            rng_batch: Cow::Borrowed(&self.rng_batch),
+            history: Cow::Borrowed(&self.history),
+        }
+    }
+
+    pub fn preset(&self) -> &Preset {
+        &self.preset
+    }
+
+    pub fn kind(&self) -> AgentKind {
+        self.agent.kind
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Episodes completed.
+    pub fn episode(&self) -> usize {
+        self.episode
+    }
+
+    /// One event per completed episode.
+    pub fn history(&self) -> &[EpisodeEvent] {
+        &self.history
     }
 
     /// The current deterministic policy.
     pub fn policy(&self) -> Policy {
         Policy::new(
-            self.state.kind,
-            &self.state.preset,
-            self.state.episode,
+            self.agent.kind,
+            &self.preset,
+            self.episode,
             self.agent.nets.actor.clone(),
         )
     }
 
     /// Wall times (s) of `timed` gradient updates after `warmup` untimed ones.
     pub fn time_updates(&mut self, warmup: usize, timed: usize) -> Vec<f64> {
-        let st = &mut self.state;
+        let cfg = &self.preset.agent;
         for _ in 0..warmup {
             self.agent
-                .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                .update(cfg, &self.replay, &self.demo_buffer, &mut self.rng_batch);
         }
         (0..timed)
             .map(|_| {
                 let t = Instant::now();
                 self.agent
-                    .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                    .update(cfg, &self.replay, &self.demo_buffer, &mut self.rng_batch);
                 t.elapsed().as_secs_f64()
             })
             .collect()
     }
 
-    /// Changes hyperparameters between episodes.
+    /// Skips the update_after warm-up, so that every episode carries its updates (benchmarks).
+    pub fn skip_warmup(&mut self) {
+        self.total_steps = self.total_steps.max(self.preset.agent.update_after);
+    }
+
+    /// Changes hyperparameters between episodes (validated by the caller).
     pub fn set_preset(&mut self, preset: Preset) {
-        self.agent.cfg = preset.agent.clone();
-        self.agent.set_learning_rates();
-        self.state.preset = preset;
+        self.preset = preset;
     }
 
     /// Algorithm 1, lines 4-23, for one episode i.
     pub fn run_episode(&mut self) -> Result<EpisodeEvent, TrainError> {
-        let st = &mut self.state;
-        let p = &st.preset;
+        let p = &self.preset;
         let cfg = &p.agent;
         let noise =
             Normal::new(0.0, cfg.action_noise_variance.sqrt()).expect("variance validated >= 0");
         let limit = p.dmp.action_limit;
         let started = Instant::now();
         // Line 5: sample x_i, x_b, x_g. Line 6: s_0 = X_0.
-        let scene = task::sample_scene(&p.task, &p.task.train, &mut st.rng_scene);
+        let scene = task::sample_scene(&p.task, &p.task.train, &mut self.rng_scene);
         let mut env = Env::new(p, scene);
         let mut rewards = Vec::with_capacity(p.dmp.steps);
         let mut collided = false;
@@ -210,23 +269,27 @@ impl Trainer {
             let s = env.observation();
             let pi = self.agent.act(&s);
             let a: [f64; 3] = std::array::from_fn(|k| {
-                (pi[k] + noise.sample(&mut st.rng_noise)).clamp(-limit, limit)
+                (pi[k] + noise.sample(&mut self.rng_noise)).clamp(-limit, limit)
             });
             // Lines 10-12: DMP update, s'_t, r_t, d_t.
             let step = env.step(a);
             rewards.push(step.reward);
             collided |= step.collided;
             // Line 13: store {s, a, s', r, d}.
-            st.replay.push(Transition::from_step(&s, &step));
-            st.total_steps += 1;
+            self.replay.push(Transition::from_step(&s, &step));
+            self.total_steps += 1;
             // Lines 14-21: UPDATE every `update_every` steps from `update_after` on,
             // as many updates as steps (Spinning Up).
-            if st.total_steps >= cfg.update_after && st.total_steps.is_multiple_of(cfg.update_every)
+            if self.total_steps >= cfg.update_after
+                && self.total_steps.is_multiple_of(cfg.update_every)
             {
                 for _ in 0..cfg.update_every {
-                    let u = self
-                        .agent
-                        .update(&st.replay, &st.demo_buffer, &mut st.rng_batch);
+                    let u = self.agent.update(
+                        cfg,
+                        &self.replay,
+                        &self.demo_buffer,
+                        &mut self.rng_batch,
+                    );
                     sum.critic_loss += u.critic_loss;
                     sum.actor_loss += u.actor_loss;
                     sum.bc_loss += u.bc_loss;
@@ -235,8 +298,8 @@ impl Trainer {
                 }
             }
         }
-        st.episode += 1;
-        let episode = st.episode;
+        self.episode += 1;
+        let episode = self.episode;
         let mean = |v: f64| (updates > 0).then(|| v / updates as f64);
         let end = env.state().x;
         let event = EpisodeEvent {
@@ -251,11 +314,11 @@ impl Trainer {
             bc_loss: mean(sum.bc_loss),
             mean_q: mean(sum.mean_q),
             updates,
-            replay_size: st.replay.len(),
-            demo_size: st.demo_buffer.len(),
-            replay_demo_share: st.replay.demo_share(),
+            replay_size: self.replay.len(),
+            demo_size: self.demo_buffer.len(),
+            replay_demo_share: self.replay.demo_share(),
             updates_per_s: updates as f64 / started.elapsed().as_secs_f64().max(1e-9),
-            total_steps: st.total_steps,
+            total_steps: self.total_steps,
         };
         // Divergence guard.
         let losses = [
@@ -276,7 +339,7 @@ impl Trainer {
                 what: "a network weight".into(),
             });
         }
-        st.history.push(event.clone());
+        self.history.push(event.clone());
         Ok(event)
     }
 }
@@ -352,7 +415,7 @@ mod tests {
         assert!(matches!(err, TrainError::Diverged { .. }), "{err}");
         assert!(err.to_string().contains("not finite"), "{err}");
         // The failed episode is not in the history.
-        assert!(t.state.history.len() < t.state.episode);
+        assert!(t.history().len() < t.episode());
     }
 
     #[test]
@@ -375,13 +438,13 @@ mod tests {
         let demos = test_demos(&p, 5000);
         let ddpg = Trainer::new(&p, AgentKind::Ddpg, 1, &demos).unwrap();
         let demo = Trainer::new(&p, AgentKind::Demo, 1, &demos).unwrap();
-        assert_eq!(ddpg.state.replay.len(), p.agent.demo_size);
-        assert_eq!(demo.state.replay.len(), p.agent.demo_size);
-        assert_eq!(ddpg.state.replay.demo_share(), 0.0);
-        assert_eq!(demo.state.replay.demo_share(), 1.0);
-        assert!(demo.state.demo_buffer.is_empty());
+        assert_eq!(ddpg.replay.len(), p.agent.demo_size);
+        assert_eq!(demo.replay.len(), p.agent.demo_size);
+        assert_eq!(ddpg.replay.demo_share(), 0.0);
+        assert_eq!(demo.replay.demo_share(), 1.0);
+        assert!(demo.demo_buffer.is_empty());
         let ibc = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
-        assert_eq!(ibc.state.demo_buffer.len(), p.agent.demo_size);
+        assert_eq!(ibc.demo_buffer.len(), p.agent.demo_size);
         assert!(matches!(
             Trainer::new(&p, AgentKind::Ibc, 1, &[]),
             Err(TrainError::NoDemonstrations { .. })

@@ -59,7 +59,7 @@ impl AgentKind {
 
     /// Has a demo buffer (BC term and refined critic batch).
     pub fn uses_demo_buffer(self) -> bool {
-        matches!(self, AgentKind::Ibc | AgentKind::Ebc | AgentKind::Qfilter)
+        self.bc_term() != BcTerm::None
     }
 
     /// Initialises the replay buffer with demonstrations (DIR).
@@ -188,6 +188,37 @@ impl Networks {
     }
 }
 
+/// The behaviour-cloning term of the actor loss, Eq. (13).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BcTerm {
+    /// No demo buffer: the actor loss is DDPG's alone.
+    None,
+    /// Eq. (14)-(15): ReLU(Q(s, a_D) - Q(s, pi(s))) over the demo batch.
+    Implicit,
+    /// Eq. (5): ||a_D - pi(s)||^2 over the demo batch.
+    Explicit,
+    /// Eq. (5), kept only where Q(s, a_D) > Q(s, pi(s)) (Nair et al. 2018).
+    QFiltered,
+}
+
+impl BcTerm {
+    /// Needs the critic's Q(s, a_D) on the demo batch.
+    fn compares_q(self) -> bool {
+        matches!(self, BcTerm::Implicit | BcTerm::QFiltered)
+    }
+}
+
+impl AgentKind {
+    pub fn bc_term(self) -> BcTerm {
+        match self {
+            AgentKind::Ibc => BcTerm::Implicit,
+            AgentKind::Ebc => BcTerm::Explicit,
+            AgentKind::Qfilter => BcTerm::QFiltered,
+            AgentKind::Demo | AgentKind::Ddpg => BcTerm::None,
+        }
+    }
+}
+
 /// Reused buffers so the update loop does not allocate.
 #[derive(Debug, Clone, Default)]
 struct Scratch {
@@ -218,31 +249,22 @@ fn stack(out: &mut Vec<f32>, obs: &[f32], action: &[f32]) {
     }
 }
 
-/// The agent: networks, the preset's hyperparameters and scratch space.
+/// The agent: its networks and optimisers, and scratch space. The hyperparameters
+/// come with each update, from the one preset its trainer owns.
 #[derive(Debug, Clone)]
 pub struct Agent {
     pub kind: AgentKind,
     pub nets: Networks,
-    pub cfg: AgentConfig,
     scratch: Scratch,
 }
 
 impl Agent {
-    pub fn new(kind: AgentKind, nets: Networks, cfg: AgentConfig) -> Agent {
-        let mut agent = Agent {
+    pub fn new(kind: AgentKind, nets: Networks) -> Agent {
+        Agent {
             kind,
             nets,
-            cfg,
             scratch: Scratch::default(),
-        };
-        agent.set_learning_rates();
-        agent
-    }
-
-    /// Applies the configured learning rates (after a live change of the preset).
-    pub fn set_learning_rates(&mut self) {
-        self.nets.actor_opt.lr = self.cfg.actor_lr as f32;
-        self.nets.critic_opt.lr = self.cfg.critic_lr as f32;
+        }
     }
 
     /// pi_theta(s), deterministic.
@@ -256,158 +278,28 @@ impl Agent {
     }
 
     /// One gradient update of Algorithm 1 (lines 15-20): fresh, independent batches;
-    /// the critic step on the refined batch, then the actor step with the critic frozen,
-    /// then the targets.
+    /// the critic step, then the actor step with the critic frozen, then the targets.
     pub fn update(
         &mut self,
+        cfg: &AgentConfig,
         replay: &ReplayBuffer,
         demo: &[Transition],
         rng: &mut impl Rng,
     ) -> UpdateStats {
-        let cfg = &self.cfg;
-        let nets = &mut self.nets;
-        let s = &mut self.scratch;
-        let with_demo = self.kind.uses_demo_buffer() && !demo.is_empty();
-        let gamma = cfg.gamma as f32;
-
-        // B^Q = B_D^Q u B_R^Q (refined critic batch) or a plain replay batch.
-        let (critic_demo, critic_replay) = if with_demo {
-            (cfg.critic_demo_batch, cfg.critic_replay_batch)
+        self.nets.actor_opt.lr = cfg.actor_lr as f32;
+        self.nets.critic_opt.lr = cfg.critic_lr as f32;
+        let bc = if demo.is_empty() {
+            BcTerm::None
         } else {
-            (0, cfg.plain_batch)
+            self.kind.bc_term()
         };
-        let b = &mut s.critic_batch;
-        b.clear();
-        b.sample_from(demo, critic_demo, rng);
-        b.sample_from(replay.transitions(), critic_replay, rng);
-        let n = b.len;
-
-        // Eq. (6) labels: l = r + gamma (1 - d) Q'(s', pi'(s')).
-        let next_action = nets
-            .actor_target
-            .forward(&b.next_obs, n, &mut s.ws_actor_target);
-        s.target_in.clear();
-        stack(&mut s.target_in, &b.next_obs, next_action);
-        let q_next = nets
-            .critic_target
-            .forward(&s.target_in, n, &mut s.ws_critic_target);
-        s.label.clear();
-        s.label
-            .extend((0..n).map(|i| b.reward[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
-        if cfg.target_clip == TargetClip::Nonpositive {
-            s.label.iter_mut().for_each(|l| *l = l.min(0.0));
-        }
-
-        // Eq. (6) critic loss and its gradient.
-        s.critic_in.clear();
-        stack(&mut s.critic_in, &b.obs, &b.action);
-        let q = nets.critic.forward(&s.critic_in, n, &mut s.ws_critic);
-        let (mut critic_loss, mut mean_q) = (0.0f64, 0.0f64);
-        s.d_q.clear();
-        for (qi, li) in q.iter().zip(&s.label) {
-            let e = qi - li;
-            critic_loss += (e * e) as f64;
-            mean_q += *qi as f64;
-            s.d_q.push(2.0 * e / n as f32);
-        }
-        critic_loss /= n as f64;
-        mean_q /= n as f64;
-        s.critic_grad.clear();
-        s.critic_grad.resize(nets.critic.num_params(), 0.0);
-        nets.critic
-            .backward(&s.d_q, &mut s.ws_critic, &mut s.critic_grad);
-        nets.critic_opt
-            .step(nets.critic.params_mut(), &s.critic_grad);
-
-        // Actor batches B_R^pi and B_D^pi.
-        let (actor_demo, actor_replay) = if with_demo {
-            (cfg.actor_demo_batch, cfg.actor_replay_batch)
-        } else {
-            (0, cfg.plain_batch)
-        };
-        s.actor_replay.clear();
-        s.actor_replay
-            .sample_from(replay.transitions(), actor_replay, rng);
-        s.actor_demo.clear();
-        s.actor_demo.sample_from(demo, actor_demo, rng);
-        let (nr, nd) = (s.actor_replay.len, s.actor_demo.len);
-        let m = nr + nd;
-        s.actor_in.clear();
-        s.actor_in.extend_from_slice(&s.actor_replay.obs);
-        s.actor_in.extend_from_slice(&s.actor_demo.obs);
-        let pi = nets.actor.forward(&s.actor_in, m, &mut s.ws_actor);
-
-        // Critic rows: [s, pi(s)] for every actor row, then [s_D, a_D] for the energy.
-        let needs_demo_q = matches!(self.kind, AgentKind::Ibc | AgentKind::Qfilter);
-        s.q_in.clear();
-        stack(&mut s.q_in, &s.actor_in, pi);
-        if needs_demo_q {
-            stack(&mut s.q_in, &s.actor_demo.obs, &s.actor_demo.action);
-        }
-        let rows = m + if needs_demo_q { nd } else { 0 };
-        let q_all = nets.critic.forward(&s.q_in, rows, &mut s.ws_critic_pi);
-
-        // Eq. (13): L_A = -mean_R Q(s, pi(s)) + lambda_BC * L_BC(B_D).
-        let lambda = cfg.lambda_bc as f32;
-        let mut actor_loss =
-            -(q_all[..nr].iter().map(|&v| v as f64).sum::<f64>()) / nr.max(1) as f64;
-        s.d_q.clear();
-        s.d_q.resize(m, 0.0);
-        s.d_q[..nr].fill(-1.0 / nr.max(1) as f32);
-        // Q-filter mask for the explicit BC term (1 everywhere for plain EBC).
-        s.d_action.clear();
-        s.d_action.resize(m * ACT_DIM, 0.0);
-        let mut bc = 0.0f64;
-        for j in 0..nd {
-            let row = nr + j;
-            match self.kind {
-                AgentKind::Ibc => {
-                    // Eq. (14)-(15): ReLU(Q(s, a_D) - Q(s, pi(s))), Q(s, a_D) constant.
-                    let td = q_all[m + j] - q_all[row];
-                    let active = (td > 0.0) as u8 as f32;
-                    bc += (td * active) as f64;
-                    s.d_q[row] = -lambda * active / nd as f32;
-                }
-                AgentKind::Ebc | AgentKind::Qfilter => {
-                    // Eq. (5): ||a_D - pi(s)||^2, Q-filtered where Q(s, a_D) > Q(s, pi(s)).
-                    let keep = match self.kind {
-                        AgentKind::Qfilter => (q_all[m + j] > q_all[row]) as u8 as f32,
-                        _ => 1.0,
-                    };
-                    for k in 0..ACT_DIM {
-                        let e = pi[row * ACT_DIM + k] - s.actor_demo.action[j * ACT_DIM + k];
-                        bc += (keep * e * e) as f64;
-                        s.d_action[row * ACT_DIM + k] = keep * 2.0 * lambda * e / nd as f32;
-                    }
-                }
-                AgentKind::Demo | AgentKind::Ddpg => {}
-            }
-        }
-        let bc_loss = if nd > 0 {
-            lambda as f64 * bc / nd as f64
-        } else {
-            0.0
-        };
-        actor_loss += bc_loss;
-
-        // dL/da through the frozen critic, then into the actor.
-        let d_in = nets.critic.input_grad(&s.d_q, &mut s.ws_critic_pi);
-        for (i, row) in d_in.chunks_exact(OBS_DIM + ACT_DIM).enumerate() {
-            for k in 0..ACT_DIM {
-                s.d_action[i * ACT_DIM + k] += row[OBS_DIM + k];
-            }
-        }
-        s.actor_grad.clear();
-        s.actor_grad.resize(nets.actor.num_params(), 0.0);
-        nets.actor
-            .backward(&s.d_action, &mut s.ws_actor, &mut s.actor_grad);
-        nets.actor_opt.step(nets.actor.params_mut(), &s.actor_grad);
-
+        let (critic_loss, mean_q) = self.critic_step(cfg, bc != BcTerm::None, replay, demo, rng);
+        let (actor_loss, bc_loss) = self.actor_step(cfg, bc, replay, demo, rng);
         // Eq. (4): Polyak averaging of the targets.
+        let nets = &mut self.nets;
         let rho = cfg.polyak as f32;
         nn::polyak(nets.actor_target.params_mut(), nets.actor.params(), rho);
         nn::polyak(nets.critic_target.params_mut(), nets.critic.params(), rho);
-
         UpdateStats {
             critic_loss,
             actor_loss,
@@ -415,6 +307,221 @@ impl Agent {
             mean_q,
         }
     }
+
+    /// Eq. (6): one step of the critic towards l = r + gamma (1 - d) Q'(s', pi'(s')),
+    /// on the refined batch B^Q = B_D^Q u B_R^Q, or a plain replay batch without
+    /// demonstrations. Returns the loss and the mean Q(s, a).
+    fn critic_step(
+        &mut self,
+        cfg: &AgentConfig,
+        refined: bool,
+        replay: &ReplayBuffer,
+        demo: &[Transition],
+        rng: &mut impl Rng,
+    ) -> (f64, f64) {
+        let nets = &mut self.nets;
+        let scratch = &mut self.scratch;
+        let (demo_rows, replay_rows) = if refined {
+            (cfg.critic_demo_batch, cfg.critic_replay_batch)
+        } else {
+            (0, cfg.plain_batch)
+        };
+        let batch = &mut scratch.critic_batch;
+        batch.clear();
+        batch.sample_from(demo, demo_rows, rng);
+        batch.sample_from(replay.transitions(), replay_rows, rng);
+        let n = batch.len;
+
+        let next_action =
+            nets.actor_target
+                .forward(&batch.next_obs, n, &mut scratch.ws_actor_target);
+        scratch.target_in.clear();
+        stack(&mut scratch.target_in, &batch.next_obs, next_action);
+        let q_next =
+            nets.critic_target
+                .forward(&scratch.target_in, n, &mut scratch.ws_critic_target);
+        let gamma = cfg.gamma as f32;
+        scratch.label.clear();
+        scratch
+            .label
+            .extend((0..n).map(|i| batch.reward[i] + gamma * (1.0 - batch.done[i]) * q_next[i]));
+        if cfg.target_clip == TargetClip::Nonpositive {
+            scratch.label.iter_mut().for_each(|l| *l = l.min(0.0));
+        }
+
+        scratch.critic_in.clear();
+        stack(&mut scratch.critic_in, &batch.obs, &batch.action);
+        let q = nets
+            .critic
+            .forward(&scratch.critic_in, n, &mut scratch.ws_critic);
+        let (mut loss, mut mean_q) = (0.0f64, 0.0f64);
+        scratch.d_q.clear();
+        for (q_i, label_i) in q.iter().zip(&scratch.label) {
+            let e = q_i - label_i;
+            loss += (e * e) as f64;
+            mean_q += *q_i as f64;
+            scratch.d_q.push(2.0 * e / n as f32);
+        }
+        scratch.critic_grad.clear();
+        scratch.critic_grad.resize(nets.critic.num_params(), 0.0);
+        nets.critic.backward(
+            &scratch.d_q,
+            &mut scratch.ws_critic,
+            &mut scratch.critic_grad,
+        );
+        nets.critic_opt
+            .step(nets.critic.params_mut(), &scratch.critic_grad);
+        (loss / n as f64, mean_q / n as f64)
+    }
+
+    /// Eq. (13): one step of the actor on L_A = -mean_{B_R} Q(s, pi(s)) + lambda_BC L_BC(B_D),
+    /// through the frozen critic. Returns L_A and its BC part.
+    fn actor_step(
+        &mut self,
+        cfg: &AgentConfig,
+        bc: BcTerm,
+        replay: &ReplayBuffer,
+        demo: &[Transition],
+        rng: &mut impl Rng,
+    ) -> (f64, f64) {
+        let nets = &mut self.nets;
+        let scratch = &mut self.scratch;
+        let (demo_rows, replay_rows) = if bc == BcTerm::None {
+            (0, cfg.plain_batch)
+        } else {
+            (cfg.actor_demo_batch, cfg.actor_replay_batch)
+        };
+        // B_R^pi, then B_D^pi, each drawn afresh.
+        scratch.actor_replay.clear();
+        scratch
+            .actor_replay
+            .sample_from(replay.transitions(), replay_rows, rng);
+        scratch.actor_demo.clear();
+        scratch.actor_demo.sample_from(demo, demo_rows, rng);
+        let (n_replay, n_demo) = (scratch.actor_replay.len, scratch.actor_demo.len);
+        let rows = n_replay + n_demo;
+        scratch.actor_in.clear();
+        scratch
+            .actor_in
+            .extend_from_slice(&scratch.actor_replay.obs);
+        scratch.actor_in.extend_from_slice(&scratch.actor_demo.obs);
+        let pi = nets
+            .actor
+            .forward(&scratch.actor_in, rows, &mut scratch.ws_actor);
+
+        // Critic rows: [s, pi(s)] for every actor row, then [s_D, a_D] where the BC term compares Q.
+        scratch.q_in.clear();
+        stack(&mut scratch.q_in, &scratch.actor_in, pi);
+        let q_rows = if bc.compares_q() {
+            stack(
+                &mut scratch.q_in,
+                &scratch.actor_demo.obs,
+                &scratch.actor_demo.action,
+            );
+            rows + n_demo
+        } else {
+            rows
+        };
+        let q = nets
+            .critic
+            .forward(&scratch.q_in, q_rows, &mut scratch.ws_critic_pi);
+
+        // -mean_{B_R} Q(s, pi(s)): its gradient flows through Q.
+        let mut actor_loss =
+            -(q[..n_replay].iter().map(|&v| v as f64).sum::<f64>()) / n_replay.max(1) as f64;
+        scratch.d_q.clear();
+        scratch.d_q.resize(rows, 0.0);
+        scratch.d_q[..n_replay].fill(-1.0 / n_replay.max(1) as f32);
+        scratch.d_action.clear();
+        scratch.d_action.resize(rows * ACT_DIM, 0.0);
+        let lambda = cfg.lambda_bc as f32;
+        let bc_sum = bc_gradient(
+            bc,
+            lambda,
+            BcRows {
+                q_pi: &q[n_replay..rows],
+                q_demo: q.get(rows..).unwrap_or(&[]),
+                pi: &pi[n_replay * ACT_DIM..],
+                a_demo: &scratch.actor_demo.action,
+            },
+            &mut scratch.d_q[n_replay..],
+            &mut scratch.d_action[n_replay * ACT_DIM..],
+        );
+        let bc_loss = if n_demo > 0 {
+            lambda as f64 * bc_sum / n_demo as f64
+        } else {
+            0.0
+        };
+        actor_loss += bc_loss;
+
+        // dL/da through the frozen critic, then into the actor.
+        let d_in = nets
+            .critic
+            .input_grad(&scratch.d_q, &mut scratch.ws_critic_pi);
+        for (i, row) in d_in.chunks_exact(OBS_DIM + ACT_DIM).enumerate() {
+            for k in 0..ACT_DIM {
+                scratch.d_action[i * ACT_DIM + k] += row[OBS_DIM + k];
+            }
+        }
+        scratch.actor_grad.clear();
+        scratch.actor_grad.resize(nets.actor.num_params(), 0.0);
+        nets.actor.backward(
+            &scratch.d_action,
+            &mut scratch.ws_actor,
+            &mut scratch.actor_grad,
+        );
+        nets.actor_opt
+            .step(nets.actor.params_mut(), &scratch.actor_grad);
+        (actor_loss, bc_loss)
+    }
+}
+
+/// The demo rows of the actor step.
+struct BcRows<'a> {
+    /// Q(s_D, pi(s_D)).
+    q_pi: &'a [f32],
+    /// Q(s_D, a_D), empty unless the term compares Q.
+    q_demo: &'a [f32],
+    /// pi(s_D), row-major.
+    pi: &'a [f32],
+    a_demo: &'a [f32],
+}
+
+/// The BC term summed over the demo rows (before lambda_BC / N_D), and its gradient:
+/// into dL/dQ(s, pi(s)) for the implicit term, into dL/dpi(s) for the explicit ones.
+fn bc_gradient(
+    bc: BcTerm,
+    lambda: f32,
+    rows: BcRows,
+    d_q: &mut [f32],
+    d_action: &mut [f32],
+) -> f64 {
+    let n_demo = rows.q_pi.len();
+    let mut sum = 0.0f64;
+    for j in 0..n_demo {
+        match bc {
+            BcTerm::Implicit => {
+                // Eq. (14)-(15): Q(s, a_D) is a constant here.
+                let td = rows.q_demo[j] - rows.q_pi[j];
+                let active = (td > 0.0) as u8 as f32;
+                sum += (td * active) as f64;
+                d_q[j] = -lambda * active / n_demo as f32;
+            }
+            BcTerm::Explicit | BcTerm::QFiltered => {
+                let keep = match bc {
+                    BcTerm::QFiltered => (rows.q_demo[j] > rows.q_pi[j]) as u8 as f32,
+                    _ => 1.0,
+                };
+                for k in 0..ACT_DIM {
+                    let e = rows.pi[j * ACT_DIM + k] - rows.a_demo[j * ACT_DIM + k];
+                    sum += (keep * e * e) as f64;
+                    d_action[j * ACT_DIM + k] = keep * 2.0 * lambda * e / n_demo as f32;
+                }
+            }
+            BcTerm::None => {}
+        }
+    }
+    sum
 }
 
 #[cfg(test)]
@@ -434,14 +541,12 @@ mod tests {
         }
     }
 
-    fn agent(kind: AgentKind) -> Agent {
+    /// An agent and the hyperparameters of its updates.
+    fn agent(kind: AgentKind) -> (Agent, AgentConfig) {
         let p = Preset::shipped("quick").unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        Agent::new(
-            kind,
-            Networks::new(&p.agent, 5.0, &mut rng).unwrap(),
-            p.agent,
-        )
+        let nets = Networks::new(&p.agent, 5.0, &mut rng).unwrap();
+        (Agent::new(kind, nets), p.agent)
     }
 
     fn q(a: &Agent, s: &[f32; OBS_DIM], act: [f32; 3]) -> f32 {
@@ -471,24 +576,29 @@ mod tests {
 
     #[test]
     fn ibc_term_is_zero_where_the_policy_beats_the_demonstration() {
-        let mut a = agent(AgentKind::Ibc);
-        a.cfg.critic_lr = 0.0;
-        a.set_learning_rates();
+        let (mut a, mut cfg) = agent(AgentKind::Ibc);
+        cfg.critic_lr = 0.0;
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let worse = demos(&mut a, &mut rng, false);
         let mut replay = ReplayBuffer::new(100);
         replay.import_demos(&worse);
         // The same update without the IBC term (lambda_BC = 0) moves the actor identically.
         let mut plain = a.clone();
-        plain.cfg.lambda_bc = 0.0;
-        let stats = a.update(&replay, &worse, &mut ChaCha8Rng::seed_from_u64(9));
-        plain.update(&replay, &worse, &mut ChaCha8Rng::seed_from_u64(9));
+        let mut plain_cfg = cfg.clone();
+        plain_cfg.lambda_bc = 0.0;
+        let stats = a.update(&cfg, &replay, &worse, &mut ChaCha8Rng::seed_from_u64(9));
+        plain.update(
+            &plain_cfg,
+            &replay,
+            &worse,
+            &mut ChaCha8Rng::seed_from_u64(9),
+        );
         assert_eq!(stats.bc_loss, 0.0);
         assert_eq!(a.nets.actor.params(), plain.nets.actor.params());
         // A better demonstration makes the term positive and changes the update.
         let better = demos(&mut a, &mut rng, true);
         let mut b = a.clone();
-        let stats = b.update(&replay, &better, &mut ChaCha8Rng::seed_from_u64(9));
+        let stats = b.update(&cfg, &replay, &better, &mut ChaCha8Rng::seed_from_u64(9));
         assert!(stats.bc_loss > 0.0);
     }
 
@@ -496,11 +606,10 @@ mod tests {
     fn ibc_raises_q_of_the_policy_where_the_demonstration_is_better() {
         // Freeze learning of the critic (lr 0) and give the demo actions a higher Q:
         // the IBC term must push Q(s, pi(s)) up on the demo states.
-        let mut a = agent(AgentKind::Ibc);
-        a.cfg.critic_lr = 0.0;
-        a.cfg.actor_lr = 1e-3;
-        a.set_learning_rates();
-        a.cfg.actor_replay_batch = 1;
+        let (mut a, mut cfg) = agent(AgentKind::Ibc);
+        cfg.critic_lr = 0.0;
+        cfg.actor_lr = 1e-3;
+        cfg.actor_replay_batch = 1;
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let states: Vec<_> = (0..32).map(|_| transition(&mut rng, [0.0; 3])).collect();
         // For each state pick the better of two extreme actions under the current critic.
@@ -530,7 +639,7 @@ mod tests {
         let before = gap(&mut a);
         assert!(before > 0.0);
         for _ in 0..200 {
-            a.update(&replay, &demos, &mut rng);
+            a.update(&cfg, &replay, &demos, &mut rng);
         }
         let after = gap(&mut a);
         assert!(after < 0.5 * before, "IBC gap {before} -> {after}");
@@ -538,7 +647,7 @@ mod tests {
 
     #[test]
     fn targets_follow_by_polyak_averaging() {
-        let mut a = agent(AgentKind::Demo);
+        let (mut a, cfg) = agent(AgentKind::Demo);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let demos: Vec<_> = (0..64)
             .map(|_| transition(&mut rng, [1.0, -1.0, 0.5]))
@@ -546,8 +655,8 @@ mod tests {
         let mut replay = ReplayBuffer::new(100);
         replay.import_demos(&demos);
         let target_before = a.nets.actor_target.params().to_vec();
-        a.update(&replay, &[], &mut rng);
-        let rho = a.cfg.polyak as f32;
+        a.update(&cfg, &replay, &[], &mut rng);
+        let rho = cfg.polyak as f32;
         for ((t, b), s) in a
             .nets
             .actor_target
@@ -565,8 +674,8 @@ mod tests {
         // A critic (and its target) that says Q = +50 everywhere, rewards in [-1, 0]:
         // Eq. (6) labels are near 49, the clipped ones exactly 0.
         let critic_loss = |clip: TargetClip| {
-            let mut a = agent(AgentKind::Demo);
-            a.cfg.target_clip = clip;
+            let (mut a, mut cfg) = agent(AgentKind::Demo);
+            cfg.target_clip = clip;
             for net in [&mut a.nets.critic, &mut a.nets.critic_target] {
                 let n = net.num_params();
                 let p = net.params_mut();
@@ -577,7 +686,7 @@ mod tests {
             let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [0.0; 3])).collect();
             let mut replay = ReplayBuffer::new(100);
             replay.import_demos(&demos);
-            a.update(&replay, &[], &mut rng).critic_loss
+            a.update(&cfg, &replay, &[], &mut rng).critic_loss
         };
         let plain = critic_loss(TargetClip::None);
         let clipped = critic_loss(TargetClip::Nonpositive);
@@ -598,10 +707,10 @@ mod tests {
         let mut p = Preset::shipped("quick").unwrap();
         p.agent.critic_hidden = vec![64, 64];
         let nets = Networks::new(&p.agent, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
-        let mut a = Agent::new(AgentKind::Demo, nets, p.agent);
-        a.cfg.critic_lr = 3e-3;
-        a.cfg.actor_lr = 1e-3;
-        a.set_learning_rates();
+        let mut a = Agent::new(AgentKind::Demo, nets);
+        let mut cfg = p.agent;
+        cfg.critic_lr = 3e-3;
+        cfg.actor_lr = 1e-3;
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let best = [1.0f32, -1.0, 0.5];
         let data: Vec<_> = (0..2000)
@@ -624,10 +733,10 @@ mod tests {
         let initial = (0..3)
             .map(|k| (a.act(&[0.0; OBS_DIM])[k] - best[k] as f64).powi(2))
             .sum::<f64>();
-        let first = a.update(&replay, &[], &mut rng);
+        let first = a.update(&cfg, &replay, &[], &mut rng);
         let mut last = first;
         for _ in 0..4000 {
-            last = a.update(&replay, &[], &mut rng);
+            last = a.update(&cfg, &replay, &[], &mut rng);
         }
         assert!(
             last.critic_loss < 0.05 * first.critic_loss,

@@ -153,7 +153,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let env_steps_per_s = done as f64 / started.elapsed().as_secs_f64();
 
     // Past the update_after warm-up so every episode carries its updates.
-    trainer.state.total_steps = trainer.state.total_steps.max(preset.agent.update_after);
+    trainer.skip_warmup();
     let started = Instant::now();
     for _ in 0..args.episodes.max(1) {
         trainer.run_episode()?;

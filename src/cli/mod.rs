@@ -60,7 +60,7 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
             state.kind,
             &state.preset,
             state.episode,
-            state.nets.actor,
+            state.nets.into_owned().actor,
         ));
     }
     Ok(Policy::from_json(&head, &path.display().to_string())?)

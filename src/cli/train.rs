@@ -62,24 +62,24 @@ pub fn train(args: TrainArgs) -> Result<()> {
             } else {
                 demo_transitions(&preset, args.demos.as_deref())?
             };
-            let mut trainer = Trainer::new(&preset, args.agent, args.seed, &demos)?;
+            let trainer = Trainer::new(&preset, args.agent, args.seed, &demos)?;
             let out = args
                 .out
                 .clone()
                 .unwrap_or_else(|| PathBuf::from(format!("runs/{}-s{}", args.agent, args.seed)));
-            let dir = RunDir::create(&out, trainer.snapshot_state(), episodes)?;
+            let dir = RunDir::create(&out, &trainer.snapshot(), episodes)?;
             (dir, trainer, episodes)
         }
     };
     let path = dir.path.clone();
-    let kind = trainer.state.kind;
-    let done = trainer.state.episode;
+    let kind = trainer.kind();
+    let done = trainer.episode();
     if !args.json {
         eprintln!(
             "training {} (seed {}) on preset `{}` to episode {target} in {}{}",
             kind.label(),
-            trainer.state.seed,
-            trainer.state.preset.name,
+            trainer.seed(),
+            trainer.preset().name,
             path.display(),
             if done > 0 {
                 format!(", resuming after episode {done}")
@@ -102,7 +102,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     });
     let mut recent: Vec<f64> = Vec::new();
     let mut outcome = Ok(());
-    for event in session.events() {
+    for event in session.subscribe() {
         if args.json {
             emit(&serde_json::to_string(&event)?);
         }

@@ -128,19 +128,19 @@ pub fn run_job(
         let (run, state, _) = RunDir::resume(&dir).map_err(|e| fail(e.to_string()))?;
         (run, Trainer::resume(state))
     } else {
-        let mut trainer =
+        let trainer =
             Trainer::new(preset, job.agent, job.seed, demos).map_err(|e| fail(e.to_string()))?;
-        let run = RunDir::create(&dir, trainer.snapshot_state(), episodes)
-            .map_err(|e| fail(e.to_string()))?;
+        let run =
+            RunDir::create(&dir, &trainer.snapshot(), episodes).map_err(|e| fail(e.to_string()))?;
         (run, trainer)
     };
     progress(Progress::Started {
         job,
-        done: trainer.state.episode,
+        done: trainer.episode(),
     });
     let session = Session::start(trainer, episodes, Some(run), 25);
     let mut failure = None;
-    for event in session.events() {
+    for event in session.subscribe() {
         match &event {
             Event::Episode(e) => progress(Progress::Episode {
                 job,
