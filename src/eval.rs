@@ -38,6 +38,17 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Runs `episodes` test-domain episodes (scenes drawn from `seed`) and the fixed-goal case.
 pub fn evaluate(policy: &Policy, preset: &Preset, episodes: usize, seed: u64) -> EvalReport {
+    evaluate_with_progress(policy, preset, episodes, seed, &mut |_| {})
+}
+
+/// `evaluate`, telling `progress` how many test episodes are done after each one.
+pub fn evaluate_with_progress(
+    policy: &Policy,
+    preset: &Preset,
+    episodes: usize,
+    seed: u64,
+    progress: &mut dyn FnMut(usize),
+) -> EvalReport {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(7);
     let mut l_ar = Vec::with_capacity(episodes);
@@ -49,6 +60,7 @@ pub fn evaluate(policy: &Policy, preset: &Preset, episodes: usize, seed: u64) ->
         l_ar.push(ep.l_ar);
         collided.push(ep.collided);
         errors.push(ep.final_error);
+        progress(l_ar.len());
     }
     let (l_ar_mean, l_ar_std) = mean_std(&l_ar);
     EvalReport {

@@ -54,9 +54,6 @@ fn main() {
     }
 }
 
-/// The shipped IBC-DMP policy, trained with the paper's preset.
-const SHIPPED_POLICY: &[u8] = include_bytes!("../data/policies/ibc-paper.json");
-
 /// What `cargo run --release` shows until the terminal UI exists.
 fn overview() -> Result<()> {
     let preset = Preset::shipped("paper")?;
@@ -67,7 +64,7 @@ fn overview() -> Result<()> {
         preset.name
     ));
     cli::rollout::print_summary(&preset, &task::rollout(&preset, scene, |_| [0.0; 3]));
-    let policy = Policy::from_json(SHIPPED_POLICY, "data/policies/ibc-paper.json")?;
+    let policy = Policy::shipped();
     emit(&format!(
         "The shipped {} policy ({} training episodes, data/policies/ibc-paper.json):",
         policy.agent.label(),

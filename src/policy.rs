@@ -34,6 +34,9 @@ pub struct Policy {
     pub actor: Mlp,
 }
 
+/// The shipped IBC-DMP policy (data/policies/ibc-paper.json), embedded.
+const SHIPPED: &[u8] = include_bytes!("../data/policies/ibc-paper.json");
+
 impl Policy {
     pub fn new(agent: AgentKind, preset: &Preset, episode: usize, actor: Mlp) -> Policy {
         Policy {
@@ -44,6 +47,12 @@ impl Policy {
             episode,
             actor,
         }
+    }
+
+    /// The shipped IBC-DMP policy, trained with the paper's preset.
+    pub fn shipped() -> Policy {
+        Policy::from_json(SHIPPED, "data/policies/ibc-paper.json")
+            .expect("the shipped policy is valid (tests/shipped.rs)")
     }
 
     /// f = pi(X), deterministic.

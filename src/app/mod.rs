@@ -1,4 +1,725 @@
-//! The application core: one state, messages and an update function, with no
-//! terminal or socket in it. The console and the browser view render it and send it messages.
+//! The application core: one state (`App`), the messages that change it (`Msg`)
+//! and `App::update`, which returns the work to do (`Effect`) for the runtime to
+//! carry out. No terminal or socket in here: the console and the browser view
+//! render `App` and send it messages; long work runs elsewhere and comes back as
+//! messages.
 
 pub mod follow;
+pub mod runtime;
+
+use crate::agent::AgentKind;
+use crate::config::{HyperChange, Preset};
+use crate::eval::EvalReport;
+use crate::run::RunNote;
+use crate::session::{Command, Event};
+use crate::task::{Episode, Scene};
+use crate::train::EpisodeEvent;
+use std::path::PathBuf;
+
+pub type RunId = usize;
+
+/// Runs that train at once (one per core of the reference machine); more wait.
+pub const DEFAULT_PARALLEL: usize = 2;
+
+/// What to train: a new run, or one to resume.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunSpec {
+    New {
+        preset: Preset,
+        agent: AgentKind,
+        seed: u64,
+        episodes: usize,
+        /// Run directory; `None`: a new one under runs/.
+        out: Option<PathBuf>,
+    },
+    /// Continue the run in this directory (preset, agent and seed come from it),
+    /// to its own episode target or to `episodes`.
+    Resume {
+        dir: PathBuf,
+        episodes: Option<usize>,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunStatus {
+    Queued,
+    Starting,
+    Running,
+    Paused,
+    Finished,
+    Stopped,
+    Failed(String),
+    /// Written by another process; read from its directory as it grows.
+    Following,
+}
+
+impl RunStatus {
+    /// Holds one of the training slots.
+    pub fn is_active(&self) -> bool {
+        matches!(
+            self,
+            RunStatus::Starting | RunStatus::Running | RunStatus::Paused
+        )
+    }
+
+    pub fn label(&self) -> &'static str {
+        match self {
+            RunStatus::Queued => "queued",
+            RunStatus::Starting => "starting",
+            RunStatus::Running => "running",
+            RunStatus::Paused => "paused",
+            RunStatus::Finished => "finished",
+            RunStatus::Stopped => "stopped",
+            RunStatus::Failed(_) => "failed",
+            RunStatus::Following => "following",
+        }
+    }
+}
+
+/// One training run, live in this process or followed on disk.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Run {
+    pub id: RunId,
+    pub agent: AgentKind,
+    pub seed: u64,
+    pub preset_name: String,
+    /// Episodes the run is to reach.
+    pub target: usize,
+    pub dir: Option<PathBuf>,
+    pub status: RunStatus,
+    /// The L-AR curve and the rest of each episode's numbers.
+    pub events: Vec<EpisodeEvent>,
+    /// Hyperparameter changes, with the episode after which they were made.
+    pub changes: Vec<(usize, HyperChange)>,
+    /// When (App clock, s) each of the recent episodes arrived, for the rate.
+    arrivals: Vec<f64>,
+    /// The last rejected command or error, shown beside the run.
+    pub message: Option<String>,
+    /// What it was started with, until it starts.
+    spec: Option<RunSpec>,
+}
+
+impl Run {
+    pub fn name(&self) -> String {
+        match &self.dir {
+            Some(d) => d
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| d.display().to_string()),
+            None => format!("{}-s{}", self.agent, self.seed),
+        }
+    }
+
+    pub fn episode(&self) -> usize {
+        self.events.last().map_or(0, |e| e.episode)
+    }
+
+    /// Is training in this process (can take commands).
+    pub fn is_live(&self) -> bool {
+        self.status != RunStatus::Following && self.status != RunStatus::Queued
+    }
+
+    /// Episodes per second over the recent arrivals.
+    pub fn episodes_per_s(&self) -> Option<f64> {
+        let (first, last) = (self.arrivals.first()?, self.arrivals.last()?);
+        let n = self.arrivals.len() - 1;
+        (n > 0 && last > first).then(|| n as f64 / (last - first))
+    }
+
+    /// Seconds to the target at the recent rate.
+    pub fn eta_s(&self) -> Option<f64> {
+        let left = self.target.saturating_sub(self.episode());
+        self.episodes_per_s().map(|r| left as f64 / r)
+    }
+
+    /// The mean of the last `window` L-AR scores (Fig. 6 smooths with 10).
+    pub fn moving_average(&self, window: usize) -> Vec<(f64, f64)> {
+        let mut out = Vec::with_capacity(self.events.len());
+        let mut sum = 0.0;
+        for (i, e) in self.events.iter().enumerate() {
+            sum += e.l_ar;
+            if i >= window {
+                sum -= self.events[i - window].l_ar;
+            }
+            out.push((e.episode as f64, sum / (i + 1).min(window) as f64));
+        }
+        out
+    }
+}
+
+/// Which policy a probe or an evaluation uses.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PolicyChoice {
+    /// data/policies/ibc-paper.json, embedded.
+    Shipped,
+    /// The current policy of a run (its live snapshot, or its policy.json).
+    Run(RunId),
+}
+
+/// Where the runtime finds a chosen policy.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PolicySource {
+    Shipped,
+    Live(RunId),
+    File(PathBuf),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum EvalStatus {
+    Running { done: usize, total: usize },
+    Done(Box<EvalReport>),
+    Failed(String),
+}
+
+/// A background evaluation of one policy (100 test episodes + the fixed goal).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalJob {
+    pub id: usize,
+    pub label: String,
+    /// The agent, once known (for the paper's numbers beside ours).
+    pub agent: Option<AgentKind>,
+    pub status: EvalStatus,
+}
+
+/// What the probe moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProbeTarget {
+    Goal,
+    Obstacle,
+}
+
+/// The shared probe: a goal, an obstacle, a policy and its rollout. Every change
+/// bumps the revision; a rollout of an older revision is dropped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    pub goal: [f64; 3],
+    /// The centre of the cylinder's top.
+    pub obstacle: [f64; 3],
+    pub policy: PolicyChoice,
+    pub revision: u64,
+    pub result: Option<ProbeResult>,
+    pub error: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeResult {
+    pub revision: u64,
+    /// What rolled out: "the shipped IBC-DMP policy", "ibc-s1 at episode 40".
+    pub label: String,
+    pub episode: Episode,
+}
+
+/// Everything the views show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct App {
+    pub runs: Vec<Run>,
+    pub evals: Vec<EvalJob>,
+    pub probe: Probe,
+    pub max_parallel: usize,
+    /// Seconds since the core started (from the runtime's clock, so update stays pure).
+    pub clock: f64,
+    /// Recent notices (errors of the views' requests), newest last.
+    pub notices: Vec<String>,
+    next_run: RunId,
+    next_eval: usize,
+}
+
+/// What changes the state: the views' requests, then the runtime's results.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Msg {
+    /// Queue runs; they start as training slots free up.
+    StartRuns(Vec<RunSpec>),
+    /// A command to a live run.
+    Control { run: RunId, command: Command },
+    /// Stop every live run (checkpointed) and start no queued one.
+    StopAll,
+    /// Follow run directories on disk (a run, a study, a folder of runs).
+    Follow(Vec<PathBuf>),
+    Evaluate {
+        policy: PolicyChoice,
+        episodes: usize,
+        seed: u64,
+    },
+    SetProbe {
+        goal: [f64; 3],
+        obstacle: [f64; 3],
+    },
+    NudgeProbe {
+        target: ProbeTarget,
+        delta: [f64; 3],
+    },
+    SetProbePolicy(PolicyChoice),
+    /// The runtime's clock.
+    Tick { clock: f64 },
+
+    RunStarted {
+        run: RunId,
+        dir: PathBuf,
+        agent: AgentKind,
+        seed: u64,
+        preset_name: String,
+        target: usize,
+        history: Vec<EpisodeEvent>,
+    },
+    RunNotStarted { run: RunId, message: String },
+    RunEvent { run: RunId, event: Event },
+    /// A run directory found on disk.
+    Followed {
+        dir: PathBuf,
+        agent: AgentKind,
+        seed: u64,
+        preset_name: String,
+        target: usize,
+    },
+    /// What a followed run's log gained.
+    FollowedLog {
+        dir: PathBuf,
+        reset: bool,
+        events: Vec<EpisodeEvent>,
+        notes: Vec<RunNote>,
+    },
+    /// A request of a view or a followed directory failed.
+    Notice(String),
+    EvalProgress { job: usize, done: usize, total: usize },
+    EvalAgent { job: usize, agent: AgentKind },
+    EvalDone { job: usize, report: Box<EvalReport> },
+    EvalFailed { job: usize, message: String },
+    ProbeDone {
+        revision: u64,
+        result: Result<ProbeResult, String>,
+    },
+}
+
+/// Work for the runtime.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Effect {
+    StartRun { run: RunId, spec: RunSpec },
+    Send { run: RunId, command: Command },
+    Follow(Vec<PathBuf>),
+    Evaluate {
+        job: usize,
+        policy: PolicySource,
+        episodes: usize,
+        seed: u64,
+    },
+    Probe {
+        revision: u64,
+        policy: PolicySource,
+        goal: [f64; 3],
+        obstacle: [f64; 3],
+    },
+}
+
+/// How many recent episode arrivals the rate is measured over.
+const RATE_WINDOW: usize = 20;
+const NOTICES_KEPT: usize = 20;
+
+impl App {
+    /// An empty core; the probe starts on the preset's fixed-goal case.
+    pub fn new(fixed: Scene, max_parallel: usize) -> App {
+        App {
+            runs: Vec::new(),
+            evals: Vec::new(),
+            probe: Probe {
+                goal: fixed.goal,
+                obstacle: fixed.obstacle,
+                policy: PolicyChoice::Shipped,
+                revision: 0,
+                result: None,
+                error: None,
+            },
+            max_parallel: max_parallel.max(1),
+            clock: 0.0,
+            notices: Vec::new(),
+            next_run: 0,
+            next_eval: 0,
+        }
+    }
+
+    pub fn run(&self, id: RunId) -> Option<&Run> {
+        self.runs.iter().find(|r| r.id == id)
+    }
+
+    fn run_mut(&mut self, id: RunId) -> Option<&mut Run> {
+        self.runs.iter_mut().find(|r| r.id == id)
+    }
+
+    fn notice(&mut self, text: String) {
+        self.notices.push(text);
+        let excess = self.notices.len().saturating_sub(NOTICES_KEPT);
+        self.notices.drain(..excess);
+    }
+
+    /// The effect that rolls out the probe as it is now.
+    pub fn probe_effect(&self) -> Effect {
+        Effect::Probe {
+            revision: self.probe.revision,
+            policy: self.policy_source(&self.probe.policy),
+            goal: self.probe.goal,
+            obstacle: self.probe.obstacle,
+        }
+    }
+
+    fn policy_source(&self, choice: &PolicyChoice) -> PolicySource {
+        match choice {
+            PolicyChoice::Shipped => PolicySource::Shipped,
+            PolicyChoice::Run(id) => match self.run(*id) {
+                Some(r) if r.is_live() => PolicySource::Live(*id),
+                Some(Run { dir: Some(d), .. }) => PolicySource::File(d.join("policy.json")),
+                _ => PolicySource::Shipped,
+            },
+        }
+    }
+
+    /// Queued runs into free training slots.
+    fn schedule(&mut self) -> Vec<Effect> {
+        let mut effects = Vec::new();
+        let mut active = self.runs.iter().filter(|r| r.status.is_active()).count();
+        for run in self.runs.iter_mut() {
+            if active >= self.max_parallel {
+                break;
+            }
+            if run.status == RunStatus::Queued {
+                if let Some(spec) = run.spec.take() {
+                    run.status = RunStatus::Starting;
+                    effects.push(Effect::StartRun { run: run.id, spec });
+                    active += 1;
+                }
+            }
+        }
+        effects
+    }
+
+    fn bump_probe(&mut self) -> Vec<Effect> {
+        self.probe.revision += 1;
+        vec![self.probe_effect()]
+    }
+
+    pub fn update(&mut self, msg: Msg) -> Vec<Effect> {
+        match msg {
+            Msg::StartRuns(specs) => {
+                for spec in specs {
+                    let id = self.next_run;
+                    self.next_run += 1;
+                    // A resumed run's agent, seed and preset are known once it starts.
+                    let (agent, seed, preset_name, target, dir) = match &spec {
+                        RunSpec::New {
+                            preset,
+                            agent,
+                            seed,
+                            episodes,
+                            out,
+                        } => (*agent, *seed, preset.name.clone(), *episodes, out.clone()),
+                        RunSpec::Resume { dir, episodes } => (
+                            AgentKind::Ibc,
+                            0,
+                            "?".into(),
+                            episodes.unwrap_or(0),
+                            Some(dir.clone()),
+                        ),
+                    };
+                    self.runs.push(Run {
+                        id,
+                        agent,
+                        seed,
+                        preset_name,
+                        target,
+                        dir,
+                        status: RunStatus::Queued,
+                        events: Vec::new(),
+                        changes: Vec::new(),
+                        arrivals: Vec::new(),
+                        message: None,
+                        spec: Some(spec),
+                    });
+                }
+                self.schedule()
+            }
+            Msg::Control { run, command } => match self.run_mut(run) {
+                Some(r) if r.status == RunStatus::Queued && command == Command::Stop => {
+                    r.status = RunStatus::Stopped;
+                    r.spec = None;
+                    vec![]
+                }
+                Some(r) if r.status.is_active() => vec![Effect::Send { run, command }],
+                Some(r) => {
+                    let text = format!("{}: is {}, takes no commands", r.name(), r.status.label());
+                    r.message = Some(text.clone());
+                    self.notice(text);
+                    vec![]
+                }
+                None => vec![],
+            },
+            Msg::StopAll => {
+                let mut effects = Vec::new();
+                for r in self.runs.iter_mut() {
+                    if r.status == RunStatus::Queued {
+                        r.status = RunStatus::Stopped;
+                        r.spec = None;
+                    } else if r.status.is_active() {
+                        effects.push(Effect::Send {
+                            run: r.id,
+                            command: Command::Stop,
+                        });
+                    }
+                }
+                effects
+            }
+            Msg::Follow(paths) => vec![Effect::Follow(paths)],
+            Msg::Evaluate {
+                policy,
+                episodes,
+                seed,
+            } => {
+                let job = self.next_eval;
+                self.next_eval += 1;
+                let label = match &policy {
+                    PolicyChoice::Shipped => "shipped IBC-DMP policy".to_string(),
+                    PolicyChoice::Run(id) => self.run(*id).map_or("a run".into(), |r| {
+                        format!("{} at episode {}", r.name(), r.episode())
+                    }),
+                };
+                let agent = match &policy {
+                    PolicyChoice::Shipped => Some(AgentKind::Ibc),
+                    PolicyChoice::Run(id) => self.run(*id).map(|r| r.agent),
+                };
+                self.evals.push(EvalJob {
+                    id: job,
+                    label,
+                    agent,
+                    status: EvalStatus::Running {
+                        done: 0,
+                        total: episodes,
+                    },
+                });
+                vec![Effect::Evaluate {
+                    job,
+                    policy: self.policy_source(&policy),
+                    episodes,
+                    seed,
+                }]
+            }
+            Msg::SetProbe { goal, obstacle } => {
+                if goal.iter().chain(&obstacle).any(|v| !v.is_finite()) {
+                    self.probe.error = Some("probe: goal and obstacle must be finite numbers".into());
+                    return vec![];
+                }
+                self.probe.goal = goal;
+                self.probe.obstacle = obstacle;
+                self.bump_probe()
+            }
+            Msg::NudgeProbe { target, delta } => {
+                let point = match target {
+                    ProbeTarget::Goal => &mut self.probe.goal,
+                    ProbeTarget::Obstacle => &mut self.probe.obstacle,
+                };
+                for (p, d) in point.iter_mut().zip(delta) {
+                    // Whole millimetres, so repeated nudges stay on the grid.
+                    *p = ((*p + d) * 1000.0).round() / 1000.0;
+                }
+                self.bump_probe()
+            }
+            Msg::SetProbePolicy(choice) => {
+                self.probe.policy = choice;
+                self.bump_probe()
+            }
+            Msg::Tick { clock } => {
+                self.clock = clock;
+                vec![]
+            }
+            Msg::RunStarted {
+                run,
+                dir,
+                agent,
+                seed,
+                preset_name,
+                target,
+                history,
+            } => {
+                if let Some(r) = self.run_mut(run) {
+                    r.dir = Some(dir);
+                    r.agent = agent;
+                    r.seed = seed;
+                    r.preset_name = preset_name;
+                    r.target = target;
+                    r.events = history;
+                    r.status = RunStatus::Running;
+                }
+                vec![]
+            }
+            Msg::RunNotStarted { run, message } => {
+                if let Some(r) = self.run_mut(run) {
+                    r.status = RunStatus::Failed(message.clone());
+                    r.message = Some(message.clone());
+                }
+                self.notice(message);
+                self.schedule()
+            }
+            Msg::RunEvent { run, event } => self.run_event(run, event),
+            Msg::Followed {
+                dir,
+                agent,
+                seed,
+                preset_name,
+                target,
+            } => {
+                if self.runs.iter().any(|r| r.dir.as_ref() == Some(&dir)) {
+                    return vec![];
+                }
+                let id = self.next_run;
+                self.next_run += 1;
+                self.runs.push(Run {
+                    id,
+                    agent,
+                    seed,
+                    preset_name,
+                    target,
+                    dir: Some(dir),
+                    status: RunStatus::Following,
+                    events: Vec::new(),
+                    changes: Vec::new(),
+                    arrivals: Vec::new(),
+                    message: None,
+                    spec: None,
+                });
+                vec![]
+            }
+            Msg::FollowedLog {
+                dir,
+                reset,
+                events,
+                notes,
+            } => {
+                let clock = self.clock;
+                if let Some(r) = self
+                    .runs
+                    .iter_mut()
+                    .find(|r| r.status == RunStatus::Following && r.dir.as_ref() == Some(&dir))
+                {
+                    if reset {
+                        r.events.clear();
+                        r.changes.clear();
+                        r.arrivals.clear();
+                    }
+                    for _ in &events {
+                        r.arrive(clock);
+                    }
+                    r.events.extend(events);
+                    r.changes.extend(notes.into_iter().map(|n| match n {
+                        RunNote::HyperChanged { episode, change } => (episode, change),
+                    }));
+                }
+                vec![]
+            }
+            Msg::Notice(text) => {
+                self.notice(text);
+                vec![]
+            }
+            Msg::EvalProgress { job, done, total } => {
+                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
+                    j.status = EvalStatus::Running { done, total };
+                }
+                vec![]
+            }
+            Msg::EvalAgent { job, agent } => {
+                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
+                    j.agent = Some(agent);
+                }
+                vec![]
+            }
+            Msg::EvalDone { job, report } => {
+                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
+                    j.status = EvalStatus::Done(report);
+                }
+                vec![]
+            }
+            Msg::EvalFailed { job, message } => {
+                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
+                    j.status = EvalStatus::Failed(message.clone());
+                }
+                self.notice(message);
+                vec![]
+            }
+            Msg::ProbeDone { revision, result } => {
+                // Only the rollout of the probe as it is now is shown.
+                if revision == self.probe.revision {
+                    match result {
+                        Ok(r) => {
+                            self.probe.result = Some(r);
+                            self.probe.error = None;
+                        }
+                        Err(e) => self.probe.error = Some(e),
+                    }
+                }
+                vec![]
+            }
+        }
+    }
+
+    fn run_event(&mut self, id: RunId, event: Event) -> Vec<Effect> {
+        let clock = self.clock;
+        let Some(r) = self.run_mut(id) else {
+            return vec![];
+        };
+        match event {
+            Event::Episode(e) => {
+                r.arrive(clock);
+                r.events.push(e);
+            }
+            Event::Paused { .. } => r.status = RunStatus::Paused,
+            Event::Resumed { .. } => r.status = RunStatus::Running,
+            Event::Saved { episode } => r.message = Some(format!("checkpoint saved at episode {episode}")),
+            Event::HyperChanged { episode, change } => {
+                r.message = Some(format!("changed after episode {episode}: {}", describe(&change)));
+                r.changes.push((episode, change));
+            }
+            Event::Rejected { message } => {
+                r.message = Some(message.clone());
+                let text = format!("{}: {message}", r.name());
+                self.notice(text);
+            }
+            Event::Finished { .. } => {
+                r.status = RunStatus::Finished;
+                r.arrivals.clear();
+            }
+            Event::Stopped { episode } => {
+                r.status = RunStatus::Stopped;
+                r.message = Some(format!("stopped at episode {episode}, checkpointed: resume with --resume"));
+                r.arrivals.clear();
+            }
+            Event::Failed { episode, message } => {
+                r.status = RunStatus::Failed(message.clone());
+                r.message = Some(format!("failed in episode {episode}: {message}"));
+                r.arrivals.clear();
+                let text = format!("{}: {message}", r.name());
+                self.notice(text);
+            }
+        }
+        self.schedule()
+    }
+}
+
+impl Run {
+    fn arrive(&mut self, clock: f64) {
+        self.arrivals.push(clock);
+        let excess = self.arrivals.len().saturating_sub(RATE_WINDOW);
+        self.arrivals.drain(..excess);
+    }
+}
+
+/// "lambda_bc 0.5, actor_lr 0.0001".
+pub fn describe(change: &HyperChange) -> String {
+    let parts: Vec<String> = [
+        ("lambda_bc", change.lambda_bc),
+        ("actor_lr", change.actor_lr),
+        ("critic_lr", change.critic_lr),
+        ("action_noise_variance", change.action_noise_variance),
+    ]
+    .into_iter()
+    .filter_map(|(k, v)| v.map(|v| format!("{k} {v}")))
+    .collect();
+    parts.join(", ")
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,428 @@
+//! The runtime around the core: carries out `Effect`s (training sessions, run
+//! directories followed on disk, evaluations, probe rollouts) and turns what
+//! comes back into `Msg`s. Everything arrives on one channel, so a view can wait
+//! on it instead of polling.
+
+use super::follow::{self, RunFollower};
+use super::{App, Effect, Msg, PolicySource, ProbeResult, RunId, RunSpec};
+use crate::agent::AgentKind;
+use crate::demo;
+use crate::eval;
+use crate::policy::Policy;
+use crate::run::RunDir;
+use crate::session::Session;
+use crate::task::{self, Scene};
+use crate::train::Trainer;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A run directory's log is read again this often.
+const FOLLOW_EVERY: Duration = Duration::from_millis(500);
+/// A live run writes a checkpoint this often (episodes), and on stop.
+pub const CHECKPOINT_EVERY: usize = 10;
+
+/// What background work sends back.
+enum Report {
+    Started { run: RunId, session: Session, msg: Msg },
+    Msg(Msg),
+}
+
+/// A session started by this process.
+struct Live {
+    session: Option<Session>,
+    /// The policy when the session ended (it is joined then).
+    last_policy: Option<Arc<Policy>>,
+}
+
+impl Live {
+    fn policy(&self) -> Option<Arc<Policy>> {
+        match &self.session {
+            Some(s) => Some(s.policy()),
+            None => self.last_policy.clone(),
+        }
+    }
+}
+
+pub struct Runtime {
+    app: App,
+    started: Instant,
+    live: HashMap<RunId, Live>,
+    followers: Vec<RunFollower>,
+    last_follow: Instant,
+    reports: Receiver<Report>,
+    report_tx: Sender<Report>,
+    shipped: Arc<Policy>,
+    /// Where new run directories go (runs/ of the working directory).
+    runs_root: PathBuf,
+}
+
+impl Runtime {
+    pub fn new(app: App, runs_root: PathBuf) -> Runtime {
+        let (report_tx, reports) = mpsc::channel();
+        Runtime {
+            app,
+            started: Instant::now(),
+            live: HashMap::new(),
+            followers: Vec::new(),
+            last_follow: Instant::now(),
+            reports,
+            report_tx,
+            shipped: Arc::new(Policy::shipped()),
+            runs_root,
+        }
+    }
+
+    pub fn app(&self) -> &App {
+        &self.app
+    }
+
+    /// Applies a message and carries out the work it asks for.
+    pub fn dispatch(&mut self, msg: Msg) {
+        for effect in self.app.update(msg) {
+            self.execute(effect);
+        }
+    }
+
+    /// Applies everything that arrived; follows the run directories when due.
+    /// Returns whether anything arrived.
+    pub fn pump(&mut self) -> bool {
+        let clock = self.started.elapsed().as_secs_f64();
+        self.app.update(Msg::Tick { clock });
+        let mut any = false;
+        while let Ok(report) = self.reports.try_recv() {
+            self.receive(report);
+            any = true;
+        }
+        if self.last_follow.elapsed() >= FOLLOW_EVERY {
+            any |= self.poll_followers();
+        }
+        any
+    }
+
+    /// Waits up to `timeout` for something to arrive, then applies all that did.
+    pub fn wait(&mut self, timeout: Duration) -> bool {
+        match self.reports.recv_timeout(timeout) {
+            Ok(report) => {
+                self.receive(report);
+                self.pump();
+                true
+            }
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => self.pump(),
+        }
+    }
+
+    /// Reads what the followed run directories gained.
+    pub fn poll_followers(&mut self) -> bool {
+        self.last_follow = Instant::now();
+        let mut msgs = Vec::new();
+        for f in self.followers.iter_mut() {
+            match f.poll() {
+                Ok(p) if p.reset || !p.events.is_empty() || !p.notes.is_empty() => {
+                    msgs.push(Msg::FollowedLog {
+                        dir: f.dir().to_path_buf(),
+                        reset: p.reset,
+                        events: p.events,
+                        notes: p.notes,
+                    })
+                }
+                Ok(_) => {}
+                Err(e) => msgs.push(Msg::Notice(e.to_string())),
+            }
+        }
+        let any = !msgs.is_empty();
+        for m in msgs {
+            self.dispatch(m);
+        }
+        any
+    }
+
+    /// Stops every live run (each writes its checkpoint) and waits for them.
+    pub fn shutdown(&mut self) {
+        self.dispatch(Msg::StopAll);
+        // Runs still starting come back as sessions: stop those too.
+        while self.app.runs.iter().any(|r| r.status == super::RunStatus::Starting) {
+            match self.reports.recv() {
+                Ok(report) => self.receive(report),
+                Err(_) => break,
+            }
+            self.dispatch(Msg::StopAll);
+        }
+        for live in self.live.values_mut() {
+            if let Some(s) = live.session.take() {
+                s.join();
+            }
+        }
+        while let Ok(report) = self.reports.try_recv() {
+            self.receive(report);
+        }
+    }
+
+    fn receive(&mut self, report: Report) {
+        match report {
+            Report::Started { run, session, msg } => {
+                // Its events come through the same channel, from its first.
+                let tx = self.report_tx.clone();
+                let events = session.subscribe();
+                std::thread::spawn(move || {
+                    for event in events {
+                        let last = event.is_final();
+                        if tx.send(Report::Msg(Msg::RunEvent { run, event })).is_err() || last {
+                            break;
+                        }
+                    }
+                });
+                self.live.insert(
+                    run,
+                    Live {
+                        session: Some(session),
+                        last_policy: None,
+                    },
+                );
+                self.dispatch(msg);
+            }
+            Report::Msg(msg) => {
+                if let Msg::RunEvent { run, event } = &msg {
+                    if event.is_final() {
+                        self.end_session(*run);
+                    }
+                }
+                self.dispatch(msg);
+            }
+        }
+    }
+
+    fn end_session(&mut self, run: RunId) {
+        if let Some(live) = self.live.get_mut(&run) {
+            if let Some(s) = live.session.take() {
+                live.last_policy = Some(s.policy());
+                s.join();
+            }
+        }
+    }
+
+    fn execute(&mut self, effect: Effect) {
+        match effect {
+            Effect::StartRun { run, spec } => {
+                let tx = self.report_tx.clone();
+                let root = self.runs_root.clone();
+                std::thread::spawn(move || {
+                    let report = match start(run, &spec, &root) {
+                        Ok((session, msg)) => Report::Started { run, session, msg },
+                        Err(message) => Report::Msg(Msg::RunNotStarted { run, message }),
+                    };
+                    let _ = tx.send(report);
+                });
+            }
+            Effect::Send { run, command } => {
+                if let Some(s) = self.live.get(&run).and_then(|l| l.session.as_ref()) {
+                    s.send(command);
+                }
+            }
+            Effect::Follow(paths) => self.follow(&paths),
+            Effect::Evaluate {
+                job,
+                policy,
+                episodes,
+                seed,
+            } => match self.resolve(&policy) {
+                Ok((policy, _)) => {
+                    let tx = self.report_tx.clone();
+                    let send = move |m: Msg| {
+                        let _ = tx.send(Report::Msg(m));
+                    };
+                    send(Msg::EvalAgent {
+                        job,
+                        agent: policy.agent,
+                    });
+                    std::thread::spawn(move || {
+                        let preset = policy.preset.clone();
+                        let report = eval::evaluate_with_progress(
+                            &policy,
+                            &preset,
+                            episodes,
+                            seed,
+                            &mut |done| {
+                                send(Msg::EvalProgress {
+                                    job,
+                                    done,
+                                    total: episodes,
+                                })
+                            },
+                        );
+                        send(Msg::EvalDone {
+                            job,
+                            report: Box::new(report),
+                        });
+                    });
+                }
+                Err(message) => self.dispatch(Msg::EvalFailed { job, message }),
+            },
+            Effect::Probe {
+                revision,
+                policy,
+                goal,
+                obstacle,
+            } => {
+                // One rollout takes a few milliseconds: at once, on this thread.
+                let result = self.resolve(&policy).map(|(policy, label)| {
+                    let scene = Scene {
+                        start: policy.preset.task.start,
+                        goal,
+                        obstacle,
+                    };
+                    ProbeResult {
+                        revision,
+                        label,
+                        episode: task::rollout(&policy.preset, scene, policy.controller()),
+                    }
+                });
+                self.dispatch(Msg::ProbeDone { revision, result });
+            }
+        }
+    }
+
+    /// The policy a source names, with a label for it.
+    fn resolve(&self, source: &PolicySource) -> Result<(Arc<Policy>, String), String> {
+        match source {
+            PolicySource::Shipped => Ok((
+                Arc::clone(&self.shipped),
+                "the shipped IBC-DMP policy".into(),
+            )),
+            PolicySource::Live(id) => {
+                let name = self.app.run(*id).map(|r| r.name()).unwrap_or_default();
+                let policy = self
+                    .live
+                    .get(id)
+                    .and_then(Live::policy)
+                    .ok_or_else(|| format!("{name}: has no policy yet (it did not start)"))?;
+                let label = format!("{name} at episode {}", policy.episode);
+                Ok((policy, label))
+            }
+            PolicySource::File(path) => {
+                let policy = Policy::load(path).map_err(|e| e.to_string())?;
+                let label = format!("{} (episode {})", path.display(), policy.episode);
+                Ok((Arc::new(policy), label))
+            }
+        }
+    }
+
+    fn follow(&mut self, paths: &[PathBuf]) {
+        for path in paths {
+            let dirs = match follow::discover(path) {
+                Ok(d) => d,
+                Err(e) => {
+                    self.dispatch(Msg::Notice(e.to_string()));
+                    continue;
+                }
+            };
+            for dir in dirs {
+                if self.followers.iter().any(|f| f.dir() == dir)
+                    || self.app.runs.iter().any(|r| r.dir.as_deref() == Some(&dir))
+                {
+                    continue;
+                }
+                match RunFollower::open(&dir) {
+                    Ok(f) => {
+                        self.dispatch(Msg::Followed {
+                            dir: dir.clone(),
+                            agent: f.info().agent,
+                            seed: f.info().seed,
+                            preset_name: f.preset_name().to_string(),
+                            target: f.info().episodes,
+                        });
+                        self.followers.push(f);
+                    }
+                    Err(e) => self.dispatch(Msg::Notice(e.to_string())),
+                }
+            }
+        }
+        self.poll_followers();
+    }
+}
+
+/// A new run directory under `root`: <agent>-s<seed>, or -2, -3, ... if taken.
+/// Created here, atomically, so two runs never pick the same one.
+pub fn new_run_dir(root: &Path, agent: AgentKind, seed: u64) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(root).map_err(|e| format!("{}: {e}", root.display()))?;
+    for n in 1..10_000 {
+        let name = match n {
+            1 => format!("{agent}-s{seed}"),
+            _ => format!("{agent}-s{seed}-{n}"),
+        };
+        let dir = root.join(name);
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("{}: {e}", dir.display())),
+        }
+    }
+    Err(format!("{}: no free run directory name", root.display()))
+}
+
+/// Builds the trainer and its run directory, and starts its session.
+fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), String> {
+    let (trainer, dir, target) = match spec {
+        RunSpec::Resume { dir, episodes } => {
+            let (run_dir, snapshot, mut info) = RunDir::resume(dir).map_err(|e| e.to_string())?;
+            if let Some(n) = episodes {
+                info.episodes = *n;
+                RunDir::write_info(dir, &info).map_err(|e| e.to_string())?;
+            }
+            (Trainer::resume(snapshot), run_dir, info.episodes)
+        }
+        RunSpec::New {
+            preset,
+            agent,
+            seed,
+            episodes,
+            out,
+        } => {
+            let demos = if *agent == AgentKind::Ddpg {
+                Vec::new()
+            } else {
+                let trials = demo::shipped_trials().map_err(|e| e.to_string())?;
+                demo::build(&trials, preset).transitions
+            };
+            let trainer =
+                Trainer::new(preset, *agent, *seed, &demos).map_err(|e| e.to_string())?;
+            let path = match out {
+                Some(p) => p.clone(),
+                None => new_run_dir(root, *agent, *seed)?,
+            };
+            let dir = RunDir::create(&path, &trainer.snapshot(), *episodes)
+                .map_err(|e| e.to_string())?;
+            (trainer, dir, *episodes)
+        }
+    };
+    let msg = Msg::RunStarted {
+        run,
+        dir: dir.path.clone(),
+        agent: trainer.kind(),
+        seed: trainer.seed(),
+        preset_name: trainer.preset().name.clone(),
+        target,
+        history: trainer.history().to_vec(),
+    };
+    Ok((Session::start(trainer, target, Some(dir), CHECKPOINT_EVERY), msg))
+}
+
+/// Waits (on events, not on time) until `done` holds of the state, for tests
+/// and headless clients; `None` if the runtime went quiet for `patience`.
+pub fn wait_until(
+    runtime: &mut Runtime,
+    patience: Duration,
+    done: impl Fn(&App) -> bool,
+) -> Option<()> {
+    let mut quiet_since = Instant::now();
+    while !done(runtime.app()) {
+        if runtime.wait(Duration::from_millis(100)) {
+            quiet_since = Instant::now();
+        } else if quiet_since.elapsed() > patience {
+            return None;
+        }
+    }
+    Some(())
+}

@@ -1,0 +1,2 @@
+//! Tests of the core: messages in, state and effects out.
+use super::*;
