@@ -19,3 +19,4 @@ pub mod session;
 pub mod study;
 pub mod task;
 pub mod train;
+pub mod tui;

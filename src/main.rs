@@ -35,6 +35,8 @@ enum Command {
     Study(cli::study::StudyArgs),
     /// Measure gradient updates, environment steps and episodes per second.
     Bench(cli::bench::BenchArgs),
+    /// The console: live training, runs on disk, evaluation, probing (the default).
+    Tui(cli::tui::TuiArgs),
 }
 
 fn main() {
@@ -46,7 +48,8 @@ fn main() {
         Some(Command::Eval(args)) => cli::train::evaluate(args),
         Some(Command::Study(args)) => cli::study::run(args),
         Some(Command::Bench(args)) => cli::bench::run(args),
-        None => overview(),
+        Some(Command::Tui(args)) => cli::tui::run(args),
+        None => cli::tui::run(cli::tui::TuiArgs::launch()),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -54,8 +57,8 @@ fn main() {
     }
 }
 
-/// What `cargo run --release` shows until the terminal UI exists.
-fn overview() -> Result<()> {
+/// What `ibcdmp` prints without a terminal: the fixed-goal case and the commands.
+pub(crate) fn overview() -> Result<()> {
     let preset = Preset::shipped("paper")?;
     let scene = task::fixed_scene(&preset.task);
     emit("ibc-dmp: the multi-DoF DMP motion planner of the IBC-DMP paper\n");
@@ -79,6 +82,7 @@ fn overview() -> Result<()> {
         ("eval", "evaluate a policy: 100 test-domain episodes and the fixed-goal case"),
         ("study", "the paper's study: every agent x 10 seeds, tables and figures"),
         ("bench", "gradient updates, environment steps and episodes per second"),
+        ("tui", "the console (what `ibcdmp` alone opens in a terminal): train, runs, eval, probe"),
     ] {
         emit(&format!("  {name:<8} {what}"));
     }

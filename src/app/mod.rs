@@ -25,7 +25,7 @@ pub const DEFAULT_PARALLEL: usize = 2;
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunSpec {
     New {
-        preset: Preset,
+        preset: Box<Preset>,
         agent: AgentKind,
         seed: u64,
         episodes: usize,
@@ -95,6 +95,8 @@ pub struct Run {
     arrivals: Vec<f64>,
     /// The last rejected command or error, shown beside the run.
     pub message: Option<String>,
+    /// Its preset with the changes made so far (known once it started here).
+    pub preset: Option<Preset>,
     /// What it was started with, until it starts.
     spec: Option<RunSpec>,
 }
@@ -230,7 +232,10 @@ pub enum Msg {
     /// Queue runs; they start as training slots free up.
     StartRuns(Vec<RunSpec>),
     /// A command to a live run.
-    Control { run: RunId, command: Command },
+    Control {
+        run: RunId,
+        command: Command,
+    },
     /// Stop every live run (checkpointed) and start no queued one.
     StopAll,
     /// Follow run directories on disk (a run, a study, a folder of runs).
@@ -250,19 +255,27 @@ pub enum Msg {
     },
     SetProbePolicy(PolicyChoice),
     /// The runtime's clock.
-    Tick { clock: f64 },
+    Tick {
+        clock: f64,
+    },
 
     RunStarted {
         run: RunId,
         dir: PathBuf,
         agent: AgentKind,
         seed: u64,
-        preset_name: String,
+        preset: Box<Preset>,
         target: usize,
         history: Vec<EpisodeEvent>,
     },
-    RunNotStarted { run: RunId, message: String },
-    RunEvent { run: RunId, event: Event },
+    RunNotStarted {
+        run: RunId,
+        message: String,
+    },
+    RunEvent {
+        run: RunId,
+        event: Event,
+    },
     /// A run directory found on disk.
     Followed {
         dir: PathBuf,
@@ -280,10 +293,23 @@ pub enum Msg {
     },
     /// A request of a view or a followed directory failed.
     Notice(String),
-    EvalProgress { job: usize, done: usize, total: usize },
-    EvalAgent { job: usize, agent: AgentKind },
-    EvalDone { job: usize, report: Box<EvalReport> },
-    EvalFailed { job: usize, message: String },
+    EvalProgress {
+        job: usize,
+        done: usize,
+        total: usize,
+    },
+    EvalAgent {
+        job: usize,
+        agent: AgentKind,
+    },
+    EvalDone {
+        job: usize,
+        report: Box<EvalReport>,
+    },
+    EvalFailed {
+        job: usize,
+        message: String,
+    },
     ProbeDone {
         revision: u64,
         result: Result<ProbeResult, String>,
@@ -293,8 +319,14 @@ pub enum Msg {
 /// Work for the runtime.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
-    StartRun { run: RunId, spec: RunSpec },
-    Send { run: RunId, command: Command },
+    StartRun {
+        run: RunId,
+        spec: RunSpec,
+    },
+    Send {
+        run: RunId,
+        command: Command,
+    },
     Follow(Vec<PathBuf>),
     Evaluate {
         job: usize,
@@ -430,6 +462,7 @@ impl App {
                         changes: Vec::new(),
                         arrivals: Vec::new(),
                         message: None,
+                        preset: None,
                         spec: Some(spec),
                     });
                 }
@@ -501,7 +534,8 @@ impl App {
             }
             Msg::SetProbe { goal, obstacle } => {
                 if goal.iter().chain(&obstacle).any(|v| !v.is_finite()) {
-                    self.probe.error = Some("probe: goal and obstacle must be finite numbers".into());
+                    self.probe.error =
+                        Some("probe: goal and obstacle must be finite numbers".into());
                     return vec![];
                 }
                 self.probe.goal = goal;
@@ -532,7 +566,7 @@ impl App {
                 dir,
                 agent,
                 seed,
-                preset_name,
+                preset,
                 target,
                 history,
             } => {
@@ -540,7 +574,8 @@ impl App {
                     r.dir = Some(dir);
                     r.agent = agent;
                     r.seed = seed;
-                    r.preset_name = preset_name;
+                    r.preset_name = preset.name.clone();
+                    r.preset = Some(*preset);
                     r.target = target;
                     r.events = history;
                     r.status = RunStatus::Running;
@@ -580,6 +615,7 @@ impl App {
                     changes: Vec::new(),
                     arrivals: Vec::new(),
                     message: None,
+                    preset: None,
                     spec: None,
                 });
                 vec![]
@@ -668,9 +704,17 @@ impl App {
             }
             Event::Paused { .. } => r.status = RunStatus::Paused,
             Event::Resumed { .. } => r.status = RunStatus::Running,
-            Event::Saved { episode } => r.message = Some(format!("checkpoint saved at episode {episode}")),
+            Event::Saved { episode } => {
+                r.message = Some(format!("checkpoint saved at episode {episode}"))
+            }
             Event::HyperChanged { episode, change } => {
-                r.message = Some(format!("changed after episode {episode}: {}", describe(&change)));
+                r.message = Some(format!(
+                    "changed after episode {episode}: {}",
+                    describe(&change)
+                ));
+                if let Some(p) = r.preset.as_ref().and_then(|p| p.with_change(&change).ok()) {
+                    r.preset = Some(p);
+                }
                 r.changes.push((episode, change));
             }
             Event::Rejected { message } => {
@@ -684,7 +728,9 @@ impl App {
             }
             Event::Stopped { episode } => {
                 r.status = RunStatus::Stopped;
-                r.message = Some(format!("stopped at episode {episode}, checkpointed: resume with --resume"));
+                r.message = Some(format!(
+                    "stopped at episode {episode}, checkpointed: resume with --resume"
+                ));
                 r.arrivals.clear();
             }
             Event::Failed { episode, message } => {

@@ -26,7 +26,11 @@ pub const CHECKPOINT_EVERY: usize = 10;
 
 /// What background work sends back.
 enum Report {
-    Started { run: RunId, session: Session, msg: Msg },
+    Started {
+        run: RunId,
+        session: Session,
+        msg: Msg,
+    },
     Msg(Msg),
 }
 
@@ -143,7 +147,12 @@ impl Runtime {
     pub fn shutdown(&mut self) {
         self.dispatch(Msg::StopAll);
         // Runs still starting come back as sessions: stop those too.
-        while self.app.runs.iter().any(|r| r.status == super::RunStatus::Starting) {
+        while self
+            .app
+            .runs
+            .iter()
+            .any(|r| r.status == super::RunStatus::Starting)
+        {
             match self.reports.recv() {
                 Ok(report) => self.receive(report),
                 Err(_) => break,
@@ -386,14 +395,13 @@ fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), Stri
                 let trials = demo::shipped_trials().map_err(|e| e.to_string())?;
                 demo::build(&trials, preset).transitions
             };
-            let trainer =
-                Trainer::new(preset, *agent, *seed, &demos).map_err(|e| e.to_string())?;
+            let trainer = Trainer::new(preset, *agent, *seed, &demos).map_err(|e| e.to_string())?;
             let path = match out {
                 Some(p) => p.clone(),
                 None => new_run_dir(root, *agent, *seed)?,
             };
-            let dir = RunDir::create(&path, &trainer.snapshot(), *episodes)
-                .map_err(|e| e.to_string())?;
+            let dir =
+                RunDir::create(&path, &trainer.snapshot(), *episodes).map_err(|e| e.to_string())?;
             (trainer, dir, *episodes)
         }
     };
@@ -402,11 +410,14 @@ fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), Stri
         dir: dir.path.clone(),
         agent: trainer.kind(),
         seed: trainer.seed(),
-        preset_name: trainer.preset().name.clone(),
+        preset: Box::new(trainer.preset().clone()),
         target,
         history: trainer.history().to_vec(),
     };
-    Ok((Session::start(trainer, target, Some(dir), CHECKPOINT_EVERY), msg))
+    Ok((
+        Session::start(trainer, target, Some(dir), CHECKPOINT_EVERY),
+        msg,
+    ))
 }
 
 /// Waits (on events, not on time) until `done` holds of the state, for tests

@@ -5,6 +5,7 @@ pub mod demos;
 pub mod rollout;
 pub mod study;
 pub mod train;
+pub mod tui;
 
 use anyhow::{bail, Context, Result};
 use ibc_dmp::checkpoint;

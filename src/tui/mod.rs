@@ -1,0 +1,432 @@
+//! The console: a view of the application core in the terminal (ratatui +
+//! crossterm). `Ui` holds only what this view needs (tab, selection, forms);
+//! keys become core messages; `view::draw` renders `App` and `Ui`.
+
+pub mod form;
+pub mod view;
+
+use crate::agent::AgentKind;
+use crate::app::runtime::Runtime;
+use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
+use crate::config::{HyperChange, Preset};
+use crate::session::Command;
+use form::{field, Form, FormKind};
+use ratatui::crossterm::event::{
+    self, Event as TermEvent, KeyCode, KeyEvent, KeyEventKind, KeyModifiers,
+};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// The console redraws this often (20 frames/s).
+pub const FRAME: Duration = Duration::from_millis(50);
+/// The smallest terminal the console lays out for.
+pub const MIN_SIZE: (u16, u16) = (80, 24);
+/// Test episodes of an evaluation (section VI-F).
+pub const EVAL_EPISODES: usize = 100;
+/// Probe nudge per key press (m).
+pub const NUDGE: f64 = 0.01;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tab {
+    Train,
+    Runs,
+    Eval,
+    Probe,
+}
+
+impl Tab {
+    pub const ALL: [Tab; 4] = [Tab::Train, Tab::Runs, Tab::Eval, Tab::Probe];
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Tab::Train => "Train",
+            Tab::Runs => "Runs",
+            Tab::Eval => "Eval",
+            Tab::Probe => "Probe",
+        }
+    }
+
+    fn index(self) -> usize {
+        Tab::ALL.iter().position(|&t| t == self).unwrap_or(0)
+    }
+}
+
+/// The console's own state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ui {
+    pub tab: Tab,
+    /// Index into `App::runs`.
+    pub selected: usize,
+    pub help: bool,
+    pub form: Option<Form>,
+    pub probe_target: ProbeTarget,
+    pub quit: bool,
+    /// The preset a new-run form starts from.
+    pub default_preset: String,
+    /// The browser view's address, once it serves.
+    pub web_url: Option<String>,
+}
+
+impl Ui {
+    pub fn new(default_preset: impl Into<String>) -> Ui {
+        Ui {
+            tab: Tab::Train,
+            selected: 0,
+            help: false,
+            form: None,
+            probe_target: ProbeTarget::Goal,
+            quit: false,
+            default_preset: default_preset.into(),
+            web_url: None,
+        }
+    }
+
+    /// The selected run's index, kept within the list.
+    pub fn selected(&self, app: &App) -> Option<usize> {
+        (!app.runs.is_empty()).then(|| self.selected.min(app.runs.len() - 1))
+    }
+
+    fn selected_run<'a>(&self, app: &'a App) -> Option<&'a crate::app::Run> {
+        self.selected(app).map(|i| &app.runs[i])
+    }
+
+    /// One key press: changes this view's state, and the core messages it asks for.
+    pub fn on_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
+        if key.kind == KeyEventKind::Release {
+            return vec![];
+        }
+        let ctrl = key.modifiers.contains(KeyModifiers::CONTROL);
+        if ctrl && key.code == KeyCode::Char('c') {
+            self.quit = true;
+            return vec![];
+        }
+        if self.form.is_some() {
+            return self.on_form_key(key, app);
+        }
+        if self.help {
+            // Any key closes the help.
+            self.help = false;
+            return vec![];
+        }
+        let run = self.selected_run(app).map(|r| r.id);
+        let control = |command| {
+            run.map(|run| Msg::Control { run, command })
+                .into_iter()
+                .collect()
+        };
+        match key.code {
+            KeyCode::Char('q') => self.quit = true,
+            KeyCode::Char('?') => self.help = true,
+            KeyCode::Tab => self.tab = Tab::ALL[(self.tab.index() + 1) % 4],
+            KeyCode::BackTab => self.tab = Tab::ALL[(self.tab.index() + 3) % 4],
+            KeyCode::Char(c @ '1'..='4') => self.tab = Tab::ALL[c as usize - '1' as usize],
+            KeyCode::Char('n') => self.form = Some(self.new_run_form()),
+            KeyCode::Char('o') => {
+                self.form = Some(Form::new(
+                    FormKind::Open,
+                    "Open run directories",
+                    vec![field(
+                        "path",
+                        "runs",
+                        "a run, a study's --out, or a folder of runs",
+                    )],
+                ))
+            }
+            KeyCode::Char(' ') => {
+                return match self.selected_run(app).map(|r| &r.status) {
+                    Some(RunStatus::Paused) => control(Command::Resume),
+                    Some(_) => control(Command::Pause),
+                    None => vec![],
+                }
+            }
+            KeyCode::Char('s') => return control(Command::Save),
+            KeyCode::Char('x') => return control(Command::Stop),
+            KeyCode::Char('h') => {
+                if let Some(r) = self.selected_run(app) {
+                    self.form = Some(hyper_form(r));
+                }
+            }
+            KeyCode::Char('e') => {
+                let policy = match run {
+                    Some(id) if self.tab != Tab::Probe => PolicyChoice::Run(id),
+                    _ => PolicyChoice::Shipped,
+                };
+                self.tab = Tab::Eval;
+                return vec![evaluate(policy)];
+            }
+            KeyCode::Char('E') => {
+                self.tab = Tab::Eval;
+                return vec![evaluate(PolicyChoice::Shipped)];
+            }
+            _ if self.tab == Tab::Probe => return self.on_probe_key(key, app),
+            KeyCode::Up | KeyCode::Char('k') => self.selected = self.selected.saturating_sub(1),
+            KeyCode::Down | KeyCode::Char('j') => {
+                self.selected = (self.selected + 1).min(app.runs.len().saturating_sub(1))
+            }
+            _ => {}
+        }
+        vec![]
+    }
+
+    fn on_probe_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
+        let nudge = |d: [f64; 3]| Msg::NudgeProbe {
+            target: self.probe_target,
+            delta: d,
+        };
+        let msg = match key.code {
+            KeyCode::Left => nudge([-NUDGE, 0.0, 0.0]),
+            KeyCode::Right => nudge([NUDGE, 0.0, 0.0]),
+            KeyCode::Up => nudge([0.0, NUDGE, 0.0]),
+            KeyCode::Down => nudge([0.0, -NUDGE, 0.0]),
+            KeyCode::PageUp => nudge([0.0, 0.0, NUDGE]),
+            KeyCode::PageDown => nudge([0.0, 0.0, -NUDGE]),
+            KeyCode::Char('g') => {
+                self.probe_target = ProbeTarget::Goal;
+                return vec![];
+            }
+            KeyCode::Char('b') => {
+                self.probe_target = ProbeTarget::Obstacle;
+                return vec![];
+            }
+            KeyCode::Char('t') => {
+                let p = |v: [f64; 3]| format!("{:.3}, {:.3}, {:.3}", v[0], v[1], v[2]);
+                self.form = Some(Form::new(
+                    FormKind::Probe,
+                    "Probe: goal and obstacle (m, robot base frame)",
+                    vec![
+                        field("goal", p(app.probe.goal), "x, y, z"),
+                        field(
+                            "obstacle",
+                            p(app.probe.obstacle),
+                            "x, y, z of the cylinder's top centre",
+                        ),
+                    ],
+                ));
+                return vec![];
+            }
+            KeyCode::Char('p') => {
+                // Cycle: the shipped policy, then each run's.
+                let next = match &app.probe.policy {
+                    PolicyChoice::Shipped => app.runs.first().map(|r| PolicyChoice::Run(r.id)),
+                    PolicyChoice::Run(id) => {
+                        let i = app.runs.iter().position(|r| r.id == *id);
+                        i.and_then(|i| app.runs.get(i + 1))
+                            .map(|r| PolicyChoice::Run(r.id))
+                    }
+                };
+                Msg::SetProbePolicy(next.unwrap_or(PolicyChoice::Shipped))
+            }
+            KeyCode::Char('r') | KeyCode::Enter => Msg::SetProbe {
+                goal: app.probe.goal,
+                obstacle: app.probe.obstacle,
+            },
+            _ => return vec![],
+        };
+        vec![msg]
+    }
+
+    fn on_form_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
+        let selected = self.selected_run(app).map(|r| r.id);
+        let Some(form) = self.form.as_mut() else {
+            return vec![];
+        };
+        match key.code {
+            KeyCode::Esc => self.form = None,
+            KeyCode::Tab | KeyCode::Down => form.next(),
+            KeyCode::BackTab | KeyCode::Up => form.previous(),
+            KeyCode::Backspace => form.backspace(),
+            KeyCode::Char(c) => form.type_char(c),
+            KeyCode::Enter => {
+                let submitted = submit(form, selected);
+                match submitted {
+                    Ok(msgs) => {
+                        let kind = form.kind;
+                        if kind == FormKind::NewRun {
+                            // The new runs join the end of the list: show the first.
+                            self.selected = app.runs.len();
+                            self.tab = Tab::Train;
+                        }
+                        self.form = None;
+                        return msgs;
+                    }
+                    Err(e) => form.error = Some(e),
+                }
+            }
+            _ => {}
+        }
+        vec![]
+    }
+
+    fn new_run_form(&self) -> Form {
+        Form::new(
+            FormKind::NewRun,
+            "Start runs",
+            vec![
+                field("agent", "ibc", "ibc, demo, ddpg, ebc or qfilter"),
+                field("seeds", "1", "e.g. 1, 1-10 or 1,4,7"),
+                field("episodes", "", "blank: the preset's train.episodes"),
+                field(
+                    "preset",
+                    self.default_preset.clone(),
+                    "a shipped name or a .toml file",
+                ),
+            ],
+        )
+    }
+}
+
+fn evaluate(policy: PolicyChoice) -> Msg {
+    Msg::Evaluate {
+        policy,
+        episodes: EVAL_EPISODES,
+        seed: 1,
+    }
+}
+
+fn hyper_form(run: &crate::app::Run) -> Form {
+    let current = |f: fn(&crate::config::AgentConfig) -> f64| {
+        run.preset
+            .as_ref()
+            .map(|p| f(&p.agent).to_string())
+            .unwrap_or_default()
+    };
+    Form::new(
+        FormKind::Hyper,
+        format!(
+            "Change {} from its next episode (blank: unchanged)",
+            run.name()
+        ),
+        vec![
+            field(
+                "lambda_bc",
+                current(|a| a.lambda_bc),
+                "weight of the BC term, Eq. (13)",
+            ),
+            field(
+                "action_noise_variance",
+                current(|a| a.action_noise_variance),
+                "exploration noise",
+            ),
+            field("actor_lr", current(|a| a.actor_lr), "actor learning rate"),
+            field(
+                "critic_lr",
+                current(|a| a.critic_lr),
+                "critic learning rate",
+            ),
+        ],
+    )
+}
+
+/// Checks a form and turns it into core messages.
+fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
+    match form.kind {
+        FormKind::NewRun => {
+            let agent: AgentKind = form.value("agent").parse()?;
+            let seeds = form::parse_seeds(form.value("seeds"))?;
+            let preset =
+                Preset::load(&PathBuf::from(form.value("preset"))).map_err(|e| e.to_string())?;
+            let episodes = match form.value("episodes") {
+                "" => preset.train.episodes,
+                text => match text.parse::<usize>() {
+                    Ok(n) if (1..=1_000_000).contains(&n) => n,
+                    _ => {
+                        return Err(format!(
+                            "episodes {text:?}: expected a whole number from 1 to 1000000"
+                        ))
+                    }
+                },
+            };
+            let specs = seeds
+                .into_iter()
+                .map(|seed| RunSpec::New {
+                    preset: Box::new(preset.clone()),
+                    agent,
+                    seed,
+                    episodes,
+                    out: None,
+                })
+                .collect();
+            Ok(vec![Msg::StartRuns(specs)])
+        }
+        FormKind::Hyper => {
+            let run = selected.ok_or("no run selected")?;
+            let get = |label: &str| form::parse_optional(label, form.value(label));
+            let change = HyperChange {
+                lambda_bc: get("lambda_bc")?,
+                actor_lr: get("actor_lr")?,
+                critic_lr: get("critic_lr")?,
+                action_noise_variance: get("action_noise_variance")?,
+            };
+            Ok(vec![Msg::Control {
+                run,
+                command: Command::Set(change),
+            }])
+        }
+        FormKind::Open => {
+            let path = form.value("path");
+            if path.is_empty() {
+                return Err("path: expected a directory".into());
+            }
+            Ok(vec![Msg::Follow(vec![PathBuf::from(path)])])
+        }
+        FormKind::Probe => Ok(vec![Msg::SetProbe {
+            goal: form::parse_point("goal", form.value("goal"))?,
+            obstacle: form::parse_point("obstacle", form.value("obstacle"))?,
+        }]),
+    }
+}
+
+/// Runs the console until the user quits: redraws at 20 frames/s, applies what
+/// the core receives, turns keys into messages. The terminal is restored on
+/// return, on error and on panic; live runs are stopped and checkpointed.
+pub fn run(runtime: &mut Runtime, ui: &mut Ui) -> std::io::Result<()> {
+    let mut terminal = ratatui::try_init()?;
+    let result = event_loop(&mut terminal, runtime, ui);
+    // Stopping writes checkpoints; say so while it happens.
+    let _ = terminal.draw(|f| view::draw_stopping(f, runtime.app()));
+    runtime.shutdown();
+    ratatui::restore();
+    result
+}
+
+fn event_loop(
+    terminal: &mut ratatui::DefaultTerminal,
+    runtime: &mut Runtime,
+    ui: &mut Ui,
+) -> std::io::Result<()> {
+    // The first rollout of the probe, so the Probe tab is never empty.
+    runtime.dispatch(Msg::SetProbe {
+        goal: runtime.app().probe.goal,
+        obstacle: runtime.app().probe.obstacle,
+    });
+    let mut next_frame = Instant::now();
+    while !ui.quit {
+        runtime.pump();
+        terminal.draw(|f| view::draw(f, runtime.app(), ui))?;
+        next_frame += FRAME;
+        // Keys until the next frame is due.
+        loop {
+            let left = next_frame.saturating_duration_since(Instant::now());
+            if !event::poll(left)? {
+                break;
+            }
+            match event::read()? {
+                TermEvent::Key(key) => {
+                    for msg in ui.on_key(key, runtime.app()) {
+                        runtime.dispatch(msg);
+                    }
+                    if ui.quit {
+                        break;
+                    }
+                }
+                TermEvent::Resize(..) => break,
+                _ => {}
+            }
+        }
+        if Instant::now() > next_frame + FRAME {
+            // Far behind (a slow terminal): skip frames rather than queue them.
+            next_frame = Instant::now();
+        }
+    }
+    Ok(())
+}

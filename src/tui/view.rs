@@ -1,0 +1,908 @@
+//! Rendering: `draw` only reads the core's state and the console's own.
+
+use super::form::Form;
+use super::{Tab, Ui, MIN_SIZE};
+use crate::agent::AgentKind;
+use crate::app::{describe, App, EvalJob, EvalStatus, PolicyChoice, ProbeTarget, Run, RunStatus};
+use crate::study::report::paper_scores;
+use ratatui::layout::{Alignment, Constraint, Layout, Rect};
+use ratatui::style::{Color, Modifier, Style, Stylize};
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::canvas::{Canvas, Circle, Context, Line as CanvasLine, Points, Rectangle};
+use ratatui::widgets::{
+    Axis, Block, Cell, Chart, Clear, Dataset, Gauge, GraphType, LegendPosition, Paragraph, Row,
+    Table, Tabs, Wrap,
+};
+use ratatui::Frame;
+
+/// The paper's baseline level of the L-AR score (section VI-D).
+const BASELINE: f64 = -8.0;
+/// Fig. 6 smooths over this many episodes.
+const SMOOTHING: usize = 10;
+
+pub fn agent_color(agent: AgentKind) -> Color {
+    match agent {
+        AgentKind::Ibc => Color::Cyan,
+        AgentKind::Demo => Color::Yellow,
+        AgentKind::Ddpg => Color::Magenta,
+        AgentKind::Ebc => Color::Green,
+        AgentKind::Qfilter => Color::LightBlue,
+    }
+}
+
+fn status_color(status: &RunStatus) -> Color {
+    match status {
+        RunStatus::Running => Color::Green,
+        RunStatus::Paused => Color::Yellow,
+        RunStatus::Failed(_) => Color::Red,
+        RunStatus::Finished => Color::Cyan,
+        _ => Color::Gray,
+    }
+}
+
+pub fn draw(f: &mut Frame, app: &App, ui: &Ui) {
+    let area = f.area();
+    if area.width < MIN_SIZE.0 || area.height < MIN_SIZE.1 {
+        let text = format!(
+            "terminal too small: {}x{}, the console needs {}x{} (q quits)",
+            area.width, area.height, MIN_SIZE.0, MIN_SIZE.1
+        );
+        f.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), area);
+        return;
+    }
+    let [tabs, body, status] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Min(0),
+        Constraint::Length(1),
+    ])
+    .areas(area);
+    draw_tabs(f, ui, tabs);
+    match ui.tab {
+        Tab::Train => draw_train(f, app, ui, body),
+        Tab::Runs => draw_runs(f, app, ui, body),
+        Tab::Eval => draw_eval(f, app, ui, body),
+        Tab::Probe => draw_probe(f, app, ui, body),
+    }
+    draw_status(f, app, ui, status);
+    if let Some(form) = &ui.form {
+        draw_form(f, form, area);
+    } else if ui.help {
+        draw_help(f, area);
+    }
+}
+
+/// Shown while quitting: runs are being stopped and checkpointed.
+pub fn draw_stopping(f: &mut Frame, app: &App) {
+    let live = app.runs.iter().filter(|r| r.status.is_active()).count();
+    let text = format!("stopping {live} run(s) and writing their checkpoints ...");
+    let area = centered(f.area(), 60, 3);
+    f.render_widget(Clear, area);
+    f.render_widget(
+        Paragraph::new(text).block(Block::bordered().title(" ibc-dmp ")),
+        area,
+    );
+}
+
+fn draw_tabs(f: &mut Frame, ui: &Ui, area: Rect) {
+    let titles = Tab::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, t)| format!("{} {}", i + 1, t.title()));
+    let [left, right] =
+        Layout::horizontal([Constraint::Min(0), Constraint::Length(30)]).areas(area);
+    f.render_widget(
+        Tabs::new(titles)
+            .select(ui.tab as usize)
+            .highlight_style(Style::new().bold().reversed())
+            .divider("|"),
+        left,
+    );
+    f.render_widget(
+        Paragraph::new("ibc-dmp  ? help  q quit")
+            .alignment(Alignment::Right)
+            .dark_gray(),
+        right,
+    );
+}
+
+fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let mut spans = vec![];
+    match ui.selected(app).map(|i| &app.runs[i]) {
+        Some(r) => {
+            spans.push(Span::styled(
+                format!(" {} ", r.name()),
+                Style::new().bold().reversed(),
+            ));
+            spans.push(Span::raw(format!(
+                " {} | episode {}/{} | ",
+                r.status.label(),
+                r.episode(),
+                r.target
+            )));
+            if let Some(d) = &r.dir {
+                spans.push(Span::raw(format!("{} | ", d.display())));
+            }
+        }
+        None => spans.push(Span::raw(" no run (n starts one) | ")),
+    }
+    spans.push(Span::raw(format!("elapsed {}", clock(app.clock))));
+    if let Some(url) = &ui.web_url {
+        spans.push(Span::raw(format!(" | {url}")));
+    }
+    if let Some(n) = app.notices.last() {
+        spans.push(Span::styled(format!(" | {n}"), Style::new().fg(Color::Red)));
+    }
+    f.render_widget(Paragraph::new(Line::from(spans)), area);
+}
+
+/// h:mm:ss
+fn clock(seconds: f64) -> String {
+    let s = seconds.max(0.0) as u64;
+    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+}
+
+fn draw_train(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let [chart, side] =
+        Layout::horizontal([Constraint::Min(40), Constraint::Length(36)]).areas(area);
+    draw_lar_chart(f, app, ui, chart);
+    draw_run_panel(f, app, ui, side);
+}
+
+/// Per-episode mean and standard deviation over the runs of one agent (Fig. 6's band),
+/// from each run's moving average, over the episodes every run has reached.
+fn band(runs: &[&Run]) -> Vec<(f64, f64, f64)> {
+    let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(SMOOTHING)).collect();
+    let n = curves.iter().map(Vec::len).min().unwrap_or(0);
+    (0..n)
+        .map(|i| {
+            let v: Vec<f64> = curves.iter().map(|c| c[i].1).collect();
+            let (m, s) = crate::eval::mean_std(&v);
+            (curves[0][i].0, m, s)
+        })
+        .collect()
+}
+
+fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let selected = ui.selected(app).map(|i| &app.runs[i]);
+    let block = Block::bordered().title(" L-AR per episode (points), 10-episode mean (lines) ");
+    if app.runs.iter().all(|r| r.events.is_empty()) {
+        let text = if app.runs.is_empty() {
+            "No runs. n starts one, o opens run directories."
+        } else {
+            "Waiting for the first episode ..."
+        };
+        f.render_widget(
+            Paragraph::new(text)
+                .block(block)
+                .alignment(Alignment::Center),
+            area,
+        );
+        return;
+    }
+    let x_max = app
+        .runs
+        .iter()
+        .map(|r| r.target.max(r.episode()))
+        .max()
+        .unwrap_or(1)
+        .max(10) as f64;
+
+    // Everything a dataset borrows lives here, for the frame.
+    let mut agents: Vec<AgentKind> = app.runs.iter().map(|r| r.agent).collect();
+    agents.sort();
+    agents.dedup();
+    let mut lines: Vec<Curve> = Vec::new();
+    let mut bands: Vec<(Color, Vec<(f64, f64)>)> = Vec::new();
+    let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
+    let (mut y_lo, mut y_hi) = (BASELINE, BASELINE);
+    let mut grow = |y: f64| {
+        if y.is_finite() {
+            y_lo = y_lo.min(y);
+            y_hi = y_hi.max(y);
+        }
+    };
+    for r in &app.runs {
+        for e in &r.events {
+            grow(e.l_ar);
+        }
+    }
+    for &agent in &agents {
+        let runs: Vec<&Run> = app
+            .runs
+            .iter()
+            .filter(|r| r.agent == agent && !r.events.is_empty())
+            .collect();
+        let color = agent_color(agent);
+        if runs.len() >= 2 {
+            let b = band(&runs);
+            lines.push(Curve(
+                format!("{} mean of {}", agent.label(), runs.len()),
+                color,
+                true,
+                b.iter().map(|&(x, m, _)| (x, m)).collect(),
+            ));
+            bands.push((
+                color,
+                b.iter()
+                    .flat_map(|&(x, m, s)| [(x, m - s), (x, m + s)])
+                    .collect(),
+            ));
+        }
+        for r in runs {
+            let is_selected = selected.map(|s| s.id) == Some(r.id);
+            if r_count(app, agent) == 1 || is_selected {
+                lines.push(Curve(
+                    if is_selected { r.name() } else { String::new() },
+                    color,
+                    is_selected,
+                    r.moving_average(SMOOTHING),
+                ));
+            }
+        }
+    }
+    if let Some(paper) = selected.and_then(|r| paper_scores(r.agent)) {
+        grow(paper.training.mean);
+        lines.push(Curve(
+            format!("paper mu(L_N) {:.2}", paper.training.mean),
+            Color::White,
+            false,
+            vec![(0.0, paper.training.mean), (x_max, paper.training.mean)],
+        ));
+    }
+    lines.push(Curve(
+        "baseline -8".into(),
+        Color::DarkGray,
+        false,
+        vec![(0.0, BASELINE), (x_max, BASELINE)],
+    ));
+    let pad = ((y_hi - y_lo) * 0.05).max(0.1);
+    let (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
+    // The band as vertical strokes of points between mean - std and mean + std.
+    let step = (y_hi - y_lo) / inner_h;
+    let band_points: Vec<(Color, Vec<(f64, f64)>)> = bands
+        .iter()
+        .map(|(c, edges)| {
+            let mut pts = Vec::new();
+            for pair in edges.chunks_exact(2) {
+                let (x, lo, hi) = (pair[0].0, pair[0].1, pair[1].1);
+                let mut y = lo;
+                while y <= hi {
+                    pts.push((x, y));
+                    y += step;
+                }
+            }
+            (*c, pts)
+        })
+        .collect();
+    let raw: Vec<(f64, f64)> = selected
+        .map(|r| {
+            r.events
+                .iter()
+                .map(|e| (e.episode as f64, e.l_ar))
+                .collect()
+        })
+        .unwrap_or_default();
+    let collided: Vec<(f64, f64)> = selected
+        .map(|r| {
+            r.events
+                .iter()
+                .filter(|e| e.collided)
+                .map(|e| (e.episode as f64, e.l_ar))
+                .collect()
+        })
+        .unwrap_or_default();
+
+    let mut datasets = Vec::new();
+    for (c, pts) in &band_points {
+        datasets.push(
+            Dataset::default()
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(*c).add_modifier(Modifier::DIM))
+                .data(pts),
+        );
+    }
+    datasets.push(
+        Dataset::default()
+            .marker(Marker::Dot)
+            .graph_type(GraphType::Scatter)
+            .style(Style::new().fg(Color::Gray))
+            .data(&raw),
+    );
+    datasets.push(
+        Dataset::default()
+            .name("collided")
+            .marker(Marker::Dot)
+            .graph_type(GraphType::Scatter)
+            .style(Style::new().fg(Color::Red))
+            .data(&collided),
+    );
+    for Curve(name, color, bold, pts) in &lines {
+        let mut style = Style::new().fg(*color);
+        if *bold {
+            style = style.add_modifier(Modifier::BOLD);
+        }
+        let mut d = Dataset::default()
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(style)
+            .data(pts);
+        if !name.is_empty() {
+            d = d.name(name.clone());
+        }
+        datasets.push(d);
+    }
+    let x_labels = [0.0, x_max / 2.0, x_max].map(|v| Span::raw(format!("{v:.0}")));
+    let y_labels = [y_lo, (y_lo + y_hi) / 2.0, y_hi].map(|v| Span::raw(format!("{v:.1}")));
+    let chart = Chart::new(datasets)
+        .block(block)
+        .x_axis(
+            Axis::default()
+                .title("episode")
+                .bounds([0.0, x_max])
+                .labels(x_labels.to_vec())
+                .style(Style::new().gray()),
+        )
+        .y_axis(
+            Axis::default()
+                .title("L-AR")
+                .bounds([y_lo, y_hi])
+                .labels(y_labels.to_vec())
+                .style(Style::new().gray()),
+        )
+        .legend_position(Some(LegendPosition::BottomRight))
+        .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)));
+    f.render_widget(chart, area);
+}
+
+/// A line of the L-AR chart: its legend name (empty: none), colour, weight, points.
+struct Curve(String, Color, bool, Vec<(f64, f64)>);
+
+fn r_count(app: &App, agent: AgentKind) -> usize {
+    app.runs
+        .iter()
+        .filter(|r| r.agent == agent && !r.events.is_empty())
+        .count()
+}
+
+fn opt(v: Option<f64>, precision: usize) -> String {
+    v.map_or("-".into(), |v| format!("{v:.precision$}"))
+}
+
+fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let Some(r) = ui.selected(app).map(|i| &app.runs[i]) else {
+        f.render_widget(
+            Paragraph::new("n: start a run\no: open run directories\n?: help")
+                .block(Block::bordered().title(" run ")),
+            area,
+        );
+        return;
+    };
+    let block = Block::bordered().title(format!(" {} ", r.name()));
+    let inner = block.inner(area);
+    f.render_widget(block, area);
+    let [gauge_area, text_area] =
+        Layout::vertical([Constraint::Length(1), Constraint::Min(0)]).areas(inner);
+    let ratio = if r.target == 0 {
+        0.0
+    } else {
+        (r.episode() as f64 / r.target as f64).min(1.0)
+    };
+    f.render_widget(
+        Gauge::default()
+            .ratio(ratio)
+            .label(format!("{}/{}", r.episode(), r.target))
+            .gauge_style(Style::new().fg(agent_color(r.agent))),
+        gauge_area,
+    );
+    let last = r.events.last();
+    let ma = r.moving_average(SMOOTHING).last().map(|p| p.1);
+    let kv = |k: &str, v: String| {
+        Line::from(vec![
+            Span::styled(format!("{k:<13}"), Style::new().gray()),
+            Span::raw(v),
+        ])
+    };
+    let mut text = vec![
+        Line::from(vec![
+            Span::styled(
+                r.agent.label(),
+                Style::new().fg(agent_color(r.agent)).bold(),
+            ),
+            Span::raw(format!(" seed {} ", r.seed)),
+            Span::styled(r.status.label(), Style::new().fg(status_color(&r.status))),
+        ]),
+        kv("preset", r.preset_name.clone()),
+        kv(
+            "L-AR",
+            format!("{}  (10: {})", opt(last.map(|e| e.l_ar), 3), opt(ma, 3)),
+        ),
+        kv("episodes/s", opt(r.episodes_per_s(), 2)),
+        kv("updates/s", opt(last.map(|e| e.updates_per_s), 0)),
+        kv("ETA", r.eta_s().map_or("-".into(), clock)),
+        kv("critic loss", opt(last.and_then(|e| e.critic_loss), 3)),
+        kv("actor loss", opt(last.and_then(|e| e.actor_loss), 3)),
+        kv("BC loss", opt(last.and_then(|e| e.bc_loss), 3)),
+        kv("mean Q", opt(last.and_then(|e| e.mean_q), 2)),
+        kv(
+            "replay",
+            last.map_or("-".into(), |e| {
+                format!(
+                    "{} ({:.0} % demo)",
+                    e.replay_size,
+                    100.0 * e.replay_demo_share
+                )
+            }),
+        ),
+        kv(
+            "demo buffer",
+            last.map_or("-".into(), |e| e.demo_size.to_string()),
+        ),
+    ];
+    if let Some(p) = &r.preset {
+        text.push(kv("lambda_BC", format!("{}", p.agent.lambda_bc)));
+        text.push(kv(
+            "noise var",
+            format!("{}", p.agent.action_noise_variance),
+        ));
+        text.push(kv(
+            "lr a / c",
+            format!("{} / {}", p.agent.actor_lr, p.agent.critic_lr),
+        ));
+    }
+    if let Some(m) = &r.message {
+        text.push(Line::styled(
+            m.clone(),
+            Style::new().fg(if matches!(r.status, RunStatus::Failed(_)) {
+                Color::Red
+            } else {
+                Color::Yellow
+            }),
+        ));
+    }
+    text.push(Line::styled(
+        "space pause  s save  x stop  h change",
+        Style::new().dark_gray(),
+    ));
+    f.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), text_area);
+}
+
+fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let header = Row::new([
+        "run", "agent", "seed", "preset", "status", "episode", "L-AR", "10-ep", "ep/s",
+    ])
+    .style(Style::new().bold().underlined());
+    let selected = ui.selected(app);
+    let rows = app.runs.iter().enumerate().map(|(i, r)| {
+        let ma = r.moving_average(SMOOTHING).last().map(|p| p.1);
+        let row = Row::new([
+            Cell::from(r.name()),
+            Cell::from(Span::styled(
+                r.agent.label(),
+                Style::new().fg(agent_color(r.agent)),
+            )),
+            Cell::from(r.seed.to_string()),
+            Cell::from(r.preset_name.clone()),
+            Cell::from(Span::styled(
+                r.status.label(),
+                Style::new().fg(status_color(&r.status)),
+            )),
+            Cell::from(format!("{}/{}", r.episode(), r.target)),
+            Cell::from(opt(r.events.last().map(|e| e.l_ar), 3)),
+            Cell::from(opt(ma, 3)),
+            Cell::from(opt(r.episodes_per_s(), 2)),
+        ]);
+        if Some(i) == selected {
+            row.style(Style::new().reversed())
+        } else {
+            row
+        }
+    });
+    let widths = [
+        Constraint::Min(12),
+        Constraint::Length(10),
+        Constraint::Length(4),
+        Constraint::Length(12),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Length(7),
+        Constraint::Length(7),
+        Constraint::Length(5),
+    ];
+    let [table, detail] = Layout::vertical([Constraint::Min(3), Constraint::Length(4)]).areas(area);
+    f.render_widget(
+        Table::new(rows, widths)
+            .header(header)
+            .block(Block::bordered().title(format!(
+                " {} runs (o opens a run, a study or a folder of runs) ",
+                app.runs.len()
+            ))),
+        table,
+    );
+    let mut lines = vec![];
+    if let Some(r) = selected.map(|i| &app.runs[i]) {
+        if let Some(d) = &r.dir {
+            lines.push(Line::raw(format!("{}", d.display())));
+        }
+        for (episode, change) in &r.changes {
+            lines
+                .push(Line::raw(format!("after episode {episode}: {}", describe(change))).yellow());
+        }
+        if let Some(m) = &r.message {
+            lines.push(Line::raw(m.clone()));
+        }
+    }
+    f.render_widget(Paragraph::new(lines).wrap(Wrap { trim: true }), detail);
+}
+
+fn draw_eval(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let target = ui.selected(app).map(|i| app.runs[i].name());
+    let hint = match target {
+        Some(name) => format!(" e: evaluate {name}'s current policy   E: the shipped policy "),
+        None => " E: evaluate the shipped policy ".into(),
+    };
+    let block = Block::bordered().title(hint);
+    let inner = block.inner(area);
+    f.render_widget(block, area);
+    if app.evals.is_empty() {
+        f.render_widget(
+            Paragraph::new("100 test-domain episodes without noise, and the fixed-goal case (section VI-E/F), in the background.")
+                .wrap(Wrap { trim: true }),
+            inner,
+        );
+        return;
+    }
+    let header = Row::new(["policy", "", "test L-AR", "collisions", "fixed goal"])
+        .style(Style::new().bold().underlined());
+    let mut rows = Vec::new();
+    for job in app.evals.iter().rev() {
+        rows.extend(eval_rows(job));
+    }
+    let widths = [
+        Constraint::Min(20),
+        Constraint::Length(6),
+        Constraint::Length(17),
+        Constraint::Length(11),
+        Constraint::Length(22),
+    ];
+    f.render_widget(Table::new(rows, widths).header(header), inner);
+}
+
+fn eval_rows(job: &EvalJob) -> Vec<Row<'static>> {
+    let mut rows = Vec::new();
+    match &job.status {
+        EvalStatus::Running { done, total } => {
+            let width = 20;
+            let filled = if *total == 0 { 0 } else { done * width / total };
+            rows.push(Row::new([
+                job.label.clone(),
+                "ours".into(),
+                format!(
+                    "{}{} {done}/{total}",
+                    "#".repeat(filled),
+                    ".".repeat(width - filled)
+                ),
+                String::new(),
+                String::new(),
+            ]));
+        }
+        EvalStatus::Failed(m) => rows.push(
+            Row::new([
+                job.label.clone(),
+                "ours".into(),
+                m.clone(),
+                String::new(),
+                String::new(),
+            ])
+            .red(),
+        ),
+        EvalStatus::Done(r) => {
+            rows.push(Row::new([
+                job.label.clone(),
+                "ours".into(),
+                format!("{:.3} +- {:.3}", r.l_ar_mean, r.l_ar_std),
+                format!("{:.1} %", 100.0 * r.collision_rate),
+                format!(
+                    "{:.3}, {}",
+                    r.fixed.l_ar,
+                    if r.fixed.collided {
+                        "collides"
+                    } else {
+                        "no collision"
+                    }
+                ),
+            ]));
+        }
+    }
+    if let Some(p) = job.agent.and_then(paper_scores) {
+        rows.push(
+            Row::new([
+                format!(
+                    "  {} in the paper",
+                    job.agent.map(|a| a.label()).unwrap_or("")
+                ),
+                "paper".into(),
+                format!("{:.3} +- {:.3}", p.test.mean, p.test.std),
+                format!("{:.1} %", 100.0 * p.collision_rate.mean),
+                p.fixed_goal.clone(),
+            ])
+            .dark_gray(),
+        );
+    }
+    rows
+}
+
+fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let [left, right] =
+        Layout::horizontal([Constraint::Length(34), Constraint::Min(30)]).areas(area);
+    let p = &app.probe;
+    let mark = |t: ProbeTarget| if ui.probe_target == t { "> " } else { "  " };
+    let point = |v: [f64; 3]| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]);
+    let policy = match &p.policy {
+        PolicyChoice::Shipped => "shipped IBC-DMP".to_string(),
+        PolicyChoice::Run(id) => app.run(*id).map_or("?".into(), |r| r.name()),
+    };
+    let mut text = vec![
+        Line::from(format!(
+            "{}goal      {}",
+            mark(ProbeTarget::Goal),
+            point(p.goal)
+        ))
+        .fg(Color::Magenta),
+        Line::from(format!(
+            "{}obstacle  {}",
+            mark(ProbeTarget::Obstacle),
+            point(p.obstacle)
+        ))
+        .fg(Color::Yellow),
+        Line::from(format!("  policy    {policy}")),
+        Line::raw(""),
+    ];
+    match (&p.result, &p.error) {
+        (_, Some(e)) => text.push(Line::raw(e.clone()).red()),
+        (Some(r), None) => {
+            let ep = &r.episode;
+            text.push(Line::raw(r.label.clone()).dark_gray());
+            text.push(Line::raw(format!("L-AR         {:.3}", ep.l_ar)));
+            text.push(Line::raw(format!(
+                "final error  {:.1} mm",
+                1000.0 * ep.final_error
+            )));
+            text.push(Line::raw(format!("steps        {}", ep.steps())));
+            text.push(if ep.collided {
+                Line::raw("COLLIDES").red().bold()
+            } else {
+                Line::raw("no collision").green()
+            });
+        }
+        (None, None) => text.push(Line::raw("rolling out ...")),
+    }
+    text.push(Line::raw(""));
+    text.push(Line::raw("arrows x/y, PgUp/PgDn z: 1 cm").dark_gray());
+    text.push(Line::raw("g goal  b obstacle  t type").dark_gray());
+    text.push(Line::raw("p next policy  e evaluate it").dark_gray());
+    f.render_widget(
+        Paragraph::new(text).block(Block::bordered().title(" probe ")),
+        left,
+    );
+
+    let [top, side] =
+        Layout::vertical([Constraint::Percentage(55), Constraint::Percentage(45)]).areas(right);
+    let path: Vec<[f64; 3]> = p
+        .result
+        .as_ref()
+        .map(|r| r.episode.positions.clone())
+        .unwrap_or_default();
+    let collided = p.result.as_ref().is_some_and(|r| r.episode.collided);
+    let start = p
+        .result
+        .as_ref()
+        .map_or([0.0, 0.0, 0.05], |r| r.episode.scene.start);
+    let radius = 0.035;
+    let path_color = if collided { Color::Red } else { Color::Cyan };
+    // Top view (x-y), then side view (x-z), each with equal-ish scales.
+    let bounds = |axis: usize, extra: &[f64]| {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for v in path.iter().map(|q| q[axis]).chain(extra.iter().copied()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        let pad = ((hi - lo) * 0.08).max(0.05);
+        [lo - pad, hi + pad]
+    };
+    let xb = bounds(
+        0,
+        &[
+            start[0],
+            p.goal[0],
+            p.obstacle[0] - radius,
+            p.obstacle[0] + radius,
+            0.0,
+            0.6,
+        ],
+    );
+    let yb = bounds(
+        1,
+        &[
+            start[1],
+            p.goal[1],
+            p.obstacle[1] - radius,
+            p.obstacle[1] + radius,
+            -0.05,
+            0.5,
+        ],
+    );
+    let zb = bounds(2, &[0.0, start[2], p.goal[2], p.obstacle[2]]);
+    let draw_path = |ctx: &mut Context, a: usize, b: usize| {
+        for w in path.windows(2) {
+            ctx.draw(&CanvasLine {
+                x1: w[0][a],
+                y1: w[0][b],
+                x2: w[1][a],
+                y2: w[1][b],
+                color: path_color,
+            });
+        }
+    };
+    let (goal, obstacle) = (p.goal, p.obstacle);
+    f.render_widget(
+        Canvas::default()
+            .block(Block::bordered().title(" top view (x right, y up) "))
+            .marker(Marker::Braille)
+            .x_bounds(xb)
+            .y_bounds(yb)
+            .paint(|ctx| {
+                // The 0.6 m x 0.5 m region of the task.
+                ctx.draw(&Rectangle {
+                    x: 0.0,
+                    y: -0.0,
+                    width: 0.6,
+                    height: 0.5,
+                    color: Color::DarkGray,
+                });
+                ctx.draw(&Circle {
+                    x: obstacle[0],
+                    y: obstacle[1],
+                    radius,
+                    color: Color::Yellow,
+                });
+                ctx.layer();
+                draw_path(ctx, 0, 1);
+                ctx.draw(&Points::new(&[(start[0], start[1])], Color::White));
+                ctx.print(start[0], start[1], Span::raw("o").white());
+                ctx.print(goal[0], goal[1], Span::raw("x").magenta().bold());
+            }),
+        top,
+    );
+    f.render_widget(
+        Canvas::default()
+            .block(Block::bordered().title(" side view (x right, z up) "))
+            .marker(Marker::Braille)
+            .x_bounds(xb)
+            .y_bounds(zb)
+            .paint(|ctx| {
+                ctx.draw(&CanvasLine {
+                    x1: xb[0],
+                    y1: 0.0,
+                    x2: xb[1],
+                    y2: 0.0,
+                    color: Color::DarkGray,
+                });
+                ctx.draw(&Rectangle {
+                    x: obstacle[0] - radius,
+                    y: 0.0,
+                    width: 2.0 * radius,
+                    height: obstacle[2],
+                    color: Color::Yellow,
+                });
+                ctx.layer();
+                draw_path(ctx, 0, 2);
+                ctx.print(start[0], start[2], Span::raw("o").white());
+                ctx.print(goal[0], goal[2], Span::raw("x").magenta().bold());
+            }),
+        side,
+    );
+}
+
+fn centered(area: Rect, width: u16, height: u16) -> Rect {
+    let w = width.min(area.width);
+    let h = height.min(area.height);
+    Rect::new(
+        area.x + (area.width - w) / 2,
+        area.y + (area.height - h) / 2,
+        w,
+        h,
+    )
+}
+
+fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
+    let height = form.fields.len() as u16 * 2 + 5;
+    let rect = centered(area, 76, height);
+    f.render_widget(Clear, rect);
+    let block = Block::bordered()
+        .title(format!(" {} ", form.title))
+        .title_bottom(" Enter submit  Tab next  Esc cancel ");
+    let mut lines = Vec::new();
+    for (i, fl) in form.fields.iter().enumerate() {
+        let focused = i == form.focus;
+        let cursor = if focused { "_" } else { "" };
+        let style = if focused {
+            Style::new().bold().fg(Color::Cyan)
+        } else {
+            Style::new()
+        };
+        lines.push(Line::from(vec![
+            Span::styled(format!("{:<22}", fl.label), style),
+            Span::styled(format!("{}{cursor}", fl.value), style.underlined()),
+        ]));
+        lines.push(Line::styled(
+            format!("{:<22}{}", "", fl.hint),
+            Style::new().dark_gray(),
+        ));
+    }
+    if let Some(e) = &form.error {
+        lines.push(Line::styled(e.clone(), Style::new().fg(Color::Red)));
+    }
+    f.render_widget(
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: false })
+            .block(block),
+        rect,
+    );
+}
+
+const HELP: &[(&str, &str)] = &[
+    ("1-4, Tab", "switch tab: Train, Runs, Eval, Probe"),
+    ("up/down, j/k", "select a run"),
+    ("space", "pause / resume the selected run"),
+    ("s", "save a checkpoint of the selected run now"),
+    (
+        "x",
+        "stop the selected run (checkpointed; --resume continues it)",
+    ),
+    (
+        "n",
+        "start runs: agent, seeds, episodes, preset (two train at once)",
+    ),
+    (
+        "h",
+        "change lambda_BC, noise, learning rates of the selected run",
+    ),
+    (
+        "o",
+        "open run directories (a run, a study, a folder of runs)",
+    ),
+    (
+        "e / E",
+        "evaluate the selected run's policy / the shipped one",
+    ),
+    (
+        "Probe tab",
+        "arrows, PgUp/PgDn nudge 1 cm; g/b goal or obstacle; t type; p policy",
+    ),
+    ("q, Ctrl-C", "quit: live runs are stopped and checkpointed"),
+];
+
+fn draw_help(f: &mut Frame, area: Rect) {
+    let rect = centered(area, 78, HELP.len() as u16 + 4);
+    f.render_widget(Clear, rect);
+    let lines: Vec<Line> = HELP
+        .iter()
+        .map(|(k, v)| {
+            Line::from(vec![
+                Span::styled(format!("{k:<14}"), Style::new().bold().fg(Color::Cyan)),
+                Span::raw(*v),
+            ])
+        })
+        .collect();
+    f.render_widget(
+        Paragraph::new(lines).block(
+            Block::bordered()
+                .title(" keys ")
+                .title_bottom(" any key closes "),
+        ),
+        rect,
+    );
+}
