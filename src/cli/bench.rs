@@ -21,9 +21,13 @@ pub struct BenchArgs {
     /// Timed gradient updates (after warm-up).
     #[arg(long, default_value_t = 300)]
     updates: usize,
-    /// Timed training episodes, end to end.
-    #[arg(long, default_value_t = 4)]
-    episodes: usize,
+    /// Timed training episodes, end to end (default 4; with --console, 20 per run).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Instead: training speed headless and with the console drawing (two runs),
+    /// and the console's frame rate.
+    #[arg(long, conflicts_with = "pytorch")]
+    console: bool,
     #[arg(long)]
     json: bool,
     /// Also time the same update in PyTorch on one thread with this Python
@@ -128,6 +132,10 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 pub fn run(args: BenchArgs) -> Result<()> {
     let preset = Preset::load(&args.preset)?;
+    if args.console {
+        return super::bench_console::run(&preset, args.episodes.unwrap_or(20).max(1), args.json);
+    }
+    let episodes = args.episodes.unwrap_or(4).max(1);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     // Update cost does not depend on the data: random transitions fill the buffers.
     let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng);
@@ -155,10 +163,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
     // Past the update_after warm-up so every episode carries its updates.
     trainer.skip_warmup();
     let started = Instant::now();
-    for _ in 0..args.episodes.max(1) {
+    for _ in 0..episodes {
         trainer.run_episode()?;
     }
-    let episodes_per_s = args.episodes.max(1) as f64 / started.elapsed().as_secs_f64();
+    let episodes_per_s = episodes as f64 / started.elapsed().as_secs_f64();
 
     let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
 

@@ -1,6 +1,7 @@
 //! The command layer: each command parses its flags, calls the library, prints.
 
 pub mod bench;
+pub mod bench_console;
 pub mod demos;
 pub mod rollout;
 pub mod study;

@@ -430,3 +430,6 @@ fn event_loop(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,346 @@
+//! The console's keys (messages out) and rendering (ratatui's TestBackend).
+
+use super::*;
+use crate::app::{App, Effect, RunStatus, DEFAULT_PARALLEL};
+use crate::train::EpisodeEvent;
+use ratatui::backend::TestBackend;
+use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use ratatui::Terminal;
+
+fn key(code: KeyCode) -> KeyEvent {
+    KeyEvent::new(code, KeyModifiers::NONE)
+}
+
+fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
+    EpisodeEvent {
+        episode,
+        l_ar,
+        total_reward: -100.0,
+        final_error: 0.004,
+        collided: episode % 7 == 0,
+        steps: 250,
+        critic_loss: Some(12.5),
+        actor_loss: Some(-3.0),
+        bc_loss: Some(0.25),
+        mean_q: Some(-40.0),
+        updates: 250,
+        replay_size: 50_000 + 250 * episode,
+        demo_size: 50_000,
+        replay_demo_share: 0.9,
+        updates_per_s: 400.0,
+        total_steps: 250 * episode,
+    }
+}
+
+/// A core with two IBC runs and one DEMO run that have trained a while.
+fn app() -> App {
+    let preset = Preset::shipped("quick").unwrap();
+    let mut app = App::new(crate::task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
+    let specs = [
+        (AgentKind::Ibc, 1),
+        (AgentKind::Ibc, 2),
+        (AgentKind::Demo, 1),
+    ]
+    .map(|(agent, seed)| RunSpec::New {
+        preset: Box::new(preset.clone()),
+        agent,
+        seed,
+        episodes: 30,
+        out: None,
+    })
+    .to_vec();
+    app.update(Msg::StartRuns(specs));
+    for (id, (agent, seed)) in [(AgentKind::Ibc, 1), (AgentKind::Ibc, 2)]
+        .into_iter()
+        .enumerate()
+    {
+        app.update(Msg::RunStarted {
+            run: id,
+            dir: PathBuf::from(format!("runs/{agent}-s{seed}")),
+            agent,
+            seed,
+            preset: Box::new(preset.clone()),
+            target: 30,
+            history: vec![],
+        });
+        for e in 1..=12 {
+            app.update(Msg::Tick { clock: e as f64 });
+            let event = Event::Episode(event(e, -8.0 + 0.2 * e as f64 + 0.1 * seed as f64));
+            app.update(Msg::RunEvent { run: id, event });
+        }
+    }
+    app
+}
+
+use crate::session::Event;
+
+fn screen(app: &App, ui: &Ui, width: u16, height: u16) -> String {
+    let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();
+    terminal.draw(|f| view::draw(f, app, ui)).unwrap();
+    let buffer = terminal.backend().buffer();
+    (0..height)
+        .map(|y| {
+            (0..width)
+                .map(|x| buffer[(x, y)].symbol().to_string())
+                .collect::<String>()
+                + "\n"
+        })
+        .collect()
+}
+
+#[test]
+fn the_train_tab_shows_the_chart_the_counters_and_the_references() {
+    let app = app();
+    let ui = Ui::new("quick");
+    let s = screen(&app, &ui, 120, 36);
+    assert!(s.contains("L-AR per episode"), "{s}");
+    assert!(s.contains("IBC-DMP mean of 2"), "{s}");
+    assert!(s.contains("paper mu(L_N) -5.54"), "{s}");
+    assert!(s.contains("baseline -8"), "{s}");
+    assert!(s.contains("12/30"), "the progress gauge: {s}");
+    assert!(s.contains("episode 12/30"), "the status line: {s}");
+    assert!(s.contains("mean Q") && s.contains("-40.00"), "{s}");
+    assert!(
+        s.contains("episodes/s   1.00"),
+        "one episode per clock second: {s}"
+    );
+    // Braille cells: the curves are drawn.
+    assert!(
+        s.chars().any(|c| ('\u{2801}'..='\u{28ff}').contains(&c)),
+        "{s}"
+    );
+}
+
+#[test]
+fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
+    let mut app = app();
+    app.update(Msg::ProbeDone {
+        revision: 0,
+        result: Ok(crate::app::ProbeResult {
+            revision: 0,
+            label: "the shipped IBC-DMP policy".into(),
+            episode: {
+                let p = crate::policy::Policy::shipped();
+                let scene = crate::task::fixed_scene(&p.preset.task);
+                crate::task::rollout(&p.preset, scene, p.controller())
+            },
+        }),
+    });
+    let mut ui = Ui::new("quick");
+    for tab in Tab::ALL {
+        ui.tab = tab;
+        let s = screen(&app, &ui, 80, 24);
+        assert!(s.contains(tab.title()), "{s}");
+        assert!(!s.contains("too small"), "{s}");
+        for (w, h) in [(79, 24), (20, 5), (1, 1), (0, 0)] {
+            let small = screen(&app, &ui, w, h);
+            if w >= 20 {
+                assert!(small.contains("too small"), "{small}");
+            }
+        }
+    }
+    ui.tab = Tab::Probe;
+    let s = screen(&app, &ui, 100, 30);
+    assert!(s.contains("L-AR         -4.987"), "{s}");
+    assert!(s.contains("no collision"), "{s}");
+    ui.help = true;
+    assert!(screen(&app, &ui, 80, 24).contains("evaluate the selected run"));
+}
+
+#[test]
+fn keys_control_the_selected_run() {
+    let mut app = app();
+    let mut ui = Ui::new("quick");
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char(' ')), &app),
+        [Msg::Control {
+            run: 0,
+            command: Command::Pause
+        }]
+    );
+    ui.on_key(key(KeyCode::Down), &app);
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('s')), &app),
+        [Msg::Control {
+            run: 1,
+            command: Command::Save
+        }]
+    );
+    app.update(Msg::RunEvent {
+        run: 1,
+        event: Event::Paused { episode: 12 },
+    });
+    assert_eq!(app.runs[1].status, RunStatus::Paused);
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char(' ')), &app),
+        [Msg::Control {
+            run: 1,
+            command: Command::Resume
+        }]
+    );
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('x')), &app),
+        [Msg::Control {
+            run: 1,
+            command: Command::Stop
+        }]
+    );
+    // Selection stays within the list.
+    for _ in 0..10 {
+        ui.on_key(key(KeyCode::Down), &app);
+    }
+    assert_eq!(ui.selected(&app), Some(2));
+    ui.on_key(key(KeyCode::Char('2')), &app);
+    assert_eq!(ui.tab, Tab::Runs);
+    ui.on_key(key(KeyCode::Tab), &app);
+    assert_eq!(ui.tab, Tab::Eval);
+    ui.on_key(key(KeyCode::Char('q')), &app);
+    assert!(ui.quit);
+    let mut ui = Ui::new("quick");
+    ui.on_key(
+        KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL),
+        &app,
+    );
+    assert!(ui.quit);
+}
+
+fn type_text(ui: &mut Ui, app: &App, text: &str) {
+    for c in text.chars() {
+        ui.on_key(key(KeyCode::Char(c)), app);
+    }
+}
+
+fn clear_field(ui: &mut Ui, app: &App) {
+    for _ in 0..40 {
+        ui.on_key(key(KeyCode::Backspace), app);
+    }
+}
+
+#[test]
+fn the_new_run_form_validates_and_queues_one_run_per_seed() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('n')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "sac");
+    assert!(ui.on_key(key(KeyCode::Enter), &app).is_empty());
+    let error = ui.form.as_ref().unwrap().error.clone().unwrap();
+    assert!(error.contains("expected one of ibc"), "{error}");
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "ddpg");
+    ui.on_key(key(KeyCode::Tab), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "3-5");
+    ui.on_key(key(KeyCode::Tab), &app);
+    type_text(&mut ui, &app, "0");
+    let refused = ui.on_key(key(KeyCode::Enter), &app);
+    assert!(refused.is_empty());
+    assert!(ui
+        .form
+        .as_ref()
+        .unwrap()
+        .error
+        .as_ref()
+        .unwrap()
+        .contains("episodes \"0\""));
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "7");
+    let msgs = ui.on_key(key(KeyCode::Enter), &app);
+    let [Msg::StartRuns(specs)] = msgs.as_slice() else {
+        panic!("{msgs:?}")
+    };
+    let seeds: Vec<u64> = specs
+        .iter()
+        .map(|s| match s {
+            RunSpec::New {
+                agent: AgentKind::Ddpg,
+                seed,
+                episodes: 7,
+                ..
+            } => *seed,
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert_eq!(seeds, [3, 4, 5]);
+    assert!(ui.form.is_none());
+    // Two train at once: the queue holds the rest.
+    let mut core = app.clone();
+    let effects = core.update(msgs[0].clone());
+    assert!(
+        effects
+            .iter()
+            .all(|e| !matches!(e, Effect::StartRun { .. })),
+        "both slots are taken"
+    );
+}
+
+#[test]
+fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_a_change() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('h')), &app);
+    let form = ui.form.as_ref().unwrap();
+    assert_eq!(form.value("lambda_bc"), "2");
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "0.5");
+    let msgs = ui.on_key(key(KeyCode::Enter), &app);
+    let [Msg::Control {
+        run: 0,
+        command: Command::Set(change),
+    }] = msgs.as_slice()
+    else {
+        panic!("{msgs:?}")
+    };
+    assert_eq!(change.lambda_bc, Some(0.5));
+    assert_eq!(
+        change.actor_lr,
+        Some(1e-3),
+        "unchanged fields send the current value"
+    );
+}
+
+#[test]
+fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('4')), &app);
+    let right = ui.on_key(key(KeyCode::Right), &app);
+    assert_eq!(
+        right,
+        [Msg::NudgeProbe {
+            target: ProbeTarget::Goal,
+            delta: [NUDGE, 0.0, 0.0]
+        }]
+    );
+    ui.on_key(key(KeyCode::Char('b')), &app);
+    let up = ui.on_key(key(KeyCode::PageUp), &app);
+    assert_eq!(
+        up,
+        [Msg::NudgeProbe {
+            target: ProbeTarget::Obstacle,
+            delta: [0.0, 0.0, NUDGE]
+        }]
+    );
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('p')), &app),
+        [Msg::SetProbePolicy(PolicyChoice::Run(0))]
+    );
+    ui.on_key(key(KeyCode::Char('t')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "0.4, 0.3");
+    assert!(ui.on_key(key(KeyCode::Enter), &app).is_empty());
+    assert!(ui
+        .form
+        .as_ref()
+        .unwrap()
+        .error
+        .as_ref()
+        .unwrap()
+        .contains("three numbers"));
+    type_text(&mut ui, &app, ", 0.1");
+    let msgs = ui.on_key(key(KeyCode::Enter), &app);
+    assert!(
+        matches!(msgs.as_slice(), [Msg::SetProbe { goal, .. }] if *goal == [0.4, 0.3, 0.1]),
+        "{msgs:?}"
+    );
+}
