@@ -382,23 +382,18 @@ impl App {
         self.notices.drain(..excess);
     }
 
-    /// The effect that rolls out the probe as it is now.
-    pub fn probe_effect(&self) -> Effect {
-        Effect::Probe {
-            revision: self.probe.revision,
-            policy: self.policy_source(&self.probe.policy),
-            goal: self.probe.goal,
-            obstacle: self.probe.obstacle,
-        }
-    }
-
-    fn policy_source(&self, choice: &PolicyChoice) -> PolicySource {
+    /// Where the chosen policy is; an error if the run has none yet.
+    fn policy_source(&self, choice: &PolicyChoice) -> Result<PolicySource, String> {
         match choice {
-            PolicyChoice::Shipped => PolicySource::Shipped,
+            PolicyChoice::Shipped => Ok(PolicySource::Shipped),
             PolicyChoice::Run(id) => match self.run(*id) {
-                Some(r) if r.is_live() => PolicySource::Live(*id),
-                Some(Run { dir: Some(d), .. }) => PolicySource::File(d.join("policy.json")),
-                _ => PolicySource::Shipped,
+                Some(r) if r.is_live() => Ok(PolicySource::Live(*id)),
+                Some(Run { dir: Some(d), .. }) => Ok(PolicySource::File(d.join("policy.json"))),
+                Some(r) => Err(format!(
+                    "{}: has no policy yet (it has not started)",
+                    r.name()
+                )),
+                None => Err(format!("run {id}: no such run")),
             },
         }
     }
@@ -422,9 +417,21 @@ impl App {
         effects
     }
 
+    /// A new revision of the probe, and its rollout.
     fn bump_probe(&mut self) -> Vec<Effect> {
         self.probe.revision += 1;
-        vec![self.probe_effect()]
+        match self.policy_source(&self.probe.policy) {
+            Ok(policy) => vec![Effect::Probe {
+                revision: self.probe.revision,
+                policy,
+                goal: self.probe.goal,
+                obstacle: self.probe.obstacle,
+            }],
+            Err(e) => {
+                self.probe.error = Some(e);
+                vec![]
+            }
+        }
     }
 
     pub fn update(&mut self, msg: Msg) -> Vec<Effect> {
@@ -516,21 +523,31 @@ impl App {
                     PolicyChoice::Shipped => Some(AgentKind::Ibc),
                     PolicyChoice::Run(id) => self.run(*id).map(|r| r.agent),
                 };
+                let (status, effects) = match self.policy_source(&policy) {
+                    Ok(policy) => (
+                        EvalStatus::Running {
+                            done: 0,
+                            total: episodes,
+                        },
+                        vec![Effect::Evaluate {
+                            job,
+                            policy,
+                            episodes,
+                            seed,
+                        }],
+                    ),
+                    Err(e) => {
+                        self.notice(e.clone());
+                        (EvalStatus::Failed(e), vec![])
+                    }
+                };
                 self.evals.push(EvalJob {
                     id: job,
                     label,
                     agent,
-                    status: EvalStatus::Running {
-                        done: 0,
-                        total: episodes,
-                    },
+                    status,
                 });
-                vec![Effect::Evaluate {
-                    job,
-                    policy: self.policy_source(&policy),
-                    episodes,
-                    seed,
-                }]
+                effects
             }
             Msg::SetProbe { goal, obstacle } => {
                 if goal.iter().chain(&obstacle).any(|v| !v.is_finite()) {
@@ -543,6 +560,10 @@ impl App {
                 self.bump_probe()
             }
             Msg::NudgeProbe { target, delta } => {
+                if delta.iter().any(|v| !v.is_finite()) {
+                    self.probe.error = Some("probe: a nudge must be finite".into());
+                    return vec![];
+                }
                 let point = match target {
                     ProbeTarget::Goal => &mut self.probe.goal,
                     ProbeTarget::Obstacle => &mut self.probe.obstacle,

@@ -3,7 +3,7 @@
 //! comes back into `Msg`s. Everything arrives on one channel, so a view can wait
 //! on it instead of polling.
 
-use super::follow::{self, RunFollower};
+use super::follow::{self, Poll, RunFollower};
 use super::{App, Effect, Msg, PolicySource, ProbeResult, RunId, RunSpec};
 use crate::agent::AgentKind;
 use crate::demo;
@@ -31,12 +31,20 @@ enum Report {
         session: Session,
         msg: Msg,
     },
+    /// Run directories opened and read up to now, off the view's thread, and
+    /// what could not be opened.
+    Opened {
+        followers: Vec<(RunFollower, Poll)>,
+        notices: Vec<String>,
+    },
     Msg(Msg),
 }
 
 /// A session started by this process.
 struct Live {
     session: Option<Session>,
+    /// Brings the session's events onto the runtime's channel.
+    forwarder: Option<std::thread::JoinHandle<()>>,
     /// The policy when the session ended (it is joined then).
     last_policy: Option<Arc<Policy>>,
 }
@@ -54,6 +62,8 @@ pub struct Runtime {
     app: App,
     started: Instant,
     live: HashMap<RunId, Live>,
+    /// Commands for runs whose session is still being built.
+    pending: HashMap<RunId, Vec<crate::session::Command>>,
     followers: Vec<RunFollower>,
     last_follow: Instant,
     reports: Receiver<Report>,
@@ -70,6 +80,7 @@ impl Runtime {
             app,
             started: Instant::now(),
             live: HashMap::new(),
+            pending: HashMap::new(),
             followers: Vec::new(),
             last_follow: Instant::now(),
             reports,
@@ -159,9 +170,15 @@ impl Runtime {
             }
             self.dispatch(Msg::StopAll);
         }
+        // Each session ends with its checkpoint and its last event; once their
+        // forwarders are done, every event is on the channel.
         for live in self.live.values_mut() {
             if let Some(s) = live.session.take() {
+                live.last_policy = Some(s.policy());
                 s.join();
+            }
+            if let Some(f) = live.forwarder.take() {
+                let _ = f.join();
             }
         }
         while let Ok(report) = self.reports.try_recv() {
@@ -175,7 +192,7 @@ impl Runtime {
                 // Its events come through the same channel, from its first.
                 let tx = self.report_tx.clone();
                 let events = session.subscribe();
-                std::thread::spawn(move || {
+                let forwarder = std::thread::spawn(move || {
                     for event in events {
                         let last = event.is_final();
                         if tx.send(Report::Msg(Msg::RunEvent { run, event })).is_err() || last {
@@ -183,14 +200,45 @@ impl Runtime {
                         }
                     }
                 });
+                for command in self.pending.remove(&run).unwrap_or_default() {
+                    session.send(command);
+                }
                 self.live.insert(
                     run,
                     Live {
                         session: Some(session),
+                        forwarder: Some(forwarder),
                         last_policy: None,
                     },
                 );
                 self.dispatch(msg);
+            }
+            Report::Opened { followers, notices } => {
+                for text in notices {
+                    self.dispatch(Msg::Notice(text));
+                }
+                for (f, poll) in followers {
+                    let dir = f.dir().to_path_buf();
+                    if self.followers.iter().any(|g| g.dir() == dir)
+                        || self.app.runs.iter().any(|r| r.dir.as_deref() == Some(&dir))
+                    {
+                        continue;
+                    }
+                    self.dispatch(Msg::Followed {
+                        dir: dir.clone(),
+                        agent: f.info().agent,
+                        seed: f.info().seed,
+                        preset_name: f.preset_name().to_string(),
+                        target: f.info().episodes,
+                    });
+                    self.dispatch(Msg::FollowedLog {
+                        dir,
+                        reset: poll.reset,
+                        events: poll.events,
+                        notes: poll.notes,
+                    });
+                    self.followers.push(f);
+                }
             }
             Report::Msg(msg) => {
                 if let Msg::RunEvent { run, event } = &msg {
@@ -226,11 +274,13 @@ impl Runtime {
                 });
             }
             Effect::Send { run, command } => {
-                if let Some(s) = self.live.get(&run).and_then(|l| l.session.as_ref()) {
-                    s.send(command);
+                match self.live.get(&run).and_then(|l| l.session.as_ref()) {
+                    Some(s) => s.send(command),
+                    // Still starting: sent as soon as its session exists.
+                    None => self.pending.entry(run).or_default().push(command),
                 }
             }
-            Effect::Follow(paths) => self.follow(&paths),
+            Effect::Follow(paths) => self.follow(paths),
             Effect::Evaluate {
                 job,
                 policy,
@@ -318,37 +368,33 @@ impl Runtime {
         }
     }
 
-    fn follow(&mut self, paths: &[PathBuf]) {
-        for path in paths {
-            let dirs = match follow::discover(path) {
-                Ok(d) => d,
-                Err(e) => {
-                    self.dispatch(Msg::Notice(e.to_string()));
-                    continue;
-                }
-            };
-            for dir in dirs {
-                if self.followers.iter().any(|f| f.dir() == dir)
-                    || self.app.runs.iter().any(|r| r.dir.as_deref() == Some(&dir))
-                {
-                    continue;
-                }
-                match RunFollower::open(&dir) {
-                    Ok(f) => {
-                        self.dispatch(Msg::Followed {
-                            dir: dir.clone(),
-                            agent: f.info().agent,
-                            seed: f.info().seed,
-                            preset_name: f.preset_name().to_string(),
-                            target: f.info().episodes,
-                        });
-                        self.followers.push(f);
+    /// Opens and reads run directories on a thread of their own (a study's logs can be long).
+    fn follow(&mut self, paths: Vec<PathBuf>) {
+        let tx = self.report_tx.clone();
+        std::thread::spawn(move || {
+            let mut notices = Vec::new();
+            let mut notice = |text: String| notices.push(text);
+            let mut opened = Vec::new();
+            for path in &paths {
+                match follow::discover(path) {
+                    Ok(dirs) => {
+                        for dir in dirs {
+                            let read =
+                                RunFollower::open(&dir).and_then(|mut f| f.poll().map(|p| (f, p)));
+                            match read {
+                                Ok(pair) => opened.push(pair),
+                                Err(e) => notice(e.to_string()),
+                            }
+                        }
                     }
-                    Err(e) => self.dispatch(Msg::Notice(e.to_string())),
+                    Err(e) => notice(e.to_string()),
                 }
             }
-        }
-        self.poll_followers();
+            let _ = tx.send(Report::Opened {
+                followers: opened,
+                notices,
+            });
+        });
     }
 }
 

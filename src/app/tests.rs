@@ -1,2 +1,990 @@
 //! Tests of the core: messages in, state and effects out.
 use super::*;
+use crate::policy::Policy;
+use crate::task::{self, fixed_scene};
+
+fn quick() -> Preset {
+    Preset::shipped("quick").unwrap()
+}
+
+fn app() -> App {
+    App::new(fixed_scene(&quick().task), DEFAULT_PARALLEL)
+}
+
+fn new_run(seed: u64) -> RunSpec {
+    RunSpec::New {
+        preset: Box::new(quick()),
+        agent: AgentKind::Ibc,
+        seed,
+        episodes: 10,
+        out: None,
+    }
+}
+
+fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
+    EpisodeEvent {
+        episode,
+        l_ar,
+        total_reward: -10.0,
+        final_error: 0.01,
+        collided: false,
+        steps: 250,
+        critic_loss: Some(0.5),
+        actor_loss: None,
+        bc_loss: None,
+        mean_q: Some(-3.0),
+        updates: 10,
+        replay_size: 1000,
+        demo_size: 500,
+        replay_demo_share: 0.5,
+        updates_per_s: 2000.0,
+        total_steps: 250 * episode,
+    }
+}
+
+fn statuses(app: &App) -> Vec<RunStatus> {
+    app.runs.iter().map(|r| r.status.clone()).collect()
+}
+
+/// What the runtime reports once a run's session is up.
+fn started(app: &mut App, run: RunId) -> Vec<Effect> {
+    let seed = app.run(run).unwrap().seed;
+    app.update(Msg::RunStarted {
+        run,
+        dir: PathBuf::from(format!("runs/ibc-s{seed}")),
+        agent: AgentKind::Ibc,
+        seed,
+        preset: Box::new(quick()),
+        target: 10,
+        history: Vec::new(),
+    })
+}
+
+fn run_event(app: &mut App, run: RunId, event: Event) -> Vec<Effect> {
+    app.update(Msg::RunEvent { run, event })
+}
+
+fn episode_at(app: &mut App, run: RunId, clock: f64, episode: usize) {
+    app.update(Msg::Tick { clock });
+    run_event(app, run, Event::Episode(event(episode, -1.0)));
+}
+
+/// A core with one run in each of `Starting`/`Running` (the two slots) and a third queued.
+fn three_runs() -> App {
+    let mut app = app();
+    app.update(Msg::StartRuns(vec![new_run(1), new_run(2), new_run(3)]));
+    started(&mut app, 0);
+    started(&mut app, 1);
+    app
+}
+
+fn followed(app: &mut App, dir: &str) -> Vec<Effect> {
+    app.update(Msg::Followed {
+        dir: PathBuf::from(dir),
+        agent: AgentKind::Ddpg,
+        seed: 4,
+        preset_name: "quick".into(),
+        target: 30,
+    })
+}
+
+fn shipped_episode() -> Episode {
+    let preset = quick();
+    task::rollout(
+        &preset,
+        fixed_scene(&preset.task),
+        Policy::shipped().controller(),
+    )
+}
+
+fn probe_result(revision: u64, label: &str) -> ProbeResult {
+    ProbeResult {
+        revision,
+        label: label.into(),
+        episode: shipped_episode(),
+    }
+}
+
+fn assert_close(got: &[(f64, f64)], want: &[(f64, f64)]) {
+    assert_eq!(got.len(), want.len(), "{got:?} vs {want:?}");
+    for (g, w) in got.iter().zip(want) {
+        assert!(
+            (g.0 - w.0).abs() < 1e-12 && (g.1 - w.1).abs() < 1e-12,
+            "{got:?} vs {want:?}"
+        );
+    }
+}
+
+// --- Queueing ---
+
+#[test]
+fn three_runs_fill_the_two_slots_and_the_third_waits() {
+    let mut app = app();
+    assert_eq!(app.max_parallel, 2);
+    let effects = app.update(Msg::StartRuns(vec![new_run(1), new_run(2), new_run(3)]));
+    assert_eq!(
+        effects,
+        vec![
+            Effect::StartRun {
+                run: 0,
+                spec: new_run(1)
+            },
+            Effect::StartRun {
+                run: 1,
+                spec: new_run(2)
+            },
+        ]
+    );
+    assert_eq!(
+        statuses(&app),
+        [RunStatus::Starting, RunStatus::Starting, RunStatus::Queued]
+    );
+    assert!(started(&mut app, 0).is_empty());
+    assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
+    assert_eq!(app.run(0).unwrap().name(), "ibc-s1");
+    // An episode of a running run starts nothing.
+    assert!(run_event(&mut app, 0, Event::Episode(event(1, -1.0))).is_empty());
+
+    let effects = run_event(&mut app, 0, Event::Finished { episode: 10 });
+    assert_eq!(
+        effects,
+        vec![Effect::StartRun {
+            run: 2,
+            spec: new_run(3)
+        }]
+    );
+    assert_eq!(
+        statuses(&app),
+        [
+            RunStatus::Finished,
+            RunStatus::Starting,
+            RunStatus::Starting
+        ]
+    );
+    // Nothing is left to start.
+    assert!(run_event(&mut app, 1, Event::Finished { episode: 10 }).is_empty());
+}
+
+#[test]
+fn a_run_that_did_not_start_frees_its_slot() {
+    let mut app = app();
+    app.update(Msg::StartRuns(vec![new_run(1), new_run(2), new_run(3)]));
+    let effects = app.update(Msg::RunNotStarted {
+        run: 0,
+        message: "runs/ibc-s1: permission denied".into(),
+    });
+    assert_eq!(
+        effects,
+        vec![Effect::StartRun {
+            run: 2,
+            spec: new_run(3)
+        }]
+    );
+    let r = app.run(0).unwrap();
+    assert_eq!(
+        r.status,
+        RunStatus::Failed("runs/ibc-s1: permission denied".into())
+    );
+    assert_eq!(r.message.as_deref(), Some("runs/ibc-s1: permission denied"));
+    assert_eq!(app.notices, ["runs/ibc-s1: permission denied"]);
+}
+
+#[test]
+fn stopped_and_failed_runs_free_their_slots_too() {
+    let mut app = app();
+    app.update(Msg::StartRuns((1..=4).map(new_run).collect()));
+    started(&mut app, 0);
+    started(&mut app, 1);
+    assert_eq!(
+        run_event(&mut app, 0, Event::Stopped { episode: 3 }),
+        vec![Effect::StartRun {
+            run: 2,
+            spec: new_run(3)
+        }]
+    );
+    let failed = Event::Failed {
+        episode: 4,
+        message: "diverged".into(),
+    };
+    assert_eq!(
+        run_event(&mut app, 1, failed),
+        vec![Effect::StartRun {
+            run: 3,
+            spec: new_run(4)
+        }]
+    );
+}
+
+#[test]
+fn a_paused_run_keeps_its_slot() {
+    let mut app = three_runs();
+    assert!(run_event(&mut app, 0, Event::Paused { episode: 2 }).is_empty());
+    assert_eq!(app.run(0).unwrap().status, RunStatus::Paused);
+    assert_eq!(app.run(2).unwrap().status, RunStatus::Queued);
+    assert!(run_event(&mut app, 0, Event::Resumed { episode: 2 }).is_empty());
+    assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
+}
+
+#[test]
+fn followed_runs_take_no_slot() {
+    let mut app = app();
+    assert!(followed(&mut app, "elsewhere/ddpg-s4").is_empty());
+    let effects = app.update(Msg::StartRuns(vec![new_run(1), new_run(2)]));
+    assert_eq!(effects.len(), 2, "{effects:?}");
+}
+
+#[test]
+fn a_resumed_run_is_known_once_it_starts() {
+    let mut app = app();
+    let spec = RunSpec::Resume {
+        dir: PathBuf::from("runs/ebc-s7"),
+        episodes: Some(40),
+    };
+    let effects = app.update(Msg::StartRuns(vec![spec.clone()]));
+    assert_eq!(effects, vec![Effect::StartRun { run: 0, spec }]);
+    assert_eq!(app.run(0).unwrap().name(), "ebc-s7");
+    assert_eq!(app.run(0).unwrap().target, 40);
+    let history = vec![event(1, -3.0), event(2, -2.0)];
+    app.update(Msg::RunStarted {
+        run: 0,
+        dir: PathBuf::from("runs/ebc-s7"),
+        agent: AgentKind::Ebc,
+        seed: 7,
+        preset: Box::new(quick()),
+        target: 40,
+        history: history.clone(),
+    });
+    let r = app.run(0).unwrap();
+    assert_eq!(
+        (r.agent, r.seed, r.preset_name.as_str()),
+        (AgentKind::Ebc, 7, "quick")
+    );
+    assert_eq!(r.events, history);
+    assert_eq!(r.episode(), 2);
+    assert_eq!(r.status, RunStatus::Running);
+}
+
+// --- Commands ---
+
+#[test]
+fn a_command_to_an_active_run_is_sent() {
+    let mut app = three_runs();
+    for command in [
+        Command::Pause,
+        Command::Resume,
+        Command::Save,
+        Command::Stop,
+    ] {
+        assert_eq!(
+            app.update(Msg::Control {
+                run: 1,
+                command: command.clone()
+            }),
+            vec![Effect::Send { run: 1, command }]
+        );
+    }
+    run_event(&mut app, 1, Event::Paused { episode: 1 });
+    assert_eq!(
+        app.update(Msg::Control {
+            run: 1,
+            command: Command::Resume
+        }),
+        vec![Effect::Send {
+            run: 1,
+            command: Command::Resume
+        }]
+    );
+    assert!(app.notices.is_empty());
+    // A starting run will hold a session: its commands go to the runtime too.
+    let mut app = self::app();
+    app.update(Msg::StartRuns(vec![new_run(1)]));
+    assert_eq!(
+        app.update(Msg::Control {
+            run: 0,
+            command: Command::Save
+        }),
+        vec![Effect::Send {
+            run: 0,
+            command: Command::Save
+        }]
+    );
+    assert!(app.notices.is_empty());
+}
+
+#[test]
+fn a_command_to_a_finished_run_is_refused_with_a_notice() {
+    let mut app = three_runs();
+    run_event(&mut app, 0, Event::Finished { episode: 10 });
+    let effects = app.update(Msg::Control {
+        run: 0,
+        command: Command::Pause,
+    });
+    assert!(effects.is_empty(), "{effects:?}");
+    let message = app.run(0).unwrap().message.clone().unwrap();
+    assert!(
+        message.contains("ibc-s1") && message.contains("finished"),
+        "{message}"
+    );
+    assert_eq!(app.notices, [message]);
+}
+
+#[test]
+fn a_command_to_a_followed_run_is_refused_with_a_notice() {
+    let mut app = app();
+    followed(&mut app, "elsewhere/ddpg-s4");
+    let effects = app.update(Msg::Control {
+        run: 0,
+        command: Command::Stop,
+    });
+    assert!(effects.is_empty(), "{effects:?}");
+    let message = app.run(0).unwrap().message.clone().unwrap();
+    assert!(
+        message.contains("ddpg-s4") && message.contains("following"),
+        "{message}"
+    );
+    assert_eq!(app.notices.len(), 1);
+    // An unknown run is nothing to do.
+    assert!(app
+        .update(Msg::Control {
+            run: 9,
+            command: Command::Stop
+        })
+        .is_empty());
+}
+
+#[test]
+fn stopping_a_queued_run_needs_no_effect_and_it_never_starts() {
+    let mut app = three_runs();
+    let effects = app.update(Msg::Control {
+        run: 2,
+        command: Command::Stop,
+    });
+    assert!(effects.is_empty(), "{effects:?}");
+    assert_eq!(app.run(2).unwrap().status, RunStatus::Stopped);
+    assert!(run_event(&mut app, 0, Event::Finished { episode: 10 }).is_empty());
+    assert_eq!(app.run(2).unwrap().status, RunStatus::Stopped);
+}
+
+#[test]
+fn a_queued_run_takes_no_other_command() {
+    let mut app = three_runs();
+    let effects = app.update(Msg::Control {
+        run: 2,
+        command: Command::Pause,
+    });
+    assert!(effects.is_empty(), "{effects:?}");
+    assert_eq!(app.run(2).unwrap().status, RunStatus::Queued);
+    assert!(app.notices[0].contains("queued"), "{:?}", app.notices);
+}
+
+#[test]
+fn stop_all_stops_the_active_runs_and_drops_the_queued() {
+    let mut app = app();
+    followed(&mut app, "elsewhere/ddpg-s4");
+    app.update(Msg::StartRuns(vec![new_run(1), new_run(2), new_run(3)]));
+    // Run 1 running, run 2 still starting, run 3 queued.
+    started(&mut app, 1);
+    run_event(&mut app, 1, Event::Paused { episode: 1 });
+    let effects = app.update(Msg::StopAll);
+    assert_eq!(
+        effects,
+        vec![
+            Effect::Send {
+                run: 1,
+                command: Command::Stop
+            },
+            Effect::Send {
+                run: 2,
+                command: Command::Stop
+            },
+        ]
+    );
+    assert_eq!(
+        statuses(&app),
+        [
+            RunStatus::Following,
+            RunStatus::Paused,
+            RunStatus::Starting,
+            RunStatus::Stopped
+        ]
+    );
+    // The slots that free up start nothing.
+    assert!(run_event(&mut app, 1, Event::Stopped { episode: 1 }).is_empty());
+    let r = app.run(1).unwrap();
+    assert_eq!(r.status, RunStatus::Stopped);
+    assert!(r.message.as_ref().unwrap().contains("episode 1"), "{r:?}");
+}
+
+// --- Training events ---
+
+#[test]
+fn episodes_build_the_curve_and_its_moving_average() {
+    let mut app = three_runs();
+    for k in 1..=12 {
+        run_event(&mut app, 0, Event::Episode(event(k, -(k as f64))));
+    }
+    let r = app.run(0).unwrap();
+    assert_eq!(r.episode(), 12);
+    let curve: Vec<f64> = r.events.iter().map(|e| e.l_ar).collect();
+    assert_eq!(curve, (1..=12).map(|k| -(k as f64)).collect::<Vec<_>>());
+    // Until the window is full, the mean of all so far: -(1 + ... + k) / k = -(k + 1) / 2;
+    // then of the last ten: -(2 + ... + 11) / 10 = -6.5 and -(3 + ... + 12) / 10 = -7.5.
+    let mut want: Vec<(f64, f64)> = (1..=10)
+        .map(|k| (k as f64, -(k as f64 + 1.0) / 2.0))
+        .collect();
+    want.extend([(11.0, -6.5), (12.0, -7.5)]);
+    assert_close(&r.moving_average(10), &want);
+    assert_close(
+        &r.moving_average(1),
+        &(1..=12)
+            .map(|k| (k as f64, -(k as f64)))
+            .collect::<Vec<_>>(),
+    );
+    assert!(app.run(1).unwrap().moving_average(10).is_empty());
+}
+
+#[test]
+fn the_rate_and_the_eta_come_from_the_clock_at_each_episode() {
+    let mut app = three_runs();
+    let rate = |app: &App| app.run(0).unwrap().episodes_per_s();
+    assert_eq!(rate(&app), None);
+    episode_at(&mut app, 0, 1.0, 1);
+    // One arrival is no rate yet.
+    assert_eq!(rate(&app), None);
+    assert_eq!(app.run(0).unwrap().eta_s(), None);
+    episode_at(&mut app, 0, 1.5, 2);
+    episode_at(&mut app, 0, 2.0, 3);
+    // Two episodes in one second; seven left of ten.
+    assert_eq!(rate(&app), Some(2.0));
+    assert_eq!(app.run(0).unwrap().eta_s(), Some(3.5));
+    // The other run's clock is its own.
+    assert_eq!(app.run(1).unwrap().episodes_per_s(), None);
+
+    run_event(&mut app, 0, Event::Finished { episode: 3 });
+    assert_eq!(rate(&app), None);
+    assert_eq!(app.run(0).unwrap().eta_s(), None);
+}
+
+#[test]
+fn the_rate_is_over_the_last_twenty_episodes() {
+    let mut app = three_runs();
+    // Five slow episodes (10 s apart), then twenty at one a second.
+    for k in 1..=5 {
+        episode_at(&mut app, 0, 10.0 * k as f64, k);
+    }
+    for k in 6..=25 {
+        episode_at(&mut app, 0, 50.0 + (k - 5) as f64, k);
+    }
+    let r = app.run(0).unwrap();
+    assert_eq!(r.episodes_per_s(), Some(1.0));
+    // The target is 10: none left.
+    assert_eq!(r.eta_s(), Some(0.0));
+}
+
+#[test]
+fn a_hyperparameter_change_is_recorded_with_its_episode() {
+    let mut app = three_runs();
+    let change = HyperChange {
+        lambda_bc: Some(0.5),
+        actor_lr: Some(1e-4),
+        ..Default::default()
+    };
+    let effects = run_event(
+        &mut app,
+        0,
+        Event::HyperChanged {
+            episode: 3,
+            change: change.clone(),
+        },
+    );
+    assert!(effects.is_empty());
+    let r = app.run(0).unwrap();
+    assert_eq!(r.changes, vec![(3, change.clone())]);
+    assert_eq!(r.preset, Some(quick().with_change(&change).unwrap()));
+    assert_eq!(
+        r.message.as_deref(),
+        Some("changed after episode 3: lambda_bc 0.5, actor_lr 0.0001")
+    );
+}
+
+#[test]
+fn a_failed_run_keeps_its_message() {
+    let mut app = three_runs();
+    run_event(
+        &mut app,
+        0,
+        Event::Failed {
+            episode: 4,
+            message: "critic loss is NaN".into(),
+        },
+    );
+    let r = app.run(0).unwrap();
+    assert_eq!(r.status, RunStatus::Failed("critic loss is NaN".into()));
+    assert_eq!(r.status.label(), "failed");
+    assert!(!r.status.is_active());
+    assert_eq!(
+        r.message.as_deref(),
+        Some("failed in episode 4: critic loss is NaN")
+    );
+    assert_eq!(app.notices, ["ibc-s1: critic loss is NaN"]);
+}
+
+#[test]
+fn saved_and_rejected_are_shown_beside_the_run() {
+    let mut app = three_runs();
+    run_event(&mut app, 0, Event::Saved { episode: 5 });
+    assert_eq!(
+        app.run(0).unwrap().message.as_deref(),
+        Some("checkpoint saved at episode 5")
+    );
+    run_event(
+        &mut app,
+        0,
+        Event::Rejected {
+            message: "lambda_bc: expected >= 0, got -1".into(),
+        },
+    );
+    assert_eq!(
+        app.run(0).unwrap().message.as_deref(),
+        Some("lambda_bc: expected >= 0, got -1")
+    );
+    assert_eq!(app.notices, ["ibc-s1: lambda_bc: expected >= 0, got -1"]);
+    assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
+}
+
+#[test]
+fn events_of_an_unknown_run_change_nothing() {
+    let mut app = three_runs();
+    let before = app.clone();
+    assert!(run_event(&mut app, 9, Event::Finished { episode: 1 }).is_empty());
+    assert_eq!(app, before);
+}
+
+#[test]
+fn notices_keep_the_newest_twenty() {
+    let mut app = app();
+    for k in 0..25 {
+        app.update(Msg::Notice(format!("notice {k}")));
+    }
+    assert_eq!(app.notices.len(), 20);
+    assert_eq!(app.notices.first().unwrap(), "notice 5");
+    assert_eq!(app.notices.last().unwrap(), "notice 24");
+}
+
+// --- Followed runs ---
+
+#[test]
+fn a_followed_run_grows_with_its_log_and_starts_again_on_a_reset() {
+    let mut app = app();
+    assert_eq!(
+        app.update(Msg::Follow(vec![PathBuf::from("study")])),
+        vec![Effect::Follow(vec![PathBuf::from("study")])]
+    );
+    followed(&mut app, "study/runs/ddpg-s4");
+    let r = app.run(0).unwrap();
+    assert_eq!(r.status, RunStatus::Following);
+    assert!(!r.is_live());
+    assert_eq!((r.agent, r.seed, r.target), (AgentKind::Ddpg, 4, 30));
+    assert_eq!(r.name(), "ddpg-s4");
+
+    let dir = PathBuf::from("study/runs/ddpg-s4");
+    let log = |reset, events, notes| Msg::FollowedLog {
+        dir: dir.clone(),
+        reset,
+        events,
+        notes,
+    };
+    let change = HyperChange {
+        critic_lr: Some(1e-4),
+        ..Default::default()
+    };
+    let note = RunNote::HyperChanged {
+        episode: 2,
+        change: change.clone(),
+    };
+    app.update(Msg::Tick { clock: 1.0 });
+    app.update(log(false, vec![event(1, -3.0), event(2, -2.0)], vec![note]));
+    app.update(Msg::Tick { clock: 2.0 });
+    app.update(log(false, vec![event(3, -1.0)], vec![]));
+    let r = app.run(0).unwrap();
+    assert_eq!(
+        r.events,
+        vec![event(1, -3.0), event(2, -2.0), event(3, -1.0)]
+    );
+    assert_eq!(r.changes, vec![(2, change)]);
+    // Arrivals at 1, 1 and 2 s: two episodes in one second.
+    assert_eq!(r.episodes_per_s(), Some(2.0));
+
+    app.update(log(true, vec![event(1, -4.0)], vec![]));
+    let r = app.run(0).unwrap();
+    assert_eq!(r.events, vec![event(1, -4.0)]);
+    assert!(r.changes.is_empty());
+    assert_eq!(r.episodes_per_s(), None);
+}
+
+#[test]
+fn a_directory_followed_twice_is_one_run() {
+    let mut app = app();
+    followed(&mut app, "study/runs/ddpg-s4");
+    assert!(followed(&mut app, "study/runs/ddpg-s4").is_empty());
+    assert_eq!(app.runs.len(), 1);
+    // A log of a directory no one follows is dropped.
+    let before = app.clone();
+    app.update(Msg::FollowedLog {
+        dir: PathBuf::from("elsewhere"),
+        reset: false,
+        events: vec![event(1, -1.0)],
+        notes: vec![],
+    });
+    assert_eq!(app, before);
+}
+
+#[test]
+fn a_followed_log_does_not_reach_a_live_run_of_the_same_directory() {
+    let mut app = three_runs();
+    app.update(Msg::FollowedLog {
+        dir: PathBuf::from("runs/ibc-s1"),
+        reset: false,
+        events: vec![event(1, -1.0)],
+        notes: vec![],
+    });
+    assert!(app.run(0).unwrap().events.is_empty());
+    // Nor is a live run's directory followed as a second run.
+    followed(&mut app, "runs/ibc-s1");
+    assert_eq!(app.runs.len(), 3);
+}
+
+// --- Evaluations ---
+
+fn evaluate(app: &mut App, policy: PolicyChoice) -> Vec<Effect> {
+    app.update(Msg::Evaluate {
+        policy,
+        episodes: 5,
+        seed: 11,
+    })
+}
+
+#[test]
+fn evaluating_the_shipped_policy_creates_a_job() {
+    let mut app = app();
+    let effects = evaluate(&mut app, PolicyChoice::Shipped);
+    assert_eq!(
+        effects,
+        vec![Effect::Evaluate {
+            job: 0,
+            policy: PolicySource::Shipped,
+            episodes: 5,
+            seed: 11
+        }]
+    );
+    assert_eq!(
+        app.evals,
+        vec![EvalJob {
+            id: 0,
+            label: "shipped IBC-DMP policy".into(),
+            agent: Some(AgentKind::Ibc),
+            status: EvalStatus::Running { done: 0, total: 5 },
+        }]
+    );
+    // Each evaluation is a job of its own.
+    let effects = evaluate(&mut app, PolicyChoice::Shipped);
+    assert!(matches!(effects[..], [Effect::Evaluate { job: 1, .. }]));
+    assert_eq!(app.evals.len(), 2);
+}
+
+#[test]
+fn evaluating_a_live_run_uses_its_live_policy() {
+    let mut app = three_runs();
+    run_event(&mut app, 0, Event::Episode(event(1, -1.0)));
+    run_event(&mut app, 0, Event::Episode(event(2, -1.0)));
+    let effects = evaluate(&mut app, PolicyChoice::Run(0));
+    assert_eq!(
+        effects,
+        vec![Effect::Evaluate {
+            job: 0,
+            policy: PolicySource::Live(0),
+            episodes: 5,
+            seed: 11
+        }]
+    );
+    assert_eq!(app.evals[0].label, "ibc-s1 at episode 2");
+    assert_eq!(app.evals[0].agent, Some(AgentKind::Ibc));
+
+    // A finished run still has its policy in this process.
+    run_event(&mut app, 0, Event::Finished { episode: 2 });
+    assert!(matches!(
+        evaluate(&mut app, PolicyChoice::Run(0))[..],
+        [Effect::Evaluate {
+            policy: PolicySource::Live(0),
+            ..
+        }]
+    ));
+}
+
+#[test]
+fn evaluating_a_followed_run_reads_its_policy_file() {
+    let mut app = app();
+    followed(&mut app, "study/runs/ddpg-s4");
+    let effects = evaluate(&mut app, PolicyChoice::Run(0));
+    assert_eq!(
+        effects,
+        vec![Effect::Evaluate {
+            job: 0,
+            policy: PolicySource::File(PathBuf::from("study/runs/ddpg-s4/policy.json")),
+            episodes: 5,
+            seed: 11
+        }]
+    );
+    assert_eq!(app.evals[0].label, "ddpg-s4 at episode 0");
+    assert_eq!(app.evals[0].agent, Some(AgentKind::Ddpg));
+}
+
+#[test]
+
+fn evaluating_a_run_without_a_policy_is_not_the_shipped_policy() {
+    let mut app = three_runs();
+    // Run 2 is queued: it has no policy anywhere yet.
+    let effects = evaluate(&mut app, PolicyChoice::Run(2));
+    assert!(
+        !matches!(
+            effects[..],
+            [Effect::Evaluate {
+                policy: PolicySource::Shipped,
+                ..
+            }]
+        ),
+        "{effects:?} evaluates the shipped policy as {:?}",
+        app.evals[0].label
+    );
+}
+
+#[test]
+fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
+    let mut app = app();
+    evaluate(&mut app, PolicyChoice::Shipped);
+    evaluate(&mut app, PolicyChoice::Shipped);
+    app.update(Msg::EvalProgress {
+        job: 0,
+        done: 3,
+        total: 5,
+    });
+    assert_eq!(
+        app.evals[0].status,
+        EvalStatus::Running { done: 3, total: 5 }
+    );
+    assert_eq!(
+        app.evals[1].status,
+        EvalStatus::Running { done: 0, total: 5 }
+    );
+    app.update(Msg::EvalAgent {
+        job: 0,
+        agent: AgentKind::Demo,
+    });
+    assert_eq!(app.evals[0].agent, Some(AgentKind::Demo));
+
+    let preset = quick();
+    let report =
+        crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {});
+    app.update(Msg::EvalDone {
+        job: 0,
+        report: Box::new(report.clone()),
+    });
+    assert_eq!(app.evals[0].status, EvalStatus::Done(Box::new(report)));
+
+    app.update(Msg::EvalFailed {
+        job: 1,
+        message: "runs/x/policy.json: no such file".into(),
+    });
+    assert_eq!(
+        app.evals[1].status,
+        EvalStatus::Failed("runs/x/policy.json: no such file".into())
+    );
+    assert_eq!(app.notices, ["runs/x/policy.json: no such file"]);
+    // Reports of unknown jobs are dropped.
+    let before = app.clone();
+    app.update(Msg::EvalProgress {
+        job: 7,
+        done: 1,
+        total: 2,
+    });
+    assert_eq!(app, before);
+}
+
+// --- The probe ---
+
+#[test]
+fn the_probe_starts_on_the_fixed_goal_case() {
+    let mut app = app();
+    let task = quick().task;
+    assert_eq!(app.probe.goal, task.fixed_goal);
+    assert_eq!(app.probe.obstacle, task.fixed_obstacle);
+    assert_eq!(app.probe.policy, PolicyChoice::Shipped);
+    assert_eq!(app.probe.revision, 0);
+    assert_eq!(
+        app.update(Msg::SetProbePolicy(PolicyChoice::Shipped)),
+        [Effect::Probe {
+            revision: 1,
+            policy: PolicySource::Shipped,
+            goal: task.fixed_goal,
+            obstacle: task.fixed_obstacle,
+        }]
+    );
+}
+
+#[test]
+fn setting_the_probe_bumps_its_revision_and_rolls_it_out() {
+    let mut app = app();
+    let (goal, obstacle) = ([0.3, 0.3, 0.1], [0.15, 0.15, 0.16]);
+    let effects = app.update(Msg::SetProbe { goal, obstacle });
+    assert_eq!(
+        effects,
+        vec![Effect::Probe {
+            revision: 1,
+            policy: PolicySource::Shipped,
+            goal,
+            obstacle
+        }]
+    );
+    assert_eq!((app.probe.goal, app.probe.obstacle), (goal, obstacle));
+    assert_eq!(app.probe.revision, 1);
+}
+
+#[test]
+fn a_probe_that_is_not_finite_is_rejected_without_an_effect() {
+    let mut app = app();
+    let before = app.probe.clone();
+    for (goal, obstacle) in [
+        ([f64::NAN, 0.3, 0.1], [0.15, 0.15, 0.16]),
+        ([0.3, 0.3, 0.1], [0.15, f64::INFINITY, 0.16]),
+    ] {
+        let effects = app.update(Msg::SetProbe { goal, obstacle });
+        assert!(effects.is_empty(), "{effects:?}");
+        assert_eq!(
+            (app.probe.goal, app.probe.obstacle, app.probe.revision),
+            (before.goal, before.obstacle, 0)
+        );
+        assert!(
+            app.probe.error.as_ref().unwrap().contains("finite"),
+            "{:?}",
+            app.probe.error
+        );
+    }
+}
+
+#[test]
+fn a_nudge_moves_the_probe_by_whole_millimetres() {
+    let mut app = app();
+    // From the fixed goal (0.32, 0.34, 0.09): +10.4 mm, -0.6 mm, +0.5 mm.
+    let effects = app.update(Msg::NudgeProbe {
+        target: ProbeTarget::Goal,
+        delta: [0.0104, -0.0006, 0.0005],
+    });
+    assert_eq!(app.probe.goal, [0.33, 0.339, 0.091]);
+    assert_eq!(app.probe.obstacle, quick().task.fixed_obstacle);
+    assert_eq!(app.probe.revision, 1);
+    assert_eq!(
+        effects,
+        [Effect::Probe {
+            revision: 1,
+            policy: PolicySource::Shipped,
+            goal: app.probe.goal,
+            obstacle: app.probe.obstacle,
+        }]
+    );
+
+    // Ten 1 mm steps stay on the grid.
+    for _ in 0..10 {
+        app.update(Msg::NudgeProbe {
+            target: ProbeTarget::Obstacle,
+            delta: [0.001, 0.0, -0.001],
+        });
+    }
+    assert_eq!(app.probe.obstacle, [0.14, 0.14, 0.15]);
+    assert_eq!(app.probe.goal, [0.33, 0.339, 0.091]);
+    assert_eq!(app.probe.revision, 11);
+}
+
+#[test]
+
+fn a_nudge_that_is_not_finite_is_rejected() {
+    let mut app = app();
+    let effects = app.update(Msg::NudgeProbe {
+        target: ProbeTarget::Goal,
+        delta: [f64::NAN, 0.0, 0.0],
+    });
+    assert!(
+        app.probe.goal.iter().all(|v| v.is_finite()),
+        "{:?}",
+        app.probe.goal
+    );
+    assert!(effects.is_empty(), "{effects:?}");
+}
+
+#[test]
+fn choosing_the_probe_policy_rolls_it_out_again() {
+    let mut app = three_runs();
+    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::Run(1)));
+    assert_eq!(app.probe.policy, PolicyChoice::Run(1));
+    assert_eq!(app.probe.revision, 1);
+    assert!(matches!(
+        effects[..],
+        [Effect::Probe {
+            revision: 1,
+            policy: PolicySource::Live(1),
+            ..
+        }]
+    ));
+    followed(&mut app, "study/runs/ddpg-s4");
+    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::Run(3)));
+    assert!(matches!(
+        &effects[..],
+        [Effect::Probe { revision: 2, policy: PolicySource::File(p), .. }]
+            if p == &PathBuf::from("study/runs/ddpg-s4/policy.json")
+    ));
+}
+
+#[test]
+fn only_the_rollout_of_the_current_revision_is_shown() {
+    let mut app = app();
+    app.update(Msg::SetProbe {
+        goal: [0.3, 0.3, 0.1],
+        obstacle: [0.15, 0.15, 0.16],
+    });
+    app.update(Msg::NudgeProbe {
+        target: ProbeTarget::Goal,
+        delta: [0.001, 0.0, 0.0],
+    });
+    assert_eq!(app.probe.revision, 2);
+
+    // The rollout of revision 1 comes back late: dropped.
+    let effects = app.update(Msg::ProbeDone {
+        revision: 1,
+        result: Ok(probe_result(1, "stale")),
+    });
+    assert!(effects.is_empty());
+    assert_eq!(app.probe.result, None);
+    app.update(Msg::ProbeDone {
+        revision: 1,
+        result: Err("stale failure".into()),
+    });
+    assert_eq!(app.probe.error, None);
+
+    let current = probe_result(2, "the shipped IBC-DMP policy");
+    app.update(Msg::ProbeDone {
+        revision: 2,
+        result: Ok(current.clone()),
+    });
+    assert_eq!(app.probe.result, Some(current.clone()));
+    assert_eq!(app.probe.error, None);
+
+    // A failure of the current revision is shown; the last result stays beside it.
+    app.update(Msg::ProbeDone {
+        revision: 2,
+        result: Err("ibc-s1: has no policy yet".into()),
+    });
+    assert_eq!(
+        app.probe.error.as_deref(),
+        Some("ibc-s1: has no policy yet")
+    );
+    assert_eq!(app.probe.result, Some(current));
+}
