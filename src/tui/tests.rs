@@ -17,7 +17,7 @@ fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
         l_ar,
         total_reward: -100.0,
         final_error: 0.004,
-        collided: episode % 7 == 0,
+        collided: episode.is_multiple_of(7),
         steps: 250,
         critic_loss: Some(12.5),
         actor_loss: Some(-3.0),
