@@ -257,7 +257,7 @@ fn a_resume_of_a_directory_without_a_run_fails_naming_it() {
         message.contains(&missing.display().to_string()),
         "{message}"
     );
-    assert_eq!(runtime.app().notices, [message.clone()]);
+    assert_eq!(runtime.app().notices, std::slice::from_ref(message));
 }
 
 #[test]
