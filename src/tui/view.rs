@@ -31,6 +31,15 @@ pub fn agent_color(agent: AgentKind) -> Color {
     }
 }
 
+/// A followed run that has reached its target is done; else it may still grow.
+fn status_text(run: &Run) -> &'static str {
+    if run.status == RunStatus::Following && run.episode() >= run.target {
+        "on disk"
+    } else {
+        run.status.label()
+    }
+}
+
 fn status_color(status: &RunStatus) -> Color {
     match status {
         RunStatus::Running => Color::Green,
@@ -116,7 +125,7 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             ));
             spans.push(Span::raw(format!(
                 " {} | episode {}/{} | ",
-                r.status.label(),
+                status_text(r),
                 r.episode(),
                 r.target
             )));
@@ -149,16 +158,19 @@ fn draw_train(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     draw_run_panel(f, app, ui, side);
 }
 
-/// Per-episode mean and standard deviation over the runs of one agent (Fig. 6's band),
-/// from each run's moving average, over the episodes every run has reached.
+/// Per-episode mean and standard deviation of the runs' moving averages (Fig. 6's
+/// band), at each episode that at least two of the runs have reached.
 fn band(runs: &[&Run]) -> Vec<(f64, f64, f64)> {
     let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(SMOOTHING)).collect();
-    let n = curves.iter().map(Vec::len).min().unwrap_or(0);
-    (0..n)
-        .map(|i| {
-            let v: Vec<f64> = curves.iter().map(|c| c[i].1).collect();
-            let (m, s) = crate::eval::mean_std(&v);
-            (curves[0][i].0, m, s)
+    let longest = curves.iter().map(Vec::len).max().unwrap_or(0);
+    (0..longest)
+        .map_while(|i| {
+            let reached: Vec<&(f64, f64)> = curves.iter().filter_map(|c| c.get(i)).collect();
+            (reached.len() >= 2).then(|| {
+                let v: Vec<f64> = reached.iter().map(|p| p.1).collect();
+                let (m, s) = crate::eval::mean_std(&v);
+                (reached[0].0, m, s)
+            })
         })
         .collect()
 }
@@ -193,7 +205,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     agents.sort();
     agents.dedup();
     let mut lines: Vec<Curve> = Vec::new();
-    let mut bands: Vec<(Color, Vec<(f64, f64)>)> = Vec::new();
+    let mut band_of_selected: Option<(Color, Vec<(f64, f64, f64)>)> = None;
     let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
     let (mut y_lo, mut y_hi) = (BASELINE, BASELINE);
     let mut grow = |y: f64| {
@@ -222,12 +234,10 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 true,
                 b.iter().map(|&(x, m, _)| (x, m)).collect(),
             ));
-            bands.push((
-                color,
-                b.iter()
-                    .flat_map(|&(x, m, s)| [(x, m - s), (x, m + s)])
-                    .collect(),
-            ));
+            // Fig. 6 draws one agent per panel: the band only for the selected run's agent.
+            if selected.map(|s| s.agent) == Some(agent) {
+                band_of_selected = Some((color, b));
+            }
         }
         for r in runs {
             let is_selected = selected.map(|s| s.id) == Some(r.id);
@@ -258,16 +268,32 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     ));
     let pad = ((y_hi - y_lo) * 0.05).max(0.1);
     let (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
-    // The band as vertical strokes of points between mean - std and mean + std.
+    // The band as columns of braille dots between mean - std and mean + std, one
+    // column per dot of the chart's width, interpolated between episodes.
     let step = (y_hi - y_lo) / inner_h;
-    let band_points: Vec<(Color, Vec<(f64, f64)>)> = bands
+    let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
+    let band_points: Vec<(Color, Vec<(f64, f64)>)> = band_of_selected
         .iter()
-        .map(|(c, edges)| {
+        .map(|(c, b)| {
             let mut pts = Vec::new();
-            for pair in edges.chunks_exact(2) {
-                let (x, lo, hi) = (pair[0].0, pair[0].1, pair[1].1);
-                let mut y = lo;
-                while y <= hi {
+            let (Some(first), Some(last)) = (b.first(), b.last()) else {
+                return (*c, pts);
+            };
+            // Every other dot column: a hatch that the curves stay readable through.
+            for col in (0..=dot_columns).step_by(2) {
+                let x = x_max * col as f64 / dot_columns as f64;
+                if x < first.0 || x > last.0 {
+                    continue;
+                }
+                // Episodes are consecutive: entry i is episode first.0 + i.
+                let t = x - first.0;
+                let i = (t.floor() as usize).min(b.len() - 1);
+                let j = (i + 1).min(b.len() - 1);
+                let w = t - i as f64;
+                let m = b[i].1 * (1.0 - w) + b[j].1 * w;
+                let sd = b[i].2 * (1.0 - w) + b[j].2 * w;
+                let mut y = m - sd;
+                while y <= m + sd {
                     pts.push((x, y));
                     y += step;
                 }
@@ -351,7 +377,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 .labels(y_labels.to_vec())
                 .style(Style::new().gray()),
         )
-        .legend_position(Some(LegendPosition::BottomRight))
+        .legend_position(Some(LegendPosition::TopLeft))
         .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)));
     f.render_widget(chart, area);
 }
@@ -411,7 +437,7 @@ fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 Style::new().fg(agent_color(r.agent)).bold(),
             ),
             Span::raw(format!(" seed {} ", r.seed)),
-            Span::styled(r.status.label(), Style::new().fg(status_color(&r.status))),
+            Span::styled(status_text(r), Style::new().fg(status_color(&r.status))),
         ]),
         kv("preset", r.preset_name.clone()),
         kv(
@@ -485,7 +511,7 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             Cell::from(r.seed.to_string()),
             Cell::from(r.preset_name.clone()),
             Cell::from(Span::styled(
-                r.status.label(),
+                status_text(r),
                 Style::new().fg(status_color(&r.status)),
             )),
             Cell::from(format!("{}/{}", r.episode(), r.target)),
