@@ -1,0 +1,383 @@
+//! The console end to end: the real binary in a real terminal (tmux), driven by
+//! keys and read off the screen. Every wait is on a condition, with a generous
+//! deadline for a busy CI machine.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// How long any one condition may take to hold (CI is a busy 2-core machine).
+const PATIENCE: Duration = Duration::from_secs(180);
+/// How often the screen is captured while waiting.
+const POLL: Duration = Duration::from_millis(100);
+/// The quick preset trains tens of episodes a second: a target this far keeps the
+/// run going while the test acts.
+const EPISODES: &str = "100000";
+const TMUX: &str = "tmux";
+/// The tmux session the console runs in.
+const SESSION: &str = "console";
+
+/// What the status line at the bottom says: ` ibc-s1  running | episode 12/30 | ... | elapsed 0:00:05`.
+#[derive(Debug, Clone, PartialEq)]
+struct Status {
+    name: String,
+    label: String,
+    episode: usize,
+    target: usize,
+    elapsed_s: u64,
+}
+
+impl Status {
+    fn parse(screen: &str) -> Option<Status> {
+        let line = screen.lines().rev().find(|l| l.contains("| episode "))?;
+        let mut parts = line.split('|').map(str::trim);
+        let mut head = parts.next()?.split_whitespace();
+        let (name, label) = (head.next()?.to_string(), head.next()?.to_string());
+        let (episode, target) = parts.next()?.strip_prefix("episode ")?.split_once('/')?;
+        let elapsed = parts.find_map(|p| p.strip_prefix("elapsed "))?;
+        let elapsed_s = elapsed
+            .split(':')
+            .try_fold(0, |s, v| v.parse::<u64>().ok().map(|v| 60 * s + v))?;
+        Some(Status {
+            name,
+            label,
+            episode: episode.parse().ok()?,
+            target: target.parse().ok()?,
+            elapsed_s,
+        })
+    }
+
+    fn is(&self, label: &str) -> bool {
+        self.label == label
+    }
+}
+
+/// The episode the console's exit summary reports for `run`:
+/// `runs/ibc-s1: stopped at episode 160/100000 (continue: ...)`.
+fn summary_episode(screen: &str, run: &str) -> Option<usize> {
+    let line = screen
+        .lines()
+        .find(|l| l.starts_with(&format!("{run}: ")))?;
+    let rest = &line[line.find(" at episode ")? + " at episode ".len()..];
+    rest.split('/').next()?.parse().ok()
+}
+
+fn tmux_installed() -> bool {
+    Command::new(TMUX)
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// One console in its own tmux server; the server goes when this does, even on failure.
+struct Console {
+    socket: String,
+    /// The server's socket file, which `kill-server` leaves behind.
+    socket_path: Option<PathBuf>,
+}
+
+impl Console {
+    /// Starts `ibcdmp ARGS` in a `width` x `height` terminal, in `dir`.
+    fn start(test: &str, dir: &Path, (width, height): (u16, u16), args: &[&str]) -> Console {
+        assert!(
+            tmux_installed(),
+            "tmux not found: these tests drive the console in a real terminal; \
+             install it with `apt-get install tmux`"
+        );
+        let mut console = Console {
+            socket: format!("ibcdmp-e2e-{test}-{}", std::process::id()),
+            socket_path: None,
+        };
+        let (w, h) = (width.to_string(), height.to_string());
+        let dir = dir.to_str().expect("the tempdir's path is UTF-8");
+        // The pane stays after the binary exits, so its exit status can be read.
+        let mut command = vec![
+            "start-server",
+            ";",
+            "set",
+            "-g",
+            "remain-on-exit",
+            "on",
+            ";",
+            "new-session",
+            "-d",
+            "-s",
+            SESSION,
+            "-x",
+            &w,
+            "-y",
+            &h,
+            "-c",
+            dir,
+            env!("CARGO_BIN_EXE_ibcdmp"),
+        ];
+        command.extend_from_slice(args);
+        console.tmux(&command);
+        console.socket_path = Some(PathBuf::from(console.pane("#{socket_path}")));
+        console
+    }
+
+    fn run(&self, args: &[&str]) -> Output {
+        Command::new(TMUX)
+            .args(["-f", "/dev/null", "-L", &self.socket])
+            .args(args)
+            .env_remove("TMUX")
+            .output()
+            .expect("tmux runs")
+    }
+
+    fn tmux(&self, args: &[&str]) -> String {
+        let out = self.run(args);
+        assert!(
+            out.status.success(),
+            "tmux {args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    fn screen(&self) -> String {
+        self.tmux(&["capture-pane", "-p", "-t", SESSION])
+    }
+
+    /// A tmux format of the pane, e.g. `#{alternate_on}`.
+    fn pane(&self, format: &str) -> String {
+        self.tmux(&["display", "-p", "-t", SESSION, format])
+            .trim()
+            .to_string()
+    }
+
+    fn keys(&self, keys: &str) {
+        self.tmux(&["send-keys", "-t", SESSION, keys]);
+    }
+
+    fn resize(&self, width: u16, height: u16) {
+        let (w, h) = (width.to_string(), height.to_string());
+        self.tmux(&["resize-window", "-t", SESSION, "-x", &w, "-y", &h]);
+    }
+
+    /// Captures the screen until `holds` says yes; the screen it said yes to.
+    fn wait_for(&self, mut holds: impl FnMut(&str) -> bool, what: &str) -> String {
+        let deadline = Instant::now() + PATIENCE;
+        loop {
+            let screen = self.screen();
+            if holds(&screen) {
+                return screen;
+            }
+            if Instant::now() > deadline {
+                panic!(
+                    "waited {} s for {what}; the last screen:\n{screen}\n(pane: dead {}, alternate screen {})",
+                    PATIENCE.as_secs(),
+                    self.pane("#{pane_dead} #{pane_dead_status}"),
+                    self.pane("#{alternate_on}"),
+                );
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// Waits for a status line that satisfies `holds`.
+    fn wait_status(&self, mut holds: impl FnMut(&Status) -> bool, what: &str) -> Status {
+        let screen = self.wait_for(|s| Status::parse(s).is_some_and(|st| holds(&st)), what);
+        Status::parse(&screen).expect("a status line")
+    }
+
+    /// Waits for the binary to exit; its exit status and the screen it left.
+    fn wait_exit(&self) -> (i32, String) {
+        let ended = || {
+            let pane = self.pane("#{pane_dead}|#{pane_dead_status}|#{pane_dead_signal}");
+            let fields: Vec<String> = pane.split('|').map(str::to_string).collect();
+            let dead = fields[0] == "1";
+            let known = !fields[1].is_empty() || !fields[2].is_empty();
+            if dead && !known {
+                // tmux 3.3 can see the pty close yet miss the SIGCHLD, leaving the
+                // binary a zombie; a child of its own makes the server reap them all.
+                self.tmux(&["run-shell", "true"]);
+            }
+            (dead && known).then_some(fields)
+        };
+        self.wait_for(|_| ended().is_some(), "the console to exit");
+        let fields = ended().expect("the pane stays dead");
+        // With the history: tmux's "Pane is dead" line scrolls the top line into it.
+        let screen = self.tmux(&["capture-pane", "-p", "-S", "-", "-t", SESSION]);
+        assert!(
+            fields[2].is_empty(),
+            "the console died of signal {}; the screen:\n{screen}",
+            fields[2]
+        );
+        (fields[1].parse().expect("an exit status"), screen)
+    }
+
+    /// Waits for a clean exit: status 0, the terminal back on its main screen.
+    fn expect_clean_exit(&self) -> String {
+        let (code, screen) = self.wait_exit();
+        assert_eq!(code, 0, "exit status; the screen:\n{screen}");
+        assert_eq!(
+            self.pane("#{alternate_on}"),
+            "0",
+            "the alternate screen is still on after exit; the screen:\n{screen}"
+        );
+        screen
+    }
+}
+
+impl Drop for Console {
+    fn drop(&mut self) {
+        let _ = self.run(&["kill-server"]);
+        if let Some(path) = &self.socket_path {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}
+
+fn line_count(path: &Path) -> usize {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .count()
+}
+
+#[test]
+fn episodes_advance_pause_holds_resume_continues_and_quit_checkpoints() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("runs/ibc-s1");
+    let log = run_dir.join("events.jsonl");
+    let console = Console::start(
+        "pause",
+        tmp.path(),
+        (100, 30),
+        &["tui", "--preset", "quick", "--episodes", EPISODES],
+    );
+
+    let first = console.wait_status(
+        |s| s.name == "ibc-s1" && s.is("running") && s.episode >= 1,
+        "ibc-s1 running, episode >= 1",
+    );
+    console.wait_status(
+        |s| s.is("running") && s.episode > first.episode,
+        "the episode to grow",
+    );
+
+    console.keys("Space");
+    let paused = console.wait_status(|s| s.is("paused"), "the status to say paused");
+    let screen = console.screen();
+    assert!(
+        screen.contains(&format!("{}/{}", paused.episode, paused.target)),
+        "the Train tab's gauge shows {}/{}:\n{screen}",
+        paused.episode,
+        paused.target
+    );
+    let lines = line_count(&log);
+    assert!(
+        lines >= paused.episode,
+        "{lines} log lines, episode {paused:?}"
+    );
+    // Three later frames (the console's clock moves on): nothing more trained or logged.
+    for later in 1..=3 {
+        let now = console.wait_status(
+            |s| s.elapsed_s >= paused.elapsed_s + later,
+            "the console's clock to move on while paused",
+        );
+        assert!(now.is("paused"), "still paused: {now:?}");
+        assert_eq!(now.episode, paused.episode, "the episode while paused");
+        assert_eq!(line_count(&log), lines, "events.jsonl grew while paused");
+    }
+
+    console.keys("Space");
+    let resumed = console.wait_status(
+        |s| s.is("running") && s.episode > paused.episode,
+        "running again, past the paused episode",
+    );
+
+    console.keys("q");
+    let screen = console.expect_clean_exit();
+    assert!(run_dir.join("checkpoint.bin").is_file(), "checkpoint.bin");
+    assert!(run_dir.join("run.json").is_file(), "run.json");
+    let stopped = summary_episode(&screen, "runs/ibc-s1")
+        .unwrap_or_else(|| panic!("the exit summary names runs/ibc-s1:\n{screen}"));
+    assert!(
+        stopped >= resumed.episode,
+        "stopped at {stopped}, saw {resumed:?}"
+    );
+    drop(console);
+
+    let console = Console::start(
+        "pause-resume",
+        tmp.path(),
+        (100, 30),
+        &["tui", "--resume", "runs/ibc-s1", "--episodes", EPISODES],
+    );
+    let continued = console.wait_status(
+        |s| s.name == "ibc-s1" && s.is("running") && s.episode >= stopped,
+        "the resumed run at or past its checkpointed episode",
+    );
+    assert!(continued.episode >= stopped, "{continued:?} from {stopped}");
+    console.keys("q");
+    console.expect_clean_exit();
+}
+
+#[test]
+fn ibcdmp_alone_trains_ibc_seed_1_on_the_paper_preset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let console = Console::start("alone", tmp.path(), (100, 30), &[]);
+    console.wait_status(|s| s.name == "ibc-s1" && s.is("running"), "ibc-s1 running");
+    let screen = console.wait_for(
+        |s| Status::parse(s).is_some_and(|s| s.episode >= 1),
+        "an episode >= 1",
+    );
+    assert!(
+        screen
+            .lines()
+            .any(|l| l.contains("preset") && l.contains("paper")),
+        "the run panel names the paper preset:\n{screen}"
+    );
+    console.keys("q");
+    console.expect_clean_exit();
+    assert!(tmp.path().join("runs/ibc-s1/checkpoint.bin").is_file());
+}
+
+#[test]
+fn a_tiny_terminal_says_too_small_and_a_larger_one_brings_the_tabs_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let console = Console::start(
+        "tiny",
+        tmp.path(),
+        (40, 10),
+        &["tui", "--preset", "quick", "--episodes", EPISODES],
+    );
+    let too_small = |s: &str| s.contains("terminal too small");
+    let tabs = |s: &str| s.contains("1 Train") && s.contains("4 Probe");
+    console.wait_for(too_small, "\"terminal too small\" at 40x10");
+    console.resize(100, 30);
+    console.wait_for(
+        |s| tabs(s) && !too_small(s) && Status::parse(s).is_some(),
+        "the tabs and the status line at 100x30",
+    );
+    console.resize(40, 10);
+    console.wait_for(too_small, "\"terminal too small\" again at 40x10");
+    console.keys("q");
+    console.expect_clean_exit();
+}
+
+#[test]
+fn ctrl_c_quits_like_q() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("runs/ibc-s1");
+    let console = Console::start(
+        "ctrl-c",
+        tmp.path(),
+        (100, 30),
+        &["tui", "--preset", "quick", "--episodes", EPISODES],
+    );
+    console.wait_status(
+        |s| s.is("running") && s.episode >= 1,
+        "ibc-s1 running, episode >= 1",
+    );
+    console.keys("C-c");
+    let screen = console.expect_clean_exit();
+    assert!(run_dir.join("checkpoint.bin").is_file(), "checkpoint.bin");
+    assert!(
+        summary_episode(&screen, "runs/ibc-s1").is_some(),
+        "the exit summary names runs/ibc-s1:\n{screen}"
+    );
+}
