@@ -109,3 +109,30 @@ fn a_bad_interpreter_is_a_one_line_error() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("expected one JSON line"), "{err}");
 }
+
+#[test]
+fn the_console_bench_reports_both_speeds_and_the_frame_rate() {
+    let o = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args(["bench", "--console", "--preset", "quick", "--episodes", "3"])
+        .args(["--repeats", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "episodes_per_s_headless",
+        "episodes_per_s_console",
+        "frames_per_s",
+        "frame_ms_median",
+        "console_cpu_share",
+    ] {
+        let x = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing: {v}"));
+        assert!(x.is_finite() && x > 0.0, "{key} = {x}");
+    }
+    assert_eq!(v["runs"], 2);
+    assert_eq!(v["phases"].as_array().unwrap().len(), 2);
+    assert!(v["console_cost"].as_f64().unwrap().is_finite());
+}

@@ -21,13 +21,16 @@ pub struct BenchArgs {
     /// Timed gradient updates (after warm-up).
     #[arg(long, default_value_t = 300)]
     updates: usize,
-    /// Timed training episodes, end to end (default 4; with --console, 20 per run).
+    /// Timed training episodes, end to end (default 4; with --console, 12 per run and phase).
     #[arg(long)]
     episodes: Option<usize>,
     /// Instead: training speed headless and with the console drawing (two runs),
     /// and the console's frame rate.
     #[arg(long, conflicts_with = "pytorch")]
     console: bool,
+    /// With --console: headless and console phases, alternated this many times.
+    #[arg(long, default_value_t = 3, requires = "console")]
+    repeats: usize,
     #[arg(long)]
     json: bool,
     /// Also time the same update in PyTorch on one thread with this Python
@@ -133,7 +136,12 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 pub fn run(args: BenchArgs) -> Result<()> {
     let preset = Preset::load(&args.preset)?;
     if args.console {
-        return super::bench_console::run(&preset, args.episodes.unwrap_or(20).max(1), args.json);
+        return super::bench_console::run(
+            &preset,
+            args.episodes.unwrap_or(12).max(1),
+            args.repeats,
+            args.json,
+        );
     }
     let episodes = args.episodes.unwrap_or(4).max(1);
     let mut rng = ChaCha8Rng::seed_from_u64(0);

@@ -22,12 +22,20 @@ pub struct ConsoleReport {
     preset: String,
     runs: usize,
     episodes_per_run: usize,
-    /// Training episodes per second over both runs, no console.
+    /// Headless and console phases, alternated this many times each.
+    repeats: usize,
+    /// Training episodes per second over both runs, no console: the median phase.
     episodes_per_s_headless: f64,
     /// The same with the console drawing at 20 frames/s.
     episodes_per_s_console: f64,
-    /// 1 - console / headless: the share of training speed the console costs.
+    /// 1 - console / headless of the medians: the share of training speed the
+    /// console costs, measured (wall-clock noise of a few % on a shared machine).
     console_cost: f64,
+    /// The console's own CPU time per second over the machine's cores: what it
+    /// can take from training at most.
+    console_cpu_share: f64,
+    /// Each phase's episodes/s, in order: headless, console, headless, ...
+    phases: Vec<f64>,
     /// Frames drawn per second while both runs trained.
     frames_per_s: f64,
     /// Time to apply what arrived and draw one frame (120 x 40).
@@ -92,22 +100,27 @@ fn train_two(preset: &Preset, episodes: usize, root: &Path, draw: bool) -> Resul
     Ok((wall, frames))
 }
 
-pub fn run(preset: &Preset, episodes: usize, json: bool) -> Result<()> {
+pub fn run(preset: &Preset, episodes: usize, repeats: usize, json: bool) -> Result<()> {
     let root = std::env::temp_dir().join(format!("ibcdmp-bench-console-{}", std::process::id()));
-    let result = measure(preset, episodes, &root);
+    let result = measure(preset, episodes, repeats.max(1), &root);
     let _ = std::fs::remove_dir_all(&root);
     let report = result?;
     if json {
         emit(&serde_json::to_string(&report)?);
     } else {
         emit(&format!(
-            "{} runs x {} episodes, preset `{}`: {:.3} episodes/s headless, {:.3} with the console: it costs {:.1} %",
+            "{} runs x {} episodes, preset `{}`, median of {} phases each: {:.3} episodes/s headless, {:.3} with the console ({:+.1} %)",
             report.runs,
             report.episodes_per_run,
             report.preset,
+            report.repeats,
             report.episodes_per_s_headless,
             report.episodes_per_s_console,
-            100.0 * report.console_cost
+            -100.0 * report.console_cost
+        ));
+        emit(&format!(
+            "the console's own CPU: {:.2} % of the machine",
+            100.0 * report.console_cpu_share
         ));
         emit(&format!(
             "console: {:.1} frames/s drawn, a frame {:.2} ms median (p90 {:.2}): up to {:.0} frames/s",
@@ -117,23 +130,46 @@ pub fn run(preset: &Preset, episodes: usize, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn measure(preset: &Preset, episodes: usize, root: &Path) -> Result<ConsoleReport> {
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    percentile(&v, 0.5)
+}
+
+fn measure(preset: &Preset, episodes: usize, repeats: usize, root: &Path) -> Result<ConsoleReport> {
     let total = (DEFAULT_PARALLEL * episodes) as f64;
-    let (headless, _) = train_two(preset, episodes, &root.join("headless"), false)?;
-    let (console, mut frames) = train_two(preset, episodes, &root.join("console"), true)?;
+    let (mut headless, mut console, mut phases) = (Vec::new(), Vec::new(), Vec::new());
+    let mut frames = Vec::new();
+    let mut drawing = 0.0;
+    for i in 0..repeats {
+        let (wall, _) = train_two(preset, episodes, &root.join(format!("headless-{i}")), false)?;
+        headless.push(total / wall);
+        phases.push(total / wall);
+        let (wall, f) = train_two(preset, episodes, &root.join(format!("console-{i}")), true)?;
+        console.push(total / wall);
+        phases.push(total / wall);
+        drawing += wall;
+        frames.extend(f);
+    }
     if frames.is_empty() {
         bail!("no frame was drawn");
     }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let busy: f64 = frames.iter().sum();
     frames.sort_by(f64::total_cmp);
     let p90 = percentile(&frames, 0.9) * 1e3;
+    let (h, c) = (median(&headless), median(&console));
     Ok(ConsoleReport {
         preset: preset.name.clone(),
         runs: DEFAULT_PARALLEL,
         episodes_per_run: episodes,
-        episodes_per_s_headless: total / headless,
-        episodes_per_s_console: total / console,
-        console_cost: 1.0 - headless / console,
-        frames_per_s: frames.len() as f64 / console,
+        repeats,
+        episodes_per_s_headless: h,
+        episodes_per_s_console: c,
+        console_cost: 1.0 - c / h,
+        console_cpu_share: busy / drawing / cores,
+        phases,
+        frames_per_s: frames.len() as f64 / drawing,
         frame_ms_median: percentile(&frames, 0.5) * 1e3,
         frame_ms_p90: p90,
         max_frames_per_s: 1e3 / p90,

@@ -359,6 +359,9 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         }
         datasets.push(d);
     }
+    // The legend goes where the curves are not.
+    let curve_points = lines.iter().flat_map(|c| c.3.iter()).chain(&raw);
+    let legend_corner = quiet_corner(curve_points, [0.0, x_max], [y_lo, y_hi]);
     let x_labels = [0.0, x_max / 2.0, x_max].map(|v| Span::raw(format!("{v:.0}")));
     let y_labels = [y_lo, (y_lo + y_hi) / 2.0, y_hi].map(|v| Span::raw(format!("{v:.1}")));
     let chart = Chart::new(datasets)
@@ -377,9 +380,39 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 .labels(y_labels.to_vec())
                 .style(Style::new().gray()),
         )
-        .legend_position(Some(LegendPosition::TopLeft))
+        .legend_position(Some(legend_corner))
         .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)));
     f.render_widget(chart, area);
+}
+
+/// The corner of the chart (a third of each axis) with the fewest points in it.
+fn quiet_corner<'a>(
+    points: impl Iterator<Item = &'a (f64, f64)>,
+    x: [f64; 2],
+    y: [f64; 2],
+) -> LegendPosition {
+    let corners = [
+        (LegendPosition::TopRight, true, true),
+        (LegendPosition::TopLeft, false, true),
+        (LegendPosition::BottomRight, true, false),
+        (LegendPosition::BottomLeft, false, false),
+    ];
+    let mut counts = [0usize; 4];
+    for &(px, py) in points {
+        let fx = (px - x[0]) / (x[1] - x[0]);
+        let fy = (py - y[0]) / (y[1] - y[0]);
+        for (count, &(_, right, top)) in counts.iter_mut().zip(&corners) {
+            let in_x = if right {
+                fx > 2.0 / 3.0
+            } else {
+                fx < 1.0 / 3.0
+            };
+            let in_y = if top { fy > 2.0 / 3.0 } else { fy < 1.0 / 3.0 };
+            *count += (in_x && in_y) as usize;
+        }
+    }
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    corners[best].0
 }
 
 /// A line of the L-AR chart: its legend name (empty: none), colour, weight, points.
