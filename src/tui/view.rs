@@ -158,9 +158,12 @@ fn draw_train(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     draw_run_panel(f, app, ui, side);
 }
 
+/// (episode, mean, std) over seeds.
+type Band = Vec<(f64, f64, f64)>;
+
 /// Per-episode mean and standard deviation of the runs' moving averages (Fig. 6's
 /// band), at each episode that at least two of the runs have reached.
-fn band(runs: &[&Run]) -> Vec<(f64, f64, f64)> {
+fn band(runs: &[&Run]) -> Band {
     let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(SMOOTHING)).collect();
     let longest = curves.iter().map(Vec::len).max().unwrap_or(0);
     (0..longest)
@@ -205,7 +208,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     agents.sort();
     agents.dedup();
     let mut lines: Vec<Curve> = Vec::new();
-    let mut band_of_selected: Option<(Color, Vec<(f64, f64, f64)>)> = None;
+    let mut band_of_selected: Option<(Color, Band)> = None;
     let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
     let (mut y_lo, mut y_hi) = (BASELINE, BASELINE);
     let mut grow = |y: f64| {
