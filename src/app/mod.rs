@@ -457,21 +457,9 @@ impl App {
                             Some(dir.clone()),
                         ),
                     };
-                    self.runs.push(Run {
-                        id,
-                        agent,
-                        seed,
-                        preset_name,
-                        target,
-                        dir,
-                        status: RunStatus::Queued,
-                        events: Vec::new(),
-                        changes: Vec::new(),
-                        arrivals: Vec::new(),
-                        message: None,
-                        preset: None,
-                        spec: Some(spec),
-                    });
+                    let mut run = Run::new(id, agent, seed, preset_name, target, dir);
+                    run.spec = Some(spec);
+                    self.runs.push(run);
                 }
                 self.schedule()
             }
@@ -624,21 +612,9 @@ impl App {
                 }
                 let id = self.next_run;
                 self.next_run += 1;
-                self.runs.push(Run {
-                    id,
-                    agent,
-                    seed,
-                    preset_name,
-                    target,
-                    dir: Some(dir),
-                    status: RunStatus::Following,
-                    events: Vec::new(),
-                    changes: Vec::new(),
-                    arrivals: Vec::new(),
-                    message: None,
-                    preset: None,
-                    spec: None,
-                });
+                let mut run = Run::new(id, agent, seed, preset_name, target, Some(dir));
+                run.status = RunStatus::Following;
+                self.runs.push(run);
                 vec![]
             }
             Msg::FollowedLog {
@@ -767,6 +743,32 @@ impl App {
 }
 
 impl Run {
+    /// A queued run with no events yet.
+    fn new(
+        id: RunId,
+        agent: AgentKind,
+        seed: u64,
+        preset_name: String,
+        target: usize,
+        dir: Option<PathBuf>,
+    ) -> Run {
+        Run {
+            id,
+            agent,
+            seed,
+            preset_name,
+            target,
+            dir,
+            status: RunStatus::Queued,
+            events: Vec::new(),
+            changes: Vec::new(),
+            arrivals: Vec::new(),
+            message: None,
+            preset: None,
+            spec: None,
+        }
+    }
+
     fn arrive(&mut self, clock: f64) {
         self.arrivals.push(clock);
         let excess = self.arrivals.len().saturating_sub(RATE_WINDOW);
