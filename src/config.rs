@@ -174,6 +174,10 @@ pub struct DemoConfig {
     /// PID action regeneration gains K_P, K_D.
     pub k_p: f64,
     pub k_d: f64,
+    /// Beyond the paper: the obstacle top (m) the demonstrations are translated
+    /// with; absent: each trial's own (the recorded 70 mm bottle), as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacle_top: Option<f64>,
 }
 
 /// A bound on the critic's TD labels of Eq. (6).
@@ -221,6 +225,14 @@ pub struct AgentConfig {
     /// Beyond the paper; absent in files written before it existed.
     #[serde(default)]
     pub target_clip: TargetClip,
+    /// Beyond the paper (Spinning Up's start_steps): uniformly random actions for
+    /// this many first environment steps; 0 as in the released code.
+    #[serde(default)]
+    pub start_steps: usize,
+    /// Beyond the paper (TD3's clipped double Q): a second critic, and Eq. (6)'s
+    /// labels from the smaller of the two target critics; the actor uses the first.
+    #[serde(default)]
+    pub twin_critic: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -366,6 +378,9 @@ impl Preset {
         v.range("demo.normalised_speed", m.normalised_speed, 1e-6, 100.0)?;
         v.range("demo.k_p", m.k_p, 0.0, 1e9)?;
         v.range("demo.k_d", m.k_d, 0.0, 1e9)?;
+        if let Some(top) = m.obstacle_top {
+            v.range("demo.obstacle_top", top, 0.01, 1.0)?;
+        }
 
         let a = &self.agent;
         for (key, sizes) in [
@@ -405,6 +420,7 @@ impl Preset {
         v.count("agent.plain_batch", a.plain_batch, 1, 100_000)?;
         v.count("agent.update_after", a.update_after, 0, 1_000_000_000)?;
         v.count("agent.update_every", a.update_every, 1, 1_000_000)?;
+        v.count("agent.start_steps", a.start_steps, 0, 1_000_000_000)?;
 
         let n = &self.train;
         v.count("train.episodes", n.episodes, 1, 10_000_000)?;
@@ -413,7 +429,6 @@ impl Preset {
         Ok(())
     }
 
-    /// The preset as TOML text (stored beside runs so they are self-describing).
     /// This preset with a live change of hyperparameters applied, validated.
     pub fn with_change(&self, change: &HyperChange) -> Result<Preset, PresetError> {
         let mut p = self.clone();
@@ -434,6 +449,7 @@ impl Preset {
         Ok(p)
     }
 
+    /// The preset as TOML text (stored beside runs so they are self-describing).
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a preset always serialises")
     }

@@ -267,10 +267,15 @@ impl Trainer {
         while !env.is_done() {
             // Line 8: observe s_t. Line 9: a_t = pi(s_t) + eps_t.
             let s = env.observation();
-            let pi = self.agent.act(&s);
-            let a: [f64; 3] = std::array::from_fn(|k| {
-                (pi[k] + noise.sample(&mut self.rng_noise)).clamp(-limit, limit)
-            });
+            let a: [f64; 3] = if self.total_steps < cfg.start_steps {
+                // Spinning Up's start_steps: uniform exploration first.
+                std::array::from_fn(|_| self.rng_noise.gen_range(-limit..=limit))
+            } else {
+                let pi = self.agent.act(&s);
+                std::array::from_fn(|k| {
+                    (pi[k] + noise.sample(&mut self.rng_noise)).clamp(-limit, limit)
+                })
+            };
             // Lines 10-12: DMP update, s'_t, r_t, d_t.
             let step = env.step(a);
             rewards.push(step.reward);
@@ -430,6 +435,27 @@ mod tests {
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5), run(6));
+    }
+
+    #[test]
+    fn start_steps_explore_uniformly_then_the_policy_takes_over() {
+        let mut p = Preset::shipped("quick").unwrap();
+        p.agent.start_steps = 100;
+        let demos = test_demos(&p, 5000);
+        let mut t = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
+        t.run_episode().unwrap();
+        let all = t.replay.transitions();
+        let episode: Vec<[f32; 3]> = all[all.len() - 250..].iter().map(|x| x.action).collect();
+        let mean_abs = |a: &[[f32; 3]]| {
+            a.iter().flatten().map(|v| v.abs() as f64).sum::<f64>() / (3 * a.len()) as f64
+        };
+        // Uniform on [-5, 5]: mean |a| near 2.5; the untrained policy's, before any
+        // update (update_after = 250), near 0 plus noise.
+        let (uniform, policy) = (mean_abs(&episode[..100]), mean_abs(&episode[100..]));
+        assert!((2.0..3.0).contains(&uniform), "{uniform}");
+        assert!(policy < 1.0, "{policy}");
+        // Off by default: the golden test below holds the bits of that.
+        assert_eq!(Preset::shipped("paper").unwrap().agent.start_steps, 0);
     }
 
     #[test]

@@ -105,6 +105,17 @@ pub struct Networks {
     pub critic_target: Mlp,
     pub actor_opt: Adam,
     pub critic_opt: Adam,
+    /// The second critic of `twin_critic` (beyond the paper).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub twin: Option<TwinCritic>,
+}
+
+/// A second critic with its target and optimiser (TD3's clipped double Q).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TwinCritic {
+    pub critic: Mlp,
+    pub critic_target: Mlp,
+    pub critic_opt: Adam,
 }
 
 impl Networks {
@@ -130,6 +141,21 @@ impl Networks {
             Output::Linear,
             rng,
         )?;
+        // Drawn after the others, so that they do not change with it.
+        let twin = if cfg.twin_critic {
+            let critic = Mlp::new(
+                &sizes(OBS_DIM + ACT_DIM, &cfg.critic_hidden, 1),
+                Output::Linear,
+                rng,
+            )?;
+            Some(TwinCritic {
+                critic_opt: Adam::new(critic.num_params(), cfg.critic_lr as f32),
+                critic_target: critic.clone(),
+                critic,
+            })
+        } else {
+            None
+        };
         Ok(Networks {
             actor_opt: Adam::new(actor.num_params(), cfg.actor_lr as f32),
             critic_opt: Adam::new(critic.num_params(), cfg.critic_lr as f32),
@@ -137,6 +163,7 @@ impl Networks {
             critic_target: critic.clone(),
             actor,
             critic,
+            twin,
         })
     }
 
@@ -164,6 +191,16 @@ impl Networks {
         {
             return Err("target networks differ in shape from the source networks".into());
         }
+        if let Some(t) = &self.twin {
+            if t.critic.sizes() != self.critic.sizes()
+                || t.critic_target.sizes() != self.critic.sizes()
+            {
+                return Err("the second critic differs in shape from the first".into());
+            }
+            t.critic_opt
+                .validate(t.critic.num_params())
+                .map_err(|e| e.to_string())?;
+        }
         self.actor_opt
             .validate(self.actor.num_params())
             .map_err(|e| e.to_string())?;
@@ -177,13 +214,15 @@ impl Networks {
     }
 
     pub fn all_finite(&self) -> bool {
+        let twin = self.twin.iter().flat_map(|t| [&t.critic, &t.critic_target]);
         [
             &self.actor,
             &self.critic,
             &self.actor_target,
             &self.critic_target,
         ]
-        .iter()
+        .into_iter()
+        .chain(twin)
         .all(|m| m.all_finite())
     }
 }
@@ -239,6 +278,8 @@ struct Scratch {
     ws_critic: Workspace,
     ws_critic_target: Workspace,
     ws_critic_pi: Workspace,
+    ws_twin: Workspace,
+    ws_twin_target: Workspace,
 }
 
 /// Rows [s_i, a_i] of the critic's input.
@@ -288,6 +329,9 @@ impl Agent {
     ) -> UpdateStats {
         self.nets.actor_opt.lr = cfg.actor_lr as f32;
         self.nets.critic_opt.lr = cfg.critic_lr as f32;
+        if let Some(t) = self.nets.twin.as_mut() {
+            t.critic_opt.lr = cfg.critic_lr as f32;
+        }
         let bc = if demo.is_empty() {
             BcTerm::None
         } else {
@@ -300,6 +344,9 @@ impl Agent {
         let rho = cfg.polyak as f32;
         nn::polyak(nets.actor_target.params_mut(), nets.actor.params(), rho);
         nn::polyak(nets.critic_target.params_mut(), nets.critic.params(), rho);
+        if let Some(t) = nets.twin.as_mut() {
+            nn::polyak(t.critic_target.params_mut(), t.critic.params(), rho);
+        }
         UpdateStats {
             critic_loss,
             actor_loss,
@@ -340,38 +387,48 @@ impl Agent {
         let q_next =
             nets.critic_target
                 .forward(&scratch.target_in, n, &mut scratch.ws_critic_target);
+        // TD3: the smaller of the two target critics' values.
+        let q_next_twin = match &nets.twin {
+            Some(t) => t
+                .critic_target
+                .forward(&scratch.target_in, n, &mut scratch.ws_twin_target),
+            None => &[][..],
+        };
         let gamma = cfg.gamma as f32;
         scratch.label.clear();
-        scratch
-            .label
-            .extend((0..n).map(|i| batch.reward[i] + gamma * (1.0 - batch.done[i]) * q_next[i]));
+        scratch.label.extend((0..n).map(|i| {
+            let next = q_next_twin
+                .get(i)
+                .map_or(q_next[i], |&q2| q_next[i].min(q2));
+            batch.reward[i] + gamma * (1.0 - batch.done[i]) * next
+        }));
         if cfg.target_clip == TargetClip::Nonpositive {
             scratch.label.iter_mut().for_each(|l| *l = l.min(0.0));
         }
 
         scratch.critic_in.clear();
         stack(&mut scratch.critic_in, &batch.obs, &batch.action);
-        let q = nets
-            .critic
-            .forward(&scratch.critic_in, n, &mut scratch.ws_critic);
-        let (mut loss, mut mean_q) = (0.0f64, 0.0f64);
-        scratch.d_q.clear();
-        for (q_i, label_i) in q.iter().zip(&scratch.label) {
-            let e = q_i - label_i;
-            loss += (e * e) as f64;
-            mean_q += *q_i as f64;
-            scratch.d_q.push(2.0 * e / n as f32);
-        }
-        scratch.critic_grad.clear();
-        scratch.critic_grad.resize(nets.critic.num_params(), 0.0);
-        nets.critic.backward(
-            &scratch.d_q,
+        let fit = regress(
+            &mut nets.critic,
+            &mut nets.critic_opt,
+            &scratch.critic_in,
+            &scratch.label,
             &mut scratch.ws_critic,
+            &mut scratch.d_q,
             &mut scratch.critic_grad,
         );
-        nets.critic_opt
-            .step(nets.critic.params_mut(), &scratch.critic_grad);
-        (loss / n as f64, mean_q / n as f64)
+        if let Some(t) = nets.twin.as_mut() {
+            regress(
+                &mut t.critic,
+                &mut t.critic_opt,
+                &scratch.critic_in,
+                &scratch.label,
+                &mut scratch.ws_twin,
+                &mut scratch.d_q,
+                &mut scratch.critic_grad,
+            );
+        }
+        fit
     }
 
     /// Eq. (13): one step of the actor on L_A = -mean_{B_R} Q(s, pi(s)) + lambda_BC L_BC(B_D),
@@ -474,6 +531,34 @@ impl Agent {
             .step(nets.actor.params_mut(), &scratch.actor_grad);
         (actor_loss, bc_loss)
     }
+}
+
+/// One Adam step of a critic towards `labels` (squared error); returns the loss
+/// and the mean Q over the rows.
+fn regress(
+    critic: &mut Mlp,
+    opt: &mut Adam,
+    input: &[f32],
+    labels: &[f32],
+    ws: &mut Workspace,
+    d_q: &mut Vec<f32>,
+    grad: &mut Vec<f32>,
+) -> (f64, f64) {
+    let n = labels.len();
+    let q = critic.forward(input, n, ws);
+    let (mut loss, mut mean_q) = (0.0f64, 0.0f64);
+    d_q.clear();
+    for (q_i, label_i) in q.iter().zip(labels) {
+        let e = q_i - label_i;
+        loss += (e * e) as f64;
+        mean_q += *q_i as f64;
+        d_q.push(2.0 * e / n as f32);
+    }
+    grad.clear();
+    grad.resize(critic.num_params(), 0.0);
+    critic.backward(d_q, ws, grad);
+    opt.step(critic.params_mut(), grad);
+    (loss / n as f64, mean_q / n as f64)
 }
 
 /// The demo rows of the actor step.
@@ -766,5 +851,67 @@ mod tests {
             .parse::<AgentKind>()
             .unwrap_err()
             .contains("expected one of"));
+    }
+
+    #[test]
+    fn a_twin_critic_takes_the_smaller_target_value() {
+        // Both source critics output 0, the first target says +50 everywhere and
+        // the second -10: the labels are r + 0.99 * -10, not r + 0.99 * 50.
+        let critic_loss = |twin: bool| {
+            let p = Preset::shipped("quick").unwrap();
+            let mut cfg = p.agent.clone();
+            cfg.twin_critic = twin;
+            let nets = Networks::new(&cfg, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+            let mut a = Agent::new(AgentKind::Demo, nets);
+            let constant = |net: &mut Mlp, value: f32| {
+                let n = net.num_params();
+                let p = net.params_mut();
+                p[..n - 1].fill(0.0);
+                p[n - 1] = value;
+            };
+            constant(&mut a.nets.critic, 0.0);
+            constant(&mut a.nets.critic_target, 50.0);
+            if let Some(t) = a.nets.twin.as_mut() {
+                constant(&mut t.critic, 0.0);
+                constant(&mut t.critic_target, -10.0);
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [0.0; 3])).collect();
+            let mut replay = ReplayBuffer::new(100);
+            replay.import_demos(&demos);
+            a.update(&cfg, &replay, &[], &mut rng).critic_loss
+        };
+        let single = critic_loss(false);
+        let twin = critic_loss(true);
+        // Rewards in [-1, 0]: labels in [49.5 - 1, 49.5] and [-9.9 - 1, -9.9].
+        assert!(
+            (48.5f64.powi(2)..=49.5f64.powi(2)).contains(&single),
+            "{single}"
+        );
+        assert!((9.9f64.powi(2)..=10.9f64.powi(2)).contains(&twin), "{twin}");
+    }
+
+    #[test]
+    fn the_second_critic_is_drawn_after_the_others_and_checked() {
+        let p = Preset::shipped("quick").unwrap();
+        let mut cfg = p.agent.clone();
+        let plain = Networks::new(&cfg, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        cfg.twin_critic = true;
+        let mut twin = Networks::new(&cfg, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        assert_eq!(twin.actor, plain.actor);
+        assert_eq!(twin.critic, plain.critic);
+        let second = twin.twin.as_ref().unwrap();
+        assert_ne!(second.critic, plain.critic);
+        assert!(twin.validate().is_ok());
+        // A checkpoint without the second critic reads as before.
+        let json = serde_json::to_string(&plain).unwrap();
+        assert!(!json.contains("twin"));
+        twin.twin.as_mut().unwrap().critic_target = Mlp::new(
+            &[13, 4, 1],
+            Output::Linear,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+        assert!(twin.validate().unwrap_err().contains("second critic"));
     }
 }

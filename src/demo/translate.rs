@@ -244,10 +244,14 @@ fn translate_trial(
             "goal {span:.4} m from the start, expected at least {MIN_GOAL_DISTANCE} m"
         ));
     }
+    let mut obstacle = trial.obstacle;
+    if let Some(top) = preset.demo.obstacle_top {
+        obstacle[2] = top;
+    }
     let scene = Scene {
         start: trial.start(),
         goal,
-        obstacle: trial.obstacle,
+        obstacle,
     };
     let (k_p, k_d, limit) = (preset.demo.k_p, preset.demo.k_d, preset.dmp.action_limit);
     let mut env = Env::new(preset, scene);
@@ -451,5 +455,32 @@ mod tests {
         assert!(n < 250, "{n}");
         assert!(out.transitions[n - 1].done);
         assert_eq!(out.transitions[n - 1].reward, 0.0);
+    }
+
+    #[test]
+    fn the_demonstrations_obstacle_top_is_a_preset_setting() {
+        let trials = crate::demo::shipped_trials().unwrap();
+        let some = TrialSet {
+            trials: trials.trials[..3].to_vec(),
+            ..trials.clone()
+        };
+        let mut p = Preset::shipped("quick").unwrap();
+        let recorded = build(&some, &p);
+        p.demo.obstacle_top = Some(0.16);
+        let raised = build(&some, &p);
+        assert_eq!(recorded.transitions.len(), raised.transitions.len());
+        assert_ne!(recorded.transitions, raised.transitions);
+        // The observation holds x - x_b: its z part falls by the raise.
+        let dz = raised.transitions[0].obs[8] - recorded.transitions[0].obs[8];
+        assert!(
+            (dz as f64 + (0.16 - trials.trials[0].obstacle[2])).abs() < 1e-5,
+            "{dz}"
+        );
+        p.demo.obstacle_top = Some(0.0);
+        assert!(p
+            .validate("t")
+            .unwrap_err()
+            .to_string()
+            .contains("demo.obstacle_top"));
     }
 }
