@@ -2,8 +2,10 @@
 //! and the fixed-goal case (section VI-E).
 
 use crate::config::Preset;
+use crate::optimise::{self, OptimiseConfig};
+use crate::paths::{self, PathMetrics};
 use crate::policy::Policy;
-use crate::task::{self, Episode};
+use crate::task::{self, Episode, Scene};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -21,6 +23,62 @@ pub struct EvalReport {
     pub collided: Vec<bool>,
     /// The fixed-goal test case.
     pub fixed: Episode,
+    /// Path metrics per test episode, their means, and the fixed-goal path's
+    /// (absent in reports written before they existed).
+    #[serde(default)]
+    pub paths: Vec<PathMetrics>,
+    #[serde(default)]
+    pub paths_mean: Option<PathMetrics>,
+    #[serde(default)]
+    pub fixed_path: Option<PathMetrics>,
+    /// The optimiser's L-AR minus the policy's, on the first test scenes
+    /// (`gap_scenes` of them), and on the fixed-goal case.
+    #[serde(default)]
+    pub optimality_gap: Option<Gap>,
+}
+
+/// How far a policy is from the optimiser's paths on the same scenes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Gap {
+    pub scenes: usize,
+    /// Mean of (optimiser's L-AR - policy's L-AR) over those scenes.
+    pub mean: f64,
+    pub optimal_l_ar: Vec<f64>,
+    pub fixed: f64,
+    pub fixed_optimal_l_ar: f64,
+}
+
+/// The test scenes of an evaluation: `episodes` of them, drawn from `seed`.
+pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Vec<Scene> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(7);
+    (0..episodes)
+        .map(|_| task::sample_scene(&preset.task, &preset.task.test, &mut rng))
+        .collect()
+}
+
+/// The optimiser's best L-AR on each scene, on all cores (each scene's result
+/// depends only on the scene, so the order of work does not matter).
+pub fn optimal_l_ar(preset: &Preset, scenes: &[Scene]) -> Vec<f64> {
+    let cfg = OptimiseConfig::default();
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(scenes.len().max(1));
+    let mut out = vec![f64::NAN; scenes.len()];
+    std::thread::scope(|s| {
+        for (chunk, slots) in scenes
+            .chunks(scenes.len().div_ceil(workers).max(1))
+            .zip(out.chunks_mut(scenes.len().div_ceil(workers).max(1)))
+        {
+            let cfg = &cfg;
+            s.spawn(move || {
+                for (scene, slot) in chunk.iter().zip(slots) {
+                    *slot = optimise::optimise(preset, *scene, cfg).episode.l_ar;
+                }
+            });
+        }
+    });
+    out
 }
 
 /// Population mean and standard deviation.
@@ -49,19 +107,19 @@ pub fn evaluate_with_progress(
     seed: u64,
     progress: &mut dyn FnMut(usize),
 ) -> EvalReport {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(7);
     let mut l_ar = Vec::with_capacity(episodes);
     let mut collided = Vec::with_capacity(episodes);
     let mut errors = Vec::with_capacity(episodes);
-    for _ in 0..episodes {
-        let scene = task::sample_scene(&preset.task, &preset.task.test, &mut rng);
+    let mut path_metrics = Vec::with_capacity(episodes);
+    for scene in test_scenes(preset, episodes, seed) {
         let ep = task::rollout(preset, scene, policy.controller());
         l_ar.push(ep.l_ar);
         collided.push(ep.collided);
         errors.push(ep.final_error);
+        path_metrics.push(PathMetrics::of_episode(&ep, preset.dmp.dt));
         progress(l_ar.len());
     }
+    let fixed = task::rollout(preset, task::fixed_scene(&preset.task), policy.controller());
     let (l_ar_mean, l_ar_std) = mean_std(&l_ar);
     EvalReport {
         episodes,
@@ -69,8 +127,29 @@ pub fn evaluate_with_progress(
         l_ar_std,
         collision_rate: collided.iter().filter(|&&c| c).count() as f64 / episodes.max(1) as f64,
         final_error_mean: mean_std(&errors).0,
+        paths_mean: paths::mean(&path_metrics),
+        fixed_path: Some(PathMetrics::of_episode(&fixed, preset.dmp.dt)),
+        paths: path_metrics,
         l_ar,
         collided,
-        fixed: task::rollout(preset, task::fixed_scene(&preset.task), policy.controller()),
+        fixed,
+        optimality_gap: None,
+    }
+}
+
+impl EvalReport {
+    /// Adds the optimality gap on the first `optimal.len()` test scenes, given the
+    /// optimiser's L-AR there and on the fixed-goal case.
+    pub fn with_gap(mut self, optimal: Vec<f64>, fixed_optimal: f64) -> EvalReport {
+        let n = optimal.len().min(self.l_ar.len());
+        let gaps: Vec<f64> = (0..n).map(|i| optimal[i] - self.l_ar[i]).collect();
+        self.optimality_gap = Some(Gap {
+            scenes: n,
+            mean: mean_std(&gaps).0,
+            optimal_l_ar: optimal,
+            fixed: fixed_optimal - self.fixed.l_ar,
+            fixed_optimal_l_ar: fixed_optimal,
+        });
+        self
     }
 }

@@ -13,6 +13,8 @@ pub mod eval;
 pub mod fsutil;
 pub mod hub;
 pub mod nn;
+pub mod optimise;
+pub mod paths;
 pub mod policy;
 pub mod run;
 pub mod session;

@@ -35,6 +35,8 @@ enum Command {
     Study(cli::study::StudyArgs),
     /// Measure gradient updates, environment steps and episodes per second.
     Bench(cli::bench::BenchArgs),
+    /// The best path an optimiser finds for one scene under the reward (an upper anchor).
+    Optimise(cli::optimise::OptimiseArgs),
     /// The console: live training, runs on disk, evaluation, probing (the default).
     Tui(cli::tui::TuiArgs),
 }
@@ -49,6 +51,7 @@ fn main() {
         Some(Command::Study(args)) => cli::study::run(args),
         Some(Command::Bench(args)) => cli::bench::run(args),
         Some(Command::Tui(args)) => cli::tui::run(args),
+        Some(Command::Optimise(args)) => cli::optimise::run(args),
         None => cli::tui::run(cli::tui::TuiArgs::launch()),
     };
     if let Err(e) = result {
@@ -82,6 +85,7 @@ pub(crate) fn overview() -> Result<()> {
         ("eval", "evaluate a policy: 100 test-domain episodes and the fixed-goal case"),
         ("study", "the paper's study: every agent x 10 seeds, tables and figures"),
         ("bench", "gradient updates, environment steps and episodes per second"),
+        ("optimise", "the best path a trajectory optimiser finds for one scene (the reward's upper anchor)"),
         ("tui", "the console (what `ibcdmp` alone opens in a terminal): train, runs, eval, probe"),
     ] {
         emit(&format!("  {name:<8} {what}"));

@@ -33,6 +33,7 @@ fn json_has_the_promised_rates() {
         "updates_per_s",
         "env_steps_per_s",
         "episodes_per_s",
+        "optimise_ms",
     ] {
         let x = v[key]
             .as_f64()

@@ -63,6 +63,8 @@ struct BenchReport {
     episodes_per_s: f64,
     /// Median of the demonstration chain for the shipped set: load, Table I, build.
     demo_chain_ms: f64,
+    /// Median of the trajectory optimiser on the fixed-goal scene (default settings, one core).
+    optimise_ms: f64,
     /// With `--pytorch`: the same update in PyTorch, one thread, and ours' speed-up over it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pytorch: Option<PytorchReport>,
@@ -177,6 +179,18 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let episodes_per_s = episodes as f64 / started.elapsed().as_secs_f64();
 
     let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
+    let mut optimise: Vec<f64> = (0..3)
+        .map(|seed| {
+            let cfg = ibc_dmp::optimise::OptimiseConfig {
+                seed,
+                ..Default::default()
+            };
+            let t = Instant::now();
+            ibc_dmp::optimise::optimise(&preset, scene, &cfg);
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    optimise.sort_by(f64::total_cmp);
 
     let report = BenchReport {
         preset: preset.name.clone(),
@@ -187,6 +201,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         env_steps_per_s,
         episodes_per_s,
         demo_chain_ms: chain.total.median_ms,
+        optimise_ms: percentile(&optimise, 0.5),
         speedup_vs_pytorch: pytorch.as_ref().map(|p| p.full_update_ms / full_update_ms),
         pytorch,
     };
@@ -211,6 +226,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         emit(&format!(
             "training, end to end: {:.2} episodes/s",
             report.episodes_per_s
+        ));
+        emit(&format!(
+            "trajectory optimiser, fixed-goal scene: {:.0} ms median",
+            report.optimise_ms
         ));
         if let (Some(p), Some(speedup)) = (&report.pytorch, report.speedup_vs_pytorch) {
             emit(&format!(

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod bench_console;
 pub mod demos;
+pub mod optimise;
 pub mod rollout;
 pub mod study;
 pub mod train;

@@ -160,6 +160,10 @@ pub struct EvalArgs {
     /// Seed of the test scenes.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The optimality gap against the trajectory optimiser on this many of the
+    /// test scenes (and the fixed goal); 0: none. About 0.2 s per scene per core.
+    #[arg(long, default_value_t = 20)]
+    gap_scenes: usize,
     #[arg(long)]
     json: bool,
 }
@@ -174,7 +178,14 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes 0: expected at least 1");
     }
-    let report = eval::evaluate(&policy, &preset, episodes, args.seed);
+    let mut report = eval::evaluate(&policy, &preset, episodes, args.seed);
+    if args.gap_scenes > 0 {
+        let mut scenes = eval::test_scenes(&preset, args.gap_scenes.min(episodes), args.seed);
+        scenes.push(ibc_dmp::task::fixed_scene(&preset.task));
+        let mut optimal = eval::optimal_l_ar(&preset, &scenes);
+        let fixed = optimal.pop().expect("the fixed scene is in");
+        report = report.with_gap(optimal, fixed);
+    }
     if args.json {
         #[derive(serde::Serialize)]
         struct Out<'a> {
@@ -221,4 +232,27 @@ fn print_eval(agent: &AgentKind, trained: usize, r: &EvalReport, path: &Path) {
             "no collision"
         }
     ));
+    let describe = |p: &ibc_dmp::paths::PathMetrics| {
+        format!(
+            "length {:.2} x straight, highest {:.3} m, {:.3} m outside the region, peak speed {:.2} m/s, peak acceleration {:.1} m/s^2",
+            p.length_ratio, p.highest_point, p.outside_region, p.peak_speed, p.peak_acceleration
+        )
+    };
+    if let Some(p) = &r.paths_mean {
+        emit(&format!("  test paths (means): {}", describe(p)));
+        let far = r.paths.iter().filter(|p| p.outside_region > 0.02).count();
+        emit(&format!(
+            "  {far} of {} test paths leave the region by more than 2 cm",
+            r.paths.len()
+        ));
+    }
+    if let Some(p) = &r.fixed_path {
+        emit(&format!("  fixed-goal path: {}", describe(p)));
+    }
+    if let Some(g) = &r.optimality_gap {
+        emit(&format!(
+            "  optimality gap (optimiser's L-AR - the policy's): {:.3} mean over {} test scenes, {:.3} on the fixed goal (optimiser {:.3})",
+            g.mean, g.scenes, g.fixed, g.fixed_optimal_l_ar
+        ));
+    }
 }

@@ -690,6 +690,10 @@ mod tests {
                     vec![FIXED.start, [0.13, 0.14, 0.1 + lift], FIXED.goal],
                     fixed_collided,
                 ),
+                paths: vec![],
+                paths_mean: None,
+                fixed_path: None,
+                optimality_gap: None,
             },
             train_seconds: 10.0 + seed as f64,
         }

@@ -1,0 +1,167 @@
+//! A per-scene trajectory optimiser, the upper anchor of "how good could a path be
+//! under this reward": the cross-entropy method over a smooth open-loop forcing
+//! term (Gaussian radial basis functions in time, per axis), through the same
+//! `task::rollout` and reward as training.
+
+use crate::config::Preset;
+use crate::task::{self, Episode, Scene};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimiseConfig {
+    /// Basis functions per axis over the episode.
+    pub basis: usize,
+    pub population: usize,
+    /// The best this many of each population set the next distribution.
+    pub elites: usize,
+    pub iterations: usize,
+    pub seed: u64,
+}
+
+impl Default for OptimiseConfig {
+    fn default() -> Self {
+        OptimiseConfig {
+            basis: 10,
+            population: 96,
+            elites: 12,
+            iterations: 80,
+            seed: 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Optimised {
+    /// basis x 3 weights, axis-major.
+    pub weights: Vec<f64>,
+    pub episode: Episode,
+    /// The best L-AR found after each iteration.
+    pub l_ar_history: Vec<f64>,
+    pub rollouts: usize,
+}
+
+/// f(t) = sum_j w_{k,j} phi_j(t / (T - 1)): Gaussians spread evenly over the episode.
+pub fn force(weights: &[f64], basis: usize, steps: usize, t: usize) -> [f64; 3] {
+    let s = t as f64 / (steps.max(2) - 1) as f64;
+    let width = 1.0 / (basis.max(2) - 1) as f64;
+    let mut f = [0.0; 3];
+    for j in 0..basis {
+        let c = j as f64 * width;
+        let phi = (-0.5 * ((s - c) / width).powi(2)).exp();
+        for (k, fk) in f.iter_mut().enumerate() {
+            *fk += weights[k * basis + j] * phi;
+        }
+    }
+    f
+}
+
+/// The episode of one weight vector.
+pub fn rollout(preset: &Preset, scene: Scene, weights: &[f64], basis: usize) -> Episode {
+    let steps = preset.dmp.steps;
+    let mut t = 0;
+    task::rollout(preset, scene, |_| {
+        let f = force(weights, basis, steps, t);
+        t += 1;
+        f
+    })
+}
+
+/// The cross-entropy method: sample a population from a diagonal Gaussian, keep the
+/// elites, refit. Deterministic from `cfg.seed`; the best weights ever seen win.
+pub fn optimise(preset: &Preset, scene: Scene, cfg: &OptimiseConfig) -> Optimised {
+    let dims = 3 * cfg.basis;
+    let limit = preset.dmp.action_limit;
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut mean = vec![0.0; dims];
+    let mut std = vec![limit; dims];
+    let mut best = (f64::NEG_INFINITY, vec![0.0; dims]);
+    let mut history = Vec::with_capacity(cfg.iterations);
+    let mut rollouts = 0;
+    let elites = cfg.elites.clamp(1, cfg.population.max(1));
+    for _ in 0..cfg.iterations {
+        let mut scored: Vec<(f64, Vec<f64>)> = (0..cfg.population.max(1))
+            .map(|_| {
+                let w: Vec<f64> = (0..dims)
+                    .map(|i| {
+                        let z: f64 = StandardNormal.sample(&mut rng);
+                        mean[i] + std[i] * z
+                    })
+                    .collect();
+                (rollout(preset, scene, &w, cfg.basis).l_ar, w)
+            })
+            .collect();
+        rollouts += scored.len();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        if scored[0].0 > best.0 {
+            best = scored[0].clone();
+        }
+        for i in 0..dims {
+            let values: Vec<f64> = scored[..elites].iter().map(|(_, w)| w[i]).collect();
+            let (m, s) = crate::eval::mean_std(&values);
+            mean[i] = m;
+            // A floor keeps the search from collapsing before it settles.
+            std[i] = s.max(0.01 * limit);
+        }
+        history.push(best.0);
+    }
+    Optimised {
+        episode: rollout(preset, scene, &best.1, cfg.basis),
+        weights: best.1,
+        l_ar_history: history,
+        rollouts,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn the_optimiser_beats_zero_and_random_forces_and_repeats_itself() {
+        let p = Preset::shipped("paper").unwrap();
+        let scene = task::fixed_scene(&p.task);
+        let cfg = OptimiseConfig {
+            iterations: 25,
+            ..OptimiseConfig::default()
+        };
+        let a = optimise(&p, scene, &cfg);
+        let zero = task::rollout(&p, scene, |_| [0.0; 3]).l_ar;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let random: Vec<f64> = (0..3 * cfg.basis)
+            .map(|_| rng.gen_range(-5.0..5.0))
+            .collect();
+        let random = rollout(&p, scene, &random, cfg.basis).l_ar;
+        assert!(
+            a.episode.l_ar > zero + 1.0,
+            "{} vs f = 0: {zero}",
+            a.episode.l_ar
+        );
+        assert!(
+            a.episode.l_ar > random + 1.0,
+            "{} vs random: {random}",
+            a.episode.l_ar
+        );
+        assert!(!a.episode.collided);
+        assert!(a.l_ar_history.windows(2).all(|w| w[1] >= w[0]));
+        assert_eq!(a.rollouts, 25 * 96);
+        assert_eq!(optimise(&p, scene, &cfg), a);
+        assert_ne!(
+            optimise(&p, scene, &OptimiseConfig { seed: 1, ..cfg }).weights,
+            a.weights
+        );
+    }
+
+    #[test]
+    fn the_basis_covers_the_episode_and_weights_scale_it() {
+        let w: Vec<f64> = (0..30).map(|i| if i < 10 { 1.0 } else { 0.0 }).collect();
+        for t in [0, 100, 249] {
+            let f = force(&w, 10, 250, t);
+            assert!(f[0] > 0.9 && f[0] < 3.0, "{f:?} at {t}");
+            assert_eq!((f[1], f[2]), (0.0, 0.0));
+        }
+    }
+}
