@@ -48,6 +48,29 @@ pub struct Gap {
     pub fixed_optimal_l_ar: f64,
 }
 
+/// Test scenes on which `evaluate_with_gap` runs the optimiser by default.
+pub const GAP_SCENES: usize = 20;
+
+/// `evaluate`, and the optimality gap on the first `gap_scenes` test scenes and
+/// the fixed goal (none if 0).
+pub fn evaluate_with_gap(
+    policy: &Policy,
+    preset: &Preset,
+    episodes: usize,
+    seed: u64,
+    gap_scenes: usize,
+) -> EvalReport {
+    let report = evaluate(policy, preset, episodes, seed);
+    if gap_scenes == 0 {
+        return report;
+    }
+    let mut scenes = test_scenes(preset, gap_scenes.min(episodes), seed);
+    scenes.push(task::fixed_scene(&preset.task));
+    let mut optimal = optimal_l_ar(preset, &scenes);
+    let fixed = optimal.pop().expect("the fixed scene is in");
+    report.with_gap(optimal, fixed)
+}
+
 /// The test scenes of an evaluation: `episodes` of them, drawn from `seed`.
 pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Vec<Scene> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

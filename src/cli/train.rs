@@ -162,7 +162,7 @@ pub struct EvalArgs {
     seed: u64,
     /// The optimality gap against the trajectory optimiser on this many of the
     /// test scenes (and the fixed goal); 0: none. About 0.2 s per scene per core.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = eval::GAP_SCENES)]
     gap_scenes: usize,
     #[arg(long)]
     json: bool,
@@ -178,14 +178,7 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes 0: expected at least 1");
     }
-    let mut report = eval::evaluate(&policy, &preset, episodes, args.seed);
-    if args.gap_scenes > 0 {
-        let mut scenes = eval::test_scenes(&preset, args.gap_scenes.min(episodes), args.seed);
-        scenes.push(ibc_dmp::task::fixed_scene(&preset.task));
-        let mut optimal = eval::optimal_l_ar(&preset, &scenes);
-        let fixed = optimal.pop().expect("the fixed scene is in");
-        report = report.with_gap(optimal, fixed);
-    }
+    let report = eval::evaluate_with_gap(&policy, &preset, episodes, args.seed, args.gap_scenes);
     if args.json {
         #[derive(serde::Serialize)]
         struct Out<'a> {

@@ -115,12 +115,15 @@ pub fn run_job(
     };
     let dir = job.dir(out);
     let summary_path = dir.join("summary.json");
-    if let Ok(text) = std::fs::read_to_string(&summary_path) {
-        if let Ok(s) = serde_json::from_str::<RunSummary>(&text) {
-            if s.episodes == episodes && s.preset == preset.name {
-                progress(Progress::Skipped { job });
-                return Ok(s);
-            }
+    let earlier = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
+        .filter(|s| s.episodes == episodes && s.preset == preset.name);
+    if let Some(s) = &earlier {
+        // A summary from before path metrics and the gap is evaluated again.
+        if s.eval.optimality_gap.is_some() {
+            progress(Progress::Skipped { job });
+            return Ok(s.clone());
         }
     }
     let started = Instant::now();
@@ -162,7 +165,13 @@ pub fn run_job(
     progress(Progress::Evaluating { job });
     let state =
         crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
-    let eval = crate::eval::evaluate(&policy, preset, preset.train.eval_episodes, job.seed);
+    let eval = crate::eval::evaluate_with_gap(
+        &policy,
+        preset,
+        preset.train.eval_episodes,
+        job.seed,
+        crate::eval::GAP_SCENES,
+    );
     let summary = RunSummary {
         agent: job.agent,
         seed: job.seed,
@@ -172,7 +181,7 @@ pub fn run_job(
         curve_collided: state.history.iter().map(|e| e.collided).collect(),
         final_l_ar: state.history.last().map_or(f64::NAN, |e| e.l_ar),
         eval,
-        train_seconds: started.elapsed().as_secs_f64(),
+        train_seconds: earlier.map_or(started.elapsed().as_secs_f64(), |s| s.train_seconds),
     };
     let json = serde_json::to_vec(&summary).expect("summaries serialise");
     fsutil::write_atomic(&summary_path, &json).map_err(|e| StudyError::File {

@@ -9,6 +9,7 @@
 
 use crate::agent::AgentKind;
 use crate::fsutil::write_atomic;
+use crate::paths::PathMetrics;
 use crate::task::Scene;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -622,7 +623,22 @@ fn draw_fixed_goal<DB: DrawingBackend>(
             colliding,
             panel.trajectories.len()
         );
-        let plot = with_heading(&area.margin(2, 2, 4, 4), 28, &heading, 18.0)?;
+        // The paths' shape: mean length over the straight line and highest point.
+        let metrics: Vec<PathMetrics> = panel
+            .trajectories
+            .iter()
+            .map(|t| PathMetrics::of(&t.positions, &[], panel.scene.goal, 1.0))
+            .collect();
+        let shape = crate::paths::mean(&metrics).map_or(String::new(), |m| {
+            format!(
+                "paths {:.2} x the straight line, highest {:.2} m, up to {:.2} m outside the region",
+                m.length_ratio,
+                m.highest_point,
+                metrics.iter().map(|p| p.outside_region).fold(0.0, f64::max)
+            )
+        });
+        let plot = with_heading(&area.margin(2, 2, 4, 4), 26, &heading, 18.0)?;
+        let plot = with_heading(&plot, 20, &shape, 14.0)?;
         draw_fixed_goal_panel(&plot, panel, &bounds, radius)?;
     }
     Ok(())

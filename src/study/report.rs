@@ -16,6 +16,7 @@ use super::RunSummary;
 use crate::agent::AgentKind;
 use crate::eval::{mean_std, EvalReport};
 use crate::fsutil::write_atomic;
+use crate::paths::{self, PathMetrics};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
@@ -158,7 +159,21 @@ pub struct AgentScores {
     pub fixed_goal_collisions: usize,
     pub mean_train_seconds: f64,
     pub paper: Option<PaperScores>,
+    /// Beyond the paper: the shape of the test paths (means over every test path
+    /// of every policy), the share leaving the region by more than 2 cm, the
+    /// fixed-goal paths' means, and the optimality gap over policies.
+    #[serde(default)]
+    pub paths: Option<PathMetrics>,
+    #[serde(default)]
+    pub outside_2cm: Option<f64>,
+    #[serde(default)]
+    pub fixed_paths: Option<PathMetrics>,
+    #[serde(default)]
+    pub optimality_gap: Option<MeanStd>,
 }
+
+/// Paths further than this outside the region count as leaving it (m).
+pub const OUTSIDE_TOLERANCE: f64 = 0.02;
 
 /// What `write_report` computed and wrote.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -193,6 +208,15 @@ fn agent_scores(agent: AgentKind, runs: &[&RunSummary]) -> AgentScores {
         .map(|r| policy_collision_rate(&r.eval))
         .collect();
     let seconds: Vec<f64> = runs.iter().map(|r| r.train_seconds).collect();
+    let test_paths: Vec<PathMetrics> = runs
+        .iter()
+        .flat_map(|r| r.eval.paths.iter().copied())
+        .collect();
+    let fixed_paths: Vec<PathMetrics> = runs.iter().filter_map(|r| r.eval.fixed_path).collect();
+    let gaps: Vec<f64> = runs
+        .iter()
+        .filter_map(|r| r.eval.optimality_gap.as_ref().map(|g| g.mean))
+        .collect();
     AgentScores {
         agent,
         label: agent.label().to_string(),
@@ -208,6 +232,16 @@ fn agent_scores(agent: AgentKind, runs: &[&RunSummary]) -> AgentScores {
         fixed_goal_collisions: runs.iter().filter(|r| r.eval.fixed.collided).count(),
         mean_train_seconds: mean_std(&seconds).0,
         paper: paper_scores(agent),
+        paths: paths::mean(&test_paths),
+        outside_2cm: (!test_paths.is_empty()).then(|| {
+            test_paths
+                .iter()
+                .filter(|p| p.outside_region > OUTSIDE_TOLERANCE)
+                .count() as f64
+                / test_paths.len() as f64
+        }),
+        fixed_paths: paths::mean(&fixed_paths),
+        optimality_gap: (!gaps.is_empty()).then(|| MeanStd::of(&gaps)),
     }
 }
 
@@ -517,6 +551,46 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             a.seeds.len(),
             paper_cell(&a.paper, |p| p.fixed_goal.clone()),
         );
+    }
+
+    if report.agents.iter().any(|a| a.paths.is_some()) {
+        let _ = writeln!(md, "\n## Paths (beyond the paper)\n");
+        let _ = writeln!(
+            md,
+            "What the test paths look like to a robot: path length over the straight \
+             start-goal distance, highest point, the share of paths leaving the 0.6 m x 0.5 m \
+             region by more than {} cm, peak speed and acceleration (means over every test \
+             path); the optimality gap is the trajectory optimiser's L-AR minus the policy's \
+             on the same scenes (the first {} test scenes of each policy; mean +- std over \
+             policies). The PID-regenerated demonstrations have a length ratio of about 1.14.\n",
+            OUTSIDE_TOLERANCE * 100.0,
+            crate::eval::GAP_SCENES
+        );
+        let _ = writeln!(
+            md,
+            "| Agent | length ratio | highest (m) | leave region | peak speed (m/s) | peak accel. (m/s^2) | optimality gap | fixed goal: length, highest |"
+        );
+        let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|");
+        for a in &report.agents {
+            let Some(p) = &a.paths else { continue };
+            let gap = a
+                .optimality_gap
+                .as_ref()
+                .map_or("-".into(), |g| format!("{:.3} +- {:.3}", g.mean, g.std));
+            let fixed = a.fixed_paths.as_ref().map_or("-".into(), |f| {
+                format!("{:.2}, {:.3}", f.length_ratio, f.highest_point)
+            });
+            let _ = writeln!(
+                md,
+                "| {} | {:.2} | {:.3} | {} | {:.2} | {:.1} | {gap} | {fixed} |",
+                a.label,
+                p.length_ratio,
+                p.highest_point,
+                a.outside_2cm.map_or("-".into(), percent),
+                p.peak_speed,
+                p.peak_acceleration,
+            );
+        }
     }
 
     let _ = writeln!(md, "\n## Figures\n");
