@@ -76,4 +76,23 @@ fn main() {
             collided as f64 / 10.0
         );
     }
+
+    println!("\nD8. Test scenes whose goal lies inside the cylinder, or inside its penalty band (100,000 scenes, paper preset):");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let (r_b, band) = (paper.task.obstacle_radius, paper.reward.obstacle_eps0);
+    let (mut inside, mut in_band) = (0usize, 0usize);
+    let n = 100_000;
+    for _ in 0..n {
+        let s = task::sample_scene(&paper.task, &paper.task.test, &mut rng);
+        let d = (s.goal[0] - s.obstacle[0]).hypot(s.goal[1] - s.obstacle[1]);
+        let below_top = s.goal[2] <= s.obstacle[2];
+        inside += (below_top && d <= r_b) as usize;
+        in_band += (below_top && d <= r_b + band) as usize;
+    }
+    println!(
+        "    goal inside the cylinder: {:.2} %; within r_b + eps0 = {:.3} m of its axis, below its top: {:.2} %",
+        100.0 * inside as f64 / n as f64,
+        r_b + band,
+        100.0 * in_band as f64 / n as f64
+    );
 }
