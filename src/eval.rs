@@ -60,11 +60,21 @@ pub fn evaluate_with_gap(
     seed: u64,
     gap_scenes: usize,
 ) -> EvalReport {
-    let report = evaluate(policy, preset, episodes, seed);
+    add_gap(
+        evaluate(policy, preset, episodes, seed),
+        preset,
+        seed,
+        gap_scenes,
+    )
+}
+
+/// A report of `evaluate(.., seed)` with the optimality gap on its first
+/// `gap_scenes` test scenes and the fixed goal (unchanged if 0).
+pub fn add_gap(report: EvalReport, preset: &Preset, seed: u64, gap_scenes: usize) -> EvalReport {
     if gap_scenes == 0 {
         return report;
     }
-    let mut scenes = test_scenes(preset, gap_scenes.min(episodes), seed);
+    let mut scenes = test_scenes(preset, gap_scenes.min(report.episodes), seed);
     scenes.push(task::fixed_scene(&preset.task));
     let mut optimal = optimal_l_ar(preset, &scenes);
     let fixed = optimal.pop().expect("the fixed scene is in");

@@ -311,6 +311,8 @@ impl Runtime {
                                 })
                             },
                         );
+                        // The optimiser's anchor on the first scenes, after the progress bar.
+                        let report = eval::add_gap(report, &preset, seed, eval::GAP_SCENES);
                         send(Msg::EvalDone {
                             job,
                             report: Box::new(report),

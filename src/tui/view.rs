@@ -675,6 +675,27 @@ fn eval_rows(job: &EvalJob) -> Vec<Row<'static>> {
                     }
                 ),
             ]));
+            if let Some(p) = &r.paths_mean {
+                let gap = r
+                    .optimality_gap
+                    .as_ref()
+                    .map_or(String::new(), |g| format!("gap {:.2}", g.mean));
+                rows.push(
+                    Row::new([
+                        format!(
+                            "  paths: {:.2} x straight, top {:.2} m",
+                            p.length_ratio, p.highest_point
+                        ),
+                        String::new(),
+                        format!("{:.3} m out", p.outside_region),
+                        gap,
+                        r.fixed_path.map_or(String::new(), |f| {
+                            format!("{:.2} x, top {:.2} m", f.length_ratio, f.highest_point)
+                        }),
+                    ])
+                    .gray(),
+                );
+            }
         }
     }
     if let Some(p) = job.agent.and_then(paper_scores) {
