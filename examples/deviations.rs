@@ -59,7 +59,8 @@ fn main() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let (mut zero, mut random, mut collided) = (vec![], vec![], 0);
         for _ in 0..1000 {
-            let scene = task::sample_scene(&p.task, &p.task.train, &mut rng);
+            let scene = task::sample_scene(&p.task, &p.task.train, &mut rng)
+                .expect("the shipped presets accept their goals");
             let ep = task::rollout(p, scene, |_| [0.0; 3]);
             collided += ep.collided as usize;
             zero.push(ep.l_ar);

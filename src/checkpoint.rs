@@ -149,6 +149,7 @@ mod tests {
 
     fn demos(p: &Preset) -> Vec<Transition> {
         crate::train::random_transitions(p, 3000, &mut rand_chacha::ChaCha8Rng::seed_from_u64(4))
+            .unwrap()
     }
     use rand::SeedableRng;
 

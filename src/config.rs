@@ -1,8 +1,28 @@
 //! Presets: every hyperparameter of the paper's Tables II-IV (and the choices its
 //! text leaves open) as one serde struct, loaded from TOML and validated.
 
+use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use crate::text;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The bounds that keep a run finite and inside memory, stated once.
+pub mod limits {
+    /// Most episodes a run may reach (a preset's `train.episodes`, `run.json`, `--episodes`).
+    pub const MAX_EPISODES: usize = 1_000_000;
+    /// Most weights and biases of the actor and the critic together.
+    pub const MAX_NETWORK_PARAMETERS: usize = 50_000_000;
+    /// Most bytes of transitions the buffers may hold: the replay buffer, the demo
+    /// buffer and the fill drawn before it (DDPG's random transitions).
+    pub const MAX_BUFFER_BYTES: usize = 8 << 30;
+    /// Least share of a goal box that lies `min_goal_distance` or farther from the start.
+    pub const MIN_GOAL_ACCEPTANCE: f64 = 0.01;
+    /// Most goal draws for one scene; at the least acceptance, all fail with
+    /// probability 0.99^100000 (about 1e-436).
+    pub const MAX_GOAL_DRAWS: usize = 100_000;
+    /// Positions (start, goals, obstacles) lie within this many metres of the origin on each axis.
+    pub const WORKSPACE: f64 = 10.0;
+}
 
 /// The presets shipped in `presets/`, embedded so the binary runs from anywhere.
 pub const SHIPPED: &[(&str, &str)] = &[
@@ -255,10 +275,12 @@ impl Preset {
         let shown = path.display().to_string();
         match std::fs::read_to_string(path) {
             Ok(text) => Preset::parse(&text, &shown),
-            Err(cause) => match shipped(path) {
+            // Only a file that is not there falls back: one that cannot be read is an error.
+            Err(cause) if cause.kind() == std::io::ErrorKind::NotFound => match shipped(path) {
                 Some(text) => Preset::parse(text, &shown),
                 None => Err(PresetError::Read { path: shown, cause }),
             },
+            Err(cause) => Err(PresetError::Read { path: shown, cause }),
         }
     }
 
@@ -274,7 +296,7 @@ impl Preset {
     pub fn parse(text: &str, path: &str) -> Result<Preset, PresetError> {
         let preset: Preset = toml::from_str(text).map_err(|e| PresetError::Parse {
             path: path.to_string(),
-            message: e.to_string().trim_end().replace('\n', " "),
+            message: toml_message(&e, text),
         })?;
         preset.validate(path)?;
         Ok(preset)
@@ -305,17 +327,13 @@ impl Preset {
         v.range("reward.apf_large", r.apf_large, 0.0, 1e12)?;
 
         let t = &self.task;
-        v.vector("task.start", &t.start, -10.0, 10.0)?;
+        let w = limits::WORKSPACE;
+        v.vector("task.start", &t.start, -w, w)?;
         v.range("task.obstacle_radius", t.obstacle_radius, 1e-6, 10.0)?;
-        v.vector("task.fixed_goal", &t.fixed_goal, -10.0, 10.0)?;
-        v.vector("task.fixed_obstacle", &t.fixed_obstacle, -10.0, 10.0)?;
+        v.vector("task.fixed_goal", &t.fixed_goal, -w, w)?;
+        v.vector("task.fixed_obstacle", &t.fixed_obstacle, -w, w)?;
         for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
-            v.vector(
-                &format!("{name}.goal_centre"),
-                &dom.goal_centre,
-                -10.0,
-                10.0,
-            )?;
+            v.vector(&format!("{name}.goal_centre"), &dom.goal_centre, -w, w)?;
             v.vector(
                 &format!("{name}.goal_half_range"),
                 &dom.goal_half_range,
@@ -335,7 +353,7 @@ impl Preset {
                 10.0,
             )?;
             if let ObstacleAnchor::Fixed(xy) = &dom.obstacle_anchor {
-                v.vector(&format!("{name}.obstacle_anchor.fixed"), xy, -10.0, 10.0)?;
+                v.vector(&format!("{name}.obstacle_anchor.fixed"), xy, -w, w)?;
             }
             v.range(
                 &format!("{name}.min_goal_distance"),
@@ -343,20 +361,17 @@ impl Preset {
                 0.0,
                 10.0,
             )?;
-            // The farthest corner of the goal box must clear the rejection radius.
-            let far = (0..3)
-                .map(|i| {
-                    let a = (dom.goal_centre[i] - dom.goal_half_range[i] - t.start[i]).abs();
-                    let b = (dom.goal_centre[i] + dom.goal_half_range[i] - t.start[i]).abs();
-                    a.max(b).powi(2)
-                })
-                .sum::<f64>()
-                .sqrt();
-            if far <= dom.min_goal_distance {
+            // Rejection sampling must accept a fair share of the goal box, or it never ends.
+            let share = goal_acceptance(&t.start, dom);
+            if share < limits::MIN_GOAL_ACCEPTANCE {
                 return Err(v.invalid(
                     &format!("{name}.min_goal_distance"),
                     dom.min_goal_distance,
-                    &format!("less than the farthest goal's distance to the start ({far:.3} m)"),
+                    &format!(
+                        "a distance that at least {} % of the goal box clears from the start ({:.2} % does)",
+                        limits::MIN_GOAL_ACCEPTANCE * 100.0,
+                        share * 100.0
+                    ),
                 ));
             }
         }
@@ -380,6 +395,21 @@ impl Preset {
                 ));
             }
         }
+        let parameters = network_parameters(OBS_DIM, &a.actor_hidden, ACT_DIM)
+            .saturating_add(network_parameters(OBS_DIM + ACT_DIM, &a.critic_hidden, 1));
+        if parameters > limits::MAX_NETWORK_PARAMETERS {
+            return Err(v.invalid_text(
+                "agent.actor_hidden, agent.critic_hidden",
+                &format!(
+                    "{:?} and {:?} ({parameters} parameters)",
+                    a.actor_hidden, a.critic_hidden
+                ),
+                &format!(
+                    "at most {} parameters in the actor and the critic together",
+                    limits::MAX_NETWORK_PARAMETERS
+                ),
+            ));
+        }
         v.range("agent.gamma", a.gamma, 0.0, 1.0)?;
         v.range("agent.polyak", a.polyak, 0.0, 1.0)?;
         v.range("agent.actor_lr", a.actor_lr, 1e-12, 1.0)?;
@@ -392,6 +422,22 @@ impl Preset {
         )?;
         v.count("agent.replay_size", a.replay_size, 1, 100_000_000)?;
         v.count("agent.demo_size", a.demo_size, 1, 100_000_000)?;
+        // The replay buffer, the demo buffer, and the fill drawn before either.
+        let transitions = a.replay_size.saturating_add(a.demo_size.saturating_mul(2));
+        let bytes = transitions.saturating_mul(std::mem::size_of::<Transition>());
+        if bytes > limits::MAX_BUFFER_BYTES {
+            return Err(v.invalid_text(
+                "agent.replay_size + 2 x agent.demo_size",
+                &format!(
+                    "{} + 2 x {} transitions of {} bytes ({:.2} GiB)",
+                    a.replay_size,
+                    a.demo_size,
+                    std::mem::size_of::<Transition>(),
+                    bytes as f64 / (1u64 << 30) as f64
+                ),
+                &format!("at most {} GiB of buffers", limits::MAX_BUFFER_BYTES >> 30),
+            ));
+        }
         v.range("agent.lambda_bc", a.lambda_bc, 0.0, 1e6)?;
         v.count("agent.critic_demo_batch", a.critic_demo_batch, 0, 100_000)?;
         v.count(
@@ -407,7 +453,7 @@ impl Preset {
         v.count("agent.update_every", a.update_every, 1, 1_000_000)?;
 
         let n = &self.train;
-        v.count("train.episodes", n.episodes, 1, 10_000_000)?;
+        v.count("train.episodes", n.episodes, 1, limits::MAX_EPISODES)?;
         v.count("train.eval_episodes", n.eval_episodes, 1, 10_000_000)?;
         v.count("train.seeds", n.seeds, 1, 10_000)?;
         Ok(())
@@ -452,6 +498,66 @@ fn shipped(path: &Path) -> Option<&'static str> {
         .map(|(_, text)| *text)
 }
 
+/// The share of the goal box at least `min_goal_distance` from the start: a fixed
+/// grid of cell centres (24 per axis that has a range), so it is deterministic.
+pub fn goal_acceptance(start: &[f64; 3], domain: &DomainConfig) -> f64 {
+    const CELLS: usize = 24;
+    let axis = |i: usize| -> Vec<f64> {
+        let (c, h) = (domain.goal_centre[i], domain.goal_half_range[i]);
+        if h == 0.0 {
+            return vec![c];
+        }
+        (0..CELLS)
+            .map(|k| c - h + h * (2 * k + 1) as f64 / CELLS as f64)
+            .collect()
+    };
+    let (xs, ys, zs) = (axis(0), axis(1), axis(2));
+    let mut accepted = 0usize;
+    for x in &xs {
+        for y in &ys {
+            for z in &zs {
+                let d = ((x - start[0]).powi(2) + (y - start[1]).powi(2) + (z - start[2]).powi(2))
+                    .sqrt();
+                accepted += (d >= domain.min_goal_distance) as usize;
+            }
+        }
+    }
+    accepted as f64 / (xs.len() * ys.len() * zs.len()) as f64
+}
+
+/// Weights and biases of an MLP with these layer sizes.
+fn network_parameters(input: usize, hidden: &[usize], output: usize) -> usize {
+    let sizes: Vec<usize> = std::iter::once(input)
+        .chain(hidden.iter().copied())
+        .chain(std::iter::once(output))
+        .collect();
+    sizes
+        .windows(2)
+        .map(|w| w[0].saturating_mul(w[1]).saturating_add(w[1]))
+        .fold(0usize, usize::saturating_add)
+}
+
+/// A TOML error with the position and a short excerpt of the line, never the whole line.
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let message = text::shorten(e.message().trim(), 2 * text::EXCERPT_CHARS);
+    let Some(span) = e.span() else {
+        return format!("TOML parse error: {message}");
+    };
+    let mut at = span.start.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let line_start = text[..at].rfind(['\n', '\r']).map_or(0, |i| i + 1);
+    let line_end = text[at..].find(['\n', '\r']).map_or(text.len(), |i| at + i);
+    let line = text[..at].matches('\n').count() + 1;
+    let column = text[line_start..at].chars().count();
+    let near = text::window(&text[line_start..line_end], column, text::EXCERPT_CHARS);
+    format!(
+        "TOML parse error at line {line}, column {}: {message}; near {near:?}",
+        column + 1
+    )
+}
+
 struct Validator<'a> {
     path: &'a str,
 }
@@ -465,7 +571,7 @@ impl Validator<'_> {
         PresetError::Invalid {
             path: self.path.to_string(),
             key: key.to_string(),
-            value: value.to_string(),
+            value: text::shorten(value, text::EXCERPT_CHARS),
             expected: expected.to_string(),
         }
     }
@@ -599,5 +705,123 @@ mod tests {
         let err = Preset::load(Path::new("/nonexistent/mine.toml")).unwrap_err();
         assert!(err.to_string().contains("/nonexistent/mine.toml"));
         assert!(Preset::load(Path::new("presets/paper.toml")).is_ok());
+    }
+
+    fn paper_text() -> String {
+        Preset::shipped("paper").unwrap().to_toml()
+    }
+
+    #[test]
+    fn a_goal_box_that_almost_never_clears_min_goal_distance_is_rejected() {
+        // The farthest corner of the quick test box is 0.86 m from the start; 0.84 m
+        // leaves a sliver of the box that rejection sampling practically never hits.
+        let mut p = Preset::shipped("quick").unwrap();
+        p.task.test.min_goal_distance = 0.84;
+        let err = p.validate("sliver.toml").unwrap_err().to_string();
+        assert!(err.contains("task.test.min_goal_distance"), "{err}");
+        assert!(err.contains("1 %"), "{err}");
+        // The shipped domains clear it easily.
+        for (name, _) in SHIPPED {
+            let p = Preset::shipped(name).unwrap();
+            for d in [&p.task.train, &p.task.test] {
+                assert!(goal_acceptance(&p.task.start, d) > 0.5, "{name}");
+            }
+        }
+    }
+
+    #[test]
+    fn episodes_above_the_bound_are_rejected() {
+        let text = paper_text().replace("episodes = 500", "episodes = 1000001");
+        let err = Preset::parse(&text, "long.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("train.episodes") && err.contains("1000000"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_network_over_the_parameter_budget_is_rejected() {
+        let mut p = Preset::shipped("quick").unwrap();
+        p.agent.actor_hidden = vec![4096; 64];
+        let err = p.validate("deep.toml").unwrap_err().to_string();
+        assert!(err.contains("agent.actor_hidden"), "{err}");
+        assert!(err.contains("50000000"), "{err}");
+    }
+
+    #[test]
+    fn buffers_over_the_memory_budget_are_rejected() {
+        let mut p = Preset::shipped("paper").unwrap();
+        p.agent.demo_size = 50_000_000;
+        let err = p.validate("big.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("agent.replay_size") && err.contains("agent.demo_size"),
+            "{err}"
+        );
+        assert!(err.contains("8 GiB"), "{err}");
+        assert!(err.contains("50000000"), "{err}");
+    }
+
+    #[test]
+    fn an_existing_preset_file_that_cannot_be_read_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let presets = dir.path().join("presets");
+        std::fs::create_dir_all(presets.join("quick.toml")).unwrap();
+        let err = Preset::load(&presets.join("quick.toml")).unwrap_err();
+        assert!(err.to_string().contains("quick.toml"), "{err}");
+        let latin1 = presets.join("paper.toml");
+        std::fs::write(&latin1, b"name = \"caf\xe9\"\n").unwrap();
+        let err = Preset::load(&latin1).unwrap_err().to_string();
+        assert!(err.contains("paper.toml"), "{err}");
+    }
+
+    #[test]
+    fn a_toml_error_quotes_only_a_short_excerpt() {
+        let long = format!("name = \"x\" {}\n", "y".repeat(5_000_000));
+        let err = Preset::parse(&long, "long.toml").unwrap_err().to_string();
+        assert!(err.len() < 400, "{} bytes: {}", err.len(), &err[..400]);
+        assert!(err.contains("long.toml") && err.contains("line 1"), "{err}");
+        // A CR-only file is one line to TOML: still a short excerpt.
+        let cr = paper_text().replace('\n', "\r") + &"z".repeat(100_000);
+        let err = Preset::parse(&cr, "cr.toml").unwrap_err().to_string();
+        assert!(err.len() < 400, "{} bytes", err.len());
+        assert!(!err.contains('\r'), "{err}");
+        // A long value quoted in a validation error is cut too.
+        let mut p = Preset::shipped("quick").unwrap();
+        p.agent.critic_hidden = vec![0; 100_000];
+        let err = p.validate("wide.toml").unwrap_err().to_string();
+        assert!(err.len() < 400, "{} bytes", err.len());
+    }
+
+    /// Fuzz cases: 64 by default, PROPTEST_CASES for a long run.
+    fn fuzz_config() -> proptest::test_runner::Config {
+        let cases = std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(64);
+        proptest::test_runner::Config::with_cases(cases)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(fuzz_config())]
+
+        #[test]
+        fn fuzz_preset_text_never_panics(text in "\\PC{0,400}") {
+            let _ = Preset::parse(&text, "fuzz.toml");
+        }
+
+        #[test]
+        fn fuzz_mutated_presets_give_a_preset_or_an_error(
+            at in 0usize..4000,
+            cut in 0usize..40,
+            insert in "[0-9a-z_.=\\[\\]\", \\n\\r-]{0,12}",
+        ) {
+            let text = paper_text();
+            let at = text.char_indices().map(|(i, _)| i).nth(at % text.chars().count()).unwrap_or(0);
+            let end = text[at..].char_indices().map(|(i, _)| at + i).nth(cut).unwrap_or(text.len());
+            let mutated = format!("{}{}{}", &text[..at], insert, &text[end..]);
+            if let Err(e) = Preset::parse(&mutated, "fuzz.toml") {
+                proptest::prop_assert!(e.to_string().len() < 600);
+            }
+        }
     }
 }

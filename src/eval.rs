@@ -3,7 +3,7 @@
 
 use crate::config::Preset;
 use crate::policy::Policy;
-use crate::task::{self, Episode};
+use crate::task::{self, Episode, SceneError};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -37,7 +37,12 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 /// Runs `episodes` test-domain episodes (scenes drawn from `seed`) and the fixed-goal case.
-pub fn evaluate(policy: &Policy, preset: &Preset, episodes: usize, seed: u64) -> EvalReport {
+pub fn evaluate(
+    policy: &Policy,
+    preset: &Preset,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport, SceneError> {
     evaluate_with_progress(policy, preset, episodes, seed, &mut |_| {})
 }
 
@@ -48,14 +53,14 @@ pub fn evaluate_with_progress(
     episodes: usize,
     seed: u64,
     progress: &mut dyn FnMut(usize),
-) -> EvalReport {
+) -> Result<EvalReport, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(7);
     let mut l_ar = Vec::with_capacity(episodes);
     let mut collided = Vec::with_capacity(episodes);
     let mut errors = Vec::with_capacity(episodes);
     for _ in 0..episodes {
-        let scene = task::sample_scene(&preset.task, &preset.task.test, &mut rng);
+        let scene = task::sample_scene(&preset.task, &preset.task.test, &mut rng)?;
         let ep = task::rollout(preset, scene, policy.controller());
         l_ar.push(ep.l_ar);
         collided.push(ep.collided);
@@ -63,7 +68,7 @@ pub fn evaluate_with_progress(
         progress(l_ar.len());
     }
     let (l_ar_mean, l_ar_std) = mean_std(&l_ar);
-    EvalReport {
+    Ok(EvalReport {
         episodes,
         l_ar_mean,
         l_ar_std,
@@ -72,5 +77,5 @@ pub fn evaluate_with_progress(
         l_ar,
         collided,
         fixed: task::rollout(preset, task::fixed_scene(&preset.task), policy.controller()),
-    }
+    })
 }

@@ -304,7 +304,8 @@ mod tests {
             &p,
             2000,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1),
-        );
+        )
+        .unwrap();
         Trainer::new(&p, AgentKind::Ibc, 3, &demos).unwrap()
     }
 

@@ -2,7 +2,7 @@
 //! reward, termination (Eq. 12), collision, the L-AR score and the sampling domains.
 
 use crate::config::{
-    DeadZone, DomainConfig, ObstacleAnchor, ObstacleShape, Preset, RewardConfig, TaskConfig,
+    limits, DeadZone, DomainConfig, ObstacleAnchor, ObstacleShape, Preset, RewardConfig, TaskConfig,
 };
 use crate::dmp::{Dmp, DmpState, Vec3};
 use rand::Rng;
@@ -12,6 +12,22 @@ use serde::{Deserialize, Serialize};
 pub const OBS_DIM: usize = 10;
 /// Length of the action f.
 pub const ACT_DIM: usize = 3;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error(
+        "none of {draws} goals drawn around {centre:?} (half-range {half_range:?}) was \
+         min_goal_distance = {min_goal_distance} m or farther from the start {start:?}; \
+         expected a domain that leaves goals to accept"
+    )]
+    NoGoal {
+        draws: usize,
+        centre: [f64; 3],
+        half_range: [f64; 3],
+        min_goal_distance: f64,
+        start: [f64; 3],
+    },
+}
 
 /// Start, goal and obstacle (the centre of the cylinder's top) of one episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -393,18 +409,27 @@ pub fn rollout(
 /// Samples a scene from a domain of section VI-B: the goal uniformly in its box
 /// (resampled while closer than `min_goal_distance` to the start), the obstacle
 /// uniformly around its anchor, the z half-range perturbing the top height.
-pub fn sample_scene(task: &TaskConfig, domain: &DomainConfig, rng: &mut impl Rng) -> Scene {
+/// A validated preset's domains accept at least `limits::MIN_GOAL_ACCEPTANCE` of
+/// their goals; sampling gives up after `limits::MAX_GOAL_DRAWS` draws.
+pub fn sample_scene(
+    task: &TaskConfig,
+    domain: &DomainConfig,
+    rng: &mut impl Rng,
+) -> Result<Scene, SceneError> {
     let start = task.start;
     let uniform = |rng: &mut dyn rand::RngCore, centre: [f64; 3], half: [f64; 3]| -> [f64; 3] {
         std::array::from_fn(|i| centre[i] + half[i] * (2.0 * rng.gen::<f64>() - 1.0))
     };
-    let goal = loop {
-        let g = uniform(rng, domain.goal_centre, domain.goal_half_range);
-        let d = (Vec3::from(g) - Vec3::from(start)).norm();
-        if d >= domain.min_goal_distance {
-            break g;
-        }
-    };
+    let goal = (0..limits::MAX_GOAL_DRAWS)
+        .map(|_| uniform(rng, domain.goal_centre, domain.goal_half_range))
+        .find(|g| (Vec3::from(*g) - Vec3::from(start)).norm() >= domain.min_goal_distance)
+        .ok_or(SceneError::NoGoal {
+            draws: limits::MAX_GOAL_DRAWS,
+            centre: domain.goal_centre,
+            half_range: domain.goal_half_range,
+            min_goal_distance: domain.min_goal_distance,
+            start,
+        })?;
     let midpoint = |p: [f64; 3]| [(start[0] + p[0]) / 2.0, (start[1] + p[1]) / 2.0];
     let xy = match &domain.obstacle_anchor {
         ObstacleAnchor::GoalMidpoint => midpoint(goal),
@@ -416,11 +441,11 @@ pub fn sample_scene(task: &TaskConfig, domain: &DomainConfig, rng: &mut impl Rng
         [xy[0], xy[1], domain.obstacle_top],
         domain.obstacle_half_range,
     );
-    Scene {
+    Ok(Scene {
         start,
         goal,
         obstacle,
-    }
+    })
 }
 
 /// The fixed-goal test case of section VI-E.
@@ -634,7 +659,7 @@ mod tests {
         let p = paper();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for _ in 0..500 {
-            let s = sample_scene(&p.task, &p.task.train, &mut rng);
+            let s = sample_scene(&p.task, &p.task.train, &mut rng).unwrap();
             for i in 0..3 {
                 let d = &p.task.train;
                 assert!((s.goal[i] - d.goal_centre[i]).abs() <= d.goal_half_range[i]);
@@ -643,9 +668,23 @@ mod tests {
             assert!((s.obstacle[0] - mid[0]).abs() <= 0.05);
             assert!((s.obstacle[1] - mid[1]).abs() <= 0.05);
             assert!((s.obstacle[2] - 0.16).abs() <= 0.02);
-            let t = sample_scene(&p.task, &p.task.test, &mut rng);
+            let t = sample_scene(&p.task, &p.task.test, &mut rng).unwrap();
             assert!((Vec3::from(t.goal) - Vec3::from(t.start)).norm() >= 0.1);
             assert!((t.obstacle[0] - 0.16).abs() <= 0.05 && (t.obstacle[1] - 0.17).abs() <= 0.05);
         }
+    }
+
+    #[test]
+    fn a_goal_box_that_never_clears_is_an_error_not_a_hang() {
+        let p = paper();
+        let mut domain = p.task.test.clone();
+        // Not validated: no goal of the box is 5 m from the start.
+        domain.min_goal_distance = 5.0;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let err = sample_scene(&p.task, &domain, &mut rng)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("min_goal_distance = 5 m"), "{err}");
+        assert!(err.contains("100000 goals"), "{err}");
     }
 }

@@ -19,6 +19,8 @@ pub enum TrainError {
     NoDemonstrations { agent: AgentKind },
     #[error("cannot build the networks: {0}")]
     Networks(#[from] crate::nn::NnError),
+    #[error(transparent)]
+    Scene(#[from] task::SceneError),
     #[error("training diverged in episode {episode}: {what} is not finite; the last good checkpoint is kept")]
     Diverged { episode: usize, what: String },
 }
@@ -127,7 +129,7 @@ impl Trainer {
                 } else {
                     drawn.len()
                 };
-                for t in random_transitions(preset, count, &mut rng_init) {
+                for t in random_transitions(preset, count, &mut rng_init)? {
                     replay.push(t);
                 }
             }
@@ -258,7 +260,7 @@ impl Trainer {
         let limit = p.dmp.action_limit;
         let started = Instant::now();
         // Line 5: sample x_i, x_b, x_g. Line 6: s_0 = X_0.
-        let scene = task::sample_scene(&p.task, &p.task.train, &mut self.rng_scene);
+        let scene = task::sample_scene(&p.task, &p.task.train, &mut self.rng_scene)?;
         let mut env = Env::new(p, scene);
         let mut rewards = Vec::with_capacity(p.dmp.steps);
         let mut collided = false;
@@ -345,11 +347,15 @@ impl Trainer {
 }
 
 /// DDPG-DMP's replay initialisation: training-domain episodes under uniformly sampled actions.
-pub fn random_transitions(preset: &Preset, count: usize, rng: &mut impl Rng) -> Vec<Transition> {
+pub fn random_transitions(
+    preset: &Preset,
+    count: usize,
+    rng: &mut impl Rng,
+) -> Result<Vec<Transition>, task::SceneError> {
     let limit = preset.dmp.action_limit;
     let mut out = Vec::with_capacity(count);
     while out.len() < count {
-        let scene = task::sample_scene(&preset.task, &preset.task.train, rng);
+        let scene = task::sample_scene(&preset.task, &preset.task.train, rng)?;
         let mut env = Env::new(preset, scene);
         while !env.is_done() && out.len() < count {
             let s = env.observation();
@@ -358,7 +364,7 @@ pub fn random_transitions(preset: &Preset, count: usize, rng: &mut impl Rng) -> 
             out.push(Transition::from_step(&s, &step));
         }
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -370,7 +376,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         let mut out = Vec::new();
         while out.len() < n {
-            let scene = task::sample_scene(&preset.task, &preset.task.train, &mut rng);
+            let scene = task::sample_scene(&preset.task, &preset.task.train, &mut rng).unwrap();
             let mut env = Env::new(preset, scene);
             while !env.is_done() {
                 let s = env.observation();

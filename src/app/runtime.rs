@@ -311,9 +311,15 @@ impl Runtime {
                                 })
                             },
                         );
-                        send(Msg::EvalDone {
-                            job,
-                            report: Box::new(report),
+                        send(match report {
+                            Ok(report) => Msg::EvalDone {
+                                job,
+                                report: Box::new(report),
+                            },
+                            Err(e) => Msg::EvalFailed {
+                                job,
+                                message: e.to_string(),
+                            },
                         });
                     });
                 }

@@ -784,7 +784,8 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
     let preset = quick();
     let report =
-        crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {});
+        crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
+            .unwrap();
     app.update(Msg::EvalDone {
         job: 0,
         report: Box::new(report.clone()),

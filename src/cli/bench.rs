@@ -146,7 +146,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let episodes = args.episodes.unwrap_or(4).max(1);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     // Update cost does not depend on the data: random transitions fill the buffers.
-    let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng);
+    let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng)?;
     let mut trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
 
     let updates = args.updates.max(10);

@@ -174,7 +174,7 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes 0: expected at least 1");
     }
-    let report = eval::evaluate(&policy, &preset, episodes, args.seed);
+    let report = eval::evaluate(&policy, &preset, episodes, args.seed)?;
     if args.json {
         #[derive(serde::Serialize)]
         struct Out<'a> {

@@ -162,7 +162,8 @@ pub fn run_job(
     progress(Progress::Evaluating { job });
     let state =
         crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
-    let eval = crate::eval::evaluate(&policy, preset, preset.train.eval_episodes, job.seed);
+    let eval = crate::eval::evaluate(&policy, preset, preset.train.eval_episodes, job.seed)
+        .map_err(|e| fail(e.to_string()))?;
     let summary = RunSummary {
         agent: job.agent,
         seed: job.seed,
@@ -258,7 +259,8 @@ mod tests {
             &p,
             1000,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2),
-        );
+        )
+        .unwrap();
         let out = tempfile::tempdir().unwrap();
         let js = jobs(&[AgentKind::Ibc, AgentKind::Ddpg], 2, (1, 1));
         let quiet = |_: Progress| {};
