@@ -34,6 +34,27 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// Removes the temporaries `write_atomic` leaves in `dir` when its process is
+/// killed (`.NAME.PID.tmp`); only safe while no other process writes there.
+pub fn remove_orphan_temporaries(dir: &Path) -> std::io::Result<usize> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(dir)? {
+        let name = entry?.file_name();
+        let name = name.to_string_lossy();
+        let Some(inner) = name.strip_prefix('.').and_then(|n| n.strip_suffix(".tmp")) else {
+            continue;
+        };
+        let from_write_atomic = inner
+            .rsplit_once('.')
+            .is_some_and(|(file, pid)| !file.is_empty() && pid.parse::<u32>().is_ok());
+        if from_write_atomic {
+            std::fs::remove_file(dir.join(name.as_ref()))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -47,5 +68,21 @@ mod tests {
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         assert!(write_atomic(&dir.path().join("missing/a.bin"), b"x").is_err());
+    }
+
+    #[test]
+    fn orphan_temporaries_go_and_other_files_stay() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in [
+            ".checkpoint.bin.4242.tmp",
+            "notes.tmp",
+            ".hidden.tmp",
+            "run.json",
+        ] {
+            std::fs::write(dir.path().join(name), b"x").unwrap();
+        }
+        assert_eq!(remove_orphan_temporaries(dir.path()).unwrap(), 1);
+        assert!(!dir.path().join(".checkpoint.bin.4242.tmp").exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
     }
 }

@@ -6,11 +6,12 @@
 //! DIR/events.jsonl      the log: one JSON line per episode, and one per change made during the run
 //! DIR/checkpoint.bin    everything to resume (see checkpoint.rs)
 //! DIR/policy.json       the latest actor, small, for probing and evaluation
+//! DIR/lock              the pid of the process writing the run, while it does
 //! ```
 
 use crate::agent::AgentKind;
 use crate::checkpoint::{self, CheckpointError};
-use crate::config::HyperChange;
+use crate::config::{limits, HyperChange};
 use crate::fsutil;
 use crate::policy::Policy;
 use crate::train::{EpisodeEvent, Snapshot};
@@ -36,6 +37,101 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     }
 }
 
+/// `DIR/lock`, created with `create_new` and holding this process's id: one
+/// writer per run directory. Removed on drop.
+#[derive(Debug)]
+struct RunLock {
+    path: PathBuf,
+    /// The id of a process that died holding the lock, which this one took over.
+    took_over: Option<u32>,
+}
+
+impl RunLock {
+    fn acquire(dir: &Path) -> Result<RunLock, RunError> {
+        let path = dir.join("lock");
+        let locked = |message: String| RunError::Invalid {
+            path: dir.display().to_string(),
+            message,
+        };
+        let mut took_over = None;
+        // Twice at most: once more after removing a dead process's lock.
+        for _ in 0..2 {
+            match OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(mut f) => {
+                    writeln!(f, "{}", std::process::id()).map_err(io(&path))?;
+                    return Ok(RunLock { path, took_over });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    match text.trim().parse::<u32>() {
+                        Ok(pid) if !process_alive(pid) => {
+                            // Left by a killed process: take it over.
+                            match std::fs::remove_file(&path) {
+                                Ok(()) => took_over = Some(pid),
+                                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                                Err(e) => return Err(io(&path)(e)),
+                            }
+                        }
+                        Ok(pid) => {
+                            return Err(locked(format!(
+                                "process {pid} is writing this run ({}); wait for it to end, \
+                                 or delete the lock if no such process runs",
+                                path.display()
+                            )))
+                        }
+                        Err(_) => {
+                            return Err(locked(format!(
+                                "{} names no process ({:?}); another process may be taking it, \
+                                 or delete it if none writes this run",
+                                path.display(),
+                                crate::text::shorten(text.trim(), crate::text::EXCERPT_CHARS)
+                            )))
+                        }
+                    }
+                }
+                Err(e) => return Err(io(&path)(e)),
+            }
+        }
+        Err(locked(format!(
+            "another process took {} first",
+            path.display()
+        )))
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether a process of this id runs; without /proc to ask, assume it does.
+fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.join("self").exists() || proc.join(pid.to_string()).exists()
+}
+
+/// An episode target: 1 to `limits::MAX_EPISODES`, and not below the `done` episodes.
+/// `what` names the input (a file or a flag).
+pub fn check_target(what: &str, episodes: usize, done: usize) -> Result<(), RunError> {
+    let invalid = |message: String| RunError::Invalid {
+        path: what.to_string(),
+        message,
+    };
+    if episodes == 0 || episodes > limits::MAX_EPISODES {
+        return Err(invalid(format!(
+            "episodes = {episodes}, expected 1 to {}",
+            limits::MAX_EPISODES
+        )));
+    }
+    if episodes < done {
+        return Err(invalid(format!(
+            "episodes = {episodes} is below the checkpoint's episode {done}; expected at least {done}"
+        )));
+    }
+    Ok(())
+}
+
 /// The metadata of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
@@ -43,6 +139,18 @@ pub struct RunInfo {
     pub seed: u64,
     /// Episodes the run is to reach.
     pub episodes: usize,
+}
+
+impl RunInfo {
+    /// `run.json`'s text, with its episode target in bounds.
+    pub fn parse(text: &str, path: &Path) -> Result<RunInfo, RunError> {
+        let info: RunInfo = serde_json::from_str(text).map_err(|e| RunError::Invalid {
+            path: path.display().to_string(),
+            message: crate::text::shorten(&e.to_string(), 2 * crate::text::EXCERPT_CHARS),
+        })?;
+        check_target(&path.display().to_string(), info.episodes, 0)?;
+        Ok(info)
+    }
 }
 
 /// A change made during a run, logged between the episodes it falls between.
@@ -89,14 +197,26 @@ fn json_line(line: &LogLine) -> String {
 pub struct RunDir {
     pub path: PathBuf,
     events: File,
+    lock: RunLock,
 }
 
 impl RunDir {
-    /// Starts a new run directory (it may exist but must not hold a checkpoint).
+    /// Locks the directory and removes what a killed writer left half-written.
+    fn lock(path: &Path) -> Result<RunLock, RunError> {
+        let lock = RunLock::acquire(path)?;
+        fsutil::remove_orphan_temporaries(path).map_err(io(path))?;
+        Ok(lock)
+    }
+
+    /// Starts a new run directory (it may exist but must not hold a checkpoint past
+    /// episode 0: a run that failed in its first episode is started afresh).
     pub fn create(path: &Path, state: &Snapshot, episodes: usize) -> Result<RunDir, RunError> {
+        check_target(&path.display().to_string(), episodes, 0)?;
         std::fs::create_dir_all(path).map_err(io(path))?;
+        let lock = RunDir::lock(path)?;
         let ckpt = path.join("checkpoint.bin");
-        if ckpt.exists() {
+        let started = ckpt.exists() && checkpoint::load(&ckpt).map_or(true, |s| s.episode > 0);
+        if started {
             return Err(RunError::Invalid {
                 path: path.display().to_string(),
                 message: "already holds a run (checkpoint.bin); use --resume to continue it or choose another --out".into(),
@@ -112,19 +232,17 @@ impl RunDir {
         Self::write_info(path, &info)?;
         let log = path.join("events.jsonl");
         fsutil::write_atomic(&log, b"").map_err(io(&log))?;
-        let dir = RunDir::open_log(path)?;
+        let dir = RunDir::open_log(path, lock)?;
         dir.checkpoint(state)?;
         Ok(dir)
     }
 
     /// Opens a run to resume: its checkpoint, and the log cut back to the checkpoint's episode.
     pub fn resume(path: &Path) -> Result<(RunDir, Snapshot<'static>, RunInfo), RunError> {
+        let lock = RunDir::lock(path)?;
         let info_path = path.join("run.json");
         let text = std::fs::read_to_string(&info_path).map_err(io(&info_path))?;
-        let info: RunInfo = serde_json::from_str(&text).map_err(|e| RunError::Invalid {
-            path: info_path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let info = RunInfo::parse(&text, &info_path)?;
         let state = checkpoint::load(&path.join("checkpoint.bin"))?;
         if state.kind != info.agent || state.seed != info.seed {
             return Err(RunError::Invalid {
@@ -157,10 +275,28 @@ impl RunDir {
             }
         }
         fsutil::write_atomic(&p, log.as_bytes()).map_err(io(&p))?;
-        Ok((RunDir::open_log(path)?, state, info))
+        Ok((RunDir::open_log(path, lock)?, state, info))
     }
 
-    fn open_log(path: &Path) -> Result<RunDir, RunError> {
+    /// A new episode target for a resumed run (`done` episodes in its checkpoint), in run.json.
+    pub fn retarget(
+        &self,
+        info: &mut RunInfo,
+        episodes: usize,
+        done: usize,
+    ) -> Result<(), RunError> {
+        let shown = self.path.join("run.json").display().to_string();
+        check_target(&shown, episodes, done)?;
+        info.episodes = episodes;
+        RunDir::write_info(&self.path, info)
+    }
+
+    /// The id of a dead process whose stale lock this run took over, if any.
+    pub fn took_over(&self) -> Option<u32> {
+        self.lock.took_over
+    }
+
+    fn open_log(path: &Path, lock: RunLock) -> Result<RunDir, RunError> {
         let log = path.join("events.jsonl");
         let events = OpenOptions::new()
             .append(true)
@@ -169,6 +305,7 @@ impl RunDir {
         Ok(RunDir {
             path: path.to_path_buf(),
             events,
+            lock,
         })
     }
 
@@ -202,5 +339,132 @@ impl RunDir {
                 path: self.path.display().to_string(),
                 message: e.to_string(),
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::AgentKind;
+    use crate::config::Preset;
+    use crate::train::Trainer;
+
+    fn trainer() -> Trainer {
+        let p = Preset::shipped("quick").unwrap();
+        let demos = crate::train::random_transitions(
+            &p,
+            500,
+            &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1),
+        )
+        .unwrap();
+        Trainer::new(&p, AgentKind::Demo, 1, &demos).unwrap()
+    }
+
+    #[test]
+    fn a_run_being_written_is_locked_and_a_dead_writers_lock_taken_over() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        let first = RunDir::create(&dir, &trainer().snapshot(), 3).unwrap();
+        let err = RunDir::resume(&dir).err().unwrap().to_string();
+        assert!(
+            err.contains(&format!("process {}", std::process::id())),
+            "{err}"
+        );
+        assert!(err.contains("lock"), "{err}");
+        assert!(RunDir::create(&dir, &trainer().snapshot(), 3).is_err());
+        drop(first);
+        assert!(!dir.join("lock").exists());
+        // Above any pid_max: a process that no longer runs.
+        std::fs::write(dir.join("lock"), "4194999\n").unwrap();
+        let (run, _, _) = RunDir::resume(&dir).unwrap();
+        assert_eq!(run.took_over(), Some(4194999));
+        assert_eq!(
+            std::fs::read_to_string(dir.join("lock")).unwrap().trim(),
+            std::process::id().to_string()
+        );
+    }
+
+    #[test]
+    fn episode_targets_are_bounded_and_not_below_the_checkpoint() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        for n in [0, limits::MAX_EPISODES + 1] {
+            let err = RunDir::create(&dir, &trainer().snapshot(), n)
+                .err()
+                .unwrap();
+            assert!(err.to_string().contains("expected 1 to 1000000"), "{err}");
+        }
+        assert!(!dir.exists(), "nothing is written for a bad target");
+        let run = RunDir::create(&dir, &trainer().snapshot(), 3).unwrap();
+        let mut info = RunInfo {
+            agent: AgentKind::Demo,
+            seed: 1,
+            episodes: 3,
+        };
+        let err = run.retarget(&mut info, 4, 5).unwrap_err().to_string();
+        assert!(
+            err.contains("episodes = 4") && err.contains("episode 5"),
+            "{err}"
+        );
+        run.retarget(&mut info, 7, 5).unwrap();
+        drop(run);
+        let err = RunInfo::parse(r#"{"agent":"ibc","seed":0,"episodes":99999999999}"#, &dir)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("episodes = 99999999999"), "{err}");
+        let long = format!(
+            r#"{{"agent":"{}","seed":0,"episodes":3}}"#,
+            "x".repeat(100_000)
+        );
+        let err = RunInfo::parse(&long, &dir).unwrap_err().to_string();
+        assert!(err.len() < 400, "{} bytes", err.len());
+    }
+
+    #[test]
+    fn a_run_that_never_finished_an_episode_can_be_started_again() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        drop(RunDir::create(&dir, &trainer().snapshot(), 3).unwrap());
+        let mut t = trainer();
+        let run = RunDir::create(&dir, &t.snapshot(), 3).unwrap();
+        t.run_episode().unwrap();
+        run.checkpoint(&t.snapshot()).unwrap();
+        drop(run);
+        let err = RunDir::create(&dir, &trainer().snapshot(), 3)
+            .err()
+            .unwrap();
+        assert!(err.to_string().contains("already holds a run"), "{err}");
+    }
+
+    #[test]
+    fn orphan_temporaries_are_removed_when_the_run_is_opened() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        drop(RunDir::create(&dir, &trainer().snapshot(), 3).unwrap());
+        let orphan = dir.join(".checkpoint.bin.4194999.tmp");
+        std::fs::write(&orphan, b"half a checkpoint").unwrap();
+        let _run = RunDir::resume(&dir).unwrap();
+        assert!(!orphan.exists());
+    }
+
+    fn fuzz_config() -> proptest::test_runner::Config {
+        let cases = std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(64);
+        proptest::test_runner::Config::with_cases(cases)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(fuzz_config())]
+
+        #[test]
+        fn fuzz_run_json_gives_a_run_or_a_short_error(
+            text in r#"\{("(agent|seed|episodes|x)": ?("ibc"|"ddpg"|-?[0-9]{0,22}(\.[0-9])?|null|\[\]|"\PC{0,30}"),? ?){0,4}\}?|\PC{0,200}"#
+        ) {
+            if let Err(e) = RunInfo::parse(&text, Path::new("run.json")) {
+                proptest::prop_assert!(e.to_string().len() < 400);
+            }
+        }
     }
 }

@@ -429,8 +429,9 @@ fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), Stri
         RunSpec::Resume { dir, episodes } => {
             let (run_dir, snapshot, mut info) = RunDir::resume(dir).map_err(|e| e.to_string())?;
             if let Some(n) = episodes {
-                info.episodes = *n;
-                RunDir::write_info(dir, &info).map_err(|e| e.to_string())?;
+                run_dir
+                    .retarget(&mut info, *n, snapshot.episode)
+                    .map_err(|e| e.to_string())?;
             }
             (Trainer::resume(snapshot), run_dir, info.episodes)
         }

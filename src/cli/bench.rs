@@ -19,10 +19,10 @@ pub struct BenchArgs {
     #[arg(long, default_value = "presets/paper.toml")]
     preset: PathBuf,
     /// Timed gradient updates (after warm-up).
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, allow_negative_numbers = true)]
     updates: usize,
     /// Timed training episodes, end to end (default 4; with --console, 12 per run and phase).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Instead: training speed headless and with the console drawing (two runs),
     /// and the console's frame rate.
@@ -134,22 +134,31 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {
+    if args.updates < 10 {
+        bail!(
+            "--updates {}: expected at least 10 timed updates",
+            args.updates
+        );
+    }
+    if args.episodes == Some(0) {
+        bail!("--episodes 0: expected at least 1 timed episode");
+    }
     let preset = Preset::load(&args.preset)?;
     if args.console {
         return super::bench_console::run(
             &preset,
-            args.episodes.unwrap_or(12).max(1),
+            args.episodes.unwrap_or(12),
             args.repeats,
             args.json,
         );
     }
-    let episodes = args.episodes.unwrap_or(4).max(1);
+    let episodes = args.episodes.unwrap_or(4);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     // Update cost does not depend on the data: random transitions fill the buffers.
     let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng)?;
     let mut trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
 
-    let updates = args.updates.max(10);
+    let updates = args.updates;
     // First, so a bad interpreter fails before the long part.
     let pytorch = match &args.pytorch {
         Some(python) => Some(time_pytorch(python, &preset, updates)?),

@@ -10,10 +10,11 @@ pub mod tui;
 
 use anyhow::{bail, Context, Result};
 use ibc_dmp::checkpoint;
-use ibc_dmp::config::Preset;
+use ibc_dmp::config::{limits, Preset};
 use ibc_dmp::demo;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::task::Transition;
+use ibc_dmp::text::{shorten, EXCERPT_CHARS};
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.
@@ -29,20 +30,26 @@ pub fn emit(line: &str) {
     }
 }
 
-/// Parses "x,y,z" into finite numbers.
+/// Parses "x,y,z" into finite numbers inside the workspace every preset keeps to.
 pub fn parse_point(flag: &str, text: Option<&str>) -> Result<Option<[f64; 3]>> {
-    let Some(text) = text else { return Ok(None) };
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let Some(full) = text else { return Ok(None) };
+    let text = &shorten(full, EXCERPT_CHARS);
+    let parts: Vec<&str> = full.split(',').map(str::trim).collect();
     if parts.len() != 3 {
         bail!("{flag} {text:?}: expected three numbers x,y,z");
     }
+    let w = limits::WORKSPACE;
     let mut p = [0.0; 3];
     for (i, s) in parts.iter().enumerate() {
+        let part = shorten(s, EXCERPT_CHARS);
         let v: f64 = s
             .parse()
-            .with_context(|| format!("{flag} {text:?}: {s:?} is not a number"))?;
+            .with_context(|| format!("{flag} {text:?}: {part:?} is not a number"))?;
         if !v.is_finite() {
-            bail!("{flag} {text:?}: {s} is not a finite number");
+            bail!("{flag} {text:?}: {part} is not a finite number");
+        }
+        if v.abs() > w {
+            bail!("{flag} {text:?}: {v} is outside the workspace, expected -{w} to {w} m on each axis");
         }
         p[i] = v;
     }
@@ -77,6 +84,51 @@ pub fn demo_transitions(preset: &Preset, path: Option<&Path>) -> Result<Vec<Tran
         None => {
             let trials = demo::shipped_trials()?;
             Ok(demo::build(&trials, preset).transitions)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_parse_inside_the_workspace_only() {
+        assert_eq!(
+            parse_point("--goal", Some("-0.1, 0.2,0.1")).unwrap(),
+            Some([-0.1, 0.2, 0.1])
+        );
+        assert_eq!(parse_point("--goal", None).unwrap(), None);
+        let err = parse_point("--start", Some("100,100,100")).unwrap_err();
+        assert!(err.to_string().contains("-10 to 10 m"), "{err}");
+        let long = "1".repeat(10_000) + ",0,0";
+        let err = parse_point("--start", Some(&long)).unwrap_err();
+        assert!(format!("{err:#}").len() < 400, "{err:#}");
+    }
+
+    fn fuzz_config() -> proptest::test_runner::Config {
+        let cases = std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(64);
+        proptest::test_runner::Config::with_cases(cases)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(fuzz_config())]
+
+        #[test]
+        fn fuzz_points_give_a_point_in_the_workspace_or_a_short_error(
+            text in r"([ +-]?[0-9.eE+-]{0,8}(inf|nan)?[ ,]?){0,5}|\PC{0,200}"
+        ) {
+            match parse_point("--goal", Some(&text)) {
+                Ok(Some(p)) => proptest::prop_assert!(p.iter().all(|v| v.abs() <= limits::WORKSPACE)),
+                Ok(None) => proptest::prop_assert!(false, "a value was given"),
+                Err(e) => {
+                    let message = format!("{e:#}");
+                    proptest::prop_assert!(message.len() < 600, "{}", message);
+                }
+            }
         }
     }
 }

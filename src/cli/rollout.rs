@@ -14,13 +14,13 @@ pub struct RolloutArgs {
     #[arg(long)]
     preset: Option<PathBuf>,
     /// Start position x,y,z (m); default from the preset.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     start: Option<String>,
     /// Goal position x,y,z (m); default: the preset's fixed-goal test case.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     goal: Option<String>,
     /// Obstacle position x,y,z (m), the centre of the cylinder's top.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     obstacle: Option<String>,
     /// f = 0 at every step.
     #[arg(long, group = "source")]

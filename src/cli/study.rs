@@ -2,7 +2,7 @@
 //! tables and figures; `ibcdmp study report DIR...` merges shards.
 
 use super::{demo_transitions, emit};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::config::Preset;
 use ibc_dmp::study::{self, report, Progress};
@@ -22,13 +22,13 @@ pub struct StudyArgs {
     #[arg(long, default_value = "ibc,demo,ddpg,ebc", value_delimiter = ',')]
     agents: Vec<AgentKind>,
     /// Seeds per agent (default: the preset's train.seeds).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     seeds: Option<usize>,
     /// Episodes per run (default: the preset's train.episodes).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Runs in parallel.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, allow_negative_numbers = true)]
     jobs: usize,
     #[arg(long, default_value = "runs/study")]
     out: PathBuf,
@@ -66,12 +66,17 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if args.agents.is_empty() {
         bail!("--agents: expected at least one of ibc, demo, ddpg, ebc, qfilter");
     }
+    study::check_agents(&args.agents)?;
+    if args.jobs == 0 {
+        bail!("--jobs 0: expected at least 1 run in parallel");
+    }
     let preset = Preset::load(&args.preset)?;
     let seeds = args.seeds.unwrap_or(preset.train.seeds);
     let episodes = args.episodes.unwrap_or(preset.train.episodes);
-    if seeds == 0 || episodes == 0 {
-        bail!("--seeds and --episodes: expected at least 1");
+    if seeds == 0 {
+        bail!("--seeds 0: expected at least 1");
     }
+    ibc_dmp::run::check_target("--episodes", episodes, 0)?;
     let shard = match &args.shard {
         Some(s) => study::parse_shard(s)?,
         None => (1, 1),
@@ -83,7 +88,8 @@ pub fn run(args: StudyArgs) -> Result<()> {
     } else {
         Vec::new()
     };
-    std::fs::create_dir_all(&args.out)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the study directory {}", args.out.display()))?;
     eprintln!(
         "study: {} runs ({} agents x {seeds} seeds{}), {episodes} episodes each, {} in parallel, preset `{}`, into {}",
         jobs.len(),

@@ -20,10 +20,10 @@ pub struct TrainArgs {
     /// ibc, demo, ddpg, ebc or qfilter.
     #[arg(long, default_value = "ibc")]
     agent: AgentKind,
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Episodes to reach (default: the preset's train.episodes).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Run directory (default runs/<agent>-s<seed>).
     #[arg(long)]
@@ -36,7 +36,7 @@ pub struct TrainArgs {
     #[arg(long)]
     demos: Option<PathBuf>,
     /// Write a checkpoint every this many episodes (and at the end).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     checkpoint_every: usize,
     /// One JSON event per line on stdout instead of a progress bar.
     #[arg(long)]
@@ -44,12 +44,14 @@ pub struct TrainArgs {
 }
 
 pub fn train(args: TrainArgs) -> Result<()> {
+    if args.checkpoint_every == 0 {
+        bail!("--checkpoint-every 0: expected at least 1 (episodes between checkpoints)");
+    }
     let (dir, trainer, target) = match &args.resume {
         Some(path) => {
             let (dir, state, mut info) = RunDir::resume(path)?;
             if let Some(n) = args.episodes {
-                info.episodes = n;
-                RunDir::write_info(path, &info)?;
+                dir.retarget(&mut info, n, state.episode)?;
             }
             let episodes = info.episodes;
             (dir, Trainer::resume(state), episodes)
@@ -71,6 +73,12 @@ pub fn train(args: TrainArgs) -> Result<()> {
             (dir, trainer, episodes)
         }
     };
+    if let Some(pid) = dir.took_over() {
+        eprintln!(
+            "note: {} was locked by process {pid}, which no longer runs; took its lock over",
+            dir.path.display()
+        );
+    }
     let path = dir.path.clone();
     let kind = trainer.kind();
     let done = trainer.episode();
@@ -155,10 +163,10 @@ pub struct EvalArgs {
     #[arg(long)]
     preset: Option<PathBuf>,
     /// Test-domain episodes (default: the preset's train.eval_episodes).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Seed of the test scenes.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     #[arg(long)]
     json: bool,

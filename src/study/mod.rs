@@ -48,6 +48,24 @@ pub enum StudyError {
     },
     #[error("{path}: {message}")]
     File { path: String, message: String },
+    #[error("--agents {given}: {agent} is given twice; expected each agent once")]
+    DuplicateAgent { given: String, agent: AgentKind },
+    #[error("{agent} seed {seed} is listed twice; two workers would write one run directory")]
+    DuplicateJob { agent: AgentKind, seed: u64 },
+}
+
+/// Each agent at most once (two would train into one run directory).
+pub fn check_agents(agents: &[AgentKind]) -> Result<(), StudyError> {
+    for (i, agent) in agents.iter().enumerate() {
+        if agents[..i].contains(agent) {
+            let given: Vec<String> = agents.iter().map(|a| a.to_string()).collect();
+            return Err(StudyError::DuplicateAgent {
+                given: given.join(","),
+                agent: *agent,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// One (agent, seed) of the study.
@@ -197,6 +215,14 @@ pub fn run_jobs(
     threads: usize,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Vec<RunSummary>, StudyError> {
+    for (i, job) in jobs.iter().enumerate() {
+        if jobs[..i].contains(job) {
+            return Err(StudyError::DuplicateJob {
+                agent: job.agent,
+                seed: job.seed,
+            });
+        }
+    }
     let next = Mutex::new(0usize);
     let results: Mutex<Vec<Option<Result<RunSummary, StudyError>>>> =
         Mutex::new(jobs.iter().map(|_| None).collect());
