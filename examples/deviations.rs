@@ -59,7 +59,8 @@ fn main() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let (mut zero, mut random, mut collided) = (vec![], vec![], 0);
         for _ in 0..1000 {
-            let scene = task::sample_scene(&p.task, &p.task.train, &mut rng);
+            let scene = task::sample_scene(&p.task, &p.task.train, &mut rng)
+                .expect("the shipped presets accept their goals");
             let ep = task::rollout(p, scene, |_| [0.0; 3]);
             collided += ep.collided as usize;
             zero.push(ep.l_ar);
@@ -83,7 +84,8 @@ fn main() {
     let (mut inside, mut in_band) = (0usize, 0usize);
     let n = 100_000;
     for _ in 0..n {
-        let s = task::sample_scene(&paper.task, &paper.task.test, &mut rng);
+        let s = task::sample_scene(&paper.task, &paper.task.test, &mut rng)
+            .expect("the paper preset samples");
         let d = (s.goal[0] - s.obstacle[0]).hypot(s.goal[1] - s.obstacle[1]);
         let below_top = s.goal[2] <= s.obstacle[2];
         inside += (below_top && d <= r_b) as usize;

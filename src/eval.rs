@@ -5,7 +5,7 @@ use crate::config::Preset;
 use crate::optimise::{self, OptimiseConfig};
 use crate::paths::{self, PathMetrics};
 use crate::policy::Policy;
-use crate::task::{self, Episode, Scene};
+use crate::task::{self, Episode, Scene, SceneError};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -59,9 +59,9 @@ pub fn evaluate_with_gap(
     episodes: usize,
     seed: u64,
     gap_scenes: usize,
-) -> EvalReport {
+) -> Result<EvalReport, SceneError> {
     add_gap(
-        evaluate(policy, preset, episodes, seed),
+        evaluate(policy, preset, episodes, seed)?,
         preset,
         seed,
         gap_scenes,
@@ -70,19 +70,24 @@ pub fn evaluate_with_gap(
 
 /// A report of `evaluate(.., seed)` with the optimality gap on its first
 /// `gap_scenes` test scenes and the fixed goal (unchanged if 0).
-pub fn add_gap(report: EvalReport, preset: &Preset, seed: u64, gap_scenes: usize) -> EvalReport {
+pub fn add_gap(
+    report: EvalReport,
+    preset: &Preset,
+    seed: u64,
+    gap_scenes: usize,
+) -> Result<EvalReport, SceneError> {
     if gap_scenes == 0 {
-        return report;
+        return Ok(report);
     }
-    let mut scenes = test_scenes(preset, gap_scenes.min(report.episodes), seed);
+    let mut scenes = test_scenes(preset, gap_scenes.min(report.episodes), seed)?;
     scenes.push(task::fixed_scene(&preset.task));
     let mut optimal = optimal_l_ar(preset, &scenes);
     let fixed = optimal.pop().expect("the fixed scene is in");
-    report.with_gap(optimal, fixed)
+    Ok(report.with_gap(optimal, fixed))
 }
 
 /// The test scenes of an evaluation: `episodes` of them, drawn from `seed`.
-pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Vec<Scene> {
+pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Result<Vec<Scene>, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(7);
     (0..episodes)
@@ -128,7 +133,12 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 /// Runs `episodes` test-domain episodes (scenes drawn from `seed`) and the fixed-goal case.
-pub fn evaluate(policy: &Policy, preset: &Preset, episodes: usize, seed: u64) -> EvalReport {
+pub fn evaluate(
+    policy: &Policy,
+    preset: &Preset,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport, SceneError> {
     evaluate_with_progress(policy, preset, episodes, seed, &mut |_| {})
 }
 
@@ -139,12 +149,12 @@ pub fn evaluate_with_progress(
     episodes: usize,
     seed: u64,
     progress: &mut dyn FnMut(usize),
-) -> EvalReport {
+) -> Result<EvalReport, SceneError> {
     let mut l_ar = Vec::with_capacity(episodes);
     let mut collided = Vec::with_capacity(episodes);
     let mut errors = Vec::with_capacity(episodes);
     let mut path_metrics = Vec::with_capacity(episodes);
-    for scene in test_scenes(preset, episodes, seed) {
+    for scene in test_scenes(preset, episodes, seed)? {
         let ep = task::rollout(preset, scene, policy.controller());
         l_ar.push(ep.l_ar);
         collided.push(ep.collided);
@@ -154,7 +164,7 @@ pub fn evaluate_with_progress(
     }
     let fixed = task::rollout(preset, task::fixed_scene(&preset.task), policy.controller());
     let (l_ar_mean, l_ar_std) = mean_std(&l_ar);
-    EvalReport {
+    Ok(EvalReport {
         episodes,
         l_ar_mean,
         l_ar_std,
@@ -167,7 +177,7 @@ pub fn evaluate_with_progress(
         collided,
         fixed,
         optimality_gap: None,
-    }
+    })
 }
 
 impl EvalReport {

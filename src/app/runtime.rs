@@ -312,10 +312,17 @@ impl Runtime {
                             },
                         );
                         // The optimiser's anchor on the first scenes, after the progress bar.
-                        let report = eval::add_gap(report, &preset, seed, eval::GAP_SCENES);
-                        send(Msg::EvalDone {
-                            job,
-                            report: Box::new(report),
+                        let report =
+                            report.and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES));
+                        send(match report {
+                            Ok(report) => Msg::EvalDone {
+                                job,
+                                report: Box::new(report),
+                            },
+                            Err(e) => Msg::EvalFailed {
+                                job,
+                                message: e.to_string(),
+                            },
                         });
                     });
                 }
@@ -425,8 +432,9 @@ fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), Stri
         RunSpec::Resume { dir, episodes } => {
             let (run_dir, snapshot, mut info) = RunDir::resume(dir).map_err(|e| e.to_string())?;
             if let Some(n) = episodes {
-                info.episodes = *n;
-                RunDir::write_info(dir, &info).map_err(|e| e.to_string())?;
+                run_dir
+                    .retarget(&mut info, *n, snapshot.episode)
+                    .map_err(|e| e.to_string())?;
             }
             (Trainer::resume(snapshot), run_dir, info.episodes)
         }
