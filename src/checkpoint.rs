@@ -131,11 +131,23 @@ pub fn save(state: &Snapshot, path: &Path) -> Result<(), CheckpointError> {
     })
 }
 
+/// Whether the file starts with the checkpoint magic (reads only that much).
+pub fn is_checkpoint(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; MAGIC.len()];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head == MAGIC
+}
+
 pub fn load(path: &Path) -> Result<Snapshot<'static>, CheckpointError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|cause| CheckpointError::Read {
-        path: shown.clone(),
-        cause,
+    let bytes = fsutil::read_capped(path, fsutil::MAX_CHECKPOINT_BYTES).map_err(|cause| {
+        CheckpointError::Read {
+            path: shown.clone(),
+            cause,
+        }
     })?;
     decode(&bytes, &shown)
 }

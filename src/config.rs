@@ -253,7 +253,7 @@ impl Preset {
     /// when no such file exists.
     pub fn load(path: &Path) -> Result<Preset, PresetError> {
         let shown = path.display().to_string();
-        match std::fs::read_to_string(path) {
+        match crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES) {
             Ok(text) => Preset::parse(&text, &shown),
             Err(cause) => match shipped(path) {
                 Some(text) => Preset::parse(text, &shown),

@@ -28,10 +28,13 @@ pub struct Table {
 
 pub fn read_table(path: &Path, columns: usize) -> Result<Table, CsvError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|cause| CsvError::Read {
-        path: shown.clone(),
-        cause,
-    })?;
+    let bytes =
+        crate::fsutil::read_capped(path, crate::fsutil::MAX_CSV_BYTES).map_err(|cause| {
+            CsvError::Read {
+                path: shown.clone(),
+                cause,
+            }
+        })?;
     let text = String::from_utf8(bytes).map_err(|e| CsvError::File {
         path: shown.clone(),
         message: format!(

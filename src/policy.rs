@@ -78,9 +78,11 @@ impl Policy {
 
     pub fn load(path: &Path) -> Result<Policy, PolicyError> {
         let shown = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|cause| PolicyError::Read {
-            path: shown.clone(),
-            cause,
+        let bytes = fsutil::read_capped(path, fsutil::MAX_POLICY_BYTES).map_err(|cause| {
+            PolicyError::Read {
+                path: shown.clone(),
+                cause,
+            }
         })?;
         Policy::from_json(&bytes, &shown)
     }

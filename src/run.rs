@@ -120,7 +120,8 @@ impl RunDir {
     /// Opens a run to resume: its checkpoint, and the log cut back to the checkpoint's episode.
     pub fn resume(path: &Path) -> Result<(RunDir, Snapshot<'static>, RunInfo), RunError> {
         let info_path = path.join("run.json");
-        let text = std::fs::read_to_string(&info_path).map_err(io(&info_path))?;
+        let text = fsutil::read_text_capped(&info_path, fsutil::MAX_RUN_INFO_BYTES)
+            .map_err(io(&info_path))?;
         let info: RunInfo = serde_json::from_str(&text).map_err(|e| RunError::Invalid {
             path: info_path.display().to_string(),
             message: e.to_string(),

@@ -94,7 +94,8 @@ pub struct RunFollower {
 impl RunFollower {
     pub fn open(dir: &Path) -> Result<RunFollower, FollowError> {
         let info_path = dir.join("run.json");
-        let text = std::fs::read_to_string(&info_path).map_err(io(&info_path))?;
+        let text = crate::fsutil::read_text_capped(&info_path, crate::fsutil::MAX_RUN_INFO_BYTES)
+            .map_err(io(&info_path))?;
         let info = serde_json::from_str(&text).map_err(|e| FollowError::Info {
             path: info_path.display().to_string(),
             message: e.to_string(),

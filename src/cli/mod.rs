@@ -54,10 +54,8 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
     if path.is_dir() {
         return Ok(Policy::load(&path.join("policy.json"))?);
     }
-    let head =
-        std::fs::read(path).with_context(|| format!("cannot read policy {}", path.display()))?;
-    if head.starts_with(checkpoint::MAGIC) {
-        let state = checkpoint::decode(&head, &path.display().to_string())?;
+    if checkpoint::is_checkpoint(path) {
+        let state = checkpoint::load(path)?;
         return Ok(Policy::new(
             state.kind,
             &state.preset,
@@ -65,7 +63,7 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
             state.nets.into_owned().actor,
         ));
     }
-    Ok(Policy::from_json(&head, &path.display().to_string())?)
+    Ok(Policy::load(path)?)
 }
 
 /// Demonstration transitions: a built demo buffer (binary or 25-column CSV), or

@@ -146,10 +146,12 @@ pub fn save_transitions(path: &Path, transitions: &[Transition]) -> Result<(), D
 
 pub fn load_transitions(path: &Path) -> Result<Vec<Transition>, DemoError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|error| DemoError::Read {
-        path: shown.clone(),
-        error,
-    })?;
+    let bytes = crate::fsutil::read_capped(path, crate::fsutil::MAX_DEMO_BUFFER_BYTES).map_err(
+        |error| DemoError::Read {
+            path: shown.clone(),
+            error,
+        },
+    )?;
     decode_transitions(&bytes, &shown)
 }
 

@@ -221,10 +221,13 @@ pub fn load_trials_with_table(trajectories: &Path, table: &Path) -> Result<Trial
 
 fn read_text(path: &Path) -> Result<String, DemoError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|error| DemoError::Read {
-        path: shown.clone(),
-        error,
-    })?;
+    let bytes =
+        crate::fsutil::read_capped(path, crate::fsutil::MAX_CSV_BYTES).map_err(|error| {
+            DemoError::Read {
+                path: shown.clone(),
+                error,
+            }
+        })?;
     String::from_utf8(bytes).map_err(|e| DemoError::NotText {
         path: shown,
         offset: e.utf8_error().valid_up_to(),
