@@ -6,6 +6,7 @@
 //! and an FNV-1a 64 checksum of everything before it.
 
 use crate::agent::replay::ReplayBuffer;
+use crate::checksum::fnv1a;
 use crate::fsutil;
 use crate::task::Transition;
 use crate::train::Snapshot;
@@ -25,12 +26,6 @@ pub enum CheckpointError {
     Foreign { path: String, message: String },
     #[error("checkpoint {path} is corrupt: {message}")]
     Corrupt { path: String, message: String },
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
 }
 
 pub fn encode(state: &Snapshot) -> Vec<u8> {

@@ -2,7 +2,7 @@
 //! reading a file with a cap on its size.
 
 use std::io::{Read, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Caps on what a loader reads: far above any real file of its kind, far below the
 /// machine's memory, so `/dev/zero` or a runaway file is an error, not a hang.
@@ -72,33 +72,100 @@ fn show_bytes(n: u64) -> String {
 
 /// Replaces `path` with `bytes` atomically: readers see the old or the new file, never a part.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
+    write_atomic_all(&[(path, bytes)]).map_err(|(_, e)| e)
+}
+
+/// Replaces several files together: each is written to a temporary and synced
+/// first, then they are renamed in order; when a rename fails, the files already
+/// renamed get their old contents back. Only a crash between two renames leaves
+/// the first files new and the rest old, so put first the file that lets a reader
+/// tell (`demo::write_trials` puts the trajectories, which carry the table's
+/// checksum). The error names the file that failed.
+pub fn write_atomic_all<'a>(files: &[(&'a Path, &[u8])]) -> Result<(), (&'a Path, std::io::Error)> {
+    let mut temporaries: Vec<PathBuf> = Vec::with_capacity(files.len());
+    let remove_all = |paths: &[PathBuf]| {
+        for p in paths {
+            let _ = std::fs::remove_file(p);
+        }
+    };
+    for &(path, bytes) in files {
+        let written = sibling(path, "tmp").and_then(|tmp| {
+            temporaries.push(tmp.clone());
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(bytes)?;
+            f.sync_all()
+        });
+        if let Err(e) = written {
+            remove_all(&temporaries);
+            return Err((path, e));
+        }
+    }
+    // What each file was before its rename, to put it back if a later one fails.
+    enum Before {
+        Absent,
+        Kept(PathBuf),
+        Lost,
+    }
+    let mut before: Vec<Before> = Vec::with_capacity(files.len());
+    for (i, (&(path, _), tmp)) in files.iter().zip(&temporaries).enumerate() {
+        let last = i + 1 == files.len();
+        let state = if !path.is_file() {
+            Before::Absent
+        } else if last {
+            Before::Lost
+        } else {
+            match sibling(path, "old.tmp") {
+                Ok(old) if std::fs::hard_link(path, &old).is_ok() => Before::Kept(old),
+                _ => Before::Lost,
+            }
+        };
+        if let Err(e) = std::fs::rename(tmp, path) {
+            if let Before::Kept(old) = &state {
+                let _ = std::fs::remove_file(old);
+            }
+            for (&(done, _), was) in files.iter().zip(&before) {
+                let _ = match was {
+                    Before::Absent => std::fs::remove_file(done),
+                    Before::Kept(old) => std::fs::rename(old, done),
+                    Before::Lost => Ok(()),
+                };
+            }
+            remove_all(&temporaries[i..]);
+            return Err((path, e));
+        }
+        before.push(state);
+    }
+    for was in &before {
+        if let Before::Kept(old) = was {
+            let _ = std::fs::remove_file(old);
+        }
+    }
+    // Persist the renames themselves.
+    for &(path, _) in files {
+        if let Ok(d) = std::fs::File::open(directory(path)) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+fn directory(path: &Path) -> &Path {
+    match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
-    };
+    }
+}
+
+/// `DIR/.NAME.PID.SUFFIX`, a hidden file beside `path` that this process owns.
+fn sibling(path: &Path, suffix: &str) -> std::io::Result<PathBuf> {
     let name = path
         .file_name()
         .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "no file name"))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
+    Ok(directory(path).join(format!(
+        ".{}.{}.{suffix}",
         name.to_string_lossy(),
         std::process::id()
-    ));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        // Persist the rename itself.
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    )))
 }
 
 #[cfg(test)]
@@ -114,6 +181,31 @@ mod tests {
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         assert!(write_atomic(&dir.path().join("missing/a.bin"), b"x").is_err());
+    }
+
+    #[test]
+    fn a_failed_rename_puts_the_files_already_replaced_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        write_atomic_all(&[(&a, b"a1"), (&b, b"b1")]).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"a1");
+        assert_eq!(std::fs::read(&b).unwrap(), b"b1");
+        // The second target becomes a directory: the first keeps its old contents.
+        std::fs::remove_file(&b).unwrap();
+        std::fs::create_dir_all(b.join("inside")).unwrap();
+        let (failed, _) = write_atomic_all(&[(&a, b"a2"), (&b, b"b2")]).unwrap_err();
+        assert_eq!(failed, b.as_path());
+        assert_eq!(std::fs::read(&a).unwrap(), b"a1");
+        // A first file that did not exist before is removed again.
+        let c = dir.path().join("c");
+        assert!(write_atomic_all(&[(&c, b"c"), (&b, b"b2")]).is_err());
+        assert!(!c.exists());
+        let mut names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a", "b"], "temporaries left behind");
     }
 
     #[test]

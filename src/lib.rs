@@ -5,6 +5,7 @@
 pub mod agent;
 pub mod app;
 pub mod checkpoint;
+pub mod checksum;
 pub mod config;
 pub mod csv;
 pub mod demo;

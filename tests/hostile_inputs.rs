@@ -50,3 +50,76 @@ fn endless_files_are_refused_at_a_size_cap_naming_the_file() {
         &[zero, "cap"],
     );
 }
+
+fn synth(out: &Path, seed: &str) -> std::process::Output {
+    ibcdmp()
+        .args([
+            "demos",
+            "synth",
+            "--trials",
+            "5",
+            "--seed",
+            seed,
+            "--out",
+            s(out),
+        ])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn synth_writes_the_pair_whole_or_not_at_all_and_stats_refuses_a_mismatched_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    // A directory where the trajectories go: the old table beside it stays as it was.
+    let traj = dir.path().join("a.csv");
+    std::fs::create_dir(&traj).unwrap();
+    std::fs::create_dir(traj.join("inside")).unwrap();
+    let table = dir.path().join("a.trials.csv");
+    std::fs::write(&table, "old table\n").unwrap();
+    let o = synth(&traj, "1");
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&table).unwrap(), "old table\n");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 2, "temporaries left behind: {left:?}");
+
+    // Two sets; one's table beside the other's trajectories is refused.
+    let a = dir.path().join("one.csv");
+    let b = dir.path().join("two.csv");
+    assert!(synth(&a, "1").status.success());
+    assert!(synth(&b, "2").status.success());
+    let (a_table, b_table) = (
+        dir.path().join("one.trials.csv"),
+        dir.path().join("two.trials.csv"),
+    );
+    assert!(ibcdmp()
+        .args(["demos", "stats", s(&a)])
+        .output()
+        .unwrap()
+        .status
+        .success());
+    std::fs::copy(&b_table, &a_table).unwrap();
+    fails_with(
+        &["demos", "stats", s(&a)],
+        &["one.csv", "one.trials.csv", "not a pair"],
+    );
+    fails_with(
+        &["demos", "build", s(&a), "--table", s(&b_table)],
+        &["one.csv", "two.trials.csv", "not a pair"],
+    );
+
+    // The shipped pair carries its link and loads from its files.
+    let out = ibcdmp()
+        .args(["demos", "stats", "data/demos/synthetic-544.csv", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let head = std::fs::read_to_string("data/demos/synthetic-544.csv").unwrap();
+    assert!(
+        head.lines().any(|l| l.starts_with("# table-fnv1a:")),
+        "no link line"
+    );
+}

@@ -6,7 +6,7 @@
 //! section IV-A. A file that cannot be read as this format is an error; a trial
 //! whose data are unusable is skipped with its reason in `TrialSet::skipped`.
 
-use super::{clip_field, write_atomic, DemoError};
+use super::{clip_field, DemoError};
 use crate::task::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -23,6 +23,9 @@ pub const TABLE_HEADER: [&str; 7] = [
     "obstacle_y",
     "obstacle_z",
 ];
+/// The comment line of `NAME.csv` that links it to its table: the FNV-1a 64 of
+/// the table's rows (see [`table_checksum`]), checked on loading.
+pub const TABLE_LINK: &str = "table-fnv1a:";
 /// A trial needs at least this many samples (0.1 s at 100 Hz).
 pub const MIN_SAMPLES: usize = 10;
 /// The hand must travel at least this far (m) for a speed to be normalised.
@@ -295,6 +298,7 @@ pub fn parse_trials(
         g.t.push(v[0]);
         g.x.push([v[1], v[2], v[3]]);
     }
+    check_link(&mut comments, traj_name, table, table_name)?;
     if order.is_empty() {
         return Err(DemoError::File {
             path: traj_name.to_string(),
@@ -377,6 +381,61 @@ pub fn parse_trials(
         });
     }
     Ok(set)
+}
+
+/// The checksum that links a table to its trajectories: FNV-1a 64 over the
+/// table's rows (blank lines, `#` comments and surrounding spaces left out, each
+/// row ended by `\n`), so line endings and comments do not break the link.
+pub fn table_checksum(table: &str) -> u64 {
+    let mut rows = String::with_capacity(table.len());
+    for line in table.lines() {
+        let line = line.trim();
+        if !line.is_empty() && !line.starts_with('#') {
+            rows.push_str(line);
+            rows.push('\n');
+        }
+    }
+    crate::checksum::fnv1a(rows.as_bytes())
+}
+
+/// Takes the link line out of the comments and, when there is one, checks that the
+/// table is the one the trajectories were written with.
+fn check_link(
+    comments: &mut Vec<String>,
+    traj_name: &str,
+    table: &str,
+    table_name: &str,
+) -> Result<(), DemoError> {
+    let mut links = Vec::new();
+    comments.retain(|c| match c.strip_prefix(TABLE_LINK) {
+        Some(value) => {
+            links.push(value.trim().to_string());
+            false
+        }
+        None => true,
+    });
+    for link in links {
+        let expected = u64::from_str_radix(&link, 16)
+            .ok()
+            .filter(|_| link.len() == 16)
+            .ok_or_else(|| DemoError::File {
+                path: traj_name.to_string(),
+                message: format!(
+                    "the comment \"# {TABLE_LINK} {}\" is not 16 hex digits",
+                    clip_field(&link)
+                ),
+            })?;
+        let found = table_checksum(table);
+        if found != expected {
+            return Err(DemoError::NotAPair {
+                trajectories: traj_name.to_string(),
+                table: table_name.to_string(),
+                expected,
+                found,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The data rows of a CSV with a required header: `(line, fields)`. Blank lines
@@ -476,13 +535,9 @@ pub fn format_trials(set: &TrialSet) -> (String, String) {
     if set.synthetic && !has_marker {
         let _ = writeln!(traj, "# synthetic: not human recordings");
     }
-    let _ = writeln!(traj, "{}", TRAJECTORY_HEADER.join(","));
     let mut table = String::new();
     let _ = writeln!(table, "{}", TABLE_HEADER.join(","));
     for trial in &set.trials {
-        for (t, x) in trial.t.iter().zip(&trial.x) {
-            let _ = writeln!(traj, "{},{t},{},{},{}", trial.id, x[0], x[1], x[2]);
-        }
         let (g, b) = (trial.goal, trial.obstacle);
         let _ = writeln!(
             table,
@@ -490,15 +545,30 @@ pub fn format_trials(set: &TrialSet) -> (String, String) {
             trial.id, g[0], g[1], g[2], b[0], b[1], b[2]
         );
     }
+    let _ = writeln!(traj, "# {TABLE_LINK} {:016x}", table_checksum(&table));
+    let _ = writeln!(traj, "{}", TRAJECTORY_HEADER.join(","));
+    for trial in &set.trials {
+        for (t, x) in trial.t.iter().zip(&trial.x) {
+            let _ = writeln!(traj, "{},{t},{},{},{}", trial.id, x[0], x[1], x[2]);
+        }
+    }
     (traj, table)
 }
 
-/// Writes `NAME.csv` and `NAME.trials.csv`, each atomically; returns the table's path.
+/// Writes `NAME.csv` and `NAME.trials.csv` as a pair: both or neither replaced
+/// (the trajectories first; they carry the table's checksum, so a crash between
+/// the two renames leaves a pair the loader refuses). Returns the table's path.
 pub fn write_trials(trajectories: &Path, set: &TrialSet) -> Result<PathBuf, DemoError> {
     let (traj, table) = format_trials(set);
     let table_path = trial_table_path(trajectories);
-    write_atomic(&table_path, table.as_bytes())?;
-    write_atomic(trajectories, traj.as_bytes())?;
+    crate::fsutil::write_atomic_all(&[
+        (trajectories, traj.as_bytes()),
+        (&table_path, table.as_bytes()),
+    ])
+    .map_err(|(path, error)| DemoError::Write {
+        path: path.display().to_string(),
+        error,
+    })?;
     Ok(table_path)
 }
 
@@ -635,6 +705,33 @@ mod tests {
         let e = parse(&framed, TABLE).unwrap_err().to_string();
         assert!(e.len() < 300, "{e}");
         assert!(parse(&format!("trial,t,x,y,z\n{}", samples(1, 20)), &junk).is_err());
+    }
+
+    #[test]
+    fn the_link_line_ties_the_trajectories_to_their_table() {
+        let text = format!("trial,t,x,y,z\n{}", samples(1, 20));
+        let set = parse(&text, TABLE).unwrap();
+        let (traj, table) = format_trials(&set);
+        assert!(traj.contains(&format!("# {TABLE_LINK} ")), "{traj}");
+        // The link is not a comment of the set, and survives a round trip.
+        let again = parse(&traj, &table).unwrap();
+        assert_eq!(again.comments, set.comments);
+        assert_eq!(format_trials(&again), (traj.clone(), table.clone()));
+        // Line endings and comments of the table do not break it.
+        let crlf = format!("# edited\r\n{}", table.replace('\n', "\r\n"));
+        assert!(parse(&traj, &crlf).is_ok());
+        // Another table does.
+        let other = table.replace("0.15,0.15", "0.15,0.16");
+        let e = parse(&traj, &other).unwrap_err().to_string();
+        assert!(
+            e.starts_with("h.csv and h.trials.csv are not a pair: ") && e.contains("delete"),
+            "{e}"
+        );
+        let bad = traj.replace(TABLE_LINK, &format!("{TABLE_LINK} zz"));
+        let e = parse(&bad, &table).unwrap_err().to_string();
+        assert!(e.contains("not 16 hex digits"), "{e}");
+        // A file without a link (hand-made, or from elsewhere) loads as before.
+        assert!(parse(&text, &other).is_ok());
     }
 
     #[test]

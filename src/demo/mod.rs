@@ -74,6 +74,18 @@ pub enum DemoError {
     },
     #[error("{path}: {message}")]
     File { path: String, message: String },
+    #[error(
+        "{trajectories} and {table} are not a pair: {trajectories} was written with a table \
+         of checksum {expected:016x}, this one has {found:016x} (one file was replaced \
+         without the other; write both again, or delete the \"# table-fnv1a:\" line to \
+         accept this table)"
+    )]
+    NotAPair {
+        trajectories: String,
+        table: String,
+        expected: u64,
+        found: u64,
+    },
     #[error("{source_name}: no valid trials ({skipped} skipped{first})")]
     NoTrials {
         source_name: String,
