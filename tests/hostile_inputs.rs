@@ -123,3 +123,67 @@ fn synth_writes_the_pair_whole_or_not_at_all_and_stats_refuses_a_mismatched_pair
         "no link line"
     );
 }
+
+#[test]
+fn an_output_that_is_an_input_or_another_kind_of_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = dir.path().join("t.csv");
+    assert!(synth(&t, "1").status.success());
+    let recordings = std::fs::read(&t).unwrap();
+    let table = dir.path().join("t.trials.csv");
+    let dotted = dir.path().join(".").join("t.csv");
+    for out in [&t, &dotted, &table] {
+        fails_with(
+            &["demos", "build", s(&t), "--out", s(out)],
+            &[s(out), "is an input"],
+        );
+        // Not even --force writes over an input.
+        fails_with(
+            &["demos", "build", s(&t), "--out", s(out), "--force"],
+            &["is an input"],
+        );
+    }
+    assert_eq!(std::fs::read(&t).unwrap(), recordings);
+
+    // Another set's trajectories are not a demo buffer: refused without --force.
+    let other = dir.path().join("other.csv");
+    assert!(synth(&other, "2").status.success());
+    fails_with(
+        &["demos", "build", s(&t), "--out", s(&other)],
+        &["other.csv", "hand trajectories", "--force"],
+    );
+    let build = |out: &Path, force: bool| {
+        let mut c = ibcdmp();
+        c.args(["demos", "build", s(&t), "--out", s(out)]);
+        if force {
+            c.arg("--force");
+        }
+        c.output().unwrap().status.success()
+    };
+    assert!(build(&other, true));
+    // A demo buffer is replaced by a demo buffer without asking.
+    let buf = dir.path().join("demo.buf");
+    assert!(build(&buf, false));
+    assert!(build(&buf, false));
+    assert!(
+        build(&other, false),
+        "other.csv now holds a 25-column demo buffer"
+    );
+
+    // import and synth check the same way.
+    fails_with(
+        &["demos", "import", s(&other), "--out", s(&other)],
+        &["is an input"],
+    );
+    fails_with(
+        &["demos", "synth", "--trials", "3", "--out", s(&buf)],
+        &["demo.buf", "demo buffer", "--force"],
+    );
+    let notes = dir.path().join("notes.txt");
+    std::fs::write(&notes, "my notes\n").unwrap();
+    fails_with(
+        &["demos", "import", s(&other), "--out", s(&notes)],
+        &["notes.txt", "--force"],
+    );
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "my notes\n");
+}

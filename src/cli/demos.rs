@@ -4,7 +4,7 @@
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use ibc_dmp::config::{Formulation, Preset};
-use ibc_dmp::demo::{self, BuildOptions, DemoGoal, TableOne, TrialSet};
+use ibc_dmp::demo::{self, BuildOptions, DemoGoal, FileKind, TableOne, TrialSet};
 use serde_json::json;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -36,6 +36,9 @@ pub enum DemosCommand {
         /// Trajectory file to write; the per-trial table goes to NAME.trials.csv beside it.
         #[arg(long)]
         out: PathBuf,
+        /// Overwrite files at --out that hold something other than a trajectory pair.
+        #[arg(long)]
+        force: bool,
         #[command(flatten)]
         preset: PresetArg,
     },
@@ -64,6 +67,9 @@ pub enum DemosCommand {
         /// The DMP's goal x_g: the trial's goal marker or the hand's last sample.
         #[arg(long, value_enum, default_value_t = GoalArg::Marker)]
         goal: GoalArg,
+        /// Overwrite a file at --out that holds something other than a demo buffer.
+        #[arg(long)]
+        force: bool,
         #[arg(long)]
         json: bool,
         #[command(flatten)]
@@ -75,6 +81,9 @@ pub enum DemosCommand {
         /// Write the transitions here (binary, or CSV for a `.csv` name).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Overwrite a file at --out that holds something other than a demo buffer.
+        #[arg(long)]
+        force: bool,
         #[arg(long)]
         json: bool,
         #[command(flatten)]
@@ -107,8 +116,14 @@ pub fn run(cmd: DemosCommand) -> Result<()> {
             trials,
             seed,
             out,
+            force,
             preset,
-        } => synth(trials, seed, &out, &load_preset(&preset)?),
+        } => {
+            demo::check_output(&out, FileKind::Trajectories, &[], force)?;
+            let table = demo::trial_table_path(&out);
+            demo::check_output(&table, FileKind::TrialTable, &[], force)?;
+            synth(trials, seed, &out, &load_preset(&preset)?)
+        }
         DemosCommand::Stats {
             source,
             json,
@@ -120,9 +135,15 @@ pub fn run(cmd: DemosCommand) -> Result<()> {
             format,
             formulation,
             goal,
+            force,
             json,
             preset,
         } => {
+            if let Some(out) = &out {
+                let inputs = source_files(&source);
+                let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+                demo::check_output(out, FileKind::DemoBuffer, &inputs, force)?;
+            }
             let mut preset = load_preset(&preset)?;
             if let Some(f) = formulation {
                 preset.dmp.formulation = match f {
@@ -146,14 +167,32 @@ pub fn run(cmd: DemosCommand) -> Result<()> {
         DemosCommand::Import {
             file,
             out,
+            force,
             json,
             preset,
-        } => import(&file, out.as_deref(), &load_preset(&preset)?, json),
+        } => {
+            if let Some(out) = &out {
+                demo::check_output(out, FileKind::DemoBuffer, &[&file], force)?;
+            }
+            import(&file, out.as_deref(), &load_preset(&preset)?, json)
+        }
     }
 }
 
 fn load_preset(arg: &PresetArg) -> Result<Preset> {
     Ok(Preset::load(&arg.preset)?)
+}
+
+/// The files a source reads: the trajectories and their table.
+fn source_files(source: &SourceArgs) -> Vec<PathBuf> {
+    let Some(file) = &source.file else {
+        return Vec::new();
+    };
+    let table = source
+        .table
+        .clone()
+        .unwrap_or_else(|| demo::trial_table_path(file));
+    vec![file.clone(), table]
 }
 
 fn load_source(source: &SourceArgs) -> Result<TrialSet> {

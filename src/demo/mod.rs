@@ -8,12 +8,14 @@
 //! - [`normalise`]: section IV-B, uniform average speed by time scaling, and Table I;
 //! - [`translate`]: section IV-C, PID action regeneration through the training DMP;
 //! - [`buffer`]: the demo buffer on disk, binary and the authors' 25-column CSV;
+//! - [`output`]: where a command may write (never over an input);
 //! - [`bench`]: timing of the whole chain (also `benches/demos.rs`).
 
 pub mod bench;
 pub mod buffer;
 pub mod format;
 pub mod normalise;
+pub mod output;
 pub mod synth;
 pub mod translate;
 
@@ -29,6 +31,7 @@ pub use format::{
 pub use normalise::{
     normalise, path_stats, table_one, KinematicSummary, Normalised, PathStats, Summary, TableOne,
 };
+pub use output::{check_output, file_kind, FileKind};
 pub use synth::{synthesise, SynthConfig};
 pub use translate::{
     build, build_with, hand_reference, BuildOptions, BuildReport, DemoBuild, DemoGoal,
@@ -86,6 +89,8 @@ pub enum DemoError {
         expected: u64,
         found: u64,
     },
+    #[error("refusing to write {path}: {message}")]
+    Output { path: String, message: String },
     #[error("{source_name}: no valid trials ({skipped} skipped{first})")]
     NoTrials {
         source_name: String,
