@@ -11,6 +11,7 @@ pub mod csv;
 pub mod demo;
 pub mod dmp;
 pub mod eval;
+pub mod excerpt;
 pub mod fsutil;
 pub mod hub;
 pub mod nn;

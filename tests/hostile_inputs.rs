@@ -187,3 +187,113 @@ fn an_output_that_is_an_input_or_another_kind_of_file_is_refused() {
     );
     assert_eq!(std::fs::read_to_string(&notes).unwrap(), "my notes\n");
 }
+
+fn file_with(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn stdout_json(args: &[&str]) -> serde_json::Value {
+    let out = ibcdmp().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn only_the_documented_header_is_a_header_and_a_bom_is_stripped() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = "1,2,3\n".repeat(250);
+    // A typo in the first row is an error, not a header that shifts every action.
+    let typo = file_with(dir.path(), "typo.csv", &format!("1,2,3x\n{rows}"));
+    fails_with(
+        &["rollout", "--actions", s(&typo)],
+        &["typo.csv", "line 1", "\"1,2,3x\"", "fx,fy,fz"],
+    );
+    let other = file_with(
+        dir.path(),
+        "other.csv",
+        &format!("force_x,force_y,force_z\n{rows}"),
+    );
+    fails_with(
+        &["rollout", "--actions", s(&other)],
+        &["other.csv", "line 1"],
+    );
+    // The documented header, in any case, after a UTF-8 BOM.
+    for (name, text) in [
+        ("bom-header.csv", format!("\u{feff}FX,fy,fz\n4,0,0\n{rows}")),
+        ("bom-row.csv", format!("\u{feff}4,0,0\n{rows}")),
+    ] {
+        let f = file_with(dir.path(), name, &text);
+        let v = stdout_json(&["rollout", "--actions", s(&f), "--json"]);
+        assert_eq!(
+            v["actions"][0],
+            serde_json::json!([4.0, 0.0, 0.0]),
+            "{name}"
+        );
+    }
+
+    // The 25-column import: 1000 rows in, 1000 transitions out, or an error.
+    let row = format!("{}0\n", "0.5,".repeat(24));
+    let typo = file_with(dir.path(), "t25.csv", &format!("0.5x,{}", row.repeat(1000)));
+    fails_with(
+        &["demos", "import", s(&typo)],
+        &["t25.csv", "line 1", "0.5x"],
+    );
+    let bom = file_with(
+        dir.path(),
+        "b25.csv",
+        &format!("\u{feff}{}", row.repeat(1000)),
+    );
+    assert_eq!(
+        stdout_json(&["demos", "import", s(&bom), "--json"])["transitions"],
+        1000
+    );
+
+    // The trajectory CSV and its table, each after a BOM.
+    let t = dir.path().join("h.csv");
+    assert!(synth(&t, "3").status.success());
+    for f in [t.clone(), dir.path().join("h.trials.csv")] {
+        let text = std::fs::read_to_string(&f).unwrap();
+        std::fs::write(&f, format!("\u{feff}{text}")).unwrap();
+    }
+    assert_eq!(
+        stdout_json(&["demos", "stats", s(&t), "--json"])["trials"],
+        5
+    );
+}
+
+#[test]
+fn control_characters_from_the_input_are_escaped_in_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = dir.path().join("h.csv");
+    assert!(synth(&t, "4").status.success());
+    let text = std::fs::read_to_string(&t).unwrap();
+    let clear = "\u{1b}[2J\u{1b}[31m\r";
+    let cases = [
+        ("x", text.replacen(",0.", &format!(",{clear}0."), 1)),
+        (
+            "header",
+            text.replacen("trial,t", &format!("trial{clear},t"), 1),
+        ),
+        ("trial", text.replacen("\n1,", &format!("\n{clear}1,"), 1)),
+    ];
+    for (what, bad) in cases {
+        std::fs::write(&t, bad).unwrap();
+        let err = fails_with(&["demos", "stats", s(&t)], &["h.csv", "\\u{1b}[2J"]);
+        assert!(
+            !err.contains('\u{1b}') && !err.contains('\r'),
+            "{what}: {err:?}"
+        );
+    }
+    let actions = file_with(dir.path(), "a.csv", &format!("1,2,3\n1,{clear},3\n"));
+    let err = fails_with(
+        &["rollout", "--actions", s(&actions)],
+        &["line 2", "\\u{1b}"],
+    );
+    assert!(!err.contains('\u{1b}'), "{err:?}");
+}

@@ -116,7 +116,7 @@ pub fn print_summary(preset: &Preset, ep: &Episode) {
 
 /// Reads at least `steps` force rows fx,fy,fz.
 fn read_actions(path: &Path, steps: usize) -> Result<Vec<[f64; 3]>> {
-    let table = ibc_dmp::csv::read_table(path, 3)?;
+    let table = ibc_dmp::csv::read_table(path, &ibc_dmp::csv::ACTION_HEADER)?;
     if table.rows.len() < steps {
         bail!(
             "{}: {} action rows, expected at least {steps} (one per step)",

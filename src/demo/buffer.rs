@@ -6,7 +6,7 @@
 //! (FNV-1a over the records' 64-bit little-endian words)
 //! then `count` records of 25 f32 in the CSV's column order (done as 0.0 or 1.0).
 
-use super::{clip_field, write_atomic, DemoError};
+use super::{write_atomic, DemoError};
 use crate::task::{Transition, ACT_DIM, OBS_DIM};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -59,15 +59,16 @@ pub fn from_row(r: &[f32; COLUMNS]) -> Result<Transition, String> {
     Transition::from_columns(r).ok_or_else(|| "not a transition".to_string())
 }
 
-/// `obs_0..obs_9, act_0..act_2, rew, obs2_0..obs2_9, done`.
-pub fn column_name(c: usize) -> String {
-    match c {
-        c if c < OBS_DIM => format!("obs_{c}"),
-        c if c < OBS_DIM + ACT_DIM => format!("act_{}", c - OBS_DIM),
-        c if c == OBS_DIM + ACT_DIM => "rew".to_string(),
-        c if c < COLUMNS - 1 => format!("obs2_{}", c - OBS_DIM - ACT_DIM - 1),
-        _ => "done".to_string(),
-    }
+/// The header of the 25-column CSV (`obs_0..obs_9, act_0..act_2, rew,
+/// obs2_0..obs2_9, done`), the only first line taken as one.
+pub const COLUMN_NAMES: [&str; COLUMNS] = [
+    "obs_0", "obs_1", "obs_2", "obs_3", "obs_4", "obs_5", "obs_6", "obs_7", "obs_8", "obs_9",
+    "act_0", "act_1", "act_2", "rew", "obs2_0", "obs2_1", "obs2_2", "obs2_3", "obs2_4", "obs2_5",
+    "obs2_6", "obs2_7", "obs2_8", "obs2_9", "done",
+];
+
+pub fn column_name(c: usize) -> &'static str {
+    COLUMN_NAMES[c]
 }
 
 pub fn encode_transitions(transitions: &[Transition]) -> Vec<u8> {
@@ -158,8 +159,7 @@ pub fn load_transitions(path: &Path) -> Result<Vec<Transition>, DemoError> {
 /// The 25-column CSV text with a header; floats in their shortest exact form.
 pub fn transitions_csv(transitions: &[Transition]) -> String {
     let mut out = String::with_capacity(64 + transitions.len() * 220);
-    let header: Vec<String> = (0..COLUMNS).map(column_name).collect();
-    out.push_str(&header.join(","));
+    out.push_str(&COLUMN_NAMES.join(","));
     out.push('\n');
     for t in transitions {
         let r = row(t);
@@ -185,12 +185,12 @@ pub fn write_transitions_csv(path: &Path, transitions: &[Transition]) -> Result<
 /// Reads the authors' 25-column format: every value finite and within f32 range,
 /// done 0 or 1; a header line is optional.
 pub fn read_transitions_csv(path: &Path) -> Result<Vec<Transition>, DemoError> {
-    let table = crate::csv::read_table(path, COLUMNS)?;
+    let table = crate::csv::read_table(path, &COLUMN_NAMES)?;
     rows_to_transitions(&table, &path.display().to_string())
 }
 
 pub fn parse_transitions_csv(text: &str, name: &str) -> Result<Vec<Transition>, DemoError> {
-    let table = crate::csv::parse_table(text, COLUMNS, name)?;
+    let table = crate::csv::parse_table(text, &COLUMN_NAMES, name)?;
     rows_to_transitions(&table, name)
 }
 
@@ -214,10 +214,9 @@ fn rows_to_transitions(
                     path: name.to_string(),
                     line,
                     message: format!(
-                        "column {} ({}) is {}, beyond the f32 range",
+                        "column {} ({}) is {v:e}, beyond the f32 range",
                         c + 1,
                         column_name(c),
-                        clip_field(&v.to_string())
                     ),
                 });
             }

@@ -6,7 +6,8 @@
 //! section IV-A. A file that cannot be read as this format is an error; a trial
 //! whose data are unusable is skipped with its reason in `TrialSet::skipped`.
 
-use super::{clip_field, DemoError};
+use super::DemoError;
+use crate::excerpt::quoted;
 use crate::task::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -249,12 +250,15 @@ struct Gathering {
 }
 
 /// Parses the two files of the format (see the module docs).
-pub fn parse_trials(
-    trajectories: &str,
+pub fn parse_trials<'a>(
+    trajectories: &'a str,
     traj_name: &str,
-    table: &str,
+    table: &'a str,
     table_name: &str,
 ) -> Result<TrialSet, DemoError> {
+    // A UTF-8 BOM (as some spreadsheets write) is not part of the header.
+    let bom = |text: &'a str| text.strip_prefix('\u{feff}').unwrap_or(text);
+    let (trajectories, table) = (bom(trajectories), bom(table));
     let mut comments = Vec::new();
     let mut order: Vec<Gathering> = Vec::new();
     let mut index: HashMap<u32, usize> = HashMap::new();
@@ -421,8 +425,8 @@ fn check_link(
             .ok_or_else(|| DemoError::File {
                 path: traj_name.to_string(),
                 message: format!(
-                    "the comment \"# {TABLE_LINK} {}\" is not 16 hex digits",
-                    clip_field(&link)
+                    "the comment \"# {TABLE_LINK}\" holds {}, expected 16 hex digits",
+                    quoted(&link)
                 ),
             })?;
         let found = table_checksum(table);
@@ -476,7 +480,7 @@ fn rows<'a>(
             if !matches {
                 return Err(line_err(
                     line,
-                    format!("header is \"{}\", expected \"{expected}\"", clip_field(raw)),
+                    format!("header is {}, expected \"{expected}\"", quoted(raw)),
                 ));
             }
             seen_header = true;
@@ -508,8 +512,8 @@ fn trial_id(field: &str, name: &str, line: usize) -> Result<u32, DemoError> {
         path: name.to_string(),
         line,
         message: format!(
-            "trial is \"{}\", expected a non-negative integer",
-            clip_field(field)
+            "trial is {}, expected a non-negative integer",
+            quoted(field)
         ),
     })
 }
@@ -519,7 +523,7 @@ fn number(field: &str, column: &str, name: &str, line: usize) -> Result<f64, Dem
     field.parse::<f64>().map_err(|_| DemoError::Line {
         path: name.to_string(),
         line,
-        message: format!("{column} is \"{}\", expected a number", clip_field(field)),
+        message: format!("{column} is {}, expected a number", quoted(field)),
     })
 }
 
@@ -607,6 +611,9 @@ mod tests {
         let (a, b) = format_trials(&set);
         let again = parse(&a, &b).unwrap();
         assert_eq!(again, set);
+        // A UTF-8 BOM before either file's first line is not part of it.
+        let bom = parse(&format!("\u{feff}{a}"), &format!("\u{feff}{b}")).unwrap();
+        assert_eq!(bom, set);
     }
 
     #[test]
@@ -729,7 +736,7 @@ mod tests {
         );
         let bad = traj.replace(TABLE_LINK, &format!("{TABLE_LINK} zz"));
         let e = parse(&bad, &table).unwrap_err().to_string();
-        assert!(e.contains("not 16 hex digits"), "{e}");
+        assert!(e.contains("expected 16 hex digits"), "{e}");
         // A file without a link (hand-made, or from elsewhere) loads as before.
         assert!(parse(&text, &other).is_ok());
     }

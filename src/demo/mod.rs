@@ -108,12 +108,3 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DemoError> {
         error,
     })
 }
-
-/// At most 40 characters of a bad field, so junk does not flood the terminal.
-pub(crate) fn clip_field(s: &str) -> String {
-    let mut out: String = s.chars().take(40).collect();
-    if s.chars().count() > 40 {
-        out.push('…');
-    }
-    out
-}

@@ -1,7 +1,7 @@
 //! Where a command may write: never over one of its inputs, and over an existing
 //! file of another kind only when asked (`--force`).
 
-use super::buffer::{self, COLUMNS, MAGIC};
+use super::buffer::{COLUMNS, COLUMN_NAMES, MAGIC};
 use super::format::{TABLE_HEADER, TRAJECTORY_HEADER};
 use super::DemoError;
 use std::io::Read;
@@ -71,13 +71,11 @@ fn kind_of(head: &[u8]) -> FileKind {
                 .zip(header)
                 .all(|(f, h)| f.eq_ignore_ascii_case(h))
     };
-    let columns: Vec<String> = (0..COLUMNS).map(buffer::column_name).collect();
-    let columns: Vec<&str> = columns.iter().map(String::as_str).collect();
     if named(&TRAJECTORY_HEADER) {
         FileKind::Trajectories
     } else if named(&TABLE_HEADER) {
         FileKind::TrialTable
-    } else if named(&columns)
+    } else if named(&COLUMN_NAMES)
         || (fields.len() == COLUMNS && fields.iter().all(|f| f.parse::<f64>().is_ok()))
     {
         FileKind::DemoBuffer
@@ -133,6 +131,7 @@ pub fn check_output(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::demo::buffer;
 
     #[test]
     fn kinds_are_told_from_the_first_line() {
