@@ -14,6 +14,7 @@ pub mod eval;
 pub mod excerpt;
 pub mod fsutil;
 pub mod hub;
+pub mod json;
 pub mod nn;
 pub mod policy;
 pub mod run;

@@ -4,6 +4,7 @@
 use crate::agent::AgentKind;
 use crate::config::Preset;
 use crate::fsutil;
+use crate::json;
 use crate::nn::{Mlp, Workspace};
 use crate::task::{ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
@@ -93,7 +94,7 @@ impl Policy {
             message,
         };
         let value: serde_json::Value =
-            serde_json::from_slice(bytes).map_err(|e| format(format!("not JSON ({e})")))?;
+            json::from_slice(bytes).map_err(|e| format(e.to_string()))?;
         if value.get("format").and_then(|f| f.as_str()) != Some(POLICY_FORMAT) {
             return Err(format(format!("expected \"format\": \"{POLICY_FORMAT}\"")));
         }
@@ -103,7 +104,7 @@ impl Policy {
                 "version {version:?}, expected {POLICY_VERSION}"
             )));
         }
-        let policy: Policy = serde_json::from_value(value).map_err(|e| format(e.to_string()))?;
+        let policy: Policy = json::from_value(value).map_err(|e| format(e.to_string()))?;
         policy
             .preset
             .validate(shown)

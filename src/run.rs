@@ -122,10 +122,11 @@ impl RunDir {
         let info_path = path.join("run.json");
         let text = fsutil::read_text_capped(&info_path, fsutil::MAX_RUN_INFO_BYTES)
             .map_err(io(&info_path))?;
-        let info: RunInfo = serde_json::from_str(&text).map_err(|e| RunError::Invalid {
-            path: info_path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let info: RunInfo =
+            crate::json::from_slice(text.as_bytes()).map_err(|e| RunError::Invalid {
+                path: info_path.display().to_string(),
+                message: e.to_string(),
+            })?;
         let state = checkpoint::load(&path.join("checkpoint.bin"))?;
         if state.kind != info.agent || state.seed != info.seed {
             return Err(RunError::Invalid {

@@ -297,3 +297,85 @@ fn control_characters_from_the_input_are_escaped_in_errors() {
     );
     assert!(!err.contains('\u{1b}'), "{err:?}");
 }
+
+#[test]
+fn policy_and_run_file_errors_name_the_field_and_duplicate_keys_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = std::fs::read_to_string("data/policies/ibc-paper.json").unwrap();
+    let policy = |name: &str, text: String| file_with(dir.path(), name, &text);
+    let null = policy(
+        "null.json",
+        shipped.replacen("\"params\":[", "\"params\":[null,", 1),
+    );
+    fails_with(
+        &["rollout", "--policy", s(&null)],
+        &["null.json", "actor.params[0]", "invalid type: null"],
+    );
+    let episode = policy(
+        "ep.json",
+        shipped.replacen("\"episode\":", "\"episode\":-", 1),
+    );
+    fails_with(
+        &["rollout", "--policy", s(&episode)],
+        &["ep.json", "episode"],
+    );
+    let twice = policy("twice.json", shipped.replacen("{", "{\"episode\":3,", 1));
+    fails_with(
+        &["rollout", "--policy", s(&twice)],
+        &["twice.json", "duplicate key \"episode\""],
+    );
+    let nested = policy(
+        "nested.json",
+        shipped.replacen("\"tau\":", "\"omega\":1.0,\"tau\":", 1),
+    );
+    fails_with(
+        &["rollout", "--policy", s(&nested)],
+        &["nested.json", "preset.dmp", "duplicate key \"omega\""],
+    );
+    let agent = policy(
+        "agent.json",
+        shipped.replacen("\"agent\":\"ibc\"", "\"agent\":\"\\u001b[2J\"", 1),
+    );
+    let err = fails_with(
+        &["rollout", "--policy", s(&agent)],
+        &["agent.json", "agent"],
+    );
+    assert!(!err.contains('\u{1b}'), "{err:?}");
+
+    // run.json of a run to resume.
+    let run = dir.path().join("run");
+    let o = ibcdmp()
+        .args([
+            "train",
+            "--preset",
+            "quick",
+            "--episodes",
+            "1",
+            "--out",
+            s(&run),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info = run.join("run.json");
+    let good = std::fs::read_to_string(&info).unwrap();
+    assert!(good.contains("\"episodes\": 1"), "{good}");
+    std::fs::write(
+        &info,
+        good.replace("\"episodes\": 1", "\"episodes\": \"1\""),
+    )
+    .unwrap();
+    fails_with(
+        &["train", "--resume", s(&run)],
+        &["run.json", "episodes", "invalid type: string \"1\""],
+    );
+    std::fs::write(
+        &info,
+        good.replace("\"episodes\": 1", "\"episodes\": 1, \"seed\": 9"),
+    )
+    .unwrap();
+    fails_with(
+        &["train", "--resume", s(&run)],
+        &["run.json", "duplicate key \"seed\""],
+    );
+}

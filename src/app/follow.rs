@@ -96,7 +96,7 @@ impl RunFollower {
         let info_path = dir.join("run.json");
         let text = crate::fsutil::read_text_capped(&info_path, crate::fsutil::MAX_RUN_INFO_BYTES)
             .map_err(io(&info_path))?;
-        let info = serde_json::from_str(&text).map_err(|e| FollowError::Info {
+        let info = crate::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
             path: info_path.display().to_string(),
             message: e.to_string(),
         })?;
