@@ -379,3 +379,61 @@ fn policy_and_run_file_errors_name_the_field_and_duplicate_keys_are_refused() {
         &["run.json", "duplicate key \"seed\""],
     );
 }
+
+#[test]
+fn an_empty_demo_set_names_its_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.buf");
+    ibc_dmp::demo::save_transitions(&empty, &[]).unwrap();
+    let args = ["--preset", "quick", "--episodes", "1", "--demos", s(&empty)];
+    let train: Vec<&str> = ["train"].iter().chain(&args).copied().collect();
+    fails_with(&train, &["empty.buf", "no transitions"]);
+}
+
+#[test]
+fn huge_forces_are_clipped_with_a_warning_naming_the_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = format!("fx,fy,fz\n0,0,0\n1e300,0,-2e300\n{}", "0,0,0\n".repeat(300));
+    let f = file_with(dir.path(), "huge.csv", &rows);
+    let out = ibcdmp()
+        .args(["rollout", "--actions", s(&f), "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["actions"][1], serde_json::json!([5.0, 0.0, -5.0]));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with("warning: ") && err.contains("huge.csv line 3") && err.contains("1e300"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    // Rows within the limit, or past the episode's end, say nothing.
+    let calm = file_with(
+        dir.path(),
+        "calm.csv",
+        &format!("{}1e300,0,0\n", "5,-5,0\n".repeat(250)),
+    );
+    let out = ibcdmp()
+        .args(["rollout", "--actions", s(&calm)])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let inf = file_with(
+        dir.path(),
+        "inf.csv",
+        &format!("{}inf,0,0\n", "0,0,0\n".repeat(250)),
+    );
+    fails_with(
+        &["rollout", "--actions", s(&inf)],
+        &["inf.csv line 251", "finite"],
+    );
+}

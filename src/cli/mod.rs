@@ -71,7 +71,16 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
 pub fn demo_transitions(preset: &Preset, path: Option<&Path>) -> Result<Vec<Transition>> {
     match path {
         Some(p) if p.extension().is_some_and(|e| e == "csv") => Ok(demo::read_transitions_csv(p)?),
-        Some(p) => Ok(demo::load_transitions(p)?),
+        Some(p) => {
+            let transitions = demo::load_transitions(p)?;
+            if transitions.is_empty() {
+                bail!(
+                    "{}: no transitions, expected a demo buffer of at least one",
+                    p.display()
+                );
+            }
+            Ok(transitions)
+        }
         None => {
             let trials = demo::shipped_trials()?;
             Ok(demo::build(&trials, preset).transitions)

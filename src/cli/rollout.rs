@@ -50,7 +50,7 @@ pub fn run(args: RolloutArgs) -> Result<()> {
         obstacle: parse_point("--obstacle", args.obstacle.as_deref())?.unwrap_or(fixed.obstacle),
     };
     let ep = if let Some(path) = &args.actions {
-        let forces = read_actions(path, preset.dmp.steps)?;
+        let forces = read_actions(path, preset.dmp.steps, preset.dmp.action_limit)?;
         let mut t = 0;
         task::rollout(&preset, scene, |_| {
             t += 1;
@@ -114,14 +114,36 @@ pub fn print_summary(preset: &Preset, ep: &Episode) {
     ));
 }
 
-/// Reads at least `steps` force rows fx,fy,fz.
-fn read_actions(path: &Path, steps: usize) -> Result<Vec<[f64; 3]>> {
+/// Reads at least `steps` force rows fx,fy,fz; warns (one line) when rows an
+/// episode uses exceed `|f| <= limit`, which the DMP clips them to.
+fn read_actions(path: &Path, steps: usize, limit: f64) -> Result<Vec<[f64; 3]>> {
     let table = ibc_dmp::csv::read_table(path, &ibc_dmp::csv::ACTION_HEADER)?;
     if table.rows.len() < steps {
         bail!(
             "{}: {} action rows, expected at least {steps} (one per step)",
             path.display(),
             table.rows.len()
+        );
+    }
+    let beyond: Vec<usize> = (0..steps)
+        .filter(|&i| table.rows[i].iter().any(|f| f.abs() > limit))
+        .collect();
+    if let Some(&first) = beyond.first() {
+        let short = |f: &f64| {
+            if f.abs() < 1e6 {
+                format!("{f}")
+            } else {
+                format!("{f:e}")
+            }
+        };
+        let shown: Vec<String> = table.rows[first].iter().map(short).collect();
+        eprintln!(
+            "warning: {} line {}: forces {} exceed the preset's |f| <= {limit} and are clipped \
+             to it ({} of the {steps} rows the episode uses)",
+            path.display(),
+            table.lines[first],
+            shown.join(","),
+            beyond.len()
         );
     }
     Ok(table.rows.iter().map(|r| [r[0], r[1], r[2]]).collect())
