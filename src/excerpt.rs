@@ -3,6 +3,8 @@
 
 /// At most this many characters of an input are quoted.
 pub const MAX_CHARS: usize = 40;
+/// At most this many characters of a parser's message are shown.
+pub const MAX_MESSAGE_CHARS: usize = 200;
 
 /// `"abc"`: at most [`MAX_CHARS`] characters of `s`, quoted, with quotes,
 /// backslashes and control characters escaped (`\u{1b}`, `\r`); `…` marks a cut.
@@ -15,21 +17,22 @@ pub fn quoted(s: &str) -> String {
     format!("{:?}{more}", &s[..cut])
 }
 
-/// `s` with its control characters escaped: for a whole message that quotes input
-/// (a parser's error), whose length the parser already bounds.
-pub fn escape_controls(s: &str) -> String {
-    if !s.chars().any(char::is_control) {
-        return s.to_string();
+/// A whole message that may quote input (a parser's error, a field's path): its
+/// control characters escaped, at most [`MAX_MESSAGE_CHARS`] characters of it.
+pub fn message(s: &str) -> String {
+    let mut out = String::with_capacity(s.len().min(4 * MAX_MESSAGE_CHARS));
+    for (i, c) in s.chars().enumerate() {
+        if i == MAX_MESSAGE_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
     }
-    s.chars()
-        .map(|c| {
-            if c.is_control() {
-                c.escape_debug().to_string()
-            } else {
-                c.to_string()
-            }
-        })
-        .collect()
+    out
 }
 
 #[cfg(test)]
@@ -42,7 +45,10 @@ mod tests {
         assert_eq!(quoted("\u{1b}[31mred\r"), "\"\\u{1b}[31mred\\r\"");
         let long = "é".repeat(100);
         assert_eq!(quoted(&long), format!("\"{}\"…", "é".repeat(40)));
-        assert_eq!(escape_controls("a\u{7}b\nc"), "a\\u{7}b\\nc");
-        assert_eq!(escape_controls("plain é"), "plain é");
+        assert_eq!(message("a\u{7}b\nc"), "a\\u{7}b\\nc");
+        assert_eq!(message("plain é"), "plain é");
+        let long = message(&"x".repeat(1000));
+        assert_eq!(long.chars().count(), MAX_MESSAGE_CHARS + 1);
+        assert!(long.ends_with("x…"));
     }
 }

@@ -1,7 +1,7 @@
 //! Reading the project's JSON files (policies, run.json): a key given twice is an
 //! error, and every error names the path of its field (`actor.params[7]`).
 
-use crate::excerpt::{escape_controls, quoted};
+use crate::excerpt::{message, quoted};
 use serde::de::{self, DeserializeOwned, Deserializer, MapAccess, SeqAccess, Visitor};
 use std::collections::HashSet;
 use std::fmt;
@@ -10,16 +10,17 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{}{message}", match field.as_str() { "" | "." | "?" => String::new(), f => format!("at {f}: ") })]
 pub struct JsonError {
-    /// The path of the field, `.` for the document itself (`?` where unknown).
+    /// The path of the field, `.` for the document itself (`?` where unknown);
+    /// control characters escaped, cut when long.
     pub field: String,
-    /// serde's message, control characters escaped.
+    /// serde's message, control characters escaped, cut when long.
     pub message: String,
 }
 
 fn located<E: fmt::Display>(e: serde_path_to_error::Error<E>) -> JsonError {
     JsonError {
-        field: e.path().to_string(),
-        message: escape_controls(&e.inner().to_string()),
+        field: message(&e.path().to_string()),
+        message: message(&e.inner().to_string()),
     }
 }
 
@@ -39,7 +40,7 @@ fn parse<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, JsonError> {
     let value = serde_path_to_error::deserialize(&mut de).map_err(located)?;
     de.end().map_err(|e| JsonError {
         field: ".".into(),
-        message: escape_controls(&e.to_string()),
+        message: message(&e.to_string()),
     })?;
     Ok(value)
 }
