@@ -18,6 +18,8 @@ pub enum FileKind {
     TrialTable,
     /// Zero bytes: nothing to lose.
     Empty,
+    /// Never replaced, not even with `--force`.
+    Directory,
     Other,
 }
 
@@ -28,6 +30,7 @@ impl FileKind {
             FileKind::Trajectories => "hand trajectories",
             FileKind::TrialTable => "a per-trial table",
             FileKind::Empty => "nothing",
+            FileKind::Directory => "a directory",
             FileKind::Other => "something else (not written by ibcdmp)",
         }
     }
@@ -36,6 +39,9 @@ impl FileKind {
 /// The kind of an existing file; `None` when there is no file at `path`.
 pub fn file_kind(path: &Path) -> Option<FileKind> {
     let meta = std::fs::metadata(path).ok()?;
+    if meta.is_dir() {
+        return Some(FileKind::Directory);
+    }
     if !meta.is_file() {
         return Some(FileKind::Other);
     }
@@ -119,6 +125,10 @@ pub fn check_output(
     }
     match file_kind(out) {
         None | Some(FileKind::Empty) => Ok(()),
+        Some(FileKind::Directory) => Err(refuse(format!(
+            "it is a directory, expected the path of {} to write",
+            kind.describe()
+        ))),
         Some(found) if found == kind || force => Ok(()),
         Some(found) => Err(refuse(format!(
             "it holds {}, not {}; --force overwrites it",
@@ -181,9 +191,9 @@ mod tests {
         assert!(check_output(&t, FileKind::DemoBuffer, &[], true).is_ok());
         assert!(check_output(&t, FileKind::Trajectories, &[], false).is_ok());
         assert!(check_output(&dir.path().join("new"), FileKind::DemoBuffer, &[&t], false).is_ok());
-        let e = check_output(dir.path(), FileKind::DemoBuffer, &[], false)
+        let e = check_output(dir.path(), FileKind::DemoBuffer, &[], true)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("--force"), "{e}");
+        assert!(e.contains("is a directory"), "{e}");
     }
 }
