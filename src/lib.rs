@@ -5,13 +5,16 @@
 pub mod agent;
 pub mod app;
 pub mod checkpoint;
+pub mod checksum;
 pub mod config;
 pub mod csv;
 pub mod demo;
 pub mod dmp;
 pub mod eval;
+pub mod excerpt;
 pub mod fsutil;
 pub mod hub;
+pub mod json;
 pub mod nn;
 pub mod optimise;
 pub mod paths;

@@ -4,6 +4,7 @@
 use crate::agent::AgentKind;
 use crate::config::Preset;
 use crate::fsutil;
+use crate::json;
 use crate::nn::{Mlp, Workspace};
 use crate::task::{ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
@@ -78,9 +79,11 @@ impl Policy {
 
     pub fn load(path: &Path) -> Result<Policy, PolicyError> {
         let shown = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|cause| PolicyError::Read {
-            path: shown.clone(),
-            cause,
+        let bytes = fsutil::read_capped(path, fsutil::MAX_POLICY_BYTES).map_err(|cause| {
+            PolicyError::Read {
+                path: shown.clone(),
+                cause,
+            }
         })?;
         Policy::from_json(&bytes, &shown)
     }
@@ -91,7 +94,7 @@ impl Policy {
             message,
         };
         let value: serde_json::Value =
-            serde_json::from_slice(bytes).map_err(|e| format(format!("not JSON ({e})")))?;
+            json::from_slice(bytes).map_err(|e| format(e.to_string()))?;
         if value.get("format").and_then(|f| f.as_str()) != Some(POLICY_FORMAT) {
             return Err(format(format!("expected \"format\": \"{POLICY_FORMAT}\"")));
         }
@@ -101,7 +104,7 @@ impl Policy {
                 "version {version:?}, expected {POLICY_VERSION}"
             )));
         }
-        let policy: Policy = serde_json::from_value(value).map_err(|e| format(e.to_string()))?;
+        let policy: Policy = json::from_value(value).map_err(|e| format(e.to_string()))?;
         policy
             .preset
             .validate(shown)

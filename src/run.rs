@@ -144,10 +144,12 @@ pub struct RunInfo {
 impl RunInfo {
     /// `run.json`'s text, with its episode target in bounds.
     pub fn parse(text: &str, path: &Path) -> Result<RunInfo, RunError> {
-        let info: RunInfo = serde_json::from_str(text).map_err(|e| RunError::Invalid {
-            path: path.display().to_string(),
-            message: crate::text::shorten(&e.to_string(), 2 * crate::text::EXCERPT_CHARS),
-        })?;
+        // Field paths in errors, duplicate keys refused.
+        let info: RunInfo =
+            crate::json::from_slice(text.as_bytes()).map_err(|e| RunError::Invalid {
+                path: path.display().to_string(),
+                message: crate::text::shorten(&e.to_string(), 2 * crate::text::EXCERPT_CHARS),
+            })?;
         check_target(&path.display().to_string(), info.episodes, 0)?;
         Ok(info)
     }
@@ -241,7 +243,8 @@ impl RunDir {
     pub fn resume(path: &Path) -> Result<(RunDir, Snapshot<'static>, RunInfo), RunError> {
         let lock = RunDir::lock(path)?;
         let info_path = path.join("run.json");
-        let text = std::fs::read_to_string(&info_path).map_err(io(&info_path))?;
+        let text = fsutil::read_text_capped(&info_path, fsutil::MAX_RUN_INFO_BYTES)
+            .map_err(io(&info_path))?;
         let info = RunInfo::parse(&text, &info_path)?;
         let state = checkpoint::load(&path.join("checkpoint.bin"))?;
         if state.kind != info.agent || state.seed != info.seed {

@@ -62,10 +62,8 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
     if path.is_dir() {
         return Ok(Policy::load(&path.join("policy.json"))?);
     }
-    let head =
-        std::fs::read(path).with_context(|| format!("cannot read policy {}", path.display()))?;
-    if head.starts_with(checkpoint::MAGIC) {
-        let state = checkpoint::decode(&head, &path.display().to_string())?;
+    if checkpoint::is_checkpoint(path) {
+        let state = checkpoint::load(path)?;
         return Ok(Policy::new(
             state.kind,
             &state.preset,
@@ -73,7 +71,7 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
             state.nets.into_owned().actor,
         ));
     }
-    Ok(Policy::from_json(&head, &path.display().to_string())?)
+    Ok(Policy::load(path)?)
 }
 
 /// Demonstration transitions: a built demo buffer (binary or 25-column CSV), or
@@ -81,7 +79,16 @@ pub fn load_policy(path: &Path) -> Result<Policy> {
 pub fn demo_transitions(preset: &Preset, path: Option<&Path>) -> Result<Vec<Transition>> {
     match path {
         Some(p) if p.extension().is_some_and(|e| e == "csv") => Ok(demo::read_transitions_csv(p)?),
-        Some(p) => Ok(demo::load_transitions(p)?),
+        Some(p) => {
+            let transitions = demo::load_transitions(p)?;
+            if transitions.is_empty() {
+                bail!(
+                    "{}: no transitions, expected a demo buffer of at least one",
+                    p.display()
+                );
+            }
+            Ok(transitions)
+        }
         None => {
             let trials = demo::shipped_trials()?;
             Ok(demo::build(&trials, preset).transitions)

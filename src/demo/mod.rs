@@ -8,12 +8,14 @@
 //! - [`normalise`]: section IV-B, uniform average speed by time scaling, and Table I;
 //! - [`translate`]: section IV-C, PID action regeneration through the training DMP;
 //! - [`buffer`]: the demo buffer on disk, binary and the authors' 25-column CSV;
+//! - [`output`]: where a command may write (never over an input);
 //! - [`bench`]: timing of the whole chain (also `benches/demos.rs`).
 
 pub mod bench;
 pub mod buffer;
 pub mod format;
 pub mod normalise;
+pub mod output;
 pub mod synth;
 pub mod translate;
 
@@ -29,6 +31,7 @@ pub use format::{
 pub use normalise::{
     normalise, path_stats, table_one, KinematicSummary, Normalised, PathStats, Summary, TableOne,
 };
+pub use output::{check_output, file_kind, FileKind};
 pub use synth::{synthesise, SynthConfig};
 pub use translate::{
     build, build_with, hand_reference, BuildOptions, BuildReport, DemoBuild, DemoGoal,
@@ -74,6 +77,20 @@ pub enum DemoError {
     },
     #[error("{path}: {message}")]
     File { path: String, message: String },
+    #[error(
+        "{trajectories} and {table} are not a pair: {trajectories} was written with a table \
+         of checksum {expected:016x}, this one has {found:016x} (one file was replaced \
+         without the other; write both again, or delete the \"# table-fnv1a:\" line to \
+         accept this table)"
+    )]
+    NotAPair {
+        trajectories: String,
+        table: String,
+        expected: u64,
+        found: u64,
+    },
+    #[error("refusing to write {path}: {message}")]
+    Output { path: String, message: String },
     #[error("{source_name}: no valid trials ({skipped} skipped{first})")]
     NoTrials {
         source_name: String,
@@ -90,13 +107,4 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DemoError> {
         path: path.display().to_string(),
         error,
     })
-}
-
-/// At most 40 characters of a bad field, so junk does not flood the terminal.
-pub(crate) fn clip_field(s: &str) -> String {
-    let mut out: String = s.chars().take(40).collect();
-    if s.chars().count() > 40 {
-        out.push('…');
-    }
-    out
 }

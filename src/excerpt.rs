@@ -1,0 +1,54 @@
+//! Input quoted in error messages: short, and with control characters escaped,
+//! so junk can neither flood nor garble the terminal.
+
+/// At most this many characters of an input are quoted.
+pub const MAX_CHARS: usize = 40;
+/// At most this many characters of a parser's message are shown.
+pub const MAX_MESSAGE_CHARS: usize = 200;
+
+/// `"abc"`: at most [`MAX_CHARS`] characters of `s`, quoted, with quotes,
+/// backslashes and control characters escaped (`\u{1b}`, `\r`); `…` marks a cut.
+pub fn quoted(s: &str) -> String {
+    let mut cut = s.char_indices().nth(MAX_CHARS).map_or(s.len(), |(i, _)| i);
+    while !s.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    let more = if cut < s.len() { "…" } else { "" };
+    format!("{:?}{more}", &s[..cut])
+}
+
+/// A whole message that may quote input (a parser's error, a field's path): its
+/// control characters escaped, at most [`MAX_MESSAGE_CHARS`] characters of it.
+pub fn message(s: &str) -> String {
+    let mut out = String::with_capacity(s.len().min(4 * MAX_MESSAGE_CHARS));
+    for (i, c) in s.chars().enumerate() {
+        if i == MAX_MESSAGE_CHARS {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_is_cut_and_its_control_characters_escaped() {
+        assert_eq!(quoted("abc"), "\"abc\"");
+        assert_eq!(quoted("\u{1b}[31mred\r"), "\"\\u{1b}[31mred\\r\"");
+        let long = "é".repeat(100);
+        assert_eq!(quoted(&long), format!("\"{}\"…", "é".repeat(40)));
+        assert_eq!(message("a\u{7}b\nc"), "a\\u{7}b\\nc");
+        assert_eq!(message("plain é"), "plain é");
+        let long = message(&"x".repeat(1000));
+        assert_eq!(long.chars().count(), MAX_MESSAGE_CHARS + 1);
+        assert!(long.ends_with("x…"));
+    }
+}
