@@ -1,8 +1,8 @@
 //! Presets: every hyperparameter of the paper's Tables II-IV (and the choices its
 //! text leaves open) as one serde struct, loaded from TOML and validated.
 
+use crate::excerpt;
 use crate::task::{Transition, ACT_DIM, OBS_DIM};
-use crate::text;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -555,7 +555,7 @@ fn network_parameters(input: usize, hidden: &[usize], output: usize) -> usize {
 
 /// A TOML error with the position and a short excerpt of the line, never the whole line.
 fn toml_message(e: &toml::de::Error, text: &str) -> String {
-    let message = text::shorten(e.message().trim(), 2 * text::EXCERPT_CHARS);
+    let message = excerpt::message(e.message().trim());
     let Some(span) = e.span() else {
         return format!("TOML parse error: {message}");
     };
@@ -567,9 +567,9 @@ fn toml_message(e: &toml::de::Error, text: &str) -> String {
     let line_end = text[at..].find(['\n', '\r']).map_or(text.len(), |i| at + i);
     let line = text[..at].matches('\n').count() + 1;
     let column = text[line_start..at].chars().count();
-    let near = text::window(&text[line_start..line_end], column, text::EXCERPT_CHARS);
+    let near = excerpt::around(&text[line_start..line_end], column, excerpt::MAX_CHARS);
     format!(
-        "TOML parse error at line {line}, column {}: {message}; near {near:?}",
+        "TOML parse error at line {line}, column {}: {message}; near \"{near}\"",
         column + 1
     )
 }
@@ -587,7 +587,7 @@ impl Validator<'_> {
         PresetError::Invalid {
             path: self.path.to_string(),
             key: key.to_string(),
-            value: text::shorten(value, text::EXCERPT_CHARS),
+            value: excerpt::cut(value, excerpt::MAX_CHARS),
             expected: expected.to_string(),
         }
     }

@@ -20,9 +20,14 @@ pub fn quoted(s: &str) -> String {
 /// A whole message that may quote input (a parser's error, a field's path): its
 /// control characters escaped, at most [`MAX_MESSAGE_CHARS`] characters of it.
 pub fn message(s: &str) -> String {
-    let mut out = String::with_capacity(s.len().min(4 * MAX_MESSAGE_CHARS));
+    cut(s, MAX_MESSAGE_CHARS)
+}
+
+/// At most `max` characters of `s`, control characters escaped, `…` where cut.
+pub fn cut(s: &str, max: usize) -> String {
+    let mut out = String::with_capacity(s.len().min(4 * max));
     for (i, c) in s.chars().enumerate() {
-        if i == MAX_MESSAGE_CHARS {
+        if i == max {
             out.push('…');
             break;
         }
@@ -33,6 +38,16 @@ pub fn message(s: &str) -> String {
         }
     }
     out
+}
+
+/// At most `max` characters of `line` around character `at` (a parser's error
+/// position), control characters escaped, `…` where cut.
+pub fn around(line: &str, at: usize, max: usize) -> String {
+    let count = line.chars().count();
+    let start = at.saturating_sub(max / 2).min(count.saturating_sub(max));
+    let body: String = line.chars().skip(start).collect();
+    let before = if start > 0 { "…" } else { "" };
+    format!("{before}{}", cut(&body, max))
 }
 
 #[cfg(test)]
@@ -50,5 +65,18 @@ mod tests {
         let long = message(&"x".repeat(1000));
         assert_eq!(long.chars().count(), MAX_MESSAGE_CHARS + 1);
         assert!(long.ends_with("x…"));
+    }
+
+    #[test]
+    fn around_shows_the_neighbourhood_of_a_position() {
+        assert_eq!(around("abc", 1, 80), "abc");
+        let line = "a".repeat(500) + "HERE" + &"b".repeat(500);
+        let w = around(&line, 500, 40);
+        assert!(
+            w.starts_with('…') && w.ends_with('…') && w.contains("HERE"),
+            "{w}"
+        );
+        assert!(w.chars().count() <= 42);
+        assert_eq!(around("x\ry", 0, 10), "x\\ry");
     }
 }

@@ -23,6 +23,5 @@ pub mod run;
 pub mod session;
 pub mod study;
 pub mod task;
-pub mod text;
 pub mod train;
 pub mod tui;

@@ -84,7 +84,7 @@ impl RunLock {
                                 "{} names no process ({:?}); another process may be taking it, \
                                  or delete it if none writes this run",
                                 path.display(),
-                                crate::text::shorten(text.trim(), crate::text::EXCERPT_CHARS)
+                                crate::excerpt::cut(text.trim(), crate::excerpt::MAX_CHARS)
                             )))
                         }
                     }
@@ -148,7 +148,7 @@ impl RunInfo {
         let info: RunInfo =
             crate::json::from_slice(text.as_bytes()).map_err(|e| RunError::Invalid {
                 path: path.display().to_string(),
-                message: crate::text::shorten(&e.to_string(), 2 * crate::text::EXCERPT_CHARS),
+                message: crate::excerpt::message(&e.to_string()),
             })?;
         check_target(&path.display().to_string(), info.episodes, 0)?;
         Ok(info)

@@ -13,9 +13,9 @@ use anyhow::{bail, Context, Result};
 use ibc_dmp::checkpoint;
 use ibc_dmp::config::{limits, Preset};
 use ibc_dmp::demo;
+use ibc_dmp::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::policy::Policy;
 use ibc_dmp::task::Transition;
-use ibc_dmp::text::{shorten, EXCERPT_CHARS};
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.
@@ -34,7 +34,7 @@ pub fn emit(line: &str) {
 /// Parses "x,y,z" into finite numbers inside the workspace every preset keeps to.
 pub fn parse_point(flag: &str, text: Option<&str>) -> Result<Option<[f64; 3]>> {
     let Some(full) = text else { return Ok(None) };
-    let text = &shorten(full, EXCERPT_CHARS);
+    let text = &cut(full, MAX_CHARS);
     let parts: Vec<&str> = full.split(',').map(str::trim).collect();
     if parts.len() != 3 {
         bail!("{flag} {text:?}: expected three numbers x,y,z");
@@ -42,7 +42,7 @@ pub fn parse_point(flag: &str, text: Option<&str>) -> Result<Option<[f64; 3]>> {
     let w = limits::WORKSPACE;
     let mut p = [0.0; 3];
     for (i, s) in parts.iter().enumerate() {
-        let part = shorten(s, EXCERPT_CHARS);
+        let part = cut(s, MAX_CHARS);
         let v: f64 = s
             .parse()
             .with_context(|| format!("{flag} {text:?}: {part:?} is not a number"))?;
