@@ -1,0 +1,35 @@
+#!/bin/bash
+# Evaluates seeds 1-3 of each preset below (eval seed = run seed, with path metrics and the
+# optimality gap) and prints the table of docs/results.md, "Paths". The runs come from
+#   ibcdmp study --preset P --agents ibc --seeds 3 --episodes 500 --jobs 1 --out runs/paths/NAME
+# with P = presets/paper.toml and docs/study-paths/NAME.toml.
+cd "$(dirname "$0")/../.."
+B=./target/release/ibcdmp
+for c in paper paths-start paths-twin paths-demo16; do
+  for s in 1 2 3; do
+    d=runs/paths/$c/runs/ibc-s$s
+    [ -f $d/events.jsonl ] || continue
+    n=$(grep -c '"l_ar"' $d/events.jsonl)
+    out=docs/study-paths/$c-s$s.json
+    if [ "$n" -ge 500 ] && [ ! -s $out ]; then $B eval --policy $d --seed $s --json > $out; fi
+  done
+done
+python3 - <<'PY'
+import json,os,statistics as st
+print("| preset | seeds | final L_N | test L-AR | collisions | length ratio | highest (m) | paths > 2 cm outside | peak speed (m/s) | optimality gap | fixed goal L-AR | fixed path: length, highest |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+for c in ["paper","paths-start","paths-twin","paths-demo16"]:
+    vs=[]; fin=[]
+    for s in (1,2,3):
+        p=f"docs/study-paths/{c}-s{s}.json"
+        if os.path.exists(p) and os.path.getsize(p)>0:
+            vs.append(json.load(open(p)))
+            ev=[json.loads(l) for l in open(f"runs/paths/{c}/runs/ibc-s{s}/events.jsonl") if '"l_ar"' in l]
+            fin.append(ev[-1]["l_ar"])
+    if not vs: continue
+    m=lambda f: st.mean(f(v) for v in vs)
+    lar=[x for v in vs for x in v["l_ar"]]
+    far=m(lambda v: sum(1 for q in v["paths"] if q["outside_region"]>0.02))
+    fixed_coll=sum(v["fixed"]["collided"] for v in vs)
+    print(f"| {c} | {len(vs)} | {st.mean(fin):.3f} | {st.mean(lar):.3f} +- {st.pstdev(lar):.3f} | {100*m(lambda v: v['collision_rate']):.1f} % | {m(lambda v: v['paths_mean']['length_ratio']):.2f} | {m(lambda v: v['paths_mean']['highest_point']):.3f} | {far:.0f} % | {m(lambda v: v['paths_mean']['peak_speed']):.2f} | {m(lambda v: v['optimality_gap']['mean']):.3f} | {m(lambda v: v['fixed']['l_ar']):.3f} ({fixed_coll} of {len(vs)} collide) | {m(lambda v: v['fixed_path']['length_ratio']):.2f}, {m(lambda v: v['fixed_path']['highest_point']):.3f} |")
+PY
