@@ -209,6 +209,7 @@ pub struct ProbeResult {
     /// What rolled out: "the shipped IBC-DMP policy", "ibc-s1 at episode 40".
     pub label: String,
     pub episode: Episode,
+    pub metrics: crate::paths::PathMetrics,
 }
 
 /// Everything the views show.

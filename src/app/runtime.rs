@@ -341,10 +341,15 @@ impl Runtime {
                         goal,
                         obstacle,
                     };
+                    let episode = task::rollout(&policy.preset, scene, policy.controller());
                     ProbeResult {
                         revision,
                         label,
-                        episode: task::rollout(&policy.preset, scene, policy.controller()),
+                        metrics: crate::paths::PathMetrics::of_episode(
+                            &episode,
+                            policy.preset.dmp.dt,
+                        ),
+                        episode,
                     }
                 });
                 self.dispatch(Msg::ProbeDone { revision, result });

@@ -98,10 +98,12 @@ fn shipped_episode() -> Episode {
 }
 
 fn probe_result(revision: u64, label: &str) -> ProbeResult {
+    let episode = shipped_episode();
     ProbeResult {
         revision,
         label: label.into(),
-        episode: shipped_episode(),
+        metrics: crate::paths::PathMetrics::of_episode(&episode, 0.02),
+        episode,
     }
 }
 

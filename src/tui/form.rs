@@ -28,6 +28,8 @@ pub struct Form {
     pub focus: usize,
     /// Why the last submit was refused.
     pub error: Option<String>,
+    /// The values it opened with.
+    initial: Vec<String>,
 }
 
 impl Form {
@@ -35,10 +37,18 @@ impl Form {
         Form {
             kind,
             title: title.into(),
+            initial: fields.iter().map(|f| f.value.clone()).collect(),
             fields,
             focus: 0,
             error: None,
         }
+    }
+
+    /// The field's value if it differs from the one the form opened with.
+    pub fn changed(&self, label: &str) -> Option<&str> {
+        let i = self.fields.iter().position(|f| f.label == label)?;
+        let value = self.fields[i].value.trim();
+        (value != self.initial[i].trim()).then_some(value)
     }
 
     pub fn next(&mut self) {

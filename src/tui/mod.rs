@@ -350,13 +350,20 @@ fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
         }
         FormKind::Hyper => {
             let run = selected.ok_or("no run selected")?;
-            let get = |label: &str| form::parse_optional(label, form.value(label));
+            // Only what was edited changes.
+            let get = |label: &str| match form.changed(label) {
+                Some(text) => form::parse_optional(label, text),
+                None => Ok(None),
+            };
             let change = HyperChange {
                 lambda_bc: get("lambda_bc")?,
                 actor_lr: get("actor_lr")?,
                 critic_lr: get("critic_lr")?,
                 action_noise_variance: get("action_noise_variance")?,
             };
+            if change == HyperChange::default() {
+                return Err("no value changed (Esc closes the form)".into());
+            }
             Ok(vec![Msg::Control {
                 run,
                 command: Command::Set(change),

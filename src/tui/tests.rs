@@ -114,16 +114,16 @@ fn the_train_tab_shows_the_chart_the_counters_and_the_references() {
 #[test]
 fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
     let mut app = app();
+    let p = crate::policy::Policy::shipped();
+    let scene = crate::task::fixed_scene(&p.preset.task);
+    let episode = crate::task::rollout(&p.preset, scene, p.controller());
     app.update(Msg::ProbeDone {
         revision: 0,
         result: Ok(crate::app::ProbeResult {
             revision: 0,
             label: "the shipped IBC-DMP policy".into(),
-            episode: {
-                let p = crate::policy::Policy::shipped();
-                let scene = crate::task::fixed_scene(&p.preset.task);
-                crate::task::rollout(&p.preset, scene, p.controller())
-            },
+            metrics: crate::paths::PathMetrics::of_episode(&episode, p.preset.dmp.dt),
+            episode,
         }),
     });
     let mut ui = Ui::new("quick");
@@ -143,6 +143,7 @@ fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
     let s = screen(&app, &ui, 100, 30);
     assert!(s.contains("L-AR         -4.987"), "{s}");
     assert!(s.contains("no collision"), "{s}");
+    assert!(s.contains("path         1.80 x straight"), "{s}");
     ui.help = true;
     assert!(screen(&app, &ui, 80, 24).contains("evaluate the selected run"));
 }
@@ -275,7 +276,7 @@ fn the_new_run_form_validates_and_queues_one_run_per_seed() {
 }
 
 #[test]
-fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_a_change() {
+fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_what_was_edited() {
     let app = app();
     let mut ui = Ui::new("quick");
     ui.on_key(key(KeyCode::Char('h')), &app);
@@ -292,11 +293,12 @@ fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_a_change() {
         panic!("{msgs:?}")
     };
     assert_eq!(change.lambda_bc, Some(0.5));
-    assert_eq!(
-        change.actor_lr,
-        Some(1e-3),
-        "unchanged fields send the current value"
-    );
+    assert_eq!(change.actor_lr, None, "only edited fields change");
+    // Submitting the form as it opened changes nothing and says so.
+    ui.on_key(key(KeyCode::Char('h')), &app);
+    assert!(ui.on_key(key(KeyCode::Enter), &app).is_empty());
+    let error = ui.form.as_ref().unwrap().error.clone().unwrap();
+    assert!(error.contains("no value changed"), "{error}");
 }
 
 #[test]

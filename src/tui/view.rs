@@ -753,6 +753,14 @@ fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 1000.0 * ep.final_error
             )));
             text.push(Line::raw(format!("steps        {}", ep.steps())));
+            text.push(Line::raw(format!(
+                "path         {:.2} x straight",
+                r.metrics.length_ratio
+            )));
+            text.push(Line::raw(format!(
+                "highest      {:.3} m",
+                r.metrics.highest_point
+            )));
             text.push(if ep.collided {
                 Line::raw("COLLIDES").red().bold()
             } else {
