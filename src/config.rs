@@ -808,13 +808,8 @@ mod tests {
         assert!(err.len() < 400, "{} bytes", err.len());
     }
 
-    /// Fuzz cases: 64 by default, PROPTEST_CASES for a long run.
     fn fuzz_config() -> proptest::test_runner::Config {
-        let cases = std::env::var("PROPTEST_CASES")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(64);
-        proptest::test_runner::Config::with_cases(cases)
+        proptest::test_runner::Config::with_cases(crate::fuzz_cases())
     }
 
     proptest::proptest! {

@@ -103,11 +103,9 @@ pub fn optimal_l_ar(preset: &Preset, scenes: &[Scene]) -> Vec<f64> {
         .map_or(1, |n| n.get())
         .min(scenes.len().max(1));
     let mut out = vec![f64::NAN; scenes.len()];
+    let per_worker = scenes.len().div_ceil(workers).max(1);
     std::thread::scope(|s| {
-        for (chunk, slots) in scenes
-            .chunks(scenes.len().div_ceil(workers).max(1))
-            .zip(out.chunks_mut(scenes.len().div_ceil(workers).max(1)))
-        {
+        for (chunk, slots) in scenes.chunks(per_worker).zip(out.chunks_mut(per_worker)) {
             let cfg = &cfg;
             s.spawn(move || {
                 for (scene, slot) in chunk.iter().zip(slots) {

@@ -25,3 +25,12 @@ pub mod study;
 pub mod task;
 pub mod train;
 pub mod tui;
+
+/// Cases per property test (fuzz target): 64 by default, `PROPTEST_CASES` for a long run.
+#[doc(hidden)]
+pub fn fuzz_cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(64)
+}

@@ -137,3 +137,15 @@ fn the_console_bench_reports_both_speeds_and_the_frame_rate() {
     assert_eq!(v["phases"].as_array().unwrap().len(), 2);
     assert!(v["console_cost"].as_f64().unwrap().is_finite());
 }
+
+#[test]
+fn zero_console_repeats_are_an_error() {
+    let o = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args(["bench", "--console", "--repeats", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--repeats 0"), "{err}");
+}

@@ -14,12 +14,8 @@ use ibc_dmp::task::Transition;
 use proptest::prelude::*;
 
 fn config() -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(64);
     ProptestConfig {
-        cases,
+        cases: ibc_dmp::fuzz_cases(),
         ..ProptestConfig::default()
     }
 }

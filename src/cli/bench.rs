@@ -131,7 +131,7 @@ fn time_pytorch(python: &Path, preset: &Preset, updates: usize) -> Result<Pytorc
     })
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
+pub(super) fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
@@ -144,6 +144,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     if args.episodes == Some(0) {
         bail!("--episodes 0: expected at least 1 timed episode");
+    }
+    if args.repeats == 0 {
+        bail!("--repeats 0: expected at least 1 headless and console phase");
     }
     let preset = Preset::load(&args.preset)?;
     if args.console {

@@ -3,6 +3,7 @@
 //! drawing every 50 ms (into ratatui's TestBackend: the same layout and diffing
 //! work, without a terminal's I/O), through the same runtime.
 
+use super::bench::percentile;
 use super::emit;
 use anyhow::{bail, Result};
 use ibc_dmp::agent::AgentKind;
@@ -43,10 +44,6 @@ pub struct ConsoleReport {
     frame_ms_p90: f64,
     /// 1000 / frame_ms_p90: the frame rate the console could reach.
     max_frames_per_s: f64,
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 /// Trains `DEFAULT_PARALLEL` runs to `episodes`; with `draw`, renders each frame.
@@ -102,7 +99,7 @@ fn train_two(preset: &Preset, episodes: usize, root: &Path, draw: bool) -> Resul
 
 pub fn run(preset: &Preset, episodes: usize, repeats: usize, json: bool) -> Result<()> {
     let root = std::env::temp_dir().join(format!("ibcdmp-bench-console-{}", std::process::id()));
-    let result = measure(preset, episodes, repeats.max(1), &root);
+    let result = measure(preset, episodes, repeats, &root);
     let _ = std::fs::remove_dir_all(&root);
     let report = result?;
     if json {

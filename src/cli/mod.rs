@@ -115,11 +115,7 @@ mod tests {
     }
 
     fn fuzz_config() -> proptest::test_runner::Config {
-        let cases = std::env::var("PROPTEST_CASES")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(64);
-        proptest::test_runner::Config::with_cases(cases)
+        proptest::test_runner::Config::with_cases(ibc_dmp::fuzz_cases())
     }
 
     proptest::proptest! {

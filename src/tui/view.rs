@@ -242,9 +242,10 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 band_of_selected = Some((color, b));
             }
         }
+        let alone = runs.len() == 1;
         for r in runs {
             let is_selected = selected.map(|s| s.id) == Some(r.id);
-            if r_count(app, agent) == 1 || is_selected {
+            if alone || is_selected {
                 lines.push(Curve(
                     if is_selected { r.name() } else { String::new() },
                     color,
@@ -420,13 +421,6 @@ fn quiet_corner<'a>(
 
 /// A line of the L-AR chart: its legend name (empty: none), colour, weight, points.
 struct Curve(String, Color, bool, Vec<(f64, f64)>);
-
-fn r_count(app: &App, agent: AgentKind) -> usize {
-    app.runs
-        .iter()
-        .filter(|r| r.agent == agent && !r.events.is_empty())
-        .count()
-}
 
 fn opt(v: Option<f64>, precision: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.precision$}"))
