@@ -50,6 +50,14 @@ struct Live {
 }
 
 impl Live {
+    /// Waits for the session's thread, keeping its last policy.
+    fn end(&mut self) {
+        if let Some(s) = self.session.take() {
+            self.last_policy = Some(s.policy());
+            s.join();
+        }
+    }
+
     fn policy(&self) -> Option<Arc<Policy>> {
         match &self.session {
             Some(s) => Some(s.policy()),
@@ -173,10 +181,7 @@ impl Runtime {
         // Each session ends with its checkpoint and its last event; once their
         // forwarders are done, every event is on the channel.
         for live in self.live.values_mut() {
-            if let Some(s) = live.session.take() {
-                live.last_policy = Some(s.policy());
-                s.join();
-            }
+            live.end();
             if let Some(f) = live.forwarder.take() {
                 let _ = f.join();
             }
@@ -253,10 +258,7 @@ impl Runtime {
 
     fn end_session(&mut self, run: RunId) {
         if let Some(live) = self.live.get_mut(&run) {
-            if let Some(s) = live.session.take() {
-                live.last_policy = Some(s.policy());
-                s.join();
-            }
+            live.end();
         }
     }
 
