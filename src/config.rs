@@ -143,6 +143,18 @@ pub struct RewardConfig {
     pub end_at_goal: bool,
     /// Eq. (12): d = 1 at t = T. Spinning Up treats the time limit as not terminal.
     pub time_limit_terminal: bool,
+    /// Beyond the paper: a running cost above a height, so that paths stay
+    /// in a robot's workspace; absent in the paper's reward.
+    #[serde(default)]
+    pub ceiling: Option<Ceiling>,
+}
+
+/// A running cost `weight * (z - height)^2` while z > height.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Ceiling {
+    pub height: f64,
+    pub weight: f64,
 }
 
 /// How the obstacle's centre is placed in a sampling domain.
@@ -337,6 +349,10 @@ impl Preset {
         v.range("reward.ground_eps0", r.ground_eps0, -10.0, 10.0)?;
         v.range("reward.ground_eps1", r.ground_eps1, -10.0, 10.0)?;
         v.range("reward.apf_large", r.apf_large, 0.0, 1e12)?;
+        if let Some(c) = &r.ceiling {
+            v.range("reward.ceiling.height", c.height, 0.0, 10.0)?;
+            v.range("reward.ceiling.weight", c.weight, 0.0, 1e12)?;
+        }
 
         let t = &self.task;
         let w = limits::WORKSPACE;
@@ -694,6 +710,27 @@ mod tests {
         assert!(err.contains("dmp.tau"), "{err}");
         assert!(err.contains("-1"), "{err}");
         assert!(err.contains("[0.000001, 1000]"), "{err}");
+    }
+
+    #[test]
+    fn the_ceiling_is_optional_and_validated() {
+        let paper = Preset::shipped("paper").unwrap();
+        assert_eq!(paper.reward.ceiling, None);
+        let text = paper.to_toml().replace(
+            "[task]",
+            "[reward.ceiling]\nheight = 0.22\nweight = 10000.0\n\n[task]",
+        );
+        let p = Preset::parse(&text, "mine.toml").unwrap();
+        let want = Ceiling {
+            height: 0.22,
+            weight: 1e4,
+        };
+        assert_eq!(p.reward.ceiling, Some(want));
+        let bad = text.replace("height = 0.22", "height = -0.5");
+        let err = Preset::parse(&bad, "mine.toml").unwrap_err().to_string();
+        assert!(err.contains("reward.ceiling.height"), "{err}");
+        let bad = text.replace("weight = 10000.0", "weight = 10000.0\nheihgt = 1");
+        assert!(Preset::parse(&bad, "mine.toml").is_err());
     }
 
     #[test]

@@ -147,6 +147,8 @@ pub struct CostTerms {
     pub goal: f64,
     pub obstacle: f64,
     pub ground: f64,
+    /// Beyond the paper: the weighted ceiling cost (0 without `reward.ceiling`).
+    pub ceiling: f64,
 }
 
 /// The shaped reward of section III-B for one scene.
@@ -195,6 +197,9 @@ impl Reward {
                 c.ground_eps1,
                 c.apf_large,
             ),
+            ceiling: c
+                .ceiling
+                .map_or(0.0, |l| l.weight * (x[2] - l.height).max(0.0).powi(2)),
         }
     }
 
@@ -202,7 +207,7 @@ impl Reward {
     pub fn running_cost(&self, x: &Vec3, xdd: &Vec3) -> f64 {
         let t = self.terms(x, xdd);
         let a = &self.cfg.alpha;
-        a[0] * t.smoothness + a[1] * t.goal + a[2] * t.obstacle + a[3] * t.ground
+        a[0] * t.smoothness + a[1] * t.goal + a[2] * t.obstacle + a[3] * t.ground + t.ceiling
     }
 
     /// alpha_5 * J5 at the final position.
@@ -498,6 +503,25 @@ mod tests {
         assert_eq!(dead_zone(0.005, 0.01, DeadZone::Squared), 0.0);
         assert!((dead_zone(0.03, 0.01, DeadZone::Linear) - 0.02).abs() < 1e-15);
         assert!((dead_zone(0.03, 0.01, DeadZone::Squared) - 0.0004).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_ceiling_costs_only_above_its_height() {
+        let mut p = paper();
+        let xdd = Vec3::zeros();
+        let x = Vec3::new(0.5, 0.5, 0.30);
+        let plain = Reward::new(&p.reward, 0.035, &scene());
+        assert_eq!(plain.terms(&x, &xdd).ceiling, 0.0);
+        p.reward.ceiling = Some(crate::config::Ceiling {
+            height: 0.22,
+            weight: 1e4,
+        });
+        let r = Reward::new(&p.reward, 0.035, &scene());
+        let want = 1e4 * 0.08f64.powi(2);
+        assert!((r.terms(&x, &xdd).ceiling - want).abs() < 1e-9);
+        let extra = r.running_cost(&x, &xdd) - plain.running_cost(&x, &xdd);
+        assert!((extra - want).abs() < 1e-9);
+        assert_eq!(r.terms(&Vec3::new(0.5, 0.5, 0.22), &xdd).ceiling, 0.0);
     }
 
     #[test]
