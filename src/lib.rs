@@ -25,6 +25,7 @@ pub mod study;
 pub mod task;
 pub mod train;
 pub mod tui;
+pub mod web;
 
 /// Cases per property test (fuzz target): 64 by default, `PROPTEST_CASES` for a long run.
 #[doc(hidden)]

@@ -39,6 +39,8 @@ enum Command {
     Optimise(cli::optimise::OptimiseArgs),
     /// The console: live training, runs on disk, evaluation, probing (the default).
     Tui(cli::tui::TuiArgs),
+    /// The browser view without a terminal (for a training machine reached over ssh -L).
+    Serve(cli::tui::ServeArgs),
 }
 
 fn main() {
@@ -51,6 +53,7 @@ fn main() {
         Some(Command::Study(args)) => cli::study::run(args),
         Some(Command::Bench(args)) => cli::bench::run(args),
         Some(Command::Tui(args)) => cli::tui::run(args),
+        Some(Command::Serve(args)) => cli::tui::serve(args),
         Some(Command::Optimise(args)) => cli::optimise::run(args),
         None => cli::tui::run(cli::tui::TuiArgs::launch()),
     };
@@ -87,6 +90,7 @@ pub(crate) fn overview() -> Result<()> {
         ("bench", "gradient updates, environment steps and episodes per second"),
         ("optimise", "the best path a trajectory optimiser finds for one scene (the reward's upper anchor)"),
         ("tui", "the console (what `ibcdmp` alone opens in a terminal): train, runs, eval, probe"),
+        ("serve", "the browser 3-D view without a terminal, http://127.0.0.1:8765/ (--train to train too)"),
     ] {
         emit(&format!("  {name:<8} {what}"));
     }

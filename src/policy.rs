@@ -6,7 +6,7 @@ use crate::config::Preset;
 use crate::fsutil;
 use crate::json;
 use crate::nn::{Mlp, Workspace};
-use crate::task::{ACT_DIM, OBS_DIM};
+use crate::task::{self, Episode, Scene, ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -61,6 +61,31 @@ impl Policy {
         let input = obs.map(|v| v as f32);
         let a = self.actor.forward(&input, 1, ws);
         std::array::from_fn(|k| a[k] as f64)
+    }
+
+    /// The forces for many observations at once, through one batched forward pass.
+    pub fn act_batch(
+        &self,
+        obs: &[[f64; OBS_DIM]],
+        forces: &mut [[f64; ACT_DIM]],
+        input: &mut Vec<f32>,
+        ws: &mut Workspace,
+    ) {
+        input.clear();
+        input.extend(obs.iter().flatten().map(|&v| v as f32));
+        let out = self.actor.forward(input, obs.len(), ws);
+        for (f, a) in forces.iter_mut().zip(out.chunks_exact(ACT_DIM)) {
+            *f = std::array::from_fn(|k| a[k] as f64);
+        }
+    }
+
+    /// Rolls the policy out on every scene, acting on all of them in one batch per step.
+    pub fn rollout_many(&self, scenes: &[Scene]) -> Vec<Episode> {
+        let mut ws = self.actor.workspace(scenes.len().max(1));
+        let mut input = Vec::with_capacity(scenes.len() * OBS_DIM);
+        task::rollout_many(&self.preset, scenes, |obs, forces| {
+            self.act_batch(obs, forces, &mut input, &mut ws)
+        })
     }
 
     /// A closure for `task::rollout`.
@@ -119,5 +144,28 @@ impl Policy {
             return Err(format("an actor weight is not finite".into()));
         }
         Ok(policy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batched_rollout_is_each_scene_rolled_out_alone() {
+        let policy = Policy::shipped();
+        let scenes = crate::eval::test_scenes(&policy.preset, 30, 3).unwrap();
+        let batched = policy.rollout_many(&scenes);
+        for (scene, episode) in scenes.iter().zip(&batched) {
+            let alone = task::rollout(&policy.preset, *scene, policy.controller());
+            assert_eq!(episode.positions.len(), alone.positions.len());
+            for (a, b) in episode.positions.iter().zip(&alone.positions) {
+                for k in 0..3 {
+                    assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} against {b:?}");
+                }
+            }
+            assert!((episode.l_ar - alone.l_ar).abs() < 1e-4);
+            assert_eq!(episode.collided, alone.collided);
+        }
     }
 }

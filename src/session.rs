@@ -6,10 +6,11 @@ use crate::config::HyperChange;
 use crate::hub::{Hub, Subscriber};
 use crate::policy::Policy;
 use crate::run::{LogLine, RunDir, RunError, RunNote};
-use crate::train::{EpisodeEvent, TrainError, Trainer};
+use crate::train::{EpisodeEvent, TrainError, Trainer, TrainingPath};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use std::sync::mpsc::{self, Receiver, Sender};
-use std::sync::{Arc, RwLock};
+use std::sync::{Arc, Mutex, RwLock};
 use std::thread::JoinHandle;
 
 /// What a client can ask of a running session (applied between episodes).
@@ -97,6 +98,7 @@ struct Worker {
     paused: bool,
     events: Hub<Event>,
     policy: Arc<RwLock<Arc<Policy>>>,
+    paths: Arc<Mutex<VecDeque<Arc<TrainingPath>>>>,
 }
 
 impl Worker {
@@ -178,8 +180,15 @@ impl Worker {
                 episode: self.episode(),
             });
         }
-        let event = self.trainer.run_episode()?;
+        let (event, path) = self.trainer.run_episode_traced()?;
         *self.policy.write().unwrap_or_else(|p| p.into_inner()) = Arc::new(self.trainer.policy());
+        {
+            let mut paths = self.paths.lock().unwrap_or_else(|p| p.into_inner());
+            if paths.len() == PATHS_KEPT {
+                paths.pop_front();
+            }
+            paths.push_back(Arc::new(path));
+        }
         if let Some(dir) = self.run.as_mut() {
             dir.log(&LogLine::Episode(event.clone()))?;
         }
@@ -235,8 +244,12 @@ pub struct Session {
     commands: Sender<Command>,
     events: Hub<Event>,
     policy: Arc<RwLock<Arc<Policy>>>,
+    paths: Arc<Mutex<VecDeque<Arc<TrainingPath>>>>,
     handle: Option<JoinHandle<()>>,
 }
+
+/// Recent training paths a session keeps for the views.
+pub const PATHS_KEPT: usize = 31;
 
 impl Session {
     /// Starts training on a new thread until `episodes` are done. With a run
@@ -251,6 +264,7 @@ impl Session {
         let (commands, command_rx) = mpsc::channel::<Command>();
         let events = Hub::new();
         let policy = Arc::new(RwLock::new(Arc::new(trainer.policy())));
+        let paths = Arc::new(Mutex::new(VecDeque::with_capacity(PATHS_KEPT)));
         let worker = Worker {
             trainer,
             target: episodes,
@@ -259,12 +273,14 @@ impl Session {
             paused: false,
             events: events.clone(),
             policy: Arc::clone(&policy),
+            paths: Arc::clone(&paths),
         };
         let handle = std::thread::spawn(move || worker.run(command_rx));
         Session {
             commands,
             events,
             policy,
+            paths,
             handle: Some(handle),
         }
     }
@@ -282,6 +298,12 @@ impl Session {
     /// The current policy, for probing while training goes on.
     pub fn policy(&self) -> Arc<Policy> {
         Arc::clone(&self.policy.read().unwrap_or_else(|p| p.into_inner()))
+    }
+
+    /// The paths of the recent training episodes, oldest first.
+    pub fn recent_paths(&self) -> Vec<Arc<TrainingPath>> {
+        let paths = self.paths.lock().unwrap_or_else(|p| p.into_inner());
+        paths.iter().cloned().collect()
     }
 
     /// Waits for the training thread to end.

@@ -380,35 +380,87 @@ pub fn rollout(
     scene: Scene,
     mut policy: impl FnMut(&[f64; OBS_DIM]) -> [f64; 3],
 ) -> Episode {
-    let mut env = Env::new(preset, scene);
-    let start = env.state().x;
-    let mut positions = vec![[start[0], start[1], start[2]]];
-    let mut velocities = vec![[0.0; 3]];
-    let mut actions = Vec::with_capacity(preset.dmp.steps);
-    let mut rewards = Vec::with_capacity(preset.dmp.steps);
-    let mut collided = collides(&start, &scene.obstacle, preset.task.obstacle_radius);
-    while !env.is_done() {
-        let step = env.step(policy(&env.observation()));
-        let s = env.state();
-        positions.push([s.x[0], s.x[1], s.x[2]]);
-        velocities.push([s.xd[0], s.xd[1], s.xd[2]]);
-        actions.push(step.action);
-        rewards.push(step.reward);
-        collided |= step.collided;
+    let mut episodes = rollout_many(preset, &[scene], |obs, out| out[0] = policy(&obs[0]));
+    episodes.pop().expect("one scene, one episode")
+}
+
+/// Rolls out one episode per scene in lockstep, so a network can act on all of
+/// them in one batch: `policy(observations, forces)` gets the X_t of every
+/// episode still running and writes their forces.
+pub fn rollout_many(
+    preset: &Preset,
+    scenes: &[Scene],
+    mut policy: impl FnMut(&[[f64; OBS_DIM]], &mut [[f64; 3]]),
+) -> Vec<Episode> {
+    struct Running {
+        env: Env,
+        positions: Vec<[f64; 3]>,
+        velocities: Vec<[f64; 3]>,
+        actions: Vec<[f64; 3]>,
+        rewards: Vec<f64>,
+        collided: bool,
     }
-    let end = env.state().x;
-    Episode {
-        scene,
-        final_error: (end - Vec3::from(scene.goal)).norm(),
-        l_ar: l_ar(&rewards),
-        total_reward: rewards.iter().sum(),
-        terminated_early: actions.len() < preset.dmp.steps,
-        positions,
-        velocities,
-        actions,
-        rewards,
-        collided,
+    let mut running: Vec<Running> = scenes
+        .iter()
+        .map(|&scene| {
+            let env = Env::new(preset, scene);
+            let start = env.state().x;
+            Running {
+                positions: vec![[start[0], start[1], start[2]]],
+                velocities: vec![[0.0; 3]],
+                actions: Vec::with_capacity(preset.dmp.steps),
+                rewards: Vec::with_capacity(preset.dmp.steps),
+                collided: collides(&start, &scene.obstacle, preset.task.obstacle_radius),
+                env,
+            }
+        })
+        .collect();
+    let mut obs = Vec::with_capacity(scenes.len());
+    let mut forces = Vec::with_capacity(scenes.len());
+    loop {
+        obs.clear();
+        obs.extend(
+            running
+                .iter()
+                .filter(|r| !r.env.is_done())
+                .map(|r| r.env.observation()),
+        );
+        if obs.is_empty() {
+            break;
+        }
+        forces.clear();
+        forces.resize(obs.len(), [0.0; 3]);
+        policy(&obs, &mut forces);
+        let live = running.iter_mut().filter(|r| !r.env.is_done());
+        for (r, &force) in live.zip(&forces) {
+            let step = r.env.step(force);
+            let s = r.env.state();
+            r.positions.push([s.x[0], s.x[1], s.x[2]]);
+            r.velocities.push([s.xd[0], s.xd[1], s.xd[2]]);
+            r.actions.push(step.action);
+            r.rewards.push(step.reward);
+            r.collided |= step.collided;
+        }
     }
+    running
+        .into_iter()
+        .map(|r| {
+            let scene = *r.env.scene();
+            let end = r.env.state().x;
+            Episode {
+                scene,
+                final_error: (end - Vec3::from(scene.goal)).norm(),
+                l_ar: l_ar(&r.rewards),
+                total_reward: r.rewards.iter().sum(),
+                terminated_early: r.actions.len() < preset.dmp.steps,
+                positions: r.positions,
+                velocities: r.velocities,
+                actions: r.actions,
+                rewards: r.rewards,
+                collided: r.collided,
+            }
+        })
+        .collect()
 }
 
 /// Samples a scene from a domain of section VI-B: the goal uniformly in its box

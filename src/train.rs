@@ -4,7 +4,7 @@ use crate::agent::replay::ReplayBuffer;
 use crate::agent::{Agent, AgentKind, Networks, UpdateStats};
 use crate::config::Preset;
 use crate::policy::Policy;
-use crate::task::{self, Env, Transition};
+use crate::task::{self, Env, Scene, Transition};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -253,6 +253,11 @@ impl Trainer {
 
     /// Algorithm 1, lines 4-23, for one episode i.
     pub fn run_episode(&mut self) -> Result<EpisodeEvent, TrainError> {
+        self.run_episode_traced().map(|(event, _)| event)
+    }
+
+    /// One episode, with the path it took (for the views).
+    pub fn run_episode_traced(&mut self) -> Result<(EpisodeEvent, TrainingPath), TrainError> {
         let p = &self.preset;
         let cfg = &p.agent;
         let noise =
@@ -264,6 +269,9 @@ impl Trainer {
         let mut env = Env::new(p, scene);
         let mut rewards = Vec::with_capacity(p.dmp.steps);
         let mut collided = false;
+        let x0 = env.state().x;
+        let mut positions = Vec::with_capacity(p.dmp.steps + 1);
+        positions.push([x0[0] as f32, x0[1] as f32, x0[2] as f32]);
         let mut sum = UpdateStats::default();
         let mut updates = 0usize;
         while !env.is_done() {
@@ -282,6 +290,8 @@ impl Trainer {
             let step = env.step(a);
             rewards.push(step.reward);
             collided |= step.collided;
+            let x = env.state().x;
+            positions.push([x[0] as f32, x[1] as f32, x[2] as f32]);
             // Line 13: store {s, a, s', r, d}.
             self.replay.push(Transition::from_step(&s, &step));
             self.total_steps += 1;
@@ -347,8 +357,25 @@ impl Trainer {
             });
         }
         self.history.push(event.clone());
-        Ok(event)
+        let path = TrainingPath {
+            episode,
+            scene,
+            positions,
+            l_ar: event.l_ar,
+            collided,
+        };
+        Ok((event, path))
     }
+}
+
+/// Where one training episode went (with exploration noise), for drawing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingPath {
+    pub episode: usize,
+    pub scene: Scene,
+    pub positions: Vec<[f32; 3]>,
+    pub l_ar: f64,
+    pub collided: bool,
 }
 
 /// DDPG-DMP's replay initialisation: training-domain episodes under uniformly sampled actions.

@@ -246,7 +246,15 @@ fn episodes_advance_pause_holds_resume_continues_and_quit_checkpoints() {
         "pause",
         tmp.path(),
         (100, 30),
-        &["tui", "--preset", "quick", "--episodes", EPISODES],
+        &[
+            "tui",
+            "--web",
+            "127.0.0.1:0",
+            "--preset",
+            "quick",
+            "--episodes",
+            EPISODES,
+        ],
     );
 
     let first = console.wait_status(
@@ -305,7 +313,15 @@ fn episodes_advance_pause_holds_resume_continues_and_quit_checkpoints() {
         "pause-resume",
         tmp.path(),
         (100, 30),
-        &["tui", "--resume", "runs/ibc-s1", "--episodes", EPISODES],
+        &[
+            "tui",
+            "--web",
+            "127.0.0.1:0",
+            "--resume",
+            "runs/ibc-s1",
+            "--episodes",
+            EPISODES,
+        ],
     );
     let continued = console.wait_status(
         |s| s.name == "ibc-s1" && s.is("running") && s.episode >= stopped,
@@ -343,7 +359,15 @@ fn a_tiny_terminal_says_too_small_and_a_larger_one_brings_the_tabs_back() {
         "tiny",
         tmp.path(),
         (40, 10),
-        &["tui", "--preset", "quick", "--episodes", EPISODES],
+        &[
+            "tui",
+            "--web",
+            "127.0.0.1:0",
+            "--preset",
+            "quick",
+            "--episodes",
+            EPISODES,
+        ],
     );
     let too_small = |s: &str| s.contains("terminal too small");
     let tabs = |s: &str| s.contains("1 Train") && s.contains("4 Probe");
@@ -367,7 +391,15 @@ fn ctrl_c_quits_like_q() {
         "ctrl-c",
         tmp.path(),
         (100, 30),
-        &["tui", "--preset", "quick", "--episodes", EPISODES],
+        &[
+            "tui",
+            "--web",
+            "127.0.0.1:0",
+            "--preset",
+            "quick",
+            "--episodes",
+            EPISODES,
+        ],
     );
     console.wait_status(
         |s| s.is("running") && s.episode >= 1,

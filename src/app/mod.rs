@@ -156,6 +156,8 @@ pub enum PolicyChoice {
     Shipped,
     /// The current policy of a run (its live snapshot, or its policy.json).
     Run(RunId),
+    /// A policy file given on the command line (`ibcdmp serve --policy P`).
+    File(PathBuf),
 }
 
 /// Where the runtime finds a chosen policy.
@@ -201,6 +203,66 @@ pub struct Probe {
     pub revision: u64,
     pub result: Option<ProbeResult>,
     pub error: Option<String>,
+    /// The policy's outcome over the test domain for this obstacle (the latest done).
+    pub map: Option<OutcomeMap>,
+    /// A map is being computed; the obstacle and policy of the latest asked for.
+    map_busy: bool,
+    map_asked: Option<([f64; 3], PolicyChoice)>,
+}
+
+/// The probe policy's outcome over a grid of goals in the test domain, for one
+/// obstacle, and its paths on the first test scenes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutcomeMap {
+    /// The probe revision it was asked for.
+    pub revision: u64,
+    pub label: String,
+    pub obstacle: [f64; 3],
+    pub nx: usize,
+    pub ny: usize,
+    /// The goal box the tiles cover (x, y); goals at the tile centres, at height `z`.
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+    pub z: f64,
+    /// Row by row, x fastest.
+    pub l_ar: Vec<f64>,
+    pub collided: Vec<bool>,
+    /// The policy on the first test scenes (their own goals and obstacles).
+    pub tests: Vec<Episode>,
+}
+
+/// Tiles of the outcome map (at least 24 x 20, the floor).
+pub const MAP_NX: usize = 24;
+pub const MAP_NY: usize = 20;
+/// Test scenes drawn with the map.
+pub const MAP_TESTS: usize = 20;
+
+impl OutcomeMap {
+    /// The goals of the grid over a preset's test domain (row by row, x fastest).
+    pub fn goals(preset: &Preset) -> (Vec<[f64; 3]>, [f64; 2], [f64; 2], f64) {
+        let d = &preset.task.test;
+        let min = [
+            d.goal_centre[0] - d.goal_half_range[0],
+            d.goal_centre[1] - d.goal_half_range[1],
+        ];
+        let max = [
+            d.goal_centre[0] + d.goal_half_range[0],
+            d.goal_centre[1] + d.goal_half_range[1],
+        ];
+        let z = d.goal_centre[2];
+        let goals = (0..MAP_NY)
+            .flat_map(|j| {
+                (0..MAP_NX).map(move |i| {
+                    [
+                        min[0] + (i as f64 + 0.5) * (max[0] - min[0]) / MAP_NX as f64,
+                        min[1] + (j as f64 + 0.5) * (max[1] - min[1]) / MAP_NY as f64,
+                        z,
+                    ]
+                })
+            })
+            .collect();
+        (goals, min, max, z)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -223,6 +285,8 @@ pub struct App {
     pub clock: f64,
     /// Recent notices (errors of the views' requests), newest last.
     pub notices: Vec<String>,
+    /// Policy files a probe or an evaluation can use besides the shipped one and the runs'.
+    pub policy_files: Vec<PathBuf>,
     next_run: RunId,
     next_eval: usize,
 }
@@ -255,6 +319,8 @@ pub enum Msg {
         delta: [f64; 3],
     },
     SetProbePolicy(PolicyChoice),
+    /// Offer a policy file to probes and evaluations.
+    AddPolicyFile(PathBuf),
     /// The runtime's clock.
     Tick {
         clock: f64,
@@ -315,6 +381,9 @@ pub enum Msg {
         revision: u64,
         result: Result<ProbeResult, String>,
     },
+    MapDone {
+        result: Result<OutcomeMap, String>,
+    },
 }
 
 /// Work for the runtime.
@@ -341,6 +410,12 @@ pub enum Effect {
         goal: [f64; 3],
         obstacle: [f64; 3],
     },
+    /// The outcome map for the probe's obstacle, off the caller's thread.
+    Map {
+        revision: u64,
+        policy: PolicySource,
+        obstacle: [f64; 3],
+    },
 }
 
 /// How many recent episode arrivals the rate is measured over.
@@ -360,10 +435,14 @@ impl App {
                 revision: 0,
                 result: None,
                 error: None,
+                map: None,
+                map_busy: false,
+                map_asked: None,
             },
             max_parallel: max_parallel.max(1),
             clock: 0.0,
             notices: Vec::new(),
+            policy_files: Vec::new(),
             next_run: 0,
             next_eval: 0,
         }
@@ -396,7 +475,32 @@ impl App {
                 )),
                 None => Err(format!("run {id}: no such run")),
             },
+            PolicyChoice::File(path) => Ok(PolicySource::File(path.clone())),
         }
+    }
+
+    /// Every policy a probe can use, by name: "shipped", the policy files, the runs.
+    pub fn policies(&self) -> Vec<(String, PolicyChoice)> {
+        let files = self
+            .policy_files
+            .iter()
+            .map(|p| (file_label(p), PolicyChoice::File(p.clone())));
+        let runs = self
+            .runs
+            .iter()
+            .map(|r| (r.name(), PolicyChoice::Run(r.id)));
+        std::iter::once(("shipped".to_string(), PolicyChoice::Shipped))
+            .chain(files)
+            .chain(runs)
+            .collect()
+    }
+
+    /// The name `policies` gives a choice.
+    pub fn policy_name(&self, choice: &PolicyChoice) -> String {
+        self.policies()
+            .into_iter()
+            .find(|(_, c)| c == choice)
+            .map_or_else(|| "?".to_string(), |(name, _)| name)
     }
 
     /// Queued runs into free training slots.
@@ -418,21 +522,43 @@ impl App {
         effects
     }
 
-    /// A new revision of the probe, and its rollout.
+    /// A new revision of the probe, and its rollout; a new outcome map when the
+    /// obstacle or the policy changed (the map does not depend on the goal).
     fn bump_probe(&mut self) -> Vec<Effect> {
         self.probe.revision += 1;
         match self.policy_source(&self.probe.policy) {
-            Ok(policy) => vec![Effect::Probe {
-                revision: self.probe.revision,
-                policy,
-                goal: self.probe.goal,
-                obstacle: self.probe.obstacle,
-            }],
+            Ok(policy) => {
+                let mut effects = vec![Effect::Probe {
+                    revision: self.probe.revision,
+                    policy,
+                    goal: self.probe.goal,
+                    obstacle: self.probe.obstacle,
+                }];
+                effects.extend(self.next_map());
+                effects
+            }
             Err(e) => {
                 self.probe.error = Some(e);
                 vec![]
             }
         }
+    }
+
+    /// A map for the probe's obstacle and policy, unless it was asked for already
+    /// or one is being computed (then it follows that one).
+    fn next_map(&mut self) -> Option<Effect> {
+        let key = (self.probe.obstacle, self.probe.policy.clone());
+        if self.probe.map_busy || self.probe.map_asked.as_ref() == Some(&key) {
+            return None;
+        }
+        let policy = self.policy_source(&self.probe.policy).ok()?;
+        self.probe.map_busy = true;
+        self.probe.map_asked = Some(key);
+        Some(Effect::Map {
+            revision: self.probe.revision,
+            policy,
+            obstacle: self.probe.obstacle,
+        })
     }
 
     pub fn update(&mut self, msg: Msg) -> Vec<Effect> {
@@ -507,10 +633,12 @@ impl App {
                     PolicyChoice::Run(id) => self.run(*id).map_or("a run".into(), |r| {
                         format!("{} at episode {}", r.name(), r.episode())
                     }),
+                    PolicyChoice::File(path) => path.display().to_string(),
                 };
                 let agent = match &policy {
                     PolicyChoice::Shipped => Some(AgentKind::Ibc),
                     PolicyChoice::Run(id) => self.run(*id).map(|r| r.agent),
+                    PolicyChoice::File(_) => None,
                 };
                 let (status, effects) = match self.policy_source(&policy) {
                     Ok(policy) => (
@@ -566,6 +694,12 @@ impl App {
             Msg::SetProbePolicy(choice) => {
                 self.probe.policy = choice;
                 self.bump_probe()
+            }
+            Msg::AddPolicyFile(path) => {
+                if !self.policy_files.contains(&path) {
+                    self.policy_files.push(path);
+                }
+                vec![]
             }
             Msg::Tick { clock } => {
                 self.clock = clock;
@@ -687,6 +821,14 @@ impl App {
                 }
                 vec![]
             }
+            Msg::MapDone { result } => {
+                self.probe.map_busy = false;
+                match result {
+                    Ok(map) => self.probe.map = Some(map),
+                    Err(e) => self.notice(format!("outcome map: {e}")),
+                }
+                self.next_map().into_iter().collect()
+            }
         }
     }
 
@@ -774,6 +916,19 @@ impl Run {
         self.arrivals.push(clock);
         let excess = self.arrivals.len().saturating_sub(RATE_WINDOW);
         self.arrivals.drain(..excess);
+    }
+}
+
+/// A policy file's name: its file name without .json, or its run directory's
+/// name for a run's policy.json.
+pub fn file_label(path: &std::path::Path) -> String {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+    match stem.as_deref() {
+        Some("policy") | None => path.parent().and_then(|d| d.file_name()).map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        ),
+        Some(s) => s.to_string(),
     }
 }
 

@@ -4,7 +4,10 @@
 //! on it instead of polling.
 
 use super::follow::{self, Poll, RunFollower};
-use super::{App, Effect, Msg, PolicySource, ProbeResult, RunId, RunSpec};
+use super::{
+    App, Effect, Msg, OutcomeMap, PolicySource, ProbeResult, RunId, RunSpec, MAP_NX, MAP_NY,
+    MAP_TESTS,
+};
 use crate::agent::AgentKind;
 use crate::demo;
 use crate::eval;
@@ -12,7 +15,7 @@ use crate::policy::Policy;
 use crate::run::RunDir;
 use crate::session::Session;
 use crate::task::{self, Scene};
-use crate::train::Trainer;
+use crate::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
@@ -38,6 +41,18 @@ enum Report {
         notices: Vec<String>,
     },
     Msg(Msg),
+    Request(Box<dyn FnOnce(&mut Runtime) + Send>),
+}
+
+/// Sends work to a runtime's thread (see `Runtime::requests`).
+#[derive(Clone)]
+pub struct Requests(Sender<Report>);
+
+impl Requests {
+    /// Runs `work` on the runtime's thread; false if the runtime is gone.
+    pub fn run(&self, work: impl FnOnce(&mut Runtime) + Send + 'static) -> bool {
+        self.0.send(Report::Request(Box::new(work))).is_ok()
+    }
 }
 
 /// A session started by this process.
@@ -56,6 +71,13 @@ impl Live {
             self.last_policy = Some(s.policy());
             s.join();
         }
+    }
+
+    fn recent_paths(&self) -> Vec<Arc<TrainingPath>> {
+        self.session
+            .as_ref()
+            .map(Session::recent_paths)
+            .unwrap_or_default()
     }
 
     fn policy(&self) -> Option<Arc<Policy>> {
@@ -79,6 +101,32 @@ pub struct Runtime {
     shipped: Arc<Policy>,
     /// Where new run directories go (runs/ of the working directory).
     runs_root: PathBuf,
+    files: PolicyFiles,
+}
+
+/// Policy files read once and again only when they change on disk (a followed
+/// run rewrites its policy.json), so that a probe does not parse JSON each time.
+#[derive(Default)]
+struct PolicyFiles {
+    cache: std::cell::RefCell<HashMap<PathBuf, (std::time::SystemTime, Arc<Policy>)>>,
+}
+
+impl PolicyFiles {
+    fn load(&self, path: &Path) -> Result<Arc<Policy>, String> {
+        let modified = std::fs::metadata(path)
+            .and_then(|m| m.modified())
+            .map_err(|e| format!("cannot read policy {}: {e}", path.display()))?;
+        if let Some((when, policy)) = self.cache.borrow().get(path) {
+            if *when == modified {
+                return Ok(Arc::clone(policy));
+            }
+        }
+        let policy = Arc::new(Policy::load(path).map_err(|e| e.to_string())?);
+        self.cache
+            .borrow_mut()
+            .insert(path.to_path_buf(), (modified, Arc::clone(&policy)));
+        Ok(policy)
+    }
 }
 
 impl Runtime {
@@ -95,11 +143,26 @@ impl Runtime {
             report_tx,
             shipped: Arc::new(Policy::shipped()),
             runs_root,
+            files: PolicyFiles::default(),
         }
     }
 
     pub fn app(&self) -> &App {
         &self.app
+    }
+
+    /// The recent training paths of a run training in this process, oldest first.
+    pub fn recent_paths(&self, run: RunId) -> Vec<Arc<TrainingPath>> {
+        self.live
+            .get(&run)
+            .map(Live::recent_paths)
+            .unwrap_or_default()
+    }
+
+    /// A way for another thread (the browser view's server) to run work on
+    /// the runtime's thread, in turn with everything else that arrives.
+    pub fn requests(&self) -> Requests {
+        Requests(self.report_tx.clone())
     }
 
     /// Applies a message and carries out the work it asks for.
@@ -245,6 +308,7 @@ impl Runtime {
                     self.followers.push(f);
                 }
             }
+            Report::Request(work) => work(self),
             Report::Msg(msg) => {
                 if let Msg::RunEvent { run, event } = &msg {
                     if event.is_final() {
@@ -356,6 +420,20 @@ impl Runtime {
                 });
                 self.dispatch(Msg::ProbeDone { revision, result });
             }
+            Effect::Map {
+                revision,
+                policy,
+                obstacle,
+            } => match self.resolve(&policy) {
+                Ok((policy, label)) => {
+                    let tx = self.report_tx.clone();
+                    std::thread::spawn(move || {
+                        let result = outcome_map(&policy, label, revision, obstacle);
+                        let _ = tx.send(Report::Msg(Msg::MapDone { result }));
+                    });
+                }
+                Err(e) => self.dispatch(Msg::MapDone { result: Err(e) }),
+            },
         }
     }
 
@@ -377,9 +455,9 @@ impl Runtime {
                 Ok((policy, label))
             }
             PolicySource::File(path) => {
-                let policy = Policy::load(path).map_err(|e| e.to_string())?;
+                let policy = self.files.load(path)?;
                 let label = format!("{} (episode {})", path.display(), policy.episode);
-                Ok((Arc::new(policy), label))
+                Ok((policy, label))
             }
         }
     }
@@ -412,6 +490,43 @@ impl Runtime {
             });
         });
     }
+}
+
+/// The policy's outcome over the grid of test goals for one obstacle, and its
+/// paths on the first test scenes: one batch through the actor.
+pub fn outcome_map(
+    policy: &Policy,
+    label: String,
+    revision: u64,
+    obstacle: [f64; 3],
+) -> Result<OutcomeMap, String> {
+    let preset = &policy.preset;
+    let (goals, min, max, z) = OutcomeMap::goals(preset);
+    let mut scenes: Vec<Scene> = goals
+        .iter()
+        .map(|&goal| Scene {
+            start: preset.task.start,
+            goal,
+            obstacle,
+        })
+        .collect();
+    let tests = eval::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
+    scenes.extend(&tests);
+    let mut episodes = policy.rollout_many(&scenes);
+    let tests = episodes.split_off(goals.len());
+    Ok(OutcomeMap {
+        revision,
+        label,
+        obstacle,
+        nx: MAP_NX,
+        ny: MAP_NY,
+        min,
+        max,
+        z,
+        l_ar: episodes.iter().map(|e| e.l_ar).collect(),
+        collided: episodes.iter().map(|e| e.collided).collect(),
+        tests,
+    })
 }
 
 /// A new run directory under `root`: <agent>-s<seed>, or -2, -3, ... if taken.

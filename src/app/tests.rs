@@ -815,6 +815,104 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
 // --- The probe ---
 
+/// The probe rollouts among effects (an outcome map may come with them).
+fn probes(effects: Vec<Effect>) -> Vec<Effect> {
+    effects
+        .into_iter()
+        .filter(|e| matches!(e, Effect::Probe { .. }))
+        .collect()
+}
+
+fn maps(effects: &[Effect]) -> Vec<[f64; 3]> {
+    effects
+        .iter()
+        .filter_map(|e| match e {
+            Effect::Map { obstacle, .. } => Some(*obstacle),
+            _ => None,
+        })
+        .collect()
+}
+
+fn map_done(app: &mut App, obstacle: [f64; 3]) -> Vec<Effect> {
+    app.update(Msg::MapDone {
+        result: Ok(crate::app::OutcomeMap {
+            revision: app.probe.revision,
+            label: "shipped".into(),
+            obstacle,
+            nx: 1,
+            ny: 1,
+            min: [0.0; 2],
+            max: [1.0; 2],
+            z: 0.1,
+            l_ar: vec![-5.0],
+            collided: vec![false],
+            tests: vec![],
+        }),
+    })
+}
+
+#[test]
+fn one_outcome_map_at_a_time_and_then_the_latest_obstacle() {
+    let mut app = app();
+    let a = [0.15, 0.15, 0.16];
+    let effects = app.update(Msg::SetProbe {
+        goal: [0.3, 0.3, 0.1],
+        obstacle: a,
+    });
+    assert_eq!(maps(&effects), [a], "the first probe asks for a map");
+    // The goal alone does not change the map; while one is computed, nothing more is asked.
+    let effects = app.update(Msg::SetProbe {
+        goal: [0.4, 0.3, 0.1],
+        obstacle: a,
+    });
+    assert!(maps(&effects).is_empty());
+    let (b, c) = ([0.2, 0.1, 0.16], [0.25, 0.1, 0.16]);
+    for o in [b, c] {
+        let effects = app.update(Msg::SetProbe {
+            goal: [0.4, 0.3, 0.1],
+            obstacle: o,
+        });
+        assert!(maps(&effects).is_empty(), "busy: the map follows later");
+        assert_eq!(probes(effects).len(), 1, "the path is rolled out at once");
+    }
+    // When the map of a is done, the next is for the obstacle as it is now (c), not b.
+    assert_eq!(maps(&map_done(&mut app, a)), [c]);
+    assert_eq!(app.probe.map.as_ref().unwrap().obstacle, a);
+    assert!(
+        maps(&map_done(&mut app, c)).is_empty(),
+        "nothing changed since"
+    );
+    // A new policy means a new map for the same obstacle.
+    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::File("p.json".into())));
+    assert_eq!(maps(&effects), [c]);
+    // A failed map is a notice, and frees the slot.
+    app.update(Msg::MapDone {
+        result: Err("broken".into()),
+    });
+    assert!(app.notices.last().unwrap().contains("broken"));
+    let effects = app.update(Msg::SetProbe {
+        goal: [0.4, 0.3, 0.1],
+        obstacle: a,
+    });
+    assert_eq!(maps(&effects), [a]);
+}
+
+#[test]
+fn policies_are_named_for_the_views() {
+    let mut app = three_runs();
+    app.update(Msg::AddPolicyFile("data/policies/ibc-robot.json".into()));
+    app.update(Msg::AddPolicyFile("data/policies/ibc-robot.json".into()));
+    app.update(Msg::AddPolicyFile("runs/ibc-s7/policy.json".into()));
+    let names: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
+    assert_eq!(names[..3], ["shipped", "ibc-robot", "ibc-s7"]);
+    assert_eq!(names.len(), 3 + app.runs.len());
+    assert_eq!(
+        app.policy_name(&PolicyChoice::Run(app.runs[0].id)),
+        app.runs[0].name()
+    );
+    assert_eq!(app.policy_name(&PolicyChoice::Shipped), "shipped");
+}
+
 #[test]
 fn the_probe_starts_on_the_fixed_goal_case() {
     let mut app = app();
@@ -824,7 +922,7 @@ fn the_probe_starts_on_the_fixed_goal_case() {
     assert_eq!(app.probe.policy, PolicyChoice::Shipped);
     assert_eq!(app.probe.revision, 0);
     assert_eq!(
-        app.update(Msg::SetProbePolicy(PolicyChoice::Shipped)),
+        probes(app.update(Msg::SetProbePolicy(PolicyChoice::Shipped))),
         [Effect::Probe {
             revision: 1,
             policy: PolicySource::Shipped,
@@ -838,7 +936,7 @@ fn the_probe_starts_on_the_fixed_goal_case() {
 fn setting_the_probe_bumps_its_revision_and_rolls_it_out() {
     let mut app = app();
     let (goal, obstacle) = ([0.3, 0.3, 0.1], [0.15, 0.15, 0.16]);
-    let effects = app.update(Msg::SetProbe { goal, obstacle });
+    let effects = probes(app.update(Msg::SetProbe { goal, obstacle }));
     assert_eq!(
         effects,
         vec![Effect::Probe {
@@ -878,10 +976,10 @@ fn a_probe_that_is_not_finite_is_rejected_without_an_effect() {
 fn a_nudge_moves_the_probe_by_whole_millimetres() {
     let mut app = app();
     // From the fixed goal (0.32, 0.34, 0.09): +10.4 mm, -0.6 mm, +0.5 mm.
-    let effects = app.update(Msg::NudgeProbe {
+    let effects = probes(app.update(Msg::NudgeProbe {
         target: ProbeTarget::Goal,
         delta: [0.0104, -0.0006, 0.0005],
-    });
+    }));
     assert_eq!(app.probe.goal, [0.33, 0.339, 0.091]);
     assert_eq!(app.probe.obstacle, quick().task.fixed_obstacle);
     assert_eq!(app.probe.revision, 1);
@@ -926,7 +1024,7 @@ fn a_nudge_that_is_not_finite_is_rejected() {
 #[test]
 fn choosing_the_probe_policy_rolls_it_out_again() {
     let mut app = three_runs();
-    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::Run(1)));
+    let effects = probes(app.update(Msg::SetProbePolicy(PolicyChoice::Run(1))));
     assert_eq!(app.probe.policy, PolicyChoice::Run(1));
     assert_eq!(app.probe.revision, 1);
     assert!(matches!(
@@ -938,7 +1036,7 @@ fn choosing_the_probe_policy_rolls_it_out_again() {
         }]
     ));
     followed(&mut app, "study/runs/ddpg-s4");
-    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::Run(3)));
+    let effects = probes(app.update(Msg::SetProbePolicy(PolicyChoice::Run(3))));
     assert!(matches!(
         &effects[..],
         [Effect::Probe { revision: 2, policy: PolicySource::File(p), .. }]

@@ -1,17 +1,25 @@
-//! `ibcdmp tui` (and `ibcdmp` alone): the console.
+//! `ibcdmp tui` (and `ibcdmp` alone): the console, with the browser view beside
+//! it; `ibcdmp serve`: the same core and browser view without a terminal.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::runtime::Runtime;
-use ibc_dmp::app::{App, Msg, RunSpec, DEFAULT_PARALLEL};
+use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
+use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
 use ibc_dmp::tui::{self, Ui};
+use ibc_dmp::web::{self, WebServer};
 use std::io::IsTerminal;
+use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
 
-#[derive(clap::Args, Debug)]
-pub struct TuiArgs {
+/// What the session trains, follows and probes (shared by `tui` and `serve`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct SessionArgs {
     /// Preset file or shipped preset name.
     #[arg(long, default_value = "presets/paper.toml")]
     pub preset: PathBuf,
@@ -27,37 +35,75 @@ pub struct TuiArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue this run directory from its checkpoint instead of starting a new run.
-    #[arg(long, conflicts_with_all = ["out", "no_train"])]
+    #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// Start no training (watch, evaluate, probe).
+    /// A policy file to probe and evaluate besides the shipped one (repeatable);
+    /// the first is the probe's policy.
     #[arg(long)]
-    pub no_train: bool,
+    pub policy: Vec<PathBuf>,
     /// Run directories to follow: a run, a study's --out, or a folder of runs.
     /// With these, no new run starts unless --resume is given.
     pub run_dirs: Vec<PathBuf>,
+}
+
+/// Where the browser view listens.
+#[derive(clap::Args, Debug, Clone)]
+pub struct WebArgs {
+    /// Address of the browser view (off loopback, its URL carries a token).
+    #[arg(long, value_name = "ADDR:PORT", default_value = web::DEFAULT_ADDR)]
+    pub web: SocketAddr,
+    /// No browser view.
+    #[arg(long, conflicts_with = "web")]
+    pub no_web: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TuiArgs {
+    #[command(flatten)]
+    pub session: SessionArgs,
+    /// Start no training (watch, evaluate, probe).
+    #[arg(long, conflicts_with = "resume")]
+    pub no_train: bool,
+    #[command(flatten)]
+    pub web: WebArgs,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    pub session: SessionArgs,
+    /// Also train a new run (--preset, --agent, --seed, --episodes, --out).
+    #[arg(long, conflicts_with = "resume")]
+    pub train: bool,
+    #[arg(long, value_name = "ADDR:PORT", default_value = web::DEFAULT_ADDR)]
+    pub web: SocketAddr,
 }
 
 impl TuiArgs {
     /// What `ibcdmp` with no arguments does: IBC-DMP, the paper's preset, seed 1.
     pub fn launch() -> TuiArgs {
         TuiArgs {
-            preset: PathBuf::from("presets/paper.toml"),
-            agent: AgentKind::Ibc,
-            seed: 1,
-            episodes: None,
-            out: None,
-            resume: None,
+            session: SessionArgs {
+                preset: PathBuf::from("presets/paper.toml"),
+                agent: AgentKind::Ibc,
+                seed: 1,
+                episodes: None,
+                out: None,
+                resume: None,
+                policy: Vec::new(),
+                run_dirs: Vec::new(),
+            },
             no_train: false,
-            run_dirs: Vec::new(),
+            web: WebArgs {
+                web: web::DEFAULT_ADDR.parse().expect("a valid address"),
+                no_web: false,
+            },
         }
     }
 }
 
-pub fn run(args: TuiArgs) -> Result<()> {
-    if !std::io::stdout().is_terminal() {
-        // No terminal to draw on (a pipe, CI): the summary instead.
-        return crate::overview();
-    }
+/// The core with its runs queued, followed and its policy files offered.
+fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
     let preset = Preset::load(&args.preset)?;
     if args.episodes == Some(0) {
         bail!("--episodes 0: expected at least 1");
@@ -66,6 +112,14 @@ pub fn run(args: TuiArgs) -> Result<()> {
         App::new(task::fixed_scene(&preset.task), DEFAULT_PARALLEL),
         PathBuf::from("runs"),
     );
+    for (i, path) in args.policy.iter().enumerate() {
+        // Read now, so a bad file is an error before anything starts.
+        Policy::load(path)?;
+        runtime.dispatch(Msg::AddPolicyFile(path.clone()));
+        if i == 0 {
+            runtime.dispatch(Msg::SetProbePolicy(PolicyChoice::File(path.clone())));
+        }
+    }
     if !args.run_dirs.is_empty() {
         runtime.dispatch(Msg::Follow(args.run_dirs.clone()));
     }
@@ -74,7 +128,7 @@ pub fn run(args: TuiArgs) -> Result<()> {
             dir: dir.clone(),
             episodes: args.episodes,
         }]));
-    } else if !args.no_train && args.run_dirs.is_empty() {
+    } else if train && args.run_dirs.is_empty() {
         runtime.dispatch(Msg::StartRuns(vec![RunSpec::New {
             episodes: args.episodes.unwrap_or(preset.train.episodes),
             preset: Box::new(preset.clone()),
@@ -83,13 +137,98 @@ pub fn run(args: TuiArgs) -> Result<()> {
             out: args.out.clone(),
         }]));
     }
-    let mut ui = Ui::new(args.preset.display().to_string());
-    tui::run(&mut runtime, &mut ui)?;
-    // What was left where, once the terminal is back.
+    // The first rollout of the probe, so no view starts empty.
+    runtime.dispatch(Msg::SetProbe {
+        goal: runtime.app().probe.goal,
+        obstacle: runtime.app().probe.obstacle,
+    });
+    Ok((runtime, preset))
+}
+
+pub fn run(args: TuiArgs) -> Result<()> {
+    if !std::io::stdout().is_terminal() {
+        // No terminal to draw on (a pipe, CI): the summary instead.
+        return crate::overview();
+    }
+    let (mut runtime, preset) = runtime(&args.session, !args.no_train)?;
+    let mut ui = Ui::new(args.session.preset.display().to_string());
+    // The console works without the browser view: a port in use is a notice.
+    let server = if args.web.no_web {
+        None
+    } else {
+        match WebServer::start(args.web.web, &runtime, web::publisher(&preset)) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                runtime.dispatch(Msg::Notice(format!("browser view: {e}")));
+                None
+            }
+        }
+    };
+    ui.web_url = server.as_ref().map(WebServer::url);
+    tui::run(&mut runtime, &mut ui, server.as_ref())?;
+    drop(server);
+    report(&runtime);
+    Ok(())
+}
+
+pub fn serve(args: ServeArgs) -> Result<()> {
+    let (mut runtime, preset) = runtime(&args.session, args.train)?;
+    let server = WebServer::start(args.web, &runtime, web::publisher(&preset))?;
+    if !web::assets::has_three() {
+        eprintln!("warning: {}", web::assets::THREE_MISSING);
+    }
+    // Not `emit`: a closed stdout must not end training without its checkpoint.
+    {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "browser view: {}", server.url());
+        let _ = writeln!(out, "Ctrl-C stops (every run is checkpointed first)");
+        let _ = out.flush();
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    on_interrupt(Arc::clone(&stop), runtime.requests())?;
+    while !stop.load(Ordering::SeqCst) {
+        runtime.wait(Duration::from_millis(200));
+        server.publish(&runtime);
+    }
+    runtime.shutdown();
+    server.publish(&runtime);
+    drop(server);
+    report(&runtime);
+    Ok(())
+}
+
+/// Sets `stop` on Ctrl-C or SIGTERM and wakes the runtime.
+fn on_interrupt(stop: Arc<AtomicBool>, wake: ibc_dmp::app::runtime::Requests) -> Result<()> {
+    let signals = tokio::runtime::Builder::new_current_thread()
+        .enable_io()
+        .build()
+        .context("signal handling")?;
+    std::thread::spawn(move || {
+        signals.block_on(async {
+            let Ok(mut term) =
+                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            else {
+                let _ = tokio::signal::ctrl_c().await;
+                return;
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+        });
+        stop.store(true, Ordering::SeqCst);
+        wake.run(|_| {});
+    });
+    Ok(())
+}
+
+/// What was left where, once the terminal is back.
+fn report(runtime: &Runtime) {
     for r in &runtime.app().runs {
         if let Some(dir) = &r.dir {
             let resume = match r.status {
-                ibc_dmp::app::RunStatus::Stopped | ibc_dmp::app::RunStatus::Failed(_) => {
+                RunStatus::Stopped | RunStatus::Failed(_) => {
                     format!(" (continue: ibcdmp tui --resume {})", dir.display())
                 }
                 _ => String::new(),
@@ -103,5 +242,4 @@ pub fn run(args: TuiArgs) -> Result<()> {
             );
         }
     }
-    Ok(())
 }

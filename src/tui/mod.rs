@@ -10,6 +10,7 @@ use crate::app::runtime::Runtime;
 use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
 use crate::session::Command;
+use crate::web::WebServer;
 use form::{field, Form, FormKind};
 use ratatui::crossterm::event::{
     self, Event as TermEvent, KeyCode, KeyEvent, KeyEventKind, KeyModifiers,
@@ -19,6 +20,8 @@ use std::time::{Duration, Instant};
 
 /// The console redraws this often (20 frames/s).
 pub const FRAME: Duration = Duration::from_millis(50);
+/// How often, between frames, the console looks for the browser view's requests.
+const BROWSER_SLICE: Duration = Duration::from_millis(5);
 /// The smallest terminal the console lays out for.
 pub const MIN_SIZE: (u16, u16) = (80, 24);
 /// Test episodes of an evaluation (section VI-F).
@@ -205,15 +208,10 @@ impl Ui {
                 return vec![];
             }
             KeyCode::Char('p') => {
-                // Cycle: the shipped policy, then each run's.
-                let next = match &app.probe.policy {
-                    PolicyChoice::Shipped => app.runs.first().map(|r| PolicyChoice::Run(r.id)),
-                    PolicyChoice::Run(id) => {
-                        let i = app.runs.iter().position(|r| r.id == *id);
-                        i.and_then(|i| app.runs.get(i + 1))
-                            .map(|r| PolicyChoice::Run(r.id))
-                    }
-                };
+                // Cycle: the shipped policy, the policy files, then each run's.
+                let all = app.policies();
+                let i = all.iter().position(|(_, c)| *c == app.probe.policy);
+                let next = i.and_then(|i| all.get(i + 1)).map(|(_, c)| c.clone());
                 Msg::SetProbePolicy(next.unwrap_or(PolicyChoice::Shipped))
             }
             KeyCode::Char('r') | KeyCode::Enter => Msg::SetProbe {
@@ -386,9 +384,10 @@ fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
 /// Runs the console until the user quits: redraws at 20 frames/s, applies what
 /// the core receives, turns keys into messages. The terminal is restored on
 /// return, on error and on panic; live runs are stopped and checkpointed.
-pub fn run(runtime: &mut Runtime, ui: &mut Ui) -> std::io::Result<()> {
+/// The console's loop until quit; `web`, the browser view, is kept up to date with it.
+pub fn run(runtime: &mut Runtime, ui: &mut Ui, web: Option<&WebServer>) -> std::io::Result<()> {
     let mut terminal = ratatui::try_init()?;
-    let result = event_loop(&mut terminal, runtime, ui);
+    let result = event_loop(&mut terminal, runtime, ui, web);
     // Stopping writes checkpoints; say so while it happens.
     let _ = terminal.draw(|f| view::draw_stopping(f, runtime.app()));
     runtime.shutdown();
@@ -400,22 +399,31 @@ fn event_loop(
     terminal: &mut ratatui::DefaultTerminal,
     runtime: &mut Runtime,
     ui: &mut Ui,
+    web: Option<&WebServer>,
 ) -> std::io::Result<()> {
-    // The first rollout of the probe, so the Probe tab is never empty.
-    runtime.dispatch(Msg::SetProbe {
-        goal: runtime.app().probe.goal,
-        obstacle: runtime.app().probe.obstacle,
-    });
+    let publish = |runtime: &Runtime| {
+        if let Some(w) = web {
+            w.publish(runtime)
+        }
+    };
     let mut next_frame = Instant::now();
     while !ui.quit {
         runtime.pump();
+        publish(runtime);
         terminal.draw(|f| view::draw(f, runtime.app(), ui))?;
         next_frame += FRAME;
-        // Keys until the next frame is due.
+        // Keys until the next frame is due; between them, what the browser asks
+        // (a probe), so that it is answered within a few milliseconds.
         loop {
             let left = next_frame.saturating_duration_since(Instant::now());
-            if !event::poll(left)? {
+            if left.is_zero() {
                 break;
+            }
+            if !event::poll(left.min(BROWSER_SLICE))? {
+                if runtime.pump() {
+                    publish(runtime);
+                }
+                continue;
             }
             match event::read()? {
                 TermEvent::Key(key) => {

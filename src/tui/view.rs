@@ -3,7 +3,7 @@
 use super::form::Form;
 use super::{Tab, Ui, MIN_SIZE};
 use crate::agent::AgentKind;
-use crate::app::{describe, App, EvalJob, EvalStatus, PolicyChoice, ProbeTarget, Run, RunStatus};
+use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
 use crate::study::report::paper_scores;
 use ratatui::layout::{Alignment, Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
@@ -716,10 +716,7 @@ fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let p = &app.probe;
     let mark = |t: ProbeTarget| if ui.probe_target == t { "> " } else { "  " };
     let point = |v: [f64; 3]| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]);
-    let policy = match &p.policy {
-        PolicyChoice::Shipped => "shipped IBC-DMP".to_string(),
-        PolicyChoice::Run(id) => app.run(*id).map_or("?".into(), |r| r.name()),
-    };
+    let policy = app.policy_name(&p.policy);
     let mut text = vec![
         Line::from(format!(
             "{}goal      {}",

@@ -1,0 +1,157 @@
+//! The browser view: the session's scene served to any number of browsers (and
+//! scripts) over a websocket, and their probes brought back to the core. The
+//! protocol is docs/protocol.md; the page is web/.
+
+pub mod assets;
+pub mod protocol;
+pub mod publish;
+pub mod scene;
+mod server;
+
+use crate::app::runtime::{Requests, Runtime};
+use publish::Publisher;
+use rand::Rng;
+use scene::Store;
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use tokio::sync::{oneshot, watch};
+
+/// The default address: loopback, so nothing else on the network reaches it.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// What the server's tasks share with the thread that publishes.
+pub struct Shared {
+    scene: Mutex<(Publisher, Store)>,
+    /// The store's version after each change; writers wait on it.
+    version: watch::Sender<u64>,
+    requests: Requests,
+    /// Random per process: a client that sees another one clears its scene.
+    session: String,
+    /// Needed on every request when not on loopback.
+    token: Option<String>,
+    loopback: bool,
+    addr: SocketAddr,
+}
+
+impl Shared {
+    /// Runs `f` on the scene, then tells the writers if it changed.
+    fn with_scene<T>(&self, f: impl FnOnce(&mut Publisher, &mut Store) -> T) -> T {
+        let mut guard = self.scene.lock().unwrap_or_else(|p| p.into_inner());
+        let (publisher, store) = &mut *guard;
+        let before = store.version();
+        let out = f(publisher, store);
+        if store.version() != before {
+            self.version.send_replace(store.version());
+        }
+        out
+    }
+}
+
+/// A running server; dropping it stops it.
+pub struct WebServer {
+    shared: Arc<Shared>,
+    stop: Option<oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WebError {
+    #[error("--web {addr}: cannot listen there: {cause} (another ibcdmp may hold it: pick another port with --web 127.0.0.1:PORT, or --no-web)")]
+    Bind {
+        addr: SocketAddr,
+        cause: std::io::Error,
+    },
+    #[error("--web: {0}")]
+    Runtime(std::io::Error),
+}
+
+impl WebServer {
+    /// Listens on `addr` (port 0: any free port) and serves from a thread of its own.
+    pub fn start(
+        addr: SocketAddr,
+        runtime: &Runtime,
+        publisher: Publisher,
+    ) -> Result<WebServer, WebError> {
+        let listener =
+            std::net::TcpListener::bind(addr).map_err(|cause| WebError::Bind { addr, cause })?;
+        listener.set_nonblocking(true).map_err(WebError::Runtime)?;
+        let addr = listener.local_addr().map_err(WebError::Runtime)?;
+        let loopback = addr.ip().is_loopback();
+        let mut rng = rand::thread_rng();
+        let hex = |rng: &mut rand::rngs::ThreadRng, n: usize| -> String {
+            (0..n).map(|_| format!("{:02x}", rng.gen::<u8>())).collect()
+        };
+        let shared = Arc::new(Shared {
+            scene: Mutex::new((publisher, Store::default())),
+            version: watch::channel(0).0,
+            requests: runtime.requests(),
+            session: hex(&mut rng, 8),
+            token: (!loopback).then(|| hex(&mut rng, 24)),
+            loopback,
+            addr,
+        });
+        let tokio = tokio::runtime::Builder::new_current_thread()
+            .enable_io()
+            .enable_time()
+            .build()
+            .map_err(WebError::Runtime)?;
+        let (stop, stopped) = oneshot::channel();
+        let serving = Arc::clone(&shared);
+        let thread = std::thread::Builder::new()
+            .name("web".into())
+            .spawn(move || {
+                tokio.block_on(async move {
+                    match tokio::net::TcpListener::from_std(listener) {
+                        Ok(l) => server::serve(l, serving, stopped).await,
+                        Err(e) => eprintln!("browser view: {e}"),
+                    }
+                })
+            })
+            .map_err(WebError::Runtime)?;
+        let server = WebServer {
+            shared,
+            stop: Some(stop),
+            thread: Some(thread),
+        };
+        server.publish(runtime);
+        Ok(server)
+    }
+
+    pub fn addr(&self) -> SocketAddr {
+        self.shared.addr
+    }
+
+    /// The address to open, with the token when one is needed.
+    pub fn url(&self) -> String {
+        match &self.shared.token {
+            Some(t) => format!("http://{}/?token={t}", self.shared.addr),
+            None => format!("http://{}/", self.shared.addr),
+        }
+    }
+
+    /// Brings the scene up to date with the runtime's state (cheap when nothing changed).
+    pub fn publish(&self, runtime: &Runtime) {
+        self.shared.with_scene(|publisher, store| {
+            publisher.publish(runtime.app(), &|id| runtime.recent_paths(id), store)
+        });
+    }
+}
+
+impl Drop for WebServer {
+    fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The publisher of a session: the preset's frame and the shipped demonstrations.
+pub fn publisher(preset: &crate::config::Preset) -> Publisher {
+    let paths = crate::demo::shipped_trials()
+        .map(|trials| crate::demo::build(&trials, preset).paths)
+        .unwrap_or_default();
+    Publisher::new(preset, paths)
+}

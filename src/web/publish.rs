@@ -1,0 +1,543 @@
+//! The session as a scene tree: turns the core's state (`App`) and the recent
+//! training paths into nodes, re-encoding a path only when what it shows changed.
+
+use super::scene::{Node, Store};
+use crate::app::{App, OutcomeMap, RunId, RunStatus};
+use crate::config::Preset;
+use crate::demo::TrialPaths;
+use crate::paths::REGION;
+use crate::train::TrainingPath;
+use serde_json::{json, Value};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Training paths drawn per run: the latest and this many before it.
+pub const HISTORY: usize = 30;
+/// Hand paths are drawn with every this many samples.
+const DEMO_STRIDE: usize = 2;
+
+const GOAL: &str = "#e040fb";
+const OBSTACLE: &str = "#9e9e9e";
+const START: &str = "#ffffff";
+const PATH_OK: &str = "#00e676";
+const PATH_COLLIDED: &str = "#ff1744";
+const TRAIN_LATEST: [f32; 3] = [1.0, 0.65, 0.0];
+const TEST_OK: [f32; 3] = [0.25, 0.55, 1.0];
+const TEST_COLLIDED: [f32; 3] = [1.0, 0.1, 0.25];
+const DEMO_HAND: [f32; 3] = [0.55, 0.75, 0.6];
+const PICKED_HAND: &str = "#76ff03";
+const PICKED_DMP: &str = "#ffea00";
+/// The background the history fades into (the page's).
+const BACKGROUND: [f32; 3] = [0.07, 0.08, 0.1];
+
+/// What the scene was built from, and what was last published at each path.
+pub struct Publisher {
+    start: [f64; 3],
+    radius: f64,
+    band: f64,
+    demos: Vec<TrialPaths>,
+    picked: Option<usize>,
+    /// Per path, the key of what it shows now (a node is re-encoded when its key changes).
+    keys: HashMap<String, String>,
+}
+
+impl Publisher {
+    /// `preset`: where the start is and how large the obstacle and its penalty band are.
+    pub fn new(preset: &Preset, demos: Vec<TrialPaths>) -> Publisher {
+        Publisher {
+            start: preset.task.start,
+            radius: preset.task.obstacle_radius,
+            band: preset.task.obstacle_radius + preset.reward.obstacle_eps0.max(0.0),
+            demos,
+            picked: None,
+            keys: HashMap::new(),
+        }
+    }
+
+    pub fn demo_count(&self) -> usize {
+        self.demos.len()
+    }
+
+    /// Shows one demonstration's hand and DMP paths (`None`: none).
+    pub fn pick_demo(&mut self, index: Option<usize>, store: &mut Store) -> Result<(), String> {
+        if let Some(i) = index {
+            if i >= self.demos.len() {
+                return Err(format!(
+                    "demonstration {i}: expected 0 to {}",
+                    self.demos.len().saturating_sub(1)
+                ));
+            }
+        }
+        self.picked = index;
+        self.demos(store);
+        Ok(())
+    }
+
+    /// Brings the store up to date with the state; true if anything changed.
+    pub fn publish(
+        &mut self,
+        app: &App,
+        training: &dyn Fn(RunId) -> Vec<Arc<TrainingPath>>,
+        store: &mut Store,
+    ) -> bool {
+        let before = store.version();
+        self.world(store);
+        self.probe(app, store);
+        self.training(app, training, store);
+        self.demos(store);
+        self.status(app, store);
+        store.version() != before
+    }
+
+    fn world(&mut self, store: &mut Store) {
+        put(
+            &mut self.keys,
+            store,
+            "/world/region",
+            String::new(),
+            || {
+                Node::new(
+                    "/world/region",
+                    "region",
+                    json!({"min": [REGION[0][0], REGION[1][0]], "max": [REGION[0][1], REGION[1][1]],
+                       "label": "region 0.6 m x 0.5 m"}),
+                )
+            },
+        );
+        let start = self.start;
+        put(
+            &mut self.keys,
+            store,
+            "/world/start",
+            format!("{start:?}"),
+            || {
+                Node::new(
+                    "/world/start",
+                    "point",
+                    json!({"position": start, "color": START, "label": "start", "role": "start"}),
+                )
+            },
+        );
+    }
+
+    fn probe(&mut self, app: &App, store: &mut Store) {
+        let p = &app.probe;
+        let goal = p.goal;
+        put(
+            &mut self.keys,
+            store,
+            "/probe/goal",
+            format!("{goal:?}"),
+            || {
+                Node::new(
+                    "/probe/goal",
+                    "point",
+                    json!({"position": goal, "color": GOAL, "label": "goal", "role": "goal"}),
+                )
+            },
+        );
+        let (obstacle, radius, band) = (p.obstacle, self.radius, self.band);
+        put(
+            &mut self.keys,
+            store,
+            "/probe/obstacle",
+            format!("{obstacle:?}"),
+            || {
+                Node::new(
+                    "/probe/obstacle",
+                    "cylinder",
+                    json!({"position": obstacle, "radius": radius, "band": band, "color": OBSTACLE,
+                       "label": "obstacle", "role": "obstacle"}),
+                )
+            },
+        );
+        match &p.result {
+            Some(r) => put(
+                &mut self.keys,
+                store,
+                "/probe/path",
+                r.revision.to_string(),
+                || {
+                    let e = &r.episode;
+                    Node::new(
+                        "/probe/path",
+                        "line",
+                        json!({
+                            "color": if e.collided { PATH_COLLIDED } else { PATH_OK },
+                            "opacity": 1.0,
+                            "label": r.label,
+                            "revision": r.revision,
+                            "l_ar": e.l_ar,
+                            "collided": e.collided,
+                            "final_error": e.final_error,
+                            "length_ratio": r.metrics.length_ratio,
+                            "highest_point": r.metrics.highest_point,
+                        }),
+                    )
+                    .with_array("positions", flat(&e.positions))
+                },
+            ),
+            None => drop_path(&mut self.keys, store, "/probe/path"),
+        }
+        if let Some(m) = &p.map {
+            let key = format!("{} {:?} {}", m.revision, m.obstacle, m.label);
+            put(&mut self.keys, store, "/probe/map", key.clone(), || {
+                map_node(m)
+            });
+            put(&mut self.keys, store, "/tests", key, || tests_node(m));
+        }
+    }
+
+    fn training(
+        &mut self,
+        app: &App,
+        training: &dyn Fn(RunId) -> Vec<Arc<TrainingPath>>,
+        store: &mut Store,
+    ) {
+        for run in &app.runs {
+            let paths = training(run.id);
+            let Some(latest) = paths.last() else {
+                continue;
+            };
+            let base = format!("/train/{}", run.name());
+            let key = latest.episode.to_string();
+            let path = format!("{base}/latest");
+            put(&mut self.keys, store, &path, key.clone(), || {
+                Node::new(
+                    path.clone(),
+                    "line",
+                    json!({
+                        "color": hex(TRAIN_LATEST),
+                        "opacity": 1.0,
+                        "label": format!("{}: episode {}", run.name(), latest.episode),
+                        "episode": latest.episode,
+                        "l_ar": latest.l_ar,
+                        "collided": latest.collided,
+                    }),
+                )
+                .with_array(
+                    "positions",
+                    latest.positions.iter().flatten().copied().collect(),
+                )
+            });
+            let older = &paths[..paths.len() - 1];
+            let older = &older[older.len().saturating_sub(HISTORY)..];
+            let path = format!("{base}/history");
+            put(&mut self.keys, store, &path, key, || {
+                let mut positions = Vec::new();
+                let mut colors = Vec::new();
+                for (age, p) in older.iter().rev().enumerate() {
+                    let fade = 0.8 * (1.0 - age as f32 / (HISTORY as f32 + 1.0));
+                    let c = mix(BACKGROUND, TRAIN_LATEST, fade);
+                    push_polyline(&mut positions, &mut colors, &p.positions, c, 1);
+                }
+                Node::new(
+                    path.clone(),
+                    "segments",
+                    json!({"label": format!("{}: previous episodes", run.name()),
+                           "count": older.len()}),
+                )
+                .with_array("positions", positions)
+                .with_array("colors", colors)
+            });
+        }
+    }
+
+    fn demos(&mut self, store: &mut Store) {
+        if self.demos.is_empty() {
+            return;
+        }
+        let demos = &self.demos;
+        put(&mut self.keys, store, "/demos/hand", String::new(), || {
+            let mut positions = Vec::new();
+            let mut colors = Vec::new();
+            for d in demos {
+                let hand: Vec<[f32; 3]> = d.hand.iter().map(|p| p.map(|v| v as f32)).collect();
+                push_polyline(&mut positions, &mut colors, &hand, DEMO_HAND, DEMO_STRIDE);
+            }
+            Node::new(
+                "/demos/hand",
+                "segments",
+                json!({"label": "demonstrations: hand paths", "count": demos.len()}),
+            )
+            .with_array("positions", positions)
+            .with_array("colors", colors)
+        });
+        match self.picked {
+            Some(i) => {
+                let d = &self.demos[i];
+                let key = i.to_string();
+                for (path, points, color, what) in [
+                    ("/demos/picked/hand", &d.hand, PICKED_HAND, "hand path"),
+                    (
+                        "/demos/picked/dmp",
+                        &d.dmp,
+                        PICKED_DMP,
+                        "PID-regenerated DMP path",
+                    ),
+                ] {
+                    put(&mut self.keys, store, path, key.clone(), || {
+                        Node::new(
+                            path,
+                            "line",
+                            json!({"color": color, "opacity": 1.0,
+                                   "label": format!("demonstration {i} (trial {}): {what}", d.trial),
+                                   "index": i, "goal": d.scene.goal, "obstacle": d.scene.obstacle}),
+                        )
+                        .with_array("positions", flat(points))
+                    });
+                }
+            }
+            None => {
+                drop_path(&mut self.keys, store, "/demos/picked/hand");
+                drop_path(&mut self.keys, store, "/demos/picked/dmp");
+            }
+        }
+    }
+
+    fn status(&mut self, app: &App, store: &mut Store) {
+        let runs: Vec<Value> = app
+            .runs
+            .iter()
+            .map(|r| {
+                let avg = r.moving_average(10).last().map(|&(_, v)| v);
+                let status = match &r.status {
+                    RunStatus::Failed(m) => format!("failed: {m}"),
+                    s => s.label().to_string(),
+                };
+                json!({"name": r.name(), "agent": r.agent.label(), "status": status,
+                       "episode": r.episode(), "target": r.target,
+                       "l_ar": r.events.last().map(|e| e.l_ar), "l_ar_avg10": avg})
+            })
+            .collect();
+        let policies: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
+        let props = json!({
+            "runs": runs,
+            "policies": policies,
+            "probe_policy": app.policy_name(&app.probe.policy),
+            "probe_error": app.probe.error,
+            "notices": app.notices,
+            "demos": self.demos.len(),
+        });
+        let key = props.to_string();
+        put(&mut self.keys, store, "/status", key, || {
+            Node::new("/status", "status", props)
+        });
+    }
+}
+
+/// Sets `path` to `build()` unless it already shows `key` (`keys`: what each path shows).
+fn put(
+    keys: &mut HashMap<String, String>,
+    store: &mut Store,
+    path: &str,
+    key: String,
+    build: impl FnOnce() -> Node,
+) {
+    if keys.get(path) == Some(&key) {
+        return;
+    }
+    store.set(&build());
+    keys.insert(path.to_string(), key);
+}
+
+fn drop_path(keys: &mut HashMap<String, String>, store: &mut Store, path: &str) {
+    if keys.remove(path).is_some() {
+        store.remove(path);
+    }
+}
+
+fn flat(points: &[[f64; 3]]) -> Vec<f32> {
+    points.iter().flatten().map(|&v| v as f32).collect()
+}
+
+/// Appends a polyline as segments (two points each), every `stride`-th point,
+/// skipping segments of zero length (a path held at its end).
+fn push_polyline(
+    positions: &mut Vec<f32>,
+    colors: &mut Vec<f32>,
+    points: &[[f32; 3]],
+    color: [f32; 3],
+    stride: usize,
+) {
+    let mut kept: Vec<[f32; 3]> = points.iter().step_by(stride.max(1)).copied().collect();
+    if let Some(last) = points.last() {
+        if kept.last() != Some(last) {
+            kept.push(*last);
+        }
+    }
+    for w in kept.windows(2) {
+        if w[0] == w[1] {
+            continue;
+        }
+        positions.extend_from_slice(&w[0]);
+        positions.extend_from_slice(&w[1]);
+        colors.extend_from_slice(&color);
+        colors.extend_from_slice(&color);
+    }
+}
+
+fn map_node(m: &OutcomeMap) -> Node {
+    Node::new(
+        "/probe/map",
+        "tiles",
+        json!({"nx": m.nx, "ny": m.ny, "min": m.min, "max": m.max, "z": m.z,
+               "obstacle": m.obstacle, "policy": m.label, "revision": m.revision,
+               "label": "outcome map: L-AR per goal, collisions marked"}),
+    )
+    .with_array("l_ar", m.l_ar.iter().map(|&v| v as f32).collect())
+    .with_array(
+        "collided",
+        m.collided
+            .iter()
+            .map(|&c| if c { 1.0 } else { 0.0 })
+            .collect(),
+    )
+}
+
+fn tests_node(m: &OutcomeMap) -> Node {
+    let mut positions = Vec::new();
+    let mut colors = Vec::new();
+    for e in &m.tests {
+        let points: Vec<[f32; 3]> = e.positions.iter().map(|p| p.map(|v| v as f32)).collect();
+        let color = if e.collided { TEST_COLLIDED } else { TEST_OK };
+        push_polyline(&mut positions, &mut colors, &points, color, 1);
+    }
+    let collided = m.tests.iter().filter(|e| e.collided).count();
+    Node::new(
+        "/tests",
+        "segments",
+        json!({"label": format!("test scenes: {} paths, {collided} collide", m.tests.len()),
+               "count": m.tests.len(), "policy": m.label}),
+    )
+    .with_array("positions", positions)
+    .with_array("colors", colors)
+}
+
+fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
+    std::array::from_fn(|k| a[k] + (b[k] - a[k]) * t)
+}
+
+fn hex(c: [f32; 3]) -> String {
+    let b = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", b(c[0]), b(c[1]), b(c[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::Msg;
+    use crate::task;
+    use crate::web::scene::{decode, Changes};
+
+    fn app() -> (App, Preset) {
+        let preset = Preset::shipped("paper").unwrap();
+        (App::new(task::fixed_scene(&preset.task), 2), preset)
+    }
+
+    fn node(store: &Store, path: &str) -> Option<crate::web::scene::Decoded> {
+        match store.snapshot() {
+            Changes::Snapshot { frames, .. } => frames
+                .iter()
+                .map(|f| decode(f).unwrap())
+                .find(|d| d.header["path"] == path),
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn the_first_publish_draws_the_world_and_the_probe_then_nothing_changes() {
+        let (app, preset) = app();
+        let mut p = Publisher::new(&preset, Vec::new());
+        let mut store = Store::default();
+        assert!(p.publish(&app, &|_| Vec::new(), &mut store));
+        for path in [
+            "/world/region",
+            "/world/start",
+            "/probe/goal",
+            "/probe/obstacle",
+            "/status",
+        ] {
+            assert!(node(&store, path).is_some(), "{path}");
+        }
+        let obstacle = node(&store, "/probe/obstacle").unwrap();
+        assert_eq!(
+            obstacle.header["props"]["position"],
+            json!(preset.task.fixed_obstacle)
+        );
+        assert!((obstacle.header["props"]["band"].as_f64().unwrap() - 0.085).abs() < 1e-12);
+        let v = store.version();
+        assert!(!p.publish(&app, &|_| Vec::new(), &mut store));
+        assert_eq!(store.version(), v, "an unchanged state re-encodes nothing");
+    }
+
+    #[test]
+    fn a_moved_goal_changes_only_the_goal_node() {
+        let (mut app, preset) = app();
+        let mut p = Publisher::new(&preset, Vec::new());
+        let mut store = Store::default();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        let seen = store.version();
+        app.update(Msg::SetProbe {
+            goal: [0.4, 0.2, 0.1],
+            obstacle: preset.task.fixed_obstacle,
+        });
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        match store.changes_since(seen) {
+            Changes::Update { frames, .. } => {
+                let paths: Vec<String> = frames
+                    .iter()
+                    .map(|f| {
+                        decode(f).unwrap().header["path"]
+                            .as_str()
+                            .unwrap()
+                            .to_string()
+                    })
+                    .collect();
+                assert_eq!(paths, ["/probe/goal"]);
+            }
+            other => panic!("expected an update, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn demonstrations_are_one_node_and_a_pick_shows_both_paths() {
+        let (app, preset) = app();
+        let trials = crate::demo::shipped_trials().unwrap();
+        let build = crate::demo::build(&trials, &preset);
+        let n = build.paths.len();
+        let mut p = Publisher::new(&preset, build.paths);
+        let mut store = Store::default();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        let hand = node(&store, "/demos/hand").unwrap();
+        assert_eq!(hand.header["props"]["count"], n);
+        let (positions, colors) = (&hand.arrays[0].1, &hand.arrays[1].1);
+        assert_eq!(positions.len(), colors.len());
+        assert_eq!(
+            positions.len() % 6,
+            0,
+            "two points of three floats per segment"
+        );
+        assert!(p.pick_demo(Some(n), &mut store).is_err());
+        p.pick_demo(Some(3), &mut store).unwrap();
+        let dmp = node(&store, "/demos/picked/dmp").unwrap();
+        assert_eq!(dmp.arrays[0].1.len(), 3 * (preset.dmp.steps + 1));
+        assert!(node(&store, "/demos/picked/hand").is_some());
+        p.pick_demo(None, &mut store).unwrap();
+        assert!(node(&store, "/demos/picked/dmp").is_none());
+    }
+
+    #[test]
+    fn segments_skip_a_path_held_at_its_end() {
+        let (mut pos, mut col) = (Vec::new(), Vec::new());
+        let pts = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+        ];
+        push_polyline(&mut pos, &mut col, &pts, [1.0, 1.0, 1.0], 1);
+        assert_eq!(pos, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+        assert_eq!(hex([1.0, 0.65, 0.0]), "#ffa600");
+    }
+}

@@ -1,0 +1,466 @@
+//! HTTP for the page and a websocket for the scene, on one port (tokio +
+//! tokio-tungstenite). Each client has a reader, which turns its requests into
+//! work on the runtime's thread, and a writer, which sends what changed in the
+//! scene at most `ROUND_EVERY`, coalesced by path. Training never waits on a socket.
+
+use super::assets;
+use super::protocol::{self, Request, SUBPROTOCOL};
+use super::scene::Changes;
+use super::Shared;
+use crate::app::runtime::Runtime;
+use crate::app::Msg;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::Value;
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{mpsc, oneshot};
+use tokio::time::Instant;
+use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
+use tokio_tungstenite::tungstenite::protocol::{Role, WebSocketConfig};
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::WebSocketStream;
+
+/// At most one scene round per client this often (about 30 a second).
+const ROUND_EVERY: Duration = Duration::from_millis(33);
+/// The largest request head taken.
+const MAX_HEAD: usize = 16 * 1024;
+/// A client that sends no complete request head in this time is dropped.
+const HEAD_TIMEOUT: Duration = Duration::from_secs(10);
+/// Replies waiting for a client's writer; a client that floods waits for them.
+const REPLIES_QUEUED: usize = 64;
+/// Frames larger than this close the connection (tungstenite's own limit);
+/// text messages above `protocol::MAX_MESSAGE` get an error and the connection stays.
+const MAX_FRAME: usize = 1 << 20;
+
+/// Accepts connections until `stop` fires.
+pub async fn serve(listener: TcpListener, shared: Arc<Shared>, stop: oneshot::Receiver<()>) {
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            _ = &mut stop => break,
+            accepted = listener.accept() => {
+                if let Ok((stream, _)) = accepted {
+                    let _ = stream.set_nodelay(true);
+                    tokio::spawn(connection(stream, Arc::clone(&shared)));
+                }
+            }
+        }
+    }
+}
+
+/// A parsed request head.
+#[derive(Debug)]
+struct Head {
+    method: String,
+    path: String,
+    query: HashMap<String, String>,
+    /// Lower-case names.
+    headers: HashMap<String, String>,
+}
+
+impl Head {
+    fn header(&self, name: &str) -> Option<&str> {
+        self.headers.get(name).map(String::as_str)
+    }
+
+    fn cookie(&self, name: &str) -> Option<&str> {
+        self.header("cookie")?.split(';').find_map(|c| {
+            let (k, v) = c.trim().split_once('=')?;
+            (k == name).then_some(v)
+        })
+    }
+}
+
+async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
+    let head = match tokio::time::timeout(HEAD_TIMEOUT, read_head(&mut stream)).await {
+        Ok(Ok(head)) => head,
+        Ok(Err(reason)) => {
+            return respond(&mut stream, 400, "text/plain", reason.as_bytes(), &[]).await
+        }
+        Err(_) => return,
+    };
+    if let Err((status, reason)) = authorise(&head, &shared) {
+        return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
+    }
+    if head.path == "/ws" {
+        match upgrade(&mut stream, &head).await {
+            Ok(()) => {
+                let config = WebSocketConfig::default()
+                    .max_message_size(Some(MAX_FRAME))
+                    .max_frame_size(Some(MAX_FRAME));
+                let ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
+                client(ws, shared).await;
+            }
+            Err((status, reason)) => {
+                respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await
+            }
+        }
+        return;
+    }
+    if head.method != "GET" && head.method != "HEAD" {
+        let allow = [("Allow", "GET, HEAD".to_string())];
+        return respond(&mut stream, 405, "text/plain", b"only GET and HEAD", &allow).await;
+    }
+    // A token given in the URL becomes a cookie, so the page's own requests carry it.
+    let mut extra = Vec::new();
+    if let (Some(token), Some(given)) = (&shared.token, head.query.get("token")) {
+        if given == token {
+            extra.push((
+                "Set-Cookie",
+                format!("{COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict"),
+            ));
+        }
+    }
+    let (status, mime, body) = match assets::find(&head.path) {
+        Ok(a) => (200, a.mime, a.body),
+        Err(Some(reason)) => (503, "text/plain", reason.as_bytes()),
+        Err(None) => (404, "text/plain", "not found".as_bytes()),
+    };
+    let body = if head.method == "HEAD" { &[][..] } else { body };
+    respond(&mut stream, status, mime, body, &extra).await;
+}
+
+const COOKIE: &str = "ibcdmp_token";
+
+/// Reads up to the blank line that ends a request head.
+async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
+    let mut buf = Vec::with_capacity(1024);
+    let mut chunk = [0u8; 2048];
+    let end = loop {
+        let n = stream.read(&mut chunk).await.map_err(|e| e.to_string())?;
+        if n == 0 {
+            return Err("the connection closed before the request head ended".into());
+        }
+        buf.extend_from_slice(&chunk[..n]);
+        if let Some(i) = buf.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i;
+        }
+        if buf.len() > MAX_HEAD {
+            return Err(format!("request head over {MAX_HEAD} bytes"));
+        }
+    };
+    let text = std::str::from_utf8(&buf[..end]).map_err(|_| "request head is not UTF-8")?;
+    let mut lines = text.split("\r\n");
+    let first = lines.next().unwrap_or_default();
+    let mut parts = first.split(' ');
+    let (method, target) = match (parts.next(), parts.next(), parts.next()) {
+        (Some(m), Some(t), Some(v)) if v.starts_with("HTTP/1.") => (m, t),
+        _ => {
+            return Err(format!(
+                "bad request line {}",
+                crate::excerpt::quoted(first)
+            ))
+        }
+    };
+    let (path, query) = target.split_once('?').unwrap_or((target, ""));
+    let query = query
+        .split('&')
+        .filter_map(|kv| kv.split_once('='))
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let headers = lines
+        .filter_map(|l| l.split_once(':'))
+        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        .collect();
+    Ok(Head {
+        method: method.to_string(),
+        path: path.to_string(),
+        query,
+        headers,
+    })
+}
+
+/// The host a request names must be this server's (no DNS rebinding onto a
+/// loopback server); off loopback, the token is needed; a websocket's
+/// `Origin`, when there is one, must be the page's own.
+fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
+    let host = head
+        .header("host")
+        .ok_or((400, "a Host header is needed".to_string()))?;
+    if shared.loopback {
+        let name = host.rsplit_once(':').map_or(host, |(n, _)| n);
+        if !matches!(name, "127.0.0.1" | "localhost" | "[::1]") {
+            return Err((
+                403,
+                format!(
+                    "Host {}: this server listens on loopback only; use http://{}/",
+                    crate::excerpt::quoted(host),
+                    shared.addr
+                ),
+            ));
+        }
+    }
+    if let Some(token) = &shared.token {
+        let given = head
+            .query
+            .get("token")
+            .map(String::as_str)
+            .or(head.cookie(COOKIE));
+        if given != Some(token.as_str()) {
+            return Err((
+                403,
+                "this server needs the token printed with its URL: add ?token=... to the address"
+                    .to_string(),
+            ));
+        }
+    }
+    if head.path == "/ws" {
+        if let Some(origin) = head.header("origin") {
+            let own = [format!("http://{host}"), format!("https://{host}")];
+            if !own.iter().any(|o| o == origin) {
+                return Err((
+                    403,
+                    format!(
+                        "Origin {}: expected this server's own page, http://{host}",
+                        crate::excerpt::quoted(origin)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the websocket upgrade and answers it (101, with the subprotocol).
+async fn upgrade(stream: &mut TcpStream, head: &Head) -> Result<(), (u16, String)> {
+    let has = |name: &str, token: &str| {
+        head.header(name)
+            .is_some_and(|v| v.split(',').any(|t| t.trim().eq_ignore_ascii_case(token)))
+    };
+    if head.method != "GET" || !has("upgrade", "websocket") || !has("connection", "upgrade") {
+        return Err((
+            400,
+            "/ws is a websocket: expected a GET with Upgrade: websocket".into(),
+        ));
+    }
+    if head.header("sec-websocket-version") != Some("13") {
+        return Err((400, "expected Sec-WebSocket-Version: 13".into()));
+    }
+    if !has("sec-websocket-protocol", SUBPROTOCOL) {
+        return Err((
+            400,
+            format!(
+                "expected websocket subprotocol {SUBPROTOCOL} (offered: {})",
+                head.header("sec-websocket-protocol").unwrap_or("none")
+            ),
+        ));
+    }
+    let key = head
+        .header("sec-websocket-key")
+        .ok_or((400, "expected a Sec-WebSocket-Key".to_string()))?;
+    let reply = format!(
+        "HTTP/1.1 101 Switching Protocols\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Accept: {}\r\nSec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n",
+        derive_accept_key(key.as_bytes())
+    );
+    stream
+        .write_all(reply.as_bytes())
+        .await
+        .map_err(|e| (500, e.to_string()))
+}
+
+async fn respond(
+    stream: &mut TcpStream,
+    status: u16,
+    mime: &str,
+    body: &[u8],
+    extra: &[(&str, String)],
+) {
+    let reason = match status {
+        200 => "OK",
+        400 => "Bad Request",
+        403 => "Forbidden",
+        404 => "Not Found",
+        405 => "Method Not Allowed",
+        503 => "Service Unavailable",
+        _ => "Error",
+    };
+    let mut head = format!(
+        "HTTP/1.1 {status} {reason}\r\nContent-Type: {mime}\r\nContent-Length: {}\r\nCache-Control: no-cache\r\nX-Content-Type-Options: nosniff\r\nConnection: close\r\n",
+        body.len()
+    );
+    for (k, v) in extra {
+        head.push_str(&format!("{k}: {v}\r\n"));
+    }
+    head.push_str("\r\n");
+    let _ = stream.write_all(head.as_bytes()).await;
+    let _ = stream.write_all(body).await;
+    let _ = stream.shutdown().await;
+}
+
+/// One websocket client: hello, a snapshot, then rounds of changes; its
+/// requests answered in order.
+async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
+    let (sink, mut incoming) = ws.split();
+    let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
+    let writer = tokio::spawn(write_loop(sink, Arc::clone(&shared), reply_rx));
+    while let Some(Ok(message)) = incoming.next().await {
+        let reply = match message {
+            Message::Text(text) => answer(text.as_str(), &shared).await,
+            Message::Binary(_) => Some(protocol::error(
+                None,
+                "binary messages are not accepted: send JSON text (docs/protocol.md)",
+            )),
+            Message::Close(_) => break,
+            _ => None,
+        };
+        if let Some(text) = reply {
+            if replies.send(Message::text(text)).await.is_err() {
+                break;
+            }
+        }
+    }
+    drop(replies);
+    let _ = writer.await;
+}
+
+/// The reply to one text message, if it has one.
+async fn answer(text: &str, shared: &Shared) -> Option<String> {
+    match protocol::parse(text) {
+        Err(refusal) => Some(refusal.to_json()),
+        Ok(Request::PickDemo { id, index }) => {
+            let result = shared.with_scene(|publisher, store| publisher.pick_demo(index, store));
+            result.err().map(|e| protocol::error(id, &e))
+        }
+        Ok(Request::Probe {
+            id,
+            goal,
+            obstacle,
+            policy,
+        }) => {
+            let (tx, rx) = oneshot::channel();
+            let reply_id = id.clone();
+            let sent = shared.requests.run(move |rt| {
+                let _ = tx.send(probe(rt, reply_id, goal, obstacle, policy));
+            });
+            let gone = || protocol::error(id.clone(), "the session has ended");
+            if !sent {
+                return Some(gone());
+            }
+            Some(rx.await.unwrap_or_else(|_| gone()))
+        }
+    }
+}
+
+/// A probe on the runtime's thread: the shared probe set, rolled out, answered.
+fn probe(
+    rt: &mut Runtime,
+    id: Option<Value>,
+    goal: [f64; 3],
+    obstacle: [f64; 3],
+    policy: Option<String>,
+) -> String {
+    if let Some(name) = policy {
+        let policies = rt.app().policies();
+        match policies.iter().find(|(n, _)| *n == name) {
+            Some((_, choice)) if *choice != rt.app().probe.policy => {
+                rt.dispatch(Msg::SetProbePolicy(choice.clone()))
+            }
+            Some(_) => {}
+            None => {
+                let names: Vec<&str> = policies.iter().map(|(n, _)| n.as_str()).collect();
+                return protocol::error(
+                    id,
+                    &format!(
+                        "policy {}: expected one of {}",
+                        crate::excerpt::quoted(&name),
+                        names.join(", ")
+                    ),
+                );
+            }
+        }
+    }
+    rt.dispatch(Msg::SetProbe { goal, obstacle });
+    let p = &rt.app().probe;
+    match &p.result {
+        Some(r) if r.revision == p.revision => {
+            protocol::probe_result(id, r.revision, &r.label, &r.episode, &r.metrics)
+        }
+        _ => protocol::error(id, p.error.as_deref().unwrap_or("the probe has no result")),
+    }
+}
+
+/// Sends a client its hello and snapshot, then replies as they come and the
+/// scene's changes at most every `ROUND_EVERY`.
+async fn write_loop(
+    mut sink: futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
+    shared: Arc<Shared>,
+    mut replies: mpsc::Receiver<Message>,
+) {
+    let mut version = shared.version.subscribe();
+    if sink
+        .send(Message::text(protocol::hello(&shared.session)))
+        .await
+        .is_err()
+    {
+        return;
+    }
+    let mut seen = None;
+    let mut dirty = true;
+    let mut next_round = Instant::now();
+    loop {
+        tokio::select! {
+            reply = replies.recv() => match reply {
+                Some(m) => if sink.send(m).await.is_err() { return },
+                None => return,
+            },
+            changed = version.changed(), if !dirty => {
+                if changed.is_err() {
+                    return;
+                }
+                dirty = true;
+            }
+            _ = tokio::time::sleep_until(next_round), if dirty => {
+                // The first round is the whole scene.
+                let changes = shared.with_scene(|_, store| match seen {
+                    Some(v) => store.changes_since(v),
+                    None => store.snapshot(),
+                });
+                seen = match send_changes(&mut sink, changes, seen.unwrap_or(0)).await {
+                    Ok(v) => Some(v),
+                    Err(_) => return,
+                };
+                dirty = false;
+                next_round = Instant::now() + ROUND_EVERY;
+            }
+        }
+    }
+}
+
+/// Sends one round; returns the version the client has now seen.
+async fn send_changes(
+    sink: &mut futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
+    changes: Changes,
+    seen: u64,
+) -> Result<u64, tokio_tungstenite::tungstenite::Error> {
+    match changes {
+        Changes::None => Ok(seen),
+        Changes::Update {
+            version,
+            removed,
+            frames,
+        } => {
+            for path in removed {
+                sink.feed(Message::text(protocol::remove(&path))).await?;
+            }
+            for f in frames {
+                sink.feed(Message::Binary(f)).await?;
+            }
+            sink.flush().await?;
+            Ok(version)
+        }
+        Changes::Snapshot { version, frames } => {
+            sink.feed(Message::text(protocol::snapshot(version)))
+                .await?;
+            for f in frames {
+                sink.feed(Message::Binary(f)).await?;
+            }
+            sink.feed(Message::text(protocol::snapshot_end(version)))
+                .await?;
+            sink.flush().await?;
+            Ok(version)
+        }
+    }
+}

@@ -1,0 +1,353 @@
+//! The browser view's server, end to end: the real `ibcdmp serve`, a websocket
+//! client speaking docs/protocol.md. Every wait is on a message, not on time.
+
+use futures_util::{SinkExt, StreamExt};
+use ibc_dmp::web::scene::decode;
+use serde_json::{json, Value};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::process::{Child, Command, Stdio};
+use tokio::net::TcpStream;
+use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
+
+type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
+
+/// `ibcdmp serve` on a free port; stopped with SIGINT when dropped.
+struct Server {
+    child: Child,
+    url: String,
+    /// Kept open: the server writes to it.
+    _stdout: BufReader<std::process::ChildStdout>,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+            .arg("serve")
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        stdout.read_line(&mut line).unwrap();
+        let url = line
+            .trim()
+            .strip_prefix("browser view: ")
+            .unwrap_or_else(|| panic!("expected the URL first, got {line:?}"))
+            .to_string();
+        Server {
+            child,
+            url,
+            _stdout: stdout,
+        }
+    }
+
+    /// host:port
+    fn host(&self) -> String {
+        let rest = self.url.strip_prefix("http://").unwrap();
+        rest.split('/').next().unwrap().to_string()
+    }
+
+    fn local(&self) -> String {
+        let port = self.host().rsplit_once(':').unwrap().1.to_string();
+        format!("127.0.0.1:{port}")
+    }
+
+    fn token(&self) -> Option<String> {
+        self.url.split_once("?token=").map(|(_, t)| t.to_string())
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let _ = self.child.wait();
+    }
+}
+
+async fn connect(addr: &str, query: &str) -> Result<Ws, String> {
+    let mut request = format!("ws://{addr}/ws{query}")
+        .into_client_request()
+        .unwrap();
+    request
+        .headers_mut()
+        .insert("Sec-WebSocket-Protocol", "ibcdmp.v1".parse().unwrap());
+    tokio_tungstenite::connect_async(request)
+        .await
+        .map(|(ws, _)| ws)
+        .map_err(|e| e.to_string())
+}
+
+async fn next_text(ws: &mut Ws) -> Value {
+    loop {
+        match ws.next().await.expect("the server closed").unwrap() {
+            Message::Text(t) => return serde_json::from_str(t.as_str()).unwrap(),
+            Message::Binary(_) | Message::Ping(_) | Message::Pong(_) => continue,
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+}
+
+/// The text message of `kind`, skipping node frames and other messages.
+async fn next_of(ws: &mut Ws, kind: &str) -> Value {
+    loop {
+        let v = next_text(ws).await;
+        if v["type"] == kind {
+            return v;
+        }
+    }
+}
+
+/// hello, then the snapshot: every node's header by path.
+async fn hello_and_snapshot(ws: &mut Ws) -> (Value, std::collections::BTreeMap<String, Value>) {
+    let hello = next_text(ws).await;
+    assert_eq!(hello["type"], "hello");
+    assert_eq!(next_text_or_node(ws).await.0["type"], "snapshot");
+    let mut nodes = std::collections::BTreeMap::new();
+    loop {
+        let (text, node) = next_text_or_node(ws).await;
+        if let Some(d) = node {
+            nodes.insert(d["path"].as_str().unwrap().to_string(), d);
+        } else if text["type"] == "snapshot_end" {
+            return (hello, nodes);
+        }
+    }
+}
+
+/// The next message: a text one, or a node's header (with its arrays' lengths).
+async fn next_text_or_node(ws: &mut Ws) -> (Value, Option<Value>) {
+    loop {
+        match ws.next().await.expect("the server closed").unwrap() {
+            Message::Text(t) => return (serde_json::from_str(t.as_str()).unwrap(), None),
+            Message::Binary(b) => {
+                let d = decode(&b).unwrap();
+                let mut h = d.header.clone();
+                h["decoded"] = json!(d
+                    .arrays
+                    .iter()
+                    .map(|(n, v)| (n.clone(), v.len()))
+                    .collect::<Vec<_>>());
+                return (Value::Null, Some(h));
+            }
+            _ => continue,
+        }
+    }
+}
+
+async fn send(ws: &mut Ws, v: Value) {
+    ws.send(Message::text(v.to_string())).await.unwrap();
+}
+
+#[tokio::test]
+async fn hello_snapshot_and_a_probe_that_matches_the_rollout_command() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    let (hello, nodes) = hello_and_snapshot(&mut ws).await;
+    assert_eq!(hello["protocol"], 1);
+    assert!(hello["session"].as_str().is_some_and(|s| s.len() >= 8));
+    for path in [
+        "/world/region",
+        "/world/start",
+        "/probe/goal",
+        "/probe/obstacle",
+        "/probe/path",
+        "/demos/hand",
+        "/status",
+    ] {
+        assert!(
+            nodes.contains_key(path),
+            "{path} missing from {:?}",
+            nodes.keys()
+        );
+    }
+    assert_eq!(nodes["/demos/hand"]["props"]["count"], 544);
+
+    let (goal, obstacle) = ([0.42, 0.21, 0.1], [0.2, 0.1, 0.16]);
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 7, "goal": goal, "obstacle": obstacle}),
+    )
+    .await;
+    let r = next_of(&mut ws, "probe_result").await;
+    assert_eq!(r["id"], 7);
+    let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args([
+            "rollout",
+            "--policy",
+            "data/policies/ibc-paper.json",
+            "--json",
+        ])
+        .args(["--goal", "0.42,0.21,0.1", "--obstacle", "0.2,0.1,0.16"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let want: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        r["positions"], want["positions"],
+        "the same trajectory as `ibcdmp rollout`"
+    );
+    assert_eq!(r["l_ar"], want["l_ar"]);
+    assert_eq!(r["collided"], want["collided"]);
+    assert_eq!(r["final_error"], want["final_error"]);
+
+    // The shared probe: a browser that connects now sees the probed goal and path.
+    let mut other = connect(&server.local(), "").await.unwrap();
+    let (_, nodes) = hello_and_snapshot(&mut other).await;
+    assert_eq!(nodes["/probe/goal"]["props"]["position"], json!(goal));
+    assert_eq!(nodes["/probe/path"]["props"]["revision"], r["revision"]);
+    // And the first one gets the new outcome map for the moved obstacle.
+    loop {
+        let (_, node) = next_text_or_node(&mut ws).await;
+        if let Some(n) = node.filter(|n| n["path"] == "/probe/map") {
+            if n["props"]["obstacle"] == json!(obstacle) {
+                assert_eq!(
+                    (n["props"]["nx"].as_u64(), n["props"]["ny"].as_u64()),
+                    (Some(24), Some(20))
+                );
+                assert_eq!(n["decoded"], json!([["l_ar", 480], ["collided", 480]]));
+                break;
+            }
+        }
+    }
+}
+
+#[tokio::test]
+async fn bad_messages_get_errors_and_the_connection_stays_up() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    hello_and_snapshot(&mut ws).await;
+    let huge = format!(r#"{{"type":"probe","pad":"{}"}}"#, "x".repeat(100_000));
+    for (bad, says) in [
+        ("junk".to_string(), "not JSON"),
+        (huge, "at most"),
+        (r#"{"type":"probe","id":3,"goal":[NaN,0,0],"obstacle":[0,0,0]}"#.into(), "not JSON"),
+        (r#"{"type":"probe","id":4,"goal":[0.1,0.1],"obstacle":[0,0,0]}"#.into(), "\"goal\""),
+        (r#"{"type":"teleport","id":5}"#.into(), "teleport"),
+        (r#"{"type":"probe","id":6,"goal":[0.3,0.3,0.1],"obstacle":[0.1,0.1,0.16],"policy":"nope"}"#.into(), "expected one of shipped"),
+        (r#"{"type":"pick_demo","id":8,"index":100000}"#.into(), "demonstration 100000"),
+    ] {
+        ws.send(Message::text(bad.clone())).await.unwrap();
+        let e = next_of(&mut ws, "error").await;
+        let message = e["message"].as_str().unwrap();
+        assert!(message.contains(says), "{}: {message}", &bad[..bad.len().min(60)]);
+    }
+    ws.send(Message::Binary(vec![1u8, 2, 3].into()))
+        .await
+        .unwrap();
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("binary"));
+    // Still up: a good probe is answered.
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 9, "goal": [0.3, 0.3, 0.1], "obstacle": [0.1, 0.1, 0.16]}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "probe_result").await["id"], 9);
+    // A picked demonstration shows as two paths.
+    send(&mut ws, json!({"type": "pick_demo", "id": 10, "index": 5})).await;
+    let mut seen = std::collections::BTreeSet::new();
+    while seen.len() < 2 {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            let path = n["path"].as_str().unwrap().to_string();
+            if path.starts_with("/demos/picked/") {
+                seen.insert(path);
+            }
+        }
+    }
+}
+
+/// A raw HTTP request; the status line and body.
+fn http(addr: &str, request: &str) -> (String, String) {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut out = Vec::new();
+    let mut byte = [0u8; 1];
+    while !out.ends_with(b"\r\n\r\n") && s.read(&mut byte).unwrap() == 1 {
+        out.push(byte[0]);
+    }
+    let head = String::from_utf8_lossy(&out).to_string();
+    let status = head.lines().next().unwrap_or_default().to_string();
+    let mut body = Vec::new();
+    if !status.contains("101") {
+        s.read_to_end(&mut body).unwrap();
+    }
+    (status, String::from_utf8_lossy(&body).to_string())
+}
+
+#[tokio::test]
+async fn the_upgrade_needs_the_subprotocol_and_a_matching_origin() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let upgrade = |extra: &str| {
+        format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n{extra}\r\n")
+    };
+    let (status, body) = http(&addr, &upgrade(""));
+    assert!(status.contains("400"), "{status}");
+    assert!(body.contains("ibcdmp.v1"), "{body}");
+    let (status, body) = http(
+        &addr,
+        &upgrade("Sec-WebSocket-Protocol: ibcdmp.v1\r\nOrigin: http://evil.example\r\n"),
+    );
+    assert!(status.contains("403"), "{status}");
+    assert!(body.contains("Origin"), "{body}");
+    let (status, _) = http(
+        &addr,
+        &upgrade(&format!(
+            "Sec-WebSocket-Protocol: ibcdmp.v1\r\nOrigin: http://{addr}\r\n"
+        )),
+    );
+    assert!(status.contains("101"), "{status}");
+    // A loopback server refuses another Host (DNS rebinding).
+    let (status, _) = http(&addr, "GET / HTTP/1.1\r\nHost: evil.example:80\r\n\r\n");
+    assert!(status.contains("403"), "{status}");
+    let (status, body) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
+    assert!(status.contains("200"), "{status}");
+    assert!(body.contains("<html"), "the page");
+    let (status, _) = http(
+        &addr,
+        &format!("GET /etc/passwd HTTP/1.1\r\nHost: {addr}\r\n\r\n"),
+    );
+    assert!(status.contains("404"), "{status}");
+    let (status, _) = http(&addr, "garbage\r\n\r\n");
+    assert!(status.contains("400"), "{status}");
+}
+
+#[tokio::test]
+async fn off_loopback_every_request_needs_the_token() {
+    let server = Server::start(&["--web", "0.0.0.0:0"]);
+    let token = server.token().expect("a token in the URL off loopback");
+    assert!(token.len() >= 32);
+    let addr = server.local();
+    let (status, _) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
+    assert!(status.contains("403"), "{status}");
+    let (status, _) = http(
+        &addr,
+        &format!("GET /?token=wrong HTTP/1.1\r\nHost: {addr}\r\n\r\n"),
+    );
+    assert!(status.contains("403"), "{status}");
+    let (status, _) = http(
+        &addr,
+        &format!("GET /?token={token} HTTP/1.1\r\nHost: {addr}\r\n\r\n"),
+    );
+    assert!(status.contains("200"), "{status}");
+    // The page's own requests carry it as a cookie.
+    let (status, _) = http(
+        &addr,
+        &format!("GET /main.js HTTP/1.1\r\nHost: {addr}\r\nCookie: ibcdmp_token={token}\r\n\r\n"),
+    );
+    assert!(status.contains("200"), "{status}");
+    assert!(connect(&addr, "").await.is_err());
+    let mut ws = connect(&addr, &format!("?token={token}")).await.unwrap();
+    assert_eq!(next_text(&mut ws).await["type"], "hello");
+}
