@@ -133,6 +133,7 @@ scene.add(gizmo.getHelper());
 
 const orbit = new OrbitControls(camera, renderer.domElement);
 orbit.enableDamping = true;
+orbit.addEventListener('change', () => requestFrame());
 orbit.dampingFactor = 0.12;
 orbit.screenSpacePanning = true;
 orbit.minDistance = 0.05;
@@ -292,6 +293,7 @@ const obstacle = (() => {
   body.rotation.x = Math.PI / 2; // the cylinder's axis from y to z
   const band = new THREE.Mesh(new THREE.CylinderGeometry(1, 1, 1, 48, 1, true), new THREE.MeshBasicMaterial({
     color: DEFAULTS.obstacle, transparent: true, opacity: 0.1, depthWrite: false, side: THREE.DoubleSide,
+    forceSinglePass: true, // a faint shell: the order of its two sides does not show
   }));
   band.rotation.x = Math.PI / 2;
   const ringPoints = [];
@@ -310,12 +312,11 @@ const obstacle = (() => {
   groundRing.computeLineDistances();
   group.add(body, band, topRing, groundRing);
   const label = makeLabel('', 'obstacle');
-  label.center.set(0.5, 1);
+  label.center.set(0, 0.5); // beside the top, so that it rarely covers the goal's label above the goal
   group.add(label);
   group.visible = false;
   scene.add(group);
-  const o = { mesh: group, body, band, topRing, groundRing, label, name: 'obstacle', radius: 0.03, bandRadius: 0.06 };
-  return o;
+  return { mesh: group, body, band, topRing, groundRing, label, name: 'obstacle', radius: 0.03, bandRadius: 0.06 };
 })();
 
 // The cylinder follows its top: called whenever the obstacle moves or changes size.
@@ -329,7 +330,7 @@ function shapeObstacle() {
   obstacle.topRing.scale.set(bandRadius, bandRadius, 1);
   obstacle.groundRing.scale.set(bandRadius, bandRadius, 1);
   obstacle.groundRing.position.z = -top + 0.001;
-  obstacle.label.position.set(0, 0, 0.012);
+  obstacle.label.position.set(0, 0, 0);
 }
 
 function formatPoint(p) {
@@ -407,11 +408,12 @@ function lineOpacity(props) {
   return Number.isFinite(props.opacity) ? props.opacity : 1;
 }
 
-// Large segment sets (the demonstrations) are drawn simplified: each polyline
-// (segments joined end to start) by Douglas-Peucker within SIMPLIFY_TOLERANCE.
-// A software renderer pays per segment, and the shipped hand paths are
-// resampled by linear interpolation, so most of their points lie on a line.
-const SIMPLIFY_ABOVE_SEGMENTS = 20000;
+// Large segment sets (the demonstrations, a run's previous episodes, the test
+// rollouts) are drawn simplified: each polyline (segments joined end to start)
+// by Douglas-Peucker within SIMPLIFY_TOLERANCE. A software renderer pays per
+// segment; the DMP's paths are smooth and the shipped hand paths are resampled
+// by linear interpolation, so most of their points lie on a line.
+const SIMPLIFY_ABOVE_SEGMENTS = 2000;
 const SIMPLIFY_TOLERANCE = 0.0004; // m: under a pixel when the region fills the window
 
 function simplifySegments(positions, colors, tolerance) {
@@ -577,7 +579,7 @@ function drawProbePath(flat, color) {
     return;
   }
   const curve = new THREE.CatmullRomCurve3(points, false, 'centripetal');
-  const segments = Math.min(400, Math.max(16, points.length * 2));
+  const segments = Math.min(240, Math.max(16, points.length));
   probePath.mesh.geometry = new THREE.TubeGeometry(curve, segments, 0.0035, 6, false);
   setMaterialColor(probePath.mesh.material, color || state.probePathColor);
   probePath.mesh.visible = true;
@@ -612,9 +614,10 @@ function drawMap(node) {
     map.group.visible = false;
     return;
   }
+  // min..max is the goal box the tiles cover; each tile's goal is its centre
   const n = nx * ny;
-  const dx = nx > 1 ? (max[0] - min[0]) / (nx - 1) : 0.02;
-  const dy = ny > 1 ? (max[1] - min[1]) / (ny - 1) : 0.02;
+  const dx = (max[0] - min[0]) / nx;
+  const dy = (max[1] - min[1]) / ny;
   const hx = dx * 0.46;
   const hy = dy * 0.46; // a hairline gap between tiles
   const z = 0.0012;
@@ -631,14 +634,15 @@ function drawMap(node) {
   const colors = new Float32Array(n * 12);
   const marks = [];
   const collidedColor = new THREE.Color(COLLIDED_TILE);
+  const background = new THREE.Color(BACKGROUND);
   for (let j = 0; j < ny; j++) {
     for (let i = 0; i < nx; i++) {
       const t = j * nx + i; // row by row, x fastest
-      const cx = min[0] + i * dx;
-      const cy = min[1] + j * dy;
+      const cx = min[0] + (i + 0.5) * dx;
+      const cy = min[1] + (j + 0.5) * dy;
       positions.set([cx - hx, cy - hy, z, cx + hx, cy - hy, z, cx + hx, cy + hy, z, cx - hx, cy + hy, z], t * 12);
       const hit = collided[t] > 0.5;
-      const c = hit ? collidedColor : larColor(lar[t], _color);
+      const c = hit ? collidedColor : larColor(lar[t], _color).lerp(background, 0.12); // a little below the lines drawn over it
       for (let k = 0; k < 4; k++) c.toArray(colors, t * 12 + k * 3);
       if (hit) {
         const mx = hx * 0.7;
@@ -667,8 +671,10 @@ function drawMap(node) {
 // full-window copy. So the ground scene has its own canvas, drawn only when
 // the view or its data change; the browser lays the top canvas over it.
 // While it changes often (the camera moves, a drag updates the map) it is
-// drawn with a coarser copy of the demonstrations, and in full once it rests.
+// drawn at half resolution with a coarser copy of the demonstrations, and in
+// full once it rests.
 const GROUND_PATHS = new Set(['/demos/hand', '/tests']);
+const COARSE_ABOVE_SEGMENTS = 5000; // (after the first simplification)
 const COARSE_TOLERANCE = 0.003; // m
 const SETTLE_MS = 200;
 
@@ -699,6 +705,8 @@ function drawFrame(now) {
   if (groundCache.dirty || refine) {
     const coarse = groundCache.dirty && busy;
     showDemoDetail(coarse);
+    const ratio = coarse ? pixelRatio / 2 : pixelRatio; // a moving picture can be blurred
+    if (groundRenderer.getPixelRatio() !== ratio) groundRenderer.setPixelRatio(ratio);
     groundRenderer.render(ground, camera);
     groundCache.dirty = false;
     groundCache.coarse = coarse;
@@ -724,7 +732,7 @@ function updateGroundNode(entry, node) {
   groundCache.dirty = true;
   const fine = entry.object.geometry;
   const count = fine.drawRange.count;
-  if (count / 2 <= SIMPLIFY_ABOVE_SEGMENTS / 4) {
+  if (count / 2 <= COARSE_ABOVE_SEGMENTS) {
     if (entry.coarse) {
       entry.coarse.removeFromParent();
       entry.coarse.geometry.dispose();
@@ -795,6 +803,7 @@ function applyNode(node) {
     case 'point': {
       const marker = markerOf(path, kind, props);
       if (marker) applyMarker(marker, props);
+      else applyOtherPoint(entry, props);
       break;
     }
     case 'cylinder':
@@ -817,9 +826,7 @@ function applyNode(node) {
         updateLineObject(entry, node);
         setVisibleByLayer(entry.object, path);
       }
-      if (path === '/demos/hand' && Number.isFinite(props.count)) {
-        document.getElementById('demo-index').max = String(props.count - 1);
-      }
+      if (path === '/demos/hand' && Number.isFinite(props.count)) setDemoCount(props.count);
       break;
     case 'tiles':
       drawMap(node);
@@ -849,11 +856,32 @@ function applyMarker(marker, props) {
     obstacle.topRing.material.color.set(color);
   }
   const p = props.position;
-  const held = isHeld(marker.name);
-  if (Array.isArray(p) && p.length === 3 && !held) marker.mesh.position.set(p[0], p[1], p[2]);
+  if (Array.isArray(p) && p.length === 3 && p.every(Number.isFinite)) {
+    marker.serverPosition = p;
+    if (!isHeld(marker.name)) marker.mesh.position.set(p[0], p[1], p[2]);
+  }
   marker.mesh.visible = true;
   refreshMarker(marker);
   if (marker.name === state.gizmoTarget && gizmo.object !== marker.mesh) gizmo.attach(marker.mesh);
+}
+
+function restoreServerPositions() {
+  for (const marker of [goal, obstacle]) {
+    if (!marker.serverPosition) continue;
+    marker.mesh.position.fromArray(marker.serverPosition);
+    refreshMarker(marker);
+  }
+}
+
+// A point the page has no role for (a later server's): a small sphere.
+function applyOtherPoint(entry, props) {
+  if (!entry.object) {
+    entry.object = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshLambertMaterial());
+    scene.add(entry.object);
+  }
+  setMaterialColor(entry.object.material, cssColor(props.color) || DEFAULTS.line);
+  const p = props.position;
+  if (Array.isArray(p) && p.length === 3) entry.object.position.set(p[0], p[1], p[2]);
 }
 
 // The user's drag wins over the server's echo of it.
@@ -959,9 +987,6 @@ function connect() {
   }
   socket.binaryType = 'arraybuffer';
   state.socket = socket;
-  socket.onopen = () => {
-    state.reconnectDelay = RECONNECT_FIRST_MS;
-  };
   socket.onmessage = (event) => {
     try {
       if (typeof event.data === 'string') onText(JSON.parse(event.data));
@@ -969,6 +994,7 @@ function connect() {
     } catch (err) {
       reportError(`bad message from the server: ${err.message}`);
     }
+    requestFrame();
   };
   socket.onclose = () => {
     if (state.socket !== socket) return;
@@ -1000,16 +1026,18 @@ function applyOrBuffer(node) {
 
 function onText(message) {
   switch (message.type) {
-    case 'hello':
+    case 'hello': {
       if (message.protocol !== 1) reportError(`server speaks protocol ${message.protocol}, this page 1`);
       if (state.session !== null && message.session !== state.session) clearScene();
       state.session = message.session;
       state.server = message.server || '';
+      state.reconnectDelay = RECONNECT_FIRST_MS;
       const sessionLine = document.getElementById('session');
       sessionLine.textContent = `${state.server} · session ${message.session}`;
       sessionLine.title = message.frame ? `frame: ${message.frame}` : '';
       setConnected(true);
       break;
+    }
     case 'snapshot':
       state.pendingSnapshot = new Map();
       break;
@@ -1018,7 +1046,6 @@ function onText(message) {
       const nodes = state.pendingSnapshot || new Map();
       state.pendingSnapshot = null;
       for (const p of [...state.nodes.keys()]) if (!nodes.has(p)) removeOne(p);
-      state.probeRevision = 0; // revisions may restart with a new server
       for (const node of nodes.values()) applyNode(node);
       state.snapshotSeen = true;
       break;
@@ -1037,6 +1064,8 @@ function onText(message) {
     case 'error':
       if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
       if (state.holdFor && state.holdFor.id === message.id) state.holdFor = null;
+      // a refused probe leaves the server's goal and obstacle where they were
+      if (message.id !== null && message.id === state.lastProbeId && !state.dragging) restoreServerPositions();
       settleWaiter(message.id, { error: message.message });
       reportError(`server: ${message.message}`);
       break;
@@ -1133,18 +1162,19 @@ gizmo.addEventListener('objectChange', () => {
   }
 });
 
-// A click (not a drag) on the goal or the obstacle gives it the gizmo.
+// A click (not a drag, of the view or of the gizmo) on the goal or the
+// obstacle gives it the gizmo. The gizmo's own listeners run first.
 const raycaster = new THREE.Raycaster();
 let pressAt = null;
 renderer.domElement.addEventListener('pointerdown', (event) => {
-  pressAt = { x: event.clientX, y: event.clientY, onGizmo: gizmo.axis !== null || state.dragging };
+  pressAt = { x: event.clientX, y: event.clientY };
+  if (!state.dragging) state.dragMoved = false;
 });
 renderer.domElement.addEventListener('pointerup', (event) => {
   if (!pressAt) return;
   const moved = Math.hypot(event.clientX - pressAt.x, event.clientY - pressAt.y);
-  const onGizmo = pressAt.onGizmo;
   pressAt = null;
-  if (moved > 4 || onGizmo) return;
+  if (moved > 4 || state.dragMoved) return;
   const rect = renderer.domElement.getBoundingClientRect();
   const pointer = new THREE.Vector2(
     ((event.clientX - rect.left) / rect.width) * 2 - 1,
@@ -1218,7 +1248,7 @@ function renderProbeResult(r) {
   lar.textContent = fmt(r.l_ar, 3);
   lar.style.color = Number.isFinite(r.l_ar) ? `#${larColor(r.l_ar, _color).getHexString()}` : '';
   const collided = document.getElementById('r-collided');
-  if (typeof r.collided === 'boolean') {
+  if (typeof r.collided === 'boolean' || typeof r.collided === 'number') {
     collided.textContent = r.collided ? 'yes' : 'no';
     collided.className = r.collided ? 'bad' : 'good';
   }
@@ -1227,6 +1257,13 @@ function renderProbeResult(r) {
   document.getElementById('r-height').textContent = Number.isFinite(r.highest_point) ? `${r.highest_point.toFixed(3)} m` : '–';
   document.getElementById('r-revision').textContent = state.probeRevision ? String(state.probeRevision) : '–';
   if (r.policy) document.getElementById('probe-policy-label').textContent = r.policy;
+}
+
+// How many demonstrations pick_demo can show.
+function setDemoCount(count) {
+  const input = document.getElementById('demo-index');
+  input.max = String(Math.max(0, count - 1));
+  input.placeholder = count > 0 ? `0–${count - 1}` : 'none';
 }
 
 function sparkline(points) {
@@ -1275,6 +1312,11 @@ function renderStatus(props) {
   document.getElementById('runs').hidden = runs.length === 0;
   document.getElementById('no-runs').hidden = runs.length > 0;
 
+  const probeError = document.getElementById('probe-error');
+  probeError.textContent = props.probe_error ? `probe failed: ${props.probe_error}` : '';
+  probeError.hidden = !props.probe_error;
+  if (Number.isFinite(props.demos)) setDemoCount(props.demos);
+
   const notices = Array.isArray(props.notices) ? props.notices.slice(-5) : [];
   document.getElementById('notices').innerHTML = notices
     .map((n) => `<li>${escapeHtml(typeof n === 'string' ? n : n.message ?? JSON.stringify(n))}</li>`).join('');
@@ -1304,7 +1346,7 @@ const LEGEND = [
 function segmentEnds(entry) {
   const c = entry.arrays?.colors;
   if (!c || c.length < 3) return ['#888888', '#888888'];
-  const hex = (i) => `#${_color.setRGB(c[i], c[i + 1], c[i + 2]).getHexString()}`;
+  const hex = (i) => `#${_color.setRGB(c[i], c[i + 1], c[i + 2], THREE.SRGBColorSpace).getHexString()}`;
   return [hex(0), hex(c.length - 3)];
 }
 
@@ -1347,6 +1389,11 @@ function reportError(message) {
   toast.hidden = false;
   clearTimeout(toastTimer);
   toastTimer = setTimeout(() => { toast.hidden = true; }, 5000);
+}
+
+// A click on a panel's title folds it away (and back).
+for (const header of document.querySelectorAll('.panel header')) {
+  header.addEventListener('click', () => header.parentElement.classList.toggle('collapsed'));
 }
 
 // Layer checkboxes.
@@ -1440,13 +1487,14 @@ window.addEventListener('keydown', (event) => {
 
 // ---------------------------------------------------------------- screenshot
 
-// The WebGL canvas with the coordinate labels drawn over it (they are HTML, not in the canvas).
+// Both canvases with the coordinate labels drawn over them (the labels are HTML).
 function screenshot() {
   const source = renderer.domElement;
   const canvas = document.createElement('canvas');
   canvas.width = source.width;
   canvas.height = source.height;
   const ctx = canvas.getContext('2d');
+  ctx.drawImage(groundRenderer.domElement, 0, 0, canvas.width, canvas.height);
   ctx.drawImage(source, 0, 0);
   const ratio = source.width / source.clientWidth;
   const canvasRect = source.getBoundingClientRect();
@@ -1484,15 +1532,39 @@ window.addEventListener('resize', () => {
   groundRenderer.setSize(window.innerWidth, window.innerHeight);
   groundCache.dirty = true;
   labelRenderer.setSize(window.innerWidth, window.innerHeight);
+  requestFrame();
 });
 
 const fpsLabel = document.getElementById('fps');
 let fpsFrames = 0;
 let fpsSince = performance.now();
 
+// Frames are drawn on demand (a message, a drag, an orbit, a click), not
+// continuously: a software-rendered frame costs tens of milliseconds, and a
+// page that is always drawing answers the server that much later.
+let framePending = false;
+// Until then, frames are drawn continuously (__ibcdmp.measureFrames).
+let continuousUntil = 0;
+let renderedFrames = 0;
+
+function requestFrame() {
+  if (framePending) return;
+  framePending = true;
+  requestAnimationFrame((now) => {
+    framePending = false;
+    const moving = frame(now);
+    // Camera motion, damping and the ground canvas's refinement need more frames.
+    if (moving || cameraTween || groundCache.dirty || groundCache.coarse || now < continuousUntil) requestFrame();
+  });
+}
+
+for (const type of ['pointerdown', 'pointermove', 'pointerup', 'wheel', 'keydown', 'input', 'change', 'click']) {
+  window.addEventListener(type, requestFrame, { capture: true, passive: true });
+}
+
 function frame(now) {
   if (cameraTween) cameraTween(now);
-  orbit.update();
+  const moving = orbit.update();
   if (state.legendDirty) renderLegend();
   drawFrame(now);
   labelRenderer.render(scene, camera);
@@ -1500,23 +1572,26 @@ function frame(now) {
   if (state.afterRender.length) {
     const done = state.afterRender;
     state.afterRender = [];
-    for (const callback of done) callback(now);
+    for (const callback of done) callback();
   }
   fpsFrames++;
+  renderedFrames++;
   if (now - fpsSince >= 500) {
     state.fps = (fpsFrames * 1000) / (now - fpsSince);
     fpsFrames = 0;
     fpsSince = now;
     fpsLabel.textContent = `${state.fps.toFixed(0)} fps · ${state.nodes.size} nodes`;
   }
+  return moving;
 }
 
 function settleWaiter(id, result) {
   const waiter = state.probeWaiters.get(id);
   if (!waiter) return;
   state.probeWaiters.delete(id);
+  const received = performance.now() - waiter.t0;
   // resolved once the frame that draws the result has been rendered
-  state.afterRender.push((now) => waiter.resolve({ ...result, ms: now - waiter.t0 }));
+  state.afterRender.push(() => waiter.resolve({ ...result, received_ms: received, ms: performance.now() - waiter.t0 }));
 }
 
 // ---------------------------------------------------------------- test hooks
@@ -1549,7 +1624,8 @@ window.__ibcdmp = {
     const marker = markers[name] || (name === 'start' ? start : null);
     return marker && marker.mesh.visible ? marker.mesh.position.toArray() : null;
   },
-  // sends a probe and resolves once its answer has been drawn: { revision, ms } or { error, ms }
+  // sends a probe and resolves once its answer has been drawn:
+  // { revision, received_ms, ms } or { error, received_ms, ms }, times from sending
   probe(goalAt, obstacleAt, policy) {
     if (goalAt) goal.mesh.position.fromArray(goalAt);
     if (obstacleAt) obstacle.mesh.position.fromArray(obstacleAt);
@@ -1560,6 +1636,16 @@ window.__ibcdmp = {
     if (id === null) return Promise.resolve({ error: 'not connected', ms: 0 });
     return new Promise((resolve) => state.probeWaiters.set(id, { t0, resolve }));
   },
+  // draws continuously for `ms` and resolves with the frames rendered per second
+  measureFrames(ms) {
+    const t0 = performance.now();
+    const before = renderedFrames;
+    continuousUntil = t0 + ms;
+    requestFrame();
+    return new Promise((resolve) => setTimeout(() => {
+      resolve(((renderedFrames - before) * 1000) / (performance.now() - t0));
+    }, ms));
+  },
   setLayer(layer, visible) {
     const box = document.querySelector(`input[data-layer="${layer}"]`);
     if (box) box.checked = visible;
@@ -1569,10 +1655,11 @@ window.__ibcdmp = {
 
 // ---------------------------------------------------------------- start
 
-setRegion(DEFAULTS.region.min, DEFAULTS.region.max);
+setRegion(DEFAULTS.region.min, DEFAULTS.region.max); // frames the camera until the region node arrives
 region.group.visible = false;
+region.sizeLabel.visible = false;
 frameView('iso', false);
 setConnected(false);
 banner.textContent = 'connecting…';
 connect();
-renderer.setAnimationLoop(frame);
+requestFrame();

@@ -28,6 +28,10 @@ pub struct BenchArgs {
     /// and the console's frame rate.
     #[arg(long, conflicts_with = "pytorch")]
     console: bool,
+    /// Instead: the browser view's server: a probe, the outcome map, and a
+    /// probe's round trip over a websocket.
+    #[arg(long, conflicts_with_all = ["pytorch", "console"])]
+    web: bool,
     /// With --console: headless and console phases, alternated this many times.
     #[arg(long, default_value_t = 3, requires = "console")]
     repeats: usize,
@@ -147,6 +151,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     if args.repeats == 0 {
         bail!("--repeats 0: expected at least 1 headless and console phase");
+    }
+    if args.web {
+        return super::bench_web::run(args.json);
     }
     let preset = Preset::load(&args.preset)?;
     if args.console {

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_console;
+pub mod bench_web;
 pub mod demos;
 pub mod optimise;
 pub mod rollout;

@@ -12,19 +12,10 @@ import { launch, open, READY_TIMEOUT_MS } from './view.mjs';
 const FPS_SECONDS = 3;
 const PROBES = 20;
 
-// Frames drawn per second, counted with requestAnimationFrame over `seconds`.
+// Frames the page renders per second when it draws continuously, over `seconds`
+// (it draws on demand otherwise: a message, a drag, an orbit).
 function countFrames(page, seconds) {
-  return page.evaluate((ms) => new Promise((resolve) => {
-    let frames = 0;
-    let t0 = null;
-    const tick = (t) => {
-      if (t0 === null) t0 = t;
-      else frames++;
-      if (t - t0 < ms) requestAnimationFrame(tick);
-      else resolve((frames * 1000) / (t - t0));
-    };
-    requestAnimationFrame(tick);
-  }), seconds * 1000);
+  return page.evaluate((ms) => window.__ibcdmp.measureFrames(ms), seconds * 1000);
 }
 
 function quantile(sorted, q) {
@@ -62,6 +53,8 @@ async function main() {
     const fpsOrbit = await orbiting;
     await page.mouse.up();
     await page.keyboard.press('3'); // back to the iso view
+    // Once the camera has come to rest and the ground is redrawn: probes are timed on a still view.
+    await page.waitForFunction(() => window.__ibcdmp.groundSettled, null, { timeout: READY_TIMEOUT_MS });
 
     // Probes: each sent through the page's socket; the time runs until the frame that draws the answer.
     const before = await page.evaluate(() => ({
@@ -70,17 +63,22 @@ async function main() {
     }));
     if (!before.goal || !before.obstacle) throw new Error('the scene has no goal or obstacle to probe');
     const times = [];
+    const received = [];
     const errors = [];
     for (let i = 0; i < PROBES; i++) {
       const angle = (2 * Math.PI * i) / PROBES;
       const goal = [before.goal[0] + 0.03 * Math.cos(angle), before.goal[1] + 0.03 * Math.sin(angle), before.goal[2]];
       const result = await page.evaluate(([g, o]) => window.__ibcdmp.probe(g, o), [goal, before.obstacle]);
       if (result.error) errors.push(result.error);
-      else times.push(result.ms);
+      else {
+        times.push(result.ms);
+        received.push(result.received_ms);
+      }
     }
     await page.evaluate(([g, o]) => window.__ibcdmp.probe(g, o), [before.goal, before.obstacle]);
     if (times.length === 0) throw new Error(`every probe was refused: ${errors[0]}`);
     times.sort((a, b) => a - b);
+    received.sort((a, b) => a - b);
 
     const after = await page.evaluate(() => ({ nodes: window.__ibcdmp.nodes, fps: window.__ibcdmp.fps }));
     const round = (v, d = 1) => (v === null ? null : Math.round(v * 10 ** d) / 10 ** d);
@@ -94,6 +92,7 @@ async function main() {
       probes: times.length,
       probe_errors: errors.length,
       probe_ms_median: round(quantile(times, 0.5)),
+      probe_received_ms_median: round(quantile(received, 0.5)),
       probe_ms_p90: round(quantile(times, 0.9)),
       probe_ms_min: round(times[0]),
       probe_ms_max: round(times[times.length - 1]),

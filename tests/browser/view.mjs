@@ -76,8 +76,8 @@ async function drawnFraction(page) {
     const sources = [...document.querySelectorAll('#viewport canvas')];
     if (sources.length === 0) throw new Error('no canvas in #viewport');
     const canvas = document.createElement('canvas');
-    canvas.width = sources[0].width;
-    canvas.height = sources[0].height;
+    canvas.width = Math.max(...sources.map((c) => c.width));
+    canvas.height = Math.max(...sources.map((c) => c.height));
     const ctx = canvas.getContext('2d', { willReadFrequently: true });
     for (const source of sources) ctx.drawImage(source, 0, 0, canvas.width, canvas.height);
     const data = ctx.getImageData(0, 0, canvas.width, canvas.height).data;

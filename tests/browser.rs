@@ -1,0 +1,105 @@
+//! The browser view in a real browser: `ibcdmp serve` training a quick run, and
+//! Debian's chromium (headless, SwiftShader WebGL) driven by playwright-core
+//! (tests/browser/view.mjs): the page loads and draws, a real mouse drag of the
+//! goal probes the server, and a screenshot is saved to target/browser-view.png.
+//!
+//! Needs node, chromium and web/node_modules (`.ci/run` installs them). Without
+//! them the test fails and says what is missing; IBCDMP_SKIP_BROWSER=1 skips it
+//! on purpose.
+
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+#[test]
+fn the_page_draws_the_scene_and_a_dragged_goal_is_probed() {
+    if std::env::var_os("IBCDMP_SKIP_BROWSER").is_some() {
+        eprintln!("IBCDMP_SKIP_BROWSER is set: the browser test is skipped");
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    let missing: Vec<String> = [
+        (
+            Path::new(&chromium).exists(),
+            format!("{chromium} (apt-get install chromium)"),
+        ),
+        (
+            root.join("web/node_modules/playwright-core").exists(),
+            "web/node_modules/playwright-core (npm ci in web/)".to_string(),
+        ),
+        (
+            Command::new("node").arg("--version").output().is_ok(),
+            "node".to_string(),
+        ),
+    ]
+    .into_iter()
+    .filter(|(ok, _)| !ok)
+    .map(|(_, what)| what)
+    .collect();
+    assert!(
+        missing.is_empty(),
+        "the browser test needs {} (.ci/run installs them; IBCDMP_SKIP_BROWSER=1 skips)",
+        missing.join(", ")
+    );
+
+    let tmp = tempfile::tempdir().unwrap();
+    let mut server = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args([
+            "serve",
+            "--web",
+            "127.0.0.1:0",
+            "--train",
+            "--preset",
+            "quick",
+        ])
+        .args(["--episodes", "40"])
+        .current_dir(tmp.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(server.stdout.take().unwrap());
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    let url = line
+        .trim()
+        .strip_prefix("browser view: ")
+        .unwrap()
+        .to_string();
+
+    let shot = root.join("target/browser-view.png");
+    let out = Command::new("node")
+        .arg(root.join("tests/browser/view.mjs"))
+        .arg(&url)
+        .arg(&shot)
+        .env("CHROMIUM", &chromium)
+        .output()
+        .unwrap();
+    let _ = Command::new("kill")
+        .args(["-INT", &server.id().to_string()])
+        .status();
+    let _ = server.wait();
+    drop(stdout);
+
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "view.mjs failed:\n{report}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let result: Value = report
+        .lines()
+        .rev()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("no JSON result in {report}"));
+    eprintln!("browser: {result}");
+    let png = std::fs::read(&shot).unwrap();
+    assert!(png.starts_with(b"\x89PNG"), "a PNG screenshot");
+    assert!(
+        png.len() > 20_000,
+        "a screenshot with something on it ({} bytes)",
+        png.len()
+    );
+}
