@@ -4,6 +4,7 @@
 
 pub mod agent;
 pub mod app;
+pub mod arm;
 pub mod checkpoint;
 pub mod checksum;
 pub mod config;
@@ -21,6 +22,7 @@ pub mod paths;
 pub mod policy;
 pub mod run;
 pub mod session;
+pub mod stack;
 pub mod study;
 pub mod task;
 pub mod train;

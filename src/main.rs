@@ -39,6 +39,8 @@ enum Command {
     Optimise(cli::optimise::OptimiseArgs),
     /// The console: live training, runs on disk, evaluation, probing (the default).
     Tui(cli::tui::TuiArgs),
+    /// The cube-stacking task: plan a scene, check it, and with --confirm run it on the arm.
+    Stack(cli::stack::StackArgs),
     /// The browser view without a terminal (for a training machine reached over ssh -L).
     Serve(cli::tui::ServeArgs),
 }
@@ -54,6 +56,7 @@ fn main() {
         Some(Command::Bench(args)) => cli::bench::run(args),
         Some(Command::Tui(args)) => cli::tui::run(args),
         Some(Command::Serve(args)) => cli::tui::serve(args),
+        Some(Command::Stack(args)) => cli::stack::run(args),
         Some(Command::Optimise(args)) => cli::optimise::run(args),
         None => cli::tui::run(cli::tui::TuiArgs::launch()),
     };
@@ -90,6 +93,7 @@ pub(crate) fn overview() -> Result<()> {
         ("bench", "gradient updates, environment steps and episodes per second"),
         ("optimise", "the best path a trajectory optimiser finds for one scene (the reward's upper anchor)"),
         ("tui", "the console (what `ibcdmp` alone opens in a terminal): train, runs, eval, probe"),
+        ("stack", "the cube-stacking task: --generate SEED or --scene FILE, checked; --confirm runs it on the simulated arm"),
         ("serve", "the browser 3-D view without a terminal, http://127.0.0.1:8765/ (--train to train too)"),
     ] {
         emit(&format!("  {name:<8} {what}"));

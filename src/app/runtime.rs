@@ -529,14 +529,15 @@ pub fn outcome_map(
     })
 }
 
-/// A new run directory under `root`: <agent>-s<seed>, or -2, -3, ... if taken.
-/// Created here, atomically, so two runs never pick the same one.
-pub fn new_run_dir(root: &Path, agent: AgentKind, seed: u64) -> Result<PathBuf, String> {
+/// A new run directory under `root`: `stem` (a run's <agent>-s<seed>), or
+/// stem-2, stem-3, ... if taken. Created here, atomically, so two runs never
+/// pick the same one.
+pub fn new_run_dir(root: &Path, stem: &str) -> Result<PathBuf, String> {
     std::fs::create_dir_all(root).map_err(|e| format!("{}: {e}", root.display()))?;
     for n in 1..10_000 {
         let name = match n {
-            1 => format!("{agent}-s{seed}"),
-            _ => format!("{agent}-s{seed}-{n}"),
+            1 => stem.to_string(),
+            _ => format!("{stem}-{n}"),
         };
         let dir = root.join(name);
         match std::fs::create_dir(&dir) {
@@ -576,7 +577,7 @@ fn start(run: RunId, spec: &RunSpec, root: &Path) -> Result<(Session, Msg), Stri
             let trainer = Trainer::new(preset, *agent, *seed, &demos).map_err(|e| e.to_string())?;
             let path = match out {
                 Some(p) => p.clone(),
-                None => new_run_dir(root, *agent, *seed)?,
+                None => new_run_dir(root, &format!("{agent}-s{seed}"))?,
             };
             let dir =
                 RunDir::create(&path, &trainer.snapshot(), *episodes).map_err(|e| e.to_string())?;

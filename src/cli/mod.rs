@@ -6,6 +6,7 @@ pub mod bench_web;
 pub mod demos;
 pub mod optimise;
 pub mod rollout;
+pub mod stack;
 pub mod study;
 pub mod train;
 pub mod tui;

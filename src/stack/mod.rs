@@ -1,0 +1,275 @@
+//! The cube-stacking task of section VII: a scene (file, generator or
+//! detector) as proposals the operator confirms, Algorithm 2's six
+//! trajectories, the safety checks, and their execution on an `Arm`.
+
+pub mod plan;
+pub mod proposal;
+pub mod safety;
+pub mod scene;
+
+use crate::arm::{Arm, Dispatch, Pose};
+use crate::config::Preset;
+use crate::task::{self, Reward, Scene};
+use plan::{Plan, Trajectory};
+use safety::{Limits, Verdict};
+use scene::StackScene;
+use serde::{Deserialize, Serialize};
+
+/// A plan with each trajectory's verdict: what the operator is asked to confirm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checked {
+    pub plan: Plan,
+    pub verdicts: Vec<Verdict>,
+}
+
+impl Checked {
+    pub fn refused(&self) -> impl Iterator<Item = (&Trajectory, &str)> {
+        self.plan
+            .trajectories
+            .iter()
+            .zip(&self.verdicts)
+            .filter_map(|(t, v)| v.refused.as_deref().map(|r| (t, r)))
+    }
+}
+
+/// Plans a scene with a policy and checks every trajectory.
+pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, limits: &Limits) -> Checked {
+    let plan = plan::plan(scene, policy);
+    let verdicts = plan
+        .trajectories
+        .iter()
+        .map(|t| {
+            // After a via point the gripper holds the cube on the way to the column.
+            let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+            safety::check(t, scene, carried, limits)
+        })
+        .collect();
+    Checked { plan, verdicts }
+}
+
+/// What happened to one trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub label: String,
+    pub from: [f64; 3],
+    pub to: [f64; 3],
+    /// Null unless the checks refused it.
+    pub refused: Option<String>,
+    /// Sent to the arm.
+    pub dispatched: bool,
+    /// The arm's fault on it, if any.
+    pub error: Option<String>,
+    /// Of the executed (measured) path: its end's distance from `to` (m), its
+    /// L-AR under the preset's reward in the policy's frame, and whether it
+    /// touched the cup or went below the table.
+    pub reaching_error: Option<f64>,
+    pub l_ar: Option<f64>,
+    pub collided: Option<bool>,
+    pub measured: Vec<Pose>,
+    pub time_scale: f64,
+    pub duration: f64,
+    pub outside_training: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// Planned and checked, waiting for a confirmation.
+    Planned,
+    /// A check refused a trajectory: nothing was sent.
+    Refused,
+    /// Every trajectory ran to its end.
+    Done,
+    /// The arm faulted: the plan stopped there.
+    Failed,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub status: PlanStatus,
+    pub arm: String,
+    pub revision: u64,
+    pub trajectories: Vec<Outcome>,
+    /// One line for the operator.
+    pub summary: String,
+}
+
+/// The outcomes before anything runs.
+pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
+    checked
+        .plan
+        .trajectories
+        .iter()
+        .zip(&checked.verdicts)
+        .map(|(t, v)| Outcome {
+            label: t.label.clone(),
+            from: t.from,
+            to: t.to,
+            refused: v.refused.clone(),
+            dispatched: false,
+            error: None,
+            reaching_error: None,
+            l_ar: None,
+            collided: None,
+            measured: Vec::new(),
+            time_scale: v.time_scale,
+            duration: v.duration,
+            outside_training: t.outside_training.clone(),
+        })
+        .collect()
+}
+
+/// Runs a confirmed, fully checked plan on the arm, trajectory by trajectory:
+/// the gripper closes after each via point and opens after each stacking
+/// position; at the first fault the arm is stopped and nothing further is sent.
+/// `on_pose(trajectory index, pose)` sees each measured pose as it comes.
+pub fn execute(
+    scene: &StackScene,
+    checked: &Checked,
+    preset: &Preset,
+    arm: &mut dyn Arm,
+    revision: u64,
+    on_pose: &mut dyn FnMut(usize, Pose),
+) -> Report {
+    let mut outcomes = outcomes(checked);
+    let name = arm.name();
+    if let Some((t, why)) = checked.refused().next() {
+        return Report {
+            status: PlanStatus::Refused,
+            arm: name,
+            revision,
+            summary: format!("refused, nothing sent: {}: {why}", t.label),
+            trajectories: outcomes,
+        };
+    }
+    for (i, (t, v)) in checked
+        .plan
+        .trajectories
+        .iter()
+        .zip(&checked.verdicts)
+        .enumerate()
+    {
+        let dispatch = Dispatch {
+            label: t.label.clone(),
+            positions: t.positions.clone(),
+            yaw: t.yaw.clone(),
+            dt: t.dt * v.time_scale,
+            timeout: 2.0 * v.duration + 5.0,
+        };
+        outcomes[i].dispatched = true;
+        // What the arm did, also when it faults part-way.
+        let mut seen = Vec::new();
+        let result = arm
+            .execute(&dispatch, &mut |p| {
+                seen.push(p);
+                on_pose(i, p)
+            })
+            .and_then(|poses| {
+                arm.gripper(!t.to_stack)?;
+                Ok(poses)
+            });
+        match result {
+            Ok(poses) => {
+                let o = &mut outcomes[i];
+                let (l_ar, collided) = judge(t, &poses, v.time_scale, scene, preset);
+                let end = poses.last().map_or(t.from, |p| p.1);
+                o.reaching_error = Some(distance(end, t.to));
+                o.l_ar = Some(l_ar);
+                o.collided = Some(collided);
+                o.measured = poses;
+            }
+            Err(e) => {
+                arm.stop();
+                outcomes[i].measured = seen;
+                let ran: Vec<String> = outcomes[..i].iter().map(|o| o.label.clone()).collect();
+                outcomes[i].error = Some(e.to_string());
+                return Report {
+                    status: PlanStatus::Failed,
+                    arm: name,
+                    revision,
+                    summary: format!(
+                        "stopped in trajectory {} of 6 ({}): {e}; ran to the end before it: {}; not sent: the {} after it",
+                        i + 1,
+                        t.label,
+                        if ran.is_empty() { "none".to_string() } else { ran.join(", ") },
+                        5 - i
+                    ),
+                    trajectories: outcomes,
+                };
+            }
+        }
+    }
+    let worst = outcomes
+        .iter()
+        .filter_map(|o| o.reaching_error)
+        .fold(0.0, f64::max);
+    Report {
+        status: PlanStatus::Done,
+        arm: name,
+        revision,
+        summary: format!(
+            "stacked: 6 trajectories run, largest reaching error {:.1} mm",
+            worst * 1e3
+        ),
+        trajectories: outcomes,
+    }
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The executed path's L-AR (resampled on the DMP's steps, in the policy's
+/// frame, under the preset's reward) and whether it met the cup or the table.
+fn judge(
+    t: &Trajectory,
+    poses: &[Pose],
+    time_scale: f64,
+    scene: &StackScene,
+    preset: &Preset,
+) -> (f64, bool) {
+    let steps = t.positions.len().saturating_sub(1);
+    let at = |time: f64| -> [f64; 3] {
+        let i = poses.partition_point(|p| p.0 <= time);
+        match (i.checked_sub(1).map(|j| poses[j]), poses.get(i)) {
+            (Some(a), Some(b)) if b.0 > a.0 => {
+                let f = (time - a.0) / (b.0 - a.0);
+                std::array::from_fn(|k| a.1[k] + f * (b.1[k] - a.1[k]))
+            }
+            (Some(a), _) => a.1,
+            (None, Some(b)) => b.1,
+            (None, None) => t.from,
+        }
+    };
+    let path: Vec<[f64; 3]> = (0..=steps)
+        .map(|k| t.frame.to_canonical(at(k as f64 * t.dt * time_scale)))
+        .collect();
+    let canonical = Scene {
+        start: preset.task.start,
+        goal: t.frame.to_canonical(t.to),
+        obstacle: t.frame.to_canonical(t.obstacle),
+    };
+    let reward = Reward::new(&preset.reward, scene.cup.radius, &canonical);
+    let dt = t.dt;
+    let mut rewards = Vec::with_capacity(steps);
+    for k in 1..=steps {
+        let x = crate::dmp::Vec3::from(path[k]);
+        if k == steps {
+            rewards.push(-reward.terminal_cost(&x));
+        } else {
+            let xdd = crate::dmp::Vec3::from(std::array::from_fn(|i| {
+                (path[k + 1][i] - 2.0 * path[k][i] + path[k - 1][i]) / (dt * dt)
+            }));
+            rewards.push(-reward.running_cost(&x, &xdd));
+        }
+    }
+    let cup = &scene.cup;
+    let collided = poses.iter().any(|(_, p)| {
+        let h = ((p[0] - cup.base[0]).powi(2) + (p[1] - cup.base[1]).powi(2)).sqrt();
+        p[2] < 0.0 || (h < cup.radius && p[2] <= cup.base[2] + cup.height)
+    });
+    (task::l_ar(&rewards), collided)
+}
+
+#[cfg(test)]
+mod tests;

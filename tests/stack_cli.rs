@@ -1,0 +1,127 @@
+//! `ibcdmp stack`: nothing runs without --confirm; --confirm runs the plan on the
+//! simulated arm and logs the confirmation; bad scenes and faults end non-zero
+//! with a one-line reason.
+
+use assert_cmd::Command;
+use serde_json::Value;
+
+fn stack(args: &[&str], out: &std::path::Path) -> (bool, Value, String) {
+    let o = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .arg("stack")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let report = serde_json::from_slice(&o.stdout).unwrap_or(Value::Null);
+    (
+        o.status.success(),
+        report,
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+#[test]
+fn without_confirm_it_plans_and_checks_and_sends_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, r, _) = stack(&["--scene", "data/scenes/clear.json"], tmp.path());
+    assert!(ok);
+    assert_eq!(r["status"], "planned");
+    let t = r["trajectories"].as_array().unwrap();
+    assert_eq!(t.len(), 6);
+    assert!(t
+        .iter()
+        .all(|o| o["dispatched"] == false && o["refused"].is_null()));
+    for f in ["scene.json", "plan.json", "report.json"] {
+        assert!(tmp.path().join(f).exists(), "{f}");
+    }
+    assert!(!tmp.path().join("confirmations.jsonl").exists());
+}
+
+#[test]
+fn with_confirm_it_runs_on_the_simulated_arm_and_logs_the_confirmation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, r, err) = stack(
+        &["--scene", "data/scenes/clear.json", "--confirm"],
+        tmp.path(),
+    );
+    assert!(ok, "{err}");
+    assert_eq!(r["status"], "done");
+    for o in r["trajectories"].as_array().unwrap() {
+        for key in [
+            "from",
+            "to",
+            "reaching_error",
+            "l_ar",
+            "collided",
+            "refused",
+        ] {
+            assert!(o.get(key).is_some(), "{key}");
+        }
+        assert!(o["reaching_error"].as_f64().unwrap() < 0.01);
+    }
+    let log = std::fs::read_to_string(tmp.path().join("confirmations.jsonl")).unwrap();
+    let line: Value = serde_json::from_str(log.lines().next().unwrap()).unwrap();
+    assert_eq!(line["revision"], r["revision"]);
+}
+
+#[test]
+fn a_refused_plan_and_a_fault_end_non_zero_with_the_reason() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, r, err) = stack(
+        &["--scene", "data/scenes/refused.json", "--confirm"],
+        tmp.path(),
+    );
+    assert!(!ok);
+    assert_eq!(r["status"], "refused");
+    assert!(err.contains("refused, nothing sent"), "{err}");
+    assert!(r["trajectories"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|o| o["dispatched"] == false));
+
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, r, err) = stack(
+        &[
+            "--scene",
+            "data/scenes/clear.json",
+            "--confirm",
+            "--sim-fault",
+            "silent:4",
+        ],
+        tmp.path(),
+    );
+    assert!(!ok);
+    assert_eq!(r["status"], "failed");
+    assert!(err.contains("stopped in trajectory 4 of 6"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    let sent: Vec<bool> = r["trajectories"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["dispatched"].as_bool().unwrap())
+        .collect();
+    assert_eq!(sent, [true, true, true, true, false, false]);
+}
+
+#[test]
+fn bad_scenes_and_flags_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, _, err) = stack(&["--scene", "data/scenes/bad-cup-on-red.json"], tmp.path());
+    assert!(!ok);
+    assert!(err.contains("the red cube and the cup overlap"), "{err}");
+    let junk = tmp.path().join("junk.json");
+    std::fs::write(&junk, "{\"cubes\": 3").unwrap();
+    let (ok, _, err) = stack(&["--scene", junk.to_str().unwrap()], tmp.path());
+    assert!(!ok && err.contains("junk.json"), "{err}");
+    let (ok, _, err) = stack(&["--generate", "2", "--arm", "ur5"], tmp.path());
+    assert!(!ok && err.contains("--arm ur5"), "{err}");
+    let (ok, _, err) = stack(
+        &["--generate", "2", "--sim-fault", "stop:9:0.5"],
+        tmp.path(),
+    );
+    assert!(!ok && err.contains("expected 1 to 6"), "{err}");
+}
