@@ -351,3 +351,112 @@ async fn off_loopback_every_request_needs_the_token() {
     let mut ws = connect(&addr, &format!("?token={token}")).await.unwrap();
     assert_eq!(next_text(&mut ws).await["type"], "hello");
 }
+
+/// The next /stack/status node whose props satisfy `done`.
+async fn stack_status(ws: &mut Ws, done: impl Fn(&Value) -> bool) -> Value {
+    loop {
+        if let (_, Some(n)) = next_text_or_node(ws).await {
+            if n["path"] == "/stack/status" && done(&n["props"]) {
+                return n["props"].clone();
+            }
+        }
+    }
+}
+
+#[tokio::test]
+async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let token = server.token().expect("the URL carries the session's token");
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    hello_and_snapshot(&mut ws).await;
+    send(
+        &mut ws,
+        json!({"type": "stack_generate", "id": 1, "seed": 2}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["revision"], 1);
+    let status = stack_status(&mut ws, |p| p["plan_current"] == true).await;
+    assert_eq!(status["refused"], 0, "{status}");
+    // Without the token, with a wrong one, or for another revision: refused.
+    send(
+        &mut ws,
+        json!({"type": "stack_confirm", "id": 2, "revision": 1}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("token"));
+    send(
+        &mut ws,
+        json!({"type": "stack_confirm", "id": 3, "revision": 1, "token": "nope"}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("token"));
+    send(
+        &mut ws,
+        json!({"type": "stack_confirm", "id": 4, "revision": 7, "token": token}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("revision 7 refused"));
+    send(
+        &mut ws,
+        json!({"type": "stack_dispatch", "id": 5, "revision": 1, "token": token}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("not confirmed"));
+    // A drag makes a new revision: the plan of revision 1 is no longer the one to confirm.
+    send(
+        &mut ws,
+        json!({"type": "stack_move", "id": 6, "object": "goal", "position": [0.53, 0.16, 0.0]}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["revision"], 2);
+    send(
+        &mut ws,
+        json!({"type": "stack_confirm", "id": 7, "revision": 1, "token": token}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("refused"));
+    let status = stack_status(&mut ws, |p| p["plan_current"] == true && p["revision"] == 2).await;
+    assert_eq!(
+        status["refused"], 0,
+        "the moved GOAL keeps every path clear: {status}"
+    );
+    send(
+        &mut ws,
+        json!({"type": "stack_confirm", "id": 8, "revision": 2, "token": token}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 8);
+    send(
+        &mut ws,
+        json!({"type": "stack_dispatch", "id": 9, "revision": 2, "token": token}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 9);
+    // The e-stop needs no token, and the run ends saying so.
+    send(&mut ws, json!({"type": "stack_estop", "id": 10})).await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 10);
+    let status = stack_status(&mut ws, |p| p["running"] == false && !p["report"].is_null()).await;
+    assert_eq!(status["report"]["status"], "failed");
+    assert!(
+        status["report"]["summary"]
+            .as_str()
+            .unwrap()
+            .contains("e-stop"),
+        "{status}"
+    );
+}

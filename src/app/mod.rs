@@ -6,6 +6,7 @@
 
 pub mod follow;
 pub mod runtime;
+pub mod stack;
 
 use crate::agent::AgentKind;
 use crate::config::{HyperChange, Preset};
@@ -285,8 +286,12 @@ pub struct App {
     pub clock: f64,
     /// Recent notices (errors of the views' requests), newest last.
     pub notices: Vec<String>,
+    /// Notices ever made (the list keeps only the recent ones).
+    pub notices_made: usize,
     /// Policy files a probe or an evaluation can use besides the shipped one and the runs'.
     pub policy_files: Vec<PathBuf>,
+    /// The cube-stacking task, once a scene is loaded.
+    pub stack: Option<stack::Stack>,
     next_run: RunId,
     next_eval: usize,
 }
@@ -384,6 +389,7 @@ pub enum Msg {
     MapDone {
         result: Result<OutcomeMap, String>,
     },
+    Stack(stack::StackMsg),
 }
 
 /// Work for the runtime.
@@ -410,6 +416,7 @@ pub enum Effect {
         goal: [f64; 3],
         obstacle: [f64; 3],
     },
+    Stack(stack::StackEffect),
     /// The outcome map for the probe's obstacle, off the caller's thread.
     Map {
         revision: u64,
@@ -442,7 +449,9 @@ impl App {
             max_parallel: max_parallel.max(1),
             clock: 0.0,
             notices: Vec::new(),
+            notices_made: 0,
             policy_files: Vec::new(),
+            stack: None,
             next_run: 0,
             next_eval: 0,
         }
@@ -457,13 +466,14 @@ impl App {
     }
 
     fn notice(&mut self, text: String) {
+        self.notices_made += 1;
         self.notices.push(text);
         let excess = self.notices.len().saturating_sub(NOTICES_KEPT);
         self.notices.drain(..excess);
     }
 
     /// Where the chosen policy is; an error if the run has none yet.
-    fn policy_source(&self, choice: &PolicyChoice) -> Result<PolicySource, String> {
+    pub(crate) fn policy_source(&self, choice: &PolicyChoice) -> Result<PolicySource, String> {
         match choice {
             PolicyChoice::Shipped => Ok(PolicySource::Shipped),
             PolicyChoice::Run(id) => match self.run(*id) {
@@ -820,6 +830,14 @@ impl App {
                     }
                 }
                 vec![]
+            }
+            Msg::Stack(m) => {
+                // The stacking task plans with the probe's policy.
+                let (effects, refusal) = stack::update(&mut self.stack, &self.probe.policy, m);
+                if let Some(text) = refusal {
+                    self.notice(text);
+                }
+                effects.into_iter().map(Effect::Stack).collect()
             }
             Msg::MapDone { result } => {
                 self.probe.map_busy = false;

@@ -4,20 +4,24 @@
 //! on it instead of polling.
 
 use super::follow::{self, Poll, RunFollower};
+use super::stack::{StackEffect, StackMsg};
 use super::{
-    App, Effect, Msg, OutcomeMap, PolicySource, ProbeResult, RunId, RunSpec, MAP_NX, MAP_NY,
-    MAP_TESTS,
+    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeResult, RunId, RunSpec, MAP_NX,
+    MAP_NY, MAP_TESTS,
 };
 use crate::agent::AgentKind;
+use crate::arm::sim::SimArm;
 use crate::demo;
 use crate::eval;
 use crate::policy::Policy;
 use crate::run::RunDir;
 use crate::session::Session;
+use crate::stack::safety::Limits;
 use crate::task::{self, Scene};
 use crate::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -102,6 +106,8 @@ pub struct Runtime {
     /// Where new run directories go (runs/ of the working directory).
     runs_root: PathBuf,
     files: PolicyFiles,
+    /// The operator's e-stop for the arm running a stacking plan.
+    estop: Arc<AtomicBool>,
 }
 
 /// Policy files read once and again only when they change on disk (a followed
@@ -144,6 +150,7 @@ impl Runtime {
             shipped: Arc::new(Policy::shipped()),
             runs_root,
             files: PolicyFiles::default(),
+            estop: Arc::new(AtomicBool::new(false)),
         }
     }
 
@@ -420,6 +427,7 @@ impl Runtime {
                 });
                 self.dispatch(Msg::ProbeDone { revision, result });
             }
+            Effect::Stack(e) => self.stack(e),
             Effect::Map {
                 revision,
                 policy,
@@ -434,6 +442,73 @@ impl Runtime {
                 }
                 Err(e) => self.dispatch(Msg::MapDone { result: Err(e) }),
             },
+        }
+    }
+
+    /// The stacking task's work: plans at once (six rollouts), runs on a thread.
+    fn stack(&mut self, effect: StackEffect) {
+        let policy = |rt: &Runtime, choice: &PolicyChoice| {
+            rt.app
+                .policy_source(choice)
+                .and_then(|source| rt.resolve(&source))
+                .map(|(p, _)| p)
+        };
+        match effect {
+            StackEffect::Plan {
+                revision,
+                scene,
+                policy: choice,
+            } => {
+                let result = policy(self, &choice)
+                    .map(|p| Box::new(crate::stack::prepare(&scene, &p, &Limits::default())));
+                self.dispatch(Msg::Stack(StackMsg::Planned { revision, result }));
+            }
+            StackEffect::Run {
+                revision,
+                scene,
+                checked,
+                policy: choice,
+            } => {
+                let policy = match policy(self, &choice) {
+                    Ok(p) => p,
+                    Err(e) => {
+                        let report = crate::stack::Report {
+                            status: crate::stack::PlanStatus::Failed,
+                            arm: "sim".into(),
+                            revision,
+                            trajectories: crate::stack::outcomes(&checked),
+                            summary: format!("not started: {e}"),
+                        };
+                        let done = StackMsg::Done {
+                            report: Box::new(report),
+                        };
+                        return self.dispatch(Msg::Stack(done));
+                    }
+                };
+                self.estop.store(false, Ordering::SeqCst);
+                let estop = Arc::clone(&self.estop);
+                let tx = self.report_tx.clone();
+                std::thread::spawn(move || {
+                    let mut arm = SimArm::new(None);
+                    arm.paced = true;
+                    arm.estop = Some(estop);
+                    let send = |m: StackMsg| {
+                        let _ = tx.send(Report::Msg(Msg::Stack(m)));
+                    };
+                    let report = crate::stack::execute(
+                        &scene,
+                        &checked,
+                        &policy.preset,
+                        &mut arm,
+                        revision,
+                        &mut |trajectory, pose| send(StackMsg::Pose { trajectory, pose }),
+                    );
+                    send(StackMsg::Done {
+                        report: Box::new(report),
+                    });
+                });
+            }
+            StackEffect::Stop => self.estop.store(true, Ordering::SeqCst),
         }
     }
 

@@ -1089,3 +1089,113 @@ fn only_the_rollout_of_the_current_revision_is_shown() {
     );
     assert_eq!(app.probe.result, Some(current));
 }
+
+// --- The stacking task ---
+
+mod stacking {
+    use super::*;
+    use crate::app::stack::{StackEffect, StackMsg};
+    use crate::stack::proposal::Object;
+    use crate::stack::scene::StackScene;
+
+    fn loaded() -> (App, u64) {
+        let mut app = app();
+        let effects = app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(StackScene::generate(2, 0.002)),
+            source: "generated".into(),
+        }));
+        let [Effect::Stack(StackEffect::Plan {
+            revision,
+            scene,
+            policy,
+        })] = &effects[..]
+        else {
+            panic!("a plan is asked for: {effects:?}")
+        };
+        assert_eq!(*policy, PolicyChoice::Shipped);
+        let checked = crate::stack::prepare(
+            scene,
+            &crate::policy::Policy::shipped(),
+            &Default::default(),
+        );
+        let revision = *revision;
+        app.update(Msg::Stack(StackMsg::Planned {
+            revision,
+            result: Ok(Box::new(checked)),
+        }));
+        (app, revision)
+    }
+
+    fn stack(app: &App) -> &crate::app::stack::Stack {
+        app.stack.as_ref().unwrap()
+    }
+
+    #[test]
+    fn only_a_fresh_confirmation_of_the_plan_as_drawn_dispatches() {
+        let (mut app, r) = loaded();
+        assert!(stack(&app).plan_is_current());
+        // No dispatch before a confirmation.
+        assert!(app
+            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+            .is_empty());
+        assert!(app.notices.last().unwrap().contains("not confirmed"));
+        // A stale confirmation is refused.
+        assert!(app
+            .update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
+            .is_empty());
+        assert!(app.notices.last().unwrap().contains("refused"));
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        let effects = app.update(Msg::Stack(StackMsg::Dispatch { revision: r }));
+        assert!(
+            matches!(&effects[..], [Effect::Stack(StackEffect::Run { revision, .. })] if *revision == r)
+        );
+        assert!(stack(&app).running);
+        // Nothing moves while it runs; a second dispatch is refused.
+        let cup = stack(&app).board.scene().cup.base;
+        assert!(app
+            .update(Msg::Stack(StackMsg::Edit {
+                object: Object::Cup,
+                position: cup,
+                source: "edit".into()
+            }))
+            .is_empty());
+        assert!(app
+            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+            .is_empty());
+        // The e-stop always goes out.
+        assert_eq!(
+            app.update(Msg::Stack(StackMsg::Estop)),
+            [Effect::Stack(StackEffect::Stop)]
+        );
+    }
+
+    #[test]
+    fn an_edit_after_confirming_needs_a_new_plan_and_confirmation() {
+        let (mut app, r) = loaded();
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        let cup = stack(&app).board.scene().cup.base;
+        let moved = [cup[0] + 0.004, cup[1], cup[2]];
+        let effects = app.update(Msg::Stack(StackMsg::Edit {
+            object: Object::Cup,
+            position: moved,
+            source: "browser".into(),
+        }));
+        assert!(
+            matches!(&effects[..], [Effect::Stack(StackEffect::Plan { revision, .. })] if *revision == r + 1)
+        );
+        assert!(
+            !stack(&app).plan_is_current(),
+            "the old plan is not the one to confirm"
+        );
+        // The old plan's late answer is dropped; the old confirmation does not carry over.
+        assert!(app
+            .update(Msg::Stack(StackMsg::Dispatch { revision: r + 1 }))
+            .is_empty());
+        assert!(
+            app.update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
+                .is_empty(),
+            "not planned yet"
+        );
+        assert!(app.notices.last().unwrap().contains("refused"));
+    }
+}

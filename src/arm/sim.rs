@@ -3,6 +3,8 @@
 //! a small tracking lag, and can be told to fault, for tests and dry runs.
 
 use super::{Arm, ArmError, Dispatch, Pose};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Measured poses come this often (s), like the Gen3's 10 Hz feedback loop.
 pub const POSE_EVERY: f64 = 0.1;
@@ -35,6 +37,10 @@ pub struct SimArm {
     pub stopped: bool,
     /// Every command it received, in order ("execute HOME -> via red", "gripper close", "stop").
     pub log: Vec<String>,
+    /// Moves in real time (for an operator watching), else as fast as it can.
+    pub paced: bool,
+    /// Set by the operator's e-stop; checked at every measured pose.
+    pub estop: Option<Arc<AtomicBool>>,
 }
 
 impl SimArm {
@@ -91,13 +97,28 @@ impl Arm for SimArm {
         let mut poses = Vec::new();
         let mut t = 0.0;
         loop {
+            if self
+                .estop
+                .as_ref()
+                .is_some_and(|e| e.load(Ordering::SeqCst))
+            {
+                self.stopped = true;
+                return Err(ArmError::Stopped {
+                    at: t,
+                    reason: "the operator's e-stop".into(),
+                });
+            }
             let pose = (t, at(d, t - LAG));
             on_pose(pose);
             poses.push(pose);
             if t >= until {
                 break;
             }
-            t = (t + POSE_EVERY).min(until);
+            let next = (t + POSE_EVERY).min(until);
+            if self.paced {
+                std::thread::sleep(std::time::Duration::from_secs_f64(next - t));
+            }
+            t = next;
         }
         if let Some(at) = end {
             self.stopped = true;
@@ -175,5 +196,20 @@ mod tests {
             Err(ArmError::Refused(_))
         ));
         assert!(arm.stopped);
+        // The e-stop, pressed during the third pose.
+        let estop = Arc::new(AtomicBool::new(false));
+        let mut arm = SimArm::new(None);
+        arm.estop = Some(Arc::clone(&estop));
+        let mut n = 0;
+        let result = arm.execute(&line(), &mut |_| {
+            n += 1;
+            if n == 3 {
+                estop.store(true, Ordering::SeqCst);
+            }
+        });
+        assert!(
+            matches!(result, Err(ArmError::Stopped { reason, .. }) if reason.contains("e-stop"))
+        );
+        assert_eq!(n, 3, "no pose after the e-stop");
     }
 }

@@ -18,6 +18,8 @@ pub enum FormKind {
     Open,
     /// Type the probe's goal and obstacle.
     Probe,
+    /// Type a stacking object's position.
+    StackEdit,
 }
 
 #[derive(Debug, Clone, PartialEq)]

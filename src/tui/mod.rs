@@ -7,10 +7,22 @@ pub mod view;
 
 use crate::agent::AgentKind;
 use crate::app::runtime::Runtime;
+use crate::app::stack::StackMsg;
 use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
 use crate::session::Command;
+use crate::stack::proposal::Object;
+use crate::stack::scene::StackScene;
 use crate::web::WebServer;
+
+/// "red cube", "the cup", "GOAL".
+pub fn object_name(o: &Object) -> String {
+    match o {
+        Object::Cube(c) => format!("{} cube", c.name()),
+        Object::Cup => "the cup".into(),
+        Object::Goal => "GOAL".into(),
+    }
+}
 use form::{field, Form, FormKind};
 use ratatui::crossterm::event::{
     self, Event as TermEvent, KeyCode, KeyEvent, KeyEventKind, KeyModifiers,
@@ -35,10 +47,11 @@ pub enum Tab {
     Runs,
     Eval,
     Probe,
+    Stack,
 }
 
 impl Tab {
-    pub const ALL: [Tab; 4] = [Tab::Train, Tab::Runs, Tab::Eval, Tab::Probe];
+    pub const ALL: [Tab; 5] = [Tab::Train, Tab::Runs, Tab::Eval, Tab::Probe, Tab::Stack];
 
     pub fn title(self) -> &'static str {
         match self {
@@ -46,6 +59,7 @@ impl Tab {
             Tab::Runs => "Runs",
             Tab::Eval => "Eval",
             Tab::Probe => "Probe",
+            Tab::Stack => "Stack",
         }
     }
 
@@ -68,6 +82,11 @@ pub struct Ui {
     pub default_preset: String,
     /// The browser view's address, once it serves.
     pub web_url: Option<String>,
+    /// The Stack tab's selected object (red, orange, blue, cup, GOAL) and the one being edited.
+    pub stack_selected: usize,
+    pub stack_object: Option<Object>,
+    /// The generator's last seed (g makes the next scene).
+    pub stack_seed: u64,
 }
 
 impl Ui {
@@ -81,6 +100,9 @@ impl Ui {
             quit: false,
             default_preset: default_preset.into(),
             web_url: None,
+            stack_selected: 0,
+            stack_object: None,
+            stack_seed: 0,
         }
     }
 
@@ -120,9 +142,14 @@ impl Ui {
         match key.code {
             KeyCode::Char('q') => self.quit = true,
             KeyCode::Char('?') => self.help = true,
-            KeyCode::Tab => self.tab = Tab::ALL[(self.tab.index() + 1) % 4],
-            KeyCode::BackTab => self.tab = Tab::ALL[(self.tab.index() + 3) % 4],
-            KeyCode::Char(c @ '1'..='4') => self.tab = Tab::ALL[c as usize - '1' as usize],
+            KeyCode::Tab => self.tab = Tab::ALL[(self.tab.index() + 1) % Tab::ALL.len()],
+            KeyCode::BackTab => {
+                self.tab = Tab::ALL[(self.tab.index() + Tab::ALL.len() - 1) % Tab::ALL.len()]
+            }
+            KeyCode::Char(c @ '1'..='5') => self.tab = Tab::ALL[c as usize - '1' as usize],
+            // The e-stop: one key, on every tab.
+            KeyCode::Char('X') => return vec![Msg::Stack(StackMsg::Estop)],
+            _ if self.tab == Tab::Stack => return self.on_stack_key(key, app),
             KeyCode::Char('n') => self.form = Some(self.new_run_form()),
             KeyCode::Char('o') => {
                 self.form = Some(Form::new(
@@ -169,6 +196,54 @@ impl Ui {
             _ => {}
         }
         vec![]
+    }
+
+    fn on_stack_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
+        let stack = app.stack.as_ref();
+        let revision = stack.map_or(0, |s| s.plan_revision);
+        let msg = match key.code {
+            KeyCode::Char('g') => {
+                self.stack_seed += 1;
+                StackMsg::Load {
+                    scene: Box::new(StackScene::generate(self.stack_seed, 0.002)),
+                    source: format!("generated, seed {}", self.stack_seed),
+                }
+            }
+            KeyCode::Up | KeyCode::Char('k') => {
+                self.stack_selected = self.stack_selected.saturating_sub(1);
+                return vec![];
+            }
+            KeyCode::Down | KeyCode::Char('j') => {
+                self.stack_selected = (self.stack_selected + 1).min(4);
+                return vec![];
+            }
+            KeyCode::Char('t') => {
+                let Some(s) = stack else { return vec![] };
+                let objects = crate::app::stack::objects(&s.board);
+                let Some((object, p, _)) = objects.get(self.stack_selected) else {
+                    return vec![];
+                };
+                self.stack_object = Some(*object);
+                self.form = Some(Form::new(
+                    FormKind::StackEdit,
+                    format!(
+                        "Move {} (a new revision: confirm again)",
+                        object_name(object)
+                    ),
+                    vec![field(
+                        "position",
+                        format!("{:.4}, {:.4}, {:.4}", p[0], p[1], p[2]),
+                        "x, y, z (m, robot base frame)",
+                    )],
+                ));
+                return vec![];
+            }
+            KeyCode::Char('c') => StackMsg::Confirm { revision },
+            KeyCode::Char('d') => StackMsg::Dispatch { revision },
+            KeyCode::Char('r') => StackMsg::Replan,
+            _ => return vec![],
+        };
+        vec![Msg::Stack(msg)]
     }
 
     fn on_probe_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
@@ -235,7 +310,18 @@ impl Ui {
             KeyCode::Backspace => form.backspace(),
             KeyCode::Char(c) => form.type_char(c),
             KeyCode::Enter => {
-                let submitted = submit(form, selected);
+                let submitted = match (form.kind, self.stack_object) {
+                    (FormKind::StackEdit, Some(object)) => {
+                        form::parse_point("position", form.value("position")).map(|position| {
+                            vec![Msg::Stack(StackMsg::Edit {
+                                object,
+                                position,
+                                source: "console".into(),
+                            })]
+                        })
+                    }
+                    _ => submit(form, selected),
+                };
                 match submitted {
                     Ok(msgs) => {
                         let kind = form.kind;
@@ -374,6 +460,7 @@ fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
             }
             Ok(vec![Msg::Follow(vec![PathBuf::from(path)])])
         }
+        FormKind::StackEdit => Err("no object chosen".into()),
         FormKind::Probe => Ok(vec![Msg::SetProbe {
             goal: form::parse_point("goal", form.value("goal"))?,
             obstacle: form::parse_point("obstacle", form.value("obstacle"))?,

@@ -346,3 +346,66 @@ fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
         "{msgs:?}"
     );
 }
+
+#[test]
+fn the_stack_tab_generates_confirms_the_revision_shown_and_has_an_e_stop_everywhere() {
+    let mut app = app();
+    let mut ui = Ui::new("paper");
+    ui.on_key(key(KeyCode::Char('5')), &app);
+    assert_eq!(ui.tab, Tab::Stack);
+    assert!(screen(&app, &ui, 120, 40).contains("No stacking scene yet"));
+    let msgs = ui.on_key(key(KeyCode::Char('g')), &app);
+    assert!(matches!(&msgs[..], [Msg::Stack(StackMsg::Load { .. })]));
+    for m in msgs {
+        for e in app.update(m) {
+            // The runtime's plan, done here by hand.
+            if let Effect::Stack(crate::app::stack::StackEffect::Plan {
+                revision, scene, ..
+            }) = e
+            {
+                let checked = crate::stack::prepare(
+                    &scene,
+                    &crate::policy::Policy::shipped(),
+                    &Default::default(),
+                );
+                app.update(Msg::Stack(StackMsg::Planned {
+                    revision,
+                    result: Ok(Box::new(checked)),
+                }));
+            }
+        }
+    }
+    let s = screen(&app, &ui, 120, 40);
+    for text in [
+        "red cube",
+        "the cup",
+        "GOAL",
+        "HOME -> via red",
+        "plan of revision 1",
+        "X e-stop",
+    ] {
+        assert!(s.contains(text), "{text} missing:\n{s}");
+    }
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('c')), &app),
+        [Msg::Stack(StackMsg::Confirm { revision: 1 })]
+    );
+    // Typing a position: a form for the selected object, an edit when submitted.
+    ui.on_key(key(KeyCode::Down), &app);
+    ui.on_key(key(KeyCode::Char('t')), &app);
+    assert!(ui.form.as_ref().unwrap().title.contains("orange cube"));
+    let msgs = ui.on_key(key(KeyCode::Enter), &app);
+    assert!(matches!(
+        &msgs[..],
+        [Msg::Stack(StackMsg::Edit {
+            object: crate::stack::proposal::Object::Cube(_),
+            ..
+        })]
+    ));
+    // The e-stop from another tab.
+    ui.on_key(key(KeyCode::Char('1')), &app);
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('X')), &app),
+        [Msg::Stack(StackMsg::Estop)]
+    );
+}

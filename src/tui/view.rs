@@ -72,6 +72,7 @@ pub fn draw(f: &mut Frame, app: &App, ui: &Ui) {
         Tab::Runs => draw_runs(f, app, ui, body),
         Tab::Eval => draw_eval(f, app, ui, body),
         Tab::Probe => draw_probe(f, app, ui, body),
+        Tab::Stack => draw_stack(f, app, ui, body),
     }
     draw_status(f, app, ui, status);
     if let Some(form) = &ui.form {
@@ -108,9 +109,15 @@ fn draw_tabs(f: &mut Frame, ui: &Ui, area: Rect) {
         left,
     );
     f.render_widget(
-        Paragraph::new("ibc-dmp  ? help  q quit")
-            .alignment(Alignment::Right)
-            .dark_gray(),
+        Paragraph::new(Line::from(vec![
+            Span::styled(
+                " X e-stop ",
+                Style::new().bold().fg(Color::White).bg(Color::Red),
+            ),
+            Span::raw("  ? help  q quit"),
+        ]))
+        .alignment(Alignment::Right)
+        .dark_gray(),
         right,
     );
 }
@@ -936,7 +943,12 @@ fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
 }
 
 const HELP: &[(&str, &str)] = &[
-    ("1-4, Tab", "switch tab: Train, Runs, Eval, Probe"),
+    ("1-5, Tab", "switch tab: Train, Runs, Eval, Probe, Stack"),
+    ("X", "e-stop: the arm stops at once (any tab)"),
+    (
+        "Stack tab",
+        "g new scene; up/down object; t type its position; c confirm; d dispatch; r replan",
+    ),
     ("up/down, j/k", "select a run"),
     ("space", "pause / resume the selected run"),
     ("s", "save a checkpoint of the selected run now"),
@@ -987,4 +999,198 @@ fn draw_help(f: &mut Frame, area: Rect) {
         ),
         rect,
     );
+}
+
+/// The Stack tab: the scene's proposals, the six planned paths with their
+/// verdicts, and a top view of the table.
+fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let Some(s) = &app.stack else {
+        let text = "No stacking scene yet: g generates one (section VII-A's placements), or start with `ibcdmp stack --scene FILE` for a file.";
+        f.render_widget(
+            Paragraph::new(text)
+                .wrap(Wrap { trim: true })
+                .block(Block::bordered().title(" stacking ")),
+            area,
+        );
+        return;
+    };
+    let [left, right] =
+        Layout::horizontal([Constraint::Min(60), Constraint::Length(44)]).areas(area);
+    let [objects, plan, message] = Layout::vertical([
+        Constraint::Length(8),
+        Constraint::Min(9),
+        Constraint::Length(4),
+    ])
+    .areas(left);
+
+    let rows = crate::app::stack::objects(&s.board)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (o, p, status))| {
+            let mark = if i == ui.stack_selected { "> " } else { "  " };
+            Row::new(vec![
+                format!("{mark}{}", super::object_name(&o)),
+                format!("{:.3}", p[0]),
+                format!("{:.3}", p[1]),
+                format!("{:.3}", p[2]),
+                format!("{status:?}").to_lowercase(),
+            ])
+        });
+    f.render_widget(
+        Table::new(
+            rows,
+            [
+                Constraint::Length(16),
+                Constraint::Length(7),
+                Constraint::Length(7),
+                Constraint::Length(7),
+                Constraint::Length(11),
+            ],
+        )
+        .header(Row::new(vec!["object", "x", "y", "z", "status"]).bold())
+        .block(Block::bordered().title(format!(
+            " scene: revision {}, plan {:?} ",
+            s.board.revision(),
+            s.board.plan_status()
+        ))),
+        objects,
+    );
+
+    let report = s.report.as_ref();
+    let plan_rows: Vec<Row> = match &s.checked {
+        Some(c) => c
+            .plan
+            .trajectories
+            .iter()
+            .zip(&c.verdicts)
+            .enumerate()
+            .map(|(i, (t, v))| {
+                let outcome = report.and_then(|r| r.trajectories.get(i));
+                let ran = outcome
+                    .and_then(|o| o.reaching_error)
+                    .map_or(String::new(), |e| format!("reached, {:.1} mm", e * 1e3));
+                let (text, color) = match (&v.refused, outcome.and_then(|o| o.error.as_ref())) {
+                    (Some(r), _) => (format!("REFUSED: {r}"), Color::Red),
+                    (None, Some(e)) => (format!("FAULT: {e}"), Color::Red),
+                    (None, None) if !ran.is_empty() => (ran, Color::Green),
+                    (None, None)
+                        if s.running && s.measured.get(i).is_some_and(|m| !m.is_empty()) =>
+                    {
+                        ("running".into(), Color::Yellow)
+                    }
+                    (None, None) => ("ok".into(), Color::Reset),
+                };
+                Row::new(vec![
+                    Cell::from(t.label.clone()),
+                    Cell::from(format!("{:.1} s", v.duration)),
+                    Cell::from(text).style(Style::new().fg(color)),
+                ])
+            })
+            .collect(),
+        None => vec![Row::new(vec!["planning ..."])],
+    };
+    let current = if s.plan_is_current() {
+        ""
+    } else {
+        " (out of date)"
+    };
+    f.render_widget(
+        Table::new(
+            plan_rows,
+            [
+                Constraint::Length(26),
+                Constraint::Length(7),
+                Constraint::Min(20),
+            ],
+        )
+        .header(Row::new(vec!["trajectory", "time", "checks / result"]).bold())
+        .block(Block::bordered().title(format!(
+            " plan of revision {}{current}: c confirm, d dispatch ",
+            s.plan_revision
+        ))),
+        plan,
+    );
+    f.render_widget(
+        Paragraph::new(s.message.clone())
+            .wrap(Wrap { trim: true })
+            .block(Block::bordered().title(" status ")),
+        message,
+    );
+    draw_stack_top(f, s, right);
+}
+
+/// The table from above: workspace, cubes, cup, GOAL, planned and measured paths.
+fn draw_stack_top(f: &mut Frame, s: &crate::app::stack::Stack, area: Rect) {
+    use crate::stack::scene::{Colour, WORKSPACE_X, WORKSPACE_Y};
+    let scene = s.board.scene();
+    let colour = |c: Colour| match c {
+        Colour::Red => Color::Red,
+        Colour::Orange => Color::LightRed,
+        Colour::Blue => Color::Blue,
+    };
+    let canvas = Canvas::default()
+        .block(Block::bordered().title(" top view (x right, y up) "))
+        .marker(Marker::Braille)
+        .x_bounds([WORKSPACE_X[0] - 0.1, WORKSPACE_X[1] + 0.1])
+        .y_bounds([WORKSPACE_Y[0] - 0.1, WORKSPACE_Y[1] + 0.1])
+        .paint(|ctx| {
+            ctx.draw(&Rectangle {
+                x: WORKSPACE_X[0],
+                y: WORKSPACE_Y[0],
+                width: WORKSPACE_X[1] - WORKSPACE_X[0],
+                height: WORKSPACE_Y[1] - WORKSPACE_Y[0],
+                color: Color::DarkGray,
+            });
+            if let Some(c) = &s.checked {
+                for (t, v) in c.plan.trajectories.iter().zip(&c.verdicts) {
+                    let color = if v.refused.is_some() {
+                        Color::Red
+                    } else {
+                        Color::Gray
+                    };
+                    let points: Vec<(f64, f64)> =
+                        t.positions.iter().map(|p| (p[0], p[1])).collect();
+                    ctx.draw(&Points {
+                        coords: &points,
+                        color,
+                    });
+                }
+            }
+            for m in &s.measured {
+                let points: Vec<(f64, f64)> = m.iter().map(|(_, p)| (p[0], p[1])).collect();
+                ctx.draw(&Points {
+                    coords: &points,
+                    color: Color::Green,
+                });
+            }
+            ctx.layer();
+            let cup = &scene.cup;
+            ctx.draw(&Circle {
+                x: cup.base[0],
+                y: cup.base[1],
+                radius: cup.radius,
+                color: Color::White,
+            });
+            for c in &scene.cubes {
+                let h = c.edge / 2.0;
+                ctx.draw(&Rectangle {
+                    x: c.top[0] - h,
+                    y: c.top[1] - h,
+                    width: c.edge,
+                    height: c.edge,
+                    color: colour(c.colour),
+                });
+            }
+            ctx.print(
+                scene.goal[0],
+                scene.goal[1],
+                Span::styled("G", Style::new().bold().fg(Color::Green)),
+            );
+            ctx.print(
+                crate::stack::plan::HOME[0],
+                crate::stack::plan::HOME[1],
+                Span::styled("H", Style::new().bold().fg(Color::Yellow)),
+            );
+        });
+    f.render_widget(canvas, area);
 }

@@ -27,8 +27,9 @@ pub struct Shared {
     requests: Requests,
     /// Random per process: a client that sees another one clears its scene.
     session: String,
-    /// Needed on every request when not on loopback.
-    token: Option<String>,
+    /// Needed on every request when not on loopback, and always for what moves
+    /// the arm (a stacking confirmation or dispatch).
+    token: String,
     loopback: bool,
     addr: SocketAddr,
 }
@@ -86,7 +87,7 @@ impl WebServer {
             version: watch::channel(0).0,
             requests: runtime.requests(),
             session: hex(&mut rng, 8),
-            token: (!loopback).then(|| hex(&mut rng, 24)),
+            token: hex(&mut rng, 24),
             loopback,
             addr,
         });
@@ -121,12 +122,10 @@ impl WebServer {
         self.shared.addr
     }
 
-    /// The address to open, with the token when one is needed.
+    /// The address to open, with the token (the page needs it to confirm a
+    /// stacking plan; off loopback, for everything).
     pub fn url(&self) -> String {
-        match &self.shared.token {
-            Some(t) => format!("http://{}/?token={t}", self.shared.addr),
-            None => format!("http://{}/", self.shared.addr),
-        }
+        format!("http://{}/?token={}", self.shared.addr, self.shared.token)
     }
 
     /// Brings the scene up to date with the runtime's state (cheap when nothing changed).

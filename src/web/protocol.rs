@@ -3,8 +3,12 @@
 
 use crate::config::limits::WORKSPACE;
 use crate::excerpt;
+use crate::stack::proposal::Object;
+use crate::stack::scene::Colour;
 use crate::task::Episode;
 use serde_json::{json, Map, Value};
+
+const TYPES: &str = "\"probe\", \"pick_demo\", \"stack_generate\", \"stack_move\", \"stack_confirm\", \"stack_dispatch\", \"stack_replan\" or \"stack_estop\"";
 
 pub const SUBPROTOCOL: &str = "ibcdmp.v1";
 pub const PROTOCOL: u32 = 1;
@@ -24,6 +28,33 @@ pub enum Request {
         id: Option<Value>,
         index: Option<usize>,
     },
+    /// The stacking task (docs/protocol.md, "Stacking").
+    Stack {
+        id: Option<Value>,
+        request: StackRequest,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum StackRequest {
+    Generate {
+        seed: u64,
+    },
+    Move {
+        object: Object,
+        position: [f64; 3],
+    },
+    /// These two need the session's token.
+    Confirm {
+        revision: u64,
+        token: String,
+    },
+    Dispatch {
+        revision: u64,
+        token: String,
+    },
+    Estop,
+    Replan,
 }
 
 /// A refused message: the id it quoted, if any could be read, and why.
@@ -78,7 +109,7 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             return Err(refuse(
                 id,
                 format!(
-                    "\"type\": {}: expected \"probe\" or \"pick_demo\"",
+                    "\"type\": {}: expected {TYPES}",
                     other.map_or("missing".to_string(), |v| v.to_string())
                 ),
             ))
@@ -119,8 +150,69 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             };
             Ok(Request::PickDemo { id, index })
         }
+        "stack_generate" => {
+            known_keys(&obj, &["type", "id", "seed"]).map_err(fail)?;
+            let seed = obj
+                .get("seed")
+                .and_then(Value::as_u64)
+                .ok_or_else(|| fail("\"seed\": expected a whole number (0 or more)".to_string()))?;
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::Generate { seed },
+            })
+        }
+        "stack_move" => {
+            known_keys(&obj, &["type", "id", "object", "position"]).map_err(fail)?;
+            let object =
+                match obj.get("object").and_then(Value::as_str) {
+                    Some("red") => Object::Cube(Colour::Red),
+                    Some("orange") => Object::Cube(Colour::Orange),
+                    Some("blue") => Object::Cube(Colour::Blue),
+                    Some("cup") => Object::Cup,
+                    Some("goal") => Object::Goal,
+                    _ => return Err(fail(
+                        "\"object\": expected \"red\", \"orange\", \"blue\", \"cup\" or \"goal\""
+                            .into(),
+                    )),
+                };
+            let position = point(&obj, "position").map_err(fail)?;
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::Move { object, position },
+            })
+        }
+        "stack_confirm" | "stack_dispatch" => {
+            known_keys(&obj, &["type", "id", "revision", "token"]).map_err(fail)?;
+            let revision = obj.get("revision").and_then(Value::as_u64).ok_or_else(|| {
+                fail("\"revision\": expected the plan's revision as drawn (a whole number)".into())
+            })?;
+            let token = match obj.get("token") {
+                Some(Value::String(t)) if t.len() <= 256 => t.clone(),
+                _ => {
+                    return Err(fail(
+                        "\"token\": expected the session's token (the one in the page's URL)"
+                            .into(),
+                    ))
+                }
+            };
+            let request = if kind == "stack_confirm" {
+                StackRequest::Confirm { revision, token }
+            } else {
+                StackRequest::Dispatch { revision, token }
+            };
+            Ok(Request::Stack { id, request })
+        }
+        "stack_estop" | "stack_replan" => {
+            known_keys(&obj, &["type", "id"]).map_err(fail)?;
+            let request = if kind == "stack_estop" {
+                StackRequest::Estop
+            } else {
+                StackRequest::Replan
+            };
+            Ok(Request::Stack { id, request })
+        }
         other => Err(fail(format!(
-            "\"type\": \"{}\": expected \"probe\" or \"pick_demo\"",
+            "\"type\": \"{}\": expected {TYPES}",
             excerpt::cut(other, 40)
         ))),
     }
@@ -178,6 +270,11 @@ pub fn snapshot_end(version: u64) -> String {
 
 pub fn remove(path: &str) -> String {
     json!({"type": "remove", "path": path}).to_string()
+}
+
+/// A stacking request was taken; the plan is now at `revision`.
+pub fn stack_ack(id: Option<Value>, revision: u64, message: &str) -> String {
+    json!({"type": "stack_ack", "id": id, "revision": revision, "message": message}).to_string()
 }
 
 pub fn error(id: Option<Value>, message: &str) -> String {

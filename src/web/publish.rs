@@ -85,6 +85,7 @@ impl Publisher {
         self.probe(app, store);
         self.training(app, training, store);
         self.demos(store);
+        self.stack(app, store);
         self.status(app, store);
         store.version() != before
     }
@@ -293,6 +294,133 @@ impl Publisher {
                 drop_path(&mut self.keys, store, "/demos/picked/dmp");
             }
         }
+    }
+
+    /// The stacking task: its objects (with their proposals' status), the six
+    /// planned paths (red where refused), the measured ones, and its state.
+    fn stack(&mut self, app: &App, store: &mut Store) {
+        use crate::stack::proposal::Object;
+        use crate::stack::scene::Colour;
+        let Some(s) = &app.stack else {
+            return;
+        };
+        let scene = s.board.scene();
+        let revision = s.board.revision();
+        for (object, _, status) in crate::app::stack::objects(&s.board) {
+            let status = format!("{status:?}").to_lowercase();
+            let key = format!("{revision} {status}");
+            match object {
+                Object::Cube(c) => {
+                    let cube = *scene.cube(c);
+                    let path = format!("/stack/cube/{}", c.name());
+                    let color = match c {
+                        Colour::Red => "#e53935",
+                        Colour::Orange => "#fb8c00",
+                        Colour::Blue => "#1e88e5",
+                    };
+                    put(&mut self.keys, store, &path, key, || {
+                        Node::new(
+                            path.clone(),
+                            "box",
+                            json!({"position": cube.top, "edge": cube.edge, "yaw": cube.yaw,
+                                   "color": color, "object": c.name(), "status": status,
+                                   "label": format!("{} cube", c.name())}),
+                        )
+                    });
+                }
+                Object::Cup => {
+                    let cup = scene.cup;
+                    put(&mut self.keys, store, "/stack/cup", key, || {
+                        Node::new(
+                            "/stack/cup",
+                            "cylinder",
+                            json!({"position": cup.top(), "radius": cup.radius,
+                                   "band": cup.radius + crate::stack::safety::Limits::default().cup_margin,
+                                   "color": "#eeeeee", "object": "cup", "role": "cup",
+                                   "status": status, "label": "cup"}),
+                        )
+                    });
+                }
+                Object::Goal => {
+                    let goal = scene.goal;
+                    put(&mut self.keys, store, "/stack/goal", key, || {
+                        Node::new(
+                            "/stack/goal",
+                            "point",
+                            json!({"position": goal, "color": "#00e676", "object": "goal",
+                                   "role": "stack_goal", "status": status, "label": "GOAL"}),
+                        )
+                    });
+                }
+            }
+        }
+        put(&mut self.keys, store, "/stack/home", String::new(), || {
+            Node::new(
+                "/stack/home",
+                "point",
+                json!({"position": crate::stack::plan::HOME, "color": "#ffd600", "role": "home", "label": "HOME"}),
+            )
+        });
+        if let Some(c) = &s.checked {
+            for (i, (t, v)) in c.plan.trajectories.iter().zip(&c.verdicts).enumerate() {
+                let path = format!("/stack/plan/{i}");
+                let key = format!("{} {}", s.plan_revision, s.plan_is_current());
+                put(&mut self.keys, store, &path, key, || {
+                    let color = if v.refused.is_some() {
+                        "#ff1744"
+                    } else {
+                        "#b0bec5"
+                    };
+                    Node::new(
+                        path.clone(),
+                        "line",
+                        json!({"color": color, "opacity": if s.plan_is_current() { 1.0 } else { 0.35 },
+                               "label": t.label, "refused": v.refused, "revision": s.plan_revision,
+                               "duration": v.duration, "outside_training": t.outside_training}),
+                    )
+                    .with_array("positions", flat(&t.positions))
+                });
+            }
+        }
+        for (i, m) in s.measured.iter().enumerate() {
+            let path = format!("/stack/measured/{i}");
+            if m.is_empty() {
+                drop_path(&mut self.keys, store, &path);
+                continue;
+            }
+            put(
+                &mut self.keys,
+                store,
+                &path,
+                format!("{revision} {}", m.len()),
+                || {
+                    let points: Vec<[f64; 3]> = m.iter().map(|(_, p)| *p).collect();
+                    Node::new(
+                        path.clone(),
+                        "line",
+                        json!({"color": "#76ff03", "opacity": 1.0, "label": "measured path"}),
+                    )
+                    .with_array("positions", flat(&points))
+                },
+            );
+        }
+        let props = json!({
+            "revision": revision,
+            "plan_revision": s.plan_revision,
+            "plan_current": s.plan_is_current(),
+            "plan_status": format!("{:?}", s.board.plan_status()).to_lowercase(),
+            "running": s.running,
+            "message": s.message,
+            "refused": s.checked.as_ref().map_or(0, |c| c.refused().count()),
+            "report": s.report.as_ref().map(|r| json!({"status": r.status, "summary": r.summary})),
+        });
+        put(
+            &mut self.keys,
+            store,
+            "/stack/status",
+            props.to_string(),
+            || Node::new("/stack/status", "stack", props),
+        );
     }
 
     fn status(&mut self, app: &App, store: &mut Store) {

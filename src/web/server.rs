@@ -4,11 +4,13 @@
 //! scene at most `ROUND_EVERY`, coalesced by path. Training never waits on a socket.
 
 use super::assets;
-use super::protocol::{self, Request, SUBPROTOCOL};
+use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
 use super::scene::Changes;
 use super::Shared;
 use crate::app::runtime::Runtime;
+use crate::app::stack::StackMsg;
 use crate::app::Msg;
+use crate::stack::scene::StackScene;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use std::collections::HashMap;
@@ -106,7 +108,8 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
     }
     // A token given in the URL becomes a cookie, so the page's own requests carry it.
     let mut extra = Vec::new();
-    if let (Some(token), Some(given)) = (&shared.token, head.query.get("token")) {
+    let token = &shared.token;
+    if let Some(given) = head.query.get("token") {
         if given == token {
             extra.push((
                 "Set-Cookie",
@@ -193,13 +196,13 @@ fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
             ));
         }
     }
-    if let Some(token) = &shared.token {
+    if !shared.loopback {
         let given = head
             .query
             .get("token")
             .map(String::as_str)
             .or(head.cookie(COOKIE));
-        if given != Some(token.as_str()) {
+        if given != Some(shared.token.as_str()) {
             return Err((
                 403,
                 "this server needs the token printed with its URL: add ?token=... to the address"
@@ -324,6 +327,28 @@ async fn answer(text: &str, shared: &Shared) -> Option<String> {
             let result = shared.with_scene(|publisher, store| publisher.pick_demo(index, store));
             result.err().map(|e| protocol::error(id, &e))
         }
+        Ok(Request::Stack { id, request }) => {
+            if let StackRequest::Confirm { token, .. } | StackRequest::Dispatch { token, .. } =
+                &request
+            {
+                if *token != shared.token {
+                    return Some(protocol::error(
+                        id,
+                        "refused: a confirmation or dispatch needs the session's token (the one in the URL the console printed)",
+                    ));
+                }
+            }
+            let (tx, rx) = oneshot::channel();
+            let reply_id = id.clone();
+            let sent = shared.requests.run(move |rt| {
+                let _ = tx.send(stack(rt, reply_id, request));
+            });
+            let gone = || protocol::error(id.clone(), "the session has ended");
+            if !sent {
+                return Some(gone());
+            }
+            Some(rx.await.unwrap_or_else(|_| gone()))
+        }
         Ok(Request::Probe {
             id,
             goal,
@@ -340,6 +365,42 @@ async fn answer(text: &str, shared: &Shared) -> Option<String> {
                 return Some(gone());
             }
             Some(rx.await.unwrap_or_else(|_| gone()))
+        }
+    }
+}
+
+/// A stacking request on the runtime's thread: an acknowledgement with the
+/// plan's revision, or the core's refusal.
+fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
+    let msg = match request {
+        StackRequest::Generate { seed } => StackMsg::Load {
+            scene: Box::new(StackScene::generate(seed, 0.002)),
+            source: format!("generated, seed {seed} (browser)"),
+        },
+        StackRequest::Move { object, position } => StackMsg::Edit {
+            object,
+            position,
+            source: "browser".into(),
+        },
+        StackRequest::Confirm { revision, .. } => StackMsg::Confirm { revision },
+        StackRequest::Dispatch { revision, .. } => StackMsg::Dispatch { revision },
+        StackRequest::Estop => StackMsg::Estop,
+        StackRequest::Replan => StackMsg::Replan,
+    };
+    let estop = msg == StackMsg::Estop;
+    let made = rt.app().notices_made;
+    rt.dispatch(Msg::Stack(msg));
+    let app = rt.app();
+    let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
+    let refusal = (app.notices_made > made)
+        .then(|| app.notices.last())
+        .flatten();
+    match refusal {
+        // The e-stop is always sent; its note is not a refusal.
+        Some(text) if !estop => protocol::error(id, text),
+        _ => {
+            let message = app.stack.as_ref().map_or("", |s| s.message.as_str());
+            protocol::stack_ack(id, revision, message)
         }
     }
 }

@@ -1,0 +1,299 @@
+//! The stacking task in the core: the scene's proposals, the plan as checked,
+//! the operator's confirmation and the run on the arm. Views send `StackMsg`s;
+//! nothing reaches the arm but through `confirm` then `dispatch` of the plan
+//! drawn at the revision the operator saw.
+
+use super::PolicyChoice;
+use crate::arm::Pose;
+use crate::stack::proposal::{Board, ConfirmError, Object, Status};
+use crate::stack::scene::StackScene;
+use crate::stack::{Checked, PlanStatus, Report};
+
+/// What the operator and the runtime say about the stacking task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StackMsg {
+    /// A new scene (a file, the generator, a detection): all its objects pending.
+    Load {
+        scene: Box<StackScene>,
+        source: String,
+    },
+    /// An object moved (typed, dragged, detected again): a new revision.
+    Edit {
+        object: Object,
+        position: [f64; 3],
+        source: String,
+    },
+    /// The operator confirms the plan as drawn at `revision`.
+    Confirm {
+        revision: u64,
+    },
+    /// Run the confirmed plan.
+    Dispatch {
+        revision: u64,
+    },
+    /// The operator's emergency stop.
+    Estop,
+    /// A new plan for the board's revision.
+    Replan,
+    Planned {
+        revision: u64,
+        result: Result<Box<Checked>, String>,
+    },
+    Pose {
+        trajectory: usize,
+        pose: Pose,
+    },
+    Done {
+        report: Box<Report>,
+    },
+}
+
+/// Work the stacking task asks of the runtime.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StackEffect {
+    Plan {
+        revision: u64,
+        scene: Box<StackScene>,
+        policy: PolicyChoice,
+    },
+    Run {
+        revision: u64,
+        scene: Box<StackScene>,
+        checked: Box<Checked>,
+        policy: PolicyChoice,
+    },
+    Stop,
+}
+
+/// The stacking task's state, as the views show it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stack {
+    pub board: Board,
+    /// The plan of `plan_revision` (the board's, once it arrived).
+    pub checked: Option<Checked>,
+    pub plan_revision: u64,
+    pub policy: PolicyChoice,
+    /// A plan is running on the arm.
+    pub running: bool,
+    /// Measured poses of the running (or last) dispatch, per trajectory.
+    pub measured: Vec<Vec<Pose>>,
+    pub report: Option<Report>,
+    /// The last refusal of an operator's request, or the plan's state, in words.
+    pub message: String,
+}
+
+impl Stack {
+    pub fn new(board: Board, policy: PolicyChoice) -> Stack {
+        Stack {
+            board,
+            checked: None,
+            plan_revision: 0,
+            policy,
+            running: false,
+            measured: Vec::new(),
+            report: None,
+            message: "planning...".into(),
+        }
+    }
+
+    /// The plan shown is the board's current one.
+    pub fn plan_is_current(&self) -> bool {
+        self.checked.is_some() && self.plan_revision == self.board.revision()
+    }
+
+    fn plan(&self) -> StackEffect {
+        StackEffect::Plan {
+            revision: self.board.revision(),
+            scene: Box::new(self.board.scene().clone()),
+            policy: self.policy.clone(),
+        }
+    }
+}
+
+/// Applies one message to the (optional) stacking state; returns the work to do
+/// and, for a refused request, why.
+pub fn update(
+    stack: &mut Option<Stack>,
+    policy: &PolicyChoice,
+    msg: StackMsg,
+) -> (Vec<StackEffect>, Option<String>) {
+    let refuse = |text: String| (Vec::new(), Some(text));
+    match msg {
+        StackMsg::Load { scene, source } => {
+            if stack.as_ref().is_some_and(|s| s.running) {
+                return refuse(
+                    "stack: a plan is running; stop it (e-stop) before loading a scene".into(),
+                );
+            }
+            let s = Stack::new(Board::new(*scene, &source), policy.clone());
+            let effect = s.plan();
+            *stack = Some(s);
+            (vec![effect], None)
+        }
+        StackMsg::Edit {
+            object,
+            position,
+            source,
+        } => {
+            let Some(s) = stack.as_mut() else {
+                return refuse("stack: no scene yet".into());
+            };
+            if s.running {
+                return refuse("stack: a plan is running; nothing can move until it ends".into());
+            }
+            match s.board.edit(object, position, &source) {
+                Ok(_) => {
+                    s.message = "moved: planning again...".into();
+                    (vec![s.plan()], None)
+                }
+                Err(e) => refuse(format!("stack: {e}")),
+            }
+        }
+        StackMsg::Replan => match stack.as_mut() {
+            Some(s) if !s.running => {
+                s.board.replan();
+                s.policy = policy.clone();
+                (vec![s.plan()], None)
+            }
+            Some(_) => refuse("stack: a plan is running".into()),
+            None => refuse("stack: no scene yet".into()),
+        },
+        StackMsg::Planned { revision, result } => {
+            let Some(s) = stack.as_mut() else {
+                return (vec![], None);
+            };
+            if revision != s.board.revision() {
+                return (vec![], None); // a plan of a scene that has changed since
+            }
+            match result {
+                Ok(checked) => {
+                    s.message = match checked.refused().next() {
+                        Some((t, why)) => format!("refused: {}: {why}", t.label),
+                        None => {
+                            format!("planned and checked (revision {revision}): confirm to run it")
+                        }
+                    };
+                    s.checked = Some(*checked);
+                    s.plan_revision = revision;
+                }
+                Err(e) => s.message = format!("cannot plan: {e}"),
+            }
+            (vec![], None)
+        }
+        StackMsg::Confirm { revision } => {
+            let Some(s) = stack.as_mut() else {
+                return refuse("stack: no scene to confirm".into());
+            };
+            if !s.plan_is_current() || revision != s.plan_revision {
+                return refuse(format!(
+                    "stack: {}",
+                    ConfirmError::Stale {
+                        quoted: revision,
+                        current: s.board.revision()
+                    }
+                ));
+            }
+            if let Some((t, why)) = s.checked.as_ref().and_then(|c| c.refused().next()) {
+                return refuse(format!(
+                    "stack: a refused plan cannot be confirmed ({}: {why}); move an object, pick another policy or replan",
+                    t.label
+                ));
+            }
+            match s.board.confirm(revision) {
+                Ok(()) => {
+                    s.message = format!("confirmed revision {revision}: dispatch to run it");
+                    (vec![], None)
+                }
+                Err(e) => refuse(format!("stack: {e}")),
+            }
+        }
+        StackMsg::Dispatch { revision } => {
+            let Some(s) = stack.as_mut() else {
+                return refuse("stack: nothing to dispatch".into());
+            };
+            if s.running {
+                return refuse("stack: already running".into());
+            }
+            if revision != s.board.revision() {
+                return refuse(format!(
+                    "stack: {}",
+                    ConfirmError::Stale {
+                        quoted: revision,
+                        current: s.board.revision()
+                    }
+                ));
+            }
+            let scene = match s.board.dispatch() {
+                Ok(scene) => scene,
+                Err(e) => return refuse(format!("stack: {e}")),
+            };
+            let checked = s.checked.clone().expect("a confirmed plan was checked");
+            s.running = true;
+            s.measured = vec![Vec::new(); checked.plan.trajectories.len()];
+            s.report = None;
+            s.message = "running on the arm (e-stop: X)".into();
+            (
+                vec![StackEffect::Run {
+                    revision,
+                    scene: Box::new(scene),
+                    checked: Box::new(checked),
+                    policy: s.policy.clone(),
+                }],
+                None,
+            )
+        }
+        StackMsg::Estop => match stack.as_mut() {
+            Some(s) if s.running => {
+                s.message = "E-STOP sent".into();
+                (vec![StackEffect::Stop], None)
+            }
+            // Always honoured: nothing is running, nothing is stopped, and it says so.
+            _ => (
+                vec![StackEffect::Stop],
+                Some("e-stop: no plan was running".into()),
+            ),
+        },
+        StackMsg::Pose { trajectory, pose } => {
+            if let Some(m) = stack.as_mut().and_then(|s| s.measured.get_mut(trajectory)) {
+                m.push(pose);
+            }
+            (vec![], None)
+        }
+        StackMsg::Done { report } => {
+            if let Some(s) = stack.as_mut() {
+                s.running = false;
+                s.message = report.summary.clone();
+                if report.status != PlanStatus::Done {
+                    // Nothing further goes out: a fresh plan (r) and confirmation are needed;
+                    // the old one stays on screen, out of date, with what happened.
+                    s.board.replan();
+                }
+                s.report = Some(*report);
+            }
+            (vec![], None)
+        }
+    }
+}
+
+/// The objects of a scene as the views list them: object, position, yaw, status.
+pub fn objects(board: &Board) -> Vec<(Object, [f64; 3], Status)> {
+    use crate::stack::scene::Colour;
+    let order = [
+        Object::Cube(Colour::Red),
+        Object::Cube(Colour::Orange),
+        Object::Cube(Colour::Blue),
+        Object::Cup,
+        Object::Goal,
+    ];
+    order
+        .iter()
+        .filter_map(|o| {
+            board
+                .proposals()
+                .iter()
+                .rev()
+                .find(|p| p.object == *o && p.status != Status::Superseded)
+                .map(|p| (p.object, p.position, p.status))
+        })
+        .collect()
+}
