@@ -1,12 +1,14 @@
 #!/bin/bash
-# Evaluates seeds 1-3 of each preset below (eval seed = run seed, with path metrics and the
-# optimality gap) and prints the table of docs/results.md, "Paths". The runs come from
+# Evaluates every finished seed of each preset below (eval seed = run seed, with path metrics
+# and the optimality gap) and prints the table of docs/results.md, "Paths". The runs come from
 #   ibcdmp study --preset P --agents ibc --seeds 3 --episodes 500 --jobs 1 --out runs/paths/NAME
-# with P = presets/paper.toml and docs/study-paths/NAME.toml.
+# (seeds 1-3) and docs/study-paths/train.sh NAME:SEED (the others), with P = presets/paper.toml
+# and docs/study-paths/NAME.toml.
 cd "$(dirname "$0")/../.."
 B=./target/release/ibcdmp
-for c in paper paths-start paths-twin paths-demo16; do
-  for s in 1 2 3; do
+PRESETS="paper paths-start paths-twin paths-demo16 paths-start-twin paths-noise paths-ceiling"
+for c in $PRESETS; do
+  for s in 1 2 3 4 5 6 7 8 9 10; do
     d=runs/paths/$c/runs/ibc-s$s
     [ -f $d/events.jsonl ] || continue
     n=$(grep -c '"l_ar"' $d/events.jsonl)
@@ -14,13 +16,13 @@ for c in paper paths-start paths-twin paths-demo16; do
     if [ "$n" -ge 500 ] && [ ! -s $out ]; then $B eval --policy $d --seed $s --json > $out; fi
   done
 done
-python3 - <<'PY'
+PRESETS="$PRESETS" python3 - <<'PY'
 import json,os,statistics as st
 print("| preset | seeds | final L_N | test L-AR | collisions | length ratio | highest (m) | paths > 2 cm outside | peak speed (m/s) | optimality gap | fixed goal L-AR | fixed path: length, highest |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-for c in ["paper","paths-start","paths-twin","paths-demo16"]:
+for c in os.environ["PRESETS"].split():
     vs=[]; fin=[]
-    for s in (1,2,3):
+    for s in range(1, 11):
         p=f"docs/study-paths/{c}-s{s}.json"
         if os.path.exists(p) and os.path.getsize(p)>0:
             vs.append(json.load(open(p)))
