@@ -97,13 +97,8 @@ pub fn run(args: StackArgs) -> Result<()> {
             .map_err(anyhow::Error::msg)?,
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
-    let write = |name: &str, value: &dyn erased::Json| -> Result<()> {
-        let path = dir.join(name);
-        fsutil::write_atomic(&path, value.json().as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))
-    };
-    write("scene.json", &board.scene().clone())?;
-    write("plan.json", &checked)?;
+    write_json(&dir, "scene.json", board.scene())?;
+    write_json(&dir, "plan.json", &checked)?;
 
     let mut report = Report {
         status: PlanStatus::Planned,
@@ -144,7 +139,7 @@ pub fn run(args: StackArgs) -> Result<()> {
             &mut |_, _| {},
         );
     }
-    write("report.json", &report)?;
+    write_json(&dir, "report.json", &report)?;
     if args.json {
         emit(&serde_json::to_string(&report)?);
     } else {
@@ -191,14 +186,10 @@ fn print_report(report: &Report, dir: &Path) {
     emit(&format!("{} ({})", report.summary, dir.display()));
 }
 
-/// Serialising the run directory's files through one closure.
-mod erased {
-    pub trait Json {
-        fn json(&self) -> String;
-    }
-    impl<T: serde::Serialize> Json for T {
-        fn json(&self) -> String {
-            serde_json::to_string_pretty(self).expect("plain data serialises")
-        }
-    }
+/// One file of the run directory, written atomically.
+fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Result<()> {
+    let path = dir.join(name);
+    let text = serde_json::to_string_pretty(value).expect("plain data serialises");
+    fsutil::write_atomic(&path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
