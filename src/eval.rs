@@ -130,6 +130,25 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
     )
 }
 
+/// The `q` quantile (0..1) of sorted values, linearly interpolated between
+/// neighbours (numpy's and matplotlib's default); NaN for none.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let Some(last) = sorted.len().checked_sub(1) else {
+        return f64::NAN;
+    };
+    let rank = q.clamp(0.0, 1.0) * last as f64;
+    let i = rank.floor() as usize;
+    let j = (i + 1).min(last);
+    sorted[i] + (rank - i as f64) * (sorted[j] - sorted[i])
+}
+
+/// The median of finite values (NaN for none).
+pub fn median(values: &[f64]) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    quantile(&v, 0.5)
+}
+
 /// Runs `episodes` test-domain episodes (scenes drawn from `seed`) and the fixed-goal case.
 pub fn evaluate(
     policy: &Policy,

@@ -39,8 +39,9 @@ enum Command {
     Optimise(cli::optimise::OptimiseArgs),
     /// The console: live training, runs on disk, evaluation, probing (the default).
     Tui(cli::tui::TuiArgs),
-    /// The cube-stacking task: plan a scene, check it, and with --confirm run it on the arm.
-    Stack(cli::stack::StackArgs),
+    /// The cube-stacking task: plan a scene, check it, and with --confirm run it on the arm;
+    /// `stack trials` runs section VII's trials on generated scenes.
+    Stack(cli::stack::StackCommand),
     /// The browser view without a terminal (for a training machine reached over ssh -L).
     Serve(cli::tui::ServeArgs),
 }
@@ -93,7 +94,7 @@ pub(crate) fn overview() -> Result<()> {
         ("bench", "gradient updates, environment steps and episodes per second"),
         ("optimise", "the best path a trajectory optimiser finds for one scene (the reward's upper anchor)"),
         ("tui", "the console (what `ibcdmp` alone opens in a terminal): train, runs, eval, probe"),
-        ("stack", "the cube-stacking task: --generate SEED or --scene FILE, checked; --confirm runs it on the simulated arm"),
+        ("stack", "the cube-stacking task: --generate SEED or --scene FILE, checked; --confirm runs it on the simulated arm; stack trials: section VII's trials, Figs. 9 and 10"),
         ("serve", "the browser 3-D view without a terminal, http://127.0.0.1:8765/ (--train to train too)"),
     ] {
         emit(&format!("  {name:<8} {what}"));

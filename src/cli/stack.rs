@@ -1,8 +1,9 @@
 //! `ibcdmp stack`: the scripted path of the stacking task. Plans and checks a
 //! scene; only with `--confirm` (the operator's explicit, logged confirmation)
-//! does it run the plan on the arm.
+//! does it run the plan on the arm. `ibcdmp stack trials` runs section VII's
+//! trials on generated scenes and draws Figs. 9 and 10.
 
-use super::emit;
+use super::{emit, load_policy};
 use anyhow::{bail, Context, Result};
 use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::fsutil;
@@ -10,8 +11,56 @@ use ibc_dmp::policy::Policy;
 use ibc_dmp::stack::proposal::Board;
 use ibc_dmp::stack::safety::Limits;
 use ibc_dmp::stack::scene::StackScene;
+use ibc_dmp::stack::trials::{self, paper, Summary};
 use ibc_dmp::stack::{self, PlanStatus, Report};
 use std::path::{Path, PathBuf};
+
+/// `ibcdmp stack [flags]` plans one scene; `ibcdmp stack trials` runs many.
+#[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct StackCommand {
+    #[command(subcommand)]
+    command: Option<StackSubcommand>,
+    #[command(flatten)]
+    plan: StackArgs,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum StackSubcommand {
+    /// Section VII's trials: N generated scenes planned, checked and (unless refused) run on
+    /// the simulated arm with each policy; trials.json, Figs. 9 and 10, the summary beside the paper's.
+    Trials(TrialsArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct TrialsArgs {
+    /// Trials (generated scenes).
+    #[arg(long, default_value_t = 100)]
+    n: usize,
+    /// The arm: `sim` (the simulated arm).
+    #[arg(long, default_value = "sim")]
+    arm: String,
+    /// A policy to run (repeatable): a policy file, checkpoint or run directory, or `shipped`
+    /// (default: the shipped IBC-DMP policy alone).
+    #[arg(long)]
+    policy: Vec<String>,
+    /// Trial k's scene is `ibcdmp stack --generate SEED+k-1`.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Where trials.json and the figures go.
+    #[arg(long, default_value = "runs/stack-trials")]
+    out: PathBuf,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(command: StackCommand) -> Result<()> {
+    match command.command {
+        Some(StackSubcommand::Trials(args)) => run_trials(args),
+        None => run_plan(command.plan),
+    }
+}
 
 #[derive(clap::Args, Debug)]
 pub struct StackArgs {
@@ -69,13 +118,15 @@ fn fault(text: &str) -> Result<Fault> {
     })
 }
 
-pub fn run(args: StackArgs) -> Result<()> {
-    if args.arm != "sim" {
-        bail!(
-            "--arm {}: expected `sim` (the Kinova Gen3 over Kortex is not built yet)",
-            args.arm
-        );
+fn check_arm(arm: &str) -> Result<()> {
+    if arm != "sim" {
+        bail!("--arm {arm}: expected `sim` (the Kinova Gen3 over Kortex is not built yet)");
     }
+    Ok(())
+}
+
+fn run_plan(args: StackArgs) -> Result<()> {
+    check_arm(&args.arm)?;
     let fault = args.sim_fault.as_deref().map(fault).transpose()?;
     let (scene, source) = match (&args.scene, args.generate) {
         (Some(path), _) => (StackScene::load(path)?, format!("file {}", path.display())),
@@ -189,6 +240,147 @@ fn print_report(report: &Report, dir: &Path) {
         ));
     }
     emit(&format!("{} ({})", report.summary, dir.display()));
+}
+
+/// The most trials one run draws (the figures give each about 13 px, up to 2400).
+const MAX_TRIALS: usize = 1000;
+
+fn run_trials(args: TrialsArgs) -> Result<()> {
+    check_arm(&args.arm)?;
+    if !(1..=MAX_TRIALS).contains(&args.n) {
+        bail!("--n {}: expected 1 to {MAX_TRIALS} trials", args.n);
+    }
+    if args.seed.checked_add(args.n as u64).is_none() {
+        bail!("--seed {}: too large for {} trials", args.seed, args.n);
+    }
+    let named = if args.policy.is_empty() {
+        vec!["shipped".to_string()]
+    } else {
+        args.policy.clone()
+    };
+    let policies = named
+        .into_iter()
+        .map(|name| {
+            let policy = match name.as_str() {
+                "shipped" => Policy::shipped(),
+                path => load_policy(Path::new(path)).with_context(|| format!("--policy {path}"))?,
+            };
+            Ok((name, policy))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let found = trials::run(&policies, args.n, args.seed, &Limits::default());
+    let files = trials::write(&found, &args.out)?;
+    let summaries: Vec<&Summary> = found.policies.iter().map(|p| &p.summary).collect();
+    if args.json {
+        let line = serde_json::json!({
+            "n": found.n,
+            "seed": found.seed,
+            "arm": found.arm,
+            "out": args.out.display().to_string(),
+            "files": files,
+            "policies": summaries,
+            "paper": {
+                "trials": paper::TRIALS,
+                "medians_above_floor": paper::MEDIANS_ABOVE_FLOOR,
+                "medians_above_standard": paper::MEDIANS_ABOVE_STANDARD,
+                "largest_reaching_error_below": paper::REACH,
+                "collision_rate": paper::COLLISION_RATE,
+            },
+        });
+        emit(&line.to_string());
+    } else {
+        print_trials(&found, &summaries, &args.out);
+    }
+    Ok(())
+}
+
+/// The summary beside the paper's 22 trials on the Gen3, a column per policy.
+fn print_trials(found: &trials::Trials, summaries: &[&Summary], dir: &Path) {
+    emit(&format!(
+        "Stacking trials: {} generated scenes (seeds {} to {}), simulated arm",
+        found.n,
+        found.seed,
+        found.seed + found.n as u64 - 1
+    ));
+    let width = summaries
+        .iter()
+        .map(|s| s.policy.chars().count() + 2)
+        .fold(24, usize::max);
+    let row = |what: &str, ours: Vec<String>, theirs: &str| {
+        let cells: String = ours.iter().map(|c| format!("{c:<width$}")).collect();
+        emit(&format!("  {what:<30}{cells}{theirs}"));
+    };
+    let each = |f: &dyn Fn(&Summary) -> String| summaries.iter().map(|s| f(s)).collect();
+    let of = |part: usize, whole: usize| format!("{part} of {whole}");
+    row("", each(&|s| s.policy.clone()), "paper (Gen3)");
+    let theirs = |part: usize| of(part, paper::TRIALS);
+    row(
+        "trials",
+        each(&|s| s.trials.to_string()),
+        &paper::TRIALS.to_string(),
+    );
+    row(
+        "refused by the checks",
+        each(&|s| format!("{} ({:.1} %)", s.refused, 100.0 * s.refused_rate)),
+        "none reported",
+    );
+    row(
+        "run to the end",
+        each(&|s| s.executed.to_string()),
+        &paper::TRIALS.to_string(),
+    );
+    row(
+        "medians above -7",
+        each(&|s| of(s.medians_above_floor, s.executed)),
+        &theirs(paper::MEDIANS_ABOVE_FLOOR),
+    );
+    row(
+        "medians above -6",
+        each(&|s| of(s.medians_above_standard, s.executed)),
+        &theirs(paper::MEDIANS_ABOVE_STANDARD),
+    );
+    row(
+        "largest reaching error",
+        each(&|s| {
+            s.largest_reaching_error
+                .map_or("-".into(), |e| format!("{:.1} mm", e * 1e3))
+        }),
+        &format!("under {:.0} mm", paper::REACH * 1e3),
+    );
+    row(
+        "reaching errors under 10 mm",
+        each(&|s| of(s.reaching_errors_within_epsilon, s.trajectories)),
+        "all",
+    );
+    row(
+        "paths with cup contact",
+        each(&|s| {
+            format!(
+                "{:.2} % ({})",
+                100.0 * s.cup_contact_rate,
+                of(s.cup_contacts, s.trajectories)
+            )
+        }),
+        &format!("{:.2} %", 100.0 * paper::COLLISION_RATE),
+    );
+    row(
+        "trials with cup contact",
+        each(&|s| of(s.trials_with_contact, s.executed)),
+        "-",
+    );
+    for s in summaries.iter().filter(|s| !s.reasons.is_empty()) {
+        emit(&format!("Most common refusals ({}):", s.policy));
+        for r in s.reasons.iter().take(3) {
+            emit(&format!("  {:>4} trials  {}", r.trials, r.reason));
+        }
+    }
+    emit(&format!(
+        "{}, {}.svg/.png, {}.svg/.png in {}",
+        trials::TRIALS_FILE,
+        trials::LAR_FIGURE,
+        trials::REACHING_FIGURE,
+        dir.display()
+    ));
 }
 
 /// Serialising the run directory's files through one closure.

@@ -6,6 +6,7 @@ pub mod plan;
 pub mod proposal;
 pub mod safety;
 pub mod scene;
+pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
 use crate::config::Preset;

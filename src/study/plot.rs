@@ -1,5 +1,6 @@
-//! The study's figures: Fig. 6 (L-AR training curves, one panel per agent), an overlay of
-//! the agents' mean curves, and Fig. 7 (the fixed-goal trajectories of every policy, 3-D).
+//! The project's figures: Fig. 6 (L-AR training curves, one panel per agent), an overlay of
+//! the agents' mean curves, Fig. 7 (the fixed-goal trajectories of every policy, 3-D), and
+//! box plots of numbered groups (Figs. 9 and 10, the stacking trials).
 //!
 //! Each figure is drawn by one function generic over the plotters backend and rendered
 //! twice: to SVG, where text is left to the viewer, and to PNG, where text is rasterised
@@ -16,7 +17,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::{Path, PathBuf};
 
-/// Pixel size of every figure.
+/// Pixel size of every figure but the box plots, which widen with their groups.
 pub const SIZE: (u32, u32) = (1200, 800);
 /// Fig. 6 is smoothed over 10 episodes.
 pub const SMOOTHING_WINDOW: usize = 10;
@@ -119,6 +120,114 @@ pub enum Figure<'a> {
         panels: &'a [FixedGoalPanel],
         obstacle_radius: f64,
     },
+    /// Figs. 9 and 10: a box per group, one panel per series.
+    Boxes(&'a BoxPlot),
+}
+
+impl Figure<'_> {
+    /// Pixel size: box plots get about 13 px per group and 560 px per panel.
+    pub fn size(&self) -> (u32, u32) {
+        match self {
+            Figure::Boxes(plot) => {
+                let groups = plot
+                    .panels
+                    .iter()
+                    .map(|p| p.groups.len())
+                    .max()
+                    .unwrap_or(0);
+                let panels = plot.panels.len().max(1) as u32;
+                (
+                    (260 + 13 * groups as u32).clamp(SIZE.0, 2400),
+                    130 + 560 * panels,
+                )
+            }
+            _ => SIZE,
+        }
+    }
+}
+
+/// A box plot of numbered groups (x = 1, 2, ...), one panel per series, sharing the y-axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxPlot {
+    pub title: String,
+    pub x_desc: String,
+    pub y_desc: String,
+    pub panels: Vec<BoxPanel>,
+    /// Horizontal lines across every panel.
+    pub references: Vec<Reference>,
+    /// The y-axis goes no lower than this (0 for distances).
+    pub y_floor: Option<f64>,
+    /// What a muted group stands for, in the legend ("refused: the planned paths, not run").
+    pub muted: String,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxPanel {
+    pub heading: String,
+    /// Group k is drawn at x = k + 1.
+    pub groups: Vec<BoxGroup>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxGroup {
+    pub values: Vec<f64>,
+    /// Values of another kind than the rest's (planned, not measured): drawn grey on a
+    /// shaded column, with a cross at the bottom, so they are seen and not mistaken.
+    pub muted: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    pub value: f64,
+    pub label: String,
+    /// Drawn like Fig. 6's baseline (grey) rather than as a threshold (coloured).
+    pub baseline: bool,
+}
+
+/// A box as matplotlib draws one: quartiles interpolated linearly, whiskers at the
+/// furthest values within 1.5 IQR of the box, the values beyond them outliers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxStats {
+    pub q1: f64,
+    pub median: f64,
+    pub q3: f64,
+    pub low: f64,
+    pub high: f64,
+    pub outliers: Vec<f64>,
+}
+
+impl BoxStats {
+    /// Of the finite values; None if there are none.
+    pub fn of(values: &[f64]) -> Option<BoxStats> {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| crate::eval::quantile(&v, p);
+        let (q1, median, q3) = (q(0.25), q(0.5), q(0.75));
+        let reach = 1.5 * (q3 - q1);
+        let inside = || {
+            v.iter()
+                .copied()
+                .filter(|x| (q1 - reach..=q3 + reach).contains(x))
+        };
+        let low = inside().fold(q1, f64::min);
+        let high = inside().fold(q3, f64::max);
+        let outliers = v
+            .iter()
+            .copied()
+            .filter(|x| *x < low || *x > high)
+            .collect();
+        Some(BoxStats {
+            q1,
+            median,
+            q3,
+            low,
+            high,
+            outliers,
+        })
+    }
 }
 
 /// The colour of an agent, the same in every figure.
@@ -144,7 +253,7 @@ const OBSTACLE: RGBColor = RGBColor(222, 170, 0);
 pub fn write_svg(figure: &Figure, path: &Path) -> Result<(), PlotError> {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, figure.size()).into_drawing_area();
         draw(figure, &root).map_err(|e| draw_error(path, e))?;
         root.present().map_err(|e| draw_error(path, e))?;
     }
@@ -162,7 +271,7 @@ pub fn write_png(figure: &Figure, path: &Path) -> Result<(), PlotError> {
     let scratch = scratch_path(path)?;
     let result = (|| {
         {
-            let root = BitMapBackend::new(&scratch, SIZE).into_drawing_area();
+            let root = BitMapBackend::new(&scratch, figure.size()).into_drawing_area();
             draw(figure, &root).map_err(|e| draw_error(path, e))?;
             root.present().map_err(|e| draw_error(path, e))?;
         }
@@ -226,6 +335,7 @@ fn draw<DB: DrawingBackend>(figure: &Figure, root: &DrawingArea<DB, Shift>) -> D
             panels,
             obstacle_radius,
         } => draw_fixed_goal(root, panels, obstacle_radius),
+        Figure::Boxes(plot) => draw_boxes(root, plot),
     }
 }
 
@@ -476,6 +586,214 @@ fn draw_lar_overlay<DB: DrawingBackend>(
         (16, y + 36),
         left(15.0),
     ))?;
+    Ok(())
+}
+
+const BOX_EDGE: RGBColor = RGBColor(31, 90, 170);
+const BOX_FILL: RGBColor = RGBColor(198, 219, 239);
+const MEDIAN: RGBColor = RGBColor(214, 39, 40);
+const MUTED: RGBColor = RGBColor(130, 130, 130);
+/// Threshold lines, in the order given.
+const THRESHOLDS: [RGBColor; 3] = [
+    RGBColor(44, 150, 44),
+    RGBColor(230, 120, 0),
+    RGBColor(148, 103, 189),
+];
+/// The strip under the boxes where the muted groups' crosses go, as a share of the y-range.
+const MUTED_STRIP: f64 = 0.07;
+
+/// The y-range shared by the panels: every value and reference line with a margin, the
+/// floor, and room below for the crosses of muted groups.
+fn box_y_range(plot: &BoxPlot) -> (f64, f64) {
+    let groups = || plot.panels.iter().flat_map(|p| &p.groups);
+    let values = groups()
+        .flat_map(|g| &g.values)
+        .chain(plot.references.iter().map(|r| &r.value))
+        .copied()
+        .filter(|v| v.is_finite());
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
+    let pad = ((hi - lo) * 0.05).max(1e-3 * hi.abs().max(1.0));
+    let strip = if groups().any(|g| g.muted) {
+        MUTED_STRIP * (hi - lo)
+    } else {
+        0.0
+    };
+    let floor = plot.y_floor.map_or(f64::NEG_INFINITY, |f| f - strip);
+    ((lo - pad - strip).max(floor), hi + pad)
+}
+
+fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &BoxPlot) -> DrawResult<DB> {
+    let body = with_heading(root, 50, &plot.title, 24.0)?;
+    let (legend, body) = body.split_vertically(40);
+    draw_box_legend(&legend, &plot.muted)?;
+    let y_range = box_y_range(plot);
+    let panels = body.split_evenly((plot.panels.len().max(1), 1));
+    for (panel, area) in plot.panels.iter().zip(panels) {
+        let area = area.margin(2, 6, 6, 10);
+        let chart_area = with_heading(&area, 30, &panel.heading, 18.0)?;
+        draw_box_panel(&chart_area, plot, panel, y_range)?;
+    }
+    Ok(())
+}
+
+/// A box with whiskers at (x, y) in pixels, for the legend.
+fn legend_box<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    (x, y): (i32, i32),
+    fill: RGBColor,
+    edge: RGBColor,
+    median: RGBColor,
+) -> DrawResult<DB> {
+    area.draw(&Rectangle::new(
+        [(x, y - 8), (x + 16, y + 8)],
+        fill.filled(),
+    ))?;
+    area.draw(&Rectangle::new(
+        [(x, y - 8), (x + 16, y + 8)],
+        edge.stroke_width(1),
+    ))?;
+    area.draw(&PathElement::new(
+        vec![(x + 8, y - 15), (x + 8, y - 8)],
+        edge.stroke_width(1),
+    ))?;
+    area.draw(&PathElement::new(
+        vec![(x + 8, y + 8), (x + 8, y + 15)],
+        edge.stroke_width(1),
+    ))?;
+    area.draw(&PathElement::new(
+        vec![(x, y + 2), (x + 16, y + 2)],
+        median.stroke_width(2),
+    ))?;
+    Ok(())
+}
+
+fn draw_box_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    muted: &str,
+) -> DrawResult<DB> {
+    let (w, _) = area.dim_in_pixel();
+    let y = 20;
+    let mut x = (w as i32 - 1080).max(0) / 2;
+    legend_box(area, (x, y), BOX_FILL, BOX_EDGE, MEDIAN)?;
+    area.draw(&Text::new(
+        "quartiles and median (red), whiskers to 1.5 IQR",
+        (x + 26, y),
+        left(16.0),
+    ))?;
+    x += 420;
+    area.draw(&Circle::new((x + 6, y), 3, BOX_EDGE.stroke_width(1)))?;
+    area.draw(&Text::new("outlier", (x + 18, y), left(16.0)))?;
+    x += 100;
+    area.draw(&Rectangle::new(
+        [(x - 4, y - 17), (x + 20, y + 17)],
+        MUTED.mix(0.12).filled(),
+    ))?;
+    legend_box(area, (x, y - 2), WHITE, MUTED, MUTED)?;
+    area.draw(&Cross::new((x + 8, y + 13), 3, MUTED.stroke_width(2)))?;
+    area.draw(&Text::new(muted.to_string(), (x + 30, y), left(16.0)))?;
+    Ok(())
+}
+
+fn draw_box_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    plot: &BoxPlot,
+    panel: &BoxPanel,
+    (y_lo, y_hi): (f64, f64),
+) -> DrawResult<DB> {
+    let groups = panel.groups.len().max(1);
+    let (x_lo, x_hi) = (0.5, groups as f64 + 0.5);
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(6)
+        // The reference lines are labelled in this margin, clear of the boxes.
+        .margin_right(170)
+        .margin_left(8)
+        .margin_bottom(4)
+        .x_label_area_size(50)
+        .y_label_area_size(66)
+        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+    chart
+        .configure_mesh()
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(GRID)
+        .axis_style(INK.mix(0.8))
+        .disable_x_mesh()
+        // Asking for no more labels than groups keeps the ticks on whole numbers.
+        .x_labels(groups.min(12))
+        .y_labels(8)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| tick(*v))
+        .label_style(text_style(15.0))
+        .axis_desc_style(text_style(18.0))
+        .x_desc(plot.x_desc.as_str())
+        .y_desc(plot.y_desc.as_str())
+        .draw()?;
+
+    // Muted groups: a shaded column, and a cross in the strip at the bottom.
+    let cross_at = y_lo + 0.03 * (y_hi - y_lo);
+    for (k, _) in panel.groups.iter().enumerate().filter(|(_, g)| g.muted) {
+        let x = (k + 1) as f64;
+        chart.draw_series([Rectangle::new(
+            [(x - 0.5, y_lo), (x + 0.5, y_hi)],
+            MUTED.mix(0.1).filled(),
+        )])?;
+        chart.draw_series([Cross::new((x, cross_at), 3, MUTED.stroke_width(2))])?;
+    }
+
+    let half = 0.32;
+    for (k, group) in panel.groups.iter().enumerate() {
+        let Some(stats) = BoxStats::of(&group.values) else {
+            continue;
+        };
+        let x = (k + 1) as f64;
+        let (edge, fill, median) = if group.muted {
+            (
+                MUTED.mix(0.55).stroke_width(1),
+                WHITE.mix(0.7).filled(),
+                MUTED.mix(0.8).stroke_width(2),
+            )
+        } else {
+            (
+                BOX_EDGE.stroke_width(1),
+                BOX_FILL.filled(),
+                MEDIAN.stroke_width(2),
+            )
+        };
+        let cap = |y: f64| PathElement::new(vec![(x - half / 2.0, y), (x + half / 2.0, y)], edge);
+        chart.draw_series([
+            PathElement::new(vec![(x, stats.low), (x, stats.q1)], edge),
+            PathElement::new(vec![(x, stats.q3), (x, stats.high)], edge),
+            cap(stats.low),
+            cap(stats.high),
+        ])?;
+        let corners = [(x - half, stats.q1), (x + half, stats.q3)];
+        chart.draw_series([Rectangle::new(corners, fill), Rectangle::new(corners, edge)])?;
+        chart.draw_series([PathElement::new(
+            vec![(x - half, stats.median), (x + half, stats.median)],
+            median,
+        )])?;
+        chart.draw_series(stats.outliers.iter().map(|&v| Circle::new((x, v), 3, edge)))?;
+    }
+
+    // The reference lines over the boxes, each labelled in the right margin.
+    let mut thresholds = THRESHOLDS.iter().cycle();
+    for r in &plot.references {
+        let (colour, width) = if r.baseline {
+            (INK.mix(0.55), 1)
+        } else {
+            (thresholds.next().expect("cycled").mix(0.9), 2)
+        };
+        chart.draw_series(DashedLineSeries::new(
+            vec![(x_lo, r.value), (x_hi, r.value)],
+            9,
+            6,
+            colour.stroke_width(width),
+        ))?;
+        chart.draw_series([EmptyElement::at((x_hi, r.value))
+            + Text::new(r.label.clone(), (8, 0), left(14.0).color(&colour))])?;
+    }
     Ok(())
 }
 
@@ -840,6 +1158,19 @@ mod tests {
         assert_eq!(band.seeds, 2);
         assert_eq!(band.mean, vec![1.0, 2.0, 3.0]);
         assert_eq!(band.std, vec![1.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn boxes_are_drawn_as_matplotlib_draws_them() {
+        let b = BoxStats::of(&[4.0, 1.0, 100.0, 3.0, 2.0, f64::NAN]).unwrap();
+        assert_eq!((b.q1, b.median, b.q3), (2.0, 3.0, 4.0));
+        // Whiskers at the furthest values within 1.5 IQR (2 .. 4 +- 3); 100 is beyond.
+        assert_eq!((b.low, b.high), (1.0, 4.0));
+        assert_eq!(b.outliers, vec![100.0]);
+        let b = BoxStats::of(&[7.0, 15.0, 36.0, 39.0, 40.0, 41.0]).unwrap();
+        assert_eq!((b.q1, b.median, b.q3), (20.25, 37.5, 39.75));
+        assert!(BoxStats::of(&[f64::NAN]).is_none());
+        assert_eq!(BoxStats::of(&[5.0]).unwrap().low, 5.0);
     }
 
     #[test]

@@ -1,0 +1,98 @@
+//! `ibcdmp stack trials`: the files (trials.json, Figs. 9 and 10 as PNG and SVG)
+//! and the one-object JSON summary; the same arguments write the same trials.json.
+
+use assert_cmd::Command;
+use serde_json::Value;
+
+fn trials(args: &[&str], out: &std::path::Path) -> (bool, String, String) {
+    let o = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args(["stack", "trials"])
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+#[test]
+fn it_writes_the_trials_the_figures_and_a_json_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, out, err) = trials(&["--n", "3", "--json"], tmp.path());
+    assert!(ok, "{err}");
+    assert_eq!(out.trim().lines().count(), 1, "one JSON object: {out}");
+    let summary: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(summary["n"], 3);
+    assert_eq!(summary["seed"], 1);
+    assert_eq!(summary["paper"]["trials"], 22);
+    let policies = summary["policies"].as_array().unwrap();
+    assert_eq!(policies.len(), 1);
+    let s = &policies[0];
+    assert_eq!(s["policy"], "shipped");
+    assert_eq!(s["trials"], 3);
+    let count = |key: &str| s[key].as_u64().unwrap_or_else(|| panic!("{key}: {s}"));
+    assert_eq!(count("refused") + count("executed") + count("failed"), 3);
+    assert_eq!(count("trajectories"), 6 * count("executed"));
+    for key in [
+        "refused_rate",
+        "reasons",
+        "medians_above_floor",
+        "medians_above_standard",
+        "largest_reaching_error",
+        "cup_contacts",
+        "cup_contact_rate",
+    ] {
+        assert!(s.get(key).is_some(), "{key} missing: {s}");
+    }
+
+    for name in ["fig9_lar", "fig10_reaching"] {
+        let png = std::fs::read(tmp.path().join(format!("{name}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}.png");
+        let svg = std::fs::read_to_string(tmp.path().join(format!("{name}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "{name}.svg");
+    }
+    let file = std::fs::read_to_string(tmp.path().join("trials.json")).unwrap();
+    let all: Value = serde_json::from_str(&file).unwrap();
+    let runs = all["policies"][0]["trials"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    assert_eq!(all["scenes"].as_array().unwrap().len(), 3);
+    for t in runs {
+        assert_eq!(t["trajectories"].as_array().unwrap().len(), 6);
+        match t["status"].as_str().unwrap() {
+            "refused" => assert!(t["first_refusal"].is_string()),
+            "done" => assert!(t["median_l_ar"].is_number()),
+            other => panic!("status {other}"),
+        }
+    }
+
+    // The same arguments again: the same file, byte for byte.
+    let (ok, _, err) = trials(&["--n", "3"], tmp.path());
+    assert!(ok, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(tmp.path().join("trials.json")).unwrap(),
+        file
+    );
+}
+
+#[test]
+fn bad_flags_are_clear_errors_and_the_flag_form_of_stack_still_parses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, _, err) = trials(&["--n", "0"], tmp.path());
+    assert!(!ok && err.contains("--n 0"), "{err}");
+    let (ok, _, err) = trials(&["--n", "1", "--arm", "ur5"], tmp.path());
+    assert!(!ok && err.contains("--arm ur5"), "{err}");
+    let (ok, _, err) = trials(&["--n", "1", "--policy", "no-such.json"], tmp.path());
+    assert!(!ok && err.contains("no-such.json"), "{err}");
+    // Flags of the one-scene form do not mix with the subcommand.
+    let o = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args(["stack", "--generate", "2", "trials"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+}
