@@ -43,6 +43,20 @@ const DEFAULTS = {
 };
 const SCENE_HEIGHT = 0.4; // the framed box: the region, z from 0 to this
 
+// The stacking task (docs/protocol.md, "Stacking").
+const STACK_MOVE_INTERVAL_MS = 100; // stack_move while dragging: each one is a new revision, planned again
+const STACK_MOVABLE = ['red', 'orange', 'blue', 'cup', 'goal']; // the names stack_move takes
+const STACK_COLORS = {
+  plan: '#b0bec5',
+  refused: '#ff1744',
+  measured: '#76ff03',
+  goal: '#00e676',
+  home: '#ffd600',
+  cup: '#eeeeee',
+};
+// A proposal's status as the objects show it: pending ones are see-through with a dashed outline.
+const STACK_STATUS_OPACITY = { pending: 0.42, confirmed: 1, dispatched: 1, rejected: 0.22 };
+
 // Which checkbox a path belongs to; everything else is always drawn.
 function layerOf(path) {
   if (path === '/demos/hand') return 'demos';
@@ -50,6 +64,7 @@ function layerOf(path) {
   if (path === '/tests') return 'tests';
   if (path.startsWith('/train/')) return 'train';
   if (path === '/probe/map') return 'map';
+  if (path.startsWith('/stack/')) return 'stack';
   return 'core';
 }
 
@@ -73,8 +88,8 @@ const state = {
   probeRevision: 0,
   pathPoints: 0,
   lastError: null,
-  layers: { core: true, demos: true, tests: true, train: true, map: true, picked: true, labels: true },
-  gizmoTarget: 'goal', // 'goal' | 'obstacle'
+  layers: { core: true, demos: true, tests: true, train: true, map: true, picked: true, stack: true, labels: true },
+  gizmoTarget: 'goal', // 'goal' | 'obstacle' | 'stack:<name>' (a stacking object, by its stack_move name)
   dragging: false,
   dragMoved: false,
   // after a drag, ignore the server's echo of the dragged object until the final probe is answered
@@ -88,6 +103,15 @@ const state = {
   probeWaiters: new Map(), // id -> { t0, resolve } for the test hook
   afterRender: [],
   probePathColor: DEFAULTS.probePath,
+  stack: {
+    status: null, // the props of /stack/status, or null without a scene
+    requests: new Map(), // id -> type of each stack_* request not answered yet
+    lastAnswer: null, // { type, message, revision, id, request } of the latest stack_ack or error
+    awaiting: null, // the id of a confirm, dispatch or e-stop not answered yet
+    lastMoveSent: -Infinity,
+    moveTimer: null,
+    dirty: true, // the panel needs drawing
+  },
 };
 
 // ---------------------------------------------------------------- renderer, camera, controls
@@ -207,6 +231,7 @@ function makeLabel(text, className) {
   element.textContent = text;
   const label = new CSS2DObject(element);
   label.userData.isLabel = true;
+  label.visible = state.layers.labels;
   return label;
 }
 
@@ -284,53 +309,61 @@ function makeMarker(radius, color, labelClass) {
 const start = makeMarker(0.009, DEFAULTS.start, 'start');
 const goal = makeMarker(0.012, DEFAULTS.goal, 'goal');
 
-const obstacle = (() => {
-  // The group's origin is the centre of the cylinder's top (the obstacle x_b);
-  // the body reaches down to the ground.
+// A column standing on the ground: the probe's obstacle and the stacking cup.
+// The group's origin is the centre of the cylinder's top (the obstacle x_b);
+// the body reaches down to the ground, inside a faint shell of the band's radius.
+function makeColumn(color, labelClass) {
   const group = new THREE.Group();
-  const bodyMaterial = new THREE.MeshLambertMaterial({ color: DEFAULTS.obstacle });
+  const bodyMaterial = new THREE.MeshLambertMaterial({ color });
   const body = new THREE.Mesh(new THREE.CylinderGeometry(1, 1, 1, 48, 1), bodyMaterial);
   body.rotation.x = Math.PI / 2; // the cylinder's axis from y to z
   const band = new THREE.Mesh(new THREE.CylinderGeometry(1, 1, 1, 48, 1, true), new THREE.MeshBasicMaterial({
-    color: DEFAULTS.obstacle, transparent: true, opacity: 0.1, depthWrite: false, side: THREE.DoubleSide,
+    color, transparent: true, opacity: 0.1, depthWrite: false, side: THREE.DoubleSide,
     forceSinglePass: true, // a faint shell: the order of its two sides does not show
   }));
   band.rotation.x = Math.PI / 2;
-  const ringPoints = [];
-  for (let i = 0; i <= 64; i++) {
-    const a = (i / 64) * Math.PI * 2;
-    ringPoints.push(Math.cos(a), Math.sin(a), 0);
-  }
-  const ringGeometry = new THREE.BufferGeometry();
-  ringGeometry.setAttribute('position', new THREE.Float32BufferAttribute(ringPoints, 3));
   const ringMaterial = new THREE.LineDashedMaterial({
-    color: DEFAULTS.obstacle, transparent: true, opacity: 0.55, dashSize: 0.12, gapSize: 0.08,
+    color, transparent: true, opacity: 0.55, dashSize: 0.12, gapSize: 0.08,
   });
-  const topRing = new THREE.Line(ringGeometry, ringMaterial);
-  const groundRing = new THREE.Line(ringGeometry, ringMaterial);
+  const topRing = new THREE.Line(UNIT_CIRCLE, ringMaterial);
+  const groundRing = new THREE.Line(UNIT_CIRCLE, ringMaterial);
   topRing.computeLineDistances();
   groundRing.computeLineDistances();
   group.add(body, band, topRing, groundRing);
-  const label = makeLabel('', 'obstacle');
+  const label = makeLabel('', labelClass);
   label.center.set(0, 0.5); // beside the top, so that it rarely covers the goal's label above the goal
   group.add(label);
   group.visible = false;
   scene.add(group);
-  return { mesh: group, body, band, topRing, groundRing, label, name: 'obstacle', radius: 0.03, bandRadius: 0.06 };
+  return { mesh: group, body, band, topRing, groundRing, label, radius: 0.03, bandRadius: 0.06 };
+}
+
+// A circle of radius 1 about z, as a closed line (rings are scaled copies).
+const UNIT_CIRCLE = (() => {
+  const points = [];
+  for (let i = 0; i <= 64; i++) {
+    const a = (i / 64) * Math.PI * 2;
+    points.push(Math.cos(a), Math.sin(a), 0);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(points, 3));
+  return geometry;
 })();
 
-// The cylinder follows its top: called whenever the obstacle moves or changes size.
-function shapeObstacle() {
-  const top = Math.max(0.002, obstacle.mesh.position.z);
-  const { radius, bandRadius } = obstacle;
-  obstacle.body.scale.set(radius, top, radius);
-  obstacle.body.position.z = -top / 2;
-  obstacle.band.scale.set(bandRadius, top, bandRadius);
-  obstacle.band.position.z = -top / 2;
-  obstacle.topRing.scale.set(bandRadius, bandRadius, 1);
-  obstacle.groundRing.scale.set(bandRadius, bandRadius, 1);
-  obstacle.groundRing.position.z = -top + 0.001;
-  obstacle.label.position.set(0, 0, 0);
+const obstacle = { ...makeColumn(DEFAULTS.obstacle, 'obstacle'), name: 'obstacle' };
+
+// The cylinder follows its top: called whenever the column moves or changes size.
+function shapeColumn(column) {
+  const top = Math.max(0.002, column.mesh.position.z);
+  const { radius, bandRadius } = column;
+  column.body.scale.set(radius, top, radius);
+  column.body.position.z = -top / 2;
+  column.band.scale.set(bandRadius, top, bandRadius);
+  column.band.position.z = -top / 2;
+  column.topRing.scale.set(bandRadius, bandRadius, 1);
+  column.groundRing.scale.set(bandRadius, bandRadius, 1);
+  column.groundRing.position.z = -top + 0.001;
+  column.label.position.set(0, 0, 0);
 }
 
 function formatPoint(p) {
@@ -340,7 +373,7 @@ function formatPoint(p) {
 function refreshMarker(marker) {
   const p = marker.mesh.position;
   if (marker === obstacle) {
-    shapeObstacle();
+    shapeColumn(obstacle);
     marker.label.element.textContent = `obstacle ${formatPoint(p)}`;
   } else {
     marker.drop.scale.set(1, 1, Math.max(1e-4, p.z));
@@ -562,7 +595,8 @@ function flattenPositions(positions) {
   return Float32Array.from(positions);
 }
 
-function drawProbePath(flat, color) {
+// A tube along a path of flat x, y, z points, or null for fewer than two distinct points.
+function tubeGeometry(flat, radius) {
   const points = [];
   for (let i = 0; i + 2 < flat.length; i += 3) {
     const p = new THREE.Vector3(flat[i], flat[i + 1], flat[i + 2]);
@@ -571,16 +605,22 @@ function drawProbePath(flat, color) {
     if (points.length && points[points.length - 1].distanceToSquared(p) < 1e-12) continue;
     points.push(p);
   }
+  if (points.length < 2) return null;
+  const curve = new THREE.CatmullRomCurve3(points, false, 'centripetal');
+  const segments = Math.min(240, Math.max(16, points.length));
+  return new THREE.TubeGeometry(curve, segments, radius, 6, false);
+}
+
+function drawProbePath(flat, color) {
   state.pathPoints = Math.floor(flat.length / 3);
   probePath.mesh.geometry.dispose();
-  if (points.length < 2) {
+  const tube = tubeGeometry(flat, 0.0035);
+  if (!tube) {
     probePath.mesh.geometry = new THREE.BufferGeometry();
     probePath.mesh.visible = false;
     return;
   }
-  const curve = new THREE.CatmullRomCurve3(points, false, 'centripetal');
-  const segments = Math.min(240, Math.max(16, points.length));
-  probePath.mesh.geometry = new THREE.TubeGeometry(curve, segments, 0.0035, 6, false);
+  probePath.mesh.geometry = tube;
   setMaterialColor(probePath.mesh.material, color || state.probePathColor);
   probePath.mesh.visible = true;
 }
@@ -754,6 +794,313 @@ function updateGroundNode(entry, node) {
   writeGeometry(entry.coarse, data).setDrawRange(0, simple.positions.length / 3);
 }
 
+// ---------------------------------------------------------------- the stacking scene
+
+// The cubes, the cup, GOAL and HOME of the stacking task, by the names the
+// protocol gives them (stack_move's `object`; "home" does not move). Each
+// one's group sits at its node's `position`: a cube's top-face centre, the
+// cup's top centre, GOAL and HOME themselves. The gizmo calls them
+// `stack:<name>`, apart from the probe's goal.
+const stackObjects = new Map();
+
+function stackTarget(name) {
+  return `stack:${name}`;
+}
+
+function stackNameOf(target) {
+  return typeof target === 'string' && target.startsWith('stack:') ? target.slice('stack:'.length) : null;
+}
+
+const UNIT_BOX = new THREE.BoxGeometry(1, 1, 1);
+const UNIT_BOX_EDGES = new THREE.EdgesGeometry(UNIT_BOX);
+const SHARED_GEOMETRIES = new Set([UNIT_BOX, UNIT_BOX_EDGES, UNIT_CIRCLE]);
+const STATUS_COLORS = { pending: '#ffd27a', confirmed: '#5ed18a', dispatched: '#4fb3ff', rejected: '#ff5a5a' };
+
+// An outline drawn dashed while its object's proposal waits for the operator, solid once confirmed.
+function makeOutline(LineClass, geometry, dashSize, gapSize) {
+  const solid = new LineClass(geometry, new THREE.LineBasicMaterial({ transparent: true, opacity: 0.9 }));
+  const dashed = new LineClass(geometry, new THREE.LineDashedMaterial({ transparent: true, opacity: 0.95, dashSize, gapSize }));
+  dashed.computeLineDistances();
+  return { solid, dashed };
+}
+
+function statusOf(props) {
+  return typeof props.status === 'string' ? props.status : 'pending';
+}
+
+// What a proposal's status looks like: see-through and dashed until the operator confirms.
+function showStatus(o, status, text) {
+  o.status = status;
+  const dashed = status !== 'confirmed' && status !== 'dispatched';
+  const color = STATUS_COLORS[status] || STATUS_COLORS.pending;
+  for (const line of [o.outline.solid, o.outline.dashed]) line.material.color.set(color);
+  o.outline.dashed.visible = dashed;
+  o.outline.solid.visible = !dashed;
+  if (o.body) {
+    const opacity = STACK_STATUS_OPACITY[status] ?? 1;
+    o.body.material.opacity = opacity;
+    o.body.material.transparent = opacity < 1;
+    o.body.material.depthWrite = opacity >= 1;
+  }
+  o.label.element.textContent = `${text} · ${status}`;
+  o.label.element.className = `label stack-object ${o.kind} ${status}`;
+}
+
+function makeStackCube(name) {
+  const mesh = new THREE.Group();
+  // the unit cube, scaled to the edge and turned by the yaw, hangs below the top face
+  const shape = new THREE.Group();
+  const body = new THREE.Mesh(UNIT_BOX, new THREE.MeshLambertMaterial());
+  const outline = makeOutline(THREE.LineSegments, UNIT_BOX_EDGES, 0.16, 0.1);
+  shape.add(body, outline.solid, outline.dashed);
+  const label = makeLabel('', 'stack-object');
+  label.center.set(0.5, 1);
+  label.position.z = 0.012;
+  mesh.add(shape, label);
+  return { name, kind: 'cube', mesh, shape, body, outline, label, pick: [body], edge: 0.05, extent: 0.05 };
+}
+
+function makeStackCup(name) {
+  const column = makeColumn(STACK_COLORS.cup, 'stack-object');
+  column.mesh.visible = true;
+  const rim = new THREE.Group(); // the cup's own radius at its top, over the band's rings
+  const outline = makeOutline(THREE.Line, UNIT_CIRCLE, 0.14, 0.09);
+  rim.add(outline.solid, outline.dashed);
+  column.mesh.add(rim);
+  return { ...column, name, kind: 'cup', rim, outline, pick: [column.body], extent: 0.06 };
+}
+
+function makeStackGoal(name) {
+  const mesh = new THREE.Group();
+  const radius = 0.032; // about the bottom cube's footprint
+  const disc = new THREE.Mesh(new THREE.CircleGeometry(1, 48), new THREE.MeshBasicMaterial({
+    color: STACK_COLORS.goal, transparent: true, opacity: 0.2, depthWrite: false, side: THREE.DoubleSide,
+  }));
+  const outline = makeOutline(THREE.Line, UNIT_CIRCLE, 0.12, 0.08);
+  const ring = new THREE.Group();
+  ring.add(disc, outline.solid, outline.dashed);
+  ring.scale.set(radius, radius, 1);
+  ring.position.z = 0.001;
+  const dot = new THREE.Mesh(new THREE.SphereGeometry(0.007, 20, 12), new THREE.MeshLambertMaterial({
+    color: STACK_COLORS.goal, emissive: STACK_COLORS.goal, emissiveIntensity: 0.35,
+  }));
+  dot.position.z = 0.007;
+  const label = makeLabel('', 'stack-object');
+  label.center.set(0.5, 1);
+  label.position.z = 0.018;
+  mesh.add(ring, dot, label);
+  return { name, kind: 'goal', mesh, disc, dot, outline, label, pick: [disc, dot], extent: radius };
+}
+
+function makeStackHome(name) {
+  const marker = makeMarker(0.008, STACK_COLORS.home, 'stack-home');
+  marker.mesh.visible = true;
+  marker.label.element.textContent = 'HOME';
+  return { name, kind: 'home', mesh: marker.mesh, drop: marker.drop, label: marker.label, pick: [], extent: 0.01 };
+}
+
+// The object drawn for a node, made on its first arrival.
+function stackObjectFor(entry, path, name, make) {
+  let o = entry.stackObject;
+  if (!o || o.name !== name) {
+    o = make(name);
+    if (!o.mesh.parent) scene.add(o.mesh);
+    setVisibleByLayer(o.mesh, path);
+    stackObjects.set(name, o);
+    for (const pick of o.pick) pick.userData.stackName = name;
+    entry.stackObject = o;
+    entry.object = o.mesh;
+  }
+  return o;
+}
+
+// The server's position, unless the operator's drag of it is still on its way.
+function placeStackObject(o, p) {
+  if (!(Array.isArray(p) && p.length === 3 && p.every(Number.isFinite))) return;
+  o.serverPosition = p;
+  if (!isHeld(stackTarget(o.name))) o.mesh.position.set(p[0], p[1], p[2]);
+  shapeStackObject(o);
+}
+
+// What follows the object's height.
+function shapeStackObject(o) {
+  if (o.kind === 'cup') {
+    shapeColumn(o);
+    o.rim.scale.set(o.radius, o.radius, 1);
+  } else if (o.kind === 'home') {
+    o.drop.scale.set(1, 1, Math.max(1e-4, o.mesh.position.z));
+  }
+}
+
+function applyStackObject(entry, node) {
+  const { path, kind, props } = node;
+  const color = cssColor(props.color);
+  let o;
+  if (kind === 'box') {
+    o = stackObjectFor(entry, path, props.object || path.split('/').pop(), makeStackCube);
+    if (Number.isFinite(props.edge) && props.edge > 0) o.edge = props.edge;
+    o.shape.scale.setScalar(o.edge);
+    o.shape.position.z = -o.edge / 2;
+    o.shape.rotation.z = Number.isFinite(props.yaw) ? props.yaw : 0;
+    o.extent = o.edge * Math.SQRT1_2;
+    o.body.material.color.set(color || '#888888');
+    showStatus(o, statusOf(props), props.label || `${o.name} cube`);
+  } else if (kind === 'cylinder') {
+    o = stackObjectFor(entry, path, props.object || 'cup', makeStackCup);
+    if (Number.isFinite(props.radius)) o.radius = props.radius;
+    if (Number.isFinite(props.band)) o.bandRadius = props.band;
+    o.extent = o.bandRadius;
+    if (color) {
+      o.body.material.color.set(color);
+      o.band.material.color.set(color);
+      o.topRing.material.color.set(color);
+    }
+    showStatus(o, statusOf(props), props.label || 'cup');
+  } else if (props.role === 'home' || path === '/stack/home') {
+    o = stackObjectFor(entry, path, 'home', makeStackHome);
+    if (color) setMaterialColor(o.mesh.material, color);
+    o.label.element.textContent = props.label || 'HOME';
+  } else {
+    o = stackObjectFor(entry, path, props.object || 'goal', makeStackGoal);
+    if (color) {
+      o.disc.material.color.set(color);
+      setMaterialColor(o.dot.material, color);
+    }
+    showStatus(o, statusOf(props), props.label || 'GOAL');
+  }
+  placeStackObject(o, props.position);
+  syncStackGizmo();
+}
+
+// The six planned paths and the measured ones: tubes, so that they read at any zoom.
+function applyStackPath(entry, node) {
+  const { path, props } = node;
+  const measured = path.startsWith('/stack/measured/');
+  if (!entry.object) {
+    entry.object = new THREE.Mesh(new THREE.BufferGeometry(), new THREE.MeshLambertMaterial());
+    entry.object.frustumCulled = false;
+    if (!measured) {
+      entry.label = makeLabel('', 'plan-index');
+      entry.label.center.set(0.5, 1);
+      entry.object.add(entry.label);
+    }
+    scene.add(entry.object);
+    setVisibleByLayer(entry.object, path);
+  }
+  const flat = flattenPositions(node.arrays.positions);
+  entry.points = Math.floor(flat.length / 3);
+  const refused = !measured && props.refused != null;
+  const tube = tubeGeometry(flat, measured ? 0.0032 : refused ? 0.0026 : 0.0017);
+  entry.object.geometry.dispose();
+  entry.object.geometry = tube || new THREE.BufferGeometry();
+  if (measured) {
+    const color = cssColor(props.color) || STACK_COLORS.measured;
+    setMaterialColor(entry.object.material, color);
+    entry.object.material.emissiveIntensity = 0.75;
+    entry.object.renderOrder = 1; // over the planned path it follows
+    updateGripper();
+  } else {
+    const mid = Math.floor(entry.points / 2) * 3;
+    if (entry.points > 0) entry.label.position.set(flat[mid], flat[mid + 1], flat[mid + 2] + 0.006);
+    stylePlanPath(path, entry);
+  }
+}
+
+// Drawn at the plan revision the status names, and that plan is the board's.
+function planIsCurrent(props) {
+  const s = state.stack.status;
+  return !!s && s.plan_current === true && props.revision === s.plan_revision;
+}
+
+// Red when refused, faint when out of date: restyled whenever the status changes.
+function stylePlanPath(path, entry) {
+  const props = entry.props;
+  const refused = props.refused != null;
+  const current = planIsCurrent(props);
+  const material = entry.object.material;
+  setMaterialColor(material, refused ? STACK_COLORS.refused : cssColor(props.color) || STACK_COLORS.plan);
+  material.emissiveIntensity = refused ? 0.55 : 0.25;
+  const opacity = current ? 1 : 0.28;
+  material.opacity = opacity;
+  material.transparent = opacity < 1;
+  material.depthWrite = opacity >= 1;
+  const index = Number(path.split('/').pop()) + 1;
+  entry.label.element.textContent = refused ? `${index} refused` : String(index);
+  entry.label.element.className = `label plan-index${refused ? ' refused' : ''}${current ? '' : ' stale'}`;
+}
+
+// Where the arm is: the last measured pose.
+const stackGripper = (() => {
+  const mesh = new THREE.Mesh(new THREE.SphereGeometry(0.0075, 20, 12), new THREE.MeshLambertMaterial({
+    color: STACK_COLORS.measured, emissive: STACK_COLORS.measured, emissiveIntensity: 0.6,
+  }));
+  mesh.visible = false;
+  scene.add(mesh);
+  return mesh;
+})();
+
+function measuredPaths() {
+  const paths = [];
+  for (const [path, entry] of state.nodes) if (path.startsWith('/stack/measured/')) paths.push(entry);
+  return paths;
+}
+
+function updateGripper() {
+  let last = null;
+  let lastIndex = -1;
+  for (const [path, entry] of state.nodes) {
+    const m = /^\/stack\/measured\/(\d+)$/.exec(path);
+    if (m && entry.points > 0 && Number(m[1]) > lastIndex) {
+      last = entry;
+      lastIndex = Number(m[1]);
+    }
+  }
+  stackGripper.visible = !!last && state.layers.stack;
+  if (last) {
+    const a = last.arrays.positions;
+    const i = (last.points - 1) * 3;
+    stackGripper.position.set(a[i], a[i + 1], a[i + 2]);
+  }
+}
+
+function applyStackStatus(props) {
+  state.stack.status = props;
+  for (const [path, entry] of state.nodes) {
+    if (path.startsWith('/stack/plan/') && entry.object) stylePlanPath(path, entry);
+  }
+  const hold = state.holdFor;
+  if (hold && hold.stack && hold.revision !== null && props.revision >= hold.revision) releaseStackHold();
+  syncStackGizmo();
+  updateGripper();
+  state.stack.dirty = true;
+}
+
+// Nothing moves while the arm runs: the gizmo leaves a stacking object then, and comes back after.
+function syncStackGizmo() {
+  const o = stackObjects.get(stackNameOf(state.gizmoTarget));
+  if (!o) return;
+  const running = !!state.stack.status?.running;
+  if (running && gizmo.object === o.mesh && !state.dragging) gizmo.detach();
+  if (!running && gizmo.object !== o.mesh && o.mesh.visible) gizmo.attach(o.mesh);
+}
+
+// A /stack node removed: its object, its labels' elements (CSS2D leaves those of children behind).
+function forgetStackNode(path, entry) {
+  const o = entry.stackObject;
+  if (entry.object) {
+    if (gizmo.object === entry.object) gizmo.detach();
+    entry.object.traverse((child) => {
+      if (child.isCSS2DObject) child.element.remove();
+      if (child.geometry && !SHARED_GEOMETRIES.has(child.geometry)) child.geometry.dispose();
+      child.material?.dispose();
+    });
+  }
+  if (o && stackObjects.get(o.name) === o) stackObjects.delete(o.name);
+  if (path === '/stack/status') state.stack.status = null;
+  if (path.startsWith('/stack/measured/')) updateGripper();
+  state.stack.dirty = true;
+}
+
 // ---------------------------------------------------------------- applying nodes
 
 // Decodes a node frame; the arrays are views over the frame's buffer.
@@ -803,11 +1150,16 @@ function applyNode(node) {
     case 'point': {
       const marker = markerOf(path, kind, props);
       if (marker) applyMarker(marker, props);
+      else if (path.startsWith('/stack/')) applyStackObject(entry, node);
       else applyOtherPoint(entry, props);
       break;
     }
+    case 'box':
+      applyStackObject(entry, node);
+      break;
     case 'cylinder':
-      if (markerOf(path, kind, props) === obstacle) {
+      if (props.role === 'cup' || path === '/stack/cup') applyStackObject(entry, node);
+      else if (markerOf(path, kind, props) === obstacle) {
         if (Number.isFinite(props.radius)) obstacle.radius = props.radius;
         if (Number.isFinite(props.band)) obstacle.bandRadius = props.band;
         applyMarker(obstacle, props);
@@ -815,6 +1167,7 @@ function applyNode(node) {
       break;
     case 'line':
       if (path === '/probe/path') applyProbePathNode(props, node.arrays);
+      else if (path.startsWith('/stack/')) applyStackPath(entry, node);
       else {
         updateLineObject(entry, node);
         setVisibleByLayer(entry.object, path);
@@ -834,9 +1187,13 @@ function applyNode(node) {
     case 'status':
       renderStatus(props);
       break;
+    case 'stack':
+      applyStackStatus(props);
+      break;
     default:
       break; // a kind this page does not know: kept in the tree, not drawn
   }
+  if (path.startsWith('/stack/')) state.stack.dirty = true;
 }
 
 // The start, the goal and the obstacle, by their role (or their path).
@@ -940,6 +1297,7 @@ function removeOne(path) {
     case 'status': renderStatus({ runs: [], policies: [], notices: [] }); break;
     default: break;
   }
+  if (path.startsWith('/stack/')) forgetStackNode(path, entry);
 }
 
 // `remove` takes the node at the path and every node below it.
@@ -964,7 +1322,7 @@ const connBadge = document.getElementById('conn');
 
 function socketUrl() {
   const scheme = location.protocol === 'https:' ? 'wss:' : 'ws:';
-  const token = new URLSearchParams(location.search).get('token');
+  const token = pageToken();
   const query = token ? `?token=${encodeURIComponent(token)}` : '';
   return `${scheme}//${location.host}/ws${query}`;
 }
@@ -974,6 +1332,7 @@ function setConnected(up) {
   connBadge.textContent = up ? 'live' : 'offline';
   connBadge.className = `conn ${up ? 'up' : 'down'}`;
   banner.hidden = up;
+  state.stack.dirty = true;
 }
 
 function connect() {
@@ -1000,6 +1359,11 @@ function connect() {
     if (state.socket !== socket) return;
     state.socket = null;
     state.pendingSnapshot = null;
+    // nothing is queued for the next connection: an answer lost with this one is not waited for
+    clearTimeout(state.stack.moveTimer);
+    state.stack.moveTimer = null;
+    state.stack.requests.clear();
+    state.stack.awaiting = null;
     setConnected(false);
     banner.textContent = 'disconnected — reconnecting…';
     scheduleReconnect();
@@ -1061,7 +1425,14 @@ function onText(message) {
     case 'probe_result':
       onProbeResult(message);
       break;
+    case 'stack_ack':
+      onStackAnswer(message);
+      break;
     case 'error':
+      if (state.stack.requests.has(message.id)) {
+        onStackAnswer(message);
+        break;
+      }
       if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
       if (state.holdFor && state.holdFor.id === message.id) state.holdFor = null;
       // a refused probe leaves the server's goal and obstacle where they were
@@ -1132,9 +1503,15 @@ function sendFinalProbe() {
 const markers = { goal, obstacle };
 
 function attachGizmo(name) {
-  const marker = markers[name];
+  const stackName = stackNameOf(name);
+  const marker = stackName ? stackObjects.get(stackName) : markers[name];
   if (!marker) return;
+  if (stackName && state.stack.status?.running) {
+    reportError('the arm is running: nothing moves until it ends');
+    return;
+  }
   state.gizmoTarget = name;
+  gizmo.showZ = !stackName; // the stacking objects stand on the table: x and y only
   if (marker.mesh.visible) gizmo.attach(marker.mesh);
   else gizmo.detach();
   document.getElementById('move-goal').classList.toggle('on', name === 'goal');
@@ -1147,11 +1524,18 @@ gizmo.addEventListener('dragging-changed', (event) => {
   if (event.value) {
     state.dragMoved = false;
   } else if (state.dragMoved) {
-    sendFinalProbe();
+    const stackName = stackNameOf(state.gizmoTarget);
+    if (stackName) sendFinalStackMove(stackName);
+    else sendFinalProbe();
   }
 });
 
 gizmo.addEventListener('objectChange', () => {
+  const stackName = stackNameOf(state.gizmoTarget);
+  if (stackName) {
+    onStackDrag(stackName);
+    return;
+  }
   const marker = markers[state.gizmoTarget];
   if (marker === obstacle) obstacle.mesh.position.z = Math.max(0.005, obstacle.mesh.position.z);
   if (marker === goal) goal.mesh.position.z = Math.max(0, goal.mesh.position.z);
@@ -1162,8 +1546,8 @@ gizmo.addEventListener('objectChange', () => {
   }
 });
 
-// A click (not a drag, of the view or of the gizmo) on the goal or the
-// obstacle gives it the gizmo. The gizmo's own listeners run first.
+// A click (not a drag, of the view or of the gizmo) on the goal, the
+// obstacle or a stacking object gives it the gizmo. The gizmo's own listeners run first.
 const raycaster = new THREE.Raycaster();
 let pressAt = null;
 renderer.domElement.addEventListener('pointerdown', (event) => {
@@ -1182,8 +1566,12 @@ renderer.domElement.addEventListener('pointerup', (event) => {
   );
   raycaster.setFromCamera(pointer, camera);
   const targets = [goal.mesh, obstacle.body].filter((o) => o.visible && (o !== obstacle.body || obstacle.mesh.visible));
+  for (const o of stackObjects.values()) if (o.mesh.visible) targets.push(...o.pick);
   const hit = raycaster.intersectObjects(targets, false)[0];
-  if (hit) attachGizmo(hit.object === goal.mesh ? 'goal' : 'obstacle');
+  if (!hit) return;
+  const stackName = hit.object.userData.stackName;
+  if (stackName) attachGizmo(stackTarget(stackName));
+  else attachGizmo(hit.object === goal.mesh ? 'goal' : 'obstacle');
 });
 
 // The typed probe.
@@ -1238,6 +1626,300 @@ document.getElementById('pick-demo').addEventListener('click', () => {
 document.getElementById('clear-demo').addEventListener('click', () => {
   send({ type: 'pick_demo', id: state.nextId++, index: null });
 });
+
+// ---------------------------------------------------------------- stacking: requests and the panel
+
+// The session's token, from the page's own URL (the one the server printed):
+// a confirmation and a dispatch carry it, also on loopback.
+function pageToken() {
+  return new URLSearchParams(location.search).get('token');
+}
+
+// Sends a stack_* request; its answer (stack_ack or error) is shown in the panel.
+function stackRequest(message) {
+  const id = state.nextId++;
+  if (!send({ ...message, id })) {
+    noteStackAnswer({ type: 'error', id: null, revision: null, message: 'not connected: nothing was sent' }, message.type);
+    return null;
+  }
+  state.stack.requests.set(id, message.type);
+  state.stack.dirty = true;
+  return id;
+}
+
+function noteStackAnswer(message, request) {
+  state.stack.lastAnswer = {
+    type: message.type,
+    message: String(message.message ?? ''),
+    revision: Number.isFinite(message.revision) ? message.revision : null,
+    id: Number.isFinite(message.id) ? message.id : null,
+    request,
+  };
+  state.stack.dirty = true;
+  if (message.type === 'error') {
+    state.lastError = message.message;
+    // the panel says it; the toast says it too when the panel is folded away
+    if (document.getElementById('stack-panel').classList.contains('collapsed')) reportError(`${request}: ${message.message}`);
+  }
+}
+
+function onStackAnswer(message) {
+  const request = state.stack.requests.get(message.id);
+  state.stack.requests.delete(message.id);
+  if (state.stack.awaiting === message.id) state.stack.awaiting = null;
+  noteStackAnswer(message, request);
+  const hold = state.holdFor;
+  if (hold && hold.stack && message.id >= hold.id) {
+    // a refused move puts the object back; an accepted one waits for the status of its revision
+    if (message.type === 'error') releaseStackHold();
+    else hold.revision = message.revision;
+  }
+}
+
+// stack_move's position: a cube's top face stays at its edge above the table; the cup's base and GOAL on it.
+function stackMovePosition(o) {
+  const p = o.mesh.position;
+  return [round5(p.x), round5(p.y), o.kind === 'cube' ? round5(o.edge) : 0];
+}
+
+function sendStackMove(name) {
+  const o = stackObjects.get(name);
+  if (!o) return null;
+  state.stack.lastMoveSent = performance.now();
+  return stackRequest({ type: 'stack_move', object: name, position: stackMovePosition(o) });
+}
+
+// At most one stack_move per STACK_MOVE_INTERVAL_MS while dragging; the position is read when sent, so the latest wins.
+function requestStackMove(name) {
+  const wait = STACK_MOVE_INTERVAL_MS - (performance.now() - state.stack.lastMoveSent);
+  if (wait <= 0) {
+    clearTimeout(state.stack.moveTimer);
+    state.stack.moveTimer = null;
+    sendStackMove(name);
+  } else if (state.stack.moveTimer === null) {
+    state.stack.moveTimer = setTimeout(() => {
+      state.stack.moveTimer = null;
+      if (state.dragging) sendStackMove(name);
+    }, wait);
+  }
+}
+
+function sendFinalStackMove(name) {
+  clearTimeout(state.stack.moveTimer);
+  state.stack.moveTimer = null;
+  const id = sendStackMove(name);
+  if (id === null) {
+    releaseStackHold();
+    return;
+  }
+  state.holdFor = { name: stackTarget(name), id, until: performance.now() + 2000, stack: true, revision: null };
+  setTimeout(() => {
+    if (state.holdFor && state.holdFor.id === id) releaseStackHold();
+  }, 2000);
+}
+
+// The drag's hold ends: the object goes where the server has it (the dragged place, or back when refused).
+function releaseStackHold() {
+  const hold = state.holdFor;
+  if (hold && !hold.stack) return;
+  state.holdFor = null;
+  const name = stackNameOf(hold ? hold.name : state.gizmoTarget);
+  const o = stackObjects.get(name);
+  if (!o || !o.serverPosition || (state.dragging && state.gizmoTarget === stackTarget(name))) return;
+  o.mesh.position.fromArray(o.serverPosition);
+  shapeStackObject(o);
+  requestFrame();
+}
+
+function onStackDrag(name) {
+  const o = stackObjects.get(name);
+  if (!o) return;
+  if (o.serverPosition) o.mesh.position.z = o.serverPosition[2]; // on the table: x and y move
+  if (state.dragging) {
+    state.dragMoved = true;
+    requestStackMove(name);
+  }
+}
+
+// The plan revision whose six trajectories are all drawn now, if it is the board's current one.
+function drawnPlanRevision() {
+  const s = state.stack.status;
+  if (!s || s.plan_current !== true) return null;
+  for (let i = 0; i < 6; i++) {
+    const entry = state.nodes.get(`/stack/plan/${i}`);
+    if (!entry || entry.props.revision !== s.plan_revision) return null;
+  }
+  return s.plan_revision;
+}
+
+// Why the confirm button is off, or null when it is on.
+function confirmBlocked() {
+  const s = state.stack.status;
+  if (!s) return 'no stacking scene';
+  if (!state.connected) return 'not connected';
+  if (!pageToken()) return 'needs the session token: open the URL the server printed (with ?token=…)';
+  if (s.running) return 'a plan is running';
+  if (s.plan_status !== 'pending') return `the plan is ${s.plan_status}: nothing to confirm`;
+  if (!s.plan_current) return 'the plan is out of date: wait for the new one, or replan';
+  if (s.refused > 0 || refusedDrawn() > 0) return 'a refused plan cannot be confirmed: move an object or replan';
+  if (drawnPlanRevision() === null) return 'the plan is still arriving';
+  if (state.stack.awaiting !== null) return 'waiting for the answer';
+  return null;
+}
+
+function dispatchBlocked() {
+  const s = state.stack.status;
+  if (!s) return 'no stacking scene';
+  if (!state.connected) return 'not connected';
+  if (!pageToken()) return 'needs the session token: open the URL the server printed (with ?token=…)';
+  if (s.running) return 'a plan is running';
+  if (s.plan_status !== 'confirmed') return s.plan_status === 'dispatched' ? 'dispatched: a new run needs a new confirmation' : 'confirm the plan first';
+  if (!s.plan_current) return 'the plan is out of date';
+  if (state.stack.awaiting !== null) return 'waiting for the answer';
+  return null;
+}
+
+function refusedDrawn() {
+  let n = 0;
+  for (const [path, entry] of state.nodes) if (path.startsWith('/stack/plan/') && entry.props.refused != null) n++;
+  return n;
+}
+
+// Only ever on the operator's click: the revision is the one the panel shows and the view draws.
+function confirmPlan() {
+  if (confirmBlocked()) return;
+  const revision = drawnPlanRevision();
+  state.stack.awaiting = stackRequest({ type: 'stack_confirm', revision, token: pageToken() });
+}
+
+function dispatchPlan() {
+  if (dispatchBlocked()) return;
+  const revision = state.stack.status.plan_revision;
+  state.stack.awaiting = stackRequest({ type: 'stack_dispatch', revision, token: pageToken() });
+}
+
+function sendEstop() {
+  const id = stackRequest({ type: 'stack_estop' });
+  if (id === null) noteStackAnswer({ type: 'error', message: 'not connected: the e-stop was NOT sent' }, 'stack_estop');
+}
+
+const stackSeed = document.getElementById('stack-seed');
+document.getElementById('stack-new').addEventListener('click', () => {
+  const seed = Number(stackSeed.value);
+  if (!Number.isInteger(seed) || seed < 0) {
+    noteStackAnswer({ type: 'error', message: `seed "${stackSeed.value}": a whole number from 0 is expected` }, 'stack_generate');
+    return;
+  }
+  if (stackRequest({ type: 'stack_generate', seed }) !== null) stackSeed.value = String(seed + 1);
+});
+document.getElementById('stack-replan').addEventListener('click', () => stackRequest({ type: 'stack_replan' }));
+document.getElementById('stack-confirm').addEventListener('click', confirmPlan);
+document.getElementById('stack-dispatch').addEventListener('click', dispatchPlan);
+document.getElementById('estop').addEventListener('click', sendEstop);
+
+const REQUEST_NAMES = {
+  stack_generate: 'new scene', stack_move: 'move', stack_replan: 'replan',
+  stack_confirm: 'confirm', stack_dispatch: 'dispatch', stack_estop: 'e-stop',
+};
+
+function badge(text, className, title = '') {
+  return `<span class="badge ${className}" title="${escapeHtml(title)}">${escapeHtml(text)}</span>`;
+}
+
+function renderStackPanel() {
+  state.stack.dirty = false;
+  const s = state.stack.status;
+  const byId = (id) => document.getElementById(id);
+  byId('stack-empty').hidden = !!s;
+  byId('stack-body').hidden = !s;
+  const estop = byId('estop');
+  estop.hidden = !s;
+  estop.classList.toggle('running', !!s?.running);
+  document.body.classList.toggle('has-estop', !!s);
+  byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision}` : '';
+  if (s) {
+    const running = s.running ? badge('running', 'running', 'the arm is moving: E-STOP (X) stops it') : '';
+    const current = s.plan_current
+      ? badge('current', 'ok', 'the plan drawn is the scene\'s current one')
+      : badge('out of date', 'stale', 'the scene changed since this plan: a new one is coming, or replan');
+    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}`;
+
+    byId('stack-objects').innerHTML = ['red', 'orange', 'blue', 'cup', 'goal'].map((name) => {
+      const o = stackObjects.get(name);
+      if (!o) return '';
+      const color = o.kind === 'cube' ? `#${o.body.material.color.getHexString()}` : o.kind === 'cup' ? STACK_COLORS.cup : STACK_COLORS.goal;
+      const text = o.kind === 'goal' ? 'GOAL' : name;
+      return `<span class="chip ${escapeHtml(o.status)}" title="${escapeHtml(`${text}: ${o.status}; click it in the view to move it`)}">`
+        + `<span class="swatch dot" style="background:${color}"></span>${escapeHtml(text)} · ${escapeHtml(o.status)}</span>`;
+    }).join('');
+
+    const message = byId('stack-message');
+    message.textContent = s.message || '';
+    const bad = /^(refused|cannot|stack:|stopped|not started)/i.test(s.message || '') || s.report?.status === 'failed';
+    message.className = `stack-message${bad ? ' bad' : /^(stacked|planned and checked|confirmed)/.test(s.message || '') ? ' good' : ''}`;
+
+    renderTrajectories(s);
+  }
+
+  const confirm = byId('stack-confirm');
+  const confirmWhy = confirmBlocked();
+  confirm.disabled = confirmWhy !== null;
+  confirm.textContent = s ? `confirm revision ${s.plan_revision}` : 'confirm';
+  confirm.title = confirmWhy || `confirm the plan drawn at revision ${s.plan_revision}: nothing moves before dispatch`;
+  const dispatch = byId('stack-dispatch');
+  const dispatchWhy = dispatchBlocked();
+  dispatch.disabled = dispatchWhy !== null;
+  dispatch.title = dispatchWhy || `run the confirmed plan of revision ${s.plan_revision} on the arm`;
+  const replan = byId('stack-replan');
+  replan.disabled = !s || !!s.running || !state.connected;
+  replan.title = !s ? 'no stacking scene' : s.running ? 'a plan is running' : 'a new revision of the same scene, planned again';
+  const generate = byId('stack-new');
+  generate.disabled = !!s?.running || !state.connected;
+  generate.title = s?.running ? 'a plan is running: stop it first' : 'a generated scene of this seed, all pending (the seed goes up by one)';
+  byId('stack-token').hidden = !!pageToken();
+
+  const answer = byId('stack-answer');
+  const a = state.stack.lastAnswer;
+  answer.hidden = !a;
+  if (a) {
+    const what = REQUEST_NAMES[a.request] || a.request || 'answer';
+    answer.className = `stack-answer small ${a.type === 'error' ? 'bad' : 'ok'}`;
+    answer.textContent = `${what}: ${a.type === 'error' ? '' : '✓ '}${a.message}`;
+    answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
+  }
+}
+
+// The six trajectories: label, duration as executed, why a check refused it, how far the arm got.
+function renderTrajectories(s) {
+  const rows = [];
+  let total = 0;
+  let lastMeasured = -1;
+  for (let i = 0; i < 6; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) lastMeasured = i;
+  for (let i = 0; i < 6; i++) {
+    const entry = state.nodes.get(`/stack/plan/${i}`);
+    if (!entry) continue;
+    const p = entry.props;
+    if (Number.isFinite(p.duration)) total += p.duration;
+    const refused = p.refused != null;
+    const outside = Array.isArray(p.outside_training) ? p.outside_training : [];
+    let progress = '';
+    if (i < lastMeasured || (i === lastMeasured && !s.running && s.report?.status === 'done')) progress = '<span class="step done" title="ran to its end">✓</span>';
+    else if (i === lastMeasured) progress = s.running ? '<span class="step now" title="running">▶</span>' : '<span class="step stopped" title="stopped here">■</span>';
+    rows.push(`<li class="${refused ? 'refused' : ''}${planIsCurrent(p) ? '' : ' stale'}">`
+      + `<span class="n">${i + 1}</span>`
+      + `<span class="what">${escapeHtml(String(p.label ?? '').replace(/->/g, '→'))}</span>`
+      + (outside.length ? `<span class="outside" title="${escapeHtml(`outside the policy's training:\n${outside.join('\n')}`)}">⚠ ${outside.length}</span>` : '')
+      + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
+      + progress
+      + (refused ? `<div class="why">refused: ${escapeHtml(p.refused)}</div>` : '')
+      + '</li>');
+  }
+  const list = document.getElementById('stack-plan');
+  list.innerHTML = rows.join('');
+  document.getElementById('stack-total').textContent = rows.length
+    ? `${rows.length} trajectories · ${total.toFixed(1)} s in all${s.refused ? ` · ${s.refused} refused` : ''}`
+    : 'planning…';
+}
 
 // ---------------------------------------------------------------- panels
 
@@ -1341,6 +2023,12 @@ const LEGEND = [
   ['/demos/hand', (p, e) => ({ swatch: 'gradient', colors: segmentEnds(e), text: `demonstrations${Number.isFinite(p.count) ? ` (${p.count})` : ''}` })],
   ['/demos/picked/hand', (p) => ({ swatch: 'line', color: p.color || DEFAULTS.pickedHand, text: 'picked demo: hand path' })],
   ['/demos/picked/dmp', (p) => ({ swatch: 'line', color: p.color || DEFAULTS.pickedDmp, text: 'picked demo: DMP path' })],
+  ['/stack/cube/red', () => ({ swatch: 'gradient', colors: ['#e53935', '#fb8c00', '#1e88e5'], text: 'cubes; see-through, dashed: pending' })],
+  ['/stack/cup', () => ({ swatch: 'box', color: STACK_COLORS.cup, text: 'cup; faint: its safety margin' })],
+  ['/stack/goal', (p) => ({ swatch: 'dot', color: p.color || STACK_COLORS.goal, text: 'GOAL: where the column stands' })],
+  ['/stack/home', (p) => ({ swatch: 'dot', color: p.color || STACK_COLORS.home, text: 'HOME: where the gripper starts' })],
+  ['/stack/plan/0', (p) => ({ swatch: 'line', color: p.color || STACK_COLORS.plan, text: 'planned paths 1–6; faint: out of date' })],
+  ['/stack/measured/0', (p) => ({ swatch: 'line', color: p.color || STACK_COLORS.measured, text: 'measured path of the arm' })],
 ];
 
 function segmentEnds(entry) {
@@ -1363,6 +2051,7 @@ function renderLegend() {
       ? { swatch: 'line', color: entry.props.color || DEFAULTS.line, text: `${m[1]}: latest episode` }
       : { swatch: 'gradient', colors: segmentEnds(entry), text: `${m[1]}: earlier episodes, fading` });
   }
+  if (refusedDrawn() > 0) items.push({ swatch: 'line', color: STACK_COLORS.refused, text: 'refused planned path' });
   if (state.nodes.has('/probe/map')) items.push({ swatch: 'gradient', colors: [LAR_STOPS[0], LAR_STOPS[5]], text: 'outcome map (bar, bottom right)' });
   document.getElementById('legend').innerHTML = items.map((it) => {
     const bg = it.swatch === 'gradient' ? `linear-gradient(90deg, ${it.colors.join(', ')})` : it.color;
@@ -1415,6 +2104,11 @@ function setLayer(layer, visible) {
   }
   groundCache.dirty = true;
   if (layer === 'map') map.group.visible = visible && map.props !== null;
+  if (layer === 'stack') {
+    updateGripper();
+    if (!visible && stackNameOf(state.gizmoTarget)) gizmo.detach();
+    else syncStackGizmo();
+  }
 }
 
 // ---------------------------------------------------------------- camera presets
@@ -1429,8 +2123,7 @@ const VIEWS = {
 // of the window between the side panels.
 function frameView(name, animate = true) {
   const direction = VIEWS[name].clone().normalize();
-  const [x0, y0] = region.min;
-  const [x1, y1] = region.max;
+  const [x0, y0, x1, y1] = framedBox();
   const centre = new THREE.Vector3((x0 + x1) / 2, (y0 + y1) / 2, SCENE_HEIGHT / 2);
   const forward = direction.clone().negate();
   const right = new THREE.Vector3().crossVectors(forward, camera.up).normalize();
@@ -1464,6 +2157,22 @@ function frameView(name, animate = true) {
 }
 let cameraTween = null;
 
+// The region, and the stacking objects where they reach beyond it: x0, y0, x1, y1.
+function framedBox() {
+  let [x0, y0] = region.min;
+  let [x1, y1] = region.max;
+  for (const o of stackObjects.values()) {
+    if (!o.mesh.visible) continue;
+    const { x, y } = o.mesh.position;
+    const r = o.extent + 0.02;
+    x0 = Math.min(x0, x - r);
+    y0 = Math.min(y0, y - r);
+    x1 = Math.max(x1, x + r);
+    y1 = Math.max(y1, y + r);
+  }
+  return [x0, y0, x1, y1];
+}
+
 document.getElementById('cam-top').addEventListener('click', () => frameView('top'));
 document.getElementById('cam-side').addEventListener('click', () => frameView('side'));
 document.getElementById('cam-iso').addEventListener('click', () => frameView('iso'));
@@ -1474,6 +2183,7 @@ window.addEventListener('keydown', (event) => {
   const actions = {
     g: () => attachGizmo('goal'),
     o: () => attachGizmo('obstacle'),
+    x: () => sendEstop(), // as on the console's every tab
     1: () => frameView('top'),
     2: () => frameView('side'),
     3: () => frameView('iso'),
@@ -1566,6 +2276,7 @@ function frame(now) {
   if (cameraTween) cameraTween(now);
   const moving = orbit.update();
   if (state.legendDirty) renderLegend();
+  if (state.stack.dirty) renderStackPanel();
   drawFrame(now);
   labelRenderer.render(scene, camera);
   if (state.snapshotSeen) state.ready = true;
@@ -1612,6 +2323,31 @@ window.__ibcdmp = {
   // true when the latest probe this page sent has been answered
   get probeSettled() { return state.lastAnsweredId >= state.lastProbeId; },
   hasNode(path) { return state.nodes.has(path); },
+  // the stacking task, as /stack/status says and the panel shows
+  get stackRevision() { return state.stack.status?.revision ?? null; },
+  get stackPlanRevision() { return state.stack.status?.plan_revision ?? null; },
+  get stackPlanCurrent() { return state.stack.status?.plan_current === true; },
+  get stackPlanStatus() { return state.stack.status?.plan_status ?? null; },
+  get stackRefused() { return state.stack.status?.refused ?? 0; },
+  get stackRunning() { return state.stack.status?.running === true; },
+  get stackMessage() { return state.stack.status?.message ?? null; },
+  // { type: 'stack_ack' | 'error', message, revision, id, request } of the latest answer
+  get stackLastAnswer() { return state.stack.lastAnswer ? { ...state.stack.lastAnswer } : null; },
+  get stackMeasuredPoints() { return measuredPaths().reduce((n, entry) => n + (entry.points || 0), 0); },
+  // the revision the confirm button would send, or null while it is off
+  get stackConfirmable() { return confirmBlocked() === null ? drawnPlanRevision() : null; },
+  // client pixel coordinates and position of a stacking object ('red', 'orange', 'blue', 'cup', 'goal', 'home')
+  stackScreenOf(name) {
+    const o = stackObjects.get(name);
+    if (!o || !o.mesh.visible) return null;
+    const v = o.mesh.getWorldPosition(new THREE.Vector3()).project(camera);
+    const rect = renderer.domElement.getBoundingClientRect();
+    return { x: rect.left + ((v.x + 1) / 2) * rect.width, y: rect.top + ((1 - v.y) / 2) * rect.height };
+  },
+  stackPositionOf(name) {
+    const o = stackObjects.get(name);
+    return o ? o.mesh.position.toArray() : null;
+  },
   // client pixel coordinates of the goal's or the obstacle's gizmo centre
   screenOf(name) {
     const marker = markers[name];
