@@ -14,6 +14,22 @@ use std::process::{Command, Stdio};
 
 #[test]
 fn the_page_draws_the_scene_and_a_dragged_goal_is_probed() {
+    browser_script(
+        "view.mjs",
+        &["--train", "--preset", "quick", "--episodes", "40"],
+        "browser-view.png",
+    );
+}
+
+/// The Stack panel: a clear scene, confirmed with the URL's token, dispatched,
+/// the measured path growing, the e-stop.
+#[test]
+fn the_page_confirms_dispatches_and_stops_a_stacking_plan() {
+    browser_script("stack.mjs", &[], "browser-stack.png");
+}
+
+/// Runs `ibcdmp serve ARGS` and tests/browser/SCRIPT against it; the screenshot goes to target/SHOT.
+fn browser_script(script: &str, serve: &[&str], shot: &str) {
     if std::env::var_os("IBCDMP_SKIP_BROWSER").is_some() {
         eprintln!("IBCDMP_SKIP_BROWSER is set: the browser test is skipped");
         return;
@@ -69,9 +85,9 @@ fn the_page_draws_the_scene_and_a_dragged_goal_is_probed() {
         .unwrap()
         .to_string();
 
-    let shot = root.join("target/browser-view.png");
+    let shot = root.join("target").join(shot);
     let out = Command::new("node")
-        .arg(root.join("tests/browser/view.mjs"))
+        .arg(root.join("tests/browser").join(script))
         .arg(&url)
         .arg(&shot)
         .env("CHROMIUM", &chromium)
@@ -86,7 +102,7 @@ fn the_page_draws_the_scene_and_a_dragged_goal_is_probed() {
     let report = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
-        "view.mjs failed:\n{report}\n{}",
+        "{script} failed:\n{report}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let result: Value = report

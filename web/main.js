@@ -90,6 +90,7 @@ const state = {
   lastError: null,
   layers: { core: true, demos: true, tests: true, train: true, map: true, picked: true, stack: true, labels: true },
   gizmoTarget: 'goal', // 'goal' | 'obstacle' | 'stack:<name>' (a stacking object, by its stack_move name)
+  view: null, // the camera preset shown, until the user orbits
   dragging: false,
   dragMoved: false,
   // after a drag, ignore the server's echo of the dragged object until the final probe is answered
@@ -107,7 +108,7 @@ const state = {
     status: null, // the props of /stack/status, or null without a scene
     requests: new Map(), // id -> type of each stack_* request not answered yet
     lastAnswer: null, // { type, message, revision, id, request } of the latest stack_ack or error
-    awaiting: null, // the id of a confirm, dispatch or e-stop not answered yet
+    awaiting: null, // the id of a confirm or dispatch not answered yet (the e-stop never waits)
     lastMoveSent: -Infinity,
     moveTimer: null,
     dirty: true, // the panel needs drawing
@@ -158,6 +159,7 @@ scene.add(gizmo.getHelper());
 const orbit = new OrbitControls(camera, renderer.domElement);
 orbit.enableDamping = true;
 orbit.addEventListener('change', () => requestFrame());
+orbit.addEventListener('start', () => { state.view = null; }); // the user's own view: presets no longer follow the scene
 orbit.dampingFactor = 0.12;
 orbit.screenSpacePanning = true;
 orbit.minDistance = 0.05;
@@ -309,6 +311,18 @@ function makeMarker(radius, color, labelClass) {
 const start = makeMarker(0.009, DEFAULTS.start, 'start');
 const goal = makeMarker(0.012, DEFAULTS.goal, 'goal');
 
+// A circle of radius 1 about z, as a closed line (rings are scaled copies).
+const UNIT_CIRCLE = (() => {
+  const points = [];
+  for (let i = 0; i <= 64; i++) {
+    const a = (i / 64) * Math.PI * 2;
+    points.push(Math.cos(a), Math.sin(a), 0);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(points, 3));
+  return geometry;
+})();
+
 // A column standing on the ground: the probe's obstacle and the stacking cup.
 // The group's origin is the centre of the cylinder's top (the obstacle x_b);
 // the body reaches down to the ground, inside a faint shell of the band's radius.
@@ -337,18 +351,6 @@ function makeColumn(color, labelClass) {
   scene.add(group);
   return { mesh: group, body, band, topRing, groundRing, label, radius: 0.03, bandRadius: 0.06 };
 }
-
-// A circle of radius 1 about z, as a closed line (rings are scaled copies).
-const UNIT_CIRCLE = (() => {
-  const points = [];
-  for (let i = 0; i <= 64; i++) {
-    const a = (i / 64) * Math.PI * 2;
-    points.push(Math.cos(a), Math.sin(a), 0);
-  }
-  const geometry = new THREE.BufferGeometry();
-  geometry.setAttribute('position', new THREE.Float32BufferAttribute(points, 3));
-  return geometry;
-})();
 
 const obstacle = { ...makeColumn(DEFAULTS.obstacle, 'obstacle'), name: 'obstacle' };
 
@@ -960,13 +962,16 @@ function applyStackObject(entry, node) {
     o = stackObjectFor(entry, path, 'home', makeStackHome);
     if (color) setMaterialColor(o.mesh.material, color);
     o.label.element.textContent = props.label || 'HOME';
-  } else {
-    o = stackObjectFor(entry, path, props.object || 'goal', makeStackGoal);
+  } else if (props.role === 'stack_goal' || path === '/stack/goal') {
+    o = stackObjectFor(entry, path, 'goal', makeStackGoal);
     if (color) {
       o.disc.material.color.set(color);
       setMaterialColor(o.dot.material, color);
     }
     showStatus(o, statusOf(props), props.label || 'GOAL');
+  } else {
+    applyOtherPoint(entry, props); // a point of a later server's
+    return;
   }
   placeStackObject(o, props.position);
   syncStackGizmo();
@@ -1064,7 +1069,11 @@ function updateGripper() {
 }
 
 function applyStackStatus(props) {
+  const appeared = state.stack.status === null;
   state.stack.status = props;
+  // the stacking objects reach beyond the region: the preset shown takes them in
+  // (at once in the page's first snapshot: nothing has been seen to move yet)
+  if (appeared && state.view) frameView(state.view, state.snapshotSeen);
   for (const [path, entry] of state.nodes) {
     if (path.startsWith('/stack/plan/') && entry.object) stylePlanPath(path, entry);
   }
@@ -1095,7 +1104,10 @@ function forgetStackNode(path, entry) {
       child.material?.dispose();
     });
   }
-  if (o && stackObjects.get(o.name) === o) stackObjects.delete(o.name);
+  if (o && stackObjects.get(o.name) === o) {
+    stackObjects.delete(o.name);
+    if (state.gizmoTarget === stackTarget(o.name)) attachGizmo('goal'); // the probe's goal has it again
+  }
   if (path === '/stack/status') state.stack.status = null;
   if (path.startsWith('/stack/measured/')) updateGripper();
   state.stack.dirty = true;
@@ -1332,7 +1344,8 @@ function setConnected(up) {
   connBadge.textContent = up ? 'live' : 'offline';
   connBadge.className = `conn ${up ? 'up' : 'down'}`;
   banner.hidden = up;
-  state.stack.dirty = true;
+  state.stack.dirty = true; // its buttons need the connection
+  requestFrame();
 }
 
 function connect() {
@@ -1700,7 +1713,7 @@ function requestStackMove(name) {
     state.stack.moveTimer = setTimeout(() => {
       state.stack.moveTimer = null;
       if (state.dragging) sendStackMove(name);
-    }, wait);
+    }, Math.ceil(wait) + 1); // timers round: never under the interval
   }
 }
 
@@ -1844,7 +1857,7 @@ function renderStackPanel() {
       : badge('out of date', 'stale', 'the scene changed since this plan: a new one is coming, or replan');
     byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}`;
 
-    byId('stack-objects').innerHTML = ['red', 'orange', 'blue', 'cup', 'goal'].map((name) => {
+    byId('stack-objects').innerHTML = STACK_MOVABLE.map((name) => {
       const o = stackObjects.get(name);
       if (!o) return '';
       const color = o.kind === 'cube' ? `#${o.body.material.color.getHexString()}` : o.kind === 'cup' ? STACK_COLORS.cup : STACK_COLORS.goal;
@@ -1894,7 +1907,9 @@ function renderTrajectories(s) {
   const rows = [];
   let total = 0;
   let lastMeasured = -1;
-  for (let i = 0; i < 6; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) lastMeasured = i;
+  // the measured paths are the last run's: they tell how far it got only while the plan drawn is the one it ran
+  const ranThisPlan = s.running || s.plan_status === 'dispatched' || !s.plan_current;
+  for (let i = 0; i < 6 && ranThisPlan; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) lastMeasured = i;
   for (let i = 0; i < 6; i++) {
     const entry = state.nodes.get(`/stack/plan/${i}`);
     if (!entry) continue;
@@ -2001,7 +2016,8 @@ function renderStatus(props) {
 
   const notices = Array.isArray(props.notices) ? props.notices.slice(-5) : [];
   document.getElementById('notices').innerHTML = notices
-    .map((n) => `<li>${escapeHtml(typeof n === 'string' ? n : n.message ?? JSON.stringify(n))}</li>`).join('');
+    .map((n) => escapeHtml(typeof n === 'string' ? n : n.message ?? JSON.stringify(n)))
+    .map((text) => `<li title="${text}">${text}</li>`).join('');
 
   const policies = Array.isArray(props.policies) ? props.policies : [];
   const key = JSON.stringify(policies);
@@ -2122,6 +2138,7 @@ const VIEWS = {
 // Places the camera along `direction` so that the region's box fills the part
 // of the window between the side panels.
 function frameView(name, animate = true) {
+  state.view = name;
   const direction = VIEWS[name].clone().normalize();
   const [x0, y0, x1, y1] = framedBox();
   const centre = new THREE.Vector3((x0 + x1) / 2, (y0 + y1) / 2, SCENE_HEIGHT / 2);
@@ -2320,6 +2337,8 @@ window.__ibcdmp = {
   get groundDraws() { return groundCache.draws; },
   // the ground canvas shows the current view and data in full detail
   get groundSettled() { return !groundCache.dirty && !groundCache.coarse; },
+  // a camera preset has arrived and the ground canvas shows it in full
+  get viewSettled() { return cameraTween === null && !groundCache.dirty && !groundCache.coarse; },
   // true when the latest probe this page sent has been answered
   get probeSettled() { return state.lastAnsweredId >= state.lastProbeId; },
   hasNode(path) { return state.nodes.has(path); },

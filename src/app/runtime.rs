@@ -16,7 +16,7 @@ use crate::eval;
 use crate::policy::Policy;
 use crate::run::RunDir;
 use crate::session::Session;
-use crate::stack::safety::Limits;
+use crate::stack::Settings;
 use crate::task::{self, Scene};
 use crate::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
@@ -460,7 +460,7 @@ impl Runtime {
                 policy: choice,
             } => {
                 let result = policy(self, &choice)
-                    .map(|p| Box::new(crate::stack::prepare(&scene, &p, &Limits::default())));
+                    .map(|p| Box::new(crate::stack::prepare(&scene, &p, &Settings::default())));
                 self.dispatch(Msg::Stack(StackMsg::Planned { revision, result }));
             }
             StackEffect::Run {

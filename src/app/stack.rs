@@ -125,7 +125,8 @@ pub fn update(
                     "stack: a plan is running; stop it (e-stop) before loading a scene".into(),
                 );
             }
-            let s = Stack::new(Board::new(*scene, &source), policy.clone());
+            let previous = stack.as_ref().map_or(0, |s| s.board.revision());
+            let s = Stack::new(Board::after(previous, *scene, &source), policy.clone());
             let effect = s.plan();
             *stack = Some(s);
             (vec![effect], None)

@@ -1199,3 +1199,16 @@ mod stacking {
         assert!(app.notices.last().unwrap().contains("refused"));
     }
 }
+
+#[test]
+fn a_new_stacking_scene_continues_the_revisions() {
+    use crate::app::stack::StackMsg;
+    let mut app = app();
+    for (seed, want) in [(2, 1), (5, 2), (6, 3)] {
+        app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(crate::stack::scene::StackScene::generate(seed, 0.002)),
+            source: "generated".into(),
+        }));
+        assert_eq!(app.stack.as_ref().unwrap().board.revision(), want);
+    }
+}

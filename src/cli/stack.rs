@@ -9,7 +9,7 @@ use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::fsutil;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::stack::proposal::Board;
-use ibc_dmp::stack::safety::Limits;
+use ibc_dmp::stack::Settings;
 use ibc_dmp::stack::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
 use ibc_dmp::stack::{self, PlanStatus, Report};
@@ -50,6 +50,10 @@ struct TrialsArgs {
     /// Where trials.json and the figures go.
     #[arg(long, default_value = "runs/stack-trials")]
     out: PathBuf,
+    /// The gripper lets each cube go this far above its place on the column (m;
+    /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
+    #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
+    release_height: f64,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -90,6 +94,10 @@ pub struct StackArgs {
     /// stop:N:SHARE, refuse:N or silent:N (N 1-based).
     #[arg(long, value_name = "FAULT")]
     sim_fault: Option<String>,
+    /// The gripper lets each cube go this far above its place on the column (m;
+    /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
+    #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
+    release_height: f64,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -141,7 +149,7 @@ fn run_plan(args: StackArgs) -> Result<()> {
         None => Policy::shipped(),
     };
     let mut board = Board::new(scene, &source);
-    let checked = stack::prepare(board.scene(), &policy, &Limits::default());
+    let checked = stack::prepare(board.scene(), &policy, &settings(args.release_height)?);
     let dir = match &args.out {
         Some(d) => d.clone(),
         None => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
@@ -271,7 +279,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
             Ok((name, policy))
         })
         .collect::<Result<Vec<_>>>()?;
-    let found = trials::run(&policies, args.n, args.seed, &Limits::default());
+    let found = trials::run(&policies, args.n, args.seed, &settings(args.release_height)?);
     let files = trials::write(&found, &args.out)?;
     let summaries: Vec<&Summary> = found.policies.iter().map(|p| &p.summary).collect();
     if args.json {
@@ -384,4 +392,15 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], dir: &Path) {
         trials::REACHING_FIGURE,
         dir.display()
     ));
+}
+
+/// The settings with a release height from the command line.
+fn settings(release_height: f64) -> Result<Settings> {
+    if !(0.0..=0.05).contains(&release_height) {
+        bail!("--release-height {release_height}: expected 0 to 0.05 m");
+    }
+    Ok(Settings {
+        release_height,
+        ..Settings::default()
+    })
 }

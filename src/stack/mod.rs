@@ -33,9 +33,32 @@ impl Checked {
     }
 }
 
+/// How the stacking task is planned and checked.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub limits: Limits,
+    /// The gripper lets a cube go this far above its place on the column (m):
+    /// the policy's paths dip below their goal (docs/deviations.md, D12).
+    pub release_height: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Settings {
+        Settings {
+            limits: Limits::default(),
+            release_height: RELEASE_HEIGHT,
+        }
+    }
+}
+
+/// D12: at 0 (Algorithm 2 as printed) 93 of 100 generated scenes are refused,
+/// mostly for a cube pushed into the table; at 0.02, 29.
+pub const RELEASE_HEIGHT: f64 = 0.02;
+
 /// Plans a scene with a policy and checks every trajectory.
-pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, limits: &Limits) -> Checked {
-    let plan = plan::plan(scene, policy);
+pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, settings: &Settings) -> Checked {
+    let limits = &settings.limits;
+    let plan = plan::plan(scene, policy, settings.release_height);
     let verdicts = plan
         .trajectories
         .iter()

@@ -109,15 +109,16 @@ pub struct Plan {
     pub stack: Vec<[f64; 3]>,
 }
 
-/// The stacking position of each cube (the centre of its top face once stacked):
-/// GOAL raised by the edges of the cubes below it and its own.
-pub fn stack_positions(scene: &StackScene) -> Vec<[f64; 3]> {
+/// Where the gripper lets each cube go: the centre of its top face once
+/// stacked (GOAL raised by the edges of the cubes below it and its own), plus
+/// `release` (the cube drops that far).
+pub fn stack_positions(scene: &StackScene, release: f64) -> Vec<[f64; 3]> {
     let mut height = scene.goal[2];
     COLOURS
         .iter()
         .map(|&c| {
             height += scene.cube(c).edge;
-            [scene.goal[0], scene.goal[1], height]
+            [scene.goal[0], scene.goal[1], height + release]
         })
         .collect()
 }
@@ -127,10 +128,10 @@ pub fn stack_positions(scene: &StackScene) -> Vec<[f64; 3]> {
 /// last stacking position) to the via point above it, line 9 grasps (the
 /// vertical move from the via point to the cube, not a DMP trajectory), lines
 /// 10-11 plan and follow to its stacking position, line 12 releases.
-pub fn plan(scene: &StackScene, policy: &Policy) -> Plan {
+pub fn plan(scene: &StackScene, policy: &Policy, release: f64) -> Plan {
     let preset = &policy.preset;
     let obstacle = scene.cup.top(); // line 2
-    let stack = stack_positions(scene);
+    let stack = stack_positions(scene, release);
     let mut trajectories = Vec::with_capacity(6);
     let mut at = HOME; // line 1
     let mut yaw_at = 0.0;
@@ -329,8 +330,8 @@ mod tests {
     fn six_trajectories_from_home_through_each_via_point_to_the_column() {
         let policy = Policy::shipped();
         let s = scene();
-        let p = plan(&s, &policy);
-        let stack = stack_positions(&s);
+        let p = plan(&s, &policy, 0.0);
+        let stack = stack_positions(&s, 0.0);
         assert_eq!(
             stack,
             vec![[0.3, 0.35, 0.057], [0.3, 0.35, 0.114], [0.3, 0.35, 0.159]]

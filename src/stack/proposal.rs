@@ -61,9 +61,15 @@ pub enum ConfirmError {
 
 impl Board {
     pub fn new(scene: StackScene, source: &str) -> Board {
+        Board::after(0, scene, source)
+    }
+
+    /// A board whose first revision follows `previous` (a scene replacing
+    /// another keeps the revisions growing, so a revision names one plan).
+    pub fn after(previous: u64, scene: StackScene, source: &str) -> Board {
         let mut board = Board {
             scene,
-            revision: 1,
+            revision: previous + 1,
             plan: Status::Pending,
             proposals: Vec::new(),
         };

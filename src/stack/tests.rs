@@ -13,7 +13,7 @@ const REFUSED_SEED: u64 = 1;
 fn run(seed: u64, fault: Option<Fault>) -> (Report, SimArm) {
     let policy = Policy::shipped();
     let mut board = Board::new(StackScene::generate(seed, 0.002), "generated");
-    let checked = prepare(board.scene(), &policy, &Limits::default());
+    let checked = prepare(board.scene(), &policy, &Settings::default());
     board.confirm(board.revision()).unwrap();
     let scene = board.dispatch().unwrap();
     let mut arm = SimArm::new(fault);

@@ -5,7 +5,7 @@
 //! as its Figs. 9 (L-AR per trial) and 10 (reaching errors per trial).
 
 use super::proposal::Board;
-use super::safety::Limits;
+use super::Settings;
 use super::scene::StackScene;
 use super::{execute, prepare, PlanStatus};
 use crate::arm::sim::SimArm;
@@ -127,13 +127,13 @@ pub struct Trials {
     pub seed: u64,
     pub noise: f64,
     pub arm: String,
-    pub limits: Limits,
+    pub settings: Settings,
     pub policies: Vec<PolicyTrials>,
     pub scenes: Vec<StackScene>,
 }
 
 /// Runs the trials: every scene with every named policy.
-pub fn run(policies: &[(String, Policy)], n: usize, seed: u64, limits: &Limits) -> Trials {
+pub fn run(policies: &[(String, Policy)], n: usize, seed: u64, settings: &Settings) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
         .collect();
@@ -143,7 +143,7 @@ pub fn run(policies: &[(String, Policy)], n: usize, seed: u64, limits: &Limits) 
             let trials: Vec<Trial> = scenes
                 .iter()
                 .enumerate()
-                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, limits))
+                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, settings))
                 .collect();
             PolicyTrials {
                 policy: name.clone(),
@@ -159,7 +159,7 @@ pub fn run(policies: &[(String, Policy)], n: usize, seed: u64, limits: &Limits) 
         seed,
         noise: NOISE,
         arm: "sim".into(),
-        limits: *limits,
+        settings: *settings,
         policies,
         scenes,
     }
@@ -173,10 +173,10 @@ pub fn trial(
     scene_seed: u64,
     scene: &StackScene,
     policy: &Policy,
-    limits: &Limits,
+    settings: &Settings,
 ) -> Trial {
     let mut board = Board::new(scene.clone(), &format!("generated, seed {scene_seed}"));
-    let checked = prepare(board.scene(), policy, limits);
+    let checked = prepare(board.scene(), policy, settings);
     let mut trajectories: Vec<TrialPath> = checked
         .plan
         .trajectories
@@ -449,12 +449,12 @@ mod tests {
     #[test]
     fn counts_add_up_and_the_same_arguments_give_the_same_trials() {
         let policies = [("shipped".to_string(), Policy::shipped())];
-        let limits = Limits::default();
-        let a = run(&policies, 4, 1, &limits);
-        assert_eq!(a, run(&policies, 4, 1, &limits));
+        let settings = Settings::default();
+        let a = run(&policies, 4, 1, &settings);
+        assert_eq!(a, run(&policies, 4, 1, &settings));
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
-            serde_json::to_string(&run(&policies, 4, 1, &limits)).unwrap()
+            serde_json::to_string(&run(&policies, 4, 1, &settings)).unwrap()
         );
         let p = &a.policies[0];
         let s = &p.summary;
@@ -516,7 +516,7 @@ mod tests {
     #[test]
     fn the_figures_mark_refused_trials_and_draw_the_paper_lines() {
         let policies = [("shipped".to_string(), Policy::shipped())];
-        let trials = run(&policies, 3, 1, &Limits::default());
+        let trials = run(&policies, 3, 1, &Settings::default());
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);
         let groups = &lar.panels[0].groups;
