@@ -62,15 +62,8 @@ fn browser_script(script: &str, serve: &[&str], shot: &str) {
 
     let tmp = tempfile::tempdir().unwrap();
     let mut server = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args([
-            "serve",
-            "--web",
-            "127.0.0.1:0",
-            "--train",
-            "--preset",
-            "quick",
-        ])
-        .args(["--episodes", "40"])
+        .args(["serve", "--web", "127.0.0.1:0"])
+        .args(serve)
         .current_dir(tmp.path())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
