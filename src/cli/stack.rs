@@ -9,9 +9,9 @@ use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::fsutil;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::stack::proposal::Board;
-use ibc_dmp::stack::Settings;
 use ibc_dmp::stack::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
+use ibc_dmp::stack::Settings;
 use ibc_dmp::stack::{self, PlanStatus, Report};
 use std::path::{Path, PathBuf};
 
@@ -279,7 +279,12 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
             Ok((name, policy))
         })
         .collect::<Result<Vec<_>>>()?;
-    let found = trials::run(&policies, args.n, args.seed, &settings(args.release_height)?);
+    let found = trials::run(
+        &policies,
+        args.n,
+        args.seed,
+        &settings(args.release_height)?,
+    );
     let files = trials::write(&found, &args.out)?;
     let summaries: Vec<&Summary> = found.policies.iter().map(|p| &p.summary).collect();
     if args.json {

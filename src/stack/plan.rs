@@ -233,15 +233,15 @@ fn outside_training(preset: &Preset, scene: &Scene) -> Vec<String> {
     let d = &preset.task.train;
     let mut out = Vec::new();
     let axes = ["x", "y", "z"];
-    for k in 0..3 {
+    for (k, axis) in axes.iter().enumerate() {
         let (lo, hi) = (
             d.goal_centre[k] - d.goal_half_range[k],
             d.goal_centre[k] + d.goal_half_range[k],
         );
         if !(lo..=hi).contains(&scene.goal[k]) {
             out.push(format!(
-                "goal {} {:.3} m in the policy's frame, trained on {lo:.3} to {hi:.3}",
-                axes[k], scene.goal[k]
+                "goal {axis} {:.3} m in the policy's frame, trained on {lo:.3} to {hi:.3}",
+                scene.goal[k]
             ));
         }
     }

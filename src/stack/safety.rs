@@ -109,9 +109,16 @@ fn refusal(
         // A carried cube may touch the table (it is put down there) but not go into it.
         let bottom = p[2] - hang;
         if bottom < -limits.table_tolerance {
+            // Say how deep it goes, not just where it first goes too deep.
+            let (j, deepest) = t.positions[k..]
+                .iter()
+                .map(|q| q[2] - hang)
+                .enumerate()
+                .fold((0, bottom), |a, (j, z)| if z < a.1 { (j, z) } else { a });
             return Some(format!(
-                "at {time:.2} s the carried cube's bottom is {:.1} mm below the table",
-                -bottom * 1e3
+                "from {time:.2} s the carried cube's bottom goes below the table, down to {:.1} mm at {:.2} s",
+                -deepest * 1e3,
+                (k + j) as f64 * t.dt * v.time_scale
             ));
         }
         let horizontal = ((p[0] - cup.base[0]).powi(2) + (p[1] - cup.base[1]).powi(2)).sqrt();
@@ -278,10 +285,8 @@ mod tests {
         let down = line([0.3, -0.1, 0.1], [0.3, 0.0, 0.057], 250);
         assert_eq!(check(&down, &s, Some(0.057), &l).refused, None);
         let into = line([0.3, -0.1, 0.1], [0.3, 0.0, 0.0549], 250);
-        assert!(check(&into, &s, Some(0.057), &l)
-            .refused
-            .unwrap()
-            .contains("2.1 mm below the table"));
+        let why = check(&into, &s, Some(0.057), &l).refused.unwrap();
+        assert!(why.contains("down to 2.1 mm at 5.00 s"), "{why}");
         // The table: z 0.02 is the floor.
         let low = line([0.3, -0.1, 0.0199], [0.3, 0.0, 0.0199], 250);
         assert!(check(&low, &s, None, &l)

@@ -5,8 +5,8 @@
 //! as its Figs. 9 (L-AR per trial) and 10 (reaching errors per trial).
 
 use super::proposal::Board;
-use super::Settings;
 use super::scene::StackScene;
+use super::Settings;
 use super::{execute, prepare, PlanStatus};
 use crate::arm::sim::SimArm;
 use crate::eval::median;

@@ -45,7 +45,7 @@ pub fn find(path: &str) -> Result<Asset, Option<&'static str>> {
         "/main.js" => page(include_str!("../../web/main.js"), JS),
         "/style.css" => page(include_str!("../../web/style.css"), CSS),
         _ => match THREE.iter().find(|(p, _)| *p == path) {
-            Some((_, body)) if body.is_empty() => Err(Some(THREE_MISSING)),
+            Some((_, &[])) => Err(Some(THREE_MISSING)),
             Some((_, body)) => Ok(Asset { body, mime: JS }),
             None => Err(None),
         },

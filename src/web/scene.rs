@@ -50,7 +50,7 @@ impl Node {
             "arrays": arrays,
         });
         let mut text = serde_json::to_vec(&header).expect("a node header always serialises");
-        while text.len() % 4 != 0 {
+        while !text.len().is_multiple_of(4) {
             text.push(b' ');
         }
         let floats: usize = self.arrays.iter().map(|(_, v)| v.len()).sum();
@@ -80,7 +80,7 @@ pub fn decode(frame: &[u8]) -> Result<Decoded, String> {
         .and_then(|b| b.try_into().ok())
         .ok_or("a node frame starts with a 4-byte header length")?;
     let n = u32::from_le_bytes(len_bytes) as usize;
-    if (4 + n) % 4 != 0 {
+    if !(4 + n).is_multiple_of(4) {
         return Err(format!("header length {n}: 4 + n must be a multiple of 4"));
     }
     let text = frame
