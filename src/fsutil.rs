@@ -11,6 +11,8 @@ pub const MAX_PRESET_BYTES: u64 = 1 << 20;
 pub const MAX_RUN_INFO_BYTES: u64 = 1 << 20;
 /// A policy file (JSON).
 pub const MAX_POLICY_BYTES: u64 = 64 << 20;
+/// A run's summary.json (its evaluation: 100 episodes of path metrics, the fixed-goal path).
+pub const MAX_SUMMARY_BYTES: u64 = 64 << 20;
 /// A CSV: hand trajectories, per-trial table, action rows, 25-column transitions.
 pub const MAX_CSV_BYTES: u64 = 256 << 20;
 /// A binary demo buffer (about 5 million transitions).

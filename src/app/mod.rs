@@ -677,9 +677,15 @@ impl App {
                 effects
             }
             Msg::SetProbe { goal, obstacle } => {
-                if goal.iter().chain(&obstacle).any(|v| !v.is_finite()) {
-                    self.probe.error =
-                        Some("probe: goal and obstacle must be finite numbers".into());
+                let w = crate::config::limits::WORKSPACE;
+                if goal
+                    .iter()
+                    .chain(&obstacle)
+                    .any(|v| !v.is_finite() || v.abs() > w)
+                {
+                    self.probe.error = Some(format!(
+                        "probe: goal and obstacle must be finite numbers within {w} m of the origin"
+                    ));
                     return vec![];
                 }
                 self.probe.goal = goal;
@@ -695,10 +701,16 @@ impl App {
                     ProbeTarget::Goal => &mut self.probe.goal,
                     ProbeTarget::Obstacle => &mut self.probe.obstacle,
                 };
-                for (p, d) in point.iter_mut().zip(delta) {
-                    // Whole millimetres, so repeated nudges stay on the grid.
-                    *p = ((*p + d) * 1000.0).round() / 1000.0;
+                // Whole millimetres, so repeated nudges stay on the grid.
+                let moved =
+                    std::array::from_fn(|k| ((point[k] + delta[k]) * 1000.0).round() / 1000.0);
+                let w = crate::config::limits::WORKSPACE;
+                if moved.iter().any(|v: &f64| v.abs() > w) {
+                    self.probe.error =
+                        Some(format!("probe: a nudge may not leave {w} m of the origin"));
+                    return vec![];
                 }
+                *point = moved;
                 self.bump_probe()
             }
             Msg::SetProbePolicy(choice) => {

@@ -1212,3 +1212,26 @@ fn a_new_stacking_scene_continues_the_revisions() {
         assert_eq!(app.stack.as_ref().unwrap().board.revision(), want);
     }
 }
+
+#[test]
+fn a_probe_beyond_the_workspace_is_rejected() {
+    let mut app = app();
+    let effects = app.update(Msg::SetProbe {
+        goal: [10.5, 0.0, 0.1],
+        obstacle: [0.1, 0.1, 0.16],
+    });
+    assert!(effects.is_empty());
+    assert!(app.probe.error.as_ref().unwrap().contains("within 10 m"));
+    app.update(Msg::SetProbe {
+        goal: [9.999, 0.0, 0.1],
+        obstacle: [0.1, 0.1, 0.16],
+    });
+    let before = app.probe.goal;
+    assert!(app
+        .update(Msg::NudgeProbe {
+            target: ProbeTarget::Goal,
+            delta: [0.01, 0.0, 0.0],
+        })
+        .is_empty());
+    assert_eq!(app.probe.goal, before);
+}

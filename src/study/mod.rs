@@ -133,7 +133,7 @@ pub fn run_job(
     };
     let dir = job.dir(out);
     let summary_path = dir.join("summary.json");
-    let earlier = std::fs::read_to_string(&summary_path)
+    let earlier = crate::fsutil::read_text_capped(&summary_path, crate::fsutil::MAX_SUMMARY_BYTES)
         .ok()
         .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
         .filter(|s| s.episodes == episodes && s.preset == preset.name);

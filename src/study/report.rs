@@ -659,7 +659,8 @@ pub fn load_runs(dirs: &[PathBuf]) -> Result<Vec<RunSummary>, ReportError> {
 
 /// Reads and parses one `summary.json`.
 pub fn read_summary(path: &Path) -> Result<RunSummary, ReportError> {
-    let text = std::fs::read_to_string(path).map_err(io_error(path))?;
+    let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_SUMMARY_BYTES)
+        .map_err(io_error(path))?;
     serde_json::from_str(&text).map_err(|cause| ReportError::Json {
         path: path.display().to_string(),
         cause,
