@@ -460,3 +460,51 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
         "{status}"
     );
 }
+
+#[tokio::test]
+async fn serve_trains_and_a_sigterm_leaves_a_checkpoint_to_resume_from() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let dir_arg = dir.to_str().unwrap().to_string();
+    let server = Server::start(&[
+        "--web",
+        "127.0.0.1:0",
+        "--train",
+        "--preset",
+        "quick",
+        "--episodes",
+        "100000",
+        "--out",
+        &dir_arg,
+    ]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    // Wait for the run to be training: its episodes show in /status.
+    loop {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            let episode = n["props"]["runs"][0]["episode"].as_u64().unwrap_or(0);
+            if n["path"] == "/status" && episode >= 2 {
+                break;
+            }
+        }
+    }
+    let mut server = server;
+    Command::new("kill")
+        .args(["-TERM", &server.child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = server.child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    assert!(
+        dir.join("checkpoint.bin").exists(),
+        "the stopped run is checkpointed"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args(["train", "--resume", &dir_arg, "--episodes", "3", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
