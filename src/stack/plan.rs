@@ -269,36 +269,7 @@ mod tests {
     use crate::stack::scene::{Cube, Cup};
 
     pub(crate) fn scene() -> StackScene {
-        StackScene {
-            cubes: vec![
-                Cube {
-                    colour: Colour::Red,
-                    top: [0.3, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: 0.2,
-                },
-                Cube {
-                    colour: Colour::Orange,
-                    top: [0.55, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: -0.3,
-                },
-                Cube {
-                    colour: Colour::Blue,
-                    top: [0.5, 0.3, 0.045],
-                    edge: 0.045,
-                    yaw: 0.1,
-                },
-            ],
-            cup: Cup {
-                base: [0.4, 0.1, 0.0],
-                radius: 0.045,
-                height: 0.11,
-            },
-            goal: [0.3, 0.35, 0.0],
-        }
-        .validated("test")
-        .unwrap()
+        crate::stack::scene::example().validated("test").unwrap()
     }
 
     #[test]

@@ -176,36 +176,7 @@ mod tests {
     use crate::stack::scene::{Colour, Cube, Cup};
 
     fn scene() -> StackScene {
-        StackScene {
-            cubes: vec![
-                Cube {
-                    colour: Colour::Red,
-                    top: [0.3, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: 0.0,
-                },
-                Cube {
-                    colour: Colour::Orange,
-                    top: [0.55, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: 0.0,
-                },
-                Cube {
-                    colour: Colour::Blue,
-                    top: [0.5, 0.3, 0.045],
-                    edge: 0.045,
-                    yaw: 0.0,
-                },
-            ],
-            cup: Cup {
-                base: [0.4, 0.1, 0.0],
-                radius: 0.045,
-                height: 0.11,
-            },
-            goal: [0.3, 0.35, 0.0],
-        }
-        .validated("test")
-        .unwrap()
+        crate::stack::scene::example().validated("test").unwrap()
     }
 
     /// A straight line from `from` to `to` at constant speed over `n` steps of 0.02 s.

@@ -284,40 +284,42 @@ impl StackScene {
     }
 }
 
+/// A valid scene in no particular order (for tests).
+#[cfg(test)]
+pub(crate) fn example() -> StackScene {
+    StackScene {
+        cubes: vec![
+            Cube {
+                colour: Colour::Blue,
+                top: [0.5, 0.3, 0.045],
+                edge: 0.045,
+                yaw: 0.0,
+            },
+            Cube {
+                colour: Colour::Red,
+                top: [0.3, -0.1, 0.057],
+                edge: 0.057,
+                yaw: 0.2,
+            },
+            Cube {
+                colour: Colour::Orange,
+                top: [0.55, -0.1, 0.057],
+                edge: 0.057,
+                yaw: -0.3,
+            },
+        ],
+        cup: Cup {
+            base: [0.4, 0.1, 0.0],
+            radius: 0.045,
+            height: 0.11,
+        },
+        goal: [0.3, 0.35, 0.0],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn example() -> StackScene {
-        StackScene {
-            cubes: vec![
-                Cube {
-                    colour: Colour::Blue,
-                    top: [0.5, 0.3, 0.045],
-                    edge: 0.045,
-                    yaw: 0.0,
-                },
-                Cube {
-                    colour: Colour::Red,
-                    top: [0.3, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: 0.2,
-                },
-                Cube {
-                    colour: Colour::Orange,
-                    top: [0.55, -0.1, 0.057],
-                    edge: 0.057,
-                    yaw: -0.3,
-                },
-            ],
-            cup: Cup {
-                base: [0.4, 0.1, 0.0],
-                radius: 0.045,
-                height: 0.11,
-            },
-            goal: [0.3, 0.35, 0.0],
-        }
-    }
 
     fn refused(scene: StackScene) -> String {
         scene.validated("s.json").unwrap_err().to_string()
