@@ -1,6 +1,7 @@
 //! The arm a confirmed plan runs on, behind one trait: the simulated arm
 //! (`sim`, the default) and, later, a Kinova Gen3 over the Kortex protocol.
 
+pub mod kortex;
 pub mod sim;
 
 use serde::{Deserialize, Serialize};

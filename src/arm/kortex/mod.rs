@@ -1,0 +1,474 @@
+//! A Kinova Gen3 behind the `Arm` trait, over the Kortex protocol on TCP
+//! 10000 (framing in `frame`, the unpublished parts in `unverified`, the
+//! messages in `messages`, the session in `client`). A trajectory goes
+//! Kinova's way: SetServoingMode once, ValidateWaypointList, ActionTopic,
+//! ExecuteWaypointTrajectory, measured poses at 10 Hz until ACTION_END or
+//! ACTION_ABORT, Unsubscribe. Any fault: Stop, CloseSession, nothing more.
+
+pub mod client;
+pub mod frame;
+pub mod messages;
+pub mod unverified;
+
+use super::{Arm, ArmError, Dispatch, Pose};
+use client::{Client, Credentials, KortexError, Timing};
+use messages as m;
+use prost::Message;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The Gen3's Cartesian linear speed limit (m/s).
+pub const MAX_LINEAR_VELOCITY: f64 = 0.5;
+
+/// The waypoint list of one trajectory, in BASE, gripper pointing down
+/// (theta_x 180, theta_y 0, theta_z the yaw in degrees), one speed for the
+/// whole path (its length over its duration, at most 0.5 m/s), blending a
+/// third of the shorter adjacent segment (0 at the ends), duration 0.
+pub fn waypoint_list(d: &Dispatch) -> m::WaypointList {
+    let p = &d.positions;
+    let seg = |i: usize| distance(p[i], p[i + 1]);
+    let length: f64 = (0..p.len().saturating_sub(1)).map(seg).sum();
+    let duration = d.duration();
+    let speed = if duration > 0.0 {
+        length / duration
+    } else {
+        MAX_LINEAR_VELOCITY
+    };
+    let speed = speed.clamp(1e-3, MAX_LINEAR_VELOCITY);
+    let waypoints = p
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let blending = if i == 0 || i + 1 == p.len() {
+                0.0
+            } else {
+                seg(i - 1).min(seg(i)) / 3.0
+            };
+            let yaw = d.yaw.get(i).or(d.yaw.last()).copied().unwrap_or(0.0);
+            m::Waypoint {
+                name: format!("{} {i}", d.label),
+                kind: Some(m::WaypointKind::CartesianWaypoint(m::CartesianWaypoint {
+                    pose: Some(m::Pose {
+                        x: q[0] as f32,
+                        y: q[1] as f32,
+                        z: q[2] as f32,
+                        theta_x: 180.0,
+                        theta_y: 0.0,
+                        theta_z: yaw.to_degrees() as f32,
+                    }),
+                    reference_frame: m::REFERENCE_FRAME_BASE,
+                    maximum_linear_velocity: speed as f32,
+                    maximum_angular_velocity: 0.0,
+                    blending_radius: blending as f32,
+                })),
+            }
+        })
+        .collect();
+    m::WaypointList {
+        waypoints,
+        duration: 0.0,
+        use_optimal_blending: false,
+    }
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The errors of a validation report, one line.
+fn report_errors(r: &m::WaypointValidationReport) -> Option<String> {
+    let elements = &r
+        .trajectory_error_report
+        .as_ref()?
+        .trajectory_error_elements;
+    if elements.is_empty() {
+        return None;
+    }
+    Some(
+        elements
+            .iter()
+            .map(|e| {
+                format!(
+                    "waypoint {}: {} (value {}, allowed {}..{}){}",
+                    e.waypoint_index,
+                    m::trajectory_error_name(e.error_type),
+                    e.error_value,
+                    e.min_value,
+                    e.max_value,
+                    if e.message.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {}", e.message)
+                    }
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; "),
+    )
+}
+
+pub struct KortexArm {
+    client: Client,
+    /// GetMeasuredCartesianPose this often (10 Hz on the arm).
+    pub pose_every: Duration,
+    /// Set by the operator's e-stop; checked at every measured pose.
+    pub estop: Option<Arc<AtomicBool>>,
+    servoing_set: bool,
+    /// Trajectories sent, including a faulted one.
+    pub executed: usize,
+}
+
+impl std::fmt::Debug for KortexArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KortexArm")
+            .field("client", &self.client)
+            .field("executed", &self.executed)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Where in a trajectory a fault came: before the arm moved, or after `at` s.
+enum Phase {
+    Before,
+    Moving(f64),
+}
+
+fn arm_error(e: KortexError, phase: Phase) -> ArmError {
+    match (e, phase) {
+        (
+            e @ (KortexError::Disconnected(_)
+            | KortexError::Closed(_)
+            | KortexError::Timeout { .. }),
+            _,
+        ) => ArmError::Disconnected(e.to_string()),
+        (e, Phase::Before) => ArmError::Refused(e.to_string()),
+        (e, Phase::Moving(at)) => ArmError::Stopped {
+            at,
+            reason: e.to_string(),
+        },
+    }
+}
+
+impl KortexArm {
+    /// "HOST" or "HOST:PORT" (port 10000 by default).
+    pub fn connect(
+        host: &str,
+        credentials: Credentials,
+        timing: Timing,
+    ) -> Result<KortexArm, ArmError> {
+        let address = if host
+            .rsplit_once(':')
+            .is_some_and(|(_, p)| p.parse::<u16>().is_ok())
+        {
+            host.to_string()
+        } else {
+            format!("{host}:{}", client::DEFAULT_PORT)
+        };
+        let client = Client::connect(&address, credentials, timing)
+            .map_err(|e| arm_error(e, Phase::Before))?;
+        Ok(KortexArm {
+            client,
+            pose_every: Duration::from_millis(100),
+            estop: None,
+            servoing_set: false,
+            executed: 0,
+        })
+    }
+
+    pub fn session_id(&self) -> u16 {
+        self.client.session_id()
+    }
+
+    /// After a fault: Stop (a lost link refuses it at once), CloseSession,
+    /// and nothing more on this session.
+    fn fail(&mut self, e: ArmError) -> ArmError {
+        if !self.client.is_closed() {
+            let _ = self.client.call_within::<_, m::Empty>(
+                m::STOP,
+                &m::Empty {},
+                Duration::from_millis(500),
+            );
+        }
+        self.client.close();
+        e
+    }
+
+    /// The operator's e-stop: ApplyEmergencyStop, then the session closes.
+    pub fn emergency_stop(&mut self) {
+        if !self.client.is_closed() {
+            let _ = self.client.call_within::<_, m::Empty>(
+                m::APPLY_EMERGENCY_STOP,
+                &m::Empty {},
+                Duration::from_millis(500),
+            );
+        }
+        self.client.close();
+    }
+
+    /// Arm state, servoing mode (once) and validation: nothing has moved.
+    fn prepare(&mut self, list: &m::WaypointList) -> Result<(), KortexError> {
+        if !self.servoing_set {
+            let state: m::ArmStateInformation = self.client.call(m::GET_ARM_STATE, &m::Empty {})?;
+            if state.active_state == m::ARM_STATE_IN_FAULT {
+                return Err(KortexError::Rpc {
+                    rpc: m::GET_ARM_STATE.name,
+                    code: 0,
+                    sub_code: m::ROBOT_IN_FAULT,
+                    detail: "the arm is in fault (clear it on the arm first)".into(),
+                });
+            }
+            let mode = m::ServoingModeInformation {
+                servoing_mode: m::SINGLE_LEVEL_SERVOING,
+            };
+            self.client
+                .call::<_, m::Empty>(m::SET_SERVOING_MODE, &mode)?;
+            self.servoing_set = true;
+        }
+        let report: m::WaypointValidationReport =
+            self.client.call(m::VALIDATE_WAYPOINT_LIST, list)?;
+        if let Some(errors) = report_errors(&report) {
+            return Err(KortexError::Rpc {
+                rpc: m::VALIDATE_WAYPOINT_LIST.name,
+                code: 0,
+                sub_code: 0,
+                detail: errors,
+            });
+        }
+        Ok(())
+    }
+
+    fn measured(&self, start: Instant) -> Result<Pose, KortexError> {
+        let p: m::Pose = self
+            .client
+            .call(m::GET_MEASURED_CARTESIAN_POSE, &m::Empty {})?;
+        Ok((
+            start.elapsed().as_secs_f64(),
+            [f64::from(p.x), f64::from(p.y), f64::from(p.z)],
+        ))
+    }
+
+    fn run(
+        &mut self,
+        d: &Dispatch,
+        on_pose: &mut dyn FnMut(Pose),
+        poses: &mut Vec<Pose>,
+    ) -> Result<(), ArmError> {
+        let list = waypoint_list(d);
+        self.prepare(&list).map_err(|e| match e {
+            // A report with errors is the arm's refusal, shown as it came.
+            KortexError::Rpc {
+                rpc,
+                sub_code: 0,
+                code: 0,
+                detail,
+            } if rpc == m::VALIDATE_WAYPOINT_LIST.name => {
+                ArmError::Refused(format!("{rpc}: {detail}"))
+            }
+            e => arm_error(e, Phase::Before),
+        })?;
+        let handle: m::NotificationHandle = self
+            .client
+            .call(m::ACTION_TOPIC, &m::NotificationOptions::default())
+            .map_err(|e| arm_error(e, Phase::Before))?;
+        let events = self.client.notifications(handle.identifier);
+        self.client
+            .call::<_, m::Empty>(m::EXECUTE_WAYPOINT_TRAJECTORY, &list)
+            .map_err(|e| arm_error(e, Phase::Before))?;
+        let start = Instant::now();
+        let timeout = Duration::from_secs_f64(d.timeout.max(0.0));
+        let moving = |start: Instant| Phase::Moving(start.elapsed().as_secs_f64());
+        loop {
+            if self
+                .estop
+                .as_ref()
+                .is_some_and(|e| e.load(Ordering::SeqCst))
+            {
+                let at = start.elapsed().as_secs_f64();
+                self.emergency_stop();
+                return Err(ArmError::Stopped {
+                    at,
+                    reason: "the operator's e-stop".into(),
+                });
+            }
+            let pose = self
+                .measured(start)
+                .map_err(|e| arm_error(e, moving(start)))?;
+            on_pose(pose);
+            poses.push(pose);
+            let event = match events.recv_timeout(self.pose_every) {
+                Ok(bytes) => m::ActionNotification::decode(bytes.as_slice()).ok(),
+                Err(RecvTimeoutError::Timeout) => None,
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(ArmError::Disconnected(
+                        "the link closed while the arm moved".into(),
+                    ))
+                }
+            };
+            match event.map(|n| n.action_event) {
+                Some(m::ACTION_END) => break,
+                Some(m::ACTION_ABORT) => {
+                    return Err(ArmError::Stopped {
+                        at: start.elapsed().as_secs_f64(),
+                        reason: format!(
+                            "the arm aborted the trajectory (ACTION_ABORT, details {})",
+                            event.map_or(0, |n| n.abort_details)
+                        ),
+                    })
+                }
+                _ => {}
+            }
+            if start.elapsed() > timeout {
+                return Err(ArmError::Timeout(d.timeout));
+            }
+        }
+        // Where the arm came to rest.
+        let pose = self
+            .measured(start)
+            .map_err(|e| arm_error(e, moving(start)))?;
+        on_pose(pose);
+        poses.push(pose);
+        self.client.forget_notifications(handle.identifier);
+        self.client
+            .call::<_, m::Empty>(m::UNSUBSCRIBE, &handle)
+            .map_err(|e| arm_error(e, moving(start)))?;
+        Ok(())
+    }
+}
+
+impl Arm for KortexArm {
+    fn name(&self) -> String {
+        format!("kortex://{}", self.client.address)
+    }
+
+    fn execute(
+        &mut self,
+        d: &Dispatch,
+        on_pose: &mut dyn FnMut(Pose),
+    ) -> Result<Vec<Pose>, ArmError> {
+        if self.client.is_closed() {
+            return Err(ArmError::Disconnected(
+                "the session was closed after a fault: nothing more is sent".into(),
+            ));
+        }
+        self.executed += 1;
+        let mut poses = Vec::new();
+        match self.run(d, on_pose, &mut poses) {
+            Ok(()) => Ok(poses),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    fn gripper(&mut self, closed: bool) -> Result<(), ArmError> {
+        let command = m::GripperCommand {
+            mode: m::GRIPPER_POSITION,
+            gripper: Some(m::Gripper {
+                finger: vec![m::Finger {
+                    finger_identifier: 0,
+                    value: if closed { 1.0 } else { 0.0 },
+                }],
+            }),
+            duration: 0,
+        };
+        self.client
+            .call::<_, m::Empty>(m::SEND_GRIPPER_COMMAND, &command)
+            .map(|_| ())
+            .map_err(|e| {
+                let e = arm_error(e, Phase::Before);
+                self.fail(e)
+            })
+    }
+
+    fn stop(&mut self) {
+        if !self.client.is_closed() {
+            let _ = self.client.call_within::<_, m::Empty>(
+                m::STOP,
+                &m::Empty {},
+                Duration::from_millis(500),
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dispatch() -> Dispatch {
+        Dispatch {
+            label: "HOME -> via red".into(),
+            positions: vec![
+                [0.0, 0.0, 0.3],
+                [0.3, 0.0, 0.3],
+                [0.3, 0.6, 0.3],
+                [0.3, 0.6, 0.0],
+            ],
+            yaw: vec![
+                0.0,
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+                std::f64::consts::FRAC_PI_2,
+            ],
+            dt: 0.5,
+            timeout: 10.0,
+        }
+    }
+
+    fn cartesian(w: &m::Waypoint) -> m::CartesianWaypoint {
+        match w.kind {
+            Some(m::WaypointKind::CartesianWaypoint(c)) => c,
+            _ => panic!("not Cartesian"),
+        }
+    }
+
+    #[test]
+    fn the_waypoint_list_is_in_base_pointing_down_with_blending_a_third_of_the_shorter_segment() {
+        let list = waypoint_list(&dispatch());
+        assert_eq!(list.duration, 0.0);
+        let c: Vec<_> = list.waypoints.iter().map(cartesian).collect();
+        assert_eq!(c.len(), 4);
+        assert!(c
+            .iter()
+            .all(|w| w.reference_frame == m::REFERENCE_FRAME_BASE));
+        let pose = c[2].pose.unwrap();
+        assert_eq!((pose.theta_x, pose.theta_y), (180.0, 0.0));
+        assert!((pose.theta_z - 90.0).abs() < 1e-4);
+        // Segments 0.3, 0.6, 0.3.
+        let blending: Vec<f32> = c.iter().map(|w| w.blending_radius).collect();
+        assert_eq!(blending[0], 0.0);
+        assert!((blending[1] - 0.1).abs() < 1e-6);
+        assert!((blending[2] - 0.1).abs() < 1e-6);
+        assert_eq!(blending[3], 0.0);
+        // 1.2 m in 1.5 s = 0.8 m/s, capped at 0.5.
+        assert!(c
+            .iter()
+            .all(|w| (w.maximum_linear_velocity - 0.5).abs() < 1e-6));
+        let slow = Dispatch {
+            dt: 2.0,
+            ..dispatch()
+        };
+        let v = cartesian(&waypoint_list(&slow).waypoints[0]).maximum_linear_velocity;
+        assert!((v - 0.2).abs() < 1e-6, "1.2 m in 6 s: {v}");
+    }
+
+    #[test]
+    fn a_report_with_errors_is_shown_and_an_empty_one_is_not() {
+        let mut r = m::WaypointValidationReport::default();
+        assert_eq!(report_errors(&r), None);
+        r.trajectory_error_report = Some(m::TrajectoryErrorReport {
+            trajectory_error_elements: vec![m::TrajectoryErrorElement {
+                error_type: m::INVALID_BLENDING_RADIUS,
+                waypoint_index: 3,
+                error_value: 0.2,
+                max_value: 0.1,
+                ..Default::default()
+            }],
+        });
+        let s = report_errors(&r).unwrap();
+        assert!(
+            s.contains("waypoint 3") && s.contains("INVALID_BLENDING_RADIUS"),
+            "{s}"
+        );
+    }
+}
