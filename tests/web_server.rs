@@ -498,8 +498,12 @@ async fn serve_trains_and_a_sigterm_leaves_a_checkpoint_to_resume_from() {
         dir.join("checkpoint.bin").exists(),
         "the stopped run is checkpointed"
     );
+    // One episode beyond where it stopped.
+    let log = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+    let done = log.lines().filter(|l| l.contains("\"l_ar\"")).count();
+    let next = (done + 1).to_string();
     let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args(["train", "--resume", &dir_arg, "--episodes", "3", "--json"])
+        .args(["train", "--resume", &dir_arg, "--episodes", &next, "--json"])
         .output()
         .unwrap();
     assert!(

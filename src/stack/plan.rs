@@ -266,7 +266,6 @@ fn outside_training(preset: &Preset, scene: &Scene) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stack::scene::{Cube, Cup};
 
     pub(crate) fn scene() -> StackScene {
         crate::stack::scene::example().validated("test").unwrap()

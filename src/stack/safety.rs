@@ -173,7 +173,7 @@ pub fn peaks(positions: &[[f64; 3]], dt: f64) -> (f64, f64) {
 mod tests {
     use super::*;
     use crate::stack::plan::{Frame, Trajectory};
-    use crate::stack::scene::{Colour, Cube, Cup};
+    use crate::stack::scene::Colour;
 
     fn scene() -> StackScene {
         crate::stack::scene::example().validated("test").unwrap()
