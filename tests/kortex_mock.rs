@@ -593,9 +593,10 @@ fn a_dropped_link_is_reported_and_nothing_more_is_tried() {
 
 #[test]
 fn silence_times_out_then_stop_and_close_are_sent() {
-    // The one test that waits for a timeout to fire: a short one.
+    // The one test that waits for a timeout to fire: short enough to be quick,
+    // long enough that the mock's answers to the calls before it always come first.
     let short = Timing {
-        call_timeout: Duration::from_millis(300),
+        call_timeout: Duration::from_secs(3),
         ..timing()
     };
     let (k, e, after, seen) = fault_with(Fault::Silence(0), short);

@@ -139,6 +139,14 @@ async fn next_text_or_node(ws: &mut Ws) -> (Value, Option<Value>) {
     }
 }
 
+/// Sends a request the server must refuse with an error saying `says`.
+async fn refused(ws: &mut Ws, v: Value, says: &str) {
+    send(ws, v).await;
+    let e = next_of(ws, "error").await;
+    let message = e["message"].as_str().unwrap();
+    assert!(message.contains(says), "{message}");
+}
+
 async fn send(ws: &mut Ws, v: Value) {
     ws.send(Message::text(v.to_string())).await.unwrap();
 }
@@ -378,42 +386,30 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     let status = stack_status(&mut ws, |p| p["plan_current"] == true).await;
     assert_eq!(status["refused"], 0, "{status}");
     // Without the token, with a wrong one, or for another revision: refused.
-    send(
+    refused(
         &mut ws,
         json!({"type": "stack_confirm", "id": 2, "revision": 1}),
+        "token",
     )
     .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("token"));
-    send(
+    refused(
         &mut ws,
         json!({"type": "stack_confirm", "id": 3, "revision": 1, "token": "nope"}),
+        "token",
     )
     .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("token"));
-    send(
+    refused(
         &mut ws,
         json!({"type": "stack_confirm", "id": 4, "revision": 7, "token": token}),
+        "revision 7 refused",
     )
     .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("revision 7 refused"));
-    send(
+    refused(
         &mut ws,
         json!({"type": "stack_dispatch", "id": 5, "revision": 1, "token": token}),
+        "not confirmed",
     )
     .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("not confirmed"));
     // A drag makes a new revision: the plan of revision 1 is no longer the one to confirm.
     send(
         &mut ws,
@@ -421,15 +417,12 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     )
     .await;
     assert_eq!(next_of(&mut ws, "stack_ack").await["revision"], 2);
-    send(
+    refused(
         &mut ws,
         json!({"type": "stack_confirm", "id": 7, "revision": 1, "token": token}),
+        "refused",
     )
     .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("refused"));
     let status = stack_status(&mut ws, |p| p["plan_current"] == true && p["revision"] == 2).await;
     assert_eq!(
         status["refused"], 0,

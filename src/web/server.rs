@@ -338,35 +338,39 @@ async fn answer(text: &str, shared: &Shared) -> Option<String> {
                     ));
                 }
             }
-            let (tx, rx) = oneshot::channel();
-            let reply_id = id.clone();
-            let sent = shared.requests.run(move |rt| {
-                let _ = tx.send(stack(rt, reply_id, request));
-            });
-            let gone = || protocol::error(id.clone(), "the session has ended");
-            if !sent {
-                return Some(gone());
-            }
-            Some(rx.await.unwrap_or_else(|_| gone()))
+            Some(on_runtime(shared, id, move |rt, id| stack(rt, id, request)).await)
         }
         Ok(Request::Probe {
             id,
             goal,
             obstacle,
             policy,
-        }) => {
-            let (tx, rx) = oneshot::channel();
-            let reply_id = id.clone();
-            let sent = shared.requests.run(move |rt| {
-                let _ = tx.send(probe(rt, reply_id, goal, obstacle, policy));
-            });
-            let gone = || protocol::error(id.clone(), "the session has ended");
-            if !sent {
-                return Some(gone());
-            }
-            Some(rx.await.unwrap_or_else(|_| gone()))
-        }
+        }) => Some(
+            on_runtime(shared, id, move |rt, id| {
+                probe(rt, id, goal, obstacle, policy)
+            })
+            .await,
+        ),
     }
+}
+
+/// Runs `work` on the runtime's thread and waits for its reply (the session's
+/// end is an error reply, not a hang).
+async fn on_runtime(
+    shared: &Shared,
+    id: Option<Value>,
+    work: impl FnOnce(&mut Runtime, Option<Value>) -> String + Send + 'static,
+) -> String {
+    let (tx, rx) = oneshot::channel();
+    let reply_id = id.clone();
+    let sent = shared.requests.run(move |rt| {
+        let _ = tx.send(work(rt, reply_id));
+    });
+    let gone = || protocol::error(id.clone(), "the session has ended");
+    if !sent {
+        return gone();
+    }
+    rx.await.unwrap_or_else(|_| gone())
 }
 
 /// A stacking request on the runtime's thread: an acknowledgement with the
