@@ -36,6 +36,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "paper-target-clip",
         include_str!("../presets/paper-target-clip.toml"),
     ),
+    ("robot", include_str!("../presets/robot.toml")),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -318,6 +319,10 @@ pub struct AgentConfig {
     /// labels from the smaller of the two target critics; the actor uses the first.
     #[serde(default)]
     pub twin_critic: bool,
+    /// Beyond the paper: the critic learns from rewards times this (the TD labels
+    /// of Eq. (6) scale with it); the environment, L-AR and evaluation do not change.
+    #[serde(default = "unit", skip_serializing_if = "is_unit")]
+    pub reward_scale: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -361,7 +366,8 @@ impl Preset {
         }
     }
 
-    /// The shipped preset of this name (`paper`, `reference-code`, `quick`, `paper-target-clip`).
+    /// The shipped preset of this name (`paper`, `reference-code`, `quick`, `paper-target-clip`,
+    /// `robot`).
     pub fn shipped(name: &str) -> Result<Preset, PresetError> {
         let text = shipped(Path::new(name)).ok_or_else(|| PresetError::Read {
             path: name.to_string(),
@@ -540,6 +546,7 @@ impl Preset {
         v.count("agent.update_after", a.update_after, 0, 1_000_000_000)?;
         v.count("agent.update_every", a.update_every, 1, 1_000_000)?;
         v.count("agent.start_steps", a.start_steps, 0, 1_000_000_000)?;
+        v.range("agent.reward_scale", a.reward_scale, 1e-6, 1e6)?;
 
         let n = &self.train;
         v.count("train.episodes", n.episodes, 1, limits::MAX_EPISODES)?;
@@ -814,6 +821,28 @@ mod tests {
         let bad = text.replace("\"goal_relative\"", "\"goal\"");
         let err = Preset::parse(&bad, "mine.toml").unwrap_err().to_string();
         assert!(err.contains("goal_relative"), "{err}");
+    }
+
+    #[test]
+    fn the_reward_scale_is_selectable_and_validated() {
+        let paper = paper_text();
+        // Absent from the shipped presets: 1, the paper's.
+        assert!(!paper.contains("reward_scale"));
+        assert_eq!(
+            Preset::parse(&paper, "p.toml").unwrap().agent.reward_scale,
+            1.0
+        );
+        let with = |v: &str| paper.replace("[agent]\n", &format!("[agent]\nreward_scale = {v}\n"));
+        let scaled = Preset::parse(&with("0.01"), "p.toml").unwrap();
+        assert_eq!(scaled.agent.reward_scale, 0.01);
+        assert_eq!(
+            Preset::parse(&scaled.to_toml(), "again.toml").unwrap(),
+            scaled
+        );
+        for bad in ["0.0", "-1.0", "nan", "1e9"] {
+            let err = Preset::parse(&with(bad), "p.toml").unwrap_err().to_string();
+            assert!(err.contains("agent.reward_scale"), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -58,12 +58,22 @@ pub fn force(weights: &[f64], basis: usize, steps: usize, t: usize) -> [f64; 3] 
     f
 }
 
-/// The episode of one weight vector.
-pub fn rollout(preset: &Preset, scene: Scene, weights: &[f64], basis: usize) -> Episode {
-    let steps = preset.dmp.steps;
+/// The episode of one weight vector, after the forces of `prefix` (the basis then
+/// spans the steps that remain).
+pub fn rollout(
+    preset: &Preset,
+    scene: Scene,
+    prefix: &[[f64; 3]],
+    weights: &[f64],
+    basis: usize,
+) -> Episode {
+    let remaining = preset.dmp.steps.saturating_sub(prefix.len());
     let mut t = 0;
     task::rollout(preset, scene, |_| {
-        let f = force(weights, basis, steps, t);
+        let f = prefix
+            .get(t)
+            .copied()
+            .unwrap_or_else(|| force(weights, basis, remaining, t - prefix.len()));
         t += 1;
         f
     })
@@ -72,6 +82,18 @@ pub fn rollout(preset: &Preset, scene: Scene, weights: &[f64], basis: usize) -> 
 /// The cross-entropy method: sample a population from a diagonal Gaussian, keep the
 /// elites, refit. Deterministic from `cfg.seed`; the best weights ever seen win.
 pub fn optimise(preset: &Preset, scene: Scene, cfg: &OptimiseConfig) -> Optimised {
+    optimise_after(preset, scene, &[], cfg)
+}
+
+/// `optimise` for the rest of an episode whose first forces are `prefix`: the best
+/// path on from the state they lead to (the prefix's rewards are the same for every
+/// candidate, so the whole episode's L-AR ranks them as the rest's would).
+pub fn optimise_after(
+    preset: &Preset,
+    scene: Scene,
+    prefix: &[[f64; 3]],
+    cfg: &OptimiseConfig,
+) -> Optimised {
     let dims = 3 * cfg.basis;
     let limit = preset.dmp.action_limit;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -90,7 +112,7 @@ pub fn optimise(preset: &Preset, scene: Scene, cfg: &OptimiseConfig) -> Optimise
                         mean[i] + std[i] * z
                     })
                     .collect();
-                (rollout(preset, scene, &w, cfg.basis).l_ar, w)
+                (rollout(preset, scene, prefix, &w, cfg.basis).l_ar, w)
             })
             .collect();
         rollouts += scored.len();
@@ -108,7 +130,7 @@ pub fn optimise(preset: &Preset, scene: Scene, cfg: &OptimiseConfig) -> Optimise
         history.push(best.0);
     }
     Optimised {
-        episode: rollout(preset, scene, &best.1, cfg.basis),
+        episode: rollout(preset, scene, prefix, &best.1, cfg.basis),
         weights: best.1,
         l_ar_history: history,
         rollouts,
@@ -134,7 +156,7 @@ mod tests {
         let random: Vec<f64> = (0..3 * cfg.basis)
             .map(|_| rng.gen_range(-5.0..5.0))
             .collect();
-        let random = rollout(&p, scene, &random, cfg.basis).l_ar;
+        let random = rollout(&p, scene, &[], &random, cfg.basis).l_ar;
         assert!(
             a.episode.l_ar > zero + 1.0,
             "{} vs f = 0: {zero}",
@@ -152,6 +174,56 @@ mod tests {
         assert_ne!(
             optimise(&p, scene, &OptimiseConfig { seed: 1, ..cfg }).weights,
             a.weights
+        );
+    }
+
+    #[test]
+    fn after_a_prefix_the_optimiser_keeps_it_and_improves_on_what_follows() {
+        let p = Preset::shipped("paper").unwrap();
+        let scene = task::fixed_scene(&p.task);
+        let cfg = OptimiseConfig {
+            iterations: 15,
+            ..OptimiseConfig::default()
+        };
+        // 10 steps pushing sideways, away from the goal, then free.
+        let prefix = vec![[0.0, -2.0, 0.0]; 10];
+        let after = optimise_after(&p, scene, &prefix, &cfg);
+        let e = &after.episode;
+        assert_eq!(e.steps(), p.dmp.steps);
+        for (a, b) in e.actions[..10].iter().zip(&prefix) {
+            assert_eq!(a, b);
+        }
+        let hold = task::rollout(&p, scene, {
+            let mut t = 0;
+            move |_| {
+                t += 1;
+                if t <= 10 {
+                    [0.0, -2.0, 0.0]
+                } else {
+                    [0.0; 3]
+                }
+            }
+        });
+        assert!(
+            e.l_ar > hold.l_ar + 1.0,
+            "{} vs f = 0 after the prefix: {}",
+            e.l_ar,
+            hold.l_ar
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let random: Vec<f64> = (0..3 * cfg.basis)
+            .map(|_| rng.gen_range(-5.0..5.0))
+            .collect();
+        let random = rollout(&p, scene, &prefix, &random, cfg.basis).l_ar;
+        assert!(
+            e.l_ar > random + 1.0,
+            "{} vs random after the prefix: {random}",
+            e.l_ar
+        );
+        assert_eq!(optimise_after(&p, scene, &prefix, &cfg), after);
+        assert_eq!(
+            optimise_after(&p, scene, &[], &cfg),
+            optimise(&p, scene, &cfg)
         );
     }
 

@@ -355,7 +355,8 @@ impl Agent {
         }
     }
 
-    /// Eq. (6): one step of the critic towards l = r + gamma (1 - d) Q'(s', pi'(s')),
+    /// Eq. (6): one step of the critic towards l = r + gamma (1 - d) Q'(s', pi'(s'))
+    /// (r times `reward_scale`, 1 in the paper),
     /// on the refined batch B^Q = B_D^Q u B_R^Q, or a plain replay batch without
     /// demonstrations. Returns the loss and the mean Q(s, a).
     fn critic_step(
@@ -395,12 +396,13 @@ impl Agent {
             None => &[][..],
         };
         let gamma = cfg.gamma as f32;
+        let scale = cfg.reward_scale as f32;
         scratch.label.clear();
         scratch.label.extend((0..n).map(|i| {
             let next = q_next_twin
                 .get(i)
                 .map_or(q_next[i], |&q2| q_next[i].min(q2));
-            batch.reward[i] + gamma * (1.0 - batch.done[i]) * next
+            scale * batch.reward[i] + gamma * (1.0 - batch.done[i]) * next
         }));
         if cfg.target_clip == TargetClip::Nonpositive {
             scratch.label.iter_mut().for_each(|l| *l = l.min(0.0));
@@ -889,6 +891,30 @@ mod tests {
             "{single}"
         );
         assert!((9.9f64.powi(2)..=10.9f64.powi(2)).contains(&twin), "{twin}");
+    }
+
+    #[test]
+    fn the_reward_scale_scales_the_critics_labels() {
+        // Critic and target output 0: the labels are scale * r, and the loss (their
+        // mean square on the same batch) scales with the square.
+        let critic_loss = |scale: f64| {
+            let p = Preset::shipped("quick").unwrap();
+            let mut cfg = p.agent.clone();
+            cfg.reward_scale = scale;
+            let nets = Networks::new(&cfg, 5.0, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+            let mut a = Agent::new(AgentKind::Demo, nets);
+            for net in [&mut a.nets.critic, &mut a.nets.critic_target] {
+                net.params_mut().fill(0.0);
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(4);
+            let demos: Vec<_> = (0..64).map(|_| transition(&mut rng, [0.0; 3])).collect();
+            let mut replay = ReplayBuffer::new(100);
+            replay.import_demos(&demos);
+            a.update(&cfg, &replay, &[], &mut rng).critic_loss
+        };
+        let (one, ten) = (critic_loss(1.0), critic_loss(10.0));
+        assert!(one > 0.01, "{one}");
+        assert!((ten / one - 100.0).abs() < 1e-3, "{one} {ten}");
     }
 
     #[test]

@@ -39,7 +39,7 @@ pub use translate::{
 };
 
 use crate::config::{DemoSource, Preset};
-use crate::task::{self, Env, SceneError, Transition};
+use crate::task::{self, Env, Episode, Scene, SceneError, Transition};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -76,20 +76,34 @@ pub fn default_transitions(preset: &Preset) -> Result<Vec<Transition>, DemoError
 /// The optimiser's best path on each of `n` test-domain scenes (a fixed draw, not
 /// the evaluation's), replayed through the environment as transitions.
 pub fn optimised(preset: &Preset, n: usize) -> Result<Vec<Transition>, DemoError> {
+    let scenes = optimiser_scenes(preset, n)?;
+    let episodes = crate::eval::optimal_episodes(preset, &scenes);
+    Ok(episodes
+        .iter()
+        .flat_map(|e| transitions(preset, e))
+        .collect())
+}
+
+/// The scenes of `optimised`: test-domain scenes drawn from ChaCha8 seed 0, stream 13.
+pub fn optimiser_scenes(preset: &Preset, n: usize) -> Result<Vec<Scene>, SceneError> {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     rng.set_stream(13);
-    let scenes = (0..n)
+    (0..n)
         .map(|_| task::sample_scene(&preset.task, &preset.task.test, &mut rng))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut out = Vec::with_capacity(n * preset.dmp.steps);
-    for episode in crate::eval::optimal_episodes(preset, &scenes) {
-        let mut env = Env::new(preset, episode.scene);
-        for &a in &episode.actions {
+        .collect()
+}
+
+/// An episode's forces replayed through the environment, as transitions.
+pub fn transitions(preset: &Preset, episode: &Episode) -> Vec<Transition> {
+    let mut env = Env::new(preset, episode.scene);
+    episode
+        .actions
+        .iter()
+        .map(|&a| {
             let obs = env.observation();
-            out.push(Transition::from_step(&obs, &env.step(a)));
-        }
-    }
-    Ok(out)
+            Transition::from_step(&obs, &env.step(a))
+        })
+        .collect()
 }
 
 #[derive(Debug, thiserror::Error)]
