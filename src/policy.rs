@@ -35,8 +35,65 @@ pub struct Policy {
     pub actor: Mlp,
 }
 
-/// The shipped IBC-DMP policy (data/policies/ibc-paper.json), embedded.
-const SHIPPED: &[u8] = include_bytes!("../data/policies/ibc-paper.json");
+/// A policy shipped with the program, embedded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Shipped {
+    /// IBC-DMP trained with the paper's preset (data/policies/ibc-paper.json).
+    Paper,
+    /// Trained with presets/robot.toml for paths an arm can fly (data/policies/robot.json).
+    Robot,
+}
+
+impl Shipped {
+    pub const ALL: [Shipped; 2] = [Shipped::Paper, Shipped::Robot];
+
+    /// Its name on command lines and in the browser.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shipped::Paper => "shipped",
+            Shipped::Robot => "robot",
+        }
+    }
+
+    pub fn by_name(name: &str) -> Option<Shipped> {
+        Shipped::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// "shipped IBC-DMP policy".
+    pub fn label(self) -> &'static str {
+        match self {
+            Shipped::Paper => "shipped IBC-DMP policy",
+            Shipped::Robot => "shipped robot policy (EBC-DMP)",
+        }
+    }
+
+    /// The agent that trained it (tests/shipped.rs checks it against the file).
+    pub fn agent(self) -> AgentKind {
+        match self {
+            Shipped::Paper => AgentKind::Ibc,
+            Shipped::Robot => AgentKind::Ebc,
+        }
+    }
+
+    pub fn path(self) -> &'static str {
+        match self {
+            Shipped::Paper => "data/policies/ibc-paper.json",
+            Shipped::Robot => "data/policies/robot.json",
+        }
+    }
+
+    fn bytes(self) -> &'static [u8] {
+        match self {
+            Shipped::Paper => include_bytes!("../data/policies/ibc-paper.json"),
+            Shipped::Robot => include_bytes!("../data/policies/robot.json"),
+        }
+    }
+
+    pub fn load(self) -> Policy {
+        Policy::from_json(self.bytes(), self.path())
+            .expect("the shipped policies are valid (tests/shipped.rs)")
+    }
+}
 
 impl Policy {
     pub fn new(agent: AgentKind, preset: &Preset, episode: usize, actor: Mlp) -> Policy {
@@ -52,8 +109,7 @@ impl Policy {
 
     /// The shipped IBC-DMP policy, trained with the paper's preset.
     pub fn shipped() -> Policy {
-        Policy::from_json(SHIPPED, "data/policies/ibc-paper.json")
-            .expect("the shipped policy is valid (tests/shipped.rs)")
+        Shipped::Paper.load()
     }
 
     /// f = pi(X), deterministic.

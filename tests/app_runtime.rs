@@ -7,6 +7,7 @@ use ibc_dmp::app::runtime::{wait_until, Runtime};
 use ibc_dmp::app::{App, EvalStatus, Msg, PolicyChoice, Run, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::{HyperChange, Preset};
 use ibc_dmp::policy::Policy;
+use ibc_dmp::policy::Shipped;
 use ibc_dmp::run::{RunDir, RunInfo, RunNote};
 use ibc_dmp::session::Command;
 use ibc_dmp::task::{self, fixed_scene};
@@ -328,7 +329,7 @@ fn an_evaluation_of_the_shipped_policy_reports_every_episode() {
     let root = tempfile::tempdir().unwrap();
     let mut runtime = runtime(root.path());
     runtime.dispatch(Msg::Evaluate {
-        policy: PolicyChoice::Shipped,
+        policy: PolicyChoice::Shipped(Shipped::Paper),
         episodes: 5,
         seed: 1,
     });

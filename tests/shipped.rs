@@ -1,6 +1,8 @@
-//! What a fresh clone ships: presets, the synthetic demonstration set and the IBC-DMP policy.
+//! What a fresh clone ships: presets, the synthetic demonstration set and the policies.
 
 use assert_cmd::Command;
+use ibc_dmp::config::Preset;
+use ibc_dmp::policy::{Policy, Shipped};
 
 #[test]
 fn the_main_job_runs_on_embedded_defaults_from_any_directory() {
@@ -44,4 +46,38 @@ fn the_shipped_policy_clears_the_fixed_goal_obstacle() {
     assert!(v["final_error"].as_f64().unwrap() < 0.01);
     // Better than the f = 0 baseline of about -7.8 on this scene.
     assert!(v["l_ar"].as_f64().unwrap() > -7.0);
+}
+
+#[test]
+fn every_shipped_policy_is_what_its_name_says() {
+    for shipped in Shipped::ALL {
+        let policy = shipped.load();
+        assert_eq!(policy.agent, shipped.agent(), "{}", shipped.path());
+        assert_eq!(policy.episode, 500, "{}", shipped.path());
+        assert_eq!(Shipped::by_name(shipped.name()), Some(shipped));
+    }
+    assert_eq!(Policy::shipped(), Shipped::Paper.load());
+    // The robot policy plans with the shipped robot preset (it is one seed of the robot study).
+    assert_eq!(
+        Shipped::Robot.load().preset,
+        Preset::shipped("robot").unwrap()
+    );
+}
+
+#[test]
+fn the_robot_policy_flies_short_low_paths() {
+    let out = Command::cargo_bin("ibcdmp")
+        .unwrap()
+        .args(["eval", "--policy", "robot", "--seed", "1", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let paths = &v["paths_mean"];
+    assert!(paths["length_ratio"].as_f64().unwrap() < 1.35, "{paths}");
+    assert!(paths["highest_point"].as_f64().unwrap() < 0.25, "{paths}");
 }

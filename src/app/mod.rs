@@ -11,6 +11,7 @@ pub mod stack;
 use crate::agent::AgentKind;
 use crate::config::{HyperChange, Preset};
 use crate::eval::EvalReport;
+use crate::policy::Shipped;
 use crate::run::RunNote;
 use crate::session::{Command, Event};
 use crate::task::{Episode, Scene};
@@ -153,8 +154,8 @@ impl Run {
 /// Which policy a probe or an evaluation uses.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum PolicyChoice {
-    /// data/policies/ibc-paper.json, embedded.
-    Shipped,
+    /// A policy shipped with the program, embedded.
+    Shipped(Shipped),
     /// The current policy of a run (its live snapshot, or its policy.json).
     Run(RunId),
     /// A policy file given on the command line (`ibcdmp serve --policy P`).
@@ -164,7 +165,7 @@ pub enum PolicyChoice {
 /// Where the runtime finds a chosen policy.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PolicySource {
-    Shipped,
+    Shipped(Shipped),
     Live(RunId),
     File(PathBuf),
 }
@@ -444,7 +445,7 @@ impl App {
             probe: Probe {
                 goal: fixed.goal,
                 obstacle: fixed.obstacle,
-                policy: PolicyChoice::Shipped,
+                policy: PolicyChoice::Shipped(Shipped::Paper),
                 revision: 0,
                 result: None,
                 error: None,
@@ -483,7 +484,7 @@ impl App {
     /// Where the chosen policy is; an error if the run has none yet.
     pub(crate) fn policy_source(&self, choice: &PolicyChoice) -> Result<PolicySource, String> {
         match choice {
-            PolicyChoice::Shipped => Ok(PolicySource::Shipped),
+            PolicyChoice::Shipped(s) => Ok(PolicySource::Shipped(*s)),
             PolicyChoice::Run(id) => match self.run(*id) {
                 Some(r) if r.is_live() => Ok(PolicySource::Live(*id)),
                 Some(Run { dir: Some(d), .. }) => Ok(PolicySource::File(d.join("policy.json"))),
@@ -497,7 +498,7 @@ impl App {
         }
     }
 
-    /// Every policy a probe can use, by name: "shipped", the policy files, the runs.
+    /// Every policy a probe can use, by name: the shipped ones, the policy files, the runs.
     pub fn policies(&self) -> Vec<(String, PolicyChoice)> {
         let files = self
             .policy_files
@@ -507,7 +508,9 @@ impl App {
             .runs
             .iter()
             .map(|r| (r.name(), PolicyChoice::Run(r.id)));
-        std::iter::once(("shipped".to_string(), PolicyChoice::Shipped))
+        Shipped::ALL
+            .into_iter()
+            .map(|s| (s.name().to_string(), PolicyChoice::Shipped(s)))
             .chain(files)
             .chain(runs)
             .collect()
@@ -647,14 +650,14 @@ impl App {
                 let job = self.next_eval;
                 self.next_eval += 1;
                 let label = match &policy {
-                    PolicyChoice::Shipped => "shipped IBC-DMP policy".to_string(),
+                    PolicyChoice::Shipped(s) => s.label().to_string(),
                     PolicyChoice::Run(id) => self.run(*id).map_or("a run".into(), |r| {
                         format!("{} at episode {}", r.name(), r.episode())
                     }),
                     PolicyChoice::File(path) => path.display().to_string(),
                 };
                 let agent = match &policy {
-                    PolicyChoice::Shipped => Some(AgentKind::Ibc),
+                    PolicyChoice::Shipped(s) => Some(s.agent()),
                     PolicyChoice::Run(id) => self.run(*id).map(|r| r.agent),
                     PolicyChoice::File(_) => None,
                 };

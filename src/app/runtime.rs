@@ -14,7 +14,7 @@ use crate::arm::sim::SimArm;
 use crate::arm::{ArmChoice, ArmStatus, Link};
 use crate::demo;
 use crate::eval;
-use crate::policy::Policy;
+use crate::policy::{Policy, Shipped};
 use crate::run::RunDir;
 use crate::session::Session;
 use crate::stack::Settings;
@@ -103,7 +103,7 @@ pub struct Runtime {
     last_follow: Instant,
     reports: Receiver<Report>,
     report_tx: Sender<Report>,
-    shipped: Arc<Policy>,
+    shipped: HashMap<Shipped, Arc<Policy>>,
     /// Where new run directories go (runs/ of the working directory).
     runs_root: PathBuf,
     files: PolicyFiles,
@@ -150,7 +150,10 @@ impl Runtime {
             last_follow: Instant::now(),
             reports,
             report_tx,
-            shipped: Arc::new(Policy::shipped()),
+            shipped: Shipped::ALL
+                .into_iter()
+                .map(|s| (s, Arc::new(s.load())))
+                .collect(),
             runs_root,
             files: PolicyFiles::default(),
             estop: Arc::new(AtomicBool::new(false)),
@@ -560,10 +563,9 @@ impl Runtime {
     /// The policy a source names, with a label for it.
     fn resolve(&self, source: &PolicySource) -> Result<(Arc<Policy>, String), String> {
         match source {
-            PolicySource::Shipped => Ok((
-                Arc::clone(&self.shipped),
-                "the shipped IBC-DMP policy".into(),
-            )),
+            PolicySource::Shipped(s) => {
+                Ok((Arc::clone(&self.shipped[s]), format!("the {}", s.label())))
+            }
             PolicySource::Live(id) => {
                 let name = self.app.run(*id).map(|r| r.name()).unwrap_or_default();
                 let policy = self

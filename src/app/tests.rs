@@ -669,12 +669,12 @@ fn evaluate(app: &mut App, policy: PolicyChoice) -> Vec<Effect> {
 #[test]
 fn evaluating_the_shipped_policy_creates_a_job() {
     let mut app = app();
-    let effects = evaluate(&mut app, PolicyChoice::Shipped);
+    let effects = evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
     assert_eq!(
         effects,
         vec![Effect::Evaluate {
             job: 0,
-            policy: PolicySource::Shipped,
+            policy: PolicySource::Shipped(Shipped::Paper),
             episodes: 5,
             seed: 11
         }]
@@ -689,7 +689,7 @@ fn evaluating_the_shipped_policy_creates_a_job() {
         }]
     );
     // Each evaluation is a job of its own.
-    let effects = evaluate(&mut app, PolicyChoice::Shipped);
+    let effects = evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
     assert!(matches!(effects[..], [Effect::Evaluate { job: 1, .. }]));
     assert_eq!(app.evals.len(), 2);
 }
@@ -751,7 +751,7 @@ fn evaluating_a_run_without_a_policy_is_not_the_shipped_policy() {
         !matches!(
             effects[..],
             [Effect::Evaluate {
-                policy: PolicySource::Shipped,
+                policy: PolicySource::Shipped(Shipped::Paper),
                 ..
             }]
         ),
@@ -763,8 +763,8 @@ fn evaluating_a_run_without_a_policy_is_not_the_shipped_policy() {
 #[test]
 fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
     let mut app = app();
-    evaluate(&mut app, PolicyChoice::Shipped);
-    evaluate(&mut app, PolicyChoice::Shipped);
+    evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
+    evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
     app.update(Msg::EvalProgress {
         job: 0,
         done: 3,
@@ -900,17 +900,24 @@ fn one_outcome_map_at_a_time_and_then_the_latest_obstacle() {
 #[test]
 fn policies_are_named_for_the_views() {
     let mut app = three_runs();
-    app.update(Msg::AddPolicyFile("data/policies/ibc-robot.json".into()));
-    app.update(Msg::AddPolicyFile("data/policies/ibc-robot.json".into()));
+    app.update(Msg::AddPolicyFile("trained/ibc-arm.json".into()));
+    app.update(Msg::AddPolicyFile("trained/ibc-arm.json".into()));
     app.update(Msg::AddPolicyFile("runs/ibc-s7/policy.json".into()));
     let names: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
-    assert_eq!(names[..3], ["shipped", "ibc-robot", "ibc-s7"]);
-    assert_eq!(names.len(), 3 + app.runs.len());
+    assert_eq!(names[..4], ["shipped", "robot", "ibc-arm", "ibc-s7"]);
+    assert_eq!(names.len(), 4 + app.runs.len());
     assert_eq!(
         app.policy_name(&PolicyChoice::Run(app.runs[0].id)),
         app.runs[0].name()
     );
-    assert_eq!(app.policy_name(&PolicyChoice::Shipped), "shipped");
+    assert_eq!(
+        app.policy_name(&PolicyChoice::Shipped(Shipped::Paper)),
+        "shipped"
+    );
+    assert_eq!(
+        app.policy_name(&PolicyChoice::Shipped(Shipped::Robot)),
+        "robot"
+    );
 }
 
 #[test]
@@ -919,13 +926,13 @@ fn the_probe_starts_on_the_fixed_goal_case() {
     let task = quick().task;
     assert_eq!(app.probe.goal, task.fixed_goal);
     assert_eq!(app.probe.obstacle, task.fixed_obstacle);
-    assert_eq!(app.probe.policy, PolicyChoice::Shipped);
+    assert_eq!(app.probe.policy, PolicyChoice::Shipped(Shipped::Paper));
     assert_eq!(app.probe.revision, 0);
     assert_eq!(
-        probes(app.update(Msg::SetProbePolicy(PolicyChoice::Shipped))),
+        probes(app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Paper)))),
         [Effect::Probe {
             revision: 1,
-            policy: PolicySource::Shipped,
+            policy: PolicySource::Shipped(Shipped::Paper),
             goal: task.fixed_goal,
             obstacle: task.fixed_obstacle,
         }]
@@ -941,7 +948,7 @@ fn setting_the_probe_bumps_its_revision_and_rolls_it_out() {
         effects,
         vec![Effect::Probe {
             revision: 1,
-            policy: PolicySource::Shipped,
+            policy: PolicySource::Shipped(Shipped::Paper),
             goal,
             obstacle
         }]
@@ -987,7 +994,7 @@ fn a_nudge_moves_the_probe_by_whole_millimetres() {
         effects,
         [Effect::Probe {
             revision: 1,
-            policy: PolicySource::Shipped,
+            policy: PolicySource::Shipped(Shipped::Paper),
             goal: app.probe.goal,
             obstacle: app.probe.obstacle,
         }]
@@ -1107,7 +1114,7 @@ mod stacking {
         assert!(matches!(
             &effects[..],
             [Effect::Stack(StackEffect::Plan {
-                policy: PolicyChoice::Shipped,
+                policy: PolicyChoice::Shipped(Shipped::Paper),
                 ..
             })]
         ));

@@ -19,7 +19,7 @@ use ibc_dmp::checkpoint;
 use ibc_dmp::config::{limits, Preset};
 use ibc_dmp::demo;
 use ibc_dmp::excerpt::{cut, MAX_CHARS};
-use ibc_dmp::policy::Policy;
+use ibc_dmp::policy::{Policy, Shipped};
 use ibc_dmp::task::Transition;
 use std::path::Path;
 
@@ -89,8 +89,12 @@ pub fn parse_point(flag: &str, text: Option<&str>) -> Result<Option<[f64; 3]>> {
     Ok(Some(p))
 }
 
-/// A policy from a policy file, a checkpoint, or a run directory (its policy.json).
+/// A shipped policy by name (`shipped`, `robot`), or one from a policy file, a
+/// checkpoint, or a run directory (its policy.json).
 pub fn load_policy(path: &Path) -> Result<Policy> {
+    if let Some(shipped) = path.to_str().and_then(Shipped::by_name) {
+        return Ok(shipped.load());
+    }
     if path.is_dir() {
         return Ok(Policy::load(&path.join("policy.json"))?);
     }

@@ -28,7 +28,8 @@ pub struct RolloutArgs {
     /// Forces from a CSV file of rows fx,fy,fz (header optional, at least T rows).
     #[arg(long, group = "source")]
     actions: Option<PathBuf>,
-    /// Forces from a trained policy (policy.json, checkpoint.bin or a run directory).
+    /// Forces from a trained policy (policy.json, checkpoint.bin, a run directory, or
+    /// `shipped` or `robot`).
     #[arg(long, group = "source")]
     policy: Option<PathBuf>,
     /// Print one JSON object instead of a summary.

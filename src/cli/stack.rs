@@ -45,8 +45,8 @@ struct TrialsArgs {
     /// The arm: `sim` (the simulated arm).
     #[arg(long, default_value = "sim")]
     arm: String,
-    /// A policy to run (repeatable): a policy file, checkpoint or run directory, or `shipped`
-    /// (default: the shipped IBC-DMP policy alone).
+    /// A policy to run (repeatable): a policy file, checkpoint or run directory, or a shipped
+    /// one, `shipped` or `robot` (default: the shipped IBC-DMP policy alone).
     #[arg(long)]
     policy: Vec<String>,
     /// Trial k's scene is `ibcdmp stack --generate SEED+k-1`.
@@ -85,7 +85,8 @@ pub struct StackArgs {
     generate: Option<u64>,
     #[command(flatten)]
     arm: ArmArgs,
-    /// The planner's policy (default: the shipped IBC-DMP policy).
+    /// The planner's policy: a policy file, checkpoint or run directory, or `shipped` or
+    /// `robot` (default: the shipped IBC-DMP policy).
     #[arg(long)]
     policy: Option<PathBuf>,
     /// Run the plan: the operator's confirmation of the plan as printed (logged).
@@ -145,7 +146,7 @@ fn run_plan(args: StackArgs) -> Result<()> {
         (None, None) => bail!("give --scene FILE or --generate SEED"),
     };
     let policy = match &args.policy {
-        Some(p) => Policy::load(p)?,
+        Some(p) => load_policy(p)?,
         None => Policy::shipped(),
     };
     let mut board = Board::new(scene, &source);
@@ -294,10 +295,8 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
     let policies = named
         .into_iter()
         .map(|name| {
-            let policy = match name.as_str() {
-                "shipped" => Policy::shipped(),
-                path => load_policy(Path::new(path)).with_context(|| format!("--policy {path}"))?,
-            };
+            let policy =
+                load_policy(Path::new(&name)).with_context(|| format!("--policy {name}"))?;
             Ok((name, policy))
         })
         .collect::<Result<Vec<_>>>()?;

@@ -156,7 +156,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
 
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// policy.json, checkpoint.bin, or a run directory.
+    /// policy.json, checkpoint.bin, a run directory, or a shipped policy: `shipped`, `robot`.
     #[arg(long)]
     policy: PathBuf,
     /// Preset for the test domain (default: the policy's own).

@@ -10,6 +10,7 @@ use crate::app::runtime::Runtime;
 use crate::app::stack::StackMsg;
 use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
+use crate::policy::Shipped;
 use crate::session::Command;
 use crate::stack::proposal::Object;
 use crate::stack::scene::StackScene;
@@ -179,14 +180,14 @@ impl Ui {
             KeyCode::Char('e') => {
                 let policy = match run {
                     Some(id) if self.tab != Tab::Probe => PolicyChoice::Run(id),
-                    _ => PolicyChoice::Shipped,
+                    _ => PolicyChoice::Shipped(Shipped::Paper),
                 };
                 self.tab = Tab::Eval;
                 return vec![evaluate(policy)];
             }
             KeyCode::Char('E') => {
                 self.tab = Tab::Eval;
-                return vec![evaluate(PolicyChoice::Shipped)];
+                return vec![evaluate(PolicyChoice::Shipped(Shipped::Paper))];
             }
             _ if self.tab == Tab::Probe => return self.on_probe_key(key, app),
             KeyCode::Up | KeyCode::Char('k') => self.selected = self.selected.saturating_sub(1),
@@ -287,7 +288,7 @@ impl Ui {
                 let all = app.policies();
                 let i = all.iter().position(|(_, c)| *c == app.probe.policy);
                 let next = i.and_then(|i| all.get(i + 1)).map(|(_, c)| c.clone());
-                Msg::SetProbePolicy(next.unwrap_or(PolicyChoice::Shipped))
+                Msg::SetProbePolicy(next.unwrap_or(PolicyChoice::Shipped(Shipped::Paper)))
             }
             KeyCode::Char('r') | KeyCode::Enter => Msg::SetProbe {
                 goal: app.probe.goal,

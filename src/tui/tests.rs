@@ -303,7 +303,7 @@ fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_what_was_edite
 
 #[test]
 fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
-    let app = app();
+    let mut app = app();
     let mut ui = Ui::new("quick");
     ui.on_key(key(KeyCode::Char('4')), &app);
     let right = ui.on_key(key(KeyCode::Right), &app);
@@ -323,6 +323,12 @@ fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
             delta: [0.0, 0.0, NUDGE]
         }]
     );
+    // The shipped policies come first, then the runs'.
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('p')), &app),
+        [Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Robot))]
+    );
+    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Robot)));
     assert_eq!(
         ui.on_key(key(KeyCode::Char('p')), &app),
         [Msg::SetProbePolicy(PolicyChoice::Run(0))]
