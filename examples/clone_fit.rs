@@ -7,8 +7,11 @@
 //! got to at a few steps (`optimise::optimise_after`), adds those paths to the
 //! demonstrations, fits on, and evaluates again. ROUNDS = 0 is pure cloning.
 //!
-//!   cargo run --release --example clone_fit -- PRESET.toml HIDDEN STEPS ROUNDS [DEMOS.bin]
-//!   e.g. presets/robot.toml 64,128,64 20000 3 /tmp/robot-demos.bin
+//!   cargo run --release --example clone_fit -- PRESET.toml HIDDEN STEPS ROUNDS ITERATIONS [DEMOS.bin]
+//!   e.g. presets/robot.toml 64,128,64 40000 3 40 /tmp/robot-demos.bin
+//!
+//! STEPS minibatches of 256 per fit; ITERATIONS of the optimiser (population 64,
+//! 8 elites) for each relabelled path.
 //!
 //! DEMOS.bin caches the demo buffer (built and written when it does not exist).
 
@@ -75,11 +78,11 @@ fn report(label: &str, actor: &Mlp, preset: &Preset) {
 
 /// The optimiser's best rest of each rollout from the steps of `RELABEL_AT`, as
 /// transitions from the state the rollout reached, on all cores.
-fn relabel(preset: &Preset, rollouts: &[Episode]) -> Vec<Transition> {
+fn relabel(preset: &Preset, rollouts: &[Episode], iterations: usize) -> Vec<Transition> {
     let cfg = OptimiseConfig {
         population: 64,
         elites: 8,
-        iterations: 40,
+        iterations,
         ..OptimiseConfig::default()
     };
     let jobs: Vec<(&Episode, usize)> = rollouts
@@ -125,7 +128,8 @@ fn main() {
         .collect();
     let steps: usize = args[3].parse().expect("steps");
     let rounds: usize = args[4].parse().expect("rounds");
-    let mut demos = match args.get(5).map(Path::new) {
+    let iterations: usize = args[5].parse().expect("iterations");
+    let mut demos = match args.get(6).map(Path::new) {
         Some(p) if p.exists() => demo::load_transitions(p).expect("a demo buffer"),
         cache => {
             let d = demo::default_transitions(&preset).expect("demonstrations");
@@ -153,7 +157,7 @@ fn main() {
         let policy = Policy::new(AgentKind::Ebc, &preset, 0, actor.clone());
         let rollouts = policy.rollout_many(&scenes);
         let hit = rollouts.iter().filter(|e| e.collided).count();
-        demos.extend(relabel(&preset, &rollouts));
+        demos.extend(relabel(&preset, &rollouts, iterations));
         println!(
             "DAgger round {round}: {hit} of {} demonstration scenes collided; relabelled",
             scenes.len()

@@ -1,6 +1,9 @@
 //! What a fresh clone ships: presets, the synthetic demonstration set and the policies.
 
+mod common;
+
 use assert_cmd::Command;
+use common::ibcdmp;
 use ibc_dmp::config::Preset;
 use ibc_dmp::policy::{Policy, Shipped};
 
@@ -26,22 +29,14 @@ fn the_main_job_runs_on_embedded_defaults_from_any_directory() {
 
 #[test]
 fn the_shipped_policy_clears_the_fixed_goal_obstacle() {
-    let out = Command::cargo_bin("ibcdmp")
-        .unwrap()
-        .args([
-            "rollout",
-            "--json",
-            "--policy",
-            "data/policies/ibc-paper.json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (ok, out, err) = ibcdmp([
+        "rollout",
+        "--json",
+        "--policy",
+        "data/policies/ibc-paper.json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["collided"], false);
     assert!(v["final_error"].as_f64().unwrap() < 0.01);
     // Better than the f = 0 baseline of about -7.8 on this scene.
@@ -66,17 +61,9 @@ fn every_shipped_policy_is_what_its_name_says() {
 
 #[test]
 fn the_robot_policy_flies_short_low_paths() {
-    let out = Command::cargo_bin("ibcdmp")
-        .unwrap()
-        .args(["eval", "--policy", "robot", "--seed", "1", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (ok, out, err) = ibcdmp(["eval", "--policy", "robot", "--seed", "1", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let paths = &v["paths_mean"];
     assert!(paths["length_ratio"].as_f64().unwrap() < 1.35, "{paths}");
     assert!(paths["highest_point"].as_f64().unwrap() < 0.25, "{paths}");
