@@ -12,12 +12,12 @@ fn a_rendered_scene_is_detected_within_5_mm_and_stacks() {
     let tmp = tempfile::tempdir().unwrap();
     let frame = tmp.path().join("frame.png");
     let frame = frame.to_str().unwrap();
-    let (ok, out, err) = ibcdmp(&["detect", "render", "--seed", "6", "--out", frame, "--json"]);
+    let (ok, out, err) = ibcdmp(["detect", "render", "--seed", "6", "--out", frame, "--json"]);
     assert!(ok, "{err}");
     let truth: Value = serde_json::from_str(&out).unwrap();
     let pose = truth["pose"].as_str().unwrap();
     let scene = tmp.path().join("scene.json");
-    let (ok, out, err) = ibcdmp(&[
+    let (ok, out, err) = ibcdmp([
         "detect",
         frame,
         "--pose",
@@ -53,7 +53,7 @@ fn a_rendered_scene_is_detected_within_5_mm_and_stacks() {
     );
     // The scene file it wrote plans like any other.
     let runs = tmp.path().join("run");
-    let (ok, out, err) = ibcdmp(&[
+    let (ok, out, err) = ibcdmp([
         "stack",
         "--scene",
         scene.to_str().unwrap(),
@@ -65,7 +65,7 @@ fn a_rendered_scene_is_detected_within_5_mm_and_stacks() {
     let report: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(report["trajectories"].as_array().unwrap().len(), 6);
     // And in words.
-    let (ok, out, _) = ibcdmp(&["detect", frame, "--pose", pose]);
+    let (ok, out, _) = ibcdmp(["detect", frame, "--pose", pose]);
     assert!(ok);
     assert!(
         out.contains("red cube: (") && out.contains("cup: (") && out.contains("every object found"),
