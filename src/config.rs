@@ -257,7 +257,14 @@ pub enum DemoSource {
     Human,
     Optimiser {
         scenes: usize,
+        /// Rounds of DAgger with the optimiser as the expert (`demo::dagger`); 0: none.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        dagger_rounds: usize,
     },
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl DemoSource {
@@ -472,8 +479,13 @@ impl Preset {
         if let Some(top) = m.obstacle_top {
             v.range("demo.obstacle_top", top, 0.01, 1.0)?;
         }
-        if let DemoSource::Optimiser { scenes } = m.source {
+        if let DemoSource::Optimiser {
+            scenes,
+            dagger_rounds,
+        } = m.source
+        {
             v.count("demo.source.optimiser.scenes", scenes, 1, 10_000)?;
+            v.count("demo.source.optimiser.dagger_rounds", dagger_rounds, 0, 10)?;
         }
 
         let a = &self.agent;
@@ -812,12 +824,32 @@ mod tests {
         let p = Preset::parse(&text, "mine.toml").unwrap();
         assert_eq!(p.task.observation, Observation::GoalRelative);
         assert_eq!(p.task.observation_scale, 1.0);
-        assert_eq!(p.demo.source, DemoSource::Optimiser { scenes: 20 });
+        assert_eq!(
+            p.demo.source,
+            DemoSource::Optimiser {
+                scenes: 20,
+                dagger_rounds: 0
+            }
+        );
         assert_eq!(Preset::parse(&p.to_toml(), "again.toml").unwrap(), p);
         let err = Preset::parse(&text.replace("scenes = 20", "scenes = 0"), "mine.toml")
             .unwrap_err()
             .to_string();
         assert!(err.contains("demo.source.optimiser.scenes"), "{err}");
+        let dagger = text.replace("scenes = 20", "scenes = 20\ndagger_rounds = 2");
+        let d = Preset::parse(&dagger, "mine.toml").unwrap();
+        assert_eq!(
+            d.demo.source,
+            DemoSource::Optimiser {
+                scenes: 20,
+                dagger_rounds: 2
+            }
+        );
+        assert_eq!(Preset::parse(&d.to_toml(), "again.toml").unwrap(), d);
+        let err = Preset::parse(&dagger.replace("rounds = 2", "rounds = 11"), "mine.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("demo.source.optimiser.dagger_rounds"), "{err}");
         let bad = text.replace("\"goal_relative\"", "\"goal\"");
         let err = Preset::parse(&bad, "mine.toml").unwrap_err().to_string();
         assert!(err.contains("goal_relative"), "{err}");

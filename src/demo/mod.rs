@@ -13,6 +13,7 @@
 
 pub mod bench;
 pub mod buffer;
+pub mod dagger;
 pub mod format;
 pub mod normalise;
 pub mod output;
@@ -69,19 +70,34 @@ pub fn shipped_trials() -> Result<TrialSet, DemoError> {
 pub fn default_transitions(preset: &Preset) -> Result<Vec<Transition>, DemoError> {
     match preset.demo.source {
         DemoSource::Human => Ok(build(&shipped_trials()?, preset).transitions),
-        DemoSource::Optimiser { scenes } => optimised(preset, scenes),
+        DemoSource::Optimiser {
+            scenes,
+            dagger_rounds,
+        } => optimised(preset, scenes, dagger_rounds),
     }
 }
 
 /// The optimiser's best path on each of `n` test-domain scenes (a fixed draw, not
-/// the evaluation's), replayed through the environment as transitions.
-pub fn optimised(preset: &Preset, n: usize) -> Result<Vec<Transition>, DemoError> {
+/// the evaluation's), replayed through the environment as transitions; then
+/// `dagger_rounds` rounds of DAgger on them (`dagger`).
+pub fn optimised(
+    preset: &Preset,
+    n: usize,
+    dagger_rounds: usize,
+) -> Result<Vec<Transition>, DemoError> {
     let scenes = optimiser_scenes(preset, n)?;
     let episodes = crate::eval::optimal_episodes(preset, &scenes);
-    Ok(episodes
+    let demos = episodes
         .iter()
         .flat_map(|e| transitions(preset, e))
-        .collect())
+        .collect();
+    Ok(dagger::dagger(
+        preset,
+        &scenes,
+        demos,
+        dagger_rounds,
+        dagger::FIT_STEPS,
+    ))
 }
 
 /// The scenes of `optimised`: test-domain scenes drawn from ChaCha8 seed 0, stream 13.
@@ -166,7 +182,10 @@ mod tests {
     fn the_optimiser_source_replays_its_paths_as_transitions() {
         let mut p = Preset::shipped("paper").unwrap();
         p.task.observation = Observation::GoalRelative;
-        p.demo.source = DemoSource::Optimiser { scenes: 2 };
+        p.demo.source = DemoSource::Optimiser {
+            scenes: 2,
+            dagger_rounds: 0,
+        };
         let t = default_transitions(&p).unwrap();
         assert_eq!(t.len(), 2 * p.dmp.steps);
         assert_eq!(default_transitions(&p).unwrap(), t);
