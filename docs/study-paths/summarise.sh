@@ -7,7 +7,7 @@
 # trained with AGENT=... train.sh); NAME alone is IBC-DMP's.
 cd "$(dirname "$0")/../.."
 B=./target/release/ibcdmp
-PRESETS=${PRESETS:-"paper paths-start paths-twin paths-demo16 paths-start-twin paths-noise paths-ceiling paths-goal-smooth paths-opt-ebc20:ebc paths-opt-ebc200:ebc"}
+PRESETS=${PRESETS:-"paper paths-start paths-twin paths-demo16 paths-start-twin paths-noise paths-ceiling paths-reward-scale paths-goal-smooth paths-opt-ebc20:ebc paths-opt-ebc200:ebc paths-opt-ebc200-lr:ebc paths-opt1000-ebc200-lr:ebc paths-opt-ebc1000-lr:ebc paths-opt-ebc50-twin:ebc paths-opt-ebc200-lr-x10:ebc paths-opt-ebc200-lr-x10-twin:ebc paths-opt1000-ebc200-lr-x10:ebc paths-opt-ebc200-lr-wide:ebc paths-robot-dagger2:ebc"}
 for c in $PRESETS; do
   name=${c%%:*}; agent=ibc; tag=
   [ "$name" != "$c" ] && agent=${c#*:} && tag=-$agent
