@@ -63,7 +63,7 @@ impl Shipped {
     pub fn label(self) -> &'static str {
         match self {
             Shipped::Paper => "shipped IBC-DMP policy",
-            Shipped::Robot => "shipped robot policy (EBC-DMP)",
+            Shipped::Robot => "shipped robot policy",
         }
     }
 
