@@ -102,28 +102,32 @@ pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Result<Vec<Sc
         .collect()
 }
 
-/// The optimiser's best episode on each scene, on all cores (each scene's result
-/// depends only on the scene, so the order of work does not matter).
+/// The optimiser's best episode on each scene, on all cores.
 pub fn optimal_episodes(preset: &Preset, scenes: &[Scene]) -> Vec<Episode> {
     let cfg = OptimiseConfig::default();
+    on_all_cores(scenes, |scene| {
+        optimise::optimise(preset, *scene, &cfg).episode
+    })
+}
+
+/// `f` of each item, in order, the items split evenly over the cores (each
+/// result depends only on its item, so the order of work does not matter).
+pub fn on_all_cores<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
-        .min(scenes.len().max(1));
-    let mut out = vec![None; scenes.len()];
-    let per_worker = scenes.len().div_ceil(workers).max(1);
+        .min(items.len().max(1));
+    let per_worker = items.len().div_ceil(workers).max(1);
+    let f = &f;
     std::thread::scope(|s| {
-        for (chunk, slots) in scenes.chunks(per_worker).zip(out.chunks_mut(per_worker)) {
-            let cfg = &cfg;
-            s.spawn(move || {
-                for (scene, slot) in chunk.iter().zip(slots) {
-                    *slot = Some(optimise::optimise(preset, *scene, cfg).episode);
-                }
-            });
-        }
-    });
-    out.into_iter()
-        .map(|e| e.expect("every scene is optimised"))
-        .collect()
+        let handles: Vec<_> = items
+            .chunks(per_worker)
+            .map(|chunk| s.spawn(move || chunk.iter().map(f).collect::<Vec<R>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a worker finishes"))
+            .collect()
+    })
 }
 
 /// Population mean and standard deviation.

@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::ibcdmp;
 use common::kortex_mock::{Fault, Mock, PASSWORD, USER};
 use futures_util::{SinkExt, StreamExt};
 use ibc_dmp::web::scene::decode;
@@ -186,22 +187,18 @@ async fn hello_snapshot_and_a_probe_that_matches_the_rollout_command() {
     .await;
     let r = next_of(&mut ws, "probe_result").await;
     assert_eq!(r["id"], 7);
-    let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args([
-            "rollout",
-            "--policy",
-            "data/policies/ibc-paper.json",
-            "--json",
-        ])
-        .args(["--goal", "0.42,0.21,0.1", "--obstacle", "0.2,0.1,0.16"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let want: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (ok, out, err) = ibcdmp([
+        "rollout",
+        "--policy",
+        "data/policies/ibc-paper.json",
+        "--json",
+        "--goal",
+        "0.42,0.21,0.1",
+        "--obstacle",
+        "0.2,0.1,0.16",
+    ]);
+    assert!(ok, "{err}");
+    let want: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(
         r["positions"], want["positions"],
         "the same trajectory as `ibcdmp rollout`"
@@ -566,32 +563,20 @@ async fn serve_trains_and_a_sigterm_leaves_a_checkpoint_to_resume_from() {
     let log = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
     let done = log.lines().filter(|l| l.contains("\"l_ar\"")).count();
     let next = (done + 1).to_string();
-    let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args(["train", "--resume", &dir_arg, "--episodes", &next, "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (ok, _, err) = ibcdmp(["train", "--resume", &dir_arg, "--episodes", &next, "--json"]);
+    assert!(ok, "{err}");
 }
 
 #[tokio::test]
 async fn a_camera_frame_arrives_as_pending_proposals_the_operator_confirms() {
     let tmp = tempfile::tempdir().unwrap();
     let frame = tmp.path().join("frame.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args(["detect", "render", "--seed", "6", "--json", "--out"])
-        .arg(&frame)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let truth: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let frame_arg = frame.to_str().unwrap();
+    let (ok, out, err) = ibcdmp([
+        "detect", "render", "--seed", "6", "--json", "--out", frame_arg,
+    ]);
+    assert!(ok, "{err}");
+    let truth: Value = serde_json::from_str(&out).unwrap();
     let pose = truth["pose"].as_str().unwrap();
     let server = Server::start(&[
         "--web",

@@ -98,28 +98,11 @@ pub fn relabel(preset: &Preset, rollouts: &[Episode], cfg: &OptimiseConfig) -> V
                 .map(move |&t| (e, t))
         })
         .collect();
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let per = jobs.len().div_ceil(workers).max(1);
-    std::thread::scope(|s| {
-        let handles: Vec<_> = jobs
-            .chunks(per)
-            .map(|chunk| {
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .flat_map(|&(e, t)| {
-                            let best = optimise_after(preset, e.scene, &e.actions[..t], cfg);
-                            super::transitions(preset, &best.episode).split_off(t)
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("a relabelling worker"))
-            .collect()
+    crate::eval::on_all_cores(&jobs, |&(e, t)| {
+        let best = optimise_after(preset, e.scene, &e.actions[..t], cfg);
+        super::transitions(preset, &best.episode).split_off(t)
     })
+    .concat()
 }
 
 /// `rounds` of DAgger on `scenes`, from the demonstrations `demos` (the
