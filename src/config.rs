@@ -20,6 +20,8 @@ pub mod limits {
     /// Most goal draws for one scene; at the least acceptance, all fail with
     /// probability 0.99^100000 (about 1e-436).
     pub const MAX_GOAL_DRAWS: usize = 100_000;
+    /// Most obstacle draws for one scene under `obstacle_clearance`.
+    pub const MAX_OBSTACLE_DRAWS: usize = 1000;
     /// Positions (start, goals, obstacles) lie within this many metres of the origin on each axis.
     pub const WORKSPACE: f64 = 10.0;
 }
@@ -37,6 +39,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../presets/paper-target-clip.toml"),
     ),
     ("robot", include_str!("../presets/robot.toml")),
+    ("stack", include_str!("../presets/stack.toml")),
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -181,6 +184,11 @@ pub struct DomainConfig {
     pub obstacle_half_range: [f64; 3],
     /// Goals closer than this to the start are rejected and resampled (m).
     pub min_goal_distance: f64,
+    /// Beyond the paper: obstacles whose axis passes horizontally closer than
+    /// this to the start or the goal are resampled (m; 0, the paper: never).
+    /// The stacking scenes keep the cup this far from every cube and GOAL.
+    #[serde(default, skip_serializing_if = "is_nought")]
+    pub obstacle_clearance: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -227,6 +235,10 @@ fn unit() -> f64 {
 
 fn is_unit(v: &f64) -> bool {
     *v == 1.0
+}
+
+fn is_nought(v: &f64) -> bool {
+    *v == 0.0
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -455,6 +467,12 @@ impl Preset {
                 dom.min_goal_distance,
                 0.0,
                 10.0,
+            )?;
+            v.range(
+                &format!("{name}.obstacle_clearance"),
+                dom.obstacle_clearance,
+                0.0,
+                1.0,
             )?;
             // Rejection sampling must accept a fair share of the goal box, or it never ends.
             let share = goal_acceptance(&t.start, dom);

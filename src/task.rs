@@ -509,11 +509,20 @@ pub fn sample_scene(
         ObstacleAnchor::CentreMidpoint => midpoint(domain.goal_centre),
         ObstacleAnchor::Fixed(xy) => *xy,
     };
-    let obstacle = uniform(
-        rng,
-        [xy[0], xy[1], domain.obstacle_top],
-        domain.obstacle_half_range,
-    );
+    let centre = [xy[0], xy[1], domain.obstacle_top];
+    let clear = |o: &[f64; 3]| {
+        [start, goal]
+            .iter()
+            .all(|p| (p[0] - o[0]).hypot(p[1] - o[1]) >= domain.obstacle_clearance)
+    };
+    // The last draw stands if none clears (a box that small is the preset's choice).
+    let mut obstacle = uniform(rng, centre, domain.obstacle_half_range);
+    for _ in 1..limits::MAX_OBSTACLE_DRAWS {
+        if clear(&obstacle) {
+            break;
+        }
+        obstacle = uniform(rng, centre, domain.obstacle_half_range);
+    }
     Ok(Scene {
         start,
         goal,
