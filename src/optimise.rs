@@ -94,11 +94,41 @@ pub fn optimise_after(
     prefix: &[[f64; 3]],
     cfg: &OptimiseConfig,
 ) -> Optimised {
-    let dims = 3 * cfg.basis;
     let limit = preset.dmp.action_limit;
+    let search = cem(3 * cfg.basis, limit, cfg, |w| {
+        rollout(preset, scene, prefix, w, cfg.basis).l_ar
+    }, |_| false);
+    Optimised {
+        episode: rollout(preset, scene, prefix, &search.best, cfg.basis),
+        weights: search.best,
+        l_ar_history: search.history,
+        rollouts: search.rollouts,
+    }
+}
+
+/// What the cross-entropy method found.
+pub struct Search {
+    pub best: Vec<f64>,
+    pub best_score: f64,
+    /// The best score after each iteration.
+    pub history: Vec<f64>,
+    pub rollouts: usize,
+}
+
+/// The cross-entropy method over `dims` weights, from N(0, `std0`): each
+/// iteration samples `cfg.population` candidates, `score`s them (higher is
+/// better) and refits to the elites; the best ever seen wins. It stops after
+/// `cfg.iterations`, or earlier once `done(best score)` says so.
+pub fn cem(
+    dims: usize,
+    std0: f64,
+    cfg: &OptimiseConfig,
+    mut score: impl FnMut(&[f64]) -> f64,
+    done: impl Fn(f64) -> bool,
+) -> Search {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut mean = vec![0.0; dims];
-    let mut std = vec![limit; dims];
+    let mut std = vec![std0; dims];
     let mut best = (f64::NEG_INFINITY, vec![0.0; dims]);
     let mut history = Vec::with_capacity(cfg.iterations);
     let mut rollouts = 0;
@@ -112,7 +142,7 @@ pub fn optimise_after(
                         mean[i] + std[i] * z
                     })
                     .collect();
-                (rollout(preset, scene, prefix, &w, cfg.basis).l_ar, w)
+                (score(&w), w)
             })
             .collect();
         rollouts += scored.len();
@@ -125,14 +155,17 @@ pub fn optimise_after(
             let (m, s) = crate::eval::mean_std(&values);
             mean[i] = m;
             // A floor keeps the search from collapsing before it settles.
-            std[i] = s.max(0.01 * limit);
+            std[i] = s.max(0.01 * std0);
         }
         history.push(best.0);
+        if done(best.0) {
+            break;
+        }
     }
-    Optimised {
-        episode: rollout(preset, scene, prefix, &best.1, cfg.basis),
-        weights: best.1,
-        l_ar_history: history,
+    Search {
+        best: best.1,
+        best_score: best.0,
+        history,
         rollouts,
     }
 }

@@ -45,6 +45,9 @@ pub enum Shipped {
 }
 
 impl Shipped {
+    /// The policy the stacking task plans with unless told otherwise.
+    pub const STACKING: Shipped = Shipped::Paper;
+
     pub const ALL: [Shipped; 2] = [Shipped::Paper, Shipped::Robot];
 
     /// Its name on command lines and in the browser.

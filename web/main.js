@@ -981,10 +981,12 @@ function applyStackObject(entry, node) {
 function applyStackPath(entry, node) {
   const { path, props } = node;
   const measured = path.startsWith('/stack/measured/');
+  // the policy's own path where the refinement replaced it: faint, unlabelled
+  const replaced = path.startsWith('/stack/policy_path/');
   if (!entry.object) {
     entry.object = new THREE.Mesh(new THREE.BufferGeometry(), new THREE.MeshLambertMaterial());
     entry.object.frustumCulled = false;
-    if (!measured) {
+    if (!measured && !replaced) {
       entry.label = makeLabel('', 'plan-index');
       entry.label.center.set(0.5, 1);
       entry.object.add(entry.label);
@@ -998,7 +1000,13 @@ function applyStackPath(entry, node) {
   const tube = tubeGeometry(flat, measured ? 0.0032 : refused ? 0.0026 : 0.0017);
   entry.object.geometry.dispose();
   entry.object.geometry = tube || new THREE.BufferGeometry();
-  if (measured) {
+  if (replaced) {
+    const material = entry.object.material;
+    setMaterialColor(material, cssColor(props.color) || STACK_COLORS.refused);
+    material.opacity = Number.isFinite(props.opacity) ? props.opacity : 0.3;
+    material.transparent = true;
+    material.depthWrite = false;
+  } else if (measured) {
     const color = cssColor(props.color) || STACK_COLORS.measured;
     setMaterialColor(entry.object.material, color);
     entry.object.material.emissiveIntensity = 0.75;
@@ -1869,7 +1877,7 @@ function renderStackPanel() {
   estop.hidden = !s;
   estop.classList.toggle('running', !!s?.running);
   document.body.classList.toggle('has-estop', !!s);
-  byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision}` : '';
+  byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision} · ${s.planning ?? ''}` : '';
   if (s) {
     const running = s.running ? badge('running', 'running', 'the arm is moving: E-STOP (X) stops it') : '';
     const current = s.plan_current
@@ -1958,6 +1966,7 @@ function renderTrajectories(s) {
       + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
       + progress
       + (refused ? `<div class="why">refused: ${escapeHtml(p.refused)}</div>` : '')
+      + (Number.isFinite(p.refined) ? `<div class="why refined" title="the checks refused the policy's path (drawn faint); the refinement's passes every check">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm</div>` : '')
       + '</li>');
   }
   const list = document.getElementById('stack-plan');

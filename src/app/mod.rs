@@ -293,6 +293,8 @@ pub struct App {
     pub policy_files: Vec<PathBuf>,
     /// The cube-stacking task, once a scene is loaded.
     pub stack: Option<stack::Stack>,
+    /// Who plans the stacking task (`--policy`, `--planner` of tui and serve).
+    pub planning: stack::Planning,
     /// The arm the stacking task runs on, and its link.
     pub arm: crate::arm::ArmStatus,
     /// The last camera frame detected (`StackMsg::Detected`).
@@ -459,6 +461,10 @@ impl App {
             notices_made: 0,
             policy_files: Vec::new(),
             stack: None,
+            planning: stack::Planning {
+                policy: PolicyChoice::Shipped(Shipped::STACKING),
+                planner: crate::stack::Planner::default(),
+            },
             arm: crate::arm::ArmStatus::default(),
             camera: None,
             next_run: 0,
@@ -514,6 +520,16 @@ impl App {
             .chain(files)
             .chain(runs)
             .collect()
+    }
+
+    /// Who plans (or planned) the stacking task, as the views name it:
+    /// "policy stack, planner refine".
+    pub fn planning_label_of(&self, planning: &stack::Planning) -> String {
+        format!(
+            "policy {}, planner {}",
+            self.policy_name(&planning.policy),
+            planning.planner.name()
+        )
     }
 
     /// The name `policies` gives a choice.
@@ -863,7 +879,7 @@ impl App {
                     self.camera = Some(frame.clone());
                 }
                 // The stacking task plans with the probe's policy.
-                let (effects, refusal) = stack::update(&mut self.stack, &self.probe.policy, m);
+                let (effects, refusal) = stack::update(&mut self.stack, &self.planning, m);
                 if let Some(text) = refusal {
                     self.notice(text);
                 }

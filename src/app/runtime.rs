@@ -470,34 +470,21 @@ impl Runtime {
             StackEffect::Plan {
                 revision,
                 scene,
-                policy: choice,
+                planning,
             } => {
-                let result = policy(self, &choice)
-                    .map(|p| Box::new(crate::stack::prepare(&scene, &p, &Settings::default())));
+                let settings = Settings {
+                    planner: planning.planner,
+                    ..Settings::default()
+                };
+                let result = policy(self, &planning.policy)
+                    .map(|p| Box::new(crate::stack::prepare(&scene, &p, &settings)));
                 self.dispatch(Msg::Stack(StackMsg::Planned { revision, result }));
             }
             StackEffect::Run {
                 revision,
                 scene,
                 checked,
-                policy: choice,
             } => {
-                let policy = match policy(self, &choice) {
-                    Ok(p) => p,
-                    Err(e) => {
-                        let report = crate::stack::Report::unsent(
-                            crate::stack::PlanStatus::Failed,
-                            self.arm.name(),
-                            revision,
-                            &checked,
-                            format!("not started: {e}"),
-                        );
-                        let done = StackMsg::Done {
-                            report: Box::new(report),
-                        };
-                        return self.dispatch(Msg::Stack(done));
-                    }
-                };
                 self.estop.store(false, Ordering::SeqCst);
                 let estop = Arc::clone(&self.estop);
                 let tx = self.report_tx.clone();
@@ -528,7 +515,6 @@ impl Runtime {
                             crate::stack::execute(
                                 &scene,
                                 &checked,
-                                &policy.preset,
                                 arm.as_mut(),
                                 revision,
                                 &mut |trajectory, pose| {

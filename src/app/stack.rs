@@ -8,7 +8,15 @@ use crate::arm::Pose;
 use crate::detect::watch::Frame;
 use crate::stack::proposal::{Board, ConfirmError, Object, Status};
 use crate::stack::scene::StackScene;
-use crate::stack::{Checked, PlanStatus, Report};
+use crate::stack::{Checked, PlanStatus, Planner, Report};
+
+/// Who plans the stacking task: its own choice, apart from the probe's policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Planning {
+    pub policy: PolicyChoice,
+    pub planner: Planner,
+}
+
 
 /// What the operator and the runtime say about the stacking task.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,13 +69,12 @@ pub enum StackEffect {
     Plan {
         revision: u64,
         scene: Box<StackScene>,
-        policy: PolicyChoice,
+        planning: Planning,
     },
     Run {
         revision: u64,
         scene: Box<StackScene>,
         checked: Box<Checked>,
-        policy: PolicyChoice,
     },
     Stop,
 }
@@ -79,7 +86,8 @@ pub struct Stack {
     /// The plan of `plan_revision` (the board's, once it arrived).
     pub checked: Option<Checked>,
     pub plan_revision: u64,
-    pub policy: PolicyChoice,
+    /// Who made (and makes) the plan.
+    pub planning: Planning,
     /// A plan is running on the arm.
     pub running: bool,
     /// Measured poses of the running (or last) dispatch, per trajectory.
@@ -90,12 +98,12 @@ pub struct Stack {
 }
 
 impl Stack {
-    pub fn new(board: Board, policy: PolicyChoice) -> Stack {
+    pub fn new(board: Board, planning: Planning) -> Stack {
         Stack {
             board,
             checked: None,
             plan_revision: 0,
-            policy,
+            planning,
             running: false,
             measured: Vec::new(),
             report: None,
@@ -121,7 +129,7 @@ impl Stack {
         StackEffect::Plan {
             revision: self.board.revision(),
             scene: Box::new(self.board.scene().clone()),
-            policy: self.policy.clone(),
+            planning: self.planning.clone(),
         }
     }
 }
@@ -130,7 +138,7 @@ impl Stack {
 /// and, for a refused request, why.
 pub fn update(
     stack: &mut Option<Stack>,
-    policy: &PolicyChoice,
+    planning: &Planning,
     msg: StackMsg,
 ) -> (Vec<StackEffect>, Option<String>) {
     let refuse = |text: String| (Vec::new(), Some(text));
@@ -142,7 +150,7 @@ pub fn update(
                 );
             }
             let previous = stack.as_ref().map_or(0, |s| s.board.revision());
-            let s = Stack::new(Board::after(previous, *scene, &source), policy.clone());
+            let s = Stack::new(Board::after(previous, *scene, &source), planning.clone());
             let effect = s.plan();
             *stack = Some(s);
             (vec![effect], None)
@@ -184,7 +192,7 @@ pub fn update(
             };
             update(
                 stack,
-                policy,
+                planning,
                 StackMsg::Load {
                     scene: Box::new(scene),
                     source,
@@ -213,7 +221,7 @@ pub fn update(
         StackMsg::Replan => match stack.as_mut() {
             Some(s) if !s.running => {
                 s.board.replan();
-                s.policy = policy.clone();
+                s.planning = planning.clone();
                 (vec![s.plan()], None)
             }
             Some(_) => refuse("stack: a plan is running".into()),
@@ -298,7 +306,6 @@ pub fn update(
                     revision,
                     scene: Box::new(scene),
                     checked: Box::new(checked),
-                    policy: s.policy.clone(),
                 }],
                 None,
             )

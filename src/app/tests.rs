@@ -1114,7 +1114,10 @@ mod stacking {
         assert!(matches!(
             &effects[..],
             [Effect::Stack(StackEffect::Plan {
-                policy: PolicyChoice::Shipped(Shipped::Paper),
+                planning: crate::app::stack::Planning {
+                    policy: PolicyChoice::Shipped(Shipped::STACKING),
+                    planner: crate::stack::Planner::Refine,
+                },
                 ..
             })]
         ));

@@ -10,11 +10,11 @@ use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::arm::ArmChoice;
 use ibc_dmp::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::fsutil;
-use ibc_dmp::policy::Policy;
+use ibc_dmp::policy::Shipped;
 use ibc_dmp::stack::proposal::Board;
 use ibc_dmp::stack::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
-use ibc_dmp::stack::Settings;
+use ibc_dmp::stack::{Planner, Settings};
 use ibc_dmp::stack::{self, PlanStatus, Report};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -46,9 +46,13 @@ struct TrialsArgs {
     #[arg(long, default_value = "sim")]
     arm: String,
     /// A policy to run (repeatable): a policy file, checkpoint or run directory, or a shipped
-    /// one, `shipped` or `robot` (default: the shipped IBC-DMP policy alone).
+    /// one by name (default: the shipped stacking policy alone).
     #[arg(long)]
     policy: Vec<String>,
+    /// A planner to run each policy with (repeatable): `policy` (the policy alone) or
+    /// `refine` (the policy, and the safety-constrained refinement of what the checks refuse).
+    #[arg(long, value_parser = parse_planner, default_value = "refine")]
+    planner: Vec<Planner>,
     /// Trial k's scene is `ibcdmp stack --generate SEED+k-1`.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -85,10 +89,14 @@ pub struct StackArgs {
     generate: Option<u64>,
     #[command(flatten)]
     arm: ArmArgs,
-    /// The planner's policy: a policy file, checkpoint or run directory, or `shipped` or
-    /// `robot` (default: the shipped IBC-DMP policy).
+    /// The planner's policy: a policy file, checkpoint or run directory, or a shipped one
+    /// by name (default: the shipped stacking policy).
     #[arg(long)]
     policy: Option<PathBuf>,
+    /// `refine` (the policy, and the safety-constrained refinement of what the checks
+    /// refuse) or `policy` (the policy alone).
+    #[arg(long, value_parser = parse_planner, default_value = "refine")]
+    planner: Planner,
     /// Run the plan: the operator's confirmation of the plan as printed (logged).
     #[arg(long)]
     confirm: bool,
@@ -106,6 +114,14 @@ pub struct StackArgs {
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// `--planner NAME`.
+pub fn parse_planner(text: &str) -> Result<Planner, String> {
+    Planner::parse(text).ok_or_else(|| {
+        let names: Vec<&str> = Planner::ALL.iter().map(|p| p.name()).collect();
+        format!("{}: expected {}", cut(text, MAX_CHARS), names.join(" or "))
+    })
 }
 
 fn fault(text: &str) -> Result<Fault> {
@@ -147,10 +163,14 @@ fn run_plan(args: StackArgs) -> Result<()> {
     };
     let policy = match &args.policy {
         Some(p) => load_policy(p)?,
-        None => Policy::shipped(),
+        None => Shipped::STACKING.load(),
     };
     let mut board = Board::new(scene, &source);
-    let checked = stack::prepare(board.scene(), &policy, &settings(args.release_height)?);
+    let settings = Settings {
+        planner: args.planner,
+        ..settings(args.release_height)?
+    };
+    let checked = stack::prepare(board.scene(), &policy, &settings);
     let dir = match &args.out {
         Some(d) => d.clone(),
         None => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
@@ -198,7 +218,6 @@ fn run_plan(args: StackArgs) -> Result<()> {
                 report = stack::execute(
                     &scene,
                     &checked,
-                    &policy.preset,
                     arm.as_mut(),
                     board.revision(),
                     &mut |_, _| {},
@@ -288,7 +307,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         bail!("--seed {}: too large for {} trials", args.seed, args.n);
     }
     let named = if args.policy.is_empty() {
-        vec!["shipped".to_string()]
+        vec![Shipped::STACKING.name().to_string()]
     } else {
         args.policy.clone()
     };
@@ -302,13 +321,28 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let found = trials::run(
         &policies,
+        &args.planner,
         args.n,
         args.seed,
         &settings(args.release_height)?,
     );
     let files = trials::write(&found, &args.out)?;
     let summaries: Vec<&Summary> = found.policies.iter().map(|p| &p.summary).collect();
+    let timing: Vec<(f64, f64)> = found
+        .policies
+        .iter()
+        .map(|p| trials::planning_seconds(&p.trials))
+        .collect();
     if args.json {
+        let planning: Vec<serde_json::Value> = found
+            .policies
+            .iter()
+            .zip(&timing)
+            .map(|(p, (median, p95))| {
+                serde_json::json!({"policy": p.policy, "planner": p.planner.name(),
+                                   "planning_seconds_median": median, "planning_seconds_p95": p95})
+            })
+            .collect();
         let line = serde_json::json!({
             "n": found.n,
             "seed": found.seed,
@@ -316,6 +350,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
             "out": args.out.display().to_string(),
             "files": files,
             "policies": summaries,
+            "planning": planning,
             "paper": {
                 "trials": paper::TRIALS,
                 "medians_above_floor": paper::MEDIANS_ABOVE_FLOOR,
@@ -326,13 +361,18 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         });
         emit(&line.to_string());
     } else {
-        print_trials(&found, &summaries, &args.out);
+        print_trials(&found, &summaries, &timing, &args.out);
     }
     Ok(())
 }
 
 /// The summary beside the paper's 22 trials on the Gen3, a column per policy.
-fn print_trials(found: &trials::Trials, summaries: &[&Summary], dir: &Path) {
+fn print_trials(
+    found: &trials::Trials,
+    summaries: &[&Summary],
+    timing: &[(f64, f64)],
+    dir: &Path,
+) {
     emit(&format!(
         "Stacking trials: {} generated scenes (seeds {} to {}), simulated arm",
         found.n,
@@ -342,7 +382,7 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], dir: &Path) {
     let width = summaries
         .iter()
         .map(|s| s.policy.chars().count() + 2)
-        .fold(24, usize::max);
+        .fold(30, usize::max);
     let row = |what: &str, ours: Vec<String>, theirs: &str| {
         let cells: String = ours.iter().map(|c| format!("{c:<width$}")).collect();
         emit(&format!("  {what:<30}{cells}{theirs}"));
@@ -403,6 +443,32 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], dir: &Path) {
     row(
         "trials with cup contact",
         each(&|s| of(s.trials_with_contact, s.executed)),
+        "-",
+    );
+    row(
+        "trajectories refined",
+        each(&|s| format!("{} (in {} trials)", s.refined, s.trials_refined)),
+        "-",
+    );
+    row(
+        "refusals the optimiser solves",
+        each(&|s| of(s.refusals_the_optimiser_solves, s.refused)),
+        "-",
+    );
+    row(
+        "arm time, six moves",
+        each(&|s| match (s.arm_seconds_median, s.arm_seconds_max) {
+            (Some(m), Some(x)) => format!("median {m:.1} s (max {x:.1})"),
+            _ => "-".into(),
+        }),
+        "-",
+    );
+    row(
+        "planning a scene (measured)",
+        timing
+            .iter()
+            .map(|(m, p95)| format!("median {m:.2} s (p95 {p95:.2})"))
+            .collect(),
         "-",
     );
     for s in summaries.iter().filter(|s| !s.reasons.is_empty()) {

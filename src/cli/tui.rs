@@ -2,14 +2,14 @@
 //! it; `ibcdmp serve`: the same core and browser view without a terminal.
 
 use super::arm::ArmArgs;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
 use ibc_dmp::detect::watch::{Frame, Setup, Watcher};
-use ibc_dmp::policy::Policy;
+use ibc_dmp::policy::{Policy, Shipped};
 use ibc_dmp::task;
 use ibc_dmp::tui::{self, Ui};
 use ibc_dmp::web::{self, WebServer};
@@ -44,6 +44,15 @@ pub struct SessionArgs {
     /// the first is the probe's policy.
     #[arg(long)]
     pub policy: Vec<PathBuf>,
+    /// The policy the Stack tab plans with: a shipped one by name (`stack`, `shipped`,
+    /// `robot`) or a policy file (default: the shipped stacking policy). The probe's
+    /// policy does not change it.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub stack_policy: Option<PathBuf>,
+    /// The Stack tab's planner: `refine` (the policy, and the safety-constrained
+    /// refinement of what the checks refuse) or `policy` (the policy alone).
+    #[arg(long, value_parser = super::stack::parse_planner, default_value = "refine")]
+    pub planner: ibc_dmp::stack::Planner,
     /// Run directories to follow: a run, a study's --out, or a folder of runs.
     /// With these, no new run starts unless --resume is given.
     pub run_dirs: Vec<PathBuf>,
@@ -103,6 +112,8 @@ impl TuiArgs {
                 out: None,
                 resume: None,
                 policy: Vec::new(),
+                stack_policy: None,
+                planner: ibc_dmp::stack::Planner::default(),
                 run_dirs: Vec::new(),
                 arm: ArmArgs::default(),
                 detect: None,
@@ -124,11 +135,27 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
         bail!("--episodes 0: expected at least 1");
     }
     let arm = args.arm.choice()?;
-    let mut runtime = Runtime::new(
-        App::new(task::fixed_scene(&preset.task), DEFAULT_PARALLEL),
-        PathBuf::from("runs"),
-    );
+    let mut app = App::new(task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
+    app.planning.planner = args.planner;
+    let stack_file = match &args.stack_policy {
+        None => None,
+        Some(p) => match p.to_str().and_then(Shipped::by_name) {
+            Some(shipped) => {
+                app.planning.policy = PolicyChoice::Shipped(shipped);
+                None
+            }
+            None => {
+                Policy::load(p).with_context(|| format!("--stack-policy {}", p.display()))?;
+                app.planning.policy = PolicyChoice::File(p.clone());
+                Some(p.clone())
+            }
+        },
+    };
+    let mut runtime = Runtime::new(app, PathBuf::from("runs"));
     runtime.set_arm(arm);
+    if let Some(path) = stack_file {
+        runtime.dispatch(Msg::AddPolicyFile(path));
+    }
     for (i, path) in args.policy.iter().enumerate() {
         // Read now, so a bad file is an error before anything starts.
         Policy::load(path)?;

@@ -4,6 +4,8 @@
 
 pub mod plan;
 pub mod proposal;
+pub mod refine;
+pub mod retime;
 pub mod safety;
 pub mod scene;
 pub mod trials;
@@ -33,6 +35,32 @@ impl Checked {
     }
 }
 
+/// Who plans each trajectory.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planner {
+    /// The policy alone: a trajectory a check refuses refuses the plan.
+    Policy,
+    /// The policy, and the refinement for each trajectory a check refuses.
+    #[default]
+    Refine,
+}
+
+impl Planner {
+    pub const ALL: [Planner; 2] = [Planner::Policy, Planner::Refine];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Planner::Policy => "policy",
+            Planner::Refine => "refine",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Planner> {
+        Planner::ALL.into_iter().find(|p| p.name() == text)
+    }
+}
+
 /// How the stacking task is planned and checked.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
@@ -40,6 +68,18 @@ pub struct Settings {
     /// The gripper lets a cube go this far above its place on the column (m):
     /// the policy's paths dip below their goal (docs/deviations.md, D12).
     pub release_height: f64,
+    #[serde(default)]
+    pub planner: Planner,
+    #[serde(default)]
+    pub refine: refine::RefineConfig,
+    /// Run each path as fast as the limits allow along it (`retime`, D15);
+    /// false: the DMP's timing stretched evenly until it fits them.
+    #[serde(default = "yes")]
+    pub retime: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for Settings {
@@ -47,6 +87,9 @@ impl Default for Settings {
         Settings {
             limits: Limits::default(),
             release_height: RELEASE_HEIGHT,
+            planner: Planner::default(),
+            refine: refine::RefineConfig::default(),
+            retime: true,
         }
     }
 }
@@ -55,19 +98,44 @@ impl Default for Settings {
 /// mostly for a cube pushed into the table; at 0.02, 29.
 pub const RELEASE_HEIGHT: f64 = 0.02;
 
-/// Plans a scene with a policy and checks every trajectory.
+/// Plans a scene with a policy and checks every trajectory; under
+/// `Planner::Refine` a refused trajectory is refined, and stays refused (with
+/// both reasons) only when the refinement finds nothing that passes either.
 pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, settings: &Settings) -> Checked {
     let limits = &settings.limits;
-    let plan = plan::plan(scene, policy, settings.release_height);
-    let verdicts = plan
-        .trajectories
-        .iter()
-        .map(|t| {
-            // After a via point the gripper holds the cube on the way to the column.
-            let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
-            safety::check(t, scene, carried, limits)
-        })
-        .collect();
+    let mut plan = plan::plan(scene, policy, settings.release_height);
+    let mut verdicts = Vec::with_capacity(plan.trajectories.len());
+    for t in plan.trajectories.iter_mut() {
+        // After a via point the gripper holds the cube on the way to the column.
+        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+        let mut verdict = safety::check(t, scene, carried, limits);
+        if let (Some(why), Planner::Refine) = (verdict.refused.clone(), settings.planner) {
+            let preset = &policy.preset;
+            let own = task::rollout(preset, t.canonical(preset), policy.controller());
+            let cfg = &settings.refine;
+            match refine::refine(t, &why, &own.actions, preset, scene, carried, limits, cfg) {
+                Ok((refined, passed)) => {
+                    *t = refined;
+                    verdict = passed;
+                }
+                Err(closest) => {
+                    verdict.refused = Some(format!(
+                        "{why}; refinement found no path that passes every check (the closest: {closest})"
+                    ));
+                }
+            }
+        }
+        if settings.retime && verdict.refused.is_none() {
+            // Kept only if what the arm will get passes every check too.
+            let run = retime::retimed(t, limits);
+            let checked = safety::check(&run, scene, carried, limits);
+            if checked.refused.is_none() {
+                *t = run;
+                verdict = checked;
+            }
+        }
+        verdicts.push(verdict);
+    }
     Checked { plan, verdicts }
 }
 
@@ -169,7 +237,6 @@ pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
 pub fn execute(
     scene: &StackScene,
     checked: &Checked,
-    preset: &Preset,
     arm: &mut dyn Arm,
     revision: u64,
     on_pose: &mut dyn FnMut(usize, Pose),
@@ -209,7 +276,7 @@ pub fn execute(
         match result {
             Ok(poses) => {
                 let o = &mut outcomes[i];
-                let (l_ar, collided) = judge(t, &poses, v.time_scale, scene, preset);
+                let (l_ar, collided) = judge(t, &poses, v.time_scale, scene);
                 let end = poses.last().map_or(t.from, |p| p.1);
                 o.reaching_error = Some(distance(end, t.to));
                 o.l_ar = Some(l_ar);
@@ -257,16 +324,20 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
-/// The executed path's L-AR (resampled on the DMP's steps, in the policy's
-/// frame, under the preset's reward) and whether it met the cup or the table.
-fn judge(
-    t: &Trajectory,
-    poses: &[Pose],
-    time_scale: f64,
-    scene: &StackScene,
-    preset: &Preset,
-) -> (f64, bool) {
-    let steps = t.positions.len().saturating_sub(1);
+/// The executed path's L-AR and whether it met the cup or the table. The L-AR
+/// is the paper preset's, whichever preset planned the path (so that every
+/// planner is scored as Fig. 9 is): the path resampled on the paper's DMP
+/// steps (resting at its end once the arm stops), in the paper policy's frame
+/// for the move, with the cup as its obstacle.
+fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) -> (f64, bool) {
+    let paper = Preset::shipped("paper").expect("the paper preset is shipped");
+    // Heights stay the base frame's: the reward's ground is the table (D16).
+    let mut frame = plan::Frame::new(&paper, t.from, t.to);
+    frame.start[2] = t.from[2];
+    // The paper's horizon, or longer if the arm takes longer.
+    let dt = paper.dmp.dt;
+    let ran = (t.positions.len().saturating_sub(1) as f64 * t.dt * time_scale / dt).ceil();
+    let steps = paper.dmp.steps.max(ran as usize);
     let at = |time: f64| -> [f64; 3] {
         let i = poses.partition_point(|p| p.0 <= time);
         match (i.checked_sub(1).map(|j| poses[j]), poses.get(i)) {
@@ -280,15 +351,14 @@ fn judge(
         }
     };
     let path: Vec<[f64; 3]> = (0..=steps)
-        .map(|k| t.frame.to_canonical(at(k as f64 * t.dt * time_scale)))
+        .map(|k| frame.to_canonical(at(k as f64 * dt * time_scale)))
         .collect();
     let canonical = Scene {
-        start: preset.task.start,
-        goal: t.frame.to_canonical(t.to),
-        obstacle: t.frame.to_canonical(t.obstacle),
+        start: paper.task.start,
+        goal: frame.to_canonical(t.to),
+        obstacle: frame.to_canonical(t.obstacle),
     };
-    let reward = Reward::new(&preset.reward, scene.cup.radius, &canonical);
-    let dt = t.dt;
+    let reward = Reward::new(&paper.reward, scene.cup.radius, &canonical);
     let mut rewards = Vec::with_capacity(steps);
     for k in 1..=steps {
         let x = crate::dmp::Vec3::from(path[k]);

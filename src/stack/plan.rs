@@ -99,6 +99,9 @@ pub struct Trajectory {
     pub final_error: f64,
     /// Where the goal or the cup maps outside the domain the policy was trained on.
     pub outside_training: Vec<String>,
+    /// Set when the refinement replaced the policy's own path (`refine`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<super::refine::Refined>,
 }
 
 /// The whole plan: six trajectories, in Algorithm 2's order.
@@ -192,40 +195,79 @@ fn trajectory(
     (yaw_from, yaw_to): (f64, f64),
 ) -> Trajectory {
     let frame = Frame::new(preset, from, to);
-    let scene = Scene {
-        start: preset.task.start,
-        goal: frame.to_canonical(to),
-        obstacle: frame.to_canonical(obstacle),
-    };
-    let episode = task::rollout(preset, scene, policy.controller());
-    let n = episode.positions.len().max(2) - 1;
-    let yaw = (0..=n)
-        .map(|k| yaw_from + (yaw_to - yaw_from) * k as f64 / n as f64)
-        .collect();
-    Trajectory {
+    let mut t = Trajectory {
         label,
         cube,
         to_stack,
         from,
         to,
         obstacle,
-        outside_training: outside_training(preset, &scene),
-        positions: episode
+        frame,
+        positions: Vec::new(),
+        velocities: Vec::new(),
+        yaw: vec![yaw_from, yaw_to],
+        dt: preset.dmp.dt,
+        l_ar: 0.0,
+        final_error: 0.0,
+        outside_training: Vec::new(),
+        refined: None,
+    };
+    let scene = t.canonical(preset);
+    t.outside_training = outside_training(preset, &scene);
+    t.along(&task::rollout(preset, scene, policy.controller()))
+}
+
+/// The arm rests once the path has settled: samples after the last one farther
+/// than this from the DMP's end are not sent (m).
+pub const SETTLED: f64 = 0.0005;
+
+impl Trajectory {
+    /// The move's scene in the frame of `preset` (the planning policy's).
+    pub fn canonical(&self, preset: &Preset) -> Scene {
+        Scene {
+            start: preset.task.start,
+            goal: self.frame.to_canonical(self.to),
+            obstacle: self.frame.to_canonical(self.obstacle),
+        }
+    }
+
+    /// The same move along another episode of its canonical scene: mapped
+    /// back, cut where it has settled, the yaw turned evenly from its first
+    /// value to its last over it.
+    pub fn along(&self, episode: &task::Episode) -> Trajectory {
+        let end = episode.positions.last().copied().unwrap_or(self.frame.start);
+        let settled = episode
             .positions
             .iter()
-            .map(|&q| frame.to_base(q))
-            .collect(),
-        velocities: episode
-            .velocities
+            .rposition(|p| distance(*p, end) > SETTLED)
+            .map_or(episode.positions.len().min(2), |k| {
+                (k + 2).min(episode.positions.len())
+            });
+        let positions: Vec<[f64; 3]> = episode.positions[..settled]
             .iter()
-            .map(|&v| frame.vector_to_base(v))
-            .collect(),
-        yaw,
-        dt: preset.dmp.dt,
-        l_ar: episode.l_ar,
-        final_error: episode.final_error,
-        frame,
+            .map(|&q| self.frame.to_base(q))
+            .collect();
+        let n = positions.len().max(2) - 1;
+        let (yaw_from, yaw_to) = (self.yaw[0], *self.yaw.last().unwrap_or(&self.yaw[0]));
+        Trajectory {
+            yaw: (0..positions.len())
+                .map(|k| yaw_from + (yaw_to - yaw_from) * k as f64 / n as f64)
+                .collect(),
+            final_error: positions.last().map_or(f64::INFINITY, |&p| distance(p, self.to)),
+            velocities: episode.velocities[..settled]
+                .iter()
+                .map(|&v| self.frame.vector_to_base(v))
+                .collect(),
+            positions,
+            l_ar: episode.l_ar,
+            refined: None,
+            ..self.clone()
+        }
     }
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// What of a canonical scene lies outside the preset's training domain.
@@ -352,5 +394,34 @@ mod tests {
             .outside_training
             .iter()
             .any(|w| w.starts_with("goal z")));
+    }
+
+    #[test]
+    fn the_stacking_domain_covers_every_move_algorithm_2_asks_for() {
+        let stack = Preset::shipped("stack").unwrap();
+        let d = &stack.task.train;
+        let policy = Policy::shipped();
+        let (mut moves, mut inside) = (0, 0);
+        for seed in 0..300 {
+            let scene = StackScene::generate(seed, 0.002);
+            for t in plan(&scene, &policy, 0.02).trajectories {
+                let frame = Frame::new(&stack, t.from, t.to);
+                let goal = frame.to_canonical(t.to);
+                // A HOME move can be shorter than the box's 0.02 m (0.008 m the
+                // least in 2,000 scenes): within 0.015 m of it, all.
+                let off: Vec<f64> = (0..3)
+                    .map(|k| (goal[k] - d.goal_centre[k]).abs() - d.goal_half_range[k])
+                    .collect();
+                assert!(off.iter().all(|&o| o <= 0.015), "{seed} {}: goal {goal:?}", t.label);
+                moves += 1;
+                inside += off.iter().all(|&o| o <= 0.0) as usize;
+                let s = stack.task.start;
+                let dist = (0..3).map(|k| (goal[k] - s[k]).powi(2)).sum::<f64>().sqrt();
+                assert!(dist >= d.min_goal_distance, "{seed} {}: {dist}", t.label);
+                let top = frame.to_canonical(t.obstacle)[2] - d.obstacle_top;
+                assert!(top.abs() <= d.obstacle_half_range[2], "{seed} {}: cup top {top}", t.label);
+            }
+        }
+        assert!(inside as f64 >= 0.995 * moves as f64, "{inside} of {moves}");
     }
 }

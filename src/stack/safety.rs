@@ -54,6 +54,11 @@ pub struct Verdict {
     pub peak_acceleration: f64,
     /// None: it may be dispatched (once confirmed).
     pub refused: Option<String>,
+    /// How far it is from passing, 0 when it passes: the depth (m) by which
+    /// each sample breaks each check, summed, plus the reaching error beyond
+    /// epsilon_N (infinite when not finite). The refinement ranks by it.
+    #[serde(default)]
+    pub violation: f64,
 }
 
 /// Checks one trajectory of a scene's plan. `carried`: the edge of the cube the
@@ -70,88 +75,110 @@ pub fn check(t: &Trajectory, scene: &StackScene, carried: Option<f64>, limits: &
         peak_speed: speed / time_scale,
         peak_acceleration: acceleration / (time_scale * time_scale),
         refused: None,
+        violation: 0.0,
     };
-    verdict.refused = refusal(t, scene, carried, limits, &verdict);
+    (verdict.refused, verdict.violation) = breaches(t, scene, carried, limits, &verdict);
     verdict
 }
 
-fn refusal(
+/// The first breach (what the operator reads) and the summed depth of all.
+fn breaches(
     t: &Trajectory,
     scene: &StackScene,
     carried: Option<f64>,
     limits: &Limits,
     v: &Verdict,
-) -> Option<String> {
+) -> (Option<String>, f64) {
     if !v.time_scale.is_finite() || t.positions.iter().flatten().any(|x| !x.is_finite()) {
-        return Some("the trajectory is not finite".into());
+        return (Some("the trajectory is not finite".into()), f64::INFINITY);
     }
     let w = limits.workspace_margin;
     let (xs, ys) = (
         [WORKSPACE_X[0] - w, WORKSPACE_X[1] + w],
         [WORKSPACE_Y[0] - w, WORKSPACE_Y[1] + w],
     );
+    let outside = |v: f64, [lo, hi]: [f64; 2]| (lo - v).max(v - hi).max(0.0);
     let cup = &scene.cup;
+    let rim = cup.base[2] + cup.height + limits.cup_margin;
+    let guard = cup.radius + limits.cup_margin;
     let hang = carried.unwrap_or(0.0);
+    let mut first: Option<String> = None;
+    let mut depth = 0.0;
     for (k, p) in t.positions.iter().enumerate() {
         let time = k as f64 * t.dt * v.time_scale;
-        if !(xs[0]..=xs[1]).contains(&p[0]) || !(ys[0]..=ys[1]).contains(&p[1]) {
-            return Some(format!(
+        let mut breach = |amount: f64, why: &dyn Fn() -> String| {
+            if amount > 0.0 {
+                depth += amount;
+                if first.is_none() {
+                    first = Some(why());
+                }
+            }
+        };
+        breach(outside(p[0], xs) + outside(p[1], ys), &|| {
+            format!(
                 "leaves the workspace at {time:.2} s: ({:.3}, {:.3}) outside x {xs:.2?}, y {ys:.2?}",
                 p[0], p[1]
-            ));
-        }
-        if p[2] < limits.z[0] || p[2] > limits.z[1] {
-            return Some(format!(
+            )
+        });
+        breach(outside(p[2], limits.z), &|| {
+            format!(
                 "at {time:.2} s the gripper is at z {:.3} m, outside {:.2}..{:.2}",
                 p[2], limits.z[0], limits.z[1]
-            ));
-        }
+            )
+        });
         // A carried cube may touch the table (it is put down there) but not go into it.
         let bottom = p[2] - hang;
-        if bottom < -limits.table_tolerance {
+        breach(-limits.table_tolerance - bottom, &|| {
             // Say how deep it goes, not just where it first goes too deep.
             let (j, deepest) = t.positions[k..]
                 .iter()
                 .map(|q| q[2] - hang)
                 .enumerate()
                 .fold((0, bottom), |a, (j, z)| if z < a.1 { (j, z) } else { a });
-            return Some(format!(
+            format!(
                 "from {time:.2} s the carried cube's bottom goes below the table, down to {:.1} mm at {:.2} s",
                 -deepest * 1e3,
                 (k + j) as f64 * t.dt * v.time_scale
-            ));
-        }
+            )
+        });
         let horizontal = ((p[0] - cup.base[0]).powi(2) + (p[1] - cup.base[1]).powi(2)).sqrt();
-        let below_rim = bottom <= cup.base[2] + cup.height + limits.cup_margin;
-        if below_rim && horizontal < cup.radius + limits.cup_margin {
-            return Some(format!(
-                "at {time:.2} s it passes {:.3} m from the cup's axis below its rim (at least {:.3} needed)",
-                horizontal,
-                cup.radius + limits.cup_margin
-            ));
-        }
+        // Into the guarded cylinder: the shorter way out, sideways or up.
+        let into_cup = (guard - horizontal).min(rim - bottom);
+        breach(if horizontal < guard { into_cup } else { 0.0 }, &|| {
+            format!(
+                "at {time:.2} s it passes {horizontal:.3} m from the cup's axis below its rim (at least {guard:.3} needed)"
+            )
+        });
     }
     if v.peak_speed > limits.max_speed + 1e-9
         || v.peak_acceleration > limits.max_acceleration + 1e-9
     {
-        return Some(format!(
-            "peak speed {:.3} m/s or acceleration {:.3} m/s^2 over the limits ({}, {})",
-            v.peak_speed, v.peak_acceleration, limits.max_speed, limits.max_acceleration
-        ));
+        depth += 1.0;
+        first.get_or_insert_with(|| {
+            format!(
+                "peak speed {:.3} m/s or acceleration {:.3} m/s^2 over the limits ({}, {})",
+                v.peak_speed, v.peak_acceleration, limits.max_speed, limits.max_acceleration
+            )
+        });
     }
-    let end = t.positions.last()?;
+    let Some(end) = t.positions.last() else {
+        return (first, depth);
+    };
     let error = (0..3)
         .map(|k| (end[k] - t.to[k]).powi(2))
         .sum::<f64>()
         .sqrt();
     if error > limits.reach {
-        return Some(format!(
-            "ends {:.1} mm from its goal (epsilon_N is {:.0} mm)",
-            error * 1e3,
-            limits.reach * 1e3
-        ));
+        depth += error - limits.reach;
+        first.get_or_insert_with(|| {
+            format!(
+                "ends {:.1} mm from its goal (epsilon_N is {:.0} mm)",
+                error * 1e3,
+                limits.reach * 1e3
+            )
+        });
     }
-    None
+    (first, depth)
 }
 
 /// Peak speed and acceleration of a path sampled every `dt`, by finite differences.
@@ -203,6 +230,7 @@ mod tests {
             l_ar: 0.0,
             final_error: 0.0,
             outside_training: vec![],
+            refined: None,
         }
     }
 

@@ -10,10 +10,18 @@ const CLEAR_SEED: u64 = 2;
 /// One where the cup is too close to a planned path.
 const REFUSED_SEED: u64 = 1;
 
+/// The policy alone: a refused trajectory refuses the plan.
+fn alone() -> Settings {
+    Settings {
+        planner: Planner::Policy,
+        ..Settings::default()
+    }
+}
+
 fn run(seed: u64, fault: Option<Fault>) -> (Report, SimArm) {
     let policy = Policy::shipped();
     let mut board = Board::new(StackScene::generate(seed, 0.002), "generated");
-    let checked = prepare(board.scene(), &policy, &Settings::default());
+    let checked = prepare(board.scene(), &policy, &alone());
     board.confirm(board.revision()).unwrap();
     let scene = board.dispatch().unwrap();
     let mut arm = SimArm::new(fault);
@@ -21,7 +29,6 @@ fn run(seed: u64, fault: Option<Fault>) -> (Report, SimArm) {
     let report = execute(
         &scene,
         &checked,
-        &policy.preset,
         &mut arm,
         board.revision(),
         &mut |_, _| poses += 1,
@@ -127,4 +134,61 @@ fn a_fault_stops_the_plan_there_and_the_report_says_what_ran() {
             report.summary
         );
     }
+}
+
+#[test]
+fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself() {
+    let policy = Policy::shipped();
+    let scene = StackScene::generate(REFUSED_SEED, 0.002);
+    let before = prepare(&scene, &policy, &alone());
+    let refused: Vec<usize> = (0..6).filter(|&i| before.verdicts[i].refused.is_some()).collect();
+    assert!(!refused.is_empty(), "the fixture scene is refused by the policy alone");
+    let after = prepare(&scene, &policy, &Settings::default());
+    assert_eq!(after.refused().count(), 0, "{:?}", after.refused().next());
+    for i in 0..6 {
+        let t = &after.plan.trajectories[i];
+        // What will be sent is what was checked: check it again as it stands.
+        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+        let again = safety::check(t, &scene, carried, &Settings::default().limits);
+        assert_eq!(again, after.verdicts[i], "{}", t.label);
+        let r = t.refined.as_ref();
+        assert_eq!(r.is_some(), refused.contains(&i), "{}", t.label);
+        if let Some(r) = r {
+            assert_eq!(Some(&r.policy_refusal), before.verdicts[i].refused.as_ref());
+            assert_eq!(r.policy_positions, before.plan.trajectories[i].positions);
+            assert!(r.change > 0.0 && r.rollouts > 0);
+        }
+        assert!(t.positions.iter().flatten().all(|x| x.is_finite()));
+    }
+    assert_eq!(after, prepare(&scene, &policy, &Settings::default()));
+}
+
+#[test]
+fn a_scene_no_planner_can_solve_is_refused_with_both_reasons() {
+    // No path can start at HOME (0.277 m) under a 0.2 m ceiling.
+    let mut settings = Settings::default();
+    settings.limits.z = [0.02, 0.2];
+    settings.refine.iterations = 3;
+    let scene = StackScene::generate(CLEAR_SEED, 0.002);
+    let checked = prepare(&scene, &Policy::shipped(), &settings);
+    let (t, why) = checked.refused().next().expect("refused");
+    assert_eq!(t.label, "HOME -> via red");
+    assert!(t.refined.is_none());
+    assert!(why.starts_with("at 0.00 s the gripper is at z 0.277"), "{why}");
+    assert!(why.contains("; refinement found no path that passes every check (the closest: "), "{why}");
+}
+
+#[test]
+fn the_retimed_paths_keep_their_ends_and_run_faster_than_the_stretched_ones() {
+    let policy = Policy::shipped();
+    let scene = StackScene::generate(CLEAR_SEED, 0.002);
+    let stretched = prepare(&scene, &policy, &Settings { retime: false, ..alone() });
+    let retimed = prepare(&scene, &policy, &alone());
+    for (a, b) in stretched.plan.trajectories.iter().zip(&retimed.plan.trajectories) {
+        assert_eq!(a.positions[0], b.positions[0]);
+        assert_eq!(a.positions.last(), b.positions.last());
+        assert_eq!(b.yaw.len(), b.positions.len());
+    }
+    let time = |c: &Checked| c.verdicts.iter().map(|v| v.duration).sum::<f64>();
+    assert!(time(&retimed) < 0.6 * time(&stretched), "{} vs {}", time(&retimed), time(&stretched));
 }

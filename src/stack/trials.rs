@@ -6,8 +6,8 @@
 
 use super::proposal::Board;
 use super::scene::StackScene;
-use super::Settings;
-use super::{execute, prepare, PlanStatus};
+use super::refine;
+use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
 use crate::eval::median;
 use crate::fsutil::write_atomic;
@@ -53,6 +53,12 @@ pub struct TrialPath {
     pub reaching_error: Option<f64>,
     /// It touched the cup (or went below the table).
     pub collided: Option<bool>,
+    /// The refinement replaced the policy's path: the largest change (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<f64>,
+    /// Seconds the arm takes for it as checked.
+    #[serde(default)]
+    pub duration: f64,
 }
 
 /// One scene with one policy.
@@ -67,7 +73,15 @@ pub struct Trial {
     pub first_refusal: Option<String>,
     /// The median L-AR of the executed paths (the red bar of Fig. 9).
     pub median_l_ar: Option<f64>,
+    /// Of a refused trial: what the optimiser alone (the refinement from no
+    /// forcing term) makes of its first refused trajectory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimiser_alone: Option<String>,
     pub trajectories: Vec<TrialPath>,
+    /// Seconds the planning (refinement included) took: measured, so kept
+    /// out of trials.json, which a seed repeats exactly.
+    #[serde(skip)]
+    pub planning_seconds: f64,
 }
 
 impl Trial {
@@ -107,12 +121,27 @@ pub struct Summary {
     pub cup_contacts: usize,
     pub cup_contact_rate: f64,
     pub trials_with_contact: usize,
+    /// Trajectories the refinement replaced, and the trials with one.
+    #[serde(default)]
+    pub refined: usize,
+    #[serde(default)]
+    pub trials_refined: usize,
+    /// Refused trials whose first refused trajectory the optimiser alone passes.
+    #[serde(default)]
+    pub refusals_the_optimiser_solves: usize,
+    /// The arm's time for the six moves of an executed trial (s): median and largest.
+    #[serde(default)]
+    pub arm_seconds_median: Option<f64>,
+    #[serde(default)]
+    pub arm_seconds_max: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyTrials {
     /// "shipped" or the file it came from.
     pub policy: String,
+    #[serde(default)]
+    pub planner: Planner,
     pub agent: String,
     pub episodes: usize,
     pub summary: Summary,
@@ -132,24 +161,33 @@ pub struct Trials {
     pub scenes: Vec<StackScene>,
 }
 
-/// Runs the trials: every scene with every named policy.
-pub fn run(policies: &[(String, Policy)], n: usize, seed: u64, settings: &Settings) -> Trials {
+/// Runs the trials: every scene with every named policy and every planner.
+pub fn run(
+    policies: &[(String, Policy)],
+    planners: &[Planner],
+    n: usize,
+    seed: u64,
+    settings: &Settings,
+) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
         .collect();
     let policies = policies
         .iter()
-        .map(|(name, policy)| {
+        .flat_map(|(name, policy)| planners.iter().map(move |&p| (name, policy, p)))
+        .map(|(name, policy, planner)| {
+            let settings = Settings { planner, ..*settings };
             let trials: Vec<Trial> = scenes
                 .iter()
                 .enumerate()
-                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, settings))
+                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, &settings))
                 .collect();
             PolicyTrials {
                 policy: name.clone(),
+                planner,
                 agent: policy.agent.label().to_string(),
                 episodes: policy.episode,
-                summary: summarise(name, &trials),
+                summary: summarise(&format!("{name} ({})", planner.name()), &trials),
                 trials,
             }
         })
@@ -176,7 +214,9 @@ pub fn trial(
     settings: &Settings,
 ) -> Trial {
     let mut board = Board::new(scene.clone(), &format!("generated, seed {scene_seed}"));
+    let started = std::time::Instant::now();
     let checked = prepare(board.scene(), policy, settings);
+    let planning_seconds = started.elapsed().as_secs_f64();
     let mut trajectories: Vec<TrialPath> = checked
         .plan
         .trajectories
@@ -190,20 +230,35 @@ pub fn trial(
             l_ar: None,
             reaching_error: None,
             collided: None,
+            refined: t.refined.as_ref().map(|r| r.change),
+            duration: v.duration,
         })
         .collect();
-    let first_refusal = checked
-        .refused()
-        .next()
-        .map(|(t, r)| format!("{}: {r}", t.label));
-    if first_refusal.is_some() {
+    let refused = checked.refused().next();
+    if let Some((t, why)) = refused {
+        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+        let alone = refine::refine(
+            t,
+            why,
+            &[],
+            &policy.preset,
+            scene,
+            carried,
+            &settings.limits,
+            &settings.refine,
+        );
         return Trial {
             trial: number,
             scene_seed,
             status: PlanStatus::Refused,
-            first_refusal,
+            first_refusal: Some(format!("{}: {why}", t.label)),
             median_l_ar: None,
+            optimiser_alone: Some(match alone {
+                Ok(_) => format!("{}: the optimiser alone passes every check", t.label),
+                Err(closest) => format!("{}: the optimiser alone fails too: {closest}", t.label),
+            }),
             trajectories,
+            planning_seconds,
         };
     }
     board
@@ -214,7 +269,6 @@ pub fn trial(
     let report = execute(
         &confirmed,
         &checked,
-        &policy.preset,
         &mut arm,
         board.revision(),
         &mut |_, _| {},
@@ -231,8 +285,18 @@ pub fn trial(
         status: report.status,
         first_refusal: None,
         median_l_ar: (report.status == PlanStatus::Done).then(|| median(&l_ars)),
+        optimiser_alone: None,
         trajectories,
+        planning_seconds,
     }
+}
+
+/// Median and 95th percentile of the planning times (s), measured.
+pub fn planning_seconds(trials: &[Trial]) -> (f64, f64) {
+    let mut t: Vec<f64> = trials.iter().map(|t| t.planning_seconds).collect();
+    t.sort_by(f64::total_cmp);
+    let at = |q: f64| t.get(((t.len().max(1) - 1) as f64 * q).round() as usize).copied();
+    (median(&t), at(0.95).unwrap_or(0.0))
 }
 
 /// A refusal's kind: its message without the label and with every number a `#`.
@@ -288,6 +352,10 @@ pub fn summarise(policy: &str, trials: &[Trial]) -> Summary {
     let paths: Vec<&TrialPath> = done.iter().flat_map(|t| t.executed()).collect();
     let errors: Vec<f64> = paths.iter().filter_map(|p| p.reaching_error).collect();
     let contacts = paths.iter().filter(|p| p.collided == Some(true)).count();
+    let arm: Vec<f64> = done
+        .iter()
+        .map(|t| t.trajectories.iter().map(|p| p.duration).sum())
+        .collect();
     Summary {
         policy: policy.to_string(),
         trials: trials.len(),
@@ -307,6 +375,21 @@ pub fn summarise(policy: &str, trials: &[Trial]) -> Summary {
             .iter()
             .filter(|t| t.executed().any(|p| p.collided == Some(true)))
             .count(),
+        refined: trials
+            .iter()
+            .flat_map(|t| &t.trajectories)
+            .filter(|p| p.refined.is_some())
+            .count(),
+        trials_refined: trials
+            .iter()
+            .filter(|t| t.trajectories.iter().any(|p| p.refined.is_some()))
+            .count(),
+        refusals_the_optimiser_solves: trials
+            .iter()
+            .filter(|t| t.optimiser_alone.as_deref().is_some_and(|o| o.ends_with("passes every check")))
+            .count(),
+        arm_seconds_median: (!arm.is_empty()).then(|| median(&arm)),
+        arm_seconds_max: arm.iter().copied().reduce(f64::max),
     }
 }
 
@@ -332,11 +415,12 @@ pub fn figures(trials: &Trials) -> (BoxPlot, BoxPlot) {
                 let s = &p.summary;
                 BoxPanel {
                     heading: format!(
-                        "({}) {} ({}, {} episodes): {} of {} trials run, {} refused by the checks",
+                        "({}) {} ({}, {} episodes, planner {}): {} of {} trials run, {} refused by the checks",
                         (b'a' + (k % 26) as u8) as char,
                         p.policy,
                         p.agent,
                         p.episodes,
+                        p.planner.name(),
                         s.executed,
                         s.trials,
                         s.refused
@@ -450,11 +534,11 @@ mod tests {
     fn counts_add_up_and_the_same_arguments_give_the_same_trials() {
         let policies = [("shipped".to_string(), Policy::shipped())];
         let settings = Settings::default();
-        let a = run(&policies, 4, 1, &settings);
-        assert_eq!(a, run(&policies, 4, 1, &settings));
+        let a = run(&policies, &[Planner::Policy], 4, 1, &settings);
+        assert_eq!(a, run(&policies, &[Planner::Policy], 4, 1, &settings));
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
-            serde_json::to_string(&run(&policies, 4, 1, &settings)).unwrap()
+            serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings)).unwrap()
         );
         let p = &a.policies[0];
         let s = &p.summary;
@@ -516,7 +600,7 @@ mod tests {
     #[test]
     fn the_figures_mark_refused_trials_and_draw_the_paper_lines() {
         let policies = [("shipped".to_string(), Policy::shipped())];
-        let trials = run(&policies, 3, 1, &Settings::default());
+        let trials = run(&policies, &[Planner::Policy], 3, 1, &Settings::default());
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);
         let groups = &lar.panels[0].groups;

@@ -1094,7 +1094,13 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                     {
                         ("running".into(), Color::Yellow)
                     }
-                    (None, None) => ("ok".into(), Color::Reset),
+                    (None, None) => match &t.refined {
+                        Some(r) => (
+                            format!("ok, refined (moved up to {:.0} mm)", r.change * 1e3),
+                            Color::Cyan,
+                        ),
+                        None => ("ok".into(), Color::Reset),
+                    },
                 };
                 Row::new(vec![
                     Cell::from(t.label.clone()),
@@ -1121,8 +1127,9 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         )
         .header(Row::new(vec!["trajectory", "time", "checks / result"]).bold())
         .block(Block::bordered().title(format!(
-            " plan of revision {}{current}: c confirm, d dispatch ",
-            s.plan_revision
+            " plan of revision {}{current} ({}): c confirm, d dispatch ",
+            s.plan_revision,
+            app.planning_label_of(&s.planning)
         ))),
         plan,
     );

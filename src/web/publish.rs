@@ -417,7 +417,7 @@ impl Publisher {
             for (i, (t, v)) in c.plan.trajectories.iter().zip(&c.verdicts).enumerate() {
                 let path = format!("/stack/plan/{i}");
                 let key = format!("{} {}", s.plan_revision, s.plan_is_current());
-                put(&mut self.keys, store, &path, key, || {
+                put(&mut self.keys, store, &path, key.clone(), || {
                     let color = if v.refused.is_some() {
                         "#ff1744"
                     } else {
@@ -428,10 +428,25 @@ impl Publisher {
                         "line",
                         json!({"color": color, "opacity": if s.plan_is_current() { 1.0 } else { 0.35 },
                                "label": t.label, "refused": v.refused, "revision": s.plan_revision,
-                               "duration": v.duration, "outside_training": t.outside_training}),
+                               "duration": v.duration, "outside_training": t.outside_training,
+                               "refined": t.refined.as_ref().map(|r| r.change)}),
                     )
                     .with_array("positions", flat(&t.positions))
                 });
+                // The policy's own path, which the refinement replaced: faint beside it.
+                let path = format!("/stack/policy_path/{i}");
+                match &t.refined {
+                    Some(r) => put(&mut self.keys, store, &path, key.clone(), || {
+                        Node::new(
+                            path.clone(),
+                            "line",
+                            json!({"color": "#ff8a80", "opacity": 0.3,
+                                   "label": format!("{}: the policy's path (refused: {})", t.label, r.policy_refusal)}),
+                        )
+                        .with_array("positions", flat(&r.policy_positions))
+                    }),
+                    None => drop_path(&mut self.keys, store, &path),
+                }
             }
         }
         for (i, m) in s.measured.iter().enumerate() {
@@ -468,6 +483,7 @@ impl Publisher {
             "arm": app.arm.name,
             "link": app.arm.link,
             "trajectory": s.running_trajectory(),
+            "planning": app.planning_label_of(&s.planning),
         });
         put(
             &mut self.keys,
