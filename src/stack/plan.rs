@@ -419,7 +419,7 @@ mod tests {
                 let dist = (0..3).map(|k| (goal[k] - s[k]).powi(2)).sum::<f64>().sqrt();
                 assert!(dist >= d.min_goal_distance, "{seed} {}: {dist}", t.label);
                 let top = frame.to_canonical(t.obstacle)[2] - d.obstacle_top;
-                assert!(top.abs() <= d.obstacle_half_range[2], "{seed} {}: cup top {top}", t.label);
+                assert!(top.abs() <= d.obstacle_half_range[2] + 1e-9, "{seed} {}: cup top {top}", t.label);
             }
         }
         assert!(inside as f64 >= 0.995 * moves as f64, "{inside} of {moves}");

@@ -10,6 +10,9 @@
 use super::plan::Trajectory;
 use super::safety::Limits;
 
+/// A retimed path longer than this many samples is left as it was.
+const MAX_SAMPLES: usize = 100_000;
+
 /// `t` as the arm will run it under `retime`: its velocities by central
 /// differences, its yaw turned evenly along the new samples.
 pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
@@ -35,6 +38,9 @@ pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
 /// The path `positions` retimed and resampled every `dt` (the first and last
 /// points kept). A path shorter than two distinct points is returned as it is.
 pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]> {
+    if !(dt > 0.0) || positions.iter().flatten().any(|x| !x.is_finite()) {
+        return positions.to_vec();
+    }
     // The distinct points, and the arc length at each.
     let mut points: Vec<[f64; 3]> = Vec::with_capacity(positions.len());
     for &p in positions {
@@ -42,7 +48,7 @@ pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]>
             points.push(p);
         }
     }
-    if points.len() < 2 || !(dt > 0.0) || points.iter().flatten().any(|x| !x.is_finite()) {
+    if points.len() < 2 {
         return positions.to_vec();
     }
     let n = points.len();
@@ -72,13 +78,18 @@ pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]>
     for i in (0..n - 1).rev() {
         v[i] = v[i].min((v[i + 1].powi(2) + 2.0 * a * segment[i]).sqrt());
     }
-    // The time at each point: each segment at its mean speed.
+    // The time at each point: each segment at its mean speed (one between two
+    // rests: speeding up over its first half, slowing down over the second).
     let mut time = vec![0.0; n];
     for i in 1..n {
         let mean = 0.5 * (v[i - 1] + v[i]);
-        time[i] = time[i - 1] + segment[i - 1] / mean.max(1e-9);
+        let at_rest = 2.0 * (segment[i - 1] / a).sqrt();
+        time[i] = time[i - 1] + if mean > 0.0 { segment[i - 1] / mean } else { at_rest };
     }
     let total = time[n - 1];
+    if !(total.is_finite() && total / dt < MAX_SAMPLES as f64) {
+        return positions.to_vec();
+    }
     let samples = (total / dt).ceil().max(1.0) as usize;
     let mut out = Vec::with_capacity(samples + 1);
     let mut j = 0;
@@ -87,7 +98,17 @@ pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]>
         while j + 2 < n && time[j + 1] <= t {
             j += 1;
         }
-        let f = ((t - time[j]) / (time[j + 1] - time[j]).max(1e-12)).clamp(0.0, 1.0);
+        // Within a segment the speed changes evenly (from rest to rest: up, then down).
+        let (span, tau) = (time[j + 1] - time[j], t - time[j]);
+        let along = if v[j] + v[j + 1] > 0.0 {
+            let change = (v[j + 1] - v[j]) / span.max(1e-12);
+            v[j] * tau + 0.5 * change * tau * tau
+        } else if tau < 0.5 * span {
+            0.5 * a * tau * tau
+        } else {
+            segment[j] - 0.5 * a * (span - tau).powi(2)
+        };
+        let f = (along / segment[j]).clamp(0.0, 1.0);
         out.push(std::array::from_fn(|i| {
             points[j][i] + f * (points[j + 1][i] - points[j][i])
         }));

@@ -535,7 +535,7 @@ mod tests {
         let policies = [("shipped".to_string(), Policy::shipped())];
         let settings = Settings::default();
         let a = run(&policies, &[Planner::Policy], 4, 1, &settings);
-        assert_eq!(a, run(&policies, &[Planner::Policy], 4, 1, &settings));
+        // Everything but the measured planning times, which trials.json leaves out.
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
             serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings)).unwrap()
