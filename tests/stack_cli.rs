@@ -71,7 +71,15 @@ fn with_confirm_it_runs_on_the_simulated_arm_and_logs_the_confirmation() {
 fn a_refused_plan_and_a_fault_end_non_zero_with_the_reason() {
     let tmp = tempfile::tempdir().unwrap();
     let (ok, r, err) = stack(
-        &["--scene", "data/scenes/refused.json", "--confirm"],
+        &[
+            "--scene",
+            "data/scenes/refused.json",
+            "--confirm",
+            "--policy",
+            "shipped",
+            "--planner",
+            "policy",
+        ],
         tmp.path(),
     );
     assert!(!ok);
@@ -82,6 +90,31 @@ fn a_refused_plan_and_a_fault_end_non_zero_with_the_reason() {
         .unwrap()
         .iter()
         .all(|o| o["dispatched"] == false));
+
+    // The refinement (the default planner) makes the same scene runnable.
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, r, err) = stack(
+        &[
+            "--scene",
+            "data/scenes/refused.json",
+            "--confirm",
+            "--policy",
+            "shipped",
+        ],
+        tmp.path(),
+    );
+    assert!(ok, "{err}");
+    assert_eq!(r["status"], "done");
+    let plan: Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("plan.json")).unwrap())
+            .unwrap();
+    let refined = plan["plan"]["trajectories"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["refined"].is_object())
+        .count();
+    assert!(refined > 0, "{plan}");
 
     let tmp = tempfile::tempdir().unwrap();
     let (ok, r, err) = stack(

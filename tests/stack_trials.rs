@@ -24,7 +24,8 @@ fn it_writes_the_trials_the_figures_and_a_json_summary() {
     let policies = summary["policies"].as_array().unwrap();
     assert_eq!(policies.len(), 1);
     let s = &policies[0];
-    assert_eq!(s["policy"], "shipped");
+    assert_eq!(s["policy"], ibc_dmp::policy::Shipped::STACKING.name());
+    assert_eq!(s["planner"], "refine");
     assert_eq!(s["trials"], 3);
     let count = |key: &str| s[key].as_u64().unwrap_or_else(|| panic!("{key}: {s}"));
     assert_eq!(count("refused") + count("executed") + count("failed"), 3);
@@ -37,6 +38,9 @@ fn it_writes_the_trials_the_figures_and_a_json_summary() {
         "largest_reaching_error",
         "cup_contacts",
         "cup_contact_rate",
+        "refined",
+        "refusals_the_optimiser_solves",
+        "arm_seconds_median",
     ] {
         assert!(s.get(key).is_some(), "{key} missing: {s}");
     }
@@ -61,6 +65,9 @@ fn it_writes_the_trials_the_figures_and_a_json_summary() {
         }
     }
 
+    let planning = &summary["planning"][0];
+    assert!(planning["planning_seconds_median"].as_f64().unwrap() > 0.0, "{summary}");
+
     // The same arguments again: the same file, byte for byte.
     let (ok, _, err) = trials(&["--n", "3"], tmp.path());
     assert!(ok, "{err}");
@@ -82,4 +89,32 @@ fn bad_flags_are_clear_errors_and_the_flag_form_of_stack_still_parses() {
     // Flags of the one-scene form do not mix with the subcommand.
     let (ok, _, _) = common::ibcdmp(["stack", "--generate", "2", "trials"]);
     assert!(!ok);
+}
+
+#[test]
+fn planners_compare_over_the_same_scenes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (ok, out, err) = trials(
+        &["--n", "2", "--seed", "1", "--policy", "shipped", "--planner", "policy", "--planner", "refine", "--json"],
+        tmp.path(),
+    );
+    assert!(ok, "{err}");
+    let summary: Value = serde_json::from_str(out.trim()).unwrap();
+    let planners: Vec<&str> = summary["policies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["planner"].as_str().unwrap())
+        .collect();
+    assert_eq!(planners, ["policy", "refine"]);
+    // Scene 1 is refused by the shipped policy alone and refined into a run.
+    let all: Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("trials.json")).unwrap())
+            .unwrap();
+    let first = |k: usize| all["policies"][k]["trials"][0].clone();
+    assert_eq!(first(0)["status"], "refused");
+    assert!(first(0)["optimiser_alone"].is_string());
+    assert_eq!(first(1)["status"], "done");
+    let (ok, _, err) = trials(&["--n", "1", "--planner", "nosuch"], tmp.path());
+    assert!(!ok && err.contains("nosuch: expected policy or refine"), "{err}");
 }

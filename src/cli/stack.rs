@@ -381,7 +381,7 @@ fn print_trials(
     ));
     let width = summaries
         .iter()
-        .map(|s| s.policy.chars().count() + 2)
+        .map(|s| s.policy.chars().count() + s.planner.name().len() + 5)
         .fold(30, usize::max);
     let row = |what: &str, ours: Vec<String>, theirs: &str| {
         let cells: String = ours.iter().map(|c| format!("{c:<width$}")).collect();
@@ -389,7 +389,11 @@ fn print_trials(
     };
     let each = |f: &dyn Fn(&Summary) -> String| summaries.iter().map(|s| f(s)).collect();
     let of = |part: usize, whole: usize| format!("{part} of {whole}");
-    row("", each(&|s| s.policy.clone()), "paper (Gen3)");
+    row(
+        "",
+        each(&|s| format!("{} ({})", s.policy, s.planner.name())),
+        "paper (Gen3)",
+    );
     let theirs = |part: usize| of(part, paper::TRIALS);
     row(
         "trials",
@@ -472,7 +476,11 @@ fn print_trials(
         "-",
     );
     for s in summaries.iter().filter(|s| !s.reasons.is_empty()) {
-        emit(&format!("Most common refusals ({}):", s.policy));
+        emit(&format!(
+            "Most common refusals ({}, planner {}):",
+            s.policy,
+            s.planner.name()
+        ));
         for r in s.reasons.iter().take(3) {
             emit(&format!("  {:>4} trials  {}", r.trials, r.reason));
         }

@@ -102,6 +102,8 @@ pub struct ReasonCount {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub policy: String,
+    #[serde(default)]
+    pub planner: Planner,
     pub trials: usize,
     pub refused: usize,
     pub refused_rate: f64,
@@ -187,7 +189,7 @@ pub fn run(
                 planner,
                 agent: policy.agent.label().to_string(),
                 episodes: policy.episode,
-                summary: summarise(&format!("{name} ({})", planner.name()), &trials),
+                summary: summarise(name, planner, &trials),
                 trials,
             }
         })
@@ -328,7 +330,7 @@ pub fn reason_kind(first_refusal: &str) -> String {
     kind
 }
 
-pub fn summarise(policy: &str, trials: &[Trial]) -> Summary {
+pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
     let count = |status: PlanStatus| trials.iter().filter(|t| t.status == status).count();
     let refused = count(PlanStatus::Refused);
     let mut reasons: Vec<ReasonCount> = Vec::new();
@@ -358,6 +360,7 @@ pub fn summarise(policy: &str, trials: &[Trial]) -> Summary {
         .collect();
     Summary {
         policy: policy.to_string(),
+        planner,
         trials: trials.len(),
         refused,
         refused_rate: share(refused, trials.len()),
