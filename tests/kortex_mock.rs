@@ -250,3 +250,30 @@ fn a_refused_login_names_the_code_and_never_the_credentials() {
     let seen = mock.finish();
     assert_eq!(seen.calls, vec!["Session.CreateSession"]);
 }
+
+#[test]
+fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
+    // Issue 21: yaw 1e308 thinned to the two ends with theta_z = inf.
+    let mock = Mock::start(Fault::None);
+    let mut arm = connect(&mock);
+    let mut d = trajectory(0);
+    d.yaw = vec![0.0, 1e308, 1e308, 1e308];
+    let mut poses = 0;
+    let e = arm.execute(&d, &mut |_| poses += 1).unwrap_err();
+    assert!(
+        matches!(&e, ArmError::Refused(s) if s.contains("not sent") && s.contains("trajectory 0")),
+        "{e}"
+    );
+    assert_eq!(poses, 0);
+    // Nothing more on this session either.
+    assert!(arm.execute(&trajectory(1), &mut |_| {}).is_err());
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    let sent: Vec<&String> = seen
+        .calls
+        .iter()
+        .filter(|c| *c != "Session.KeepAlive")
+        .collect();
+    assert_eq!(sent, ["Session.CreateSession", "Session.CloseSession"]);
+}

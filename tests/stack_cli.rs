@@ -117,6 +117,17 @@ fn bad_scenes_and_flags_are_clear_errors() {
     std::fs::write(&junk, "{\"cubes\": 3").unwrap();
     let (ok, _, err) = stack(&["--scene", junk.to_str().unwrap()], tmp.path());
     assert!(!ok && err.contains("junk.json"), "{err}");
+    // Issue 21: a yaw the arm would be sent as theta_z = inf is refused when read.
+    let clear = std::fs::read_to_string("data/scenes/clear.json").unwrap();
+    let huge_yaw = tmp.path().join("huge-yaw.json");
+    std::fs::write(&huge_yaw, clear.replacen("-0.515", "1e308", 1)).unwrap();
+    let (ok, _, err) = stack(&["--scene", huge_yaw.to_str().unwrap()], tmp.path());
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("huge-yaw.json")
+            && err.contains("red cube: yaw 1e308 rad, expected an angle from -pi to pi"),
+        "{err}"
+    );
     let (ok, _, err) = stack(&["--generate", "2", "--arm", "ur5"], tmp.path());
     assert!(!ok && err.contains("--arm ur5"), "{err}");
     let (ok, _, err) = stack(

@@ -96,6 +96,8 @@ pub enum SceneError {
 
 /// Objects closer than this to each other (between their outlines) overlap.
 pub const CLEARANCE: f64 = 0.005;
+/// The largest |yaw| of a cube (rad): a cube's every orientation is within it.
+pub const MAX_YAW: f64 = std::f64::consts::PI;
 /// The largest scene file read.
 const MAX_SCENE_BYTES: u64 = 1 << 20;
 
@@ -170,13 +172,13 @@ impl StackScene {
             in_workspace(&what, c.top)?;
             if !(0.02..=0.1).contains(&c.edge) {
                 return Err(fail(format!(
-                    "{what}: edge {} m, expected 0.02 to 0.1",
+                    "{what}: edge {:?} m, expected 0.02 to 0.1",
                     c.edge
                 )));
             }
-            if !c.yaw.is_finite() {
+            if !(-MAX_YAW..=MAX_YAW).contains(&c.yaw) {
                 return Err(fail(format!(
-                    "{what}: yaw {}, expected a finite angle",
+                    "{what}: yaw {:?} rad, expected an angle from -pi to pi",
                     c.yaw
                 )));
             }
@@ -186,7 +188,7 @@ impl StackScene {
         let cup = &self.cup;
         if !(0.01..=0.2).contains(&cup.radius) || !(0.02..=0.3).contains(&cup.height) {
             return Err(fail(format!(
-                "the cup: radius {} m and height {} m, expected 0.01-0.2 and 0.02-0.3",
+                "the cup: radius {:?} m and height {:?} m, expected 0.01-0.2 and 0.02-0.3",
                 cup.radius, cup.height
             )));
         }
@@ -356,6 +358,18 @@ mod tests {
         let mut s = example();
         s.goal[1] = f64::NAN;
         assert!(refused(s).contains("GOAL"));
+        for yaw in [1e308, -3.2, f64::INFINITY, f64::NAN] {
+            let mut s = example();
+            s.cubes[1].yaw = yaw;
+            let e = refused(s);
+            assert!(
+                e.contains(&format!("red cube: yaw {yaw:?} rad")) && e.contains("-pi to pi"),
+                "{e}"
+            );
+        }
+        let mut s = example();
+        s.cubes[1].yaw = -std::f64::consts::PI;
+        s.validated("s.json").unwrap();
         let e = StackScene::from_json(b"{\"cubes\": []}", "x.json")
             .unwrap_err()
             .to_string();

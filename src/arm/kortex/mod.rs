@@ -29,15 +29,32 @@ pub const MAX_LINEAR_VELOCITY: f64 = 0.5;
 /// most 0.5 m/s), duration 0. Blending a third of the shorter adjacent
 /// segment, 0 at the ends and at most the thinning tolerance, so the path the
 /// arm blends stays within 2 mm of the one the safety checks passed.
-pub fn waypoint_list(d: &Dispatch) -> m::WaypointList {
-    let yaw = |i: usize| d.yaw.get(i).or(d.yaw.last()).copied().unwrap_or(0.0);
-    let shape: Vec<[f64; 4]> = d
-        .positions
+///
+/// The list is judged as the arm would get it (`judge`): a trajectory whose
+/// sent list is not finite or strays from the checked path is an error.
+pub fn waypoint_list(d: &Dispatch) -> Result<m::WaypointList, String> {
+    let shape = shape(d);
+    let kept = thin::keep(&shape, thin::TOLERANCE);
+    let list = thinned_list(d, &kept);
+    judge(&shape, &kept, &list)?;
+    Ok(list)
+}
+
+/// The gripper's yaw at waypoint `i` (the last one given past the end).
+fn yaw_at(d: &Dispatch, i: usize) -> f64 {
+    d.yaw.get(i).or(d.yaw.last()).copied().unwrap_or(0.0)
+}
+
+/// The path as thinned: position and yaw (as the arc of `thin::YAW_REACH`).
+fn shape(d: &Dispatch) -> Vec<[f64; 4]> {
+    d.positions
         .iter()
         .enumerate()
-        .map(|(i, q)| [q[0], q[1], q[2], yaw(i) * thin::YAW_REACH])
-        .collect();
-    let kept = thin::keep(&shape, thin::TOLERANCE);
+        .map(|(i, q)| [q[0], q[1], q[2], yaw_at(d, i) * thin::YAW_REACH])
+        .collect()
+}
+
+fn thinned_list(d: &Dispatch, kept: &[usize]) -> m::WaypointList {
     let p: Vec<[f64; 3]> = kept.iter().map(|&i| d.positions[i]).collect();
     let seg = |i: usize| distance(p[i], p[i + 1]);
     let length: f64 = (0..p.len().saturating_sub(1)).map(seg).sum();
@@ -67,7 +84,7 @@ pub fn waypoint_list(d: &Dispatch) -> m::WaypointList {
                         z: q[2] as f32,
                         theta_x: 180.0,
                         theta_y: 0.0,
-                        theta_z: yaw(step).to_degrees() as f32,
+                        theta_z: yaw_at(d, step).to_degrees() as f32,
                     }),
                     reference_frame: m::REFERENCE_FRAME_BASE,
                     maximum_linear_velocity: speed as f32,
@@ -82,6 +99,89 @@ pub fn waypoint_list(d: &Dispatch) -> m::WaypointList {
         duration: 0.0,
         use_optimal_blending: false,
     }
+}
+
+/// The f32 rounding of a sent waypoint (m): well under a micrometre in the workspace.
+const SENT_ROUNDING: f64 = 1e-6;
+
+/// The list as the arm gets it against the checked path (`shape`, thinned to
+/// `kept`): every number in it finite, every waypoint Cartesian and within the
+/// thinning tolerance of its step, and every step within the tolerance of the
+/// sent segment around it (positions and yaw): the sent path and the checked
+/// one are never farther apart than that.
+fn judge(shape: &[[f64; 4]], kept: &[usize], list: &m::WaypointList) -> Result<(), String> {
+    let whole = kept.first() == Some(&0) && kept.last() == shape.len().checked_sub(1).as_ref();
+    if !whole || list.waypoints.len() != kept.len() {
+        return Err(format!(
+            "{} waypoints to send for a path of {} steps: expected its ends and the points between that shape it",
+            list.waypoints.len(),
+            shape.len()
+        ));
+    }
+    let mut sent = Vec::with_capacity(kept.len());
+    for (i, w) in list.waypoints.iter().enumerate() {
+        let Some(m::WaypointKind::CartesianWaypoint(c)) = &w.kind else {
+            return Err(format!("waypoint {i}: expected a Cartesian waypoint"));
+        };
+        let pose = c.pose.unwrap_or_default();
+        let numbers = [
+            ("x", pose.x),
+            ("y", pose.y),
+            ("z", pose.z),
+            ("theta_x", pose.theta_x),
+            ("theta_y", pose.theta_y),
+            ("theta_z", pose.theta_z),
+            ("maximum_linear_velocity", c.maximum_linear_velocity),
+            ("blending_radius", c.blending_radius),
+        ];
+        if let Some((name, v)) = numbers.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!(
+                "waypoint {i} of {}: {name} {v}, expected a finite number",
+                kept.len()
+            ));
+        }
+        sent.push([
+            f64::from(pose.x),
+            f64::from(pose.y),
+            f64::from(pose.z),
+            f64::from(pose.theta_z).to_radians() * thin::YAW_REACH,
+        ]);
+    }
+    let allowed = thin::TOLERANCE + SENT_ROUNDING;
+    // Each sent waypoint at its step of the checked path...
+    for (i, (&step, w)) in kept.iter().zip(&sent).enumerate() {
+        let off = thin::off_segment(*w, shape[step], shape[step]);
+        if !(0.0..=allowed).contains(&off) {
+            return Err(format!(
+                "waypoint {i} is {:.1} mm from step {step} of the checked path, expected at most {:.1} mm",
+                off * 1e3,
+                thin::TOLERANCE * 1e3
+            ));
+        }
+    }
+    // ...and each step near the sent segment around it (a lone waypoint: itself).
+    let segments: Vec<(usize, usize, usize)> = if kept.len() == 1 {
+        vec![(0, 0, 0)]
+    } else {
+        (0..kept.len() - 1)
+            .map(|i| (kept[i], kept[i + 1], i))
+            .collect()
+    };
+    for (from, to, i) in segments {
+        let (a, b) = (sent[i], sent[(i + 1).min(sent.len() - 1)]);
+        for (step, &point) in shape.iter().enumerate().take(to + 1).skip(from) {
+            let off = thin::off_segment(point, a, b);
+            // NaN is in no range.
+            if !(0.0..=allowed).contains(&off) {
+                return Err(format!(
+                    "step {step} of the checked path is {:.1} mm from the path sent, expected at most {:.1} mm",
+                    off * 1e3,
+                    thin::TOLERANCE * 1e3
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -259,11 +359,11 @@ impl KortexArm {
     fn run(
         &mut self,
         d: &Dispatch,
+        list: &m::WaypointList,
         on_pose: &mut dyn FnMut(Pose),
         poses: &mut Vec<Pose>,
     ) -> Result<(), ArmError> {
-        let list = waypoint_list(d);
-        self.prepare(&list).map_err(|e| match e {
+        self.prepare(list).map_err(|e| match e {
             // A report with errors is the arm's refusal, shown as it came.
             KortexError::Rpc {
                 rpc,
@@ -287,7 +387,7 @@ impl KortexArm {
             });
         }
         self.client
-            .call::<_, m::Empty>(m::EXECUTE_WAYPOINT_TRAJECTORY, &list)
+            .call::<_, m::Empty>(m::EXECUTE_WAYPOINT_TRAJECTORY, list)
             .map_err(|e| arm_error(e, Phase::Before))?;
         let start = Instant::now();
         let timeout = Duration::from_secs_f64(d.timeout.max(0.0));
@@ -361,9 +461,17 @@ impl Arm for KortexArm {
                 "the session was closed after a fault: nothing more is sent".into(),
             ));
         }
+        let list = match waypoint_list(d) {
+            Ok(list) => list,
+            Err(why) => {
+                // Nothing of it goes out, and nothing after it.
+                self.client.close();
+                return Err(ArmError::Refused(format!("{}: not sent: {why}", d.label)));
+            }
+        };
         self.executed += 1;
         let mut poses = Vec::new();
-        match self.run(d, on_pose, &mut poses) {
+        match self.run(d, &list, on_pose, &mut poses) {
             Ok(()) => Ok(poses),
             Err(e) => Err(self.fail(e)),
         }
@@ -433,7 +541,7 @@ mod tests {
 
     #[test]
     fn the_waypoint_list_is_in_base_pointing_down_with_blending_a_third_of_the_shorter_segment() {
-        let list = waypoint_list(&dispatch());
+        let list = waypoint_list(&dispatch()).unwrap();
         assert_eq!(list.duration, 0.0);
         let c: Vec<_> = list.waypoints.iter().map(cartesian).collect();
         assert_eq!(c.len(), 4);
@@ -456,7 +564,7 @@ mod tests {
             ],
             ..dispatch()
         };
-        let b = cartesian(&waypoint_list(&short).waypoints[1]).blending_radius;
+        let b = cartesian(&waypoint_list(&short).unwrap().waypoints[1]).blending_radius;
         assert!((b - 0.0005).abs() < 1e-6, "a third of 1.5 mm: {b}");
         // 1.2 m in 1.5 s = 0.8 m/s, capped at 0.5.
         assert!(c
@@ -466,7 +574,7 @@ mod tests {
             dt: 2.0,
             ..dispatch()
         };
-        let v = cartesian(&waypoint_list(&slow).waypoints[0]).maximum_linear_velocity;
+        let v = cartesian(&waypoint_list(&slow).unwrap().waypoints[0]).maximum_linear_velocity;
         assert!((v - 0.2).abs() < 1e-6, "1.2 m in 6 s: {v}");
     }
 
@@ -485,7 +593,12 @@ mod tests {
             dt: 0.05,
             ..dispatch()
         };
-        let c: Vec<_> = waypoint_list(&d).waypoints.iter().map(cartesian).collect();
+        let c: Vec<_> = waypoint_list(&d)
+            .unwrap()
+            .waypoints
+            .iter()
+            .map(cartesian)
+            .collect();
         assert_eq!(c.len(), 3, "ends and the corner");
         let at = |w: &m::CartesianWaypoint| {
             let p = w.pose.unwrap();
@@ -501,7 +614,85 @@ mod tests {
             yaw: vec![0.0, 0.6, 0.0],
             ..dispatch()
         };
-        assert_eq!(waypoint_list(&turn).waypoints.len(), 3);
+        assert_eq!(waypoint_list(&turn).unwrap().waypoints.len(), 3);
+    }
+
+    #[test]
+    fn a_list_that_is_not_finite_is_not_sent() {
+        // Issue 21: a yaw of 1e308 thinned the path to its ends with theta_z = inf.
+        let huge_yaw = Dispatch {
+            yaw: vec![0.0, 1e308, 1e308, 1e308],
+            ..dispatch()
+        };
+        let e = waypoint_list(&huge_yaw).unwrap_err();
+        assert!(
+            e.contains("theta_z inf") || e.contains("from the path sent"),
+            "{e}"
+        );
+        for bad in [f64::NAN, f64::INFINITY, 1e39] {
+            let mut d = dispatch();
+            d.positions[2][1] = bad;
+            assert!(waypoint_list(&d).is_err(), "{bad}");
+            let mut d = dispatch();
+            d.yaw[1] = bad;
+            assert!(waypoint_list(&d).is_err(), "{bad}");
+        }
+        let empty = Dispatch {
+            positions: vec![],
+            yaw: vec![],
+            ..dispatch()
+        };
+        assert!(waypoint_list(&empty).is_err());
+        let lone = Dispatch {
+            positions: vec![[0.3, 0.0, 0.2]],
+            yaw: vec![0.1],
+            ..dispatch()
+        };
+        assert_eq!(waypoint_list(&lone).unwrap().waypoints.len(), 1);
+    }
+
+    #[test]
+    fn a_sent_list_that_strays_from_the_checked_path_is_refused() {
+        // A dense sweep: thinned, it passes; any sent waypoint moved 2 mm does not.
+        let d = Dispatch {
+            positions: (0..250)
+                .map(|k| {
+                    let s = k as f64 / 249.0;
+                    [0.3 + 0.2 * s, 0.1 * (3.0 * s).sin(), 0.1 + 0.1 * s * s]
+                })
+                .collect(),
+            yaw: (0..250).map(|k| 0.002 * k as f64).collect(),
+            dt: 0.02,
+            ..dispatch()
+        };
+        let shape = shape(&d);
+        let kept = thin::keep(&shape, thin::TOLERANCE);
+        let list = thinned_list(&d, &kept);
+        judge(&shape, &kept, &list).unwrap();
+        for i in 0..list.waypoints.len() {
+            for axis in 0..4 {
+                let mut moved = list.clone();
+                let Some(m::WaypointKind::CartesianWaypoint(c)) = &mut moved.waypoints[i].kind
+                else {
+                    unreachable!()
+                };
+                let p = c.pose.as_mut().unwrap();
+                match axis {
+                    0 => p.x += 0.002,
+                    1 => p.y -= 0.002,
+                    2 => p.z += 0.002,
+                    // 2 mm of arc at the yaw reach.
+                    _ => p.theta_z += (0.002 / thin::YAW_REACH).to_degrees() as f32,
+                }
+                let e = judge(&shape, &kept, &moved).unwrap_err();
+                assert!(e.contains(&format!("waypoint {i} is 2.0 mm")), "{e}");
+            }
+        }
+        // A waypoint dropped, or the ends not among those kept.
+        let mut short = list.clone();
+        short.waypoints.pop();
+        assert!(judge(&shape, &kept, &short).is_err());
+        assert!(judge(&shape, &kept[1..], &list).is_err());
     }
 
     #[test]
