@@ -35,6 +35,10 @@ pub struct BenchArgs {
     /// Instead: the detector on rendered 640x480 frames, one core (median ms per frame).
     #[arg(long, conflicts_with_all = ["pytorch", "console", "web"])]
     detect: bool,
+    /// Instead: planning a stacking scene with the shipped stacking policy and the
+    /// refinement, one core (median and 95th percentile, s).
+    #[arg(long, conflicts_with_all = ["pytorch", "console", "web", "detect"])]
+    stack: bool,
     /// With --console: headless and console phases, alternated this many times.
     #[arg(long, default_value_t = 3, requires = "console")]
     repeats: usize,
@@ -157,6 +161,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     if args.detect {
         return super::bench_detect::run(args.json);
+    }
+    if args.stack {
+        return super::bench_stack::run(args.json);
     }
     if args.web {
         return super::bench_web::run(args.json);

@@ -4,6 +4,7 @@ pub mod arm;
 pub mod bench;
 pub mod bench_console;
 pub mod bench_detect;
+pub mod bench_stack;
 pub mod bench_web;
 pub mod demos;
 pub mod detect;
