@@ -42,19 +42,23 @@ pub enum Shipped {
     Paper,
     /// Trained with presets/robot.toml for paths an arm can fly (data/policies/robot.json).
     Robot,
+    /// IBC-DMP trained with presets/stack.toml for the moves of Algorithm 2
+    /// (data/policies/stack.json): the stacking task's planner.
+    Stack,
 }
 
 impl Shipped {
     /// The policy the stacking task plans with unless told otherwise.
-    pub const STACKING: Shipped = Shipped::Paper;
+    pub const STACKING: Shipped = Shipped::Stack;
 
-    pub const ALL: [Shipped; 2] = [Shipped::Paper, Shipped::Robot];
+    pub const ALL: [Shipped; 3] = [Shipped::Paper, Shipped::Robot, Shipped::Stack];
 
     /// Its name on command lines and in the browser.
     pub fn name(self) -> &'static str {
         match self {
             Shipped::Paper => "shipped",
             Shipped::Robot => "robot",
+            Shipped::Stack => "stack",
         }
     }
 
@@ -67,6 +71,7 @@ impl Shipped {
         match self {
             Shipped::Paper => "shipped IBC-DMP policy",
             Shipped::Robot => "shipped robot policy",
+            Shipped::Stack => "shipped stacking policy",
         }
     }
 
@@ -75,6 +80,7 @@ impl Shipped {
         match self {
             Shipped::Paper => AgentKind::Ibc,
             Shipped::Robot => AgentKind::Ebc,
+            Shipped::Stack => AgentKind::Ibc,
         }
     }
 
@@ -82,6 +88,7 @@ impl Shipped {
         match self {
             Shipped::Paper => "data/policies/ibc-paper.json",
             Shipped::Robot => "data/policies/robot.json",
+            Shipped::Stack => "data/policies/stack.json",
         }
     }
 
@@ -89,6 +96,7 @@ impl Shipped {
         match self {
             Shipped::Paper => include_bytes!("../data/policies/ibc-paper.json"),
             Shipped::Robot => include_bytes!("../data/policies/robot.json"),
+            Shipped::Stack => include_bytes!("../data/policies/stack.json"),
         }
     }
 

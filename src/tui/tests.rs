@@ -331,6 +331,11 @@ fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
     app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Robot)));
     assert_eq!(
         ui.on_key(key(KeyCode::Char('p')), &app),
+        [Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack))]
+    );
+    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack)));
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('p')), &app),
         [Msg::SetProbePolicy(PolicyChoice::Run(0))]
     );
     ui.on_key(key(KeyCode::Char('t')), &app);
