@@ -35,17 +35,29 @@ fn main() {
         let scene = StackScene::generate(seed + i, NOISE);
         let p = plan::plan(&scene, &policy, RELEASE_HEIGHT);
         for (k, t) in p.trajectories.iter().enumerate() {
-            labels[k] = t.label.replace("red", "1st").replace("orange", "2nd").replace("blue", "3rd");
+            labels[k] = t
+                .label
+                .replace("red", "1st")
+                .replace("orange", "2nd")
+                .replace("blue", "3rd");
             let (dx, dy) = (t.to[0] - t.from[0], t.to[1] - t.from[1]);
             let len = dx.hypot(dy);
-            let (ux, uy) = if len > 1e-9 { (dx / len, dy / len) } else { (1.0, 0.0) };
+            let (ux, uy) = if len > 1e-9 {
+                (dx / len, dy / len)
+            } else {
+                (1.0, 0.0)
+            };
             let (cx, cy) = (t.obstacle[0] - t.from[0], t.obstacle[1] - t.from[1]);
             let along = cx * ux + cy * uy;
             let across = -cx * uy + cy * ux;
             let v = &mut m[k];
             v[0].push(len);
             v[1].push(t.to[2] - t.from[2]);
-            v[2].push((t.to[0] - t.from[0]).hypot(t.to[1] - t.from[1]).hypot(t.to[2] - t.from[2]));
+            v[2].push(
+                (t.to[0] - t.from[0])
+                    .hypot(t.to[1] - t.from[1])
+                    .hypot(t.to[2] - t.from[2]),
+            );
             v[3].push(along - len / 2.0);
             v[4].push(across);
             v[5].push(t.obstacle[2] - t.from[2]);

@@ -95,9 +95,13 @@ pub fn optimise_after(
     cfg: &OptimiseConfig,
 ) -> Optimised {
     let limit = preset.dmp.action_limit;
-    let search = cem(3 * cfg.basis, limit, cfg, |w| {
-        rollout(preset, scene, prefix, w, cfg.basis).l_ar
-    }, |_| false);
+    let search = cem(
+        3 * cfg.basis,
+        limit,
+        cfg,
+        |w| rollout(preset, scene, prefix, w, cfg.basis).l_ar,
+        |_| false,
+    );
     Optimised {
         episode: rollout(preset, scene, prefix, &search.best, cfg.basis),
         weights: search.best,

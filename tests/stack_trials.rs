@@ -66,7 +66,10 @@ fn it_writes_the_trials_the_figures_and_a_json_summary() {
     }
 
     let planning = &summary["planning"][0];
-    assert!(planning["planning_seconds_median"].as_f64().unwrap() > 0.0, "{summary}");
+    assert!(
+        planning["planning_seconds_median"].as_f64().unwrap() > 0.0,
+        "{summary}"
+    );
 
     // The same arguments again: the same file, byte for byte.
     let (ok, _, err) = trials(&["--n", "3"], tmp.path());
@@ -95,7 +98,19 @@ fn bad_flags_are_clear_errors_and_the_flag_form_of_stack_still_parses() {
 fn planners_compare_over_the_same_scenes() {
     let tmp = tempfile::tempdir().unwrap();
     let (ok, out, err) = trials(
-        &["--n", "2", "--seed", "1", "--policy", "shipped", "--planner", "policy", "--planner", "refine", "--json"],
+        &[
+            "--n",
+            "2",
+            "--seed",
+            "1",
+            "--policy",
+            "shipped",
+            "--planner",
+            "policy",
+            "--planner",
+            "refine",
+            "--json",
+        ],
         tmp.path(),
     );
     assert!(ok, "{err}");
@@ -116,5 +131,8 @@ fn planners_compare_over_the_same_scenes() {
     assert!(first(0)["optimiser_alone"].is_string());
     assert_eq!(first(1)["status"], "done");
     let (ok, _, err) = trials(&["--n", "1", "--planner", "nosuch"], tmp.path());
-    assert!(!ok && err.contains("nosuch: expected policy or refine"), "{err}");
+    assert!(
+        !ok && err.contains("nosuch: expected policy or refine"),
+        "{err}"
+    );
 }

@@ -17,7 +17,6 @@ pub struct Planning {
     pub planner: Planner,
 }
 
-
 /// What the operator and the runtime say about the stacking task.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StackMsg {

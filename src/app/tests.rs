@@ -904,7 +904,10 @@ fn policies_are_named_for_the_views() {
     app.update(Msg::AddPolicyFile("trained/ibc-arm.json".into()));
     app.update(Msg::AddPolicyFile("runs/ibc-s7/policy.json".into()));
     let names: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
-    assert_eq!(names[..5], ["shipped", "robot", "stack", "ibc-arm", "ibc-s7"]);
+    assert_eq!(
+        names[..5],
+        ["shipped", "robot", "stack", "ibc-arm", "ibc-s7"]
+    );
     assert_eq!(names.len(), 5 + app.runs.len());
     assert_eq!(
         app.policy_name(&PolicyChoice::Run(app.runs[0].id)),

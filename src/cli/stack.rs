@@ -14,8 +14,8 @@ use ibc_dmp::policy::Shipped;
 use ibc_dmp::stack::proposal::Board;
 use ibc_dmp::stack::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
-use ibc_dmp::stack::{Planner, Settings};
 use ibc_dmp::stack::{self, PlanStatus, Report};
+use ibc_dmp::stack::{Planner, Settings};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -367,12 +367,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
 }
 
 /// The summary beside the paper's 22 trials on the Gen3, a column per policy.
-fn print_trials(
-    found: &trials::Trials,
-    summaries: &[&Summary],
-    timing: &[(f64, f64)],
-    dir: &Path,
-) {
+fn print_trials(found: &trials::Trials, summaries: &[&Summary], timing: &[(f64, f64)], dir: &Path) {
     emit(&format!(
         "Stacking trials: {} generated scenes (seeds {} to {}), simulated arm",
         found.n,

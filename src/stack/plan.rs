@@ -235,7 +235,11 @@ impl Trajectory {
     /// back, cut where it has settled, the yaw turned evenly from its first
     /// value to its last over it.
     pub fn along(&self, episode: &task::Episode) -> Trajectory {
-        let end = episode.positions.last().copied().unwrap_or(self.frame.start);
+        let end = episode
+            .positions
+            .last()
+            .copied()
+            .unwrap_or(self.frame.start);
         let settled = episode
             .positions
             .iter()
@@ -253,7 +257,9 @@ impl Trajectory {
             yaw: (0..positions.len())
                 .map(|k| yaw_from + (yaw_to - yaw_from) * k as f64 / n as f64)
                 .collect(),
-            final_error: positions.last().map_or(f64::INFINITY, |&p| distance(p, self.to)),
+            final_error: positions
+                .last()
+                .map_or(f64::INFINITY, |&p| distance(p, self.to)),
             velocities: episode.velocities[..settled]
                 .iter()
                 .map(|&v| self.frame.vector_to_base(v))
@@ -412,14 +418,22 @@ mod tests {
                 let off: Vec<f64> = (0..3)
                     .map(|k| (goal[k] - d.goal_centre[k]).abs() - d.goal_half_range[k])
                     .collect();
-                assert!(off.iter().all(|&o| o <= 0.015), "{seed} {}: goal {goal:?}", t.label);
+                assert!(
+                    off.iter().all(|&o| o <= 0.015),
+                    "{seed} {}: goal {goal:?}",
+                    t.label
+                );
                 moves += 1;
                 inside += off.iter().all(|&o| o <= 0.0) as usize;
                 let s = stack.task.start;
                 let dist = (0..3).map(|k| (goal[k] - s[k]).powi(2)).sum::<f64>().sqrt();
                 assert!(dist >= d.min_goal_distance, "{seed} {}: {dist}", t.label);
                 let top = frame.to_canonical(t.obstacle)[2] - d.obstacle_top;
-                assert!(top.abs() <= d.obstacle_half_range[2] + 1e-9, "{seed} {}: cup top {top}", t.label);
+                assert!(
+                    top.abs() <= d.obstacle_half_range[2] + 1e-9,
+                    "{seed} {}: cup top {top}",
+                    t.label
+                );
             }
         }
         assert!(inside as f64 >= 0.995 * moves as f64, "{inside} of {moves}");

@@ -20,7 +20,10 @@ pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
     let n = positions.len();
     let velocities = (0..n)
         .map(|k| {
-            let (a, b) = (positions[k.saturating_sub(1)], positions[(k + 1).min(n - 1)]);
+            let (a, b) = (
+                positions[k.saturating_sub(1)],
+                positions[(k + 1).min(n - 1)],
+            );
             let span = ((k + 1).min(n - 1) - k.saturating_sub(1)).max(1) as f64 * t.dt;
             std::array::from_fn(|i| (b[i] - a[i]) / span)
         })
@@ -28,7 +31,9 @@ pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
     let (from, to) = (t.yaw[0], *t.yaw.last().unwrap_or(&t.yaw[0]));
     let steps = (n.max(2) - 1) as f64;
     Trajectory {
-        yaw: (0..n).map(|k| from + (to - from) * k as f64 / steps).collect(),
+        yaw: (0..n)
+            .map(|k| from + (to - from) * k as f64 / steps)
+            .collect(),
         velocities,
         positions,
         ..t.clone()
@@ -84,7 +89,12 @@ pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]>
     for i in 1..n {
         let mean = 0.5 * (v[i - 1] + v[i]);
         let at_rest = 2.0 * (segment[i - 1] / a).sqrt();
-        time[i] = time[i - 1] + if mean > 0.0 { segment[i - 1] / mean } else { at_rest };
+        time[i] = time[i - 1]
+            + if mean > 0.0 {
+                segment[i - 1] / mean
+            } else {
+                at_rest
+            };
     }
     let total = time[n - 1];
     if !(total.is_finite() && total / dt < MAX_SAMPLES as f64) {
@@ -150,7 +160,10 @@ mod tests {
         let (speed, acceleration) = peaks(&r, 0.02);
         assert!(speed <= l.headroom * l.max_speed + 1e-6, "{speed}");
         // Discretisation may add a little; the checks stretch time for it.
-        assert!(acceleration <= 1.05 * l.headroom * l.max_acceleration, "{acceleration}");
+        assert!(
+            acceleration <= 1.05 * l.headroom * l.max_acceleration,
+            "{acceleration}"
+        );
         // The time-optimal trapezoid for 0.4 m at a = 0.255 m/s^2 (speed cap not reached): 2.5 s.
         let a = l.headroom * l.max_acceleration * std::f64::consts::FRAC_1_SQRT_2;
         let want = 2.0 * (0.4 / a).sqrt();
@@ -163,9 +176,13 @@ mod tests {
     #[test]
     fn a_bend_is_taken_slower_than_a_straight() {
         let l = Limits::default();
-        let mut corner: Vec<[f64; 3]> = (0..=100).map(|k| [0.3 + 0.002 * k as f64, 0.0, 0.2]).collect();
+        let mut corner: Vec<[f64; 3]> = (0..=100)
+            .map(|k| [0.3 + 0.002 * k as f64, 0.0, 0.2])
+            .collect();
         corner.extend((1..=100).map(|k| [0.5, 0.002 * k as f64, 0.2]));
-        let straight: Vec<[f64; 3]> = (0..=200).map(|k| [0.3 + 0.002 * k as f64, 0.0, 0.2]).collect();
+        let straight: Vec<[f64; 3]> = (0..=200)
+            .map(|k| [0.3 + 0.002 * k as f64, 0.0, 0.2])
+            .collect();
         let (c, s) = (retime(&corner, 0.02, &l), retime(&straight, 0.02, &l));
         assert!(c.len() > s.len(), "{} vs {}", c.len(), s.len());
     }

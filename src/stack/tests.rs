@@ -26,13 +26,9 @@ fn run(seed: u64, fault: Option<Fault>) -> (Report, SimArm) {
     let scene = board.dispatch().unwrap();
     let mut arm = SimArm::new(fault);
     let mut poses = 0;
-    let report = execute(
-        &scene,
-        &checked,
-        &mut arm,
-        board.revision(),
-        &mut |_, _| poses += 1,
-    );
+    let report = execute(&scene, &checked, &mut arm, board.revision(), &mut |_, _| {
+        poses += 1
+    });
     let measured: usize = report.trajectories.iter().map(|o| o.measured.len()).sum();
     assert_eq!(
         poses, measured,
@@ -141,8 +137,13 @@ fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself
     let policy = Policy::shipped();
     let scene = StackScene::generate(REFUSED_SEED, 0.002);
     let before = prepare(&scene, &policy, &alone());
-    let refused: Vec<usize> = (0..6).filter(|&i| before.verdicts[i].refused.is_some()).collect();
-    assert!(!refused.is_empty(), "the fixture scene is refused by the policy alone");
+    let refused: Vec<usize> = (0..6)
+        .filter(|&i| before.verdicts[i].refused.is_some())
+        .collect();
+    assert!(
+        !refused.is_empty(),
+        "the fixture scene is refused by the policy alone"
+    );
     let after = prepare(&scene, &policy, &Settings::default());
     assert_eq!(after.refused().count(), 0, "{:?}", after.refused().next());
     for i in 0..6 {
@@ -174,21 +175,44 @@ fn a_scene_no_planner_can_solve_is_refused_with_both_reasons() {
     let (t, why) = checked.refused().next().expect("refused");
     assert_eq!(t.label, "HOME -> via red");
     assert!(t.refined.is_none());
-    assert!(why.starts_with("at 0.00 s the gripper is at z 0.277"), "{why}");
-    assert!(why.contains("; refinement found no path that passes every check (the closest: "), "{why}");
+    assert!(
+        why.starts_with("at 0.00 s the gripper is at z 0.277"),
+        "{why}"
+    );
+    assert!(
+        why.contains("; refinement found no path that passes every check (the closest: "),
+        "{why}"
+    );
 }
 
 #[test]
 fn the_retimed_paths_keep_their_ends_and_run_faster_than_the_stretched_ones() {
     let policy = Policy::shipped();
     let scene = StackScene::generate(CLEAR_SEED, 0.002);
-    let stretched = prepare(&scene, &policy, &Settings { retime: false, ..alone() });
+    let stretched = prepare(
+        &scene,
+        &policy,
+        &Settings {
+            retime: false,
+            ..alone()
+        },
+    );
     let retimed = prepare(&scene, &policy, &alone());
-    for (a, b) in stretched.plan.trajectories.iter().zip(&retimed.plan.trajectories) {
+    for (a, b) in stretched
+        .plan
+        .trajectories
+        .iter()
+        .zip(&retimed.plan.trajectories)
+    {
         assert_eq!(a.positions[0], b.positions[0]);
         assert_eq!(a.positions.last(), b.positions.last());
         assert_eq!(b.yaw.len(), b.positions.len());
     }
     let time = |c: &Checked| c.verdicts.iter().map(|v| v.duration).sum::<f64>();
-    assert!(time(&retimed) < 0.6 * time(&stretched), "{} vs {}", time(&retimed), time(&stretched));
+    assert!(
+        time(&retimed) < 0.6 * time(&stretched),
+        "{} vs {}",
+        time(&retimed),
+        time(&stretched)
+    );
 }

@@ -5,8 +5,8 @@
 //! as its Figs. 9 (L-AR per trial) and 10 (reaching errors per trial).
 
 use super::proposal::Board;
-use super::scene::StackScene;
 use super::refine;
+use super::scene::StackScene;
 use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
 use crate::eval::median;
@@ -178,7 +178,10 @@ pub fn run(
         .iter()
         .flat_map(|(name, policy)| planners.iter().map(move |&p| (name, policy, p)))
         .map(|(name, policy, planner)| {
-            let settings = Settings { planner, ..*settings };
+            let settings = Settings {
+                planner,
+                ..*settings
+            };
             let trials: Vec<Trial> = scenes
                 .iter()
                 .enumerate()
@@ -297,7 +300,10 @@ pub fn trial(
 pub fn planning_seconds(trials: &[Trial]) -> (f64, f64) {
     let mut t: Vec<f64> = trials.iter().map(|t| t.planning_seconds).collect();
     t.sort_by(f64::total_cmp);
-    let at = |q: f64| t.get(((t.len().max(1) - 1) as f64 * q).round() as usize).copied();
+    let at = |q: f64| {
+        t.get(((t.len().max(1) - 1) as f64 * q).round() as usize)
+            .copied()
+    };
     (median(&t), at(0.95).unwrap_or(0.0))
 }
 
@@ -389,7 +395,11 @@ pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
             .count(),
         refusals_the_optimiser_solves: trials
             .iter()
-            .filter(|t| t.optimiser_alone.as_deref().is_some_and(|o| o.ends_with("passes every check")))
+            .filter(|t| {
+                t.optimiser_alone
+                    .as_deref()
+                    .is_some_and(|o| o.ends_with("passes every check"))
+            })
             .count(),
         arm_seconds_median: (!arm.is_empty()).then(|| median(&arm)),
         arm_seconds_max: arm.iter().copied().reduce(f64::max),
