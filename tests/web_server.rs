@@ -371,11 +371,26 @@ async fn stack_status(ws: &mut Ws, done: impl Fn(&Value) -> bool) -> Value {
     }
 }
 
+/// The ack of request `id` and a /stack/status that satisfies `done`, in
+/// whichever order they come (the status may be published before the ack).
+async fn acked_and_status(ws: &mut Ws, id: u64, done: impl Fn(&Value) -> bool) -> Value {
+    let (mut acked, mut status) = (false, None);
+    while !acked || status.is_none() {
+        match next_text_or_node(ws).await {
+            (v, None) if v["type"] == "stack_ack" && v["id"] == id => acked = true,
+            (_, Some(n)) if n["path"] == "/stack/status" && done(&n["props"]) => {
+                status = Some(n["props"].clone())
+            }
+            _ => {}
+        }
+    }
+    status.expect("seen")
+}
+
 /// Generates scene 2 (revision 1); its /stack/status once the plan is current.
 async fn generated_and_planned(ws: &mut Ws) -> Value {
     send(ws, json!({"type": "stack_generate", "id": 1, "seed": 2})).await;
-    assert_eq!(next_of(ws, "stack_ack").await["revision"], 1);
-    stack_status(ws, |p| p["plan_current"] == true).await
+    acked_and_status(ws, 1, |p| p["plan_current"] == true && p["revision"] == 1).await
 }
 
 #[tokio::test]
@@ -417,14 +432,16 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
         json!({"type": "stack_move", "id": 6, "object": "goal", "position": [0.53, 0.16, 0.0]}),
     )
     .await;
-    assert_eq!(next_of(&mut ws, "stack_ack").await["revision"], 2);
+    let status = acked_and_status(&mut ws, 6, |p| {
+        p["plan_current"] == true && p["revision"] == 2
+    })
+    .await;
     refused(
         &mut ws,
         json!({"type": "stack_confirm", "id": 7, "revision": 1, "token": token}),
         "refused",
     )
     .await;
-    let status = stack_status(&mut ws, |p| p["plan_current"] == true && p["revision"] == 2).await;
     assert_eq!(
         status["refused"], 0,
         "the moved GOAL keeps every path clear: {status}"
@@ -443,8 +460,10 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 9);
     // The e-stop needs no token, and the run ends saying so.
     send(&mut ws, json!({"type": "stack_estop", "id": 10})).await;
-    assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 10);
-    let status = stack_status(&mut ws, |p| p["running"] == false && !p["report"].is_null()).await;
+    let status = acked_and_status(&mut ws, 10, |p| {
+        p["running"] == false && !p["report"].is_null()
+    })
+    .await;
     assert_eq!(status["report"]["status"], "failed");
     assert!(
         status["report"]["summary"]

@@ -1237,3 +1237,34 @@ fn a_probe_beyond_the_workspace_is_rejected() {
         .is_empty());
     assert_eq!(app.probe.goal, before);
 }
+
+#[test]
+fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks() {
+    use crate::app::stack::{Planning, StackEffect, StackMsg};
+    use crate::stack::scene::StackScene;
+    let mut app = app();
+    app.planning = Planning {
+        policy: PolicyChoice::Shipped(Shipped::Robot),
+        planner: crate::stack::Planner::Policy,
+    };
+    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Paper)));
+    let effects = app.update(Msg::Stack(StackMsg::Load {
+        scene: Box::new(StackScene::generate(2, 0.002)),
+        source: "generated".into(),
+    }));
+    let [Effect::Stack(StackEffect::Plan { planning, .. })] = &effects[..] else {
+        panic!("a plan is asked for: {effects:?}")
+    };
+    assert_eq!(planning, &app.planning);
+    assert_eq!(
+        app.planning_label_of(planning),
+        "policy robot, planner policy"
+    );
+    // Another probe policy, then a replan: the stacking planning stays.
+    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack)));
+    let effects = app.update(Msg::Stack(StackMsg::Replan));
+    let [Effect::Stack(StackEffect::Plan { planning, .. })] = &effects[..] else {
+        panic!("a plan is asked for: {effects:?}")
+    };
+    assert_eq!(planning.policy, PolicyChoice::Shipped(Shipped::Robot));
+}

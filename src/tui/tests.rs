@@ -386,6 +386,10 @@ fn the_stack_tab_generates_confirms_the_revision_shown_and_has_an_e_stop_everywh
             }
         }
     }
+    assert!(
+        screen(&app, &ui, 160, 40).contains("(policy stack, planner refine)"),
+        "the plan names who made it"
+    );
     let s = screen(&app, &ui, 120, 40);
     for text in [
         "red cube",
