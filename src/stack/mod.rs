@@ -320,7 +320,7 @@ pub fn execute(
     }
 }
 
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
@@ -330,9 +330,12 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// steps (resting at its end once the arm stops), in the paper policy's frame
 /// for the move, with the cup as its obstacle.
 fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) -> (f64, bool) {
-    let paper = Preset::shipped("paper").expect("the paper preset is shipped");
+    // Parsed once: every executed trajectory is scored with it.
+    static PAPER: std::sync::OnceLock<Preset> = std::sync::OnceLock::new();
+    let paper =
+        PAPER.get_or_init(|| Preset::shipped("paper").expect("the paper preset is shipped"));
     // Heights stay the base frame's: the reward's ground is the table (D16).
-    let mut frame = plan::Frame::new(&paper, t.from, t.to);
+    let mut frame = plan::Frame::new(paper, t.from, t.to);
     frame.start[2] = t.from[2];
     // The paper's horizon, or longer if the arm takes longer.
     let dt = paper.dmp.dt;

@@ -2,6 +2,7 @@
 //! the policy in its own canonical frame and mapped back to the robot's base
 //! frame, with the gripper's yaw along it.
 
+use super::distance;
 use super::scene::{Colour, StackScene, COLOURS};
 use crate::config::Preset;
 use crate::policy::Policy;
@@ -270,10 +271,6 @@ impl Trajectory {
             ..self.clone()
         }
     }
-}
-
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// What of a canonical scene lies outside the preset's training domain.

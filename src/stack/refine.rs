@@ -122,8 +122,7 @@ pub fn refine(
     let change = (0..best.positions.len().max(t.positions.len()))
         .map(|k| {
             let at = |p: &[[f64; 3]]| p[k.min(p.len() - 1)];
-            let (a, b) = (at(&best.positions), at(&t.positions));
-            (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+            super::distance(at(&best.positions), at(&t.positions))
         })
         .fold(0.0, f64::max);
     best.refined = Some(Refined {

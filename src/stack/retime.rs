@@ -7,6 +7,7 @@
 //! normal acceleration; speeding up and slowing down within the tangential
 //! acceleration; at rest at both ends. Resampled every `dt`.
 
+use super::distance;
 use super::plan::Trajectory;
 use super::safety::Limits;
 
@@ -133,10 +134,6 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|i| a[i] * b[i]).sum()
-}
-
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    dot(sub(a, b), sub(a, b)).sqrt()
 }
 
 #[cfg(test)]
