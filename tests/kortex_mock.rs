@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::kortex_mock::{dist, Fault, Mock, Seen, PASSWORD, SESSION, USER};
+use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USER};
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::KortexArm;
 use ibc_dmp::arm::{Arm, ArmError, Dispatch};
@@ -52,6 +52,15 @@ fn no_secrets(s: &str) {
         !s.contains(PASSWORD) && !s.contains(USER),
         "credentials in: {s}"
     );
+}
+
+/// Text from the arm as shown: no control character, one bounded line.
+fn fit_to_show(s: &str) {
+    assert!(
+        !s.chars().any(char::is_control),
+        "control characters in: {s:?}"
+    );
+    assert!(s.len() < 1000, "{} bytes", s.len());
 }
 
 #[test]
@@ -245,10 +254,63 @@ fn a_refused_login_names_the_code_and_never_the_credentials() {
         s.contains("INVALID_SESSION") && s.contains("Session.CreateSession"),
         "{s}"
     );
+    // The refusal quotes the credentials, escapes and 900 kB (issue 21).
     no_secrets(&s);
     no_secrets(&format!("{e:?}"));
+    fit_to_show(&s);
+    assert!(s.contains("login failed for *** with password ***"), "{s}");
     let seen = mock.finish();
     assert_eq!(seen.calls, vec!["Session.CreateSession"]);
+}
+
+#[test]
+fn a_hostile_error_text_is_scrubbed_escaped_and_bounded() {
+    let (k, e, after, seen) = fault(Fault::Hostile(1));
+    assert_eq!(k, 1);
+    let s = e.to_string();
+    no_secrets(&s);
+    fit_to_show(&s);
+    assert!(s.contains("with password ***\\u{1b}[2J\\u{7}\\0xxx"), "{s}");
+    closed_cleanly(&after, &seen);
+}
+
+#[test]
+fn a_measured_pose_that_is_not_finite_stops_the_arm_and_says_so() {
+    let (k, e, after, seen) = fault(Fault::NanPose(1));
+    assert_eq!(k, 1);
+    assert!(
+        matches!(&e, ArmError::Stopped { reason, .. } if reason.contains("not finite") && reason.contains("NaN")),
+        "{e}"
+    );
+    closed_cleanly(&after, &seen);
+}
+
+/// The process's peak resident memory (kB), from /proc.
+fn peak_kb() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).unwrap();
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_flood_of_notifications_is_dropped_past_a_bounded_queue() {
+    // 150 MB of notifications before each trajectory: the client keeps a few kB.
+    let before = peak_kb();
+    let mock = Mock::start(Fault::Flood);
+    let mut arm = connect(&mock);
+    for k in 0..2 {
+        let poses = arm.execute(&trajectory(k), &mut |_| {}).unwrap();
+        let end = poses.last().unwrap().1;
+        assert!(dist(end, *trajectory(k).positions.last().unwrap()) < 1e-5);
+    }
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    let grown_mb = peak_kb().saturating_sub(before) / 1024;
+    assert!(
+        grown_mb < (FLOOD / 3) as u64,
+        "the peak grew {grown_mb} MB under {FLOOD} MB of notifications"
+    );
 }
 
 #[test]

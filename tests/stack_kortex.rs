@@ -207,13 +207,22 @@ fn without_confirm_nothing_connects_and_bad_arms_are_one_line_errors() {
         err.contains("192.168.1.10:10000") && err.contains("KORTEX_PASSWORD"),
         "{err}"
     );
-    // A URL that is not one, and credentials in it, never echoed.
+    // A URL that is not one, and credentials in it, never echoed (issue 21:
+    // `kortex://USER:PASSWORD`, without an @, neither).
     let run = stack(&["--generate", "2", "--arm", "kortex://h:x"], tmp.path());
     assert!(
-        !run.ok && run.stderr.contains("--arm kortex://h:x"),
+        !run.ok && run.stderr.contains("--arm kortex://h:..."),
         "{}",
         run.stderr
     );
+    let no_at = format!("kortex://{USER}:{PASSWORD}");
+    let run = stack(&["--generate", "2", "--arm", &no_at], tmp.path());
+    assert!(
+        !run.ok && run.stderr.contains("the port is not a number"),
+        "{}",
+        run.stderr
+    );
+    assert!(!run.stderr.contains(PASSWORD), "{}", run.stderr);
     let inline = format!("kortex://{USER}:{PASSWORD}@10.0.0.1");
     let run = stack(&["--generate", "2", "--arm", &inline], tmp.path());
     assert!(
@@ -279,4 +288,43 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
             .count(),
         1
     );
+}
+
+/// Issue 21: an arm whose error text quotes the credentials, garbles the
+/// terminal and runs to 900 kB: one bounded, escaped line without them,
+/// on stderr and in report.json.
+#[test]
+fn a_hostile_error_text_reaches_neither_terminal_nor_report_raw() {
+    let mock = Mock::with_step(Fault::Hostile(1), STEP);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = confirmed_clear_scene(&url(&mock), tmp.path());
+    assert!(!run.ok);
+    let err = run.stderr.trim();
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.len() < 2000, "{} bytes", err.len());
+    assert!(!err.chars().any(char::is_control), "{err:?}");
+    assert!(err.contains("stopped in trajectory 2 of 6"), "{err}");
+    let report = std::fs::read_to_string(tmp.path().join("report.json")).unwrap();
+    assert!(report.len() < 200_000, "{} bytes", report.len());
+    assert!(!report.contains("\\u001b") && !report.contains('\u{1b}'));
+    no_secrets(&run, tmp.path());
+    clean(&mock.finish());
+}
+
+/// Issue 21: NaN measured poses are a fault, never "done, error 0.0 mm".
+#[test]
+fn a_measured_pose_that_is_not_finite_fails_the_run() {
+    let mock = Mock::with_step(Fault::NanPose(0), STEP);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = confirmed_clear_scene(&url(&mock), tmp.path());
+    assert!(!run.ok);
+    assert_eq!(run.report["status"], "failed");
+    let err = run.stderr.trim();
+    assert!(
+        err.contains("stopped in trajectory 1 of 6") && err.contains("not finite"),
+        "{err}"
+    );
+    let seen = mock.finish();
+    clean(&seen);
+    assert_eq!(seen.calls.iter().filter(|c| *c == "Base.Stop").count(), 1);
 }

@@ -252,6 +252,9 @@ pub fn update(
             let Some(s) = stack.as_mut() else {
                 return refuse("stack: no scene to confirm".into());
             };
+            if revision == s.board.revision() && !s.plan_is_current() {
+                return refuse(format!("stack: {}", ConfirmError::NotPlanned(revision)));
+            }
             if !s.plan_is_current() || revision != s.plan_revision {
                 return refuse(format!(
                     "stack: {}",

@@ -1133,6 +1133,26 @@ mod stacking {
     }
 
     #[test]
+    fn a_confirmation_before_the_plan_is_drawn_says_there_is_none_yet() {
+        // Issue 21: it read "revision 1 refused: the plan is now at revision 1".
+        let mut app = app();
+        app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(StackScene::generate(2, 0.002)),
+            source: "generated".into(),
+        }));
+        let r = stack(&app).board.revision();
+        assert!(app
+            .update(Msg::Stack(StackMsg::Confirm { revision: r }))
+            .is_empty());
+        let n = app.notices.last().unwrap();
+        assert!(
+            n.contains(&format!("revision {r} has no checked plan to confirm yet"))
+                && !n.contains("now at revision"),
+            "{n}"
+        );
+    }
+
+    #[test]
     fn only_a_fresh_confirmation_of_the_plan_as_drawn_dispatches() {
         let (mut app, r) = loaded();
         assert!(stack(&app).plan_is_current());
@@ -1198,7 +1218,11 @@ mod stacking {
                 .is_empty(),
             "not planned yet"
         );
-        assert!(app.notices.last().unwrap().contains("refused"));
+        assert!(app
+            .notices
+            .last()
+            .unwrap()
+            .contains("has no checked plan to confirm yet"));
     }
 }
 

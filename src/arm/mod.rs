@@ -48,6 +48,25 @@ pub enum ArmError {
     Disconnected(String),
 }
 
+/// A measured pose that is not finite is the arm's fault, never a position:
+/// the poses as they are if all are finite.
+pub fn finite(poses: Vec<Pose>) -> Result<Vec<Pose>, ArmError> {
+    match poses.iter().find(|p| !p.1.iter().all(|v| v.is_finite())) {
+        None => Ok(poses),
+        Some(&(at, p)) => Err(not_finite(at, p)),
+    }
+}
+
+/// The fault of a measured pose `p` that is not finite, at `at` s.
+pub fn not_finite(at: f64, p: [f64; 3]) -> ArmError {
+    ArmError::Stopped {
+        at,
+        reason: format!(
+            "the arm measured a pose that is not finite ({p:?}): a fault, the arm was stopped"
+        ),
+    }
+}
+
 pub trait Arm {
     /// "sim", "kortex://192.168.1.10:10000".
     fn name(&self) -> String;
@@ -98,13 +117,17 @@ impl ArmUrl {
                 "credentials do not go in the URL (use KORTEX_USER and KORTEX_PASSWORD)",
             ));
         }
+        // What follows a colon may be a password (`kortex://admin:hunter2`):
+        // it is echoed only if it is digits.
+        let shown = masked(rest);
+        let fail = |why| fail(&shown, why);
         let rest = rest.strip_suffix('/').unwrap_or(rest);
         let (host, port) = match rest.rsplit_once(':') {
             // A bare IPv6 address has colons of its own: it needs brackets.
             Some((host, port)) if !host.contains(':') || host.ends_with(']') => {
                 match port.parse::<u16>() {
                     Ok(p) if p > 0 => (host, p),
-                    _ => return Err(fail(text, "the port is not a number from 1 to 65535")),
+                    _ => return Err(fail("the port is not a number from 1 to 65535")),
                 }
             }
             _ => (rest, DEFAULT_PORT),
@@ -116,9 +139,34 @@ impl ArmUrl {
                 .chars()
                 .any(|c| !(c.is_ascii_alphanumeric() || "-._:[]".contains(c)))
         {
-            return Err(fail(text, "no host name or IP address"));
+            return Err(fail("no host name or IP address"));
         }
         Ok(ArmUrl::Kortex(format!("{host}:{port}")))
+    }
+}
+
+/// `kortex://REST` as an error may show it: anything after the first colon
+/// outside brackets replaced by `...` unless it is a port's digits.
+fn masked(rest: &str) -> String {
+    let mut depth = 0;
+    let colon = rest.char_indices().find(|&(_, c)| {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            _ => {}
+        }
+        c == ':' && depth == 0
+    });
+    match colon {
+        Some((i, _)) => {
+            let port = rest[i + 1..].strip_suffix('/').unwrap_or(&rest[i + 1..]);
+            if port.chars().all(|c| c.is_ascii_digit()) {
+                format!("kortex://{rest}")
+            } else {
+                format!("kortex://{}:...", &rest[..i])
+            }
+        }
+        None => format!("kortex://{rest}"),
     }
 }
 
@@ -237,19 +285,30 @@ mod tests {
             ArmUrl::Kortex("gen3.lab:10000".into())
         );
         assert_eq!(ok("kortex://[::1]:9"), ArmUrl::Kortex("[::1]:9".into()));
-        for bad in [
-            "ur5",
-            "kortex://",
-            "kortex://host:0",
-            "kortex://host:port",
-            "kortex://host:70000",
-            "kortex://::1",
-            "kortex://a b",
-            "http://192.168.1.10",
+        for (bad, shown) in [
+            ("ur5", "ur5"),
+            ("kortex://", "kortex://"),
+            ("kortex://host:0", "kortex://host:0"),
+            ("kortex://host:port", "kortex://host:..."),
+            ("kortex://host:70000", "kortex://host:70000"),
+            ("kortex://::1", "kortex://:..."),
+            ("kortex://[::1]:x", "kortex://[::1]:..."),
+            ("kortex://a b", "kortex://a b"),
+            ("http://192.168.1.10", "http://192.168.1.10"),
         ] {
             let e = ArmUrl::parse(bad).unwrap_err().to_string();
-            assert!(e.contains(&format!("--arm {bad}:")), "{e}");
+            assert!(e.contains(&format!("--arm {shown}:")), "{e}");
             assert!(e.contains("kortex://HOST[:PORT]"), "{e}");
+        }
+        // Issue 21: no @, and what may be a password is still not echoed.
+        for secret in [
+            "kortex://admin:hunter2",
+            "kortex://admin:hun:ter2",
+            "kortex://admin:hunter2/",
+        ] {
+            let e = ArmUrl::parse(secret).unwrap_err().to_string();
+            assert!(!e.contains("hunter2") && !e.contains("ter2"), "{e}");
+            assert!(e.contains("--arm kortex://admin:...:"), "{e}");
         }
         let e = ArmUrl::parse("kortex://admin:hunter2@10.0.0.1").unwrap_err();
         let e = e.to_string();

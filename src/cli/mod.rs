@@ -90,10 +90,28 @@ pub fn parse_point(flag: &str, text: Option<&str>) -> Result<Option<[f64; 3]>> {
     Ok(Some(p))
 }
 
-/// A shipped policy by name (`shipped`, `robot`), or one from a policy file, a
+/// What a `--policy` names, read the same by every command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PolicyArg<'a> {
+    /// A shipped policy, by one of the names of `Shipped::ALL`.
+    Shipped(Shipped),
+    /// A policy file, a checkpoint or a run directory.
+    File(&'a Path),
+}
+
+impl PolicyArg<'_> {
+    pub fn parse(path: &Path) -> PolicyArg<'_> {
+        match path.to_str().and_then(Shipped::by_name) {
+            Some(shipped) => PolicyArg::Shipped(shipped),
+            None => PolicyArg::File(path),
+        }
+    }
+}
+
+/// A shipped policy by name (`stack`, `shipped`, `robot`), or one from a policy file, a
 /// checkpoint, or a run directory (its policy.json).
 pub fn load_policy(path: &Path) -> Result<Policy> {
-    if let Some(shipped) = path.to_str().and_then(Shipped::by_name) {
+    if let PolicyArg::Shipped(shipped) = PolicyArg::parse(path) {
         return Ok(shipped.load());
     }
     if path.is_dir() {
@@ -134,6 +152,21 @@ pub fn demo_transitions(preset: &Preset, path: Option<&Path>) -> Result<Vec<Tran
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_shipped_name_is_a_shipped_policy_and_anything_else_a_file() {
+        for shipped in Shipped::ALL {
+            let name = Path::new(shipped.name());
+            assert_eq!(PolicyArg::parse(name), PolicyArg::Shipped(shipped));
+            assert_eq!(load_policy(name).unwrap(), shipped.load());
+        }
+        for file in ["robot.json", "runs/robot", "./robot", "Shipped"] {
+            assert_eq!(
+                PolicyArg::parse(Path::new(file)),
+                PolicyArg::File(Path::new(file))
+            );
+        }
+    }
 
     #[test]
     fn points_parse_inside_the_workspace_only() {

@@ -2,6 +2,7 @@
 //! it; `ibcdmp serve`: the same core and browser view without a terminal.
 
 use super::arm::ArmArgs;
+use super::PolicyArg;
 use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::runtime::Runtime;
@@ -9,7 +10,7 @@ use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
 use ibc_dmp::detect::watch::{Frame, Setup, Watcher};
-use ibc_dmp::policy::{Policy, Shipped};
+use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
 use ibc_dmp::tui::{self, Ui};
 use ibc_dmp::web::{self, WebServer};
@@ -40,8 +41,9 @@ pub struct SessionArgs {
     /// Continue this run directory from its checkpoint instead of starting a new run.
     #[arg(long, conflicts_with = "out")]
     pub resume: Option<PathBuf>,
-    /// A policy file to probe and evaluate besides the shipped one (repeatable);
-    /// the first is the probe's policy.
+    /// A policy to probe and evaluate besides the shipped ones (repeatable): a
+    /// policy file, or a shipped one by name (`stack`, `shipped`, `robot`); the first is
+    /// the probe's policy.
     #[arg(long)]
     pub policy: Vec<PathBuf>,
     /// The policy the Stack tab plans with: a shipped one by name (`stack`, `shipped`,
@@ -139,12 +141,12 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
     app.planning.planner = args.planner;
     let stack_file = match &args.stack_policy {
         None => None,
-        Some(p) => match p.to_str().and_then(Shipped::by_name) {
-            Some(shipped) => {
+        Some(p) => match PolicyArg::parse(p) {
+            PolicyArg::Shipped(shipped) => {
                 app.planning.policy = PolicyChoice::Shipped(shipped);
                 None
             }
-            None => {
+            PolicyArg::File(_) => {
                 Policy::load(p).with_context(|| format!("--stack-policy {}", p.display()))?;
                 app.planning.policy = PolicyChoice::File(p.clone());
                 Some(p.clone())
@@ -157,11 +159,18 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
         runtime.dispatch(Msg::AddPolicyFile(path));
     }
     for (i, path) in args.policy.iter().enumerate() {
-        // Read now, so a bad file is an error before anything starts.
-        Policy::load(path)?;
-        runtime.dispatch(Msg::AddPolicyFile(path.clone()));
+        let choice = match PolicyArg::parse(path) {
+            // Always offered.
+            PolicyArg::Shipped(shipped) => PolicyChoice::Shipped(shipped),
+            PolicyArg::File(path) => {
+                // Read now, so a bad file is an error before anything starts.
+                Policy::load(path)?;
+                runtime.dispatch(Msg::AddPolicyFile(path.to_path_buf()));
+                PolicyChoice::File(path.to_path_buf())
+            }
+        };
         if i == 0 {
-            runtime.dispatch(Msg::SetProbePolicy(PolicyChoice::File(path.clone())));
+            runtime.dispatch(Msg::SetProbePolicy(choice));
         }
     }
     if !args.run_dirs.is_empty() {

@@ -269,6 +269,7 @@ pub fn execute(
                 seen.push(p);
                 on_pose(i, p)
             })
+            .and_then(crate::arm::finite)
             .and_then(|poses| {
                 arm.gripper(!t.to_stack)?;
                 Ok(poses)

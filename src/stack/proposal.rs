@@ -18,6 +18,18 @@ pub enum Status {
     Superseded,
 }
 
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Status::Pending => "pending",
+            Status::Confirmed => "confirmed",
+            Status::Dispatched => "dispatched",
+            Status::Rejected => "rejected",
+            Status::Superseded => "superseded",
+        })
+    }
+}
+
 /// What a proposal places.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "object", content = "colour")]
@@ -53,8 +65,10 @@ pub struct Board {
 pub enum ConfirmError {
     #[error("confirmation of revision {quoted} refused: the plan is now at revision {current} (something changed since it was drawn); look again and confirm that one")]
     Stale { quoted: u64, current: u64 },
-    #[error("the plan is {0:?}: nothing to confirm")]
+    #[error("nothing to confirm: the plan is already {0}")]
     NotPending(Status),
+    #[error("revision {0} has no checked plan to confirm yet: wait for \"planned and checked\" and confirm then")]
+    NotPlanned(u64),
     #[error("the plan at revision {0} is not confirmed: confirm it first")]
     NotConfirmed(u64),
 }
@@ -246,6 +260,10 @@ mod tests {
         assert_eq!(
             b.confirm(1),
             Err(ConfirmError::NotPending(Status::Dispatched))
+        );
+        assert_eq!(
+            b.confirm(1).unwrap_err().to_string(),
+            "nothing to confirm: the plan is already dispatched"
         );
         let r = b.replan();
         assert_eq!(r, 2);

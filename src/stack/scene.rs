@@ -214,13 +214,15 @@ impl StackScene {
         for (i, a) in footprints.iter().enumerate() {
             for b in &footprints[i + 1..] {
                 let d = ((a.1[0] - b.1[0]).powi(2) + (a.1[1] - b.1[1]).powi(2)).sqrt();
-                if d < a.2 + b.2 + CLEARANCE {
+                let needed = a.2 + b.2 + CLEARANCE;
+                if d < needed {
+                    // Rounded down and up (0.1 mm): the two never read the same.
                     return Err(fail(format!(
-                        "{} and {} overlap: their centres are {:.3} m apart, at least {:.3} needed",
+                        "{} and {} overlap: their centres are {:.1} mm apart, at least {:.1} mm needed",
                         a.0,
                         b.0,
-                        d,
-                        a.2 + b.2 + CLEARANCE
+                        (d * 1e4).floor() / 10.0,
+                        (needed * 1e4).ceil() / 10.0
                     )));
                 }
             }
@@ -355,6 +357,16 @@ mod tests {
         s.cup.base = [0.31, -0.08, 0.0];
         let e = refused(s);
         assert!(e.contains("red cube and the cup overlap"), "{e}");
+        // Just short of the clearance (issue 21: "0.077 apart, at least 0.077 needed").
+        let mut s = example();
+        let red = s.cubes[1].top;
+        let needed = 0.057 * std::f64::consts::FRAC_1_SQRT_2 + 0.045 + CLEARANCE;
+        s.cup.base = [red[0] + needed - 1e-5, red[1], 0.0];
+        let e = refused(s);
+        assert!(
+            e.contains("are 90.2 mm apart, at least 90.4 mm needed"),
+            "{e}"
+        );
         let mut s = example();
         s.goal[1] = f64::NAN;
         assert!(refused(s).contains("GOAL"));

@@ -216,3 +216,50 @@ fn the_retimed_paths_keep_their_ends_and_run_faster_than_the_stretched_ones() {
         time(&stretched)
     );
 }
+
+/// An arm whose every measured pose is NaN (issue 21): the plan stops there.
+struct NanArm {
+    log: Vec<&'static str>,
+}
+
+impl Arm for NanArm {
+    fn name(&self) -> String {
+        "nan".into()
+    }
+    fn execute(
+        &mut self,
+        _: &Dispatch,
+        on_pose: &mut dyn FnMut(Pose),
+    ) -> Result<Vec<Pose>, crate::arm::ArmError> {
+        self.log.push("execute");
+        let pose = (0.1, [f64::NAN, 0.0, 0.3]);
+        on_pose(pose);
+        Ok(vec![pose])
+    }
+    fn gripper(&mut self, _: bool) -> Result<(), crate::arm::ArmError> {
+        self.log.push("gripper");
+        Ok(())
+    }
+    fn stop(&mut self) {
+        self.log.push("stop");
+    }
+}
+
+#[test]
+fn a_measured_pose_that_is_not_finite_is_a_fault_and_the_arm_is_stopped() {
+    let policy = Policy::shipped();
+    let scene = StackScene::generate(CLEAR_SEED, 0.002);
+    let checked = prepare(&scene, &policy, &Settings::default());
+    let mut arm = NanArm { log: Vec::new() };
+    let report = execute(&scene, &checked, &mut arm, 1, &mut |_, _| {});
+    assert_eq!(report.status, PlanStatus::Failed, "{}", report.summary);
+    assert!(
+        report.summary.contains("stopped in trajectory 1 of 6")
+            && report.summary.contains("not finite"),
+        "{}",
+        report.summary
+    );
+    assert!(!report.summary.contains("0.0 mm"), "{}", report.summary);
+    assert_eq!(arm.log, ["execute", "stop"]);
+    assert!(report.trajectories[0].reaching_error.is_none());
+}

@@ -1049,7 +1049,7 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 format!("{:.3}", p[0]),
                 format!("{:.3}", p[1]),
                 format!("{:.3}", p[2]),
-                format!("{status:?}").to_lowercase(),
+                status.to_string(),
             ])
         });
     f.render_widget(
@@ -1065,7 +1065,7 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         )
         .header(Row::new(vec!["object", "x", "y", "z", "status"]).bold())
         .block(Block::bordered().title(format!(
-            " scene: revision {}, plan {:?} ",
+            " scene: revision {}, plan {} ",
             s.board.revision(),
             s.board.plan_status()
         ))),

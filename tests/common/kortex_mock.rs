@@ -33,6 +33,25 @@ pub enum Fault {
     Invalid(usize),
     ArmFaulted,
     BadLogin,
+    /// An error frame on trajectory k whose text is `hostile_text()`.
+    Hostile(usize),
+    /// Measured poses of NaN once trajectory k moves.
+    NanPose(usize),
+    /// `FLOOD` notifications of about 1 MB each on the action handle, after
+    /// each ActionTopic.
+    Flood,
+}
+
+/// Notifications a flooding arm pushes per trajectory (about 1 MB each).
+pub const FLOOD: usize = 150;
+
+/// An arm's error text that quotes the credentials, garbles a terminal
+/// (escape, BEL, NUL) and runs to 900 kB.
+pub fn hostile_text() -> String {
+    format!(
+        "login failed for {USER} with password {PASSWORD}\u{1b}[2J\u{7}\0{}",
+        "x".repeat(900_000)
+    )
 }
 
 #[derive(Default)]
@@ -191,7 +210,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     let e = unverified::Error {
                         error_code: 1,
                         error_sub_code: 12,
-                        error_sub_string: "login refused".into(),
+                        error_sub_string: hostile_text(),
                     };
                     let p = Packet {
                         frame: FrameInfo {
@@ -283,11 +302,15 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                 let k = trajectory;
                 trajectory += 1;
                 match fault {
-                    Fault::ErrorFrame(j) if j == k => {
+                    Fault::ErrorFrame(j) | Fault::Hostile(j) if j == k => {
                         let e = unverified::Error {
                             error_code: 1,
                             error_sub_code: m::CONTROL_OUTSIDE_WORKSPACE,
-                            error_sub_string: "target out of reach".into(),
+                            error_sub_string: if fault == Fault::Hostile(j) {
+                                hostile_text()
+                            } else {
+                                "target out of reach".into()
+                            },
                         };
                         let r = Packet {
                             frame: FrameInfo {
@@ -344,8 +367,9 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                         });
                     }
                 }
+                let nan = matches!(fault, Fault::NanPose(j) if trajectory == j + 1);
                 let pose = m::Pose {
-                    x: at_rest[0] as f32,
+                    x: if nan { f32::NAN } else { at_rest[0] as f32 },
                     y: at_rest[1] as f32,
                     z: at_rest[2] as f32,
                     theta_x: 180.0,
@@ -375,6 +399,20 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     &p,
                     m::NotificationHandle { identifier: HANDLE }.encode_to_vec(),
                 );
+                if fault == Fault::Flood {
+                    let n = Packet {
+                        frame: FrameInfo::new(FRAME_TYPE_NOTIFICATION),
+                        message: MessageInfo {
+                            session_id: SESSION,
+                            message_id: HANDLE as u16,
+                        },
+                        payload: vec![0x55; 1_000_000],
+                        ..p.clone()
+                    };
+                    for _ in 0..FLOOD {
+                        let _ = frame::write(&mut stream, &n);
+                    }
+                }
             }
             "Base.SendGripperCommand" => {
                 let c = m::GripperCommand::decode(p.payload.as_slice()).unwrap_or_default();

@@ -7,11 +7,12 @@
 use super::frame::{self, FrameError, FrameInfo, MessageInfo, Packet, ServiceInfo};
 use super::messages::{self as m, Rpc};
 use super::unverified::{self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
+use crate::excerpt;
 use prost::Message;
 use std::collections::HashMap;
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, AtomicU16, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -54,6 +55,42 @@ impl std::fmt::Debug for Credentials {
     }
 }
 
+/// Text from the arm as this program shows, logs and publishes it: the
+/// session's credentials replaced by `***`, control characters escaped, at
+/// most `excerpt::MAX_MESSAGE_CHARS` characters (a hostile arm can neither
+/// leak them nor flood or garble the terminal).
+#[derive(Clone, Default)]
+pub struct Scrub {
+    /// The secrets, longest first (a user name inside the password goes with it).
+    secrets: Vec<String>,
+}
+
+impl std::fmt::Debug for Scrub {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Scrub { .. }")
+    }
+}
+
+impl Scrub {
+    pub fn new(credentials: &Credentials) -> Scrub {
+        let mut secrets: Vec<String> = [&credentials.user, &credentials.password]
+            .into_iter()
+            .filter(|s| !s.is_empty())
+            .cloned()
+            .collect();
+        secrets.sort_by_key(|s| std::cmp::Reverse(s.len()));
+        Scrub { secrets }
+    }
+
+    pub fn text(&self, from_arm: &str) -> String {
+        let mut text = from_arm.to_string();
+        for secret in &self.secrets {
+            text = text.replace(secret.as_str(), "***");
+        }
+        excerpt::message(&text)
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 pub struct Timing {
     /// No reply to a call within this is a fault.
@@ -82,7 +119,8 @@ type Waiters = Mutex<HashMap<u16, Sender<Packet>>>;
 struct Shared {
     writer: Mutex<TcpStream>,
     waiters: Waiters,
-    subscribers: Mutex<HashMap<u16, Sender<Vec<u8>>>>,
+    subscribers: Mutex<HashMap<u16, SyncSender<Vec<u8>>>>,
+    scrub: Scrub,
     next_id: AtomicU16,
     session_id: AtomicU16,
     closed: AtomicBool,
@@ -172,6 +210,7 @@ impl Client {
             session_id: AtomicU16::new(0),
             closed: AtomicBool::new(false),
             lost: Mutex::new(None),
+            scrub: Scrub::new(&credentials),
         });
         let reader = {
             let shared = Arc::clone(&shared);
@@ -209,6 +248,11 @@ impl Client {
 
     pub fn session_id(&self) -> u16 {
         self.shared.session_id.load(Ordering::SeqCst)
+    }
+
+    /// What makes text from the arm fit to show.
+    pub fn scrub(&self) -> &Scrub {
+        &self.shared.scrub
     }
 
     pub fn is_closed(&self) -> bool {
@@ -270,7 +314,7 @@ impl Client {
                 } else {
                     u32::from(reply.frame.sub_error_code)
                 },
-                detail: e.error_sub_string,
+                detail: self.shared.scrub.text(&e.error_sub_string),
             });
         }
         Ok(reply)
@@ -309,9 +353,10 @@ impl Client {
         })
     }
 
-    /// Routes the notifications of this handle to the receiver.
+    /// Routes the notifications of this handle to the receiver: at most
+    /// `NOTIFICATIONS_QUEUED` wait there (`deliver`).
     pub fn notifications(&self, handle: u32) -> Receiver<Vec<u8>> {
-        let (tx, rx) = mpsc::channel();
+        let (tx, rx) = mpsc::sync_channel(NOTIFICATIONS_QUEUED);
         self.shared
             .subscribers
             .lock()
@@ -369,13 +414,26 @@ impl Drop for Client {
     }
 }
 
+/// Notifications waiting for their subscriber at most; more are dropped (an
+/// arm flooding them costs at most this many of `MAX_NOTIFICATION_BYTES`).
+pub const NOTIFICATIONS_QUEUED: usize = 64;
+/// The largest notification kept: an ActionNotification is tens of bytes.
+pub const MAX_NOTIFICATION_BYTES: usize = 4096;
+
+/// Queues a notification unless it is oversized or the queue is full.
+fn deliver(subscriber: &SyncSender<Vec<u8>>, payload: Vec<u8>) {
+    if payload.len() <= MAX_NOTIFICATION_BYTES {
+        let _ = subscriber.try_send(payload);
+    }
+}
+
 fn read_loop(mut stream: TcpStream, shared: &Shared) {
     let why = loop {
         match frame::read(&mut stream) {
             Ok(p) if p.frame.frame_type == FRAME_TYPE_NOTIFICATION => {
                 let subs = shared.subscribers.lock().unwrap_or_else(|e| e.into_inner());
                 if let Some(tx) = subs.get(&p.message.message_id) {
-                    let _ = tx.send(p.payload);
+                    deliver(tx, p.payload);
                 }
             }
             Ok(p) if p.frame.frame_type == FRAME_TYPE_RESPONSE => {
@@ -403,4 +461,53 @@ fn read_loop(mut stream: TcpStream, shared: &Shared) {
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .clear();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_from_the_arm_loses_the_credentials_and_is_escaped_and_bounded() {
+        let scrub = Scrub::new(&Credentials {
+            user: "admin".into(),
+            password: "hunter2-admin".into(),
+        });
+        let hostile = format!(
+            "login failed for admin with password hunter2-admin\u{1b}[2J\u{7}\0{}",
+            "x".repeat(900_000)
+        );
+        let shown = scrub.text(&hostile);
+        assert!(
+            !shown.contains("admin") && !shown.contains("hunter2"),
+            "{shown}"
+        );
+        assert!(
+            shown.starts_with("login failed for *** with password ***\\u{1b}[2J\\u{7}\\0x"),
+            "{shown}"
+        );
+        assert!(!shown.chars().any(char::is_control), "{shown}");
+        // 200 characters of it, a few of them escaped, and the mark of the cut.
+        assert!(shown.ends_with("xx…"), "{shown}");
+        assert!(
+            shown.chars().count() < 2 * excerpt::MAX_MESSAGE_CHARS,
+            "{shown}"
+        );
+        assert_eq!(Scrub::default().text("plain"), "plain");
+        assert!(!format!("{scrub:?}").contains("hunter2"));
+    }
+
+    #[test]
+    fn a_subscriber_queues_a_bounded_number_of_small_notifications() {
+        let (tx, rx) = mpsc::sync_channel(NOTIFICATIONS_QUEUED);
+        for _ in 0..10 * NOTIFICATIONS_QUEUED {
+            deliver(&tx, vec![0; 100]);
+        }
+        deliver(&tx, vec![0; MAX_NOTIFICATION_BYTES + 1]);
+        assert_eq!(rx.try_iter().count(), NOTIFICATIONS_QUEUED);
+        deliver(&tx, vec![0; MAX_NOTIFICATION_BYTES + 1]);
+        assert!(rx.try_recv().is_err(), "an oversized one is dropped");
+        deliver(&tx, vec![1; 10]);
+        assert_eq!(rx.try_recv().unwrap(), vec![1; 10]);
+    }
 }

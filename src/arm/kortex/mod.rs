@@ -12,7 +12,7 @@ pub mod thin;
 pub mod unverified;
 
 use super::{Arm, ArmError, Dispatch, Pose};
-use client::{Client, Credentials, KortexError, Timing};
+use client::{Client, Credentials, KortexError, Scrub, Timing};
 use messages as m;
 use prost::Message;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -188,8 +188,12 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
-/// The errors of a validation report, one line.
-fn report_errors(r: &m::WaypointValidationReport) -> Option<String> {
+/// Validation errors listed at most; the rest are counted.
+const REPORT_ERRORS_SHOWN: usize = 5;
+
+/// The errors of a validation report, one line; the arm's own words in it
+/// made fit to show (`client::Scrub`).
+fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<String> {
     let elements = &r
         .trajectory_error_report
         .as_ref()?
@@ -197,27 +201,29 @@ fn report_errors(r: &m::WaypointValidationReport) -> Option<String> {
     if elements.is_empty() {
         return None;
     }
-    Some(
-        elements
-            .iter()
-            .map(|e| {
-                format!(
-                    "waypoint {}: {} (value {}, allowed {}..{}){}",
-                    e.waypoint_index,
-                    m::trajectory_error_name(e.error_type),
-                    e.error_value,
-                    e.min_value,
-                    e.max_value,
-                    if e.message.is_empty() {
-                        String::new()
-                    } else {
-                        format!(": {}", e.message)
-                    }
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("; "),
-    )
+    let mut shown: Vec<String> = elements
+        .iter()
+        .take(REPORT_ERRORS_SHOWN)
+        .map(|e| {
+            format!(
+                "waypoint {}: {} (value {}, allowed {}..{}){}",
+                e.waypoint_index,
+                m::trajectory_error_name(e.error_type),
+                e.error_value,
+                e.min_value,
+                e.max_value,
+                if e.message.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", scrub.text(&e.message))
+                }
+            )
+        })
+        .collect();
+    if elements.len() > REPORT_ERRORS_SHOWN {
+        shown.push(format!("and {} more", elements.len() - REPORT_ERRORS_SHOWN));
+    }
+    Some(shown.join("; "))
 }
 
 pub struct KortexArm {
@@ -329,7 +335,7 @@ impl KortexArm {
         }
         let report: m::WaypointValidationReport =
             self.client.call(m::VALIDATE_WAYPOINT_LIST, list)?;
-        if let Some(errors) = report_errors(&report) {
+        if let Some(errors) = report_errors(&report, self.client.scrub()) {
             return Err(KortexError::Rpc {
                 rpc: m::VALIDATE_WAYPOINT_LIST.name,
                 code: 0,
@@ -346,14 +352,18 @@ impl KortexArm {
             .is_some_and(|e| e.load(Ordering::SeqCst))
     }
 
-    fn measured(&self, start: Instant) -> Result<Pose, KortexError> {
+    /// The measured pose; one that is not finite is a fault.
+    fn measured(&self, start: Instant) -> Result<Pose, ArmError> {
         let p: m::Pose = self
             .client
-            .call(m::GET_MEASURED_CARTESIAN_POSE, &m::Empty {})?;
-        Ok((
-            start.elapsed().as_secs_f64(),
-            [f64::from(p.x), f64::from(p.y), f64::from(p.z)],
-        ))
+            .call(m::GET_MEASURED_CARTESIAN_POSE, &m::Empty {})
+            .map_err(|e| arm_error(e, Phase::Moving(start.elapsed().as_secs_f64())))?;
+        let at = start.elapsed().as_secs_f64();
+        let position = [f64::from(p.x), f64::from(p.y), f64::from(p.z)];
+        if !position.iter().all(|v| v.is_finite()) {
+            return Err(super::not_finite(at, position));
+        }
+        Ok((at, position))
     }
 
     fn run(
@@ -401,13 +411,11 @@ impl KortexArm {
                     reason: "the operator's e-stop".into(),
                 });
             }
-            let pose = self
-                .measured(start)
-                .map_err(|e| arm_error(e, moving(start)))?;
+            let pose = self.measured(start)?;
             on_pose(pose);
             poses.push(pose);
-            let event = match events.recv_timeout(self.pose_every) {
-                Ok(bytes) => m::ActionNotification::decode(bytes.as_slice()).ok(),
+            let first = match events.recv_timeout(self.pose_every) {
+                Ok(bytes) => Some(bytes),
                 Err(RecvTimeoutError::Timeout) => None,
                 Err(RecvTimeoutError::Disconnected) => {
                     return Err(ArmError::Disconnected(
@@ -415,6 +423,12 @@ impl KortexArm {
                     ))
                 }
             };
+            // Everything waiting: other notifications cannot hide the end.
+            let event = first
+                .into_iter()
+                .chain(events.try_iter())
+                .filter_map(|bytes| m::ActionNotification::decode(bytes.as_slice()).ok())
+                .find(|n| n.action_event == m::ACTION_END || n.action_event == m::ACTION_ABORT);
             match event.map(|n| n.action_event) {
                 Some(m::ACTION_END) => break,
                 Some(m::ACTION_ABORT) => {
@@ -433,9 +447,7 @@ impl KortexArm {
             }
         }
         // Where the arm came to rest.
-        let pose = self
-            .measured(start)
-            .map_err(|e| arm_error(e, moving(start)))?;
+        let pose = self.measured(start)?;
         on_pose(pose);
         poses.push(pose);
         self.client.forget_notifications(handle.identifier);
@@ -698,7 +710,7 @@ mod tests {
     #[test]
     fn a_report_with_errors_is_shown_and_an_empty_one_is_not() {
         let mut r = m::WaypointValidationReport::default();
-        assert_eq!(report_errors(&r), None);
+        assert_eq!(report_errors(&r, &Scrub::default()), None);
         r.trajectory_error_report = Some(m::TrajectoryErrorReport {
             trajectory_error_elements: vec![m::TrajectoryErrorElement {
                 error_type: m::INVALID_BLENDING_RADIUS,
@@ -708,10 +720,25 @@ mod tests {
                 ..Default::default()
             }],
         });
-        let s = report_errors(&r).unwrap();
+        let s = report_errors(&r, &Scrub::default()).unwrap();
         assert!(
             s.contains("waypoint 3") && s.contains("INVALID_BLENDING_RADIUS"),
             "{s}"
         );
+        // The arm's words: without the credentials, escaped, bounded.
+        let scrub = Scrub::new(&Credentials {
+            user: "op".into(),
+            password: "pw-secret".into(),
+        });
+        let hostile = m::TrajectoryErrorElement {
+            message: format!("bad pw-secret\u{1b}[31m{}", "y".repeat(100_000)),
+            ..Default::default()
+        };
+        r.trajectory_error_report = Some(m::TrajectoryErrorReport {
+            trajectory_error_elements: vec![hostile; 1000],
+        });
+        let s = report_errors(&r, &scrub).unwrap();
+        assert!(!s.contains("pw-secret") && !s.contains('\u{1b}'), "{s}");
+        assert!(s.ends_with("and 995 more") && s.len() < 2000, "{}", s.len());
     }
 }
