@@ -290,6 +290,64 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
     );
 }
 
+/// Issue 21: Ctrl-C while the arm is slow to answer a pose request sends
+/// ApplyEmergencyStop at once, not after that call.
+#[test]
+fn ctrl_c_sends_the_e_stop_while_a_pose_call_is_in_flight() {
+    let mock = Mock::with_step(Fault::HoldPose(0), STEP);
+    let calls = mock.watch();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args([
+            "stack",
+            "--scene",
+            "data/scenes/clear.json",
+            "--confirm",
+            "--json",
+        ])
+        .args(["--arm", &url(&mock), "--out"])
+        .arg(tmp.path())
+        .env("KORTEX_USER", USER)
+        .env("KORTEX_PASSWORD", PASSWORD)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The held request: the first pose asked for once the trajectory went out.
+    let mut sent = false;
+    loop {
+        let call = calls.recv_timeout(GUARD).expect("the arm never moved");
+        sent |= call == "Base.ExecuteWaypointTrajectory";
+        if sent && call == "Base.GetMeasuredCartesianPose" {
+            break;
+        }
+    }
+    assert!(std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(!child.wait().unwrap().success());
+    assert!(
+        stderr.contains("stopped in trajectory 1 of 6") && stderr.contains("e-stop"),
+        "{stderr}"
+    );
+    let seen = mock.finish();
+    clean(&seen);
+    assert!(seen.estop_while_held, "{:?}", seen.calls);
+    assert_eq!(
+        seen.calls
+            .iter()
+            .filter(|c| *c == "Base.ApplyEmergencyStop")
+            .count(),
+        1,
+        "{:?}",
+        seen.calls
+    );
+}
+
 /// Issue 21: an arm whose error text quotes the credentials, garbles the
 /// terminal and runs to 900 kB: one bounded, escaped line without them,
 /// on stderr and in report.json.

@@ -190,8 +190,8 @@ impl ArmChoice {
     }
 
     /// The arm to run a plan on: `sim` as given (paced or not, a fault to
-    /// inject), or a new session with the Gen3. The e-stop stops either at its
-    /// next measured pose.
+    /// inject), or a new session with the Gen3. The e-stop stops the simulated
+    /// arm at its next pose; the Gen3 is sent ApplyEmergencyStop at once.
     pub fn open(&self, sim: SimArm, estop: Arc<AtomicBool>) -> Result<Box<dyn Arm + Send>, String> {
         match self {
             ArmChoice::Sim => Ok(Box::new(SimArm {
@@ -205,7 +205,7 @@ impl ArmChoice {
                 let mut arm =
                     KortexArm::connect(address, credentials.clone(), Timing::default())
                         .map_err(|e| format!("{}: cannot open a session: {e}", self.name()))?;
-                arm.estop = Some(estop);
+                arm.watch_estop(estop);
                 Ok(Box::new(arm))
             }
         }

@@ -40,6 +40,9 @@ pub enum Fault {
     /// `FLOOD` notifications of about 1 MB each on the action handle, after
     /// each ActionTopic.
     Flood,
+    /// The first pose asked for once trajectory k moves is answered only after
+    /// an ApplyEmergencyStop (an arm slow to answer): `Seen::estop_while_held`.
+    HoldPose(usize),
 }
 
 /// Notifications a flooding arm pushes per trajectory (about 1 MB each).
@@ -59,6 +62,8 @@ pub struct Seen {
     pub calls: Vec<String>,
     pub violations: Vec<String>,
     pub gripper: Vec<f32>,
+    /// ApplyEmergencyStop came while a held pose request waited (`Fault::HoldPose`).
+    pub estop_while_held: bool,
     /// Told each call's name as it arrives (see `Mock::watch`).
     watcher: Option<std::sync::mpsc::Sender<String>>,
 }
@@ -162,6 +167,8 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
     let mut motion: Option<Motion> = None;
     let mut last_sign_of_life = Instant::now();
     let mut at_rest = [0.0, 0.0, 0.3];
+    let mut held: Option<Packet> = None;
+    let mut hold = matches!(fault, Fault::HoldPose(_));
     let violation = |s: String| seen.lock().unwrap().violations.push(s);
     while let Ok(p) = frame::read(&mut stream) {
         let name = m::rpc_named(p.service.service_id, p.service.function_id).map_or_else(
@@ -349,6 +356,26 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     ended: false,
                 });
                 reply(&mut stream, &p, vec![]);
+            }
+            "Base.GetMeasuredCartesianPose"
+                if hold
+                    && motion.is_some()
+                    && matches!(fault, Fault::HoldPose(j) if trajectory == j + 1) =>
+            {
+                hold = false;
+                held = Some(p.clone());
+            }
+            "Base.ApplyEmergencyStop" if held.is_some() => {
+                seen.lock().unwrap().estop_while_held = true;
+                reply(&mut stream, &p, vec![]);
+                let pose = m::Pose {
+                    x: at_rest[0] as f32,
+                    y: at_rest[1] as f32,
+                    z: at_rest[2] as f32,
+                    theta_x: 180.0,
+                    ..Default::default()
+                };
+                reply(&mut stream, &held.take().unwrap(), pose.encode_to_vec());
             }
             "Base.GetMeasuredCartesianPose" => {
                 let mut event = None;

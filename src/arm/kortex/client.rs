@@ -124,6 +124,8 @@ struct Shared {
     next_id: AtomicU16,
     session_id: AtomicU16,
     closed: AtomicBool,
+    /// ApplyEmergencyStop has gone out on this session.
+    estop_sent: AtomicBool,
     /// Why the link is gone (the reader's last error), once it is.
     lost: Mutex<Option<String>>,
 }
@@ -157,6 +159,15 @@ impl Shared {
         Ok((id, rx))
     }
 
+    /// ApplyEmergencyStop, once per session, without waiting for its reply:
+    /// nothing queues in front of it but the frame being written.
+    fn emergency_stop(&self) -> Option<(u16, Receiver<Packet>)> {
+        if self.estop_sent.swap(true, Ordering::SeqCst) {
+            return None;
+        }
+        self.send(m::APPLY_EMERGENCY_STOP, Vec::new()).ok()
+    }
+
     fn forget(&self, id: u16) {
         self.waiters
             .lock()
@@ -170,6 +181,7 @@ pub struct Client {
     timing: Timing,
     reader: Option<JoinHandle<()>>,
     keep_alive: Option<(Sender<()>, JoinHandle<()>)>,
+    estop_watch: Option<(Sender<()>, JoinHandle<()>)>,
     pub address: String,
 }
 
@@ -209,6 +221,7 @@ impl Client {
             next_id: AtomicU16::new(1),
             session_id: AtomicU16::new(0),
             closed: AtomicBool::new(false),
+            estop_sent: AtomicBool::new(false),
             lost: Mutex::new(None),
             scrub: Scrub::new(&credentials),
         });
@@ -221,6 +234,7 @@ impl Client {
             timing,
             reader: Some(reader),
             keep_alive: None,
+            estop_watch: None,
             address: address.to_string(),
         };
         let info = m::CreateSessionInfo {
@@ -274,6 +288,35 @@ impl Client {
             }
         });
         self.keep_alive = Some((stop, handle));
+    }
+
+    /// Sends ApplyEmergencyStop the moment `pressed` is set, from a thread of
+    /// its own, whatever call is in flight (a pose request the arm is slow to
+    /// answer holds up only the caller).
+    pub fn watch_estop(&mut self, pressed: Arc<AtomicBool>) {
+        let (stop, stopped) = mpsc::channel::<()>();
+        let shared = Arc::clone(&self.shared);
+        let handle = std::thread::spawn(move || loop {
+            match stopped.recv_timeout(ESTOP_POLL) {
+                Err(RecvTimeoutError::Timeout) if pressed.load(Ordering::SeqCst) => {
+                    if let Some((id, _)) = shared.emergency_stop() {
+                        shared.forget(id);
+                    }
+                    return;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                _ => return,
+            }
+        });
+        self.estop_watch = Some((stop, handle));
+    }
+
+    /// ApplyEmergencyStop unless it went out already, its reply briefly waited for.
+    pub fn emergency_stop(&self) {
+        if let Some((id, rx)) = self.shared.emergency_stop() {
+            let _ = rx.recv_timeout(Duration::from_millis(500));
+            self.shared.forget(id);
+        }
     }
 
     /// One request and its response (the raw packet), within the call timeout.
@@ -377,10 +420,8 @@ impl Client {
     /// afterwards nothing is sent. Safe to call more than once.
     pub fn close(&mut self) {
         if !self.is_closed() {
-            if let Some((stop, handle)) = self.keep_alive.take() {
-                drop(stop);
-                let _ = handle.join();
-            }
+            stop_thread(&mut self.estop_watch);
+            stop_thread(&mut self.keep_alive);
             let _ = self.call_raw_within(
                 m::CLOSE_SESSION,
                 Vec::new(),
@@ -392,10 +433,8 @@ impl Client {
 
     fn shutdown(&mut self) {
         self.shared.closed.store(true, Ordering::SeqCst);
-        if let Some((stop, handle)) = self.keep_alive.take() {
-            drop(stop);
-            let _ = handle.join();
-        }
+        stop_thread(&mut self.estop_watch);
+        stop_thread(&mut self.keep_alive);
         let _ = self
             .shared
             .writer
@@ -407,6 +446,17 @@ impl Client {
         }
     }
 }
+
+/// Ends a helper thread (its channel dropped) and waits for it.
+fn stop_thread(thread: &mut Option<(Sender<()>, JoinHandle<()>)>) {
+    if let Some((stop, handle)) = thread.take() {
+        drop(stop);
+        let _ = handle.join();
+    }
+}
+
+/// How often the e-stop watcher looks at the operator's e-stop.
+const ESTOP_POLL: Duration = Duration::from_millis(5);
 
 impl Drop for Client {
     fn drop(&mut self) {

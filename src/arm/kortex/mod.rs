@@ -230,8 +230,8 @@ pub struct KortexArm {
     client: Client,
     /// GetMeasuredCartesianPose this often (10 Hz on the arm).
     pub pose_every: Duration,
-    /// Set by the operator's e-stop; checked at every measured pose.
-    pub estop: Option<Arc<AtomicBool>>,
+    /// Set by the operator's e-stop (`watch_estop`); checked at every measured pose.
+    estop: Option<Arc<AtomicBool>>,
     servoing_set: bool,
     /// Trajectories sent, including a faulted one.
     pub executed: usize,
@@ -302,14 +302,18 @@ impl KortexArm {
         e
     }
 
-    /// The operator's e-stop: ApplyEmergencyStop, then the session closes.
+    /// The operator's e-stop: it sends ApplyEmergencyStop the moment it is
+    /// pressed, whatever call is in flight; the trajectory's loop sees it at
+    /// its next pose and ends the session.
+    pub fn watch_estop(&mut self, pressed: Arc<AtomicBool>) {
+        self.client.watch_estop(Arc::clone(&pressed));
+        self.estop = Some(pressed);
+    }
+
+    /// ApplyEmergencyStop (unless the watcher sent it), then the session closes.
     pub fn emergency_stop(&mut self) {
         if !self.client.is_closed() {
-            let _ = self.client.call_within::<_, m::Empty>(
-                m::APPLY_EMERGENCY_STOP,
-                &m::Empty {},
-                Duration::from_millis(500),
-            );
+            self.client.emergency_stop();
         }
         self.client.close();
     }
