@@ -23,6 +23,7 @@ pub const MAX_CHECKPOINT_BYTES: u64 = 16 << 30;
 /// Reads a whole file of at most `cap` bytes; a larger (or endless) one is an
 /// `InvalidData` error that names the cap. The caller names the file.
 pub fn read_capped(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
+    refuse_pipes(path)?;
     let file = std::fs::File::open(path)?;
     let too_large = || {
         std::io::Error::new(
@@ -48,6 +49,24 @@ pub fn read_capped(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
         return Err(too_large());
     }
     Ok(bytes)
+}
+
+/// A FIFO or a socket would block the reader until some writer came (forever):
+/// an `InvalidInput` error instead. Devices are read (to the cap).
+fn refuse_pipes(path: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = std::fs::metadata(path)?.file_type();
+    let what = if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        return Ok(());
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("{what}, not a regular file: expected a file"),
+    ))
 }
 
 /// [`read_capped`] for text: not UTF-8 is an `InvalidData` error naming the offset.
@@ -266,5 +285,14 @@ mod tests {
         let e = read_text_capped(&p, 10).unwrap_err().to_string();
         assert!(e.contains("offset 2"), "{e}");
         assert!(read_capped(&dir.path().join("missing"), 9).is_err());
+        // A FIFO nobody writes to: refused at once, not waited on.
+        let fifo = dir.path().join("fifo");
+        assert!(std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
+        let e = read_capped(&fifo, 9).unwrap_err();
+        assert_eq!(e.to_string(), "a FIFO, not a regular file: expected a file");
     }
 }

@@ -15,6 +15,7 @@ pub mod dmp;
 pub mod eval;
 pub mod excerpt;
 pub mod fsutil;
+pub mod guard;
 pub mod hub;
 pub mod json;
 pub mod nn;

@@ -219,7 +219,12 @@ impl Worker {
                 }
                 continue;
             }
-            match self.step() {
+            // A bug in an episode fails the run, as an error does; the last
+            // checkpoint stays as it was written.
+            let what = format!("episode {}", self.episode() + 1);
+            let step = crate::guard::guarded(&what, || self.step())
+                .and_then(|r| r.map_err(|e| e.to_string()));
+            match step {
                 Ok(event) => {
                     let last = event.is_final();
                     self.publish(event);
@@ -227,10 +232,10 @@ impl Worker {
                         break;
                     }
                 }
-                Err(e) => {
+                Err(message) => {
                     self.publish(Event::Failed {
                         episode: self.episode() + 1,
-                        message: e.to_string(),
+                        message,
                     });
                     break;
                 }

@@ -80,7 +80,35 @@ fn bad_frames_and_flags_are_one_line_errors() {
     let garbage = tmp.path().join("garbage.png");
     std::fs::write(&garbage, b"\x89PNG\r\n\x1a\nnot really").unwrap();
     let g = garbage.to_str().unwrap();
+    // Issue 21: focal lengths of about a pixel panicked in the detector.
+    let tiny = tmp.path().join("tiny.toml");
+    std::fs::write(
+        &tiny,
+        "[intrinsics]\nwidth = 640\nheight = 480\nfx = 1.2\nfy = 1.2\ncx = 320\ncy = 240\n",
+    )
+    .unwrap();
+    let tiny = tiny.to_str().unwrap();
+    // Issue 21: a FIFO blocked `detect` forever.
+    let fifo = tmp.path().join("frame.png");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let fifo = fifo.to_str().unwrap();
     for (args, expected) in [
+        (
+            vec!["detect", g, "--pose", pose, "--camera", tiny],
+            "fx 1.2 px gives a field of view of 179.6 deg across 640 px",
+        ),
+        (
+            vec!["detect", fifo, "--pose", pose],
+            "a FIFO, not a regular file",
+        ),
+        (
+            vec!["detect", "render", "--out", "/proc/frame.gif"],
+            "expected a name ending .png or .jpg",
+        ),
         (vec!["detect", g, "--pose", pose], "garbage.png"),
         (
             vec!["detect", "/nonexistent.png", "--pose", pose],

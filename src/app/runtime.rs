@@ -14,6 +14,7 @@ use crate::arm::sim::SimArm;
 use crate::arm::{ArmChoice, ArmStatus, Link};
 use crate::demo;
 use crate::eval;
+use crate::guard::guarded;
 use crate::policy::{Policy, Shipped};
 use crate::run::RunDir;
 use crate::session::Session;
@@ -352,7 +353,8 @@ impl Runtime {
                 let tx = self.report_tx.clone();
                 let root = self.runs_root.clone();
                 std::thread::spawn(move || {
-                    let report = match start(run, &spec, &root) {
+                    let started = guarded("starting the run", || start(run, &spec, &root));
+                    let report = match started.and_then(|r| r) {
                         Ok((session, msg)) => Report::Started { run, session, msg },
                         Err(message) => Report::Msg(Msg::RunNotStarted { run, message }),
                     };
@@ -384,31 +386,31 @@ impl Runtime {
                     });
                     std::thread::spawn(move || {
                         let preset = policy.preset.clone();
-                        let report = eval::evaluate_with_progress(
-                            &policy,
-                            &preset,
-                            episodes,
-                            seed,
-                            &mut |done| {
-                                send(Msg::EvalProgress {
-                                    job,
-                                    done,
-                                    total: episodes,
-                                })
-                            },
-                        );
-                        // The optimiser's anchor on the first scenes, after the progress bar.
-                        let report =
-                            report.and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES));
-                        send(match report {
+                        let report = guarded("the evaluation", || {
+                            let report = eval::evaluate_with_progress(
+                                &policy,
+                                &preset,
+                                episodes,
+                                seed,
+                                &mut |done| {
+                                    send(Msg::EvalProgress {
+                                        job,
+                                        done,
+                                        total: episodes,
+                                    })
+                                },
+                            );
+                            // The optimiser's anchor on the first scenes, after the progress bar.
+                            report
+                                .and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES))
+                                .map_err(|e| e.to_string())
+                        });
+                        send(match report.and_then(|r| r) {
                             Ok(report) => Msg::EvalDone {
                                 job,
                                 report: Box::new(report),
                             },
-                            Err(e) => Msg::EvalFailed {
-                                job,
-                                message: e.to_string(),
-                            },
+                            Err(message) => Msg::EvalFailed { job, message },
                         });
                     });
                 }
@@ -449,7 +451,10 @@ impl Runtime {
                 Ok((policy, label)) => {
                     let tx = self.report_tx.clone();
                     std::thread::spawn(move || {
-                        let result = outcome_map(&policy, label, revision, obstacle);
+                        let result = guarded("the outcome map", || {
+                            outcome_map(&policy, label, revision, obstacle)
+                        })
+                        .and_then(|r| r);
                         let _ = tx.send(Report::Msg(Msg::MapDone { result }));
                     });
                 }
@@ -507,29 +512,38 @@ impl Runtime {
                         paced: true,
                         ..SimArm::default()
                     };
+                    let failed = |summary: String| {
+                        crate::stack::Report::unsent(
+                            crate::stack::PlanStatus::Failed,
+                            choice.name(),
+                            revision,
+                            &checked,
+                            summary,
+                        )
+                    };
                     let report = match choice.open(paced, estop) {
                         Ok(mut arm) => {
                             if !sim {
                                 link(Link::Connected);
                             }
-                            crate::stack::execute(
-                                &scene,
-                                &checked,
-                                arm.as_mut(),
-                                revision,
-                                &mut |trajectory, pose| {
-                                    send(Msg::Stack(StackMsg::Pose { trajectory, pose }))
-                                },
-                            )
+                            let run = guarded("running the plan", || {
+                                crate::stack::execute(
+                                    &scene,
+                                    &checked,
+                                    arm.as_mut(),
+                                    revision,
+                                    &mut |trajectory, pose| {
+                                        send(Msg::Stack(StackMsg::Pose { trajectory, pose }))
+                                    },
+                                )
+                            });
+                            run.unwrap_or_else(|e| {
+                                arm.stop();
+                                failed(format!("{e}; the arm was told to stop"))
+                            })
                             // The session closes here, when the arm is dropped.
                         }
-                        Err(e) => crate::stack::Report::unsent(
-                            crate::stack::PlanStatus::Failed,
-                            choice.name(),
-                            revision,
-                            &checked,
-                            format!("nothing sent: {e}"),
-                        ),
+                        Err(e) => failed(format!("nothing sent: {e}")),
                     };
                     let failed = report.status != crate::stack::PlanStatus::Done;
                     link(match (sim, failed) {
@@ -574,30 +588,31 @@ impl Runtime {
     fn follow(&mut self, paths: Vec<PathBuf>) {
         let tx = self.report_tx.clone();
         std::thread::spawn(move || {
-            let mut notices = Vec::new();
-            let mut notice = |text: String| notices.push(text);
-            let mut opened = Vec::new();
-            for path in &paths {
-                match follow::discover(path) {
-                    Ok(dirs) => {
-                        for dir in dirs {
-                            let read =
-                                RunFollower::open(&dir).and_then(|mut f| f.poll().map(|p| (f, p)));
-                            match read {
-                                Ok(pair) => opened.push(pair),
-                                Err(e) => notice(e.to_string()),
-                            }
-                        }
-                    }
-                    Err(e) => notice(e.to_string()),
-                }
-            }
-            let _ = tx.send(Report::Opened {
-                followers: opened,
-                notices,
-            });
+            let opened = guarded("opening run directories", || open_runs(&paths));
+            let (followers, notices) = opened.unwrap_or_else(|e| (Vec::new(), vec![e]));
+            let _ = tx.send(Report::Opened { followers, notices });
         });
     }
+}
+
+/// The run directories under `paths`, each read up to now, and what could not be opened.
+fn open_runs(paths: &[PathBuf]) -> (Vec<(RunFollower, Poll)>, Vec<String>) {
+    let mut notices = Vec::new();
+    let mut opened = Vec::new();
+    for path in paths {
+        match follow::discover(path) {
+            Ok(dirs) => {
+                for dir in dirs {
+                    match RunFollower::open(&dir).and_then(|mut f| f.poll().map(|p| (f, p))) {
+                        Ok(pair) => opened.push(pair),
+                        Err(e) => notices.push(e.to_string()),
+                    }
+                }
+            }
+            Err(e) => notices.push(e.to_string()),
+        }
+    }
+    (opened, notices)
 }
 
 /// The policy's outcome over the grid of test goals for one obstacle, and its

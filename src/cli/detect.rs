@@ -144,14 +144,25 @@ pub fn pose_text(pose: &Pose) -> String {
     format!("{x:.4},{y:.4},{z:.4},{a:.3},{b:.3},{c:.3}")
 }
 
+/// An image written atomically (a full disk leaves no truncated file), in
+/// the format its name ends with.
+fn save_image(image: &image::RgbImage, out: &std::path::Path, flag: &str) -> Result<()> {
+    let cannot = || format!("{flag} {}: cannot write it", out.display());
+    let format = image::ImageFormat::from_path(out)
+        .ok()
+        .filter(|f| matches!(f, image::ImageFormat::Png | image::ImageFormat::Jpeg))
+        .with_context(|| format!("{}: expected a name ending .png or .jpg", cannot()))?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image.write_to(&mut bytes, format).with_context(cannot)?;
+    fsutil::write_atomic(out, bytes.get_ref()).with_context(cannot)
+}
+
 fn run_frame(args: FrameArgs) -> Result<()> {
     let path = args.image.expect("clap requires it");
     let setup = args.camera.setup()?;
     let (image, found) = setup.detect_file(&path)?;
     if let Some(out) = &args.overlay {
-        overlay::draw(&image, &found)
-            .save(out)
-            .with_context(|| format!("--overlay {}: cannot write it", out.display()))?;
+        save_image(&overlay::draw(&image, &found), out, "--overlay")?;
     }
     let scene = found.scene(setup.goal, &setup.preset);
     if let (Some(out), Ok(scene)) = (&args.scene, &scene) {
@@ -199,9 +210,7 @@ fn run_frame(args: FrameArgs) -> Result<()> {
 
 fn run_render(args: RenderArgs) -> Result<()> {
     let r = render::random(args.seed);
-    r.image
-        .save(&args.out)
-        .with_context(|| format!("--out {}: cannot write it", args.out.display()))?;
+    save_image(&r.image, &args.out, "--out")?;
     if args.json {
         let line = serde_json::json!({
             "out": args.out.display().to_string(),

@@ -10,6 +10,7 @@ use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
 use ibc_dmp::detect::watch::{Frame, Setup, Watcher};
+use ibc_dmp::guard::guarded;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
 use ibc_dmp::tui::{self, Ui};
@@ -281,7 +282,10 @@ fn watch_frames(path: &std::path::Path, setup: Setup, runtime: &Runtime) -> Resu
     let mut watcher = Watcher::new(path).map_err(anyhow::Error::msg)?;
     std::thread::spawn(move || loop {
         if let Some(frame) = watcher.poll() {
-            if !send(setup.frame(&frame)) {
+            let what = format!("detecting {}", frame.display());
+            let detected =
+                guarded(&what, || setup.frame(&frame)).unwrap_or_else(|e| Frame::failed(&frame, e));
+            if !send(detected) {
                 return; // the runtime is gone
             }
         }

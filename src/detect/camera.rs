@@ -29,6 +29,10 @@ use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vecto
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// The widest view a calibration may give (a fisheye is about 180 deg; the
+/// Gen3's wrist camera about 65).
+pub const MAX_FIELD_OF_VIEW: f64 = 160.0;
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Intrinsics {
@@ -160,6 +164,17 @@ impl Calibration {
                 "camera calibration {shown}: {}x{} px, fx {} fy {} cx {} cy {}: expected 16 to 8192 px, focal lengths above 1 px and the principal point inside the image",
                 i.width, i.height, i.fx, i.fy, i.cx, i.cy
             ));
+        }
+        // A focal length of a few pixels is a typo, not a lens: it spreads the
+        // frame over a hemisphere.
+        for (axis, f, pixels) in [("fx", i.fx, i.width), ("fy", i.fy, i.height)] {
+            let view = 2.0 * (pixels as f64 / (2.0 * f)).atan().to_degrees();
+            if view > MAX_FIELD_OF_VIEW {
+                let least = pixels as f64 / (2.0 * (MAX_FIELD_OF_VIEW / 2.0).to_radians().tan());
+                return Err(format!(
+                    "camera calibration {shown}: {axis} {f} px gives a field of view of {view:.1} deg across {pixels} px: expected at most {MAX_FIELD_OF_VIEW} deg ({axis} at least {least:.1} px)"
+                ));
+            }
         }
         if let Some(h) = &c.hand_eye {
             if h.translation
@@ -299,6 +314,16 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.contains("c.toml") && e.contains("focal"), "{e}");
+        let e = Calibration::parse(
+            "[intrinsics]\nwidth = 640\nheight = 480\nfx = 600\nfy = 1.2\ncx = 320\ncy = 240\n",
+            "c.toml",
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("c.toml: fy 1.2 px gives a field of view of 179.4 deg across 480 px")
+                && e.contains("fy at least 42.3 px"),
+            "{e}"
+        );
         let e = Calibration::parse("[intrinsics]\nwidth = 640\n", "c.toml").unwrap_err();
         assert!(e.contains("c.toml") && e.contains("height"), "{e}");
         let e = Calibration::load("/nonexistent/c.toml").unwrap_err();

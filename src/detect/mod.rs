@@ -26,7 +26,6 @@ use crate::stack::proposal::Object;
 use crate::stack::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
-use imageproc::point::Point;
 use imageproc::region_labelling::{connected_components, Connectivity};
 use preset::DetectPreset;
 use serde::{Deserialize, Serialize};
@@ -352,32 +351,69 @@ fn pixel_size(camera: &Camera, at: [f64; 2], height: f64) -> f64 {
     }
 }
 
-/// imageproc's hull and rectangle work in whole units (and lose small
-/// coordinates): plane points go to them in 0.1 mm.
-const UNIT: f64 = 1e4;
-
-fn scaled(points: &[[f64; 2]]) -> Vec<Point<f64>> {
-    points
-        .iter()
-        .map(|p| Point::new((p[0] * UNIT).round(), (p[1] * UNIT).round()))
-        .collect()
+fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
-/// The convex hull of plane points.
+/// The convex hull of plane points, counter-clockwise (Andrew's monotone
+/// chain: a total order on the points, so no input can make it panic).
 fn hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    imageproc::geometry::convex_hull(scaled(points))
+    let mut p: Vec<[f64; 2]> = points
         .iter()
-        .map(|p| [p.x / UNIT, p.y / UNIT])
-        .collect()
+        .copied()
+        .filter(|q| q.iter().all(|v| v.is_finite()))
+        .collect();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut h: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in [&p[..], &p.iter().rev().copied().collect::<Vec<_>>()[..]] {
+        let floor = h.len();
+        for &q in pass {
+            while h.len() >= floor + 2 && cross(h[h.len() - 2], h[h.len() - 1], q) <= 0.0 {
+                h.pop();
+            }
+            h.push(q);
+        }
+        h.pop();
+    }
+    h
 }
 
-/// The rectangle of least area around plane points: corners, sides, yaw of its first side.
+/// The rectangle of least area around plane points (one side on a hull
+/// edge): corners, sides, yaw of its first side.
 fn min_rect(points: &[[f64; 2]]) -> ([[f64; 2]; 4], [f64; 2], f64) {
-    let rect = imageproc::geometry::min_area_rect(&scaled(points));
-    let corners = rect.map(|p| [p.x / UNIT, p.y / UNIT]);
-    let side = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-    let sides = [side(corners[0], corners[1]), side(corners[1], corners[2])];
-    let yaw = (corners[1][1] - corners[0][1]).atan2(corners[1][0] - corners[0][0]);
+    let h = hull(points);
+    let Some(&first) = h.first() else {
+        return ([[0.0; 2]; 4], [0.0; 2], 0.0);
+    };
+    let mut best = ([first; 4], [0.0; 2], 0.0, f64::INFINITY);
+    for i in 0..h.len() {
+        let (a, b) = (h[i], h[(i + 1) % h.len()]);
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        if len == 0.0 {
+            continue;
+        }
+        let u = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
+        let v = [-u[1], u[0]];
+        let along = |q: [f64; 2], d: [f64; 2]| (q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1];
+        let range = |d| {
+            h.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &q| {
+                    (lo.min(along(q, d)), hi.max(along(q, d)))
+                })
+        };
+        let ((u0, u1), (v0, v1)) = (range(u), range(v));
+        let area = (u1 - u0) * (v1 - v0);
+        if area < best.3 {
+            let at = |s: f64, t: f64| [a[0] + s * u[0] + t * v[0], a[1] + s * u[1] + t * v[1]];
+            let corners = [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)];
+            best = (corners, [u1 - u0, v1 - v0], u[1].atan2(u[0]), area);
+        }
+    }
+    let (corners, sides, yaw, _) = best;
     (corners, sides, quarter_turn(yaw))
 }
 

@@ -168,3 +168,19 @@ fn corrupt_truncated_and_foreign_files_are_clear_errors() {
     let e = load_image(Path::new("/nonexistent/f.png")).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/f.png"), "{e}");
 }
+
+#[test]
+fn any_focal_length_detects_without_a_panic() {
+    // Issue 21: fx, fy of 1 to 1.5 px passed validation and panicked in the hull.
+    let r = render::random(3);
+    for f in [1.05, 1.2, 1.5, 3.0, 30.0] {
+        let mut calibration = render::gen3();
+        calibration.intrinsics.fx = f;
+        calibration.intrinsics.fy = f;
+        let camera = calibration.camera(&r.pose);
+        let found = std::panic::catch_unwind(|| {
+            detect(&r.image, &camera, &DetectPreset::default(), "render")
+        });
+        assert!(found.is_ok(), "fx = fy = {f}: detection panicked");
+    }
+}

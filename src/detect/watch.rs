@@ -50,7 +50,6 @@ impl Setup {
 
     /// One file as the views show it; an unreadable one is a frame with its error.
     pub fn frame(&self, path: &Path) -> Frame {
-        let source = path.display().to_string();
         match self.detect_file(path) {
             Ok((image, found)) => Frame {
                 scene: found.scene(self.goal, &self.preset),
@@ -58,16 +57,9 @@ impl Setup {
                 width: found.width,
                 height: found.height,
                 findings: found.findings,
-                source,
+                source: path.display().to_string(),
             },
-            Err(e) => Frame {
-                source,
-                width: 0,
-                height: 0,
-                findings: Vec::new(),
-                scene: Err(e.to_string()),
-                overlay: Vec::new(),
-            },
+            Err(e) => Frame::failed(path, e.to_string()),
         }
     }
 }
@@ -88,6 +80,18 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// A file that could not be read or detected, with why.
+    pub fn failed(path: &Path, why: String) -> Frame {
+        Frame {
+            source: path.display().to_string(),
+            width: 0,
+            height: 0,
+            findings: Vec::new(),
+            scene: Err(why),
+            overlay: Vec::new(),
+        }
+    }
+
     /// The doubtful objects, named.
     pub fn doubtful(&self) -> Vec<String> {
         self.findings
