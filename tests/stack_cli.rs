@@ -169,3 +169,28 @@ fn bad_scenes_and_flags_are_clear_errors() {
     );
     assert!(!ok && err.contains("expected 1 to 6"), "{err}");
 }
+
+/// Issue 21: a record that cannot be written (here report.json is a folder;
+/// a full disk does the same) does not hide what the arm did: the outcome
+/// is printed first, the poses were recorded as the arm moved, and the error
+/// says the arm moved and what was not recorded.
+#[test]
+fn a_report_that_cannot_be_written_still_says_what_the_arm_did() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(tmp.path().join("report.json/in-the-way")).unwrap();
+    let (ok, r, err) = stack(
+        &["--scene", "data/scenes/clear.json", "--confirm"],
+        tmp.path(),
+    );
+    assert!(!ok);
+    assert_eq!(r["status"], "done", "the outcome is on stdout: {err}");
+    assert!(
+        err.contains("the arm moved: ")
+            && err.contains("not recorded: cannot write")
+            && err.contains("report.json"),
+        "{err}"
+    );
+    let poses = std::fs::read_to_string(tmp.path().join("measured.jsonl")).unwrap();
+    let last: Value = serde_json::from_str(poses.lines().last().unwrap()).unwrap();
+    assert_eq!(last["trajectory"], 6, "{poses:.300}");
+}

@@ -191,6 +191,7 @@ fn run_plan(args: StackArgs) -> Result<()> {
         .refused()
         .next()
         .map(|(t, r)| format!("{}: {r}", t.label));
+    let mut not_recorded = None;
     if let Some(why) = &refused {
         report.status = PlanStatus::Refused;
         report.summary = format!("refused, nothing sent: {why}");
@@ -213,6 +214,8 @@ fn run_plan(args: StackArgs) -> Result<()> {
         let estop = Arc::new(AtomicBool::new(false));
         let pressed = Arc::clone(&estop);
         super::on_interrupt(move || pressed.store(true, Ordering::SeqCst))?;
+        // The record of motion, kept as the arm moves: a run cut short keeps it.
+        let mut record = MotionRecord::create(&dir.join("measured.jsonl"));
         match arm.open(SimArm::new(fault), estop) {
             Ok(mut arm) => {
                 report = stack::execute(
@@ -220,7 +223,7 @@ fn run_plan(args: StackArgs) -> Result<()> {
                     &checked,
                     arm.as_mut(),
                     board.revision(),
-                    &mut |_, _| {},
+                    &mut |trajectory, pose| record.pose(trajectory, pose),
                 );
             }
             Err(e) => {
@@ -228,18 +231,70 @@ fn run_plan(args: StackArgs) -> Result<()> {
                 report.summary = format!("nothing sent: {e}");
             }
         }
+        not_recorded = record.failure;
     }
-    write_json(&dir, "report.json", &report)?;
+    // The outcome first: whatever cannot be written, the operator learns what the arm did.
     if args.json {
         emit(&serde_json::to_string(&report)?);
     } else {
         print_report(&report, &dir);
+    }
+    let mut unwritten: Vec<String> = not_recorded.into_iter().collect();
+    if let Err(e) = write_json(&dir, "report.json", &report) {
+        unwritten.push(format!("{e:#}"));
+    }
+    if !unwritten.is_empty() {
+        let moved = report.trajectories.iter().any(|t| t.dispatched);
+        bail!(
+            "{}{}; not recorded: {}",
+            if moved { "the arm moved: " } else { "" },
+            report.summary.replace(['\n', '\r'], " "),
+            unwritten.join("; ")
+        );
     }
     if matches!(report.status, PlanStatus::Failed | PlanStatus::Refused) {
         // One line, whatever the arm's own messages hold.
         bail!("{}", report.summary.replace(['\n', '\r'], " "));
     }
     Ok(())
+}
+
+/// Every measured pose, a JSON line each, written as it comes. A write that
+/// fails (a full disk) does not stop the arm: it is said at the end.
+struct MotionRecord {
+    file: Option<std::fs::File>,
+    path: std::path::PathBuf,
+    failure: Option<String>,
+}
+
+impl MotionRecord {
+    fn create(path: &Path) -> MotionRecord {
+        let mut record = MotionRecord {
+            file: None,
+            path: path.to_path_buf(),
+            failure: None,
+        };
+        match std::fs::File::create(path) {
+            Ok(f) => record.file = Some(f),
+            Err(e) => record.fail(e),
+        }
+        record
+    }
+
+    fn pose(&mut self, trajectory: usize, (t, position): ibc_dmp::arm::Pose) {
+        use std::io::Write;
+        let line = serde_json::json!({"trajectory": trajectory + 1, "t": t, "position": position});
+        if let Some(f) = &mut self.file {
+            if let Err(e) = writeln!(f, "{line}") {
+                self.fail(e);
+            }
+        }
+    }
+
+    fn fail(&mut self, e: std::io::Error) {
+        self.file = None;
+        self.failure = Some(format!("{}: {e}", self.path.display()));
+    }
 }
 
 fn unix_time() -> u64 {
