@@ -241,12 +241,46 @@ impl RunDir {
 
     /// Opens a run to resume: its checkpoint, and the log cut back to the checkpoint's episode.
     pub fn resume(path: &Path) -> Result<(RunDir, Snapshot<'static>, RunInfo), RunError> {
+        let shown = path.display().to_string();
+        let invalid = |message: String| RunError::Invalid {
+            path: shown.clone(),
+            message,
+        };
+        if !path.is_dir() {
+            return Err(invalid(
+                "no such run directory: expected one that `ibcdmp train` or the console made"
+                    .into(),
+            ));
+        }
         let lock = RunDir::lock(path)?;
         let info_path = path.join("run.json");
+        let ckpt = path.join("checkpoint.bin");
+        if !ckpt.exists() {
+            // Stopped before its first checkpoint (killed, or out of disk): nothing to
+            // continue, but everything to start it again in the same place.
+            let info = match info_path.exists() {
+                true => Some(RunInfo::parse(
+                    &fsutil::read_text_capped(&info_path, fsutil::MAX_RUN_INFO_BYTES)
+                        .map_err(io(&info_path))?,
+                    &info_path,
+                )?),
+                false => None,
+            };
+            let again = match info {
+                Some(i) if path.join("preset.toml").exists() => format!(
+                    "ibcdmp train --preset {shown}/preset.toml --agent {} --seed {} --episodes {} --out {shown}",
+                    i.agent, i.seed, i.episodes
+                ),
+                _ => format!("ibcdmp train --out {shown} (with the preset, agent and seed it had)"),
+            };
+            return Err(invalid(format!(
+                "this run has no checkpoint yet (it stopped before its first was written): start it again with `{again}` (and its --demos, if it had any)"
+            )));
+        }
         let text = fsutil::read_text_capped(&info_path, fsutil::MAX_RUN_INFO_BYTES)
             .map_err(io(&info_path))?;
         let info = RunInfo::parse(&text, &info_path)?;
-        let state = checkpoint::load(&path.join("checkpoint.bin"))?;
+        let state = checkpoint::load(&ckpt)?;
         if state.kind != info.agent || state.seed != info.seed {
             return Err(RunError::Invalid {
                 path: path.display().to_string(),
@@ -385,6 +419,35 @@ mod tests {
             std::fs::read_to_string(dir.join("lock")).unwrap().trim(),
             std::process::id().to_string()
         );
+    }
+
+    #[test]
+    fn a_run_without_a_checkpoint_says_how_to_start_it_again_and_that_works() {
+        // Issue 21: "cannot read checkpoint: No such file", and "DIR/lock" for a missing DIR.
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        let e = RunDir::resume(&dir).err().unwrap().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}: no such run directory: expected one that `ibcdmp train` or the console made",
+                dir.display()
+            )
+        );
+        drop(RunDir::create(&dir, &trainer().snapshot(), 3).unwrap());
+        std::fs::remove_file(dir.join("checkpoint.bin")).unwrap();
+        let e = RunDir::resume(&dir).err().unwrap().to_string();
+        let d = dir.display();
+        assert!(
+            e.contains("this run has no checkpoint yet (it stopped before its first was written)")
+                && e.contains(&format!(
+                    "`ibcdmp train --preset {d}/preset.toml --agent demo --seed 1 --episodes 3 --out {d}`"
+                )),
+            "{e}"
+        );
+        assert!(!dir.join("lock").exists());
+        // What it says to do is accepted: the same directory starts afresh.
+        RunDir::create(&dir, &trainer().snapshot(), 3).unwrap();
     }
 
     #[test]
