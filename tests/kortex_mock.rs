@@ -237,7 +237,34 @@ fn silence_times_out_then_stop_and_close_are_sent() {
     let (k, e, after, seen) = fault_with(Fault::Silence(0), short);
     assert_eq!(k, 0);
     assert!(e.to_string().contains("no reply within"), "{e}");
+    // The link answered before: the framing is not in doubt.
+    assert!(!e.to_string().contains("framing"), "{e}");
     closed_cleanly(&after, &seen);
+}
+
+/// Issue 22: an arm answering in another framing (here the project's first
+/// guess, a response of frame type 2) is a timeout that says what went out
+/// and what came back, not only "no reply".
+#[test]
+fn replies_in_another_framing_are_named_in_the_timeout() {
+    let mock = Mock::start(Fault::OldFraming);
+    let credentials = Credentials {
+        user: USER.into(),
+        password: PASSWORD.into(),
+    };
+    let short = Timing {
+        call_timeout: Duration::from_secs(2),
+        ..timing()
+    };
+    let e = KortexArm::connect(&mock.address, credentials, short)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("Session.CreateSession: no reply within 2.0 s (1 frame(s) came back, of frame type 2, none a response in this layout; the request went out in the notes' framing (Header frame_info 1, message_info 2, service_info 3, payload_info 4; request frame type 1, response 3, notification 5)")
+            && e.contains("src/arm/kortex/framing.rs"),
+        "{e}"
+    );
+    assert_eq!(mock.finish().calls, vec!["Session.CreateSession"]);
 }
 
 #[test]

@@ -8,15 +8,19 @@
 //! along the waypoints. Shared by tests/kortex_mock.rs and tests/stack_kortex.rs.
 
 use ibc_dmp::arm::kortex::frame::{self, FrameInfo, MessageInfo, Packet};
+use ibc_dmp::arm::kortex::framing;
 use ibc_dmp::arm::kortex::messages as m;
-use ibc_dmp::arm::kortex::unverified::{
-    self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE,
-};
 use prost::Message;
 use std::net::{TcpListener, TcpStream};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// The frame types of the notes (MSG_FRAME_REQUEST 1, RESPONSE 3,
+/// NOTIFICATION 5), written here from the notes, not taken from the client.
+const FRAME_TYPE_REQUEST: u8 = 1;
+const FRAME_TYPE_RESPONSE: u8 = 3;
+const FRAME_TYPE_NOTIFICATION: u8 = 5;
 
 pub const USER: &str = "op-user-7731";
 pub const PASSWORD: &str = "pw-Zq9-secret";
@@ -43,6 +47,9 @@ pub enum Fault {
     /// The first pose asked for once trajectory k moves is answered only after
     /// an ApplyEmergencyStop (an arm slow to answer): `Seen::estop_while_held`.
     HoldPose(usize),
+    /// Answers as the project's first guesses did (a response is frame type 2):
+    /// a client of the public framing hears no reply.
+    OldFraming,
 }
 
 /// Notifications a flooding arm pushes per trajectory (about 1 MB each).
@@ -214,7 +221,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     violation("CreateSession without the credentials".into());
                 }
                 if fault == Fault::BadLogin {
-                    let e = unverified::Error {
+                    let e = framing::Error {
                         error_code: 1,
                         error_sub_code: 12,
                         error_sub_string: hostile_text(),
@@ -229,6 +236,14 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                         ..p.clone()
                     };
                     let _ = frame::write(&mut stream, &p);
+                    continue;
+                }
+                if fault == Fault::OldFraming {
+                    let old = Packet {
+                        frame: FrameInfo::new(2),
+                        ..p.clone()
+                    };
+                    let _ = frame::write(&mut stream, &old);
                     continue;
                 }
                 session = Some((SESSION, info.connection_inactivity_timeout));
@@ -310,7 +325,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                 trajectory += 1;
                 match fault {
                     Fault::ErrorFrame(j) | Fault::Hostile(j) if j == k => {
-                        let e = unverified::Error {
+                        let e = framing::Error {
                             error_code: 1,
                             error_sub_code: m::CONTROL_OUTSIDE_WORKSPACE,
                             error_sub_string: if fault == Fault::Hostile(j) {

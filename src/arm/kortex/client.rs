@@ -5,13 +5,13 @@
 //! fault) nothing more is sent.
 
 use super::frame::{self, FrameError, FrameInfo, MessageInfo, Packet, ServiceInfo};
+use super::framing::{self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
 use super::messages::{self as m, Rpc};
-use super::unverified::{self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
 use crate::excerpt;
 use prost::Message;
 use std::collections::HashMap;
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
-use std::sync::atomic::{AtomicBool, AtomicU16, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU16, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -31,8 +31,13 @@ pub enum KortexError {
         sub_code: u32,
         detail: String,
     },
-    #[error("{rpc}: no reply within {after:.1} s")]
-    Timeout { rpc: &'static str, after: f64 },
+    /// `hint`: on a link that never answered, what went out and what came back.
+    #[error("{rpc}: no reply within {after:.1} s{hint}")]
+    Timeout {
+        rpc: &'static str,
+        after: f64,
+        hint: String,
+    },
     #[error("{0}")]
     Disconnected(String),
     #[error("{rpc}: the reply does not decode: {why}")]
@@ -126,6 +131,10 @@ struct Shared {
     closed: AtomicBool,
     /// ApplyEmergencyStop has gone out on this session.
     estop_sent: AtomicBool,
+    /// Responses matched to a call so far: none means the framing may be off.
+    answered: AtomicUsize,
+    /// Frames of a type this client does not read: how many, the last one's type.
+    strays: Mutex<(usize, u8)>,
     /// Why the link is gone (the reader's last error), once it is.
     lost: Mutex<Option<String>>,
 }
@@ -222,6 +231,8 @@ impl Client {
             session_id: AtomicU16::new(0),
             closed: AtomicBool::new(false),
             estop_sent: AtomicBool::new(false),
+            answered: AtomicUsize::new(0),
+            strays: Mutex::new((0, 0)),
             lost: Mutex::new(None),
             scrub: Scrub::new(&credentials),
         });
@@ -339,12 +350,13 @@ impl Client {
                 return Err(KortexError::Timeout {
                     rpc: rpc.name,
                     after: timeout.as_secs_f64(),
+                    hint: self.framing_hint(),
                 })
             }
             Err(RecvTimeoutError::Disconnected) => return Err(self.lost(rpc)),
         };
         if reply.frame.error_code != 0 || reply.frame.sub_error_code != 0 {
-            let e = unverified::Error::decode(reply.payload.as_slice()).unwrap_or_default();
+            let e = framing::Error::decode(reply.payload.as_slice()).unwrap_or_default();
             return Err(KortexError::Rpc {
                 rpc: rpc.name,
                 code: if e.error_code != 0 {
@@ -361,6 +373,24 @@ impl Client {
             });
         }
         Ok(reply)
+    }
+
+    /// On a link that has never answered a call: what went out, what came back.
+    fn framing_hint(&self) -> String {
+        if self.shared.answered.load(Ordering::SeqCst) > 0 {
+            return String::new();
+        }
+        let (n, kind) = *self.shared.strays.lock().unwrap_or_else(|e| e.into_inner());
+        let heard = match n {
+            0 => "nothing came back".to_string(),
+            n => format!(
+                "{n} frame(s) came back, of frame type {kind}, none a response in this layout"
+            ),
+        };
+        format!(
+            " ({heard}; the request went out in the notes' framing ({}): an arm that is up and answers nothing may frame its messages otherwise, see src/arm/kortex/framing.rs)",
+            framing::layout()
+        )
     }
 
     fn lost(&self, rpc: Rpc) -> KortexError {
@@ -489,10 +519,14 @@ fn read_loop(mut stream: TcpStream, shared: &Shared) {
             Ok(p) if p.frame.frame_type == FRAME_TYPE_RESPONSE => {
                 let waiters = shared.waiters.lock().unwrap_or_else(|e| e.into_inner());
                 if let Some(tx) = waiters.get(&p.message.message_id) {
+                    shared.answered.fetch_add(1, Ordering::SeqCst);
                     let _ = tx.send(p);
                 }
             }
-            Ok(_) => {}
+            Ok(p) => {
+                let mut strays = shared.strays.lock().unwrap_or_else(|e| e.into_inner());
+                *strays = (strays.0 + 1, p.frame.frame_type);
+            }
             Err(FrameError::Io(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
                 break "the arm closed the connection".to_string()
             }

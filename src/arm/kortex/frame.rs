@@ -2,7 +2,7 @@
 //! length, then one serialized `Frame`; and the bit layout of the header's
 //! four 32-bit words.
 
-use super::unverified::{Frame, Header};
+use super::framing::{Frame, Header};
 use prost::Message;
 use std::io::{Read, Write};
 
@@ -189,7 +189,7 @@ pub fn read(r: &mut impl Read) -> Result<Packet, FrameError> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::unverified::FRAME_TYPE_REQUEST;
+    use super::super::framing::{FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
     use super::*;
 
     fn packet() -> Packet {
@@ -233,6 +233,29 @@ mod tests {
         assert_eq!(MessageInfo::unpack(0x1234_beef), mi);
         assert_eq!(payload_info(300), 300);
         assert_eq!(payload_info(0x0100_0005), 5, "24 bits only");
+    }
+
+    #[test]
+    fn a_request_is_the_bytes_the_public_codecs_send() {
+        // Written out by hand from the notes' layout (framing.rs), not from prost:
+        // magic, length 28, Frame { header (1) = 20 bytes, payload (2) = 4 bytes }.
+        let header = [
+            0x0d, 0x00, 0x00, 0x00, 0x11, // frame_info = 1: version 1, request (1)
+            0x15, 0xff, 0xff, 0x07, 0x00, // message_info = 2: session 7, message 65535
+            0x1d, 0xe2, 0x00, 0x02, 0x10, // service_info = 3: Base (2), rpc 226
+            0x25, 0x04, 0x00, 0x00, 0x00, // payload_info = 4: 4 bytes
+        ];
+        let mut wire = MAGIC.to_vec();
+        wire.extend([0, 0, 0, 28, 0x0a, 20]);
+        wire.extend(header);
+        wire.extend([0x12, 4, 1, 2, 3, 250]);
+        assert_eq!(encode(&packet()), wire);
+        // A response (3) and a notification (5) come back as such.
+        for (kind, nibble) in [(FRAME_TYPE_RESPONSE, 0x13), (FRAME_TYPE_NOTIFICATION, 0x15)] {
+            let mut reply = wire.clone();
+            reply[12 + 2 + 4] = nibble;
+            assert_eq!(read(&mut reply.as_slice()).unwrap().frame.frame_type, kind);
+        }
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! A Kinova Gen3 behind the `Arm` trait, over the Kortex protocol on TCP
-//! 10000 (framing in `frame`, the unpublished parts in `unverified`, the
+//! 10000 (framing in `frame`, the unpublished parts in `framing`, the
 //! messages in `messages`, the session in `client`, waypoint thinning in
 //! `thin`). A trajectory goes Kinova's way: SetServoingMode once,
 //! ValidateWaypointList, ActionTopic, ExecuteWaypointTrajectory, measured
@@ -7,9 +7,9 @@
 
 pub mod client;
 pub mod frame;
+pub mod framing;
 pub mod messages;
 pub mod thin;
-pub mod unverified;
 
 use super::{Arm, ArmError, Dispatch, Pose};
 use client::{Client, Credentials, KortexError, Scrub, Timing};
@@ -498,7 +498,7 @@ impl Arm for KortexArm {
             mode: m::GRIPPER_POSITION,
             gripper: Some(m::Gripper {
                 finger: vec![m::Finger {
-                    finger_identifier: unverified::GRIPPER_FINGER,
+                    finger_identifier: framing::GRIPPER_FINGER,
                     value: if closed { 1.0 } else { 0.0 },
                 }],
             }),
