@@ -479,6 +479,13 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
     let mock = Mock::with_step(Fault::None, 1.0);
     let arm = format!("kortex://{}", mock.address);
+    // The password in a file only its owner reads (issue 22: not on the command line).
+    let dir = tempfile::tempdir().unwrap();
+    let password = dir.path().join("password");
+    std::fs::write(&password, PASSWORD).unwrap();
+    let mut mode = std::fs::metadata(&password).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
+    std::fs::set_permissions(&password, mode).unwrap();
     let server = Server::start(&[
         "--web",
         "127.0.0.1:0",
@@ -486,8 +493,8 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
         &arm,
         "--user",
         USER,
-        "--password",
-        PASSWORD,
+        "--password-file",
+        password.to_str().unwrap(),
     ]);
     let token = server.token().expect("the URL carries the session's token");
     let mut ws = connect(&server.local(), "").await.unwrap();
