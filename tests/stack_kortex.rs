@@ -204,7 +204,21 @@ fn without_confirm_nothing_connects_and_bad_arms_are_one_line_errors() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(
-        err.contains("192.168.1.10:10000") && err.contains("KORTEX_PASSWORD"),
+        err.contains("192.168.1.10:10000: no user") && err.contains("KORTEX_USER"),
+        "{err}"
+    );
+    // A user but no password, and no terminal to ask on (stdin is not one here).
+    let o = assert_cmd::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args(["stack", "--generate", "2", "--arm", "kortex://192.168.1.10"])
+        .env("KORTEX_USER", "admin")
+        .env_remove("KORTEX_PASSWORD")
+        .timeout(GUARD)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("no password; set KORTEX_PASSWORD, give --password-file FILE"),
         "{err}"
     );
     // A URL that is not one, and credentials in it, never echoed (issue 21:
