@@ -400,3 +400,53 @@ fn a_measured_pose_that_is_not_finite_fails_the_run() {
     clean(&seen);
     assert_eq!(seen.calls.iter().filter(|c| *c == "Base.Stop").count(), 1);
 }
+
+/// Issue 22: `--check-link` opens a session, reads the arm's state and pose,
+/// and closes it; nothing is validated, executed or gripped.
+#[test]
+fn check_link_reads_the_arm_and_moves_nothing() {
+    let mock = Mock::start(Fault::None);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = stack(
+        &[
+            "--scene",
+            "data/scenes/clear.json",
+            "--arm",
+            &url(&mock),
+            "--check-link",
+        ],
+        tmp.path(),
+    );
+    assert!(run.ok, "{}", run.stderr);
+    assert_eq!(run.report["status"], "planned");
+    let link = &run.report["link"];
+    assert_eq!(link["state"], "SERVOING_READY", "{link}");
+    assert_eq!(link["session"], 42);
+    let z = link["position"][2].as_f64().unwrap();
+    assert!((z - 0.3).abs() < 1e-6, "{link}");
+    no_secrets(&run, tmp.path());
+    let seen = mock.finish();
+    clean(&seen);
+    let calls: Vec<&str> = seen
+        .calls
+        .iter()
+        .map(String::as_str)
+        .filter(|c| *c != "Session.KeepAlive")
+        .collect();
+    assert_eq!(
+        calls,
+        [
+            "Session.CreateSession",
+            "Base.GetArmState",
+            "Base.GetMeasuredCartesianPose",
+            "Session.CloseSession"
+        ]
+    );
+    // Without an arm to check, it says so.
+    let run = stack(&["--generate", "2", "--check-link"], tmp.path());
+    assert!(
+        !run.ok && run.stderr.contains("expected --arm kortex://HOST"),
+        "{}",
+        run.stderr
+    );
+}

@@ -189,6 +189,23 @@ impl ArmChoice {
         }
     }
 
+    /// Opens a session, reads the arm's state and pose, closes it: nothing moves.
+    pub fn check_link(&self) -> Result<kortex::LinkCheck, String> {
+        let ArmChoice::Kortex {
+            address,
+            credentials,
+        } = self
+        else {
+            return Err(
+                "the simulated arm has no link to check: expected --arm kortex://HOST".into(),
+            );
+        };
+        let name = self.name();
+        let mut arm = KortexArm::connect(address, credentials.clone(), Timing::default())
+            .map_err(|e| format!("{name}: cannot open a session: {e}"))?;
+        arm.check_link().map_err(|e| format!("{name}: {e}"))
+    }
+
     /// The arm to run a plan on: `sim` as given (paced or not, a fault to
     /// inject), or a new session with the Gen3. The e-stop stops the simulated
     /// arm at its next pose; the Gen3 is sent ApplyEmergencyStop at once.

@@ -100,6 +100,10 @@ pub struct StackArgs {
     /// Run the plan: the operator's confirmation of the plan as printed (logged).
     #[arg(long)]
     confirm: bool,
+    /// With --arm kortex://HOST and without --confirm: open a session, read the
+    /// arm's state and pose, close it. Nothing moves.
+    #[arg(long, conflicts_with = "confirm")]
+    check_link: bool,
     /// Run directory: scene, plan, confirmation and executed paths (default: runs/stack-N).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -233,10 +237,24 @@ fn run_plan(args: StackArgs) -> Result<()> {
         }
         not_recorded = record.failure;
     }
+    let link = args
+        .check_link
+        .then(|| arm.check_link().map_err(anyhow::Error::msg))
+        .transpose()?;
     // The outcome first: whatever cannot be written, the operator learns what the arm did.
     if args.json {
-        emit(&serde_json::to_string(&report)?);
+        let mut json = serde_json::to_value(&report)?;
+        if let Some(link) = &link {
+            json["link"] = serde_json::to_value(link)?;
+        }
+        emit(&serde_json::to_string(&json)?);
     } else {
+        if let Some(link) = &link {
+            emit(&format!(
+                "link to {}: up, {link}; nothing moved",
+                arm.name()
+            ));
+        }
         print_report(&report, &dir);
     }
     let mut unwritten: Vec<String> = not_recorded.into_iter().collect();

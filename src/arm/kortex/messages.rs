@@ -307,6 +307,16 @@ pub const ARM_STATE_IDLE: i32 = 2;
 pub const ARM_STATE_IN_FAULT: i32 = 4;
 pub const ARM_STATE_SERVOING_READY: i32 = 7;
 
+/// An arm state by name (the ones the notes give), or its number.
+pub fn arm_state_name(state: i32) -> String {
+    match state {
+        ARM_STATE_IDLE => "IDLE".into(),
+        ARM_STATE_IN_FAULT => "IN_FAULT".into(),
+        ARM_STATE_SERVOING_READY => "SERVOING_READY".into(),
+        n => format!("state {n}"),
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
 pub struct ArmStateInformation {
     #[prost(int32, tag = "1")]

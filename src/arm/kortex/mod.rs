@@ -226,6 +226,26 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
     Some(shown.join("; "))
 }
 
+/// What `KortexArm::check_link` found.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LinkCheck {
+    pub session: u16,
+    pub state: String,
+    /// The tool's measured position (m, base frame).
+    pub position: [f64; 3],
+}
+
+impl std::fmt::Display for LinkCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [x, y, z] = self.position;
+        write!(
+            f,
+            "session {}, arm {}, tool at x {x:.3} y {y:.3} z {z:.3} m",
+            self.session, self.state
+        )
+    }
+}
+
 pub struct KortexArm {
     client: Client,
     /// GetMeasuredCartesianPose this often (10 Hz on the arm).
@@ -316,6 +336,20 @@ impl KortexArm {
             self.client.emergency_stop();
         }
         self.client.close();
+    }
+
+    /// The link checked, nothing moved: the arm's state and its measured pose.
+    pub fn check_link(&mut self) -> Result<LinkCheck, ArmError> {
+        let state: m::ArmStateInformation = self
+            .client
+            .call(m::GET_ARM_STATE, &m::Empty {})
+            .map_err(|e| arm_error(e, Phase::Before))?;
+        let (_, position) = self.measured(Instant::now())?;
+        Ok(LinkCheck {
+            session: self.session_id(),
+            state: m::arm_state_name(state.active_state),
+            position,
+        })
     }
 
     /// Arm state, servoing mode (once) and validation: nothing has moved.
