@@ -656,3 +656,138 @@ fn serve_takes_the_shipped_policies_by_name() {
         assert!(server.url.starts_with("http://"), "{}", server.url);
     }
 }
+
+/// A raw websocket on `addr`, its upgrade answered: the socket at the server's first frame.
+fn raw_ws(addr: &str) -> std::net::TcpStream {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(
+        s,
+        "GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n\r\n"
+    )
+    .unwrap();
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") {
+        s.read_exact(&mut byte).unwrap();
+        head.push(byte[0]);
+    }
+    let head = String::from_utf8_lossy(&head).to_string();
+    assert!(head.starts_with("HTTP/1.1 101"), "{head}");
+    s
+}
+
+/// A client's frame as RFC 6455 has it: `first` its first byte (FIN, RSV,
+/// opcode), the payload length as `len` says, masked.
+fn client_frame(first: u8, len: u64, payload: &[u8]) -> Vec<u8> {
+    let mut out = vec![first];
+    match len {
+        0..=125 => out.push(0x80 | len as u8),
+        126..=0xffff => {
+            out.push(0x80 | 126);
+            out.extend_from_slice(&(len as u16).to_be_bytes());
+        }
+        _ => {
+            out.push(0x80 | 127);
+            out.extend_from_slice(&len.to_be_bytes());
+        }
+    }
+    let mask = [0x12, 0x34, 0x56, 0x78];
+    out.extend_from_slice(&mask);
+    out.extend(payload.iter().enumerate().map(|(i, b)| b ^ mask[i % 4]));
+    out
+}
+
+/// The next frame from the server: its first byte (FIN, opcode) and payload;
+/// `None` once the connection is closed.
+fn server_frame(s: &mut std::net::TcpStream) -> Option<(u8, Vec<u8>)> {
+    let mut two = [0u8; 2];
+    s.read_exact(&mut two).ok()?;
+    let len = match two[1] & 0x7f {
+        126 => {
+            let mut b = [0u8; 2];
+            s.read_exact(&mut b).ok()?;
+            u16::from_be_bytes(b) as usize
+        }
+        127 => {
+            let mut b = [0u8; 8];
+            s.read_exact(&mut b).ok()?;
+            u64::from_be_bytes(b) as usize
+        }
+        n => n as usize,
+    };
+    assert_eq!(two[1] & 0x80, 0, "a server's frames are not masked");
+    let mut payload = vec![0u8; len];
+    s.read_exact(&mut payload).ok()?;
+    Some((two[0], payload))
+}
+
+/// The close frame the server ends the connection with: its code and reason.
+fn close_frame(s: &mut std::net::TcpStream) -> (u16, String) {
+    loop {
+        match server_frame(s) {
+            Some((first, p)) if first & 0x0f == 0x8 => {
+                let code = u16::from_be_bytes([p[0], p[1]]);
+                return (code, String::from_utf8(p[2..].to_vec()).unwrap());
+            }
+            Some(_) => continue,
+            None => panic!("the connection closed without a close frame"),
+        }
+    }
+}
+
+/// Issue 21: a frame over 1 MiB, a text message that is not UTF-8 and a
+/// protocol error closed the TCP connection without a word.
+#[test]
+fn a_connection_that_cannot_go_on_is_closed_with_a_close_frame_saying_why() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let cases: [(Vec<u8>, u16, &str); 3] = [
+        // Only the header of a 2 MiB binary frame: it is refused on its header.
+        (client_frame(0x82, 2 << 20, &[]), 1009, "at most 1048576"),
+        (client_frame(0x81, 3, &[0xff, 0xfe, 0xfd]), 1007, "UTF-8"),
+        // A continuation with no message to continue.
+        (client_frame(0x80, 2, b"{}"), 1002, "protocol"),
+    ];
+    for (frame, code, says) in cases {
+        let mut s = raw_ws(&addr);
+        s.write_all(&frame).unwrap();
+        let (got, reason) = close_frame(&mut s);
+        assert_eq!(got, code, "{reason}");
+        assert!(reason.contains(says), "{code}: {reason}");
+        // Then the server closes the connection.
+        assert!(server_frame(&mut s).is_none());
+    }
+}
+
+/// Issue 21: a request with two Host or Origin headers was taken with the last
+/// one; headers that are lists may still come in parts.
+#[test]
+fn a_header_that_counts_given_twice_is_refused() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let upgrade = "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n";
+    for (request, header) in [
+        (
+            format!("GET / HTTP/1.1\r\nHost: {addr}\r\nHost: evil.example\r\n\r\n"),
+            "Host",
+        ),
+        (
+            format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: Upgrade\r\n{upgrade}Origin: http://{addr}\r\nOrigin: http://evil.example\r\n\r\n"),
+            "Origin",
+        ),
+        (
+            format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: Upgrade\r\n{upgrade}Sec-WebSocket-Key: AAAAAAAAAAAAAAAAAAAAAA==\r\n\r\n"),
+            "Sec-WebSocket-Key",
+        ),
+    ] {
+        let (status, body) = http(&addr, &request);
+        assert!(status.contains("400"), "{header}: {status}");
+        assert!(body.contains(&format!("header {header} given twice")), "{body}");
+    }
+    // Connection in two parts is one list: the upgrade goes through.
+    let (status, _) = http(
+        &addr,
+        &format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: keep-alive\r\nConnection: Upgrade\r\n{upgrade}\r\n"),
+    );
+    assert!(status.contains("101"), "{status}");
+}

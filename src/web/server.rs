@@ -13,6 +13,7 @@ use crate::app::Msg;
 use crate::stack::scene::StackScene;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
@@ -20,9 +21,12 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, oneshot};
 use tokio::time::Instant;
+use tokio_tungstenite::tungstenite::error::{CapacityError, ProtocolError};
 use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
+use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+use tokio_tungstenite::tungstenite::protocol::CloseFrame;
 use tokio_tungstenite::tungstenite::protocol::{Role, WebSocketConfig};
-use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::tungstenite::{Error as WsError, Message};
 use tokio_tungstenite::WebSocketStream;
 
 /// At most one scene round per client this often (about 30 a second).
@@ -36,17 +40,44 @@ const REPLIES_QUEUED: usize = 64;
 /// Frames larger than this close the connection (tungstenite's own limit);
 /// text messages above `protocol::MAX_MESSAGE` get an error and the connection stays.
 const MAX_FRAME: usize = 1 << 20;
+/// Characters of a close frame's reason: its payload is at most 125 bytes
+/// with the 2-byte code (the reasons here are ASCII, `cut` adds 3 bytes).
+const MAX_CLOSE_REASON: usize = 100;
+/// How long a closing connection may take to send its last frames.
+const CLOSE_WAIT: Duration = Duration::from_secs(5);
 
-/// Accepts connections until `stop` fires.
+/// The first pause after a failed accept (out of file descriptors, say); it
+/// doubles up to `ACCEPT_BACKOFF_MAX` while accepting fails.
+const ACCEPT_BACKOFF_FIRST: Duration = Duration::from_millis(10);
+const ACCEPT_BACKOFF_MAX: Duration = Duration::from_secs(1);
+
+/// The pause after a failed accept, given the one before it (`None` after a success).
+fn accept_backoff(previous: Option<Duration>) -> Duration {
+    previous.map_or(ACCEPT_BACKOFF_FIRST, |d| (d * 2).min(ACCEPT_BACKOFF_MAX))
+}
+
+/// Accepts connections until `stop` fires. A failed accept (EMFILE leaves the
+/// connection waiting, so the next accept fails at once) pauses the loop
+/// instead of spinning on it.
 pub async fn serve(listener: TcpListener, shared: Arc<Shared>, stop: oneshot::Receiver<()>) {
     tokio::pin!(stop);
+    let mut backoff = None;
     loop {
         tokio::select! {
             _ = &mut stop => break,
-            accepted = listener.accept() => {
-                if let Ok((stream, _)) = accepted {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => {
+                    backoff = None;
                     let _ = stream.set_nodelay(true);
                     tokio::spawn(connection(stream, Arc::clone(&shared)));
+                }
+                Err(_) => {
+                    let pause = accept_backoff(backoff);
+                    backoff = Some(pause);
+                    tokio::select! {
+                        _ = &mut stop => break,
+                        _ = tokio::time::sleep(pause) => {}
+                    }
                 }
             }
         }
@@ -128,6 +159,16 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
 
 const COOKIE: &str = "ibcdmp_token";
 
+/// Headers the server decides on that a request gives once: a second one is
+/// refused, not "the last one wins" (a proxy and the server could each read another).
+const SINGLE_HEADERS: [&str; 5] = [
+    "host",
+    "origin",
+    "cookie",
+    "sec-websocket-key",
+    "sec-websocket-version",
+];
+
 /// Reads up to the blank line that ends a request head.
 async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
     let mut buf = Vec::with_capacity(1024);
@@ -164,10 +205,29 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
         .filter_map(|kv| kv.split_once('='))
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
-    let headers = lines
-        .filter_map(|l| l.split_once(':'))
-        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
-        .collect();
+    let mut headers: HashMap<String, String> = HashMap::new();
+    for (name, value) in lines.filter_map(|l| l.split_once(':')) {
+        let value = value.trim();
+        match headers.entry(name.trim().to_ascii_lowercase()) {
+            Entry::Vacant(e) => {
+                e.insert(value.to_string());
+            }
+            Entry::Occupied(e) if SINGLE_HEADERS.contains(&e.key().as_str()) => {
+                return Err(format!(
+                    "header {} given twice ({} and {}): expected it once",
+                    name.trim(),
+                    crate::excerpt::quoted(e.get()),
+                    crate::excerpt::quoted(value)
+                ));
+            }
+            // A list-valued header may come in parts (RFC 9110 section 5.3).
+            Entry::Occupied(mut e) => {
+                let joined = e.get_mut();
+                joined.push_str(", ");
+                joined.push_str(value);
+            }
+        }
+    }
     Ok(Head {
         method: method.to_string(),
         path: path.to_string(),
@@ -299,15 +359,22 @@ async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
     let (sink, mut incoming) = ws.split();
     let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
     let writer = tokio::spawn(write_loop(sink, Arc::clone(&shared), reply_rx));
-    while let Some(Ok(message)) = incoming.next().await {
-        let reply = match message {
-            Message::Text(text) => answer(text.as_str(), &shared).await,
-            Message::Binary(_) => Some(protocol::error(
+    while let Some(read) = incoming.next().await {
+        let reply = match read {
+            Ok(Message::Text(text)) => answer(text.as_str(), &shared).await,
+            Ok(Message::Binary(_)) => Some(protocol::error(
                 None,
                 "binary messages are not accepted: send JSON text (docs/protocol.md)",
             )),
-            Message::Close(_) => break,
-            _ => None,
+            Ok(Message::Close(_)) => break,
+            Ok(_) => None,
+            Err(e) => {
+                // The stream cannot be read on from here: say why, then close.
+                if let Some(frame) = closing(&e) {
+                    let _ = replies.send(Message::Close(Some(frame))).await;
+                }
+                break;
+            }
         };
         if let Some(text) = reply {
             if replies.send(Message::text(text)).await.is_err() {
@@ -317,6 +384,29 @@ async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
     }
     drop(replies);
     let _ = writer.await;
+}
+
+/// The close frame that tells a client why a read error ends its connection
+/// (RFC 6455 7.4.1 codes); `None` when the connection is gone already.
+fn closing(error: &WsError) -> Option<CloseFrame> {
+    let (code, reason) = match error {
+        WsError::Capacity(CapacityError::MessageTooLong { size, max_size }) => (
+            CloseCode::Size,
+            format!("a frame or message of {size} bytes: at most {max_size}"),
+        ),
+        WsError::Capacity(e) => (CloseCode::Size, e.to_string()),
+        WsError::Utf8(_) => (
+            CloseCode::Invalid,
+            "a text message that is not UTF-8".to_string(),
+        ),
+        WsError::Protocol(ProtocolError::ResetWithoutClosingHandshake) => return None,
+        WsError::Protocol(e) => (CloseCode::Protocol, format!("websocket protocol: {e}")),
+        _ => return None,
+    };
+    Some(CloseFrame {
+        code,
+        reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+    })
 }
 
 /// The reply to one text message, if it has one.
@@ -468,8 +558,15 @@ async fn write_loop(
     loop {
         tokio::select! {
             reply = replies.recv() => match reply {
-                Some(m) => if sink.send(m).await.is_err() { return },
-                None => return,
+                Some(m) => {
+                    let last = matches!(m, Message::Close(_));
+                    if sink.send(m).await.is_err() || last { return }
+                }
+                None => {
+                    // Sends the reply to a client's close, if it sent one.
+                    let _ = tokio::time::timeout(CLOSE_WAIT, sink.close()).await;
+                    return;
+                }
             },
             changed = version.changed(), if !dirty => {
                 if changed.is_err() {
@@ -527,5 +624,24 @@ async fn send_changes(
             sink.flush().await?;
             Ok(version)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failing_accept_backs_off_doubling_to_a_second_and_starts_again_after_a_success() {
+        let mut pauses = Vec::new();
+        let mut backoff = None;
+        for _ in 0..10 {
+            let pause = accept_backoff(backoff);
+            pauses.push(pause.as_millis());
+            backoff = Some(pause);
+        }
+        assert_eq!(pauses, [10, 20, 40, 80, 160, 320, 640, 1000, 1000, 1000]);
+        // A success resets it (`serve` sets `None`).
+        assert_eq!(accept_backoff(None), ACCEPT_BACKOFF_FIRST);
     }
 }
