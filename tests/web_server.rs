@@ -791,3 +791,61 @@ fn a_header_that_counts_given_twice_is_refused() {
     );
     assert!(status.contains("101"), "{status}");
 }
+
+/// Issue 21: each connection held a copy of the largest node (1.6 MB) in its
+/// send buffer: nodes go out in fragments of at most `FRAGMENT` bytes, which
+/// make up the node again.
+#[test]
+fn nodes_go_out_in_fragments_that_make_up_the_node_again() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut s = raw_ws(&server.local());
+    let (mut message, mut largest, mut nodes) = (Vec::new(), 0, 0);
+    loop {
+        let (first, payload) = server_frame(&mut s).expect("the snapshot");
+        assert!(payload.len() <= ibc_dmp::web::FRAGMENT, "{}", payload.len());
+        message.extend_from_slice(&payload);
+        if first & 0x80 == 0 {
+            continue; // more fragments follow
+        }
+        if first & 0x0f == 0x2 || first & 0x0f == 0x0 {
+            decode(&message).expect("the fragments make up a node");
+            largest = largest.max(message.len());
+            nodes += 1;
+        } else if String::from_utf8_lossy(&message).contains("snapshot_end") {
+            break;
+        }
+        message.clear();
+    }
+    assert!(nodes >= 7, "{nodes}");
+    assert!(
+        largest > 4 * ibc_dmp::web::FRAGMENT,
+        "the demonstrations' node is larger than a fragment: {largest}"
+    );
+}
+
+/// Issue 21: websocket connections had no cap (300 idle ones took 500 MB).
+#[tokio::test]
+async fn a_websocket_over_the_cap_is_refused_with_503_naming_it() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let mut open = Vec::new();
+    for _ in 0..ibc_dmp::web::MAX_CLIENTS {
+        let mut ws = connect(&addr, "").await.unwrap();
+        assert_eq!(next_text(&mut ws).await["type"], "hello");
+        open.push(ws);
+    }
+    let err = connect(&addr, "").await.unwrap_err();
+    assert!(err.contains("503"), "{err}");
+    let (status, body) = http(
+        &addr,
+        &format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n\r\n"),
+    );
+    assert!(status.contains("503"), "{status}");
+    assert!(
+        body.contains(&format!("at most {}", ibc_dmp::web::MAX_CLIENTS)),
+        "{body}"
+    );
+    // The page itself is still served.
+    let (status, _) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
+    assert!(status.contains("200"), "{status}");
+}

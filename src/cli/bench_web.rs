@@ -34,6 +34,15 @@ struct WebReport {
     round_trip_ms: f64,
     round_trip_ms_p90: f64,
     round_trips: usize,
+    /// `ibcdmp serve`'s resident memory (VmRSS, MB) with no client; per
+    /// websocket client (KB) with `clients` open that took their snapshot and
+    /// idle, and with as many that never read (their send buffers full); and
+    /// once they all closed (what the allocator kept).
+    rss_base_mb: f64,
+    rss_per_client_kb: f64,
+    rss_per_stalled_client_kb: f64,
+    rss_after_close_mb: f64,
+    clients: usize,
 }
 
 pub fn run(json: bool) -> Result<()> {
@@ -76,6 +85,12 @@ pub fn run(json: bool) -> Result<()> {
     let mut trips = round_trips(&preset, fixed, 100)?;
     trips.sort_by(f64::total_cmp);
 
+    let served = Served::start()?;
+    let memory = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(memory(&served, web::MAX_CLIENTS))?;
+
     let report = WebReport {
         probe_ms: percentile(&probe, 0.5),
         probe_ms_p90: percentile(&probe, 0.9),
@@ -84,6 +99,11 @@ pub fn run(json: bool) -> Result<()> {
         round_trip_ms: percentile(&trips, 0.5),
         round_trip_ms_p90: percentile(&trips, 0.9),
         round_trips: trips.len(),
+        rss_base_mb: memory.base_kb / 1024.0,
+        rss_per_client_kb: memory.per_client_kb,
+        rss_per_stalled_client_kb: memory.per_stalled_client_kb,
+        rss_after_close_mb: memory.after_close_kb / 1024.0,
+        clients: web::MAX_CLIENTS,
     };
     if json {
         emit(&serde_json::to_string(&report)?);
@@ -99,6 +119,10 @@ pub fn run(json: bool) -> Result<()> {
         emit(&format!(
             "probe over the websocket, sent to answered: median {:.2} ms (p90 {:.2}, {} probes)",
             report.round_trip_ms, report.round_trip_ms_p90, report.round_trips
+        ));
+        emit(&format!(
+            "serve's memory: {:.0} MB, {:.0} KB per idle websocket client ({:.0} KB per client that never reads; {} clients), {:.0} MB once they closed",
+            report.rss_base_mb, report.rss_per_client_kb, report.rss_per_stalled_client_kb, report.clients, report.rss_after_close_mb
         ));
     }
     Ok(())
@@ -147,4 +171,137 @@ fn round_trips(preset: &Preset, fixed: Scene, n: usize) -> Result<Vec<f64>> {
     wake.run(|_| {});
     let _ = serving.join();
     times
+}
+
+/// `ibcdmp serve` on a free port, measured from outside as a browser sees it.
+struct Served {
+    child: std::process::Child,
+    /// host:port
+    addr: String,
+    token: String,
+}
+
+impl Served {
+    fn start() -> Result<Served> {
+        use std::io::BufRead;
+        let mut child = std::process::Command::new(std::env::current_exe()?)
+            .args(["serve", "--web", "127.0.0.1:0"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()?;
+        let mut line = String::new();
+        let stdout = child.stdout.take().context("serve's stdout")?;
+        std::io::BufReader::new(stdout).read_line(&mut line)?;
+        let url = line
+            .trim()
+            .strip_prefix("browser view: http://")
+            .with_context(|| format!("serve printed {line:?}, expected its URL"))?;
+        let (addr, token) = url.split_once("/?token=").context("a token in the URL")?;
+        Ok(Served {
+            addr: addr.to_string(),
+            token: token.to_string(),
+            child,
+        })
+    }
+
+    /// Its VmRSS, KB.
+    fn rss_kb(&self) -> Result<f64> {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))?;
+        let kb = status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .context("VmRSS in /proc/PID/status")?;
+        Ok(kb)
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// A websocket client of `addr`, or why the server refused it.
+async fn connect(addr: &str) -> Result<Ws> {
+    let mut request = format!("ws://{addr}/ws").into_client_request()?;
+    request
+        .headers_mut()
+        .insert("Sec-WebSocket-Protocol", protocol::SUBPROTOCOL.parse()?);
+    Ok(tokio_tungstenite::connect_async(request).await?.0)
+}
+
+/// Reads `ws` up to the end of its snapshot.
+async fn snapshot(ws: &mut Ws) -> Result<()> {
+    loop {
+        if let Message::Text(t) = ws.next().await.context("the server closed")?? {
+            if t.as_str().contains("\"snapshot_end\"") {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Connects as soon as the server has a seat again (closed clients give theirs back).
+async fn connect_when_free(addr: &str) -> Result<Ws> {
+    for _ in 0..500 {
+        match connect(addr).await {
+            Ok(ws) => return Ok(ws),
+            Err(_) => tokio::time::sleep(Duration::from_millis(10)).await,
+        }
+    }
+    connect(addr).await
+}
+
+struct Memory {
+    base_kb: f64,
+    per_client_kb: f64,
+    per_stalled_client_kb: f64,
+    after_close_kb: f64,
+}
+
+/// The server's memory with `n` clients that took their snapshot, with `n`
+/// that never read, and after they closed.
+async fn memory(served: &Served, n: usize) -> Result<Memory> {
+    // What the server writes into a stalled client's buffers has no event to wait on.
+    let settle = || tokio::time::sleep(Duration::from_millis(500));
+    let mut first = connect(&served.addr).await?;
+    snapshot(&mut first).await?;
+    drop(first);
+    settle().await;
+    let base_kb = served.rss_kb()?;
+    let mut clients = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut ws = connect_when_free(&served.addr).await?;
+        snapshot(&mut ws).await?;
+        clients.push(ws);
+    }
+    settle().await;
+    let per_client_kb = (served.rss_kb()? - base_kb) / n as f64;
+    for mut ws in clients.drain(..) {
+        let _ = ws.close(None).await;
+    }
+    let mut stalled = Vec::with_capacity(n);
+    for _ in 0..n {
+        stalled.push(connect_when_free(&served.addr).await?);
+    }
+    settle().await;
+    let per_stalled_client_kb = (served.rss_kb()? - base_kb) / n as f64;
+    drop(stalled);
+    // All seats back: every connection has ended on the server.
+    for _ in 0..n {
+        clients.push(connect_when_free(&served.addr).await?);
+    }
+    drop(clients);
+    settle().await;
+    Ok(Memory {
+        base_kb,
+        per_client_kb,
+        per_stalled_client_kb,
+        after_close_kb: served.rss_kb()?,
+    })
 }

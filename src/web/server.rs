@@ -6,7 +6,7 @@
 use super::assets;
 use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
 use super::scene::Changes;
-use super::Shared;
+use super::{Shared, FRAGMENT, MAX_CLIENTS};
 use crate::app::runtime::Runtime;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
@@ -15,6 +15,7 @@ use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use std::collections::hash_map::Entry;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -23,9 +24,11 @@ use tokio::sync::{mpsc, oneshot};
 use tokio::time::Instant;
 use tokio_tungstenite::tungstenite::error::{CapacityError, ProtocolError};
 use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
-use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+use tokio_tungstenite::tungstenite::protocol::frame::coding::{CloseCode, Data, OpCode};
+use tokio_tungstenite::tungstenite::protocol::frame::Frame;
 use tokio_tungstenite::tungstenite::protocol::CloseFrame;
 use tokio_tungstenite::tungstenite::protocol::{Role, WebSocketConfig};
+use tokio_tungstenite::tungstenite::Bytes;
 use tokio_tungstenite::tungstenite::{Error as WsError, Message};
 use tokio_tungstenite::WebSocketStream;
 
@@ -40,6 +43,8 @@ const REPLIES_QUEUED: usize = 64;
 /// Frames larger than this close the connection (tungstenite's own limit);
 /// text messages above `protocol::MAX_MESSAGE` get an error and the connection stays.
 const MAX_FRAME: usize = 1 << 20;
+/// What a connection reads into at first; it grows for a larger frame.
+const READ_BUFFER: usize = 16 * 1024;
 /// Characters of a close frame's reason: its payload is at most 125 bytes
 /// with the 2-byte code (the reasons here are ASCII, `cut` adds 3 bytes).
 const MAX_CLOSE_REASON: usize = 100;
@@ -119,13 +124,19 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
         return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
     }
     if head.path == "/ws" {
+        let Some(_seat) = Seat::take(&shared.clients) else {
+            let reason = format!("the browser view takes at most {MAX_CLIENTS} websocket connections at once and has {MAX_CLIENTS}: close one (a tab, a script) and connect again");
+            return respond(&mut stream, 503, "text/plain", reason.as_bytes(), &[]).await;
+        };
         match upgrade(&mut stream, &head).await {
             Ok(()) => {
                 let config = WebSocketConfig::default()
                     .max_message_size(Some(MAX_FRAME))
-                    .max_frame_size(Some(MAX_FRAME));
+                    .max_frame_size(Some(MAX_FRAME))
+                    .read_buffer_size(READ_BUFFER)
+                    .write_buffer_size(FRAGMENT);
                 let ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
-                client(ws, shared).await;
+                client(ws, Arc::clone(&shared)).await;
             }
             Err((status, reason)) => {
                 respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await
@@ -158,6 +169,25 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
 }
 
 const COOKIE: &str = "ibcdmp_token";
+
+/// One of the `MAX_CLIENTS` websocket connections, given back when dropped.
+struct Seat<'a>(&'a AtomicUsize);
+
+impl<'a> Seat<'a> {
+    fn take(open: &'a AtomicUsize) -> Option<Seat<'a>> {
+        open.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| {
+            (n < MAX_CLIENTS).then_some(n + 1)
+        })
+        .ok()
+        .map(|_| Seat(open))
+    }
+}
+
+impl Drop for Seat<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
 
 /// Headers the server decides on that a request gives once: a second one is
 /// refused, not "the last one wins" (a proxy and the server could each read another).
@@ -591,6 +621,30 @@ async fn write_loop(
     }
 }
 
+/// One node frame, as fragments sharing its bytes.
+async fn feed_node(
+    sink: &mut futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
+    node: Bytes,
+) -> Result<(), tokio_tungstenite::tungstenite::Error> {
+    for piece in fragments(node) {
+        sink.feed(Message::Frame(piece)).await?;
+    }
+    Ok(())
+}
+
+/// A binary message as RFC 6455 fragments of at most `FRAGMENT` bytes: the
+/// first binary, the rest continuations, the last final.
+fn fragments(message: Bytes) -> Vec<Frame> {
+    let n = message.len().div_ceil(FRAGMENT).max(1);
+    (0..n)
+        .map(|i| {
+            let piece = message.slice(i * FRAGMENT..((i + 1) * FRAGMENT).min(message.len()));
+            let opcode = if i == 0 { Data::Binary } else { Data::Continue };
+            Frame::message(piece, OpCode::Data(opcode), i + 1 == n)
+        })
+        .collect()
+}
+
 /// Sends one round; returns the version the client has now seen.
 async fn send_changes(
     sink: &mut futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
@@ -608,7 +662,7 @@ async fn send_changes(
                 sink.feed(Message::text(protocol::remove(&path))).await?;
             }
             for f in frames {
-                sink.feed(Message::Binary(f)).await?;
+                feed_node(sink, f).await?;
             }
             sink.flush().await?;
             Ok(version)
@@ -617,7 +671,7 @@ async fn send_changes(
             sink.feed(Message::text(protocol::snapshot(version)))
                 .await?;
             for f in frames {
-                sink.feed(Message::Binary(f)).await?;
+                feed_node(sink, f).await?;
             }
             sink.feed(Message::text(protocol::snapshot_end(version)))
                 .await?;
@@ -643,5 +697,27 @@ mod tests {
         assert_eq!(pauses, [10, 20, 40, 80, 160, 320, 640, 1000, 1000, 1000]);
         // A success resets it (`serve` sets `None`).
         assert_eq!(accept_backoff(None), ACCEPT_BACKOFF_FIRST);
+    }
+
+    #[test]
+    fn a_node_goes_out_in_fragments_that_make_it_up_again() {
+        for len in [0, 1, FRAGMENT, FRAGMENT + 1, 3 * FRAGMENT - 7] {
+            let node = Bytes::from((0..len).map(|i| i as u8).collect::<Vec<u8>>());
+            let pieces = fragments(node.clone());
+            assert_eq!(pieces.len(), len.div_ceil(FRAGMENT).max(1), "{len}");
+            let mut joined = Vec::new();
+            for (i, p) in pieces.iter().enumerate() {
+                let want = if i == 0 { Data::Binary } else { Data::Continue };
+                assert_eq!(p.header().opcode, OpCode::Data(want), "{len}: piece {i}");
+                assert_eq!(
+                    p.header().is_final,
+                    i + 1 == pieces.len(),
+                    "{len}: piece {i}"
+                );
+                assert!(p.payload().len() <= FRAGMENT);
+                joined.extend_from_slice(p.payload());
+            }
+            assert_eq!(joined, node, "{len}");
+        }
     }
 }
