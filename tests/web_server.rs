@@ -849,3 +849,46 @@ async fn a_websocket_over_the_cap_is_refused_with_503_naming_it() {
     let (status, _) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
     assert!(status.contains("200"), "{status}");
 }
+
+/// Issue 21: the e-stop waited in the queue behind the probes (its own
+/// client's and everyone's). Probes and then an e-stop, in one write: the
+/// e-stop's ack comes before the last of the probes is answered.
+#[test]
+fn the_estop_is_answered_ahead_of_the_probes_sent_before_it() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut s = raw_ws(&server.local());
+    let probes = 32;
+    let mut burst = Vec::new();
+    for i in 0..probes {
+        let probe = json!({"type": "probe", "id": i, "goal": [0.3, 0.3, 0.1 + 1e-3 * i as f64], "obstacle": [0.1, 0.1, 0.16]}).to_string();
+        burst.extend(client_frame(0x81, probe.len() as u64, probe.as_bytes()));
+    }
+    let estop = json!({"type": "stack_estop", "id": 100}).to_string();
+    burst.extend(client_frame(0x81, estop.len() as u64, estop.as_bytes()));
+    s.write_all(&burst).unwrap();
+    let (mut answered, mut message) = (0, Vec::new());
+    let ack = loop {
+        let (first, payload) = server_frame(&mut s).expect("the server answers");
+        message.extend_from_slice(&payload);
+        if first & 0x80 == 0 {
+            continue;
+        }
+        let text: Option<Value> =
+            (first & 0x0f == 0x1).then(|| serde_json::from_slice(&message).unwrap());
+        message.clear();
+        match text {
+            Some(v) if v["type"] == "probe_result" => answered += 1,
+            Some(v) if v["id"] == 100 => break v,
+            _ => {}
+        }
+    };
+    assert_eq!(ack["type"], "stack_ack", "{ack}");
+    assert!(
+        ack["message"].as_str().unwrap().contains("E-STOP sent"),
+        "{ack}"
+    );
+    assert!(
+        answered < probes,
+        "the ack came after all {answered} probes"
+    );
+}

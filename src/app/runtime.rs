@@ -1,7 +1,8 @@
 //! The runtime around the core: carries out `Effect`s (training sessions, run
 //! directories followed on disk, evaluations, probe rollouts) and turns what
 //! comes back into `Msg`s. Everything arrives on one channel, so a view can wait
-//! on it instead of polling.
+//! on it instead of polling; what the arm says and the operator's e-stop come
+//! on a second, urgent one, applied before anything queued on the first.
 
 use super::follow::{self, Poll, RunFollower};
 use super::stack::{StackEffect, StackMsg};
@@ -29,6 +30,10 @@ use std::time::{Duration, Instant};
 
 /// A run directory's log is read again this often.
 const FOLLOW_EVERY: Duration = Duration::from_millis(500);
+/// At most this many queued reports per `pump`: a view shows the state between
+/// them however fast clients refill the queue (probes did, and /stack/status
+/// went unpublished for 20 s).
+const PUMP_MOST: usize = 64;
 /// A live run writes a checkpoint this often (episodes), and on stop.
 pub const CHECKPOINT_EVERY: usize = 10;
 
@@ -47,16 +52,36 @@ enum Report {
     },
     Msg(Msg),
     Request(Box<dyn FnOnce(&mut Runtime) + Send>),
+    /// Something came on the urgent channel (a runtime waiting on this one wakes).
+    Wake,
 }
 
 /// Sends work to a runtime's thread (see `Runtime::requests`).
 #[derive(Clone)]
-pub struct Requests(Sender<Report>);
+pub struct Requests {
+    queued: Sender<Report>,
+    urgent: Sender<Report>,
+    /// The arm's e-stop flag (`Runtime::estop`).
+    estop: Arc<AtomicBool>,
+}
 
 impl Requests {
     /// Runs `work` on the runtime's thread; false if the runtime is gone.
     pub fn run(&self, work: impl FnOnce(&mut Runtime) + Send + 'static) -> bool {
-        self.0.send(Report::Request(Box::new(work))).is_ok()
+        self.queued.send(Report::Request(Box::new(work))).is_ok()
+    }
+
+    /// The operator's e-stop, ahead of everything queued: the arm's flag at
+    /// once, from this thread; then the core's `StackMsg::Estop` before the
+    /// next queued report. False if the runtime is gone.
+    pub fn estop(&self) -> bool {
+        self.estop.store(true, Ordering::SeqCst);
+        self.urgent(Msg::Stack(StackMsg::Estop))
+    }
+
+    /// `msg`, applied before anything queued.
+    fn urgent(&self, msg: Msg) -> bool {
+        self.urgent.send(Report::Msg(msg)).is_ok() && self.queued.send(Report::Wake).is_ok()
     }
 }
 
@@ -103,6 +128,9 @@ pub struct Runtime {
     last_follow: Instant,
     reports: Receiver<Report>,
     report_tx: Sender<Report>,
+    /// The arm's reports and the e-stop (see `Requests::urgent`).
+    urgent: Receiver<Report>,
+    urgent_tx: Sender<Report>,
     shipped: HashMap<Shipped, Arc<Policy>>,
     /// Where new run directories go (runs/ of the working directory).
     runs_root: PathBuf,
@@ -141,6 +169,7 @@ impl PolicyFiles {
 impl Runtime {
     pub fn new(app: App, runs_root: PathBuf) -> Runtime {
         let (report_tx, reports) = mpsc::channel();
+        let (urgent_tx, urgent) = mpsc::channel();
         Runtime {
             app,
             started: Instant::now(),
@@ -150,6 +179,8 @@ impl Runtime {
             last_follow: Instant::now(),
             reports,
             report_tx,
+            urgent,
+            urgent_tx,
             shipped: Shipped::ALL
                 .into_iter()
                 .map(|s| (s, Arc::new(s.load())))
@@ -180,9 +211,14 @@ impl Runtime {
     }
 
     /// A way for another thread (the browser view's server) to run work on
-    /// the runtime's thread, in turn with everything else that arrives.
+    /// the runtime's thread, in turn with everything else that arrives, and
+    /// to send the e-stop ahead of it.
     pub fn requests(&self) -> Requests {
-        Requests(self.report_tx.clone())
+        Requests {
+            queued: self.report_tx.clone(),
+            urgent: self.urgent_tx.clone(),
+            estop: Arc::clone(&self.estop),
+        }
     }
 
     /// Applies a message and carries out the work it asks for.
@@ -192,15 +228,46 @@ impl Runtime {
         }
     }
 
-    /// Applies everything that arrived; follows the run directories when due.
-    /// Returns whether anything arrived.
+    /// Applies what arrived, up to `PUMP_MOST` queued reports; follows the run
+    /// directories when due. Returns whether anything arrived. Once something
+    /// urgent was applied it returns, leaving the rest queued, so that the
+    /// view shows it first.
     pub fn pump(&mut self) -> bool {
+        self.apply(None)
+    }
+
+    /// Waits up to `timeout` for something to arrive, then applies what did (as `pump`).
+    pub fn wait(&mut self, timeout: Duration) -> bool {
+        match self.reports.recv_timeout(timeout) {
+            Ok(report) => {
+                self.apply(Some(report));
+                true
+            }
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => self.pump(),
+        }
+    }
+
+    /// `first` (already taken off the queue), then the queue, each report
+    /// after everything urgent; stops at the first urgent one.
+    fn apply(&mut self, first: Option<Report>) -> bool {
         let clock = self.started.elapsed().as_secs_f64();
         self.app.update(Msg::Tick { clock });
-        let mut any = false;
-        while let Ok(report) = self.reports.try_recv() {
+        let mut urgent = self.apply_urgent();
+        let mut any = urgent || first.is_some();
+        let mut applied = 0;
+        if let Some(report) = first {
             self.receive(report);
+            applied += 1;
+            urgent |= self.apply_urgent();
+        }
+        while !urgent && applied < PUMP_MOST {
+            let Ok(report) = self.reports.try_recv() else {
+                break;
+            };
             any = true;
+            self.receive(report);
+            applied += 1;
+            urgent = self.apply_urgent();
         }
         if self.last_follow.elapsed() >= FOLLOW_EVERY {
             any |= self.poll_followers();
@@ -208,16 +275,14 @@ impl Runtime {
         any
     }
 
-    /// Waits up to `timeout` for something to arrive, then applies all that did.
-    pub fn wait(&mut self, timeout: Duration) -> bool {
-        match self.reports.recv_timeout(timeout) {
-            Ok(report) => {
-                self.receive(report);
-                self.pump();
-                true
-            }
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => self.pump(),
+    /// Applies what came on the urgent channel; whether anything did.
+    fn apply_urgent(&mut self) -> bool {
+        let mut any = false;
+        while let Ok(report) = self.urgent.try_recv() {
+            self.receive(report);
+            any = true;
         }
+        any
     }
 
     /// Reads what the followed run directories gained.
@@ -259,6 +324,7 @@ impl Runtime {
                 Ok(report) => self.receive(report),
                 Err(_) => break,
             }
+            self.apply_urgent();
             self.dispatch(Msg::StopAll);
         }
         // Each session ends with its checkpoint and its last event; once their
@@ -272,6 +338,7 @@ impl Runtime {
         while let Ok(report) = self.reports.try_recv() {
             self.receive(report);
         }
+        self.apply_urgent();
     }
 
     fn receive(&mut self, report: Report) {
@@ -329,6 +396,7 @@ impl Runtime {
                 }
             }
             Report::Request(work) => work(self),
+            Report::Wake => {}
             Report::Msg(msg) => {
                 if let Msg::RunEvent { run, event } = &msg {
                     if event.is_final() {
@@ -487,11 +555,13 @@ impl Runtime {
             } => {
                 self.estop.store(false, Ordering::SeqCst);
                 let estop = Arc::clone(&self.estop);
-                let tx = self.report_tx.clone();
+                // The arm's reports go ahead of queued work (probes): the views
+                // see a stop as soon as it happens.
+                let requests = self.requests();
                 let choice = self.arm.clone();
                 std::thread::spawn(move || {
                     let send = |m: Msg| {
-                        let _ = tx.send(Report::Msg(m));
+                        requests.urgent(m);
                     };
                     let link = |link: Link| {
                         send(Msg::Arm(ArmStatus {
@@ -722,4 +792,56 @@ pub fn wait_until(
         }
     }
     Some(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// Issue 21: the e-stop waited behind every client's probes (1.48 s with
+    /// 300 of them flooding).
+    #[test]
+    fn an_estop_sets_the_arms_flag_at_once_and_reaches_the_core_before_what_is_queued() {
+        let preset = crate::config::Preset::shipped("quick").unwrap();
+        let app = App::new(
+            task::fixed_scene(&preset.task),
+            super::super::DEFAULT_PARALLEL,
+        );
+        let mut rt = Runtime::new(app, PathBuf::from("runs"));
+        let requests = rt.requests();
+        // Per probe: had the core taken the e-stop when it ran.
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        for i in 0..50 {
+            let seen = Arc::clone(&seen);
+            requests.run(move |rt| {
+                let estopped = rt.app().notices.iter().any(|n| n.contains("e-stop"));
+                seen.lock().unwrap().push(estopped);
+                rt.dispatch(Msg::SetProbe {
+                    goal: [0.3, 0.3, 0.1 + 1e-3 * i as f64],
+                    obstacle: [0.1, 0.1, 0.16],
+                });
+            });
+        }
+        assert!(requests.estop());
+        assert!(
+            rt.estop.load(Ordering::SeqCst),
+            "the arm's flag is set before the runtime's thread runs anything"
+        );
+        // One pump: the e-stop, then back to the view before any probe.
+        assert!(rt.pump());
+        assert!(
+            rt.app()
+                .notices
+                .last()
+                .is_some_and(|n| n.contains("e-stop: no plan was running")),
+            "{:?}",
+            rt.app().notices
+        );
+        assert!(seen.lock().unwrap().is_empty(), "no probe ran first");
+        while rt.pump() {}
+        let seen = seen.lock().unwrap();
+        assert_eq!(seen.len(), 50);
+        assert!(seen.iter().all(|&e| e), "every probe ran after the e-stop");
+    }
 }

@@ -317,6 +317,19 @@ pub fn update(
                 s.message = "E-STOP sent".into();
                 (vec![StackEffect::Stop], None)
             }
+            // A confirmation not yet dispatched is withdrawn: a dispatch sent
+            // before the e-stop, still queued, must not start the arm after it.
+            Some(s) if s.board.plan_status() == Status::Confirmed => {
+                s.board.withdraw();
+                s.message = format!(
+                    "e-stop: the confirmation of revision {} is withdrawn; confirm again to run it",
+                    s.board.revision()
+                );
+                (
+                    vec![StackEffect::Stop],
+                    Some("e-stop: no plan was running; the confirmation is withdrawn".into()),
+                )
+            }
             // Always honoured: nothing is running, nothing is stopped, and it says so.
             _ => (
                 vec![StackEffect::Stop],

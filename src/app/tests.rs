@@ -1191,6 +1191,40 @@ mod stacking {
         );
     }
 
+    /// Issue 21: the e-stop goes ahead of queued requests, so a dispatch sent
+    /// before it may be applied after it: it must not start the arm.
+    #[test]
+    fn an_estop_withdraws_a_confirmation_not_yet_dispatched() {
+        use crate::stack::proposal::Status;
+        let (mut app, r) = loaded();
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        assert_eq!(stack(&app).board.plan_status(), Status::Confirmed);
+        assert_eq!(
+            app.update(Msg::Stack(StackMsg::Estop)),
+            [Effect::Stack(StackEffect::Stop)]
+        );
+        assert_eq!(stack(&app).board.plan_status(), Status::Pending);
+        assert!(
+            stack(&app).message.contains("withdrawn"),
+            "{}",
+            stack(&app).message
+        );
+        assert!(app
+            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+            .is_empty());
+        assert!(
+            app.notices.last().unwrap().contains("not confirmed"),
+            "{:?}",
+            app.notices
+        );
+        // Confirmed again, it runs.
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        assert!(matches!(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))[..],
+            [Effect::Stack(StackEffect::Run { .. })]
+        ));
+    }
+
     #[test]
     fn an_edit_after_confirming_needs_a_new_plan_and_confirmation() {
         let (mut app, r) = loaded();

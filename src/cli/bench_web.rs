@@ -43,6 +43,21 @@ struct WebReport {
     rss_per_stalled_client_kb: f64,
     rss_after_close_mb: f64,
     clients: usize,
+    /// A stacking plan running on the simulated arm, `stack_estop` sent over a
+    /// websocket: until its ack (the arm's flag is set before it is sent), and
+    /// until /stack/status shows the run stopped by the e-stop (the arm stops
+    /// at its next measured pose, every 0.1 s), with `estop_flooders` other
+    /// clients flooding probes (median and p90 of `estop_trials`, ms), and
+    /// with none (median).
+    estop_ack_ms: f64,
+    estop_ack_ms_p90: f64,
+    estop_stopped_ms: f64,
+    estop_stopped_ms_p90: f64,
+    estop_stopped_unloaded_ms: f64,
+    estop_flooders: usize,
+    estop_trials: usize,
+    /// Probes answered per second while they flooded.
+    flood_probes_per_s: f64,
 }
 
 pub fn run(json: bool) -> Result<()> {
@@ -90,6 +105,16 @@ pub fn run(json: bool) -> Result<()> {
         .enable_all()
         .build()?
         .block_on(memory(&served, web::MAX_CLIENTS))?;
+    let trials = 7;
+    let flooders = web::MAX_CLIENTS - 1;
+    let (unloaded, loaded) = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(async {
+            let unloaded = estops(&served, 0, trials).await?;
+            let loaded = estops(&served, flooders, trials).await?;
+            anyhow::Ok((unloaded, loaded))
+        })?;
 
     let report = WebReport {
         probe_ms: percentile(&probe, 0.5),
@@ -104,6 +129,14 @@ pub fn run(json: bool) -> Result<()> {
         rss_per_stalled_client_kb: memory.per_stalled_client_kb,
         rss_after_close_mb: memory.after_close_kb / 1024.0,
         clients: web::MAX_CLIENTS,
+        estop_ack_ms: percentile(&loaded.ack, 0.5),
+        estop_ack_ms_p90: percentile(&loaded.ack, 0.9),
+        estop_stopped_ms: percentile(&loaded.stopped, 0.5),
+        estop_stopped_ms_p90: percentile(&loaded.stopped, 0.9),
+        estop_stopped_unloaded_ms: percentile(&unloaded.stopped, 0.5),
+        estop_flooders: flooders,
+        estop_trials: trials,
+        flood_probes_per_s: loaded.probes_per_s,
     };
     if json {
         emit(&serde_json::to_string(&report)?);
@@ -123,6 +156,10 @@ pub fn run(json: bool) -> Result<()> {
         emit(&format!(
             "serve's memory: {:.0} MB, {:.0} KB per idle websocket client ({:.0} KB per client that never reads; {} clients), {:.0} MB once they closed",
             report.rss_base_mb, report.rss_per_client_kb, report.rss_per_stalled_client_kb, report.clients, report.rss_after_close_mb
+        ));
+        emit(&format!(
+            "e-stop with {} clients flooding probes ({:.0} answered a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0}); unloaded {:.0} ms ({} trials each)",
+            report.estop_flooders, report.flood_probes_per_s, report.estop_ack_ms, report.estop_ack_ms_p90, report.estop_stopped_ms, report.estop_stopped_ms_p90, report.estop_stopped_unloaded_ms, report.estop_trials
         ));
     }
     Ok(())
@@ -304,4 +341,149 @@ async fn memory(served: &Served, n: usize) -> Result<Memory> {
         per_stalled_client_kb,
         after_close_kb: served.rss_kb()?,
     })
+}
+
+/// A client that keeps what the server says: the latest /stack/status and the
+/// answers by id.
+struct Watcher {
+    ws: Ws,
+    status: serde_json::Value,
+    answers: std::collections::HashMap<u64, serde_json::Value>,
+    next_id: u64,
+}
+
+impl Watcher {
+    /// Sends `request` with a new id; the id.
+    async fn send(&mut self, mut request: serde_json::Value) -> Result<u64> {
+        self.next_id += 1;
+        request["id"] = self.next_id.into();
+        self.ws.send(Message::text(request.to_string())).await?;
+        Ok(self.next_id)
+    }
+
+    /// Reads until `done` holds.
+    async fn until(&mut self, done: impl Fn(&Watcher) -> bool) -> Result<()> {
+        while !done(self) {
+            match self.ws.next().await.context("the server closed")?? {
+                Message::Text(t) => {
+                    let v: serde_json::Value = serde_json::from_str(t.as_str())?;
+                    if let Some(id) = v["id"].as_u64() {
+                        self.answers.insert(id, v);
+                    }
+                }
+                Message::Binary(b) => {
+                    let node = web::scene::decode(&b).map_err(anyhow::Error::msg)?;
+                    if node.header["path"] == "/stack/status" {
+                        self.status = node.header["props"].clone();
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends `request` and waits for its answer: a `stack_ack`, else an error saying so.
+    async fn ask(&mut self, request: serde_json::Value) -> Result<serde_json::Value> {
+        let id = self.send(request.clone()).await?;
+        self.until(|w| w.answers.contains_key(&id)).await?;
+        let answer = self.answers[&id].clone();
+        anyhow::ensure!(
+            answer["type"] == "stack_ack",
+            "{request}: expected a stack_ack, got {answer}"
+        );
+        Ok(answer)
+    }
+}
+
+/// What the e-stop trials measured (ms), and how fast the flood was answered.
+struct Estops {
+    ack: Vec<f64>,
+    stopped: Vec<f64>,
+    probes_per_s: f64,
+}
+
+/// `trials` plans dispatched to the simulated arm and e-stopped while it moves,
+/// with `flooders` other clients each sending a probe as soon as the last is answered.
+async fn estops(served: &Served, flooders: usize, trials: usize) -> Result<Estops> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut floods = Vec::new();
+    for _ in 0..flooders {
+        let ws = connect_when_free(&served.addr).await?;
+        floods.push(tokio::spawn(flood(ws, Arc::clone(&stop))));
+    }
+    let flood_start = Instant::now();
+    let mut w = Watcher {
+        ws: connect_when_free(&served.addr).await?,
+        status: serde_json::Value::Null,
+        answers: Default::default(),
+        next_id: 0,
+    };
+    let token = &served.token;
+    let (mut ack, mut stopped) = (Vec::new(), Vec::new());
+    let mut seed = 0;
+    while ack.len() < trials {
+        seed += 1;
+        let generated = w
+            .ask(serde_json::json!({"type": "stack_generate", "seed": seed}))
+            .await?;
+        let revision = generated["revision"].clone();
+        w.until(|w| w.status["revision"] == revision && w.status["plan_current"] == true)
+            .await?;
+        if w.status["refused"] != 0 {
+            continue; // a scene the checks refuse cannot be confirmed
+        }
+        w.ask(serde_json::json!({"type": "stack_confirm", "revision": revision, "token": token}))
+            .await?;
+        w.ask(serde_json::json!({"type": "stack_dispatch", "revision": revision, "token": token}))
+            .await?;
+        // The arm moving: on a trajectory, its first pose measured.
+        w.until(|w| w.status["running"] == true && w.status["trajectory"].is_u64())
+            .await?;
+        let t = Instant::now();
+        let id = w.send(serde_json::json!({"type": "stack_estop"})).await?;
+        w.until(|w| w.answers.contains_key(&id)).await?;
+        ack.push(t.elapsed().as_secs_f64() * 1e3);
+        w.until(|w| w.status["running"] == false && !w.status["report"].is_null())
+            .await?;
+        stopped.push(t.elapsed().as_secs_f64() * 1e3);
+        let summary = w.status["report"]["summary"].as_str().unwrap_or_default();
+        anyhow::ensure!(
+            summary.contains("e-stop"),
+            "the run ended but not by the e-stop: {summary}"
+        );
+    }
+    stop.store(true, Ordering::SeqCst);
+    let mut probes = 0;
+    for f in floods {
+        probes += f.await??;
+    }
+    ack.sort_by(f64::total_cmp);
+    stopped.sort_by(f64::total_cmp);
+    Ok(Estops {
+        ack,
+        stopped,
+        probes_per_s: probes as f64 / flood_start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Probes, each sent once the last is answered, until `stop`; how many were answered.
+async fn flood(mut ws: Ws, stop: Arc<AtomicBool>) -> Result<usize> {
+    let mut answered = 0;
+    while !stop.load(Ordering::SeqCst) {
+        let goal = [0.2 + 0.003 * (answered % 100) as f64, 0.3, 0.09];
+        let probe =
+            serde_json::json!({"type": "probe", "goal": goal, "obstacle": [0.1, 0.15, 0.16]});
+        ws.send(Message::text(probe.to_string())).await?;
+        loop {
+            if let Message::Text(t) = ws.next().await.context("the server closed")?? {
+                let text = t.as_str();
+                if text.contains("\"probe_result\"") || text.contains("\"error\"") {
+                    break;
+                }
+            }
+        }
+        answered += 1;
+    }
+    Ok(answered)
 }

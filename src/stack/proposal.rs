@@ -208,6 +208,22 @@ impl Board {
         Ok(self.scene.clone())
     }
 
+    /// The e-stop withdraws a confirmation not yet dispatched: the plan is
+    /// pending again, at the same revision, to be confirmed again.
+    pub fn withdraw(&mut self) {
+        if self.plan != Status::Confirmed {
+            return;
+        }
+        self.plan = Status::Pending;
+        for p in self
+            .proposals
+            .iter_mut()
+            .filter(|p| p.status == Status::Confirmed)
+        {
+            p.status = Status::Pending;
+        }
+    }
+
     /// The operator rejects the plan (nothing moves; an edit makes a new one).
     pub fn reject(&mut self) {
         self.plan = Status::Rejected;

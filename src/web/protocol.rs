@@ -57,6 +57,17 @@ pub enum StackRequest {
     Replan,
 }
 
+impl Request {
+    /// The id the request quoted, for its answer.
+    pub fn id(&self) -> Option<Value> {
+        match self {
+            Request::Probe { id, .. }
+            | Request::PickDemo { id, .. }
+            | Request::Stack { id, .. } => id.clone(),
+        }
+    }
+}
+
 /// A refused message: the id it quoted, if any could be read, and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Refusal {
@@ -275,6 +286,18 @@ pub fn remove(path: &str) -> String {
 /// A stacking request was taken; the plan is now at `revision`.
 pub fn stack_ack(id: Option<Value>, revision: u64, message: &str) -> String {
     json!({"type": "stack_ack", "id": id, "revision": revision, "message": message}).to_string()
+}
+
+/// The e-stop's ack, sent by the server as soon as the arm's flag is set,
+/// before the core has taken it: no revision.
+pub fn estop_ack(id: Option<Value>) -> String {
+    json!({
+        "type": "stack_ack",
+        "id": id,
+        "revision": null,
+        "message": "E-STOP sent: the arm stops at its next measured pose (/stack/status says when it has)",
+    })
+    .to_string()
 }
 
 pub fn error(id: Option<Value>, message: &str) -> String {

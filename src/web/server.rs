@@ -1,7 +1,9 @@
 //! HTTP for the page and a websocket for the scene, on one port (tokio +
-//! tokio-tungstenite). Each client has a reader, which turns its requests into
-//! work on the runtime's thread, and a writer, which sends what changed in the
-//! scene at most `ROUND_EVERY`, coalesced by path. Training never waits on a socket.
+//! tokio-tungstenite). Each client has a reader, which sends the e-stop at once
+//! and queues the rest; a worker, which turns those requests into work on the
+//! runtime's thread, in order; and a writer, which sends the replies and what
+//! changed in the scene at most `ROUND_EVERY`, coalesced by path. Training never
+//! waits on a socket, and the e-stop never waits behind a probe.
 
 use super::assets;
 use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
@@ -40,6 +42,8 @@ const MAX_HEAD: usize = 16 * 1024;
 const HEAD_TIMEOUT: Duration = Duration::from_secs(10);
 /// Replies waiting for a client's writer; a client that floods waits for them.
 const REPLIES_QUEUED: usize = 64;
+/// Requests waiting for a client's worker; past this a request is refused as busy.
+const REQUESTS_QUEUED: usize = 64;
 /// Frames larger than this close the connection (tungstenite's own limit);
 /// text messages above `protocol::MAX_MESSAGE` get an error and the connection stays.
 const MAX_FRAME: usize = 1 << 20;
@@ -384,14 +388,16 @@ async fn respond(
 }
 
 /// One websocket client: hello, a snapshot, then rounds of changes; its
-/// requests answered in order.
+/// requests answered in order, but the e-stop at once.
 async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
     let (sink, mut incoming) = ws.split();
     let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
+    let (work, work_rx) = mpsc::channel::<Request>(REQUESTS_QUEUED);
     let writer = tokio::spawn(write_loop(sink, Arc::clone(&shared), reply_rx));
+    let worker = tokio::spawn(work_loop(work_rx, Arc::clone(&shared), replies.clone()));
     while let Some(read) = incoming.next().await {
         let reply = match read {
-            Ok(Message::Text(text)) => answer(text.as_str(), &shared).await,
+            Ok(Message::Text(text)) => take(text.as_str(), &shared, &work),
             Ok(Message::Binary(_)) => Some(protocol::error(
                 None,
                 "binary messages are not accepted: send JSON text (docs/protocol.md)",
@@ -412,8 +418,50 @@ async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
             }
         }
     }
+    // What the client sent before it left is still carried out.
+    drop(work);
+    let _ = worker.await;
     drop(replies);
     let _ = writer.await;
+}
+
+/// What the reader does with one text message: the e-stop at once, ahead of
+/// everything this or any client queued (the arm's flag is set before the
+/// ack is queued); the rest to the client's worker; a reply, if there is one now.
+fn take(text: &str, shared: &Shared, work: &mpsc::Sender<Request>) -> Option<String> {
+    match protocol::parse(text) {
+        Err(refusal) => Some(refusal.to_json()),
+        Ok(Request::Stack {
+            id,
+            request: StackRequest::Estop,
+        }) => Some(match shared.requests.estop() {
+            true => protocol::estop_ack(id),
+            false => protocol::error(id, "the session has ended: the e-stop was NOT sent"),
+        }),
+        Ok(request) => match work.try_send(request) {
+            Ok(()) => None,
+            Err(mpsc::error::TrySendError::Full(request)) => Some(protocol::error(
+                request.id(),
+                &format!("busy: {REQUESTS_QUEUED} requests of this connection are waiting for their answers; wait for them before sending more"),
+            )),
+            Err(mpsc::error::TrySendError::Closed(_)) => None,
+        },
+    }
+}
+
+/// Answers a client's queued requests one at a time, in order.
+async fn work_loop(
+    mut work: mpsc::Receiver<Request>,
+    shared: Arc<Shared>,
+    replies: mpsc::Sender<Message>,
+) {
+    while let Some(request) = work.recv().await {
+        if let Some(text) = answer(request, &shared).await {
+            if replies.send(Message::text(text)).await.is_err() {
+                return; // the client is gone
+            }
+        }
+    }
 }
 
 /// The close frame that tells a client why a read error ends its connection
@@ -439,15 +487,14 @@ fn closing(error: &WsError) -> Option<CloseFrame> {
     })
 }
 
-/// The reply to one text message, if it has one.
-async fn answer(text: &str, shared: &Shared) -> Option<String> {
-    match protocol::parse(text) {
-        Err(refusal) => Some(refusal.to_json()),
-        Ok(Request::PickDemo { id, index }) => {
+/// The reply to one request, if it has one.
+async fn answer(request: Request, shared: &Shared) -> Option<String> {
+    match request {
+        Request::PickDemo { id, index } => {
             let result = shared.with_scene(|publisher, store| publisher.pick_demo(index, store));
             result.err().map(|e| protocol::error(id, &e))
         }
-        Ok(Request::Stack { id, request }) => {
+        Request::Stack { id, request } => {
             if let StackRequest::Confirm { token, .. } | StackRequest::Dispatch { token, .. } =
                 &request
             {
@@ -460,12 +507,12 @@ async fn answer(text: &str, shared: &Shared) -> Option<String> {
             }
             Some(on_runtime(shared, id, move |rt, id| stack(rt, id, request)).await)
         }
-        Ok(Request::Probe {
+        Request::Probe {
             id,
             goal,
             obstacle,
             policy,
-        }) => Some(
+        } => Some(
             on_runtime(shared, id, move |rt, id| {
                 probe(rt, id, goal, obstacle, policy)
             })
@@ -494,7 +541,8 @@ async fn on_runtime(
 }
 
 /// A stacking request on the runtime's thread: an acknowledgement with the
-/// plan's revision, or the core's refusal.
+/// plan's revision, or the core's refusal. (The e-stop comes here only from
+/// a caller that did not send it ahead: `take` does.)
 fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
     let msg = match request {
         StackRequest::Generate { seed } => StackMsg::Load {
