@@ -663,3 +663,239 @@ fn serve_takes_the_shipped_policies_by_name() {
         assert!(server.url.starts_with("http://"), "{}", server.url);
     }
 }
+
+/// A raw websocket on `addr`, its upgrade answered: the socket at the server's first frame.
+fn raw_ws(addr: &str) -> std::net::TcpStream {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(
+        s,
+        "GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n\r\n"
+    )
+    .unwrap();
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") {
+        s.read_exact(&mut byte).unwrap();
+        head.push(byte[0]);
+    }
+    let head = String::from_utf8_lossy(&head).to_string();
+    assert!(head.starts_with("HTTP/1.1 101"), "{head}");
+    s
+}
+
+/// A client's frame as RFC 6455 has it: `first` its first byte (FIN, RSV,
+/// opcode), the payload length as `len` says, masked.
+fn client_frame(first: u8, len: u64, payload: &[u8]) -> Vec<u8> {
+    let mut out = vec![first];
+    match len {
+        0..=125 => out.push(0x80 | len as u8),
+        126..=0xffff => {
+            out.push(0x80 | 126);
+            out.extend_from_slice(&(len as u16).to_be_bytes());
+        }
+        _ => {
+            out.push(0x80 | 127);
+            out.extend_from_slice(&len.to_be_bytes());
+        }
+    }
+    let mask = [0x12, 0x34, 0x56, 0x78];
+    out.extend_from_slice(&mask);
+    out.extend(payload.iter().enumerate().map(|(i, b)| b ^ mask[i % 4]));
+    out
+}
+
+/// The next frame from the server: its first byte (FIN, opcode) and payload;
+/// `None` once the connection is closed.
+fn server_frame(s: &mut std::net::TcpStream) -> Option<(u8, Vec<u8>)> {
+    let mut two = [0u8; 2];
+    s.read_exact(&mut two).ok()?;
+    let len = match two[1] & 0x7f {
+        126 => {
+            let mut b = [0u8; 2];
+            s.read_exact(&mut b).ok()?;
+            u16::from_be_bytes(b) as usize
+        }
+        127 => {
+            let mut b = [0u8; 8];
+            s.read_exact(&mut b).ok()?;
+            u64::from_be_bytes(b) as usize
+        }
+        n => n as usize,
+    };
+    assert_eq!(two[1] & 0x80, 0, "a server's frames are not masked");
+    let mut payload = vec![0u8; len];
+    s.read_exact(&mut payload).ok()?;
+    Some((two[0], payload))
+}
+
+/// The close frame the server ends the connection with: its code and reason.
+fn close_frame(s: &mut std::net::TcpStream) -> (u16, String) {
+    loop {
+        match server_frame(s) {
+            Some((first, p)) if first & 0x0f == 0x8 => {
+                let code = u16::from_be_bytes([p[0], p[1]]);
+                return (code, String::from_utf8(p[2..].to_vec()).unwrap());
+            }
+            Some(_) => continue,
+            None => panic!("the connection closed without a close frame"),
+        }
+    }
+}
+
+/// Issue 21: a frame over 1 MiB, a text message that is not UTF-8 and a
+/// protocol error closed the TCP connection without a word.
+#[test]
+fn a_connection_that_cannot_go_on_is_closed_with_a_close_frame_saying_why() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let cases: [(Vec<u8>, u16, &str); 3] = [
+        // Only the header of a 2 MiB binary frame: it is refused on its header.
+        (client_frame(0x82, 2 << 20, &[]), 1009, "at most 1048576"),
+        (client_frame(0x81, 3, &[0xff, 0xfe, 0xfd]), 1007, "UTF-8"),
+        // A continuation with no message to continue.
+        (client_frame(0x80, 2, b"{}"), 1002, "protocol"),
+    ];
+    for (frame, code, says) in cases {
+        let mut s = raw_ws(&addr);
+        s.write_all(&frame).unwrap();
+        let (got, reason) = close_frame(&mut s);
+        assert_eq!(got, code, "{reason}");
+        assert!(reason.contains(says), "{code}: {reason}");
+        // Then the server closes the connection.
+        assert!(server_frame(&mut s).is_none());
+    }
+}
+
+/// Issue 21: a request with two Host or Origin headers was taken with the last
+/// one; headers that are lists may still come in parts.
+#[test]
+fn a_header_that_counts_given_twice_is_refused() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let upgrade = "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n";
+    for (request, header) in [
+        (
+            format!("GET / HTTP/1.1\r\nHost: {addr}\r\nHost: evil.example\r\n\r\n"),
+            "Host",
+        ),
+        (
+            format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: Upgrade\r\n{upgrade}Origin: http://{addr}\r\nOrigin: http://evil.example\r\n\r\n"),
+            "Origin",
+        ),
+        (
+            format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: Upgrade\r\n{upgrade}Sec-WebSocket-Key: AAAAAAAAAAAAAAAAAAAAAA==\r\n\r\n"),
+            "Sec-WebSocket-Key",
+        ),
+    ] {
+        let (status, body) = http(&addr, &request);
+        assert!(status.contains("400"), "{header}: {status}");
+        assert!(body.contains(&format!("header {header} given twice")), "{body}");
+    }
+    // Connection in two parts is one list: the upgrade goes through.
+    let (status, _) = http(
+        &addr,
+        &format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nConnection: keep-alive\r\nConnection: Upgrade\r\n{upgrade}\r\n"),
+    );
+    assert!(status.contains("101"), "{status}");
+}
+
+/// Issue 21: each connection held a copy of the largest node (1.6 MB) in its
+/// send buffer: nodes go out in fragments of at most `FRAGMENT` bytes, which
+/// make up the node again.
+#[test]
+fn nodes_go_out_in_fragments_that_make_up_the_node_again() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut s = raw_ws(&server.local());
+    let (mut message, mut largest, mut nodes) = (Vec::new(), 0, 0);
+    loop {
+        let (first, payload) = server_frame(&mut s).expect("the snapshot");
+        assert!(payload.len() <= ibc_dmp::web::FRAGMENT, "{}", payload.len());
+        message.extend_from_slice(&payload);
+        if first & 0x80 == 0 {
+            continue; // more fragments follow
+        }
+        if first & 0x0f == 0x2 || first & 0x0f == 0x0 {
+            decode(&message).expect("the fragments make up a node");
+            largest = largest.max(message.len());
+            nodes += 1;
+        } else if String::from_utf8_lossy(&message).contains("snapshot_end") {
+            break;
+        }
+        message.clear();
+    }
+    assert!(nodes >= 7, "{nodes}");
+    assert!(
+        largest > 4 * ibc_dmp::web::FRAGMENT,
+        "the demonstrations' node is larger than a fragment: {largest}"
+    );
+}
+
+/// Issue 21: websocket connections had no cap (300 idle ones took 500 MB).
+#[tokio::test]
+async fn a_websocket_over_the_cap_is_refused_with_503_naming_it() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let addr = server.local();
+    let mut open = Vec::new();
+    for _ in 0..ibc_dmp::web::MAX_CLIENTS {
+        let mut ws = connect(&addr, "").await.unwrap();
+        assert_eq!(next_text(&mut ws).await["type"], "hello");
+        open.push(ws);
+    }
+    let err = connect(&addr, "").await.unwrap_err();
+    assert!(err.contains("503"), "{err}");
+    let (status, body) = http(
+        &addr,
+        &format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n\r\n"),
+    );
+    assert!(status.contains("503"), "{status}");
+    assert!(
+        body.contains(&format!("at most {}", ibc_dmp::web::MAX_CLIENTS)),
+        "{body}"
+    );
+    // The page itself is still served.
+    let (status, _) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
+    assert!(status.contains("200"), "{status}");
+}
+
+/// Issue 21: the e-stop waited in the queue behind the probes (its own
+/// client's and everyone's). Probes and then an e-stop, in one write: the
+/// e-stop's ack comes before the last of the probes is answered.
+#[test]
+fn the_estop_is_answered_ahead_of_the_probes_sent_before_it() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut s = raw_ws(&server.local());
+    let probes = 32;
+    let mut burst = Vec::new();
+    for i in 0..probes {
+        let probe = json!({"type": "probe", "id": i, "goal": [0.3, 0.3, 0.1 + 1e-3 * i as f64], "obstacle": [0.1, 0.1, 0.16]}).to_string();
+        burst.extend(client_frame(0x81, probe.len() as u64, probe.as_bytes()));
+    }
+    let estop = json!({"type": "stack_estop", "id": 100}).to_string();
+    burst.extend(client_frame(0x81, estop.len() as u64, estop.as_bytes()));
+    s.write_all(&burst).unwrap();
+    let (mut answered, mut message) = (0, Vec::new());
+    let ack = loop {
+        let (first, payload) = server_frame(&mut s).expect("the server answers");
+        message.extend_from_slice(&payload);
+        if first & 0x80 == 0 {
+            continue;
+        }
+        let text: Option<Value> =
+            (first & 0x0f == 0x1).then(|| serde_json::from_slice(&message).unwrap());
+        message.clear();
+        match text {
+            Some(v) if v["type"] == "probe_result" => answered += 1,
+            Some(v) if v["id"] == 100 => break v,
+            _ => {}
+        }
+    };
+    assert_eq!(ack["type"], "stack_ack", "{ack}");
+    assert!(
+        ack["message"].as_str().unwrap().contains("E-STOP sent"),
+        "{ack}"
+    );
+    assert!(
+        answered < probes,
+        "the ack came after all {answered} probes"
+    );
+}

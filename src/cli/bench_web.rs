@@ -34,6 +34,30 @@ struct WebReport {
     round_trip_ms: f64,
     round_trip_ms_p90: f64,
     round_trips: usize,
+    /// `ibcdmp serve`'s resident memory (VmRSS, MB) with no client; per
+    /// websocket client (KB) with `clients` open that took their snapshot and
+    /// idle, and with as many that never read (their send buffers full); and
+    /// once they all closed (what the allocator kept).
+    rss_base_mb: f64,
+    rss_per_client_kb: f64,
+    rss_per_stalled_client_kb: f64,
+    rss_after_close_mb: f64,
+    clients: usize,
+    /// A stacking plan running on the simulated arm, `stack_estop` sent over a
+    /// websocket: until its ack (the arm's flag is set before it is sent), and
+    /// until /stack/status shows the run stopped by the e-stop (the arm stops
+    /// at its next measured pose, every 0.1 s), with `estop_flooders` other
+    /// clients flooding probes (median and p90 of `estop_trials`, ms), and
+    /// with none (median).
+    estop_ack_ms: f64,
+    estop_ack_ms_p90: f64,
+    estop_stopped_ms: f64,
+    estop_stopped_ms_p90: f64,
+    estop_stopped_unloaded_ms: f64,
+    estop_flooders: usize,
+    estop_trials: usize,
+    /// Probes answered per second while they flooded.
+    flood_probes_per_s: f64,
 }
 
 pub fn run(json: bool) -> Result<()> {
@@ -76,6 +100,22 @@ pub fn run(json: bool) -> Result<()> {
     let mut trips = round_trips(&preset, fixed, 100)?;
     trips.sort_by(f64::total_cmp);
 
+    let served = Served::start()?;
+    let memory = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(memory(&served, web::MAX_CLIENTS))?;
+    let trials = 7;
+    let flooders = web::MAX_CLIENTS - 1;
+    let (unloaded, loaded) = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?
+        .block_on(async {
+            let unloaded = estops(&served, 0, trials).await?;
+            let loaded = estops(&served, flooders, trials).await?;
+            anyhow::Ok((unloaded, loaded))
+        })?;
+
     let report = WebReport {
         probe_ms: percentile(&probe, 0.5),
         probe_ms_p90: percentile(&probe, 0.9),
@@ -84,6 +124,19 @@ pub fn run(json: bool) -> Result<()> {
         round_trip_ms: percentile(&trips, 0.5),
         round_trip_ms_p90: percentile(&trips, 0.9),
         round_trips: trips.len(),
+        rss_base_mb: memory.base_kb / 1024.0,
+        rss_per_client_kb: memory.per_client_kb,
+        rss_per_stalled_client_kb: memory.per_stalled_client_kb,
+        rss_after_close_mb: memory.after_close_kb / 1024.0,
+        clients: web::MAX_CLIENTS,
+        estop_ack_ms: percentile(&loaded.ack, 0.5),
+        estop_ack_ms_p90: percentile(&loaded.ack, 0.9),
+        estop_stopped_ms: percentile(&loaded.stopped, 0.5),
+        estop_stopped_ms_p90: percentile(&loaded.stopped, 0.9),
+        estop_stopped_unloaded_ms: percentile(&unloaded.stopped, 0.5),
+        estop_flooders: flooders,
+        estop_trials: trials,
+        flood_probes_per_s: loaded.probes_per_s,
     };
     if json {
         emit(&serde_json::to_string(&report)?);
@@ -99,6 +152,14 @@ pub fn run(json: bool) -> Result<()> {
         emit(&format!(
             "probe over the websocket, sent to answered: median {:.2} ms (p90 {:.2}, {} probes)",
             report.round_trip_ms, report.round_trip_ms_p90, report.round_trips
+        ));
+        emit(&format!(
+            "serve's memory: {:.0} MB, {:.0} KB per idle websocket client ({:.0} KB per client that never reads; {} clients), {:.0} MB once they closed",
+            report.rss_base_mb, report.rss_per_client_kb, report.rss_per_stalled_client_kb, report.clients, report.rss_after_close_mb
+        ));
+        emit(&format!(
+            "e-stop with {} clients flooding probes ({:.0} answered a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0}); unloaded {:.0} ms ({} trials each)",
+            report.estop_flooders, report.flood_probes_per_s, report.estop_ack_ms, report.estop_ack_ms_p90, report.estop_stopped_ms, report.estop_stopped_ms_p90, report.estop_stopped_unloaded_ms, report.estop_trials
         ));
     }
     Ok(())
@@ -147,4 +208,282 @@ fn round_trips(preset: &Preset, fixed: Scene, n: usize) -> Result<Vec<f64>> {
     wake.run(|_| {});
     let _ = serving.join();
     times
+}
+
+/// `ibcdmp serve` on a free port, measured from outside as a browser sees it.
+struct Served {
+    child: std::process::Child,
+    /// host:port
+    addr: String,
+    token: String,
+}
+
+impl Served {
+    fn start() -> Result<Served> {
+        use std::io::BufRead;
+        let mut child = std::process::Command::new(std::env::current_exe()?)
+            .args(["serve", "--web", "127.0.0.1:0"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()?;
+        let mut line = String::new();
+        let stdout = child.stdout.take().context("serve's stdout")?;
+        std::io::BufReader::new(stdout).read_line(&mut line)?;
+        let url = line
+            .trim()
+            .strip_prefix("browser view: http://")
+            .with_context(|| format!("serve printed {line:?}, expected its URL"))?;
+        let (addr, token) = url.split_once("/?token=").context("a token in the URL")?;
+        Ok(Served {
+            addr: addr.to_string(),
+            token: token.to_string(),
+            child,
+        })
+    }
+
+    /// Its VmRSS, KB.
+    fn rss_kb(&self) -> Result<f64> {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))?;
+        let kb = status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .context("VmRSS in /proc/PID/status")?;
+        Ok(kb)
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// A websocket client of `addr`, or why the server refused it.
+async fn connect(addr: &str) -> Result<Ws> {
+    let mut request = format!("ws://{addr}/ws").into_client_request()?;
+    request
+        .headers_mut()
+        .insert("Sec-WebSocket-Protocol", protocol::SUBPROTOCOL.parse()?);
+    Ok(tokio_tungstenite::connect_async(request).await?.0)
+}
+
+/// Reads `ws` up to the end of its snapshot.
+async fn snapshot(ws: &mut Ws) -> Result<()> {
+    loop {
+        if let Message::Text(t) = ws.next().await.context("the server closed")?? {
+            if t.as_str().contains("\"snapshot_end\"") {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// Connects as soon as the server has a seat again (closed clients give theirs back).
+async fn connect_when_free(addr: &str) -> Result<Ws> {
+    for _ in 0..500 {
+        match connect(addr).await {
+            Ok(ws) => return Ok(ws),
+            Err(_) => tokio::time::sleep(Duration::from_millis(10)).await,
+        }
+    }
+    connect(addr).await
+}
+
+struct Memory {
+    base_kb: f64,
+    per_client_kb: f64,
+    per_stalled_client_kb: f64,
+    after_close_kb: f64,
+}
+
+/// The server's memory with `n` clients that took their snapshot, with `n`
+/// that never read, and after they closed.
+async fn memory(served: &Served, n: usize) -> Result<Memory> {
+    // What the server writes into a stalled client's buffers has no event to wait on.
+    let settle = || tokio::time::sleep(Duration::from_millis(500));
+    let mut first = connect(&served.addr).await?;
+    snapshot(&mut first).await?;
+    drop(first);
+    settle().await;
+    let base_kb = served.rss_kb()?;
+    let mut clients = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut ws = connect_when_free(&served.addr).await?;
+        snapshot(&mut ws).await?;
+        clients.push(ws);
+    }
+    settle().await;
+    let per_client_kb = (served.rss_kb()? - base_kb) / n as f64;
+    for mut ws in clients.drain(..) {
+        let _ = ws.close(None).await;
+    }
+    let mut stalled = Vec::with_capacity(n);
+    for _ in 0..n {
+        stalled.push(connect_when_free(&served.addr).await?);
+    }
+    settle().await;
+    let per_stalled_client_kb = (served.rss_kb()? - base_kb) / n as f64;
+    drop(stalled);
+    // All seats back: every connection has ended on the server.
+    for _ in 0..n {
+        clients.push(connect_when_free(&served.addr).await?);
+    }
+    drop(clients);
+    settle().await;
+    Ok(Memory {
+        base_kb,
+        per_client_kb,
+        per_stalled_client_kb,
+        after_close_kb: served.rss_kb()?,
+    })
+}
+
+/// A client that keeps what the server says: the latest /stack/status and the
+/// answers by id.
+struct Watcher {
+    ws: Ws,
+    status: serde_json::Value,
+    answers: std::collections::HashMap<u64, serde_json::Value>,
+    next_id: u64,
+}
+
+impl Watcher {
+    /// Sends `request` with a new id; the id.
+    async fn send(&mut self, mut request: serde_json::Value) -> Result<u64> {
+        self.next_id += 1;
+        request["id"] = self.next_id.into();
+        self.ws.send(Message::text(request.to_string())).await?;
+        Ok(self.next_id)
+    }
+
+    /// Reads until `done` holds.
+    async fn until(&mut self, done: impl Fn(&Watcher) -> bool) -> Result<()> {
+        while !done(self) {
+            match self.ws.next().await.context("the server closed")?? {
+                Message::Text(t) => {
+                    let v: serde_json::Value = serde_json::from_str(t.as_str())?;
+                    if let Some(id) = v["id"].as_u64() {
+                        self.answers.insert(id, v);
+                    }
+                }
+                Message::Binary(b) => {
+                    let node = web::scene::decode(&b).map_err(anyhow::Error::msg)?;
+                    if node.header["path"] == "/stack/status" {
+                        self.status = node.header["props"].clone();
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends `request` and waits for its answer: a `stack_ack`, else an error saying so.
+    async fn ask(&mut self, request: serde_json::Value) -> Result<serde_json::Value> {
+        let id = self.send(request.clone()).await?;
+        self.until(|w| w.answers.contains_key(&id)).await?;
+        let answer = self.answers[&id].clone();
+        anyhow::ensure!(
+            answer["type"] == "stack_ack",
+            "{request}: expected a stack_ack, got {answer}"
+        );
+        Ok(answer)
+    }
+}
+
+/// What the e-stop trials measured (ms), and how fast the flood was answered.
+struct Estops {
+    ack: Vec<f64>,
+    stopped: Vec<f64>,
+    probes_per_s: f64,
+}
+
+/// `trials` plans dispatched to the simulated arm and e-stopped while it moves,
+/// with `flooders` other clients each sending a probe as soon as the last is answered.
+async fn estops(served: &Served, flooders: usize, trials: usize) -> Result<Estops> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut floods = Vec::new();
+    for _ in 0..flooders {
+        let ws = connect_when_free(&served.addr).await?;
+        floods.push(tokio::spawn(flood(ws, Arc::clone(&stop))));
+    }
+    let flood_start = Instant::now();
+    let mut w = Watcher {
+        ws: connect_when_free(&served.addr).await?,
+        status: serde_json::Value::Null,
+        answers: Default::default(),
+        next_id: 0,
+    };
+    let token = &served.token;
+    let (mut ack, mut stopped) = (Vec::new(), Vec::new());
+    let mut seed = 0;
+    while ack.len() < trials {
+        seed += 1;
+        let generated = w
+            .ask(serde_json::json!({"type": "stack_generate", "seed": seed}))
+            .await?;
+        let revision = generated["revision"].clone();
+        w.until(|w| w.status["revision"] == revision && w.status["plan_current"] == true)
+            .await?;
+        if w.status["refused"] != 0 {
+            continue; // a scene the checks refuse cannot be confirmed
+        }
+        w.ask(serde_json::json!({"type": "stack_confirm", "revision": revision, "token": token}))
+            .await?;
+        w.ask(serde_json::json!({"type": "stack_dispatch", "revision": revision, "token": token}))
+            .await?;
+        // The arm moving: on a trajectory, its first pose measured.
+        w.until(|w| w.status["running"] == true && w.status["trajectory"].is_u64())
+            .await?;
+        let t = Instant::now();
+        let id = w.send(serde_json::json!({"type": "stack_estop"})).await?;
+        w.until(|w| w.answers.contains_key(&id)).await?;
+        ack.push(t.elapsed().as_secs_f64() * 1e3);
+        w.until(|w| w.status["running"] == false && !w.status["report"].is_null())
+            .await?;
+        stopped.push(t.elapsed().as_secs_f64() * 1e3);
+        let summary = w.status["report"]["summary"].as_str().unwrap_or_default();
+        anyhow::ensure!(
+            summary.contains("e-stop"),
+            "the run ended but not by the e-stop: {summary}"
+        );
+    }
+    stop.store(true, Ordering::SeqCst);
+    let mut probes = 0;
+    for f in floods {
+        probes += f.await??;
+    }
+    ack.sort_by(f64::total_cmp);
+    stopped.sort_by(f64::total_cmp);
+    Ok(Estops {
+        ack,
+        stopped,
+        probes_per_s: probes as f64 / flood_start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Probes, each sent once the last is answered, until `stop`; how many were answered.
+async fn flood(mut ws: Ws, stop: Arc<AtomicBool>) -> Result<usize> {
+    let mut answered = 0;
+    while !stop.load(Ordering::SeqCst) {
+        let goal = [0.2 + 0.003 * (answered % 100) as f64, 0.3, 0.09];
+        let probe =
+            serde_json::json!({"type": "probe", "goal": goal, "obstacle": [0.1, 0.15, 0.16]});
+        ws.send(Message::text(probe.to_string())).await?;
+        loop {
+            if let Message::Text(t) = ws.next().await.context("the server closed")?? {
+                let text = t.as_str();
+                if text.contains("\"probe_result\"") || text.contains("\"error\"") {
+                    break;
+                }
+            }
+        }
+        answered += 1;
+    }
+    Ok(answered)
 }

@@ -1,28 +1,37 @@
 //! HTTP for the page and a websocket for the scene, on one port (tokio +
-//! tokio-tungstenite). Each client has a reader, which turns its requests into
-//! work on the runtime's thread, and a writer, which sends what changed in the
-//! scene at most `ROUND_EVERY`, coalesced by path. Training never waits on a socket.
+//! tokio-tungstenite). Each client has a reader, which sends the e-stop at once
+//! and queues the rest; a worker, which turns those requests into work on the
+//! runtime's thread, in order; and a writer, which sends the replies and what
+//! changed in the scene at most `ROUND_EVERY`, coalesced by path. Training never
+//! waits on a socket, and the e-stop never waits behind a probe.
 
 use super::assets;
 use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
 use super::scene::Changes;
-use super::Shared;
+use super::{Shared, FRAGMENT, MAX_CLIENTS};
 use crate::app::runtime::Runtime;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
 use crate::stack::scene::StackScene;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, oneshot};
 use tokio::time::Instant;
+use tokio_tungstenite::tungstenite::error::{CapacityError, ProtocolError};
 use tokio_tungstenite::tungstenite::handshake::derive_accept_key;
+use tokio_tungstenite::tungstenite::protocol::frame::coding::{CloseCode, Data, OpCode};
+use tokio_tungstenite::tungstenite::protocol::frame::Frame;
+use tokio_tungstenite::tungstenite::protocol::CloseFrame;
 use tokio_tungstenite::tungstenite::protocol::{Role, WebSocketConfig};
-use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::tungstenite::Bytes;
+use tokio_tungstenite::tungstenite::{Error as WsError, Message};
 use tokio_tungstenite::WebSocketStream;
 
 /// At most one scene round per client this often (about 30 a second).
@@ -33,20 +42,51 @@ const MAX_HEAD: usize = 16 * 1024;
 const HEAD_TIMEOUT: Duration = Duration::from_secs(10);
 /// Replies waiting for a client's writer; a client that floods waits for them.
 const REPLIES_QUEUED: usize = 64;
+/// Requests waiting for a client's worker; past this a request is refused as busy.
+const REQUESTS_QUEUED: usize = 64;
 /// Frames larger than this close the connection (tungstenite's own limit);
 /// text messages above `protocol::MAX_MESSAGE` get an error and the connection stays.
 const MAX_FRAME: usize = 1 << 20;
+/// What a connection reads into at first; it grows for a larger frame.
+const READ_BUFFER: usize = 16 * 1024;
+/// Characters of a close frame's reason: its payload is at most 125 bytes
+/// with the 2-byte code (the reasons here are ASCII, `cut` adds 3 bytes).
+const MAX_CLOSE_REASON: usize = 100;
+/// How long a closing connection may take to send its last frames.
+const CLOSE_WAIT: Duration = Duration::from_secs(5);
 
-/// Accepts connections until `stop` fires.
+/// The first pause after a failed accept (out of file descriptors, say); it
+/// doubles up to `ACCEPT_BACKOFF_MAX` while accepting fails.
+const ACCEPT_BACKOFF_FIRST: Duration = Duration::from_millis(10);
+const ACCEPT_BACKOFF_MAX: Duration = Duration::from_secs(1);
+
+/// The pause after a failed accept, given the one before it (`None` after a success).
+fn accept_backoff(previous: Option<Duration>) -> Duration {
+    previous.map_or(ACCEPT_BACKOFF_FIRST, |d| (d * 2).min(ACCEPT_BACKOFF_MAX))
+}
+
+/// Accepts connections until `stop` fires. A failed accept (EMFILE leaves the
+/// connection waiting, so the next accept fails at once) pauses the loop
+/// instead of spinning on it.
 pub async fn serve(listener: TcpListener, shared: Arc<Shared>, stop: oneshot::Receiver<()>) {
     tokio::pin!(stop);
+    let mut backoff = None;
     loop {
         tokio::select! {
             _ = &mut stop => break,
-            accepted = listener.accept() => {
-                if let Ok((stream, _)) = accepted {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => {
+                    backoff = None;
                     let _ = stream.set_nodelay(true);
                     tokio::spawn(connection(stream, Arc::clone(&shared)));
+                }
+                Err(_) => {
+                    let pause = accept_backoff(backoff);
+                    backoff = Some(pause);
+                    tokio::select! {
+                        _ = &mut stop => break,
+                        _ = tokio::time::sleep(pause) => {}
+                    }
                 }
             }
         }
@@ -88,13 +128,19 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
         return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
     }
     if head.path == "/ws" {
+        let Some(_seat) = Seat::take(&shared.clients) else {
+            let reason = format!("the browser view takes at most {MAX_CLIENTS} websocket connections at once and has {MAX_CLIENTS}: close one (a tab, a script) and connect again");
+            return respond(&mut stream, 503, "text/plain", reason.as_bytes(), &[]).await;
+        };
         match upgrade(&mut stream, &head).await {
             Ok(()) => {
                 let config = WebSocketConfig::default()
                     .max_message_size(Some(MAX_FRAME))
-                    .max_frame_size(Some(MAX_FRAME));
+                    .max_frame_size(Some(MAX_FRAME))
+                    .read_buffer_size(READ_BUFFER)
+                    .write_buffer_size(FRAGMENT);
                 let ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
-                client(ws, shared).await;
+                client(ws, Arc::clone(&shared)).await;
             }
             Err((status, reason)) => {
                 respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await
@@ -127,6 +173,35 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
 }
 
 const COOKIE: &str = "ibcdmp_token";
+
+/// One of the `MAX_CLIENTS` websocket connections, given back when dropped.
+struct Seat<'a>(&'a AtomicUsize);
+
+impl<'a> Seat<'a> {
+    fn take(open: &'a AtomicUsize) -> Option<Seat<'a>> {
+        open.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| {
+            (n < MAX_CLIENTS).then_some(n + 1)
+        })
+        .ok()
+        .map(|_| Seat(open))
+    }
+}
+
+impl Drop for Seat<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+/// Headers the server decides on that a request gives once: a second one is
+/// refused, not "the last one wins" (a proxy and the server could each read another).
+const SINGLE_HEADERS: [&str; 5] = [
+    "host",
+    "origin",
+    "cookie",
+    "sec-websocket-key",
+    "sec-websocket-version",
+];
 
 /// Reads up to the blank line that ends a request head.
 async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
@@ -164,10 +239,29 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
         .filter_map(|kv| kv.split_once('='))
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
-    let headers = lines
-        .filter_map(|l| l.split_once(':'))
-        .map(|(k, v)| (k.trim().to_ascii_lowercase(), v.trim().to_string()))
-        .collect();
+    let mut headers: HashMap<String, String> = HashMap::new();
+    for (name, value) in lines.filter_map(|l| l.split_once(':')) {
+        let value = value.trim();
+        match headers.entry(name.trim().to_ascii_lowercase()) {
+            Entry::Vacant(e) => {
+                e.insert(value.to_string());
+            }
+            Entry::Occupied(e) if SINGLE_HEADERS.contains(&e.key().as_str()) => {
+                return Err(format!(
+                    "header {} given twice ({} and {}): expected it once",
+                    name.trim(),
+                    crate::excerpt::quoted(e.get()),
+                    crate::excerpt::quoted(value)
+                ));
+            }
+            // A list-valued header may come in parts (RFC 9110 section 5.3).
+            Entry::Occupied(mut e) => {
+                let joined = e.get_mut();
+                joined.push_str(", ");
+                joined.push_str(value);
+            }
+        }
+    }
     Ok(Head {
         method: method.to_string(),
         path: path.to_string(),
@@ -294,20 +388,29 @@ async fn respond(
 }
 
 /// One websocket client: hello, a snapshot, then rounds of changes; its
-/// requests answered in order.
+/// requests answered in order, but the e-stop at once.
 async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
     let (sink, mut incoming) = ws.split();
     let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
+    let (work, work_rx) = mpsc::channel::<Request>(REQUESTS_QUEUED);
     let writer = tokio::spawn(write_loop(sink, Arc::clone(&shared), reply_rx));
-    while let Some(Ok(message)) = incoming.next().await {
-        let reply = match message {
-            Message::Text(text) => answer(text.as_str(), &shared).await,
-            Message::Binary(_) => Some(protocol::error(
+    let worker = tokio::spawn(work_loop(work_rx, Arc::clone(&shared), replies.clone()));
+    while let Some(read) = incoming.next().await {
+        let reply = match read {
+            Ok(Message::Text(text)) => take(text.as_str(), &shared, &work),
+            Ok(Message::Binary(_)) => Some(protocol::error(
                 None,
                 "binary messages are not accepted: send JSON text (docs/protocol.md)",
             )),
-            Message::Close(_) => break,
-            _ => None,
+            Ok(Message::Close(_)) => break,
+            Ok(_) => None,
+            Err(e) => {
+                // The stream cannot be read on from here: say why, then close.
+                if let Some(frame) = closing(&e) {
+                    let _ = replies.send(Message::Close(Some(frame))).await;
+                }
+                break;
+            }
         };
         if let Some(text) = reply {
             if replies.send(Message::text(text)).await.is_err() {
@@ -315,19 +418,83 @@ async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
             }
         }
     }
+    // What the client sent before it left is still carried out.
+    drop(work);
+    let _ = worker.await;
     drop(replies);
     let _ = writer.await;
 }
 
-/// The reply to one text message, if it has one.
-async fn answer(text: &str, shared: &Shared) -> Option<String> {
+/// What the reader does with one text message: the e-stop at once, ahead of
+/// everything this or any client queued (the arm's flag is set before the
+/// ack is queued); the rest to the client's worker; a reply, if there is one now.
+fn take(text: &str, shared: &Shared, work: &mpsc::Sender<Request>) -> Option<String> {
     match protocol::parse(text) {
         Err(refusal) => Some(refusal.to_json()),
-        Ok(Request::PickDemo { id, index }) => {
+        Ok(Request::Stack {
+            id,
+            request: StackRequest::Estop,
+        }) => Some(match shared.requests.estop() {
+            true => protocol::estop_ack(id),
+            false => protocol::error(id, "the session has ended: the e-stop was NOT sent"),
+        }),
+        Ok(request) => match work.try_send(request) {
+            Ok(()) => None,
+            Err(mpsc::error::TrySendError::Full(request)) => Some(protocol::error(
+                request.id(),
+                &format!("busy: {REQUESTS_QUEUED} requests of this connection are waiting for their answers; wait for them before sending more"),
+            )),
+            Err(mpsc::error::TrySendError::Closed(_)) => None,
+        },
+    }
+}
+
+/// Answers a client's queued requests one at a time, in order.
+async fn work_loop(
+    mut work: mpsc::Receiver<Request>,
+    shared: Arc<Shared>,
+    replies: mpsc::Sender<Message>,
+) {
+    while let Some(request) = work.recv().await {
+        if let Some(text) = answer(request, &shared).await {
+            if replies.send(Message::text(text)).await.is_err() {
+                return; // the client is gone
+            }
+        }
+    }
+}
+
+/// The close frame that tells a client why a read error ends its connection
+/// (RFC 6455 7.4.1 codes); `None` when the connection is gone already.
+fn closing(error: &WsError) -> Option<CloseFrame> {
+    let (code, reason) = match error {
+        WsError::Capacity(CapacityError::MessageTooLong { size, max_size }) => (
+            CloseCode::Size,
+            format!("a frame or message of {size} bytes: at most {max_size}"),
+        ),
+        WsError::Capacity(e) => (CloseCode::Size, e.to_string()),
+        WsError::Utf8(_) => (
+            CloseCode::Invalid,
+            "a text message that is not UTF-8".to_string(),
+        ),
+        WsError::Protocol(ProtocolError::ResetWithoutClosingHandshake) => return None,
+        WsError::Protocol(e) => (CloseCode::Protocol, format!("websocket protocol: {e}")),
+        _ => return None,
+    };
+    Some(CloseFrame {
+        code,
+        reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+    })
+}
+
+/// The reply to one request, if it has one.
+async fn answer(request: Request, shared: &Shared) -> Option<String> {
+    match request {
+        Request::PickDemo { id, index } => {
             let result = shared.with_scene(|publisher, store| publisher.pick_demo(index, store));
             result.err().map(|e| protocol::error(id, &e))
         }
-        Ok(Request::Stack { id, request }) => {
+        Request::Stack { id, request } => {
             if let StackRequest::Confirm { token, .. } | StackRequest::Dispatch { token, .. } =
                 &request
             {
@@ -340,12 +507,12 @@ async fn answer(text: &str, shared: &Shared) -> Option<String> {
             }
             Some(on_runtime(shared, id, move |rt, id| stack(rt, id, request)).await)
         }
-        Ok(Request::Probe {
+        Request::Probe {
             id,
             goal,
             obstacle,
             policy,
-        }) => Some(
+        } => Some(
             on_runtime(shared, id, move |rt, id| {
                 probe(rt, id, goal, obstacle, policy)
             })
@@ -374,7 +541,8 @@ async fn on_runtime(
 }
 
 /// A stacking request on the runtime's thread: an acknowledgement with the
-/// plan's revision, or the core's refusal.
+/// plan's revision, or the core's refusal. (The e-stop comes here only from
+/// a caller that did not send it ahead: `take` does.)
 fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
     let msg = match request {
         StackRequest::Generate { seed } => StackMsg::Load {
@@ -468,8 +636,15 @@ async fn write_loop(
     loop {
         tokio::select! {
             reply = replies.recv() => match reply {
-                Some(m) => if sink.send(m).await.is_err() { return },
-                None => return,
+                Some(m) => {
+                    let last = matches!(m, Message::Close(_));
+                    if sink.send(m).await.is_err() || last { return }
+                }
+                None => {
+                    // Sends the reply to a client's close, if it sent one.
+                    let _ = tokio::time::timeout(CLOSE_WAIT, sink.close()).await;
+                    return;
+                }
             },
             changed = version.changed(), if !dirty => {
                 if changed.is_err() {
@@ -494,6 +669,30 @@ async fn write_loop(
     }
 }
 
+/// One node frame, as fragments sharing its bytes.
+async fn feed_node(
+    sink: &mut futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
+    node: Bytes,
+) -> Result<(), tokio_tungstenite::tungstenite::Error> {
+    for piece in fragments(node) {
+        sink.feed(Message::Frame(piece)).await?;
+    }
+    Ok(())
+}
+
+/// A binary message as RFC 6455 fragments of at most `FRAGMENT` bytes: the
+/// first binary, the rest continuations, the last final.
+fn fragments(message: Bytes) -> Vec<Frame> {
+    let n = message.len().div_ceil(FRAGMENT).max(1);
+    (0..n)
+        .map(|i| {
+            let piece = message.slice(i * FRAGMENT..((i + 1) * FRAGMENT).min(message.len()));
+            let opcode = if i == 0 { Data::Binary } else { Data::Continue };
+            Frame::message(piece, OpCode::Data(opcode), i + 1 == n)
+        })
+        .collect()
+}
+
 /// Sends one round; returns the version the client has now seen.
 async fn send_changes(
     sink: &mut futures_util::stream::SplitSink<WebSocketStream<TcpStream>, Message>,
@@ -511,7 +710,7 @@ async fn send_changes(
                 sink.feed(Message::text(protocol::remove(&path))).await?;
             }
             for f in frames {
-                sink.feed(Message::Binary(f)).await?;
+                feed_node(sink, f).await?;
             }
             sink.flush().await?;
             Ok(version)
@@ -520,12 +719,53 @@ async fn send_changes(
             sink.feed(Message::text(protocol::snapshot(version)))
                 .await?;
             for f in frames {
-                sink.feed(Message::Binary(f)).await?;
+                feed_node(sink, f).await?;
             }
             sink.feed(Message::text(protocol::snapshot_end(version)))
                 .await?;
             sink.flush().await?;
             Ok(version)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failing_accept_backs_off_doubling_to_a_second_and_starts_again_after_a_success() {
+        let mut pauses = Vec::new();
+        let mut backoff = None;
+        for _ in 0..10 {
+            let pause = accept_backoff(backoff);
+            pauses.push(pause.as_millis());
+            backoff = Some(pause);
+        }
+        assert_eq!(pauses, [10, 20, 40, 80, 160, 320, 640, 1000, 1000, 1000]);
+        // A success resets it (`serve` sets `None`).
+        assert_eq!(accept_backoff(None), ACCEPT_BACKOFF_FIRST);
+    }
+
+    #[test]
+    fn a_node_goes_out_in_fragments_that_make_it_up_again() {
+        for len in [0, 1, FRAGMENT, FRAGMENT + 1, 3 * FRAGMENT - 7] {
+            let node = Bytes::from((0..len).map(|i| i as u8).collect::<Vec<u8>>());
+            let pieces = fragments(node.clone());
+            assert_eq!(pieces.len(), len.div_ceil(FRAGMENT).max(1), "{len}");
+            let mut joined = Vec::new();
+            for (i, p) in pieces.iter().enumerate() {
+                let want = if i == 0 { Data::Binary } else { Data::Continue };
+                assert_eq!(p.header().opcode, OpCode::Data(want), "{len}: piece {i}");
+                assert_eq!(
+                    p.header().is_final,
+                    i + 1 == pieces.len(),
+                    "{len}: piece {i}"
+                );
+                assert!(p.payload().len() <= FRAGMENT);
+                joined.extend_from_slice(p.payload());
+            }
+            assert_eq!(joined, node, "{len}");
         }
     }
 }
