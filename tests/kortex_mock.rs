@@ -366,3 +366,51 @@ fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
         .collect();
     assert_eq!(sent, ["Session.CreateSession", "Session.CloseSession"]);
 }
+
+/// Issue 22: a view's arm is checked when it is set: what the arm reports, or
+/// why no session opened (a refused login here), before any dispatch.
+#[test]
+fn the_link_is_checked_when_the_view_starts() {
+    use ibc_dmp::app::runtime::{wait_until, Runtime};
+    use ibc_dmp::app::{App, DEFAULT_PARALLEL};
+    use ibc_dmp::arm::{ArmChoice, Link};
+    let check = |fault: Fault| {
+        let mock = Mock::start(fault);
+        let root = tempfile::tempdir().unwrap();
+        let preset = ibc_dmp::config::Preset::shipped("paper").unwrap();
+        let app = App::new(ibc_dmp::task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
+        let mut runtime = Runtime::new(app, root.path().to_path_buf());
+        runtime.set_arm(ArmChoice::Kortex {
+            address: mock.address.clone(),
+            credentials: Credentials {
+                user: USER.into(),
+                password: PASSWORD.into(),
+            },
+        });
+        assert_eq!(runtime.app().arm.link, Link::Connecting);
+        wait_until(&mut runtime, Duration::from_secs(60), |app| {
+            app.arm.link != Link::Connecting
+        })
+        .expect("the check ends");
+        let link = runtime.app().arm.link.clone();
+        (link, mock.finish())
+    };
+    let (link, seen) = check(Fault::None);
+    let Link::Checked(what) = &link else {
+        panic!("{link:?}")
+    };
+    assert!(
+        what.contains("arm SERVOING_READY") && what.contains("z 0.300"),
+        "{what}"
+    );
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    let (link, _) = check(Fault::BadLogin);
+    let Link::Fault(why) = &link else {
+        panic!("{link:?}")
+    };
+    assert!(
+        why.contains("cannot open a session") && why.contains("Session.CreateSession"),
+        "{why}"
+    );
+    no_secrets(why);
+}

@@ -477,7 +477,8 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
 #[tokio::test]
 async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_path() {
     // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
-    let mock = Mock::with_step(Fault::None, 1.0);
+    // Two sessions: the link checked at start, then the dispatch's.
+    let mock = Mock::with_sessions(Fault::None, 1.0, 2);
     let arm = format!("kortex://{}", mock.address);
     // The password in a file only its owner reads (issue 22: not on the command line).
     let dir = tempfile::tempdir().unwrap();
@@ -499,13 +500,20 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     let token = server.token().expect("the URL carries the session's token");
     let mut ws = connect(&server.local(), "").await.unwrap();
     hello_and_snapshot(&mut ws).await;
-    let status = generated_and_planned(&mut ws).await;
+    let mut status = generated_and_planned(&mut ws).await;
     assert_eq!(status["arm"], arm);
-    assert_eq!(
-        status["link"],
-        json!({"state": "closed"}),
-        "no session before a dispatch"
-    );
+    // The link is checked at start (issue 22): the arm's state, before any dispatch.
+    while status["link"]["state"] == "connecting" {
+        let (_, Some(n)) = next_text_or_node(&mut ws).await else {
+            continue;
+        };
+        if n["path"] == "/stack/status" {
+            status = n["props"].clone();
+        }
+    }
+    assert_eq!(status["link"]["state"], "checked", "{status}");
+    let what = status["link"]["reason"].as_str().unwrap();
+    assert!(what.contains("arm SERVOING_READY"), "{what}");
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
         send(
             &mut ws,

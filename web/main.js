@@ -1930,14 +1930,14 @@ function renderStackPanel() {
   }
 }
 
-// The arm and its link (/stack/status arm, link, trajectory): sim, closed, connecting, connected or fault.
+// The arm and its link (/stack/status arm, link, trajectory): sim, closed, connecting, checked (at start), connected or fault.
 function armBadge(s) {
   if (!s.arm || !s.link) return '';
-  const words = { sim: 'simulated', closed: 'no session (one opens at dispatch)', connecting: 'connecting', connected: 'connected', fault: 'fault' };
+  const words = { sim: 'simulated', closed: 'no session (one opens at dispatch)', connecting: 'connecting', checked: 'link checked', connected: 'connected', fault: 'fault' };
   const state = s.link.state;
   const on = Number.isInteger(s.trajectory) ? `, trajectory ${s.trajectory + 1} of 6` : '';
-  const kind = state === 'fault' ? 'rejected' : state === 'sim' || state === 'connected' ? 'ok' : 'pending';
-  const tip = state === 'fault' ? `fault: ${s.link.reason}` : `${s.arm}: ${words[state] || state}`;
+  const kind = state === 'fault' ? 'rejected' : state === 'sim' || state === 'connected' || state === 'checked' ? 'ok' : 'pending';
+  const tip = state === 'fault' ? `fault: ${s.link.reason}` : state === 'checked' ? `${s.arm}: link checked at start: ${s.link.reason}; a session opens at dispatch` : `${s.arm}: ${words[state] || state}`;
   return badge(`arm ${s.arm}: ${state}${on}`, kind, tip);
 }
 

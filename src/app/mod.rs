@@ -833,7 +833,11 @@ impl App {
                 vec![]
             }
             Msg::Arm(status) => {
-                self.arm = status;
+                // A link check made at start does not hide a run that began meanwhile.
+                let running = self.arm.link == crate::arm::Link::Connected;
+                if !(running && matches!(status.link, crate::arm::Link::Checked(_))) {
+                    self.arm = status;
+                }
                 vec![]
             }
             Msg::EvalProgress { job, done, total } => {

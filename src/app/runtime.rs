@@ -194,8 +194,27 @@ impl Runtime {
     }
 
     /// The arm stacking plans run on from now on (the simulated one by default).
+    /// The arm plans run on. A Gen3's link is checked at once, off this thread
+    /// (session, arm state, pose): a wrong address or refused credentials show
+    /// within seconds of the start, not at the first dispatch.
     pub fn set_arm(&mut self, arm: ArmChoice) {
         self.dispatch(Msg::Arm(ArmStatus::idle(&arm)));
+        if matches!(arm, ArmChoice::Kortex { .. }) {
+            let name = arm.name();
+            self.dispatch(Msg::Arm(ArmStatus {
+                name: name.clone(),
+                link: Link::Connecting,
+            }));
+            let tx = self.report_tx.clone();
+            let choice = arm.clone();
+            std::thread::spawn(move || {
+                let link = match guarded("checking the link", || choice.check_link()) {
+                    Ok(Ok(check)) => Link::Checked(check.to_string()),
+                    Ok(Err(why)) | Err(why) => Link::Fault(why),
+                };
+                let _ = tx.send(Report::Msg(Msg::Arm(ArmStatus { name, link })));
+            });
+        }
         self.arm = arm;
     }
 

@@ -238,6 +238,9 @@ pub enum Link {
     /// No session open: one opens when a plan is dispatched, and closes after it.
     Closed,
     Connecting,
+    /// Checked when the view started (`ArmChoice::check_link`): what the arm
+    /// reported; the session closed again and one opens at dispatch.
+    Checked(String),
     Connected,
     /// Why the last run stopped, or why no session could be opened.
     Fault(String),
@@ -275,6 +278,7 @@ impl std::fmt::Display for Link {
             Link::Sim => f.write_str("simulated"),
             Link::Closed => f.write_str("not connected (connects at dispatch)"),
             Link::Connecting => f.write_str("connecting"),
+            Link::Checked(what) => write!(f, "link checked: {what}; a session opens at dispatch"),
             Link::Connected => f.write_str("connected"),
             Link::Fault(why) => write!(f, "fault: {why}"),
         }

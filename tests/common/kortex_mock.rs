@@ -88,14 +88,22 @@ impl Mock {
 
     /// Each pose asked for advances the arm `step` s (0.1 s is the real 10 Hz).
     pub fn with_step(fault: Fault, step: f64) -> Mock {
+        Mock::with_sessions(fault, step, 1)
+    }
+
+    /// Serves `sessions` connections one after the other (a view checks the
+    /// link at start, then a dispatch opens its own session).
+    pub fn with_sessions(fault: Fault, step: f64, sessions: usize) -> Mock {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         let address = listener.local_addr().unwrap().to_string();
         let seen = Arc::new(Mutex::new(Seen::default()));
         let server = {
             let seen = Arc::clone(&seen);
             std::thread::spawn(move || {
-                let (stream, _) = listener.accept().unwrap();
-                serve(stream, fault, step, &seen);
+                for _ in 0..sessions {
+                    let (stream, _) = listener.accept().unwrap();
+                    serve(stream, fault, step, &seen);
+                }
             })
         };
         Mock {
