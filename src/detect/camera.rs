@@ -25,7 +25,7 @@
 //! theta_x, theta_y, theta_z in degrees, read as rotations about the fixed base
 //! axes x, then y, then z: R = Rz(theta_z) Ry(theta_y) Rx(theta_x).
 
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -84,15 +84,18 @@ impl Pose {
             .map(|s| s.trim().parse::<f64>())
             .collect::<Result<_, _>>()
             .map_err(|_| format!("pose {shown:?}: expected six numbers x,y,z,theta_x,theta_y,theta_z (m, degrees)"))?;
+        Pose::from_values(&values).map_err(|e| format!("pose {shown:?}: {e}"))
+    }
+
+    /// x, y, z, theta_x, theta_y, theta_z (m, degrees), checked.
+    pub fn from_values(values: &[f64]) -> Result<Pose, String> {
         if values.len() != 6 || values.iter().any(|v| !v.is_finite()) {
-            return Err(format!(
-                "pose {shown:?}: expected six finite numbers x,y,z,theta_x,theta_y,theta_z (m, degrees)"
-            ));
+            return Err(
+                "expected six finite numbers x,y,z,theta_x,theta_y,theta_z (m, degrees)".into(),
+            );
         }
         if values[..3].iter().any(|v| v.abs() > 10.0) {
-            return Err(format!(
-                "pose {shown:?}: a position beyond 10 m, expected metres"
-            ));
+            return Err("a position beyond 10 m, expected metres".into());
         }
         Ok(Pose {
             translation: [values[0], values[1], values[2]],
@@ -100,14 +103,22 @@ impl Pose {
         })
     }
 
+    /// The pose of a rigid transform, its angles in -180..180 degrees.
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Pose {
+        let (rx, ry, rz) = iso.rotation.euler_angles();
+        let t = iso.translation.vector;
+        Pose {
+            translation: [t.x, t.y, t.z],
+            rotation: [rx, ry, rz].map(f64::to_degrees),
+        }
+    }
+
     pub fn isometry(&self) -> Isometry3<f64> {
         let [rx, ry, rz] = self.rotation.map(f64::to_radians);
-        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), rz)
-            * Rotation3::from_axis_angle(&Vector3::y_axis(), ry)
-            * Rotation3::from_axis_angle(&Vector3::x_axis(), rx);
+        // nalgebra's roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll), Kortex's order.
         Isometry3::from_parts(
             Translation3::from(Vector3::from(self.translation)),
-            UnitQuaternion::from_rotation_matrix(&r),
+            UnitQuaternion::from_euler_angles(rx, ry, rz),
         )
     }
 }
@@ -128,7 +139,55 @@ pub struct HandEye {
     pub rotation: [f64; 3],
 }
 
+impl HandEye {
+    pub const IDENTITY: HandEye = HandEye {
+        translation: [0.0; 3],
+        rotation: [0.0; 3],
+    };
+
+    /// Finite, and the camera within 1 m of the tool.
+    pub fn check(&self) -> Result<(), String> {
+        let finite = self
+            .translation
+            .iter()
+            .chain(&self.rotation)
+            .all(|v| v.is_finite());
+        if !finite || self.translation.iter().any(|v| v.abs() > 1.0) {
+            return Err(format!(
+                "hand_eye {:?} {:?}: expected finite numbers, translation within 1 m",
+                self.translation, self.rotation
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn pose(&self) -> Pose {
+        Pose {
+            translation: self.translation,
+            rotation: self.rotation,
+        }
+    }
+
+    pub fn from_pose(pose: &Pose) -> HandEye {
+        HandEye {
+            translation: pose.translation,
+            rotation: pose.rotation,
+        }
+    }
+}
+
 impl Calibration {
+    /// The Gen3's built-in calibration of frames of this size, if it has one.
+    pub fn gen3_of_size(width: u32, height: u32) -> Option<Calibration> {
+        [GEN3_640X480, GEN3_1280X720]
+            .into_iter()
+            .find(|i| (i.width, i.height) == (width, height))
+            .map(|intrinsics| Calibration {
+                intrinsics,
+                hand_eye: None,
+            })
+    }
+
     /// `gen3-640x480`, `gen3-1280x720`, or a calibration file.
     pub fn load(name: &str) -> Result<Calibration, String> {
         let builtin = |intrinsics| Calibration {
@@ -177,27 +236,15 @@ impl Calibration {
             }
         }
         if let Some(h) = &c.hand_eye {
-            if h.translation
-                .iter()
-                .chain(&h.rotation)
-                .any(|v| !v.is_finite())
-                || h.translation.iter().any(|v| v.abs() > 1.0)
-            {
-                return Err(format!(
-                    "camera calibration {shown}: hand_eye {:?} {:?}: expected finite numbers, translation within 1 m",
-                    h.translation, h.rotation
-                ));
-            }
+            h.check()
+                .map_err(|e| format!("camera calibration {shown}: {e}"))?;
         }
         Ok(c)
     }
 
     /// Where the camera is for a tool pose.
     pub fn camera(&self, tool: &Pose) -> Camera {
-        let hand_eye = self.hand_eye.map_or(Pose::IDENTITY, |h| Pose {
-            translation: h.translation,
-            rotation: h.rotation,
-        });
+        let hand_eye = self.hand_eye.unwrap_or(HandEye::IDENTITY).pose();
         Camera {
             intrinsics: self.intrinsics,
             base_from_camera: tool.isometry() * hand_eye.isometry(),
@@ -301,6 +348,26 @@ mod tests {
             (p[0] - 0.4).abs() < 1e-12 && (p[1] + 0.05).abs() < 1e-12,
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn a_pose_is_rz_ry_rx_and_comes_back_from_its_isometry() {
+        use nalgebra::Rotation3;
+        let pose = Pose::parse("0.4,-0.1,0.6,170,-20,95").unwrap();
+        let [rx, ry, rz] = pose.rotation.map(f64::to_radians);
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), rz)
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), ry)
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), rx);
+        let iso = pose.isometry();
+        assert!((iso.rotation.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
+        let back = Pose::from_isometry(&iso);
+        for k in 0..3 {
+            assert!((back.translation[k] - pose.translation[k]).abs() < 1e-12);
+            assert!(
+                (back.rotation[k] - pose.rotation[k]).abs() < 1e-9,
+                "{back:?}"
+            );
+        }
     }
 
     #[test]

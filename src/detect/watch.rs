@@ -27,17 +27,14 @@ impl Setup {
         let shown = path.display().to_string();
         let calibration = match self.calibration {
             Some(c) => c,
-            None => match image.dimensions() {
-                (640, 480) => Calibration::load("gen3-640x480").expect("built in"),
-                (1280, 720) => Calibration::load("gen3-1280x720").expect("built in"),
-                (width, height) => {
-                    return Err(DetectError::NoCalibration {
-                        path: shown,
-                        width,
-                        height,
-                    })
-                }
-            },
+            None => {
+                let (width, height) = image.dimensions();
+                Calibration::gen3_of_size(width, height).ok_or(DetectError::NoCalibration {
+                    path: shown.clone(),
+                    width,
+                    height,
+                })?
+            }
         };
         let found = detect(
             &image,
