@@ -1,5 +1,6 @@
 //! `ibcdmp detect`: a rendered scene's cubes and cup printed within the
-//! target error, its scene file accepted by `ibcdmp stack`; bad frames and
+//! target error, its scene file accepted by `ibcdmp stack`; the hand-eye
+//! offset of rendered frames recovered by `detect calibrate`; bad frames and
 //! flags end non-zero with a one-line reason naming them.
 
 mod common;
@@ -129,4 +130,180 @@ fn bad_frames_and_flags_are_one_line_errors() {
             "{args:?}: {err}"
         );
     }
+}
+
+/// Three cubes close together, measured by the operator (a scene file).
+const CALIBRATION_SCENE: &str = r#"{
+  "cubes": [
+    {"colour": "red", "top": [0.38, 0.06, 0.057], "edge": 0.057, "yaw": 0.3},
+    {"colour": "orange", "top": [0.47, 0.14, 0.057], "edge": 0.057, "yaw": -0.2},
+    {"colour": "blue", "top": [0.37, 0.19, 0.045], "edge": 0.045, "yaw": 0.6}
+  ],
+  "cup": {"base": [0.56, -0.12, 0.0], "radius": 0.045, "height": 0.11},
+  "goal": [0.3, 0.35, 0.0]
+}"#;
+
+/// Six tool poses with the camera (offset by HAND_EYE) looking at the cubes
+/// from 0.5 to 0.7 m, tilted by up to 17 degrees and turned about the view by
+/// up to 180 (src/detect/calibrate.rs's test poses).
+const CALIBRATION_POSES: [&str; 6] = [
+    "0.3612,0.1176,0.7280,178.397,-1.918,93.053",
+    "0.2648,0.1651,0.6213,172.912,-11.878,33.807",
+    "0.5250,-0.0035,0.5753,177.355,-17.395,152.289",
+    "0.4387,0.3497,0.6643,165.215,-8.452,-25.749",
+    "0.4413,-0.0865,0.6174,165.391,8.762,-147.450",
+    "0.5730,0.2284,0.5151,166.344,-11.069,-84.581",
+];
+const HAND_EYE: &str = "0.01,0.06,-0.02,1.5,-2.0,3.0";
+
+#[test]
+fn rendered_frames_calibrate_the_hand_eye_within_1_mm_and_a_tenth_of_a_degree() {
+    let tmp = tempfile::tempdir().unwrap();
+    let at = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let scene = at("truth.json");
+    std::fs::write(&scene, CALIBRATION_SCENE).unwrap();
+    let mut frames = Vec::new();
+    for (k, pose) in CALIBRATION_POSES.iter().enumerate() {
+        let frame = at(&format!("frame{k}.png"));
+        let seed = (k + 1).to_string();
+        let (ok, out, err) = ibcdmp([
+            "detect",
+            "render",
+            "--seed",
+            &seed,
+            "--scene",
+            &scene,
+            "--pose",
+            pose,
+            "--hand-eye",
+            HAND_EYE,
+            "--out",
+            &frame,
+        ]);
+        assert!(ok, "{err}");
+        assert!(
+            out.contains("offset from the tool by 0.0100,0.0600,-0.0200,1.500,-2.000,3.000"),
+            "{out}"
+        );
+        frames.push(frame);
+    }
+    let poses = at("poses.csv");
+    std::fs::write(
+        &poses,
+        format!(
+            "x,y,z,theta_x,theta_y,theta_z\n{}\n",
+            CALIBRATION_POSES.join("\n")
+        ),
+    )
+    .unwrap();
+    let cal = at("cal.toml");
+    let mut args = vec!["detect", "calibrate"];
+    args.extend(frames.iter().map(String::as_str));
+    args.extend(["--poses", &poses, "--truth", &scene, "--out", &cal]);
+    let (ok, out, err) = ibcdmp(args.iter().copied().chain(["--json"]));
+    assert!(ok, "{err}");
+    let report: Value = serde_json::from_str(&out).unwrap();
+    let fit = &report["fit"];
+    assert_eq!(fit["cubes"], 18, "{fit}");
+    assert_eq!(fit["frames"].as_array().unwrap().len(), 6);
+    assert!(fit["rms_px"].as_f64().unwrap() < 1.0, "{fit}");
+    // The file loads as any calibration and holds the offset.
+    let written = ibc_dmp::detect::camera::Calibration::load(&cal).unwrap();
+    let h = written.hand_eye.unwrap();
+    let expected = [0.01, 0.06, -0.02, 1.5, -2.0, 3.0];
+    for k in 0..3 {
+        assert!((h.translation[k] - expected[k]).abs() < 1e-3, "{h:?}");
+        assert!((h.rotation[k] - expected[3 + k]).abs() < 0.1, "{h:?}");
+    }
+    assert_eq!(written.intrinsics, ibc_dmp::detect::camera::GEN3_640X480);
+    // A frame detected with it finds the cubes where they are.
+    let (ok, out, err) = ibcdmp([
+        "detect",
+        &frames[3],
+        "--pose",
+        CALIBRATION_POSES[3],
+        "--camera",
+        &cal,
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let found: Value = serde_json::from_str(&out).unwrap();
+    let truth: Value = serde_json::from_str(CALIBRATION_SCENE).unwrap();
+    for k in 0..3 {
+        let p = &found["detections"]["findings"][k]["candidates"][0]["position"];
+        let t = &truth["cubes"][k]["top"];
+        let d = (0..2)
+            .map(|i| (p[i].as_f64().unwrap() - t[i].as_f64().unwrap()).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(d < 0.002, "{p} vs {t}");
+    }
+    // And in words: the table and the expected error.
+    let (ok, out, err) = ibcdmp(args.iter().copied());
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("hand-eye from 6 frames (18 cubes")
+            && out.contains("residual px")
+            && out.contains("expected detection error"),
+        "{out}"
+    );
+    // Bad inputs: one line each, naming the input.
+    let short = at("short.csv");
+    std::fs::write(&short, format!("{}\n", CALIBRATION_POSES[..5].join("\n"))).unwrap();
+    let nan = at("nan.csv");
+    std::fs::write(
+        &nan,
+        format!("{}\n0,0,nan,180,0,90\n", CALIBRATION_POSES[..2].join("\n")),
+    )
+    .unwrap();
+    let same = at("same.csv");
+    std::fs::write(&same, format!("{}\n", [CALIBRATION_POSES[0]; 3].join("\n"))).unwrap();
+    let three = [frames[0].as_str(), frames[0].as_str(), frames[0].as_str()];
+    let two = [frames[0].as_str(), frames[1].as_str()];
+    let two_poses = at("two.csv");
+    std::fs::write(
+        &two_poses,
+        format!("{}\n", CALIBRATION_POSES[..2].join("\n")),
+    )
+    .unwrap();
+    for (frames, poses, expected) in [
+        (
+            &frames.iter().map(String::as_str).collect::<Vec<_>>()[..],
+            short.as_str(),
+            "short.csv: 5 poses, expected one per frame (6)",
+        ),
+        (
+            &three[..],
+            nan.as_str(),
+            "nan.csv line 3: column 3 is \"nan\", expected a finite number",
+        ),
+        (
+            &three[..],
+            same.as_str(),
+            "the poses do not determine the hand-eye",
+        ),
+        (
+            &two[..],
+            two_poses.as_str(),
+            "2 frames: expected at least 3",
+        ),
+    ] {
+        let mut args = vec!["detect", "calibrate"];
+        args.extend(frames);
+        args.extend([
+            "--poses",
+            poses,
+            "--truth",
+            &scene,
+            "--out",
+            &at("bad.toml"),
+        ]);
+        let (ok, _, err) = ibcdmp(&args);
+        assert!(!ok, "{args:?}");
+        assert!(
+            err.contains(expected) && err.lines().count() == 1,
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!tmp.path().join("bad.toml").exists());
 }

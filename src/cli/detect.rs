@@ -1,16 +1,18 @@
 //! `ibcdmp detect`: the cubes and the cup in one camera frame, printed (or as
 //! JSON) and, with `--scene`, written as a scene file for `ibcdmp stack`.
 //! `detect render` makes a test image; `detect measure` measures the detector
-//! on rendered scenes.
+//! on rendered scenes; `detect calibrate` estimates the hand-eye transform.
 
 use super::{emit, parse_point};
 use anyhow::{bail, Context, Result};
-use ibc_dmp::detect::camera::{Calibration, Pose};
+use ibc_dmp::detect::calibrate::{self, CalibrationFrame, HandEyeFit};
+use ibc_dmp::detect::camera::{Calibration, HandEye, Pose};
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render;
 use ibc_dmp::detect::watch::Setup;
-use ibc_dmp::detect::{measure, overlay};
+use ibc_dmp::detect::{load_image, measure, overlay};
 use ibc_dmp::fsutil;
+use ibc_dmp::stack::scene::StackScene;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -28,6 +30,8 @@ enum DetectSubcommand {
     Render(RenderArgs),
     /// The detector on N rendered scenes: position and yaw errors, missed and false detections.
     Measure(MeasureArgs),
+    /// The camera's pose in the tool frame (hand-eye) from frames of cubes at measured places.
+    Calibrate(CalibrateArgs),
 }
 
 /// Where the camera was and how to read its frames (shared with `ibcdmp tui --detect`).
@@ -103,7 +107,44 @@ struct RenderArgs {
     seed: u64,
     #[arg(long, value_name = "FILE.png")]
     out: PathBuf,
+    /// The tool's pose (default: the seed's, near the scan pose): x,y,z (m), theta_x,theta_y,theta_z (degrees).
+    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", allow_hyphen_values = true)]
+    pose: Option<String>,
+    /// The camera's offset from the tool, as a calibration's [hand_eye] holds it
+    /// (default none): x,y,z (m), theta_x,theta_y,theta_z (degrees).
+    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", allow_hyphen_values = true)]
+    hand_eye: Option<String>,
+    /// The scene to render, a scene file (default: the seed's).
+    #[arg(long, value_name = "SCENE.json")]
+    scene: Option<PathBuf>,
     /// Print the pose and the scene as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct CalibrateArgs {
+    /// The calibration frames (PNG or JPEG), in the order of --poses' rows.
+    #[arg(required = true, value_name = "FRAMES")]
+    frames: Vec<PathBuf>,
+    /// The tool's pose at each frame as the arm measured it: CSV, header
+    /// x,y,z,theta_x,theta_y,theta_z (m, degrees, as --pose), one row per frame.
+    #[arg(long, value_name = "POSES.csv")]
+    poses: PathBuf,
+    /// Where the operator measured the cubes: a scene file (its cubes' top centres are used).
+    #[arg(long, value_name = "SCENE.json")]
+    truth: PathBuf,
+    /// The calibration file to write: the intrinsics and the estimated [hand_eye].
+    #[arg(long, value_name = "CAL.toml")]
+    out: PathBuf,
+    /// The intrinsics, and the hand-eye to start from (identity when it has none): a TOML
+    /// file, gen3-640x480 or gen3-1280x720 (default: the Gen3 one of the frames' size).
+    #[arg(long, value_name = "CALIB")]
+    camera: Option<String>,
+    /// The detector's thresholds (default: the shipped presets/detect.toml).
+    #[arg(long, value_name = "FILE")]
+    detect_preset: Option<PathBuf>,
+    /// Print the estimate and the residuals as JSON.
     #[arg(long)]
     json: bool,
 }
@@ -133,6 +174,7 @@ pub fn run(command: DetectCommand) -> Result<()> {
     match command.command {
         Some(DetectSubcommand::Render(args)) => run_render(args),
         Some(DetectSubcommand::Measure(args)) => run_measure(args),
+        Some(DetectSubcommand::Calibrate(args)) => run_calibrate(args),
         None => run_frame(command.frame),
     }
 }
@@ -209,7 +251,30 @@ fn run_frame(args: FrameArgs) -> Result<()> {
 }
 
 fn run_render(args: RenderArgs) -> Result<()> {
-    let r = render::random(args.seed);
+    let pose = args
+        .pose
+        .as_deref()
+        .map(Pose::parse)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--pose: {e}"))?;
+    let hand_eye = args
+        .hand_eye
+        .as_deref()
+        .map(|text| {
+            let h = HandEye::from_pose(&Pose::parse(text)?);
+            h.check().map(|_| h)
+        })
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--hand-eye: {e}"))?;
+    let scene = match &args.scene {
+        Some(path) => StackScene::load(path).map_err(|e| anyhow::anyhow!("--scene: {e}"))?,
+        None => StackScene::generate(args.seed, 0.0),
+    };
+    let calibration = Calibration {
+        hand_eye,
+        ..render::gen3()
+    };
+    let r = render::random_at(args.seed, scene, pose, &calibration);
     save_image(&r.image, &args.out, "--out")?;
     if args.json {
         let line = serde_json::json!({
@@ -230,6 +295,12 @@ fn run_render(args: RenderArgs) -> Result<()> {
             args.out.display(),
             pose_text(&r.pose)
         ));
+        if let Some(h) = hand_eye {
+            emit(&format!(
+                "  the camera offset from the tool by {}: detect it with a calibration holding it (--camera)",
+                pose_text(&h.pose())
+            ));
+        }
         for c in &r.scene.cubes {
             emit(&format!(
                 "  {} cube: ({:.3}, {:.3}, {:.3}) m, yaw {:.1} deg",
@@ -301,4 +372,99 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
         m.false_cups
     ));
     Ok(())
+}
+
+fn run_calibrate(args: CalibrateArgs) -> Result<()> {
+    let poses = calibrate::read_poses(&args.poses, args.frames.len())
+        .map_err(|e| anyhow::anyhow!("--poses: {e}"))?;
+    let truth = StackScene::load(&args.truth).map_err(|e| anyhow::anyhow!("--truth: {e}"))?;
+    let preset = match &args.detect_preset {
+        Some(path) => DetectPreset::load(path).map_err(anyhow::Error::msg)?,
+        None => DetectPreset::default(),
+    };
+    let mut frames = Vec::with_capacity(args.frames.len());
+    for (path, pose) in args.frames.iter().zip(poses) {
+        frames.push(CalibrationFrame {
+            name: path.display().to_string(),
+            image: load_image(path)?,
+            pose,
+        });
+    }
+    let start = match &args.camera {
+        Some(name) => Calibration::load(name).map_err(anyhow::Error::msg)?,
+        None => {
+            let first = &frames[0];
+            let (width, height) = first.image.dimensions();
+            Calibration::gen3_of_size(width, height).with_context(|| {
+                format!(
+                    "frame {} is {width}x{height} px: expected a camera calibration for it (--camera CALIB.toml; the Gen3 defaults are for 640x480 and 1280x720)",
+                    first.name
+                )
+            })?
+        }
+    };
+    let fit = calibrate::calibrate(&frames, &truth, &start, &preset)?;
+    fsutil::write_atomic(
+        &args.out,
+        fit.calibration_toml(&start.intrinsics).as_bytes(),
+    )
+    .with_context(|| format!("--out {}: cannot write it", args.out.display()))?;
+    if args.json {
+        let line = serde_json::json!({ "out": args.out.display().to_string(), "fit": fit });
+        emit(&line.to_string());
+    } else {
+        print_fit(&fit, &args.out);
+    }
+    Ok(())
+}
+
+fn print_fit(fit: &HandEyeFit, out: &std::path::Path) {
+    let [x, y, z] = fit.hand_eye.translation.map(|v| v * 1e3);
+    let [a, b, c] = fit.hand_eye.rotation;
+    let [sx, sy, sz] = fit.sd_translation_mm;
+    let [sa, sb, sc] = fit.sd_rotation_deg;
+    emit(&format!(
+        "hand-eye from {} frames ({} cubes, {} detect-and-fit rounds), written to {}:",
+        fit.frames.len(),
+        fit.cubes,
+        fit.rounds,
+        out.display()
+    ));
+    emit(&format!(
+        "  translation {x:.2}, {y:.2}, {z:.2} mm (sd {sx:.2}, {sy:.2}, {sz:.2})"
+    ));
+    emit(&format!(
+        "  rotation    {a:.3}, {b:.3}, {c:.3} deg (sd {sa:.3}, {sb:.3}, {sc:.3} about the camera's axes)"
+    ));
+    let width = fit
+        .frames
+        .iter()
+        .map(|f| f.frame.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(5);
+    emit(&format!(
+        "  {:width$}  cubes  residual px  residual mm",
+        "frame"
+    ));
+    for f in &fit.frames {
+        emit(&format!(
+            "  {:width$}  {:>5}  {:>11.2}  {:>11.2}",
+            f.frame,
+            f.cubes.len(),
+            f.rms_px,
+            f.rms_mm
+        ));
+        for why in &f.left_out {
+            emit(&format!("  {:width$}  left out: {why}", ""));
+        }
+    }
+    emit(&format!(
+        "  {:width$}  {:>5}  {:>11.2}  {:>11.2}",
+        "all", fit.cubes, fit.rms_px, fit.rms_mm
+    ));
+    emit(&format!(
+        "  expected detection error at poses like these: {:.2} mm (the residual on the table, {:.2} mm, and the calibration's uncertainty, {:.2} mm, in quadrature)",
+        fit.expected_mm, fit.rms_mm, fit.calibration_mm
+    ));
 }

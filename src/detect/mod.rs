@@ -15,6 +15,7 @@
 //!   projects nearer), so the centre lies one radius back from the region's
 //!   farthest point along the line from the camera, half-way across its width.
 
+pub mod calibrate;
 pub mod camera;
 pub mod measure;
 pub mod overlay;
@@ -341,7 +342,7 @@ fn centre(p: (u32, u32)) -> [f64; 2] {
 }
 
 /// The side of one pixel on a plane at `height` near `at` (m).
-fn pixel_size(camera: &Camera, at: [f64; 2], height: f64) -> f64 {
+pub(crate) fn pixel_size(camera: &Camera, at: [f64; 2], height: f64) -> f64 {
     match (
         camera.back_project(at, height),
         camera.back_project([at[0] + 1.0, at[1]], height),

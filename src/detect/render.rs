@@ -120,11 +120,21 @@ pub struct Render {
 /// (turned by up to 5 about the vertical), and a random look; the Gen3's
 /// 640x480 camera.
 pub fn random(seed: u64) -> Render {
-    let scene = StackScene::generate(seed, 0.0);
+    random_at(seed, StackScene::generate(seed, 0.0), None, &gen3())
+}
+
+/// `scene` with `random(seed)`'s look, the tool at `pose` (the seed's when
+/// none) and the camera `calibration`'s (its hand-eye offset too).
+pub fn random_at(
+    seed: u64,
+    scene: StackScene,
+    pose: Option<Pose>,
+    calibration: &Calibration,
+) -> Render {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_cafe);
     let t = SCAN_POSE.translation;
     let r = SCAN_POSE.rotation;
-    let pose = Pose {
+    let seeds_pose = Pose {
         translation: [
             t[0] + rng.gen_range(-0.02..0.02),
             t[1] + rng.gen_range(-0.02..0.02),
@@ -137,7 +147,8 @@ pub fn random(seed: u64) -> Render {
         ],
     };
     let look = Look::random(&mut rng);
-    let camera = gen3().camera(&pose);
+    let pose = pose.unwrap_or(seeds_pose);
+    let camera = calibration.camera(&pose);
     let image = render(&Objects::from(&scene), &camera, &look);
     Render {
         scene,
