@@ -260,6 +260,7 @@ fn rendered_frames_calibrate_the_hand_eye_within_1_mm_and_a_tenth_of_a_degree() 
     std::fs::write(&same, format!("{}\n", [CALIBRATION_POSES[0]; 3].join("\n"))).unwrap();
     let three = [frames[0].as_str(), frames[0].as_str(), frames[0].as_str()];
     let two = [frames[0].as_str(), frames[1].as_str()];
+    let bad = at("bad.toml");
     let two_poses = at("two.csv");
     std::fs::write(
         &two_poses,
@@ -290,14 +291,7 @@ fn rendered_frames_calibrate_the_hand_eye_within_1_mm_and_a_tenth_of_a_degree() 
     ] {
         let mut args = vec!["detect", "calibrate"];
         args.extend(frames);
-        args.extend([
-            "--poses",
-            poses,
-            "--truth",
-            &scene,
-            "--out",
-            &at("bad.toml"),
-        ]);
+        args.extend(["--poses", poses, "--truth", &scene, "--out", &bad]);
         let (ok, _, err) = ibcdmp(&args);
         assert!(!ok, "{args:?}");
         assert!(

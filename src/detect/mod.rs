@@ -438,21 +438,25 @@ fn fit_cube(
     let tenth = values.len() * 9 / 10;
     let (_, bright, _) = values.select_nth_unstable_by(tenth, f32::total_cmp);
     let cut = preset.fit.top_fraction * *bright;
-    let top: Vec<[f64; 2]> = blob
+    // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
+    // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
+    // and an unweighted centroid leans to the near side.
+    let (top, weights): (Vec<[f64; 2]>, Vec<f64>) = blob
         .pixels
         .iter()
         .filter(|p| v(p) >= cut)
-        .filter_map(|&p| camera.back_project(centre(p), edge))
-        .map(|p| [p[0], p[1]])
-        .collect();
+        .filter_map(|&p| {
+            let q = camera.back_project(centre(p), edge)?;
+            let (_, d) = camera.ray(centre(p));
+            Some(([q[0], q[1]], d[2].abs().powi(-3)))
+        })
+        .unzip();
     if top.len() < 3 {
         return None;
     }
     let n = top.len() as f64;
-    let mean = [
-        top.iter().map(|p| p[0]).sum::<f64>() / n,
-        top.iter().map(|p| p[1]).sum::<f64>() / n,
-    ];
+    let total: f64 = weights.iter().sum();
+    let mean = [0, 1].map(|k| top.iter().zip(&weights).map(|(p, w)| p[k] * w).sum::<f64>() / total);
     let (corners, sides, yaw) = min_rect(&top);
     // Pixel centres span one pixel less than the face.
     let pixel = pixel_size(camera, camera.project([mean[0], mean[1], edge])?, edge);
