@@ -268,12 +268,12 @@ fn difference(a: &HandEye, b: &HandEye) -> f64 {
 }
 
 /// Rounded to a micrometre and a ten-thousandth of a degree (far below what
-/// the frames tell), so the file reads plainly.
+/// the frames tell), so the file reads plainly: the decimal's nearest float.
 fn tidy(hand_eye: HandEye) -> HandEye {
-    let round = |v: f64, unit: f64| (v / unit).round() * unit + 0.0;
+    let round = |v: f64, digits: usize| format!("{v:.digits$}").parse().unwrap_or(v) + 0.0;
     HandEye {
-        translation: hand_eye.translation.map(|v| round(v, 1e-6)),
-        rotation: hand_eye.rotation.map(|v| round(v, 1e-4)),
+        translation: hand_eye.translation.map(|v| round(v, 6)),
+        rotation: hand_eye.rotation.map(|v| round(v, 4)),
     }
 }
 

@@ -456,7 +456,8 @@ fn fit_cube(
     }
     let n = top.len() as f64;
     let total: f64 = weights.iter().sum();
-    let mean = [0, 1].map(|k| top.iter().zip(&weights).map(|(p, w)| p[k] * w).sum::<f64>() / total);
+    let weighted = |k: usize| top.iter().zip(&weights).map(|(p, w)| p[k] * w).sum::<f64>();
+    let mean = [weighted(0) / total, weighted(1) / total];
     let (corners, sides, yaw) = min_rect(&top);
     // Pixel centres span one pixel less than the face.
     let pixel = pixel_size(camera, camera.project([mean[0], mean[1], edge])?, edge);
