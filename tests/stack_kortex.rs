@@ -247,11 +247,10 @@ fn without_confirm_nothing_connects_and_bad_arms_are_one_line_errors() {
     no_secrets(&run, tmp.path());
 }
 
-#[test]
-fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
-    // In real time (0.1 s a pose): the first trajectory takes 13 s.
-    let mock = Mock::start(Fault::None);
-    let calls = mock.watch();
+/// `ibcdmp stack --confirm` of the clear scene on the mock, sent SIGINT once
+/// the arm moves (the first pose asked for after the trajectory went out);
+/// its stderr, once it has exited non-zero.
+fn interrupted_while_moving(mock: &Mock, calls: std::sync::mpsc::Receiver<String>) -> String {
     let tmp = tempfile::tempdir().unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
         .args([
@@ -261,7 +260,7 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
             "--confirm",
             "--json",
         ])
-        .args(["--arm", &url(&mock), "--out"])
+        .args(["--arm", &url(mock), "--out"])
         .arg(tmp.path())
         .env("KORTEX_USER", USER)
         .env("KORTEX_PASSWORD", PASSWORD)
@@ -269,7 +268,6 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Once the arm moves: the first pose asked for after the trajectory went out.
     let mut sent = false;
     loop {
         let call = calls.recv_timeout(GUARD).expect("the arm never moved");
@@ -278,16 +276,23 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
             break;
         }
     }
-    let pid = child.id().to_string();
     assert!(std::process::Command::new("kill")
-        .args(["-INT", &pid])
+        .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap()
         .success());
     let mut stderr = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    let status = child.wait().unwrap();
-    assert!(!status.success());
+    assert!(!child.wait().unwrap().success());
+    stderr
+}
+
+#[test]
+fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
+    // In real time (0.1 s a pose): the first trajectory takes 13 s.
+    let mock = Mock::start(Fault::None);
+    let calls = mock.watch();
+    let stderr = interrupted_while_moving(&mock, calls);
     assert!(
         stderr.contains("stopped in trajectory 1 of 6") && stderr.contains("e-stop"),
         "{stderr}"
@@ -310,40 +315,7 @@ fn ctrl_c_while_the_arm_moves_is_the_e_stop() {
 fn ctrl_c_sends_the_e_stop_while_a_pose_call_is_in_flight() {
     let mock = Mock::with_step(Fault::HoldPose(0), STEP);
     let calls = mock.watch();
-    let tmp = tempfile::tempdir().unwrap();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args([
-            "stack",
-            "--scene",
-            "data/scenes/clear.json",
-            "--confirm",
-            "--json",
-        ])
-        .args(["--arm", &url(&mock), "--out"])
-        .arg(tmp.path())
-        .env("KORTEX_USER", USER)
-        .env("KORTEX_PASSWORD", PASSWORD)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The held request: the first pose asked for once the trajectory went out.
-    let mut sent = false;
-    loop {
-        let call = calls.recv_timeout(GUARD).expect("the arm never moved");
-        sent |= call == "Base.ExecuteWaypointTrajectory";
-        if sent && call == "Base.GetMeasuredCartesianPose" {
-            break;
-        }
-    }
-    assert!(std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
-    let mut stderr = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    assert!(!child.wait().unwrap().success());
+    let stderr = interrupted_while_moving(&mock, calls);
     assert!(
         stderr.contains("stopped in trajectory 1 of 6") && stderr.contains("e-stop"),
         "{stderr}"
