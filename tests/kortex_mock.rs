@@ -8,8 +8,11 @@ mod common;
 
 use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USER};
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
-use ibc_dmp::arm::kortex::KortexArm;
-use ibc_dmp::arm::{Arm, ArmError, Dispatch};
+use ibc_dmp::arm::kortex::link::HeldLink;
+use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
+use ibc_dmp::arm::{Arm, ArmError, Dispatch, Link};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Generous timeouts, so that a busy machine never fails a call that the mock
@@ -22,15 +25,19 @@ fn timing() -> Timing {
     }
 }
 
+fn credentials() -> Credentials {
+    Credentials {
+        user: USER.into(),
+        password: PASSWORD.into(),
+    }
+}
+
 fn connect(mock: &Mock) -> KortexArm {
     connect_with(mock, timing())
 }
 
 fn connect_with(mock: &Mock, timing: Timing) -> KortexArm {
-    let credentials = Credentials {
-        user: USER.into(),
-        password: PASSWORD.into(),
-    };
+    let credentials = credentials();
     let mut arm = KortexArm::connect(&mock.address, credentials, timing).unwrap();
     arm.pose_every = Duration::from_millis(2);
     arm
@@ -248,10 +255,7 @@ fn silence_times_out_then_stop_and_close_are_sent() {
 #[test]
 fn replies_in_another_framing_are_named_in_the_timeout() {
     let mock = Mock::start(Fault::OldFraming);
-    let credentials = Credentials {
-        user: USER.into(),
-        password: PASSWORD.into(),
-    };
+    let credentials = credentials();
     let short = Timing {
         call_timeout: Duration::from_secs(2),
         ..timing()
@@ -270,10 +274,7 @@ fn replies_in_another_framing_are_named_in_the_timeout() {
 #[test]
 fn a_refused_login_names_the_code_and_never_the_credentials() {
     let mock = Mock::start(Fault::BadLogin);
-    let credentials = Credentials {
-        user: USER.into(),
-        password: PASSWORD.into(),
-    };
+    let credentials = credentials();
     no_secrets(&format!("{credentials:?}"));
     let e = KortexArm::connect(&mock.address, credentials, timing()).unwrap_err();
     let s = e.to_string();
@@ -367,50 +368,111 @@ fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
     assert_eq!(sent, ["Session.CreateSession", "Session.CloseSession"]);
 }
 
-/// Issue 22: a view's arm is checked when it is set: what the arm reports, or
-/// why no session opened (a refused login here), before any dispatch.
+/// A held link to `address`, and every state it reports, in order.
+fn held(
+    address: &str,
+    estop: &Arc<AtomicBool>,
+) -> (HeldLink, std::sync::mpsc::Receiver<Link>) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let link = HeldLink::start(address.into(), credentials(), Arc::clone(estop), move |l| {
+        let _ = tx.send(l);
+    });
+    (link, rx)
+}
+
+/// The next state reported that `pick` takes, skipping others (up to a minute).
+fn next_state<T>(states: &std::sync::mpsc::Receiver<Link>, pick: impl Fn(&Link) -> Option<T>) -> T {
+    loop {
+        let link = states
+            .recv_timeout(Duration::from_secs(60))
+            .expect("the link reports");
+        if let Some(t) = pick(&link) {
+            return t;
+        }
+    }
+}
+
+fn up(link: &Link) -> Option<LinkCheck> {
+    match link {
+        Link::Up(check) => Some(check.clone()),
+        _ => None,
+    }
+}
+
+fn down(link: &Link) -> Option<(String, Option<f64>)> {
+    match link {
+        Link::Down { why, retry_in } => Some((why.clone(), *retry_in)),
+        _ => None,
+    }
+}
+
+/// Issue 22: a view's link opens at start and is held: the arm's state and
+/// pose before any dispatch; a link dropped while idle is reported and opened
+/// again on a new session.
 #[test]
-fn the_link_is_checked_when_the_view_starts() {
-    use ibc_dmp::app::runtime::{wait_until, Runtime};
-    use ibc_dmp::app::{App, DEFAULT_PARALLEL};
-    use ibc_dmp::arm::{ArmChoice, Link};
-    let check = |fault: Fault| {
-        let mock = Mock::start(fault);
-        let root = tempfile::tempdir().unwrap();
-        let preset = ibc_dmp::config::Preset::shipped("paper").unwrap();
-        let app = App::new(ibc_dmp::task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
-        let mut runtime = Runtime::new(app, root.path().to_path_buf());
-        runtime.set_arm(ArmChoice::Kortex {
-            address: mock.address.clone(),
-            credentials: Credentials {
-                user: USER.into(),
-                password: PASSWORD.into(),
-            },
-        });
-        assert_eq!(runtime.app().arm.link, Link::Connecting);
-        wait_until(&mut runtime, Duration::from_secs(60), |app| {
-            app.arm.link != Link::Connecting
-        })
-        .expect("the check ends");
-        let link = runtime.app().arm.link.clone();
-        (link, mock.finish())
-    };
-    let (link, seen) = check(Fault::None);
-    let Link::Checked(what) = &link else {
-        panic!("{link:?}")
-    };
-    assert!(
-        what.contains("arm SERVOING_READY") && what.contains("z 0.300"),
-        "{what}"
-    );
+fn the_held_link_shows_the_arm_then_a_drop_then_the_link_up_again() {
+    let mock = Mock::sessions(&[Fault::DropIdle(2), Fault::None], 0.1);
+    let estop = Arc::new(AtomicBool::new(false));
+    let (link, states) = held(&mock.address, &estop);
+    assert_eq!(states.recv().unwrap(), Link::Connecting);
+    let check = next_state(&states, up);
+    assert_eq!(check.session, SESSION);
+    assert_eq!(check.state, "SERVOING_READY");
+    assert!(dist(check.position, [0.0, 0.0, 0.3]) < 1e-6, "{check:?}");
+    let (why, retry_in) = next_state(&states, down);
+    assert!(why.contains("the link was lost"), "{why}");
+    assert_eq!(retry_in, Some(0.0), "a lost link is opened again at once");
+    next_state(&states, up);
+    drop(link);
+    let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
-    let (link, _) = check(Fault::BadLogin);
-    let Link::Fault(why) = &link else {
-        panic!("{link:?}")
-    };
-    assert!(
-        why.contains("cannot open a session") && why.contains("Session.CreateSession"),
-        "{why}"
-    );
-    no_secrets(why);
+    let opened = seen.calls.iter().filter(|c| *c == "Session.CreateSession");
+    assert_eq!(opened.count(), 2);
+    assert_eq!(seen.calls.last().unwrap(), "Session.CloseSession", "closed when dropped");
+}
+
+/// An arm that is not there is tried again with a growing wait; credentials
+/// the arm refuses are shown (scrubbed) and not tried again.
+#[test]
+fn a_missing_arm_is_retried_with_backoff_and_a_refused_login_is_not() {
+    let estop = Arc::new(AtomicBool::new(false));
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = closed.local_addr().unwrap().to_string();
+    drop(closed);
+    let (link, states) = held(&address, &estop);
+    let waits: Vec<Option<f64>> = (0..3).map(|_| next_state(&states, down).1).collect();
+    assert_eq!(waits, [Some(0.5), Some(1.0), Some(2.0)]);
+    drop(link);
+
+    let mock = Mock::start(Fault::BadLogin);
+    let (link, states) = held(&mock.address, &estop);
+    let (why, retry_in) = next_state(&states, down);
+    assert_eq!(retry_in, None);
+    assert!(why.contains("cannot open a session") && why.contains("Session.CreateSession"), "{why}");
+    no_secrets(&why);
+    let shown = Link::Down { why, retry_in }.to_string();
+    assert!(shown.contains("restart with the right credentials"), "{shown}");
+    drop(link);
+    let seen = mock.finish();
+    let opened = seen.calls.iter().filter(|c| *c == "Session.CreateSession");
+    assert_eq!(opened.count(), 1, "a refused login is not tried again");
+}
+
+/// An e-stop pressed while nothing runs reaches the arm too; the session it
+/// ended is opened again.
+#[test]
+fn an_e_stop_while_idle_reaches_the_arm_and_the_link_comes_back() {
+    let mock = Mock::with_sessions(Fault::None, 0.1, 2);
+    let calls = mock.watch();
+    let estop = Arc::new(AtomicBool::new(false));
+    let (link, states) = held(&mock.address, &estop);
+    next_state(&states, up);
+    estop.store(true, Ordering::SeqCst);
+    while calls.recv_timeout(Duration::from_secs(60)).expect("calls") != "Base.ApplyEmergencyStop" {}
+    next_state(&states, up);
+    drop(link);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    let stops = seen.calls.iter().filter(|c| *c == "Base.ApplyEmergencyStop");
+    assert_eq!(stops.count(), 1, "once per press, not again on the new session");
 }

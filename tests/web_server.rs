@@ -477,8 +477,8 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
 #[tokio::test]
 async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_path() {
     // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
-    // Two sessions: the link checked at start, then the dispatch's.
-    let mock = Mock::with_sessions(Fault::None, 1.0, 2);
+    // One session, held from the start (issue 22).
+    let mock = Mock::with_step(Fault::None, 1.0);
     let arm = format!("kortex://{}", mock.address);
     // The password in a file only its owner reads (issue 22: not on the command line).
     let dir = tempfile::tempdir().unwrap();
@@ -502,7 +502,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     hello_and_snapshot(&mut ws).await;
     let mut status = generated_and_planned(&mut ws).await;
     assert_eq!(status["arm"], arm);
-    // The link is checked at start (issue 22): the arm's state, before any dispatch.
+    // The link is up from the start (issue 22): the arm's state, before any dispatch.
     while status["link"]["state"] == "connecting" {
         let (_, Some(n)) = next_text_or_node(&mut ws).await else {
             continue;
@@ -511,9 +511,10 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
             status = n["props"].clone();
         }
     }
-    assert_eq!(status["link"]["state"], "checked", "{status}");
-    let what = status["link"]["reason"].as_str().unwrap();
-    assert!(what.contains("arm SERVOING_READY"), "{what}");
+    assert_eq!(status["link"]["state"], "up", "{status}");
+    assert_eq!(status["link"]["detail"]["state"], "SERVOING_READY", "{status}");
+    let z = status["link"]["detail"]["position"][2].as_f64().unwrap();
+    assert!((z - 0.3).abs() < 1e-6, "{status}");
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
         send(
             &mut ws,
@@ -522,7 +523,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
         .await;
         assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
     }
-    // While it runs: connected, on a trajectory, its measured path growing; then done.
+    // While it runs: on a trajectory, its measured path growing; then done.
     let (mut on_trajectory, mut measured) = (false, false);
     let done = loop {
         let (_, Some(n)) = next_text_or_node(&mut ws).await else {
@@ -532,7 +533,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
         let path = n["path"].as_str().unwrap_or_default();
         measured |= path.starts_with("/stack/measured/");
         if path == "/stack/status" {
-            on_trajectory |= p["link"]["state"] == "connected" && p["trajectory"].is_u64();
+            on_trajectory |= p["trajectory"].is_u64();
             if p["running"] == false && !p["report"].is_null() {
                 break p.clone();
             }
@@ -540,12 +541,9 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     };
     assert_eq!(done["report"]["status"], "done", "{done}");
     assert!(on_trajectory && measured, "{done}");
-    assert_eq!(
-        done["link"],
-        json!({"state": "closed"}),
-        "the session closed after the run"
-    );
     assert!(done["trajectory"].is_null());
+    // The session stays held after the run, and closes with the server.
+    drop(server);
     let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
     let runs = seen

@@ -1930,15 +1930,28 @@ function renderStackPanel() {
   }
 }
 
-// The arm and its link (/stack/status arm, link, trajectory): sim, closed, connecting, checked (at start), connected or fault.
+// The arm and its link (/stack/status arm, link, trajectory): sim, connecting, up (what the arm last
+// reported: session, state, tool position), busy (a plan runs on it) or down (why; when it is tried again).
 function armBadge(s) {
   if (!s.arm || !s.link) return '';
-  const words = { sim: 'simulated', closed: 'no session (one opens at dispatch)', connecting: 'connecting', checked: 'link checked', connected: 'connected', fault: 'fault' };
   const state = s.link.state;
+  const d = s.link.detail;
   const on = Number.isInteger(s.trajectory) ? `, trajectory ${s.trajectory + 1} of 6` : '';
-  const kind = state === 'fault' ? 'rejected' : state === 'sim' || state === 'connected' || state === 'checked' ? 'ok' : 'pending';
-  const tip = state === 'fault' ? `fault: ${s.link.reason}` : state === 'checked' ? `${s.arm}: link checked at start: ${s.link.reason}; a session opens at dispatch` : `${s.arm}: ${words[state] || state}`;
-  return badge(`arm ${s.arm}: ${state}${on}`, kind, tip);
+  let text = `arm ${s.arm}: ${state}`;
+  let tip = `${s.arm}: ${state}`;
+  if (state === 'up') {
+    const [x, y, z] = d.position.map((v) => v.toFixed(3));
+    text = `arm ${s.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m`;
+    tip = `${s.arm}: session ${d.session} held; the arm reports ${d.state}, tool at x ${x} y ${y} z ${z} m (read twice a second)`;
+  } else if (state === 'down') {
+    const again = d.retry_in === null ? 'not tried again: restart with the right credentials' : d.retry_in > 0 ? `trying again in ${d.retry_in.toFixed(1)} s` : 'trying again now';
+    text = `arm ${s.arm}: down (${again})`;
+    tip = `${s.arm}: down: ${d.why}; ${again}; a dispatch is refused until the link is up`;
+  } else if (state === 'sim') {
+    tip = `${s.arm}: the simulated arm`;
+  }
+  const kind = state === 'down' ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
+  return badge(text + on, kind, tip);
 }
 
 // The six trajectories: label, duration as executed, why a check refused it, how far the arm got.

@@ -833,11 +833,7 @@ impl App {
                 vec![]
             }
             Msg::Arm(status) => {
-                // A link check made at start does not hide a run that began meanwhile.
-                let running = self.arm.link == crate::arm::Link::Connected;
-                if !(running && matches!(status.link, crate::arm::Link::Checked(_))) {
-                    self.arm = status;
-                }
+                self.arm = status;
                 vec![]
             }
             Msg::EvalProgress { job, done, total } => {
@@ -882,8 +878,8 @@ impl App {
                 if let stack::StackMsg::Detected { frame } = &m {
                     self.camera = Some(frame.clone());
                 }
-                // The stacking task plans with the probe's policy.
-                let (effects, refusal) = stack::update(&mut self.stack, &self.planning, m);
+                let (effects, refusal) =
+                    stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
                 if let Some(text) = refusal {
                     self.notice(text);
                 }

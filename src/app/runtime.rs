@@ -12,7 +12,8 @@ use super::{
 };
 use crate::agent::AgentKind;
 use crate::arm::sim::SimArm;
-use crate::arm::{ArmChoice, ArmStatus, Link};
+use crate::arm::kortex::link::HeldLink;
+use crate::arm::{Arm, ArmChoice, ArmStatus};
 use crate::demo;
 use crate::eval;
 use crate::guard::guarded;
@@ -140,6 +141,8 @@ pub struct Runtime {
     estop: Arc<AtomicBool>,
     /// The arm stacking plans run on.
     arm: ArmChoice,
+    /// A Gen3's session, held from `set_arm` on.
+    held: Option<HeldLink>,
 }
 
 /// Policy files read once and again only when they change on disk (a followed
@@ -190,30 +193,36 @@ impl Runtime {
             files: PolicyFiles::default(),
             estop: Arc::new(AtomicBool::new(false)),
             arm: ArmChoice::Sim,
+            held: None,
         }
     }
 
-    /// The arm stacking plans run on from now on (the simulated one by default).
-    /// The arm plans run on. A Gen3's link is checked at once, off this thread
-    /// (session, arm state, pose): a wrong address or refused credentials show
-    /// within seconds of the start, not at the first dispatch.
+    /// The arm plans run on from now on (the simulated one by default). A
+    /// Gen3's session opens at once, off this thread, and is held: its state
+    /// and pose show from the start, a wrong address or refused credentials
+    /// within seconds, and a lost link is opened again with backoff.
     pub fn set_arm(&mut self, arm: ArmChoice) {
+        self.held = None;
         self.dispatch(Msg::Arm(ArmStatus::idle(&arm)));
-        if matches!(arm, ArmChoice::Kortex { .. }) {
-            let name = arm.name();
-            self.dispatch(Msg::Arm(ArmStatus {
-                name: name.clone(),
-                link: Link::Connecting,
-            }));
+        if let ArmChoice::Kortex {
+            address,
+            credentials,
+        } = &arm
+        {
             let tx = self.report_tx.clone();
-            let choice = arm.clone();
-            std::thread::spawn(move || {
-                let link = match guarded("checking the link", || choice.check_link()) {
-                    Ok(Ok(check)) => Link::Checked(check.to_string()),
-                    Ok(Err(why)) | Err(why) => Link::Fault(why),
-                };
-                let _ = tx.send(Report::Msg(Msg::Arm(ArmStatus { name, link })));
-            });
+            let name = arm.name();
+            self.held = Some(HeldLink::start(
+                address.clone(),
+                credentials.clone(),
+                Arc::clone(&self.estop),
+                move |link| {
+                    let status = ArmStatus {
+                        name: name.clone(),
+                        link,
+                    };
+                    let _ = tx.send(Report::Msg(Msg::Arm(status)));
+                },
+            ));
         }
         self.arm = arm;
     }
@@ -582,64 +591,51 @@ impl Runtime {
                 // The arm's reports go ahead of queued work (probes): the views
                 // see a stop as soon as it happens.
                 let requests = self.requests();
-                let choice = self.arm.clone();
+                let name = self.arm.name();
+                let session = self.held.as_ref().map(HeldLink::session);
                 std::thread::spawn(move || {
                     let send = |m: Msg| {
                         requests.urgent(m);
                     };
-                    let link = |link: Link| {
-                        send(Msg::Arm(ArmStatus {
-                            name: choice.name(),
-                            link,
-                        }))
-                    };
-                    let sim = matches!(choice, ArmChoice::Sim);
-                    if !sim {
-                        link(Link::Connecting);
-                    }
-                    let paced = SimArm {
-                        paced: true,
-                        ..SimArm::default()
-                    };
                     let failed = |summary: String| {
                         crate::stack::Report::unsent(
                             crate::stack::PlanStatus::Failed,
-                            choice.name(),
+                            name.clone(),
                             revision,
                             &checked,
                             summary,
                         )
                     };
-                    let report = match choice.open(paced, estop) {
-                        Ok(mut arm) => {
-                            if !sim {
-                                link(Link::Connected);
-                            }
-                            let run = guarded("running the plan", || {
-                                crate::stack::execute(
-                                    &scene,
-                                    &checked,
-                                    arm.as_mut(),
-                                    revision,
-                                    &mut |trajectory, pose| {
-                                        send(Msg::Stack(StackMsg::Pose { trajectory, pose }))
-                                    },
-                                )
-                            });
-                            run.unwrap_or_else(|e| {
-                                arm.stop();
-                                failed(format!("{e}; the arm was told to stop"))
-                            })
-                            // The session closes here, when the arm is dropped.
-                        }
-                        Err(e) => failed(format!("nothing sent: {e}")),
+                    let run = |arm: &mut dyn Arm| {
+                        guarded("running the plan", || {
+                            crate::stack::execute(
+                                &scene,
+                                &checked,
+                                arm,
+                                revision,
+                                &mut |trajectory, pose| {
+                                    send(Msg::Stack(StackMsg::Pose { trajectory, pose }))
+                                },
+                            )
+                        })
+                        .unwrap_or_else(|e| {
+                            arm.stop();
+                            failed(format!("{e}; the arm was told to stop"))
+                        })
                     };
-                    let failed = report.status != crate::stack::PlanStatus::Done;
-                    link(match (sim, failed) {
-                        (true, _) => Link::Sim,
-                        (false, true) => Link::Fault(report.summary.clone()),
-                        (false, false) => Link::Closed,
-                    });
+                    let report = match session {
+                        Some(session) => session
+                            .run(&estop, run)
+                            .unwrap_or_else(failed),
+                        None => {
+                            let mut arm = SimArm {
+                                paced: true,
+                                estop: Some(estop),
+                                ..SimArm::default()
+                            };
+                            run(&mut arm)
+                        }
+                    };
                     send(Msg::Stack(StackMsg::Done {
                         report: Box::new(report),
                     }));

@@ -4,7 +4,7 @@
 //! drawn at the revision the operator saw.
 
 use super::PolicyChoice;
-use crate::arm::Pose;
+use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
 use crate::stack::proposal::{Board, ConfirmError, Object, Status};
 use crate::stack::scene::StackScene;
@@ -138,6 +138,7 @@ impl Stack {
 pub fn update(
     stack: &mut Option<Stack>,
     planning: &Planning,
+    link: &Link,
     msg: StackMsg,
 ) -> (Vec<StackEffect>, Option<String>) {
     let refuse = |text: String| (Vec::new(), Some(text));
@@ -192,6 +193,7 @@ pub fn update(
             update(
                 stack,
                 planning,
+                link,
                 StackMsg::Load {
                     scene: Box::new(scene),
                     source,
@@ -284,6 +286,11 @@ pub fn update(
             };
             if s.running {
                 return refuse("stack: already running".into());
+            }
+            if !link.ready() {
+                return refuse(format!(
+                    "stack: the arm's link is {link}: nothing sent; dispatch again once it is up"
+                ));
             }
             if revision != s.board.revision() {
                 return refuse(format!(

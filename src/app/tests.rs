@@ -1225,6 +1225,49 @@ mod stacking {
         ));
     }
 
+    /// Issue 22: a dispatch on a Gen3 link that is not up is refused with the
+    /// link's reason; the confirmation stands, and once up it runs.
+    #[test]
+    fn a_dispatch_on_a_link_that_is_not_up_is_refused_with_why() {
+        use crate::arm::{ArmStatus, Link};
+        let (mut app, r) = loaded();
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        let status = |link| {
+            Msg::Arm(ArmStatus {
+                name: "kortex://10.0.0.7:10000".into(),
+                link,
+            })
+        };
+        for link in [
+            Link::Connecting,
+            Link::Busy,
+            Link::Down {
+                why: "cannot open a session: connection refused".into(),
+                retry_in: Some(2.0),
+            },
+        ] {
+            app.update(status(link.clone()));
+            assert!(app
+                .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+                .is_empty());
+            let n = app.notices.last().unwrap();
+            assert!(
+                n.contains(&format!("the arm's link is {link}")) && n.contains("nothing sent"),
+                "{n}"
+            );
+        }
+        assert!(app.notices.last().unwrap().contains("connection refused"));
+        app.update(status(Link::Up(crate::arm::kortex::LinkCheck {
+            session: 42,
+            state: "SERVOING_READY".into(),
+            position: [0.0, 0.0, 0.3],
+        })));
+        assert!(matches!(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))[..],
+            [Effect::Stack(StackEffect::Run { .. })]
+        ));
+    }
+
     #[test]
     fn an_edit_after_confirming_needs_a_new_plan_and_confirmation() {
         let (mut app, r) = loaded();

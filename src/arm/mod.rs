@@ -231,19 +231,26 @@ impl ArmChoice {
 
 /// The link to the arm, as the views show it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "state", content = "reason")]
+#[serde(rename_all = "snake_case", tag = "state", content = "detail")]
 pub enum Link {
     /// The simulated arm: always there.
     Sim,
-    /// No session open: one opens when a plan is dispatched, and closes after it.
-    Closed,
+    /// Opening the session.
     Connecting,
-    /// Checked when the view started (`ArmChoice::check_link`): what the arm
-    /// reported; the session closed again and one opens at dispatch.
-    Checked(String),
-    Connected,
-    /// Why the last run stopped, or why no session could be opened.
-    Fault(String),
+    /// The session is held: what the arm last reported (read twice a second).
+    Up(kortex::LinkCheck),
+    /// A plan is running on the session (its poses come with the plan).
+    Busy,
+    /// No session: why, and in how many seconds it is tried again (never,
+    /// for credentials the arm refused).
+    Down { why: String, retry_in: Option<f64> },
+}
+
+impl Link {
+    /// Whether a plan may be dispatched on it.
+    pub fn ready(&self) -> bool {
+        matches!(self, Link::Sim | Link::Up(_))
+    }
 }
 
 /// The arm and its link, for the views.
@@ -260,7 +267,7 @@ impl ArmStatus {
             name: choice.name(),
             link: match choice {
                 ArmChoice::Sim => Link::Sim,
-                ArmChoice::Kortex { .. } => Link::Closed,
+                ArmChoice::Kortex { .. } => Link::Connecting,
             },
         }
     }
@@ -276,11 +283,14 @@ impl std::fmt::Display for Link {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Link::Sim => f.write_str("simulated"),
-            Link::Closed => f.write_str("not connected (connects at dispatch)"),
             Link::Connecting => f.write_str("connecting"),
-            Link::Checked(what) => write!(f, "link checked: {what}; a session opens at dispatch"),
-            Link::Connected => f.write_str("connected"),
-            Link::Fault(why) => write!(f, "fault: {why}"),
+            Link::Up(check) => write!(f, "up: {check}"),
+            Link::Busy => f.write_str("up, running a plan"),
+            Link::Down { why, retry_in } => match retry_in {
+                Some(s) if *s > 0.0 => write!(f, "down: {why}; trying again in {s:.1} s"),
+                Some(_) => write!(f, "down: {why}; trying again now"),
+                None => write!(f, "down: {why}; not tried again: restart with the right credentials"),
+            },
         }
     }
 }

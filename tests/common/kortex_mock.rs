@@ -50,6 +50,9 @@ pub enum Fault {
     /// Answers as the project's first guesses did (a response is frame type 2):
     /// a client of the public framing hears no reply.
     OldFraming,
+    /// The link drops at the k-th GetArmState (counted from 1) of a session
+    /// that runs nothing: a cable pulled while the arm is idle.
+    DropIdle(usize),
 }
 
 /// Notifications a flooding arm pushes per trajectory (about 1 MB each).
@@ -91,16 +94,22 @@ impl Mock {
         Mock::with_sessions(fault, step, 1)
     }
 
-    /// Serves `sessions` connections one after the other (a view checks the
-    /// link at start, then a dispatch opens its own session).
+    /// Serves `sessions` connections one after the other, each with `fault`.
     pub fn with_sessions(fault: Fault, step: f64, sessions: usize) -> Mock {
+        Mock::sessions(&vec![fault; sessions], step)
+    }
+
+    /// Serves one connection per fault, one after the other (a link that
+    /// drops, then the session opened again).
+    pub fn sessions(faults: &[Fault], step: f64) -> Mock {
+        let faults = faults.to_vec();
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         let address = listener.local_addr().unwrap().to_string();
         let seen = Arc::new(Mutex::new(Seen::default()));
         let server = {
             let seen = Arc::clone(&seen);
             std::thread::spawn(move || {
-                for _ in 0..sessions {
+                for fault in faults {
                     let (stream, _) = listener.accept().unwrap();
                     serve(stream, fault, step, &seen);
                 }
@@ -184,6 +193,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
     let mut at_rest = [0.0, 0.0, 0.3];
     let mut held: Option<Packet> = None;
     let mut hold = matches!(fault, Fault::HoldPose(_));
+    let mut states_asked = 0;
     let violation = |s: String| seen.lock().unwrap().violations.push(s);
     while let Ok(p) = frame::read(&mut stream) {
         let name = m::rpc_named(p.service.service_id, p.service.function_id).map_or_else(
@@ -279,6 +289,10 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
         }
         match name.as_str() {
             "Base.GetArmState" => {
+                states_asked += 1;
+                if fault == Fault::DropIdle(states_asked) && motion.is_none() {
+                    break;
+                }
                 let state = if fault == Fault::ArmFaulted {
                     m::ARM_STATE_IN_FAULT
                 } else {
@@ -485,7 +499,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
             _ => reply(&mut stream, &p, vec![]),
         }
     }
-    if session.is_some() && !closed && !matches!(fault, Fault::Drop(_)) {
+    if session.is_some() && !closed && !matches!(fault, Fault::Drop(_) | Fault::DropIdle(_)) {
         violation("the client hung up without CloseSession".into());
     }
 }

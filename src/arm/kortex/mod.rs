@@ -8,6 +8,7 @@
 pub mod client;
 pub mod frame;
 pub mod framing;
+pub mod link;
 pub mod messages;
 pub mod thin;
 
@@ -227,7 +228,7 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
 }
 
 /// What `KortexArm::check_link` found.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LinkCheck {
     pub session: u16,
     pub state: String,
@@ -306,6 +307,15 @@ impl KortexArm {
 
     pub fn session_id(&self) -> u16 {
         self.client.session_id()
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.client.is_closed()
+    }
+
+    /// CloseSession; nothing more goes out on this session.
+    pub fn close(&mut self) {
+        self.client.close();
     }
 
     /// After a fault: Stop (a lost link refuses it at once), CloseSession,

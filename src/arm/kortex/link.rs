@@ -1,0 +1,221 @@
+//! The link to a Gen3 held for as long as a view runs: a session opened at
+//! start, the arm's state and pose read twice a second and reported, a lost
+//! session opened again with backoff, and plans run on the session it holds.
+
+use super::client::{Credentials, KortexError, Timing};
+use super::KortexArm;
+use crate::arm::{Arm, Link};
+use crate::guard::guarded;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// The arm's state and pose are read this often while nothing runs.
+pub const POLL_EVERY: Duration = Duration::from_millis(500);
+/// The first wait before a session is opened again; it doubles up to `RETRY_MOST`.
+pub const RETRY_FIRST: Duration = Duration::from_millis(500);
+pub const RETRY_MOST: Duration = Duration::from_secs(16);
+/// How often the keeper looks at the e-stop and at being told to end.
+const TICK: Duration = Duration::from_millis(5);
+
+struct Shared {
+    /// The session held, if one is open; a run holds the lock while it moves.
+    arm: Mutex<Option<KortexArm>>,
+    /// Why there is no session, for a dispatch refused meanwhile.
+    down: Mutex<String>,
+    ending: AtomicBool,
+}
+
+impl Shared {
+    fn arm(&self) -> MutexGuard<'_, Option<KortexArm>> {
+        self.arm.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn set_down(&self, why: &str) {
+        *self.down.lock().unwrap_or_else(|e| e.into_inner()) = why.to_string();
+    }
+}
+
+/// The held link; dropping it closes the session.
+pub struct HeldLink {
+    shared: Arc<Shared>,
+    keeper: Option<JoinHandle<()>>,
+}
+
+/// A handle a run thread uses to run on the held session.
+#[derive(Clone)]
+pub struct Session(Arc<Shared>);
+
+impl HeldLink {
+    /// Opens the session on a thread of its own and keeps it: `report` is
+    /// told every change of the link. The operator's e-stop (`estop`) goes
+    /// to the arm whether or not a plan runs.
+    pub fn start(
+        address: String,
+        credentials: Credentials,
+        estop: Arc<AtomicBool>,
+        report: impl Fn(Link) + Send + 'static,
+    ) -> HeldLink {
+        let shared = Arc::new(Shared {
+            arm: Mutex::new(None),
+            down: Mutex::new("not connected yet".into()),
+            ending: AtomicBool::new(false),
+        });
+        let keeper = {
+            let shared = Arc::clone(&shared);
+            std::thread::spawn(move || {
+                let keep = || keep(&shared, &address, &credentials, &estop, &report);
+                if let Err(why) = guarded("keeping the link to the arm", keep) {
+                    shared.set_down(&why);
+                    report(Link::Down {
+                        why,
+                        retry_in: None,
+                    });
+                }
+            })
+        };
+        HeldLink {
+            shared,
+            keeper: Some(keeper),
+        }
+    }
+
+    pub fn session(&self) -> Session {
+        Session(Arc::clone(&self.shared))
+    }
+}
+
+impl Drop for HeldLink {
+    fn drop(&mut self) {
+        self.shared.ending.store(true, Ordering::SeqCst);
+        if let Some(keeper) = self.keeper.take() {
+            let _ = keeper.join();
+        }
+        if let Some(mut arm) = self.shared.arm().take() {
+            arm.close();
+        }
+    }
+}
+
+impl Session {
+    /// Runs `work` on the held session, with the e-stop watched; without a
+    /// session, says why there is none and runs nothing.
+    pub fn run<R>(
+        &self,
+        estop: &Arc<AtomicBool>,
+        work: impl FnOnce(&mut dyn Arm) -> R,
+    ) -> Result<R, String> {
+        let mut held = self.0.arm();
+        match held.as_mut() {
+            Some(arm) if !arm.is_closed() => {
+                arm.watch_estop(Arc::clone(estop));
+                Ok(work(arm))
+            }
+            _ => Err(format!(
+                "the link to the arm is down ({}): nothing sent",
+                self.0.down.lock().unwrap_or_else(|e| e.into_inner())
+            )),
+        }
+    }
+}
+
+/// A login the arm refused is not tried again: the same credentials would be
+/// refused again (and may lock the account).
+fn retried(e: &KortexError) -> bool {
+    !matches!(e, KortexError::Rpc { .. })
+}
+
+fn keep(
+    shared: &Shared,
+    address: &str,
+    credentials: &Credentials,
+    estop: &AtomicBool,
+    report: &dyn Fn(Link),
+) {
+    let mut retry = RETRY_FIRST;
+    let mut last: Option<Link> = None;
+    let say = |link: Link, last: &mut Option<Link>| {
+        if last.as_ref() != Some(&link) {
+            report(link.clone());
+            *last = Some(link);
+        }
+    };
+    // An e-stop pressed while nothing runs goes to the arm once per press.
+    let mut press_handled = false;
+    let mut next_poll = Instant::now();
+    while !shared.ending.load(Ordering::SeqCst) {
+        let pressed = estop.load(Ordering::SeqCst);
+        press_handled &= pressed;
+        let press_new = pressed && !press_handled;
+        if Instant::now() < next_poll && !press_new {
+            std::thread::sleep(TICK);
+            continue;
+        }
+        let Ok(mut held) = shared.arm.try_lock() else {
+            // A run holds the session and reports its own poses.
+            say(Link::Busy, &mut last);
+            next_poll = Instant::now() + POLL_EVERY;
+            continue;
+        };
+        if press_new {
+            press_handled = true;
+            if let Some(arm) = held.as_mut() {
+                // Sent, and the session ends: a new one starts with its own watcher.
+                arm.emergency_stop();
+                shared.set_down("closed after the e-stop");
+            }
+        }
+        match held.as_mut().filter(|a| !a.is_closed()) {
+            Some(arm) => match arm.check_link() {
+                Ok(check) => {
+                    say(Link::Up(check), &mut last);
+                    next_poll = Instant::now() + POLL_EVERY;
+                }
+                Err(e) => {
+                    arm.close();
+                    let why = format!("the link was lost: {e}");
+                    shared.set_down(&why);
+                    say(Link::Down { why, retry_in: Some(0.0) }, &mut last);
+                    next_poll = Instant::now();
+                }
+            },
+            None => {
+                // A reason shown stays until the link is up again.
+                if !matches!(last, Some(Link::Down { .. })) {
+                    say(Link::Connecting, &mut last);
+                }
+                match KortexArm::connect(address, credentials.clone(), Timing::default()) {
+                    Ok(arm) => {
+                        *held = Some(arm);
+                        retry = RETRY_FIRST;
+                        next_poll = Instant::now();
+                    }
+                    Err(e) => {
+                        let why = format!("cannot open a session: {e}");
+                        shared.set_down(&why);
+                        if !retried(&e) {
+                            say(Link::Down { why, retry_in: None }, &mut last);
+                            return;
+                        }
+                        say(
+                            Link::Down {
+                                why,
+                                retry_in: Some(retry.as_secs_f64()),
+                            },
+                            &mut last,
+                        );
+                        next_poll = Instant::now() + retry;
+                        retry = (retry * 2).min(RETRY_MOST);
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Debug for HeldLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HeldLink").finish_non_exhaustive()
+    }
+}
