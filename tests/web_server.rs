@@ -360,6 +360,25 @@ async fn off_loopback_every_request_needs_the_token() {
     assert_eq!(next_text(&mut ws).await["type"], "hello");
 }
 
+/// The arm's status (/arm) once it satisfies `done`: the snapshot's, or a later one.
+async fn arm_status(
+    ws: &mut Ws,
+    snapshot: &std::collections::BTreeMap<String, Value>,
+    done: impl Fn(&Value) -> bool,
+) -> Value {
+    let arm = &snapshot.get("/arm").expect("the arm is in the snapshot")["props"];
+    if done(arm) {
+        return arm.clone();
+    }
+    loop {
+        if let (_, Some(n)) = next_text_or_node(ws).await {
+            if n["path"] == "/arm" && done(&n["props"]) {
+                return n["props"].clone();
+            }
+        }
+    }
+}
+
 /// The next /stack/status node whose props satisfy `done`.
 async fn stack_status(ws: &mut Ws, done: impl Fn(&Value) -> bool) -> Value {
     loop {
@@ -474,19 +493,47 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     );
 }
 
-#[tokio::test]
-async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_path() {
-    // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
-    // One session, held from the start (issue 22).
-    let mock = Mock::with_step(Fault::None, 1.0);
-    let arm = format!("kortex://{}", mock.address);
-    // The password in a file only its owner reads (issue 22: not on the command line).
-    let dir = tempfile::tempdir().unwrap();
-    let password = dir.path().join("password");
+/// The mock's password in a file under `dir` only its owner reads (issue 22:
+/// not on the command line); its path.
+fn password_file(dir: &std::path::Path) -> String {
+    let password = dir.join("password");
     std::fs::write(&password, PASSWORD).unwrap();
     let mut mode = std::fs::metadata(&password).unwrap().permissions();
     std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
     std::fs::set_permissions(&password, mode).unwrap();
+    password.to_str().unwrap().to_string()
+}
+
+/// Issue 22: with `--arm kortex://` and `--detect DIR`, each frame is detected
+/// at the tool pose the arm's link measured when the frame was written: no
+/// `--pose`, and the page shows the pose used.
+#[tokio::test]
+async fn frames_are_detected_at_the_pose_the_arm_measured_when_they_came() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rendered = tmp.path().join("rendered.png");
+    let (ok, out, err) = ibcdmp([
+        "detect",
+        "render",
+        "--seed",
+        "6",
+        "--json",
+        "--out",
+        rendered.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let truth: Value = serde_json::from_str(&out).unwrap();
+    let pose: Vec<f64> = truth["pose"]
+        .as_str()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // The mock's tool rests where the frame was rendered from.
+    let mock = Mock::sessions_at(&[Fault::None], 0.1, pose.clone().try_into().unwrap());
+    let frames = tmp.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let password = password_file(tmp.path());
+    let arm = format!("kortex://{}", mock.address);
     let server = Server::start(&[
         "--web",
         "127.0.0.1:0",
@@ -495,26 +542,66 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
         "--user",
         USER,
         "--password-file",
-        password.to_str().unwrap(),
+        &password,
+        "--detect",
+        frames.to_str().unwrap(),
+    ]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    let (_, snapshot) = hello_and_snapshot(&mut ws).await;
+    arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
+    // The camera writes a frame once the link is up (written, then renamed in).
+    let part = tmp.path().join("00001.png");
+    std::fs::copy(&rendered, &part).unwrap();
+    std::fs::rename(&part, frames.join("00001.png")).unwrap();
+    let camera = loop {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            if n["path"] == "/stack/camera" {
+                break n["props"].clone();
+            }
+        }
+    };
+    let shown = camera["pose"].as_str().unwrap_or_default();
+    let expected = format!(
+        "x {:.4} y {:.4} z {:.4} m, theta {:.2} {:.2} {:.2} deg",
+        pose[0], pose[1], pose[2], pose[3], pose[4], pose[5]
+    );
+    assert_eq!(shown, expected, "{camera}");
+    let findings = camera["findings"].as_array().unwrap();
+    assert!(findings.iter().all(|f| f["status"] == "found"), "{camera}");
+    drop(server);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+}
+
+#[tokio::test]
+async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_path() {
+    // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
+    // One session, held from the start (issue 22).
+    let mock = Mock::with_step(Fault::None, 1.0);
+    let arm = format!("kortex://{}", mock.address);
+    let dir = tempfile::tempdir().unwrap();
+    let password = password_file(dir.path());
+    let server = Server::start(&[
+        "--web",
+        "127.0.0.1:0",
+        "--arm",
+        &arm,
+        "--user",
+        USER,
+        "--password-file",
+        &password,
     ]);
     let token = server.token().expect("the URL carries the session's token");
     let mut ws = connect(&server.local(), "").await.unwrap();
-    hello_and_snapshot(&mut ws).await;
-    let mut status = generated_and_planned(&mut ws).await;
+    let (_, snapshot) = hello_and_snapshot(&mut ws).await;
+    // The link is up from the start (issue 22): the arm's state, before any scene.
+    let status = arm_status(&mut ws, &snapshot, |p| p["link"]["state"] != "connecting").await;
     assert_eq!(status["arm"], arm);
-    // The link is up from the start (issue 22): the arm's state, before any dispatch.
-    while status["link"]["state"] == "connecting" {
-        let (_, Some(n)) = next_text_or_node(&mut ws).await else {
-            continue;
-        };
-        if n["path"] == "/stack/status" {
-            status = n["props"].clone();
-        }
-    }
     assert_eq!(status["link"]["state"], "up", "{status}");
     assert_eq!(status["link"]["detail"]["state"], "SERVOING_READY", "{status}");
     let z = status["link"]["detail"]["position"][2].as_f64().unwrap();
     assert!((z - 0.3).abs() < 1e-6, "{status}");
+    generated_and_planned(&mut ws).await;
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
         send(
             &mut ws,

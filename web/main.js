@@ -76,6 +76,8 @@ const state = {
   reconnectDelay: RECONNECT_FIRST_MS,
   session: null,
   server: '',
+  // /arm: the arm stacking plans run on and its link
+  arm: null,
   // path -> { kind, props, arrays, object } of the scene as the server last sent it
   nodes: new Map(),
   // while a snapshot is arriving: path -> node, applied at snapshot_end
@@ -1210,6 +1212,10 @@ function applyNode(node) {
     case 'stack':
       applyStackStatus(props);
       break;
+    case 'arm':
+      state.arm = props;
+      state.stack.dirty = true;
+      break;
     case 'camera':
       renderCamera(props);
       break;
@@ -1319,6 +1325,7 @@ function removeOne(path) {
     case 'tiles': map.group.visible = false; map.props = null; break;
     case 'status': renderStatus({ runs: [], policies: [], notices: [] }); break;
     case 'camera': renderCamera(null); break;
+    case 'arm': state.arm = null; state.stack.dirty = true; break;
     default: break;
   }
   if (path.startsWith('/stack/')) forgetStackNode(path, entry);
@@ -1864,7 +1871,9 @@ function renderCamera(props) {
   const lines = findings.map((f) => `<div class="finding ${escapeHtml(String(f.status))}">${escapeHtml(String(f.text))}</div>`);
   if (props.no_scene) lines.push(`<div class="finding missing">${escapeHtml(String(props.no_scene))}</div>`);
   document.getElementById('stack-camera-caption').innerHTML =
-    `<div class="dim">${escapeHtml(String(props.source || ''))}</div>${lines.join('')}`;
+    `<div class="dim">${escapeHtml(String(props.source || ''))}</div>` +
+    (props.pose ? `<div class="dim">tool at ${escapeHtml(String(props.pose))}</div>` : '') +
+    lines.join('');
 }
 
 function renderStackPanel() {
@@ -1872,6 +1881,7 @@ function renderStackPanel() {
   const s = state.stack.status;
   const byId = (id) => document.getElementById(id);
   byId('stack-empty').hidden = !!s;
+  byId('arm-state').innerHTML = armBadge(state.arm, s);
   byId('stack-body').hidden = !s;
   const estop = byId('estop');
   estop.hidden = !s;
@@ -1883,7 +1893,7 @@ function renderStackPanel() {
     const current = s.plan_current
       ? badge('current', 'ok', 'the plan drawn is the scene\'s current one')
       : badge('out of date', 'stale', 'the scene changed since this plan: a new one is coming, or replan');
-    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}${armBadge(s)}`;
+    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}`;
 
     byId('stack-objects').innerHTML = STACK_MOVABLE.map((name) => {
       const o = stackObjects.get(name);
@@ -1930,25 +1940,26 @@ function renderStackPanel() {
   }
 }
 
-// The arm and its link (/stack/status arm, link, trajectory): sim, connecting, up (what the arm last
-// reported: session, state, tool position), busy (a plan runs on it) or down (why; when it is tried again).
-function armBadge(s) {
-  if (!s.arm || !s.link) return '';
-  const state = s.link.state;
-  const d = s.link.detail;
-  const on = Number.isInteger(s.trajectory) ? `, trajectory ${s.trajectory + 1} of 6` : '';
-  let text = `arm ${s.arm}: ${state}`;
-  let tip = `${s.arm}: ${state}`;
+// The arm and its link (/arm), shown from the start, and the trajectory it is on (/stack/status):
+// sim, connecting, up (what the arm last reported: session, state, tool position), busy (a plan runs
+// on it) or down (why; when it is tried again).
+function armBadge(a, s) {
+  if (!a || !a.link) return '';
+  const state = a.link.state;
+  const d = a.link.detail;
+  const on = Number.isInteger(s?.trajectory) ? `, trajectory ${s.trajectory + 1} of 6` : '';
+  let text = `arm ${a.arm}: ${state}`;
+  let tip = `${a.arm}: ${state}`;
   if (state === 'up') {
     const [x, y, z] = d.position.map((v) => v.toFixed(3));
-    text = `arm ${s.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m`;
-    tip = `${s.arm}: session ${d.session} held; the arm reports ${d.state}, tool at x ${x} y ${y} z ${z} m (read twice a second)`;
+    text = `arm ${a.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m`;
+    tip = `${a.arm}: session ${d.session} held; the arm reports ${d.state}, tool at x ${x} y ${y} z ${z} m (read twice a second)`;
   } else if (state === 'down') {
     const again = d.retry_in === null ? 'not tried again: restart with the right credentials' : d.retry_in > 0 ? `trying again in ${d.retry_in.toFixed(1)} s` : 'trying again now';
-    text = `arm ${s.arm}: down (${again})`;
-    tip = `${s.arm}: down: ${d.why}; ${again}; a dispatch is refused until the link is up`;
+    text = `arm ${a.arm}: down (${again})`;
+    tip = `${a.arm}: down: ${d.why}; ${again}; a dispatch is refused until the link is up`;
   } else if (state === 'sim') {
-    tip = `${s.arm}: the simulated arm`;
+    tip = `${a.arm}: the simulated arm`;
   }
   const kind = state === 'down' ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
   return badge(text + on, kind, tip);

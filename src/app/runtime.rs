@@ -13,6 +13,7 @@ use super::{
 use crate::agent::AgentKind;
 use crate::arm::sim::SimArm;
 use crate::arm::kortex::link::HeldLink;
+use crate::arm::poses::PoseLog;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
 use crate::demo;
 use crate::eval;
@@ -143,6 +144,8 @@ pub struct Runtime {
     arm: ArmChoice,
     /// A Gen3's session, held from `set_arm` on.
     held: Option<HeldLink>,
+    /// The tool poses it measured, for the camera's frames.
+    tool_poses: PoseLog,
 }
 
 /// Policy files read once and again only when they change on disk (a followed
@@ -194,6 +197,7 @@ impl Runtime {
             estop: Arc::new(AtomicBool::new(false)),
             arm: ArmChoice::Sim,
             held: None,
+            tool_poses: PoseLog::default(),
         }
     }
 
@@ -215,6 +219,7 @@ impl Runtime {
                 address.clone(),
                 credentials.clone(),
                 Arc::clone(&self.estop),
+                self.tool_poses.clone(),
                 move |link| {
                     let status = ArmStatus {
                         name: name.clone(),
@@ -225,6 +230,12 @@ impl Runtime {
             ));
         }
         self.arm = arm;
+    }
+
+    /// The tool poses the arm's link measures (none on the simulated arm):
+    /// where the camera was for each frame.
+    pub fn tool_poses(&self) -> Option<PoseLog> {
+        self.held.as_ref().map(|_| self.tool_poses.clone())
     }
 
     pub fn app(&self) -> &App {

@@ -408,7 +408,7 @@ pub(crate) mod tests {
     use crate::app::{App, Effect, Msg, DEFAULT_PARALLEL};
     use crate::detect::preset::DetectPreset;
     use crate::detect::render::{self, Objects};
-    use crate::detect::watch::{Frame, Setup};
+    use crate::detect::watch::{Frame, Setup, ToolPose};
     use crate::stack::proposal::{Object, Status};
     use crate::stack::scene::Colour;
 
@@ -424,11 +424,11 @@ pub(crate) mod tests {
         image.save(&path).unwrap();
         let setup = Setup {
             calibration: None,
-            pose: r.pose,
+            pose: ToolPose::Fixed(r.pose),
             preset: DetectPreset::default(),
             goal: [0.3, 0.35, 0.0],
         };
-        Box::new(setup.frame(&path))
+        Box::new(setup.frame(&path).expect("a fixed pose is known"))
     }
 
     /// Answers the one plan `effects` ask for with the shipped policy's; its revision.

@@ -1261,6 +1261,7 @@ mod stacking {
             session: 42,
             state: "SERVOING_READY".into(),
             position: [0.0, 0.0, 0.3],
+            rotation: [180.0, 0.0, 90.0],
         })));
         assert!(matches!(
             &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))[..],

@@ -3,6 +3,7 @@
 //! (`kortex://HOST[:PORT]`).
 
 pub mod kortex;
+pub mod poses;
 pub mod sim;
 
 use crate::excerpt::{cut, MAX_CHARS};

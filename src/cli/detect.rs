@@ -9,7 +9,8 @@ use ibc_dmp::detect::calibrate::{self, CalibrationFrame, HandEyeFit};
 use ibc_dmp::detect::camera::{Calibration, HandEye, Pose};
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render;
-use ibc_dmp::detect::watch::Setup;
+use ibc_dmp::arm::poses::{PoseAt, PoseLog};
+use ibc_dmp::detect::watch::{Setup, ToolPose};
 use ibc_dmp::detect::{load_image, measure, overlay};
 use ibc_dmp::fsutil;
 use ibc_dmp::stack::scene::StackScene;
@@ -61,9 +62,20 @@ pub struct CameraArgs {
 const DEFAULT_GOAL: &str = "0.3,0.35,0";
 
 impl CameraArgs {
-    pub fn setup(&self) -> Result<Setup> {
-        let Some(pose) = &self.pose else {
-            bail!("--pose: expected the tool's pose at capture, x,y,z,theta_x,theta_y,theta_z (m, degrees)");
+    /// How frames are read; `measured`: the tool poses a Gen3's link
+    /// measures, used for each frame in place of `--pose`.
+    pub fn setup(&self, measured: Option<PoseLog>) -> Result<Setup> {
+        let pose = match (&self.pose, measured) {
+            (Some(_), Some(_)) => bail!(
+                "--pose with --arm kortex://: the arm measures the tool's pose at each frame; drop --pose"
+            ),
+            (Some(pose), None) => {
+                ToolPose::Fixed(Pose::parse(pose).map_err(|e| anyhow::anyhow!("--pose: {e}"))?)
+            }
+            (None, Some(log)) => ToolPose::Measured(log),
+            (None, None) => bail!(
+                "--pose: expected the tool's pose at capture, x,y,z,theta_x,theta_y,theta_z (m, degrees), or --arm kortex://HOST to use the pose the arm measures at each frame"
+            ),
         };
         Ok(Setup {
             calibration: self
@@ -72,7 +84,7 @@ impl CameraArgs {
                 .map(Calibration::load)
                 .transpose()
                 .map_err(anyhow::Error::msg)?,
-            pose: Pose::parse(pose).map_err(|e| anyhow::anyhow!("--pose: {e}"))?,
+            pose,
             preset: match &self.detect_preset {
                 Some(path) => DetectPreset::load(path).map_err(anyhow::Error::msg)?,
                 None => DetectPreset::default(),
@@ -201,8 +213,13 @@ fn save_image(image: &image::RgbImage, out: &std::path::Path, flag: &str) -> Res
 
 fn run_frame(args: FrameArgs) -> Result<()> {
     let path = args.image.expect("clap requires it");
-    let setup = args.camera.setup()?;
-    let (image, found) = setup.detect_file(&path)?;
+    let setup = args.camera.setup(None)?;
+    let pose = match setup.pose_of(&path) {
+        PoseAt::Known(pose) => pose,
+        PoseAt::NotYet => bail!("{}: the tool's pose is not measured yet", path.display()),
+        PoseAt::Unknown(why) => bail!("{}: {why}", path.display()),
+    };
+    let (image, found) = setup.detect_file(&path, &pose)?;
     if let Some(out) = &args.overlay {
         save_image(&overlay::draw(&image, &found), out, "--overlay")?;
     }
@@ -215,7 +232,7 @@ fn run_frame(args: FrameArgs) -> Result<()> {
     if args.json {
         let line = serde_json::json!({
             "image": path.display().to_string(),
-            "pose": setup.pose,
+            "pose": pose,
             "detections": found,
             "scene": scene.as_ref().ok(),
             "no_scene": scene.as_ref().err(),
@@ -227,7 +244,7 @@ fn run_frame(args: FrameArgs) -> Result<()> {
             path.display(),
             found.width,
             found.height,
-            pose_text(&setup.pose)
+            pose_text(&pose)
         ));
         for f in &found.findings {
             let pixels = f

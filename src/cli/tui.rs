@@ -9,7 +9,7 @@ use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
-use ibc_dmp::detect::watch::{Frame, Setup, Watcher};
+use ibc_dmp::detect::watch::{Frame, Setup, ToolPose, Watcher};
 use ibc_dmp::guard::guarded;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
@@ -63,8 +63,9 @@ pub struct SessionArgs {
     #[command(flatten)]
     pub arm: ArmArgs,
     /// The stacking scene from the gripper camera: a frame (PNG or JPEG), or a folder
-    /// watched for new frames (docs/detect.md); with --pose (and --camera).
-    #[arg(long, value_name = "IMAGE|DIR", requires = "pose")]
+    /// watched for new frames (docs/detect.md); with --pose, or with --arm kortex://, whose
+    /// measured pose at each frame's time is used (and --camera).
+    #[arg(long, value_name = "IMAGE|DIR")]
     pub detect: Option<PathBuf>,
     #[command(flatten)]
     pub camera: super::detect::CameraArgs,
@@ -192,7 +193,7 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
         }]));
     }
     if let Some(path) = &args.detect {
-        watch_frames(path, args.camera.setup()?, &runtime)?;
+        watch_frames(path, args.camera.setup(runtime.tool_poses())?, &runtime)?;
     }
     // The first rollout of the probe, so no view starts empty.
     runtime.dispatch(Msg::SetProbe {
@@ -274,22 +275,42 @@ fn watch_frames(path: &std::path::Path, setup: Setup, runtime: &Runtime) -> Resu
         })
     };
     if !path.is_dir() {
+        let ToolPose::Fixed(pose) = setup.pose else {
+            bail!(
+                "--detect {}: a file taken before the arm's link was up has no measured pose: give --pose, or a folder the camera writes its frames into",
+                path.display()
+            );
+        };
         // Read now, so a bad file is an error before anything starts.
-        setup.detect_file(path)?;
-        send(setup.frame(path));
+        setup.detect_file(path, &pose)?;
+        if let Some(frame) = setup.frame(path) {
+            send(frame);
+        }
         return Ok(());
     }
     let mut watcher = Watcher::new(path).map_err(anyhow::Error::msg)?;
-    std::thread::spawn(move || loop {
-        if let Some(frame) = watcher.poll() {
-            let what = format!("detecting {}", frame.display());
-            let detected =
-                guarded(&what, || setup.frame(&frame)).unwrap_or_else(|e| Frame::failed(&frame, e));
-            if !send(detected) {
-                return; // the runtime is gone
+    std::thread::spawn(move || {
+        // A frame whose tool pose is not measured yet waits for it.
+        let mut waiting = None;
+        loop {
+            if let Some(frame) = waiting.take().or_else(|| watcher.poll()) {
+                let what = format!("detecting {}", frame.display());
+                match guarded(&what, || setup.frame(&frame)) {
+                    Ok(None) => waiting = Some(frame),
+                    Ok(Some(detected)) => {
+                        if !send(detected) {
+                            return; // the runtime is gone
+                        }
+                    }
+                    Err(e) => {
+                        if !send(Frame::failed(&frame, e)) {
+                            return;
+                        }
+                    }
+                }
             }
+            std::thread::sleep(FRAME_POLL);
         }
-        std::thread::sleep(FRAME_POLL);
     });
     Ok(())
 }

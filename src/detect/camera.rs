@@ -70,6 +70,15 @@ pub struct Pose {
     pub rotation: [f64; 3],
 }
 
+/// "x 0.3000 y 0.0000 z 0.4000 m, theta 180.00 0.00 90.00 deg".
+impl std::fmt::Display for Pose {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [x, y, z] = self.translation;
+        let [a, b, c] = self.rotation;
+        write!(f, "x {x:.4} y {y:.4} z {z:.4} m, theta {a:.2} {b:.2} {c:.2} deg")
+    }
+}
+
 impl Pose {
     pub const IDENTITY: Pose = Pose {
         translation: [0.0; 3],

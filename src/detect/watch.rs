@@ -4,6 +4,7 @@
 //! (docs/detect.md).
 
 use super::camera::{Calibration, Pose};
+use crate::arm::poses::{PoseAt, PoseLog};
 use super::preset::DetectPreset;
 use super::{detect, load_image, overlay, DetectError, Detections, Finding, Status};
 use crate::stack::scene::StackScene;
@@ -15,14 +16,38 @@ use std::path::{Path, PathBuf};
 pub struct Setup {
     /// None: the Gen3's calibration of the frame's size.
     pub calibration: Option<Calibration>,
-    pub pose: Pose,
+    pub pose: ToolPose,
     pub preset: DetectPreset,
     pub goal: [f64; 3],
 }
 
+/// Where the tool was when a frame was taken.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ToolPose {
+    /// As given (`--pose`): the same for every frame.
+    Fixed(Pose),
+    /// As the arm's link measured it at the frame's modification time.
+    Measured(PoseLog),
+}
+
 impl Setup {
-    /// The findings in one image file.
-    pub fn detect_file(&self, path: &Path) -> Result<(image::RgbImage, Detections), DetectError> {
+    /// The tool's pose when the frame at `path` was taken.
+    pub fn pose_of(&self, path: &Path) -> PoseAt {
+        match &self.pose {
+            ToolPose::Fixed(pose) => PoseAt::Known(*pose),
+            ToolPose::Measured(log) => match std::fs::metadata(path).and_then(|m| m.modified()) {
+                Ok(taken) => log.at(taken, std::time::SystemTime::now()),
+                Err(e) => PoseAt::Unknown(format!("{}: no time of capture: {e}", path.display())),
+            },
+        }
+    }
+
+    /// The findings in one image file taken with the tool at `pose`.
+    pub fn detect_file(
+        &self,
+        path: &Path,
+        pose: &Pose,
+    ) -> Result<(image::RgbImage, Detections), DetectError> {
         let image = load_image(path)?;
         let shown = path.display().to_string();
         let calibration = match self.calibration {
@@ -36,18 +61,20 @@ impl Setup {
                 })?
             }
         };
-        let found = detect(
-            &image,
-            &calibration.camera(&self.pose),
-            &self.preset,
-            &shown,
-        )?;
+        let found = detect(&image, &calibration.camera(pose), &self.preset, &shown)?;
         Ok((image, found))
     }
 
-    /// One file as the views show it; an unreadable one is a frame with its error.
-    pub fn frame(&self, path: &Path) -> Frame {
-        match self.detect_file(path) {
+    /// One file as the views show it; an unreadable one, or one taken where
+    /// the tool's pose is not known, is a frame with its error. None while
+    /// the pose at its time is not measured yet: ask again shortly.
+    pub fn frame(&self, path: &Path) -> Option<Frame> {
+        let pose = match self.pose_of(path) {
+            PoseAt::Known(pose) => pose,
+            PoseAt::NotYet => return None,
+            PoseAt::Unknown(why) => return Some(Frame::failed(path, why)),
+        };
+        Some(match self.detect_file(path, &pose) {
             Ok((image, found)) => Frame {
                 scene: found.scene(self.goal, &self.preset),
                 overlay: overlay::jpeg(&overlay::draw(&image, &found), 80),
@@ -55,9 +82,10 @@ impl Setup {
                 height: found.height,
                 findings: found.findings,
                 source: path.display().to_string(),
+                pose: Some(pose),
             },
             Err(e) => Frame::failed(path, e.to_string()),
-        }
+        })
     }
 }
 
@@ -74,6 +102,8 @@ pub struct Frame {
     pub scene: Result<StackScene, String>,
     /// The frame with the outlines drawn (JPEG); empty when unreadable.
     pub overlay: Vec<u8>,
+    /// The tool's pose it was detected at; None when it was not detected.
+    pub pose: Option<Pose>,
 }
 
 impl Frame {
@@ -86,6 +116,7 @@ impl Frame {
             findings: Vec::new(),
             scene: Err(why),
             overlay: Vec::new(),
+            pose: None,
         }
     }
 
@@ -194,16 +225,17 @@ mod tests {
         r.image.save(&path).unwrap();
         let setup = Setup {
             calibration: None,
-            pose: r.pose,
+            pose: ToolPose::Fixed(r.pose),
             preset: DetectPreset::default(),
             goal: [0.3, 0.35, 0.0],
         };
-        let frame = setup.frame(&path);
+        let frame = setup.frame(&path).unwrap();
+        assert_eq!(frame.pose, Some(r.pose));
         assert_eq!(frame.findings.len(), 4);
         assert!(frame.scene.is_ok(), "{:?}", frame.scene);
         assert!(frame.overlay.starts_with(&[0xff, 0xd8]), "a JPEG");
         std::fs::write(&path, b"\x89PNG\r\n\x1a\n").unwrap();
-        let frame = setup.frame(&path);
+        let frame = setup.frame(&path).unwrap();
         assert!(frame.findings.is_empty() && frame.overlay.is_empty());
         assert!(frame.scene.unwrap_err().contains("f.png"));
     }

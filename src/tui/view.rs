@@ -4,6 +4,7 @@ use super::form::Form;
 use super::{Tab, Ui, MIN_SIZE};
 use crate::agent::AgentKind;
 use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
+use crate::arm::Link;
 use crate::study::report::paper_scores;
 use ratatui::layout::{Alignment, Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
@@ -141,6 +142,18 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             }
         }
         None => spans.push(Span::raw(" no run (n starts one) | ")),
+    }
+    // A Gen3's link on every tab: the Stack tab says what it reports.
+    let arm = match &app.arm.link {
+        Link::Sim => None,
+        Link::Connecting => Some(("arm connecting", Color::Yellow)),
+        Link::Up(_) => Some(("arm up", Color::Green)),
+        Link::Busy => Some(("arm running", Color::Green)),
+        Link::Down { .. } => Some(("arm down", Color::Red)),
+    };
+    if let Some((text, colour)) = arm {
+        spans.push(Span::styled(text, Style::new().fg(colour).bold()));
+        spans.push(Span::raw(" | "));
     }
     spans.push(Span::raw(format!("elapsed {}", clock(app.clock))));
     if let Some(url) = &ui.web_url {
@@ -1005,7 +1018,7 @@ fn draw_help(f: &mut Frame, area: Rect) {
 /// verdicts, and a top view of the table.
 fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let Some(s) = &app.stack else {
-        let text = "No stacking scene yet: g generates one (section VII-A's placements), or start with `ibcdmp stack --scene FILE` for a file, or `ibcdmp tui --detect IMAGE|DIR --pose ...` from the gripper camera.";
+        let text = "No stacking scene yet: g generates one (section VII-A's placements), or start with `ibcdmp stack --scene FILE` for a file, or `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) from the gripper camera.";
         let mut lines = vec![
             Line::from(text),
             Line::from(arm_line(app, None)),
@@ -1160,6 +1173,9 @@ fn camera_lines(app: &App) -> Vec<Line<'static>> {
         return Vec::new();
     };
     let mut lines = vec![Line::from(format!("frame {}", frame.source)).bold()];
+    if let Some(pose) = &frame.pose {
+        lines.push(Line::from(format!("tool at {pose}")).dim());
+    }
     for finding in &frame.findings {
         let color = match finding.status {
             Status::Found => Color::Green,

@@ -86,6 +86,7 @@ impl Publisher {
         self.training(app, training, store);
         self.demos(store);
         self.stack(app, store);
+        self.arm(app, store);
         self.camera(app, store);
         self.status(app, store);
         store.version() != before
@@ -297,6 +298,14 @@ impl Publisher {
         }
     }
 
+    /// The arm and its link, from the start, with or without a stacking scene.
+    fn arm(&mut self, app: &App, store: &mut Store) {
+        let props = json!({"arm": app.arm.name, "link": app.arm.link});
+        put(&mut self.keys, store, "/arm", props.to_string(), || {
+            Node::new("/arm", "arm", props)
+        });
+    }
+
     /// The last gripper-camera frame: the image with the outlines drawn (a JPEG
     /// data URL) and each object's finding.
     fn camera(&mut self, app: &App, store: &mut Store) {
@@ -325,7 +334,8 @@ impl Publisher {
                 "/stack/camera",
                 "camera",
                 json!({"source": frame.source, "width": frame.width, "height": frame.height,
-                       "image": image, "findings": findings, "no_scene": frame.scene.as_ref().err()}),
+                       "image": image, "findings": findings, "no_scene": frame.scene.as_ref().err(),
+                       "pose": frame.pose.map(|p| p.to_string())}),
             )
         });
     }
@@ -480,8 +490,6 @@ impl Publisher {
             "message": s.message,
             "refused": s.checked.as_ref().map_or(0, |c| c.refused().count()),
             "report": s.report.as_ref().map(|r| json!({"status": r.status, "summary": r.summary})),
-            "arm": app.arm.name,
-            "link": app.arm.link,
             "trajectory": s.running_trajectory(),
             "planning": app.planning_label_of(&s.planning),
         });

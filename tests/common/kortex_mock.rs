@@ -102,6 +102,12 @@ impl Mock {
     /// Serves one connection per fault, one after the other (a link that
     /// drops, then the session opened again).
     pub fn sessions(faults: &[Fault], step: f64) -> Mock {
+        Mock::sessions_at(faults, step, REST)
+    }
+
+    /// As `sessions`, the tool at rest at `rest`: x, y, z (m), theta_x,
+    /// theta_y, theta_z (degrees) until a trajectory moves it.
+    pub fn sessions_at(faults: &[Fault], step: f64, rest: [f64; 6]) -> Mock {
         let faults = faults.to_vec();
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         let address = listener.local_addr().unwrap().to_string();
@@ -111,7 +117,7 @@ impl Mock {
             std::thread::spawn(move || {
                 for fault in faults {
                     let (stream, _) = listener.accept().unwrap();
-                    serve(stream, fault, step, &seen);
+                    serve(stream, fault, step, rest, &seen);
                 }
             })
         };
@@ -179,7 +185,10 @@ fn reply(stream: &mut TcpStream, request: &Packet, payload: Vec<u8>) {
     let _ = frame::write(stream, &p);
 }
 
-fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
+/// Where the tool rests until a trajectory moves it (x, y, z, theta_x, theta_y, theta_z).
+pub const REST: [f64; 6] = [0.0, 0.0, 0.3, 180.0, 0.0, 0.0];
+
+fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &Mutex<Seen>) {
     stream
         .set_read_timeout(Some(Duration::from_secs(20)))
         .unwrap();
@@ -190,7 +199,8 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
     let mut trajectory = 0;
     let mut motion: Option<Motion> = None;
     let mut last_sign_of_life = Instant::now();
-    let mut at_rest = [0.0, 0.0, 0.3];
+    let mut at_rest = [rest[0], rest[1], rest[2]];
+    let [theta_x, theta_y, theta_z] = [rest[3], rest[4], rest[5]].map(|v| v as f32);
     let mut held: Option<Packet> = None;
     let mut hold = matches!(fault, Fault::HoldPose(_));
     let mut states_asked = 0;
@@ -409,8 +419,9 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     x: at_rest[0] as f32,
                     y: at_rest[1] as f32,
                     z: at_rest[2] as f32,
-                    theta_x: 180.0,
-                    ..Default::default()
+                    theta_x,
+                    theta_y,
+                    theta_z,
                 };
                 reply(&mut stream, &held.take().unwrap(), pose.encode_to_vec());
             }
@@ -436,8 +447,9 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, seen: &Mutex<Seen>) {
                     x: if nan { f32::NAN } else { at_rest[0] as f32 },
                     y: at_rest[1] as f32,
                     z: at_rest[2] as f32,
-                    theta_x: 180.0,
-                    ..Default::default()
+                    theta_x,
+                    theta_y,
+                    theta_z,
                 };
                 reply(&mut stream, &p, pose.encode_to_vec());
                 if let Some(e) = event {

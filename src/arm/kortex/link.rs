@@ -4,7 +4,9 @@
 
 use super::client::{Credentials, KortexError, Timing};
 use super::KortexArm;
+use crate::arm::poses::PoseLog;
 use crate::arm::{Arm, Link};
+use crate::detect::camera::Pose;
 use crate::guard::guarded;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -49,12 +51,13 @@ pub struct Session(Arc<Shared>);
 
 impl HeldLink {
     /// Opens the session on a thread of its own and keeps it: `report` is
-    /// told every change of the link. The operator's e-stop (`estop`) goes
-    /// to the arm whether or not a plan runs.
+    /// told every change of the link, `poses` gets every tool pose measured.
+    /// The operator's e-stop (`estop`) goes to the arm whether or not a plan runs.
     pub fn start(
         address: String,
         credentials: Credentials,
         estop: Arc<AtomicBool>,
+        poses: PoseLog,
         report: impl Fn(Link) + Send + 'static,
     ) -> HeldLink {
         let shared = Arc::new(Shared {
@@ -65,7 +68,7 @@ impl HeldLink {
         let keeper = {
             let shared = Arc::clone(&shared);
             std::thread::spawn(move || {
-                let keep = || keep(&shared, &address, &credentials, &estop, &report);
+                let keep = || keep(&shared, &address, &credentials, &estop, &poses, &report);
                 if let Err(why) = guarded("keeping the link to the arm", keep) {
                     shared.set_down(&why);
                     report(Link::Down {
@@ -131,6 +134,7 @@ fn keep(
     address: &str,
     credentials: &Credentials,
     estop: &AtomicBool,
+    poses: &PoseLog,
     report: &dyn Fn(Link),
 ) {
     let mut retry = RETRY_FIRST;
@@ -169,6 +173,11 @@ fn keep(
         match held.as_mut().filter(|a| !a.is_closed()) {
             Some(arm) => match arm.check_link() {
                 Ok(check) => {
+                    let pose = Pose {
+                        translation: check.position,
+                        rotation: check.rotation,
+                    };
+                    poses.record(std::time::SystemTime::now(), pose);
                     say(Link::Up(check), &mut last);
                     next_poll = Instant::now() + POLL_EVERY;
                 }

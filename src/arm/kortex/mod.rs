@@ -234,6 +234,8 @@ pub struct LinkCheck {
     pub state: String,
     /// The tool's measured position (m, base frame).
     pub position: [f64; 3],
+    /// Its orientation: theta_x, theta_y, theta_z (degrees, Kortex's convention).
+    pub rotation: [f64; 3],
 }
 
 impl std::fmt::Display for LinkCheck {
@@ -354,11 +356,12 @@ impl KortexArm {
             .client
             .call(m::GET_ARM_STATE, &m::Empty {})
             .map_err(|e| arm_error(e, Phase::Before))?;
-        let (_, position) = self.measured(Instant::now())?;
+        let (_, position, rotation) = self.tool(Instant::now())?;
         Ok(LinkCheck {
             session: self.session_id(),
             state: m::arm_state_name(state.active_state),
             position,
+            rotation,
         })
     }
 
@@ -402,16 +405,23 @@ impl KortexArm {
 
     /// The measured pose; one that is not finite is a fault.
     fn measured(&self, start: Instant) -> Result<Pose, ArmError> {
+        self.tool(start).map(|(at, position, _)| (at, position))
+    }
+
+    /// The tool's measured pose at `start.elapsed()` s: position (m) and
+    /// orientation (theta_x, theta_y, theta_z, degrees). Not finite is a fault.
+    fn tool(&self, start: Instant) -> Result<(f64, [f64; 3], [f64; 3]), ArmError> {
         let p: m::Pose = self
             .client
             .call(m::GET_MEASURED_CARTESIAN_POSE, &m::Empty {})
             .map_err(|e| arm_error(e, Phase::Moving(start.elapsed().as_secs_f64())))?;
         let at = start.elapsed().as_secs_f64();
-        let position = [f64::from(p.x), f64::from(p.y), f64::from(p.z)];
-        if !position.iter().all(|v| v.is_finite()) {
+        let position = [p.x, p.y, p.z].map(f64::from);
+        let rotation = [p.theta_x, p.theta_y, p.theta_z].map(f64::from);
+        if !position.iter().chain(&rotation).all(|v| v.is_finite()) {
             return Err(super::not_finite(at, position));
         }
-        Ok((at, position))
+        Ok((at, position, rotation))
     }
 
     fn run(
