@@ -9,6 +9,7 @@ mod common;
 use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USER};
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::link::HeldLink;
+use ibc_dmp::arm::poses::PoseLog;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
 use ibc_dmp::arm::{Arm, ArmError, Dispatch, Link};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -374,7 +375,8 @@ fn held(
     estop: &Arc<AtomicBool>,
 ) -> (HeldLink, std::sync::mpsc::Receiver<Link>) {
     let (tx, rx) = std::sync::mpsc::channel();
-    let link = HeldLink::start(address.into(), credentials(), Arc::clone(estop), move |l| {
+    let poses = PoseLog::default();
+    let link = HeldLink::start(address.into(), credentials(), Arc::clone(estop), poses, move |l| {
         let _ = tx.send(l);
     });
     (link, rx)
