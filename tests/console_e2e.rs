@@ -2,6 +2,8 @@
 //! keys and read off the screen. Every wait is on a condition, with a generous
 //! deadline for a busy CI machine.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -412,4 +414,66 @@ fn ctrl_c_quits_like_q() {
         summary_episode(&screen, "runs/ibc-s1").is_some(),
         "the exit summary names runs/ibc-s1:\n{screen}"
     );
+}
+
+/// Issue 22: the console on a Gen3 (the mock, in the public framing): the
+/// link up from the start on the status line and the Stack tab, a plan run
+/// on the held session, and the e-stop in its first trajectory; the link
+/// comes back on a new session.
+#[test]
+fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
+    use common::kortex_mock::{Fault, Mock, PASSWORD, USER};
+    // The mock's arm moves at half the real speed: the plan's first
+    // trajectory takes about 6 s, the whole plan about 40 s, within which the
+    // e-stop is pressed.
+    let mock = Mock::with_sessions(Fault::None, 0.05, 2);
+    let tmp = tempfile::tempdir().unwrap();
+    let password = tmp.path().join("password");
+    std::fs::write(&password, PASSWORD).unwrap();
+    let mut mode = std::fs::metadata(&password).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
+    std::fs::set_permissions(&password, mode).unwrap();
+    let arm = format!("kortex://{}", mock.address);
+    let console = Console::start(
+        "gen3",
+        tmp.path(),
+        (140, 40),
+        &[
+            "tui",
+            "--no-train",
+            "--no-web",
+            "--arm",
+            &arm,
+            "--user",
+            USER,
+            "--password-file",
+            password.to_str().unwrap(),
+        ],
+    );
+    console.wait_for(|s| s.contains("arm up"), "\"arm up\" on the status line");
+    console.keys("5");
+    console.wait_for(
+        |s| s.contains("SERVOING_READY") && s.contains("z 0.300 m"),
+        "the arm's state and the tool's position on the Stack tab",
+    );
+    console.keys("g");
+    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
+    console.keys("c");
+    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
+    console.keys("d");
+    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+    console.keys("X");
+    let stopped = console.wait_for(
+        |s| s.contains("stopped in trajectory 1 of 6") && s.contains("arm up"),
+        "the run ended by the e-stop, the link up again on a new session",
+    );
+    assert!(!stopped.contains("stacked"), "{stopped}");
+    console.keys("q");
+    console.expect_clean_exit();
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    let count = |call: &str| seen.calls.iter().filter(|c| *c == call).count();
+    assert_eq!(count("Base.ApplyEmergencyStop"), 1);
+    assert_eq!(count("Session.CreateSession"), 2);
+    assert!(count("Base.ExecuteWaypointTrajectory") < 6, "{:?}", seen.calls);
 }
