@@ -46,6 +46,8 @@ pub const SHIPPED: &[(&str, &str)] = &[
 pub enum PresetError {
     #[error("cannot read preset {path}: {cause}")]
     Read { path: String, cause: std::io::Error },
+    #[error("preset {path}: no such file, nor a shipped preset: {hint}, or a preset file")]
+    Unknown { path: String, hint: String },
     #[error("preset {path}: {message}")]
     Parse { path: String, message: String },
     #[error("preset {path}: `{key}` = {value}, expected {expected}")]
@@ -379,7 +381,7 @@ impl Preset {
             // Only a file that is not there falls back: one that cannot be read is an error.
             Err(cause) if cause.kind() == std::io::ErrorKind::NotFound => match shipped(path) {
                 Some(text) => Preset::parse(text, &shown),
-                None => Err(PresetError::Read { path: shown, cause }),
+                None => Err(unknown(&shown)),
             },
             Err(cause) => Err(PresetError::Read { path: shown, cause }),
         }
@@ -388,10 +390,7 @@ impl Preset {
     /// The shipped preset of this name (`paper`, `reference-code`, `quick`, `paper-target-clip`,
     /// `robot`).
     pub fn shipped(name: &str) -> Result<Preset, PresetError> {
-        let text = shipped(Path::new(name)).ok_or_else(|| PresetError::Read {
-            path: name.to_string(),
-            cause: std::io::Error::new(std::io::ErrorKind::NotFound, "no shipped preset"),
-        })?;
+        let text = shipped(Path::new(name)).ok_or_else(|| unknown(name))?;
         Preset::parse(text, &format!("presets/{name}.toml"))
     }
 
@@ -608,6 +607,15 @@ impl Preset {
     /// The preset as TOML text (stored beside runs so they are self-describing).
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a preset always serialises")
+    }
+}
+
+/// A preset that is neither a file nor a shipped name, with the names.
+fn unknown(shown: &str) -> PresetError {
+    let names: Vec<&str> = SHIPPED.iter().map(|(name, _)| *name).collect();
+    PresetError::Unknown {
+        path: crate::excerpt::cut(shown, crate::excerpt::MAX_CHARS),
+        hint: crate::names::expected_one_of(shown, &names),
     }
 }
 

@@ -18,6 +18,7 @@ pub mod fsutil;
 pub mod guard;
 pub mod hub;
 pub mod json;
+pub mod names;
 pub mod nn;
 pub mod optimise;
 pub mod paths;

@@ -285,3 +285,23 @@ fn study_io_errors_name_the_path() {
     );
     assert!(err.contains("not-a-dir"), "{err}");
 }
+
+/// Issue 23: a mistyped preset or policy name lists the shipped names and
+/// the nearest one, wherever the name is taken.
+#[test]
+fn a_mistyped_name_lists_the_shipped_names_and_the_nearest() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (args, nearest) in [
+        (&["train", "--preset", "quikc"][..], "did you mean quick?"),
+        (&["eval", "--policy", "robto"][..], "did you mean robot?"),
+        (
+            &["stack", "--generate", "2", "--policy", "stak"][..],
+            "did you mean stack?",
+        ),
+    ] {
+        let err = fails(args, tmp.path());
+        assert!(err.contains("expected one of") && err.contains(nearest), "{args:?}: {err}");
+    }
+    let err = fails(&["train", "--preset", "zzzzzzzz"], tmp.path());
+    assert!(err.contains("paper, reference-code, quick") && !err.contains("did you mean"), "{err}");
+}

@@ -108,12 +108,28 @@ impl PolicyArg<'_> {
     }
 }
 
+/// `path` if it is there; else what a policy can be: the shipped names (the
+/// nearest first), a policy file, a checkpoint or a run directory.
+pub fn existing_policy(path: &Path) -> Result<&Path> {
+    if path.exists() {
+        return Ok(path);
+    }
+    let names: Vec<&str> = Shipped::ALL.iter().map(|s| s.name()).collect();
+    let shown = path.display().to_string();
+    bail!(
+        "policy {}: no such file, nor a shipped policy: {}, or a policy file, a checkpoint or a run directory",
+        cut(&shown, MAX_CHARS),
+        ibc_dmp::names::expected_one_of(&shown, &names)
+    )
+}
+
 /// A shipped policy by name (`stack`, `shipped`, `robot`), or one from a policy file, a
 /// checkpoint, or a run directory (its policy.json).
 pub fn load_policy(path: &Path) -> Result<Policy> {
     if let PolicyArg::Shipped(shipped) = PolicyArg::parse(path) {
         return Ok(shipped.load());
     }
+    existing_policy(path)?;
     if path.is_dir() {
         return Ok(Policy::load(&path.join("policy.json"))?);
     }

@@ -149,7 +149,8 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
                 None
             }
             PolicyArg::File(_) => {
-                Policy::load(p).with_context(|| format!("--stack-policy {}", p.display()))?;
+                Policy::load(super::existing_policy(p)?)
+                    .with_context(|| format!("--stack-policy {}", p.display()))?;
                 app.planning.policy = PolicyChoice::File(p.clone());
                 Some(p.clone())
             }
@@ -166,7 +167,7 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
             PolicyArg::Shipped(shipped) => PolicyChoice::Shipped(shipped),
             PolicyArg::File(path) => {
                 // Read now, so a bad file is an error before anything starts.
-                Policy::load(path)?;
+                Policy::load(super::existing_policy(path)?)?;
                 runtime.dispatch(Msg::AddPolicyFile(path.to_path_buf()));
                 PolicyChoice::File(path.to_path_buf())
             }
