@@ -104,7 +104,8 @@ pub struct StackArgs {
     /// arm's state and pose, close it. Nothing moves.
     #[arg(long, conflicts_with = "confirm")]
     check_link: bool,
-    /// Run directory: scene, plan, confirmation and executed paths (default: runs/stack-N).
+    /// Run directory: scene, plan, confirmation and executed paths (default: runs/stack, or
+    /// runs/stack-2, ... if taken).
     #[arg(long)]
     out: Option<PathBuf>,
     /// The simulated arm faults at a trajectory (for dry runs of the fault handling):
