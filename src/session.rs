@@ -295,6 +295,11 @@ impl Session {
         let _ = self.commands.send(command);
     }
 
+    /// A way to send it commands from another thread (a signal handler).
+    pub fn commands(&self) -> Sender<Command> {
+        self.commands.clone()
+    }
+
     /// Every event of the session, from its first; iterating waits for the next.
     pub fn subscribe(&self) -> Subscriber<Event> {
         self.events.subscribe_from_start()

@@ -192,3 +192,51 @@ fn corrupt_and_foreign_files_are_clear_errors() {
     assert!(err.contains("corrupt"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// Issue 23: Ctrl-C in `train` checkpoints what it has (no episode lost, even
+/// far from the next periodic checkpoint) and says how to continue.
+#[test]
+fn ctrl_c_checkpoints_the_run_and_says_how_to_continue() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("ibcdmp"))
+        .args(["train", "--preset", "quick", "--episodes", "100000"])
+        .args(["--checkpoint-every", "100000", "--json", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let reader = BufReader::new(child.stdout.take().unwrap());
+    let mut stopped = None;
+    let mut interrupted = false;
+    for line in reader.lines() {
+        let v: Value = serde_json::from_str(&line.unwrap()).unwrap();
+        if !interrupted && v["event"] == "episode" && v["episode"].as_u64().unwrap() >= 3 {
+            let pid = child.id().to_string();
+            let sent = std::process::Command::new("kill").args(["-INT", &pid]).status();
+            assert!(sent.unwrap().success());
+            interrupted = true;
+        }
+        if v["event"] == "stopped" {
+            stopped = v["episode"].as_u64();
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "{err}");
+    let episode = stopped.expect("a stopped event");
+    assert!(
+        err.contains(&format!("interrupted at episode {episode}/100000: checkpointed"))
+            && err.contains("ibcdmp train --resume"),
+        "{err}"
+    );
+    assert_eq!(events(&out).len() as u64, episode, "every episode logged");
+    ibcdmp()
+        .args(["train", "--resume"])
+        .arg(&out)
+        .args(["--episodes", &(episode + 1).to_string()])
+        .assert()
+        .success();
+    assert_eq!(events(&out).len() as u64, episode + 1, "resumed from the checkpoint");
+}

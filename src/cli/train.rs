@@ -6,7 +6,7 @@ use ibc_dmp::agent::AgentKind;
 use ibc_dmp::config::Preset;
 use ibc_dmp::eval::{self, EvalReport};
 use ibc_dmp::run::RunDir;
-use ibc_dmp::session::{Event, Session};
+use ibc_dmp::session::{Command, Event, Session};
 use ibc_dmp::train::Trainer;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -97,6 +97,11 @@ pub fn train(args: TrainArgs) -> Result<()> {
         );
     }
     let session = Session::start(trainer, target, Some(dir), args.checkpoint_every);
+    // Ctrl-C (or SIGTERM) checkpoints and ends the run, as `x` does in the console.
+    let commands = session.commands();
+    super::on_interrupt(move || {
+        let _ = commands.send(Command::Stop);
+    })?;
     let bar = (!args.json && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(target as u64);
         b.set_style(
@@ -133,6 +138,13 @@ pub fn train(args: TrainArgs) -> Result<()> {
                 }
             }
             Event::Failed { message, .. } => outcome = Err(anyhow::anyhow!("{message}")),
+            Event::Stopped { episode } => {
+                outcome = Err(anyhow::anyhow!(
+                    "interrupted at episode {episode}/{target}: checkpointed in {}; continue with `ibcdmp train --resume {}`",
+                    path.display(),
+                    path.display()
+                ))
+            }
             _ => {}
         }
         if event.is_final() {
