@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use ibc_dmp::detect::calibrate::{self, CalibrationFrame, HandEyeFit};
 use ibc_dmp::detect::camera::{Calibration, HandEye, Pose};
 use ibc_dmp::detect::preset::DetectPreset;
-use ibc_dmp::detect::render;
+use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::Setup;
 use ibc_dmp::detect::{load_image, measure, overlay};
 use ibc_dmp::fsutil;
@@ -117,9 +117,80 @@ struct RenderArgs {
     /// The scene to render, a scene file (default: the seed's).
     #[arg(long, value_name = "SCENE.json")]
     scene: Option<PathBuf>,
+    #[command(flatten)]
+    effects: EffectArgs,
     /// Print the pose and the scene as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// A real camera's effects on a render (issue 24), each a switch with its strength.
+#[derive(clap::Args, Debug)]
+struct EffectArgs {
+    /// Effects at the seed's random strengths: `all`, or names separated by commas
+    /// (sheen, cast, wood, defocus, jpeg, noise, vignetting, tilt); the flags below set a strength.
+    #[arg(long, value_name = "LIST")]
+    effects: Option<String>,
+    /// A glossy highlight on the cubes: the white added at its peak, 0 to 1.
+    #[arg(long, value_name = "S")]
+    sheen: Option<f64>,
+    /// A white-balance cast, -0.5 (warm) to 0.5 (cool): red's gain 1 - C, blue's 1 + C.
+    #[arg(long, value_name = "C", allow_hyphen_values = true)]
+    cast: Option<f64>,
+    /// A lighter table with a deeper grain, 0 to 1.
+    #[arg(long, value_name = "W")]
+    wood: Option<f64>,
+    /// Defocus: a Gaussian blur of this sigma (px) on top of the seed's.
+    #[arg(long, value_name = "PX")]
+    defocus: Option<f32>,
+    /// JPEG quality the frame goes through, 1 to 100.
+    #[arg(long, value_name = "Q")]
+    jpeg: Option<u8>,
+    /// Sensor noise (of 255) on top of the seed's.
+    #[arg(long, value_name = "N")]
+    noise: Option<f64>,
+    /// The share of light the corners lose, 0 to 1.
+    #[arg(long, value_name = "V")]
+    vignetting: Option<f64>,
+    /// The camera tilted this many degrees more (towards the seed's direction).
+    #[arg(long, value_name = "DEG")]
+    tilt: Option<f64>,
+}
+
+impl EffectArgs {
+    /// The effects listed and those given a strength, at the seed's strengths
+    /// where none is given.
+    fn effects(&self, seed: u64) -> Result<render::Effects> {
+        let mut on = match &self.effects {
+            Some(list) => Effect::parse_list(list).map_err(|e| anyhow::anyhow!("--effects {e}"))?,
+            None => vec![],
+        };
+        let given = [
+            (Effect::Sheen, self.sheen.is_some()),
+            (Effect::Cast, self.cast.is_some()),
+            (Effect::Wood, self.wood.is_some()),
+            (Effect::Defocus, self.defocus.is_some()),
+            (Effect::Jpeg, self.jpeg.is_some()),
+            (Effect::Noise, self.noise.is_some()),
+            (Effect::Vignetting, self.vignetting.is_some()),
+            (Effect::Tilt, self.tilt.is_some()),
+        ];
+        on.extend(given.iter().filter(|(_, g)| *g).map(|(e, _)| *e));
+        let mut effects = render::Effects::random(seed, &on);
+        effects.sheen = self.sheen.unwrap_or(effects.sheen);
+        effects.cast = self.cast.unwrap_or(effects.cast);
+        effects.wood = self.wood.unwrap_or(effects.wood);
+        effects.defocus = self.defocus.unwrap_or(effects.defocus);
+        effects.jpeg = self.jpeg.unwrap_or(effects.jpeg);
+        effects.noise = self.noise.unwrap_or(effects.noise);
+        effects.vignetting = self.vignetting.unwrap_or(effects.vignetting);
+        effects.tilt_deg = self.tilt.unwrap_or(effects.tilt_deg);
+        if self.jpeg == Some(0) {
+            bail!("--jpeg 0: expected a quality of 1 to 100");
+        }
+        effects.check().map_err(|e| anyhow::anyhow!("--{e}"))?;
+        Ok(effects)
+    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -164,6 +235,13 @@ struct MeasureArgs {
     /// And its angles by this much (standard deviation per axis, degrees).
     #[arg(long, default_value_t = 0.0, value_name = "DEG")]
     pose_noise_deg: f64,
+    /// A real camera's effects, each at every seed's random strength: `all`, or names
+    /// separated by commas (sheen, cast, wood, defocus, jpeg, noise, vignetting, tilt).
+    #[arg(long, value_name = "LIST", conflicts_with = "per_effect")]
+    effects: Option<String>,
+    /// Measure without effects, with each effect alone and with all of them: a table.
+    #[arg(long)]
+    per_effect: bool,
     #[arg(long, value_name = "FILE")]
     detect_preset: Option<PathBuf>,
     #[arg(long)]
@@ -274,7 +352,8 @@ fn run_render(args: RenderArgs) -> Result<()> {
         hand_eye,
         ..render::gen3()
     };
-    let r = render::random_at(args.seed, scene, pose, &calibration);
+    let effects = args.effects.effects(args.seed)?;
+    let r = render::random_at(args.seed, scene, pose, &calibration, effects);
     save_image(&r.image, &args.out, "--out")?;
     if args.json {
         let line = serde_json::json!({
@@ -333,23 +412,59 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
             noise[1]
         );
     }
-    let m = measure::measure(args.n, args.seed, [noise[0] / 1e3, noise[1]], &preset);
+    let pose_noise = [noise[0] / 1e3, noise[1]];
+    let measurements = if args.per_effect {
+        measure::per_effect(args.n, args.seed, pose_noise, &preset)
+    } else {
+        let effects = match &args.effects {
+            Some(list) => Effect::parse_list(list).map_err(|e| anyhow::anyhow!("--effects {e}"))?,
+            None => vec![],
+        };
+        vec![measure::measure(
+            args.n, args.seed, pose_noise, &effects, &preset,
+        )]
+    };
     if args.json {
-        emit(&serde_json::to_string(&m)?);
+        for m in &measurements {
+            emit(&serde_json::to_string(m)?);
+        }
         return Ok(());
     }
     emit(&format!(
         "{} rendered scenes (seeds {} to {}), 640x480, Gen3 colour camera, pose off by {} mm and {} deg (sd per axis):",
-        m.renders,
-        m.first_seed,
-        m.first_seed + m.renders as u64 - 1,
+        args.n,
+        args.seed,
+        args.seed + args.n as u64 - 1,
         noise[0],
         noise[1]
     ));
+    if let [m] = &measurements[..] {
+        print_measurement(m);
+    } else {
+        print_table(&measurements);
+    }
+    Ok(())
+}
+
+fn effects_label(m: &measure::Measurement) -> String {
+    match m.effects.len() {
+        0 => "none".into(),
+        n if n == Effect::ALL.len() => "all".into(),
+        _ => m
+            .effects
+            .iter()
+            .map(|e| e.name())
+            .collect::<Vec<_>>()
+            .join(","),
+    }
+}
+
+fn print_measurement(m: &measure::Measurement) {
+    emit(&format!("  effects: {}", effects_label(m)));
     let e = &m.cube_position_mm;
     emit(&format!(
-        "  cube positions: mean {:.2} mm, 95th percentile {:.2} mm, largest {:.2} mm; {:.1} % within 5 mm (target 95 %)",
-        e.mean, e.p95, e.max, 100.0 * m.cubes_within_5mm
+        "  cube positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm; {:.1} % within 5 mm (target 95 %)",
+        e.mean, e.p90, e.p95, e.max, 100.0 * m.cubes_within_5mm
     ));
     let y = &m.cube_yaw_deg;
     emit(&format!(
@@ -358,11 +473,13 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
     ));
     let c = &m.cup_position_mm;
     emit(&format!(
-        "  cup positions: mean {:.2} mm, 95th percentile {:.2} mm, largest {:.2} mm",
-        c.mean, c.p95, c.max
+        "  cup positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm",
+        c.mean, c.p90, c.p95, c.max
     ));
     emit(&format!(
-        "  missed: {} of {} cubes, {} of {} cups; doubtful: {}; false detections: {} cubes (target 0), {} cups",
+        "  all three cubes taken in {} of {} scenes; missed: {} of {} cubes, {} of {} cups; doubtful: {}; false detections: {} cubes (target 0), {} cups",
+        m.scenes_with_all_cubes,
+        m.renders,
         m.missed_cubes,
         3 * m.renders,
         m.missed_cups,
@@ -371,7 +488,33 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
         m.false_cubes,
         m.false_cups
     ));
-    Ok(())
+    for miss in &m.misses {
+        emit(&format!("  {miss}"));
+    }
+}
+
+fn print_table(measurements: &[measure::Measurement]) {
+    emit("  effects     all cubes  cup found  false  doubtful  cube p90 mm  cube max mm  cup p90 mm  cup max mm");
+    for m in measurements {
+        let pct = |k: usize| 100.0 * k as f64 / m.renders.max(1) as f64;
+        emit(&format!(
+            "  {:10}  {:>8.1}%  {:>8.1}%  {:>5}  {:>8}  {:>11.2}  {:>11.2}  {:>10.2}  {:>10.2}",
+            effects_label(m),
+            pct(m.scenes_with_all_cubes),
+            pct(m.renders - m.missed_cups),
+            m.false_cubes + m.false_cups,
+            m.doubtful,
+            m.cube_position_mm.p90,
+            m.cube_position_mm.max,
+            m.cup_position_mm.p90,
+            m.cup_position_mm.max
+        ));
+    }
+    for m in measurements {
+        for miss in &m.misses {
+            emit(&format!("  [{}] {miss}", effects_label(m)));
+        }
+    }
 }
 
 fn run_calibrate(args: CalibrateArgs) -> Result<()> {

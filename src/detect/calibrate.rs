@@ -577,7 +577,13 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(k, pose)| {
-                let r = render::random_at(k as u64 + 1, scene(), Some(*pose), &calibration);
+                let r = render::random_at(
+                    k as u64 + 1,
+                    scene(),
+                    Some(*pose),
+                    &calibration,
+                    render::Effects::NONE,
+                );
                 let image = match look {
                     Some(look) => render::render(
                         &render::Objects::from(&r.scene),

@@ -1,7 +1,10 @@
 //! Test images the project makes itself: a known scene (the cubes with their
 //! sizes and colours, the cup, the table) ray-cast through the camera model
 //! under a directional light, with colour variation, blur and sensor noise,
-//! all drawn from a seed. The detector is measured on these
+//! all drawn from a seed. On top, what a real wrist camera adds (issue 24),
+//! each effect a switch with its strength: a glossy sheen on the cubes, a
+//! white-balance cast, a lighter grained wood, defocus, JPEG, more noise,
+//! vignetting, a tilted view. The detector is measured on these
 //! (`ibcdmp detect measure`).
 
 use super::camera::{Calibration, Camera, Pose, GEN3_640X480};
@@ -45,6 +48,9 @@ pub struct Look {
     pub blur: f32,
     pub noise: f64,
     pub noise_seed: u64,
+    /// A real camera's effects; none in the plain and the seeds' looks.
+    #[serde(default)]
+    pub effects: Effects,
 }
 
 impl Look {
@@ -58,6 +64,7 @@ impl Look {
         blur: 0.0,
         noise: 0.0,
         noise_seed: 0,
+        effects: Effects::NONE,
     };
 
     /// Light up to 30 degrees off vertical, exposure 0.85-1.15, white balance
@@ -83,6 +90,212 @@ impl Look {
             blur: rng.gen_range(0.4..1.2),
             noise: rng.gen_range(1.0..4.0),
             noise_seed: rng.gen(),
+            effects: Effects::NONE,
+        }
+    }
+}
+
+/// One of a real camera's effects (issue 24).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Effect {
+    Sheen,
+    Cast,
+    Wood,
+    Defocus,
+    Jpeg,
+    Noise,
+    Vignetting,
+    Tilt,
+}
+
+impl Effect {
+    pub const ALL: [Effect; 8] = [
+        Effect::Sheen,
+        Effect::Cast,
+        Effect::Wood,
+        Effect::Defocus,
+        Effect::Jpeg,
+        Effect::Noise,
+        Effect::Vignetting,
+        Effect::Tilt,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Effect::Sheen => "sheen",
+            Effect::Cast => "cast",
+            Effect::Wood => "wood",
+            Effect::Defocus => "defocus",
+            Effect::Jpeg => "jpeg",
+            Effect::Noise => "noise",
+            Effect::Vignetting => "vignetting",
+            Effect::Tilt => "tilt",
+        }
+    }
+
+    /// `all`, or effects' names separated by commas.
+    pub fn parse_list(text: &str) -> Result<Vec<Effect>, String> {
+        if text.trim() == "all" {
+            return Ok(Effect::ALL.to_vec());
+        }
+        text.split(',')
+            .map(|name| {
+                Effect::ALL
+                    .into_iter()
+                    .find(|e| e.name() == name.trim())
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = Effect::ALL.iter().map(|e| e.name()).collect();
+                        format!(
+                            "`{}`: expected `all` or some of {}, separated by commas",
+                            name.trim(),
+                            names.join(", ")
+                        )
+                    })
+            })
+            .collect()
+    }
+}
+
+/// What a wrist camera sees that the plain renders lack, each off at 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Effects {
+    /// A glossy highlight on the cubes: the white added at its peak (of the
+    /// exposure's full scale; 0..1).
+    pub sheen: f64,
+    /// Unit vector towards the overhead lamp the sheen reflects.
+    pub sheen_lamp: [f64; 3],
+    /// The lamp's angular radius as the cubes reflect it (degrees): a few
+    /// degrees cover part of a top.
+    pub sheen_width_deg: f64,
+    /// A white-balance cast: red's gain 1 - cast, blue's 1 + cast (cool when
+    /// positive, warm when negative; -0.5..0.5).
+    pub cast: f64,
+    /// Lighter wood with a deeper grain: 0 the plain table, 1 half again as
+    /// light with grain 3.5 times as deep.
+    pub wood: f64,
+    /// A Gaussian defocus (px), on top of the look's blur.
+    pub defocus: f32,
+    /// JPEG quality 1..100 the frame goes through; 0 for none.
+    pub jpeg: u8,
+    /// Sensor noise (of 255), on top of the look's.
+    pub noise: f64,
+    /// The share of light the frame's corners lose (0..1).
+    pub vignetting: f64,
+    /// The camera tilted this much more (degrees), towards `tilt_azimuth_deg`.
+    pub tilt_deg: f64,
+    pub tilt_azimuth_deg: f64,
+}
+
+impl Default for Effects {
+    fn default() -> Effects {
+        Effects::NONE
+    }
+}
+
+impl Effects {
+    pub const NONE: Effects = Effects {
+        sheen: 0.0,
+        sheen_lamp: [0.0, 0.0, 1.0],
+        sheen_width_deg: 3.0,
+        cast: 0.0,
+        wood: 0.0,
+        defocus: 0.0,
+        jpeg: 0,
+        noise: 0.0,
+        vignetting: 0.0,
+        tilt_deg: 0.0,
+        tilt_azimuth_deg: 0.0,
+    };
+
+    /// The hard test set's effects for `seed`: each of `on` at a random
+    /// strength (sheen 0.3-1 from a lamp within 15 degrees of vertical, 1.5-5
+    /// degrees wide; cast up to 0.25 either way; wood 0.3-1; defocus 0.5-2 px;
+    /// JPEG quality 50-90; noise 2-8; vignetting 0.1-0.4; tilt 2-6 degrees).
+    /// Every strength is drawn whichever are on, so an effect has the same
+    /// strength alone as with the others.
+    pub fn random(seed: u64, on: &[Effect]) -> Effects {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xeffe_c75);
+        let lamp_tilt = rng.gen_range(0.0f64..15.0).to_radians();
+        let lamp_azimuth = rng.gen_range(0.0..std::f64::consts::TAU);
+        let all = Effects {
+            sheen: rng.gen_range(0.3..1.0),
+            sheen_lamp: [
+                lamp_tilt.sin() * lamp_azimuth.cos(),
+                lamp_tilt.sin() * lamp_azimuth.sin(),
+                lamp_tilt.cos(),
+            ],
+            sheen_width_deg: rng.gen_range(1.5..5.0),
+            cast: rng.gen_range(-0.25..0.25),
+            wood: rng.gen_range(0.3..1.0),
+            defocus: rng.gen_range(0.5..2.0),
+            jpeg: rng.gen_range(50..=90),
+            noise: rng.gen_range(2.0..8.0),
+            vignetting: rng.gen_range(0.1..0.4),
+            tilt_deg: rng.gen_range(2.0..6.0),
+            tilt_azimuth_deg: rng.gen_range(0.0..360.0),
+        };
+        let mut effects = Effects::NONE;
+        for effect in on {
+            effects.take(*effect, &all);
+        }
+        effects
+    }
+
+    /// `effect` as `from` has it.
+    fn take(&mut self, effect: Effect, from: &Effects) {
+        match effect {
+            Effect::Sheen => {
+                self.sheen = from.sheen;
+                self.sheen_lamp = from.sheen_lamp;
+                self.sheen_width_deg = from.sheen_width_deg;
+            }
+            Effect::Cast => self.cast = from.cast,
+            Effect::Wood => self.wood = from.wood,
+            Effect::Defocus => self.defocus = from.defocus,
+            Effect::Jpeg => self.jpeg = from.jpeg,
+            Effect::Noise => self.noise = from.noise,
+            Effect::Vignetting => self.vignetting = from.vignetting,
+            Effect::Tilt => {
+                self.tilt_deg = from.tilt_deg;
+                self.tilt_azimuth_deg = from.tilt_azimuth_deg;
+            }
+        }
+    }
+
+    /// An error naming the strength out of its range.
+    pub fn check(&self) -> Result<(), String> {
+        let ranges: [(&str, f64, f64, f64); 7] = [
+            ("sheen", self.sheen, 0.0, 1.0),
+            ("cast", self.cast, -0.5, 0.5),
+            ("wood", self.wood, 0.0, 1.0),
+            ("defocus", self.defocus as f64, 0.0, 10.0),
+            ("noise", self.noise, 0.0, 50.0),
+            ("vignetting", self.vignetting, 0.0, 1.0),
+            ("tilt", self.tilt_deg, 0.0, 20.0),
+        ];
+        for (name, value, lo, hi) in ranges {
+            if !(lo..=hi).contains(&value) {
+                return Err(format!("{name} {value}: expected {lo} to {hi}"));
+            }
+        }
+        if self.jpeg > 100 {
+            return Err(format!(
+                "jpeg {}: expected a quality of 1 to 100, or 0 for none",
+                self.jpeg
+            ));
+        }
+        Ok(())
+    }
+
+    /// The pose tilted by `tilt_deg` towards `tilt_azimuth_deg`.
+    fn tilted(&self, pose: Pose) -> Pose {
+        let (s, c) = self.tilt_azimuth_deg.to_radians().sin_cos();
+        let r = pose.rotation;
+        Pose {
+            rotation: [r[0] + self.tilt_deg * c, r[1] + self.tilt_deg * s, r[2]],
+            ..pose
         }
     }
 }
@@ -120,16 +333,35 @@ pub struct Render {
 /// (turned by up to 5 about the vertical), and a random look; the Gen3's
 /// 640x480 camera.
 pub fn random(seed: u64) -> Render {
-    random_at(seed, StackScene::generate(seed, 0.0), None, &gen3())
+    random_at(
+        seed,
+        StackScene::generate(seed, 0.0),
+        None,
+        &gen3(),
+        Effects::NONE,
+    )
 }
 
-/// `scene` with `random(seed)`'s look, the tool at `pose` (the seed's when
-/// none) and the camera `calibration`'s (its hand-eye offset too).
+/// `random(seed)` with `effects` (a tilt turns the seed's pose further).
+pub fn hard(seed: u64, effects: Effects) -> Render {
+    random_at(
+        seed,
+        StackScene::generate(seed, 0.0),
+        None,
+        &gen3(),
+        effects,
+    )
+}
+
+/// `scene` with `random(seed)`'s look and `effects`, the tool at `pose`
+/// (the seed's when none; tilted by the effects' tilt) and the camera
+/// `calibration`'s (its hand-eye offset too).
 pub fn random_at(
     seed: u64,
     scene: StackScene,
     pose: Option<Pose>,
     calibration: &Calibration,
+    effects: Effects,
 ) -> Render {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_cafe);
     let t = SCAN_POSE.translation;
@@ -146,8 +378,11 @@ pub fn random_at(
             r[2] + rng.gen_range(-5.0..5.0),
         ],
     };
-    let look = Look::random(&mut rng);
-    let pose = pose.unwrap_or(seeds_pose);
+    let look = Look {
+        effects,
+        ..Look::random(&mut rng)
+    };
+    let pose = effects.tilted(pose.unwrap_or(seeds_pose));
     let camera = calibration.camera(&pose);
     let image = render(&Objects::from(&scene), &camera, &look);
     Render {
@@ -166,12 +401,14 @@ pub fn gen3() -> Calibration {
     }
 }
 
-/// A surface a ray met: distance, normal, albedo, and whether it lies inside the cup.
+/// A surface a ray met: distance, normal, albedo, whether it lies inside the
+/// cup and whether it is glossy (a cube).
 struct Hit {
     t: f64,
     normal: [f64; 3],
     albedo: [f64; 3],
     inside: bool,
+    glossy: bool,
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -239,6 +476,7 @@ fn hit_cup(o: [f64; 3], d: [f64; 3], cup: &Cup) -> Option<Hit> {
             normal: wall(t0, 1.0),
             albedo: CUP,
             inside: false,
+            glossy: false,
         });
     }
     // Through the opening: the inner wall beyond, or the bottom.
@@ -253,6 +491,7 @@ fn hit_cup(o: [f64; 3], d: [f64; 3], cup: &Cup) -> Option<Hit> {
             normal: wall(t1, -1.0),
             albedo: CUP,
             inside: true,
+            glossy: false,
         });
     }
     Some(Hit {
@@ -260,12 +499,34 @@ fn hit_cup(o: [f64; 3], d: [f64; 3], cup: &Cup) -> Option<Hit> {
         normal: [0.0, 0.0, 1.0],
         albedo: CUP,
         inside: true,
+        glossy: false,
     })
+}
+
+/// A reflected ray's share of the lamp's light: a Gaussian in the angle
+/// between them, `width_deg` wide.
+fn sheen(d: [f64; 3], normal: [f64; 3], effects: &Effects) -> f64 {
+    let dn = dot(d, normal);
+    let reflected: [f64; 3] = std::array::from_fn(|i| d[i] - 2.0 * dn * normal[i]);
+    let angle = dot(reflected, effects.sheen_lamp).clamp(-1.0, 1.0).acos();
+    effects.sheen * (-(angle / effects.sheen_width_deg.to_radians()).powi(2)).exp()
+}
+
+/// The table's albedo at (x, y): wood with a grain along x, and with `wood`
+/// lighter and with fine streaks as well.
+fn table(x: f64, y: f64, wood: f64) -> [f64; 3] {
+    let grain = 0.06 * (x * 37.0).sin() * (y * 23.0 + x * 5.0).sin();
+    let streaks = 0.12 * (y * 420.0 + 6.0 * (x * 9.0).sin()).sin() * (x * 3.0 + y).cos();
+    let shade = (1.0 + 0.5 * wood) * (1.0 + grain * (1.0 + 2.5 * wood) + wood * streaks);
+    TABLE.map(|a| a * shade)
 }
 
 /// The scene as the camera sees it.
 pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
     let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
+    let effects = &look.effects;
+    let cast = [1.0 - effects.cast, 1.0, 1.0 + effects.cast];
+    let corner = (w as f64 / 2.0).hypot(h as f64 / 2.0);
     let mut image = RgbImage::new(w, h);
     for (x, y, pixel) in image.enumerate_pixels_mut() {
         let (o, d) = camera.ray([x as f64 + 0.5, y as f64 + 0.5]);
@@ -287,6 +548,7 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
                     normal,
                     albedo: std::array::from_fn(|i| a[i] * look.tint[k][i]),
                     inside: false,
+                    glossy: true,
                 });
             }
         }
@@ -298,14 +560,13 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
         }
         let t = -o[2] / d[2];
         if t > 0.0 {
-            // A table with a faint grain.
-            let (tx, ty) = (o[0] + t * d[0], o[1] + t * d[1]);
-            let grain = 1.0 + 0.06 * (tx * 37.0).sin() * (ty * 23.0 + tx * 5.0).sin();
+            let wood = table(o[0] + t * d[0], o[1] + t * d[1], effects.wood);
             take(Hit {
                 t,
                 normal: [0.0, 0.0, 1.0],
-                albedo: std::array::from_fn(|i| TABLE[i] * look.tint[4][i] * grain),
+                albedo: std::array::from_fn(|i| wood[i] * look.tint[4][i]),
                 inside: false,
+                glossy: false,
             });
         }
         let Some(hit) = best else { continue };
@@ -316,17 +577,29 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
         } else {
             look.ambient + direct
         };
+        // The sheen adds the lamp's white; the lens loses light towards the corners.
+        let white = if hit.glossy && effects.sheen > 0.0 {
+            sheen(d, hit.normal, effects)
+        } else {
+            0.0
+        };
+        let r = (x as f64 + 0.5 - w as f64 / 2.0).hypot(y as f64 + 0.5 - h as f64 / 2.0) / corner;
+        let vignette = 1.0 - effects.vignetting * r * r;
         let rgb: [u8; 3] = std::array::from_fn(|i| {
-            (hit.albedo[i] * light * look.gain * look.balance[i] * 255.0).clamp(0.0, 255.0) as u8
+            let linear = (hit.albedo[i] * light + white) * look.gain * look.balance[i] * cast[i];
+            (linear * vignette * 255.0).clamp(0.0, 255.0) as u8
         });
         *pixel = Rgb(rgb);
     }
-    if look.blur > 0.0 {
-        image = imageproc::filter::gaussian_blur_f32(&image, look.blur);
+    // Blurs and noises add up in quadrature.
+    let blur = look.blur.hypot(effects.defocus);
+    if blur > 0.0 {
+        image = imageproc::filter::gaussian_blur_f32(&image, blur);
     }
-    if look.noise > 0.0 {
+    let noise = look.noise.hypot(effects.noise);
+    if noise > 0.0 {
         let mut rng = ChaCha8Rng::seed_from_u64(look.noise_seed);
-        let noise = Normal::new(0.0, look.noise).expect("a positive deviation");
+        let noise = Normal::new(0.0, noise).expect("a positive deviation");
         for p in image.pixels_mut() {
             for c in p.0.iter_mut() {
                 *c = (*c as f64 + noise.sample(&mut rng))
@@ -334,6 +607,12 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
                     .clamp(0.0, 255.0) as u8;
             }
         }
+    }
+    if effects.jpeg > 0 {
+        let bytes = super::overlay::jpeg(&image, effects.jpeg);
+        image = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+            .expect("a JPEG just encoded decodes")
+            .to_rgb8();
     }
     image
 }
