@@ -3,13 +3,20 @@
 //! their known heights, each with a confidence and its pixel footprint. What
 //! it finds is a `StackScene` like the scene file's and the generator's, and
 //! so proposals the operator confirms; a missing, doubtful or ambiguous object
-//! says so and is never filled in.
+//! says so, and why, and is never filled in.
 //!
-//! Per frame: every pixel's HSV against the preset's colour ranges, connected
-//! components per colour, then
-//! - a cube: the top face is the blob's brightest part (lit from above; the
-//!   sides are darker); its pixels back-projected onto z = edge, their centroid
-//!   the centre and their minimum-area rectangle the yaw and the size;
+//! Per frame:
+//! - the white balance: the gains per channel that bring the frame's dominant
+//!   colour, the table, to the preset's table colour, taken out of every pixel;
+//! - every pixel's HSV against the preset's colour ranges;
+//! - highlights: a bright region of no cube's colour (a glossy top reflecting
+//!   the lamp is white, or shifted in hue) that borders mostly one cube's
+//!   colour joins that cube's footprint, and is not used to classify it;
+//! - connected components per colour, then
+//! - a cube: the top face is the blob's part lit from above (the sides are
+//!   darker): its highlight and the pixels near its brightest in chroma or in
+//!   value; its pixels back-projected onto z = edge, their centroid the centre
+//!   and their minimum-area rectangle the yaw and the size;
 //! - the cup: its region back-projected onto the rim's plane z = height. The
 //!   rim is the region's far part seen from the camera (the wall below it
 //!   projects nearer), so the centre lies one radius back from the region's
@@ -28,7 +35,7 @@ use crate::stack::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
-use preset::DetectPreset;
+use preset::{DetectPreset, TableClass};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -206,12 +213,18 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the cup) and value.
+    let gains = white_balance(image, &preset.table);
+    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
+    // cup), value and chroma (max - min channel), white balance taken out.
     let mut classes = GrayImage::new(width, height);
     let mut value = vec![0f32; (width * height) as usize];
+    let mut chroma = vec![0f32; (width * height) as usize];
     for (x, y, p) in image.enumerate_pixels() {
-        let hsv = preset::hsv(p.0);
-        value[(y * width + x) as usize] = hsv[2];
+        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
+        let hsv = preset::hsv(rgb);
+        let k = (y * width + x) as usize;
+        value[k] = hsv[2];
+        chroma[k] = hsv[1] * hsv[2];
         let class = COLOURS
             .iter()
             .position(|&c| preset.cubes.get(c).contains(hsv))
@@ -220,13 +233,30 @@ pub fn detect(
             .unwrap_or(0);
         classes.put_pixel(x, y, Luma([class]));
     }
+    let table_value = {
+        let mut sample: Vec<f32> = value.iter().step_by(7).copied().collect();
+        let middle = sample.len() / 2;
+        sample
+            .select_nth_unstable_by(middle, f32::total_cmp)
+            .1
+            .to_owned()
+    };
+    let highlight = absorb_highlights(
+        &mut classes,
+        &value,
+        (HIGHLIGHT_OVER_TABLE * table_value).max(MIN_HIGHLIGHT),
+    );
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
         let candidates = blobs
             .iter()
             .filter(|b| b.class == k as u8 + 1)
-            .filter_map(|b| fit_cube(b, &value, width, camera, preset, colour))
+            .filter_map(|b| {
+                fit_cube(
+                    b, &value, &chroma, &highlight, width, camera, preset, colour,
+                )
+            })
             .collect();
         findings.push(finding(Object::Cube(colour), candidates, preset));
     }
@@ -241,6 +271,101 @@ pub fn detect(
         height,
         findings,
     })
+}
+
+/// The frame's white balance: per channel, the gain that brings the frame's
+/// dominant colour (the table, most of the frame: each channel's median) to
+/// the table's colour, brightness kept (the gains' chromaticity only).
+pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
+    let mut histograms = [[0u32; 256]; 3];
+    for p in image.pixels() {
+        for c in 0..3 {
+            histograms[c][p.0[c] as usize] += 1;
+        }
+    }
+    let half = image.pixels().len() as u32 / 2;
+    let median = histograms.map(|h| {
+        let mut seen = 0;
+        h.iter()
+            .position(|&n| {
+                seen += n;
+                seen > half
+            })
+            .unwrap_or(0) as f32
+            + 0.5
+    });
+    let (seen, truth) = (median.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
+    // A frame far from any table (black, white, one colour) is left as it is.
+    std::array::from_fn(|c| {
+        let gain = (table.colour[c] / truth) / (median[c] / seen);
+        if (MIN_GAIN..=1.0 / MIN_GAIN).contains(&gain) {
+            gain
+        } else {
+            1.0
+        }
+    })
+}
+
+/// No white balance gain is smaller than this, nor larger than its inverse.
+const MIN_GAIN: f32 = 0.4;
+
+/// A highlight is at least this much brighter than the table (its median
+/// value), and at least `MIN_HIGHLIGHT` bright.
+const HIGHLIGHT_OVER_TABLE: f32 = 1.3;
+const MIN_HIGHLIGHT: f32 = 0.5;
+
+/// A highlight joins a cube when at least this share of its border is the
+/// cube's colour.
+const HIGHLIGHT_BORDER: f64 = 0.3;
+
+/// Bright regions of no cube's colour that border mostly one cube's colour
+/// become that cube's; returns which pixels did.
+fn absorb_highlights(classes: &mut GrayImage, value: &[f32], bright: f32) -> Vec<bool> {
+    let (width, height) = classes.dimensions();
+    let mut mask = GrayImage::new(width, height);
+    for (x, y, c) in classes.enumerate_pixels() {
+        if (c.0[0] == 0 || c.0[0] == 4) && value[(y * width + x) as usize] >= bright {
+            mask.put_pixel(x, y, Luma([1]));
+        }
+    }
+    let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
+    let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
+    // Per region, its border's pixels by class.
+    let mut border = vec![[0u32; 5]; count + 1];
+    for (x, y, l) in labels.enumerate_pixels() {
+        let l = l.0[0] as usize;
+        if l == 0 {
+            continue;
+        }
+        let (x, y) = (x as i64, y as i64);
+        for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
+            if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                continue;
+            }
+            let (nx, ny) = (nx as u32, ny as u32);
+            if labels.get_pixel(nx, ny).0[0] as usize != l {
+                border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
+            }
+        }
+    }
+    let joins: Vec<Option<u8>> = border
+        .iter()
+        .map(|b| {
+            let total: u32 = b.iter().sum();
+            let cube = (1..=3).max_by_key(|&k| b[k])?;
+            let share = b[cube] as f64 / total.max(1) as f64;
+            (share >= HIGHLIGHT_BORDER && b[cube] > b[4]).then_some(cube as u8)
+        })
+        .collect();
+    let mut highlight = vec![false; (width * height) as usize];
+    for (x, y, l) in labels.enumerate_pixels() {
+        let l = l.0[0] as usize;
+        if let (true, Some(cube)) = (l > 0, joins[l]) {
+            classes.put_pixel(x, y, Luma([cube]));
+            highlight[(y * width + x) as usize] = true;
+        }
+    }
+    highlight
 }
 
 fn finding(object: Object, mut candidates: Vec<Detection>, preset: &DetectPreset) -> Finding {
@@ -424,27 +549,49 @@ pub fn quarter_turn(angle: f64) -> f64 {
     (angle + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
+#[allow(clippy::too_many_arguments)]
 fn fit_cube(
     blob: &Blob,
     value: &[f32],
+    chroma: &[f32],
+    highlight: &[bool],
     width: u32,
     camera: &Camera,
     preset: &DetectPreset,
     colour: Colour,
 ) -> Option<Detection> {
     let edge = preset.cubes.get(colour).edge;
-    let v = |p: &(u32, u32)| value[(p.1 * width + p.0) as usize];
-    let mut values: Vec<f32> = blob.pixels.iter().map(v).collect();
-    let tenth = values.len() * 9 / 10;
-    let (_, bright, _) = values.select_nth_unstable_by(tenth, f32::total_cmp);
-    let cut = preset.fit.top_fraction * *bright;
+    let at = |p: &(u32, u32)| (p.1 * width + p.0) as usize;
+    // The top is lit from above: near the blob's brightest in chroma (which a
+    // highlight's white does not raise) or in value (which it does), or a
+    // highlight; the sides are darker in both.
+    let ninetieth = |of: &[f32]| {
+        let mut values: Vec<f32> = blob
+            .pixels
+            .iter()
+            .filter(|p| !highlight[at(p)])
+            .map(|p| of[at(p)])
+            .collect();
+        let tenth = values.len() * 9 / 10;
+        match values.is_empty() {
+            true => f32::INFINITY,
+            false => *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
+        }
+    };
+    let (chroma_cut, value_cut) = (
+        preset.fit.top_fraction * ninetieth(chroma),
+        preset.fit.top_fraction * ninetieth(value),
+    );
+    let on_top = |p: &(u32, u32)| {
+        highlight[at(p)] || chroma[at(p)] >= chroma_cut || value[at(p)] >= value_cut
+    };
     // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
     // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
     // and an unweighted centroid leans to the near side.
     let (top, weights): (Vec<[f64; 2]>, Vec<f64>) = blob
         .pixels
         .iter()
-        .filter(|p| v(p) >= cut)
+        .filter(|p| on_top(p))
         .filter_map(|&p| {
             let q = camera.back_project(centre(p), edge)?;
             let (_, d) = camera.ray(centre(p));
@@ -511,7 +658,10 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
     };
     let along = |p: &[f64; 2]| p[0] * d[0] + p[1] * d[1];
     let across = |p: &[f64; 2]| -p[0] * d[1] + p[1] * d[0];
-    let far = hull.iter().map(along).fold(f64::MIN, f64::max);
+    let (near, far) = hull
+        .iter()
+        .map(along)
+        .fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
     let (lo, hi) = hull
         .iter()
         .map(across)
@@ -524,7 +674,10 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
     }
     let (a, c) = (far - radius, (lo + hi) / 2.0);
     let xy = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
-    let mut confidence = size_score(measured, radius);
+    // Along the line from the camera the rim and the wall below it reach at
+    // least the rim's width: a shorter region (a whitened cube top) is not it.
+    let length = (far - near + pixel) / 2.0;
+    let mut confidence = size_score(measured, radius) * size_score(length.min(radius), radius);
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
     }

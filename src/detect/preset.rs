@@ -1,6 +1,7 @@
-//! The detector's thresholds: HSV ranges per object, the objects' sizes and
-//! the fit's settings, from a TOML preset (presets/detect.toml is the default,
-//! embedded).
+//! The detector's thresholds: HSV ranges per object (of a frame whose white
+//! balance is taken out), the table's colour, the objects' sizes and the
+//! fit's settings, from a TOML preset (presets/detect.toml is the default,
+//! embedded; `detect colours` fits one on site).
 
 use crate::stack::scene::Colour;
 use serde::{Deserialize, Serialize};
@@ -8,12 +9,35 @@ use std::path::Path;
 
 pub const DEFAULT: &str = include_str!("../../presets/detect.toml");
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DetectPreset {
+    /// Where the colours were fitted, in words.
+    #[serde(default)]
+    pub site: String,
     pub cubes: Cubes,
     pub cup: CupClass,
+    #[serde(default)]
+    pub table: TableClass,
     pub fit: Fit,
+}
+
+/// The table's colour under neutral light: a frame's white balance is what
+/// turns it into the table's colour seen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableClass {
+    /// RGB, 0 to 255 (only its proportions count).
+    pub colour: [f32; 3],
+}
+
+impl Default for TableClass {
+    /// The renderer's wood.
+    fn default() -> TableClass {
+        TableClass {
+            colour: [107.1, 81.6, 61.2],
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -180,6 +204,14 @@ impl DetectPreset {
                     "0.02 to 0.1 m",
                 );
             }
+        }
+        let c = p.table.colour;
+        if !(c.iter().all(|v| (1.0..=255.0).contains(v))) {
+            return fail(
+                "table.colour".into(),
+                format!("{c:?}"),
+                "[r, g, b], each 1 to 255",
+            );
         }
         if !(0.01..=0.2).contains(&p.cup.radius) || !(0.02..=0.3).contains(&p.cup.height) {
             return fail(

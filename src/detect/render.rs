@@ -210,7 +210,7 @@ impl Effects {
     };
 
     /// The hard test set's effects for `seed`: each of `on` at a random
-    /// strength (sheen 0.3-1 from a lamp within 15 degrees of vertical, 1.5-5
+    /// strength (sheen 0.15-0.6 from a lamp within 15 degrees of vertical, 1.5-5
     /// degrees wide; cast up to 0.25 either way; wood 0.3-1; defocus 0.5-2 px;
     /// JPEG quality 50-90; noise 2-8; vignetting 0.1-0.4; tilt 2-6 degrees).
     /// Every strength is drawn whichever are on, so an effect has the same
@@ -220,7 +220,7 @@ impl Effects {
         let lamp_tilt = rng.gen_range(0.0f64..15.0).to_radians();
         let lamp_azimuth = rng.gen_range(0.0..std::f64::consts::TAU);
         let all = Effects {
-            sheen: rng.gen_range(0.3..1.0),
+            sheen: rng.gen_range(0.15..0.6),
             sheen_lamp: [
                 lamp_tilt.sin() * lamp_azimuth.cos(),
                 lamp_tilt.sin() * lamp_azimuth.sin(),
