@@ -14,8 +14,8 @@
 //!   colour joins that cube's footprint, and is not used to classify it;
 //! - connected components per colour, then
 //! - a cube: the top face is the blob's part lit from above (the sides are
-//!   darker): its highlight and the pixels near its brightest in chroma or in
-//!   value; its pixels back-projected onto z = edge, their centroid the centre
+//!   darker): its highlight and the pixels near the brightest of the rest;
+//!   its pixels back-projected onto z = edge, their centroid the centre
 //!   and their minimum-area rectangle the yaw and the size;
 //! - the cup: its region back-projected onto the rim's plane z = height. The
 //!   rim is the region's far part seen from the camera (the wall below it
@@ -56,6 +56,8 @@ pub struct Detection {
     pub pixels: usize,
     /// The fitted top or rim, in image pixels (x right, y down).
     pub outline: Vec<[f64; 2]>,
+    /// What lowered the confidence: the shape's misfit, the frame's edge.
+    pub doubts: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,6 +78,8 @@ pub struct Finding {
     pub status: Status,
     /// Best first; none when missing.
     pub candidates: Vec<Detection>,
+    /// Why it is missing: no region of its colour, or why none was it.
+    pub why: Option<String>,
 }
 
 impl Finding {
@@ -104,7 +108,11 @@ impl Finding {
         };
         match self.status {
             Status::Found => format!("{name}: {}", at(&self.candidates[0])),
-            Status::Doubtful => format!("{name}: DOUBTFUL {}", at(&self.candidates[0])),
+            Status::Doubtful => format!(
+                "{name}: DOUBTFUL {} ({})",
+                at(&self.candidates[0]),
+                self.candidates[0].doubts.join("; ")
+            ),
             Status::Ambiguous => format!(
                 "{name}: AMBIGUOUS, {} candidates: {}",
                 self.candidates.len(),
@@ -114,7 +122,10 @@ impl Finding {
                     .collect::<Vec<_>>()
                     .join("; ")
             ),
-            Status::Missing => format!("{name}: MISSING"),
+            Status::Missing => format!(
+                "{name}: MISSING ({})",
+                self.why.as_deref().unwrap_or("no region of its colour")
+            ),
         }
     }
 }
@@ -215,57 +226,45 @@ pub fn detect(
     }
     let gains = white_balance(image, &preset.table);
     // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
-    // cup), value and chroma (max - min channel), white balance taken out.
+    // cup) and value, white balance taken out.
     let mut classes = GrayImage::new(width, height);
     let mut value = vec![0f32; (width * height) as usize];
-    let mut chroma = vec![0f32; (width * height) as usize];
+    // Bright pixels of no cube's colour nor the table's: highlights, or the cup.
+    let mut bright = vec![false; (width * height) as usize];
+    let table = preset::hsv(preset.table.colour.map(|c| c as u8));
     for (x, y, p) in image.enumerate_pixels() {
         let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
         let hsv = preset::hsv(rgb);
         let k = (y * width + x) as usize;
         value[k] = hsv[2];
-        chroma[k] = hsv[1] * hsv[2];
         let class = COLOURS
             .iter()
             .position(|&c| preset.cubes.get(c).contains(hsv))
             .map(|k| k as u8 + 1)
             .or_else(|| preset.cup.contains(hsv).then_some(4))
             .unwrap_or(0);
+        bright[k] = !(1..=3).contains(&class)
+            && hsv[2] >= MIN_HIGHLIGHT
+            && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
         classes.put_pixel(x, y, Luma([class]));
     }
-    let table_value = {
-        let mut sample: Vec<f32> = value.iter().step_by(7).copied().collect();
-        let middle = sample.len() / 2;
-        sample
-            .select_nth_unstable_by(middle, f32::total_cmp)
-            .1
-            .to_owned()
-    };
-    let highlight = absorb_highlights(
-        &mut classes,
-        &value,
-        (HIGHLIGHT_OVER_TABLE * table_value).max(MIN_HIGHLIGHT),
-    );
+    let highlight = absorb_highlights(&mut classes, &bright, &value);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
-        let candidates = blobs
+        let fits = blobs
             .iter()
             .filter(|b| b.class == k as u8 + 1)
-            .filter_map(|b| {
-                fit_cube(
-                    b, &value, &chroma, &highlight, width, camera, preset, colour,
-                )
-            })
+            .map(|b| fit_cube(b, &value, &highlight, width, camera, preset, colour))
             .collect();
-        findings.push(finding(Object::Cube(colour), candidates, preset));
+        findings.push(finding(Object::Cube(colour), fits, preset));
     }
-    let candidates = blobs
+    let fits = blobs
         .iter()
         .filter(|b| b.class == 4)
-        .filter_map(|b| fit_cup(b, camera, preset))
+        .map(|b| fit_cup(b, camera, preset))
         .collect();
-    findings.push(finding(Object::Cup, candidates, preset));
+    findings.push(finding(Object::Cup, fits, preset));
     Ok(Detections {
         width,
         height,
@@ -309,34 +308,43 @@ pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
 /// No white balance gain is smaller than this, nor larger than its inverse.
 const MIN_GAIN: f32 = 0.4;
 
-/// A highlight is at least this much brighter than the table (its median
-/// value), and at least `MIN_HIGHLIGHT` bright.
-const HIGHLIGHT_OVER_TABLE: f32 = 1.3;
+/// A highlight is at least this bright (value)...
 const MIN_HIGHLIGHT: f32 = 0.5;
+/// ...and not the table's colour: within this many degrees of its hue and
+/// this much of its saturation.
+const TABLE_HUE: f32 = 12.0;
+const TABLE_SATURATION: f32 = 0.15;
+
+/// A highlight has at least this many pixels (fewer are a fringe's sliver,
+/// and would stretch the top's rectangle).
+const MIN_HIGHLIGHT_PIXELS: u32 = 20;
 
 /// A highlight joins a cube when at least this share of its border is the
 /// cube's colour.
-const HIGHLIGHT_BORDER: f64 = 0.3;
+const HIGHLIGHT_BORDER: f64 = 0.15;
 
-/// Bright regions of no cube's colour that border mostly one cube's colour
+/// Regions of `bright` pixels that border mostly one cube's colour, and are
+/// brighter than it (not the grey fringe blur and JPEG leave round a cube),
 /// become that cube's; returns which pixels did.
-fn absorb_highlights(classes: &mut GrayImage, value: &[f32], bright: f32) -> Vec<bool> {
+fn absorb_highlights(classes: &mut GrayImage, bright: &[bool], value: &[f32]) -> Vec<bool> {
     let (width, height) = classes.dimensions();
-    let mut mask = GrayImage::new(width, height);
-    for (x, y, c) in classes.enumerate_pixels() {
-        if (c.0[0] == 0 || c.0[0] == 4) && value[(y * width + x) as usize] >= bright {
-            mask.put_pixel(x, y, Luma([1]));
-        }
-    }
+    let mask = GrayImage::from_fn(width, height, |x, y| {
+        Luma([bright[(y * width + x) as usize] as u8])
+    });
     let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
     let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
-    // Per region, its border's pixels by class.
+    // Per region, its border's pixels by class, their values' sums by
+    // class, and its own pixels' count and values' sum.
     let mut border = vec![[0u32; 5]; count + 1];
+    let mut border_value = vec![[0f32; 5]; count + 1];
+    let mut own = vec![(0u32, 0f32); count + 1];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if l == 0 {
             continue;
         }
+        own[l].0 += 1;
+        own[l].1 += value[(y * width + x) as usize];
         let (x, y) = (x as i64, y as i64);
         for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
             if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
@@ -344,17 +352,23 @@ fn absorb_highlights(classes: &mut GrayImage, value: &[f32], bright: f32) -> Vec
             }
             let (nx, ny) = (nx as u32, ny as u32);
             if labels.get_pixel(nx, ny).0[0] as usize != l {
-                border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
+                let class = classes.get_pixel(nx, ny).0[0].min(4) as usize;
+                border[l][class] += 1;
+                border_value[l][class] += value[(ny * width + nx) as usize];
             }
         }
     }
-    let joins: Vec<Option<u8>> = border
-        .iter()
-        .map(|b| {
+    let joins: Vec<Option<u8>> = (0..=count)
+        .map(|l| {
+            let b = &border[l];
             let total: u32 = b.iter().sum();
             let cube = (1..=3).max_by_key(|&k| b[k])?;
             let share = b[cube] as f64 / total.max(1) as f64;
-            (share >= HIGHLIGHT_BORDER && b[cube] > b[4]).then_some(cube as u8)
+            let brighter = own[l].1 / own[l].0.max(1) as f32
+                > border_value[l][cube] / b[cube].max(1) as f32;
+            let large = own[l].0 >= MIN_HIGHLIGHT_PIXELS;
+            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && brighter && large)
+                .then_some(cube as u8)
         })
         .collect();
     let mut highlight = vec![false; (width * height) as usize];
@@ -368,10 +382,35 @@ fn absorb_highlights(classes: &mut GrayImage, value: &[f32], bright: f32) -> Vec
     highlight
 }
 
-fn finding(object: Object, mut candidates: Vec<Detection>, preset: &DetectPreset) -> Finding {
-    // Nothing like the object's size (a white wall, a red box): not it.
-    candidates.retain(|d| d.confidence > 0.0);
+/// The object's finding from its colour's regions: each a candidate or why not.
+fn finding(
+    object: Object,
+    fits: Vec<Result<Detection, String>>,
+    preset: &DetectPreset,
+) -> Finding {
+    let regions = fits.len();
+    let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
+    for fit in fits {
+        match fit {
+            // Nothing like the object's size (a white wall, a red box): not it.
+            Ok(d) if d.confidence <= 0.0 => rejected.push(d.doubts.join(", ")),
+            Ok(d) => candidates.push(d),
+            Err(why) => rejected.push(why),
+        }
+    }
     candidates.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    let why = match (regions, candidates.is_empty()) {
+        (_, false) => None,
+        (0, true) => Some(format!(
+            "no region of its colour of {} px or more",
+            preset.fit.min_pixels
+        )),
+        (n, true) => Some(format!(
+            "{n} region{} of its colour, none it: {}",
+            if n == 1 { "" } else { "s" },
+            rejected.join("; ")
+        )),
+    };
     let status = match candidates.len() {
         0 => Status::Missing,
         1 if candidates[0].confidence < preset.fit.doubtful_below => Status::Doubtful,
@@ -382,6 +421,7 @@ fn finding(object: Object, mut candidates: Vec<Detection>, preset: &DetectPreset
         object,
         status,
         candidates,
+        why,
     }
 }
 
@@ -461,6 +501,10 @@ const MIN_AREA: f64 = 0.3;
 
 /// A cut-off object is doubtful.
 const AT_THE_BORDER: f64 = 0.3;
+
+/// A shape whose size costs it more than this share of its confidence is
+/// named as a misfit.
+const MISFIT: f64 = 0.2;
 
 fn centre(p: (u32, u32)) -> [f64; 2] {
     [p.0 as f64 + 0.5, p.1 as f64 + 0.5]
@@ -553,38 +597,28 @@ pub fn quarter_turn(angle: f64) -> f64 {
 fn fit_cube(
     blob: &Blob,
     value: &[f32],
-    chroma: &[f32],
     highlight: &[bool],
     width: u32,
     camera: &Camera,
     preset: &DetectPreset,
     colour: Colour,
-) -> Option<Detection> {
+) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
     let at = |p: &(u32, u32)| (p.1 * width + p.0) as usize;
-    // The top is lit from above: near the blob's brightest in chroma (which a
-    // highlight's white does not raise) or in value (which it does), or a
-    // highlight; the sides are darker in both.
-    let ninetieth = |of: &[f32]| {
-        let mut values: Vec<f32> = blob
-            .pixels
-            .iter()
-            .filter(|p| !highlight[at(p)])
-            .map(|p| of[at(p)])
-            .collect();
-        let tenth = values.len() * 9 / 10;
-        match values.is_empty() {
-            true => f32::INFINITY,
-            false => *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
-        }
+    // The top is lit from above: its highlight and the pixels near the
+    // brightest of the rest; the sides are darker.
+    let mut values: Vec<f32> = blob
+        .pixels
+        .iter()
+        .filter(|p| !highlight[at(p)])
+        .map(|p| value[at(p)])
+        .collect();
+    let tenth = values.len() * 9 / 10;
+    let cut = match values.is_empty() {
+        true => return Err(format!("{} px, all highlight", blob.pixels.len())),
+        false => preset.fit.top_fraction * *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
     };
-    let (chroma_cut, value_cut) = (
-        preset.fit.top_fraction * ninetieth(chroma),
-        preset.fit.top_fraction * ninetieth(value),
-    );
-    let on_top = |p: &(u32, u32)| {
-        highlight[at(p)] || chroma[at(p)] >= chroma_cut || value[at(p)] >= value_cut
-    };
+    let on_top = |p: &(u32, u32)| highlight[at(p)] || value[at(p)] >= cut;
     // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
     // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
     // and an unweighted centroid leans to the near side.
@@ -599,7 +633,7 @@ fn fit_cube(
         })
         .unzip();
     if top.len() < 3 {
-        return None;
+        return Err(format!("{} px, no top face", blob.pixels.len()));
     }
     let n = top.len() as f64;
     let total: f64 = weights.iter().sum();
@@ -607,31 +641,49 @@ fn fit_cube(
     let mean = [weighted(0) / total, weighted(1) / total];
     let (corners, sides, yaw) = min_rect(&top);
     // Pixel centres span one pixel less than the face.
-    let pixel = pixel_size(camera, camera.project([mean[0], mean[1], edge])?, edge);
+    let pixel = camera
+        .project([mean[0], mean[1], edge])
+        .map_or(0.0, |p| pixel_size(camera, p, edge));
     let sides = sides.map(|s| s + pixel);
     // Noise, a fringe or a sliver at the frame's edge: no candidate.
-    if n * pixel * pixel < MIN_AREA * edge * edge {
-        return None;
+    let area = n * pixel * pixel / (edge * edge);
+    if area < MIN_AREA {
+        return Err(format!(
+            "its top covers {:.0} % of a cube's, expected {:.0} % or more",
+            100.0 * area,
+            100.0 * MIN_AREA
+        ));
     }
     let mut confidence = size_score(sides[0], edge) * size_score(sides[1], edge);
+    let mut doubts = Vec::new();
+    if confidence < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its top measures {:.0} x {:.0} mm, expected {:.0} mm square",
+            sides[0] * 1e3,
+            sides[1] * 1e3,
+            edge * 1e3
+        ));
+    }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
+        doubts.push("the frame's edge cuts it".into());
     }
     let outline = corners
         .iter()
         .filter_map(|c| camera.project([c[0], c[1], edge]))
         .collect();
-    Some(Detection {
+    Ok(Detection {
         position: [mean[0], mean[1], edge],
         yaw: Some(yaw),
         confidence,
         size: sides,
         pixels: blob.pixels.len(),
         outline,
+        doubts,
     })
 }
 
-fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detection> {
+fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let points: Vec<[f64; 2]> = blob
         .pixels
@@ -641,7 +693,7 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
         .collect();
     let hull = hull(&points);
     if hull.len() < 3 {
-        return None;
+        return Err(format!("{} px, none on the rim's plane", blob.pixels.len()));
     }
     let n = points.len() as f64;
     let mean = [
@@ -666,11 +718,18 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
         .iter()
         .map(across)
         .fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
-    let pixel = pixel_size(camera, camera.project([mean[0], mean[1], rim])?, rim);
+    let pixel = camera
+        .project([mean[0], mean[1], rim])
+        .map_or(0.0, |p| pixel_size(camera, p, rim));
     let far = far + pixel / 2.0;
     let measured = (hi - lo + pixel) / 2.0;
-    if n * pixel * pixel < MIN_AREA * std::f64::consts::PI * radius * radius {
-        return None;
+    let area = n * pixel * pixel / (std::f64::consts::PI * radius * radius);
+    if area < MIN_AREA {
+        return Err(format!(
+            "it covers {:.0} % of the rim's disc, expected {:.0} % or more",
+            100.0 * area,
+            100.0 * MIN_AREA
+        ));
     }
     let (a, c) = (far - radius, (lo + hi) / 2.0);
     let xy = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
@@ -678,8 +737,18 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
     let mut confidence = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let mut doubts = Vec::new();
+    if confidence < 1.0 - MISFIT {
+        doubts.push(format!(
+            "it measures {:.0} mm across and {:.0} mm along the view, expected a rim {:.0} mm wide",
+            2e3 * measured,
+            2e3 * length,
+            2e3 * radius
+        ));
+    }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
+        doubts.push("the frame's edge cuts it".into());
     }
     let outline = (0..24)
         .filter_map(|k| {
@@ -687,13 +756,14 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
             camera.project([xy[0] + radius * t.cos(), xy[1] + radius * t.sin(), rim])
         })
         .collect();
-    Some(Detection {
+    Ok(Detection {
         position: [xy[0], xy[1], 0.0],
         yaw: None,
         confidence,
         size: [2.0 * measured; 2],
         pixels: blob.pixels.len(),
         outline,
+        doubts,
     })
 }
 

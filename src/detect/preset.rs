@@ -89,6 +89,12 @@ pub fn contains(hue: [f32; 2], saturation: [f32; 2], value: [f32; 2], hsv: [f32;
     in_hue && (saturation[0]..=saturation[1]).contains(&s) && (value[0]..=value[1]).contains(&v)
 }
 
+/// Whether two HSV colours lie within `hue` degrees and `saturation` of each other.
+pub fn near_in_colour(a: [f32; 3], b: [f32; 3], hue: f32, saturation: f32) -> bool {
+    let turn = (a[0] - b[0]).rem_euclid(360.0);
+    turn.min(360.0 - turn) <= hue && (a[1] - b[1]).abs() <= saturation
+}
+
 /// RGB (0..255) to HSV: hue in degrees 0..360, saturation and value 0..1.
 pub fn hsv(rgb: [u8; 3]) -> [f32; 3] {
     let [r, g, b] = rgb.map(|c| c as f32 / 255.0);
