@@ -248,7 +248,7 @@ pub fn detect(
             && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
         classes.put_pixel(x, y, Luma([class]));
     }
-    let highlight = absorb_highlights(&mut classes, &bright, &value);
+    let highlight = absorb_highlights(&mut classes, &bright);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
@@ -323,28 +323,24 @@ const MIN_HIGHLIGHT_PIXELS: u32 = 20;
 /// cube's colour.
 const HIGHLIGHT_BORDER: f64 = 0.15;
 
-/// Regions of `bright` pixels that border mostly one cube's colour, and are
-/// brighter than it (not the grey fringe blur and JPEG leave round a cube),
-/// become that cube's; returns which pixels did.
-fn absorb_highlights(classes: &mut GrayImage, bright: &[bool], value: &[f32]) -> Vec<bool> {
+/// Regions of `bright` pixels that border mostly one cube's colour become
+/// that cube's; returns which pixels did.
+fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
     let (width, height) = classes.dimensions();
     let mask = GrayImage::from_fn(width, height, |x, y| {
         Luma([bright[(y * width + x) as usize] as u8])
     });
     let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
     let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
-    // Per region, its border's pixels by class, their values' sums by
-    // class, and its own pixels' count and values' sum.
+    // Per region, its border's pixels by class, and its size.
     let mut border = vec![[0u32; 5]; count + 1];
-    let mut border_value = vec![[0f32; 5]; count + 1];
-    let mut own = vec![(0u32, 0f32); count + 1];
+    let mut size = vec![0u32; count + 1];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if l == 0 {
             continue;
         }
-        own[l].0 += 1;
-        own[l].1 += value[(y * width + x) as usize];
+        size[l] += 1;
         let (x, y) = (x as i64, y as i64);
         for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
             if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
@@ -352,9 +348,7 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool], value: &[f32]) ->
             }
             let (nx, ny) = (nx as u32, ny as u32);
             if labels.get_pixel(nx, ny).0[0] as usize != l {
-                let class = classes.get_pixel(nx, ny).0[0].min(4) as usize;
-                border[l][class] += 1;
-                border_value[l][class] += value[(ny * width + nx) as usize];
+                border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
             }
         }
     }
@@ -364,11 +358,8 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool], value: &[f32]) ->
             let total: u32 = b.iter().sum();
             let cube = (1..=3).max_by_key(|&k| b[k])?;
             let share = b[cube] as f64 / total.max(1) as f64;
-            let brighter = own[l].1 / own[l].0.max(1) as f32
-                > border_value[l][cube] / b[cube].max(1) as f32;
-            let large = own[l].0 >= MIN_HIGHLIGHT_PIXELS;
-            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && brighter && large)
-                .then_some(cube as u8)
+            let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
+            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && large).then_some(cube as u8)
         })
         .collect();
     let mut highlight = vec![false; (width * height) as usize];
@@ -383,11 +374,7 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool], value: &[f32]) ->
 }
 
 /// The object's finding from its colour's regions: each a candidate or why not.
-fn finding(
-    object: Object,
-    fits: Vec<Result<Detection, String>>,
-    preset: &DetectPreset,
-) -> Finding {
+fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
     let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
     for fit in fits {

@@ -184,29 +184,3 @@ fn any_focal_length_detects_without_a_panic() {
         assert!(found.is_ok(), "fx = fy = {f}: detection panicked");
     }
 }
-
-#[test]
-#[ignore]
-fn scratch_dump_classes() {
-    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
-    let r = render::hard(seed, render::Effects::random(seed, &render::Effect::ALL));
-    let preset = DetectPreset::default();
-    let gains = white_balance(&r.image, &preset.table);
-    eprintln!("gains {gains:?} cast {}", r.look.effects.cast);
-    let mut out = r.image.clone();
-    for (x, y, p) in r.image.enumerate_pixels() {
-        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let hsv = preset::hsv(rgb);
-        let class = COLOURS
-            .iter()
-            .position(|&c| preset.cubes.get(c).contains(hsv))
-            .map(|k| k as u8 + 1)
-            .or_else(|| preset.cup.contains(hsv).then_some(4))
-            .unwrap_or(0);
-        let c = match class { 1 => [255,0,0], 2 => [255,160,0], 3 => [0,0,255], 4 => [255,255,255], _ => if hsv[2] >= 0.5 && !preset::near_in_colour(hsv, preset::hsv(preset.table.colour.map(|c| c as u8)), 12.0, 0.15) { [0,255,0] } else { [0,0,0] } };
-        if x % 40 == 0 && y % 40 == 0 { eprintln!("{x},{y}: {rgb:?} {hsv:?}"); }
-        out.put_pixel(x, y, image::Rgb(c));
-    }
-    out.save("/tmp/classes.png").unwrap();
-    r.image.save("/tmp/frame.png").unwrap();
-}
