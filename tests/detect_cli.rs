@@ -122,6 +122,36 @@ fn bad_frames_and_flags_are_one_line_errors() {
             "gen3-640x480",
         ),
         (vec!["detect", "measure", "--n", "0"], "--n 0"),
+        (
+            vec!["detect", "measure", "--n", "1", "--effects", "glare"],
+            "--effects `glare`: expected `all` or some of sheen, cast",
+        ),
+        (
+            vec![
+                "detect",
+                "render",
+                "--out",
+                "/tmp/never.png",
+                "--sheen",
+                "2",
+            ],
+            "--sheen 2: expected 0 to 1",
+        ),
+        (
+            vec!["detect", "render", "--out", "/tmp/never.png", "--jpeg", "0"],
+            "--jpeg 0: expected a quality of 1 to 100",
+        ),
+        (
+            vec![
+                "detect",
+                "render",
+                "--out",
+                "/tmp/never.png",
+                "--cast",
+                "-0.9",
+            ],
+            "--cast -0.9: expected -0.5 to 0.5",
+        ),
     ] {
         let (ok, _, err) = ibcdmp(&args);
         assert!(!ok, "{args:?}");
@@ -300,4 +330,56 @@ fn rendered_frames_calibrate_the_hand_eye_within_1_mm_and_a_tenth_of_a_degree() 
         );
     }
     assert!(!tmp.path().join("bad.toml").exists());
+}
+
+#[test]
+fn a_hard_render_is_detected_and_its_effects_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let frame = tmp.path().join("hard.jpg");
+    let frame = frame.to_str().unwrap();
+    let (ok, out, err) = ibcdmp([
+        "detect",
+        "render",
+        "--seed",
+        "6",
+        "--effects",
+        "cast,wood,noise",
+        "--jpeg",
+        "70",
+        "--out",
+        frame,
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let truth: Value = serde_json::from_str(&out).unwrap();
+    let effects = &truth["look"]["effects"];
+    assert_eq!(effects["jpeg"], 70);
+    assert!(
+        effects["cast"].as_f64().unwrap() != 0.0 && effects["sheen"] == 0.0,
+        "{effects}"
+    );
+    let pose = truth["pose"].as_str().unwrap();
+    let (ok, out, err) = ibcdmp(["detect", frame, "--pose", pose]);
+    assert!(ok, "{err}");
+    assert!(out.contains("every object found"), "{out}");
+    // The per-effect table has a row per effect, and one with none and one with all.
+    let (ok, out, err) = ibcdmp(["detect", "measure", "--n", "1", "--per-effect"]);
+    assert!(ok, "{err}");
+    for row in [
+        "none",
+        "sheen",
+        "cast",
+        "wood",
+        "defocus",
+        "jpeg",
+        "noise",
+        "vignetting",
+        "tilt",
+        "all",
+    ] {
+        assert!(
+            out.lines().any(|l| l.trim_start().starts_with(row)),
+            "{row}: {out}"
+        );
+    }
 }

@@ -616,3 +616,193 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
     }
     image
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Seed 4's scene and pose under the plain look with `effects`.
+    fn plain_with(effects: Effects) -> (RgbImage, Render) {
+        let r = random(4);
+        let camera = gen3().camera(&r.pose);
+        let look = Look {
+            effects,
+            ..Look::PLAIN
+        };
+        (render(&Objects::from(&r.scene), &camera, &look), r)
+    }
+
+    fn mean(image: &RgbImage, channel: usize) -> f64 {
+        image.pixels().map(|p| p.0[channel] as f64).sum::<f64>() / image.pixels().len() as f64
+    }
+
+    /// The sum of squared differences between horizontal neighbours (green).
+    fn roughness(image: &RgbImage) -> f64 {
+        let (w, h) = image.dimensions();
+        let mut sum = 0.0;
+        for y in 0..h {
+            for x in 1..w {
+                sum += (image.get_pixel(x, y).0[1] as f64 - image.get_pixel(x - 1, y).0[1] as f64)
+                    .powi(2);
+            }
+        }
+        sum
+    }
+
+    fn pixel_of(r: &Render, point: [f64; 3]) -> (u32, u32) {
+        let p = gen3().camera(&r.pose).project(point).unwrap();
+        (p[0] as u32, p[1] as u32)
+    }
+
+    #[test]
+    fn without_effects_the_renders_are_as_before() {
+        let (plain, r) = plain_with(Effects::NONE);
+        let camera = gen3().camera(&r.pose);
+        assert_eq!(
+            plain,
+            render(&Objects::from(&r.scene), &camera, &Look::PLAIN)
+        );
+        assert_eq!(random(4).image, hard(4, Effects::NONE).image);
+        assert_eq!(Effects::random(4, &[]), Effects::NONE);
+    }
+
+    #[test]
+    fn sheen_whitens_the_cubes_where_the_lamp_reflects_and_nothing_else() {
+        // The lamp straight above, wide: every top reflects it.
+        let sheen = Effects {
+            sheen: 0.4,
+            sheen_lamp: [0.0, 0.0, 1.0],
+            sheen_width_deg: 30.0,
+            ..Effects::NONE
+        };
+        let (plain, r) = plain_with(Effects::NONE);
+        let (shiny, _) = plain_with(sheen);
+        for cube in &r.scene.cubes {
+            let (x, y) = pixel_of(&r, cube.top);
+            let (a, b) = (plain.get_pixel(x, y).0, shiny.get_pixel(x, y).0);
+            let min = |p: [u8; 3]| *p.iter().min().unwrap();
+            assert!(min(b) > min(a) + 40, "{:?}: {a:?} -> {b:?}", cube.colour);
+        }
+        let table = pixel_of(&r, [0.2, -0.05, 0.0]);
+        assert_eq!(
+            plain.get_pixel(table.0, table.1),
+            shiny.get_pixel(table.0, table.1)
+        );
+    }
+
+    #[test]
+    fn a_cast_scales_red_and_blue() {
+        let (plain, _) = plain_with(Effects::NONE);
+        let (cool, _) = plain_with(Effects {
+            cast: 0.2,
+            ..Effects::NONE
+        });
+        let ratio = |c: usize| mean(&cool, c) / mean(&plain, c);
+        assert!((ratio(0) - 0.8).abs() < 0.01, "{}", ratio(0));
+        assert!((ratio(1) - 1.0).abs() < 1e-9);
+        // The white cup's blue clips at 255.
+        assert!(ratio(2) > 1.1 && ratio(2) < 1.21, "{}", ratio(2));
+    }
+
+    #[test]
+    fn wood_lightens_the_table_and_deepens_its_grain() {
+        let (plain, _) = plain_with(Effects::NONE);
+        let (wood, _) = plain_with(Effects {
+            wood: 1.0,
+            ..Effects::NONE
+        });
+        assert!(mean(&wood, 1) > 1.3 * mean(&plain, 1));
+        assert!(roughness(&wood) > 3.0 * roughness(&plain));
+    }
+
+    #[test]
+    fn defocus_smooths_and_noise_roughens() {
+        let (plain, _) = plain_with(Effects::NONE);
+        let (blurred, _) = plain_with(Effects {
+            defocus: 2.0,
+            ..Effects::NONE
+        });
+        let (noisy, _) = plain_with(Effects {
+            noise: 8.0,
+            ..Effects::NONE
+        });
+        assert!(roughness(&blurred) < 0.7 * roughness(&plain));
+        // Of the difference, a deviation near 8.
+        let n = plain.pixels().len() as f64 * 3.0;
+        let var = plain
+            .as_raw()
+            .iter()
+            .zip(noisy.as_raw())
+            .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
+            .sum::<f64>()
+            / n;
+        assert!((var.sqrt() - 8.0).abs() < 0.5, "{}", var.sqrt());
+    }
+
+    #[test]
+    fn jpeg_changes_the_frame_a_little_the_lower_its_quality_the_more() {
+        let (plain, _) = plain_with(Effects::NONE);
+        let off = |quality: u8| {
+            let (jpeg, _) = plain_with(Effects {
+                jpeg: quality,
+                ..Effects::NONE
+            });
+            plain
+                .as_raw()
+                .iter()
+                .zip(jpeg.as_raw())
+                .map(|(a, b)| (*a as f64 - *b as f64).abs())
+                .sum::<f64>()
+                / plain.as_raw().len() as f64
+        };
+        let (good, poor) = (off(95), off(30));
+        assert!(good > 0.0 && good < poor && poor < 8.0, "{good} {poor}");
+    }
+
+    #[test]
+    fn vignetting_darkens_the_corners_by_its_share() {
+        let (plain, _) = plain_with(Effects::NONE);
+        let (dark, _) = plain_with(Effects {
+            vignetting: 0.4,
+            ..Effects::NONE
+        });
+        let ratio =
+            |x: u32, y: u32| dark.get_pixel(x, y).0[0] as f64 / plain.get_pixel(x, y).0[0] as f64;
+        assert!((ratio(1, 1) - 0.6).abs() < 0.03, "{}", ratio(1, 1));
+        assert!((ratio(320, 240) - 1.0).abs() < 0.02);
+    }
+
+    #[test]
+    fn tilt_turns_the_seeds_pose() {
+        let tilt = Effects {
+            tilt_deg: 5.0,
+            tilt_azimuth_deg: 90.0,
+            ..Effects::NONE
+        };
+        let (plain, tilted) = (random(4).pose, hard(4, tilt).pose);
+        assert!((tilted.rotation[1] - plain.rotation[1] - 5.0).abs() < 1e-9);
+        assert!((tilted.rotation[0] - plain.rotation[0]).abs() < 1e-9);
+        assert_eq!(tilted.translation, plain.translation);
+    }
+
+    #[test]
+    fn effects_are_drawn_from_the_seed_and_checked() {
+        let all = Effects::random(9, &Effect::ALL);
+        assert_eq!(all, Effects::random(9, &Effect::ALL));
+        assert!(all.check().is_ok());
+        let sheen = Effects::random(9, &[Effect::Sheen]);
+        assert_eq!((sheen.sheen, sheen.cast), (all.sheen, 0.0));
+        let bad = Effects {
+            vignetting: 1.5,
+            ..Effects::NONE
+        };
+        assert_eq!(bad.check().unwrap_err(), "vignetting 1.5: expected 0 to 1");
+        assert_eq!(
+            Effect::parse_list("sheen, jpeg").unwrap(),
+            [Effect::Sheen, Effect::Jpeg]
+        );
+        assert!(Effect::parse_list("sheen,glare")
+            .unwrap_err()
+            .contains("`glare`"));
+    }
+}

@@ -184,3 +184,130 @@ fn any_focal_length_detects_without_a_panic() {
         assert!(found.is_ok(), "fx = fy = {f}: detection panicked");
     }
 }
+
+/// Seed `seed`'s scene and pose under its own look with `effects`: every
+/// object found, cubes within `cube_mm` and the cup within 5 mm.
+fn found_under(seed: u64, effects: render::Effects, cube_mm: f64) {
+    let r = render::hard(seed, effects);
+    let camera = render::gen3().camera(&r.pose);
+    let found = detect(&r.image, &camera, &DetectPreset::default(), "hard").unwrap();
+    for c in &r.scene.cubes {
+        let f = found.finding(Object::Cube(c.colour));
+        let d = f
+            .taken()
+            .unwrap_or_else(|| panic!("seed {seed}: {}", f.describe()));
+        let off = distance(d.position, c.top);
+        assert!(
+            off < cube_mm / 1e3,
+            "seed {seed} {c:?}: {} mm off",
+            off * 1e3
+        );
+    }
+    let cup = found.finding(Object::Cup);
+    let d = cup
+        .taken()
+        .unwrap_or_else(|| panic!("seed {seed}: {}", cup.describe()));
+    assert!(
+        distance(d.position, r.scene.cup.base) < 0.005,
+        "seed {seed}: {d:?}"
+    );
+}
+
+#[test]
+fn a_white_balance_cast_is_taken_out() {
+    // A warm and a cool cast, strong enough to turn the table into the cup's
+    // colour or the orange cube into red's, without the white balance.
+    for (seed, cast) in [(14, 0.25), (15, -0.25), (20, 0.3)] {
+        let effects = render::Effects {
+            cast,
+            wood: 0.8,
+            ..render::Effects::NONE
+        };
+        found_under(seed, effects, 2.0);
+    }
+}
+
+#[test]
+fn the_white_balance_recovers_a_known_cast() {
+    let r = render::random(7);
+    let camera = render::gen3().camera(&r.pose);
+    for cast in [-0.25, 0.0, 0.15, 0.3] {
+        let look = Look {
+            effects: render::Effects {
+                cast,
+                ..render::Effects::NONE
+            },
+            ..Look::PLAIN
+        };
+        let image = render::render(&render::Objects::from(&r.scene), &camera, &look);
+        let g = white_balance(&image, &DetectPreset::default().table);
+        // The cast scaled red by 1 - cast and blue by 1 + cast: the gains undo it.
+        let (red, blue) = (g[0] / g[1], g[2] / g[1]);
+        assert!(
+            (red as f64 * (1.0 - cast) - 1.0).abs() < 0.02
+                && (blue as f64 * (1.0 + cast) - 1.0).abs() < 0.02,
+            "cast {cast}: gains {g:?}"
+        );
+    }
+}
+
+#[test]
+fn a_glossy_sheen_and_a_partial_highlight_keep_the_cubes() {
+    // Seeds whose sheen lands on a cube's top, wide (the whole top whitened)
+    // and narrow (part of it).
+    for (seed, width) in [(1, 4.0), (4, 4.0), (17, 1.5), (24, 1.5)] {
+        let effects = render::Effects {
+            sheen_width_deg: width,
+            ..render::Effects::random(seed, &[render::Effect::Sheen])
+        };
+        found_under(seed, effects, 2.0);
+    }
+}
+
+#[test]
+fn the_fringe_blur_and_jpeg_leave_round_a_cube_stays_out_of_the_cup() {
+    // The blue cube 1 cm from the cup's wall, defocused and through a poor JPEG.
+    let mut scene = render::random(5).scene;
+    let cup = scene.cup.base;
+    let blue = scene
+        .cubes
+        .iter_mut()
+        .find(|c| c.colour == Colour::Blue)
+        .unwrap();
+    blue.top = [cup[0] + 0.045 + 0.01 + 0.0225, cup[1], blue.top[2]];
+    blue.yaw = 0.0;
+    let effects = render::Effects {
+        defocus: 2.0,
+        jpeg: 50,
+        ..render::Effects::NONE
+    };
+    let r = render::random_at(5, scene, None, &render::gen3(), effects);
+    let camera = render::gen3().camera(&r.pose);
+    let found = detect(&r.image, &camera, &DetectPreset::default(), "fringe").unwrap();
+    let d = found.finding(Object::Cup).taken().expect("the cup");
+    assert!(distance(d.position, r.scene.cup.base) < 0.005, "{d:?}");
+    let b = found
+        .finding(Object::Cube(Colour::Blue))
+        .taken()
+        .expect("the blue cube");
+    assert!(
+        distance(b.position, r.scene.cube(Colour::Blue).top) < 0.002,
+        "{b:?}"
+    );
+}
+
+#[test]
+fn every_missing_object_says_why() {
+    let objects = Objects {
+        cubes: vec![],
+        cup: None,
+    };
+    let (found, _) = shown(&objects, 4);
+    for f in &found.findings {
+        assert!(
+            f.describe().contains("MISSING (no region of its colour"),
+            "{}",
+            f.describe()
+        );
+    }
+}
