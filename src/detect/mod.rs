@@ -249,6 +249,7 @@ pub fn detect(
         classes.put_pixel(x, y, Luma([class]));
     }
     let highlight = absorb_highlights(&mut classes, &bright);
+    drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
@@ -322,6 +323,34 @@ const MIN_HIGHLIGHT_PIXELS: u32 = 20;
 /// A highlight joins a cube when at least this share of its border is the
 /// cube's colour.
 const HIGHLIGHT_BORDER: f64 = 0.15;
+
+/// Blur and JPEG leave a grey ring round a cube, of the cup's colour: the
+/// cup's pixels within this many of a cube's are not the cup's.
+const FRINGE: i64 = 2;
+
+fn drop_fringe(classes: &mut GrayImage) {
+    let (width, height) = classes.dimensions();
+    let is_cube = |c: &GrayImage, x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && x < width as i64
+            && y < height as i64
+            && (1..=3).contains(&c.get_pixel(x as u32, y as u32).0[0])
+    };
+    let fringe: Vec<(u32, u32)> = classes
+        .enumerate_pixels()
+        .filter(|(_, _, c)| c.0[0] == 4)
+        .filter(|&(x, y, _)| {
+            let (x, y) = (x as i64, y as i64);
+            (-FRINGE..=FRINGE)
+                .any(|dy| (-FRINGE..=FRINGE).any(|dx| is_cube(classes, x + dx, y + dy)))
+        })
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    for (x, y) in fringe {
+        classes.put_pixel(x, y, Luma([0]));
+    }
+}
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
 /// that cube's; returns which pixels did.
