@@ -1,10 +1,12 @@
 //! `ibcdmp bench --detect`: the detector's time per 640x480 frame on one core
-//! (the issue's budget: 20 ms), on rendered scenes.
+//! (the issue's budget: 20 ms), on rendered scenes with every camera effect
+//! on (issue 24's hard set).
 
 use super::bench::percentile;
 use super::emit;
 use anyhow::Result;
 use ibc_dmp::detect::preset::DetectPreset;
+use ibc_dmp::detect::render::{Effect, Effects};
 use ibc_dmp::detect::{self, render};
 use serde::Serialize;
 use std::time::Instant;
@@ -27,7 +29,9 @@ const REPEATS: usize = 10;
 
 pub fn run(json: bool) -> Result<()> {
     let preset = DetectPreset::default();
-    let renders: Vec<render::Render> = (1..=20).map(render::random).collect();
+    let renders: Vec<render::Render> = (1..=20)
+        .map(|seed| render::hard(seed, Effects::random(seed, &Effect::ALL)))
+        .collect();
     let mut times = Vec::new();
     let mut decode = Vec::new();
     for r in &renders {

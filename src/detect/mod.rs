@@ -609,7 +609,6 @@ pub fn quarter_turn(angle: f64) -> f64 {
     (angle + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
-#[allow(clippy::too_many_arguments)]
 fn fit_cube(
     blob: &Blob,
     value: &[f32],

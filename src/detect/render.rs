@@ -216,7 +216,7 @@ impl Effects {
     /// Every strength is drawn whichever are on, so an effect has the same
     /// strength alone as with the others.
     pub fn random(seed: u64, on: &[Effect]) -> Effects {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xeffe_c75);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0eff_ec75);
         let lamp_tilt = rng.gen_range(0.0f64..15.0).to_radians();
         let lamp_azimuth = rng.gen_range(0.0..std::f64::consts::TAU);
         let all = Effects {
