@@ -12,6 +12,8 @@
 //! - highlights: a bright region of no cube's colour (a glossy top reflecting
 //!   the lamp is white, or shifted in hue) that borders mostly one cube's
 //!   colour joins that cube's footprint, and is not used to classify it;
+//! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
+//!   JPEG leave round it) are dropped;
 //! - connected components per colour, then
 //! - a cube: the top face is the blob's part lit from above (the sides are
 //!   darker): its highlight and the pixels near the brightest of the rest;
