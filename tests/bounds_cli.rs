@@ -300,8 +300,14 @@ fn a_mistyped_name_lists_the_shipped_names_and_the_nearest() {
         ),
     ] {
         let err = fails(args, tmp.path());
-        assert!(err.contains("expected one of") && err.contains(nearest), "{args:?}: {err}");
+        assert!(
+            err.contains("expected one of") && err.contains(nearest),
+            "{args:?}: {err}"
+        );
     }
     let err = fails(&["train", "--preset", "zzzzzzzz"], tmp.path());
-    assert!(err.contains("paper, reference-code, quick") && !err.contains("did you mean"), "{err}");
+    assert!(
+        err.contains("paper, reference-code, quick") && !err.contains("did you mean"),
+        "{err}"
+    );
 }

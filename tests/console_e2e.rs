@@ -475,5 +475,9 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
     let count = |call: &str| seen.calls.iter().filter(|c| *c == call).count();
     assert_eq!(count("Base.ApplyEmergencyStop"), 1);
     assert_eq!(count("Session.CreateSession"), 2);
-    assert!(count("Base.ExecuteWaypointTrajectory") < 6, "{:?}", seen.calls);
+    assert!(
+        count("Base.ExecuteWaypointTrajectory") < 6,
+        "{:?}",
+        seen.calls
+    );
 }

@@ -9,8 +9,8 @@ mod common;
 use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USER};
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::link::HeldLink;
-use ibc_dmp::arm::poses::PoseLog;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
+use ibc_dmp::arm::poses::PoseLog;
 use ibc_dmp::arm::{Arm, ArmError, Dispatch, Link};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -370,15 +370,18 @@ fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
 }
 
 /// A held link to `address`, and every state it reports, in order.
-fn held(
-    address: &str,
-    estop: &Arc<AtomicBool>,
-) -> (HeldLink, std::sync::mpsc::Receiver<Link>) {
+fn held(address: &str, estop: &Arc<AtomicBool>) -> (HeldLink, std::sync::mpsc::Receiver<Link>) {
     let (tx, rx) = std::sync::mpsc::channel();
     let poses = PoseLog::default();
-    let link = HeldLink::start(address.into(), credentials(), Arc::clone(estop), poses, move |l| {
-        let _ = tx.send(l);
-    });
+    let link = HeldLink::start(
+        address.into(),
+        credentials(),
+        Arc::clone(estop),
+        poses,
+        move |l| {
+            let _ = tx.send(l);
+        },
+    );
     (link, rx)
 }
 
@@ -430,7 +433,11 @@ fn the_held_link_shows_the_arm_then_a_drop_then_the_link_up_again() {
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
     let opened = seen.calls.iter().filter(|c| *c == "Session.CreateSession");
     assert_eq!(opened.count(), 2);
-    assert_eq!(seen.calls.last().unwrap(), "Session.CloseSession", "closed when dropped");
+    assert_eq!(
+        seen.calls.last().unwrap(),
+        "Session.CloseSession",
+        "closed when dropped"
+    );
 }
 
 /// An arm that is not there is tried again with a growing wait; credentials
@@ -450,10 +457,16 @@ fn a_missing_arm_is_retried_with_backoff_and_a_refused_login_is_not() {
     let (link, states) = held(&mock.address, &estop);
     let (why, retry_in) = next_state(&states, down);
     assert_eq!(retry_in, None);
-    assert!(why.contains("cannot open a session") && why.contains("Session.CreateSession"), "{why}");
+    assert!(
+        why.contains("cannot open a session") && why.contains("Session.CreateSession"),
+        "{why}"
+    );
     no_secrets(&why);
     let shown = Link::Down { why, retry_in }.to_string();
-    assert!(shown.contains("restart with the right credentials"), "{shown}");
+    assert!(
+        shown.contains("restart with the right credentials"),
+        "{shown}"
+    );
     drop(link);
     let seen = mock.finish();
     let opened = seen.calls.iter().filter(|c| *c == "Session.CreateSession");
@@ -470,11 +483,19 @@ fn an_e_stop_while_idle_reaches_the_arm_and_the_link_comes_back() {
     let (link, states) = held(&mock.address, &estop);
     next_state(&states, up);
     estop.store(true, Ordering::SeqCst);
-    while calls.recv_timeout(Duration::from_secs(60)).expect("calls") != "Base.ApplyEmergencyStop" {}
+    while calls.recv_timeout(Duration::from_secs(60)).expect("calls") != "Base.ApplyEmergencyStop" {
+    }
     next_state(&states, up);
     drop(link);
     let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
-    let stops = seen.calls.iter().filter(|c| *c == "Base.ApplyEmergencyStop");
-    assert_eq!(stops.count(), 1, "once per press, not again on the new session");
+    let stops = seen
+        .calls
+        .iter()
+        .filter(|c| *c == "Base.ApplyEmergencyStop");
+    assert_eq!(
+        stops.count(),
+        1,
+        "once per press, not again on the new session"
+    );
 }

@@ -214,7 +214,9 @@ fn ctrl_c_checkpoints_the_run_and_says_how_to_continue() {
         let v: Value = serde_json::from_str(&line.unwrap()).unwrap();
         if !interrupted && v["event"] == "episode" && v["episode"].as_u64().unwrap() >= 3 {
             let pid = child.id().to_string();
-            let sent = std::process::Command::new("kill").args(["-INT", &pid]).status();
+            let sent = std::process::Command::new("kill")
+                .args(["-INT", &pid])
+                .status();
             assert!(sent.unwrap().success());
             interrupted = true;
         }
@@ -227,8 +229,9 @@ fn ctrl_c_checkpoints_the_run_and_says_how_to_continue() {
     assert!(!o.status.success(), "{err}");
     let episode = stopped.expect("a stopped event");
     assert!(
-        err.contains(&format!("interrupted at episode {episode}/100000: checkpointed"))
-            && err.contains("ibcdmp train --resume"),
+        err.contains(&format!(
+            "interrupted at episode {episode}/100000: checkpointed"
+        )) && err.contains("ibcdmp train --resume"),
         "{err}"
     );
     assert_eq!(events(&out).len() as u64, episode, "every episode logged");
@@ -238,5 +241,9 @@ fn ctrl_c_checkpoints_the_run_and_says_how_to_continue() {
         .args(["--episodes", &(episode + 1).to_string()])
         .assert()
         .success();
-    assert_eq!(events(&out).len() as u64, episode + 1, "resumed from the checkpoint");
+    assert_eq!(
+        events(&out).len() as u64,
+        episode + 1,
+        "resumed from the checkpoint"
+    );
 }

@@ -598,7 +598,10 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     let status = arm_status(&mut ws, &snapshot, |p| p["link"]["state"] != "connecting").await;
     assert_eq!(status["arm"], arm);
     assert_eq!(status["link"]["state"], "up", "{status}");
-    assert_eq!(status["link"]["detail"]["state"], "SERVOING_READY", "{status}");
+    assert_eq!(
+        status["link"]["detail"]["state"], "SERVOING_READY",
+        "{status}"
+    );
     let z = status["link"]["detail"]["position"][2].as_f64().unwrap();
     assert!((z - 0.3).abs() < 1e-6, "{status}");
     generated_and_planned(&mut ws).await;

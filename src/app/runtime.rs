@@ -11,9 +11,9 @@ use super::{
     MAP_NY, MAP_TESTS,
 };
 use crate::agent::AgentKind;
-use crate::arm::sim::SimArm;
 use crate::arm::kortex::link::HeldLink;
 use crate::arm::poses::PoseLog;
+use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
 use crate::demo;
 use crate::eval;
@@ -635,9 +635,7 @@ impl Runtime {
                         })
                     };
                     let report = match session {
-                        Some(session) => session
-                            .run(&estop, run)
-                            .unwrap_or_else(failed),
+                        Some(session) => session.run(&estop, run).unwrap_or_else(failed),
                         None => {
                             let mut arm = SimArm {
                                 paced: true,

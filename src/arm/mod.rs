@@ -290,7 +290,10 @@ impl std::fmt::Display for Link {
             Link::Down { why, retry_in } => match retry_in {
                 Some(s) if *s > 0.0 => write!(f, "down: {why}; trying again in {s:.1} s"),
                 Some(_) => write!(f, "down: {why}; trying again now"),
-                None => write!(f, "down: {why}; not tried again: restart with the right credentials"),
+                None => write!(
+                    f,
+                    "down: {why}; not tried again: restart with the right credentials"
+                ),
             },
         }
     }

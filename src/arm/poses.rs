@@ -50,9 +50,8 @@ impl PoseLog {
             Some(i) => Some(i - 1),
             None => log.len().checked_sub(1),
         };
-        let secs = |a: SystemTime, b: SystemTime| {
-            a.duration_since(b).unwrap_or_default().as_secs_f64()
-        };
+        let secs =
+            |a: SystemTime, b: SystemTime| a.duration_since(b).unwrap_or_default().as_secs_f64();
         let (Some(b), Some(a)) = (before, after) else {
             return match (before, after) {
                 (_, None) if now < t + WAIT => PoseAt::NotYet,
@@ -144,7 +143,10 @@ mod tests {
         let PoseAt::Unknown(why) = log.at(s(0.7), s(1.0)) else {
             panic!()
         };
-        assert!(why.contains("moved 9.8 mm") && why.contains("hold the arm still"), "{why}");
+        assert!(
+            why.contains("moved 9.8 mm") && why.contains("hold the arm still"),
+            "{why}"
+        );
         // A gap (a plan ran): no pose.
         log.record(s(3.0), pose(0.31, -179.99));
         let PoseAt::Unknown(why) = log.at(s(2.0), s(3.0)) else {

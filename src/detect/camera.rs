@@ -75,7 +75,10 @@ impl std::fmt::Display for Pose {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let [x, y, z] = self.translation;
         let [a, b, c] = self.rotation;
-        write!(f, "x {x:.4} y {y:.4} z {z:.4} m, theta {a:.2} {b:.2} {c:.2} deg")
+        write!(
+            f,
+            "x {x:.4} y {y:.4} z {z:.4} m, theta {a:.2} {b:.2} {c:.2} deg"
+        )
     }
 }
 

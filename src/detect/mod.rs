@@ -3,13 +3,22 @@
 //! their known heights, each with a confidence and its pixel footprint. What
 //! it finds is a `StackScene` like the scene file's and the generator's, and
 //! so proposals the operator confirms; a missing, doubtful or ambiguous object
-//! says so and is never filled in.
+//! says so, and why, and is never filled in.
 //!
-//! Per frame: every pixel's HSV against the preset's colour ranges, connected
-//! components per colour, then
-//! - a cube: the top face is the blob's brightest part (lit from above; the
-//!   sides are darker); its pixels back-projected onto z = edge, their centroid
-//!   the centre and their minimum-area rectangle the yaw and the size;
+//! Per frame:
+//! - the white balance: the gains per channel that bring the frame's dominant
+//!   colour, the table, to the preset's table colour, taken out of every pixel;
+//! - every pixel's HSV against the preset's colour ranges;
+//! - highlights: a bright region of no cube's colour (a glossy top reflecting
+//!   the lamp is white, or shifted in hue) that borders mostly one cube's
+//!   colour joins that cube's footprint, and is not used to classify it;
+//! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
+//!   JPEG leave round it) are dropped;
+//! - connected components per colour, then
+//! - a cube: the top face is the blob's part lit from above (the sides are
+//!   darker): its highlight and the pixels near the brightest of the rest;
+//!   its pixels back-projected onto z = edge, their centroid the centre
+//!   and their minimum-area rectangle the yaw and the size;
 //! - the cup: its region back-projected onto the rim's plane z = height. The
 //!   rim is the region's far part seen from the camera (the wall below it
 //!   projects nearer), so the centre lies one radius back from the region's
@@ -28,7 +37,7 @@ use crate::stack::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
-use preset::DetectPreset;
+use preset::{DetectPreset, TableClass};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -49,6 +58,8 @@ pub struct Detection {
     pub pixels: usize,
     /// The fitted top or rim, in image pixels (x right, y down).
     pub outline: Vec<[f64; 2]>,
+    /// What lowered the confidence: the shape's misfit, the frame's edge.
+    pub doubts: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -69,6 +80,8 @@ pub struct Finding {
     pub status: Status,
     /// Best first; none when missing.
     pub candidates: Vec<Detection>,
+    /// Why it is missing: no region of its colour, or why none was it.
+    pub why: Option<String>,
 }
 
 impl Finding {
@@ -97,7 +110,11 @@ impl Finding {
         };
         match self.status {
             Status::Found => format!("{name}: {}", at(&self.candidates[0])),
-            Status::Doubtful => format!("{name}: DOUBTFUL {}", at(&self.candidates[0])),
+            Status::Doubtful => format!(
+                "{name}: DOUBTFUL {} ({})",
+                at(&self.candidates[0]),
+                self.candidates[0].doubts.join("; ")
+            ),
             Status::Ambiguous => format!(
                 "{name}: AMBIGUOUS, {} candidates: {}",
                 self.candidates.len(),
@@ -107,7 +124,10 @@ impl Finding {
                     .collect::<Vec<_>>()
                     .join("; ")
             ),
-            Status::Missing => format!("{name}: MISSING"),
+            Status::Missing => format!(
+                "{name}: MISSING ({})",
+                self.why.as_deref().unwrap_or("no region of its colour")
+            ),
         }
     }
 }
@@ -206,36 +226,48 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the cup) and value.
+    let gains = white_balance(image, &preset.table);
+    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
+    // cup) and value, white balance taken out.
     let mut classes = GrayImage::new(width, height);
     let mut value = vec![0f32; (width * height) as usize];
+    // Bright pixels of no cube's colour nor the table's: highlights, or the cup.
+    let mut bright = vec![false; (width * height) as usize];
+    let table = preset::hsv(preset.table.colour.map(|c| c as u8));
     for (x, y, p) in image.enumerate_pixels() {
-        let hsv = preset::hsv(p.0);
-        value[(y * width + x) as usize] = hsv[2];
+        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
+        let hsv = preset::hsv(rgb);
+        let k = (y * width + x) as usize;
+        value[k] = hsv[2];
         let class = COLOURS
             .iter()
             .position(|&c| preset.cubes.get(c).contains(hsv))
             .map(|k| k as u8 + 1)
             .or_else(|| preset.cup.contains(hsv).then_some(4))
             .unwrap_or(0);
+        bright[k] = !(1..=3).contains(&class)
+            && hsv[2] >= MIN_HIGHLIGHT
+            && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
         classes.put_pixel(x, y, Luma([class]));
     }
+    let highlight = absorb_highlights(&mut classes, &bright);
+    drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
-        let candidates = blobs
+        let fits = blobs
             .iter()
             .filter(|b| b.class == k as u8 + 1)
-            .filter_map(|b| fit_cube(b, &value, width, camera, preset, colour))
+            .map(|b| fit_cube(b, &value, &highlight, width, camera, preset, colour))
             .collect();
-        findings.push(finding(Object::Cube(colour), candidates, preset));
+        findings.push(finding(Object::Cube(colour), fits, preset));
     }
-    let candidates = blobs
+    let fits = blobs
         .iter()
         .filter(|b| b.class == 4)
-        .filter_map(|b| fit_cup(b, camera, preset))
+        .map(|b| fit_cup(b, camera, preset))
         .collect();
-    findings.push(finding(Object::Cup, candidates, preset));
+    findings.push(finding(Object::Cup, fits, preset));
     Ok(Detections {
         width,
         height,
@@ -243,10 +275,160 @@ pub fn detect(
     })
 }
 
-fn finding(object: Object, mut candidates: Vec<Detection>, preset: &DetectPreset) -> Finding {
-    // Nothing like the object's size (a white wall, a red box): not it.
-    candidates.retain(|d| d.confidence > 0.0);
+/// The frame's white balance: per channel, the gain that brings the frame's
+/// dominant colour (the table, most of the frame: each channel's median) to
+/// the table's colour, brightness kept (the gains' chromaticity only).
+pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
+    let mut histograms = [[0u32; 256]; 3];
+    for p in image.pixels() {
+        for c in 0..3 {
+            histograms[c][p.0[c] as usize] += 1;
+        }
+    }
+    let half = image.pixels().len() as u32 / 2;
+    let median = histograms.map(|h| {
+        let mut seen = 0;
+        h.iter()
+            .position(|&n| {
+                seen += n;
+                seen > half
+            })
+            .unwrap_or(0) as f32
+            + 0.5
+    });
+    let (seen, truth) = (median.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
+    // A frame far from any table (black, white, one colour) is left as it is.
+    std::array::from_fn(|c| {
+        let gain = (table.colour[c] / truth) / (median[c] / seen);
+        if (MIN_GAIN..=1.0 / MIN_GAIN).contains(&gain) {
+            gain
+        } else {
+            1.0
+        }
+    })
+}
+
+/// No white balance gain is smaller than this, nor larger than its inverse.
+const MIN_GAIN: f32 = 0.4;
+
+/// A highlight is at least this bright (value)...
+const MIN_HIGHLIGHT: f32 = 0.5;
+/// ...and not the table's colour: within this many degrees of its hue and
+/// this much of its saturation.
+const TABLE_HUE: f32 = 12.0;
+const TABLE_SATURATION: f32 = 0.15;
+
+/// A highlight has at least this many pixels (fewer are a fringe's sliver,
+/// and would stretch the top's rectangle).
+const MIN_HIGHLIGHT_PIXELS: u32 = 20;
+
+/// A highlight joins a cube when at least this share of its border is the
+/// cube's colour.
+const HIGHLIGHT_BORDER: f64 = 0.15;
+
+/// Blur and JPEG leave a grey ring round a cube, of the cup's colour: the
+/// cup's pixels within this many of a cube's are not the cup's.
+const FRINGE: i64 = 2;
+
+fn drop_fringe(classes: &mut GrayImage) {
+    let (width, height) = classes.dimensions();
+    let is_cube = |c: &GrayImage, x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && x < width as i64
+            && y < height as i64
+            && (1..=3).contains(&c.get_pixel(x as u32, y as u32).0[0])
+    };
+    let fringe: Vec<(u32, u32)> = classes
+        .enumerate_pixels()
+        .filter(|(_, _, c)| c.0[0] == 4)
+        .filter(|&(x, y, _)| {
+            let (x, y) = (x as i64, y as i64);
+            (-FRINGE..=FRINGE)
+                .any(|dy| (-FRINGE..=FRINGE).any(|dx| is_cube(classes, x + dx, y + dy)))
+        })
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    for (x, y) in fringe {
+        classes.put_pixel(x, y, Luma([0]));
+    }
+}
+
+/// Regions of `bright` pixels that border mostly one cube's colour become
+/// that cube's; returns which pixels did.
+fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
+    let (width, height) = classes.dimensions();
+    let mask = GrayImage::from_fn(width, height, |x, y| {
+        Luma([bright[(y * width + x) as usize] as u8])
+    });
+    let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
+    let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
+    // Per region, its border's pixels by class, and its size.
+    let mut border = vec![[0u32; 5]; count + 1];
+    let mut size = vec![0u32; count + 1];
+    for (x, y, l) in labels.enumerate_pixels() {
+        let l = l.0[0] as usize;
+        if l == 0 {
+            continue;
+        }
+        size[l] += 1;
+        let (x, y) = (x as i64, y as i64);
+        for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
+            if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                continue;
+            }
+            let (nx, ny) = (nx as u32, ny as u32);
+            if labels.get_pixel(nx, ny).0[0] as usize != l {
+                border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
+            }
+        }
+    }
+    let joins: Vec<Option<u8>> = (0..=count)
+        .map(|l| {
+            let b = &border[l];
+            let total: u32 = b.iter().sum();
+            let cube = (1..=3).max_by_key(|&k| b[k])?;
+            let share = b[cube] as f64 / total.max(1) as f64;
+            let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
+            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && large).then_some(cube as u8)
+        })
+        .collect();
+    let mut highlight = vec![false; (width * height) as usize];
+    for (x, y, l) in labels.enumerate_pixels() {
+        let l = l.0[0] as usize;
+        if let (true, Some(cube)) = (l > 0, joins[l]) {
+            classes.put_pixel(x, y, Luma([cube]));
+            highlight[(y * width + x) as usize] = true;
+        }
+    }
+    highlight
+}
+
+/// The object's finding from its colour's regions: each a candidate or why not.
+fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
+    let regions = fits.len();
+    let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
+    for fit in fits {
+        match fit {
+            // Nothing like the object's size (a white wall, a red box): not it.
+            Ok(d) if d.confidence <= 0.0 => rejected.push(d.doubts.join(", ")),
+            Ok(d) => candidates.push(d),
+            Err(why) => rejected.push(why),
+        }
+    }
     candidates.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    let why = match (regions, candidates.is_empty()) {
+        (_, false) => None,
+        (0, true) => Some(format!(
+            "no region of its colour of {} px or more",
+            preset.fit.min_pixels
+        )),
+        (n, true) => Some(format!(
+            "{n} region{} of its colour, none it: {}",
+            if n == 1 { "" } else { "s" },
+            rejected.join("; ")
+        )),
+    };
     let status = match candidates.len() {
         0 => Status::Missing,
         1 if candidates[0].confidence < preset.fit.doubtful_below => Status::Doubtful,
@@ -257,6 +439,7 @@ fn finding(object: Object, mut candidates: Vec<Detection>, preset: &DetectPreset
         object,
         status,
         candidates,
+        why,
     }
 }
 
@@ -336,6 +519,10 @@ const MIN_AREA: f64 = 0.3;
 
 /// A cut-off object is doubtful.
 const AT_THE_BORDER: f64 = 0.3;
+
+/// A shape whose size costs it more than this share of its confidence is
+/// named as a misfit.
+const MISFIT: f64 = 0.2;
 
 fn centre(p: (u32, u32)) -> [f64; 2] {
     [p.0 as f64 + 0.5, p.1 as f64 + 0.5]
@@ -427,24 +614,35 @@ pub fn quarter_turn(angle: f64) -> f64 {
 fn fit_cube(
     blob: &Blob,
     value: &[f32],
+    highlight: &[bool],
     width: u32,
     camera: &Camera,
     preset: &DetectPreset,
     colour: Colour,
-) -> Option<Detection> {
+) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
-    let v = |p: &(u32, u32)| value[(p.1 * width + p.0) as usize];
-    let mut values: Vec<f32> = blob.pixels.iter().map(v).collect();
+    let at = |p: &(u32, u32)| (p.1 * width + p.0) as usize;
+    // The top is lit from above: its highlight and the pixels near the
+    // brightest of the rest; the sides are darker.
+    let mut values: Vec<f32> = blob
+        .pixels
+        .iter()
+        .filter(|p| !highlight[at(p)])
+        .map(|p| value[at(p)])
+        .collect();
     let tenth = values.len() * 9 / 10;
-    let (_, bright, _) = values.select_nth_unstable_by(tenth, f32::total_cmp);
-    let cut = preset.fit.top_fraction * *bright;
+    let cut = match values.is_empty() {
+        true => return Err(format!("{} px, all highlight", blob.pixels.len())),
+        false => preset.fit.top_fraction * *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
+    };
+    let on_top = |p: &(u32, u32)| highlight[at(p)] || value[at(p)] >= cut;
     // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
     // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
     // and an unweighted centroid leans to the near side.
     let (top, weights): (Vec<[f64; 2]>, Vec<f64>) = blob
         .pixels
         .iter()
-        .filter(|p| v(p) >= cut)
+        .filter(|p| on_top(p))
         .filter_map(|&p| {
             let q = camera.back_project(centre(p), edge)?;
             let (_, d) = camera.ray(centre(p));
@@ -452,7 +650,7 @@ fn fit_cube(
         })
         .unzip();
     if top.len() < 3 {
-        return None;
+        return Err(format!("{} px, no top face", blob.pixels.len()));
     }
     let n = top.len() as f64;
     let total: f64 = weights.iter().sum();
@@ -460,31 +658,49 @@ fn fit_cube(
     let mean = [weighted(0) / total, weighted(1) / total];
     let (corners, sides, yaw) = min_rect(&top);
     // Pixel centres span one pixel less than the face.
-    let pixel = pixel_size(camera, camera.project([mean[0], mean[1], edge])?, edge);
+    let pixel = camera
+        .project([mean[0], mean[1], edge])
+        .map_or(0.0, |p| pixel_size(camera, p, edge));
     let sides = sides.map(|s| s + pixel);
     // Noise, a fringe or a sliver at the frame's edge: no candidate.
-    if n * pixel * pixel < MIN_AREA * edge * edge {
-        return None;
+    let area = n * pixel * pixel / (edge * edge);
+    if area < MIN_AREA {
+        return Err(format!(
+            "its top covers {:.0} % of a cube's, expected {:.0} % or more",
+            100.0 * area,
+            100.0 * MIN_AREA
+        ));
     }
     let mut confidence = size_score(sides[0], edge) * size_score(sides[1], edge);
+    let mut doubts = Vec::new();
+    if confidence < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its top measures {:.0} x {:.0} mm, expected {:.0} mm square",
+            sides[0] * 1e3,
+            sides[1] * 1e3,
+            edge * 1e3
+        ));
+    }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
+        doubts.push("the frame's edge cuts it".into());
     }
     let outline = corners
         .iter()
         .filter_map(|c| camera.project([c[0], c[1], edge]))
         .collect();
-    Some(Detection {
+    Ok(Detection {
         position: [mean[0], mean[1], edge],
         yaw: Some(yaw),
         confidence,
         size: sides,
         pixels: blob.pixels.len(),
         outline,
+        doubts,
     })
 }
 
-fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detection> {
+fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let points: Vec<[f64; 2]> = blob
         .pixels
@@ -494,7 +710,7 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
         .collect();
     let hull = hull(&points);
     if hull.len() < 3 {
-        return None;
+        return Err(format!("{} px, none on the rim's plane", blob.pixels.len()));
     }
     let n = points.len() as f64;
     let mean = [
@@ -511,22 +727,45 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
     };
     let along = |p: &[f64; 2]| p[0] * d[0] + p[1] * d[1];
     let across = |p: &[f64; 2]| -p[0] * d[1] + p[1] * d[0];
-    let far = hull.iter().map(along).fold(f64::MIN, f64::max);
+    let (near, far) = hull
+        .iter()
+        .map(along)
+        .fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
     let (lo, hi) = hull
         .iter()
         .map(across)
         .fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
-    let pixel = pixel_size(camera, camera.project([mean[0], mean[1], rim])?, rim);
+    let pixel = camera
+        .project([mean[0], mean[1], rim])
+        .map_or(0.0, |p| pixel_size(camera, p, rim));
     let far = far + pixel / 2.0;
     let measured = (hi - lo + pixel) / 2.0;
-    if n * pixel * pixel < MIN_AREA * std::f64::consts::PI * radius * radius {
-        return None;
+    let area = n * pixel * pixel / (std::f64::consts::PI * radius * radius);
+    if area < MIN_AREA {
+        return Err(format!(
+            "it covers {:.0} % of the rim's disc, expected {:.0} % or more",
+            100.0 * area,
+            100.0 * MIN_AREA
+        ));
     }
     let (a, c) = (far - radius, (lo + hi) / 2.0);
     let xy = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
-    let mut confidence = size_score(measured, radius);
+    // Along the line from the camera the rim and the wall below it reach at
+    // least the rim's width: a shorter region (a whitened cube top) is not it.
+    let length = (far - near + pixel) / 2.0;
+    let mut confidence = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let mut doubts = Vec::new();
+    if confidence < 1.0 - MISFIT {
+        doubts.push(format!(
+            "it measures {:.0} mm across and {:.0} mm along the view, expected a rim {:.0} mm wide",
+            2e3 * measured,
+            2e3 * length,
+            2e3 * radius
+        ));
+    }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
+        doubts.push("the frame's edge cuts it".into());
     }
     let outline = (0..24)
         .filter_map(|k| {
@@ -534,13 +773,14 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Option<Detect
             camera.project([xy[0] + radius * t.cos(), xy[1] + radius * t.sin(), rim])
         })
         .collect();
-    Some(Detection {
+    Ok(Detection {
         position: [xy[0], xy[1], 0.0],
         yaw: None,
         confidence,
         size: [2.0 * measured; 2],
         pixels: blob.pixels.len(),
         outline,
+        doubts,
     })
 }
 

@@ -4,9 +4,9 @@
 //! (docs/detect.md).
 
 use super::camera::{Calibration, Pose};
-use crate::arm::poses::{PoseAt, PoseLog};
 use super::preset::DetectPreset;
 use super::{detect, load_image, overlay, DetectError, Detections, Finding, Status};
+use crate::arm::poses::{PoseAt, PoseLog};
 use crate::stack::scene::StackScene;
 use std::path::{Path, PathBuf};
 

@@ -185,7 +185,13 @@ fn keep(
                     arm.close();
                     let why = format!("the link was lost: {e}");
                     shared.set_down(&why);
-                    say(Link::Down { why, retry_in: Some(0.0) }, &mut last);
+                    say(
+                        Link::Down {
+                            why,
+                            retry_in: Some(0.0),
+                        },
+                        &mut last,
+                    );
                     next_poll = Instant::now();
                 }
             },
@@ -204,7 +210,13 @@ fn keep(
                         let why = format!("cannot open a session: {e}");
                         shared.set_down(&why);
                         if !retried(&e) {
-                            say(Link::Down { why, retry_in: None }, &mut last);
+                            say(
+                                Link::Down {
+                                    why,
+                                    retry_in: None,
+                                },
+                                &mut last,
+                            );
                             return;
                         }
                         say(
