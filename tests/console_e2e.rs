@@ -468,6 +468,9 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
         "the run ended by the e-stop, the link up again on a new session",
     );
     assert!(!stopped.contains("stacked"), "{stopped}");
+    // The stop reason ("... after 0.20 s: the operator's e-stop") is read
+    // whole in the status box (one word: the wrap may fall anywhere else).
+    assert!(stopped.contains("operator's"), "{stopped}");
     console.keys("q");
     console.expect_clean_exit();
     let seen = mock.finish();

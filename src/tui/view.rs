@@ -1036,11 +1036,13 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let [left, right] =
         Layout::horizontal([Constraint::Min(60), Constraint::Length(44)]).areas(area);
     let camera_height = if app.camera.is_some() { 7 } else { 0 };
+    // The plan's six rows and a header; what is left goes to the status, so
+    // that a run's stop reason is read whole.
     let [objects, camera, plan, message] = Layout::vertical([
         Constraint::Length(8),
         Constraint::Length(camera_height),
-        Constraint::Min(9),
-        Constraint::Length(5),
+        Constraint::Length(9),
+        Constraint::Min(5),
     ])
     .areas(left);
     if app.camera.is_some() {
