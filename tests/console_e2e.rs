@@ -422,17 +422,13 @@ fn ctrl_c_quits_like_q() {
 /// comes back on a new session.
 #[test]
 fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
-    use common::kortex_mock::{Fault, Mock, PASSWORD, USER};
+    use common::kortex_mock::{Fault, Mock, USER};
     // The mock's arm moves at half the real speed: the plan's first
     // trajectory takes about 6 s, the whole plan about 40 s, within which the
     // e-stop is pressed.
     let mock = Mock::with_sessions(Fault::None, 0.05, 2);
     let tmp = tempfile::tempdir().unwrap();
-    let password = tmp.path().join("password");
-    std::fs::write(&password, PASSWORD).unwrap();
-    let mut mode = std::fs::metadata(&password).unwrap().permissions();
-    std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
-    std::fs::set_permissions(&password, mode).unwrap();
+    let password = common::password_file(tmp.path());
     let arm = format!("kortex://{}", mock.address);
     let console = Console::start(
         "gen3",
@@ -447,7 +443,7 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
             "--user",
             USER,
             "--password-file",
-            password.to_str().unwrap(),
+            &password,
         ],
     );
     console.wait_for(|s| s.contains("arm up"), "\"arm up\" on the status line");

@@ -10,7 +10,6 @@ use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USE
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::link::HeldLink;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
-use ibc_dmp::arm::poses::PoseLog;
 use ibc_dmp::arm::{Arm, ArmError, Dispatch, Link};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -372,16 +371,9 @@ fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
 /// A held link to `address`, and every state it reports, in order.
 fn held(address: &str, estop: &Arc<AtomicBool>) -> (HeldLink, std::sync::mpsc::Receiver<Link>) {
     let (tx, rx) = std::sync::mpsc::channel();
-    let poses = PoseLog::default();
-    let link = HeldLink::start(
-        address.into(),
-        credentials(),
-        Arc::clone(estop),
-        poses,
-        move |l| {
-            let _ = tx.send(l);
-        },
-    );
+    let link = HeldLink::start(address.into(), credentials(), Arc::clone(estop), move |l| {
+        let _ = tx.send(l);
+    });
     (link, rx)
 }
 

@@ -3,8 +3,8 @@
 
 mod common;
 
-use common::ibcdmp;
-use common::kortex_mock::{Fault, Mock, PASSWORD, USER};
+use common::kortex_mock::{Fault, Mock, USER};
+use common::{ibcdmp, password_file};
 use futures_util::{SinkExt, StreamExt};
 use ibc_dmp::web::scene::decode;
 use serde_json::{json, Value};
@@ -493,15 +493,22 @@ async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     );
 }
 
-/// The mock's password in a file under `dir` only its owner reads (issue 22:
-/// not on the command line); its path.
-fn password_file(dir: &std::path::Path) -> String {
-    let password = dir.join("password");
-    std::fs::write(&password, PASSWORD).unwrap();
-    let mut mode = std::fs::metadata(&password).unwrap().permissions();
-    std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
-    std::fs::set_permissions(&password, mode).unwrap();
-    password.to_str().unwrap().to_string()
+/// `serve` on the mock arm, its password in a file under `dir`, with `more` arguments.
+fn serve_on(mock: &Mock, dir: &std::path::Path, more: &[&str]) -> Server {
+    let arm = format!("kortex://{}", mock.address);
+    let password = password_file(dir);
+    let mut args = vec![
+        "--web",
+        "127.0.0.1:0",
+        "--arm",
+        &arm,
+        "--user",
+        USER,
+        "--password-file",
+        &password,
+    ];
+    args.extend_from_slice(more);
+    Server::start(&args)
 }
 
 /// Issue 22: with `--arm kortex://` and `--detect DIR`, each frame is detected
@@ -532,20 +539,7 @@ async fn frames_are_detected_at_the_pose_the_arm_measured_when_they_came() {
     let mock = Mock::sessions_at(&[Fault::None], 0.1, pose.clone().try_into().unwrap());
     let frames = tmp.path().join("frames");
     std::fs::create_dir(&frames).unwrap();
-    let password = password_file(tmp.path());
-    let arm = format!("kortex://{}", mock.address);
-    let server = Server::start(&[
-        "--web",
-        "127.0.0.1:0",
-        "--arm",
-        &arm,
-        "--user",
-        USER,
-        "--password-file",
-        &password,
-        "--detect",
-        frames.to_str().unwrap(),
-    ]);
+    let server = serve_on(&mock, tmp.path(), &["--detect", frames.to_str().unwrap()]);
     let mut ws = connect(&server.local(), "").await.unwrap();
     let (_, snapshot) = hello_and_snapshot(&mut ws).await;
     arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
@@ -580,17 +574,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     let mock = Mock::with_step(Fault::None, 1.0);
     let arm = format!("kortex://{}", mock.address);
     let dir = tempfile::tempdir().unwrap();
-    let password = password_file(dir.path());
-    let server = Server::start(&[
-        "--web",
-        "127.0.0.1:0",
-        "--arm",
-        &arm,
-        "--user",
-        USER,
-        "--password-file",
-        &password,
-    ]);
+    let server = serve_on(&mock, dir.path(), &[]);
     let token = server.token().expect("the URL carries the session's token");
     let mut ws = connect(&server.local(), "").await.unwrap();
     let (_, snapshot) = hello_and_snapshot(&mut ws).await;

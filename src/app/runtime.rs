@@ -144,8 +144,6 @@ pub struct Runtime {
     arm: ArmChoice,
     /// A Gen3's session, held from `set_arm` on.
     held: Option<HeldLink>,
-    /// The tool poses it measured, for the camera's frames.
-    tool_poses: PoseLog,
 }
 
 /// Policy files read once and again only when they change on disk (a followed
@@ -197,7 +195,6 @@ impl Runtime {
             estop: Arc::new(AtomicBool::new(false)),
             arm: ArmChoice::Sim,
             held: None,
-            tool_poses: PoseLog::default(),
         }
     }
 
@@ -219,7 +216,6 @@ impl Runtime {
                 address.clone(),
                 credentials.clone(),
                 Arc::clone(&self.estop),
-                self.tool_poses.clone(),
                 move |link| {
                     let status = ArmStatus {
                         name: name.clone(),
@@ -235,7 +231,7 @@ impl Runtime {
     /// The tool poses the arm's link measures (none on the simulated arm):
     /// where the camera was for each frame.
     pub fn tool_poses(&self) -> Option<PoseLog> {
-        self.held.as_ref().map(|_| self.tool_poses.clone())
+        self.held.as_ref().map(HeldLink::poses)
     }
 
     pub fn app(&self) -> &App {

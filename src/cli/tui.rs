@@ -296,16 +296,15 @@ fn watch_frames(path: &std::path::Path, setup: Setup, runtime: &Runtime) -> Resu
         loop {
             if let Some(frame) = waiting.take().or_else(|| watcher.poll()) {
                 let what = format!("detecting {}", frame.display());
-                match guarded(&what, || setup.frame(&frame)) {
-                    Ok(None) => waiting = Some(frame),
-                    Ok(Some(detected)) => {
+                let detected = match guarded(&what, || setup.frame(&frame)) {
+                    Ok(detected) => detected,
+                    Err(e) => Some(Frame::failed(&frame, e)),
+                };
+                match detected {
+                    None => waiting = Some(frame),
+                    Some(detected) => {
                         if !send(detected) {
                             return; // the runtime is gone
-                        }
-                    }
-                    Err(e) => {
-                        if !send(Frame::failed(&frame, e)) {
-                            return;
                         }
                     }
                 }

@@ -19,3 +19,14 @@ where
         String::from_utf8_lossy(&o.stderr).to_string(),
     )
 }
+
+/// The mock arm's password in a file under `dir` that only its owner reads
+/// (issue 22: not on the command line); its path.
+pub fn password_file(dir: &std::path::Path) -> String {
+    let password = dir.join("password");
+    std::fs::write(&password, kortex_mock::PASSWORD).unwrap();
+    let mut mode = std::fs::metadata(&password).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut mode, 0o600);
+    std::fs::set_permissions(&password, mode).unwrap();
+    password.to_str().unwrap().to_string()
+}

@@ -24,18 +24,14 @@ const TICK: Duration = Duration::from_millis(5);
 struct Shared {
     /// The session held, if one is open; a run holds the lock while it moves.
     arm: Mutex<Option<KortexArm>>,
-    /// Why there is no session, for a dispatch refused meanwhile.
-    down: Mutex<String>,
     ending: AtomicBool,
+    /// Every tool pose the keeper measured, with when.
+    poses: PoseLog,
 }
 
 impl Shared {
     fn arm(&self) -> MutexGuard<'_, Option<KortexArm>> {
         self.arm.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    fn set_down(&self, why: &str) {
-        *self.down.lock().unwrap_or_else(|e| e.into_inner()) = why.to_string();
     }
 }
 
@@ -51,26 +47,24 @@ pub struct Session(Arc<Shared>);
 
 impl HeldLink {
     /// Opens the session on a thread of its own and keeps it: `report` is
-    /// told every change of the link, `poses` gets every tool pose measured.
-    /// The operator's e-stop (`estop`) goes to the arm whether or not a plan runs.
+    /// told every change of the link. The operator's e-stop (`estop`) goes to
+    /// the arm whether or not a plan runs.
     pub fn start(
         address: String,
         credentials: Credentials,
         estop: Arc<AtomicBool>,
-        poses: PoseLog,
         report: impl Fn(Link) + Send + 'static,
     ) -> HeldLink {
         let shared = Arc::new(Shared {
             arm: Mutex::new(None),
-            down: Mutex::new("not connected yet".into()),
             ending: AtomicBool::new(false),
+            poses: PoseLog::default(),
         });
         let keeper = {
             let shared = Arc::clone(&shared);
             std::thread::spawn(move || {
-                let keep = || keep(&shared, &address, &credentials, &estop, &poses, &report);
+                let keep = || keep(&shared, &address, &credentials, &estop, &report);
                 if let Err(why) = guarded("keeping the link to the arm", keep) {
-                    shared.set_down(&why);
                     report(Link::Down {
                         why,
                         retry_in: None,
@@ -86,6 +80,11 @@ impl HeldLink {
 
     pub fn session(&self) -> Session {
         Session(Arc::clone(&self.shared))
+    }
+
+    /// The tool poses the link measured: where the camera was for each frame.
+    pub fn poses(&self) -> PoseLog {
+        self.shared.poses.clone()
     }
 }
 
@@ -103,7 +102,8 @@ impl Drop for HeldLink {
 
 impl Session {
     /// Runs `work` on the held session, with the e-stop watched; without a
-    /// session, says why there is none and runs nothing.
+    /// session (the link dropped after the dispatch was accepted; the views
+    /// show why), runs nothing.
     pub fn run<R>(
         &self,
         estop: &Arc<AtomicBool>,
@@ -115,10 +115,7 @@ impl Session {
                 arm.watch_estop(Arc::clone(estop));
                 Ok(work(arm))
             }
-            _ => Err(format!(
-                "the link to the arm is down ({}): nothing sent",
-                self.0.down.lock().unwrap_or_else(|e| e.into_inner())
-            )),
+            _ => Err("the link to the arm went down before the plan started: nothing sent".into()),
         }
     }
 }
@@ -134,7 +131,6 @@ fn keep(
     address: &str,
     credentials: &Credentials,
     estop: &AtomicBool,
-    poses: &PoseLog,
     report: &dyn Fn(Link),
 ) {
     let mut retry = RETRY_FIRST;
@@ -167,7 +163,6 @@ fn keep(
             if let Some(arm) = held.as_mut() {
                 // Sent, and the session ends: a new one starts with its own watcher.
                 arm.emergency_stop();
-                shared.set_down("closed after the e-stop");
             }
         }
         match held.as_mut().filter(|a| !a.is_closed()) {
@@ -177,14 +172,13 @@ fn keep(
                         translation: check.position,
                         rotation: check.rotation,
                     };
-                    poses.record(std::time::SystemTime::now(), pose);
+                    shared.poses.record(std::time::SystemTime::now(), pose);
                     say(Link::Up(check), &mut last);
                     next_poll = Instant::now() + POLL_EVERY;
                 }
                 Err(e) => {
                     arm.close();
                     let why = format!("the link was lost: {e}");
-                    shared.set_down(&why);
                     say(
                         Link::Down {
                             why,
@@ -208,7 +202,6 @@ fn keep(
                     }
                     Err(e) => {
                         let why = format!("cannot open a session: {e}");
-                        shared.set_down(&why);
                         if !retried(&e) {
                             say(
                                 Link::Down {
