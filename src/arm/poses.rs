@@ -43,6 +43,12 @@ impl PoseLog {
     /// the pose measured next to it, when the poses measured before and after
     /// it are close in time and the tool did not move between them.
     pub fn at(&self, t: SystemTime, now: SystemTime) -> PoseAt {
+        if t > now + WAIT {
+            return PoseAt::Unknown(format!(
+                "the frame's time is more than {:.0} s ahead of this machine's clock: are the camera's and this machine's clocks set?",
+                WAIT.as_secs_f64()
+            ));
+        }
         let log = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let after = log.iter().position(|(at, _)| *at >= t);
         let before = match after {
@@ -157,5 +163,10 @@ mod tests {
             panic!()
         };
         assert!(why.contains("older than the first pose"), "{why}");
+        // A frame from the future (a camera's clock ahead) does not wait for ever.
+        let PoseAt::Unknown(why) = log.at(s(10.0), s(3.0)) else {
+            panic!()
+        };
+        assert!(why.contains("ahead of this machine's clock"), "{why}");
     }
 }
