@@ -449,7 +449,7 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
     console.wait_for(|s| s.contains("arm up"), "\"arm up\" on the status line");
     console.keys("5");
     console.wait_for(
-        |s| s.contains("SERVOING_READY") && s.contains("z 0.300 m"),
+        |s| s.contains("SERVOING_READY") && s.contains("z 0.277 m"),
         "the arm's state and the tool's position on the Stack tab",
     );
     console.keys("g");

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, SESSION, USER};
+use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, REST, SESSION, USER};
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::link::HeldLink;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
@@ -43,12 +43,20 @@ fn connect_with(mock: &Mock, timing: Timing) -> KortexArm {
     arm
 }
 
+/// From where the mock's tool rests, round and back there.
 fn trajectory(k: usize) -> Dispatch {
     let x = 0.3 + 0.05 * k as f64;
+    let [a, b, c] = [REST[0], REST[1], REST[2]];
     Dispatch {
         label: format!("trajectory {k}"),
-        positions: vec![[0.0, 0.0, 0.3], [x, 0.0, 0.3], [x, 0.2, 0.3], [x, 0.2, 0.1]],
-        yaw: vec![0.0; 4],
+        positions: vec![
+            [a, b, c],
+            [x, b, c],
+            [x, b + 0.2, c],
+            [x, b + 0.2, c - 0.15],
+            [a, b, c],
+        ],
+        yaw: vec![0.0; 5],
         dt: 0.5,
         timeout: 5.0,
     }
@@ -347,7 +355,7 @@ fn a_trajectory_whose_sent_list_is_not_finite_is_refused_and_nothing_is_sent() {
     let mock = Mock::start(Fault::None);
     let mut arm = connect(&mock);
     let mut d = trajectory(0);
-    d.yaw = vec![0.0, 1e308, 1e308, 1e308];
+    d.yaw = vec![0.0, 1e308, 1e308, 1e308, 1e308];
     let mut poses = 0;
     let e = arm.execute(&d, &mut |_| poses += 1).unwrap_err();
     assert!(
@@ -415,7 +423,10 @@ fn the_held_link_shows_the_arm_then_a_drop_then_the_link_up_again() {
     let check = next_state(&states, up);
     assert_eq!(check.session, SESSION);
     assert_eq!(check.state, "SERVOING_READY");
-    assert!(dist(check.position, [0.0, 0.0, 0.3]) < 1e-6, "{check:?}");
+    assert!(
+        dist(check.position, [REST[0], REST[1], REST[2]]) < 1e-6,
+        "{check:?}"
+    );
     let (why, retry_in) = next_state(&states, down);
     assert!(why.contains("the link was lost"), "{why}");
     assert_eq!(retry_in, Some(0.0), "a lost link is opened again at once");

@@ -6,6 +6,7 @@
 
 pub mod follow;
 pub mod runtime;
+pub mod scan;
 pub mod stack;
 
 use crate::agent::AgentKind;
@@ -299,6 +300,8 @@ pub struct App {
     pub arm: crate::arm::ArmStatus,
     /// The last camera frame detected (`StackMsg::Detected`).
     pub camera: Option<Box<crate::detect::watch::Frame>>,
+    /// The camera's scan: the poses, the move checked, its state.
+    pub scan: scan::Scan,
     next_run: RunId,
     next_eval: usize,
 }
@@ -399,6 +402,7 @@ pub enum Msg {
         result: Result<OutcomeMap, String>,
     },
     Stack(stack::StackMsg),
+    Scan(scan::ScanMsg),
 }
 
 /// Work for the runtime.
@@ -426,6 +430,7 @@ pub enum Effect {
         obstacle: [f64; 3],
     },
     Stack(stack::StackEffect),
+    Scan(scan::ScanEffect),
     /// The outcome map for the probe's obstacle, off the caller's thread.
     Map {
         revision: u64,
@@ -467,6 +472,7 @@ impl App {
             },
             arm: crate::arm::ArmStatus::default(),
             camera: None,
+            scan: scan::Scan::new(crate::arm::scan::ScanPreset::default()),
             next_run: 0,
             next_eval: 0,
         }
@@ -875,8 +881,14 @@ impl App {
                 vec![]
             }
             Msg::Stack(m) => {
-                if let stack::StackMsg::Detected { frame } = &m {
-                    self.camera = Some(frame.clone());
+                match &m {
+                    stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
+                    stack::StackMsg::Estop => self.scan.estop(),
+                    stack::StackMsg::Dispatch { .. } if self.scan.running => {
+                        self.notice("stack: a scan is running; dispatch once it has ended".into());
+                        return vec![];
+                    }
+                    _ => {}
                 }
                 let (effects, refusal) =
                     stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
@@ -884,6 +896,16 @@ impl App {
                     self.notice(text);
                 }
                 effects.into_iter().map(Effect::Stack).collect()
+            }
+            Msg::Scan(m) => {
+                let plan_running = self.stack.as_ref().is_some_and(|s| s.running);
+                let scene = self.stack.as_ref().map(|s| s.board.scene());
+                let (effects, refusal) =
+                    scan::update(&mut self.scan, &self.arm.link, scene, plan_running, m);
+                if let Some(text) = refusal {
+                    self.notice(text);
+                }
+                effects.into_iter().map(Effect::Scan).collect()
             }
             Msg::MapDone { result } => {
                 self.probe.map_busy = false;

@@ -5,6 +5,7 @@
 //! on a second, urgent one, applied before anything queued on the first.
 
 use super::follow::{self, Poll, RunFollower};
+use super::scan::{ScanEffect, ScanMsg};
 use super::stack::{StackEffect, StackMsg};
 use super::{
     App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeResult, RunId, RunSpec, MAP_NX,
@@ -546,6 +547,7 @@ impl Runtime {
                 self.dispatch(Msg::ProbeDone { revision, result });
             }
             Effect::Stack(e) => self.stack(e),
+            Effect::Scan(ScanEffect::Run { scan, .. }) => self.scan(*scan),
             Effect::Map {
                 revision,
                 policy,
@@ -648,6 +650,26 @@ impl Runtime {
             }
             StackEffect::Stop => self.estop.store(true, Ordering::SeqCst),
         }
+    }
+
+    /// A confirmed scan move, on the held link's session, on a thread of its
+    /// own; its end comes back ahead of queued work.
+    fn scan(&mut self, scan: crate::arm::scan::ScanMove) {
+        let Some(session) = self.held.as_ref().map(HeldLink::session) else {
+            let result = Err("no link to a Gen3 is held: nothing sent".into());
+            self.dispatch(Msg::Scan(ScanMsg::Done { result }));
+            return;
+        };
+        self.estop.store(false, Ordering::SeqCst);
+        let estop = Arc::clone(&self.estop);
+        let requests = self.requests();
+        std::thread::spawn(move || {
+            let result = guarded("running the scan", || {
+                session.scan(&estop, &scan, &mut |_| {})
+            })
+            .and_then(|r| r);
+            requests.urgent(Msg::Scan(ScanMsg::Done { result }));
+        });
     }
 
     /// The policy a source names, with a label for it.

@@ -4,6 +4,7 @@
 
 pub mod kortex;
 pub mod poses;
+pub mod scan;
 pub mod sim;
 
 use crate::excerpt::{cut, MAX_CHARS};

@@ -78,11 +78,8 @@ impl PoseLog {
                 MOST_GAP.as_secs_f64()
             ));
         }
-        let moved = distance(pa.translation, pb.translation);
-        let turned = (0..3)
-            .map(|k| angle_between(pa.rotation[k], pb.rotation[k]))
-            .fold(0.0, f64::max);
-        if moved > STILL_M || turned > STILL_DEG {
+        if !still(&pa, &pb) {
+            let (moved, turned) = apart(&pa, &pb);
             return PoseAt::Unknown(format!(
                 "the tool moved {:.1} mm and turned {turned:.2} deg while the frame was taken: hold the arm still",
                 moved * 1e3
@@ -92,12 +89,26 @@ impl PoseLog {
     }
 }
 
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+/// How far apart two poses are: metres, and degrees on the axis turned most.
+pub fn apart(a: &Pose, b: &Pose) -> (f64, f64) {
+    let turned = (0..3)
+        .map(|k| angle_between(a.rotation[k], b.rotation[k]))
+        .fold(0.0, f64::max);
+    (distance(a.translation, b.translation), turned)
+}
+
+/// Whether the tool was still between two poses (within `STILL_M`, `STILL_DEG`).
+pub fn still(a: &Pose, b: &Pose) -> bool {
+    let (moved, turned) = apart(a, b);
+    moved <= STILL_M && turned <= STILL_DEG
+}
+
+pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// |a - b| in degrees, across the ±180 seam.
-fn angle_between(a: f64, b: f64) -> f64 {
+pub(crate) fn angle_between(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(360.0);
     d.min(360.0 - d)
 }

@@ -186,7 +186,8 @@ fn reply(stream: &mut TcpStream, request: &Packet, payload: Vec<u8>) {
 }
 
 /// Where the tool rests until a trajectory moves it (x, y, z, theta_x, theta_y, theta_z).
-pub const REST: [f64; 6] = [0.0, 0.0, 0.3, 180.0, 0.0, 0.0];
+/// At HOME, where the stacking plans start (`stack::plan::HOME`).
+pub const REST: [f64; 6] = [0.356, 0.106, 0.277, 180.0, 0.0, 0.0];
 
 fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &Mutex<Seen>) {
     stream
@@ -386,7 +387,8 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     _ => {}
                 }
                 let list = m::WaypointList::decode(p.payload.as_slice()).unwrap_or_default();
-                let mut points = Vec::new();
+                // From where the tool is, as a real arm moves.
+                let mut points = vec![at_rest];
                 let mut speed = 0.5;
                 for w in &list.waypoints {
                     if let Some(m::WaypointKind::CartesianWaypoint(c)) = &w.kind {

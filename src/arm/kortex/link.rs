@@ -4,7 +4,8 @@
 
 use super::client::{Credentials, KortexError, Timing};
 use super::KortexArm;
-use crate::arm::poses::PoseLog;
+use crate::arm::poses::{still, PoseLog};
+use crate::arm::scan::ScanMove;
 use crate::arm::{Arm, Link};
 use crate::detect::camera::Pose;
 use crate::guard::guarded;
@@ -116,6 +117,59 @@ impl Session {
                 Ok(work(arm))
             }
             _ => Err("the link to the arm went down before the plan started: nothing sent".into()),
+        }
+    }
+}
+
+/// A scan move waits this long at most for the tool to come to rest.
+const STILL_WITHIN: Duration = Duration::from_secs(3);
+
+impl Session {
+    /// Runs a confirmed scan move on the held session, with the e-stop
+    /// watched: the tool measured where the move was checked from (else
+    /// nothing is sent), the move, then the tool's pose read until two in a
+    /// row agree (it is still). Each pose measured goes to the pose log, so a
+    /// frame taken after the move is detected at the pose it ended at.
+    pub fn scan(
+        &self,
+        estop: &Arc<AtomicBool>,
+        scan: &ScanMove,
+        on_pose: &mut dyn FnMut(crate::arm::Pose),
+    ) -> Result<Pose, String> {
+        let mut held = self.0.arm();
+        let Some(arm) = held.as_mut().filter(|a| !a.is_closed()) else {
+            return Err(
+                "the link to the arm went down before the scan started: nothing sent".into(),
+            );
+        };
+        arm.watch_estop(Arc::clone(estop));
+        let measure = |arm: &mut KortexArm| -> Result<Pose, String> {
+            let check = arm.check_link().map_err(|e| e.to_string())?;
+            let pose = Pose {
+                translation: check.position,
+                rotation: check.rotation,
+            };
+            self.0.poses.record(std::time::SystemTime::now(), pose);
+            Ok(pose)
+        };
+        scan.starts_at(&measure(arm)?)?;
+        arm.execute(&scan.dispatch, on_pose)
+            .map_err(|e| e.to_string())?;
+        let waited = Instant::now();
+        let mut last = measure(arm)?;
+        loop {
+            std::thread::sleep(arm.pose_every);
+            let now = measure(arm)?;
+            if still(&last, &now) {
+                return Ok(now);
+            }
+            if waited.elapsed() > STILL_WITHIN {
+                return Err(format!(
+                    "the tool did not come to rest within {:.0} s of the scan's end (last at {now})",
+                    STILL_WITHIN.as_secs_f64()
+                ));
+            }
+            last = now;
         }
     }
 }

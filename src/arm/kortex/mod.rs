@@ -23,6 +23,9 @@ use std::time::{Duration, Instant};
 
 /// The Gen3's Cartesian linear speed limit (m/s).
 pub const MAX_LINEAR_VELOCITY: f64 = 0.5;
+/// A trajectory is sent only with the tool this near its first waypoint (m):
+/// twice epsilon_N, as a plan's next trajectory starts where the last ended.
+pub const START_WITHIN: f64 = 0.02;
 
 /// The waypoint list of one trajectory: its waypoints thinned (`thin`, 1 mm),
 /// in BASE, gripper pointing down (theta_x 180, theta_y 0, theta_z the yaw in
@@ -424,6 +427,30 @@ impl KortexArm {
         Ok((at, position, rotation))
     }
 
+    /// The arm goes from where it is to the first waypoint along a path no
+    /// check saw: a trajectory is sent only when that is at most `START_WITHIN`.
+    fn starts_here(&self, d: &Dispatch) -> Result<(), ArmError> {
+        let Some(&first) = d.positions.first() else {
+            return Ok(()); // `waypoint_list` refused it already
+        };
+        let (_, at, _) = self.tool(Instant::now()).map_err(|e| match e {
+            ArmError::Stopped { reason, .. } => ArmError::Refused(reason),
+            e => e,
+        })?;
+        let off = distance(at, first);
+        if off > START_WITHIN {
+            let [x, y, z] = at;
+            let [a, b, c] = first;
+            return Err(ArmError::Refused(format!(
+                "{}: not sent: the tool is at x {x:.3} y {y:.3} z {z:.3}, {:.0} mm from where it starts (x {a:.3} y {b:.3} z {c:.3}); a trajectory starts within {:.0} mm of the tool (move the arm there first, e.g. a scan to `home`)",
+                d.label,
+                off * 1e3,
+                START_WITHIN * 1e3
+            )));
+        }
+        Ok(())
+    }
+
     fn run(
         &mut self,
         d: &Dispatch,
@@ -431,6 +458,7 @@ impl KortexArm {
         on_pose: &mut dyn FnMut(Pose),
         poses: &mut Vec<Pose>,
     ) -> Result<(), ArmError> {
+        self.starts_here(d)?;
         self.prepare(list).map_err(|e| match e {
             // A report with errors is the arm's refusal, shown as it came.
             KortexError::Rpc {

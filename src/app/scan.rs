@@ -1,0 +1,366 @@
+//! The camera's scan in the core: the operator asks for a scan pose, sees the
+//! move checked from where the tool is, and confirms it; only then does it go
+//! out, on the held link. The tool's pose saved with a key is a scan pose too.
+
+use crate::arm::scan::{NamedPose, ScanMove, ScanPreset};
+use crate::arm::Link;
+use crate::detect::camera::Pose;
+use crate::stack::scene::StackScene;
+
+/// The name the tool's saved pose goes by.
+pub const SAVED: &str = "saved";
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScanMsg {
+    /// Check the move to the scan pose named, from where the tool is, and
+    /// show it for confirmation.
+    Check { pose: String },
+    /// Save the tool's pose now as the scan pose `saved`.
+    Save,
+    /// Run the move shown as `id`.
+    Confirm { id: u64 },
+    /// The move ended: the pose the tool came to rest at, or why not.
+    Done { result: Result<Pose, String> },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScanEffect {
+    Run { id: u64, scan: Box<ScanMove> },
+}
+
+/// The scan as the views show it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scan {
+    pub preset: ScanPreset,
+    pub saved: Option<NamedPose>,
+    /// The pose the next check is for.
+    pub selected: String,
+    /// The move checked and shown, waiting for its confirmation (or running).
+    pub checked: Option<(u64, ScanMove)>,
+    pub running: bool,
+    /// What happened last, in words.
+    pub message: String,
+    next_id: u64,
+}
+
+impl Scan {
+    pub fn new(preset: ScanPreset) -> Scan {
+        Scan {
+            selected: preset.poses[0].name.clone(),
+            preset,
+            saved: None,
+            checked: None,
+            running: false,
+            message: String::new(),
+            next_id: 1,
+        }
+    }
+
+    /// The preset's poses, then the saved one.
+    pub fn poses(&self) -> impl Iterator<Item = &NamedPose> {
+        self.preset.poses.iter().chain(&self.saved)
+    }
+
+    /// The pose after `selected`, round to the first.
+    pub fn next_pose(&self) -> String {
+        let names: Vec<&str> = self.poses().map(|p| p.name.as_str()).collect();
+        let i = names
+            .iter()
+            .position(|n| *n == self.selected)
+            .map_or(0, |i| i + 1);
+        names[i % names.len()].to_string()
+    }
+
+    /// The e-stop withdraws a move not yet confirmed (a running one is
+    /// stopped by the arm's flag).
+    pub fn estop(&mut self) {
+        if !self.running && self.checked.take().is_some() {
+            self.message = "e-stop: the scan shown is withdrawn; check it again to run it".into();
+        }
+    }
+}
+
+/// The tool's pose as the link last measured it, or why there is none.
+fn tool_pose(link: &Link) -> Result<Pose, String> {
+    match link {
+        Link::Up(check) => Ok(Pose {
+            translation: check.position,
+            rotation: check.rotation,
+        }),
+        Link::Sim => Err(
+            "the simulated arm carries no camera: a scan needs the Gen3 (--arm kortex://HOST)"
+                .into(),
+        ),
+        other => Err(format!("the arm's link is {other}: nothing sent")),
+    }
+}
+
+/// Applies one message; returns the work to do and, for a refused request, why.
+pub fn update(
+    scan: &mut Scan,
+    link: &Link,
+    scene: Option<&StackScene>,
+    plan_running: bool,
+    msg: ScanMsg,
+) -> (Vec<ScanEffect>, Option<String>) {
+    let refuse = |text: String| (Vec::new(), Some(format!("scan: {text}")));
+    let busy = if scan.running {
+        Some("a scan is running")
+    } else if plan_running {
+        Some("a stacking plan is running")
+    } else {
+        None
+    };
+    match msg {
+        ScanMsg::Check { pose } => {
+            if let Some(why) = busy {
+                return refuse(format!("{why}; wait for it to end"));
+            }
+            let Some(to) = scan.poses().find(|p| p.name == pose).cloned() else {
+                let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
+                return refuse(format!(
+                    "scan pose {}: {}",
+                    crate::excerpt::quoted(&pose),
+                    crate::names::expected_one_of(&pose, &names)
+                ));
+            };
+            scan.selected = pose;
+            scan.checked = None;
+            let from = match tool_pose(link) {
+                Ok(from) => from,
+                Err(why) => return refuse(why),
+            };
+            match ScanMove::plan(&from, &to, scene, &scan.preset) {
+                Ok(m) => {
+                    let id = scan.next_id;
+                    scan.next_id += 1;
+                    scan.message = format!("{m}: confirm to move the arm");
+                    scan.checked = Some((id, m));
+                    (vec![], None)
+                }
+                Err(why) => {
+                    scan.message = format!("refused: {why}");
+                    refuse(why)
+                }
+            }
+        }
+        ScanMsg::Save => {
+            if let Some(why) = busy {
+                return refuse(format!("{why}: the tool is moving"));
+            }
+            let pose = match tool_pose(link) {
+                Ok(pose) => pose,
+                Err(why) => return refuse(why),
+            };
+            if let Err(why) = scan.preset.fits(&pose) {
+                return refuse(format!(
+                    "the tool ({pose}) is not at a scan pose: expected {why}"
+                ));
+            }
+            scan.saved = Some(NamedPose::new(SAVED, pose));
+            scan.selected = SAVED.into();
+            scan.message = format!(
+                "saved the tool's pose as scan pose `{SAVED}` ({pose}); add it to a scan preset to keep it"
+            );
+            (vec![], None)
+        }
+        ScanMsg::Confirm { id } => {
+            if let Some(why) = busy {
+                return refuse(why.into());
+            }
+            let Some((shown, m)) = &scan.checked else {
+                return refuse("no scan checked to confirm: check one first".into());
+            };
+            if *shown != id {
+                return refuse(format!(
+                    "scan {id} is not the one shown (scan {shown}): nothing sent"
+                ));
+            }
+            let now = match tool_pose(link) {
+                Ok(now) => now,
+                Err(why) => return refuse(why),
+            };
+            if let Err(why) = m.starts_at(&now) {
+                scan.checked = None;
+                return refuse(why);
+            }
+            let scan_move = Box::new(m.clone());
+            scan.running = true;
+            scan.message = format!("moving to scan pose {} (e-stop: X)", m.to.name);
+            (
+                vec![ScanEffect::Run {
+                    id,
+                    scan: scan_move,
+                }],
+                None,
+            )
+        }
+        ScanMsg::Done { result } => {
+            scan.running = false;
+            let Some((_, m)) = scan.checked.take() else {
+                return (vec![], None);
+            };
+            scan.message = match result {
+                Ok(pose) => {
+                    let (off, _) = crate::arm::poses::apart(&pose, &m.to.pose());
+                    format!(
+                        "at scan pose {} and still ({pose}, {:.1} mm from it): the next frame is detected here",
+                        m.to.name,
+                        off * 1e3
+                    )
+                }
+                Err(why) => format!("the scan to {} stopped: {why}", m.to.name),
+            };
+            (vec![], None)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arm::kortex::LinkCheck;
+
+    fn up(position: [f64; 3], rz: f64) -> Link {
+        Link::Up(LinkCheck {
+            session: 1,
+            state: "SERVOING_READY".into(),
+            position,
+            rotation: [180.0, 0.0, rz],
+        })
+    }
+
+    #[test]
+    fn a_scan_goes_out_only_once_checked_and_confirmed_from_where_the_tool_is() {
+        let mut scan = Scan::new(ScanPreset::default());
+        let link = up([0.356, 0.106, 0.277], 0.0);
+        let mut step = |scan: &mut Scan, link: &Link, msg| update(scan, link, None, false, msg);
+        // Nothing to confirm yet.
+        let (effects, why) = step(&mut scan, &link, ScanMsg::Confirm { id: 1 });
+        assert!(effects.is_empty() && why.unwrap().contains("check one first"));
+        let (effects, why) = step(
+            &mut scan,
+            &link,
+            ScanMsg::Check {
+                pose: "nosuch".into(),
+            },
+        );
+        assert!(effects.is_empty());
+        let why = why.unwrap();
+        assert!(why.contains("nosuch") && why.contains("table"), "{why}");
+        // Checked: shown, nothing sent.
+        let (effects, why) = step(
+            &mut scan,
+            &link,
+            ScanMsg::Check {
+                pose: "table".into(),
+            },
+        );
+        assert!(effects.is_empty() && why.is_none(), "{why:?}");
+        assert!(scan.message.starts_with("scan to table") && scan.message.contains("confirm"));
+        let id = scan.checked.as_ref().unwrap().0;
+        // A stale id, then the tool moved: refused, nothing sent.
+        assert!(step(&mut scan, &link, ScanMsg::Confirm { id: id + 1 })
+            .1
+            .is_some());
+        let moved = up([0.36, 0.106, 0.277], 0.0);
+        let (effects, why) = step(&mut scan, &moved, ScanMsg::Confirm { id });
+        assert!(effects.is_empty() && why.unwrap().contains("moved 4.0 mm"));
+        assert!(scan.checked.is_none());
+        // Checked again and confirmed: the move goes out.
+        step(
+            &mut scan,
+            &link,
+            ScanMsg::Check {
+                pose: "table".into(),
+            },
+        );
+        let id = scan.checked.as_ref().unwrap().0;
+        let (effects, _) = step(&mut scan, &link, ScanMsg::Confirm { id });
+        let [ScanEffect::Run { scan: m, .. }] = &effects[..] else {
+            panic!("{effects:?}")
+        };
+        assert_eq!(m.dispatch.positions[0], [0.356, 0.106, 0.277]);
+        assert!(scan.running);
+        // While it runs nothing else starts.
+        assert!(step(
+            &mut scan,
+            &link,
+            ScanMsg::Check {
+                pose: "table".into()
+            }
+        )
+        .1
+        .unwrap()
+        .contains("a scan is running"));
+        let table = scan.preset.find("table").unwrap().pose();
+        step(&mut scan, &link, ScanMsg::Done { result: Ok(table) });
+        assert!(!scan.running);
+        assert!(
+            scan.message.contains("the next frame is detected here"),
+            "{}",
+            scan.message
+        );
+    }
+
+    #[test]
+    fn the_tools_pose_is_saved_as_a_scan_pose_and_a_scan_needs_the_gen3() {
+        let mut scan = Scan::new(ScanPreset::default());
+        let (_, why) = update(
+            &mut scan,
+            &Link::Sim,
+            None,
+            false,
+            ScanMsg::Check {
+                pose: "table".into(),
+            },
+        );
+        assert!(why.unwrap().contains("simulated arm carries no camera"));
+        let down = Link::Down {
+            why: "x".into(),
+            retry_in: Some(1.0),
+        };
+        let (_, why) = update(&mut scan, &down, None, false, ScanMsg::Save);
+        assert!(why.unwrap().contains("link is down"));
+        // Too low for a scan pose, then at one.
+        let (_, why) = update(
+            &mut scan,
+            &up([0.4, 0.1, 0.1], 45.0),
+            None,
+            false,
+            ScanMsg::Save,
+        );
+        assert!(why.unwrap().contains("height of 0.25"));
+        let (_, why) = update(
+            &mut scan,
+            &up([0.4, 0.1, 0.5], 45.0),
+            None,
+            false,
+            ScanMsg::Save,
+        );
+        assert!(why.is_none());
+        assert_eq!(scan.selected, SAVED);
+        assert_eq!(scan.next_pose(), "table");
+        assert_eq!(scan.saved.as_ref().unwrap().translation, [0.4, 0.1, 0.5]);
+        // A plan running: no scan.
+        let (_, why) = update(
+            &mut scan,
+            &up([0.4, 0.1, 0.5], 45.0),
+            None,
+            true,
+            ScanMsg::Check { pose: SAVED.into() },
+        );
+        assert!(why.unwrap().contains("stacking plan is running"));
+        // The e-stop withdraws a checked scan.
+        update(
+            &mut scan,
+            &up([0.356, 0.106, 0.277], 0.0),
+            None,
+            false,
+            ScanMsg::Check { pose: SAVED.into() },
+        );
+        assert!(scan.checked.is_some());
+        scan.estop();
+        assert!(scan.checked.is_none() && scan.message.contains("withdrawn"));
+    }
+}
