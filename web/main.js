@@ -64,7 +64,7 @@ function layerOf(path) {
   if (path === '/tests') return 'tests';
   if (path.startsWith('/train/')) return 'train';
   if (path === '/probe/map') return 'map';
-  if (path.startsWith('/stack/')) return 'stack';
+  if (path.startsWith('/stack/') || path === '/scan/path') return 'stack';
   return 'core';
 }
 
@@ -76,8 +76,9 @@ const state = {
   reconnectDelay: RECONNECT_FIRST_MS,
   session: null,
   server: '',
-  // /arm: the arm stacking plans run on and its link
+  // /arm: the arm stacking plans run on and its link; /scan: the camera's scan
   arm: null,
+  scan: null,
   // path -> { kind, props, arrays, object } of the scene as the server last sent it
   nodes: new Map(),
   // while a snapshot is arriving: path -> node, applied at snapshot_end
@@ -1216,6 +1217,10 @@ function applyNode(node) {
       state.arm = props;
       state.stack.dirty = true;
       break;
+    case 'scan':
+      state.scan = props;
+      state.stack.dirty = true;
+      break;
     case 'camera':
       renderCamera(props);
       break;
@@ -1326,6 +1331,7 @@ function removeOne(path) {
     case 'status': renderStatus({ runs: [], policies: [], notices: [] }); break;
     case 'camera': renderCamera(null); break;
     case 'arm': state.arm = null; state.stack.dirty = true; break;
+    case 'scan': state.scan = null; state.stack.dirty = true; break;
     default: break;
   }
   if (path.startsWith('/stack/')) forgetStackNode(path, entry);
@@ -1852,6 +1858,7 @@ document.getElementById('estop').addEventListener('click', sendEstop);
 const REQUEST_NAMES = {
   stack_generate: 'new scene', stack_move: 'move', stack_replan: 'replan',
   stack_confirm: 'confirm', stack_dispatch: 'dispatch', stack_estop: 'e-stop',
+  scan_check: 'scan check', scan_confirm: 'scan', scan_save: 'save pose',
 };
 
 function badge(text, className, title = '') {
@@ -1883,10 +1890,13 @@ function renderStackPanel() {
   byId('stack-empty').hidden = !!s;
   byId('arm-state').innerHTML = armBadge(state.arm, s);
   byId('stack-body').hidden = !s;
+  renderScan();
+  // On a Gen3 the arm can move without a scene (a scan): the e-stop is always there.
+  const gen3 = !!state.arm?.link && state.arm.link.state !== 'sim';
   const estop = byId('estop');
-  estop.hidden = !s;
-  estop.classList.toggle('running', !!s?.running);
-  document.body.classList.toggle('has-estop', !!s);
+  estop.hidden = !s && !gen3;
+  estop.classList.toggle('running', !!s?.running || !!state.scan?.running);
+  document.body.classList.toggle('has-estop', !estop.hidden);
   byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision} · ${s.planning ?? ''}` : '';
   if (s) {
     const running = s.running ? badge('running', 'running', 'the arm is moving: E-STOP (X) stops it') : '';
@@ -1939,6 +1949,51 @@ function renderStackPanel() {
     answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
   }
 }
+
+// The camera's scan (/scan), on a Gen3 only (the simulated arm carries no camera): the pose
+// chosen, "check move" shows the move (drawn in the view, /scan/path) and "move arm" sends
+// the move shown, with the session's token.
+function renderScan() {
+  const byId = (id) => document.getElementById(id);
+  const sc = state.scan;
+  const shown = !!sc && !!state.arm?.link && state.arm.link.state !== 'sim';
+  byId('scan-row').hidden = !shown;
+  const message = byId('scan-message');
+  message.hidden = !shown || !sc.message;
+  if (!shown) return;
+  const select = byId('scan-pose');
+  const names = (Array.isArray(sc.poses) ? sc.poses : []).map((p) => String(p.name));
+  if (select.dataset.names !== names.join('\n')) {
+    select.innerHTML = names.map((n) => `<option value="${escapeHtml(n)}">${escapeHtml(n)}</option>`).join('');
+    select.dataset.names = names.join('\n');
+  }
+  if (document.activeElement !== select && names.includes(sc.selected)) select.value = sc.selected;
+  const checked = sc.checked && sc.checked.pose === select.value ? sc.checked : null;
+  const why = !state.connected ? 'not connected'
+    : !pageToken() ? 'needs the session token: open the URL the server printed (with ?token=…)'
+    : sc.running ? 'the arm is moving'
+    : !checked ? 'check the move first: it is drawn in the view before anything moves'
+    : state.stack.awaiting !== null ? 'waiting for the answer' : null;
+  const confirm = byId('scan-confirm');
+  confirm.disabled = why !== null;
+  confirm.title = why || `move the arm: ${checked.text}`;
+  byId('scan-check').disabled = !state.connected || !!sc.running;
+  byId('scan-save').disabled = !state.connected || !!sc.running;
+  message.textContent = sc.message;
+  const bad = /^(refused|the scan .* stopped)/.test(sc.message);
+  message.className = `stack-message${bad ? ' bad' : sc.checked ? '' : ' good'}`;
+}
+
+document.getElementById('scan-check').addEventListener('click', () => {
+  stackRequest({ type: 'scan_check', pose: document.getElementById('scan-pose').value });
+});
+document.getElementById('scan-confirm').addEventListener('click', () => {
+  const sc = state.scan;
+  if (!sc?.checked || sc.checked.pose !== document.getElementById('scan-pose').value || !pageToken()) return;
+  state.stack.awaiting = stackRequest({ type: 'scan_confirm', scan: sc.checked.id, token: pageToken() });
+});
+document.getElementById('scan-save').addEventListener('click', () => stackRequest({ type: 'scan_save' }));
+document.getElementById('scan-pose').addEventListener('change', () => { state.stack.dirty = true; });
 
 // The arm and its link (/arm), shown from the start, and the trajectory it is on (/stack/status):
 // sim, connecting, up (what the arm last reported: session, state, tool position), busy (a plan runs

@@ -7,6 +7,7 @@ pub mod view;
 
 use crate::agent::AgentKind;
 use crate::app::runtime::Runtime;
+use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
 use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
@@ -242,6 +243,9 @@ impl Ui {
             KeyCode::Char('c') => StackMsg::Confirm { revision },
             KeyCode::Char('d') => StackMsg::Dispatch { revision },
             KeyCode::Char('r') => StackMsg::Replan,
+            KeyCode::Char('v' | 'w' | 'V') => {
+                return vec![Msg::Scan(scan_key(key.code, &app.scan))]
+            }
             _ => return vec![],
         };
         vec![Msg::Stack(msg)]
@@ -532,6 +536,24 @@ fn event_loop(
         }
     }
     Ok(())
+}
+
+/// The scan's keys: `v` checks the move to the selected pose and, pressed
+/// again on the move shown, confirms it; `w` checks the next pose; `V` saves
+/// the tool's pose as a scan pose.
+fn scan_key(code: KeyCode, scan: &Scan) -> ScanMsg {
+    match (code, &scan.checked) {
+        (KeyCode::Char('V'), _) => ScanMsg::Save,
+        (KeyCode::Char('w'), _) => ScanMsg::Check {
+            pose: scan.next_pose(),
+        },
+        (_, Some((id, m))) if !scan.running && m.to.name == scan.selected => {
+            ScanMsg::Confirm { id: *id }
+        }
+        _ => ScanMsg::Check {
+            pose: scan.selected.clone(),
+        },
+    }
 }
 
 #[cfg(test)]

@@ -962,6 +962,10 @@ const HELP: &[(&str, &str)] = &[
         "Stack tab",
         "g new scene; up/down object; t type its position; c confirm; d dispatch; r replan",
     ),
+    (
+        "scan (Gen3)",
+        "v check the move to the scan pose, v again to move; w next pose; V save the tool's pose",
+    ),
     ("up/down, j/k", "select a run"),
     ("space", "pause / resume the selected run"),
     ("s", "save a checkpoint of the selected run now"),
@@ -1019,11 +1023,9 @@ fn draw_help(f: &mut Frame, area: Rect) {
 fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let Some(s) = &app.stack else {
         let text = "No stacking scene yet: g generates one (section VII-A's placements), or start with `ibcdmp stack --scene FILE` for a file, or `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) from the gripper camera.";
-        let mut lines = vec![
-            Line::from(text),
-            Line::from(arm_line(app, None)),
-            Line::from(""),
-        ];
+        let mut lines = vec![Line::from(text), Line::from(arm_line(app, None))];
+        lines.extend(scan_lines(app));
+        lines.push(Line::from(""));
         lines.extend(camera_lines(app));
         f.render_widget(
             Paragraph::new(lines)
@@ -1148,14 +1150,13 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         ))),
         plan,
     );
+    let mut status = vec![Line::from(arm_line(app, s.running_trajectory()))];
+    status.extend(scan_lines(app));
+    status.push(Line::from(s.message.clone()));
     f.render_widget(
-        Paragraph::new(format!(
-            "{}\n{}",
-            arm_line(app, s.running_trajectory()),
-            s.message
-        ))
-        .wrap(Wrap { trim: true })
-        .block(Block::bordered().title(" status ")),
+        Paragraph::new(status)
+            .wrap(Wrap { trim: true })
+            .block(Block::bordered().title(" status ")),
         message,
     );
     draw_stack_top(f, s, right);
@@ -1165,6 +1166,33 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 fn arm_line(app: &App, trajectory: Option<usize>) -> String {
     let running = trajectory.map_or(String::new(), |i| format!(", trajectory {} of 6", i + 1));
     format!("arm {}: {}{running}", app.arm.name, app.arm.link)
+}
+
+/// The scan on a Gen3 (the simulated arm carries no camera): the pose
+/// selected, the keys, and the move checked or what happened last.
+fn scan_lines(app: &App) -> Vec<Line<'static>> {
+    use crate::arm::Link;
+    let scan = &app.scan;
+    if app.arm.link == Link::Sim {
+        return Vec::new();
+    }
+    let keys = match &scan.checked {
+        _ if scan.running => "X e-stop".to_string(),
+        Some((_, m)) if m.to.name == scan.selected => "v again moves the arm; X withdraws".into(),
+        _ => "v check the move, w next pose, V save the tool's pose".into(),
+    };
+    let mut lines = vec![Line::from(format!("scan pose {}: {keys}", scan.selected)).bold()];
+    if !scan.message.is_empty() {
+        let color = if scan.message.starts_with("refused") || scan.message.contains("stopped") {
+            Color::Red
+        } else if scan.checked.is_some() {
+            Color::Yellow
+        } else {
+            Color::Reset
+        };
+        lines.push(Line::from(scan.message.clone()).style(Style::new().fg(color)));
+    }
+    lines
 }
 
 /// The last camera frame: each object's finding, coloured by how sure it is,

@@ -8,7 +8,7 @@ use crate::stack::scene::Colour;
 use crate::task::Episode;
 use serde_json::{json, Map, Value};
 
-const TYPES: &str = "\"probe\", \"pick_demo\", \"stack_generate\", \"stack_move\", \"stack_confirm\", \"stack_dispatch\", \"stack_replan\" or \"stack_estop\"";
+const TYPES: &str = "\"probe\", \"pick_demo\", \"stack_generate\", \"stack_move\", \"stack_confirm\", \"stack_dispatch\", \"stack_replan\", \"stack_estop\", \"scan_check\", \"scan_confirm\" or \"scan_save\"";
 
 pub const SUBPROTOCOL: &str = "ibcdmp.v1";
 pub const PROTOCOL: u32 = 1;
@@ -55,6 +55,16 @@ pub enum StackRequest {
     },
     Estop,
     Replan,
+    /// The camera's scan: check the move to a scan pose; confirm the move
+    /// checked as `scan` (with the session's token); save the tool's pose.
+    ScanCheck {
+        pose: String,
+    },
+    ScanConfirm {
+        scan: u64,
+        token: String,
+    },
+    ScanSave,
 }
 
 impl Request {
@@ -197,21 +207,49 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             let revision = obj.get("revision").and_then(Value::as_u64).ok_or_else(|| {
                 fail("\"revision\": expected the plan's revision as drawn (a whole number)".into())
             })?;
-            let token = match obj.get("token") {
-                Some(Value::String(t)) if t.len() <= 256 => t.clone(),
-                _ => {
-                    return Err(fail(
-                        "\"token\": expected the session's token (the one in the page's URL)"
-                            .into(),
-                    ))
-                }
-            };
+            let token = token(&obj).map_err(fail)?;
             let request = if kind == "stack_confirm" {
                 StackRequest::Confirm { revision, token }
             } else {
                 StackRequest::Dispatch { revision, token }
             };
             Ok(Request::Stack { id, request })
+        }
+        "scan_check" => {
+            known_keys(&obj, &["type", "id", "pose"]).map_err(fail)?;
+            let pose = match obj.get("pose") {
+                Some(Value::String(p)) if !p.is_empty() && p.len() <= 64 => p.clone(),
+                other => {
+                    return Err(fail(format!(
+                        "\"pose\": {}: expected a scan pose's name (/scan lists them)",
+                        other.map_or("missing".into(), |v| excerpt::quoted(&v.to_string()))
+                    )))
+                }
+            };
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::ScanCheck { pose },
+            })
+        }
+        "scan_confirm" => {
+            known_keys(&obj, &["type", "id", "scan", "token"]).map_err(fail)?;
+            let scan = obj.get("scan").and_then(Value::as_u64).ok_or_else(|| {
+                fail(
+                    "\"scan\": expected the number of the scan checked (/scan's checked.id)".into(),
+                )
+            })?;
+            let token = token(&obj).map_err(fail)?;
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::ScanConfirm { scan, token },
+            })
+        }
+        "scan_save" => {
+            known_keys(&obj, &["type", "id"]).map_err(fail)?;
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::ScanSave,
+            })
         }
         "stack_estop" | "stack_replan" => {
             known_keys(&obj, &["type", "id"]).map_err(fail)?;
@@ -226,6 +264,13 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             "\"type\": \"{}\": expected {TYPES}",
             excerpt::cut(other, 40)
         ))),
+    }
+}
+
+fn token(obj: &Map<String, Value>) -> Result<String, String> {
+    match obj.get("token") {
+        Some(Value::String(t)) if t.len() <= 256 => Ok(t.clone()),
+        _ => Err("\"token\": expected the session's token (the one in the page's URL)".into()),
     }
 }
 

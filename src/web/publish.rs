@@ -87,6 +87,7 @@ impl Publisher {
         self.demos(store);
         self.stack(app, store);
         self.arm(app, store);
+        self.scan(app, store);
         self.camera(app, store);
         self.status(app, store);
         store.version() != before
@@ -304,6 +305,34 @@ impl Publisher {
         put(&mut self.keys, store, "/arm", props.to_string(), || {
             Node::new("/arm", "arm", props)
         });
+    }
+
+    /// The camera's scan: its poses, the move checked (drawn as a path) and
+    /// what it says.
+    fn scan(&mut self, app: &App, store: &mut Store) {
+        let scan = &app.scan;
+        let checked = scan.checked.as_ref();
+        let props = json!({
+            "poses": scan.poses().collect::<Vec<_>>(),
+            "selected": scan.selected,
+            "checked": checked.map(|(id, m)| json!({"id": id, "pose": m.to.name, "text": m.to_string()})),
+            "running": scan.running,
+            "message": scan.message,
+        });
+        put(&mut self.keys, store, "/scan", props.to_string(), || {
+            Node::new("/scan", "scan", props)
+        });
+        match checked {
+            Some((id, m)) => put(&mut self.keys, store, "/scan/path", id.to_string(), || {
+                Node::new(
+                    "/scan/path",
+                    "line",
+                    json!({"color": "#40c4ff", "opacity": 0.9, "label": m.dispatch.label}),
+                )
+                .with_array("positions", flat(&m.dispatch.positions))
+            }),
+            None => drop_path(&mut self.keys, store, "/scan/path"),
+        }
     }
 
     /// The last gripper-camera frame: the image with the outlines drawn (a JPEG

@@ -10,6 +10,7 @@ use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
 use super::scene::Changes;
 use super::{Shared, FRAGMENT, MAX_CLIENTS};
 use crate::app::runtime::Runtime;
+use crate::app::scan::ScanMsg;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
 use crate::stack::scene::StackScene;
@@ -495,8 +496,9 @@ async fn answer(request: Request, shared: &Shared) -> Option<String> {
             result.err().map(|e| protocol::error(id, &e))
         }
         Request::Stack { id, request } => {
-            if let StackRequest::Confirm { token, .. } | StackRequest::Dispatch { token, .. } =
-                &request
+            if let StackRequest::Confirm { token, .. }
+            | StackRequest::Dispatch { token, .. }
+            | StackRequest::ScanConfirm { token, .. } = &request
             {
                 if *token != shared.token {
                     return Some(protocol::error(
@@ -558,6 +560,11 @@ fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
         StackRequest::Dispatch { revision, .. } => StackMsg::Dispatch { revision },
         StackRequest::Estop => StackMsg::Estop,
         StackRequest::Replan => StackMsg::Replan,
+        StackRequest::ScanCheck { pose } => return scan(rt, id, ScanMsg::Check { pose }),
+        StackRequest::ScanConfirm { scan: n, .. } => {
+            return scan(rt, id, ScanMsg::Confirm { id: n })
+        }
+        StackRequest::ScanSave => return scan(rt, id, ScanMsg::Save),
     };
     let estop = msg == StackMsg::Estop;
     let made = rt.app().notices_made;
@@ -573,6 +580,24 @@ fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
         _ => {
             let message = app.stack.as_ref().map_or("", |s| s.message.as_str());
             protocol::stack_ack(id, revision, message)
+        }
+    }
+}
+
+/// A scan request on the runtime's thread: an acknowledgement with what the
+/// scan now says (the move checked, or that it runs), or the core's refusal.
+fn scan(rt: &mut Runtime, id: Option<Value>, msg: ScanMsg) -> String {
+    let made = rt.app().notices_made;
+    rt.dispatch(Msg::Scan(msg));
+    let app = rt.app();
+    match (app.notices_made > made)
+        .then(|| app.notices.last())
+        .flatten()
+    {
+        Some(text) => protocol::error(id, text),
+        None => {
+            let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
+            protocol::stack_ack(id, revision, &app.scan.message)
         }
     }
 }
