@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::kortex_mock::{Fault, Mock, Seen, PASSWORD, USER};
+use common::kortex_mock::{Fault, Mock, Seen, PASSWORD, REST, USER};
 use serde_json::Value;
 use std::net::TcpListener;
 use std::path::Path;
@@ -395,7 +395,7 @@ fn check_link_reads_the_arm_and_moves_nothing() {
     assert_eq!(link["state"], "SERVOING_READY", "{link}");
     assert_eq!(link["session"], 42);
     let z = link["position"][2].as_f64().unwrap();
-    assert!((z - 0.3).abs() < 1e-6, "{link}");
+    assert!((z - REST[2]).abs() < 1e-6, "{link}");
     no_secrets(&run, tmp.path());
     let seen = mock.finish();
     clean(&seen);

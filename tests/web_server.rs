@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::kortex_mock::{Fault, Mock, USER};
+use common::kortex_mock::{Fault, Mock, REST, USER};
 use common::{ibcdmp, password_file};
 use futures_util::{SinkExt, StreamExt};
 use ibc_dmp::web::scene::decode;
@@ -567,6 +567,184 @@ async fn frames_are_detected_at_the_pose_the_arm_measured_when_they_came() {
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
 }
 
+/// The next `/scan` node that `done` accepts.
+async fn scan_status(ws: &mut Ws, done: impl Fn(&Value) -> bool) -> Value {
+    loop {
+        if let (_, Some(n)) = next_text_or_node(ws).await {
+            if n["path"] == "/scan" && done(&n["props"]) {
+                return n["props"].clone();
+            }
+        }
+    }
+}
+
+/// Issue 22: the scan. The move to the scan pose is checked and drawn, goes
+/// out only on a confirmation with the token, and the next frame is detected
+/// at the pose the arm came to rest at. A plan is then refused on the arm
+/// (it starts at HOME, far from the tool) until a scan takes the tool home.
+#[tokio::test]
+async fn a_confirmed_scan_moves_the_arm_and_the_next_frame_is_detected_there() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mock = Mock::sessions(&[Fault::None], 0.5);
+    let frames = tmp.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let server = serve_on(&mock, tmp.path(), &["--detect", frames.to_str().unwrap()]);
+    let token = server.token().unwrap();
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    let (_, snapshot) = hello_and_snapshot(&mut ws).await;
+    let scan = &snapshot["/scan"]["props"];
+    let names: Vec<&str> = scan["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["table", "home"], "{scan}");
+    arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
+    // Nothing to confirm yet; an unknown pose is named with the known ones.
+    send(
+        &mut ws,
+        json!({"type": "scan_confirm", "id": 1, "scan": 1, "token": token}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("check one first"));
+    send(
+        &mut ws,
+        json!({"type": "scan_check", "id": 2, "pose": "tabel"}),
+    )
+    .await;
+    let e = next_of(&mut ws, "error").await;
+    assert!(
+        e["message"]
+            .as_str()
+            .unwrap()
+            .contains("did you mean table"),
+        "{e}"
+    );
+    // Checked: shown and drawn, nothing moves.
+    send(
+        &mut ws,
+        json!({"type": "scan_check", "id": 3, "pose": "table"}),
+    )
+    .await;
+    let ack = next_of(&mut ws, "stack_ack").await;
+    assert!(
+        ack["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("scan to table"),
+        "{ack}"
+    );
+    let checked = scan_status(&mut ws, |p| !p["checked"].is_null()).await;
+    let id = checked["checked"]["id"].as_u64().unwrap();
+    // Without the token: refused.
+    send(
+        &mut ws,
+        json!({"type": "scan_confirm", "id": 4, "scan": id, "token": "nope"}),
+    )
+    .await;
+    assert!(next_of(&mut ws, "error").await["message"]
+        .as_str()
+        .unwrap()
+        .contains("token"));
+    send(
+        &mut ws,
+        json!({"type": "scan_confirm", "id": 5, "scan": id, "token": token}),
+    )
+    .await;
+    let ack = next_of(&mut ws, "stack_ack").await;
+    assert!(
+        ack["message"]
+            .as_str()
+            .unwrap()
+            .contains("moving to scan pose table"),
+        "{ack}"
+    );
+    let done = scan_status(&mut ws, |p| p["running"] == false && p["checked"].is_null()).await;
+    let message = done["message"].as_str().unwrap();
+    assert!(
+        message.contains("the next frame is detected here"),
+        "{done}"
+    );
+    // A frame of the scene from the scan pose.
+    let table = "0.425,0.125,0.8,180,0,90";
+    let part = tmp.path().join("00001.png");
+    let (ok, _, err) = ibcdmp([
+        "detect",
+        "render",
+        "--seed",
+        "6",
+        "--pose",
+        table,
+        "--out",
+        part.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    std::fs::rename(&part, frames.join("00001.png")).unwrap();
+    let camera = loop {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            if n["path"] == "/stack/camera" {
+                break n["props"].clone();
+            }
+        }
+    };
+    assert_eq!(
+        camera["pose"], "x 0.4250 y 0.1250 z 0.8000 m, theta 180.00 0.00 90.00 deg",
+        "{camera}"
+    );
+    assert!(
+        camera["findings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| f["status"] == "found"),
+        "{camera}"
+    );
+    // The detected scene is planned; on the arm the plan is refused: the tool is at the scan pose.
+    let status = loop {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            if n["path"] == "/stack/status" && n["props"]["plan_current"] == true {
+                break n["props"].clone();
+            }
+        }
+    };
+    let revision = status["plan_revision"].as_u64().unwrap();
+    for (i, kind) in ["stack_confirm", "stack_dispatch"].into_iter().enumerate() {
+        send(
+            &mut ws,
+            json!({"type": kind, "id": 10 + i, "revision": revision, "token": token}),
+        )
+        .await;
+        let ack = next_of(&mut ws, "stack_ack").await;
+        assert_eq!(ack["id"], 10 + i, "{ack}");
+    }
+    let report = loop {
+        if let (_, Some(n)) = next_text_or_node(&mut ws).await {
+            if n["path"] == "/stack/status" && !n["props"]["report"].is_null() {
+                break n["props"]["report"].clone();
+            }
+        }
+    };
+    let summary = report["summary"].as_str().unwrap();
+    assert!(
+        summary.contains("from where it starts") && summary.contains("not sent"),
+        "{summary}"
+    );
+    drop(server);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    // One move went out, the scan's, and it ended at the scan pose.
+    assert_eq!(seen.ends.len(), 1, "{:?}", seen.ends);
+    let end = seen.ends[0];
+    assert!(
+        (0..3).all(|k| (end[k] - [0.425, 0.125, 0.8][k]).abs() < 1e-4),
+        "{end:?}"
+    );
+}
+
 #[tokio::test]
 async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_path() {
     // Each pose asked for advances the mock's arm 1 s: the plan runs in seconds.
@@ -587,7 +765,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
         "{status}"
     );
     let z = status["link"]["detail"]["position"][2].as_f64().unwrap();
-    assert!((z - 0.3).abs() < 1e-6, "{status}");
+    assert!((z - REST[2]).abs() < 1e-6, "{status}");
     generated_and_planned(&mut ws).await;
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
         send(

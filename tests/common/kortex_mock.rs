@@ -72,6 +72,8 @@ pub struct Seen {
     pub calls: Vec<String>,
     pub violations: Vec<String>,
     pub gripper: Vec<f32>,
+    /// Where the tool was when each trajectory ended (or aborted).
+    pub ends: Vec<[f64; 3]>,
     /// ApplyEmergencyStop came while a held pose request waited (`Fault::HoldPose`).
     pub estop_while_held: bool,
     /// Told each call's name as it arrives (see `Mock::watch`).
@@ -152,6 +154,8 @@ struct Motion {
     t: f64,
     abort: bool,
     ended: bool,
+    /// The last waypoint's theta_z: the tool turns to it by the end.
+    turn_to: f32,
 }
 
 impl Motion {
@@ -201,7 +205,8 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
     let mut motion: Option<Motion> = None;
     let mut last_sign_of_life = Instant::now();
     let mut at_rest = [rest[0], rest[1], rest[2]];
-    let [theta_x, theta_y, theta_z] = [rest[3], rest[4], rest[5]].map(|v| v as f32);
+    let [theta_x, theta_y] = [rest[3], rest[4]].map(|v| v as f32);
+    let mut theta_z = rest[5] as f32;
     let mut held: Option<Packet> = None;
     let mut hold = matches!(fault, Fault::HoldPose(_));
     let mut states_asked = 0;
@@ -390,11 +395,13 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                 // From where the tool is, as a real arm moves.
                 let mut points = vec![at_rest];
                 let mut speed = 0.5;
+                let mut turn_to = theta_z;
                 for w in &list.waypoints {
                     if let Some(m::WaypointKind::CartesianWaypoint(c)) = &w.kind {
                         let q = c.pose.unwrap_or_default();
                         points.push([f64::from(q.x), f64::from(q.y), f64::from(q.z)]);
                         speed = f64::from(c.maximum_linear_velocity);
+                        turn_to = q.theta_z;
                     }
                 }
                 motion = Some(Motion {
@@ -403,6 +410,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     t: 0.0,
                     abort: fault == Fault::Abort(k),
                     ended: false,
+                    turn_to,
                 });
                 reply(&mut stream, &p, vec![]);
             }
@@ -437,6 +445,10 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     let end = if mo.abort { 0.5 * length } else { length };
                     if s >= end && !mo.ended {
                         mo.ended = true;
+                        seen.lock().unwrap().ends.push(at_rest);
+                        if !mo.abort {
+                            theta_z = mo.turn_to;
+                        }
                         event = Some(if mo.abort {
                             m::ACTION_ABORT
                         } else {
