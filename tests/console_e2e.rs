@@ -419,7 +419,7 @@ fn ctrl_c_quits_like_q() {
 /// Issue 22: the console on a Gen3 (the mock, in the public framing): the
 /// link up from the start on the status line and the Stack tab, a plan run
 /// on the held session, and the e-stop in its first trajectory; the link
-/// comes back on a new session.
+/// comes back on a new session, and a scan runs on it.
 #[test]
 fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
     use common::kortex_mock::{Fault, Mock, USER};
@@ -467,6 +467,18 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
     // The stop reason ("... after 0.20 s: the operator's e-stop") is read
     // whole in the status box (one word: the wrap may fall anywhere else).
     assert!(stopped.contains("operator's"), "{stopped}");
+    // A scan from where the new session's tool rests: checked and shown, then moved.
+    console.keys("v");
+    let checked = console.wait_for(
+        |s| s.contains("v again moves the arm"),
+        "the scan's move checked and shown",
+    );
+    assert!(checked.contains("scan to table"), "{checked}");
+    console.keys("v");
+    console.wait_for(
+        |s| s.contains("v check the move") && s.contains("still"),
+        "the scan done, the tool still at the scan pose",
+    );
     console.keys("q");
     console.expect_clean_exit();
     let seen = mock.finish();
