@@ -241,7 +241,7 @@ pub enum Link {
     Connecting,
     /// The session is held: what the arm last reported (read twice a second).
     Up(kortex::LinkCheck),
-    /// A plan is running on the session (its poses come with the plan).
+    /// A plan or a scan is running on the session (its poses come with it).
     Busy,
     /// No session: why, and in how many seconds it is tried again (never,
     /// for credentials the arm refused).
@@ -287,7 +287,7 @@ impl std::fmt::Display for Link {
             Link::Sim => f.write_str("simulated"),
             Link::Connecting => f.write_str("connecting"),
             Link::Up(check) => write!(f, "up: {check}"),
-            Link::Busy => f.write_str("up, running a plan"),
+            Link::Busy => f.write_str("up, the arm is moving (a plan or a scan)"),
             Link::Down { why, retry_in } => match retry_in {
                 Some(s) if *s > 0.0 => write!(f, "down: {why}; trying again in {s:.1} s"),
                 Some(_) => write!(f, "down: {why}; trying again now"),
