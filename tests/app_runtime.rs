@@ -258,7 +258,8 @@ fn a_resume_of_a_directory_without_a_run_fails_naming_it() {
         message.contains(&missing.display().to_string()),
         "{message}"
     );
-    assert_eq!(runtime.app().notices, std::slice::from_ref(message));
+    let texts: Vec<&String> = runtime.app().notices.iter().map(|n| &n.text).collect();
+    assert_eq!(texts, [message]);
 }
 
 #[test]
@@ -320,7 +321,7 @@ fn a_followed_directory_shows_what_its_writer_appends() {
     runtime.dispatch(Msg::Follow(vec![dir.clone(), empty.clone()]));
     wait_until(&mut runtime, PATIENCE, |app| !app.notices.is_empty()).expect("a notice");
     assert_eq!(runtime.app().runs.len(), 1);
-    let notice = runtime.app().notices.last().unwrap();
+    let notice = &runtime.app().notices.last().unwrap().text;
     assert!(notice.contains(&empty.display().to_string()), "{notice}");
 }
 

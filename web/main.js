@@ -2134,9 +2134,11 @@ function renderStatus(props) {
   if (Number.isFinite(props.demos)) setDemoCount(props.demos);
 
   const notices = Array.isArray(props.notices) ? props.notices.slice(-5) : [];
-  document.getElementById('notices').innerHTML = notices
-    .map((n) => escapeHtml(typeof n === 'string' ? n : n.message ?? JSON.stringify(n)))
-    .map((text) => `<li title="${text}">${text}</li>`).join('');
+  // refusals and errors in red, what was done in green (docs/protocol.md, /status)
+  document.getElementById('notices').innerHTML = notices.map((n) => {
+    const text = escapeHtml(String(n?.text ?? ''));
+    return `<li class="${n?.error ? 'bad-text' : 'good-text'}" title="${text}">${text}</li>`;
+  }).join('');
 
   const policies = Array.isArray(props.policies) ? props.policies : [];
   const key = JSON.stringify(policies);

@@ -286,9 +286,9 @@ pub struct App {
     pub max_parallel: usize,
     /// Seconds since the core started (from the runtime's clock, so update stays pure).
     pub clock: f64,
-    /// Recent notices (errors of the views' requests), newest last.
-    pub notices: Vec<String>,
-    /// Notices ever made (the list keeps only the recent ones).
+    /// Recent notices (refusals and errors, and what was done), newest last.
+    pub notices: Vec<Notice>,
+    /// Errors ever noticed (the list keeps only the recent ones).
     pub notices_made: usize,
     /// Policy files a probe or an evaluation can use besides the shipped one and the runs'.
     pub policy_files: Vec<PathBuf>,
@@ -304,6 +304,15 @@ pub struct App {
     pub scan: scan::Scan,
     next_run: RunId,
     next_eval: usize,
+}
+
+/// A message for the operator: a refusal or an error, or what was done.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Notice {
+    pub text: String,
+    pub error: bool,
+    /// The core's clock when it was made (s).
+    pub at: f64,
 }
 
 /// What changes the state: the views' requests, then the runtime's results.
@@ -488,9 +497,27 @@ impl App {
 
     fn notice(&mut self, text: String) {
         self.notices_made += 1;
-        self.notices.push(text);
+        self.say(text, true);
+    }
+
+    /// What was done, for the operator (not a refusal).
+    fn inform(&mut self, text: String) {
+        self.say(text, false);
+    }
+
+    fn say(&mut self, text: String, error: bool) {
+        let at = self.clock;
+        self.notices.push(Notice { text, error, at });
         let excess = self.notices.len().saturating_sub(NOTICES_KEPT);
         self.notices.drain(..excess);
+    }
+
+    /// The last error noticed, if it came after `made` errors.
+    pub fn refusal_since(&self, made: usize) -> Option<&str> {
+        (self.notices_made > made)
+            .then(|| self.notices.iter().rev().find(|n| n.error))
+            .flatten()
+            .map(|n| n.text.as_str())
     }
 
     /// Where the chosen policy is; an error if the run has none yet.
@@ -923,6 +950,7 @@ impl App {
         let Some(r) = self.run_mut(id) else {
             return vec![];
         };
+        let mut said = None;
         match event {
             Event::Episode(e) => {
                 r.arrive(clock);
@@ -931,13 +959,14 @@ impl App {
             Event::Paused { .. } => r.status = RunStatus::Paused,
             Event::Resumed { .. } => r.status = RunStatus::Running,
             Event::Saved { episode } => {
-                r.message = Some(format!("checkpoint saved at episode {episode}"))
+                let text = format!("checkpoint saved at episode {episode}");
+                said = Some(format!("{}: {text}", r.name()));
+                r.message = Some(text);
             }
             Event::HyperChanged { episode, change } => {
-                r.message = Some(format!(
-                    "changed after episode {episode}: {}",
-                    describe(&change)
-                ));
+                let text = format!("changed after episode {episode}: {}", describe(&change));
+                said = Some(format!("{}: {text}", r.name()));
+                r.message = Some(text);
                 if let Some(p) = r.preset.as_ref().and_then(|p| p.with_change(&change).ok()) {
                     r.preset = Some(p);
                 }
@@ -966,6 +995,9 @@ impl App {
                 let text = format!("{}: {message}", r.name());
                 self.notice(text);
             }
+        }
+        if let Some(text) = said {
+            self.inform(text);
         }
         self.schedule()
     }

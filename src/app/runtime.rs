@@ -872,7 +872,7 @@ mod tests {
         for i in 0..50 {
             let seen = Arc::clone(&seen);
             requests.run(move |rt| {
-                let estopped = rt.app().notices.iter().any(|n| n.contains("e-stop"));
+                let estopped = rt.app().notices.iter().any(|n| n.text.contains("e-stop"));
                 seen.lock().unwrap().push(estopped);
                 rt.dispatch(Msg::SetProbe {
                     goal: [0.3, 0.3, 0.1 + 1e-3 * i as f64],
@@ -891,7 +891,7 @@ mod tests {
             rt.app()
                 .notices
                 .last()
-                .is_some_and(|n| n.contains("e-stop: no plan was running")),
+                .is_some_and(|n| n.text.contains("e-stop: no plan was running")),
             "{:?}",
             rt.app().notices
         );

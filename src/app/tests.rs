@@ -119,6 +119,11 @@ fn assert_close(got: &[(f64, f64)], want: &[(f64, f64)]) {
 
 // --- Queueing ---
 
+/// The notices' texts, oldest first.
+fn texts(app: &App) -> Vec<&str> {
+    app.notices.iter().map(|n| n.text.as_str()).collect()
+}
+
 #[test]
 fn three_runs_fill_the_two_slots_and_the_third_waits() {
     let mut app = app();
@@ -188,7 +193,7 @@ fn a_run_that_did_not_start_frees_its_slot() {
         RunStatus::Failed("runs/ibc-s1: permission denied".into())
     );
     assert_eq!(r.message.as_deref(), Some("runs/ibc-s1: permission denied"));
-    assert_eq!(app.notices, ["runs/ibc-s1: permission denied"]);
+    assert_eq!(texts(&app), ["runs/ibc-s1: permission denied"]);
 }
 
 #[test]
@@ -327,7 +332,7 @@ fn a_command_to_a_finished_run_is_refused_with_a_notice() {
         message.contains("ibc-s1") && message.contains("finished"),
         "{message}"
     );
-    assert_eq!(app.notices, [message]);
+    assert_eq!(texts(&app), [message]);
 }
 
 #[test]
@@ -376,7 +381,7 @@ fn a_queued_run_takes_no_other_command() {
     });
     assert!(effects.is_empty(), "{effects:?}");
     assert_eq!(app.run(2).unwrap().status, RunStatus::Queued);
-    assert!(app.notices[0].contains("queued"), "{:?}", app.notices);
+    assert!(app.notices[0].text.contains("queued"), "{:?}", app.notices);
 }
 
 #[test]
@@ -528,7 +533,7 @@ fn a_failed_run_keeps_its_message() {
         r.message.as_deref(),
         Some("failed in episode 4: critic loss is NaN")
     );
-    assert_eq!(app.notices, ["ibc-s1: critic loss is NaN"]);
+    assert_eq!(texts(&app), ["ibc-s1: critic loss is NaN"]);
 }
 
 #[test]
@@ -550,7 +555,19 @@ fn saved_and_rejected_are_shown_beside_the_run() {
         app.run(0).unwrap().message.as_deref(),
         Some("lambda_bc: expected >= 0, got -1")
     );
-    assert_eq!(app.notices, ["ibc-s1: lambda_bc: expected >= 0, got -1"]);
+    // Both reach the message area: the save as done, the rejection as an error.
+    assert_eq!(
+        texts(&app),
+        [
+            "ibc-s1: checkpoint saved at episode 5",
+            "ibc-s1: lambda_bc: expected >= 0, got -1"
+        ]
+    );
+    assert_eq!(
+        app.notices.iter().map(|n| n.error).collect::<Vec<_>>(),
+        [false, true]
+    );
+    assert_eq!(app.notices_made, 1);
     assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
 }
 
@@ -569,8 +586,8 @@ fn notices_keep_the_newest_twenty() {
         app.update(Msg::Notice(format!("notice {k}")));
     }
     assert_eq!(app.notices.len(), 20);
-    assert_eq!(app.notices.first().unwrap(), "notice 5");
-    assert_eq!(app.notices.last().unwrap(), "notice 24");
+    assert_eq!(app.notices.first().unwrap().text, "notice 5");
+    assert_eq!(app.notices.last().unwrap().text, "notice 24");
 }
 
 // --- Followed runs ---
@@ -802,7 +819,7 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
         app.evals[1].status,
         EvalStatus::Failed("runs/x/policy.json: no such file".into())
     );
-    assert_eq!(app.notices, ["runs/x/policy.json: no such file"]);
+    assert_eq!(texts(&app), ["runs/x/policy.json: no such file"]);
     // Reports of unknown jobs are dropped.
     let before = app.clone();
     app.update(Msg::EvalProgress {
@@ -889,7 +906,7 @@ fn one_outcome_map_at_a_time_and_then_the_latest_obstacle() {
     app.update(Msg::MapDone {
         result: Err("broken".into()),
     });
-    assert!(app.notices.last().unwrap().contains("broken"));
+    assert!(app.notices.last().unwrap().text.contains("broken"));
     let effects = app.update(Msg::SetProbe {
         goal: [0.4, 0.3, 0.1],
         obstacle: a,
@@ -1144,7 +1161,7 @@ mod stacking {
         assert!(app
             .update(Msg::Stack(StackMsg::Confirm { revision: r }))
             .is_empty());
-        let n = app.notices.last().unwrap();
+        let n = &app.notices.last().unwrap().text;
         assert!(
             n.contains(&format!("revision {r} has no checked plan to confirm yet"))
                 && !n.contains("now at revision"),
@@ -1160,12 +1177,12 @@ mod stacking {
         assert!(app
             .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
             .is_empty());
-        assert!(app.notices.last().unwrap().contains("not confirmed"));
+        assert!(app.notices.last().unwrap().text.contains("not confirmed"));
         // A stale confirmation is refused.
         assert!(app
             .update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
             .is_empty());
-        assert!(app.notices.last().unwrap().contains("refused"));
+        assert!(app.notices.last().unwrap().text.contains("refused"));
         app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
         let effects = app.update(Msg::Stack(StackMsg::Dispatch { revision: r }));
         assert!(
@@ -1213,7 +1230,7 @@ mod stacking {
             .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
             .is_empty());
         assert!(
-            app.notices.last().unwrap().contains("not confirmed"),
+            app.notices.last().unwrap().text.contains("not confirmed"),
             "{:?}",
             app.notices
         );
@@ -1250,13 +1267,18 @@ mod stacking {
             assert!(app
                 .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
                 .is_empty());
-            let n = app.notices.last().unwrap();
+            let n = &app.notices.last().unwrap().text;
             assert!(
                 n.contains(&format!("the arm's link is {link}")) && n.contains("nothing sent"),
                 "{n}"
             );
         }
-        assert!(app.notices.last().unwrap().contains("connection refused"));
+        assert!(app
+            .notices
+            .last()
+            .unwrap()
+            .text
+            .contains("connection refused"));
         app.update(status(Link::Up(crate::arm::kortex::LinkCheck {
             session: 42,
             state: "SERVOING_READY".into(),
@@ -1300,6 +1322,7 @@ mod stacking {
             .notices
             .last()
             .unwrap()
+            .text
             .contains("has no checked plan to confirm yet"));
     }
 }

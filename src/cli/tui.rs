@@ -224,6 +224,10 @@ pub fn run(args: TuiArgs) -> Result<()> {
         }
     };
     ui.web_url = server.as_ref().map(WebServer::url);
+    if let Some(url) = &ui.web_url {
+        // Whole, before the console takes the screen (it stays there after).
+        println!("browser view: {url}");
+    }
     tui::run(&mut runtime, &mut ui, server.as_ref())?;
     drop(server);
     report(&runtime);

@@ -70,20 +70,32 @@ impl Tab {
     }
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overlay {
+    Help,
+    /// Every recent message, whole.
+    Messages,
+    /// The browser view's URL with its token, whole.
+    Url,
+}
+
 /// The console's own state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ui {
     pub tab: Tab,
     /// Index into `App::runs`.
     pub selected: usize,
-    pub help: bool,
+    /// A popup over the tab (any key closes it).
+    pub overlay: Option<Overlay>,
     pub form: Option<Form>,
     pub probe_target: ProbeTarget,
     pub quit: bool,
     /// The preset a new-run form starts from.
     pub default_preset: String,
-    /// The browser view's address, once it serves.
+    /// The browser view's address with its token, once it serves.
     pub web_url: Option<String>,
+    /// The URL is to be copied to the terminal's clipboard (OSC 52) at the next draw.
+    pub copy_url: bool,
     /// The Stack tab's selected object (red, orange, blue, cup, GOAL) and the one being edited.
     pub stack_selected: usize,
     pub stack_object: Option<Object>,
@@ -96,12 +108,13 @@ impl Ui {
         Ui {
             tab: Tab::Train,
             selected: 0,
-            help: false,
+            overlay: None,
             form: None,
             probe_target: ProbeTarget::Goal,
             quit: false,
             default_preset: default_preset.into(),
             web_url: None,
+            copy_url: false,
             stack_selected: 0,
             stack_object: None,
             stack_seed: 0,
@@ -127,13 +140,16 @@ impl Ui {
             self.quit = true;
             return vec![];
         }
+        // The e-stop: one key, on every tab, over every popup and form.
+        if key.code == KeyCode::Char('X') {
+            self.overlay = None;
+            return vec![Msg::Stack(StackMsg::Estop)];
+        }
         if self.form.is_some() {
             return self.on_form_key(key, app);
         }
-        if self.help {
-            // Any key closes the help.
-            self.help = false;
-            return vec![];
+        if self.overlay.take().is_some() {
+            return vec![]; // any key closes a popup
         }
         let run = self.selected_run(app).map(|r| r.id);
         let control = |command| {
@@ -143,14 +159,17 @@ impl Ui {
         };
         match key.code {
             KeyCode::Char('q') => self.quit = true,
-            KeyCode::Char('?') => self.help = true,
+            KeyCode::Char('?') => self.overlay = Some(Overlay::Help),
+            KeyCode::Char('m') => self.overlay = Some(Overlay::Messages),
+            KeyCode::Char('u') if self.web_url.is_some() => {
+                self.overlay = Some(Overlay::Url);
+                self.copy_url = true;
+            }
             KeyCode::Tab => self.tab = Tab::ALL[(self.tab.index() + 1) % Tab::ALL.len()],
             KeyCode::BackTab => {
                 self.tab = Tab::ALL[(self.tab.index() + Tab::ALL.len() - 1) % Tab::ALL.len()]
             }
             KeyCode::Char(c @ '1'..='5') => self.tab = Tab::ALL[c as usize - '1' as usize],
-            // The e-stop: one key, on every tab.
-            KeyCode::Char('X') => return vec![Msg::Stack(StackMsg::Estop)],
             _ if self.tab == Tab::Stack => return self.on_stack_key(key, app),
             KeyCode::Char('n') => self.form = Some(self.new_run_form()),
             KeyCode::Char('o') => {
@@ -503,6 +522,11 @@ fn event_loop(
         runtime.pump();
         publish(runtime);
         terminal.draw(|f| view::draw(f, runtime.app(), ui))?;
+        if std::mem::take(&mut ui.copy_url) {
+            if let Some(url) = &ui.web_url {
+                copy_to_clipboard(url)?;
+            }
+        }
         next_frame += FRAME;
         // Keys until the next frame is due; between them, what the browser asks
         // (a probe), so that it is answered within a few milliseconds.
@@ -536,6 +560,17 @@ fn event_loop(
         }
     }
     Ok(())
+}
+
+/// Asks the terminal to put `text` on the clipboard (OSC 52; terminals that
+/// do not know it ignore it, tmux passes it on with `set-clipboard on`).
+fn copy_to_clipboard(text: &str) -> std::io::Result<()> {
+    use base64::Engine;
+    use std::io::Write;
+    let encoded = base64::engine::general_purpose::STANDARD.encode(text);
+    let mut out = std::io::stdout().lock();
+    write!(out, "\x1b]52;c;{encoded}\x07")?;
+    out.flush()
 }
 
 /// The scan's keys: `v` checks the move to the selected pose and, pressed

@@ -144,7 +144,7 @@ fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
     assert!(s.contains("L-AR         -4.987"), "{s}");
     assert!(s.contains("no collision"), "{s}");
     assert!(s.contains("path         1.80 x straight"), "{s}");
-    ui.help = true;
+    ui.overlay = Some(super::Overlay::Help);
     assert!(screen(&app, &ui, 80, 24).contains("evaluate the selected run"));
 }
 
@@ -422,5 +422,68 @@ fn the_stack_tab_generates_confirms_the_revision_shown_and_has_an_e_stop_everywh
     assert_eq!(
         ui.on_key(key(KeyCode::Char('X')), &app),
         [Msg::Stack(StackMsg::Estop)]
+    );
+}
+
+/// Issue 23: every refusal and what was done reach the message area; `m`
+/// shows them whole, `u` the browser's URL with its token; `X` is the e-stop
+/// over a popup and in a form.
+#[test]
+fn messages_are_seen_the_url_is_read_whole_and_x_stops_from_anywhere() {
+    let mut app = app();
+    let mut ui = Ui::new("quick");
+    let token = "2cd5de0c98df5fcbe94d123a2bb58054249e2e434c0fa9b1";
+    ui.web_url = Some(format!("http://127.0.0.1:8080/?token={token}"));
+    app.update(Msg::RunEvent {
+        run: 0,
+        event: Event::Saved { episode: 12 },
+    });
+    let long = format!(
+        "stack: a refused plan cannot be confirmed ({})",
+        "x".repeat(200)
+    );
+    app.update(Msg::Notice(long.clone()));
+    let s = screen(&app, &ui, 80, 24);
+    let lines: Vec<&str> = s.lines().collect();
+    // The two lines above the status line: the save, then the refusal, cut with a pointer.
+    assert!(
+        lines[21].contains("ibc-s1: checkpoint saved at episode 12"),
+        "{s}"
+    );
+    assert!(
+        lines[22].contains("stack: a refused plan") && lines[22].contains("m: all"),
+        "{s}"
+    );
+    // The status line names the page without the token, and how to see it.
+    assert!(lines[23].contains("u: browser URL"), "{s}");
+    ui.on_key(key(KeyCode::Char('m')), &app);
+    let all = screen(&app, &ui, 80, 24).replace(['\n', '│', ' '], "");
+    assert!(all.contains(&long.replace(' ', "")), "{all}");
+    ui.on_key(key(KeyCode::Char('u')), &app);
+    assert_eq!(ui.overlay, None, "any key closes the messages");
+    ui.on_key(key(KeyCode::Char('u')), &app);
+    assert!(ui.copy_url);
+    let whole = ui.web_url.clone().unwrap();
+    let shown = screen(&app, &ui, 80, 24);
+    assert!(shown.lines().any(|l| l.contains(&whole)), "{shown}");
+    // The e-stop over a popup, and in a form.
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('X')), &app),
+        [Msg::Stack(StackMsg::Estop)]
+    );
+    assert_eq!(ui.overlay, None);
+    ui.on_key(key(KeyCode::Char('n')), &app);
+    assert!(ui.form.is_some());
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char('X')), &app),
+        [Msg::Stack(StackMsg::Estop)]
+    );
+    // The help is whole at 80 columns (wrapped, not cut).
+    ui.form = None;
+    ui.on_key(key(KeyCode::Char('?')), &app);
+    let help = screen(&app, &ui, 80, 24).replace(['\n', '│', ' '], "");
+    assert!(
+        help.contains("quit:liverunsarestoppedandcheckpointed"),
+        "{help}"
     );
 }

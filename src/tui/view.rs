@@ -1,7 +1,7 @@
 //! Rendering: `draw` only reads the core's state and the console's own.
 
 use super::form::Form;
-use super::{Tab, Ui, MIN_SIZE};
+use super::{Overlay, Tab, Ui, MIN_SIZE};
 use crate::agent::AgentKind;
 use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
 use crate::arm::Link;
@@ -61,9 +61,10 @@ pub fn draw(f: &mut Frame, app: &App, ui: &Ui) {
         f.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), area);
         return;
     }
-    let [tabs, body, status] = Layout::vertical([
+    let [tabs, body, messages, status] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Min(0),
+        Constraint::Length(MESSAGE_LINES),
         Constraint::Length(1),
     ])
     .areas(area);
@@ -75,12 +76,122 @@ pub fn draw(f: &mut Frame, app: &App, ui: &Ui) {
         Tab::Probe => draw_probe(f, app, ui, body),
         Tab::Stack => draw_stack(f, app, ui, body),
     }
+    draw_messages(f, app, messages);
     draw_status(f, app, ui, status);
     if let Some(form) = &ui.form {
         draw_form(f, form, area);
-    } else if ui.help {
-        draw_help(f, area);
+    } else {
+        match ui.overlay {
+            Some(Overlay::Help) => draw_help(f, area),
+            Some(Overlay::Messages) => draw_all_messages(f, app, area),
+            Some(Overlay::Url) => draw_url(f, ui, area),
+            None => {}
+        }
     }
+}
+
+/// The message area's height: the last messages, newest at the bottom.
+const MESSAGE_LINES: u16 = 2;
+/// A message this young (s) is drawn bold: it just came.
+const FRESH: f64 = 10.0;
+
+fn notice_line(n: &crate::app::Notice, clock_now: f64) -> Line<'static> {
+    let color = if n.error { Color::Red } else { Color::Green };
+    let mut style = Style::new().fg(color);
+    if clock_now - n.at < FRESH {
+        style = style.bold();
+    }
+    Line::from(vec![
+        Span::styled(format!("{} ", clock(n.at)), Style::new().dark_gray()),
+        Span::styled(n.text.clone(), style),
+    ])
+}
+
+/// The last messages (refusals and errors red, what was done green), each one
+/// line; `m` shows them whole.
+fn draw_messages(f: &mut Frame, app: &App, area: Rect) {
+    let shown = app.notices.len().min(area.height as usize);
+    let mut lines: Vec<Line> = app.notices[app.notices.len() - shown..]
+        .iter()
+        .map(|n| notice_line(n, app.clock))
+        .collect();
+    let width = area.width as usize;
+    let cut = lines.iter().any(|l| l.width() > width);
+    if cut {
+        // Say where the rest is, at the end of the newest line.
+        if let Some(last) = lines.last_mut() {
+            let keep = width.saturating_sub(12);
+            let text: String = last.to_string().chars().take(keep).collect();
+            let style = last.spans.last().map_or(Style::new(), |s| s.style);
+            *last = Line::from(vec![
+                Span::styled(text, style),
+                Span::styled(" ... m: all", Style::new().dark_gray()),
+            ]);
+        }
+    }
+    f.render_widget(Paragraph::new(lines), area);
+}
+
+fn draw_all_messages(f: &mut Frame, app: &App, area: Rect) {
+    let rect = centered(
+        area,
+        area.width.saturating_sub(4),
+        area.height.saturating_sub(4),
+    );
+    f.render_widget(Clear, rect);
+    let lines: Vec<Line> = if app.notices.is_empty() {
+        vec![Line::from("no messages yet").dim()]
+    } else {
+        app.notices
+            .iter()
+            .map(|n| notice_line(n, app.clock))
+            .collect()
+    };
+    // The newest at the bottom, in view.
+    let inner = rect.height.saturating_sub(2) as usize;
+    let wrapped: usize = lines
+        .iter()
+        .map(|l| {
+            l.width()
+                .div_ceil(rect.width.saturating_sub(2).max(1) as usize)
+                .max(1)
+        })
+        .sum();
+    let scroll = wrapped.saturating_sub(inner) as u16;
+    f.render_widget(
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: false })
+            .scroll((scroll, 0))
+            .block(
+                Block::bordered()
+                    .title(" messages, newest last ")
+                    .title_bottom(" any key closes "),
+            ),
+        rect,
+    );
+}
+
+/// The browser view's URL whole (wrapped), as copied to the clipboard.
+fn draw_url(f: &mut Frame, ui: &Ui, area: Rect) {
+    let Some(url) = &ui.web_url else { return };
+    // On one line where the terminal is wide enough (80 columns are), to select whole.
+    let width = (url.len() as u16 + 2).max(40);
+    let rect = centered(area, width, 7);
+    f.render_widget(Clear, rect);
+    f.render_widget(
+        Paragraph::new(vec![
+            Line::from(url.clone()).bold(),
+            Line::from(""),
+            Line::from("copied to the clipboard where the terminal allows it (OSC 52); also printed when the console started").dim(),
+        ])
+        .wrap(Wrap { trim: false })
+        .block(
+            Block::bordered()
+                .title(" browser view (its token confirms plans) ")
+                .title_bottom(" any key closes "),
+        ),
+        rect,
+    );
 }
 
 /// Shown while quitting: runs are being stopped and checkpointed.
@@ -137,9 +248,6 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 r.episode(),
                 r.target
             )));
-            if let Some(d) = &r.dir {
-                spans.push(Span::raw(format!("{} | ", d.display())));
-            }
         }
         None => spans.push(Span::raw(" no run (n starts one) | ")),
     }
@@ -155,12 +263,14 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         spans.push(Span::styled(text, Style::new().fg(colour).bold()));
         spans.push(Span::raw(" | "));
     }
-    spans.push(Span::raw(format!("elapsed {}", clock(app.clock))));
-    if let Some(url) = &ui.web_url {
-        spans.push(Span::raw(format!(" | {url}")));
+    if ui.web_url.is_some() {
+        // The token makes the URL too long for a status line: `u` shows it whole.
+        spans.push(Span::styled("u: browser URL", Style::new().fg(Color::Cyan)));
+        spans.push(Span::raw(" | "));
     }
-    if let Some(n) = app.notices.last() {
-        spans.push(Span::styled(format!(" | {n}"), Style::new().fg(Color::Red)));
+    spans.push(Span::raw(format!("elapsed {}", clock(app.clock))));
+    if let Some(d) = ui.selected(app).and_then(|i| app.runs[i].dir.as_ref()) {
+        spans.push(Span::raw(format!(" | {}", d.display())));
     }
     f.render_widget(Paragraph::new(Line::from(spans)), area);
 }
@@ -957,7 +1067,14 @@ fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
 
 const HELP: &[(&str, &str)] = &[
     ("1-5, Tab", "switch tab: Train, Runs, Eval, Probe, Stack"),
-    ("X", "e-stop: the arm stops at once (any tab)"),
+    (
+        "X",
+        "e-stop: the arm stops at once (any tab, also in a form)",
+    ),
+    (
+        "m / u",
+        "every recent message, whole / the browser view's URL with its token",
+    ),
     (
         "Stack tab",
         "g new scene; up/down object; t type its position; c confirm; d dispatch; r replan",
@@ -997,8 +1114,7 @@ const HELP: &[(&str, &str)] = &[
 ];
 
 fn draw_help(f: &mut Frame, area: Rect) {
-    let rect = centered(area, 78, HELP.len() as u16 + 4);
-    f.render_widget(Clear, rect);
+    let width = area.width.saturating_sub(4).min(120);
     let lines: Vec<Line> = HELP
         .iter()
         .map(|(k, v)| {
@@ -1008,8 +1124,13 @@ fn draw_help(f: &mut Frame, area: Rect) {
             ])
         })
         .collect();
+    // Each entry wrapped to the popup's width, so none is cut.
+    let inner = width.saturating_sub(2).max(1) as usize;
+    let height: usize = lines.iter().map(|l| l.width().div_ceil(inner).max(1)).sum();
+    let rect = centered(area, width, height as u16 + 2);
+    f.render_widget(Clear, rect);
     f.render_widget(
-        Paragraph::new(lines).block(
+        Paragraph::new(lines).wrap(Wrap { trim: false }).block(
             Block::bordered()
                 .title(" keys ")
                 .title_bottom(" any key closes "),

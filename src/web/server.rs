@@ -571,10 +571,7 @@ fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
     rt.dispatch(Msg::Stack(msg));
     let app = rt.app();
     let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
-    let refusal = (app.notices_made > made)
-        .then(|| app.notices.last())
-        .flatten();
-    match refusal {
+    match app.refusal_since(made) {
         // The e-stop is always sent; its note is not a refusal.
         Some(text) if !estop => protocol::error(id, text),
         _ => {
@@ -590,10 +587,7 @@ fn scan(rt: &mut Runtime, id: Option<Value>, msg: ScanMsg) -> String {
     let made = rt.app().notices_made;
     rt.dispatch(Msg::Scan(msg));
     let app = rt.app();
-    match (app.notices_made > made)
-        .then(|| app.notices.last())
-        .flatten()
-    {
+    match app.refusal_since(made) {
         Some(text) => protocol::error(id, text),
         None => {
             let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
