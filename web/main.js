@@ -1944,8 +1944,10 @@ function renderStackPanel() {
   answer.hidden = !a;
   if (a) {
     const what = REQUEST_NAMES[a.request] || a.request || 'answer';
-    answer.className = `stack-answer small ${a.type === 'error' ? 'bad' : 'ok'}`;
-    answer.textContent = `${what}: ${a.type === 'error' ? '' : '✓ '}${a.message}`;
+    // taken, but the plan it led to refused: no tick
+    const bad = a.type === 'error' || /^(refused|cannot)/.test(a.message);
+    answer.className = `stack-answer small ${bad ? 'bad' : 'ok'}`;
+    answer.textContent = `${what}: ${bad ? '' : '✓ '}${a.message}`;
     answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
   }
 }

@@ -158,13 +158,7 @@ impl Board {
                 p.status = Status::Superseded;
             }
         }
-        self.revision += 1;
-        self.plan = Status::Pending;
-        for p in self.proposals.iter_mut() {
-            if p.status == Status::Confirmed || p.status == Status::Dispatched {
-                p.status = Status::Pending;
-            }
-        }
+        self.replan();
         self.propose(object, position, source);
         Ok(self.revision)
     }
@@ -236,10 +230,16 @@ impl Board {
         }
     }
 
-    /// Makes a new revision of an unchanged scene (a replan), pending again.
+    /// Makes a new revision of an unchanged scene (a replan): the plan and
+    /// every object confirmed or dispatched pending again.
     pub fn replan(&mut self) -> u64 {
         self.revision += 1;
         self.plan = Status::Pending;
+        for p in self.proposals.iter_mut() {
+            if p.status == Status::Confirmed || p.status == Status::Dispatched {
+                p.status = Status::Pending;
+            }
+        }
         self.revision
     }
 }
@@ -283,6 +283,8 @@ mod tests {
         );
         let r = b.replan();
         assert_eq!(r, 2);
+        // Issue 23: after a stopped run the objects are pending again, as the plan is.
+        assert!(b.proposals().iter().all(|p| p.status == Status::Pending));
         b.confirm(2).unwrap();
         assert!(b.dispatch().is_ok());
     }

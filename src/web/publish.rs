@@ -488,12 +488,14 @@ impl Publisher {
                 }
             }
         }
-        for (i, m) in s.measured.iter().enumerate() {
+        // Every trajectory's slot: a new scene has none measured, and the last
+        // scene's paths go.
+        for i in 0..6 {
             let path = format!("/stack/measured/{i}");
-            if m.is_empty() {
+            let Some(m) = s.measured.get(i).filter(|m| !m.is_empty()) else {
                 drop_path(&mut self.keys, store, &path);
                 continue;
-            }
+            };
             put(
                 &mut self.keys,
                 store,
@@ -761,6 +763,30 @@ mod tests {
         assert!(node(&store, "/demos/picked/hand").is_some());
         p.pick_demo(None, &mut store).unwrap();
         assert!(node(&store, "/demos/picked/dmp").is_none());
+    }
+
+    /// Issue 23: the last scene's measured path goes when a new scene comes.
+    #[test]
+    fn a_new_scene_takes_the_last_ones_measured_path_away() {
+        use crate::app::stack::StackMsg;
+        use crate::stack::scene::StackScene;
+        let (mut app, preset) = app();
+        let load = |seed| {
+            Msg::Stack(StackMsg::Load {
+                scene: Box::new(StackScene::generate(seed, 0.0)),
+                source: "generated".into(),
+            })
+        };
+        app.update(load(1));
+        let s = app.stack.as_mut().unwrap();
+        s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
+        let mut p = Publisher::new(&preset, Vec::new());
+        let mut store = Store::default();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(node(&store, "/stack/measured/0").is_some());
+        app.update(load(2));
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(node(&store, "/stack/measured/0").is_none());
     }
 
     #[test]
