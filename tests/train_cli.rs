@@ -247,3 +247,48 @@ fn ctrl_c_checkpoints_the_run_and_says_how_to_continue() {
         "resumed from the checkpoint"
     );
 }
+
+/// Issue 23: Ctrl-C in `study` stops the live run checkpointed, starts no
+/// other, and says what was done and how to continue.
+#[test]
+fn ctrl_c_stops_a_study_checkpointed_and_says_how_to_continue() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("study");
+    let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("ibcdmp"))
+        .args([
+            "study", "--preset", "quick", "--agents", "ibc", "--seeds", "2",
+        ])
+        .args(["--jobs", "1", "--episodes", "100000", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Until the first run has logged an episode (the log is written as it goes).
+    let run = out.join("runs").join("ibc-s1");
+    let trained =
+        || std::fs::read_to_string(run.join("events.jsonl")).is_ok_and(|t| t.lines().count() >= 2);
+    while !trained() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status();
+    assert!(sent.unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("stopped: 0 of 2 runs finished, 1 checkpointed part-way, 1 not started")
+            && err.contains("run the same command again"),
+        "{err}"
+    );
+    assert!(run.join("checkpoint.bin").exists());
+    let logged = events(&run).len();
+    assert!(logged >= 2, "{logged} episodes");
+    assert!(
+        !out.join("runs").join("ibc-s2").exists(),
+        "the second run never started"
+    );
+}

@@ -393,14 +393,35 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
             Ok((name, policy))
         })
         .collect::<Result<Vec<_>>>()?;
+    // Ctrl-C (or SIGTERM) ends at the next trial; the trials done are written.
+    let stop = Arc::new(AtomicBool::new(false));
+    let pressed = Arc::clone(&stop);
+    super::on_interrupt(move || pressed.store(true, Ordering::SeqCst))?;
     let found = trials::run(
         &policies,
         &args.planner,
         args.n,
         args.seed,
         &settings(args.release_height)?,
+        &stop,
     );
+    if found.policies.is_empty() {
+        bail!("interrupted before the first trial ended: nothing written");
+    }
     let files = trials::write(&found, &args.out)?;
+    if stop.load(Ordering::SeqCst) {
+        let done: Vec<String> = found
+            .policies
+            .iter()
+            .map(|p| format!("{} ({}): {}", p.policy, p.planner.name(), p.trials.len()))
+            .collect();
+        bail!(
+            "interrupted: the trials done are written to {} (of {} scenes each: {}); run the command again for all of them",
+            args.out.display(),
+            args.n,
+            if done.is_empty() { "none".to_string() } else { done.join(", ") }
+        );
+    }
     let summaries: Vec<&Summary> = found.policies.iter().map(|p| &p.summary).collect();
     let timing: Vec<(f64, f64)> = found
         .policies

@@ -159,10 +159,18 @@ pub fn run(args: StudyArgs) -> Result<()> {
             }
         }
     };
-    let runs = study::run_jobs(
-        &preset, &jobs, episodes, &args.out, &demos, args.jobs, &progress,
-    )?;
+    // Ctrl-C (or SIGTERM) stops every live run checkpointed and starts no other.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let pressed = std::sync::Arc::clone(&stop);
+    super::on_interrupt(move || pressed.store(true, std::sync::atomic::Ordering::SeqCst))?;
+    let workers = study::Workers {
+        threads: args.jobs,
+        progress: &progress,
+        stop: &stop,
+    };
+    let runs = study::run_jobs(&preset, &jobs, episodes, &args.out, &demos, &workers);
     total.finish_and_clear();
+    let runs = runs?;
     if shard.1 > 1 {
         eprintln!(
             "shard {}/{} done; merge every shard with `ibcdmp study report DIR...`",

@@ -198,6 +198,13 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes 0: expected at least 1");
     }
+    // An evaluation writes nothing part-way: Ctrl-C says so rather than nothing.
+    super::on_interrupt(|| {
+        eprintln!(
+            "eval interrupted: nothing was lost or written (an evaluation only reads the policy); run it again, with fewer --episodes for a quicker answer"
+        );
+        std::process::exit(130);
+    })?;
     let report = eval::evaluate_with_gap(&policy, &preset, episodes, args.seed, args.gap_scenes)?;
     if args.json {
         #[derive(serde::Serialize)]

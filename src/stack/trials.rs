@@ -170,6 +170,7 @@ pub fn run(
     n: usize,
     seed: u64,
     settings: &Settings,
+    stop: &std::sync::atomic::AtomicBool,
 ) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
@@ -182,9 +183,11 @@ pub fn run(
                 planner,
                 ..*settings
             };
+            // Once stopped (Ctrl-C), no further trial: those done are kept.
             let trials: Vec<Trial> = scenes
                 .iter()
                 .enumerate()
+                .take_while(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
                 .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, &settings))
                 .collect();
             PolicyTrials {
@@ -196,6 +199,7 @@ pub fn run(
                 trials,
             }
         })
+        .filter(|p| !p.trials.is_empty())
         .collect();
     Trials {
         n,
@@ -547,12 +551,19 @@ mod tests {
     fn counts_add_up_and_the_same_arguments_give_the_same_trials() {
         let policies = [("shipped".to_string(), Policy::shipped())];
         let settings = Settings::default();
-        let a = run(&policies, &[Planner::Policy], 4, 1, &settings);
+        let go = std::sync::atomic::AtomicBool::new(false);
+        let a = run(&policies, &[Planner::Policy], 4, 1, &settings, &go);
         // Everything but the measured planning times, which trials.json leaves out.
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
-            serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings)).unwrap()
+            serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings, &go))
+                .unwrap()
         );
+        // Stopped before the first trial: no trial, and no policy without one.
+        let stop = std::sync::atomic::AtomicBool::new(true);
+        assert!(run(&policies, &[Planner::Policy], 4, 1, &settings, &stop)
+            .policies
+            .is_empty());
         let p = &a.policies[0];
         let s = &p.summary;
         assert_eq!(p.trials.len(), 4);
@@ -613,7 +624,15 @@ mod tests {
     #[test]
     fn the_figures_mark_refused_trials_and_draw_the_paper_lines() {
         let policies = [("shipped".to_string(), Policy::shipped())];
-        let trials = run(&policies, &[Planner::Policy], 3, 1, &Settings::default());
+        let go = std::sync::atomic::AtomicBool::new(false);
+        let trials = run(
+            &policies,
+            &[Planner::Policy],
+            3,
+            1,
+            &Settings::default(),
+            &go,
+        );
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);
         let groups = &lar.panels[0].groups;

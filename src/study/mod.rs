@@ -33,6 +33,7 @@ use crate::session::{Event, Session};
 use crate::task::Transition;
 use crate::train::Trainer;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -52,6 +53,22 @@ pub enum StudyError {
     DuplicateAgent { given: String, agent: AgentKind },
     #[error("{agent} seed {seed} is listed twice; two workers would write one run directory")]
     DuplicateJob { agent: AgentKind, seed: u64 },
+    /// Stopped on request (Ctrl-C): the runs that trained are checkpointed.
+    #[error("stopped: {finished} of {of} runs finished, {checkpointed} checkpointed part-way, {waiting} not started; run the same command again to continue (finished runs are skipped, the others resume from their checkpoints)")]
+    Stopped {
+        finished: usize,
+        checkpointed: usize,
+        waiting: usize,
+        of: usize,
+    },
+}
+
+/// How the jobs are run: on how many threads, who is told their progress, and
+/// the flag that stops them (every live run checkpointed).
+pub struct Workers<'a> {
+    pub threads: usize,
+    pub progress: &'a (dyn Fn(Progress) + Sync),
+    pub stop: &'a AtomicBool,
 }
 
 /// Each agent at most once (two would train into one run directory).
@@ -125,7 +142,8 @@ pub fn run_job(
     out: &Path,
     demos: &[Transition],
     progress: &(dyn Fn(Progress) + Sync),
-) -> Result<RunSummary, StudyError> {
+    stop: &AtomicBool,
+) -> Result<Option<RunSummary>, StudyError> {
     let fail = |message: String| StudyError::Run {
         agent: job.agent,
         seed: job.seed,
@@ -141,7 +159,7 @@ pub fn run_job(
         // A summary from before path metrics and the gap is evaluated again.
         if s.eval.optimality_gap.is_some() {
             progress(Progress::Skipped { job });
-            return Ok(s.clone());
+            return Ok(Some(s.clone()));
         }
     }
     let started = Instant::now();
@@ -160,8 +178,14 @@ pub fn run_job(
         done: trainer.episode(),
     });
     let session = Session::start(trainer, episodes, Some(run), 25);
+    let commands = session.commands();
     let mut failure = None;
+    let mut stopped = false;
     for event in session.subscribe() {
+        if stop.load(Ordering::SeqCst) && !stopped {
+            // Checkpointed by the session as it stops.
+            stopped = commands.send(crate::session::Command::Stop).is_ok();
+        }
         match &event {
             Event::Episode(e) => progress(Progress::Episode {
                 job,
@@ -179,6 +203,9 @@ pub fn run_job(
     session.join();
     if let Some(message) = failure {
         return Err(fail(message));
+    }
+    if stopped {
+        return Ok(None);
     }
     progress(Progress::Evaluating { job });
     let state =
@@ -211,18 +238,18 @@ pub fn run_job(
         job,
         summary: Box::new(summary.clone()),
     });
-    Ok(summary)
+    Ok(Some(summary))
 }
 
-/// Runs the jobs on `threads` worker threads; returns every summary (in job order).
+/// Runs the jobs on the workers' threads; returns every summary (in job
+/// order), or, once the stop flag is set, `Stopped` with what was done.
 pub fn run_jobs(
     preset: &Preset,
     jobs: &[Job],
     episodes: usize,
     out: &Path,
     demos: &[Transition],
-    threads: usize,
-    progress: &(dyn Fn(Progress) + Sync),
+    workers: &Workers,
 ) -> Result<Vec<RunSummary>, StudyError> {
     for (i, job) in jobs.iter().enumerate() {
         if jobs[..i].contains(job) {
@@ -233,11 +260,14 @@ pub fn run_jobs(
         }
     }
     let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<Result<RunSummary, StudyError>>>> =
+    let results: Mutex<Vec<Option<Result<Option<RunSummary>, StudyError>>>> =
         Mutex::new(jobs.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
-        for _ in 0..threads.max(1).min(jobs.len().max(1)) {
+        for _ in 0..workers.threads.max(1).min(jobs.len().max(1)) {
             scope.spawn(|| loop {
+                if workers.stop.load(Ordering::SeqCst) {
+                    break;
+                }
                 let k = {
                     let mut n = next.lock().unwrap_or_else(|p| p.into_inner());
                     let k = *n;
@@ -250,16 +280,37 @@ pub fn run_jobs(
                 } else {
                     demos
                 };
-                let r = run_job(preset, job, episodes, out, demos, progress);
+                let r = run_job(
+                    preset,
+                    job,
+                    episodes,
+                    out,
+                    demos,
+                    workers.progress,
+                    workers.stop,
+                );
                 results.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(r);
             });
         }
     });
+    let results = results.into_inner().unwrap_or_else(|p| p.into_inner());
+    if workers.stop.load(Ordering::SeqCst) {
+        let count = |f: &dyn Fn(&Option<Result<Option<RunSummary>, StudyError>>) -> bool| {
+            results.iter().filter(|r| f(r)).count()
+        };
+        return Err(StudyError::Stopped {
+            finished: count(&|r| matches!(r, Some(Ok(Some(_))))),
+            checkpointed: count(&|r| matches!(r, Some(Ok(None)))),
+            waiting: count(&|r| r.is_none()),
+            of: jobs.len(),
+        });
+    }
     results
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner())
         .into_iter()
-        .map(|r| r.expect("every job ran"))
+        .map(|r| {
+            r.expect("every job ran")
+                .map(|s| s.expect("a job not stopped has its summary"))
+        })
         .collect()
 }
 
@@ -299,7 +350,13 @@ mod tests {
         let out = tempfile::tempdir().unwrap();
         let js = jobs(&[AgentKind::Ibc, AgentKind::Ddpg], 2, (1, 1));
         let quiet = |_: Progress| {};
-        let first = run_jobs(&p, &js, 3, out.path(), &demos, 2, &quiet).unwrap();
+        let go = AtomicBool::new(false);
+        let workers = |threads, progress| Workers {
+            threads,
+            progress,
+            stop: &go,
+        };
+        let first = run_jobs(&p, &js, 3, out.path(), &demos, &workers(2, &quiet)).unwrap();
         assert_eq!(first.len(), 4);
         assert!(first
             .iter()
@@ -310,8 +367,29 @@ mod tests {
                 skipped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             }
         };
-        let again = run_jobs(&p, &js, 3, out.path(), &demos, 1, &count).unwrap();
+        let again = run_jobs(&p, &js, 3, out.path(), &demos, &workers(1, &count)).unwrap();
         assert_eq!(again, first);
         assert_eq!(skipped.into_inner(), 4);
+        // Stopped before anything runs: nothing is lost, and it says so.
+        let stop = AtomicBool::new(true);
+        let stopped = Workers {
+            threads: 1,
+            progress: &quiet,
+            stop: &stop,
+        };
+        let e = run_jobs(&p, &js, 3, out.path(), &demos, &stopped).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                StudyError::Stopped {
+                    finished: 0,
+                    checkpointed: 0,
+                    waiting: 4,
+                    of: 4
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("run the same command again"), "{e}");
     }
 }
