@@ -25,6 +25,19 @@ pub enum TrainError {
     Diverged { episode: usize, what: String },
 }
 
+/// Every reward is a cost (at most 0), so no return is above 0: a critic whose
+/// mean Q is above this has run away (overestimation feeding on itself).
+const MEAN_Q_MOST: f64 = 1.0;
+
+/// Why a mean Q is a runaway critic's, if it is.
+pub fn runaway(mean_q: f64) -> Option<String> {
+    (mean_q > MEAN_Q_MOST).then(|| {
+        format!(
+            "mean Q {mean_q:.1} is above 0, the largest return possible (every reward is a cost): the critic is running away; lower the critic's learning rate, or set agent.twin_critic = true (clipped double Q)"
+        )
+    })
+}
+
 /// One event per training episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeEvent {
@@ -48,6 +61,9 @@ pub struct EpisodeEvent {
     pub replay_demo_share: f64,
     pub updates_per_s: f64,
     pub total_steps: usize,
+    /// Training looks wrong though nothing is NaN yet (`runaway`), in words.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
 }
 
 /// Everything a run needs to continue exactly where it stopped: what a checkpoint
@@ -336,6 +352,7 @@ impl Trainer {
             replay_demo_share: self.replay.demo_share(),
             updates_per_s: updates as f64 / started.elapsed().as_secs_f64().max(1e-9),
             total_steps: self.total_steps,
+            warning: mean(sum.mean_q).and_then(runaway),
         };
         // Divergence guard.
         let losses = [

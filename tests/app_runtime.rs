@@ -101,6 +101,7 @@ fn event(episode: usize) -> EpisodeEvent {
         replay_demo_share: 0.5,
         updates_per_s: 2000.0,
         total_steps: 250 * episode,
+        warning: None,
     }
 }
 

@@ -239,6 +239,7 @@ mod tests {
             replay_demo_share: 0.5,
             updates_per_s: 2000.0,
             total_steps: 100 * episode,
+            warning: None,
         }
     }
 

@@ -951,9 +951,15 @@ impl App {
             return vec![];
         };
         let mut said = None;
+        let mut warned = None;
         match event {
             Event::Episode(e) => {
                 r.arrive(clock);
+                // Said once when it starts, not every episode it lasts.
+                let started = r.events.last().is_none_or(|p| p.warning.is_none());
+                if let Some(w) = e.warning.as_ref().filter(|_| started) {
+                    warned = Some(format!("{} at episode {}: {w}", r.name(), e.episode));
+                }
                 r.events.push(e);
             }
             Event::Paused { .. } => r.status = RunStatus::Paused,
@@ -998,6 +1004,9 @@ impl App {
         }
         if let Some(text) = said {
             self.inform(text);
+        }
+        if let Some(text) = warned {
+            self.say(text, true);
         }
         self.schedule()
     }

@@ -234,7 +234,7 @@ mod tests {
     fn a_scan_goes_out_only_once_checked_and_confirmed_from_where_the_tool_is() {
         let mut scan = Scan::new(ScanPreset::default());
         let link = up([0.356, 0.106, 0.277], 0.0);
-        let mut step = |scan: &mut Scan, link: &Link, msg| update(scan, link, None, false, msg);
+        let step = |scan: &mut Scan, link: &Link, msg| update(scan, link, None, false, msg);
         // Nothing to confirm yet.
         let (effects, why) = step(&mut scan, &link, ScanMsg::Confirm { id: 1 });
         assert!(effects.is_empty() && why.unwrap().contains("check one first"));

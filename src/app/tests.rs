@@ -39,6 +39,7 @@ fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
         replay_demo_share: 0.5,
         updates_per_s: 2000.0,
         total_steps: 250 * episode,
+        warning: None,
     }
 }
 
@@ -1392,4 +1393,31 @@ fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks()
         panic!("a plan is asked for: {effects:?}")
     };
     assert_eq!(planning.policy, PolicyChoice::Shipped(Shipped::Robot));
+}
+
+/// Issue 23: a critic running away (mean Q above any return possible) is
+/// said once when it starts, with what to do, though nothing is NaN yet.
+#[test]
+fn a_runaway_critic_is_warned_of_once() {
+    let mut app = three_runs();
+    let high = |episode| {
+        let mut e = event(episode, -6.0);
+        e.mean_q = Some(910.0);
+        e.warning = crate::train::runaway(910.0);
+        Event::Episode(e)
+    };
+    run_event(&mut app, 0, Event::Episode(event(1, -6.0)));
+    assert!(app.notices.is_empty());
+    run_event(&mut app, 0, high(2));
+    run_event(&mut app, 0, high(3));
+    assert_eq!(app.notices.len(), 1, "{:?}", app.notices);
+    let n = &app.notices[0];
+    assert!(
+        n.error
+            && n.text
+                .contains("ibc-s1 at episode 2: mean Q 910.0 is above 0"),
+        "{n:?}"
+    );
+    assert!(n.text.contains("twin_critic"), "{n:?}");
+    assert!(crate::train::runaway(-40.0).is_none());
 }

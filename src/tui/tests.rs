@@ -29,6 +29,7 @@ fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
         replay_demo_share: 0.9,
         updates_per_s: 400.0,
         total_steps: 250 * episode,
+        warning: None,
     }
 }
 
