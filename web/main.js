@@ -79,6 +79,9 @@ const state = {
   // /arm: the arm stacking plans run on and its link; /scan: the camera's scan
   arm: null,
   scan: null,
+  // which task the view shows: 'auto' (the probe, then the stacking task once it has a scene), 'probe', 'stack', 'both'
+  task: 'auto',
+  taskApplied: null,
   // path -> { kind, props, arrays, object } of the scene as the server last sent it
   nodes: new Map(),
   // while a snapshot is arriving: path -> node, applied at snapshot_end
@@ -1082,6 +1085,7 @@ function updateGripper() {
 function applyStackStatus(props) {
   const appeared = state.stack.status === null;
   state.stack.status = props;
+  applyTask();
   // the stacking objects reach beyond the region: the preset shown takes them in
   // (at once in the page's first snapshot: nothing has been seen to move yet)
   if (appeared && state.view) frameView(state.view, state.snapshotSeen);
@@ -1119,7 +1123,10 @@ function forgetStackNode(path, entry) {
     stackObjects.delete(o.name);
     if (state.gizmoTarget === stackTarget(o.name)) attachGizmo('goal'); // the probe's goal has it again
   }
-  if (path === '/stack/status') state.stack.status = null;
+  if (path === '/stack/status') {
+    state.stack.status = null;
+    applyTask();
+  }
   if (path.startsWith('/stack/measured/')) updateGripper();
   state.stack.dirty = true;
 }
@@ -1544,6 +1551,10 @@ function attachGizmo(name) {
   const stackName = stackNameOf(name);
   const marker = stackName ? stackObjects.get(stackName) : markers[name];
   if (!marker) return;
+  if (!stackName && !probeGroup.visible) {
+    reportError('the probe is hidden while the view shows the stacking task: V (or "probe") shows it');
+    return;
+  }
   if (stackName && state.stack.status?.running) {
     reportError('the arm is running: nothing moves until it ends');
     return;
@@ -1603,7 +1614,8 @@ renderer.domElement.addEventListener('pointerup', (event) => {
     -((event.clientY - rect.top) / rect.height) * 2 + 1,
   );
   raycaster.setFromCamera(pointer, camera);
-  const targets = [goal.mesh, obstacle.body].filter((o) => o.visible && (o !== obstacle.body || obstacle.mesh.visible));
+  const probing = probeGroup.visible;
+  const targets = [goal.mesh, obstacle.body].filter((o) => probing && o.visible && (o !== obstacle.body || obstacle.mesh.visible));
   for (const o of stackObjects.values()) if (o.mesh.visible) targets.push(...o.pick);
   const hit = raycaster.intersectObjects(targets, false)[0];
   if (!hit) return;
@@ -2250,6 +2262,49 @@ function setLayer(layer, visible) {
   }
 }
 
+// ---------------------------------------------------------------- one task at a time
+
+// The probe's objects (start, goal, obstacle, the probe's path) live in one group, so that
+// the stacking view hides them at once; the other layers by their checkboxes.
+const probeGroup = new THREE.Group();
+scene.add(probeGroup);
+for (const o of [start.mesh, goal.mesh, obstacle.mesh, probePath.mesh]) probeGroup.add(o);
+const PROBE_LAYERS = ['demos', 'tests', 'train', 'map', 'picked'];
+const TASKS = ['probe', 'stack', 'both'];
+
+// `auto`: the probe until a stacking scene exists, then the stacking task; a click or V chooses.
+function shownTask() {
+  if (state.task !== 'auto') return state.task;
+  return state.stack.status ? 'stack' : 'probe';
+}
+
+function applyTask() {
+  const task = shownTask();
+  if (task === state.taskApplied) return;
+  state.taskApplied = task;
+  for (const layer of PROBE_LAYERS) setLayerBox(layer, task !== 'stack');
+  setLayerBox('stack', task !== 'probe');
+  probeGroup.visible = task !== 'stack';
+  if (task === 'stack' && (gizmo.object === goal.mesh || gizmo.object === obstacle.mesh)) gizmo.detach();
+  for (const b of document.querySelectorAll('.task-switch button')) b.classList.toggle('on', b.dataset.task === task);
+  state.legendDirty = true;
+  requestFrame();
+}
+
+function setLayerBox(layer, visible) {
+  const box = document.querySelector(`input[data-layer="${layer}"]`);
+  if (box) box.checked = visible;
+  setLayer(layer, visible);
+}
+
+function chooseTask(task) {
+  state.task = task;
+  applyTask();
+}
+
+for (const b of document.querySelectorAll('.task-switch button')) b.addEventListener('click', () => chooseTask(b.dataset.task));
+applyTask();
+
 // ---------------------------------------------------------------- camera presets
 
 const VIEWS = {
@@ -2324,6 +2379,7 @@ window.addEventListener('keydown', (event) => {
     g: () => attachGizmo('goal'),
     o: () => attachGizmo('obstacle'),
     x: () => sendEstop(), // as on the console's every tab
+    v: () => chooseTask(TASKS[(TASKS.indexOf(shownTask()) + 1) % TASKS.length]),
     1: () => frameView('top'),
     2: () => frameView('side'),
     3: () => frameView('iso'),
@@ -2524,11 +2580,8 @@ window.__ibcdmp = {
       resolve(((renderedFrames - before) * 1000) / (performance.now() - t0));
     }, ms));
   },
-  setLayer(layer, visible) {
-    const box = document.querySelector(`input[data-layer="${layer}"]`);
-    if (box) box.checked = visible;
-    setLayer(layer, visible);
-  },
+  setLayer: setLayerBox,
+  chooseTask,
 };
 
 // ---------------------------------------------------------------- start
