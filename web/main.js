@@ -25,8 +25,9 @@ const BACKGROUND = '#0f1218';
 const LAR_MIN = -8;
 const LAR_MAX = -3.5;
 const LAR_TICKS = [-8, -7, -6, -5, -4, -3.5];
-// Viridis samples from t = 0 to about 0.9: dark purple (bad) to teal and green (good).
-const LAR_STOPS = ['#440154', '#414487', '#2a788e', '#22a884', '#7ad151', '#bddf26'];
+// Viridis-like from t = 0.2 to about 0.95, the bad end lifted: viridis' own dark purple
+// is lost on the dark background. Violet (bad) to teal and yellow-green (good).
+const LAR_STOPS = ['#6b4fbb', '#3f6fb5', '#2a8f8e', '#27ad81', '#7ad151', '#d2e21b'];
 const COLLIDED_TILE = '#b3262e';
 const COLLIDED_MARK = '#ffc9c9';
 
@@ -2303,7 +2304,6 @@ function chooseTask(task) {
 }
 
 for (const b of document.querySelectorAll('.task-switch button')) b.addEventListener('click', () => chooseTask(b.dataset.task));
-applyTask();
 
 // ---------------------------------------------------------------- camera presets
 
@@ -2590,6 +2590,7 @@ setRegion(DEFAULTS.region.min, DEFAULTS.region.max); // frames the camera until 
 region.group.visible = false;
 region.sizeLabel.visible = false;
 frameView('iso', false);
+applyTask();
 setConnected(false);
 banner.textContent = 'connecting…';
 connect();
