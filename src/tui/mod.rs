@@ -344,7 +344,7 @@ impl Ui {
                             })]
                         })
                     }
-                    _ => submit(form, selected),
+                    _ => submit(form, app, selected),
                 };
                 match submitted {
                     Ok(msgs) => {
@@ -426,7 +426,7 @@ fn hyper_form(run: &crate::app::Run) -> Form {
 }
 
 /// Checks a form and turns it into core messages.
-fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
+fn submit(form: &Form, app: &App, selected: Option<usize>) -> Result<Vec<Msg>, String> {
     match form.kind {
         FormKind::NewRun => {
             let agent: AgentKind = form.value("agent").parse()?;
@@ -471,6 +471,11 @@ fn submit(form: &Form, selected: Option<usize>) -> Result<Vec<Msg>, String> {
             };
             if change == HyperChange::default() {
                 return Err("no value changed (Esc closes the form)".into());
+            }
+            // Checked here against the run's preset, so that the error stays in the form
+            // (the run would refuse it too, after the form had closed).
+            if let Some(preset) = app.run(run).and_then(|r| r.preset.as_ref()) {
+                preset.with_change(&change).map_err(|e| e.to_string())?;
             }
             Ok(vec![Msg::Control {
                 run,

@@ -300,6 +300,16 @@ fn the_hyperparameter_form_starts_from_the_run_s_values_and_sends_what_was_edite
     assert!(ui.on_key(key(KeyCode::Enter), &app).is_empty());
     let error = ui.form.as_ref().unwrap().error.clone().unwrap();
     assert!(error.contains("no value changed"), "{error}");
+    // Issue 23: a value the preset's ranges refuse stays in the form with why;
+    // the keys after it are the form's, not the main screen's.
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "-1");
+    assert!(ui.on_key(key(KeyCode::Enter), &app).is_empty());
+    let error = ui.form.as_ref().unwrap().error.clone().unwrap();
+    assert!(error.contains("lambda_bc"), "{error}");
+    type_text(&mut ui, &app, "1.5");
+    assert_eq!(ui.tab, Tab::Train, "typing 1 went to the form");
+    assert!(ui.form.is_some());
 }
 
 #[test]
