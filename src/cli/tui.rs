@@ -180,6 +180,13 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
         runtime.dispatch(Msg::Follow(args.run_dirs.clone()));
     }
     if let Some(dir) = &args.resume {
+        // Said before the console opens, not as a run failed on a lock file.
+        if !dir.join("checkpoint.bin").is_file() {
+            bail!(
+                "--resume {}: no run there (expected a run directory with checkpoint.bin, as `train` and the console write)",
+                dir.display()
+            );
+        }
         runtime.dispatch(Msg::StartRuns(vec![RunSpec::Resume {
             dir: dir.clone(),
             episodes: args.episodes,
