@@ -228,9 +228,8 @@ pub fn detect(
     }
     let gains = white_balance(image, &preset.table);
     // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
-    // cup) and value, white balance taken out.
+    // cup), white balance taken out.
     let mut classes = GrayImage::new(width, height);
-    let mut value = vec![0f32; (width * height) as usize];
     // Bright pixels of no cube's colour nor the table's: highlights, or the cup.
     let mut bright = vec![false; (width * height) as usize];
     let table = preset::hsv(preset.table.colour.map(|c| c as u8));
@@ -238,7 +237,6 @@ pub fn detect(
         let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
         let hsv = preset::hsv(rgb);
         let k = (y * width + x) as usize;
-        value[k] = hsv[2];
         let class = COLOURS
             .iter()
             .position(|&c| preset.cubes.get(c).contains(hsv))
@@ -250,7 +248,7 @@ pub fn detect(
             && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
         classes.put_pixel(x, y, Luma([class]));
     }
-    let highlight = absorb_highlights(&mut classes, &bright);
+    absorb_highlights(&mut classes, &bright);
     drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
@@ -258,7 +256,7 @@ pub fn detect(
         let fits = blobs
             .iter()
             .filter(|b| b.class == k as u8 + 1)
-            .map(|b| fit_cube(b, &value, &highlight, width, camera, preset, colour))
+            .map(|b| fit_cube(b, camera, preset, colour))
             .collect();
         findings.push(finding(Object::Cube(colour), fits, preset));
     }
@@ -355,8 +353,8 @@ fn drop_fringe(classes: &mut GrayImage) {
 }
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
-/// that cube's; returns which pixels did.
-fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
+/// that cube's.
+fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
     let (width, height) = classes.dimensions();
     let mask = GrayImage::from_fn(width, height, |x, y| {
         Luma([bright[(y * width + x) as usize] as u8])
@@ -393,15 +391,12 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
             (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && large).then_some(cube as u8)
         })
         .collect();
-    let mut highlight = vec![false; (width * height) as usize];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if let (true, Some(cube)) = (l > 0, joins[l]) {
             classes.put_pixel(x, y, Luma([cube]));
-            highlight[(y * width + x) as usize] = true;
         }
     }
-    highlight
 }
 
 /// The object's finding from its colour's regions: each a candidate or why not.
@@ -570,134 +565,186 @@ fn hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     h
 }
 
-/// The rectangle of least area around plane points (one side on a hull
-/// edge): corners, sides, yaw of its first side.
-fn min_rect(points: &[[f64; 2]]) -> ([[f64; 2]; 4], [f64; 2], f64) {
-    let h = hull(points);
-    let Some(&first) = h.first() else {
-        return ([[0.0; 2]; 4], [0.0; 2], 0.0);
-    };
-    let mut best = ([first; 4], [0.0; 2], 0.0, f64::INFINITY);
-    for i in 0..h.len() {
-        let (a, b) = (h[i], h[(i + 1) % h.len()]);
-        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-        if len == 0.0 {
-            continue;
-        }
-        let u = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
-        let v = [-u[1], u[0]];
-        let along = |q: [f64; 2], d: [f64; 2]| (q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1];
-        let range = |d| {
-            h.iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &q| {
-                    (lo.min(along(q, d)), hi.max(along(q, d)))
-                })
-        };
-        let ((u0, u1), (v0, v1)) = (range(u), range(v));
-        let area = (u1 - u0) * (v1 - v0);
-        if area < best.3 {
-            let at = |s: f64, t: f64| [a[0] + s * u[0] + t * v[0], a[1] + s * u[1] + t * v[1]];
-            let corners = [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)];
-            best = (corners, [u1 - u0, v1 - v0], u[1].atan2(u[0]), area);
-        }
-    }
-    let (corners, sides, yaw, _) = best;
-    (corners, sides, quarter_turn(yaw))
-}
-
 /// An angle brought into -45..45 degrees (a square's symmetry).
 pub fn quarter_turn(angle: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
     (angle + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
+/// The directions a cube's outline is compared with its square along.
+const DIRECTIONS: usize = 180;
+
+/// A square on a plane: its centre, half its side, and its yaw (-45..45 deg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Square {
+    centre: [f64; 2],
+    half: f64,
+    yaw: f64,
+}
+
+impl Square {
+    /// How far it reaches along the direction at `angle`: its farthest corner's
+    /// distance from the origin along it.
+    fn reach(&self, angle: f64) -> f64 {
+        let (s, c) = angle.sin_cos();
+        let (s_, c_) = (angle - self.yaw).sin_cos();
+        self.centre[0] * c + self.centre[1] * s + self.half * (c_.abs() + s_.abs())
+    }
+
+    fn corners(&self) -> [[f64; 2]; 4] {
+        let (s, c) = self.yaw.sin_cos();
+        let h = self.half;
+        [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(u, v)| {
+            [
+                self.centre[0] + c * u - s * v,
+                self.centre[1] + s * u + c * v,
+            ]
+        })
+    }
+}
+
+/// The square whose reach best matches `reach` (angle, distance) in the least
+/// squares, and the RMS of what is left. For a yaw the reach is linear in the
+/// centre and the half side; the yaw is searched on a grid, then refined.
+fn fit_square(reach: &[(f64, f64)]) -> Option<(Square, f64)> {
+    use nalgebra::{Matrix3, Vector3};
+    let solve = |yaw: f64| -> Option<(Square, f64)> {
+        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        for &(angle, r) in reach {
+            let (s, c) = angle.sin_cos();
+            let (s_, c_) = (angle - yaw).sin_cos();
+            let row = Vector3::new(c, s, c_.abs() + s_.abs());
+            a += row * row.transpose();
+            b += row * r;
+        }
+        let x = a.lu().solve(&b)?;
+        let square = Square {
+            centre: [x[0], x[1]],
+            half: x[2],
+            yaw,
+        };
+        let sum: f64 = reach
+            .iter()
+            .map(|&(angle, r)| (r - square.reach(angle)).powi(2))
+            .sum();
+        Some((square, (sum / reach.len() as f64).sqrt()))
+    };
+    let step = 1f64.to_radians();
+    let best = |fits: &mut dyn Iterator<Item = f64>| {
+        fits.filter_map(solve).min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let coarse = best(&mut (-45..45).map(|k| k as f64 * step))?;
+    let fine = best(&mut (-10..=10).map(|k| coarse.0.yaw + k as f64 * step / 10.0))?;
+    let (square, rms) = fine;
+    Some((
+        Square {
+            yaw: quarter_turn(square.yaw),
+            ..square
+        },
+        rms,
+    ))
+}
+
+/// A cube's top is a square of known edge on the plane z = edge. Its region
+/// (the top, the sides the camera sees, a highlight joined to it) projected
+/// onto that plane from the eye is the top and the bottom's image, which lies
+/// nearer the eye's foot (the camera's nadir): along a direction where the
+/// region reaches past the nadir, its reach is the top's. A square is fitted to
+/// those reaches, so the sides and how bright each part of the top is play no
+/// part; what is left is the fit's error.
 fn fit_cube(
     blob: &Blob,
-    value: &[f32],
-    highlight: &[bool],
-    width: u32,
     camera: &Camera,
     preset: &DetectPreset,
     colour: Colour,
 ) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
-    let at = |p: &(u32, u32)| (p.1 * width + p.0) as usize;
-    // The top is lit from above: its highlight and the pixels near the
-    // brightest of the rest; the sides are darker.
-    let mut values: Vec<f32> = blob
-        .pixels
-        .iter()
-        .filter(|p| !highlight[at(p)])
-        .map(|p| value[at(p)])
-        .collect();
-    let tenth = values.len() * 9 / 10;
-    let cut = match values.is_empty() {
-        true => return Err(format!("{} px, all highlight", blob.pixels.len())),
-        false => preset.fit.top_fraction * *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
-    };
-    let on_top = |p: &(u32, u32)| highlight[at(p)] || value[at(p)] >= cut;
-    // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
-    // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
-    // and an unweighted centroid leans to the near side.
-    let (top, weights): (Vec<[f64; 2]>, Vec<f64>) = blob
-        .pixels
-        .iter()
-        .filter(|p| on_top(p))
-        .filter_map(|&p| {
-            let q = camera.back_project(centre(p), edge)?;
-            let (_, d) = camera.ray(centre(p));
-            Some(([q[0], q[1]], d[2].abs().powi(-3)))
-        })
-        .unzip();
-    if top.len() < 3 {
-        return Err(format!("{} px, no top face", blob.pixels.len()));
+    let image_hull = hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let outline = hull(
+        &image_hull
+            .iter()
+            .filter_map(|&p| camera.back_project(p, edge))
+            .map(|p| [p[0], p[1]])
+            .collect::<Vec<_>>(),
+    );
+    if outline.len() < 3 {
+        return Err(format!("{} px, none on its top's plane", blob.pixels.len()));
     }
-    let n = top.len() as f64;
-    let total: f64 = weights.iter().sum();
-    let weighted = |k: usize| top.iter().zip(&weights).map(|(p, w)| p[k] * w).sum::<f64>();
-    let mean = [weighted(0) / total, weighted(1) / total];
-    let (corners, sides, yaw) = min_rect(&top);
-    // Pixel centres span one pixel less than the face.
-    let pixel = camera
-        .project([mean[0], mean[1], edge])
-        .map_or(0.0, |p| pixel_size(camera, p, edge));
-    let sides = sides.map(|s| s + pixel);
+    let n = blob.pixels.len() as f64;
+    let mid = blob.pixels.iter().fold([0.0; 2], |m, &p| {
+        let c = centre(p);
+        [m[0] + c[0] / n, m[1] + c[1] / n]
+    });
+    let pixel = pixel_size(camera, mid, edge);
     // Noise, a fringe or a sliver at the frame's edge: no candidate.
     let area = n * pixel * pixel / (edge * edge);
     if area < MIN_AREA {
         return Err(format!(
-            "its top covers {:.0} % of a cube's, expected {:.0} % or more",
+            "it covers {:.0} % of a cube's top, expected {:.0} % or more",
             100.0 * area,
             100.0 * MIN_AREA
         ));
     }
-    let mut confidence = size_score(sides[0], edge) * size_score(sides[1], edge);
+    let eye = camera.base_from_camera.translation.vector;
+    // Pixel centres reach half a pixel short of the region's edge.
+    let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
+        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
+        .filter_map(|angle| {
+            let (s, c) = angle.sin_cos();
+            let far = outline
+                .iter()
+                .map(|p| p[0] * c + p[1] * s)
+                .fold(f64::NEG_INFINITY, f64::max)
+                + pixel / 2.0;
+            (far > eye.x * c + eye.y * s).then_some((angle, far))
+        })
+        .collect();
+    let Some((square, rms)) = fit_square(&reach) else {
+        return Err(format!(
+            "{} px, no square fits its outline",
+            blob.pixels.len()
+        ));
+    };
+    let side = 2.0 * square.half;
+    let mut confidence = size_score(side, edge) * outline_score(rms, edge);
     let mut doubts = Vec::new();
-    if confidence < 1.0 - MISFIT {
+    if size_score(side, edge) < 1.0 - MISFIT {
         doubts.push(format!(
-            "its top measures {:.0} x {:.0} mm, expected {:.0} mm square",
-            sides[0] * 1e3,
-            sides[1] * 1e3,
+            "its top fits a {:.0} mm square, expected {:.0} mm",
+            side * 1e3,
             edge * 1e3
+        ));
+    }
+    if outline_score(rms, edge) < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its outline is {:.1} mm (RMS) off the square",
+            rms * 1e3
         ));
     }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
         doubts.push("the frame's edge cuts it".into());
     }
-    let outline = corners
+    let outline = square
+        .corners()
         .iter()
         .filter_map(|c| camera.project([c[0], c[1], edge]))
         .collect();
     Ok(Detection {
-        position: [mean[0], mean[1], edge],
-        yaw: Some(yaw),
+        position: [square.centre[0], square.centre[1], edge],
+        yaw: Some(square.yaw),
         confidence,
-        size: sides,
+        size: [side; 2],
         pixels: blob.pixels.len(),
         outline,
         doubts,
     })
+}
+
+/// 0..1: how well an outline fits its square, from the fit's RMS error (0 at
+/// a tenth of the edge).
+fn outline_score(rms: f64, edge: f64) -> f64 {
+    (1.0 - rms / (0.1 * edge)).clamp(0.0, 1.0)
 }
 
 fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {

@@ -73,7 +73,6 @@ pub struct CupClass {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Fit {
-    pub top_fraction: f32,
     pub min_pixels: usize,
     pub doubtful_below: f64,
 }
@@ -226,13 +225,6 @@ impl DetectPreset {
                 "radius 0.01-0.2 m, height 0.02-0.3 m",
             );
         }
-        if !(0.0..=1.0).contains(&p.fit.top_fraction) {
-            return fail(
-                "fit.top_fraction".into(),
-                p.fit.top_fraction.to_string(),
-                "0 to 1",
-            );
-        }
         if !(1..=1_000_000).contains(&p.fit.min_pixels) {
             return fail(
                 "fit.min_pixels".into(),
@@ -282,10 +274,10 @@ mod tests {
 
     #[test]
     fn bad_presets_name_the_key() {
-        let bad = DEFAULT.replace("top_fraction = 0.86", "top_fraction = 2.0");
+        let bad = DEFAULT.replace("doubtful_below = 0.6", "doubtful_below = 2.0");
         let e = DetectPreset::parse(&bad, "d.toml").unwrap_err();
         assert!(
-            e.contains("d.toml") && e.contains("fit.top_fraction"),
+            e.contains("d.toml") && e.contains("fit.doubtful_below"),
             "{e}"
         );
         let bad = DEFAULT.replace("saturation = [0.45, 1.0]", "saturation = [0.9, 0.1]");
