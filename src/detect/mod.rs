@@ -226,11 +226,17 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    let gains = white_balance(image, &preset.table);
+    let seen = table_seen(image);
+    let gains = white_balance(seen, &preset.table);
+    // The table's brightness, white balance taken out.
+    let table_value = (0..3)
+        .map(|c| seen[c] * gains[c] / 255.0)
+        .fold(0.0, f32::max);
     // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
     // cup), white balance taken out.
     let mut classes = GrayImage::new(width, height);
-    // Bright pixels of no cube's colour nor the table's: highlights, or the cup.
+    // Bright pixels of no cube's colour nor the table's (of its colour, but
+    // far brighter, is a cube's top whitened in part): highlights, or the cup.
     let mut bright = vec![false; (width * height) as usize];
     let table = preset::hsv(preset.table.colour.map(|c| c as u8));
     for (x, y, p) in image.enumerate_pixels() {
@@ -245,7 +251,8 @@ pub fn detect(
             .unwrap_or(0);
         bright[k] = !(1..=3).contains(&class)
             && hsv[2] >= MIN_HIGHLIGHT
-            && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
+            && (!preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION)
+                || hsv[2] >= TABLE_BRIGHTER * table_value);
         classes.put_pixel(x, y, Luma([class]));
     }
     absorb_highlights(&mut classes, &bright);
@@ -273,10 +280,9 @@ pub fn detect(
     })
 }
 
-/// The frame's white balance: per channel, the gain that brings the frame's
-/// dominant colour (the table, most of the frame: each channel's median) to
-/// the table's colour, brightness kept (the gains' chromaticity only).
-pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
+/// The table as the frame shows it: each channel's median over the frame
+/// (the table covers most of it).
+pub fn table_seen(image: &RgbImage) -> [f32; 3] {
     let mut histograms = [[0u32; 256]; 3];
     for p in image.pixels() {
         for c in 0..3 {
@@ -284,7 +290,7 @@ pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
         }
     }
     let half = image.pixels().len() as u32 / 2;
-    let median = histograms.map(|h| {
+    histograms.map(|h| {
         let mut seen = 0;
         h.iter()
             .position(|&n| {
@@ -293,11 +299,17 @@ pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
             })
             .unwrap_or(0) as f32
             + 0.5
-    });
-    let (seen, truth) = (median.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
+    })
+}
+
+/// The frame's white balance: per channel, the gain that brings the table as
+/// the frame shows it (`table_seen`) to the table's colour, brightness kept
+/// (the gains' chromaticity only).
+pub fn white_balance(seen: [f32; 3], table: &TableClass) -> [f32; 3] {
+    let (sum, truth) = (seen.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
     // A frame far from any table (black, white, one colour) is left as it is.
     std::array::from_fn(|c| {
-        let gain = (table.colour[c] / truth) / (median[c] / seen);
+        let gain = (table.colour[c] / truth) / (seen[c] / sum);
         if (MIN_GAIN..=1.0 / MIN_GAIN).contains(&gain) {
             gain
         } else {
@@ -315,6 +327,9 @@ const MIN_HIGHLIGHT: f32 = 0.5;
 /// this much of its saturation.
 const TABLE_HUE: f32 = 12.0;
 const TABLE_SATURATION: f32 = 0.15;
+/// ...or, if it is, at least this many times as bright as the table (wood's
+/// grain is within a third of its median).
+const TABLE_BRIGHTER: f32 = 1.5;
 
 /// A highlight has at least this many pixels (fewer are a fringe's sliver,
 /// and would stretch the top's rectangle).
@@ -323,6 +338,10 @@ const MIN_HIGHLIGHT_PIXELS: u32 = 20;
 /// A highlight joins a cube when at least this share of its border is the
 /// cube's colour.
 const HIGHLIGHT_BORDER: f64 = 0.15;
+/// ...and less than this share the cup's: the cup's rim is bright too, and
+/// ringed by its wall; a highlight's ring blurred into the table is grey, of
+/// the cup's colour, in part.
+const CUP_BORDER: f64 = 0.5;
 
 /// Blur and JPEG leave a grey ring round a cube, of the cup's colour: the
 /// cup's pixels within this many of a cube's are not the cup's.
@@ -386,9 +405,10 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
             let b = &border[l];
             let total: u32 = b.iter().sum();
             let cube = (1..=3).max_by_key(|&k| b[k])?;
-            let share = b[cube] as f64 / total.max(1) as f64;
+            let share = |k: usize| b[k] as f64 / total.max(1) as f64;
             let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
-            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && large).then_some(cube as u8)
+            let joins = share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER;
+            (joins && large).then_some(cube as u8)
         })
         .collect();
     for (x, y, l) in labels.enumerate_pixels() {

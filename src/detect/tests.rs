@@ -240,7 +240,7 @@ fn the_white_balance_recovers_a_known_cast() {
             ..Look::PLAIN
         };
         let image = render::render(&render::Objects::from(&r.scene), &camera, &look);
-        let g = white_balance(&image, &DetectPreset::default().table);
+        let g = white_balance(table_seen(&image), &DetectPreset::default().table);
         // The cast scaled red by 1 - cast and blue by 1 + cast: the gains undo it.
         let (red, blue) = (g[0] / g[1], g[2] / g[1]);
         assert!(
