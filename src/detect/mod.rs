@@ -419,14 +419,18 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
     }
 }
 
+/// A region of less confidence is not a candidate (a second one would make
+/// its object ambiguous).
+const MIN_CONFIDENCE: f64 = 0.02;
+
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
     let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
     for fit in fits {
         match fit {
-            // Nothing like the object's size (a white wall, a red box): not it.
-            Ok(d) if d.confidence <= 0.0 => rejected.push(d.doubts.join(", ")),
+            // Nothing like the object (a white wall, a red box): not it.
+            Ok(d) if d.confidence < MIN_CONFIDENCE => rejected.push(d.doubts.join(", ")),
             Ok(d) => candidates.push(d),
             Err(why) => rejected.push(why),
         }
@@ -725,6 +729,19 @@ fn fit_cube(
             blob.pixels.len()
         ));
     };
+    // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
+    // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
+    // and an unweighted centroid leans to the near side.
+    let points: Vec<([f64; 2], f64)> = blob
+        .pixels
+        .iter()
+        .filter_map(|&p| {
+            let q = camera.back_project(centre(p), edge)?;
+            let (_, d) = camera.ray(centre(p));
+            Some(([q[0], q[1]], d[2].abs().powi(-3)))
+        })
+        .collect();
+    let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
     let side = 2.0 * square.half;
     let mut confidence = size_score(side, edge) * outline_score(rms, edge);
     let mut doubts = Vec::new();
@@ -745,13 +762,16 @@ fn fit_cube(
         confidence *= AT_THE_BORDER;
         doubts.push("the frame's edge cuts it".into());
     }
-    let outline = square
-        .corners()
-        .iter()
-        .filter_map(|c| camera.project([c[0], c[1], edge]))
-        .collect();
+    let outline = Square {
+        centre: position,
+        ..square
+    }
+    .corners()
+    .iter()
+    .filter_map(|c| camera.project([c[0], c[1], edge]))
+    .collect();
     Ok(Detection {
-        position: [square.centre[0], square.centre[1], edge],
+        position: [position[0], position[1], edge],
         yaw: Some(square.yaw),
         confidence,
         size: [side; 2],
@@ -759,6 +779,29 @@ fn fit_cube(
         outline,
         doubts,
     })
+}
+
+/// The top's centre: the centroid of the region's points (on the top's
+/// plane, with the area each pixel covers there) inside the edges of the
+/// square beyond which the camera sees a side (the eye outside that side's
+/// plane). The edges with the table beyond are the region's own, to a
+/// fraction of a pixel; the square's outline is a pixel coarse.
+fn top_centre(square: &Square, points: &[([f64; 2], f64)], eye: [f64; 2]) -> Option<[f64; 2]> {
+    let dot = |p: [f64; 2], d: [f64; 2]| p[0] * d[0] + p[1] * d[1];
+    let sides: Vec<([f64; 2], f64)> = (0..4)
+        .map(|k| {
+            let (s, c) = (square.yaw + k as f64 * std::f64::consts::FRAC_PI_2).sin_cos();
+            ([c, s], dot(square.centre, [c, s]) + square.half)
+        })
+        .filter(|&(u, edge)| dot(eye, u) >= edge)
+        .collect();
+    let (sum, total) = points
+        .iter()
+        .filter(|(p, _)| sides.iter().all(|&(u, edge)| dot(*p, u) <= edge))
+        .fold(([0.0; 2], 0.0), |(s, t), &(p, w)| {
+            ([s[0] + p[0] * w, s[1] + p[1] * w], t + w)
+        });
+    (total > 0.0).then(|| [sum[0] / total, sum[1] / total])
 }
 
 /// 0..1: how well an outline fits its square, from the fit's RMS error (0 at
