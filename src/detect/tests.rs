@@ -311,3 +311,64 @@ fn every_missing_object_says_why() {
         );
     }
 }
+
+#[test]
+fn a_highlight_over_part_of_a_top_does_not_move_its_centre() {
+    // Seeds whose sheen whitens part of a cube's top: the top's brightest
+    // pixels were 21 to 36 mm of its 57 (seeds 38, 39, 108, 119: red; 94:
+    // orange), and the cube was missing.
+    for seed in [38, 39, 94, 108, 119] {
+        let effects = render::Effects::random(seed, &[render::Effect::Sheen]);
+        found_under(seed, effects, 2.0);
+    }
+}
+
+#[test]
+fn a_top_that_is_no_square_is_doubtful_with_the_fit_error_as_the_reason() {
+    let camera = render::gen3().camera(&render::SCAN_POSE);
+    let cube = Cube {
+        colour: Colour::Red,
+        top: [0.45, 0.1, 0.057],
+        edge: 0.057,
+        yaw: 0.3,
+    };
+    let objects = Objects {
+        cubes: vec![cube],
+        cup: None,
+    };
+    let mut image = render::render(&objects, &camera, &Look::PLAIN);
+    // A corner of the top hidden under a patch of the table's colour.
+    let table = *image.get_pixel(5, 5);
+    let corner = Square {
+        centre: [cube.top[0], cube.top[1]],
+        half: cube.edge / 2.0,
+        yaw: cube.yaw,
+    }
+    .corners()[0];
+    let at = camera.project([corner[0], corner[1], cube.edge]).unwrap();
+    for (x, y, p) in image.enumerate_pixels_mut() {
+        if (x as f64 - at[0]).hypot(y as f64 - at[1]) < 22.0 {
+            *p = table;
+        }
+    }
+    let found = detect(&image, &camera, &DetectPreset::default(), "notch").unwrap();
+    let red = found.finding(Object::Cube(Colour::Red));
+    assert_eq!(red.status, Status::Doubtful, "{}", red.describe());
+    assert!(
+        red.describe().contains("(RMS) off the square"),
+        "{}",
+        red.describe()
+    );
+}
+
+#[test]
+fn a_candidate_of_next_to_no_confidence_makes_nothing_ambiguous() {
+    // Seed 71 with every effect: a whitened region 0.5 m from the cup, of
+    // confidence 0.00, made the cup ambiguous.
+    let r = render::hard(71, render::Effects::random(71, &render::Effect::ALL));
+    let camera = render::gen3().camera(&r.pose);
+    let found = detect(&r.image, &camera, &DetectPreset::default(), "hard").unwrap();
+    let cup = found.finding(Object::Cup);
+    assert_eq!(cup.status, Status::Found, "{}", cup.describe());
+    assert!(distance(cup.candidates[0].position, r.scene.cup.base) < 0.005);
+}
