@@ -15,10 +15,12 @@
 //! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
 //!   JPEG leave round it) are dropped;
 //! - connected components per colour, then
-//! - a cube: the top face is the blob's part lit from above (the sides are
-//!   darker): its highlight and the pixels near the brightest of the rest;
-//!   its pixels back-projected onto z = edge, their centroid the centre
-//!   and their minimum-area rectangle the yaw and the size;
+//! - a cube: a square on the plane z = edge fitted to the blob's outline
+//!   back-projected there, where the outline is the top's (it reaches past
+//!   the camera's nadir; the sides lie nearer it); the fit's error is a
+//!   misfit. The square's edges with a side beyond cut the sides off; the
+//!   centroid of the rest is the centre, the square's yaw and side the yaw
+//!   and the size;
 //! - the cup: its region back-projected onto the rim's plane z = height. The
 //!   rim is the region's far part seen from the camera (the wall below it
 //!   projects nearer), so the centre lies one radius back from the region's
@@ -52,13 +54,15 @@ pub struct Detection {
     /// 0..1: how well its measured size matches the object's, lower when the
     /// frame's edge cuts it.
     pub confidence: f64,
-    /// The measured size (m): a cube top's two sides, or the rim's diameter twice.
+    /// The measured size (m): the side of a cube's fitted square twice, or the
+    /// rim's diameter twice.
     pub size: [f64; 2],
     /// Pixels of its colour region.
     pub pixels: usize,
     /// The fitted top or rim, in image pixels (x right, y down).
     pub outline: Vec<[f64; 2]>,
-    /// What lowered the confidence: the shape's misfit, the frame's edge.
+    /// What lowered the confidence: the size's or the outline's misfit, the
+    /// frame's edge.
     pub doubts: Vec<String>,
 }
 
