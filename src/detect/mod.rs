@@ -15,10 +15,12 @@
 //! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
 //!   JPEG leave round it) are dropped;
 //! - connected components per colour, then
-//! - a cube: the top face is the blob's part lit from above (the sides are
-//!   darker): its highlight and the pixels near the brightest of the rest;
-//!   its pixels back-projected onto z = edge, their centroid the centre
-//!   and their minimum-area rectangle the yaw and the size;
+//! - a cube: a square on the plane z = edge fitted to the blob's outline
+//!   back-projected there, where the outline is the top's (it reaches past
+//!   the camera's nadir; the sides lie nearer it); the fit's error is a
+//!   misfit. The square's edges with a side beyond cut the sides off; the
+//!   centroid of the rest is the centre, the square's yaw and side the yaw
+//!   and the size;
 //! - the cup: its region back-projected onto the rim's plane z = height. The
 //!   rim is the region's far part seen from the camera (the wall below it
 //!   projects nearer), so the centre lies one radius back from the region's
@@ -52,13 +54,15 @@ pub struct Detection {
     /// 0..1: how well its measured size matches the object's, lower when the
     /// frame's edge cuts it.
     pub confidence: f64,
-    /// The measured size (m): a cube top's two sides, or the rim's diameter twice.
+    /// The measured size (m): the side of a cube's fitted square twice, or the
+    /// rim's diameter twice.
     pub size: [f64; 2],
     /// Pixels of its colour region.
     pub pixels: usize,
     /// The fitted top or rim, in image pixels (x right, y down).
     pub outline: Vec<[f64; 2]>,
-    /// What lowered the confidence: the shape's misfit, the frame's edge.
+    /// What lowered the confidence: the size's or the outline's misfit, the
+    /// frame's edge.
     pub doubts: Vec<String>,
 }
 
@@ -226,19 +230,23 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    let gains = white_balance(image, &preset.table);
+    let seen = table_seen(image);
+    let gains = white_balance(seen, &preset.table);
+    // The table's brightness, white balance taken out.
+    let table_value = (0..3)
+        .map(|c| seen[c] * gains[c] / 255.0)
+        .fold(0.0, f32::max);
     // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
-    // cup) and value, white balance taken out.
+    // cup), white balance taken out.
     let mut classes = GrayImage::new(width, height);
-    let mut value = vec![0f32; (width * height) as usize];
-    // Bright pixels of no cube's colour nor the table's: highlights, or the cup.
+    // Bright pixels of no cube's colour nor the table's (of its colour, but
+    // far brighter, is a cube's top whitened in part): highlights, or the cup.
     let mut bright = vec![false; (width * height) as usize];
     let table = preset::hsv(preset.table.colour.map(|c| c as u8));
     for (x, y, p) in image.enumerate_pixels() {
         let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
         let hsv = preset::hsv(rgb);
         let k = (y * width + x) as usize;
-        value[k] = hsv[2];
         let class = COLOURS
             .iter()
             .position(|&c| preset.cubes.get(c).contains(hsv))
@@ -247,10 +255,11 @@ pub fn detect(
             .unwrap_or(0);
         bright[k] = !(1..=3).contains(&class)
             && hsv[2] >= MIN_HIGHLIGHT
-            && !preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
+            && (!preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION)
+                || hsv[2] >= TABLE_BRIGHTER * table_value);
         classes.put_pixel(x, y, Luma([class]));
     }
-    let highlight = absorb_highlights(&mut classes, &bright);
+    absorb_highlights(&mut classes, &bright);
     drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
@@ -258,7 +267,7 @@ pub fn detect(
         let fits = blobs
             .iter()
             .filter(|b| b.class == k as u8 + 1)
-            .map(|b| fit_cube(b, &value, &highlight, width, camera, preset, colour))
+            .map(|b| fit_cube(b, camera, preset, colour))
             .collect();
         findings.push(finding(Object::Cube(colour), fits, preset));
     }
@@ -275,10 +284,9 @@ pub fn detect(
     })
 }
 
-/// The frame's white balance: per channel, the gain that brings the frame's
-/// dominant colour (the table, most of the frame: each channel's median) to
-/// the table's colour, brightness kept (the gains' chromaticity only).
-pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
+/// The table as the frame shows it: each channel's median over the frame
+/// (the table covers most of it).
+pub fn table_seen(image: &RgbImage) -> [f32; 3] {
     let mut histograms = [[0u32; 256]; 3];
     for p in image.pixels() {
         for c in 0..3 {
@@ -286,7 +294,7 @@ pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
         }
     }
     let half = image.pixels().len() as u32 / 2;
-    let median = histograms.map(|h| {
+    histograms.map(|h| {
         let mut seen = 0;
         h.iter()
             .position(|&n| {
@@ -295,11 +303,17 @@ pub fn white_balance(image: &RgbImage, table: &TableClass) -> [f32; 3] {
             })
             .unwrap_or(0) as f32
             + 0.5
-    });
-    let (seen, truth) = (median.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
+    })
+}
+
+/// The frame's white balance: per channel, the gain that brings the table as
+/// the frame shows it (`table_seen`) to the table's colour, brightness kept
+/// (the gains' chromaticity only).
+pub fn white_balance(seen: [f32; 3], table: &TableClass) -> [f32; 3] {
+    let (sum, truth) = (seen.iter().sum::<f32>(), table.colour.iter().sum::<f32>());
     // A frame far from any table (black, white, one colour) is left as it is.
     std::array::from_fn(|c| {
-        let gain = (table.colour[c] / truth) / (median[c] / seen);
+        let gain = (table.colour[c] / truth) / (seen[c] / sum);
         if (MIN_GAIN..=1.0 / MIN_GAIN).contains(&gain) {
             gain
         } else {
@@ -317,6 +331,9 @@ const MIN_HIGHLIGHT: f32 = 0.5;
 /// this much of its saturation.
 const TABLE_HUE: f32 = 12.0;
 const TABLE_SATURATION: f32 = 0.15;
+/// ...or, if it is, at least this many times as bright as the table (wood's
+/// grain is within a third of its median).
+const TABLE_BRIGHTER: f32 = 1.5;
 
 /// A highlight has at least this many pixels (fewer are a fringe's sliver,
 /// and would stretch the top's rectangle).
@@ -325,6 +342,10 @@ const MIN_HIGHLIGHT_PIXELS: u32 = 20;
 /// A highlight joins a cube when at least this share of its border is the
 /// cube's colour.
 const HIGHLIGHT_BORDER: f64 = 0.15;
+/// ...and less than this share the cup's: the cup's rim is bright too, and
+/// ringed by its wall; a highlight's ring blurred into the table is grey, of
+/// the cup's colour, in part.
+const CUP_BORDER: f64 = 0.5;
 
 /// Blur and JPEG leave a grey ring round a cube, of the cup's colour: the
 /// cup's pixels within this many of a cube's are not the cup's.
@@ -355,8 +376,8 @@ fn drop_fringe(classes: &mut GrayImage) {
 }
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
-/// that cube's; returns which pixels did.
-fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
+/// that cube's.
+fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
     let (width, height) = classes.dimensions();
     let mask = GrayImage::from_fn(width, height, |x, y| {
         Luma([bright[(y * width + x) as usize] as u8])
@@ -388,21 +409,23 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) -> Vec<bool> {
             let b = &border[l];
             let total: u32 = b.iter().sum();
             let cube = (1..=3).max_by_key(|&k| b[k])?;
-            let share = b[cube] as f64 / total.max(1) as f64;
+            let share = |k: usize| b[k] as f64 / total.max(1) as f64;
             let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
-            (share >= HIGHLIGHT_BORDER && b[cube] > b[4] && large).then_some(cube as u8)
+            let joins = share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER;
+            (joins && large).then_some(cube as u8)
         })
         .collect();
-    let mut highlight = vec![false; (width * height) as usize];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if let (true, Some(cube)) = (l > 0, joins[l]) {
             classes.put_pixel(x, y, Luma([cube]));
-            highlight[(y * width + x) as usize] = true;
         }
     }
-    highlight
 }
+
+/// A region of less confidence is not a candidate (a second one would make
+/// its object ambiguous).
+const MIN_CONFIDENCE: f64 = 0.02;
 
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
@@ -410,8 +433,8 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
     let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
     for fit in fits {
         match fit {
-            // Nothing like the object's size (a white wall, a red box): not it.
-            Ok(d) if d.confidence <= 0.0 => rejected.push(d.doubts.join(", ")),
+            // Nothing like the object (a white wall, a red box): not it.
+            Ok(d) if d.confidence < MIN_CONFIDENCE => rejected.push(d.doubts.join(", ")),
             Ok(d) => candidates.push(d),
             Err(why) => rejected.push(why),
         }
@@ -570,134 +593,225 @@ fn hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     h
 }
 
-/// The rectangle of least area around plane points (one side on a hull
-/// edge): corners, sides, yaw of its first side.
-fn min_rect(points: &[[f64; 2]]) -> ([[f64; 2]; 4], [f64; 2], f64) {
-    let h = hull(points);
-    let Some(&first) = h.first() else {
-        return ([[0.0; 2]; 4], [0.0; 2], 0.0);
-    };
-    let mut best = ([first; 4], [0.0; 2], 0.0, f64::INFINITY);
-    for i in 0..h.len() {
-        let (a, b) = (h[i], h[(i + 1) % h.len()]);
-        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-        if len == 0.0 {
-            continue;
-        }
-        let u = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
-        let v = [-u[1], u[0]];
-        let along = |q: [f64; 2], d: [f64; 2]| (q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1];
-        let range = |d| {
-            h.iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &q| {
-                    (lo.min(along(q, d)), hi.max(along(q, d)))
-                })
-        };
-        let ((u0, u1), (v0, v1)) = (range(u), range(v));
-        let area = (u1 - u0) * (v1 - v0);
-        if area < best.3 {
-            let at = |s: f64, t: f64| [a[0] + s * u[0] + t * v[0], a[1] + s * u[1] + t * v[1]];
-            let corners = [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)];
-            best = (corners, [u1 - u0, v1 - v0], u[1].atan2(u[0]), area);
-        }
-    }
-    let (corners, sides, yaw, _) = best;
-    (corners, sides, quarter_turn(yaw))
-}
-
 /// An angle brought into -45..45 degrees (a square's symmetry).
 pub fn quarter_turn(angle: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
     (angle + FRAC_PI_4).rem_euclid(FRAC_PI_2) - FRAC_PI_4
 }
 
+/// The directions a cube's outline is compared with its square along.
+const DIRECTIONS: usize = 180;
+
+/// A square on a plane: its centre, half its side, and its yaw (-45..45 deg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Square {
+    centre: [f64; 2],
+    half: f64,
+    yaw: f64,
+}
+
+impl Square {
+    /// How far it reaches along the direction at `angle`: its farthest corner's
+    /// distance from the origin along it.
+    fn reach(&self, angle: f64) -> f64 {
+        let (s, c) = angle.sin_cos();
+        let (s_, c_) = (angle - self.yaw).sin_cos();
+        self.centre[0] * c + self.centre[1] * s + self.half * (c_.abs() + s_.abs())
+    }
+
+    fn corners(&self) -> [[f64; 2]; 4] {
+        let (s, c) = self.yaw.sin_cos();
+        let h = self.half;
+        [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(u, v)| {
+            [
+                self.centre[0] + c * u - s * v,
+                self.centre[1] + s * u + c * v,
+            ]
+        })
+    }
+}
+
+/// The square whose reach best matches `reach` (angle, distance) in the least
+/// squares, and the RMS of what is left. For a yaw the reach is linear in the
+/// centre and the half side; the yaw is searched on a grid, then refined.
+fn fit_square(reach: &[(f64, f64)]) -> Option<(Square, f64)> {
+    use nalgebra::{Matrix3, Vector3};
+    let solve = |yaw: f64| -> Option<(Square, f64)> {
+        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        for &(angle, r) in reach {
+            let (s, c) = angle.sin_cos();
+            let (s_, c_) = (angle - yaw).sin_cos();
+            let row = Vector3::new(c, s, c_.abs() + s_.abs());
+            a += row * row.transpose();
+            b += row * r;
+        }
+        let x = a.lu().solve(&b)?;
+        let square = Square {
+            centre: [x[0], x[1]],
+            half: x[2],
+            yaw,
+        };
+        let sum: f64 = reach
+            .iter()
+            .map(|&(angle, r)| (r - square.reach(angle)).powi(2))
+            .sum();
+        Some((square, (sum / reach.len() as f64).sqrt()))
+    };
+    let step = 1f64.to_radians();
+    let best = |fits: &mut dyn Iterator<Item = f64>| {
+        fits.filter_map(solve).min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let coarse = best(&mut (-45..45).map(|k| k as f64 * step))?;
+    let fine = best(&mut (-10..=10).map(|k| coarse.0.yaw + k as f64 * step / 10.0))?;
+    let (square, rms) = fine;
+    Some((
+        Square {
+            yaw: quarter_turn(square.yaw),
+            ..square
+        },
+        rms,
+    ))
+}
+
+/// A cube's top is a square of known edge on the plane z = edge. Its region
+/// (the top, the sides the camera sees, a highlight joined to it) projected
+/// onto that plane from the eye is the top and the bottom's image, which lies
+/// nearer the eye's foot (the camera's nadir): along a direction where the
+/// region reaches past the nadir, its reach is the top's. A square is fitted to
+/// those reaches, so the sides and how bright each part of the top is play no
+/// part; what is left is the fit's error.
 fn fit_cube(
     blob: &Blob,
-    value: &[f32],
-    highlight: &[bool],
-    width: u32,
     camera: &Camera,
     preset: &DetectPreset,
     colour: Colour,
 ) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
-    let at = |p: &(u32, u32)| (p.1 * width + p.0) as usize;
-    // The top is lit from above: its highlight and the pixels near the
-    // brightest of the rest; the sides are darker.
-    let mut values: Vec<f32> = blob
-        .pixels
-        .iter()
-        .filter(|p| !highlight[at(p)])
-        .map(|p| value[at(p)])
+    let image_hull = hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let outline = hull(
+        &image_hull
+            .iter()
+            .filter_map(|&p| camera.back_project(p, edge))
+            .map(|p| [p[0], p[1]])
+            .collect::<Vec<_>>(),
+    );
+    if outline.len() < 3 {
+        return Err(format!("{} px, none on its top's plane", blob.pixels.len()));
+    }
+    let n = blob.pixels.len() as f64;
+    let mid = blob.pixels.iter().fold([0.0; 2], |m, &p| {
+        let c = centre(p);
+        [m[0] + c[0] / n, m[1] + c[1] / n]
+    });
+    let pixel = pixel_size(camera, mid, edge);
+    // Noise, a fringe or a sliver at the frame's edge: no candidate.
+    let area = n * pixel * pixel / (edge * edge);
+    if area < MIN_AREA {
+        return Err(format!(
+            "it covers {:.0} % of a cube's top, expected {:.0} % or more",
+            100.0 * area,
+            100.0 * MIN_AREA
+        ));
+    }
+    let eye = camera.base_from_camera.translation.vector;
+    // Pixel centres reach half a pixel short of the region's edge.
+    let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
+        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
+        .filter_map(|angle| {
+            let (s, c) = angle.sin_cos();
+            let far = outline
+                .iter()
+                .map(|p| p[0] * c + p[1] * s)
+                .fold(f64::NEG_INFINITY, f64::max)
+                + pixel / 2.0;
+            (far > eye.x * c + eye.y * s).then_some((angle, far))
+        })
         .collect();
-    let tenth = values.len() * 9 / 10;
-    let cut = match values.is_empty() {
-        true => return Err(format!("{} px, all highlight", blob.pixels.len())),
-        false => preset.fit.top_fraction * *values.select_nth_unstable_by(tenth, f32::total_cmp).1,
+    let Some((square, rms)) = fit_square(&reach) else {
+        return Err(format!(
+            "{} px, no square fits its outline",
+            blob.pixels.len()
+        ));
     };
-    let on_top = |p: &(u32, u32)| highlight[at(p)] || value[at(p)] >= cut;
     // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
     // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
     // and an unweighted centroid leans to the near side.
-    let (top, weights): (Vec<[f64; 2]>, Vec<f64>) = blob
+    let points: Vec<([f64; 2], f64)> = blob
         .pixels
         .iter()
-        .filter(|p| on_top(p))
         .filter_map(|&p| {
             let q = camera.back_project(centre(p), edge)?;
             let (_, d) = camera.ray(centre(p));
             Some(([q[0], q[1]], d[2].abs().powi(-3)))
         })
-        .unzip();
-    if top.len() < 3 {
-        return Err(format!("{} px, no top face", blob.pixels.len()));
-    }
-    let n = top.len() as f64;
-    let total: f64 = weights.iter().sum();
-    let weighted = |k: usize| top.iter().zip(&weights).map(|(p, w)| p[k] * w).sum::<f64>();
-    let mean = [weighted(0) / total, weighted(1) / total];
-    let (corners, sides, yaw) = min_rect(&top);
-    // Pixel centres span one pixel less than the face.
-    let pixel = camera
-        .project([mean[0], mean[1], edge])
-        .map_or(0.0, |p| pixel_size(camera, p, edge));
-    let sides = sides.map(|s| s + pixel);
-    // Noise, a fringe or a sliver at the frame's edge: no candidate.
-    let area = n * pixel * pixel / (edge * edge);
-    if area < MIN_AREA {
-        return Err(format!(
-            "its top covers {:.0} % of a cube's, expected {:.0} % or more",
-            100.0 * area,
-            100.0 * MIN_AREA
+        .collect();
+    let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
+    let side = 2.0 * square.half;
+    let mut confidence = size_score(side, edge) * outline_score(rms, edge);
+    let mut doubts = Vec::new();
+    if size_score(side, edge) < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its top fits a {:.0} mm square, expected {:.0} mm",
+            side * 1e3,
+            edge * 1e3
         ));
     }
-    let mut confidence = size_score(sides[0], edge) * size_score(sides[1], edge);
-    let mut doubts = Vec::new();
-    if confidence < 1.0 - MISFIT {
+    if outline_score(rms, edge) < 1.0 - MISFIT {
         doubts.push(format!(
-            "its top measures {:.0} x {:.0} mm, expected {:.0} mm square",
-            sides[0] * 1e3,
-            sides[1] * 1e3,
-            edge * 1e3
+            "its outline is {:.1} mm (RMS) off the square",
+            rms * 1e3
         ));
     }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
         doubts.push("the frame's edge cuts it".into());
     }
-    let outline = corners
-        .iter()
-        .filter_map(|c| camera.project([c[0], c[1], edge]))
-        .collect();
+    let outline = Square {
+        centre: position,
+        ..square
+    }
+    .corners()
+    .iter()
+    .filter_map(|c| camera.project([c[0], c[1], edge]))
+    .collect();
     Ok(Detection {
-        position: [mean[0], mean[1], edge],
-        yaw: Some(yaw),
+        position: [position[0], position[1], edge],
+        yaw: Some(square.yaw),
         confidence,
-        size: sides,
+        size: [side; 2],
         pixels: blob.pixels.len(),
         outline,
         doubts,
     })
+}
+
+/// The top's centre: the centroid of the region's points (on the top's
+/// plane, with the area each pixel covers there) inside the edges of the
+/// square beyond which the camera sees a side (the eye outside that side's
+/// plane). The edges with the table beyond are the region's own, to a
+/// fraction of a pixel; the square's outline is a pixel coarse.
+fn top_centre(square: &Square, points: &[([f64; 2], f64)], eye: [f64; 2]) -> Option<[f64; 2]> {
+    let dot = |p: [f64; 2], d: [f64; 2]| p[0] * d[0] + p[1] * d[1];
+    let sides: Vec<([f64; 2], f64)> = (0..4)
+        .map(|k| {
+            let (s, c) = (square.yaw + k as f64 * std::f64::consts::FRAC_PI_2).sin_cos();
+            ([c, s], dot(square.centre, [c, s]) + square.half)
+        })
+        .filter(|&(u, edge)| dot(eye, u) >= edge)
+        .collect();
+    let (sum, total) = points
+        .iter()
+        .filter(|(p, _)| sides.iter().all(|&(u, edge)| dot(*p, u) <= edge))
+        .fold(([0.0; 2], 0.0), |(s, t), &(p, w)| {
+            ([s[0] + p[0] * w, s[1] + p[1] * w], t + w)
+        });
+    (total > 0.0).then(|| [sum[0] / total, sum[1] / total])
+}
+
+/// 0..1: how well an outline fits its square, from the fit's RMS error (0 at
+/// a tenth of the edge).
+fn outline_score(rms: f64, edge: f64) -> f64 {
+    (1.0 - rms / (0.1 * edge)).clamp(0.0, 1.0)
 }
 
 fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {
