@@ -241,6 +241,9 @@ pub fn run_job(
     Ok(Some(summary))
 }
 
+/// One job's end: its summary, none if it was stopped part-way, or its error.
+type JobResult = Result<Option<RunSummary>, StudyError>;
+
 /// Runs the jobs on the workers' threads; returns every summary (in job
 /// order), or, once the stop flag is set, `Stopped` with what was done.
 pub fn run_jobs(
@@ -260,8 +263,7 @@ pub fn run_jobs(
         }
     }
     let next = Mutex::new(0usize);
-    let results: Mutex<Vec<Option<Result<Option<RunSummary>, StudyError>>>> =
-        Mutex::new(jobs.iter().map(|_| None).collect());
+    let results: Mutex<Vec<Option<JobResult>>> = Mutex::new(jobs.iter().map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..workers.threads.max(1).min(jobs.len().max(1)) {
             scope.spawn(|| loop {
@@ -295,9 +297,8 @@ pub fn run_jobs(
     });
     let results = results.into_inner().unwrap_or_else(|p| p.into_inner());
     if workers.stop.load(Ordering::SeqCst) {
-        let count = |f: &dyn Fn(&Option<Result<Option<RunSummary>, StudyError>>) -> bool| {
-            results.iter().filter(|r| f(r)).count()
-        };
+        let count =
+            |f: &dyn Fn(&Option<JobResult>) -> bool| results.iter().filter(|r| f(r)).count();
         return Err(StudyError::Stopped {
             finished: count(&|r| matches!(r, Some(Ok(Some(_))))),
             checkpointed: count(&|r| matches!(r, Some(Ok(None)))),
