@@ -2056,7 +2056,7 @@ function renderTrajectories(s) {
     rows.push(`<li class="${refused ? 'refused' : ''}${planIsCurrent(p) ? '' : ' stale'}">`
       + `<span class="n">${i + 1}</span>`
       + `<span class="what">${escapeHtml(String(p.label ?? '').replace(/->/g, '→'))}</span>`
-      + (outside.length ? `<span class="outside" title="${escapeHtml(`outside the policy's training:\n${outside.join('\n')}`)}">⚠ ${outside.length}</span>` : '')
+      + (outside.length ? `<span class="outside" title="${escapeHtml(`the move is outside what the policy was trained on (the checks still passed it):\n${outside.join('\n')}`)}">⚠ untrained ×${outside.length}</span>` : '')
       + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
       + progress
       + (refused ? `<div class="why">refused: ${escapeHtml(p.refused)}</div>` : '')
