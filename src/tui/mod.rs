@@ -70,6 +70,9 @@ impl Tab {
     }
 }
 
+/// The Train chart's smoothing windows, `[` and `]` step through them.
+const WINDOWS: [usize; 6] = [1, 5, 10, 20, 50, 100];
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Overlay {
     Help,
@@ -92,6 +95,8 @@ pub struct Ui {
     pub quit: bool,
     /// The preset a new-run form starts from.
     pub default_preset: String,
+    /// The Train chart's moving-average window (episodes; 1 is no smoothing).
+    pub smoothing: usize,
     /// The browser view's address with its token, once it serves.
     pub web_url: Option<String>,
     /// The URL is to be copied to the terminal's clipboard (OSC 52) at the next draw.
@@ -113,6 +118,7 @@ impl Ui {
             probe_target: ProbeTarget::Goal,
             quit: false,
             default_preset: default_preset.into(),
+            smoothing: view::SMOOTHING,
             web_url: None,
             copy_url: false,
             stack_selected: 0,
@@ -171,6 +177,18 @@ impl Ui {
             }
             KeyCode::Char(c @ '1'..='5') => self.tab = Tab::ALL[c as usize - '1' as usize],
             _ if self.tab == Tab::Stack => return self.on_stack_key(key, app),
+            KeyCode::Char(c @ ('[' | ']')) => {
+                let i = WINDOWS
+                    .iter()
+                    .position(|&w| w >= self.smoothing)
+                    .unwrap_or(0);
+                let i = if c == ']' {
+                    (i + 1).min(WINDOWS.len() - 1)
+                } else {
+                    i.saturating_sub(1)
+                };
+                self.smoothing = WINDOWS[i];
+            }
             KeyCode::Char('n') => self.form = Some(self.new_run_form()),
             KeyCode::Char('o') => {
                 self.form = Some(Form::new(

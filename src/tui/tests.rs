@@ -498,3 +498,35 @@ fn messages_are_seen_the_url_is_read_whole_and_x_stops_from_anywhere() {
         "{help}"
     );
 }
+
+/// Issue 25, item 2 in part: `[` and `]` set the Train chart's moving-average
+/// window, named in its title; the drawn mean follows it.
+#[test]
+fn brackets_change_the_charts_smoothing_window() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    let title = |ui: &Ui| {
+        screen(&app, ui, 120, 32)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .to_string()
+    };
+    assert!(title(&ui).contains("10-episode mean"), "{}", title(&ui));
+    let ten = screen(&app, &ui, 120, 32);
+    ui.on_key(key(KeyCode::Char(']')), &app);
+    assert_eq!(ui.smoothing, 20);
+    for _ in 0..3 {
+        ui.on_key(key(KeyCode::Char('[')), &app);
+    }
+    assert_eq!(ui.smoothing, 1);
+    ui.on_key(key(KeyCode::Char('[')), &app);
+    assert_eq!(ui.smoothing, 1, "no window below one episode");
+    assert!(title(&ui).contains("1-episode mean"), "{}", title(&ui));
+    // Unsmoothed, the mean line runs through every point: the chart differs.
+    assert_ne!(screen(&app, &ui, 120, 32), ten);
+    for _ in 0..9 {
+        ui.on_key(key(KeyCode::Char(']')), &app);
+    }
+    assert_eq!(ui.smoothing, 100);
+}

@@ -19,8 +19,9 @@ use ratatui::Frame;
 
 /// The paper's baseline level of the L-AR score (section VI-D).
 const BASELINE: f64 = -8.0;
-/// Fig. 6 smooths over this many episodes.
-const SMOOTHING: usize = 10;
+/// Fig. 6 smooths over this many episodes (the run panel and the Runs tab's
+/// mean; the chart's is the console's `smoothing`).
+pub const SMOOTHING: usize = 10;
 
 pub fn agent_color(agent: AgentKind) -> Color {
     match agent {
@@ -293,8 +294,8 @@ type Band = Vec<(f64, f64, f64)>;
 
 /// Per-episode mean and standard deviation of the runs' moving averages (Fig. 6's
 /// band), at each episode that at least two of the runs have reached.
-fn band(runs: &[&Run]) -> Band {
-    let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(SMOOTHING)).collect();
+fn band(runs: &[&Run], window: usize) -> Band {
+    let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(window)).collect();
     let longest = curves.iter().map(Vec::len).max().unwrap_or(0);
     (0..longest)
         .map_while(|i| {
@@ -310,7 +311,10 @@ fn band(runs: &[&Run]) -> Band {
 
 fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let selected = ui.selected(app).map(|i| &app.runs[i]);
-    let block = Block::bordered().title(" L-AR per episode (points), 10-episode mean (lines) ");
+    let block = Block::bordered().title(format!(
+        " L-AR per episode (points), {}-episode mean (lines; [ ] change it) ",
+        ui.smoothing
+    ));
     if app.runs.iter().all(|r| r.events.is_empty()) {
         let text = if app.runs.is_empty() {
             "No runs. n starts one, o opens run directories."
@@ -360,7 +364,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             .collect();
         let color = agent_color(agent);
         if runs.len() >= 2 {
-            let b = band(&runs);
+            let b = band(&runs, ui.smoothing);
             lines.push(Curve(
                 format!("{} mean of {}", agent.label(), runs.len()),
                 color,
@@ -380,7 +384,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                     if is_selected { r.name() } else { String::new() },
                     color,
                     is_selected,
-                    r.moving_average(SMOOTHING),
+                    r.moving_average(ui.smoothing),
                 ));
             }
         }
