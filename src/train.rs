@@ -26,14 +26,16 @@ pub enum TrainError {
 }
 
 /// Every reward is a cost (at most 0), so no return is above 0: a critic whose
-/// mean Q is above this has run away (overestimation feeding on itself).
-const MEAN_Q_MOST: f64 = 1.0;
+/// mean Q is far above it has run away (overestimation feeding on itself).
+/// Early in training a mean Q of about +1 is common (the quick preset's run
+/// in tests/browser.rs reached 1.2) and passes; the runaway was +910.
+const MEAN_Q_MOST: f64 = 10.0;
 
 /// Why a mean Q is a runaway critic's, if it is.
 pub fn runaway(mean_q: f64) -> Option<String> {
     (mean_q > MEAN_Q_MOST).then(|| {
         format!(
-            "mean Q {mean_q:.1} is above 0, the largest return possible (every reward is a cost): the critic is running away; lower the critic's learning rate, or set agent.twin_critic = true (clipped double Q)"
+            "mean Q {mean_q:.1} is far above 0, the largest return possible (every reward is a cost): the critic is running away; lower the critic's learning rate, or set agent.twin_critic = true (clipped double Q)"
         )
     })
 }

@@ -2190,21 +2190,30 @@ function segmentEnds(entry) {
   return [hex(0), hex(c.length - 3)];
 }
 
+// Whether the view draws what is at `path` now: its layer on, and the probe's own
+// objects only while the view shows the probe.
+function drawnInView(path) {
+  if (state.layers[layerOf(path)] === false) return false;
+  const probeOnly = path === '/world/start' || path.startsWith('/probe/');
+  return !probeOnly || shownTask() !== 'stack';
+}
+
+// What the view draws, and only that.
 function renderLegend() {
   const items = [];
   for (const [path, describe] of LEGEND) {
     const entry = state.nodes.get(path);
-    if (entry) items.push(describe(entry.props, entry));
+    if (entry && drawnInView(path)) items.push(describe(entry.props, entry));
   }
   for (const [path, entry] of state.nodes) {
     const m = /^\/train\/([^/]+)\/(latest|history)$/.exec(path);
-    if (!m) continue;
+    if (!m || !drawnInView(path)) continue;
     items.push(m[2] === 'latest'
       ? { swatch: 'line', color: entry.props.color || DEFAULTS.line, text: `${m[1]}: latest episode` }
       : { swatch: 'gradient', colors: segmentEnds(entry), text: `${m[1]}: earlier episodes, fading` });
   }
   if (refusedDrawn() > 0) items.push({ swatch: 'line', color: STACK_COLORS.refused, text: 'refused planned path' });
-  if (state.nodes.has('/probe/map')) items.push({ swatch: 'gradient', colors: [LAR_STOPS[0], LAR_STOPS[5]], text: 'outcome map (bar, bottom right)' });
+  if (state.nodes.has('/probe/map') && drawnInView('/probe/map')) items.push({ swatch: 'gradient', colors: [LAR_STOPS[0], LAR_STOPS[5]], text: 'outcome map (bar, bottom right)' });
   document.getElementById('legend').innerHTML = items.map((it) => {
     const bg = it.swatch === 'gradient' ? `linear-gradient(90deg, ${it.colors.join(', ')})` : it.color;
     const cls = it.swatch === 'line' ? 'swatch line' : it.swatch === 'dot' ? 'swatch dot' : 'swatch';
@@ -2246,6 +2255,7 @@ for (const box of document.querySelectorAll('input[data-layer]')) {
 
 function setLayer(layer, visible) {
   state.layers[layer] = visible;
+  state.legendDirty = true;
   if (layer === 'labels') {
     scene.traverse((o) => { if (o.userData.isLabel) o.visible = visible; });
     region.sizeLabel.visible = visible && region.group.visible;

@@ -1415,9 +1415,11 @@ fn a_runaway_critic_is_warned_of_once() {
     assert!(
         n.error
             && n.text
-                .contains("ibc-s1 at episode 2: mean Q 910.0 is above 0"),
+                .contains("ibc-s1 at episode 2: mean Q 910.0 is far above 0"),
         "{n:?}"
     );
     assert!(n.text.contains("twin_critic"), "{n:?}");
     assert!(crate::train::runaway(-40.0).is_none());
+    // Early overestimation (+1.2 in the quick preset's first episodes) is not a runaway.
+    assert!(crate::train::runaway(1.2).is_none());
 }
