@@ -567,6 +567,13 @@ async fn frames_are_detected_at_the_pose_the_arm_measured_when_they_came() {
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
 }
 
+/// Sends `request` and returns the `message` of the next reply of `kind`.
+async fn answer(ws: &mut Ws, request: Value, kind: &str) -> String {
+    send(ws, request).await;
+    let reply = next_of(ws, kind).await;
+    reply["message"].as_str().unwrap_or_default().to_string()
+}
+
 /// The next `/scan` node that `done` accepts.
 async fn scan_status(ws: &mut Ws, done: impl Fn(&Value) -> bool) -> Value {
     loop {
@@ -602,67 +609,22 @@ async fn a_confirmed_scan_moves_the_arm_and_the_next_frame_is_detected_there() {
     assert_eq!(names, ["table", "home"], "{scan}");
     arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
     // Nothing to confirm yet; an unknown pose is named with the known ones.
-    send(
-        &mut ws,
-        json!({"type": "scan_confirm", "id": 1, "scan": 1, "token": token}),
-    )
-    .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("check one first"));
-    send(
-        &mut ws,
-        json!({"type": "scan_check", "id": 2, "pose": "tabel"}),
-    )
-    .await;
-    let e = next_of(&mut ws, "error").await;
-    assert!(
-        e["message"]
-            .as_str()
-            .unwrap()
-            .contains("did you mean table"),
-        "{e}"
-    );
+    let confirm = |id: u64, scan: u64, token: &str| json!({"type": "scan_confirm", "id": id, "scan": scan, "token": token});
+    let check = |id: u64, pose: &str| json!({"type": "scan_check", "id": id, "pose": pose});
+    let said = answer(&mut ws, confirm(1, 1, &token), "error").await;
+    assert!(said.contains("check one first"), "{said}");
+    let said = answer(&mut ws, check(2, "tabel"), "error").await;
+    assert!(said.contains("did you mean table"), "{said}");
     // Checked: shown and drawn, nothing moves.
-    send(
-        &mut ws,
-        json!({"type": "scan_check", "id": 3, "pose": "table"}),
-    )
-    .await;
-    let ack = next_of(&mut ws, "stack_ack").await;
-    assert!(
-        ack["message"]
-            .as_str()
-            .unwrap()
-            .starts_with("scan to table"),
-        "{ack}"
-    );
+    let said = answer(&mut ws, check(3, "table"), "stack_ack").await;
+    assert!(said.starts_with("scan to table"), "{said}");
     let checked = scan_status(&mut ws, |p| !p["checked"].is_null()).await;
     let id = checked["checked"]["id"].as_u64().unwrap();
     // Without the token: refused.
-    send(
-        &mut ws,
-        json!({"type": "scan_confirm", "id": 4, "scan": id, "token": "nope"}),
-    )
-    .await;
-    assert!(next_of(&mut ws, "error").await["message"]
-        .as_str()
-        .unwrap()
-        .contains("token"));
-    send(
-        &mut ws,
-        json!({"type": "scan_confirm", "id": 5, "scan": id, "token": token}),
-    )
-    .await;
-    let ack = next_of(&mut ws, "stack_ack").await;
-    assert!(
-        ack["message"]
-            .as_str()
-            .unwrap()
-            .contains("moving to scan pose table"),
-        "{ack}"
-    );
+    let said = answer(&mut ws, confirm(4, id, "nope"), "error").await;
+    assert!(said.contains("token"), "{said}");
+    let said = answer(&mut ws, confirm(5, id, &token), "stack_ack").await;
+    assert!(said.contains("moving to scan pose table"), "{said}");
     let done = scan_status(&mut ws, |p| p["running"] == false && p["checked"].is_null()).await;
     let message = done["message"].as_str().unwrap();
     assert!(

@@ -83,10 +83,7 @@ impl Scan {
 /// The tool's pose as the link last measured it, or why there is none.
 fn tool_pose(link: &Link) -> Result<Pose, String> {
     match link {
-        Link::Up(check) => Ok(Pose {
-            translation: check.position,
-            rotation: check.rotation,
-        }),
+        Link::Up(check) => Ok(check.pose()),
         Link::Sim => Err(
             "the simulated arm carries no camera: a scan needs the Gen3 (--arm kortex://HOST)"
                 .into(),

@@ -560,38 +560,44 @@ fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
         StackRequest::Dispatch { revision, .. } => StackMsg::Dispatch { revision },
         StackRequest::Estop => StackMsg::Estop,
         StackRequest::Replan => StackMsg::Replan,
-        StackRequest::ScanCheck { pose } => return scan(rt, id, ScanMsg::Check { pose }),
-        StackRequest::ScanConfirm { scan: n, .. } => {
-            return scan(rt, id, ScanMsg::Confirm { id: n })
+        // The scan's answers carry what the scan now says.
+        StackRequest::ScanCheck { pose } => {
+            return ack(rt, id, Msg::Scan(ScanMsg::Check { pose }), |a| {
+                &a.scan.message
+            })
         }
-        StackRequest::ScanSave => return scan(rt, id, ScanMsg::Save),
+        StackRequest::ScanConfirm { scan, .. } => {
+            return ack(rt, id, Msg::Scan(ScanMsg::Confirm { id: scan }), |a| {
+                &a.scan.message
+            })
+        }
+        StackRequest::ScanSave => {
+            return ack(rt, id, Msg::Scan(ScanMsg::Save), |a| &a.scan.message)
+        }
     };
-    let estop = msg == StackMsg::Estop;
-    let made = rt.app().notices_made;
-    rt.dispatch(Msg::Stack(msg));
-    let app = rt.app();
-    let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
-    match app.refusal_since(made) {
-        // The e-stop is always sent; its note is not a refusal.
-        Some(text) if !estop => protocol::error(id, text),
-        _ => {
-            let message = app.stack.as_ref().map_or("", |s| s.message.as_str());
-            protocol::stack_ack(id, revision, message)
-        }
-    }
+    ack(rt, id, Msg::Stack(msg), |a| {
+        a.stack.as_ref().map_or("", |s| s.message.as_str())
+    })
 }
 
-/// A scan request on the runtime's thread: an acknowledgement with what the
-/// scan now says (the move checked, or that it runs), or the core's refusal.
-fn scan(rt: &mut Runtime, id: Option<Value>, msg: ScanMsg) -> String {
+/// Applies `msg` and answers it: an acknowledgement with the plan's revision
+/// and what `said` reads, or the core's refusal. The e-stop is always sent:
+/// its note is not a refusal.
+fn ack(
+    rt: &mut Runtime,
+    id: Option<Value>,
+    msg: Msg,
+    said: impl Fn(&crate::app::App) -> &str,
+) -> String {
+    let estop = msg == Msg::Stack(StackMsg::Estop);
     let made = rt.app().notices_made;
-    rt.dispatch(Msg::Scan(msg));
+    rt.dispatch(msg);
     let app = rt.app();
     match app.refusal_since(made) {
-        Some(text) => protocol::error(id, text),
-        None => {
+        Some(text) if !estop => protocol::error(id, text),
+        _ => {
             let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
-            protocol::stack_ack(id, revision, &app.scan.message)
+            protocol::stack_ack(id, revision, said(app))
         }
     }
 }

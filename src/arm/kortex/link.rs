@@ -110,13 +110,26 @@ impl Session {
         estop: &Arc<AtomicBool>,
         work: impl FnOnce(&mut dyn Arm) -> R,
     ) -> Result<R, String> {
+        self.hold(estop, "plan", |arm| work(arm))
+    }
+
+    /// `work` on the open session, the e-stop watched (`what` says what did
+    /// not start without one).
+    fn hold<R>(
+        &self,
+        estop: &Arc<AtomicBool>,
+        what: &str,
+        work: impl FnOnce(&mut KortexArm) -> R,
+    ) -> Result<R, String> {
         let mut held = self.0.arm();
-        match held.as_mut() {
-            Some(arm) if !arm.is_closed() => {
+        match held.as_mut().filter(|a| !a.is_closed()) {
+            Some(arm) => {
                 arm.watch_estop(Arc::clone(estop));
                 Ok(work(arm))
             }
-            _ => Err("the link to the arm went down before the plan started: nothing sent".into()),
+            None => Err(format!(
+                "the link to the arm went down before the {what} started: nothing sent"
+            )),
         }
     }
 }
@@ -136,41 +149,40 @@ impl Session {
         scan: &ScanMove,
         on_pose: &mut dyn FnMut(crate::arm::Pose),
     ) -> Result<Pose, String> {
-        let mut held = self.0.arm();
-        let Some(arm) = held.as_mut().filter(|a| !a.is_closed()) else {
-            return Err(
-                "the link to the arm went down before the scan started: nothing sent".into(),
-            );
-        };
-        arm.watch_estop(Arc::clone(estop));
-        let measure = |arm: &mut KortexArm| -> Result<Pose, String> {
-            let check = arm.check_link().map_err(|e| e.to_string())?;
-            let pose = Pose {
-                translation: check.position,
-                rotation: check.rotation,
+        self.hold(estop, "scan", |arm| {
+            let measure = |arm: &mut KortexArm| -> Result<Pose, String> {
+                let pose = arm.check_link().map_err(|e| e.to_string())?.pose();
+                self.0.poses.record(std::time::SystemTime::now(), pose);
+                Ok(pose)
             };
-            self.0.poses.record(std::time::SystemTime::now(), pose);
-            Ok(pose)
-        };
-        scan.starts_at(&measure(arm)?)?;
-        arm.execute(&scan.dispatch, on_pose)
-            .map_err(|e| e.to_string())?;
-        let waited = Instant::now();
-        let mut last = measure(arm)?;
-        loop {
-            std::thread::sleep(arm.pose_every);
-            let now = measure(arm)?;
-            if still(&last, &now) {
-                return Ok(now);
-            }
-            if waited.elapsed() > STILL_WITHIN {
-                return Err(format!(
-                    "the tool did not come to rest within {:.0} s of the scan's end (last at {now})",
-                    STILL_WITHIN.as_secs_f64()
-                ));
-            }
-            last = now;
+            scan.starts_at(&measure(arm)?)?;
+            arm.execute(&scan.dispatch, on_pose)
+                .map_err(|e| e.to_string())?;
+            until_still(arm, measure)
+        })?
+    }
+}
+
+/// The tool's pose once two measured in a row agree, at most `STILL_WITHIN`.
+fn until_still(
+    arm: &mut KortexArm,
+    measure: impl Fn(&mut KortexArm) -> Result<Pose, String>,
+) -> Result<Pose, String> {
+    let waited = Instant::now();
+    let mut last = measure(arm)?;
+    loop {
+        std::thread::sleep(arm.pose_every);
+        let now = measure(arm)?;
+        if still(&last, &now) {
+            return Ok(now);
         }
+        if waited.elapsed() > STILL_WITHIN {
+            return Err(format!(
+                "the tool did not come to rest within {:.0} s of the scan's end (last at {now})",
+                STILL_WITHIN.as_secs_f64()
+            ));
+        }
+        last = now;
     }
 }
 
@@ -222,11 +234,9 @@ fn keep(
         match held.as_mut().filter(|a| !a.is_closed()) {
             Some(arm) => match arm.check_link() {
                 Ok(check) => {
-                    let pose = Pose {
-                        translation: check.position,
-                        rotation: check.rotation,
-                    };
-                    shared.poses.record(std::time::SystemTime::now(), pose);
+                    shared
+                        .poses
+                        .record(std::time::SystemTime::now(), check.pose());
                     say(Link::Up(check), &mut last);
                     next_poll = Instant::now() + POLL_EVERY;
                 }

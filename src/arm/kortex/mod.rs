@@ -241,6 +241,16 @@ pub struct LinkCheck {
     pub rotation: [f64; 3],
 }
 
+impl LinkCheck {
+    /// The tool's pose it measured.
+    pub fn pose(&self) -> crate::detect::camera::Pose {
+        crate::detect::camera::Pose {
+            translation: self.position,
+            rotation: self.rotation,
+        }
+    }
+}
+
 impl std::fmt::Display for LinkCheck {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let [x, y, z] = self.position;
