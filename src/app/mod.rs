@@ -5,9 +5,13 @@
 //! messages.
 
 pub mod follow;
+pub mod host;
+pub mod refusal;
 pub mod runtime;
 pub mod scan;
 pub mod stack;
+
+pub use refusal::{Refusal, Task};
 
 use crate::agent::AgentKind;
 use crate::config::{HyperChange, Preset};
@@ -288,8 +292,6 @@ pub struct App {
     pub clock: f64,
     /// Recent notices (refusals and errors, and what was done), newest last.
     pub notices: Vec<Notice>,
-    /// Errors ever noticed (the list keeps only the recent ones).
-    pub notices_made: usize,
     /// Policy files a probe or an evaluation can use besides the shipped one and the runs'.
     pub policy_files: Vec<PathBuf>,
     /// The cube-stacking task, once a scene is loaded.
@@ -440,6 +442,9 @@ pub enum Effect {
     },
     Stack(stack::StackEffect),
     Scan(scan::ScanEffect),
+    /// The request was refused: nothing of it was done (the view that asked
+    /// is answered with why).
+    Refuse(Refusal),
     /// The outcome map for the probe's obstacle, off the caller's thread.
     Map {
         revision: u64,
@@ -472,7 +477,6 @@ impl App {
             max_parallel: max_parallel.max(1),
             clock: 0.0,
             notices: Vec::new(),
-            notices_made: 0,
             policy_files: Vec::new(),
             stack: None,
             planning: stack::Planning {
@@ -495,9 +499,15 @@ impl App {
         self.runs.iter_mut().find(|r| r.id == id)
     }
 
+    /// An error of work in the background, for the operator.
     fn notice(&mut self, text: String) {
-        self.notices_made += 1;
         self.say(text, true);
+    }
+
+    /// A request refused: said to the operator, and answered to whoever asked.
+    fn refuse(&mut self, refusal: Refusal) -> Vec<Effect> {
+        self.say(refusal.to_string(), true);
+        vec![Effect::Refuse(refusal)]
     }
 
     /// What was done, for the operator (not a refusal).
@@ -510,14 +520,6 @@ impl App {
         self.notices.push(Notice { text, error, at });
         let excess = self.notices.len().saturating_sub(NOTICES_KEPT);
         self.notices.drain(..excess);
-    }
-
-    /// The last error noticed, if it came after `made` errors.
-    pub fn refusal_since(&self, made: usize) -> Option<&str> {
-        (self.notices_made > made)
-            .then(|| self.notices.iter().rev().find(|n| n.error))
-            .flatten()
-            .map(|n| n.text.as_str())
     }
 
     /// Where the chosen policy is; an error if the run has none yet.
@@ -668,10 +670,12 @@ impl App {
                 }
                 Some(r) if r.status.is_active() => vec![Effect::Send { run, command }],
                 Some(r) => {
-                    let text = format!("{}: is {}, takes no commands", r.name(), r.status.label());
-                    r.message = Some(text.clone());
-                    self.notice(text);
-                    vec![]
+                    let refusal = Refusal::new(
+                        Task::Run(r.name()),
+                        format!("is {}, takes no commands", r.status.label()),
+                    );
+                    r.message = Some(refusal.to_string());
+                    self.refuse(refusal)
                 }
                 None => vec![],
             },
@@ -723,10 +727,10 @@ impl App {
                             seed,
                         }],
                     ),
-                    Err(e) => {
-                        self.notice(e.clone());
-                        (EvalStatus::Failed(e), vec![])
-                    }
+                    Err(e) => (
+                        EvalStatus::Failed(e.clone()),
+                        self.refuse(Refusal::new(Task::Evaluation, e)),
+                    ),
                 };
                 self.evals.push(EvalJob {
                     id: job,
@@ -743,10 +747,11 @@ impl App {
                     .chain(&obstacle)
                     .any(|v| !v.is_finite() || v.abs() > w)
                 {
-                    self.probe.error = Some(format!(
-                        "probe: goal and obstacle must be finite numbers within {w} m of the origin"
-                    ));
-                    return vec![];
+                    let why = format!(
+                        "goal and obstacle must be finite numbers within {w} m of the origin"
+                    );
+                    self.probe.error = Some(format!("probe: {why}"));
+                    return self.refuse(Refusal::new(Task::Probe, why));
                 }
                 self.probe.goal = goal;
                 self.probe.obstacle = obstacle;
@@ -754,8 +759,9 @@ impl App {
             }
             Msg::NudgeProbe { target, delta } => {
                 if delta.iter().any(|v| !v.is_finite()) {
-                    self.probe.error = Some("probe: a nudge must be finite".into());
-                    return vec![];
+                    let why = "a nudge must be finite";
+                    self.probe.error = Some(format!("probe: {why}"));
+                    return self.refuse(Refusal::new(Task::Probe, why));
                 }
                 let point = match target {
                     ProbeTarget::Goal => &mut self.probe.goal,
@@ -766,9 +772,9 @@ impl App {
                     std::array::from_fn(|k| ((point[k] + delta[k]) * 1000.0).round() / 1000.0);
                 let w = crate::config::limits::WORKSPACE;
                 if moved.iter().any(|v: &f64| v.abs() > w) {
-                    self.probe.error =
-                        Some(format!("probe: a nudge may not leave {w} m of the origin"));
-                    return vec![];
+                    let why = format!("a nudge may not leave {w} m of the origin");
+                    self.probe.error = Some(format!("probe: {why}"));
+                    return self.refuse(Refusal::new(Task::Probe, why));
                 }
                 *point = moved;
                 self.bump_probe()
@@ -912,27 +918,32 @@ impl App {
                     stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
                     stack::StackMsg::Estop => self.scan.estop(),
                     stack::StackMsg::Dispatch { .. } if self.scan.running => {
-                        self.notice("stack: a scan is running; dispatch once it has ended".into());
-                        return vec![];
+                        return self.refuse(
+                            Refusal::new(Task::Stack, "a scan is running")
+                                .todo("dispatch once it has ended"),
+                        );
                     }
                     _ => {}
                 }
+                let estop = m == stack::StackMsg::Estop;
                 let (effects, refusal) =
                     stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
-                if let Some(text) = refusal {
-                    self.notice(text);
+                if estop {
+                    let said = self.stack.as_ref().map(|s| s.message.clone());
+                    self.inform(said.unwrap_or_else(|| stack::NO_PLAN_RUNNING.into()));
                 }
-                effects.into_iter().map(Effect::Stack).collect()
+                let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Stack).collect();
+                effects.extend(refusal.map(|r| self.refuse(r)).unwrap_or_default());
+                effects
             }
             Msg::Scan(m) => {
                 let plan_running = self.stack.as_ref().is_some_and(|s| s.running);
                 let scene = self.stack.as_ref().map(|s| s.board.scene());
                 let (effects, refusal) =
                     scan::update(&mut self.scan, &self.arm.link, scene, plan_running, m);
-                if let Some(text) = refusal {
-                    self.notice(text);
-                }
-                effects.into_iter().map(Effect::Scan).collect()
+                let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Scan).collect();
+                effects.extend(refusal.map(|r| self.refuse(r)).unwrap_or_default());
+                effects
             }
             Msg::MapDone { result } => {
                 self.probe.map_busy = false;

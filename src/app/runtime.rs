@@ -8,8 +8,8 @@ use super::follow::{self, Poll, RunFollower};
 use super::scan::{ScanEffect, ScanMsg};
 use super::stack::{StackEffect, StackMsg};
 use super::{
-    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeResult, RunId, RunSpec, MAP_NX,
-    MAP_NY, MAP_TESTS,
+    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeResult, Refusal, RunId, RunSpec,
+    Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
 use crate::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
@@ -31,6 +31,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use tokio::sync::oneshot;
 
 /// A run directory's log is read again this often.
 const FOLLOW_EVERY: Duration = Duration::from_millis(500);
@@ -55,9 +56,42 @@ enum Report {
         notices: Vec<String>,
     },
     Msg(Msg),
-    Request(Box<dyn FnOnce(&mut Runtime) + Send>),
-    /// Something came on the urgent channel (a runtime waiting on this one wakes).
+    /// A view's request, and where its reply goes.
+    Ask {
+        request: Request,
+        reply: oneshot::Sender<Reply>,
+    },
+    /// Something came on the urgent channel, or the host is to look at its
+    /// stop flag (a runtime waiting on this one wakes).
     Wake,
+}
+
+/// What a view asks the core: the console's keys, a browser's requests, the
+/// frame watcher's detections. Each is answered on a channel of its own, so a
+/// reply cannot reach the wrong request.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// Apply a message: answered `Done` or `Refused`.
+    Msg(Msg),
+    /// Move the probe (and pick its policy by name): answered with the rollout.
+    Probe {
+        goal: [f64; 3],
+        obstacle: [f64; 3],
+        policy: Option<String>,
+    },
+}
+
+/// The core's answer to one request.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    /// Done: the stacking plan's revision, and what the task asked of now
+    /// says (the stack's or the scan's message; empty for the others).
+    Done {
+        revision: u64,
+        said: String,
+    },
+    Probe(Box<ProbeResult>),
+    Refused(Refusal),
 }
 
 /// Sends work to a runtime's thread (see `Runtime::requests`).
@@ -70,9 +104,25 @@ pub struct Requests {
 }
 
 impl Requests {
-    /// Runs `work` on the runtime's thread; false if the runtime is gone.
-    pub fn run(&self, work: impl FnOnce(&mut Runtime) + Send + 'static) -> bool {
-        self.queued.send(Report::Request(Box::new(work))).is_ok()
+    /// Queues a request; its reply comes on the channel returned (`None` if
+    /// the runtime is gone).
+    pub fn ask(&self, request: Request) -> Option<oneshot::Receiver<Reply>> {
+        let (reply, answer) = oneshot::channel();
+        self.queued
+            .send(Report::Ask { request, reply })
+            .ok()
+            .map(|_| answer)
+    }
+
+    /// Queues a message whose answer nobody waits for (a refusal still
+    /// reaches the notices); false if the runtime is gone.
+    pub fn send(&self, msg: Msg) -> bool {
+        self.queued.send(Report::Msg(msg)).is_ok()
+    }
+
+    /// Wakes the runtime's thread (its host looks at its stop flag).
+    pub fn wake(&self) -> bool {
+        self.queued.send(Report::Wake).is_ok()
     }
 
     /// The operator's e-stop, ahead of everything queued: the arm's flag at
@@ -124,6 +174,8 @@ impl Live {
 
 pub struct Runtime {
     app: App,
+    /// Messages applied (`changes`).
+    changes: u64,
     started: Instant,
     live: HashMap<RunId, Live>,
     /// Commands for runs whose session is still being built.
@@ -178,6 +230,7 @@ impl Runtime {
         let (urgent_tx, urgent) = mpsc::channel();
         Runtime {
             app,
+            changes: 0,
             started: Instant::now(),
             live: HashMap::new(),
             pending: HashMap::new(),
@@ -258,10 +311,80 @@ impl Runtime {
         }
     }
 
-    /// Applies a message and carries out the work it asks for.
-    pub fn dispatch(&mut self, msg: Msg) {
+    /// Applies a message and carries out the work it asks for; why not, if
+    /// it was refused.
+    pub fn dispatch(&mut self, msg: Msg) -> Option<Refusal> {
+        self.changes += 1;
+        let mut refused = None;
         for effect in self.app.update(msg) {
+            if let Effect::Refuse(r) = &effect {
+                refused = Some(r.clone());
+            }
             self.execute(effect);
+        }
+        refused
+    }
+
+    /// How many messages were applied so far (a view shows the state again
+    /// when it grew).
+    pub fn changes(&self) -> u64 {
+        self.changes
+    }
+
+    /// Carries out a view's request and answers it.
+    pub fn answer(&mut self, request: Request) -> Reply {
+        match request {
+            Request::Msg(msg) => {
+                let said = |app: &App| match &msg {
+                    Msg::Stack(_) => app.stack.as_ref().map_or("", |s| &s.message).to_string(),
+                    Msg::Scan(_) => app.scan.message.clone(),
+                    _ => String::new(),
+                };
+                let refused = self.dispatch(msg.clone());
+                match refused {
+                    Some(r) => Reply::Refused(r),
+                    None => Reply::Done {
+                        revision: self.app.stack.as_ref().map_or(0, |s| s.board.revision()),
+                        said: said(&self.app),
+                    },
+                }
+            }
+            Request::Probe {
+                goal,
+                obstacle,
+                policy,
+            } => {
+                if let Some(name) = policy {
+                    let policies = self.app.policies();
+                    let Some((_, choice)) = policies.iter().find(|(n, _)| *n == name) else {
+                        let names: Vec<&str> = policies.iter().map(|(n, _)| n.as_str()).collect();
+                        return Reply::Refused(Refusal::new(
+                            Task::Probe,
+                            format!(
+                                "policy {}: {}",
+                                crate::excerpt::quoted(&name),
+                                crate::names::expected_one_of(&name, &names)
+                            ),
+                        ));
+                    };
+                    if *choice != self.app.probe.policy {
+                        self.dispatch(Msg::SetProbePolicy(choice.clone()));
+                    }
+                }
+                if let Some(r) = self.dispatch(Msg::SetProbe { goal, obstacle }) {
+                    return Reply::Refused(r);
+                }
+                // `Effect::Probe` rolls out on this thread (a few milliseconds),
+                // so the rollout of this revision is here, or why not.
+                let p = &self.app.probe;
+                match &p.result {
+                    Some(r) if r.revision == p.revision => Reply::Probe(Box::new(r.clone())),
+                    _ => Reply::Refused(Refusal::new(
+                        Task::Probe,
+                        p.error.as_deref().unwrap_or("the probe has no result"),
+                    )),
+                }
+            }
         }
     }
 
@@ -432,7 +555,10 @@ impl Runtime {
                     self.followers.push(f);
                 }
             }
-            Report::Request(work) => work(self),
+            Report::Ask { request, reply } => {
+                let answer = self.answer(request);
+                let _ = reply.send(answer); // the asker may have gone
+            }
             Report::Wake => {}
             Report::Msg(msg) => {
                 if let Msg::RunEvent { run, event } = &msg {
@@ -518,7 +644,9 @@ impl Runtime {
                         });
                     });
                 }
-                Err(message) => self.dispatch(Msg::EvalFailed { job, message }),
+                Err(message) => {
+                    self.dispatch(Msg::EvalFailed { job, message });
+                }
             },
             Effect::Probe {
                 revision,
@@ -546,6 +674,8 @@ impl Runtime {
                 });
                 self.dispatch(Msg::ProbeDone { revision, result });
             }
+            // `dispatch` answers it to whoever asked.
+            Effect::Refuse(_) => {}
             Effect::Stack(e) => self.stack(e),
             Effect::Scan(ScanEffect::Run { scan, .. }) => self.scan(*scan),
             Effect::Map {
@@ -563,7 +693,9 @@ impl Runtime {
                         let _ = tx.send(Report::Msg(Msg::MapDone { result }));
                     });
                 }
-                Err(e) => self.dispatch(Msg::MapDone { result: Err(e) }),
+                Err(e) => {
+                    self.dispatch(Msg::MapDone { result: Err(e) });
+                }
             },
         }
     }
@@ -854,7 +986,6 @@ pub fn wait_until(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::Mutex;
 
     /// Issue 21: the e-stop waited behind every client's probes (1.48 s with
     /// 300 of them flooding).
@@ -867,18 +998,14 @@ mod tests {
         );
         let mut rt = Runtime::new(app, PathBuf::from("runs"));
         let requests = rt.requests();
-        // Per probe: had the core taken the e-stop when it ran.
-        let seen = Arc::new(Mutex::new(Vec::new()));
+        let mut answers = Vec::new();
         for i in 0..50 {
-            let seen = Arc::clone(&seen);
-            requests.run(move |rt| {
-                let estopped = rt.app().notices.iter().any(|n| n.text.contains("e-stop"));
-                seen.lock().unwrap().push(estopped);
-                rt.dispatch(Msg::SetProbe {
-                    goal: [0.3, 0.3, 0.1 + 1e-3 * i as f64],
-                    obstacle: [0.1, 0.1, 0.16],
-                });
+            let asked = requests.ask(Request::Probe {
+                goal: [0.3, 0.3, 0.1 + 1e-3 * i as f64],
+                obstacle: [0.1, 0.1, 0.16],
+                policy: None,
             });
+            answers.push(asked.unwrap());
         }
         assert!(requests.estop());
         assert!(
@@ -895,10 +1022,15 @@ mod tests {
             "{:?}",
             rt.app().notices
         );
-        assert!(seen.lock().unwrap().is_empty(), "no probe ran first");
+        assert_eq!(rt.app().probe.revision, 0, "no probe ran first");
         while rt.pump() {}
-        let seen = seen.lock().unwrap();
-        assert_eq!(seen.len(), 50);
-        assert!(seen.iter().all(|&e| e), "every probe ran after the e-stop");
+        for mut answer in answers {
+            assert!(matches!(answer.try_recv(), Ok(Reply::Probe(_))));
+        }
+        assert_eq!(
+            rt.app().probe.revision,
+            50,
+            "every probe ran after the e-stop"
+        );
     }
 }

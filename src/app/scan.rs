@@ -2,6 +2,7 @@
 //! move checked from where the tool is, and confirms it; only then does it go
 //! out, on the held link. The tool's pose saved with a key is a scan pose too.
 
+use super::refusal::{Refusal, Task};
 use crate::arm::scan::{NamedPose, ScanMove, ScanPreset};
 use crate::arm::Link;
 use crate::detect::camera::Pose;
@@ -99,8 +100,9 @@ pub fn update(
     scene: Option<&StackScene>,
     plan_running: bool,
     msg: ScanMsg,
-) -> (Vec<ScanEffect>, Option<String>) {
-    let refuse = |text: String| (Vec::new(), Some(format!("scan: {text}")));
+) -> (Vec<ScanEffect>, Option<Refusal>) {
+    let refuse = |r: Refusal| (Vec::new(), Some(r));
+    let why = |text: String| Refusal::new(Task::Scan, text);
     let busy = if scan.running {
         Some("a scan is running")
     } else if plan_running {
@@ -110,22 +112,22 @@ pub fn update(
     };
     match msg {
         ScanMsg::Check { pose } => {
-            if let Some(why) = busy {
-                return refuse(format!("{why}; wait for it to end"));
+            if let Some(busy) = busy {
+                return refuse(why(busy.into()).todo("wait for it to end"));
             }
             let Some(to) = scan.poses().find(|p| p.name == pose).cloned() else {
                 let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
-                return refuse(format!(
+                return refuse(why(format!(
                     "scan pose {}: {}",
                     crate::excerpt::quoted(&pose),
                     crate::names::expected_one_of(&pose, &names)
-                ));
+                )));
             };
             scan.selected = pose;
             scan.checked = None;
             let from = match tool_pose(link) {
                 Ok(from) => from,
-                Err(why) => return refuse(why),
+                Err(e) => return refuse(why(e)),
             };
             match ScanMove::plan(&from, &to, scene, &scan.preset) {
                 Ok(m) => {
@@ -135,24 +137,24 @@ pub fn update(
                     scan.checked = Some((id, m));
                     (vec![], None)
                 }
-                Err(why) => {
-                    scan.message = format!("refused: {why}");
-                    refuse(why)
+                Err(e) => {
+                    scan.message = format!("refused: {e}");
+                    refuse(why(e))
                 }
             }
         }
         ScanMsg::Save => {
-            if let Some(why) = busy {
-                return refuse(format!("{why}: the tool is moving"));
+            if let Some(busy) = busy {
+                return refuse(why(format!("{busy}: the tool is moving")));
             }
             let pose = match tool_pose(link) {
                 Ok(pose) => pose,
-                Err(why) => return refuse(why),
+                Err(e) => return refuse(why(e)),
             };
-            if let Err(why) = scan.preset.fits(&pose) {
-                return refuse(format!(
-                    "the tool ({pose}) is not at a scan pose: expected {why}"
-                ));
+            if let Err(e) = scan.preset.fits(&pose) {
+                return refuse(why(format!(
+                    "the tool ({pose}) is not at a scan pose: expected {e}"
+                )));
             }
             scan.saved = Some(NamedPose::new(SAVED, pose));
             scan.selected = SAVED.into();
@@ -162,24 +164,24 @@ pub fn update(
             (vec![], None)
         }
         ScanMsg::Confirm { id } => {
-            if let Some(why) = busy {
-                return refuse(why.into());
+            if let Some(busy) = busy {
+                return refuse(why(busy.into()));
             }
             let Some((shown, m)) = &scan.checked else {
-                return refuse("no scan checked to confirm: check one first".into());
+                return refuse(why("no scan checked to confirm".into()).todo("check one first"));
             };
             if *shown != id {
-                return refuse(format!(
+                return refuse(why(format!(
                     "scan {id} is not the one shown (scan {shown}): nothing sent"
-                ));
+                )));
             }
             let now = match tool_pose(link) {
                 Ok(now) => now,
-                Err(why) => return refuse(why),
+                Err(e) => return refuse(why(e)),
             };
-            if let Err(why) = m.starts_at(&now) {
+            if let Err(e) = m.starts_at(&now) {
                 scan.checked = None;
-                return refuse(why);
+                return refuse(why(e));
             }
             let scan_move = Box::new(m.clone());
             scan.running = true;
@@ -234,7 +236,7 @@ mod tests {
         let step = |scan: &mut Scan, link: &Link, msg| update(scan, link, None, false, msg);
         // Nothing to confirm yet.
         let (effects, why) = step(&mut scan, &link, ScanMsg::Confirm { id: 1 });
-        assert!(effects.is_empty() && why.unwrap().contains("check one first"));
+        assert!(effects.is_empty() && why.unwrap().to_string().contains("check one first"));
         let (effects, why) = step(
             &mut scan,
             &link,
@@ -243,7 +245,7 @@ mod tests {
             },
         );
         assert!(effects.is_empty());
-        let why = why.unwrap();
+        let why = why.unwrap().to_string();
         assert!(why.contains("nosuch") && why.contains("table"), "{why}");
         // Checked: shown, nothing sent.
         let (effects, why) = step(
@@ -262,7 +264,7 @@ mod tests {
             .is_some());
         let moved = up([0.36, 0.106, 0.277], 0.0);
         let (effects, why) = step(&mut scan, &moved, ScanMsg::Confirm { id });
-        assert!(effects.is_empty() && why.unwrap().contains("moved 4.0 mm"));
+        assert!(effects.is_empty() && why.unwrap().to_string().contains("moved 4.0 mm"));
         assert!(scan.checked.is_none());
         // Checked again and confirmed: the move goes out.
         step(
@@ -289,6 +291,7 @@ mod tests {
         )
         .1
         .unwrap()
+        .to_string()
         .contains("a scan is running"));
         let table = scan.preset.find("table").unwrap().pose();
         step(&mut scan, &link, ScanMsg::Done { result: Ok(table) });
@@ -312,13 +315,16 @@ mod tests {
                 pose: "table".into(),
             },
         );
-        assert!(why.unwrap().contains("simulated arm carries no camera"));
+        assert!(why
+            .unwrap()
+            .to_string()
+            .contains("simulated arm carries no camera"));
         let down = Link::Down {
             why: "x".into(),
             retry_in: Some(1.0),
         };
         let (_, why) = update(&mut scan, &down, None, false, ScanMsg::Save);
-        assert!(why.unwrap().contains("link is down"));
+        assert!(why.unwrap().to_string().contains("link is down"));
         // Too low for a scan pose, then at one.
         let (_, why) = update(
             &mut scan,
@@ -327,7 +333,7 @@ mod tests {
             false,
             ScanMsg::Save,
         );
-        assert!(why.unwrap().contains("height of 0.25"));
+        assert!(why.unwrap().to_string().contains("height of 0.25"));
         let (_, why) = update(
             &mut scan,
             &up([0.4, 0.1, 0.5], 45.0),
@@ -347,7 +353,10 @@ mod tests {
             true,
             ScanMsg::Check { pose: SAVED.into() },
         );
-        assert!(why.unwrap().contains("stacking plan is running"));
+        assert!(why
+            .unwrap()
+            .to_string()
+            .contains("stacking plan is running"));
         // The e-stop withdraws a checked scan.
         update(
             &mut scan,

@@ -3,6 +3,7 @@
 //! nothing reaches the arm but through `confirm` then `dispatch` of the plan
 //! drawn at the revision the operator saw.
 
+use super::refusal::{Refusal, Task};
 use super::PolicyChoice;
 use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
@@ -133,20 +134,25 @@ impl Stack {
     }
 }
 
+/// What the e-stop says when no plan ran.
+pub const NO_PLAN_RUNNING: &str = "e-stop: no plan was running";
+
 /// Applies one message to the (optional) stacking state; returns the work to do
-/// and, for a refused request, why.
+/// and, for a refused request, why. (The e-stop is never refused: what it did
+/// is the stack's message.)
 pub fn update(
     stack: &mut Option<Stack>,
     planning: &Planning,
     link: &Link,
     msg: StackMsg,
-) -> (Vec<StackEffect>, Option<String>) {
-    let refuse = |text: String| (Vec::new(), Some(text));
+) -> (Vec<StackEffect>, Option<Refusal>) {
+    let refuse = |r: Refusal| (Vec::new(), Some(r));
+    let why = |text: String| Refusal::new(Task::Stack, text);
     match msg {
         StackMsg::Load { scene, source } => {
             if stack.as_ref().is_some_and(|s| s.running) {
                 return refuse(
-                    "stack: a plan is running; stop it (e-stop) before loading a scene".into(),
+                    why("a plan is running".into()).todo("stop it (e-stop) before loading a scene"),
                 );
             }
             let previous = stack.as_ref().map_or(0, |s| s.board.revision());
@@ -176,7 +182,7 @@ pub fn update(
                             s.message = text;
                             (vec![], None)
                         }
-                        None => refuse(format!("stack: {text}")),
+                        None => refuse(why(text)),
                     };
                 }
             };
@@ -206,17 +212,19 @@ pub fn update(
             source,
         } => {
             let Some(s) = stack.as_mut() else {
-                return refuse("stack: no scene yet".into());
+                return refuse(why("no scene yet".into()));
             };
             if s.running {
-                return refuse("stack: a plan is running; nothing can move until it ends".into());
+                return refuse(
+                    why("a plan is running".into()).todo("nothing can move until it ends"),
+                );
             }
             match s.board.edit(object, position, &source) {
                 Ok(_) => {
                     s.message = "moved: planning again...".into();
                     (vec![s.plan()], None)
                 }
-                Err(e) => refuse(format!("stack: {e}")),
+                Err(e) => refuse(why(e.to_string())),
             }
         }
         StackMsg::Replan => match stack.as_mut() {
@@ -225,8 +233,8 @@ pub fn update(
                 s.planning = planning.clone();
                 (vec![s.plan()], None)
             }
-            Some(_) => refuse("stack: a plan is running".into()),
-            None => refuse("stack: no scene yet".into()),
+            Some(_) => refuse(why("a plan is running".into()).todo("replan once it has ended")),
+            None => refuse(why("no scene yet".into())),
         },
         StackMsg::Planned { revision, result } => {
             let Some(s) = stack.as_mut() else {
@@ -252,58 +260,58 @@ pub fn update(
         }
         StackMsg::Confirm { revision } => {
             let Some(s) = stack.as_mut() else {
-                return refuse("stack: no scene to confirm".into());
+                return refuse(why("no scene to confirm".into()));
             };
             if revision == s.board.revision() && !s.plan_is_current() {
-                return refuse(format!("stack: {}", ConfirmError::NotPlanned(revision)));
+                return refuse(why(ConfirmError::NotPlanned(revision).to_string()));
             }
             if !s.plan_is_current() || revision != s.plan_revision {
-                return refuse(format!(
-                    "stack: {}",
-                    ConfirmError::Stale {
-                        quoted: revision,
-                        current: s.board.revision()
-                    }
-                ));
+                return refuse(why(ConfirmError::Stale {
+                    quoted: revision,
+                    current: s.board.revision(),
+                }
+                .to_string()));
             }
             if let Some((t, why)) = s.checked.as_ref().and_then(|c| c.refused().next()) {
-                return refuse(format!(
-                    "stack: a refused plan cannot be confirmed ({}: {why}); move an object, pick another policy or replan",
-                    t.label
-                ));
+                return refuse(
+                    Refusal::new(
+                        Task::Stack,
+                        format!("a refused plan cannot be confirmed ({}: {why})", t.label),
+                    )
+                    .todo("move an object, pick another policy or replan"),
+                );
             }
             match s.board.confirm(revision) {
                 Ok(()) => {
                     s.message = format!("confirmed revision {revision}: dispatch to run it");
                     (vec![], None)
                 }
-                Err(e) => refuse(format!("stack: {e}")),
+                Err(e) => refuse(why(e.to_string())),
             }
         }
         StackMsg::Dispatch { revision } => {
             let Some(s) = stack.as_mut() else {
-                return refuse("stack: nothing to dispatch".into());
+                return refuse(why("nothing to dispatch".into()));
             };
             if s.running {
-                return refuse("stack: already running".into());
+                return refuse(why("already running".into()));
             }
             if !link.ready() {
-                return refuse(format!(
-                    "stack: the arm's link is {link}: nothing sent; dispatch again once it is up"
-                ));
+                return refuse(
+                    why(format!("the arm's link is {link}: nothing sent"))
+                        .todo("dispatch again once it is up"),
+                );
             }
             if revision != s.board.revision() {
-                return refuse(format!(
-                    "stack: {}",
-                    ConfirmError::Stale {
-                        quoted: revision,
-                        current: s.board.revision()
-                    }
-                ));
+                return refuse(why(ConfirmError::Stale {
+                    quoted: revision,
+                    current: s.board.revision(),
+                }
+                .to_string()));
             }
             let scene = match s.board.dispatch() {
                 Ok(scene) => scene,
-                Err(e) => return refuse(format!("stack: {e}")),
+                Err(e) => return refuse(why(e.to_string())),
             };
             let checked = s.checked.clone().expect("a confirmed plan was checked");
             s.running = true;
@@ -332,16 +340,15 @@ pub fn update(
                     "e-stop: the confirmation of revision {} is withdrawn; confirm again to run it",
                     s.board.revision()
                 );
-                (
-                    vec![StackEffect::Stop],
-                    Some("e-stop: no plan was running; the confirmation is withdrawn".into()),
-                )
+                (vec![StackEffect::Stop], None)
             }
             // Always honoured: nothing is running, nothing is stopped, and it says so.
-            _ => (
-                vec![StackEffect::Stop],
-                Some("e-stop: no plan was running".into()),
-            ),
+            other => {
+                if let Some(s) = other {
+                    s.message = NO_PLAN_RUNNING.into();
+                }
+                (vec![StackEffect::Stop], None)
+            }
         },
         StackMsg::Pose { trajectory, pose } => {
             if let Some(m) = stack.as_mut().and_then(|s| s.measured.get_mut(trajectory)) {

@@ -3,6 +3,11 @@ use super::*;
 use crate::policy::Policy;
 use crate::task::{self, fixed_scene};
 
+/// The effects of a refused request: its refusal alone.
+fn refused(effects: &[Effect]) -> bool {
+    matches!(effects, [Effect::Refuse(_)])
+}
+
 fn quick() -> Preset {
     Preset::shipped("quick").unwrap()
 }
@@ -327,7 +332,7 @@ fn a_command_to_a_finished_run_is_refused_with_a_notice() {
         run: 0,
         command: Command::Pause,
     });
-    assert!(effects.is_empty(), "{effects:?}");
+    assert!(refused(&effects), "{effects:?}");
     let message = app.run(0).unwrap().message.clone().unwrap();
     assert!(
         message.contains("ibc-s1") && message.contains("finished"),
@@ -344,7 +349,7 @@ fn a_command_to_a_followed_run_is_refused_with_a_notice() {
         run: 0,
         command: Command::Stop,
     });
-    assert!(effects.is_empty(), "{effects:?}");
+    assert!(refused(&effects), "{effects:?}");
     let message = app.run(0).unwrap().message.clone().unwrap();
     assert!(
         message.contains("ddpg-s4") && message.contains("following"),
@@ -380,7 +385,7 @@ fn a_queued_run_takes_no_other_command() {
         run: 2,
         command: Command::Pause,
     });
-    assert!(effects.is_empty(), "{effects:?}");
+    assert!(refused(&effects), "{effects:?}");
     assert_eq!(app.run(2).unwrap().status, RunStatus::Queued);
     assert!(app.notices[0].text.contains("queued"), "{:?}", app.notices);
 }
@@ -568,7 +573,6 @@ fn saved_and_rejected_are_shown_beside_the_run() {
         app.notices.iter().map(|n| n.error).collect::<Vec<_>>(),
         [false, true]
     );
-    assert_eq!(app.notices_made, 1);
     assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
 }
 
@@ -987,7 +991,7 @@ fn a_probe_that_is_not_finite_is_rejected_without_an_effect() {
         ([0.3, 0.3, 0.1], [0.15, f64::INFINITY, 0.16]),
     ] {
         let effects = app.update(Msg::SetProbe { goal, obstacle });
-        assert!(effects.is_empty(), "{effects:?}");
+        assert!(refused(&effects), "{effects:?}");
         assert_eq!(
             (app.probe.goal, app.probe.obstacle, app.probe.revision),
             (before.goal, before.obstacle, 0)
@@ -1046,7 +1050,7 @@ fn a_nudge_that_is_not_finite_is_rejected() {
         "{:?}",
         app.probe.goal
     );
-    assert!(effects.is_empty(), "{effects:?}");
+    assert!(refused(&effects), "{effects:?}");
 }
 
 #[test]
@@ -1159,9 +1163,9 @@ mod stacking {
             source: "generated".into(),
         }));
         let r = stack(&app).board.revision();
-        assert!(app
-            .update(Msg::Stack(StackMsg::Confirm { revision: r }))
-            .is_empty());
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Confirm { revision: r }))
+        ));
         let n = &app.notices.last().unwrap().text;
         assert!(
             n.contains(&format!("revision {r} has no checked plan to confirm yet"))
@@ -1175,14 +1179,14 @@ mod stacking {
         let (mut app, r) = loaded();
         assert!(stack(&app).plan_is_current());
         // No dispatch before a confirmation.
-        assert!(app
-            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
-            .is_empty());
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+        ));
         assert!(app.notices.last().unwrap().text.contains("not confirmed"));
         // A stale confirmation is refused.
-        assert!(app
-            .update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
-            .is_empty());
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
+        ));
         assert!(app.notices.last().unwrap().text.contains("refused"));
         app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
         let effects = app.update(Msg::Stack(StackMsg::Dispatch { revision: r }));
@@ -1192,16 +1196,14 @@ mod stacking {
         assert!(stack(&app).running);
         // Nothing moves while it runs; a second dispatch is refused.
         let cup = stack(&app).board.scene().cup.base;
-        assert!(app
-            .update(Msg::Stack(StackMsg::Edit {
-                object: Object::Cup,
-                position: cup,
-                source: "edit".into()
-            }))
-            .is_empty());
-        assert!(app
-            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
-            .is_empty());
+        assert!(refused(&app.update(Msg::Stack(StackMsg::Edit {
+            object: Object::Cup,
+            position: cup,
+            source: "edit".into()
+        }))));
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+        ));
         // The e-stop always goes out.
         assert_eq!(
             app.update(Msg::Stack(StackMsg::Estop)),
@@ -1227,9 +1229,9 @@ mod stacking {
             "{}",
             stack(&app).message
         );
-        assert!(app
-            .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
-            .is_empty());
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+        ));
         assert!(
             app.notices.last().unwrap().text.contains("not confirmed"),
             "{:?}",
@@ -1265,9 +1267,9 @@ mod stacking {
             },
         ] {
             app.update(status(link.clone()));
-            assert!(app
-                .update(Msg::Stack(StackMsg::Dispatch { revision: r }))
-                .is_empty());
+            assert!(refused(
+                &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))
+            ));
             let n = &app.notices.last().unwrap().text;
             assert!(
                 n.contains(&format!("the arm's link is {link}")) && n.contains("nothing sent"),
@@ -1311,12 +1313,11 @@ mod stacking {
             "the old plan is not the one to confirm"
         );
         // The old plan's late answer is dropped; the old confirmation does not carry over.
-        assert!(app
-            .update(Msg::Stack(StackMsg::Dispatch { revision: r + 1 }))
-            .is_empty());
+        assert!(refused(
+            &app.update(Msg::Stack(StackMsg::Dispatch { revision: r + 1 }))
+        ));
         assert!(
-            app.update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))
-                .is_empty(),
+            refused(&app.update(Msg::Stack(StackMsg::Confirm { revision: r + 1 }))),
             "not planned yet"
         );
         assert!(app
@@ -1348,19 +1349,17 @@ fn a_probe_beyond_the_workspace_is_rejected() {
         goal: [10.5, 0.0, 0.1],
         obstacle: [0.1, 0.1, 0.16],
     });
-    assert!(effects.is_empty());
+    assert!(refused(&effects));
     assert!(app.probe.error.as_ref().unwrap().contains("within 10 m"));
     app.update(Msg::SetProbe {
         goal: [9.999, 0.0, 0.1],
         obstacle: [0.1, 0.1, 0.16],
     });
     let before = app.probe.goal;
-    assert!(app
-        .update(Msg::NudgeProbe {
-            target: ProbeTarget::Goal,
-            delta: [0.01, 0.0, 0.0],
-        })
-        .is_empty());
+    assert!(refused(&app.update(Msg::NudgeProbe {
+        target: ProbeTarget::Goal,
+        delta: [0.01, 0.0, 0.0],
+    })));
     assert_eq!(app.probe.goal, before);
 }
 

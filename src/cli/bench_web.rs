@@ -5,6 +5,7 @@ use super::bench::percentile;
 use super::emit;
 use anyhow::{Context, Result};
 use futures_util::{SinkExt, StreamExt};
+use ibc_dmp::app::host::Host;
 use ibc_dmp::app::runtime::{outcome_map, Runtime};
 use ibc_dmp::app::{App, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
@@ -167,18 +168,10 @@ pub fn run(json: bool) -> Result<()> {
 
 /// `serve`'s loop on a thread, and a websocket client timing `n` probes.
 fn round_trips(preset: &Preset, fixed: Scene, n: usize) -> Result<Vec<f64>> {
-    let mut runtime = Runtime::new(App::new(fixed, DEFAULT_PARALLEL), PathBuf::from("runs"));
+    let runtime = Runtime::new(App::new(fixed, DEFAULT_PARALLEL), PathBuf::from("runs"));
     let server = WebServer::start("127.0.0.1:0".parse()?, &runtime, web::publisher(preset))?;
     let addr = server.addr();
-    let stop = Arc::new(AtomicBool::new(false));
-    let wake = runtime.requests();
-    let looping = Arc::clone(&stop);
-    let serving = std::thread::spawn(move || {
-        while !looping.load(Ordering::SeqCst) {
-            runtime.wait(Duration::from_millis(100));
-            server.publish(&runtime);
-        }
-    });
+    let host = Host::start(runtime, vec![Box::new(server)]);
     let client = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
@@ -204,9 +197,7 @@ fn round_trips(preset: &Preset, fixed: Scene, n: usize) -> Result<Vec<f64>> {
         }
         anyhow::Ok(times)
     });
-    stop.store(true, Ordering::SeqCst);
-    wake.run(|_| {});
-    let _ = serving.join();
+    host.stop();
     times
 }
 

@@ -5,6 +5,7 @@ use super::arm::ArmArgs;
 use super::PolicyArg;
 use anyhow::{bail, Context, Result};
 use ibc_dmp::agent::AgentKind;
+use ibc_dmp::app::host::{Host, View};
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
@@ -18,8 +19,6 @@ use ibc_dmp::web::{self, WebServer};
 use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
 /// What the session trains, follows and probes (shared by `tui` and `serve`).
@@ -219,30 +218,31 @@ pub fn run(args: TuiArgs) -> Result<()> {
     let (mut runtime, preset) = runtime(&args.session, !args.no_train)?;
     let mut ui = Ui::new(args.session.preset.display().to_string());
     // The console works without the browser view: a port in use is a notice.
-    let server = if args.web.no_web {
-        None
-    } else {
+    let mut views: Vec<Box<dyn View>> = Vec::new();
+    if !args.web.no_web {
         match WebServer::start(args.web.web, &runtime, web::publisher(&preset)) {
-            Ok(s) => Some(s),
+            Ok(server) => {
+                ui.web_url = Some(server.url());
+                views.push(Box::new(server));
+            }
             Err(e) => {
                 runtime.dispatch(Msg::Notice(format!("browser view: {e}")));
-                None
             }
         }
-    };
-    ui.web_url = server.as_ref().map(WebServer::url);
+    }
     if let Some(url) = &ui.web_url {
         // Whole, before the console takes the screen (it stays there after).
         println!("browser view: {url}");
     }
-    tui::run(&mut runtime, &mut ui, server.as_ref())?;
-    drop(server);
-    report(&runtime);
+    let feed = tui::Feed::new(runtime.app());
+    views.push(Box::new(feed.clone()));
+    let app = tui::run(Host::start(runtime, views), feed, &mut ui)?;
+    report(&app);
     Ok(())
 }
 
 pub fn serve(args: ServeArgs) -> Result<()> {
-    let (mut runtime, preset) = runtime(&args.session, args.train)?;
+    let (runtime, preset) = runtime(&args.session, args.train)?;
     let server = WebServer::start(args.web, &runtime, web::publisher(&preset))?;
     if !web::assets::has_three() {
         eprintln!("warning: {}", web::assets::THREE_MISSING);
@@ -255,20 +255,9 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         let _ = writeln!(out, "Ctrl-C stops (every run is checkpointed first)");
         let _ = out.flush();
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    let (interrupted, wake) = (Arc::clone(&stop), runtime.requests());
-    super::on_interrupt(move || {
-        interrupted.store(true, Ordering::SeqCst);
-        wake.run(|_| {});
-    })?;
-    while !stop.load(Ordering::SeqCst) {
-        runtime.wait(Duration::from_millis(200));
-        server.publish(&runtime);
-    }
-    runtime.shutdown();
-    server.publish(&runtime);
-    drop(server);
-    report(&runtime);
+    let host = Host::start(runtime, vec![Box::new(server)]);
+    super::on_interrupt(host.stopper())?;
+    report(&host.join());
     Ok(())
 }
 
@@ -280,11 +269,9 @@ const FRAME_POLL: Duration = Duration::from_millis(250);
 fn watch_frames(path: &std::path::Path, setup: Setup, runtime: &Runtime) -> Result<()> {
     let requests = runtime.requests();
     let send = move |frame: Frame| {
-        requests.run(move |rt| {
-            rt.dispatch(Msg::Stack(StackMsg::Detected {
-                frame: Box::new(frame),
-            }))
-        })
+        requests.send(Msg::Stack(StackMsg::Detected {
+            frame: Box::new(frame),
+        }))
     };
     if !path.is_dir() {
         let ToolPose::Fixed(pose) = setup.pose else {
@@ -327,8 +314,8 @@ fn watch_frames(path: &std::path::Path, setup: Setup, runtime: &Runtime) -> Resu
 }
 
 /// What was left where, once the terminal is back.
-fn report(runtime: &Runtime) {
-    for r in &runtime.app().runs {
+fn report(app: &App) {
+    for r in &app.runs {
         if let Some(dir) = &r.dir {
             let resume = match r.status {
                 RunStatus::Stopped | RunStatus::Failed(_) => {

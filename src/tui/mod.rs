@@ -6,7 +6,8 @@ pub mod form;
 pub mod view;
 
 use crate::agent::AgentKind;
-use crate::app::runtime::Runtime;
+use crate::app::host::{Host, View};
+use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
 use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
@@ -15,7 +16,6 @@ use crate::policy::Shipped;
 use crate::session::Command;
 use crate::stack::proposal::Object;
 use crate::stack::scene::StackScene;
-use crate::web::WebServer;
 
 /// "red cube", "the cup", "GOAL".
 pub fn object_name(o: &Object) -> String {
@@ -30,12 +30,11 @@ use ratatui::crossterm::event::{
     self, Event as TermEvent, KeyCode, KeyEvent, KeyEventKind, KeyModifiers,
 };
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The console redraws this often (20 frames/s).
 pub const FRAME: Duration = Duration::from_millis(50);
-/// How often, between frames, the console looks for the browser view's requests.
-const BROWSER_SLICE: Duration = Duration::from_millis(5);
 /// The smallest terminal the console lays out for.
 pub const MIN_SIZE: (u16, u16) = (80, 24);
 /// Test episodes of an evaluation (section VI-F).
@@ -515,59 +514,48 @@ fn submit(form: &Form, app: &App, selected: Option<usize>) -> Result<Vec<Msg>, S
     }
 }
 
-/// Runs the console until the user quits: redraws at 20 frames/s, applies what
-/// the core receives, turns keys into messages. The terminal is restored on
-/// return, on error and on panic; live runs are stopped and checkpointed.
-/// The console's loop until quit; `web`, the browser view, is kept up to date with it.
-pub fn run(runtime: &mut Runtime, ui: &mut Ui, web: Option<&WebServer>) -> std::io::Result<()> {
+/// The console until quit: it draws the core's state as `feed` last saw it
+/// and sends the keys' messages through `host`. Quitting stops the host (every
+/// live run stopped and checkpointed, said on screen while it happens); the
+/// terminal is restored on return, on error and on panic. The last state.
+pub fn run(host: Host, feed: Feed, ui: &mut Ui) -> std::io::Result<App> {
     let mut terminal = ratatui::try_init()?;
-    let result = event_loop(&mut terminal, runtime, ui, web);
-    // Stopping writes checkpoints; say so while it happens.
-    let _ = terminal.draw(|f| view::draw_stopping(f, runtime.app()));
-    runtime.shutdown();
+    let result = event_loop(&mut terminal, &host.requests(), &feed, ui);
+    let _ = terminal.draw(|f| view::draw_stopping(f, &feed.latest()));
+    let app = host.stop();
     ratatui::restore();
-    result
+    result.map(|()| app)
 }
 
 fn event_loop(
     terminal: &mut ratatui::DefaultTerminal,
-    runtime: &mut Runtime,
+    requests: &Requests,
+    feed: &Feed,
     ui: &mut Ui,
-    web: Option<&WebServer>,
 ) -> std::io::Result<()> {
-    let publish = |runtime: &Runtime| {
-        if let Some(w) = web {
-            w.publish(runtime)
-        }
-    };
     let mut next_frame = Instant::now();
     while !ui.quit {
-        runtime.pump();
-        publish(runtime);
-        terminal.draw(|f| view::draw(f, runtime.app(), ui))?;
+        let app = feed.latest();
+        terminal.draw(|f| view::draw(f, &app, ui))?;
         if std::mem::take(&mut ui.copy_url) {
             if let Some(url) = &ui.web_url {
                 copy_to_clipboard(url)?;
             }
         }
         next_frame += FRAME;
-        // Keys until the next frame is due; between them, what the browser asks
-        // (a probe), so that it is answered within a few milliseconds.
-        loop {
-            let left = next_frame.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                break;
-            }
-            if !event::poll(left.min(BROWSER_SLICE))? {
-                if runtime.pump() {
-                    publish(runtime);
-                }
-                continue;
-            }
+        // Keys until the next frame is due.
+        while event::poll(next_frame.saturating_duration_since(Instant::now()))? {
             match event::read()? {
                 TermEvent::Key(key) => {
-                    for msg in ui.on_key(key, runtime.app()) {
-                        runtime.dispatch(msg);
+                    for msg in ui.on_key(key, &feed.latest()) {
+                        let sent = match msg {
+                            // Ahead of everything queued: the arm's flag at once.
+                            Msg::Stack(StackMsg::Estop) => requests.estop(),
+                            msg => requests.send(msg),
+                        };
+                        if !sent {
+                            ui.quit = true; // the core is gone
+                        }
                     }
                     if ui.quit {
                         break;
@@ -583,6 +571,50 @@ fn event_loop(
         }
     }
     Ok(())
+}
+
+/// The console's copy of the core's state: taken on the host's thread when
+/// something changed, at most once a frame (and once a second for the clock).
+#[derive(Clone)]
+pub struct Feed(Arc<Mutex<Latest>>);
+
+struct Latest {
+    app: Arc<App>,
+    changes: u64,
+    at: Instant,
+}
+
+impl Feed {
+    pub fn new(app: &App) -> Feed {
+        Feed(Arc::new(Mutex::new(Latest {
+            app: Arc::new(app.clone()),
+            changes: u64::MAX,
+            at: Instant::now(),
+        })))
+    }
+
+    /// The state as last taken.
+    pub fn latest(&self) -> Arc<App> {
+        Arc::clone(&self.lock().app)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Latest> {
+        // A view that panicked mid-copy left a whole `Arc`: still usable.
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl View for Feed {
+    fn show(&mut self, runtime: &Runtime) {
+        let mut latest = self.lock();
+        let age = latest.at.elapsed();
+        let changed = runtime.changes() != latest.changes;
+        if (changed && age >= FRAME) || age >= Duration::from_secs(1) {
+            latest.app = Arc::new(runtime.app().clone());
+            latest.changes = runtime.changes();
+            latest.at = Instant::now();
+        }
+    }
 }
 
 /// Asks the terminal to put `text` on the clipboard (OSC 52; terminals that

@@ -8,6 +8,7 @@ pub mod publish;
 pub mod scene;
 mod server;
 
+use crate::app::host::View;
 use crate::app::runtime::{Requests, Runtime};
 use publish::Publisher;
 use rand::Rng;
@@ -142,6 +143,13 @@ impl WebServer {
         self.shared.with_scene(|publisher, store| {
             publisher.publish(runtime.app(), &|id| runtime.recent_paths(id), store)
         });
+    }
+}
+
+/// The browser view is one of the host's views.
+impl View for WebServer {
+    fn show(&mut self, runtime: &Runtime) {
+        self.publish(runtime);
     }
 }
 

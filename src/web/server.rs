@@ -9,7 +9,7 @@ use super::assets;
 use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
 use super::scene::Changes;
 use super::{Shared, FRAGMENT, MAX_CLIENTS};
-use crate::app::runtime::Runtime;
+use crate::app::runtime::{Reply, Request as CoreRequest};
 use crate::app::scan::ScanMsg;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
@@ -507,7 +507,7 @@ async fn answer(request: Request, shared: &Shared) -> Option<String> {
                     ));
                 }
             }
-            Some(on_runtime(shared, id, move |rt, id| stack(rt, id, request)).await)
+            Some(ask(shared, id, CoreRequest::Msg(core_msg(request))).await)
         }
         Request::Probe {
             id,
@@ -515,128 +515,58 @@ async fn answer(request: Request, shared: &Shared) -> Option<String> {
             obstacle,
             policy,
         } => Some(
-            on_runtime(shared, id, move |rt, id| {
-                probe(rt, id, goal, obstacle, policy)
-            })
+            ask(
+                shared,
+                id,
+                CoreRequest::Probe {
+                    goal,
+                    obstacle,
+                    policy,
+                },
+            )
             .await,
         ),
     }
 }
 
-/// Runs `work` on the runtime's thread and waits for its reply (the session's
-/// end is an error reply, not a hang).
-async fn on_runtime(
-    shared: &Shared,
-    id: Option<Value>,
-    work: impl FnOnce(&mut Runtime, Option<Value>) -> String + Send + 'static,
-) -> String {
-    let (tx, rx) = oneshot::channel();
-    let reply_id = id.clone();
-    let sent = shared.requests.run(move |rt| {
-        let _ = tx.send(work(rt, reply_id));
-    });
-    let gone = || protocol::error(id.clone(), "the session has ended");
-    if !sent {
-        return gone();
-    }
-    rx.await.unwrap_or_else(|_| gone())
-}
-
-/// A stacking request on the runtime's thread: an acknowledgement with the
-/// plan's revision, or the core's refusal. (The e-stop comes here only from
-/// a caller that did not send it ahead: `take` does.)
-fn stack(rt: &mut Runtime, id: Option<Value>, request: StackRequest) -> String {
-    let msg = match request {
-        StackRequest::Generate { seed } => StackMsg::Load {
+/// What a stacking request asks of the core. (The e-stop comes here only
+/// from a caller that did not send it ahead: `take` does.)
+fn core_msg(request: StackRequest) -> Msg {
+    match request {
+        StackRequest::Generate { seed } => Msg::Stack(StackMsg::Load {
             scene: Box::new(StackScene::generate(seed, 0.002)),
             source: format!("generated, seed {seed} (browser)"),
-        },
-        StackRequest::Move { object, position } => StackMsg::Edit {
+        }),
+        StackRequest::Move { object, position } => Msg::Stack(StackMsg::Edit {
             object,
             position,
             source: "browser".into(),
-        },
-        StackRequest::Confirm { revision, .. } => StackMsg::Confirm { revision },
-        StackRequest::Dispatch { revision, .. } => StackMsg::Dispatch { revision },
-        StackRequest::Estop => StackMsg::Estop,
-        StackRequest::Replan => StackMsg::Replan,
-        // The scan's answers carry what the scan now says.
-        StackRequest::ScanCheck { pose } => {
-            return ack(rt, id, Msg::Scan(ScanMsg::Check { pose }), |a| {
-                &a.scan.message
-            })
-        }
-        StackRequest::ScanConfirm { scan, .. } => {
-            return ack(rt, id, Msg::Scan(ScanMsg::Confirm { id: scan }), |a| {
-                &a.scan.message
-            })
-        }
-        StackRequest::ScanSave => {
-            return ack(rt, id, Msg::Scan(ScanMsg::Save), |a| &a.scan.message)
-        }
+        }),
+        StackRequest::Confirm { revision, .. } => Msg::Stack(StackMsg::Confirm { revision }),
+        StackRequest::Dispatch { revision, .. } => Msg::Stack(StackMsg::Dispatch { revision }),
+        StackRequest::Estop => Msg::Stack(StackMsg::Estop),
+        StackRequest::Replan => Msg::Stack(StackMsg::Replan),
+        StackRequest::ScanCheck { pose } => Msg::Scan(ScanMsg::Check { pose }),
+        StackRequest::ScanConfirm { scan, .. } => Msg::Scan(ScanMsg::Confirm { id: scan }),
+        StackRequest::ScanSave => Msg::Scan(ScanMsg::Save),
+    }
+}
+
+/// Asks the core and words its reply for the client: an acknowledgement with
+/// the plan's revision and what the task says, a probe's rollout, or the
+/// core's refusal. The session's end is an error reply, not a hang.
+async fn ask(shared: &Shared, id: Option<Value>, request: CoreRequest) -> String {
+    let reply = match shared.requests.ask(request) {
+        Some(answer) => answer.await.ok(),
+        None => None,
     };
-    ack(rt, id, Msg::Stack(msg), |a| {
-        a.stack.as_ref().map_or("", |s| s.message.as_str())
-    })
-}
-
-/// Applies `msg` and answers it: an acknowledgement with the plan's revision
-/// and what `said` reads, or the core's refusal. The e-stop is always sent:
-/// its note is not a refusal.
-fn ack(
-    rt: &mut Runtime,
-    id: Option<Value>,
-    msg: Msg,
-    said: impl Fn(&crate::app::App) -> &str,
-) -> String {
-    let estop = msg == Msg::Stack(StackMsg::Estop);
-    let made = rt.app().notices_made;
-    rt.dispatch(msg);
-    let app = rt.app();
-    match app.refusal_since(made) {
-        Some(text) if !estop => protocol::error(id, text),
-        _ => {
-            let revision = app.stack.as_ref().map_or(0, |s| s.board.revision());
-            protocol::stack_ack(id, revision, said(app))
-        }
-    }
-}
-
-/// A probe on the runtime's thread: the shared probe set, rolled out, answered.
-fn probe(
-    rt: &mut Runtime,
-    id: Option<Value>,
-    goal: [f64; 3],
-    obstacle: [f64; 3],
-    policy: Option<String>,
-) -> String {
-    if let Some(name) = policy {
-        let policies = rt.app().policies();
-        match policies.iter().find(|(n, _)| *n == name) {
-            Some((_, choice)) if *choice != rt.app().probe.policy => {
-                rt.dispatch(Msg::SetProbePolicy(choice.clone()))
-            }
-            Some(_) => {}
-            None => {
-                let names: Vec<&str> = policies.iter().map(|(n, _)| n.as_str()).collect();
-                return protocol::error(
-                    id,
-                    &format!(
-                        "policy {}: expected one of {}",
-                        crate::excerpt::quoted(&name),
-                        names.join(", ")
-                    ),
-                );
-            }
-        }
-    }
-    rt.dispatch(Msg::SetProbe { goal, obstacle });
-    let p = &rt.app().probe;
-    match &p.result {
-        Some(r) if r.revision == p.revision => {
+    match reply {
+        Some(Reply::Done { revision, said }) => protocol::stack_ack(id, revision, &said),
+        Some(Reply::Probe(r)) => {
             protocol::probe_result(id, r.revision, &r.label, &r.episode, &r.metrics)
         }
-        _ => protocol::error(id, p.error.as_deref().unwrap_or("the probe has no result")),
+        Some(Reply::Refused(why)) => protocol::error(id, &why.to_string()),
+        None => protocol::error(id, "the session has ended"),
     }
 }
 
