@@ -4,7 +4,9 @@
 
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::runtime::{wait_until, Runtime};
-use ibc_dmp::app::{App, EvalStatus, Msg, PolicyChoice, Run, RunSpec, RunStatus, DEFAULT_PARALLEL};
+use ibc_dmp::app::{
+    App, EvalStatus, Msg, PolicyChoice, ProbeMsg, Run, RunSpec, RunStatus, DEFAULT_PARALLEL,
+};
 use ibc_dmp::config::{HyperChange, Preset};
 use ibc_dmp::policy::Policy;
 use ibc_dmp::policy::Shipped;
@@ -359,10 +361,10 @@ fn a_probe_of_the_shipped_policy_ends_near_its_goal() {
     let mut runtime = runtime(root.path());
     let task = quick().task;
     let goal = [0.3, 0.36, 0.08];
-    runtime.dispatch(Msg::SetProbe {
+    runtime.dispatch(Msg::Probe(ProbeMsg::Set {
         goal,
         obstacle: task.fixed_obstacle,
-    });
+    }));
     // A rollout is quick: it is done by the time the message is handled.
     let probe = &runtime.app().probe;
     assert_eq!(probe.error, None);
@@ -386,7 +388,7 @@ fn a_finished_run_is_probed_and_evaluated_with_its_own_policy() {
     runtime.dispatch(Msg::StartRuns(vec![new_run(5, 3)]));
     wait_finished(&mut runtime, 0);
 
-    runtime.dispatch(Msg::SetProbePolicy(PolicyChoice::Run(0)));
+    runtime.dispatch(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Run(0))));
     let probe = &runtime.app().probe;
     assert_eq!(probe.error, None);
     let result = probe.result.as_ref().expect("the probe rolled out");

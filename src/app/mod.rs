@@ -6,11 +6,13 @@
 
 pub mod follow;
 pub mod host;
+pub mod probe;
 pub mod refusal;
 pub mod runtime;
 pub mod scan;
 pub mod stack;
 
+pub use probe::{OutcomeMap, Probe, ProbeMsg, ProbeResult, ProbeTarget, MAP_NX, MAP_NY, MAP_TESTS};
 pub use refusal::{Refusal, Task};
 
 use crate::agent::AgentKind;
@@ -19,7 +21,7 @@ use crate::eval::EvalReport;
 use crate::policy::Shipped;
 use crate::run::RunNote;
 use crate::session::{Command, Event};
-use crate::task::{Episode, Scene};
+use crate::task::Scene;
 use crate::train::EpisodeEvent;
 use std::path::PathBuf;
 
@@ -192,95 +194,6 @@ pub struct EvalJob {
     pub status: EvalStatus,
 }
 
-/// What the probe moves.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ProbeTarget {
-    Goal,
-    Obstacle,
-}
-
-/// The shared probe: a goal, an obstacle, a policy and its rollout. Every change
-/// bumps the revision; a rollout of an older revision is dropped.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Probe {
-    pub goal: [f64; 3],
-    /// The centre of the cylinder's top.
-    pub obstacle: [f64; 3],
-    pub policy: PolicyChoice,
-    pub revision: u64,
-    pub result: Option<ProbeResult>,
-    pub error: Option<String>,
-    /// The policy's outcome over the test domain for this obstacle (the latest done).
-    pub map: Option<OutcomeMap>,
-    /// A map is being computed; the obstacle and policy of the latest asked for.
-    map_busy: bool,
-    map_asked: Option<([f64; 3], PolicyChoice)>,
-}
-
-/// The probe policy's outcome over a grid of goals in the test domain, for one
-/// obstacle, and its paths on the first test scenes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OutcomeMap {
-    /// The probe revision it was asked for.
-    pub revision: u64,
-    pub label: String,
-    pub obstacle: [f64; 3],
-    pub nx: usize,
-    pub ny: usize,
-    /// The goal box the tiles cover (x, y); goals at the tile centres, at height `z`.
-    pub min: [f64; 2],
-    pub max: [f64; 2],
-    pub z: f64,
-    /// Row by row, x fastest.
-    pub l_ar: Vec<f64>,
-    pub collided: Vec<bool>,
-    /// The policy on the first test scenes (their own goals and obstacles).
-    pub tests: Vec<Episode>,
-}
-
-/// Tiles of the outcome map (at least 24 x 20, the floor).
-pub const MAP_NX: usize = 24;
-pub const MAP_NY: usize = 20;
-/// Test scenes drawn with the map.
-pub const MAP_TESTS: usize = 20;
-
-impl OutcomeMap {
-    /// The goals of the grid over a preset's test domain (row by row, x fastest).
-    pub fn goals(preset: &Preset) -> (Vec<[f64; 3]>, [f64; 2], [f64; 2], f64) {
-        let d = &preset.task.test;
-        let min = [
-            d.goal_centre[0] - d.goal_half_range[0],
-            d.goal_centre[1] - d.goal_half_range[1],
-        ];
-        let max = [
-            d.goal_centre[0] + d.goal_half_range[0],
-            d.goal_centre[1] + d.goal_half_range[1],
-        ];
-        let z = d.goal_centre[2];
-        let goals = (0..MAP_NY)
-            .flat_map(|j| {
-                (0..MAP_NX).map(move |i| {
-                    [
-                        min[0] + (i as f64 + 0.5) * (max[0] - min[0]) / MAP_NX as f64,
-                        min[1] + (j as f64 + 0.5) * (max[1] - min[1]) / MAP_NY as f64,
-                        z,
-                    ]
-                })
-            })
-            .collect();
-        (goals, min, max, z)
-    }
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub struct ProbeResult {
-    pub revision: u64,
-    /// What rolled out: "the shipped IBC-DMP policy", "ibc-s1 at episode 40".
-    pub label: String,
-    pub episode: Episode,
-    pub metrics: crate::paths::PathMetrics,
-}
-
 /// Everything the views show.
 #[derive(Debug, Clone, PartialEq)]
 pub struct App {
@@ -336,15 +249,8 @@ pub enum Msg {
         episodes: usize,
         seed: u64,
     },
-    SetProbe {
-        goal: [f64; 3],
-        obstacle: [f64; 3],
-    },
-    NudgeProbe {
-        target: ProbeTarget,
-        delta: [f64; 3],
-    },
-    SetProbePolicy(PolicyChoice),
+    /// The probe's messages.
+    Probe(ProbeMsg),
     /// Offer a policy file to probes and evaluations.
     AddPolicyFile(PathBuf),
     /// The runtime's clock.
@@ -405,13 +311,6 @@ pub enum Msg {
         job: usize,
         message: String,
     },
-    ProbeDone {
-        revision: u64,
-        result: Result<ProbeResult, String>,
-    },
-    MapDone {
-        result: Result<OutcomeMap, String>,
-    },
     Stack(stack::StackMsg),
     Scan(scan::ScanMsg),
 }
@@ -463,17 +362,7 @@ impl App {
         App {
             runs: Vec::new(),
             evals: Vec::new(),
-            probe: Probe {
-                goal: fixed.goal,
-                obstacle: fixed.obstacle,
-                policy: PolicyChoice::Shipped(Shipped::Paper),
-                revision: 0,
-                result: None,
-                error: None,
-                map: None,
-                map_busy: false,
-                map_asked: None,
-            },
+            probe: Probe::new(fixed),
             max_parallel: max_parallel.max(1),
             clock: 0.0,
             notices: Vec::new(),
@@ -524,19 +413,7 @@ impl App {
 
     /// Where the chosen policy is; an error if the run has none yet.
     pub(crate) fn policy_source(&self, choice: &PolicyChoice) -> Result<PolicySource, String> {
-        match choice {
-            PolicyChoice::Shipped(s) => Ok(PolicySource::Shipped(*s)),
-            PolicyChoice::Run(id) => match self.run(*id) {
-                Some(r) if r.is_live() => Ok(PolicySource::Live(*id)),
-                Some(Run { dir: Some(d), .. }) => Ok(PolicySource::File(d.join("policy.json"))),
-                Some(r) => Err(format!(
-                    "{}: has no policy yet (it has not started)",
-                    r.name()
-                )),
-                None => Err(format!("run {id}: no such run")),
-            },
-            PolicyChoice::File(path) => Ok(PolicySource::File(path.clone())),
-        }
+        policy_source(&self.runs, choice)
     }
 
     /// Every policy a probe can use, by name: the shipped ones, the policy files, the runs.
@@ -592,45 +469,6 @@ impl App {
             }
         }
         effects
-    }
-
-    /// A new revision of the probe, and its rollout; a new outcome map when the
-    /// obstacle or the policy changed (the map does not depend on the goal).
-    fn bump_probe(&mut self) -> Vec<Effect> {
-        self.probe.revision += 1;
-        match self.policy_source(&self.probe.policy) {
-            Ok(policy) => {
-                let mut effects = vec![Effect::Probe {
-                    revision: self.probe.revision,
-                    policy,
-                    goal: self.probe.goal,
-                    obstacle: self.probe.obstacle,
-                }];
-                effects.extend(self.next_map());
-                effects
-            }
-            Err(e) => {
-                self.probe.error = Some(e);
-                vec![]
-            }
-        }
-    }
-
-    /// A map for the probe's obstacle and policy, unless it was asked for already
-    /// or one is being computed (then it follows that one).
-    fn next_map(&mut self) -> Option<Effect> {
-        let key = (self.probe.obstacle, self.probe.policy.clone());
-        if self.probe.map_busy || self.probe.map_asked.as_ref() == Some(&key) {
-            return None;
-        }
-        let policy = self.policy_source(&self.probe.policy).ok()?;
-        self.probe.map_busy = true;
-        self.probe.map_asked = Some(key);
-        Some(Effect::Map {
-            revision: self.probe.revision,
-            policy,
-            obstacle: self.probe.obstacle,
-        })
     }
 
     pub fn update(&mut self, msg: Msg) -> Vec<Effect> {
@@ -740,48 +578,19 @@ impl App {
                 });
                 effects
             }
-            Msg::SetProbe { goal, obstacle } => {
-                let w = crate::config::limits::WORKSPACE;
-                if goal
-                    .iter()
-                    .chain(&obstacle)
-                    .any(|v| !v.is_finite() || v.abs() > w)
-                {
-                    let why = format!(
-                        "goal and obstacle must be finite numbers within {w} m of the origin"
-                    );
-                    self.probe.error = Some(format!("probe: {why}"));
-                    return self.refuse(Refusal::new(Task::Probe, why));
+            Msg::Probe(m) => {
+                let runs = &self.runs;
+                let sources = |c: &PolicyChoice| policy_source(runs, c);
+                let (effects, said) = probe::update(&mut self.probe, &sources, m);
+                for e in &effects {
+                    if let Effect::Refuse(r) = e {
+                        self.say(r.to_string(), true);
+                    }
                 }
-                self.probe.goal = goal;
-                self.probe.obstacle = obstacle;
-                self.bump_probe()
-            }
-            Msg::NudgeProbe { target, delta } => {
-                if delta.iter().any(|v| !v.is_finite()) {
-                    let why = "a nudge must be finite";
-                    self.probe.error = Some(format!("probe: {why}"));
-                    return self.refuse(Refusal::new(Task::Probe, why));
+                if let Some(text) = said {
+                    self.notice(text);
                 }
-                let point = match target {
-                    ProbeTarget::Goal => &mut self.probe.goal,
-                    ProbeTarget::Obstacle => &mut self.probe.obstacle,
-                };
-                // Whole millimetres, so repeated nudges stay on the grid.
-                let moved =
-                    std::array::from_fn(|k| ((point[k] + delta[k]) * 1000.0).round() / 1000.0);
-                let w = crate::config::limits::WORKSPACE;
-                if moved.iter().any(|v: &f64| v.abs() > w) {
-                    let why = format!("a nudge may not leave {w} m of the origin");
-                    self.probe.error = Some(format!("probe: {why}"));
-                    return self.refuse(Refusal::new(Task::Probe, why));
-                }
-                *point = moved;
-                self.bump_probe()
-            }
-            Msg::SetProbePolicy(choice) => {
-                self.probe.policy = choice;
-                self.bump_probe()
+                effects
             }
             Msg::AddPolicyFile(path) => {
                 if !self.policy_files.contains(&path) {
@@ -900,19 +709,6 @@ impl App {
                 self.notice(message);
                 vec![]
             }
-            Msg::ProbeDone { revision, result } => {
-                // Only the rollout of the probe as it is now is shown.
-                if revision == self.probe.revision {
-                    match result {
-                        Ok(r) => {
-                            self.probe.result = Some(r);
-                            self.probe.error = None;
-                        }
-                        Err(e) => self.probe.error = Some(e),
-                    }
-                }
-                vec![]
-            }
             Msg::Stack(m) => {
                 match &m {
                     stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
@@ -944,14 +740,6 @@ impl App {
                 let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Scan).collect();
                 effects.extend(refusal.map(|r| self.refuse(r)).unwrap_or_default());
                 effects
-            }
-            Msg::MapDone { result } => {
-                self.probe.map_busy = false;
-                match result {
-                    Ok(map) => self.probe.map = Some(map),
-                    Err(e) => self.notice(format!("outcome map: {e}")),
-                }
-                self.next_map().into_iter().collect()
             }
         }
     }
@@ -1054,6 +842,23 @@ impl Run {
         self.arrivals.push(clock);
         let excess = self.arrivals.len().saturating_sub(RATE_WINDOW);
         self.arrivals.drain(..excess);
+    }
+}
+
+/// Where the chosen policy is among `runs`; an error if the run has none yet.
+fn policy_source(runs: &[Run], choice: &PolicyChoice) -> Result<PolicySource, String> {
+    match choice {
+        PolicyChoice::Shipped(s) => Ok(PolicySource::Shipped(*s)),
+        PolicyChoice::Run(id) => match runs.iter().find(|r| r.id == *id) {
+            Some(r) if r.is_live() => Ok(PolicySource::Live(*id)),
+            Some(Run { dir: Some(d), .. }) => Ok(PolicySource::File(d.join("policy.json"))),
+            Some(r) => Err(format!(
+                "{}: has no policy yet (it has not started)",
+                r.name()
+            )),
+            None => Err(format!("run {id}: no such run")),
+        },
+        PolicyChoice::File(path) => Ok(PolicySource::File(path.clone())),
     }
 }
 

@@ -8,8 +8,8 @@ use super::follow::{self, Poll, RunFollower};
 use super::scan::{ScanEffect, ScanMsg};
 use super::stack::{StackEffect, StackMsg};
 use super::{
-    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeResult, Refusal, RunId, RunSpec,
-    Task, MAP_NX, MAP_NY, MAP_TESTS,
+    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult, Refusal,
+    RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
 use crate::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
@@ -368,10 +368,10 @@ impl Runtime {
                         ));
                     };
                     if *choice != self.app.probe.policy {
-                        self.dispatch(Msg::SetProbePolicy(choice.clone()));
+                        self.dispatch(Msg::Probe(ProbeMsg::Policy(choice.clone())));
                     }
                 }
-                if let Some(r) = self.dispatch(Msg::SetProbe { goal, obstacle }) {
+                if let Some(r) = self.dispatch(Msg::Probe(ProbeMsg::Set { goal, obstacle })) {
                     return Reply::Refused(r);
                 }
                 // `Effect::Probe` rolls out on this thread (a few milliseconds),
@@ -672,7 +672,7 @@ impl Runtime {
                         episode,
                     }
                 });
-                self.dispatch(Msg::ProbeDone { revision, result });
+                self.dispatch(Msg::Probe(ProbeMsg::Done { revision, result }));
             }
             // `dispatch` answers it to whoever asked.
             Effect::Refuse(_) => {}
@@ -690,11 +690,11 @@ impl Runtime {
                             outcome_map(&policy, label, revision, obstacle)
                         })
                         .and_then(|r| r);
-                        let _ = tx.send(Report::Msg(Msg::MapDone { result }));
+                        let _ = tx.send(Report::Msg(Msg::Probe(ProbeMsg::MapDone { result })));
                     });
                 }
                 Err(e) => {
-                    self.dispatch(Msg::MapDone { result: Err(e) });
+                    self.dispatch(Msg::Probe(ProbeMsg::MapDone { result: Err(e) }));
                 }
             },
         }

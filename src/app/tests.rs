@@ -1,7 +1,7 @@
 //! Tests of the core: messages in, state and effects out.
 use super::*;
 use crate::policy::Policy;
-use crate::task::{self, fixed_scene};
+use crate::task::{self, fixed_scene, Episode};
 
 /// The effects of a refused request: its refusal alone.
 fn refused(effects: &[Effect]) -> bool {
@@ -856,7 +856,7 @@ fn maps(effects: &[Effect]) -> Vec<[f64; 3]> {
 }
 
 fn map_done(app: &mut App, obstacle: [f64; 3]) -> Vec<Effect> {
-    app.update(Msg::MapDone {
+    app.update(Msg::Probe(ProbeMsg::MapDone {
         result: Ok(crate::app::OutcomeMap {
             revision: app.probe.revision,
             label: "shipped".into(),
@@ -870,30 +870,30 @@ fn map_done(app: &mut App, obstacle: [f64; 3]) -> Vec<Effect> {
             collided: vec![false],
             tests: vec![],
         }),
-    })
+    }))
 }
 
 #[test]
 fn one_outcome_map_at_a_time_and_then_the_latest_obstacle() {
     let mut app = app();
     let a = [0.15, 0.15, 0.16];
-    let effects = app.update(Msg::SetProbe {
+    let effects = app.update(Msg::Probe(ProbeMsg::Set {
         goal: [0.3, 0.3, 0.1],
         obstacle: a,
-    });
+    }));
     assert_eq!(maps(&effects), [a], "the first probe asks for a map");
     // The goal alone does not change the map; while one is computed, nothing more is asked.
-    let effects = app.update(Msg::SetProbe {
+    let effects = app.update(Msg::Probe(ProbeMsg::Set {
         goal: [0.4, 0.3, 0.1],
         obstacle: a,
-    });
+    }));
     assert!(maps(&effects).is_empty());
     let (b, c) = ([0.2, 0.1, 0.16], [0.25, 0.1, 0.16]);
     for o in [b, c] {
-        let effects = app.update(Msg::SetProbe {
+        let effects = app.update(Msg::Probe(ProbeMsg::Set {
             goal: [0.4, 0.3, 0.1],
             obstacle: o,
-        });
+        }));
         assert!(maps(&effects).is_empty(), "busy: the map follows later");
         assert_eq!(probes(effects).len(), 1, "the path is rolled out at once");
     }
@@ -905,17 +905,19 @@ fn one_outcome_map_at_a_time_and_then_the_latest_obstacle() {
         "nothing changed since"
     );
     // A new policy means a new map for the same obstacle.
-    let effects = app.update(Msg::SetProbePolicy(PolicyChoice::File("p.json".into())));
+    let effects = app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::File(
+        "p.json".into(),
+    ))));
     assert_eq!(maps(&effects), [c]);
     // A failed map is a notice, and frees the slot.
-    app.update(Msg::MapDone {
+    app.update(Msg::Probe(ProbeMsg::MapDone {
         result: Err("broken".into()),
-    });
+    }));
     assert!(app.notices.last().unwrap().text.contains("broken"));
-    let effects = app.update(Msg::SetProbe {
+    let effects = app.update(Msg::Probe(ProbeMsg::Set {
         goal: [0.4, 0.3, 0.1],
         obstacle: a,
-    });
+    }));
     assert_eq!(maps(&effects), [a]);
 }
 
@@ -954,7 +956,11 @@ fn the_probe_starts_on_the_fixed_goal_case() {
     assert_eq!(app.probe.policy, PolicyChoice::Shipped(Shipped::Paper));
     assert_eq!(app.probe.revision, 0);
     assert_eq!(
-        probes(app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Paper)))),
+        probes(
+            app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+                Shipped::Paper
+            ))))
+        ),
         [Effect::Probe {
             revision: 1,
             policy: PolicySource::Shipped(Shipped::Paper),
@@ -968,7 +974,7 @@ fn the_probe_starts_on_the_fixed_goal_case() {
 fn setting_the_probe_bumps_its_revision_and_rolls_it_out() {
     let mut app = app();
     let (goal, obstacle) = ([0.3, 0.3, 0.1], [0.15, 0.15, 0.16]);
-    let effects = probes(app.update(Msg::SetProbe { goal, obstacle }));
+    let effects = probes(app.update(Msg::Probe(ProbeMsg::Set { goal, obstacle })));
     assert_eq!(
         effects,
         vec![Effect::Probe {
@@ -990,7 +996,7 @@ fn a_probe_that_is_not_finite_is_rejected_without_an_effect() {
         ([f64::NAN, 0.3, 0.1], [0.15, 0.15, 0.16]),
         ([0.3, 0.3, 0.1], [0.15, f64::INFINITY, 0.16]),
     ] {
-        let effects = app.update(Msg::SetProbe { goal, obstacle });
+        let effects = app.update(Msg::Probe(ProbeMsg::Set { goal, obstacle }));
         assert!(refused(&effects), "{effects:?}");
         assert_eq!(
             (app.probe.goal, app.probe.obstacle, app.probe.revision),
@@ -1008,10 +1014,10 @@ fn a_probe_that_is_not_finite_is_rejected_without_an_effect() {
 fn a_nudge_moves_the_probe_by_whole_millimetres() {
     let mut app = app();
     // From the fixed goal (0.32, 0.34, 0.09): +10.4 mm, -0.6 mm, +0.5 mm.
-    let effects = probes(app.update(Msg::NudgeProbe {
+    let effects = probes(app.update(Msg::Probe(ProbeMsg::Nudge {
         target: ProbeTarget::Goal,
         delta: [0.0104, -0.0006, 0.0005],
-    }));
+    })));
     assert_eq!(app.probe.goal, [0.33, 0.339, 0.091]);
     assert_eq!(app.probe.obstacle, quick().task.fixed_obstacle);
     assert_eq!(app.probe.revision, 1);
@@ -1027,10 +1033,10 @@ fn a_nudge_moves_the_probe_by_whole_millimetres() {
 
     // Ten 1 mm steps stay on the grid.
     for _ in 0..10 {
-        app.update(Msg::NudgeProbe {
+        app.update(Msg::Probe(ProbeMsg::Nudge {
             target: ProbeTarget::Obstacle,
             delta: [0.001, 0.0, -0.001],
-        });
+        }));
     }
     assert_eq!(app.probe.obstacle, [0.14, 0.14, 0.15]);
     assert_eq!(app.probe.goal, [0.33, 0.339, 0.091]);
@@ -1041,10 +1047,10 @@ fn a_nudge_moves_the_probe_by_whole_millimetres() {
 
 fn a_nudge_that_is_not_finite_is_rejected() {
     let mut app = app();
-    let effects = app.update(Msg::NudgeProbe {
+    let effects = app.update(Msg::Probe(ProbeMsg::Nudge {
         target: ProbeTarget::Goal,
         delta: [f64::NAN, 0.0, 0.0],
-    });
+    }));
     assert!(
         app.probe.goal.iter().all(|v| v.is_finite()),
         "{:?}",
@@ -1056,7 +1062,7 @@ fn a_nudge_that_is_not_finite_is_rejected() {
 #[test]
 fn choosing_the_probe_policy_rolls_it_out_again() {
     let mut app = three_runs();
-    let effects = probes(app.update(Msg::SetProbePolicy(PolicyChoice::Run(1))));
+    let effects = probes(app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Run(1)))));
     assert_eq!(app.probe.policy, PolicyChoice::Run(1));
     assert_eq!(app.probe.revision, 1);
     assert!(matches!(
@@ -1068,7 +1074,7 @@ fn choosing_the_probe_policy_rolls_it_out_again() {
         }]
     ));
     followed(&mut app, "study/runs/ddpg-s4");
-    let effects = probes(app.update(Msg::SetProbePolicy(PolicyChoice::Run(3))));
+    let effects = probes(app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Run(3)))));
     assert!(matches!(
         &effects[..],
         [Effect::Probe { revision: 2, policy: PolicySource::File(p), .. }]
@@ -1079,42 +1085,42 @@ fn choosing_the_probe_policy_rolls_it_out_again() {
 #[test]
 fn only_the_rollout_of_the_current_revision_is_shown() {
     let mut app = app();
-    app.update(Msg::SetProbe {
+    app.update(Msg::Probe(ProbeMsg::Set {
         goal: [0.3, 0.3, 0.1],
         obstacle: [0.15, 0.15, 0.16],
-    });
-    app.update(Msg::NudgeProbe {
+    }));
+    app.update(Msg::Probe(ProbeMsg::Nudge {
         target: ProbeTarget::Goal,
         delta: [0.001, 0.0, 0.0],
-    });
+    }));
     assert_eq!(app.probe.revision, 2);
 
     // The rollout of revision 1 comes back late: dropped.
-    let effects = app.update(Msg::ProbeDone {
+    let effects = app.update(Msg::Probe(ProbeMsg::Done {
         revision: 1,
         result: Ok(probe_result(1, "stale")),
-    });
+    }));
     assert!(effects.is_empty());
     assert_eq!(app.probe.result, None);
-    app.update(Msg::ProbeDone {
+    app.update(Msg::Probe(ProbeMsg::Done {
         revision: 1,
         result: Err("stale failure".into()),
-    });
+    }));
     assert_eq!(app.probe.error, None);
 
     let current = probe_result(2, "the shipped IBC-DMP policy");
-    app.update(Msg::ProbeDone {
+    app.update(Msg::Probe(ProbeMsg::Done {
         revision: 2,
         result: Ok(current.clone()),
-    });
+    }));
     assert_eq!(app.probe.result, Some(current.clone()));
     assert_eq!(app.probe.error, None);
 
     // A failure of the current revision is shown; the last result stays beside it.
-    app.update(Msg::ProbeDone {
+    app.update(Msg::Probe(ProbeMsg::Done {
         revision: 2,
         result: Err("ibc-s1: has no policy yet".into()),
-    });
+    }));
     assert_eq!(
         app.probe.error.as_deref(),
         Some("ibc-s1: has no policy yet")
@@ -1345,21 +1351,21 @@ fn a_new_stacking_scene_continues_the_revisions() {
 #[test]
 fn a_probe_beyond_the_workspace_is_rejected() {
     let mut app = app();
-    let effects = app.update(Msg::SetProbe {
+    let effects = app.update(Msg::Probe(ProbeMsg::Set {
         goal: [10.5, 0.0, 0.1],
         obstacle: [0.1, 0.1, 0.16],
-    });
+    }));
     assert!(refused(&effects));
     assert!(app.probe.error.as_ref().unwrap().contains("within 10 m"));
-    app.update(Msg::SetProbe {
+    app.update(Msg::Probe(ProbeMsg::Set {
         goal: [9.999, 0.0, 0.1],
         obstacle: [0.1, 0.1, 0.16],
-    });
+    }));
     let before = app.probe.goal;
-    assert!(refused(&app.update(Msg::NudgeProbe {
+    assert!(refused(&app.update(Msg::Probe(ProbeMsg::Nudge {
         target: ProbeTarget::Goal,
         delta: [0.01, 0.0, 0.0],
-    })));
+    }))));
     assert_eq!(app.probe.goal, before);
 }
 
@@ -1372,7 +1378,9 @@ fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks()
         policy: PolicyChoice::Shipped(Shipped::Robot),
         planner: crate::stack::Planner::Policy,
     };
-    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Paper)));
+    app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+        Shipped::Paper,
+    ))));
     let effects = app.update(Msg::Stack(StackMsg::Load {
         scene: Box::new(StackScene::generate(2, 0.002)),
         source: "generated".into(),
@@ -1386,7 +1394,9 @@ fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks()
         "policy robot, planner policy"
     );
     // Another probe policy, then a replan: the stacking planning stays.
-    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack)));
+    app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+        Shipped::Stack,
+    ))));
     let effects = app.update(Msg::Stack(StackMsg::Replan));
     let [Effect::Stack(StackEffect::Plan { planning, .. })] = &effects[..] else {
         panic!("a plan is asked for: {effects:?}")

@@ -8,7 +8,7 @@ use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::host::{Host, View};
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
-use ibc_dmp::app::{App, Msg, PolicyChoice, RunSpec, RunStatus, DEFAULT_PARALLEL};
+use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
 use ibc_dmp::detect::watch::{Frame, Setup, ToolPose, Watcher};
 use ibc_dmp::guard::guarded;
@@ -172,7 +172,7 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
             }
         };
         if i == 0 {
-            runtime.dispatch(Msg::SetProbePolicy(choice));
+            runtime.dispatch(Msg::Probe(ProbeMsg::Policy(choice)));
         }
     }
     if !args.run_dirs.is_empty() {
@@ -203,10 +203,10 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
         watch_frames(path, args.camera.setup(runtime.tool_poses())?, &runtime)?;
     }
     // The first rollout of the probe, so no view starts empty.
-    runtime.dispatch(Msg::SetProbe {
+    runtime.dispatch(Msg::Probe(ProbeMsg::Set {
         goal: runtime.app().probe.goal,
         obstacle: runtime.app().probe.obstacle,
-    });
+    }));
     Ok((runtime, preset))
 }
 

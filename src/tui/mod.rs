@@ -10,7 +10,7 @@ use crate::app::host::{Host, View};
 use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
-use crate::app::{App, Msg, PolicyChoice, ProbeTarget, RunSpec, RunStatus};
+use crate::app::{App, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
 use crate::policy::Shipped;
 use crate::session::Command;
@@ -288,9 +288,11 @@ impl Ui {
     }
 
     fn on_probe_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
-        let nudge = |d: [f64; 3]| Msg::NudgeProbe {
-            target: self.probe_target,
-            delta: d,
+        let nudge = |d: [f64; 3]| {
+            Msg::Probe(ProbeMsg::Nudge {
+                target: self.probe_target,
+                delta: d,
+            })
         };
         let msg = match key.code {
             KeyCode::Left => nudge([-NUDGE, 0.0, 0.0]),
@@ -328,12 +330,14 @@ impl Ui {
                 let all = app.policies();
                 let i = all.iter().position(|(_, c)| *c == app.probe.policy);
                 let next = i.and_then(|i| all.get(i + 1)).map(|(_, c)| c.clone());
-                Msg::SetProbePolicy(next.unwrap_or(PolicyChoice::Shipped(Shipped::Paper)))
+                Msg::Probe(ProbeMsg::Policy(
+                    next.unwrap_or(PolicyChoice::Shipped(Shipped::Paper)),
+                ))
             }
-            KeyCode::Char('r') | KeyCode::Enter => Msg::SetProbe {
+            KeyCode::Char('r') | KeyCode::Enter => Msg::Probe(ProbeMsg::Set {
                 goal: app.probe.goal,
                 obstacle: app.probe.obstacle,
-            },
+            }),
             _ => return vec![],
         };
         vec![msg]
@@ -507,10 +511,10 @@ fn submit(form: &Form, app: &App, selected: Option<usize>) -> Result<Vec<Msg>, S
             Ok(vec![Msg::Follow(vec![PathBuf::from(path)])])
         }
         FormKind::StackEdit => Err("no object chosen".into()),
-        FormKind::Probe => Ok(vec![Msg::SetProbe {
+        FormKind::Probe => Ok(vec![Msg::Probe(ProbeMsg::Set {
             goal: form::parse_point("goal", form.value("goal"))?,
             obstacle: form::parse_point("obstacle", form.value("obstacle"))?,
-        }]),
+        })]),
     }
 }
 

@@ -118,7 +118,7 @@ fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
     let p = crate::policy::Policy::shipped();
     let scene = crate::task::fixed_scene(&p.preset.task);
     let episode = crate::task::rollout(&p.preset, scene, p.controller());
-    app.update(Msg::ProbeDone {
+    app.update(Msg::Probe(ProbeMsg::Done {
         revision: 0,
         result: Ok(crate::app::ProbeResult {
             revision: 0,
@@ -126,7 +126,7 @@ fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
             metrics: crate::paths::PathMetrics::of_episode(&episode, p.preset.dmp.dt),
             episode,
         }),
-    });
+    }));
     let mut ui = Ui::new("quick");
     for tab in Tab::ALL {
         ui.tab = tab;
@@ -320,34 +320,42 @@ fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
     let right = ui.on_key(key(KeyCode::Right), &app);
     assert_eq!(
         right,
-        [Msg::NudgeProbe {
+        [Msg::Probe(ProbeMsg::Nudge {
             target: ProbeTarget::Goal,
             delta: [NUDGE, 0.0, 0.0]
-        }]
+        })]
     );
     ui.on_key(key(KeyCode::Char('b')), &app);
     let up = ui.on_key(key(KeyCode::PageUp), &app);
     assert_eq!(
         up,
-        [Msg::NudgeProbe {
+        [Msg::Probe(ProbeMsg::Nudge {
             target: ProbeTarget::Obstacle,
             delta: [0.0, 0.0, NUDGE]
-        }]
+        })]
     );
     // The shipped policies come first, then the runs'.
     assert_eq!(
         ui.on_key(key(KeyCode::Char('p')), &app),
-        [Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Robot))]
+        [Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+            Shipped::Robot
+        )))]
     );
-    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Robot)));
+    app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+        Shipped::Robot,
+    ))));
     assert_eq!(
         ui.on_key(key(KeyCode::Char('p')), &app),
-        [Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack))]
+        [Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+            Shipped::Stack
+        )))]
     );
-    app.update(Msg::SetProbePolicy(PolicyChoice::Shipped(Shipped::Stack)));
+    app.update(Msg::Probe(ProbeMsg::Policy(PolicyChoice::Shipped(
+        Shipped::Stack,
+    ))));
     assert_eq!(
         ui.on_key(key(KeyCode::Char('p')), &app),
-        [Msg::SetProbePolicy(PolicyChoice::Run(0))]
+        [Msg::Probe(ProbeMsg::Policy(PolicyChoice::Run(0)))]
     );
     ui.on_key(key(KeyCode::Char('t')), &app);
     clear_field(&mut ui, &app);
@@ -364,7 +372,7 @@ fn probe_keys_nudge_the_chosen_point_and_cycle_the_policy() {
     type_text(&mut ui, &app, ", 0.1");
     let msgs = ui.on_key(key(KeyCode::Enter), &app);
     assert!(
-        matches!(msgs.as_slice(), [Msg::SetProbe { goal, .. }] if *goal == [0.4, 0.3, 0.1]),
+        matches!(msgs.as_slice(), [Msg::Probe(ProbeMsg::Set { goal, .. })] if *goal == [0.4, 0.3, 0.1]),
         "{msgs:?}"
     );
 }

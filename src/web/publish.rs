@@ -716,10 +716,10 @@ mod tests {
         let mut store = Store::default();
         p.publish(&app, &|_| Vec::new(), &mut store);
         let seen = store.version();
-        app.update(Msg::SetProbe {
+        app.update(Msg::Probe(crate::app::ProbeMsg::Set {
             goal: [0.4, 0.2, 0.1],
             obstacle: preset.task.fixed_obstacle,
-        });
+        }));
         p.publish(&app, &|_| Vec::new(), &mut store);
         match store.changes_since(seen) {
             Changes::Update { frames, .. } => {
