@@ -5,7 +5,8 @@
 use ibc_dmp::agent::AgentKind;
 use ibc_dmp::app::runtime::{wait_until, Runtime};
 use ibc_dmp::app::{
-    App, EvalStatus, Msg, PolicyChoice, ProbeMsg, Run, RunSpec, RunStatus, DEFAULT_PARALLEL,
+    App, EvalMsg, EvalStatus, Msg, PolicyChoice, ProbeMsg, Run, RunSpec, RunStatus,
+    DEFAULT_PARALLEL,
 };
 use ibc_dmp::config::{HyperChange, Preset};
 use ibc_dmp::policy::Policy;
@@ -332,11 +333,11 @@ fn a_followed_directory_shows_what_its_writer_appends() {
 fn an_evaluation_of_the_shipped_policy_reports_every_episode() {
     let root = tempfile::tempdir().unwrap();
     let mut runtime = runtime(root.path());
-    runtime.dispatch(Msg::Evaluate {
+    runtime.dispatch(Msg::Eval(EvalMsg::Start {
         policy: PolicyChoice::Shipped(Shipped::Paper),
         episodes: 5,
         seed: 1,
-    });
+    }));
     wait_until(&mut runtime, PATIENCE, |app| {
         !matches!(app.evals[0].status, EvalStatus::Running { .. })
     })
@@ -405,11 +406,11 @@ fn a_finished_run_is_probed_and_evaluated_with_its_own_policy() {
         task::rollout(&policy.preset, scene, policy.controller())
     );
 
-    runtime.dispatch(Msg::Evaluate {
+    runtime.dispatch(Msg::Eval(EvalMsg::Start {
         policy: PolicyChoice::Run(0),
         episodes: 2,
         seed: 1,
-    });
+    }));
     wait_until(&mut runtime, PATIENCE, |app| {
         !matches!(app.evals[0].status, EvalStatus::Running { .. })
     })

@@ -97,3 +97,67 @@ impl Drop for Host {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::runtime::{Reply, Request};
+    use crate::app::stack::StackMsg;
+    use crate::app::{Msg, Task};
+    use std::sync::mpsc;
+
+    /// Tells the test each state it was shown (the probe's revision).
+    struct Seen(mpsc::Sender<u64>);
+
+    impl View for Seen {
+        fn show(&mut self, runtime: &Runtime) {
+            let _ = self.0.send(runtime.app().probe.revision);
+        }
+    }
+
+    #[test]
+    fn requests_get_their_own_replies_through_the_host_and_views_see_the_state() {
+        let preset = crate::config::Preset::shipped("quick").unwrap();
+        let app = App::new(crate::task::fixed_scene(&preset.task), 1);
+        let (tx, shown) = mpsc::channel();
+        let host = Host::start(
+            Runtime::new(app, std::path::PathBuf::from("runs")),
+            vec![Box::new(Seen(tx))],
+        );
+        let requests = host.requests();
+        let probe = requests.ask(Request::Probe {
+            goal: [0.4, 0.3, 0.1],
+            obstacle: [0.1, 0.1, 0.16],
+            policy: None,
+        });
+        let refused = requests.ask(Request::Msg(Msg::Stack(StackMsg::Confirm { revision: 3 })));
+        let unknown = requests.ask(Request::Probe {
+            goal: [0.4, 0.3, 0.1],
+            obstacle: [0.1, 0.1, 0.16],
+            policy: Some("robto".into()),
+        });
+        match probe.unwrap().blocking_recv().unwrap() {
+            Reply::Probe(r) => assert_eq!((r.revision, r.episode.scene.goal), (1, [0.4, 0.3, 0.1])),
+            other => panic!("{other:?}"),
+        }
+        match refused.unwrap().blocking_recv().unwrap() {
+            Reply::Refused(r) => {
+                assert_eq!(r.task, Task::Stack);
+                assert_eq!(r.to_string(), "stack: no scene to confirm");
+            }
+            other => panic!("{other:?}"),
+        }
+        match unknown.unwrap().blocking_recv().unwrap() {
+            Reply::Refused(r) => assert!(r.why.contains("robot"), "the nearest name: {r}"),
+            other => panic!("{other:?}"),
+        }
+        // The view is shown the probe's new revision after the round it came in.
+        assert!(shown.iter().any(|revision| revision == 1));
+        let last = host.stop();
+        assert_eq!(last.probe.revision, 1);
+        assert!(last
+            .notices
+            .iter()
+            .any(|n| n.error && n.text == "stack: no scene to confirm"));
+    }
+}

@@ -4,6 +4,7 @@
 //! render `App` and send it messages; long work runs elsewhere and comes back as
 //! messages.
 
+pub mod evals;
 pub mod follow;
 pub mod host;
 pub mod probe;
@@ -12,12 +13,12 @@ pub mod runtime;
 pub mod scan;
 pub mod stack;
 
+pub use evals::{EvalJob, EvalMsg, EvalStatus};
 pub use probe::{OutcomeMap, Probe, ProbeMsg, ProbeResult, ProbeTarget, MAP_NX, MAP_NY, MAP_TESTS};
 pub use refusal::{Refusal, Task};
 
 use crate::agent::AgentKind;
 use crate::config::{HyperChange, Preset};
-use crate::eval::EvalReport;
 use crate::policy::Shipped;
 use crate::run::RunNote;
 use crate::session::{Command, Event};
@@ -177,23 +178,6 @@ pub enum PolicySource {
     File(PathBuf),
 }
 
-#[derive(Debug, Clone, PartialEq)]
-pub enum EvalStatus {
-    Running { done: usize, total: usize },
-    Done(Box<EvalReport>),
-    Failed(String),
-}
-
-/// A background evaluation of one policy (100 test episodes + the fixed goal).
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalJob {
-    pub id: usize,
-    pub label: String,
-    /// The agent, once known (for the paper's numbers beside ours).
-    pub agent: Option<AgentKind>,
-    pub status: EvalStatus,
-}
-
 /// Everything the views show.
 #[derive(Debug, Clone, PartialEq)]
 pub struct App {
@@ -218,7 +202,6 @@ pub struct App {
     /// The camera's scan: the poses, the move checked, its state.
     pub scan: scan::Scan,
     next_run: RunId,
-    next_eval: usize,
 }
 
 /// A message for the operator: a refusal or an error, or what was done.
@@ -244,11 +227,8 @@ pub enum Msg {
     StopAll,
     /// Follow run directories on disk (a run, a study, a folder of runs).
     Follow(Vec<PathBuf>),
-    Evaluate {
-        policy: PolicyChoice,
-        episodes: usize,
-        seed: u64,
-    },
+    /// The evaluations' messages.
+    Eval(EvalMsg),
     /// The probe's messages.
     Probe(ProbeMsg),
     /// Offer a policy file to probes and evaluations.
@@ -294,23 +274,6 @@ pub enum Msg {
     Notice(String),
     /// The arm's link changed (connecting, connected, a fault).
     Arm(crate::arm::ArmStatus),
-    EvalProgress {
-        job: usize,
-        done: usize,
-        total: usize,
-    },
-    EvalAgent {
-        job: usize,
-        agent: AgentKind,
-    },
-    EvalDone {
-        job: usize,
-        report: Box<EvalReport>,
-    },
-    EvalFailed {
-        job: usize,
-        message: String,
-    },
     Stack(stack::StackMsg),
     Scan(scan::ScanMsg),
 }
@@ -376,7 +339,6 @@ impl App {
             camera: None,
             scan: scan::Scan::new(crate::arm::scan::ScanPreset::default()),
             next_run: 0,
-            next_eval: 0,
         }
     }
 
@@ -391,12 +353,6 @@ impl App {
     /// An error of work in the background, for the operator.
     fn notice(&mut self, text: String) {
         self.say(text, true);
-    }
-
-    /// A request refused: said to the operator, and answered to whoever asked.
-    fn refuse(&mut self, refusal: Refusal) -> Vec<Effect> {
-        self.say(refusal.to_string(), true);
-        vec![Effect::Refuse(refusal)]
     }
 
     /// What was done, for the operator (not a refusal).
@@ -471,7 +427,19 @@ impl App {
         effects
     }
 
+    /// Applies one message: the work to do. A refused request's refusal is
+    /// among it, and said to the operator here, whichever part refused it.
     pub fn update(&mut self, msg: Msg) -> Vec<Effect> {
+        let effects = self.step(msg);
+        for e in &effects {
+            if let Effect::Refuse(r) = e {
+                self.say(r.to_string(), true);
+            }
+        }
+        effects
+    }
+
+    fn step(&mut self, msg: Msg) -> Vec<Effect> {
         match msg {
             Msg::StartRuns(specs) => {
                 for spec in specs {
@@ -513,7 +481,7 @@ impl App {
                         format!("is {}, takes no commands", r.status.label()),
                     );
                     r.message = Some(refusal.to_string());
-                    self.refuse(refusal)
+                    vec![Effect::Refuse(refusal)]
                 }
                 None => vec![],
             },
@@ -533,60 +501,17 @@ impl App {
                 effects
             }
             Msg::Follow(paths) => vec![Effect::Follow(paths)],
-            Msg::Evaluate {
-                policy,
-                episodes,
-                seed,
-            } => {
-                let job = self.next_eval;
-                self.next_eval += 1;
-                let label = match &policy {
-                    PolicyChoice::Shipped(s) => s.label().to_string(),
-                    PolicyChoice::Run(id) => self.run(*id).map_or("a run".into(), |r| {
-                        format!("{} at episode {}", r.name(), r.episode())
-                    }),
-                    PolicyChoice::File(path) => path.display().to_string(),
-                };
-                let agent = match &policy {
-                    PolicyChoice::Shipped(s) => Some(s.agent()),
-                    PolicyChoice::Run(id) => self.run(*id).map(|r| r.agent),
-                    PolicyChoice::File(_) => None,
-                };
-                let (status, effects) = match self.policy_source(&policy) {
-                    Ok(policy) => (
-                        EvalStatus::Running {
-                            done: 0,
-                            total: episodes,
-                        },
-                        vec![Effect::Evaluate {
-                            job,
-                            policy,
-                            episodes,
-                            seed,
-                        }],
-                    ),
-                    Err(e) => (
-                        EvalStatus::Failed(e.clone()),
-                        self.refuse(Refusal::new(Task::Evaluation, e)),
-                    ),
-                };
-                self.evals.push(EvalJob {
-                    id: job,
-                    label,
-                    agent,
-                    status,
-                });
+            Msg::Eval(m) => {
+                let (effects, said) = evals::update(&mut self.evals, &self.runs, m);
+                if let Some(text) = said {
+                    self.notice(text);
+                }
                 effects
             }
             Msg::Probe(m) => {
                 let runs = &self.runs;
                 let sources = |c: &PolicyChoice| policy_source(runs, c);
                 let (effects, said) = probe::update(&mut self.probe, &sources, m);
-                for e in &effects {
-                    if let Effect::Refuse(r) = e {
-                        self.say(r.to_string(), true);
-                    }
-                }
                 if let Some(text) = said {
                     self.notice(text);
                 }
@@ -684,40 +609,15 @@ impl App {
                 self.arm = status;
                 vec![]
             }
-            Msg::EvalProgress { job, done, total } => {
-                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
-                    j.status = EvalStatus::Running { done, total };
-                }
-                vec![]
-            }
-            Msg::EvalAgent { job, agent } => {
-                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
-                    j.agent = Some(agent);
-                }
-                vec![]
-            }
-            Msg::EvalDone { job, report } => {
-                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
-                    j.status = EvalStatus::Done(report);
-                }
-                vec![]
-            }
-            Msg::EvalFailed { job, message } => {
-                if let Some(j) = self.evals.iter_mut().find(|j| j.id == job) {
-                    j.status = EvalStatus::Failed(message.clone());
-                }
-                self.notice(message);
-                vec![]
-            }
             Msg::Stack(m) => {
                 match &m {
                     stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
                     stack::StackMsg::Estop => self.scan.estop(),
                     stack::StackMsg::Dispatch { .. } if self.scan.running => {
-                        return self.refuse(
+                        return vec![Effect::Refuse(
                             Refusal::new(Task::Stack, "a scan is running")
                                 .todo("dispatch once it has ended"),
-                        );
+                        )];
                     }
                     _ => {}
                 }
@@ -729,7 +629,7 @@ impl App {
                     self.inform(said.unwrap_or_else(|| stack::NO_PLAN_RUNNING.into()));
                 }
                 let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Stack).collect();
-                effects.extend(refusal.map(|r| self.refuse(r)).unwrap_or_default());
+                effects.extend(refusal.map(Effect::Refuse));
                 effects
             }
             Msg::Scan(m) => {
@@ -738,7 +638,7 @@ impl App {
                 let (effects, refusal) =
                     scan::update(&mut self.scan, &self.arm.link, scene, plan_running, m);
                 let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Scan).collect();
-                effects.extend(refusal.map(|r| self.refuse(r)).unwrap_or_default());
+                effects.extend(refusal.map(Effect::Refuse));
                 effects
             }
         }
@@ -846,7 +746,7 @@ impl Run {
 }
 
 /// Where the chosen policy is among `runs`; an error if the run has none yet.
-fn policy_source(runs: &[Run], choice: &PolicyChoice) -> Result<PolicySource, String> {
+pub(super) fn policy_source(runs: &[Run], choice: &PolicyChoice) -> Result<PolicySource, String> {
     match choice {
         PolicyChoice::Shipped(s) => Ok(PolicySource::Shipped(*s)),
         PolicyChoice::Run(id) => match runs.iter().find(|r| r.id == *id) {

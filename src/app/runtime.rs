@@ -8,8 +8,8 @@ use super::follow::{self, Poll, RunFollower};
 use super::scan::{ScanEffect, ScanMsg};
 use super::stack::{StackEffect, StackMsg};
 use super::{
-    App, Effect, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult, Refusal,
-    RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
+    App, Effect, EvalMsg, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult,
+    Refusal, RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
 use crate::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
@@ -610,10 +610,10 @@ impl Runtime {
                     let send = move |m: Msg| {
                         let _ = tx.send(Report::Msg(m));
                     };
-                    send(Msg::EvalAgent {
+                    send(Msg::Eval(EvalMsg::Agent {
                         job,
                         agent: policy.agent,
-                    });
+                    }));
                     std::thread::spawn(move || {
                         let preset = policy.preset.clone();
                         let report = guarded("the evaluation", || {
@@ -623,11 +623,11 @@ impl Runtime {
                                 episodes,
                                 seed,
                                 &mut |done| {
-                                    send(Msg::EvalProgress {
+                                    send(Msg::Eval(EvalMsg::Progress {
                                         job,
                                         done,
                                         total: episodes,
-                                    })
+                                    }))
                                 },
                             );
                             // The optimiser's anchor on the first scenes, after the progress bar.
@@ -636,16 +636,16 @@ impl Runtime {
                                 .map_err(|e| e.to_string())
                         });
                         send(match report.and_then(|r| r) {
-                            Ok(report) => Msg::EvalDone {
+                            Ok(report) => Msg::Eval(EvalMsg::Done {
                                 job,
                                 report: Box::new(report),
-                            },
-                            Err(message) => Msg::EvalFailed { job, message },
+                            }),
+                            Err(message) => Msg::Eval(EvalMsg::Failed { job, message }),
                         });
                     });
                 }
                 Err(message) => {
-                    self.dispatch(Msg::EvalFailed { job, message });
+                    self.dispatch(Msg::Eval(EvalMsg::Failed { job, message }));
                 }
             },
             Effect::Probe {

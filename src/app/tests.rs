@@ -681,11 +681,11 @@ fn a_followed_log_does_not_reach_a_live_run_of_the_same_directory() {
 // --- Evaluations ---
 
 fn evaluate(app: &mut App, policy: PolicyChoice) -> Vec<Effect> {
-    app.update(Msg::Evaluate {
+    app.update(Msg::Eval(EvalMsg::Start {
         policy,
         episodes: 5,
         seed: 11,
-    })
+    }))
 }
 
 #[test]
@@ -787,11 +787,11 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
     let mut app = app();
     evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
     evaluate(&mut app, PolicyChoice::Shipped(Shipped::Paper));
-    app.update(Msg::EvalProgress {
+    app.update(Msg::Eval(EvalMsg::Progress {
         job: 0,
         done: 3,
         total: 5,
-    });
+    }));
     assert_eq!(
         app.evals[0].status,
         EvalStatus::Running { done: 3, total: 5 }
@@ -800,26 +800,26 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
         app.evals[1].status,
         EvalStatus::Running { done: 0, total: 5 }
     );
-    app.update(Msg::EvalAgent {
+    app.update(Msg::Eval(EvalMsg::Agent {
         job: 0,
         agent: AgentKind::Demo,
-    });
+    }));
     assert_eq!(app.evals[0].agent, Some(AgentKind::Demo));
 
     let preset = quick();
     let report =
         crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
             .unwrap();
-    app.update(Msg::EvalDone {
+    app.update(Msg::Eval(EvalMsg::Done {
         job: 0,
         report: Box::new(report.clone()),
-    });
+    }));
     assert_eq!(app.evals[0].status, EvalStatus::Done(Box::new(report)));
 
-    app.update(Msg::EvalFailed {
+    app.update(Msg::Eval(EvalMsg::Failed {
         job: 1,
         message: "runs/x/policy.json: no such file".into(),
-    });
+    }));
     assert_eq!(
         app.evals[1].status,
         EvalStatus::Failed("runs/x/policy.json: no such file".into())
@@ -827,11 +827,11 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
     assert_eq!(texts(&app), ["runs/x/policy.json: no such file"]);
     // Reports of unknown jobs are dropped.
     let before = app.clone();
-    app.update(Msg::EvalProgress {
+    app.update(Msg::Eval(EvalMsg::Progress {
         job: 7,
         done: 1,
         total: 2,
-    });
+    }));
     assert_eq!(app, before);
 }
 

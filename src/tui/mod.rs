@@ -10,7 +10,7 @@ use crate::app::host::{Host, View};
 use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
-use crate::app::{App, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
+use crate::app::{App, EvalMsg, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
 use crate::config::{HyperChange, Preset};
 use crate::policy::Shipped;
 use crate::session::Command;
@@ -405,11 +405,11 @@ impl Ui {
 }
 
 fn evaluate(policy: PolicyChoice) -> Msg {
-    Msg::Evaluate {
+    Msg::Eval(EvalMsg::Start {
         policy,
         episodes: EVAL_EPISODES,
         seed: 1,
-    }
+    })
 }
 
 fn hyper_form(run: &crate::app::Run) -> Form {
