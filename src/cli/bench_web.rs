@@ -78,7 +78,13 @@ pub fn run(json: bool) -> Result<()> {
             .flatten()
             .map(|&v| v as f32)
             .collect();
-        let node = Node::new("/probe/path", "line", serde_json::json!({}))
+        let line = protocol::LineProps {
+            color: "#ffffff".into(),
+            opacity: 1.0,
+            label: String::new(),
+            of: protocol::LineOf::Path {},
+        };
+        let node = Node::new("/probe/path", protocol::NodeProps::Line(line))
             .with_array("positions", positions);
         std::hint::black_box((text, node.encode()));
         probe.push(t.elapsed().as_secs_f64() * 1e3);

@@ -6,16 +6,99 @@ use crate::excerpt;
 use crate::stack::proposal::Object;
 use crate::stack::scene::Colour;
 use crate::task::Episode;
-use serde_json::{json, Map, Value};
-
-const TYPES: &str = "\"probe\", \"pick_demo\", \"stack_generate\", \"stack_move\", \"stack_confirm\", \"stack_dispatch\", \"stack_replan\", \"stack_estop\", \"scan_check\", \"scan_confirm\" or \"scan_save\"";
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use ts_rs::TS;
 
 pub const SUBPROTOCOL: &str = "ibcdmp.v1";
 pub const PROTOCOL: u32 = 1;
 /// The largest client message taken (bytes).
 pub const MAX_MESSAGE: usize = 64 * 1024;
 
-/// A validated client request.
+/// A point in the robot's base frame, z up (m).
+pub type Point = [f64; 3];
+
+/// What a client sends: one of `ClientMessage` and an optional number `id`
+/// that the answer quotes.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct ClientRequest {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional, type = "number | null")]
+    pub id: Option<Value>,
+    #[serde(flatten)]
+    pub message: ClientMessage,
+}
+
+/// Every message a client may send (docs/protocol.md, "Client to server").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, TS)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientMessage {
+    /// Sets the shared probe and rolls the policy out (`shipped` when absent).
+    Probe {
+        goal: Point,
+        obstacle: Point,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[ts(optional = nullable)]
+        policy: Option<String>,
+    },
+    /// Shows one shipped demonstration (null: none).
+    PickDemo {
+        #[serde(default)]
+        #[ts(optional = nullable)]
+        index: Option<usize>,
+    },
+    StackGenerate {
+        seed: u64,
+    },
+    StackMove {
+        object: ObjectName,
+        position: Point,
+    },
+    /// Confirms the plan as drawn at `revision`, with the session's token.
+    StackConfirm {
+        revision: u64,
+        token: String,
+    },
+    StackDispatch {
+        revision: u64,
+        token: String,
+    },
+    StackReplan {},
+    StackEstop {},
+    ScanCheck {
+        pose: String,
+    },
+    ScanConfirm {
+        scan: u64,
+        token: String,
+    },
+    ScanSave {},
+}
+
+/// An object of the stacking scene, as a client names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, TS)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectName {
+    Red,
+    Orange,
+    Blue,
+    Cup,
+    Goal,
+}
+
+impl From<ObjectName> for Object {
+    fn from(name: ObjectName) -> Object {
+        match name {
+            ObjectName::Red => Object::Cube(Colour::Red),
+            ObjectName::Orange => Object::Cube(Colour::Orange),
+            ObjectName::Blue => Object::Cube(Colour::Blue),
+            ObjectName::Cup => Object::Cup,
+            ObjectName::Goal => Object::Goal,
+        }
+    }
+}
+
+/// A validated client request, as the server answers it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
     Probe {
@@ -76,6 +159,41 @@ impl Request {
             | Request::Stack { id, .. } => id.clone(),
         }
     }
+
+    fn new(id: Option<Value>, message: ClientMessage) -> Request {
+        use ClientMessage as M;
+        let stack = |request| Request::Stack {
+            id: id.clone(),
+            request,
+        };
+        match message {
+            M::Probe {
+                goal,
+                obstacle,
+                policy,
+            } => Request::Probe {
+                id,
+                goal,
+                obstacle,
+                policy,
+            },
+            M::PickDemo { index } => Request::PickDemo { id, index },
+            M::StackGenerate { seed } => stack(StackRequest::Generate { seed }),
+            M::StackMove { object, position } => stack(StackRequest::Move {
+                object: object.into(),
+                position,
+            }),
+            M::StackConfirm { revision, token } => stack(StackRequest::Confirm { revision, token }),
+            M::StackDispatch { revision, token } => {
+                stack(StackRequest::Dispatch { revision, token })
+            }
+            M::StackReplan {} => stack(StackRequest::Replan),
+            M::StackEstop {} => stack(StackRequest::Estop),
+            M::ScanCheck { pose } => stack(StackRequest::ScanCheck { pose }),
+            M::ScanConfirm { scan, token } => stack(StackRequest::ScanConfirm { scan, token }),
+            M::ScanSave {} => stack(StackRequest::ScanSave),
+        }
+    }
 }
 
 /// A refused message: the id it quoted, if any could be read, and why.
@@ -113,240 +231,271 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             ),
         )
     })?;
-    let Value::Object(obj) = value else {
+    let Value::Object(mut body) = value else {
         return Err(refuse(
             None,
             format!("expected a JSON object, got {}", excerpt::quoted(text)),
         ));
     };
-    let id = match obj.get("id") {
+    // The id first, so that every later refusal can quote it.
+    let id = match body.remove("id") {
         None | Some(Value::Null) => None,
-        Some(v @ Value::Number(_)) => Some(v.clone()),
-        Some(other) => return Err(refuse(None, format!("\"id\": {other}: expected a number"))),
-    };
-    let kind = match obj.get("type") {
-        Some(Value::String(s)) => s.as_str(),
-        other => {
+        Some(v @ Value::Number(_)) => Some(v),
+        Some(other) => {
             return Err(refuse(
-                id,
-                format!(
-                    "\"type\": {}: expected {TYPES}",
-                    other.map_or("missing".to_string(), |v| v.to_string())
-                ),
+                None,
+                format!("\"id\": {}: expected a number", shown(&other)),
             ))
         }
     };
-    let fail = |message: String| refuse(id.clone(), message);
-    match kind {
-        "probe" => {
-            known_keys(&obj, &["type", "id", "goal", "obstacle", "policy"]).map_err(fail)?;
-            let goal = point(&obj, "goal").map_err(fail)?;
-            let obstacle = point(&obj, "obstacle").map_err(fail)?;
-            let policy = match obj.get("policy") {
-                None | Some(Value::Null) => None,
-                Some(Value::String(s)) if s.len() <= 256 => Some(s.clone()),
-                Some(other) => {
-                    return Err(fail(format!(
-                        "\"policy\": {}: expected a policy name (a string of at most 256 bytes)",
-                        excerpt::quoted(&other.to_string())
-                    )))
-                }
-            };
-            Ok(Request::Probe {
-                id,
-                goal,
-                obstacle,
-                policy,
-            })
-        }
-        "pick_demo" => {
-            known_keys(&obj, &["type", "id", "index"]).map_err(fail)?;
-            let index = match obj.get("index") {
-                None | Some(Value::Null) => None,
-                Some(v) => Some(v.as_u64().map(|i| i as usize).ok_or_else(|| {
-                    fail(format!(
-                        "\"index\": {v}: expected a demonstration number (0 or more) or null"
-                    ))
-                })?),
-            };
-            Ok(Request::PickDemo { id, index })
-        }
-        "stack_generate" => {
-            known_keys(&obj, &["type", "id", "seed"]).map_err(fail)?;
-            let seed = obj
-                .get("seed")
-                .and_then(Value::as_u64)
-                .ok_or_else(|| fail("\"seed\": expected a whole number (0 or more)".to_string()))?;
-            Ok(Request::Stack {
-                id,
-                request: StackRequest::Generate { seed },
-            })
-        }
-        "stack_move" => {
-            known_keys(&obj, &["type", "id", "object", "position"]).map_err(fail)?;
-            let object =
-                match obj.get("object").and_then(Value::as_str) {
-                    Some("red") => Object::Cube(Colour::Red),
-                    Some("orange") => Object::Cube(Colour::Orange),
-                    Some("blue") => Object::Cube(Colour::Blue),
-                    Some("cup") => Object::Cup,
-                    Some("goal") => Object::Goal,
-                    _ => return Err(fail(
-                        "\"object\": expected \"red\", \"orange\", \"blue\", \"cup\" or \"goal\""
-                            .into(),
-                    )),
-                };
-            let position = point(&obj, "position").map_err(fail)?;
-            Ok(Request::Stack {
-                id,
-                request: StackRequest::Move { object, position },
-            })
-        }
-        "stack_confirm" | "stack_dispatch" => {
-            known_keys(&obj, &["type", "id", "revision", "token"]).map_err(fail)?;
-            let revision = obj.get("revision").and_then(Value::as_u64).ok_or_else(|| {
-                fail("\"revision\": expected the plan's revision as drawn (a whole number)".into())
-            })?;
-            let token = token(&obj).map_err(fail)?;
-            let request = if kind == "stack_confirm" {
-                StackRequest::Confirm { revision, token }
-            } else {
-                StackRequest::Dispatch { revision, token }
-            };
-            Ok(Request::Stack { id, request })
-        }
-        "scan_check" => {
-            known_keys(&obj, &["type", "id", "pose"]).map_err(fail)?;
-            let pose = match obj.get("pose") {
-                Some(Value::String(p)) if !p.is_empty() && p.len() <= 64 => p.clone(),
-                other => {
-                    return Err(fail(format!(
-                        "\"pose\": {}: expected a scan pose's name (/scan lists them)",
-                        other.map_or("missing".into(), |v| excerpt::quoted(&v.to_string()))
-                    )))
-                }
-            };
-            Ok(Request::Stack {
-                id,
-                request: StackRequest::ScanCheck { pose },
-            })
-        }
-        "scan_confirm" => {
-            known_keys(&obj, &["type", "id", "scan", "token"]).map_err(fail)?;
-            let scan = obj.get("scan").and_then(Value::as_u64).ok_or_else(|| {
-                fail(
-                    "\"scan\": expected the number of the scan checked (/scan's checked.id)".into(),
-                )
-            })?;
-            let token = token(&obj).map_err(fail)?;
-            Ok(Request::Stack {
-                id,
-                request: StackRequest::ScanConfirm { scan, token },
-            })
-        }
-        "scan_save" => {
-            known_keys(&obj, &["type", "id"]).map_err(fail)?;
-            Ok(Request::Stack {
-                id,
-                request: StackRequest::ScanSave,
-            })
-        }
-        "stack_estop" | "stack_replan" => {
-            known_keys(&obj, &["type", "id"]).map_err(fail)?;
-            let request = if kind == "stack_estop" {
-                StackRequest::Estop
-            } else {
-                StackRequest::Replan
-            };
-            Ok(Request::Stack { id, request })
-        }
-        other => Err(fail(format!(
-            "\"type\": \"{}\": expected {TYPES}",
-            excerpt::cut(other, 40)
-        ))),
-    }
+    let message = read(body).map_err(|m| refuse(id.clone(), m))?;
+    check(&message).map_err(|m| refuse(id.clone(), m))?;
+    Ok(Request::new(id, message))
 }
 
-fn token(obj: &Map<String, Value>) -> Result<String, String> {
-    match obj.get("token") {
-        Some(Value::String(t)) if t.len() <= 256 => Ok(t.clone()),
-        _ => Err("\"token\": expected the session's token (the one in the page's URL)".into()),
+/// Deserialises a message, its serde error put in the protocol's words.
+fn read(mut body: Map<String, Value>) -> Result<ClientMessage, String> {
+    // A missing or non-string type is read as "", so that serde's answer lists the types.
+    let kind = match body.get("type") {
+        Some(Value::String(_)) => None,
+        other => Some(other.map_or("missing".to_string(), shown)),
+    };
+    if kind.is_some() {
+        body.insert("type".into(), Value::String(String::new()));
     }
-}
-
-fn known_keys(obj: &Map<String, Value>, allowed: &[&str]) -> Result<(), String> {
-    match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
-        Some(k) => Err(format!(
-            "unknown field \"{}\": expected one of {}",
-            excerpt::cut(k, 40),
-            allowed.join(", ")
+    let err = match serde_json::from_value(Value::Object(body.clone())) {
+        Ok(message) => return Ok(message),
+        Err(e) => e.to_string(),
+    };
+    let names = |list: &str| list.replace('`', "\"");
+    if let Some(rest) = err.strip_prefix("unknown variant `") {
+        let (given, expected) = rest.split_once("`, expected ").unwrap_or((rest, ""));
+        // The message's type, not a field's (an object's name is a variant too).
+        if kind.is_some() || body["type"] == given {
+            let given = kind.unwrap_or_else(|| format!("\"{}\"", excerpt::cut(given, 40)));
+            return Err(format!("\"type\": {given}: expected {}", names(expected)));
+        }
+    }
+    if let Some(rest) = err.strip_prefix("missing field `") {
+        let field = rest.trim_end_matches('`');
+        return Err(format!(
+            "\"{field}\" is missing: expected {}",
+            expected(field)
+        ));
+    }
+    if let Some(rest) = err.strip_prefix("unknown field `") {
+        let (field, allowed) = rest.split_once('`').unwrap_or((rest, ""));
+        let allowed = allowed.trim_start_matches(", ");
+        return Err(format!(
+            "unknown field \"{}\": {}",
+            excerpt::cut(field, 40),
+            names(allowed)
+        ));
+    }
+    // serde names no field in a wrong value's error: it is the one whose
+    // absence changes the error (the fields are read in order, the first wrong
+    // one fails, and only then are missing ones looked for).
+    let culprit = body.keys().filter(|k| *k != "type").find(|k| {
+        let mut without = body.clone();
+        without.remove(*k);
+        serde_json::from_value::<ClientMessage>(Value::Object(without))
+            .map_or_else(|e| e.to_string() != err, |_| true)
+    });
+    match culprit {
+        Some(field) => Err(format!(
+            "\"{field}\": {}: expected {}",
+            shown(&body[field]),
+            expected(field)
         )),
-        None => Ok(()),
+        None => Err(excerpt::message(&err)),
     }
 }
 
-fn point(obj: &Map<String, Value>, key: &str) -> Result<[f64; 3], String> {
-    let expected = format!("expected [x, y, z] in metres, each within {WORKSPACE} m of the origin");
-    let v = obj
-        .get(key)
-        .ok_or_else(|| format!("\"{key}\" is missing: {expected}"))?;
-    let shown = || excerpt::cut(&v.to_string(), 60);
-    let items = v
-        .as_array()
-        .filter(|a| a.len() == 3)
-        .ok_or_else(|| format!("\"{key}\": {}: {expected}", shown()))?;
-    let mut p = [0.0; 3];
-    for (slot, item) in p.iter_mut().zip(items) {
-        *slot = item
-            .as_f64()
-            .filter(|x| x.is_finite() && x.abs() <= WORKSPACE)
-            .ok_or_else(|| format!("\"{key}\": {}: {expected}", shown()))?;
+/// What a field must hold, in the words of docs/protocol.md.
+fn expected(field: &str) -> String {
+    match field {
+        "goal" | "obstacle" | "position" => {
+            format!("[x, y, z] in metres, each within {WORKSPACE} m of the origin")
+        }
+        "policy" => "a policy name (a string of at most 256 bytes)".into(),
+        "index" => "a demonstration number (0 or more) or null".into(),
+        "seed" => "a whole number (0 or more)".into(),
+        "object" => "\"red\", \"orange\", \"blue\", \"cup\" or \"goal\"".into(),
+        "revision" => "the plan's revision as drawn (a whole number)".into(),
+        "token" => "the session's token (the one in the page's URL)".into(),
+        "pose" => "a scan pose's name (/scan lists them)".into(),
+        "scan" => "the number of the scan checked (/scan's checked.id)".into(),
+        other => format!("no field \"{}\"", excerpt::cut(other, 40)),
     }
-    Ok(p)
+}
+
+/// What serde cannot say: finite points within the workspace, bounded strings.
+fn check(message: &ClientMessage) -> Result<(), String> {
+    let point = |field: &str, p: &Point| {
+        if p.iter().all(|x| x.is_finite() && x.abs() <= WORKSPACE) {
+            Ok(())
+        } else {
+            Err(format!(
+                "\"{field}\": {}: expected {}",
+                excerpt::cut(&format!("{p:?}"), 60),
+                expected(field)
+            ))
+        }
+    };
+    let text = |field: &str, s: &str, longest: usize| {
+        if !s.is_empty() && s.len() <= longest {
+            Ok(())
+        } else {
+            Err(format!(
+                "\"{field}\": {}: expected {}",
+                excerpt::quoted(s),
+                expected(field)
+            ))
+        }
+    };
+    match message {
+        ClientMessage::Probe {
+            goal,
+            obstacle,
+            policy,
+        } => {
+            point("goal", goal)?;
+            point("obstacle", obstacle)?;
+            policy.as_deref().map_or(Ok(()), |p| text("policy", p, 256))
+        }
+        ClientMessage::StackMove { position, .. } => point("position", position),
+        ClientMessage::StackConfirm { token, .. }
+        | ClientMessage::StackDispatch { token, .. }
+        | ClientMessage::ScanConfirm { token, .. } => {
+            // An empty token is the server's to refuse, as a wrong one.
+            if token.len() <= 256 {
+                Ok(())
+            } else {
+                text("token", token, 256)
+            }
+        }
+        ClientMessage::ScanCheck { pose } => text("pose", pose, 64),
+        ClientMessage::PickDemo { .. }
+        | ClientMessage::StackGenerate { .. }
+        | ClientMessage::StackReplan {}
+        | ClientMessage::StackEstop {}
+        | ClientMessage::ScanSave {} => Ok(()),
+    }
+}
+
+fn shown(v: &Value) -> String {
+    excerpt::cut(&v.to_string(), 60)
+}
+
+/// Every text message the server sends (docs/protocol.md, "Server to client").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, TS)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ServerMessage {
+    /// The first message of a connection.
+    Hello {
+        protocol: u32,
+        /// Random per server process: a client that sees another one clears its scene.
+        session: String,
+        server: String,
+        frame: String,
+    },
+    /// Clear the scene: the node frames up to `snapshot_end` are the whole scene.
+    Snapshot {
+        version: u64,
+    },
+    SnapshotEnd {
+        version: u64,
+    },
+    /// Remove the node at `path` and every node below it.
+    Remove {
+        path: String,
+    },
+    /// A stacking or scan request was taken; the plan is now at `revision`
+    /// (null: the e-stop's ack, before the core has taken it).
+    StackAck {
+        #[ts(type = "number | null")]
+        id: Option<Value>,
+        revision: Option<u64>,
+        message: String,
+    },
+    /// A request was refused; the connection stays up.
+    Error {
+        #[ts(type = "number | null")]
+        id: Option<Value>,
+        message: String,
+    },
+    /// The answer to this client's probe.
+    ProbeResult {
+        #[ts(type = "number | null")]
+        id: Option<Value>,
+        revision: u64,
+        policy: String,
+        l_ar: f64,
+        collided: bool,
+        final_error: f64,
+        length_ratio: f64,
+        highest_point: f64,
+        positions: Vec<Point>,
+    },
+}
+
+impl ServerMessage {
+    pub fn to_text(&self) -> String {
+        serde_json::to_string(self).expect("a server message always serialises")
+    }
 }
 
 pub fn hello(session: &str) -> String {
-    json!({
-        "type": "hello",
-        "protocol": PROTOCOL,
-        "session": session,
-        "server": concat!("ibcdmp ", env!("CARGO_PKG_VERSION")),
-        "frame": "z-up, metres (the robot's base frame)",
-    })
-    .to_string()
+    ServerMessage::Hello {
+        protocol: PROTOCOL,
+        session: session.into(),
+        server: concat!("ibcdmp ", env!("CARGO_PKG_VERSION")).into(),
+        frame: "z-up, metres (the robot's base frame)".into(),
+    }
+    .to_text()
 }
 
 pub fn snapshot(version: u64) -> String {
-    json!({"type": "snapshot", "version": version}).to_string()
+    ServerMessage::Snapshot { version }.to_text()
 }
 
 pub fn snapshot_end(version: u64) -> String {
-    json!({"type": "snapshot_end", "version": version}).to_string()
+    ServerMessage::SnapshotEnd { version }.to_text()
 }
 
 pub fn remove(path: &str) -> String {
-    json!({"type": "remove", "path": path}).to_string()
+    ServerMessage::Remove { path: path.into() }.to_text()
 }
 
 /// A stacking request was taken; the plan is now at `revision`.
 pub fn stack_ack(id: Option<Value>, revision: u64, message: &str) -> String {
-    json!({"type": "stack_ack", "id": id, "revision": revision, "message": message}).to_string()
+    ServerMessage::StackAck {
+        id,
+        revision: Some(revision),
+        message: message.into(),
+    }
+    .to_text()
 }
 
 /// The e-stop's ack, sent by the server as soon as the arm's flag is set,
 /// before the core has taken it: no revision.
 pub fn estop_ack(id: Option<Value>) -> String {
-    json!({
-        "type": "stack_ack",
-        "id": id,
-        "revision": null,
-        "message": "E-STOP sent: the arm stops at its next measured pose (/stack/status says when it has)",
-    })
-    .to_string()
+    ServerMessage::StackAck {
+        id,
+        revision: None,
+        message:
+            "E-STOP sent: the arm stops at its next measured pose (/stack/status says when it has)"
+                .into(),
+    }
+    .to_text()
 }
 
 pub fn error(id: Option<Value>, message: &str) -> String {
-    json!({"type": "error", "id": id, "message": message}).to_string()
+    ServerMessage::Error {
+        id,
+        message: message.into(),
+    }
+    .to_text()
 }
 
 /// The answer to a probe: the rollout's numbers and its positions.
@@ -357,24 +506,360 @@ pub fn probe_result(
     episode: &Episode,
     metrics: &crate::paths::PathMetrics,
 ) -> String {
-    json!({
-        "type": "probe_result",
-        "id": id,
-        "revision": revision,
-        "policy": policy,
-        "l_ar": episode.l_ar,
-        "collided": episode.collided,
-        "final_error": episode.final_error,
-        "length_ratio": metrics.length_ratio,
-        "highest_point": metrics.highest_point,
-        "positions": episode.positions,
-    })
-    .to_string()
+    ServerMessage::ProbeResult {
+        id,
+        revision,
+        policy: policy.into(),
+        l_ar: episode.l_ar,
+        collided: episode.collided,
+        final_error: episode.final_error,
+        length_ratio: metrics.length_ratio,
+        highest_point: metrics.highest_point,
+        positions: episode.positions.clone(),
+    }
+    .to_text()
+}
+
+/// A scene node's kind and properties (docs/protocol.md, "Node kinds"): a
+/// node frame's header carries them as `kind` and `props`.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+#[serde(tag = "kind", content = "props", rename_all = "snake_case")]
+pub enum NodeProps {
+    Region(RegionProps),
+    Point(PointProps),
+    Cylinder(CylinderProps),
+    Box(BoxProps),
+    Line(LineProps),
+    Segments(SegmentsProps),
+    Tiles(TilesProps),
+    Arm(ArmProps),
+    Scan(ScanProps),
+    Camera(CameraProps),
+    Stack(StackProps),
+    Status(StatusProps),
+}
+
+/// A node frame's JSON header; its float32 arrays follow it.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct NodeHeader<'a> {
+    #[serde(rename = "type")]
+    #[ts(type = "\"node\"")]
+    pub message: &'static str,
+    pub path: &'a str,
+    #[serde(flatten)]
+    pub node: &'a NodeProps,
+    /// Each array's name and its number of float32 values, in frame order.
+    pub arrays: Vec<(&'a str, usize)>,
+}
+
+/// The table region on the ground: [x, y] corners.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct RegionProps {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+    pub label: String,
+}
+
+/// A marker: the start, the probe's goal, the stacking GOAL and HOME.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct PointProps {
+    pub position: Point,
+    pub color: String,
+    pub label: String,
+    /// "start", "goal", "stack_goal" or "home".
+    pub role: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub object: Option<String>,
+    /// Of the object's proposal: pending, confirmed, dispatched, rejected.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub status: Option<String>,
+}
+
+/// The probe's obstacle or the cup: `position` is the centre of its top.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct CylinderProps {
+    pub position: Point,
+    pub radius: f64,
+    /// The radius of the reward's penalty band (the cup's safety margin).
+    pub band: f64,
+    pub color: String,
+    pub label: String,
+    /// "obstacle" or "cup".
+    pub role: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub object: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub status: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub doubtful: Option<bool>,
+}
+
+/// A stacking cube: `position` is the centre of its top face.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct BoxProps {
+    pub position: Point,
+    pub edge: f64,
+    pub yaw: f64,
+    pub color: String,
+    pub object: String,
+    pub status: String,
+    /// The detector placed it with low confidence.
+    pub doubtful: bool,
+    pub label: String,
+}
+
+/// A path (array `positions`: x, y, z per point) and what it is a path of.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct LineProps {
+    pub color: String,
+    pub opacity: f64,
+    pub label: String,
+    #[serde(flatten)]
+    pub of: LineOf,
+}
+
+/// What a line shows, beyond its look.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+#[serde(untagged)]
+pub enum LineOf {
+    /// The probe's rollout.
+    Probe {
+        revision: u64,
+        l_ar: f64,
+        collided: bool,
+        final_error: f64,
+        length_ratio: f64,
+        highest_point: f64,
+    },
+    /// A run's latest training episode.
+    Training {
+        episode: usize,
+        l_ar: f64,
+        collided: bool,
+    },
+    /// A picked demonstration's hand or DMP path.
+    Demo {
+        index: usize,
+        goal: Point,
+        obstacle: Point,
+    },
+    /// One of the six planned stacking trajectories.
+    Plan {
+        /// Null, or why the checks refused it.
+        refused: Option<String>,
+        revision: u64,
+        /// As executed (s).
+        duration: f64,
+        outside_training: Vec<String>,
+        /// Null, or the largest distance (m) the refinement moved the policy's path.
+        refined: Option<f64>,
+    },
+    /// A path with nothing more to say: a measured one, a scan move, the policy's own.
+    Path {},
+}
+
+/// Polylines as segments (arrays `positions` and `colors`, per segment end).
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct SegmentsProps {
+    pub label: String,
+    /// Polylines in it.
+    pub count: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub policy: Option<String>,
+}
+
+/// The outcome map (arrays `l_ar` and `collided`, nx * ny, x fastest).
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct TilesProps {
+    pub nx: usize,
+    pub ny: usize,
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+    /// The goals' height.
+    pub z: f64,
+    pub obstacle: Point,
+    pub policy: String,
+    pub revision: u64,
+    pub label: String,
+}
+
+/// The arm stacking plans run on and its link.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct ArmProps {
+    /// "sim" or "kortex://HOST:PORT".
+    pub arm: String,
+    /// `state` sim, connecting, up, busy or down, and its `detail` (docs/protocol.md).
+    #[ts(
+        type = "{ state: \"sim\" | \"connecting\" | \"up\" | \"busy\" | \"down\", detail?: any }"
+    )]
+    pub link: Value,
+}
+
+/// The camera's scan.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct ScanProps {
+    pub poses: Vec<ScanPose>,
+    /// The pose the next check is for.
+    pub selected: String,
+    /// The move checked and waiting for its confirmation, or running.
+    pub checked: Option<CheckedScan>,
+    pub running: bool,
+    pub message: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct ScanPose {
+    pub name: String,
+    /// m
+    pub translation: Point,
+    /// theta_x, theta_y, theta_z (degrees)
+    pub rotation: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct CheckedScan {
+    pub id: u64,
+    pub pose: String,
+    pub text: String,
+}
+
+/// The last gripper-camera frame.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct CameraProps {
+    pub source: String,
+    pub width: u32,
+    pub height: u32,
+    /// A `data:image/jpeg;base64,` URL of the frame with the outlines drawn.
+    pub image: Option<String>,
+    pub findings: Vec<Finding>,
+    /// Why the frame made no scene.
+    pub no_scene: Option<String>,
+    /// The tool's pose it was detected at.
+    pub pose: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct Finding {
+    pub object: String,
+    /// found, doubtful, ambiguous or missing.
+    pub status: String,
+    pub confidence: Option<f64>,
+    pub candidates: usize,
+    pub text: String,
+}
+
+/// The stacking task's state.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct StackProps {
+    /// Of the scene.
+    pub revision: u64,
+    pub plan_revision: u64,
+    pub plan_current: bool,
+    pub plan_status: String,
+    pub running: bool,
+    pub message: String,
+    /// How many trajectories the checks refused.
+    pub refused: usize,
+    /// Of the last run.
+    pub report: Option<RunReport>,
+    /// The trajectory the arm is on while running (0-based).
+    pub trajectory: Option<usize>,
+    /// Who made the plan.
+    pub planning: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct RunReport {
+    pub status: String,
+    pub summary: String,
+}
+
+/// Runs, policies, notices.
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct StatusProps {
+    pub runs: Vec<RunRow>,
+    /// The names a probe may use.
+    pub policies: Vec<String>,
+    pub probe_policy: String,
+    /// Why the last probe failed.
+    pub probe_error: Option<String>,
+    /// Recent messages, newest last.
+    pub notices: Vec<NoticeRow>,
+    /// How many demonstrations `pick_demo` can show.
+    pub demos: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct RunRow {
+    pub name: String,
+    pub agent: String,
+    pub status: String,
+    pub episode: usize,
+    pub target: usize,
+    pub l_ar: Option<f64>,
+    pub l_ar_avg10: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, TS)]
+pub struct NoticeRow {
+    pub text: String,
+    /// A refusal or an error (false: what was done).
+    pub error: bool,
+    /// The core's clock (s).
+    pub at: f64,
+}
+
+/// The page's types (web/protocol.d.ts), generated from the ones above.
+pub fn typescript() -> String {
+    let cfg = ts_rs::Config::new().with_large_int("number");
+    let decls = [
+        ClientRequest::decl(&cfg),
+        ClientMessage::decl(&cfg),
+        ObjectName::decl(&cfg),
+        ServerMessage::decl(&cfg),
+        NodeHeader::decl(&cfg),
+        NodeProps::decl(&cfg),
+        RegionProps::decl(&cfg),
+        PointProps::decl(&cfg),
+        CylinderProps::decl(&cfg),
+        BoxProps::decl(&cfg),
+        LineProps::decl(&cfg),
+        LineOf::decl(&cfg),
+        SegmentsProps::decl(&cfg),
+        TilesProps::decl(&cfg),
+        ArmProps::decl(&cfg),
+        ScanProps::decl(&cfg),
+        ScanPose::decl(&cfg),
+        CheckedScan::decl(&cfg),
+        CameraProps::decl(&cfg),
+        Finding::decl(&cfg),
+        StackProps::decl(&cfg),
+        RunReport::decl(&cfg),
+        StatusProps::decl(&cfg),
+        RunRow::decl(&cfg),
+        NoticeRow::decl(&cfg),
+    ];
+    let mut out = String::from(
+        "// Generated from src/web/protocol.rs by `IBCDMP_WRITE_TYPES=1 cargo test --release --lib web::protocol`: do not edit.\n",
+    );
+    for decl in decls {
+        out.push_str("\nexport ");
+        out.push_str(&decl);
+        out.push('\n');
+    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
 
     fn refused(text: &str) -> Refusal {
         parse(text).expect_err(text)
@@ -446,5 +931,76 @@ mod tests {
             (e["type"].as_str(), e["id"].as_u64()),
             (Some("error"), Some(2))
         );
+    }
+
+    /// web/protocol.d.ts is what `typescript()` makes of the types now.
+    #[test]
+    fn the_pages_types_are_generated_from_these() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/web/protocol.d.ts");
+        let now = typescript();
+        if std::env::var_os("IBCDMP_WRITE_TYPES").is_some() {
+            std::fs::write(path, &now).unwrap();
+        }
+        let committed = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(
+            committed == now,
+            "web/protocol.d.ts is stale: regenerate it with `IBCDMP_WRITE_TYPES=1 cargo test --release --lib web::protocol`"
+        );
+    }
+
+    #[test]
+    fn wrong_values_name_their_field_and_what_it_takes() {
+        let says = |text: &str, what: &str| {
+            let m = refused(text).message;
+            assert!(m.contains(what), "{text}: {m}");
+        };
+        says(
+            r#"{"type":"stack_generate","seed":"x"}"#,
+            "\"seed\": \"x\": expected a whole number",
+        );
+        says(
+            r#"{"type":"stack_move","object":"cat","position":[0,0,0]}"#,
+            "\"object\": \"cat\"",
+        );
+        says(
+            r#"{"type":"stack_confirm","revision":1}"#,
+            "\"token\" is missing",
+        );
+        says(
+            r#"{"type":"probe","goal":[0,"a",0],"obstacle":[0,0,0]}"#,
+            "\"goal\": [0,\"a\",0]",
+        );
+        says(
+            r#"{"type":"probe","goal":[0,0,0],"obstacle":[0,0,0],"policy":7}"#,
+            "\"policy\": 7",
+        );
+        says(r#"{"type":"scan_check","pose":""}"#, "a scan pose's name");
+        says(
+            r#"{"type":"stack_estop","now":true}"#,
+            "unknown field \"now\"",
+        );
+        says(r#"{"type":7}"#, "\"type\": 7: expected one of \"probe\"");
+        let unknown = refused(r#"{"type":"fly"}"#).message;
+        for kind in ["probe", "pick_demo", "stack_move", "scan_save"] {
+            assert!(unknown.contains(&format!("\"{kind}\"")), "{unknown}");
+        }
+        let r = parse(r#"{"type":"stack_move","id":2,"object":"cup","position":[0.3,0.1,0]}"#);
+        assert_eq!(
+            r.unwrap(),
+            Request::Stack {
+                id: Some(json!(2)),
+                request: StackRequest::Move {
+                    object: Object::Cup,
+                    position: [0.3, 0.1, 0.0]
+                }
+            }
+        );
+        assert!(matches!(
+            parse(r#"{"type":"stack_estop"}"#),
+            Ok(Request::Stack {
+                id: None,
+                request: StackRequest::Estop
+            })
+        ));
     }
 }

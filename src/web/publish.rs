@@ -1,13 +1,18 @@
 //! The session as a scene tree: turns the core's state (`App`) and the recent
 //! training paths into nodes, re-encoding a path only when what it shows changed.
 
+use super::protocol::{
+    ArmProps, BoxProps, CameraProps, CheckedScan, CylinderProps, Finding, LineOf, LineProps,
+    NodeProps, NoticeRow, PointProps, RegionProps, RunReport, RunRow, ScanPose, ScanProps,
+    SegmentsProps, StackProps, StatusProps, TilesProps,
+};
 use super::scene::{Node, Store};
 use crate::app::{App, OutcomeMap, RunId, RunStatus};
 use crate::config::Preset;
 use crate::demo::TrialPaths;
 use crate::paths::REGION;
 use crate::train::TrainingPath;
-use serde_json::{json, Value};
+use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -102,9 +107,11 @@ impl Publisher {
             || {
                 Node::new(
                     "/world/region",
-                    "region",
-                    json!({"min": [REGION[0][0], REGION[1][0]], "max": [REGION[0][1], REGION[1][1]],
-                       "label": "region 0.6 m x 0.5 m"}),
+                    NodeProps::Region(RegionProps {
+                        min: [REGION[0][0], REGION[1][0]],
+                        max: [REGION[0][1], REGION[1][1]],
+                        label: "region 0.6 m x 0.5 m".into(),
+                    }),
                 )
             },
         );
@@ -114,13 +121,7 @@ impl Publisher {
             store,
             "/world/start",
             format!("{start:?}"),
-            || {
-                Node::new(
-                    "/world/start",
-                    "point",
-                    json!({"position": start, "color": START, "label": "start", "role": "start"}),
-                )
-            },
+            || Node::new("/world/start", marker(start, START, "start", "start")),
         );
     }
 
@@ -132,13 +133,7 @@ impl Publisher {
             store,
             "/probe/goal",
             format!("{goal:?}"),
-            || {
-                Node::new(
-                    "/probe/goal",
-                    "point",
-                    json!({"position": goal, "color": GOAL, "label": "goal", "role": "goal"}),
-                )
-            },
+            || Node::new("/probe/goal", marker(goal, GOAL, "goal", "goal")),
         );
         let (obstacle, radius, band) = (p.obstacle, self.radius, self.band);
         put(
@@ -149,9 +144,17 @@ impl Publisher {
             || {
                 Node::new(
                     "/probe/obstacle",
-                    "cylinder",
-                    json!({"position": obstacle, "radius": radius, "band": band, "color": OBSTACLE,
-                       "label": "obstacle", "role": "obstacle"}),
+                    NodeProps::Cylinder(CylinderProps {
+                        position: obstacle,
+                        radius,
+                        band,
+                        color: OBSTACLE.into(),
+                        label: "obstacle".into(),
+                        role: "obstacle".into(),
+                        object: None,
+                        status: None,
+                        doubtful: None,
+                    }),
                 )
             },
         );
@@ -163,22 +166,17 @@ impl Publisher {
                 r.revision.to_string(),
                 || {
                     let e = &r.episode;
-                    Node::new(
-                        "/probe/path",
-                        "line",
-                        json!({
-                            "color": if e.collided { PATH_COLLIDED } else { PATH_OK },
-                            "opacity": 1.0,
-                            "label": r.label,
-                            "revision": r.revision,
-                            "l_ar": e.l_ar,
-                            "collided": e.collided,
-                            "final_error": e.final_error,
-                            "length_ratio": r.metrics.length_ratio,
-                            "highest_point": r.metrics.highest_point,
-                        }),
-                    )
-                    .with_array("positions", flat(&e.positions))
+                    let color = if e.collided { PATH_COLLIDED } else { PATH_OK };
+                    let of = LineOf::Probe {
+                        revision: r.revision,
+                        l_ar: e.l_ar,
+                        collided: e.collided,
+                        final_error: e.final_error,
+                        length_ratio: r.metrics.length_ratio,
+                        highest_point: r.metrics.highest_point,
+                    };
+                    Node::new("/probe/path", line(color, 1.0, r.label.clone(), of))
+                        .with_array("positions", flat(&e.positions))
                 },
             ),
             None => drop_path(&mut self.keys, store, "/probe/path"),
@@ -207,19 +205,13 @@ impl Publisher {
             let key = latest.episode.to_string();
             let path = format!("{base}/latest");
             put(&mut self.keys, store, &path, key.clone(), || {
-                Node::new(
-                    path.clone(),
-                    "line",
-                    json!({
-                        "color": hex(TRAIN_LATEST),
-                        "opacity": 1.0,
-                        "label": format!("{}: episode {}", run.name(), latest.episode),
-                        "episode": latest.episode,
-                        "l_ar": latest.l_ar,
-                        "collided": latest.collided,
-                    }),
-                )
-                .with_array(
+                let of = LineOf::Training {
+                    episode: latest.episode,
+                    l_ar: latest.l_ar,
+                    collided: latest.collided,
+                };
+                let label = format!("{}: episode {}", run.name(), latest.episode);
+                Node::new(path.clone(), line(&hex(TRAIN_LATEST), 1.0, label, of)).with_array(
                     "positions",
                     latest.positions.iter().flatten().copied().collect(),
                 )
@@ -235,14 +227,10 @@ impl Publisher {
                     let c = mix(BACKGROUND, TRAIN_LATEST, fade);
                     push_polyline(&mut positions, &mut colors, &p.positions, c, 1);
                 }
-                Node::new(
-                    path.clone(),
-                    "segments",
-                    json!({"label": format!("{}: previous episodes", run.name()),
-                           "count": older.len()}),
-                )
-                .with_array("positions", positions)
-                .with_array("colors", colors)
+                let label = format!("{}: previous episodes", run.name());
+                Node::new(path.clone(), segments(label, older.len(), None))
+                    .with_array("positions", positions)
+                    .with_array("colors", colors)
             });
         }
     }
@@ -259,13 +247,10 @@ impl Publisher {
                 let hand: Vec<[f32; 3]> = d.hand.iter().map(|p| p.map(|v| v as f32)).collect();
                 push_polyline(&mut positions, &mut colors, &hand, DEMO_HAND, DEMO_STRIDE);
             }
-            Node::new(
-                "/demos/hand",
-                "segments",
-                json!({"label": "demonstrations: hand paths", "count": demos.len()}),
-            )
-            .with_array("positions", positions)
-            .with_array("colors", colors)
+            let label = "demonstrations: hand paths".to_string();
+            Node::new("/demos/hand", segments(label, demos.len(), None))
+                .with_array("positions", positions)
+                .with_array("colors", colors)
         });
         match self.picked {
             Some(i) => {
@@ -281,14 +266,14 @@ impl Publisher {
                     ),
                 ] {
                     put(&mut self.keys, store, path, key.clone(), || {
-                        Node::new(
-                            path,
-                            "line",
-                            json!({"color": color, "opacity": 1.0,
-                                   "label": format!("demonstration {i} (trial {}): {what}", d.trial),
-                                   "index": i, "goal": d.scene.goal, "obstacle": d.scene.obstacle}),
-                        )
-                        .with_array("positions", flat(points))
+                        let of = LineOf::Demo {
+                            index: i,
+                            goal: d.scene.goal,
+                            obstacle: d.scene.obstacle,
+                        };
+                        let label = format!("demonstration {i} (trial {}): {what}", d.trial);
+                        Node::new(path, line(color, 1.0, label, of))
+                            .with_array("positions", flat(points))
                     });
                 }
             }
@@ -301,9 +286,13 @@ impl Publisher {
 
     /// The arm and its link, from the start, with or without a stacking scene.
     fn arm(&mut self, app: &App, store: &mut Store) {
-        let props = json!({"arm": app.arm.name, "link": app.arm.link});
-        put(&mut self.keys, store, "/arm", props.to_string(), || {
-            Node::new("/arm", "arm", props)
+        let props = ArmProps {
+            arm: app.arm.name.clone(),
+            link: serde_json::to_value(&app.arm.link).expect("a link always serialises"),
+        };
+        let key = format!("{props:?}");
+        put(&mut self.keys, store, "/arm", key, || {
+            Node::new("/arm", NodeProps::Arm(props))
         });
     }
 
@@ -312,24 +301,33 @@ impl Publisher {
     fn scan(&mut self, app: &App, store: &mut Store) {
         let scan = &app.scan;
         let checked = scan.checked.as_ref();
-        let props = json!({
-            "poses": scan.poses().collect::<Vec<_>>(),
-            "selected": scan.selected,
-            "checked": checked.map(|(id, m)| json!({"id": id, "pose": m.to.name, "text": m.to_string()})),
-            "running": scan.running,
-            "message": scan.message,
-        });
-        put(&mut self.keys, store, "/scan", props.to_string(), || {
-            Node::new("/scan", "scan", props)
+        let props = ScanProps {
+            poses: scan
+                .poses()
+                .map(|p| ScanPose {
+                    name: p.name.clone(),
+                    translation: p.translation,
+                    rotation: p.rotation,
+                })
+                .collect(),
+            selected: scan.selected.clone(),
+            checked: checked.map(|(id, m)| CheckedScan {
+                id: *id,
+                pose: m.to.name.clone(),
+                text: m.to_string(),
+            }),
+            running: scan.running,
+            message: scan.message.clone(),
+        };
+        let key = format!("{props:?}");
+        put(&mut self.keys, store, "/scan", key, || {
+            Node::new("/scan", NodeProps::Scan(props))
         });
         match checked {
             Some((id, m)) => put(&mut self.keys, store, "/scan/path", id.to_string(), || {
-                Node::new(
-                    "/scan/path",
-                    "line",
-                    json!({"color": "#40c4ff", "opacity": 0.9, "label": m.dispatch.label}),
-                )
-                .with_array("positions", flat(&m.dispatch.positions))
+                let label = m.dispatch.label.clone();
+                Node::new("/scan/path", line("#40c4ff", 0.9, label, LineOf::Path {}))
+                    .with_array("positions", flat(&m.dispatch.positions))
             }),
             None => drop_path(&mut self.keys, store, "/scan/path"),
         }
@@ -350,21 +348,28 @@ impl Publisher {
                     base64::engine::general_purpose::STANDARD.encode(&frame.overlay)
                 )
             });
-            let findings: Vec<Value> = frame
+            let findings = frame
                 .findings
                 .iter()
-                .map(|f| {
-                    json!({"object": crate::detect::object_name(f.object), "status": f.status,
-                           "confidence": f.candidates.first().map(|d| d.confidence),
-                           "candidates": f.candidates.len(), "text": f.describe()})
+                .map(|f| Finding {
+                    object: crate::detect::object_name(f.object).to_string(),
+                    status: name_of(f.status),
+                    confidence: f.candidates.first().map(|d| d.confidence),
+                    candidates: f.candidates.len(),
+                    text: f.describe(),
                 })
                 .collect();
             Node::new(
                 "/stack/camera",
-                "camera",
-                json!({"source": frame.source, "width": frame.width, "height": frame.height,
-                       "image": image, "findings": findings, "no_scene": frame.scene.as_ref().err(),
-                       "pose": frame.pose.map(|p| p.to_string())}),
+                NodeProps::Camera(CameraProps {
+                    source: frame.source.clone(),
+                    width: frame.width,
+                    height: frame.height,
+                    image,
+                    findings,
+                    no_scene: frame.scene.as_ref().err().cloned(),
+                    pose: frame.pose.map(|p| p.to_string()),
+                }),
             )
         });
     }
@@ -410,47 +415,63 @@ impl Publisher {
                         Colour::Blue => "#1e88e5",
                     };
                     put(&mut self.keys, store, &path, key, || {
+                        let label = format!(
+                            "{} cube{}",
+                            c.name(),
+                            if doubtful { " (doubtful)" } else { "" }
+                        );
                         Node::new(
                             path.clone(),
-                            "box",
-                            json!({"position": cube.top, "edge": cube.edge, "yaw": cube.yaw,
-                                   "color": color, "object": c.name(), "status": status, "doubtful": doubtful,
-                                   "label": format!("{} cube{}", c.name(), if doubtful { " (doubtful)" } else { "" })}),
+                            NodeProps::Box(BoxProps {
+                                position: cube.top,
+                                edge: cube.edge,
+                                yaw: cube.yaw,
+                                color: color.into(),
+                                object: c.name().into(),
+                                status: status.clone(),
+                                doubtful,
+                                label,
+                            }),
                         )
                     });
                 }
                 Object::Cup => {
                     let cup = scene.cup;
                     put(&mut self.keys, store, "/stack/cup", key, || {
+                        let margin = crate::stack::safety::Limits::default().cup_margin;
+                        let label = if doubtful { "cup (doubtful)" } else { "cup" };
                         Node::new(
                             "/stack/cup",
-                            "cylinder",
-                            json!({"position": cup.top(), "radius": cup.radius,
-                                   "band": cup.radius + crate::stack::safety::Limits::default().cup_margin,
-                                   "color": "#eeeeee", "object": "cup", "role": "cup", "doubtful": doubtful,
-                                   "status": status, "label": if doubtful { "cup (doubtful)" } else { "cup" }}),
+                            NodeProps::Cylinder(CylinderProps {
+                                position: cup.top(),
+                                radius: cup.radius,
+                                band: cup.radius + margin,
+                                color: "#eeeeee".into(),
+                                label: label.into(),
+                                role: "cup".into(),
+                                object: Some("cup".into()),
+                                status: Some(status.clone()),
+                                doubtful: Some(doubtful),
+                            }),
                         )
                     });
                 }
                 Object::Goal => {
                     let goal = scene.goal;
                     put(&mut self.keys, store, "/stack/goal", key, || {
-                        Node::new(
-                            "/stack/goal",
-                            "point",
-                            json!({"position": goal, "color": "#00e676", "object": "goal",
-                                   "role": "stack_goal", "status": status, "label": "GOAL"}),
-                        )
+                        let mut props = marker(goal, "#00e676", "GOAL", "stack_goal");
+                        if let NodeProps::Point(p) = &mut props {
+                            p.object = Some("goal".into());
+                            p.status = Some(status.clone());
+                        }
+                        Node::new("/stack/goal", props)
                     });
                 }
             }
         }
         put(&mut self.keys, store, "/stack/home", String::new(), || {
-            Node::new(
-                "/stack/home",
-                "point",
-                json!({"position": crate::stack::plan::HOME, "color": "#ffd600", "role": "home", "label": "HOME"}),
-            )
+            let home = crate::stack::plan::HOME;
+            Node::new("/stack/home", marker(home, "#ffd600", "HOME", "home"))
         });
         if let Some(c) = &s.checked {
             for (i, (t, v)) in c.plan.trajectories.iter().zip(&c.verdicts).enumerate() {
@@ -462,27 +483,27 @@ impl Publisher {
                     } else {
                         "#b0bec5"
                     };
-                    Node::new(
-                        path.clone(),
-                        "line",
-                        json!({"color": color, "opacity": if s.plan_is_current() { 1.0 } else { 0.35 },
-                               "label": t.label, "refused": v.refused, "revision": s.plan_revision,
-                               "duration": v.duration, "outside_training": t.outside_training,
-                               "refined": t.refined.as_ref().map(|r| r.change)}),
-                    )
-                    .with_array("positions", flat(&t.positions))
+                    let opacity = if s.plan_is_current() { 1.0 } else { 0.35 };
+                    let of = LineOf::Plan {
+                        refused: v.refused.clone(),
+                        revision: s.plan_revision,
+                        duration: v.duration,
+                        outside_training: t.outside_training.clone(),
+                        refined: t.refined.as_ref().map(|r| r.change),
+                    };
+                    Node::new(path.clone(), line(color, opacity, t.label.clone(), of))
+                        .with_array("positions", flat(&t.positions))
                 });
                 // The policy's own path, which the refinement replaced: faint beside it.
                 let path = format!("/stack/policy_path/{i}");
                 match &t.refined {
                     Some(r) => put(&mut self.keys, store, &path, key.clone(), || {
-                        Node::new(
-                            path.clone(),
-                            "line",
-                            json!({"color": "#ff8a80", "opacity": 0.3,
-                                   "label": format!("{}: the policy's path (refused: {})", t.label, r.policy_refusal)}),
-                        )
-                        .with_array("positions", flat(&r.policy_positions))
+                        let label = format!(
+                            "{}: the policy's path (refused: {})",
+                            t.label, r.policy_refusal
+                        );
+                        Node::new(path.clone(), line("#ff8a80", 0.3, label, LineOf::Path {}))
+                            .with_array("positions", flat(&r.policy_positions))
                     }),
                     None => drop_path(&mut self.keys, store, &path),
                 }
@@ -503,63 +524,70 @@ impl Publisher {
                 format!("{revision} {}", m.len()),
                 || {
                     let points: Vec<[f64; 3]> = m.iter().map(|(_, p)| *p).collect();
-                    Node::new(
-                        path.clone(),
-                        "line",
-                        json!({"color": "#76ff03", "opacity": 1.0, "label": "measured path"}),
-                    )
-                    .with_array("positions", flat(&points))
+                    let label = "measured path".to_string();
+                    Node::new(path.clone(), line("#76ff03", 1.0, label, LineOf::Path {}))
+                        .with_array("positions", flat(&points))
                 },
             );
         }
-        let props = json!({
-            "revision": revision,
-            "plan_revision": s.plan_revision,
-            "plan_current": s.plan_is_current(),
-            "plan_status": format!("{:?}", s.board.plan_status()).to_lowercase(),
-            "running": s.running,
-            "message": s.message,
-            "refused": s.checked.as_ref().map_or(0, |c| c.refused().count()),
-            "report": s.report.as_ref().map(|r| json!({"status": r.status, "summary": r.summary})),
-            "trajectory": s.running_trajectory(),
-            "planning": app.planning_label_of(&s.planning),
+        let props = StackProps {
+            revision,
+            plan_revision: s.plan_revision,
+            plan_current: s.plan_is_current(),
+            plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
+            running: s.running,
+            message: s.message.clone(),
+            refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
+            report: s.report.as_ref().map(|r| RunReport {
+                status: name_of(r.status),
+                summary: r.summary.clone(),
+            }),
+            trajectory: s.running_trajectory(),
+            planning: app.planning_label_of(&s.planning),
+        };
+        let key = format!("{props:?}");
+        put(&mut self.keys, store, "/stack/status", key, || {
+            Node::new("/stack/status", NodeProps::Stack(props))
         });
-        put(
-            &mut self.keys,
-            store,
-            "/stack/status",
-            props.to_string(),
-            || Node::new("/stack/status", "stack", props),
-        );
     }
 
     fn status(&mut self, app: &App, store: &mut Store) {
-        let runs: Vec<Value> = app
+        let runs = app
             .runs
             .iter()
-            .map(|r| {
-                let avg = r.moving_average(10).last().map(|&(_, v)| v);
-                let status = match &r.status {
+            .map(|r| RunRow {
+                name: r.name(),
+                agent: r.agent.label().to_string(),
+                status: match &r.status {
                     RunStatus::Failed(m) => format!("failed: {m}"),
                     s => s.label().to_string(),
-                };
-                json!({"name": r.name(), "agent": r.agent.label(), "status": status,
-                       "episode": r.episode(), "target": r.target,
-                       "l_ar": r.events.last().map(|e| e.l_ar), "l_ar_avg10": avg})
+                },
+                episode: r.episode(),
+                target: r.target,
+                l_ar: r.events.last().map(|e| e.l_ar),
+                l_ar_avg10: r.moving_average(10).last().map(|&(_, v)| v),
             })
             .collect();
-        let policies: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
-        let props = json!({
-            "runs": runs,
-            "policies": policies,
-            "probe_policy": app.policy_name(&app.probe.policy),
-            "probe_error": app.probe.error,
-            "notices": app.notices,
-            "demos": self.demos.len(),
-        });
-        let key = props.to_string();
+        let notices = app
+            .notices
+            .iter()
+            .map(|n| NoticeRow {
+                text: n.text.clone(),
+                error: n.error,
+                at: n.at,
+            })
+            .collect();
+        let props = StatusProps {
+            runs,
+            policies: app.policies().into_iter().map(|(n, _)| n).collect(),
+            probe_policy: app.policy_name(&app.probe.policy),
+            probe_error: app.probe.error.clone(),
+            notices,
+            demos: self.demos.len(),
+        };
+        let key = format!("{props:?}");
         put(&mut self.keys, store, "/status", key, || {
-            Node::new("/status", "status", props)
+            Node::new("/status", NodeProps::Status(props))
         });
     }
 }
@@ -618,10 +646,17 @@ fn push_polyline(
 fn map_node(m: &OutcomeMap) -> Node {
     Node::new(
         "/probe/map",
-        "tiles",
-        json!({"nx": m.nx, "ny": m.ny, "min": m.min, "max": m.max, "z": m.z,
-               "obstacle": m.obstacle, "policy": m.label, "revision": m.revision,
-               "label": "outcome map: L-AR per goal, collisions marked"}),
+        NodeProps::Tiles(TilesProps {
+            nx: m.nx,
+            ny: m.ny,
+            min: m.min,
+            max: m.max,
+            z: m.z,
+            obstacle: m.obstacle,
+            policy: m.label.clone(),
+            revision: m.revision,
+            label: "outcome map: L-AR per goal, collisions marked".into(),
+        }),
     )
     .with_array("l_ar", m.l_ar.iter().map(|&v| v as f32).collect())
     .with_array(
@@ -642,14 +677,49 @@ fn tests_node(m: &OutcomeMap) -> Node {
         push_polyline(&mut positions, &mut colors, &points, color, 1);
     }
     let collided = m.tests.iter().filter(|e| e.collided).count();
+    let label = format!("test scenes: {} paths, {collided} collide", m.tests.len());
     Node::new(
         "/tests",
-        "segments",
-        json!({"label": format!("test scenes: {} paths, {collided} collide", m.tests.len()),
-               "count": m.tests.len(), "policy": m.label}),
+        segments(label, m.tests.len(), Some(m.label.clone())),
     )
     .with_array("positions", positions)
     .with_array("colors", colors)
+}
+
+fn marker(position: [f64; 3], color: &str, label: &str, role: &str) -> NodeProps {
+    NodeProps::Point(PointProps {
+        position,
+        color: color.into(),
+        label: label.into(),
+        role: role.into(),
+        object: None,
+        status: None,
+    })
+}
+
+fn line(color: &str, opacity: f64, label: String, of: LineOf) -> NodeProps {
+    NodeProps::Line(LineProps {
+        color: color.into(),
+        opacity,
+        label,
+        of,
+    })
+}
+
+fn segments(label: String, count: usize, policy: Option<String>) -> NodeProps {
+    NodeProps::Segments(SegmentsProps {
+        label,
+        count,
+        policy,
+    })
+}
+
+/// A unit enum's wire name (its serde name).
+fn name_of(value: impl Serialize) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(name)) => name,
+        other => format!("{other:?}"),
+    }
 }
 
 fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
@@ -667,6 +737,7 @@ mod tests {
     use crate::app::Msg;
     use crate::task;
     use crate::web::scene::{decode, Changes};
+    use serde_json::json;
 
     fn app() -> (App, Preset) {
         let preset = Preset::shipped("paper").unwrap();

@@ -4,26 +4,25 @@
 //! gets the latest state of each changed path, or a fresh snapshot when it fell
 //! too far behind. See docs/protocol.md.
 
-use serde_json::{json, Value};
+use super::protocol::{NodeHeader, NodeProps};
+use serde_json::Value;
 use std::collections::{BTreeMap, VecDeque};
 
 /// One encoded node frame (binary websocket message).
 pub type Frame = tokio_tungstenite::tungstenite::Bytes;
 
-/// A node: its path, kind, properties and float32 arrays.
+/// A node: its path, kind and properties, and float32 arrays.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Node {
     pub path: String,
-    pub kind: &'static str,
-    pub props: Value,
+    pub props: NodeProps,
     pub arrays: Vec<(&'static str, Vec<f32>)>,
 }
 
 impl Node {
-    pub fn new(path: impl Into<String>, kind: &'static str, props: Value) -> Node {
+    pub fn new(path: impl Into<String>, props: NodeProps) -> Node {
         Node {
             path: path.into(),
-            kind,
             props,
             arrays: Vec::new(),
         }
@@ -37,18 +36,16 @@ impl Node {
     /// u32 LE header length, the JSON header padded with spaces to a multiple of
     /// 4 bytes (with the length word), then the arrays as little-endian float32.
     pub fn encode(&self) -> Vec<u8> {
-        let arrays: Vec<Value> = self
-            .arrays
-            .iter()
-            .map(|(name, v)| json!([name, v.len()]))
-            .collect();
-        let header = json!({
-            "type": "node",
-            "path": self.path,
-            "kind": self.kind,
-            "props": self.props,
-            "arrays": arrays,
-        });
+        let header = NodeHeader {
+            message: "node",
+            path: &self.path,
+            node: &self.props,
+            arrays: self
+                .arrays
+                .iter()
+                .map(|(name, v)| (*name, v.len()))
+                .collect(),
+        };
         let mut text = serde_json::to_vec(&header).expect("a node header always serialises");
         while !text.len().is_multiple_of(4) {
             text.push(b' ');
@@ -222,10 +219,16 @@ impl Store {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::web::protocol::{LineOf, LineProps};
 
     fn line(path: &str, points: &[f32]) -> Node {
-        Node::new(path, "line", json!({"color": "#ffffff"}))
-            .with_array("positions", points.to_vec())
+        let props = LineProps {
+            color: "#ffffff".into(),
+            opacity: 1.0,
+            label: String::new(),
+            of: LineOf::Path {},
+        };
+        Node::new(path, NodeProps::Line(props)).with_array("positions", points.to_vec())
     }
 
     #[test]
