@@ -1003,4 +1003,50 @@ mod tests {
             })
         ));
     }
+
+    /// The names a generated TypeScript union tells apart by `tag` ("type", "kind").
+    fn tags_of(decl: &str, tag: &str) -> Vec<String> {
+        let mark = format!("\"{tag}\": \"");
+        decl.split(&mark)
+            .skip(1)
+            .filter_map(|rest| rest.split_once('"').map(|(name, _)| name.to_string()))
+            .collect()
+    }
+
+    /// The first column's `names` of the tables of docs/protocol.md's section `heading`.
+    fn table_of(doc: &str, heading: &str) -> Vec<String> {
+        let section = doc
+            .split_once(&format!("\n{heading}\n"))
+            .unwrap_or_else(|| panic!("docs/protocol.md has no {heading}"))
+            .1;
+        let section = section.split("\n#").next().unwrap();
+        section
+            .lines()
+            .filter_map(|l| l.strip_prefix("| `"))
+            .filter_map(|l| l.split_once('`').map(|(name, _)| name.to_string()))
+            .collect()
+    }
+
+    /// docs/protocol.md's tables name every message and node kind the types
+    /// have, and no other.
+    #[test]
+    fn the_protocols_tables_are_the_types() {
+        let doc = include_str!("../../docs/protocol.md");
+        let cfg = ts_rs::Config::new();
+        for (heading, decl, tag) in [
+            ("## Client to server", ClientMessage::decl(&cfg), "type"),
+            ("## Server to client", ServerMessage::decl(&cfg), "type"),
+            ("### Node kinds", NodeProps::decl(&cfg), "kind"),
+        ] {
+            let mut typed = tags_of(&decl, tag);
+            let mut documented = table_of(doc, heading);
+            typed.sort();
+            documented.sort();
+            assert!(typed.len() >= 6, "{typed:?}");
+            assert_eq!(
+                documented, typed,
+                "docs/protocol.md's table under {heading:?} (left) against the types of src/web/protocol.rs (right)"
+            );
+        }
+    }
 }

@@ -1,0 +1,150 @@
+// @ts-check
+import * as THREE from 'three';
+import { DEFAULTS } from './constants.js';
+import { state } from './state.js';
+import { ground, groundColor, makeLabel, scene } from './view.js';
+import { groundCache } from './ground.js';
+
+// ---------------------------------------------------------------- the fixed objects: region, start, goal, obstacle
+
+export const region = (() => {
+  const group = new THREE.Group();
+  const outlineGeometry = new THREE.BufferGeometry();
+  outlineGeometry.setAttribute('position', new THREE.Float32BufferAttribute(new Float32Array(15), 3));
+  const outline = new THREE.Line(outlineGeometry, new THREE.LineBasicMaterial({ color: 0x8fa3bf, depthWrite: false }));
+  outline.renderOrder = -1;
+  const fill = new THREE.Mesh(new THREE.PlaneGeometry(1, 1), new THREE.MeshBasicMaterial({
+    color: groundColor(0x24303f, 0.6), depthWrite: false, side: THREE.DoubleSide,
+  }));
+  fill.renderOrder = -4;
+  group.add(outline, fill);
+  const sizeLabel = makeLabel('', 'axis');
+  sizeLabel.element.style.color = '#8fa3bf';
+  sizeLabel.element.style.fontWeight = 'normal';
+  sizeLabel.visible = false;
+  scene.add(sizeLabel);
+  group.visible = false;
+  ground.add(group);
+  return { group, outline, fill, sizeLabel, min: DEFAULTS.region.min, max: DEFAULTS.region.max };
+})();
+
+export function setRegion(min, max) {
+  region.min = min;
+  region.max = max;
+  const z = 0.0006;
+  const p = region.outline.geometry.attributes.position;
+  const corners = [[min[0], min[1]], [max[0], min[1]], [max[0], max[1]], [min[0], max[1]], [min[0], min[1]]];
+  corners.forEach(([x, y], i) => p.setXYZ(i, x, y, z));
+  p.needsUpdate = true;
+  region.outline.geometry.computeBoundingSphere();
+  region.fill.position.set((min[0] + max[0]) / 2, (min[1] + max[1]) / 2, -0.0004);
+  region.fill.scale.set(max[0] - min[0], max[1] - min[1], 1);
+  region.sizeLabel.position.set((min[0] + max[0]) / 2, min[1] - 0.02, 0);
+  region.sizeLabel.element.textContent = `${(max[0] - min[0]).toFixed(2)} × ${(max[1] - min[1]).toFixed(2)} m`;
+  region.sizeLabel.visible = state.layers.labels;
+  region.group.visible = true;
+  groundCache.dirty = true;
+}
+
+// A sphere with a thin drop line to the ground (depth is hard to read otherwise).
+export function makeMarker(radius, color, labelClass) {
+  const sphere = new THREE.Mesh(
+    new THREE.SphereGeometry(radius, 24, 16),
+    new THREE.MeshLambertMaterial({ color, emissive: color, emissiveIntensity: 0.3 }),
+  );
+  const dropGeometry = new THREE.BufferGeometry();
+  dropGeometry.setAttribute('position', new THREE.Float32BufferAttribute([0, 0, 0, 0, 0, -1], 3));
+  const drop = new THREE.Line(dropGeometry, new THREE.LineBasicMaterial({ color, transparent: true, opacity: 0.45 }));
+  sphere.add(drop);
+  const label = makeLabel('', labelClass);
+  label.position.set(0, 0, radius * 1.6);
+  label.center.set(0.5, 1);
+  sphere.add(label);
+  sphere.visible = false;
+  scene.add(sphere);
+  return { mesh: sphere, drop, label, name: labelClass, serverPosition: /** @type {number[] | null} */ (null) };
+}
+
+export const start = makeMarker(0.009, DEFAULTS.start, 'start');
+export const goal = makeMarker(0.012, DEFAULTS.goal, 'goal');
+
+// A circle of radius 1 about z, as a closed line (rings are scaled copies).
+export const UNIT_CIRCLE = (() => {
+  const points = [];
+  for (let i = 0; i <= 64; i++) {
+    const a = (i / 64) * Math.PI * 2;
+    points.push(Math.cos(a), Math.sin(a), 0);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(points, 3));
+  return geometry;
+})();
+
+// A column standing on the ground: the probe's obstacle and the stacking cup.
+// The group's origin is the centre of the cylinder's top (the obstacle x_b);
+// the body reaches down to the ground, inside a faint shell of the band's radius.
+export function makeColumn(color, labelClass) {
+  const group = new THREE.Group();
+  const bodyMaterial = new THREE.MeshLambertMaterial({ color });
+  const body = new THREE.Mesh(new THREE.CylinderGeometry(1, 1, 1, 48, 1), bodyMaterial);
+  body.rotation.x = Math.PI / 2; // the cylinder's axis from y to z
+  const band = new THREE.Mesh(new THREE.CylinderGeometry(1, 1, 1, 48, 1, true), new THREE.MeshBasicMaterial({
+    color, transparent: true, opacity: 0.1, depthWrite: false, side: THREE.DoubleSide,
+    forceSinglePass: true, // a faint shell: the order of its two sides does not show
+  }));
+  band.rotation.x = Math.PI / 2;
+  const ringMaterial = new THREE.LineDashedMaterial({
+    color, transparent: true, opacity: 0.55, dashSize: 0.12, gapSize: 0.08,
+  });
+  const topRing = new THREE.Line(UNIT_CIRCLE, ringMaterial);
+  const groundRing = new THREE.Line(UNIT_CIRCLE, ringMaterial);
+  topRing.computeLineDistances();
+  groundRing.computeLineDistances();
+  group.add(body, band, topRing, groundRing);
+  const label = makeLabel('', labelClass);
+  label.center.set(0, 0.5); // beside the top, so that it rarely covers the goal's label above the goal
+  group.add(label);
+  group.visible = false;
+  scene.add(group);
+  return { mesh: group, body, band, topRing, groundRing, label, radius: 0.03, bandRadius: 0.06 };
+}
+
+export const obstacle = { ...makeColumn(DEFAULTS.obstacle, 'obstacle'), name: 'obstacle', serverPosition: /** @type {number[] | null} */ (null) };
+
+// The cylinder follows its top: called whenever the column moves or changes size.
+export function shapeColumn(column) {
+  const top = Math.max(0.002, column.mesh.position.z);
+  const { radius, bandRadius } = column;
+  column.body.scale.set(radius, top, radius);
+  column.body.position.z = -top / 2;
+  column.band.scale.set(bandRadius, top, bandRadius);
+  column.band.position.z = -top / 2;
+  column.topRing.scale.set(bandRadius, bandRadius, 1);
+  column.groundRing.scale.set(bandRadius, bandRadius, 1);
+  column.groundRing.position.z = -top + 0.001;
+  column.label.position.set(0, 0, 0);
+}
+
+function formatPoint(p) {
+  return `(${p.x.toFixed(3)}, ${p.y.toFixed(3)}, ${p.z.toFixed(3)})`;
+}
+
+export function refreshMarker(marker) {
+  const p = marker.mesh.position;
+  if (marker === obstacle) {
+    shapeColumn(obstacle);
+    marker.label.element.textContent = `obstacle ${formatPoint(p)}`;
+  } else {
+    marker.drop.scale.set(1, 1, Math.max(1e-4, p.z));
+    marker.label.element.textContent = `${marker.name} ${formatPoint(p)}`;
+  }
+  if (marker !== start && !state.formDirty) markerFollowers.fill();
+}
+
+// The probe form follows the goal and the obstacle (probe-panel.js fills it in).
+export const markerFollowers = { fill() {} };
+
+export function setMaterialColor(material, color) {
+  material.color.set(color);
+  if (material.emissive) material.emissive.set(color);
+}

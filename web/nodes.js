@@ -1,0 +1,242 @@
+// @ts-check
+import * as THREE from 'three';
+import { DEFAULTS, layerOf } from './constants.js';
+import { state } from './state.js';
+import { cssColor } from './colors.js';
+import { gizmo, scene } from './view.js';
+import { drawProbePath, flattenPositions, probePath, updateLineObject } from './lines.js';
+import { GROUND_PATHS, groundCache, updateGroundNode } from './ground.js';
+import { goal, obstacle, refreshMarker, region, setMaterialColor, setRegion, start } from './markers.js';
+import { drawMap, map } from './outcome-map.js';
+import { frame } from './frames.js';
+import { applyStackObject, applyStackPath, applyStackStatus, forgetStackNode } from './stack-scene.js';
+import { renderProbeResult, renderStatus, setDemoCount } from './panels.js';
+import { renderCamera } from './stack-panel.js';
+
+// ---------------------------------------------------------------- applying nodes
+
+// Decodes a node frame; the arrays are views over the frame's buffer.
+export function decodeNode(buffer) {
+  const view = new DataView(buffer);
+  if (buffer.byteLength < 4) throw new Error(`node frame of ${buffer.byteLength} bytes, expected at least 4`);
+  const n = view.getUint32(0, true);
+  if (4 + n > buffer.byteLength) throw new Error(`node header of ${n} bytes in a frame of ${buffer.byteLength}`);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 4, n)));
+  const arrays = {};
+  let offset = 4 + n;
+  for (const [name, count] of header.arrays || []) {
+    if (offset + count * 4 > buffer.byteLength) {
+      throw new Error(`node ${header.path}: array ${name} of ${count} floats runs past the frame`);
+    }
+    // an unpadded header would misalign the view; copy rather than fail
+    arrays[name] = offset % 4 === 0
+      ? new Float32Array(buffer, offset, count)
+      : new Float32Array(buffer.slice(offset, offset + count * 4));
+    offset += count * 4;
+  }
+  return { path: header.path, kind: header.kind, props: header.props || {}, arrays };
+}
+
+export function setVisibleByLayer(object, path) {
+  const layer = layerOf(path);
+  object.userData.layer = layer;
+  object.visible = state.layers[layer] !== false;
+}
+
+export function applyNode(node) {
+  const { path, kind, props } = node;
+  if (typeof path !== 'string') return;
+  const old = state.nodes.get(path);
+  const entry = old && old.kind === kind ? old : { object: null };
+  if (old && old !== entry) removeOne(path);
+  entry.kind = kind;
+  entry.props = props;
+  entry.arrays = node.arrays;
+  state.nodes.set(path, entry);
+  if (!old || old.props?.color !== props.color || old.props?.label !== props.label) state.legendDirty = true;
+
+  switch (kind) {
+    case 'region':
+      if (Array.isArray(props.min) && Array.isArray(props.max)) setRegion(props.min, props.max);
+      break;
+    case 'point': {
+      const marker = markerOf(path, kind, props);
+      if (marker) applyMarker(marker, props);
+      else if (path.startsWith('/stack/')) applyStackObject(entry, node);
+      else applyOtherPoint(entry, props);
+      break;
+    }
+    case 'box':
+      applyStackObject(entry, node);
+      break;
+    case 'cylinder':
+      if (props.role === 'cup' || path === '/stack/cup') applyStackObject(entry, node);
+      else if (markerOf(path, kind, props) === obstacle) {
+        if (Number.isFinite(props.radius)) obstacle.radius = props.radius;
+        if (Number.isFinite(props.band)) obstacle.bandRadius = props.band;
+        applyMarker(obstacle, props);
+      }
+      break;
+    case 'line':
+      if (path === '/probe/path') applyProbePathNode(props, node.arrays);
+      else if (path.startsWith('/stack/')) applyStackPath(entry, node);
+      else {
+        updateLineObject(entry, node);
+        setVisibleByLayer(entry.object, path);
+      }
+      break;
+    case 'segments':
+      if (GROUND_PATHS.has(path)) updateGroundNode(entry, node);
+      else {
+        updateLineObject(entry, node);
+        setVisibleByLayer(entry.object, path);
+      }
+      if (path === '/demos/hand' && Number.isFinite(props.count)) setDemoCount(props.count);
+      break;
+    case 'tiles':
+      drawMap(node);
+      break;
+    case 'status':
+      renderStatus(props);
+      break;
+    case 'stack':
+      applyStackStatus(props);
+      break;
+    case 'arm':
+      state.arm = props;
+      state.stack.dirty = true;
+      break;
+    case 'scan':
+      state.scan = props;
+      state.stack.dirty = true;
+      break;
+    case 'camera':
+      renderCamera(props);
+      break;
+    default:
+      break; // a kind this page does not know: kept in the tree, not drawn
+  }
+  if (path.startsWith('/stack/')) state.stack.dirty = true;
+}
+
+// The start, the goal and the obstacle, by their role (or their path).
+function markerOf(path, kind, props) {
+  if (kind === 'point' && (props.role === 'goal' || path === '/probe/goal')) return goal;
+  if (kind === 'point' && (props.role === 'start' || path === '/world/start')) return start;
+  if (kind === 'cylinder' && (props.role === 'obstacle' || path === '/probe/obstacle')) return obstacle;
+  return null;
+}
+
+function applyMarker(marker, props) {
+  const color = cssColor(props.color);
+  if (color && marker !== obstacle) setMaterialColor(marker.mesh.material, color);
+  if (color && marker === obstacle) {
+    obstacle.body.material.color.set(color);
+    obstacle.band.material.color.set(color);
+    obstacle.topRing.material.color.set(color);
+  }
+  const p = props.position;
+  if (Array.isArray(p) && p.length === 3 && p.every(Number.isFinite)) {
+    marker.serverPosition = p;
+    if (!isHeld(marker.name)) marker.mesh.position.set(p[0], p[1], p[2]);
+  }
+  marker.mesh.visible = true;
+  refreshMarker(marker);
+  if (marker.name === state.gizmoTarget && gizmo.object !== marker.mesh) gizmo.attach(marker.mesh);
+}
+
+export function restoreServerPositions() {
+  for (const marker of [goal, obstacle]) {
+    if (!marker.serverPosition) continue;
+    marker.mesh.position.fromArray(marker.serverPosition);
+    refreshMarker(marker);
+  }
+}
+
+// A point the page has no role for (a later server's): a small sphere.
+export function applyOtherPoint(entry, props) {
+  if (!entry.object) {
+    entry.object = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshLambertMaterial());
+    scene.add(entry.object);
+  }
+  setMaterialColor(entry.object.material, cssColor(props.color) || DEFAULTS.line);
+  const p = props.position;
+  if (Array.isArray(p) && p.length === 3) entry.object.position.set(p[0], p[1], p[2]);
+}
+
+// The user's drag wins over the server's echo of it.
+export function isHeld(name) {
+  if (state.dragging && state.gizmoTarget === name) return true;
+  const hold = state.holdFor;
+  if (hold && hold.name === name) {
+    if (performance.now() < hold.until) return true;
+    state.holdFor = null;
+  }
+  return false;
+}
+
+function applyProbePathNode(props, arrays) {
+  const revision = Number.isFinite(props.revision) ? props.revision : null;
+  if (revision !== null && revision < state.probeRevision) return; // an older probe than the one shown
+  if (cssColor(props.color)) state.probePathColor = props.color;
+  if (revision !== null) state.probeRevision = revision;
+  drawProbePath(flattenPositions(arrays.positions), state.probePathColor);
+  renderProbeResult(props);
+}
+
+export function removeOne(path) {
+  const entry = state.nodes.get(path);
+  if (!entry) return;
+  state.nodes.delete(path);
+  state.legendDirty = true;
+  if (entry.object) {
+    entry.object.removeFromParent();
+    entry.object.geometry?.dispose();
+    entry.object.material?.dispose();
+  }
+  if (entry.coarse) {
+    entry.coarse.removeFromParent();
+    entry.coarse.geometry.dispose();
+  }
+  if (GROUND_PATHS.has(path) || entry.kind === 'region' || entry.kind === 'tiles') groundCache.dirty = true;
+  switch (entry.kind) {
+    case 'region': region.group.visible = false; region.sizeLabel.visible = false; break;
+    case 'point':
+    case 'cylinder': {
+      const marker = markerOf(path, entry.kind, entry.props);
+      if (marker) {
+        marker.mesh.visible = false;
+        if (gizmo.object === marker.mesh) gizmo.detach();
+      }
+      break;
+    }
+    case 'line':
+      if (path === '/probe/path') {
+        probePath.mesh.visible = false;
+        state.pathPoints = 0;
+      }
+      break;
+    case 'tiles': map.group.visible = false; map.props = null; break;
+    case 'status': renderStatus({ runs: [], policies: [], notices: [] }); break;
+    case 'camera': renderCamera(null); break;
+    case 'arm': state.arm = null; state.stack.dirty = true; break;
+    case 'scan': state.scan = null; state.stack.dirty = true; break;
+    default: break;
+  }
+  if (path.startsWith('/stack/')) forgetStackNode(path, entry);
+}
+
+// `remove` takes the node at the path and every node below it.
+export function removeSubtree(path) {
+  const prefix = path.endsWith('/') ? path : `${path}/`;
+  for (const p of [...state.nodes.keys()]) {
+    if (p === path || p.startsWith(prefix)) removeOne(p);
+  }
+}
+
+export function clearScene() {
+  for (const p of [...state.nodes.keys()]) removeOne(p);
+  state.probeRevision = 0;
+  state.pathPoints = 0;
+  state.runHistory.clear();
+}

@@ -1,0 +1,218 @@
+// @ts-check
+import * as THREE from 'three';
+import { DEFAULTS, LAR_MAX, LAR_MIN, LAR_STOPS, LAR_TICKS, STACK_COLORS, layerOf } from './constants.js';
+import { state } from './state.js';
+import { _color, larColor } from './colors.js';
+import { gizmo, scene } from './view.js';
+import { GROUND_PATHS, groundCache } from './ground.js';
+import { region } from './markers.js';
+import { map } from './outcome-map.js';
+import { stackNameOf, syncStackGizmo, updateGripper } from './stack-scene.js';
+import { shownTask } from './task.js';
+import { policySelect } from './probe-panel.js';
+import { refusedDrawn } from './stack-panel.js';
+import { elementOf, elementsOf } from './dom.js';
+
+// ---------------------------------------------------------------- panels
+
+const fmt = (v, digits) => (Number.isFinite(v) ? v.toFixed(digits) : '–');
+
+export function renderProbeResult(r) {
+  const lar = document.getElementById('r-lar');
+  lar.textContent = fmt(r.l_ar, 3);
+  lar.style.color = Number.isFinite(r.l_ar) ? `#${larColor(r.l_ar, _color).getHexString()}` : '';
+  const collided = document.getElementById('r-collided');
+  if (typeof r.collided === 'boolean' || typeof r.collided === 'number') {
+    collided.textContent = r.collided ? 'yes' : 'no';
+    collided.className = r.collided ? 'bad' : 'good';
+  }
+  document.getElementById('r-error').textContent = Number.isFinite(r.final_error) ? `${r.final_error.toFixed(4)} m` : '–';
+  document.getElementById('r-length').textContent = Number.isFinite(r.length_ratio) ? `${r.length_ratio.toFixed(2)} ×` : '–';
+  document.getElementById('r-height').textContent = Number.isFinite(r.highest_point) ? `${r.highest_point.toFixed(3)} m` : '–';
+  document.getElementById('r-revision').textContent = state.probeRevision ? String(state.probeRevision) : '–';
+  if (r.policy) document.getElementById('probe-policy-label').textContent = r.policy;
+}
+
+// How many demonstrations pick_demo can show.
+export function setDemoCount(count) {
+  const input = elementOf('demo-index', HTMLInputElement);
+  input.max = String(Math.max(0, count - 1));
+  input.placeholder = count > 0 ? `0–${count - 1}` : 'none';
+}
+
+function sparkline(points) {
+  const w = 64;
+  const h = 16;
+  if (points.length < 2) return '';
+  const xs = points.map((p) => p.episode);
+  const ys = points.map((p) => p.l_ar);
+  const [x0, x1] = [Math.min(...xs), Math.max(...xs)];
+  const [y0, y1] = [Math.min(...ys), Math.max(...ys)];
+  const sx = (x) => (x1 > x0 ? ((x - x0) / (x1 - x0)) * (w - 2) + 1 : w / 2);
+  const sy = (y) => (y1 > y0 ? h - 1 - ((y - y0) / (y1 - y0)) * (h - 2) : h / 2);
+  const d = points.map((p) => `${sx(p.episode).toFixed(1)},${sy(p.l_ar).toFixed(1)}`).join(' ');
+  return `<svg class="spark" width="${w}" height="${h}" viewBox="0 0 ${w} ${h}">`
+    + `<polyline points="${d}" fill="none" stroke="#4fb3ff" stroke-width="1.2"/></svg>`;
+}
+
+export function escapeHtml(s) {
+  return String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' })[c]);
+}
+
+let lastPolicies = '';
+export function renderStatus(props) {
+  const runs = Array.isArray(props.runs) ? props.runs : [];
+  for (const run of runs) {
+    if (!Number.isFinite(run.episode) || !Number.isFinite(run.l_ar)) continue;
+    const history = state.runHistory.get(run.name) || [];
+    const last = history[history.length - 1];
+    if (!last || run.episode > last.episode) history.push({ episode: run.episode, l_ar: run.l_ar });
+    else if (run.episode < last.episode) history.splice(0, history.length, { episode: run.episode, l_ar: run.l_ar });
+    if (history.length > 400) history.shift();
+    state.runHistory.set(run.name, history);
+  }
+  const tbody = document.querySelector('#runs tbody');
+  tbody.innerHTML = runs.map((run) => {
+    const status = escapeHtml(run.status ?? '');
+    const target = Number.isFinite(run.target) ? `/${run.target}` : '';
+    return `<tr title="${escapeHtml(run.agent ?? '')}">`
+      + `<td>${escapeHtml(run.name)}</td>`
+      + `<td><span class="dot ${status}"></span>${status}</td>`
+      + `<td class="num">${Number.isFinite(run.episode) ? run.episode : '–'}${target}</td>`
+      + `<td class="num">${fmt(run.l_ar, 3)}</td>`
+      + `<td class="num">${fmt(run.l_ar_avg10, 3)}</td>`
+      + `<td>${sparkline(state.runHistory.get(run.name) || [])}</td></tr>`;
+  }).join('');
+  document.getElementById('runs').hidden = runs.length === 0;
+  document.getElementById('no-runs').hidden = runs.length > 0;
+
+  const probeError = document.getElementById('probe-error');
+  probeError.textContent = props.probe_error ? `probe failed: ${props.probe_error}` : '';
+  probeError.hidden = !props.probe_error;
+  if (Number.isFinite(props.demos)) setDemoCount(props.demos);
+
+  const notices = Array.isArray(props.notices) ? props.notices.slice(-5) : [];
+  // refusals and errors in red, what was done in green (docs/protocol.md, /status)
+  document.getElementById('notices').innerHTML = notices.map((n) => {
+    const text = escapeHtml(String(n?.text ?? ''));
+    return `<li class="${n?.error ? 'bad-text' : 'good-text'}" title="${text}">${text}</li>`;
+  }).join('');
+
+  const policies = Array.isArray(props.policies) ? props.policies : [];
+  const key = JSON.stringify(policies);
+  if (key !== lastPolicies) {
+    lastPolicies = key;
+    policySelect.innerHTML = policies.map((p) => `<option value="${escapeHtml(p)}">${escapeHtml(p)}</option>`).join('');
+  }
+  if (props.probe_policy && document.activeElement !== policySelect) policySelect.value = props.probe_policy;
+}
+
+// The legend lists what is in the scene now, in the colours it is drawn in.
+/** @type {[string, (props: any, entry: any) => object][]} */
+const LEGEND = [
+  ['/world/region', () => ({ swatch: 'line', color: '#8fa3bf', text: 'table region' })],
+  ['/world/start', (p) => ({ swatch: 'dot', color: p.color || DEFAULTS.start, text: 'start' })],
+  ['/probe/goal', (p) => ({ swatch: 'dot', color: p.color || DEFAULTS.goal, text: 'goal (drag to probe)' })],
+  ['/probe/obstacle', (p) => ({ swatch: 'box', color: p.color || DEFAULTS.obstacle, text: 'obstacle; faint: penalty band' })],
+  ['/probe/path', (p) => ({ swatch: 'line', color: p.color || state.probePathColor, text: 'probe path' })],
+  ['/tests', () => ({ swatch: 'gradient', colors: ['#ff4040', '#4080ff'], text: 'test rollouts: red collided, blue not' })],
+  ['/demos/hand', (p, e) => ({ swatch: 'gradient', colors: segmentEnds(e), text: `demonstrations${Number.isFinite(p.count) ? ` (${p.count})` : ''}` })],
+  ['/demos/picked/hand', (p) => ({ swatch: 'line', color: p.color || DEFAULTS.pickedHand, text: 'picked demo: hand path' })],
+  ['/demos/picked/dmp', (p) => ({ swatch: 'line', color: p.color || DEFAULTS.pickedDmp, text: 'picked demo: DMP path' })],
+  ['/stack/cube/red', () => ({ swatch: 'gradient', colors: ['#e53935', '#fb8c00', '#1e88e5'], text: 'cubes; see-through, dashed: pending' })],
+  ['/stack/cup', () => ({ swatch: 'box', color: STACK_COLORS.cup, text: 'cup; faint: its safety margin' })],
+  ['/stack/goal', (p) => ({ swatch: 'dot', color: p.color || STACK_COLORS.goal, text: 'GOAL: where the column stands' })],
+  ['/stack/home', (p) => ({ swatch: 'dot', color: p.color || STACK_COLORS.home, text: 'HOME: where the gripper starts' })],
+  ['/stack/plan/0', (p) => ({ swatch: 'line', color: p.color || STACK_COLORS.plan, text: 'planned paths 1–6; faint: out of date' })],
+  ['/stack/measured/0', (p) => ({ swatch: 'line', color: p.color || STACK_COLORS.measured, text: 'measured path of the arm' })],
+];
+
+function segmentEnds(entry) {
+  const c = entry.arrays?.colors;
+  if (!c || c.length < 3) return ['#888888', '#888888'];
+  const hex = (i) => `#${_color.setRGB(c[i], c[i + 1], c[i + 2], THREE.SRGBColorSpace).getHexString()}`;
+  return [hex(0), hex(c.length - 3)];
+}
+
+// Whether the view draws what is at `path` now: its layer on, and the probe's own
+// objects only while the view shows the probe.
+function drawnInView(path) {
+  if (state.layers[layerOf(path)] === false) return false;
+  const probeOnly = path === '/world/start' || path.startsWith('/probe/');
+  return !probeOnly || shownTask() !== 'stack';
+}
+
+// What the view draws, and only that.
+export function renderLegend() {
+  const items = [];
+  for (const [path, describe] of LEGEND) {
+    const entry = state.nodes.get(path);
+    if (entry && drawnInView(path)) items.push(describe(entry.props, entry));
+  }
+  for (const [path, entry] of state.nodes) {
+    const m = /^\/train\/([^/]+)\/(latest|history)$/.exec(path);
+    if (!m || !drawnInView(path)) continue;
+    items.push(m[2] === 'latest'
+      ? { swatch: 'line', color: entry.props.color || DEFAULTS.line, text: `${m[1]}: latest episode` }
+      : { swatch: 'gradient', colors: segmentEnds(entry), text: `${m[1]}: earlier episodes, fading` });
+  }
+  if (refusedDrawn() > 0) items.push({ swatch: 'line', color: STACK_COLORS.refused, text: 'refused planned path' });
+  if (state.nodes.has('/probe/map') && drawnInView('/probe/map')) items.push({ swatch: 'gradient', colors: [LAR_STOPS[0], LAR_STOPS[5]], text: 'outcome map (bar, bottom right)' });
+  document.getElementById('legend').innerHTML = items.map((it) => {
+    const bg = it.swatch === 'gradient' ? `linear-gradient(90deg, ${it.colors.join(', ')})` : it.color;
+    const cls = it.swatch === 'line' ? 'swatch line' : it.swatch === 'dot' ? 'swatch dot' : 'swatch';
+    return `<li><span class="${cls}" style="background:${bg}"></span>${escapeHtml(it.text)}</li>`;
+  }).join('');
+  state.legendDirty = false;
+}
+
+function renderColorbar() {
+  document.getElementById('colorbar-gradient').style.background =
+    `linear-gradient(90deg, ${LAR_STOPS.map((c, i) => `${c} ${(i / (LAR_STOPS.length - 1)) * 100}%`).join(', ')})`;
+  document.getElementById('colorbar-ticks').innerHTML = LAR_TICKS
+    .map((t) => `<span style="left:${((t - LAR_MIN) / (LAR_MAX - LAR_MIN)) * 100}%">${t}</span>`).join('');
+}
+renderColorbar();
+
+const toast = document.getElementById('toast');
+let toastTimer = null;
+export function reportError(message) {
+  state.lastError = message;
+  console.warn(message);
+  toast.textContent = message;
+  toast.hidden = false;
+  clearTimeout(toastTimer);
+  toastTimer = setTimeout(() => { toast.hidden = true; }, 5000);
+}
+
+// A click on a panel's title folds it away (and back).
+for (const header of document.querySelectorAll('.panel header')) {
+  header.addEventListener('click', () => header.parentElement.classList.toggle('collapsed'));
+}
+
+// Layer checkboxes.
+for (const box of elementsOf('input[data-layer]', HTMLInputElement)) {
+  const apply = () => setLayer(box.dataset.layer, box.checked);
+  box.addEventListener('change', apply);
+  state.layers[box.dataset.layer] = box.checked;
+}
+
+export function setLayer(layer, visible) {
+  state.layers[layer] = visible;
+  state.legendDirty = true;
+  if (layer === 'labels') {
+    scene.traverse((o) => { if (o.userData.isLabel) o.visible = visible; });
+    region.sizeLabel.visible = visible && region.group.visible;
+    return;
+  }
+  for (const [path, entry] of state.nodes) {
+    if (entry.object && layerOf(path) === layer && !GROUND_PATHS.has(path)) entry.object.visible = visible;
+  }
+  groundCache.dirty = true;
+  if (layer === 'map') map.group.visible = visible && map.props !== null;
+  if (layer === 'stack') {
+    updateGripper();
+    if (!visible && stackNameOf(state.gizmoTarget)) gizmo.detach();
+    else syncStackGizmo();
+  }
+}

@@ -1,0 +1,189 @@
+// @ts-check
+import * as THREE from 'three';
+import { PROBE_INTERVAL_MS } from './constants.js';
+import { state } from './state.js';
+import { camera, gizmo, orbit, renderer } from './view.js';
+import { goal, markerFollowers, obstacle, refreshMarker } from './markers.js';
+import { stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
+import { reportError } from './panels.js';
+import { probeGroup } from './task.js';
+import { send } from './connection.js';
+import { onStackDrag, sendFinalStackMove } from './stack-panel.js';
+import { elementOf } from './dom.js';
+
+// ---------------------------------------------------------------- probing
+
+export function round5(v) {
+  return Math.round(v * 1e5) / 1e5;
+}
+
+export function sendProbe(policy) {
+  const id = state.nextId++;
+  const message = {
+    type: 'probe',
+    id,
+    goal: goal.mesh.position.toArray().map(round5),
+    obstacle: obstacle.mesh.position.toArray().map(round5),
+  };
+  if (policy) message.policy = policy;
+  state.lastProbeSent = performance.now();
+  if (!send(message)) return null;
+  state.lastProbeId = id;
+  return id;
+}
+
+// At most one probe per PROBE_INTERVAL_MS; the value sent is read when it is sent, so the latest wins.
+function requestProbe() {
+  const wait = PROBE_INTERVAL_MS - (performance.now() - state.lastProbeSent);
+  if (wait <= 0) {
+    clearTimeout(state.probeTimer);
+    state.probeTimer = null;
+    sendProbe();
+  } else if (state.probeTimer === null) {
+    state.probeTimer = setTimeout(() => {
+      state.probeTimer = null;
+      sendProbe();
+    }, wait);
+  }
+}
+
+function sendFinalProbe() {
+  clearTimeout(state.probeTimer);
+  state.probeTimer = null;
+  const id = sendProbe();
+  if (id !== null) state.holdFor = { name: state.gizmoTarget, id, until: performance.now() + 2000 };
+}
+
+export const markers = { goal, obstacle };
+
+export function attachGizmo(name) {
+  const stackName = stackNameOf(name);
+  const marker = stackName ? stackObjects.get(stackName) : markers[name];
+  if (!marker) return;
+  if (!stackName && !probeGroup.visible) {
+    reportError('the probe is hidden while the view shows the stacking task: V (or "probe") shows it');
+    return;
+  }
+  if (stackName && state.stack.status?.running) {
+    reportError('the arm is running: nothing moves until it ends');
+    return;
+  }
+  state.gizmoTarget = name;
+  gizmo.showZ = !stackName; // the stacking objects stand on the table: x and y only
+  if (marker.mesh.visible) gizmo.attach(marker.mesh);
+  else gizmo.detach();
+  document.getElementById('move-goal').classList.toggle('on', name === 'goal');
+  document.getElementById('move-obstacle').classList.toggle('on', name === 'obstacle');
+}
+
+gizmo.addEventListener('dragging-changed', (event) => {
+  orbit.enabled = !event.value;
+  state.dragging = event.value;
+  if (event.value) {
+    state.dragMoved = false;
+  } else if (state.dragMoved) {
+    const stackName = stackNameOf(state.gizmoTarget);
+    if (stackName) sendFinalStackMove(stackName);
+    else sendFinalProbe();
+  }
+});
+
+gizmo.addEventListener('objectChange', () => {
+  const stackName = stackNameOf(state.gizmoTarget);
+  if (stackName) {
+    onStackDrag(stackName);
+    return;
+  }
+  const marker = markers[state.gizmoTarget];
+  if (marker === obstacle) obstacle.mesh.position.z = Math.max(0.005, obstacle.mesh.position.z);
+  if (marker === goal) goal.mesh.position.z = Math.max(0, goal.mesh.position.z);
+  if (marker) refreshMarker(marker);
+  if (state.dragging) {
+    state.dragMoved = true;
+    requestProbe();
+  }
+});
+
+// A click (not a drag, of the view or of the gizmo) on the goal, the
+// obstacle or a stacking object gives it the gizmo. The gizmo's own listeners run first.
+const raycaster = new THREE.Raycaster();
+let pressAt = null;
+renderer.domElement.addEventListener('pointerdown', (event) => {
+  pressAt = { x: event.clientX, y: event.clientY };
+  if (!state.dragging) state.dragMoved = false;
+});
+renderer.domElement.addEventListener('pointerup', (event) => {
+  if (!pressAt) return;
+  const moved = Math.hypot(event.clientX - pressAt.x, event.clientY - pressAt.y);
+  pressAt = null;
+  if (moved > 4 || state.dragMoved) return;
+  const rect = renderer.domElement.getBoundingClientRect();
+  const pointer = new THREE.Vector2(
+    ((event.clientX - rect.left) / rect.width) * 2 - 1,
+    -((event.clientY - rect.top) / rect.height) * 2 + 1,
+  );
+  raycaster.setFromCamera(pointer, camera);
+  const probing = probeGroup.visible;
+  const targets = [goal.mesh, obstacle.body].filter((o) => probing && o.visible && (o !== obstacle.body || obstacle.mesh.visible));
+  for (const o of stackObjects.values()) if (o.mesh.visible) targets.push(...o.pick);
+  const hit = raycaster.intersectObjects(targets, false)[0];
+  if (!hit) return;
+  const stackName = hit.object.userData.stackName;
+  if (stackName) attachGizmo(stackTarget(stackName));
+  else attachGizmo(hit.object === goal.mesh ? 'goal' : 'obstacle');
+});
+
+// The typed probe.
+const form = elementOf('probe-form', HTMLFormElement);
+const fields = ['gx', 'gy', 'gz', 'ox', 'oy', 'oz'].map((n) => /** @type {HTMLInputElement} */ (form.elements.namedItem(n)));
+
+markerFollowers.fill = fillForm;
+
+function fillForm() {
+  const values = [...goal.mesh.position.toArray(), ...obstacle.mesh.position.toArray()];
+  fields.forEach((field, i) => { field.value = values[i].toFixed(3); });
+}
+
+form.addEventListener('input', (event) => {
+  if (event.target !== policySelect) state.formDirty = true;
+});
+form.addEventListener('keydown', (event) => {
+  if (event.key === 'Escape') {
+    state.formDirty = false;
+    fillForm();
+  }
+});
+form.addEventListener('submit', (event) => {
+  event.preventDefault();
+  const values = fields.map((f) => Number(f.value));
+  const bad = fields.find((f, i) => f.value.trim() === '' || !Number.isFinite(values[i]));
+  if (bad) {
+    reportError(`${bad.getAttribute('aria-label')}: "${bad.value}" is not a number`);
+    return;
+  }
+  goal.mesh.position.set(values[0], values[1], values[2]);
+  obstacle.mesh.position.set(values[3], values[4], values[5]);
+  state.formDirty = false;
+  refreshMarker(goal);
+  refreshMarker(obstacle);
+  sendProbe();
+});
+
+export const policySelect = elementOf('policy', HTMLSelectElement);
+policySelect.addEventListener('change', () => {
+  if (policySelect.value) sendProbe(policySelect.value);
+});
+
+document.getElementById('move-goal').addEventListener('click', () => attachGizmo('goal'));
+document.getElementById('move-obstacle').addEventListener('click', () => attachGizmo('obstacle'));
+document.getElementById('pick-demo').addEventListener('click', () => {
+  const index = Number(elementOf('demo-index', HTMLInputElement).value);
+  if (!Number.isInteger(index) || index < 0) {
+    reportError('demo index: a whole number from 0 is expected');
+    return;
+  }
+  send({ type: 'pick_demo', id: state.nextId++, index });
+});
+document.getElementById('clear-demo').addEventListener('click', () => {
+  send({ type: 'pick_demo', id: state.nextId++, index: null });
+});

@@ -1,0 +1,401 @@
+// @ts-check
+import { STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
+import { state } from './state.js';
+import { requestFrame } from './frames.js';
+import { planIsCurrent, shapeStackObject, stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
+import { escapeHtml, reportError } from './panels.js';
+import { send } from './connection.js';
+import { round5 } from './probe-panel.js';
+import { elementOf } from './dom.js';
+
+// ---------------------------------------------------------------- stacking: requests and the panel
+
+// The session's token, from the page's own URL (the one the server printed):
+// a confirmation and a dispatch carry it, also on loopback.
+export function pageToken() {
+  return new URLSearchParams(location.search).get('token');
+}
+
+// Sends a stack_* request; its answer (stack_ack or error) is shown in the panel.
+function stackRequest(message) {
+  const id = state.nextId++;
+  if (!send({ ...message, id })) {
+    noteStackAnswer({ type: 'error', id: null, revision: null, message: 'not connected: nothing was sent' }, message.type);
+    return null;
+  }
+  state.stack.requests.set(id, message.type);
+  state.stack.dirty = true;
+  return id;
+}
+
+function noteStackAnswer(message, request) {
+  state.stack.lastAnswer = {
+    type: message.type,
+    message: String(message.message ?? ''),
+    revision: Number.isFinite(message.revision) ? message.revision : null,
+    id: Number.isFinite(message.id) ? message.id : null,
+    request,
+  };
+  state.stack.dirty = true;
+  if (message.type === 'error') {
+    state.lastError = message.message;
+    // the panel says it; the toast says it too when the panel is folded away
+    if (document.getElementById('stack-panel').classList.contains('collapsed')) reportError(`${request}: ${message.message}`);
+  }
+}
+
+export function onStackAnswer(message) {
+  const request = state.stack.requests.get(message.id);
+  state.stack.requests.delete(message.id);
+  if (state.stack.awaiting === message.id) state.stack.awaiting = null;
+  noteStackAnswer(message, request);
+  const hold = state.holdFor;
+  if (hold && hold.stack && message.id >= hold.id) {
+    // a refused move puts the object back; an accepted one waits for the status of its revision
+    if (message.type === 'error') releaseStackHold();
+    else hold.revision = message.revision;
+  }
+}
+
+// stack_move's position: a cube's top face stays at its edge above the table; the cup's base and GOAL on it.
+function stackMovePosition(o) {
+  const p = o.mesh.position;
+  return [round5(p.x), round5(p.y), o.kind === 'cube' ? round5(o.edge) : 0];
+}
+
+function sendStackMove(name) {
+  const o = stackObjects.get(name);
+  if (!o) return null;
+  state.stack.lastMoveSent = performance.now();
+  return stackRequest({ type: 'stack_move', object: name, position: stackMovePosition(o) });
+}
+
+// At most one stack_move per STACK_MOVE_INTERVAL_MS while dragging; the position is read when sent, so the latest wins.
+function requestStackMove(name) {
+  const wait = STACK_MOVE_INTERVAL_MS - (performance.now() - state.stack.lastMoveSent);
+  if (wait <= 0) {
+    clearTimeout(state.stack.moveTimer);
+    state.stack.moveTimer = null;
+    sendStackMove(name);
+  } else if (state.stack.moveTimer === null) {
+    state.stack.moveTimer = setTimeout(() => {
+      state.stack.moveTimer = null;
+      if (state.dragging) sendStackMove(name);
+    }, Math.ceil(wait) + 1); // timers round: never under the interval
+  }
+}
+
+export function sendFinalStackMove(name) {
+  clearTimeout(state.stack.moveTimer);
+  state.stack.moveTimer = null;
+  const id = sendStackMove(name);
+  if (id === null) {
+    releaseStackHold();
+    return;
+  }
+  state.holdFor = { name: stackTarget(name), id, until: performance.now() + 2000, stack: true, revision: null };
+  setTimeout(() => {
+    if (state.holdFor && state.holdFor.id === id) releaseStackHold();
+  }, 2000);
+}
+
+// The drag's hold ends: the object goes where the server has it (the dragged place, or back when refused).
+export function releaseStackHold() {
+  const hold = state.holdFor;
+  if (hold && !hold.stack) return;
+  state.holdFor = null;
+  const name = stackNameOf(hold ? hold.name : state.gizmoTarget);
+  const o = stackObjects.get(name);
+  if (!o || !o.serverPosition || (state.dragging && state.gizmoTarget === stackTarget(name))) return;
+  o.mesh.position.fromArray(o.serverPosition);
+  shapeStackObject(o);
+  requestFrame();
+}
+
+export function onStackDrag(name) {
+  const o = stackObjects.get(name);
+  if (!o) return;
+  if (o.serverPosition) o.mesh.position.z = o.serverPosition[2]; // on the table: x and y move
+  if (state.dragging) {
+    state.dragMoved = true;
+    requestStackMove(name);
+  }
+}
+
+// The plan revision whose six trajectories are all drawn now, if it is the board's current one.
+export function drawnPlanRevision() {
+  const s = state.stack.status;
+  if (!s || s.plan_current !== true) return null;
+  for (let i = 0; i < 6; i++) {
+    const entry = state.nodes.get(`/stack/plan/${i}`);
+    if (!entry || entry.props.revision !== s.plan_revision) return null;
+  }
+  return s.plan_revision;
+}
+
+// Why the confirm button is off, or null when it is on.
+export function confirmBlocked() {
+  const s = state.stack.status;
+  if (!s) return 'no stacking scene';
+  if (!state.connected) return 'not connected';
+  if (!pageToken()) return 'needs the session token: open the URL the server printed (with ?token=…)';
+  if (s.running) return 'a plan is running';
+  if (s.plan_status !== 'pending') return `the plan is ${s.plan_status}: nothing to confirm`;
+  if (!s.plan_current) return 'the plan is out of date: wait for the new one, or replan';
+  if (s.refused > 0 || refusedDrawn() > 0) return 'a refused plan cannot be confirmed: move an object or replan';
+  if (drawnPlanRevision() === null) return 'the plan is still arriving';
+  if (state.stack.awaiting !== null) return 'waiting for the answer';
+  return null;
+}
+
+function dispatchBlocked() {
+  const s = state.stack.status;
+  if (!s) return 'no stacking scene';
+  if (!state.connected) return 'not connected';
+  if (!pageToken()) return 'needs the session token: open the URL the server printed (with ?token=…)';
+  if (s.running) return 'a plan is running';
+  if (s.plan_status !== 'confirmed') return s.plan_status === 'dispatched' ? 'dispatched: a new run needs a new confirmation' : 'confirm the plan first';
+  if (!s.plan_current) return 'the plan is out of date';
+  if (state.stack.awaiting !== null) return 'waiting for the answer';
+  return null;
+}
+
+export function refusedDrawn() {
+  let n = 0;
+  for (const [path, entry] of state.nodes) if (path.startsWith('/stack/plan/') && entry.props.refused != null) n++;
+  return n;
+}
+
+// Only ever on the operator's click: the revision is the one the panel shows and the view draws.
+function confirmPlan() {
+  if (confirmBlocked()) return;
+  const revision = drawnPlanRevision();
+  state.stack.awaiting = stackRequest({ type: 'stack_confirm', revision, token: pageToken() });
+}
+
+function dispatchPlan() {
+  if (dispatchBlocked()) return;
+  const revision = state.stack.status.plan_revision;
+  state.stack.awaiting = stackRequest({ type: 'stack_dispatch', revision, token: pageToken() });
+}
+
+export function sendEstop() {
+  const id = stackRequest({ type: 'stack_estop' });
+  if (id === null) noteStackAnswer({ type: 'error', message: 'not connected: the e-stop was NOT sent' }, 'stack_estop');
+}
+
+const stackSeed = elementOf('stack-seed', HTMLInputElement);
+document.getElementById('stack-new').addEventListener('click', () => {
+  const seed = Number(stackSeed.value);
+  if (!Number.isInteger(seed) || seed < 0) {
+    noteStackAnswer({ type: 'error', message: `seed "${stackSeed.value}": a whole number from 0 is expected` }, 'stack_generate');
+    return;
+  }
+  if (stackRequest({ type: 'stack_generate', seed }) !== null) stackSeed.value = String(seed + 1);
+});
+document.getElementById('stack-replan').addEventListener('click', () => stackRequest({ type: 'stack_replan' }));
+document.getElementById('stack-confirm').addEventListener('click', confirmPlan);
+document.getElementById('stack-dispatch').addEventListener('click', dispatchPlan);
+document.getElementById('estop').addEventListener('click', sendEstop);
+
+const REQUEST_NAMES = {
+  stack_generate: 'new scene', stack_move: 'move', stack_replan: 'replan',
+  stack_confirm: 'confirm', stack_dispatch: 'dispatch', stack_estop: 'e-stop',
+  scan_check: 'scan check', scan_confirm: 'scan', scan_save: 'save pose',
+};
+
+function badge(text, className, title = '') {
+  return `<span class="badge ${className}" title="${escapeHtml(title)}">${escapeHtml(text)}</span>`;
+}
+
+// The last gripper-camera frame (/stack/camera): the image with the detected
+// outlines (green found, yellow doubtful, magenta ambiguous) and each object's finding.
+export function renderCamera(props) {
+  const figure = document.getElementById('stack-camera');
+  figure.hidden = !props;
+  if (!props) return;
+  const image = elementOf('stack-camera-image', HTMLImageElement);
+  image.hidden = !props.image;
+  if (props.image && image.src !== props.image) image.src = props.image;
+  const findings = Array.isArray(props.findings) ? props.findings : [];
+  const lines = findings.map((f) => `<div class="finding ${escapeHtml(String(f.status))}">${escapeHtml(String(f.text))}</div>`);
+  if (props.no_scene) lines.push(`<div class="finding missing">${escapeHtml(String(props.no_scene))}</div>`);
+  document.getElementById('stack-camera-caption').innerHTML =
+    `<div class="dim">${escapeHtml(String(props.source || ''))}</div>` +
+    (props.pose ? `<div class="dim">tool at ${escapeHtml(String(props.pose))}</div>` : '') +
+    lines.join('');
+}
+
+export function renderStackPanel() {
+  state.stack.dirty = false;
+  const s = state.stack.status;
+  const byId = (id) => document.getElementById(id);
+  byId('stack-empty').hidden = !!s;
+  byId('arm-state').innerHTML = armBadge(state.arm, s);
+  byId('stack-body').hidden = !s;
+  renderScan();
+  // On a Gen3 the arm can move without a scene (a scan): the e-stop is always there.
+  const gen3 = !!state.arm?.link && state.arm.link.state !== 'sim';
+  const estop = byId('estop');
+  estop.hidden = !s && !gen3;
+  estop.classList.toggle('running', !!s?.running || !!state.scan?.running);
+  document.body.classList.toggle('has-estop', !estop.hidden);
+  byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision} · ${s.planning ?? ''}` : '';
+  if (s) {
+    const running = s.running ? badge('running', 'running', 'the arm is moving: E-STOP (X) stops it') : '';
+    const current = s.plan_current
+      ? badge('current', 'ok', 'the plan drawn is the scene\'s current one')
+      : badge('out of date', 'stale', 'the scene changed since this plan: a new one is coming, or replan');
+    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}`;
+
+    byId('stack-objects').innerHTML = STACK_MOVABLE.map((name) => {
+      const o = stackObjects.get(name);
+      if (!o) return '';
+      const color = o.kind === 'cube' ? `#${o.body.material.color.getHexString()}` : o.kind === 'cup' ? STACK_COLORS.cup : STACK_COLORS.goal;
+      const text = o.kind === 'goal' ? 'GOAL' : name;
+      return `<span class="chip ${escapeHtml(o.status)}" title="${escapeHtml(`${text}: ${o.status}; click it in the view to move it`)}">`
+        + `<span class="swatch dot" style="background:${color}"></span>${escapeHtml(text)} · ${escapeHtml(o.status)}</span>`;
+    }).join('');
+
+    const message = byId('stack-message');
+    message.textContent = s.message || '';
+    const bad = /^(refused|cannot|stack:|stopped|not started)/i.test(s.message || '') || s.report?.status === 'failed';
+    message.className = `stack-message${bad ? ' bad' : /^(stacked|planned and checked|confirmed)/.test(s.message || '') ? ' good' : ''}`;
+
+    renderTrajectories(s);
+  }
+
+  const confirm = elementOf('stack-confirm', HTMLButtonElement);
+  const confirmWhy = confirmBlocked();
+  confirm.disabled = confirmWhy !== null;
+  confirm.textContent = s ? `confirm revision ${s.plan_revision}` : 'confirm';
+  confirm.title = confirmWhy || `confirm the plan drawn at revision ${s.plan_revision}: nothing moves before dispatch`;
+  const dispatch = elementOf('stack-dispatch', HTMLButtonElement);
+  const dispatchWhy = dispatchBlocked();
+  dispatch.disabled = dispatchWhy !== null;
+  dispatch.title = dispatchWhy || `run the confirmed plan of revision ${s.plan_revision} on the arm`;
+  const replan = elementOf('stack-replan', HTMLButtonElement);
+  replan.disabled = !s || !!s.running || !state.connected;
+  replan.title = !s ? 'no stacking scene' : s.running ? 'a plan is running' : 'a new revision of the same scene, planned again';
+  const generate = elementOf('stack-new', HTMLButtonElement);
+  generate.disabled = !!s?.running || !state.connected;
+  generate.title = s?.running ? 'a plan is running: stop it first' : 'a generated scene of this seed, all pending (the seed goes up by one)';
+  byId('stack-token').hidden = !!pageToken();
+
+  const answer = byId('stack-answer');
+  const a = state.stack.lastAnswer;
+  answer.hidden = !a;
+  if (a) {
+    const what = REQUEST_NAMES[a.request] || a.request || 'answer';
+    // taken, but the plan it led to refused: no tick
+    const bad = a.type === 'error' || /^(refused|cannot)/.test(a.message);
+    answer.className = `stack-answer small ${bad ? 'bad' : 'ok'}`;
+    answer.textContent = `${what}: ${bad ? '' : '✓ '}${a.message}`;
+    answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
+  }
+}
+
+// The camera's scan (/scan), on a Gen3 only (the simulated arm carries no camera): the pose
+// chosen, "check move" shows the move (drawn in the view, /scan/path) and "move arm" sends
+// the move shown, with the session's token.
+function renderScan() {
+  const byId = (id) => document.getElementById(id);
+  const sc = state.scan;
+  const shown = !!sc && !!state.arm?.link && state.arm.link.state !== 'sim';
+  byId('scan-row').hidden = !shown;
+  const message = byId('scan-message');
+  message.hidden = !shown || !sc.message;
+  if (!shown) return;
+  const select = elementOf('scan-pose', HTMLSelectElement);
+  const names = (Array.isArray(sc.poses) ? sc.poses : []).map((p) => String(p.name));
+  if (select.dataset.names !== names.join('\n')) {
+    select.innerHTML = names.map((n) => `<option value="${escapeHtml(n)}">${escapeHtml(n)}</option>`).join('');
+    select.dataset.names = names.join('\n');
+  }
+  if (document.activeElement !== select && names.includes(sc.selected)) select.value = sc.selected;
+  const checked = sc.checked && sc.checked.pose === select.value ? sc.checked : null;
+  const why = !state.connected ? 'not connected'
+    : !pageToken() ? 'needs the session token: open the URL the server printed (with ?token=…)'
+    : sc.running ? 'the arm is moving'
+    : !checked ? 'check the move first: it is drawn in the view before anything moves'
+    : state.stack.awaiting !== null ? 'waiting for the answer' : null;
+  const confirm = elementOf('scan-confirm', HTMLButtonElement);
+  confirm.disabled = why !== null;
+  confirm.title = why || `move the arm: ${checked.text}`;
+  elementOf('scan-check', HTMLButtonElement).disabled = !state.connected || !!sc.running;
+  elementOf('scan-save', HTMLButtonElement).disabled = !state.connected || !!sc.running;
+  message.textContent = sc.message;
+  const bad = /^(refused|the scan .* stopped)/.test(sc.message);
+  message.className = `stack-message${bad ? ' bad' : sc.checked ? '' : ' good'}`;
+}
+
+document.getElementById('scan-check').addEventListener('click', () => {
+  stackRequest({ type: 'scan_check', pose: elementOf('scan-pose', HTMLSelectElement).value });
+});
+document.getElementById('scan-confirm').addEventListener('click', () => {
+  const sc = state.scan;
+  if (!sc?.checked || sc.checked.pose !== elementOf('scan-pose', HTMLSelectElement).value || !pageToken()) return;
+  state.stack.awaiting = stackRequest({ type: 'scan_confirm', scan: sc.checked.id, token: pageToken() });
+});
+document.getElementById('scan-save').addEventListener('click', () => stackRequest({ type: 'scan_save' }));
+document.getElementById('scan-pose').addEventListener('change', () => { state.stack.dirty = true; });
+
+// The arm and its link (/arm), shown from the start, and the trajectory it is on (/stack/status):
+// sim, connecting, up (what the arm last reported: session, state, tool position), busy (a plan runs
+// on it) or down (why; when it is tried again).
+function armBadge(a, s) {
+  if (!a || !a.link) return '';
+  const state = a.link.state;
+  const d = a.link.detail;
+  const on = Number.isInteger(s?.trajectory) ? `, trajectory ${s.trajectory + 1} of 6` : '';
+  let text = `arm ${a.arm}: ${state}`;
+  let tip = `${a.arm}: ${state}`;
+  if (state === 'up') {
+    const [x, y, z] = d.position.map((v) => v.toFixed(3));
+    text = `arm ${a.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m`;
+    tip = `${a.arm}: session ${d.session} held; the arm reports ${d.state}, tool at x ${x} y ${y} z ${z} m (read twice a second)`;
+  } else if (state === 'down') {
+    const again = d.retry_in === null ? 'not tried again: restart with the right credentials' : d.retry_in > 0 ? `trying again in ${d.retry_in.toFixed(1)} s` : 'trying again now';
+    text = `arm ${a.arm}: down (${again})`;
+    tip = `${a.arm}: down: ${d.why}; ${again}; a dispatch is refused until the link is up`;
+  } else if (state === 'sim') {
+    tip = `${a.arm}: the simulated arm`;
+  }
+  const kind = state === 'down' ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
+  return badge(text + on, kind, tip);
+}
+
+// The six trajectories: label, duration as executed, why a check refused it, how far the arm got.
+function renderTrajectories(s) {
+  const rows = [];
+  let total = 0;
+  let lastMeasured = -1;
+  // the measured paths are the last run's: they tell how far it got only while the plan drawn is the one it ran
+  const ranThisPlan = s.running || s.plan_status === 'dispatched' || !s.plan_current;
+  for (let i = 0; i < 6 && ranThisPlan; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) lastMeasured = i;
+  for (let i = 0; i < 6; i++) {
+    const entry = state.nodes.get(`/stack/plan/${i}`);
+    if (!entry) continue;
+    const p = entry.props;
+    if (Number.isFinite(p.duration)) total += p.duration;
+    const refused = p.refused != null;
+    const outside = Array.isArray(p.outside_training) ? p.outside_training : [];
+    let progress = '';
+    if (i < lastMeasured || (i === lastMeasured && !s.running && s.report?.status === 'done')) progress = '<span class="step done" title="ran to its end">✓</span>';
+    else if (i === lastMeasured) progress = s.running ? '<span class="step now" title="running">▶</span>' : '<span class="step stopped" title="stopped here">■</span>';
+    rows.push(`<li class="${refused ? 'refused' : ''}${planIsCurrent(p) ? '' : ' stale'}">`
+      + `<span class="n">${i + 1}</span>`
+      + `<span class="what">${escapeHtml(String(p.label ?? '').replace(/->/g, '→'))}</span>`
+      + (outside.length ? `<span class="outside" title="${escapeHtml(`the move is outside what the policy was trained on (the checks still passed it):\n${outside.join('\n')}`)}">⚠ untrained ×${outside.length}</span>` : '')
+      + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
+      + progress
+      + (refused ? `<div class="why">refused: ${escapeHtml(p.refused)}</div>` : '')
+      + (Number.isFinite(p.refined) ? `<div class="why refined" title="the checks refused the policy's path (drawn faint); the refinement's passes every check">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm</div>` : '')
+      + '</li>');
+  }
+  const list = document.getElementById('stack-plan');
+  list.innerHTML = rows.join('');
+  document.getElementById('stack-total').textContent = rows.length
+    ? `${rows.length} trajectories · ${total.toFixed(1)} s in all${s.refused ? ` · ${s.refused} refused` : ''}`
+    : 'planning…';
+}
