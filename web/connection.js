@@ -6,6 +6,7 @@ import { frame, requestFrame, settleWaiter } from './frames.js';
 import { applyNode, clearScene, decodeNode, removeOne, removeSubtree, restoreServerPositions } from './nodes.js';
 import { renderProbeResult, reportError } from './panels.js';
 import { onStackAnswer, pageToken } from './stack-panel.js';
+/** @import { ClientRequest, ServerMessage } from './protocol' */
 
 // ---------------------------------------------------------------- the connection
 
@@ -70,6 +71,10 @@ function scheduleReconnect() {
   setTimeout(connect, delay);
 }
 
+/**
+ * @param {ClientRequest} message
+ * @returns {boolean} whether it was sent
+ */
 export function send(message) {
   if (!state.socket || state.socket.readyState !== WebSocket.OPEN) return false;
   state.socket.send(JSON.stringify(message));
@@ -81,6 +86,7 @@ function applyOrBuffer(node) {
   else applyNode(node);
 }
 
+/** @param {ServerMessage} message */
 function onText(message) {
   switch (message.type) {
     case 'hello': {
@@ -138,6 +144,7 @@ function onText(message) {
   }
 }
 
+/** @param {Extract<ServerMessage, { type: 'probe_result' }>} message */
 function onProbeResult(message) {
   if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
   if (state.holdFor && message.id >= state.holdFor.id) state.holdFor = null;

@@ -12,16 +12,24 @@ import { frame } from './frames.js';
 import { applyStackObject, applyStackPath, applyStackStatus, forgetStackNode } from './stack-scene.js';
 import { renderProbeResult, renderStatus, setDemoCount } from './panels.js';
 import { renderCamera } from './stack-panel.js';
+/** @import { NodeHeader, NodeProps } from './protocol' */
+/** @typedef {NodeProps & { path: string, arrays: Record<string, Float32Array> }} SceneNode a node as the server last sent it */
 
 // ---------------------------------------------------------------- applying nodes
 
 // Decodes a node frame; the arrays are views over the frame's buffer.
+/**
+ * @param {ArrayBuffer} buffer a binary frame
+ * @returns {SceneNode}
+ */
 export function decodeNode(buffer) {
   const view = new DataView(buffer);
   if (buffer.byteLength < 4) throw new Error(`node frame of ${buffer.byteLength} bytes, expected at least 4`);
   const n = view.getUint32(0, true);
   if (4 + n > buffer.byteLength) throw new Error(`node header of ${n} bytes in a frame of ${buffer.byteLength}`);
+  /** @type {NodeHeader} */
   const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 4, n)));
+  /** @type {Record<string, Float32Array>} */
   const arrays = {};
   let offset = 4 + n;
   for (const [name, count] of header.arrays || []) {
@@ -34,7 +42,7 @@ export function decodeNode(buffer) {
       : new Float32Array(buffer.slice(offset, offset + count * 4));
     offset += count * 4;
   }
-  return { path: header.path, kind: header.kind, props: header.props || {}, arrays };
+  return /** @type {SceneNode} */ ({ path: header.path, kind: header.kind, props: header.props || {}, arrays });
 }
 
 export function setVisibleByLayer(object, path) {
@@ -43,6 +51,7 @@ export function setVisibleByLayer(object, path) {
   object.visible = state.layers[layer] !== false;
 }
 
+/** @param {SceneNode} node */
 export function applyNode(node) {
   const { path, kind, props } = node;
   if (typeof path !== 'string') return;
@@ -53,7 +62,9 @@ export function applyNode(node) {
   entry.props = props;
   entry.arrays = node.arrays;
   state.nodes.set(path, entry);
-  if (!old || old.props?.color !== props.color || old.props?.label !== props.label) state.legendDirty = true;
+  const color = 'color' in props ? props.color : undefined;
+  const label = 'label' in props ? props.label : undefined;
+  if (!old || old.props?.color !== color || old.props?.label !== label) state.legendDirty = true;
 
   switch (kind) {
     case 'region':

@@ -7,6 +7,7 @@ import { ground } from './view.js';
 import { writeGeometry } from './lines.js';
 import { groundCache } from './ground.js';
 import { obstacle } from './markers.js';
+/** @import { TilesProps } from './protocol' */
 
 // The outcome map: one mesh of nx * ny quads on the ground, plus one set of
 // crosses over the collided tiles.
@@ -29,6 +30,7 @@ export const map = (() => {
   return { group, tiles, marks, nx: 0, ny: 0, props: null };
 })();
 
+/** @param {{ path: string, props: TilesProps, arrays: Record<string, Float32Array> }} node */
 export function drawMap(node) {
   const { nx, ny, min, max } = node.props;
   const lar = node.arrays.l_ar || new Float32Array(0);

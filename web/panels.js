@@ -12,11 +12,16 @@ import { shownTask } from './task.js';
 import { policySelect } from './probe-panel.js';
 import { refusedDrawn } from './stack-panel.js';
 import { elementOf, elementsOf } from './dom.js';
+/** @import { ServerMessage, StatusProps } from './protocol' */
 
 // ---------------------------------------------------------------- panels
 
 const fmt = (v, digits) => (Number.isFinite(v) ? v.toFixed(digits) : '–');
 
+/**
+ * The probe's numbers, from its answer or from the /probe/path node.
+ * @param {Partial<Omit<Extract<ServerMessage, { type: 'probe_result' }>, 'type'>>} r
+ */
 export function renderProbeResult(r) {
   const lar = document.getElementById('r-lar');
   lar.textContent = fmt(r.l_ar, 3);
@@ -60,6 +65,7 @@ export function escapeHtml(s) {
 }
 
 let lastPolicies = '';
+/** @param {Partial<StatusProps>} props (empty lists when /status goes) */
 export function renderStatus(props) {
   const runs = Array.isArray(props.runs) ? props.runs : [];
   for (const run of runs) {

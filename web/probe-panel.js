@@ -10,6 +10,7 @@ import { probeGroup } from './task.js';
 import { send } from './connection.js';
 import { onStackDrag, sendFinalStackMove } from './stack-panel.js';
 import { elementOf } from './dom.js';
+/** @import { ClientRequest } from './protocol' */
 
 // ---------------------------------------------------------------- probing
 
@@ -17,15 +18,20 @@ export function round5(v) {
   return Math.round(v * 1e5) / 1e5;
 }
 
+/**
+ * @param {string} [policy]
+ * @returns {number | null} the probe's id, or null when it was not sent
+ */
 export function sendProbe(policy) {
   const id = state.nextId++;
+  /** @type {ClientRequest} */
   const message = {
     type: 'probe',
     id,
     goal: goal.mesh.position.toArray().map(round5),
     obstacle: obstacle.mesh.position.toArray().map(round5),
+    policy: policy || undefined, // absent: the probe's policy as it is
   };
-  if (policy) message.policy = policy;
   state.lastProbeSent = performance.now();
   if (!send(message)) return null;
   state.lastProbeId = id;

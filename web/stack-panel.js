@@ -7,6 +7,7 @@ import { escapeHtml, reportError } from './panels.js';
 import { send } from './connection.js';
 import { round5 } from './probe-panel.js';
 import { elementOf } from './dom.js';
+/** @import { CameraProps, ClientMessage, ServerMessage } from './protocol' */
 
 // ---------------------------------------------------------------- stacking: requests and the panel
 
@@ -17,6 +18,10 @@ export function pageToken() {
 }
 
 // Sends a stack_* request; its answer (stack_ack or error) is shown in the panel.
+/**
+ * @param {ClientMessage} message
+ * @returns {number | null} its id, or null when it was not sent
+ */
 function stackRequest(message) {
   const id = state.nextId++;
   if (!send({ ...message, id })) {
@@ -44,6 +49,7 @@ function noteStackAnswer(message, request) {
   }
 }
 
+/** @param {Extract<ServerMessage, { type: 'stack_ack' | 'error' }>} message */
 export function onStackAnswer(message) {
   const request = state.stack.requests.get(message.id);
   state.stack.requests.delete(message.id);
@@ -58,6 +64,7 @@ export function onStackAnswer(message) {
 }
 
 // stack_move's position: a cube's top face stays at its edge above the table; the cup's base and GOAL on it.
+/** @returns {[number, number, number]} */
 function stackMovePosition(o) {
   const p = o.mesh.position;
   return [round5(p.x), round5(p.y), o.kind === 'cube' ? round5(o.edge) : 0];
@@ -210,6 +217,7 @@ function badge(text, className, title = '') {
 
 // The last gripper-camera frame (/stack/camera): the image with the detected
 // outlines (green found, yellow doubtful, magenta ambiguous) and each object's finding.
+/** @param {CameraProps | null} props */
 export function renderCamera(props) {
   const figure = document.getElementById('stack-camera');
   figure.hidden = !props;

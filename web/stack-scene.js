@@ -11,6 +11,7 @@ import { applyTask } from './task.js';
 import { attachGizmo } from './probe-panel.js';
 import { releaseStackHold } from './stack-panel.js';
 import { frameView } from './camera-views.js';
+/** @import { StackProps } from './protocol' */
 
 // ---------------------------------------------------------------- the stacking scene
 
@@ -292,6 +293,7 @@ export function updateGripper() {
   }
 }
 
+/** @param {StackProps | null} props */
 export function applyStackStatus(props) {
   const appeared = state.stack.status === null;
   state.stack.status = props;
