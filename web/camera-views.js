@@ -1,4 +1,5 @@
 // @ts-check
+// The camera presets (top, side, iso) framing the task shown, and the page's keys.
 import * as THREE from 'three';
 import { SCENE_HEIGHT } from './constants.js';
 import { state } from './state.js';
@@ -8,8 +9,6 @@ import { stackObjects } from './stack-scene.js';
 import { TASKS, chooseTask, shownTask } from './task.js';
 import { attachGizmo } from './probe-panel.js';
 import { sendEstop } from './stack-panel.js';
-
-// ---------------------------------------------------------------- camera presets
 
 const VIEWS = {
   top: new THREE.Vector3(0, -0.001, 1),

@@ -1,8 +1,7 @@
 // @ts-check
+// Colours: CSS colours for three.js, and the outcome map's L-AR scale.
 import * as THREE from 'three';
 import { LAR_MAX, LAR_MIN, LAR_STOPS } from './constants.js';
-
-// ---------------------------------------------------------------- colour helpers
 
 export const _color = new THREE.Color();
 

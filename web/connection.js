@@ -1,14 +1,14 @@
 // @ts-check
+// The websocket to the server (docs/protocol.md): connecting and reconnecting,
+// sending requests and taking the server's text messages (node frames go to nodes.js).
 import { RECONNECT_FIRST_MS, RECONNECT_MAX_MS, SUBPROTOCOL } from './constants.js';
 import { state } from './state.js';
 import { drawProbePath, flattenPositions } from './lines.js';
-import { frame, requestFrame, settleWaiter } from './frames.js';
+import { requestFrame, settleWaiter } from './frames.js';
 import { applyNode, clearScene, decodeNode, removeOne, removeSubtree, restoreServerPositions } from './nodes.js';
 import { renderProbeResult, reportError } from './panels.js';
 import { onStackAnswer, pageToken } from './stack-panel.js';
 /** @import { ClientRequest, ServerMessage } from './protocol' */
-
-// ---------------------------------------------------------------- the connection
 
 export const banner = document.getElementById('banner');
 const connBadge = document.getElementById('conn');

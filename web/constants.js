@@ -1,10 +1,9 @@
 // @ts-check
+// The page's constants, and which layer (checkbox) a path belongs to.
 import * as THREE from 'three';
 
-// ---------------------------------------------------------------- constants
-
 // The paper's frame: z up, metres. Must be set before any object is made:
-// every module imports this one first.
+// main.js imports this module before any other of the page.
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 
 export const SUBPROTOCOL = 'ibcdmp.v1';

@@ -1,12 +1,11 @@
 // @ts-check
+// Frames: one is drawn only when something asks for one (requestFrame); the FPS count.
 import { state } from './state.js';
 import { camera, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
 import { drawFrame, groundCache } from './ground.js';
 import { renderLegend } from './panels.js';
 import { renderStackPanel } from './stack-panel.js';
 import { cameraTween } from './camera-views.js';
-
-// ---------------------------------------------------------------- frames
 
 orbit.addEventListener('change', () => requestFrame());
 
@@ -52,7 +51,7 @@ for (const type of ['pointerdown', 'pointermove', 'pointerup', 'wheel', 'keydown
   window.addEventListener(type, requestFrame, { capture: true, passive: true });
 }
 
-export function frame(now) {
+function frame(now) {
   if (cameraTween) cameraTween(now);
   const moving = orbit.update();
   if (state.legendDirty) renderLegend();

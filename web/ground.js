@@ -1,11 +1,10 @@
 // @ts-check
+// The ground canvas: the large static segment sets drawn apart from the live scene.
 import * as THREE from 'three';
 import { layerOf } from './constants.js';
 import { state } from './state.js';
 import { camera, ground, groundRenderer, pixelRatio, renderer, scene } from './view.js';
 import { simplifySegments, updateLineObject, writeGeometry } from './lines.js';
-
-// ---------------------------------------------------------------- the ground canvas
 
 // A software renderer (no GPU) pays for every segment and every pixel: the
 // 544 demonstrations alone take longer than a frame, and so does any

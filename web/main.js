@@ -1,4 +1,11 @@
 // @ts-check
+// The browser view of an ibc-dmp session (docs/protocol.md, version 1).
+//
+// The server owns the scene tree; this page only draws it. Nodes arrive as
+// binary frames and replace whatever was at their path; the page's own state
+// is just what it needs to draw them and to let the user probe. This module
+// starts the page (constants.js first: it sets three.js's z-up frame) and
+// holds the screenshot and the test hooks.
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
 import { state } from './state.js';

@@ -1,11 +1,10 @@
 // @ts-check
+// The probe's objects: the table region, the start, the goal and the obstacle.
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
 import { state } from './state.js';
 import { ground, groundColor, makeLabel, scene } from './view.js';
 import { groundCache } from './ground.js';
-
-// ---------------------------------------------------------------- the fixed objects: region, start, goal, obstacle
 
 export const region = (() => {
   const group = new THREE.Group();

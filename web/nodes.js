@@ -1,4 +1,5 @@
 // @ts-check
+// Node frames: decoded, kept by path, and applied by kind to what draws them.
 import * as THREE from 'three';
 import { DEFAULTS, layerOf } from './constants.js';
 import { state } from './state.js';
@@ -8,14 +9,11 @@ import { drawProbePath, flattenPositions, probePath, updateLineObject } from './
 import { GROUND_PATHS, groundCache, updateGroundNode } from './ground.js';
 import { goal, obstacle, refreshMarker, region, setMaterialColor, setRegion, start } from './markers.js';
 import { drawMap, map } from './outcome-map.js';
-import { frame } from './frames.js';
 import { applyStackObject, applyStackPath, applyStackStatus, forgetStackNode } from './stack-scene.js';
 import { renderProbeResult, renderStatus, setDemoCount } from './panels.js';
 import { renderCamera } from './stack-panel.js';
 /** @import { NodeHeader, NodeProps } from './protocol' */
 /** @typedef {NodeProps & { path: string, arrays: Record<string, Float32Array> }} SceneNode a node as the server last sent it */
-
-// ---------------------------------------------------------------- applying nodes
 
 // Decodes a node frame; the arrays are views over the frame's buffer.
 /**

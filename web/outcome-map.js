@@ -6,7 +6,6 @@ import { _color, larColor } from './colors.js';
 import { ground } from './view.js';
 import { writeGeometry } from './lines.js';
 import { groundCache } from './ground.js';
-import { obstacle } from './markers.js';
 /** @import { TilesProps } from './protocol' */
 
 // The outcome map: one mesh of nx * ny quads on the ground, plus one set of

@@ -1,4 +1,6 @@
 // @ts-check
+// The side panels: the probe's numbers, runs and policies, the legend, the colour
+// bar, the toast for errors and the layer checkboxes.
 import * as THREE from 'three';
 import { DEFAULTS, LAR_MAX, LAR_MIN, LAR_STOPS, LAR_TICKS, STACK_COLORS, layerOf } from './constants.js';
 import { state } from './state.js';
@@ -13,8 +15,6 @@ import { policySelect } from './probe-panel.js';
 import { refusedDrawn } from './stack-panel.js';
 import { elementOf, elementsOf } from './dom.js';
 /** @import { ServerMessage, StatusProps } from './protocol' */
-
-// ---------------------------------------------------------------- panels
 
 const fmt = (v, digits) => (Number.isFinite(v) ? v.toFixed(digits) : '–');
 

@@ -1,4 +1,6 @@
 // @ts-check
+// Probing: the goal and the obstacle, dragged with the gizmo or typed in the
+// form, sent as `probe` requests.
 import * as THREE from 'three';
 import { PROBE_INTERVAL_MS } from './constants.js';
 import { state } from './state.js';
@@ -11,8 +13,6 @@ import { send } from './connection.js';
 import { onStackDrag, sendFinalStackMove } from './stack-panel.js';
 import { elementOf } from './dom.js';
 /** @import { ClientRequest } from './protocol' */
-
-// ---------------------------------------------------------------- probing
 
 export function round5(v) {
   return Math.round(v * 1e5) / 1e5;

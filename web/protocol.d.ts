@@ -94,9 +94,21 @@ export type ArmProps = {
  */
 arm: string, 
 /**
- * `state` sim, connecting, up, busy or down, and its `detail` (docs/protocol.md).
+ * `state` sim, connecting, up, busy or down, and its `detail`.
  */
-link: { state: "sim" | "connecting" | "up" | "busy" | "down", detail?: any }, };
+link: Link, };
+
+export type Link = { "state": "sim" } | { "state": "connecting" } | { "state": "up", "detail": LinkCheck } | { "state": "busy" } | { "state": "down", "detail": { why: string, retry_in: number | null, } };
+
+export type LinkCheck = { session: number, state: string, 
+/**
+ * The tool's measured position (m, base frame).
+ */
+position: [number, number, number], 
+/**
+ * Its orientation: theta_x, theta_y, theta_z (degrees, Kortex's convention).
+ */
+rotation: [number, number, number], };
 
 export type ScanProps = { poses: Array<ScanPose>, 
 /**

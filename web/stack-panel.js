@@ -1,4 +1,6 @@
 // @ts-check
+// The stacking task's requests (stack_*, scan_*) and its panel: the plan, its
+// confirmation and dispatch, the e-stop, the camera's frame and the scan.
 import { STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
 import { state } from './state.js';
 import { requestFrame } from './frames.js';
@@ -8,8 +10,6 @@ import { send } from './connection.js';
 import { round5 } from './probe-panel.js';
 import { elementOf } from './dom.js';
 /** @import { CameraProps, ClientMessage, ServerMessage } from './protocol' */
-
-// ---------------------------------------------------------------- stacking: requests and the panel
 
 // The session's token, from the page's own URL (the one the server printed):
 // a confirmation and a dispatch carry it, also on loopback.

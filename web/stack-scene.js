@@ -1,4 +1,5 @@
 // @ts-check
+// The stacking scene: cubes, cup, GOAL and HOME, the planned and measured paths, the gripper.
 import * as THREE from 'three';
 import { STACK_COLORS, STACK_STATUS_OPACITY } from './constants.js';
 import { state } from './state.js';
@@ -12,8 +13,6 @@ import { attachGizmo } from './probe-panel.js';
 import { releaseStackHold } from './stack-panel.js';
 import { frameView } from './camera-views.js';
 /** @import { StackProps } from './protocol' */
-
-// ---------------------------------------------------------------- the stacking scene
 
 // The cubes, the cup, GOAL and HOME of the stacking task, by the names the
 // protocol gives them (stack_move's `object`; "home" does not move). Each

@@ -1,7 +1,6 @@
 // @ts-check
+// The page's state: what it needs to draw the server's nodes and to let the user probe and stack.
 import { DEFAULTS, RECONNECT_FIRST_MS } from './constants.js';
-
-// ---------------------------------------------------------------- state
 
 export const state = {
   socket: null,

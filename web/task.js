@@ -1,4 +1,5 @@
 // @ts-check
+// One task at a time: the view shows the probe, the stacking task, or both.
 import * as THREE from 'three';
 import { state } from './state.js';
 import { gizmo, scene } from './view.js';
@@ -7,8 +8,6 @@ import { goal, obstacle, start } from './markers.js';
 import { requestFrame } from './frames.js';
 import { setLayer } from './panels.js';
 import { elementsOf } from './dom.js';
-
-// ---------------------------------------------------------------- one task at a time
 
 // The probe's objects (start, goal, obstacle, the probe's path) live in one group, so that
 // the stacking view hides them at once; the other layers by their checkboxes.

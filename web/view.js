@@ -1,4 +1,5 @@
 // @ts-check
+// The renderer, the camera and its controls, and the static ground (grid and axes).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { TransformControls } from 'three/addons/controls/TransformControls.js';
@@ -6,10 +7,8 @@ import { CSS2DRenderer, CSS2DObject } from 'three/addons/renderers/CSS2DRenderer
 import { BACKGROUND } from './constants.js';
 import { state } from './state.js';
 
-// ---------------------------------------------------------------- renderer, camera, controls
-
 const container = document.getElementById('viewport');
-// Two canvases, one over the other (see "the ground canvas" below): the ground
+// Two canvases, one over the other (see ground.js): the ground
 // one is drawn only when it changes, the top one every frame, transparent
 // where nothing is drawn. preserveDrawingBuffer lets the screenshot read both.
 export const pixelRatio = Math.min(window.devicePixelRatio || 1, 2);

@@ -231,8 +231,8 @@ impl ArmChoice {
     }
 }
 
-/// The link to the arm, as the views show it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The link to the arm, as the views show it (the browser's `/arm` node).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ts_rs::TS)]
 #[serde(rename_all = "snake_case", tag = "state", content = "detail")]
 pub enum Link {
     /// The simulated arm: always there.

@@ -26,11 +26,12 @@ macro_rules! page_module {
 }
 
 /// The page's own ES modules (web/*.js; main.js imports the others).
-const MODULES: [(&str, &str); 18] = [
+const MODULES: [(&str, &str); 19] = [
     page_module!("camera-views.js"),
     page_module!("colors.js"),
     page_module!("connection.js"),
     page_module!("constants.js"),
+    page_module!("dom.js"),
     page_module!("frames.js"),
     page_module!("ground.js"),
     page_module!("lines.js"),

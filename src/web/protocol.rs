@@ -325,7 +325,10 @@ fn expected(field: &str) -> String {
         "token" => "the session's token (the one in the page's URL)".into(),
         "pose" => "a scan pose's name (/scan lists them)".into(),
         "scan" => "the number of the scan checked (/scan's checked.id)".into(),
-        other => format!("no field \"{}\"", excerpt::cut(other, 40)),
+        other => format!(
+            "the value docs/protocol.md gives \"{}\"",
+            excerpt::cut(other, 40)
+        ),
     }
 }
 
@@ -342,8 +345,8 @@ fn check(message: &ClientMessage) -> Result<(), String> {
             ))
         }
     };
-    let text = |field: &str, s: &str, longest: usize| {
-        if !s.is_empty() && s.len() <= longest {
+    let text = |field: &str, s: &str, bytes: std::ops::RangeInclusive<usize>| {
+        if bytes.contains(&s.len()) {
             Ok(())
         } else {
             Err(format!(
@@ -361,20 +364,14 @@ fn check(message: &ClientMessage) -> Result<(), String> {
         } => {
             point("goal", goal)?;
             point("obstacle", obstacle)?;
-            policy.as_deref().map_or(Ok(()), |p| text("policy", p, 256))
+            policy.as_deref().map_or(Ok(()), |p| text("policy", p, 0..=256))
         }
         ClientMessage::StackMove { position, .. } => point("position", position),
         ClientMessage::StackConfirm { token, .. }
         | ClientMessage::StackDispatch { token, .. }
-        | ClientMessage::ScanConfirm { token, .. } => {
-            // An empty token is the server's to refuse, as a wrong one.
-            if token.len() <= 256 {
-                Ok(())
-            } else {
-                text("token", token, 256)
-            }
-        }
-        ClientMessage::ScanCheck { pose } => text("pose", pose, 64),
+        // An empty token is the server's to refuse, as a wrong one.
+        | ClientMessage::ScanConfirm { token, .. } => text("token", token, 0..=256),
+        ClientMessage::ScanCheck { pose } => text("pose", pose, 1..=64),
         ClientMessage::PickDemo { .. }
         | ClientMessage::StackGenerate { .. }
         | ClientMessage::StackReplan {}
@@ -694,11 +691,8 @@ pub struct TilesProps {
 pub struct ArmProps {
     /// "sim" or "kortex://HOST:PORT".
     pub arm: String,
-    /// `state` sim, connecting, up, busy or down, and its `detail` (docs/protocol.md).
-    #[ts(
-        type = "{ state: \"sim\" | \"connecting\" | \"up\" | \"busy\" | \"down\", detail?: any }"
-    )]
-    pub link: Value,
+    /// `state` sim, connecting, up, busy or down, and its `detail`.
+    pub link: crate::arm::Link,
 }
 
 /// The camera's scan.
@@ -834,6 +828,8 @@ pub fn typescript() -> String {
         SegmentsProps::decl(&cfg),
         TilesProps::decl(&cfg),
         ArmProps::decl(&cfg),
+        crate::arm::Link::decl(&cfg),
+        crate::arm::kortex::LinkCheck::decl(&cfg),
         ScanProps::decl(&cfg),
         ScanPose::decl(&cfg),
         CheckedScan::decl(&cfg),

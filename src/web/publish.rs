@@ -288,7 +288,7 @@ impl Publisher {
     fn arm(&mut self, app: &App, store: &mut Store) {
         let props = ArmProps {
             arm: app.arm.name.clone(),
-            link: serde_json::to_value(&app.arm.link).expect("a link always serialises"),
+            link: app.arm.link.clone(),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/arm", key, || {

@@ -231,7 +231,7 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
 }
 
 /// What `KortexArm::check_link` found.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, ts_rs::TS)]
 pub struct LinkCheck {
     pub session: u16,
     pub state: String,
