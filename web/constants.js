@@ -23,13 +23,13 @@ export const LAR_STOPS = ['#6b4fbb', '#3f6fb5', '#2a8f8e', '#27ad81', '#7ad151',
 export const COLLIDED_TILE = '#b3262e';
 export const COLLIDED_MARK = '#ffc9c9';
 
-// Used until a node says otherwise.
+// Used until a node says otherwise (src/web/publish.rs has the scheme).
 export const DEFAULTS = {
   region: { min: [0, 0], max: [0.6, 0.5] },
-  start: '#7fd88f',
-  goal: '#ffcf40',
-  obstacle: '#d9623f',
-  probePath: '#ff9a1f',
+  start: '#ffffff',
+  goal: '#e040fb',
+  obstacle: '#9e9e9e',
+  probePath: '#00e676',
   line: '#9ecbff',
   pickedHand: '#ff77c8',
   pickedDmp: '#4fe0ff',
@@ -39,10 +39,11 @@ export const SCENE_HEIGHT = 0.4; // the framed box: the region, z from 0 to this
 // The stacking task (docs/protocol.md, "Stacking").
 export const STACK_MOVE_INTERVAL_MS = 100; // stack_move while dragging: each one is a new revision, planned again
 export const STACK_MOVABLE = ['red', 'orange', 'blue', 'cup', 'goal']; // the names stack_move takes
+// Fallbacks until a node says its colour (src/web/publish.rs has the scheme).
 export const STACK_COLORS = {
   plan: '#b0bec5',
-  refused: '#ff1744',
-  measured: '#76ff03',
+  refused: '#ff9100',
+  measured: '#40c4ff',
   goal: '#00e676',
   home: '#ffd600',
   cup: '#eeeeee',

@@ -21,17 +21,30 @@ pub const HISTORY: usize = 30;
 /// Hand paths are drawn with every this many samples.
 const DEMO_STRIDE: usize = 2;
 
+// The colour scheme, in one place: every node's colour comes from here (the
+// page's fallbacks, web/constants.js, are the same). A probe's path and the
+// arm's measured path, a collision and a refused plan differ at a glance on
+// the page's dark background.
 const GOAL: &str = "#e040fb";
 const OBSTACLE: &str = "#9e9e9e";
 const START: &str = "#ffffff";
 const PATH_OK: &str = "#00e676";
 const PATH_COLLIDED: &str = "#ff1744";
+const PLAN: &str = "#b0bec5";
+const PLAN_REFUSED: &str = "#ff9100";
+/// The policy's own path that the refinement replaced.
+const POLICY_PATH: &str = "#ffab91";
+const MEASURED: &str = "#40c4ff";
+const SCAN_PATH: &str = "#ea80fc";
+const HOME: &str = "#ffd600";
+const STACK_GOAL: &str = "#00e676";
+const CUP: &str = "#eeeeee";
 const TRAIN_LATEST: [f32; 3] = [1.0, 0.65, 0.0];
 const TEST_OK: [f32; 3] = [0.25, 0.55, 1.0];
 const TEST_COLLIDED: [f32; 3] = [1.0, 0.1, 0.25];
 const DEMO_HAND: [f32; 3] = [0.55, 0.75, 0.6];
-const PICKED_HAND: &str = "#76ff03";
-const PICKED_DMP: &str = "#ffea00";
+const PICKED_HAND: &str = "#ff77c8";
+const PICKED_DMP: &str = "#4fe0ff";
 /// The background the history fades into (the page's).
 const BACKGROUND: [f32; 3] = [0.07, 0.08, 0.1];
 
@@ -326,7 +339,7 @@ impl Publisher {
         match checked {
             Some((id, m)) => put(&mut self.keys, store, "/scan/path", id.to_string(), || {
                 let label = m.dispatch.label.clone();
-                Node::new("/scan/path", line("#40c4ff", 0.9, label, LineOf::Path {}))
+                Node::new("/scan/path", line(SCAN_PATH, 0.9, label, LineOf::Path {}))
                     .with_array("positions", flat(&m.dispatch.positions))
             }),
             None => drop_path(&mut self.keys, store, "/scan/path"),
@@ -446,7 +459,7 @@ impl Publisher {
                                 position: cup.top(),
                                 radius: cup.radius,
                                 band: cup.radius + margin,
-                                color: "#eeeeee".into(),
+                                color: CUP.into(),
                                 label: label.into(),
                                 role: "cup".into(),
                                 object: Some("cup".into()),
@@ -459,7 +472,7 @@ impl Publisher {
                 Object::Goal => {
                     let goal = scene.goal;
                     put(&mut self.keys, store, "/stack/goal", key, || {
-                        let mut props = marker(goal, "#00e676", "GOAL", "stack_goal");
+                        let mut props = marker(goal, STACK_GOAL, "GOAL", "stack_goal");
                         if let NodeProps::Point(p) = &mut props {
                             p.object = Some("goal".into());
                             p.status = Some(status.clone());
@@ -471,7 +484,7 @@ impl Publisher {
         }
         put(&mut self.keys, store, "/stack/home", String::new(), || {
             let home = crate::stack::plan::HOME;
-            Node::new("/stack/home", marker(home, "#ffd600", "HOME", "home"))
+            Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
         });
         if let Some(c) = &s.checked {
             for (i, (t, v)) in c.plan.trajectories.iter().zip(&c.verdicts).enumerate() {
@@ -479,9 +492,9 @@ impl Publisher {
                 let key = format!("{} {}", s.plan_revision, s.plan_is_current());
                 put(&mut self.keys, store, &path, key.clone(), || {
                     let color = if v.refused.is_some() {
-                        "#ff1744"
+                        PLAN_REFUSED
                     } else {
-                        "#b0bec5"
+                        PLAN
                     };
                     let opacity = if s.plan_is_current() { 1.0 } else { 0.35 };
                     let of = LineOf::Plan {
@@ -502,7 +515,7 @@ impl Publisher {
                             "{}: the policy's path (refused: {})",
                             t.label, r.policy_refusal
                         );
-                        Node::new(path.clone(), line("#ff8a80", 0.3, label, LineOf::Path {}))
+                        Node::new(path.clone(), line(POLICY_PATH, 0.3, label, LineOf::Path {}))
                             .with_array("positions", flat(&r.policy_positions))
                     }),
                     None => drop_path(&mut self.keys, store, &path),
@@ -525,7 +538,7 @@ impl Publisher {
                 || {
                     let points: Vec<[f64; 3]> = m.iter().map(|(_, p)| *p).collect();
                     let label = "measured path".to_string();
-                    Node::new(path.clone(), line("#76ff03", 1.0, label, LineOf::Path {}))
+                    Node::new(path.clone(), line(MEASURED, 1.0, label, LineOf::Path {}))
                         .with_array("positions", flat(&points))
                 },
             );
