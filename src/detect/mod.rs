@@ -11,7 +11,10 @@
 //! - every pixel's HSV against the preset's colour ranges;
 //! - highlights: a bright region of no cube's colour (a glossy top reflecting
 //!   the lamp is white, or shifted in hue) that borders mostly one cube's
-//!   colour joins that cube's footprint, and is not used to classify it;
+//!   colour joins that cube's footprint, and is not used to classify it; one
+//!   that borders none (the sheen whitens the whole top) is the cube whose
+//!   hue its mean colour has, its clipped channels raised as little as that
+//!   needs (a sheen adds white, which keeps the hue until a channel clips);
 //! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
 //!   JPEG leave round it) are dropped;
 //! - connected components per colour, then
@@ -259,7 +262,7 @@ pub fn detect(
                 || hsv[2] >= TABLE_BRIGHTER * table_value);
         classes.put_pixel(x, y, Luma([class]));
     }
-    absorb_highlights(&mut classes, &bright);
+    absorb_highlights(&mut classes, &bright, image, gains, preset);
     drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
@@ -376,23 +379,36 @@ fn drop_fringe(classes: &mut GrayImage) {
 }
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
-/// that cube's.
-fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
+/// that cube's. One that borders none (a sheen over the whole top) becomes
+/// the cube whose hue its mean colour reaches with the least light added to
+/// its clipped channels (`highlight_hue`), when it has colour at all.
+fn absorb_highlights(
+    classes: &mut GrayImage,
+    bright: &[bool],
+    image: &RgbImage,
+    gains: [f32; 3],
+    preset: &DetectPreset,
+) {
     let (width, height) = classes.dimensions();
     let mask = GrayImage::from_fn(width, height, |x, y| {
         Luma([bright[(y * width + x) as usize] as u8])
     });
     let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
     let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
-    // Per region, its border's pixels by class, and its size.
+    // Per region, its border's pixels by class, its size and its colour's sum.
     let mut border = vec![[0u32; 5]; count + 1];
     let mut size = vec![0u32; count + 1];
+    let mut colour = vec![[0u64; 3]; count + 1];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if l == 0 {
             continue;
         }
         size[l] += 1;
+        let p = image.get_pixel(x, y).0;
+        for c in 0..3 {
+            colour[l][c] += p[c] as u64;
+        }
         let (x, y) = (x as i64, y as i64);
         for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
             if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
@@ -408,11 +424,16 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
         .map(|l| {
             let b = &border[l];
             let total: u32 = b.iter().sum();
-            let cube = (1..=3).max_by_key(|&k| b[k])?;
-            let share = |k: usize| b[k] as f64 / total.max(1) as f64;
-            let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
-            let joins = share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER;
-            (joins && large).then_some(cube as u8)
+            if size[l] < MIN_HIGHLIGHT_PIXELS || total == 0 {
+                return None;
+            }
+            let share = |k: usize| b[k] as f64 / total as f64;
+            let cube = (1..=3).max_by_key(|&k| b[k]).expect("three cubes");
+            if share(cube) >= HIGHLIGHT_BORDER {
+                return (share(4) < CUP_BORDER).then_some(cube as u8);
+            }
+            let mean = colour[l].map(|c| c as f32 / size[l] as f32);
+            highlight_hue(mean, gains, preset).map(|k| k as u8 + 1)
         })
         .collect();
     for (x, y, l) in labels.enumerate_pixels() {
@@ -421,6 +442,62 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
             classes.put_pixel(x, y, Luma([cube]));
         }
     }
+}
+
+/// A channel whose mean is at least this (of 255) was clipped: the light
+/// there was at least as bright.
+const CLIPPED: f32 = 240.0;
+/// A highlight's colour is its cube's when its chroma (max - min, of 1) with
+/// white balance taken out is at least this: less is white (the cup's rim,
+/// the lamp itself).
+const MIN_HIGHLIGHT_CHROMA: f32 = 0.12;
+/// The most light a clipped channel is taken to have lost (of 255).
+const MAX_CLIPPED: f32 = 320.0;
+
+/// The cube (its index in COLOURS) whose hue range a highlight's mean colour
+/// `seen` reaches, white balance taken out: a sheen adds the same white to
+/// every channel, which leaves the hue as it was (and lowers the saturation),
+/// until a channel clips; a clipped channel is only a lower bound, so it is
+/// raised, in steps, as little as the hue needs. None when no cube's hue is
+/// reached, or the colour is white.
+fn highlight_hue(seen: [f32; 3], gains: [f32; 3], preset: &DetectPreset) -> Option<usize> {
+    let balanced: [f32; 3] = std::array::from_fn(|c| seen[c] * gains[c] / 255.0);
+    let clipped: Vec<usize> = (0..3).filter(|&c| seen[c] >= CLIPPED).collect();
+    if clipped.len() == 3 {
+        return None;
+    }
+    let steps = (MAX_CLIPPED / 8.0) as usize;
+    let raises = |k: usize| -> [f32; 3] {
+        let mut raised = balanced;
+        let mut k = k;
+        for &c in &clipped {
+            raised[c] += (k % (steps + 1)) as f32 * 8.0 / 255.0;
+            k /= steps + 1;
+        }
+        raised
+    };
+    let tries = (steps + 1).pow(clipped.len() as u32);
+    let mut best: Option<(f32, usize)> = None;
+    for k in 0..tries {
+        let raised = raises(k);
+        let added: f32 = (0..3).map(|c| raised[c] - balanced[c]).sum();
+        if best.is_some_and(|(a, _)| a <= added) {
+            continue;
+        }
+        let max = raised.iter().copied().fold(0.0, f32::max);
+        let min = raised.iter().copied().fold(f32::MAX, f32::min);
+        if max - min < MIN_HIGHLIGHT_CHROMA {
+            continue;
+        }
+        let hue = preset::hue_of(raised);
+        if let Some(cube) = COLOURS
+            .iter()
+            .position(|&c| preset::in_hue(preset.cubes.get(c).hue, hue))
+        {
+            best = Some((added, cube));
+        }
+    }
+    best.map(|(_, cube)| cube)
 }
 
 /// A region of less confidence is not a candidate (a second one would make

@@ -80,12 +80,19 @@ pub struct Fit {
 /// Whether an HSV colour lies in the ranges.
 pub fn contains(hue: [f32; 2], saturation: [f32; 2], value: [f32; 2], hsv: [f32; 3]) -> bool {
     let [h, s, v] = hsv;
-    let in_hue = if hue[0] <= hue[1] {
-        (hue[0]..=hue[1]).contains(&h)
+    in_hue(hue, h)
+        && (saturation[0]..=saturation[1]).contains(&s)
+        && (value[0]..=value[1]).contains(&v)
+}
+
+/// Whether a hue (degrees) lies in a range, which wraps through 0 when
+/// `range[0] > range[1]`.
+pub fn in_hue(range: [f32; 2], h: f32) -> bool {
+    if range[0] <= range[1] {
+        (range[0]..=range[1]).contains(&h)
     } else {
-        h >= hue[0] || h <= hue[1]
-    };
-    in_hue && (saturation[0]..=saturation[1]).contains(&s) && (value[0]..=value[1]).contains(&v)
+        h >= range[0] || h <= range[1]
+    }
 }
 
 /// Whether two HSV colours lie within `hue` degrees and `saturation` of each other.
@@ -96,11 +103,19 @@ pub fn near_in_colour(a: [f32; 3], b: [f32; 3], hue: f32, saturation: f32) -> bo
 
 /// RGB (0..255) to HSV: hue in degrees 0..360, saturation and value 0..1.
 pub fn hsv(rgb: [u8; 3]) -> [f32; 3] {
-    let [r, g, b] = rgb.map(|c| c as f32 / 255.0);
+    let rgb = rgb.map(|c| c as f32 / 255.0);
+    let max = rgb.iter().copied().fold(0.0, f32::max);
+    let min = rgb.iter().copied().fold(f32::MAX, f32::min);
+    let saturation = if max <= 0.0 { 0.0 } else { (max - min) / max };
+    [hue_of(rgb), saturation, max]
+}
+
+/// The hue (degrees 0..360) of an RGB colour of any scale: the same with
+/// white added to every channel.
+pub fn hue_of([r, g, b]: [f32; 3]) -> f32 {
     let max = r.max(g).max(b);
-    let min = r.min(g).min(b);
-    let delta = max - min;
-    let hue = if delta <= 0.0 {
+    let delta = max - r.min(g).min(b);
+    if delta <= 0.0 {
         0.0
     } else if max == r {
         60.0 * ((g - b) / delta).rem_euclid(6.0)
@@ -108,9 +123,7 @@ pub fn hsv(rgb: [u8; 3]) -> [f32; 3] {
         60.0 * ((b - r) / delta + 2.0)
     } else {
         60.0 * ((r - g) / delta + 4.0)
-    };
-    let saturation = if max <= 0.0 { 0.0 } else { delta / max };
-    [hue, saturation, max]
+    }
 }
 
 impl CubeClass {
