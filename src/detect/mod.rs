@@ -379,7 +379,8 @@ fn drop_fringe(classes: &mut GrayImage) {
 }
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
-/// that cube's. One that borders none (a sheen over the whole top) becomes
+/// that cube's. One that borders none (a sheen over the whole top), or the
+/// cup's colour as much (the grey fringe round a top, or the cup), becomes
 /// the cube whose hue its mean colour reaches with the least light added to
 /// its clipped channels (`highlight_hue`), when it has colour at all.
 fn absorb_highlights(
@@ -429,9 +430,11 @@ fn absorb_highlights(
             }
             let share = |k: usize| b[k] as f64 / total as f64;
             let cube = (1..=3).max_by_key(|&k| b[k]).expect("three cubes");
-            if share(cube) >= HIGHLIGHT_BORDER {
-                return (share(4) < CUP_BORDER).then_some(cube as u8);
+            if share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER {
+                return Some(cube as u8);
             }
+            // Ringed by the grey fringe blur leaves, or by the table: its own
+            // colour tells.
             let mean = colour[l].map(|c| c as f32 / size[l] as f32);
             highlight_hue(mean, gains, preset).map(|k| k as u8 + 1)
         })
