@@ -794,17 +794,26 @@ fn fit_cube(
         ));
     }
     let eye = camera.base_from_camera.translation.vector;
+    // The outline's points on the top's plane, and whether each lies on the
+    // frame's edge: the edge cuts the region there, so no reach ending on
+    // one is the top's.
+    let (width, height) = (camera.intrinsics.width as f64, camera.intrinsics.height as f64);
+    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
+    let on_plane: Vec<([f64; 2], bool)> = image_hull
+        .iter()
+        .filter_map(|&p| camera.back_project(p, edge).map(|q| ([q[0], q[1]], cut(p))))
+        .collect();
     // Pixel centres reach half a pixel short of the region's edge.
     let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
         .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
         .filter_map(|angle| {
             let (s, c) = angle.sin_cos();
-            let far = outline
+            let (far, cut) = on_plane
                 .iter()
-                .map(|p| p[0] * c + p[1] * s)
-                .fold(f64::NEG_INFINITY, f64::max)
-                + pixel / 2.0;
-            (far > eye.x * c + eye.y * s).then_some((angle, far))
+                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
+                .max_by(|a, b| a.0.total_cmp(&b.0))?;
+            let far = far + pixel / 2.0;
+            (far > eye.x * c + eye.y * s && !cut).then_some((angle, far))
         })
         .collect();
     let Some((square, rms)) = fit_square(&reach) else {
@@ -827,6 +836,14 @@ fn fit_cube(
         .collect();
     let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
     let side = 2.0 * square.half;
+    // Mostly out of the frame: what is left cannot place it.
+    if blob.touches_border && size_score(side, edge) < 1.0 - MISFIT {
+        return Err(format!(
+            "the frame's edge cuts it, and what it shows fits a {:.0} mm square, expected {:.0} mm",
+            side * 1e3,
+            edge * 1e3
+        ));
+    }
     let mut confidence = size_score(side, edge) * outline_score(rms, edge);
     let mut doubts = Vec::new();
     if size_score(side, edge) < 1.0 - MISFIT {
