@@ -24,10 +24,11 @@
 //!   misfit. The square's edges with a side beyond cut the sides off; the
 //!   centroid of the rest is the centre, the square's yaw and side the yaw
 //!   and the size;
-//! - the cup: its region back-projected onto the rim's plane z = height. The
-//!   rim is the region's far part seen from the camera (the wall below it
-//!   projects nearer), so the centre lies one radius back from the region's
-//!   farthest point along the line from the camera, half-way across its width.
+//! - the cup: a circle of its radius on the rim's plane z = height fitted to
+//!   the region's outline back-projected there, where the outline is the
+//!   rim's (it reaches past the camera's nadir; the wall below it projects
+//!   nearer); the fit's error is a misfit, and its width and length along the
+//!   view are checked against the rim's.
 
 pub mod calibrate;
 pub mod camera;
@@ -959,18 +960,33 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
             100.0 * MIN_AREA
         ));
     }
+    // The far point and the middle of the width: where the fit starts, and
+    // the centre when no circle fits.
     let (a, c) = (far - radius, (lo + hi) / 2.0);
-    let xy = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
+    let start = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
+    let image_hull = self::hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
+    let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
     // Along the line from the camera the rim and the wall below it reach at
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
-    let mut confidence = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let size = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let mut confidence = size * outline_score(rms, 2.0 * radius);
     let mut doubts = Vec::new();
-    if confidence < 1.0 - MISFIT {
+    if size < 1.0 - MISFIT {
         doubts.push(format!(
             "it measures {:.0} mm across and {:.0} mm along the view, expected a rim {:.0} mm wide",
             2e3 * measured,
             2e3 * length,
+            2e3 * radius
+        ));
+    }
+    if fitted.is_none() {
+        doubts.push("no circle fits its rim's outline".into());
+    } else if outline_score(rms, 2.0 * radius) < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its rim's outline is {:.1} mm (RMS) off a {:.0} mm circle",
+            rms * 1e3,
             2e3 * radius
         ));
     }
@@ -993,6 +1009,59 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
         outline,
         doubts,
     })
+}
+
+/// The cup's rim, a circle of known `radius` on the plane z = `rim`, fitted to
+/// the region's outline (`image_hull`, in pixels) there: its centre, and the
+/// RMS of what is left (m). As for a cube's top, along a direction where the
+/// outline reaches past the camera's nadir its reach is the rim's (the wall
+/// below projects nearer the nadir), and a circle's reach there is the
+/// centre's plus the radius: linear in the centre, so least squares. Reaches
+/// ending on the frame's edge are the edge's, not the rim's.
+fn fit_rim(
+    image_hull: &[[f64; 2]],
+    camera: &Camera,
+    rim: f64,
+    radius: f64,
+    pixel: f64,
+) -> Option<([f64; 2], f64)> {
+    use nalgebra::{Matrix2, Vector2};
+    let (width, height) = (camera.intrinsics.width as f64, camera.intrinsics.height as f64);
+    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
+    let on_plane: Vec<([f64; 2], bool)> = image_hull
+        .iter()
+        .filter_map(|&p| camera.back_project(p, rim).map(|q| ([q[0], q[1]], cut(p))))
+        .collect();
+    let eye = camera.base_from_camera.translation.vector;
+    let reach: Vec<([f64; 2], f64)> = (0..DIRECTIONS)
+        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
+        .filter_map(|angle| {
+            let (s, c) = angle.sin_cos();
+            let (far, cut) = on_plane
+                .iter()
+                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
+                .max_by(|a, b| a.0.total_cmp(&b.0))?;
+            let far = far + pixel / 2.0;
+            (far > eye.x * c + eye.y * s && !cut).then_some(([c, s], far))
+        })
+        .collect();
+    // Fewer than a quarter of the directions leave the centre loose.
+    if reach.len() < DIRECTIONS / 4 {
+        return None;
+    }
+    let (mut a, mut b) = (Matrix2::zeros(), Vector2::zeros());
+    for &(u, r) in &reach {
+        let row = Vector2::new(u[0], u[1]);
+        a += row * row.transpose();
+        b += row * (r - radius);
+    }
+    let x = a.lu().solve(&b)?;
+    let centre = [x[0], x[1]];
+    let sum: f64 = reach
+        .iter()
+        .map(|&(u, r)| (r - radius - centre[0] * u[0] - centre[1] * u[1]).powi(2))
+        .sum();
+    Some((centre, (sum / reach.len() as f64).sqrt()))
 }
 
 impl Detections {
