@@ -1,7 +1,8 @@
 //! `ibcdmp detect`: the cubes and the cup in one camera frame, printed (or as
 //! JSON) and, with `--scene`, written as a scene file for `ibcdmp stack`.
 //! `detect render` makes a test image; `detect measure` measures the detector
-//! on rendered scenes; `detect calibrate` estimates the hand-eye transform.
+//! on rendered scenes; `detect calibrate` estimates the hand-eye transform;
+//! `detect colours` fits the colour ranges to a frame of a known scene.
 
 use super::{emit, parse_point};
 use anyhow::{bail, Context, Result};
@@ -11,7 +12,7 @@ use ibc_dmp::detect::camera::{Calibration, HandEye, Pose};
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::{Setup, ToolPose};
-use ibc_dmp::detect::{load_image, measure, overlay};
+use ibc_dmp::detect::{colours, load_image, measure, overlay};
 use ibc_dmp::fsutil;
 use ibc_dmp::stack::scene::StackScene;
 use std::path::PathBuf;
@@ -33,6 +34,8 @@ enum DetectSubcommand {
     Measure(MeasureArgs),
     /// The camera's pose in the tool frame (hand-eye) from frames of cubes at measured places.
     Calibrate(CalibrateArgs),
+    /// The colour ranges fitted to the site's cubes, cup and table in a frame of a known scene.
+    Colours(ColoursArgs),
 }
 
 /// Where the camera was and how to read its frames (shared with `ibcdmp tui --detect`).
@@ -233,6 +236,32 @@ struct CalibrateArgs {
 }
 
 #[derive(clap::Args, Debug)]
+struct ColoursArgs {
+    /// A PNG or JPEG frame of the site's table with the three cubes and the cup in view.
+    #[arg(required = true, value_name = "FRAME")]
+    frame: PathBuf,
+    /// Where the objects are in it: a scene file (as `detect render --json` prints, or measured).
+    #[arg(long, value_name = "TRUTH.json")]
+    scene: PathBuf,
+    /// The detector preset to write.
+    #[arg(long, value_name = "PRESET.toml")]
+    out: PathBuf,
+    /// The tool's pose at capture: x,y,z (m), theta_x,theta_y,theta_z (degrees).
+    #[arg(long, value_name = "X,Y,Z,RX,RY,RZ", allow_hyphen_values = true)]
+    pose: String,
+    /// The camera calibration: a TOML file, gen3-640x480 or gen3-1280x720
+    /// (default: the Gen3 one of the frame's size).
+    #[arg(long, value_name = "CALIB")]
+    camera: Option<String>,
+    /// The preset whose fit settings are kept (default: the shipped presets/detect.toml).
+    #[arg(long, value_name = "FILE")]
+    detect_preset: Option<PathBuf>,
+    /// Where the frame was taken, in words, for the preset's `site` (default: the frame's and the scene's names).
+    #[arg(long, value_name = "TEXT")]
+    site: Option<String>,
+}
+
+#[derive(clap::Args, Debug)]
 struct MeasureArgs {
     /// Rendered scenes.
     #[arg(long, default_value_t = 200)]
@@ -265,6 +294,7 @@ pub fn run(command: DetectCommand) -> Result<()> {
         Some(DetectSubcommand::Render(args)) => run_render(args),
         Some(DetectSubcommand::Measure(args)) => run_measure(args),
         Some(DetectSubcommand::Calibrate(args)) => run_calibrate(args),
+        Some(DetectSubcommand::Colours(args)) => run_colours(args),
         None => run_frame(command.frame),
     }
 }
@@ -410,6 +440,73 @@ fn run_render(args: RenderArgs) -> Result<()> {
         let b = r.scene.cup.base;
         emit(&format!("  cup: ({:.3}, {:.3}, {:.3}) m", b[0], b[1], b[2]));
     }
+    Ok(())
+}
+
+fn run_colours(args: ColoursArgs) -> Result<()> {
+    let pose = Pose::parse(&args.pose).map_err(|e| anyhow::anyhow!("--pose: {e}"))?;
+    let scene = StackScene::load(&args.scene).map_err(|e| anyhow::anyhow!("--scene: {e}"))?;
+    let base = match &args.detect_preset {
+        Some(path) => DetectPreset::load(path).map_err(anyhow::Error::msg)?,
+        None => DetectPreset::default(),
+    };
+    let image = load_image(&args.frame)?;
+    let (width, height) = image.dimensions();
+    let calibration = match &args.camera {
+        Some(name) => Calibration::load(name).map_err(anyhow::Error::msg)?,
+        None => Calibration::gen3_of_size(width, height).with_context(|| {
+            format!(
+                "{} is {width}x{height} px: expected a camera calibration for it (--camera CALIB.toml; the Gen3 defaults are for 640x480 and 1280x720)",
+                args.frame.display()
+            )
+        })?,
+    };
+    let i = &calibration.intrinsics;
+    if (width, height) != (i.width, i.height) {
+        bail!(
+            "{} is {width}x{height} px, the camera calibration {}x{}: expected the calibration of this resolution (--camera)",
+            args.frame.display(),
+            i.width,
+            i.height
+        );
+    }
+    let site = args.site.clone().unwrap_or_else(|| {
+        format!(
+            "fitted by `ibcdmp detect colours` on {} (scene {})",
+            args.frame.display(),
+            args.scene.display()
+        )
+    });
+    let fitted = colours::fit_colours(&image, &calibration.camera(&pose), &scene, &base, &site)
+        .with_context(|| format!("{}: no colours fitted", args.frame.display()))?;
+    fsutil::write_atomic(&args.out, fitted.to_toml().as_bytes())
+        .with_context(|| format!("--out {}: cannot write it", args.out.display()))?;
+    emit(&format!(
+        "{}: colours fitted on {}, written (use it with --detect-preset {}):",
+        args.out.display(),
+        args.frame.display(),
+        args.out.display()
+    ));
+    for colour in ibc_dmp::stack::scene::COLOURS {
+        let c = fitted.cubes.get(colour);
+        emit(&format!(
+            "  {} cube: hue {:.0} to {:.0} deg, saturation {:.2} to {:.2}, value {:.2} to {:.2}",
+            colour.name(),
+            c.hue[0],
+            c.hue[1],
+            c.saturation[0],
+            c.saturation[1],
+            c.value[0],
+            c.value[1]
+        ));
+    }
+    let cup = &fitted.cup;
+    emit(&format!(
+        "  cup: saturation {:.2} to {:.2}, value {:.2} to {:.2}",
+        cup.saturation[0], cup.saturation[1], cup.value[0], cup.value[1]
+    ));
+    let [r, g, b] = fitted.table.colour;
+    emit(&format!("  table: RGB {r:.1}, {g:.1}, {b:.1}"));
     Ok(())
 }
 

@@ -32,6 +32,7 @@
 
 pub mod calibrate;
 pub mod camera;
+pub mod colours;
 pub mod measure;
 pub mod overlay;
 pub mod preset;

@@ -155,6 +155,43 @@ impl Default for DetectPreset {
 }
 
 impl DetectPreset {
+    /// The preset as a TOML file `parse` reads back, saying where it was fitted.
+    pub fn to_toml(&self) -> String {
+        let range = |r: [f32; 2]| format!("[{:?}, {:?}]", r[0], r[1]);
+        let mut text = String::from(
+            "# The classical detector's thresholds (ibcdmp detect, docs/detect.md), fitted by\n\
+             # `ibcdmp detect colours`: HSV of the frame with its white balance taken out.\n\n",
+        );
+        text += &format!("site = {}\n", toml::Value::String(self.site.clone()));
+        for colour in crate::stack::scene::COLOURS {
+            let c = self.cubes.get(colour);
+            text += &format!(
+                "\n[cubes.{}]\nhue = {}\nsaturation = {}\nvalue = {}\nedge = {:?}\n",
+                colour.name(),
+                range(c.hue),
+                range(c.saturation),
+                range(c.value),
+                c.edge
+            );
+        }
+        let cup = &self.cup;
+        text += &format!(
+            "\n[cup]\nhue = {}\nsaturation = {}\nvalue = {}\nradius = {:?}\nheight = {:?}\n",
+            range(cup.hue),
+            range(cup.saturation),
+            range(cup.value),
+            cup.radius,
+            cup.height
+        );
+        let [r, g, b] = self.table.colour;
+        text += &format!("\n[table]\ncolour = [{r:?}, {g:?}, {b:?}]\n");
+        text += &format!(
+            "\n[fit]\nmin_pixels = {}\ndoubtful_below = {:?}\n",
+            self.fit.min_pixels, self.fit.doubtful_below
+        );
+        text
+    }
+
     pub fn load(path: &Path) -> Result<DetectPreset, String> {
         let shown = path.display().to_string();
         let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES)
@@ -283,6 +320,12 @@ mod tests {
         assert!(p.cubes.orange.contains(orange) && !p.cubes.red.contains(orange));
         assert!(p.cubes.blue.contains(blue));
         assert!(p.cup.contains(white) && !p.cup.contains(red));
+    }
+
+    #[test]
+    fn a_preset_written_reads_back_the_same() {
+        let p = DetectPreset::default();
+        assert_eq!(DetectPreset::parse(&p.to_toml(), "written").unwrap(), p);
     }
 
     #[test]
