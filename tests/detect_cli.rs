@@ -383,3 +383,68 @@ fn a_hard_render_is_detected_and_its_effects_reported() {
         );
     }
 }
+
+#[test]
+fn colours_fitted_on_a_render_detect_it_and_say_where_they_were_fitted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let frame = tmp.path().join("site.png");
+    let frame = frame.to_str().unwrap();
+    let (ok, out, err) = ibcdmp([
+        "detect", "render", "--seed", "11", "--cast", "0.2", "--wood", "0.8", "--out", frame,
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let truth: Value = serde_json::from_str(&out).unwrap();
+    let pose = truth["pose"].as_str().unwrap();
+    let scene = tmp.path().join("truth.json");
+    std::fs::write(&scene, truth["scene"].to_string()).unwrap();
+    let preset = tmp.path().join("site.toml");
+    let (ok, out, err) = ibcdmp([
+        "detect",
+        "colours",
+        frame,
+        "--scene",
+        scene.to_str().unwrap(),
+        "--pose",
+        pose,
+        "--out",
+        preset.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("red cube: hue") && out.contains("table: RGB"),
+        "{out}"
+    );
+    let text = std::fs::read_to_string(&preset).unwrap();
+    assert!(
+        text.contains("site = ") && text.contains("site.png"),
+        "{text}"
+    );
+    let (ok, out, err) = ibcdmp([
+        "detect",
+        frame,
+        "--pose",
+        pose,
+        "--detect-preset",
+        preset.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("every object found"), "{out}");
+    // A scene that is not the frame's names what it cannot see.
+    let mut elsewhere = truth["scene"].clone();
+    elsewhere["cup"]["base"][0] = Value::from(5.0);
+    std::fs::write(&scene, elsewhere.to_string()).unwrap();
+    let (ok, _, err) = ibcdmp([
+        "detect",
+        "colours",
+        frame,
+        "--scene",
+        scene.to_str().unwrap(),
+        "--pose",
+        pose,
+        "--out",
+        tmp.path().join("other.toml").to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("cup's inside"), "{err}");
+    assert!(!tmp.path().join("other.toml").exists());
+}

@@ -799,7 +799,10 @@ fn fit_cube(
     // The outline's points on the top's plane, and whether each lies on the
     // frame's edge: the edge cuts the region there, so no reach ending on
     // one is the top's.
-    let (width, height) = (camera.intrinsics.width as f64, camera.intrinsics.height as f64);
+    let (width, height) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
     let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
     let on_plane: Vec<([f64; 2], bool)> = image_hull
         .iter()
@@ -1027,7 +1030,10 @@ fn fit_rim(
     pixel: f64,
 ) -> Option<([f64; 2], f64)> {
     use nalgebra::{Matrix2, Vector2};
-    let (width, height) = (camera.intrinsics.width as f64, camera.intrinsics.height as f64);
+    let (width, height) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
     let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
     let on_plane: Vec<([f64; 2], bool)> = image_hull
         .iter()

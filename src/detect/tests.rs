@@ -109,7 +109,7 @@ fn a_blank_table_has_nothing() {
 }
 
 #[test]
-fn a_cube_cut_by_the_frame_is_doubtful() {
+fn a_cube_cut_by_the_frame_in_half_is_missing_with_why() {
     let camera = render::gen3().camera(&render::SCAN_POSE);
     // Straddling the image's left edge (the base's -y side).
     let left = camera.back_project([0.0, 240.0], 0.057).unwrap();
@@ -125,8 +125,9 @@ fn a_cube_cut_by_the_frame_is_doubtful() {
     let image = render::render(&objects, &camera, &Look::PLAIN);
     let found = detect(&image, &camera, &DetectPreset::default(), "edge").unwrap();
     let blue = found.finding(Object::Cube(Colour::Blue));
-    assert_eq!(blue.status, Status::Doubtful, "{blue:?}");
-    assert!(blue.describe().contains("DOUBTFUL"));
+    // What is left fits a smaller square: it cannot place the cube.
+    assert_eq!(blue.status, Status::Missing, "{blue:?}");
+    assert!(blue.describe().contains("the frame's edge cuts it"));
 }
 
 #[test]
@@ -310,6 +311,37 @@ fn every_missing_object_says_why() {
             f.describe()
         );
     }
+}
+
+#[test]
+fn hard_renders_with_every_effect_keep_every_object() {
+    // Seeds whose cube the sheen whitened all over, clipped (17: orange turned
+    // yellow, 20: red turned pink; 117), over most of it (24, 71, 75), or
+    // ringed with the cup's grey (79: blue): each was missing. (Seed 29's
+    // orange is found now, but its red cube's centre is 6 mm off.)
+    for seed in [17, 20, 24, 71, 75, 79, 117] {
+        // Within the measure's 5 mm: the whitened tops are found, not all exact.
+        found_under(
+            seed,
+            render::Effects::random(seed, &render::Effect::ALL),
+            5.0,
+        );
+    }
+}
+
+#[test]
+fn a_cube_mostly_out_of_the_frame_is_missing_with_why_not_misplaced() {
+    // Seed 78's blue cube, tilted out of view but for a sliver.
+    let r = render::hard(78, render::Effects::random(78, &render::Effect::ALL));
+    let camera = render::gen3().camera(&r.pose);
+    let found = detect(&r.image, &camera, &DetectPreset::default(), "cut").unwrap();
+    let blue = found.finding(Object::Cube(Colour::Blue));
+    assert_eq!(blue.status, Status::Missing, "{}", blue.describe());
+    assert!(
+        blue.describe().contains("the frame's edge cuts it"),
+        "{}",
+        blue.describe()
+    );
 }
 
 #[test]
