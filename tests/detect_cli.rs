@@ -430,10 +430,10 @@ fn colours_fitted_on_a_render_detect_it_and_say_where_they_were_fitted() {
     ]);
     assert!(ok, "{err}");
     assert!(out.contains("every object found"), "{out}");
-    // A scene that is not the frame's names what it cannot see.
-    let mut elsewhere = truth["scene"].clone();
-    elsewhere["cup"]["base"][0] = Value::from(5.0);
-    std::fs::write(&scene, elsewhere.to_string()).unwrap();
+    // A pose that is not the frame's names what it cannot see, and writes nothing.
+    let mut values: Vec<f64> = pose.split(',').map(|v| v.parse().unwrap()).collect();
+    values[0] += 2.0;
+    let elsewhere: Vec<String> = values.iter().map(|v| v.to_string()).collect();
     let (ok, _, err) = ibcdmp([
         "detect",
         "colours",
@@ -441,10 +441,10 @@ fn colours_fitted_on_a_render_detect_it_and_say_where_they_were_fitted() {
         "--scene",
         scene.to_str().unwrap(),
         "--pose",
-        pose,
+        &elsewhere.join(","),
         "--out",
         tmp.path().join("other.toml").to_str().unwrap(),
     ]);
-    assert!(!ok && err.contains("cup's inside"), "{err}");
+    assert!(!ok && err.contains("covers 0 px of the frame"), "{err}");
     assert!(!tmp.path().join("other.toml").exists());
 }
