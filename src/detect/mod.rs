@@ -11,7 +11,10 @@
 //! - every pixel's HSV against the preset's colour ranges;
 //! - highlights: a bright region of no cube's colour (a glossy top reflecting
 //!   the lamp is white, or shifted in hue) that borders mostly one cube's
-//!   colour joins that cube's footprint, and is not used to classify it;
+//!   colour joins that cube's footprint, and is not used to classify it; one
+//!   that borders none (the sheen whitens the whole top) is the cube whose
+//!   hue its mean colour has, its clipped channels raised as little as that
+//!   needs (a sheen adds white, which keeps the hue until a channel clips);
 //! - the fringe: the cup's pixels next to a cube's (the grey ring blur and
 //!   JPEG leave round it) are dropped;
 //! - connected components per colour, then
@@ -21,13 +24,15 @@
 //!   misfit. The square's edges with a side beyond cut the sides off; the
 //!   centroid of the rest is the centre, the square's yaw and side the yaw
 //!   and the size;
-//! - the cup: its region back-projected onto the rim's plane z = height. The
-//!   rim is the region's far part seen from the camera (the wall below it
-//!   projects nearer), so the centre lies one radius back from the region's
-//!   farthest point along the line from the camera, half-way across its width.
+//! - the cup: a circle of its radius on the rim's plane z = height fitted to
+//!   the region's outline back-projected there, where the outline is the
+//!   rim's (it reaches past the camera's nadir; the wall below it projects
+//!   nearer); the fit's error is a misfit, and its width and length along the
+//!   view are checked against the rim's.
 
 pub mod calibrate;
 pub mod camera;
+pub mod colours;
 pub mod measure;
 pub mod overlay;
 pub mod preset;
@@ -259,7 +264,7 @@ pub fn detect(
                 || hsv[2] >= TABLE_BRIGHTER * table_value);
         classes.put_pixel(x, y, Luma([class]));
     }
-    absorb_highlights(&mut classes, &bright);
+    absorb_highlights(&mut classes, &bright, image, gains, preset);
     drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
@@ -376,23 +381,37 @@ fn drop_fringe(classes: &mut GrayImage) {
 }
 
 /// Regions of `bright` pixels that border mostly one cube's colour become
-/// that cube's.
-fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
+/// that cube's. One that borders none (a sheen over the whole top), or the
+/// cup's colour as much (the grey fringe round a top, or the cup), becomes
+/// the cube whose hue its mean colour reaches with the least light added to
+/// its clipped channels (`highlight_hue`), when it has colour at all.
+fn absorb_highlights(
+    classes: &mut GrayImage,
+    bright: &[bool],
+    image: &RgbImage,
+    gains: [f32; 3],
+    preset: &DetectPreset,
+) {
     let (width, height) = classes.dimensions();
     let mask = GrayImage::from_fn(width, height, |x, y| {
         Luma([bright[(y * width + x) as usize] as u8])
     });
     let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
     let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
-    // Per region, its border's pixels by class, and its size.
+    // Per region, its border's pixels by class, its size and its colour's sum.
     let mut border = vec![[0u32; 5]; count + 1];
     let mut size = vec![0u32; count + 1];
+    let mut colour = vec![[0u64; 3]; count + 1];
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if l == 0 {
             continue;
         }
         size[l] += 1;
+        let p = image.get_pixel(x, y).0;
+        for c in 0..3 {
+            colour[l][c] += p[c] as u64;
+        }
         let (x, y) = (x as i64, y as i64);
         for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
             if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
@@ -408,11 +427,18 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
         .map(|l| {
             let b = &border[l];
             let total: u32 = b.iter().sum();
-            let cube = (1..=3).max_by_key(|&k| b[k])?;
-            let share = |k: usize| b[k] as f64 / total.max(1) as f64;
-            let large = size[l] >= MIN_HIGHLIGHT_PIXELS;
-            let joins = share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER;
-            (joins && large).then_some(cube as u8)
+            if size[l] < MIN_HIGHLIGHT_PIXELS || total == 0 {
+                return None;
+            }
+            let share = |k: usize| b[k] as f64 / total as f64;
+            let cube = (1..=3).max_by_key(|&k| b[k]).expect("three cubes");
+            if share(cube) >= HIGHLIGHT_BORDER && share(4) < CUP_BORDER {
+                return Some(cube as u8);
+            }
+            // Ringed by the grey fringe blur leaves, or by the table: its own
+            // colour tells.
+            let mean = colour[l].map(|c| c as f32 / size[l] as f32);
+            highlight_hue(mean, gains, preset).map(|k| k as u8 + 1)
         })
         .collect();
     for (x, y, l) in labels.enumerate_pixels() {
@@ -421,6 +447,62 @@ fn absorb_highlights(classes: &mut GrayImage, bright: &[bool]) {
             classes.put_pixel(x, y, Luma([cube]));
         }
     }
+}
+
+/// A channel whose mean is at least this (of 255) was clipped: the light
+/// there was at least as bright.
+const CLIPPED: f32 = 240.0;
+/// A highlight's colour is its cube's when its chroma (max - min, of 1) with
+/// white balance taken out is at least this: less is white (the cup's rim,
+/// the lamp itself).
+const MIN_HIGHLIGHT_CHROMA: f32 = 0.12;
+/// The most light a clipped channel is taken to have lost (of 255).
+const MAX_CLIPPED: f32 = 320.0;
+
+/// The cube (its index in COLOURS) whose hue range a highlight's mean colour
+/// `seen` reaches, white balance taken out: a sheen adds the same white to
+/// every channel, which leaves the hue as it was (and lowers the saturation),
+/// until a channel clips; a clipped channel is only a lower bound, so it is
+/// raised, in steps, as little as the hue needs. None when no cube's hue is
+/// reached, or the colour is white.
+fn highlight_hue(seen: [f32; 3], gains: [f32; 3], preset: &DetectPreset) -> Option<usize> {
+    let balanced: [f32; 3] = std::array::from_fn(|c| seen[c] * gains[c] / 255.0);
+    let clipped: Vec<usize> = (0..3).filter(|&c| seen[c] >= CLIPPED).collect();
+    if clipped.len() == 3 {
+        return None;
+    }
+    let steps = (MAX_CLIPPED / 8.0) as usize;
+    let raises = |k: usize| -> [f32; 3] {
+        let mut raised = balanced;
+        let mut k = k;
+        for &c in &clipped {
+            raised[c] += (k % (steps + 1)) as f32 * 8.0 / 255.0;
+            k /= steps + 1;
+        }
+        raised
+    };
+    let tries = (steps + 1).pow(clipped.len() as u32);
+    let mut best: Option<(f32, usize)> = None;
+    for k in 0..tries {
+        let raised = raises(k);
+        let added: f32 = (0..3).map(|c| raised[c] - balanced[c]).sum();
+        if best.is_some_and(|(a, _)| a <= added) {
+            continue;
+        }
+        let max = raised.iter().copied().fold(0.0, f32::max);
+        let min = raised.iter().copied().fold(f32::MAX, f32::min);
+        if max - min < MIN_HIGHLIGHT_CHROMA {
+            continue;
+        }
+        let hue = preset::hue_of(raised);
+        if let Some(cube) = COLOURS
+            .iter()
+            .position(|&c| preset::in_hue(preset.cubes.get(c).hue, hue))
+        {
+            best = Some((added, cube));
+        }
+    }
+    best.map(|(_, cube)| cube)
 }
 
 /// A region of less confidence is not a candidate (a second one would make
@@ -714,17 +796,29 @@ fn fit_cube(
         ));
     }
     let eye = camera.base_from_camera.translation.vector;
+    // The outline's points on the top's plane, and whether each lies on the
+    // frame's edge: the edge cuts the region there, so no reach ending on
+    // one is the top's.
+    let (width, height) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
+    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
+    let on_plane: Vec<([f64; 2], bool)> = image_hull
+        .iter()
+        .filter_map(|&p| camera.back_project(p, edge).map(|q| ([q[0], q[1]], cut(p))))
+        .collect();
     // Pixel centres reach half a pixel short of the region's edge.
     let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
         .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
         .filter_map(|angle| {
             let (s, c) = angle.sin_cos();
-            let far = outline
+            let (far, cut) = on_plane
                 .iter()
-                .map(|p| p[0] * c + p[1] * s)
-                .fold(f64::NEG_INFINITY, f64::max)
-                + pixel / 2.0;
-            (far > eye.x * c + eye.y * s).then_some((angle, far))
+                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
+                .max_by(|a, b| a.0.total_cmp(&b.0))?;
+            let far = far + pixel / 2.0;
+            (far > eye.x * c + eye.y * s && !cut).then_some((angle, far))
         })
         .collect();
     let Some((square, rms)) = fit_square(&reach) else {
@@ -747,6 +841,14 @@ fn fit_cube(
         .collect();
     let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
     let side = 2.0 * square.half;
+    // Mostly out of the frame: what is left cannot place it.
+    if blob.touches_border && size_score(side, edge) < 1.0 - MISFIT {
+        return Err(format!(
+            "the frame's edge cuts it, and what it shows fits a {:.0} mm square, expected {:.0} mm",
+            side * 1e3,
+            edge * 1e3
+        ));
+    }
     let mut confidence = size_score(side, edge) * outline_score(rms, edge);
     let mut doubts = Vec::new();
     if size_score(side, edge) < 1.0 - MISFIT {
@@ -862,18 +964,33 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
             100.0 * MIN_AREA
         ));
     }
+    // The far point and the middle of the width: where the fit starts, and
+    // the centre when no circle fits.
     let (a, c) = (far - radius, (lo + hi) / 2.0);
-    let xy = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
+    let start = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
+    let image_hull = self::hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
+    let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
     // Along the line from the camera the rim and the wall below it reach at
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
-    let mut confidence = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let size = size_score(measured, radius) * size_score(length.min(radius), radius);
+    let mut confidence = size * outline_score(rms, 2.0 * radius);
     let mut doubts = Vec::new();
-    if confidence < 1.0 - MISFIT {
+    if size < 1.0 - MISFIT {
         doubts.push(format!(
             "it measures {:.0} mm across and {:.0} mm along the view, expected a rim {:.0} mm wide",
             2e3 * measured,
             2e3 * length,
+            2e3 * radius
+        ));
+    }
+    if fitted.is_none() {
+        doubts.push("no circle fits its rim's outline".into());
+    } else if outline_score(rms, 2.0 * radius) < 1.0 - MISFIT {
+        doubts.push(format!(
+            "its rim's outline is {:.1} mm (RMS) off a {:.0} mm circle",
+            rms * 1e3,
             2e3 * radius
         ));
     }
@@ -896,6 +1013,62 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
         outline,
         doubts,
     })
+}
+
+/// The cup's rim, a circle of known `radius` on the plane z = `rim`, fitted to
+/// the region's outline (`image_hull`, in pixels) there: its centre, and the
+/// RMS of what is left (m). As for a cube's top, along a direction where the
+/// outline reaches past the camera's nadir its reach is the rim's (the wall
+/// below projects nearer the nadir), and a circle's reach there is the
+/// centre's plus the radius: linear in the centre, so least squares. Reaches
+/// ending on the frame's edge are the edge's, not the rim's.
+fn fit_rim(
+    image_hull: &[[f64; 2]],
+    camera: &Camera,
+    rim: f64,
+    radius: f64,
+    pixel: f64,
+) -> Option<([f64; 2], f64)> {
+    use nalgebra::{Matrix2, Vector2};
+    let (width, height) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
+    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
+    let on_plane: Vec<([f64; 2], bool)> = image_hull
+        .iter()
+        .filter_map(|&p| camera.back_project(p, rim).map(|q| ([q[0], q[1]], cut(p))))
+        .collect();
+    let eye = camera.base_from_camera.translation.vector;
+    let reach: Vec<([f64; 2], f64)> = (0..DIRECTIONS)
+        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
+        .filter_map(|angle| {
+            let (s, c) = angle.sin_cos();
+            let (far, cut) = on_plane
+                .iter()
+                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
+                .max_by(|a, b| a.0.total_cmp(&b.0))?;
+            let far = far + pixel / 2.0;
+            (far > eye.x * c + eye.y * s && !cut).then_some(([c, s], far))
+        })
+        .collect();
+    // Fewer than a quarter of the directions leave the centre loose.
+    if reach.len() < DIRECTIONS / 4 {
+        return None;
+    }
+    let (mut a, mut b) = (Matrix2::zeros(), Vector2::zeros());
+    for &(u, r) in &reach {
+        let row = Vector2::new(u[0], u[1]);
+        a += row * row.transpose();
+        b += row * (r - radius);
+    }
+    let x = a.lu().solve(&b)?;
+    let centre = [x[0], x[1]];
+    let sum: f64 = reach
+        .iter()
+        .map(|&(u, r)| (r - radius - centre[0] * u[0] - centre[1] * u[1]).powi(2))
+        .sum();
+    Some((centre, (sum / reach.len() as f64).sqrt()))
 }
 
 impl Detections {

@@ -80,12 +80,19 @@ pub struct Fit {
 /// Whether an HSV colour lies in the ranges.
 pub fn contains(hue: [f32; 2], saturation: [f32; 2], value: [f32; 2], hsv: [f32; 3]) -> bool {
     let [h, s, v] = hsv;
-    let in_hue = if hue[0] <= hue[1] {
-        (hue[0]..=hue[1]).contains(&h)
+    in_hue(hue, h)
+        && (saturation[0]..=saturation[1]).contains(&s)
+        && (value[0]..=value[1]).contains(&v)
+}
+
+/// Whether a hue (degrees) lies in a range, which wraps through 0 when
+/// `range[0] > range[1]`.
+pub fn in_hue(range: [f32; 2], h: f32) -> bool {
+    if range[0] <= range[1] {
+        (range[0]..=range[1]).contains(&h)
     } else {
-        h >= hue[0] || h <= hue[1]
-    };
-    in_hue && (saturation[0]..=saturation[1]).contains(&s) && (value[0]..=value[1]).contains(&v)
+        h >= range[0] || h <= range[1]
+    }
 }
 
 /// Whether two HSV colours lie within `hue` degrees and `saturation` of each other.
@@ -96,11 +103,19 @@ pub fn near_in_colour(a: [f32; 3], b: [f32; 3], hue: f32, saturation: f32) -> bo
 
 /// RGB (0..255) to HSV: hue in degrees 0..360, saturation and value 0..1.
 pub fn hsv(rgb: [u8; 3]) -> [f32; 3] {
-    let [r, g, b] = rgb.map(|c| c as f32 / 255.0);
+    let rgb = rgb.map(|c| c as f32 / 255.0);
+    let max = rgb.iter().copied().fold(0.0, f32::max);
+    let min = rgb.iter().copied().fold(f32::MAX, f32::min);
+    let saturation = if max <= 0.0 { 0.0 } else { (max - min) / max };
+    [hue_of(rgb), saturation, max]
+}
+
+/// The hue (degrees 0..360) of an RGB colour of any scale: the same with
+/// white added to every channel.
+pub fn hue_of([r, g, b]: [f32; 3]) -> f32 {
     let max = r.max(g).max(b);
-    let min = r.min(g).min(b);
-    let delta = max - min;
-    let hue = if delta <= 0.0 {
+    let delta = max - r.min(g).min(b);
+    if delta <= 0.0 {
         0.0
     } else if max == r {
         60.0 * ((g - b) / delta).rem_euclid(6.0)
@@ -108,9 +123,7 @@ pub fn hsv(rgb: [u8; 3]) -> [f32; 3] {
         60.0 * ((b - r) / delta + 2.0)
     } else {
         60.0 * ((r - g) / delta + 4.0)
-    };
-    let saturation = if max <= 0.0 { 0.0 } else { delta / max };
-    [hue, saturation, max]
+    }
 }
 
 impl CubeClass {
@@ -142,6 +155,43 @@ impl Default for DetectPreset {
 }
 
 impl DetectPreset {
+    /// The preset as a TOML file `parse` reads back, saying where it was fitted.
+    pub fn to_toml(&self) -> String {
+        let range = |r: [f32; 2]| format!("[{:?}, {:?}]", r[0], r[1]);
+        let mut text = String::from(
+            "# The classical detector's thresholds (ibcdmp detect, docs/detect.md), fitted by\n\
+             # `ibcdmp detect colours`: HSV of the frame with its white balance taken out.\n\n",
+        );
+        text += &format!("site = {}\n", toml::Value::String(self.site.clone()));
+        for colour in crate::stack::scene::COLOURS {
+            let c = self.cubes.get(colour);
+            text += &format!(
+                "\n[cubes.{}]\nhue = {}\nsaturation = {}\nvalue = {}\nedge = {:?}\n",
+                colour.name(),
+                range(c.hue),
+                range(c.saturation),
+                range(c.value),
+                c.edge
+            );
+        }
+        let cup = &self.cup;
+        text += &format!(
+            "\n[cup]\nhue = {}\nsaturation = {}\nvalue = {}\nradius = {:?}\nheight = {:?}\n",
+            range(cup.hue),
+            range(cup.saturation),
+            range(cup.value),
+            cup.radius,
+            cup.height
+        );
+        let [r, g, b] = self.table.colour;
+        text += &format!("\n[table]\ncolour = [{r:?}, {g:?}, {b:?}]\n");
+        text += &format!(
+            "\n[fit]\nmin_pixels = {}\ndoubtful_below = {:?}\n",
+            self.fit.min_pixels, self.fit.doubtful_below
+        );
+        text
+    }
+
     pub fn load(path: &Path) -> Result<DetectPreset, String> {
         let shown = path.display().to_string();
         let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES)
@@ -270,6 +320,12 @@ mod tests {
         assert!(p.cubes.orange.contains(orange) && !p.cubes.red.contains(orange));
         assert!(p.cubes.blue.contains(blue));
         assert!(p.cup.contains(white) && !p.cup.contains(red));
+    }
+
+    #[test]
+    fn a_preset_written_reads_back_the_same() {
+        let p = DetectPreset::default();
+        assert_eq!(DetectPreset::parse(&p.to_toml(), "written").unwrap(), p);
     }
 
     #[test]
