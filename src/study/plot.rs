@@ -122,6 +122,25 @@ pub enum Figure<'a> {
     },
     /// Figs. 9 and 10: a box per group, one panel per series.
     Boxes(&'a BoxPlot),
+    /// The console's Train chart as shown (issue 25).
+    Chart(&'a ChartFigure),
+}
+
+/// A chart of named curves over episodes, as the console showed it: its
+/// episodes and y-range, agent bands, raw points, reference levels and the
+/// episodes after which a hyperparameter changed.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChartFigure {
+    pub title: String,
+    pub y_label: String,
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    pub curves: Vec<(String, RGBColor, Vec<(f64, f64)>)>,
+    /// (episode, mean, std), shaded.
+    pub bands: Vec<(RGBColor, Vec<(f64, f64, f64)>)>,
+    pub points: Vec<(RGBColor, Vec<(f64, f64)>)>,
+    pub references: Vec<(String, f64)>,
+    pub changes: Vec<f64>,
 }
 
 impl Figure<'_> {
@@ -336,6 +355,7 @@ fn draw<DB: DrawingBackend>(figure: &Figure, root: &DrawingArea<DB, Shift>) -> D
             obstacle_radius,
         } => draw_fixed_goal(root, panels, obstacle_radius),
         Figure::Boxes(plot) => draw_boxes(root, plot),
+        Figure::Chart(chart) => draw_chart(root, chart),
     }
 }
 
@@ -586,6 +606,119 @@ fn draw_lar_overlay<DB: DrawingBackend>(
         (16, y + 36),
         left(15.0),
     ))?;
+    Ok(())
+}
+
+fn draw_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    figure: &ChartFigure,
+) -> DrawResult<DB> {
+    let body = with_heading(root, 56, &figure.title, 24.0)?;
+    let (w, _) = body.dim_in_pixel();
+    let (plot, legend) = body.split_horizontally(w.saturating_sub(300));
+    let plot = plot.margin(4, 12, 10, 0);
+    let (x_lo, x_hi) = figure.x_range;
+    let mut chart = ChartBuilder::on(&plot)
+        .margin_top(6)
+        .margin_right(22)
+        .margin_left(8)
+        .margin_bottom(4)
+        .x_label_area_size(52)
+        .y_label_area_size(66)
+        .build_cartesian_2d(x_lo..x_hi, figure.y_range.0..figure.y_range.1)?;
+    chart
+        .configure_mesh()
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(GRID)
+        .axis_style(INK.mix(0.8))
+        .x_labels(6)
+        .y_labels(7)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| tick(*v))
+        .label_style(text_style(15.0))
+        .axis_desc_style(text_style(18.0))
+        .x_desc("episode")
+        .y_desc(figure.y_label.as_str())
+        .draw()?;
+    for (colour, band) in &figure.bands {
+        let outline: Vec<(f64, f64)> = band
+            .iter()
+            .map(|&(x, m, s)| (x, m + s))
+            .chain(band.iter().rev().map(|&(x, m, s)| (x, m - s)))
+            .collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            outline,
+            colour.mix(0.12).filled(),
+        )))?;
+    }
+    for (colour, points) in &figure.points {
+        chart.draw_series(
+            points
+                .iter()
+                .map(|&p| Circle::new(p, 2, colour.mix(0.45).filled())),
+        )?;
+    }
+    let (y_lo, y_hi) = figure.y_range;
+    for &x in &figure.changes {
+        chart.draw_series(DashedLineSeries::new(
+            vec![(x, y_lo), (x, y_hi)],
+            5,
+            5,
+            OBSTACLE.stroke_width(1),
+        ))?;
+    }
+    for (_, y) in &figure.references {
+        chart.draw_series(DashedLineSeries::new(
+            vec![(x_lo, *y), (x_hi, *y)],
+            9,
+            6,
+            INK.mix(0.55).stroke_width(1),
+        ))?;
+    }
+    for (_, colour, points) in &figure.curves {
+        chart.draw_series(LineSeries::new(
+            points.iter().copied(),
+            colour.stroke_width(2),
+        ))?;
+    }
+
+    let row = |i: usize| 40 + 36 * i as i32;
+    for (i, (name, colour, _)) in figure.curves.iter().enumerate() {
+        let y = row(i);
+        legend.draw(&PathElement::new(
+            vec![(16, y), (60, y)],
+            colour.stroke_width(3),
+        ))?;
+        legend.draw(&Text::new(name.clone(), (70, y), left(17.0)))?;
+    }
+    let references: Vec<String> = figure.references.iter().map(|r| r.0.clone()).collect();
+    let changes: Vec<String> = if figure.changes.is_empty() {
+        vec![]
+    } else {
+        vec!["hyperparameter change".into()]
+    };
+    let dashed = [(INK.mix(0.55), references), (OBSTACLE.mix(1.0), changes)];
+    let mut i = figure.curves.len();
+    for (colour, names) in dashed {
+        for name in names {
+            let y = row(i);
+            for x in [16, 31, 46] {
+                legend.draw(&PathElement::new(
+                    vec![(x, y), (x + 9, y)],
+                    colour.stroke_width(1),
+                ))?;
+            }
+            legend.draw(&Text::new(name, (70, y), left(17.0)))?;
+            i += 1;
+        }
+    }
+    if !figure.bands.is_empty() {
+        legend.draw(&Text::new(
+            "shade: ± std over seeds",
+            (16, row(i)),
+            left(15.0),
+        ))?;
+    }
     Ok(())
 }
 

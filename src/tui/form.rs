@@ -20,6 +20,8 @@ pub enum FormKind {
     Probe,
     /// Type a stacking object's position.
     StackEdit,
+    /// Mark the runs the Train chart compares.
+    Filter,
 }
 
 #[derive(Debug, Clone, PartialEq)]

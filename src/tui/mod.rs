@@ -2,6 +2,8 @@
 //! crossterm). `Ui` holds only what this view needs (tab, selection, forms);
 //! keys become core messages; `view::draw` renders `App` and `Ui`.
 
+pub mod chart;
+pub mod export;
 pub mod form;
 pub mod view;
 
@@ -69,9 +71,6 @@ impl Tab {
     }
 }
 
-/// The Train chart's smoothing windows, `[` and `]` step through them.
-const WINDOWS: [usize; 6] = [1, 5, 10, 20, 50, 100];
-
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Overlay {
     Help,
@@ -94,8 +93,10 @@ pub struct Ui {
     pub quit: bool,
     /// The preset a new-run form starts from.
     pub default_preset: String,
-    /// The Train chart's moving-average window (episodes; 1 is no smoothing).
-    pub smoothing: usize,
+    /// The Train chart: compared runs, scalar, smoothing, episodes shown.
+    pub chart: chart::ChartView,
+    /// What the chart's last export wrote, or why it failed.
+    pub exported: Option<String>,
     /// The browser view's address with its token, once it serves.
     pub web_url: Option<String>,
     /// The URL is to be copied to the terminal's clipboard (OSC 52) at the next draw.
@@ -117,7 +118,8 @@ impl Ui {
             probe_target: ProbeTarget::Goal,
             quit: false,
             default_preset: default_preset.into(),
-            smoothing: view::SMOOTHING,
+            chart: chart::ChartView::default(),
+            exported: None,
             web_url: None,
             copy_url: false,
             stack_selected: 0,
@@ -176,17 +178,28 @@ impl Ui {
             }
             KeyCode::Char(c @ '1'..='5') => self.tab = Tab::ALL[c as usize - '1' as usize],
             _ if self.tab == Tab::Stack => return self.on_stack_key(key, app),
-            KeyCode::Char(c @ ('[' | ']')) => {
-                let i = WINDOWS
-                    .iter()
-                    .position(|&w| w >= self.smoothing)
-                    .unwrap_or(0);
-                let i = if c == ']' {
-                    (i + 1).min(WINDOWS.len() - 1)
-                } else {
-                    i.saturating_sub(1)
-                };
-                self.smoothing = WINDOWS[i];
+            KeyCode::Char(c)
+                if matches!(self.tab, Tab::Train | Tab::Runs)
+                    && self
+                        .chart
+                        .on_key(c, app, self.selected_run(app), self.tab == Tab::Runs) => {}
+            KeyCode::Char('P') if matches!(self.tab, Tab::Train | Tab::Runs) => {
+                let dir = export::directory(app, self);
+                self.exported = Some(match export::write(app, self, &dir) {
+                    Ok(svg) => format!("chart written: {} and .png", svg.display()),
+                    Err(e) => format!("chart export failed: {e}"),
+                });
+            }
+            KeyCode::Char('f') if matches!(self.tab, Tab::Train | Tab::Runs) => {
+                self.form = Some(Form::new(
+                    FormKind::Filter,
+                    "Mark the runs to compare",
+                    vec![field(
+                        "filter",
+                        "agent=ibc",
+                        "agent=..., seed=... or part of a name",
+                    )],
+                ))
             }
             KeyCode::Char('n') => self.form = Some(self.new_run_form()),
             KeyCode::Char('o') => {
@@ -200,13 +213,8 @@ impl Ui {
                     )],
                 ))
             }
-            KeyCode::Char(' ') => {
-                return match self.selected_run(app).map(|r| &r.status) {
-                    Some(RunStatus::Paused) => control(Command::Resume),
-                    Some(_) => control(Command::Pause),
-                    None => vec![],
-                }
-            }
+            KeyCode::Char(' ') => return self.pause_or_resume(app),
+            KeyCode::Char('p') if self.tab != Tab::Probe => return self.pause_or_resume(app),
             KeyCode::Char('s') => return control(Command::Save),
             KeyCode::Char('x') => return control(Command::Stop),
             KeyCode::Char('h') => {
@@ -234,6 +242,21 @@ impl Ui {
             _ => {}
         }
         vec![]
+    }
+
+    /// Pauses the selected run, or resumes it if paused.
+    fn pause_or_resume(&self, app: &App) -> Vec<Msg> {
+        let Some(run) = self.selected_run(app) else {
+            return vec![];
+        };
+        let command = match run.status {
+            RunStatus::Paused => Command::Resume,
+            _ => Command::Pause,
+        };
+        vec![Msg::Control {
+            run: run.id,
+            command,
+        }]
     }
 
     fn on_stack_key(&mut self, key: KeyEvent, app: &App) -> Vec<Msg> {
@@ -356,6 +379,12 @@ impl Ui {
             KeyCode::Char(c) => form.type_char(c),
             KeyCode::Enter => {
                 let submitted = match (form.kind, self.stack_object) {
+                    (FormKind::Filter, _) => {
+                        chart::matching(app, form.value("filter")).map(|runs| {
+                            self.chart.mark_all(runs);
+                            vec![]
+                        })
+                    }
                     (FormKind::StackEdit, Some(object)) => {
                         form::parse_point("position", form.value("position")).map(|position| {
                             vec![Msg::Stack(StackMsg::Edit {
@@ -511,6 +540,7 @@ fn submit(form: &Form, app: &App, selected: Option<usize>) -> Result<Vec<Msg>, S
             Ok(vec![Msg::Follow(vec![PathBuf::from(path)])])
         }
         FormKind::StackEdit => Err("no object chosen".into()),
+        FormKind::Filter => Err("the filter is the console's own".into()),
         FormKind::Probe => Ok(vec![Msg::Probe(ProbeMsg::Set {
             goal: form::parse_point("goal", form.value("goal"))?,
             obstacle: form::parse_point("obstacle", form.value("obstacle"))?,

@@ -523,18 +523,284 @@ fn brackets_change_the_charts_smoothing_window() {
     assert!(title(&ui).contains("10-episode mean"), "{}", title(&ui));
     let ten = screen(&app, &ui, 120, 32);
     ui.on_key(key(KeyCode::Char(']')), &app);
-    assert_eq!(ui.smoothing, 20);
+    assert_eq!(ui.chart.window, 20);
     for _ in 0..3 {
         ui.on_key(key(KeyCode::Char('[')), &app);
     }
-    assert_eq!(ui.smoothing, 1);
+    assert_eq!(ui.chart.window, 1);
     ui.on_key(key(KeyCode::Char('[')), &app);
-    assert_eq!(ui.smoothing, 1, "no window below one episode");
+    assert_eq!(ui.chart.window, 1, "no window below one episode");
     assert!(title(&ui).contains("1-episode mean"), "{}", title(&ui));
     // Unsmoothed, the mean line runs through every point: the chart differs.
     assert_ne!(screen(&app, &ui, 120, 32), ten);
     for _ in 0..9 {
         ui.on_key(key(KeyCode::Char(']')), &app);
     }
-    assert_eq!(ui.smoothing, 100);
+    assert_eq!(ui.chart.window, 100);
+}
+
+/// The cells drawn in a colour, as text (braille and dots of that series).
+fn cells_in(app: &App, ui: &Ui, color: ratatui::style::Color) -> String {
+    let mut terminal = Terminal::new(TestBackend::new(120, 32)).unwrap();
+    terminal.draw(|f| view::draw(f, app, ui)).unwrap();
+    let buffer = terminal.backend().buffer();
+    buffer
+        .content()
+        .iter()
+        .filter(|c| c.fg == color)
+        .map(|c| c.symbol().to_string())
+        .collect()
+}
+
+fn braille(text: &str) -> usize {
+    text.chars()
+        .filter(|c| ('\u{2801}'..='\u{28ff}').contains(c))
+        .count()
+}
+
+/// Issue 25, item 1: runs are marked on the Runs tab (space, a, c, f), and
+/// the Train tab's space still pauses.
+#[test]
+fn runs_are_marked_to_compare_by_key_and_by_filter() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('2')), &app);
+    assert_eq!(ui.on_key(key(KeyCode::Char(' ')), &app), []);
+    ui.on_key(key(KeyCode::Down), &app);
+    ui.on_key(key(KeyCode::Down), &app);
+    ui.on_key(key(KeyCode::Char(' ')), &app);
+    assert_eq!(ui.chart.marked, [0, 2]);
+    ui.on_key(key(KeyCode::Char(' ')), &app);
+    assert_eq!(ui.chart.marked, [0], "space again unmarks");
+    ui.on_key(key(KeyCode::Up), &app);
+    ui.on_key(key(KeyCode::Char('a')), &app);
+    assert_eq!(
+        ui.chart.marked,
+        [0, 1],
+        "the selected run's agent: both IBC runs"
+    );
+    let runs = screen(&app, &ui, 120, 32);
+    assert_eq!(
+        runs.matches('■').count(),
+        2,
+        "the table shows the marks: {runs}"
+    );
+    ui.on_key(key(KeyCode::Char('c')), &app);
+    assert!(ui.chart.marked.is_empty());
+
+    ui.on_key(key(KeyCode::Char('f')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "agent=nope");
+    ui.on_key(key(KeyCode::Enter), &app);
+    let form = ui.form.as_ref().expect("a bad filter keeps the form open");
+    assert!(form.error.is_some(), "{form:?}");
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "s2");
+    assert_eq!(ui.on_key(key(KeyCode::Enter), &app), []);
+    assert!(ui.form.is_none());
+    assert_eq!(ui.chart.marked, [1], "part of a name: ibc-s2");
+    ui.on_key(key(KeyCode::Char('f')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "agent=demo");
+    ui.on_key(key(KeyCode::Enter), &app);
+    assert_eq!(ui.chart.marked, [1, 2]);
+
+    ui.on_key(key(KeyCode::Char('1')), &app);
+    assert_eq!(
+        ui.on_key(key(KeyCode::Char(' ')), &app),
+        [Msg::Control {
+            run: 1,
+            command: Command::Pause
+        }],
+        "space pauses on the Train tab"
+    );
+}
+
+/// Issue 25, item 1: two marked runs give two named series, each in its own
+/// colour, instead of the selected run's view.
+#[test]
+fn two_marked_runs_give_two_legend_entries_and_two_series() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    let alone = screen(&app, &ui, 120, 32);
+    assert!(
+        alone.contains("IBC-DMP mean of 2") && !alone.contains("ibc-s2"),
+        "{alone}"
+    );
+    ui.chart.toggle(0);
+    ui.chart.toggle(1);
+    let s = screen(&app, &ui, 120, 32);
+    assert!(s.contains("ibc-s1") && s.contains("ibc-s2"), "{s}");
+    assert!(!s.contains("IBC-DMP mean of 2"), "{s}");
+    assert!(s.contains("2 runs compared"), "{s}");
+    for i in 0..2 {
+        let drawn = cells_in(&app, &ui, chart::run_color(i));
+        assert!(
+            braille(&drawn) > 5,
+            "run {i}'s curve in its colour: {drawn:?}"
+        );
+    }
+    assert_eq!(braille(&cells_in(&app, &ui, chart::run_color(2))), 0);
+}
+
+/// Issue 25, item 2: TensorBoard's debiased exponential smoothing.
+#[test]
+fn the_ema_follows_tensorboards_formula() {
+    let points = [(1.0, 1.0), (2.0, 2.0), (3.0, 3.0)];
+    let smoothed = chart::ema(&points, 0.5);
+    // s = 0.5, 1.25, 2.125 over 1 - 0.5^i = 0.5, 0.75, 0.875.
+    let expected = [1.0, 1.25 / 0.75, 2.125 / 0.875];
+    for ((x, y), e) in smoothed.iter().zip(expected) {
+        assert!((y - e).abs() < 1e-12, "episode {x}: {y} vs {e}");
+    }
+    assert_eq!(chart::ema(&points, 0.0), points, "weight 0: the points");
+    assert_eq!(
+        chart::moving_average(&points, 2),
+        [(1.0, 1.0), (2.0, 1.5), (3.0, 2.5)]
+    );
+}
+
+/// Issue 25, item 2: w switches to the EMA, [ ] then step its weight, r hides
+/// the raw points; the drawn curve is the formula's.
+#[test]
+fn w_switches_the_chart_to_the_ema_and_r_hides_the_points() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    let mean = screen(&app, &ui, 120, 32);
+    ui.on_key(key(KeyCode::Char('w')), &app);
+    assert!(ui.chart.ema);
+    let title = |ui: &Ui| {
+        screen(&app, ui, 120, 32)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .to_string()
+    };
+    assert!(title(&ui).contains("EMA 0.60"), "{}", title(&ui));
+    ui.on_key(key(KeyCode::Char(']')), &app);
+    assert_eq!(ui.chart.weight, 0.8);
+    assert_eq!(ui.chart.window, 10, "the window is kept for w back");
+    let ema = screen(&app, &ui, 120, 32);
+    assert_ne!(ema, mean);
+    let series = chart::series(&app.runs[0], chart::Scalar::LAr);
+    let (mut s, mut debias) = (0.0, 1.0);
+    for (&(_, y), &(_, drawn)) in series.iter().zip(&ui.chart.curve(&app.runs[0])) {
+        s = 0.8 * s + 0.2 * y;
+        debias *= 0.8;
+        assert!((drawn - s / (1.0 - debias)).abs() < 1e-12);
+    }
+    let gray = |ui: &Ui| {
+        braille(&cells_in(&app, ui, ratatui::style::Color::Gray))
+            + cells_in(&app, ui, ratatui::style::Color::Gray)
+                .matches('•')
+                .count()
+    };
+    let with_points = gray(&ui);
+    ui.on_key(key(KeyCode::Char('r')), &app);
+    assert!(!ui.chart.raw);
+    assert!(gray(&ui) < with_points, "{} < {with_points}", gray(&ui));
+    assert!(!title(&ui).contains("(points)"), "{}", title(&ui));
+}
+
+/// Issue 25, item 3: + - zoom about the middle, < > pan, 0 shows all, l the
+/// last 100; the axis follows.
+#[test]
+fn zoom_and_pan_move_the_episodes_shown() {
+    use chart::Episodes;
+    let app = app(); // 30 episodes' targets
+    let mut ui = Ui::new("quick");
+    let k = |ui: &mut Ui, c| {
+        ui.on_key(key(KeyCode::Char(c)), &app);
+    };
+    k(&mut ui, '+');
+    assert_eq!(ui.chart.episodes, Episodes::Range(7.5, 22.5));
+    k(&mut ui, '<');
+    assert_eq!(ui.chart.bounds(30.0), [3.75, 18.75]);
+    for _ in 0..5 {
+        k(&mut ui, '<');
+    }
+    assert_eq!(
+        ui.chart.bounds(30.0),
+        [0.0, 15.0],
+        "no further than episode 0"
+    );
+    k(&mut ui, '+');
+    let [lo, hi] = ui.chart.bounds(30.0);
+    assert_eq!(hi - lo, 10.0, "ten episodes at least");
+    let s = screen(&app, &ui, 120, 32);
+    assert!(s.contains("ibc-s1"), "{s}");
+    for _ in 0..3 {
+        k(&mut ui, '-');
+    }
+    assert_eq!(ui.chart.episodes, Episodes::All);
+    k(&mut ui, 'l');
+    assert_eq!(ui.chart.bounds(300.0), [200.0, 300.0]);
+    assert_eq!(ui.chart.bounds(30.0), [0.0, 30.0]);
+    k(&mut ui, '+');
+    k(&mut ui, '0');
+    assert_eq!(ui.chart.episodes, Episodes::All);
+}
+
+/// Issue 25, item 4: v cycles the scalar; the title and axis name it.
+#[test]
+fn v_cycles_the_charts_scalar() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('v')), &app);
+    assert_eq!(ui.chart.scalar, chart::Scalar::CriticLoss);
+    let s = screen(&app, &ui, 120, 32);
+    assert!(s.contains("critic loss per episode"), "{s}");
+    assert!(
+        !s.contains("baseline -8"),
+        "L-AR's references only on L-AR: {s}"
+    );
+    // The y-range fits the constant 12.5 of the test's events.
+    assert!(s.contains("12.5") || s.contains("12.4"), "{s}");
+    for _ in 0..chart::Scalar::ALL.len() - 1 {
+        ui.on_key(key(KeyCode::Char('v')), &app);
+    }
+    assert_eq!(ui.chart.scalar, chart::Scalar::LAr);
+}
+
+/// Issue 25, item 6: the export holds what the chart shows, both marked runs
+/// by name, and writes the SVG (the PNG where a system font is found).
+#[test]
+fn the_export_holds_both_marked_series() {
+    let mut app = app();
+    let mut ui = Ui::new("quick");
+    ui.chart.toggle(0);
+    ui.chart.toggle(1);
+    app.update(Msg::RunEvent {
+        run: 0,
+        event: Event::HyperChanged {
+            episode: 6,
+            change: crate::config::HyperChange {
+                lambda_bc: Some(0.5),
+                ..Default::default()
+            },
+        },
+    });
+    let figure = export::figure(&app, &ui);
+    let names: Vec<&str> = figure.curves.iter().map(|c| c.0.as_str()).collect();
+    assert_eq!(names, ["ibc-s1", "ibc-s2"]);
+    assert_eq!(figure.curves[0].2, ui.chart.curve(&app.runs[0]));
+    assert_eq!(figure.bands.len(), 1, "the IBC band of the two seeds");
+    assert_eq!(figure.changes, [6.0]);
+    assert_eq!(
+        export::directory(&app, &ui),
+        PathBuf::from("runs"),
+        "beside the runs drawn"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let written = export::write(&app, &ui, dir.path());
+    let svg = dir.path().join("chart-L-AR.svg");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("ibc-s1") && text.contains("ibc-s2"), "{text}");
+    match written {
+        Ok(path) => {
+            assert_eq!(path, svg);
+            assert!(dir.path().join("chart-L-AR.png").is_file());
+        }
+        Err(e) => assert!(e.contains("font"), "only the PNG may fail, for a font: {e}"),
+    }
 }

@@ -1,5 +1,6 @@
 //! Rendering: `draw` only reads the core's state and the console's own.
 
+use super::chart::{self, Episodes, Scalar};
 use super::form::Form;
 use super::{Overlay, Tab, Ui, MIN_SIZE};
 use crate::agent::AgentKind;
@@ -20,7 +21,7 @@ use ratatui::Frame;
 /// The paper's baseline level of the L-AR score (section VI-D).
 const BASELINE: f64 = -8.0;
 /// Fig. 6 smooths over this many episodes (the run panel and the Runs tab's
-/// mean; the chart's is the console's `smoothing`).
+/// mean; the chart's is the console's `chart.window`).
 pub const SMOOTHING: usize = 10;
 
 pub fn agent_color(agent: AgentKind) -> Color {
@@ -290,31 +291,225 @@ fn draw_train(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 }
 
 /// (episode, mean, std) over seeds.
-type Band = Vec<(f64, f64, f64)>;
+pub(super) type Band = Vec<(f64, f64, f64)>;
 
-/// Per-episode mean and standard deviation of the runs' moving averages (Fig. 6's
+/// Per-episode mean and standard deviation of the runs' smoothed curves (Fig. 6's
 /// band), at each episode that at least two of the runs have reached.
-fn band(runs: &[&Run], window: usize) -> Band {
-    let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| r.moving_average(window)).collect();
-    let longest = curves.iter().map(Vec::len).max().unwrap_or(0);
-    (0..longest)
-        .map_while(|i| {
-            let reached: Vec<&(f64, f64)> = curves.iter().filter_map(|c| c.get(i)).collect();
-            (reached.len() >= 2).then(|| {
-                let v: Vec<f64> = reached.iter().map(|p| p.1).collect();
-                let (m, s) = crate::eval::mean_std(&v);
-                (reached[0].0, m, s)
-            })
+fn band(curves: &[Vec<(f64, f64)>]) -> Band {
+    let mut at: std::collections::BTreeMap<u64, Vec<f64>> = Default::default();
+    for &(x, y) in curves.iter().flatten() {
+        at.entry(x as u64).or_default().push(y);
+    }
+    at.into_iter()
+        .filter(|(_, v)| v.len() >= 2)
+        .map(|(x, v)| {
+            let (m, s) = crate::eval::mean_std(&v);
+            (x as f64, m, s)
         })
         .collect()
 }
 
-fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+/// What the chart draws, clipped to the episodes shown.
+#[derive(Default)]
+pub(super) struct Shown {
+    /// Agent bands (hatched) in their agent's colour.
+    pub bands: Vec<(Color, Band)>,
+    /// Unsmoothed points, per colour.
+    pub points: Vec<(Color, Vec<(f64, f64)>)>,
+    /// Episodes that collided (L-AR only).
+    pub collided: Vec<(f64, f64)>,
+    pub lines: Vec<Curve>,
+    /// Lines at fixed values (paper, baseline), drawn across the chart.
+    pub references: Vec<(String, Color, f64)>,
+    /// Episodes after which a hyperparameter changed.
+    pub changes: Vec<f64>,
+}
+
+/// The chart without marks: the selected run's points and curve, each agent's
+/// mean of seeds and the selected agent's band (Fig. 6), the paper's levels.
+fn selected_run_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
+    let view = &ui.chart;
     let selected = ui.selected(app).map(|i| &app.runs[i]);
-    let block = Block::bordered().title(format!(
-        " L-AR per episode (points), {}-episode mean (lines; [ ] change it) ",
-        ui.smoothing
-    ));
+    let mut agents: Vec<AgentKind> = app.runs.iter().map(|r| r.agent).collect();
+    agents.sort();
+    agents.dedup();
+    let mut shown = Shown::default();
+    for &agent in &agents {
+        let runs: Vec<(&Run, Vec<(f64, f64)>)> = app
+            .runs
+            .iter()
+            .filter(|r| r.agent == agent)
+            .map(|r| (r, view.curve(r)))
+            .filter(|(_, c)| !c.is_empty())
+            .collect();
+        let color = agent_color(agent);
+        if runs.len() >= 2 {
+            let curves: Vec<Vec<(f64, f64)>> = runs.iter().map(|(_, c)| c.clone()).collect();
+            let b = band(&curves);
+            let mean: Vec<(f64, f64)> = b.iter().map(|&(x, m, _)| (x, m)).collect();
+            shown.lines.push(Curve(
+                format!("{} mean of {}", agent.label(), runs.len()),
+                color,
+                true,
+                chart::within(&mean, bounds),
+            ));
+            // Fig. 6 draws one agent per panel: the band only for the selected run's agent.
+            if selected.map(|s| s.agent) == Some(agent) {
+                shown.bands.push((color, b));
+            }
+        }
+        let alone = runs.len() == 1;
+        for (r, curve) in runs {
+            let is_selected = selected.map(|s| s.id) == Some(r.id);
+            if alone || is_selected {
+                shown.lines.push(Curve(
+                    if is_selected { r.name() } else { String::new() },
+                    color,
+                    is_selected,
+                    chart::within(&curve, bounds),
+                ));
+            }
+        }
+    }
+    if let Some(r) = selected {
+        if view.raw {
+            let raw = chart::within(&chart::series(r, view.scalar), bounds);
+            shown.points.push((Color::Gray, raw));
+        }
+        if view.scalar == Scalar::LAr {
+            let collided: Vec<(f64, f64)> = r
+                .events
+                .iter()
+                .filter(|e| e.collided)
+                .map(|e| (e.episode as f64, e.l_ar))
+                .collect();
+            shown.collided = chart::within(&collided, bounds);
+            if let Some(paper) = paper_scores(r.agent) {
+                shown.references.push((
+                    format!("paper mu(L_N) {:.2}", paper.training.mean),
+                    Color::White,
+                    paper.training.mean,
+                ));
+            }
+        }
+        shown.changes = r.changes.iter().map(|(e, _)| *e as f64).collect();
+    }
+    shown
+}
+
+/// The chart with marks: each marked run's curve in its own colour, named, and
+/// the band of each agent with two marked runs or more.
+fn compared_runs_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
+    let view = &ui.chart;
+    let compared = view.compared(app);
+    let mut shown = Shown::default();
+    let mut agents: Vec<AgentKind> = compared.iter().map(|(r, _)| r.agent).collect();
+    agents.sort();
+    agents.dedup();
+    for agent in agents {
+        let curves: Vec<Vec<(f64, f64)>> = compared
+            .iter()
+            .filter(|(r, _)| r.agent == agent)
+            .map(|(r, _)| view.curve(r))
+            .collect();
+        if curves.len() >= 2 {
+            shown.bands.push((agent_color(agent), band(&curves)));
+        }
+    }
+    for (r, color) in &compared {
+        if view.raw {
+            let raw = chart::within(&chart::series(r, view.scalar), bounds);
+            shown.points.push((*color, raw));
+        }
+        shown.lines.push(Curve(
+            r.name(),
+            *color,
+            true,
+            chart::within(&view.curve(r), bounds),
+        ));
+        shown
+            .changes
+            .extend(r.changes.iter().map(|(e, _)| *e as f64));
+    }
+    shown
+}
+
+/// The chart as shown: what it draws, the episodes and the y-range.
+pub(super) struct Framed {
+    pub shown: Shown,
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+}
+
+/// What the Train chart shows now (drawn here, exported by `export`).
+pub(super) fn frame(app: &App, ui: &Ui) -> Framed {
+    let view = &ui.chart;
+    let bounds = view.bounds(chart::x_extent(app));
+    let mut shown = if view.marked.is_empty() {
+        selected_run_view(app, ui, bounds)
+    } else {
+        compared_runs_view(app, ui, bounds)
+    };
+    if view.scalar == Scalar::LAr {
+        shown
+            .references
+            .push(("baseline -8".into(), Color::DarkGray, BASELINE));
+    }
+    shown.changes.retain(|&x| x >= bounds[0] && x <= bounds[1]);
+
+    // The y-range fits what is shown; the paper's levels count when all episodes are.
+    let band_edges: Vec<(f64, f64)> = shown
+        .bands
+        .iter()
+        .flat_map(|(_, b)| b.iter())
+        .filter(|p| p.0 >= bounds[0] && p.0 <= bounds[1])
+        .flat_map(|&(x, m, s)| [(x, m - s), (x, m + s)])
+        .collect();
+    let reference_points: Vec<(f64, f64)> = match view.episodes {
+        Episodes::All => shown.references.iter().map(|r| (0.0, r.2)).collect(),
+        _ => vec![],
+    };
+    let y = chart::y_range(
+        shown
+            .lines
+            .iter()
+            .flat_map(|c| c.3.iter())
+            .chain(shown.points.iter().flat_map(|p| p.1.iter()))
+            .chain(&band_edges)
+            .chain(&reference_points),
+    )
+    .unwrap_or([BASELINE - 1.0, BASELINE + 1.0]);
+    shown.references.retain(|r| r.2 >= y[0] && r.2 <= y[1]);
+
+    Framed {
+        shown,
+        x: bounds,
+        y,
+    }
+}
+
+/// "L-AR per episode (points), 10-episode mean (lines), 2 runs compared".
+pub(super) fn chart_title(app: &App, ui: &Ui) -> String {
+    let view = &ui.chart;
+    format!(
+        "{} per episode{}, {} (lines){}",
+        view.scalar.label(),
+        if view.raw { " (points)" } else { "" },
+        view.smoothing_label(),
+        if view.marked.is_empty() {
+            String::new()
+        } else {
+            format!(", {} runs compared", view.compared(app).len())
+        },
+    )
+}
+
+fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let view = &ui.chart;
+    let mut block = Block::bordered().title(format!(" {}; ? keys ", chart_title(app, ui)));
+    if let Some(note) = &ui.exported {
+        block = block.title_bottom(format!(" {note} "));
+    }
     if app.runs.iter().all(|r| r.events.is_empty()) {
         let text = if app.runs.is_empty() {
             "No runs. n starts one, o opens run directories."
@@ -329,133 +524,23 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         );
         return;
     }
-    let x_max = app
-        .runs
-        .iter()
-        .map(|r| r.target.max(r.episode()))
-        .max()
-        .unwrap_or(1)
-        .max(10) as f64;
-
+    let Framed {
+        shown,
+        x: bounds,
+        y: [y_lo, y_hi],
+    } = frame(app, ui);
     // Everything a dataset borrows lives here, for the frame.
-    let mut agents: Vec<AgentKind> = app.runs.iter().map(|r| r.agent).collect();
-    agents.sort();
-    agents.dedup();
-    let mut lines: Vec<Curve> = Vec::new();
-    let mut band_of_selected: Option<(Color, Band)> = None;
-    let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
-    let (mut y_lo, mut y_hi) = (BASELINE, BASELINE);
-    let mut grow = |y: f64| {
-        if y.is_finite() {
-            y_lo = y_lo.min(y);
-            y_hi = y_hi.max(y);
-        }
-    };
-    for r in &app.runs {
-        for e in &r.events {
-            grow(e.l_ar);
-        }
-    }
-    for &agent in &agents {
-        let runs: Vec<&Run> = app
-            .runs
-            .iter()
-            .filter(|r| r.agent == agent && !r.events.is_empty())
-            .collect();
-        let color = agent_color(agent);
-        if runs.len() >= 2 {
-            let b = band(&runs, ui.smoothing);
-            lines.push(Curve(
-                format!("{} mean of {}", agent.label(), runs.len()),
-                color,
-                true,
-                b.iter().map(|&(x, m, _)| (x, m)).collect(),
-            ));
-            // Fig. 6 draws one agent per panel: the band only for the selected run's agent.
-            if selected.map(|s| s.agent) == Some(agent) {
-                band_of_selected = Some((color, b));
-            }
-        }
-        let alone = runs.len() == 1;
-        for r in runs {
-            let is_selected = selected.map(|s| s.id) == Some(r.id);
-            if alone || is_selected {
-                lines.push(Curve(
-                    if is_selected { r.name() } else { String::new() },
-                    color,
-                    is_selected,
-                    r.moving_average(ui.smoothing),
-                ));
-            }
-        }
-    }
-    if let Some(paper) = selected.and_then(|r| paper_scores(r.agent)) {
-        grow(paper.training.mean);
-        lines.push(Curve(
-            format!("paper mu(L_N) {:.2}", paper.training.mean),
-            Color::White,
-            false,
-            vec![(0.0, paper.training.mean), (x_max, paper.training.mean)],
-        ));
-    }
-    lines.push(Curve(
-        "baseline -8".into(),
-        Color::DarkGray,
-        false,
-        vec![(0.0, BASELINE), (x_max, BASELINE)],
-    ));
-    let pad = ((y_hi - y_lo) * 0.05).max(0.1);
-    let (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
-    // The band as columns of braille dots between mean - std and mean + std, one
-    // column per dot of the chart's width, interpolated between episodes.
-    let step = (y_hi - y_lo) / inner_h;
-    let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
-    let band_points: Vec<(Color, Vec<(f64, f64)>)> = band_of_selected
+    let band_points = hatch(&shown.bands, bounds, [y_lo, y_hi], area);
+    let reference_lines: Vec<(String, Color, Vec<(f64, f64)>)> = shown
+        .references
         .iter()
-        .map(|(c, b)| {
-            let mut pts = Vec::new();
-            let (Some(first), Some(last)) = (b.first(), b.last()) else {
-                return (*c, pts);
-            };
-            // Every other dot column: a hatch that the curves stay readable through.
-            for col in (0..=dot_columns).step_by(2) {
-                let x = x_max * col as f64 / dot_columns as f64;
-                if x < first.0 || x > last.0 {
-                    continue;
-                }
-                // Episodes are consecutive: entry i is episode first.0 + i.
-                let t = x - first.0;
-                let i = (t.floor() as usize).min(b.len() - 1);
-                let j = (i + 1).min(b.len() - 1);
-                let w = t - i as f64;
-                let m = b[i].1 * (1.0 - w) + b[j].1 * w;
-                let sd = b[i].2 * (1.0 - w) + b[j].2 * w;
-                let mut y = m - sd;
-                while y <= m + sd {
-                    pts.push((x, y));
-                    y += step;
-                }
-            }
-            (*c, pts)
-        })
+        .map(|(name, c, y)| (name.clone(), *c, vec![(bounds[0], *y), (bounds[1], *y)]))
         .collect();
-    let raw: Vec<(f64, f64)> = selected
-        .map(|r| {
-            r.events
-                .iter()
-                .map(|e| (e.episode as f64, e.l_ar))
-                .collect()
-        })
-        .unwrap_or_default();
-    let collided: Vec<(f64, f64)> = selected
-        .map(|r| {
-            r.events
-                .iter()
-                .filter(|e| e.collided)
-                .map(|e| (e.episode as f64, e.l_ar))
-                .collect()
-        })
-        .unwrap_or_default();
+    let change_lines: Vec<Vec<(f64, f64)>> = shown
+        .changes
+        .iter()
+        .map(|&x| vec![(x, y_lo), (x, y_hi)])
+        .collect();
 
     let mut datasets = Vec::new();
     for (c, pts) in &band_points {
@@ -467,22 +552,38 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
                 .data(pts),
         );
     }
-    datasets.push(
-        Dataset::default()
-            .marker(Marker::Dot)
-            .graph_type(GraphType::Scatter)
-            .style(Style::new().fg(Color::Gray))
-            .data(&raw),
-    );
-    datasets.push(
-        Dataset::default()
-            .name("collided")
-            .marker(Marker::Dot)
-            .graph_type(GraphType::Scatter)
-            .style(Style::new().fg(Color::Red))
-            .data(&collided),
-    );
-    for Curve(name, color, bold, pts) in &lines {
+    for (i, pts) in change_lines.iter().enumerate() {
+        let d = Dataset::default()
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(
+                Style::new()
+                    .fg(Color::LightYellow)
+                    .add_modifier(Modifier::DIM),
+            )
+            .data(pts);
+        datasets.push(if i == 0 { d.name("h change") } else { d });
+    }
+    for (c, pts) in &shown.points {
+        datasets.push(
+            Dataset::default()
+                .marker(Marker::Dot)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(*c))
+                .data(pts),
+        );
+    }
+    if view.scalar == Scalar::LAr && view.marked.is_empty() {
+        datasets.push(
+            Dataset::default()
+                .name("collided")
+                .marker(Marker::Dot)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(Color::Red))
+                .data(&shown.collided),
+        );
+    }
+    for Curve(name, color, bold, pts) in &shown.lines {
         let mut style = Style::new().fg(*color);
         if *bold {
             style = style.add_modifier(Modifier::BOLD);
@@ -497,23 +598,38 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         }
         datasets.push(d);
     }
+    for (name, color, pts) in &reference_lines {
+        datasets.push(
+            Dataset::default()
+                .name(name.clone())
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(Style::new().fg(*color))
+                .data(pts),
+        );
+    }
     // The legend goes where the curves are not.
-    let curve_points = lines.iter().flat_map(|c| c.3.iter()).chain(&raw);
-    let legend_corner = quiet_corner(curve_points, [0.0, x_max], [y_lo, y_hi]);
-    let x_labels = [0.0, x_max / 2.0, x_max].map(|v| Span::raw(format!("{v:.0}")));
-    let y_labels = [y_lo, (y_lo + y_hi) / 2.0, y_hi].map(|v| Span::raw(format!("{v:.1}")));
+    let curve_points = shown
+        .lines
+        .iter()
+        .flat_map(|c| c.3.iter())
+        .chain(shown.points.iter().flat_map(|p| p.1.iter()));
+    let legend_corner = quiet_corner(curve_points, bounds, [y_lo, y_hi]);
+    let [x_lo, x_hi] = bounds;
+    let x_labels = [x_lo, (x_lo + x_hi) / 2.0, x_hi].map(|v| Span::raw(format!("{v:.0}")));
+    let y_labels = [y_lo, (y_lo + y_hi) / 2.0, y_hi].map(|v| Span::raw(axis_number(v)));
     let chart = Chart::new(datasets)
         .block(block)
         .x_axis(
             Axis::default()
                 .title("episode")
-                .bounds([0.0, x_max])
+                .bounds(bounds)
                 .labels(x_labels.to_vec())
                 .style(Style::new().gray()),
         )
         .y_axis(
             Axis::default()
-                .title("L-AR")
+                .title(view.scalar.label())
                 .bounds([y_lo, y_hi])
                 .labels(y_labels.to_vec())
                 .style(Style::new().gray()),
@@ -521,6 +637,59 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         .legend_position(Some(legend_corner))
         .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)));
     f.render_widget(chart, area);
+}
+
+/// -8.0, 0.25 or 1.2e4: a y label of few characters at any scale.
+fn axis_number(v: f64) -> String {
+    match v.abs() {
+        a if a >= 1e4 => format!("{v:.1e}"),
+        a if a >= 1.0 || a == 0.0 => format!("{v:.1}"),
+        _ => format!("{v:.2}"),
+    }
+}
+
+/// The bands as columns of braille dots between mean - std and mean + std, one
+/// column per dot of the chart's width, interpolated between episodes.
+fn hatch(
+    bands: &[(Color, Band)],
+    [x_lo, x_hi]: [f64; 2],
+    [y_lo, y_hi]: [f64; 2],
+    area: Rect,
+) -> Vec<(Color, Vec<(f64, f64)>)> {
+    let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
+    let step = (y_hi - y_lo) / inner_h;
+    let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
+    bands
+        .iter()
+        .map(|(c, b)| {
+            let mut pts = Vec::new();
+            let (Some(first), Some(last)) = (b.first(), b.last()) else {
+                return (*c, pts);
+            };
+            // Every other dot column: a hatch that the curves stay readable through.
+            for col in (0..=dot_columns).step_by(2) {
+                let x = x_lo + (x_hi - x_lo) * col as f64 / dot_columns as f64;
+                if x < first.0 || x > last.0 {
+                    continue;
+                }
+                let j = b.partition_point(|p| p.0 < x).min(b.len() - 1);
+                let i = j.saturating_sub(1);
+                let w = if b[j].0 > b[i].0 {
+                    (x - b[i].0) / (b[j].0 - b[i].0)
+                } else {
+                    0.0
+                };
+                let m = b[i].1 * (1.0 - w) + b[j].1 * w;
+                let sd = b[i].2 * (1.0 - w) + b[j].2 * w;
+                let mut y = (m - sd).max(y_lo);
+                while y <= (m + sd).min(y_hi) {
+                    pts.push((x, y));
+                    y += step;
+                }
+            }
+            (*c, pts)
+        })
+        .collect()
 }
 
 /// The corner of the chart (a third of each axis) with the fewest points in it.
@@ -553,8 +722,8 @@ fn quiet_corner<'a>(
     corners[best].0
 }
 
-/// A line of the L-AR chart: its legend name (empty: none), colour, weight, points.
-struct Curve(String, Color, bool, Vec<(f64, f64)>);
+/// A line of the chart: its legend name (empty: none), colour, weight, points.
+pub(super) struct Curve(pub String, pub Color, pub bool, pub Vec<(f64, f64)>);
 
 fn opt(v: Option<f64>, precision: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.precision$}"))
@@ -660,13 +829,18 @@ fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 
 fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let header = Row::new([
-        "run", "agent", "seed", "preset", "status", "episode", "L-AR", "10-ep", "ep/s",
+        "", "run", "agent", "seed", "preset", "status", "episode", "L-AR", "10-ep", "ep/s",
     ])
     .style(Style::new().bold().underlined());
     let selected = ui.selected(app);
     let rows = app.runs.iter().enumerate().map(|(i, r)| {
         let ma = r.moving_average(SMOOTHING).last().map(|p| p.1);
+        let mark = match ui.chart.color_of(r.id) {
+            Some(c) => Span::styled("■", Style::new().fg(c)),
+            None => Span::raw(" "),
+        };
         let row = Row::new([
+            Cell::from(mark),
             Cell::from(r.name()),
             Cell::from(Span::styled(
                 r.agent.label(),
@@ -690,6 +864,7 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         }
     });
     let widths = [
+        Constraint::Length(1),
         Constraint::Min(12),
         Constraint::Length(10),
         Constraint::Length(4),
@@ -705,7 +880,7 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         Table::new(rows, widths)
             .header(header)
             .block(Block::bordered().title(format!(
-                " {} runs (o opens a run, a study or a folder of runs) ",
+                " {} runs (o opens a run, a study or a folder of runs; space marks one to compare, a its agent's, f by filter, c clears) ",
                 app.runs.len()
             ))),
         table,
@@ -1077,7 +1252,7 @@ const HELP: &[(&str, &str)] = &[
     ),
     (
         "m / u",
-        "every recent message, whole / the browser view's URL with its token",
+        "recent messages, whole / the browser view's URL with token",
     ),
     (
         "Stack tab",
@@ -1088,7 +1263,7 @@ const HELP: &[(&str, &str)] = &[
         "v check the move to the scan pose, v again to move; w next pose; V save the tool's pose",
     ),
     ("up/down, j/k", "select a run"),
-    ("space", "pause / resume the selected run"),
+    ("space, p", "pause / resume the selected run"),
     ("s", "save a checkpoint of the selected run now"),
     (
         "x",
@@ -1096,7 +1271,7 @@ const HELP: &[(&str, &str)] = &[
     ),
     (
         "n",
-        "start runs: agent, seeds, episodes, preset (two train at once)",
+        "start runs: agent, seeds, episodes, preset (two at once)",
     ),
     (
         "h",
@@ -1112,15 +1287,19 @@ const HELP: &[(&str, &str)] = &[
     ),
     (
         "Probe tab",
-        "arrows, PgUp/PgDn nudge 1 cm; g/b goal or obstacle; t type; p policy",
+        "arrows, PgUp/PgDn nudge; g/b goal/obstacle; t type; p policy",
     ),
     ("q, Ctrl-C", "quit: live runs are stopped and checkpointed"),
 ];
 
 fn draw_help(f: &mut Frame, area: Rect) {
     let width = area.width.saturating_sub(4).min(120);
-    let lines: Vec<Line> = HELP
+    // The chart's keys before the last entry (quit).
+    let (quit, rest) = HELP.split_last().expect("help has entries");
+    let lines: Vec<Line> = rest
         .iter()
+        .chain(chart::KEYS)
+        .chain([quit])
         .map(|(k, v)| {
             Line::from(vec![
                 Span::styled(format!("{k:<14}"), Style::new().bold().fg(Color::Cyan)),

@@ -1,0 +1,408 @@
+//! The Train chart's own state (issue 25): which runs are compared, which
+//! scalar is drawn, how it is smoothed and which episodes are shown; and the
+//! series it draws, as plain data that `view` renders and the tests check.
+
+use crate::app::{App, Run, RunId};
+use crate::train::EpisodeEvent;
+use ratatui::style::Color;
+
+/// Moving-average windows (episodes) that `[` and `]` step through.
+pub const WINDOWS: [usize; 6] = [1, 5, 10, 20, 50, 100];
+/// Exponential smoothing weights (TensorBoard's slider) that `[` and `]` step through.
+pub const WEIGHTS: [f64; 7] = [0.0, 0.3, 0.6, 0.8, 0.9, 0.95, 0.99];
+/// `l` shows this many of the last episodes.
+pub const LAST: usize = 100;
+/// The fewest episodes a zoom shows.
+const MIN_SPAN: f64 = 10.0;
+
+/// One colour per compared run, in marking order (Paul Tol's bright and
+/// TensorBoard-like hues, apart from the agents' terminal colours).
+pub const PALETTE: [(u8, u8, u8); 8] = [
+    (255, 112, 67),
+    (0, 119, 187),
+    (238, 51, 119),
+    (0, 153, 136),
+    (204, 51, 17),
+    (51, 187, 238),
+    (187, 187, 187),
+    (170, 51, 119),
+];
+
+pub fn run_color(index: usize) -> Color {
+    let (r, g, b) = PALETTE[index % PALETTE.len()];
+    Color::Rgb(r, g, b)
+}
+
+/// What the chart plots per episode: what `EpisodeEvent` carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scalar {
+    LAr,
+    CriticLoss,
+    ActorLoss,
+    BcLoss,
+    MeanQ,
+    /// Share of the replay buffer that is demonstration data.
+    DemoShare,
+    UpdatesPerS,
+}
+
+impl Scalar {
+    pub const ALL: [Scalar; 7] = [
+        Scalar::LAr,
+        Scalar::CriticLoss,
+        Scalar::ActorLoss,
+        Scalar::BcLoss,
+        Scalar::MeanQ,
+        Scalar::DemoShare,
+        Scalar::UpdatesPerS,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Scalar::LAr => "L-AR",
+            Scalar::CriticLoss => "critic loss",
+            Scalar::ActorLoss => "actor loss",
+            Scalar::BcLoss => "BC loss",
+            Scalar::MeanQ => "mean Q",
+            Scalar::DemoShare => "demo share of replay",
+            Scalar::UpdatesPerS => "updates/s",
+        }
+    }
+
+    /// The episode's value (losses and Q are absent before the first update).
+    pub fn of(self, e: &EpisodeEvent) -> Option<f64> {
+        let v = match self {
+            Scalar::LAr => Some(e.l_ar),
+            Scalar::CriticLoss => e.critic_loss,
+            Scalar::ActorLoss => e.actor_loss,
+            Scalar::BcLoss => e.bc_loss,
+            Scalar::MeanQ => e.mean_q,
+            Scalar::DemoShare => Some(e.replay_demo_share),
+            Scalar::UpdatesPerS => Some(e.updates_per_s),
+        };
+        v.filter(|v| v.is_finite())
+    }
+
+    fn next(self) -> Scalar {
+        let i = Scalar::ALL.iter().position(|&s| s == self).unwrap_or(0);
+        Scalar::ALL[(i + 1) % Scalar::ALL.len()]
+    }
+}
+
+/// The episodes the chart shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Episodes {
+    All,
+    /// The last n, following the runs as they grow.
+    Last(usize),
+    /// From, to.
+    Range(f64, f64),
+}
+
+/// The chart's state, kept by the console (`Ui::chart`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChartView {
+    /// Runs drawn together, in the order they were marked (their colours).
+    pub marked: Vec<RunId>,
+    pub scalar: Scalar,
+    /// The moving-average window (episodes; 1 is no smoothing).
+    pub window: usize,
+    /// The exponential smoothing weight, used instead of the window when `ema`.
+    pub weight: f64,
+    pub ema: bool,
+    /// Each run's unsmoothed points drawn too.
+    pub raw: bool,
+    pub episodes: Episodes,
+}
+
+impl Default for ChartView {
+    fn default() -> ChartView {
+        ChartView {
+            marked: Vec::new(),
+            scalar: Scalar::LAr,
+            window: super::view::SMOOTHING,
+            weight: 0.6,
+            ema: false,
+            raw: true,
+            episodes: Episodes::All,
+        }
+    }
+}
+
+/// The chart's keys (Train and Runs tabs), as the help lists them.
+pub const KEYS: &[(&str, &str)] = &[
+    (
+        "space a f c",
+        "Runs tab: mark the run; its agent's; by filter; clear",
+    ),
+    (
+        "[ ] w r v",
+        "chart: smoothing; mean or EMA; raw points; next scalar",
+    ),
+    (
+        "+ - < > 0 l P",
+        "chart: zoom; pan; all; last 100 episodes; write SVG and PNG",
+    ),
+];
+
+impl ChartView {
+    /// A chart key: true if it was one (and done).
+    pub fn on_key(
+        &mut self,
+        c: char,
+        app: &App,
+        selected: Option<&Run>,
+        on_runs_tab: bool,
+    ) -> bool {
+        let x_max = x_extent(app);
+        match c {
+            ' ' if on_runs_tab => {
+                if let Some(r) = selected {
+                    self.toggle(r.id);
+                }
+            }
+            'a' => {
+                if let Some(agent) = selected.map(|r| r.agent) {
+                    self.mark_all(app.runs.iter().filter(|r| r.agent == agent).map(|r| r.id));
+                }
+            }
+            'c' => self.marked.clear(),
+            '[' | ']' => self.step_smoothing(c == ']'),
+            'w' => self.ema = !self.ema,
+            'r' => self.raw = !self.raw,
+            '+' | '=' => self.zoom(0.5, x_max),
+            '-' => self.zoom(2.0, x_max),
+            '<' | ',' => self.pan(-0.25, x_max),
+            '>' | '.' => self.pan(0.25, x_max),
+            '0' => self.episodes = Episodes::All,
+            'l' => self.episodes = Episodes::Last(LAST),
+            'v' => self.scalar = self.scalar.next(),
+            _ => return false,
+        }
+        true
+    }
+
+    pub fn toggle(&mut self, run: RunId) {
+        match self.marked.iter().position(|&m| m == run) {
+            Some(i) => {
+                self.marked.remove(i);
+            }
+            None => self.marked.push(run),
+        }
+    }
+
+    /// Marks every one of `runs` not yet marked.
+    pub fn mark_all(&mut self, runs: impl IntoIterator<Item = RunId>) {
+        for run in runs {
+            if !self.marked.contains(&run) {
+                self.marked.push(run);
+            }
+        }
+    }
+
+    /// The marked runs still in the core's list, with their colours.
+    pub fn compared<'a>(&self, app: &'a App) -> Vec<(&'a Run, Color)> {
+        self.marked
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &id)| app.run(id).map(|r| (r, run_color(i))))
+            .collect()
+    }
+
+    /// The run's colour on the chart if it is marked.
+    pub fn color_of(&self, run: RunId) -> Option<Color> {
+        self.marked.iter().position(|&m| m == run).map(run_color)
+    }
+
+    fn step_smoothing(&mut self, more: bool) {
+        fn step<T: PartialOrd + Copy>(steps: &[T], now: T, more: bool) -> T {
+            let i = steps.iter().position(|&s| s >= now).unwrap_or(0);
+            let i = if more {
+                (i + 1).min(steps.len() - 1)
+            } else {
+                i.saturating_sub(1)
+            };
+            steps[i]
+        }
+        if self.ema {
+            self.weight = step(&WEIGHTS, self.weight, more);
+        } else {
+            self.window = step(&WINDOWS, self.window, more);
+        }
+    }
+
+    /// "10-episode mean" or "EMA 0.60", for the title.
+    pub fn smoothing_label(&self) -> String {
+        if self.ema {
+            format!("EMA {:.2}", self.weight)
+        } else {
+            format!("{}-episode mean", self.window)
+        }
+    }
+
+    /// The points smoothed as chosen.
+    pub fn smooth(&self, points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+        if self.ema {
+            ema(points, self.weight)
+        } else {
+            moving_average(points, self.window)
+        }
+    }
+
+    /// The run's scalar, smoothed.
+    pub fn curve(&self, run: &Run) -> Vec<(f64, f64)> {
+        self.smooth(&series(run, self.scalar))
+    }
+
+    /// The episodes shown, within [0, x_max].
+    pub fn bounds(&self, x_max: f64) -> [f64; 2] {
+        match self.episodes {
+            Episodes::All => [0.0, x_max],
+            Episodes::Last(n) => [(x_max - n as f64).max(0.0), x_max],
+            Episodes::Range(lo, hi) => [lo.max(0.0), hi.min(x_max).max(lo + 1.0)],
+        }
+    }
+
+    /// Scales the span shown by `factor` about its middle (all of it at most).
+    fn zoom(&mut self, factor: f64, x_max: f64) {
+        let [lo, hi] = self.bounds(x_max);
+        let span = ((hi - lo) * factor).max(MIN_SPAN);
+        if span >= x_max {
+            self.episodes = Episodes::All;
+            return;
+        }
+        let mid = (lo + hi) / 2.0;
+        let lo = (mid - span / 2.0).clamp(0.0, x_max - span);
+        self.episodes = Episodes::Range(lo, lo + span);
+    }
+
+    /// Moves the span by `fraction` of its width, within [0, x_max].
+    fn pan(&mut self, fraction: f64, x_max: f64) {
+        let [lo, hi] = self.bounds(x_max);
+        let span = hi - lo;
+        if span >= x_max {
+            return;
+        }
+        let lo = (lo + fraction * span).clamp(0.0, x_max - span);
+        self.episodes = Episodes::Range(lo, lo + span);
+    }
+}
+
+/// The episode axis: the furthest target or episode of any run (10 at least).
+pub fn x_extent(app: &App) -> f64 {
+    app.runs
+        .iter()
+        .map(|r| r.target.max(r.episode()))
+        .max()
+        .unwrap_or(1)
+        .max(10) as f64
+}
+
+/// (episode, value) of the run's scalar, where it has one.
+pub fn series(run: &Run, scalar: Scalar) -> Vec<(f64, f64)> {
+    run.events
+        .iter()
+        .filter_map(|e| scalar.of(e).map(|v| (e.episode as f64, v)))
+        .collect()
+}
+
+/// Trailing moving average: point i is the mean of the last `window` values up to i.
+pub fn moving_average(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+    let window = window.max(1);
+    let mut sum = 0.0;
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, y))| {
+            sum += y;
+            if i >= window {
+                sum -= points[i - window].1;
+            }
+            (x, sum / (i + 1).min(window) as f64)
+        })
+        .collect()
+}
+
+/// TensorBoard's exponential smoothing, debiased: s_i = w s_{i-1} + (1 - w) y_i
+/// from s_0 = 0, shown as s_i / (1 - w^i) so that the first points are not
+/// pulled towards 0. Weight 0 gives the points themselves.
+pub fn ema(points: &[(f64, f64)], weight: f64) -> Vec<(f64, f64)> {
+    let mut last = 0.0;
+    let mut debias = 1.0;
+    points
+        .iter()
+        .map(|&(x, y)| {
+            last = weight * last + (1.0 - weight) * y;
+            debias *= weight;
+            (
+                x,
+                if debias < 1.0 {
+                    last / (1.0 - debias)
+                } else {
+                    y
+                },
+            )
+        })
+        .collect()
+}
+
+/// The points with x within the bounds.
+pub fn within(points: &[(f64, f64)], [lo, hi]: [f64; 2]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .copied()
+        .filter(|&(x, _)| x >= lo && x <= hi)
+        .collect()
+}
+
+/// The y-range of the points (5 % padding; a unit around a single value).
+pub fn y_range<'a>(points: impl IntoIterator<Item = &'a (f64, f64)>) -> Option<[f64; 2]> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(_, y) in points {
+        if y.is_finite() {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+    }
+    if lo > hi {
+        return None;
+    }
+    let pad = ((hi - lo) * 0.05).max(if hi > lo { 1e-9 } else { 0.1 });
+    Some([lo - pad, hi + pad])
+}
+
+/// Which runs a filter names: `agent=ibc`, `seed=3`, or part of a run's name.
+pub fn matching(app: &App, filter: &str) -> Result<Vec<RunId>, String> {
+    let filter = filter.trim();
+    let test: Box<dyn Fn(&Run) -> bool> = match filter.split_once('=') {
+        Some((key, value)) => {
+            let value = value.trim();
+            match key.trim() {
+                "agent" => {
+                    let agent: crate::agent::AgentKind = value.parse()?;
+                    Box::new(move |r: &Run| r.agent == agent)
+                }
+                "seed" => {
+                    let seed: u64 = value
+                        .parse()
+                        .map_err(|_| format!("seed {value:?}: expected a whole number"))?;
+                    Box::new(move |r: &Run| r.seed == seed)
+                }
+                other => {
+                    return Err(format!(
+                        "{other:?}: expected agent=..., seed=... or part of a run's name"
+                    ))
+                }
+            }
+        }
+        None if filter.is_empty() => {
+            return Err("filter: expected agent=ibc, seed=3 or a name".into())
+        }
+        None => Box::new(move |r: &Run| r.name().contains(filter)),
+    };
+    let runs: Vec<RunId> = app.runs.iter().filter(|r| test(r)).map(|r| r.id).collect();
+    if runs.is_empty() {
+        return Err(format!("{filter:?}: no run matches"));
+    }
+    Ok(runs)
+}
