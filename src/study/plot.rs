@@ -126,6 +126,11 @@ pub enum Figure<'a> {
     Chart(&'a ChartFigure),
 }
 
+/// A named curve: (name, colour, (episode, value) points).
+pub type NamedCurve = (String, RGBColor, Vec<(f64, f64)>);
+/// A shaded band: (colour, (episode, mean, std)).
+pub type ShadedBand = (RGBColor, Vec<(f64, f64, f64)>);
+
 /// A chart of named curves over episodes, as the console showed it: its
 /// episodes and y-range, agent bands, raw points, reference levels and the
 /// episodes after which a hyperparameter changed.
@@ -135,9 +140,8 @@ pub struct ChartFigure {
     pub y_label: String,
     pub x_range: (f64, f64),
     pub y_range: (f64, f64),
-    pub curves: Vec<(String, RGBColor, Vec<(f64, f64)>)>,
-    /// (episode, mean, std), shaded.
-    pub bands: Vec<(RGBColor, Vec<(f64, f64, f64)>)>,
+    pub curves: Vec<NamedCurve>,
+    pub bands: Vec<ShadedBand>,
     pub points: Vec<(RGBColor, Vec<(f64, f64)>)>,
     pub references: Vec<(String, f64)>,
     pub changes: Vec<f64>,

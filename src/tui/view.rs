@@ -531,10 +531,17 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     } = frame(app, ui);
     // Everything a dataset borrows lives here, for the frame.
     let band_points = hatch(&shown.bands, bounds, [y_lo, y_hi], area);
-    let reference_lines: Vec<(String, Color, Vec<(f64, f64)>)> = shown
+    let reference_lines: Vec<Curve> = shown
         .references
         .iter()
-        .map(|(name, c, y)| (name.clone(), *c, vec![(bounds[0], *y), (bounds[1], *y)]))
+        .map(|(name, c, y)| {
+            Curve(
+                name.clone(),
+                *c,
+                false,
+                vec![(bounds[0], *y), (bounds[1], *y)],
+            )
+        })
         .collect();
     let change_lines: Vec<Vec<(f64, f64)>> = shown
         .changes
@@ -598,7 +605,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         }
         datasets.push(d);
     }
-    for (name, color, pts) in &reference_lines {
+    for Curve(name, color, _, pts) in &reference_lines {
         datasets.push(
             Dataset::default()
                 .name(name.clone())
