@@ -130,7 +130,9 @@ mod tests {
             obstacle: [0.1, 0.1, 0.16],
             policy: None,
         });
-        let refused = requests.ask(Request::Msg(Msg::Stack(StackMsg::Confirm { revision: 3 })));
+        let refused = requests.ask(Request::Msg(Box::new(Msg::Stack(StackMsg::Confirm {
+            revision: 3,
+        }))));
         let unknown = requests.ask(Request::Probe {
             goal: [0.4, 0.3, 0.1],
             obstacle: [0.1, 0.1, 0.16],

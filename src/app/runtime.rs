@@ -72,7 +72,7 @@ enum Report {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
     /// Apply a message: answered `Done` or `Refused`.
-    Msg(Msg),
+    Msg(Box<Msg>),
     /// Move the probe (and pick its policy by name): answered with the rollout.
     Probe {
         goal: [f64; 3],
@@ -335,13 +335,13 @@ impl Runtime {
     pub fn answer(&mut self, request: Request) -> Reply {
         match request {
             Request::Msg(msg) => {
-                let said = |app: &App| match &msg {
-                    Msg::Stack(_) => app.stack.as_ref().map_or("", |s| &s.message).to_string(),
-                    Msg::Scan(_) => app.scan.message.clone(),
-                    _ => String::new(),
+                // What the task the message was for says once it is applied.
+                let said: fn(&App) -> String = match *msg {
+                    Msg::Stack(_) => |app| app.stack.as_ref().map_or("", |s| &s.message).into(),
+                    Msg::Scan(_) => |app| app.scan.message.clone(),
+                    _ => |_| String::new(),
                 };
-                let refused = self.dispatch(msg.clone());
-                match refused {
+                match self.dispatch(*msg) {
                     Some(r) => Reply::Refused(r),
                     None => Reply::Done {
                         revision: self.app.stack.as_ref().map_or(0, |s| s.board.revision()),

@@ -44,7 +44,7 @@ pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
 /// The path `positions` retimed and resampled every `dt` (the first and last
 /// points kept). A path shorter than two distinct points is returned as it is.
 pub fn retime(positions: &[[f64; 3]], dt: f64, limits: &Limits) -> Vec<[f64; 3]> {
-    if !(dt > 0.0) || positions.iter().flatten().any(|x| !x.is_finite()) {
+    if dt.is_nan() || dt <= 0.0 || positions.iter().flatten().any(|x| !x.is_finite()) {
         return positions.to_vec();
     }
     // The distinct points, and the arc length at each.

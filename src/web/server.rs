@@ -507,7 +507,7 @@ async fn answer(request: Request, shared: &Shared) -> Option<String> {
                     ));
                 }
             }
-            Some(ask(shared, id, CoreRequest::Msg(core_msg(request))).await)
+            Some(ask(shared, id, CoreRequest::Msg(Box::new(core_msg(request)))).await)
         }
         Request::Probe {
             id,
