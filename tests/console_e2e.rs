@@ -492,3 +492,63 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
         seen.calls
     );
 }
+
+/// Issue 25: two finished runs opened from disk, marked on the Runs tab, are
+/// drawn on one chart with both names in its legend.
+#[test]
+fn two_runs_opened_from_disk_are_compared_on_one_chart() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (agent, seed) in [("ibc", "1"), ("demo", "2")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+            .current_dir(tmp.path())
+            .args([
+                "train", "--preset", "quick", "--agent", agent, "--seed", seed,
+            ])
+            .args(["--episodes", "30", "--json"])
+            .output()
+            .expect("ibcdmp train runs");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let console = Console::start(
+        "compare",
+        tmp.path(),
+        (120, 32),
+        &[
+            "tui",
+            "--no-train",
+            "--no-web",
+            "runs/ibc-s1",
+            "runs/demo-s2",
+        ],
+    );
+    console.keys("2");
+    console.wait_for(
+        |s| s.contains("demo-s2") && s.contains("ibc-s1") && s.contains("30/30"),
+        "both runs listed, read to their end",
+    );
+    // The selected run is the first; `a` marks its agent's runs, then the other's.
+    console.keys("a");
+    console.keys("Down");
+    console.keys("a");
+    console.keys("1");
+    let screen = console.wait_for(
+        |s| s.contains("2 runs compared"),
+        "the Train chart to compare the two marked runs",
+    );
+    let legend: Vec<&str> = screen
+        .lines()
+        .filter(|l| l.contains("│demo-s2") || l.contains("│ibc-s1"))
+        .collect();
+    assert_eq!(
+        legend.len(),
+        2,
+        "both names in the chart's legend:\n{screen}"
+    );
+    console.keys("q");
+    let (status, _) = console.wait_exit();
+    assert_eq!(status, 0);
+}
