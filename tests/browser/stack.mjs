@@ -136,6 +136,23 @@ async function main() {
     await page.screenshot({ path: screenshotPath });
     checkProblems();
 
+    // Issue 23: the planning policy is named; after the e-stop the objects say
+    // what is true (the plan is pending again, nothing dispatched); a new
+    // scene takes the last one's measured path away.
+    const header = (await page.textContent('#stack-revision')).trim();
+    if (!/policy \S+, planner \S+/.test(header)) {
+      throw new Error(`the stack panel does not name the planning policy: "${header}"`);
+    }
+    const objects = (await page.textContent('#stack-objects')).trim();
+    if (/dispatched/.test(objects)) {
+      throw new Error(`after the e-stop an object still says dispatched: "${objects}"`);
+    }
+    await page.fill('#stack-seed', String(generated.seed + 1000));
+    await clickAndAnswer(page, '#stack-new', 'stack_generate');
+    await waitFor(page, 'the last scene\'s measured path gone',
+      () => window.__ibcdmp.stackMeasuredPoints === 0 && !window.__ibcdmp.hasNode('/stack/measured/0'));
+    checkProblems();
+
     console.log(JSON.stringify({
       ok: true,
       url,
@@ -154,6 +171,8 @@ async function main() {
       revision_after_stop: stopped.revision,
       plan_current_after_stop: stopped.plan_current,
       message: panelMessage,
+      header,
+      objects_after_estop: objects,
       screenshot: screenshotPath,
     }));
   } finally {

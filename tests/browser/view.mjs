@@ -163,6 +163,22 @@ async function main() {
     await page.screenshot({ path: screenshotPath });
     checkProblems();
 
+    // Issue 23: a typed probe takes any number (0.325 was refused by the browser).
+    const typedBefore = await page.evaluate(() => window.__ibcdmp.probeRevision);
+    await page.fill('input[name="gx"]', '0.325');
+    await page.fill('input[name="gy"]', '0.3125');
+    await page.click('#probe-button');
+    await page.waitForFunction(
+      (revision) => window.__ibcdmp.probeRevision > revision && window.__ibcdmp.probeSettled,
+      typedBefore,
+      { timeout: READY_TIMEOUT_MS },
+    );
+    const typed = await page.evaluate(() => window.__ibcdmp.positionOf('goal'));
+    if (Math.abs(typed[0] - 0.325) > 1e-6 || Math.abs(typed[1] - 0.3125) > 1e-6) {
+      throw new Error(`the typed goal (0.325, 0.3125) was not probed: the goal is at ${JSON.stringify(typed)}`);
+    }
+    checkProblems();
+
     const round = (v) => Math.round(v * 1e4) / 1e4;
     console.log(JSON.stringify({
       ok: true,
@@ -178,6 +194,7 @@ async function main() {
       goal_moved_m: round(moved),
       drag_px: [drag.dx, drag.dy],
       fps: Math.round(after.fps * 10) / 10,
+      typed_goal: typed.map(round),
       screenshot: screenshotPath,
     }));
   } finally {
