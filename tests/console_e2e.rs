@@ -552,3 +552,42 @@ fn two_runs_opened_from_disk_are_compared_on_one_chart() {
     let (status, _) = console.wait_exit();
     assert_eq!(status, 0);
 }
+
+/// Issue 23: at 80x24 the browser URL is readable whole (`u`, its 48-digit
+/// token on one line), and a refusal reaches the message area.
+#[test]
+fn at_80x24_the_token_url_reads_whole_and_a_refusal_is_on_screen() {
+    let tmp = tempfile::tempdir().unwrap();
+    let console = Console::start(
+        "url",
+        tmp.path(),
+        (80, 24),
+        &["tui", "--no-train", "--web", "127.0.0.1:0"],
+    );
+    console.wait_for(|s| s.contains("u: browser URL"), "the status line's hint");
+    console.keys("u");
+    let token = |s: &str| {
+        let at = s.find("?token=")? + "?token=".len();
+        let digits: String = s[at..]
+            .chars()
+            .take_while(char::is_ascii_hexdigit)
+            .collect();
+        (digits.len() == 48).then_some(digits)
+    };
+    let screen = console.wait_for(|s| token(s).is_some(), "the URL with its whole token");
+    assert!(
+        screen.contains("http://127.0.0.1:"),
+        "the address beside it:\n{screen}"
+    );
+    console.keys("Escape");
+    console.keys("5");
+    console.wait_for(|s| s.contains("No stacking scene yet"), "the Stack tab");
+    console.keys("c");
+    console.wait_for(
+        |s| s.contains("stack: no scene to confirm"),
+        "the refusal in the message area",
+    );
+    console.keys("q");
+    let (status, _) = console.wait_exit();
+    assert_eq!(status, 0);
+}
