@@ -1,7 +1,7 @@
 // @ts-check
 // Frames: one is drawn only when something asks for one (requestFrame); the FPS count.
 import { state } from './state.js';
-import { camera, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
+import { camera, declutterLabels, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
 import { drawFrame, groundCache } from './ground.js';
 import { renderLegend } from './panels.js';
 import { renderStackPanel } from './stack-panel.js';
@@ -58,6 +58,7 @@ function frame(now) {
   if (state.stack.dirty) renderStackPanel();
   drawFrame(now);
   labelRenderer.render(scene, camera);
+  declutterLabels();
   if (state.snapshotSeen) state.ready = true;
   if (state.afterRender.length) {
     const done = state.afterRender;

@@ -104,6 +104,38 @@ export function makeLabel(text, className) {
   return label;
 }
 
+// Labels that would cover one another are moved down, each below the ones
+// above it, after every render (the renderer sets each label's transform
+// afresh, so the shift never accumulates). The axis letters stay put.
+const LABEL_GAP_PX = 1;
+export function declutterLabels() {
+  const labels = /** @type {NodeListOf<HTMLElement>} */ (labelRenderer.domElement.querySelectorAll('.label'));
+  const boxes = [];
+  for (const element of labels) {
+    if (element.style.display === 'none' || !element.textContent || element.classList.contains('axis')) continue;
+    const r = element.getBoundingClientRect();
+    if (r.width === 0) continue;
+    boxes.push({ element, left: r.left, right: r.right, top: r.top, height: r.height });
+  }
+  boxes.sort((a, b) => a.top - b.top || a.left - b.left);
+  const placed = [];
+  for (const box of boxes) {
+    let top = box.top;
+    // Below every placed label it overlaps, until it overlaps none.
+    for (let moved = true; moved;) {
+      moved = false;
+      for (const p of placed) {
+        if (box.left < p.right && box.right > p.left && top < p.bottom && top + box.height > p.top) {
+          top = p.bottom + LABEL_GAP_PX;
+          moved = true;
+        }
+      }
+    }
+    if (top !== box.top) box.element.style.transform += ` translateY(${top - box.top}px)`;
+    placed.push({ left: box.left, right: box.right, top, bottom: top + box.height });
+  }
+}
+
 const axes = new THREE.AxesHelper(0.08);
 ground.add(axes);
 for (const [name, position, color] of [

@@ -133,6 +133,24 @@ async function main() {
     await waitFor(page, 'the top view', () => window.__ibcdmp.viewSettled);
     // one more frame, so that the labels stand where the camera now puts them
     await page.evaluate(() => new Promise((resolve) => requestAnimationFrame(() => requestAnimationFrame(resolve))));
+    // No label covers another (the page moves them apart).
+    const overlaps = await page.evaluate(() => {
+      const boxes = [...document.querySelectorAll('.label')]
+        .filter((e) => e.style.display !== 'none' && e.textContent && !e.classList.contains('axis'))
+        .map((e) => ({ text: e.textContent, r: e.getBoundingClientRect() }))
+        .filter((b) => b.r.width > 0);
+      const pairs = [];
+      for (let i = 0; i < boxes.length; i++) {
+        for (let j = i + 1; j < boxes.length; j++) {
+          const [a, b] = [boxes[i].r, boxes[j].r];
+          if (a.left < b.right - 0.5 && b.left < a.right - 0.5 && a.top < b.bottom - 0.5 && b.top < a.bottom - 0.5) {
+            pairs.push(`${boxes[i].text} / ${boxes[j].text}`);
+          }
+        }
+      }
+      return { labels: boxes.length, pairs };
+    });
+    if (overlaps.pairs.length) throw new Error(`labels overlap: ${overlaps.pairs.join('; ')}`);
     await page.screenshot({ path: screenshotPath });
     checkProblems();
 
@@ -173,6 +191,7 @@ async function main() {
       message: panelMessage,
       header,
       objects_after_estop: objects,
+      labels_drawn: overlaps.labels,
       screenshot: screenshotPath,
     }));
   } finally {
