@@ -247,23 +247,17 @@ pub fn detect(
     // Bright pixels of no cube's colour nor the table's (of its colour, but
     // far brighter, is a cube's top whitened in part): highlights, or the cup.
     let mut bright = vec![false; (width * height) as usize];
-    let table = preset::hsv(preset.table.colour.map(|c| c as u8));
+    let mut lut = lookup(preset);
     for (x, y, p) in image.enumerate_pixels() {
         let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let hsv = preset::hsv(rgb);
-        let k = (y * width + x) as usize;
-        let class = COLOURS
-            .iter()
-            .position(|&c| preset.cubes.get(c).contains(hsv))
-            .map(|k| k as u8 + 1)
-            .or_else(|| preset.cup.contains(hsv).then_some(4))
-            .unwrap_or(0);
-        bright[k] = !(1..=3).contains(&class)
-            && hsv[2] >= MIN_HIGHLIGHT
-            && (!preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION)
-                || hsv[2] >= TABLE_BRIGHTER * table_value);
+        let (class, of_table) = lut.class(rgb, preset);
+        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
+        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
+            && value >= MIN_HIGHLIGHT
+            && (!of_table || value >= TABLE_BRIGHTER * table_value);
         classes.put_pixel(x, y, Luma([class]));
     }
+    drop(lut);
     absorb_highlights(&mut classes, &bright, image, gains, preset);
     drop_fringe(&mut classes);
     let blobs = blobs(&classes, preset.fit.min_pixels);
@@ -287,6 +281,64 @@ pub fn detect(
         height,
         findings,
     })
+}
+
+/// Each colour's class under one preset, for every RGB (white balance taken
+/// out), filled as colours are first seen: a frame's pixels are a few
+/// thousand colours, and a lookup is far cheaper than the HSV and the range
+/// tests it stands for. Entry bits 0-2: the class (0 none, 1..=3 the cubes in
+/// `COLOURS`' order, 4 the cup); bit 3: of the table's colour; `UNSEEN`: not
+/// looked at yet.
+struct Lookup {
+    preset: Option<DetectPreset>,
+    entries: Vec<u8>,
+}
+
+const UNSEEN: u8 = 0xff;
+const OF_TABLE: u8 = 8;
+
+static LOOKUP: std::sync::Mutex<Lookup> = std::sync::Mutex::new(Lookup {
+    preset: None,
+    entries: Vec::new(),
+});
+
+/// The lookup of `preset` (started afresh when the preset changed), held
+/// for one frame.
+fn lookup(preset: &DetectPreset) -> std::sync::MutexGuard<'static, Lookup> {
+    // A detection that panicked mid-frame left whole entries: still usable.
+    let mut lut = LOOKUP.lock().unwrap_or_else(|e| e.into_inner());
+    if lut.preset.as_ref() != Some(preset) {
+        lut.preset = Some(preset.clone());
+        lut.entries.clear();
+        lut.entries.resize(1 << 24, UNSEEN);
+    }
+    lut
+}
+
+impl Lookup {
+    /// The class of a (white-balanced) colour, and whether it is the table's colour.
+    fn class(&mut self, rgb: [u8; 3], preset: &DetectPreset) -> (u8, bool) {
+        let k = (rgb[0] as usize) << 16 | (rgb[1] as usize) << 8 | rgb[2] as usize;
+        if self.entries[k] == UNSEEN {
+            self.entries[k] = classify(rgb, preset);
+        }
+        let entry = self.entries[k];
+        (entry & 7, entry & OF_TABLE != 0)
+    }
+}
+
+/// What `Lookup` holds for one colour.
+fn classify(rgb: [u8; 3], preset: &DetectPreset) -> u8 {
+    let hsv = preset::hsv(rgb);
+    let class = COLOURS
+        .iter()
+        .position(|&c| preset.cubes.get(c).contains(hsv))
+        .map(|k| k as u8 + 1)
+        .or_else(|| preset.cup.contains(hsv).then_some(4))
+        .unwrap_or(0);
+    let table = preset::hsv(preset.table.colour.map(|c| c as u8));
+    let of_table = preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
+    class | if of_table { OF_TABLE } else { 0 }
 }
 
 /// The table as the frame shows it: each channel's median over the frame
