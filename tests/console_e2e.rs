@@ -579,7 +579,9 @@ fn at_80x24_the_token_url_reads_whole_and_a_refusal_is_on_screen() {
         screen.contains("http://127.0.0.1:"),
         "the address beside it:\n{screen}"
     );
-    console.keys("Escape");
+    // Any key closes the popup (not Escape: with the next key it would read as Alt).
+    console.keys("Enter");
+    console.wait_for(|s| token(s).is_none(), "the popup closed");
     console.keys("5");
     console.wait_for(|s| s.contains("No stacking scene yet"), "the Stack tab");
     console.keys("c");
