@@ -445,20 +445,40 @@ fn absorb_highlights(
     preset: &DetectPreset,
 ) {
     let (width, height) = classes.dimensions();
-    let mask = GrayImage::from_fn(width, height, |x, y| {
-        Luma([bright[(y * width + x) as usize] as u8])
+    // Labelled over the box the bright pixels span only (they are few): the
+    // labelling allocates per pixel it covers.
+    let mut span: Option<[u32; 4]> = None;
+    for (k, _) in bright.iter().enumerate().filter(|(_, &b)| b) {
+        let (x, y) = (k as u32 % width, k as u32 / width);
+        let b = span.get_or_insert([x, y, x, y]);
+        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+    }
+    let Some([x0, y0, x1, y1]) = span else {
+        return;
+    };
+    let mask = GrayImage::from_fn(x1 - x0 + 1, y1 - y0 + 1, |x, y| {
+        Luma([bright[((y + y0) * width + x + x0) as usize] as u8])
     });
     let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
+    // The label at a frame pixel: 0 (none) outside the box.
+    let label_at = |x: u32, y: u32| {
+        if x < x0 || y < y0 || x > x1 || y > y1 {
+            0
+        } else {
+            labels.get_pixel(x - x0, y - y0).0[0] as usize
+        }
+    };
     let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
     // Per region, its border's pixels by class, its size and its colour's sum.
     let mut border = vec![[0u32; 5]; count + 1];
     let mut size = vec![0u32; count + 1];
     let mut colour = vec![[0u64; 3]; count + 1];
-    for (x, y, l) in labels.enumerate_pixels() {
+    for (bx, by, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if l == 0 {
             continue;
         }
+        let (x, y) = (bx + x0, by + y0);
         size[l] += 1;
         let p = image.get_pixel(x, y).0;
         for c in 0..3 {
@@ -470,7 +490,7 @@ fn absorb_highlights(
                 continue;
             }
             let (nx, ny) = (nx as u32, ny as u32);
-            if labels.get_pixel(nx, ny).0[0] as usize != l {
+            if label_at(nx, ny) != l {
                 border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
             }
         }
@@ -496,7 +516,7 @@ fn absorb_highlights(
     for (x, y, l) in labels.enumerate_pixels() {
         let l = l.0[0] as usize;
         if let (true, Some(cube)) = (l > 0, joins[l]) {
-            classes.put_pixel(x, y, Luma([cube]));
+            classes.put_pixel(x + x0, y + y0, Luma([cube]));
         }
     }
 }
