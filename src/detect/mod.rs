@@ -283,6 +283,24 @@ pub fn detect(
     })
 }
 
+/// A region's outline (image points) on the plane at `height`, and whether
+/// each point lies on the frame's edge (where the edge, not the object, ends it).
+fn hull_on_plane(image_hull: &[[f64; 2]], camera: &Camera, height: f64) -> Vec<([f64; 2], bool)> {
+    let (w, h) = (
+        camera.intrinsics.width as f64,
+        camera.intrinsics.height as f64,
+    );
+    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > w - 1.0 || p[1] > h - 1.0;
+    image_hull
+        .iter()
+        .filter_map(|&p| {
+            camera
+                .back_project(p, height)
+                .map(|q| ([q[0], q[1]], cut(p)))
+        })
+        .collect()
+}
+
 /// Each colour's class under one preset, for every RGB (white balance taken
 /// out), filled as colours are first seen: a frame's pixels are a few
 /// thousand colours, and a lookup is far cheaper than the HSV and the range
@@ -291,6 +309,8 @@ pub fn detect(
 /// looked at yet.
 struct Lookup {
     preset: Option<DetectPreset>,
+    /// The preset's table colour, as HSV.
+    table: [f32; 3],
     entries: Vec<u8>,
 }
 
@@ -299,6 +319,7 @@ const OF_TABLE: u8 = 8;
 
 static LOOKUP: std::sync::Mutex<Lookup> = std::sync::Mutex::new(Lookup {
     preset: None,
+    table: [0.0; 3],
     entries: Vec::new(),
 });
 
@@ -309,6 +330,7 @@ fn lookup(preset: &DetectPreset) -> std::sync::MutexGuard<'static, Lookup> {
     let mut lut = LOOKUP.lock().unwrap_or_else(|e| e.into_inner());
     if lut.preset.as_ref() != Some(preset) {
         lut.preset = Some(preset.clone());
+        lut.table = preset::hsv(preset.table.colour.map(|c| c as u8));
         lut.entries.clear();
         lut.entries.resize(1 << 24, UNSEEN);
     }
@@ -320,7 +342,7 @@ impl Lookup {
     fn class(&mut self, rgb: [u8; 3], preset: &DetectPreset) -> (u8, bool) {
         let k = (rgb[0] as usize) << 16 | (rgb[1] as usize) << 8 | rgb[2] as usize;
         if self.entries[k] == UNSEEN {
-            self.entries[k] = classify(rgb, preset);
+            self.entries[k] = classify(rgb, self.table, preset);
         }
         let entry = self.entries[k];
         (entry & 7, entry & OF_TABLE != 0)
@@ -328,7 +350,7 @@ impl Lookup {
 }
 
 /// What `Lookup` holds for one colour.
-fn classify(rgb: [u8; 3], preset: &DetectPreset) -> u8 {
+fn classify(rgb: [u8; 3], table: [f32; 3], preset: &DetectPreset) -> u8 {
     let hsv = preset::hsv(rgb);
     let class = COLOURS
         .iter()
@@ -336,7 +358,6 @@ fn classify(rgb: [u8; 3], preset: &DetectPreset) -> u8 {
         .map(|k| k as u8 + 1)
         .or_else(|| preset.cup.contains(hsv).then_some(4))
         .unwrap_or(0);
-    let table = preset::hsv(preset.table.colour.map(|c| c as u8));
     let of_table = preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
     class | if of_table { OF_TABLE } else { 0 }
 }
@@ -868,18 +889,8 @@ fn fit_cube(
         ));
     }
     let eye = camera.base_from_camera.translation.vector;
-    // The outline's points on the top's plane, and whether each lies on the
-    // frame's edge: the edge cuts the region there, so no reach ending on
-    // one is the top's.
-    let (width, height) = (
-        camera.intrinsics.width as f64,
-        camera.intrinsics.height as f64,
-    );
-    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
-    let on_plane: Vec<([f64; 2], bool)> = image_hull
-        .iter()
-        .filter_map(|&p| camera.back_project(p, edge).map(|q| ([q[0], q[1]], cut(p))))
-        .collect();
+    // The frame's edge cuts the region: no reach ending on it is the top's.
+    let on_plane = hull_on_plane(&image_hull, camera, edge);
     // Pixel centres reach half a pixel short of the region's edge.
     let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
         .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
@@ -1102,15 +1113,7 @@ fn fit_rim(
     pixel: f64,
 ) -> Option<([f64; 2], f64)> {
     use nalgebra::{Matrix2, Vector2};
-    let (width, height) = (
-        camera.intrinsics.width as f64,
-        camera.intrinsics.height as f64,
-    );
-    let cut = |p: [f64; 2]| p[0] < 1.0 || p[1] < 1.0 || p[0] > width - 1.0 || p[1] > height - 1.0;
-    let on_plane: Vec<([f64; 2], bool)> = image_hull
-        .iter()
-        .filter_map(|&p| camera.back_project(p, rim).map(|q| ([q[0], q[1]], cut(p))))
-        .collect();
+    let on_plane = hull_on_plane(image_hull, camera, rim);
     let eye = camera.base_from_camera.translation.vector;
     let reach: Vec<([f64; 2], f64)> = (0..DIRECTIONS)
         .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)

@@ -454,10 +454,12 @@ type CurveChart<'a, DB> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// Axes over episodes `x` of the scalar `y_label` in `y`.
 fn curve_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
-    episodes: f64,
+    (x_lo, x_hi): (f64, f64),
     (y_lo, y_hi): (f64, f64),
+    y_label: &str,
 ) -> Result<CurveChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let mut chart = ChartBuilder::on(area)
         .margin_top(6)
@@ -466,7 +468,7 @@ fn curve_chart<'a, DB: DrawingBackend>(
         .margin_bottom(4)
         .x_label_area_size(52)
         .y_label_area_size(66)
-        .build_cartesian_2d(0.0..episodes, y_lo..y_hi)?;
+        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
     chart
         .configure_mesh()
         .light_line_style(TRANSPARENT)
@@ -479,7 +481,7 @@ fn curve_chart<'a, DB: DrawingBackend>(
         .label_style(text_style(15.0))
         .axis_desc_style(text_style(18.0))
         .x_desc("episode")
-        .y_desc("L-AR")
+        .y_desc(y_label)
         .draw()?;
     Ok(chart)
 }
@@ -557,7 +559,7 @@ fn draw_lar_curves<DB: DrawingBackend>(
             band.seeds
         );
         let plot = with_heading(&area, 30, &heading, 19.0)?;
-        let mut chart = curve_chart(&plot, episodes, y_range)?;
+        let mut chart = curve_chart(&plot, (0.0, episodes), y_range, "L-AR")?;
         draw_band(&mut chart, band, 0.25)?;
         draw_baseline(&mut chart, episodes)?;
     }
@@ -578,7 +580,7 @@ fn draw_lar_overlay<DB: DrawingBackend>(
     let (plot, legend) = body.split_horizontally(w.saturating_sub(260));
     let plot = plot.margin(4, 12, 10, 0);
     let episodes = x_extent(bands);
-    let mut chart = curve_chart(&plot, episodes, common_y_range(bands))?;
+    let mut chart = curve_chart(&plot, (0.0, episodes), common_y_range(bands), "L-AR")?;
     for band in bands {
         draw_band(&mut chart, band, 0.08)?;
     }
@@ -622,28 +624,7 @@ fn draw_chart<DB: DrawingBackend>(
     let (plot, legend) = body.split_horizontally(w.saturating_sub(300));
     let plot = plot.margin(4, 12, 10, 0);
     let (x_lo, x_hi) = figure.x_range;
-    let mut chart = ChartBuilder::on(&plot)
-        .margin_top(6)
-        .margin_right(22)
-        .margin_left(8)
-        .margin_bottom(4)
-        .x_label_area_size(52)
-        .y_label_area_size(66)
-        .build_cartesian_2d(x_lo..x_hi, figure.y_range.0..figure.y_range.1)?;
-    chart
-        .configure_mesh()
-        .light_line_style(TRANSPARENT)
-        .bold_line_style(GRID)
-        .axis_style(INK.mix(0.8))
-        .x_labels(6)
-        .y_labels(7)
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| tick(*v))
-        .label_style(text_style(15.0))
-        .axis_desc_style(text_style(18.0))
-        .x_desc("episode")
-        .y_desc(figure.y_label.as_str())
-        .draw()?;
+    let mut chart = curve_chart(&plot, figure.x_range, figure.y_range, &figure.y_label)?;
     for (colour, band) in &figure.bands {
         let outline: Vec<(f64, f64)> = band
             .iter()

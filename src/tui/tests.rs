@@ -507,19 +507,18 @@ fn messages_are_seen_the_url_is_read_whole_and_x_stops_from_anywhere() {
     );
 }
 
+/// The Train chart's title line at 120x32.
+fn chart_title(app: &App, ui: &Ui) -> String {
+    screen(app, ui, 120, 32).lines().nth(1).unwrap().to_string()
+}
+
 /// Issue 25, item 2 in part: `[` and `]` set the Train chart's moving-average
 /// window, named in its title; the drawn mean follows it.
 #[test]
 fn brackets_change_the_charts_smoothing_window() {
     let app = app();
     let mut ui = Ui::new("quick");
-    let title = |ui: &Ui| {
-        screen(&app, ui, 120, 32)
-            .lines()
-            .nth(1)
-            .unwrap()
-            .to_string()
-    };
+    let title = |ui: &Ui| chart_title(&app, ui);
     assert!(title(&ui).contains("10-episode mean"), "{}", title(&ui));
     let ten = screen(&app, &ui, 120, 32);
     ui.on_key(key(KeyCode::Char(']')), &app);
@@ -669,13 +668,7 @@ fn w_switches_the_chart_to_the_ema_and_r_hides_the_points() {
     let mean = screen(&app, &ui, 120, 32);
     ui.on_key(key(KeyCode::Char('w')), &app);
     assert!(ui.chart.ema);
-    let title = |ui: &Ui| {
-        screen(&app, ui, 120, 32)
-            .lines()
-            .nth(1)
-            .unwrap()
-            .to_string()
-    };
+    let title = |ui: &Ui| chart_title(&app, ui);
     assert!(title(&ui).contains("EMA 0.60"), "{}", title(&ui));
     ui.on_key(key(KeyCode::Char(']')), &app);
     assert_eq!(ui.chart.weight, 0.8);
