@@ -153,9 +153,10 @@ mod tests {
             Reply::Refused(r) => assert!(r.why.contains("robot"), "the nearest name: {r}"),
             other => panic!("{other:?}"),
         }
-        // The view is shown the probe's new revision after the round it came in.
-        assert!(shown.iter().any(|revision| revision == 1));
         let last = host.stop();
+        // The view was shown the probe's new revision (stopping dropped the
+        // views, so everything they were sent is in the channel).
+        assert!(shown.try_iter().any(|revision| revision == 1));
         assert_eq!(last.probe.revision, 1);
         assert!(last
             .notices
