@@ -28,6 +28,7 @@ fn main() {
     let n: u64 = args.get(1).map_or(2000, |a| a.parse().expect("a count"));
     let seed: u64 = args.get(2).map_or(0, |a| a.parse().expect("a seed"));
     let policy = Policy::shipped();
+    let stack = ibc_dmp::config::Preset::shipped("stack").expect("the stack preset is shipped");
     // [kind][measure] -> values
     let mut m: Vec<[Vec<f64>; 6]> = (0..6).map(|_| Default::default()).collect();
     let mut labels = vec![String::new(); 6];
@@ -60,7 +61,9 @@ fn main() {
             );
             v[3].push(along - len / 2.0);
             v[4].push(across);
-            v[5].push(t.obstacle[2] - t.from[2]);
+            // The obstacle's top as the stacking preset shows the cup (task.cup).
+            let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+            v[5].push(stack.task.cup.top(scene.cup.top(), carried)[2] - t.from[2]);
         }
     }
     println!("{n} scenes from seed {seed}; min p5 median p95 max (m)");
@@ -70,7 +73,7 @@ fn main() {
         "3-D length",
         "cup along, from the midpoint",
         "cup across",
-        "cup top above the start",
+        "obstacle top above the start",
     ];
     for (k, label) in labels.iter().enumerate() {
         println!("{label}");

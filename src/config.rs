@@ -212,6 +212,37 @@ pub struct TaskConfig {
     /// this before the networks see them (zeta is not); 1 as in the paper (D13).
     #[serde(default = "unit", skip_serializing_if = "is_unit")]
     pub observation_scale: f64,
+    /// Beyond the paper: the obstacle the stacking planner shows the policy for
+    /// the cup (docs/deviations.md, D18); the cup's own top without it.
+    #[serde(default, skip_serializing_if = "CupObstacle::is_rim")]
+    pub cup: CupObstacle,
+}
+
+/// How high the stacking planner puts the obstacle's top over the cup's rim:
+/// as the safety checks guard it (their margin above the rim, and the carried
+/// cube hanging below the gripper) instead of the rim itself.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CupObstacle {
+    /// Added to the rim on every move (m).
+    #[serde(default)]
+    pub above_rim: f64,
+    /// On a move that carries a cube, its edge is added too.
+    #[serde(default)]
+    pub carried: bool,
+}
+
+impl CupObstacle {
+    fn is_rim(&self) -> bool {
+        *self == CupObstacle::default()
+    }
+
+    /// The obstacle (its top's centre) for a cup whose rim's centre is `rim`,
+    /// on a move carrying a cube of this edge (m), if any.
+    pub fn top(&self, rim: [f64; 3], carried: Option<f64>) -> [f64; 3] {
+        let hang = if self.carried { carried.unwrap_or(0.0) } else { 0.0 };
+        [rim[0], rim[1], rim[2] + self.above_rim + hang]
+    }
 }
 
 /// The state the networks see.
@@ -438,6 +469,7 @@ impl Preset {
         v.vector("task.fixed_goal", &t.fixed_goal, -w, w)?;
         v.vector("task.fixed_obstacle", &t.fixed_obstacle, -w, w)?;
         v.range("task.observation_scale", t.observation_scale, 1e-3, 1e3)?;
+        v.range("task.cup.above_rim", t.cup.above_rim, 0.0, 0.5)?;
         for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
             v.vector(&format!("{name}.goal_centre"), &dom.goal_centre, -w, w)?;
             v.vector(

@@ -65,6 +65,17 @@ impl Server {
     }
 }
 
+impl Server {
+    /// Sends `signal` ("-INT", "-TERM") and waits for the process to end.
+    fn signal(&mut self, signal: &str) -> std::process::ExitStatus {
+        Command::new("kill")
+            .args([signal, &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        self.child.wait().unwrap()
+    }
+}
+
 impl Drop for Server {
     fn drop(&mut self) {
         let _ = Command::new("kill")
@@ -85,6 +96,12 @@ async fn connect(addr: &str, query: &str) -> Result<Ws, String> {
         .await
         .map(|(ws, _)| ws)
         .map_err(|e| e.to_string())
+}
+
+/// The connection an operator's page opens: with the session's token.
+async fn operator(server: &Server) -> Ws {
+    let token = server.token().expect("the URL carries the session's token");
+    connect(&server.local(), &format!("?token={token}")).await.unwrap()
 }
 
 async fn next_text(ws: &mut Ws) -> Value {
@@ -416,7 +433,7 @@ async fn generated_and_planned(ws: &mut Ws) -> Value {
 async fn a_stacking_plan_runs_only_after_a_confirmation_with_the_token() {
     let server = Server::start(&["--web", "127.0.0.1:0"]);
     let token = server.token().expect("the URL carries the session's token");
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     hello_and_snapshot(&mut ws).await;
     let status = generated_and_planned(&mut ws).await;
     assert_eq!(status["refused"], 0, "{status}");
@@ -540,7 +557,7 @@ async fn frames_are_detected_at_the_pose_the_arm_measured_when_they_came() {
     let frames = tmp.path().join("frames");
     std::fs::create_dir(&frames).unwrap();
     let server = serve_on(&mock, tmp.path(), &["--detect", frames.to_str().unwrap()]);
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     let (_, snapshot) = hello_and_snapshot(&mut ws).await;
     arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
     // The camera writes a frame once the link is up (written, then renamed in).
@@ -597,7 +614,7 @@ async fn a_confirmed_scan_moves_the_arm_and_the_next_frame_is_detected_there() {
     std::fs::create_dir(&frames).unwrap();
     let server = serve_on(&mock, tmp.path(), &["--detect", frames.to_str().unwrap()]);
     let token = server.token().unwrap();
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     let (_, snapshot) = hello_and_snapshot(&mut ws).await;
     let scan = &snapshot["/scan"]["props"];
     let names: Vec<&str> = scan["poses"]
@@ -716,7 +733,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     let dir = tempfile::tempdir().unwrap();
     let server = serve_on(&mock, dir.path(), &[]);
     let token = server.token().expect("the URL carries the session's token");
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     let (_, snapshot) = hello_and_snapshot(&mut ws).await;
     // The link is up from the start (issue 22): the arm's state, before any scene.
     let status = arm_status(&mut ws, &snapshot, |p| p["link"]["state"] != "connecting").await;
@@ -768,6 +785,43 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     assert_eq!(runs, 6);
 }
 
+/// Issue 35: Ctrl-C (or SIGTERM) of `serve --arm kortex://...` during a plan
+/// dropped the page and let the arm run the rest of the plan. Now the arm gets
+/// ApplyEmergencyStop first and no trajectory after it.
+#[tokio::test]
+async fn an_interrupt_during_a_plan_stops_the_gen3_before_anything_else() {
+    for signal in ["-INT", "-TERM"] {
+        let mock = Mock::with_step(Fault::None, 0.05);
+        let calls = mock.watch();
+        let dir = tempfile::tempdir().unwrap();
+        let mut server = serve_on(&mock, dir.path(), &[]);
+        let token = server.token().unwrap();
+        let mut ws = operator(&server).await;
+        let (_, snapshot) = hello_and_snapshot(&mut ws).await;
+        arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
+        generated_and_planned(&mut ws).await;
+        for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
+            send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
+            assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
+        }
+        while calls.recv().unwrap() != "Base.ExecuteWaypointTrajectory" {}
+        server.signal(signal);
+        let seen = mock.finish();
+        let run = |c: &String| c == "Base.ExecuteWaypointTrajectory";
+        let first = seen.calls.iter().position(run).unwrap();
+        let estop = seen.calls[first..]
+            .iter()
+            .position(|c| c == "Base.ApplyEmergencyStop")
+            .unwrap_or_else(|| panic!("{signal}: no e-stop after the first trajectory: {:?}", seen.calls));
+        assert!(
+            !seen.calls[first + 1..].iter().any(run),
+            "{signal}: a trajectory after the first (e-stop at {}): {:?}",
+            first + estop,
+            seen.calls
+        );
+    }
+}
+
 #[tokio::test]
 async fn serve_trains_and_a_sigterm_leaves_a_checkpoint_to_resume_from() {
     let tmp = tempfile::tempdir().unwrap();
@@ -784,7 +838,7 @@ async fn serve_trains_and_a_sigterm_leaves_a_checkpoint_to_resume_from() {
         "--out",
         &dir_arg,
     ]);
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     // Wait for the run to be training: its episodes show in /status.
     loop {
         if let (_, Some(n)) = next_text_or_node(&mut ws).await {
@@ -841,7 +895,7 @@ async fn a_camera_frame_arrives_as_pending_proposals_the_operator_confirms() {
 }
 
 async fn confirm_the_detection(server: &Server, token: &str) {
-    let mut ws = connect(&server.local(), "").await.unwrap();
+    let mut ws = operator(&server).await;
     let (_, mut nodes) = hello_and_snapshot(&mut ws).await;
     // The frame is detected as the server starts: in the snapshot, or soon after it.
     while !nodes.contains_key("/stack/camera") {
@@ -1050,9 +1104,26 @@ fn nodes_go_out_in_fragments_that_make_up_the_node_again() {
     );
 }
 
+/// The close frame a connection ends with, skipping what comes before it.
+async fn closed_with(ws: &mut Ws) -> (u16, String) {
+    loop {
+        match ws.next().await {
+            Some(Ok(Message::Close(Some(frame)))) => {
+                return (frame.code.into(), frame.reason.to_string())
+            }
+            Some(Ok(_)) => continue,
+            other => panic!("expected a close frame, got {other:?}"),
+        }
+    }
+}
+
 /// Issue 21: websocket connections had no cap (300 idle ones took 500 MB).
+/// Issue 35: 64 idle ones then kept the operator's page out; now a tokenless
+/// one past the cap is closed at once saying why (1013), the operator's page
+/// takes the seat of the oldest tokenless one (closed with 1008 saying why)
+/// and its e-stop is answered; the e-stop over HTTP needs the token only.
 #[tokio::test]
-async fn a_websocket_over_the_cap_is_refused_with_503_naming_it() {
+async fn the_operator_always_has_a_seat_and_the_estop_over_http() {
     let server = Server::start(&["--web", "127.0.0.1:0"]);
     let addr = server.local();
     let mut open = Vec::new();
@@ -1061,20 +1132,97 @@ async fn a_websocket_over_the_cap_is_refused_with_503_naming_it() {
         assert_eq!(next_text(&mut ws).await["type"], "hello");
         open.push(ws);
     }
-    let err = connect(&addr, "").await.unwrap_err();
-    assert!(err.contains("503"), "{err}");
-    let (status, body) = http(
-        &addr,
-        &format!("GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Protocol: ibcdmp.v1\r\n\r\n"),
-    );
-    assert!(status.contains("503"), "{status}");
+    let mut late = connect(&addr, "").await.unwrap();
+    let (code, reason) = closed_with(&mut late).await;
+    assert_eq!(code, 1013, "{reason}");
     assert!(
-        body.contains(&format!("at most {}", ibc_dmp::web::MAX_CLIENTS)),
-        "{body}"
+        reason.contains(&format!("at most {}", ibc_dmp::web::MAX_CLIENTS)),
+        "{reason}"
     );
-    // The page itself is still served.
+    let mut page = operator(&server).await;
+    assert_eq!(next_text(&mut page).await["type"], "hello");
+    let (code, reason) = closed_with(&mut open[0]).await;
+    assert_eq!(code, 1008, "{reason}");
+    assert!(reason.contains("operator"), "{reason}");
+    send(&mut page, json!({"type": "stack_estop", "id": 1})).await;
+    let ack = next_of(&mut page, "stack_ack").await;
+    assert_eq!(ack["id"], 1, "{ack}");
+    // The page itself is still served; the e-stop over HTTP.
     let (status, _) = http(&addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n"));
     assert!(status.contains("200"), "{status}");
+    let post = |query: &str| {
+        http(
+            &addr,
+            &format!("POST /estop{query} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 0\r\n\r\n"),
+        )
+    };
+    let (status, body) = post("");
+    assert!(status.contains("403") && body.contains("token"), "{status} {body}");
+    let token = server.token().unwrap();
+    let (status, body) = post(&format!("?token={token}"));
+    assert!(status.contains("200") && body.contains("E-STOP sent"), "{status} {body}");
+}
+
+/// Issue 35: changing the scene, the plan or the scan needs the token.
+#[tokio::test]
+async fn a_tokenless_connection_changes_nothing() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    hello_and_snapshot(&mut ws).await;
+    for (id, request) in [
+        json!({"type": "stack_generate", "seed": 2}),
+        json!({"type": "stack_move", "object": "goal", "position": [0.5, 0.1, 0.0]}),
+        json!({"type": "stack_replan"}),
+        json!({"type": "scan_check", "pose": "home"}),
+        json!({"type": "scan_save"}),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut request = request;
+        request["id"] = json!(id);
+        send(&mut ws, request).await;
+        let e = next_of(&mut ws, "error").await;
+        assert_eq!(e["id"], id, "{e}");
+        assert!(e["message"].as_str().unwrap().contains("needs the session's token"), "{e}");
+    }
+    // A probe and the e-stop need none.
+    send(&mut ws, json!({"type": "stack_estop", "id": 9})).await;
+    assert_eq!(next_of(&mut ws, "stack_ack").await["id"], 9);
+}
+
+/// Issue 35: a probe of 5,400 unknown keys froze the server for 12.5 s of CPU
+/// per message, the e-stop with it. During a plan on the simulated arm,
+/// another connection sends four; the operator's e-stop is acknowledged and
+/// stops the plan, and each of the four is refused for its size in fields.
+#[tokio::test]
+async fn messages_of_thousands_of_keys_do_not_hold_the_estop() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let token = server.token().unwrap();
+    let mut ws = operator(&server).await;
+    hello_and_snapshot(&mut ws).await;
+    let mut hostile = connect(&server.local(), "").await.unwrap();
+    let mut text = String::from(r#"{"type":"probe","goal":"x","obstacle":"x""#);
+    for k in 0..5400 {
+        text.push_str(&format!(r#","k{k:05}":0"#));
+    }
+    text.push('}');
+    generated_and_planned(&mut ws).await;
+    for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
+        send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
+        assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
+    }
+    for _ in 0..4 {
+        hostile.send(Message::text(text.clone())).await.unwrap();
+    }
+    send(&mut ws, json!({"type": "stack_estop", "id": 4})).await;
+    let status = acked_and_status(&mut ws, 4, |p| p["running"] == false && !p["report"].is_null()).await;
+    assert_eq!(status["report"]["status"], "failed", "{status}");
+    assert!(status["report"]["summary"].as_str().unwrap().contains("e-stop"), "{status}");
+    for _ in 0..4 {
+        let e = next_of(&mut hostile, "error").await;
+        assert!(e["message"].as_str().unwrap().contains("fields: expected at most 16"), "{e}");
+    }
 }
 
 /// Issue 21: the e-stop waited in the queue behind the probes (its own

@@ -41,7 +41,14 @@ impl Host {
                     }
                 };
                 while !stopping.load(Ordering::SeqCst) {
-                    show(&runtime, &mut views);
+                    let shown = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        show(&runtime, &mut views)
+                    }));
+                    if let Err(panic) = shown {
+                        // The arm stops before any view (the page, its e-stop) goes.
+                        runtime.halt();
+                        std::panic::resume_unwind(panic);
+                    }
                     runtime.wait(ROUND);
                 }
                 // Every run writes its checkpoint; the views see them stop.
@@ -63,11 +70,12 @@ impl Host {
         self.requests.clone()
     }
 
-    /// A flag that stops the loop when set (and the host woken): for a
-    /// Ctrl-C handler.
+    /// Stops the loop (and wakes the host), the arm e-stopped at once if a
+    /// plan or a scan moves it: for a Ctrl-C handler.
     pub fn stopper(&self) -> impl Fn() + Send + 'static {
         let (stop, requests) = (Arc::clone(&self.stop), self.requests());
         move || {
+            requests.stop_arm();
             stop.store(true, Ordering::SeqCst);
             requests.wake();
         }

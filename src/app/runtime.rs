@@ -101,6 +101,8 @@ pub struct Requests {
     urgent: Sender<Report>,
     /// The arm's e-stop flag (`Runtime::estop`).
     estop: Arc<AtomicBool>,
+    /// Set while a plan or a scan moves the arm (`Runtime::moving`).
+    moving: Arc<AtomicBool>,
 }
 
 impl Requests {
@@ -131,6 +133,21 @@ impl Requests {
     pub fn estop(&self) -> bool {
         self.estop.store(true, Ordering::SeqCst);
         self.urgent(Msg::Stack(StackMsg::Estop))
+    }
+
+    /// The e-stop if a plan or a scan is moving the arm (an idle arm is left
+    /// alone): for shutdown, from any thread. Whether the arm was moving.
+    pub fn stop_arm(&self) -> bool {
+        let moving = self.moving.load(Ordering::SeqCst);
+        if moving {
+            self.estop();
+        }
+        moving
+    }
+
+    /// Whether a plan or a scan is moving the arm now.
+    pub fn moving(&self) -> bool {
+        self.moving.load(Ordering::SeqCst)
     }
 
     /// `msg`, applied before anything queued.
@@ -193,10 +210,21 @@ pub struct Runtime {
     files: PolicyFiles,
     /// The operator's e-stop for the arm running a stacking plan.
     estop: Arc<AtomicBool>,
+    /// The thread of the plan or scan moving the arm, and its flag (set
+    /// until the thread has sent its last report).
+    moving: Option<std::thread::JoinHandle<()>>,
+    moving_flag: Arc<AtomicBool>,
     /// The arm stacking plans run on.
     arm: ArmChoice,
     /// A Gen3's session, held from `set_arm` on.
     held: Option<HeldLink>,
+}
+
+/// A runtime dropped while the arm moves (a panic on the core's thread) stops it first.
+impl Drop for Runtime {
+    fn drop(&mut self) {
+        self.halt();
+    }
 }
 
 /// Policy files read once and again only when they change on disk (a followed
@@ -247,6 +275,8 @@ impl Runtime {
             runs_root,
             files: PolicyFiles::default(),
             estop: Arc::new(AtomicBool::new(false)),
+            moving: None,
+            moving_flag: Arc::new(AtomicBool::new(false)),
             arm: ArmChoice::Sim,
             held: None,
         }
@@ -308,6 +338,7 @@ impl Runtime {
             queued: self.report_tx.clone(),
             urgent: self.urgent_tx.clone(),
             estop: Arc::clone(&self.estop),
+            moving: Arc::clone(&self.moving_flag),
         }
     }
 
@@ -472,6 +503,10 @@ impl Runtime {
 
     /// Stops every live run (each writes its checkpoint) and waits for them.
     pub fn shutdown(&mut self) {
+        if let Some(said) = self.stop_moving() {
+            eprintln!("{said}");
+            self.dispatch(Msg::Notice(said));
+        }
         self.dispatch(Msg::StopAll);
         // Runs still starting come back as sessions: stop those too.
         while self
@@ -734,7 +769,7 @@ impl Runtime {
                 let requests = self.requests();
                 let name = self.arm.name();
                 let session = self.held.as_ref().map(HeldLink::session);
-                std::thread::spawn(move || {
+                self.move_arm(move || {
                     let send = |m: Msg| {
                         requests.urgent(m);
                     };
@@ -795,13 +830,45 @@ impl Runtime {
         self.estop.store(false, Ordering::SeqCst);
         let estop = Arc::clone(&self.estop);
         let requests = self.requests();
-        std::thread::spawn(move || {
+        self.move_arm(move || {
             let result = guarded("running the scan", || {
                 session.scan(&estop, &scan, &mut |_| {})
             })
             .and_then(|r| r);
             requests.urgent(Msg::Scan(ScanMsg::Done { result }));
         });
+    }
+
+    /// Runs `work` (a plan or a scan) on a thread of its own, `moving` set
+    /// until it has sent its last report. (The core runs one at a time.)
+    fn move_arm(&mut self, work: impl FnOnce() + Send + 'static) {
+        self.moving_flag.store(true, Ordering::SeqCst);
+        let moving = Arc::clone(&self.moving_flag);
+        self.moving = Some(std::thread::spawn(move || {
+            work();
+            moving.store(false, Ordering::SeqCst);
+        }));
+    }
+
+    /// Stops the arm if a plan or a scan moves it (the e-stop, before any
+    /// view or link is dropped) and waits for its thread to end: nothing is
+    /// sent to the arm after this. What was stopped, if anything.
+    fn stop_moving(&mut self) -> Option<String> {
+        let was_moving = self.halt()?;
+        // Its last report (stopped by the e-stop) reaches the views.
+        self.apply_urgent();
+        was_moving.then(|| {
+            "shutting down: the arm was moving, the e-stop was sent and nothing more went to it".to_string()
+        })
+    }
+
+    /// The e-stop if the arm moves, then the wait for the thread that moved
+    /// it: whether it was moving (`None`: no plan or scan ever ran).
+    pub fn halt(&mut self) -> Option<bool> {
+        let thread = self.moving.take()?;
+        let was_moving = self.requests().stop_arm();
+        let _ = thread.join();
+        Some(was_moving)
     }
 
     /// The policy a source names, with a label for it.

@@ -38,8 +38,12 @@ pub fn emit(line: &str) {
 }
 
 /// Calls `then` (once) on Ctrl-C or SIGTERM, which from now on no longer end
-/// the process (both are caught before this returns).
-pub fn on_interrupt(then: impl FnOnce() + Send + 'static) -> Result<()> {
+/// the process (both are caught before this returns); a second one calls
+/// `last` and exits at once (code 130): the files are written atomically.
+pub fn on_interrupt(
+    then: impl FnOnce() + Send + 'static,
+    last: impl FnOnce() + Send + 'static,
+) -> Result<()> {
     use tokio::signal::unix::{signal, SignalKind};
     let signals = tokio::runtime::Builder::new_current_thread()
         .enable_io()
@@ -53,15 +57,33 @@ pub fn on_interrupt(then: impl FnOnce() + Send + 'static) -> Result<()> {
         )
     };
     std::thread::spawn(move || {
-        signals.block_on(async {
-            tokio::select! {
-                _ = interrupt.recv() => {}
-                _ = term.recv() => {}
-            }
-        });
+        let mut next = || {
+            signals.block_on(async {
+                tokio::select! {
+                    _ = interrupt.recv() => {}
+                    _ = term.recv() => {}
+                }
+            })
+        };
+        next();
         then();
+        next();
+        last();
+        eprintln!("interrupted again: exiting now");
+        std::process::exit(130);
     });
     Ok(())
+}
+
+/// What a second Ctrl-C does first where an arm may move: waits (at most a
+/// second) for the e-stop the first one sent to have stopped it.
+pub fn arm_stopped(requests: ibc_dmp::app::runtime::Requests) -> impl FnOnce() + Send + 'static {
+    move || {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(1);
+        while requests.moving() && std::time::Instant::now() < until {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
 }
 
 /// Parses "x,y,z" into finite numbers inside the workspace every preset keeps to.

@@ -218,7 +218,11 @@ fn run_plan(args: StackArgs) -> Result<()> {
         // From here Ctrl-C is the e-stop: the arm stops at once and the report is written.
         let estop = Arc::new(AtomicBool::new(false));
         let pressed = Arc::clone(&estop);
-        super::on_interrupt(move || pressed.store(true, Ordering::SeqCst))?;
+        // A second Ctrl-C leaves the arm's e-stop watcher (every 5 ms) time to send it.
+        super::on_interrupt(
+            move || pressed.store(true, Ordering::SeqCst),
+            || std::thread::sleep(std::time::Duration::from_millis(50)),
+        )?;
         // The record of motion, kept as the arm moves: a run cut short keeps it.
         let mut record = MotionRecord::create(&dir.join("measured.jsonl"));
         match arm.open(SimArm::new(fault), estop) {
@@ -396,7 +400,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
     // Ctrl-C (or SIGTERM) ends at the next trial; the trials done are written.
     let stop = Arc::new(AtomicBool::new(false));
     let pressed = Arc::clone(&stop);
-    super::on_interrupt(move || pressed.store(true, Ordering::SeqCst))?;
+    super::on_interrupt(move || pressed.store(true, Ordering::SeqCst), || {})?;
     let found = trials::run(
         &policies,
         &args.planner,

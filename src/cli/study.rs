@@ -162,7 +162,10 @@ pub fn run(args: StudyArgs) -> Result<()> {
     // Ctrl-C (or SIGTERM) stops every live run checkpointed and starts no other.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let pressed = std::sync::Arc::clone(&stop);
-    super::on_interrupt(move || pressed.store(true, std::sync::atomic::Ordering::SeqCst))?;
+    super::on_interrupt(
+        move || pressed.store(true, std::sync::atomic::Ordering::SeqCst),
+        || {},
+    )?;
     let workers = study::Workers {
         threads: args.jobs,
         progress: &progress,

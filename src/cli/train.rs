@@ -99,9 +99,12 @@ pub fn train(args: TrainArgs) -> Result<()> {
     let session = Session::start(trainer, target, Some(dir), args.checkpoint_every);
     // Ctrl-C (or SIGTERM) checkpoints and ends the run, as `x` does in the console.
     let commands = session.commands();
-    super::on_interrupt(move || {
-        let _ = commands.send(Command::Stop);
-    })?;
+    super::on_interrupt(
+        move || {
+            let _ = commands.send(Command::Stop);
+        },
+        || {},
+    )?;
     let bar = (!args.json && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(target as u64);
         b.set_style(
@@ -204,7 +207,7 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
             "eval interrupted: nothing was lost or written (an evaluation only reads the policy); run it again, with fewer --episodes for a quicker answer"
         );
         std::process::exit(130);
-    })?;
+    }, || {})?;
     let report = eval::evaluate_with_gap(&policy, &preset, episodes, args.seed, args.gap_scenes)?;
     if args.json {
         #[derive(serde::Serialize)]

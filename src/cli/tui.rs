@@ -256,7 +256,7 @@ pub fn serve(args: ServeArgs) -> Result<()> {
         let _ = out.flush();
     }
     let host = Host::start(runtime, vec![Box::new(server)]);
-    super::on_interrupt(host.stopper())?;
+    super::on_interrupt(host.stopper(), super::arm_stopped(host.requests()))?;
     report(&host.join());
     Ok(())
 }

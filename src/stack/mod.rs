@@ -360,7 +360,7 @@ fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) ->
     let canonical = Scene {
         start: paper.task.start,
         goal: frame.to_canonical(t.to),
-        obstacle: frame.to_canonical(t.obstacle),
+        obstacle: frame.to_canonical(scene.cup.top()),
     };
     let reward = Reward::new(&paper.reward, scene.cup.radius, &canonical);
     let mut rewards = Vec::with_capacity(steps);

@@ -86,7 +86,8 @@ pub struct Trajectory {
     pub to_stack: bool,
     pub from: [f64; 3],
     pub to: [f64; 3],
-    /// The cup's top in the base frame (the policy's x_b).
+    /// The policy's x_b in the base frame: the cup's top, raised as the
+    /// planning preset's `task.cup` says.
     pub obstacle: [f64; 3],
     pub frame: Frame,
     /// Sampled every `dt` of the DMP, in the base frame.
@@ -134,7 +135,9 @@ pub fn stack_positions(scene: &StackScene, release: f64) -> Vec<[f64; 3]> {
 /// 10-11 plan and follow to its stacking position, line 12 releases.
 pub fn plan(scene: &StackScene, policy: &Policy, release: f64) -> Plan {
     let preset = &policy.preset;
-    let obstacle = scene.cup.top(); // line 2
+    // Line 2: the cup is x_b, as high as the preset shows it (task.cup).
+    let rim = scene.cup.top();
+    let cup = &preset.task.cup;
     let stack = stack_positions(scene, release);
     let mut trajectories = Vec::with_capacity(6);
     let mut at = HOME; // line 1
@@ -150,7 +153,7 @@ pub fn plan(scene: &StackScene, policy: &Policy, release: f64) -> Plan {
             colour,
             false,
             (at, via),
-            obstacle,
+            cup.top(rim, None),
             (yaw_at, cube.yaw),
         );
         // Lines 10-11: to the stacking position; the column's yaw is 0.
@@ -161,7 +164,7 @@ pub fn plan(scene: &StackScene, policy: &Policy, release: f64) -> Plan {
             colour,
             true,
             (via, stack[i]),
-            obstacle,
+            cup.top(rim, Some(cube.edge)),
             (cube.yaw, 0.0),
         );
         at = stack[i];
@@ -425,7 +428,9 @@ mod tests {
                 let s = stack.task.start;
                 let dist = (0..3).map(|k| (goal[k] - s[k]).powi(2)).sum::<f64>().sqrt();
                 assert!(dist >= d.min_goal_distance, "{seed} {}: {dist}", t.label);
-                let top = frame.to_canonical(t.obstacle)[2] - d.obstacle_top;
+                let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+                let x_b = stack.task.cup.top(scene.cup.top(), carried);
+                let top = frame.to_canonical(x_b)[2] - d.obstacle_top;
                 assert!(
                     top.abs() <= d.obstacle_half_range[2] + 1e-9,
                     "{seed} {}: cup top {top}",

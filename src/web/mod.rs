@@ -20,7 +20,8 @@ use tokio::sync::{oneshot, watch};
 /// The default address: loopback, so nothing else on the network reaches it.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 
-/// At most this many websocket connections at once; the next is refused with 503.
+/// At most this many websocket connections without the token at once; the
+/// next is closed at once with code 1013 and the reason.
 pub const MAX_CLIENTS: usize = 64;
 /// A node frame goes out as RFC 6455 fragments of at most this many bytes, so a
 /// connection's send buffer holds a piece of it, not the largest node.
@@ -28,8 +29,8 @@ pub const FRAGMENT: usize = 16 * 1024;
 
 /// What the server's tasks share with the thread that publishes.
 pub struct Shared {
-    /// Websocket connections open now (at most `MAX_CLIENTS`).
-    clients: std::sync::atomic::AtomicUsize,
+    /// Websocket connections open now (`MAX_CLIENTS`, the operator's aside).
+    seats: Mutex<server::Seats>,
     scene: Mutex<(Publisher, Store)>,
     /// The store's version after each change; writers wait on it.
     version: watch::Sender<u64>,
@@ -92,7 +93,7 @@ impl WebServer {
             (0..n).map(|_| format!("{:02x}", rng.gen::<u8>())).collect()
         };
         let shared = Arc::new(Shared {
-            clients: Default::default(),
+            seats: Default::default(),
             scene: Mutex::new((publisher, Store::default())),
             version: watch::channel(0).0,
             requests: runtime.requests(),

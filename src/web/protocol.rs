@@ -14,6 +14,8 @@ pub const SUBPROTOCOL: &str = "ibcdmp.v1";
 pub const PROTOCOL: u32 = 1;
 /// The largest client message taken (bytes).
 pub const MAX_MESSAGE: usize = 64 * 1024;
+/// The most fields a client message may have (every message has at most 5).
+pub const MAX_FIELDS: usize = 16;
 
 /// A point in the robot's base frame, z up (m).
 pub type Point = [f64; 3];
@@ -237,6 +239,15 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             format!("expected a JSON object, got {}", excerpt::quoted(text)),
         ));
     };
+    if body.len() > MAX_FIELDS {
+        return Err(refuse(
+            None,
+            format!(
+                "a message of {} fields: expected at most {MAX_FIELDS} (type, id and its own, docs/protocol.md)",
+                body.len()
+            ),
+        ));
+    }
     // The id first, so that every later refusal can quote it.
     let id = match body.remove("id") {
         None | Some(Value::Null) => None,
@@ -292,22 +303,36 @@ fn read(mut body: Map<String, Value>) -> Result<ClientMessage, String> {
             names(allowed)
         ));
     }
-    // serde names no field in a wrong value's error: it is the one whose
-    // absence changes the error (the fields are read in order, the first wrong
-    // one fails, and only then are missing ones looked for).
-    let culprit = body.keys().filter(|k| *k != "type").find(|k| {
-        let mut without = body.clone();
-        without.remove(*k);
-        serde_json::from_value::<ClientMessage>(Value::Object(without))
-            .map_or_else(|e| e.to_string() != err, |_| true)
-    });
+    // serde names no field in a wrong value's error: it reads the fields in
+    // order and fails at the first wrong one, so that is the first whose value
+    // does not read as its field's type (one look at each, whatever the size).
+    let culprit = body
+        .iter()
+        .find(|(k, v)| *k != "type" && !reads_as_its_field(k, v));
     match culprit {
-        Some(field) => Err(format!(
+        Some((field, value)) => Err(format!(
             "\"{field}\": {}: expected {}",
-            shown(&body[field]),
+            shown(value),
             expected(field)
         )),
         None => Err(excerpt::message(&err)),
+    }
+}
+
+/// Whether `value` reads as the type of the field `field` has in some message
+/// (a name no message has reads as anything: serde calls it unknown).
+fn reads_as_its_field(field: &str, value: &Value) -> bool {
+    fn reads<T: serde::de::DeserializeOwned>(v: &Value) -> bool {
+        T::deserialize(v).is_ok()
+    }
+    match field {
+        "goal" | "obstacle" | "position" => reads::<Point>(value),
+        "policy" => reads::<Option<String>>(value),
+        "index" => reads::<Option<usize>>(value),
+        "seed" | "revision" | "scan" => reads::<u64>(value),
+        "object" => reads::<ObjectName>(value),
+        "token" | "pose" => reads::<String>(value),
+        _ => true,
     }
 }
 
@@ -912,6 +937,24 @@ mod tests {
             .contains("\"index\""));
         let huge = format!(r#"{{"type":"probe","pad":"{}"}}"#, "x".repeat(MAX_MESSAGE));
         assert!(refused(&huge).message.contains("at most"));
+    }
+
+    /// Issue 35: a probe with thousands of unknown keys after a wrong goal
+    /// was re-parsed once per key (12.5 s of CPU); now it is refused for its
+    /// size in fields, and a wrong value among a few is named in one look.
+    #[test]
+    fn a_message_of_many_fields_is_refused_without_looking_at_each() {
+        let mut text = String::from(r#"{"type":"probe","goal":"x","obstacle":"x""#);
+        for k in 0..5400 {
+            text.push_str(&format!(r#","z{k:05}":0"#));
+        }
+        text.push('}');
+        assert!(text.len() < MAX_MESSAGE, "{}", text.len());
+        let m = refused(&text).message;
+        assert!(m.contains("5402 fields: expected at most 16"), "{m}");
+        let few = r#"{"type":"probe","id":1,"goal":[0,0,0],"obstacle":"x"}"#;
+        let m = refused(few).message;
+        assert!(m.starts_with("\"obstacle\": \"x\": expected [x, y, z]"), "{m}");
     }
 
     #[test]

@@ -18,7 +18,6 @@ use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use std::collections::hash_map::Entry;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -55,6 +54,13 @@ const READ_BUFFER: usize = 16 * 1024;
 const MAX_CLOSE_REASON: usize = 100;
 /// How long a closing connection may take to send its last frames.
 const CLOSE_WAIT: Duration = Duration::from_secs(5);
+/// A text message of at most this many bytes is parsed by the reader itself,
+/// so that an e-stop is taken the moment its frame is read; a larger one goes
+/// to the connection's worker as it is and is parsed off the socket's thread.
+const READ_AT_ONCE: usize = 1024;
+/// A connection that sends nothing for this long is pinged; one that then
+/// sends nothing (not even the pong) for as long again is closed.
+const IDLE: Duration = Duration::from_secs(30);
 
 /// The first pause after a failed accept (out of file descriptors, say); it
 /// doubles up to `ACCEPT_BACKOFF_MAX` while accepting fails.
@@ -128,26 +134,33 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
     if let Err((status, reason)) = authorise(&head, &shared) {
         return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
     }
+    let operator = head.query.get("token").map(String::as_str).or(head.cookie(COOKIE))
+        == Some(shared.token.as_str());
     if head.path == "/ws" {
-        let Some(_seat) = Seat::take(&shared.clients) else {
-            let reason = format!("the browser view takes at most {MAX_CLIENTS} websocket connections at once and has {MAX_CLIENTS}: close one (a tab, a script) and connect again");
-            return respond(&mut stream, 503, "text/plain", reason.as_bytes(), &[]).await;
-        };
-        match upgrade(&mut stream, &head).await {
-            Ok(()) => {
-                let config = WebSocketConfig::default()
-                    .max_message_size(Some(MAX_FRAME))
-                    .max_frame_size(Some(MAX_FRAME))
-                    .read_buffer_size(READ_BUFFER)
-                    .write_buffer_size(FRAGMENT);
-                let ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
-                client(ws, Arc::clone(&shared)).await;
-            }
-            Err((status, reason)) => {
-                respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await
+        if let Err((status, reason)) = upgrade(&mut stream, &head).await {
+            return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
+        }
+        let config = WebSocketConfig::default()
+            .max_message_size(Some(MAX_FRAME))
+            .max_frame_size(Some(MAX_FRAME))
+            .read_buffer_size(READ_BUFFER)
+            .write_buffer_size(FRAGMENT);
+        let mut ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
+        match Seat::take(&shared, operator) {
+            Ok(seat) => client(ws, Arc::clone(&shared), seat, operator).await,
+            // A close frame, not a 503: a page can read its reason.
+            Err(reason) => {
+                let frame = CloseFrame {
+                    code: CloseCode::Again,
+                    reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+                };
+                let _ = tokio::time::timeout(CLOSE_WAIT, ws.close(Some(frame))).await;
             }
         }
         return;
+    }
+    if head.path == "/estop" {
+        return estop_over_http(&mut stream, &head, &shared, operator).await;
     }
     if head.method != "GET" && head.method != "HEAD" {
         let allow = [("Allow", "GET, HEAD".to_string())];
@@ -175,23 +188,82 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
 
 const COOKIE: &str = "ibcdmp_token";
 
-/// One of the `MAX_CLIENTS` websocket connections, given back when dropped.
-struct Seat<'a>(&'a AtomicUsize);
+/// The websocket connections open now: at most `MAX_CLIENTS` of them, but one
+/// with the session's token (the operator's page) is never refused for that:
+/// the oldest one without it is closed to make room.
+#[derive(Default)]
+pub(super) struct Seats {
+    next: u64,
+    held: Vec<Held>,
+}
 
-impl<'a> Seat<'a> {
-    fn take(open: &'a AtomicUsize) -> Option<Seat<'a>> {
-        open.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| {
-            (n < MAX_CLIENTS).then_some(n + 1)
+struct Held {
+    id: u64,
+    operator: bool,
+    /// Dropped to close the connection (its receiver is the `Seat`'s).
+    evict: oneshot::Sender<()>,
+}
+
+/// A connection's seat, given back when dropped; `evicted` fires when the
+/// operator needs it.
+struct Seat {
+    shared: Arc<Shared>,
+    id: u64,
+    evicted: oneshot::Receiver<()>,
+}
+
+impl Seat {
+    fn take(shared: &Arc<Shared>, operator: bool) -> Result<Seat, String> {
+        let mut seats = shared.seats.lock().unwrap_or_else(|p| p.into_inner());
+        if seats.held.len() >= MAX_CLIENTS && operator {
+            if let Some(i) = seats.held.iter().position(|h| !h.operator) {
+                drop(seats.held.remove(i).evict);
+            }
+        }
+        // The operator's tabs beyond the cap (none without the token left) get
+        // as many seats again, no more.
+        let cap = if operator { 2 * MAX_CLIENTS } else { MAX_CLIENTS };
+        if seats.held.len() >= cap {
+            return Err(format!(
+                "the server has {} websocket connections, at most {MAX_CLIENTS}: close one (a tab, a script), or open the URL with the token",
+                seats.held.len()
+            ));
+        }
+        let (evict, evicted) = oneshot::channel();
+        let id = seats.next;
+        seats.next += 1;
+        seats.held.push(Held { id, operator, evict });
+        Ok(Seat {
+            shared: Arc::clone(shared),
+            id,
+            evicted,
         })
-        .ok()
-        .map(|_| Seat(open))
     }
 }
 
-impl Drop for Seat<'_> {
+impl Drop for Seat {
     fn drop(&mut self) {
-        self.0.fetch_sub(1, Ordering::SeqCst);
+        let mut seats = self.shared.seats.lock().unwrap_or_else(|p| p.into_inner());
+        seats.held.retain(|h| h.id != self.id);
     }
+}
+
+/// `POST /estop` with the token: the e-stop outside the websocket and its cap.
+async fn estop_over_http(stream: &mut TcpStream, head: &Head, shared: &Shared, operator: bool) {
+    if head.method != "POST" {
+        let allow = [("Allow", "POST".to_string())];
+        return respond(stream, 405, "text/plain", b"POST /estop?token=... sends the e-stop", &allow)
+            .await;
+    }
+    if !operator {
+        let reason = "the e-stop over HTTP needs the session's token: POST /estop?token=... (the console's X and the arm's own button need none)";
+        return respond(stream, 403, "text/plain", reason.as_bytes(), &[]).await;
+    }
+    let (status, said) = match shared.requests.estop() {
+        true => (200, "E-STOP sent"),
+        false => (503, "the session has ended: the e-stop was NOT sent"),
+    };
+    respond(stream, status, "text/plain", said.as_bytes(), &[]).await;
 }
 
 /// Headers the server decides on that a request gives once: a second one is
@@ -389,14 +461,52 @@ async fn respond(
 }
 
 /// One websocket client: hello, a snapshot, then rounds of changes; its
-/// requests answered in order, but the e-stop at once.
-async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
+/// requests answered in order, but the e-stop at once. Pinged when idle,
+/// closed when it stays so or when the operator needs its seat.
+async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>, mut seat: Seat, operator: bool) {
     let (sink, mut incoming) = ws.split();
     let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
-    let (work, work_rx) = mpsc::channel::<Request>(REQUESTS_QUEUED);
+    let (work, work_rx) = mpsc::channel::<Work>(REQUESTS_QUEUED);
     let writer = tokio::spawn(write_loop(sink, Arc::clone(&shared), reply_rx));
-    let worker = tokio::spawn(work_loop(work_rx, Arc::clone(&shared), replies.clone()));
-    while let Some(read) = incoming.next().await {
+    let worker = tokio::spawn(work_loop(
+        work_rx,
+        Arc::clone(&shared),
+        replies.clone(),
+        operator,
+    ));
+    let mut quiet_since = Instant::now();
+    let mut pinged = false;
+    loop {
+        let wake = quiet_since + IDLE;
+        let read = tokio::select! {
+            read = incoming.next() => read,
+            _ = &mut seat.evicted => {
+                let frame = CloseFrame {
+                    code: CloseCode::Policy,
+                    reason: "closed to give its seat to the operator's page (the server takes 64 connections)".into(),
+                };
+                let _ = replies.send(Message::Close(Some(frame))).await;
+                break;
+            }
+            _ = tokio::time::sleep_until(wake) => {
+                if pinged {
+                    let frame = CloseFrame {
+                        code: CloseCode::Away,
+                        reason: format!("idle: nothing sent, not even a pong, for {} s", 2 * IDLE.as_secs()).into(),
+                    };
+                    let _ = replies.send(Message::Close(Some(frame))).await;
+                    break;
+                }
+                pinged = true;
+                quiet_since = Instant::now();
+                if replies.send(Message::Ping(Bytes::new())).await.is_err() {
+                    break;
+                }
+                continue;
+            }
+        };
+        let Some(read) = read else { break };
+        (quiet_since, pinged) = (Instant::now(), false);
         let reply = match read {
             Ok(Message::Text(text)) => take(text.as_str(), &shared, &work),
             Ok(Message::Binary(_)) => Some(protocol::error(
@@ -426,38 +536,79 @@ async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>) {
     let _ = writer.await;
 }
 
-/// What the reader does with one text message: the e-stop at once, ahead of
-/// everything this or any client queued (the arm's flag is set before the
-/// ack is queued); the rest to the client's worker; a reply, if there is one now.
-fn take(text: &str, shared: &Shared, work: &mpsc::Sender<Request>) -> Option<String> {
-    match protocol::parse(text) {
-        Err(refusal) => Some(refusal.to_json()),
-        Ok(Request::Stack {
-            id,
-            request: StackRequest::Estop,
-        }) => Some(match shared.requests.estop() {
-            true => protocol::estop_ack(id),
-            false => protocol::error(id, "the session has ended: the e-stop was NOT sent"),
-        }),
-        Ok(request) => match work.try_send(request) {
-            Ok(()) => None,
-            Err(mpsc::error::TrySendError::Full(request)) => Some(protocol::error(
-                request.id(),
-                &format!("busy: {REQUESTS_QUEUED} requests of this connection are waiting for their answers; wait for them before sending more"),
-            )),
-            Err(mpsc::error::TrySendError::Closed(_)) => None,
-        },
+/// What the reader hands a connection's worker, in the order it came.
+enum Work {
+    Parsed(Request),
+    /// A message larger than `READ_AT_ONCE`, parsed by the worker.
+    Text(String),
+}
+
+/// What the reader does with one text message: a small one is parsed here and
+/// an e-stop carried out at once, ahead of everything this or any client
+/// queued (the arm's flag is set before the ack is queued); the rest goes to
+/// the client's worker; a reply, if there is one now.
+fn take(text: &str, shared: &Shared, work: &mpsc::Sender<Work>) -> Option<String> {
+    let item = if text.len() <= READ_AT_ONCE {
+        match protocol::parse(text) {
+            Err(refusal) => return Some(refusal.to_json()),
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::Estop,
+            }) => return Some(estop(shared, id)),
+            Ok(request) => Work::Parsed(request),
+        }
+    } else {
+        Work::Text(text.to_string())
+    };
+    match work.try_send(item) {
+        Ok(()) => None,
+        Err(mpsc::error::TrySendError::Full(item)) => Some(protocol::error(
+            match item {
+                Work::Parsed(request) => request.id(),
+                Work::Text(_) => None,
+            },
+            &format!("busy: {REQUESTS_QUEUED} requests of this connection are waiting for their answers; wait for them before sending more"),
+        )),
+        Err(mpsc::error::TrySendError::Closed(_)) => None,
     }
 }
 
-/// Answers a client's queued requests one at a time, in order.
+fn estop(shared: &Shared, id: Option<Value>) -> String {
+    match shared.requests.estop() {
+        true => protocol::estop_ack(id),
+        false => protocol::error(id, "the session has ended: the e-stop was NOT sent"),
+    }
+}
+
+/// Answers a client's queued requests one at a time, in order; a large
+/// message is parsed on a blocking thread, never on the sockets' one.
 async fn work_loop(
-    mut work: mpsc::Receiver<Request>,
+    mut work: mpsc::Receiver<Work>,
     shared: Arc<Shared>,
     replies: mpsc::Sender<Message>,
+    operator: bool,
 ) {
-    while let Some(request) = work.recv().await {
-        if let Some(text) = answer(request, &shared).await {
+    while let Some(item) = work.recv().await {
+        let parsed = match item {
+            Work::Parsed(request) => Ok(request),
+            Work::Text(text) => tokio::task::spawn_blocking(move || protocol::parse(&text))
+                .await
+                .unwrap_or_else(|e| {
+                    Err(protocol::Refusal {
+                        id: None,
+                        message: format!("the message could not be read: {e}"),
+                    })
+                }),
+        };
+        let reply = match parsed {
+            Err(refusal) => Some(refusal.to_json()),
+            Ok(Request::Stack {
+                id,
+                request: StackRequest::Estop,
+            }) => Some(estop(&shared, id)),
+            Ok(request) => answer(request, &shared, operator).await,
+        };
+        if let Some(text) = reply {
             if replies.send(Message::text(text)).await.is_err() {
                 return; // the client is gone
             }
@@ -488,8 +639,10 @@ fn closing(error: &WsError) -> Option<CloseFrame> {
     })
 }
 
-/// The reply to one request, if it has one.
-async fn answer(request: Request, shared: &Shared) -> Option<String> {
+/// The reply to one request, if it has one. What changes the stacking scene,
+/// its plan or the scan needs a connection opened with the token; what moves
+/// the arm names the token itself too.
+async fn answer(request: Request, shared: &Shared, operator: bool) -> Option<String> {
     match request {
         Request::PickDemo { id, index } => {
             let result = shared.with_scene(|publisher, store| publisher.pick_demo(index, store));
@@ -506,6 +659,11 @@ async fn answer(request: Request, shared: &Shared) -> Option<String> {
                         "refused: a confirmation or dispatch needs the session's token (the one in the URL the console printed)",
                     ));
                 }
+            } else if !operator && request != StackRequest::Estop {
+                return Some(protocol::error(
+                    id,
+                    "refused: changing the stacking scene, its plan or the scan needs the session's token: open the URL the console printed (with ?token=...)",
+                ));
             }
             Some(ask(shared, id, CoreRequest::Msg(Box::new(core_msg(request)))).await)
         }
