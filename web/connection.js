@@ -7,7 +7,7 @@ import { drawProbePath, flattenPositions } from './lines.js';
 import { requestFrame, settleWaiter } from './frames.js';
 import { applyNode, clearScene, decodeNode, removeOne, removeSubtree, restoreServerPositions } from './nodes.js';
 import { renderProbeResult, reportError } from './panels.js';
-import { onStackAnswer, pageToken } from './stack-panel.js';
+import { disconnectedText, onStackAnswer, pageToken } from './stack-panel.js';
 /** @import { ClientRequest, ServerMessage } from './protocol' */
 
 export const banner = document.getElementById('banner');
@@ -49,7 +49,7 @@ export function connect() {
     }
     requestFrame();
   };
-  socket.onclose = () => {
+  socket.onclose = (event) => {
     if (state.socket !== socket) return;
     state.socket = null;
     state.pendingSnapshot = null;
@@ -59,7 +59,7 @@ export function connect() {
     state.stack.requests.clear();
     state.stack.awaiting = null;
     setConnected(false);
-    banner.textContent = 'disconnected — reconnecting…';
+    banner.textContent = disconnectedText(event.reason);
     scheduleReconnect();
   };
   socket.onerror = () => {}; // onclose follows and reconnects

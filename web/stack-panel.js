@@ -1,7 +1,7 @@
 // @ts-check
 // The stacking task's requests (stack_*, scan_*) and its panel: the plan, its
 // confirmation and dispatch, the e-stop, the camera's frame and the scan.
-import { STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
+import { CONFIRM_LOOK_MS, STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
 import { state } from './state.js';
 import { requestFrame } from './frames.js';
 import { planIsCurrent, shapeStackObject, stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
@@ -151,8 +151,24 @@ export function confirmBlocked() {
   if (!s.plan_current) return 'the plan is out of date: wait for the new one, or replan';
   if (s.refused > 0 || refusedDrawn() > 0) return 'a refused plan cannot be confirmed: move an object or replan';
   if (drawnPlanRevision() === null) return 'the plan is still arriving';
+  const shown = state.stack.shown;
+  if (shown.revision !== drawnPlanRevision() || performance.now() - shown.since < CONFIRM_LOOK_MS) {
+    return `the plan of revision ${drawnPlanRevision()} just appeared: look at it a moment before confirming`;
+  }
   if (state.stack.awaiting !== null) return 'waiting for the answer';
   return null;
+}
+
+// Since when the plan drawn now has been on screen; the panel is drawn again
+// once it has been there long enough to be confirmed.
+function noteShownPlan() {
+  const drawn = drawnPlanRevision();
+  if (state.stack.shown.revision === drawn) return;
+  state.stack.shown = { revision: drawn, since: performance.now() };
+  setTimeout(() => {
+    state.stack.dirty = true;
+    requestFrame();
+  }, CONFIRM_LOOK_MS + 20);
 }
 
 function dispatchBlocked() {
@@ -186,9 +202,34 @@ function dispatchPlan() {
   state.stack.awaiting = stackRequest({ type: 'stack_dispatch', revision, token: pageToken() });
 }
 
+const ESTOP_ELSEWHERE = 'use the console\'s X or the arm\'s own e-stop button';
+
+// Over the websocket, or without one over HTTP with the token (POST /estop).
 export function sendEstop() {
-  const id = stackRequest({ type: 'stack_estop' });
-  if (id === null) noteStackAnswer({ type: 'error', message: 'not connected: the e-stop was NOT sent' }, 'stack_estop');
+  if (stackRequest({ type: 'stack_estop' }) !== null) return;
+  const token = pageToken();
+  const failed = (why) => noteStackAnswer({ type: 'error', message: `${why}: the e-stop was NOT sent; ${ESTOP_ELSEWHERE}` }, 'stack_estop');
+  if (!token) {
+    failed('not connected, and this page has no token to send it over HTTP');
+    return;
+  }
+  noteStackAnswer({ type: 'stack_ack', message: 'not connected: sending the e-stop over HTTP…' }, 'stack_estop');
+  fetch(`/estop?token=${encodeURIComponent(token)}`, { method: 'POST' })
+    .then(async (r) => {
+      const said = await r.text();
+      if (r.ok) noteStackAnswer({ type: 'stack_ack', message: `${said} (over HTTP: the websocket is down)` }, 'stack_estop');
+      else failed(`over HTTP: ${r.status} ${said}`);
+    })
+    .catch((err) => failed(`not connected, and the server did not answer over HTTP (${err})`));
+}
+
+// What the banner says while the websocket is down.
+export function disconnectedText(reason) {
+  const why = reason ? `: ${reason}` : '';
+  const estop = pageToken()
+    ? 'E-STOP still works here (over HTTP)'
+    : 'this page cannot send the e-stop';
+  return `disconnected${why} — reconnecting… ${estop}; ${ESTOP_ELSEWHERE}`;
 }
 
 const stackSeed = elementOf('stack-seed', HTMLInputElement);
@@ -236,6 +277,7 @@ export function renderCamera(props) {
 
 export function renderStackPanel() {
   state.stack.dirty = false;
+  noteShownPlan();
   const s = state.stack.status;
   const byId = (id) => document.getElementById(id);
   byId('stack-empty').hidden = !!s;

@@ -50,5 +50,6 @@ export const state = {
     lastMoveSent: -Infinity,
     moveTimer: null,
     dirty: true, // the panel needs drawing
+    shown: { revision: null, since: 0 }, // the plan revision drawn now, since when (performance.now())
   },
 };

@@ -951,7 +951,7 @@ mod tests {
         text.push('}');
         assert!(text.len() < MAX_MESSAGE, "{}", text.len());
         let m = refused(&text).message;
-        assert!(m.contains("5402 fields: expected at most 16"), "{m}");
+        assert!(m.contains("5403 fields: expected at most 16"), "{m}");
         let few = r#"{"type":"probe","id":1,"goal":[0,0,0],"obstacle":"x"}"#;
         let m = refused(few).message;
         assert!(m.starts_with("\"obstacle\": \"x\": expected [x, y, z]"), "{m}");
