@@ -21,6 +21,12 @@ const DOWN_DEG: f64 = 1.0;
 const DT: f64 = 0.02;
 /// A leg shorter than this is left out (m).
 const LEG_LEAST: f64 = 0.001;
+/// The arm's fastest turn a scan preset may ask for (deg/s).
+const TURN_SPEED_MOST: f64 = 90.0;
+
+fn turn_speed() -> f64 {
+    30.0
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,6 +37,9 @@ pub struct ScanPreset {
     pub height: [f64; 2],
     /// Kept above every object of the scene while passing over it (m).
     pub clearance: f64,
+    /// Fastest turn of the tool about the vertical (deg/s).
+    #[serde(default = "turn_speed")]
+    pub turn_speed: f64,
     #[serde(rename = "pose", default)]
     pub poses: Vec<NamedPose>,
 }
@@ -104,6 +113,13 @@ impl ScanPreset {
         }
         if !(p.clearance.is_finite() && (0.0..=0.5).contains(&p.clearance)) {
             return fail("clearance", p.clearance.to_string(), "0 to 0.5 m");
+        }
+        if !(p.turn_speed > 0.0 && p.turn_speed <= TURN_SPEED_MOST) {
+            return fail(
+                "turn_speed",
+                p.turn_speed.to_string(),
+                &format!("above 0 and at most {TURN_SPEED_MOST} deg/s"),
+            );
         }
         if p.poses.is_empty() {
             return fail("pose", "none".into(), "at least one [[pose]]");
@@ -211,7 +227,14 @@ impl ScanMove {
                 positions.extend(retime(&leg, DT, &limits).into_iter().skip(1));
             }
         }
-        if positions.len() < 2 {
+        // The yaw turns evenly over the move, the shorter way round: the tool
+        // rests at the pose until the turn is done at `turn_speed`.
+        let (y0, turn) = (
+            from.rotation[2],
+            signed_turn(from.rotation[2], target.rotation[2]),
+        );
+        let turning = (turn.abs() / preset.turn_speed / DT).ceil() as usize;
+        while positions.len() < 2 || positions.len() - 1 < turning {
             positions.push(b);
         }
         let (speed, acceleration) = peaks(&positions, DT);
@@ -221,12 +244,14 @@ impl ScanMove {
                 preset.speed, limits.max_acceleration
             ));
         }
-        // The yaw turned evenly, the shorter way round.
-        let (y0, turn) = (
-            from.rotation[2],
-            signed_turn(from.rotation[2], target.rotation[2]),
-        );
         let n = positions.len();
+        let turn_rate = turn.abs() / ((n - 1) as f64 * DT);
+        if turn_rate > preset.turn_speed + 1e-9 {
+            return Err(format!(
+                "the move turns the tool at {turn_rate:.1} deg/s, over the limit {} deg/s",
+                preset.turn_speed
+            ));
+        }
         let yaw = (0..n)
             .map(|k| (y0 + turn * k as f64 / (n - 1) as f64).to_radians())
             .collect();
@@ -266,9 +291,10 @@ impl ScanMove {
 impl std::fmt::Display for ScanMove {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let [up, across, down] = self.legs;
+        let turn = signed_turn(self.from.rotation[2], self.to.rotation[2]);
         write!(
             f,
-            "scan to {} ({}): up {up:.3} m, across {across:.3} m, down {down:.3} m, {:.1} s",
+            "scan to {} ({}): up {up:.3} m, across {across:.3} m, down {down:.3} m, turn {turn:+.1} deg, {:.1} s",
             self.to.name,
             self.to.pose(),
             self.dispatch.duration()
@@ -293,7 +319,8 @@ fn signed_turn(a: f64, b: f64) -> f64 {
 
 fn pointing_down(pose: &Pose) -> Result<(), String> {
     let [x, y, _] = pose.rotation;
-    if angle_between(x, 180.0) > DOWN_DEG || angle_between(y, 0.0) > DOWN_DEG {
+    let finite = pose.rotation.iter().chain(&pose.translation).all(|v| v.is_finite());
+    if !finite || angle_between(x, 180.0) > DOWN_DEG || angle_between(y, 0.0) > DOWN_DEG {
         return Err(format!(
             "the gripper pointing down (theta_x 180, theta_y 0, to within {DOWN_DEG} deg; here {x:.2}, {y:.2})"
         ));
@@ -406,6 +433,29 @@ mod tests {
             with("translation = [0.4, 0.1, 0.5]\nrotation = [180.0, 0.0, 90.0]\n")
         );
         bad(&twice, "a name no other pose has");
+    }
+
+    /// Issue 35: a scan to `home` from HOME with theta_z 90 was checked as
+    /// "0.0 s" and sent as two identical waypoints that turned the wrist 90
+    /// degrees with nothing bounding the angular speed.
+    #[test]
+    fn a_turn_in_place_is_timed_at_the_presets_turn_speed_and_a_nan_angle_is_refused() {
+        let preset = ScanPreset::default();
+        let home = preset.find("home").unwrap().clone();
+        let from = pose(home.translation, 90.0);
+        let m = ScanMove::plan(&from, &home, None, &preset).unwrap();
+        let d = &m.dispatch;
+        assert!(d.positions.iter().all(|p| *p == home.translation));
+        // 90 degrees at 30 deg/s: 3 s, the yaw turned evenly over it.
+        assert!((d.duration() - 3.0).abs() < 1e-9, "{}", d.duration());
+        let steps: Vec<f64> = d.yaw.windows(2).map(|w| (w[1] - w[0]).abs().to_degrees() / d.dt).collect();
+        assert!(steps.iter().all(|s| *s <= 30.0 + 1e-9), "{steps:?}");
+        assert!(m.to_string().contains("turn -90.0 deg, 3.0 s"), "{m}");
+        let nan = pose(home.translation, f64::NAN);
+        let why = ScanMove::plan(&nan, &home, None, &preset).unwrap_err();
+        assert!(why.contains("pointing down"), "{why}");
+        let slow = ScanPreset::parse(&SHIPPED.replace("turn_speed = 30.0", "turn_speed = 0"), "t").unwrap_err();
+        assert!(slow.contains("`turn_speed` = 0, expected above 0"), "{slow}");
     }
 
     #[test]

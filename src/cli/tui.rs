@@ -68,6 +68,10 @@ pub struct SessionArgs {
     pub detect: Option<PathBuf>,
     #[command(flatten)]
     pub camera: super::detect::CameraArgs,
+    /// The camera's scan poses and limits (default: the shipped presets/scan.toml),
+    /// read when the session starts: a site's own poses need no rebuild.
+    #[arg(long, value_name = "FILE")]
+    pub scan_preset: Option<PathBuf>,
 }
 
 /// Where the browser view listens.
@@ -140,6 +144,11 @@ fn runtime(args: &SessionArgs, train: bool) -> Result<(Runtime, Preset)> {
     let arm = args.arm.choice()?;
     let mut app = App::new(task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
     app.planning.planner = args.planner;
+    if let Some(path) = &args.scan_preset {
+        app.scan = ibc_dmp::app::scan::Scan::new(
+            ibc_dmp::arm::scan::ScanPreset::load(path).map_err(anyhow::Error::msg)?,
+        );
+    }
     let stack_file = match &args.stack_policy {
         None => None,
         Some(p) => match PolicyArg::parse(p) {
