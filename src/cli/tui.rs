@@ -125,6 +125,7 @@ impl TuiArgs {
                 arm: ArmArgs::default(),
                 detect: None,
                 camera: super::detect::CameraArgs::default(),
+                scan_preset: None,
             },
             no_train: false,
             web: WebArgs {
