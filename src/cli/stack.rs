@@ -544,8 +544,21 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], timing: &[(f64, 
         "-",
     );
     row(
+        "passed by the policy alone",
+        each(&|s| of(s.passed_alone, s.planned)),
+        "-",
+    );
+    row(
         "trajectories refined",
         each(&|s| format!("{} (in {} trials)", s.refined, s.trials_refined)),
+        "-",
+    );
+    row(
+        "refinement moved a path",
+        each(&|s| match (s.refined_change_median, s.refined_change_max) {
+            (Some(m), Some(x)) => format!("median {:.0} mm (max {:.0})", m * 1e3, x * 1e3),
+            _ => "-".into(),
+        }),
         "-",
     );
     row(

@@ -128,6 +128,17 @@ pub struct Summary {
     pub refined: usize,
     #[serde(default)]
     pub trials_refined: usize,
+    /// Of every trajectory planned: those the policy's own path passed, with
+    /// no refinement (issue 36).
+    #[serde(default)]
+    pub passed_alone: usize,
+    #[serde(default)]
+    pub planned: usize,
+    /// How far the refinement moved the paths it replaced (m): median, largest.
+    #[serde(default)]
+    pub refined_change_median: Option<f64>,
+    #[serde(default)]
+    pub refined_change_max: Option<f64>,
     /// Refused trials whose first refused trajectory the optimiser alone passes.
     #[serde(default)]
     pub refusals_the_optimiser_solves: usize,
@@ -368,6 +379,8 @@ pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
         .iter()
         .map(|t| t.trajectories.iter().map(|p| p.duration).sum())
         .collect();
+    let planned: Vec<&TrialPath> = trials.iter().flat_map(|t| &t.trajectories).collect();
+    let changes: Vec<f64> = planned.iter().filter_map(|p| p.refined).collect();
     Summary {
         policy: policy.to_string(),
         planner,
@@ -388,11 +401,14 @@ pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
             .iter()
             .filter(|t| t.executed().any(|p| p.collided == Some(true)))
             .count(),
-        refined: trials
+        refined: changes.len(),
+        passed_alone: planned
             .iter()
-            .flat_map(|t| &t.trajectories)
-            .filter(|p| p.refined.is_some())
+            .filter(|p| p.refused.is_none() && p.refined.is_none())
             .count(),
+        planned: planned.len(),
+        refined_change_median: (!changes.is_empty()).then(|| median(&changes)),
+        refined_change_max: changes.iter().copied().reduce(f64::max),
         trials_refined: trials
             .iter()
             .filter(|t| t.trajectories.iter().any(|p| p.refined.is_some()))
