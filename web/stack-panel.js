@@ -349,7 +349,8 @@ document.getElementById('scan-save').addEventListener('click', () => stackReques
 document.getElementById('scan-pose').addEventListener('change', () => { state.stack.dirty = true; });
 
 // The arm and its link (/arm), shown from the start, and the trajectory it is on (/stack/status):
-// sim, connecting, up (what the arm last reported: session, state, tool position), busy (a plan runs
+// sim, connecting, up (what the arm last reported: session, state, firmware, tool position, and why
+// a dispatch would be refused), busy (a plan runs
 // on it) or down (why; when it is tried again).
 function armBadge(a, s) {
   if (!a || !a.link) return '';
@@ -360,8 +361,9 @@ function armBadge(a, s) {
   let tip = `${a.arm}: ${state}`;
   if (state === 'up') {
     const [x, y, z] = d.position.map((v) => v.toFixed(3));
-    text = `arm ${a.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m`;
-    tip = `${a.arm}: session ${d.session} held; the arm reports ${d.state}, tool at x ${x} y ${y} z ${z} m (read twice a second)`;
+    text = d.refusal === null ? `arm ${a.arm}: up, ${d.state}, tool at ${x} ${y} ${z} m` : `arm ${a.arm}: not ready, ${d.state}`;
+    tip = `${a.arm}: session ${d.session} held; the arm reports ${d.state}, ${d.firmware}, tool at x ${x} y ${y} z ${z} m (read twice a second)`
+      + (d.refusal === null ? '' : `; a dispatch is refused: ${d.refusal}`);
   } else if (state === 'down') {
     const again = d.retry_in === null ? 'not tried again: restart with the right credentials' : d.retry_in > 0 ? `trying again in ${d.retry_in.toFixed(1)} s` : 'trying again now';
     text = `arm ${a.arm}: down (${again})`;
@@ -369,7 +371,7 @@ function armBadge(a, s) {
   } else if (state === 'sim') {
     tip = `${a.arm}: the simulated arm`;
   }
-  const kind = state === 'down' ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
+  const kind = state === 'down' || (state === 'up' && d.refusal !== null) ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
   return badge(text + on, kind, tip);
 }
 

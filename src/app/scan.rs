@@ -223,7 +223,9 @@ mod tests {
     fn up(position: [f64; 3], rz: f64) -> Link {
         Link::Up(LinkCheck {
             session: 1,
-            state: "SERVOING_READY".into(),
+            state: "SERVOING_READY [7]".into(),
+            firmware: "firmware 2.6.0".into(),
+            refusal: None,
             position,
             rotation: [180.0, 0.0, rz],
         })

@@ -1290,7 +1290,9 @@ mod stacking {
             .contains("connection refused"));
         app.update(status(Link::Up(crate::arm::kortex::LinkCheck {
             session: 42,
-            state: "SERVOING_READY".into(),
+            state: "SERVOING_READY [7]".into(),
+            firmware: "firmware 2.6.0".into(),
+            refusal: None,
             position: [0.0, 0.0, 0.3],
             rotation: [180.0, 0.0, 90.0],
         })));

@@ -44,10 +44,49 @@ pub enum ArmError {
     Refused(String),
     #[error("the arm stopped mid-trajectory after {at:.2} s: {reason}")]
     Stopped { at: f64, reason: String },
-    #[error("no end of the trajectory reported within {0:.1} s")]
-    Timeout(f64),
+    #[error("no end of the trajectory reported within {within:.1} s: expected ACTION_END or ACTION_ABORT, came instead: {heard}; the arm was stopped")]
+    Timeout { within: f64, heard: String },
+    #[error("no cube held after closing on {cube}: the fingers closed to {fingers:.2} (a cube stops them short of {NOTHING_HELD_FROM:.2}); the arm was stopped")]
+    NoCube { cube: String, fingers: f64 },
+    #[error("the gripper: {0}; the arm was stopped")]
+    Gripper(String),
     #[error("the connection to the arm was lost: {0}")]
     Disconnected(String),
+}
+
+/// Where the gripper's fingers came to rest after a command (0 open .. 1
+/// closed) and how long the arm took from the command to then (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grip {
+    pub fingers: f64,
+    pub seconds: f64,
+}
+
+/// Fingers this near their command are there.
+pub const FINGERS_WITHIN: f64 = 0.05;
+/// A close that ends this far closed or more met no cube.
+pub const NOTHING_HELD_FROM: f64 = 1.0 - FINGERS_WITHIN;
+/// The time a plan allows each gripper command (s): the fingers' full
+/// stroke, open to closed, as the simulated arm models it (Kinova's gripper
+/// example waits about 1 s).
+pub const GRIPPER_SECONDS: f64 = 1.0;
+
+/// What a plan makes of where the fingers came to rest: after a close on
+/// `cube`, a cube between them (else `NoCube`); after an open, open.
+pub fn grasp(closed: bool, grip: Grip, cube: &str) -> Result<(), ArmError> {
+    if closed && grip.fingers >= NOTHING_HELD_FROM {
+        return Err(ArmError::NoCube {
+            cube: cube.into(),
+            fingers: grip.fingers,
+        });
+    }
+    if !closed && grip.fingers > FINGERS_WITHIN {
+        return Err(ArmError::Gripper(format!(
+            "opened around {cube}, the fingers came to rest at {:.2}, expected at most {FINGERS_WITHIN:.2}",
+            grip.fingers
+        )));
+    }
+    Ok(())
 }
 
 /// A measured pose that is not finite is the arm's fault, never a position:
@@ -79,7 +118,9 @@ pub trait Arm {
         trajectory: &Dispatch,
         on_pose: &mut dyn FnMut(Pose),
     ) -> Result<Vec<Pose>, ArmError>;
-    fn gripper(&mut self, closed: bool) -> Result<(), ArmError>;
+    /// Closes (or opens) the gripper and waits for the fingers to come to
+    /// rest: where, and how long it took. An error leaves the arm stopped.
+    fn gripper(&mut self, closed: bool) -> Result<Grip, ArmError>;
     /// Stops at once (the operator's e-stop, or after a fault).
     fn stop(&mut self);
 }
@@ -249,9 +290,14 @@ pub enum Link {
 }
 
 impl Link {
-    /// Whether a plan may be dispatched on it.
+    /// Whether a plan may be dispatched on it: the simulated arm, or a Gen3
+    /// whose firmware and state the link check found fit for a trajectory.
     pub fn ready(&self) -> bool {
-        matches!(self, Link::Sim | Link::Up(_))
+        match self {
+            Link::Sim => true,
+            Link::Up(check) => check.refusal.is_none(),
+            _ => false,
+        }
     }
 }
 

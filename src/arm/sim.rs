@@ -1,8 +1,10 @@
 //! The simulated arm: follows a trajectory's waypoints in time (no real
 //! waiting: its clock is simulated), reports a measured pose every 0.1 s with
-//! a small tracking lag, and can be told to fault, for tests and dry runs.
+//! a small tracking lag, moves the gripper's fingers at a set speed (closing
+//! on a cube stops them part-way), and can be told to fault, for tests and
+//! dry runs.
 
-use super::{Arm, ArmError, Dispatch, Pose};
+use super::{Arm, ArmError, Dispatch, Grip, Pose, GRIPPER_SECONDS};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -11,7 +13,11 @@ pub const POSE_EVERY: f64 = 0.1;
 /// The tracking lag of the simulated controller (s).
 const LAG: f64 = 0.02;
 
-/// A fault to inject at the `n`-th trajectory executed (0-based).
+/// Where a cube stops the closing fingers (0 open .. 1 closed).
+pub const HOLDING_AT: f64 = 0.55;
+
+/// A fault to inject at the `n`-th trajectory executed (0-based), or at the
+/// `n`-th close of the gripper.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Fault {
     /// Stops after this share of the trajectory.
@@ -26,6 +32,11 @@ pub enum Fault {
     Silent {
         trajectory: usize,
     },
+    /// The `close`-th close of the gripper (0-based) finds no cube: the
+    /// fingers close all the way.
+    MissGrasp {
+        close: usize,
+    },
 }
 
 #[derive(Debug, Default)]
@@ -33,7 +44,10 @@ pub struct SimArm {
     pub fault: Option<Fault>,
     /// How many trajectories it was sent, including a faulted one.
     pub executed: usize,
-    pub gripper_closed: bool,
+    /// Where the fingers are (0 open .. 1 closed).
+    pub fingers: f64,
+    /// How many times the gripper was closed.
+    pub closes: usize,
     pub stopped: bool,
     /// Every command it received, in order ("execute HOME -> via red", "gripper close", "stop").
     pub log: Vec<String>,
@@ -89,7 +103,10 @@ impl Arm for SimArm {
             }
             Some(Fault::Silent { trajectory }) if trajectory == index => {
                 self.stopped = true;
-                return Err(ArmError::Timeout(d.timeout));
+                return Err(ArmError::Timeout {
+                    within: d.timeout,
+                    heard: "nothing (a simulated silence)".into(),
+                });
             }
             _ => None,
         };
@@ -130,11 +147,31 @@ impl Arm for SimArm {
         Ok(poses)
     }
 
-    fn gripper(&mut self, closed: bool) -> Result<(), ArmError> {
-        self.gripper_closed = closed;
+    /// The fingers travel at one full stroke per `GRIPPER_SECONDS`, to
+    /// `HOLDING_AT` when closing on a cube.
+    fn gripper(&mut self, closed: bool) -> Result<Grip, ArmError> {
         self.log
             .push(format!("gripper {}", if closed { "close" } else { "open" }));
-        Ok(())
+        let to = if !closed {
+            0.0
+        } else {
+            let missed = self.fault == Some(Fault::MissGrasp { close: self.closes });
+            self.closes += 1;
+            if missed {
+                1.0
+            } else {
+                HOLDING_AT
+            }
+        };
+        let seconds = (to - self.fingers).abs() * GRIPPER_SECONDS;
+        if self.paced {
+            std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
+        }
+        self.fingers = to;
+        Ok(Grip {
+            fingers: to,
+            seconds,
+        })
     }
 
     fn stop(&mut self) {
@@ -186,10 +223,10 @@ mod tests {
             other => panic!("{other:?}"),
         }
         let mut arm = SimArm::new(Some(Fault::Silent { trajectory: 0 }));
-        assert_eq!(
+        assert!(matches!(
             arm.execute(&line(), &mut |_| {}),
-            Err(ArmError::Timeout(10.0))
-        );
+            Err(ArmError::Timeout { within, .. }) if within == 10.0
+        ));
         let mut arm = SimArm::new(Some(Fault::Refuse { trajectory: 0 }));
         assert!(matches!(
             arm.execute(&line(), &mut |_| {}),
@@ -211,5 +248,19 @@ mod tests {
             matches!(result, Err(ArmError::Stopped { reason, .. }) if reason.contains("e-stop"))
         );
         assert_eq!(n, 3, "no pose after the e-stop");
+    }
+
+    #[test]
+    fn the_fingers_take_their_travel_and_a_missed_grasp_closes_them_all_the_way() {
+        let mut arm = SimArm::new(Some(Fault::MissGrasp { close: 1 }));
+        let open = arm.gripper(false).unwrap();
+        assert_eq!((open.fingers, open.seconds), (0.0, 0.0), "open already");
+        let held = arm.gripper(true).unwrap();
+        assert_eq!(held.fingers, HOLDING_AT);
+        assert!((held.seconds - HOLDING_AT * GRIPPER_SECONDS).abs() < 1e-12);
+        assert!((arm.gripper(false).unwrap().seconds - held.seconds).abs() < 1e-12);
+        let missed = arm.gripper(true).unwrap();
+        assert_eq!(missed.fingers, 1.0);
+        assert!((missed.seconds - GRIPPER_SECONDS).abs() < 1e-12);
     }
 }

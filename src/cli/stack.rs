@@ -109,7 +109,8 @@ pub struct StackArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// The simulated arm faults at a trajectory (for dry runs of the fault handling):
-    /// stop:N:SHARE, refuse:N or silent:N (N 1-based).
+    /// stop:N:SHARE, refuse:N or silent:N (N 1-based), or miss:K (the K-th close of the
+    /// gripper, 1 to 3, finds no cube).
     #[arg(long, value_name = "FAULT")]
     sim_fault: Option<String>,
     /// The gripper lets each cube go this far above its place on the column (m;
@@ -148,7 +149,11 @@ fn fault(text: &str) -> Result<Fault> {
         },
         ["refuse", i] => Fault::Refuse { trajectory: n(i)? },
         ["silent", i] => Fault::Silent { trajectory: n(i)? },
-        _ => bail!("--sim-fault {text}: expected stop:N:SHARE, refuse:N or silent:N"),
+        ["miss", k] => match k.parse::<usize>() {
+            Ok(k) if (1..=3).contains(&k) => Fault::MissGrasp { close: k - 1 },
+            _ => bail!("--sim-fault {text}: close {k:?}, expected 1 to 3"),
+        },
+        _ => bail!("--sim-fault {text}: expected stop:N:SHARE, refuse:N, silent:N or miss:K"),
     })
 }
 

@@ -184,6 +184,12 @@ pub struct Report {
     pub trajectories: Vec<Outcome>,
     /// One line for the operator.
     pub summary: String,
+    /// The arm's time on what ran (s): the trajectories as measured and the
+    /// gripper's commands, of which `gripper_seconds`.
+    #[serde(default)]
+    pub arm_seconds: f64,
+    #[serde(default)]
+    pub gripper_seconds: f64,
 }
 
 impl Report {
@@ -201,6 +207,8 @@ impl Report {
             revision,
             trajectories: outcomes(checked),
             summary,
+            arm_seconds: 0.0,
+            gripper_seconds: 0.0,
         }
     }
 }
@@ -230,10 +238,16 @@ pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
         .collect()
 }
 
+/// The gripper commands a plan sends: one open before the first pick, then
+/// one after each of the six trajectories.
+pub const GRIPPER_COMMANDS: usize = 7;
+
 /// Runs a confirmed, fully checked plan on the arm, trajectory by trajectory:
-/// the gripper closes after each via point and opens after each stacking
-/// position; at the first fault the arm is stopped and nothing further is sent.
-/// `on_pose(trajectory index, pose)` sees each measured pose as it comes.
+/// the gripper opens before the first, closes after each via point and opens
+/// after each stacking position, each time waited for until the fingers are
+/// still and checked (a close that met no cube stops the plan); at the first
+/// fault the arm is stopped and nothing further is sent. `on_pose(trajectory
+/// index, pose)` sees each measured pose as it comes.
 pub fn execute(
     scene: &StackScene,
     checked: &Checked,
@@ -246,7 +260,26 @@ pub fn execute(
         let summary = format!("refused, nothing sent: {}: {why}", t.label);
         return Report::unsent(PlanStatus::Refused, name, revision, checked, summary);
     }
-    let mut outcomes = outcomes(checked);
+    let mut report = Report::unsent(PlanStatus::Done, name, revision, checked, String::new());
+    if let Some(first) = checked.plan.trajectories.first() {
+        let opened = arm
+            .gripper(false)
+            .and_then(|grip| crate::arm::grasp(false, grip, first.cube.name()).map(|_| grip));
+        match opened {
+            Ok(grip) => {
+                report.arm_seconds += grip.seconds;
+                report.gripper_seconds += grip.seconds;
+            }
+            Err(e) => {
+                arm.stop();
+                report.status = PlanStatus::Failed;
+                report.summary = format!(
+                    "stopped before trajectory 1: opening the gripper before the first pick: {e}; nothing moved"
+                );
+                return report;
+            }
+        }
+    }
     for (i, (t, v)) in checked
         .plan
         .trajectories
@@ -261,7 +294,7 @@ pub fn execute(
             dt: t.dt * v.time_scale,
             timeout: 2.0 * v.duration + 5.0,
         };
-        outcomes[i].dispatched = true;
+        report.trajectories[i].dispatched = true;
         // What the arm did, also when it faults part-way.
         let mut seen = Vec::new();
         let result = arm
@@ -271,12 +304,16 @@ pub fn execute(
             })
             .and_then(crate::arm::finite)
             .and_then(|poses| {
-                arm.gripper(!t.to_stack)?;
+                let closed = !t.to_stack;
+                let grip = arm.gripper(closed)?;
+                report.gripper_seconds += grip.seconds;
+                report.arm_seconds += grip.seconds + poses.last().map_or(0.0, |p| p.0);
+                crate::arm::grasp(closed, grip, t.cube.name())?;
                 Ok(poses)
             });
         match result {
             Ok(poses) => {
-                let o = &mut outcomes[i];
+                let o = &mut report.trajectories[i];
                 let (l_ar, collided) = judge(t, &poses, v.time_scale, scene);
                 let end = poses.last().map_or(t.from, |p| p.1);
                 o.reaching_error = Some(distance(end, t.to));
@@ -286,39 +323,34 @@ pub fn execute(
             }
             Err(e) => {
                 arm.stop();
+                let outcomes = &mut report.trajectories;
                 outcomes[i].measured = seen;
                 let ran: Vec<String> = outcomes[..i].iter().map(|o| o.label.clone()).collect();
                 outcomes[i].error = Some(e.to_string());
-                return Report {
-                    status: PlanStatus::Failed,
-                    arm: name,
-                    revision,
-                    summary: format!(
-                        "stopped in trajectory {} of 6 ({}): {e}; ran to the end before it: {}; not sent: the {} after it",
-                        i + 1,
-                        t.label,
-                        if ran.is_empty() { "none".to_string() } else { ran.join(", ") },
-                        5 - i
-                    ),
-                    trajectories: outcomes,
-                };
+                report.status = PlanStatus::Failed;
+                report.summary = format!(
+                    "stopped in trajectory {} of 6 ({}): {e}; ran to the end before it: {}; not sent: the {} after it",
+                    i + 1,
+                    t.label,
+                    if ran.is_empty() { "none".to_string() } else { ran.join(", ") },
+                    5 - i
+                );
+                return report;
             }
         }
     }
-    let worst = outcomes
+    let worst = report
+        .trajectories
         .iter()
         .filter_map(|o| o.reaching_error)
         .fold(0.0, f64::max);
-    Report {
-        status: PlanStatus::Done,
-        arm: name,
-        revision,
-        summary: format!(
-            "stacked: 6 trajectories run, largest reaching error {:.1} mm",
-            worst * 1e3
-        ),
-        trajectories: outcomes,
-    }
+    report.summary = format!(
+        "stacked: 6 trajectories run, largest reaching error {:.1} mm; arm time {:.1} s ({:.1} s of it the gripper's)",
+        worst * 1e3,
+        report.arm_seconds,
+        report.gripper_seconds
+    );
+    report
 }
 
 pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -57,8 +57,9 @@ fn a_clear_plan_runs_all_six_with_the_gripper_between() {
         assert!(o.l_ar.unwrap().is_finite());
         assert_eq!(o.collided, Some(false));
     }
-    let expected: Vec<&str> = (0..3)
-        .flat_map(|_| ["execute", "gripper close", "execute", "gripper open"])
+    // The gripper opened before the first pick.
+    let expected: Vec<&str> = std::iter::once("gripper open")
+        .chain((0..3).flat_map(|_| ["execute", "gripper close", "execute", "gripper open"]))
         .collect();
     let got: Vec<&str> = arm
         .log
@@ -72,6 +73,36 @@ fn a_clear_plan_runs_all_six_with_the_gripper_between() {
         })
         .collect();
     assert_eq!(got, expected);
+    // The arm's time: the moves and the fingers' travel (open already at the
+    // start; three closes onto a cube and three opens from it).
+    let moves: f64 = report
+        .trajectories
+        .iter()
+        .map(|o| o.measured.last().unwrap().0)
+        .sum();
+    let fingers = 6.0 * crate::arm::sim::HOLDING_AT * crate::arm::GRIPPER_SECONDS;
+    assert!((report.gripper_seconds - fingers).abs() < 1e-9);
+    assert!((report.arm_seconds - moves - fingers).abs() < 1e-9);
+    assert!(report.summary.contains("arm time"), "{}", report.summary);
+}
+
+#[test]
+fn a_missed_grasp_stops_the_plan_at_the_close_and_says_no_cube_is_held() {
+    let (report, arm) = run(CLEAR_SEED, Some(Fault::MissGrasp { close: 1 }));
+    assert_eq!(report.status, PlanStatus::Failed, "{}", report.summary);
+    // The second pick (trajectory 3) closed on nothing: nothing moves after it.
+    assert_eq!(executes(&arm), 3);
+    assert_eq!(arm.log.last().map(String::as_str), Some("stop"));
+    let cube = report.trajectories[2].label.clone();
+    let t = &report.trajectories;
+    assert!(t[2].error.as_deref().unwrap().contains("no cube held after closing on"));
+    assert!(t[3..].iter().all(|o| !o.dispatched));
+    assert!(
+        report.summary.contains("stopped in trajectory 3 of 6")
+            && report.summary.contains("the fingers closed to 1.00"),
+        "{} ({cube})",
+        report.summary
+    );
 }
 
 #[test]
@@ -236,9 +267,12 @@ impl Arm for NanArm {
         on_pose(pose);
         Ok(vec![pose])
     }
-    fn gripper(&mut self, _: bool) -> Result<(), crate::arm::ArmError> {
+    fn gripper(&mut self, _: bool) -> Result<crate::arm::Grip, crate::arm::ArmError> {
         self.log.push("gripper");
-        Ok(())
+        Ok(crate::arm::Grip {
+            fingers: 0.0,
+            seconds: 0.0,
+        })
     }
     fn stop(&mut self) {
         self.log.push("stop");
@@ -260,6 +294,6 @@ fn a_measured_pose_that_is_not_finite_is_a_fault_and_the_arm_is_stopped() {
         report.summary
     );
     assert!(!report.summary.contains("0.0 mm"), "{}", report.summary);
-    assert_eq!(arm.log, ["execute", "stop"]);
+    assert_eq!(arm.log, ["gripper", "execute", "stop"]);
     assert!(report.trajectories[0].reaching_error.is_none());
 }

@@ -131,7 +131,8 @@ pub struct Summary {
     /// Refused trials whose first refused trajectory the optimiser alone passes.
     #[serde(default)]
     pub refusals_the_optimiser_solves: usize,
-    /// The arm's time for the six moves of an executed trial (s): median and largest.
+    /// The arm's time for the six moves of an executed trial and its seven
+    /// gripper commands (`arm::GRIPPER_SECONDS` each) (s): median and largest.
     #[serde(default)]
     pub arm_seconds_median: Option<f64>,
     #[serde(default)]
@@ -366,7 +367,11 @@ pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
     let contacts = paths.iter().filter(|p| p.collided == Some(true)).count();
     let arm: Vec<f64> = done
         .iter()
-        .map(|t| t.trajectories.iter().map(|p| p.duration).sum())
+        .map(|t| {
+            // The plan's time on the arm: its moves and the gripper's commands.
+            let moves: f64 = t.trajectories.iter().map(|p| p.duration).sum();
+            moves + super::GRIPPER_COMMANDS as f64 * crate::arm::GRIPPER_SECONDS
+        })
         .collect();
     Summary {
         policy: policy.to_string(),

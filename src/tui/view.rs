@@ -256,10 +256,14 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     // A Gen3's link on every tab: the Stack tab says what it reports.
     let arm = match &app.arm.link {
         Link::Sim => None,
-        Link::Connecting => Some(("arm connecting", Color::Yellow)),
-        Link::Up(_) => Some(("arm up", Color::Green)),
-        Link::Busy => Some(("arm running", Color::Green)),
-        Link::Down { .. } => Some(("arm down", Color::Red)),
+        Link::Connecting => Some(("arm connecting".to_string(), Color::Yellow)),
+        // The arm's state named: a state no trajectory is sent in is not "up".
+        Link::Up(check) if check.refusal.is_some() => {
+            Some((format!("arm not ready: {}", check.state), Color::Yellow))
+        }
+        Link::Up(check) => Some((format!("arm up, {}", check.state), Color::Green)),
+        Link::Busy => Some(("arm running".to_string(), Color::Green)),
+        Link::Down { .. } => Some(("arm down".to_string(), Color::Red)),
     };
     if let Some((text, colour)) = arm {
         spans.push(Span::styled(text, Style::new().fg(colour).bold()));

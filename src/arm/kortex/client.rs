@@ -4,6 +4,7 @@
 //! past its timeout; once the session is closed (at the end or after a
 //! fault) nothing more is sent.
 
+use super::codes;
 use super::frame::{self, FrameError, FrameInfo, MessageInfo, Packet, ServiceInfo};
 use super::framing::{self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
 use super::messages::{self as m, Rpc};
@@ -21,10 +22,11 @@ pub const DEFAULT_PORT: u16 = 10000;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KortexError {
-    #[error("{rpc}: Kortex error {code}{}, sub-code {sub_code}{}{}",
-        m::error_name(*code).map(|n| format!(" ({n})")).unwrap_or_default(),
-        m::error_name(*sub_code).map(|n| format!(" ({n})")).unwrap_or_default(),
-        if detail.is_empty() { String::new() } else { format!(": {detail}") })]
+    /// Shown with the codes' names and hints (`codes`), the numbers in brackets.
+    #[error("{rpc}: {}; {}{}",
+        codes::error_code(*code),
+        codes::sub_error_code(*sub_code),
+        if detail.is_empty() { String::new() } else { format!("; the arm says: {detail}") })]
     Rpc {
         rpc: &'static str,
         code: u32,
@@ -100,6 +102,10 @@ impl Scrub {
 pub struct Timing {
     /// No reply to a call within this is a fault.
     pub call_timeout: Duration,
+    /// The same for ValidateWaypointList and ExecuteWaypointTrajectory: a
+    /// long Cartesian list takes the arm a while (Kinova's Python API waits
+    /// 10 s for every call; its C++ API 3 s).
+    pub trajectory_call_timeout: Duration,
     /// The robot drops a session whose connection is quiet this long.
     pub connection_timeout: Duration,
     pub session_timeout: Duration,
@@ -112,6 +118,7 @@ impl Default for Timing {
         // Kinova's examples: 60000 / 2000 ms.
         Timing {
             call_timeout: Duration::from_secs(3),
+            trajectory_call_timeout: Duration::from_secs(10),
             connection_timeout: Duration::from_millis(2000),
             session_timeout: Duration::from_millis(60000),
             keep_alive_every: Duration::from_millis(500),
@@ -124,7 +131,8 @@ type Waiters = Mutex<HashMap<u16, Sender<Packet>>>;
 struct Shared {
     writer: Mutex<TcpStream>,
     waiters: Waiters,
-    subscribers: Mutex<HashMap<u16, SyncSender<Vec<u8>>>>,
+    /// By subscription handle (`NotificationHandle.identifier`).
+    subscribers: Mutex<HashMap<u32, SyncSender<Vec<u8>>>>,
     scrub: Scrub,
     next_id: AtomicU16,
     session_id: AtomicU16,
@@ -273,6 +281,10 @@ impl Client {
 
     pub fn session_id(&self) -> u16 {
         self.shared.session_id.load(Ordering::SeqCst)
+    }
+
+    pub fn timing(&self) -> Timing {
+        self.timing
     }
 
     /// What makes text from the arm fit to show.
@@ -434,7 +446,7 @@ impl Client {
             .subscribers
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .insert(handle as u16, tx);
+            .insert(handle, tx);
         rx
     }
 
@@ -443,7 +455,7 @@ impl Client {
             .subscribers
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .remove(&(handle as u16));
+            .remove(&handle);
     }
 
     /// Closes the session (CloseSession, briefly waited for) and the link;
@@ -507,12 +519,30 @@ fn deliver(subscriber: &SyncSender<Vec<u8>>, payload: Vec<u8>) {
     }
 }
 
+/// The subscriber a notification is for: the handle in its payload
+/// (`ActionNotification.handle.identifier`, field 2), else the low 16 bits of
+/// the header's message id. How a real arm keys the header is not settled by
+/// any public file; the payload carries its handle either way.
+fn subscriber<'a>(
+    subs: &'a HashMap<u32, SyncSender<Vec<u8>>>,
+    p: &Packet,
+) -> Option<&'a SyncSender<Vec<u8>>> {
+    if p.payload.len() > MAX_NOTIFICATION_BYTES {
+        return None; // `deliver` would drop it: not decoded either
+    }
+    let in_payload = m::ActionNotification::decode(p.payload.as_slice())
+        .ok()
+        .and_then(|n| n.handle)
+        .and_then(|h| subs.get(&h.identifier));
+    in_payload.or_else(|| subs.get(&u32::from(p.message.message_id)))
+}
+
 fn read_loop(mut stream: TcpStream, shared: &Shared) {
     let why = loop {
         match frame::read(&mut stream) {
             Ok(p) if p.frame.frame_type == FRAME_TYPE_NOTIFICATION => {
                 let subs = shared.subscribers.lock().unwrap_or_else(|e| e.into_inner());
-                if let Some(tx) = subs.get(&p.message.message_id) {
+                if let Some(tx) = subscriber(&subs, &p) {
                     deliver(tx, p.payload);
                 }
             }

@@ -43,15 +43,17 @@ pub const ACTION_TOPIC: Rpc = base("Base.ActionTopic", 106);
 pub const STOP: Rpc = base("Base.Stop", 112);
 pub const GET_MEASURED_CARTESIAN_POSE: Rpc = base("Base.GetMeasuredCartesianPose", 115);
 pub const SEND_GRIPPER_COMMAND: Rpc = base("Base.SendGripperCommand", 136);
+pub const GET_MEASURED_GRIPPER_MOVEMENT: Rpc = base("Base.GetMeasuredGripperMovement", 137);
 pub const APPLY_EMERGENCY_STOP: Rpc = base("Base.ApplyEmergencyStop", 145);
 pub const CLEAR_FAULTS: Rpc = base("Base.ClearFaults", 146);
 pub const SET_SERVOING_MODE: Rpc = base("Base.SetServoingMode", 152);
 pub const GET_ARM_STATE: Rpc = base("Base.GetArmState", 175);
+pub const GET_FIRMWARE_BUNDLE_VERSIONS: Rpc = base("Base.GetFirmwareBundleVersions", 224);
 pub const EXECUTE_WAYPOINT_TRAJECTORY: Rpc = base("Base.ExecuteWaypointTrajectory", 226);
 pub const VALIDATE_WAYPOINT_LIST: Rpc = base("Base.ValidateWaypointList", 235);
 
 /// Every rpc above, for naming a function id seen on the wire.
-pub const ALL: [Rpc; 16] = [
+pub const ALL: [Rpc; 18] = [
     CREATE_SESSION,
     CLOSE_SESSION,
     KEEP_ALIVE,
@@ -62,10 +64,12 @@ pub const ALL: [Rpc; 16] = [
     STOP,
     GET_MEASURED_CARTESIAN_POSE,
     SEND_GRIPPER_COMMAND,
+    GET_MEASURED_GRIPPER_MOVEMENT,
     APPLY_EMERGENCY_STOP,
     CLEAR_FAULTS,
     SET_SERVOING_MODE,
     GET_ARM_STATE,
+    GET_FIRMWARE_BUNDLE_VERSIONS,
     EXECUTE_WAYPOINT_TRAJECTORY,
     VALIDATE_WAYPOINT_LIST,
 ];
@@ -75,23 +79,8 @@ pub fn rpc_named(service: u16, function: u16) -> Option<Rpc> {
         .find(|r| r.service == service && r.function == function)
 }
 
-// Kortex error codes worth naming.
-pub const INVALID_SESSION: u32 = 12;
-pub const ROBOT_IN_FAULT: u32 = 22;
+/// SubErrorCodes CONTROL_OUTSIDE_WORKSPACE (all of them are named in `codes`).
 pub const CONTROL_OUTSIDE_WORKSPACE: u32 = 56;
-pub const SESSION_NOT_IN_CONTROL: u32 = 130;
-pub const METHOD_TIMEOUT: u32 = 131;
-
-pub fn error_name(code: u32) -> Option<&'static str> {
-    Some(match code {
-        INVALID_SESSION => "INVALID_SESSION",
-        ROBOT_IN_FAULT => "ROBOT_IN_FAULT",
-        CONTROL_OUTSIDE_WORKSPACE => "CONTROL_OUTSIDE_WORKSPACE",
-        SESSION_NOT_IN_CONTROL => "SESSION_NOT_IN_CONTROL",
-        METHOD_TIMEOUT => "METHOD_TIMEOUT",
-        _ => return None,
-    })
-}
 
 #[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
 pub struct Empty {}
@@ -257,14 +246,25 @@ pub const ACTION_PAUSE: i32 = 3;
 pub const ACTION_START: i32 = 4;
 pub const ACTION_FEEDBACK: i32 = 11;
 
-/// The fields a dispatcher reads (handle, timestamp, user_handle, connection
-/// and trajectory_info are skipped).
+/// The fields a dispatcher reads (timestamp, user_handle, connection and
+/// trajectory_info are skipped).
 #[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
 pub struct ActionNotification {
     #[prost(int32, tag = "1")]
     pub action_event: i32,
-    #[prost(int32, tag = "5")]
-    pub abort_details: i32,
+    /// Base.proto: "identifies the action for which this event occured".
+    #[prost(message, optional, tag = "2")]
+    pub handle: Option<ActionHandle>,
+    /// A SubErrorCodes value, for an ACTION_ABORT.
+    #[prost(uint32, tag = "5")]
+    pub abort_details: u32,
+}
+
+/// Its action_type (2) and permission (3) are skipped.
+#[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
+pub struct ActionHandle {
+    #[prost(uint32, tag = "1")]
+    pub identifier: u32,
 }
 
 pub const GRIPPER_SPEED: i32 = 2;
@@ -286,6 +286,31 @@ pub struct Gripper {
     pub finger: Vec<Finger>,
 }
 
+/// GetMeasuredGripperMovement's request: which measurement (GRIPPER_POSITION).
+#[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
+pub struct GripperRequest {
+    #[prost(int32, tag = "1")]
+    pub mode: i32,
+}
+
+#[derive(Clone, PartialEq, Eq, prost::Message)]
+pub struct FirmwareBundleVersions {
+    #[prost(string, tag = "1")]
+    pub main_bundle_version: String,
+    #[prost(message, repeated, tag = "2")]
+    pub components_versions: Vec<FirmwareComponentVersion>,
+}
+
+#[derive(Clone, PartialEq, Eq, prost::Message)]
+pub struct FirmwareComponentVersion {
+    #[prost(string, tag = "1")]
+    pub name: String,
+    #[prost(string, tag = "2")]
+    pub version: String,
+    #[prost(uint32, tag = "3")]
+    pub device_id: u32,
+}
+
 /// value: position 0 open .. 1 closed.
 #[derive(Clone, Copy, PartialEq, prost::Message)]
 pub struct Finger {
@@ -303,19 +328,9 @@ pub struct ServoingModeInformation {
     pub servoing_mode: i32,
 }
 
-pub const ARM_STATE_IDLE: i32 = 2;
+/// Common.proto ArmState (all of them are named in `codes`).
 pub const ARM_STATE_IN_FAULT: i32 = 4;
-pub const ARM_STATE_SERVOING_READY: i32 = 7;
-
-/// An arm state by name (the ones the notes give), or its number.
-pub fn arm_state_name(state: i32) -> String {
-    match state {
-        ARM_STATE_IDLE => "IDLE".into(),
-        ARM_STATE_IN_FAULT => "IN_FAULT".into(),
-        ARM_STATE_SERVOING_READY => "SERVOING_READY".into(),
-        n => format!("state {n}"),
-    }
-}
+pub const ARM_STATE_SERVOING_READY: i32 = super::codes::SERVOING_READY;
 
 #[derive(Clone, Copy, PartialEq, Eq, prost::Message)]
 pub struct ArmStateInformation {
@@ -399,7 +414,7 @@ mod tests {
     fn function_uids_and_names() {
         assert_eq!(rpc_named(2, 226), Some(EXECUTE_WAYPOINT_TRAJECTORY));
         assert_eq!(rpc_named(1, 3), Some(KEEP_ALIVE));
-        assert_eq!(error_name(56), Some("CONTROL_OUTSIDE_WORKSPACE"));
-        assert_eq!(error_name(7), None);
+        assert_eq!(rpc_named(2, 137), Some(GET_MEASURED_GRIPPER_MOVEMENT));
+        assert_eq!(rpc_named(2, 224), Some(GET_FIRMWARE_BUNDLE_VERSIONS));
     }
 }

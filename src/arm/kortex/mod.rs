@@ -4,15 +4,21 @@
 //! `thin`). A trajectory goes Kinova's way: SetServoingMode once,
 //! ValidateWaypointList, ActionTopic, ExecuteWaypointTrajectory, measured
 //! poses at 10 Hz until ACTION_END or ACTION_ABORT, Unsubscribe. Any fault: Stop, CloseSession, nothing more.
+//! Before anything is sent, the arm is checked ready (`ready`: its firmware,
+//! its state); the gripper is a step of its own (`gripper`), waited for
+//! until the fingers are still. Every code it answers with is named (`codes`).
 
 pub mod client;
+pub mod codes;
 pub mod frame;
 pub mod framing;
+pub mod gripper;
 pub mod link;
 pub mod messages;
+pub mod ready;
 pub mod thin;
 
-use super::{Arm, ArmError, Dispatch, Pose};
+use super::{Arm, ArmError, Dispatch, Grip, Pose};
 use client::{Client, Credentials, KortexError, Scrub, Timing};
 use messages as m;
 use prost::Message;
@@ -192,6 +198,29 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
+/// Events a timeout lists at most.
+const EVENTS_SHOWN: usize = 5;
+
+/// What came on the trajectory's handle instead of its end, one line.
+fn heard_events(handle: u32, heard: &[i32]) -> String {
+    if heard.is_empty() {
+        return format!("no notification on handle {handle}");
+    }
+    let mut shown: Vec<String> = heard
+        .iter()
+        .take(EVENTS_SHOWN)
+        .map(|&e| codes::action_event(e))
+        .collect();
+    if heard.len() > EVENTS_SHOWN {
+        shown.push(format!("and {} more", heard.len() - EVENTS_SHOWN));
+    }
+    format!(
+        "{} notification(s) on handle {handle}: {}",
+        heard.len(),
+        shown.join(", ")
+    )
+}
+
 /// Validation errors listed at most; the rest are counted.
 const REPORT_ERRORS_SHOWN: usize = 5;
 
@@ -234,7 +263,13 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, ts_rs::TS)]
 pub struct LinkCheck {
     pub session: u16,
+    /// The arm state by name and number ("SERVOING_READY [7]").
     pub state: String,
+    /// "firmware 2.6.0", or "firmware version unknown (why)".
+    pub firmware: String,
+    /// Why no trajectory is sent to the arm as it is now, and what to do;
+    /// null when it is ready.
+    pub refusal: Option<String>,
     /// The tool's measured position (m, base frame).
     pub position: [f64; 3],
     /// Its orientation: theta_x, theta_y, theta_z (degrees, Kortex's convention).
@@ -256,9 +291,13 @@ impl std::fmt::Display for LinkCheck {
         let [x, y, z] = self.position;
         write!(
             f,
-            "session {}, arm {}, tool at x {x:.3} y {y:.3} z {z:.3} m",
-            self.session, self.state
-        )
+            "session {}, arm {}, {}, tool at x {x:.3} y {y:.3} z {z:.3} m",
+            self.session, self.state, self.firmware
+        )?;
+        match &self.refusal {
+            Some(why) => write!(f, "; not ready: {why}"),
+            None => Ok(()),
+        }
     }
 }
 
@@ -269,6 +308,12 @@ pub struct KortexArm {
     /// Set by the operator's e-stop (`watch_estop`); checked at every measured pose.
     estop: Option<Arc<AtomicBool>>,
     servoing_set: bool,
+    /// The firmware bundle the arm reported, read once per session.
+    firmware: Option<ready::Firmware>,
+    /// GetMeasuredGripperMovement this often while the fingers move.
+    pub gripper_every: Duration,
+    /// Fingers not at rest this long after a command are a fault.
+    pub gripper_within: Duration,
     /// Trajectories sent, including a faulted one.
     pub executed: usize,
 }
@@ -316,6 +361,9 @@ impl KortexArm {
             pose_every: Duration::from_millis(100),
             estop: None,
             servoing_set: false,
+            firmware: None,
+            gripper_every: gripper::POLL_EVERY,
+            gripper_within: gripper::WITHIN,
             executed: 0,
         })
     }
@@ -363,33 +411,26 @@ impl KortexArm {
         self.client.close();
     }
 
-    /// The link checked, nothing moved: the arm's state and its measured pose.
+    /// The link checked, nothing moved: the arm's state, its firmware (read
+    /// once per session), whether a trajectory would be sent, and its
+    /// measured pose.
     pub fn check_link(&mut self) -> Result<LinkCheck, ArmError> {
-        let state: m::ArmStateInformation = self
-            .client
-            .call(m::GET_ARM_STATE, &m::Empty {})
-            .map_err(|e| arm_error(e, Phase::Before))?;
+        let firmware = self.firmware()?;
+        let state = self.arm_state()?;
         let (_, position, rotation) = self.tool(Instant::now())?;
         Ok(LinkCheck {
             session: self.session_id(),
-            state: m::arm_state_name(state.active_state),
+            state: codes::arm_state(state),
+            firmware: firmware.to_string(),
+            refusal: firmware.refusal().or_else(|| codes::arm_state_refusal(state)),
             position,
             rotation,
         })
     }
 
-    /// Arm state, servoing mode (once) and validation: nothing has moved.
+    /// Servoing mode (once) and validation: nothing has moved.
     fn prepare(&mut self, list: &m::WaypointList) -> Result<(), KortexError> {
         if !self.servoing_set {
-            let state: m::ArmStateInformation = self.client.call(m::GET_ARM_STATE, &m::Empty {})?;
-            if state.active_state == m::ARM_STATE_IN_FAULT {
-                return Err(KortexError::Rpc {
-                    rpc: m::GET_ARM_STATE.name,
-                    code: 0,
-                    sub_code: m::ROBOT_IN_FAULT,
-                    detail: "the arm is in fault (clear it on the arm first)".into(),
-                });
-            }
             let mode = m::ServoingModeInformation {
                 servoing_mode: m::SINGLE_LEVEL_SERVOING,
             };
@@ -397,8 +438,11 @@ impl KortexArm {
                 .call::<_, m::Empty>(m::SET_SERVOING_MODE, &mode)?;
             self.servoing_set = true;
         }
-        let report: m::WaypointValidationReport =
-            self.client.call(m::VALIDATE_WAYPOINT_LIST, list)?;
+        let report: m::WaypointValidationReport = self.client.call_within(
+            m::VALIDATE_WAYPOINT_LIST,
+            list,
+            self.client.timing().trajectory_call_timeout,
+        )?;
         if let Some(errors) = report_errors(&report, self.client.scrub()) {
             return Err(KortexError::Rpc {
                 rpc: m::VALIDATE_WAYPOINT_LIST.name,
@@ -468,6 +512,7 @@ impl KortexArm {
         on_pose: &mut dyn FnMut(Pose),
         poses: &mut Vec<Pose>,
     ) -> Result<(), ArmError> {
+        self.ready()?;
         self.starts_here(d)?;
         self.prepare(list).map_err(|e| match e {
             // A report with errors is the arm's refusal, shown as it came.
@@ -493,11 +538,17 @@ impl KortexArm {
             });
         }
         self.client
-            .call::<_, m::Empty>(m::EXECUTE_WAYPOINT_TRAJECTORY, list)
+            .call_within::<_, m::Empty>(
+                m::EXECUTE_WAYPOINT_TRAJECTORY,
+                list,
+                self.client.timing().trajectory_call_timeout,
+            )
             .map_err(|e| arm_error(e, Phase::Before))?;
         let start = Instant::now();
         let timeout = Duration::from_secs_f64(d.timeout.max(0.0));
         let moving = |start: Instant| Phase::Moving(start.elapsed().as_secs_f64());
+        // The events that came on the handle, for a timeout to say.
+        let mut heard = Vec::new();
         loop {
             if self.estop_pressed() {
                 let at = start.elapsed().as_secs_f64();
@@ -520,26 +571,34 @@ impl KortexArm {
                 }
             };
             // Everything waiting: other notifications cannot hide the end.
-            let event = first
+            let came: Vec<m::ActionNotification> = first
                 .into_iter()
                 .chain(events.try_iter())
                 .filter_map(|bytes| m::ActionNotification::decode(bytes.as_slice()).ok())
+                .collect();
+            heard.extend(came.iter().map(|n| n.action_event));
+            let event = came
+                .iter()
                 .find(|n| n.action_event == m::ACTION_END || n.action_event == m::ACTION_ABORT);
-            match event.map(|n| n.action_event) {
-                Some(m::ACTION_END) => break,
-                Some(m::ACTION_ABORT) => {
+            match event {
+                Some(n) if n.action_event == m::ACTION_END => break,
+                Some(n) => {
                     return Err(ArmError::Stopped {
                         at: start.elapsed().as_secs_f64(),
                         reason: format!(
-                            "the arm aborted the trajectory (ACTION_ABORT, details {})",
-                            event.map_or(0, |n| n.abort_details)
+                            "the arm aborted the trajectory ({}; details: {})",
+                            codes::action_event(n.action_event),
+                            codes::sub_error_code(n.abort_details)
                         ),
                     })
                 }
-                _ => {}
+                None => {}
             }
             if start.elapsed() > timeout {
-                return Err(ArmError::Timeout(d.timeout));
+                return Err(ArmError::Timeout {
+                    within: d.timeout,
+                    heard: heard_events(handle.identifier, &heard),
+                });
             }
         }
         // Where the arm came to rest.
@@ -585,24 +644,16 @@ impl Arm for KortexArm {
         }
     }
 
-    fn gripper(&mut self, closed: bool) -> Result<(), ArmError> {
-        let command = m::GripperCommand {
-            mode: m::GRIPPER_POSITION,
-            gripper: Some(m::Gripper {
-                finger: vec![m::Finger {
-                    finger_identifier: framing::GRIPPER_FINGER,
-                    value: if closed { 1.0 } else { 0.0 },
-                }],
-            }),
-            duration: 0,
-        };
-        self.client
-            .call::<_, m::Empty>(m::SEND_GRIPPER_COMMAND, &command)
-            .map(|_| ())
-            .map_err(|e| {
-                let e = arm_error(e, Phase::Before);
-                self.fail(e)
-            })
+    fn gripper(&mut self, closed: bool) -> Result<Grip, ArmError> {
+        if self.client.is_closed() {
+            return Err(ArmError::Disconnected(
+                "the session was closed after a fault: nothing more is sent".into(),
+            ));
+        }
+        match self.ready().and_then(|()| self.grip(closed)) {
+            Ok(grip) => Ok(grip),
+            Err(e) => Err(self.fail(e)),
+        }
     }
 
     fn stop(&mut self) {
