@@ -2,11 +2,16 @@
 //! the call order, the session, the BASE frame, the speeds and the keep-alive
 //! gaps checked; faults injected (error frame, ABORT on trajectory k, dropped
 //! link, silence, a validation report with errors, an arm in fault, a refused
-//! login).
+//! login); the gripper waited for, every arm state, the firmware, slow
+//! validation, a missing end and notifications keyed otherwise (issue 33).
 
 mod common;
 
-use common::kortex_mock::{dist, Fault, Mock, Seen, FLOOD, PASSWORD, REST, SESSION, USER};
+use common::kortex_mock::{
+    dist, Fault, Mock, Seen, CLOSED_ON_NOTHING, FIRMWARE, FLOOD, HOLDING_AT, OLD_FIRMWARE,
+    PASSWORD, REST, SESSION, USER,
+};
+use ibc_dmp::arm::kortex::codes;
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
 use ibc_dmp::arm::kortex::link::HeldLink;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
@@ -40,6 +45,7 @@ fn connect_with(mock: &Mock, timing: Timing) -> KortexArm {
     let credentials = credentials();
     let mut arm = KortexArm::connect(&mock.address, credentials, timing).unwrap();
     arm.pose_every = Duration::from_millis(2);
+    arm.gripper_every = Duration::from_millis(2);
     arm
 }
 
@@ -83,6 +89,7 @@ fn three_trajectories_run_in_kinovas_order_with_poses_along_the_waypoints() {
     let mock = Mock::start(Fault::None);
     let mut arm = connect(&mock);
     assert_eq!(arm.session_id(), SESSION);
+    arm.gripper(false).unwrap();
     for k in 0..3 {
         let d = trajectory(k);
         let mut seen = 0;
@@ -109,7 +116,7 @@ fn three_trajectories_run_in_kinovas_order_with_poses_along_the_waypoints() {
     assert_eq!(count("Base.SetServoingMode"), 1);
     assert_eq!(count("Base.ExecuteWaypointTrajectory"), 3);
     assert_eq!(count("Base.Unsubscribe"), 3);
-    assert_eq!(seen.gripper, vec![1.0, 0.0, 1.0]);
+    assert_eq!(seen.gripper, vec![0.0, 1.0, 0.0, 1.0]);
 }
 
 #[test]
@@ -223,10 +230,10 @@ fn a_validation_report_with_errors_refuses_before_anything_moves() {
 
 #[test]
 fn an_arm_in_fault_is_refused() {
-    let (k, e, after, seen) = fault(Fault::ArmFaulted);
+    let (k, e, after, seen) = fault(Fault::State(4));
     assert_eq!(k, 0);
     assert!(
-        matches!(&e, ArmError::Refused(s) if s.contains("ROBOT_IN_FAULT")),
+        matches!(&e, ArmError::Refused(s) if s.contains("the arm is in IN_FAULT [4]: clear the fault")),
         "{e}"
     );
     closed_cleanly(&after, &seen);
@@ -247,6 +254,7 @@ fn silence_times_out_then_stop_and_close_are_sent() {
     // long enough that the mock's answers to the calls before it always come first.
     let short = Timing {
         call_timeout: Duration::from_secs(3),
+        trajectory_call_timeout: Duration::from_secs(3),
         ..timing()
     };
     let (k, e, after, seen) = fault_with(Fault::Silence(0), short);
@@ -422,7 +430,8 @@ fn the_held_link_shows_the_arm_then_a_drop_then_the_link_up_again() {
     assert_eq!(states.recv().unwrap(), Link::Connecting);
     let check = next_state(&states, up);
     assert_eq!(check.session, SESSION);
-    assert_eq!(check.state, "SERVOING_READY");
+    assert_eq!(check.state, "SERVOING_READY [7]");
+    assert_eq!(check.firmware, format!("firmware {FIRMWARE}"));
     assert!(
         dist(check.position, [REST[0], REST[1], REST[2]]) < 1e-6,
         "{check:?}"
@@ -501,4 +510,218 @@ fn an_e_stop_while_idle_reaches_the_arm_and_the_link_comes_back() {
         1,
         "once per press, not again on the new session"
     );
+}
+
+/// Issue 33: the gripper is waited for. The mock's fingers move a step per
+/// reading: the client reads them until they rest, so no trajectory starts
+/// while they move (the mock calls that a violation), the first starts with
+/// them open, a close on a cube stops short and one on nothing goes (nearly)
+/// all the way.
+#[test]
+fn the_gripper_is_waited_for_until_the_fingers_rest_at_their_command() {
+    let mock = Mock::start(Fault::MissedGrasp(1));
+    let mut arm = connect(&mock);
+    let mut grips = vec![arm.gripper(false).unwrap()];
+    for k in 0..3 {
+        arm.execute(&trajectory(k), &mut |_| {}).unwrap();
+        grips.push(arm.gripper(k % 2 == 0).unwrap());
+    }
+    drop(arm);
+    let fingers: Vec<f64> = grips.iter().map(|g| g.fingers).collect();
+    let rounded: Vec<f64> = fingers.iter().map(|f| (f * 100.0).round() / 100.0).collect();
+    assert_eq!(rounded, [0.0, HOLDING_AT, 0.0, CLOSED_ON_NOTHING]);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    assert_eq!(seen.fingers_at_execute, [0.0, HOLDING_AT, 0.0]);
+    // Each command was followed by readings until two agreed.
+    assert!(seen.finger_readings.iter().all(|&n| n >= 2), "{:?}", seen.finger_readings);
+    // A plan makes of the last one: no cube held.
+    let e = ibc_dmp::arm::grasp(true, grips[3], "red").unwrap_err().to_string();
+    assert!(
+        e.starts_with("no cube held after closing on red: the fingers closed to 0.98"),
+        "{e}"
+    );
+}
+
+/// The measured wait per gripper command at the client's own reading rate
+/// (printed with --nocapture for the notes).
+#[test]
+fn the_gripper_wait_per_command_at_the_default_reading_rate() {
+    let mock = Mock::start(Fault::None);
+    let mut arm = KortexArm::connect(&mock.address, credentials(), timing()).unwrap();
+    let open = arm.gripper(false).unwrap();
+    let close = arm.gripper(true).unwrap();
+    let reopen = arm.gripper(false).unwrap();
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    eprintln!(
+        "gripper wait on the mock: open from {FINGERS:.2} {:.3} s, close on a cube {:.3} s, open {:.3} s; readings {:?}",
+        open.seconds, close.seconds, reopen.seconds, seen.finger_readings,
+        FINGERS = common::kortex_mock::FINGERS_AT_START
+    );
+    assert!(open.seconds > 0.0 && close.seconds > 0.0 && reopen.seconds > 0.0);
+}
+
+#[test]
+fn fingers_that_never_rest_are_a_named_fault_and_the_arm_is_stopped() {
+    let mock = Mock::start(Fault::StuckFingers);
+    let mut arm = connect(&mock);
+    arm.gripper_within = Duration::from_millis(200);
+    let e = arm.gripper(false).unwrap_err().to_string();
+    assert!(
+        e.contains("the fingers did not come to rest within 0.2 s of the command to open")
+            && e.contains("from 0.55 to 0.55"),
+        "{e}"
+    );
+    assert!(arm.execute(&trajectory(0), &mut |_| {}).is_err());
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    assert_eq!(seen.calls.iter().filter(|c| *c == "Base.Stop").count(), 1);
+    assert!(!seen.calls.iter().any(|c| c == "Base.ExecuteWaypointTrajectory"));
+}
+
+/// Every arm state but SERVOING_READY (Common.proto) is refused by name,
+/// with what to do, before the gripper or a trajectory is sent; the link
+/// check names it and says why a dispatch would be refused.
+#[test]
+fn every_state_but_servoing_ready_is_refused_by_name_before_anything_is_sent() {
+    for state in codes::ARM_STATES.iter().filter(|c| c.name != "SERVOING_READY") {
+        let n = state.number as i32;
+        let mock = Mock::start(Fault::State(n));
+        let mut arm = connect(&mock);
+        let check = arm.check_link().unwrap();
+        let named = format!("{} [{n}]", state.name);
+        assert_eq!(check.state, named);
+        let why = check.refusal.clone().unwrap();
+        assert_eq!(why, format!("the arm is in {named}: {}", state.hint));
+        assert!(!Link::Up(check).ready());
+        let e = arm.gripper(false).unwrap_err().to_string();
+        assert!(e.contains(&why), "{e}");
+        assert!(arm.execute(&trajectory(0), &mut |_| {}).is_err());
+        drop(arm);
+        let seen = mock.finish();
+        assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+        for sent in [
+            "Base.SendGripperCommand",
+            "Base.SetServoingMode",
+            "Base.ValidateWaypointList",
+            "Base.ExecuteWaypointTrajectory",
+        ] {
+            assert!(!seen.calls.iter().any(|c| c == sent), "{named}: {sent} sent");
+        }
+    }
+    let e = fault(Fault::State(5)).1.to_string();
+    assert!(
+        e.contains("the arm is in MAINTENANCE [5]: finish maintenance on the arm's web app, then retry"),
+        "{e}"
+    );
+}
+
+/// The firmware is read when the link is checked (once per session): a new
+/// one shown, an old one refused naming it and what is needed, one the arm
+/// does not answer for shown as unknown and not refused.
+#[test]
+fn firmware_old_is_refused_unknown_is_shown_and_new_runs() {
+    let mock = Mock::start(Fault::None);
+    let mut arm = connect(&mock);
+    let check = arm.check_link().unwrap();
+    assert_eq!(check.firmware, format!("firmware {FIRMWARE}"));
+    assert!(check.to_string().contains("arm SERVOING_READY [7], firmware 2.6.0"), "{check}");
+    assert_eq!(check.refusal, None);
+    arm.check_link().unwrap();
+    arm.execute(&trajectory(0), &mut |_| {}).unwrap();
+    drop(arm);
+    let seen = mock.finish();
+    let asked = seen.calls.iter().filter(|c| *c == "Base.GetFirmwareBundleVersions");
+    assert_eq!(asked.count(), 1, "once per session");
+
+    let mock = Mock::start(Fault::OldFirmware);
+    let mut arm = connect(&mock);
+    let check = arm.check_link().unwrap();
+    let why = check.refusal.clone().unwrap();
+    assert!(
+        why.contains(&format!("firmware {OLD_FIRMWARE} is older than 2.3"))
+            && why.contains("ExecuteWaypointTrajectory")
+            && why.contains("update the arm to firmware 2.3 or later"),
+        "{why}"
+    );
+    let e = arm.execute(&trajectory(0), &mut |_| {}).unwrap_err().to_string();
+    assert!(e.contains(&why), "{e}");
+    drop(arm);
+    let seen = mock.finish();
+    assert!(!seen.calls.iter().any(|c| c == "Base.ValidateWaypointList"));
+    assert!(!seen.calls.iter().any(|c| c == "Base.SetServoingMode"));
+
+    let mock = Mock::start(Fault::NoFirmware);
+    let mut arm = connect(&mock);
+    let check = arm.check_link().unwrap();
+    assert!(
+        check.firmware.starts_with("firmware version unknown (Base.GetFirmwareBundleVersions: ERROR_DEVICE [3]")
+            && check.firmware.contains("UNSUPPORTED_METHOD [5]"),
+        "{}",
+        check.firmware
+    );
+    assert_eq!(check.refusal, None);
+    arm.execute(&trajectory(0), &mut |_| {}).unwrap();
+    drop(arm);
+    assert!(mock.finish().violations.is_empty());
+}
+
+/// A validation the arm takes 5 s over succeeds with the default timing
+/// (10 s for validation and execution, as Kinova's Python API waits).
+#[test]
+fn a_validation_the_arm_takes_5_s_over_succeeds() {
+    let mock = Mock::start(Fault::SlowValidation);
+    let mut arm = connect_with(&mock, Timing::default());
+    arm.execute(&trajectory(0), &mut |_| {}).unwrap();
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+}
+
+/// A trajectory whose end never comes is stopped at its budget, saying what
+/// was expected and what came instead.
+#[test]
+fn a_trajectory_without_an_end_is_stopped_saying_what_came_instead() {
+    let mock = Mock::start(Fault::NoEnd(0));
+    let mut arm = connect(&mock);
+    let d = Dispatch {
+        timeout: 0.5,
+        ..trajectory(0)
+    };
+    let e = arm.execute(&d, &mut |_| {}).unwrap_err();
+    let s = e.to_string();
+    assert!(
+        s.contains("within 0.5 s: expected ACTION_END or ACTION_ABORT, came instead: 1 notification(s) on handle 7: ACTION_START [4]"),
+        "{s}"
+    );
+    drop(arm);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    assert_eq!(seen.calls.iter().filter(|c| *c == "Base.Stop").count(), 1);
+}
+
+/// Notifications routed by the payload's handle, the header as a second key:
+/// an arm that keys the header otherwise (or only the header) ends each
+/// trajectory at once. The trajectory ends at the first pose and the client
+/// waits 10 s for a notification between poses: one it did not match would
+/// run into the 5 s budget; matched, exactly one pose (where the arm came to
+/// rest) is read after the end.
+#[test]
+fn notifications_keyed_only_in_the_payload_end_each_trajectory_at_once() {
+    for keyed in [Fault::PayloadKeyed, Fault::HeaderKeyed, Fault::None] {
+        let mock = Mock::with_step(keyed, 100.0);
+        let mut arm = connect(&mock);
+        arm.pose_every = Duration::from_secs(10);
+        for k in 0..3 {
+            arm.execute(&trajectory(k), &mut |_| {})
+                .unwrap_or_else(|e| panic!("{keyed:?}: {e}"));
+        }
+        drop(arm);
+        let seen = mock.finish();
+        assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+        assert_eq!(seen.poses_after_end, [1, 1, 1], "{keyed:?}");
+    }
 }

@@ -3,9 +3,13 @@
 //! dispatcher makes, checks what it is sent (the call order, the session, the
 //! BASE frame, the speeds, the finger id, the keep-alive gaps) and can be told
 //! to fail (error frame, ABORT on trajectory k, dropped link, silence, a
-//! validation report with errors, an arm in fault, a refused login).
+//! validation report with errors, an arm in any state, a refused login, old
+//! or no firmware, a missed grasp, stuck fingers, a slow validation, no end
+//! reported, notifications keyed otherwise).
 //! Simulated motion: each pose asked for advances the arm `step` seconds
-//! along the waypoints. Shared by tests/kortex_mock.rs and tests/stack_kortex.rs.
+//! along the waypoints; each finger position asked for moves the fingers
+//! `FINGER_STEP` towards where they go (a cube stops a close at `HOLDING_AT`).
+//! Shared by tests/kortex_mock.rs and tests/stack_kortex.rs.
 
 use ibc_dmp::arm::kortex::frame::{self, FrameInfo, MessageInfo, Packet};
 use ibc_dmp::arm::kortex::framing;
@@ -26,6 +30,21 @@ pub const USER: &str = "op-user-7731";
 pub const PASSWORD: &str = "pw-Zq9-secret";
 pub const SESSION: u16 = 42;
 pub const HANDLE: u32 = 7;
+/// The header's message id of a notification from an arm that keys the
+/// header otherwise (`Fault::PayloadKeyed`).
+pub const OTHER_KEY: u16 = 0xbeef;
+/// What the arm reports as its firmware bundle, new and old.
+pub const FIRMWARE: &str = "2.6.0";
+pub const OLD_FIRMWARE: &str = "2.2.1";
+/// How far the fingers move per reading of their position (0 open .. 1 closed).
+pub const FINGER_STEP: f64 = 0.2;
+/// Where the fingers rest at the start (closed on nothing in particular).
+pub const FINGERS_AT_START: f64 = 0.55;
+/// Where a cube stops a close; where a close on nothing ends.
+pub const HOLDING_AT: f64 = 0.6;
+pub const CLOSED_ON_NOTHING: f64 = 0.98;
+/// How long a slow arm takes to validate a list (`Fault::SlowValidation`).
+pub const SLOW: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Fault {
@@ -35,7 +54,8 @@ pub enum Fault {
     Drop(usize),
     Silence(usize),
     Invalid(usize),
-    ArmFaulted,
+    /// GetArmState reports this state (Common.proto ArmState).
+    State(i32),
     BadLogin,
     /// An error frame on trajectory k whose text is `hostile_text()`.
     Hostile(usize),
@@ -53,6 +73,23 @@ pub enum Fault {
     /// The link drops at the k-th GetArmState (counted from 1) of a session
     /// that runs nothing: a cable pulled while the arm is idle.
     DropIdle(usize),
+    /// The k-th close of the gripper (0-based) finds no cube.
+    MissedGrasp(usize),
+    /// The fingers never move.
+    StuckFingers,
+    /// The firmware bundle is `OLD_FIRMWARE`.
+    OldFirmware,
+    /// GetFirmwareBundleVersions is answered UNSUPPORTED_METHOD.
+    NoFirmware,
+    /// ValidateWaypointList is answered after `SLOW`.
+    SlowValidation,
+    /// Trajectory k reports ACTION_START, then nothing.
+    NoEnd(usize),
+    /// Notifications carry the handle in the payload only: the header's
+    /// message id is `OTHER_KEY`.
+    PayloadKeyed,
+    /// Notifications carry the handle in the header only.
+    HeaderKeyed,
 }
 
 /// Notifications a flooding arm pushes per trajectory (about 1 MB each).
@@ -72,6 +109,12 @@ pub struct Seen {
     pub calls: Vec<String>,
     pub violations: Vec<String>,
     pub gripper: Vec<f32>,
+    /// Where the fingers were at each ExecuteWaypointTrajectory.
+    pub fingers_at_execute: Vec<f64>,
+    /// How many finger readings the client took after each gripper command.
+    pub finger_readings: Vec<usize>,
+    /// Measured poses asked for between each trajectory's end notification and its Unsubscribe.
+    pub poses_after_end: Vec<usize>,
     /// Where the tool was when each trajectory ended (or aborted).
     pub ends: Vec<[f64; 3]>,
     /// ApplyEmergencyStop came while a held pose request waited (`Fault::HoldPose`).
@@ -210,6 +253,11 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
     let mut held: Option<Packet> = None;
     let mut hold = matches!(fault, Fault::HoldPose(_));
     let mut states_asked = 0;
+    // The fingers: where they are, where they go, how many closes so far.
+    let mut fingers = FINGERS_AT_START;
+    let mut fingers_to = FINGERS_AT_START;
+    let mut closes = 0;
+    let mut poses_after_end: Option<usize> = None;
     let violation = |s: String| seen.lock().unwrap().violations.push(s);
     while let Ok(p) = frame::read(&mut stream) {
         let name = m::rpc_named(p.service.service_id, p.service.function_id).map_or_else(
@@ -309,10 +357,9 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                 if fault == Fault::DropIdle(states_asked) && motion.is_none() {
                     break;
                 }
-                let state = if fault == Fault::ArmFaulted {
-                    m::ARM_STATE_IN_FAULT
-                } else {
-                    m::ARM_STATE_SERVOING_READY
+                let state = match fault {
+                    Fault::State(s) => s,
+                    _ => m::ARM_STATE_SERVOING_READY,
                 };
                 reply(
                     &mut stream,
@@ -323,7 +370,68 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     .encode_to_vec(),
                 );
             }
+            "Base.GetFirmwareBundleVersions" if fault == Fault::NoFirmware => {
+                let e = framing::Error {
+                    error_code: 3,
+                    error_sub_code: 5,
+                    error_sub_string: String::new(),
+                };
+                let r = Packet {
+                    frame: FrameInfo {
+                        error_code: 3,
+                        sub_error_code: 5,
+                        ..FrameInfo::new(FRAME_TYPE_RESPONSE)
+                    },
+                    payload: e.encode_to_vec(),
+                    ..p.clone()
+                };
+                let _ = frame::write(&mut stream, &r);
+            }
+            "Base.GetFirmwareBundleVersions" => {
+                let version = if fault == Fault::OldFirmware {
+                    OLD_FIRMWARE
+                } else {
+                    FIRMWARE
+                };
+                let v = m::FirmwareBundleVersions {
+                    main_bundle_version: version.into(),
+                    components_versions: vec![m::FirmwareComponentVersion {
+                        name: "base".into(),
+                        version: version.into(),
+                        device_id: 1,
+                    }],
+                };
+                reply(&mut stream, &p, v.encode_to_vec());
+            }
+            "Base.GetMeasuredGripperMovement" => {
+                let r = m::GripperRequest::decode(p.payload.as_slice()).unwrap_or_default();
+                if r.mode != m::GRIPPER_POSITION {
+                    violation(format!("GetMeasuredGripperMovement mode {}", r.mode));
+                }
+                if fault != Fault::StuckFingers {
+                    let left = fingers_to - fingers;
+                    fingers = if left.abs() <= FINGER_STEP {
+                        fingers_to
+                    } else {
+                        fingers + FINGER_STEP.copysign(left)
+                    };
+                }
+                if let Some(n) = seen.lock().unwrap().finger_readings.last_mut() {
+                    *n += 1;
+                }
+                let g = m::Gripper {
+                    finger: vec![m::Finger {
+                        finger_identifier: 1,
+                        value: fingers as f32,
+                    }],
+                };
+                reply(&mut stream, &p, g.encode_to_vec());
+            }
             "Base.ValidateWaypointList" => {
+                if fault == Fault::SlowValidation {
+                    std::thread::sleep(SLOW);
+                    last_sign_of_life = Instant::now();
+                }
                 let list = m::WaypointList::decode(p.payload.as_slice()).unwrap_or_default();
                 for (i, w) in list.waypoints.iter().enumerate() {
                     match &w.kind {
@@ -359,6 +467,12 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                 if validated.take().as_deref() != Some(p.payload.as_slice()) {
                     violation("ExecuteWaypointTrajectory of a list not validated".into());
                 }
+                if fingers != fingers_to {
+                    violation(format!(
+                        "ExecuteWaypointTrajectory while the fingers move (at {fingers:.2}, going to {fingers_to:.2})"
+                    ));
+                }
+                seen.lock().unwrap().fingers_at_execute.push(fingers);
                 let k = trajectory;
                 trajectory += 1;
                 match fault {
@@ -436,6 +550,9 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                 reply(&mut stream, &held.take().unwrap(), pose.encode_to_vec());
             }
             "Base.GetMeasuredCartesianPose" => {
+                if let Some(n) = poses_after_end.as_mut() {
+                    *n += 1;
+                }
                 let mut event = None;
                 if let Some(mo) = motion.as_mut() {
                     mo.t += step;
@@ -443,8 +560,15 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     let s = (mo.t * mo.speed).min(length);
                     at_rest = mo.at(s);
                     let end = if mo.abort { 0.5 * length } else { length };
-                    if s >= end && !mo.ended {
+                    if fault == Fault::NoEnd(trajectory - 1) {
+                        // ACTION_START at the first pose, then nothing.
+                        if !mo.ended {
+                            event = Some(m::ACTION_START);
+                        }
                         mo.ended = true;
+                    } else if s >= end && !mo.ended {
+                        mo.ended = true;
+                        poses_after_end = Some(0);
                         seen.lock().unwrap().ends.push(at_rest);
                         if !mo.abort {
                             theta_z = mo.turn_to;
@@ -471,11 +595,21 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                         frame: FrameInfo::new(FRAME_TYPE_NOTIFICATION),
                         message: MessageInfo {
                             session_id: SESSION,
-                            message_id: HANDLE as u16,
+                            message_id: if fault == Fault::PayloadKeyed {
+                                OTHER_KEY
+                            } else {
+                                HANDLE as u16
+                            },
                         },
                         payload: m::ActionNotification {
                             action_event: e,
-                            abort_details: 0,
+                            handle: (fault != Fault::HeaderKeyed)
+                                .then_some(m::ActionHandle { identifier: HANDLE }),
+                            abort_details: if e == m::ACTION_ABORT {
+                                m::CONTROL_OUTSIDE_WORKSPACE
+                            } else {
+                                0
+                            },
                         }
                         .encode_to_vec(),
                         ..p.clone()
@@ -515,11 +649,28 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     violation(format!("gripper finger {finger:?}"));
                 }
                 let v = finger.map_or(-1.0, |f| f.value);
-                seen.lock().unwrap().gripper.push(v);
+                {
+                    let mut seen = seen.lock().unwrap();
+                    seen.gripper.push(v);
+                    seen.finger_readings.push(0);
+                }
+                fingers_to = if v < 0.5 {
+                    0.0
+                } else {
+                    closes += 1;
+                    if fault == Fault::MissedGrasp(closes - 1) {
+                        CLOSED_ON_NOTHING
+                    } else {
+                        HOLDING_AT.max(fingers)
+                    }
+                };
                 reply(&mut stream, &p, vec![]);
             }
             "Base.Unsubscribe" => {
                 motion = None;
+                if let Some(n) = poses_after_end.take() {
+                    seen.lock().unwrap().poses_after_end.push(n);
+                }
                 reply(&mut stream, &p, vec![]);
             }
             _ => reply(&mut stream, &p, vec![]),
