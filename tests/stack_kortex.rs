@@ -119,8 +119,53 @@ fn a_confirmed_plan_runs_all_six_trajectories_on_the_mock_gen3() {
     clean(&seen);
     let count = |n: &str| seen.calls.iter().filter(|c| *c == n).count();
     assert_eq!(count("Base.ExecuteWaypointTrajectory"), 6);
-    assert_eq!(count("Base.SendGripperCommand"), 6);
-    assert_eq!(seen.gripper, [1.0, 0.0, 1.0, 0.0, 1.0, 0.0]);
+    // Opened before the first pick, then closed and opened around each cube;
+    // no trajectory started while the fingers moved (a violation, `clean`).
+    assert_eq!(count("Base.SendGripperCommand"), 7);
+    assert_eq!(seen.gripper, [0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0]);
+    assert_eq!(seen.fingers_at_execute[0], 0.0, "the first pick starts open");
+    let gripper = r["gripper_seconds"].as_f64().unwrap();
+    assert!(gripper > 0.0 && r["arm_seconds"].as_f64().unwrap() > gripper, "{r}");
+}
+
+/// Issue 33: a close that meets no cube stops the run there, saying so.
+#[test]
+fn a_missed_grasp_stops_the_run_with_its_message() {
+    let mock = Mock::with_step(Fault::MissedGrasp(0), STEP);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = confirmed_clear_scene(&url(&mock), tmp.path());
+    assert!(!run.ok);
+    let err = run.stderr.trim();
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains("stopped in trajectory 1 of 6")
+            && err.contains("no cube held after closing on red: the fingers closed to 0.98"),
+        "{err}"
+    );
+    let seen = mock.finish();
+    clean(&seen);
+    let count = |n: &str| seen.calls.iter().filter(|c| *c == n).count();
+    assert_eq!(count("Base.ExecuteWaypointTrajectory"), 1);
+    assert_eq!(count("Base.Stop"), 1);
+}
+
+/// Issue 33: an arm whose firmware has no waypoint trajectories is refused
+/// before anything is sent, naming the version and what is needed.
+#[test]
+fn old_firmware_is_refused_before_anything_is_sent() {
+    let mock = Mock::with_step(Fault::OldFirmware, STEP);
+    let tmp = tempfile::tempdir().unwrap();
+    let run = confirmed_clear_scene(&url(&mock), tmp.path());
+    assert!(!run.ok);
+    let err = run.stderr.trim();
+    assert!(
+        err.contains("firmware 2.2.1 is older than 2.3") && err.contains("2.3 or later"),
+        "{err}"
+    );
+    let seen = mock.finish();
+    clean(&seen);
+    assert!(!seen.calls.iter().any(|c| c == "Base.SendGripperCommand"));
+    assert!(!seen.calls.iter().any(|c| c == "Base.ExecuteWaypointTrajectory"));
 }
 
 #[test]
@@ -392,7 +437,9 @@ fn check_link_reads_the_arm_and_moves_nothing() {
     assert!(run.ok, "{}", run.stderr);
     assert_eq!(run.report["status"], "planned");
     let link = &run.report["link"];
-    assert_eq!(link["state"], "SERVOING_READY", "{link}");
+    assert_eq!(link["state"], "SERVOING_READY [7]", "{link}");
+    assert_eq!(link["firmware"], "firmware 2.6.0", "{link}");
+    assert!(link["refusal"].is_null(), "{link}");
     assert_eq!(link["session"], 42);
     let z = link["position"][2].as_f64().unwrap();
     assert!((z - REST[2]).abs() < 1e-6, "{link}");
@@ -409,6 +456,7 @@ fn check_link_reads_the_arm_and_moves_nothing() {
         calls,
         [
             "Session.CreateSession",
+            "Base.GetFirmwareBundleVersions",
             "Base.GetArmState",
             "Base.GetMeasuredCartesianPose",
             "Session.CloseSession"
