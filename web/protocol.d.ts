@@ -100,7 +100,20 @@ link: Link, };
 
 export type Link = { "state": "sim" } | { "state": "connecting" } | { "state": "up", "detail": LinkCheck } | { "state": "busy" } | { "state": "down", "detail": { why: string, retry_in: number | null, } };
 
-export type LinkCheck = { session: number, state: string, 
+export type LinkCheck = { session: number, 
+/**
+ * The arm state by name and number ("SERVOING_READY [7]").
+ */
+state: string, 
+/**
+ * "firmware 2.6.0", or "firmware version unknown (why)".
+ */
+firmware: string, 
+/**
+ * Why no trajectory is sent to the arm as it is now, and what to do;
+ * null when it is ready.
+ */
+refusal: string | null, 
 /**
  * The tool's measured position (m, base frame).
  */
