@@ -11,8 +11,8 @@ use common::kortex_mock::{
     dist, Fault, Mock, Seen, CLOSED_ON_NOTHING, FIRMWARE, FLOOD, HOLDING_AT, OLD_FIRMWARE,
     PASSWORD, REST, SESSION, USER,
 };
-use ibc_dmp::arm::kortex::codes;
 use ibc_dmp::arm::kortex::client::{Credentials, Timing};
+use ibc_dmp::arm::kortex::codes;
 use ibc_dmp::arm::kortex::link::HeldLink;
 use ibc_dmp::arm::kortex::{KortexArm, LinkCheck};
 use ibc_dmp::arm::{Arm, ArmError, Dispatch, Link};
@@ -528,15 +528,24 @@ fn the_gripper_is_waited_for_until_the_fingers_rest_at_their_command() {
     }
     drop(arm);
     let fingers: Vec<f64> = grips.iter().map(|g| g.fingers).collect();
-    let rounded: Vec<f64> = fingers.iter().map(|f| (f * 100.0).round() / 100.0).collect();
+    let rounded: Vec<f64> = fingers
+        .iter()
+        .map(|f| (f * 100.0).round() / 100.0)
+        .collect();
     assert_eq!(rounded, [0.0, HOLDING_AT, 0.0, CLOSED_ON_NOTHING]);
     let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
     assert_eq!(seen.fingers_at_execute, [0.0, HOLDING_AT, 0.0]);
     // Each command was followed by readings until two agreed.
-    assert!(seen.finger_readings.iter().all(|&n| n >= 2), "{:?}", seen.finger_readings);
+    assert!(
+        seen.finger_readings.iter().all(|&n| n >= 2),
+        "{:?}",
+        seen.finger_readings
+    );
     // A plan makes of the last one: no cube held.
-    let e = ibc_dmp::arm::grasp(true, grips[3], "red").unwrap_err().to_string();
+    let e = ibc_dmp::arm::grasp(true, grips[3], "red")
+        .unwrap_err()
+        .to_string();
     assert!(
         e.starts_with("no cube held after closing on red: the fingers closed to 0.98"),
         "{e}"
@@ -579,7 +588,10 @@ fn fingers_that_never_rest_are_a_named_fault_and_the_arm_is_stopped() {
     let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
     assert_eq!(seen.calls.iter().filter(|c| *c == "Base.Stop").count(), 1);
-    assert!(!seen.calls.iter().any(|c| c == "Base.ExecuteWaypointTrajectory"));
+    assert!(!seen
+        .calls
+        .iter()
+        .any(|c| c == "Base.ExecuteWaypointTrajectory"));
 }
 
 /// Every arm state but SERVOING_READY (Common.proto) is refused by name,
@@ -587,7 +599,10 @@ fn fingers_that_never_rest_are_a_named_fault_and_the_arm_is_stopped() {
 /// check names it and says why a dispatch would be refused.
 #[test]
 fn every_state_but_servoing_ready_is_refused_by_name_before_anything_is_sent() {
-    for state in codes::ARM_STATES.iter().filter(|c| c.name != "SERVOING_READY") {
+    for state in codes::ARM_STATES
+        .iter()
+        .filter(|c| c.name != "SERVOING_READY")
+    {
         let n = state.number as i32;
         let mock = Mock::start(Fault::State(n));
         let mut arm = connect(&mock);
@@ -609,12 +624,17 @@ fn every_state_but_servoing_ready_is_refused_by_name_before_anything_is_sent() {
             "Base.ValidateWaypointList",
             "Base.ExecuteWaypointTrajectory",
         ] {
-            assert!(!seen.calls.iter().any(|c| c == sent), "{named}: {sent} sent");
+            assert!(
+                !seen.calls.iter().any(|c| c == sent),
+                "{named}: {sent} sent"
+            );
         }
     }
     let e = fault(Fault::State(5)).1.to_string();
     assert!(
-        e.contains("the arm is in MAINTENANCE [5]: finish maintenance on the arm's web app, then retry"),
+        e.contains(
+            "the arm is in MAINTENANCE [5]: finish maintenance on the arm's web app, then retry"
+        ),
         "{e}"
     );
 }
@@ -628,13 +648,21 @@ fn firmware_old_is_refused_unknown_is_shown_and_new_runs() {
     let mut arm = connect(&mock);
     let check = arm.check_link().unwrap();
     assert_eq!(check.firmware, format!("firmware {FIRMWARE}"));
-    assert!(check.to_string().contains("arm SERVOING_READY [7], firmware 2.6.0"), "{check}");
+    assert!(
+        check
+            .to_string()
+            .contains("arm SERVOING_READY [7], firmware 2.6.0"),
+        "{check}"
+    );
     assert_eq!(check.refusal, None);
     arm.check_link().unwrap();
     arm.execute(&trajectory(0), &mut |_| {}).unwrap();
     drop(arm);
     let seen = mock.finish();
-    let asked = seen.calls.iter().filter(|c| *c == "Base.GetFirmwareBundleVersions");
+    let asked = seen
+        .calls
+        .iter()
+        .filter(|c| *c == "Base.GetFirmwareBundleVersions");
     assert_eq!(asked.count(), 1, "once per session");
 
     let mock = Mock::start(Fault::OldFirmware);
@@ -647,7 +675,10 @@ fn firmware_old_is_refused_unknown_is_shown_and_new_runs() {
             && why.contains("update the arm to firmware 2.3 or later"),
         "{why}"
     );
-    let e = arm.execute(&trajectory(0), &mut |_| {}).unwrap_err().to_string();
+    let e = arm
+        .execute(&trajectory(0), &mut |_| {})
+        .unwrap_err()
+        .to_string();
     assert!(e.contains(&why), "{e}");
     drop(arm);
     let seen = mock.finish();
@@ -658,8 +689,9 @@ fn firmware_old_is_refused_unknown_is_shown_and_new_runs() {
     let mut arm = connect(&mock);
     let check = arm.check_link().unwrap();
     assert!(
-        check.firmware.starts_with("firmware version unknown (Base.GetFirmwareBundleVersions: ERROR_DEVICE [3]")
-            && check.firmware.contains("UNSUPPORTED_METHOD [5]"),
+        check.firmware.starts_with(
+            "firmware version unknown (Base.GetFirmwareBundleVersions: ERROR_DEVICE [3]"
+        ) && check.firmware.contains("UNSUPPORTED_METHOD [5]"),
         "{}",
         check.firmware
     );

@@ -123,9 +123,15 @@ fn a_confirmed_plan_runs_all_six_trajectories_on_the_mock_gen3() {
     // no trajectory started while the fingers moved (a violation, `clean`).
     assert_eq!(count("Base.SendGripperCommand"), 7);
     assert_eq!(seen.gripper, [0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0]);
-    assert_eq!(seen.fingers_at_execute[0], 0.0, "the first pick starts open");
+    assert_eq!(
+        seen.fingers_at_execute[0], 0.0,
+        "the first pick starts open"
+    );
     let gripper = r["gripper_seconds"].as_f64().unwrap();
-    assert!(gripper > 0.0 && r["arm_seconds"].as_f64().unwrap() > gripper, "{r}");
+    assert!(
+        gripper > 0.0 && r["arm_seconds"].as_f64().unwrap() > gripper,
+        "{r}"
+    );
 }
 
 /// Issue 33: a close that meets no cube stops the run there, saying so.
@@ -165,7 +171,10 @@ fn old_firmware_is_refused_before_anything_is_sent() {
     let seen = mock.finish();
     clean(&seen);
     assert!(!seen.calls.iter().any(|c| c == "Base.SendGripperCommand"));
-    assert!(!seen.calls.iter().any(|c| c == "Base.ExecuteWaypointTrajectory"));
+    assert!(!seen
+        .calls
+        .iter()
+        .any(|c| c == "Base.ExecuteWaypointTrajectory"));
 }
 
 #[test]

@@ -95,7 +95,11 @@ fn a_missed_grasp_stops_the_plan_at_the_close_and_says_no_cube_is_held() {
     assert_eq!(arm.log.last().map(String::as_str), Some("stop"));
     let cube = report.trajectories[2].label.clone();
     let t = &report.trajectories;
-    assert!(t[2].error.as_deref().unwrap().contains("no cube held after closing on"));
+    assert!(t[2]
+        .error
+        .as_deref()
+        .unwrap()
+        .contains("no cube held after closing on"));
     assert!(t[3..].iter().all(|o| !o.dispatched));
     assert!(
         report.summary.contains("stopped in trajectory 3 of 6")

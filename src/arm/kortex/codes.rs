@@ -22,6 +22,7 @@ const fn code(number: u32, name: &'static str, hint: &'static str) -> Code {
 }
 
 /// Errors.proto `ErrorCodes`: the frame's error code, in an error reply.
+#[rustfmt::skip]
 pub const ERROR_CODES: &[Code] = &[
     code(0, "ERROR_NONE", "no error"),
     code(1, "ERROR_PROTOCOL_SERVER", "the arm's protocol server failed the call"),
@@ -32,6 +33,7 @@ pub const ERROR_CODES: &[Code] = &[
 
 /// Errors.proto `SubErrorCodes`: the detail of an error reply, and of an
 /// ACTION_ABORT (`ActionNotification.abort_details`).
+#[rustfmt::skip]
 pub const SUB_ERROR_CODES: &[Code] = &[
     code(0, "SUB_ERROR_NONE", "no detail"),
     code(1, "METHOD_FAILED", "the call failed"),
@@ -136,6 +138,7 @@ pub const SUB_ERROR_CODES: &[Code] = &[
 ];
 
 /// Base.proto `ActionEvent`: what an ActionNotification reports.
+#[rustfmt::skip]
 pub const ACTION_EVENTS: &[Code] = &[
     code(0, "UNSPECIFIED_ACTION_EVENT", "no event given"),
     code(1, "ACTION_END", "the trajectory reached its end"),
@@ -154,6 +157,7 @@ pub const ACTION_EVENTS: &[Code] = &[
 /// Common.proto `ArmState`; the hint says what to do before a trajectory is
 /// sent. SERVOING_READY ("ready to be controlled") is the one state in which
 /// this client sends a trajectory.
+#[rustfmt::skip]
 pub const ARM_STATES: &[Code] = &[
     code(0, "UNSPECIFIED", "the arm reports no state: restart the arm's controller, then retry"),
     code(1, "BASE_INITIALIZATION", "the base is initialising: wait for it to finish, then retry"),
@@ -229,7 +233,9 @@ mod tests {
     fn every_table_is_in_order_without_a_number_twice() {
         for table in [ERROR_CODES, SUB_ERROR_CODES, ACTION_EVENTS, ARM_STATES] {
             assert!(table.windows(2).all(|w| w[0].number < w[1].number));
-            assert!(table.iter().all(|c| !c.name.is_empty() && !c.hint.is_empty()));
+            assert!(table
+                .iter()
+                .all(|c| !c.name.is_empty() && !c.hint.is_empty()));
         }
         // Errors.proto: 0-76, 100-108, 120-121, 130-141.
         assert_eq!(SUB_ERROR_CODES.len(), 77 + 9 + 2 + 12);

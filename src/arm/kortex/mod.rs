@@ -422,7 +422,9 @@ impl KortexArm {
             session: self.session_id(),
             state: codes::arm_state(state),
             firmware: firmware.to_string(),
-            refusal: firmware.refusal().or_else(|| codes::arm_state_refusal(state)),
+            refusal: firmware
+                .refusal()
+                .or_else(|| codes::arm_state_refusal(state)),
             position,
             rotation,
         })

@@ -115,7 +115,10 @@ mod tests {
         for new in ["2.3.0", "2.6.0", "2.10.1-r.2", "3.0"] {
             assert_eq!(Firmware::Version(new.into()).refusal(), None, "{new}");
         }
-        assert_eq!(Firmware::Version("2.6.0".into()).to_string(), "firmware 2.6.0");
+        assert_eq!(
+            Firmware::Version("2.6.0".into()).to_string(),
+            "firmware 2.6.0"
+        );
         let unknown = Firmware::Unknown("no reply".into());
         assert_eq!(unknown.refusal(), None);
         assert_eq!(unknown.to_string(), "firmware version unknown (no reply)");
