@@ -723,7 +723,7 @@ async fn on_a_kortex_arm_the_page_sees_the_link_the_trajectory_and_the_measured_
     assert_eq!(status["arm"], arm);
     assert_eq!(status["link"]["state"], "up", "{status}");
     assert_eq!(
-        status["link"]["detail"]["state"], "SERVOING_READY",
+        status["link"]["detail"]["state"], "SERVOING_READY [7]",
         "{status}"
     );
     let z = status["link"]["detail"]["position"][2].as_f64().unwrap();
