@@ -447,4 +447,14 @@ fn colours_fitted_on_a_render_detect_it_and_say_where_they_were_fitted() {
     ]);
     assert!(!ok && err.contains("covers 0 px of the frame"), "{err}");
     assert!(!tmp.path().join("other.toml").exists());
+    // Issue 35: --out naming the frame or the scene overwrote it with TOML and exited 0.
+    let before = std::fs::read(&scene).unwrap();
+    for target in [scene.to_str().unwrap(), frame] {
+        let (ok, _, err) = ibcdmp([
+            "detect", "colours", frame, "--scene", scene.to_str().unwrap(), "--pose", pose,
+            "--out", target,
+        ]);
+        assert!(!ok && err.contains("it is fitted from"), "{err}");
+    }
+    assert_eq!(std::fs::read(&scene).unwrap(), before);
 }

@@ -444,6 +444,25 @@ fn run_render(args: RenderArgs) -> Result<()> {
 }
 
 fn run_colours(args: ColoursArgs) -> Result<()> {
+    // The preset written must not replace what it is fitted from.
+    let same = |input: &std::path::Path| {
+        input == args.out.as_path()
+            || matches!(
+                (std::fs::canonicalize(input), std::fs::canonicalize(&args.out)),
+                (Ok(a), Ok(b)) if a == b
+            )
+    };
+    for (flag, input) in [("FRAME", &args.frame), ("--scene", &args.scene)]
+        .into_iter()
+        .chain(args.detect_preset.as_ref().map(|p| ("--detect-preset", p)))
+    {
+        if same(input) {
+            bail!(
+                "--out {}: it is the {flag} it is fitted from: expected another file for the preset",
+                args.out.display()
+            );
+        }
+    }
     let pose = Pose::parse(&args.pose).map_err(|e| anyhow::anyhow!("--pose: {e}"))?;
     let scene = StackScene::load(&args.scene).map_err(|e| anyhow::anyhow!("--scene: {e}"))?;
     let base = match &args.detect_preset {

@@ -186,7 +186,8 @@ fn run_plan(args: StackArgs) -> Result<()> {
         None => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
             .map_err(anyhow::Error::msg)?,
     };
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create the stacking run's directory {}", dir.display()))?;
     write_json(&dir, "scene.json", board.scene())?;
     write_json(&dir, "plan.json", &checked)?;
 
@@ -215,10 +216,13 @@ fn run_plan(args: StackArgs) -> Result<()> {
         board.confirm(board.revision())?;
         let line = serde_json::json!({"revision": board.revision(), "by": "ibcdmp stack --confirm",
                                       "scene": source, "unix_time": unix_time()});
-        fsutil::write_atomic(
-            &dir.join("confirmations.jsonl"),
-            format!("{line}\n").as_bytes(),
-        )?;
+        let confirmations = dir.join("confirmations.jsonl");
+        fsutil::write_atomic(&confirmations, format!("{line}\n").as_bytes()).with_context(|| {
+            format!(
+                "cannot record the confirmation in {}: nothing was sent to the arm",
+                confirmations.display()
+            )
+        })?;
         let scene = board.dispatch()?;
         // From here Ctrl-C is the e-stop: the arm stops at once and the report is written.
         let estop = Arc::new(AtomicBool::new(false));

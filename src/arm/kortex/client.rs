@@ -546,6 +546,14 @@ fn read_loop(mut stream: TcpStream, shared: &Shared) {
                     deliver(tx, p.payload);
                 }
             }
+            // A reply of another session (once this one has its id) is not ours.
+            Ok(p) if p.frame.frame_type == FRAME_TYPE_RESPONSE
+                && !matches!(shared.session_id.load(Ordering::SeqCst), 0)
+                && p.message.session_id != shared.session_id.load(Ordering::SeqCst) =>
+            {
+                let mut strays = shared.strays.lock().unwrap_or_else(|e| e.into_inner());
+                *strays = (strays.0 + 1, p.frame.frame_type);
+            }
             Ok(p) if p.frame.frame_type == FRAME_TYPE_RESPONSE => {
                 let waiters = shared.waiters.lock().unwrap_or_else(|e| e.into_inner());
                 if let Some(tx) = waiters.get(&p.message.message_id) {
