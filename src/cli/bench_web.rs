@@ -59,6 +59,18 @@ struct WebReport {
     estop_trials: usize,
     /// Probes answered per second while they flooded.
     flood_probes_per_s: f64,
+    /// The same e-stop with `estop_flooders` clients each sending issue 35's
+    /// 59 KB probe of 5,400 unknown keys as soon as the last was answered
+    /// (median and p90, ms; and how many of those were answered a second).
+    estop_ack_many_keys_ms: f64,
+    estop_ack_many_keys_ms_p90: f64,
+    estop_stopped_many_keys_ms: f64,
+    estop_stopped_many_keys_ms_p90: f64,
+    many_keys_per_s: f64,
+    /// The same e-stop from the operator's page opened while `clients` idle
+    /// connections without the token hold every seat (it takes one of theirs).
+    estop_ack_idle_ms: f64,
+    estop_stopped_idle_ms: f64,
 }
 
 pub fn run(json: bool) -> Result<()> {
@@ -114,13 +126,15 @@ pub fn run(json: bool) -> Result<()> {
         .block_on(memory(&served, web::MAX_CLIENTS))?;
     let trials = 7;
     let flooders = web::MAX_CLIENTS - 1;
-    let (unloaded, loaded) = tokio::runtime::Builder::new_current_thread()
+    let (unloaded, loaded, keys, idle) = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?
         .block_on(async {
-            let unloaded = estops(&served, 0, trials).await?;
-            let loaded = estops(&served, flooders, trials).await?;
-            anyhow::Ok((unloaded, loaded))
+            let unloaded = estops(&served, Load::Flood(0, probe_message), trials).await?;
+            let loaded = estops(&served, Load::Flood(flooders, probe_message), trials).await?;
+            let keys = estops(&served, Load::Flood(flooders, many_keys), trials).await?;
+            let idle = estops(&served, Load::Idle(web::MAX_CLIENTS), trials).await?;
+            anyhow::Ok((unloaded, loaded, keys, idle))
         })?;
 
     let report = WebReport {
@@ -144,6 +158,13 @@ pub fn run(json: bool) -> Result<()> {
         estop_flooders: flooders,
         estop_trials: trials,
         flood_probes_per_s: loaded.probes_per_s,
+        estop_ack_many_keys_ms: percentile(&keys.ack, 0.5),
+        estop_ack_many_keys_ms_p90: percentile(&keys.ack, 0.9),
+        estop_stopped_many_keys_ms: percentile(&keys.stopped, 0.5),
+        estop_stopped_many_keys_ms_p90: percentile(&keys.stopped, 0.9),
+        many_keys_per_s: keys.probes_per_s,
+        estop_ack_idle_ms: percentile(&idle.ack, 0.5),
+        estop_stopped_idle_ms: percentile(&idle.stopped, 0.5),
     };
     if json {
         emit(&serde_json::to_string(&report)?);
@@ -167,6 +188,14 @@ pub fn run(json: bool) -> Result<()> {
         emit(&format!(
             "e-stop with {} clients flooding probes ({:.0} answered a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0}); unloaded {:.0} ms ({} trials each)",
             report.estop_flooders, report.flood_probes_per_s, report.estop_ack_ms, report.estop_ack_ms_p90, report.estop_stopped_ms, report.estop_stopped_ms_p90, report.estop_stopped_unloaded_ms, report.estop_trials
+        ));
+        emit(&format!(
+            "e-stop with {} clients sending 59 KB messages of 5,400 keys ({:.0} refused a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0})",
+            report.estop_flooders, report.many_keys_per_s, report.estop_ack_many_keys_ms, report.estop_ack_many_keys_ms_p90, report.estop_stopped_many_keys_ms, report.estop_stopped_many_keys_ms_p90
+        ));
+        emit(&format!(
+            "e-stop from the operator's page opened with {} idle tokenless connections holding every seat: acked in {:.1} ms, the run shown stopped in {:.0} ms",
+            report.clients, report.estop_ack_idle_ms, report.estop_stopped_idle_ms
         ));
     }
     Ok(())
@@ -260,13 +289,19 @@ impl Drop for Served {
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
-/// A websocket client of `addr`, or why the server refused it.
-async fn connect(addr: &str) -> Result<Ws> {
-    let mut request = format!("ws://{addr}/ws").into_client_request()?;
+/// A websocket client of `addr` (the operator's with its token), or why the
+/// server refused it.
+async fn connect_as(addr: &str, token: Option<&str>) -> Result<Ws> {
+    let query = token.map_or(String::new(), |t| format!("?token={t}"));
+    let mut request = format!("ws://{addr}/ws{query}").into_client_request()?;
     request
         .headers_mut()
         .insert("Sec-WebSocket-Protocol", protocol::SUBPROTOCOL.parse()?);
     Ok(tokio_tungstenite::connect_async(request).await?.0)
+}
+
+async fn connect(addr: &str) -> Result<Ws> {
+    connect_as(addr, None).await
 }
 
 /// Reads `ws` up to the end of its snapshot.
@@ -400,18 +435,53 @@ struct Estops {
     probes_per_s: f64,
 }
 
-/// `trials` plans dispatched to the simulated arm and e-stopped while it moves,
-/// with `flooders` other clients each sending a probe as soon as the last is answered.
-async fn estops(served: &Served, flooders: usize, trials: usize) -> Result<Estops> {
+/// What the other clients do while the e-stops are measured.
+enum Load {
+    /// This many, each sending the message `.1` makes (from a count) as soon
+    /// as the last was answered.
+    Flood(usize, fn(usize) -> String),
+    /// This many connections without the token, holding their seats, idle.
+    Idle(usize),
+}
+
+/// A probe to a goal that moves with `k`.
+fn probe_message(k: usize) -> String {
+    let goal = [0.2 + 0.003 * (k % 100) as f64, 0.3, 0.09];
+    serde_json::json!({"type": "probe", "goal": goal, "obstacle": [0.1, 0.15, 0.16]}).to_string()
+}
+
+/// Issue 35's message: a probe with a wrong goal and 5,400 unknown keys.
+fn many_keys(_: usize) -> String {
+    let mut text = String::from(r#"{"type":"probe","goal":"x","obstacle":"x""#);
+    for k in 0..5400 {
+        text.push_str(&format!(r#","k{k:05}":0"#));
+    }
+    text.push('}');
+    text
+}
+
+/// `trials` plans dispatched to the simulated arm from the operator's
+/// connection and e-stopped while it moves, under `load`.
+async fn estops(served: &Served, load: Load, trials: usize) -> Result<Estops> {
     let stop = Arc::new(AtomicBool::new(false));
     let mut floods = Vec::new();
-    for _ in 0..flooders {
-        let ws = connect_when_free(&served.addr).await?;
-        floods.push(tokio::spawn(flood(ws, Arc::clone(&stop))));
+    let mut idle = Vec::new();
+    match load {
+        Load::Flood(n, message) => {
+            for _ in 0..n {
+                let ws = connect_when_free(&served.addr).await?;
+                floods.push(tokio::spawn(flood(ws, Arc::clone(&stop), message)));
+            }
+        }
+        Load::Idle(n) => {
+            for _ in 0..n {
+                idle.push(connect_when_free(&served.addr).await?);
+            }
+        }
     }
     let flood_start = Instant::now();
     let mut w = Watcher {
-        ws: connect_when_free(&served.addr).await?,
+        ws: connect_as(&served.addr, Some(&served.token)).await?,
         status: serde_json::Value::Null,
         answers: Default::default(),
         next_id: 0,
@@ -451,6 +521,7 @@ async fn estops(served: &Served, flooders: usize, trials: usize) -> Result<Estop
         );
     }
     stop.store(true, Ordering::SeqCst);
+    drop(idle);
     let mut probes = 0;
     for f in floods {
         probes += f.await??;
@@ -464,14 +535,11 @@ async fn estops(served: &Served, flooders: usize, trials: usize) -> Result<Estop
     })
 }
 
-/// Probes, each sent once the last is answered, until `stop`; how many were answered.
-async fn flood(mut ws: Ws, stop: Arc<AtomicBool>) -> Result<usize> {
+/// Messages, each sent once the last is answered, until `stop`; how many were answered.
+async fn flood(mut ws: Ws, stop: Arc<AtomicBool>, message: fn(usize) -> String) -> Result<usize> {
     let mut answered = 0;
     while !stop.load(Ordering::SeqCst) {
-        let goal = [0.2 + 0.003 * (answered % 100) as f64, 0.3, 0.09];
-        let probe =
-            serde_json::json!({"type": "probe", "goal": goal, "obstacle": [0.1, 0.15, 0.16]});
-        ws.send(Message::text(probe.to_string())).await?;
+        ws.send(Message::text(message(answered))).await?;
         loop {
             if let Message::Text(t) = ws.next().await.context("the server closed")?? {
                 let text = t.as_str();
