@@ -48,9 +48,7 @@ fn every_shipped_policy_is_what_its_name_says() {
     for shipped in Shipped::ALL {
         let policy = shipped.load();
         assert_eq!(policy.agent, shipped.agent(), "{}", shipped.path());
-        // The stacking policy's seed ran 300 episodes (docs/results.md, "The stacking planner").
-        let episodes = if shipped == Shipped::Stack { 300 } else { 500 };
-        assert_eq!(policy.episode, episodes, "{}", shipped.path());
+        assert_eq!(policy.episode, 500, "{}", shipped.path());
         assert_eq!(Shipped::by_name(shipped.name()), Some(shipped));
     }
     assert_eq!(Policy::shipped(), Shipped::Paper.load());

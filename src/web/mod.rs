@@ -31,6 +31,8 @@ pub const FRAGMENT: usize = 16 * 1024;
 pub struct Shared {
     /// Websocket connections open now (`MAX_CLIENTS`, the operator's aside).
     seats: Mutex<server::Seats>,
+    /// Large messages are parsed one at a time, off the sockets' thread.
+    parsing: tokio::sync::Semaphore,
     scene: Mutex<(Publisher, Store)>,
     /// The store's version after each change; writers wait on it.
     version: watch::Sender<u64>,
@@ -94,6 +96,7 @@ impl WebServer {
         };
         let shared = Arc::new(Shared {
             seats: Default::default(),
+            parsing: tokio::sync::Semaphore::new(1),
             scene: Mutex::new((publisher, Store::default())),
             version: watch::channel(0).0,
             requests: runtime.requests(),

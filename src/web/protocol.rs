@@ -223,6 +223,16 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             ),
         ));
     }
+    // Counted first, without building it: a message of thousands of fields
+    // costs one pass, no allocation (a text that is not an object is refused below).
+    if let Ok(FieldCount(n)) = serde_json::from_str::<FieldCount>(text) {
+        if n > MAX_FIELDS {
+            return Err(refuse(
+                None,
+                format!("a message of {n} fields: expected at most {MAX_FIELDS} (type, id and its own, docs/protocol.md)"),
+            ));
+        }
+    }
     let value: Value = serde_json::from_str(text).map_err(|e| {
         refuse(
             None,
@@ -239,15 +249,6 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
             format!("expected a JSON object, got {}", excerpt::quoted(text)),
         ));
     };
-    if body.len() > MAX_FIELDS {
-        return Err(refuse(
-            None,
-            format!(
-                "a message of {} fields: expected at most {MAX_FIELDS} (type, id and its own, docs/protocol.md)",
-                body.len()
-            ),
-        ));
-    }
     // The id first, so that every later refusal can quote it.
     let id = match body.remove("id") {
         None | Some(Value::Null) => None,
@@ -262,6 +263,30 @@ pub fn parse(text: &str) -> Result<Request, Refusal> {
     let message = read(body).map_err(|m| refuse(id.clone(), m))?;
     check(&message).map_err(|m| refuse(id.clone(), m))?;
     Ok(Request::new(id, message))
+}
+
+/// The number of fields of a JSON object, its values skipped unread.
+struct FieldCount(usize);
+
+impl<'de> Deserialize<'de> for FieldCount {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<FieldCount, D::Error> {
+        struct Count;
+        impl<'de> serde::de::Visitor<'de> for Count {
+            type Value = FieldCount;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON object")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<FieldCount, A::Error> {
+                use serde::de::IgnoredAny;
+                let mut n = 0;
+                while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {
+                    n += 1;
+                }
+                Ok(FieldCount(n))
+            }
+        }
+        d.deserialize_map(Count)
+    }
 }
 
 /// Deserialises a message, its serde error put in the protocol's words.

@@ -591,14 +591,19 @@ async fn work_loop(
     while let Some(item) = work.recv().await {
         let parsed = match item {
             Work::Parsed(request) => Ok(request),
-            Work::Text(text) => tokio::task::spawn_blocking(move || protocol::parse(&text))
-                .await
-                .unwrap_or_else(|e| {
-                    Err(protocol::Refusal {
-                        id: None,
-                        message: format!("the message could not be read: {e}"),
+            Work::Text(text) => {
+                // One at a time over every connection: a flood of large
+                // messages takes one core, never the sockets' thread's.
+                let _turn = shared.parsing.acquire().await;
+                tokio::task::spawn_blocking(move || protocol::parse(&text))
+                    .await
+                    .unwrap_or_else(|e| {
+                        Err(protocol::Refusal {
+                            id: None,
+                            message: format!("the message could not be read: {e}"),
+                        })
                     })
-                }),
+            }
         };
         let reply = match parsed {
             Err(refusal) => Some(refusal.to_json()),
