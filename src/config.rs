@@ -24,6 +24,11 @@ pub mod limits {
     pub const MAX_OBSTACLE_DRAWS: usize = 1000;
     /// Positions (start, goals, obstacles) lie within this many metres of the origin on each axis.
     pub const WORKSPACE: f64 = 10.0;
+    /// Largest size of a logged episode's number (L-AR, return, a loss, a rate)
+    /// that a view takes as it is: far beyond any real one, far below where the
+    /// sum of a million of them, their squares or a chart's pixel arithmetic
+    /// overflow. Larger ones are clipped to it where they are read.
+    pub const MAX_LOGGED_MAGNITUDE: f64 = 1e12;
 }
 
 /// The presets shipped in `presets/`, embedded so the binary runs from anywhere.

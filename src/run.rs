@@ -181,15 +181,71 @@ pub enum LogLine {
 }
 
 impl LogLine {
-    /// A note has an `event` tag; an episode line has none.
+    /// A note has an `event` tag; an episode line has none. An episode's number
+    /// is one a run can reach (the chart's episode axis is drawn from it).
     pub fn parse(line: &[u8]) -> Result<LogLine, serde_json::Error> {
         let value: serde_json::Value = serde_json::from_slice(line)?;
         if value.get("event").is_some() {
-            Ok(LogLine::Note(serde_json::from_value(value)?))
-        } else {
-            Ok(LogLine::Episode(serde_json::from_value(value)?))
+            return Ok(LogLine::Note(serde_json::from_value(value)?));
+        }
+        let event: EpisodeEvent = serde_json::from_value(value)?;
+        if !(1..=limits::MAX_EPISODES).contains(&event.episode) {
+            return Err(serde::de::Error::custom(format!(
+                "episode = {}, expected 1 to {}",
+                event.episode,
+                limits::MAX_EPISODES
+            )));
+        }
+        Ok(LogLine::Episode(event))
+    }
+}
+
+/// A logged number beyond [`limits::MAX_LOGGED_MAGNITUDE`] in size, as it was read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clipped {
+    /// Its name in events.jsonl.
+    pub field: &'static str,
+    pub value: f64,
+}
+
+impl Clipped {
+    /// What it was clipped to.
+    pub fn to(&self) -> f64 {
+        limits::MAX_LOGGED_MAGNITUDE.copysign(self.value)
+    }
+}
+
+/// Clips the episode's numbers to ±[`limits::MAX_LOGGED_MAGNITUDE`] (an
+/// infinite one too); those it clipped, in the order of the log's fields.
+/// Clipped rather than refused: the run stays readable, its curve at the edge.
+pub fn clip_episode(event: &mut EpisodeEvent) -> Vec<Clipped> {
+    let max = limits::MAX_LOGGED_MAGNITUDE;
+    let mut clipped = Vec::new();
+    let mut clip = |field: &'static str, value: &mut f64| {
+        if value.abs() > max {
+            clipped.push(Clipped {
+                field,
+                value: *value,
+            });
+            *value = max.copysign(*value);
+        }
+    };
+    clip("l_ar", &mut event.l_ar);
+    clip("return", &mut event.total_reward);
+    clip("final_error", &mut event.final_error);
+    for (field, value) in [
+        ("critic_loss", &mut event.critic_loss),
+        ("actor_loss", &mut event.actor_loss),
+        ("bc_loss", &mut event.bc_loss),
+        ("mean_q", &mut event.mean_q),
+    ] {
+        if let Some(value) = value {
+            clip(field, value);
         }
     }
+    clip("replay_demo_share", &mut event.replay_demo_share);
+    clip("updates_per_s", &mut event.updates_per_s);
+    clipped
 }
 
 fn json_line(line: &LogLine) -> String {

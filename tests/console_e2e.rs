@@ -593,3 +593,80 @@ fn at_80x24_the_token_url_reads_whole_and_a_refusal_is_on_screen() {
     let (status, _) = console.wait_exit();
     assert_eq!(status, 0);
 }
+
+/// Issue 35, item 5: a run directory whose every episode has L-AR 1e308 froze
+/// the console (95 % CPU, nothing redrawn, q ignored). Its numbers are clipped
+/// at read and the message says so; the chart is drawn, the clock moves on,
+/// a resize is redrawn and q quits.
+#[test]
+fn a_run_of_l_ar_1e308_is_shown_clipped_with_a_message_and_q_quits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("huge");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(
+        run.join("run.json"),
+        r#"{"agent": "ibc", "seed": 1, "episodes": 30}"#,
+    )
+    .unwrap();
+    let log: String = (1..=30)
+        .map(|n| {
+            format!(
+                concat!(
+                    r#"{{"episode":{n},"l_ar":1e308,"return":-10.0,"final_error":0.01,"#,
+                    r#""collided":false,"steps":100,"critic_loss":0.5,"actor_loss":null,"#,
+                    r#""bc_loss":null,"mean_q":-3.0,"updates":100,"replay_size":1000,"#,
+                    r#""demo_size":500,"replay_demo_share":0.5,"updates_per_s":2000.0,"#,
+                    r#""total_steps":{steps}}}"#,
+                    "\n"
+                ),
+                n = n,
+                steps = 100 * n
+            )
+        })
+        .collect();
+    std::fs::write(run.join("events.jsonl"), log).unwrap();
+
+    let console = Console::start(
+        "huge",
+        tmp.path(),
+        (80, 24),
+        &["tui", "--no-train", "--no-web", "huge"],
+    );
+    let message = "huge/events.jsonl line 1: l_ar = 1e308 clipped";
+    let shown = console.wait_for(
+        |s| {
+            s.contains(message)
+                && Status::parse(s).is_some_and(|st| st.name == "huge" && st.episode == 30)
+        },
+        "the run read to its end and the message naming the clipped number",
+    );
+    // The y axis's middle label: only the chart says e11.
+    assert!(
+        shown.contains("e11"),
+        "the chart's axis up to the clip:\n{shown}"
+    );
+    let first = Status::parse(&shown).expect("a status line");
+    // Redrawn, not frozen: the clock moves on, a resize is drawn.
+    console.wait_status(
+        |s| s.elapsed_s > first.elapsed_s,
+        "the console's clock to move on",
+    );
+    console.resize(120, 36);
+    console.wait_for(
+        |s| s.lines().count() >= 36 && s.contains("L-AR per episode") && s.contains(message),
+        "the chart and the message redrawn at 120x36",
+    );
+    // `m` shows the message whole (on one line at this width).
+    console.keys("m");
+    console.wait_for(
+        |s| {
+            s.contains("newest last")
+                && s.contains("clipped to 1e12 (expected at most 1e12 in size)")
+        },
+        "the whole message, with what was expected",
+    );
+    console.keys("Enter");
+    console.wait_for(|s| !s.contains("newest last"), "the messages closed");
+    console.keys("q");
+    console.expect_clean_exit();
+}

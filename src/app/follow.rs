@@ -1,7 +1,7 @@
 //! Following run directories that another process (a train, a study, a cluster
 //! job) may still be writing, for the console's Runs tab.
 
-use crate::run::{LogLine, RunInfo, RunNote};
+use crate::run::{Clipped, LogLine, RunInfo, RunNote};
 use crate::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
@@ -15,6 +15,8 @@ pub enum FollowError {
     NoRuns { path: String },
     #[error("{path}: expected the run's agent, seed and episodes as JSON: {message}")]
     Info { path: String, message: String },
+    #[error("{path}: {kind}, not a regular file: expected the run's log, a file of JSON lines")]
+    NotAFile { path: String, kind: &'static str },
     #[error(
         "{path} line {line}: expected an episode event or a note as JSON, got {text:?}: {message}"
     )]
@@ -67,6 +69,39 @@ fn runs_in(dir: &Path) -> Result<Vec<PathBuf>, FollowError> {
     Ok(runs)
 }
 
+/// The longest line of events.jsonl that is read: far above any real event
+/// (under 1 KB), so that a line that never ends (a zero-filled tail) is not held whole.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+/// The log is read this much at a time, each piece parsed before the next.
+const READ_CHUNK: u64 = 1 << 20;
+/// Most of the log read in one poll: a long one is read over several, redrawn between.
+const MAX_READ_PER_POLL: u64 = 64 << 20;
+
+/// What was read but not as written; the run is followed on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FollowWarning {
+    #[error(
+        "{path} line {line}: {field} = {value:e} clipped to {to:e} (expected at most {max:e} in size); {count} numbers clipped, later ones without a message",
+        to = .clipped.to(),
+        value = .clipped.value,
+        field = .clipped.field,
+        max = crate::config::limits::MAX_LOGGED_MAGNITUDE
+    )]
+    Clipped {
+        path: String,
+        line: usize,
+        clipped: Clipped,
+        /// Numbers clipped in this poll.
+        count: usize,
+    },
+    #[error("{path} line {line}: longer than {cap} bytes with no end of line (expected one JSON event per line): skipped to its end")]
+    LongLine {
+        path: String,
+        line: usize,
+        cap: usize,
+    },
+}
+
 /// What the log gained since the last poll.
 #[derive(Debug, Default, PartialEq)]
 pub struct Poll {
@@ -75,6 +110,23 @@ pub struct Poll {
     pub events: Vec<EpisodeEvent>,
     /// Changes made during the run (hyperparameters).
     pub notes: Vec<RunNote>,
+    /// Lines read otherwise than written (clipped, skipped), to tell the operator.
+    pub warnings: Vec<FollowWarning>,
+}
+
+impl Poll {
+    /// Anything to hand on.
+    pub fn is_empty(&self) -> bool {
+        !self.reset && self.events.is_empty() && self.notes.is_empty() && self.warnings.is_empty()
+    }
+}
+
+/// How the complete lines read so far went.
+enum Parsed {
+    All,
+    /// A bad line stays to be reported on the next poll, with nothing else in it.
+    HeldBack,
+    Failed(FollowError),
 }
 
 /// One run directory, read as its log grows.
@@ -84,11 +136,18 @@ pub struct RunFollower {
     preset_name: String,
     /// Bytes of events.jsonl read so far.
     offset: u64,
-    /// Read but not yet parsed: at most a last line still being written, or a bad line held back.
+    /// Read but not yet parsed: at most a last line still being written (up to
+    /// [`MAX_LINE_BYTES`]), or a bad line held back.
     unread: Vec<u8>,
     /// Complete lines parsed so far, to number the bad ones.
     lines: usize,
     identity: Option<(u64, u64)>,
+    /// Inside a line longer than [`MAX_LINE_BYTES`]: dropped as read, up to its end.
+    skipping: bool,
+    /// Clipped numbers have been named once.
+    clipping_said: bool,
+    /// The log is not a regular file, and that has been said.
+    refusal_said: bool,
 }
 
 impl RunFollower {
@@ -100,10 +159,13 @@ impl RunFollower {
             path: info_path.display().to_string(),
             message: e.to_string(),
         })?;
-        let preset_name = std::fs::read_to_string(dir.join("preset.toml"))
-            .ok()
-            .and_then(|toml| preset_name(&toml))
-            .unwrap_or_else(|| "unknown".into());
+        let preset_name = crate::fsutil::read_text_capped(
+            &dir.join("preset.toml"),
+            crate::fsutil::MAX_PRESET_BYTES,
+        )
+        .ok()
+        .and_then(|toml| preset_name(&toml))
+        .unwrap_or_else(|| "unknown".into());
         Ok(RunFollower {
             dir: dir.to_path_buf(),
             info,
@@ -112,6 +174,9 @@ impl RunFollower {
             unread: Vec::new(),
             lines: 0,
             identity: None,
+            skipping: false,
+            clipping_said: false,
+            refusal_said: false,
         })
     }
 
@@ -127,14 +192,13 @@ impl RunFollower {
         &self.dir
     }
 
-    /// The complete lines appended to events.jsonl since the last poll.
+    /// The complete lines appended to events.jsonl since the last poll (up to
+    /// [`MAX_READ_PER_POLL`] bytes of them), their numbers clipped to
+    /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::config::limits::MAX_LOGGED_MAGNITUDE).
     pub fn poll(&mut self) -> Result<Poll, FollowError> {
         let path = self.dir.join("events.jsonl");
-        let mut file = match File::open(&path) {
-            Ok(file) => file,
-            // The run has not written its log yet.
-            Err(e) if e.kind() == ErrorKind::NotFound => return Ok(Poll::default()),
-            Err(e) => return Err(io(&path)(e)),
+        let Some(mut file) = self.open_log(&path)? else {
+            return Ok(Poll::default());
         };
         let meta = file.metadata().map_err(io(&path))?;
         let identity = identity(&meta);
@@ -145,26 +209,113 @@ impl RunFollower {
             self.offset = 0;
             self.unread.clear();
             self.lines = 0;
+            self.skipping = false;
+            self.clipping_said = false;
         }
         file.seek(SeekFrom::Start(self.offset)).map_err(io(&path))?;
-        self.offset += file.read_to_end(&mut self.unread).map_err(io(&path))? as u64;
 
-        let mut events = Vec::new();
-        let mut notes = Vec::new();
+        let mut poll = Poll {
+            reset,
+            ..Poll::default()
+        };
+        let mut clips = Clips::default();
+        let mut budget = MAX_READ_PER_POLL;
+        loop {
+            let read = (&mut file)
+                .take(READ_CHUNK.min(budget))
+                .read_to_end(&mut self.unread)
+                .map_err(io(&path))? as u64;
+            self.offset += read;
+            budget -= read;
+            self.finish_skipping();
+            match self.take_lines(&path, &mut poll, &mut clips) {
+                Parsed::All => {}
+                Parsed::HeldBack => break,
+                // Nothing else was read in this poll to lose with it.
+                Parsed::Failed(e) => return Err(e),
+            }
+            self.cap_unfinished_line(&path, &mut poll);
+            if read == 0 || budget == 0 {
+                break;
+            }
+        }
+        if let Some((line, clipped)) = clips.first.filter(|_| !self.clipping_said) {
+            self.clipping_said = true;
+            poll.warnings.push(FollowWarning::Clipped {
+                path: path.display().to_string(),
+                line,
+                clipped,
+                count: clips.count,
+            });
+        }
+        Ok(poll)
+    }
+
+    /// The log if there is one yet. Only a regular file: a FIFO would block the
+    /// reader until a writer came, a device (a link to /dev/zero) never end.
+    fn open_log(&mut self, path: &Path) -> Result<Option<File>, FollowError> {
+        let meta = match std::fs::metadata(path) {
+            Ok(meta) => meta,
+            // The run has not written its log yet.
+            Err(e) if e.kind() == ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(io(path)(e)),
+        };
+        if !meta.is_file() {
+            // Said once: the console polls every half second.
+            if std::mem::replace(&mut self.refusal_said, true) {
+                return Ok(None);
+            }
+            return Err(FollowError::NotAFile {
+                path: path.display().to_string(),
+                kind: file_kind(&meta),
+            });
+        }
+        self.refusal_said = false;
+        match File::open(path) {
+            Ok(file) => Ok(Some(file)),
+            Err(e) if e.kind() == ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(io(path)(e)),
+        }
+    }
+
+    /// Drops what was read of an overlong line, up to its end if that came.
+    fn finish_skipping(&mut self) {
+        if !self.skipping {
+            return;
+        }
+        match self.unread.iter().position(|&b| b == b'\n') {
+            Some(end) => {
+                self.unread.drain(..=end);
+                self.skipping = false;
+                self.lines += 1;
+            }
+            None => self.unread.clear(),
+        }
+    }
+
+    /// Parses the complete lines read, each episode's numbers clipped.
+    fn take_lines(&mut self, path: &Path, poll: &mut Poll, clips: &mut Clips) -> Parsed {
         let mut parsed = 0;
-        let mut failure = None;
+        let mut outcome = Parsed::All;
         let complete = self
             .unread
             .split_inclusive(|&b| b == b'\n')
             .take_while(|line| line.ends_with(b"\n"));
         for line in complete {
             match LogLine::parse(line) {
-                Ok(LogLine::Episode(event)) => events.push(event),
-                Ok(LogLine::Note(note)) => notes.push(note),
-                // A bad line is reported on its own poll, so no event or reset is lost with it.
-                Err(_) if reset || !events.is_empty() || !notes.is_empty() => break,
+                Ok(LogLine::Episode(mut event)) => {
+                    let clipped = crate::run::clip_episode(&mut event);
+                    clips.add(self.lines + 1, &clipped);
+                    poll.events.push(event);
+                }
+                Ok(LogLine::Note(note)) => poll.notes.push(note),
+                // A bad line is reported on its own poll, so nothing read is lost with it.
+                Err(_) if !poll.is_empty() => {
+                    outcome = Parsed::HeldBack;
+                    break;
+                }
                 Err(e) => {
-                    failure = Some(FollowError::Event {
+                    outcome = Parsed::Failed(FollowError::Event {
                         path: path.display().to_string(),
                         line: self.lines + 1,
                         text: String::from_utf8_lossy(line)
@@ -178,19 +329,69 @@ impl RunFollower {
             }
             parsed += line.len();
             self.lines += 1;
-            if failure.is_some() {
+            if matches!(outcome, Parsed::Failed(_)) {
                 break;
             }
         }
         self.unread.drain(..parsed);
-        match failure {
-            Some(e) => Err(e),
-            None => Ok(Poll {
-                reset,
-                events,
-                notes,
-            }),
+        outcome
+    }
+
+    /// A last line past [`MAX_LINE_BYTES`] with no end yet is dropped and named,
+    /// and the rest of it skipped as it is read.
+    fn cap_unfinished_line(&mut self, path: &Path, poll: &mut Poll) {
+        let start = self
+            .unread
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |i| i + 1);
+        if self.unread.len() - start <= MAX_LINE_BYTES {
+            return;
         }
+        let before = self.unread[..start].iter().filter(|&&b| b == b'\n').count();
+        poll.warnings.push(FollowWarning::LongLine {
+            path: path.display().to_string(),
+            line: self.lines + before + 1,
+            cap: MAX_LINE_BYTES,
+        });
+        self.unread.truncate(start);
+        self.unread.shrink_to(MAX_LINE_BYTES);
+        self.skipping = true;
+    }
+}
+
+/// The numbers clipped in one poll: how many, and the first with its line.
+#[derive(Default)]
+struct Clips {
+    count: usize,
+    first: Option<(usize, Clipped)>,
+}
+
+impl Clips {
+    fn add(&mut self, line: usize, clipped: &[Clipped]) {
+        if let (None, Some(&c)) = (&self.first, clipped.first()) {
+            self.first = Some((line, c));
+        }
+        self.count += clipped.len();
+    }
+}
+
+/// "a directory", "a character device": what the log is instead of a file.
+fn file_kind(meta: &Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = meta.file_type();
+    if kind.is_dir() {
+        "a directory"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
     }
 }
 
@@ -367,7 +568,7 @@ mod tests {
             Poll {
                 reset: false,
                 events: vec![event(4)],
-                notes: vec![]
+                ..Poll::default()
             }
         );
     }
@@ -404,5 +605,157 @@ mod tests {
         assert_eq!(follower.poll().unwrap().events, vec![event(4)]);
         append(&log, &lines([5]));
         assert_eq!(follower.poll().unwrap().events, vec![event(5)]);
+    }
+
+    fn huge(episode: usize) -> EpisodeEvent {
+        EpisodeEvent {
+            l_ar: 1e308,
+            ..event(episode)
+        }
+    }
+
+    /// Issue 35: a run whose every L-AR is 1e308 froze the console's chart.
+    #[test]
+    fn huge_numbers_are_clipped_at_read_and_named_once() {
+        let root = tempfile::tempdir().unwrap();
+        make_run(root.path(), AgentKind::Ibc, 1);
+        let log = root.path().join("events.jsonl");
+        let text: String = (1..=30)
+            .map(|n| serde_json::to_string(&huge(n)).unwrap() + "\n")
+            .collect();
+        assert!(text.contains("\"l_ar\":1e+308"), "{text}");
+        append(&log, &text);
+        let mut follower = RunFollower::open(root.path()).unwrap();
+        let poll = follower.poll().unwrap();
+        let max = crate::config::limits::MAX_LOGGED_MAGNITUDE;
+        let clipped = (1..=30).map(|n| EpisodeEvent {
+            l_ar: max,
+            ..event(n)
+        });
+        assert_eq!(poll.events, clipped.collect::<Vec<_>>());
+        let [warning] = &poll.warnings[..] else {
+            panic!("one warning: {:?}", poll.warnings)
+        };
+        assert_eq!(
+            warning.to_string(),
+            format!(
+                "{}: l_ar = 1e308 clipped to 1e12 (expected at most 1e12 in size); 30 numbers clipped, later ones without a message",
+                log.display().to_string() + " line 1"
+            )
+        );
+
+        // Later ones are clipped too, without a message each poll.
+        let minus = EpisodeEvent {
+            critic_loss: Some(-1e300),
+            ..event(31)
+        };
+        append(&log, &(serde_json::to_string(&minus).unwrap() + "\n"));
+        let poll = follower.poll().unwrap();
+        assert_eq!(poll.events[0].critic_loss, Some(-max));
+        assert!(poll.warnings.is_empty(), "{:?}", poll.warnings);
+    }
+
+    #[test]
+    fn an_episode_number_no_run_reaches_is_a_bad_line() {
+        let root = tempfile::tempdir().unwrap();
+        make_run(root.path(), AgentKind::Ibc, 1);
+        let far = serde_json::to_string(&event(1))
+            .unwrap()
+            .replace("\"episode\":1,", "\"episode\":18446744073709551615,");
+        append(&root.path().join("events.jsonl"), &(far + "\n"));
+        let err = RunFollower::open(root.path())
+            .unwrap()
+            .poll()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("line 1")
+                && err.contains("episode = 18446744073709551615, expected 1 to 1000000"),
+            "{err}"
+        );
+    }
+
+    /// Issue 35: a last line that never ended was held whole (GBs for /dev/zero).
+    #[test]
+    fn a_last_line_that_never_ends_is_capped_named_and_skipped_to_its_end() {
+        let root = tempfile::tempdir().unwrap();
+        make_run(root.path(), AgentKind::Ibc, 1);
+        let log = root.path().join("events.jsonl");
+        // A zero-filled tail of 2 MiB after two events, with no end of line.
+        let mut bytes = lines(1..=2).into_bytes();
+        bytes.resize(bytes.len() + (2 << 20), 0);
+        std::fs::write(&log, &bytes).unwrap();
+        let mut follower = RunFollower::open(root.path()).unwrap();
+        let poll = follower.poll().unwrap();
+        assert_eq!(poll.events, vec![event(1), event(2)]);
+        assert_eq!(
+            poll.warnings,
+            vec![FollowWarning::LongLine {
+                path: log.display().to_string(),
+                line: 3,
+                cap: MAX_LINE_BYTES,
+            }]
+        );
+        assert_eq!(
+            poll.warnings[0].to_string(),
+            format!(
+                "{} line 3: longer than 1048576 bytes with no end of line (expected one JSON event per line): skipped to its end",
+                log.display()
+            )
+        );
+        // What was kept: nothing of the long line.
+        assert!(
+            follower.unread.is_empty(),
+            "{} bytes kept",
+            follower.unread.len()
+        );
+        assert!(follower.skipping);
+
+        // 16 MiB more of it: still nothing kept, nothing said again.
+        let mut file = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+        file.write_all(&vec![b'x'; 16 << 20]).unwrap();
+        assert_eq!(follower.poll().unwrap(), Poll::default());
+        assert!(
+            follower.unread.is_empty(),
+            "{} bytes kept",
+            follower.unread.len()
+        );
+        assert!(
+            follower.unread.capacity() <= MAX_LINE_BYTES + 2 * READ_CHUNK as usize,
+            "{} bytes of buffer",
+            follower.unread.capacity()
+        );
+
+        // Its end comes: the next line is read, numbered after it.
+        append(
+            &log,
+            &("\n".to_string() + &lines([4]) + "{\"episode\": 5}\n"),
+        );
+        assert_eq!(follower.poll().unwrap().events, vec![event(4)]);
+        let err = follower.poll().unwrap_err().to_string();
+        assert!(err.contains("events.jsonl line 5"), "{err}");
+    }
+
+    #[test]
+    fn a_log_that_is_not_a_regular_file_is_refused_once() {
+        let root = tempfile::tempdir().unwrap();
+        make_run(root.path(), AgentKind::Ibc, 1);
+        let log = root.path().join("events.jsonl");
+        std::os::unix::fs::symlink("/dev/zero", &log).unwrap();
+        let mut follower = RunFollower::open(root.path()).unwrap();
+        let err = follower.poll().unwrap_err().to_string();
+        assert_eq!(
+            err,
+            format!(
+                "{}: a character device, not a regular file: expected the run's log, a file of JSON lines",
+                log.display()
+            )
+        );
+        assert_eq!(follower.poll().unwrap(), Poll::default());
+        assert!(follower.unread.is_empty());
+        // Replaced by a file, it is read.
+        std::fs::remove_file(&log).unwrap();
+        append(&log, &lines([1]));
+        assert_eq!(follower.poll().unwrap().events, vec![event(1)]);
     }
 }

@@ -482,15 +482,17 @@ impl Runtime {
         let mut msgs = Vec::new();
         for f in self.followers.iter_mut() {
             match f.poll() {
-                Ok(p) if p.reset || !p.events.is_empty() || !p.notes.is_empty() => {
-                    msgs.push(Msg::FollowedLog {
-                        dir: f.dir().to_path_buf(),
-                        reset: p.reset,
-                        events: p.events,
-                        notes: p.notes,
-                    })
+                Ok(p) => {
+                    msgs.extend(p.warnings.iter().map(|w| Msg::Notice(w.to_string())));
+                    if p.reset || !p.events.is_empty() || !p.notes.is_empty() {
+                        msgs.push(Msg::FollowedLog {
+                            dir: f.dir().to_path_buf(),
+                            reset: p.reset,
+                            events: p.events,
+                            notes: p.notes,
+                        })
+                    }
                 }
-                Ok(_) => {}
                 Err(e) => msgs.push(Msg::Notice(e.to_string())),
             }
         }
@@ -581,6 +583,9 @@ impl Runtime {
                         preset_name: f.preset_name().to_string(),
                         target: f.info().episodes,
                     });
+                    for w in &poll.warnings {
+                        self.dispatch(Msg::Notice(w.to_string()));
+                    }
                     self.dispatch(Msg::FollowedLog {
                         dir,
                         reset: poll.reset,

@@ -3,6 +3,7 @@
 //! series it draws, as plain data that `view` renders and the tests check.
 
 use crate::app::{App, Run, RunId};
+use crate::config::limits::MAX_LOGGED_MAGNITUDE;
 use crate::train::EpisodeEvent;
 use ratatui::style::Color;
 
@@ -69,7 +70,8 @@ impl Scalar {
         }
     }
 
-    /// The episode's value (losses and Q are absent before the first update).
+    /// The episode's value (losses and Q are absent before the first update),
+    /// within the chart's bounds (a live run's values are not clipped at read).
     pub fn of(self, e: &EpisodeEvent) -> Option<f64> {
         let v = match self {
             Scalar::LAr => Some(e.l_ar),
@@ -80,7 +82,7 @@ impl Scalar {
             Scalar::DemoShare => Some(e.replay_demo_share),
             Scalar::UpdatesPerS => Some(e.updates_per_s),
         };
-        v.filter(|v| v.is_finite())
+        v.and_then(bounded)
     }
 
     fn next(self) -> Scalar {
@@ -355,19 +357,30 @@ pub fn within(points: &[(f64, f64)], [lo, hi]: [f64; 2]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The y-range of the points (5 % padding; a unit around a single value).
+/// A value the chart can draw: finite, within ±MAX_LOGGED_MAGNITUDE (clipped
+/// to it), so that no sum, range or pixel of the chart overflows.
+pub fn bounded(v: f64) -> Option<f64> {
+    let max = MAX_LOGGED_MAGNITUDE;
+    v.is_finite().then(|| v.clamp(-max, max))
+}
+
+/// The y-range of the points (5 % padding; a unit around a single value),
+/// non-finite ones left out and huge ones clipped: finite and wider than the
+/// rounding of its ends, for any input.
 pub fn y_range<'a>(points: impl IntoIterator<Item = &'a (f64, f64)>) -> Option<[f64; 2]> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &(_, y) in points {
-        if y.is_finite() {
-            lo = lo.min(y);
-            hi = hi.max(y);
-        }
+    for y in points.into_iter().filter_map(|&(_, y)| bounded(y)) {
+        lo = lo.min(y);
+        hi = hi.max(y);
     }
     if lo > hi {
         return None;
     }
-    let pad = ((hi - lo) * 0.05).max(if hi > lo { 1e-9 } else { 0.1 });
+    let least = if hi > lo { 1e-9 } else { 0.1 };
+    // Far above the ends' rounding (1e-16 of their size), so the range never collapses.
+    let pad = ((hi - lo) * 0.05)
+        .max(least)
+        .max(lo.abs().max(hi.abs()) * 1e-9);
     Some([lo - pad, hi + pad])
 }
 

@@ -797,3 +797,132 @@ fn the_export_holds_both_marked_series() {
         Err(e) => assert!(e.contains("font"), "only the PNG may fail, for a font: {e}"),
     }
 }
+
+/// Issue 35: values no run logs (1e308, its opposite, infinities, NaN) from a
+/// live run, in two runs of one agent (a band) and one of another.
+fn app_of_huge_values() -> App {
+    let mut app = app();
+    let values = [
+        1e308,
+        -1e308,
+        f64::INFINITY,
+        f64::NAN,
+        f64::NEG_INFINITY,
+        1e308,
+    ];
+    for run in [0, 1] {
+        for (i, &l_ar) in values.iter().cycle().take(30).enumerate() {
+            let mut e = event(13 + i, l_ar);
+            e.critic_loss = Some(l_ar);
+            e.collided = true;
+            app.update(Msg::RunEvent {
+                run,
+                event: Event::Episode(e),
+            });
+        }
+    }
+    app
+}
+
+/// Issue 35: the chart's range, band and labels are finite for values that
+/// no sum or pixel could take as they are (the console spun in ratatui's line
+/// drawing on a point at infinity).
+#[test]
+fn the_charts_range_and_band_are_finite_and_bounded_for_huge_and_non_finite_values() {
+    let hostile = [1e308, -1e308, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+    let points: Vec<(f64, f64)> = hostile.iter().map(|&y| (1.0, y)).collect();
+    let max = crate::config::limits::MAX_LOGGED_MAGNITUDE;
+    let [lo, hi] = chart::y_range(&points).expect("a range");
+    assert!(lo.is_finite() && hi.is_finite() && lo < hi, "[{lo}, {hi}]");
+    assert!(lo <= -max && hi >= max && hi < 2.0 * max, "[{lo}, {hi}]");
+    for y in [1e308, -1e308, max, 1e15] {
+        let [lo, hi] = chart::y_range(&[(1.0, y)]).expect("a range");
+        assert!(
+            lo.is_finite() && hi.is_finite() && lo < hi,
+            "{y}: [{lo}, {hi}]"
+        );
+    }
+    assert_eq!(
+        chart::y_range(&[(1.0, f64::NAN), (2.0, f64::INFINITY)]),
+        None
+    );
+    for y in hostile {
+        assert!(chart::bounded(y).is_none_or(|b| b.abs() <= max), "{y}");
+    }
+
+    // A band far narrower than its values' rounding: counted dots, one per row at most.
+    let area = ratatui::layout::Rect::new(0, 0, 80, 20);
+    let band = vec![(1.0, 1e15, 1e-3), (30.0, 1e15, 1e-3)];
+    let hatched = view::hatch(
+        &[(ratatui::style::Color::Red, band)],
+        [0.0, 30.0],
+        [1e15 - 0.1, 1e15 + 0.1],
+        area,
+    );
+    let dots = &hatched[0].1;
+    assert!(
+        !dots.is_empty() && dots.len() <= 80 * 17 * 4,
+        "{} dots",
+        dots.len()
+    );
+    assert!(dots.iter().all(|&(x, y)| x.is_finite() && y.is_finite()));
+    // A band with a non-finite edge draws nothing rather than spinning.
+    for bad in hostile {
+        let band = vec![(1.0, 0.0, bad), (30.0, bad, 1.0)];
+        let hatched = view::hatch(
+            &[(ratatui::style::Color::Red, band)],
+            [0.0, 30.0],
+            [-1.0, 1.0],
+            area,
+        );
+        assert!(hatched[0].1.len() <= 80 * 17 * 4);
+        assert!(hatched[0]
+            .1
+            .iter()
+            .all(|&(x, y)| x.is_finite() && y.is_finite()));
+    }
+
+    // The whole chart as framed: every point drawn or exported is finite and within its bounds.
+    let app = app_of_huge_values();
+    let mut ui = Ui::new("quick");
+    for scalar in [chart::Scalar::LAr, chart::Scalar::CriticLoss] {
+        ui.chart.scalar = scalar;
+        for marked in [vec![], vec![0, 1, 2]] {
+            ui.chart.marked = marked;
+            let framed = view::frame(&app, &ui);
+            let [lo, hi] = framed.y;
+            assert!(lo.is_finite() && hi.is_finite() && lo < hi, "[{lo}, {hi}]");
+            let shown = framed.shown;
+            let all = shown
+                .lines
+                .iter()
+                .flat_map(|c| c.3.iter())
+                .chain(shown.points.iter().flat_map(|p| p.1.iter()))
+                .chain(&shown.collided);
+            for &(x, y) in all {
+                assert!(
+                    x.is_finite() && y >= lo && y <= hi,
+                    "({x}, {y}) in [{lo}, {hi}]"
+                );
+            }
+            for (_, band) in &shown.bands {
+                assert!(band.iter().all(|p| p.1.is_finite() && p.2.is_finite()));
+            }
+        }
+    }
+}
+
+/// Issue 35: such a chart is drawn (it spun before), at both of the e2e tests' sizes.
+#[test]
+fn a_chart_of_huge_values_is_drawn() {
+    let app = app_of_huge_values();
+    let mut ui = Ui::new("quick");
+    for (w, h) in [(80, 24), (120, 36)] {
+        let s = screen(&app, &ui, w, h);
+        assert!(s.contains("L-AR per episode"), "{s}");
+        assert!(s.contains("e12"), "the axis at the clip: {s}");
+    }
+    ui.chart.marked = vec![0, 1];
+    let s = screen(&app, &ui, 120, 36);
+    assert!(s.contains("2 runs compared"), "{s}");
+}

@@ -381,7 +381,7 @@ fn selected_run_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
                 .events
                 .iter()
                 .filter(|e| e.collided)
-                .map(|e| (e.episode as f64, e.l_ar))
+                .filter_map(|e| Some((e.episode as f64, Scalar::LAr.of(e)?)))
                 .collect();
             shown.collided = chart::within(&collided, bounds);
             if let Some(paper) = paper_scores(r.agent) {
@@ -656,15 +656,16 @@ fn axis_number(v: f64) -> String {
 }
 
 /// The bands as columns of braille dots between mean - std and mean + std, one
-/// column per dot of the chart's width, interpolated between episodes.
-fn hatch(
+/// column per dot of the chart's width, interpolated between episodes; at most
+/// one dot per dot row of the chart in a column, whatever the values.
+pub(super) fn hatch(
     bands: &[(Color, Band)],
     [x_lo, x_hi]: [f64; 2],
     [y_lo, y_hi]: [f64; 2],
     area: Rect,
 ) -> Vec<(Color, Vec<(f64, f64)>)> {
-    let inner_h = area.height.saturating_sub(3).max(1) as f64 * 4.0;
-    let step = (y_hi - y_lo) / inner_h;
+    let dot_rows = area.height.saturating_sub(3).max(1) as usize * 4;
+    let step = (y_hi - y_lo) / dot_rows as f64;
     let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
     bands
         .iter()
@@ -688,10 +689,12 @@ fn hatch(
                 };
                 let m = b[i].1 * (1.0 - w) + b[j].1 * w;
                 let sd = b[i].2 * (1.0 - w) + b[j].2 * w;
-                let mut y = (m - sd).max(y_lo);
-                while y <= (m + sd).min(y_hi) {
-                    pts.push((x, y));
-                    y += step;
+                let (from, to) = ((m - sd).max(y_lo), (m + sd).min(y_hi));
+                // Counted, not stepped: y += step stands still where step is below y's rounding.
+                let dots = ((to - from) / step).floor();
+                if dots.is_finite() && dots >= 0.0 {
+                    let dots = (dots as usize).min(dot_rows);
+                    pts.extend((0..=dots).map(|k| (x, from + k as f64 * step)));
                 }
             }
             (*c, pts)
