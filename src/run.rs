@@ -172,6 +172,10 @@ impl RunNote {
     }
 }
 
+/// The longest line of events.jsonl that is read: far above any real one
+/// (under 1 KB), so that a line that never ends (a zero-filled tail) is not held whole.
+pub const MAX_LOG_LINE_BYTES: usize = 1 << 20;
+
 /// One line of events.jsonl.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -246,6 +250,60 @@ pub fn clip_episode(event: &mut EpisodeEvent) -> Vec<Clipped> {
     clip("replay_demo_share", &mut event.replay_demo_share);
     clip("updates_per_s", &mut event.updates_per_s);
     clipped
+}
+
+/// The notes of a log, read a line at a time: a line that is not a note, or is
+/// longer than [`MAX_LOG_LINE_BYTES`] (a zero-filled tail), is passed over. A
+/// log that is not a regular file (a link to /dev/zero, a FIFO) is refused.
+fn logged_notes(path: &Path) -> Result<Vec<RunNote>, RunError> {
+    use std::io::{BufRead, BufReader, Read};
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(io(path)(e)),
+        Ok(meta) if !meta.is_file() => {
+            return Err(RunError::Invalid {
+                path: path.display().to_string(),
+                message: "not a regular file: expected the run's log, a file of JSON lines".into(),
+            })
+        }
+        Ok(_) => {}
+    }
+    let mut log = BufReader::new(File::open(path).map_err(io(path))?);
+    let mut notes = Vec::new();
+    let mut line = Vec::new();
+    loop {
+        line.clear();
+        // One byte past the cap tells a line of exactly the cap from a longer one.
+        let mut within = (&mut log).take(MAX_LOG_LINE_BYTES as u64 + 1);
+        if within.read_until(b'\n', &mut line).map_err(io(path))? == 0 {
+            return Ok(notes);
+        }
+        if !line.ends_with(b"\n") && line.len() > MAX_LOG_LINE_BYTES {
+            skip_line(&mut log).map_err(io(path))?;
+        } else if let Ok(LogLine::Note(note)) = LogLine::parse(&line) {
+            notes.push(note);
+        }
+    }
+}
+
+/// Reads past the rest of a line, a buffer at a time.
+fn skip_line(log: &mut impl std::io::BufRead) -> std::io::Result<()> {
+    loop {
+        let buffer = log.fill_buf()?;
+        if buffer.is_empty() {
+            return Ok(());
+        }
+        match buffer.iter().position(|&b| b == b'\n') {
+            Some(end) => {
+                log.consume(end + 1);
+                return Ok(());
+            }
+            None => {
+                let read = buffer.len();
+                log.consume(read);
+            }
+        }
+    }
 }
 
 fn json_line(line: &LogLine) -> String {
@@ -349,15 +407,8 @@ impl RunDir {
         // Episodes after the checkpoint are replayed exactly, so their log lines go;
         // notes up to the checkpoint stay, each after the episode it followed.
         let p = path.join("events.jsonl");
-        let old = std::fs::read_to_string(&p).unwrap_or_default();
-        let notes: Vec<RunNote> = old
-            .lines()
-            .filter_map(|l| match LogLine::parse(l.as_bytes()) {
-                Ok(LogLine::Note(n)) => Some(n),
-                _ => None,
-            })
-            .filter(|n| n.episode() <= state.episode)
-            .collect();
+        let mut notes = logged_notes(&p)?;
+        notes.retain(|n| n.episode() <= state.episode);
         let mut log = String::new();
         for episode in 0..=state.episode {
             if let Some(e) = episode.checked_sub(1).and_then(|i| state.history.get(i)) {
@@ -567,6 +618,39 @@ mod tests {
         std::fs::write(&orphan, b"half a checkpoint").unwrap();
         let _run = RunDir::resume(&dir).unwrap();
         assert!(!orphan.exists());
+    }
+
+    /// Issue 35: resuming read the whole log into memory, whatever it was.
+    #[test]
+    fn resume_passes_over_an_overlong_line_and_refuses_a_log_that_is_not_a_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        drop(RunDir::create(&dir, &trainer().snapshot(), 3).unwrap());
+        let note = LogLine::Note(RunNote::HyperChanged {
+            episode: 0,
+            change: HyperChange {
+                lambda_bc: Some(0.5),
+                ..HyperChange::default()
+            },
+        });
+        let log = dir.join("events.jsonl");
+        let mut text = vec![0u8; 2 << 20];
+        text.extend_from_slice(format!("\n{}", json_line(&note)).as_bytes());
+        text.extend(std::iter::repeat_n(0, 2 << 20));
+        std::fs::write(&log, &text).unwrap();
+        drop(RunDir::resume(&dir).unwrap());
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), json_line(&note));
+
+        std::fs::remove_file(&log).unwrap();
+        std::os::unix::fs::symlink("/dev/zero", &log).unwrap();
+        let err = RunDir::resume(&dir).err().unwrap().to_string();
+        assert_eq!(
+            err,
+            format!(
+                "{}: not a regular file: expected the run's log, a file of JSON lines",
+                log.display()
+            )
+        );
     }
 
     fn fuzz_config() -> proptest::test_runner::Config {

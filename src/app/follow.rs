@@ -1,7 +1,7 @@
 //! Following run directories that another process (a train, a study, a cluster
 //! job) may still be writing, for the console's Runs tab.
 
-use crate::run::{Clipped, LogLine, RunInfo, RunNote};
+use crate::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
 use crate::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
@@ -69,9 +69,6 @@ fn runs_in(dir: &Path) -> Result<Vec<PathBuf>, FollowError> {
     Ok(runs)
 }
 
-/// The longest line of events.jsonl that is read: far above any real event
-/// (under 1 KB), so that a line that never ends (a zero-filled tail) is not held whole.
-pub const MAX_LINE_BYTES: usize = 1 << 20;
 /// The log is read this much at a time, each piece parsed before the next.
 const READ_CHUNK: u64 = 1 << 20;
 /// Most of the log read in one poll: a long one is read over several, redrawn between.
@@ -137,12 +134,12 @@ pub struct RunFollower {
     /// Bytes of events.jsonl read so far.
     offset: u64,
     /// Read but not yet parsed: at most a last line still being written (up to
-    /// [`MAX_LINE_BYTES`]), or a bad line held back.
+    /// [`MAX_LOG_LINE_BYTES`]), or a bad line held back.
     unread: Vec<u8>,
     /// Complete lines parsed so far, to number the bad ones.
     lines: usize,
     identity: Option<(u64, u64)>,
-    /// Inside a line longer than [`MAX_LINE_BYTES`]: dropped as read, up to its end.
+    /// Inside a line longer than [`MAX_LOG_LINE_BYTES`]: dropped as read, up to its end.
     skipping: bool,
     /// Clipped numbers have been named once.
     clipping_said: bool,
@@ -337,7 +334,7 @@ impl RunFollower {
         outcome
     }
 
-    /// A last line past [`MAX_LINE_BYTES`] with no end yet is dropped and named,
+    /// A last line past [`MAX_LOG_LINE_BYTES`] with no end yet is dropped and named,
     /// and the rest of it skipped as it is read.
     fn cap_unfinished_line(&mut self, path: &Path, poll: &mut Poll) {
         let start = self
@@ -345,17 +342,17 @@ impl RunFollower {
             .iter()
             .rposition(|&b| b == b'\n')
             .map_or(0, |i| i + 1);
-        if self.unread.len() - start <= MAX_LINE_BYTES {
+        if self.unread.len() - start <= MAX_LOG_LINE_BYTES {
             return;
         }
         let before = self.unread[..start].iter().filter(|&&b| b == b'\n').count();
         poll.warnings.push(FollowWarning::LongLine {
             path: path.display().to_string(),
             line: self.lines + before + 1,
-            cap: MAX_LINE_BYTES,
+            cap: MAX_LOG_LINE_BYTES,
         });
         self.unread.truncate(start);
-        self.unread.shrink_to(MAX_LINE_BYTES);
+        self.unread.shrink_to(MAX_LOG_LINE_BYTES);
         self.skipping = true;
     }
 }
@@ -693,7 +690,7 @@ mod tests {
             vec![FollowWarning::LongLine {
                 path: log.display().to_string(),
                 line: 3,
-                cap: MAX_LINE_BYTES,
+                cap: MAX_LOG_LINE_BYTES,
             }]
         );
         assert_eq!(
@@ -721,7 +718,7 @@ mod tests {
             follower.unread.len()
         );
         assert!(
-            follower.unread.capacity() <= MAX_LINE_BYTES + 2 * READ_CHUNK as usize,
+            follower.unread.capacity() <= MAX_LOG_LINE_BYTES + 2 * READ_CHUNK as usize,
             "{} bytes of buffer",
             follower.unread.capacity()
         );
