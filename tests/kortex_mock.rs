@@ -512,6 +512,31 @@ fn an_e_stop_while_idle_reaches_the_arm_and_the_link_comes_back() {
     );
 }
 
+/// Issue 35: an e-stop pressed while the idle link waits on a pose request
+/// the arm is slow to answer goes out at once, not after that call.
+#[test]
+fn an_e_stop_while_idle_does_not_wait_for_a_pose_request_in_flight() {
+    let mock = Mock::sessions(&[Fault::HoldIdlePose(2), Fault::None], 0.1);
+    let calls = mock.watch();
+    let estop = Arc::new(AtomicBool::new(false));
+    let (link, states) = held(&mock.address, &estop);
+    next_state(&states, up);
+    let next_call = || calls.recv_timeout(Duration::from_secs(60)).expect("calls");
+    let mut poses = 0;
+    while poses < 2 {
+        poses += usize::from(next_call() == "Base.GetMeasuredCartesianPose");
+    }
+    estop.store(true, Ordering::SeqCst);
+    while next_call() != "Base.ApplyEmergencyStop" {}
+    next_state(&states, up);
+    drop(link);
+    let seen = mock.finish();
+    assert!(seen.violations.is_empty(), "{:?}", seen.violations);
+    assert!(seen.estop_while_held, "{:?}", seen.calls);
+    let stops = seen.calls.iter().filter(|c| *c == "Base.ApplyEmergencyStop");
+    assert_eq!(stops.count(), 1, "{:?}", seen.calls);
+}
+
 /// Issue 33: the gripper is waited for. The mock's fingers move a step per
 /// reading: the client reads them until they rest, so no trajectory starts
 /// while they move (the mock calls that a violation), the first starts with

@@ -67,6 +67,9 @@ pub enum Fault {
     /// The first pose asked for once trajectory k moves is answered only after
     /// an ApplyEmergencyStop (an arm slow to answer): `Seen::estop_while_held`.
     HoldPose(usize),
+    /// The k-th pose asked for while nothing moves (counted from 1) is
+    /// answered only after an ApplyEmergencyStop: `Seen::estop_while_held`.
+    HoldIdlePose(usize),
     /// Answers as the project's first guesses did (a response is frame type 2):
     /// a client of the public framing hears no reply.
     OldFraming,
@@ -253,6 +256,7 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
     let mut held: Option<Packet> = None;
     let mut hold = matches!(fault, Fault::HoldPose(_));
     let mut states_asked = 0;
+    let mut idle_poses = 0;
     // The fingers: where they are, where they go, how many closes so far.
     let mut fingers = FINGERS_AT_START;
     let mut fingers_to = FINGERS_AT_START;
@@ -527,6 +531,14 @@ fn serve(mut stream: TcpStream, fault: Fault, step: f64, rest: [f64; 6], seen: &
                     turn_to,
                 });
                 reply(&mut stream, &p, vec![]);
+            }
+            "Base.GetMeasuredCartesianPose"
+                if motion.is_none() && {
+                    idle_poses += 1;
+                    matches!(fault, Fault::HoldIdlePose(k) if idle_poses == k)
+                } =>
+            {
+                held = Some(p.clone());
             }
             "Base.GetMeasuredCartesianPose"
                 if hold

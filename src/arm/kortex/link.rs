@@ -196,7 +196,7 @@ fn keep(
     shared: &Shared,
     address: &str,
     credentials: &Credentials,
-    estop: &AtomicBool,
+    estop: &Arc<AtomicBool>,
     report: &dyn Fn(Link),
 ) {
     let mut retry = RETRY_FIRST;
@@ -209,6 +209,10 @@ fn keep(
     };
     // An e-stop pressed while nothing runs goes to the arm once per press.
     let mut press_handled = false;
+    // The session's own watcher sends a press at once, even while a pose
+    // request the arm is slow to answer holds this loop up. It is armed only
+    // while the flag is down: a press already sent is not sent again.
+    let mut watched = false;
     let mut next_poll = Instant::now();
     while !shared.ending.load(Ordering::SeqCst) {
         let pressed = estop.load(Ordering::SeqCst);
@@ -230,6 +234,10 @@ fn keep(
                 // Sent, and the session ends: a new one starts with its own watcher.
                 arm.emergency_stop();
             }
+        }
+        if let Some(arm) = held.as_mut().filter(|_| !watched && !pressed) {
+            arm.watch_estop(Arc::clone(estop));
+            watched = true;
         }
         match held.as_mut().filter(|a| !a.is_closed()) {
             Some(arm) => match arm.check_link() {
@@ -261,6 +269,7 @@ fn keep(
                 match KortexArm::connect(address, credentials.clone(), Timing::default()) {
                     Ok(arm) => {
                         *held = Some(arm);
+                        watched = false;
                         retry = RETRY_FIRST;
                         next_poll = Instant::now();
                     }
