@@ -2,13 +2,14 @@
 // The camera presets (top, side, iso) framing the task shown, and the page's keys.
 import * as THREE from 'three';
 import { SCENE_HEIGHT } from './constants.js';
-import { state } from './state.js';
+import { on, state } from './state.js';
 import { camera, orbit } from './view.js';
 import { region } from './markers.js';
-import { stackObjects } from './stack-scene.js';
+import { requestFrame } from './frames.js';
 import { TASKS, chooseTask, shownTask } from './task.js';
-import { attachGizmo } from './probe-panel.js';
+import { stackObjects } from './stack-scene.js';
 import { sendEstop } from './stack-panel.js';
+import { attachGizmo } from './probe-panel.js';
 
 const VIEWS = {
   top: new THREE.Vector3(0, -0.001, 1),
@@ -54,6 +55,19 @@ export function frameView(name, animate = true) {
   };
 }
 export let cameraTween = null;
+
+// The tween moves the camera at the start of each frame, and asks for the next until it ends.
+on('frame', (now) => {
+  if (!cameraTween) return;
+  cameraTween(now);
+  if (cameraTween) requestFrame();
+});
+
+// The stacking objects reach beyond the region: the preset shown takes them in
+// (at once in the page's first snapshot: nothing has been seen to move yet).
+on('stack-appeared', () => {
+  if (state.view) frameView(state.view, state.snapshotSeen);
+});
 
 // The region, and the stacking objects where they reach beyond it: x0, y0, x1, y1.
 function framedBox() {

@@ -1,5 +1,5 @@
 // @ts-check
-// Colours: CSS colours for three.js, and the outcome map's L-AR scale.
+// Colours: CSS colours for three.js and its materials, and the outcome map's L-AR scale.
 import * as THREE from 'three';
 import { LAR_MAX, LAR_MIN, LAR_STOPS } from './constants.js';
 
@@ -21,4 +21,9 @@ export function larColor(l, out) {
 
 export function cssColor(c) {
   return typeof c === 'string' && /^#[0-9a-fA-F]{6}$/.test(c) ? c : null;
+}
+
+export function setMaterialColor(material, color) {
+  material.color.set(color);
+  if (material.emissive) material.emissive.set(color);
 }

@@ -1,14 +1,32 @@
 // @ts-check
 // The websocket to the server (docs/protocol.md): connecting and reconnecting,
-// sending requests and taking the server's text messages (node frames go to nodes.js).
-import { RECONNECT_FIRST_MS, RECONNECT_MAX_MS, SUBPROTOCOL } from './constants.js';
-import { state } from './state.js';
-import { drawProbePath, flattenPositions } from './lines.js';
-import { requestFrame, settleWaiter } from './frames.js';
-import { applyNode, clearScene, decodeNode, removeOne, removeSubtree, restoreServerPositions } from './nodes.js';
-import { renderProbeResult, reportError } from './panels.js';
-import { disconnectedText, onStackAnswer, pageToken } from './stack-panel.js';
+// sending requests, and saying what the server sent as events (state.js):
+// the scene's to nodes.js, the answers to the panels that asked.
+import { ESTOP_ELSEWHERE, RECONNECT_FIRST_MS, RECONNECT_MAX_MS, SUBPROTOCOL } from './constants.js';
+import { emit, state } from './state.js';
+import { requestFrame } from './frames.js';
+import { reportError } from './dom.js';
 /** @import { ClientRequest, ServerMessage } from './protocol' */
+
+// The session's token, from the page's own URL (the one the server printed):
+// a confirmation and a dispatch carry it, also on loopback.
+export function pageToken() {
+  return new URLSearchParams(location.search).get('token');
+}
+
+// What the banner says while the websocket is down.
+function disconnectedText(reason) {
+  const why = reason ? `: ${reason}` : '';
+  const estop = pageToken()
+    ? 'E-STOP still works here (over HTTP)'
+    : 'this page cannot send the e-stop';
+  return `disconnected${why} — reconnecting… ${estop}; ${ESTOP_ELSEWHERE}`;
+}
+
+// Positions go to the server in metres to 10 µm.
+export function round5(v) {
+  return Math.round(v * 1e5) / 1e5;
+}
 
 export const banner = document.getElementById('banner');
 const connBadge = document.getElementById('conn');
@@ -43,7 +61,7 @@ export function connect() {
   socket.onmessage = (event) => {
     try {
       if (typeof event.data === 'string') onText(JSON.parse(event.data));
-      else applyOrBuffer(decodeNode(event.data));
+      else emit('node-frame', event.data);
     } catch (err) {
       reportError(`bad message from the server: ${err.message}`);
     }
@@ -81,17 +99,12 @@ export function send(message) {
   return true;
 }
 
-function applyOrBuffer(node) {
-  if (state.pendingSnapshot) state.pendingSnapshot.set(node.path, node);
-  else applyNode(node);
-}
-
 /** @param {ServerMessage} message */
 function onText(message) {
   switch (message.type) {
     case 'hello': {
       if (message.protocol !== 1) reportError(`server speaks protocol ${message.protocol}, this page 1`);
-      if (state.session !== null && message.session !== state.session) clearScene();
+      if (state.session !== null && message.session !== state.session) emit('new-session');
       state.session = message.session;
       state.server = message.server || '';
       state.reconnectDelay = RECONNECT_FIRST_MS;
@@ -102,57 +115,26 @@ function onText(message) {
       break;
     }
     case 'snapshot':
-      state.pendingSnapshot = new Map();
+      emit('snapshot');
       break;
-    case 'snapshot_end': {
-      // the snapshot is the whole scene: drop what it does not hold, apply what it does
-      const nodes = state.pendingSnapshot || new Map();
-      state.pendingSnapshot = null;
-      for (const p of [...state.nodes.keys()]) if (!nodes.has(p)) removeOne(p);
-      for (const node of nodes.values()) applyNode(node);
-      state.snapshotSeen = true;
+    case 'snapshot_end':
+      emit('snapshot-end');
       break;
-    }
     case 'remove':
-      if (typeof message.path !== 'string') break;
-      if (state.pendingSnapshot) {
-        for (const p of [...state.pendingSnapshot.keys()]) {
-          if (p === message.path || p.startsWith(`${message.path}/`)) state.pendingSnapshot.delete(p);
-        }
-      } else removeSubtree(message.path);
+      if (typeof message.path === 'string') emit('remove', message.path);
       break;
     case 'probe_result':
-      onProbeResult(message);
+      emit('probe-result', message);
       break;
     case 'stack_ack':
-      onStackAnswer(message);
+      emit('stack-answer', message);
       break;
     case 'error':
-      if (state.stack.requests.has(message.id)) {
-        onStackAnswer(message);
-        break;
-      }
-      if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
-      if (state.holdFor && state.holdFor.id === message.id) state.holdFor = null;
-      // a refused probe leaves the server's goal and obstacle where they were
-      if (message.id !== null && message.id === state.lastProbeId && !state.dragging) restoreServerPositions();
-      settleWaiter(message.id, { error: message.message });
-      reportError(`server: ${message.message}`);
+      // a stack_* or scan_* request's error goes to the Stack panel, any other to the probe's
+      if (state.stack.requests.has(message.id)) emit('stack-answer', message);
+      else emit('request-error', message);
       break;
     default:
       break; // newer servers may say more; version 1 pages ignore it
   }
-}
-
-/** @param {Extract<ServerMessage, { type: 'probe_result' }>} message */
-function onProbeResult(message) {
-  if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
-  if (state.holdFor && message.id >= state.holdFor.id) state.holdFor = null;
-  const revision = Number.isFinite(message.revision) ? message.revision : state.probeRevision;
-  if (revision >= state.probeRevision) {
-    state.probeRevision = revision;
-    drawProbePath(flattenPositions(message.positions), state.probePathColor);
-    renderProbeResult(message);
-  }
-  settleWaiter(message.id, { revision });
 }

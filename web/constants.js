@@ -40,6 +40,8 @@ export const SCENE_HEIGHT = 0.4; // the framed box: the region, z from 0 to this
 // a plan must have been on screen this long, unchanged, before it can be confirmed
 export const CONFIRM_LOOK_MS = 1000;
 export const STACK_MOVE_INTERVAL_MS = 100; // stack_move while dragging: each one is a new revision, planned again
+// where else the arm can be stopped, when this page cannot send the e-stop
+export const ESTOP_ELSEWHERE = 'use the console\'s X or the arm\'s own e-stop button';
 export const STACK_MOVABLE = ['red', 'orange', 'blue', 'cup', 'goal']; // the names stack_move takes
 // Fallbacks until a node says its colour (src/web/publish.rs has the scheme).
 export const STACK_COLORS = {

@@ -1,11 +1,10 @@
 // @ts-check
 // Frames: one is drawn only when something asks for one (requestFrame); the FPS count.
-import { state } from './state.js';
+// Each frame starts with the 'frame' event: what moves or is drawn late (the camera's
+// tween, the panels) listens, and asks for the next frame while it still moves.
+import { emit, state } from './state.js';
 import { camera, declutterLabels, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
 import { drawFrame, groundCache } from './ground.js';
-import { renderLegend } from './panels.js';
-import { renderStackPanel } from './stack-panel.js';
-import { cameraTween } from './camera-views.js';
 
 orbit.addEventListener('change', () => requestFrame());
 
@@ -42,8 +41,8 @@ export function requestFrame() {
   requestAnimationFrame((now) => {
     framePending = false;
     const moving = frame(now);
-    // Camera motion, damping and the ground canvas's refinement need more frames.
-    if (moving || cameraTween || groundCache.dirty || groundCache.coarse || now < continuousUntil) requestFrame();
+    // Damping and the ground canvas's refinement need more frames (the camera's tween asks for its own).
+    if (moving || groundCache.dirty || groundCache.coarse || now < continuousUntil) requestFrame();
   });
 }
 
@@ -52,10 +51,8 @@ for (const type of ['pointerdown', 'pointermove', 'pointerup', 'wheel', 'keydown
 }
 
 function frame(now) {
-  if (cameraTween) cameraTween(now);
+  emit('frame', now);
   const moving = orbit.update();
-  if (state.legendDirty) renderLegend();
-  if (state.stack.dirty) renderStackPanel();
   drawFrame(now);
   labelRenderer.render(scene, camera);
   declutterLabels();

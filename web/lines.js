@@ -3,9 +3,8 @@
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
 import { state } from './state.js';
-import { _color, cssColor, srgbToLinear } from './colors.js';
+import { _color, cssColor, setMaterialColor, srgbToLinear } from './colors.js';
 import { scene } from './view.js';
-import { setMaterialColor } from './markers.js';
 
 // Writes float arrays (3 per vertex) into an object's geometry, reusing its
 // buffers while the data fits; larger data gets a new geometry (25 % spare)

@@ -6,6 +6,20 @@
 // is just what it needs to draw them and to let the user probe. This module
 // starts the page (constants.js first: it sets three.js's z-up frame) and
 // holds the screenshot and the test hooks.
+//
+// The modules import only downward, in this order (tests/page_modules.rs checks
+// that no import runs round); a lower one tells the ones above it what happened
+// through state.js's events:
+//   constants, state, dom, colors       the page's state and events, its elements, colours
+//   view, lines, ground, markers,       three.js: the renderers and scenes, lines, the
+//   outcome-map                         ground canvas, the probe's objects, the outcome map
+//   frames                              frames drawn on request
+//   task                                the task shown and the layer checkboxes
+//   stack-scene                         the stacking scene's objects and paths
+//   panels, connection                  the side panels; the websocket
+//   stack-panel, probe-panel            the stacking task's requests; the probe's
+//   nodes                               the server's scene tree, applied to all of the above
+//   camera-views                        the camera presets and the page's keys
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
 import { state } from './state.js';
@@ -13,11 +27,12 @@ import { camera, groundRenderer, labelRenderer, renderer } from './view.js';
 import { groundCache } from './ground.js';
 import { goal, obstacle, refreshMarker, region, setRegion, start } from './markers.js';
 import { drawContinuouslyUntil, renderedFrames, requestFrame } from './frames.js';
-import { measuredPaths, stackObjects } from './stack-scene.js';
 import { applyTask, chooseTask, setLayerBox } from './task.js';
+import { measuredPaths, stackObjects } from './stack-scene.js';
 import { banner, connect, setConnected } from './connection.js';
-import { markers, sendProbe } from './probe-panel.js';
 import { confirmBlocked, drawnPlanRevision } from './stack-panel.js';
+import { markers, sendProbe } from './probe-panel.js';
+import './nodes.js'; // takes the server's nodes (connection.js's events)
 import { cameraTween, frameView } from './camera-views.js';
 
 // ---------------------------------------------------------------- screenshot

@@ -2,7 +2,8 @@
 // The probe's objects: the table region, the start, the goal and the obstacle.
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
-import { state } from './state.js';
+import { emit, state } from './state.js';
+import { cssColor, setMaterialColor } from './colors.js';
 import { ground, groundColor, makeLabel, scene } from './view.js';
 import { groundCache } from './ground.js';
 
@@ -137,13 +138,25 @@ export function refreshMarker(marker) {
     marker.drop.scale.set(1, 1, Math.max(1e-4, p.z));
     marker.label.element.textContent = `${marker.name} ${formatPoint(p)}`;
   }
-  if (marker !== start && !state.formDirty) markerFollowers.fill();
+  emit('marker-moved', marker);
 }
 
-// The probe form follows the goal and the obstacle (probe-panel.js fills it in).
-export const markerFollowers = { fill() {} };
+// Where the server has the goal and the obstacle (a refused probe leaves them there).
+export function restoreServerPositions() {
+  for (const marker of [goal, obstacle]) {
+    if (!marker.serverPosition) continue;
+    marker.mesh.position.fromArray(marker.serverPosition);
+    refreshMarker(marker);
+  }
+}
 
-export function setMaterialColor(material, color) {
-  material.color.set(color);
-  if (material.emissive) material.emissive.set(color);
+// A point the page has no role for (a later server's): a small sphere.
+export function applyOtherPoint(entry, props) {
+  if (!entry.object) {
+    entry.object = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshLambertMaterial());
+    scene.add(entry.object);
+  }
+  setMaterialColor(entry.object.material, cssColor(props.color) || DEFAULTS.line);
+  const p = props.position;
+  if (Array.isArray(p) && p.length === 3) entry.object.position.set(p[0], p[1], p[2]);
 }

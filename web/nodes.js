@@ -1,13 +1,12 @@
 // @ts-check
-// Node frames: decoded, kept by path, and applied by kind to what draws them.
-import * as THREE from 'three';
-import { DEFAULTS, layerOf } from './constants.js';
-import { state } from './state.js';
-import { cssColor } from './colors.js';
-import { gizmo, scene } from './view.js';
+// Node frames: decoded, kept by path, and applied by kind to what draws them;
+// the snapshot and `remove` of the scene tree (connection.js says when they come).
+import { isHeld, on, state } from './state.js';
+import { cssColor, setMaterialColor } from './colors.js';
+import { gizmo, setVisibleByLayer } from './view.js';
 import { drawProbePath, flattenPositions, probePath, updateLineObject } from './lines.js';
 import { GROUND_PATHS, groundCache, updateGroundNode } from './ground.js';
-import { goal, obstacle, refreshMarker, region, setMaterialColor, setRegion, start } from './markers.js';
+import { applyOtherPoint, goal, obstacle, refreshMarker, region, setRegion, start } from './markers.js';
 import { drawMap, map } from './outcome-map.js';
 import { applyStackObject, applyStackPath, applyStackStatus, forgetStackNode } from './stack-scene.js';
 import { renderProbeResult, renderStatus, setDemoCount } from './panels.js';
@@ -20,7 +19,7 @@ import { renderCamera } from './stack-panel.js';
  * @param {ArrayBuffer} buffer a binary frame
  * @returns {SceneNode}
  */
-export function decodeNode(buffer) {
+function decodeNode(buffer) {
   const view = new DataView(buffer);
   if (buffer.byteLength < 4) throw new Error(`node frame of ${buffer.byteLength} bytes, expected at least 4`);
   const n = view.getUint32(0, true);
@@ -43,14 +42,8 @@ export function decodeNode(buffer) {
   return /** @type {SceneNode} */ ({ path: header.path, kind: header.kind, props: header.props || {}, arrays });
 }
 
-export function setVisibleByLayer(object, path) {
-  const layer = layerOf(path);
-  object.userData.layer = layer;
-  object.visible = state.layers[layer] !== false;
-}
-
 /** @param {SceneNode} node */
-export function applyNode(node) {
+function applyNode(node) {
   const { path, kind, props } = node;
   if (typeof path !== 'string') return;
   const old = state.nodes.get(path);
@@ -154,36 +147,6 @@ function applyMarker(marker, props) {
   if (marker.name === state.gizmoTarget && gizmo.object !== marker.mesh) gizmo.attach(marker.mesh);
 }
 
-export function restoreServerPositions() {
-  for (const marker of [goal, obstacle]) {
-    if (!marker.serverPosition) continue;
-    marker.mesh.position.fromArray(marker.serverPosition);
-    refreshMarker(marker);
-  }
-}
-
-// A point the page has no role for (a later server's): a small sphere.
-export function applyOtherPoint(entry, props) {
-  if (!entry.object) {
-    entry.object = new THREE.Mesh(new THREE.SphereGeometry(0.006, 16, 12), new THREE.MeshLambertMaterial());
-    scene.add(entry.object);
-  }
-  setMaterialColor(entry.object.material, cssColor(props.color) || DEFAULTS.line);
-  const p = props.position;
-  if (Array.isArray(p) && p.length === 3) entry.object.position.set(p[0], p[1], p[2]);
-}
-
-// The user's drag wins over the server's echo of it.
-export function isHeld(name) {
-  if (state.dragging && state.gizmoTarget === name) return true;
-  const hold = state.holdFor;
-  if (hold && hold.name === name) {
-    if (performance.now() < hold.until) return true;
-    state.holdFor = null;
-  }
-  return false;
-}
-
 function applyProbePathNode(props, arrays) {
   const revision = Number.isFinite(props.revision) ? props.revision : null;
   if (revision !== null && revision < state.probeRevision) return; // an older probe than the one shown
@@ -193,7 +156,7 @@ function applyProbePathNode(props, arrays) {
   renderProbeResult(props);
 }
 
-export function removeOne(path) {
+function removeOne(path) {
   const entry = state.nodes.get(path);
   if (!entry) return;
   state.nodes.delete(path);
@@ -236,16 +199,42 @@ export function removeOne(path) {
 }
 
 // `remove` takes the node at the path and every node below it.
-export function removeSubtree(path) {
+function removeSubtree(path) {
   const prefix = path.endsWith('/') ? path : `${path}/`;
   for (const p of [...state.nodes.keys()]) {
     if (p === path || p.startsWith(prefix)) removeOne(p);
   }
 }
 
-export function clearScene() {
+function clearScene() {
   for (const p of [...state.nodes.keys()]) removeOne(p);
   state.probeRevision = 0;
   state.pathPoints = 0;
   state.runHistory.clear();
 }
+
+// While a snapshot is arriving its nodes are kept apart, and applied at its end.
+on('node-frame', (frame) => {
+  const node = decodeNode(frame);
+  if (state.pendingSnapshot) state.pendingSnapshot.set(node.path, node);
+  else applyNode(node);
+});
+on('snapshot', () => {
+  state.pendingSnapshot = new Map();
+});
+// the snapshot is the whole scene: drop what it does not hold, apply what it does
+on('snapshot-end', () => {
+  const nodes = state.pendingSnapshot || new Map();
+  state.pendingSnapshot = null;
+  for (const p of [...state.nodes.keys()]) if (!nodes.has(p)) removeOne(p);
+  for (const node of nodes.values()) applyNode(node);
+  state.snapshotSeen = true;
+});
+on('remove', (path) => {
+  if (state.pendingSnapshot) {
+    for (const p of [...state.pendingSnapshot.keys()]) {
+      if (p === path || p.startsWith(`${path}/`)) state.pendingSnapshot.delete(p);
+    }
+  } else removeSubtree(path);
+});
+on('new-session', clearScene);

@@ -1,19 +1,12 @@
 // @ts-check
-// The side panels: the probe's numbers, runs and policies, the legend, the colour
-// bar, the toast for errors and the layer checkboxes.
+// The side panels: the probe's numbers, runs and policies, the legend and the colour bar.
 import * as THREE from 'three';
 import { DEFAULTS, LAR_MAX, LAR_MIN, LAR_STOPS, LAR_TICKS, STACK_COLORS, layerOf } from './constants.js';
-import { state } from './state.js';
+import { on, state } from './state.js';
 import { _color, larColor } from './colors.js';
-import { gizmo, scene } from './view.js';
-import { GROUND_PATHS, groundCache } from './ground.js';
-import { region } from './markers.js';
-import { map } from './outcome-map.js';
-import { stackNameOf, syncStackGizmo, updateGripper } from './stack-scene.js';
+import { refusedDrawn } from './stack-scene.js';
 import { shownTask } from './task.js';
-import { policySelect } from './probe-panel.js';
-import { refusedDrawn } from './stack-panel.js';
-import { elementOf, elementsOf } from './dom.js';
+import { elementOf, escapeHtml } from './dom.js';
 /** @import { ServerMessage, StatusProps } from './protocol' */
 
 const fmt = (v, digits) => (Number.isFinite(v) ? v.toFixed(digits) : '–');
@@ -60,10 +53,8 @@ function sparkline(points) {
     + `<polyline points="${d}" fill="none" stroke="#4fb3ff" stroke-width="1.2"/></svg>`;
 }
 
-export function escapeHtml(s) {
-  return String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' })[c]);
-}
-
+// The probe's policies, as /status lists them (probe-panel.js sends the one chosen).
+export const policySelect = elementOf('policy', HTMLSelectElement);
 let lastPolicies = '';
 /** @param {Partial<StatusProps>} props (empty lists when /status goes) */
 export function renderStatus(props) {
@@ -149,7 +140,7 @@ function drawnInView(path) {
 }
 
 // What the view draws, and only that.
-export function renderLegend() {
+function renderLegend() {
   const items = [];
   for (const [path, describe] of LEGEND) {
     const entry = state.nodes.get(path);
@@ -171,6 +162,9 @@ export function renderLegend() {
   }).join('');
   state.legendDirty = false;
 }
+on('frame', () => {
+  if (state.legendDirty) renderLegend();
+});
 
 function renderColorbar() {
   document.getElementById('colorbar-gradient').style.background =
@@ -180,45 +174,7 @@ function renderColorbar() {
 }
 renderColorbar();
 
-const toast = document.getElementById('toast');
-let toastTimer = null;
-export function reportError(message) {
-  state.lastError = message;
-  console.warn(message);
-  toast.textContent = message;
-  toast.hidden = false;
-  clearTimeout(toastTimer);
-  toastTimer = setTimeout(() => { toast.hidden = true; }, 5000);
-}
-
 // A click on a panel's title folds it away (and back).
 for (const header of document.querySelectorAll('.panel header')) {
   header.addEventListener('click', () => header.parentElement.classList.toggle('collapsed'));
-}
-
-// Layer checkboxes.
-for (const box of elementsOf('input[data-layer]', HTMLInputElement)) {
-  const apply = () => setLayer(box.dataset.layer, box.checked);
-  box.addEventListener('change', apply);
-  state.layers[box.dataset.layer] = box.checked;
-}
-
-export function setLayer(layer, visible) {
-  state.layers[layer] = visible;
-  state.legendDirty = true;
-  if (layer === 'labels') {
-    scene.traverse((o) => { if (o.userData.isLabel) o.visible = visible; });
-    region.sizeLabel.visible = visible && region.group.visible;
-    return;
-  }
-  for (const [path, entry] of state.nodes) {
-    if (entry.object && layerOf(path) === layer && !GROUND_PATHS.has(path)) entry.object.visible = visible;
-  }
-  groundCache.dirty = true;
-  if (layer === 'map') map.group.visible = visible && map.props !== null;
-  if (layer === 'stack') {
-    updateGripper();
-    if (!visible && stackNameOf(state.gizmoTarget)) gizmo.detach();
-    else syncStackGizmo();
-  }
 }

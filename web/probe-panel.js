@@ -1,22 +1,20 @@
 // @ts-check
 // Probing: the goal and the obstacle, dragged with the gizmo or typed in the
-// form, sent as `probe` requests.
+// form, sent as `probe` requests, and their answers; which object has the gizmo.
 import * as THREE from 'three';
 import { PROBE_INTERVAL_MS } from './constants.js';
-import { state } from './state.js';
+import { on, state } from './state.js';
 import { camera, gizmo, orbit, renderer } from './view.js';
-import { goal, markerFollowers, obstacle, refreshMarker } from './markers.js';
-import { stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
-import { reportError } from './panels.js';
+import { drawProbePath, flattenPositions } from './lines.js';
+import { goal, obstacle, refreshMarker, restoreServerPositions, start } from './markers.js';
+import { settleWaiter } from './frames.js';
 import { probeGroup } from './task.js';
-import { send } from './connection.js';
+import { stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
+import { policySelect, renderProbeResult } from './panels.js';
+import { round5, send } from './connection.js';
 import { onStackDrag, sendFinalStackMove } from './stack-panel.js';
-import { elementOf } from './dom.js';
-/** @import { ClientRequest } from './protocol' */
-
-export function round5(v) {
-  return Math.round(v * 1e5) / 1e5;
-}
+import { elementOf, reportError } from './dom.js';
+/** @import { ClientRequest, ServerMessage } from './protocol' */
 
 /**
  * @param {string} [policy]
@@ -37,6 +35,30 @@ export function sendProbe(policy) {
   state.lastProbeId = id;
   return id;
 }
+
+/** @param {Extract<ServerMessage, { type: 'probe_result' }>} message */
+function onProbeResult(message) {
+  if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
+  if (state.holdFor && message.id >= state.holdFor.id) state.holdFor = null;
+  const revision = Number.isFinite(message.revision) ? message.revision : state.probeRevision;
+  if (revision >= state.probeRevision) {
+    state.probeRevision = revision;
+    drawProbePath(flattenPositions(message.positions), state.probePathColor);
+    renderProbeResult(message);
+  }
+  settleWaiter(message.id, { revision });
+}
+on('probe-result', onProbeResult);
+
+// An error answering a probe or any other request that is not the Stack panel's.
+on('request-error', (message) => {
+  if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
+  if (state.holdFor && state.holdFor.id === message.id) state.holdFor = null;
+  // a refused probe leaves the server's goal and obstacle where they were
+  if (message.id !== null && message.id === state.lastProbeId && !state.dragging) restoreServerPositions();
+  settleWaiter(message.id, { error: message.message });
+  reportError(`server: ${message.message}`);
+});
 
 // At most one probe per PROBE_INTERVAL_MS; the value sent is read when it is sent, so the latest wins.
 function requestProbe() {
@@ -81,6 +103,7 @@ export function attachGizmo(name) {
   document.getElementById('move-goal').classList.toggle('on', name === 'goal');
   document.getElementById('move-obstacle').classList.toggle('on', name === 'obstacle');
 }
+on('gizmo-target-removed', () => attachGizmo('goal'));
 
 gizmo.addEventListener('dragging-changed', (event) => {
   orbit.enabled = !event.value;
@@ -143,7 +166,10 @@ renderer.domElement.addEventListener('pointerup', (event) => {
 const form = elementOf('probe-form', HTMLFormElement);
 const fields = ['gx', 'gy', 'gz', 'ox', 'oy', 'oz'].map((n) => /** @type {HTMLInputElement} */ (form.elements.namedItem(n)));
 
-markerFollowers.fill = fillForm;
+// The form follows the goal and the obstacle, unless the user is typing in it.
+on('marker-moved', (marker) => {
+  if (marker !== start && !state.formDirty) fillForm();
+});
 
 function fillForm() {
   const values = [...goal.mesh.position.toArray(), ...obstacle.mesh.position.toArray()];
@@ -175,7 +201,6 @@ form.addEventListener('submit', (event) => {
   sendProbe();
 });
 
-export const policySelect = elementOf('policy', HTMLSelectElement);
 policySelect.addEventListener('change', () => {
   if (policySelect.value) sendProbe(policySelect.value);
 });

@@ -1,21 +1,13 @@
 // @ts-check
 // The stacking task's requests (stack_*, scan_*) and its panel: the plan, its
 // confirmation and dispatch, the e-stop, the camera's frame and the scan.
-import { CONFIRM_LOOK_MS, STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
-import { state } from './state.js';
+import { CONFIRM_LOOK_MS, ESTOP_ELSEWHERE, STACK_COLORS, STACK_MOVABLE, STACK_MOVE_INTERVAL_MS } from './constants.js';
+import { on, state } from './state.js';
 import { requestFrame } from './frames.js';
-import { planIsCurrent, shapeStackObject, stackNameOf, stackObjects, stackTarget } from './stack-scene.js';
-import { escapeHtml, reportError } from './panels.js';
-import { send } from './connection.js';
-import { round5 } from './probe-panel.js';
-import { elementOf } from './dom.js';
+import { planIsCurrent, refusedDrawn, releaseStackHold, stackObjects, stackTarget } from './stack-scene.js';
+import { pageToken, round5, send } from './connection.js';
+import { elementOf, escapeHtml, reportError } from './dom.js';
 /** @import { CameraProps, ClientMessage, ServerMessage } from './protocol' */
-
-// The session's token, from the page's own URL (the one the server printed):
-// a confirmation and a dispatch carry it, also on loopback.
-export function pageToken() {
-  return new URLSearchParams(location.search).get('token');
-}
 
 // Sends a stack_* request; its answer (stack_ack or error) is shown in the panel.
 /**
@@ -50,7 +42,7 @@ function noteStackAnswer(message, request) {
 }
 
 /** @param {Extract<ServerMessage, { type: 'stack_ack' | 'error' }>} message */
-export function onStackAnswer(message) {
+function onStackAnswer(message) {
   const request = state.stack.requests.get(message.id);
   state.stack.requests.delete(message.id);
   if (state.stack.awaiting === message.id) state.stack.awaiting = null;
@@ -62,6 +54,8 @@ export function onStackAnswer(message) {
     else hold.revision = message.revision;
   }
 }
+
+on('stack-answer', onStackAnswer);
 
 // stack_move's position: a cube's top face stays at its edge above the table; the cup's base and GOAL on it.
 /** @returns {[number, number, number]} */
@@ -104,19 +98,6 @@ export function sendFinalStackMove(name) {
   setTimeout(() => {
     if (state.holdFor && state.holdFor.id === id) releaseStackHold();
   }, 2000);
-}
-
-// The drag's hold ends: the object goes where the server has it (the dragged place, or back when refused).
-export function releaseStackHold() {
-  const hold = state.holdFor;
-  if (hold && !hold.stack) return;
-  state.holdFor = null;
-  const name = stackNameOf(hold ? hold.name : state.gizmoTarget);
-  const o = stackObjects.get(name);
-  if (!o || !o.serverPosition || (state.dragging && state.gizmoTarget === stackTarget(name))) return;
-  o.mesh.position.fromArray(o.serverPosition);
-  shapeStackObject(o);
-  requestFrame();
 }
 
 export function onStackDrag(name) {
@@ -183,12 +164,6 @@ function dispatchBlocked() {
   return null;
 }
 
-export function refusedDrawn() {
-  let n = 0;
-  for (const [path, entry] of state.nodes) if (path.startsWith('/stack/plan/') && entry.props.refused != null) n++;
-  return n;
-}
-
 // Only ever on the operator's click: the revision is the one the panel shows and the view draws.
 function confirmPlan() {
   if (confirmBlocked()) return;
@@ -201,8 +176,6 @@ function dispatchPlan() {
   const revision = state.stack.status.plan_revision;
   state.stack.awaiting = stackRequest({ type: 'stack_dispatch', revision, token: pageToken() });
 }
-
-const ESTOP_ELSEWHERE = 'use the console\'s X or the arm\'s own e-stop button';
 
 // Over the websocket, or without one over HTTP with the token (POST /estop).
 export function sendEstop() {
@@ -221,15 +194,6 @@ export function sendEstop() {
       else failed(`over HTTP: ${r.status} ${said}`);
     })
     .catch((err) => failed(`not connected, and the server did not answer over HTTP (${err})`));
-}
-
-// What the banner says while the websocket is down.
-export function disconnectedText(reason) {
-  const why = reason ? `: ${reason}` : '';
-  const estop = pageToken()
-    ? 'E-STOP still works here (over HTTP)'
-    : 'this page cannot send the e-stop';
-  return `disconnected${why} — reconnecting… ${estop}; ${ESTOP_ELSEWHERE}`;
 }
 
 const stackSeed = elementOf('stack-seed', HTMLInputElement);
@@ -275,7 +239,7 @@ export function renderCamera(props) {
     lines.join('');
 }
 
-export function renderStackPanel() {
+function renderStackPanel() {
   state.stack.dirty = false;
   noteShownPlan();
   const s = state.stack.status;
@@ -344,6 +308,10 @@ export function renderStackPanel() {
     answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
   }
 }
+
+on('frame', () => {
+  if (state.stack.dirty) renderStackPanel();
+});
 
 // The camera's scan (/scan), on a Gen3 only (the simulated arm carries no camera): the pose
 // chosen, "check move" shows the move (drawn in the view, /scan/path) and "move arm" sends

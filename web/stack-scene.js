@@ -2,16 +2,13 @@
 // The stacking scene: cubes, cup, GOAL and HOME, the planned and measured paths, the gripper.
 import * as THREE from 'three';
 import { STACK_COLORS, STACK_STATUS_OPACITY } from './constants.js';
-import { state } from './state.js';
-import { cssColor } from './colors.js';
-import { gizmo, makeLabel, scene } from './view.js';
+import { emit, isHeld, on, state } from './state.js';
+import { cssColor, setMaterialColor } from './colors.js';
+import { gizmo, makeLabel, scene, setVisibleByLayer } from './view.js';
 import { flattenPositions, tubeGeometry } from './lines.js';
-import { UNIT_CIRCLE, makeColumn, makeMarker, setMaterialColor, shapeColumn } from './markers.js';
-import { applyOtherPoint, isHeld, setVisibleByLayer } from './nodes.js';
+import { UNIT_CIRCLE, applyOtherPoint, makeColumn, makeMarker, shapeColumn } from './markers.js';
+import { requestFrame } from './frames.js';
 import { applyTask } from './task.js';
-import { attachGizmo } from './probe-panel.js';
-import { releaseStackHold } from './stack-panel.js';
-import { frameView } from './camera-views.js';
 /** @import { StackProps } from './protocol' */
 
 // The cubes, the cup, GOAL and HOME of the stacking task, by the names the
@@ -141,7 +138,7 @@ function placeStackObject(o, p) {
 }
 
 // What follows the object's height.
-export function shapeStackObject(o) {
+function shapeStackObject(o) {
   if (o.kind === 'cup') {
     shapeColumn(o);
     o.rim.scale.set(o.radius, o.radius, 1);
@@ -235,6 +232,13 @@ export function applyStackPath(entry, node) {
   }
 }
 
+// How many planned paths a check refused.
+export function refusedDrawn() {
+  let n = 0;
+  for (const [path, entry] of state.nodes) if (path.startsWith('/stack/plan/') && entry.props.refused != null) n++;
+  return n;
+}
+
 // Drawn at the plan revision the status names, and that plan is the board's.
 export function planIsCurrent(props) {
   const s = state.stack.status;
@@ -274,7 +278,7 @@ export function measuredPaths() {
   return paths;
 }
 
-export function updateGripper() {
+function updateGripper() {
   let last = null;
   let lastIndex = -1;
   for (const [path, entry] of state.nodes) {
@@ -297,9 +301,7 @@ export function applyStackStatus(props) {
   const appeared = state.stack.status === null;
   state.stack.status = props;
   applyTask();
-  // the stacking objects reach beyond the region: the preset shown takes them in
-  // (at once in the page's first snapshot: nothing has been seen to move yet)
-  if (appeared && state.view) frameView(state.view, state.snapshotSeen);
+  if (appeared) emit('stack-appeared'); // the camera's preset takes the objects in
   for (const [path, entry] of state.nodes) {
     if (path.startsWith('/stack/plan/') && entry.object) stylePlanPath(path, entry);
   }
@@ -310,14 +312,35 @@ export function applyStackStatus(props) {
   state.stack.dirty = true;
 }
 
+// The drag's hold ends: the object goes where the server has it (the dragged place, or back when refused).
+export function releaseStackHold() {
+  const hold = state.holdFor;
+  if (hold && !hold.stack) return;
+  state.holdFor = null;
+  const name = stackNameOf(hold ? hold.name : state.gizmoTarget);
+  const o = stackObjects.get(name);
+  if (!o || !o.serverPosition || (state.dragging && state.gizmoTarget === stackTarget(name))) return;
+  o.mesh.position.fromArray(o.serverPosition);
+  shapeStackObject(o);
+  requestFrame();
+}
+
 // Nothing moves while the arm runs: the gizmo leaves a stacking object then, and comes back after.
-export function syncStackGizmo() {
+function syncStackGizmo() {
   const o = stackObjects.get(stackNameOf(state.gizmoTarget));
   if (!o) return;
   const running = !!state.stack.status?.running;
   if (running && gizmo.object === o.mesh && !state.dragging) gizmo.detach();
   if (!running && gizmo.object !== o.mesh && o.mesh.visible) gizmo.attach(o.mesh);
 }
+
+// The stacking layer hidden: no gripper, and the gizmo leaves a stacking object.
+on('layer', (layer, visible) => {
+  if (layer !== 'stack') return;
+  updateGripper();
+  if (!visible && stackNameOf(state.gizmoTarget)) gizmo.detach();
+  else syncStackGizmo();
+});
 
 // A /stack node removed: its object, its labels' elements (CSS2D leaves those of children behind).
 export function forgetStackNode(path, entry) {
@@ -332,7 +355,7 @@ export function forgetStackNode(path, entry) {
   }
   if (o && stackObjects.get(o.name) === o) {
     stackObjects.delete(o.name);
-    if (state.gizmoTarget === stackTarget(o.name)) attachGizmo('goal'); // the probe's goal has it again
+    if (state.gizmoTarget === stackTarget(o.name)) emit('gizmo-target-removed'); // the probe's goal has it again
   }
   if (path === '/stack/status') {
     state.stack.status = null;

@@ -1,5 +1,6 @@
 // @ts-check
-// The page's state: what it needs to draw the server's nodes and to let the user probe and stack.
+// The page's state: what it needs to draw the server's nodes and to let the user probe and stack,
+// and the events by which its modules tell one another what happened (no module imports one above it).
 import { DEFAULTS, RECONNECT_FIRST_MS } from './constants.js';
 
 export const state = {
@@ -53,3 +54,62 @@ export const state = {
     shown: { revision: null, since: 0 }, // the plan revision drawn now, since when (performance.now())
   },
 };
+
+// The user's drag wins over the server's echo of it.
+export function isHeld(name) {
+  if (state.dragging && state.gizmoTarget === name) return true;
+  const hold = state.holdFor;
+  if (hold && hold.name === name) {
+    if (performance.now() < hold.until) return true;
+    state.holdFor = null;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------- events
+
+// Each event: what happened, who says it -> who listens. A lower module says;
+// the modules above it that care listen, so that imports only run downward.
+/** @import { ServerMessage } from './protocol' */
+/**
+ * @typedef {{
+ *   'frame': [now: number],                 // frames -> camera-views (its tween), panels (legend), stack-panel (panel)
+ *   'marker-moved': [marker: object],       // markers -> probe-panel (the probe form follows)
+ *   'layer': [layer: string, visible: boolean], // task -> stack-scene (its gripper and gizmo)
+ *   'stack-appeared': [],                   // stack-scene -> camera-views (the preset takes the objects in)
+ *   'gizmo-target-removed': [],             // stack-scene -> probe-panel (the goal has the gizmo again)
+ *   'new-session': [],                      // connection -> nodes (the old scene goes)
+ *   'node-frame': [frame: ArrayBuffer],     // connection -> nodes
+ *   'snapshot': [],                         // connection -> nodes
+ *   'snapshot-end': [],                     // connection -> nodes
+ *   'remove': [path: string],               // connection -> nodes
+ *   'probe-result': [message: Extract<ServerMessage, { type: 'probe_result' }>], // connection -> probe-panel
+ *   'request-error': [message: Extract<ServerMessage, { type: 'error' }>],      // connection -> probe-panel
+ *   'stack-answer': [message: Extract<ServerMessage, { type: 'stack_ack' | 'error' }>], // connection -> stack-panel
+ * }} Events
+ */
+
+/** @type {Map<keyof Events, ((...args: any[]) => void)[]>} */
+const listeners = new Map();
+
+/**
+ * Calls `listener` on every `event`, after the listeners before it.
+ * @template {keyof Events} K
+ * @param {K} event
+ * @param {(...args: Events[K]) => void} listener
+ */
+export function on(event, listener) {
+  const list = listeners.get(event) || [];
+  list.push(listener);
+  listeners.set(event, list);
+}
+
+/**
+ * Tells `event`'s listeners at once, in order; what one throws reaches the caller.
+ * @template {keyof Events} K
+ * @param {K} event
+ * @param {Events[K]} args
+ */
+export function emit(event, ...args) {
+  for (const listener of listeners.get(event) || []) listener(...args);
+}

@@ -1,12 +1,15 @@
 // @ts-check
-// One task at a time: the view shows the probe, the stacking task, or both.
+// One task at a time: the view shows the probe, the stacking task, or both; and
+// the layer checkboxes, which the task sets and the user can change.
 import * as THREE from 'three';
-import { state } from './state.js';
+import { layerOf } from './constants.js';
+import { emit, state } from './state.js';
 import { gizmo, scene } from './view.js';
 import { probePath } from './lines.js';
-import { goal, obstacle, start } from './markers.js';
+import { GROUND_PATHS, groundCache } from './ground.js';
+import { goal, obstacle, region, start } from './markers.js';
+import { map } from './outcome-map.js';
 import { requestFrame } from './frames.js';
-import { setLayer } from './panels.js';
 import { elementsOf } from './dom.js';
 
 // The probe's objects (start, goal, obstacle, the probe's path) live in one group, so that
@@ -48,3 +51,26 @@ export function chooseTask(task) {
 }
 
 for (const b of elementsOf('.task-switch button', HTMLButtonElement)) b.addEventListener('click', () => chooseTask(b.dataset.task));
+
+// Layer checkboxes.
+for (const box of elementsOf('input[data-layer]', HTMLInputElement)) {
+  const apply = () => setLayer(box.dataset.layer, box.checked);
+  box.addEventListener('change', apply);
+  state.layers[box.dataset.layer] = box.checked;
+}
+
+export function setLayer(layer, visible) {
+  state.layers[layer] = visible;
+  state.legendDirty = true;
+  if (layer === 'labels') {
+    scene.traverse((o) => { if (o.userData.isLabel) o.visible = visible; });
+    region.sizeLabel.visible = visible && region.group.visible;
+    return;
+  }
+  for (const [path, entry] of state.nodes) {
+    if (entry.object && layerOf(path) === layer && !GROUND_PATHS.has(path)) entry.object.visible = visible;
+  }
+  groundCache.dirty = true;
+  if (layer === 'map') map.group.visible = visible && map.props !== null;
+  emit('layer', layer, visible); // the stacking scene's gripper and gizmo follow its layer
+}

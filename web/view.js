@@ -4,7 +4,7 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { TransformControls } from 'three/addons/controls/TransformControls.js';
 import { CSS2DRenderer, CSS2DObject } from 'three/addons/renderers/CSS2DRenderer.js';
-import { BACKGROUND } from './constants.js';
+import { BACKGROUND, layerOf } from './constants.js';
 import { state } from './state.js';
 
 const container = document.getElementById('viewport');
@@ -102,6 +102,13 @@ export function makeLabel(text, className) {
   label.userData.isLabel = true;
   label.visible = state.layers.labels;
   return label;
+}
+
+// An object of the scene shown as its layer's checkbox says.
+export function setVisibleByLayer(object, path) {
+  const layer = layerOf(path);
+  object.userData.layer = layer;
+  object.visible = state.layers[layer] !== false;
 }
 
 // Labels that would cover one another are moved down, each below the ones
