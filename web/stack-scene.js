@@ -334,7 +334,7 @@ function syncStackGizmo() {
   if (!running && gizmo.object !== o.mesh && o.mesh.visible) gizmo.attach(o.mesh);
 }
 
-// The stacking layer hidden: no gripper, and the gizmo leaves a stacking object.
+// The stacking layer's checkbox: the gripper and a stacking object's gizmo follow it.
 on('layer', (layer, visible) => {
   if (layer !== 'stack') return;
   updateGripper();
