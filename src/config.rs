@@ -442,183 +442,17 @@ impl Preset {
     /// Checks every value against its allowed range.
     pub fn validate(&self, path: &str) -> Result<(), PresetError> {
         let mut v = Validator { path };
-        let d = &self.dmp;
-        v.matrix_diag_positive("dmp.k_alpha", &d.k_alpha)?;
-        v.matrix_diag_positive("dmp.k_beta", &d.k_beta)?;
-        v.range("dmp.tau", d.tau, 1e-6, 1e3)?;
-        v.range("dmp.omega", d.omega, 0.0, 1e3)?;
-        v.range("dmp.dt", d.dt, 1e-6, 1.0)?;
-        v.count("dmp.steps", d.steps, 1, 1_000_000)?;
-        v.range("dmp.action_limit", d.action_limit, 1e-9, 1e6)?;
-
-        let r = &self.reward;
-        for (i, a) in r.alpha.iter().enumerate() {
-            v.range(&format!("reward.alpha[{i}]"), *a, 0.0, 1e12)?;
-        }
-        v.range("reward.eps_terminal", r.eps_terminal, 1e-9, 10.0)?;
-        v.range("reward.obstacle_eps0", r.obstacle_eps0, -10.0, 10.0)?;
-        v.range("reward.obstacle_eps1", r.obstacle_eps1, -10.0, 10.0)?;
-        v.range("reward.ground_shift", r.ground_shift, -10.0, 10.0)?;
-        v.range("reward.ground_eps0", r.ground_eps0, -10.0, 10.0)?;
-        v.range("reward.ground_eps1", r.ground_eps1, -10.0, 10.0)?;
-        v.range("reward.apf_large", r.apf_large, 0.0, 1e12)?;
-        if let Some(c) = &r.ceiling {
-            v.range("reward.ceiling.height", c.height, 0.0, 10.0)?;
-            v.range("reward.ceiling.weight", c.weight, 0.0, 1e12)?;
-        }
-
-        let t = &self.task;
-        let w = limits::WORKSPACE;
-        v.vector("task.start", &t.start, -w, w)?;
-        v.range("task.obstacle_radius", t.obstacle_radius, 1e-6, 10.0)?;
-        v.vector("task.fixed_goal", &t.fixed_goal, -w, w)?;
-        v.vector("task.fixed_obstacle", &t.fixed_obstacle, -w, w)?;
-        v.range("task.observation_scale", t.observation_scale, 1e-3, 1e3)?;
-        v.range("task.cup.above_rim", t.cup.above_rim, 0.0, 0.5)?;
-        for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
-            v.vector(&format!("{name}.goal_centre"), &dom.goal_centre, -w, w)?;
-            v.vector(
-                &format!("{name}.goal_half_range"),
-                &dom.goal_half_range,
-                0.0,
-                10.0,
-            )?;
-            v.vector(
-                &format!("{name}.obstacle_half_range"),
-                &dom.obstacle_half_range,
-                0.0,
-                10.0,
-            )?;
-            v.range(
-                &format!("{name}.obstacle_top"),
-                dom.obstacle_top,
-                -10.0,
-                10.0,
-            )?;
-            if let ObstacleAnchor::Fixed(xy) = &dom.obstacle_anchor {
-                v.vector(&format!("{name}.obstacle_anchor.fixed"), xy, -w, w)?;
-            }
-            v.range(
-                &format!("{name}.min_goal_distance"),
-                dom.min_goal_distance,
-                0.0,
-                10.0,
-            )?;
-            v.range(
-                &format!("{name}.obstacle_clearance"),
-                dom.obstacle_clearance,
-                0.0,
-                1.0,
-            )?;
-            // Rejection sampling must accept a fair share of the goal box, or it never ends.
-            let share = goal_acceptance(&t.start, dom);
-            if share < limits::MIN_GOAL_ACCEPTANCE {
-                return Err(v.invalid(
-                    &format!("{name}.min_goal_distance"),
-                    dom.min_goal_distance,
-                    &format!(
-                        "a distance that at least {} % of the goal box clears from the start ({:.2} % does)",
-                        limits::MIN_GOAL_ACCEPTANCE * 100.0,
-                        share * 100.0
-                    ),
-                ));
-            }
-        }
-
-        let m = &self.demo;
-        v.range("demo.record_dt", m.record_dt, 1e-6, 1.0)?;
-        v.range("demo.normalised_speed", m.normalised_speed, 1e-6, 100.0)?;
-        v.range("demo.k_p", m.k_p, 0.0, 1e9)?;
-        v.range("demo.k_d", m.k_d, 0.0, 1e9)?;
-        if let Some(top) = m.obstacle_top {
-            v.range("demo.obstacle_top", top, 0.01, 1.0)?;
-        }
-        if let DemoSource::Optimiser {
-            scenes,
-            dagger_rounds,
-        } = m.source
-        {
-            v.count("demo.source.optimiser.scenes", scenes, 1, 10_000)?;
-            v.count("demo.source.optimiser.dagger_rounds", dagger_rounds, 0, 10)?;
-        }
-
-        let a = &self.agent;
-        for (key, sizes) in [
-            ("agent.actor_hidden", &a.actor_hidden),
-            ("agent.critic_hidden", &a.critic_hidden),
-        ] {
-            if sizes.is_empty() || sizes.iter().any(|&n| n == 0 || n > 4096) {
-                return Err(v.invalid_text(
-                    key,
-                    &format!("{sizes:?}"),
-                    "1 to 4096 units per layer, at least one layer",
-                ));
-            }
-        }
-        let parameters = network_parameters(OBS_DIM, &a.actor_hidden, ACT_DIM)
-            .saturating_add(network_parameters(OBS_DIM + ACT_DIM, &a.critic_hidden, 1));
-        if parameters > limits::MAX_NETWORK_PARAMETERS {
-            return Err(v.invalid_text(
-                "agent.actor_hidden, agent.critic_hidden",
-                &format!(
-                    "{:?} and {:?} ({parameters} parameters)",
-                    a.actor_hidden, a.critic_hidden
-                ),
-                &format!(
-                    "at most {} parameters in the actor and the critic together",
-                    limits::MAX_NETWORK_PARAMETERS
-                ),
-            ));
-        }
-        v.range("agent.gamma", a.gamma, 0.0, 1.0)?;
-        v.range("agent.polyak", a.polyak, 0.0, 1.0)?;
-        v.range("agent.actor_lr", a.actor_lr, 1e-12, 1.0)?;
-        v.range("agent.critic_lr", a.critic_lr, 1e-12, 1.0)?;
-        v.range(
-            "agent.action_noise_variance",
-            a.action_noise_variance,
-            0.0,
-            1e3,
-        )?;
-        v.count("agent.replay_size", a.replay_size, 1, 100_000_000)?;
-        v.count("agent.demo_size", a.demo_size, 1, 100_000_000)?;
-        // The replay buffer, the demo buffer, and the fill drawn before either.
-        let transitions = a.replay_size.saturating_add(a.demo_size.saturating_mul(2));
-        let bytes = transitions.saturating_mul(std::mem::size_of::<Transition>());
-        if bytes > limits::MAX_BUFFER_BYTES {
-            return Err(v.invalid_text(
-                "agent.replay_size + 2 x agent.demo_size",
-                &format!(
-                    "{} + 2 x {} transitions of {} bytes ({:.2} GiB)",
-                    a.replay_size,
-                    a.demo_size,
-                    std::mem::size_of::<Transition>(),
-                    bytes as f64 / (1u64 << 30) as f64
-                ),
-                &format!("at most {} GiB of buffers", limits::MAX_BUFFER_BYTES >> 30),
-            ));
-        }
-        v.range("agent.lambda_bc", a.lambda_bc, 0.0, 1e6)?;
-        v.count("agent.critic_demo_batch", a.critic_demo_batch, 0, 100_000)?;
-        v.count(
-            "agent.critic_replay_batch",
-            a.critic_replay_batch,
-            1,
-            100_000,
-        )?;
-        v.count("agent.actor_demo_batch", a.actor_demo_batch, 1, 100_000)?;
-        v.count("agent.actor_replay_batch", a.actor_replay_batch, 1, 100_000)?;
-        v.count("agent.plain_batch", a.plain_batch, 1, 100_000)?;
-        v.count("agent.update_after", a.update_after, 0, 1_000_000_000)?;
-        v.count("agent.update_every", a.update_every, 1, 1_000_000)?;
-        v.count("agent.start_steps", a.start_steps, 0, 1_000_000_000)?;
-        v.range("agent.reward_scale", a.reward_scale, 1e-6, 1e6)?;
-
+        validate_dmp(&mut v, &self.dmp)?;
+        validate_reward(&mut v, &self.reward)?;
+        validate_task(&mut v, &self.task)?;
+        validate_demo(&mut v, &self.demo)?;
+        validate_agent(&mut v, &self.agent)?;
         let n = &self.train;
-        v.count("train.episodes", n.episodes, 1, limits::MAX_EPISODES)?;
-        v.count("train.eval_episodes", n.eval_episodes, 1, 10_000_000)?;
-        v.count("train.seeds", n.seeds, 1, 10_000)?;
-        Ok(())
+        v.counts(&[
+            ("train.episodes", n.episodes, 1, limits::MAX_EPISODES),
+            ("train.eval_episodes", n.eval_episodes, 1, 10_000_000),
+            ("train.seeds", n.seeds, 1, 10_000),
+        ])
     }
 
     /// This preset with a live change of hyperparameters applied, validated.
@@ -645,6 +479,211 @@ impl Preset {
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a preset always serialises")
     }
+}
+
+// The sections of `Preset::validate`, each checked in the order of its fields;
+// a table is (key, value, least, most).
+
+fn validate_dmp(v: &mut Validator, d: &DmpConfig) -> Result<(), PresetError> {
+    v.matrix_diag_positive("dmp.k_alpha", &d.k_alpha)?;
+    v.matrix_diag_positive("dmp.k_beta", &d.k_beta)?;
+    v.ranges(&[
+        ("dmp.tau", d.tau, 1e-6, 1e3),
+        ("dmp.omega", d.omega, 0.0, 1e3),
+        ("dmp.dt", d.dt, 1e-6, 1.0),
+    ])?;
+    v.count("dmp.steps", d.steps, 1, 1_000_000)?;
+    v.range("dmp.action_limit", d.action_limit, 1e-9, 1e6)
+}
+
+fn validate_reward(v: &mut Validator, r: &RewardConfig) -> Result<(), PresetError> {
+    for (i, a) in r.alpha.iter().enumerate() {
+        v.range(&format!("reward.alpha[{i}]"), *a, 0.0, 1e12)?;
+    }
+    v.ranges(&[
+        ("reward.eps_terminal", r.eps_terminal, 1e-9, 10.0),
+        ("reward.obstacle_eps0", r.obstacle_eps0, -10.0, 10.0),
+        ("reward.obstacle_eps1", r.obstacle_eps1, -10.0, 10.0),
+        ("reward.ground_shift", r.ground_shift, -10.0, 10.0),
+        ("reward.ground_eps0", r.ground_eps0, -10.0, 10.0),
+        ("reward.ground_eps1", r.ground_eps1, -10.0, 10.0),
+        ("reward.apf_large", r.apf_large, 0.0, 1e12),
+    ])?;
+    if let Some(c) = &r.ceiling {
+        v.ranges(&[
+            ("reward.ceiling.height", c.height, 0.0, 10.0),
+            ("reward.ceiling.weight", c.weight, 0.0, 1e12),
+        ])?;
+    }
+    Ok(())
+}
+
+fn validate_task(v: &mut Validator, t: &TaskConfig) -> Result<(), PresetError> {
+    let w = limits::WORKSPACE;
+    v.vector("task.start", &t.start, -w, w)?;
+    v.range("task.obstacle_radius", t.obstacle_radius, 1e-6, 10.0)?;
+    v.vector("task.fixed_goal", &t.fixed_goal, -w, w)?;
+    v.vector("task.fixed_obstacle", &t.fixed_obstacle, -w, w)?;
+    v.ranges(&[
+        ("task.observation_scale", t.observation_scale, 1e-3, 1e3),
+        ("task.cup.above_rim", t.cup.above_rim, 0.0, 0.5),
+    ])?;
+    for (name, dom) in [("task.train", &t.train), ("task.test", &t.test)] {
+        validate_domain(v, name, dom, &t.start)?;
+    }
+    Ok(())
+}
+
+/// The domain `name` (`task.train`, `task.test`) of a task starting at `start`.
+fn validate_domain(
+    v: &mut Validator,
+    name: &str,
+    dom: &DomainConfig,
+    start: &[f64; 3],
+) -> Result<(), PresetError> {
+    let w = limits::WORKSPACE;
+    let key = |field: &str| format!("{name}.{field}");
+    v.vector(&key("goal_centre"), &dom.goal_centre, -w, w)?;
+    v.vector(&key("goal_half_range"), &dom.goal_half_range, 0.0, 10.0)?;
+    v.vector(
+        &key("obstacle_half_range"),
+        &dom.obstacle_half_range,
+        0.0,
+        10.0,
+    )?;
+    v.range(&key("obstacle_top"), dom.obstacle_top, -10.0, 10.0)?;
+    if let ObstacleAnchor::Fixed(xy) = &dom.obstacle_anchor {
+        v.vector(&key("obstacle_anchor.fixed"), xy, -w, w)?;
+    }
+    v.range(&key("min_goal_distance"), dom.min_goal_distance, 0.0, 10.0)?;
+    v.range(&key("obstacle_clearance"), dom.obstacle_clearance, 0.0, 1.0)?;
+    // Rejection sampling must accept a fair share of the goal box, or it never ends.
+    let share = goal_acceptance(start, dom);
+    if share < limits::MIN_GOAL_ACCEPTANCE {
+        return Err(v.invalid(
+            &key("min_goal_distance"),
+            dom.min_goal_distance,
+            &format!(
+                "a distance that at least {} % of the goal box clears from the start ({:.2} % does)",
+                limits::MIN_GOAL_ACCEPTANCE * 100.0,
+                share * 100.0
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_demo(v: &mut Validator, m: &DemoConfig) -> Result<(), PresetError> {
+    v.ranges(&[
+        ("demo.record_dt", m.record_dt, 1e-6, 1.0),
+        ("demo.normalised_speed", m.normalised_speed, 1e-6, 100.0),
+        ("demo.k_p", m.k_p, 0.0, 1e9),
+        ("demo.k_d", m.k_d, 0.0, 1e9),
+    ])?;
+    if let Some(top) = m.obstacle_top {
+        v.range("demo.obstacle_top", top, 0.01, 1.0)?;
+    }
+    if let DemoSource::Optimiser {
+        scenes,
+        dagger_rounds,
+    } = m.source
+    {
+        v.counts(&[
+            ("demo.source.optimiser.scenes", scenes, 1, 10_000),
+            ("demo.source.optimiser.dagger_rounds", dagger_rounds, 0, 10),
+        ])?;
+    }
+    Ok(())
+}
+
+fn validate_agent(v: &mut Validator, a: &AgentConfig) -> Result<(), PresetError> {
+    validate_networks(v, a)?;
+    v.ranges(&[
+        ("agent.gamma", a.gamma, 0.0, 1.0),
+        ("agent.polyak", a.polyak, 0.0, 1.0),
+        ("agent.actor_lr", a.actor_lr, 1e-12, 1.0),
+        ("agent.critic_lr", a.critic_lr, 1e-12, 1.0),
+        (
+            "agent.action_noise_variance",
+            a.action_noise_variance,
+            0.0,
+            1e3,
+        ),
+    ])?;
+    v.counts(&[
+        ("agent.replay_size", a.replay_size, 1, 100_000_000),
+        ("agent.demo_size", a.demo_size, 1, 100_000_000),
+    ])?;
+    validate_buffers(v, a)?;
+    v.range("agent.lambda_bc", a.lambda_bc, 0.0, 1e6)?;
+    v.counts(&[
+        ("agent.critic_demo_batch", a.critic_demo_batch, 0, 100_000),
+        (
+            "agent.critic_replay_batch",
+            a.critic_replay_batch,
+            1,
+            100_000,
+        ),
+        ("agent.actor_demo_batch", a.actor_demo_batch, 1, 100_000),
+        ("agent.actor_replay_batch", a.actor_replay_batch, 1, 100_000),
+        ("agent.plain_batch", a.plain_batch, 1, 100_000),
+        ("agent.update_after", a.update_after, 0, 1_000_000_000),
+        ("agent.update_every", a.update_every, 1, 1_000_000),
+        ("agent.start_steps", a.start_steps, 0, 1_000_000_000),
+    ])?;
+    v.range("agent.reward_scale", a.reward_scale, 1e-6, 1e6)
+}
+
+/// The actor's and the critic's layers, and their size together.
+fn validate_networks(v: &mut Validator, a: &AgentConfig) -> Result<(), PresetError> {
+    for (key, sizes) in [
+        ("agent.actor_hidden", &a.actor_hidden),
+        ("agent.critic_hidden", &a.critic_hidden),
+    ] {
+        if sizes.is_empty() || sizes.iter().any(|&n| n == 0 || n > 4096) {
+            return Err(v.invalid_text(
+                key,
+                &format!("{sizes:?}"),
+                "1 to 4096 units per layer, at least one layer",
+            ));
+        }
+    }
+    let parameters = network_parameters(OBS_DIM, &a.actor_hidden, ACT_DIM)
+        .saturating_add(network_parameters(OBS_DIM + ACT_DIM, &a.critic_hidden, 1));
+    if parameters > limits::MAX_NETWORK_PARAMETERS {
+        return Err(v.invalid_text(
+            "agent.actor_hidden, agent.critic_hidden",
+            &format!(
+                "{:?} and {:?} ({parameters} parameters)",
+                a.actor_hidden, a.critic_hidden
+            ),
+            &format!(
+                "at most {} parameters in the actor and the critic together",
+                limits::MAX_NETWORK_PARAMETERS
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The replay buffer, the demo buffer, and the fill drawn before either, in memory.
+fn validate_buffers(v: &mut Validator, a: &AgentConfig) -> Result<(), PresetError> {
+    let transitions = a.replay_size.saturating_add(a.demo_size.saturating_mul(2));
+    let bytes = transitions.saturating_mul(std::mem::size_of::<Transition>());
+    if bytes > limits::MAX_BUFFER_BYTES {
+        return Err(v.invalid_text(
+            "agent.replay_size + 2 x agent.demo_size",
+            &format!(
+                "{} + 2 x {} transitions of {} bytes ({:.2} GiB)",
+                a.replay_size,
+                a.demo_size,
+                std::mem::size_of::<Transition>(),
+                bytes as f64 / (1u64 << 30) as f64
+            ),
+            &format!("at most {} GiB of buffers", limits::MAX_BUFFER_BYTES >> 30),
+        ));
+    }
+    Ok(())
 }
 
 /// A preset that is neither a file nor a shipped name, with the names.
@@ -765,6 +804,22 @@ impl Validator<'_> {
                 &format!("an integer in [{lo}, {hi}]"),
             ))
         }
+    }
+
+    /// Each (key, value, least, most) of `table` in turn, as `range`.
+    fn ranges(&mut self, table: &[(&str, f64, f64, f64)]) -> Result<(), PresetError> {
+        for &(key, value, lo, hi) in table {
+            self.range(key, value, lo, hi)?;
+        }
+        Ok(())
+    }
+
+    /// Each (key, value, least, most) of `table` in turn, as `count`.
+    fn counts(&mut self, table: &[(&str, usize, usize, usize)]) -> Result<(), PresetError> {
+        for &(key, value, lo, hi) in table {
+            self.count(key, value, lo, hi)?;
+        }
+        Ok(())
     }
 
     fn vector(&mut self, key: &str, value: &[f64], lo: f64, hi: f64) -> Result<(), PresetError> {

@@ -441,65 +441,9 @@ impl App {
 
     fn step(&mut self, msg: Msg) -> Vec<Effect> {
         match msg {
-            Msg::StartRuns(specs) => {
-                for spec in specs {
-                    let id = self.next_run;
-                    self.next_run += 1;
-                    // A resumed run's agent, seed and preset are known once it starts.
-                    let (agent, seed, preset_name, target, dir) = match &spec {
-                        RunSpec::New {
-                            preset,
-                            agent,
-                            seed,
-                            episodes,
-                            out,
-                        } => (*agent, *seed, preset.name.clone(), *episodes, out.clone()),
-                        RunSpec::Resume { dir, episodes } => (
-                            AgentKind::Ibc,
-                            0,
-                            "?".into(),
-                            episodes.unwrap_or(0),
-                            Some(dir.clone()),
-                        ),
-                    };
-                    let mut run = Run::new(id, agent, seed, preset_name, target, dir);
-                    run.spec = Some(spec);
-                    self.runs.push(run);
-                }
-                self.schedule()
-            }
-            Msg::Control { run, command } => match self.run_mut(run) {
-                Some(r) if r.status == RunStatus::Queued && command == Command::Stop => {
-                    r.status = RunStatus::Stopped;
-                    r.spec = None;
-                    vec![]
-                }
-                Some(r) if r.status.is_active() => vec![Effect::Send { run, command }],
-                Some(r) => {
-                    let refusal = Refusal::new(
-                        Task::Run(r.name()),
-                        format!("is {}, takes no commands", r.status.label()),
-                    );
-                    r.message = Some(refusal.to_string());
-                    vec![Effect::Refuse(refusal)]
-                }
-                None => vec![],
-            },
-            Msg::StopAll => {
-                let mut effects = Vec::new();
-                for r in self.runs.iter_mut() {
-                    if r.status == RunStatus::Queued {
-                        r.status = RunStatus::Stopped;
-                        r.spec = None;
-                    } else if r.status.is_active() {
-                        effects.push(Effect::Send {
-                            run: r.id,
-                            command: Command::Stop,
-                        });
-                    }
-                }
-                effects
-            }
+            Msg::StartRuns(specs) => self.start_runs(specs),
+            Msg::Control { run, command } => self.control(run, command),
+            Msg::StopAll => self.stop_all(),
             Msg::Follow(paths) => vec![Effect::Follow(paths)],
             Msg::Eval(m) => {
                 let (effects, said) = evals::update(&mut self.evals, &self.runs, m);
@@ -563,44 +507,13 @@ impl App {
                 seed,
                 preset_name,
                 target,
-            } => {
-                if self.runs.iter().any(|r| r.dir.as_ref() == Some(&dir)) {
-                    return vec![];
-                }
-                let id = self.next_run;
-                self.next_run += 1;
-                let mut run = Run::new(id, agent, seed, preset_name, target, Some(dir));
-                run.status = RunStatus::Following;
-                self.runs.push(run);
-                vec![]
-            }
+            } => self.followed(dir, agent, seed, preset_name, target),
             Msg::FollowedLog {
                 dir,
                 reset,
                 events,
                 notes,
-            } => {
-                let clock = self.clock;
-                if let Some(r) = self
-                    .runs
-                    .iter_mut()
-                    .find(|r| r.status == RunStatus::Following && r.dir.as_ref() == Some(&dir))
-                {
-                    if reset {
-                        r.events.clear();
-                        r.changes.clear();
-                        r.arrivals.clear();
-                    }
-                    for _ in &events {
-                        r.arrive(clock);
-                    }
-                    r.events.extend(events);
-                    r.changes.extend(notes.into_iter().map(|n| match n {
-                        RunNote::HyperChanged { episode, change } => (episode, change),
-                    }));
-                }
-                vec![]
-            }
+            } => self.followed_log(&dir, reset, events, notes),
             Msg::Notice(text) => {
                 self.notice(text);
                 vec![]
@@ -609,29 +522,7 @@ impl App {
                 self.arm = status;
                 vec![]
             }
-            Msg::Stack(m) => {
-                match &m {
-                    stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
-                    stack::StackMsg::Estop => self.scan.estop(),
-                    stack::StackMsg::Dispatch { .. } if self.scan.running => {
-                        return vec![Effect::Refuse(
-                            Refusal::new(Task::Stack, "a scan is running")
-                                .todo("dispatch once it has ended"),
-                        )];
-                    }
-                    _ => {}
-                }
-                let estop = m == stack::StackMsg::Estop;
-                let (effects, refusal) =
-                    stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
-                if estop {
-                    let said = self.stack.as_ref().map(|s| s.message.clone());
-                    self.inform(said.unwrap_or_else(|| stack::NO_PLAN_RUNNING.into()));
-                }
-                let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Stack).collect();
-                effects.extend(refusal.map(Effect::Refuse));
-                effects
-            }
+            Msg::Stack(m) => self.stack_msg(m),
             Msg::Scan(m) => {
                 let plan_running = self.stack.as_ref().is_some_and(|s| s.running);
                 let scene = self.stack.as_ref().map(|s| s.board.scene());
@@ -642,6 +533,147 @@ impl App {
                 effects
             }
         }
+    }
+
+    /// Queues each spec as a run, then starts those the free slots take.
+    fn start_runs(&mut self, specs: Vec<RunSpec>) -> Vec<Effect> {
+        for spec in specs {
+            let id = self.next_run;
+            self.next_run += 1;
+            // A resumed run's agent, seed and preset are known once it starts.
+            let (agent, seed, preset_name, target, dir) = match &spec {
+                RunSpec::New {
+                    preset,
+                    agent,
+                    seed,
+                    episodes,
+                    out,
+                } => (*agent, *seed, preset.name.clone(), *episodes, out.clone()),
+                RunSpec::Resume { dir, episodes } => (
+                    AgentKind::Ibc,
+                    0,
+                    "?".into(),
+                    episodes.unwrap_or(0),
+                    Some(dir.clone()),
+                ),
+            };
+            let mut run = Run::new(id, agent, seed, preset_name, target, dir);
+            run.spec = Some(spec);
+            self.runs.push(run);
+        }
+        self.schedule()
+    }
+
+    /// A command to one run: a queued run stops in place, a live one is sent it.
+    fn control(&mut self, run: RunId, command: Command) -> Vec<Effect> {
+        match self.run_mut(run) {
+            Some(r) if r.status == RunStatus::Queued && command == Command::Stop => {
+                r.status = RunStatus::Stopped;
+                r.spec = None;
+                vec![]
+            }
+            Some(r) if r.status.is_active() => vec![Effect::Send { run, command }],
+            Some(r) => {
+                let refusal = Refusal::new(
+                    Task::Run(r.name()),
+                    format!("is {}, takes no commands", r.status.label()),
+                );
+                r.message = Some(refusal.to_string());
+                vec![Effect::Refuse(refusal)]
+            }
+            None => vec![],
+        }
+    }
+
+    fn stop_all(&mut self) -> Vec<Effect> {
+        let mut effects = Vec::new();
+        for r in self.runs.iter_mut() {
+            if r.status == RunStatus::Queued {
+                r.status = RunStatus::Stopped;
+                r.spec = None;
+            } else if r.status.is_active() {
+                effects.push(Effect::Send {
+                    run: r.id,
+                    command: Command::Stop,
+                });
+            }
+        }
+        effects
+    }
+
+    /// A run directory found on disk, listed once as a followed run.
+    fn followed(
+        &mut self,
+        dir: PathBuf,
+        agent: AgentKind,
+        seed: u64,
+        preset_name: String,
+        target: usize,
+    ) -> Vec<Effect> {
+        if self.runs.iter().any(|r| r.dir.as_ref() == Some(&dir)) {
+            return vec![];
+        }
+        let id = self.next_run;
+        self.next_run += 1;
+        let mut run = Run::new(id, agent, seed, preset_name, target, Some(dir));
+        run.status = RunStatus::Following;
+        self.runs.push(run);
+        vec![]
+    }
+
+    /// What a followed run's log gained (all of it again after a `reset`).
+    fn followed_log(
+        &mut self,
+        dir: &std::path::Path,
+        reset: bool,
+        events: Vec<EpisodeEvent>,
+        notes: Vec<RunNote>,
+    ) -> Vec<Effect> {
+        let clock = self.clock;
+        if let Some(r) = self
+            .runs
+            .iter_mut()
+            .find(|r| r.status == RunStatus::Following && r.dir.as_deref() == Some(dir))
+        {
+            if reset {
+                r.events.clear();
+                r.changes.clear();
+                r.arrivals.clear();
+            }
+            for _ in &events {
+                r.arrive(clock);
+            }
+            r.events.extend(events);
+            r.changes.extend(notes.into_iter().map(|n| match n {
+                RunNote::HyperChanged { episode, change } => (episode, change),
+            }));
+        }
+        vec![]
+    }
+
+    /// A stacking message: the camera and the scan see it first (an e-stop
+    /// stops a scan too; no dispatch while one runs), then the stacking task.
+    fn stack_msg(&mut self, m: stack::StackMsg) -> Vec<Effect> {
+        match &m {
+            stack::StackMsg::Detected { frame } => self.camera = Some(frame.clone()),
+            stack::StackMsg::Estop => self.scan.estop(),
+            stack::StackMsg::Dispatch { .. } if self.scan.running => {
+                return vec![Effect::Refuse(
+                    Refusal::new(Task::Stack, "a scan is running")
+                        .todo("dispatch once it has ended"),
+                )];
+            }
+            _ => {}
+        }
+        let estop = m == stack::StackMsg::Estop;
+        let (effects, refusal) = stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
+        if estop {
+            let said = self.stack.as_ref().map(|s| s.message.clone());
+            self.inform(said.unwrap_or_else(|| stack::NO_PLAN_RUNNING.into()));
+        }
+        let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Stack).collect();
+        effects.extend(refusal.map(Effect::Refuse));
+        effects
     }
 
     fn run_event(&mut self, id: RunId, event: Event) -> Vec<Effect> {

@@ -137,6 +137,18 @@ impl Stack {
 /// What the e-stop says when no plan ran.
 pub const NO_PLAN_RUNNING: &str = "e-stop: no plan was running";
 
+/// What the stacking task asks of the runtime for one message, and why it
+/// refused it, if it did.
+type Reply = (Vec<StackEffect>, Option<Refusal>);
+
+fn refuse(refusal: Refusal) -> Reply {
+    (Vec::new(), Some(refusal))
+}
+
+fn why(text: String) -> Refusal {
+    Refusal::new(Task::Stack, text)
+}
+
 /// Applies one message to the (optional) stacking state; returns the work to do
 /// and, for a refused request, why. (The e-stop is never refused: what it did
 /// is the stack's message.)
@@ -146,230 +158,252 @@ pub fn update(
     link: &Link,
     msg: StackMsg,
 ) -> (Vec<StackEffect>, Option<Refusal>) {
-    let refuse = |r: Refusal| (Vec::new(), Some(r));
-    let why = |text: String| Refusal::new(Task::Stack, text);
     match msg {
-        StackMsg::Load { scene, source } => {
-            if stack.as_ref().is_some_and(|s| s.running) {
-                return refuse(
-                    why("a plan is running".into()).todo("stop it (e-stop) before loading a scene"),
-                );
-            }
-            let previous = stack.as_ref().map_or(0, |s| s.board.revision());
-            let s = Stack::new(Board::after(previous, *scene, &source), planning.clone());
-            let effect = s.plan();
-            *stack = Some(s);
-            (vec![effect], None)
-        }
-        StackMsg::Detected { frame } => {
-            let Ok(mut scene) = frame.scene.clone() else {
-                return (vec![], None); // shown with the frame: what is missing or ambiguous
-            };
-            if let Some(s) = stack.as_mut() {
-                scene.goal = s.board.scene().goal;
-                // While a plan runs the arm moves the cubes: frames are shown, not taken.
-                if s.running || same_places(&scene, s.board.scene()) {
-                    return (vec![], None);
-                }
-            }
-            let scene = match scene.validated(&frame.source) {
-                Ok(scene) => scene,
-                Err(e) => {
-                    let text = format!("detection not taken: {e}");
-                    return match stack.as_mut() {
-                        // Said once in the status, not as a notice per frame.
-                        Some(s) => {
-                            s.message = text;
-                            (vec![], None)
-                        }
-                        None => refuse(why(text)),
-                    };
-                }
-            };
-            let doubtful = frame.doubtful();
-            let source = if doubtful.is_empty() {
-                format!("detector {}", frame.source)
-            } else {
-                format!(
-                    "detector {} (doubtful: {})",
-                    frame.source,
-                    doubtful.join(", ")
-                )
-            };
-            update(
-                stack,
-                planning,
-                link,
-                StackMsg::Load {
-                    scene: Box::new(scene),
-                    source,
-                },
-            )
-        }
+        StackMsg::Load { scene, source } => load(stack, planning, *scene, &source),
+        StackMsg::Detected { frame } => detected(stack, planning, link, &frame),
         StackMsg::Edit {
             object,
             position,
             source,
-        } => {
-            let Some(s) = stack.as_mut() else {
-                return refuse(why("no scene yet".into()));
-            };
-            if s.running {
-                return refuse(
-                    why("a plan is running".into()).todo("nothing can move until it ends"),
-                );
-            }
-            match s.board.edit(object, position, &source) {
-                Ok(_) => {
-                    s.message = "moved: planning again...".into();
-                    (vec![s.plan()], None)
-                }
-                Err(e) => refuse(why(e.to_string())),
-            }
-        }
-        StackMsg::Replan => match stack.as_mut() {
-            Some(s) if !s.running => {
-                s.board.replan();
-                s.planning = planning.clone();
-                (vec![s.plan()], None)
-            }
-            Some(_) => refuse(why("a plan is running".into()).todo("replan once it has ended")),
-            None => refuse(why("no scene yet".into())),
-        },
-        StackMsg::Planned { revision, result } => {
-            let Some(s) = stack.as_mut() else {
-                return (vec![], None);
-            };
-            if revision != s.board.revision() {
-                return (vec![], None); // a plan of a scene that has changed since
-            }
-            match result {
-                Ok(checked) => {
-                    s.message = match checked.refused().next() {
-                        Some((t, why)) => format!("refused: {}: {why}", t.label),
-                        None => {
-                            format!("planned and checked (revision {revision}): confirm to run it")
-                        }
-                    };
-                    s.checked = Some(*checked);
-                    s.plan_revision = revision;
-                }
-                Err(e) => s.message = format!("cannot plan: {e}"),
-            }
-            (vec![], None)
-        }
-        StackMsg::Confirm { revision } => {
-            let Some(s) = stack.as_mut() else {
-                return refuse(why("no scene to confirm".into()));
-            };
-            if revision == s.board.revision() && !s.plan_is_current() {
-                return refuse(why(ConfirmError::NotPlanned(revision).to_string()));
-            }
-            if !s.plan_is_current() || revision != s.plan_revision {
-                return refuse(why(ConfirmError::Stale {
-                    quoted: revision,
-                    current: s.board.revision(),
-                }
-                .to_string()));
-            }
-            if let Some((t, why)) = s.checked.as_ref().and_then(|c| c.refused().next()) {
-                return refuse(
-                    Refusal::new(
-                        Task::Stack,
-                        format!("a refused plan cannot be confirmed ({}: {why})", t.label),
-                    )
-                    .todo("move an object, pick another policy or replan"),
-                );
-            }
-            match s.board.confirm(revision) {
-                Ok(()) => {
-                    s.message = format!("confirmed revision {revision}: dispatch to run it");
-                    (vec![], None)
-                }
-                Err(e) => refuse(why(e.to_string())),
-            }
-        }
-        StackMsg::Dispatch { revision } => {
-            let Some(s) = stack.as_mut() else {
-                return refuse(why("nothing to dispatch".into()));
-            };
-            if s.running {
-                return refuse(why("already running".into()));
-            }
-            if !link.ready() {
-                return refuse(
-                    why(format!("the arm's link is {link}: nothing sent"))
-                        .todo("dispatch again once it is up"),
-                );
-            }
-            if revision != s.board.revision() {
-                return refuse(why(ConfirmError::Stale {
-                    quoted: revision,
-                    current: s.board.revision(),
-                }
-                .to_string()));
-            }
-            let scene = match s.board.dispatch() {
-                Ok(scene) => scene,
-                Err(e) => return refuse(why(e.to_string())),
-            };
-            let checked = s.checked.clone().expect("a confirmed plan was checked");
-            s.running = true;
-            s.measured = vec![Vec::new(); checked.plan.trajectories.len()];
-            s.report = None;
-            s.message = "running on the arm (e-stop: X)".into();
-            (
-                vec![StackEffect::Run {
-                    revision,
-                    scene: Box::new(scene),
-                    checked: Box::new(checked),
-                }],
-                None,
-            )
-        }
-        StackMsg::Estop => match stack.as_mut() {
-            Some(s) if s.running => {
-                s.message = "E-STOP sent".into();
-                (vec![StackEffect::Stop], None)
-            }
-            // A confirmation not yet dispatched is withdrawn: a dispatch sent
-            // before the e-stop, still queued, must not start the arm after it.
-            Some(s) if s.board.plan_status() == Status::Confirmed => {
-                s.board.withdraw();
-                s.message = format!(
-                    "e-stop: the confirmation of revision {} is withdrawn; confirm again to run it",
-                    s.board.revision()
-                );
-                (vec![StackEffect::Stop], None)
-            }
-            // Always honoured: nothing is running, nothing is stopped, and it says so.
-            other => {
-                if let Some(s) = other {
-                    s.message = NO_PLAN_RUNNING.into();
-                }
-                (vec![StackEffect::Stop], None)
-            }
-        },
+        } => edit(stack, object, position, &source),
+        StackMsg::Replan => replan(stack, planning),
+        StackMsg::Planned { revision, result } => planned(stack, revision, result),
+        StackMsg::Confirm { revision } => confirm(stack, revision),
+        StackMsg::Dispatch { revision } => dispatch(stack, link, revision),
+        StackMsg::Estop => estop(stack),
         StackMsg::Pose { trajectory, pose } => {
             if let Some(m) = stack.as_mut().and_then(|s| s.measured.get_mut(trajectory)) {
                 m.push(pose);
             }
             (vec![], None)
         }
-        StackMsg::Done { report } => {
-            if let Some(s) = stack.as_mut() {
-                s.running = false;
-                s.message = report.summary.clone();
-                if report.status != PlanStatus::Done {
-                    // Nothing further goes out: a fresh plan (r) and confirmation are needed;
-                    // the old one stays on screen, out of date, with what happened.
-                    s.board.replan();
-                }
-                s.report = Some(*report);
-            }
-            (vec![], None)
+        StackMsg::Done { report } => done(stack, *report),
+    }
+}
+
+fn load(stack: &mut Option<Stack>, planning: &Planning, scene: StackScene, source: &str) -> Reply {
+    if stack.as_ref().is_some_and(|s| s.running) {
+        return refuse(
+            why("a plan is running".into()).todo("stop it (e-stop) before loading a scene"),
+        );
+    }
+    let previous = stack.as_ref().map_or(0, |s| s.board.revision());
+    let s = Stack::new(Board::after(previous, scene, source), planning.clone());
+    let effect = s.plan();
+    *stack = Some(s);
+    (vec![effect], None)
+}
+
+fn detected(stack: &mut Option<Stack>, planning: &Planning, link: &Link, frame: &Frame) -> Reply {
+    let Ok(mut scene) = frame.scene.clone() else {
+        return (vec![], None); // shown with the frame: what is missing or ambiguous
+    };
+    if let Some(s) = stack.as_mut() {
+        scene.goal = s.board.scene().goal;
+        // While a plan runs the arm moves the cubes: frames are shown, not taken.
+        if s.running || same_places(&scene, s.board.scene()) {
+            return (vec![], None);
         }
     }
+    let scene = match scene.validated(&frame.source) {
+        Ok(scene) => scene,
+        Err(e) => {
+            let text = format!("detection not taken: {e}");
+            return match stack.as_mut() {
+                // Said once in the status, not as a notice per frame.
+                Some(s) => {
+                    s.message = text;
+                    (vec![], None)
+                }
+                None => refuse(why(text)),
+            };
+        }
+    };
+    let doubtful = frame.doubtful();
+    let source = if doubtful.is_empty() {
+        format!("detector {}", frame.source)
+    } else {
+        format!(
+            "detector {} (doubtful: {})",
+            frame.source,
+            doubtful.join(", ")
+        )
+    };
+    update(
+        stack,
+        planning,
+        link,
+        StackMsg::Load {
+            scene: Box::new(scene),
+            source,
+        },
+    )
+}
+
+fn edit(stack: &mut Option<Stack>, object: Object, position: [f64; 3], source: &str) -> Reply {
+    let Some(s) = stack.as_mut() else {
+        return refuse(why("no scene yet".into()));
+    };
+    if s.running {
+        return refuse(why("a plan is running".into()).todo("nothing can move until it ends"));
+    }
+    match s.board.edit(object, position, source) {
+        Ok(_) => {
+            s.message = "moved: planning again...".into();
+            (vec![s.plan()], None)
+        }
+        Err(e) => refuse(why(e.to_string())),
+    }
+}
+
+fn replan(stack: &mut Option<Stack>, planning: &Planning) -> Reply {
+    match stack.as_mut() {
+        Some(s) if !s.running => {
+            s.board.replan();
+            s.planning = planning.clone();
+            (vec![s.plan()], None)
+        }
+        Some(_) => refuse(why("a plan is running".into()).todo("replan once it has ended")),
+        None => refuse(why("no scene yet".into())),
+    }
+}
+
+fn planned(
+    stack: &mut Option<Stack>,
+    revision: u64,
+    result: Result<Box<Checked>, String>,
+) -> Reply {
+    let Some(s) = stack.as_mut() else {
+        return (vec![], None);
+    };
+    if revision != s.board.revision() {
+        return (vec![], None); // a plan of a scene that has changed since
+    }
+    match result {
+        Ok(checked) => {
+            s.message = match checked.refused().next() {
+                Some((t, why)) => format!("refused: {}: {why}", t.label),
+                None => {
+                    format!("planned and checked (revision {revision}): confirm to run it")
+                }
+            };
+            s.checked = Some(*checked);
+            s.plan_revision = revision;
+        }
+        Err(e) => s.message = format!("cannot plan: {e}"),
+    }
+    (vec![], None)
+}
+
+fn confirm(stack: &mut Option<Stack>, revision: u64) -> Reply {
+    let Some(s) = stack.as_mut() else {
+        return refuse(why("no scene to confirm".into()));
+    };
+    if revision == s.board.revision() && !s.plan_is_current() {
+        return refuse(why(ConfirmError::NotPlanned(revision).to_string()));
+    }
+    if !s.plan_is_current() || revision != s.plan_revision {
+        return refuse(why(ConfirmError::Stale {
+            quoted: revision,
+            current: s.board.revision(),
+        }
+        .to_string()));
+    }
+    if let Some((t, why)) = s.checked.as_ref().and_then(|c| c.refused().next()) {
+        return refuse(
+            Refusal::new(
+                Task::Stack,
+                format!("a refused plan cannot be confirmed ({}: {why})", t.label),
+            )
+            .todo("move an object, pick another policy or replan"),
+        );
+    }
+    match s.board.confirm(revision) {
+        Ok(()) => {
+            s.message = format!("confirmed revision {revision}: dispatch to run it");
+            (vec![], None)
+        }
+        Err(e) => refuse(why(e.to_string())),
+    }
+}
+
+fn dispatch(stack: &mut Option<Stack>, link: &Link, revision: u64) -> Reply {
+    let Some(s) = stack.as_mut() else {
+        return refuse(why("nothing to dispatch".into()));
+    };
+    if s.running {
+        return refuse(why("already running".into()));
+    }
+    if !link.ready() {
+        return refuse(
+            why(format!("the arm's link is {link}: nothing sent"))
+                .todo("dispatch again once it is up"),
+        );
+    }
+    if revision != s.board.revision() {
+        return refuse(why(ConfirmError::Stale {
+            quoted: revision,
+            current: s.board.revision(),
+        }
+        .to_string()));
+    }
+    let scene = match s.board.dispatch() {
+        Ok(scene) => scene,
+        Err(e) => return refuse(why(e.to_string())),
+    };
+    let checked = s.checked.clone().expect("a confirmed plan was checked");
+    s.running = true;
+    s.measured = vec![Vec::new(); checked.plan.trajectories.len()];
+    s.report = None;
+    s.message = "running on the arm (e-stop: X)".into();
+    (
+        vec![StackEffect::Run {
+            revision,
+            scene: Box::new(scene),
+            checked: Box::new(checked),
+        }],
+        None,
+    )
+}
+
+fn estop(stack: &mut Option<Stack>) -> Reply {
+    match stack.as_mut() {
+        Some(s) if s.running => {
+            s.message = "E-STOP sent".into();
+            (vec![StackEffect::Stop], None)
+        }
+        // A confirmation not yet dispatched is withdrawn: a dispatch sent
+        // before the e-stop, still queued, must not start the arm after it.
+        Some(s) if s.board.plan_status() == Status::Confirmed => {
+            s.board.withdraw();
+            s.message = format!(
+                "e-stop: the confirmation of revision {} is withdrawn; confirm again to run it",
+                s.board.revision()
+            );
+            (vec![StackEffect::Stop], None)
+        }
+        // Always honoured: nothing is running, nothing is stopped, and it says so.
+        other => {
+            if let Some(s) = other {
+                s.message = NO_PLAN_RUNNING.into();
+            }
+            (vec![StackEffect::Stop], None)
+        }
+    }
+}
+
+fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
+    if let Some(s) = stack.as_mut() {
+        s.running = false;
+        s.message = report.summary.clone();
+        if report.status != PlanStatus::Done {
+            // Nothing further goes out: a fresh plan (r) and confirmation are needed;
+            // the old one stays on screen, out of date, with what happened.
+            s.board.replan();
+        }
+        s.report = Some(report);
+    }
+    (vec![], None)
 }
 
 /// A new frame whose objects lie within this of the board's moves nothing (m, rad).

@@ -186,8 +186,12 @@ fn run_plan(args: StackArgs) -> Result<()> {
         None => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
             .map_err(anyhow::Error::msg)?,
     };
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("cannot create the stacking run's directory {}", dir.display()))?;
+    std::fs::create_dir_all(&dir).with_context(|| {
+        format!(
+            "cannot create the stacking run's directory {}",
+            dir.display()
+        )
+    })?;
     write_json(&dir, "scene.json", board.scene())?;
     write_json(&dir, "plan.json", &checked)?;
 
@@ -212,52 +216,86 @@ fn run_plan(args: StackArgs) -> Result<()> {
             board.revision()
         );
     } else {
-        // The operator's confirmation of this revision, logged before anything moves.
-        board.confirm(board.revision())?;
-        let line = serde_json::json!({"revision": board.revision(), "by": "ibcdmp stack --confirm",
-                                      "scene": source, "unix_time": unix_time()});
-        let confirmations = dir.join("confirmations.jsonl");
-        fsutil::write_atomic(&confirmations, format!("{line}\n").as_bytes()).with_context(|| {
-            format!(
-                "cannot record the confirmation in {}: nothing was sent to the arm",
-                confirmations.display()
-            )
-        })?;
-        let scene = board.dispatch()?;
-        // From here Ctrl-C is the e-stop: the arm stops at once and the report is written.
-        let estop = Arc::new(AtomicBool::new(false));
-        let pressed = Arc::clone(&estop);
-        // A second Ctrl-C leaves the arm's e-stop watcher (every 5 ms) time to send it.
-        super::on_interrupt(
-            move || pressed.store(true, Ordering::SeqCst),
-            || std::thread::sleep(std::time::Duration::from_millis(50)),
+        not_recorded = confirm_and_run(
+            &mut board,
+            &source,
+            &checked,
+            &arm,
+            fault,
+            &dir,
+            &mut report,
         )?;
-        // The record of motion, kept as the arm moves: a run cut short keeps it.
-        let mut record = MotionRecord::create(&dir.join("measured.jsonl"));
-        match arm.open(SimArm::new(fault), estop) {
-            Ok(mut arm) => {
-                report = stack::execute(
-                    &scene,
-                    &checked,
-                    arm.as_mut(),
-                    board.revision(),
-                    &mut |trajectory, pose| record.pose(trajectory, pose),
-                );
-            }
-            Err(e) => {
-                report.status = PlanStatus::Failed;
-                report.summary = format!("nothing sent: {e}");
-            }
-        }
-        not_recorded = record.failure;
     }
+    finish_plan(&args, &arm, &report, &dir, not_recorded)
+}
+
+/// The operator's confirmation of the board's revision, logged in `dir` before
+/// anything moves, then the run on the arm with Ctrl-C as its e-stop; what
+/// the arm did goes to `report`. Returns why the motion record is incomplete.
+fn confirm_and_run(
+    board: &mut Board,
+    source: &str,
+    checked: &stack::Checked,
+    arm: &ArmChoice,
+    fault: Option<Fault>,
+    dir: &Path,
+    report: &mut Report,
+) -> Result<Option<String>> {
+    board.confirm(board.revision())?;
+    let line = serde_json::json!({"revision": board.revision(), "by": "ibcdmp stack --confirm",
+                                  "scene": source, "unix_time": unix_time()});
+    let confirmations = dir.join("confirmations.jsonl");
+    fsutil::write_atomic(&confirmations, format!("{line}\n").as_bytes()).with_context(|| {
+        format!(
+            "cannot record the confirmation in {}: nothing was sent to the arm",
+            confirmations.display()
+        )
+    })?;
+    let scene = board.dispatch()?;
+    // From here Ctrl-C is the e-stop: the arm stops at once and the report is written.
+    let estop = Arc::new(AtomicBool::new(false));
+    let pressed = Arc::clone(&estop);
+    // A second Ctrl-C leaves the arm's e-stop watcher (every 5 ms) time to send it.
+    super::on_interrupt(
+        move || pressed.store(true, Ordering::SeqCst),
+        || std::thread::sleep(std::time::Duration::from_millis(50)),
+    )?;
+    // The record of motion, kept as the arm moves: a run cut short keeps it.
+    let mut record = MotionRecord::create(&dir.join("measured.jsonl"));
+    match arm.open(SimArm::new(fault), estop) {
+        Ok(mut arm) => {
+            *report = stack::execute(
+                &scene,
+                checked,
+                arm.as_mut(),
+                board.revision(),
+                &mut |trajectory, pose| record.pose(trajectory, pose),
+            );
+        }
+        Err(e) => {
+            report.status = PlanStatus::Failed;
+            report.summary = format!("nothing sent: {e}");
+        }
+    }
+    Ok(record.failure)
+}
+
+/// Says the outcome (and the link, for `--check-link`), then records the
+/// report; an error when something went unrecorded or the plan did not run.
+fn finish_plan(
+    args: &StackArgs,
+    arm: &ArmChoice,
+    report: &Report,
+    dir: &Path,
+    not_recorded: Option<String>,
+) -> Result<()> {
     let link = args
         .check_link
         .then(|| arm.check_link().map_err(anyhow::Error::msg))
         .transpose()?;
     // The outcome first: whatever cannot be written, the operator learns what the arm did.
     if args.json {
-        let mut json = serde_json::to_value(&report)?;
+        let mut json = serde_json::to_value(report)?;
         if let Some(link) = &link {
             json["link"] = serde_json::to_value(link)?;
         }
@@ -269,10 +307,10 @@ fn run_plan(args: StackArgs) -> Result<()> {
                 arm.name()
             ));
         }
-        print_report(&report, &dir);
+        print_report(report, dir);
     }
     let mut unwritten: Vec<String> = not_recorded.into_iter().collect();
-    if let Err(e) = write_json(&dir, "report.json", &report) {
+    if let Err(e) = write_json(dir, "report.json", report) {
         unwritten.push(format!("{e:#}"));
     }
     if !unwritten.is_empty() {
@@ -491,98 +529,14 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], timing: &[(f64, 
         emit(&format!("  {what:<30}{cells}{theirs}"));
     };
     let each = |f: &dyn Fn(&Summary) -> String| summaries.iter().map(|s| f(s)).collect();
-    let of = |part: usize, whole: usize| format!("{part} of {whole}");
     row(
         "",
         each(&|s| format!("{} ({})", s.policy, s.planner.name())),
         "paper (Gen3)",
     );
-    let theirs = |part: usize| of(part, paper::TRIALS);
-    row(
-        "trials",
-        each(&|s| s.trials.to_string()),
-        &paper::TRIALS.to_string(),
-    );
-    row(
-        "refused by the checks",
-        each(&|s| format!("{} ({:.1} %)", s.refused, 100.0 * s.refused_rate)),
-        "none reported",
-    );
-    row(
-        "run to the end",
-        each(&|s| s.executed.to_string()),
-        &paper::TRIALS.to_string(),
-    );
-    row(
-        "medians above -7",
-        each(&|s| of(s.medians_above_floor, s.executed)),
-        &theirs(paper::MEDIANS_ABOVE_FLOOR),
-    );
-    row(
-        "medians above -6",
-        each(&|s| of(s.medians_above_standard, s.executed)),
-        &theirs(paper::MEDIANS_ABOVE_STANDARD),
-    );
-    row(
-        "largest reaching error",
-        each(&|s| {
-            s.largest_reaching_error
-                .map_or("-".into(), |e| format!("{:.1} mm", e * 1e3))
-        }),
-        &format!("under {:.0} mm", paper::REACH * 1e3),
-    );
-    row(
-        "reaching errors under 10 mm",
-        each(&|s| of(s.reaching_errors_within_epsilon, s.trajectories)),
-        "all",
-    );
-    row(
-        "paths with cup contact",
-        each(&|s| {
-            format!(
-                "{:.2} % ({})",
-                100.0 * s.cup_contact_rate,
-                of(s.cup_contacts, s.trajectories)
-            )
-        }),
-        &format!("{:.2} %", 100.0 * paper::COLLISION_RATE),
-    );
-    row(
-        "trials with cup contact",
-        each(&|s| of(s.trials_with_contact, s.executed)),
-        "-",
-    );
-    row(
-        "passed by the policy alone",
-        each(&|s| of(s.passed_alone, s.planned)),
-        "-",
-    );
-    row(
-        "trajectories refined",
-        each(&|s| format!("{} (in {} trials)", s.refined, s.trials_refined)),
-        "-",
-    );
-    row(
-        "refinement moved a path",
-        each(&|s| match (s.refined_change_median, s.refined_change_max) {
-            (Some(m), Some(x)) => format!("median {:.0} mm (max {:.0})", m * 1e3, x * 1e3),
-            _ => "-".into(),
-        }),
-        "-",
-    );
-    row(
-        "refusals the optimiser solves",
-        each(&|s| of(s.refusals_the_optimiser_solves, s.refused)),
-        "-",
-    );
-    row(
-        "arm time, six moves",
-        each(&|s| match (s.arm_seconds_median, s.arm_seconds_max) {
-            (Some(m), Some(x)) => format!("median {m:.1} s (max {x:.1})"),
-            _ => "-".into(),
-        }),
-        "-",
-    );
+    for (what, cell, theirs) in trial_rows() {
+        row(what, each(&cell), &theirs);
+    }
     row(
         "planning a scene (measured)",
         timing
@@ -608,6 +562,103 @@ fn print_trials(found: &trials::Trials, summaries: &[&Summary], timing: &[(f64, 
         trials::REACHING_FIGURE,
         dir.display()
     ));
+}
+
+/// "3 of 200".
+fn of(part: usize, whole: usize) -> String {
+    format!("{part} of {whole}")
+}
+
+/// The rows of the trials' table: what, each policy's cell, the paper's.
+fn trial_rows() -> Vec<(&'static str, fn(&Summary) -> String, String)> {
+    let theirs = |part: usize| of(part, paper::TRIALS);
+    vec![
+        (
+            "trials",
+            |s| s.trials.to_string(),
+            paper::TRIALS.to_string(),
+        ),
+        (
+            "refused by the checks",
+            |s| format!("{} ({:.1} %)", s.refused, 100.0 * s.refused_rate),
+            "none reported".into(),
+        ),
+        (
+            "run to the end",
+            |s| s.executed.to_string(),
+            paper::TRIALS.to_string(),
+        ),
+        (
+            "medians above -7",
+            |s| of(s.medians_above_floor, s.executed),
+            theirs(paper::MEDIANS_ABOVE_FLOOR),
+        ),
+        (
+            "medians above -6",
+            |s| of(s.medians_above_standard, s.executed),
+            theirs(paper::MEDIANS_ABOVE_STANDARD),
+        ),
+        (
+            "largest reaching error",
+            |s| {
+                s.largest_reaching_error
+                    .map_or("-".into(), |e| format!("{:.1} mm", e * 1e3))
+            },
+            format!("under {:.0} mm", paper::REACH * 1e3),
+        ),
+        (
+            "reaching errors under 10 mm",
+            |s| of(s.reaching_errors_within_epsilon, s.trajectories),
+            "all".into(),
+        ),
+        (
+            "paths with cup contact",
+            |s| {
+                format!(
+                    "{:.2} % ({})",
+                    100.0 * s.cup_contact_rate,
+                    of(s.cup_contacts, s.trajectories)
+                )
+            },
+            format!("{:.2} %", 100.0 * paper::COLLISION_RATE),
+        ),
+        (
+            "trials with cup contact",
+            |s| of(s.trials_with_contact, s.executed),
+            "-".into(),
+        ),
+        (
+            "passed by the policy alone",
+            |s| of(s.passed_alone, s.planned),
+            "-".into(),
+        ),
+        (
+            "trajectories refined",
+            |s| format!("{} (in {} trials)", s.refined, s.trials_refined),
+            "-".into(),
+        ),
+        (
+            "refinement moved a path",
+            |s| match (s.refined_change_median, s.refined_change_max) {
+                (Some(m), Some(x)) => format!("median {:.0} mm (max {:.0})", m * 1e3, x * 1e3),
+                _ => "-".into(),
+            },
+            "-".into(),
+        ),
+        (
+            "refusals the optimiser solves",
+            |s| of(s.refusals_the_optimiser_solves, s.refused),
+            "-".into(),
+        ),
+        (
+            "arm time, six moves",
+            |s| match (s.arm_seconds_median, s.arm_seconds_max) {
+                (Some(m), Some(x)) => format!("median {m:.1} s (max {x:.1})"),
+                _ => "-".into(),
+            },
+            "-".into(),
+        ),
+    ]
 }
 
 /// The settings with a release height from the command line.

@@ -260,14 +260,58 @@ pub fn parse_trials<'a>(
     let bom = |text: &'a str| text.strip_prefix('\u{feff}').unwrap_or(text);
     let (trajectories, table) = (bom(trajectories), bom(table));
     let mut comments = Vec::new();
+    let (order, index) = gather_samples(trajectories, traj_name, &mut comments)?;
+    check_link(&mut comments, traj_name, table, table_name)?;
+    if order.is_empty() {
+        return Err(DemoError::File {
+            path: traj_name.to_string(),
+            message: "no samples, expected rows of trial,t,x,y,z".to_string(),
+        });
+    }
+    let (scenes, table_only) = read_scenes(table, table_name, &index)?;
+
+    let mut set = TrialSet {
+        source: traj_name.to_string(),
+        synthetic: comments
+            .iter()
+            .any(|c| c.trim_start().to_ascii_lowercase().starts_with("synthetic")),
+        comments,
+        trials: Vec::new(),
+        skipped: Vec::new(),
+    };
+    for g in order {
+        let scene = scenes.get(&g.id).cloned().unwrap_or_else(|| {
+            Err(format!(
+                "no goal and obstacle: trial {} is missing from {table_name}",
+                g.id
+            ))
+        });
+        let id = g.id;
+        match assemble(g, scene) {
+            Ok(trial) => set.trials.push(trial),
+            Err(reason) => set.skipped.push(SkippedTrial { trial: id, reason }),
+        }
+    }
+    for id in table_only {
+        set.skipped.push(SkippedTrial {
+            trial: id,
+            reason: format!("listed in {table_name} but has no samples in {traj_name}"),
+        });
+    }
+    Ok(set)
+}
+
+/// The trajectories file's samples gathered per trial, in the order trials
+/// first appear, with each trial's place in that order; the file's comments
+/// go to `comments`. A trial's first bad sample is its `problem`.
+fn gather_samples(
+    trajectories: &str,
+    traj_name: &str,
+    comments: &mut Vec<String>,
+) -> Result<(Vec<Gathering>, HashMap<u32, usize>), DemoError> {
     let mut order: Vec<Gathering> = Vec::new();
     let mut index: HashMap<u32, usize> = HashMap::new();
-    for (line, fields) in rows(
-        trajectories,
-        traj_name,
-        &TRAJECTORY_HEADER,
-        Some(&mut comments),
-    )? {
+    for (line, fields) in rows(trajectories, traj_name, &TRAJECTORY_HEADER, Some(comments))? {
         let id = trial_id(fields[0], traj_name, line)?;
         let mut v = [0.0; 4];
         for (k, f) in fields[1..].iter().enumerate() {
@@ -302,16 +346,20 @@ pub fn parse_trials<'a>(
         g.t.push(v[0]);
         g.x.push([v[1], v[2], v[3]]);
     }
-    check_link(&mut comments, traj_name, table, table_name)?;
-    if order.is_empty() {
-        return Err(DemoError::File {
-            path: traj_name.to_string(),
-            message: "no samples, expected rows of trial,t,x,y,z".to_string(),
-        });
-    }
+    Ok((order, index))
+}
 
-    // The per-trial table: goal and obstacle of each trial.
-    let mut scenes: HashMap<u32, Result<GoalAndObstacle, String>> = HashMap::new();
+/// Each trial's goal and obstacle from the per-trial table, or why they are unusable.
+type Scenes = HashMap<u32, Result<GoalAndObstacle, String>>;
+
+/// The per-trial table's scenes, and its trials that have no samples (not in
+/// `index`), in table order.
+fn read_scenes(
+    table: &str,
+    table_name: &str,
+    index: &HashMap<u32, usize>,
+) -> Result<(Scenes, Vec<u32>), DemoError> {
+    let mut scenes: Scenes = HashMap::new();
     let mut table_lines: HashMap<u32, usize> = HashMap::new();
     let mut table_only = Vec::new();
     for (line, fields) in rows(table, table_name, &TABLE_HEADER, None)? {
@@ -339,52 +387,25 @@ pub fn parse_trials<'a>(
         }
         scenes.insert(id, entry);
     }
+    Ok((scenes, table_only))
+}
 
-    let mut set = TrialSet {
-        source: traj_name.to_string(),
-        synthetic: comments
-            .iter()
-            .any(|c| c.trim_start().to_ascii_lowercase().starts_with("synthetic")),
-        comments,
-        trials: Vec::new(),
-        skipped: Vec::new(),
-    };
-    for g in order {
-        let scene = scenes.get(&g.id).cloned().unwrap_or_else(|| {
-            Err(format!(
-                "no goal and obstacle: trial {} is missing from {table_name}",
-                g.id
-            ))
-        });
-        let verdict = match (g.problem, scene) {
-            (Some(p), _) => Err(p),
-            (None, Err(e)) => Err(e),
-            (None, Ok((goal, obstacle))) => {
-                let trial = Trial {
-                    id: g.id,
-                    goal,
-                    obstacle,
-                    t: g.t,
-                    x: g.x,
-                };
-                trial.validate().map(|()| trial)
-            }
-        };
-        match verdict {
-            Ok(trial) => set.trials.push(trial),
-            Err(reason) => set.skipped.push(SkippedTrial {
-                trial: g.id,
-                reason,
-            }),
+/// The gathered trial with its scene, validated, or why it is skipped.
+fn assemble(g: Gathering, scene: Result<GoalAndObstacle, String>) -> Result<Trial, String> {
+    match (g.problem, scene) {
+        (Some(p), _) => Err(p),
+        (None, Err(e)) => Err(e),
+        (None, Ok((goal, obstacle))) => {
+            let trial = Trial {
+                id: g.id,
+                goal,
+                obstacle,
+                t: g.t,
+                x: g.x,
+            };
+            trial.validate().map(|()| trial)
         }
     }
-    for id in table_only {
-        set.skipped.push(SkippedTrial {
-            trial: id,
-            reason: format!("listed in {table_name} but has no samples in {traj_name}"),
-        });
-    }
-    Ok(set)
 }
 
 /// The checksum that links a table to its trajectories: FNV-1a 64 over the

@@ -236,6 +236,9 @@ fn round5(v: f64) -> f64 {
     (v * 1e5).round() / 1e5
 }
 
+/// Segments of a trial's path (it has `M + 1` points).
+const M: usize = 400;
+
 fn one_trial(
     cfg: &SynthConfig,
     style: &Style,
@@ -244,6 +247,39 @@ fn one_trial(
     id: u32,
     previous_goal: Option<[f64; 3]>,
 ) -> Trial {
+    let Layout {
+        start,
+        goal,
+        obstacle,
+        end,
+    } = layout(cfg, rng, tracker);
+    let points = hand_path(cfg, style, rng, start, end, obstacle, previous_goal);
+    let mut arc = vec![0.0; M + 1];
+    for j in 1..=M {
+        arc[j] = arc[j - 1] + super::format::distance(&points[j], &points[j - 1]);
+    }
+    let length = arc[M].max(1e-6);
+    let timing = timing(cfg, style, rng, length);
+    let (t, x) = track(cfg, tracker, &timing, &points, &arc, length);
+    Trial {
+        id,
+        goal: goal.map(round5),
+        obstacle: obstacle.map(round5),
+        t,
+        x,
+    }
+}
+
+/// Where a trial's hand starts, its goal marker, the obstacle's top as the
+/// tracker sees it, and where the wrist stops short of the goal.
+struct Layout {
+    start: [f64; 3],
+    goal: [f64; 3],
+    obstacle: [f64; 3],
+    end: [f64; 3],
+}
+
+fn layout(cfg: &SynthConfig, rng: &mut ChaCha8Rng, tracker: &mut ChaCha8Rng) -> Layout {
     let start: [f64; 3] = std::array::from_fn(|k| gauss(rng, cfg.start[k], cfg.start_jitter[k]));
     let (goal, obstacle_xy) = place_goal_and_obstacle(cfg, rng, &start);
     let goal_z = cfg.goal_z[0] + (cfg.goal_z[1] - cfg.goal_z[0]) * rng.gen::<f64>();
@@ -277,8 +313,25 @@ fn one_trial(
         end[0] = obstacle[0] + keep * ux;
         end[1] = obstacle[1] + keep * uy;
     }
+    Layout {
+        start,
+        goal,
+        obstacle,
+        end,
+    }
+}
 
-    // The sideways arc around the obstacle, in the frame of the hand's chord.
+/// The hand's path from `start` to `end`, `M + 1` points: a sideways arc
+/// around the obstacle, in the frame of the hand's chord.
+fn hand_path(
+    cfg: &SynthConfig,
+    style: &Style,
+    rng: &mut ChaCha8Rng,
+    start: [f64; 3],
+    end: [f64; 3],
+    obstacle: [f64; 3],
+    previous_goal: Option<[f64; 3]>,
+) -> Vec<[f64; 3]> {
     let chord = [end[0] - start[0], end[1] - start[1]];
     let reach = (chord[0].powi(2) + chord[1].powi(2)).sqrt().max(1e-6);
     let dir = [chord[0] / reach, chord[1] / reach];
@@ -296,26 +349,10 @@ fn one_trial(
     } else {
         0.0
     };
-    // A habitual reach: towards the previous goal first, then on to this one; the
-    // path's midpoint moves by `habit` (zero for an ordinary reach).
-    let (corrects, how_far) = (
-        rng.gen::<f64>() < cfg.correction_probability,
-        rng.gen::<f64>(),
-    );
-    let habit = match previous_goal {
-        Some(p)
-            if corrects && ((p[0] - end[0]).powi(2) + (p[1] - end[1]).powi(2)).sqrt() >= 0.2 =>
-        {
-            let f = 0.6 + 0.4 * how_far;
-            let mid = [(start[0] + end[0]) / 2.0, (start[1] + end[1]) / 2.0];
-            [f * (p[0] - mid[0]), f * (p[1] - mid[1])]
-        }
-        _ => [0.0, 0.0],
-    };
+    let habit = habit(cfg, rng, previous_goal, start, end);
     let peakiness = 0.8 + 0.8 * rng.gen::<f64>();
     let lift = style.lift * (0.5 + rng.gen::<f64>());
     let warp = 0.5f64.ln() / along.ln();
-    const M: usize = 400;
     let horizontal =
         |p: &[f64; 3]| ((p[0] - obstacle[0]).powi(2) + (p[1] - obstacle[1]).powi(2)).sqrt();
     // The ends are fixed: ask only for a clearance that bulging can give.
@@ -346,9 +383,47 @@ fn one_trial(
         }
         (points, false)
     };
-    // Nobody swings over the desk edge into their own body, or far behind the start
-    // (more than 3 cm out of the region), and nobody walks the hand through the
-    // bottle: the other side is taken, then the habitual detour dropped.
+    let mut candidates = vec![(side, habit), (-side, habit)];
+    if habit != [0.0, 0.0] {
+        candidates.extend([(side, [0.0, 0.0]), (-side, [0.0, 0.0])]);
+    }
+    least_bad(candidates, arc_on)
+}
+
+/// A habitual reach: towards the previous goal first, then on to this one; the
+/// path's midpoint moves by the returned (x, y) (zero for an ordinary reach).
+fn habit(
+    cfg: &SynthConfig,
+    rng: &mut ChaCha8Rng,
+    previous_goal: Option<[f64; 3]>,
+    start: [f64; 3],
+    end: [f64; 3],
+) -> [f64; 2] {
+    let (corrects, how_far) = (
+        rng.gen::<f64>() < cfg.correction_probability,
+        rng.gen::<f64>(),
+    );
+    match previous_goal {
+        Some(p)
+            if corrects && ((p[0] - end[0]).powi(2) + (p[1] - end[1]).powi(2)).sqrt() >= 0.2 =>
+        {
+            let f = 0.6 + 0.4 * how_far;
+            let mid = [(start[0] + end[0]) / 2.0, (start[1] + end[1]) / 2.0];
+            [f * (p[0] - mid[0]), f * (p[1] - mid[1])]
+        }
+        _ => [0.0, 0.0],
+    }
+}
+
+/// The first of the (side, habit) `candidates` whose arc is clear, or else the
+/// least bad one. Nobody swings over the desk edge into their own body, or far
+/// behind the start (more than 3 cm out of the region), and nobody walks the
+/// hand through the bottle: the other side is taken, then the habitual detour
+/// dropped.
+fn least_bad(
+    candidates: Vec<(f64, [f64; 2])>,
+    arc_on: impl Fn(f64, [f64; 2]) -> (Vec<[f64; 3]>, bool),
+) -> Vec<[f64; 3]> {
     let outside = |points: &[[f64; 3]]| {
         points
             .iter()
@@ -356,10 +431,6 @@ fn one_trial(
             .fold(f64::NEG_INFINITY, f64::max)
             - 0.03
     };
-    let mut candidates = vec![(side, habit), (-side, habit)];
-    if habit != [0.0, 0.0] {
-        candidates.extend([(side, [0.0, 0.0]), (-side, [0.0, 0.0])]);
-    }
     let mut points = Vec::new();
     let mut best = f64::INFINITY;
     for (s, h) in candidates {
@@ -373,13 +444,19 @@ fn one_trial(
             break;
         }
     }
-    let mut arc = vec![0.0; M + 1];
-    for j in 1..=M {
-        arc[j] = arc[j - 1] + super::format::distance(&points[j], &points[j - 1]);
-    }
-    let length = arc[M].max(1e-6);
+    points
+}
 
-    // Timing: a bell-shaped speed s^a (1-s)^b over the motion, rests around it.
+/// When the hand moves: a rest `pre`, the `motion` along the path with a
+/// bell-shaped speed s^a (1-s)^b, a rest `post` (s).
+struct Timing {
+    profile: Profile,
+    pre: f64,
+    motion: f64,
+    post: f64,
+}
+
+fn timing(cfg: &SynthConfig, style: &Style, rng: &mut ChaCha8Rng, length: f64) -> Timing {
     let speed = cfg.speed
         * style.speed
         * (length / 0.45).powf(cfg.speed_exponent)
@@ -393,6 +470,25 @@ fn one_trial(
     if rng.gen::<f64>() < cfg.hesitation_probability {
         pre += exponential(rng, cfg.hesitation);
     }
+    Timing {
+        profile,
+        pre,
+        motion,
+        post,
+    }
+}
+
+/// The tracker's samples of the hand moving along `points` (cumulative arc
+/// length `arc`, total `length`) as `timing` says: times and positions.
+fn track(
+    cfg: &SynthConfig,
+    tracker: &mut ChaCha8Rng,
+    timing: &Timing,
+    points: &[[f64; 3]],
+    arc: &[f64],
+    length: f64,
+) -> (Vec<f64>, Vec<[f64; 3]>) {
+    let (pre, motion, post) = (timing.pre, timing.motion, timing.post);
     let dt = cfg.sample_dt.clamp(1e-4, 1.0);
     // A whole number of samples per second gives exact decimal times (i / 100).
     let rate = (1.0 / dt).round();
@@ -409,7 +505,7 @@ fn one_trial(
     for i in 0..samples {
         let time = i as f64 * dt;
         let phase = ((time - pre) / motion).clamp(0.0, 1.0);
-        let s = length * profile.cdf(phase);
+        let s = length * timing.profile.cdf(phase);
         while j < M && arc[j] < s {
             j += 1;
         }
@@ -432,13 +528,7 @@ fn one_trial(
         });
         x.push(std::array::from_fn(|k| round5(p[k] + noise[k])));
     }
-    Trial {
-        id,
-        goal: goal.map(round5),
-        obstacle: obstacle.map(round5),
-        t,
-        x,
-    }
+    (t, x)
 }
 
 /// Goal marker (x, y) and obstacle centre (x, y) per the protocol, by rejection.

@@ -435,6 +435,18 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
         test_per_policy.join(" or ")
     );
 
+    write_runs(&mut md, report);
+    write_table_iv(&mut md, report);
+    write_table_v(&mut md, report);
+    write_table_vi(&mut md, report);
+    write_fixed_goal(&mut md, report, runs);
+    write_paths(&mut md, report);
+    write_figures(&mut md, image_ext);
+    md
+}
+
+/// `## Runs`: each agent's seeds and mean training time.
+fn write_runs(md: &mut String, report: &Report) {
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(md, "| Agent | Policies | Seeds | Mean training time |");
     let _ = writeln!(md, "|---|---:|---|---:|");
@@ -448,7 +460,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             a.mean_train_seconds
         );
     }
+}
 
+/// Table IV: the training scores beside the paper's.
+fn write_table_iv(md: &mut String, report: &Report) {
     let _ = writeln!(md, "\n## Table IV: training scores\n");
     let _ = writeln!(
         md,
@@ -471,7 +486,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             paper_cell(&a.paper, |p| num(p.training.std)),
         );
     }
+}
 
+/// Table V: the test scores beside the paper's.
+fn write_table_v(md: &mut String, report: &Report) {
     let _ = writeln!(md, "\n## Table V: test scores\n");
     let _ = writeln!(
         md,
@@ -495,7 +513,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             paper_cell(&a.paper, |p| num(p.test.std)),
         );
     }
+}
 
+/// Table VI: the collision rates beside the paper's.
+fn write_table_vi(md: &mut String, report: &Report) {
     let _ = writeln!(md, "\n## Table VI: collision rates\n");
     let _ = writeln!(
         md,
@@ -524,7 +545,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             paper_cell(&a.paper, |p| num(p.collision_rate.std)),
         );
     }
+}
 
+/// Section VI-E: the fixed-goal scene and each agent's colliding policies.
+fn write_fixed_goal(md: &mut String, report: &Report, runs: &[RunSummary]) {
     let _ = writeln!(md, "\n## Fixed-goal test (section VI-E)\n");
     if let Some(run) = runs.first() {
         let f = |v: [f64; 3]| format!("({:.2}, {:.2}, {:.2}) m", v[0], v[1], v[2]);
@@ -552,7 +576,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             paper_cell(&a.paper, |p| p.fixed_goal.clone()),
         );
     }
+}
 
+/// The paths' shape per agent (beyond the paper), when the runs measured it.
+fn write_paths(md: &mut String, report: &Report) {
     if report.agents.iter().any(|a| a.paths.is_some()) {
         let _ = writeln!(md, "\n## Paths (beyond the paper)\n");
         let _ = writeln!(
@@ -592,7 +619,10 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             );
         }
     }
+}
 
+/// The figures with their captions, linked as SVG and shown as `image_ext`.
+fn write_figures(md: &mut String, image_ext: &str) {
     let _ = writeln!(md, "\n## Figures\n");
     let figures = [
         (
@@ -618,7 +648,6 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
             "**{title}.** {caption} ([SVG]({name}.svg))\n\n![{title}]({name}.{image_ext})\n"
         );
     }
-    md
 }
 
 /// Finds every `summary.json` in or below `dirs` (study directories holding

@@ -553,72 +553,14 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         .map(|&x| vec![(x, y_lo), (x, y_hi)])
         .collect();
 
-    let mut datasets = Vec::new();
-    for (c, pts) in &band_points {
-        datasets.push(
-            Dataset::default()
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Scatter)
-                .style(Style::new().fg(*c).add_modifier(Modifier::DIM))
-                .data(pts),
-        );
-    }
-    for (i, pts) in change_lines.iter().enumerate() {
-        let d = Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(
-                Style::new()
-                    .fg(Color::LightYellow)
-                    .add_modifier(Modifier::DIM),
-            )
-            .data(pts);
-        datasets.push(if i == 0 { d.name("h change") } else { d });
-    }
-    for (c, pts) in &shown.points {
-        datasets.push(
-            Dataset::default()
-                .marker(Marker::Dot)
-                .graph_type(GraphType::Scatter)
-                .style(Style::new().fg(*c))
-                .data(pts),
-        );
-    }
-    if view.scalar == Scalar::LAr && view.marked.is_empty() {
-        datasets.push(
-            Dataset::default()
-                .name("collided")
-                .marker(Marker::Dot)
-                .graph_type(GraphType::Scatter)
-                .style(Style::new().fg(Color::Red))
-                .data(&shown.collided),
-        );
-    }
-    for Curve(name, color, bold, pts) in &shown.lines {
-        let mut style = Style::new().fg(*color);
-        if *bold {
-            style = style.add_modifier(Modifier::BOLD);
-        }
-        let mut d = Dataset::default()
-            .marker(Marker::Braille)
-            .graph_type(GraphType::Line)
-            .style(style)
-            .data(pts);
-        if !name.is_empty() {
-            d = d.name(name.clone());
-        }
-        datasets.push(d);
-    }
-    for Curve(name, color, _, pts) in &reference_lines {
-        datasets.push(
-            Dataset::default()
-                .name(name.clone())
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Line)
-                .style(Style::new().fg(*color))
-                .data(pts),
-        );
-    }
+    let with_collided = view.scalar == Scalar::LAr && view.marked.is_empty();
+    let datasets = lar_datasets(
+        &shown,
+        &band_points,
+        &change_lines,
+        &reference_lines,
+        with_collided,
+    );
     // The legend goes where the curves are not.
     let curve_points = shown
         .lines
@@ -648,6 +590,84 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         .legend_position(Some(legend_corner))
         .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)));
     f.render_widget(chart, area);
+}
+
+/// The Train chart's datasets, back to front: agent bands, hyperparameter
+/// changes, raw points, collisions (`with_collided`), curves, reference levels.
+fn lar_datasets<'a>(
+    shown: &'a Shown,
+    band_points: &'a [(Color, Vec<(f64, f64)>)],
+    change_lines: &'a [Vec<(f64, f64)>],
+    reference_lines: &'a [Curve],
+    with_collided: bool,
+) -> Vec<Dataset<'a>> {
+    let mut datasets = Vec::new();
+    for (c, pts) in band_points {
+        datasets.push(
+            Dataset::default()
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(*c).add_modifier(Modifier::DIM))
+                .data(pts),
+        );
+    }
+    for (i, pts) in change_lines.iter().enumerate() {
+        let d = Dataset::default()
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(
+                Style::new()
+                    .fg(Color::LightYellow)
+                    .add_modifier(Modifier::DIM),
+            )
+            .data(pts);
+        datasets.push(if i == 0 { d.name("h change") } else { d });
+    }
+    for (c, pts) in &shown.points {
+        datasets.push(
+            Dataset::default()
+                .marker(Marker::Dot)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(*c))
+                .data(pts),
+        );
+    }
+    if with_collided {
+        datasets.push(
+            Dataset::default()
+                .name("collided")
+                .marker(Marker::Dot)
+                .graph_type(GraphType::Scatter)
+                .style(Style::new().fg(Color::Red))
+                .data(&shown.collided),
+        );
+    }
+    for Curve(name, color, bold, pts) in &shown.lines {
+        let mut style = Style::new().fg(*color);
+        if *bold {
+            style = style.add_modifier(Modifier::BOLD);
+        }
+        let mut d = Dataset::default()
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(style)
+            .data(pts);
+        if !name.is_empty() {
+            d = d.name(name.clone());
+        }
+        datasets.push(d);
+    }
+    for Curve(name, color, _, pts) in reference_lines {
+        datasets.push(
+            Dataset::default()
+                .name(name.clone())
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(Style::new().fg(*color))
+                .data(pts),
+        );
+    }
+    datasets
 }
 
 /// -8.0, 0.25 or 1.2e4: a y label of few characters at any scale.
@@ -1036,6 +1056,19 @@ fn eval_rows(job: &EvalJob) -> Vec<Row<'static>> {
 fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let [left, right] =
         Layout::horizontal([Constraint::Length(34), Constraint::Min(30)]).areas(area);
+    f.render_widget(
+        Paragraph::new(probe_text(app, ui)).block(Block::bordered().title(" probe ")),
+        left,
+    );
+    let [top, side] =
+        Layout::vertical([Constraint::Percentage(55), Constraint::Percentage(45)]).areas(right);
+    let views = ProbeViews::new(&app.probe);
+    views.draw_top(f, top);
+    views.draw_side(f, side);
+}
+
+/// The probe panel's words: the scene, the policy, the rollout's outcome, the keys.
+fn probe_text(app: &App, ui: &Ui) -> Vec<Line<'static>> {
     let p = &app.probe;
     let mark = |t: ProbeTarget| if ui.probe_target == t { "> " } else { "  " };
     let point = |v: [f64; 3]| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]);
@@ -1087,128 +1120,162 @@ fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     text.push(Line::raw("arrows x/y, PgUp/PgDn z: 1 cm").dark_gray());
     text.push(Line::raw("g goal  b obstacle  t type").dark_gray());
     text.push(Line::raw("p next policy  e evaluate it").dark_gray());
-    f.render_widget(
-        Paragraph::new(text).block(Block::bordered().title(" probe ")),
-        left,
-    );
+    text
+}
 
-    let [top, side] =
-        Layout::vertical([Constraint::Percentage(55), Constraint::Percentage(45)]).areas(right);
-    let path: Vec<[f64; 3]> = p
-        .result
-        .as_ref()
-        .map(|r| r.episode.positions.clone())
-        .unwrap_or_default();
-    let collided = p.result.as_ref().is_some_and(|r| r.episode.collided);
-    let start = p
-        .result
-        .as_ref()
-        .map_or([0.0, 0.0, 0.05], |r| r.episode.scene.start);
-    let radius = 0.035;
-    let path_color = if collided { Color::Red } else { Color::Cyan };
-    // Top view (x-y), then side view (x-z), each with equal-ish scales.
-    let bounds = |axis: usize, extra: &[f64]| {
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for v in path.iter().map(|q| q[axis]).chain(extra.iter().copied()) {
-            lo = lo.min(v);
-            hi = hi.max(v);
+/// The probe's rollout and scene as its top (x-y) and side (x-z) views draw
+/// them, each with equal-ish scales.
+struct ProbeViews {
+    path: Vec<[f64; 3]>,
+    path_color: Color,
+    start: [f64; 3],
+    goal: [f64; 3],
+    obstacle: [f64; 3],
+    radius: f64,
+    /// Bounds on x, y and z.
+    xb: [f64; 2],
+    yb: [f64; 2],
+    zb: [f64; 2],
+}
+
+impl ProbeViews {
+    fn new(p: &crate::app::Probe) -> ProbeViews {
+        let path: Vec<[f64; 3]> = p
+            .result
+            .as_ref()
+            .map(|r| r.episode.positions.clone())
+            .unwrap_or_default();
+        let collided = p.result.as_ref().is_some_and(|r| r.episode.collided);
+        let start = p
+            .result
+            .as_ref()
+            .map_or([0.0, 0.0, 0.05], |r| r.episode.scene.start);
+        let radius = 0.035;
+        let path_color = if collided { Color::Red } else { Color::Cyan };
+        let bounds = |axis: usize, extra: &[f64]| {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for v in path.iter().map(|q| q[axis]).chain(extra.iter().copied()) {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+            let pad = ((hi - lo) * 0.08).max(0.05);
+            [lo - pad, hi + pad]
+        };
+        let xb = bounds(
+            0,
+            &[
+                start[0],
+                p.goal[0],
+                p.obstacle[0] - radius,
+                p.obstacle[0] + radius,
+                0.0,
+                0.6,
+            ],
+        );
+        let yb = bounds(
+            1,
+            &[
+                start[1],
+                p.goal[1],
+                p.obstacle[1] - radius,
+                p.obstacle[1] + radius,
+                -0.05,
+                0.5,
+            ],
+        );
+        let zb = bounds(2, &[0.0, start[2], p.goal[2], p.obstacle[2]]);
+        ProbeViews {
+            path,
+            path_color,
+            start,
+            goal: p.goal,
+            obstacle: p.obstacle,
+            radius,
+            xb,
+            yb,
+            zb,
         }
-        let pad = ((hi - lo) * 0.08).max(0.05);
-        [lo - pad, hi + pad]
-    };
-    let xb = bounds(
-        0,
-        &[
-            start[0],
-            p.goal[0],
-            p.obstacle[0] - radius,
-            p.obstacle[0] + radius,
-            0.0,
-            0.6,
-        ],
-    );
-    let yb = bounds(
-        1,
-        &[
-            start[1],
-            p.goal[1],
-            p.obstacle[1] - radius,
-            p.obstacle[1] + radius,
-            -0.05,
-            0.5,
-        ],
-    );
-    let zb = bounds(2, &[0.0, start[2], p.goal[2], p.obstacle[2]]);
-    let draw_path = |ctx: &mut Context, a: usize, b: usize| {
-        for w in path.windows(2) {
+    }
+
+    /// The path projected on axes `a` (across) and `b` (up).
+    fn draw_path(&self, ctx: &mut Context, a: usize, b: usize) {
+        for w in self.path.windows(2) {
             ctx.draw(&CanvasLine {
                 x1: w[0][a],
                 y1: w[0][b],
                 x2: w[1][a],
                 y2: w[1][b],
-                color: path_color,
+                color: self.path_color,
             });
         }
-    };
-    let (goal, obstacle) = (p.goal, p.obstacle);
-    f.render_widget(
-        Canvas::default()
-            .block(Block::bordered().title(" top view (x right, y up) "))
-            .marker(Marker::Braille)
-            .x_bounds(xb)
-            .y_bounds(yb)
-            .paint(|ctx| {
-                // The 0.6 m x 0.5 m region of the task.
-                ctx.draw(&Rectangle {
-                    x: 0.0,
-                    y: -0.0,
-                    width: 0.6,
-                    height: 0.5,
-                    color: Color::DarkGray,
-                });
-                ctx.draw(&Circle {
-                    x: obstacle[0],
-                    y: obstacle[1],
-                    radius,
-                    color: Color::Yellow,
-                });
-                ctx.layer();
-                draw_path(ctx, 0, 1);
-                ctx.draw(&Points::new(&[(start[0], start[1])], Color::White));
-                ctx.print(start[0], start[1], Span::raw("o").white());
-                ctx.print(goal[0], goal[1], Span::raw("x").magenta().bold());
-            }),
-        top,
-    );
-    f.render_widget(
-        Canvas::default()
-            .block(Block::bordered().title(" side view (x right, z up) "))
-            .marker(Marker::Braille)
-            .x_bounds(xb)
-            .y_bounds(zb)
-            .paint(|ctx| {
-                ctx.draw(&CanvasLine {
-                    x1: xb[0],
-                    y1: 0.0,
-                    x2: xb[1],
-                    y2: 0.0,
-                    color: Color::DarkGray,
-                });
-                ctx.draw(&Rectangle {
-                    x: obstacle[0] - radius,
-                    y: 0.0,
-                    width: 2.0 * radius,
-                    height: obstacle[2],
-                    color: Color::Yellow,
-                });
-                ctx.layer();
-                draw_path(ctx, 0, 2);
-                ctx.print(start[0], start[2], Span::raw("o").white());
-                ctx.print(goal[0], goal[2], Span::raw("x").magenta().bold());
-            }),
-        side,
-    );
+    }
+
+    fn draw_top(&self, f: &mut Frame, area: Rect) {
+        let (start, goal, obstacle) = (self.start, self.goal, self.obstacle);
+        f.render_widget(
+            Canvas::default()
+                .block(Block::bordered().title(" top view (x right, y up) "))
+                .marker(Marker::Braille)
+                .x_bounds(self.xb)
+                .y_bounds(self.yb)
+                .paint(|ctx| {
+                    // The 0.6 m x 0.5 m region of the task.
+                    ctx.draw(&Rectangle {
+                        x: 0.0,
+                        y: -0.0,
+                        width: 0.6,
+                        height: 0.5,
+                        color: Color::DarkGray,
+                    });
+                    ctx.draw(&Circle {
+                        x: obstacle[0],
+                        y: obstacle[1],
+                        radius: self.radius,
+                        color: Color::Yellow,
+                    });
+                    ctx.layer();
+                    self.draw_path(ctx, 0, 1);
+                    ctx.draw(&Points::new(&[(start[0], start[1])], Color::White));
+                    ctx.print(start[0], start[1], Span::raw("o").white());
+                    ctx.print(goal[0], goal[1], Span::raw("x").magenta().bold());
+                }),
+            area,
+        );
+    }
+
+    fn draw_side(&self, f: &mut Frame, area: Rect) {
+        let (start, goal, obstacle, radius) = (self.start, self.goal, self.obstacle, self.radius);
+        let xb = self.xb;
+        f.render_widget(
+            Canvas::default()
+                .block(Block::bordered().title(" side view (x right, z up) "))
+                .marker(Marker::Braille)
+                .x_bounds(xb)
+                .y_bounds(self.zb)
+                .paint(|ctx| {
+                    ctx.draw(&CanvasLine {
+                        x1: xb[0],
+                        y1: 0.0,
+                        x2: xb[1],
+                        y2: 0.0,
+                        color: Color::DarkGray,
+                    });
+                    ctx.draw(&Rectangle {
+                        x: obstacle[0] - radius,
+                        y: 0.0,
+                        width: 2.0 * radius,
+                        height: obstacle[2],
+                        color: Color::Yellow,
+                    });
+                    ctx.layer();
+                    self.draw_path(ctx, 0, 2);
+                    ctx.print(start[0], start[2], Span::raw("o").white());
+                    ctx.print(goal[0], goal[2], Span::raw("x").magenta().bold());
+                }),
+            area,
+        );
+    }
 }
 
 fn centered(area: Rect, width: u16, height: u16) -> Rect {
@@ -1374,6 +1441,22 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         );
     }
 
+    draw_stack_objects(f, s, ui, objects);
+    draw_stack_plan(f, app, s, plan);
+    let mut status = vec![Line::from(arm_line(app, s.running_trajectory()))];
+    status.extend(scan_lines(app));
+    status.push(Line::from(s.message.clone()));
+    f.render_widget(
+        Paragraph::new(status)
+            .wrap(Wrap { trim: true })
+            .block(Block::bordered().title(" status ")),
+        message,
+    );
+    draw_stack_top(f, s, right);
+}
+
+/// The scene's objects: where each is and its proposal's status.
+fn draw_stack_objects(f: &mut Frame, s: &crate::app::stack::Stack, ui: &Ui, area: Rect) {
     let rows = crate::app::stack::objects(&s.board)
         .into_iter()
         .enumerate()
@@ -1404,9 +1487,12 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             s.board.revision(),
             s.board.plan_status()
         ))),
-        objects,
+        area,
     );
+}
 
+/// The plan's trajectories, each with its checks' verdict or what it did on the arm.
+fn draw_stack_plan(f: &mut Frame, app: &App, s: &crate::app::stack::Stack, area: Rect) {
     let report = s.report.as_ref();
     let plan_rows: Vec<Row> = match &s.checked {
         Some(c) => c
@@ -1466,18 +1552,8 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             s.plan_revision,
             app.planning_label_of(&s.planning)
         ))),
-        plan,
+        area,
     );
-    let mut status = vec![Line::from(arm_line(app, s.running_trajectory()))];
-    status.extend(scan_lines(app));
-    status.push(Line::from(s.message.clone()));
-    f.render_widget(
-        Paragraph::new(status)
-            .wrap(Wrap { trim: true })
-            .block(Block::bordered().title(" status ")),
-        message,
-    );
-    draw_stack_top(f, s, right);
 }
 
 /// "arm kortex://192.168.1.10:10000: connected, trajectory 3 of 6".

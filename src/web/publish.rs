@@ -390,11 +390,43 @@ impl Publisher {
     /// The stacking task: its objects (with their proposals' status), the six
     /// planned paths (red where refused), the measured ones, and its state.
     fn stack(&mut self, app: &App, store: &mut Store) {
-        use crate::stack::proposal::Object;
-        use crate::stack::scene::Colour;
         let Some(s) = &app.stack else {
             return;
         };
+        self.stack_objects(app, s, store);
+        put(&mut self.keys, store, "/stack/home", String::new(), || {
+            let home = crate::stack::plan::HOME;
+            Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
+        });
+        self.stack_plan(s, store);
+        self.stack_measured(s, store);
+        let revision = s.board.revision();
+        let props = StackProps {
+            revision,
+            plan_revision: s.plan_revision,
+            plan_current: s.plan_is_current(),
+            plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
+            running: s.running,
+            message: s.message.clone(),
+            refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
+            report: s.report.as_ref().map(|r| RunReport {
+                status: name_of(r.status),
+                summary: r.summary.clone(),
+            }),
+            trajectory: s.running_trajectory(),
+            planning: app.planning_label_of(&s.planning),
+        };
+        let key = format!("{props:?}");
+        put(&mut self.keys, store, "/stack/status", key, || {
+            Node::new("/stack/status", NodeProps::Stack(props))
+        });
+    }
+
+    /// Each object of the scene, with its proposal's status and whether the
+    /// detector was unsure of it.
+    fn stack_objects(&mut self, app: &App, s: &crate::app::stack::Stack, store: &mut Store) {
+        use crate::stack::proposal::Object;
+        use crate::stack::scene::Colour;
         let scene = s.board.scene();
         let revision = s.board.revision();
         // Objects the detector was unsure of, while the board is its scene.
@@ -482,10 +514,11 @@ impl Publisher {
                 }
             }
         }
-        put(&mut self.keys, store, "/stack/home", String::new(), || {
-            let home = crate::stack::plan::HOME;
-            Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
-        });
+    }
+
+    /// The plan's paths (red where refused, faint when out of date), and the
+    /// policy's own path beside each that the refinement replaced.
+    fn stack_plan(&mut self, s: &crate::app::stack::Stack, store: &mut Store) {
         if let Some(c) = &s.checked {
             for (i, (t, v)) in c.plan.trajectories.iter().zip(&c.verdicts).enumerate() {
                 let path = format!("/stack/plan/{i}");
@@ -522,6 +555,11 @@ impl Publisher {
                 }
             }
         }
+    }
+
+    /// The paths measured on the arm, per trajectory.
+    fn stack_measured(&mut self, s: &crate::app::stack::Stack, store: &mut Store) {
+        let revision = s.board.revision();
         // Every trajectory's slot: a new scene has none measured, and the last
         // scene's paths go.
         for i in 0..6 {
@@ -543,25 +581,6 @@ impl Publisher {
                 },
             );
         }
-        let props = StackProps {
-            revision,
-            plan_revision: s.plan_revision,
-            plan_current: s.plan_is_current(),
-            plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
-            running: s.running,
-            message: s.message.clone(),
-            refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
-            report: s.report.as_ref().map(|r| RunReport {
-                status: name_of(r.status),
-                summary: r.summary.clone(),
-            }),
-            trajectory: s.running_trajectory(),
-            planning: app.planning_label_of(&s.planning),
-        };
-        let key = format!("{props:?}");
-        put(&mut self.keys, store, "/stack/status", key, || {
-            Node::new("/stack/status", NodeProps::Stack(props))
-        });
     }
 
     fn status(&mut self, app: &App, store: &mut Store) {
