@@ -644,76 +644,13 @@ impl Runtime {
                 policy,
                 episodes,
                 seed,
-            } => match self.resolve(&policy) {
-                Ok((policy, _)) => {
-                    let tx = self.report_tx.clone();
-                    let send = move |m: Msg| {
-                        let _ = tx.send(Report::Msg(m));
-                    };
-                    send(Msg::Eval(EvalMsg::Agent {
-                        job,
-                        agent: policy.agent,
-                    }));
-                    std::thread::spawn(move || {
-                        let preset = policy.preset.clone();
-                        let report = guarded("the evaluation", || {
-                            let report = eval::evaluate_with_progress(
-                                &policy,
-                                &preset,
-                                episodes,
-                                seed,
-                                &mut |done| {
-                                    send(Msg::Eval(EvalMsg::Progress {
-                                        job,
-                                        done,
-                                        total: episodes,
-                                    }))
-                                },
-                            );
-                            // The optimiser's anchor on the first scenes, after the progress bar.
-                            report
-                                .and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES))
-                                .map_err(|e| e.to_string())
-                        });
-                        send(match report.and_then(|r| r) {
-                            Ok(report) => Msg::Eval(EvalMsg::Done {
-                                job,
-                                report: Box::new(report),
-                            }),
-                            Err(message) => Msg::Eval(EvalMsg::Failed { job, message }),
-                        });
-                    });
-                }
-                Err(message) => {
-                    self.dispatch(Msg::Eval(EvalMsg::Failed { job, message }));
-                }
-            },
+            } => self.evaluate(job, &policy, episodes, seed),
             Effect::Probe {
                 revision,
                 policy,
                 goal,
                 obstacle,
-            } => {
-                // One rollout takes a few milliseconds: at once, on this thread.
-                let result = self.resolve(&policy).map(|(policy, label)| {
-                    let scene = Scene {
-                        start: policy.preset.task.start,
-                        goal,
-                        obstacle,
-                    };
-                    let episode = task::rollout(&policy.preset, scene, policy.controller());
-                    ProbeResult {
-                        revision,
-                        label,
-                        metrics: crate::paths::PathMetrics::of_episode(
-                            &episode,
-                            policy.preset.dmp.dt,
-                        ),
-                        episode,
-                    }
-                });
-                self.dispatch(Msg::Probe(ProbeMsg::Done { revision, result }));
-            }
+            } => self.probe(revision, &policy, goal, obstacle),
             // `dispatch` answers it to whoever asked.
             Effect::Refuse(_) => {}
             Effect::Stack(e) => self.stack(e),
@@ -738,6 +675,75 @@ impl Runtime {
                 }
             },
         }
+    }
+
+    /// An evaluation of `policy` on its own thread, its progress and result
+    /// sent back as messages.
+    fn evaluate(&mut self, job: usize, policy: &PolicySource, episodes: usize, seed: u64) {
+        match self.resolve(policy) {
+            Ok((policy, _)) => {
+                let tx = self.report_tx.clone();
+                let send = move |m: Msg| {
+                    let _ = tx.send(Report::Msg(m));
+                };
+                send(Msg::Eval(EvalMsg::Agent {
+                    job,
+                    agent: policy.agent,
+                }));
+                std::thread::spawn(move || {
+                    let preset = policy.preset.clone();
+                    let report = guarded("the evaluation", || {
+                        let report = eval::evaluate_with_progress(
+                            &policy,
+                            &preset,
+                            episodes,
+                            seed,
+                            &mut |done| {
+                                send(Msg::Eval(EvalMsg::Progress {
+                                    job,
+                                    done,
+                                    total: episodes,
+                                }))
+                            },
+                        );
+                        // The optimiser's anchor on the first scenes, after the progress bar.
+                        report
+                            .and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES))
+                            .map_err(|e| e.to_string())
+                    });
+                    send(match report.and_then(|r| r) {
+                        Ok(report) => Msg::Eval(EvalMsg::Done {
+                            job,
+                            report: Box::new(report),
+                        }),
+                        Err(message) => Msg::Eval(EvalMsg::Failed { job, message }),
+                    });
+                });
+            }
+            Err(message) => {
+                self.dispatch(Msg::Eval(EvalMsg::Failed { job, message }));
+            }
+        }
+    }
+
+    /// The probe's rollout of `policy` in its scene, answered as a message.
+    fn probe(&mut self, revision: u64, policy: &PolicySource, goal: [f64; 3], obstacle: [f64; 3]) {
+        // One rollout takes a few milliseconds: at once, on this thread.
+        let result = self.resolve(policy).map(|(policy, label)| {
+            let scene = Scene {
+                start: policy.preset.task.start,
+                goal,
+                obstacle,
+            };
+            let episode = task::rollout(&policy.preset, scene, policy.controller());
+            ProbeResult {
+                revision,
+                label,
+                metrics: crate::paths::PathMetrics::of_episode(&episode, policy.preset.dmp.dt),
+                episode,
+            }
+        });
+        self.dispatch(Msg::Probe(ProbeMsg::Done { revision, result }));
     }
 
     /// The stacking task's work: plans at once (six rollouts), runs on a thread.

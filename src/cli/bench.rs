@@ -193,14 +193,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
     times.sort_by(f64::total_cmp);
     let full_update_ms = percentile(&times, 0.5) * 1e3;
 
-    let steps = 20_000usize;
     let scene = task::fixed_scene(&preset.task);
-    let started = Instant::now();
-    let mut done = 0;
-    while done < steps {
-        done += task::rollout(&preset, scene, |_| [0.0; 3]).steps();
-    }
-    let env_steps_per_s = done as f64 / started.elapsed().as_secs_f64();
+    let env_steps_per_s = env_steps_per_s(&preset, scene);
 
     // Past the update_after warm-up so every episode carries its updates.
     trainer.skip_warmup();
@@ -211,18 +205,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let episodes_per_s = episodes as f64 / started.elapsed().as_secs_f64();
 
     let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
-    let mut optimise: Vec<f64> = (0..3)
-        .map(|seed| {
-            let cfg = ibc_dmp::optimise::OptimiseConfig {
-                seed,
-                ..Default::default()
-            };
-            let t = Instant::now();
-            ibc_dmp::optimise::optimise(&preset, scene, &cfg);
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    optimise.sort_by(f64::total_cmp);
+    let optimise = optimise_times(&preset, scene);
 
     let report = BenchReport {
         preset: preset.name.clone(),
@@ -240,35 +223,67 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.json {
         emit(&serde_json::to_string(&report)?);
     } else {
-        emit(&format!(
-            "full IBC update (batches {}+{} critic, {}+{} actor): median {:.3} ms (p10 {:.3}, p90 {:.3}), {:.0} updates/s",
-            preset.agent.critic_demo_batch,
-            preset.agent.critic_replay_batch,
-            preset.agent.actor_demo_batch,
-            preset.agent.actor_replay_batch,
-            report.full_update_ms,
-            report.full_update_ms_p10,
-            report.full_update_ms_p90,
-            report.updates_per_s
-        ));
-        emit(&format!(
-            "environment: {:.0} steps/s",
-            report.env_steps_per_s
-        ));
-        emit(&format!(
-            "training, end to end: {:.2} episodes/s",
-            report.episodes_per_s
-        ));
-        emit(&format!(
-            "trajectory optimiser, fixed-goal scene: {:.0} ms median",
-            report.optimise_ms
-        ));
-        if let (Some(p), Some(speedup)) = (&report.pytorch, report.speedup_vs_pytorch) {
-            emit(&format!(
-                "PyTorch {} (one thread), same update: median {:.3} ms (p10 {:.3}, p90 {:.3}); ours is {speedup:.2}x faster",
-                p.torch, p.full_update_ms, p.full_update_ms_p10, p.full_update_ms_p90
-            ));
-        }
+        print_bench(&preset, &report);
     }
     Ok(())
+}
+
+/// Environment steps a second, rolling out a do-nothing policy on `scene`.
+fn env_steps_per_s(preset: &Preset, scene: task::Scene) -> f64 {
+    let steps = 20_000usize;
+    let started = Instant::now();
+    let mut done = 0;
+    while done < steps {
+        done += task::rollout(preset, scene, |_| [0.0; 3]).steps();
+    }
+    done as f64 / started.elapsed().as_secs_f64()
+}
+
+/// Three runs of the trajectory optimiser on `scene` (ms), sorted.
+fn optimise_times(preset: &Preset, scene: task::Scene) -> Vec<f64> {
+    let mut optimise: Vec<f64> = (0..3)
+        .map(|seed| {
+            let cfg = ibc_dmp::optimise::OptimiseConfig {
+                seed,
+                ..Default::default()
+            };
+            let t = Instant::now();
+            ibc_dmp::optimise::optimise(preset, scene, &cfg);
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    optimise.sort_by(f64::total_cmp);
+    optimise
+}
+
+fn print_bench(preset: &Preset, report: &BenchReport) {
+    emit(&format!(
+        "full IBC update (batches {}+{} critic, {}+{} actor): median {:.3} ms (p10 {:.3}, p90 {:.3}), {:.0} updates/s",
+        preset.agent.critic_demo_batch,
+        preset.agent.critic_replay_batch,
+        preset.agent.actor_demo_batch,
+        preset.agent.actor_replay_batch,
+        report.full_update_ms,
+        report.full_update_ms_p10,
+        report.full_update_ms_p90,
+        report.updates_per_s
+    ));
+    emit(&format!(
+        "environment: {:.0} steps/s",
+        report.env_steps_per_s
+    ));
+    emit(&format!(
+        "training, end to end: {:.2} episodes/s",
+        report.episodes_per_s
+    ));
+    emit(&format!(
+        "trajectory optimiser, fixed-goal scene: {:.0} ms median",
+        report.optimise_ms
+    ));
+    if let (Some(p), Some(speedup)) = (&report.pytorch, report.speedup_vs_pytorch) {
+        emit(&format!(
+            "PyTorch {} (one thread), same update: median {:.3} ms (p10 {:.3}, p90 {:.3}); ours is {speedup:.2}x faster",
+            p.torch, p.full_update_ms, p.full_update_ms_p10, p.full_update_ms_p90
+        ));
+    }
 }

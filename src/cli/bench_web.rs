@@ -79,42 +79,8 @@ pub fn run(json: bool) -> Result<()> {
     let fixed = task::fixed_scene(&preset.task);
     let scenes: Vec<Scene> = ibc_dmp::eval::test_scenes(&preset, 200, 5)?;
 
-    let mut probe = Vec::new();
-    for scene in &scenes {
-        let t = Instant::now();
-        let episode = task::rollout(&preset, *scene, policy.controller());
-        let metrics = ibc_dmp::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
-        let text = protocol::probe_result(None, 1, "shipped", &episode, &metrics);
-        let positions = episode
-            .positions
-            .iter()
-            .flatten()
-            .map(|&v| v as f32)
-            .collect();
-        let line = protocol::LineProps {
-            color: "#ffffff".into(),
-            opacity: 1.0,
-            label: String::new(),
-            of: protocol::LineOf::Path {},
-        };
-        let node = Node::new("/probe/path", protocol::NodeProps::Line(line))
-            .with_array("positions", positions);
-        std::hint::black_box((text, node.encode()));
-        probe.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    probe.sort_by(f64::total_cmp);
-
-    let mut maps = Vec::new();
-    let mut rollouts = 0;
-    for i in 0..7 {
-        let obstacle = [0.1 + 0.02 * i as f64, 0.15, 0.16];
-        let t = Instant::now();
-        let map =
-            outcome_map(&policy, "shipped".into(), 1, obstacle).map_err(anyhow::Error::msg)?;
-        maps.push(t.elapsed().as_secs_f64() * 1e3);
-        rollouts = map.l_ar.len() + map.tests.len();
-    }
-    maps.sort_by(f64::total_cmp);
+    let probe = probe_times(&policy, &preset, &scenes);
+    let (maps, rollouts) = outcome_map_times(&policy)?;
 
     let mut trips = round_trips(&preset, fixed, 100)?;
     trips.sort_by(f64::total_cmp);
@@ -169,36 +135,84 @@ pub fn run(json: bool) -> Result<()> {
     if json {
         emit(&serde_json::to_string(&report)?);
     } else {
-        emit(&format!(
-            "probe on the server (rollout, metrics, encode): median {:.2} ms (p90 {:.2})",
-            report.probe_ms, report.probe_ms_p90
-        ));
-        emit(&format!(
-            "outcome map ({} rollouts in one batch, one core): median {:.0} ms",
-            report.outcome_map_rollouts, report.outcome_map_ms
-        ));
-        emit(&format!(
-            "probe over the websocket, sent to answered: median {:.2} ms (p90 {:.2}, {} probes)",
-            report.round_trip_ms, report.round_trip_ms_p90, report.round_trips
-        ));
-        emit(&format!(
-            "serve's memory: {:.0} MB, {:.0} KB per idle websocket client ({:.0} KB per client that never reads; {} clients), {:.0} MB once they closed",
-            report.rss_base_mb, report.rss_per_client_kb, report.rss_per_stalled_client_kb, report.clients, report.rss_after_close_mb
-        ));
-        emit(&format!(
-            "e-stop with {} clients flooding probes ({:.0} answered a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0}); unloaded {:.0} ms ({} trials each)",
-            report.estop_flooders, report.flood_probes_per_s, report.estop_ack_ms, report.estop_ack_ms_p90, report.estop_stopped_ms, report.estop_stopped_ms_p90, report.estop_stopped_unloaded_ms, report.estop_trials
-        ));
-        emit(&format!(
-            "e-stop with {} clients sending 59 KB messages of 5,400 keys ({:.0} refused a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0})",
-            report.estop_flooders, report.many_keys_per_s, report.estop_ack_many_keys_ms, report.estop_ack_many_keys_ms_p90, report.estop_stopped_many_keys_ms, report.estop_stopped_many_keys_ms_p90
-        ));
-        emit(&format!(
-            "e-stop from the operator's page opened with {} idle tokenless connections holding every seat: acked in {:.1} ms, the run shown stopped in {:.0} ms",
-            report.clients, report.estop_ack_idle_ms, report.estop_stopped_idle_ms
-        ));
+        print_web(&report);
     }
     Ok(())
+}
+
+/// Each probe on the server, rollout, metrics and encoding (ms), sorted.
+fn probe_times(policy: &Policy, preset: &Preset, scenes: &[Scene]) -> Vec<f64> {
+    let mut probe = Vec::new();
+    for scene in scenes {
+        let t = Instant::now();
+        let episode = task::rollout(preset, *scene, policy.controller());
+        let metrics = ibc_dmp::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
+        let text = protocol::probe_result(None, 1, "shipped", &episode, &metrics);
+        let positions = episode
+            .positions
+            .iter()
+            .flatten()
+            .map(|&v| v as f32)
+            .collect();
+        let line = protocol::LineProps {
+            color: "#ffffff".into(),
+            opacity: 1.0,
+            label: String::new(),
+            of: protocol::LineOf::Path {},
+        };
+        let node = Node::new("/probe/path", protocol::NodeProps::Line(line))
+            .with_array("positions", positions);
+        std::hint::black_box((text, node.encode()));
+        probe.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    probe.sort_by(f64::total_cmp);
+    probe
+}
+
+/// Seven outcome maps (ms), sorted, and the rollouts of one.
+fn outcome_map_times(policy: &Policy) -> Result<(Vec<f64>, usize)> {
+    let mut maps = Vec::new();
+    let mut rollouts = 0;
+    for i in 0..7 {
+        let obstacle = [0.1 + 0.02 * i as f64, 0.15, 0.16];
+        let t = Instant::now();
+        let map = outcome_map(policy, "shipped".into(), 1, obstacle).map_err(anyhow::Error::msg)?;
+        maps.push(t.elapsed().as_secs_f64() * 1e3);
+        rollouts = map.l_ar.len() + map.tests.len();
+    }
+    maps.sort_by(f64::total_cmp);
+    Ok((maps, rollouts))
+}
+
+fn print_web(report: &WebReport) {
+    emit(&format!(
+        "probe on the server (rollout, metrics, encode): median {:.2} ms (p90 {:.2})",
+        report.probe_ms, report.probe_ms_p90
+    ));
+    emit(&format!(
+        "outcome map ({} rollouts in one batch, one core): median {:.0} ms",
+        report.outcome_map_rollouts, report.outcome_map_ms
+    ));
+    emit(&format!(
+        "probe over the websocket, sent to answered: median {:.2} ms (p90 {:.2}, {} probes)",
+        report.round_trip_ms, report.round_trip_ms_p90, report.round_trips
+    ));
+    emit(&format!(
+        "serve's memory: {:.0} MB, {:.0} KB per idle websocket client ({:.0} KB per client that never reads; {} clients), {:.0} MB once they closed",
+        report.rss_base_mb, report.rss_per_client_kb, report.rss_per_stalled_client_kb, report.clients, report.rss_after_close_mb
+    ));
+    emit(&format!(
+        "e-stop with {} clients flooding probes ({:.0} answered a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0}); unloaded {:.0} ms ({} trials each)",
+        report.estop_flooders, report.flood_probes_per_s, report.estop_ack_ms, report.estop_ack_ms_p90, report.estop_stopped_ms, report.estop_stopped_ms_p90, report.estop_stopped_unloaded_ms, report.estop_trials
+    ));
+    emit(&format!(
+        "e-stop with {} clients sending 59 KB messages of 5,400 keys ({:.0} refused a second): acked in {:.1} ms (p90 {:.1}), the run shown stopped in {:.0} ms (p90 {:.0})",
+        report.estop_flooders, report.many_keys_per_s, report.estop_ack_many_keys_ms, report.estop_ack_many_keys_ms_p90, report.estop_stopped_many_keys_ms, report.estop_stopped_many_keys_ms_p90
+    ));
+    emit(&format!(
+        "e-stop from the operator's page opened with {} idle tokenless connections holding every seat: acked in {:.1} ms, the run shown stopped in {:.0} ms",
+        report.clients, report.estop_ack_idle_ms, report.estop_stopped_idle_ms
+    ));
 }
 
 /// `serve`'s loop on a thread, and a websocket client timing `n` probes.

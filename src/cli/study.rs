@@ -100,25 +100,73 @@ pub fn run(args: StudyArgs) -> Result<()> {
         args.out.display()
     );
 
-    let multi = MultiProgress::new();
-    let total = multi.add(ProgressBar::new((jobs.len() * episodes) as u64));
-    total.set_style(
-        ProgressStyle::with_template(
-            "study {bar:40.green/white} {pos}/{len} episodes [{elapsed} < {eta}]",
-        )
-        .expect("valid template"),
-    );
-    let style =
-        ProgressStyle::with_template("  {prefix:<14} {bar:30.cyan/blue} {pos:>4}/{len} {msg}")
-            .expect("valid template");
-    let bars: Mutex<HashMap<(AgentKind, u64), ProgressBar>> = Mutex::new(HashMap::new());
-    let progress = |p: Progress| {
-        let mut bars = bars.lock().unwrap_or_else(|e| e.into_inner());
+    let bars = StudyBars::new(jobs.len(), episodes);
+    let progress = |p: Progress| bars.show(p);
+    // Ctrl-C (or SIGTERM) stops every live run checkpointed and starts no other.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let pressed = std::sync::Arc::clone(&stop);
+    super::on_interrupt(
+        move || pressed.store(true, std::sync::atomic::Ordering::SeqCst),
+        || {},
+    )?;
+    let workers = study::Workers {
+        threads: args.jobs,
+        progress: &progress,
+        stop: &stop,
+    };
+    let runs = study::run_jobs(&preset, &jobs, episodes, &args.out, &demos, &workers);
+    bars.total.finish_and_clear();
+    let runs = runs?;
+    if shard.1 > 1 {
+        eprintln!(
+            "shard {}/{} done; merge every shard with `ibcdmp study report DIR...`",
+            shard.0, shard.1
+        );
+    }
+    let all = report::load_runs(std::slice::from_ref(&args.out))?;
+    let _ = runs;
+    write(&all, preset.task.obstacle_radius, &args.out.join("report"))
+}
+
+/// The study's progress bars: the total, and one per run while it lives.
+struct StudyBars {
+    multi: MultiProgress,
+    total: ProgressBar,
+    style: ProgressStyle,
+    bars: Mutex<HashMap<(AgentKind, u64), ProgressBar>>,
+    episodes: usize,
+}
+
+impl StudyBars {
+    fn new(runs: usize, episodes: usize) -> StudyBars {
+        let multi = MultiProgress::new();
+        let total = multi.add(ProgressBar::new((runs * episodes) as u64));
+        total.set_style(
+            ProgressStyle::with_template(
+                "study {bar:40.green/white} {pos}/{len} episodes [{elapsed} < {eta}]",
+            )
+            .expect("valid template"),
+        );
+        let style =
+            ProgressStyle::with_template("  {prefix:<14} {bar:30.cyan/blue} {pos:>4}/{len} {msg}")
+                .expect("valid template");
+        StudyBars {
+            multi,
+            total,
+            style,
+            bars: Mutex::new(HashMap::new()),
+            episodes,
+        }
+    }
+
+    fn show(&self, p: Progress) {
+        let (multi, total, episodes) = (&self.multi, &self.total, self.episodes);
+        let mut bars = self.bars.lock().unwrap_or_else(|e| e.into_inner());
         let mut bar = |job: study::Job| {
             bars.entry((job.agent, job.seed))
                 .or_insert_with(|| {
                     let b = multi.add(ProgressBar::new(episodes as u64));
-                    b.set_style(style.clone());
+                    b.set_style(self.style.clone());
                     b.set_prefix(format!("{} s{}", job.agent.label(), job.seed));
                     b
                 })
@@ -158,31 +206,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
                 ));
             }
         }
-    };
-    // Ctrl-C (or SIGTERM) stops every live run checkpointed and starts no other.
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let pressed = std::sync::Arc::clone(&stop);
-    super::on_interrupt(
-        move || pressed.store(true, std::sync::atomic::Ordering::SeqCst),
-        || {},
-    )?;
-    let workers = study::Workers {
-        threads: args.jobs,
-        progress: &progress,
-        stop: &stop,
-    };
-    let runs = study::run_jobs(&preset, &jobs, episodes, &args.out, &demos, &workers);
-    total.finish_and_clear();
-    let runs = runs?;
-    if shard.1 > 1 {
-        eprintln!(
-            "shard {}/{} done; merge every shard with `ibcdmp study report DIR...`",
-            shard.0, shard.1
-        );
     }
-    let all = report::load_runs(std::slice::from_ref(&args.out))?;
-    let _ = runs;
-    write(&all, preset.task.obstacle_radius, &args.out.join("report"))
 }
 
 fn write(runs: &[study::RunSummary], radius: f64, out: &std::path::Path) -> Result<()> {

@@ -47,32 +47,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     if args.checkpoint_every == 0 {
         bail!("--checkpoint-every 0: expected at least 1 (episodes between checkpoints)");
     }
-    let (dir, trainer, target) = match &args.resume {
-        Some(path) => {
-            let (dir, state, mut info) = RunDir::resume(path)?;
-            if let Some(n) = args.episodes {
-                dir.retarget(&mut info, n, state.episode)?;
-            }
-            let episodes = info.episodes;
-            (dir, Trainer::resume(state), episodes)
-        }
-        None => {
-            let preset = Preset::load(&args.preset)?;
-            let episodes = args.episodes.unwrap_or(preset.train.episodes);
-            let demos = if args.agent == AgentKind::Ddpg {
-                Vec::new()
-            } else {
-                demo_transitions(&preset, args.demos.as_deref())?
-            };
-            let trainer = Trainer::new(&preset, args.agent, args.seed, &demos)?;
-            let out = args
-                .out
-                .clone()
-                .unwrap_or_else(|| PathBuf::from(format!("runs/{}-s{}", args.agent, args.seed)));
-            let dir = RunDir::create(&out, &trainer.snapshot(), episodes)?;
-            (dir, trainer, episodes)
-        }
-    };
+    let (dir, trainer, target) = open_run(&args)?;
     if let Some(pid) = dir.took_over() {
         eprintln!(
             "note: {} was locked by process {pid}, which no longer runs; took its lock over",
@@ -105,7 +80,60 @@ pub fn train(args: TrainArgs) -> Result<()> {
         },
         || {},
     )?;
-    let bar = (!args.json && std::io::stderr().is_terminal()).then(|| {
+    let outcome = watch(&session, args.json, target, done, &path)?;
+    session.join();
+    outcome?;
+    if !args.json {
+        eprintln!(
+            "done: {}/policy.json (evaluate with `ibcdmp eval --policy {}`)",
+            path.display(),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// The run to train and the episode it trains to: resumed from its
+/// directory, or new from the preset (and its demonstrations) in a new one.
+fn open_run(args: &TrainArgs) -> Result<(RunDir, Trainer, usize)> {
+    Ok(match &args.resume {
+        Some(path) => {
+            let (dir, state, mut info) = RunDir::resume(path)?;
+            if let Some(n) = args.episodes {
+                dir.retarget(&mut info, n, state.episode)?;
+            }
+            let episodes = info.episodes;
+            (dir, Trainer::resume(state), episodes)
+        }
+        None => {
+            let preset = Preset::load(&args.preset)?;
+            let episodes = args.episodes.unwrap_or(preset.train.episodes);
+            let demos = if args.agent == AgentKind::Ddpg {
+                Vec::new()
+            } else {
+                demo_transitions(&preset, args.demos.as_deref())?
+            };
+            let trainer = Trainer::new(&preset, args.agent, args.seed, &demos)?;
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("runs/{}-s{}", args.agent, args.seed)));
+            let dir = RunDir::create(&out, &trainer.snapshot(), episodes)?;
+            (dir, trainer, episodes)
+        }
+    })
+}
+
+/// Shows the session's events (JSON lines, or a progress bar or a line every
+/// 10 episodes) until its last: how the run ended.
+fn watch(
+    session: &Session,
+    json: bool,
+    target: usize,
+    done: usize,
+    path: &Path,
+) -> Result<Result<()>> {
+    let bar = (!json && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(target as u64);
         b.set_style(
             ProgressStyle::with_template(
@@ -119,7 +147,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     let mut recent: Vec<f64> = Vec::new();
     let mut outcome = Ok(());
     for event in session.subscribe() {
-        if args.json {
+        if json {
             emit(&serde_json::to_string(&event)?);
         }
         match &event {
@@ -133,7 +161,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
                         "L-AR {:.3} (last 10: {mean:.3})  {:.0} updates/s",
                         e.l_ar, e.updates_per_s
                     ));
-                } else if !args.json && e.episode % 10 == 0 {
+                } else if !json && e.episode % 10 == 0 {
                     eprintln!(
                         "episode {:>5}  L-AR {:.3}  last-10 mean {mean:.3}",
                         e.episode, e.l_ar
@@ -157,16 +185,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    session.join();
-    outcome?;
-    if !args.json {
-        eprintln!(
-            "done: {}/policy.json (evaluate with `ibcdmp eval --policy {}`)",
-            path.display(),
-            path.display()
-        );
-    }
-    Ok(())
+    Ok(outcome)
 }
 
 #[derive(clap::Args, Debug)]
