@@ -93,6 +93,17 @@ fn tool_pose(link: &Link) -> Result<Pose, String> {
     }
 }
 
+/// The work a scan message asks of the runtime, and why it refused it, if it did.
+type Reply = (Vec<ScanEffect>, Option<Refusal>);
+
+fn refuse(refusal: Refusal) -> Reply {
+    (Vec::new(), Some(refusal))
+}
+
+fn why(text: String) -> Refusal {
+    Refusal::new(Task::Scan, text)
+}
+
 /// Applies one message; returns the work to do and, for a refused request, why.
 pub fn update(
     scan: &mut Scan,
@@ -101,8 +112,6 @@ pub fn update(
     plan_running: bool,
     msg: ScanMsg,
 ) -> (Vec<ScanEffect>, Option<Refusal>) {
-    let refuse = |r: Refusal| (Vec::new(), Some(r));
-    let why = |text: String| Refusal::new(Task::Scan, text);
     let busy = if scan.running {
         Some("a scan is running")
     } else if plan_running {
@@ -111,89 +120,9 @@ pub fn update(
         None
     };
     match msg {
-        ScanMsg::Check { pose } => {
-            if let Some(busy) = busy {
-                return refuse(why(busy.into()).todo("wait for it to end"));
-            }
-            let Some(to) = scan.poses().find(|p| p.name == pose).cloned() else {
-                let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
-                return refuse(why(format!(
-                    "scan pose {}: {}",
-                    crate::excerpt::quoted(&pose),
-                    crate::names::expected_one_of(&pose, &names)
-                )));
-            };
-            scan.selected = pose;
-            scan.checked = None;
-            let from = match tool_pose(link) {
-                Ok(from) => from,
-                Err(e) => return refuse(why(e)),
-            };
-            match ScanMove::plan(&from, &to, scene, &scan.preset) {
-                Ok(m) => {
-                    let id = scan.next_id;
-                    scan.next_id += 1;
-                    scan.message = format!("{m}: confirm to move the arm");
-                    scan.checked = Some((id, m));
-                    (vec![], None)
-                }
-                Err(e) => {
-                    scan.message = format!("refused: {e}");
-                    refuse(why(e))
-                }
-            }
-        }
-        ScanMsg::Save => {
-            if let Some(busy) = busy {
-                return refuse(why(format!("{busy}: the tool is moving")));
-            }
-            let pose = match tool_pose(link) {
-                Ok(pose) => pose,
-                Err(e) => return refuse(why(e)),
-            };
-            if let Err(e) = scan.preset.fits(&pose) {
-                return refuse(why(format!(
-                    "the tool ({pose}) is not at a scan pose: expected {e}"
-                )));
-            }
-            scan.saved = Some(NamedPose::new(SAVED, pose));
-            scan.selected = SAVED.into();
-            scan.message = format!(
-                "saved the tool's pose as scan pose `{SAVED}` ({pose}); add it to a scan preset to keep it"
-            );
-            (vec![], None)
-        }
-        ScanMsg::Confirm { id } => {
-            if let Some(busy) = busy {
-                return refuse(why(busy.into()));
-            }
-            let Some((shown, m)) = &scan.checked else {
-                return refuse(why("no scan checked to confirm".into()).todo("check one first"));
-            };
-            if *shown != id {
-                return refuse(why(format!(
-                    "scan {id} is not the one shown (scan {shown}): nothing sent"
-                )));
-            }
-            let now = match tool_pose(link) {
-                Ok(now) => now,
-                Err(e) => return refuse(why(e)),
-            };
-            if let Err(e) = m.starts_at(&now) {
-                scan.checked = None;
-                return refuse(why(e));
-            }
-            let scan_move = Box::new(m.clone());
-            scan.running = true;
-            scan.message = format!("moving to scan pose {} (e-stop: X)", m.to.name);
-            (
-                vec![ScanEffect::Run {
-                    id,
-                    scan: scan_move,
-                }],
-                None,
-            )
-        }
+        ScanMsg::Check { pose } => check(scan, link, scene, busy, pose),
+        ScanMsg::Save => save(scan, link, busy),
+        ScanMsg::Confirm { id } => confirm(scan, link, busy, id),
         ScanMsg::Done { result } => {
             scan.running = false;
             let Some((_, m)) = scan.checked.take() else {
@@ -213,6 +142,102 @@ pub fn update(
             (vec![], None)
         }
     }
+}
+
+/// Checks the move to scan pose `pose` from where the tool is; shown for
+/// confirmation when it passes.
+fn check(
+    scan: &mut Scan,
+    link: &Link,
+    scene: Option<&StackScene>,
+    busy: Option<&str>,
+    pose: String,
+) -> Reply {
+    if let Some(busy) = busy {
+        return refuse(why(busy.into()).todo("wait for it to end"));
+    }
+    let Some(to) = scan.poses().find(|p| p.name == pose).cloned() else {
+        let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
+        return refuse(why(format!(
+            "scan pose {}: {}",
+            crate::excerpt::quoted(&pose),
+            crate::names::expected_one_of(&pose, &names)
+        )));
+    };
+    scan.selected = pose;
+    scan.checked = None;
+    let from = match tool_pose(link) {
+        Ok(from) => from,
+        Err(e) => return refuse(why(e)),
+    };
+    match ScanMove::plan(&from, &to, scene, &scan.preset) {
+        Ok(m) => {
+            let id = scan.next_id;
+            scan.next_id += 1;
+            scan.message = format!("{m}: confirm to move the arm");
+            scan.checked = Some((id, m));
+            (vec![], None)
+        }
+        Err(e) => {
+            scan.message = format!("refused: {e}");
+            refuse(why(e))
+        }
+    }
+}
+
+/// Saves the tool's pose as scan pose `saved`, when it fits the preset.
+fn save(scan: &mut Scan, link: &Link, busy: Option<&str>) -> Reply {
+    if let Some(busy) = busy {
+        return refuse(why(format!("{busy}: the tool is moving")));
+    }
+    let pose = match tool_pose(link) {
+        Ok(pose) => pose,
+        Err(e) => return refuse(why(e)),
+    };
+    if let Err(e) = scan.preset.fits(&pose) {
+        return refuse(why(format!(
+            "the tool ({pose}) is not at a scan pose: expected {e}"
+        )));
+    }
+    scan.saved = Some(NamedPose::new(SAVED, pose));
+    scan.selected = SAVED.into();
+    scan.message = format!(
+        "saved the tool's pose as scan pose `{SAVED}` ({pose}); add it to a scan preset to keep it"
+    );
+    (vec![], None)
+}
+
+/// Runs the move shown as `id`, if the tool is still where it was checked from.
+fn confirm(scan: &mut Scan, link: &Link, busy: Option<&str>, id: u64) -> Reply {
+    if let Some(busy) = busy {
+        return refuse(why(busy.into()));
+    }
+    let Some((shown, m)) = &scan.checked else {
+        return refuse(why("no scan checked to confirm".into()).todo("check one first"));
+    };
+    if *shown != id {
+        return refuse(why(format!(
+            "scan {id} is not the one shown (scan {shown}): nothing sent"
+        )));
+    }
+    let now = match tool_pose(link) {
+        Ok(now) => now,
+        Err(e) => return refuse(why(e)),
+    };
+    if let Err(e) = m.starts_at(&now) {
+        scan.checked = None;
+        return refuse(why(e));
+    }
+    let scan_move = Box::new(m.clone());
+    scan.running = true;
+    scan.message = format!("moving to scan pose {} (e-stop: X)", m.to.name);
+    (
+        vec![ScanEffect::Run {
+            id,
+            scan: scan_move,
+        }],
+        None,
+    )
 }
 
 #[cfg(test)]

@@ -367,24 +367,7 @@ fn build(
     };
     let mut o = String::new();
     if as_json {
-        let value = json!({
-            "trials": r.trials,
-            "transitions": r.transitions,
-            "clipped": r.clipped,
-            "clipped_motion": r.clipped_motion,
-            "tracking_error": r.tracking_error,
-            "tracking_error_motion": r.tracking_error_motion,
-            "truncated": r.truncated,
-            "collided": r.collided,
-            "skipped": r.skipped,
-            "source": r.source,
-            "synthetic": r.synthetic,
-            "preset": r.preset,
-            "formulation": r.formulation,
-            "goal": r.goal,
-            "out": out.map(|p| p.display().to_string()),
-            "format": written,
-        });
+        let value = build_json(r, out, written);
         super::emit(&serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
@@ -455,6 +438,32 @@ fn build(
     }
     super::emit(o.trim_end());
     Ok(())
+}
+
+/// The build's report as `--json` prints it.
+fn build_json(
+    r: &demo::BuildReport,
+    out: Option<&Path>,
+    written: Option<&'static str>,
+) -> serde_json::Value {
+    json!({
+        "trials": r.trials,
+        "transitions": r.transitions,
+        "clipped": r.clipped,
+        "clipped_motion": r.clipped_motion,
+        "tracking_error": r.tracking_error,
+        "tracking_error_motion": r.tracking_error_motion,
+        "truncated": r.truncated,
+        "collided": r.collided,
+        "skipped": r.skipped,
+        "source": r.source,
+        "synthetic": r.synthetic,
+        "preset": r.preset,
+        "formulation": r.formulation,
+        "goal": r.goal,
+        "out": out.map(|p| p.display().to_string()),
+        "format": written,
+    })
 }
 
 fn import(file: &Path, out: Option<&Path>, preset: &Preset, as_json: bool) -> Result<()> {

@@ -178,35 +178,9 @@ pub fn run_job(
         done: trainer.episode(),
     });
     let session = Session::start(trainer, episodes, Some(run), 25);
-    let commands = session.commands();
-    let mut failure = None;
-    let mut stopped = false;
-    for event in session.subscribe() {
-        if stop.load(Ordering::SeqCst) && !stopped {
-            // Checkpointed by the session as it stops.
-            stopped = commands.send(crate::session::Command::Stop).is_ok();
-        }
-        match &event {
-            Event::Episode(e) => progress(Progress::Episode {
-                job,
-                episode: e.episode,
-                l_ar: e.l_ar,
-            }),
-            Event::Failed { message, .. } => failure = Some(message.clone()),
-            _ => {}
-        }
-        if event.is_final() {
-            break;
-        }
-    }
-    let policy = session.policy();
-    session.join();
-    if let Some(message) = failure {
-        return Err(fail(message));
-    }
-    if stopped {
+    let Some(policy) = follow_job(session, job, progress, stop).map_err(fail)? else {
         return Ok(None);
-    }
+    };
     progress(Progress::Evaluating { job });
     let state =
         crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
@@ -239,6 +213,43 @@ pub fn run_job(
         summary: Box::new(summary.clone()),
     });
     Ok(Some(summary))
+}
+
+/// Follows a job's session to its end, asking it to stop once `stop` is set:
+/// its policy, none if it stopped part-way, or the message it failed with.
+fn follow_job(
+    session: Session,
+    job: Job,
+    progress: &(dyn Fn(Progress) + Sync),
+    stop: &AtomicBool,
+) -> Result<Option<std::sync::Arc<crate::policy::Policy>>, String> {
+    let commands = session.commands();
+    let mut failure = None;
+    let mut stopped = false;
+    for event in session.subscribe() {
+        if stop.load(Ordering::SeqCst) && !stopped {
+            // Checkpointed by the session as it stops.
+            stopped = commands.send(crate::session::Command::Stop).is_ok();
+        }
+        match &event {
+            Event::Episode(e) => progress(Progress::Episode {
+                job,
+                episode: e.episode,
+                l_ar: e.l_ar,
+            }),
+            Event::Failed { message, .. } => failure = Some(message.clone()),
+            _ => {}
+        }
+        if event.is_final() {
+            break;
+        }
+    }
+    let policy = session.policy();
+    session.join();
+    if let Some(message) = failure {
+        return Err(message);
+    }
+    Ok((!stopped).then_some(policy))
 }
 
 /// One job's end: its summary, none if it was stopped part-way, or its error.

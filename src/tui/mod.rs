@@ -191,28 +191,10 @@ impl Ui {
                 });
             }
             KeyCode::Char('f') if matches!(self.tab, Tab::Train | Tab::Runs) => {
-                self.form = Some(Form::new(
-                    FormKind::Filter,
-                    "Mark the runs to compare",
-                    vec![field(
-                        "filter",
-                        "agent=ibc",
-                        "agent=..., seed=... or part of a name",
-                    )],
-                ))
+                self.form = Some(filter_form())
             }
             KeyCode::Char('n') => self.form = Some(self.new_run_form()),
-            KeyCode::Char('o') => {
-                self.form = Some(Form::new(
-                    FormKind::Open,
-                    "Open run directories",
-                    vec![field(
-                        "path",
-                        "runs",
-                        "a run, a study's --out, or a folder of runs",
-                    )],
-                ))
-            }
+            KeyCode::Char('o') => self.form = Some(open_form()),
             KeyCode::Char(' ') => return self.pause_or_resume(app),
             KeyCode::Char('p') if self.tab != Tab::Probe => return self.pause_or_resume(app),
             KeyCode::Char('s') => return control(Command::Save),
@@ -439,6 +421,32 @@ fn evaluate(policy: PolicyChoice) -> Msg {
         episodes: EVAL_EPISODES,
         seed: 1,
     })
+}
+
+/// The form that marks the runs to compare (f).
+fn filter_form() -> Form {
+    Form::new(
+        FormKind::Filter,
+        "Mark the runs to compare",
+        vec![field(
+            "filter",
+            "agent=ibc",
+            "agent=..., seed=... or part of a name",
+        )],
+    )
+}
+
+/// The form that opens run directories (o).
+fn open_form() -> Form {
+    Form::new(
+        FormKind::Open,
+        "Open run directories",
+        vec![field(
+            "path",
+            "runs",
+            "a run, a study's --out, or a folder of runs",
+        )],
+    )
 }
 
 fn hyper_form(run: &crate::app::Run) -> Form {
