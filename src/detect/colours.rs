@@ -73,23 +73,7 @@ pub fn fit_colours(
             (p[c] as f32 * gains[c]).min(255.0) as u8
         }))
     };
-    let mut tops: Vec<Vec<[f32; 3]>> = vec![Vec::new(); COLOURS.len()];
-    let (mut cup, mut wood) = (Vec::new(), Vec::new());
-    for y in 0..height {
-        for x in 0..width {
-            let pixel = [x as f64 + 0.5, y as f64 + 0.5];
-            if let Some(k) = COLOURS
-                .iter()
-                .position(|&c| on_top(camera, pixel, scene, c))
-            {
-                tops[k].push(balanced(x, y));
-            } else if inside_rim(camera, pixel, scene) {
-                cup.push(balanced(x, y));
-            } else if clear_of_everything(camera, pixel, scene) {
-                wood.push(balanced(x, y));
-            }
-        }
-    }
+    let (tops, cup, wood) = sort_pixels(image, camera, scene, balanced);
     for (k, colour) in COLOURS.iter().enumerate() {
         enough_pixels(format!("{} cube's top", colour.name()), tops[k].len())?;
     }
@@ -143,6 +127,35 @@ pub fn fit_colours(
         fit: base.fit,
     };
     DetectPreset::parse(&fitted.to_toml(), "the fitted preset").map_err(ColourFitError::Invalid)
+}
+
+/// Each pixel's balanced colour (HSV) by what it shows: a cube's top (per
+/// colour of `COLOURS`), the cup's inside, or the table clear of everything.
+fn sort_pixels(
+    image: &RgbImage,
+    camera: &Camera,
+    scene: &StackScene,
+    balanced: impl Fn(u32, u32) -> [f32; 3],
+) -> (Vec<Vec<[f32; 3]>>, Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let (width, height) = image.dimensions();
+    let mut tops: Vec<Vec<[f32; 3]>> = vec![Vec::new(); COLOURS.len()];
+    let (mut cup, mut wood) = (Vec::new(), Vec::new());
+    for y in 0..height {
+        for x in 0..width {
+            let pixel = [x as f64 + 0.5, y as f64 + 0.5];
+            if let Some(k) = COLOURS
+                .iter()
+                .position(|&c| on_top(camera, pixel, scene, c))
+            {
+                tops[k].push(balanced(x, y));
+            } else if inside_rim(camera, pixel, scene) {
+                cup.push(balanced(x, y));
+            } else if clear_of_everything(camera, pixel, scene) {
+                wood.push(balanced(x, y));
+            }
+        }
+    }
+    (tops, cup, wood)
 }
 
 fn enough_pixels(object: String, pixels: usize) -> Result<(), ColourFitError> {

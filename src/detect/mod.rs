@@ -891,37 +891,14 @@ fn fit_cube(
     let eye = camera.base_from_camera.translation.vector;
     // The frame's edge cuts the region: no reach ending on it is the top's.
     let on_plane = hull_on_plane(&image_hull, camera, edge);
-    // Pixel centres reach half a pixel short of the region's edge.
-    let reach: Vec<(f64, f64)> = (0..DIRECTIONS)
-        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
-        .filter_map(|angle| {
-            let (s, c) = angle.sin_cos();
-            let (far, cut) = on_plane
-                .iter()
-                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
-                .max_by(|a, b| a.0.total_cmp(&b.0))?;
-            let far = far + pixel / 2.0;
-            (far > eye.x * c + eye.y * s && !cut).then_some((angle, far))
-        })
-        .collect();
+    let reach = top_reaches(&on_plane, [eye.x, eye.y], pixel);
     let Some((square, rms)) = fit_square(&reach) else {
         return Err(format!(
             "{} px, no square fits its outline",
             blob.pixels.len()
         ));
     };
-    // Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
-    // for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
-    // and an unweighted centroid leans to the near side.
-    let points: Vec<([f64; 2], f64)> = blob
-        .pixels
-        .iter()
-        .filter_map(|&p| {
-            let q = camera.back_project(centre(p), edge)?;
-            let (_, d) = camera.ray(centre(p));
-            Some(([q[0], q[1]], d[2].abs().powi(-3)))
-        })
-        .collect();
+    let points = weighted_points(blob, camera, edge);
     let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
     let side = 2.0 * square.half;
     // Mostly out of the frame: what is left cannot place it.
@@ -968,6 +945,40 @@ fn fit_cube(
         outline,
         doubts,
     })
+}
+
+/// The region's reach (angle, distance on the plane) along each of
+/// `DIRECTIONS` directions that passes the eye's foot `eye` and ends off the
+/// frame's edge: the top's outline. Pixel centres reach half a pixel short of
+/// the region's edge.
+fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<(f64, f64)> {
+    (0..DIRECTIONS)
+        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
+        .filter_map(|angle| {
+            let (s, c) = angle.sin_cos();
+            let (far, cut) = on_plane
+                .iter()
+                .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
+                .max_by(|a, b| a.0.total_cmp(&b.0))?;
+            let far = far + pixel / 2.0;
+            (far > eye[0] * c + eye[1] * s && !cut).then_some((angle, far))
+        })
+        .collect()
+}
+
+/// The blob's pixels on the plane z = `height`, each with its weight.
+/// Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
+/// for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
+/// and an unweighted centroid leans to the near side.
+fn weighted_points(blob: &Blob, camera: &Camera, height: f64) -> Vec<([f64; 2], f64)> {
+    blob.pixels
+        .iter()
+        .filter_map(|&p| {
+            let q = camera.back_project(centre(p), height)?;
+            let (_, d) = camera.ray(centre(p));
+            Some(([q[0], q[1]], d[2].abs().powi(-3)))
+        })
+        .collect()
 }
 
 /// The top's centre: the centroid of the region's points (on the top's
