@@ -267,7 +267,7 @@ fn no_function_in_src_is_over_the_limit() {
                 .map(|span| (shown.clone(), span)),
         );
     }
-    all.sort_by(|a, b| b.1.lines.cmp(&a.1.lines));
+    all.sort_by_key(|(_, span)| std::cmp::Reverse(span.lines));
     let (file, longest) = all.first().expect("src/ has functions");
     println!(
         "longest function in src/: {file}:{} `{}` {} lines ({} functions scanned)",

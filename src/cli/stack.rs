@@ -569,8 +569,11 @@ fn of(part: usize, whole: usize) -> String {
     format!("{part} of {whole}")
 }
 
-/// The rows of the trials' table: what, each policy's cell, the paper's.
-fn trial_rows() -> Vec<(&'static str, fn(&Summary) -> String, String)> {
+/// A row of the trials' table: what, each policy's cell, the paper's.
+type TrialRow = (&'static str, fn(&Summary) -> String, String);
+
+/// The rows of the trials' table that compare with the paper or say more.
+fn trial_rows() -> Vec<TrialRow> {
     let theirs = |part: usize| of(part, paper::TRIALS);
     vec![
         (

@@ -73,7 +73,7 @@ pub fn fit_colours(
             (p[c] as f32 * gains[c]).min(255.0) as u8
         }))
     };
-    let (tops, cup, wood) = sort_pixels(image, camera, scene, balanced);
+    let Sorted { tops, cup, wood } = sort_pixels(image, camera, scene, balanced);
     for (k, colour) in COLOURS.iter().enumerate() {
         enough_pixels(format!("{} cube's top", colour.name()), tops[k].len())?;
     }
@@ -129,14 +129,20 @@ pub fn fit_colours(
     DetectPreset::parse(&fitted.to_toml(), "the fitted preset").map_err(ColourFitError::Invalid)
 }
 
-/// Each pixel's balanced colour (HSV) by what it shows: a cube's top (per
-/// colour of `COLOURS`), the cup's inside, or the table clear of everything.
+/// An image's balanced colours (HSV) by what each pixel shows: a cube's top
+/// (per colour of `COLOURS`), the cup's inside, or the table clear of everything.
+struct Sorted {
+    tops: Vec<Vec<[f32; 3]>>,
+    cup: Vec<[f32; 3]>,
+    wood: Vec<[f32; 3]>,
+}
+
 fn sort_pixels(
     image: &RgbImage,
     camera: &Camera,
     scene: &StackScene,
     balanced: impl Fn(u32, u32) -> [f32; 3],
-) -> (Vec<Vec<[f32; 3]>>, Vec<[f32; 3]>, Vec<[f32; 3]>) {
+) -> Sorted {
     let (width, height) = image.dimensions();
     let mut tops: Vec<Vec<[f32; 3]>> = vec![Vec::new(); COLOURS.len()];
     let (mut cup, mut wood) = (Vec::new(), Vec::new());
@@ -155,7 +161,7 @@ fn sort_pixels(
             }
         }
     }
-    (tops, cup, wood)
+    Sorted { tops, cup, wood }
 }
 
 fn enough_pixels(object: String, pixels: usize) -> Result<(), ColourFitError> {
