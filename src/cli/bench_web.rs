@@ -17,6 +17,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use tokio::sync::oneshot;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 
@@ -460,24 +461,80 @@ fn many_keys(_: usize) -> String {
     text
 }
 
+/// The load's clients, on a thread and runtime of their own as other programs
+/// would be (so the operator's client is not held up by them in this process),
+/// connected.
+struct LoadClients {
+    /// Sent to end them.
+    stop: oneshot::Sender<()>,
+    /// Once they are connected, or why not.
+    connected: oneshot::Receiver<Result<()>>,
+    /// How many messages they had answered.
+    thread: std::thread::JoinHandle<Result<usize>>,
+}
+
+fn start_load(addr: &str, load: Load) -> LoadClients {
+    let (stop, stopped) = oneshot::channel::<()>();
+    let (ready, connected) = oneshot::channel::<Result<()>>();
+    let addr = addr.to_string();
+    let thread = std::thread::spawn(move || {
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        runtime.block_on(async move {
+            let flooding = Arc::new(AtomicBool::new(true));
+            let mut floods = Vec::new();
+            let mut idle = Vec::new();
+            let opened: Result<()> = async {
+                match load {
+                    Load::Flood(n, message) => {
+                        for _ in 0..n {
+                            let ws = connect_when_free(&addr).await?;
+                            floods.push(tokio::spawn(flood(ws, Arc::clone(&flooding), message)));
+                        }
+                    }
+                    Load::Idle(n) => {
+                        for _ in 0..n {
+                            idle.push(connect_when_free(&addr).await?);
+                        }
+                    }
+                }
+                Ok(())
+            }
+            .await;
+            let failed = opened.is_err();
+            let _ = ready.send(opened);
+            if !failed {
+                let _ = stopped.await;
+            }
+            flooding.store(false, Ordering::SeqCst);
+            drop(idle);
+            let mut answered = 0;
+            for f in floods {
+                answered += f.await??;
+            }
+            Ok(answered)
+        })
+    });
+    LoadClients {
+        stop,
+        connected,
+        thread,
+    }
+}
+
 /// `trials` plans dispatched to the simulated arm from the operator's
 /// connection and e-stopped while it moves, under `load`.
 async fn estops(served: &Served, load: Load, trials: usize) -> Result<Estops> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut floods = Vec::new();
-    let mut idle = Vec::new();
-    match load {
-        Load::Flood(n, message) => {
-            for _ in 0..n {
-                let ws = connect_when_free(&served.addr).await?;
-                floods.push(tokio::spawn(flood(ws, Arc::clone(&stop), message)));
-            }
-        }
-        Load::Idle(n) => {
-            for _ in 0..n {
-                idle.push(connect_when_free(&served.addr).await?);
-            }
-        }
+    let LoadClients {
+        stop,
+        connected,
+        thread,
+    } = start_load(&served.addr, load);
+    match connected.await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => return Err(e.context("connecting the load's clients")),
+        Err(_) => anyhow::bail!("the load's thread ended: {:?}", thread.join()),
     }
     let flood_start = Instant::now();
     let mut w = Watcher {
@@ -520,12 +577,10 @@ async fn estops(served: &Served, load: Load, trials: usize) -> Result<Estops> {
             "the run ended but not by the e-stop: {summary}"
         );
     }
-    stop.store(true, Ordering::SeqCst);
-    drop(idle);
-    let mut probes = 0;
-    for f in floods {
-        probes += f.await??;
-    }
+    let _ = stop.send(());
+    let probes = thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the load's thread panicked"))??;
     ack.sort_by(f64::total_cmp);
     stopped.sort_by(f64::total_cmp);
     Ok(Estops {
@@ -536,9 +591,9 @@ async fn estops(served: &Served, load: Load, trials: usize) -> Result<Estops> {
 }
 
 /// Messages, each sent once the last is answered, until `stop`; how many were answered.
-async fn flood(mut ws: Ws, stop: Arc<AtomicBool>, message: fn(usize) -> String) -> Result<usize> {
+async fn flood(mut ws: Ws, flooding: Arc<AtomicBool>, message: fn(usize) -> String) -> Result<usize> {
     let mut answered = 0;
-    while !stop.load(Ordering::SeqCst) {
+    while flooding.load(Ordering::SeqCst) {
         ws.send(Message::text(message(answered))).await?;
         loop {
             if let Message::Text(t) = ws.next().await.context("the server closed")?? {

@@ -284,6 +284,9 @@ fn run_plan(args: StackArgs) -> Result<()> {
             unwritten.join("; ")
         );
     }
+    if let Some(why) = link.as_ref().and_then(|l| l.refusal.as_ref()) {
+        bail!("link to {}: up, but no plan would be sent: {why}", arm.name());
+    }
     if matches!(report.status, PlanStatus::Failed | PlanStatus::Refused) {
         // One line, whatever the arm's own messages hold.
         bail!("{}", report.summary.replace(['\n', '\r'], " "));

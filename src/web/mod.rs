@@ -15,7 +15,7 @@ use rand::Rng;
 use scene::Store;
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
-use tokio::sync::{oneshot, watch};
+use tokio::sync::{mpsc, oneshot, watch};
 
 /// The default address: loopback, so nothing else on the network reaches it.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -44,6 +44,8 @@ pub struct Shared {
     token: String,
     loopback: bool,
     addr: SocketAddr,
+    /// The operator's upgraded connections, to the thread that serves them.
+    operators: mpsc::UnboundedSender<std::net::TcpStream>,
 }
 
 impl Shared {
@@ -63,8 +65,9 @@ impl Shared {
 /// A running server; dropping it stops it.
 pub struct WebServer {
     shared: Arc<Shared>,
-    stop: Option<oneshot::Sender<()>>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    /// The thread that accepts every connection, and the one that serves the
+    /// operator's: each ends when told.
+    threads: Vec<(oneshot::Sender<()>, std::thread::JoinHandle<()>)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -94,6 +97,7 @@ impl WebServer {
         let hex = |rng: &mut rand::rngs::ThreadRng, n: usize| -> String {
             (0..n).map(|_| format!("{:02x}", rng.gen::<u8>())).collect()
         };
+        let (operators, handed) = mpsc::unbounded_channel();
         let shared = Arc::new(Shared {
             seats: Default::default(),
             parsing: tokio::sync::Semaphore::new(1),
@@ -104,29 +108,24 @@ impl WebServer {
             token: hex(&mut rng, 24),
             loopback,
             addr,
+            operators,
         });
-        let tokio = tokio::runtime::Builder::new_current_thread()
-            .enable_io()
-            .enable_time()
-            .build()
-            .map_err(WebError::Runtime)?;
-        let (stop, stopped) = oneshot::channel();
         let serving = Arc::clone(&shared);
-        let thread = std::thread::Builder::new()
-            .name("web".into())
-            .spawn(move || {
-                tokio.block_on(async move {
-                    match tokio::net::TcpListener::from_std(listener) {
-                        Ok(l) => server::serve(l, serving, stopped).await,
-                        Err(e) => eprintln!("browser view: {e}"),
-                    }
-                })
-            })
-            .map_err(WebError::Runtime)?;
+        let all = serve_on("web", move |stop| async move {
+            match tokio::net::TcpListener::from_std(listener) {
+                Ok(l) => server::serve(l, serving, stop).await,
+                Err(e) => eprintln!("browser view: {e}"),
+            }
+        })?;
+        let serving = Arc::clone(&shared);
+        // The operator's page is read on a thread of its own: what the other
+        // connections send cannot hold up its e-stop.
+        let operators = serve_on("web-operator", move |stop| {
+            server::serve_operators(handed, serving, stop)
+        })?;
         let server = WebServer {
             shared,
-            stop: Some(stop),
-            thread: Some(thread),
+            threads: vec![all, operators],
         };
         server.publish(runtime);
         Ok(server)
@@ -159,13 +158,29 @@ impl View for WebServer {
 
 impl Drop for WebServer {
     fn drop(&mut self) {
-        if let Some(stop) = self.stop.take() {
+        for (stop, thread) in self.threads.drain(..) {
             let _ = stop.send(());
-        }
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+            let _ = thread.join();
         }
     }
+}
+
+/// `serve` on a runtime of its own, on a thread named `name`; the sender ends it.
+fn serve_on<F: std::future::Future<Output = ()>>(
+    name: &str,
+    serve: impl FnOnce(oneshot::Receiver<()>) -> F + Send + 'static,
+) -> Result<(oneshot::Sender<()>, std::thread::JoinHandle<()>), WebError> {
+    let tokio = tokio::runtime::Builder::new_current_thread()
+        .enable_io()
+        .enable_time()
+        .build()
+        .map_err(WebError::Runtime)?;
+    let (stop, stopped) = oneshot::channel();
+    let thread = std::thread::Builder::new()
+        .name(name.into())
+        .spawn(move || tokio.block_on(serve(stopped)))
+        .map_err(WebError::Runtime)?;
+    Ok((stop, thread))
 }
 
 /// The publisher of a session: the preset's frame and the shipped demonstrations.

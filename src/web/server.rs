@@ -3,7 +3,9 @@
 //! and queues the rest; a worker, which turns those requests into work on the
 //! runtime's thread, in order; and a writer, which sends the replies and what
 //! changed in the scene at most `ROUND_EVERY`, coalesced by path. Training never
-//! waits on a socket, and the e-stop never waits behind a probe.
+//! waits on a socket, and the e-stop never waits behind a probe. The
+//! operator's connections (opened with the token) run on a thread and runtime
+//! of their own (`serve_operators`): what the others send cannot delay theirs.
 
 use super::assets;
 use super::protocol::{self, Request, StackRequest, SUBPROTOCOL};
@@ -140,22 +142,13 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
         if let Err((status, reason)) = upgrade(&mut stream, &head).await {
             return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
         }
-        let config = WebSocketConfig::default()
-            .max_message_size(Some(MAX_FRAME))
-            .max_frame_size(Some(MAX_FRAME))
-            .read_buffer_size(READ_BUFFER)
-            .write_buffer_size(FRAGMENT);
-        let mut ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
-        match Seat::take(&shared, operator) {
-            Ok(seat) => client(ws, Arc::clone(&shared), seat, operator).await,
-            // A close frame, not a 503: a page can read its reason.
-            Err(reason) => {
-                let frame = CloseFrame {
-                    code: CloseCode::Again,
-                    reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
-                };
-                let _ = tokio::time::timeout(CLOSE_WAIT, ws.close(Some(frame))).await;
-            }
+        if !operator {
+            return websocket(stream, shared, false).await;
+        }
+        // Handed to the operator's thread (`serve_operators`); if that fails the
+        // connection closes and the page opens it again.
+        if let Ok(stream) = stream.into_std() {
+            let _ = shared.operators.send(stream);
         }
         return;
     }
@@ -184,6 +177,50 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
     };
     let body = if head.method == "HEAD" { &[][..] } else { body };
     respond(&mut stream, status, mime, body, &extra).await;
+}
+
+/// A websocket on `stream`, upgraded, for as long as the client stays, or
+/// closed at once with the reason when there is no seat for it.
+async fn websocket(stream: TcpStream, shared: Arc<Shared>, operator: bool) {
+    let config = WebSocketConfig::default()
+        .max_message_size(Some(MAX_FRAME))
+        .max_frame_size(Some(MAX_FRAME))
+        .read_buffer_size(READ_BUFFER)
+        .write_buffer_size(FRAGMENT);
+    let mut ws = WebSocketStream::from_raw_socket(stream, Role::Server, Some(config)).await;
+    match Seat::take(&shared, operator) {
+        Ok(seat) => client(ws, Arc::clone(&shared), seat, operator).await,
+        // A close frame, not a 503: a page can read its reason.
+        Err(reason) => {
+            let frame = CloseFrame {
+                code: CloseCode::Again,
+                reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+            };
+            let _ = tokio::time::timeout(CLOSE_WAIT, ws.close(Some(frame))).await;
+        }
+    }
+}
+
+/// Serves the operator's websockets, handed over by `connection` once
+/// upgraded, on this thread's runtime until `stop` fires.
+pub async fn serve_operators(
+    mut handed: mpsc::UnboundedReceiver<std::net::TcpStream>,
+    shared: Arc<Shared>,
+    stop: oneshot::Receiver<()>,
+) {
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            _ = &mut stop => break,
+            stream = handed.recv() => match stream.map(TcpStream::from_std) {
+                Some(Ok(stream)) => {
+                    tokio::spawn(websocket(stream, Arc::clone(&shared), true));
+                }
+                Some(Err(_)) => {} // dropped: the page opens it again
+                None => break,
+            }
+        }
+    }
 }
 
 const COOKIE: &str = "ibcdmp_token";
