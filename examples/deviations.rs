@@ -3,7 +3,7 @@
 
 use ibc_dmp::config::{Formulation, GainNorm, Preset};
 use ibc_dmp::dmp::Vec3;
-use ibc_dmp::eval::mean_std;
+use ibc_dmp::util::stats::mean_std;
 use ibc_dmp::task::{self, Scene};
 use rand::{Rng, SeedableRng};
 

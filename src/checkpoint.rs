@@ -6,8 +6,8 @@
 //! and an FNV-1a 64 checksum of everything before it.
 
 use crate::agent::replay::ReplayBuffer;
-use crate::checksum::fnv1a;
-use crate::fsutil;
+use crate::util::checksum::fnv1a;
+use crate::util::fsutil;
 use crate::task::Transition;
 use crate::train::Snapshot;
 use std::borrow::Cow;

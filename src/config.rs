@@ -1,7 +1,7 @@
 //! Presets: every hyperparameter of the paper's Tables II-IV (and the choices its
 //! text leaves open) as one serde struct, loaded from TOML and validated.
 
-use crate::excerpt;
+use crate::util::excerpt::{self, toml_message};
 use crate::task::{Transition, ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -412,7 +412,7 @@ impl Preset {
     /// when no such file exists.
     pub fn load(path: &Path) -> Result<Preset, PresetError> {
         let shown = path.display().to_string();
-        match crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES) {
+        match crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES) {
             Ok(text) => Preset::parse(&text, &shown),
             // Only a file that is not there falls back: one that cannot be read is an error.
             Err(cause) if cause.kind() == std::io::ErrorKind::NotFound => match shipped(path) {
@@ -651,8 +651,8 @@ impl Preset {
 fn unknown(shown: &str) -> PresetError {
     let names: Vec<&str> = SHIPPED.iter().map(|(name, _)| *name).collect();
     PresetError::Unknown {
-        path: crate::excerpt::cut(shown, crate::excerpt::MAX_CHARS),
-        hint: crate::names::expected_one_of(shown, &names),
+        path: crate::util::excerpt::cut(shown, crate::util::excerpt::MAX_CHARS),
+        hint: crate::util::names::expected_one_of(shown, &names),
     }
 }
 
@@ -706,27 +706,6 @@ fn network_parameters(input: usize, hidden: &[usize], output: usize) -> usize {
         .windows(2)
         .map(|w| w[0].saturating_mul(w[1]).saturating_add(w[1]))
         .fold(0usize, usize::saturating_add)
-}
-
-/// A TOML error with the position and a short excerpt of the line, never the whole line.
-pub(crate) fn toml_message(e: &toml::de::Error, text: &str) -> String {
-    let message = excerpt::message(e.message().trim());
-    let Some(span) = e.span() else {
-        return format!("TOML parse error: {message}");
-    };
-    let mut at = span.start.min(text.len());
-    while !text.is_char_boundary(at) {
-        at -= 1;
-    }
-    let line_start = text[..at].rfind(['\n', '\r']).map_or(0, |i| i + 1);
-    let line_end = text[at..].find(['\n', '\r']).map_or(text.len(), |i| at + i);
-    let line = text[..at].matches('\n').count() + 1;
-    let column = text[line_start..at].chars().count();
-    let near = excerpt::around(&text[line_start..line_end], column, excerpt::MAX_CHARS);
-    format!(
-        "TOML parse error at line {line}, column {}: {message}; near \"{near}\"",
-        column + 1
-    )
 }
 
 struct Validator<'a> {

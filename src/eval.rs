@@ -6,6 +6,7 @@ use crate::optimise::{self, OptimiseConfig};
 use crate::paths::{self, PathMetrics};
 use crate::policy::Policy;
 use crate::task::{self, Episode, Scene, SceneError};
+use crate::util::stats::mean_std;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -128,38 +129,6 @@ pub fn on_all_cores<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -
             .flat_map(|h| h.join().expect("a worker finishes"))
             .collect()
     })
-}
-
-/// Population mean and standard deviation.
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN);
-    }
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    (
-        m,
-        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt(),
-    )
-}
-
-/// The `q` quantile (0..1) of sorted values, linearly interpolated between
-/// neighbours (numpy's and matplotlib's default); NaN for none.
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let Some(last) = sorted.len().checked_sub(1) else {
-        return f64::NAN;
-    };
-    let rank = q.clamp(0.0, 1.0) * last as f64;
-    let i = rank.floor() as usize;
-    let j = (i + 1).min(last);
-    sorted[i] + (rank - i as f64) * (sorted[j] - sorted[i])
-}
-
-/// The median of finite values (NaN for none).
-pub fn median(values: &[f64]) -> f64 {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    v.sort_by(f64::total_cmp);
-    quantile(&v, 0.5)
 }
 
 /// Runs `episodes` test-domain episodes (scenes drawn from `seed`) and the fixed-goal case.

@@ -6,19 +6,12 @@ pub mod agent;
 pub mod app;
 pub mod arm;
 pub mod checkpoint;
-pub mod checksum;
 pub mod config;
-pub mod csv;
 pub mod demo;
 pub mod detect;
 pub mod dmp;
 pub mod eval;
-pub mod excerpt;
-pub mod fsutil;
-pub mod guard;
 pub mod hub;
-pub mod json;
-pub mod names;
 pub mod nn;
 pub mod optimise;
 pub mod paths;
@@ -30,6 +23,7 @@ pub mod study;
 pub mod task;
 pub mod train;
 pub mod tui;
+pub mod util;
 pub mod web;
 
 /// Cases per property test (fuzz target): 64 by default, `PROPTEST_CASES` for a long run.

@@ -156,7 +156,7 @@ pub fn cem(
         }
         for i in 0..dims {
             let values: Vec<f64> = scored[..elites].iter().map(|(_, w)| w[i]).collect();
-            let (m, s) = crate::eval::mean_std(&values);
+            let (m, s) = crate::util::stats::mean_std(&values);
             mean[i] = m;
             // A floor keeps the search from collapsing before it settles.
             std[i] = s.max(0.01 * std0);

@@ -3,8 +3,8 @@
 
 use crate::agent::AgentKind;
 use crate::config::Preset;
-use crate::fsutil;
-use crate::json;
+use crate::util::fsutil;
+use crate::util::json;
 use crate::nn::{Mlp, Workspace};
 use crate::task::{self, Episode, Scene, ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};

@@ -12,7 +12,7 @@
 use crate::agent::AgentKind;
 use crate::checkpoint::{self, CheckpointError};
 use crate::config::{limits, HyperChange};
-use crate::fsutil;
+use crate::util::fsutil;
 use crate::policy::Policy;
 use crate::train::{EpisodeEvent, Snapshot};
 use serde::{Deserialize, Serialize};
@@ -84,7 +84,7 @@ impl RunLock {
                                 "{} names no process ({:?}); another process may be taking it, \
                                  or delete it if none writes this run",
                                 path.display(),
-                                crate::excerpt::cut(text.trim(), crate::excerpt::MAX_CHARS)
+                                crate::util::excerpt::cut(text.trim(), crate::util::excerpt::MAX_CHARS)
                             )))
                         }
                     }
@@ -146,9 +146,9 @@ impl RunInfo {
     pub fn parse(text: &str, path: &Path) -> Result<RunInfo, RunError> {
         // Field paths in errors, duplicate keys refused.
         let info: RunInfo =
-            crate::json::from_slice(text.as_bytes()).map_err(|e| RunError::Invalid {
+            crate::util::json::from_slice(text.as_bytes()).map_err(|e| RunError::Invalid {
                 path: path.display().to_string(),
-                message: crate::excerpt::message(&e.to_string()),
+                message: crate::util::excerpt::message(&e.to_string()),
             })?;
         check_target(&path.display().to_string(), info.episodes, 0)?;
         Ok(info)

@@ -222,7 +222,7 @@ impl Worker {
             // A bug in an episode fails the run, as an error does; the last
             // checkpoint stays as it was written.
             let what = format!("episode {}", self.episode() + 1);
-            let step = crate::guard::guarded(&what, || self.step())
+            let step = crate::util::guard::guarded(&what, || self.step())
                 .and_then(|r| r.map_err(|e| e.to_string()));
             match step {
                 Ok(event) => {

@@ -124,7 +124,7 @@ proptest! {
     fn action_csv(bytes in prop::collection::vec(any::<u8>(), 0..512), e in edits()) {
         let valid = format!("fx,fy,fz\n{}", "1,-2.5,3e-1\n".repeat(20));
         for input in [text(&bytes), text(&apply(valid.as_bytes(), &e))] {
-            match ibc_dmp::csv::parse_table(&input, &ibc_dmp::csv::ACTION_HEADER, "a.csv") {
+            match ibc_dmp::util::csv::parse_table(&input, &ibc_dmp::util::csv::ACTION_HEADER, "a.csv") {
                 Ok(t) => {
                     prop_assert_eq!(t.rows.len(), t.lines.len());
                     prop_assert!(t.rows.iter().flatten().all(|v| v.is_finite()));
@@ -195,7 +195,7 @@ proptest! {
     fn run_info_json(bytes in prop::collection::vec(any::<u8>(), 0..256), e in edits()) {
         let valid = br#"{"agent": "ibc", "seed": 3, "episodes": 500}"#;
         for input in [bytes.clone(), apply(valid, &e)] {
-            if let Err(err) = ibc_dmp::json::from_slice::<ibc_dmp::run::RunInfo>(&input) {
+            if let Err(err) = ibc_dmp::util::json::from_slice::<ibc_dmp::run::RunInfo>(&input) {
                 readable(err)?;
             }
         }

@@ -150,15 +150,15 @@ pub struct RunFollower {
 impl RunFollower {
     pub fn open(dir: &Path) -> Result<RunFollower, FollowError> {
         let info_path = dir.join("run.json");
-        let text = crate::fsutil::read_text_capped(&info_path, crate::fsutil::MAX_RUN_INFO_BYTES)
+        let text = crate::util::fsutil::read_text_capped(&info_path, crate::util::fsutil::MAX_RUN_INFO_BYTES)
             .map_err(io(&info_path))?;
-        let info = crate::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
+        let info = crate::util::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
             path: info_path.display().to_string(),
             message: e.to_string(),
         })?;
-        let preset_name = crate::fsutil::read_text_capped(
+        let preset_name = crate::util::fsutil::read_text_capped(
             &dir.join("preset.toml"),
-            crate::fsutil::MAX_PRESET_BYTES,
+            crate::util::fsutil::MAX_PRESET_BYTES,
         )
         .ok()
         .and_then(|toml| preset_name(&toml))
@@ -415,7 +415,7 @@ mod tests {
     use super::*;
     use crate::agent::AgentKind;
     use crate::config::Preset;
-    use crate::fsutil::write_atomic;
+    use crate::util::fsutil::write_atomic;
     use crate::run::RunDir;
     use std::io::Write;
 

@@ -18,7 +18,7 @@ use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
 use crate::demo;
 use crate::eval;
-use crate::guard::guarded;
+use crate::util::guard::guarded;
 use crate::policy::{Policy, Shipped};
 use crate::run::RunDir;
 use crate::session::Session;
@@ -393,8 +393,8 @@ impl Runtime {
                             Task::Probe,
                             format!(
                                 "policy {}: {}",
-                                crate::excerpt::quoted(&name),
-                                crate::names::expected_one_of(&name, &names)
+                                crate::util::excerpt::quoted(&name),
+                                crate::util::names::expected_one_of(&name, &names)
                             ),
                         ));
                     };

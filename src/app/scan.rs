@@ -119,8 +119,8 @@ pub fn update(
                 let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
                 return refuse(why(format!(
                     "scan pose {}: {}",
-                    crate::excerpt::quoted(&pose),
-                    crate::names::expected_one_of(&pose, &names)
+                    crate::util::excerpt::quoted(&pose),
+                    crate::util::names::expected_one_of(&pose, &names)
                 )));
             };
             scan.selected = pose;

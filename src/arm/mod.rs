@@ -7,7 +7,7 @@ pub mod poses;
 pub mod scan;
 pub mod sim;
 
-use crate::excerpt::{cut, MAX_CHARS};
+use crate::util::excerpt::{cut, MAX_CHARS};
 use kortex::client::{Credentials, Timing, DEFAULT_PORT};
 use kortex::KortexArm;
 use serde::{Deserialize, Serialize};

@@ -78,7 +78,7 @@ impl Default for ScanPreset {
 impl ScanPreset {
     pub fn load(path: &Path) -> Result<ScanPreset, String> {
         let shown = path.display().to_string();
-        let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES)
+        let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
             .map_err(|e| format!("scan preset {shown}: {e}"))?;
         ScanPreset::parse(&text, &shown)
     }
@@ -87,7 +87,7 @@ impl ScanPreset {
         let p: ScanPreset = toml::from_str(text).map_err(|e| {
             format!(
                 "scan preset {shown}: {}",
-                crate::config::toml_message(&e, text)
+                crate::util::excerpt::toml_message(&e, text)
             )
         })?;
         let fail = |key: &str, value: String, expected: &str| {

@@ -106,7 +106,7 @@ fn password_file(path: &std::path::Path) -> Result<String> {
             "--password-file {shown}: mode {mode:03o} lets others read it; expected the owner's only (chmod 600 {shown})"
         );
     }
-    let text = ibc_dmp::fsutil::read_text_capped(path, 4096)
+    let text = ibc_dmp::util::fsutil::read_text_capped(path, 4096)
         .with_context(|| format!("--password-file {shown}"))?;
     match text.lines().next().map(str::trim_end) {
         Some(p) if !p.is_empty() => Ok(p.to_string()),

@@ -6,6 +6,7 @@ use ibc_dmp::agent::AgentKind;
 use ibc_dmp::config::Preset;
 use ibc_dmp::task;
 use ibc_dmp::train::{self, Trainer};
+use ibc_dmp::util::stats::percentile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -140,10 +141,6 @@ fn time_pytorch(python: &Path, preset: &Preset, updates: usize) -> Result<Pytorc
             stdout.trim()
         )
     })
-}
-
-pub(super) fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 pub fn run(args: BenchArgs) -> Result<()> {

@@ -3,7 +3,7 @@
 //! drawing every 50 ms (into ratatui's TestBackend: the same layout and diffing
 //! work, without a terminal's I/O), through the same runtime.
 
-use super::bench::percentile;
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{bail, Result};
 use ibc_dmp::agent::AgentKind;

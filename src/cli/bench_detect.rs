@@ -2,7 +2,7 @@
 //! (the issue's budget: 20 ms), on rendered scenes with every camera effect
 //! on (issue 24's hard set).
 
-use super::bench::percentile;
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::Result;
 use ibc_dmp::detect::preset::DetectPreset;

@@ -2,7 +2,7 @@
 //! included (issue 20's budget: median under 1 s, 95th percentile under 3 s),
 //! with the shipped stacking policy, on generated scenes no trial uses.
 
-use super::bench::percentile;
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::Result;
 use ibc_dmp::policy::Shipped;

@@ -1,7 +1,7 @@
 //! `ibcdmp bench --web`: what the browser view's server takes per probe and per
 //! outcome map, on one core, and a probe's round trip over a real websocket.
 
-use super::bench::percentile;
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{Context, Result};
 use futures_util::{SinkExt, StreamExt};

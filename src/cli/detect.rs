@@ -13,7 +13,7 @@ use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::{Setup, ToolPose};
 use ibc_dmp::detect::{colours, load_image, measure, overlay};
-use ibc_dmp::fsutil;
+use ibc_dmp::util::fsutil;
 use ibc_dmp::stack::scene::StackScene;
 use std::path::PathBuf;
 

@@ -19,7 +19,7 @@ use anyhow::{bail, Context, Result};
 use ibc_dmp::checkpoint;
 use ibc_dmp::config::{limits, Preset};
 use ibc_dmp::demo;
-use ibc_dmp::excerpt::{cut, MAX_CHARS};
+use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::policy::{Policy, Shipped};
 use ibc_dmp::task::Transition;
 use std::path::Path;
@@ -141,7 +141,7 @@ pub fn existing_policy(path: &Path) -> Result<&Path> {
     bail!(
         "policy {}: no such file, nor a shipped policy: {}, or a policy file, a checkpoint or a run directory",
         cut(&shown, MAX_CHARS),
-        ibc_dmp::names::expected_one_of(&shown, &names)
+        ibc_dmp::util::names::expected_one_of(&shown, &names)
     )
 }
 

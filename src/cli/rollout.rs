@@ -118,7 +118,7 @@ pub fn print_summary(preset: &Preset, ep: &Episode) {
 /// Reads at least `steps` force rows fx,fy,fz; warns (one line) when rows an
 /// episode uses exceed `|f| <= limit`, which the DMP clips them to.
 fn read_actions(path: &Path, steps: usize, limit: f64) -> Result<Vec<[f64; 3]>> {
-    let table = ibc_dmp::csv::read_table(path, &ibc_dmp::csv::ACTION_HEADER)?;
+    let table = ibc_dmp::util::csv::read_table(path, &ibc_dmp::util::csv::ACTION_HEADER)?;
     if table.rows.len() < steps {
         bail!(
             "{}: {} action rows, expected at least {steps} (one per step)",

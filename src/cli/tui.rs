@@ -11,7 +11,7 @@ use ibc_dmp::app::stack::StackMsg;
 use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, DEFAULT_PARALLEL};
 use ibc_dmp::config::Preset;
 use ibc_dmp::detect::watch::{Frame, Setup, ToolPose, Watcher};
-use ibc_dmp::guard::guarded;
+use ibc_dmp::util::guard::guarded;
 use ibc_dmp::policy::Policy;
 use ibc_dmp::task;
 use ibc_dmp::tui::{self, Ui};

@@ -3,6 +3,7 @@
 
 use super::{build, shipped_trials, table_one, DemoError};
 use crate::config::Preset;
+use crate::util::stats::percentile;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -17,7 +18,7 @@ impl Timing {
     fn of(mut ms: Vec<f64>) -> Timing {
         ms.sort_by(f64::total_cmp);
         Timing {
-            median_ms: ms.get(ms.len() / 2).copied().unwrap_or(0.0),
+            median_ms: if ms.is_empty() { 0.0 } else { percentile(&ms, 0.5) },
             min_ms: ms.first().copied().unwrap_or(0.0),
         }
     }

@@ -147,7 +147,7 @@ pub fn save_transitions(path: &Path, transitions: &[Transition]) -> Result<(), D
 
 pub fn load_transitions(path: &Path) -> Result<Vec<Transition>, DemoError> {
     let shown = path.display().to_string();
-    let bytes = crate::fsutil::read_capped(path, crate::fsutil::MAX_DEMO_BUFFER_BYTES).map_err(
+    let bytes = crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_DEMO_BUFFER_BYTES).map_err(
         |error| DemoError::Read {
             path: shown.clone(),
             error,
@@ -185,17 +185,17 @@ pub fn write_transitions_csv(path: &Path, transitions: &[Transition]) -> Result<
 /// Reads the authors' 25-column format: every value finite and within f32 range,
 /// done 0 or 1; a header line is optional.
 pub fn read_transitions_csv(path: &Path) -> Result<Vec<Transition>, DemoError> {
-    let table = crate::csv::read_table(path, &COLUMN_NAMES)?;
+    let table = crate::util::csv::read_table(path, &COLUMN_NAMES)?;
     rows_to_transitions(&table, &path.display().to_string())
 }
 
 pub fn parse_transitions_csv(text: &str, name: &str) -> Result<Vec<Transition>, DemoError> {
-    let table = crate::csv::parse_table(text, &COLUMN_NAMES, name)?;
+    let table = crate::util::csv::parse_table(text, &COLUMN_NAMES, name)?;
     rows_to_transitions(&table, name)
 }
 
 fn rows_to_transitions(
-    table: &crate::csv::Table,
+    table: &crate::util::csv::Table,
     name: &str,
 ) -> Result<Vec<Transition>, DemoError> {
     if table.rows.is_empty() {

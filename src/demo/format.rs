@@ -7,7 +7,7 @@
 //! whose data are unusable is skipped with its reason in `TrialSet::skipped`.
 
 use super::DemoError;
-use crate::excerpt::quoted;
+use crate::util::excerpt::quoted;
 use crate::task::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -226,7 +226,7 @@ pub fn load_trials_with_table(trajectories: &Path, table: &Path) -> Result<Trial
 fn read_text(path: &Path) -> Result<String, DemoError> {
     let shown = path.display().to_string();
     let bytes =
-        crate::fsutil::read_capped(path, crate::fsutil::MAX_CSV_BYTES).map_err(|error| {
+        crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES).map_err(|error| {
             DemoError::Read {
                 path: shown.clone(),
                 error,
@@ -399,7 +399,7 @@ pub fn table_checksum(table: &str) -> u64 {
             rows.push('\n');
         }
     }
-    crate::checksum::fnv1a(rows.as_bytes())
+    crate::util::checksum::fnv1a(rows.as_bytes())
 }
 
 /// Takes the link line out of the comments and, when there is one, checks that the
@@ -565,7 +565,7 @@ pub fn format_trials(set: &TrialSet) -> (String, String) {
 pub fn write_trials(trajectories: &Path, set: &TrialSet) -> Result<PathBuf, DemoError> {
     let (traj, table) = format_trials(set);
     let table_path = trial_table_path(trajectories);
-    crate::fsutil::write_atomic_all(&[
+    crate::util::fsutil::write_atomic_all(&[
         (trajectories, traj.as_bytes()),
         (&table_path, table.as_bytes()),
     ])

@@ -160,14 +160,14 @@ pub enum DemoError {
         first: String,
     },
     #[error(transparent)]
-    Csv(#[from] crate::csv::CsvError),
+    Csv(#[from] crate::util::csv::CsvError),
     #[error(transparent)]
     Scene(#[from] SceneError),
 }
 
 /// Writes a file atomically (see `fsutil::write_atomic`).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DemoError> {
-    crate::fsutil::write_atomic(path, bytes).map_err(|error| DemoError::Write {
+    crate::util::fsutil::write_atomic(path, bytes).map_err(|error| DemoError::Write {
         path: path.display().to_string(),
         error,
     })

@@ -41,16 +41,16 @@ pub const POSE_HEADER: [&str; 6] = ["x", "y", "z", "theta_x", "theta_y", "theta_
 
 /// A poses file's poses, one per frame: `frames` of them.
 pub fn read_poses(path: &std::path::Path, frames: usize) -> Result<Vec<Pose>, String> {
-    let table = crate::csv::read_table(path, &POSE_HEADER).map_err(|e| e.to_string())?;
+    let table = crate::util::csv::read_table(path, &POSE_HEADER).map_err(|e| e.to_string())?;
     poses_of(&table, &path.display().to_string(), frames)
 }
 
 pub fn parse_poses(text: &str, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
-    let table = crate::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
+    let table = crate::util::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
     poses_of(&table, shown, frames)
 }
 
-fn poses_of(table: &crate::csv::Table, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
+fn poses_of(table: &crate::util::csv::Table, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
     if table.rows.len() != frames {
         return Err(format!(
             "{shown}: {} poses, expected one per frame ({frames})",

@@ -90,7 +90,7 @@ impl Pose {
 
     /// Parses "x,y,z,theta_x,theta_y,theta_z".
     pub fn parse(text: &str) -> Result<Pose, String> {
-        let shown = crate::excerpt::cut(text, crate::excerpt::MAX_CHARS);
+        let shown = crate::util::excerpt::cut(text, crate::util::excerpt::MAX_CHARS);
         let values: Vec<f64> = text
             .split(',')
             .map(|s| s.trim().parse::<f64>())
@@ -212,7 +212,7 @@ impl Calibration {
             _ => {}
         }
         let path = Path::new(name);
-        let text = crate::fsutil::read_text_capped(path, 1 << 16)
+        let text = crate::util::fsutil::read_text_capped(path, 1 << 16)
             .map_err(|e| format!("camera calibration {name}: {e} (expected a TOML file, gen3-640x480 or gen3-1280x720)"))?;
         Calibration::parse(&text, name)
     }
@@ -221,7 +221,7 @@ impl Calibration {
         let c: Calibration = toml::from_str(text).map_err(|e| {
             format!(
                 "camera calibration {shown}: {}",
-                crate::config::toml_message(&e, text)
+                crate::util::excerpt::toml_message(&e, text)
             )
         })?;
         let i = &c.intrinsics;

@@ -12,6 +12,7 @@ use super::camera::Camera;
 use super::preset::{self, CubeClass, CupClass, DetectPreset, TableClass};
 use super::{table_seen, white_balance};
 use crate::stack::scene::{Colour, StackScene, COLOURS};
+use crate::util::stats::percentile;
 use image::RgbImage;
 
 /// Why no colours were fitted.
@@ -163,9 +164,10 @@ fn round(v: f32) -> f32 {
 /// The `q` quantile (0..1) of `values`; 0 for none.
 fn quantile(mut values: Vec<f32>, q: f32) -> f32 {
     values.sort_by(f32::total_cmp);
-    match values.len() {
-        0 => 0.0,
-        n => values[((n - 1) as f32 * q).round() as usize],
+    if values.is_empty() {
+        0.0
+    } else {
+        percentile(&values, q)
     }
 }
 

@@ -6,6 +6,7 @@ use super::preset::DetectPreset;
 use super::render::{Effect, Effects};
 use super::{detect, quarter_turn, render, Status};
 use crate::stack::proposal::Object;
+use crate::util::stats::percentile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -29,12 +30,7 @@ impl Errors {
     fn of(mut values: Vec<f64>) -> Errors {
         values.sort_by(f64::total_cmp);
         let count = values.len();
-        let at = |q: f64| {
-            values
-                .get(((count.saturating_sub(1)) as f64 * q).round() as usize)
-                .copied()
-                .unwrap_or(f64::NAN)
-        };
+        let at = |q: f64| percentile(&values, q);
         Errors {
             count,
             mean: values.iter().sum::<f64>() / count.max(1) as f64,

@@ -186,7 +186,7 @@ const MAX_IMAGE_BYTES: u64 = 64 << 20;
 pub fn load_image(path: &Path) -> Result<RgbImage, DetectError> {
     let shown = path.display().to_string();
     let bytes =
-        crate::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| DetectError::Read {
+        crate::util::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| DetectError::Read {
             path: shown.clone(),
             cause,
         })?;

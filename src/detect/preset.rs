@@ -194,7 +194,7 @@ impl DetectPreset {
 
     pub fn load(path: &Path) -> Result<DetectPreset, String> {
         let shown = path.display().to_string();
-        let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_PRESET_BYTES)
+        let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
             .map_err(|e| format!("detector preset {shown}: {e}"))?;
         DetectPreset::parse(&text, &shown)
     }
@@ -203,7 +203,7 @@ impl DetectPreset {
         let p: DetectPreset = toml::from_str(text).map_err(|e| {
             format!(
                 "detector preset {shown}: {}",
-                crate::config::toml_message(&e, text)
+                crate::util::excerpt::toml_message(&e, text)
             )
         })?;
         let fail = |key: String, value: String, expected: &str| {

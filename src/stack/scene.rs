@@ -3,8 +3,8 @@
 //! (base centre, radius, height) and the GOAL where the column is built. From a
 //! JSON file (data/README.md), or generated (section VII-A's placements).
 
-use crate::excerpt;
-use crate::json;
+use crate::util::excerpt;
+use crate::util::json;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -111,7 +111,7 @@ impl StackScene {
 
     pub fn load(path: &Path) -> Result<StackScene, SceneError> {
         let shown = path.display().to_string();
-        let bytes = crate::fsutil::read_capped(path, MAX_SCENE_BYTES).map_err(|cause| {
+        let bytes = crate::util::fsutil::read_capped(path, MAX_SCENE_BYTES).map_err(|cause| {
             SceneError::Read {
                 path: shown.clone(),
                 cause,

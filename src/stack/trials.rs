@@ -9,8 +9,8 @@ use super::refine;
 use super::scene::StackScene;
 use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
-use crate::eval::median;
-use crate::fsutil::write_atomic;
+use crate::util::stats::{median, percentile};
+use crate::util::fsutil::write_atomic;
 use crate::policy::Policy;
 use crate::study::plot::{
     self, BoxGroup, BoxPanel, BoxPlot, Figure, PlotError, Reference, PAPER_BASELINE,
@@ -316,11 +316,8 @@ pub fn trial(
 pub fn planning_seconds(trials: &[Trial]) -> (f64, f64) {
     let mut t: Vec<f64> = trials.iter().map(|t| t.planning_seconds).collect();
     t.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        t.get(((t.len().max(1) - 1) as f64 * q).round() as usize)
-            .copied()
-    };
-    (median(&t), at(0.95).unwrap_or(0.0))
+    let p95 = if t.is_empty() { 0.0 } else { percentile(&t, 0.95) };
+    (median(&t), p95)
 }
 
 /// A refusal's kind: its message without the label and with every number a `#`.

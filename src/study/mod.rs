@@ -27,7 +27,7 @@ pub struct RunSummary {
 }
 
 use crate::config::Preset;
-use crate::fsutil;
+use crate::util::fsutil;
 use crate::run::RunDir;
 use crate::session::{Event, Session};
 use crate::task::Transition;
@@ -151,7 +151,7 @@ pub fn run_job(
     };
     let dir = job.dir(out);
     let summary_path = dir.join("summary.json");
-    let earlier = crate::fsutil::read_text_capped(&summary_path, crate::fsutil::MAX_SUMMARY_BYTES)
+    let earlier = crate::util::fsutil::read_text_capped(&summary_path, crate::util::fsutil::MAX_SUMMARY_BYTES)
         .ok()
         .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
         .filter(|s| s.episodes == episodes && s.preset == preset.name);

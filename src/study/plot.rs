@@ -9,7 +9,7 @@
 //! measure text with the system font and would make the SVG depend on one too.
 
 use crate::agent::AgentKind;
-use crate::fsutil::write_atomic;
+use crate::util::fsutil::write_atomic;
 use crate::paths::PathMetrics;
 use crate::task::Scene;
 use plotters::coord::Shift;
@@ -62,7 +62,7 @@ impl CurveBand {
                 .filter_map(|c| c.get(i).copied())
                 .filter(|v| v.is_finite())
                 .collect();
-            let (m, s) = crate::eval::mean_std(&values);
+            let (m, s) = crate::util::stats::mean_std(&values);
             mean.push(m);
             std.push(s);
         }
@@ -227,7 +227,7 @@ impl BoxStats {
             return None;
         }
         v.sort_by(f64::total_cmp);
-        let q = |p: f64| crate::eval::quantile(&v, p);
+        let q = |p: f64| crate::util::stats::quantile(&v, p);
         let (q1, median, q3) = (q(0.25), q(0.5), q(0.75));
         let reach = 1.5 * (q3 - q1);
         let inside = || {

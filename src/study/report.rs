@@ -14,8 +14,9 @@
 use super::plot::{self, CurveBand, Figure, FixedGoalPanel, PlotError, Trajectory};
 use super::RunSummary;
 use crate::agent::AgentKind;
-use crate::eval::{mean_std, EvalReport};
-use crate::fsutil::write_atomic;
+use crate::eval::EvalReport;
+use crate::util::stats::mean_std;
+use crate::util::fsutil::write_atomic;
 use crate::paths::{self, PathMetrics};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
@@ -659,7 +660,7 @@ pub fn load_runs(dirs: &[PathBuf]) -> Result<Vec<RunSummary>, ReportError> {
 
 /// Reads and parses one `summary.json`.
 pub fn read_summary(path: &Path) -> Result<RunSummary, ReportError> {
-    let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_SUMMARY_BYTES)
+    let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_SUMMARY_BYTES)
         .map_err(io_error(path))?;
     serde_json::from_str(&text).map_err(|cause| ReportError::Json {
         path: path.display().to_string(),

@@ -307,7 +307,7 @@ fn band(curves: &[Vec<(f64, f64)>]) -> Band {
     at.into_iter()
         .filter(|(_, v)| v.len() >= 2)
         .map(|(x, v)| {
-            let (m, s) = crate::eval::mean_std(&v);
+            let (m, s) = crate::util::stats::mean_std(&v);
             (x as f64, m, s)
         })
         .collect()

@@ -2,7 +2,7 @@
 //! server's text messages.
 
 use crate::config::limits::WORKSPACE;
-use crate::excerpt;
+use crate::util::excerpt;
 use crate::stack::proposal::Object;
 use crate::stack::scene::Colour;
 use crate::task::Episode;

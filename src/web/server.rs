@@ -152,7 +152,7 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
             Err(reason) => {
                 let frame = CloseFrame {
                     code: CloseCode::Again,
-                    reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+                    reason: crate::util::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
                 };
                 let _ = tokio::time::timeout(CLOSE_WAIT, ws.close(Some(frame))).await;
             }
@@ -302,7 +302,7 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
         _ => {
             return Err(format!(
                 "bad request line {}",
-                crate::excerpt::quoted(first)
+                crate::util::excerpt::quoted(first)
             ))
         }
     };
@@ -323,8 +323,8 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
                 return Err(format!(
                     "header {} given twice ({} and {}): expected it once",
                     name.trim(),
-                    crate::excerpt::quoted(e.get()),
-                    crate::excerpt::quoted(value)
+                    crate::util::excerpt::quoted(e.get()),
+                    crate::util::excerpt::quoted(value)
                 ));
             }
             // A list-valued header may come in parts (RFC 9110 section 5.3).
@@ -357,7 +357,7 @@ fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
                 403,
                 format!(
                     "Host {}: this server listens on loopback only; use http://{}/",
-                    crate::excerpt::quoted(host),
+                    crate::util::excerpt::quoted(host),
                     shared.addr
                 ),
             ));
@@ -385,7 +385,7 @@ fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
                     403,
                     format!(
                         "Origin {}: expected this server's own page, http://{host}",
-                        crate::excerpt::quoted(origin)
+                        crate::util::excerpt::quoted(origin)
                     ),
                 ));
             }
@@ -640,7 +640,7 @@ fn closing(error: &WsError) -> Option<CloseFrame> {
     };
     Some(CloseFrame {
         code,
-        reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+        reason: crate::util::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
     })
 }
 

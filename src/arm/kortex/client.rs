@@ -8,7 +8,7 @@ use super::codes;
 use super::frame::{self, FrameError, FrameInfo, MessageInfo, Packet, ServiceInfo};
 use super::framing::{self, FRAME_TYPE_NOTIFICATION, FRAME_TYPE_REQUEST, FRAME_TYPE_RESPONSE};
 use super::messages::{self as m, Rpc};
-use crate::excerpt;
+use crate::util::excerpt;
 use prost::Message;
 use std::collections::HashMap;
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};

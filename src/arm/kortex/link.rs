@@ -8,7 +8,7 @@ use crate::arm::poses::{still, PoseLog};
 use crate::arm::scan::ScanMove;
 use crate::arm::{Arm, Link};
 use crate::detect::camera::Pose;
-use crate::guard::guarded;
+use crate::util::guard::guarded;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;

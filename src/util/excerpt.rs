@@ -50,6 +50,27 @@ pub fn around(line: &str, at: usize, max: usize) -> String {
     format!("{before}{}", cut(&body, max))
 }
 
+/// A TOML error with the position and a short excerpt of the line, never the whole line.
+pub(crate) fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let message = message(e.message().trim());
+    let Some(span) = e.span() else {
+        return format!("TOML parse error: {message}");
+    };
+    let mut at = span.start.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let line_start = text[..at].rfind(['\n', '\r']).map_or(0, |i| i + 1);
+    let line_end = text[at..].find(['\n', '\r']).map_or(text.len(), |i| at + i);
+    let line = text[..at].matches('\n').count() + 1;
+    let column = text[line_start..at].chars().count();
+    let near = around(&text[line_start..line_end], column, MAX_CHARS);
+    format!(
+        "TOML parse error at line {line}, column {}: {message}; near \"{near}\"",
+        column + 1
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

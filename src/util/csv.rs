@@ -1,6 +1,6 @@
 //! Reading numeric CSV files with errors that name the file, the line and the value.
 
-use crate::excerpt::quoted;
+use crate::util::excerpt::quoted;
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
@@ -35,7 +35,7 @@ pub struct Table {
 pub fn read_table(path: &Path, header: &[&str]) -> Result<Table, CsvError> {
     let shown = path.display().to_string();
     let bytes =
-        crate::fsutil::read_capped(path, crate::fsutil::MAX_CSV_BYTES).map_err(|cause| {
+        crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES).map_err(|cause| {
             CsvError::Read {
                 path: shown.clone(),
                 cause,

@@ -14,7 +14,7 @@ pub fn guarded<T>(what: &str, work: impl FnOnce() -> T) -> Result<T, String> {
             .unwrap_or_else(|| "no message".into());
         format!(
             "{what} failed: an internal error ({}); please report it",
-            crate::excerpt::message(&why)
+            crate::util::excerpt::message(&why)
         )
     })
 }

@@ -1,7 +1,7 @@
 //! Reading the project's JSON files (policies, run.json): a key given twice is an
 //! error, and every error names the path of its field (`actor.params[7]`).
 
-use crate::excerpt::{message, quoted};
+use crate::util::excerpt::{message, quoted};
 use serde::de::{self, DeserializeOwned, Deserializer, MapAccess, SeqAccess, Visitor};
 use std::collections::HashSet;
 use std::fmt;
