@@ -2,8 +2,8 @@
 //! Issue 3 asks for the whole chain in well under a second in a release build.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ibc_dmp::config::Preset;
-use ibc_dmp::demo;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::demo;
 use std::hint::black_box;
 
 fn chain(c: &mut Criterion) {

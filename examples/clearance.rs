@@ -5,9 +5,9 @@
 //!
 //!   cargo run --release --example clearance -- POLICY.json SEED
 
-use ibc_dmp::eval;
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::Episode;
+use ibc_dmp::rl::eval;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task::Episode;
 
 fn clearance(e: &Episode) -> f64 {
     let o = e.scene.obstacle;
@@ -30,7 +30,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let policy = Policy::load(std::path::Path::new(&args[1])).expect("a policy");
     let seed: u64 = args[2].parse().expect("a seed");
-    let scenes = eval::test_scenes(&policy.preset, 100, seed).expect("scenes");
+    let scenes = ibc_dmp::rl::task::test_scenes(&policy.preset, 100, seed).expect("scenes");
     let eps = policy.rollout_many(&scenes);
     let hit: Vec<_> = eps.iter().filter(|e| e.collided).cloned().collect();
     let scenes_hit: Vec<_> = hit.iter().map(|e| e.scene).collect();

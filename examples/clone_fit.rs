@@ -13,10 +13,10 @@
 //! ITERATIONS of the optimiser (population 64, 8 elites) per relabelled path.
 //! DEMOS.bin caches the demo buffer (built and written when it does not exist).
 
-use ibc_dmp::config::Preset;
-use ibc_dmp::demo::{self, dagger};
-use ibc_dmp::eval;
-use ibc_dmp::optimise::OptimiseConfig;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::demo::{self, dagger};
+use ibc_dmp::rl::eval;
+use ibc_dmp::rl::optimise::OptimiseConfig;
 use std::path::Path;
 
 fn report(label: &str, imitator: &dagger::Imitator, preset: &Preset) {

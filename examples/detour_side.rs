@@ -6,9 +6,9 @@
 //!
 //!   cargo run --release --example detour_side [PRESET.toml] [SCENES]
 
-use ibc_dmp::config::Preset;
-use ibc_dmp::optimise::{optimise, OptimiseConfig};
-use ibc_dmp::task::{sample_scene, Episode};
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::optimise::{optimise, OptimiseConfig};
+use ibc_dmp::rl::task::{sample_scene, Episode};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

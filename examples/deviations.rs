@@ -1,10 +1,10 @@
 //! The measurements behind docs/deviations.md:
 //! `cargo run --release --example deviations`.
 
-use ibc_dmp::config::{Formulation, GainNorm, Preset};
-use ibc_dmp::dmp::Vec3;
+use ibc_dmp::rl::config::{Formulation, GainNorm, Preset};
+use ibc_dmp::rl::dmp::Vec3;
 use ibc_dmp::util::stats::mean_std;
-use ibc_dmp::task::{self, Scene};
+use ibc_dmp::rl::task::{self, Scene};
 use rand::{Rng, SeedableRng};
 
 /// Largest distance from the start-goal line under the maximal sideways force.

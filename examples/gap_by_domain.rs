@@ -5,9 +5,9 @@
 //!
 //!   cargo run --release --example gap_by_domain [POLICY.json] [SCENES]
 
-use ibc_dmp::optimise::{optimise, OptimiseConfig};
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::{self, sample_scene};
+use ibc_dmp::rl::optimise::{optimise, OptimiseConfig};
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task::{self, sample_scene};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -26,7 +26,7 @@ fn main() {
             let scene = sample_scene(&p.task, domain, &mut rng).expect("a scene");
             let e = task::rollout(p, scene, policy.controller());
             let best = optimise(p, scene, &OptimiseConfig::default());
-            let m = ibc_dmp::paths::PathMetrics::of_episode(&e, p.dmp.dt);
+            let m = ibc_dmp::rl::paths::PathMetrics::of_episode(&e, p.dmp.dt);
             gap += best.episode.l_ar - e.l_ar;
             len += m.length_ratio;
             high += m.highest_point;

@@ -7,7 +7,7 @@
 //!
 //!   cargo run --release --example move_offsets -- [SCENES] [SEED]
 
-use ibc_dmp::policy::Policy;
+use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::stack::{plan, scene::StackScene, trials::NOISE, RELEASE_HEIGHT};
 
 fn quantiles(mut v: Vec<f64>) -> String {
@@ -28,7 +28,7 @@ fn main() {
     let n: u64 = args.get(1).map_or(2000, |a| a.parse().expect("a count"));
     let seed: u64 = args.get(2).map_or(0, |a| a.parse().expect("a seed"));
     let policy = Policy::shipped();
-    let stack = ibc_dmp::config::Preset::shipped("stack").expect("the stack preset is shipped");
+    let stack = ibc_dmp::rl::config::Preset::shipped("stack").expect("the stack preset is shipped");
     // [kind][measure] -> values
     let mut m: Vec<[Vec<f64>; 6]> = (0..6).map(|_| Default::default()).collect();
     let mut labels = vec![String::new(); 6];

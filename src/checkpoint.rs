@@ -5,11 +5,11 @@
 //! trainer state, the replay buffer, the demo buffer (count u64 LE + transitions),
 //! and an FNV-1a 64 checksum of everything before it.
 
-use crate::agent::replay::ReplayBuffer;
+use crate::rl::agent::replay::ReplayBuffer;
 use crate::util::checksum::fnv1a;
 use crate::util::fsutil;
-use crate::task::Transition;
-use crate::train::Snapshot;
+use crate::rl::transition::Transition;
+use crate::rl::train::Snapshot;
 use std::borrow::Cow;
 use std::path::Path;
 
@@ -150,12 +150,12 @@ pub fn load(path: &Path) -> Result<Snapshot<'static>, CheckpointError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::AgentKind;
-    use crate::config::Preset;
-    use crate::train::Trainer;
+    use crate::rl::agent::AgentKind;
+    use crate::rl::config::Preset;
+    use crate::rl::train::Trainer;
 
     fn demos(p: &Preset) -> Vec<Transition> {
-        crate::train::random_transitions(p, 3000, &mut rand_chacha::ChaCha8Rng::seed_from_u64(4))
+        crate::rl::train::random_transitions(p, 3000, &mut rand_chacha::ChaCha8Rng::seed_from_u64(4))
             .unwrap()
     }
     use rand::SeedableRng;
@@ -186,7 +186,7 @@ mod tests {
         let mut resumed = Trainer::resume(state);
         resumed.run_episode().unwrap();
         resumed.run_episode().unwrap();
-        let strip = |v: &[crate::train::EpisodeEvent]| {
+        let strip = |v: &[crate::rl::train::EpisodeEvent]| {
             v.iter()
                 .map(|e| (e.l_ar, e.critic_loss, e.actor_loss, e.total_steps))
                 .collect::<Vec<_>>()

@@ -2,26 +2,16 @@
 //! demonstrations, with a multi-DoF dynamic movement primitive as the environment
 //! (Zhang, Hong, Soufi Enayati, Najjaran: IBC-DMP).
 
-pub mod agent;
 pub mod app;
 pub mod arm;
 pub mod checkpoint;
-pub mod config;
-pub mod demo;
 pub mod detect;
-pub mod dmp;
-pub mod eval;
 pub mod hub;
-pub mod nn;
-pub mod optimise;
-pub mod paths;
-pub mod policy;
+pub mod rl;
 pub mod run;
 pub mod session;
 pub mod stack;
 pub mod study;
-pub mod task;
-pub mod train;
 pub mod tui;
 pub mod util;
 pub mod web;

@@ -5,9 +5,9 @@ mod cli;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use cli::emit;
-use ibc_dmp::config::Preset;
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -9,12 +9,12 @@
 //! DIR/lock              the pid of the process writing the run, while it does
 //! ```
 
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::checkpoint::{self, CheckpointError};
-use crate::config::{limits, HyperChange};
+use crate::rl::config::{limits, HyperChange};
 use crate::util::fsutil;
-use crate::policy::Policy;
-use crate::train::{EpisodeEvent, Snapshot};
+use crate::rl::policy::Policy;
+use crate::rl::train::{EpisodeEvent, Snapshot};
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -489,13 +489,13 @@ impl RunDir {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::AgentKind;
-    use crate::config::Preset;
-    use crate::train::Trainer;
+    use crate::rl::agent::AgentKind;
+    use crate::rl::config::Preset;
+    use crate::rl::train::Trainer;
 
     fn trainer() -> Trainer {
         let p = Preset::shipped("quick").unwrap();
-        let demos = crate::train::random_transitions(
+        let demos = crate::rl::train::random_transitions(
             &p,
             500,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1),

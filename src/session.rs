@@ -2,11 +2,11 @@
 //! publishing its events through a hub (any number of subscribers) and a snapshot
 //! of the current policy. The CLI, the console and the browser view are its clients.
 
-use crate::config::HyperChange;
+use crate::rl::config::HyperChange;
 use crate::hub::{Hub, Subscriber};
-use crate::policy::Policy;
+use crate::rl::policy::Policy;
 use crate::run::{LogLine, RunDir, RunError, RunNote};
-use crate::train::{EpisodeEvent, TrainError, Trainer, TrainingPath};
+use crate::rl::train::{EpisodeEvent, TrainError, Trainer, TrainingPath};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -327,12 +327,12 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::AgentKind;
-    use crate::config::Preset;
+    use crate::rl::agent::AgentKind;
+    use crate::rl::config::Preset;
 
     fn trainer() -> Trainer {
         let p = Preset::shipped("quick").unwrap();
-        let demos = crate::train::random_transitions(
+        let demos = crate::rl::train::random_transitions(
             &p,
             2000,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1),

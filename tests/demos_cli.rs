@@ -78,7 +78,7 @@ fn build_gives_a_demo_buffer_in_range_and_round_trips_binary_and_csv() {
     let max = v["tracking_error"]["max"].as_f64().unwrap();
     assert!(mean > 0.0 && mean <= max, "{mean} {max}");
     assert_eq!(v["synthetic"], true);
-    let loaded = ibc_dmp::demo::load_transitions(&bin).unwrap();
+    let loaded = ibc_dmp::rl::demo::load_transitions(&bin).unwrap();
     assert_eq!(loaded.len() as u64, n);
 
     // The CSV on request, and its import back, give the same transitions.
@@ -88,7 +88,7 @@ fn build_gives_a_demo_buffer_in_range_and_round_trips_binary_and_csv() {
     assert_eq!(imported["transitions"].as_u64().unwrap(), n);
     let again = dir.path().join("again.buf");
     json(&["demos", "import", s(&csv), "--out", s(&again), "--json"]);
-    assert_eq!(ibc_dmp::demo::load_transitions(&again).unwrap(), loaded);
+    assert_eq!(ibc_dmp::rl::demo::load_transitions(&again).unwrap(), loaded);
 }
 
 #[test]

@@ -5,12 +5,12 @@
 //! 64 cases per target by default, so `cargo test --release` stays fast; a long
 //! run: `PROPTEST_CASES=100000 cargo test --release --test fuzz`.
 
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
-use ibc_dmp::demo;
-use ibc_dmp::nn::{Mlp, Output};
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::Transition;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::demo;
+use ibc_dmp::rl::nn::{Mlp, Output};
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::transition::Transition;
 use proptest::prelude::*;
 
 fn config() -> ProptestConfig {

@@ -384,7 +384,7 @@ fn policy_and_run_file_errors_name_the_field_and_duplicate_keys_are_refused() {
 fn an_empty_demo_set_names_its_file() {
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("empty.buf");
-    ibc_dmp::demo::save_transitions(&empty, &[]).unwrap();
+    ibc_dmp::rl::demo::save_transitions(&empty, &[]).unwrap();
     let args = ["--preset", "quick", "--episodes", "1", "--demos", s(&empty)];
     let train: Vec<&str> = ["train"].iter().chain(&args).copied().collect();
     fails_with(&train, &["empty.buf", "no transitions"]);

@@ -4,8 +4,8 @@ mod common;
 
 use assert_cmd::Command;
 use common::ibcdmp;
-use ibc_dmp::config::Preset;
-use ibc_dmp::policy::{Policy, Shipped};
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::policy::{Policy, Shipped};
 
 #[test]
 fn the_main_job_runs_on_embedded_defaults_from_any_directory() {

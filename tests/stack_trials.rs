@@ -24,7 +24,7 @@ fn it_writes_the_trials_the_figures_and_a_json_summary() {
     let policies = summary["policies"].as_array().unwrap();
     assert_eq!(policies.len(), 1);
     let s = &policies[0];
-    assert_eq!(s["policy"], ibc_dmp::policy::Shipped::STACKING.name());
+    assert_eq!(s["policy"], ibc_dmp::rl::policy::Shipped::STACKING.name());
     assert_eq!(s["planner"], "refine");
     assert_eq!(s["trials"], 3);
     let count = |key: &str| s[key].as_u64().unwrap_or_else(|| panic!("{key}: {s}"));

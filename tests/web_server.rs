@@ -932,7 +932,7 @@ async fn confirm_the_detection(server: &Server, token: &str) {
 /// `stack` take (it read them as files: "cannot read policy robot").
 #[test]
 fn serve_takes_the_shipped_policies_by_name() {
-    for shipped in ibc_dmp::policy::Shipped::ALL {
+    for shipped in ibc_dmp::rl::policy::Shipped::ALL {
         let server = Server::start(&["--web", "127.0.0.1:0", "--policy", shipped.name()]);
         assert!(server.url.starts_with("http://"), "{}", server.url);
     }

@@ -3,8 +3,8 @@
 
 use super::refusal::{Refusal, Task};
 use super::{policy_source, Effect, PolicyChoice, Run};
-use crate::agent::AgentKind;
-use crate::eval::EvalReport;
+use crate::rl::agent::AgentKind;
+use crate::rl::eval::EvalReport;
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum EvalStatus {

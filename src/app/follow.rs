@@ -2,7 +2,7 @@
 //! job) may still be writing, for the console's Runs tab.
 
 use crate::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
-use crate::train::EpisodeEvent;
+use crate::rl::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -82,7 +82,7 @@ pub enum FollowWarning {
         to = .clipped.to(),
         value = .clipped.value,
         field = .clipped.field,
-        max = crate::config::limits::MAX_LOGGED_MAGNITUDE
+        max = crate::rl::config::limits::MAX_LOGGED_MAGNITUDE
     )]
     Clipped {
         path: String,
@@ -191,7 +191,7 @@ impl RunFollower {
 
     /// The complete lines appended to events.jsonl since the last poll (up to
     /// [`MAX_READ_PER_POLL`] bytes of them), their numbers clipped to
-    /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::config::limits::MAX_LOGGED_MAGNITUDE).
+    /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::rl::config::limits::MAX_LOGGED_MAGNITUDE).
     pub fn poll(&mut self) -> Result<Poll, FollowError> {
         let path = self.dir.join("events.jsonl");
         let Some(mut file) = self.open_log(&path)? else {
@@ -413,8 +413,8 @@ fn identity(_: &Metadata) -> Option<(u64, u64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::AgentKind;
-    use crate::config::Preset;
+    use crate::rl::agent::AgentKind;
+    use crate::rl::config::Preset;
     use crate::util::fsutil::write_atomic;
     use crate::run::RunDir;
     use std::io::Write;
@@ -624,7 +624,7 @@ mod tests {
         append(&log, &text);
         let mut follower = RunFollower::open(root.path()).unwrap();
         let poll = follower.poll().unwrap();
-        let max = crate::config::limits::MAX_LOGGED_MAGNITUDE;
+        let max = crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
         let clipped = (1..=30).map(|n| EpisodeEvent {
             l_ar: max,
             ..event(n)

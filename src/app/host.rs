@@ -125,8 +125,8 @@ mod tests {
 
     #[test]
     fn requests_get_their_own_replies_through_the_host_and_views_see_the_state() {
-        let preset = crate::config::Preset::shipped("quick").unwrap();
-        let app = App::new(crate::task::fixed_scene(&preset.task), 1);
+        let preset = crate::rl::config::Preset::shipped("quick").unwrap();
+        let app = App::new(crate::rl::task::fixed_scene(&preset.task), 1);
         let (tx, shown) = mpsc::channel();
         let host = Host::start(
             Runtime::new(app, std::path::PathBuf::from("runs")),

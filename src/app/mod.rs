@@ -17,13 +17,13 @@ pub use evals::{EvalJob, EvalMsg, EvalStatus};
 pub use probe::{OutcomeMap, Probe, ProbeMsg, ProbeResult, ProbeTarget, MAP_NX, MAP_NY, MAP_TESTS};
 pub use refusal::{Refusal, Task};
 
-use crate::agent::AgentKind;
-use crate::config::{HyperChange, Preset};
-use crate::policy::Shipped;
+use crate::rl::agent::AgentKind;
+use crate::rl::config::{HyperChange, Preset};
+use crate::rl::policy::Shipped;
 use crate::run::RunNote;
 use crate::session::{Command, Event};
-use crate::task::Scene;
-use crate::train::EpisodeEvent;
+use crate::rl::task::Scene;
+use crate::rl::train::EpisodeEvent;
 use std::path::PathBuf;
 
 pub type RunId = usize;

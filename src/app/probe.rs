@@ -4,8 +4,8 @@
 
 use super::refusal::{Refusal, Task};
 use super::{Effect, PolicyChoice, PolicySource};
-use crate::config::Preset;
-use crate::task::{Episode, Scene};
+use crate::rl::config::Preset;
+use crate::rl::task::{Episode, Scene};
 
 /// What the probe moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,7 +93,7 @@ pub struct ProbeResult {
     /// What rolled out: "the shipped IBC-DMP policy", "ibc-s1 at episode 40".
     pub label: String,
     pub episode: Episode,
-    pub metrics: crate::paths::PathMetrics,
+    pub metrics: crate::rl::paths::PathMetrics,
 }
 
 /// What moves the probe, and what comes back from its rollouts.
@@ -126,7 +126,7 @@ impl Probe {
         Probe {
             goal: fixed.goal,
             obstacle: fixed.obstacle,
-            policy: PolicyChoice::Shipped(crate::policy::Shipped::Paper),
+            policy: PolicyChoice::Shipped(crate::rl::policy::Shipped::Paper),
             revision: 0,
             result: None,
             error: None,
@@ -185,7 +185,7 @@ impl Probe {
 /// Applies one message: the work to do (a refusal is `Effect::Refuse`) and an
 /// error of work in the background for the operator.
 pub fn update(probe: &mut Probe, sources: Sources, msg: ProbeMsg) -> (Vec<Effect>, Option<String>) {
-    let w = crate::config::limits::WORKSPACE;
+    let w = crate::rl::config::limits::WORKSPACE;
     let effects = match msg {
         ProbeMsg::Set { goal, obstacle } => {
             if goal

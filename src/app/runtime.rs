@@ -11,20 +11,20 @@ use super::{
     App, Effect, EvalMsg, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult,
     Refusal, RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
 use crate::arm::poses::PoseLog;
 use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
-use crate::demo;
-use crate::eval;
+use crate::rl::demo;
+use crate::rl::eval;
 use crate::util::guard::guarded;
-use crate::policy::{Policy, Shipped};
+use crate::rl::policy::{Policy, Shipped};
 use crate::run::RunDir;
 use crate::session::Session;
 use crate::stack::Settings;
-use crate::task::{self, Scene};
-use crate::train::{Trainer, TrainingPath};
+use crate::rl::task::{self, Scene};
+use crate::rl::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -705,7 +705,7 @@ impl Runtime {
                     ProbeResult {
                         revision,
                         label,
-                        metrics: crate::paths::PathMetrics::of_episode(
+                        metrics: crate::rl::paths::PathMetrics::of_episode(
                             &episode,
                             policy.preset.dmp.dt,
                         ),
@@ -949,7 +949,7 @@ pub fn outcome_map(
             obstacle,
         })
         .collect();
-    let tests = eval::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
+    let tests = task::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
     scenes.extend(&tests);
     let mut episodes = policy.rollout_many(&scenes);
     let tests = episodes.split_off(goals.len());
@@ -1063,7 +1063,7 @@ mod tests {
     /// 300 of them flooding).
     #[test]
     fn an_estop_sets_the_arms_flag_at_once_and_reaches_the_core_before_what_is_queued() {
-        let preset = crate::config::Preset::shipped("quick").unwrap();
+        let preset = crate::rl::config::Preset::shipped("quick").unwrap();
         let app = App::new(
             task::fixed_scene(&preset.task),
             super::super::DEFAULT_PARALLEL,

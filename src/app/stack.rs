@@ -448,7 +448,7 @@ pub(crate) mod tests {
         };
         let checked = crate::stack::prepare(
             scene,
-            &crate::policy::Policy::shipped(),
+            &crate::rl::policy::Policy::shipped(),
             &Default::default(),
         );
         let revision = *revision;
@@ -463,7 +463,7 @@ pub(crate) mod tests {
     fn a_detection_is_a_pending_proposal_that_runs_after_confirmation() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::task::fixed_scene(&crate::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let f = frame(6, None, dir.path());
@@ -505,7 +505,7 @@ pub(crate) mod tests {
     fn a_moved_cube_makes_a_new_revision_and_a_missing_one_changes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::task::fixed_scene(&crate::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let effects = app.update(Msg::Stack(StackMsg::Detected {

@@ -1,7 +1,7 @@
 //! Tests of the core: messages in, state and effects out.
 use super::*;
-use crate::policy::Policy;
-use crate::task::{self, fixed_scene, Episode};
+use crate::rl::policy::Policy;
+use crate::rl::task::{self, fixed_scene, Episode};
 
 /// The effects of a refused request: its refusal alone.
 fn refused(effects: &[Effect]) -> bool {
@@ -108,7 +108,7 @@ fn probe_result(revision: u64, label: &str) -> ProbeResult {
     ProbeResult {
         revision,
         label: label.into(),
-        metrics: crate::paths::PathMetrics::of_episode(&episode, 0.02),
+        metrics: crate::rl::paths::PathMetrics::of_episode(&episode, 0.02),
         episode,
     }
 }
@@ -808,7 +808,7 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
     let preset = quick();
     let report =
-        crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
+        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
             .unwrap();
     app.update(Msg::Eval(EvalMsg::Done {
         job: 0,
@@ -1414,7 +1414,7 @@ fn a_runaway_critic_is_warned_of_once() {
     let high = |episode| {
         let mut e = event(episode, -6.0);
         e.mean_q = Some(910.0);
-        e.warning = crate::train::runaway(910.0);
+        e.warning = crate::rl::train::runaway(910.0);
         Event::Episode(e)
     };
     run_event(&mut app, 0, Event::Episode(event(1, -6.0)));
@@ -1430,7 +1430,7 @@ fn a_runaway_critic_is_warned_of_once() {
         "{n:?}"
     );
     assert!(n.text.contains("twin_critic"), "{n:?}");
-    assert!(crate::train::runaway(-40.0).is_none());
+    assert!(crate::rl::train::runaway(-40.0).is_none());
     // Early overestimation (+1.2 in the quick preset's first episodes) is not a runaway.
-    assert!(crate::train::runaway(1.2).is_none());
+    assert!(crate::rl::train::runaway(1.2).is_none());
 }

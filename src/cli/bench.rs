@@ -2,10 +2,10 @@
 
 use super::emit;
 use anyhow::{bail, Context, Result};
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
-use ibc_dmp::task;
-use ibc_dmp::train::{self, Trainer};
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::task;
+use ibc_dmp::rl::train::{self, Trainer};
 use ibc_dmp::util::stats::percentile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -207,15 +207,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     let episodes_per_s = episodes as f64 / started.elapsed().as_secs_f64();
 
-    let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
+    let chain = ibc_dmp::rl::demo::time_chain(&preset, 10)?;
     let mut optimise: Vec<f64> = (0..3)
         .map(|seed| {
-            let cfg = ibc_dmp::optimise::OptimiseConfig {
+            let cfg = ibc_dmp::rl::optimise::OptimiseConfig {
                 seed,
                 ..Default::default()
             };
             let t = Instant::now();
-            ibc_dmp::optimise::optimise(&preset, scene, &cfg);
+            ibc_dmp::rl::optimise::optimise(&preset, scene, &cfg);
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();

@@ -6,11 +6,11 @@
 use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{bail, Result};
-use ibc_dmp::agent::AgentKind;
+use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::{App, Msg, RunSpec, RunStatus, DEFAULT_PARALLEL};
-use ibc_dmp::config::Preset;
-use ibc_dmp::task;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::task;
 use ibc_dmp::tui::{self, view, Ui};
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;

@@ -8,9 +8,9 @@ use futures_util::{SinkExt, StreamExt};
 use ibc_dmp::app::host::Host;
 use ibc_dmp::app::runtime::{outcome_map, Runtime};
 use ibc_dmp::app::{App, DEFAULT_PARALLEL};
-use ibc_dmp::config::Preset;
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::{self, Scene};
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task::{self, Scene};
 use ibc_dmp::web::{self, protocol, scene::Node, WebServer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -77,13 +77,13 @@ pub fn run(json: bool) -> Result<()> {
     let policy = Policy::shipped();
     let preset = policy.preset.clone();
     let fixed = task::fixed_scene(&preset.task);
-    let scenes: Vec<Scene> = ibc_dmp::eval::test_scenes(&preset, 200, 5)?;
+    let scenes: Vec<Scene> = ibc_dmp::rl::task::test_scenes(&preset, 200, 5)?;
 
     let mut probe = Vec::new();
     for scene in &scenes {
         let t = Instant::now();
         let episode = task::rollout(&preset, *scene, policy.controller());
-        let metrics = ibc_dmp::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
+        let metrics = ibc_dmp::rl::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
         let text = protocol::probe_result(None, 1, "shipped", &episode, &metrics);
         let positions = episode
             .positions

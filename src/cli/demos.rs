@@ -1,10 +1,10 @@
 //! `ibcdmp demos ...`: synthesise, inspect and translate the human demonstrations
-//! (paper section IV). Thin: parsing and printing here, the logic in `ibc_dmp::demo`.
+//! (paper section IV). Thin: parsing and printing here, the logic in `ibc_dmp::rl::demo`.
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use ibc_dmp::config::{Formulation, Preset};
-use ibc_dmp::demo::{self, BuildOptions, DemoGoal, FileKind, TableOne, TrialSet};
+use ibc_dmp::rl::config::{Formulation, Preset};
+use ibc_dmp::rl::demo::{self, BuildOptions, DemoGoal, FileKind, TableOne, TrialSet};
 use serde_json::json;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -327,7 +327,7 @@ fn resolve_format(out: &Path, format: BufferFormat) -> BufferFormat {
 fn write_buffer(
     out: &Path,
     format: BufferFormat,
-    transitions: &[ibc_dmp::task::Transition],
+    transitions: &[ibc_dmp::rl::transition::Transition],
 ) -> Result<&'static str> {
     Ok(match resolve_format(out, format) {
         BufferFormat::Csv => {
@@ -466,7 +466,7 @@ fn import(file: &Path, out: Option<&Path>, preset: &Preset, as_json: bool) -> Re
         .count();
     let episodes = transitions.iter().filter(|t| t.done).count();
     let rewards: Vec<f64> = transitions.iter().map(|t| t.reward as f64).collect();
-    let reward = ibc_dmp::demo::Summary::of(&rewards);
+    let reward = ibc_dmp::rl::demo::Summary::of(&rewards);
     let written = match out {
         Some(path) => Some(write_buffer(path, BufferFormat::Auto, &transitions)?),
         None => None,

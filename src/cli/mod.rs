@@ -17,11 +17,11 @@ pub mod tui;
 
 use anyhow::{bail, Context, Result};
 use ibc_dmp::checkpoint;
-use ibc_dmp::config::{limits, Preset};
-use ibc_dmp::demo;
+use ibc_dmp::rl::config::{limits, Preset};
+use ibc_dmp::rl::demo;
 use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
-use ibc_dmp::policy::{Policy, Shipped};
-use ibc_dmp::task::Transition;
+use ibc_dmp::rl::policy::{Policy, Shipped};
+use ibc_dmp::rl::transition::Transition;
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.

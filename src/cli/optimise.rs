@@ -2,10 +2,10 @@
 
 use super::{emit, parse_point};
 use anyhow::{bail, Result};
-use ibc_dmp::config::Preset;
-use ibc_dmp::optimise::{self, OptimiseConfig};
-use ibc_dmp::paths::PathMetrics;
-use ibc_dmp::task::{self, Scene};
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::optimise::{self, OptimiseConfig};
+use ibc_dmp::rl::paths::PathMetrics;
+use ibc_dmp::rl::task::{self, Scene};
 use std::path::PathBuf;
 use std::time::Instant;
 

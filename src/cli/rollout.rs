@@ -2,8 +2,8 @@
 
 use super::{emit, load_policy, parse_point};
 use anyhow::{bail, Result};
-use ibc_dmp::config::{Formulation, Preset};
-use ibc_dmp::task::{self, Episode, Scene};
+use ibc_dmp::rl::config::{Formulation, Preset};
+use ibc_dmp::rl::task::{self, Episode, Scene};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

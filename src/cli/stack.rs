@@ -10,7 +10,7 @@ use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::arm::ArmChoice;
 use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::util::fsutil;
-use ibc_dmp::policy::Shipped;
+use ibc_dmp::rl::policy::Shipped;
 use ibc_dmp::stack::proposal::Board;
 use ibc_dmp::stack::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};

@@ -3,8 +3,8 @@
 
 use super::{demo_transitions, emit};
 use anyhow::{bail, Context, Result};
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
 use ibc_dmp::study::{self, report, Progress};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::HashMap;

@@ -2,12 +2,12 @@
 
 use super::{demo_transitions, emit, load_policy};
 use anyhow::{bail, Result};
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
-use ibc_dmp::eval::{self, EvalReport};
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::eval::{self, EvalReport};
 use ibc_dmp::run::RunDir;
 use ibc_dmp::session::{Command, Event, Session};
-use ibc_dmp::train::Trainer;
+use ibc_dmp::rl::train::Trainer;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -255,7 +255,7 @@ fn print_eval(agent: &AgentKind, trained: usize, r: &EvalReport, path: &Path) {
             "no collision"
         }
     ));
-    let describe = |p: &ibc_dmp::paths::PathMetrics| {
+    let describe = |p: &ibc_dmp::rl::paths::PathMetrics| {
         format!(
             "length {:.2} x straight, highest {:.3} m, {:.3} m outside the region, peak speed {:.2} m/s, peak acceleration {:.1} m/s^2",
             p.length_ratio, p.highest_point, p.outside_region, p.peak_speed, p.peak_acceleration
@@ -263,7 +263,7 @@ fn print_eval(agent: &AgentKind, trained: usize, r: &EvalReport, path: &Path) {
     };
     if let Some(p) = &r.paths_mean {
         emit(&format!("  test paths (means): {}", describe(p)));
-        let far = |p: &ibc_dmp::paths::PathMetrics| p.outside_region > 0.02;
+        let far = |p: &ibc_dmp::rl::paths::PathMetrics| p.outside_region > 0.02;
         let inside: Vec<_> = r
             .paths
             .iter()

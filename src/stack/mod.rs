@@ -11,8 +11,8 @@ pub mod scene;
 pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
-use crate::config::Preset;
-use crate::task::{self, Reward, Scene};
+use crate::rl::config::Preset;
+use crate::rl::task::{self, Reward, Scene};
 use plan::{Plan, Trajectory};
 use safety::{Limits, Verdict};
 use scene::StackScene;
@@ -101,7 +101,7 @@ pub const RELEASE_HEIGHT: f64 = 0.02;
 /// Plans a scene with a policy and checks every trajectory; under
 /// `Planner::Refine` a refused trajectory is refined, and stays refused (with
 /// both reasons) only when the refinement finds nothing that passes either.
-pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, settings: &Settings) -> Checked {
+pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings: &Settings) -> Checked {
     let limits = &settings.limits;
     let mut plan = plan::plan(scene, policy, settings.release_height);
     let mut verdicts = Vec::with_capacity(plan.trajectories.len());
@@ -397,11 +397,11 @@ fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) ->
     let reward = Reward::new(&paper.reward, scene.cup.radius, &canonical);
     let mut rewards = Vec::with_capacity(steps);
     for k in 1..=steps {
-        let x = crate::dmp::Vec3::from(path[k]);
+        let x = crate::rl::dmp::Vec3::from(path[k]);
         if k == steps {
             rewards.push(-reward.terminal_cost(&x));
         } else {
-            let xdd = crate::dmp::Vec3::from(std::array::from_fn(|i| {
+            let xdd = crate::rl::dmp::Vec3::from(std::array::from_fn(|i| {
                 (path[k + 1][i] - 2.0 * path[k][i] + path[k - 1][i]) / (dt * dt)
             }));
             rewards.push(-reward.running_cost(&x, &xdd));

@@ -4,9 +4,9 @@
 
 use super::distance;
 use super::scene::{Colour, StackScene, COLOURS};
-use crate::config::Preset;
-use crate::policy::Policy;
-use crate::task::{self, Scene};
+use crate::rl::config::Preset;
+use crate::rl::policy::Policy;
+use crate::rl::task::{self, Scene};
 use serde::{Deserialize, Serialize};
 
 /// Section VII-A: the gripper starts here.

@@ -8,9 +8,9 @@
 use super::plan::Trajectory;
 use super::safety::{self, Limits, Verdict};
 use super::scene::StackScene;
-use crate::config::Preset;
-use crate::optimise::{self, OptimiseConfig};
-use crate::task;
+use crate::rl::config::Preset;
+use crate::rl::optimise::{self, OptimiseConfig};
+use crate::rl::task;
 use serde::{Deserialize, Serialize};
 use std::cell::Cell;
 

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::arm::sim::{Fault, SimArm};
-use crate::policy::Policy;
+use crate::rl::policy::Policy;
 use crate::stack::proposal::Board;
 
 /// A generated scene whose six trajectories all pass the checks with the shipped policy.

@@ -11,7 +11,7 @@ use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
 use crate::util::stats::{median, percentile};
 use crate::util::fsutil::write_atomic;
-use crate::policy::Policy;
+use crate::rl::policy::Policy;
 use crate::study::plot::{
     self, BoxGroup, BoxPanel, BoxPlot, Figure, PlotError, Reference, PAPER_BASELINE,
 };

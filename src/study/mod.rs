@@ -4,8 +4,8 @@
 pub mod plot;
 pub mod report;
 
-use crate::agent::AgentKind;
-use crate::eval::EvalReport;
+use crate::rl::agent::AgentKind;
+use crate::rl::eval::EvalReport;
 use serde::{Deserialize, Serialize};
 
 /// What one (agent, seed) run of the study leaves in its `summary.json`.
@@ -26,12 +26,12 @@ pub struct RunSummary {
     pub train_seconds: f64,
 }
 
-use crate::config::Preset;
+use crate::rl::config::Preset;
 use crate::util::fsutil;
 use crate::run::RunDir;
 use crate::session::{Event, Session};
-use crate::task::Transition;
-use crate::train::Trainer;
+use crate::rl::transition::Transition;
+use crate::rl::train::Trainer;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -210,12 +210,12 @@ pub fn run_job(
     progress(Progress::Evaluating { job });
     let state =
         crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
-    let eval = crate::eval::evaluate_with_gap(
+    let eval = crate::rl::eval::evaluate_with_gap(
         &policy,
         preset,
         preset.train.eval_episodes,
         job.seed,
-        crate::eval::GAP_SCENES,
+        crate::rl::eval::GAP_SCENES,
     )
     .map_err(|e| fail(e.to_string()))?;
     let summary = RunSummary {
@@ -342,7 +342,7 @@ mod tests {
         p.dmp.steps = 60;
         p.agent.update_after = 60;
         p.train.eval_episodes = 3;
-        let demos = crate::train::random_transitions(
+        let demos = crate::rl::train::random_transitions(
             &p,
             1000,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2),

@@ -8,10 +8,10 @@
 //! placed by hand instead of with plotters' captions and series legends, because those
 //! measure text with the system font and would make the SVG depend on one too.
 
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::util::fsutil::write_atomic;
-use crate::paths::PathMetrics;
-use crate::task::Scene;
+use crate::rl::paths::PathMetrics;
+use crate::rl::task::Scene;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -1065,7 +1065,7 @@ fn draw_fixed_goal<DB: DrawingBackend>(
             .iter()
             .map(|t| PathMetrics::of(&t.positions, &[], panel.scene.goal, 1.0))
             .collect();
-        let shape = crate::paths::mean(&metrics).map_or(String::new(), |m| {
+        let shape = crate::rl::paths::mean(&metrics).map_or(String::new(), |m| {
             format!(
                 "paths {:.2} x the straight line, highest {:.2} m, up to {:.2} m outside the region",
                 m.length_ratio,

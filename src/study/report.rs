@@ -13,11 +13,11 @@
 
 use super::plot::{self, CurveBand, Figure, FixedGoalPanel, PlotError, Trajectory};
 use super::RunSummary;
-use crate::agent::AgentKind;
-use crate::eval::EvalReport;
+use crate::rl::agent::AgentKind;
+use crate::rl::eval::EvalReport;
 use crate::util::stats::mean_std;
 use crate::util::fsutil::write_atomic;
-use crate::paths::{self, PathMetrics};
+use crate::rl::paths::{self, PathMetrics};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
@@ -565,7 +565,7 @@ fn results_markdown(report: &Report, runs: &[RunSummary], image_ext: &str) -> St
              on the same scenes (the first {} test scenes of each policy; mean +- std over \
              policies). The PID-regenerated demonstrations have a length ratio of about 1.14.\n",
             OUTSIDE_TOLERANCE * 100.0,
-            crate::eval::GAP_SCENES
+            crate::rl::eval::GAP_SCENES
         );
         let _ = writeln!(
             md,
@@ -709,7 +709,7 @@ fn walk(dir: &Path, depth: usize, found: &mut Vec<PathBuf>) -> Result<(), Report
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::{Episode, Scene};
+    use crate::rl::task::{Episode, Scene};
 
     const FIXED: Scene = Scene {
         start: [0.0, 0.0, 0.05],

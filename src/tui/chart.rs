@@ -3,8 +3,8 @@
 //! series it draws, as plain data that `view` renders and the tests check.
 
 use crate::app::{App, Run, RunId};
-use crate::config::limits::MAX_LOGGED_MAGNITUDE;
-use crate::train::EpisodeEvent;
+use crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
+use crate::rl::train::EpisodeEvent;
 use ratatui::style::Color;
 
 /// Moving-average windows (episodes) that `[` and `]` step through.
@@ -392,7 +392,7 @@ pub fn matching(app: &App, filter: &str) -> Result<Vec<RunId>, String> {
             let value = value.trim();
             match key.trim() {
                 "agent" => {
-                    let agent: crate::agent::AgentKind = value.parse()?;
+                    let agent: crate::rl::agent::AgentKind = value.parse()?;
                     Box::new(move |r: &Run| r.agent == agent)
                 }
                 "seed" => {

@@ -71,7 +71,7 @@ pub fn directory(app: &App, ui: &Ui) -> PathBuf {
 
 /// The terminal colours in the figure (the agents' as the study plots draw them).
 fn rgb(c: Color) -> RGBColor {
-    use crate::agent::AgentKind;
+    use crate::rl::agent::AgentKind;
     let agent = |a| plot::agent_colour(a);
     match c {
         Color::Rgb(r, g, b) => RGBColor(r, g, b),

@@ -7,14 +7,14 @@ pub mod export;
 pub mod form;
 pub mod view;
 
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::app::host::{Host, View};
 use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
 use crate::app::{App, EvalMsg, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
-use crate::config::{HyperChange, Preset};
-use crate::policy::Shipped;
+use crate::rl::config::{HyperChange, Preset};
+use crate::rl::policy::Shipped;
 use crate::session::Command;
 use crate::stack::proposal::Object;
 use crate::stack::scene::StackScene;
@@ -442,7 +442,7 @@ fn evaluate(policy: PolicyChoice) -> Msg {
 }
 
 fn hyper_form(run: &crate::app::Run) -> Form {
-    let current = |f: fn(&crate::config::AgentConfig) -> f64| {
+    let current = |f: fn(&crate::rl::config::AgentConfig) -> f64| {
         run.preset
             .as_ref()
             .map(|p| f(&p.agent).to_string())

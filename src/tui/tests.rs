@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::app::{App, Effect, RunStatus, DEFAULT_PARALLEL};
-use crate::train::EpisodeEvent;
+use crate::rl::train::EpisodeEvent;
 use ratatui::backend::TestBackend;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use ratatui::Terminal;
@@ -36,7 +36,7 @@ fn event(episode: usize, l_ar: f64) -> EpisodeEvent {
 /// A core with two IBC runs and one DEMO run that have trained a while.
 fn app() -> App {
     let preset = Preset::shipped("quick").unwrap();
-    let mut app = App::new(crate::task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
+    let mut app = App::new(crate::rl::task::fixed_scene(&preset.task), DEFAULT_PARALLEL);
     let specs = [
         (AgentKind::Ibc, 1),
         (AgentKind::Ibc, 2),
@@ -115,15 +115,15 @@ fn the_train_tab_shows_the_chart_the_counters_and_the_references() {
 #[test]
 fn every_tab_draws_at_80x24_and_tiny_sizes_do_not_panic() {
     let mut app = app();
-    let p = crate::policy::Policy::shipped();
-    let scene = crate::task::fixed_scene(&p.preset.task);
-    let episode = crate::task::rollout(&p.preset, scene, p.controller());
+    let p = crate::rl::policy::Policy::shipped();
+    let scene = crate::rl::task::fixed_scene(&p.preset.task);
+    let episode = crate::rl::task::rollout(&p.preset, scene, p.controller());
     app.update(Msg::Probe(ProbeMsg::Done {
         revision: 0,
         result: Ok(crate::app::ProbeResult {
             revision: 0,
             label: "the shipped IBC-DMP policy".into(),
-            metrics: crate::paths::PathMetrics::of_episode(&episode, p.preset.dmp.dt),
+            metrics: crate::rl::paths::PathMetrics::of_episode(&episode, p.preset.dmp.dt),
             episode,
         }),
     }));
@@ -395,7 +395,7 @@ fn the_stack_tab_generates_confirms_the_revision_shown_and_has_an_e_stop_everywh
             {
                 let checked = crate::stack::prepare(
                     &scene,
-                    &crate::policy::Policy::shipped(),
+                    &crate::rl::policy::Policy::shipped(),
                     &Default::default(),
                 );
                 app.update(Msg::Stack(StackMsg::Planned {
@@ -767,7 +767,7 @@ fn the_export_holds_both_marked_series() {
         run: 0,
         event: Event::HyperChanged {
             episode: 6,
-            change: crate::config::HyperChange {
+            change: crate::rl::config::HyperChange {
                 lambda_bc: Some(0.5),
                 ..Default::default()
             },
@@ -831,7 +831,7 @@ fn app_of_huge_values() -> App {
 fn the_charts_range_and_band_are_finite_and_bounded_for_huge_and_non_finite_values() {
     let hostile = [1e308, -1e308, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
     let points: Vec<(f64, f64)> = hostile.iter().map(|&y| (1.0, y)).collect();
-    let max = crate::config::limits::MAX_LOGGED_MAGNITUDE;
+    let max = crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
     let [lo, hi] = chart::y_range(&points).expect("a range");
     assert!(lo.is_finite() && hi.is_finite() && lo < hi, "[{lo}, {hi}]");
     assert!(lo <= -max && hi >= max && hi < 2.0 * max, "[{lo}, {hi}]");

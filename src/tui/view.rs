@@ -3,7 +3,7 @@
 use super::chart::{self, Episodes, Scalar};
 use super::form::Form;
 use super::{Overlay, Tab, Ui, MIN_SIZE};
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
 use crate::arm::Link;
 use crate::study::report::paper_scores;

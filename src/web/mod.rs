@@ -169,9 +169,9 @@ impl Drop for WebServer {
 }
 
 /// The publisher of a session: the preset's frame and the shipped demonstrations.
-pub fn publisher(preset: &crate::config::Preset) -> Publisher {
-    let paths = crate::demo::shipped_trials()
-        .map(|trials| crate::demo::build(&trials, preset).paths)
+pub fn publisher(preset: &crate::rl::config::Preset) -> Publisher {
+    let paths = crate::rl::demo::shipped_trials()
+        .map(|trials| crate::rl::demo::build(&trials, preset).paths)
         .unwrap_or_default();
     Publisher::new(preset, paths)
 }

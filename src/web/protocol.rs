@@ -1,11 +1,11 @@
 //! The messages of docs/protocol.md: what a client may send, validated, and the
 //! server's text messages.
 
-use crate::config::limits::WORKSPACE;
+use crate::rl::config::limits::WORKSPACE;
 use crate::util::excerpt;
 use crate::stack::proposal::Object;
 use crate::stack::scene::Colour;
-use crate::task::Episode;
+use crate::rl::task::Episode;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use ts_rs::TS;
@@ -551,7 +551,7 @@ pub fn probe_result(
     revision: u64,
     policy: &str,
     episode: &Episode,
-    metrics: &crate::paths::PathMetrics,
+    metrics: &crate::rl::paths::PathMetrics,
 ) -> String {
     ServerMessage::ProbeResult {
         id,

@@ -8,10 +8,10 @@ use super::protocol::{
 };
 use super::scene::{Node, Store};
 use crate::app::{App, OutcomeMap, RunId, RunStatus};
-use crate::config::Preset;
-use crate::demo::TrialPaths;
-use crate::paths::REGION;
-use crate::train::TrainingPath;
+use crate::rl::config::Preset;
+use crate::rl::demo::TrialPaths;
+use crate::rl::paths::REGION;
+use crate::rl::train::TrainingPath;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -748,7 +748,7 @@ fn hex(c: [f32; 3]) -> String {
 mod tests {
     use super::*;
     use crate::app::Msg;
-    use crate::task;
+    use crate::rl::task;
     use crate::web::scene::{decode, Changes};
     use serde_json::json;
 
@@ -825,8 +825,8 @@ mod tests {
     #[test]
     fn demonstrations_are_one_node_and_a_pick_shows_both_paths() {
         let (app, preset) = app();
-        let trials = crate::demo::shipped_trials().unwrap();
-        let build = crate::demo::build(&trials, &preset);
+        let trials = crate::rl::demo::shipped_trials().unwrap();
+        let build = crate::rl::demo::build(&trials, &preset);
         let n = build.paths.len();
         let mut p = Publisher::new(&preset, build.paths);
         let mut store = Store::default();

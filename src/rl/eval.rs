@@ -1,14 +1,12 @@
 //! Evaluation of a policy (section VI-F): test-domain episodes without noise,
 //! and the fixed-goal case (section VI-E).
 
-use crate::config::Preset;
-use crate::optimise::{self, OptimiseConfig};
-use crate::paths::{self, PathMetrics};
-use crate::policy::Policy;
-use crate::task::{self, Episode, Scene, SceneError};
+use crate::rl::config::Preset;
+use crate::rl::optimise::{self, OptimiseConfig};
+use crate::rl::paths::{self, PathMetrics};
+use crate::rl::policy::Policy;
+use crate::rl::task::{self, Episode, Scene, SceneError};
 use crate::util::stats::mean_std;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,20 +85,11 @@ pub fn add_gap(
     if gap_scenes == 0 {
         return Ok(report);
     }
-    let mut scenes = test_scenes(preset, gap_scenes.min(report.episodes), seed)?;
+    let mut scenes = task::test_scenes(preset, gap_scenes.min(report.episodes), seed)?;
     scenes.push(task::fixed_scene(&preset.task));
     let mut optimal = optimal_episodes(preset, &scenes);
     let fixed = optimal.pop().expect("the fixed scene is in");
     Ok(report.with_gap(&optimal, fixed.l_ar, preset.dmp.dt))
-}
-
-/// The test scenes of an evaluation: `episodes` of them, drawn from `seed`.
-pub fn test_scenes(preset: &Preset, episodes: usize, seed: u64) -> Result<Vec<Scene>, SceneError> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(7);
-    (0..episodes)
-        .map(|_| task::sample_scene(&preset.task, &preset.task.test, &mut rng))
-        .collect()
 }
 
 /// The optimiser's best episode on each scene, on all cores.
@@ -154,7 +143,7 @@ pub fn evaluate_with_progress(
     let mut errors = Vec::with_capacity(episodes);
     let mut path_metrics = Vec::with_capacity(episodes);
     let mut goal_outside = Vec::with_capacity(episodes);
-    for scene in test_scenes(preset, episodes, seed)? {
+    for scene in task::test_scenes(preset, episodes, seed)? {
         goal_outside.push(paths::outside(scene.goal));
         let ep = task::rollout(preset, scene, policy.controller());
         l_ar.push(ep.l_ar);

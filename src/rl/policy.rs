@@ -1,12 +1,13 @@
 //! A trained policy as plain data: the actor and what it needs to plan, saved on
 //! its own (small) for probing, evaluation and the hardware task.
 
-use crate::agent::AgentKind;
-use crate::config::Preset;
+use crate::rl::agent::AgentKind;
+use crate::rl::config::Preset;
 use crate::util::fsutil;
 use crate::util::json;
-use crate::nn::{Mlp, Workspace};
-use crate::task::{self, Episode, Scene, ACT_DIM, OBS_DIM};
+use crate::rl::nn::{Mlp, Workspace};
+use crate::rl::task::{self, Episode, Scene};
+use crate::rl::transition::{ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -94,9 +95,9 @@ impl Shipped {
 
     fn bytes(self) -> &'static [u8] {
         match self {
-            Shipped::Paper => include_bytes!("../data/policies/ibc-paper.json"),
-            Shipped::Robot => include_bytes!("../data/policies/robot.json"),
-            Shipped::Stack => include_bytes!("../data/policies/stack.json"),
+            Shipped::Paper => include_bytes!("../../data/policies/ibc-paper.json"),
+            Shipped::Robot => include_bytes!("../../data/policies/robot.json"),
+            Shipped::Stack => include_bytes!("../../data/policies/stack.json"),
         }
     }
 
@@ -221,7 +222,7 @@ mod tests {
     #[test]
     fn a_batched_rollout_is_each_scene_rolled_out_alone() {
         let policy = Policy::shipped();
-        let scenes = crate::eval::test_scenes(&policy.preset, 30, 3).unwrap();
+        let scenes = task::test_scenes(&policy.preset, 30, 3).unwrap();
         let batched = policy.rollout_many(&scenes);
         for (scene, episode) in scenes.iter().zip(&batched) {
             let alone = task::rollout(&policy.preset, *scene, policy.controller());

@@ -6,12 +6,13 @@
 //! actor is fitted on. The actor only serves the relabelling; training starts
 //! from fresh networks on the demonstrations it leaves.
 
-use crate::agent::AgentKind;
-use crate::config::Preset;
-use crate::nn::{Adam, Mlp, Output};
-use crate::optimise::{optimise_after, OptimiseConfig};
-use crate::policy::Policy;
-use crate::task::{Episode, Scene, Transition, ACT_DIM, OBS_DIM};
+use crate::rl::agent::AgentKind;
+use crate::rl::config::Preset;
+use crate::rl::nn::{Adam, Mlp, Output};
+use crate::rl::optimise::{optimise_after, OptimiseConfig};
+use crate::rl::policy::Policy;
+use crate::rl::task::{Episode, Scene};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -98,7 +99,7 @@ pub fn relabel(preset: &Preset, rollouts: &[Episode], cfg: &OptimiseConfig) -> V
                 .map(move |&t| (e, t))
         })
         .collect();
-    crate::eval::on_all_cores(&jobs, |&(e, t)| {
+    crate::rl::eval::on_all_cores(&jobs, |&(e, t)| {
         let best = optimise_after(preset, e.scene, &e.actions[..t], cfg);
         super::transitions(preset, &best.episode).split_off(t)
     })
@@ -127,7 +128,7 @@ pub fn dagger(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task;
+    use crate::rl::task;
 
     #[test]
     fn dagger_adds_the_optimisers_better_rest_of_each_rollout_from_where_it_got_to() {

@@ -3,8 +3,8 @@
 //! term (Gaussian radial basis functions in time, per axis), through the same
 //! `task::rollout` and reward as training.
 
-use crate::config::Preset;
-use crate::task::{self, Episode, Scene};
+use crate::rl::config::Preset;
+use crate::rl::task::{self, Episode, Scene};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

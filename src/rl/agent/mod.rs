@@ -3,9 +3,9 @@
 
 pub mod replay;
 
-use crate::config::{AgentConfig, TargetClip};
-use crate::nn::{self, Adam, Mlp, Output, Workspace};
-use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use crate::rl::config::{AgentConfig, TargetClip};
+use crate::rl::nn::{self, Adam, Mlp, Output, Workspace};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use rand::Rng;
 use replay::{Batch, ReplayBuffer};
 use serde::{Deserialize, Serialize};
@@ -614,7 +614,7 @@ fn bc_gradient(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Preset;
+    use crate::rl::config::Preset;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

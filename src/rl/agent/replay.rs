@@ -1,6 +1,6 @@
 //! The replay buffer (a ring of N_R transitions) and batch sampling.
 
-use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 

@@ -11,7 +11,7 @@
 //! The parameters are calibrated so that Table I's before-row is matched (tested).
 
 use super::format::{Trial, TrialSet};
-use crate::config::Preset;
+use crate::rl::config::Preset;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -525,8 +525,8 @@ impl Profile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::demo::format::{distance, format_trials, parse_trials};
-    use crate::demo::normalise::table_one;
+    use crate::rl::demo::format::{distance, format_trials, parse_trials};
+    use crate::rl::demo::normalise::table_one;
 
     #[test]
     fn synthetic_trials_follow_the_protocol() {
@@ -598,9 +598,9 @@ mod tests {
 
     #[test]
     fn shipped_set_matches_table_one_before_normalisation_within_ten_percent() {
-        let set = crate::demo::shipped_trials().unwrap();
+        let set = crate::rl::demo::shipped_trials().unwrap();
         assert!(set.synthetic);
-        assert_eq!(set.trials.len(), crate::demo::SHIPPED_TRIALS);
+        assert_eq!(set.trials.len(), crate::rl::demo::SHIPPED_TRIALS);
         assert!(set.skipped.is_empty(), "{:?}", set.skipped);
         for trial in &set.trials {
             let b = trial.obstacle;
@@ -616,7 +616,7 @@ mod tests {
             );
         }
         let ours = table_one(&set, 0.2).unwrap();
-        let paper = crate::demo::normalise::TableOne::paper();
+        let paper = crate::rl::demo::normalise::TableOne::paper();
         let close = |name: &str, got: f64, want: f64| {
             assert!(
                 (got - want).abs() <= 0.1 * want,
@@ -644,14 +644,14 @@ mod tests {
     fn shipped_set_is_what_synth_writes() {
         let preset = Preset::shipped("paper").unwrap();
         let cfg = SynthConfig::from_preset(&preset);
-        let set = synthesise(&cfg, crate::demo::SHIPPED_TRIALS, crate::demo::SHIPPED_SEED);
+        let set = synthesise(&cfg, crate::rl::demo::SHIPPED_TRIALS, crate::rl::demo::SHIPPED_SEED);
         let (traj, table) = format_trials(&set);
         assert!(
-            traj == crate::demo::SHIPPED_TRAJECTORIES,
+            traj == crate::rl::demo::SHIPPED_TRAJECTORIES,
             "regenerate data/demos/synthetic-544.csv"
         );
         assert!(
-            table == crate::demo::SHIPPED_TABLE,
+            table == crate::rl::demo::SHIPPED_TABLE,
             "regenerate data/demos/synthetic-544.trials.csv"
         );
     }
@@ -670,7 +670,7 @@ mod tests {
             .unwrap_or(7);
         let set = synthesise(&cfg, 544, seed);
         let t = table_one(&set, 0.2).unwrap();
-        let p = crate::demo::normalise::TableOne::paper();
+        let p = crate::rl::demo::normalise::TableOne::paper();
         let chords: Vec<f64> = set
             .trials
             .iter()
@@ -680,21 +680,21 @@ mod tests {
             .trials
             .iter()
             .zip(&chords)
-            .map(|(t, c)| crate::demo::format::path_length(&t.x) / c)
+            .map(|(t, c)| crate::rl::demo::format::path_length(&t.x) / c)
             .sum::<f64>()
             / chords.len() as f64;
         let mut longest: Vec<(f64, u32, f64)> = set
             .trials
             .iter()
             .zip(&chords)
-            .map(|(t, c)| (crate::demo::format::path_length(&t.x), t.id, *c))
+            .map(|(t, c)| (crate::rl::demo::format::path_length(&t.x), t.id, *c))
             .collect();
         longest.sort_by(|a, b| b.0.total_cmp(&a.0));
         println!("longest (L, id, chord): {:?}", &longest[..3]);
         println!(
             "chord mean {:.4} std {:.4}; detour ratio {ratio:.4}",
             chords.iter().sum::<f64>() / chords.len() as f64,
-            crate::demo::normalise::Summary::of(&chords).std
+            crate::rl::demo::normalise::Summary::of(&chords).std
         );
         for (name, a, b) in [
             ("L", t.before.length, p.before.length),

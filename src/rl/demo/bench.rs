@@ -2,7 +2,7 @@
 //! `ibcdmp bench`; `benches/demos.rs` measures the same with criterion.
 
 use super::{build, shipped_trials, table_one, DemoError};
-use crate::config::Preset;
+use crate::rl::config::Preset;
 use crate::util::stats::percentile;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;

@@ -7,7 +7,7 @@
 //! then `count` records of 25 f32 in the CSV's column order (done as 0.0 or 1.0).
 
 use super::{write_atomic, DemoError};
-use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use std::fmt::Write as _;
 use std::path::Path;
 

@@ -2,7 +2,7 @@
 //! text leaves open) as one serde struct, loaded from TOML and validated.
 
 use crate::util::excerpt::{self, toml_message};
-use crate::task::{Transition, ACT_DIM, OBS_DIM};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -33,18 +33,18 @@ pub mod limits {
 
 /// The presets shipped in `presets/`, embedded so the binary runs from anywhere.
 pub const SHIPPED: &[(&str, &str)] = &[
-    ("paper", include_str!("../presets/paper.toml")),
+    ("paper", include_str!("../../presets/paper.toml")),
     (
         "reference-code",
-        include_str!("../presets/reference-code.toml"),
+        include_str!("../../presets/reference-code.toml"),
     ),
-    ("quick", include_str!("../presets/quick.toml")),
+    ("quick", include_str!("../../presets/quick.toml")),
     (
         "paper-target-clip",
-        include_str!("../presets/paper-target-clip.toml"),
+        include_str!("../../presets/paper-target-clip.toml"),
     ),
-    ("robot", include_str!("../presets/robot.toml")),
-    ("stack", include_str!("../presets/stack.toml")),
+    ("robot", include_str!("../../presets/robot.toml")),
+    ("stack", include_str!("../../presets/stack.toml")),
 ];
 
 #[derive(Debug, thiserror::Error)]

@@ -39,16 +39,17 @@ pub use translate::{
     ErrorSummary, TrialPaths, TrialReport,
 };
 
-use crate::config::{DemoSource, Preset};
-use crate::task::{self, Env, Episode, Scene, SceneError, Transition};
+use crate::rl::config::{DemoSource, Preset};
+use crate::rl::task::{self, Env, Episode, Scene, SceneError};
+use crate::rl::transition::Transition;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 
 /// The shipped synthetic set (written by `ibcdmp demos synth --trials 544 --seed 7`).
-pub const SHIPPED_TRAJECTORIES: &str = include_str!("../../data/demos/synthetic-544.csv");
+pub const SHIPPED_TRAJECTORIES: &str = include_str!("../../../data/demos/synthetic-544.csv");
 /// Its per-trial table of goal and obstacle.
-pub const SHIPPED_TABLE: &str = include_str!("../../data/demos/synthetic-544.trials.csv");
+pub const SHIPPED_TABLE: &str = include_str!("../../../data/demos/synthetic-544.trials.csv");
 /// Where the shipped set lives in the source tree (shown in reports).
 pub const SHIPPED_PATH: &str = "data/demos/synthetic-544.csv";
 /// The seed and trial count that reproduce the shipped set.
@@ -86,7 +87,7 @@ pub fn optimised(
     dagger_rounds: usize,
 ) -> Result<Vec<Transition>, DemoError> {
     let scenes = optimiser_scenes(preset, n)?;
-    let episodes = crate::eval::optimal_episodes(preset, &scenes);
+    let episodes = crate::rl::eval::optimal_episodes(preset, &scenes);
     let demos = episodes
         .iter()
         .flat_map(|e| transitions(preset, e))
@@ -176,7 +177,7 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DemoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Observation;
+    use crate::rl::config::Observation;
 
     #[test]
     fn the_optimiser_source_replays_its_paths_as_transitions() {

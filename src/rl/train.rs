@@ -1,10 +1,11 @@
 //! Algorithm 1: training an IBC-DMP agent (and its variants), one episode at a time.
 
-use crate::agent::replay::ReplayBuffer;
-use crate::agent::{Agent, AgentKind, Networks, UpdateStats};
-use crate::config::Preset;
-use crate::policy::Policy;
-use crate::task::{self, Env, Scene, Transition};
+use crate::rl::agent::replay::ReplayBuffer;
+use crate::rl::agent::{Agent, AgentKind, Networks, UpdateStats};
+use crate::rl::config::Preset;
+use crate::rl::policy::Policy;
+use crate::rl::task::{self, Env, Scene};
+use crate::rl::transition::Transition;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -18,7 +19,7 @@ pub enum TrainError {
     #[error("agent {agent} needs demonstration transitions, but the demonstration set is empty")]
     NoDemonstrations { agent: AgentKind },
     #[error("cannot build the networks: {0}")]
-    Networks(#[from] crate::nn::NnError),
+    Networks(#[from] crate::rl::nn::NnError),
     #[error(transparent)]
     Scene(#[from] task::SceneError),
     #[error("training diverged in episode {episode}: {what} is not finite; the last good checkpoint is kept")]
@@ -341,7 +342,7 @@ impl Trainer {
             episode,
             l_ar: task::l_ar(&rewards),
             total_reward: rewards.iter().sum(),
-            final_error: (end - crate::dmp::Vec3::from(scene.goal)).norm(),
+            final_error: (end - crate::rl::dmp::Vec3::from(scene.goal)).norm(),
             collided,
             steps: rewards.len(),
             critic_loss: mean(sum.critic_loss),
@@ -444,7 +445,7 @@ mod tests {
     #[test]
     fn a_short_run_on_the_quick_preset_raises_l_ar() {
         let p = Preset::shipped("quick").unwrap();
-        let demos = crate::demo::build(&crate::demo::shipped_trials().unwrap(), &p).transitions;
+        let demos = crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
         let mut t = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
         let l: Vec<f64> = (0..16).map(|_| t.run_episode().unwrap().l_ar).collect();
         let first = l[..3].iter().sum::<f64>() / 3.0;
@@ -538,7 +539,7 @@ mod golden {
 
     fn fingerprint(kind: AgentKind) -> u64 {
         let p = Preset::shipped("quick").unwrap();
-        let demos = crate::demo::build(&crate::demo::shipped_trials().unwrap(), &p).transitions;
+        let demos = crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
         let mut t = Trainer::new(&p, kind, 1, &demos).unwrap();
         let mut bits: Vec<u64> = Vec::new();
         for _ in 0..3 {

@@ -1,7 +1,7 @@
 //! How a path looks to a robot: its length against the straight line, how high it
 //! climbs, how far it leaves the task's region, its peak speed and acceleration.
 
-use crate::task::Episode;
+use crate::rl::task::Episode;
 use serde::{Deserialize, Serialize};
 
 /// The planar motion region of the recordings (section IV-A): x in [0, 0.6] m,

@@ -10,9 +10,10 @@
 
 use super::format::{distance, SkippedTrial, Trial, TrialSet, MIN_GOAL_DISTANCE};
 use super::normalise::{normalise, Normalised};
-use crate::config::Preset;
-use crate::dmp::Vec3;
-use crate::task::{Env, Scene, Transition};
+use crate::rl::config::Preset;
+use crate::rl::dmp::Vec3;
+use crate::rl::task::{Env, Scene};
+use crate::rl::transition::Transition;
 use serde::{Deserialize, Serialize};
 
 /// Which point is the DMP's goal x_g for a demonstration.
@@ -324,7 +325,7 @@ fn translate_trial(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Formulation;
+    use crate::rl::config::Formulation;
 
     fn preset() -> Preset {
         Preset::shipped("paper").unwrap()
@@ -459,7 +460,7 @@ mod tests {
 
     #[test]
     fn the_demonstrations_obstacle_top_is_a_preset_setting() {
-        let trials = crate::demo::shipped_trials().unwrap();
+        let trials = crate::rl::demo::shipped_trials().unwrap();
         let some = TrialSet {
             trials: trials.trials[..3].to_vec(),
             ..trials.clone()

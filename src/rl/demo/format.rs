@@ -8,7 +8,7 @@
 
 use super::DemoError;
 use crate::util::excerpt::quoted;
-use crate::task::Scene;
+use crate::rl::task::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fmt::Write as _;

@@ -1,7 +1,7 @@
 //! The multi-DoF dynamic movement primitive, Eq. (7), discretised as Eq. (8).
 //! It knows nothing of rewards or obstacles: a state, a force, the next state.
 
-use crate::config::{DmpConfig, Formulation, GainNorm};
+use crate::rl::config::{DmpConfig, Formulation, GainNorm};
 use nalgebra::{Matrix3, Vector3};
 
 pub type Vec3 = Vector3<f64>;
@@ -106,7 +106,7 @@ impl Dmp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Preset;
+    use crate::rl::config::Preset;
 
     fn cfg(formulation: Formulation, dt: f64) -> DmpConfig {
         let mut c = Preset::shipped("paper").unwrap().dmp;

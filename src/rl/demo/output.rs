@@ -141,7 +141,7 @@ pub fn check_output(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::demo::buffer;
+    use crate::rl::demo::buffer;
 
     #[test]
     fn kinds_are_told_from_the_first_line() {
