@@ -4,13 +4,10 @@
 
 pub mod app;
 pub mod arm;
-pub mod checkpoint;
 pub mod detect;
-pub mod hub;
 pub mod rl;
-pub mod run;
-pub mod session;
 pub mod stack;
+pub mod store;
 pub mod study;
 pub mod tui;
 pub mod util;

@@ -11,8 +11,8 @@ use ibc_dmp::app::{
 use ibc_dmp::rl::config::{HyperChange, Preset};
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::policy::Shipped;
-use ibc_dmp::run::{RunDir, RunInfo, RunNote};
-use ibc_dmp::session::Command;
+use ibc_dmp::store::run::{RunDir, RunInfo, RunNote};
+use ibc_dmp::store::session::Command;
 use ibc_dmp::rl::task::{self, fixed_scene};
 use ibc_dmp::rl::train::EpisodeEvent;
 use std::io::Write;

@@ -195,7 +195,7 @@ proptest! {
     fn run_info_json(bytes in prop::collection::vec(any::<u8>(), 0..256), e in edits()) {
         let valid = br#"{"agent": "ibc", "seed": 3, "episodes": 500}"#;
         for input in [bytes.clone(), apply(valid, &e)] {
-            if let Err(err) = ibc_dmp::util::json::from_slice::<ibc_dmp::run::RunInfo>(&input) {
+            if let Err(err) = ibc_dmp::util::json::from_slice::<ibc_dmp::store::run::RunInfo>(&input) {
                 readable(err)?;
             }
         }

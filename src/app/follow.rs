@@ -1,7 +1,7 @@
 //! Following run directories that another process (a train, a study, a cluster
 //! job) may still be writing, for the console's Runs tab.
 
-use crate::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
+use crate::store::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
 use crate::rl::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
@@ -301,7 +301,7 @@ impl RunFollower {
         for line in complete {
             match LogLine::parse(line) {
                 Ok(LogLine::Episode(mut event)) => {
-                    let clipped = crate::run::clip_episode(&mut event);
+                    let clipped = crate::store::run::clip_episode(&mut event);
                     clips.add(self.lines + 1, &clipped);
                     poll.events.push(event);
                 }
@@ -416,7 +416,7 @@ mod tests {
     use crate::rl::agent::AgentKind;
     use crate::rl::config::Preset;
     use crate::util::fsutil::write_atomic;
-    use crate::run::RunDir;
+    use crate::store::run::RunDir;
     use std::io::Write;
 
     fn event(episode: usize) -> EpisodeEvent {

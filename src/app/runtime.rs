@@ -20,8 +20,8 @@ use crate::rl::demo;
 use crate::rl::eval;
 use crate::util::guard::guarded;
 use crate::rl::policy::{Policy, Shipped};
-use crate::run::RunDir;
-use crate::session::Session;
+use crate::store::run::RunDir;
+use crate::store::session::Session;
 use crate::stack::Settings;
 use crate::rl::task::{self, Scene};
 use crate::rl::train::{Trainer, TrainingPath};
@@ -196,7 +196,7 @@ pub struct Runtime {
     started: Instant,
     live: HashMap<RunId, Live>,
     /// Commands for runs whose session is still being built.
-    pending: HashMap<RunId, Vec<crate::session::Command>>,
+    pending: HashMap<RunId, Vec<crate::store::session::Command>>,
     followers: Vec<RunFollower>,
     last_follow: Instant,
     reports: Receiver<Report>,

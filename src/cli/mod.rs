@@ -16,7 +16,7 @@ pub mod train;
 pub mod tui;
 
 use anyhow::{bail, Context, Result};
-use ibc_dmp::checkpoint;
+use ibc_dmp::store::checkpoint;
 use ibc_dmp::rl::config::{limits, Preset};
 use ibc_dmp::rl::demo;
 use ibc_dmp::util::excerpt::{cut, MAX_CHARS};

@@ -76,7 +76,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if seeds == 0 {
         bail!("--seeds 0: expected at least 1");
     }
-    ibc_dmp::run::check_target("--episodes", episodes, 0)?;
+    ibc_dmp::store::run::check_target("--episodes", episodes, 0)?;
     let shard = match &args.shard {
         Some(s) => study::parse_shard(s)?,
         None => (1, 1),

@@ -28,8 +28,8 @@ pub struct RunSummary {
 
 use crate::rl::config::Preset;
 use crate::util::fsutil;
-use crate::run::RunDir;
-use crate::session::{Event, Session};
+use crate::store::run::RunDir;
+use crate::store::session::{Event, Session};
 use crate::rl::transition::Transition;
 use crate::rl::train::Trainer;
 use std::path::{Path, PathBuf};
@@ -184,7 +184,7 @@ pub fn run_job(
     for event in session.subscribe() {
         if stop.load(Ordering::SeqCst) && !stopped {
             // Checkpointed by the session as it stops.
-            stopped = commands.send(crate::session::Command::Stop).is_ok();
+            stopped = commands.send(crate::store::session::Command::Stop).is_ok();
         }
         match &event {
             Event::Episode(e) => progress(Progress::Episode {
@@ -209,7 +209,7 @@ pub fn run_job(
     }
     progress(Progress::Evaluating { job });
     let state =
-        crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
+        crate::store::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
     let eval = crate::rl::eval::evaluate_with_gap(
         &policy,
         preset,

@@ -15,7 +15,7 @@ use crate::app::stack::StackMsg;
 use crate::app::{App, EvalMsg, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
 use crate::rl::config::{HyperChange, Preset};
 use crate::rl::policy::Shipped;
-use crate::session::Command;
+use crate::store::session::Command;
 use crate::stack::proposal::Object;
 use crate::stack::scene::StackScene;
 

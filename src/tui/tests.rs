@@ -73,7 +73,7 @@ fn app() -> App {
     app
 }
 
-use crate::session::Event;
+use crate::store::session::Event;
 
 fn screen(app: &App, ui: &Ui, width: u16, height: u16) -> String {
     let mut terminal = Terminal::new(TestBackend::new(width, height)).unwrap();

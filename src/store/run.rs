@@ -10,7 +10,7 @@
 //! ```
 
 use crate::rl::agent::AgentKind;
-use crate::checkpoint::{self, CheckpointError};
+use crate::store::checkpoint::{self, CheckpointError};
 use crate::rl::config::{limits, HyperChange};
 use crate::util::fsutil;
 use crate::rl::policy::Policy;
