@@ -8,7 +8,8 @@
 //!   cargo run --release --example move_offsets -- [SCENES] [SEED]
 
 use ibc_dmp::rl::policy::Policy;
-use ibc_dmp::stack::{plan, scene::StackScene, trials::NOISE, RELEASE_HEIGHT};
+use ibc_dmp::geom::scene::StackScene;
+use ibc_dmp::stack::{plan, trials::NOISE, RELEASE_HEIGHT};
 
 fn quantiles(mut v: Vec<f64>) -> String {
     v.sort_by(f64::total_cmp);

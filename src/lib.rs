@@ -5,6 +5,7 @@
 pub mod app;
 pub mod arm;
 pub mod detect;
+pub mod geom;
 pub mod rl;
 pub mod stack;
 pub mod store;

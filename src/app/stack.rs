@@ -8,7 +8,7 @@ use super::PolicyChoice;
 use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
 use crate::stack::proposal::{Board, ConfirmError, Object, Status};
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 use crate::stack::{Checked, PlanStatus, Planner, Report};
 
 /// Who plans the stacking task: its own choice, apart from the probe's policy.
@@ -388,7 +388,7 @@ fn same_places(a: &StackScene, b: &StackScene) -> bool {
 
 /// The objects of a scene as the views list them: object, position, yaw, status.
 pub fn objects(board: &Board) -> Vec<(Object, [f64; 3], Status)> {
-    use crate::stack::scene::Colour;
+    use crate::geom::scene::Colour;
     let order = [
         Object::Cube(Colour::Red),
         Object::Cube(Colour::Orange),
@@ -417,7 +417,7 @@ pub(crate) mod tests {
     use crate::detect::render::{self, Objects};
     use crate::detect::watch::{Frame, Setup, ToolPose};
     use crate::stack::proposal::{Object, Status};
-    use crate::stack::scene::Colour;
+    use crate::geom::scene::Colour;
 
     /// A rendered frame of `objects` detected as the console would (`seed`'s pose and light).
     fn frame(seed: u64, objects: Option<Objects>, dir: &std::path::Path) -> Box<Frame> {

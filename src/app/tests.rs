@@ -1134,7 +1134,7 @@ mod stacking {
     use super::*;
     use crate::app::stack::{StackEffect, StackMsg};
     use crate::stack::proposal::Object;
-    use crate::stack::scene::StackScene;
+    use crate::geom::scene::StackScene;
 
     fn loaded() -> (App, u64) {
         let mut app = app();
@@ -1343,7 +1343,7 @@ fn a_new_stacking_scene_continues_the_revisions() {
     let mut app = app();
     for (seed, want) in [(2, 1), (5, 2), (6, 3)] {
         app.update(Msg::Stack(StackMsg::Load {
-            scene: Box::new(crate::stack::scene::StackScene::generate(seed, 0.002)),
+            scene: Box::new(crate::geom::scene::StackScene::generate(seed, 0.002)),
             source: "generated".into(),
         }));
         assert_eq!(app.stack.as_ref().unwrap().board.revision(), want);
@@ -1374,7 +1374,7 @@ fn a_probe_beyond_the_workspace_is_rejected() {
 #[test]
 fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks() {
     use crate::app::stack::{Planning, StackEffect, StackMsg};
-    use crate::stack::scene::StackScene;
+    use crate::geom::scene::StackScene;
     let mut app = app();
     app.planning = Planning {
         policy: PolicyChoice::Shipped(Shipped::Robot),

@@ -1,7 +1,7 @@
 //! The tool poses a held link measured, each with when: the pose a camera
 //! frame was taken at, found from the frame's time.
 
-use crate::detect::camera::Pose;
+use crate::geom::{distance, Pose};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime};
@@ -101,10 +101,6 @@ pub fn apart(a: &Pose, b: &Pose) -> (f64, f64) {
 pub fn still(a: &Pose, b: &Pose) -> bool {
     let (moved, turned) = apart(a, b);
     moved <= STILL_M && turned <= STILL_DEG
-}
-
-pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 /// |a - b| in degrees, across the ±180 seam.

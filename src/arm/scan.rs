@@ -5,12 +5,13 @@
 //! pose, each leg from rest to rest; it is checked here and shown to the
 //! operator, who confirms it before it goes out on the held link.
 
-use super::poses::{angle_between, apart, distance, still};
+use super::poses::{angle_between, apart, still};
+use crate::geom::distance;
 use super::Dispatch;
-use crate::detect::camera::Pose;
-use crate::stack::retime::retime;
-use crate::stack::safety::{peaks, Limits};
-use crate::stack::scene::{StackScene, WORKSPACE_X, WORKSPACE_Y};
+use crate::geom::Pose;
+use crate::geom::retime::retime;
+use crate::geom::retime::{peaks, Limits};
+use crate::geom::scene::{StackScene, WORKSPACE_X, WORKSPACE_Y};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -397,7 +398,7 @@ mod tests {
         let p = ScanPreset::default();
         assert_eq!(
             p.find("table").unwrap().translation,
-            crate::detect::render::SCAN_POSE.translation
+            crate::geom::scene::SCAN_POSE.translation
         );
         let bad = |text: &str, says: &str| {
             let e = ScanPreset::parse(text, "s.toml").unwrap_err();

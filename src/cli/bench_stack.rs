@@ -6,7 +6,7 @@ use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::Result;
 use ibc_dmp::rl::policy::Shipped;
-use ibc_dmp::stack::scene::StackScene;
+use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::stack::{self, trials::NOISE, Planner, Settings};
 use serde::Serialize;
 use std::time::Instant;

@@ -8,13 +8,14 @@ use super::{emit, parse_point};
 use anyhow::{bail, Context, Result};
 use ibc_dmp::arm::poses::{PoseAt, PoseLog};
 use ibc_dmp::detect::calibrate::{self, CalibrationFrame, HandEyeFit};
-use ibc_dmp::detect::camera::{Calibration, HandEye, Pose};
+use ibc_dmp::detect::camera::{Calibration, HandEye};
+use ibc_dmp::geom::Pose;
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::{Setup, ToolPose};
 use ibc_dmp::detect::{colours, load_image, measure, overlay};
 use ibc_dmp::util::fsutil;
-use ibc_dmp::stack::scene::StackScene;
+use ibc_dmp::geom::scene::StackScene;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -506,7 +507,7 @@ fn run_colours(args: ColoursArgs) -> Result<()> {
         args.frame.display(),
         args.out.display()
     ));
-    for colour in ibc_dmp::stack::scene::COLOURS {
+    for colour in ibc_dmp::geom::scene::COLOURS {
         let c = fitted.cubes.get(colour);
         emit(&format!(
             "  {} cube: hue {:.0} to {:.0} deg, saturation {:.2} to {:.2}, value {:.2} to {:.2}",

@@ -12,7 +12,7 @@ use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::util::fsutil;
 use ibc_dmp::rl::policy::Shipped;
 use ibc_dmp::stack::proposal::Board;
-use ibc_dmp::stack::scene::StackScene;
+use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
 use ibc_dmp::stack::{self, PlanStatus, Report};
 use ibc_dmp::stack::{Planner, Settings};

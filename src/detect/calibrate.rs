@@ -11,11 +11,12 @@
 //! still: the observations are then what the detector sees with the
 //! calibration it is given, and the residuals its errors.
 
-use super::camera::{Calibration, HandEye, Intrinsics, Pose};
+use super::camera::{Calibration, HandEye, Intrinsics};
+use crate::geom::Pose;
 use super::preset::DetectPreset;
 use super::{detect, pixel_size, DetectError, Status};
 use crate::stack::proposal::Object;
-use crate::stack::scene::{Colour, StackScene, COLOURS};
+use crate::geom::scene::{Colour, StackScene, COLOURS};
 use image::RgbImage;
 use nalgebra::{
     DMatrix, DVector, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
@@ -494,7 +495,7 @@ impl HandEyeFit {
 mod tests {
     use super::super::render::{self, Look};
     use super::*;
-    use crate::stack::scene::{Cube, Cup};
+    use crate::geom::scene::{Cube, Cup};
     use nalgebra::Rotation3;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;

@@ -25,7 +25,8 @@
 //! theta_x, theta_y, theta_z in degrees, read as rotations about the fixed base
 //! axes x, then y, then z: R = Rz(theta_z) Ry(theta_y) Rx(theta_x).
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use crate::geom::Pose;
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -62,78 +63,6 @@ pub const GEN3_1280X720: Intrinsics = Intrinsics {
     cx: 620.914026,
     cy: 238.280325,
 };
-
-/// A pose as Kortex gives it: metres and degrees (the module's convention).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Pose {
-    pub translation: [f64; 3],
-    pub rotation: [f64; 3],
-}
-
-/// "x 0.3000 y 0.0000 z 0.4000 m, theta 180.00 0.00 90.00 deg".
-impl std::fmt::Display for Pose {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let [x, y, z] = self.translation;
-        let [a, b, c] = self.rotation;
-        write!(
-            f,
-            "x {x:.4} y {y:.4} z {z:.4} m, theta {a:.2} {b:.2} {c:.2} deg"
-        )
-    }
-}
-
-impl Pose {
-    pub const IDENTITY: Pose = Pose {
-        translation: [0.0; 3],
-        rotation: [0.0; 3],
-    };
-
-    /// Parses "x,y,z,theta_x,theta_y,theta_z".
-    pub fn parse(text: &str) -> Result<Pose, String> {
-        let shown = crate::util::excerpt::cut(text, crate::util::excerpt::MAX_CHARS);
-        let values: Vec<f64> = text
-            .split(',')
-            .map(|s| s.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| format!("pose {shown:?}: expected six numbers x,y,z,theta_x,theta_y,theta_z (m, degrees)"))?;
-        Pose::from_values(&values).map_err(|e| format!("pose {shown:?}: {e}"))
-    }
-
-    /// x, y, z, theta_x, theta_y, theta_z (m, degrees), checked.
-    pub fn from_values(values: &[f64]) -> Result<Pose, String> {
-        if values.len() != 6 || values.iter().any(|v| !v.is_finite()) {
-            return Err(
-                "expected six finite numbers x,y,z,theta_x,theta_y,theta_z (m, degrees)".into(),
-            );
-        }
-        if values[..3].iter().any(|v| v.abs() > 10.0) {
-            return Err("a position beyond 10 m, expected metres".into());
-        }
-        Ok(Pose {
-            translation: [values[0], values[1], values[2]],
-            rotation: [values[3], values[4], values[5]],
-        })
-    }
-
-    /// The pose of a rigid transform, its angles in -180..180 degrees.
-    pub fn from_isometry(iso: &Isometry3<f64>) -> Pose {
-        let (rx, ry, rz) = iso.rotation.euler_angles();
-        let t = iso.translation.vector;
-        Pose {
-            translation: [t.x, t.y, t.z],
-            rotation: [rx, ry, rz].map(f64::to_degrees),
-        }
-    }
-
-    pub fn isometry(&self) -> Isometry3<f64> {
-        let [rx, ry, rz] = self.rotation.map(f64::to_radians);
-        // nalgebra's roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll), Kortex's order.
-        Isometry3::from_parts(
-            Translation3::from(Vector3::from(self.translation)),
-            UnitQuaternion::from_euler_angles(rx, ry, rz),
-        )
-    }
-}
 
 /// A calibration file: intrinsics and the hand-eye transform.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -11,7 +11,7 @@
 use super::camera::Camera;
 use super::preset::{self, CubeClass, CupClass, DetectPreset, TableClass};
 use super::{table_seen, white_balance};
-use crate::stack::scene::{Colour, StackScene, COLOURS};
+use crate::geom::scene::{Colour, StackScene, COLOURS};
 use crate::util::stats::percentile;
 use image::RgbImage;
 

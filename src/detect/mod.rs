@@ -40,7 +40,7 @@ pub mod render;
 pub mod watch;
 
 use crate::stack::proposal::Object;
-use crate::stack::scene::{Colour, Cube, Cup, StackScene, COLOURS};
+use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::region_labelling::{connected_components, Connectivity};

@@ -3,7 +3,7 @@
 //! fit's settings, from a TOML preset (presets/detect.toml is the default,
 //! embedded; `detect colours` fits one on site).
 
-use crate::stack::scene::Colour;
+use crate::geom::scene::Colour;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -163,7 +163,7 @@ impl DetectPreset {
              # `ibcdmp detect colours`: HSV of the frame with its white balance taken out.\n\n",
         );
         text += &format!("site = {}\n", toml::Value::String(self.site.clone()));
-        for colour in crate::stack::scene::COLOURS {
+        for colour in crate::geom::scene::COLOURS {
             let c = self.cubes.get(colour);
             text += &format!(
                 "\n[cubes.{}]\nhue = {}\nsaturation = {}\nvalue = {}\nedge = {:?}\n",
@@ -250,7 +250,7 @@ impl DetectPreset {
                 }
             }
         }
-        for colour in crate::stack::scene::COLOURS {
+        for colour in crate::geom::scene::COLOURS {
             let edge = p.cubes.get(colour).edge;
             if !(0.02..=0.1).contains(&edge) {
                 return fail(

@@ -7,8 +7,10 @@
 //! vignetting, a tilted view. The detector is measured on these
 //! (`ibcdmp detect measure`).
 
-use super::camera::{Calibration, Camera, Pose, GEN3_640X480};
-use crate::stack::scene::{Colour, Cube, Cup, StackScene};
+use super::camera::{Calibration, Camera, GEN3_640X480};
+use crate::geom::scene::SCAN_POSE;
+use crate::geom::Pose;
+use crate::geom::scene::{Colour, Cube, Cup, StackScene};
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -312,13 +314,6 @@ const CUP: [f64; 3] = [0.92, 0.92, 0.9];
 /// Wood: orange in hue but half as saturated as the orange cube.
 const TABLE: [f64; 3] = [0.42, 0.32, 0.24];
 
-/// The gripper's scan pose over section VII-A's workspace: 0.8 m above the
-/// table's centre, pointing down, the image's width along the base's y.
-pub const SCAN_POSE: Pose = Pose {
-    translation: [0.425, 0.125, 0.8],
-    rotation: [180.0, 0.0, 90.0],
-};
-
 /// One test image and what it shows.
 #[derive(Debug, Clone)]
 pub struct Render {
@@ -538,7 +533,7 @@ pub fn render(objects: &Objects, camera: &Camera, look: &Look) -> RgbImage {
         };
         for cube in &objects.cubes {
             if let Some((t, normal)) = hit_cube(o, d, cube) {
-                let k = crate::stack::scene::COLOURS
+                let k = crate::geom::scene::COLOURS
                     .iter()
                     .position(|c| *c == cube.colour)
                     .expect("a colour of the three");

@@ -1,6 +1,6 @@
 use super::render::{self, Look, Objects};
 use super::*;
-use crate::stack::scene::Cube;
+use crate::geom::scene::{Cube, SCAN_POSE};
 
 fn shown(objects: &Objects, seed: u64) -> (Detections, Camera) {
     let r = render::random(seed);
@@ -97,7 +97,7 @@ fn a_blank_table_has_nothing() {
         "{found:?}"
     );
     // Nor does a black frame, or a white one.
-    let camera = render::gen3().camera(&render::SCAN_POSE);
+    let camera = render::gen3().camera(&SCAN_POSE);
     for grey in [0u8, 255] {
         let image = RgbImage::from_pixel(640, 480, image::Rgb([grey; 3]));
         let found = detect(&image, &camera, &DetectPreset::default(), "grey").unwrap();
@@ -110,7 +110,7 @@ fn a_blank_table_has_nothing() {
 
 #[test]
 fn a_cube_cut_by_the_frame_in_half_is_missing_with_why() {
-    let camera = render::gen3().camera(&render::SCAN_POSE);
+    let camera = render::gen3().camera(&SCAN_POSE);
     // Straddling the image's left edge (the base's -y side).
     let left = camera.back_project([0.0, 240.0], 0.057).unwrap();
     let objects = Objects {
@@ -357,7 +357,7 @@ fn a_highlight_over_part_of_a_top_does_not_move_its_centre() {
 
 #[test]
 fn a_top_that_is_no_square_is_doubtful_with_the_fit_error_as_the_reason() {
-    let camera = render::gen3().camera(&render::SCAN_POSE);
+    let camera = render::gen3().camera(&SCAN_POSE);
     let cube = Cube {
         colour: Colour::Red,
         top: [0.45, 0.1, 0.057],

@@ -3,11 +3,12 @@
 //! folder watched for new frames, so any capture tool can feed the console
 //! (docs/detect.md).
 
-use super::camera::{Calibration, Pose};
+use super::camera::Calibration;
+use crate::geom::Pose;
 use super::preset::DetectPreset;
 use super::{detect, load_image, overlay, DetectError, Detections, Finding, Status};
 use crate::arm::poses::{PoseAt, PoseLog};
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 use std::path::{Path, PathBuf};
 
 /// How frames are read: the camera, where the tool was, the thresholds, and

@@ -5,17 +5,19 @@
 pub mod plan;
 pub mod proposal;
 pub mod refine;
-pub mod retime;
 pub mod safety;
-pub mod scene;
+pub mod trajectory;
 pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
 use crate::rl::config::Preset;
 use crate::rl::task::{self, Reward, Scene};
-use plan::{Plan, Trajectory};
-use safety::{Limits, Verdict};
-use scene::StackScene;
+use plan::Plan;
+use trajectory::Trajectory;
+use crate::geom::retime::Limits;
+use safety::Verdict;
+use crate::geom::distance;
+use crate::geom::scene::StackScene;
 use serde::{Deserialize, Serialize};
 
 /// A plan with each trajectory's verdict: what the operator is asked to confirm.
@@ -127,7 +129,7 @@ pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings:
         }
         if settings.retime && verdict.refused.is_none() {
             // Kept only if what the arm will get passes every check too.
-            let run = retime::retimed(t, limits);
+            let run = trajectory::retimed(t, limits);
             let checked = safety::check(&run, scene, carried, limits);
             if checked.refused.is_none() {
                 *t = run;
@@ -353,10 +355,6 @@ pub fn execute(
     report
 }
 
-pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
 /// The executed path's L-AR and whether it met the cup or the table. The L-AR
 /// is the paper preset's, whichever preset planned the path (so that every
 /// planner is scored as Fig. 9 is): the path resampled on the paper's DMP
@@ -368,7 +366,7 @@ fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) ->
     let paper =
         PAPER.get_or_init(|| Preset::shipped("paper").expect("the paper preset is shipped"));
     // Heights stay the base frame's: the reward's ground is the table (D16).
-    let mut frame = plan::Frame::new(paper, t.from, t.to);
+    let mut frame = trajectory::Frame::new(paper, t.from, t.to);
     frame.start[2] = t.from[2];
     // The paper's horizon, or longer if the arm takes longer.
     let dt = paper.dmp.dt;

@@ -5,7 +5,7 @@
 //! pending; a confirmation quotes the revision the operator saw, and a stale
 //! one is refused; each dispatch uses up its confirmation.
 
-use super::scene::{Colour, StackScene};
+use crate::geom::scene::{Colour, StackScene};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -250,7 +250,7 @@ mod tests {
 
     fn board() -> Board {
         Board::new(
-            crate::stack::scene::StackScene::generate(1, 0.0),
+            crate::geom::scene::StackScene::generate(1, 0.0),
             "generated",
         )
     }

@@ -5,9 +5,10 @@
 //! with every safety check as a constraint: a candidate that fails any check
 //! ranks below every one that passes, failing ones by how far they fail.
 
-use super::plan::Trajectory;
-use super::safety::{self, Limits, Verdict};
-use super::scene::StackScene;
+use super::trajectory::{Refined, Trajectory};
+use super::safety::{self, Verdict};
+use crate::geom::retime::Limits;
+use crate::geom::scene::StackScene;
 use crate::rl::config::Preset;
 use crate::rl::optimise::{self, OptimiseConfig};
 use crate::rl::task;
@@ -43,19 +44,6 @@ impl Default for RefineConfig {
             seed: 0,
         }
     }
-}
-
-/// How a refined trajectory came about: drawn beside it, said in the plan.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Refined {
-    /// The path the policy planned, which the checks refused (base frame).
-    pub policy_positions: Vec<[f64; 3]>,
-    /// Why the checks refused it.
-    pub policy_refusal: String,
-    /// The largest distance between the two paths at the same step (m).
-    pub change: f64,
-    /// Rollouts the search took.
-    pub rollouts: usize,
 }
 
 /// Every passing candidate scores above this; failing ones below, by their violation.
@@ -122,7 +110,7 @@ pub fn refine(
     let change = (0..best.positions.len().max(t.positions.len()))
         .map(|k| {
             let at = |p: &[[f64; 3]]| p[k.min(p.len() - 1)];
-            super::distance(at(&best.positions), at(&t.positions))
+            crate::geom::distance(at(&best.positions), at(&t.positions))
         })
         .fold(0.0, f64::max);
     best.refined = Some(Refined {

@@ -3,43 +3,10 @@
 //! Cartesian speed and acceleration limits as it will be executed, and ending
 //! within epsilon_N of its goal. A trajectory that fails is refused, with why.
 
-use super::plan::Trajectory;
-use super::scene::{StackScene, WORKSPACE_X, WORKSPACE_Y};
+use super::trajectory::Trajectory;
+use crate::geom::retime::{peaks, Limits};
+use crate::geom::scene::{StackScene, WORKSPACE_X, WORKSPACE_Y};
 use serde::{Deserialize, Serialize};
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Limits {
-    /// The table region the gripper may be over, widened by this margin (m).
-    pub workspace_margin: f64,
-    /// Lowest and highest gripper height (m).
-    pub z: [f64; 2],
-    /// How far a carried cube's bottom may dip below the table top (m).
-    pub table_tolerance: f64,
-    /// Horizontal clearance from the cup's wall (m), below its rim plus this.
-    pub cup_margin: f64,
-    /// Gen3 Cartesian limits (../shared/notes/kortex-protocol.md): m/s, m/s^2.
-    pub max_speed: f64,
-    pub max_acceleration: f64,
-    /// Executed at most this share of the limits (the retiming's headroom).
-    pub headroom: f64,
-    /// Algorithm 2's epsilon_N (m).
-    pub reach: f64,
-}
-
-impl Default for Limits {
-    fn default() -> Limits {
-        Limits {
-            workspace_margin: 0.1,
-            z: [0.02, 0.6],
-            table_tolerance: 0.002,
-            cup_margin: 0.02,
-            max_speed: 0.5,
-            max_acceleration: 0.4,
-            headroom: 0.9,
-            reach: 0.01,
-        }
-    }
-}
 
 /// How a trajectory is to be executed, or why it is refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -181,29 +148,14 @@ fn breaches(
     (first, depth)
 }
 
-/// Peak speed and acceleration of a path sampled every `dt`, by finite differences.
-pub fn peaks(positions: &[[f64; 3]], dt: f64) -> (f64, f64) {
-    let v: Vec<[f64; 3]> = positions
-        .windows(2)
-        .map(|w| std::array::from_fn(|k| (w[1][k] - w[0][k]) / dt))
-        .collect();
-    let norm = |x: &[f64; 3]| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-    let speed = v.iter().map(norm).fold(0.0, f64::max);
-    let acceleration = v
-        .windows(2)
-        .map(|w| norm(&std::array::from_fn(|k| (w[1][k] - w[0][k]) / dt)))
-        .fold(0.0, f64::max);
-    (speed, acceleration)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stack::plan::{Frame, Trajectory};
-    use crate::stack::scene::Colour;
+    use crate::stack::trajectory::{Frame, Trajectory};
+    use crate::geom::scene::Colour;
 
     fn scene() -> StackScene {
-        crate::stack::scene::example().validated("test").unwrap()
+        crate::geom::scene::example().validated("test").unwrap()
     }
 
     /// A straight line from `from` to `to` at constant speed over `n` steps of 0.02 s.

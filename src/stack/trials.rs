@@ -6,7 +6,7 @@
 
 use super::proposal::Board;
 use super::refine;
-use super::scene::StackScene;
+use crate::geom::scene::StackScene;
 use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
 use crate::util::stats::{median, percentile};

@@ -7,6 +7,10 @@ use crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
 use crate::rl::train::EpisodeEvent;
 use ratatui::style::Color;
 
+/// Fig. 6 smooths over this many episodes (the run panel and the Runs tab's
+/// mean; the chart starts with it as the console's `chart.window`).
+pub const SMOOTHING: usize = 10;
+
 /// Moving-average windows (episodes) that `[` and `]` step through.
 pub const WINDOWS: [usize; 6] = [1, 5, 10, 20, 50, 100];
 /// Exponential smoothing weights (TensorBoard's slider) that `[` and `]` step through.
@@ -122,7 +126,7 @@ impl Default for ChartView {
         ChartView {
             marked: Vec::new(),
             scalar: Scalar::LAr,
-            window: super::view::SMOOTHING,
+            window: SMOOTHING,
             weight: 0.6,
             ema: false,
             raw: true,

@@ -17,7 +17,7 @@ use crate::rl::config::{HyperChange, Preset};
 use crate::rl::policy::Shipped;
 use crate::store::session::Command;
 use crate::stack::proposal::Object;
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 
 /// "red cube", "the cup", "GOAL".
 pub fn object_name(o: &Object) -> String {

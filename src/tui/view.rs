@@ -1,6 +1,6 @@
 //! Rendering: `draw` only reads the core's state and the console's own.
 
-use super::chart::{self, Episodes, Scalar};
+use super::chart::{self, Episodes, Scalar, SMOOTHING};
 use super::form::Form;
 use super::{Overlay, Tab, Ui, MIN_SIZE};
 use crate::rl::agent::AgentKind;
@@ -20,9 +20,6 @@ use ratatui::Frame;
 
 /// The paper's baseline level of the L-AR score (section VI-D).
 const BASELINE: f64 = -8.0;
-/// Fig. 6 smooths over this many episodes (the run panel and the Runs tab's
-/// mean; the chart's is the console's `chart.window`).
-pub const SMOOTHING: usize = 10;
 
 pub fn agent_color(agent: AgentKind) -> Color {
     match agent {
@@ -1540,7 +1537,7 @@ fn camera_lines(app: &App) -> Vec<Line<'static>> {
 
 /// The table from above: workspace, cubes, cup, GOAL, planned and measured paths.
 fn draw_stack_top(f: &mut Frame, s: &crate::app::stack::Stack, area: Rect) {
-    use crate::stack::scene::{Colour, WORKSPACE_X, WORKSPACE_Y};
+    use crate::geom::scene::{Colour, WORKSPACE_X, WORKSPACE_Y};
     let scene = s.board.scene();
     let colour = |c: Colour| match c {
         Colour::Red => Color::Red,

@@ -4,7 +4,7 @@
 use crate::rl::config::limits::WORKSPACE;
 use crate::util::excerpt;
 use crate::stack::proposal::Object;
-use crate::stack::scene::Colour;
+use crate::geom::scene::Colour;
 use crate::rl::task::Episode;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};

@@ -391,7 +391,7 @@ impl Publisher {
     /// planned paths (red where refused), the measured ones, and its state.
     fn stack(&mut self, app: &App, store: &mut Store) {
         use crate::stack::proposal::Object;
-        use crate::stack::scene::Colour;
+        use crate::geom::scene::Colour;
         let Some(s) = &app.stack else {
             return;
         };
@@ -451,7 +451,7 @@ impl Publisher {
                 Object::Cup => {
                     let cup = scene.cup;
                     put(&mut self.keys, store, "/stack/cup", key, || {
-                        let margin = crate::stack::safety::Limits::default().cup_margin;
+                        let margin = crate::geom::retime::Limits::default().cup_margin;
                         let label = if doubtful { "cup (doubtful)" } else { "cup" };
                         Node::new(
                             "/stack/cup",
@@ -853,7 +853,7 @@ mod tests {
     #[test]
     fn a_new_scene_takes_the_last_ones_measured_path_away() {
         use crate::app::stack::StackMsg;
-        use crate::stack::scene::StackScene;
+        use crate::geom::scene::StackScene;
         let (mut app, preset) = app();
         let load = |seed| {
             Msg::Stack(StackMsg::Load {

@@ -13,7 +13,7 @@ use crate::app::runtime::{Reply, Request as CoreRequest};
 use crate::app::scan::ScanMsg;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use std::collections::hash_map::Entry;

@@ -7,7 +7,7 @@ use super::KortexArm;
 use crate::arm::poses::{still, PoseLog};
 use crate::arm::scan::ScanMove;
 use crate::arm::{Arm, Link};
-use crate::detect::camera::Pose;
+use crate::geom::Pose;
 use crate::util::guard::guarded;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};

@@ -19,6 +19,7 @@ pub mod ready;
 pub mod thin;
 
 use super::{Arm, ArmError, Dispatch, Grip, Pose};
+use crate::geom::distance;
 use client::{Client, Credentials, KortexError, Scrub, Timing};
 use messages as m;
 use prost::Message;
@@ -194,10 +195,6 @@ fn judge(shape: &[[f64; 4]], kept: &[usize], list: &m::WaypointList) -> Result<(
     Ok(())
 }
 
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
 /// Events a timeout lists at most.
 const EVENTS_SHOWN: usize = 5;
 
@@ -278,8 +275,8 @@ pub struct LinkCheck {
 
 impl LinkCheck {
     /// The tool's pose it measured.
-    pub fn pose(&self) -> crate::detect::camera::Pose {
-        crate::detect::camera::Pose {
+    pub fn pose(&self) -> crate::geom::Pose {
+        crate::geom::Pose {
             translation: self.position,
             rotation: self.rotation,
         }

@@ -8,36 +8,44 @@
 //! acceleration; at rest at both ends. Resampled every `dt`.
 
 use super::distance;
-use super::plan::Trajectory;
-use super::safety::Limits;
+use serde::{Deserialize, Serialize};
 
 /// A retimed path longer than this many samples is left as it was.
 const MAX_SAMPLES: usize = 100_000;
 
-/// `t` as the arm will run it under `retime`: its velocities by central
-/// differences, its yaw turned evenly along the new samples.
-pub fn retimed(t: &Trajectory, limits: &Limits) -> Trajectory {
-    let positions = retime(&t.positions, t.dt, limits);
-    let n = positions.len();
-    let velocities = (0..n)
-        .map(|k| {
-            let (a, b) = (
-                positions[k.saturating_sub(1)],
-                positions[(k + 1).min(n - 1)],
-            );
-            let span = ((k + 1).min(n - 1) - k.saturating_sub(1)).max(1) as f64 * t.dt;
-            std::array::from_fn(|i| (b[i] - a[i]) / span)
-        })
-        .collect();
-    let (from, to) = (t.yaw[0], *t.yaw.last().unwrap_or(&t.yaw[0]));
-    let steps = (n.max(2) - 1) as f64;
-    Trajectory {
-        yaw: (0..n)
-            .map(|k| from + (to - from) * k as f64 / steps)
-            .collect(),
-        velocities,
-        positions,
-        ..t.clone()
+/// The limits every path is checked against before anything moves, and
+/// retimed under (the stacking task's safety checks and the camera's scan).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// The table region the gripper may be over, widened by this margin (m).
+    pub workspace_margin: f64,
+    /// Lowest and highest gripper height (m).
+    pub z: [f64; 2],
+    /// How far a carried cube's bottom may dip below the table top (m).
+    pub table_tolerance: f64,
+    /// Horizontal clearance from the cup's wall (m), below its rim plus this.
+    pub cup_margin: f64,
+    /// Gen3 Cartesian limits (../shared/notes/kortex-protocol.md): m/s, m/s^2.
+    pub max_speed: f64,
+    pub max_acceleration: f64,
+    /// Executed at most this share of the limits (the retiming's headroom).
+    pub headroom: f64,
+    /// Algorithm 2's epsilon_N (m).
+    pub reach: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits {
+            workspace_margin: 0.1,
+            z: [0.02, 0.6],
+            table_tolerance: 0.002,
+            cup_margin: 0.02,
+            max_speed: 0.5,
+            max_acceleration: 0.4,
+            headroom: 0.9,
+            reach: 0.01,
+        }
     }
 }
 
@@ -136,10 +144,24 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     (0..3).map(|i| a[i] * b[i]).sum()
 }
 
+/// Peak speed and acceleration of a path sampled every `dt`, by finite differences.
+pub fn peaks(positions: &[[f64; 3]], dt: f64) -> (f64, f64) {
+    let v: Vec<[f64; 3]> = positions
+        .windows(2)
+        .map(|w| std::array::from_fn(|k| (w[1][k] - w[0][k]) / dt))
+        .collect();
+    let norm = |x: &[f64; 3]| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    let speed = v.iter().map(norm).fold(0.0, f64::max);
+    let acceleration = v
+        .windows(2)
+        .map(|w| norm(&std::array::from_fn(|k| (w[1][k] - w[0][k]) / dt)))
+        .fold(0.0, f64::max);
+    (speed, acceleration)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stack::safety::peaks;
 
     #[test]
     fn a_straight_line_runs_a_trapezoid_within_the_limits_and_keeps_its_ends() {

@@ -3,6 +3,7 @@
 //! (base centre, radius, height) and the GOAL where the column is built. From a
 //! JSON file (data/README.md), or generated (section VII-A's placements).
 
+use super::Pose;
 use crate::util::excerpt;
 use crate::util::json;
 use rand::{Rng, SeedableRng};
@@ -10,6 +11,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The gripper's scan pose over section VII-A's workspace: 0.8 m above the
+/// table's centre, pointing down, the image's width along the base's y.
+pub const SCAN_POSE: Pose = Pose {
+    translation: [0.425, 0.125, 0.8],
+    rotation: [180.0, 0.0, 90.0],
+};
 
 /// Section VII-A's workspace on the table: x 0.25..0.6 m, y -0.2..0.45 m.
 pub const WORKSPACE_X: [f64; 2] = [0.25, 0.6];
