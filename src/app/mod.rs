@@ -1,3 +1,6 @@
+//! The host: the application state, its messages and effects, and the runtime that carries them out.
+//! May import `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never a view.
+//!
 //! The application core: one state (`App`), the messages that change it (`Msg`)
 //! and `App::update`, which returns the work to do (`Effect`) for the runtime to
 //! carry out. No terminal or socket in here: the console and the browser view

@@ -1,3 +1,6 @@
+//! The arm a plan runs on: the `Arm` trait, the simulated arm, the Gen3 over Kortex, the tool's pose log and the camera's scan move.
+//! May import `geom` and `util`; never the stacking task, the detector or anything above them.
+//!
 //! The arm a confirmed plan runs on, behind one trait: the simulated arm
 //! (`sim`, the default) and a Kinova Gen3 over the Kortex protocol
 //! (`kortex://HOST[:PORT]`).

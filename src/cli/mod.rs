@@ -1,3 +1,6 @@
+//! The command line: each command parses its flags, calls the library, prints and maps errors to exit codes.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study`, `tui`, `util` and `web` (the library, as `ibc_dmp`).
+//!
 //! The command layer: each command parses its flags, calls the library, prints.
 
 pub mod arm;

@@ -1,3 +1,6 @@
+//! The scene from the gripper camera: the camera model, the detector, its calibration and the test-image renderer.
+//! May import `arm`, `geom`, `stack` and `util`; never the host or a view.
+//!
 //! The scene from the gripper camera (section VII-A): the red, orange and blue
 //! cube tops and the cup found by colour in one image, back-projected onto
 //! their known heights, each with a confidence and its pixel footprint. What

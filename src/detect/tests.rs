@@ -1,3 +1,6 @@
+//! The detector on rendered scenes: what it finds, what it calls missing or
+//! ambiguous and why, and how it reads bad files.
+
 use super::render::{self, Look, Objects};
 use super::*;
 use crate::geom::scene::{Cube, SCAN_POSE};

@@ -1,3 +1,6 @@
+//! The cube-stacking task: proposals, the planner (Algorithm 2), trajectories, refinement, safety checks, execution and trials.
+//! May import `arm`, `geom`, `rl`, `study` and `util`; never the detector, the host or a view.
+//!
 //! The cube-stacking task of section VII: a scene (file, generator or
 //! detector) as proposals the operator confirms, Algorithm 2's six
 //! trajectories, the safety checks, and their execution on an `Arm`.

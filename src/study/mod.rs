@@ -1,3 +1,6 @@
+//! The paper's study: every agent and seed trained and evaluated, its tables and its figures.
+//! May import `rl`, `store` and `util`; never the stacking task, the arm, the host or a view.
+//!
 //! The paper's study (sections VI-D to VI-F): every (agent, seed) trained and
 //! evaluated, then the tables and figures.
 

@@ -1,3 +1,6 @@
+//! The console: one of the two peer views of the host, in the terminal.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never the other view (`web`).
+//!
 //! The console: a view of the application core in the terminal (ratatui +
 //! crossterm). `Ui` holds only what this view needs (tab, selection, forms);
 //! keys become core messages; `view::draw` renders `App` and `Ui`.

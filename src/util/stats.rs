@@ -60,7 +60,10 @@ impl Sample for f32 {
 /// NaN for none.
 pub fn percentile<T: Sample>(sorted: &[T], q: T) -> T {
     match sorted.len().checked_sub(1) {
-        Some(last) => sorted.get(T::nearest_rank(last, q)).copied().unwrap_or(T::NAN),
+        Some(last) => sorted
+            .get(T::nearest_rank(last, q))
+            .copied()
+            .unwrap_or(T::NAN),
         None => T::NAN,
     }
 }

@@ -1,3 +1,6 @@
+//! The browser view: the other peer view of the host, served over a websocket to the page in web/.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never the other view (`tui`).
+//!
 //! The browser view: the session's scene served to any number of browsers (and
 //! scripts) over a websocket, and their probes brought back to the core. The
 //! protocol is docs/protocol.md; the page is web/.

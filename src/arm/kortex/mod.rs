@@ -1,3 +1,6 @@
+//! The Kinova Gen3 behind the `Arm` trait: the Kortex protocol, the session and the held link.
+//! May import the rest of `arm`, `geom` and `util`.
+//!
 //! A Kinova Gen3 behind the `Arm` trait, over the Kortex protocol on TCP
 //! 10000 (framing in `frame`, the unpublished parts in `framing`, the
 //! messages in `messages`, the session in `client`, waypoint thinning in

@@ -1,3 +1,6 @@
+//! The agent: dual-buffer DDPG and its variants, with its replay buffers.
+//! May import `rl::nn`, `rl::config` and `rl::transition`; nothing of the DMP, the task, the store or a view.
+//!
 //! The dual-buffer DDPG agent of section V and its variants (section VI-C).
 //! It knows networks, buffers and losses; nothing of DMPs, terminals or sockets.
 

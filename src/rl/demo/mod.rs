@@ -1,3 +1,6 @@
+//! Human demonstrations: loading, synthesising, normalising, regenerating actions and the demo buffer.
+//! May import the rest of `rl` and `util`; never the store, the study or anything above them.
+//!
 //! Human demonstrations (paper section IV): hand trajectories in, demo buffer out.
 //!
 //! The chain, in the paper's order:

@@ -1,3 +1,6 @@
+//! The networks: small f32 MLPs, their kernels and Adam.
+//! May import nothing of this crate: plain numbers in and out.
+//!
 //! Small f32 multilayer perceptrons, Adam and Polyak averaging for the DDPG agent.
 //!
 //! Parameters live in one contiguous `Vec<f32>` per network (per layer: weights
