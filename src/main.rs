@@ -1,5 +1,8 @@
 //! `ibcdmp`: the command line. Parses, calls a command, maps errors to exit codes.
 
+// The commands' doc comments are their --help text, written for the terminal, not rustdoc.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 mod cli;
 
 use anyhow::Result;

@@ -190,7 +190,7 @@ impl RunFollower {
     }
 
     /// The complete lines appended to events.jsonl since the last poll (up to
-    /// [`MAX_READ_PER_POLL`] bytes of them), their numbers clipped to
+    /// `MAX_READ_PER_POLL` bytes of them), their numbers clipped to
     /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::rl::config::limits::MAX_LOGGED_MAGNITUDE).
     pub fn poll(&mut self) -> Result<Poll, FollowError> {
         let path = self.dir.join("events.jsonl");

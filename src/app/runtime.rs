@@ -968,7 +968,7 @@ pub fn outcome_map(
     })
 }
 
-/// A new run directory under `root`: `stem` (a run's <agent>-s<seed>), or
+/// A new run directory under `root`: `stem` (a run's `<agent>-s<seed>`), or
 /// stem-2, stem-3, ... if taken. Created here, atomically, so two runs never
 /// pick the same one.
 pub fn new_run_dir(root: &Path, stem: &str) -> Result<PathBuf, String> {

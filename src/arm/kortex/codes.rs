@@ -208,7 +208,7 @@ pub fn action_event(n: i32) -> String {
     named(ACTION_EVENTS, n as u32)
 }
 
-/// An arm state by name and number ("MAINTENANCE [5]").
+/// An arm state by name and number ("MAINTENANCE \[5\]").
 pub fn arm_state(n: i32) -> String {
     named(ARM_STATES, n as u32)
 }

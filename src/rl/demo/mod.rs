@@ -4,15 +4,15 @@
 //! Human demonstrations (paper section IV): hand trajectories in, demo buffer out.
 //!
 //! The chain, in the paper's order:
-//! - [`format`]: the documented trajectory format (`data/README.md`) and its
+//! - [`format`](mod@format): the documented trajectory format (`data/README.md`) and its
 //!   validating loader; bad trials are skipped with a reason, bad files are errors;
 //! - [`synth`]: synthetic hand trajectories that follow the recording protocol of
 //!   section IV-A (the real recordings cannot be downloaded here);
-//! - [`normalise`]: section IV-B, uniform average speed by time scaling, and Table I;
+//! - [`normalise`](mod@normalise): section IV-B, uniform average speed by time scaling, and Table I;
 //! - [`translate`]: section IV-C, PID action regeneration through the training DMP;
 //! - [`buffer`]: the demo buffer on disk, binary and the authors' 25-column CSV;
 //! - [`output`]: where a command may write (never over an input);
-//! - [`bench`]: timing of the whole chain (also `benches/demos.rs`).
+//! - [`bench`](mod@bench): timing of the whole chain (also `benches/demos.rs`).
 
 pub mod bench;
 pub mod buffer;
