@@ -5,7 +5,8 @@
 //! path instead (the same points, in the same order) as fast as the limits
 //! allow: the speed along it capped by the speed limit and, on bends, by the
 //! normal acceleration; speeding up and slowing down within the tangential
-//! acceleration; at rest at both ends. Resampled every `dt`.
+//! acceleration; at rest at both ends. Resampled every `dt`. Here too: the
+//! `Limits` every path is checked and retimed under, and a path's `peaks`.
 
 use super::distance;
 use serde::{Deserialize, Serialize};

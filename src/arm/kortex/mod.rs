@@ -263,7 +263,8 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, ts_rs::TS)]
 pub struct LinkCheck {
     pub session: u16,
-    /// The arm state by name and number ("SERVOING_READY \[7\]").
+    /// The arm state by name and number ("SERVOING_READY [7]").
+    #[allow(rustdoc::broken_intra_doc_links)] // the page's types carry this text as it is
     pub state: String,
     /// "firmware 2.6.0", or "firmware version unknown (why)".
     pub firmware: String,
