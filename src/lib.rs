@@ -2,34 +2,16 @@
 //! demonstrations, with a multi-DoF dynamic movement primitive as the environment
 //! (Zhang, Hong, Soufi Enayati, Najjaran: IBC-DMP).
 
-pub mod agent;
 pub mod app;
 pub mod arm;
-pub mod checkpoint;
-pub mod checksum;
-pub mod config;
-pub mod csv;
-pub mod demo;
 pub mod detect;
-pub mod dmp;
-pub mod eval;
-pub mod excerpt;
-pub mod fsutil;
-pub mod guard;
-pub mod hub;
-pub mod json;
-pub mod names;
-pub mod nn;
-pub mod optimise;
-pub mod paths;
-pub mod policy;
-pub mod run;
-pub mod session;
+pub mod geom;
+pub mod rl;
 pub mod stack;
+pub mod store;
 pub mod study;
-pub mod task;
-pub mod train;
 pub mod tui;
+pub mod util;
 pub mod web;
 
 /// Cases per property test (fuzz target): 64 by default, `PROPTEST_CASES` for a long run.

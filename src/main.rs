@@ -1,13 +1,16 @@
 //! `ibcdmp`: the command line. Parses, calls a command, maps errors to exit codes.
 
+// The commands' doc comments are their --help text, written for the terminal, not rustdoc.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
+
 mod cli;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use cli::emit;
-use ibc_dmp::config::Preset;
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -5,12 +5,12 @@
 //! 64 cases per target by default, so `cargo test --release` stays fast; a long
 //! run: `PROPTEST_CASES=100000 cargo test --release --test fuzz`.
 
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
-use ibc_dmp::demo;
-use ibc_dmp::nn::{Mlp, Output};
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::Transition;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::demo;
+use ibc_dmp::rl::nn::{Mlp, Output};
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::transition::Transition;
 use proptest::prelude::*;
 
 fn config() -> ProptestConfig {
@@ -124,7 +124,7 @@ proptest! {
     fn action_csv(bytes in prop::collection::vec(any::<u8>(), 0..512), e in edits()) {
         let valid = format!("fx,fy,fz\n{}", "1,-2.5,3e-1\n".repeat(20));
         for input in [text(&bytes), text(&apply(valid.as_bytes(), &e))] {
-            match ibc_dmp::csv::parse_table(&input, &ibc_dmp::csv::ACTION_HEADER, "a.csv") {
+            match ibc_dmp::util::csv::parse_table(&input, &ibc_dmp::util::csv::ACTION_HEADER, "a.csv") {
                 Ok(t) => {
                     prop_assert_eq!(t.rows.len(), t.lines.len());
                     prop_assert!(t.rows.iter().flatten().all(|v| v.is_finite()));
@@ -195,7 +195,7 @@ proptest! {
     fn run_info_json(bytes in prop::collection::vec(any::<u8>(), 0..256), e in edits()) {
         let valid = br#"{"agent": "ibc", "seed": 3, "episodes": 500}"#;
         for input in [bytes.clone(), apply(valid, &e)] {
-            if let Err(err) = ibc_dmp::json::from_slice::<ibc_dmp::run::RunInfo>(&input) {
+            if let Err(err) = ibc_dmp::util::json::from_slice::<ibc_dmp::store::run::RunInfo>(&input) {
                 readable(err)?;
             }
         }

@@ -1,8 +1,8 @@
 //! Following run directories that another process (a train, a study, a cluster
 //! job) may still be writing, for the console's Runs tab.
 
-use crate::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
-use crate::train::EpisodeEvent;
+use crate::store::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
+use crate::rl::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -82,7 +82,7 @@ pub enum FollowWarning {
         to = .clipped.to(),
         value = .clipped.value,
         field = .clipped.field,
-        max = crate::config::limits::MAX_LOGGED_MAGNITUDE
+        max = crate::rl::config::limits::MAX_LOGGED_MAGNITUDE
     )]
     Clipped {
         path: String,
@@ -150,15 +150,15 @@ pub struct RunFollower {
 impl RunFollower {
     pub fn open(dir: &Path) -> Result<RunFollower, FollowError> {
         let info_path = dir.join("run.json");
-        let text = crate::fsutil::read_text_capped(&info_path, crate::fsutil::MAX_RUN_INFO_BYTES)
+        let text = crate::util::fsutil::read_text_capped(&info_path, crate::util::fsutil::MAX_RUN_INFO_BYTES)
             .map_err(io(&info_path))?;
-        let info = crate::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
+        let info = crate::util::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
             path: info_path.display().to_string(),
             message: e.to_string(),
         })?;
-        let preset_name = crate::fsutil::read_text_capped(
+        let preset_name = crate::util::fsutil::read_text_capped(
             &dir.join("preset.toml"),
-            crate::fsutil::MAX_PRESET_BYTES,
+            crate::util::fsutil::MAX_PRESET_BYTES,
         )
         .ok()
         .and_then(|toml| preset_name(&toml))
@@ -190,8 +190,8 @@ impl RunFollower {
     }
 
     /// The complete lines appended to events.jsonl since the last poll (up to
-    /// [`MAX_READ_PER_POLL`] bytes of them), their numbers clipped to
-    /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::config::limits::MAX_LOGGED_MAGNITUDE).
+    /// `MAX_READ_PER_POLL` bytes of them), their numbers clipped to
+    /// ±[`limits::MAX_LOGGED_MAGNITUDE`](crate::rl::config::limits::MAX_LOGGED_MAGNITUDE).
     pub fn poll(&mut self) -> Result<Poll, FollowError> {
         let path = self.dir.join("events.jsonl");
         let Some(mut file) = self.open_log(&path)? else {
@@ -301,7 +301,7 @@ impl RunFollower {
         for line in complete {
             match LogLine::parse(line) {
                 Ok(LogLine::Episode(mut event)) => {
-                    let clipped = crate::run::clip_episode(&mut event);
+                    let clipped = crate::store::run::clip_episode(&mut event);
                     clips.add(self.lines + 1, &clipped);
                     poll.events.push(event);
                 }
@@ -413,10 +413,10 @@ fn identity(_: &Metadata) -> Option<(u64, u64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::AgentKind;
-    use crate::config::Preset;
-    use crate::fsutil::write_atomic;
-    use crate::run::RunDir;
+    use crate::rl::agent::AgentKind;
+    use crate::rl::config::Preset;
+    use crate::util::fsutil::write_atomic;
+    use crate::store::run::RunDir;
     use std::io::Write;
 
     fn event(episode: usize) -> EpisodeEvent {
@@ -624,7 +624,7 @@ mod tests {
         append(&log, &text);
         let mut follower = RunFollower::open(root.path()).unwrap();
         let poll = follower.poll().unwrap();
-        let max = crate::config::limits::MAX_LOGGED_MAGNITUDE;
+        let max = crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
         let clipped = (1..=30).map(|n| EpisodeEvent {
             l_ar: max,
             ..event(n)

@@ -1,3 +1,6 @@
+//! The host: the application state, its messages and effects, and the runtime that carries them out.
+//! May import `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never a view.
+//!
 //! The application core: one state (`App`), the messages that change it (`Msg`)
 //! and `App::update`, which returns the work to do (`Effect`) for the runtime to
 //! carry out. No terminal or socket in here: the console and the browser view
@@ -17,13 +20,13 @@ pub use evals::{EvalJob, EvalMsg, EvalStatus};
 pub use probe::{OutcomeMap, Probe, ProbeMsg, ProbeResult, ProbeTarget, MAP_NX, MAP_NY, MAP_TESTS};
 pub use refusal::{Refusal, Task};
 
-use crate::agent::AgentKind;
-use crate::config::{HyperChange, Preset};
-use crate::policy::Shipped;
-use crate::run::RunNote;
-use crate::session::{Command, Event};
-use crate::task::Scene;
-use crate::train::EpisodeEvent;
+use crate::rl::agent::AgentKind;
+use crate::rl::config::{HyperChange, Preset};
+use crate::rl::policy::Shipped;
+use crate::store::run::RunNote;
+use crate::store::session::{Command, Event};
+use crate::rl::task::Scene;
+use crate::rl::train::EpisodeEvent;
 use std::path::PathBuf;
 
 pub type RunId = usize;

@@ -11,20 +11,20 @@ use super::{
     App, Effect, EvalMsg, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult,
     Refusal, RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
 use crate::arm::poses::PoseLog;
 use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
-use crate::demo;
-use crate::eval;
-use crate::guard::guarded;
-use crate::policy::{Policy, Shipped};
-use crate::run::RunDir;
-use crate::session::Session;
+use crate::rl::demo;
+use crate::rl::eval;
+use crate::util::guard::guarded;
+use crate::rl::policy::{Policy, Shipped};
+use crate::store::run::RunDir;
+use crate::store::session::Session;
 use crate::stack::Settings;
-use crate::task::{self, Scene};
-use crate::train::{Trainer, TrainingPath};
+use crate::rl::task::{self, Scene};
+use crate::rl::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -196,7 +196,7 @@ pub struct Runtime {
     started: Instant,
     live: HashMap<RunId, Live>,
     /// Commands for runs whose session is still being built.
-    pending: HashMap<RunId, Vec<crate::session::Command>>,
+    pending: HashMap<RunId, Vec<crate::store::session::Command>>,
     followers: Vec<RunFollower>,
     last_follow: Instant,
     reports: Receiver<Report>,
@@ -393,8 +393,8 @@ impl Runtime {
                             Task::Probe,
                             format!(
                                 "policy {}: {}",
-                                crate::excerpt::quoted(&name),
-                                crate::names::expected_one_of(&name, &names)
+                                crate::util::excerpt::quoted(&name),
+                                crate::util::names::expected_one_of(&name, &names)
                             ),
                         ));
                     };
@@ -739,7 +739,7 @@ impl Runtime {
             ProbeResult {
                 revision,
                 label,
-                metrics: crate::paths::PathMetrics::of_episode(&episode, policy.preset.dmp.dt),
+                metrics: crate::rl::paths::PathMetrics::of_episode(&episode, policy.preset.dmp.dt),
                 episode,
             }
         });
@@ -955,7 +955,7 @@ pub fn outcome_map(
             obstacle,
         })
         .collect();
-    let tests = eval::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
+    let tests = task::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
     scenes.extend(&tests);
     let mut episodes = policy.rollout_many(&scenes);
     let tests = episodes.split_off(goals.len());
@@ -974,7 +974,7 @@ pub fn outcome_map(
     })
 }
 
-/// A new run directory under `root`: `stem` (a run's <agent>-s<seed>), or
+/// A new run directory under `root`: `stem` (a run's `<agent>-s<seed>`), or
 /// stem-2, stem-3, ... if taken. Created here, atomically, so two runs never
 /// pick the same one.
 pub fn new_run_dir(root: &Path, stem: &str) -> Result<PathBuf, String> {
@@ -1069,7 +1069,7 @@ mod tests {
     /// 300 of them flooding).
     #[test]
     fn an_estop_sets_the_arms_flag_at_once_and_reaches_the_core_before_what_is_queued() {
-        let preset = crate::config::Preset::shipped("quick").unwrap();
+        let preset = crate::rl::config::Preset::shipped("quick").unwrap();
         let app = App::new(
             task::fixed_scene(&preset.task),
             super::super::DEFAULT_PARALLEL,

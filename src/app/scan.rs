@@ -5,8 +5,8 @@
 use super::refusal::{Refusal, Task};
 use crate::arm::scan::{NamedPose, ScanMove, ScanPreset};
 use crate::arm::Link;
-use crate::detect::camera::Pose;
-use crate::stack::scene::StackScene;
+use crate::geom::Pose;
+use crate::geom::scene::StackScene;
 
 /// The name the tool's saved pose goes by.
 pub const SAVED: &str = "saved";
@@ -160,8 +160,8 @@ fn check(
         let names: Vec<&str> = scan.poses().map(|p| p.name.as_str()).collect();
         return refuse(why(format!(
             "scan pose {}: {}",
-            crate::excerpt::quoted(&pose),
-            crate::names::expected_one_of(&pose, &names)
+            crate::util::excerpt::quoted(&pose),
+            crate::util::names::expected_one_of(&pose, &names)
         )));
     };
     scan.selected = pose;

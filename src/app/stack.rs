@@ -8,7 +8,7 @@ use super::PolicyChoice;
 use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
 use crate::stack::proposal::{Board, ConfirmError, Object, Status};
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 use crate::stack::{Checked, PlanStatus, Planner, Report};
 
 /// Who plans the stacking task: its own choice, apart from the probe's policy.
@@ -422,7 +422,7 @@ fn same_places(a: &StackScene, b: &StackScene) -> bool {
 
 /// The objects of a scene as the views list them: object, position, yaw, status.
 pub fn objects(board: &Board) -> Vec<(Object, [f64; 3], Status)> {
-    use crate::stack::scene::Colour;
+    use crate::geom::scene::Colour;
     let order = [
         Object::Cube(Colour::Red),
         Object::Cube(Colour::Orange),
@@ -451,7 +451,7 @@ pub(crate) mod tests {
     use crate::detect::render::{self, Objects};
     use crate::detect::watch::{Frame, Setup, ToolPose};
     use crate::stack::proposal::{Object, Status};
-    use crate::stack::scene::Colour;
+    use crate::geom::scene::Colour;
 
     /// A rendered frame of `objects` detected as the console would (`seed`'s pose and light).
     fn frame(seed: u64, objects: Option<Objects>, dir: &std::path::Path) -> Box<Frame> {
@@ -482,7 +482,7 @@ pub(crate) mod tests {
         };
         let checked = crate::stack::prepare(
             scene,
-            &crate::policy::Policy::shipped(),
+            &crate::rl::policy::Policy::shipped(),
             &Default::default(),
         );
         let revision = *revision;
@@ -497,7 +497,7 @@ pub(crate) mod tests {
     fn a_detection_is_a_pending_proposal_that_runs_after_confirmation() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::task::fixed_scene(&crate::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let f = frame(6, None, dir.path());
@@ -539,7 +539,7 @@ pub(crate) mod tests {
     fn a_moved_cube_makes_a_new_revision_and_a_missing_one_changes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::task::fixed_scene(&crate::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let effects = app.update(Msg::Stack(StackMsg::Detected {

@@ -1,7 +1,7 @@
 //! Tests of the core: messages in, state and effects out.
 use super::*;
-use crate::policy::Policy;
-use crate::task::{self, fixed_scene, Episode};
+use crate::rl::policy::Policy;
+use crate::rl::task::{self, fixed_scene, Episode};
 
 /// The effects of a refused request: its refusal alone.
 fn refused(effects: &[Effect]) -> bool {
@@ -108,7 +108,7 @@ fn probe_result(revision: u64, label: &str) -> ProbeResult {
     ProbeResult {
         revision,
         label: label.into(),
-        metrics: crate::paths::PathMetrics::of_episode(&episode, 0.02),
+        metrics: crate::rl::paths::PathMetrics::of_episode(&episode, 0.02),
         episode,
     }
 }
@@ -808,7 +808,7 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
     let preset = quick();
     let report =
-        crate::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
+        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
             .unwrap();
     app.update(Msg::Eval(EvalMsg::Done {
         job: 0,
@@ -1134,7 +1134,7 @@ mod stacking {
     use super::*;
     use crate::app::stack::{StackEffect, StackMsg};
     use crate::stack::proposal::Object;
-    use crate::stack::scene::StackScene;
+    use crate::geom::scene::StackScene;
 
     fn loaded() -> (App, u64) {
         let mut app = app();
@@ -1343,7 +1343,7 @@ fn a_new_stacking_scene_continues_the_revisions() {
     let mut app = app();
     for (seed, want) in [(2, 1), (5, 2), (6, 3)] {
         app.update(Msg::Stack(StackMsg::Load {
-            scene: Box::new(crate::stack::scene::StackScene::generate(seed, 0.002)),
+            scene: Box::new(crate::geom::scene::StackScene::generate(seed, 0.002)),
             source: "generated".into(),
         }));
         assert_eq!(app.stack.as_ref().unwrap().board.revision(), want);
@@ -1374,7 +1374,7 @@ fn a_probe_beyond_the_workspace_is_rejected() {
 #[test]
 fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks() {
     use crate::app::stack::{Planning, StackEffect, StackMsg};
-    use crate::stack::scene::StackScene;
+    use crate::geom::scene::StackScene;
     let mut app = app();
     app.planning = Planning {
         policy: PolicyChoice::Shipped(Shipped::Robot),
@@ -1414,7 +1414,7 @@ fn a_runaway_critic_is_warned_of_once() {
     let high = |episode| {
         let mut e = event(episode, -6.0);
         e.mean_q = Some(910.0);
-        e.warning = crate::train::runaway(910.0);
+        e.warning = crate::rl::train::runaway(910.0);
         Event::Episode(e)
     };
     run_event(&mut app, 0, Event::Episode(event(1, -6.0)));
@@ -1430,7 +1430,7 @@ fn a_runaway_critic_is_warned_of_once() {
         "{n:?}"
     );
     assert!(n.text.contains("twin_critic"), "{n:?}");
-    assert!(crate::train::runaway(-40.0).is_none());
+    assert!(crate::rl::train::runaway(-40.0).is_none());
     // Early overestimation (+1.2 in the quick preset's first episodes) is not a runaway.
-    assert!(crate::train::runaway(1.2).is_none());
+    assert!(crate::rl::train::runaway(1.2).is_none());
 }

@@ -2,10 +2,11 @@
 
 use super::emit;
 use anyhow::{bail, Context, Result};
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
-use ibc_dmp::task;
-use ibc_dmp::train::{self, Trainer};
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::task;
+use ibc_dmp::rl::train::{self, Trainer};
+use ibc_dmp::util::stats::percentile;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -142,10 +143,6 @@ fn time_pytorch(python: &Path, preset: &Preset, updates: usize) -> Result<Pytorc
     })
 }
 
-pub(super) fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 pub fn run(args: BenchArgs) -> Result<()> {
     if args.updates < 10 {
         bail!(
@@ -204,7 +201,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
     let episodes_per_s = episodes as f64 / started.elapsed().as_secs_f64();
 
-    let chain = ibc_dmp::demo::time_chain(&preset, 10)?;
+    let chain = ibc_dmp::rl::demo::time_chain(&preset, 10)?;
     let optimise = optimise_times(&preset, scene);
 
     let report = BenchReport {
@@ -243,12 +240,12 @@ fn env_steps_per_s(preset: &Preset, scene: task::Scene) -> f64 {
 fn optimise_times(preset: &Preset, scene: task::Scene) -> Vec<f64> {
     let mut optimise: Vec<f64> = (0..3)
         .map(|seed| {
-            let cfg = ibc_dmp::optimise::OptimiseConfig {
+            let cfg = ibc_dmp::rl::optimise::OptimiseConfig {
                 seed,
                 ..Default::default()
             };
             let t = Instant::now();
-            ibc_dmp::optimise::optimise(preset, scene, &cfg);
+            ibc_dmp::rl::optimise::optimise(preset, scene, &cfg);
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();

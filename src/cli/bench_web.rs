@@ -1,16 +1,16 @@
 //! `ibcdmp bench --web`: what the browser view's server takes per probe and per
 //! outcome map, on one core, and a probe's round trip over a real websocket.
 
-use super::bench::percentile;
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{Context, Result};
 use futures_util::{SinkExt, StreamExt};
 use ibc_dmp::app::host::Host;
 use ibc_dmp::app::runtime::{outcome_map, Runtime};
 use ibc_dmp::app::{App, DEFAULT_PARALLEL};
-use ibc_dmp::config::Preset;
-use ibc_dmp::policy::Policy;
-use ibc_dmp::task::{self, Scene};
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task::{self, Scene};
 use ibc_dmp::web::{self, protocol, scene::Node, WebServer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -78,7 +78,7 @@ pub fn run(json: bool) -> Result<()> {
     let policy = Policy::shipped();
     let preset = policy.preset.clone();
     let fixed = task::fixed_scene(&preset.task);
-    let scenes: Vec<Scene> = ibc_dmp::eval::test_scenes(&preset, 200, 5)?;
+    let scenes: Vec<Scene> = ibc_dmp::rl::task::test_scenes(&preset, 200, 5)?;
 
     let probe = probe_times(&policy, &preset, &scenes);
     let (maps, rollouts) = outcome_map_times(&policy)?;
@@ -147,7 +147,7 @@ fn probe_times(policy: &Policy, preset: &Preset, scenes: &[Scene]) -> Vec<f64> {
     for scene in scenes {
         let t = Instant::now();
         let episode = task::rollout(preset, *scene, policy.controller());
-        let metrics = ibc_dmp::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
+        let metrics = ibc_dmp::rl::paths::PathMetrics::of_episode(&episode, preset.dmp.dt);
         let text = protocol::probe_result(None, 1, "shipped", &episode, &metrics);
         let positions = episode
             .positions

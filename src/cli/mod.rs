@@ -1,3 +1,6 @@
+//! The command line: each command parses its flags, calls the library, prints and maps errors to exit codes.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study`, `tui`, `util` and `web` (the library, as `ibc_dmp`).
+//!
 //! The command layer: each command parses its flags, calls the library, prints.
 
 pub mod arm;
@@ -16,12 +19,12 @@ pub mod train;
 pub mod tui;
 
 use anyhow::{bail, Context, Result};
-use ibc_dmp::checkpoint;
-use ibc_dmp::config::{limits, Preset};
-use ibc_dmp::demo;
-use ibc_dmp::excerpt::{cut, MAX_CHARS};
-use ibc_dmp::policy::{Policy, Shipped};
-use ibc_dmp::task::Transition;
+use ibc_dmp::store::checkpoint;
+use ibc_dmp::rl::config::{limits, Preset};
+use ibc_dmp::rl::demo;
+use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
+use ibc_dmp::rl::policy::{Policy, Shipped};
+use ibc_dmp::rl::transition::Transition;
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.
@@ -141,7 +144,7 @@ pub fn existing_policy(path: &Path) -> Result<&Path> {
     bail!(
         "policy {}: no such file, nor a shipped policy: {}, or a policy file, a checkpoint or a run directory",
         cut(&shown, MAX_CHARS),
-        ibc_dmp::names::expected_one_of(&shown, &names)
+        ibc_dmp::util::names::expected_one_of(&shown, &names)
     )
 }
 

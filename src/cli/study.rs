@@ -3,8 +3,8 @@
 
 use super::{demo_transitions, emit};
 use anyhow::{bail, Context, Result};
-use ibc_dmp::agent::AgentKind;
-use ibc_dmp::config::Preset;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
 use ibc_dmp::study::{self, report, Progress};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::HashMap;
@@ -76,7 +76,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if seeds == 0 {
         bail!("--seeds 0: expected at least 1");
     }
-    ibc_dmp::run::check_target("--episodes", episodes, 0)?;
+    ibc_dmp::store::run::check_target("--episodes", episodes, 0)?;
     let shard = match &args.shard {
         Some(s) => study::parse_shard(s)?,
         None => (1, 1),

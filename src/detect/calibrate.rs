@@ -11,11 +11,12 @@
 //! still: the observations are then what the detector sees with the
 //! calibration it is given, and the residuals its errors.
 
-use super::camera::{Calibration, HandEye, Intrinsics, Pose};
+use super::camera::{Calibration, HandEye, Intrinsics};
+use crate::geom::Pose;
 use super::preset::DetectPreset;
 use super::{detect, pixel_size, DetectError, Status};
 use crate::stack::proposal::Object;
-use crate::stack::scene::{Colour, StackScene, COLOURS};
+use crate::geom::scene::{Colour, StackScene, COLOURS};
 use image::RgbImage;
 use nalgebra::{
     DMatrix, DVector, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
@@ -41,16 +42,16 @@ pub const POSE_HEADER: [&str; 6] = ["x", "y", "z", "theta_x", "theta_y", "theta_
 
 /// A poses file's poses, one per frame: `frames` of them.
 pub fn read_poses(path: &std::path::Path, frames: usize) -> Result<Vec<Pose>, String> {
-    let table = crate::csv::read_table(path, &POSE_HEADER).map_err(|e| e.to_string())?;
+    let table = crate::util::csv::read_table(path, &POSE_HEADER).map_err(|e| e.to_string())?;
     poses_of(&table, &path.display().to_string(), frames)
 }
 
 pub fn parse_poses(text: &str, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
-    let table = crate::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
+    let table = crate::util::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
     poses_of(&table, shown, frames)
 }
 
-fn poses_of(table: &crate::csv::Table, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
+fn poses_of(table: &crate::util::csv::Table, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
     if table.rows.len() != frames {
         return Err(format!(
             "{shown}: {} poses, expected one per frame ({frames})",
@@ -494,7 +495,7 @@ impl HandEyeFit {
 mod tests {
     use super::super::render::{self, Look};
     use super::*;
-    use crate::stack::scene::{Cube, Cup};
+    use crate::geom::scene::{Cube, Cup};
     use nalgebra::Rotation3;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;

@@ -1,3 +1,6 @@
+//! The scene from the gripper camera: the camera model, the detector, its calibration and the test-image renderer.
+//! May import `arm`, `geom`, `stack` and `util`; never the host or a view.
+//!
 //! The scene from the gripper camera (section VII-A): the red, orange and blue
 //! cube tops and the cup found by colour in one image, back-projected onto
 //! their known heights, each with a confidence and its pixel footprint. What
@@ -40,7 +43,7 @@ pub mod render;
 pub mod watch;
 
 use crate::stack::proposal::Object;
-use crate::stack::scene::{Colour, Cube, Cup, StackScene, COLOURS};
+use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
@@ -186,7 +189,7 @@ const MAX_IMAGE_BYTES: u64 = 64 << 20;
 pub fn load_image(path: &Path) -> Result<RgbImage, DetectError> {
     let shown = path.display().to_string();
     let bytes =
-        crate::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| DetectError::Read {
+        crate::util::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| DetectError::Read {
             path: shown.clone(),
             cause,
         })?;

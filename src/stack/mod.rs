@@ -1,3 +1,6 @@
+//! The cube-stacking task: proposals, the planner (Algorithm 2), trajectories, refinement, safety checks, execution and trials.
+//! May import `arm`, `geom`, `rl`, `study` and `util`; never the detector, the host or a view.
+//!
 //! The cube-stacking task of section VII: a scene (file, generator or
 //! detector) as proposals the operator confirms, Algorithm 2's six
 //! trajectories, the safety checks, and their execution on an `Arm`.
@@ -5,17 +8,19 @@
 pub mod plan;
 pub mod proposal;
 pub mod refine;
-pub mod retime;
 pub mod safety;
-pub mod scene;
+pub mod trajectory;
 pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
-use crate::config::Preset;
-use crate::task::{self, Reward, Scene};
-use plan::{Plan, Trajectory};
-use safety::{Limits, Verdict};
-use scene::StackScene;
+use crate::rl::config::Preset;
+use crate::rl::task::{self, Reward, Scene};
+use plan::Plan;
+use trajectory::Trajectory;
+use crate::geom::retime::Limits;
+use safety::Verdict;
+use crate::geom::distance;
+use crate::geom::scene::StackScene;
 use serde::{Deserialize, Serialize};
 
 /// A plan with each trajectory's verdict: what the operator is asked to confirm.
@@ -101,7 +106,7 @@ pub const RELEASE_HEIGHT: f64 = 0.02;
 /// Plans a scene with a policy and checks every trajectory; under
 /// `Planner::Refine` a refused trajectory is refined, and stays refused (with
 /// both reasons) only when the refinement finds nothing that passes either.
-pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, settings: &Settings) -> Checked {
+pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings: &Settings) -> Checked {
     let limits = &settings.limits;
     let mut plan = plan::plan(scene, policy, settings.release_height);
     let mut verdicts = Vec::with_capacity(plan.trajectories.len());
@@ -127,7 +132,7 @@ pub fn prepare(scene: &StackScene, policy: &crate::policy::Policy, settings: &Se
         }
         if settings.retime && verdict.refused.is_none() {
             // Kept only if what the arm will get passes every check too.
-            let run = retime::retimed(t, limits);
+            let run = trajectory::retimed(t, limits);
             let checked = safety::check(&run, scene, carried, limits);
             if checked.refused.is_none() {
                 *t = run;
@@ -353,10 +358,6 @@ pub fn execute(
     report
 }
 
-pub(crate) fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
 /// The executed path's L-AR and whether it met the cup or the table. The L-AR
 /// is the paper preset's, whichever preset planned the path (so that every
 /// planner is scored as Fig. 9 is): the path resampled on the paper's DMP
@@ -368,7 +369,7 @@ fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) ->
     let paper =
         PAPER.get_or_init(|| Preset::shipped("paper").expect("the paper preset is shipped"));
     // Heights stay the base frame's: the reward's ground is the table (D16).
-    let mut frame = plan::Frame::new(paper, t.from, t.to);
+    let mut frame = trajectory::Frame::new(paper, t.from, t.to);
     frame.start[2] = t.from[2];
     // The paper's horizon, or longer if the arm takes longer.
     let dt = paper.dmp.dt;
@@ -397,11 +398,11 @@ fn judge(t: &Trajectory, poses: &[Pose], time_scale: f64, scene: &StackScene) ->
     let reward = Reward::new(&paper.reward, scene.cup.radius, &canonical);
     let mut rewards = Vec::with_capacity(steps);
     for k in 1..=steps {
-        let x = crate::dmp::Vec3::from(path[k]);
+        let x = crate::rl::dmp::Vec3::from(path[k]);
         if k == steps {
             rewards.push(-reward.terminal_cost(&x));
         } else {
-            let xdd = crate::dmp::Vec3::from(std::array::from_fn(|i| {
+            let xdd = crate::rl::dmp::Vec3::from(std::array::from_fn(|i| {
                 (path[k + 1][i] - 2.0 * path[k][i] + path[k - 1][i]) / (dt * dt)
             }));
             rewards.push(-reward.running_cost(&x, &xdd));

@@ -1,11 +1,14 @@
+//! The paper's study: every agent and seed trained and evaluated, its tables and its figures.
+//! May import `rl`, `store` and `util`; never the stacking task, the arm, the host or a view.
+//!
 //! The paper's study (sections VI-D to VI-F): every (agent, seed) trained and
 //! evaluated, then the tables and figures.
 
 pub mod plot;
 pub mod report;
 
-use crate::agent::AgentKind;
-use crate::eval::EvalReport;
+use crate::rl::agent::AgentKind;
+use crate::rl::eval::EvalReport;
 use serde::{Deserialize, Serialize};
 
 /// What one (agent, seed) run of the study leaves in its `summary.json`.
@@ -26,12 +29,12 @@ pub struct RunSummary {
     pub train_seconds: f64,
 }
 
-use crate::config::Preset;
-use crate::fsutil;
-use crate::run::RunDir;
-use crate::session::{Event, Session};
-use crate::task::Transition;
-use crate::train::Trainer;
+use crate::rl::config::Preset;
+use crate::util::fsutil;
+use crate::store::run::RunDir;
+use crate::store::session::{Event, Session};
+use crate::rl::transition::Transition;
+use crate::rl::train::Trainer;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -151,7 +154,7 @@ pub fn run_job(
     };
     let dir = job.dir(out);
     let summary_path = dir.join("summary.json");
-    let earlier = crate::fsutil::read_text_capped(&summary_path, crate::fsutil::MAX_SUMMARY_BYTES)
+    let earlier = crate::util::fsutil::read_text_capped(&summary_path, crate::util::fsutil::MAX_SUMMARY_BYTES)
         .ok()
         .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
         .filter(|s| s.episodes == episodes && s.preset == preset.name);
@@ -183,13 +186,13 @@ pub fn run_job(
     };
     progress(Progress::Evaluating { job });
     let state =
-        crate::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
-    let eval = crate::eval::evaluate_with_gap(
+        crate::store::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
+    let eval = crate::rl::eval::evaluate_with_gap(
         &policy,
         preset,
         preset.train.eval_episodes,
         job.seed,
-        crate::eval::GAP_SCENES,
+        crate::rl::eval::GAP_SCENES,
     )
     .map_err(|e| fail(e.to_string()))?;
     let summary = RunSummary {
@@ -222,14 +225,14 @@ fn follow_job(
     job: Job,
     progress: &(dyn Fn(Progress) + Sync),
     stop: &AtomicBool,
-) -> Result<Option<std::sync::Arc<crate::policy::Policy>>, String> {
+) -> Result<Option<std::sync::Arc<crate::rl::policy::Policy>>, String> {
     let commands = session.commands();
     let mut failure = None;
     let mut stopped = false;
     for event in session.subscribe() {
         if stop.load(Ordering::SeqCst) && !stopped {
             // Checkpointed by the session as it stops.
-            stopped = commands.send(crate::session::Command::Stop).is_ok();
+            stopped = commands.send(crate::store::session::Command::Stop).is_ok();
         }
         match &event {
             Event::Episode(e) => progress(Progress::Episode {
@@ -353,7 +356,7 @@ mod tests {
         p.dmp.steps = 60;
         p.agent.update_after = 60;
         p.train.eval_episodes = 3;
-        let demos = crate::train::random_transitions(
+        let demos = crate::rl::train::random_transitions(
             &p,
             1000,
             &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(2),

@@ -13,10 +13,11 @@
 
 use super::plot::{self, CurveBand, Figure, FixedGoalPanel, PlotError, Trajectory};
 use super::RunSummary;
-use crate::agent::AgentKind;
-use crate::eval::{mean_std, EvalReport};
-use crate::fsutil::write_atomic;
-use crate::paths::{self, PathMetrics};
+use crate::rl::agent::AgentKind;
+use crate::rl::eval::EvalReport;
+use crate::util::stats::mean_std;
+use crate::util::fsutil::write_atomic;
+use crate::rl::paths::{self, PathMetrics};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
@@ -591,7 +592,7 @@ fn write_paths(md: &mut String, report: &Report) {
              on the same scenes (the first {} test scenes of each policy; mean +- std over \
              policies). The PID-regenerated demonstrations have a length ratio of about 1.14.\n",
             OUTSIDE_TOLERANCE * 100.0,
-            crate::eval::GAP_SCENES
+            crate::rl::eval::GAP_SCENES
         );
         let _ = writeln!(
             md,
@@ -688,7 +689,7 @@ pub fn load_runs(dirs: &[PathBuf]) -> Result<Vec<RunSummary>, ReportError> {
 
 /// Reads and parses one `summary.json`.
 pub fn read_summary(path: &Path) -> Result<RunSummary, ReportError> {
-    let text = crate::fsutil::read_text_capped(path, crate::fsutil::MAX_SUMMARY_BYTES)
+    let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_SUMMARY_BYTES)
         .map_err(io_error(path))?;
     serde_json::from_str(&text).map_err(|cause| ReportError::Json {
         path: path.display().to_string(),
@@ -737,7 +738,7 @@ fn walk(dir: &Path, depth: usize, found: &mut Vec<PathBuf>) -> Result<(), Report
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::task::{Episode, Scene};
+    use crate::rl::task::{Episode, Scene};
 
     const FIXED: Scene = Scene {
         start: [0.0, 0.0, 0.05],

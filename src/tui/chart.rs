@@ -3,9 +3,13 @@
 //! series it draws, as plain data that `view` renders and the tests check.
 
 use crate::app::{App, Run, RunId};
-use crate::config::limits::MAX_LOGGED_MAGNITUDE;
-use crate::train::EpisodeEvent;
+use crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
+use crate::rl::train::EpisodeEvent;
 use ratatui::style::Color;
+
+/// Fig. 6 smooths over this many episodes (the run panel and the Runs tab's
+/// mean; the chart starts with it as the console's `chart.window`).
+pub const SMOOTHING: usize = 10;
 
 /// Moving-average windows (episodes) that `[` and `]` step through.
 pub const WINDOWS: [usize; 6] = [1, 5, 10, 20, 50, 100];
@@ -122,7 +126,7 @@ impl Default for ChartView {
         ChartView {
             marked: Vec::new(),
             scalar: Scalar::LAr,
-            window: super::view::SMOOTHING,
+            window: SMOOTHING,
             weight: 0.6,
             ema: false,
             raw: true,
@@ -392,7 +396,7 @@ pub fn matching(app: &App, filter: &str) -> Result<Vec<RunId>, String> {
             let value = value.trim();
             match key.trim() {
                 "agent" => {
-                    let agent: crate::agent::AgentKind = value.parse()?;
+                    let agent: crate::rl::agent::AgentKind = value.parse()?;
                     Box::new(move |r: &Run| r.agent == agent)
                 }
                 "seed" => {

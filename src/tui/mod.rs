@@ -1,3 +1,6 @@
+//! The console: one of the two peer views of the host, in the terminal.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never the other view (`web`).
+//!
 //! The console: a view of the application core in the terminal (ratatui +
 //! crossterm). `Ui` holds only what this view needs (tab, selection, forms);
 //! keys become core messages; `view::draw` renders `App` and `Ui`.
@@ -7,17 +10,17 @@ pub mod export;
 pub mod form;
 pub mod view;
 
-use crate::agent::AgentKind;
+use crate::rl::agent::AgentKind;
 use crate::app::host::{Host, View};
 use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
 use crate::app::{App, EvalMsg, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
-use crate::config::{HyperChange, Preset};
-use crate::policy::Shipped;
-use crate::session::Command;
+use crate::rl::config::{HyperChange, Preset};
+use crate::rl::policy::Shipped;
+use crate::store::session::Command;
 use crate::stack::proposal::Object;
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 
 /// "red cube", "the cup", "GOAL".
 pub fn object_name(o: &Object) -> String {
@@ -450,7 +453,7 @@ fn open_form() -> Form {
 }
 
 fn hyper_form(run: &crate::app::Run) -> Form {
-    let current = |f: fn(&crate::config::AgentConfig) -> f64| {
+    let current = |f: fn(&crate::rl::config::AgentConfig) -> f64| {
         run.preset
             .as_ref()
             .map(|p| f(&p.agent).to_string())

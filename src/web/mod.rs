@@ -1,3 +1,6 @@
+//! The browser view: the other peer view of the host, served over a websocket to the page in web/.
+//! May import `app`, `arm`, `detect`, `geom`, `rl`, `stack`, `store`, `study` and `util`; never the other view (`tui`).
+//!
 //! The browser view: the session's scene served to any number of browsers (and
 //! scripts) over a websocket, and their probes brought back to the core. The
 //! protocol is docs/protocol.md; the page is web/.
@@ -184,9 +187,9 @@ fn serve_on<F: std::future::Future<Output = ()>>(
 }
 
 /// The publisher of a session: the preset's frame and the shipped demonstrations.
-pub fn publisher(preset: &crate::config::Preset) -> Publisher {
-    let paths = crate::demo::shipped_trials()
-        .map(|trials| crate::demo::build(&trials, preset).paths)
+pub fn publisher(preset: &crate::rl::config::Preset) -> Publisher {
+    let paths = crate::rl::demo::shipped_trials()
+        .map(|trials| crate::rl::demo::build(&trials, preset).paths)
         .unwrap_or_default();
     Publisher::new(preset, paths)
 }

@@ -8,10 +8,10 @@ use super::protocol::{
 };
 use super::scene::{Node, Store};
 use crate::app::{App, OutcomeMap, RunId, RunStatus};
-use crate::config::Preset;
-use crate::demo::TrialPaths;
-use crate::paths::REGION;
-use crate::train::TrainingPath;
+use crate::rl::config::Preset;
+use crate::rl::demo::TrialPaths;
+use crate::rl::paths::REGION;
+use crate::rl::train::TrainingPath;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -426,7 +426,7 @@ impl Publisher {
     /// detector was unsure of it.
     fn stack_objects(&mut self, app: &App, s: &crate::app::stack::Stack, store: &mut Store) {
         use crate::stack::proposal::Object;
-        use crate::stack::scene::Colour;
+        use crate::geom::scene::Colour;
         let scene = s.board.scene();
         let revision = s.board.revision();
         // Objects the detector was unsure of, while the board is its scene.
@@ -483,7 +483,7 @@ impl Publisher {
                 Object::Cup => {
                     let cup = scene.cup;
                     put(&mut self.keys, store, "/stack/cup", key, || {
-                        let margin = crate::stack::safety::Limits::default().cup_margin;
+                        let margin = crate::geom::retime::Limits::default().cup_margin;
                         let label = if doubtful { "cup (doubtful)" } else { "cup" };
                         Node::new(
                             "/stack/cup",
@@ -767,7 +767,7 @@ fn hex(c: [f32; 3]) -> String {
 mod tests {
     use super::*;
     use crate::app::Msg;
-    use crate::task;
+    use crate::rl::task;
     use crate::web::scene::{decode, Changes};
     use serde_json::json;
 
@@ -844,8 +844,8 @@ mod tests {
     #[test]
     fn demonstrations_are_one_node_and_a_pick_shows_both_paths() {
         let (app, preset) = app();
-        let trials = crate::demo::shipped_trials().unwrap();
-        let build = crate::demo::build(&trials, &preset);
+        let trials = crate::rl::demo::shipped_trials().unwrap();
+        let build = crate::rl::demo::build(&trials, &preset);
         let n = build.paths.len();
         let mut p = Publisher::new(&preset, build.paths);
         let mut store = Store::default();
@@ -872,7 +872,7 @@ mod tests {
     #[test]
     fn a_new_scene_takes_the_last_ones_measured_path_away() {
         use crate::app::stack::StackMsg;
-        use crate::stack::scene::StackScene;
+        use crate::geom::scene::StackScene;
         let (mut app, preset) = app();
         let load = |seed| {
             Msg::Stack(StackMsg::Load {

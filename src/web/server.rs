@@ -15,7 +15,7 @@ use crate::app::runtime::{Reply, Request as CoreRequest};
 use crate::app::scan::ScanMsg;
 use crate::app::stack::StackMsg;
 use crate::app::Msg;
-use crate::stack::scene::StackScene;
+use crate::geom::scene::StackScene;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::Value;
 use std::collections::hash_map::Entry;
@@ -194,7 +194,7 @@ async fn websocket(stream: TcpStream, shared: Arc<Shared>, operator: bool) {
         Err(reason) => {
             let frame = CloseFrame {
                 code: CloseCode::Again,
-                reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+                reason: crate::util::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
             };
             let _ = tokio::time::timeout(CLOSE_WAIT, ws.close(Some(frame))).await;
         }
@@ -339,7 +339,7 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
         _ => {
             return Err(format!(
                 "bad request line {}",
-                crate::excerpt::quoted(first)
+                crate::util::excerpt::quoted(first)
             ))
         }
     };
@@ -360,8 +360,8 @@ async fn read_head(stream: &mut TcpStream) -> Result<Head, String> {
                 return Err(format!(
                     "header {} given twice ({} and {}): expected it once",
                     name.trim(),
-                    crate::excerpt::quoted(e.get()),
-                    crate::excerpt::quoted(value)
+                    crate::util::excerpt::quoted(e.get()),
+                    crate::util::excerpt::quoted(value)
                 ));
             }
             // A list-valued header may come in parts (RFC 9110 section 5.3).
@@ -394,7 +394,7 @@ fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
                 403,
                 format!(
                     "Host {}: this server listens on loopback only; use http://{}/",
-                    crate::excerpt::quoted(host),
+                    crate::util::excerpt::quoted(host),
                     shared.addr
                 ),
             ));
@@ -422,7 +422,7 @@ fn authorise(head: &Head, shared: &Shared) -> Result<(), (u16, String)> {
                     403,
                     format!(
                         "Origin {}: expected this server's own page, http://{host}",
-                        crate::excerpt::quoted(origin)
+                        crate::util::excerpt::quoted(origin)
                     ),
                 ));
             }
@@ -677,7 +677,7 @@ fn closing(error: &WsError) -> Option<CloseFrame> {
     };
     Some(CloseFrame {
         code,
-        reason: crate::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
+        reason: crate::util::excerpt::cut(&reason, MAX_CLOSE_REASON).into(),
     })
 }
 

@@ -1,3 +1,6 @@
+//! The Kinova Gen3 behind the `Arm` trait: the Kortex protocol, the session and the held link.
+//! May import the rest of `arm`, `geom` and `util`.
+//!
 //! A Kinova Gen3 behind the `Arm` trait, over the Kortex protocol on TCP
 //! 10000 (framing in `frame`, the unpublished parts in `framing`, the
 //! messages in `messages`, the session in `client`, waypoint thinning in
@@ -19,6 +22,7 @@ pub mod ready;
 pub mod thin;
 
 use super::{Arm, ArmError, Dispatch, Grip, Pose};
+use crate::geom::distance;
 use client::{Client, Credentials, KortexError, Scrub, Timing};
 use messages as m;
 use prost::Message;
@@ -194,10 +198,6 @@ fn judge(shape: &[[f64; 4]], kept: &[usize], list: &m::WaypointList) -> Result<(
     Ok(())
 }
 
-fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
 /// Events a timeout lists at most.
 const EVENTS_SHOWN: usize = 5;
 
@@ -264,6 +264,7 @@ fn report_errors(r: &m::WaypointValidationReport, scrub: &Scrub) -> Option<Strin
 pub struct LinkCheck {
     pub session: u16,
     /// The arm state by name and number ("SERVOING_READY [7]").
+    #[allow(rustdoc::broken_intra_doc_links)] // the page's types carry this text as it is
     pub state: String,
     /// "firmware 2.6.0", or "firmware version unknown (why)".
     pub firmware: String,
@@ -278,8 +279,8 @@ pub struct LinkCheck {
 
 impl LinkCheck {
     /// The tool's pose it measured.
-    pub fn pose(&self) -> crate::detect::camera::Pose {
-        crate::detect::camera::Pose {
+    pub fn pose(&self) -> crate::geom::Pose {
+        crate::geom::Pose {
             translation: self.position,
             rotation: self.rotation,
         }
