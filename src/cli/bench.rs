@@ -77,6 +77,8 @@ struct BenchReport {
     demo_chain_ms: f64,
     /// Median of the trajectory optimiser on the fixed-goal scene (default settings, one core).
     optimise_ms: f64,
+    /// Its rollouts a second at that median (population x iterations of them).
+    optimise_rollouts_per_s: f64,
     /// With `--pytorch`: the same update in PyTorch, one thread, and ours' speed-up over it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pytorch: Option<PytorchReport>,
@@ -214,6 +216,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         episodes_per_s,
         demo_chain_ms: chain.total.median_ms,
         optimise_ms: percentile(&optimise, 0.5),
+        optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
         speedup_vs_pytorch: pytorch.as_ref().map(|p| p.full_update_ms / full_update_ms),
         pytorch,
     };
@@ -234,6 +237,12 @@ fn env_steps_per_s(preset: &Preset, scene: task::Scene) -> f64 {
         done += task::rollout(preset, scene, |_| [0.0; 3]).steps();
     }
     done as f64 / started.elapsed().as_secs_f64()
+}
+
+/// The rollouts of one run of the optimiser at its default settings.
+fn optimise_rollouts() -> usize {
+    let cfg = ibc_dmp::rl::optimise::OptimiseConfig::default();
+    cfg.population * cfg.iterations
 }
 
 /// Three runs of the trajectory optimiser on `scene` (ms), sorted.
@@ -274,8 +283,10 @@ fn print_bench(preset: &Preset, report: &BenchReport) {
         report.episodes_per_s
     ));
     emit(&format!(
-        "trajectory optimiser, fixed-goal scene: {:.0} ms median",
-        report.optimise_ms
+        "trajectory optimiser, fixed-goal scene: {:.0} ms median ({} rollouts: {:.0} a second)",
+        report.optimise_ms,
+        optimise_rollouts(),
+        report.optimise_rollouts_per_s
     ));
     if let (Some(p), Some(speedup)) = (&report.pytorch, report.speedup_vs_pytorch) {
         emit(&format!(

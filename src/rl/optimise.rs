@@ -43,37 +43,55 @@ pub struct Optimised {
     pub rollouts: usize,
 }
 
-/// f(t) = sum_j w_{k,j} phi_j(t / (T - 1)): Gaussians spread evenly over the episode.
-pub fn force(weights: &[f64], basis: usize, steps: usize, t: usize) -> [f64; 3] {
-    let s = t as f64 / (steps.max(2) - 1) as f64;
-    let width = 1.0 / (basis.max(2) - 1) as f64;
-    let mut f = [0.0; 3];
-    for j in 0..basis {
-        let c = j as f64 * width;
-        let phi = (-0.5 * ((s - c) / width).powi(2)).exp();
-        for (k, fk) in f.iter_mut().enumerate() {
-            *fk += weights[k * basis + j] * phi;
-        }
-    }
-    f
+/// The basis functions' values at every step of an episode of `steps`:
+/// Gaussians spread evenly over it, phi_j(t / (T - 1)). The same for every
+/// candidate of a search, so computed once for all of them.
+pub struct Basis {
+    basis: usize,
+    /// steps x basis, step-major.
+    phi: Vec<f64>,
 }
 
-/// The episode of one weight vector, after the forces of `prefix` (the basis then
-/// spans the steps that remain).
+impl Basis {
+    pub fn new(basis: usize, steps: usize) -> Basis {
+        let width = 1.0 / (basis.max(2) - 1) as f64;
+        let phi = (0..steps)
+            .flat_map(|t| {
+                let s = t as f64 / (steps.max(2) - 1) as f64;
+                (0..basis).map(move |j| {
+                    let c = j as f64 * width;
+                    (-0.5 * ((s - c) / width).powi(2)).exp()
+                })
+            })
+            .collect();
+        Basis { basis, phi }
+    }
+
+    /// f(t) = sum_j w_{k,j} phi_j(t): `weights` are basis x 3, axis-major.
+    pub fn force(&self, weights: &[f64], t: usize) -> [f64; 3] {
+        let phi = &self.phi[t * self.basis..(t + 1) * self.basis];
+        std::array::from_fn(|k| {
+            let w = &weights[k * self.basis..(k + 1) * self.basis];
+            w.iter().zip(phi).fold(0.0, |f, (w, phi)| f + w * phi)
+        })
+    }
+}
+
+/// The episode of one weight vector, after the forces of `prefix` (`basis`
+/// then spans the steps that remain).
 pub fn rollout(
     preset: &Preset,
     scene: Scene,
     prefix: &[[f64; 3]],
     weights: &[f64],
-    basis: usize,
+    basis: &Basis,
 ) -> Episode {
-    let remaining = preset.dmp.steps.saturating_sub(prefix.len());
     let mut t = 0;
     task::rollout(preset, scene, |_| {
         let f = prefix
             .get(t)
             .copied()
-            .unwrap_or_else(|| force(weights, basis, remaining, t - prefix.len()));
+            .unwrap_or_else(|| basis.force(weights, t - prefix.len()));
         t += 1;
         f
     })
@@ -95,15 +113,16 @@ pub fn optimise_after(
     cfg: &OptimiseConfig,
 ) -> Optimised {
     let limit = preset.dmp.action_limit;
+    let basis = Basis::new(cfg.basis, preset.dmp.steps.saturating_sub(prefix.len()));
     let search = cem(
         3 * cfg.basis,
         limit,
         cfg,
-        |w| rollout(preset, scene, prefix, w, cfg.basis).l_ar,
+        |w| rollout(preset, scene, prefix, w, &basis).l_ar,
         |_| false,
     );
     Optimised {
-        episode: rollout(preset, scene, prefix, &search.best, cfg.basis),
+        episode: rollout(preset, scene, prefix, &search.best, &basis),
         weights: search.best,
         l_ar_history: search.history,
         rollouts: search.rollouts,
@@ -193,7 +212,7 @@ mod tests {
         let random: Vec<f64> = (0..3 * cfg.basis)
             .map(|_| rng.gen_range(-5.0..5.0))
             .collect();
-        let random = rollout(&p, scene, &[], &random, cfg.basis).l_ar;
+        let random = rollout(&p, scene, &[], &random, &Basis::new(cfg.basis, p.dmp.steps)).l_ar;
         assert!(
             a.episode.l_ar > zero + 1.0,
             "{} vs f = 0: {zero}",
@@ -251,7 +270,8 @@ mod tests {
         let random: Vec<f64> = (0..3 * cfg.basis)
             .map(|_| rng.gen_range(-5.0..5.0))
             .collect();
-        let random = rollout(&p, scene, &prefix, &random, cfg.basis).l_ar;
+        let basis = Basis::new(cfg.basis, p.dmp.steps - prefix.len());
+        let random = rollout(&p, scene, &prefix, &random, &basis).l_ar;
         assert!(
             e.l_ar > random + 1.0,
             "{} vs random after the prefix: {random}",
@@ -267,8 +287,9 @@ mod tests {
     #[test]
     fn the_basis_covers_the_episode_and_weights_scale_it() {
         let w: Vec<f64> = (0..30).map(|i| if i < 10 { 1.0 } else { 0.0 }).collect();
+        let basis = Basis::new(10, 250);
         for t in [0, 100, 249] {
-            let f = force(&w, 10, 250, t);
+            let f = basis.force(&w, t);
             assert!(f[0] > 0.9 && f[0] < 3.0, "{f:?} at {t}");
             assert_eq!((f[1], f[2]), (0.0, 0.0));
         }

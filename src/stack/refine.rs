@@ -64,11 +64,11 @@ pub fn refine(
     cfg: &RefineConfig,
 ) -> Result<(Trajectory, Verdict), String> {
     let canonical = t.canonical(preset);
-    let steps = preset.dmp.steps;
+    let basis = optimise::Basis::new(cfg.basis, preset.dmp.steps);
     let follow = |w: &[f64]| -> Trajectory {
         let mut k = 0;
         let episode = task::rollout(preset, canonical, |_| {
-            let residual = optimise::force(w, cfg.basis, steps, k);
+            let residual = basis.force(w, k);
             let base = seed.get(k).copied().unwrap_or([0.0; 3]);
             k += 1;
             std::array::from_fn(|i| base[i] + residual[i])
