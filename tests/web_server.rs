@@ -895,7 +895,7 @@ async fn a_camera_frame_arrives_as_pending_proposals_the_operator_confirms() {
 }
 
 async fn confirm_the_detection(server: &Server, token: &str) {
-    let mut ws = operator(&server).await;
+    let mut ws = operator(server).await;
     let (_, mut nodes) = hello_and_snapshot(&mut ws).await;
     // The frame is detected as the server starts: in the snapshot, or soon after it.
     while !nodes.contains_key("/stack/camera") {
