@@ -65,13 +65,16 @@ pub fn refine(
 ) -> Result<(Trajectory, Verdict), String> {
     let canonical = t.canonical(preset);
     let basis = optimise::Basis::new(cfg.basis, preset.dmp.steps);
+    let forces = |w: &[f64], k: usize| -> [f64; 3] {
+        let residual = basis.force(w, k);
+        let base = seed.get(k).copied().unwrap_or([0.0; 3]);
+        std::array::from_fn(|i| base[i] + residual[i])
+    };
     let follow = |w: &[f64]| -> Trajectory {
         let mut k = 0;
         let episode = task::rollout(preset, canonical, |_| {
-            let residual = basis.force(w, k);
-            let base = seed.get(k).copied().unwrap_or([0.0; 3]);
             k += 1;
-            std::array::from_fn(|i| base[i] + residual[i])
+            forces(w, k - 1)
         });
         t.along(&episode)
     };
@@ -118,6 +121,7 @@ pub fn refine(
         policy_refusal: refusal.to_string(),
         change,
         rollouts: search.rollouts,
+        forces: (0..preset.dmp.steps).map(|k| forces(&search.best, k)).collect(),
     });
     Ok((best, verdict))
 }

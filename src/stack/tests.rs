@@ -193,6 +193,18 @@ fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself
             assert_eq!(Some(&r.policy_refusal), before.verdicts[i].refused.as_ref());
             assert_eq!(r.policy_positions, before.plan.trajectories[i].positions);
             assert!(r.change > 0.0 && r.rollouts > 0);
+            // Its forces, replayed from the policy's start, are the path that passed.
+            let preset = &policy.preset;
+            let policys = &before.plan.trajectories[i];
+            let mut k = 0;
+            let replayed = task::rollout(preset, policys.canonical(preset), |_| {
+                k += 1;
+                r.forces[k - 1]
+            });
+            let replayed = policys.along(&replayed);
+            let limits = &Settings::default().limits;
+            let verdict = safety::check(&replayed, &scene, carried, limits);
+            assert_eq!(verdict.refused, None, "{}", t.label);
         }
         assert!(t.positions.iter().flatten().all(|x| x.is_finite()));
     }

@@ -112,6 +112,10 @@ pub struct Refined {
     pub change: f64,
     /// Rollouts the search took.
     pub rollouts: usize,
+    /// The refined path's forces in its canonical frame, step by step: a
+    /// demonstration of a move the checks accept (not written with the plan).
+    #[serde(skip)]
+    pub forces: Vec<[f64; 3]>,
 }
 
 /// The arm rests once the path has settled: samples after the last one farther
