@@ -81,7 +81,7 @@ impl Shipped {
         match self {
             Shipped::Paper => AgentKind::Ibc,
             Shipped::Robot => AgentKind::Ebc,
-            Shipped::Stack => AgentKind::Ibc,
+            Shipped::Stack => AgentKind::Ebc,
         }
     }
 
