@@ -12,6 +12,10 @@ use std::path::{Path, PathBuf};
 
 type Graph = BTreeMap<String, BTreeSet<String>>;
 
+#[path = "common/cycles.rs"]
+mod cycles;
+use cycles::find_cycle;
+
 /// A source file: where it is (relative to `src/`), which crate it belongs to
 /// and its module path in that crate.
 struct Source {
@@ -386,50 +390,6 @@ fn part_graph(files: &Graph) -> Graph {
         }
     }
     graph
-}
-
-/// A cycle of `graph` (its nodes in order, the first repeated at the end), or
-/// None when it has none.
-fn find_cycle(graph: &Graph) -> Option<Vec<String>> {
-    // 0: not seen, 1: on the current path, 2: done.
-    fn visit<'a>(
-        node: &'a str,
-        graph: &'a Graph,
-        state: &mut BTreeMap<&'a str, u8>,
-        path: &mut Vec<&'a str>,
-    ) -> Option<Vec<String>> {
-        state.insert(node, 1);
-        path.push(node);
-        for next in graph.get(node).into_iter().flatten() {
-            match state.get(next.as_str()).copied().unwrap_or(0) {
-                1 => {
-                    let from = path.iter().position(|&n| n == next).unwrap();
-                    let mut cycle: Vec<String> =
-                        path[from..].iter().map(|s| s.to_string()).collect();
-                    cycle.push(next.clone());
-                    return Some(cycle);
-                }
-                0 => {
-                    if let Some(cycle) = visit(next, graph, state, path) {
-                        return Some(cycle);
-                    }
-                }
-                _ => {}
-            }
-        }
-        path.pop();
-        state.insert(node, 2);
-        None
-    }
-    let mut state = BTreeMap::new();
-    for node in graph.keys() {
-        if state.get(node.as_str()).copied().unwrap_or(0) == 0 {
-            if let Some(cycle) = visit(node, graph, &mut state, &mut Vec::new()) {
-                return Some(cycle);
-            }
-        }
-    }
-    None
 }
 
 /// The parts a folder's `mod.rs` says it may import: the backticked names in

@@ -13,6 +13,10 @@ use std::path::{Component, Path, PathBuf};
 /// Each module (its path under web/, with `/`) and the modules it imports, in order.
 type Graph = BTreeMap<String, Vec<String>>;
 
+#[path = "common/cycles.rs"]
+mod cycles;
+use cycles::find_cycle;
+
 /// Folders under web/ that are not the page's own modules.
 const NOT_THE_PAGES: [&str; 2] = ["node_modules", "vendor"];
 
@@ -216,54 +220,6 @@ fn resolve(module: &str, specifier: &str) -> Option<String> {
         return None;
     }
     Some(resolved.join("/"))
-}
-
-/// A chain of imports that comes back to where it started (first and last the
-/// same module), the first one met walking the modules in order; None when there is none.
-fn find_cycle(graph: &Graph) -> Option<Vec<String>> {
-    #[derive(Clone, Copy, PartialEq)]
-    enum Mark {
-        OnPath,
-        Done,
-    }
-    fn walk<'g>(
-        module: &'g str,
-        graph: &'g Graph,
-        marks: &mut BTreeMap<&'g str, Mark>,
-        path: &mut Vec<&'g str>,
-    ) -> Option<Vec<String>> {
-        marks.insert(module, Mark::OnPath);
-        path.push(module);
-        for imported in graph.get(module).into_iter().flatten() {
-            match marks.get(imported.as_str()) {
-                Some(Mark::OnPath) => {
-                    let start = path.iter().position(|m| *m == imported.as_str()).unwrap();
-                    let mut ring: Vec<String> =
-                        path[start..].iter().map(|m| m.to_string()).collect();
-                    ring.push(imported.clone());
-                    return Some(ring);
-                }
-                Some(Mark::Done) => {}
-                None => {
-                    if let Some(ring) = walk(imported, graph, marks, path) {
-                        return Some(ring);
-                    }
-                }
-            }
-        }
-        path.pop();
-        marks.insert(module, Mark::Done);
-        None
-    }
-    let mut marks = BTreeMap::new();
-    for module in graph.keys() {
-        if !marks.contains_key(module.as_str()) {
-            if let Some(ring) = walk(module, graph, &mut marks, &mut Vec::new()) {
-                return Some(ring);
-            }
-        }
-    }
-    None
 }
 
 // ---------------------------------------------------------------- reading a module
