@@ -12,7 +12,7 @@ use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::rl::demo;
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::task;
-use ibc_dmp::stack::{plan, refine, safety, trials, Settings};
+use ibc_dmp::stack::{self, trials, Settings};
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -24,30 +24,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let run = Path::new(run);
     let policy = Policy::load(&if run.is_dir() { run.join("policy.json") } else { run.into() })?;
     let preset = &policy.preset;
-    let settings = Settings::default();
     let mut transitions = demo::default_transitions(preset)?;
     let defaults = transitions.len();
-    let (mut refused, mut refined) = (0, 0);
+    let mut refined = 0;
     for scene_seed in seed..seed + n {
         let scene = StackScene::generate(scene_seed, trials::NOISE);
-        let planned = plan::plan(&scene, &policy, settings.release_height);
-        for t in &planned.trajectories {
-            let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
-            let verdict = safety::check(t, &scene, carried, &settings.limits);
-            let Some(why) = verdict.refused else { continue };
-            refused += 1;
-            let canonical = t.canonical(preset);
-            let own = task::rollout(preset, canonical, policy.controller());
-            let cfg = &settings.refine;
-            let limits = &settings.limits;
-            let Ok((better, _)) =
-                refine::refine(t, &why, &own.actions, preset, &scene, carried, limits, cfg)
-            else {
+        // Planned, checked and refined as the stacking task plans it.
+        let checked = stack::prepare(&scene, &policy, &Settings::default());
+        for t in &checked.plan.trajectories {
+            let Some(forces) = t.refined.as_ref().map(|r| &r.forces) else {
                 continue;
             };
-            let forces = better.refined.map(|r| r.forces).unwrap_or_default();
             let mut k = 0;
-            let episode = task::rollout(preset, canonical, |_| {
+            let episode = task::rollout(preset, t.canonical(preset), |_| {
                 k += 1;
                 forces[k - 1]
             });
@@ -57,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     demo::write_transitions_csv(Path::new(out), &transitions)?;
     println!(
-        "{n} scenes from seed {seed}: {refused} trajectories refused, {refined} refined and added \
+        "{n} scenes from seed {seed}: {refined} refused trajectories refined and added \
          ({} transitions after the preset's {defaults}) to {out}",
         transitions.len() - defaults
     );
