@@ -15,14 +15,26 @@ use ibc_dmp::rl::task;
 use ibc_dmp::stack::{self, trials, Settings};
 use std::path::Path;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("stack_dagger: {e}");
+        std::process::exit(2);
+    }
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [run, n, seed, out] = args.as_slice() else {
         return Err("usage: stack_dagger RUN_DIR|POLICY.json N SEED OUT.csv".into());
     };
-    let (n, seed): (u64, u64) = (n.parse()?, seed.parse()?);
+    let count = |name: &str, v: &str| {
+        v.parse::<u64>()
+            .map_err(|e| format!("{name} {v:?}: {e}; expected a whole number"))
+    };
+    let (n, seed) = (count("N", n)?, count("SEED", seed)?);
     let run = Path::new(run);
-    let policy = Policy::load(&if run.is_dir() { run.join("policy.json") } else { run.into() })?;
+    let file = if run.is_dir() { run.join("policy.json") } else { run.into() };
+    let policy = Policy::load(&file)?;
     let preset = &policy.preset;
     let mut transitions = demo::default_transitions(preset)?;
     let defaults = transitions.len();
