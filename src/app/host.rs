@@ -166,9 +166,11 @@ mod tests {
         // views, so everything they were sent is in the channel).
         assert!(shown.try_iter().any(|revision| revision == 1));
         assert_eq!(last.probe.revision, 1);
-        assert!(last
-            .notices
-            .iter()
-            .any(|n| n.error && n.text == "stack: no scene to confirm"));
+        assert!(
+            last.notices
+                .iter()
+                .any(|n| n.kind == crate::app::Kind::Refusal
+                    && n.text == "stack: no scene to confirm")
+        );
     }
 }

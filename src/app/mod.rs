@@ -23,10 +23,10 @@ pub use refusal::{Refusal, Task};
 use crate::rl::agent::AgentKind;
 use crate::rl::config::{HyperChange, Preset};
 use crate::rl::policy::Shipped;
-use crate::store::run::RunNote;
-use crate::store::session::{Command, Event};
 use crate::rl::task::Scene;
 use crate::rl::train::EpisodeEvent;
+use crate::store::run::RunNote;
+use crate::store::session::{Command, Event};
 use std::path::PathBuf;
 
 pub type RunId = usize;
@@ -207,11 +207,66 @@ pub struct App {
     next_run: RunId,
 }
 
-/// A message for the operator: a refusal or an error, or what was done.
+/// What a message for the operator is: the one table every view styles
+/// its messages by (the console's colours, the page's classes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// What was asked is done (a plan checked, a checkpoint saved).
+    Success,
+    /// Work under way, or a fact worth knowing.
+    Note,
+    /// Done, but look (a run's warning, a probe outside the domain).
+    Warning,
+    /// A request refused: nothing was done.
+    Refusal,
+    /// Work failed.
+    Error,
+}
+
+impl Kind {
+    /// Whether the message asks the operator to act on something wrong.
+    pub fn is_bad(self) -> bool {
+        matches!(self, Kind::Refusal | Kind::Error)
+    }
+}
+
+/// A message for the operator, with its kind.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Said {
+    pub kind: Kind,
+    pub text: String,
+}
+
+impl Said {
+    pub fn new(kind: Kind, text: impl Into<String>) -> Said {
+        Said {
+            kind,
+            text: text.into(),
+        }
+    }
+    pub fn success(text: impl Into<String>) -> Said {
+        Said::new(Kind::Success, text)
+    }
+    pub fn note(text: impl Into<String>) -> Said {
+        Said::new(Kind::Note, text)
+    }
+    pub fn warning(text: impl Into<String>) -> Said {
+        Said::new(Kind::Warning, text)
+    }
+    pub fn refusal(text: impl Into<String>) -> Said {
+        Said::new(Kind::Refusal, text)
+    }
+    pub fn error(text: impl Into<String>) -> Said {
+        Said::new(Kind::Error, text)
+    }
+}
+
+/// A message for the operator, kept in the core's list with when it came.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Notice {
+    pub kind: Kind,
     pub text: String,
-    pub error: bool,
     /// The core's clock when it was made (s).
     pub at: f64,
 }
@@ -273,8 +328,9 @@ pub enum Msg {
         events: Vec<EpisodeEvent>,
         notes: Vec<RunNote>,
     },
-    /// A request of a view or a followed directory failed.
-    Notice(String),
+    /// A message for the operator (a request of a view or a followed
+    /// directory failed, a warning, a shutdown's stop).
+    Notice(Said),
     /// The arm's link changed (connecting, connected, a fault).
     Arm(crate::arm::ArmStatus),
     Stack(stack::StackMsg),
@@ -353,19 +409,13 @@ impl App {
         self.runs.iter_mut().find(|r| r.id == id)
     }
 
-    /// An error of work in the background, for the operator.
-    fn notice(&mut self, text: String) {
-        self.say(text, true);
-    }
-
-    /// What was done, for the operator (not a refusal).
-    fn inform(&mut self, text: String) {
-        self.say(text, false);
-    }
-
-    fn say(&mut self, text: String, error: bool) {
+    fn say(&mut self, said: Said) {
         let at = self.clock;
-        self.notices.push(Notice { text, error, at });
+        self.notices.push(Notice {
+            kind: said.kind,
+            text: said.text,
+            at,
+        });
         let excess = self.notices.len().saturating_sub(NOTICES_KEPT);
         self.notices.drain(..excess);
     }
@@ -436,7 +486,7 @@ impl App {
         let effects = self.step(msg);
         for e in &effects {
             if let Effect::Refuse(r) = e {
-                self.say(r.to_string(), true);
+                self.say(Said::refusal(r.to_string()));
             }
         }
         effects
@@ -451,7 +501,7 @@ impl App {
             Msg::Eval(m) => {
                 let (effects, said) = evals::update(&mut self.evals, &self.runs, m);
                 if let Some(text) = said {
-                    self.notice(text);
+                    self.say(Said::error(text));
                 }
                 effects
             }
@@ -460,7 +510,7 @@ impl App {
                 let sources = |c: &PolicyChoice| policy_source(runs, c);
                 let (effects, said) = probe::update(&mut self.probe, &sources, m);
                 if let Some(text) = said {
-                    self.notice(text);
+                    self.say(Said::error(text));
                 }
                 effects
             }
@@ -500,7 +550,7 @@ impl App {
                     r.status = RunStatus::Failed(message.clone());
                     r.message = Some(message.clone());
                 }
-                self.notice(message);
+                self.say(Said::error(message));
                 self.schedule()
             }
             Msg::RunEvent { run, event } => self.run_event(run, event),
@@ -517,8 +567,8 @@ impl App {
                 events,
                 notes,
             } => self.followed_log(&dir, reset, events, notes),
-            Msg::Notice(text) => {
-                self.notice(text);
+            Msg::Notice(said) => {
+                self.say(said);
                 vec![]
             }
             Msg::Arm(status) => {
@@ -672,7 +722,7 @@ impl App {
         let (effects, refusal) = stack::update(&mut self.stack, &self.planning, &self.arm.link, m);
         if estop {
             let said = self.stack.as_ref().map(|s| s.message.clone());
-            self.inform(said.unwrap_or_else(|| stack::NO_PLAN_RUNNING.into()));
+            self.say(said.unwrap_or_else(|| Said::success(stack::NO_PLAN_RUNNING)));
         }
         let mut effects: Vec<Effect> = effects.into_iter().map(Effect::Stack).collect();
         effects.extend(refusal.map(Effect::Refuse));
@@ -715,7 +765,7 @@ impl App {
             Event::Rejected { message } => {
                 r.message = Some(message.clone());
                 let text = format!("{}: {message}", r.name());
-                self.notice(text);
+                self.say(Said::refusal(text));
             }
             Event::Finished { .. } => {
                 r.status = RunStatus::Finished;
@@ -733,14 +783,14 @@ impl App {
                 r.message = Some(format!("failed in episode {episode}: {message}"));
                 r.arrivals.clear();
                 let text = format!("{}: {message}", r.name());
-                self.notice(text);
+                self.say(Said::error(text));
             }
         }
         if let Some(text) = said {
-            self.inform(text);
+            self.say(Said::success(text));
         }
         if let Some(text) = warned {
-            self.say(text, true);
+            self.say(Said::warning(text));
         }
         self.schedule()
     }

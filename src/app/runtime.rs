@@ -9,22 +9,22 @@ use super::scan::{ScanEffect, ScanMsg};
 use super::stack::{StackEffect, StackMsg};
 use super::{
     App, Effect, EvalMsg, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult,
-    Refusal, RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
+    Refusal, RunId, RunSpec, Said, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
-use crate::rl::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
 use crate::arm::poses::PoseLog;
 use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
+use crate::rl::agent::AgentKind;
 use crate::rl::demo;
 use crate::rl::eval;
-use crate::util::guard::guarded;
 use crate::rl::policy::{Policy, Shipped};
-use crate::store::run::RunDir;
-use crate::store::session::Session;
-use crate::stack::Settings;
 use crate::rl::task::{self, Scene};
 use crate::rl::train::{Trainer, TrainingPath};
+use crate::stack::Settings;
+use crate::store::run::RunDir;
+use crate::store::session::Session;
+use crate::util::guard::guarded;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -88,7 +88,7 @@ pub enum Reply {
     /// says (the stack's or the scan's message; empty for the others).
     Done {
         revision: u64,
-        said: String,
+        said: Said,
     },
     Probe(Box<ProbeResult>),
     Refused(Refusal),
@@ -367,10 +367,14 @@ impl Runtime {
         match request {
             Request::Msg(msg) => {
                 // What the task the message was for says once it is applied.
-                let said: fn(&App) -> String = match *msg {
-                    Msg::Stack(_) => |app| app.stack.as_ref().map_or("", |s| &s.message).into(),
+                let said: fn(&App) -> Said = match *msg {
+                    Msg::Stack(_) => |app| {
+                        app.stack
+                            .as_ref()
+                            .map_or_else(|| Said::note(""), |s| s.message.clone())
+                    },
                     Msg::Scan(_) => |app| app.scan.message.clone(),
-                    _ => |_| String::new(),
+                    _ => |_| Said::note(""),
                 };
                 match self.dispatch(*msg) {
                     Some(r) => Reply::Refused(r),
@@ -483,7 +487,11 @@ impl Runtime {
         for f in self.followers.iter_mut() {
             match f.poll() {
                 Ok(p) => {
-                    msgs.extend(p.warnings.iter().map(|w| Msg::Notice(w.to_string())));
+                    msgs.extend(
+                        p.warnings
+                            .iter()
+                            .map(|w| Msg::Notice(Said::warning(w.to_string()))),
+                    );
                     if p.reset || !p.events.is_empty() || !p.notes.is_empty() {
                         msgs.push(Msg::FollowedLog {
                             dir: f.dir().to_path_buf(),
@@ -493,7 +501,7 @@ impl Runtime {
                         })
                     }
                 }
-                Err(e) => msgs.push(Msg::Notice(e.to_string())),
+                Err(e) => msgs.push(Msg::Notice(Said::error(e.to_string()))),
             }
         }
         let any = !msgs.is_empty();
@@ -507,7 +515,7 @@ impl Runtime {
     pub fn shutdown(&mut self) {
         if let Some(said) = self.stop_moving() {
             eprintln!("{said}");
-            self.dispatch(Msg::Notice(said));
+            self.dispatch(Msg::Notice(Said::warning(said)));
         }
         self.dispatch(Msg::StopAll);
         // Runs still starting come back as sessions: stop those too.
@@ -567,7 +575,7 @@ impl Runtime {
             }
             Report::Opened { followers, notices } => {
                 for text in notices {
-                    self.dispatch(Msg::Notice(text));
+                    self.dispatch(Msg::Notice(Said::error(text)));
                 }
                 for (f, poll) in followers {
                     let dir = f.dir().to_path_buf();
@@ -584,7 +592,7 @@ impl Runtime {
                         target: f.info().episodes,
                     });
                     for w in &poll.warnings {
-                        self.dispatch(Msg::Notice(w.to_string()));
+                        self.dispatch(Msg::Notice(Said::warning(w.to_string())));
                     }
                     self.dispatch(Msg::FollowedLog {
                         dir,
@@ -869,7 +877,8 @@ impl Runtime {
         // Its last report (stopped by the e-stop) reaches the views.
         self.apply_urgent();
         was_moving.then(|| {
-            "shutting down: the arm was moving, the e-stop was sent and nothing more went to it".to_string()
+            "shutting down: the arm was moving, the e-stop was sent and nothing more went to it"
+                .to_string()
         })
     }
 

@@ -3,10 +3,11 @@
 //! out, on the held link. The tool's pose saved with a key is a scan pose too.
 
 use super::refusal::{Refusal, Task};
+use super::Said;
 use crate::arm::scan::{NamedPose, ScanMove, ScanPreset};
 use crate::arm::Link;
-use crate::geom::Pose;
 use crate::geom::scene::StackScene;
+use crate::geom::Pose;
 
 /// The name the tool's saved pose goes by.
 pub const SAVED: &str = "saved";
@@ -39,8 +40,8 @@ pub struct Scan {
     /// The move checked and shown, waiting for its confirmation (or running).
     pub checked: Option<(u64, ScanMove)>,
     pub running: bool,
-    /// What happened last, in words.
-    pub message: String,
+    /// What happened last, in words (empty text: nothing yet).
+    pub message: Said,
     next_id: u64,
 }
 
@@ -52,7 +53,7 @@ impl Scan {
             saved: None,
             checked: None,
             running: false,
-            message: String::new(),
+            message: Said::note(""),
             next_id: 1,
         }
     }
@@ -76,7 +77,8 @@ impl Scan {
     /// stopped by the arm's flag).
     pub fn estop(&mut self) {
         if !self.running && self.checked.take().is_some() {
-            self.message = "e-stop: the scan shown is withdrawn; check it again to run it".into();
+            self.message =
+                Said::success("e-stop: the scan shown is withdrawn; check it again to run it");
         }
     }
 }
@@ -131,13 +133,16 @@ pub fn update(
             scan.message = match result {
                 Ok(pose) => {
                     let (off, _) = crate::arm::poses::apart(&pose, &m.to.pose());
-                    format!(
+                    Said::success(format!(
                         "at scan pose {} and still ({pose}, {:.1} mm from it): the next frame is detected here",
                         m.to.name,
                         off * 1e3
-                    )
+                    ))
                 }
-                Err(why) => format!("the scan to {} stopped: {why}", m.to.name),
+                Err(why) => Said::error(format!(
+                    "the scan to {} stopped: {why}; next: check the scan again, then confirm",
+                    m.to.name
+                )),
             };
             (vec![], None)
         }
@@ -174,12 +179,12 @@ fn check(
         Ok(m) => {
             let id = scan.next_id;
             scan.next_id += 1;
-            scan.message = format!("{m}: confirm to move the arm");
+            scan.message = Said::success(format!("{m}: confirm to move the arm"));
             scan.checked = Some((id, m));
             (vec![], None)
         }
         Err(e) => {
-            scan.message = format!("refused: {e}");
+            scan.message = Said::refusal(format!("refused: {e}"));
             refuse(why(e))
         }
     }
@@ -201,9 +206,9 @@ fn save(scan: &mut Scan, link: &Link, busy: Option<&str>) -> Reply {
     }
     scan.saved = Some(NamedPose::new(SAVED, pose));
     scan.selected = SAVED.into();
-    scan.message = format!(
+    scan.message = Said::success(format!(
         "saved the tool's pose as scan pose `{SAVED}` ({pose}); add it to a scan preset to keep it"
-    );
+    ));
     (vec![], None)
 }
 
@@ -230,7 +235,7 @@ fn confirm(scan: &mut Scan, link: &Link, busy: Option<&str>, id: u64) -> Reply {
     }
     let scan_move = Box::new(m.clone());
     scan.running = true;
-    scan.message = format!("moving to scan pose {} (e-stop: X)", m.to.name);
+    scan.message = Said::note(format!("moving to scan pose {} (e-stop: X)", m.to.name));
     (
         vec![ScanEffect::Run {
             id,
@@ -283,7 +288,9 @@ mod tests {
             },
         );
         assert!(effects.is_empty() && why.is_none(), "{why:?}");
-        assert!(scan.message.starts_with("scan to table") && scan.message.contains("confirm"));
+        assert!(
+            scan.message.text.starts_with("scan to table") && scan.message.text.contains("confirm")
+        );
         let id = scan.checked.as_ref().unwrap().0;
         // A stale id, then the tool moved: refused, nothing sent.
         assert!(step(&mut scan, &link, ScanMsg::Confirm { id: id + 1 })
@@ -324,9 +331,11 @@ mod tests {
         step(&mut scan, &link, ScanMsg::Done { result: Ok(table) });
         assert!(!scan.running);
         assert!(
-            scan.message.contains("the next frame is detected here"),
-            "{}",
             scan.message
+                .text
+                .contains("the next frame is detected here"),
+            "{}",
+            scan.message.text
         );
     }
 
@@ -394,6 +403,6 @@ mod tests {
         );
         assert!(scan.checked.is_some());
         scan.estop();
-        assert!(scan.checked.is_none() && scan.message.contains("withdrawn"));
+        assert!(scan.checked.is_none() && scan.message.text.contains("withdrawn"));
     }
 }

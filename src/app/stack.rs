@@ -4,11 +4,11 @@
 //! drawn at the revision the operator saw.
 
 use super::refusal::{Refusal, Task};
-use super::PolicyChoice;
+use super::{PolicyChoice, Said};
 use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
-use crate::stack::proposal::{Board, ConfirmError, Object, Status};
 use crate::geom::scene::StackScene;
+use crate::stack::proposal::{Board, ConfirmError, Object, Status};
 use crate::stack::{Checked, PlanStatus, Planner, Report};
 
 /// Who plans the stacking task: its own choice, apart from the probe's policy.
@@ -90,11 +90,13 @@ pub struct Stack {
     pub planning: Planning,
     /// A plan is running on the arm.
     pub running: bool,
-    /// Measured poses of the running (or last) dispatch, per trajectory.
+    /// Measured poses of the running (or last) dispatch of the plan shown,
+    /// per trajectory: a new plan starts a fresh sheet.
     pub measured: Vec<Vec<Pose>>,
+    /// How the last dispatch of the plan shown ended.
     pub report: Option<Report>,
-    /// The last refusal of an operator's request, or the plan's state, in words.
-    pub message: String,
+    /// The plan's state in words, with the next step.
+    pub message: Said,
 }
 
 impl Stack {
@@ -107,7 +109,7 @@ impl Stack {
             running: false,
             measured: Vec::new(),
             report: None,
-            message: "planning...".into(),
+            message: Said::note("planning..."),
         }
     }
 
@@ -212,7 +214,7 @@ fn detected(stack: &mut Option<Stack>, planning: &Planning, link: &Link, frame: 
             return match stack.as_mut() {
                 // Said once in the status, not as a notice per frame.
                 Some(s) => {
-                    s.message = text;
+                    s.message = Said::warning(text);
                     (vec![], None)
                 }
                 None => refuse(why(text)),
@@ -249,7 +251,7 @@ fn edit(stack: &mut Option<Stack>, object: Object, position: [f64; 3], source: &
     }
     match s.board.edit(object, position, source) {
         Ok(_) => {
-            s.message = "moved: planning again...".into();
+            s.message = Said::note("moved: planning again...");
             (vec![s.plan()], None)
         }
         Err(e) => refuse(why(e.to_string())),
@@ -282,15 +284,23 @@ fn planned(
     match result {
         Ok(checked) => {
             s.message = match checked.refused().next() {
-                Some((t, why)) => format!("refused: {}: {why}", t.label),
-                None => {
-                    format!("planned and checked (revision {revision}): confirm to run it")
-                }
+                Some((t, why)) => Said::refusal(format!(
+                    "refused: {}: {why}; next: move an object, pick another policy or replan",
+                    t.label
+                )),
+                None => Said::success(format!(
+                    "planned and checked (revision {revision}): confirm to run it"
+                )),
             };
+            // A fresh sheet: what the last plan's run measured is not this plan's.
+            s.measured.clear();
+            s.report = None;
             s.checked = Some(*checked);
             s.plan_revision = revision;
         }
-        Err(e) => s.message = format!("cannot plan: {e}"),
+        Err(e) => {
+            s.message = Said::error(format!("cannot plan: {e}; next: move an object or replan"))
+        }
     }
     (vec![], None)
 }
@@ -320,7 +330,7 @@ fn confirm(stack: &mut Option<Stack>, revision: u64) -> Reply {
     }
     match s.board.confirm(revision) {
         Ok(()) => {
-            s.message = format!("confirmed revision {revision}: dispatch to run it");
+            s.message = Said::success(format!("confirmed revision {revision}: dispatch to run it"));
             (vec![], None)
         }
         Err(e) => refuse(why(e.to_string())),
@@ -355,7 +365,7 @@ fn dispatch(stack: &mut Option<Stack>, link: &Link, revision: u64) -> Reply {
     s.running = true;
     s.measured = vec![Vec::new(); checked.plan.trajectories.len()];
     s.report = None;
-    s.message = "running on the arm (e-stop: X)".into();
+    s.message = Said::note("running on the arm (e-stop: X)");
     (
         vec![StackEffect::Run {
             revision,
@@ -369,23 +379,23 @@ fn dispatch(stack: &mut Option<Stack>, link: &Link, revision: u64) -> Reply {
 fn estop(stack: &mut Option<Stack>) -> Reply {
     match stack.as_mut() {
         Some(s) if s.running => {
-            s.message = "E-STOP sent".into();
+            s.message = Said::warning("E-STOP sent: waiting for the arm to stop");
             (vec![StackEffect::Stop], None)
         }
         // A confirmation not yet dispatched is withdrawn: a dispatch sent
         // before the e-stop, still queued, must not start the arm after it.
         Some(s) if s.board.plan_status() == Status::Confirmed => {
             s.board.withdraw();
-            s.message = format!(
+            s.message = Said::success(format!(
                 "e-stop: the confirmation of revision {} is withdrawn; confirm again to run it",
                 s.board.revision()
-            );
+            ));
             (vec![StackEffect::Stop], None)
         }
         // Always honoured: nothing is running, nothing is stopped, and it says so.
         other => {
             if let Some(s) = other {
-                s.message = NO_PLAN_RUNNING.into();
+                s.message = Said::success(NO_PLAN_RUNNING);
             }
             (vec![StackEffect::Stop], None)
         }
@@ -395,8 +405,10 @@ fn estop(stack: &mut Option<Stack>) -> Reply {
 fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
     if let Some(s) = stack.as_mut() {
         s.running = false;
-        s.message = report.summary.clone();
-        if report.status != PlanStatus::Done {
+        s.message = ended(&report);
+        if report.status == PlanStatus::Done {
+            s.board.finish();
+        } else {
             // Nothing further goes out: a fresh plan (r) and confirmation are needed;
             // the old one stays on screen, out of date, with what happened.
             s.board.replan();
@@ -404,6 +416,20 @@ fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
         s.report = Some(report);
     }
     (vec![], None)
+}
+
+/// What a run's end says, with the next step.
+fn ended(report: &Report) -> Said {
+    match report.status {
+        PlanStatus::Done => Said::success(format!(
+            "{}; next: the cubes have moved, so detect or load the scene again before another plan",
+            report.summary
+        )),
+        _ => Said::error(format!(
+            "{}; next: replan, then confirm and dispatch",
+            report.summary
+        )),
+    }
 }
 
 /// A new frame whose objects lie within this of the board's moves nothing (m, rad).
@@ -450,8 +476,8 @@ pub(crate) mod tests {
     use crate::detect::preset::DetectPreset;
     use crate::detect::render::{self, Objects};
     use crate::detect::watch::{Frame, Setup, ToolPose};
-    use crate::stack::proposal::{Object, Status};
     use crate::geom::scene::Colour;
+    use crate::stack::proposal::{Object, Status};
 
     /// A rendered frame of `objects` detected as the console would (`seed`'s pose and light).
     fn frame(seed: u64, objects: Option<Objects>, dir: &std::path::Path) -> Box<Frame> {
@@ -497,7 +523,9 @@ pub(crate) mod tests {
     fn a_detection_is_a_pending_proposal_that_runs_after_confirmation() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(
+                &crate::rl::config::Preset::shipped("quick").unwrap().task,
+            ),
             DEFAULT_PARALLEL,
         );
         let f = frame(6, None, dir.path());
@@ -539,7 +567,9 @@ pub(crate) mod tests {
     fn a_moved_cube_makes_a_new_revision_and_a_missing_one_changes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
+            crate::rl::task::fixed_scene(
+                &crate::rl::config::Preset::shipped("quick").unwrap().task,
+            ),
             DEFAULT_PARALLEL,
         );
         let effects = app.update(Msg::Stack(StackMsg::Detected {

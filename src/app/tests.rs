@@ -570,8 +570,8 @@ fn saved_and_rejected_are_shown_beside_the_run() {
         ]
     );
     assert_eq!(
-        app.notices.iter().map(|n| n.error).collect::<Vec<_>>(),
-        [false, true]
+        app.notices.iter().map(|n| n.kind).collect::<Vec<_>>(),
+        [Kind::Success, Kind::Refusal]
     );
     assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
 }
@@ -588,7 +588,7 @@ fn events_of_an_unknown_run_change_nothing() {
 fn notices_keep_the_newest_twenty() {
     let mut app = app();
     for k in 0..25 {
-        app.update(Msg::Notice(format!("notice {k}")));
+        app.update(Msg::Notice(Said::error(format!("notice {k}"))));
     }
     assert_eq!(app.notices.len(), 20);
     assert_eq!(app.notices.first().unwrap().text, "notice 5");
@@ -1133,8 +1133,8 @@ fn only_the_rollout_of_the_current_revision_is_shown() {
 mod stacking {
     use super::*;
     use crate::app::stack::{StackEffect, StackMsg};
-    use crate::stack::proposal::Object;
     use crate::geom::scene::StackScene;
+    use crate::stack::proposal::Object;
 
     fn loaded() -> (App, u64) {
         let mut app = app();
@@ -1231,8 +1231,8 @@ mod stacking {
         );
         assert_eq!(stack(&app).board.plan_status(), Status::Pending);
         assert!(
-            stack(&app).message.contains("withdrawn"),
-            "{}",
+            stack(&app).message.text.contains("withdrawn"),
+            "{:?}",
             stack(&app).message
         );
         assert!(refused(
@@ -1249,6 +1249,73 @@ mod stacking {
             &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))[..],
             [Effect::Stack(StackEffect::Run { .. })]
         ));
+    }
+
+    /// Dispatches the current plan and ends its run with `status`, one pose measured.
+    fn run_to(app: &mut App, r: u64, status: crate::stack::PlanStatus) {
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        app.update(Msg::Stack(StackMsg::Dispatch { revision: r }));
+        app.update(Msg::Stack(StackMsg::Pose {
+            trajectory: 0,
+            pose: (0.1, [0.3, 0.0, 0.2]),
+        }));
+        let checked = stack(app).checked.clone().unwrap();
+        let report =
+            crate::stack::Report::unsent(status, "sim".into(), r, &checked, "it ended".into());
+        app.update(Msg::Stack(StackMsg::Done {
+            report: Box::new(report),
+        }));
+    }
+
+    /// Issue 32: a stopped run's outcomes and measured path stay with its plan
+    /// (out of date, with the next step); a new plan is a fresh sheet.
+    #[test]
+    fn a_new_plan_shows_nothing_of_the_last_plans_run() {
+        let (mut app, r) = loaded();
+        assert_eq!(stack(&app).message.kind, Kind::Success);
+        run_to(&mut app, r, crate::stack::PlanStatus::Failed);
+        let s = stack(&app);
+        assert_eq!(s.message.kind, Kind::Error);
+        assert!(s.message.text.contains("next: replan"), "{:?}", s.message);
+        assert!(!s.plan_is_current() && s.report.is_some() && !s.measured[0].is_empty());
+        let effects = app.update(Msg::Stack(StackMsg::Replan));
+        let r2 = crate::app::stack::tests::plan(&mut app, effects);
+        let s = stack(&app);
+        assert!(r2 > r && s.plan_is_current());
+        assert!(
+            s.report.is_none() && s.measured.is_empty(),
+            "{:?}",
+            s.report
+        );
+    }
+
+    /// Issue 32: after a full stack the objects are done, not "dispatched",
+    /// and the message says the scene must be seen again.
+    #[test]
+    fn a_finished_stack_marks_its_objects_done_and_says_what_next() {
+        use crate::stack::proposal::Status;
+        let (mut app, r) = loaded();
+        run_to(&mut app, r, crate::stack::PlanStatus::Done);
+        let s = stack(&app);
+        assert_eq!(s.message.kind, Kind::Success);
+        assert!(
+            s.message.text.contains("detect or load the scene again"),
+            "{:?}",
+            s.message
+        );
+        let statuses: Vec<Status> = crate::app::stack::objects(&s.board)
+            .iter()
+            .map(|o| o.2)
+            .collect();
+        assert!(
+            statuses.iter().all(|st| *st == Status::Done),
+            "{statuses:?}"
+        );
+        // A replan makes them pending again.
+        app.update(Msg::Stack(StackMsg::Replan));
+        assert!(crate::app::stack::objects(&stack(&app).board)
+            .iter()
+            .all(|o| o.2 == Status::Pending));
     }
 
     /// Issue 22: a dispatch on a Gen3 link that is not up is refused with the
@@ -1424,7 +1491,7 @@ fn a_runaway_critic_is_warned_of_once() {
     assert_eq!(app.notices.len(), 1, "{:?}", app.notices);
     let n = &app.notices[0];
     assert!(
-        n.error
+        n.kind == Kind::Warning
             && n.text
                 .contains("ibc-s1 at episode 2: mean Q 910.0 is far above 0"),
         "{n:?}"

@@ -4,17 +4,17 @@
 use super::arm::ArmArgs;
 use super::PolicyArg;
 use anyhow::{bail, Context, Result};
-use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::app::host::{Host, View};
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
-use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, DEFAULT_PARALLEL};
-use ibc_dmp::rl::config::Preset;
+use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, Said, DEFAULT_PARALLEL};
 use ibc_dmp::detect::watch::{Frame, Setup, ToolPose, Watcher};
-use ibc_dmp::util::guard::guarded;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::task;
 use ibc_dmp::tui::{self, Ui};
+use ibc_dmp::util::guard::guarded;
 use ibc_dmp::web::{self, WebServer};
 use std::io::IsTerminal;
 use std::net::SocketAddr;
@@ -236,7 +236,7 @@ pub fn run(args: TuiArgs) -> Result<()> {
                 views.push(Box::new(server));
             }
             Err(e) => {
-                runtime.dispatch(Msg::Notice(format!("browser view: {e}")));
+                runtime.dispatch(Msg::Notice(Said::error(format!("browser view: {e}"))));
             }
         }
     }

@@ -9,8 +9,8 @@
 
 use super::camera::{Calibration, Camera, GEN3_640X480};
 use crate::geom::scene::SCAN_POSE;
-use crate::geom::Pose;
 use crate::geom::scene::{Colour, Cube, Cup, StackScene};
+use crate::geom::Pose;
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

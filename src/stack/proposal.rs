@@ -14,6 +14,8 @@ pub enum Status {
     Pending,
     Confirmed,
     Dispatched,
+    /// Its plan ran to the end: the object is no longer where it was.
+    Done,
     Rejected,
     Superseded,
 }
@@ -24,6 +26,7 @@ impl std::fmt::Display for Status {
             Status::Pending => "pending",
             Status::Confirmed => "confirmed",
             Status::Dispatched => "dispatched",
+            Status::Done => "done",
             Status::Rejected => "rejected",
             Status::Superseded => "superseded",
         })
@@ -232,11 +235,30 @@ impl Board {
 
     /// Makes a new revision of an unchanged scene (a replan): the plan and
     /// every object confirmed or dispatched pending again.
+    /// The dispatched plan ran to its end: it and its objects are done (a
+    /// replan or an edit makes a new plan of them).
+    pub fn finish(&mut self) {
+        if self.plan != Status::Dispatched {
+            return;
+        }
+        self.plan = Status::Done;
+        for p in self
+            .proposals
+            .iter_mut()
+            .filter(|p| p.status == Status::Dispatched)
+        {
+            p.status = Status::Done;
+        }
+    }
+
     pub fn replan(&mut self) -> u64 {
         self.revision += 1;
         self.plan = Status::Pending;
         for p in self.proposals.iter_mut() {
-            if p.status == Status::Confirmed || p.status == Status::Dispatched {
+            if matches!(
+                p.status,
+                Status::Confirmed | Status::Dispatched | Status::Done
+            ) {
                 p.status = Status::Pending;
             }
         }

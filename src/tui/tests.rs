@@ -461,7 +461,7 @@ fn messages_are_seen_the_url_is_read_whole_and_x_stops_from_anywhere() {
         "stack: a refused plan cannot be confirmed ({})",
         "x".repeat(200)
     );
-    app.update(Msg::Notice(long.clone()));
+    app.update(Msg::Notice(crate::app::Said::error(long.clone())));
     let s = screen(&app, &ui, 80, 24);
     let lines: Vec<&str> = s.lines().collect();
     // The two lines above the status line: the save, then the refusal, cut with a pointer.

@@ -3,9 +3,9 @@
 use super::chart::{self, Episodes, Scalar, SMOOTHING};
 use super::form::Form;
 use super::{Overlay, Tab, Ui, MIN_SIZE};
-use crate::rl::agent::AgentKind;
-use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
+use crate::app::{describe, App, EvalJob, EvalStatus, Kind, ProbeTarget, Run, RunStatus, Said};
 use crate::arm::Link;
+use crate::rl::agent::AgentKind;
 use crate::study::report::paper_scores;
 use ratatui::layout::{Alignment, Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
@@ -94,9 +94,23 @@ const MESSAGE_LINES: u16 = 2;
 /// A message this young (s) is drawn bold: it just came.
 const FRESH: f64 = 10.0;
 
+/// The console's style of each kind of message: the one table its views use.
+pub(super) fn kind_style(kind: Kind) -> Style {
+    Style::new().fg(match kind {
+        Kind::Success => Color::Green,
+        Kind::Note => Color::Reset,
+        Kind::Warning => Color::Yellow,
+        Kind::Refusal | Kind::Error => Color::Red,
+    })
+}
+
+/// A message in its kind's style.
+fn said_line(said: &Said) -> Line<'static> {
+    Line::from(said.text.clone()).style(kind_style(said.kind))
+}
+
 fn notice_line(n: &crate::app::Notice, clock_now: f64) -> Line<'static> {
-    let color = if n.error { Color::Red } else { Color::Green };
-    let mut style = Style::new().fg(color);
+    let mut style = kind_style(n.kind);
     if clock_now - n.at < FRESH {
         style = style.bold();
     }
@@ -1442,7 +1456,7 @@ fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     draw_stack_plan(f, app, s, plan);
     let mut status = vec![Line::from(arm_line(app, s.running_trajectory()))];
     status.extend(scan_lines(app));
-    status.push(Line::from(s.message.clone()));
+    status.push(said_line(&s.message));
     f.render_widget(
         Paragraph::new(status)
             .wrap(Wrap { trim: true })
@@ -1573,15 +1587,8 @@ fn scan_lines(app: &App) -> Vec<Line<'static>> {
         _ => "v check the move, w next pose, V save the tool's pose".into(),
     };
     let mut lines = vec![Line::from(format!("scan pose {}: {keys}", scan.selected)).bold()];
-    if !scan.message.is_empty() {
-        let color = if scan.message.starts_with("refused") || scan.message.contains("stopped") {
-            Color::Red
-        } else if scan.checked.is_some() {
-            Color::Yellow
-        } else {
-            Color::Reset
-        };
-        lines.push(Line::from(scan.message.clone()).style(Style::new().fg(color)));
+    if !scan.message.text.is_empty() {
+        lines.push(said_line(&scan.message));
     }
     lines
 }

@@ -330,7 +330,7 @@ impl Publisher {
                 text: m.to_string(),
             }),
             running: scan.running,
-            message: scan.message.clone(),
+            message: scan.message.text.clone(),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/scan", key, || {
@@ -407,7 +407,7 @@ impl Publisher {
             plan_current: s.plan_is_current(),
             plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
             running: s.running,
-            message: s.message.clone(),
+            message: s.message.text.clone(),
             refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
             report: s.report.as_ref().map(|r| RunReport {
                 status: name_of(r.status),
@@ -425,8 +425,8 @@ impl Publisher {
     /// Each object of the scene, with its proposal's status and whether the
     /// detector was unsure of it.
     fn stack_objects(&mut self, app: &App, s: &crate::app::stack::Stack, store: &mut Store) {
-        use crate::stack::proposal::Object;
         use crate::geom::scene::Colour;
+        use crate::stack::proposal::Object;
         let scene = s.board.scene();
         let revision = s.board.revision();
         // Objects the detector was unsure of, while the board is its scene.
@@ -605,7 +605,7 @@ impl Publisher {
             .iter()
             .map(|n| NoticeRow {
                 text: n.text.clone(),
-                error: n.error,
+                error: n.kind.is_bad(),
                 at: n.at,
             })
             .collect();
