@@ -52,6 +52,7 @@ fn confirmed_clear_scene(arm: &str, out: &Path) -> Run {
             "--arm",
             arm,
             "--confirm",
+            "--yes",
         ],
         out,
     )
@@ -312,6 +313,7 @@ fn interrupted_while_moving(mock: &Mock, calls: std::sync::mpsc::Receiver<String
             "--scene",
             "data/scenes/clear.json",
             "--confirm",
+            "--yes",
             "--json",
         ])
         .args(["--arm", &url(mock), "--out"])

@@ -822,7 +822,7 @@ impl Runtime {
                         Some(session) => session.run(&estop, run).unwrap_or_else(failed),
                         None => {
                             let mut arm = SimArm {
-                                paced: true,
+                                pace: Some(1.0),
                                 estop: Some(estop),
                                 ..SimArm::default()
                             };

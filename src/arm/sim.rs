@@ -51,8 +51,9 @@ pub struct SimArm {
     pub stopped: bool,
     /// Every command it received, in order ("execute HOME -> via red", "gripper close", "stop").
     pub log: Vec<String>,
-    /// Moves in real time (for an operator watching), else as fast as it can.
-    pub paced: bool,
+    /// Moves this many times faster than real time (1: real time, for an
+    /// operator watching); `None`: as fast as it can (trials, tests).
+    pub pace: Option<f64>,
     /// Set by the operator's e-stop; checked at every measured pose.
     pub estop: Option<Arc<AtomicBool>>,
 }
@@ -62,6 +63,13 @@ impl SimArm {
         SimArm {
             fault,
             ..SimArm::default()
+        }
+    }
+
+    /// Lets `seconds` of the arm's time pass at its pace.
+    fn wait(&self, seconds: f64) {
+        if let Some(pace) = self.pace {
+            std::thread::sleep(std::time::Duration::from_secs_f64(seconds / pace));
         }
     }
 }
@@ -132,9 +140,7 @@ impl Arm for SimArm {
                 break;
             }
             let next = (t + POSE_EVERY).min(until);
-            if self.paced {
-                std::thread::sleep(std::time::Duration::from_secs_f64(next - t));
-            }
+            self.wait(next - t);
             t = next;
         }
         if let Some(at) = end {
@@ -164,9 +170,7 @@ impl Arm for SimArm {
             }
         };
         let seconds = (to - self.fingers).abs() * GRIPPER_SECONDS;
-        if self.paced {
-            std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
-        }
+        self.wait(seconds);
         self.fingers = to;
         Ok(Grip {
             fingers: to,

@@ -97,15 +97,25 @@ pub struct StackArgs {
     /// refuse) or `policy` (the policy alone).
     #[arg(long, value_parser = parse_planner, default_value = "refine")]
     planner: Planner,
-    /// Run the plan: the operator's confirmation of the plan as printed (logged).
+    /// Run the plan: it is printed first and, on a terminal, asked for (the
+    /// operator's confirmation of the plan as printed, logged).
     #[arg(long)]
     confirm: bool,
+    /// With --confirm: run without asking (scripts; no terminal and no --yes is refused).
+    #[arg(long, requires = "confirm")]
+    yes: bool,
+    /// How many times faster than real time the simulated arm moves: 1 (real
+    /// time, so that an e-stop can be rehearsed) to 100, or `max` (as fast as it
+    /// can: scripts and tests).
+    #[arg(long, value_parser = parse_pace, default_value = "1", value_name = "FACTOR")]
+    sim_speed: Pace,
     /// With --arm kortex://HOST and without --confirm: open a session, read the
     /// arm's state and pose, close it. Nothing moves.
     #[arg(long, conflicts_with = "confirm")]
     check_link: bool,
-    /// Run directory: scene, plan, confirmation and executed paths (default: runs/stack, or
-    /// runs/stack-2, ... if taken).
+    /// Run directory: scene, plan, confirmation and executed paths (default: a
+    /// confirmed run a new runs/stack, runs/stack-2, ...; a plan alone runs/stack-plan,
+    /// rewritten each time).
     #[arg(long)]
     out: Option<PathBuf>,
     /// The simulated arm faults at a trajectory (for dry runs of the fault handling):
@@ -120,6 +130,24 @@ pub struct StackArgs {
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// The simulated arm's pace: times real time, or `None` as fast as it can.
+#[derive(Debug, Clone, Copy)]
+struct Pace(Option<f64>);
+
+/// `--sim-speed FACTOR`.
+fn parse_pace(text: &str) -> Result<Pace, String> {
+    if text == "max" {
+        return Ok(Pace(None));
+    }
+    match text.parse::<f64>() {
+        Ok(k) if (1.0..=100.0).contains(&k) => Ok(Pace(Some(k))),
+        _ => Err(format!(
+            "{}: expected 1 to 100 (times real time) or `max`",
+            cut(text, MAX_CHARS)
+        )),
+    }
 }
 
 /// `--planner NAME`.
@@ -158,10 +186,17 @@ fn fault(text: &str) -> Result<Fault> {
 }
 
 fn run_plan(args: StackArgs) -> Result<()> {
+    use std::io::IsTerminal;
     let arm = args.arm.choice()?;
     let fault = args.sim_fault.as_deref().map(fault).transpose()?;
     if fault.is_some() && !matches!(arm, ArmChoice::Sim) {
         bail!("--sim-fault is for --arm sim only");
+    }
+    if args.confirm && !args.yes && !std::io::stdin().is_terminal() {
+        bail!(
+            "--confirm: no terminal to show the plan on and ask before the arm moves; \
+             add --yes to confirm it without asking (scripts)"
+        );
     }
     let (scene, source) = match (&args.scene, args.generate) {
         (Some(path), _) => (StackScene::load(path)?, format!("file {}", path.display())),
@@ -183,8 +218,10 @@ fn run_plan(args: StackArgs) -> Result<()> {
     let checked = stack::prepare(board.scene(), &policy, &settings);
     let dir = match &args.out {
         Some(d) => d.clone(),
-        None => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
+        // A record of motion is never written over; a plan alone is.
+        None if args.confirm => ibc_dmp::app::runtime::new_run_dir(Path::new("runs"), "stack")
             .map_err(anyhow::Error::msg)?,
+        None => PathBuf::from("runs/stack-plan"),
     };
     std::fs::create_dir_all(&dir).with_context(|| {
         format!(
@@ -215,18 +252,45 @@ fn run_plan(args: StackArgs) -> Result<()> {
             "planned and checked (revision {}): nothing sent; --confirm runs it",
             board.revision()
         );
+    } else if !args.yes && !asked(&report, &arm, &args)? {
+        // The plan is on the screen: said once, recorded, and nothing sent.
+        report.summary = format!(
+            "not confirmed at the prompt (revision {}): nothing sent",
+            board.revision()
+        );
+        write_json(&dir, "report.json", &report)?;
+        bail!("{} ({})", report.summary, dir.display());
     } else {
-        not_recorded = confirm_and_run(
-            &mut board,
-            &source,
-            &checked,
-            &arm,
-            fault,
-            &dir,
-            &mut report,
-        )?;
+        let sim = SimArm {
+            pace: args.sim_speed.0,
+            ..SimArm::new(fault)
+        };
+        not_recorded = confirm_and_run(&mut board, &source, &checked, &arm, sim, &dir, &mut report)?;
     }
     finish_plan(&args, &arm, &report, &dir, not_recorded)
+}
+
+/// Shows the checked plan on the terminal and asks whether to run it: yes
+/// only for `y` or `yes`.
+fn asked(report: &Report, arm: &ArmChoice, args: &StackArgs) -> Result<bool> {
+    use std::io::{BufRead, Write};
+    let mut err = std::io::stderr().lock();
+    let mut say = |line: &str| writeln!(err, "{line}");
+    say(&format!("The plan of revision {}, checked:", report.revision))?;
+    for line in report_lines(report) {
+        say(&line)?;
+    }
+    let pace = match (arm, args.sim_speed.0) {
+        (ArmChoice::Sim, Some(k)) if k == 1.0 => " (simulated, in real time; Ctrl-C is the e-stop)".into(),
+        (ArmChoice::Sim, Some(k)) => format!(" (simulated, {k}x real time; Ctrl-C is the e-stop)"),
+        (ArmChoice::Sim, None) => " (simulated, as fast as it can)".into(),
+        _ => " (Ctrl-C is the e-stop)".into(),
+    };
+    write!(err, "Run it on {}{pace}? [y/N] ", arm.name())?;
+    err.flush()?;
+    let mut answer = String::new();
+    std::io::stdin().lock().read_line(&mut answer)?;
+    Ok(matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes"))
 }
 
 /// The operator's confirmation of the board's revision, logged in `dir` before
@@ -237,7 +301,7 @@ fn confirm_and_run(
     source: &str,
     checked: &stack::Checked,
     arm: &ArmChoice,
-    fault: Option<Fault>,
+    sim: SimArm,
     dir: &Path,
     report: &mut Report,
 ) -> Result<Option<String>> {
@@ -262,7 +326,7 @@ fn confirm_and_run(
     )?;
     // The record of motion, kept as the arm moves: a run cut short keeps it.
     let mut record = MotionRecord::create(&dir.join("measured.jsonl"));
-    match arm.open(SimArm::new(fault), estop) {
+    match arm.open(sim, estop) {
         Ok(mut arm) => {
             *report = stack::execute(
                 &scene,
@@ -380,10 +444,18 @@ fn unix_time() -> u64 {
 }
 
 fn print_report(report: &Report, dir: &Path) {
-    emit(&format!(
+    for line in report_lines(report) {
+        emit(&line);
+    }
+    emit(&format!("{} ({})", report.summary, dir.display()));
+}
+
+/// The report's table: a row per trajectory, what the checks said last.
+fn report_lines(report: &Report) -> Vec<String> {
+    let mut lines = vec![format!(
         "{:<26} {:>7} {:>9} {:>8} {:>9}  {:<8}  checks",
         "trajectory", "time s", "reach mm", "L-AR", "collided", "arm"
-    ));
+    )];
     for o in &report.trajectories {
         let opt = |v: Option<f64>, scale: f64, digits: usize| {
             v.map_or("-".to_string(), |v| format!("{:.*}", digits, v * scale))
@@ -393,24 +465,38 @@ fn print_report(report: &Report, dir: &Path) {
             (true, Some(_)) => "fault",
             (true, None) => "ran",
         };
-        emit(&format!(
+        lines.push(format!(
             "{:<26} {:>7.2} {:>9} {:>8} {:>9}  {arm:<8}  {}",
             o.label,
             o.duration,
             opt(o.reaching_error, 1e3, 1),
             opt(o.l_ar, 1.0, 3),
             o.collided.map_or("-", |c| if c { "yes" } else { "no" }),
-            match (&o.refused, &o.error) {
-                (Some(r), _) => format!("REFUSED: {r}"),
-                (None, Some(e)) => format!("FAULT: {e}"),
-                (None, None) if !o.outside_training.is_empty() => {
-                    format!("ok (outside training: {})", o.outside_training.join("; "))
-                }
-                (None, None) => "ok".to_string(),
-            }
+            checks(o)
         ));
     }
-    emit(&format!("{} ({})", report.summary, dir.display()));
+    lines
+}
+
+/// What the checks said of a trajectory, with its notes.
+fn checks(o: &stack::Outcome) -> String {
+    let mut notes = Vec::new();
+    if let Some(change) = o.refined {
+        notes.push(format!("refined: moved up to {:.0} mm", change * 1e3));
+    }
+    if !o.outside_training.is_empty() {
+        notes.push(format!("outside training: {}", o.outside_training.join("; ")));
+    }
+    let notes = if notes.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", notes.join("; "))
+    };
+    match (&o.refused, &o.error) {
+        (Some(r), _) => format!("REFUSED: {r}"),
+        (None, Some(e)) => format!("FAULT: {e}{notes}"),
+        (None, None) => format!("ok{notes}"),
+    }
 }
 
 /// One file of the run directory, written atomically.

@@ -170,6 +170,10 @@ pub struct Outcome {
     pub time_scale: f64,
     pub duration: f64,
     pub outside_training: Vec<String>,
+    /// The refinement replaced the policy's path: the largest distance between
+    /// the two (m).
+    #[serde(default)]
+    pub refined: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -243,6 +247,7 @@ pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
             time_scale: v.time_scale,
             duration: v.duration,
             outside_training: t.outside_training.clone(),
+            refined: t.refined.as_ref().map(|r| r.change),
         })
         .collect()
 }
