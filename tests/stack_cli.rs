@@ -44,7 +44,14 @@ fn without_confirm_it_plans_and_checks_and_sends_nothing() {
 fn with_confirm_it_runs_on_the_simulated_arm_and_logs_the_confirmation() {
     let tmp = tempfile::tempdir().unwrap();
     let (ok, r, err) = stack(
-        &["--scene", "data/scenes/clear.json", "--confirm", "--yes", "--sim-speed", "max"],
+        &[
+            "--scene",
+            "data/scenes/clear.json",
+            "--confirm",
+            "--yes",
+            "--sim-speed",
+            "max",
+        ],
         tmp.path(),
     );
     assert!(ok, "{err}");
@@ -188,7 +195,14 @@ fn a_report_that_cannot_be_written_still_says_what_the_arm_did() {
     let tmp = tempfile::tempdir().unwrap();
     std::fs::create_dir_all(tmp.path().join("report.json/in-the-way")).unwrap();
     let (ok, r, err) = stack(
-        &["--scene", "data/scenes/clear.json", "--confirm", "--yes", "--sim-speed", "max"],
+        &[
+            "--scene",
+            "data/scenes/clear.json",
+            "--confirm",
+            "--yes",
+            "--sim-speed",
+            "max",
+        ],
         tmp.path(),
     );
     assert!(!ok);
@@ -209,9 +223,15 @@ fn a_report_that_cannot_be_written_still_says_what_the_arm_did() {
 #[test]
 fn confirm_without_a_terminal_or_yes_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    let (ok, _, err) = stack(&["--scene", "data/scenes/clear.json", "--confirm"], tmp.path());
+    let (ok, _, err) = stack(
+        &["--scene", "data/scenes/clear.json", "--confirm"],
+        tmp.path(),
+    );
     assert!(!ok);
-    assert!(err.contains("no terminal") && err.contains("--yes"), "{err}");
+    assert!(
+        err.contains("no terminal") && err.contains("--yes"),
+        "{err}"
+    );
     assert!(!tmp.path().join("confirmations.jsonl").exists());
 }
 
@@ -237,7 +257,11 @@ fn on_a_terminal(args: &[&str], answer: &str) -> (bool, String) {
     // Read until the prompt shows: the plan is on the screen before the question.
     while !String::from_utf8_lossy(&seen).contains("[y/N]") {
         let n = out.read(&mut buf).unwrap();
-        assert!(n > 0, "ended before asking: {}", String::from_utf8_lossy(&seen));
+        assert!(
+            n > 0,
+            "ended before asking: {}",
+            String::from_utf8_lossy(&seen)
+        );
         seen.extend_from_slice(&buf[..n]);
     }
     let mut stdin = child.stdin.take().unwrap();
@@ -254,18 +278,36 @@ fn on_a_terminal(args: &[&str], answer: &str) -> (bool, String) {
 fn on_a_terminal_confirm_shows_the_plan_and_asks_first() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().to_str().unwrap();
-    let args = ["--scene", "data/scenes/clear.json", "--confirm", "--sim-speed", "max", "--out", out];
+    let args = [
+        "--scene",
+        "data/scenes/clear.json",
+        "--confirm",
+        "--sim-speed",
+        "max",
+        "--out",
+        out,
+    ];
     let (ok, text) = on_a_terminal(&args, "n");
     let (plan, after) = text.split_once("[y/N]").unwrap();
     assert!(plan.contains("The plan of revision 1, checked:"), "{text}");
     assert_eq!(plan.matches("not sent").count(), 6, "{text}");
-    assert!(plan.contains("Run it on sim (simulated, as fast as it can)?"), "{text}");
-    assert!(!ok && after.contains("not confirmed at the prompt"), "{text}");
+    assert!(
+        plan.contains("Run it on sim (simulated, as fast as it can)?"),
+        "{text}"
+    );
+    assert!(
+        !ok && after.contains("not confirmed at the prompt"),
+        "{text}"
+    );
     assert!(!tmp.path().join("confirmations.jsonl").exists());
 
     let (ok, text) = on_a_terminal(&args, "y");
     assert!(ok, "{text}");
-    assert_eq!(text.split_once("[y/N]").unwrap().1.matches(" ran ").count(), 6, "{text}");
+    assert_eq!(
+        text.split_once("[y/N]").unwrap().1.matches(" ran ").count(),
+        6,
+        "{text}"
+    );
     assert!(tmp.path().join("confirmations.jsonl").exists());
 }
 
@@ -276,7 +318,14 @@ fn on_a_terminal_confirm_shows_the_plan_and_asks_first() {
 fn an_e_stop_is_rehearsed_on_the_real_time_simulated_arm() {
     let tmp = tempfile::tempdir().unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
-        .args(["stack", "--scene", "data/scenes/clear.json", "--confirm", "--yes", "--json"])
+        .args([
+            "stack",
+            "--scene",
+            "data/scenes/clear.json",
+            "--confirm",
+            "--yes",
+            "--json",
+        ])
         .arg("--out")
         .arg(tmp.path())
         .stdout(std::process::Stdio::piped())
@@ -300,8 +349,16 @@ fn an_e_stop_is_rehearsed_on_the_real_time_simulated_arm() {
     let r: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(r["status"], "failed");
     let first = &r["trajectories"][0];
-    assert!(first["error"].as_str().unwrap().contains("e-stop"), "{first}");
-    let last_t = first["measured"].as_array().unwrap().last().unwrap()[0].as_f64().unwrap();
-    assert!(last_t < first["duration"].as_f64().unwrap(), "stopped part way: {last_t}");
+    assert!(
+        first["error"].as_str().unwrap().contains("e-stop"),
+        "{first}"
+    );
+    let last_t = first["measured"].as_array().unwrap().last().unwrap()[0]
+        .as_f64()
+        .unwrap();
+    assert!(
+        last_t < first["duration"].as_f64().unwrap(),
+        "stopped part way: {last_t}"
+    );
     assert_eq!(r["trajectories"][1]["dispatched"], false);
 }

@@ -742,7 +742,14 @@ impl App {
                 // Said once when it starts, not every episode it lasts.
                 let started = r.events.last().is_none_or(|p| p.warning.is_none());
                 if let Some(w) = e.warning.as_ref().filter(|_| started) {
-                    warned = Some(format!("{} at episode {}: {w}", r.name(), e.episode));
+                    // Eq. (6)'s expected overestimation is a note; a runaway a warning.
+                    let expected = r
+                        .preset
+                        .as_ref()
+                        .is_some_and(|p| crate::rl::train::paper_critic(&p.agent));
+                    let kind = if expected { Kind::Note } else { Kind::Warning };
+                    let text = format!("{} at episode {}: {w}", r.name(), e.episode);
+                    warned = Some(Said::new(kind, text));
                 }
                 r.events.push(e);
             }
@@ -789,8 +796,8 @@ impl App {
         if let Some(text) = said {
             self.say(Said::success(text));
         }
-        if let Some(text) = warned {
-            self.say(Said::warning(text));
+        if let Some(said) = warned {
+            self.say(said);
         }
         self.schedule()
     }

@@ -701,23 +701,17 @@ impl Runtime {
                 std::thread::spawn(move || {
                     let preset = policy.preset.clone();
                     let report = guarded("the evaluation", || {
-                        let report = eval::evaluate_with_progress(
+                        // The test episodes, then the optimiser's anchor on the first scenes.
+                        let total = eval::steps(episodes, eval::GAP_SCENES);
+                        eval::evaluate_with_gap(
                             &policy,
                             &preset,
                             episodes,
                             seed,
-                            &mut |done| {
-                                send(Msg::Eval(EvalMsg::Progress {
-                                    job,
-                                    done,
-                                    total: episodes,
-                                }))
-                            },
-                        );
-                        // The optimiser's anchor on the first scenes, after the progress bar.
-                        report
-                            .and_then(|r| eval::add_gap(r, &preset, seed, eval::GAP_SCENES))
-                            .map_err(|e| e.to_string())
+                            eval::GAP_SCENES,
+                            &|done| send(Msg::Eval(EvalMsg::Progress { job, done, total })),
+                        )
+                        .map_err(|e| e.to_string())
                     });
                     send(match report.and_then(|r| r) {
                         Ok(report) => Msg::Eval(EvalMsg::Done {

@@ -808,7 +808,7 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
     let preset = quick();
     let report =
-        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
+        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &|_| {})
             .unwrap();
     app.update(Msg::Eval(EvalMsg::Done {
         job: 0,
@@ -1473,15 +1473,18 @@ fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks()
     assert_eq!(planning.policy, PolicyChoice::Shipped(Shipped::Robot));
 }
 
-/// Issue 23: a critic running away (mean Q above any return possible) is
-/// said once when it starts, with what to do, though nothing is NaN yet.
+/// Issue 23: a critic's mean Q far above any return possible is said once
+/// when it starts, though nothing is NaN yet. Issue 32: under Eq. (6) as
+/// printed (the quick preset's critic) it is said as expected (D7), a note
+/// without advice; with a cap or a twin critic it is a runaway, with advice.
 #[test]
 fn a_runaway_critic_is_warned_of_once() {
     let mut app = three_runs();
+    let paper = quick().agent;
     let high = |episode| {
         let mut e = event(episode, -6.0);
         e.mean_q = Some(910.0);
-        e.warning = crate::rl::train::runaway(910.0);
+        e.warning = crate::rl::train::runaway(910.0, &paper);
         Event::Episode(e)
     };
     run_event(&mut app, 0, Event::Episode(event(1, -6.0)));
@@ -1491,13 +1494,22 @@ fn a_runaway_critic_is_warned_of_once() {
     assert_eq!(app.notices.len(), 1, "{:?}", app.notices);
     let n = &app.notices[0];
     assert!(
-        n.kind == Kind::Warning
+        n.kind == Kind::Note
             && n.text
-                .contains("ibc-s1 at episode 2: mean Q 910.0 is far above 0"),
+                .contains("ibc-s1 at episode 2: mean Q 910.0 is above 0")
+            && n.text.contains("expected")
+            && n.text.contains("D7")
+            && !n.text.contains("learning rate"),
         "{n:?}"
     );
-    assert!(n.text.contains("twin_critic"), "{n:?}");
-    assert!(crate::rl::train::runaway(-40.0).is_none());
+    assert!(crate::rl::train::runaway(-40.0, &paper).is_none());
     // Early overestimation (+1.2 in the quick preset's first episodes) is not a runaway.
-    assert!(crate::rl::train::runaway(1.2).is_none());
+    assert!(crate::rl::train::runaway(1.2, &paper).is_none());
+    let mut twin = paper.clone();
+    twin.twin_critic = true;
+    let expected = crate::rl::train::runaway(910.0, &twin).unwrap();
+    assert!(
+        expected.contains("learning rate") && !expected.contains("D7"),
+        "{expected}"
+    );
 }

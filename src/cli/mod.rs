@@ -12,6 +12,7 @@ pub mod bench_web;
 pub mod demos;
 pub mod detect;
 pub mod optimise;
+pub mod progress;
 pub mod rollout;
 pub mod stack;
 pub mod study;

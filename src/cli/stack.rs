@@ -265,7 +265,8 @@ fn run_plan(args: StackArgs) -> Result<()> {
             pace: args.sim_speed.0,
             ..SimArm::new(fault)
         };
-        not_recorded = confirm_and_run(&mut board, &source, &checked, &arm, sim, &dir, &mut report)?;
+        not_recorded =
+            confirm_and_run(&mut board, &source, &checked, &arm, sim, &dir, &mut report)?;
     }
     finish_plan(&args, &arm, &report, &dir, not_recorded)
 }
@@ -276,12 +277,17 @@ fn asked(report: &Report, arm: &ArmChoice, args: &StackArgs) -> Result<bool> {
     use std::io::{BufRead, Write};
     let mut err = std::io::stderr().lock();
     let mut say = |line: &str| writeln!(err, "{line}");
-    say(&format!("The plan of revision {}, checked:", report.revision))?;
+    say(&format!(
+        "The plan of revision {}, checked:",
+        report.revision
+    ))?;
     for line in report_lines(report) {
         say(&line)?;
     }
     let pace = match (arm, args.sim_speed.0) {
-        (ArmChoice::Sim, Some(k)) if k == 1.0 => " (simulated, in real time; Ctrl-C is the e-stop)".into(),
+        (ArmChoice::Sim, Some(k)) if k == 1.0 => {
+            " (simulated, in real time; Ctrl-C is the e-stop)".into()
+        }
         (ArmChoice::Sim, Some(k)) => format!(" (simulated, {k}x real time; Ctrl-C is the e-stop)"),
         (ArmChoice::Sim, None) => " (simulated, as fast as it can)".into(),
         _ => " (Ctrl-C is the e-stop)".into(),
@@ -290,7 +296,10 @@ fn asked(report: &Report, arm: &ArmChoice, args: &StackArgs) -> Result<bool> {
     err.flush()?;
     let mut answer = String::new();
     std::io::stdin().lock().read_line(&mut answer)?;
-    Ok(matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes"))
+    Ok(matches!(
+        answer.trim().to_ascii_lowercase().as_str(),
+        "y" | "yes"
+    ))
 }
 
 /// The operator's confirmation of the board's revision, logged in `dir` before
@@ -485,7 +494,10 @@ fn checks(o: &stack::Outcome) -> String {
         notes.push(format!("refined: moved up to {:.0} mm", change * 1e3));
     }
     if !o.outside_training.is_empty() {
-        notes.push(format!("outside training: {}", o.outside_training.join("; ")));
+        notes.push(format!(
+            "outside training: {}",
+            o.outside_training.join("; ")
+        ));
     }
     let notes = if notes.is_empty() {
         String::new()
@@ -540,6 +552,9 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let pressed = Arc::clone(&stop);
     super::on_interrupt(move || pressed.store(true, Ordering::SeqCst), || {})?;
+    let runs = policies.len() * args.planner.len();
+    let progress = super::progress::Progress::new("stack trials", "trials", runs * args.n);
+    let mut done = 0;
     let found = trials::run(
         &policies,
         &args.planner,
@@ -547,7 +562,20 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         args.seed,
         &settings(args.release_height)?,
         &stop,
+        &mut || {
+            done += 1;
+            let (i, k) = ((done - 1) / args.n, (done - 1) % args.n + 1);
+            let (policy, planner) = (
+                &policies[i / args.planner.len()].0,
+                args.planner[i % args.planner.len()],
+            );
+            progress.at(
+                done,
+                &format!("{policy} ({}): scene {k} of {}", planner.name(), args.n),
+            );
+        },
     );
+    progress.finish();
     if found.policies.is_empty() {
         bail!("interrupted before the first trial ended: nothing written");
     }

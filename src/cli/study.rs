@@ -8,6 +8,7 @@ use ibc_dmp::rl::config::Preset;
 use ibc_dmp::study::{self, report, Progress};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::collections::HashMap;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -128,10 +129,12 @@ pub fn run(args: StudyArgs) -> Result<()> {
     write(&all, preset.task.obstacle_radius, &args.out.join("report"))
 }
 
-/// The study's progress bars: the total, and one per run while it lives.
+/// The study's progress bars: the total, and one per run while it lives; off
+/// a terminal, plain lines of the total and of each run's end.
 struct StudyBars {
     multi: MultiProgress,
     total: ProgressBar,
+    plain: Option<super::progress::Progress>,
     style: ProgressStyle,
     bars: Mutex<HashMap<(AgentKind, u64), ProgressBar>>,
     episodes: usize,
@@ -150,9 +153,12 @@ impl StudyBars {
         let style =
             ProgressStyle::with_template("  {prefix:<14} {bar:30.cyan/blue} {pos:>4}/{len} {msg}")
                 .expect("valid template");
+        let plain = (!std::io::stderr().is_terminal())
+            .then(|| super::progress::Progress::new("study", "episodes", runs * episodes));
         StudyBars {
             multi,
             total,
+            plain,
             style,
             bars: Mutex::new(HashMap::new()),
             episodes,
@@ -161,6 +167,12 @@ impl StudyBars {
 
     fn show(&self, p: Progress) {
         let (multi, total, episodes) = (&self.multi, &self.total, self.episodes);
+        let say = |line: String| match &self.plain {
+            Some(_) => eprintln!("{line}"),
+            None => {
+                let _ = multi.println(line);
+            }
+        };
         let mut bars = self.bars.lock().unwrap_or_else(|e| e.into_inner());
         let mut bar = |job: study::Job| {
             bars.entry((job.agent, job.seed))
@@ -183,12 +195,21 @@ impl StudyBars {
                 b.set_message(format!("L-AR {l_ar:.3}"));
                 total.inc(1);
             }
-            Progress::Evaluating { job } => bar(job).set_message("evaluating"),
+            Progress::Evaluating { job } => {
+                bar(job).set_message("evaluating");
+                if self.plain.is_some() {
+                    say(format!(
+                        "{} seed {}: trained; evaluating on the test domain",
+                        job.agent.label(),
+                        job.seed
+                    ));
+                }
+            }
             Progress::Finished { job, summary } => {
                 let b = bar(job);
                 b.finish_and_clear();
                 multi.remove(&b);
-                let _ = multi.println(format!(
+                say(format!(
                     "{} seed {}: L_N {:.3}, test L-AR {:.3}, collisions {:.0} %",
                     job.agent.label(),
                     job.seed,
@@ -199,12 +220,15 @@ impl StudyBars {
             }
             Progress::Skipped { job } => {
                 total.inc(episodes as u64);
-                let _ = multi.println(format!(
+                say(format!(
                     "{} seed {}: already done",
                     job.agent.label(),
                     job.seed
                 ));
             }
+        }
+        if let Some(plain) = &self.plain {
+            plain.at(total.position() as usize, "");
         }
     }
 }

@@ -230,7 +230,25 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
         },
         || {},
     )?;
-    let report = eval::evaluate_with_gap(&policy, &preset, episodes, args.seed, args.gap_scenes)?;
+    let progress =
+        super::progress::Progress::new("eval", "steps", eval::steps(episodes, args.gap_scenes));
+    let report = eval::evaluate_with_gap(
+        &policy,
+        &preset,
+        episodes,
+        args.seed,
+        args.gap_scenes,
+        &|done| {
+            let doing = if done < episodes {
+                "test episodes"
+            } else {
+                "the optimiser on the gap scenes"
+            };
+            progress.at(done, doing)
+        },
+    );
+    progress.finish();
+    let report = report?;
     if args.json {
         #[derive(serde::Serialize)]
         struct Out<'a> {

@@ -57,46 +57,67 @@ pub struct Gap {
 /// Test scenes on which `evaluate_with_gap` runs the optimiser by default.
 pub const GAP_SCENES: usize = 20;
 
+/// Tells how many steps of an evaluation are done, from any thread.
+pub type Progress<'a> = &'a (dyn Fn(usize) + Sync);
+
+/// The steps of `evaluate_with_gap`: its test episodes, then the optimiser's
+/// searches (the gap scenes and the fixed goal).
+pub fn steps(episodes: usize, gap_scenes: usize) -> usize {
+    episodes + gap_searches(episodes, gap_scenes)
+}
+
+fn gap_searches(episodes: usize, gap_scenes: usize) -> usize {
+    match gap_scenes.min(episodes) {
+        0 => 0,
+        n => n + 1,
+    }
+}
+
 /// `evaluate`, and the optimality gap on the first `gap_scenes` test scenes and
-/// the fixed goal (none if 0).
+/// the fixed goal (none if 0); `progress` counts its `steps`.
 pub fn evaluate_with_gap(
     policy: &Policy,
     preset: &Preset,
     episodes: usize,
     seed: u64,
     gap_scenes: usize,
+    progress: Progress,
 ) -> Result<EvalReport, SceneError> {
-    add_gap(
-        evaluate(policy, preset, episodes, seed)?,
-        preset,
-        seed,
-        gap_scenes,
-    )
+    let report = evaluate_with_progress(policy, preset, episodes, seed, progress)?;
+    add_gap(report, preset, seed, gap_scenes, &|k| {
+        progress(episodes + k)
+    })
 }
 
 /// A report of `evaluate(.., seed)` with the optimality gap on its first
-/// `gap_scenes` test scenes and the fixed goal (unchanged if 0).
+/// `gap_scenes` test scenes and the fixed goal (unchanged if 0); `progress`
+/// counts the optimiser's searches done.
 pub fn add_gap(
     report: EvalReport,
     preset: &Preset,
     seed: u64,
     gap_scenes: usize,
+    progress: Progress,
 ) -> Result<EvalReport, SceneError> {
-    if gap_scenes == 0 {
+    if gap_searches(report.episodes, gap_scenes) == 0 {
         return Ok(report);
     }
     let mut scenes = task::test_scenes(preset, gap_scenes.min(report.episodes), seed)?;
     scenes.push(task::fixed_scene(&preset.task));
-    let mut optimal = optimal_episodes(preset, &scenes);
+    let mut optimal = optimal_episodes(preset, &scenes, progress);
     let fixed = optimal.pop().expect("the fixed scene is in");
     Ok(report.with_gap(&optimal, fixed.l_ar, preset.dmp.dt))
 }
 
-/// The optimiser's best episode on each scene, on all cores.
-pub fn optimal_episodes(preset: &Preset, scenes: &[Scene]) -> Vec<Episode> {
+/// The optimiser's best episode on each scene, on all cores; `progress`
+/// counts the scenes done.
+pub fn optimal_episodes(preset: &Preset, scenes: &[Scene], progress: Progress) -> Vec<Episode> {
     let cfg = OptimiseConfig::default();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     on_all_cores(scenes, |scene| {
-        optimise::optimise(preset, *scene, &cfg).episode
+        let episode = optimise::optimise(preset, *scene, &cfg).episode;
+        progress(done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1);
+        episode
     })
 }
 
@@ -127,7 +148,7 @@ pub fn evaluate(
     episodes: usize,
     seed: u64,
 ) -> Result<EvalReport, SceneError> {
-    evaluate_with_progress(policy, preset, episodes, seed, &mut |_| {})
+    evaluate_with_progress(policy, preset, episodes, seed, &|_| {})
 }
 
 /// `evaluate`, telling `progress` how many test episodes are done after each one.
@@ -136,7 +157,7 @@ pub fn evaluate_with_progress(
     preset: &Preset,
     episodes: usize,
     seed: u64,
-    progress: &mut dyn FnMut(usize),
+    progress: Progress,
 ) -> Result<EvalReport, SceneError> {
     let mut l_ar = Vec::with_capacity(episodes);
     let mut collided = Vec::with_capacity(episodes);

@@ -32,11 +32,26 @@ pub enum TrainError {
 /// in tests/browser.rs reached 1.2) and passes; the runaway was +910.
 const MEAN_Q_MOST: f64 = 10.0;
 
-/// Why a mean Q is a runaway critic's, if it is.
-pub fn runaway(mean_q: f64) -> Option<String> {
-    (mean_q > MEAN_Q_MOST).then(|| {
+/// Whether the critic learns from the paper's Eq. (6) as printed (no cap on
+/// its labels, one critic): its overestimation is then expected (D7).
+pub fn paper_critic(agent: &crate::rl::config::AgentConfig) -> bool {
+    agent.target_clip == crate::rl::config::TargetClip::None && !agent.twin_critic
+}
+
+/// What a mean Q far above 0 means for the critic of `agent`, if it is.
+/// Under Eq. (6) as printed it is the overestimation D7 measured as harmless,
+/// and said as such; with a cap or a twin critic it is a runaway, with advice.
+pub fn runaway(mean_q: f64, agent: &crate::rl::config::AgentConfig) -> Option<String> {
+    if mean_q <= MEAN_Q_MOST {
+        return None;
+    }
+    Some(if paper_critic(agent) {
         format!(
-            "mean Q {mean_q:.1} is far above 0, the largest return possible (every reward is a cost): the critic is running away; lower the critic's learning rate, or set agent.twin_critic = true (clipped double Q)"
+            "mean Q {mean_q:.1} is above 0, the largest return possible: Eq. (6)'s overestimation, expected under this preset (docs/deviations.md D7: it reached the thousands in the study without spoiling the policy; capping it made every score worse)"
+        )
+    } else {
+        format!(
+            "mean Q {mean_q:.1} is far above 0, the largest return possible (every reward is a cost), though the critic's labels are capped or twinned: the critic is running away; lower the critic's learning rate"
         )
     })
 }
@@ -355,7 +370,7 @@ impl Trainer {
             replay_demo_share: self.replay.demo_share(),
             updates_per_s: updates as f64 / started.elapsed().as_secs_f64().max(1e-9),
             total_steps: self.total_steps,
-            warning: mean(sum.mean_q).and_then(runaway),
+            warning: mean(sum.mean_q).and_then(|q| runaway(q, &self.preset.agent)),
         };
         // Divergence guard.
         let losses = [

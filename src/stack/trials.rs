@@ -183,6 +183,7 @@ pub fn run(
     seed: u64,
     settings: &Settings,
     stop: &std::sync::atomic::AtomicBool,
+    on_trial: &mut dyn FnMut(),
 ) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
@@ -200,7 +201,11 @@ pub fn run(
                 .iter()
                 .enumerate()
                 .take_while(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
-                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, &settings))
+                .map(|(i, scene)| {
+                    let t = trial(i + 1, seed + i as u64, scene, policy, &settings);
+                    on_trial();
+                    t
+                })
                 .collect();
             PolicyTrials {
                 policy: name.clone(),
@@ -574,18 +579,42 @@ mod tests {
         let policies = [("shipped".to_string(), Policy::shipped())];
         let settings = Settings::default();
         let go = std::sync::atomic::AtomicBool::new(false);
-        let a = run(&policies, &[Planner::Policy], 4, 1, &settings, &go);
+        let a = run(
+            &policies,
+            &[Planner::Policy],
+            4,
+            1,
+            &settings,
+            &go,
+            &mut || {},
+        );
         // Everything but the measured planning times, which trials.json leaves out.
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
-            serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings, &go))
-                .unwrap()
+            serde_json::to_string(&run(
+                &policies,
+                &[Planner::Policy],
+                4,
+                1,
+                &settings,
+                &go,
+                &mut || {}
+            ))
+            .unwrap()
         );
         // Stopped before the first trial: no trial, and no policy without one.
         let stop = std::sync::atomic::AtomicBool::new(true);
-        assert!(run(&policies, &[Planner::Policy], 4, 1, &settings, &stop)
-            .policies
-            .is_empty());
+        assert!(run(
+            &policies,
+            &[Planner::Policy],
+            4,
+            1,
+            &settings,
+            &stop,
+            &mut || {}
+        )
+        .policies
+        .is_empty());
         let p = &a.policies[0];
         let s = &p.summary;
         assert_eq!(p.trials.len(), 4);
@@ -654,6 +683,7 @@ mod tests {
             1,
             &Settings::default(),
             &go,
+            &mut || {},
         );
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);

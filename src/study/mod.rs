@@ -196,6 +196,7 @@ pub fn run_job(
         preset.train.eval_episodes,
         job.seed,
         crate::rl::eval::GAP_SCENES,
+        &|_| {},
     )
     .map_err(|e| fail(e.to_string()))?;
     let summary = RunSummary {

@@ -90,7 +90,7 @@ pub fn optimised(
     dagger_rounds: usize,
 ) -> Result<Vec<Transition>, DemoError> {
     let scenes = optimiser_scenes(preset, n)?;
-    let episodes = crate::rl::eval::optimal_episodes(preset, &scenes);
+    let episodes = crate::rl::eval::optimal_episodes(preset, &scenes, &|_| {});
     let demos = episodes
         .iter()
         .flat_map(|e| transitions(preset, e))
