@@ -256,6 +256,11 @@ fn negative_numbers_get_a_clear_message() {
     let err = fails(&["train", "--preset", "quick", "--seed", "-1"], tmp.path());
     assert!(!err.contains("unexpected argument"), "{err}");
     assert!(err.contains("-1") && err.contains("--seed"), "{err}");
+    // Issue 32: it read "invalid digit found in string".
+    let err = fails(&["train", "--preset", "quick", "--episodes", "-5"], tmp.path());
+    assert!(err.contains("-5 is negative: expected a whole number"), "{err}");
+    let err = fails(&["stack", "trials", "--n", "2.5"], tmp.path());
+    assert!(err.contains("2.5 is not whole"), "{err}");
     // A negative coordinate is a value, not a flag.
     ibcdmp()
         .args(["rollout", "--zero", "--goal", "-0.1,0.2,0.1"])

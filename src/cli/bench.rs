@@ -20,10 +20,10 @@ pub struct BenchArgs {
     #[arg(long, default_value = "presets/paper.toml")]
     preset: PathBuf,
     /// Timed gradient updates (after warm-up).
-    #[arg(long, default_value_t = 300, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 300, allow_negative_numbers = true)]
     updates: usize,
     /// Timed training episodes, end to end (default 4; with --console, 12 per run and phase).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Instead: training speed headless and with the console drawing (two runs),
     /// and the console's frame rate.
@@ -41,7 +41,7 @@ pub struct BenchArgs {
     #[arg(long, conflicts_with_all = ["pytorch", "console", "web", "detect"])]
     stack: bool,
     /// With --console: headless and console phases, alternated this many times.
-    #[arg(long, default_value_t = 3, requires = "console")]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 3, requires = "console", allow_negative_numbers = true)]
     repeats: usize,
     #[arg(long)]
     json: bool,

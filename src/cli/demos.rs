@@ -29,9 +29,9 @@ pub struct SourceArgs {
 pub enum DemosCommand {
     /// Synthesise hand trajectories following the recording protocol of section IV-A.
     Synth {
-        #[arg(long, default_value_t = demo::SHIPPED_TRIALS)]
+        #[arg(value_parser = crate::cli::count, long, default_value_t = demo::SHIPPED_TRIALS, allow_negative_numbers = true)]
         trials: usize,
-        #[arg(long, default_value_t = demo::SHIPPED_SEED)]
+        #[arg(value_parser = crate::cli::whole, long, default_value_t = demo::SHIPPED_SEED, allow_negative_numbers = true)]
         seed: u64,
         /// Trajectory file to write; the per-trial table goes to NAME.trials.csv beside it.
         #[arg(long)]

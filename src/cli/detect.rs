@@ -119,7 +119,7 @@ pub struct FrameArgs {
 #[derive(clap::Args, Debug)]
 struct RenderArgs {
     /// The scene is `ibcdmp stack --generate SEED`'s without its noise; the camera and light vary with it too.
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     seed: u64,
     #[arg(long, value_name = "FILE.png")]
     out: PathBuf,
@@ -265,10 +265,10 @@ struct ColoursArgs {
 #[derive(clap::Args, Debug)]
 struct MeasureArgs {
     /// Rendered scenes.
-    #[arg(long, default_value_t = 200)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 200, allow_negative_numbers = true)]
     n: usize,
     /// The first scene's seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     seed: u64,
     /// The pose the detector is given is off by this much (standard deviation per axis, mm),
     /// as the arm's and the hand-eye calibration's errors would put it.

@@ -29,6 +29,26 @@ use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.
+/// A count argument (`--episodes`, `--n`): a whole number, 0 or more.
+pub fn count(text: &str) -> Result<usize, String> {
+    whole(text).and_then(|n| usize::try_from(n).map_err(|_| format!("{n}: too large")))
+}
+
+/// A whole-number argument (a seed, a count), 0 or more.
+pub fn whole(text: &str) -> Result<u64, String> {
+    let shown = ibc_dmp::util::excerpt::cut(text, ibc_dmp::util::excerpt::MAX_CHARS);
+    match text.trim().parse::<u64>() {
+        Ok(n) => Ok(n),
+        Err(_) if text.trim().parse::<i128>().is_ok() => {
+            Err(format!("{shown} is negative: expected a whole number, 0 or more"))
+        }
+        Err(_) if text.trim().parse::<f64>().is_ok() => {
+            Err(format!("{shown} is not whole: expected a whole number, 0 or more"))
+        }
+        Err(_) => Err(format!("{shown}: expected a whole number, 0 or more")),
+    }
+}
+
 pub fn emit(line: &str) {
     use std::io::Write;
     let mut out = std::io::stdout().lock();

@@ -19,16 +19,16 @@ pub struct OptimiseArgs {
     /// x,y,z of the cylinder's top centre (default: the fixed-goal case's).
     #[arg(long, allow_hyphen_values = true)]
     obstacle: Option<String>,
-    #[arg(long, default_value_t = 0)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Cross-entropy iterations.
-    #[arg(long, default_value_t = OptimiseConfig::default().iterations)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = OptimiseConfig::default().iterations, allow_negative_numbers = true)]
     iterations: usize,
     /// Candidates per iteration.
-    #[arg(long, default_value_t = OptimiseConfig::default().population)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = OptimiseConfig::default().population, allow_negative_numbers = true)]
     population: usize,
     /// Radial basis functions per axis.
-    #[arg(long, default_value_t = OptimiseConfig::default().basis)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = OptimiseConfig::default().basis, allow_negative_numbers = true)]
     basis: usize,
     /// The result, its trajectory and forces as one JSON object.
     #[arg(long)]

@@ -40,7 +40,7 @@ enum StackSubcommand {
 #[derive(clap::Args, Debug)]
 struct TrialsArgs {
     /// Trials (generated scenes).
-    #[arg(long, default_value_t = 100)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 100, allow_negative_numbers = true)]
     n: usize,
     /// The arm: `sim` (the simulated arm).
     #[arg(long, default_value = "sim")]
@@ -54,7 +54,7 @@ struct TrialsArgs {
     #[arg(long, value_parser = parse_planner, default_value = "refine")]
     planner: Vec<Planner>,
     /// Trial k's scene is `ibcdmp stack --generate SEED+k-1`.
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     seed: u64,
     /// Where trials.json and the figures go.
     #[arg(long, default_value = "runs/stack-trials")]
@@ -85,7 +85,7 @@ pub struct StackArgs {
     )]
     scene: Option<PathBuf>,
     /// Or a generated scene from this seed (section VII-A's placements, 2 mm detection noise).
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::whole, long, allow_negative_numbers = true)]
     generate: Option<u64>,
     #[command(flatten)]
     arm: ArmArgs,

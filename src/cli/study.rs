@@ -23,13 +23,13 @@ pub struct StudyArgs {
     #[arg(long, default_value = "ibc,demo,ddpg,ebc", value_delimiter = ',')]
     agents: Vec<AgentKind>,
     /// Seeds per agent (default: the preset's train.seeds).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     seeds: Option<usize>,
     /// Episodes per run (default: the preset's train.episodes).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Runs in parallel.
-    #[arg(long, default_value_t = 2, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 2, allow_negative_numbers = true)]
     jobs: usize,
     #[arg(long, default_value = "runs/study")]
     out: PathBuf,

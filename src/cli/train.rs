@@ -20,10 +20,10 @@ pub struct TrainArgs {
     /// ibc, demo, ddpg, ebc or qfilter.
     #[arg(long, default_value = "ibc")]
     agent: AgentKind,
-    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Episodes to reach (default: the preset's train.episodes).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Run directory (default runs/<agent>-s<seed>).
     #[arg(long)]
@@ -36,7 +36,7 @@ pub struct TrainArgs {
     #[arg(long)]
     demos: Option<PathBuf>,
     /// Write a checkpoint every this many episodes (and at the end).
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 10, allow_negative_numbers = true)]
     checkpoint_every: usize,
     /// One JSON event per line on stdout instead of a progress bar.
     #[arg(long)]
@@ -197,14 +197,14 @@ pub struct EvalArgs {
     #[arg(long)]
     preset: Option<PathBuf>,
     /// Test-domain episodes (default: the preset's train.eval_episodes).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     episodes: Option<usize>,
     /// Seed of the test scenes.
-    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// The optimality gap against the trajectory optimiser on this many of the
     /// test scenes (and the fixed goal); 0: none. About 0.2 s per scene per core.
-    #[arg(long, default_value_t = eval::GAP_SCENES)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = eval::GAP_SCENES, allow_negative_numbers = true)]
     gap_scenes: usize,
     #[arg(long)]
     json: bool,

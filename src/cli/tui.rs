@@ -30,10 +30,10 @@ pub struct SessionArgs {
     /// ibc, demo, ddpg, ebc or qfilter.
     #[arg(long, default_value = "ibc")]
     pub agent: AgentKind,
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Episodes to reach (default: the preset's train.episodes).
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     pub episodes: Option<usize>,
     /// Run directory of the new run (default: a new one under runs/).
     #[arg(long)]
