@@ -34,7 +34,7 @@ fn main() {
     let eps = policy.rollout_many(&scenes);
     let hit: Vec<_> = eps.iter().filter(|e| e.collided).cloned().collect();
     let scenes_hit: Vec<_> = hit.iter().map(|e| e.scene).collect();
-    let opt = eval::optimal_episodes(&policy.preset, &scenes_hit);
+    let opt = eval::optimal_episodes(&policy.preset, &scenes_hit, &|_| {});
     let near = eps.iter().filter(|e| straight(e) < 0.08).count();
     println!(
         "{} of 100 collide; {} of 100 have the straight line within 8 cm of the axis",
@@ -51,7 +51,7 @@ fn main() {
             e.scene.goal[2]
         );
     }
-    let all_opt = eval::optimal_episodes(&policy.preset, &scenes[..30]);
+    let all_opt = eval::optimal_episodes(&policy.preset, &scenes[..30], &|_| {});
     let mut c: Vec<f64> = all_opt
         .iter()
         .filter(|e| straight(e) < 0.06)

@@ -317,7 +317,7 @@ fn on_a_terminal_confirm_shows_the_plan_and_asks_first() {
 #[test]
 fn an_e_stop_is_rehearsed_on_the_real_time_simulated_arm() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
         .args([
             "stack",
             "--scene",

@@ -285,7 +285,7 @@ fn asked(report: &Report, arm: &ArmChoice, args: &StackArgs) -> Result<bool> {
         say(&line)?;
     }
     let pace = match (arm, args.sim_speed.0) {
-        (ArmChoice::Sim, Some(k)) if k == 1.0 => {
+        (ArmChoice::Sim, Some(1.0)) => {
             " (simulated, in real time; Ctrl-C is the e-stop)".into()
         }
         (ArmChoice::Sim, Some(k)) => format!(" (simulated, {k}x real time; Ctrl-C is the e-stop)"),

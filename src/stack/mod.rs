@@ -122,7 +122,7 @@ pub fn prepare(
             let preset = &policy.preset;
             let own = task::rollout(preset, t.canonical(preset), policy.controller());
             let cfg = &settings.refine;
-            match refine::refine(t, &why, &own.actions, preset, scene, carried, limits, cfg) {
+            match refine::refine(t, &why, &own.actions, preset, scene, limits, cfg) {
                 Ok((refined, passed)) => {
                     *t = refined;
                     verdict = passed;

@@ -59,10 +59,11 @@ pub fn refine(
     seed: &[[f64; 3]],
     preset: &Preset,
     scene: &StackScene,
-    carried: Option<f64>,
     limits: &Limits,
     cfg: &RefineConfig,
 ) -> Result<(Trajectory, Verdict), String> {
+    // After a via point the gripper holds the cube on the way to the column.
+    let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
     let canonical = t.canonical(preset);
     let basis = optimise::Basis::new(cfg.basis, preset.dmp.steps);
     let forces = |w: &[f64], k: usize| -> [f64; 3] {

@@ -262,14 +262,12 @@ pub fn trial(
         .collect();
     let refused = checked.refused().next();
     if let Some((t, why)) = refused {
-        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         let alone = refine::refine(
             t,
             why,
             &[],
             &policy.preset,
             scene,
-            carried,
             &settings.limits,
             &settings.refine,
         );
