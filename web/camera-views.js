@@ -4,7 +4,7 @@ import * as THREE from 'three';
 import { SCENE_HEIGHT } from './constants.js';
 import { on, state } from './state.js';
 import { camera, orbit } from './view.js';
-import { region } from './markers.js';
+import { region, workspace } from './markers.js';
 import { requestFrame } from './frames.js';
 import { TASKS, chooseTask, shownTask } from './task.js';
 import { stackObjects } from './stack-scene.js';
@@ -68,11 +68,22 @@ on('frame', (now) => {
 on('stack-appeared', () => {
   if (state.view) frameView(state.view, state.snapshotSeen);
 });
+// So does a change of the task shown, or of the stacking workspace.
+on('task-shown', () => {
+  if (state.view) frameView(state.view, state.snapshotSeen);
+});
+on('region-shaped', (r) => {
+  if (r === workspace && state.view) frameView(state.view, state.snapshotSeen);
+});
 
-// The region, and the stacking objects where they reach beyond it: x0, y0, x1, y1.
+// The task's region (the probe's table region, the stacking workspace, or both),
+// and the stacking objects where they reach beyond it: x0, y0, x1, y1.
 function framedBox() {
-  let [x0, y0] = region.min;
-  let [x1, y1] = region.max;
+  const task = shownTask();
+  const regions = [task !== 'stack' || !workspace.present ? region : null, task !== 'probe' && workspace.present ? workspace : null]
+    .filter((r) => r !== null);
+  let [x0, y0] = [Math.min(...regions.map((r) => r.min[0])), Math.min(...regions.map((r) => r.min[1]))];
+  let [x1, y1] = [Math.max(...regions.map((r) => r.max[0])), Math.max(...regions.map((r) => r.max[1]))];
   for (const o of stackObjects.values()) {
     if (!o.mesh.visible) continue;
     const { x, y } = o.mesh.position;

@@ -8,6 +8,7 @@ THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 
 export const SUBPROTOCOL = 'ibcdmp.v1';
 export const PROBE_INTERVAL_MS = 50; // the protocol's limit while dragging
+export const PROBE_LIMIT_M = 10; // a probe's goal and obstacle: within this of the origin (docs/protocol.md)
 export const RECONNECT_FIRST_MS = 500;
 export const RECONNECT_MAX_MS = 5000;
 export const BACKGROUND = '#0f1218';

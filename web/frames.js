@@ -3,7 +3,7 @@
 // Each frame starts with the 'frame' event: what moves or is drawn late (the camera's
 // tween, the panels) listens, and asks for the next frame while it still moves.
 import { emit, state } from './state.js';
-import { camera, declutterLabels, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
+import { camera, layoutLabels, groundRenderer, labelRenderer, orbit, renderer, scene } from './view.js';
 import { drawFrame, groundCache } from './ground.js';
 
 orbit.addEventListener('change', () => requestFrame());
@@ -55,7 +55,7 @@ function frame(now) {
   const moving = orbit.update();
   drawFrame(now);
   labelRenderer.render(scene, camera);
-  declutterLabels();
+  layoutLabels();
   if (state.snapshotSeen) state.ready = true;
   if (state.afterRender.length) {
     const done = state.afterRender;

@@ -10,7 +10,8 @@
 // The modules import only downward, in this order (tests/page_modules.rs checks
 // that no import runs round); a lower one tells the ones above it what happened
 // through state.js's events:
-//   constants, state, dom, colors       the page's state and events, its elements, colours
+//   constants, state, dom, colors,      the page's state and events, its elements, colours,
+//   words                               the message kinds and the badges' words
 //   view, lines, ground, markers,       three.js: the renderers and scenes, lines, the
 //   outcome-map                         ground canvas, the probe's objects, the outcome map
 //   frames                              frames drawn on request
@@ -23,14 +24,14 @@
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
 import { state } from './state.js';
-import { camera, groundRenderer, labelRenderer, renderer } from './view.js';
+import { camera, groundRenderer, labelRenderer, leaderSegments, renderer } from './view.js';
 import { groundCache } from './ground.js';
-import { goal, obstacle, refreshMarker, region, setRegion, start } from './markers.js';
+import { goal, obstacle, refreshMarker, region, setRegion, start, workspace } from './markers.js';
 import { drawContinuouslyUntil, renderedFrames, requestFrame } from './frames.js';
 import { applyTask, chooseTask, setLayerBox } from './task.js';
 import { measuredPaths, stackObjects } from './stack-scene.js';
 import { banner, connect, setConnected } from './connection.js';
-import { confirmBlocked, drawnPlanRevision } from './stack-panel.js';
+import { confirmBlocked, drawnPlanRevision, nextStep } from './stack-panel.js';
 import { markers, sendProbe } from './probe-panel.js';
 import './nodes.js'; // takes the server's nodes (connection.js's events)
 import { cameraTween, frameView } from './camera-views.js';
@@ -48,6 +49,15 @@ function screenshot() {
   ctx.drawImage(source, 0, 0);
   const ratio = source.width / source.clientWidth;
   const canvasRect = source.getBoundingClientRect();
+  // the leader lines of the labels moved away from their objects
+  ctx.strokeStyle = 'rgba(215, 220, 228, 0.6)';
+  ctx.lineWidth = ratio;
+  for (const [x0, y0, x1, y1] of leaderSegments()) {
+    ctx.beginPath();
+    ctx.moveTo((x0 - canvasRect.left) * ratio, (y0 - canvasRect.top) * ratio);
+    ctx.lineTo((x1 - canvasRect.left) * ratio, (y1 - canvasRect.top) * ratio);
+    ctx.stroke();
+  }
   ctx.font = `${11 * ratio}px ui-monospace, "DejaVu Sans Mono", monospace`;
   ctx.textBaseline = 'middle';
   for (const element of labelRenderer.domElement.querySelectorAll('.label')) {
@@ -104,6 +114,28 @@ window.__ibcdmp = {
   // { type: 'stack_ack' | 'error', message, revision, id, request } of the latest answer
   get stackLastAnswer() { return state.stack.lastAnswer ? { ...state.stack.lastAnswer } : null; },
   get stackMeasuredPoints() { return measuredPaths().reduce((n, entry) => n + (entry.points || 0), 0); },
+  // the plan revision the measured paths drawn were run at (null: none drawn)
+  get stackMeasuredRevision() { return state.stack.status?.measured_revision ?? null; },
+  // what the panel says to do next: { kind, text } or null
+  get stackNext() { return nextStep(state.stack.status); },
+  // the stacking workspace drawn: { min, max, visible } (null before its node)
+  get stackWorkspace() { return workspace.present ? { min: workspace.min, max: workspace.max, visible: workspace.group.visible } : null; },
+  // the domain warnings the probe panel shows, and the refused values beside their fields (row -> text)
+  get probeOutside() {
+    const list = document.getElementById('probe-outside');
+    return list.hidden ? [] : [...list.querySelectorAll('li')].map((li) => li.textContent);
+  },
+  get fieldErrors() {
+    const shown = [.../** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll('.field-error'))].filter((e) => !e.hidden && e.textContent);
+    return Object.fromEntries(shown.map((e) => [e.dataset.for || e.id, e.textContent]));
+  },
+  // every label drawn (not the axis letters): its text and client box, after the layout
+  labelBoxes() {
+    return [...labelRenderer.domElement.querySelectorAll('.label')]
+      .filter((e) => e.style.display !== 'none' && e.textContent && !e.classList.contains('axis'))
+      .map((e) => ({ text: e.textContent, box: e.getBoundingClientRect().toJSON() }))
+      .filter((l) => l.box.width > 0);
+  },
   // the revision the confirm button would send, or null while it is off
   get stackConfirmable() { return confirmBlocked() === null ? drawnPlanRevision() : null; },
   // client pixel coordinates and position of a stacking object ('red', 'orange', 'blue', 'cup', 'goal', 'home')
@@ -158,8 +190,7 @@ window.__ibcdmp = {
 // ---------------------------------------------------------------- start
 
 setRegion(DEFAULTS.region.min, DEFAULTS.region.max); // frames the camera until the region node arrives
-region.group.visible = false;
-region.sizeLabel.visible = false;
+region.present = false;
 frameView('iso', false);
 applyTask();
 setConnected(false);

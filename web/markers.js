@@ -1,49 +1,81 @@
 // @ts-check
-// The probe's objects: the table region, the start, the goal and the obstacle.
+// The probe's objects: the table region, the start, the goal and the obstacle; the stacking workspace.
 import * as THREE from 'three';
 import { DEFAULTS } from './constants.js';
-import { emit, state } from './state.js';
+import { emit } from './state.js';
 import { cssColor, setMaterialColor } from './colors.js';
 import { ground, groundColor, makeLabel, scene } from './view.js';
 import { groundCache } from './ground.js';
 
-export const region = (() => {
+// A region on the ground: an outline over a faint fill, its size as a label,
+// and (the stacking workspace) a dashed outline as far out as the gripper may pass.
+function makeRegion(color) {
   const group = new THREE.Group();
-  const outlineGeometry = new THREE.BufferGeometry();
-  outlineGeometry.setAttribute('position', new THREE.Float32BufferAttribute(new Float32Array(15), 3));
-  const outline = new THREE.Line(outlineGeometry, new THREE.LineBasicMaterial({ color: 0x8fa3bf, depthWrite: false }));
+  const outline = new THREE.Line(closedSquare(), new THREE.LineBasicMaterial({ color, depthWrite: false }));
   outline.renderOrder = -1;
+  const margin = new THREE.Line(closedSquare(), new THREE.LineDashedMaterial({
+    color: groundColor(color, 0.7), depthWrite: false, dashSize: 0.012, gapSize: 0.008,
+  }));
+  margin.renderOrder = -1;
+  margin.visible = false;
   const fill = new THREE.Mesh(new THREE.PlaneGeometry(1, 1), new THREE.MeshBasicMaterial({
     color: groundColor(0x24303f, 0.6), depthWrite: false, side: THREE.DoubleSide,
   }));
   fill.renderOrder = -4;
-  group.add(outline, fill);
-  const sizeLabel = makeLabel('', 'axis');
-  sizeLabel.element.style.color = '#8fa3bf';
-  sizeLabel.element.style.fontWeight = 'normal';
+  group.add(outline, margin, fill);
+  const sizeLabel = makeLabel('', 'region-size');
+  sizeLabel.element.style.color = cssOf(color);
   sizeLabel.visible = false;
   scene.add(sizeLabel);
   group.visible = false;
   ground.add(group);
-  return { group, outline, fill, sizeLabel, min: DEFAULTS.region.min, max: DEFAULTS.region.max };
-})();
+  // present: its node is in the scene (task.js shows it while its task is shown)
+  return { group, outline, margin, fill, sizeLabel, min: DEFAULTS.region.min, max: DEFAULTS.region.max, present: false };
+}
+
+function closedSquare() {
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.Float32BufferAttribute(new Float32Array(15), 3));
+  return geometry;
+}
+
+function cssOf(color) {
+  return `#${new THREE.Color(color).getHexString()}`;
+}
+
+// The probe task's table region, and the stacking task's workspace.
+export const region = makeRegion(0x8fa3bf);
+export const workspace = makeRegion(0x7fc4a4);
+
+function writeSquare(line, [x0, y0], [x1, y1], z) {
+  const p = line.geometry.attributes.position;
+  [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]].forEach(([x, y], i) => p.setXYZ(i, x, y, z));
+  p.needsUpdate = true;
+  line.geometry.computeBoundingSphere();
+  if (line.isLine && line.material.isLineDashedMaterial) line.computeLineDistances();
+}
+
+// `margin` (m): how far beyond the region the dashed outline goes; none without.
+export function shapeRegion(r, min, max, margin = null) {
+  r.min = min;
+  r.max = max;
+  writeSquare(r.outline, min, max, 0.0006);
+  r.margin.visible = Number.isFinite(margin) && margin > 0;
+  if (r.margin.visible) writeSquare(r.margin, [min[0] - margin, min[1] - margin], [max[0] + margin, max[1] + margin], 0.0006);
+  r.fill.position.set((min[0] + max[0]) / 2, (min[1] + max[1]) / 2, -0.0004);
+  r.fill.scale.set(max[0] - min[0], max[1] - min[1], 1);
+  r.sizeLabel.position.set((min[0] + max[0]) / 2, min[1] - 0.02, 0);
+  const size = `${(max[0] - min[0]).toFixed(2)} × ${(max[1] - min[1]).toFixed(2)} m`;
+  r.sizeLabel.element.textContent = r === workspace
+    ? `stacking workspace ${size}${r.margin.visible ? ` (dashed: +${margin.toFixed(2)} m, the gripper's limit)` : ''}`
+    : size;
+  r.present = true;
+  groundCache.dirty = true;
+  emit('region-shaped', r);
+}
 
 export function setRegion(min, max) {
-  region.min = min;
-  region.max = max;
-  const z = 0.0006;
-  const p = region.outline.geometry.attributes.position;
-  const corners = [[min[0], min[1]], [max[0], min[1]], [max[0], max[1]], [min[0], max[1]], [min[0], min[1]]];
-  corners.forEach(([x, y], i) => p.setXYZ(i, x, y, z));
-  p.needsUpdate = true;
-  region.outline.geometry.computeBoundingSphere();
-  region.fill.position.set((min[0] + max[0]) / 2, (min[1] + max[1]) / 2, -0.0004);
-  region.fill.scale.set(max[0] - min[0], max[1] - min[1], 1);
-  region.sizeLabel.position.set((min[0] + max[0]) / 2, min[1] - 0.02, 0);
-  region.sizeLabel.element.textContent = `${(max[0] - min[0]).toFixed(2)} × ${(max[1] - min[1]).toFixed(2)} m`;
-  region.sizeLabel.visible = state.layers.labels;
-  region.group.visible = true;
-  groundCache.dirty = true;
+  shapeRegion(region, min, max);
 }
 
 // A sphere with a thin drop line to the ground (depth is hard to read otherwise).

@@ -6,7 +6,8 @@ import { cssColor, setMaterialColor } from './colors.js';
 import { gizmo, setVisibleByLayer } from './view.js';
 import { drawProbePath, flattenPositions, probePath, updateLineObject } from './lines.js';
 import { GROUND_PATHS, groundCache, updateGroundNode } from './ground.js';
-import { applyOtherPoint, goal, obstacle, refreshMarker, region, setRegion, start } from './markers.js';
+import { applyOtherPoint, goal, obstacle, refreshMarker, region, shapeRegion, start, workspace } from './markers.js';
+import { showRegions } from './task.js';
 import { drawMap, map } from './outcome-map.js';
 import { applyStackObject, applyStackPath, applyStackStatus, forgetStackNode } from './stack-scene.js';
 import { renderProbeResult, renderStatus, setDemoCount } from './panels.js';
@@ -59,7 +60,7 @@ function applyNode(node) {
 
   switch (kind) {
     case 'region':
-      if (Array.isArray(props.min) && Array.isArray(props.max)) setRegion(props.min, props.max);
+      if (Array.isArray(props.min) && Array.isArray(props.max)) shapeRegion(regionOf(path), props.min, props.max, props.margin);
       break;
     case 'point': {
       const marker = markerOf(path, kind, props);
@@ -121,6 +122,11 @@ function applyNode(node) {
   if (path.startsWith('/stack/')) state.stack.dirty = true;
 }
 
+// The stacking workspace, or the probe's table region.
+function regionOf(path) {
+  return path === '/stack/workspace' ? workspace : region;
+}
+
 // The start, the goal and the obstacle, by their role (or their path).
 function markerOf(path, kind, props) {
   if (kind === 'point' && (props.role === 'goal' || path === '/probe/goal')) return goal;
@@ -172,7 +178,7 @@ function removeOne(path) {
   }
   if (GROUND_PATHS.has(path) || entry.kind === 'region' || entry.kind === 'tiles') groundCache.dirty = true;
   switch (entry.kind) {
-    case 'region': region.group.visible = false; region.sizeLabel.visible = false; break;
+    case 'region': regionOf(path).present = false; showRegions(); break;
     case 'point':
     case 'cylinder': {
       const marker = markerOf(path, entry.kind, entry.props);

@@ -7,6 +7,7 @@ import { _color, larColor } from './colors.js';
 import { refusedDrawn } from './stack-scene.js';
 import { shownTask } from './task.js';
 import { elementOf, escapeHtml } from './dom.js';
+import { BADGES, KINDS, isKind, kindClass, kindOf } from './words.js';
 /** @import { ServerMessage, StatusProps } from './protocol' */
 
 const fmt = (v, digits) => (Number.isFinite(v) ? v.toFixed(digits) : '–');
@@ -28,6 +29,12 @@ export function renderProbeResult(r) {
   document.getElementById('r-length').textContent = Number.isFinite(r.length_ratio) ? `${r.length_ratio.toFixed(2)} ×` : '–';
   document.getElementById('r-height').textContent = Number.isFinite(r.highest_point) ? `${r.highest_point.toFixed(3)} m` : '–';
   document.getElementById('r-revision').textContent = state.probeRevision ? String(state.probeRevision) : '–';
+  // the preset's domains the probed scene lies outside of: the policy was not trained (or tested) there
+  if (Array.isArray(r.outside)) {
+    const list = document.getElementById('probe-outside');
+    list.innerHTML = r.outside.map((line) => `<li>⚠ ${escapeHtml(String(line))}</li>`).join('');
+    list.hidden = r.outside.length === 0;
+  }
   if (r.policy) document.getElementById('probe-policy-label').textContent = r.policy;
 }
 
@@ -89,10 +96,12 @@ export function renderStatus(props) {
   if (Number.isFinite(props.demos)) setDemoCount(props.demos);
 
   const notices = Array.isArray(props.notices) ? props.notices.slice(-5) : [];
-  // refusals and errors in red, what was done in green (docs/protocol.md, /status)
+  // each in its kind's style (words.js), the whole text in its tooltip
   document.getElementById('notices').innerHTML = notices.map((n) => {
-    const text = escapeHtml(String(n?.text ?? ''));
-    return `<li class="${n?.error ? 'bad-text' : 'good-text'}" title="${text}">${text}</li>`;
+    const raw = String(n?.text ?? '');
+    const kind = noticeKind(n, raw);
+    const text = escapeHtml(raw);
+    return `<li class="${kindClass('', kind)}" data-kind="${kind}" title="${escapeHtml(KINDS[kind].meaning)}: ${text}">${text}</li>`;
   }).join('');
 
   const policies = Array.isArray(props.policies) ? props.policies : [];
@@ -104,10 +113,18 @@ export function renderStatus(props) {
   if (props.probe_policy && document.activeElement !== policySelect) policySelect.value = props.probe_policy;
 }
 
+// A notice's kind: the one the server says; from an older server, refusal or what was done.
+function noticeKind(n, text) {
+  if (isKind(n?.kind)) return n.kind;
+  if (n?.error) return 'refusal';
+  return kindOf(null, text) === 'warning' ? 'warning' : 'success';
+}
+
 // The legend lists what is in the scene now, in the colours it is drawn in.
 /** @type {[string, (props: any, entry: any) => object][]} */
 const LEGEND = [
-  ['/world/region', () => ({ swatch: 'line', color: '#8fa3bf', text: 'table region' })],
+  ['/world/region', () => ({ swatch: 'line', color: '#8fa3bf', text: 'table region of the probe task' })],
+  ['/stack/workspace', (p) => ({ swatch: 'line', color: '#7fc4a4', text: `stacking workspace${Number.isFinite(p.margin) ? `; dashed: the gripper's limit, ${p.margin.toFixed(2)} m beyond` : ''}` })],
   ['/world/start', (p) => ({ swatch: 'dot', color: p.color || DEFAULTS.start, text: 'start' })],
   ['/probe/goal', (p) => ({ swatch: 'dot', color: p.color || DEFAULTS.goal, text: 'goal (drag to probe)' })],
   ['/probe/obstacle', (p) => ({ swatch: 'box', color: p.color || DEFAULTS.obstacle, text: 'obstacle; faint: penalty band' })],
@@ -135,8 +152,9 @@ function segmentEnds(entry) {
 // objects only while the view shows the probe.
 function drawnInView(path) {
   if (state.layers[layerOf(path)] === false) return false;
-  const probeOnly = path === '/world/start' || path.startsWith('/probe/');
-  return !probeOnly || shownTask() !== 'stack';
+  const probeOnly = path === '/world/start' || path === '/world/region' || path.startsWith('/probe/');
+  if (probeOnly) return shownTask() !== 'stack';
+  return !path.startsWith('/stack/') || shownTask() !== 'probe';
 }
 
 // What the view draws, and only that.
@@ -160,8 +178,37 @@ function renderLegend() {
     const cls = it.swatch === 'line' ? 'swatch line' : it.swatch === 'dot' ? 'swatch dot' : 'swatch';
     return `<li><span class="${cls}" style="background:${bg}"></span>${escapeHtml(it.text)}</li>`;
   }).join('');
+  renderBadgeLegend();
   state.legendDirty = false;
 }
+
+// Every badge the Stack panel shows now, explained (words.js's table, as in its tooltip).
+function renderBadgeLegend() {
+  const list = document.getElementById('badge-legend');
+  const shown = shownTask() !== 'probe' ? [.../** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll('#stack-panel [data-badge]'))] : [];
+  const seen = new Map();
+  for (const b of shown) if (!seen.has(b.dataset.badge) && BADGES[b.dataset.badge]) seen.set(b.dataset.badge, b);
+  list.hidden = seen.size === 0;
+  list.innerHTML = [...seen].map(([key, b]) => `<li data-badge-legend="${escapeHtml(key)}"><span class="${escapeHtml(b.className)}">${escapeHtml(b.textContent)}</span>`
+    + `<span>${escapeHtml(BADGES[key].replace(/^[^:]*: /, ''))}</span></li>`).join('');
+}
+
+// A split panel (style.css) is never shorter than its header and foot: its
+// buttons and checkboxes stay in the window, its body scrolls.
+function fitSplitPanels() {
+  for (const panel of /** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll('.panel.split'))) {
+    const header = /** @type {HTMLElement | null} */ (panel.querySelector(':scope > header'));
+    const foot = /** @type {HTMLElement | null} */ (panel.querySelector(':scope > .panel-foot'));
+    const style = getComputedStyle(panel);
+    const frame = parseFloat(style.paddingTop) + parseFloat(style.paddingBottom) + parseFloat(style.borderTopWidth) + parseFloat(style.borderBottomWidth);
+    const least = panel.classList.contains('collapsed') ? 0
+      : Math.ceil(frame + (header?.offsetHeight ?? 0) + 5 + (foot?.offsetHeight ?? 0) + SPLIT_BODY_LEAST_PX);
+    const value = least > 0 ? `${least}px` : '';
+    if (panel.style.minHeight !== value) panel.style.minHeight = value;
+  }
+}
+const SPLIT_BODY_LEAST_PX = 36; // a line or two of the body shows, with its scroll bar
+on('frame', fitSplitPanels);
 on('frame', () => {
   if (state.legendDirty) renderLegend();
 });

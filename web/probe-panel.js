@@ -2,7 +2,7 @@
 // Probing: the goal and the obstacle, dragged with the gizmo or typed in the
 // form, sent as `probe` requests, and their answers; which object has the gizmo.
 import * as THREE from 'three';
-import { PROBE_INTERVAL_MS } from './constants.js';
+import { PROBE_INTERVAL_MS, PROBE_LIMIT_M } from './constants.js';
 import { on, state } from './state.js';
 import { camera, gizmo, orbit, renderer } from './view.js';
 import { drawProbePath, flattenPositions } from './lines.js';
@@ -38,6 +38,7 @@ export function sendProbe(policy) {
 
 /** @param {Extract<ServerMessage, { type: 'probe_result' }>} message */
 function onProbeResult(message) {
+  if (message.id !== null && message.id === state.lastProbeId) showFieldErrors(new Map());
   if (Number.isFinite(message.id)) state.lastAnsweredId = Math.max(state.lastAnsweredId, message.id);
   if (state.holdFor && message.id >= state.holdFor.id) state.holdFor = null;
   const revision = Number.isFinite(message.revision) ? message.revision : state.probeRevision;
@@ -57,8 +58,21 @@ on('request-error', (message) => {
   // a refused probe leaves the server's goal and obstacle where they were
   if (message.id !== null && message.id === state.lastProbeId && !state.dragging) restoreServerPositions();
   settleWaiter(message.id, { error: message.message });
-  reportError(`server: ${message.message}`);
+  // beside the field it names, when it is this page's probe or demo pick
+  const row = message.id === null ? null
+    : message.id === state.lastProbeId ? fieldNamedIn(message.message)
+    : message.id === lastDemoId ? 'demo' : null;
+  if (row) showFieldErrors(new Map([[row, `refused: ${message.message}`]]));
+  else reportError(`server: ${message.message}`);
 });
+
+// The form's row a refusal is about: the field it names, else the policy's row.
+function fieldNamedIn(text) {
+  const quoted = /"(goal|obstacle|policy)"/.exec(text);
+  if (quoted) return quoted[1];
+  const named = /\b(goal|obstacle|policy)\b/.exec(text);
+  return named ? named[1] : 'policy';
+}
 
 // At most one probe per PROBE_INTERVAL_MS; the value sent is read when it is sent, so the latest wins.
 function requestProbe() {
@@ -178,7 +192,45 @@ function fillForm() {
 
 form.addEventListener('input', (event) => {
   if (event.target !== policySelect) state.formDirty = true;
+  showFieldErrors(new Map());
 });
+
+// A refused value is said beside its field (row: goal, obstacle, policy, demo), the field marked.
+const ROW_FIELDS = { goal: [0, 1, 2], obstacle: [3, 4, 5] };
+/** @param {Map<string, string>} errors row -> what was refused */
+function showFieldErrors(errors) {
+  for (const slot of /** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll('#probe-panel .field-error'))) {
+    const row = slot.dataset.for || 'demo';
+    slot.textContent = errors.get(row) || '';
+    slot.hidden = !errors.has(row);
+  }
+  for (const [row, indices] of Object.entries(ROW_FIELDS)) {
+    // the values the page refused, else (the server named the row) all of the row's
+    const own = indices.filter((i) => fields[i].dataset.refused === '1');
+    const marked = own.length ? own : indices;
+    for (const i of indices) {
+      fields[i].classList.toggle('refused', errors.has(row) && marked.includes(i));
+      if (!errors.size) fields[i].dataset.refused = '';
+    }
+  }
+  elementOf('demo-index', HTMLInputElement).classList.toggle('refused', errors.has('demo'));
+}
+
+// Each typed value: a number within the protocol's limit of the origin; what is not, by its row.
+function refusedFields(values) {
+  const errors = new Map();
+  fields.forEach((f, i) => {
+    const row = i < 3 ? 'goal' : 'obstacle';
+    const name = f.getAttribute('aria-label');
+    let why = null;
+    if (f.value.trim() === '' || !Number.isFinite(values[i])) why = `${name}: "${f.value}" is not a number`;
+    else if (Math.abs(values[i]) > PROBE_LIMIT_M) why = `${name}: ${f.value} m is beyond ${PROBE_LIMIT_M} m of the origin (expected within ${PROBE_LIMIT_M} m)`;
+    f.dataset.refused = why ? '1' : '';
+    if (why) errors.set(row, errors.has(row) ? `${errors.get(row)}; ${why}` : why);
+  });
+  for (const row of errors.keys()) errors.set(row, `${errors.get(row)}: nothing was sent`);
+  return errors;
+}
 form.addEventListener('keydown', (event) => {
   if (event.key === 'Escape') {
     state.formDirty = false;
@@ -188,9 +240,10 @@ form.addEventListener('keydown', (event) => {
 form.addEventListener('submit', (event) => {
   event.preventDefault();
   const values = fields.map((f) => Number(f.value));
-  const bad = fields.find((f, i) => f.value.trim() === '' || !Number.isFinite(values[i]));
-  if (bad) {
-    reportError(`${bad.getAttribute('aria-label')}: "${bad.value}" is not a number`);
+  const errors = refusedFields(values);
+  showFieldErrors(errors);
+  if (errors.size) {
+    state.lastError = [...errors.values()].join('; ');
     return;
   }
   goal.mesh.position.set(values[0], values[1], values[2]);
@@ -207,14 +260,19 @@ policySelect.addEventListener('change', () => {
 
 document.getElementById('move-goal').addEventListener('click', () => attachGizmo('goal'));
 document.getElementById('move-obstacle').addEventListener('click', () => attachGizmo('obstacle'));
+let lastDemoId = 0; // this page's latest pick_demo: its refusal is said beside the field
 document.getElementById('pick-demo').addEventListener('click', () => {
-  const index = Number(elementOf('demo-index', HTMLInputElement).value);
-  if (!Number.isInteger(index) || index < 0) {
-    reportError('demo index: a whole number from 0 is expected');
+  const input = elementOf('demo-index', HTMLInputElement);
+  const index = Number(input.value);
+  if (input.value.trim() === '' || !Number.isInteger(index) || index < 0) {
+    showFieldErrors(new Map([['demo', `demo index "${input.value}": a whole number from 0 is expected; nothing was sent`]]));
     return;
   }
-  send({ type: 'pick_demo', id: state.nextId++, index });
+  showFieldErrors(new Map());
+  lastDemoId = state.nextId++;
+  send({ type: 'pick_demo', id: lastDemoId, index });
 });
+elementOf('demo-index', HTMLInputElement).addEventListener('input', () => showFieldErrors(new Map()));
 document.getElementById('clear-demo').addEventListener('click', () => {
   send({ type: 'pick_demo', id: state.nextId++, index: null });
 });

@@ -7,6 +7,7 @@ import { requestFrame } from './frames.js';
 import { planIsCurrent, refusedDrawn, releaseStackHold, stackObjects, stackTarget } from './stack-scene.js';
 import { pageToken, round5, send } from './connection.js';
 import { elementOf, escapeHtml, reportError } from './dom.js';
+import { BADGES, KINDS, kindClass, kindOf } from './words.js';
 /** @import { CameraProps, ClientMessage, ServerMessage } from './protocol' */
 
 // Sends a stack_* request; its answer (stack_ack or error) is shown in the panel.
@@ -197,14 +198,23 @@ export function sendEstop() {
 }
 
 const stackSeed = elementOf('stack-seed', HTMLInputElement);
+// A refused seed is said beside its field, and nothing is sent.
+function showSeedError(why) {
+  const error = document.getElementById('stack-seed-error');
+  error.textContent = why || '';
+  error.hidden = !why;
+  stackSeed.classList.toggle('refused', !!why);
+}
 document.getElementById('stack-new').addEventListener('click', () => {
   const seed = Number(stackSeed.value);
-  if (!Number.isInteger(seed) || seed < 0) {
-    noteStackAnswer({ type: 'error', message: `seed "${stackSeed.value}": a whole number from 0 is expected` }, 'stack_generate');
+  if (stackSeed.value.trim() === '' || !Number.isInteger(seed) || seed < 0 || seed > Number.MAX_SAFE_INTEGER) {
+    showSeedError(`seed "${stackSeed.value}": a whole number from 0 is expected; nothing was sent`);
     return;
   }
+  showSeedError(null);
   if (stackRequest({ type: 'stack_generate', seed }) !== null) stackSeed.value = String(seed + 1);
 });
+stackSeed.addEventListener('input', () => showSeedError(null));
 document.getElementById('stack-replan').addEventListener('click', () => stackRequest({ type: 'stack_replan' }));
 document.getElementById('stack-confirm').addEventListener('click', confirmPlan);
 document.getElementById('stack-dispatch').addEventListener('click', dispatchPlan);
@@ -216,8 +226,17 @@ const REQUEST_NAMES = {
   scan_check: 'scan check', scan_confirm: 'scan', scan_save: 'save pose',
 };
 
-function badge(text, className, title = '') {
-  return `<span class="badge ${className}" title="${escapeHtml(title)}">${escapeHtml(text)}</span>`;
+// A badge: its `key` in words.js's BADGES gives its legend line; its tooltip says it and what is particular.
+function badge(text, className, key, title = BADGES[key]) {
+  return `<span class="badge ${className}" data-badge="${escapeHtml(key)}" title="${escapeHtml(title)}">${escapeHtml(text)}</span>`;
+}
+
+// What the core says, as { kind, text }: a message with its kind, or its text alone (an older server).
+/** @returns {{ kind: import('./words.js').Kind, text: string }} */
+function saidOf(value, kind = null) {
+  if (value && typeof value === 'object') return { kind: kindOf(value.kind, String(value.text ?? '')), text: String(value.text ?? '') };
+  const text = String(value ?? '');
+  return { kind: kindOf(kind, text), text };
 }
 
 // The last gripper-camera frame (/stack/camera): the image with the detected
@@ -256,11 +275,9 @@ function renderStackPanel() {
   document.body.classList.toggle('has-estop', !estop.hidden);
   byId('stack-revision').textContent = s ? `revision ${s.revision} · plan ${s.plan_revision} · ${s.planning ?? ''}` : '';
   if (s) {
-    const running = s.running ? badge('running', 'running', 'the arm is moving: E-STOP (X) stops it') : '';
-    const current = s.plan_current
-      ? badge('current', 'ok', 'the plan drawn is the scene\'s current one')
-      : badge('out of date', 'stale', 'the scene changed since this plan: a new one is coming, or replan');
-    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, 'the plan\'s status on the board')}${current}${running}`;
+    const running = s.running ? badge('running', 'running', 'running') : '';
+    const current = s.plan_current ? badge('current', 'ok', 'current') : badge('out of date', 'stale', 'stale');
+    byId('stack-state').innerHTML = `${badge(`plan ${s.plan_status}`, s.plan_status, s.plan_status)}${current}${running}`;
 
     byId('stack-objects').innerHTML = STACK_MOVABLE.map((name) => {
       const o = stackObjects.get(name);
@@ -271,10 +288,11 @@ function renderStackPanel() {
         + `<span class="swatch dot" style="background:${color}"></span>${escapeHtml(text)} · ${escapeHtml(o.status)}</span>`;
     }).join('');
 
+    const said = saidOf(s.message, s.message_kind);
     const message = byId('stack-message');
-    message.textContent = s.message || '';
-    const bad = /^(refused|cannot|stack:|stopped|not started)/i.test(s.message || '') || s.report?.status === 'failed';
-    message.className = `stack-message${bad ? ' bad' : /^(stacked|planned and checked|confirmed)/.test(s.message || '') ? ' good' : ''}`;
+    message.textContent = said.text;
+    message.className = kindClass('stack-message', said.kind);
+    message.dataset.kind = said.kind;
 
     renderTrajectories(s);
   }
@@ -295,18 +313,69 @@ function renderStackPanel() {
   generate.disabled = !!s?.running || !state.connected;
   generate.title = s?.running ? 'a plan is running: stop it first' : 'a generated scene of this seed, all pending (the seed goes up by one)';
   byId('stack-token').hidden = !!pageToken();
+  renderNextStep(s);
+  renderAnswer();
+  noteBadges();
+}
 
-  const answer = byId('stack-answer');
+// The latest answer to this page's request, in its kind's style: a refusal is never ticked.
+function renderAnswer() {
+  const answer = document.getElementById('stack-answer');
   const a = state.stack.lastAnswer;
   answer.hidden = !a;
-  if (a) {
-    const what = REQUEST_NAMES[a.request] || a.request || 'answer';
-    // taken, but the plan it led to refused: no tick
-    const bad = a.type === 'error' || /^(refused|cannot)/.test(a.message);
-    answer.className = `stack-answer small ${bad ? 'bad' : 'ok'}`;
-    answer.textContent = `${what}: ${bad ? '' : '✓ '}${a.message}`;
-    answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
+  if (!a) return;
+  const what = REQUEST_NAMES[a.request] || a.request || 'answer';
+  const kind = a.type === 'error' ? 'refusal' : kindOf(a.kind, a.message);
+  answer.className = kindClass('stack-answer small', kind);
+  answer.dataset.kind = kind;
+  const mark = KINDS[kind].mark;
+  answer.textContent = `${what}: ${mark ? `${mark} ` : ''}${a.message}`;
+  answer.title = a.revision !== null ? `answered at revision ${a.revision}` : '';
+}
+
+// What the operator does next, in this page's buttons (the console says it in its keys):
+// after an e-stop, a fault, a finished stack or a detection, and at every step between.
+/** @returns {{ kind: import('./words.js').Kind, text: string } | null} */
+export function nextStep(s) {
+  if (!s) return null;
+  const r = s.plan_revision;
+  const planning = /planning/i.test(saidOf(s.message).text);
+  if (s.running) return { kind: 'note', text: 'the arm is moving: E-STOP (or X) stops it' };
+  if (!s.plan_current && planning) return { kind: 'note', text: `planning revision ${s.revision}…: look at it once drawn, then confirm, then dispatch` };
+  if (!s.plan_current) {
+    const stopped = s.report && s.report.status !== 'done' ? 'the run stopped; ' : 'the plan is out of date; ';
+    return { kind: 'warning', text: `${stopped}next: replan (a fresh plan of this scene), then confirm it, then dispatch` };
   }
+  if (s.refused > 0) return { kind: 'warning', text: 'next: a refused plan cannot run: click a cube, the cup or GOAL and drag it (a new revision), or replan' };
+  if (s.plan_status === 'confirmed') return { kind: 'note', text: `next: dispatch runs revision ${r} on the arm; E-STOP stops it` };
+  if (s.report?.status === 'done' && s.plan_status !== 'pending') {
+    return { kind: 'success', text: 'stacked. next: new scene (or a new camera frame), then confirm, then dispatch' };
+  }
+  if (s.plan_status === 'pending') {
+    const detected = document.getElementById('stack-camera').hidden ? '' : 'check the detected objects against the camera frame, ';
+    return { kind: 'note', text: `next: ${detected}look at the plan drawn, then confirm revision ${r}, then dispatch` };
+  }
+  return null;
+}
+
+function renderNextStep(s) {
+  const next = nextStep(s);
+  const element = document.getElementById('stack-next');
+  element.hidden = !next;
+  if (!next) return;
+  element.textContent = next.text;
+  element.className = kindClass('stack-next small', next.kind);
+  element.dataset.kind = next.kind;
+}
+
+// The legend explains the badges shown: it is drawn again when they change.
+let badgesShown = '';
+function noteBadges() {
+  const key = [...document.querySelectorAll('#stack-panel [data-badge]')].map((b) => `${b.getAttribute('data-badge')} ${b.textContent}`).join('|');
+  if (key === badgesShown) return;
+  badgesShown = key;
+  state.legendDirty = true;
+  requestFrame();
 }
 
 on('frame', () => {
@@ -322,7 +391,7 @@ function renderScan() {
   const shown = !!sc && !!state.arm?.link && state.arm.link.state !== 'sim';
   byId('scan-row').hidden = !shown;
   const message = byId('scan-message');
-  message.hidden = !shown || !sc.message;
+  message.hidden = !shown || !saidOf(sc.message).text;
   if (!shown) return;
   const select = elementOf('scan-pose', HTMLSelectElement);
   const names = (Array.isArray(sc.poses) ? sc.poses : []).map((p) => String(p.name));
@@ -342,9 +411,9 @@ function renderScan() {
   confirm.title = why || `move the arm: ${checked.text}`;
   elementOf('scan-check', HTMLButtonElement).disabled = !state.connected || !!sc.running;
   elementOf('scan-save', HTMLButtonElement).disabled = !state.connected || !!sc.running;
-  message.textContent = sc.message;
-  const bad = /^(refused|the scan .* stopped)/.test(sc.message);
-  message.className = `stack-message${bad ? ' bad' : sc.checked ? '' : ' good'}`;
+  const said = saidOf(sc.message, sc.message_kind);
+  message.textContent = said.text;
+  message.className = kindClass('stack-message', said.kind);
 }
 
 document.getElementById('scan-check').addEventListener('click', () => {
@@ -382,40 +451,66 @@ function armBadge(a, s) {
     tip = `${a.arm}: the simulated arm`;
   }
   const kind = state === 'down' || (state === 'up' && d.refusal !== null) ? 'rejected' : state === 'connecting' ? 'pending' : 'ok';
-  return badge(text + on, kind, tip);
+  return badge(text + on, kind, 'arm', tip);
 }
 
-// The six trajectories: label, duration as executed, why a check refused it, how far the arm got.
+// The six trajectories: label, duration as executed, why a check refused it, how far the arm got,
+// and the plan's notes (what the CLI prints too): refined, outside training.
 function renderTrajectories(s) {
   const rows = [];
   let total = 0;
-  let lastMeasured = -1;
-  // the measured paths are the last run's: they tell how far it got only while the plan drawn is the one it ran
-  const ranThisPlan = s.running || s.plan_status === 'dispatched' || !s.plan_current;
-  for (let i = 0; i < 6 && ranThisPlan; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) lastMeasured = i;
+  const lastMeasured = lastMeasuredOf(s);
   for (let i = 0; i < 6; i++) {
     const entry = state.nodes.get(`/stack/plan/${i}`);
     if (!entry) continue;
-    const p = entry.props;
-    if (Number.isFinite(p.duration)) total += p.duration;
-    const refused = p.refused != null;
-    const outside = Array.isArray(p.outside_training) ? p.outside_training : [];
-    let progress = '';
-    if (i < lastMeasured || (i === lastMeasured && !s.running && s.report?.status === 'done')) progress = '<span class="step done" title="ran to its end">✓</span>';
-    else if (i === lastMeasured) progress = s.running ? '<span class="step now" title="running">▶</span>' : '<span class="step stopped" title="stopped here">■</span>';
-    rows.push(`<li class="${refused ? 'refused' : ''}${planIsCurrent(p) ? '' : ' stale'}">`
-      + `<span class="n">${i + 1}</span>`
-      + `<span class="what">${escapeHtml(String(p.label ?? '').replace(/->/g, '→'))}</span>`
-      + (outside.length ? `<span class="outside" title="${escapeHtml(`the move is outside what the policy was trained on (the checks still passed it):\n${outside.join('\n')}`)}">⚠ untrained ×${outside.length}</span>` : '')
-      + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
-      + progress
-      + (refused ? `<div class="why">refused: ${escapeHtml(p.refused)}</div>` : '')
-      + (Number.isFinite(p.refined) ? `<div class="why refined" title="the checks refused the policy's path (drawn faint); the refinement's passes every check">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm</div>` : '')
-      + '</li>');
+    if (Number.isFinite(entry.props.duration)) total += entry.props.duration;
+    rows.push(trajectoryRow(s, i, entry.props, progressOf(s, i, lastMeasured)));
   }
   const list = document.getElementById('stack-plan');
   list.innerHTML = rows.join('');
   document.getElementById('stack-total').textContent = rows.length
     ? `${rows.length} trajectories · ${total.toFixed(1)} s in all${s.refused ? ` · ${s.refused} refused` : ''}`
     : 'planning…';
+}
+
+// The last trajectory with a measured path of a run of the plan drawn (-1: none): a stopped
+// run's paths tell nothing about another plan (the server drops them once another is drawn).
+function lastMeasuredOf(s) {
+  const ranThisPlan = s.measured_revision === undefined
+    ? s.running || s.plan_status === 'dispatched' || !s.plan_current
+    : s.measured_revision !== null && s.measured_revision === s.plan_revision;
+  let last = -1;
+  for (let i = 0; i < 6 && ranThisPlan; i++) if ((state.nodes.get(`/stack/measured/${i}`)?.points || 0) > 0) last = i;
+  return last;
+}
+
+function progressOf(s, i, lastMeasured) {
+  if (i < lastMeasured || (i === lastMeasured && !s.running && s.report?.status === 'done')) return '<span class="step done" title="ran to its end">✓</span>';
+  if (i !== lastMeasured) return '';
+  return s.running ? '<span class="step now" title="running">▶</span>' : '<span class="step stopped" title="stopped here">■</span>';
+}
+
+function trajectoryRow(s, i, p, progress) {
+  const refused = p.refused != null;
+  const outside = Array.isArray(p.outside_training) ? p.outside_training : [];
+  const refined = Number.isFinite(p.refined);
+  const policyPath = state.nodes.get(`/stack/policy_path/${i}`)?.props?.label;
+  const notes = [];
+  if (refused) notes.push(`<div class="why kind kind-refusal">refused: ${escapeHtml(p.refused)}</div>`);
+  if (refined) {
+    const why = policyPath ? ` (${String(policyPath).replace(/^.*?: /, '')})` : '';
+    notes.push(`<div class="note kind kind-note" data-note="refined">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm from the policy's path${escapeHtml(why)}</div>`);
+  }
+  for (const o of outside) notes.push(`<div class="note kind kind-warning" data-note="outside">outside training: ${escapeHtml(o)}</div>`);
+  const badges = (refined ? badge('refined', 'refined', 'refined') : '')
+    + (outside.length ? badge(`⚠ untrained ×${outside.length}`, 'outside', 'untrained',
+      `${BADGES.untrained}\n${outside.join('\n')}`) : '');
+  return `<li class="${refused ? 'refused' : ''}${planIsCurrent(p) ? '' : ' stale'}">`
+    + `<span class="n">${i + 1}</span>`
+    + `<span class="what">${escapeHtml(String(p.label ?? '').replace(/->/g, '→'))}</span>`
+    + badges
+    + `<span class="dur">${Number.isFinite(p.duration) ? `${p.duration.toFixed(1)} s` : '–'}</span>`
+    + progress
+    + notes.join('')
+    + '</li>';
 }

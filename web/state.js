@@ -75,6 +75,8 @@ export function isHeld(name) {
  * @typedef {{
  *   'frame': [now: number],                 // frames -> camera-views (its tween), panels (legend), stack-panel (panel)
  *   'marker-moved': [marker: object],       // markers -> probe-panel (the probe form follows)
+ *   'region-shaped': [region: object],      // markers -> task (the region of the task shown is drawn), camera-views
+ *   'task-shown': [task: string],           // task -> camera-views (the preset frames the task's region)
  *   'layer': [layer: string, visible: boolean], // task -> stack-scene (its gripper and gizmo)
  *   'stack-appeared': [],                   // stack-scene -> camera-views (the preset takes the objects in)
  *   'gizmo-target-removed': [],             // stack-scene -> probe-panel (the goal has the gizmo again)

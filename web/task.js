@@ -3,11 +3,11 @@
 // the layer checkboxes, which the task sets and the user can change.
 import * as THREE from 'three';
 import { layerOf } from './constants.js';
-import { emit, state } from './state.js';
+import { emit, on, state } from './state.js';
 import { gizmo, scene } from './view.js';
 import { probePath } from './lines.js';
 import { GROUND_PATHS, groundCache } from './ground.js';
-import { goal, obstacle, region, start } from './markers.js';
+import { goal, obstacle, region, start, workspace } from './markers.js';
 import { map } from './outcome-map.js';
 import { requestFrame } from './frames.js';
 import { elementsOf } from './dom.js';
@@ -33,11 +33,27 @@ export function applyTask() {
   for (const layer of PROBE_LAYERS) setLayerBox(layer, task !== 'stack');
   setLayerBox('stack', task !== 'probe');
   probeGroup.visible = task !== 'stack';
+  // the page is the task's own view: the other task's panels and controls go (style.css, .probe-only, .stack-only)
+  for (const t of TASKS) document.body.classList.toggle(`task-${t}`, t === task);
+  showRegions();
   if (task === 'stack' && (gizmo.object === goal.mesh || gizmo.object === obstacle.mesh)) gizmo.detach();
   for (const b of elementsOf('.task-switch button', HTMLButtonElement)) b.classList.toggle('on', b.dataset.task === task);
   state.legendDirty = true;
+  emit('task-shown', task); // the camera's preset frames the task's region
   requestFrame();
 }
+
+// The probe's table region while the probe is shown; the stacking workspace
+// while the stacking task is, and its layer is on.
+export function showRegions() {
+  const task = shownTask();
+  region.group.visible = region.present && task !== 'stack';
+  workspace.group.visible = workspace.present && task !== 'probe' && state.layers.stack !== false;
+  for (const r of [region, workspace]) r.sizeLabel.visible = r.group.visible && state.layers.labels;
+  groundCache.dirty = true;
+  state.legendDirty = true;
+}
+on('region-shaped', showRegions);
 
 export function setLayerBox(layer, visible) {
   const box = /** @type {HTMLInputElement | null} */ (document.querySelector(`input[data-layer="${layer}"]`));
@@ -64,7 +80,7 @@ export function setLayer(layer, visible) {
   state.legendDirty = true;
   if (layer === 'labels') {
     scene.traverse((o) => { if (o.userData.isLabel) o.visible = visible; });
-    region.sizeLabel.visible = visible && region.group.visible;
+    showRegions();
     return;
   }
   for (const [path, entry] of state.nodes) {
@@ -72,5 +88,6 @@ export function setLayer(layer, visible) {
   }
   groundCache.dirty = true;
   if (layer === 'map') map.group.visible = visible && map.props !== null;
+  if (layer === 'stack') showRegions();
   emit('layer', layer, visible); // the stacking scene's gripper and gizmo follow its layer
 }

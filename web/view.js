@@ -111,36 +111,114 @@ export function setVisibleByLayer(object, path) {
   object.visible = state.layers[layer] !== false;
 }
 
-// Labels that would cover one another are moved down, each below the ones
-// above it, after every render (the renderer sets each label's transform
-// afresh, so the shift never accumulates). The axis letters stay put.
-const LABEL_GAP_PX = 1;
-export function declutterLabels() {
-  const labels = /** @type {NodeListOf<HTMLElement>} */ (labelRenderer.domElement.querySelectorAll('.label'));
+// ---------------------------------------------------------------- labels laid out on screen
+
+// After every render each label is where its object is (the renderer sets its
+// transform afresh, so a shift never accumulates); then, in order of
+// importance, each one that would cover a label already placed (or a panel)
+// moves to the nearest free place around its object, and a leader line joins
+// it to the object. No two labels' boxes overlap. The axis letters stay put.
+const LABEL_GAP_PX = 2;
+const LABEL_RINGS = 14; // candidate places: this many rings around the object
+const leaders = document.createElementNS('http://www.w3.org/2000/svg', 'svg');
+leaders.classList.add('label-leaders');
+container.appendChild(leaders);
+
+// Stacking objects first, then the probe's, then the plan's numbers.
+function labelRank(element) {
+  if (element.classList.contains('stack-object') || element.classList.contains('stack-home')) return 0;
+  if (element.classList.contains('plan-index')) return 2;
+  if (element.classList.contains('region-size')) return 3;
+  return 1;
+}
+
+// The places a label of `w` x `h` may take around its own box `r`, nearest first.
+function candidates(r, w, h) {
+  const out = [[0, 0]];
+  for (let ring = 1; ring <= LABEL_RINGS; ring++) {
+    const dy = ring * (h + LABEL_GAP_PX);
+    const dx = ring * (w / 2 + LABEL_GAP_PX);
+    out.push([0, -dy], [0, dy], [dx, 0], [-dx, 0], [dx, -dy], [-dx, -dy], [dx, dy], [-dx, dy]);
+  }
+  return out.map(([dx, dy]) => ({ left: r.left + dx, top: r.top + dy, right: r.left + dx + w, bottom: r.top + dy + h }));
+}
+
+const overlaps = (a, b) => a.left < b.right + LABEL_GAP_PX && a.right + LABEL_GAP_PX > b.left
+  && a.top < b.bottom + LABEL_GAP_PX && a.bottom + LABEL_GAP_PX > b.top;
+
+// What labels keep clear of besides one another: the panels and the E-STOP.
+function coveredRects() {
+  const rects = [];
+  for (const e of document.querySelectorAll('.dock > .panel, #estop')) {
+    const r = e.getBoundingClientRect();
+    if (r.width > 0 && r.height > 0) rects.push(r);
+  }
+  return rects;
+}
+
+// The first free place: clear of labels and panels, inside the window; else clear of labels.
+function freePlace(box, placed, panels) {
+  const places = candidates(box.r, box.r.width, box.r.height);
+  const inside = (p) => p.left >= 0 && p.top >= 0 && p.right <= window.innerWidth && p.bottom <= window.innerHeight;
+  const clear = (p) => !placed.some((q) => overlaps(p, q));
+  return places.find((p) => clear(p) && inside(p) && !panels.some((q) => overlaps(p, q)))
+    || places.find((p) => clear(p) && inside(p))
+    || places.find(clear)
+    || places[places.length - 1];
+}
+
+// Where each label's object is on screen (client pixels), by the label's element.
+function labelAnchors() {
+  const anchors = new Map();
+  const v = new THREE.Vector3();
+  scene.traverseVisible((o) => {
+    if (!o.isCSS2DObject) return;
+    o.getWorldPosition(v).project(camera);
+    anchors.set(o.element, { x: ((v.x + 1) / 2) * window.innerWidth, y: ((1 - v.y) / 2) * window.innerHeight });
+  });
+  return anchors;
+}
+
+export function layoutLabels() {
+  const anchors = labelAnchors();
   const boxes = [];
-  for (const element of labels) {
+  for (const element of /** @type {NodeListOf<HTMLElement>} */ (labelRenderer.domElement.querySelectorAll('.label'))) {
     if (element.style.display === 'none' || !element.textContent || element.classList.contains('axis')) continue;
     const r = element.getBoundingClientRect();
     if (r.width === 0) continue;
-    boxes.push({ element, left: r.left, right: r.right, top: r.top, height: r.height });
+    boxes.push({ element, r, rank: labelRank(element) });
   }
-  boxes.sort((a, b) => a.top - b.top || a.left - b.left);
+  boxes.sort((a, b) => a.rank - b.rank || a.r.top - b.r.top || a.r.left - b.r.left);
+  const panels = coveredRects();
   const placed = [];
+  const lines = [];
   for (const box of boxes) {
-    let top = box.top;
-    // Below every placed label it overlaps, until it overlaps none.
-    for (let moved = true; moved;) {
-      moved = false;
-      for (const p of placed) {
-        if (box.left < p.right && box.right > p.left && top < p.bottom && top + box.height > p.top) {
-          top = p.bottom + LABEL_GAP_PX;
-          moved = true;
-        }
-      }
+    const p = freePlace(box, placed, panels);
+    const dx = p.left - box.r.left;
+    const dy = p.top - box.r.top;
+    if (dx !== 0 || dy !== 0) {
+      box.element.style.transform += ` translate(${dx}px, ${dy}px)`;
+      lines.push(leaderLine(anchors.get(box.element) || { x: (box.r.left + box.r.right) / 2, y: box.r.bottom }, p));
     }
-    if (top !== box.top) box.element.style.transform += ` translateY(${top - box.top}px)`;
-    placed.push({ left: box.left, right: box.right, top, bottom: top + box.height });
+    placed.push(p);
   }
+  leaders.setAttribute('width', String(window.innerWidth));
+  leaders.setAttribute('height', String(window.innerHeight));
+  leaders.innerHTML = lines.join('');
+}
+
+// From the label's object to the nearest point of where the label went.
+function leaderLine(from, to) {
+  const [x0, y0] = [from.x, from.y];
+  const x1 = Math.min(Math.max(x0, to.left), to.right);
+  const y1 = Math.min(Math.max(y0, to.top), to.bottom);
+  const f = (v) => v.toFixed(1);
+  return `<line x1="${f(x0)}" y1="${f(y0)}" x2="${f(x1)}" y2="${f(y1)}"/><circle cx="${f(x0)}" cy="${f(y0)}" r="1.6"/>`;
+}
+
+// The leader lines drawn now, for the screenshot: [x0, y0, x1, y1] in client pixels.
+export function leaderSegments() {
+  return [...leaders.querySelectorAll('line')].map((l) => ['x1', 'y1', 'x2', 'y2'].map((k) => Number(l.getAttribute(k))));
 }
 
 const axes = new THREE.AxesHelper(0.08);

@@ -26,7 +26,7 @@ macro_rules! page_module {
 }
 
 /// The page's own ES modules (web/*.js; main.js imports the others).
-const MODULES: [(&str, &str); 19] = [
+const MODULES: [(&str, &str); 20] = [
     page_module!("camera-views.js"),
     page_module!("colors.js"),
     page_module!("connection.js"),
@@ -46,6 +46,7 @@ const MODULES: [(&str, &str); 19] = [
     page_module!("state.js"),
     page_module!("task.js"),
     page_module!("view.js"),
+    page_module!("words.js"),
 ];
 
 /// The three.js files (build.rs copies them from web/node_modules; empty when npm was missing).

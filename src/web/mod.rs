@@ -6,6 +6,7 @@
 //! protocol is docs/protocol.md; the page is web/.
 
 pub mod assets;
+pub mod domains;
 pub mod protocol;
 pub mod publish;
 pub mod scene;

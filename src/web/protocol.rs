@@ -483,6 +483,9 @@ pub enum ServerMessage {
         length_ratio: f64,
         highest_point: f64,
         positions: Vec<Point>,
+        /// One line per sampling domain of the session's preset the goal and
+        /// obstacle lie outside of, naming it and what is outside (empty: inside both).
+        outside: Vec<String>,
     },
 }
 
@@ -545,13 +548,26 @@ pub fn error(id: Option<Value>, message: &str) -> String {
     .to_text()
 }
 
-/// The answer to a probe: the rollout's numbers and its positions.
+/// The answer to a probe: the rollout's numbers and its positions (and no
+/// domain warning: `probe_answer` gives them).
 pub fn probe_result(
     id: Option<Value>,
     revision: u64,
     policy: &str,
     episode: &Episode,
     metrics: &crate::rl::paths::PathMetrics,
+) -> String {
+    probe_answer(id, revision, policy, episode, metrics, Vec::new())
+}
+
+/// The answer to a probe, with the domains its scene lies outside of (`web::domains`).
+pub fn probe_answer(
+    id: Option<Value>,
+    revision: u64,
+    policy: &str,
+    episode: &Episode,
+    metrics: &crate::rl::paths::PathMetrics,
+    outside: Vec<String>,
 ) -> String {
     ServerMessage::ProbeResult {
         id,
@@ -563,6 +579,7 @@ pub fn probe_result(
         length_ratio: metrics.length_ratio,
         highest_point: metrics.highest_point,
         positions: episode.positions.clone(),
+        outside,
     }
     .to_text()
 }
@@ -599,12 +616,17 @@ pub struct NodeHeader<'a> {
     pub arrays: Vec<(&'a str, usize)>,
 }
 
-/// The table region on the ground: [x, y] corners.
+/// A region on the ground: [x, y] corners (the probe's table region, the
+/// stacking workspace).
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
 pub struct RegionProps {
     pub min: [f64; 2],
     pub max: [f64; 2],
     pub label: String,
+    /// How far beyond it the gripper may pass (m; the stacking workspace's safety check).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub margin: Option<f64>,
 }
 
 /// A marker: the start, the probe's goal, the stacking GOAL and HOME.
@@ -682,6 +704,8 @@ pub enum LineOf {
         final_error: f64,
         length_ratio: f64,
         highest_point: f64,
+        /// The sampling domains the probe's scene lies outside of, in words.
+        outside: Vec<String>,
     },
     /// A run's latest training episode.
     Training {
@@ -816,6 +840,9 @@ pub struct StackProps {
     pub trajectory: Option<usize>,
     /// Who made the plan.
     pub planning: String,
+    /// The plan revision whose run the measured paths (`/stack/measured/N`)
+    /// are; null when none are shown (they go once another plan is drawn).
+    pub measured_revision: Option<u64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]

@@ -50,6 +50,9 @@ const BACKGROUND: [f32; 3] = [0.07, 0.08, 0.1];
 
 /// What the scene was built from, and what was last published at each path.
 pub struct Publisher {
+    /// The session's preset: its name and its sampling domains (a probe's warning).
+    preset: String,
+    task: crate::rl::config::TaskConfig,
     start: [f64; 3],
     radius: f64,
     band: f64,
@@ -57,19 +60,29 @@ pub struct Publisher {
     picked: Option<usize>,
     /// Per path, the key of what it shows now (a node is re-encoded when its key changes).
     keys: HashMap<String, String>,
+    /// The plan revision the stack's measured paths were run at (seen while it ran).
+    measured_of: Option<u64>,
 }
 
 impl Publisher {
     /// `preset`: where the start is and how large the obstacle and its penalty band are.
     pub fn new(preset: &Preset, demos: Vec<TrialPaths>) -> Publisher {
         Publisher {
+            preset: preset.name.clone(),
+            task: preset.task.clone(),
             start: preset.task.start,
             radius: preset.task.obstacle_radius,
             band: preset.task.obstacle_radius + preset.reward.obstacle_eps0.max(0.0),
             demos,
             picked: None,
             keys: HashMap::new(),
+            measured_of: None,
         }
+    }
+
+    /// The sampling domains of the session's preset that `scene` lies outside of, in words.
+    pub fn outside_domains(&self, scene: &crate::rl::task::Scene) -> Vec<String> {
+        super::domains::outside(&self.preset, &self.task, scene)
     }
 
     pub fn demo_count(&self) -> usize {
@@ -124,6 +137,7 @@ impl Publisher {
                         min: [REGION[0][0], REGION[1][0]],
                         max: [REGION[0][1], REGION[1][1]],
                         label: "region 0.6 m x 0.5 m".into(),
+                        margin: None,
                     }),
                 )
             },
@@ -187,6 +201,7 @@ impl Publisher {
                         final_error: e.final_error,
                         length_ratio: r.metrics.length_ratio,
                         highest_point: r.metrics.highest_point,
+                        outside: super::domains::outside(&self.preset, &self.task, &e.scene),
                     };
                     Node::new("/probe/path", line(color, 1.0, r.label.clone(), of))
                         .with_array("positions", flat(&e.positions))
@@ -394,6 +409,7 @@ impl Publisher {
             return;
         };
         self.stack_objects(app, s, store);
+        put(&mut self.keys, store, "/stack/workspace", String::new(), workspace_node);
         put(&mut self.keys, store, "/stack/home", String::new(), || {
             let home = crate::stack::plan::HOME;
             Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
@@ -415,6 +431,7 @@ impl Publisher {
             }),
             trajectory: s.running_trajectory(),
             planning: app.planning_label_of(&s.planning),
+            measured_revision: self.measured_of,
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/stack/status", key, || {
@@ -557,14 +574,23 @@ impl Publisher {
         }
     }
 
-    /// The paths measured on the arm, per trajectory.
+    /// The paths measured on the arm, per trajectory: only beside the plan
+    /// they ran (a stopped run's paths go once another plan is drawn).
     fn stack_measured(&mut self, s: &crate::app::stack::Stack, store: &mut Store) {
+        let any = s.measured.iter().any(|m| !m.is_empty());
+        if s.running {
+            self.measured_of = Some(s.plan_revision);
+        }
+        if !any || self.measured_of != Some(s.plan_revision) {
+            self.measured_of = None;
+        }
         let revision = s.board.revision();
         // Every trajectory's slot: a new scene has none measured, and the last
         // scene's paths go.
         for i in 0..6 {
             let path = format!("/stack/measured/{i}");
-            let Some(m) = s.measured.get(i).filter(|m| !m.is_empty()) else {
+            let shown = self.measured_of.and(s.measured.get(i)).filter(|m| !m.is_empty());
+            let Some(m) = shown else {
                 drop_path(&mut self.keys, store, &path);
                 continue;
             };
@@ -673,6 +699,23 @@ fn push_polyline(
         colors.extend_from_slice(&color);
         colors.extend_from_slice(&color);
     }
+}
+
+/// The stacking workspace: where the scenes' objects lie (`geom::scene`), and
+/// the margin the safety checks let the gripper pass beyond it.
+fn workspace_node() -> Node {
+    use crate::geom::scene::{WORKSPACE_X, WORKSPACE_Y};
+    let margin = crate::geom::retime::Limits::default().workspace_margin;
+    let (w, h) = (WORKSPACE_X[1] - WORKSPACE_X[0], WORKSPACE_Y[1] - WORKSPACE_Y[0]);
+    Node::new(
+        "/stack/workspace",
+        NodeProps::Region(RegionProps {
+            min: [WORKSPACE_X[0], WORKSPACE_Y[0]],
+            max: [WORKSPACE_X[1], WORKSPACE_Y[1]],
+            label: format!("stacking workspace {w:.2} m x {h:.2} m"),
+            margin: Some(margin),
+        }),
+    )
 }
 
 fn map_node(m: &OutcomeMap) -> Node {
@@ -890,6 +933,46 @@ mod tests {
         app.update(load(2));
         p.publish(&app, &|_| Vec::new(), &mut store);
         assert!(node(&store, "/stack/measured/0").is_none());
+    }
+
+    /// Issue 32: a stopped run's measured paths are drawn beside the plan
+    /// they ran, and go once another plan is drawn; the workspace is the stack's.
+    #[test]
+    fn measured_paths_go_when_another_plan_is_drawn() {
+        use crate::app::stack::StackMsg;
+        use crate::geom::scene::StackScene;
+        let (mut app, preset) = app();
+        app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(StackScene::generate(1, 0.0)),
+            source: "generated".into(),
+        }));
+        let s = app.stack.as_mut().unwrap();
+        s.plan_revision = s.board.revision();
+        s.running = true;
+        s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
+        let mut p = Publisher::new(&preset, Vec::new());
+        let mut store = Store::default();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        let ran = app.stack.as_ref().unwrap().plan_revision;
+        let status = |store: &Store| node(store, "/stack/status").unwrap().header["props"]["measured_revision"].clone();
+        assert!(node(&store, "/stack/measured/0").is_some());
+        assert_eq!(status(&store), json!(ran));
+        // Stopped: the old plan stays on screen, out of date, with its paths.
+        let s = app.stack.as_mut().unwrap();
+        s.running = false;
+        s.board.replan();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(node(&store, "/stack/measured/0").is_some());
+        // Replanned: the new plan is drawn without the old run's paths, for good.
+        let s = app.stack.as_mut().unwrap();
+        s.plan_revision = s.board.revision();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(node(&store, "/stack/measured/0").is_none());
+        assert_eq!(status(&store), json!(null));
+        let w = node(&store, "/stack/workspace").unwrap();
+        assert_eq!(w.header["props"]["min"], json!([0.25, -0.2]));
+        assert_eq!(w.header["props"]["margin"], json!(0.1));
     }
 
     #[test]
