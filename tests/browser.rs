@@ -1,7 +1,10 @@
 //! The browser view in a real browser: `ibcdmp serve` training a quick run, and
 //! Debian's chromium (headless, SwiftShader WebGL) driven by playwright-core
 //! (tests/browser/view.mjs): the page loads and draws, a real mouse drag of the
-//! goal probes the server, and a screenshot is saved to target/browser-view.png.
+//! goal probes the server, an out-of-domain probe is warned of, a refused value
+//! is said beside its field, and a screenshot is saved to target/browser-view.png.
+//! The stacking task (tests/browser/stack.mjs) runs with a camera frame, at
+//! 1280x800 and 1280x720: target/browser-stack.png.
 //!
 //! Needs node, chromium and web/node_modules (`.ci/run` installs them). Without
 //! them the test fails and says what is missing; IBCDMP_SKIP_BROWSER=1 skips it
@@ -21,11 +24,38 @@ fn the_page_draws_the_scene_and_a_dragged_goal_is_probed() {
     );
 }
 
-/// The Stack panel: a clear scene, confirmed with the URL's token, dispatched,
-/// the measured path growing, the e-stop.
+/// The Stack panel with a camera frame in it: a clear scene, confirmed with the
+/// URL's token, dispatched, the measured path growing, the e-stop, the next
+/// step, a replan taking the stopped run's path away; labels apart and the
+/// buttons in the window at 1280x800 and 1280x720.
 #[test]
 fn the_page_confirms_dispatches_and_stops_a_stacking_plan() {
-    browser_script("stack.mjs", &[], "browser-stack.png");
+    if std::env::var_os("IBCDMP_SKIP_BROWSER").is_some() {
+        eprintln!("IBCDMP_SKIP_BROWSER is set: the browser test is skipped");
+        return;
+    }
+    let frames = tempfile::tempdir().unwrap();
+    let frame = frames.path().join("frame.png");
+    let rendered = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .args(["detect", "render", "--seed", "2", "--json", "--out"])
+        .arg(&frame)
+        .output()
+        .unwrap();
+    assert!(
+        rendered.status.success(),
+        "detect render: {}",
+        String::from_utf8_lossy(&rendered.stderr)
+    );
+    let said: Value = serde_json::from_slice(&rendered.stdout).unwrap();
+    let pose = said["pose"]
+        .as_str()
+        .expect("detect render --json names the pose");
+    let frame = frame.to_str().unwrap();
+    browser_script(
+        "stack.mjs",
+        &["--detect", frame, "--pose", pose],
+        "browser-stack.png",
+    );
 }
 
 /// Runs `ibcdmp serve ARGS` and tests/browser/SCRIPT against it; the screenshot goes to target/SHOT.

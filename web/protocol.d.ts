@@ -10,7 +10,12 @@ export type ServerMessage = { "type": "hello", protocol: number,
 /**
  * Random per server process: a client that sees another one clears its scene.
  */
-session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, };
+session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, 
+/**
+ * One line per sampling domain of the session's preset the goal and
+ * obstacle lie outside of, naming it and what is outside (empty: inside both).
+ */
+outside: Array<string>, };
 
 export type NodeHeader = { type: "node", path: string, 
 /**
@@ -20,7 +25,11 @@ arrays: Array<[string, number]>, } & ({ "kind": "region", "props": RegionProps }
 
 export type NodeProps = { "kind": "region", "props": RegionProps } | { "kind": "point", "props": PointProps } | { "kind": "cylinder", "props": CylinderProps } | { "kind": "box", "props": BoxProps } | { "kind": "line", "props": LineProps } | { "kind": "segments", "props": SegmentsProps } | { "kind": "tiles", "props": TilesProps } | { "kind": "arm", "props": ArmProps } | { "kind": "scan", "props": ScanProps } | { "kind": "camera", "props": CameraProps } | { "kind": "stack", "props": StackProps } | { "kind": "status", "props": StatusProps };
 
-export type RegionProps = { min: [number, number], max: [number, number], label: string, };
+export type RegionProps = { min: [number, number], max: [number, number], label: string, 
+/**
+ * How far beyond it the gripper may pass (m; the stacking workspace's safety check).
+ */
+margin?: number, };
 
 export type PointProps = { position: [number, number, number], color: string, label: string, 
 /**
@@ -48,7 +57,11 @@ export type BoxProps = { position: [number, number, number], edge: number, yaw: 
  */
 doubtful: boolean, label: string, };
 
-export type LineProps = { color: string, opacity: number, label: string, } & ({ revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
+export type LineProps = { color: string, opacity: number, label: string, } & ({ revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, 
+/**
+ * The sampling domains the probe's scene lies outside of, in words.
+ */
+outside: Array<string>, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
 /**
  * Null, or why the checks refused it.
  */
@@ -62,7 +75,11 @@ duration: number, outside_training: Array<string>,
  */
 refined: number | null, } | Record<symbol, never>);
 
-export type LineOf = { revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
+export type LineOf = { revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, 
+/**
+ * The sampling domains the probe's scene lies outside of, in words.
+ */
+outside: Array<string>, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
 /**
  * Null, or why the checks refused it.
  */
@@ -185,7 +202,12 @@ trajectory: number | null,
 /**
  * Who made the plan.
  */
-planning: string, };
+planning: string, 
+/**
+ * The plan revision whose run the measured paths (`/stack/measured/N`)
+ * are; null when none are shown (they go once another plan is drawn).
+ */
+measured_revision: number | null, };
 
 export type RunReport = { status: string, summary: string, };
 

@@ -105,20 +105,36 @@ mod tests {
     #[test]
     fn a_far_goal_names_both_domains_and_the_value() {
         let p = Preset::shipped("paper").unwrap();
-        let said = outside("paper", &p.task, &scene([5.0, 5.0, 0.09], p.task.fixed_obstacle));
+        let said = outside(
+            "paper",
+            &p.task,
+            &scene([5.0, 5.0, 0.09], p.task.fixed_obstacle),
+        );
         assert_eq!(said.len(), 2, "{said:?}");
         assert!(said[0].starts_with("outside the training domain of preset paper: goal x 5.000 m (the domain: 0.250 to 0.350 m)"), "{}", said[0]);
         assert!(said[1].starts_with("outside the test domain of preset paper: goal x 5.000 m (the domain: 0.020 to 0.620 m)"), "{}", said[1]);
         // The training obstacle sits at the start-goal midpoint: far from this one.
-        assert!(said[0].contains("obstacle x 0.130 m, -2.370 m from the start-goal midpoint"), "{}", said[0]);
+        assert!(
+            said[0].contains("obstacle x 0.130 m, -2.370 m from the start-goal midpoint"),
+            "{}",
+            said[0]
+        );
     }
 
     #[test]
     fn inside_the_test_domain_but_not_the_training_one() {
         let p = Preset::shipped("paper").unwrap();
-        let said = outside("paper", &p.task, &scene([0.55, 0.2, 0.09], [0.16, 0.17, 0.16]));
+        let said = outside(
+            "paper",
+            &p.task,
+            &scene([0.55, 0.2, 0.09], [0.16, 0.17, 0.16]),
+        );
         assert_eq!(said.len(), 1, "{said:?}");
-        assert!(said[0].starts_with("outside the training domain"), "{}", said[0]);
+        assert!(
+            said[0].starts_with("outside the training domain"),
+            "{}",
+            said[0]
+        );
         assert!(said[0].contains("goal x 0.550 m"), "{}", said[0]);
     }
 }

@@ -409,7 +409,13 @@ impl Publisher {
             return;
         };
         self.stack_objects(app, s, store);
-        put(&mut self.keys, store, "/stack/workspace", String::new(), workspace_node);
+        put(
+            &mut self.keys,
+            store,
+            "/stack/workspace",
+            String::new(),
+            workspace_node,
+        );
         put(&mut self.keys, store, "/stack/home", String::new(), || {
             let home = crate::stack::plan::HOME;
             Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
@@ -442,8 +448,8 @@ impl Publisher {
     /// Each object of the scene, with its proposal's status and whether the
     /// detector was unsure of it.
     fn stack_objects(&mut self, app: &App, s: &crate::app::stack::Stack, store: &mut Store) {
-        use crate::stack::proposal::Object;
         use crate::geom::scene::Colour;
+        use crate::stack::proposal::Object;
         let scene = s.board.scene();
         let revision = s.board.revision();
         // Objects the detector was unsure of, while the board is its scene.
@@ -589,7 +595,10 @@ impl Publisher {
         // scene's paths go.
         for i in 0..6 {
             let path = format!("/stack/measured/{i}");
-            let shown = self.measured_of.and(s.measured.get(i)).filter(|m| !m.is_empty());
+            let shown = self
+                .measured_of
+                .and(s.measured.get(i))
+                .filter(|m| !m.is_empty());
             let Some(m) = shown else {
                 drop_path(&mut self.keys, store, &path);
                 continue;
@@ -706,7 +715,10 @@ fn push_polyline(
 fn workspace_node() -> Node {
     use crate::geom::scene::{WORKSPACE_X, WORKSPACE_Y};
     let margin = crate::geom::retime::Limits::default().workspace_margin;
-    let (w, h) = (WORKSPACE_X[1] - WORKSPACE_X[0], WORKSPACE_Y[1] - WORKSPACE_Y[0]);
+    let (w, h) = (
+        WORKSPACE_X[1] - WORKSPACE_X[0],
+        WORKSPACE_Y[1] - WORKSPACE_Y[0],
+    );
     Node::new(
         "/stack/workspace",
         NodeProps::Region(RegionProps {
@@ -925,6 +937,8 @@ mod tests {
         };
         app.update(load(1));
         let s = app.stack.as_mut().unwrap();
+        s.plan_revision = s.board.revision();
+        s.running = true;
         s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
         let mut p = Publisher::new(&preset, Vec::new());
         let mut store = Store::default();
@@ -954,7 +968,9 @@ mod tests {
         let mut store = Store::default();
         p.publish(&app, &|_| Vec::new(), &mut store);
         let ran = app.stack.as_ref().unwrap().plan_revision;
-        let status = |store: &Store| node(store, "/stack/status").unwrap().header["props"]["measured_revision"].clone();
+        let status = |store: &Store| {
+            node(store, "/stack/status").unwrap().header["props"]["measured_revision"].clone()
+        };
         assert!(node(&store, "/stack/measured/0").is_some());
         assert_eq!(status(&store), json!(ran));
         // Stopped: the old plan stays on screen, out of date, with its paths.

@@ -763,7 +763,8 @@ async fn ask(shared: &Shared, id: Option<Value>, request: CoreRequest) -> String
     match reply {
         Some(Reply::Done { revision, said }) => protocol::stack_ack(id, revision, &said),
         Some(Reply::Probe(r)) => {
-            let outside = shared.with_scene(|publisher, _| publisher.outside_domains(&r.episode.scene));
+            let outside =
+                shared.with_scene(|publisher, _| publisher.outside_domains(&r.episode.scene));
             protocol::probe_answer(id, r.revision, &r.label, &r.episode, &r.metrics, outside)
         }
         Some(Reply::Refused(why)) => protocol::error(id, &why.to_string()),

@@ -1,5 +1,7 @@
 // The browser view, end to end in a real browser: the page loads, draws, and
-// a real mouse drag of the goal's gizmo probes the server and draws the answer.
+// a real mouse drag of the goal's gizmo probes the server and draws the answer;
+// a goal outside the preset's domains is warned of, naming them; a refused
+// value is said beside its field.
 //
 //   node tests/browser/view.mjs URL SCREENSHOT.png
 //
@@ -179,6 +181,39 @@ async function main() {
     }
     checkProblems();
 
+    // Issue 32: a goal outside the preset's domains is probed with a warning naming them.
+    const far = await page.evaluate(() => window.__ibcdmp.probe([5, 5, 0.09], null));
+    if (far.error) throw new Error(`the probe of goal (5, 5, 0.09) was refused: ${far.error}`);
+    const warned = await page.evaluate(() => {
+      const list = document.getElementById('probe-outside');
+      const r = list.getBoundingClientRect();
+      return { lines: window.__ibcdmp.probeOutside, shown: r.width > 0 && r.bottom <= innerHeight, warning: list.classList.contains('kind-warning') };
+    });
+    if (!warned.shown || !warned.warning || !warned.lines.some((l) => /test domain/.test(l) && /goal x 5\.000 m/.test(l))
+      || !warned.lines.some((l) => /training domain/.test(l))) {
+      throw new Error(`no domain warning shown for goal (5, 5, 0.09): ${JSON.stringify(warned)}`);
+    }
+    const back = await page.evaluate(() => window.__ibcdmp.probe([0.32, 0.34, 0.09], [0.13, 0.14, 0.16]));
+    if (back.error) throw new Error(`the probe of the fixed case was refused: ${back.error}`);
+    const inside = await page.evaluate(() => window.__ibcdmp.probeOutside);
+    if (inside.length) throw new Error(`a warning stays for the fixed case, inside both domains: ${JSON.stringify(inside)}`);
+
+    // A refused value is said beside its field, and nothing is sent.
+    const refusedBefore = await page.evaluate(() => window.__ibcdmp.probeRevision);
+    await page.fill('input[name="ox"]', '20');
+    await page.click('#probe-button');
+    await page.waitForFunction(() => /obstacle x: 20 m is beyond 10 m/.test(window.__ibcdmp.fieldErrors.obstacle || ''),
+      null, { timeout: READY_TIMEOUT_MS });
+    const beside = await page.evaluate(() => ({
+      text: window.__ibcdmp.fieldErrors.obstacle,
+      marked: document.querySelector('input[name="ox"]').classList.contains('refused'),
+      revision: window.__ibcdmp.probeRevision,
+    }));
+    if (!beside.marked || beside.revision !== refusedBefore) {
+      throw new Error(`the refused obstacle x is not marked, or a probe went out: ${JSON.stringify(beside)}`);
+    }
+    checkProblems();
+
     const round = (v) => Math.round(v * 1e4) / 1e4;
     console.log(JSON.stringify({
       ok: true,
@@ -195,6 +230,8 @@ async function main() {
       drag_px: [drag.dx, drag.dy],
       fps: Math.round(after.fps * 10) / 10,
       typed_goal: typed.map(round),
+      domain_warning: warned.lines,
+      refused_beside_field: beside.text,
       screenshot: screenshotPath,
     }));
   } finally {
