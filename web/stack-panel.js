@@ -498,7 +498,9 @@ function trajectoryRow(s, i, p, progress) {
   const notes = [];
   if (refused) notes.push(`<div class="why kind kind-refusal">refused: ${escapeHtml(p.refused)}</div>`);
   if (refined) {
-    const why = policyPath ? ` (${String(policyPath).replace(/^.*?: /, '')})` : '';
+    // the policy's own path, drawn faint, says why the checks refused it: "LABEL: the policy's path (refused: WHY)"
+    const refusal = /\(refused: (.*)\)$/s.exec(String(policyPath ?? ''));
+    const why = refusal ? `, which the checks refused: ${refusal[1]}` : '';
     notes.push(`<div class="note kind kind-note" data-note="refined">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm from the policy's path${escapeHtml(why)}</div>`);
   }
   for (const o of outside) notes.push(`<div class="note kind kind-warning" data-note="outside">outside training: ${escapeHtml(o)}</div>`);

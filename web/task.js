@@ -35,12 +35,22 @@ export function applyTask() {
   probeGroup.visible = task !== 'stack';
   // the page is the task's own view: the other task's panels and controls go (style.css, .probe-only, .stack-only)
   for (const t of TASKS) document.body.classList.toggle(`task-${t}`, t === task);
+  placeLegend(task);
   showRegions();
   if (task === 'stack' && (gizmo.object === goal.mesh || gizmo.object === obstacle.mesh)) gizmo.detach();
   for (const b of elementsOf('.task-switch button', HTMLButtonElement)) b.classList.toggle('on', b.dataset.task === task);
   state.legendDirty = true;
   emit('task-shown', task); // the camera's preset frames the task's region
   requestFrame();
+}
+
+// The legend: under the Stack panel beside the probe's panels; in the right
+// column, where the probe's panels were, while the stacking task has the view.
+function placeLegend(task) {
+  const legend = document.getElementById('legend-panel');
+  const right = document.querySelector('.dock.right');
+  if (task === 'stack') right.insertBefore(legend, document.getElementById('view-panel'));
+  else document.querySelector('.dock.left').appendChild(legend);
 }
 
 // The probe's table region while the probe is shown; the stacking workspace

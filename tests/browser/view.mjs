@@ -37,11 +37,13 @@ export async function launch() {
   const context = await chromium.launchPersistentContext(profile, {
     executablePath,
     headless: true,
-    args: CHROMIUM_ARGS,
+    // a page fulfilled from disk has no address space: let it reach the loopback server
+    args: process.env.IBCDMP_WEB_DIR ? [...CHROMIUM_ARGS, '--disable-features=LocalNetworkAccessChecks'] : CHROMIUM_ARGS,
     viewport: { width: 1280, height: 800 },
     acceptDownloads: true,
   });
   const page = context.pages()[0] || (await context.newPage());
+  if (process.env.IBCDMP_WEB_DIR) await servePageFrom(page, process.env.IBCDMP_WEB_DIR);
   const problems = [];
   page.on('pageerror', (err) => problems.push(`page error: ${err.message}`));
   page.on('console', (msg) => {
@@ -52,6 +54,22 @@ export async function launch() {
     fs.rmSync(profile, { recursive: true, force: true });
   };
   return { page, problems, close };
+}
+
+// For working on the page without rebuilding the server: its own files (not
+// three.js) are read from DIR (IBCDMP_WEB_DIR=web) instead of the binary's copy.
+async function servePageFrom(page, dir) {
+  const types = { '.js': 'text/javascript', '.css': 'text/css', '.html': 'text/html' };
+  await page.route('**/*', async (route) => {
+    const { pathname } = new URL(route.request().url());
+    const file = path.join(dir, pathname === '/' ? 'index.html' : pathname);
+    const type = types[path.extname(file)];
+    if (!pathname.startsWith('/vendor/') && type && fs.existsSync(file)) {
+      await route.fulfill({ status: 200, contentType: `${type}; charset=utf-8`, body: fs.readFileSync(file) });
+    } else {
+      await route.continue();
+    }
+  });
 }
 
 // Loads the page and waits for its first complete, drawn snapshot.
