@@ -345,7 +345,7 @@ impl Publisher {
                 text: m.to_string(),
             }),
             running: scan.running,
-            message: scan.message.clone(),
+            message: scan.message.text.clone(),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/scan", key, || {
@@ -429,7 +429,7 @@ impl Publisher {
             plan_current: s.plan_is_current(),
             plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
             running: s.running,
-            message: s.message.clone(),
+            message: s.message.text.clone(),
             refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
             report: s.report.as_ref().map(|r| RunReport {
                 status: name_of(r.status),
@@ -640,7 +640,7 @@ impl Publisher {
             .iter()
             .map(|n| NoticeRow {
                 text: n.text.clone(),
-                error: n.error,
+                error: n.kind.is_bad(),
                 at: n.at,
             })
             .collect();
