@@ -54,7 +54,7 @@ export const STACK_COLORS = {
   cup: '#eeeeee',
 };
 // A proposal's status as the objects show it: pending ones are see-through with a dashed outline.
-export const STACK_STATUS_OPACITY = { pending: 0.42, confirmed: 1, dispatched: 1, rejected: 0.22 };
+export const STACK_STATUS_OPACITY = { pending: 0.42, confirmed: 1, dispatched: 1, done: 0.6, rejected: 0.22 };
 
 // Which checkbox a path belongs to; everything else is always drawn.
 export function layerOf(path) {

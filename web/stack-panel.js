@@ -32,6 +32,7 @@ function noteStackAnswer(message, request) {
     message: String(message.message ?? ''),
     revision: Number.isFinite(message.revision) ? message.revision : null,
     id: Number.isFinite(message.id) ? message.id : null,
+    kind: message.kind ?? null, // the server's kind of an ack; an error is a refusal
     request,
   };
   state.stack.dirty = true;
@@ -159,6 +160,7 @@ function dispatchBlocked() {
   if (!state.connected) return 'not connected';
   if (!pageToken()) return 'needs the session token: open the URL the server printed (with ?token=…)';
   if (s.running) return 'a plan is running';
+  if (s.plan_status === 'done') return 'done: the cubes have moved; a new scene or camera frame first';
   if (s.plan_status !== 'confirmed') return s.plan_status === 'dispatched' ? 'dispatched: a new run needs a new confirmation' : 'confirm the plan first';
   if (!s.plan_current) return 'the plan is out of date';
   if (state.stack.awaiting !== null) return 'waiting for the answer';
@@ -348,8 +350,8 @@ export function nextStep(s) {
   }
   if (s.refused > 0) return { kind: 'warning', text: 'next: a refused plan cannot run: click a cube, the cup or GOAL and drag it (a new revision), or replan' };
   if (s.plan_status === 'confirmed') return { kind: 'note', text: `next: dispatch runs revision ${r} on the arm; E-STOP stops it` };
-  if (s.report?.status === 'done' && s.plan_status !== 'pending') {
-    return { kind: 'success', text: 'stacked. next: new scene (or a new camera frame), then confirm, then dispatch' };
+  if (s.plan_status === 'done' || (s.report?.status === 'done' && s.plan_status === 'dispatched')) {
+    return { kind: 'success', text: 'stacked. next: the cubes have moved: a new camera frame or new scene, then confirm, then dispatch' };
   }
   if (s.plan_status === 'pending') {
     const detected = document.getElementById('stack-camera').hidden ? '' : 'check the detected objects against the camera frame, ';

@@ -29,7 +29,7 @@ export function stackNameOf(target) {
 const UNIT_BOX = new THREE.BoxGeometry(1, 1, 1);
 const UNIT_BOX_EDGES = new THREE.EdgesGeometry(UNIT_BOX);
 const SHARED_GEOMETRIES = new Set([UNIT_BOX, UNIT_BOX_EDGES, UNIT_CIRCLE]);
-const STATUS_COLORS = { pending: '#ffd27a', confirmed: '#5ed18a', dispatched: '#4fb3ff', rejected: '#ff5a5a' };
+const STATUS_COLORS = { pending: '#ffd27a', confirmed: '#5ed18a', dispatched: '#4fb3ff', done: '#9be7b4', rejected: '#ff5a5a' };
 
 // An outline drawn dashed while its object's proposal waits for the operator, solid once confirmed.
 function makeOutline(LineClass, geometry, dashSize, gapSize) {
@@ -46,7 +46,7 @@ function statusOf(props) {
 // What a proposal's status looks like: see-through and dashed until the operator confirms.
 function showStatus(o, status, text) {
   o.status = status;
-  const dashed = status !== 'confirmed' && status !== 'dispatched';
+  const dashed = status !== 'confirmed' && status !== 'dispatched' && status !== 'done';
   const color = STATUS_COLORS[status] || STATUS_COLORS.pending;
   for (const line of [o.outline.solid, o.outline.dashed]) line.material.color.set(color);
   o.outline.dashed.visible = dashed;

@@ -54,6 +54,7 @@ export const BADGES = {
   pending: 'plan pending: planned and checked, waiting for the operator\'s confirm',
   confirmed: 'plan confirmed: the operator confirmed this revision; dispatch runs it',
   dispatched: 'plan dispatched: sent to the arm; a new run needs a new confirmation',
+  done: 'plan done: it ran to its end; the cubes have moved, so a new camera frame or scene comes before another plan',
   rejected: 'plan rejected: a refused proposal; move an object or replan',
   current: 'current: the plan drawn is the scene\'s current revision',
   stale: 'out of date: the scene changed since this plan (faint in the view); replan or wait for the new one',

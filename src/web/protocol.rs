@@ -467,6 +467,8 @@ pub enum ServerMessage {
         id: Option<Value>,
         revision: Option<u64>,
         message: String,
+        /// What the message is (the page styles it by this).
+        kind: MessageKind,
     },
     /// A request was refused; the connection stays up.
     Error {
@@ -520,12 +522,13 @@ pub fn remove(path: &str) -> String {
     ServerMessage::Remove { path: path.into() }.to_text()
 }
 
-/// A stacking request was taken; the plan is now at `revision`.
-pub fn stack_ack(id: Option<Value>, revision: u64, message: &str) -> String {
+/// A stacking request was taken; the plan is now at `revision`; what the task says of it.
+pub fn stack_ack(id: Option<Value>, revision: u64, said: &crate::app::Said) -> String {
     ServerMessage::StackAck {
         id,
         revision: Some(revision),
-        message: message.into(),
+        message: said.text.clone(),
+        kind: said.kind.into(),
     }
     .to_text()
 }
@@ -539,6 +542,7 @@ pub fn estop_ack(id: Option<Value>) -> String {
         message:
             "E-STOP sent: the arm stops at its next measured pose (/stack/status says when it has)"
                 .into(),
+        kind: MessageKind::Warning,
     }
     .to_text()
 }
@@ -585,6 +589,36 @@ pub fn probe_answer(
         outside,
     }
     .to_text()
+}
+
+/// What a message to the operator is (the core's `app::Kind`): every view
+/// styles a message by it, from one table (the page's web/words.js).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, TS)]
+#[serde(rename_all = "snake_case")]
+pub enum MessageKind {
+    /// What was asked is done.
+    Success,
+    /// Work under way, or a fact worth knowing.
+    Note,
+    /// Done, but look.
+    Warning,
+    /// A request refused: nothing was done.
+    Refusal,
+    /// Work failed.
+    Error,
+}
+
+impl From<crate::app::Kind> for MessageKind {
+    fn from(kind: crate::app::Kind) -> MessageKind {
+        use crate::app::Kind;
+        match kind {
+            Kind::Success => MessageKind::Success,
+            Kind::Note => MessageKind::Note,
+            Kind::Warning => MessageKind::Warning,
+            Kind::Refusal => MessageKind::Refusal,
+            Kind::Error => MessageKind::Error,
+        }
+    }
 }
 
 /// A scene node's kind and properties (docs/protocol.md, "Node kinds"): a
@@ -782,6 +816,7 @@ pub struct ScanProps {
     pub checked: Option<CheckedScan>,
     pub running: bool,
     pub message: String,
+    pub message_kind: MessageKind,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
@@ -834,7 +869,9 @@ pub struct StackProps {
     pub plan_current: bool,
     pub plan_status: String,
     pub running: bool,
+    /// The plan's state in words, with the next step; and what it is.
     pub message: String,
+    pub message_kind: MessageKind,
     /// How many trajectories the checks refused.
     pub refused: usize,
     /// Of the last run.
@@ -883,7 +920,9 @@ pub struct RunRow {
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
 pub struct NoticeRow {
     pub text: String,
-    /// A refusal or an error (false: what was done).
+    /// What it is: the page styles it by this.
+    pub kind: MessageKind,
+    /// A refusal or an error (false: what was done, a note, a warning).
     pub error: bool,
     /// The core's clock (s).
     pub at: f64,
@@ -897,6 +936,7 @@ pub fn typescript() -> String {
         ClientMessage::decl(&cfg),
         ObjectName::decl(&cfg),
         ServerMessage::decl(&cfg),
+        MessageKind::decl(&cfg),
         NodeHeader::decl(&cfg),
         NodeProps::decl(&cfg),
         RegionProps::decl(&cfg),

@@ -60,8 +60,6 @@ pub struct Publisher {
     picked: Option<usize>,
     /// Per path, the key of what it shows now (a node is re-encoded when its key changes).
     keys: HashMap<String, String>,
-    /// The plan revision the stack's measured paths were run at (seen while it ran).
-    measured_of: Option<u64>,
 }
 
 impl Publisher {
@@ -76,7 +74,6 @@ impl Publisher {
             demos,
             picked: None,
             keys: HashMap::new(),
-            measured_of: None,
         }
     }
 
@@ -346,6 +343,7 @@ impl Publisher {
             }),
             running: scan.running,
             message: scan.message.text.clone(),
+            message_kind: scan.message.kind.into(),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/scan", key, || {
@@ -430,6 +428,7 @@ impl Publisher {
             plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
             running: s.running,
             message: s.message.text.clone(),
+            message_kind: s.message.kind.into(),
             refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
             report: s.report.as_ref().map(|r| RunReport {
                 status: name_of(r.status),
@@ -437,7 +436,11 @@ impl Publisher {
             }),
             trajectory: s.running_trajectory(),
             planning: app.planning_label_of(&s.planning),
-            measured_revision: self.measured_of,
+            measured_revision: s
+                .measured
+                .iter()
+                .any(|m| !m.is_empty())
+                .then_some(s.plan_revision),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/stack/status", key, || {
@@ -580,26 +583,16 @@ impl Publisher {
         }
     }
 
-    /// The paths measured on the arm, per trajectory: only beside the plan
-    /// they ran (a stopped run's paths go once another plan is drawn).
+    /// The paths measured on the arm, per trajectory, of the plan shown (the
+    /// core starts a fresh sheet with each plan: a stopped run's paths go once
+    /// another plan is drawn).
     fn stack_measured(&mut self, s: &crate::app::stack::Stack, store: &mut Store) {
-        let any = s.measured.iter().any(|m| !m.is_empty());
-        if s.running {
-            self.measured_of = Some(s.plan_revision);
-        }
-        if !any || self.measured_of != Some(s.plan_revision) {
-            self.measured_of = None;
-        }
-        let revision = s.board.revision();
-        // Every trajectory's slot: a new scene has none measured, and the last
-        // scene's paths go.
+        let revision = s.plan_revision;
+        // Every trajectory's slot: a new plan or scene has none measured, and the
+        // last one's paths go.
         for i in 0..6 {
             let path = format!("/stack/measured/{i}");
-            let shown = self
-                .measured_of
-                .and(s.measured.get(i))
-                .filter(|m| !m.is_empty());
-            let Some(m) = shown else {
+            let Some(m) = s.measured.get(i).filter(|m| !m.is_empty()) else {
                 drop_path(&mut self.keys, store, &path);
                 continue;
             };
@@ -640,6 +633,7 @@ impl Publisher {
             .iter()
             .map(|n| NoticeRow {
                 text: n.text.clone(),
+                kind: n.kind.into(),
                 error: n.kind.is_bad(),
                 at: n.at,
             })
@@ -937,8 +931,6 @@ mod tests {
         };
         app.update(load(1));
         let s = app.stack.as_mut().unwrap();
-        s.plan_revision = s.board.revision();
-        s.running = true;
         s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
         let mut p = Publisher::new(&preset, Vec::new());
         let mut store = Store::default();
@@ -949,6 +941,27 @@ mod tests {
         assert!(node(&store, "/stack/measured/0").is_none());
     }
 
+    /// Answers the plans `effects` ask for with the shipped policy's, as the runtime does.
+    fn plan(app: &mut App, effects: Vec<crate::app::Effect>) {
+        use crate::app::stack::{StackEffect, StackMsg};
+        for e in effects {
+            if let crate::app::Effect::Stack(StackEffect::Plan {
+                revision, scene, ..
+            }) = e
+            {
+                let checked = crate::stack::prepare(
+                    &scene,
+                    &crate::rl::policy::Policy::shipped(),
+                    &Default::default(),
+                );
+                app.update(Msg::Stack(StackMsg::Planned {
+                    revision,
+                    result: Ok(Box::new(checked)),
+                }));
+            }
+        }
+    }
+
     /// Issue 32: a stopped run's measured paths are drawn beside the plan
     /// they ran, and go once another plan is drawn; the workspace is the stack's.
     #[test]
@@ -956,39 +969,38 @@ mod tests {
         use crate::app::stack::StackMsg;
         use crate::geom::scene::StackScene;
         let (mut app, preset) = app();
-        app.update(Msg::Stack(StackMsg::Load {
-            scene: Box::new(StackScene::generate(1, 0.0)),
+        let effects = app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(StackScene::generate(2, 0.0)),
             source: "generated".into(),
         }));
+        plan(&mut app, effects);
+        // A run of it stopped: its measured path, the plan out of date.
         let s = app.stack.as_mut().unwrap();
-        s.plan_revision = s.board.revision();
-        s.running = true;
+        let ran = s.plan_revision;
         s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
+        s.board.replan();
         let mut p = Publisher::new(&preset, Vec::new());
         let mut store = Store::default();
         p.publish(&app, &|_| Vec::new(), &mut store);
-        let ran = app.stack.as_ref().unwrap().plan_revision;
         let status = |store: &Store| {
             node(store, "/stack/status").unwrap().header["props"]["measured_revision"].clone()
         };
         assert!(node(&store, "/stack/measured/0").is_some());
         assert_eq!(status(&store), json!(ran));
-        // Stopped: the old plan stays on screen, out of date, with its paths.
-        let s = app.stack.as_mut().unwrap();
-        s.running = false;
-        s.board.replan();
+        // Replanned: the new plan is drawn without the old run's paths.
+        let effects = app.update(Msg::Stack(StackMsg::Replan));
+        plan(&mut app, effects);
         p.publish(&app, &|_| Vec::new(), &mut store);
-        assert!(node(&store, "/stack/measured/0").is_some());
-        // Replanned: the new plan is drawn without the old run's paths, for good.
-        let s = app.stack.as_mut().unwrap();
-        s.plan_revision = s.board.revision();
-        p.publish(&app, &|_| Vec::new(), &mut store);
-        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(app.stack.as_ref().unwrap().plan_revision > ran);
         assert!(node(&store, "/stack/measured/0").is_none());
         assert_eq!(status(&store), json!(null));
         let w = node(&store, "/stack/workspace").unwrap();
         assert_eq!(w.header["props"]["min"], json!([0.25, -0.2]));
         assert_eq!(w.header["props"]["margin"], json!(0.1));
+        let props = node(&store, "/stack/status").unwrap().header["props"].clone();
+        let clear = props["refused"] == 0;
+        let kind = if clear { "success" } else { "refusal" };
+        assert_eq!(props["message_kind"], json!(kind), "{}", props["message"]);
     }
 
     #[test]

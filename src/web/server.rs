@@ -784,7 +784,7 @@ async fn ask(shared: &Shared, id: Option<Value>, request: CoreRequest) -> String
         None => None,
     };
     match reply {
-        Some(Reply::Done { revision, said }) => protocol::stack_ack(id, revision, &said.text),
+        Some(Reply::Done { revision, said }) => protocol::stack_ack(id, revision, &said),
         Some(Reply::Probe(r)) => {
             let outside =
                 shared.with_scene(|publisher, _| publisher.outside_domains(&r.episode.scene));
