@@ -225,6 +225,23 @@ async fn hello_snapshot_and_a_probe_that_matches_the_rollout_command() {
     assert_eq!(r["l_ar"], want["l_ar"]);
     assert_eq!(r["collided"], want["collided"]);
     assert_eq!(r["final_error"], want["final_error"]);
+    // Issue 32: the goal is outside the training domain, the obstacle off the
+    // test domain's place for it, and the answer says so.
+    let outside: Vec<&str> = r["outside"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert_eq!(outside.len(), 2, "{outside:?}");
+    assert!(
+        outside[0].starts_with("outside the training domain of preset paper: goal x 0.420 m"),
+        "{outside:?}"
+    );
+    assert!(
+        outside[1].starts_with("outside the test domain of preset paper: obstacle y 0.100 m, -0.070 m from the midpoint of the start and the goals' centre"),
+        "{outside:?}"
+    );
 
     // The shared probe: a browser that connects now sees the probed goal and path.
     let mut other = connect(&server.local(), "").await.unwrap();
@@ -1308,4 +1325,32 @@ fn the_estop_is_answered_ahead_of_the_probes_sent_before_it() {
         answered < probes,
         "the ack came after all {answered} probes"
     );
+}
+
+/// Issue 32: a goal far outside the preset's domains is still probed, with a
+/// warning naming each domain and the value; the shared probe's path carries it.
+#[tokio::test]
+async fn a_probe_outside_the_domains_is_answered_with_a_warning_naming_them() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    hello_and_snapshot(&mut ws).await;
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 3, "goal": [5.0, 5.0, 0.09], "obstacle": [0.13, 0.14, 0.16]}),
+    )
+    .await;
+    let r = next_of(&mut ws, "probe_result").await;
+    let said = r["outside"].to_string();
+    assert!(said.contains("outside the training domain of preset paper: goal x 5.000 m (the domain: 0.250 to 0.350 m)"), "{said}");
+    assert!(said.contains("outside the test domain of preset paper: goal x 5.000 m (the domain: 0.020 to 0.620 m)"), "{said}");
+    let mut other = connect(&server.local(), "").await.unwrap();
+    let (_, nodes) = hello_and_snapshot(&mut other).await;
+    assert_eq!(nodes["/probe/path"]["props"]["outside"], r["outside"]);
+    // Back inside both: no warning.
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 4, "goal": [0.32, 0.34, 0.09], "obstacle": [0.13, 0.14, 0.16]}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "probe_result").await["outside"], json!([]));
 }

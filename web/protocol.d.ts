@@ -10,12 +10,18 @@ export type ServerMessage = { "type": "hello", protocol: number,
 /**
  * Random per server process: a client that sees another one clears its scene.
  */
-session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, 
+session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, 
+/**
+ * What the message is (the page styles it by this).
+ */
+kind: MessageKind, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, 
 /**
  * One line per sampling domain of the session's preset the goal and
  * obstacle lie outside of, naming it and what is outside (empty: inside both).
  */
 outside: Array<string>, };
+
+export type MessageKind = "success" | "note" | "warning" | "refusal" | "error";
 
 export type NodeHeader = { type: "node", path: string, 
 /**
@@ -148,7 +154,7 @@ selected: string,
 /**
  * The move checked and waiting for its confirmation, or running.
  */
-checked: CheckedScan | null, running: boolean, message: string, };
+checked: CheckedScan | null, running: boolean, message: string, message_kind: MessageKind, };
 
 export type ScanPose = { name: string, 
 /**
@@ -186,7 +192,11 @@ export type StackProps = {
 /**
  * Of the scene.
  */
-revision: number, plan_revision: number, plan_current: boolean, plan_status: string, running: boolean, message: string, 
+revision: number, plan_revision: number, plan_current: boolean, plan_status: string, running: boolean, 
+/**
+ * The plan's state in words, with the next step; and what it is.
+ */
+message: string, message_kind: MessageKind, 
 /**
  * How many trajectories the checks refused.
  */
@@ -233,7 +243,11 @@ export type RunRow = { name: string, agent: string, status: string, episode: num
 
 export type NoticeRow = { text: string, 
 /**
- * A refusal or an error (false: what was done).
+ * What it is: the page styles it by this.
+ */
+kind: MessageKind, 
+/**
+ * A refusal or an error (false: what was done, a note, a warning).
  */
 error: boolean, 
 /**
