@@ -1339,13 +1339,26 @@ async fn a_probe_outside_the_domains_is_answered_with_a_warning_naming_them() {
         json!({"type": "probe", "id": 3, "goal": [5.0, 5.0, 0.09], "obstacle": [0.13, 0.14, 0.16]}),
     )
     .await;
-    let r = next_of(&mut ws, "probe_result").await;
+    // The answer, and the shared probe's path of its revision (in either order).
+    let (mut answer, mut paths) = (None::<Value>, std::collections::HashMap::new());
+    let (r, path) = loop {
+        match next_text_or_node(&mut ws).await {
+            (v, None) if v["type"] == "probe_result" => answer = Some(v),
+            (_, Some(n)) if n["path"] == "/probe/path" => {
+                paths.insert(n["props"]["revision"].to_string(), n);
+            }
+            _ => {}
+        }
+        if let Some(r) = &answer {
+            if let Some(n) = paths.get(&r["revision"].to_string()) {
+                break (r.clone(), n.clone());
+            }
+        }
+    };
     let said = r["outside"].to_string();
     assert!(said.contains("outside the training domain of preset paper: goal x 5.000 m (the domain: 0.250 to 0.350 m)"), "{said}");
     assert!(said.contains("outside the test domain of preset paper: goal x 5.000 m (the domain: 0.020 to 0.620 m)"), "{said}");
-    let mut other = connect(&server.local(), "").await.unwrap();
-    let (_, nodes) = hello_and_snapshot(&mut other).await;
-    assert_eq!(nodes["/probe/path"]["props"]["outside"], r["outside"]);
+    assert_eq!(path["props"]["outside"], r["outside"]);
     // Back inside both: no warning.
     send(
         &mut ws,
