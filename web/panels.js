@@ -195,7 +195,7 @@ function renderBadgeLegend() {
 
 // A split panel (style.css) is never shorter than its header and foot: its
 // buttons and checkboxes stay in the window, its body scrolls.
-function fitSplitPanels() {
+export function fitSplitPanels() {
   for (const panel of /** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll('.panel.split'))) {
     const header = /** @type {HTMLElement | null} */ (panel.querySelector(':scope > header'));
     const foot = /** @type {HTMLElement | null} */ (panel.querySelector(':scope > .panel-foot'));

@@ -6,6 +6,7 @@ import { on, state } from './state.js';
 import { requestFrame } from './frames.js';
 import { planIsCurrent, refusedDrawn, releaseStackHold, stackObjects, stackTarget } from './stack-scene.js';
 import { pageToken, round5, send } from './connection.js';
+import { fitSplitPanels } from './panels.js';
 import { elementOf, escapeHtml, reportError } from './dom.js';
 import { BADGES, KINDS, kindClass, kindOf } from './words.js';
 /** @import { CameraProps, ClientMessage, ServerMessage } from './protocol' */
@@ -318,6 +319,7 @@ function renderStackPanel() {
   renderNextStep(s);
   renderAnswer();
   noteBadges();
+  fitSplitPanels(); // its foot may have grown: the buttons stay in the window
 }
 
 // The latest answer to this page's request, in its kind's style: a refusal is never ticked.
