@@ -467,6 +467,8 @@ pub enum ServerMessage {
         id: Option<Value>,
         revision: Option<u64>,
         message: String,
+        /// What the message is (the page styles it by this).
+        kind: MessageKind,
     },
     /// A request was refused; the connection stays up.
     Error {
@@ -486,6 +488,9 @@ pub enum ServerMessage {
         length_ratio: f64,
         highest_point: f64,
         positions: Vec<Point>,
+        /// One line per sampling domain of the session's preset the goal and
+        /// obstacle lie outside of, naming it and what is outside (empty: inside both).
+        outside: Vec<String>,
     },
 }
 
@@ -517,12 +522,13 @@ pub fn remove(path: &str) -> String {
     ServerMessage::Remove { path: path.into() }.to_text()
 }
 
-/// A stacking request was taken; the plan is now at `revision`.
-pub fn stack_ack(id: Option<Value>, revision: u64, message: &str) -> String {
+/// A stacking request was taken; the plan is now at `revision`; what the task says of it.
+pub fn stack_ack(id: Option<Value>, revision: u64, said: &crate::app::Said) -> String {
     ServerMessage::StackAck {
         id,
         revision: Some(revision),
-        message: message.into(),
+        message: said.text.clone(),
+        kind: said.kind.into(),
     }
     .to_text()
 }
@@ -536,6 +542,7 @@ pub fn estop_ack(id: Option<Value>) -> String {
         message:
             "E-STOP sent: the arm stops at its next measured pose (/stack/status says when it has)"
                 .into(),
+        kind: MessageKind::Warning,
     }
     .to_text()
 }
@@ -548,13 +555,26 @@ pub fn error(id: Option<Value>, message: &str) -> String {
     .to_text()
 }
 
-/// The answer to a probe: the rollout's numbers and its positions.
+/// The answer to a probe: the rollout's numbers and its positions (and no
+/// domain warning: `probe_answer` gives them).
 pub fn probe_result(
     id: Option<Value>,
     revision: u64,
     policy: &str,
     episode: &Episode,
     metrics: &crate::rl::paths::PathMetrics,
+) -> String {
+    probe_answer(id, revision, policy, episode, metrics, Vec::new())
+}
+
+/// The answer to a probe, with the domains its scene lies outside of (`web::domains`).
+pub fn probe_answer(
+    id: Option<Value>,
+    revision: u64,
+    policy: &str,
+    episode: &Episode,
+    metrics: &crate::rl::paths::PathMetrics,
+    outside: Vec<String>,
 ) -> String {
     ServerMessage::ProbeResult {
         id,
@@ -566,8 +586,39 @@ pub fn probe_result(
         length_ratio: metrics.length_ratio,
         highest_point: metrics.highest_point,
         positions: episode.positions.clone(),
+        outside,
     }
     .to_text()
+}
+
+/// What a message to the operator is (the core's `app::Kind`): every view
+/// styles a message by it, from one table (the page's web/words.js).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, TS)]
+#[serde(rename_all = "snake_case")]
+pub enum MessageKind {
+    /// What was asked is done.
+    Success,
+    /// Work under way, or a fact worth knowing.
+    Note,
+    /// Done, but look.
+    Warning,
+    /// A request refused: nothing was done.
+    Refusal,
+    /// Work failed.
+    Error,
+}
+
+impl From<crate::app::Kind> for MessageKind {
+    fn from(kind: crate::app::Kind) -> MessageKind {
+        use crate::app::Kind;
+        match kind {
+            Kind::Success => MessageKind::Success,
+            Kind::Note => MessageKind::Note,
+            Kind::Warning => MessageKind::Warning,
+            Kind::Refusal => MessageKind::Refusal,
+            Kind::Error => MessageKind::Error,
+        }
+    }
 }
 
 /// A scene node's kind and properties (docs/protocol.md, "Node kinds"): a
@@ -602,12 +653,17 @@ pub struct NodeHeader<'a> {
     pub arrays: Vec<(&'a str, usize)>,
 }
 
-/// The table region on the ground: [x, y] corners.
+/// A region on the ground: [x, y] corners (the probe's table region, the
+/// stacking workspace).
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
 pub struct RegionProps {
     pub min: [f64; 2],
     pub max: [f64; 2],
     pub label: String,
+    /// How far beyond it the gripper may pass (m; the stacking workspace's safety check).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[ts(optional)]
+    pub margin: Option<f64>,
 }
 
 /// A marker: the start, the probe's goal, the stacking GOAL and HOME.
@@ -685,6 +741,8 @@ pub enum LineOf {
         final_error: f64,
         length_ratio: f64,
         highest_point: f64,
+        /// The sampling domains the probe's scene lies outside of, in words.
+        outside: Vec<String>,
     },
     /// A run's latest training episode.
     Training {
@@ -758,6 +816,7 @@ pub struct ScanProps {
     pub checked: Option<CheckedScan>,
     pub running: bool,
     pub message: String,
+    pub message_kind: MessageKind,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
@@ -810,7 +869,9 @@ pub struct StackProps {
     pub plan_current: bool,
     pub plan_status: String,
     pub running: bool,
+    /// The plan's state in words, with the next step; and what it is.
     pub message: String,
+    pub message_kind: MessageKind,
     /// How many trajectories the checks refused.
     pub refused: usize,
     /// Of the last run.
@@ -819,6 +880,9 @@ pub struct StackProps {
     pub trajectory: Option<usize>,
     /// Who made the plan.
     pub planning: String,
+    /// The plan revision whose run the measured paths (`/stack/measured/N`)
+    /// are; null when none are shown (they go once another plan is drawn).
+    pub measured_revision: Option<u64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
@@ -856,7 +920,9 @@ pub struct RunRow {
 #[derive(Debug, Clone, PartialEq, Serialize, TS)]
 pub struct NoticeRow {
     pub text: String,
-    /// A refusal or an error (false: what was done).
+    /// What it is: the page styles it by this.
+    pub kind: MessageKind,
+    /// A refusal or an error (false: what was done, a note, a warning).
     pub error: bool,
     /// The core's clock (s).
     pub at: f64,
@@ -870,6 +936,7 @@ pub fn typescript() -> String {
         ClientMessage::decl(&cfg),
         ObjectName::decl(&cfg),
         ServerMessage::decl(&cfg),
+        MessageKind::decl(&cfg),
         NodeHeader::decl(&cfg),
         NodeProps::decl(&cfg),
         RegionProps::decl(&cfg),

@@ -50,6 +50,9 @@ const BACKGROUND: [f32; 3] = [0.07, 0.08, 0.1];
 
 /// What the scene was built from, and what was last published at each path.
 pub struct Publisher {
+    /// The session's preset: its name and its sampling domains (a probe's warning).
+    preset: String,
+    task: crate::rl::config::TaskConfig,
     start: [f64; 3],
     radius: f64,
     band: f64,
@@ -63,6 +66,8 @@ impl Publisher {
     /// `preset`: where the start is and how large the obstacle and its penalty band are.
     pub fn new(preset: &Preset, demos: Vec<TrialPaths>) -> Publisher {
         Publisher {
+            preset: preset.name.clone(),
+            task: preset.task.clone(),
             start: preset.task.start,
             radius: preset.task.obstacle_radius,
             band: preset.task.obstacle_radius + preset.reward.obstacle_eps0.max(0.0),
@@ -70,6 +75,11 @@ impl Publisher {
             picked: None,
             keys: HashMap::new(),
         }
+    }
+
+    /// The sampling domains of the session's preset that `scene` lies outside of, in words.
+    pub fn outside_domains(&self, scene: &crate::rl::task::Scene) -> Vec<String> {
+        super::domains::outside(&self.preset, &self.task, scene)
     }
 
     pub fn demo_count(&self) -> usize {
@@ -124,6 +134,7 @@ impl Publisher {
                         min: [REGION[0][0], REGION[1][0]],
                         max: [REGION[0][1], REGION[1][1]],
                         label: "region 0.6 m x 0.5 m".into(),
+                        margin: None,
                     }),
                 )
             },
@@ -187,6 +198,7 @@ impl Publisher {
                         final_error: e.final_error,
                         length_ratio: r.metrics.length_ratio,
                         highest_point: r.metrics.highest_point,
+                        outside: super::domains::outside(&self.preset, &self.task, &e.scene),
                     };
                     Node::new("/probe/path", line(color, 1.0, r.label.clone(), of))
                         .with_array("positions", flat(&e.positions))
@@ -331,6 +343,7 @@ impl Publisher {
             }),
             running: scan.running,
             message: scan.message.text.clone(),
+            message_kind: scan.message.kind.into(),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/scan", key, || {
@@ -394,6 +407,13 @@ impl Publisher {
             return;
         };
         self.stack_objects(app, s, store);
+        put(
+            &mut self.keys,
+            store,
+            "/stack/workspace",
+            String::new(),
+            workspace_node,
+        );
         put(&mut self.keys, store, "/stack/home", String::new(), || {
             let home = crate::stack::plan::HOME;
             Node::new("/stack/home", marker(home, HOME, "HOME", "home"))
@@ -408,6 +428,7 @@ impl Publisher {
             plan_status: format!("{:?}", s.board.plan_status()).to_lowercase(),
             running: s.running,
             message: s.message.text.clone(),
+            message_kind: s.message.kind.into(),
             refused: s.checked.as_ref().map_or(0, |c| c.refused().count()),
             report: s.report.as_ref().map(|r| RunReport {
                 status: name_of(r.status),
@@ -415,6 +436,11 @@ impl Publisher {
             }),
             trajectory: s.running_trajectory(),
             planning: app.planning_label_of(&s.planning),
+            measured_revision: s
+                .measured
+                .iter()
+                .any(|m| !m.is_empty())
+                .then_some(s.plan_revision),
         };
         let key = format!("{props:?}");
         put(&mut self.keys, store, "/stack/status", key, || {
@@ -557,11 +583,13 @@ impl Publisher {
         }
     }
 
-    /// The paths measured on the arm, per trajectory.
+    /// The paths measured on the arm, per trajectory, of the plan shown (the
+    /// core starts a fresh sheet with each plan: a stopped run's paths go once
+    /// another plan is drawn).
     fn stack_measured(&mut self, s: &crate::app::stack::Stack, store: &mut Store) {
-        let revision = s.board.revision();
-        // Every trajectory's slot: a new scene has none measured, and the last
-        // scene's paths go.
+        let revision = s.plan_revision;
+        // Every trajectory's slot: a new plan or scene has none measured, and the
+        // last one's paths go.
         for i in 0..6 {
             let path = format!("/stack/measured/{i}");
             let Some(m) = s.measured.get(i).filter(|m| !m.is_empty()) else {
@@ -605,6 +633,7 @@ impl Publisher {
             .iter()
             .map(|n| NoticeRow {
                 text: n.text.clone(),
+                kind: n.kind.into(),
                 error: n.kind.is_bad(),
                 at: n.at,
             })
@@ -673,6 +702,26 @@ fn push_polyline(
         colors.extend_from_slice(&color);
         colors.extend_from_slice(&color);
     }
+}
+
+/// The stacking workspace: where the scenes' objects lie (`geom::scene`), and
+/// the margin the safety checks let the gripper pass beyond it.
+fn workspace_node() -> Node {
+    use crate::geom::scene::{WORKSPACE_X, WORKSPACE_Y};
+    let margin = crate::geom::retime::Limits::default().workspace_margin;
+    let (w, h) = (
+        WORKSPACE_X[1] - WORKSPACE_X[0],
+        WORKSPACE_Y[1] - WORKSPACE_Y[0],
+    );
+    Node::new(
+        "/stack/workspace",
+        NodeProps::Region(RegionProps {
+            min: [WORKSPACE_X[0], WORKSPACE_Y[0]],
+            max: [WORKSPACE_X[1], WORKSPACE_Y[1]],
+            label: format!("stacking workspace {w:.2} m x {h:.2} m"),
+            margin: Some(margin),
+        }),
+    )
 }
 
 fn map_node(m: &OutcomeMap) -> Node {
@@ -890,6 +939,68 @@ mod tests {
         app.update(load(2));
         p.publish(&app, &|_| Vec::new(), &mut store);
         assert!(node(&store, "/stack/measured/0").is_none());
+    }
+
+    /// Answers the plans `effects` ask for with the shipped policy's, as the runtime does.
+    fn plan(app: &mut App, effects: Vec<crate::app::Effect>) {
+        use crate::app::stack::{StackEffect, StackMsg};
+        for e in effects {
+            if let crate::app::Effect::Stack(StackEffect::Plan {
+                revision, scene, ..
+            }) = e
+            {
+                let checked = crate::stack::prepare(
+                    &scene,
+                    &crate::rl::policy::Policy::shipped(),
+                    &Default::default(),
+                );
+                app.update(Msg::Stack(StackMsg::Planned {
+                    revision,
+                    result: Ok(Box::new(checked)),
+                }));
+            }
+        }
+    }
+
+    /// Issue 32: a stopped run's measured paths are drawn beside the plan
+    /// they ran, and go once another plan is drawn; the workspace is the stack's.
+    #[test]
+    fn measured_paths_go_when_another_plan_is_drawn() {
+        use crate::app::stack::StackMsg;
+        use crate::geom::scene::StackScene;
+        let (mut app, preset) = app();
+        let effects = app.update(Msg::Stack(StackMsg::Load {
+            scene: Box::new(StackScene::generate(2, 0.0)),
+            source: "generated".into(),
+        }));
+        plan(&mut app, effects);
+        // A run of it stopped: its measured path, the plan out of date.
+        let s = app.stack.as_mut().unwrap();
+        let ran = s.plan_revision;
+        s.measured = vec![vec![(0.0, [0.3, 0.1, 0.2]), (0.1, [0.31, 0.1, 0.2])]];
+        s.board.replan();
+        let mut p = Publisher::new(&preset, Vec::new());
+        let mut store = Store::default();
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        let status = |store: &Store| {
+            node(store, "/stack/status").unwrap().header["props"]["measured_revision"].clone()
+        };
+        assert!(node(&store, "/stack/measured/0").is_some());
+        assert_eq!(status(&store), json!(ran));
+        // Replanned: the new plan is drawn without the old run's paths.
+        let effects = app.update(Msg::Stack(StackMsg::Replan));
+        plan(&mut app, effects);
+        p.publish(&app, &|_| Vec::new(), &mut store);
+        assert!(app.stack.as_ref().unwrap().plan_revision > ran);
+        assert!(node(&store, "/stack/measured/0").is_none());
+        assert_eq!(status(&store), json!(null));
+        let w = node(&store, "/stack/workspace").unwrap();
+        assert_eq!(w.header["props"]["min"], json!([0.25, -0.2]));
+        assert_eq!(w.header["props"]["margin"], json!(0.1));
+        let props = node(&store, "/stack/status").unwrap().header["props"].clone();
+        let clear = props["refused"] == 0;
+        let kind = if clear { "success" } else { "refusal" };
+        assert_eq!(props["message_kind"], json!(kind), "{}", props["message"]);
     }
 
     #[test]
