@@ -90,6 +90,8 @@ pub struct Stack {
     pub planning: Planning,
     /// A plan is running on the arm.
     pub running: bool,
+    /// The operator's e-stop was sent while it ran (its end is then no fault).
+    pub stopped: bool,
     /// Measured poses of the running (or last) dispatch of the plan shown,
     /// per trajectory: a new plan starts a fresh sheet.
     pub measured: Vec<Vec<Pose>>,
@@ -107,6 +109,7 @@ impl Stack {
             plan_revision: 0,
             planning,
             running: false,
+            stopped: false,
             measured: Vec::new(),
             report: None,
             message: Said::note("planning..."),
@@ -363,6 +366,7 @@ fn dispatch(stack: &mut Option<Stack>, link: &Link, revision: u64) -> Reply {
     };
     let checked = s.checked.clone().expect("a confirmed plan was checked");
     s.running = true;
+    s.stopped = false;
     s.measured = vec![Vec::new(); checked.plan.trajectories.len()];
     s.report = None;
     s.message = Said::note("running on the arm (e-stop: X)");
@@ -379,6 +383,7 @@ fn dispatch(stack: &mut Option<Stack>, link: &Link, revision: u64) -> Reply {
 fn estop(stack: &mut Option<Stack>) -> Reply {
     match stack.as_mut() {
         Some(s) if s.running => {
+            s.stopped = true;
             s.message = Said::warning("E-STOP sent: waiting for the arm to stop");
             (vec![StackEffect::Stop], None)
         }
@@ -405,7 +410,7 @@ fn estop(stack: &mut Option<Stack>) -> Reply {
 fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
     if let Some(s) = stack.as_mut() {
         s.running = false;
-        s.message = ended(&report);
+        s.message = ended(&report, s.stopped);
         if report.status == PlanStatus::Done {
             s.board.finish();
         } else {
@@ -418,17 +423,17 @@ fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
     (vec![], None)
 }
 
-/// What a run's end says, with the next step.
-fn ended(report: &Report) -> Said {
+/// What a run's end says, with the next step: the operator's own e-stop is
+/// a warning, a fault an error.
+fn ended(report: &Report, stopped: bool) -> Said {
+    let again = format!("{}; next: replan, then confirm and dispatch", report.summary);
     match report.status {
         PlanStatus::Done => Said::success(format!(
             "{}; next: the cubes have moved, so detect or load the scene again before another plan",
             report.summary
         )),
-        _ => Said::error(format!(
-            "{}; next: replan, then confirm and dispatch",
-            report.summary
-        )),
+        _ if stopped => Said::warning(again),
+        _ => Said::error(again),
     }
 }
 

@@ -1287,6 +1287,22 @@ mod stacking {
             "{:?}",
             s.report
         );
+        // Stopped by the operator's e-stop, the end is a warning, not a fault.
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r2 }));
+        app.update(Msg::Stack(StackMsg::Dispatch { revision: r2 }));
+        app.update(Msg::Stack(StackMsg::Estop));
+        let checked = stack(&app).checked.clone().unwrap();
+        let report = crate::stack::Report::unsent(
+            crate::stack::PlanStatus::Failed,
+            "sim".into(),
+            r2,
+            &checked,
+            "stopped: the operator's e-stop".into(),
+        );
+        app.update(Msg::Stack(StackMsg::Done {
+            report: Box::new(report),
+        }));
+        assert_eq!(stack(&app).message.kind, Kind::Warning, "{:?}", stack(&app).message);
     }
 
     /// Issue 32: after a full stack the objects are done, not "dispatched",
