@@ -10,6 +10,7 @@
 pub mod evals;
 pub mod follow;
 pub mod host;
+pub mod names;
 pub mod probe;
 pub mod refusal;
 pub mod runtime;

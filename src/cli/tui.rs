@@ -227,6 +227,7 @@ pub fn run(args: TuiArgs) -> Result<()> {
     }
     let (mut runtime, preset) = runtime(&args.session, !args.no_train)?;
     let mut ui = Ui::new(args.session.preset.display().to_string());
+    ui.watching = args.session.detect.clone().filter(|d| d.is_dir());
     // The console works without the browser view: a port in use is a notice.
     let mut views: Vec<Box<dyn View>> = Vec::new();
     if !args.web.no_web {

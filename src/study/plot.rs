@@ -129,7 +129,8 @@ pub enum Figure<'a> {
 /// A named curve: (name, colour, (episode, value) points).
 pub type NamedCurve = (String, RGBColor, Vec<(f64, f64)>);
 /// A shaded band: (colour, (episode, mean, std)).
-pub type ShadedBand = (RGBColor, Vec<(f64, f64, f64)>);
+/// A band's name (whose seeds it is over), colour and (x, mean, std) points.
+pub type ShadedBand = (String, RGBColor, Vec<(f64, f64, f64)>);
 
 /// A chart of named curves over episodes, as the console showed it: its
 /// episodes and y-range, agent bands, raw points, reference levels and the
@@ -625,7 +626,7 @@ fn draw_chart<DB: DrawingBackend>(
     let plot = plot.margin(4, 12, 10, 0);
     let (x_lo, x_hi) = figure.x_range;
     let mut chart = curve_chart(&plot, figure.x_range, figure.y_range, &figure.y_label)?;
-    for (colour, band) in &figure.bands {
+    for (_, colour, band) in &figure.bands {
         let outline: Vec<(f64, f64)> = band
             .iter()
             .map(|&(x, m, s)| (x, m + s))
@@ -697,12 +698,18 @@ fn draw_chart<DB: DrawingBackend>(
             i += 1;
         }
     }
-    if !figure.bands.is_empty() {
+    for (name, colour, _) in &figure.bands {
+        let y = row(i);
+        legend.draw(&Rectangle::new(
+            [(16, y - 6), (60, y + 6)],
+            colour.mix(0.25).filled(),
+        ))?;
         legend.draw(&Text::new(
-            "shade: ± std over seeds",
-            (16, row(i)),
+            format!("{name} ± std over seeds"),
+            (70, y),
             left(15.0),
         ))?;
+        i += 1;
     }
     Ok(())
 }

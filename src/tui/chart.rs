@@ -3,6 +3,7 @@
 //! series it draws, as plain data that `view` renders and the tests check.
 
 use crate::app::{App, Run, RunId};
+use crate::rl::agent::AgentKind;
 use crate::rl::config::limits::MAX_LOGGED_MAGNITUDE;
 use crate::rl::train::EpisodeEvent;
 use ratatui::style::Color;
@@ -20,21 +21,31 @@ pub const LAST: usize = 100;
 /// The fewest episodes a zoom shows.
 const MIN_SPAN: f64 = 10.0;
 
-/// One colour per compared run, in marking order (Paul Tol's bright and
-/// TensorBoard-like hues, apart from the agents' terminal colours).
-pub const PALETTE: [(u8, u8, u8); 8] = [
-    (255, 112, 67),
-    (0, 119, 187),
-    (238, 51, 119),
-    (0, 153, 136),
-    (204, 51, 17),
-    (51, 187, 238),
-    (187, 187, 187),
-    (170, 51, 119),
-];
+/// Each agent's family of shades for the compared runs, lightest first: an
+/// agent is a hue, its seeds are shades of it (in marking order).
+pub fn family(agent: AgentKind) -> [(u8, u8, u8); 4] {
+    match agent {
+        AgentKind::Ibc => [(110, 200, 255), (30, 140, 220), (0, 90, 170), (0, 55, 120)],
+        AgentKind::Demo => [(255, 214, 90), (245, 170, 30), (215, 120, 0), (160, 85, 0)],
+        AgentKind::Ddpg => [
+            (255, 140, 200),
+            (230, 70, 150),
+            (180, 30, 110),
+            (120, 10, 75),
+        ],
+        AgentKind::Ebc => [(140, 220, 140), (60, 180, 80), (20, 130, 50), (10, 85, 30)],
+        AgentKind::Qfilter => [
+            (200, 170, 240),
+            (150, 110, 210),
+            (105, 65, 170),
+            (70, 35, 120),
+        ],
+    }
+}
 
-pub fn run_color(index: usize) -> Color {
-    let (r, g, b) = PALETTE[index % PALETTE.len()];
+/// The `shade`-th seed's colour in the agent's family (past four, they repeat).
+pub fn run_color(agent: AgentKind, shade: usize) -> Color {
+    let (r, g, b) = family(agent)[shade % 4];
     Color::Rgb(r, g, b)
 }
 
@@ -160,7 +171,7 @@ impl ChartView {
         selected: Option<&Run>,
         on_runs_tab: bool,
     ) -> bool {
-        let x_max = x_extent(app);
+        let extent = Extent::of(&self.shown(app));
         match c {
             ' ' if on_runs_tab => {
                 if let Some(r) = selected {
@@ -176,10 +187,10 @@ impl ChartView {
             '[' | ']' => self.step_smoothing(c == ']'),
             'w' => self.ema = !self.ema,
             'r' => self.raw = !self.raw,
-            '+' | '=' => self.zoom(0.5, x_max),
-            '-' => self.zoom(2.0, x_max),
-            '<' | ',' => self.pan(-0.25, x_max),
-            '>' | '.' => self.pan(0.25, x_max),
+            '+' | '=' => self.zoom(0.5, extent),
+            '-' => self.zoom(2.0, extent),
+            '<' | ',' => self.pan(-1.0, extent),
+            '>' | '.' => self.pan(1.0, extent),
             '0' => self.episodes = Episodes::All,
             'l' => self.episodes = Episodes::Last(LAST),
             'v' => self.scalar = self.scalar.next(),
@@ -206,18 +217,34 @@ impl ChartView {
         }
     }
 
-    /// The marked runs still in the core's list, with their colours.
+    /// The marked runs still in the core's list, with their colours: each
+    /// agent's family, a shade per seed in marking order.
     pub fn compared<'a>(&self, app: &'a App) -> Vec<(&'a Run, Color)> {
-        self.marked
-            .iter()
+        let runs: Vec<&Run> = self.marked.iter().filter_map(|&id| app.run(id)).collect();
+        runs.iter()
             .enumerate()
-            .filter_map(|(i, &id)| app.run(id).map(|r| (r, run_color(i))))
+            .map(|(i, r)| {
+                let shade = runs[..i].iter().filter(|o| o.agent == r.agent).count();
+                (*r, run_color(r.agent, shade))
+            })
             .collect()
     }
 
     /// The run's colour on the chart if it is marked.
-    pub fn color_of(&self, run: RunId) -> Option<Color> {
-        self.marked.iter().position(|&m| m == run).map(run_color)
+    pub fn color_of(&self, app: &App, run: RunId) -> Option<Color> {
+        self.compared(app)
+            .into_iter()
+            .find(|(r, _)| r.id == run)
+            .map(|(_, c)| c)
+    }
+
+    /// The runs the chart draws: the marked ones, else every run.
+    pub fn shown<'a>(&self, app: &'a App) -> Vec<&'a Run> {
+        if self.marked.is_empty() {
+            app.runs.iter().collect()
+        } else {
+            self.compared(app).into_iter().map(|(r, _)| r).collect()
+        }
     }
 
     fn step_smoothing(&mut self, more: bool) {
@@ -260,18 +287,24 @@ impl ChartView {
         self.smooth(&series(run, self.scalar))
     }
 
-    /// The episodes shown, within [0, x_max].
-    pub fn bounds(&self, x_max: f64) -> [f64; 2] {
+    /// The episodes shown, within [0, the furthest target]; the last n end at
+    /// the furthest episode reached.
+    pub fn bounds(&self, extent: Extent) -> [f64; 2] {
+        let x_max = extent.all;
         match self.episodes {
             Episodes::All => [0.0, x_max],
-            Episodes::Last(n) => [(x_max - n as f64).max(0.0), x_max],
+            Episodes::Last(n) => {
+                let hi = extent.reached.max(MIN_SPAN).min(x_max);
+                [(hi - n as f64).max(0.0), hi]
+            }
             Episodes::Range(lo, hi) => [lo.max(0.0), hi.min(x_max).max(lo + 1.0)],
         }
     }
 
     /// Scales the span shown by `factor` about its middle (all of it at most).
-    fn zoom(&mut self, factor: f64, x_max: f64) {
-        let [lo, hi] = self.bounds(x_max);
+    fn zoom(&mut self, factor: f64, extent: Extent) {
+        let x_max = extent.all;
+        let [lo, hi] = self.bounds(extent);
         let span = ((hi - lo) * factor).max(MIN_SPAN);
         if span >= x_max {
             self.episodes = Episodes::All;
@@ -282,26 +315,48 @@ impl ChartView {
         self.episodes = Episodes::Range(lo, lo + span);
     }
 
-    /// Moves the span by `fraction` of its width, within [0, x_max].
-    fn pan(&mut self, fraction: f64, x_max: f64) {
-        let [lo, hi] = self.bounds(x_max);
+    /// Moves the span by one step in `direction` (-1 left, 1 right), within
+    /// [0, x_max]: a twentieth of all the episodes, between half the span and
+    /// the whole span (so that twenty presses cross the axis, and no episode
+    /// is skipped).
+    fn pan(&mut self, direction: f64, extent: Extent) {
+        let x_max = extent.all;
+        let [lo, hi] = self.bounds(extent);
         let span = hi - lo;
         if span >= x_max {
             return;
         }
-        let lo = (lo + fraction * span).clamp(0.0, x_max - span);
+        let step = (x_max / PAN_STEPS).clamp(span / 2.0, span);
+        let lo = (lo + direction * step).clamp(0.0, x_max - span);
         self.episodes = Episodes::Range(lo, lo + span);
     }
 }
 
-/// The episode axis: the furthest target or episode of any run (10 at least).
-pub fn x_extent(app: &App) -> f64 {
-    app.runs
-        .iter()
-        .map(|r| r.target.max(r.episode()))
-        .max()
-        .unwrap_or(1)
-        .max(10) as f64
+/// Pan presses that cross the whole episode axis (when zoomed in far enough).
+pub const PAN_STEPS: f64 = 20.0;
+
+/// The episode axis of the runs shown: the furthest target or episode
+/// (`all`, 10 at least) and the furthest episode reached.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extent {
+    pub all: f64,
+    pub reached: f64,
+}
+
+impl Extent {
+    pub fn of(runs: &[&Run]) -> Extent {
+        let all = runs.iter().map(|r| r.target.max(r.episode())).max();
+        let reached = runs.iter().map(|r| r.episode()).max();
+        Extent {
+            all: all.unwrap_or(1).max(10) as f64,
+            reached: reached.unwrap_or(0) as f64,
+        }
+    }
+
+    /// Every run of the list, targets and episodes alike (the tests' axis).
+    pub fn upto(all: f64) -> Extent {
+        Extent { all, reached: all }
+    }
 }
 
 /// (episode, value) of the run's scalar, where it has one.
@@ -415,7 +470,7 @@ pub fn matching(app: &App, filter: &str) -> Result<Vec<RunId>, String> {
         None if filter.is_empty() => {
             return Err("filter: expected agent=ibc, seed=3 or a name".into())
         }
-        None => Box::new(move |r: &Run| r.name().contains(filter)),
+        None => Box::new(move |r: &Run| app.run_name(r.id).contains(filter)),
     };
     let runs: Vec<RunId> = app.runs.iter().filter(|r| test(r)).map(|r| r.id).collect();
     if runs.is_empty() {

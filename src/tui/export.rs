@@ -26,12 +26,12 @@ pub fn figure(app: &App, ui: &Ui) -> ChartFigure {
         bands: shown
             .bands
             .into_iter()
-            .map(|(c, b)| {
+            .map(|(name, c, b)| {
                 let b = b
                     .into_iter()
                     .filter(|p| p.0 >= framed.x[0] && p.0 <= framed.x[1])
                     .collect();
-                (rgb(c), b)
+                (name, rgb(c), b)
             })
             .collect(),
         points: shown.points.into_iter().map(|(c, p)| (rgb(c), p)).collect(),
@@ -54,7 +54,8 @@ pub fn write(app: &App, ui: &Ui, dir: &Path) -> Result<PathBuf, String> {
 }
 
 /// Where an export goes: beside the runs drawn (the parent of the first's
-/// directory: a study's folder), else `runs/`.
+/// directory), and for a study's run (`STUDY/runs/ibc-s1`) the study's
+/// folder; else `runs/`.
 pub fn directory(app: &App, ui: &Ui) -> PathBuf {
     let compared = ui.chart.compared(app);
     let first = match compared.first() {
@@ -65,8 +66,21 @@ pub fn directory(app: &App, ui: &Ui) -> PathBuf {
         .and_then(|r| r.dir.as_ref())
         .and_then(|d| d.parent())
         .filter(|p| !p.as_os_str().is_empty())
-        .map(Path::to_path_buf)
+        .map(|p| study_folder(p).unwrap_or(p).to_path_buf())
         .unwrap_or_else(|| PathBuf::from("runs"))
+}
+
+/// The study whose `runs/` folder this is (`study::Job::dir`): the folder
+/// above it, unless that is the working directory (`runs/` of `train`).
+fn study_folder(runs: &Path) -> Option<&Path> {
+    let study = runs
+        .parent()
+        .filter(|_| runs.file_name().is_some_and(|n| n == "runs"))?;
+    let here = std::env::current_dir().ok();
+    let is_here = study.as_os_str().is_empty()
+        || study == Path::new(".")
+        || (study.canonicalize().ok().is_some() && study.canonicalize().ok() == here);
+    (!is_here).then_some(study)
 }
 
 /// The terminal colours in the figure (the agents' as the study plots draw them).

@@ -30,8 +30,9 @@ pub struct Form {
     pub title: String,
     pub fields: Vec<Field>,
     pub focus: usize,
-    /// Why the last submit was refused.
+    /// Why the last submit was refused, and the field it is about (shown beside it).
     pub error: Option<String>,
+    pub error_at: usize,
     /// The values it opened with.
     initial: Vec<String>,
 }
@@ -45,6 +46,7 @@ impl Form {
             fields,
             focus: 0,
             error: None,
+            error_at: 0,
         }
     }
 
@@ -53,6 +55,18 @@ impl Form {
         let i = self.fields.iter().position(|f| f.label == label)?;
         let value = self.fields[i].value.trim();
         (value != self.initial[i].trim()).then_some(value)
+    }
+
+    /// A refused submit: the error goes beside the field it names (by its
+    /// label, as every message here starts), else beside the focused one.
+    pub fn refuse(&mut self, error: String) {
+        let named = self.fields.iter().position(|f| {
+            error
+                .strip_prefix(f.label)
+                .is_some_and(|rest| rest.starts_with([' ', ':']))
+        });
+        self.error_at = named.unwrap_or(self.focus);
+        self.error = Some(error);
     }
 
     pub fn next(&mut self) {
@@ -144,6 +158,18 @@ pub fn parse_point(label: &str, text: &str) -> Result<[f64; 3], String> {
             .ok()
             .filter(|v| v.is_finite())
             .ok_or_else(bad)?;
+    }
+    Ok(p)
+}
+
+/// A probe's point: "x, y, z" within the workspace the core accepts.
+pub fn parse_probe_point(label: &str, text: &str) -> Result<[f64; 3], String> {
+    let p = parse_point(label, text)?;
+    let w = crate::rl::config::limits::WORKSPACE;
+    if p.iter().any(|v| v.abs() > w) {
+        return Err(format!(
+            "{label} {text:?}: expected each of x, y, z within {w} m of the robot base"
+        ));
     }
     Ok(p)
 }

@@ -6,8 +6,10 @@
 //! keys become core messages; `view::draw` renders `App` and `Ui`.
 
 pub mod chart;
+pub mod domain;
 pub mod export;
 pub mod form;
+pub mod text;
 pub mod view;
 
 use crate::app::host::{Host, View};
@@ -109,6 +111,11 @@ pub struct Ui {
     pub stack_object: Option<Object>,
     /// The generator's last seed (g makes the next scene).
     pub stack_seed: u64,
+    /// The Stack tab's trajectories shown (PgUp/PgDn), and a popup's lines.
+    pub plan_scroll: text::Scroll,
+    pub popup_scroll: text::Scroll,
+    /// The folder the camera's frames are watched in (`tui --detect DIR`).
+    pub watching: Option<PathBuf>,
 }
 
 impl Ui {
@@ -128,6 +135,9 @@ impl Ui {
             stack_selected: 0,
             stack_object: None,
             stack_seed: 0,
+            plan_scroll: text::Scroll::default(),
+            popup_scroll: text::Scroll::default(),
+            watching: None,
         }
     }
 
@@ -158,8 +168,12 @@ impl Ui {
         if self.form.is_some() {
             return self.on_form_key(key, app);
         }
+        if let Some(lines) = scroll_lines(key.code).filter(|_| self.overlay.is_some()) {
+            self.popup_scroll.by(lines);
+            return vec![];
+        }
         if self.overlay.take().is_some() {
-            return vec![]; // any key closes a popup
+            return vec![]; // any other key closes a popup
         }
         let run = self.selected_run(app).map(|r| r.id);
         let control = |command| {
@@ -169,8 +183,15 @@ impl Ui {
         };
         match key.code {
             KeyCode::Char('q') => self.quit = true,
-            KeyCode::Char('?') => self.overlay = Some(Overlay::Help),
-            KeyCode::Char('m') => self.overlay = Some(Overlay::Messages),
+            KeyCode::Char('?') => {
+                self.overlay = Some(Overlay::Help);
+                self.popup_scroll = text::Scroll::default();
+            }
+            KeyCode::Char('m') => {
+                // The newest at the bottom, in view.
+                self.overlay = Some(Overlay::Messages);
+                self.popup_scroll = text::Scroll::at_end();
+            }
             KeyCode::Char('u') if self.web_url.is_some() => {
                 self.overlay = Some(Overlay::Url);
                 self.copy_url = true;
@@ -204,7 +225,7 @@ impl Ui {
             KeyCode::Char('x') => return control(Command::Stop),
             KeyCode::Char('h') => {
                 if let Some(r) = self.selected_run(app) {
-                    self.form = Some(hyper_form(r));
+                    self.form = Some(hyper_form(r, &app.run_name(r.id)));
                 }
             }
             KeyCode::Char('e') => {
@@ -282,6 +303,11 @@ impl Ui {
                         "x, y, z (m, robot base frame)",
                     )],
                 ));
+                return vec![];
+            }
+            KeyCode::PageUp | KeyCode::PageDown => {
+                self.plan_scroll
+                    .by(if key.code == KeyCode::PageUp { -1 } else { 1 });
                 return vec![];
             }
             KeyCode::Char('c') => StackMsg::Confirm { revision },
@@ -392,7 +418,7 @@ impl Ui {
                         self.form = None;
                         return msgs;
                     }
-                    Err(e) => form.error = Some(e),
+                    Err(e) => form.refuse(e),
                 }
             }
             _ => {}
@@ -452,7 +478,7 @@ fn open_form() -> Form {
     )
 }
 
-fn hyper_form(run: &crate::app::Run) -> Form {
+fn hyper_form(run: &crate::app::Run, name: &str) -> Form {
     let current = |f: fn(&crate::rl::config::AgentConfig) -> f64| {
         run.preset
             .as_ref()
@@ -461,10 +487,7 @@ fn hyper_form(run: &crate::app::Run) -> Form {
     };
     Form::new(
         FormKind::Hyper,
-        format!(
-            "Change {} from its next episode (blank: unchanged)",
-            run.name()
-        ),
+        format!("Change {name} from its next episode (blank: unchanged)"),
         vec![
             field(
                 "lambda_bc",
@@ -548,13 +571,23 @@ fn submit(form: &Form, app: &App, selected: Option<usize>) -> Result<Vec<Msg>, S
             if path.is_empty() {
                 return Err("path: expected a directory".into());
             }
-            Ok(vec![Msg::Follow(vec![PathBuf::from(path)])])
+            // Checked here, so that the form stays open with what was typed.
+            let dir = PathBuf::from(path);
+            if !dir.exists() {
+                return Err(format!("path {path:?}: no such file or directory"));
+            }
+            if !dir.is_dir() {
+                return Err(format!(
+                    "path {path:?}: not a directory (expected a run, a study's --out or a folder of runs)"
+                ));
+            }
+            Ok(vec![Msg::Follow(vec![dir])])
         }
         FormKind::StackEdit => Err("no object chosen".into()),
         FormKind::Filter => Err("the filter is the console's own".into()),
         FormKind::Probe => Ok(vec![Msg::Probe(ProbeMsg::Set {
-            goal: form::parse_point("goal", form.value("goal"))?,
-            obstacle: form::parse_point("obstacle", form.value("obstacle"))?,
+            goal: form::parse_probe_point("goal", form.value("goal"))?,
+            obstacle: form::parse_probe_point("obstacle", form.value("obstacle"))?,
         })]),
     }
 }
@@ -585,6 +618,9 @@ fn event_loop(
         if std::mem::take(&mut ui.copy_url) {
             if let Some(url) = &ui.web_url {
                 copy_to_clipboard(url)?;
+                // A terminal that prints the sequence instead of taking it
+                // writes over the popup: the next frame is drawn whole.
+                terminal.clear()?;
             }
         }
         next_frame += FRAME;
@@ -671,6 +707,17 @@ fn copy_to_clipboard(text: &str) -> std::io::Result<()> {
     let mut out = std::io::stdout().lock();
     write!(out, "\x1b]52;c;{encoded}\x07")?;
     out.flush()
+}
+
+/// The lines a popup's scroll key moves (up negative); `None` for other keys.
+fn scroll_lines(code: KeyCode) -> Option<isize> {
+    match code {
+        KeyCode::Up | KeyCode::Char('k') => Some(-1),
+        KeyCode::Down | KeyCode::Char('j') => Some(1),
+        KeyCode::PageUp => Some(-10),
+        KeyCode::PageDown => Some(10),
+        _ => None,
+    }
 }
 
 /// The scan's keys: `v` checks the move to the selected pose and, pressed

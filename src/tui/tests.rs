@@ -633,13 +633,16 @@ fn two_marked_runs_give_two_legend_entries_and_two_series() {
     assert!(!s.contains("IBC-DMP mean of 2"), "{s}");
     assert!(s.contains("2 runs compared"), "{s}");
     for i in 0..2 {
-        let drawn = cells_in(&app, &ui, chart::run_color(i));
+        let drawn = cells_in(&app, &ui, chart::run_color(AgentKind::Ibc, i));
         assert!(
             braille(&drawn) > 5,
             "run {i}'s curve in its colour: {drawn:?}"
         );
     }
-    assert_eq!(braille(&cells_in(&app, &ui, chart::run_color(2))), 0);
+    assert_eq!(
+        braille(&cells_in(&app, &ui, chart::run_color(AgentKind::Ibc, 2))),
+        0
+    );
 }
 
 /// Issue 25, item 2: TensorBoard's debiased exponential smoothing.
@@ -707,18 +710,19 @@ fn zoom_and_pan_move_the_episodes_shown() {
     };
     k(&mut ui, '+');
     assert_eq!(ui.chart.episodes, Episodes::Range(7.5, 22.5));
-    k(&mut ui, '<');
-    assert_eq!(ui.chart.bounds(30.0), [3.75, 18.75]);
+    let all = |n| chart::Extent::upto(n);
+    k(&mut ui, '>');
+    assert_eq!(ui.chart.bounds(all(30.0)), [15.0, 30.0], "half the span");
     for _ in 0..5 {
         k(&mut ui, '<');
     }
     assert_eq!(
-        ui.chart.bounds(30.0),
+        ui.chart.bounds(all(30.0)),
         [0.0, 15.0],
         "no further than episode 0"
     );
     k(&mut ui, '+');
-    let [lo, hi] = ui.chart.bounds(30.0);
+    let [lo, hi] = ui.chart.bounds(all(30.0));
     assert_eq!(hi - lo, 10.0, "ten episodes at least");
     let s = screen(&app, &ui, 120, 32);
     assert!(s.contains("ibc-s1"), "{s}");
@@ -727,8 +731,8 @@ fn zoom_and_pan_move_the_episodes_shown() {
     }
     assert_eq!(ui.chart.episodes, Episodes::All);
     k(&mut ui, 'l');
-    assert_eq!(ui.chart.bounds(300.0), [200.0, 300.0]);
-    assert_eq!(ui.chart.bounds(30.0), [0.0, 30.0]);
+    assert_eq!(ui.chart.bounds(all(300.0)), [200.0, 300.0]);
+    assert_eq!(ui.chart.bounds(all(30.0)), [0.0, 30.0]);
     k(&mut ui, '+');
     k(&mut ui, '0');
     assert_eq!(ui.chart.episodes, Episodes::All);
@@ -854,12 +858,12 @@ fn the_charts_range_and_band_are_finite_and_bounded_for_huge_and_non_finite_valu
     let area = ratatui::layout::Rect::new(0, 0, 80, 20);
     let band = vec![(1.0, 1e15, 1e-3), (30.0, 1e15, 1e-3)];
     let hatched = view::hatch(
-        &[(ratatui::style::Color::Red, band)],
+        &[(String::new(), ratatui::style::Color::Red, band)],
         [0.0, 30.0],
         [1e15 - 0.1, 1e15 + 0.1],
         area,
     );
-    let dots = &hatched[0].1;
+    let dots = &hatched[0].2;
     assert!(
         !dots.is_empty() && dots.len() <= 80 * 17 * 4,
         "{} dots",
@@ -870,14 +874,14 @@ fn the_charts_range_and_band_are_finite_and_bounded_for_huge_and_non_finite_valu
     for bad in hostile {
         let band = vec![(1.0, 0.0, bad), (30.0, bad, 1.0)];
         let hatched = view::hatch(
-            &[(ratatui::style::Color::Red, band)],
+            &[(String::new(), ratatui::style::Color::Red, band)],
             [0.0, 30.0],
             [-1.0, 1.0],
             area,
         );
-        assert!(hatched[0].1.len() <= 80 * 17 * 4);
+        assert!(hatched[0].2.len() <= 80 * 17 * 4);
         assert!(hatched[0]
-            .1
+            .2
             .iter()
             .all(|&(x, y)| x.is_finite() && y.is_finite()));
     }
@@ -905,7 +909,7 @@ fn the_charts_range_and_band_are_finite_and_bounded_for_huge_and_non_finite_valu
                     "({x}, {y}) in [{lo}, {hi}]"
                 );
             }
-            for (_, band) in &shown.bands {
+            for (_, _, band) in &shown.bands {
                 assert!(band.iter().all(|p| p.1.is_finite() && p.2.is_finite()));
             }
         }
@@ -919,10 +923,326 @@ fn a_chart_of_huge_values_is_drawn() {
     let mut ui = Ui::new("quick");
     for (w, h) in [(80, 24), (120, 36)] {
         let s = screen(&app, &ui, w, h);
-        assert!(s.contains("L-AR per episode"), "{s}");
+        assert!(
+            s.contains("L-AR per episode") || s.contains("L-AR, 10-ep mean"),
+            "{s}"
+        );
         assert!(s.contains("e12"), "the axis at the clip: {s}");
+        assert!(
+            s.contains("1.000e308"),
+            "the run panel's number in few columns: {s}"
+        );
     }
     ui.chart.marked = vec![0, 1];
     let s = screen(&app, &ui, 120, 36);
     assert!(s.contains("2 runs compared"), "{s}");
+}
+
+/// The app with a checked stacking plan of revision 1 (the runtime's work done here).
+fn app_with_plan() -> App {
+    let mut app = app();
+    let load = Msg::Stack(StackMsg::Load {
+        scene: Box::new(StackScene::generate(1, 0.002)),
+        source: "generated, seed 1".into(),
+    });
+    for e in app.update(load) {
+        if let Effect::Stack(crate::app::stack::StackEffect::Plan {
+            revision, scene, ..
+        }) = e
+        {
+            let checked = crate::stack::prepare(
+                &scene,
+                &crate::rl::policy::Policy::shipped(),
+                &Default::default(),
+            );
+            app.update(Msg::Stack(StackMsg::Planned {
+                revision,
+                result: Ok(Box::new(checked)),
+            }));
+        }
+    }
+    app
+}
+
+/// Issue 32, item 3: at 80x24 the plan's six rows scroll with their position
+/// shown, its title reads whole, a long status wraps with a mark, and `m`
+/// holds the status whole.
+#[test]
+fn at_80x24_the_plan_scrolls_with_its_position_and_the_status_reads_whole() {
+    let mut app = app_with_plan();
+    let mut ui = Ui::new("quick");
+    ui.tab = Tab::Stack;
+    let s = screen(&app, &ui, 80, 24);
+    assert!(s.contains("HOME -> via red"), "{s}");
+    assert!(
+        s.contains("plan of revision 1: c confirm, d dispatch ─"),
+        "the title whole:\n{s}"
+    );
+    assert!(
+        s.contains("rows 1-5 of 6 ↓ PgUp/PgDn"),
+        "the position:\n{s}"
+    );
+    assert!(!s.contains("via blue -> stack blue"), "{s}");
+    ui.on_key(key(KeyCode::PageDown), &app);
+    let s = screen(&app, &ui, 80, 24);
+    assert!(
+        s.contains("via blue -> stack blue") && s.contains("rows 2-6 of 6 ↑"),
+        "{s}"
+    );
+    assert!(!s.contains("HOME -> via red"), "{s}");
+    // The whole table at 140x40, no mark.
+    let s = screen(&app, &ui, 140, 40);
+    assert!(
+        s.contains("HOME -> via red") && s.contains("via blue -> stack blue"),
+        "{s}"
+    );
+    assert!(!s.contains("of 6"), "{s}");
+    // A long stop reason: wrapped in the status box, whole in `m`.
+    let reason = "stopped in trajectory 1 of 6 (HOME -> via red): the arm stopped mid-trajectory after 0.90 s: the operator's e-stop; ran to the end before it: none; not sent: the 5 after it; next: replan, then confirm and dispatch";
+    app.stack.as_mut().unwrap().message = crate::app::Said::new(crate::app::Kind::Warning, reason);
+    let s = screen(&app, &ui, 80, 24);
+    let flat = |s: &str| s.replace(['\n', '│', ' '], "");
+    assert!(
+        s.contains("the operator's") && s.contains("next: replan, then confirm and dispatch"),
+        "{s}"
+    );
+    ui.on_key(key(KeyCode::Char('m')), &app);
+    let all = screen(&app, &ui, 80, 24);
+    // The popup's columns only (the tab shows beside it).
+    let popup: String = all
+        .lines()
+        .map(|l| l.chars().skip(3).take(74).collect::<String>())
+        .collect();
+    assert!(flat(&popup).contains(&flat(reason)), "{all}");
+}
+
+/// Issue 32, item 3: the side panel's keys fit at 80 columns (and at 140),
+/// and name only what applies: a run followed from disk takes no commands.
+#[test]
+fn the_side_panel_shows_only_the_keys_that_apply_on_one_line() {
+    let mut app = app();
+    let ui = Ui::new("quick");
+    for (w, h) in [(80, 24), (140, 40)] {
+        let s = screen(&app, &ui, w, h);
+        assert!(s.contains("spc pause s save x stop h change"), "{s}");
+        assert!(s.contains("L-AR"), "{s}");
+    }
+    let s = screen(&app, &ui, 80, 24);
+    let title = s.lines().nth(1).unwrap();
+    assert!(
+        title.contains(" L-AR, 10-ep mean; ? keys "),
+        "a title that fits: {title}"
+    );
+    let status = s.lines().nth(23).unwrap();
+    assert!(
+        !status.contains("runs/ib") || status.contains("runs/ibc-s1"),
+        "{status}"
+    );
+    app.runs[0].status = RunStatus::Following;
+    let s = screen(&app, &ui, 80, 24);
+    assert!(s.contains("following: no commands; e evaluate"), "{s}");
+    assert!(!s.contains("s save"), "{s}");
+}
+
+/// Issue 32, item 4: the x range fits the runs shown; `l` is the last 100
+/// episodes of the furthest; a pan step is a share of the axis.
+#[test]
+fn the_chart_fits_the_runs_shown_and_pans_by_a_share_of_the_axis() {
+    let mut app = app();
+    // A live run far longer than the two compared.
+    app.runs[2].target = 500;
+    let mut ui = Ui::new("quick");
+    assert_eq!(
+        view::frame(&app, &ui).x,
+        [0.0, 500.0],
+        "all runs: the longest"
+    );
+    ui.chart.toggle(0);
+    ui.chart.toggle(1);
+    assert_eq!(
+        view::frame(&app, &ui).x,
+        [0.0, 30.0],
+        "the two marked: theirs"
+    );
+    ui.on_key(key(KeyCode::Char('l')), &app);
+    assert_eq!(
+        view::frame(&app, &ui).x,
+        [0.0, 12.0],
+        "up to the furthest episode"
+    );
+    ui.chart.marked.clear();
+    ui.chart.episodes = chart::Episodes::Range(234.0, 266.0);
+    for _ in 0..10 {
+        ui.on_key(key(KeyCode::Char('<')), &app);
+    }
+    assert_eq!(
+        ui.chart.episodes,
+        chart::Episodes::Range(0.0, 32.0),
+        "25 a press"
+    );
+}
+
+/// Issue 32, item 4: runs whose folders share a name are named by as much of
+/// their path as tells them apart; an agent's seeds are shades of its colour.
+#[test]
+fn runs_of_one_name_are_told_apart_and_seeds_are_shades_of_their_agent() {
+    let mut app = app();
+    let preset = Preset::shipped("quick").unwrap();
+    app.update(Msg::RunStarted {
+        run: 2,
+        dir: PathBuf::from("cmp/ibc-s1"),
+        agent: AgentKind::Ibc,
+        seed: 1,
+        preset: Box::new(preset),
+        target: 30,
+        history: vec![],
+    });
+    assert_eq!(app.run_name(0), "runs/ibc-s1");
+    assert_eq!(app.run_name(2), "cmp/ibc-s1");
+    assert_eq!(app.run_name(1), "ibc-s2");
+    let mut ui = Ui::new("quick");
+    ui.tab = Tab::Runs;
+    let s = screen(&app, &ui, 120, 32);
+    assert!(s.contains("runs/ibc-s1") && s.contains("cmp/ibc-s1"), "{s}");
+    ui.chart.toggle(0);
+    ui.chart.toggle(1);
+    let colors: Vec<_> = ui
+        .chart
+        .compared(&app)
+        .into_iter()
+        .map(|(_, c)| c)
+        .collect();
+    assert_eq!(
+        colors,
+        [
+            chart::run_color(AgentKind::Ibc, 0),
+            chart::run_color(AgentKind::Ibc, 1)
+        ]
+    );
+    assert_ne!(
+        chart::run_color(AgentKind::Ibc, 0),
+        chart::run_color(AgentKind::Demo, 0)
+    );
+    let figure = export::figure(&app, &ui);
+    assert_eq!(
+        figure.bands[0].0, "IBC-DMP ± std",
+        "the band names its agent"
+    );
+}
+
+/// Issue 32, item 4: in a study (`STUDY/runs/ibc-s1`) `P` writes in the study's folder.
+#[test]
+fn a_studys_chart_is_written_in_the_studys_folder() {
+    let mut app = app();
+    let preset = Preset::shipped("quick").unwrap();
+    app.update(Msg::RunStarted {
+        run: 2,
+        dir: PathBuf::from("runs/study/runs/demo-s1"),
+        agent: AgentKind::Demo,
+        seed: 1,
+        preset: Box::new(preset),
+        target: 30,
+        history: vec![],
+    });
+    let mut ui = Ui::new("quick");
+    ui.chart.toggle(2);
+    assert_eq!(export::directory(&app, &ui), PathBuf::from("runs/study"));
+}
+
+/// Issue 32, items 6 and 8: a refused value is shown beside its field and the
+/// form keeps what was typed; a probe outside the test domain is taken, and
+/// the Probe tab says which domain it is outside.
+#[test]
+fn refusals_stay_beside_their_field_and_a_probe_outside_the_domain_is_named() {
+    let mut app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('o')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "no/such/dir");
+    assert_eq!(ui.on_key(key(KeyCode::Enter), &app), []);
+    let form = ui.form.as_ref().expect("the form stays open");
+    assert_eq!(form.value("path"), "no/such/dir");
+    let s = screen(&app, &ui, 80, 24);
+    assert!(s.contains("no such file or directory"), "{s}");
+    ui.form = None;
+
+    ui.tab = Tab::Probe;
+    ui.on_key(key(KeyCode::Char('t')), &app);
+    ui.on_key(key(KeyCode::Tab), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "0.3, 0.3, x");
+    ui.on_key(key(KeyCode::Enter), &app);
+    let s = screen(&app, &ui, 80, 24);
+    let lines: Vec<&str> = s.lines().collect();
+    let field = lines
+        .iter()
+        .position(|l| l.contains("obstacle              0.3"))
+        .unwrap();
+    assert!(
+        lines[field + 2].contains("obstacle \"0.3, 0.3, x\""),
+        "beside its field:\n{s}"
+    );
+    ui.form = None;
+    ui.on_key(key(KeyCode::Char('t')), &app);
+    clear_field(&mut ui, &app);
+    type_text(&mut ui, &app, "0.9,0.9,0.1");
+    let msgs = ui.on_key(key(KeyCode::Enter), &app);
+    assert!(
+        matches!(&msgs[..], [Msg::Probe(ProbeMsg::Set { goal, .. })] if *goal == [0.9, 0.9, 0.1])
+    );
+    for m in msgs {
+        app.update(m);
+    }
+    let s = screen(&app, &ui, 80, 24);
+    assert!(
+        s.contains("goal outside the test domain of") && s.contains("paper: x 0.020..0.620, y"),
+        "{s}"
+    );
+}
+
+/// Issue 32, item 8: the help groups its keys, each description in its own
+/// column; a Stack scene's absence says what is running.
+#[test]
+fn the_help_is_grouped_and_the_stack_tab_says_what_is_watched() {
+    let app = app();
+    let mut ui = Ui::new("quick");
+    ui.on_key(key(KeyCode::Char('?')), &app);
+    let lines = view_help(80);
+    assert!(lines.iter().any(|l| l == "Stack tab"), "{lines:?}");
+    let text_column = lines
+        .iter()
+        .find_map(|l| {
+            l.strip_prefix(" 1-5, Tab")
+                .map(|rest| 9 + rest.len() - rest.trim_start().len())
+        })
+        .unwrap();
+    for l in &lines {
+        let head: String = l.chars().take(text_column).collect();
+        assert!(
+            !head.starts_with(' ') || head.trim().is_empty() || head.starts_with(" "),
+            "{l}"
+        );
+        assert!(!l.trim_start().starts_with("d dispatch"), "{l}");
+    }
+    let s = screen(&app, &ui, 140, 40);
+    assert!(
+        s.contains("Everywhere") && s.contains("Runs (Train and Runs tabs)"),
+        "{s}"
+    );
+    ui.overlay = None;
+    ui.tab = Tab::Stack;
+    ui.watching = Some(PathBuf::from("frames"));
+    let s = screen(&app, &ui, 80, 24);
+    assert!(
+        s.contains("Watching frames for the gripper camera's frames"),
+        "{s}"
+    );
+    assert!(!s.contains("stack --scene"), "{s}");
+}
+
+fn view_help(width: usize) -> Vec<String> {
+    view::help_lines(width)
+        .iter()
+        .map(|l| l.to_string())
+        .collect()
 }

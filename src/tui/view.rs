@@ -1,7 +1,8 @@
 //! Rendering: `draw` only reads the core's state and the console's own.
 
-use super::chart::{self, Episodes, Scalar, SMOOTHING};
+use super::chart::{self, Episodes, Extent, Scalar, SMOOTHING};
 use super::form::Form;
+use super::text::{cut, fit, position, wrap};
 use super::{Overlay, Tab, Ui, MIN_SIZE};
 use crate::app::{describe, App, EvalJob, EvalStatus, Kind, ProbeTarget, Run, RunStatus, Said};
 use crate::arm::Link;
@@ -31,13 +32,10 @@ pub fn agent_color(agent: AgentKind) -> Color {
     }
 }
 
-/// A followed run that has reached its target is done; else it may still grow.
+/// What the run is doing, in the page's words: a run read from its
+/// directory is "following" (another process writes it, or wrote it).
 fn status_text(run: &Run) -> &'static str {
-    if run.status == RunStatus::Following && run.episode() >= run.target {
-        "on disk"
-    } else {
-        run.status.label()
-    }
+    run.status.label()
 }
 
 fn status_color(status: &RunStatus) -> Color {
@@ -81,8 +79,8 @@ pub fn draw(f: &mut Frame, app: &App, ui: &Ui) {
         draw_form(f, form, area);
     } else {
         match ui.overlay {
-            Some(Overlay::Help) => draw_help(f, area),
-            Some(Overlay::Messages) => draw_all_messages(f, app, area),
+            Some(Overlay::Help) => draw_help(f, ui, area),
+            Some(Overlay::Messages) => draw_all_messages(f, app, ui, area),
             Some(Overlay::Url) => draw_url(f, ui, area),
             None => {}
         }
@@ -145,41 +143,101 @@ fn draw_messages(f: &mut Frame, app: &App, area: Rect) {
     f.render_widget(Paragraph::new(lines), area);
 }
 
-fn draw_all_messages(f: &mut Frame, app: &App, area: Rect) {
+/// Lines of `text` in `style`, wrapped to `width`; the first starts with
+/// `head` (dark), the rest are indented as far.
+fn wrapped(head: &str, text: &str, style: Style, width: usize) -> Vec<Line<'static>> {
+    let indent = head.chars().count();
+    wrap(text, width.saturating_sub(indent).max(1))
+        .into_iter()
+        .enumerate()
+        .map(|(i, part)| {
+            let lead = if i == 0 {
+                head.to_string()
+            } else {
+                " ".repeat(indent)
+            };
+            Line::from(vec![
+                Span::styled(lead, Style::new().dark_gray()),
+                Span::styled(part, style),
+            ])
+        })
+        .collect()
+}
+
+/// Every recent message whole, then what the stack, the scan and the camera
+/// say now (their status boxes may be too short to hold it), wrapped to `width`.
+fn message_lines(app: &App, ui: &Ui, width: usize) -> Vec<Line<'static>> {
+    let mut lines: Vec<Line> = Vec::new();
+    if app.notices.is_empty() {
+        lines.push(Line::from("no messages yet").dim());
+    }
+    for n in &app.notices {
+        let mut style = kind_style(n.kind);
+        if app.clock - n.at < FRESH {
+            style = style.bold();
+        }
+        lines.extend(wrapped(&format!("{} ", clock(n.at)), &n.text, style, width));
+    }
+    let mut now: Vec<(String, Style)> = Vec::new();
+    if let Some(note) = &ui.exported {
+        now.push((note.clone(), Style::new()));
+    }
+    if let Some(s) = &app.stack {
+        now.push((s.message.text.clone(), kind_style(s.message.kind)));
+    }
+    if !app.scan.message.text.is_empty() {
+        now.push((
+            app.scan.message.text.clone(),
+            kind_style(app.scan.message.kind),
+        ));
+    }
+    now.extend(camera_lines(app).into_iter().map(|l| {
+        let style = l.spans.first().map_or(l.style, |s| l.style.patch(s.style));
+        (l.to_string(), style)
+    }));
+    if !now.is_empty() {
+        lines.push(Line::from(""));
+        lines.push(Line::from("now").bold());
+        for (text, style) in now {
+            lines.extend(wrapped("  ", &text, style, width));
+        }
+    }
+    lines
+}
+
+fn draw_all_messages(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let rect = centered(
         area,
         area.width.saturating_sub(4),
         area.height.saturating_sub(4),
     );
+    let lines = message_lines(app, ui, rect.width.saturating_sub(2) as usize);
+    draw_scrolled(f, ui, rect, " messages, newest last ", lines);
+}
+
+/// A popup of `lines` (each at most its inner width) that scrolls with the
+/// arrow keys and PgUp/PgDn, its position at the bottom when it is longer.
+fn draw_scrolled(f: &mut Frame, ui: &Ui, rect: Rect, title: &str, lines: Vec<Line<'static>>) {
     f.render_widget(Clear, rect);
-    let lines: Vec<Line> = if app.notices.is_empty() {
-        vec![Line::from("no messages yet").dim()]
+    let visible = rect.height.saturating_sub(2) as usize;
+    let top = ui.popup_scroll.fit(lines.len(), visible);
+    let at = position("lines", top, visible, lines.len());
+    let bottom = if at.is_empty() {
+        " any key closes ".to_string()
     } else {
-        app.notices
-            .iter()
-            .map(|n| notice_line(n, app.clock))
-            .collect()
+        format!(" {at}  up/down PgUp/PgDn scroll, other keys close ")
     };
-    // The newest at the bottom, in view.
-    let inner = rect.height.saturating_sub(2) as usize;
-    let wrapped: usize = lines
-        .iter()
-        .map(|l| {
-            l.width()
-                .div_ceil(rect.width.saturating_sub(2).max(1) as usize)
-                .max(1)
-        })
-        .sum();
-    let scroll = wrapped.saturating_sub(inner) as u16;
+    let bottom = fit(
+        &[bottom, format!(" {at} ")],
+        rect.width.saturating_sub(2) as usize,
+    );
+    let shown: Vec<Line> = lines.into_iter().skip(top).take(visible).collect();
     f.render_widget(
-        Paragraph::new(lines)
-            .wrap(Wrap { trim: false })
-            .scroll((scroll, 0))
-            .block(
-                Block::bordered()
-                    .title(" messages, newest last ")
-                    .title_bottom(" any key closes "),
-            ),
+        Paragraph::new(shown).block(
+            Block::bordered()
+                .title(title.to_string())
+                .title_bottom(bottom),
+        ),
         rect,
     );
 }
@@ -252,7 +310,7 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     match ui.selected(app).map(|i| &app.runs[i]) {
         Some(r) => {
             spans.push(Span::styled(
-                format!(" {} ", r.name()),
+                format!(" {} ", cut(&app.run_name(r.id), 30)),
                 Style::new().bold().reversed(),
             ));
             spans.push(Span::raw(format!(
@@ -286,8 +344,13 @@ fn draw_status(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         spans.push(Span::raw(" | "));
     }
     spans.push(Span::raw(format!("elapsed {}", clock(app.clock))));
+    // The directory where it fits whole (the Runs tab shows it always).
     if let Some(d) = ui.selected(app).and_then(|i| app.runs[i].dir.as_ref()) {
-        spans.push(Span::raw(format!(" | {}", d.display())));
+        let dir = format!(" | {}", d.display());
+        let used: usize = spans.iter().map(|s| s.width()).sum();
+        if used + dir.chars().count() <= area.width as usize {
+            spans.push(Span::raw(dir));
+        }
     }
     f.render_widget(Paragraph::new(Line::from(spans)), area);
 }
@@ -327,8 +390,8 @@ fn band(curves: &[Vec<(f64, f64)>]) -> Band {
 /// What the chart draws, clipped to the episodes shown.
 #[derive(Default)]
 pub(super) struct Shown {
-    /// Agent bands (hatched) in their agent's colour.
-    pub bands: Vec<(Color, Band)>,
+    /// Agent bands (hatched): "IBC-DMP ± std", in their agent's colour.
+    pub bands: Vec<(String, Color, Band)>,
     /// Unsmoothed points, per colour.
     pub points: Vec<(Color, Vec<(f64, f64)>)>,
     /// Episodes that collided (L-AR only).
@@ -370,7 +433,7 @@ fn selected_run_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
             ));
             // Fig. 6 draws one agent per panel: the band only for the selected run's agent.
             if selected.map(|s| s.agent) == Some(agent) {
-                shown.bands.push((color, b));
+                shown.bands.push((band_name(agent), color, b));
             }
         }
         let alone = runs.len() == 1;
@@ -378,7 +441,11 @@ fn selected_run_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
             let is_selected = selected.map(|s| s.id) == Some(r.id);
             if alone || is_selected {
                 shown.lines.push(Curve(
-                    if is_selected { r.name() } else { String::new() },
+                    if is_selected {
+                        app.run_name(r.id)
+                    } else {
+                        String::new()
+                    },
                     color,
                     is_selected,
                     chart::within(&curve, bounds),
@@ -412,6 +479,11 @@ fn selected_run_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
     shown
 }
 
+/// A band's name in the legend: whose seeds it is over.
+fn band_name(agent: AgentKind) -> String {
+    format!("{} ± std", agent.label())
+}
+
 /// The chart with marks: each marked run's curve in its own colour, named, and
 /// the band of each agent with two marked runs or more.
 fn compared_runs_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
@@ -428,7 +500,9 @@ fn compared_runs_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
             .map(|(r, _)| view.curve(r))
             .collect();
         if curves.len() >= 2 {
-            shown.bands.push((agent_color(agent), band(&curves)));
+            shown
+                .bands
+                .push((band_name(agent), agent_color(agent), band(&curves)));
         }
     }
     for (r, color) in &compared {
@@ -437,7 +511,7 @@ fn compared_runs_view(app: &App, ui: &Ui, bounds: [f64; 2]) -> Shown {
             shown.points.push((*color, raw));
         }
         shown.lines.push(Curve(
-            r.name(),
+            app.run_name(r.id),
             *color,
             true,
             chart::within(&view.curve(r), bounds),
@@ -459,7 +533,7 @@ pub(super) struct Framed {
 /// What the Train chart shows now (drawn here, exported by `export`).
 pub(super) fn frame(app: &App, ui: &Ui) -> Framed {
     let view = &ui.chart;
-    let bounds = view.bounds(chart::x_extent(app));
+    let bounds = view.bounds(Extent::of(&view.shown(app)));
     let mut shown = if view.marked.is_empty() {
         selected_run_view(app, ui, bounds)
     } else {
@@ -476,7 +550,7 @@ pub(super) fn frame(app: &App, ui: &Ui) -> Framed {
     let band_edges: Vec<(f64, f64)> = shown
         .bands
         .iter()
-        .flat_map(|(_, b)| b.iter())
+        .flat_map(|(_, _, b)| b.iter())
         .filter(|p| p.0 >= bounds[0] && p.0 <= bounds[1])
         .flat_map(|&(x, m, s)| [(x, m - s), (x, m + s)])
         .collect();
@@ -519,11 +593,38 @@ pub(super) fn chart_title(app: &App, ui: &Ui) -> String {
     )
 }
 
+/// The chart's title, as long as fits in `width`: the whole, without the
+/// keys' hint, then the short names ("L-AR, 10-ep mean, 2 runs").
+fn chart_title_fit(app: &App, ui: &Ui, width: usize) -> String {
+    let view = &ui.chart;
+    let smoothing = if view.ema {
+        format!("EMA {:.2}", view.weight)
+    } else {
+        format!("{}-ep mean", view.window)
+    };
+    let compared = match view.compared(app).len() {
+        0 => String::new(),
+        n => format!(", {n} runs"),
+    };
+    let short = format!(" {}, {smoothing}{compared} ", view.scalar.label());
+    fit(
+        &[
+            format!(" {}; ? keys ", chart_title(app, ui)),
+            format!(" {} ", chart_title(app, ui)),
+            format!(" {}, {smoothing}{compared}; ? keys ", view.scalar.label()),
+            short,
+        ],
+        width,
+    )
+}
+
 fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let view = &ui.chart;
-    let mut block = Block::bordered().title(format!(" {}; ? keys ", chart_title(app, ui)));
+    let inner = area.width.saturating_sub(2) as usize;
+    let mut block = Block::bordered().title(chart_title_fit(app, ui, inner));
     if let Some(note) = &ui.exported {
-        block = block.title_bottom(format!(" {note} "));
+        // The export's path is read whole in `m` too.
+        block = block.title_bottom(cut(&format!(" {note} "), inner));
     }
     if app.runs.iter().all(|r| r.events.is_empty()) {
         let text = if app.runs.is_empty() {
@@ -607,15 +708,26 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 /// changes, raw points, collisions (`with_collided`), curves, reference levels.
 fn lar_datasets<'a>(
     shown: &'a Shown,
-    band_points: &'a [(Color, Vec<(f64, f64)>)],
+    band_points: &'a [(String, Color, Vec<(f64, f64)>)],
     change_lines: &'a [Vec<(f64, f64)>],
     reference_lines: &'a [Curve],
     with_collided: bool,
 ) -> Vec<Dataset<'a>> {
+    // Every legend name as wide as the widest, so that each fills its row of
+    // the legend's box (a shorter one let the lines behind show through).
+    let names = band_points
+        .iter()
+        .map(|b| b.0.as_str())
+        .chain(shown.lines.iter().map(|c| c.0.as_str()))
+        .chain(reference_lines.iter().map(|c| c.0.as_str()))
+        .chain(["collided", "h change"]);
+    let width = names.map(|n| n.chars().count()).max().unwrap_or(0);
+    let pad = |name: &str| format!("{name:<width$}");
     let mut datasets = Vec::new();
-    for (c, pts) in band_points {
+    for (name, c, pts) in band_points {
         datasets.push(
             Dataset::default()
+                .name(pad(name))
                 .marker(Marker::Braille)
                 .graph_type(GraphType::Scatter)
                 .style(Style::new().fg(*c).add_modifier(Modifier::DIM))
@@ -632,7 +744,7 @@ fn lar_datasets<'a>(
                     .add_modifier(Modifier::DIM),
             )
             .data(pts);
-        datasets.push(if i == 0 { d.name("h change") } else { d });
+        datasets.push(if i == 0 { d.name(pad("h change")) } else { d });
     }
     for (c, pts) in &shown.points {
         datasets.push(
@@ -646,7 +758,7 @@ fn lar_datasets<'a>(
     if with_collided {
         datasets.push(
             Dataset::default()
-                .name("collided")
+                .name(pad("collided"))
                 .marker(Marker::Dot)
                 .graph_type(GraphType::Scatter)
                 .style(Style::new().fg(Color::Red))
@@ -664,14 +776,14 @@ fn lar_datasets<'a>(
             .style(style)
             .data(pts);
         if !name.is_empty() {
-            d = d.name(name.clone());
+            d = d.name(pad(name));
         }
         datasets.push(d);
     }
     for Curve(name, color, _, pts) in reference_lines {
         datasets.push(
             Dataset::default()
-                .name(name.clone())
+                .name(pad(name))
                 .marker(Marker::Braille)
                 .graph_type(GraphType::Line)
                 .style(Style::new().fg(*color))
@@ -694,20 +806,20 @@ fn axis_number(v: f64) -> String {
 /// column per dot of the chart's width, interpolated between episodes; at most
 /// one dot per dot row of the chart in a column, whatever the values.
 pub(super) fn hatch(
-    bands: &[(Color, Band)],
+    bands: &[(String, Color, Band)],
     [x_lo, x_hi]: [f64; 2],
     [y_lo, y_hi]: [f64; 2],
     area: Rect,
-) -> Vec<(Color, Vec<(f64, f64)>)> {
+) -> Vec<(String, Color, Vec<(f64, f64)>)> {
     let dot_rows = area.height.saturating_sub(3).max(1) as usize * 4;
     let step = (y_hi - y_lo) / dot_rows as f64;
     let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
     bands
         .iter()
-        .map(|(c, b)| {
+        .map(|(name, c, b)| {
             let mut pts = Vec::new();
             let (Some(first), Some(last)) = (b.first(), b.last()) else {
-                return (*c, pts);
+                return (name.clone(), *c, pts);
             };
             // Every other dot column: a hatch that the curves stay readable through.
             for col in (0..=dot_columns).step_by(2) {
@@ -732,7 +844,7 @@ pub(super) fn hatch(
                     pts.extend((0..=dots).map(|k| (x, from + k as f64 * step)));
                 }
             }
-            (*c, pts)
+            (name.clone(), *c, pts)
         })
         .collect()
 }
@@ -770,8 +882,12 @@ fn quiet_corner<'a>(
 /// A line of the chart: its legend name (empty: none), colour, weight, points.
 pub(super) struct Curve(pub String, pub Color, pub bool, pub Vec<(f64, f64)>);
 
+/// A number of the run panel, in few columns at any size (1e308 is 1.000e308).
 fn opt(v: Option<f64>, precision: usize) -> String {
-    v.map_or("-".into(), |v| format!("{v:.precision$}"))
+    v.map_or("-".into(), |v| match v.abs() {
+        a if a >= 1e7 => format!("{v:.precision$e}"),
+        _ => format!("{v:.precision$}"),
+    })
 }
 
 fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
@@ -783,7 +899,8 @@ fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         );
         return;
     };
-    let block = Block::bordered().title(format!(" {} ", r.name()));
+    let name = cut(&app.run_name(r.id), area.width.saturating_sub(4) as usize);
+    let block = Block::bordered().title(format!(" {name} "));
     let inner = block.inner(area);
     f.render_widget(block, area);
     let [gauge_area, text_area] =
@@ -865,11 +982,19 @@ fn draw_run_panel(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
             }),
         ));
     }
-    text.push(Line::styled(
-        "space pause  s save  x stop  h change",
-        Style::new().dark_gray(),
-    ));
+    text.push(Line::styled(run_keys(r), Style::new().dark_gray()));
     f.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), text_area);
+}
+
+/// The keys that apply to the run, in the side panel's 34 columns.
+fn run_keys(r: &Run) -> &'static str {
+    match r.status {
+        RunStatus::Running | RunStatus::Starting => "spc pause s save x stop h change",
+        RunStatus::Paused => "spc resume s save x stop h change",
+        RunStatus::Queued => "queued: x takes it off",
+        RunStatus::Following => "following: no commands; e evaluate",
+        _ => "e evaluate its policy",
+    }
 }
 
 fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
@@ -880,13 +1005,13 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let selected = ui.selected(app);
     let rows = app.runs.iter().enumerate().map(|(i, r)| {
         let ma = r.moving_average(SMOOTHING).last().map(|p| p.1);
-        let mark = match ui.chart.color_of(r.id) {
+        let mark = match ui.chart.color_of(app, r.id) {
             Some(c) => Span::styled("■", Style::new().fg(c)),
             None => Span::raw(" "),
         };
         let row = Row::new([
             Cell::from(mark),
-            Cell::from(r.name()),
+            Cell::from(app.run_name(r.id)),
             Cell::from(Span::styled(
                 r.agent.label(),
                 Style::new().fg(agent_color(r.agent)),
@@ -921,13 +1046,19 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         Constraint::Length(5),
     ];
     let [table, detail] = Layout::vertical([Constraint::Min(3), Constraint::Length(4)]).areas(area);
+    let n = app.runs.len();
+    let title = fit(
+        &[
+            format!(" {n} runs (o opens a run, a study or a folder of runs; space marks one to compare, a its agent's, f by filter, c clears) "),
+            format!(" {n} runs (o opens; space marks to compare, a its agent's, f by filter, c clears) "),
+            format!(" {n} runs (o opens; space a f c mark to compare) "),
+        ],
+        table.width.saturating_sub(2) as usize,
+    );
     f.render_widget(
         Table::new(rows, widths)
             .header(header)
-            .block(Block::bordered().title(format!(
-                " {} runs (o opens a run, a study or a folder of runs; space marks one to compare, a its agent's, f by filter, c clears) ",
-                app.runs.len()
-            ))),
+            .block(Block::bordered().title(title)),
         table,
     );
     let mut lines = vec![];
@@ -947,9 +1078,17 @@ fn draw_runs(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 }
 
 fn draw_eval(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
-    let target = ui.selected(app).map(|i| app.runs[i].name());
+    let target = ui.selected(app).map(|i| app.run_name(app.runs[i].id));
+    let width = area.width.saturating_sub(2) as usize;
     let hint = match target {
-        Some(name) => format!(" e: evaluate {name}'s current policy   E: the shipped policy "),
+        Some(name) => fit(
+            &[
+                format!(" e: evaluate {name}'s current policy   E: the shipped policy "),
+                format!(" e: evaluate {name}   E: the shipped policy "),
+                " e: the selected run   E: the shipped policy ".to_string(),
+            ],
+            width,
+        ),
         None => " E: evaluate the shipped policy ".into(),
     };
     let block = Block::bordered().title(hint);
@@ -963,105 +1102,103 @@ fn draw_eval(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
         );
         return;
     }
-    let header = Row::new(["policy", "", "test L-AR", "collisions", "fixed goal"])
-        .style(Style::new().bold().underlined());
-    let mut rows = Vec::new();
-    for job in app.evals.iter().rev() {
-        rows.extend(eval_rows(job));
-    }
-    let widths = [
-        Constraint::Min(20),
-        Constraint::Length(6),
-        Constraint::Length(17),
-        Constraint::Length(11),
-        Constraint::Length(22),
+    let mut lines = vec![
+        Line::from(eval_columns("", "test L-AR", "collisions", "fixed goal"))
+            .bold()
+            .underlined(),
     ];
-    f.render_widget(Table::new(rows, widths).header(header), inner);
+    for job in app.evals.iter().rev() {
+        lines.extend(eval_lines(job, width));
+    }
+    let visible = inner.height as usize;
+    if lines.len() > visible {
+        // The newest first: older ones go below, said so.
+        let more = lines.len() + 1 - visible;
+        lines.truncate(visible.saturating_sub(1));
+        lines.push(Line::from(format!("... {more} more lines of older evaluations")).dark_gray());
+    }
+    f.render_widget(Paragraph::new(lines), inner);
 }
 
-fn eval_rows(job: &EvalJob) -> Vec<Row<'static>> {
-    let mut rows = Vec::new();
+/// "  ours   -5.657 +- 1.487  3.0 %       -4.987, no collision": the Eval tab's columns.
+fn eval_columns(who: &str, l_ar: &str, collisions: &str, fixed: &str) -> String {
+    format!("  {who:<6} {l_ar:<17} {collisions:<11} {fixed}")
+}
+
+/// One evaluation: its policy named whole, our numbers and the paper's, and
+/// the paths' measures (wrapped to `width`).
+fn eval_lines(job: &EvalJob, width: usize) -> Vec<Line<'static>> {
+    let mut lines: Vec<Line> = wrapped("", &job.label, Style::new().bold(), width);
     match &job.status {
         EvalStatus::Running { done, total } => {
-            let width = 20;
-            let filled = if *total == 0 { 0 } else { done * width / total };
-            rows.push(Row::new([
-                job.label.clone(),
-                "ours".into(),
-                format!(
-                    "{}{} {done}/{total}",
-                    "#".repeat(filled),
-                    ".".repeat(width - filled)
-                ),
-                String::new(),
-                String::new(),
-            ]));
+            let bar = 20;
+            let filled = if *total == 0 {
+                0
+            } else {
+                (done * bar / total).min(bar)
+            };
+            let what = if done < total {
+                "test episodes".to_string()
+            } else {
+                "test episodes done; now the fixed-goal case and the paths' measures".into()
+            };
+            let text = format!(
+                "{}{} {done}/{total} {what}",
+                "#".repeat(filled),
+                ".".repeat(bar - filled)
+            );
+            lines.extend(wrapped("  ours   ", &text, Style::new(), width));
         }
-        EvalStatus::Failed(m) => rows.push(
-            Row::new([
-                job.label.clone(),
-                "ours".into(),
-                m.clone(),
-                String::new(),
-                String::new(),
-            ])
-            .red(),
-        ),
+        EvalStatus::Failed(m) => {
+            lines.extend(wrapped("  ours   ", m, kind_style(Kind::Error), width))
+        }
         EvalStatus::Done(r) => {
-            rows.push(Row::new([
-                job.label.clone(),
-                "ours".into(),
-                format!("{:.3} +- {:.3}", r.l_ar_mean, r.l_ar_std),
-                format!("{:.1} %", 100.0 * r.collision_rate),
-                format!(
-                    "{:.3}, {}",
-                    r.fixed.l_ar,
-                    if r.fixed.collided {
-                        "collides"
-                    } else {
-                        "no collision"
-                    }
-                ),
-            ]));
+            let fixed = format!(
+                "{:.3}, {}",
+                r.fixed.l_ar,
+                if r.fixed.collided {
+                    "collides"
+                } else {
+                    "no collision"
+                }
+            );
+            lines.push(Line::from(eval_columns(
+                "ours",
+                &format!("{:.3} +- {:.3}", r.l_ar_mean, r.l_ar_std),
+                &format!("{:.1} %", 100.0 * r.collision_rate),
+                &fixed,
+            )));
             if let Some(p) = &r.paths_mean {
-                let gap = r
-                    .optimality_gap
-                    .as_ref()
-                    .map_or(String::new(), |g| format!("gap {:.2}", g.mean));
-                rows.push(
-                    Row::new([
-                        format!(
-                            "  paths: {:.2} x straight, top {:.2} m",
-                            p.length_ratio, p.highest_point
-                        ),
-                        String::new(),
-                        format!("{:.3} m out", p.outside_region),
-                        gap,
-                        r.fixed_path.map_or(String::new(), |f| {
-                            format!("{:.2} x, top {:.2} m", f.length_ratio, f.highest_point)
-                        }),
-                    ])
-                    .gray(),
+                let mut text = format!(
+                    "{:.2} x straight, top {:.2} m, {:.3} m out of the region",
+                    p.length_ratio, p.highest_point, p.outside_region
                 );
+                if let Some(g) = &r.optimality_gap {
+                    text += &format!(", gap {:.2}", g.mean);
+                }
+                if let Some(fp) = r.fixed_path {
+                    text += &format!(
+                        "; fixed goal {:.2} x, top {:.2} m",
+                        fp.length_ratio, fp.highest_point
+                    );
+                }
+                lines.extend(wrapped("  paths  ", &text, Style::new().gray(), width));
             }
         }
     }
     if let Some(p) = job.agent.and_then(paper_scores) {
-        rows.push(
-            Row::new([
-                format!(
-                    "  {} in the paper",
-                    job.agent.map(|a| a.label()).unwrap_or("")
-                ),
-                "paper".into(),
-                format!("{:.3} +- {:.3}", p.test.mean, p.test.std),
-                format!("{:.1} %", 100.0 * p.collision_rate.mean),
-                p.fixed_goal.clone(),
-            ])
+        let who = job.agent.map(|a| a.label()).unwrap_or("");
+        lines.push(
+            Line::from(eval_columns(
+                "paper",
+                &format!("{:.3} +- {:.3}", p.test.mean, p.test.std),
+                &format!("{:.1} %", 100.0 * p.collision_rate.mean),
+                &format!("{} ({who} in the paper)", p.fixed_goal),
+            ))
             .dark_gray(),
         );
     }
-    rows
+    lines
 }
 
 fn draw_probe(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
@@ -1100,8 +1237,12 @@ fn probe_text(app: &App, ui: &Ui) -> Vec<Line<'static>> {
         Line::from(format!("  policy    {policy}")),
         Line::raw(""),
     ];
+    // Taken, but said: the policy never saw such a scene.
+    for w in super::domain::probe_warnings(app) {
+        text.extend(wrapped("", &w, kind_style(Kind::Warning), 32));
+    }
     match (&p.result, &p.error) {
-        (_, Some(e)) => text.push(Line::raw(e.clone()).red()),
+        (_, Some(e)) => text.extend(wrapped("", e, kind_style(Kind::Error), 32)),
         (Some(r), None) => {
             let ep = &r.episode;
             text.push(Line::raw(r.label.clone()).dark_gray());
@@ -1127,7 +1268,6 @@ fn probe_text(app: &App, ui: &Ui) -> Vec<Line<'static>> {
         }
         (None, None) => text.push(Line::raw("rolling out ...")),
     }
-    text.push(Line::raw(""));
     text.push(Line::raw("arrows x/y, PgUp/PgDn z: 1 cm").dark_gray());
     text.push(Line::raw("g goal  b obstacle  t type").dark_gray());
     text.push(Line::raw("p next policy  e evaluate it").dark_gray());
@@ -1301,7 +1441,12 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
 }
 
 fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
-    let height = form.fields.len() as u16 * 2 + 5;
+    let inner = 74usize;
+    let error: Vec<String> = form
+        .error
+        .as_deref()
+        .map_or(vec![], |e| wrap(e, inner - 22));
+    let height = form.fields.len() as u16 * 2 + 4 + error.len() as u16;
     let rect = centered(area, 76, height);
     f.render_widget(Clear, rect);
     let block = Block::bordered()
@@ -1324,9 +1469,15 @@ fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
             format!("{:<22}{}", "", fl.hint),
             Style::new().dark_gray(),
         ));
-    }
-    if let Some(e) = &form.error {
-        lines.push(Line::styled(e.clone(), Style::new().fg(Color::Red)));
+        if i == form.error_at {
+            // Refused: why, beside the field it is about.
+            for e in &error {
+                lines.push(Line::styled(
+                    format!("{:<22}{e}", ""),
+                    kind_style(Kind::Refusal),
+                ));
+            }
+        }
     }
     f.render_widget(
         Paragraph::new(lines)
@@ -1336,134 +1487,231 @@ fn draw_form(f: &mut Frame, form: &Form, area: Rect) {
     );
 }
 
-const HELP: &[(&str, &str)] = &[
-    ("1-5, Tab", "switch tab: Train, Runs, Eval, Probe, Stack"),
+/// The help's groups of keys: (group, [(keys, what they do)]).
+type KeyGroup = (&'static str, &'static [(&'static str, &'static str)]);
+
+const HELP: &[KeyGroup] = &[
     (
-        "X",
-        "e-stop: the arm stops at once (any tab, also in a form)",
+        "Everywhere",
+        &[
+            ("1-5, Tab", "switch tab: Train, Runs, Eval, Probe, Stack"),
+            (
+                "X",
+                "e-stop: the arm stops at once (any tab, also in a form)",
+            ),
+            ("m", "every recent message and the stack's status, whole"),
+            ("u", "the browser view's URL with its token"),
+            ("?", "these keys (up/down, PgUp/PgDn scroll a popup)"),
+            ("q, Ctrl-C", "quit: live runs are stopped and checkpointed"),
+        ],
     ),
     (
-        "m / u",
-        "recent messages, whole / the browser view's URL with token",
+        "Runs (Train and Runs tabs)",
+        &[
+            ("up/down, j/k", "select a run"),
+            ("space, p", "pause / resume the selected run"),
+            ("s", "save a checkpoint of the selected run now"),
+            (
+                "x",
+                "stop the selected run (checkpointed; --resume continues it)",
+            ),
+            (
+                "n",
+                "start runs: agent, seeds, episodes, preset (two at once)",
+            ),
+            (
+                "h",
+                "change lambda_BC, noise, learning rates of the selected run",
+            ),
+            (
+                "o",
+                "open run directories (a run, a study, a folder of runs)",
+            ),
+            (
+                "e / E",
+                "evaluate the selected run's policy / the shipped one",
+            ),
+        ],
+    ),
+    ("Chart (Train and Runs tabs)", chart::KEYS),
+    (
+        "Probe tab",
+        &[
+            ("arrows", "nudge the goal or obstacle 1 cm in x, y"),
+            ("PgUp/PgDn", "nudge it 1 cm in z"),
+            ("g / b", "choose the goal / the obstacle"),
+            ("t", "type both"),
+            ("p / e", "next policy / evaluate it"),
+        ],
     ),
     (
         "Stack tab",
-        "g new scene; up/down object; t type its position; c confirm; d dispatch; r replan",
+        &[
+            ("g", "generate a new scene"),
+            ("up/down, t", "select an object; type its position"),
+            ("c / d", "confirm / dispatch the plan shown"),
+            ("r", "replan"),
+            ("PgUp/PgDn", "scroll the plan's trajectories"),
+        ],
     ),
     (
-        "scan (Gen3)",
-        "v check the move to the scan pose, v again to move; w next pose; V save the tool's pose",
+        "Scan (Stack tab, on a Gen3)",
+        &[
+            ("v", "check the move to the scan pose; v again moves"),
+            ("w", "the next scan pose"),
+            ("V", "save the tool's pose as a scan pose"),
+        ],
     ),
-    ("up/down, j/k", "select a run"),
-    ("space, p", "pause / resume the selected run"),
-    ("s", "save a checkpoint of the selected run now"),
-    (
-        "x",
-        "stop the selected run (checkpointed; --resume continues it)",
-    ),
-    (
-        "n",
-        "start runs: agent, seeds, episodes, preset (two at once)",
-    ),
-    (
-        "h",
-        "change lambda_BC, noise, learning rates of the selected run",
-    ),
-    (
-        "o",
-        "open run directories (a run, a study, a folder of runs)",
-    ),
-    (
-        "e / E",
-        "evaluate the selected run's policy / the shipped one",
-    ),
-    (
-        "Probe tab",
-        "arrows, PgUp/PgDn nudge; g/b goal/obstacle; t type; p policy",
-    ),
-    ("q, Ctrl-C", "quit: live runs are stopped and checkpointed"),
 ];
 
-fn draw_help(f: &mut Frame, area: Rect) {
-    let width = area.width.saturating_sub(4).min(120);
-    // The chart's keys before the last entry (quit).
-    let (quit, rest) = HELP.split_last().expect("help has entries");
-    let lines: Vec<Line> = rest
+/// The help's lines at `width`: each group's name, then its keys in one
+/// column and what they do beside them, wrapped within their own column.
+pub(super) fn help_lines(width: usize) -> Vec<Line<'static>> {
+    let keys_width = HELP
         .iter()
-        .chain(chart::KEYS)
-        .chain([quit])
-        .map(|(k, v)| {
-            Line::from(vec![
-                Span::styled(format!("{k:<14}"), Style::new().bold().fg(Color::Cyan)),
-                Span::raw(*v),
-            ])
-        })
-        .collect();
-    // Each entry wrapped to the popup's width, so none is cut.
-    let inner = width.saturating_sub(2).max(1) as usize;
-    let height: usize = lines.iter().map(|l| l.width().div_ceil(inner).max(1)).sum();
-    let rect = centered(area, width, height as u16 + 2);
-    f.render_widget(Clear, rect);
-    f.render_widget(
-        Paragraph::new(lines).wrap(Wrap { trim: false }).block(
-            Block::bordered()
-                .title(" keys ")
-                .title_bottom(" any key closes "),
-        ),
-        rect,
-    );
+        .flat_map(|(_, keys)| keys.iter())
+        .map(|(k, _)| k.chars().count())
+        .max()
+        .unwrap_or(0)
+        + 3;
+    let mut lines = Vec::new();
+    for (i, (group, keys)) in HELP.iter().enumerate() {
+        if i > 0 {
+            lines.push(Line::from(""));
+        }
+        lines.push(Line::from(*group).bold().underlined());
+        for (k, what) in keys.iter() {
+            let parts = wrap(what, width.saturating_sub(keys_width).max(10));
+            for (j, part) in parts.into_iter().enumerate() {
+                let key = if j == 0 {
+                    format!(" {k}")
+                } else {
+                    String::new()
+                };
+                lines.push(Line::from(vec![
+                    Span::styled(
+                        format!("{key:<keys_width$}"),
+                        Style::new().bold().fg(Color::Cyan),
+                    ),
+                    Span::raw(part),
+                ]));
+            }
+        }
+    }
+    lines
+}
+
+fn draw_help(f: &mut Frame, ui: &Ui, area: Rect) {
+    let width = area.width.saturating_sub(4).min(90);
+    let lines = help_lines(width.saturating_sub(2) as usize);
+    let height = (lines.len() as u16 + 2).min(area.height.saturating_sub(2));
+    let rect = centered(area, width, height);
+    draw_scrolled(f, ui, rect, " keys ", lines);
 }
 
 /// The Stack tab: the scene's proposals, the six planned paths with their
 /// verdicts, and a top view of the table.
 fn draw_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
     let Some(s) = &app.stack else {
-        let text = "No stacking scene yet: g generates one (section VII-A's placements), or start with `ibcdmp stack --scene FILE` for a file, or `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) from the gripper camera.";
-        let mut lines = vec![Line::from(text), Line::from(arm_line(app, None))];
-        lines.extend(scan_lines(app));
-        lines.push(Line::from(""));
-        lines.extend(camera_lines(app));
-        f.render_widget(
-            Paragraph::new(lines)
-                .wrap(Wrap { trim: true })
-                .block(Block::bordered().title(" stacking ")),
-            area,
-        );
+        draw_no_stack(f, app, ui, area);
         return;
     };
     let [left, right] =
         Layout::horizontal([Constraint::Min(60), Constraint::Length(44)]).areas(area);
-    let camera_height = if app.camera.is_some() { 7 } else { 0 };
-    // The plan's six rows and a header; what is left goes to the status, so
-    // that a run's stop reason is read whole.
-    let [objects, camera, plan, message] = Layout::vertical([
-        Constraint::Length(8),
-        Constraint::Length(camera_height),
-        Constraint::Length(9),
-        Constraint::Min(5),
-    ])
-    .areas(left);
-    if app.camera.is_some() {
-        f.render_widget(
-            Paragraph::new(camera_lines(app))
-                .wrap(Wrap { trim: true })
-                .block(Block::bordered().title(" gripper camera ")),
-            camera,
-        );
-    }
-
-    draw_stack_objects(f, s, ui, objects);
-    draw_stack_plan(f, app, s, plan);
-    let mut status = vec![Line::from(arm_line(app, s.running_trajectory()))];
-    status.extend(scan_lines(app));
-    status.push(said_line(&s.message));
-    f.render_widget(
-        Paragraph::new(status)
-            .wrap(Wrap { trim: true })
-            .block(Block::bordered().title(" status ")),
-        message,
+    let width = left.width.saturating_sub(2) as usize;
+    let mut status: Vec<Line> = wrapped(
+        "",
+        &arm_line(app, s.running_trajectory()),
+        Style::new(),
+        width,
     );
+    for line in scan_lines(app) {
+        let style = line
+            .spans
+            .first()
+            .map_or(line.style, |sp| line.style.patch(sp.style));
+        status.extend(wrapped("", &line.to_string(), style, width));
+    }
+    status.extend(wrapped(
+        "",
+        &s.message.text,
+        kind_style(s.message.kind),
+        width,
+    ));
+    let camera: Vec<Line> = camera_lines(app)
+        .into_iter()
+        .flat_map(|l| {
+            let style = l
+                .spans
+                .first()
+                .map_or(l.style, |sp| l.style.patch(sp.style));
+            wrapped("", &l.to_string(), style, width)
+        })
+        .collect();
+    let heights = stack_heights(left.height, camera.len(), status.len());
+    let [objects, camera_area, plan, message] =
+        Layout::vertical(heights.map(Constraint::Length)).areas(left);
+    draw_stack_objects(f, s, ui, objects);
+    if !camera.is_empty() {
+        draw_lines(f, camera_area, " gripper camera ", camera);
+    }
+    draw_stack_plan(f, app, s, ui, plan);
+    draw_lines(f, message, " status ", status);
     draw_stack_top(f, s, right);
+}
+
+/// The Stack tab's left column, top to bottom: the objects' table (all
+/// five), the camera's findings, the plan's rows and the status. The plan
+/// keeps two rows at least, then the status gets what it needs, then the
+/// camera, then the plan its six rows; what is left goes to the status.
+fn stack_heights(height: u16, camera_lines: usize, status_lines: usize) -> [u16; 4] {
+    const OBJECTS: u16 = 8;
+    const PLAN_ALL: u16 = 9;
+    const PLAN_LEAST: u16 = 5;
+    let objects = OBJECTS.min(height);
+    let rest = height - objects;
+    let boxed = |n: usize| if n == 0 { 0 } else { n as u16 + 2 };
+    let free = rest.saturating_sub(PLAN_LEAST);
+    let status = boxed(status_lines.max(1)).min(free);
+    let camera = boxed(camera_lines).min(free - status);
+    let plan = (rest - status - camera).min(PLAN_ALL);
+    [objects, camera, plan, rest - camera - plan]
+}
+
+/// Wrapped `lines` in a bordered box; cut with a mark saying where the rest is.
+fn draw_lines(f: &mut Frame, area: Rect, title: &str, mut lines: Vec<Line<'static>>) {
+    let visible = area.height.saturating_sub(2) as usize;
+    if lines.len() > visible && visible > 0 {
+        let more = lines.len() + 1 - visible;
+        lines.truncate(visible - 1);
+        lines.push(Line::from(format!("... {more} more lines: m shows them whole")).dark_gray());
+    }
+    f.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title(title.to_string())),
+        area,
+    );
+}
+
+/// The Stack tab before a scene: what makes one, and what is running (the
+/// arm, the scan, a camera folder watched).
+fn draw_no_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
+    let text = match &ui.watching {
+        Some(dir) => format!(
+            "Watching {} for the gripper camera's frames: none detected yet. The first frame detected makes the scene here; g generates one meanwhile (section VII-A's placements).",
+            dir.display()
+        ),
+        None => "No stacking scene yet: g generates one (section VII-A's placements), or start the console with `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) for the gripper camera's frames.".into(),
+    };
+    let mut lines = vec![Line::from(text), Line::from(arm_line(app, None))];
+    lines.extend(scan_lines(app));
+    lines.push(Line::from(""));
+    lines.extend(camera_lines(app));
+    f.render_widget(
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: true })
+            .block(Block::bordered().title(" stacking ")),
+        area,
+    );
 }
 
 /// The scene's objects: where each is and its proposal's status.
@@ -1502,51 +1750,80 @@ fn draw_stack_objects(f: &mut Frame, s: &crate::app::stack::Stack, ui: &Ui, area
     );
 }
 
-/// The plan's trajectories, each with its checks' verdict or what it did on the arm.
-fn draw_stack_plan(f: &mut Frame, app: &App, s: &crate::app::stack::Stack, area: Rect) {
-    let report = s.report.as_ref();
+/// A trajectory's verdict, or what it did on the arm, and its colour.
+fn plan_outcome(s: &crate::app::stack::Stack, i: usize) -> (String, Color) {
+    let Some(c) = &s.checked else {
+        return (String::new(), Color::Reset);
+    };
+    let (t, v) = (&c.plan.trajectories[i], &c.verdicts[i]);
+    let outcome = s.report.as_ref().and_then(|r| r.trajectories.get(i));
+    let ran = outcome
+        .and_then(|o| o.reaching_error)
+        .map_or(String::new(), |e| format!("reached, {:.1} mm", e * 1e3));
+    match (&v.refused, outcome.and_then(|o| o.error.as_ref())) {
+        (Some(r), _) => (format!("REFUSED: {r}"), Color::Red),
+        (None, Some(e)) => (format!("FAULT: {e}"), Color::Red),
+        (None, None) if !ran.is_empty() => (ran, Color::Green),
+        (None, None) if s.running && s.measured.get(i).is_some_and(|m| !m.is_empty()) => {
+            ("running".into(), Color::Yellow)
+        }
+        (None, None) => match &t.refined {
+            Some(r) => (
+                format!("ok, refined (moved up to {:.0} mm)", r.change * 1e3),
+                Color::Cyan,
+            ),
+            None => ("ok".into(), Color::Reset),
+        },
+    }
+}
+
+/// The plan's trajectories, each with its checks' verdict or what it did on
+/// the arm; the rows scroll (PgUp/PgDn) with their position in the title.
+fn draw_stack_plan(f: &mut Frame, app: &App, s: &crate::app::stack::Stack, ui: &Ui, area: Rect) {
+    let total = s
+        .checked
+        .as_ref()
+        .map_or(0, |c| c.plan.trajectories.len().min(c.verdicts.len()));
+    let visible = area.height.saturating_sub(3) as usize;
+    let top = ui.plan_scroll.fit(total, visible);
+    // The result column's width: a cut one is read whole in the status and `m`.
+    let result_width = area.width.saturating_sub(2 + 26 + 7 + 2) as usize;
     let plan_rows: Vec<Row> = match &s.checked {
-        Some(c) => c
-            .plan
-            .trajectories
-            .iter()
-            .zip(&c.verdicts)
-            .enumerate()
-            .map(|(i, (t, v))| {
-                let outcome = report.and_then(|r| r.trajectories.get(i));
-                let ran = outcome
-                    .and_then(|o| o.reaching_error)
-                    .map_or(String::new(), |e| format!("reached, {:.1} mm", e * 1e3));
-                let (text, color) = match (&v.refused, outcome.and_then(|o| o.error.as_ref())) {
-                    (Some(r), _) => (format!("REFUSED: {r}"), Color::Red),
-                    (None, Some(e)) => (format!("FAULT: {e}"), Color::Red),
-                    (None, None) if !ran.is_empty() => (ran, Color::Green),
-                    (None, None)
-                        if s.running && s.measured.get(i).is_some_and(|m| !m.is_empty()) =>
-                    {
-                        ("running".into(), Color::Yellow)
-                    }
-                    (None, None) => match &t.refined {
-                        Some(r) => (
-                            format!("ok, refined (moved up to {:.0} mm)", r.change * 1e3),
-                            Color::Cyan,
-                        ),
-                        None => ("ok".into(), Color::Reset),
-                    },
-                };
+        Some(c) => (top..(top + visible).min(total))
+            .map(|i| {
+                let (text, color) = plan_outcome(s, i);
                 Row::new(vec![
-                    Cell::from(t.label.clone()),
-                    Cell::from(format!("{:.1} s", v.duration)),
-                    Cell::from(text).style(Style::new().fg(color)),
+                    Cell::from(c.plan.trajectories[i].label.clone()),
+                    Cell::from(format!("{:.1} s", c.verdicts[i].duration)),
+                    Cell::from(cut(&text, result_width)).style(Style::new().fg(color)),
                 ])
             })
             .collect(),
         None => vec![Row::new(vec!["planning ..."])],
     };
-    let current = if s.plan_is_current() {
-        ""
+    let (current, short) = if s.plan_is_current() {
+        ("", "")
     } else {
-        " (out of date)"
+        (" (out of date)", ", old")
+    };
+    let r = s.plan_revision;
+    let title = fit(
+        &[
+            format!(
+                " plan of revision {r}{current} ({}): c confirm, d dispatch ",
+                app.planning_label_of(&s.planning)
+            ),
+            format!(" plan of revision {r}{current}: c confirm, d dispatch "),
+            format!(" plan r{r}{short}: c confirm, d dispatch "),
+            format!(" plan r{r}{short}: c, d "),
+        ],
+        area.width.saturating_sub(2) as usize,
+    );
+    let at = position("rows", top, visible, total);
+    let bottom = if at.is_empty() {
+        String::new()
+    } else {
+        format!(" {at} PgUp/PgDn ")
     };
     f.render_widget(
         Table::new(
@@ -1558,11 +1835,7 @@ fn draw_stack_plan(f: &mut Frame, app: &App, s: &crate::app::stack::Stack, area:
             ],
         )
         .header(Row::new(vec!["trajectory", "time", "checks / result"]).bold())
-        .block(Block::bordered().title(format!(
-            " plan of revision {}{current} ({}): c confirm, d dispatch ",
-            s.plan_revision,
-            app.planning_label_of(&s.planning)
-        ))),
+        .block(Block::bordered().title(title).title_bottom(bottom)),
         area,
     );
 }
@@ -1628,7 +1901,10 @@ fn draw_stack_top(f: &mut Frame, s: &crate::app::stack::Stack, area: Rect) {
         Colour::Blue => Color::Blue,
     };
     let canvas = Canvas::default()
-        .block(Block::bordered().title(" top view (x right, y up) "))
+        .block(Block::bordered().title(fit(
+            &[" top view (x right, y up) ".into(), " top view ".into()],
+            area.width.saturating_sub(2) as usize,
+        )))
         .marker(Marker::Braille)
         .x_bounds([WORKSPACE_X[0] - 0.1, WORKSPACE_X[1] + 0.1])
         .y_bounds([WORKSPACE_Y[0] - 0.1, WORKSPACE_Y[1] + 0.1])
