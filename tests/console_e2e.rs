@@ -670,3 +670,112 @@ fn a_run_of_l_ar_1e308_is_shown_clipped_with_a_message_and_q_quits() {
     console.keys("q");
     console.expect_clean_exit();
 }
+
+/// Trains a quick 30-episode IBC run into `out` (relative to `dir`).
+fn train_quick(dir: &Path, out: &str) {
+    let output = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .current_dir(dir)
+        .args([
+            "train", "--preset", "quick", "--agent", "ibc", "--seed", "1",
+        ])
+        .args(["--episodes", "30", "--json", "--out", out])
+        .output()
+        .expect("ibcdmp train runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+/// Issue 32, item 3: at 80x24 and at 140x40 every tab's key facts read
+/// whole: the run names (two folders of one name told apart), the keys that
+/// apply to a followed run, the plan's rows (scrolled at 80x24, with their
+/// position), the stack's status in `m`, the evaluation's policy and paths.
+#[test]
+fn at_80x24_and_140x40_every_tabs_key_facts_read_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    train_quick(tmp.path(), "runs/ibc-s1");
+    train_quick(tmp.path(), "cmp/ibc-s1");
+    let console = Console::start(
+        "whole",
+        tmp.path(),
+        (80, 24),
+        &[
+            "tui",
+            "--no-train",
+            "--web",
+            "127.0.0.1:0",
+            "runs/ibc-s1",
+            "cmp/ibc-s1",
+        ],
+    );
+    for (width, height) in [(80, 24), (140, 40)] {
+        console.resize(width, height);
+        console.keys("1");
+        let train = console.wait_for(
+            |s| s.contains("30/30") && s.contains("following: no commands; e evaluate"),
+            "the followed run read to its end, with the keys that apply",
+        );
+        assert!(
+            train.contains(" runs/ibc-s1 "),
+            "the status line names it:\n{train}"
+        );
+        assert!(!train.contains("s save"), "{train}");
+        console.keys("2");
+        console.wait_for(
+            |s| s.contains("runs/ibc-s1") && s.contains("cmp/ibc-s1"),
+            "both runs named by their folders on the Runs tab",
+        );
+        console.keys("5");
+        if width == 80 {
+            console.wait_for(|s| s.contains("No stacking scene yet"), "the Stack tab");
+            console.keys("g");
+            let plan = console.wait_for(
+                |s| s.contains("confirm to run it") && s.contains("of 6 ↓"),
+                "a checked plan, its rows scrolled with their position",
+            );
+            assert!(plan.contains("HOME -> via red"), "{plan}");
+            assert!(
+                plan.contains("c confirm, d dispatch ─"),
+                "the title whole:\n{plan}"
+            );
+            console.keys("PageDown");
+            console.keys("PageDown");
+            console.wait_for(
+                |s| s.contains("via blue -> stack blue") && s.contains("of 6 ↑"),
+                "the last row, scrolled to",
+            );
+        } else {
+            let plan = console.wait_for(
+                |s| s.contains("via blue -> stack blue") && s.contains("HOME -> via red"),
+                "all six rows at 140x40",
+            );
+            assert!(!plan.contains("of 6 ↓"), "{plan}");
+        }
+        console.keys("m");
+        console.wait_for(
+            |s| s.contains("newest last") && s.contains("confirm to run it"),
+            "the stack's status among the messages",
+        );
+        console.keys("Enter");
+        console.keys("u");
+        console.wait_for(
+            |s| s.contains("?token=") && s.contains("any key closes"),
+            "the browser's URL",
+        );
+        console.keys("Enter");
+        console.wait_for(|s| !s.contains("any key closes"), "the popup closed");
+    }
+    console.resize(80, 24);
+    console.keys("3");
+    console.keys("E");
+    let eval = console.wait_for(
+        |s| s.contains("x straight") && s.contains("in the paper"),
+        "the shipped policy evaluated, its paths whole",
+    );
+    assert!(eval.contains("shipped IBC-DMP policy"), "{eval}");
+    console.keys("q");
+    let (status, _) = console.wait_exit();
+    assert_eq!(status, 0);
+}

@@ -127,17 +127,25 @@ fn draw_messages(f: &mut Frame, app: &App, area: Rect) {
         .map(|n| notice_line(n, app.clock))
         .collect();
     let width = area.width as usize;
-    let cut = lines.iter().any(|l| l.width() > width);
-    if cut {
-        // Say where the rest is, at the end of the newest line.
-        if let Some(last) = lines.last_mut() {
-            let keep = width.saturating_sub(12);
-            let text: String = last.to_string().chars().take(keep).collect();
-            let style = last.spans.last().map_or(Style::new(), |s| s.style);
-            *last = Line::from(vec![
-                Span::styled(text, style),
-                Span::styled(" ... m: all", Style::new().dark_gray()),
-            ]);
+    let newest = lines.len().saturating_sub(1);
+    if lines.iter().any(|l| l.width() > width) {
+        // Each cut line marked, and the newest says where the rest is.
+        for (i, line) in lines.iter_mut().enumerate() {
+            let keep = if i == newest {
+                width.saturating_sub(9)
+            } else {
+                width
+            };
+            if line.width() <= keep && i != newest {
+                continue;
+            }
+            let style = line.spans.last().map_or(Style::new(), |s| s.style);
+            let text = cut(&line.to_string(), keep);
+            let mut spans = vec![Span::styled(text, style)];
+            if i == newest {
+                spans.push(Span::styled(" … m: all", Style::new().dark_gray()));
+            }
+            *line = Line::from(spans);
         }
     }
     f.render_widget(Paragraph::new(lines), area);
