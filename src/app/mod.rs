@@ -435,7 +435,7 @@ impl App {
         let runs = self
             .runs
             .iter()
-            .map(|r| (r.name(), PolicyChoice::Run(r.id)));
+            .map(|r| (self.run_name(r.id), PolicyChoice::Run(r.id)));
         Shipped::ALL
             .into_iter()
             .map(|s| (s.name().to_string(), PolicyChoice::Shipped(s)))
@@ -732,6 +732,8 @@ impl App {
 
     fn run_event(&mut self, id: RunId, event: Event) -> Vec<Effect> {
         let clock = self.clock;
+        // As the views name it: told apart from any run of the same name.
+        let name = self.run_name(id);
         let Some(r) = self.run_mut(id) else {
             return vec![];
         };
@@ -749,7 +751,7 @@ impl App {
                         .as_ref()
                         .is_some_and(|p| crate::rl::train::paper_critic(&p.agent));
                     let kind = if expected { Kind::Note } else { Kind::Warning };
-                    let text = format!("{} at episode {}: {w}", r.name(), e.episode);
+                    let text = format!("{} at episode {}: {w}", name, e.episode);
                     warned = Some(Said::new(kind, text));
                 }
                 r.events.push(e);
@@ -758,12 +760,12 @@ impl App {
             Event::Resumed { .. } => r.status = RunStatus::Running,
             Event::Saved { episode } => {
                 let text = format!("checkpoint saved at episode {episode}");
-                said = Some(format!("{}: {text}", r.name()));
+                said = Some(format!("{}: {text}", name));
                 r.message = Some(text);
             }
             Event::HyperChanged { episode, change } => {
                 let text = format!("changed after episode {episode}: {}", describe(&change));
-                said = Some(format!("{}: {text}", r.name()));
+                said = Some(format!("{}: {text}", name));
                 r.message = Some(text);
                 if let Some(p) = r.preset.as_ref().and_then(|p| p.with_change(&change).ok()) {
                     r.preset = Some(p);
@@ -772,7 +774,7 @@ impl App {
             }
             Event::Rejected { message } => {
                 r.message = Some(message.clone());
-                let text = format!("{}: {message}", r.name());
+                let text = format!("{}: {message}", name);
                 self.say(Said::refusal(text));
             }
             Event::Finished { .. } => {
@@ -790,7 +792,7 @@ impl App {
                 r.status = RunStatus::Failed(message.clone());
                 r.message = Some(format!("failed in episode {episode}: {message}"));
                 r.arrivals.clear();
-                let text = format!("{}: {message}", r.name());
+                let text = format!("{}: {message}", name);
                 self.say(Said::error(text));
             }
         }

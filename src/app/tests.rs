@@ -1529,3 +1529,18 @@ fn a_runaway_critic_is_warned_of_once() {
         "{expected}"
     );
 }
+
+/// Issue 32: runs of one folder name in two places are told apart in the
+/// core's messages and policy names too, not only in the console's tables.
+#[test]
+fn messages_tell_runs_of_one_name_apart() {
+    let mut app = app();
+    followed(&mut app, "runs/ddpg-s4");
+    followed(&mut app, "cmp/ddpg-s4");
+    let ids: Vec<RunId> = app.runs.iter().map(|r| r.id).collect();
+    run_event(&mut app, ids[1], Event::Saved { episode: 5 });
+    let said = &app.notices.last().unwrap().text;
+    assert!(said.starts_with("cmp/ddpg-s4: checkpoint saved"), "{said}");
+    let names: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
+    assert!(names.contains(&"runs/ddpg-s4".to_string()), "{names:?}");
+}

@@ -616,7 +616,7 @@ impl Publisher {
             .runs
             .iter()
             .map(|r| RunRow {
-                name: r.name(),
+                name: app.run_name(r.id),
                 agent: r.agent.label().to_string(),
                 status: match &r.status {
                     RunStatus::Failed(m) => format!("failed: {m}"),
