@@ -72,6 +72,13 @@ fn a_rendered_scene_is_detected_within_5_mm_and_stacks() {
         out.contains("red cube: (") && out.contains("cup: (") && out.contains("every object found"),
         "{out}"
     );
+    // Issue 32: it ends with the next command.
+    let last = out.trim_end().lines().last().unwrap();
+    assert!(last.starts_with("next: add --scene OUT.json"), "{out}");
+    let (ok, out, _) = ibcdmp(["detect", frame, "--pose", pose, "--scene", scene.to_str().unwrap()]);
+    assert!(ok);
+    let last = out.trim_end().lines().last().unwrap();
+    assert!(last.starts_with(&format!("next: ibcdmp stack --scene {}", scene.display())), "{out}");
 }
 
 #[test]

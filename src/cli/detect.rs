@@ -369,11 +369,25 @@ fn run_frame(args: FrameArgs) -> Result<()> {
             Ok(_) => emit("scene: every object found"),
             Err(e) => emit(&format!("scene: {e}")),
         }
+        emit(&next_step(&args.scene, scene.is_ok()));
     }
     if let (Some(_), Err(e)) = (&args.scene, &scene) {
         bail!("--scene: not written: {e}");
     }
     Ok(())
+}
+
+/// The command after a detection: stack the scene written, write one, or
+/// take another frame.
+fn next_step(scene_out: &Option<PathBuf>, made: bool) -> String {
+    match (scene_out, made) {
+        (Some(out), true) => format!(
+            "next: ibcdmp stack --scene {} --confirm (plans it, shows it and asks before the arm moves)",
+            out.display()
+        ),
+        (None, true) => "next: add --scene OUT.json to write it for `ibcdmp stack --scene OUT.json`, or watch a folder of frames with `ibcdmp tui --detect DIR --pose ...`".into(),
+        (_, false) => "next: take another frame (move the objects into view, or the arm to another scan pose) and detect it again; --overlay OUT.png shows what was seen".into(),
+    }
 }
 
 fn run_render(args: RenderArgs) -> Result<()> {
