@@ -779,3 +779,38 @@ fn at_80x24_and_140x40_every_tabs_key_facts_read_whole() {
     let (status, _) = console.wait_exit();
     assert_eq!(status, 0);
 }
+
+/// Issue 32: on the simulated arm, which moves in real time, an e-stop is
+/// rehearsed at 80x24: the run stops in its first trajectory, the status says
+/// why with the next step, and `m` holds the reason whole.
+#[test]
+fn at_80x24_an_e_stop_on_the_simulated_arm_says_why_and_what_next() {
+    let tmp = tempfile::tempdir().unwrap();
+    let console = Console::start(
+        "estop-80x24",
+        tmp.path(),
+        (80, 24),
+        &["tui", "--no-train", "--no-web"],
+    );
+    console.keys("5");
+    console.keys("g");
+    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
+    console.keys("c");
+    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
+    console.keys("d");
+    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+    console.keys("X");
+    let stopped = console.wait_for(
+        |s| s.contains("stopped in trajectory 1 of 6"),
+        "the run ended by the e-stop in its first trajectory",
+    );
+    assert!(!stopped.contains("stacked"), "{stopped}");
+    console.keys("m");
+    let messages = console.wait_for(|s| s.contains("operator's"), "the reason in m");
+    assert!(messages.contains("next:"), "{messages}");
+    // Enter, not Escape: tmux may send Escape and the next key as one Alt-key.
+    console.keys("Enter");
+    console.wait_for(|s| !s.contains("newest last"), "the messages closed");
+    console.keys("q");
+    console.expect_clean_exit();
+}
