@@ -232,6 +232,17 @@ impl Drop for Console {
     }
 }
 
+/// On the Stack tab: a generated scene, its plan checked, confirmed and
+/// dispatched, until the arm is in its first trajectory.
+fn run_a_generated_plan(console: &Console) {
+    console.keys("g");
+    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
+    console.keys("c");
+    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
+    console.keys("d");
+    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+}
+
 fn line_count(path: &Path) -> usize {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -452,12 +463,7 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
         |s| s.contains("SERVOING_READY") && s.contains("z 0.277 m"),
         "the arm's state and the tool's position on the Stack tab",
     );
-    console.keys("g");
-    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
-    console.keys("c");
-    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
-    console.keys("d");
-    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+    run_a_generated_plan(&console);
     console.keys("X");
     let stopped = console.wait_for(
         |s| s.contains("stopped in trajectory 1 of 6") && s.contains("arm up"),
@@ -793,12 +799,7 @@ fn at_80x24_an_e_stop_on_the_simulated_arm_says_why_and_what_next() {
         &["tui", "--no-train", "--no-web"],
     );
     console.keys("5");
-    console.keys("g");
-    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
-    console.keys("c");
-    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
-    console.keys("d");
-    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+    run_a_generated_plan(&console);
     console.keys("X");
     let stopped = console.wait_for(
         |s| s.contains("stopped in trajectory 1 of 6"),

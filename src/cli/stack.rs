@@ -562,13 +562,8 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         args.seed,
         &settings(args.release_height)?,
         &stop,
-        &mut || {
+        &mut |policy, planner, k| {
             done += 1;
-            let (i, k) = ((done - 1) / args.n, (done - 1) % args.n + 1);
-            let (policy, planner) = (
-                &policies[i / args.planner.len()].0,
-                args.planner[i % args.planner.len()],
-            );
             progress.at(
                 done,
                 &format!("{policy} ({}): scene {k} of {}", planner.name(), args.n),

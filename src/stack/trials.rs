@@ -183,7 +183,7 @@ pub fn run(
     seed: u64,
     settings: &Settings,
     stop: &std::sync::atomic::AtomicBool,
-    on_trial: &mut dyn FnMut(),
+    on_trial: &mut dyn FnMut(&str, Planner, usize),
 ) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
@@ -203,7 +203,7 @@ pub fn run(
                 .take_while(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
                 .map(|(i, scene)| {
                     let t = trial(i + 1, seed + i as u64, scene, policy, &settings);
-                    on_trial();
+                    on_trial(name, planner, i + 1);
                     t
                 })
                 .collect();
@@ -584,7 +584,7 @@ mod tests {
             1,
             &settings,
             &go,
-            &mut || {},
+            &mut |_, _, _| {},
         );
         // Everything but the measured planning times, which trials.json leaves out.
         assert_eq!(
@@ -596,7 +596,7 @@ mod tests {
                 1,
                 &settings,
                 &go,
-                &mut || {}
+                &mut |_, _, _| {}
             ))
             .unwrap()
         );
@@ -609,7 +609,7 @@ mod tests {
             1,
             &settings,
             &stop,
-            &mut || {}
+            &mut |_, _, _| {}
         )
         .policies
         .is_empty());
@@ -681,7 +681,7 @@ mod tests {
             1,
             &Settings::default(),
             &go,
-            &mut || {},
+            &mut |_, _, _| {},
         );
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);

@@ -387,23 +387,9 @@ fn the_stack_tab_generates_confirms_the_revision_shown_and_has_an_e_stop_everywh
     let msgs = ui.on_key(key(KeyCode::Char('g')), &app);
     assert!(matches!(&msgs[..], [Msg::Stack(StackMsg::Load { .. })]));
     for m in msgs {
-        for e in app.update(m) {
-            // The runtime's plan, done here by hand.
-            if let Effect::Stack(crate::app::stack::StackEffect::Plan {
-                revision, scene, ..
-            }) = e
-            {
-                let checked = crate::stack::prepare(
-                    &scene,
-                    &crate::rl::policy::Policy::shipped(),
-                    &Default::default(),
-                );
-                app.update(Msg::Stack(StackMsg::Planned {
-                    revision,
-                    result: Ok(Box::new(checked)),
-                }));
-            }
-        }
+        // The runtime's plan, done here by hand.
+        let effects = app.update(m);
+        crate::app::stack::tests::plan(&mut app, effects);
     }
     assert!(
         screen(&app, &ui, 160, 40).contains("(policy stack, planner refine)"),
@@ -945,22 +931,8 @@ fn app_with_plan() -> App {
         scene: Box::new(StackScene::generate(1, 0.002)),
         source: "generated, seed 1".into(),
     });
-    for e in app.update(load) {
-        if let Effect::Stack(crate::app::stack::StackEffect::Plan {
-            revision, scene, ..
-        }) = e
-        {
-            let checked = crate::stack::prepare(
-                &scene,
-                &crate::rl::policy::Policy::shipped(),
-                &Default::default(),
-            );
-            app.update(Msg::Stack(StackMsg::Planned {
-                revision,
-                result: Ok(Box::new(checked)),
-            }));
-        }
-    }
+    let effects = app.update(load);
+    crate::app::stack::tests::plan(&mut app, effects);
     app
 }
 

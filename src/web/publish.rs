@@ -942,26 +942,6 @@ mod tests {
     }
 
     /// Answers the plans `effects` ask for with the shipped policy's, as the runtime does.
-    fn plan(app: &mut App, effects: Vec<crate::app::Effect>) {
-        use crate::app::stack::{StackEffect, StackMsg};
-        for e in effects {
-            if let crate::app::Effect::Stack(StackEffect::Plan {
-                revision, scene, ..
-            }) = e
-            {
-                let checked = crate::stack::prepare(
-                    &scene,
-                    &crate::rl::policy::Policy::shipped(),
-                    &Default::default(),
-                );
-                app.update(Msg::Stack(StackMsg::Planned {
-                    revision,
-                    result: Ok(Box::new(checked)),
-                }));
-            }
-        }
-    }
-
     /// Issue 32: a stopped run's measured paths are drawn beside the plan
     /// they ran, and go once another plan is drawn; the workspace is the stack's.
     #[test]
@@ -973,7 +953,7 @@ mod tests {
             scene: Box::new(StackScene::generate(2, 0.0)),
             source: "generated".into(),
         }));
-        plan(&mut app, effects);
+        crate::app::stack::tests::plan(&mut app, effects);
         // A run of it stopped: its measured path, the plan out of date.
         let s = app.stack.as_mut().unwrap();
         let ran = s.plan_revision;
@@ -989,7 +969,7 @@ mod tests {
         assert_eq!(status(&store), json!(ran));
         // Replanned: the new plan is drawn without the old run's paths.
         let effects = app.update(Msg::Stack(StackMsg::Replan));
-        plan(&mut app, effects);
+        crate::app::stack::tests::plan(&mut app, effects);
         p.publish(&app, &|_| Vec::new(), &mut store);
         assert!(app.stack.as_ref().unwrap().plan_revision > ran);
         assert!(node(&store, "/stack/measured/0").is_none());
