@@ -20,7 +20,7 @@ use ratatui::widgets::{
 use ratatui::Frame;
 
 /// A ± std band of the chart: its name, colour and outline's points.
-type Band = (String, Color, Vec<(f64, f64)>);
+type BandPoints = (String, Color, Vec<(f64, f64)>);
 
 /// The paper's baseline level of the L-AR score (section VI-D).
 const BASELINE: f64 = -8.0;
@@ -719,7 +719,7 @@ fn draw_lar_chart(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
 /// changes, raw points, collisions (`with_collided`), curves, reference levels.
 fn lar_datasets<'a>(
     shown: &'a Shown,
-    band_points: &'a [Band],
+    band_points: &'a [BandPoints],
     change_lines: &'a [Vec<(f64, f64)>],
     reference_lines: &'a [Curve],
     with_collided: bool,
@@ -821,7 +821,7 @@ pub(super) fn hatch(
     [x_lo, x_hi]: [f64; 2],
     [y_lo, y_hi]: [f64; 2],
     area: Rect,
-) -> Vec<Band> {
+) -> Vec<BandPoints> {
     let dot_rows = area.height.saturating_sub(3).max(1) as usize * 4;
     let step = (y_hi - y_lo) / dot_rows as f64;
     let dot_columns = area.width.saturating_sub(8).max(1) as usize * 2;
