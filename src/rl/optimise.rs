@@ -284,6 +284,38 @@ mod tests {
         );
     }
 
+    /// The force as it was computed before the table: every basis value afresh at every step.
+    fn recomputed_force(weights: &[f64], basis: usize, steps: usize, t: usize) -> [f64; 3] {
+        let s = t as f64 / (steps.max(2) - 1) as f64;
+        let width = 1.0 / (basis.max(2) - 1) as f64;
+        let mut f = [0.0; 3];
+        for j in 0..basis {
+            let c = j as f64 * width;
+            let phi = (-0.5 * ((s - c) / width).powi(2)).exp();
+            for (k, fk) in f.iter_mut().enumerate() {
+                *fk += weights[k * basis + j] * phi;
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn the_basis_table_gives_the_recomputed_forces_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for (basis, steps) in [(10, 250), (10, 240), (1, 5), (7, 1), (3, 2)] {
+            let weights: Vec<f64> = (0..3 * basis).map(|_| rng.gen_range(-5.0..5.0)).collect();
+            let table = Basis::new(basis, steps);
+            for t in 0..steps {
+                let want = recomputed_force(&weights, basis, steps, t).map(f64::to_bits);
+                assert_eq!(
+                    table.force(&weights, t).map(f64::to_bits),
+                    want,
+                    "{basis} x {steps} at {t}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_basis_covers_the_episode_and_weights_scale_it() {
         let w: Vec<f64> = (0..30).map(|i| if i < 10 { 1.0 } else { 0.0 }).collect();

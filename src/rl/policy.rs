@@ -131,35 +131,31 @@ impl Policy {
         std::array::from_fn(|k| a[k] as f64)
     }
 
-    /// The forces for many observations at once, through one batched forward pass.
-    pub fn act_batch(
-        &self,
-        obs: &[[f64; OBS_DIM]],
-        forces: &mut [[f64; ACT_DIM]],
-        input: &mut Vec<f32>,
-        ws: &mut Workspace,
-    ) {
-        input.clear();
-        input.extend(obs.iter().flatten().map(|&v| v as f32));
-        let out = self.actor.forward(input, obs.len(), ws);
-        for (f, a) in forces.iter_mut().zip(out.chunks_exact(ACT_DIM)) {
-            *f = std::array::from_fn(|k| a[k] as f64);
-        }
-    }
-
-    /// Rolls the policy out on every scene, acting on all of them in one batch per step.
+    /// Rolls the policy out on every scene, acting on all of them in one batch per
+    /// step through the actor packed once for the whole rollout.
     pub fn rollout_many(&self, scenes: &[Scene]) -> Vec<Episode> {
-        let mut ws = self.actor.workspace(scenes.len().max(1));
+        let actor = self.actor.packed();
+        let mut ws = Workspace::default();
         let mut input = Vec::with_capacity(scenes.len() * OBS_DIM);
         task::rollout_many(&self.preset, scenes, |obs, forces| {
-            self.act_batch(obs, forces, &mut input, &mut ws)
+            input.clear();
+            input.extend(obs.iter().flatten().map(|&v| v as f32));
+            let out = actor.forward(&input, obs.len(), &mut ws);
+            for (f, a) in forces.iter_mut().zip(out.chunks_exact(ACT_DIM)) {
+                *f = std::array::from_fn(|k| a[k] as f64);
+            }
         })
     }
 
-    /// A closure for `task::rollout`.
+    /// A closure for `task::rollout`: the actor packed once for its episode, then
+    /// a matrix-vector product per step.
     pub fn controller(&self) -> impl FnMut(&[f64; OBS_DIM]) -> [f64; ACT_DIM] + '_ {
-        let mut ws = self.actor.workspace(1);
-        move |obs| self.act(obs, &mut ws)
+        let actor = self.actor.packed();
+        let mut ws = Workspace::default();
+        move |obs| {
+            let a = actor.forward(&obs.map(|v| v as f32), 1, &mut ws);
+            std::array::from_fn(|k| a[k] as f64)
+        }
     }
 
     pub fn save(&self, path: &Path) -> Result<(), PolicyError> {

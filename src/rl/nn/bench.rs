@@ -36,7 +36,7 @@ pub struct Timing {
 }
 
 /// Multiply-adds of a forward pass through `sizes` for `batch` samples.
-fn forward_macs(sizes: &[usize], batch: usize) -> usize {
+pub fn forward_macs(sizes: &[usize], batch: usize) -> usize {
     batch * sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>()
 }
 
@@ -85,6 +85,40 @@ impl fmt::Display for BenchReport {
         }
         Ok(())
     }
+}
+
+/// The machine's one-thread sgemm rate (GFLOP/s, 2 per multiply-add) on
+/// `n × n` matrices through `matrixmultiply`, from one product: large matrices,
+/// where packing is a small part, give the floor a forward pass is held to.
+pub fn sgemm_gflops(n: usize) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let a = random_vec(&mut rng, n * n);
+    let b = random_vec(&mut rng, n * n);
+    let mut c = vec![0.0f32; n * n];
+    let start = Instant::now();
+    // SAFETY: a, b and c each hold n × n values, row-major with stride n; c is
+    // not aliased.
+    unsafe {
+        matrixmultiply::sgemm(
+            n,
+            n,
+            n,
+            1.0,
+            a.as_ptr(),
+            n as isize,
+            1,
+            b.as_ptr(),
+            n as isize,
+            1,
+            0.0,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    std::hint::black_box(&c);
+    2.0 * (n * n * n) as f64 / seconds / 1e9
 }
 
 fn time_runs(runs: usize, mut f: impl FnMut()) -> Timing {
@@ -207,6 +241,12 @@ mod tests {
     fn update_mac_count_is_about_97_million() {
         let macs = ddpg_update_macs();
         assert!((95_000_000..98_000_000).contains(&macs), "{macs}");
+    }
+
+    #[test]
+    fn the_sgemm_rate_is_a_positive_number() {
+        let rate = sgemm_gflops(64);
+        assert!(rate.is_finite() && rate > 0.0, "{rate}");
     }
 
     #[test]

@@ -16,7 +16,7 @@ pub enum Output {
 }
 
 impl Output {
-    fn apply(self, z: &mut [f32]) {
+    pub(super) fn apply(self, z: &mut [f32]) {
         if let Output::TanhScaled(scale) = self {
             kernels::scaled_tanh(z, scale);
         }
@@ -57,18 +57,18 @@ impl TryFrom<MlpRecord> for Mlp {
 
 /// Where one layer's weights and biases sit in the parameter vector.
 #[derive(Debug, Clone, Copy)]
-struct Layer {
-    fan_in: usize,
+pub(super) struct Layer {
+    pub(super) fan_in: usize,
     fan_out: usize,
     offset: usize,
 }
 
 impl Layer {
-    fn weights(self) -> std::ops::Range<usize> {
+    pub(super) fn weights(self) -> std::ops::Range<usize> {
         self.offset..self.offset + self.fan_in * self.fan_out
     }
 
-    fn biases(self) -> std::ops::Range<usize> {
+    pub(super) fn biases(self) -> std::ops::Range<usize> {
         let start = self.offset + self.fan_in * self.fan_out;
         start..start + self.fan_out
     }
@@ -215,7 +215,7 @@ impl Mlp {
         }
     }
 
-    fn layers(&self) -> impl DoubleEndedIterator<Item = Layer> + ExactSizeIterator + '_ {
+    pub(super) fn layers(&self) -> impl DoubleEndedIterator<Item = Layer> + ExactSizeIterator + '_ {
         (0..self.sizes.len() - 1).map(|l| self.layer(l))
     }
 
@@ -350,14 +350,14 @@ pub struct Workspace {
     sizes: Vec<usize>,
     batch: usize,
     /// `acts[0]` is the input, `acts[l]` the output of layer `l`.
-    acts: Vec<Vec<f32>>,
+    pub(super) acts: Vec<Vec<f32>>,
     /// Ping-pong buffers for dL/dz and dL/dx, each `batch × widest layer`.
     grad: [Vec<f32>; 2],
 }
 
 impl Workspace {
     /// Sizes the buffers for `sizes` and `batch`, growing only when needed.
-    fn prepare(&mut self, sizes: &[usize], batch: usize) {
+    pub(super) fn prepare(&mut self, sizes: &[usize], batch: usize) {
         if self.sizes != sizes {
             self.sizes.clear();
             self.sizes.extend_from_slice(sizes);

@@ -12,10 +12,13 @@ mod adam;
 mod bench;
 mod kernels;
 mod mlp;
+mod packed;
+mod panels;
 
 pub use adam::Adam;
-pub use bench::{bench_forward_backward, BenchReport, Timing};
+pub use bench::{bench_forward_backward, forward_macs, sgemm_gflops, BenchReport, Timing};
 pub use mlp::{Mlp, Output, Workspace};
+pub use packed::PackedMlp;
 
 /// Errors from building or loading a network or optimiser state.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
