@@ -71,12 +71,14 @@ impl Dmp {
     }
 
     /// Clips each component of a force to [-limit, limit]; NaN becomes 0.
+    #[inline]
     pub fn clip(&self, f: &Vec3) -> Vec3 {
         let l = self.action_limit;
         f.map(|v| if v.is_nan() { 0.0 } else { v.clamp(-l, l) })
     }
 
     /// Eq. (7): the acceleration under an (already clipped) force.
+    #[inline]
     pub fn acceleration(&self, s: &DmpState, f: &Vec3) -> Vec3 {
         let spring = self.k_alpha_beta * (self.goal - s.x) - self.k_alpha * s.xd;
         let forcing = s.zeta * self.gain * f;
@@ -88,6 +90,7 @@ impl Dmp {
 
     /// Eq. (8): one explicit Euler step (position with the old velocity). The force
     /// is clipped first; returns the next state and the acceleration used.
+    #[inline]
     pub fn step(&self, s: &DmpState, f: &Vec3) -> (DmpState, Vec3) {
         let xdd = self.acceleration(s, &self.clip(f));
         let decay = match self.formulation {

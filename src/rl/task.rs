@@ -320,6 +320,8 @@ pub fn rollout_many(
 ) -> Vec<Episode> {
     struct Running {
         env: Env,
+        /// X_t, from the last step (each step computes it).
+        obs: [f64; OBS_DIM],
         positions: Vec<[f64; 3]>,
         velocities: Vec<[f64; 3]>,
         actions: Vec<[f64; 3]>,
@@ -331,9 +333,14 @@ pub fn rollout_many(
         .map(|&scene| {
             let env = Env::new(preset, scene);
             let start = env.state().x;
+            let mut positions = Vec::with_capacity(preset.dmp.steps + 1);
+            positions.push([start[0], start[1], start[2]]);
+            let mut velocities = Vec::with_capacity(preset.dmp.steps + 1);
+            velocities.push([0.0; 3]);
             Running {
-                positions: vec![[start[0], start[1], start[2]]],
-                velocities: vec![[0.0; 3]],
+                obs: env.observation(),
+                positions,
+                velocities,
                 actions: Vec::with_capacity(preset.dmp.steps),
                 rewards: Vec::with_capacity(preset.dmp.steps),
                 collided: collides(&start, &scene.obstacle, preset.task.obstacle_radius),
@@ -345,12 +352,7 @@ pub fn rollout_many(
     let mut forces = Vec::with_capacity(scenes.len());
     loop {
         obs.clear();
-        obs.extend(
-            running
-                .iter()
-                .filter(|r| !r.env.is_done())
-                .map(|r| r.env.observation()),
-        );
+        obs.extend(running.iter().filter(|r| !r.env.is_done()).map(|r| r.obs));
         if obs.is_empty() {
             break;
         }
@@ -360,6 +362,7 @@ pub fn rollout_many(
         let live = running.iter_mut().filter(|r| !r.env.is_done());
         for (r, &force) in live.zip(&forces) {
             let step = r.env.step(force);
+            r.obs = step.obs;
             let s = r.env.state();
             r.positions.push([s.x[0], s.x[1], s.x[2]]);
             r.velocities.push([s.xd[0], s.xd[1], s.xd[2]]);
