@@ -1,4 +1,5 @@
-//! `ibcdmp bench`: gradient updates, environment steps and episodes per second.
+//! `ibcdmp bench`: gradient updates, environment steps and episodes per second
+//! (`--peers`: beside numpy and PyTorch, in bench_peers.rs).
 
 use super::emit;
 use anyhow::{bail, Context, Result};
@@ -49,15 +50,21 @@ pub struct BenchArgs {
     /// (one with torch installed), and report the speed-up.
     #[arg(long, value_name = "PYTHON")]
     pytorch: Option<PathBuf>,
+    /// Instead: ours beside what a user would write instead, with this Python
+    /// (numpy rollouts, the PyTorch update; a peer whose module is missing is
+    /// reported unavailable), interleaved on one thread, each as a ratio, and
+    /// the probe and the outcome map against their FLOP floor.
+    #[arg(long, value_name = "PYTHON", conflicts_with_all = ["pytorch", "console", "web", "detect", "stack"])]
+    peers: Option<PathBuf>,
 }
 
 /// The PyTorch twin of the full update, run by `--pytorch`.
 const PYTORCH_SCRIPT: &str = include_str!("../../benches/pytorch_update.py");
 
 #[derive(Serialize, serde::Deserialize)]
-struct PytorchReport {
+pub(super) struct PytorchReport {
     torch: String,
-    full_update_ms: f64,
+    pub(super) full_update_ms: f64,
     full_update_ms_p10: f64,
     full_update_ms_p90: f64,
 }
@@ -87,7 +94,11 @@ struct BenchReport {
 }
 
 /// Runs the embedded PyTorch script with `python` at the preset's sizes.
-fn time_pytorch(python: &Path, preset: &Preset, updates: usize) -> Result<PytorchReport> {
+pub(super) fn time_pytorch(
+    python: &Path,
+    preset: &Preset,
+    updates: usize,
+) -> Result<PytorchReport> {
     let a = &preset.agent;
     let list = |v: &[usize]| {
         v.iter()
@@ -167,6 +178,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if args.web {
         return super::bench_web::run(args.json);
     }
+    if let Some(python) = &args.peers {
+        return super::bench_peers::run(python, &args.preset, args.updates, args.json);
+    }
     let preset = Preset::load(&args.preset)?;
     if args.console {
         return super::bench_console::run(
@@ -240,13 +254,13 @@ fn env_steps_per_s(preset: &Preset, scene: task::Scene) -> f64 {
 }
 
 /// The rollouts of one run of the optimiser at its default settings.
-fn optimise_rollouts() -> usize {
+pub(super) fn optimise_rollouts() -> usize {
     let cfg = ibc_dmp::rl::optimise::OptimiseConfig::default();
     cfg.population * cfg.iterations
 }
 
 /// Three runs of the trajectory optimiser on `scene` (ms), sorted.
-fn optimise_times(preset: &Preset, scene: task::Scene) -> Vec<f64> {
+pub(super) fn optimise_times(preset: &Preset, scene: task::Scene) -> Vec<f64> {
     let mut optimise: Vec<f64> = (0..3)
         .map(|seed| {
             let cfg = ibc_dmp::rl::optimise::OptimiseConfig {

@@ -1,0 +1,506 @@
+//! `ibcdmp bench --peers PYTHON`: ours beside what a user would write instead,
+//! on one thread, in interleaved rounds (ours, then each peer, then ours again),
+//! each as a ratio; and the probe and the outcome map against their FLOP floor,
+//! their multiply-adds at the machine's one-thread sgemm rate measured in the
+//! same run.
+
+use super::bench::{optimise_rollouts, optimise_times, time_pytorch, PytorchReport};
+use super::emit;
+use anyhow::{Context, Result};
+use ibc_dmp::app::runtime::outcome_map;
+use ibc_dmp::app::{OutcomeMap, MAP_TESTS};
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
+use ibc_dmp::rl::nn;
+use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::rl::task::{self, Scene};
+use ibc_dmp::rl::train::{self, Trainer};
+use ibc_dmp::util::stats::percentile;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+/// The numpy twin of the probe and the outcome map.
+const NUMPY_SCRIPT: &str = include_str!("../../benches/numpy_rollout.py");
+
+/// Rounds of ours and the peers, interleaved.
+const ROUNDS: usize = 3;
+/// Probes (rollouts at batch 1) of ours a round, on test scenes.
+const PROBES: usize = 42;
+/// Outcome maps of ours a round, each after one sgemm product of `SGEMM_N`
+/// square that measures the machine's rate.
+const MAPS: usize = 3;
+const SGEMM_N: usize = 1024;
+/// The numpy peer's position and L-AR tolerances against ours (float32 networks
+/// summed in another order; measured about 1e-7 m and 1e-8).
+const POSITION_TOLERANCE: f64 = 1e-5;
+const L_AR_TOLERANCE: f64 = 1e-4;
+
+/// What a peer stands beside: one of ours, timed the same way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+enum Task {
+    /// One probe on the server: one DMP rollout with the actor at batch 1.
+    Probe,
+    /// The outcome map: its 500 rollouts as one batch through the actor.
+    OutcomeMap,
+    /// One full IBC-DMP update at the preset's batch sizes.
+    Update,
+}
+
+/// The peers: a script each, run with `--peers PYTHON`. The detector's OpenCV
+/// peer belongs here too (a `Peer::Opencv` timing `ibcdmp bench --detect`'s
+/// frames), once its owner writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Peer {
+    /// `benches/numpy_rollout.py`: the probe and the outcome map.
+    Numpy,
+    /// `benches/pytorch_update.py`: the update.
+    Pytorch,
+}
+
+impl Peer {
+    const ALL: [Peer; 2] = [Peer::Numpy, Peer::Pytorch];
+
+    fn name(self) -> &'static str {
+        match self {
+            Peer::Numpy => "numpy",
+            Peer::Pytorch => "PyTorch",
+        }
+    }
+
+    /// The module a Python needs for this peer.
+    fn module(self) -> &'static str {
+        match self {
+            Peer::Numpy => "numpy",
+            Peer::Pytorch => "torch",
+        }
+    }
+
+    fn tasks(self) -> &'static [Task] {
+        match self {
+            Peer::Numpy => &[Task::Probe, Task::OutcomeMap],
+            Peer::Pytorch => &[Task::Update],
+        }
+    }
+}
+
+/// One of ours beside its peer.
+#[derive(Serialize)]
+struct Row {
+    task: Task,
+    /// Median over all rounds, ms.
+    ours_ms: f64,
+    /// Multiply-adds of the actor's (or networks') passes at the sgemm rate, ms
+    /// (none for the update: its backward passes are not one product).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    floor_ms: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ours_over_floor: Option<f64>,
+    peer: PeerResult,
+}
+
+#[derive(Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+enum PeerResult {
+    Measured {
+        peer: &'static str,
+        version: String,
+        /// Median over all rounds, ms.
+        ms: f64,
+        /// Its time over ours.
+        ours_faster_by: f64,
+    },
+    Unavailable {
+        peer: &'static str,
+        why: String,
+    },
+}
+
+#[derive(Serialize)]
+struct PeersReport {
+    preset: String,
+    threads: usize,
+    rounds: usize,
+    /// One-thread `matrixmultiply::sgemm` on 1024 x 1024 matrices (median, GFLOP/s).
+    sgemm_gflops: f64,
+    rows: Vec<Row>,
+    /// The trajectory optimiser's rollouts a second (96 x 80 on the fixed-goal scene; no peer).
+    optimise_rollouts_per_s: f64,
+    /// The numpy peer against ours: the largest position difference of the probe
+    /// (m), the largest L-AR difference over the probe and the map's rollouts,
+    /// and the map's rollouts whose collision flag differs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    numpy_check: Option<Check>,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Check {
+    position: f64,
+    l_ar: f64,
+    collided_differ: usize,
+    position_tolerance: f64,
+    l_ar_tolerance: f64,
+    within: bool,
+}
+
+/// What the numpy script prints.
+#[derive(Deserialize)]
+struct NumpyReport {
+    probe_times_ms: Vec<f64>,
+    outcome_map_times_ms: Vec<f64>,
+    probe_positions: Vec<[f64; 3]>,
+    probe_l_ar: f64,
+    map_l_ar: Vec<f64>,
+    map_collided: Vec<bool>,
+}
+
+/// The numpy script's input: the policy, one probe's scene and the map's scenes.
+#[derive(Serialize)]
+struct NumpyJob<'a> {
+    policy: &'a Policy,
+    probe_scene: Scene,
+    map_scenes: &'a [Scene],
+}
+
+/// Times of ours, all rounds pooled.
+#[derive(Default)]
+struct Ours {
+    probe: Vec<f64>,
+    map: Vec<f64>,
+    update: Vec<f64>,
+    sgemm: Vec<f64>,
+}
+
+pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Result<()> {
+    let policy = Policy::shipped();
+    let preset = Preset::load(preset_path)?;
+    let probe_scenes = task::test_scenes(&policy.preset, PROBES, 5)?;
+    let obstacle = policy.preset.task.fixed_obstacle;
+    let map_scenes = map_scenes(&policy.preset, obstacle)?;
+    let job = write_job(&policy, probe_scenes[0], &map_scenes)?;
+
+    let available: Vec<(Peer, Result<String, String>)> = Peer::ALL
+        .iter()
+        .map(|&peer| (peer, module_version(python, peer.module())))
+        .collect();
+    let is_available = |peer: Peer| available.iter().any(|(p, v)| *p == peer && v.is_ok());
+
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng)?;
+    let mut trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
+
+    let mut ours = Ours::default();
+    let mut numpy: Vec<NumpyReport> = Vec::new();
+    let mut pytorch: Vec<PytorchReport> = Vec::new();
+    for round in 0..ROUNDS {
+        // The rate beside each map, so both see the same load on a shared machine.
+        for probes in probe_scenes.chunks(PROBES / MAPS) {
+            ours.sgemm.push(nn::sgemm_gflops(SGEMM_N));
+            let t = Instant::now();
+            let map = outcome_map(&policy, "shipped".into(), 1, obstacle);
+            std::hint::black_box(map.map_err(anyhow::Error::msg)?);
+            ours.map.push(t.elapsed().as_secs_f64() * 1e3);
+            for scene in probes {
+                let t = Instant::now();
+                std::hint::black_box(task::rollout(&policy.preset, *scene, policy.controller()));
+                ours.probe.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        if is_available(Peer::Numpy) {
+            numpy.push(run_numpy(python, &job.0)?);
+        }
+        let warmup = if round == 0 { updates / 5 + 1 } else { 1 };
+        let times = trainer.time_updates(warmup, updates);
+        ours.update.extend(times.iter().map(|s| s * 1e3));
+        if is_available(Peer::Pytorch) {
+            pytorch.push(time_pytorch(python, &preset, updates)?);
+        }
+    }
+    drop(job);
+    let optimise = optimise_times(&preset, task::fixed_scene(&preset.task));
+
+    let sgemm_gflops = median(&ours.sgemm);
+    let actor = policy.actor.sizes();
+    let steps = policy.preset.dmp.steps;
+    let floor_ms = |rollouts: usize| {
+        2.0 * nn::forward_macs(actor, rollouts * steps) as f64 / (sgemm_gflops * 1e9) * 1e3
+    };
+    let version = |peer: Peer| {
+        available
+            .iter()
+            .find(|(p, _)| *p == peer)
+            .map(|(_, v)| v.clone())
+            .expect("every peer was asked")
+    };
+    let peer_result = |peer: Peer, times: Vec<f64>, ours_ms: f64| match version(peer) {
+        Ok(version) => PeerResult::Measured {
+            peer: peer.name(),
+            version,
+            ms: median(&times),
+            ours_faster_by: median(&times) / ours_ms,
+        },
+        Err(why) => PeerResult::Unavailable {
+            peer: peer.name(),
+            why,
+        },
+    };
+    let mut rows = Vec::new();
+    for (task, times, rollouts) in [
+        (Task::Probe, &ours.probe, Some(1)),
+        (Task::OutcomeMap, &ours.map, Some(map_scenes.len())),
+        (Task::Update, &ours.update, None),
+    ] {
+        let ours_ms = median(times);
+        let peer = *Peer::ALL
+            .iter()
+            .find(|p| p.tasks().contains(&task))
+            .expect("each task has a peer");
+        let peer_times: Vec<f64> = match task {
+            Task::Probe => numpy
+                .iter()
+                .flat_map(|n| n.probe_times_ms.clone())
+                .collect(),
+            Task::OutcomeMap => numpy
+                .iter()
+                .flat_map(|n| n.outcome_map_times_ms.clone())
+                .collect(),
+            Task::Update => pytorch.iter().map(|p| p.full_update_ms).collect(),
+        };
+        let floor = rollouts.map(floor_ms);
+        rows.push(Row {
+            task,
+            ours_ms,
+            floor_ms: floor,
+            ours_over_floor: floor.map(|f| ours_ms / f),
+            peer: peer_result(peer, peer_times, ours_ms),
+        });
+    }
+    let numpy_check = numpy
+        .first()
+        .map(|n| check_numpy(n, &policy, probe_scenes[0], obstacle))
+        .transpose()?;
+    let report = PeersReport {
+        preset: preset.name.clone(),
+        threads: 1,
+        rounds: ROUNDS,
+        sgemm_gflops,
+        rows,
+        optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
+        numpy_check,
+    };
+    if json {
+        emit(&serde_json::to_string(&report)?);
+    } else {
+        print_peers(&report);
+    }
+    Ok(())
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    percentile(&sorted, 0.5)
+}
+
+/// The outcome map's scenes as the server builds them: the grid of goals, then the test scenes.
+fn map_scenes(preset: &Preset, obstacle: [f64; 3]) -> Result<Vec<Scene>> {
+    let (goals, ..) = OutcomeMap::goals(preset);
+    let mut scenes: Vec<Scene> = goals
+        .iter()
+        .map(|&goal| Scene {
+            start: preset.task.start,
+            goal,
+            obstacle,
+        })
+        .collect();
+    scenes.extend(task::test_scenes(preset, MAP_TESTS, 1)?);
+    Ok(scenes)
+}
+
+/// The numpy job file, removed when dropped.
+struct JobFile(PathBuf);
+
+impl Drop for JobFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn write_job(policy: &Policy, probe_scene: Scene, map_scenes: &[Scene]) -> Result<JobFile> {
+    let path = std::env::temp_dir().join(format!("ibcdmp-peers-{}.json", std::process::id()));
+    let job = NumpyJob {
+        policy,
+        probe_scene,
+        map_scenes,
+    };
+    std::fs::write(&path, serde_json::to_vec(&job)?)
+        .with_context(|| format!("cannot write the numpy job {}", path.display()))?;
+    Ok(JobFile(path))
+}
+
+/// The version of `module` in `python`, or why it cannot be had (in one line).
+fn module_version(python: &Path, module: &str) -> Result<String, String> {
+    let out = Command::new(python)
+        .args([
+            "-c",
+            &format!("import {module}; print({module}.__version__)"),
+        ])
+        .output()
+        .map_err(|e| format!("cannot start {}: {e}", python.display()))?;
+    if out.status.success() {
+        return Ok(String::from_utf8_lossy(&out.stdout).trim().to_string());
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    Err(format!(
+        "{} {}: {}",
+        python.display(),
+        out.status,
+        stderr.lines().last().unwrap_or("no message")
+    ))
+}
+
+/// Runs the numpy script on the job with `python`, its BLAS on one thread.
+fn run_numpy(python: &Path, job: &Path) -> Result<NumpyReport> {
+    let mut child = Command::new(python)
+        .arg("-")
+        .arg("--input")
+        .arg(job)
+        .args(["--probes", "6", "--maps", "2"])
+        // Set on some processors for old OpenBLAS builds; they slow a current
+        // one, so they are unset (both) for this command alone.
+        .env_remove("OPENBLAS_CORETYPE")
+        .env_remove("OPENBLAS_L2_SIZE")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("--peers {}: cannot start it", python.display()))?;
+    let sent = (child.stdin.take().expect("stdin is piped")).write_all(NUMPY_SCRIPT.as_bytes());
+    if let Err(e) = sent {
+        anyhow::ensure!(
+            e.kind() == std::io::ErrorKind::BrokenPipe,
+            "--peers {}: cannot send it the numpy script: {e}",
+            python.display()
+        );
+    }
+    let out = child.wait_with_output()?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    anyhow::ensure!(
+        out.status.success(),
+        "--peers {}: the numpy benchmark failed ({}): {}",
+        python.display(),
+        out.status,
+        stderr.lines().last().unwrap_or("no message")
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.trim()).with_context(|| {
+        format!(
+            "--peers {}: expected one JSON line from the numpy script, got {:?}",
+            python.display(),
+            ibc_dmp::util::excerpt::cut(stdout.trim(), 200)
+        )
+    })
+}
+
+/// The numpy rollouts against ours on the probe's scene and the map's scenes.
+fn check_numpy(
+    numpy: &NumpyReport,
+    policy: &Policy,
+    probe: Scene,
+    obstacle: [f64; 3],
+) -> Result<Check> {
+    let ours = task::rollout(&policy.preset, probe, policy.controller());
+    let map = outcome_map(policy, "shipped".into(), 1, obstacle).map_err(anyhow::Error::msg)?;
+    let ours_l_ar = map
+        .l_ar
+        .iter()
+        .copied()
+        .chain(map.tests.iter().map(|e| e.l_ar));
+    let ours_collided = map
+        .collided
+        .iter()
+        .copied()
+        .chain(map.tests.iter().map(|e| e.collided));
+    let position = if ours.positions.len() == numpy.probe_positions.len() {
+        (ours.positions.iter().zip(&numpy.probe_positions))
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] - b[k]).abs()))
+            .fold(0.0, f64::max)
+    } else {
+        f64::INFINITY
+    };
+    let l_ar = ours_l_ar
+        .zip(&numpy.map_l_ar)
+        .map(|(a, b)| (a - b).abs())
+        .fold((ours.l_ar - numpy.probe_l_ar).abs(), f64::max);
+    let collided_differ = ours_collided
+        .zip(&numpy.map_collided)
+        .filter(|(a, b)| a != *b)
+        .count();
+    let count_same = numpy.map_l_ar.len() == map.l_ar.len() + map.tests.len();
+    Ok(Check {
+        position,
+        l_ar,
+        collided_differ,
+        position_tolerance: POSITION_TOLERANCE,
+        l_ar_tolerance: L_AR_TOLERANCE,
+        within: count_same
+            && position <= POSITION_TOLERANCE
+            && l_ar <= L_AR_TOLERANCE
+            && collided_differ == 0,
+    })
+}
+
+fn print_peers(report: &PeersReport) {
+    emit(&format!(
+        "ours beside the peers, one thread, {} rounds interleaved (medians); sgemm {:.1} GFLOP/s on {SGEMM_N}x{SGEMM_N}",
+        report.rounds, report.sgemm_gflops
+    ));
+    for row in &report.rows {
+        let name = match row.task {
+            Task::Probe => "probe (1 rollout, batch 1)",
+            Task::OutcomeMap => "outcome map (500 rollouts)",
+            Task::Update => "full IBC update",
+        };
+        let floor = match (row.floor_ms, row.ours_over_floor) {
+            (Some(f), Some(r)) => format!("; {r:.2}x its floor of {f:.3} ms"),
+            _ => String::new(),
+        };
+        let peer = match &row.peer {
+            PeerResult::Measured {
+                peer,
+                version,
+                ms,
+                ours_faster_by,
+            } => format!("{peer} {version} {ms:.3} ms: ours {ours_faster_by:.1}x faster"),
+            PeerResult::Unavailable { peer, why } => format!("{peer} unavailable ({why})"),
+        };
+        emit(&format!(
+            "  {name:<28} ours {:>9.3} ms{floor}; {peer}",
+            row.ours_ms
+        ));
+    }
+    emit(&format!(
+        "  trajectory optimiser        {:.0} rollouts a second (no peer)",
+        report.optimise_rollouts_per_s
+    ));
+    match &report.numpy_check {
+        Some(c) => emit(&format!(
+            "numpy against ours: positions within {:.1e} m, L-AR within {:.1e}, {} collision flags differ ({})",
+            c.position,
+            c.l_ar,
+            c.collided_differ,
+            if c.within {
+                format!("within {:.0e} m and {:.0e}", c.position_tolerance, c.l_ar_tolerance)
+            } else {
+                "BEYOND the tolerances".to_string()
+            }
+        )),
+        None => emit("numpy against ours: not checked (numpy unavailable)"),
+    }
+    emit("detection peer (OpenCV): none yet");
+}
