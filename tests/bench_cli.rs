@@ -149,3 +149,24 @@ fn zero_console_repeats_are_an_error() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--repeats 0"), "{err}");
 }
+
+/// Without the peers' Python the bench still measures ours and says, per peer, why not theirs.
+#[test]
+fn peers_without_their_python_are_reported_unavailable_and_ours_measured() {
+    let o = bench(&["--json", "--peers", "/nonexistent/python"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["threads"], 1);
+    assert!(v["sgemm_gflops"].as_f64().unwrap() > 0.0);
+    let rows = v["rows"].as_array().unwrap();
+    let tasks: Vec<&str> = rows.iter().map(|r| r["task"].as_str().unwrap()).collect();
+    assert_eq!(tasks, ["probe", "outcome_map", "update"]);
+    for row in rows {
+        assert!(row["ours_ms"].as_f64().unwrap() > 0.0, "{row}");
+        assert_eq!(row["peer"]["status"], "unavailable", "{row}");
+        let why = row["peer"]["why"].as_str().unwrap();
+        assert!(why.contains("cannot start /nonexistent/python"), "{why}");
+    }
+    assert!(rows[1]["ours_over_floor"].as_f64().unwrap() > 0.0);
+    assert!(v.get("numpy_check").is_none());
+}

@@ -131,11 +131,35 @@ struct PeersReport {
     rows: Vec<Row>,
     /// The trajectory optimiser's rollouts a second (96 x 80 on the fixed-goal scene; no peer).
     optimise_rollouts_per_s: f64,
+    /// The actor's forward alone (median, µs): through sgemm as training runs
+    /// it, and with the weights packed once as a policy's rollouts run it.
+    forward_us: ForwardTimes,
     /// The numpy peer against ours: the largest position difference of the probe
     /// (m), the largest L-AR difference over the probe and the map's rollouts,
     /// and the map's rollouts whose collision flag differs.
     #[serde(skip_serializing_if = "Option::is_none")]
     numpy_check: Option<Check>,
+}
+
+#[derive(Serialize)]
+struct ForwardTimes {
+    sgemm_batch_1: f64,
+    packed_batch_1: f64,
+    sgemm_batch_500: f64,
+    packed_batch_500: f64,
+}
+
+impl ForwardTimes {
+    fn measure() -> ForwardTimes {
+        let r = nn::bench_packed_forward(200);
+        let us = |t: nn::Timing| t.median.as_secs_f64() * 1e6;
+        ForwardTimes {
+            sgemm_batch_1: us(r.sgemm_1),
+            packed_batch_1: us(r.packed_1),
+            sgemm_batch_500: us(r.sgemm_500),
+            packed_batch_500: us(r.packed_500),
+        }
+    }
 }
 
 #[derive(Serialize, Clone, Copy)]
@@ -291,6 +315,7 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         sgemm_gflops,
         rows,
         optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
+        forward_us: ForwardTimes::measure(),
         numpy_check,
     };
     if json {
@@ -487,6 +512,11 @@ fn print_peers(report: &PeersReport) {
     emit(&format!(
         "  trajectory optimiser        {:.0} rollouts a second (no peer)",
         report.optimise_rollouts_per_s
+    ));
+    let f = &report.forward_us;
+    emit(&format!(
+        "  actor forward alone: batch 1 {:.2} µs packed, {:.2} through sgemm; batch 500 {:.0} µs packed, {:.0} through sgemm",
+        f.packed_batch_1, f.sgemm_batch_1, f.packed_batch_500, f.sgemm_batch_500
     ));
     match &report.numpy_check {
         Some(c) => emit(&format!(

@@ -121,6 +121,43 @@ pub fn sgemm_gflops(n: usize) -> f64 {
     2.0 * (n * n * n) as f64 / seconds / 1e9
 }
 
+/// The actor's forward at batch 1 and 500 through `Mlp::forward` (sgemm,
+/// packing both operands on every call) and through `PackedMlp` (weights
+/// packed once), median of `runs` each.
+#[derive(Debug, Clone, Copy)]
+pub struct PackedReport {
+    pub sgemm_1: Timing,
+    pub packed_1: Timing,
+    pub sgemm_500: Timing,
+    pub packed_500: Timing,
+}
+
+/// Times the actor 10-64-128-64-3 forward both ways at batch 1 and 500.
+pub fn bench_packed_forward(runs: usize) -> PackedReport {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let actor = Mlp::new(&ACTOR_SIZES, Output::TanhScaled(5.0), &mut rng).expect("sizes");
+    let packed = actor.packed();
+    let states = random_vec(&mut rng, 500 * STATE_DIM);
+    let mut ws = actor.workspace(500);
+    let mut time = |batch: usize, use_packed: bool| {
+        let input = &states[..batch * STATE_DIM];
+        let runs = if batch == 1 { runs * 100 } else { runs };
+        time_runs(runs, || {
+            if use_packed {
+                std::hint::black_box(packed.forward(input, batch, &mut ws));
+            } else {
+                std::hint::black_box(actor.forward(input, batch, &mut ws));
+            }
+        })
+    };
+    PackedReport {
+        sgemm_1: time(1, false),
+        packed_1: time(1, true),
+        sgemm_500: time(500, false),
+        packed_500: time(500, true),
+    }
+}
+
 fn time_runs(runs: usize, mut f: impl FnMut()) -> Timing {
     for _ in 0..runs.div_ceil(10).max(3) {
         f();
@@ -247,6 +284,12 @@ mod tests {
     fn the_sgemm_rate_is_a_positive_number() {
         let rate = sgemm_gflops(64);
         assert!(rate.is_finite() && rate > 0.0, "{rate}");
+    }
+
+    #[test]
+    fn the_packed_bench_runs() {
+        let report = bench_packed_forward(1);
+        assert!(report.packed_500.min > Duration::ZERO);
     }
 
     #[test]

@@ -16,7 +16,10 @@ mod packed;
 mod panels;
 
 pub use adam::Adam;
-pub use bench::{bench_forward_backward, forward_macs, sgemm_gflops, BenchReport, Timing};
+pub use bench::{
+    bench_forward_backward, bench_packed_forward, forward_macs, sgemm_gflops, BenchReport,
+    PackedReport, Timing,
+};
 pub use mlp::{Mlp, Output, Workspace};
 pub use packed::PackedMlp;
 
