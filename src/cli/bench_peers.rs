@@ -52,6 +52,16 @@ enum Task {
     Update,
 }
 
+impl Task {
+    /// The peer that does the same work.
+    fn peer(self) -> Peer {
+        match self {
+            Task::Probe | Task::OutcomeMap => Peer::Numpy,
+            Task::Update => Peer::Pytorch,
+        }
+    }
+}
+
 /// The peers: a script each, run with `--peers PYTHON`. The detector's OpenCV
 /// peer belongs here too (a `Peer::Opencv` timing `ibcdmp bench --detect`'s
 /// frames), once its owner writes it.
@@ -78,13 +88,6 @@ impl Peer {
         match self {
             Peer::Numpy => "numpy",
             Peer::Pytorch => "torch",
-        }
-    }
-
-    fn tasks(self) -> &'static [Task] {
-        match self {
-            Peer::Numpy => &[Task::Probe, Task::OutcomeMap],
-            Peer::Pytorch => &[Task::Update],
         }
     }
 }
@@ -206,105 +209,32 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
     let probe_scenes = task::test_scenes(&policy.preset, PROBES, 5)?;
     let obstacle = policy.preset.task.fixed_obstacle;
     let map_scenes = map_scenes(&policy.preset, obstacle)?;
-    let job = write_job(&policy, probe_scenes[0], &map_scenes)?;
-
-    let available: Vec<(Peer, Result<String, String>)> = Peer::ALL
+    let versions: Vec<(Peer, Result<String, String>)> = Peer::ALL
         .iter()
         .map(|&peer| (peer, module_version(python, peer.module())))
         .collect();
-    let is_available = |peer: Peer| available.iter().any(|(p, v)| *p == peer && v.is_ok());
+    let available = |peer: Peer| versions.iter().any(|(p, v)| *p == peer && v.is_ok());
 
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let demos = train::random_transitions(&preset, preset.agent.demo_size, &mut rng)?;
-    let mut trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
-
-    let mut ours = Ours::default();
-    let mut numpy: Vec<NumpyReport> = Vec::new();
-    let mut pytorch: Vec<PytorchReport> = Vec::new();
-    for round in 0..ROUNDS {
-        // The rate beside each map, so both see the same load on a shared machine.
-        for probes in probe_scenes.chunks(PROBES / MAPS) {
-            ours.sgemm.push(nn::sgemm_gflops(SGEMM_N));
-            let t = Instant::now();
-            let map = outcome_map(&policy, "shipped".into(), 1, obstacle);
-            std::hint::black_box(map.map_err(anyhow::Error::msg)?);
-            ours.map.push(t.elapsed().as_secs_f64() * 1e3);
-            for scene in probes {
-                let t = Instant::now();
-                std::hint::black_box(task::rollout(&policy.preset, *scene, policy.controller()));
-                ours.probe.push(t.elapsed().as_secs_f64() * 1e3);
-            }
-        }
-        if is_available(Peer::Numpy) {
-            numpy.push(run_numpy(python, &job.0)?);
-        }
-        let warmup = if round == 0 { updates / 5 + 1 } else { 1 };
-        let times = trainer.time_updates(warmup, updates);
-        ours.update.extend(times.iter().map(|s| s * 1e3));
-        if is_available(Peer::Pytorch) {
-            pytorch.push(time_pytorch(python, &preset, updates)?);
-        }
-    }
-    drop(job);
+    let bench = Bench {
+        python,
+        policy: &policy,
+        preset: &preset,
+        obstacle,
+        probe_scenes: &probe_scenes,
+        job: write_job(&policy, probe_scenes[0], &map_scenes)?,
+        numpy: available(Peer::Numpy),
+        pytorch: available(Peer::Pytorch),
+        updates,
+    };
+    let measured = bench.rounds(Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?)?;
+    drop(bench);
     let optimise = optimise_times(&preset, task::fixed_scene(&preset.task));
 
-    let sgemm_gflops = median(&ours.sgemm);
-    let actor = policy.actor.sizes();
-    let steps = policy.preset.dmp.steps;
-    let floor_ms = |rollouts: usize| {
-        2.0 * nn::forward_macs(actor, rollouts * steps) as f64 / (sgemm_gflops * 1e9) * 1e3
-    };
-    let version = |peer: Peer| {
-        available
-            .iter()
-            .find(|(p, _)| *p == peer)
-            .map(|(_, v)| v.clone())
-            .expect("every peer was asked")
-    };
-    let peer_result = |peer: Peer, times: Vec<f64>, ours_ms: f64| match version(peer) {
-        Ok(version) => PeerResult::Measured {
-            peer: peer.name(),
-            version,
-            ms: median(&times),
-            ours_faster_by: median(&times) / ours_ms,
-        },
-        Err(why) => PeerResult::Unavailable {
-            peer: peer.name(),
-            why,
-        },
-    };
-    let mut rows = Vec::new();
-    for (task, times, rollouts) in [
-        (Task::Probe, &ours.probe, Some(1)),
-        (Task::OutcomeMap, &ours.map, Some(map_scenes.len())),
-        (Task::Update, &ours.update, None),
-    ] {
-        let ours_ms = median(times);
-        let peer = *Peer::ALL
-            .iter()
-            .find(|p| p.tasks().contains(&task))
-            .expect("each task has a peer");
-        let peer_times: Vec<f64> = match task {
-            Task::Probe => numpy
-                .iter()
-                .flat_map(|n| n.probe_times_ms.clone())
-                .collect(),
-            Task::OutcomeMap => numpy
-                .iter()
-                .flat_map(|n| n.outcome_map_times_ms.clone())
-                .collect(),
-            Task::Update => pytorch.iter().map(|p| p.full_update_ms).collect(),
-        };
-        let floor = rollouts.map(floor_ms);
-        rows.push(Row {
-            task,
-            ours_ms,
-            floor_ms: floor,
-            ours_over_floor: floor.map(|f| ours_ms / f),
-            peer: peer_result(peer, peer_times, ours_ms),
-        });
-    }
-    let numpy_check = numpy
+    let sgemm_gflops = median(&measured.ours.sgemm);
+    let numpy_check = measured
+        .numpy
         .first()
         .map(|n| check_numpy(n, &policy, probe_scenes[0], obstacle))
         .transpose()?;
@@ -313,7 +243,13 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         threads: 1,
         rounds: ROUNDS,
         sgemm_gflops,
-        rows,
+        rows: rows(
+            &measured,
+            &versions,
+            &policy,
+            map_scenes.len(),
+            sgemm_gflops,
+        ),
         optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
         forward_us: ForwardTimes::measure(),
         numpy_check,
@@ -324,6 +260,124 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         print_peers(&report);
     }
     Ok(())
+}
+
+/// What the rounds time, and with what.
+struct Bench<'a> {
+    python: &'a Path,
+    policy: &'a Policy,
+    preset: &'a Preset,
+    obstacle: [f64; 3],
+    probe_scenes: &'a [Scene],
+    job: JobFile,
+    numpy: bool,
+    pytorch: bool,
+    updates: usize,
+}
+
+/// All rounds' times, ours and the peers'.
+struct Measured {
+    ours: Ours,
+    numpy: Vec<NumpyReport>,
+    pytorch: Vec<PytorchReport>,
+}
+
+impl Bench<'_> {
+    /// Each round: ours (the sgemm rate, a map and a share of the probes, three
+    /// times), the numpy peer, our update, the PyTorch peer.
+    fn rounds(&self, mut trainer: Trainer) -> Result<Measured> {
+        let mut m = Measured {
+            ours: Ours::default(),
+            numpy: Vec::new(),
+            pytorch: Vec::new(),
+        };
+        for round in 0..ROUNDS {
+            // The rate beside each map, so both see the same load on a shared machine.
+            for probes in self.probe_scenes.chunks(PROBES / MAPS) {
+                m.ours.sgemm.push(nn::sgemm_gflops(SGEMM_N));
+                let t = Instant::now();
+                let map = outcome_map(self.policy, "shipped".into(), 1, self.obstacle);
+                std::hint::black_box(map.map_err(anyhow::Error::msg)?);
+                m.ours.map.push(t.elapsed().as_secs_f64() * 1e3);
+                for scene in probes {
+                    let t = Instant::now();
+                    let preset = &self.policy.preset;
+                    std::hint::black_box(task::rollout(preset, *scene, self.policy.controller()));
+                    m.ours.probe.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            if self.numpy {
+                m.numpy.push(run_numpy(self.python, &self.job.0)?);
+            }
+            let warmup = if round == 0 { self.updates / 5 + 1 } else { 1 };
+            let times = trainer.time_updates(warmup, self.updates);
+            m.ours.update.extend(times.iter().map(|s| s * 1e3));
+            if self.pytorch {
+                m.pytorch
+                    .push(time_pytorch(self.python, self.preset, self.updates)?);
+            }
+        }
+        Ok(m)
+    }
+}
+
+/// Each task's row: ours, its floor, its peer's time or why there is none.
+fn rows(
+    m: &Measured,
+    versions: &[(Peer, Result<String, String>)],
+    policy: &Policy,
+    map_rollouts: usize,
+    sgemm_gflops: f64,
+) -> Vec<Row> {
+    let steps = policy.preset.dmp.steps;
+    let floor_ms = |rollouts: usize| {
+        let macs = nn::forward_macs(policy.actor.sizes(), rollouts * steps);
+        2.0 * macs as f64 / (sgemm_gflops * 1e9) * 1e3
+    };
+    let numpy_times = |times: fn(&NumpyReport) -> &[f64]| -> Vec<f64> {
+        m.numpy.iter().flat_map(|n| times(n).to_vec()).collect()
+    };
+    [
+        (Task::Probe, &m.ours.probe, Some(1)),
+        (Task::OutcomeMap, &m.ours.map, Some(map_rollouts)),
+        (Task::Update, &m.ours.update, None),
+    ]
+    .into_iter()
+    .map(|(task, times, rollouts)| {
+        let ours_ms = median(times);
+        let peer_times = match task {
+            Task::Probe => numpy_times(|n| &n.probe_times_ms),
+            Task::OutcomeMap => numpy_times(|n| &n.outcome_map_times_ms),
+            Task::Update => m.pytorch.iter().map(|p| p.full_update_ms).collect(),
+        };
+        let peer = task.peer();
+        let version = versions.iter().find(|(p, _)| *p == peer);
+        let peer = match version.map(|(_, v)| v.clone()) {
+            Some(Ok(version)) => PeerResult::Measured {
+                peer: peer.name(),
+                version,
+                ms: median(&peer_times),
+                ours_faster_by: median(&peer_times) / ours_ms,
+            },
+            Some(Err(why)) => PeerResult::Unavailable {
+                peer: peer.name(),
+                why,
+            },
+            None => PeerResult::Unavailable {
+                peer: peer.name(),
+                why: "not asked".into(),
+            },
+        };
+        let floor = rollouts.map(floor_ms);
+        Row {
+            task,
+            ours_ms,
+            floor_ms: floor,
+            ours_over_floor: floor.map(|f| ours_ms / f),
+            peer,
+        }
+    })
+    .collect()
 }
 
 fn median(values: &[f64]) -> f64 {
