@@ -4,7 +4,7 @@
 //! their multiply-adds at the machine's one-thread sgemm rate measured in the
 //! same run.
 
-use super::bench::{optimise_rollouts, optimise_times, time_pytorch, PytorchReport};
+use super::bench_shared::{optimise_rollouts, optimise_times, time_pytorch, PytorchReport};
 use super::emit;
 use anyhow::{Context, Result};
 use ibc_dmp::app::runtime::outcome_map;

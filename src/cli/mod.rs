@@ -8,6 +8,7 @@ pub mod bench;
 pub mod bench_console;
 pub mod bench_detect;
 pub mod bench_peers;
+pub mod bench_shared;
 pub mod bench_stack;
 pub mod bench_web;
 pub mod demos;
