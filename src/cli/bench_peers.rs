@@ -259,7 +259,16 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
     } else {
         print_peers(&report);
     }
-    Ok(())
+    match report.numpy_check {
+        Some(c) if !c.within => anyhow::bail!(
+            "the numpy peer's rollouts are not ours: positions {:.1e} m apart (tolerance {POSITION_TOLERANCE:.0e}), \
+             L-AR {:.1e} (tolerance {L_AR_TOLERANCE:.0e}), {} collision flags differ; its times compare other work",
+            c.position,
+            c.l_ar,
+            c.collided_differ
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// What the rounds time, and with what.
