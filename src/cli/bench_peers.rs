@@ -36,7 +36,7 @@ const PROBES: usize = 42;
 const MAPS: usize = 3;
 const SGEMM_N: usize = 1024;
 /// The numpy peer's position and L-AR tolerances against ours (float32 networks
-/// summed in another order; measured about 1e-7 m and 1e-8).
+/// summed in another order; measured 1.2e-7 m and 3.9e-7).
 const POSITION_TOLERANCE: f64 = 1e-5;
 const L_AR_TOLERANCE: f64 = 1e-4;
 
@@ -50,6 +50,7 @@ enum Task {
     OutcomeMap,
     /// One full IBC-DMP update at the preset's batch sizes.
     Update,
+    // The detector's frame (`bench --detect`) joins here with its OpenCV peer.
 }
 
 impl Task {
