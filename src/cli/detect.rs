@@ -9,13 +9,13 @@ use anyhow::{bail, Context, Result};
 use ibc_dmp::arm::poses::{PoseAt, PoseLog};
 use ibc_dmp::detect::calibrate::{self, CalibrationFrame, HandEyeFit};
 use ibc_dmp::detect::camera::{Calibration, HandEye};
-use ibc_dmp::geom::Pose;
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::{Setup, ToolPose};
 use ibc_dmp::detect::{colours, load_image, measure, overlay};
-use ibc_dmp::util::fsutil;
 use ibc_dmp::geom::scene::StackScene;
+use ibc_dmp::geom::Pose;
+use ibc_dmp::util::fsutil;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

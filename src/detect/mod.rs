@@ -36,14 +36,15 @@
 pub mod calibrate;
 pub mod camera;
 pub mod colours;
+pub mod field;
 pub mod measure;
 pub mod overlay;
 pub mod preset;
 pub mod render;
 pub mod watch;
 
-use crate::stack::proposal::Object;
 use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
+use crate::stack::proposal::Object;
 use camera::Camera;
 use image::{GrayImage, Luma, RgbImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
@@ -188,11 +189,12 @@ const MAX_IMAGE_BYTES: u64 = 64 << 20;
 /// A PNG or JPEG file as RGB, its format told by its content.
 pub fn load_image(path: &Path) -> Result<RgbImage, DetectError> {
     let shown = path.display().to_string();
-    let bytes =
-        crate::util::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| DetectError::Read {
+    let bytes = crate::util::fsutil::read_capped(path, MAX_IMAGE_BYTES).map_err(|cause| {
+        DetectError::Read {
             path: shown.clone(),
             cause,
-        })?;
+        }
+    })?;
     decode_image(&bytes, &shown)
 }
 

@@ -9,8 +9,8 @@
 
 use super::camera::{Calibration, Camera, GEN3_640X480};
 use crate::geom::scene::SCAN_POSE;
-use crate::geom::Pose;
 use crate::geom::scene::{Colour, Cube, Cup, StackScene};
+use crate::geom::Pose;
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -303,7 +303,7 @@ impl Effects {
 }
 
 /// Albedos (linear 0..1) of the paper's objects.
-fn albedo(colour: Colour) -> [f64; 3] {
+pub(super) fn albedo(colour: Colour) -> [f64; 3] {
     match colour {
         Colour::Red => [0.78, 0.1, 0.1],
         Colour::Orange => [0.95, 0.45, 0.06],
@@ -398,20 +398,20 @@ pub fn gen3() -> Calibration {
 
 /// A surface a ray met: distance, normal, albedo, whether it lies inside the
 /// cup and whether it is glossy (a cube).
-struct Hit {
-    t: f64,
-    normal: [f64; 3],
-    albedo: [f64; 3],
-    inside: bool,
-    glossy: bool,
+pub(super) struct Hit {
+    pub(super) t: f64,
+    pub(super) normal: [f64; 3],
+    pub(super) albedo: [f64; 3],
+    pub(super) inside: bool,
+    pub(super) glossy: bool,
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(super) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// The ray's first hit of a cube (a box turned by its yaw about its vertical axis).
-fn hit_cube(o: [f64; 3], d: [f64; 3], cube: &Cube) -> Option<(f64, [f64; 3])> {
+pub(super) fn hit_cube(o: [f64; 3], d: [f64; 3], cube: &Cube) -> Option<(f64, [f64; 3])> {
     let h = cube.edge / 2.0;
     let c = [cube.top[0], cube.top[1], cube.top[2] - h];
     let (s, k) = cube.yaw.sin_cos();
@@ -446,7 +446,7 @@ fn hit_cube(o: [f64; 3], d: [f64; 3], cube: &Cube) -> Option<(f64, [f64; 3])> {
 }
 
 /// The ray's first hit of the cup: an open cylinder with a bottom.
-fn hit_cup(o: [f64; 3], d: [f64; 3], cup: &Cup) -> Option<Hit> {
+pub(super) fn hit_cup(o: [f64; 3], d: [f64; 3], cup: &Cup) -> Option<Hit> {
     let (px, py) = (o[0] - cup.base[0], o[1] - cup.base[1]);
     let a = d[0] * d[0] + d[1] * d[1];
     let b = 2.0 * (px * d[0] + py * d[1]);
