@@ -135,6 +135,9 @@ struct RenderArgs {
     scene: Option<PathBuf>,
     #[command(flatten)]
     effects: EffectArgs,
+    /// The field set's frame of SEED instead (issue 38, docs/detect.md): its own scene, pose and look.
+    #[arg(long, conflicts_with_all = ["pose", "hand_eye", "scene"])]
+    field: bool,
     /// Print the pose and the scene as JSON.
     #[arg(long)]
     json: bool,
@@ -284,6 +287,12 @@ struct MeasureArgs {
     /// Measure without effects, with each effect alone and with all of them: a table.
     #[arg(long)]
     per_effect: bool,
+    /// The field set (issue 38, docs/detect.md) instead: `both` (default) measures N of its
+    /// tuning seeds (from 1) and N of its held-out seeds (from 500001) and reports each;
+    /// `tuning` or `held-out` one of them.
+    #[arg(long, value_name = "SET", num_args = 0..=1, default_missing_value = "both",
+          conflicts_with_all = ["per_effect", "effects"])]
+    field: Option<String>,
     #[arg(long, value_name = "FILE")]
     detect_preset: Option<PathBuf>,
     #[arg(long)]
@@ -377,6 +386,9 @@ fn run_frame(args: FrameArgs) -> Result<()> {
 }
 
 fn run_render(args: RenderArgs) -> Result<()> {
+    if args.field {
+        return run_render_field(args);
+    }
     let pose = args
         .pose
         .as_deref()
@@ -547,6 +559,9 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
         );
     }
     let pose_noise = [noise[0] / 1e3, noise[1]];
+    if let Some(set) = &args.field {
+        return run_measure_field(set, args.n, &preset, args.json);
+    }
     let measurements = if args.per_effect {
         measure::per_effect(args.n, args.seed, pose_noise, &preset)
     } else {
@@ -580,6 +595,64 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
     Ok(())
 }
 
+/// `detect render --field`: the field set's frame of the seed.
+fn run_render_field(args: RenderArgs) -> Result<()> {
+    let r = ibc_dmp::detect::field::field(args.seed);
+    save_image(&r.image, &args.out, "--out")?;
+    if args.json {
+        let line = serde_json::json!({
+            "out": args.out.display().to_string(),
+            "pose": pose_text(&r.pose),
+            "scene": r.scene,
+            "look": r.look,
+        });
+        emit(&line.to_string());
+    } else {
+        emit(&format!(
+            "{} (640x480, Gen3 colour camera), field seed {}",
+            args.out.display(),
+            args.seed
+        ));
+        emit(&format!(
+            "  detect it with: ibcdmp detect {} --pose {}",
+            args.out.display(),
+            pose_text(&r.pose)
+        ));
+    }
+    Ok(())
+}
+
+/// `detect measure --field SET`: the tuning seeds, the held-out ones, or both, each reported.
+fn run_measure_field(set: &str, n: usize, preset: &DetectPreset, json: bool) -> Result<()> {
+    let tuning = *ibc_dmp::detect::field::TUNING.start();
+    let held_out = *ibc_dmp::detect::field::HELD_OUT.start();
+    let sets: Vec<(&str, u64)> = match set {
+        "both" => vec![("tuning", tuning), ("held-out", held_out)],
+        "tuning" => vec![("tuning", tuning)],
+        "held-out" => vec![("held-out", held_out)],
+        other => bail!("--field {other}: expected both, tuning or held-out"),
+    };
+    if n > 1000 {
+        bail!("--field --n {n}: expected at most 1000 (each set has 1000 seeds)");
+    }
+    for (name, first) in sets {
+        let m = measure::measure_field(n, first, preset);
+        if json {
+            let mut value = serde_json::to_value(&m)?;
+            value["set"] = serde_json::json!(name);
+            emit(&value.to_string());
+            continue;
+        }
+        emit(&format!(
+            "field set, {name} seeds {} to {} ({n} photo-like renders, 640x480, Gen3 colour camera, 0.4-0.6 m up):",
+            first,
+            first + n as u64 - 1
+        ));
+        print_measurement(&m);
+    }
+    Ok(())
+}
+
 fn effects_label(m: &measure::Measurement) -> String {
     match m.effects.len() {
         0 => "none".into(),
@@ -607,8 +680,8 @@ fn print_measurement(m: &measure::Measurement) {
     ));
     let c = &m.cup_position_mm;
     emit(&format!(
-        "  cup positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm",
-        c.mean, c.p90, c.p95, c.max
+        "  cup positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm; {:.1} % within 10 mm",
+        c.mean, c.p90, c.p95, c.max, 100.0 * m.cups_within_10mm
     ));
     emit(&format!(
         "  all three cubes taken in {} of {} scenes; missed: {} of {} cubes, {} of {} cups; doubtful: {}; false detections: {} cubes (target 0), {} cups",

@@ -4,7 +4,8 @@
 
 use super::preset::DetectPreset;
 use super::render::{Effect, Effects};
-use super::{detect, quarter_turn, render, Status};
+use super::{detect, field, quarter_turn, render, Detections, Finding, Status};
+use crate::geom::scene::StackScene;
 use crate::stack::proposal::Object;
 use crate::util::stats::percentile;
 use rand::SeedableRng;
@@ -16,6 +17,8 @@ use serde::Serialize;
 pub const FALSE_BEYOND: f64 = 0.02;
 /// The issue's target: 95 % of cube positions within this (m).
 pub const TARGET: f64 = 0.005;
+/// Issue 38's target for the cup: within this (m).
+pub const CUP_TARGET: f64 = 0.01;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Errors {
@@ -57,6 +60,8 @@ pub struct Measurement {
     pub cube_yaw_deg: Errors,
     /// Cup base centres (mm).
     pub cup_position_mm: Errors,
+    /// Share of cups (of all rendered) found within 10 mm.
+    pub cups_within_10mm: f64,
     /// Objects with no usable detection: missing or ambiguous.
     pub missed_cubes: usize,
     pub missed_cups: usize,
@@ -72,6 +77,102 @@ pub struct Measurement {
     pub misses: Vec<String>,
 }
 
+/// What the findings of the scenes seen so far add up to.
+#[derive(Default)]
+struct Tally {
+    cube_errors: Vec<f64>,
+    yaw_errors: Vec<f64>,
+    cup_errors: Vec<f64>,
+    missed_cubes: usize,
+    missed_cups: usize,
+    doubtful: usize,
+    false_cubes: usize,
+    false_cups: usize,
+    scenes_with_all_cubes: usize,
+    misses: Vec<String>,
+    renders: usize,
+}
+
+impl Tally {
+    /// One frame's findings against the scene it shows.
+    fn add(&mut self, seed: u64, found: &Detections, scene: &StackScene) {
+        self.renders += 1;
+        let cubes_taken = found
+            .findings
+            .iter()
+            .filter(|f| matches!(f.object, Object::Cube(_)) && f.taken().is_some())
+            .count();
+        self.scenes_with_all_cubes += (cubes_taken == 3) as usize;
+        for f in &found.findings {
+            self.add_finding(seed, f, scene);
+        }
+    }
+
+    fn add_finding(&mut self, seed: u64, f: &Finding, scene: &StackScene) {
+        let (truth, yaw) = match f.object {
+            Object::Cube(c) => {
+                let cube = scene.cube(c);
+                (cube.top, Some(cube.yaw))
+            }
+            _ => (scene.cup.base, None),
+        };
+        let off = |p: [f64; 3]| ((p[0] - truth[0]).powi(2) + (p[1] - truth[1]).powi(2)).sqrt();
+        let wrong = f
+            .candidates
+            .iter()
+            .filter(|d| off(d.position) > FALSE_BEYOND)
+            .count();
+        let is_cube = matches!(f.object, Object::Cube(_));
+        if f.taken().is_none() || wrong > 0 {
+            self.misses.push(format!("seed {seed}: {}", f.describe()));
+        }
+        if is_cube {
+            self.false_cubes += wrong;
+        } else {
+            self.false_cups += wrong;
+        }
+        match f.taken() {
+            Some(d) => {
+                self.doubtful += (f.status == Status::Doubtful) as usize;
+                if is_cube {
+                    self.cube_errors.push(off(d.position) * 1e3);
+                    if let (Some(a), Some(b)) = (d.yaw, yaw) {
+                        self.yaw_errors.push(quarter_turn(a - b).abs().to_degrees());
+                    }
+                } else {
+                    self.cup_errors.push(off(d.position) * 1e3);
+                }
+            }
+            None if is_cube => self.missed_cubes += 1,
+            None => self.missed_cups += 1,
+        }
+    }
+
+    fn finish(self, first_seed: u64, effects: &[Effect], pose_noise: [f64; 2]) -> Measurement {
+        let within = |errors: &[f64], limit: f64| errors.iter().filter(|e| **e <= limit).count();
+        let n = self.renders;
+        Measurement {
+            renders: n,
+            first_seed,
+            effects: effects.to_vec(),
+            pose_noise,
+            cubes_within_5mm: within(&self.cube_errors, TARGET * 1e3) as f64
+                / (3 * n).max(1) as f64,
+            cups_within_10mm: within(&self.cup_errors, CUP_TARGET * 1e3) as f64 / n.max(1) as f64,
+            cube_position_mm: Errors::of(self.cube_errors),
+            cube_yaw_deg: Errors::of(self.yaw_errors),
+            cup_position_mm: Errors::of(self.cup_errors),
+            missed_cubes: self.missed_cubes,
+            missed_cups: self.missed_cups,
+            doubtful: self.doubtful,
+            false_cubes: self.false_cubes,
+            false_cups: self.false_cups,
+            scenes_with_all_cubes: self.scenes_with_all_cubes,
+            misses: self.misses,
+        }
+    }
+}
+
 /// Renders seeds `first_seed..first_seed + n` with `effects` on (at each
 /// seed's strengths) and detects each with the pose it was taken from, off by
 /// `pose_noise` (m, degrees; standard deviations).
@@ -85,10 +186,7 @@ pub fn measure(
     let mut rng = ChaCha8Rng::seed_from_u64(first_seed);
     let position = Normal::new(0.0, pose_noise[0].max(0.0)).expect("a deviation");
     let angle = Normal::new(0.0, pose_noise[1].max(0.0)).expect("a deviation");
-    let (mut cube_errors, mut yaw_errors, mut cup_errors) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut missed_cubes, mut missed_cups, mut doubtful) = (0, 0, 0);
-    let (mut false_cubes, mut false_cups) = (0, 0);
-    let (mut scenes_with_all_cubes, mut misses) = (0, Vec::new());
+    let mut tally = Tally::default();
     for seed in first_seed..first_seed + n as u64 {
         let r = render::hard(seed, Effects::random(seed, effects));
         let mut pose = r.pose;
@@ -100,70 +198,23 @@ pub fn measure(
         }
         let camera = render::gen3().camera(&pose);
         let found = detect(&r.image, &camera, preset, "render").expect("renders fit the camera");
-        let cubes_taken = found
-            .findings
-            .iter()
-            .filter(|f| matches!(f.object, Object::Cube(_)) && f.taken().is_some())
-            .count();
-        scenes_with_all_cubes += (cubes_taken == 3) as usize;
-        for f in &found.findings {
-            let (truth, yaw) = match f.object {
-                Object::Cube(c) => {
-                    let cube = r.scene.cube(c);
-                    (cube.top, Some(cube.yaw))
-                }
-                _ => (r.scene.cup.base, None),
-            };
-            let off = |p: [f64; 3]| ((p[0] - truth[0]).powi(2) + (p[1] - truth[1]).powi(2)).sqrt();
-            let wrong = f
-                .candidates
-                .iter()
-                .filter(|d| off(d.position) > FALSE_BEYOND)
-                .count();
-            let is_cube = matches!(f.object, Object::Cube(_));
-            if f.taken().is_none() || wrong > 0 {
-                misses.push(format!("seed {seed}: {}", f.describe()));
-            }
-            if is_cube {
-                false_cubes += wrong;
-            } else {
-                false_cups += wrong;
-            }
-            match f.taken() {
-                Some(d) => {
-                    doubtful += (f.status == Status::Doubtful) as usize;
-                    if is_cube {
-                        cube_errors.push(off(d.position) * 1e3);
-                        if let (Some(a), Some(b)) = (d.yaw, yaw) {
-                            yaw_errors.push(quarter_turn(a - b).abs().to_degrees());
-                        }
-                    } else {
-                        cup_errors.push(off(d.position) * 1e3);
-                    }
-                }
-                None if is_cube => missed_cubes += 1,
-                None => missed_cups += 1,
-            }
-        }
+        tally.add(seed, &found, &r.scene);
     }
-    let within = cube_errors.iter().filter(|e| **e <= TARGET * 1e3).count();
-    Measurement {
-        renders: n,
-        first_seed,
-        effects: effects.to_vec(),
-        pose_noise,
-        cubes_within_5mm: within as f64 / (3 * n).max(1) as f64,
-        cube_position_mm: Errors::of(cube_errors),
-        cube_yaw_deg: Errors::of(yaw_errors),
-        cup_position_mm: Errors::of(cup_errors),
-        missed_cubes,
-        missed_cups,
-        doubtful,
-        false_cubes,
-        false_cups,
-        scenes_with_all_cubes,
-        misses,
+    tally.finish(first_seed, effects, pose_noise)
+}
+
+/// The field set's seeds `first_seed..first_seed + n` (docs/detect.md: the
+/// tuning seeds or the held-out ones), each detected at the pose it was
+/// rendered from.
+pub fn measure_field(n: usize, first_seed: u64, preset: &DetectPreset) -> Measurement {
+    let mut tally = Tally::default();
+    for seed in first_seed..first_seed + n as u64 {
+        let r = field::field(seed);
+        let camera = render::gen3().camera(&r.pose);
+        let found = detect(&r.image, &camera, preset, "render").expect("renders fit the camera");
+        tally.add(seed, &found, &r.scene);
     }
+    tally.finish(first_seed, &[], [0.0, 0.0])
 }
 
 /// `measure` without effects, with each effect alone, and with all of them.
