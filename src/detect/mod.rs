@@ -41,6 +41,7 @@ pub mod measure;
 pub mod overlay;
 pub mod preset;
 pub mod render;
+pub mod table;
 pub mod watch;
 
 use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
@@ -240,31 +241,7 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    let seen = table_seen(image);
-    let gains = white_balance(seen, &preset.table);
-    // The table's brightness, white balance taken out.
-    let table_value = (0..3)
-        .map(|c| seen[c] * gains[c] / 255.0)
-        .fold(0.0, f32::max);
-    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
-    // cup), white balance taken out.
-    let mut classes = GrayImage::new(width, height);
-    // Bright pixels of no cube's colour nor the table's (of its colour, but
-    // far brighter, is a cube's top whitened in part): highlights, or the cup.
-    let mut bright = vec![false; (width * height) as usize];
-    let mut lut = lookup(preset);
-    for (x, y, p) in image.enumerate_pixels() {
-        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let (class, of_table) = lut.class(rgb, preset);
-        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
-        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
-            && value >= MIN_HIGHLIGHT
-            && (!of_table || value >= TABLE_BRIGHTER * table_value);
-        classes.put_pixel(x, y, Luma([class]));
-    }
-    drop(lut);
-    absorb_highlights(&mut classes, &bright, image, gains, preset);
-    drop_fringe(&mut classes);
+    let classes = classes_of(image, preset);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
@@ -286,6 +263,48 @@ pub fn detect(
         height,
         findings,
     })
+}
+
+/// Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
+/// cup): what the frame's table model does not explain, white balance taken
+/// out, against the preset's colours; highlights joined to their cubes, the
+/// fringe round a cube dropped.
+pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
+    let (width, height) = image.dimensions();
+    let seen = table_seen(image);
+    // The table's model, and the light from the white cup; the preset's
+    // table colour when the frame shows no such white.
+    let model = table::TableModel::estimate(image);
+    let gains = model
+        .and_then(|m| m.white_point(image))
+        .unwrap_or_else(|| white_balance(seen, &preset.table));
+    // The table's brightness, white balance taken out.
+    let table_value = (0..3)
+        .map(|c| seen[c] * gains[c] / 255.0)
+        .fold(0.0, f32::max);
+    let mut classes = GrayImage::new(width, height);
+    // Bright pixels of no cube's colour nor the table's (of its colour, but
+    // far brighter, is a cube's top whitened in part): highlights, or the cup.
+    let mut bright = vec![false; (width * height) as usize];
+    let mut lut = lookup(preset);
+    for (x, y, p) in image.enumerate_pixels() {
+        // What the table explains is no object's.
+        if model.is_some_and(|m| m.explains(p.0)) {
+            continue;
+        }
+        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
+        let (class, of_table) = lut.class(rgb, preset);
+        let of_table = of_table && model.is_none();
+        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
+        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
+            && value >= MIN_HIGHLIGHT
+            && (!of_table || value >= TABLE_BRIGHTER * table_value);
+        classes.put_pixel(x, y, Luma([class]));
+    }
+    drop(lut);
+    absorb_highlights(&mut classes, &bright, image, gains, preset);
+    drop_fringe(&mut classes);
+    classes
 }
 
 /// A region's outline (image points) on the plane at `height`, and whether

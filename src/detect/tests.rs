@@ -407,3 +407,33 @@ fn a_candidate_of_next_to_no_confidence_makes_nothing_ambiguous() {
     assert_eq!(cup.status, Status::Found, "{}", cup.describe());
     assert!(distance(cup.candidates[0].position, r.scene.cup.base) < 0.005);
 }
+
+/// Writes the classes of the field frames in DUMP_SEEDS (comma-separated)
+/// to /tmp/fieldimg: a debugging aid, not a test.
+#[test]
+#[ignore]
+fn dump_field_classes() {
+    let seeds = std::env::var("DUMP_SEEDS").unwrap_or_default();
+    for seed in seeds
+        .split(',')
+        .filter_map(|s| s.trim().parse::<u64>().ok())
+    {
+        let r = super::field::field(seed);
+        let classes = super::classes_of(&r.image, &DetectPreset::default());
+        let palette = [
+            [0, 0, 0],
+            [255, 0, 0],
+            [255, 160, 0],
+            [0, 80, 255],
+            [255, 255, 255],
+        ];
+        let out = image::RgbImage::from_fn(640, 960, |x, y| {
+            if y < 480 {
+                *r.image.get_pixel(x, y)
+            } else {
+                image::Rgb(palette[classes.get_pixel(x, y - 480).0[0].min(4) as usize])
+            }
+        });
+        out.save(format!("/tmp/fieldimg/c{seed}.png")).unwrap();
+    }
+}
