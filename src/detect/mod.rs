@@ -41,6 +41,7 @@ pub mod measure;
 pub mod overlay;
 pub mod preset;
 pub mod render;
+mod rim;
 pub mod table;
 pub mod watch;
 
@@ -255,7 +256,7 @@ pub fn detect(
     let fits = blobs
         .iter()
         .filter(|b| b.class == 4)
-        .map(|b| fit_cup(b, camera, preset))
+        .map(|b| fit_cup(image, b, camera, preset))
         .collect();
     findings.push(finding(Object::Cup, fits, preset));
     Ok(Detections {
@@ -626,6 +627,10 @@ fn highlight_hue(seen: [f32; 3], gains: [f32; 3], preset: &DetectPreset) -> Opti
 /// its object ambiguous).
 const MIN_CONFIDENCE: f64 = 0.02;
 
+/// Beside a candidate of `fit.doubtful_below` or more, a second one of less
+/// than this confidence is not a candidate.
+const BESIDE_A_FIT: f64 = 0.3;
+
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
@@ -639,6 +644,27 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
         }
     }
     candidates.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    // Beside a candidate that fits, one whose shape and size hardly do is
+    // not the object (a patch of table, a shadow's edge): said why, not taken.
+    if candidates
+        .first()
+        .is_some_and(|d| d.confidence >= preset.fit.doubtful_below)
+    {
+        let mut kept = Vec::new();
+        for (k, d) in candidates.into_iter().enumerate() {
+            if k == 0 || d.confidence >= BESIDE_A_FIT {
+                kept.push(d);
+            } else {
+                rejected.push(format!(
+                    "confidence {:.2} beside one of {:.2}{}",
+                    d.confidence,
+                    kept[0].confidence,
+                    if d.doubts.is_empty() { String::new() } else { format!(" ({})", d.doubts.join(", ")) }
+                ));
+            }
+        }
+        candidates = kept;
+    }
     let why = match (regions, candidates.is_empty()) {
         (_, false) => None,
         (0, true) => Some(format!(
@@ -1034,7 +1060,21 @@ fn outline_score(rms: f64, edge: f64) -> f64 {
     (1.0 - rms / (0.1 * edge)).clamp(0.0, 1.0)
 }
 
-fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {
+/// The rim's edge search counts when the frame's edges follow this share of
+/// its points or more.
+const RIM_SUPPORT: f64 = 0.5;
+
+/// 0..1: how well the frame's edges follow the rim (1 from 85 % of its points).
+fn rim_score(support: f64) -> f64 {
+    ((support - RIM_SUPPORT) / (0.85 - RIM_SUPPORT)).clamp(0.0, 1.0)
+}
+
+fn fit_cup(
+    image: &RgbImage,
+    blob: &Blob,
+    camera: &Camera,
+    preset: &DetectPreset,
+) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let points: Vec<[f64; 2]> = blob
         .pixels
@@ -1089,6 +1129,10 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
     let image_hull = self::hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
     let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
     let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
+    // The rim's ellipse searched for by the frame's edges near where the
+    // region puts it: where they follow it, the shape places the cup.
+    let edges = rim::search(image, camera, xy, rim, radius).filter(|f| f.support >= RIM_SUPPORT);
+    let xy = edges.map_or(xy, |f| f.centre);
     // Along the line from the camera the rim and the wall below it reach at
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
@@ -1111,6 +1155,16 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
             rms * 1e3,
             2e3 * radius
         ));
+    }
+    if let Some(f) = edges {
+        confidence = rim_score(f.support);
+        doubts.clear();
+        if confidence < 1.0 - MISFIT {
+            doubts.push(format!(
+                "the frame's edges follow its rim's image at {:.0} % of its points",
+                100.0 * f.support
+            ));
+        }
     }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;

@@ -131,7 +131,12 @@ impl TableModel {
             };
             // Only colours a camera's white balance could make of white: not
             // a cube's top, however bright.
-            if sum as f32 >= self.brightness[0] && gains_of(c).is_some() && !self.explains(p.0) {
+            let off = (c[0] - self.chroma[0]).hypot(c[1] - self.chroma[1]);
+            if sum as f32 >= self.brightness[0]
+                && off >= WHITE_OFF_TABLE
+                && gains_of(c).is_some()
+                && !self.explains(p.0)
+            {
                 histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
             }
         }
@@ -165,6 +170,9 @@ const FLOOR: f32 = 0.012;
 const NOISE: f32 = 3.0;
 /// Brighter than this times the table's 95th percentile is not the table.
 const BRIGHTER: f32 = 1.35;
+/// The white is at least this far from the table's chromaticity (the
+/// grain's darker bands lie just outside the table's spread).
+const WHITE_OFF_TABLE: f32 = 0.03;
 /// The white point needs this many pixels (of a sample) behind it...
 const MIN_WHITE: u32 = 600;
 /// ...and gains within this and its inverse (a cast stronger than any camera's is no white).
