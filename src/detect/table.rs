@@ -132,7 +132,7 @@ impl TableModel {
             // Only colours a camera's white balance could make of white: not
             // a cube's top, however bright.
             let off = (c[0] - self.chroma[0]).hypot(c[1] - self.chroma[1]);
-            if sum as f32 >= self.brightness[0]
+            if sum as f32 >= WHITE_BRIGHTNESS * self.brightness[0]
                 && off >= WHITE_OFF_TABLE
                 && gains_of(c).is_some()
                 && !self.explains(p.0)
@@ -177,3 +177,6 @@ const WHITE_OFF_TABLE: f32 = 0.03;
 const MIN_WHITE: u32 = 600;
 /// ...and gains within this and its inverse (a cast stronger than any camera's is no white).
 const MIN_GAIN: f32 = 0.65;
+/// The white's pixels are at least this share of the table's median
+/// brightness (a pale table can outshine the cup's shaded inside).
+const WHITE_BRIGHTNESS: f32 = 0.6;
