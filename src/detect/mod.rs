@@ -1064,6 +1064,9 @@ fn outline_score(rms: f64, edge: f64) -> f64 {
 /// its points or more.
 const RIM_SUPPORT: f64 = 0.5;
 
+/// ...and decides the place whatever the region says from this share.
+const STRONG_RIM: f64 = 0.8;
+
 /// 0..1: how well the frame's edges follow the rim (1 from 85 % of its points).
 fn rim_score(support: f64) -> f64 {
     ((support - RIM_SUPPORT) / (0.85 - RIM_SUPPORT)).clamp(0.0, 1.0)
@@ -1131,13 +1134,18 @@ fn fit_cup(
     let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
     // The rim's ellipse searched for by the frame's edges near where the
     // region puts it: where they follow it, the shape places the cup.
-    let edges = rim::search(image, camera, xy, rim, radius).filter(|f| f.support >= RIM_SUPPORT);
-    let xy = edges.map_or(xy, |f| f.centre);
     // Along the line from the camera the rim and the wall below it reach at
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
     let size = size_score(measured, radius) * size_score(length.min(radius), radius);
     let mut confidence = size * outline_score(rms, 2.0 * radius);
+    // The edges decide where they follow the rim closely, or where the
+    // region does not fit (the wall as pale as the table, the inside's shade).
+    let edges = rim::search(image, camera, xy, rim, radius).filter(|f| {
+        f.support >= STRONG_RIM
+            || (f.support >= RIM_SUPPORT && confidence < preset.fit.doubtful_below)
+    });
+    let xy = edges.map_or(xy, |f| f.centre);
     let mut doubts = Vec::new();
     if size < 1.0 - MISFIT {
         doubts.push(format!(
