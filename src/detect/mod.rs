@@ -659,7 +659,11 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
                     "confidence {:.2} beside one of {:.2}{}",
                     d.confidence,
                     kept[0].confidence,
-                    if d.doubts.is_empty() { String::new() } else { format!(" ({})", d.doubts.join(", ")) }
+                    if d.doubts.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", d.doubts.join(", "))
+                    }
                 ));
             }
         }
@@ -1060,6 +1064,16 @@ fn outline_score(rms: f64, edge: f64) -> f64 {
     (1.0 - rms / (0.1 * edge)).clamp(0.0, 1.0)
 }
 
+/// The rim at `centre` as the camera sees it: 24 points.
+fn rim_outline(camera: &Camera, centre: [f64; 2], radius: f64, rim: f64) -> Vec<[f64; 2]> {
+    (0..24)
+        .filter_map(|k| {
+            let (s, c) = (k as f64 * std::f64::consts::TAU / 24.0).sin_cos();
+            camera.project([centre[0] + radius * c, centre[1] + radius * s, rim])
+        })
+        .collect()
+}
+
 /// The rim's edge search counts when the frame's edges follow this share of
 /// its points or more.
 const RIM_SUPPORT: f64 = 0.5;
@@ -1178,12 +1192,7 @@ fn fit_cup(
         confidence *= AT_THE_BORDER;
         doubts.push("the frame's edge cuts it".into());
     }
-    let outline = (0..24)
-        .filter_map(|k| {
-            let t = k as f64 * std::f64::consts::TAU / 24.0;
-            camera.project([xy[0] + radius * t.cos(), xy[1] + radius * t.sin(), rim])
-        })
-        .collect();
+    let outline = rim_outline(camera, xy, radius, rim);
     Ok(Detection {
         position: [xy[0], xy[1], 0.0],
         yaw: None,

@@ -78,9 +78,11 @@ fn score(
     let (mut sum, mut on_edge) = (0.0, 0usize);
     let n = projected.len();
     for k in 0..n {
-        let (Some(before), Some(p), Some(after)) =
-            (projected[(k + n - 1) % n], projected[k], projected[(k + 1) % n])
-        else {
+        let (Some(before), Some(p), Some(after)) = (
+            projected[(k + n - 1) % n],
+            projected[k],
+            projected[(k + 1) % n],
+        ) else {
             continue;
         };
         // Across the ellipse: perpendicular to its tangent.
