@@ -3,8 +3,8 @@
 
 use ibc_dmp::rl::config::{Formulation, GainNorm, Preset};
 use ibc_dmp::rl::dmp::Vec3;
-use ibc_dmp::rl::task::{self, Scene};
 use ibc_dmp::util::stats::mean_std;
+use ibc_dmp::rl::task::{self, Scene};
 use rand::{Rng, SeedableRng};
 
 /// Largest distance from the start-goal line under the maximal sideways force.

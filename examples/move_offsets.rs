@@ -7,8 +7,8 @@
 //!
 //!   cargo run --release --example move_offsets -- [SCENES] [SEED]
 
-use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::rl::policy::Policy;
+use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::stack::{plan, trials::NOISE, RELEASE_HEIGHT};
 
 fn quantiles(mut v: Vec<f64>) -> String {

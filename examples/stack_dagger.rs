@@ -33,11 +33,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     };
     let (n, seed) = (count("N", n)?, count("SEED", seed)?);
     let run = Path::new(run);
-    let file = if run.is_dir() {
-        run.join("policy.json")
-    } else {
-        run.into()
-    };
+    let file = if run.is_dir() { run.join("policy.json") } else { run.into() };
     let policy = Policy::load(&file)?;
     let preset = &policy.preset;
     let mut transitions = demo::default_transitions(preset)?;

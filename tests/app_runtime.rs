@@ -2,19 +2,19 @@
 //! directories, followed directories, evaluations and probe rollouts. Every wait
 //! is on the runtime's messages, never on the clock.
 
+use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::app::runtime::{wait_until, Runtime};
 use ibc_dmp::app::{
     App, EvalMsg, EvalStatus, Msg, PolicyChoice, ProbeMsg, Run, RunSpec, RunStatus,
     DEFAULT_PARALLEL,
 };
-use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::rl::config::{HyperChange, Preset};
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::policy::Shipped;
-use ibc_dmp::rl::task::{self, fixed_scene};
-use ibc_dmp::rl::train::EpisodeEvent;
 use ibc_dmp::store::run::{RunDir, RunInfo, RunNote};
 use ibc_dmp::store::session::Command;
+use ibc_dmp::rl::task::{self, fixed_scene};
+use ibc_dmp::rl::train::EpisodeEvent;
 use std::io::Write;
 use std::path::Path;
 use std::time::Duration;

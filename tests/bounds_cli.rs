@@ -29,9 +29,7 @@ fn quick_with(dir: &Path, name: &str, from: &str, to: &str) -> String {
 #[test]
 fn a_goal_domain_that_would_hang_sampling_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = ibc_dmp::rl::config::Preset::shipped("quick")
-        .unwrap()
-        .to_toml();
+    let text = ibc_dmp::rl::config::Preset::shipped("quick").unwrap().to_toml();
     // The second min_goal_distance is the test domain's.
     let at = text.rfind("min_goal_distance = 0.1").unwrap();
     let text = format!(

@@ -451,15 +451,8 @@ fn colours_fitted_on_a_render_detect_it_and_say_where_they_were_fitted() {
     let before = std::fs::read(&scene).unwrap();
     for target in [scene.to_str().unwrap(), frame] {
         let (ok, _, err) = ibcdmp([
-            "detect",
-            "colours",
-            frame,
-            "--scene",
-            scene.to_str().unwrap(),
-            "--pose",
-            pose,
-            "--out",
-            target,
+            "detect", "colours", frame, "--scene", scene.to_str().unwrap(), "--pose", pose,
+            "--out", target,
         ]);
         assert!(!ok && err.contains("it is fitted from"), "{err}");
     }

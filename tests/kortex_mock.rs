@@ -533,10 +533,7 @@ fn an_e_stop_while_idle_does_not_wait_for_a_pose_request_in_flight() {
     let seen = mock.finish();
     assert!(seen.violations.is_empty(), "{:?}", seen.violations);
     assert!(seen.estop_while_held, "{:?}", seen.calls);
-    let stops = seen
-        .calls
-        .iter()
-        .filter(|c| *c == "Base.ApplyEmergencyStop");
+    let stops = seen.calls.iter().filter(|c| *c == "Base.ApplyEmergencyStop");
     assert_eq!(stops.count(), 1, "{:?}", seen.calls);
 }
 

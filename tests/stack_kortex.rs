@@ -473,13 +473,7 @@ fn check_link_reads_the_arm_and_moves_nothing() {
     );
     // An arm that would refuse a plan: the check says why and fails.
     let mock = Mock::start(Fault::State(5)); // MAINTENANCE (Common.proto ArmState)
-    let args = [
-        "--scene",
-        "data/scenes/clear.json",
-        "--arm",
-        &url(&mock),
-        "--check-link",
-    ];
+    let args = ["--scene", "data/scenes/clear.json", "--arm", &url(&mock), "--check-link"];
     let run = stack(&args, tmp.path());
     assert!(!run.ok, "a refused link check exits non-zero");
     assert!(run.stderr.contains("MAINTENANCE"), "{}", run.stderr);

@@ -101,9 +101,7 @@ async fn connect(addr: &str, query: &str) -> Result<Ws, String> {
 /// The connection an operator's page opens: with the session's token.
 async fn operator(server: &Server) -> Ws {
     let token = server.token().expect("the URL carries the session's token");
-    connect(&server.local(), &format!("?token={token}"))
-        .await
-        .unwrap()
+    connect(&server.local(), &format!("?token={token}")).await.unwrap()
 }
 
 async fn next_text(ws: &mut Ws) -> Value {
@@ -803,11 +801,7 @@ async fn an_interrupt_during_a_plan_stops_the_gen3_before_anything_else() {
         arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
         generated_and_planned(&mut ws).await;
         for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
-            send(
-                &mut ws,
-                json!({"type": kind, "id": id, "revision": 1, "token": token}),
-            )
-            .await;
+            send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
             assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
         }
         while calls.recv().unwrap() != "Base.ExecuteWaypointTrajectory" {}
@@ -818,12 +812,7 @@ async fn an_interrupt_during_a_plan_stops_the_gen3_before_anything_else() {
         let estop = seen.calls[first..]
             .iter()
             .position(|c| c == "Base.ApplyEmergencyStop")
-            .unwrap_or_else(|| {
-                panic!(
-                    "{signal}: no e-stop after the first trajectory: {:?}",
-                    seen.calls
-                )
-            });
+            .unwrap_or_else(|| panic!("{signal}: no e-stop after the first trajectory: {:?}", seen.calls));
         assert!(
             !seen.calls[first + 1..].iter().any(run),
             "{signal}: a trajectory after the first (e-stop at {}): {:?}",
@@ -1168,16 +1157,10 @@ async fn the_operator_always_has_a_seat_and_the_estop_over_http() {
         )
     };
     let (status, body) = post("");
-    assert!(
-        status.contains("403") && body.contains("token"),
-        "{status} {body}"
-    );
+    assert!(status.contains("403") && body.contains("token"), "{status} {body}");
     let token = server.token().unwrap();
     let (status, body) = post(&format!("?token={token}"));
-    assert!(
-        status.contains("200") && body.contains("E-STOP sent"),
-        "{status} {body}"
-    );
+    assert!(status.contains("200") && body.contains("E-STOP sent"), "{status} {body}");
 }
 
 /// Issue 35: changing the scene, the plan or the scan needs the token.
@@ -1201,13 +1184,7 @@ async fn a_tokenless_connection_changes_nothing() {
         send(&mut ws, request).await;
         let e = next_of(&mut ws, "error").await;
         assert_eq!(e["id"], id, "{e}");
-        assert!(
-            e["message"]
-                .as_str()
-                .unwrap()
-                .contains("needs the session's token"),
-            "{e}"
-        );
+        assert!(e["message"].as_str().unwrap().contains("needs the session's token"), "{e}");
     }
     // A probe and the e-stop need none.
     send(&mut ws, json!({"type": "stack_estop", "id": 9})).await;
@@ -1232,38 +1209,19 @@ async fn messages_of_thousands_of_keys_do_not_hold_the_estop() {
     text.push('}');
     generated_and_planned(&mut ws).await;
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
-        send(
-            &mut ws,
-            json!({"type": kind, "id": id, "revision": 1, "token": token}),
-        )
-        .await;
+        send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
         assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
     }
     for _ in 0..4 {
         hostile.send(Message::text(text.clone())).await.unwrap();
     }
     send(&mut ws, json!({"type": "stack_estop", "id": 4})).await;
-    let status = acked_and_status(&mut ws, 4, |p| {
-        p["running"] == false && !p["report"].is_null()
-    })
-    .await;
+    let status = acked_and_status(&mut ws, 4, |p| p["running"] == false && !p["report"].is_null()).await;
     assert_eq!(status["report"]["status"], "failed", "{status}");
-    assert!(
-        status["report"]["summary"]
-            .as_str()
-            .unwrap()
-            .contains("e-stop"),
-        "{status}"
-    );
+    assert!(status["report"]["summary"].as_str().unwrap().contains("e-stop"), "{status}");
     for _ in 0..4 {
         let e = next_of(&mut hostile, "error").await;
-        assert!(
-            e["message"]
-                .as_str()
-                .unwrap()
-                .contains("fields: expected at most 16"),
-            "{e}"
-        );
+        assert!(e["message"].as_str().unwrap().contains("fields: expected at most 16"), "{e}");
     }
 }
 

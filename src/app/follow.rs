@@ -1,8 +1,8 @@
 //! Following run directories that another process (a train, a study, a cluster
 //! job) may still be writing, for the console's Runs tab.
 
-use crate::rl::train::EpisodeEvent;
 use crate::store::run::{Clipped, LogLine, RunInfo, RunNote, MAX_LOG_LINE_BYTES};
+use crate::rl::train::EpisodeEvent;
 use std::fs::{File, Metadata};
 use std::io::{ErrorKind, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -150,16 +150,12 @@ pub struct RunFollower {
 impl RunFollower {
     pub fn open(dir: &Path) -> Result<RunFollower, FollowError> {
         let info_path = dir.join("run.json");
-        let text = crate::util::fsutil::read_text_capped(
-            &info_path,
-            crate::util::fsutil::MAX_RUN_INFO_BYTES,
-        )
-        .map_err(io(&info_path))?;
-        let info =
-            crate::util::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
-                path: info_path.display().to_string(),
-                message: e.to_string(),
-            })?;
+        let text = crate::util::fsutil::read_text_capped(&info_path, crate::util::fsutil::MAX_RUN_INFO_BYTES)
+            .map_err(io(&info_path))?;
+        let info = crate::util::json::from_slice(text.as_bytes()).map_err(|e| FollowError::Info {
+            path: info_path.display().to_string(),
+            message: e.to_string(),
+        })?;
         let preset_name = crate::util::fsutil::read_text_capped(
             &dir.join("preset.toml"),
             crate::util::fsutil::MAX_PRESET_BYTES,
@@ -419,8 +415,8 @@ mod tests {
     use super::*;
     use crate::rl::agent::AgentKind;
     use crate::rl::config::Preset;
-    use crate::store::run::RunDir;
     use crate::util::fsutil::write_atomic;
+    use crate::store::run::RunDir;
     use std::io::Write;
 
     fn event(episode: usize) -> EpisodeEvent {

@@ -23,10 +23,10 @@ pub use refusal::{Refusal, Task};
 use crate::rl::agent::AgentKind;
 use crate::rl::config::{HyperChange, Preset};
 use crate::rl::policy::Shipped;
-use crate::rl::task::Scene;
-use crate::rl::train::EpisodeEvent;
 use crate::store::run::RunNote;
 use crate::store::session::{Command, Event};
+use crate::rl::task::Scene;
+use crate::rl::train::EpisodeEvent;
 use std::path::PathBuf;
 
 pub type RunId = usize;

@@ -11,20 +11,20 @@ use super::{
     App, Effect, EvalMsg, Msg, OutcomeMap, PolicyChoice, PolicySource, ProbeMsg, ProbeResult,
     Refusal, RunId, RunSpec, Task, MAP_NX, MAP_NY, MAP_TESTS,
 };
+use crate::rl::agent::AgentKind;
 use crate::arm::kortex::link::HeldLink;
 use crate::arm::poses::PoseLog;
 use crate::arm::sim::SimArm;
 use crate::arm::{Arm, ArmChoice, ArmStatus};
-use crate::rl::agent::AgentKind;
 use crate::rl::demo;
 use crate::rl::eval;
+use crate::util::guard::guarded;
 use crate::rl::policy::{Policy, Shipped};
-use crate::rl::task::{self, Scene};
-use crate::rl::train::{Trainer, TrainingPath};
-use crate::stack::Settings;
 use crate::store::run::RunDir;
 use crate::store::session::Session;
-use crate::util::guard::guarded;
+use crate::stack::Settings;
+use crate::rl::task::{self, Scene};
+use crate::rl::train::{Trainer, TrainingPath};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -869,8 +869,7 @@ impl Runtime {
         // Its last report (stopped by the e-stop) reaches the views.
         self.apply_urgent();
         was_moving.then(|| {
-            "shutting down: the arm was moving, the e-stop was sent and nothing more went to it"
-                .to_string()
+            "shutting down: the arm was moving, the e-stop was sent and nothing more went to it".to_string()
         })
     }
 

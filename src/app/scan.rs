@@ -5,8 +5,8 @@
 use super::refusal::{Refusal, Task};
 use crate::arm::scan::{NamedPose, ScanMove, ScanPreset};
 use crate::arm::Link;
-use crate::geom::scene::StackScene;
 use crate::geom::Pose;
+use crate::geom::scene::StackScene;
 
 /// The name the tool's saved pose goes by.
 pub const SAVED: &str = "saved";

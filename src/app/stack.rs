@@ -7,8 +7,8 @@ use super::refusal::{Refusal, Task};
 use super::PolicyChoice;
 use crate::arm::{Link, Pose};
 use crate::detect::watch::Frame;
-use crate::geom::scene::StackScene;
 use crate::stack::proposal::{Board, ConfirmError, Object, Status};
+use crate::geom::scene::StackScene;
 use crate::stack::{Checked, PlanStatus, Planner, Report};
 
 /// Who plans the stacking task: its own choice, apart from the probe's policy.
@@ -450,8 +450,8 @@ pub(crate) mod tests {
     use crate::detect::preset::DetectPreset;
     use crate::detect::render::{self, Objects};
     use crate::detect::watch::{Frame, Setup, ToolPose};
-    use crate::geom::scene::Colour;
     use crate::stack::proposal::{Object, Status};
+    use crate::geom::scene::Colour;
 
     /// A rendered frame of `objects` detected as the console would (`seed`'s pose and light).
     fn frame(seed: u64, objects: Option<Objects>, dir: &std::path::Path) -> Box<Frame> {
@@ -497,9 +497,7 @@ pub(crate) mod tests {
     fn a_detection_is_a_pending_proposal_that_runs_after_confirmation() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::rl::task::fixed_scene(
-                &crate::rl::config::Preset::shipped("quick").unwrap().task,
-            ),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let f = frame(6, None, dir.path());
@@ -541,9 +539,7 @@ pub(crate) mod tests {
     fn a_moved_cube_makes_a_new_revision_and_a_missing_one_changes_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let mut app = App::new(
-            crate::rl::task::fixed_scene(
-                &crate::rl::config::Preset::shipped("quick").unwrap().task,
-            ),
+            crate::rl::task::fixed_scene(&crate::rl::config::Preset::shipped("quick").unwrap().task),
             DEFAULT_PARALLEL,
         );
         let effects = app.update(Msg::Stack(StackMsg::Detected {

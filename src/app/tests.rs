@@ -1133,8 +1133,8 @@ fn only_the_rollout_of_the_current_revision_is_shown() {
 mod stacking {
     use super::*;
     use crate::app::stack::{StackEffect, StackMsg};
-    use crate::geom::scene::StackScene;
     use crate::stack::proposal::Object;
+    use crate::geom::scene::StackScene;
 
     fn loaded() -> (App, u64) {
         let mut app = app();

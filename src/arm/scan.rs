@@ -6,12 +6,12 @@
 //! operator, who confirms it before it goes out on the held link.
 
 use super::poses::{angle_between, apart, still};
-use super::Dispatch;
 use crate::geom::distance;
+use super::Dispatch;
+use crate::geom::Pose;
 use crate::geom::retime::retime;
 use crate::geom::retime::{peaks, Limits};
 use crate::geom::scene::{StackScene, WORKSPACE_X, WORKSPACE_Y};
-use crate::geom::Pose;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -79,9 +79,8 @@ impl Default for ScanPreset {
 impl ScanPreset {
     pub fn load(path: &Path) -> Result<ScanPreset, String> {
         let shown = path.display().to_string();
-        let text =
-            crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
-                .map_err(|e| format!("scan preset {shown}: {e}"))?;
+        let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
+            .map_err(|e| format!("scan preset {shown}: {e}"))?;
         ScanPreset::parse(&text, &shown)
     }
 
@@ -321,11 +320,7 @@ fn signed_turn(a: f64, b: f64) -> f64 {
 
 fn pointing_down(pose: &Pose) -> Result<(), String> {
     let [x, y, _] = pose.rotation;
-    let finite = pose
-        .rotation
-        .iter()
-        .chain(&pose.translation)
-        .all(|v| v.is_finite());
+    let finite = pose.rotation.iter().chain(&pose.translation).all(|v| v.is_finite());
     if !finite || angle_between(x, 180.0) > DOWN_DEG || angle_between(y, 0.0) > DOWN_DEG {
         return Err(format!(
             "the gripper pointing down (theta_x 180, theta_y 0, to within {DOWN_DEG} deg; here {x:.2}, {y:.2})"
@@ -454,22 +449,14 @@ mod tests {
         assert!(d.positions.iter().all(|p| *p == home.translation));
         // 90 degrees at 30 deg/s: 3 s, the yaw turned evenly over it.
         assert!((d.duration() - 3.0).abs() < 1e-9, "{}", d.duration());
-        let steps: Vec<f64> = d
-            .yaw
-            .windows(2)
-            .map(|w| (w[1] - w[0]).abs().to_degrees() / d.dt)
-            .collect();
+        let steps: Vec<f64> = d.yaw.windows(2).map(|w| (w[1] - w[0]).abs().to_degrees() / d.dt).collect();
         assert!(steps.iter().all(|s| *s <= 30.0 + 1e-9), "{steps:?}");
         assert!(m.to_string().contains("turn -90.0 deg, 3.0 s"), "{m}");
         let nan = pose(home.translation, f64::NAN);
         let why = ScanMove::plan(&nan, &home, None, &preset).unwrap_err();
         assert!(why.contains("pointing down"), "{why}");
-        let slow = ScanPreset::parse(&SHIPPED.replace("turn_speed = 30.0", "turn_speed = 0"), "t")
-            .unwrap_err();
-        assert!(
-            slow.contains("`turn_speed` = 0, expected above 0"),
-            "{slow}"
-        );
+        let slow = ScanPreset::parse(&SHIPPED.replace("turn_speed = 30.0", "turn_speed = 0"), "t").unwrap_err();
+        assert!(slow.contains("`turn_speed` = 0, expected above 0"), "{slow}");
     }
 
     #[test]

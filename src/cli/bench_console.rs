@@ -3,15 +3,15 @@
 //! drawing every 50 ms (into ratatui's TestBackend: the same layout and diffing
 //! work, without a terminal's I/O), through the same runtime.
 
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{bail, Result};
+use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::{App, Msg, RunSpec, RunStatus, DEFAULT_PARALLEL};
-use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::task;
 use ibc_dmp::tui::{self, view, Ui};
-use ibc_dmp::util::stats::percentile;
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
 use serde::Serialize;

@@ -2,12 +2,12 @@
 //! (the issue's budget: 20 ms), on rendered scenes with every camera effect
 //! on (issue 24's hard set).
 
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::Result;
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{Effect, Effects};
 use ibc_dmp::detect::{self, render};
-use ibc_dmp::util::stats::percentile;
 use serde::Serialize;
 use std::time::Instant;
 

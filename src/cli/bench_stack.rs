@@ -2,12 +2,12 @@
 //! included (issue 20's budget: median under 1 s, 95th percentile under 3 s),
 //! with the shipped stacking policy, on generated scenes no trial uses.
 
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::Result;
-use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::rl::policy::Shipped;
+use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::stack::{self, trials::NOISE, Planner, Settings};
-use ibc_dmp::util::stats::percentile;
 use serde::Serialize;
 use std::time::Instant;
 

@@ -1,6 +1,7 @@
 //! `ibcdmp bench --web`: what the browser view's server takes per probe and per
 //! outcome map, on one core, and a probe's round trip over a real websocket.
 
+use ibc_dmp::util::stats::percentile;
 use super::emit;
 use anyhow::{Context, Result};
 use futures_util::{SinkExt, StreamExt};
@@ -10,7 +11,6 @@ use ibc_dmp::app::{App, DEFAULT_PARALLEL};
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::task::{self, Scene};
-use ibc_dmp::util::stats::percentile;
 use ibc_dmp::web::{self, protocol, scene::Node, WebServer};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -605,11 +605,7 @@ async fn estops(served: &Served, load: Load, trials: usize) -> Result<Estops> {
 }
 
 /// Messages, each sent once the last is answered, until `stop`; how many were answered.
-async fn flood(
-    mut ws: Ws,
-    flooding: Arc<AtomicBool>,
-    message: fn(usize) -> String,
-) -> Result<usize> {
+async fn flood(mut ws: Ws, flooding: Arc<AtomicBool>, message: fn(usize) -> String) -> Result<usize> {
     let mut answered = 0;
     while flooding.load(Ordering::SeqCst) {
         ws.send(Message::text(message(answered))).await?;

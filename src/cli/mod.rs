@@ -19,12 +19,12 @@ pub mod train;
 pub mod tui;
 
 use anyhow::{bail, Context, Result};
+use ibc_dmp::store::checkpoint;
 use ibc_dmp::rl::config::{limits, Preset};
 use ibc_dmp::rl::demo;
+use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use ibc_dmp::rl::policy::{Policy, Shipped};
 use ibc_dmp::rl::transition::Transition;
-use ibc_dmp::store::checkpoint;
-use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
 use std::path::Path;
 
 /// Prints a line; a closed pipe (`| head`) ends the program quietly.

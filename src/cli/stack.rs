@@ -8,14 +8,14 @@ use super::{emit, load_policy};
 use anyhow::{bail, Context, Result};
 use ibc_dmp::arm::sim::{Fault, SimArm};
 use ibc_dmp::arm::ArmChoice;
-use ibc_dmp::geom::scene::StackScene;
+use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
+use ibc_dmp::util::fsutil;
 use ibc_dmp::rl::policy::Shipped;
 use ibc_dmp::stack::proposal::Board;
+use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::stack::trials::{self, paper, Summary};
 use ibc_dmp::stack::{self, PlanStatus, Report};
 use ibc_dmp::stack::{Planner, Settings};
-use ibc_dmp::util::excerpt::{cut, MAX_CHARS};
-use ibc_dmp::util::fsutil;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -323,10 +323,7 @@ fn finish_plan(
         );
     }
     if let Some(why) = link.as_ref().and_then(|l| l.refusal.as_ref()) {
-        bail!(
-            "link to {}: up, but no plan would be sent: {why}",
-            arm.name()
-        );
+        bail!("link to {}: up, but no plan would be sent: {why}", arm.name());
     }
     if matches!(report.status, PlanStatus::Failed | PlanStatus::Refused) {
         // One line, whatever the arm's own messages hold.

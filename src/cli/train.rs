@@ -5,9 +5,9 @@ use anyhow::{bail, Result};
 use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::eval::{self, EvalReport};
-use ibc_dmp::rl::train::Trainer;
 use ibc_dmp::store::run::RunDir;
 use ibc_dmp::store::session::{Command, Event, Session};
+use ibc_dmp::rl::train::Trainer;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -221,15 +221,12 @@ pub fn evaluate(args: EvalArgs) -> Result<()> {
         bail!("--episodes 0: expected at least 1");
     }
     // An evaluation writes nothing part-way: Ctrl-C says so rather than nothing.
-    super::on_interrupt(
-        || {
-            eprintln!(
+    super::on_interrupt(|| {
+        eprintln!(
             "eval interrupted: nothing was lost or written (an evaluation only reads the policy); run it again, with fewer --episodes for a quicker answer"
         );
-            std::process::exit(130);
-        },
-        || {},
-    )?;
+        std::process::exit(130);
+    }, || {})?;
     let report = eval::evaluate_with_gap(&policy, &preset, episodes, args.seed, args.gap_scenes)?;
     if args.json {
         #[derive(serde::Serialize)]

@@ -12,11 +12,11 @@
 //! calibration it is given, and the residuals its errors.
 
 use super::camera::{Calibration, HandEye, Intrinsics};
+use crate::geom::Pose;
 use super::preset::DetectPreset;
 use super::{detect, pixel_size, DetectError, Status};
-use crate::geom::scene::{Colour, StackScene, COLOURS};
-use crate::geom::Pose;
 use crate::stack::proposal::Object;
+use crate::geom::scene::{Colour, StackScene, COLOURS};
 use image::RgbImage;
 use nalgebra::{
     DMatrix, DVector, Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6,
@@ -47,16 +47,11 @@ pub fn read_poses(path: &std::path::Path, frames: usize) -> Result<Vec<Pose>, St
 }
 
 pub fn parse_poses(text: &str, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
-    let table =
-        crate::util::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
+    let table = crate::util::csv::parse_table(text, &POSE_HEADER, shown).map_err(|e| e.to_string())?;
     poses_of(&table, shown, frames)
 }
 
-fn poses_of(
-    table: &crate::util::csv::Table,
-    shown: &str,
-    frames: usize,
-) -> Result<Vec<Pose>, String> {
+fn poses_of(table: &crate::util::csv::Table, shown: &str, frames: usize) -> Result<Vec<Pose>, String> {
     if table.rows.len() != frames {
         return Err(format!(
             "{shown}: {} poses, expected one per frame ({frames})",

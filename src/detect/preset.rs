@@ -194,9 +194,8 @@ impl DetectPreset {
 
     pub fn load(path: &Path) -> Result<DetectPreset, String> {
         let shown = path.display().to_string();
-        let text =
-            crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
-                .map_err(|e| format!("detector preset {shown}: {e}"))?;
+        let text = crate::util::fsutil::read_text_capped(path, crate::util::fsutil::MAX_PRESET_BYTES)
+            .map_err(|e| format!("detector preset {shown}: {e}"))?;
         DetectPreset::parse(&text, &shown)
     }
 

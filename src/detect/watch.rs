@@ -4,11 +4,11 @@
 //! (docs/detect.md).
 
 use super::camera::Calibration;
+use crate::geom::Pose;
 use super::preset::DetectPreset;
 use super::{detect, load_image, overlay, DetectError, Detections, Finding, Status};
 use crate::arm::poses::{PoseAt, PoseLog};
 use crate::geom::scene::StackScene;
-use crate::geom::Pose;
 use std::path::{Path, PathBuf};
 
 /// How frames are read: the camera, where the tool was, the thresholds, and

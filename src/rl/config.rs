@@ -1,8 +1,8 @@
 //! Presets: every hyperparameter of the paper's Tables II-IV (and the choices its
 //! text leaves open) as one serde struct, loaded from TOML and validated.
 
-use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use crate::util::excerpt::{self, toml_message};
+use crate::rl::transition::{Transition, ACT_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -245,11 +245,7 @@ impl CupObstacle {
     /// The obstacle (its top's centre) for a cup whose rim's centre is `rim`,
     /// on a move carrying a cube of this edge (m), if any.
     pub fn top(&self, rim: [f64; 3], carried: Option<f64>) -> [f64; 3] {
-        let hang = if self.carried {
-            carried.unwrap_or(0.0)
-        } else {
-            0.0
-        };
+        let hang = if self.carried { carried.unwrap_or(0.0) } else { 0.0 };
         [rim[0], rim[1], rim[2] + self.above_rim + hang]
     }
 }

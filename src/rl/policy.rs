@@ -3,11 +3,11 @@
 
 use crate::rl::agent::AgentKind;
 use crate::rl::config::Preset;
+use crate::util::fsutil;
+use crate::util::json;
 use crate::rl::nn::{Mlp, Workspace};
 use crate::rl::task::{self, Episode, Scene};
 use crate::rl::transition::{ACT_DIM, OBS_DIM};
-use crate::util::fsutil;
-use crate::util::json;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

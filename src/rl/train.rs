@@ -445,8 +445,7 @@ mod tests {
     #[test]
     fn a_short_run_on_the_quick_preset_raises_l_ar() {
         let p = Preset::shipped("quick").unwrap();
-        let demos =
-            crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
+        let demos = crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
         let mut t = Trainer::new(&p, AgentKind::Ibc, 1, &demos).unwrap();
         let l: Vec<f64> = (0..16).map(|_| t.run_episode().unwrap().l_ar).collect();
         let first = l[..3].iter().sum::<f64>() / 3.0;
@@ -540,8 +539,7 @@ mod golden {
 
     fn fingerprint(kind: AgentKind) -> u64 {
         let p = Preset::shipped("quick").unwrap();
-        let demos =
-            crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
+        let demos = crate::rl::demo::build(&crate::rl::demo::shipped_trials().unwrap(), &p).transitions;
         let mut t = Trainer::new(&p, kind, 1, &demos).unwrap();
         let mut bits: Vec<u64> = Vec::new();
         for _ in 0..3 {

@@ -13,15 +13,15 @@ pub mod trajectory;
 pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
-use crate::geom::distance;
-use crate::geom::retime::Limits;
-use crate::geom::scene::StackScene;
 use crate::rl::config::Preset;
 use crate::rl::task::{self, Reward, Scene};
 use plan::Plan;
-use safety::Verdict;
-use serde::{Deserialize, Serialize};
 use trajectory::Trajectory;
+use crate::geom::retime::Limits;
+use safety::Verdict;
+use crate::geom::distance;
+use crate::geom::scene::StackScene;
+use serde::{Deserialize, Serialize};
 
 /// A plan with each trajectory's verdict: what the operator is asked to confirm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -106,11 +106,7 @@ pub const RELEASE_HEIGHT: f64 = 0.02;
 /// Plans a scene with a policy and checks every trajectory; under
 /// `Planner::Refine` a refused trajectory is refined, and stays refused (with
 /// both reasons) only when the refinement finds nothing that passes either.
-pub fn prepare(
-    scene: &StackScene,
-    policy: &crate::rl::policy::Policy,
-    settings: &Settings,
-) -> Checked {
+pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings: &Settings) -> Checked {
     let limits = &settings.limits;
     let mut plan = plan::plan(scene, policy, settings.release_height);
     let mut verdicts = Vec::with_capacity(plan.trajectories.len());

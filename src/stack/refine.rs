@@ -5,8 +5,8 @@
 //! with every safety check as a constraint: a candidate that fails any check
 //! ranks below every one that passes, failing ones by how far they fail.
 
-use super::safety::{self, Verdict};
 use super::trajectory::{Refined, Trajectory};
+use super::safety::{self, Verdict};
 use crate::geom::retime::Limits;
 use crate::geom::scene::StackScene;
 use crate::rl::config::Preset;
@@ -121,9 +121,7 @@ pub fn refine(
         policy_refusal: refusal.to_string(),
         change,
         rollouts: search.rollouts,
-        forces: (0..preset.dmp.steps)
-            .map(|k| forces(&search.best, k))
-            .collect(),
+        forces: (0..preset.dmp.steps).map(|k| forces(&search.best, k)).collect(),
     });
     Ok((best, verdict))
 }

@@ -151,8 +151,8 @@ fn breaches(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::scene::Colour;
     use crate::stack::trajectory::{Frame, Trajectory};
+    use crate::geom::scene::Colour;
 
     fn scene() -> StackScene {
         crate::geom::scene::example().validated("test").unwrap()

@@ -6,15 +6,15 @@
 
 use super::proposal::Board;
 use super::refine;
+use crate::geom::scene::StackScene;
 use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
-use crate::geom::scene::StackScene;
+use crate::util::stats::{median, percentile};
+use crate::util::fsutil::write_atomic;
 use crate::rl::policy::Policy;
 use crate::study::plot::{
     self, BoxGroup, BoxPanel, BoxPlot, Figure, PlotError, Reference, PAPER_BASELINE,
 };
-use crate::util::fsutil::write_atomic;
-use crate::util::stats::{median, percentile};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -316,11 +316,7 @@ pub fn trial(
 pub fn planning_seconds(trials: &[Trial]) -> (f64, f64) {
     let mut t: Vec<f64> = trials.iter().map(|t| t.planning_seconds).collect();
     t.sort_by(f64::total_cmp);
-    let p95 = if t.is_empty() {
-        0.0
-    } else {
-        percentile(&t, 0.95)
-    };
+    let p95 = if t.is_empty() { 0.0 } else { percentile(&t, 0.95) };
     (median(&t), p95)
 }
 

@@ -6,10 +6,10 @@
 //! and an FNV-1a 64 checksum of everything before it.
 
 use crate::rl::agent::replay::ReplayBuffer;
-use crate::rl::train::Snapshot;
-use crate::rl::transition::Transition;
 use crate::util::checksum::fnv1a;
 use crate::util::fsutil;
+use crate::rl::transition::Transition;
+use crate::rl::train::Snapshot;
 use std::borrow::Cow;
 use std::path::Path;
 
@@ -155,12 +155,8 @@ mod tests {
     use crate::rl::train::Trainer;
 
     fn demos(p: &Preset) -> Vec<Transition> {
-        crate::rl::train::random_transitions(
-            p,
-            3000,
-            &mut rand_chacha::ChaCha8Rng::seed_from_u64(4),
-        )
-        .unwrap()
+        crate::rl::train::random_transitions(p, 3000, &mut rand_chacha::ChaCha8Rng::seed_from_u64(4))
+            .unwrap()
     }
     use rand::SeedableRng;
 

@@ -10,11 +10,11 @@
 //! ```
 
 use crate::rl::agent::AgentKind;
+use crate::store::checkpoint::{self, CheckpointError};
 use crate::rl::config::{limits, HyperChange};
+use crate::util::fsutil;
 use crate::rl::policy::Policy;
 use crate::rl::train::{EpisodeEvent, Snapshot};
-use crate::store::checkpoint::{self, CheckpointError};
-use crate::util::fsutil;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
@@ -84,10 +84,7 @@ impl RunLock {
                                 "{} names no process ({:?}); another process may be taking it, \
                                  or delete it if none writes this run",
                                 path.display(),
-                                crate::util::excerpt::cut(
-                                    text.trim(),
-                                    crate::util::excerpt::MAX_CHARS
-                                )
+                                crate::util::excerpt::cut(text.trim(), crate::util::excerpt::MAX_CHARS)
                             )))
                         }
                     }

@@ -3,10 +3,10 @@
 //! of the current policy. The CLI, the console and the browser view are its clients.
 
 use crate::rl::config::HyperChange;
-use crate::rl::policy::Policy;
-use crate::rl::train::{EpisodeEvent, TrainError, Trainer, TrainingPath};
 use crate::store::hub::{Hub, Subscriber};
+use crate::rl::policy::Policy;
 use crate::store::run::{LogLine, RunDir, RunError, RunNote};
+use crate::rl::train::{EpisodeEvent, TrainError, Trainer, TrainingPath};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::sync::mpsc::{self, Receiver, Sender};

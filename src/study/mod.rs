@@ -30,11 +30,11 @@ pub struct RunSummary {
 }
 
 use crate::rl::config::Preset;
-use crate::rl::train::Trainer;
-use crate::rl::transition::Transition;
+use crate::util::fsutil;
 use crate::store::run::RunDir;
 use crate::store::session::{Event, Session};
-use crate::util::fsutil;
+use crate::rl::transition::Transition;
+use crate::rl::train::Trainer;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -154,13 +154,10 @@ pub fn run_job(
     };
     let dir = job.dir(out);
     let summary_path = dir.join("summary.json");
-    let earlier = crate::util::fsutil::read_text_capped(
-        &summary_path,
-        crate::util::fsutil::MAX_SUMMARY_BYTES,
-    )
-    .ok()
-    .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
-    .filter(|s| s.episodes == episodes && s.preset == preset.name);
+    let earlier = crate::util::fsutil::read_text_capped(&summary_path, crate::util::fsutil::MAX_SUMMARY_BYTES)
+        .ok()
+        .and_then(|text| serde_json::from_str::<RunSummary>(&text).ok())
+        .filter(|s| s.episodes == episodes && s.preset == preset.name);
     if let Some(s) = &earlier {
         // A summary from before path metrics and the gap is evaluated again.
         if s.eval.optimality_gap.is_some() {
@@ -188,8 +185,8 @@ pub fn run_job(
         return Ok(None);
     };
     progress(Progress::Evaluating { job });
-    let state = crate::store::checkpoint::load(&dir.join("checkpoint.bin"))
-        .map_err(|e| fail(e.to_string()))?;
+    let state =
+        crate::store::checkpoint::load(&dir.join("checkpoint.bin")).map_err(|e| fail(e.to_string()))?;
     let eval = crate::rl::eval::evaluate_with_gap(
         &policy,
         preset,

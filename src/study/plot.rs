@@ -9,9 +9,9 @@
 //! measure text with the system font and would make the SVG depend on one too.
 
 use crate::rl::agent::AgentKind;
+use crate::util::fsutil::write_atomic;
 use crate::rl::paths::PathMetrics;
 use crate::rl::task::Scene;
-use crate::util::fsutil::write_atomic;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};

@@ -15,9 +15,9 @@ use super::plot::{self, CurveBand, Figure, FixedGoalPanel, PlotError, Trajectory
 use super::RunSummary;
 use crate::rl::agent::AgentKind;
 use crate::rl::eval::EvalReport;
-use crate::rl::paths::{self, PathMetrics};
-use crate::util::fsutil::write_atomic;
 use crate::util::stats::mean_std;
+use crate::util::fsutil::write_atomic;
+use crate::rl::paths::{self, PathMetrics};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;

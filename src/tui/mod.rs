@@ -10,17 +10,17 @@ pub mod export;
 pub mod form;
 pub mod view;
 
+use crate::rl::agent::AgentKind;
 use crate::app::host::{Host, View};
 use crate::app::runtime::{Requests, Runtime};
 use crate::app::scan::{Scan, ScanMsg};
 use crate::app::stack::StackMsg;
 use crate::app::{App, EvalMsg, Msg, PolicyChoice, ProbeMsg, ProbeTarget, RunSpec, RunStatus};
-use crate::geom::scene::StackScene;
-use crate::rl::agent::AgentKind;
 use crate::rl::config::{HyperChange, Preset};
 use crate::rl::policy::Shipped;
-use crate::stack::proposal::Object;
 use crate::store::session::Command;
+use crate::stack::proposal::Object;
+use crate::geom::scene::StackScene;
 
 /// "red cube", "the cup", "GOAL".
 pub fn object_name(o: &Object) -> String {

@@ -3,9 +3,9 @@
 use super::chart::{self, Episodes, Scalar, SMOOTHING};
 use super::form::Form;
 use super::{Overlay, Tab, Ui, MIN_SIZE};
+use crate::rl::agent::AgentKind;
 use crate::app::{describe, App, EvalJob, EvalStatus, ProbeTarget, Run, RunStatus};
 use crate::arm::Link;
-use crate::rl::agent::AgentKind;
 use crate::study::report::paper_scores;
 use ratatui::layout::{Alignment, Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};

@@ -34,10 +34,12 @@ pub struct Table {
 
 pub fn read_table(path: &Path, header: &[&str]) -> Result<Table, CsvError> {
     let shown = path.display().to_string();
-    let bytes = crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES)
-        .map_err(|cause| CsvError::Read {
-            path: shown.clone(),
-            cause,
+    let bytes =
+        crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES).map_err(|cause| {
+            CsvError::Read {
+                path: shown.clone(),
+                cause,
+            }
         })?;
     let text = String::from_utf8(bytes).map_err(|e| CsvError::File {
         path: shown.clone(),

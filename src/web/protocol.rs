@@ -1,11 +1,11 @@
 //! The messages of docs/protocol.md: what a client may send, validated, and the
 //! server's text messages.
 
-use crate::geom::scene::Colour;
 use crate::rl::config::limits::WORKSPACE;
-use crate::rl::task::Episode;
-use crate::stack::proposal::Object;
 use crate::util::excerpt;
+use crate::stack::proposal::Object;
+use crate::geom::scene::Colour;
+use crate::rl::task::Episode;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use ts_rs::TS;
@@ -276,10 +276,7 @@ impl<'de> Deserialize<'de> for FieldCount {
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
                 f.write_str("a JSON object")
             }
-            fn visit_map<A: serde::de::MapAccess<'de>>(
-                self,
-                mut map: A,
-            ) -> Result<FieldCount, A::Error> {
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<FieldCount, A::Error> {
                 use serde::de::IgnoredAny;
                 let mut n = 0;
                 while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {
@@ -982,10 +979,7 @@ mod tests {
         assert!(m.contains("5403 fields: expected at most 16"), "{m}");
         let few = r#"{"type":"probe","id":1,"goal":[0,0,0],"obstacle":"x"}"#;
         let m = refused(few).message;
-        assert!(
-            m.starts_with("\"obstacle\": \"x\": expected [x, y, z]"),
-            "{m}"
-        );
+        assert!(m.starts_with("\"obstacle\": \"x\": expected [x, y, z]"), "{m}");
     }
 
     #[test]

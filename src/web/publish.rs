@@ -425,8 +425,8 @@ impl Publisher {
     /// Each object of the scene, with its proposal's status and whether the
     /// detector was unsure of it.
     fn stack_objects(&mut self, app: &App, s: &crate::app::stack::Stack, store: &mut Store) {
-        use crate::geom::scene::Colour;
         use crate::stack::proposal::Object;
+        use crate::geom::scene::Colour;
         let scene = s.board.scene();
         let revision = s.board.revision();
         // Objects the detector was unsure of, while the board is its scene.

@@ -136,11 +136,7 @@ async fn connection(mut stream: TcpStream, shared: Arc<Shared>) {
     if let Err((status, reason)) = authorise(&head, &shared) {
         return respond(&mut stream, status, "text/plain", reason.as_bytes(), &[]).await;
     }
-    let operator = head
-        .query
-        .get("token")
-        .map(String::as_str)
-        .or(head.cookie(COOKIE))
+    let operator = head.query.get("token").map(String::as_str).or(head.cookie(COOKIE))
         == Some(shared.token.as_str());
     if head.path == "/ws" {
         if let Err((status, reason)) = upgrade(&mut stream, &head).await {
@@ -263,11 +259,7 @@ impl Seat {
         }
         // The operator's tabs beyond the cap (none without the token left) get
         // as many seats again, no more.
-        let cap = if operator {
-            2 * MAX_CLIENTS
-        } else {
-            MAX_CLIENTS
-        };
+        let cap = if operator { 2 * MAX_CLIENTS } else { MAX_CLIENTS };
         if seats.held.len() >= cap {
             return Err(format!(
                 "the server has {} websocket connections, at most {MAX_CLIENTS}: close one (a tab, a script), or open the URL with the token",
@@ -277,11 +269,7 @@ impl Seat {
         let (evict, evicted) = oneshot::channel();
         let id = seats.next;
         seats.next += 1;
-        seats.held.push(Held {
-            id,
-            operator,
-            evict,
-        });
+        seats.held.push(Held { id, operator, evict });
         Ok(Seat {
             shared: Arc::clone(shared),
             id,
@@ -301,14 +289,8 @@ impl Drop for Seat {
 async fn estop_over_http(stream: &mut TcpStream, head: &Head, shared: &Shared, operator: bool) {
     if head.method != "POST" {
         let allow = [("Allow", "POST".to_string())];
-        return respond(
-            stream,
-            405,
-            "text/plain",
-            b"POST /estop?token=... sends the e-stop",
-            &allow,
-        )
-        .await;
+        return respond(stream, 405, "text/plain", b"POST /estop?token=... sends the e-stop", &allow)
+            .await;
     }
     if !operator {
         let reason = "the e-stop over HTTP needs the session's token: POST /estop?token=... (the console's X and the arm's own button need none)";
@@ -518,12 +500,7 @@ async fn respond(
 /// One websocket client: hello, a snapshot, then rounds of changes; its
 /// requests answered in order, but the e-stop at once. Pinged when idle,
 /// closed when it stays so or when the operator needs its seat.
-async fn client(
-    ws: WebSocketStream<TcpStream>,
-    shared: Arc<Shared>,
-    mut seat: Seat,
-    operator: bool,
-) {
+async fn client(ws: WebSocketStream<TcpStream>, shared: Arc<Shared>, mut seat: Seat, operator: bool) {
     let (sink, mut incoming) = ws.split();
     let (replies, reply_rx) = mpsc::channel::<Message>(REPLIES_QUEUED);
     let (work, work_rx) = mpsc::channel::<Work>(REQUESTS_QUEUED);

@@ -29,8 +29,7 @@ where
             match marks.get(next.as_str()) {
                 Some(Mark::OnPath) => {
                     let start = path.iter().position(|n| *n == next.as_str()).unwrap();
-                    let mut ring: Vec<String> =
-                        path[start..].iter().map(|n| n.to_string()).collect();
+                    let mut ring: Vec<String> = path[start..].iter().map(|n| n.to_string()).collect();
                     ring.push(next.clone());
                     return Some(ring);
                 }

@@ -547,10 +547,9 @@ fn read_loop(mut stream: TcpStream, shared: &Shared) {
                 }
             }
             // A reply of another session (once this one has its id) is not ours.
-            Ok(p)
-                if p.frame.frame_type == FRAME_TYPE_RESPONSE
-                    && !matches!(shared.session_id.load(Ordering::SeqCst), 0)
-                    && p.message.session_id != shared.session_id.load(Ordering::SeqCst) =>
+            Ok(p) if p.frame.frame_type == FRAME_TYPE_RESPONSE
+                && !matches!(shared.session_id.load(Ordering::SeqCst), 0)
+                && p.message.session_id != shared.session_id.load(Ordering::SeqCst) =>
             {
                 let mut strays = shared.strays.lock().unwrap_or_else(|e| e.into_inner());
                 *strays = (strays.0 + 1, p.frame.frame_type);

@@ -18,11 +18,7 @@ impl Timing {
     fn of(mut ms: Vec<f64>) -> Timing {
         ms.sort_by(f64::total_cmp);
         Timing {
-            median_ms: if ms.is_empty() {
-                0.0
-            } else {
-                percentile(&ms, 0.5)
-            },
+            median_ms: if ms.is_empty() { 0.0 } else { percentile(&ms, 0.5) },
             min_ms: ms.first().copied().unwrap_or(0.0),
         }
     }

@@ -147,11 +147,12 @@ pub fn save_transitions(path: &Path, transitions: &[Transition]) -> Result<(), D
 
 pub fn load_transitions(path: &Path) -> Result<Vec<Transition>, DemoError> {
     let shown = path.display().to_string();
-    let bytes = crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_DEMO_BUFFER_BYTES)
-        .map_err(|error| DemoError::Read {
+    let bytes = crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_DEMO_BUFFER_BYTES).map_err(
+        |error| DemoError::Read {
             path: shown.clone(),
             error,
-        })?;
+        },
+    )?;
     decode_transitions(&bytes, &shown)
 }
 

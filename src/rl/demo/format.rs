@@ -7,8 +7,8 @@
 //! whose data are unusable is skipped with its reason in `TrialSet::skipped`.
 
 use super::DemoError;
-use crate::rl::task::Scene;
 use crate::util::excerpt::quoted;
+use crate::rl::task::Scene;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -225,10 +225,12 @@ pub fn load_trials_with_table(trajectories: &Path, table: &Path) -> Result<Trial
 
 fn read_text(path: &Path) -> Result<String, DemoError> {
     let shown = path.display().to_string();
-    let bytes = crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES)
-        .map_err(|error| DemoError::Read {
-            path: shown.clone(),
-            error,
+    let bytes =
+        crate::util::fsutil::read_capped(path, crate::util::fsutil::MAX_CSV_BYTES).map_err(|error| {
+            DemoError::Read {
+                path: shown.clone(),
+                error,
+            }
         })?;
     String::from_utf8(bytes).map_err(|e| DemoError::NotText {
         path: shown,

@@ -734,11 +734,7 @@ mod tests {
     fn shipped_set_is_what_synth_writes() {
         let preset = Preset::shipped("paper").unwrap();
         let cfg = SynthConfig::from_preset(&preset);
-        let set = synthesise(
-            &cfg,
-            crate::rl::demo::SHIPPED_TRIALS,
-            crate::rl::demo::SHIPPED_SEED,
-        );
+        let set = synthesise(&cfg, crate::rl::demo::SHIPPED_TRIALS, crate::rl::demo::SHIPPED_SEED);
         let (traj, table) = format_trials(&set);
         assert!(
             traj == crate::rl::demo::SHIPPED_TRAJECTORIES,
