@@ -232,6 +232,17 @@ impl Drop for Console {
     }
 }
 
+/// On the Stack tab: a generated scene, its plan checked, confirmed and
+/// dispatched, until the arm is in its first trajectory.
+fn run_a_generated_plan(console: &Console) {
+    console.keys("g");
+    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
+    console.keys("c");
+    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
+    console.keys("d");
+    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+}
+
 fn line_count(path: &Path) -> usize {
     std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -452,12 +463,7 @@ fn on_a_gen3_the_console_shows_the_link_runs_a_plan_and_e_stops_it() {
         |s| s.contains("SERVOING_READY") && s.contains("z 0.277 m"),
         "the arm's state and the tool's position on the Stack tab",
     );
-    console.keys("g");
-    console.wait_for(|s| s.contains("confirm to run it"), "a checked plan");
-    console.keys("c");
-    console.wait_for(|s| s.contains("dispatch to run it"), "the confirmation");
-    console.keys("d");
-    console.wait_for(|s| s.contains("trajectory 1 of 6"), "the plan running");
+    run_a_generated_plan(&console);
     console.keys("X");
     let stopped = console.wait_for(
         |s| s.contains("stopped in trajectory 1 of 6") && s.contains("arm up"),
@@ -665,6 +671,145 @@ fn a_run_of_l_ar_1e308_is_shown_clipped_with_a_message_and_q_quits() {
         },
         "the whole message, with what was expected",
     );
+    console.keys("Enter");
+    console.wait_for(|s| !s.contains("newest last"), "the messages closed");
+    console.keys("q");
+    console.expect_clean_exit();
+}
+
+/// Trains a quick 30-episode IBC run into `out` (relative to `dir`).
+fn train_quick(dir: &Path, out: &str) {
+    let output = Command::new(env!("CARGO_BIN_EXE_ibcdmp"))
+        .current_dir(dir)
+        .args([
+            "train", "--preset", "quick", "--agent", "ibc", "--seed", "1",
+        ])
+        .args(["--episodes", "30", "--json", "--out", out])
+        .output()
+        .expect("ibcdmp train runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+/// Issue 32, item 3: at 80x24 and at 140x40 every tab's key facts read
+/// whole: the run names (two folders of one name told apart), the keys that
+/// apply to a followed run, the plan's rows (scrolled at 80x24, with their
+/// position), the stack's status in `m`, the evaluation's policy and paths.
+#[test]
+fn at_80x24_and_140x40_every_tabs_key_facts_read_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    train_quick(tmp.path(), "runs/ibc-s1");
+    train_quick(tmp.path(), "cmp/ibc-s1");
+    let console = Console::start(
+        "whole",
+        tmp.path(),
+        (80, 24),
+        &[
+            "tui",
+            "--no-train",
+            "--web",
+            "127.0.0.1:0",
+            "runs/ibc-s1",
+            "cmp/ibc-s1",
+        ],
+    );
+    for (width, height) in [(80, 24), (140, 40)] {
+        console.resize(width, height);
+        console.keys("1");
+        let train = console.wait_for(
+            |s| s.contains("30/30") && s.contains("following: no commands; e evaluate"),
+            "the followed run read to its end, with the keys that apply",
+        );
+        assert!(
+            train.contains(" runs/ibc-s1 "),
+            "the status line names it:\n{train}"
+        );
+        assert!(!train.contains("s save"), "{train}");
+        console.keys("2");
+        console.wait_for(
+            |s| s.contains("runs/ibc-s1") && s.contains("cmp/ibc-s1"),
+            "both runs named by their folders on the Runs tab",
+        );
+        console.keys("5");
+        if width == 80 {
+            console.wait_for(|s| s.contains("No stacking scene yet"), "the Stack tab");
+            console.keys("g");
+            let plan = console.wait_for(
+                |s| s.contains("confirm to run it") && s.contains("of 6 ↓"),
+                "a checked plan, its rows scrolled with their position",
+            );
+            assert!(plan.contains("HOME -> via red"), "{plan}");
+            assert!(
+                plan.contains("c confirm, d dispatch ─"),
+                "the title whole:\n{plan}"
+            );
+            console.keys("PageDown");
+            console.keys("PageDown");
+            console.wait_for(
+                |s| s.contains("via blue -> stack blue") && s.contains("of 6 ↑"),
+                "the last row, scrolled to",
+            );
+        } else {
+            let plan = console.wait_for(
+                |s| s.contains("via blue -> stack blue") && s.contains("HOME -> via red"),
+                "all six rows at 140x40",
+            );
+            assert!(!plan.contains("of 6 ↓"), "{plan}");
+        }
+        console.keys("m");
+        console.wait_for(
+            |s| s.contains("newest last") && s.contains("confirm to run it"),
+            "the stack's status among the messages",
+        );
+        console.keys("Enter");
+        console.keys("u");
+        console.wait_for(
+            |s| s.contains("?token=") && s.contains("any key closes"),
+            "the browser's URL",
+        );
+        console.keys("Enter");
+        console.wait_for(|s| !s.contains("any key closes"), "the popup closed");
+    }
+    console.resize(80, 24);
+    console.keys("3");
+    console.keys("E");
+    let eval = console.wait_for(
+        |s| s.contains("x straight") && s.contains("in the paper"),
+        "the shipped policy evaluated, its paths whole",
+    );
+    assert!(eval.contains("shipped IBC-DMP policy"), "{eval}");
+    console.keys("q");
+    let (status, _) = console.wait_exit();
+    assert_eq!(status, 0);
+}
+
+/// Issue 32: on the simulated arm, which moves in real time, an e-stop is
+/// rehearsed at 80x24: the run stops in its first trajectory, the status says
+/// why with the next step, and `m` holds the reason whole.
+#[test]
+fn at_80x24_an_e_stop_on_the_simulated_arm_says_why_and_what_next() {
+    let tmp = tempfile::tempdir().unwrap();
+    let console = Console::start(
+        "estop-80x24",
+        tmp.path(),
+        (80, 24),
+        &["tui", "--no-train", "--no-web"],
+    );
+    console.keys("5");
+    run_a_generated_plan(&console);
+    console.keys("X");
+    let stopped = console.wait_for(
+        |s| s.contains("stopped in trajectory 1 of 6"),
+        "the run ended by the e-stop in its first trajectory",
+    );
+    assert!(!stopped.contains("stacked"), "{stopped}");
+    console.keys("m");
+    let messages = console.wait_for(|s| s.contains("operator's"), "the reason in m");
+    assert!(messages.contains("next:"), "{messages}");
+    // Enter, not Escape: tmux may send Escape and the next key as one Alt-key.
     console.keys("Enter");
     console.wait_for(|s| !s.contains("newest last"), "the messages closed");
     console.keys("q");

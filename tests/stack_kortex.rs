@@ -52,6 +52,7 @@ fn confirmed_clear_scene(arm: &str, out: &Path) -> Run {
             "--arm",
             arm,
             "--confirm",
+            "--yes",
         ],
         out,
     )
@@ -312,6 +313,7 @@ fn interrupted_while_moving(mock: &Mock, calls: std::sync::mpsc::Receiver<String
             "--scene",
             "data/scenes/clear.json",
             "--confirm",
+            "--yes",
             "--json",
         ])
         .args(["--arm", &url(mock), "--out"])
@@ -473,7 +475,13 @@ fn check_link_reads_the_arm_and_moves_nothing() {
     );
     // An arm that would refuse a plan: the check says why and fails.
     let mock = Mock::start(Fault::State(5)); // MAINTENANCE (Common.proto ArmState)
-    let args = ["--scene", "data/scenes/clear.json", "--arm", &url(&mock), "--check-link"];
+    let args = [
+        "--scene",
+        "data/scenes/clear.json",
+        "--arm",
+        &url(&mock),
+        "--check-link",
+    ];
     let run = stack(&args, tmp.path());
     assert!(!run.ok, "a refused link check exits non-zero");
     assert!(run.stderr.contains("MAINTENANCE"), "{}", run.stderr);

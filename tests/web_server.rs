@@ -101,7 +101,9 @@ async fn connect(addr: &str, query: &str) -> Result<Ws, String> {
 /// The connection an operator's page opens: with the session's token.
 async fn operator(server: &Server) -> Ws {
     let token = server.token().expect("the URL carries the session's token");
-    connect(&server.local(), &format!("?token={token}")).await.unwrap()
+    connect(&server.local(), &format!("?token={token}"))
+        .await
+        .unwrap()
 }
 
 async fn next_text(ws: &mut Ws) -> Value {
@@ -223,6 +225,23 @@ async fn hello_snapshot_and_a_probe_that_matches_the_rollout_command() {
     assert_eq!(r["l_ar"], want["l_ar"]);
     assert_eq!(r["collided"], want["collided"]);
     assert_eq!(r["final_error"], want["final_error"]);
+    // Issue 32: the goal is outside the training domain, the obstacle off the
+    // test domain's place for it, and the answer says so.
+    let outside: Vec<&str> = r["outside"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert_eq!(outside.len(), 2, "{outside:?}");
+    assert!(
+        outside[0].starts_with("outside the training domain of preset paper: goal x 0.420 m"),
+        "{outside:?}"
+    );
+    assert!(
+        outside[1].starts_with("outside the test domain of preset paper: obstacle y 0.100 m, -0.070 m from the midpoint of the start and the goals' centre"),
+        "{outside:?}"
+    );
 
     // The shared probe: a browser that connects now sees the probed goal and path.
     let mut other = connect(&server.local(), "").await.unwrap();
@@ -801,7 +820,11 @@ async fn an_interrupt_during_a_plan_stops_the_gen3_before_anything_else() {
         arm_status(&mut ws, &snapshot, |p| p["link"]["state"] == "up").await;
         generated_and_planned(&mut ws).await;
         for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
-            send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
+            send(
+                &mut ws,
+                json!({"type": kind, "id": id, "revision": 1, "token": token}),
+            )
+            .await;
             assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
         }
         while calls.recv().unwrap() != "Base.ExecuteWaypointTrajectory" {}
@@ -812,7 +835,12 @@ async fn an_interrupt_during_a_plan_stops_the_gen3_before_anything_else() {
         let estop = seen.calls[first..]
             .iter()
             .position(|c| c == "Base.ApplyEmergencyStop")
-            .unwrap_or_else(|| panic!("{signal}: no e-stop after the first trajectory: {:?}", seen.calls));
+            .unwrap_or_else(|| {
+                panic!(
+                    "{signal}: no e-stop after the first trajectory: {:?}",
+                    seen.calls
+                )
+            });
         assert!(
             !seen.calls[first + 1..].iter().any(run),
             "{signal}: a trajectory after the first (e-stop at {}): {:?}",
@@ -1157,10 +1185,16 @@ async fn the_operator_always_has_a_seat_and_the_estop_over_http() {
         )
     };
     let (status, body) = post("");
-    assert!(status.contains("403") && body.contains("token"), "{status} {body}");
+    assert!(
+        status.contains("403") && body.contains("token"),
+        "{status} {body}"
+    );
     let token = server.token().unwrap();
     let (status, body) = post(&format!("?token={token}"));
-    assert!(status.contains("200") && body.contains("E-STOP sent"), "{status} {body}");
+    assert!(
+        status.contains("200") && body.contains("E-STOP sent"),
+        "{status} {body}"
+    );
 }
 
 /// Issue 35: changing the scene, the plan or the scan needs the token.
@@ -1184,7 +1218,13 @@ async fn a_tokenless_connection_changes_nothing() {
         send(&mut ws, request).await;
         let e = next_of(&mut ws, "error").await;
         assert_eq!(e["id"], id, "{e}");
-        assert!(e["message"].as_str().unwrap().contains("needs the session's token"), "{e}");
+        assert!(
+            e["message"]
+                .as_str()
+                .unwrap()
+                .contains("needs the session's token"),
+            "{e}"
+        );
     }
     // A probe and the e-stop need none.
     send(&mut ws, json!({"type": "stack_estop", "id": 9})).await;
@@ -1209,19 +1249,38 @@ async fn messages_of_thousands_of_keys_do_not_hold_the_estop() {
     text.push('}');
     generated_and_planned(&mut ws).await;
     for (id, kind) in [(2, "stack_confirm"), (3, "stack_dispatch")] {
-        send(&mut ws, json!({"type": kind, "id": id, "revision": 1, "token": token})).await;
+        send(
+            &mut ws,
+            json!({"type": kind, "id": id, "revision": 1, "token": token}),
+        )
+        .await;
         assert_eq!(next_of(&mut ws, "stack_ack").await["id"], id);
     }
     for _ in 0..4 {
         hostile.send(Message::text(text.clone())).await.unwrap();
     }
     send(&mut ws, json!({"type": "stack_estop", "id": 4})).await;
-    let status = acked_and_status(&mut ws, 4, |p| p["running"] == false && !p["report"].is_null()).await;
+    let status = acked_and_status(&mut ws, 4, |p| {
+        p["running"] == false && !p["report"].is_null()
+    })
+    .await;
     assert_eq!(status["report"]["status"], "failed", "{status}");
-    assert!(status["report"]["summary"].as_str().unwrap().contains("e-stop"), "{status}");
+    assert!(
+        status["report"]["summary"]
+            .as_str()
+            .unwrap()
+            .contains("e-stop"),
+        "{status}"
+    );
     for _ in 0..4 {
         let e = next_of(&mut hostile, "error").await;
-        assert!(e["message"].as_str().unwrap().contains("fields: expected at most 16"), "{e}");
+        assert!(
+            e["message"]
+                .as_str()
+                .unwrap()
+                .contains("fields: expected at most 16"),
+            "{e}"
+        );
     }
 }
 
@@ -1266,4 +1325,45 @@ fn the_estop_is_answered_ahead_of_the_probes_sent_before_it() {
         answered < probes,
         "the ack came after all {answered} probes"
     );
+}
+
+/// Issue 32: a goal far outside the preset's domains is still probed, with a
+/// warning naming each domain and the value; the shared probe's path carries it.
+#[tokio::test]
+async fn a_probe_outside_the_domains_is_answered_with_a_warning_naming_them() {
+    let server = Server::start(&["--web", "127.0.0.1:0"]);
+    let mut ws = connect(&server.local(), "").await.unwrap();
+    hello_and_snapshot(&mut ws).await;
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 3, "goal": [5.0, 5.0, 0.09], "obstacle": [0.13, 0.14, 0.16]}),
+    )
+    .await;
+    // The answer, and the shared probe's path of its revision (in either order).
+    let (mut answer, mut paths) = (None::<Value>, std::collections::HashMap::new());
+    let (r, path) = loop {
+        match next_text_or_node(&mut ws).await {
+            (v, None) if v["type"] == "probe_result" => answer = Some(v),
+            (_, Some(n)) if n["path"] == "/probe/path" => {
+                paths.insert(n["props"]["revision"].to_string(), n);
+            }
+            _ => {}
+        }
+        if let Some(r) = &answer {
+            if let Some(n) = paths.get(&r["revision"].to_string()) {
+                break (r.clone(), n.clone());
+            }
+        }
+    };
+    let said = r["outside"].to_string();
+    assert!(said.contains("outside the training domain of preset paper: goal x 5.000 m (the domain: 0.250 to 0.350 m)"), "{said}");
+    assert!(said.contains("outside the test domain of preset paper: goal x 5.000 m (the domain: 0.020 to 0.620 m)"), "{said}");
+    assert_eq!(path["props"]["outside"], r["outside"]);
+    // Back inside both: no warning.
+    send(
+        &mut ws,
+        json!({"type": "probe", "id": 4, "goal": [0.32, 0.34, 0.09], "obstacle": [0.13, 0.14, 0.16]}),
+    )
+    .await;
+    assert_eq!(next_of(&mut ws, "probe_result").await["outside"], json!([]));
 }

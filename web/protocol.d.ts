@@ -10,7 +10,18 @@ export type ServerMessage = { "type": "hello", protocol: number,
 /**
  * Random per server process: a client that sees another one clears its scene.
  */
-session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, };
+session: string, server: string, frame: string, } | { "type": "snapshot", version: number, } | { "type": "snapshot_end", version: number, } | { "type": "remove", path: string, } | { "type": "stack_ack", id: number | null, revision: number | null, message: string, 
+/**
+ * What the message is (the page styles it by this).
+ */
+kind: MessageKind, } | { "type": "error", id: number | null, message: string, } | { "type": "probe_result", id: number | null, revision: number, policy: string, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, positions: Array<[number, number, number]>, 
+/**
+ * One line per sampling domain of the session's preset the goal and
+ * obstacle lie outside of, naming it and what is outside (empty: inside both).
+ */
+outside: Array<string>, };
+
+export type MessageKind = "success" | "note" | "warning" | "refusal" | "error";
 
 export type NodeHeader = { type: "node", path: string, 
 /**
@@ -20,7 +31,11 @@ arrays: Array<[string, number]>, } & ({ "kind": "region", "props": RegionProps }
 
 export type NodeProps = { "kind": "region", "props": RegionProps } | { "kind": "point", "props": PointProps } | { "kind": "cylinder", "props": CylinderProps } | { "kind": "box", "props": BoxProps } | { "kind": "line", "props": LineProps } | { "kind": "segments", "props": SegmentsProps } | { "kind": "tiles", "props": TilesProps } | { "kind": "arm", "props": ArmProps } | { "kind": "scan", "props": ScanProps } | { "kind": "camera", "props": CameraProps } | { "kind": "stack", "props": StackProps } | { "kind": "status", "props": StatusProps };
 
-export type RegionProps = { min: [number, number], max: [number, number], label: string, };
+export type RegionProps = { min: [number, number], max: [number, number], label: string, 
+/**
+ * How far beyond it the gripper may pass (m; the stacking workspace's safety check).
+ */
+margin?: number, };
 
 export type PointProps = { position: [number, number, number], color: string, label: string, 
 /**
@@ -48,7 +63,11 @@ export type BoxProps = { position: [number, number, number], edge: number, yaw: 
  */
 doubtful: boolean, label: string, };
 
-export type LineProps = { color: string, opacity: number, label: string, } & ({ revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
+export type LineProps = { color: string, opacity: number, label: string, } & ({ revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, 
+/**
+ * The sampling domains the probe's scene lies outside of, in words.
+ */
+outside: Array<string>, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
 /**
  * Null, or why the checks refused it.
  */
@@ -62,7 +81,11 @@ duration: number, outside_training: Array<string>,
  */
 refined: number | null, } | Record<symbol, never>);
 
-export type LineOf = { revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
+export type LineOf = { revision: number, l_ar: number, collided: boolean, final_error: number, length_ratio: number, highest_point: number, 
+/**
+ * The sampling domains the probe's scene lies outside of, in words.
+ */
+outside: Array<string>, } | { episode: number, l_ar: number, collided: boolean, } | { index: number, goal: [number, number, number], obstacle: [number, number, number], } | { 
 /**
  * Null, or why the checks refused it.
  */
@@ -131,7 +154,7 @@ selected: string,
 /**
  * The move checked and waiting for its confirmation, or running.
  */
-checked: CheckedScan | null, running: boolean, message: string, };
+checked: CheckedScan | null, running: boolean, message: string, message_kind: MessageKind, };
 
 export type ScanPose = { name: string, 
 /**
@@ -169,7 +192,11 @@ export type StackProps = {
 /**
  * Of the scene.
  */
-revision: number, plan_revision: number, plan_current: boolean, plan_status: string, running: boolean, message: string, 
+revision: number, plan_revision: number, plan_current: boolean, plan_status: string, running: boolean, 
+/**
+ * The plan's state in words, with the next step; and what it is.
+ */
+message: string, message_kind: MessageKind, 
 /**
  * How many trajectories the checks refused.
  */
@@ -185,7 +212,12 @@ trajectory: number | null,
 /**
  * Who made the plan.
  */
-planning: string, };
+planning: string, 
+/**
+ * The plan revision whose run the measured paths (`/stack/measured/N`)
+ * are; null when none are shown (they go once another plan is drawn).
+ */
+measured_revision: number | null, };
 
 export type RunReport = { status: string, summary: string, };
 
@@ -211,7 +243,11 @@ export type RunRow = { name: string, agent: string, status: string, episode: num
 
 export type NoticeRow = { text: string, 
 /**
- * A refusal or an error (false: what was done).
+ * What it is: the page styles it by this.
+ */
+kind: MessageKind, 
+/**
+ * A refusal or an error (false: what was done, a note, a warning).
  */
 error: boolean, 
 /**

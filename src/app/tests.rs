@@ -570,8 +570,8 @@ fn saved_and_rejected_are_shown_beside_the_run() {
         ]
     );
     assert_eq!(
-        app.notices.iter().map(|n| n.error).collect::<Vec<_>>(),
-        [false, true]
+        app.notices.iter().map(|n| n.kind).collect::<Vec<_>>(),
+        [Kind::Success, Kind::Refusal]
     );
     assert_eq!(app.run(0).unwrap().status, RunStatus::Running);
 }
@@ -588,7 +588,7 @@ fn events_of_an_unknown_run_change_nothing() {
 fn notices_keep_the_newest_twenty() {
     let mut app = app();
     for k in 0..25 {
-        app.update(Msg::Notice(format!("notice {k}")));
+        app.update(Msg::Notice(Said::error(format!("notice {k}"))));
     }
     assert_eq!(app.notices.len(), 20);
     assert_eq!(app.notices.first().unwrap().text, "notice 5");
@@ -808,7 +808,7 @@ fn an_evaluation_reports_progress_then_its_result_or_its_failure() {
 
     let preset = quick();
     let report =
-        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &mut |_| {})
+        crate::rl::eval::evaluate_with_progress(&Policy::shipped(), &preset, 2, 1, &|_| {})
             .unwrap();
     app.update(Msg::Eval(EvalMsg::Done {
         job: 0,
@@ -1133,8 +1133,8 @@ fn only_the_rollout_of_the_current_revision_is_shown() {
 mod stacking {
     use super::*;
     use crate::app::stack::{StackEffect, StackMsg};
-    use crate::stack::proposal::Object;
     use crate::geom::scene::StackScene;
+    use crate::stack::proposal::Object;
 
     fn loaded() -> (App, u64) {
         let mut app = app();
@@ -1231,8 +1231,8 @@ mod stacking {
         );
         assert_eq!(stack(&app).board.plan_status(), Status::Pending);
         assert!(
-            stack(&app).message.contains("withdrawn"),
-            "{}",
+            stack(&app).message.text.contains("withdrawn"),
+            "{:?}",
             stack(&app).message
         );
         assert!(refused(
@@ -1249,6 +1249,89 @@ mod stacking {
             &app.update(Msg::Stack(StackMsg::Dispatch { revision: r }))[..],
             [Effect::Stack(StackEffect::Run { .. })]
         ));
+    }
+
+    /// Dispatches the current plan and ends its run with `status`, one pose measured.
+    fn run_to(app: &mut App, r: u64, status: crate::stack::PlanStatus) {
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r }));
+        app.update(Msg::Stack(StackMsg::Dispatch { revision: r }));
+        app.update(Msg::Stack(StackMsg::Pose {
+            trajectory: 0,
+            pose: (0.1, [0.3, 0.0, 0.2]),
+        }));
+        let checked = stack(app).checked.clone().unwrap();
+        let report =
+            crate::stack::Report::unsent(status, "sim".into(), r, &checked, "it ended".into());
+        app.update(Msg::Stack(StackMsg::Done {
+            report: Box::new(report),
+        }));
+    }
+
+    /// Issue 32: a stopped run's outcomes and measured path stay with its plan
+    /// (out of date, with the next step); a new plan is a fresh sheet.
+    #[test]
+    fn a_new_plan_shows_nothing_of_the_last_plans_run() {
+        let (mut app, r) = loaded();
+        assert_eq!(stack(&app).message.kind, Kind::Success);
+        run_to(&mut app, r, crate::stack::PlanStatus::Failed);
+        let s = stack(&app);
+        assert_eq!(s.message.kind, Kind::Error);
+        assert!(s.message.text.contains("next: replan"), "{:?}", s.message);
+        assert!(!s.plan_is_current() && s.report.is_some() && !s.measured[0].is_empty());
+        let effects = app.update(Msg::Stack(StackMsg::Replan));
+        let r2 = crate::app::stack::tests::plan(&mut app, effects);
+        let s = stack(&app);
+        assert!(r2 > r && s.plan_is_current());
+        assert!(
+            s.report.is_none() && s.measured.is_empty(),
+            "{:?}",
+            s.report
+        );
+        // Stopped by the operator's e-stop, the end is a warning, not a fault.
+        app.update(Msg::Stack(StackMsg::Confirm { revision: r2 }));
+        app.update(Msg::Stack(StackMsg::Dispatch { revision: r2 }));
+        app.update(Msg::Stack(StackMsg::Estop));
+        let checked = stack(&app).checked.clone().unwrap();
+        let report = crate::stack::Report::unsent(
+            crate::stack::PlanStatus::Failed,
+            "sim".into(),
+            r2,
+            &checked,
+            "stopped: the operator's e-stop".into(),
+        );
+        app.update(Msg::Stack(StackMsg::Done {
+            report: Box::new(report),
+        }));
+        assert_eq!(stack(&app).message.kind, Kind::Warning, "{:?}", stack(&app).message);
+    }
+
+    /// Issue 32: after a full stack the objects are done, not "dispatched",
+    /// and the message says the scene must be seen again.
+    #[test]
+    fn a_finished_stack_marks_its_objects_done_and_says_what_next() {
+        use crate::stack::proposal::Status;
+        let (mut app, r) = loaded();
+        run_to(&mut app, r, crate::stack::PlanStatus::Done);
+        let s = stack(&app);
+        assert_eq!(s.message.kind, Kind::Success);
+        assert!(
+            s.message.text.contains("detect or load the scene again"),
+            "{:?}",
+            s.message
+        );
+        let statuses: Vec<Status> = crate::app::stack::objects(&s.board)
+            .iter()
+            .map(|o| o.2)
+            .collect();
+        assert!(
+            statuses.iter().all(|st| *st == Status::Done),
+            "{statuses:?}"
+        );
+        // A replan makes them pending again.
+        app.update(Msg::Stack(StackMsg::Replan));
+        assert!(crate::app::stack::objects(&stack(&app).board)
+            .iter()
+            .all(|o| o.2 == Status::Pending));
     }
 
     /// Issue 22: a dispatch on a Gen3 link that is not up is refused with the
@@ -1406,15 +1489,18 @@ fn the_stacking_plan_keeps_its_own_policy_and_planner_whatever_the_probe_picks()
     assert_eq!(planning.policy, PolicyChoice::Shipped(Shipped::Robot));
 }
 
-/// Issue 23: a critic running away (mean Q above any return possible) is
-/// said once when it starts, with what to do, though nothing is NaN yet.
+/// Issue 23: a critic's mean Q far above any return possible is said once
+/// when it starts, though nothing is NaN yet. Issue 32: under Eq. (6) as
+/// printed (the quick preset's critic) it is said as expected (D7), a note
+/// without advice; with a cap or a twin critic it is a runaway, with advice.
 #[test]
 fn a_runaway_critic_is_warned_of_once() {
     let mut app = three_runs();
+    let paper = quick().agent;
     let high = |episode| {
         let mut e = event(episode, -6.0);
         e.mean_q = Some(910.0);
-        e.warning = crate::rl::train::runaway(910.0);
+        e.warning = crate::rl::train::runaway(910.0, &paper);
         Event::Episode(e)
     };
     run_event(&mut app, 0, Event::Episode(event(1, -6.0)));
@@ -1424,13 +1510,37 @@ fn a_runaway_critic_is_warned_of_once() {
     assert_eq!(app.notices.len(), 1, "{:?}", app.notices);
     let n = &app.notices[0];
     assert!(
-        n.error
+        n.kind == Kind::Note
             && n.text
-                .contains("ibc-s1 at episode 2: mean Q 910.0 is far above 0"),
+                .contains("ibc-s1 at episode 2: mean Q 910.0 is above 0")
+            && n.text.contains("expected")
+            && n.text.contains("D7")
+            && !n.text.contains("learning rate"),
         "{n:?}"
     );
-    assert!(n.text.contains("twin_critic"), "{n:?}");
-    assert!(crate::rl::train::runaway(-40.0).is_none());
+    assert!(crate::rl::train::runaway(-40.0, &paper).is_none());
     // Early overestimation (+1.2 in the quick preset's first episodes) is not a runaway.
-    assert!(crate::rl::train::runaway(1.2).is_none());
+    assert!(crate::rl::train::runaway(1.2, &paper).is_none());
+    let mut twin = paper.clone();
+    twin.twin_critic = true;
+    let expected = crate::rl::train::runaway(910.0, &twin).unwrap();
+    assert!(
+        expected.contains("learning rate") && !expected.contains("D7"),
+        "{expected}"
+    );
+}
+
+/// Issue 32: runs of one folder name in two places are told apart in the
+/// core's messages and policy names too, not only in the console's tables.
+#[test]
+fn messages_tell_runs_of_one_name_apart() {
+    let mut app = app();
+    followed(&mut app, "runs/ddpg-s4");
+    followed(&mut app, "cmp/ddpg-s4");
+    let ids: Vec<RunId> = app.runs.iter().map(|r| r.id).collect();
+    run_event(&mut app, ids[1], Event::Saved { episode: 5 });
+    let said = &app.notices.last().unwrap().text;
+    assert!(said.starts_with("cmp/ddpg-s4: checkpoint saved"), "{said}");
+    let names: Vec<String> = app.policies().into_iter().map(|(n, _)| n).collect();
+    assert!(names.contains(&"runs/ddpg-s4".to_string()), "{names:?}");
 }

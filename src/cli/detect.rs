@@ -119,7 +119,7 @@ pub struct FrameArgs {
 #[derive(clap::Args, Debug)]
 struct RenderArgs {
     /// The scene is `ibcdmp stack --generate SEED`'s without its noise; the camera and light vary with it too.
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     seed: u64,
     #[arg(long, value_name = "FILE.png")]
     out: PathBuf,
@@ -268,10 +268,10 @@ struct ColoursArgs {
 #[derive(clap::Args, Debug)]
 struct MeasureArgs {
     /// Rendered scenes.
-    #[arg(long, default_value_t = 200)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 200, allow_negative_numbers = true)]
     n: usize,
     /// The first scene's seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     seed: u64,
     /// The pose the detector is given is off by this much (standard deviation per axis, mm),
     /// as the arm's and the hand-eye calibration's errors would put it.
@@ -378,11 +378,25 @@ fn run_frame(args: FrameArgs) -> Result<()> {
             Ok(_) => emit("scene: every object found"),
             Err(e) => emit(&format!("scene: {e}")),
         }
+        emit(&next_step(&args.scene, scene.is_ok()));
     }
     if let (Some(_), Err(e)) = (&args.scene, &scene) {
         bail!("--scene: not written: {e}");
     }
     Ok(())
+}
+
+/// The command after a detection: stack the scene written, write one, or
+/// take another frame.
+fn next_step(scene_out: &Option<PathBuf>, made: bool) -> String {
+    match (scene_out, made) {
+        (Some(out), true) => format!(
+            "next: ibcdmp stack --scene {} --confirm (plans it, shows it and asks before the arm moves)",
+            out.display()
+        ),
+        (None, true) => "next: add --scene OUT.json to write it for `ibcdmp stack --scene OUT.json`, or watch a folder of frames with `ibcdmp tui --detect DIR --pose ...`".into(),
+        (_, false) => "next: take another frame (move the objects into view, or the arm to another scan pose) and detect it again; --overlay OUT.png shows what was seen".into(),
+    }
 }
 
 fn run_render(args: RenderArgs) -> Result<()> {

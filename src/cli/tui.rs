@@ -4,17 +4,17 @@
 use super::arm::ArmArgs;
 use super::PolicyArg;
 use anyhow::{bail, Context, Result};
-use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::app::host::{Host, View};
 use ibc_dmp::app::runtime::Runtime;
 use ibc_dmp::app::stack::StackMsg;
-use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, DEFAULT_PARALLEL};
-use ibc_dmp::rl::config::Preset;
+use ibc_dmp::app::{App, Msg, PolicyChoice, ProbeMsg, RunSpec, RunStatus, Said, DEFAULT_PARALLEL};
 use ibc_dmp::detect::watch::{Frame, Setup, ToolPose, Watcher};
-use ibc_dmp::util::guard::guarded;
+use ibc_dmp::rl::agent::AgentKind;
+use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::task;
 use ibc_dmp::tui::{self, Ui};
+use ibc_dmp::util::guard::guarded;
 use ibc_dmp::web::{self, WebServer};
 use std::io::IsTerminal;
 use std::net::SocketAddr;
@@ -30,10 +30,10 @@ pub struct SessionArgs {
     /// ibc, demo, ddpg, ebc or qfilter.
     #[arg(long, default_value = "ibc")]
     pub agent: AgentKind,
-    #[arg(long, default_value_t = 1)]
+    #[arg(value_parser = crate::cli::whole, long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Episodes to reach (default: the preset's train.episodes).
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::count, long, allow_negative_numbers = true)]
     pub episodes: Option<usize>,
     /// Run directory of the new run (default: a new one under runs/).
     #[arg(long)]
@@ -227,6 +227,7 @@ pub fn run(args: TuiArgs) -> Result<()> {
     }
     let (mut runtime, preset) = runtime(&args.session, !args.no_train)?;
     let mut ui = Ui::new(args.session.preset.display().to_string());
+    ui.watching = args.session.detect.clone().filter(|d| d.is_dir());
     // The console works without the browser view: a port in use is a notice.
     let mut views: Vec<Box<dyn View>> = Vec::new();
     if !args.web.no_web {
@@ -236,7 +237,7 @@ pub fn run(args: TuiArgs) -> Result<()> {
                 views.push(Box::new(server));
             }
             Err(e) => {
-                runtime.dispatch(Msg::Notice(format!("browser view: {e}")));
+                runtime.dispatch(Msg::Notice(Said::error(format!("browser view: {e}"))));
             }
         }
     }

@@ -13,15 +13,15 @@ pub mod trajectory;
 pub mod trials;
 
 use crate::arm::{Arm, Dispatch, Pose};
+use crate::geom::distance;
+use crate::geom::retime::Limits;
+use crate::geom::scene::StackScene;
 use crate::rl::config::Preset;
 use crate::rl::task::{self, Reward, Scene};
 use plan::Plan;
-use trajectory::Trajectory;
-use crate::geom::retime::Limits;
 use safety::Verdict;
-use crate::geom::distance;
-use crate::geom::scene::StackScene;
 use serde::{Deserialize, Serialize};
+use trajectory::Trajectory;
 
 /// A plan with each trajectory's verdict: what the operator is asked to confirm.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -106,7 +106,11 @@ pub const RELEASE_HEIGHT: f64 = 0.02;
 /// Plans a scene with a policy and checks every trajectory; under
 /// `Planner::Refine` a refused trajectory is refined, and stays refused (with
 /// both reasons) only when the refinement finds nothing that passes either.
-pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings: &Settings) -> Checked {
+pub fn prepare(
+    scene: &StackScene,
+    policy: &crate::rl::policy::Policy,
+    settings: &Settings,
+) -> Checked {
     let limits = &settings.limits;
     let mut plan = plan::plan(scene, policy, settings.release_height);
     let mut verdicts = Vec::with_capacity(plan.trajectories.len());
@@ -118,7 +122,7 @@ pub fn prepare(scene: &StackScene, policy: &crate::rl::policy::Policy, settings:
             let preset = &policy.preset;
             let own = task::rollout(preset, t.canonical(preset), policy.controller());
             let cfg = &settings.refine;
-            match refine::refine(t, &why, &own.actions, preset, scene, carried, limits, cfg) {
+            match refine::refine(t, &why, &own.actions, preset, scene, limits, cfg) {
                 Ok((refined, passed)) => {
                     *t = refined;
                     verdict = passed;
@@ -166,6 +170,10 @@ pub struct Outcome {
     pub time_scale: f64,
     pub duration: f64,
     pub outside_training: Vec<String>,
+    /// The refinement replaced the policy's path: the largest distance between
+    /// the two (m).
+    #[serde(default)]
+    pub refined: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -239,6 +247,7 @@ pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
             time_scale: v.time_scale,
             duration: v.duration,
             outside_training: t.outside_training.clone(),
+            refined: t.refined.as_ref().map(|r| r.change),
         })
         .collect()
 }

@@ -5,8 +5,8 @@
 //! with every safety check as a constraint: a candidate that fails any check
 //! ranks below every one that passes, failing ones by how far they fail.
 
-use super::trajectory::{Refined, Trajectory};
 use super::safety::{self, Verdict};
+use super::trajectory::{Refined, Trajectory};
 use crate::geom::retime::Limits;
 use crate::geom::scene::StackScene;
 use crate::rl::config::Preset;
@@ -59,10 +59,11 @@ pub fn refine(
     seed: &[[f64; 3]],
     preset: &Preset,
     scene: &StackScene,
-    carried: Option<f64>,
     limits: &Limits,
     cfg: &RefineConfig,
 ) -> Result<(Trajectory, Verdict), String> {
+    // After a via point the gripper holds the cube on the way to the column.
+    let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
     let canonical = t.canonical(preset);
     let basis = optimise::Basis::new(cfg.basis, preset.dmp.steps);
     let forces = |w: &[f64], k: usize| -> [f64; 3] {
@@ -121,7 +122,9 @@ pub fn refine(
         policy_refusal: refusal.to_string(),
         change,
         rollouts: search.rollouts,
-        forces: (0..preset.dmp.steps).map(|k| forces(&search.best, k)).collect(),
+        forces: (0..preset.dmp.steps)
+            .map(|k| forces(&search.best, k))
+            .collect(),
     });
     Ok((best, verdict))
 }

@@ -6,15 +6,15 @@
 
 use super::proposal::Board;
 use super::refine;
-use crate::geom::scene::StackScene;
 use super::{execute, prepare, PlanStatus, Planner, Settings};
 use crate::arm::sim::SimArm;
-use crate::util::stats::{median, percentile};
-use crate::util::fsutil::write_atomic;
+use crate::geom::scene::StackScene;
 use crate::rl::policy::Policy;
 use crate::study::plot::{
     self, BoxGroup, BoxPanel, BoxPlot, Figure, PlotError, Reference, PAPER_BASELINE,
 };
+use crate::util::fsutil::write_atomic;
+use crate::util::stats::{median, percentile};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -183,6 +183,7 @@ pub fn run(
     seed: u64,
     settings: &Settings,
     stop: &std::sync::atomic::AtomicBool,
+    on_trial: &mut dyn FnMut(&str, Planner, usize),
 ) -> Trials {
     let scenes: Vec<StackScene> = (0..n as u64)
         .map(|i| StackScene::generate(seed + i, NOISE))
@@ -200,7 +201,11 @@ pub fn run(
                 .iter()
                 .enumerate()
                 .take_while(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
-                .map(|(i, scene)| trial(i + 1, seed + i as u64, scene, policy, &settings))
+                .map(|(i, scene)| {
+                    let t = trial(i + 1, seed + i as u64, scene, policy, &settings);
+                    on_trial(name, planner, i + 1);
+                    t
+                })
                 .collect();
             PolicyTrials {
                 policy: name.clone(),
@@ -257,14 +262,12 @@ pub fn trial(
         .collect();
     let refused = checked.refused().next();
     if let Some((t, why)) = refused {
-        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         let alone = refine::refine(
             t,
             why,
             &[],
             &policy.preset,
             scene,
-            carried,
             &settings.limits,
             &settings.refine,
         );
@@ -316,7 +319,11 @@ pub fn trial(
 pub fn planning_seconds(trials: &[Trial]) -> (f64, f64) {
     let mut t: Vec<f64> = trials.iter().map(|t| t.planning_seconds).collect();
     t.sort_by(f64::total_cmp);
-    let p95 = if t.is_empty() { 0.0 } else { percentile(&t, 0.95) };
+    let p95 = if t.is_empty() {
+        0.0
+    } else {
+        percentile(&t, 0.95)
+    };
     (median(&t), p95)
 }
 
@@ -570,18 +577,42 @@ mod tests {
         let policies = [("shipped".to_string(), Policy::shipped())];
         let settings = Settings::default();
         let go = std::sync::atomic::AtomicBool::new(false);
-        let a = run(&policies, &[Planner::Policy], 4, 1, &settings, &go);
+        let a = run(
+            &policies,
+            &[Planner::Policy],
+            4,
+            1,
+            &settings,
+            &go,
+            &mut |_, _, _| {},
+        );
         // Everything but the measured planning times, which trials.json leaves out.
         assert_eq!(
             serde_json::to_string(&a).unwrap(),
-            serde_json::to_string(&run(&policies, &[Planner::Policy], 4, 1, &settings, &go))
-                .unwrap()
+            serde_json::to_string(&run(
+                &policies,
+                &[Planner::Policy],
+                4,
+                1,
+                &settings,
+                &go,
+                &mut |_, _, _| {}
+            ))
+            .unwrap()
         );
         // Stopped before the first trial: no trial, and no policy without one.
         let stop = std::sync::atomic::AtomicBool::new(true);
-        assert!(run(&policies, &[Planner::Policy], 4, 1, &settings, &stop)
-            .policies
-            .is_empty());
+        assert!(run(
+            &policies,
+            &[Planner::Policy],
+            4,
+            1,
+            &settings,
+            &stop,
+            &mut |_, _, _| {}
+        )
+        .policies
+        .is_empty());
         let p = &a.policies[0];
         let s = &p.summary;
         assert_eq!(p.trials.len(), 4);
@@ -650,6 +681,7 @@ mod tests {
             1,
             &Settings::default(),
             &go,
+            &mut |_, _, _| {},
         );
         let (lar, reaching) = figures(&trials);
         assert_eq!(lar.panels[0].groups.len(), 3);
