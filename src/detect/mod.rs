@@ -289,12 +289,12 @@ pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
     let mut bright = vec![false; (width * height) as usize];
     let mut lut = lookup(preset);
     for (x, y, p) in image.enumerate_pixels() {
+        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
+        let (class, of_table) = lut.class(rgb, preset);
         // What the table explains is no object's.
         if model.is_some_and(|m| m.explains(p.0)) {
             continue;
         }
-        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let (class, of_table) = lut.class(rgb, preset);
         let of_table = of_table && model.is_none();
         let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
         bright[(y * width + x) as usize] = !(1..=3).contains(&class)

@@ -168,8 +168,10 @@ const FLOOR: f32 = 0.012;
 /// ...plus this over its brightness (sensor noise moves a dark pixel's
 /// chromaticity more).
 const NOISE: f32 = 3.0;
-/// Brighter than this times the table's 95th percentile is not the table.
-const BRIGHTER: f32 = 1.35;
+/// Brighter than this times the table's 95th percentile is not the table (a
+/// top the sheen paled to the wood's chromaticity; 1.1-1.15 kept most
+/// on both the hard and the field tuning set, 1.0 took the grain for cubes).
+const BRIGHTER: f32 = 1.15;
 /// The white is at least this far from the table's chromaticity (the
 /// grain's darker bands lie just outside the table's spread).
 const WHITE_OFF_TABLE: f32 = 0.03;
