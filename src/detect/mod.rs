@@ -36,10 +36,13 @@
 pub mod calibrate;
 pub mod camera;
 pub mod colours;
+pub mod field;
 pub mod measure;
 pub mod overlay;
 pub mod preset;
 pub mod render;
+mod rim;
+pub mod table;
 pub mod watch;
 
 use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
@@ -239,31 +242,7 @@ pub fn detect(
             expected_height: i.height,
         });
     }
-    let seen = table_seen(image);
-    let gains = white_balance(seen, &preset.table);
-    // The table's brightness, white balance taken out.
-    let table_value = (0..3)
-        .map(|c| seen[c] * gains[c] / 255.0)
-        .fold(0.0, f32::max);
-    // Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
-    // cup), white balance taken out.
-    let mut classes = GrayImage::new(width, height);
-    // Bright pixels of no cube's colour nor the table's (of its colour, but
-    // far brighter, is a cube's top whitened in part): highlights, or the cup.
-    let mut bright = vec![false; (width * height) as usize];
-    let mut lut = lookup(preset);
-    for (x, y, p) in image.enumerate_pixels() {
-        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let (class, of_table) = lut.class(rgb, preset);
-        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
-        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
-            && value >= MIN_HIGHLIGHT
-            && (!of_table || value >= TABLE_BRIGHTER * table_value);
-        classes.put_pixel(x, y, Luma([class]));
-    }
-    drop(lut);
-    absorb_highlights(&mut classes, &bright, image, gains, preset);
-    drop_fringe(&mut classes);
+    let classes = classes_of(image, preset);
     let blobs = blobs(&classes, preset.fit.min_pixels);
     let mut findings = Vec::with_capacity(4);
     for (k, &colour) in COLOURS.iter().enumerate() {
@@ -277,7 +256,7 @@ pub fn detect(
     let fits = blobs
         .iter()
         .filter(|b| b.class == 4)
-        .map(|b| fit_cup(b, camera, preset))
+        .map(|b| fit_cup(image, b, camera, preset))
         .collect();
     findings.push(finding(Object::Cup, fits, preset));
     Ok(Detections {
@@ -285,6 +264,48 @@ pub fn detect(
         height,
         findings,
     })
+}
+
+/// Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
+/// cup): what the frame's table model does not explain, white balance taken
+/// out, against the preset's colours; highlights joined to their cubes, the
+/// fringe round a cube dropped.
+pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
+    let (width, height) = image.dimensions();
+    let seen = table_seen(image);
+    // The table's model, and the light from the white cup; the preset's
+    // table colour when the frame shows no such white.
+    let model = table::TableModel::estimate(image);
+    let gains = model
+        .and_then(|m| m.white_point(image))
+        .unwrap_or_else(|| white_balance(seen, &preset.table));
+    // The table's brightness, white balance taken out.
+    let table_value = (0..3)
+        .map(|c| seen[c] * gains[c] / 255.0)
+        .fold(0.0, f32::max);
+    let mut classes = GrayImage::new(width, height);
+    // Bright pixels of no cube's colour nor the table's (of its colour, but
+    // far brighter, is a cube's top whitened in part): highlights, or the cup.
+    let mut bright = vec![false; (width * height) as usize];
+    let mut lut = lookup(preset);
+    for (x, y, p) in image.enumerate_pixels() {
+        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
+        let (class, of_table) = lut.class(rgb, preset);
+        // What the table explains is no object's.
+        if model.is_some_and(|m| m.explains(p.0)) {
+            continue;
+        }
+        let of_table = of_table && model.is_none();
+        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
+        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
+            && value >= MIN_HIGHLIGHT
+            && (!of_table || value >= TABLE_BRIGHTER * table_value);
+        classes.put_pixel(x, y, Luma([class]));
+    }
+    drop(lut);
+    absorb_highlights(&mut classes, &bright, image, gains, preset);
+    drop_fringe(&mut classes);
+    classes
 }
 
 /// A region's outline (image points) on the plane at `height`, and whether
@@ -606,6 +627,10 @@ fn highlight_hue(seen: [f32; 3], gains: [f32; 3], preset: &DetectPreset) -> Opti
 /// its object ambiguous).
 const MIN_CONFIDENCE: f64 = 0.02;
 
+/// Beside a candidate of `fit.doubtful_below` or more, a second one of less
+/// than this confidence is not a candidate.
+const BESIDE_A_FIT: f64 = 0.3;
+
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
@@ -619,6 +644,31 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
         }
     }
     candidates.sort_by(|a, b| b.confidence.total_cmp(&a.confidence));
+    // Beside a candidate that fits, one whose shape and size hardly do is
+    // not the object (a patch of table, a shadow's edge): said why, not taken.
+    if candidates
+        .first()
+        .is_some_and(|d| d.confidence >= preset.fit.doubtful_below)
+    {
+        let mut kept = Vec::new();
+        for (k, d) in candidates.into_iter().enumerate() {
+            if k == 0 || d.confidence >= BESIDE_A_FIT {
+                kept.push(d);
+            } else {
+                rejected.push(format!(
+                    "confidence {:.2} beside one of {:.2}{}",
+                    d.confidence,
+                    kept[0].confidence,
+                    if d.doubts.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", d.doubts.join(", "))
+                    }
+                ));
+            }
+        }
+        candidates = kept;
+    }
     let why = match (regions, candidates.is_empty()) {
         (_, false) => None,
         (0, true) => Some(format!(
@@ -1014,7 +1064,34 @@ fn outline_score(rms: f64, edge: f64) -> f64 {
     (1.0 - rms / (0.1 * edge)).clamp(0.0, 1.0)
 }
 
-fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detection, String> {
+/// The rim at `centre` as the camera sees it: 24 points.
+fn rim_outline(camera: &Camera, centre: [f64; 2], radius: f64, rim: f64) -> Vec<[f64; 2]> {
+    (0..24)
+        .filter_map(|k| {
+            let (s, c) = (k as f64 * std::f64::consts::TAU / 24.0).sin_cos();
+            camera.project([centre[0] + radius * c, centre[1] + radius * s, rim])
+        })
+        .collect()
+}
+
+/// The rim's edge search counts when the frame's edges follow this share of
+/// its points or more.
+const RIM_SUPPORT: f64 = 0.5;
+
+/// ...and decides the place whatever the region says from this share.
+const STRONG_RIM: f64 = 0.8;
+
+/// 0..1: how well the frame's edges follow the rim (1 from 85 % of its points).
+fn rim_score(support: f64) -> f64 {
+    ((support - RIM_SUPPORT) / (0.85 - RIM_SUPPORT)).clamp(0.0, 1.0)
+}
+
+fn fit_cup(
+    image: &RgbImage,
+    blob: &Blob,
+    camera: &Camera,
+    preset: &DetectPreset,
+) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let points: Vec<[f64; 2]> = blob
         .pixels
@@ -1069,11 +1146,20 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
     let image_hull = self::hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
     let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
     let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
+    // The rim's ellipse searched for by the frame's edges near where the
+    // region puts it: where they follow it, the shape places the cup.
     // Along the line from the camera the rim and the wall below it reach at
     // least the rim's width: a shorter region (a whitened cube top) is not it.
     let length = (far - near + pixel) / 2.0;
     let size = size_score(measured, radius) * size_score(length.min(radius), radius);
     let mut confidence = size * outline_score(rms, 2.0 * radius);
+    // The edges decide where they follow the rim closely, or where the
+    // region does not fit (the wall as pale as the table, the inside's shade).
+    let edges = rim::search(image, camera, xy, rim, radius).filter(|f| {
+        f.support >= STRONG_RIM
+            || (f.support >= RIM_SUPPORT && confidence < preset.fit.doubtful_below)
+    });
+    let xy = edges.map_or(xy, |f| f.centre);
     let mut doubts = Vec::new();
     if size < 1.0 - MISFIT {
         doubts.push(format!(
@@ -1092,16 +1178,21 @@ fn fit_cup(blob: &Blob, camera: &Camera, preset: &DetectPreset) -> Result<Detect
             2e3 * radius
         ));
     }
+    if let Some(f) = edges {
+        confidence = rim_score(f.support);
+        doubts.clear();
+        if confidence < 1.0 - MISFIT {
+            doubts.push(format!(
+                "the frame's edges follow its rim's image at {:.0} % of its points",
+                100.0 * f.support
+            ));
+        }
+    }
     if blob.touches_border {
         confidence *= AT_THE_BORDER;
         doubts.push("the frame's edge cuts it".into());
     }
-    let outline = (0..24)
-        .filter_map(|k| {
-            let t = k as f64 * std::f64::consts::TAU / 24.0;
-            camera.project([xy[0] + radius * t.cos(), xy[1] + radius * t.sin(), rim])
-        })
-        .collect();
+    let outline = rim_outline(camera, xy, radius, rim);
     Ok(Detection {
         position: [xy[0], xy[1], 0.0],
         yaw: None,
