@@ -288,8 +288,8 @@ struct MeasureArgs {
     #[arg(long)]
     per_effect: bool,
     /// The field set (issue 38, docs/detect.md) instead: `both` (default) measures N of its
-    /// tuning seeds (from 1) and N of its held-out seeds (from 500001) and reports each;
-    /// `tuning` or `held-out` one of them.
+    /// tuning seeds (1-1000) and N of its held-out seeds (500001-501000) and reports each;
+    /// `tuning` or `held-out` one of them; `--seed K` starts at each set's K-th seed.
     #[arg(long, value_name = "SET", num_args = 0..=1, default_missing_value = "both",
           conflicts_with_all = ["per_effect", "effects"])]
     field: Option<String>,
@@ -574,7 +574,7 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
     }
     let pose_noise = [noise[0] / 1e3, noise[1]];
     if let Some(set) = &args.field {
-        return run_measure_field(set, args.n, &preset, args.json);
+        return run_measure_field(set, args.n, args.seed, &preset, args.json);
     }
     let measurements = if args.per_effect {
         measure::per_effect(args.n, args.seed, pose_noise, &preset)
@@ -636,8 +636,15 @@ fn run_render_field(args: RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// `detect measure --field SET`: the tuning seeds, the held-out ones, or both, each reported.
-fn run_measure_field(set: &str, n: usize, preset: &DetectPreset, json: bool) -> Result<()> {
+/// `detect measure --field SET`: the tuning seeds, the held-out ones, or both,
+/// each reported, from the `from`-th seed of each set (1 its first).
+fn run_measure_field(
+    set: &str,
+    n: usize,
+    from: u64,
+    preset: &DetectPreset,
+    json: bool,
+) -> Result<()> {
     let tuning = *ibc_dmp::detect::field::TUNING.start();
     let held_out = *ibc_dmp::detect::field::HELD_OUT.start();
     let sets: Vec<(&str, u64)> = match set {
@@ -646,10 +653,14 @@ fn run_measure_field(set: &str, n: usize, preset: &DetectPreset, json: bool) -> 
         "held-out" => vec![("held-out", held_out)],
         other => bail!("--field {other}: expected both, tuning or held-out"),
     };
-    if n > 1000 {
-        bail!("--field --n {n}: expected at most 1000 (each set has 1000 seeds)");
+    let size = ibc_dmp::detect::field::TUNING.count() as u64;
+    if from == 0 || from - 1 + n as u64 > size {
+        bail!(
+            "--field --seed {from} --n {n}: expected seeds 1 to {size} of each set (from 1, at most {size} in all)"
+        );
     }
-    for (name, first) in sets {
+    for (name, start) in sets {
+        let first = start + from - 1;
         let m = measure::measure_field(n, first, preset);
         if json {
             let mut value = serde_json::to_value(&m)?;
