@@ -59,7 +59,9 @@ pub fn run(args: OptimiseArgs) -> Result<()> {
         elites: (args.population / 8).max(1),
     };
     let started = Instant::now();
-    let best = optimise::optimise(&preset, scene, &cfg);
+    let progress = super::progress::Progress::new("optimise", "iterations", cfg.iterations);
+    let best = optimise::optimise_after(&preset, scene, &[], &cfg, &|k| progress.at(k, ""));
+    progress.finish();
     let seconds = started.elapsed().as_secs_f64();
     let metrics = PathMetrics::of_episode(&best.episode, preset.dmp.dt);
     if args.json {

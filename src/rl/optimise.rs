@@ -100,26 +100,33 @@ pub fn rollout(
 /// The cross-entropy method: sample a population from a diagonal Gaussian, keep the
 /// elites, refit. Deterministic from `cfg.seed`; the best weights ever seen win.
 pub fn optimise(preset: &Preset, scene: Scene, cfg: &OptimiseConfig) -> Optimised {
-    optimise_after(preset, scene, &[], cfg)
+    optimise_after(preset, scene, &[], cfg, &|_| {})
 }
 
 /// `optimise` for the rest of an episode whose first forces are `prefix`: the best
 /// path on from the state they lead to (the prefix's rewards are the same for every
 /// candidate, so the whole episode's L-AR ranks them as the rest's would).
+/// `progress` is told how many iterations are done after each.
 pub fn optimise_after(
     preset: &Preset,
     scene: Scene,
     prefix: &[[f64; 3]],
     cfg: &OptimiseConfig,
+    progress: &dyn Fn(usize),
 ) -> Optimised {
     let limit = preset.dmp.action_limit;
     let basis = Basis::new(cfg.basis, preset.dmp.steps.saturating_sub(prefix.len()));
+    let done = std::cell::Cell::new(0);
     let search = cem(
         3 * cfg.basis,
         limit,
         cfg,
         |w| rollout(preset, scene, prefix, w, &basis).l_ar,
-        |_| false,
+        |_| {
+            done.set(done.get() + 1);
+            progress(done.get());
+            false
+        },
     );
     Optimised {
         episode: rollout(preset, scene, prefix, &search.best, &basis),

@@ -100,7 +100,7 @@ pub fn relabel(preset: &Preset, rollouts: &[Episode], cfg: &OptimiseConfig) -> V
         })
         .collect();
     crate::rl::eval::on_all_cores(&jobs, |&(e, t)| {
-        let best = optimise_after(preset, e.scene, &e.actions[..t], cfg);
+        let best = optimise_after(preset, e.scene, &e.actions[..t], cfg, &|_| {});
         super::transitions(preset, &best.episode).split_off(t)
     })
     .concat()
