@@ -766,10 +766,27 @@ fn at_80x24_and_140x40_every_tabs_key_facts_read_whole() {
         );
         console.keys("Enter");
         console.keys("u");
-        console.wait_for(
+        let popup = console.wait_for(
             |s| s.contains("?token=") && s.contains("any key closes"),
             "the browser's URL",
         );
+        // The popup keeps its right border: the URL's line ends at it.
+        let url = popup
+            .lines()
+            .find(|l| l.contains("?token="))
+            .unwrap_or_default();
+        let after: String = url
+            .split("?token=")
+            .nth(1)
+            .unwrap_or_default()
+            .chars()
+            .skip_while(char::is_ascii_hexdigit)
+            .collect();
+        assert!(
+            after.starts_with('│'),
+            "the popup's border overwritten:\n{popup}"
+        );
+        assert!(popup.contains("└ any key closes ─"), "{popup}");
         console.keys("Enter");
         console.wait_for(|s| !s.contains("any key closes"), "the popup closed");
     }
@@ -812,6 +829,54 @@ fn at_80x24_an_e_stop_on_the_simulated_arm_says_why_and_what_next() {
     // Enter, not Escape: tmux may send Escape and the next key as one Alt-key.
     console.keys("Enter");
     console.wait_for(|s| !s.contains("newest last"), "the messages closed");
+    console.keys("q");
+    console.expect_clean_exit();
+}
+
+/// Issue 32, item 3: at 120x36 the camera panel lists every object of a
+/// detected frame, the cup's line included, beside the scene's table.
+#[test]
+fn at_120x36_the_camera_panel_lists_every_detected_object() {
+    let tmp = tempfile::tempdir().unwrap();
+    let frames = tmp.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let frame = frames.join("f.png");
+    let (ok, out, err) = common::ibcdmp([
+        "detect",
+        "render",
+        "--seed",
+        "3",
+        "--out",
+        frame.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let pose = out
+        .split("--pose ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no pose in:\n{out}"));
+    let console = Console::start(
+        "camera-120x36",
+        tmp.path(),
+        (120, 36),
+        &[
+            "tui",
+            "--no-train",
+            "--no-web",
+            "--detect",
+            "frames",
+            "--pose",
+            pose,
+        ],
+    );
+    console.keys("5");
+    let screen = console.wait_for(
+        |s| s.contains("gripper camera") && s.contains("cup: ("),
+        "the camera panel with the cup's line",
+    );
+    for object in ["red cube: (", "orange cube: (", "blue cube: ("] {
+        assert!(screen.contains(object), "{object} missing:\n{screen}");
+    }
     console.keys("q");
     console.expect_clean_exit();
 }
