@@ -250,7 +250,7 @@ mod tests {
         };
         // 10 steps pushing sideways, away from the goal, then free.
         let prefix = vec![[0.0, -2.0, 0.0]; 10];
-        let after = optimise_after(&p, scene, &prefix, &cfg);
+        let after = optimise_after(&p, scene, &prefix, &cfg, &|_| {});
         let e = &after.episode;
         assert_eq!(e.steps(), p.dmp.steps);
         for (a, b) in e.actions[..10].iter().zip(&prefix) {
@@ -284,9 +284,13 @@ mod tests {
             "{} vs random after the prefix: {random}",
             e.l_ar
         );
-        assert_eq!(optimise_after(&p, scene, &prefix, &cfg), after);
+        // Told each iteration as it ends, 1 to 15 in order.
+        let told = std::sync::Mutex::new(Vec::new());
+        let again = optimise_after(&p, scene, &prefix, &cfg, &|k| told.lock().unwrap().push(k));
+        assert_eq!(again, after);
+        assert_eq!(told.into_inner().unwrap(), (1..=15).collect::<Vec<_>>());
         assert_eq!(
-            optimise_after(&p, scene, &[], &cfg),
+            optimise_after(&p, scene, &[], &cfg, &|_| {}),
             optimise(&p, scene, &cfg)
         );
     }
