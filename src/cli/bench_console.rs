@@ -11,7 +11,7 @@ use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::task;
 use ibc_dmp::tui::{self, view, Ui};
-use ibc_dmp::util::stats::percentile;
+use ibc_dmp::util::stats::{median, percentile};
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
 use serde::Serialize;
@@ -125,12 +125,6 @@ pub fn run(preset: &Preset, episodes: usize, repeats: usize, json: bool) -> Resu
         ));
     }
     Ok(())
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    percentile(&v, 0.5)
 }
 
 fn measure(preset: &Preset, episodes: usize, repeats: usize, root: &Path) -> Result<ConsoleReport> {

@@ -15,7 +15,7 @@ use ibc_dmp::rl::nn;
 use ibc_dmp::rl::policy::Policy;
 use ibc_dmp::rl::task::{self, Scene};
 use ibc_dmp::rl::train::{self, Trainer};
-use ibc_dmp::util::stats::percentile;
+use ibc_dmp::util::stats::{median, percentile};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -388,12 +388,6 @@ fn rows(
         }
     })
     .collect()
-}
-
-fn median(values: &[f64]) -> f64 {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    percentile(&sorted, 0.5)
 }
 
 /// The outcome map's scenes as the server builds them: the grid of goals, then the test scenes.
