@@ -426,7 +426,10 @@ fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
 /// What a run's end says, with the next step: the operator's own e-stop is
 /// a warning, a fault an error.
 fn ended(report: &Report, stopped: bool) -> Said {
-    let again = format!("{}; next: replan, then confirm and dispatch", report.summary);
+    let again = format!(
+        "{}; next: replan, then confirm and dispatch",
+        report.summary
+    );
     match report.status {
         PlanStatus::Done => Said::success(format!(
             "{}; next: the cubes have moved, so detect or load the scene again before another plan",
@@ -497,7 +500,7 @@ pub(crate) mod tests {
         let setup = Setup {
             calibration: None,
             pose: ToolPose::Fixed(r.pose),
-            preset: DetectPreset::default(),
+            detector: crate::detect::Detector::new(DetectPreset::default()),
             goal: [0.3, 0.35, 0.0],
         };
         Box::new(setup.frame(&path).expect("a fixed pose is known"))

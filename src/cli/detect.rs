@@ -12,7 +12,7 @@ use ibc_dmp::detect::camera::{Calibration, HandEye};
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{self, Effect};
 use ibc_dmp::detect::watch::{Setup, ToolPose};
-use ibc_dmp::detect::{colours, load_image, measure, overlay};
+use ibc_dmp::detect::{colours, load_image, measure, overlay, Detector};
 use ibc_dmp::geom::scene::StackScene;
 use ibc_dmp::geom::Pose;
 use ibc_dmp::util::fsutil;
@@ -89,10 +89,10 @@ impl CameraArgs {
                 .transpose()
                 .map_err(anyhow::Error::msg)?,
             pose,
-            preset: match &self.detect_preset {
+            detector: Detector::new(match &self.detect_preset {
                 Some(path) => DetectPreset::load(path).map_err(anyhow::Error::msg)?,
                 None => DetectPreset::default(),
-            },
+            }),
             goal: parse_point("--goal", Some(&self.goal))?.expect("a value"),
         })
     }
@@ -341,7 +341,7 @@ fn run_frame(args: FrameArgs) -> Result<()> {
     if let Some(out) = &args.overlay {
         save_image(&overlay::draw(&image, &found), out, "--overlay")?;
     }
-    let scene = found.scene(setup.goal, &setup.preset);
+    let scene = found.scene(setup.goal, setup.detector.preset());
     if let (Some(out), Ok(scene)) = (&args.scene, &scene) {
         let text = serde_json::to_string_pretty(scene).expect("plain data serialises");
         fsutil::write_atomic(out, text.as_bytes())

@@ -13,7 +13,7 @@
 
 use super::camera::{Calibration, HandEye, Intrinsics};
 use super::preset::DetectPreset;
-use super::{detect, pixel_size, DetectError, Status};
+use super::{pixel_size, DetectError, Detector, Status};
 use crate::geom::scene::{Colour, StackScene, COLOURS};
 use crate::geom::Pose;
 use crate::stack::proposal::Object;
@@ -168,11 +168,12 @@ pub fn calibrate(
     }
     let intrinsics = start.intrinsics;
     let mut hand_eye = start.hand_eye.unwrap_or(HandEye::IDENTITY);
+    let detector = Detector::new(preset.clone());
     let mut rounds = 0;
     let (observations, left_out) = loop {
         rounds += 1;
         let (observations, left_out) =
-            observe(frames, truth, &intrinsics, hand_eye, preset, rounds == 1)?;
+            observe(frames, truth, &intrinsics, hand_eye, &detector, rounds == 1)?;
         let fitted = fit(frames, &observations, &intrinsics, hand_eye)?;
         let moved = difference(&hand_eye, &fitted);
         hand_eye = fitted;
@@ -204,7 +205,7 @@ fn observe(
     truth: &StackScene,
     intrinsics: &Intrinsics,
     hand_eye: HandEye,
-    preset: &DetectPreset,
+    detector: &Detector,
     first: bool,
 ) -> Result<(Vec<Observation>, Vec<Vec<String>>), CalibrateError> {
     let calibration = Calibration {
@@ -215,7 +216,7 @@ fn observe(
     let mut left_out = Vec::with_capacity(frames.len());
     for (k, frame) in frames.iter().enumerate() {
         let camera = calibration.camera(&frame.pose);
-        let found = detect(&frame.image, &camera, preset, &frame.name)?;
+        let found = detector.detect(&frame.image, &camera, &frame.name)?;
         let mut unused = Vec::new();
         let before = observations.len();
         for colour in COLOURS {

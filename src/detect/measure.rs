@@ -4,7 +4,7 @@
 
 use super::preset::DetectPreset;
 use super::render::{Effect, Effects};
-use super::{detect, field, quarter_turn, render, Detections, Finding, Status};
+use super::{field, quarter_turn, render, Detections, Detector, Finding, Status};
 use crate::geom::scene::StackScene;
 use crate::stack::proposal::Object;
 use crate::util::stats::percentile;
@@ -186,6 +186,7 @@ pub fn measure(
     let mut rng = ChaCha8Rng::seed_from_u64(first_seed);
     let position = Normal::new(0.0, pose_noise[0].max(0.0)).expect("a deviation");
     let angle = Normal::new(0.0, pose_noise[1].max(0.0)).expect("a deviation");
+    let detector = Detector::new(preset.clone());
     let mut tally = Tally::default();
     for seed in first_seed..first_seed + n as u64 {
         let r = render::hard(seed, Effects::random(seed, effects));
@@ -197,7 +198,9 @@ pub fn measure(
             *v += angle.sample(&mut rng);
         }
         let camera = render::gen3().camera(&pose);
-        let found = detect(&r.image, &camera, preset, "render").expect("renders fit the camera");
+        let found = detector
+            .detect(&r.image, &camera, "render")
+            .expect("renders fit the camera");
         tally.add(seed, &found, &r.scene);
     }
     tally.finish(first_seed, effects, pose_noise)
@@ -207,11 +210,14 @@ pub fn measure(
 /// tuning seeds or the held-out ones), each detected at the pose it was
 /// rendered from.
 pub fn measure_field(n: usize, first_seed: u64, preset: &DetectPreset) -> Measurement {
+    let detector = Detector::new(preset.clone());
     let mut tally = Tally::default();
     for seed in first_seed..first_seed + n as u64 {
         let r = field::field(seed);
         let camera = render::gen3().camera(&r.pose);
-        let found = detect(&r.image, &camera, preset, "render").expect("renders fit the camera");
+        let found = detector
+            .detect(&r.image, &camera, "render")
+            .expect("renders fit the camera");
         tally.add(seed, &found, &r.scene);
     }
     tally.finish(first_seed, &[], [0.0, 0.0])

@@ -37,6 +37,7 @@ pub mod calibrate;
 pub mod camera;
 pub mod colours;
 pub mod field;
+mod label;
 pub mod measure;
 pub mod overlay;
 pub mod preset;
@@ -48,8 +49,10 @@ pub mod watch;
 use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use crate::stack::proposal::Object;
 use camera::Camera;
-use image::{GrayImage, Luma, RgbImage};
-use imageproc::region_labelling::{connected_components, Connectivity};
+#[cfg(test)]
+use image::GrayImage;
+use image::RgbImage;
+use label::Connectivity;
 use preset::{DetectPreset, TableClass};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -224,88 +227,293 @@ pub fn decode_image(bytes: &[u8], shown: &str) -> Result<RgbImage, DetectError> 
     Ok(image.to_rgb8())
 }
 
-/// The findings of one frame taken by `camera`.
+/// The detector of one preset, kept between frames: the colours' classes
+/// looked up so far and the frame-sized buffers, cleared by the pixels each
+/// frame used rather than made anew (issue 38, item 5). Every caller that
+/// detects more than one frame keeps one; `detect` makes one for a frame.
+pub struct Detector {
+    preset: DetectPreset,
+    /// Locked for a frame: a `Detector` may be shared by threads.
+    scratch: std::sync::Mutex<Scratch>,
+}
+
+/// Where one frame's time went (`Detector::detect_timed`; `bench --detect`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Stages {
+    /// The table's model, the white point and the pixels it leaves.
+    pub table_model: std::time::Duration,
+    /// Those pixels' classes, the highlights joined, the fringe dropped.
+    pub classes: std::time::Duration,
+    /// The connected regions.
+    pub blobs: std::time::Duration,
+    pub cube_fits: std::time::Duration,
+    /// The cup's fit, its rim search included.
+    pub cup_fit: std::time::Duration,
+    pub rim_search: std::time::Duration,
+}
+
+impl Detector {
+    pub fn new(preset: DetectPreset) -> Detector {
+        let scratch = Scratch::new(&preset);
+        Detector {
+            preset,
+            scratch: std::sync::Mutex::new(scratch),
+        }
+    }
+
+    pub fn preset(&self) -> &DetectPreset {
+        &self.preset
+    }
+
+    /// The findings of one frame taken by `camera`.
+    pub fn detect(
+        &self,
+        image: &RgbImage,
+        camera: &Camera,
+        shown: &str,
+    ) -> Result<Detections, DetectError> {
+        self.detect_timed(image, camera, shown)
+            .map(|(found, _)| found)
+    }
+
+    /// The same, and how long each stage took.
+    pub fn detect_timed(
+        &self,
+        image: &RgbImage,
+        camera: &Camera,
+        shown: &str,
+    ) -> Result<(Detections, Stages), DetectError> {
+        let (width, height) = image.dimensions();
+        let i = &camera.intrinsics;
+        if (width, height) != (i.width, i.height) {
+            return Err(DetectError::Size {
+                path: shown.to_string(),
+                width,
+                height,
+                expected_width: i.width,
+                expected_height: i.height,
+            });
+        }
+        let preset = &self.preset;
+        // A frame that panicked mid-way left buffers `Scratch::start` clears.
+        let mut scratch = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        let scratch = &mut *scratch;
+        let mut stages = Stages::default();
+        let mut clock = std::time::Instant::now();
+        let mut lap = |stage: &mut std::time::Duration| {
+            let now = std::time::Instant::now();
+            *stage = now - clock;
+            clock = now;
+        };
+        let (model, gains) = scratch.sort_out(image, preset);
+        lap(&mut stages.table_model);
+        scratch.classify(image, model, gains, preset);
+        absorb_highlights(scratch, image, gains, preset);
+        drop_fringe(scratch, width as usize, height as usize);
+        lap(&mut stages.classes);
+        let blobs = blobs(
+            scratch,
+            width as usize,
+            height as usize,
+            preset.fit.min_pixels,
+        );
+        lap(&mut stages.blobs);
+        let mut findings = Vec::with_capacity(4);
+        for (k, &colour) in COLOURS.iter().enumerate() {
+            let fits = blobs
+                .iter()
+                .filter(|b| b.class == k as u8 + 1)
+                .map(|b| fit_cube(b, camera, preset, colour))
+                .collect();
+            findings.push(finding(Object::Cube(colour), fits, preset));
+        }
+        lap(&mut stages.cube_fits);
+        let mut rim_search = std::time::Duration::ZERO;
+        let fits = blobs
+            .iter()
+            .filter(|b| b.class == 4)
+            .map(|b| fit_cup(image, b, camera, preset, &mut rim_search))
+            .collect();
+        findings.push(finding(Object::Cup, fits, preset));
+        lap(&mut stages.cup_fit);
+        stages.rim_search = rim_search;
+        let found = Detections {
+            width,
+            height,
+            findings,
+        };
+        Ok((found, stages))
+    }
+}
+
+impl Clone for Detector {
+    /// The same preset, with buffers of its own.
+    fn clone(&self) -> Detector {
+        Detector::new(self.preset.clone())
+    }
+}
+
+impl PartialEq for Detector {
+    fn eq(&self, other: &Detector) -> bool {
+        self.preset == other.preset
+    }
+}
+
+impl std::fmt::Debug for Detector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Detector")
+            .field("preset", &self.preset)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The findings of one frame taken by `camera`, with a detector made for it
+/// (more frames: keep a `Detector`).
 pub fn detect(
     image: &RgbImage,
     camera: &Camera,
     preset: &DetectPreset,
     shown: &str,
 ) -> Result<Detections, DetectError> {
-    let (width, height) = image.dimensions();
-    let i = &camera.intrinsics;
-    if (width, height) != (i.width, i.height) {
-        return Err(DetectError::Size {
-            path: shown.to_string(),
-            width,
-            height,
-            expected_width: i.width,
-            expected_height: i.height,
-        });
+    Detector::new(preset.clone()).detect(image, camera, shown)
+}
+
+/// A frame's buffers, kept by its `Detector`. The frame-sized ones are zero
+/// but at the pixels of `open`, and `start` clears those before a frame.
+struct Scratch {
+    lookup: Lookup,
+    width: usize,
+    height: usize,
+    /// The pixels the table's model does not explain, in raster order: the
+    /// only ones that can be an object's.
+    open: Vec<u32>,
+    /// Each pixel's class: 0 none, 1..=3 the cubes in COLOURS' order, 4 the cup.
+    classes: Vec<u8>,
+    /// 1 where a pixel is bright and of no cube's colour (a highlight, or
+    /// the cup), and those pixels in raster order.
+    bright: Vec<u8>,
+    bright_pixels: Vec<u32>,
+    labels: label::Labels,
+}
+
+impl Scratch {
+    fn new(preset: &DetectPreset) -> Scratch {
+        Scratch {
+            lookup: Lookup::new(preset),
+            width: 0,
+            height: 0,
+            open: Vec::new(),
+            classes: Vec::new(),
+            bright: Vec::new(),
+            bright_pixels: Vec::new(),
+            labels: label::Labels::default(),
+        }
     }
-    let classes = classes_of(image, preset);
-    let blobs = blobs(&classes, preset.fit.min_pixels);
-    let mut findings = Vec::with_capacity(4);
-    for (k, &colour) in COLOURS.iter().enumerate() {
-        let fits = blobs
-            .iter()
-            .filter(|b| b.class == k as u8 + 1)
-            .map(|b| fit_cube(b, camera, preset, colour))
-            .collect();
-        findings.push(finding(Object::Cube(colour), fits, preset));
+
+    /// Clear for a frame of this size.
+    fn start(&mut self, width: usize, height: usize) {
+        if (width, height) != (self.width, self.height) {
+            (self.width, self.height) = (width, height);
+            self.classes = vec![0; width * height];
+            self.bright = vec![0; width * height];
+            self.labels = label::Labels::default();
+        } else {
+            for &k in &self.open {
+                self.classes[k as usize] = 0;
+                self.bright[k as usize] = 0;
+            }
+            self.labels.clear(&self.open);
+        }
+        self.open.clear();
+        self.bright_pixels.clear();
     }
-    let fits = blobs
-        .iter()
-        .filter(|b| b.class == 4)
-        .map(|b| fit_cup(image, b, camera, preset))
-        .collect();
-    findings.push(finding(Object::Cup, fits, preset));
-    Ok(Detections {
-        width,
-        height,
-        findings,
-    })
+
+    /// The frame's table model, the pixels it leaves (`open`) and the white
+    /// balance: the light from the white cup among those, or the preset's
+    /// table colour when the frame shows no such white.
+    fn sort_out(
+        &mut self,
+        image: &RgbImage,
+        preset: &DetectPreset,
+    ) -> (Option<table::TableModel>, [f32; 3]) {
+        let (width, height) = image.dimensions();
+        self.start(width as usize, height as usize);
+        let model = table::TableModel::estimate(image);
+        let raw = image.as_raw();
+        let at = |k: u32| -> [u8; 3] {
+            let k = 3 * k as usize;
+            [raw[k], raw[k + 1], raw[k + 2]]
+        };
+        // What the table explains is no object's.
+        match &model {
+            Some(m) => {
+                let mut explained = m.explained();
+                self.open
+                    .extend((0..width * height).filter(|&k| !explained.explains(at(k))));
+            }
+            None => self.open.extend(0..width * height),
+        }
+        let gains = model
+            .and_then(|m| m.white_point(self.open.iter().map(|&k| at(k))))
+            .unwrap_or_else(|| white_balance(table_seen(image), &preset.table));
+        (model, gains)
+    }
+
+    /// The classes of the `open` pixels, white balance taken out, against the
+    /// preset's colours; which of them are bright of no cube's colour.
+    fn classify(
+        &mut self,
+        image: &RgbImage,
+        model: Option<table::TableModel>,
+        gains: [f32; 3],
+        preset: &DetectPreset,
+    ) {
+        // The table's brightness, white balance taken out (only asked when
+        // there is no model: a model leaves no pixel of the table's colour).
+        let table_value = match model {
+            Some(_) => 0.0,
+            None => {
+                let seen = table_seen(image);
+                (0..3)
+                    .map(|c| seen[c] * gains[c] / 255.0)
+                    .fold(0.0, f32::max)
+            }
+        };
+        let raw = image.as_raw();
+        for &k in &self.open {
+            let p = &raw[3 * k as usize..3 * k as usize + 3];
+            let rgb: [u8; 3] = std::array::from_fn(|c| (p[c] as f32 * gains[c]).min(255.0) as u8);
+            let (class, of_table) = self.lookup.class(rgb, preset);
+            let of_table = of_table && model.is_none();
+            let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
+            // Bright pixels of no cube's colour nor the table's (of its
+            // colour, but far brighter, is a cube's top whitened in part):
+            // highlights, or the cup.
+            let bright = !(1..=3).contains(&class)
+                && value >= MIN_HIGHLIGHT
+                && (!of_table || value >= TABLE_BRIGHTER * table_value);
+            self.classes[k as usize] = class;
+            if bright {
+                self.bright[k as usize] = 1;
+                self.bright_pixels.push(k);
+            }
+        }
+    }
 }
 
 /// Each pixel's class (0 none, 1..=3 the cubes in COLOURS' order, 4 the
 /// cup): what the frame's table model does not explain, white balance taken
 /// out, against the preset's colours; highlights joined to their cubes, the
 /// fringe round a cube dropped.
+#[cfg(test)]
 pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
     let (width, height) = image.dimensions();
-    let seen = table_seen(image);
-    // The table's model, and the light from the white cup; the preset's
-    // table colour when the frame shows no such white.
-    let model = table::TableModel::estimate(image);
-    let gains = model
-        .and_then(|m| m.white_point(image))
-        .unwrap_or_else(|| white_balance(seen, &preset.table));
-    // The table's brightness, white balance taken out.
-    let table_value = (0..3)
-        .map(|c| seen[c] * gains[c] / 255.0)
-        .fold(0.0, f32::max);
-    let mut classes = GrayImage::new(width, height);
-    // Bright pixels of no cube's colour nor the table's (of its colour, but
-    // far brighter, is a cube's top whitened in part): highlights, or the cup.
-    let mut bright = vec![false; (width * height) as usize];
-    let mut lut = lookup(preset);
-    for (x, y, p) in image.enumerate_pixels() {
-        let rgb: [u8; 3] = std::array::from_fn(|c| (p.0[c] as f32 * gains[c]).min(255.0) as u8);
-        let (class, of_table) = lut.class(rgb, preset);
-        // What the table explains is no object's.
-        if model.is_some_and(|m| m.explains(p.0)) {
-            continue;
-        }
-        let of_table = of_table && model.is_none();
-        let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
-        bright[(y * width + x) as usize] = !(1..=3).contains(&class)
-            && value >= MIN_HIGHLIGHT
-            && (!of_table || value >= TABLE_BRIGHTER * table_value);
-        classes.put_pixel(x, y, Luma([class]));
-    }
-    drop(lut);
-    absorb_highlights(&mut classes, &bright, image, gains, preset);
-    drop_fringe(&mut classes);
-    classes
+    let mut s = Scratch::new(preset);
+    let (model, gains) = s.sort_out(image, preset);
+    s.classify(image, model, gains, preset);
+    absorb_highlights(&mut s, image, gains, preset);
+    drop_fringe(&mut s, width as usize, height as usize);
+    GrayImage::from_raw(width, height, s.classes).expect("a class per pixel")
 }
 
 /// A region's outline (image points) on the plane at `height`, and whether
@@ -326,50 +534,45 @@ fn hull_on_plane(image_hull: &[[f64; 2]], camera: &Camera, height: f64) -> Vec<(
         .collect()
 }
 
-/// Each colour's class under one preset, for every RGB (white balance taken
-/// out), filled as colours are first seen: a frame's pixels are a few
-/// thousand colours, and a lookup is far cheaper than the HSV and the range
-/// tests it stands for. Entry bits 0-2: the class (0 none, 1..=3 the cubes in
-/// `COLOURS`' order, 4 the cup); bit 3: of the table's colour; `UNSEEN`: not
-/// looked at yet.
+/// Each colour's class under one preset (white balance taken out), kept as
+/// colours are first seen: a cache of 2^16 colours, each slot the last
+/// colour that fell in it. A frame's open pixels are a few thousand colours,
+/// and a lookup is far cheaper than the HSV and the range tests it stands
+/// for. Entry bits 0-2: the class (0 none, 1..=3 the cubes in `COLOURS`'
+/// order, 4 the cup); bit 3: of the table's colour. A slot holds the colour
+/// (24 bits) over its entry (8 bits).
 struct Lookup {
-    preset: Option<DetectPreset>,
     /// The preset's table colour, as HSV.
     table: [f32; 3],
-    entries: Vec<u8>,
+    slots: Vec<u32>,
 }
 
-const UNSEEN: u8 = 0xff;
 const OF_TABLE: u8 = 8;
-
-static LOOKUP: std::sync::Mutex<Lookup> = std::sync::Mutex::new(Lookup {
-    preset: None,
-    table: [0.0; 3],
-    entries: Vec::new(),
-});
-
-/// The lookup of `preset` (started afresh when the preset changed), held
-/// for one frame.
-fn lookup(preset: &DetectPreset) -> std::sync::MutexGuard<'static, Lookup> {
-    // A detection that panicked mid-frame left whole entries: still usable.
-    let mut lut = LOOKUP.lock().unwrap_or_else(|e| e.into_inner());
-    if lut.preset.as_ref() != Some(preset) {
-        lut.preset = Some(preset.clone());
-        lut.table = preset::hsv(preset.table.colour.map(|c| c as u8));
-        lut.entries.clear();
-        lut.entries.resize(1 << 24, UNSEEN);
-    }
-    lut
-}
+/// No colour yet (no entry is 0xff).
+const EMPTY: u32 = u32::MAX;
+const SLOT_BITS: u32 = 16;
 
 impl Lookup {
+    fn new(preset: &DetectPreset) -> Lookup {
+        Lookup {
+            table: preset::hsv(preset.table.colour.map(|c| c as u8)),
+            slots: vec![EMPTY; 1 << SLOT_BITS],
+        }
+    }
+
     /// The class of a (white-balanced) colour, and whether it is the table's colour.
     fn class(&mut self, rgb: [u8; 3], preset: &DetectPreset) -> (u8, bool) {
-        let k = (rgb[0] as usize) << 16 | (rgb[1] as usize) << 8 | rgb[2] as usize;
-        if self.entries[k] == UNSEEN {
-            self.entries[k] = classify(rgb, self.table, preset);
-        }
-        let entry = self.entries[k];
+        let key = (rgb[0] as u32) << 16 | (rgb[1] as u32) << 8 | rgb[2] as u32;
+        // Fibonacci hashing: neighbouring colours fall far apart.
+        let slot = (key.wrapping_mul(0x9E37_79B1) >> (32 - SLOT_BITS)) as usize;
+        let held = self.slots[slot];
+        let entry = if held != EMPTY && held >> 8 == key {
+            held as u8
+        } else {
+            let entry = classify(rgb, self.table, preset);
+            self.slots[slot] = key << 8 | entry as u32;
+            entry
+        };
         (entry & 7, entry & OF_TABLE != 0)
     }
 }
@@ -454,91 +657,69 @@ const CUP_BORDER: f64 = 0.5;
 /// cup's pixels within this many of a cube's are not the cup's.
 const FRINGE: i64 = 2;
 
-fn drop_fringe(classes: &mut GrayImage) {
-    let (width, height) = classes.dimensions();
-    let is_cube = |c: &GrayImage, x: i64, y: i64| {
+fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
+    let classes = &s.classes;
+    let is_cube = |x: i64, y: i64| {
         x >= 0
             && y >= 0
             && x < width as i64
             && y < height as i64
-            && (1..=3).contains(&c.get_pixel(x as u32, y as u32).0[0])
+            && (1..=3).contains(&classes[y as usize * width + x as usize])
     };
-    let fringe: Vec<(u32, u32)> = classes
-        .enumerate_pixels()
-        .filter(|(_, _, c)| c.0[0] == 4)
-        .filter(|&(x, y, _)| {
-            let (x, y) = (x as i64, y as i64);
-            (-FRINGE..=FRINGE)
-                .any(|dy| (-FRINGE..=FRINGE).any(|dx| is_cube(classes, x + dx, y + dy)))
+    let fringe: Vec<u32> = s
+        .open
+        .iter()
+        .copied()
+        .filter(|&k| classes[k as usize] == 4)
+        .filter(|&k| {
+            let (x, y) = ((k as usize % width) as i64, (k as usize / width) as i64);
+            (-FRINGE..=FRINGE).any(|dy| (-FRINGE..=FRINGE).any(|dx| is_cube(x + dx, y + dy)))
         })
-        .map(|(x, y, _)| (x, y))
         .collect();
-    for (x, y) in fringe {
-        classes.put_pixel(x, y, Luma([0]));
+    for k in fringe {
+        s.classes[k as usize] = 0;
     }
 }
 
-/// Regions of `bright` pixels that border mostly one cube's colour become
+/// Regions of bright pixels that border mostly one cube's colour become
 /// that cube's. One that borders none (a sheen over the whole top), or the
 /// cup's colour as much (the grey fringe round a top, or the cup), becomes
 /// the cube whose hue its mean colour reaches with the least light added to
 /// its clipped channels (`highlight_hue`), when it has colour at all.
-fn absorb_highlights(
-    classes: &mut GrayImage,
-    bright: &[bool],
-    image: &RgbImage,
-    gains: [f32; 3],
-    preset: &DetectPreset,
-) {
-    let (width, height) = classes.dimensions();
-    // Labelled over the box the bright pixels span only (they are few): the
-    // labelling allocates per pixel it covers.
-    let mut span: Option<[u32; 4]> = None;
-    for (k, _) in bright.iter().enumerate().filter(|(_, &b)| b) {
-        let (x, y) = (k as u32 % width, k as u32 / width);
-        let b = span.get_or_insert([x, y, x, y]);
-        *b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-    }
-    let Some([x0, y0, x1, y1]) = span else {
-        return;
-    };
-    let mask = GrayImage::from_fn(x1 - x0 + 1, y1 - y0 + 1, |x, y| {
-        Luma([bright[((y + y0) * width + x + x0) as usize] as u8])
-    });
-    let labels = connected_components(&mask, Connectivity::Four, Luma([0u8]));
-    // The label at a frame pixel: 0 (none) outside the box.
-    let label_at = |x: u32, y: u32| {
-        if x < x0 || y < y0 || x > x1 || y > y1 {
-            0
-        } else {
-            labels.get_pixel(x - x0, y - y0).0[0] as usize
-        }
-    };
-    let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
+fn absorb_highlights(s: &mut Scratch, image: &RgbImage, gains: [f32; 3], preset: &DetectPreset) {
+    let (width, height) = (s.width, s.height);
+    let count = s
+        .labels
+        .label(&s.bright, width, &s.bright_pixels, Connectivity::Four);
     // Per region, its border's pixels by class, its size and its colour's sum.
     let mut border = vec![[0u32; 5]; count + 1];
     let mut size = vec![0u32; count + 1];
     let mut colour = vec![[0u64; 3]; count + 1];
-    for (bx, by, l) in labels.enumerate_pixels() {
-        let l = l.0[0] as usize;
-        if l == 0 {
-            continue;
-        }
-        let (x, y) = (bx + x0, by + y0);
+    let raw = image.as_raw();
+    for &k in &s.bright_pixels {
+        let k = k as usize;
+        let l = s.labels.at(k) as usize;
         size[l] += 1;
-        let p = image.get_pixel(x, y).0;
         for c in 0..3 {
-            colour[l][c] += p[c] as u64;
+            colour[l][c] += raw[3 * k + c] as u64;
         }
-        let (x, y) = (x as i64, y as i64);
-        for (nx, ny) in [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)] {
-            if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
-                continue;
+        let (x, y) = (k % width, k / width);
+        let mut look = |n: usize| {
+            if s.labels.at(n) as usize != l {
+                border[l][s.classes[n].min(4) as usize] += 1;
             }
-            let (nx, ny) = (nx as u32, ny as u32);
-            if label_at(nx, ny) != l {
-                border[l][classes.get_pixel(nx, ny).0[0].min(4) as usize] += 1;
-            }
+        };
+        if x > 0 {
+            look(k - 1);
+        }
+        if x + 1 < width {
+            look(k + 1);
+        }
+        if y > 0 {
+            look(k - width);
+        }
+        if y + 1 < height {
+            look(k + width);
         }
     }
     let joins: Vec<Option<u8>> = (0..=count)
@@ -559,12 +740,12 @@ fn absorb_highlights(
             highlight_hue(mean, gains, preset).map(|k| k as u8 + 1)
         })
         .collect();
-    for (x, y, l) in labels.enumerate_pixels() {
-        let l = l.0[0] as usize;
-        if let (true, Some(cube)) = (l > 0, joins[l]) {
-            classes.put_pixel(x + x0, y + y0, Luma([cube]));
+    for &k in &s.bright_pixels {
+        if let Some(cube) = joins[s.labels.at(k as usize) as usize] {
+            s.classes[k as usize] = cube;
         }
     }
+    s.labels.clear(&s.bright_pixels);
 }
 
 /// A channel whose mean is at least this (of 255) was clipped: the light
@@ -704,34 +885,36 @@ struct Blob {
 
 /// The regions of at least `min_pixels`; one lying inside another's bounding
 /// box of its class (the cup's bottom inside its rim) joins it.
-fn blobs(classes: &GrayImage, min_pixels: usize) -> Vec<Blob> {
-    let (width, height) = classes.dimensions();
-    let labels = connected_components(classes, Connectivity::Eight, Luma([0u8]));
-    let count = labels.pixels().map(|l| l.0[0]).max().unwrap_or(0) as usize;
+fn blobs(s: &mut Scratch, width: usize, height: usize, min_pixels: usize) -> Vec<Blob> {
+    let count = s
+        .labels
+        .label(&s.classes, width, &s.open, Connectivity::Eight);
     let mut sizes = vec![0usize; count + 1];
-    for l in labels.pixels() {
-        sizes[l.0[0] as usize] += 1;
+    for &k in &s.open {
+        sizes[s.labels.at(k as usize) as usize] += 1;
     }
     // Label -> index among the kept blobs.
     let mut index = vec![usize::MAX; count + 1];
     let mut kept: Vec<Blob> = Vec::new();
-    for (x, y, l) in labels.enumerate_pixels() {
-        let l = l.0[0] as usize;
+    for &k in &s.open {
+        let l = s.labels.at(k as usize) as usize;
         if l == 0 || sizes[l] < min_pixels {
             continue;
         }
+        let (x, y) = ((k as usize % width) as u32, (k as usize / width) as u32);
         if index[l] == usize::MAX {
             index[l] = kept.len();
             kept.push(Blob {
-                class: classes.get_pixel(x, y).0[0],
+                class: s.classes[k as usize],
                 pixels: Vec::with_capacity(sizes[l]),
                 touches_border: false,
             });
         }
         let b = &mut kept[index[l]];
         b.pixels.push((x, y));
-        b.touches_border |= x == 0 || y == 0 || x + 1 == width || y + 1 == height;
+        b.touches_border |= x == 0 || y == 0 || x as usize + 1 == width || y as usize + 1 == height;
     }
+    s.labels.clear(&s.open);
     let bounds = |b: &Blob| {
         b.pixels
             .iter()
@@ -1091,6 +1274,7 @@ fn fit_cup(
     blob: &Blob,
     camera: &Camera,
     preset: &DetectPreset,
+    rim_search: &mut std::time::Duration,
 ) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let points: Vec<[f64; 2]> = blob
@@ -1155,7 +1339,10 @@ fn fit_cup(
     let mut confidence = size * outline_score(rms, 2.0 * radius);
     // The edges decide where they follow the rim closely, or where the
     // region does not fit (the wall as pale as the table, the inside's shade).
-    let edges = rim::search(image, camera, xy, rim, radius).filter(|f| {
+    let searching = std::time::Instant::now();
+    let edges = rim::search(image, camera, xy, rim, radius);
+    *rim_search += searching.elapsed();
+    let edges = edges.filter(|f| {
         f.support >= STRONG_RIM
             || (f.support >= RIM_SUPPORT && confidence < preset.fit.doubtful_below)
     });

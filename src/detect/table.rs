@@ -25,6 +25,21 @@ pub struct TableModel {
     pub spread: [f32; 2],
     /// The table's brightness (r + g + b): its median and 95th percentile.
     pub brightness: [f32; 2],
+    /// `SPREADS` spreads plus `FLOOR`, and `BRIGHTER` times the 95th
+    /// percentile: what `explains` asks of every pixel, worked out once.
+    reach: [f32; 2],
+    brightest: f32,
+}
+
+/// The `k`-th smallest of `values` (as if sorted), none past the end.
+fn nth(values: &mut [f32], k: usize) -> Option<f32> {
+    (k < values.len()).then(|| *values.select_nth_unstable_by(k, f32::total_cmp).1)
+}
+
+/// The middle value (the upper one of an even count), 0 for none.
+fn median(mut values: Vec<f32>) -> f32 {
+    let middle = values.len() / 2;
+    nth(&mut values, middle).unwrap_or(0.0)
 }
 
 fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
@@ -86,21 +101,24 @@ impl TableModel {
         let near: Vec<([f32; 2], u32)> = sample()
             .filter(|(c, _)| (c[0] - centre[0]).abs() < 0.05 && (c[1] - centre[1]).abs() < 0.05)
             .collect();
-        let median = |mut v: Vec<f32>| -> f32 {
-            v.sort_by(f32::total_cmp);
-            v.get(v.len() / 2).copied().unwrap_or(0.0)
-        };
         let chroma = [0, 1].map(|k| median(near.iter().map(|(c, _)| c[k]).collect()));
         let spread = [0, 1]
             .map(|k| 1.4826 * median(near.iter().map(|(c, _)| (c[k] - chroma[k]).abs()).collect()));
         let mut sums: Vec<f32> = near.iter().map(|&(_, s)| s as f32).collect();
-        sums.sort_by(f32::total_cmp);
-        let at = |q: f64| sums.get(((sums.len() as f64 - 1.0) * q) as usize).copied();
-        Some(TableModel {
+        let last = sums.len() as f64 - 1.0;
+        let mut at = |q: f64| nth(&mut sums, (last * q) as usize);
+        let brightness = [at(0.5)?, at(0.95)?];
+        Some(TableModel::new(chroma, spread, brightness))
+    }
+
+    fn new(chroma: [f32; 2], spread: [f32; 2], brightness: [f32; 2]) -> TableModel {
+        TableModel {
             chroma,
             spread,
-            brightness: [at(0.5)?, at(0.95)?],
-        })
+            brightness,
+            reach: [0, 1].map(|k| SPREADS * spread[k] + FLOOR),
+            brightest: BRIGHTER * brightness[1],
+        }
     }
 
     /// Whether the table explains a pixel: its chromaticity within the
@@ -110,32 +128,40 @@ impl TableModel {
         let Some((c, sum)) = chroma_of(p) else {
             return true;
         };
-        if sum as f32 > BRIGHTER * self.brightness[1] {
+        if sum as f32 > self.brightest {
             return false;
         }
         let noise = NOISE / sum as f32;
-        let d =
-            |k: usize| (c[k] - self.chroma[k]).abs() / (SPREADS * self.spread[k] + FLOOR + noise);
-        d(0).hypot(d(1)) <= 1.0
+        let d = |k: usize| (c[k] - self.chroma[k]).abs() / (self.reach[k] + noise);
+        hypot(d(0), d(1)) <= 1.0
+    }
+
+    /// `explains` for a frame's every pixel, worked out per brightness.
+    pub fn explained(&self) -> Explained<'_> {
+        Explained {
+            model: self,
+            rows: vec![Row::default(); 3 * 255 + 1],
+            spans: Vec::new(),
+        }
     }
 
     /// The light's colour as gains per channel (brightness kept): the mode
     /// of the chromaticity of the bright pixels the table does not explain
     /// (the white cup's), when there are enough of them and it is nearly
-    /// grey; none otherwise.
-    pub fn white_point(&self, image: &RgbImage) -> Option<[f32; 3]> {
+    /// grey; none otherwise. `pixels`: those of a frame the table does not
+    /// explain.
+    pub fn white_point(&self, pixels: impl IntoIterator<Item = [u8; 3]>) -> Option<[f32; 3]> {
         let mut histogram = vec![0u32; BINS * BINS];
-        for p in image.pixels() {
-            let Some((c, sum)) = chroma_of(p.0) else {
+        for p in pixels {
+            let Some((c, sum)) = chroma_of(p) else {
                 continue;
             };
             // Only colours a camera's white balance could make of white: not
             // a cube's top, however bright.
-            let off = (c[0] - self.chroma[0]).hypot(c[1] - self.chroma[1]);
+            let off = hypot(c[0] - self.chroma[0], c[1] - self.chroma[1]);
             if sum as f32 >= WHITE_BRIGHTNESS * self.brightness[0]
                 && off >= WHITE_OFF_TABLE
                 && gains_of(c).is_some()
-                && !self.explains(p.0)
             {
                 histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
             }
@@ -143,6 +169,143 @@ impl TableModel {
         let (c, n) = mode(&histogram)?;
         (n >= MIN_WHITE).then_some(gains_of(c)?)
     }
+}
+
+/// The pixels `TableModel::explains` takes, by their brightness r + g + b:
+/// at one brightness the test is a distance from the table's chromaticity
+/// along red and along blue, each growing either side of its least, so it
+/// takes a run of reds and, for each, a run of blues. Each brightness's runs
+/// are found with the test itself when a pixel of it is first asked about,
+/// so the same pixels are taken, to the bit, for a few operations each.
+pub struct Explained<'a> {
+    model: &'a TableModel,
+    /// Per brightness: its runs, once found.
+    rows: Vec<Row>,
+    /// Each red's run of blues, lowest and highest taken.
+    spans: Vec<[u8; 2]>,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Row {
+    found: bool,
+    /// The lowest red taken, how many reds from it, where their blues start in `spans`.
+    red: u32,
+    reds: u32,
+    at: u32,
+}
+
+impl Explained<'_> {
+    /// `TableModel::explains(p)`.
+    pub fn explains(&mut self, p: [u8; 3]) -> bool {
+        let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+        if sum < DARK {
+            return true;
+        }
+        let mut row = self.rows[sum as usize];
+        if !row.found {
+            row = self.find(sum);
+            self.rows[sum as usize] = row;
+        }
+        let red = (p[0] as u32).wrapping_sub(row.red);
+        if red >= row.reds {
+            return false;
+        }
+        let [low, high] = self.spans[(row.at + red) as usize];
+        (low..=high).contains(&p[2])
+    }
+
+    /// The runs at brightness `sum`, as `explains` computes its test.
+    fn find(&mut self, sum: u32) -> Row {
+        let m = self.model;
+        let s = sum as f32;
+        let none = Row {
+            found: true,
+            ..Row::default()
+        };
+        if s > m.brightest {
+            return none;
+        }
+        let noise = NOISE / s;
+        let top = sum.min(255);
+        // One channel's share of the distance, squared as `hypot` squares it.
+        let term = |v: u32, k: usize| {
+            let d = ((v as f32 / s - m.chroma[k]).abs() / (m.reach[k] + noise)) as f64;
+            d * d
+        };
+        let takes = |a: f64, b: f64| ((a + b).sqrt() as f32) <= 1.0;
+        // The least is next to where the chromaticity passes the table's.
+        let least = |k: usize| {
+            let past = |v: u32| v as f32 / s - m.chroma[k] > 0.0;
+            let mut v = ((m.chroma[k] * s) as u32).min(top);
+            while v > 0 && past(v) {
+                v -= 1;
+            }
+            while v < top && !past(v + 1) {
+                v += 1;
+            }
+            if v < top && term(v + 1, k) < term(v, k) {
+                v + 1
+            } else {
+                v
+            }
+        };
+        let (red, blue) = (least(0), least(1));
+        let nearest_blue = term(blue, 1);
+        if !takes(term(red, 0), nearest_blue) {
+            return none;
+        }
+        // The reds taken with the nearest blue, and each one's blues: fewer
+        // the farther the red.
+        let mut low_red = red;
+        while low_red > 0 && takes(term(low_red - 1, 0), nearest_blue) {
+            low_red -= 1;
+        }
+        let mut high_red = red;
+        while high_red < top && takes(term(high_red + 1, 0), nearest_blue) {
+            high_red += 1;
+        }
+        let at = self.spans.len();
+        self.spans
+            .resize(at + (high_red - low_red + 1) as usize, [0, 0]);
+        let (mut low, mut high) = (blue, blue);
+        let nearest = term(red, 0);
+        while low > 0 && takes(nearest, term(low - 1, 1)) {
+            low -= 1;
+        }
+        while high < top && takes(nearest, term(high + 1, 1)) {
+            high += 1;
+        }
+        let spans = &mut self.spans;
+        let mut run = |reds: &mut dyn Iterator<Item = u32>| {
+            let (mut low, mut high) = (low, high);
+            for r in reds {
+                let a = term(r, 0);
+                while !takes(a, term(low, 1)) {
+                    low += 1;
+                }
+                while !takes(a, term(high, 1)) {
+                    high -= 1;
+                }
+                spans[at + (r - low_red) as usize] = [low as u8, high as u8];
+            }
+        };
+        run(&mut (red..=high_red));
+        run(&mut (low_red..red).rev());
+        Row {
+            found: true,
+            red: low_red,
+            reds: high_red - low_red + 1,
+            at: at as u32,
+        }
+    }
+}
+
+/// `a.hypot(b)` as glibc's `hypotf` computes it (the square root of the
+/// sum in f64, rounded once to f32; the same to the bit on 2e8 random
+/// pairs), inlined: the call was an eighth of a frame's time.
+fn hypot(a: f32, b: f32) -> f32 {
+    let (a, b) = (a as f64, b as f64);
+    (a * a + b * b).sqrt() as f32
 }
 
 /// The gains that make a chromaticity grey, when a camera's white balance
@@ -182,3 +345,30 @@ const MIN_GAIN: f32 = 0.65;
 /// The white's pixels are at least this share of the table's median
 /// brightness (a pale table can outshine the cup's shaded inside).
 const WHITE_BRIGHTNESS: f32 = 0.6;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detect::{field, render};
+
+    #[test]
+    fn the_runs_by_brightness_take_every_colour_the_test_takes() {
+        // Every 24-bit colour, for the table models of a field frame and a hard render.
+        let frames = [
+            field::field(7).image,
+            render::hard(3, render::Effects::random(3, &render::Effect::ALL)).image,
+        ];
+        for image in &frames {
+            let model = TableModel::estimate(image).expect("a table");
+            let mut explained = model.explained();
+            let mut taken = 0usize;
+            for k in 0..1u32 << 24 {
+                let p = [(k >> 16) as u8, (k >> 8) as u8, k as u8];
+                let by_runs = explained.explains(p);
+                assert_eq!(by_runs, model.explains(p), "{p:?} of {model:?}");
+                taken += by_runs as usize;
+            }
+            assert!(taken > 1000, "{taken} colours taken");
+        }
+    }
+}

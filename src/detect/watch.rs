@@ -4,8 +4,7 @@
 //! (docs/detect.md).
 
 use super::camera::Calibration;
-use super::preset::DetectPreset;
-use super::{detect, load_image, overlay, DetectError, Detections, Finding, Status};
+use super::{load_image, overlay, DetectError, Detections, Detector, Finding, Status};
 use crate::arm::poses::{PoseAt, PoseLog};
 use crate::geom::scene::StackScene;
 use crate::geom::Pose;
@@ -18,7 +17,8 @@ pub struct Setup {
     /// None: the Gen3's calibration of the frame's size.
     pub calibration: Option<Calibration>,
     pub pose: ToolPose,
-    pub preset: DetectPreset,
+    /// The thresholds, and the buffers kept from frame to frame.
+    pub detector: Detector,
     pub goal: [f64; 3],
 }
 
@@ -62,7 +62,9 @@ impl Setup {
                 })?
             }
         };
-        let found = detect(&image, &calibration.camera(pose), &self.preset, &shown)?;
+        let found = self
+            .detector
+            .detect(&image, &calibration.camera(pose), &shown)?;
         Ok((image, found))
     }
 
@@ -77,7 +79,7 @@ impl Setup {
         };
         Some(match self.detect_file(path, &pose) {
             Ok((image, found)) => Frame {
-                scene: found.scene(self.goal, &self.preset),
+                scene: found.scene(self.goal, self.detector.preset()),
                 overlay: overlay::jpeg(&overlay::draw(&image, &found), 80),
                 width: found.width,
                 height: found.height,
@@ -192,6 +194,7 @@ impl Watcher {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detect::preset::DetectPreset;
     use crate::detect::render;
 
     #[test]
@@ -227,7 +230,7 @@ mod tests {
         let setup = Setup {
             calibration: None,
             pose: ToolPose::Fixed(r.pose),
-            preset: DetectPreset::default(),
+            detector: Detector::new(DetectPreset::default()),
             goal: [0.3, 0.35, 0.0],
         };
         let frame = setup.frame(&path).unwrap();

@@ -1,0 +1,154 @@
+//! Connected regions among a frame's few pixels of interest (the ones the
+//! table's model leaves, or the bright ones among them), with buffers kept
+//! between frames: a frame-sized label per pixel, zero but where a frame
+//! labelled, and cleared by those pixels.
+
+/// Which neighbours join a pixel's region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Connectivity {
+    /// Left, right, above, below.
+    Four,
+    /// And the diagonals.
+    Eight,
+}
+
+#[derive(Default)]
+pub(super) struct Labels {
+    label: Vec<u32>,
+    /// Union-find over the first pass's labels; `remap` their final numbers.
+    parent: Vec<u32>,
+    remap: Vec<u32>,
+}
+
+impl Labels {
+    /// Labels the regions of equal, non-zero `values` (a frame of `width`
+    /// columns, row by row) among `pixels` (their indices, in raster order;
+    /// every non-zero value's pixel is among them). Regions are numbered
+    /// from 1 in the order of their first pixel; the count is returned.
+    pub(super) fn label(
+        &mut self,
+        values: &[u8],
+        width: usize,
+        pixels: &[u32],
+        connectivity: Connectivity,
+    ) -> usize {
+        if self.label.len() < values.len() {
+            self.label = vec![0; values.len()];
+        }
+        self.parent.clear();
+        self.parent.push(0);
+        for &k in pixels {
+            let k = k as usize;
+            let v = values[k];
+            if v == 0 {
+                continue;
+            }
+            let x = k % width;
+            let mut neighbours = [usize::MAX; 4];
+            if x > 0 {
+                neighbours[0] = k - 1;
+            }
+            if k >= width {
+                neighbours[1] = k - width;
+                if connectivity == Connectivity::Eight {
+                    if x > 0 {
+                        neighbours[2] = k - width - 1;
+                    }
+                    if x + 1 < width {
+                        neighbours[3] = k - width + 1;
+                    }
+                }
+            }
+            let mut mine = 0;
+            for n in neighbours {
+                if n == usize::MAX || values[n] != v || self.label[n] == 0 {
+                    continue;
+                }
+                let root = self.find(self.label[n]);
+                mine = match mine {
+                    0 => root,
+                    m => self.union(m, root),
+                };
+            }
+            if mine == 0 {
+                mine = self.parent.len() as u32;
+                self.parent.push(mine);
+            }
+            self.label[k] = mine;
+        }
+        self.remap.clear();
+        self.remap.resize(self.parent.len(), 0);
+        let mut count = 0;
+        for &k in pixels {
+            let k = k as usize;
+            if self.label[k] == 0 {
+                continue;
+            }
+            let root = self.find(self.label[k]) as usize;
+            if self.remap[root] == 0 {
+                count += 1;
+                self.remap[root] = count;
+            }
+            self.label[k] = self.remap[root];
+        }
+        count as usize
+    }
+
+    /// The region of pixel `k`, 0 for none.
+    pub(super) fn at(&self, k: usize) -> u32 {
+        self.label.get(k).copied().unwrap_or(0)
+    }
+
+    /// Back to no region at `pixels`.
+    pub(super) fn clear(&mut self, pixels: &[u32]) {
+        for &k in pixels {
+            if let Some(l) = self.label.get_mut(k as usize) {
+                *l = 0;
+            }
+        }
+    }
+
+    fn find(&mut self, mut l: u32) -> u32 {
+        while self.parent[l as usize] != l {
+            // Path halving.
+            let grand = self.parent[self.parent[l as usize] as usize];
+            self.parent[l as usize] = grand;
+            l = grand;
+        }
+        l
+    }
+
+    /// Joins two roots under the smaller; returns it.
+    fn union(&mut self, a: u32, b: u32) -> u32 {
+        let (low, high) = (a.min(b), a.max(b));
+        self.parent[high as usize] = low;
+        low
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regions_are_numbered_by_their_first_pixel_and_joined_as_connected() {
+        // A U of 1s (joined at the bottom), a diagonal pair of 2s, a lone 1.
+        #[rustfmt::skip]
+        let values: Vec<u8> = vec![
+            1, 0, 1, 0, 2,
+            1, 0, 1, 2, 0,
+            1, 1, 1, 0, 1,
+        ];
+        let pixels: Vec<u32> = (0..values.len() as u32).collect();
+        let mut labels = Labels::default();
+        assert_eq!(labels.label(&values, 5, &pixels, Connectivity::Eight), 3);
+        let got: Vec<u32> = (0..values.len()).map(|k| labels.at(k)).collect();
+        assert_eq!(got, vec![1, 0, 1, 0, 2, 1, 0, 1, 2, 0, 1, 1, 1, 0, 3]);
+        labels.clear(&pixels);
+        // Four-connected, the 2s come apart.
+        assert_eq!(labels.label(&values, 5, &pixels, Connectivity::Four), 4);
+        assert_eq!((labels.at(4), labels.at(8)), (2, 3));
+        labels.clear(&pixels);
+        assert!((0..values.len()).all(|k| labels.at(k) == 0));
+    }
+}
