@@ -426,10 +426,7 @@ fn done(stack: &mut Option<Stack>, report: Report) -> Reply {
 /// What a run's end says, with the next step: the operator's own e-stop is
 /// a warning, a fault an error.
 fn ended(report: &Report, stopped: bool) -> Said {
-    let again = format!(
-        "{}; next: replan, then confirm and dispatch",
-        report.summary
-    );
+    let again = format!("{}; next: replan, then confirm and dispatch", report.summary);
     match report.status {
         PlanStatus::Done => Said::success(format!(
             "{}; next: the cubes have moved, so detect or load the scene again before another plan",

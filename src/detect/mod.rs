@@ -974,6 +974,25 @@ pub(crate) fn pixel_size(camera: &Camera, at: [f64; 2], height: f64) -> f64 {
     }
 }
 
+/// The centres of each row's first and last pixel of a region: its outline's
+/// corners are among them (a corner is no row's middle), so their hull is
+/// the region's, for a fraction of the points.
+fn row_ends(pixels: &[(u32, u32)]) -> Vec<[f64; 2]> {
+    let Some(top) = pixels.iter().map(|p| p.1).min() else {
+        return Vec::new();
+    };
+    let bottom = pixels.iter().map(|p| p.1).max().unwrap_or(top);
+    let mut ends = vec![(u32::MAX, 0u32); (bottom - top + 1) as usize];
+    for &(x, y) in pixels {
+        let e = &mut ends[(y - top) as usize];
+        *e = (e.0.min(x), e.1.max(x));
+    }
+    (ends.iter().zip(top..))
+        .filter(|(e, _)| e.0 != u32::MAX)
+        .flat_map(|(&(first, last), y)| [centre((first, y)), centre((last, y))])
+        .collect()
+}
+
 fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
@@ -1014,6 +1033,65 @@ pub fn quarter_turn(angle: f64) -> f64 {
 /// The directions a cube's outline is compared with its square along.
 const DIRECTIONS: usize = 180;
 
+/// One of the `DIRECTIONS`: its angle's sine and cosine.
+struct Direction {
+    sin: f64,
+    cos: f64,
+}
+
+/// The directions, their sines and cosines worked out once (a frame asked
+/// for them some 100,000 times).
+fn directions() -> &'static [Direction] {
+    static DIRECTIONS_: std::sync::OnceLock<Vec<Direction>> = std::sync::OnceLock::new();
+    DIRECTIONS_.get_or_init(|| {
+        (0..DIRECTIONS)
+            .map(|k| {
+                let (sin, cos) = (k as f64 * std::f64::consts::TAU / DIRECTIONS as f64).sin_cos();
+                Direction { sin, cos }
+            })
+            .collect()
+    })
+}
+
+/// The yaws a square is fitted at: whole degrees over -45..45 (`COARSE`),
+/// then tenths of a degree either side of the best (`FINE`).
+const COARSE: std::ops::Range<i32> = -45..45;
+const FINE: std::ops::RangeInclusive<i32> = -10..=10;
+
+fn coarse_yaw(degrees: i32) -> f64 {
+    degrees as f64 * 1f64.to_radians()
+}
+
+fn fine_yaw(degrees: i32, tenths: i32) -> f64 {
+    coarse_yaw(degrees) + tenths as f64 * 1f64.to_radians() / 10.0
+}
+
+/// |cos(a - yaw)| + |sin(a - yaw)| for each direction's angle a: how far a
+/// square of half side 1 turned by `yaw` reaches along it past its centre.
+type Turn = [f64; DIRECTIONS];
+
+fn turn(yaw: f64) -> Turn {
+    std::array::from_fn(|k| {
+        let angle = k as f64 * std::f64::consts::TAU / DIRECTIONS as f64;
+        let (s, c) = (angle - yaw).sin_cos();
+        c.abs() + s.abs()
+    })
+}
+
+/// `turn` at the coarse yaws, worked out once.
+fn coarse_turns() -> &'static [Turn] {
+    static TURNS: std::sync::OnceLock<Vec<Turn>> = std::sync::OnceLock::new();
+    TURNS.get_or_init(|| COARSE.map(|d| turn(coarse_yaw(d))).collect())
+}
+
+/// `turn` at the fine yaws about a coarse one, worked out when first asked.
+fn fine_turns(degrees: i32) -> &'static [Turn] {
+    const NONE: std::sync::OnceLock<Vec<Turn>> = std::sync::OnceLock::new();
+    static TURNS: [std::sync::OnceLock<Vec<Turn>>; 90] = [NONE; 90];
+    TURNS[(degrees - COARSE.start) as usize]
+        .get_or_init(|| FINE.map(|t| turn(fine_yaw(degrees, t))).collect())
+}
+
 /// A square on a plane: its centre, half its side, and its yaw (-45..45 deg).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Square {
@@ -1023,12 +1101,10 @@ struct Square {
 }
 
 impl Square {
-    /// How far it reaches along the direction at `angle`: its farthest corner's
-    /// distance from the origin along it.
-    fn reach(&self, angle: f64) -> f64 {
-        let (s, c) = angle.sin_cos();
-        let (s_, c_) = (angle - self.yaw).sin_cos();
-        self.centre[0] * c + self.centre[1] * s + self.half * (c_.abs() + s_.abs())
+    /// How far it reaches along direction `d`: its farthest corner's
+    /// distance from the origin along it (`turn`: its yaw's, at `d`).
+    fn reach(&self, d: &Direction, turn: f64) -> f64 {
+        self.centre[0] * d.cos + self.centre[1] * d.sin + self.half * turn
     }
 
     fn corners(&self) -> [[f64; 2]; 4] {
@@ -1043,17 +1119,17 @@ impl Square {
     }
 }
 
-/// The square whose reach best matches `reach` (angle, distance) in the least
-/// squares, and the RMS of what is left. For a yaw the reach is linear in the
-/// centre and the half side; the yaw is searched on a grid, then refined.
-fn fit_square(reach: &[(f64, f64)]) -> Option<(Square, f64)> {
+/// The square whose reach best matches `reach` (direction, distance) in the
+/// least squares, and the RMS of what is left. For a yaw the reach is linear
+/// in the centre and the half side; the yaw is searched on a grid, then refined.
+fn fit_square(reach: &[(usize, f64)]) -> Option<(Square, f64)> {
     use nalgebra::{Matrix3, Vector3};
-    let solve = |yaw: f64| -> Option<(Square, f64)> {
+    let directions = directions();
+    let solve = |yaw: f64, turn: &Turn| -> Option<(Square, f64)> {
         let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
-        for &(angle, r) in reach {
-            let (s, c) = angle.sin_cos();
-            let (s_, c_) = (angle - yaw).sin_cos();
-            let row = Vector3::new(c, s, c_.abs() + s_.abs());
+        for &(k, r) in reach {
+            let d = &directions[k];
+            let row = Vector3::new(d.cos, d.sin, turn[k]);
             a += row * row.transpose();
             b += row * r;
         }
@@ -1065,16 +1141,19 @@ fn fit_square(reach: &[(f64, f64)]) -> Option<(Square, f64)> {
         };
         let sum: f64 = reach
             .iter()
-            .map(|&(angle, r)| (r - square.reach(angle)).powi(2))
+            .map(|&(k, r)| (r - square.reach(&directions[k], turn[k])).powi(2))
             .sum();
         Some((square, (sum / reach.len() as f64).sqrt()))
     };
-    let step = 1f64.to_radians();
-    let best = |fits: &mut dyn Iterator<Item = f64>| {
-        fits.filter_map(solve).min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let coarse = best(&mut (-45..45).map(|k| k as f64 * step))?;
-    let fine = best(&mut (-10..=10).map(|k| coarse.0.yaw + k as f64 * step / 10.0))?;
+    let by_rms = |a: &(Square, f64), b: &(Square, f64)| a.1.total_cmp(&b.1);
+    let (coarse, _) = COARSE
+        .zip(coarse_turns())
+        .filter_map(|(d, turn)| solve(coarse_yaw(d), turn).map(|fit| (d, fit)))
+        .min_by(|a, b| by_rms(&a.1, &b.1))?;
+    let fine = FINE
+        .zip(fine_turns(coarse))
+        .filter_map(|(t, turn)| solve(fine_yaw(coarse, t), turn))
+        .min_by(by_rms)?;
     let (square, rms) = fine;
     Some((
         Square {
@@ -1099,7 +1178,7 @@ fn fit_cube(
     colour: Colour,
 ) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
-    let image_hull = hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let image_hull = hull(&row_ends(&blob.pixels));
     let outline = hull(
         &image_hull
             .iter()
@@ -1188,17 +1267,16 @@ fn fit_cube(
 /// `DIRECTIONS` directions that passes the eye's foot `eye` and ends off the
 /// frame's edge: the top's outline. Pixel centres reach half a pixel short of
 /// the region's edge.
-fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<(f64, f64)> {
-    (0..DIRECTIONS)
-        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
-        .filter_map(|angle| {
-            let (s, c) = angle.sin_cos();
+fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<(usize, f64)> {
+    (directions().iter().enumerate())
+        .filter_map(|(k, d)| {
+            let (s, c) = (d.sin, d.cos);
             let (far, cut) = on_plane
                 .iter()
                 .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))
                 .max_by(|a, b| a.0.total_cmp(&b.0))?;
             let far = far + pixel / 2.0;
-            (far > eye[0] * c + eye[1] * s && !cut).then_some((angle, far))
+            (far > eye[0] * c + eye[1] * s && !cut).then_some((k, far))
         })
         .collect()
 }
@@ -1327,7 +1405,7 @@ fn fit_cup(
     // the centre when no circle fits.
     let (a, c) = (far - radius, (lo + hi) / 2.0);
     let start = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
-    let image_hull = self::hull(&blob.pixels.iter().map(|&p| centre(p)).collect::<Vec<_>>());
+    let image_hull = self::hull(&row_ends(&blob.pixels));
     let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
     let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
     // The rim's ellipse searched for by the frame's edges near where the
@@ -1408,10 +1486,9 @@ fn fit_rim(
     use nalgebra::{Matrix2, Vector2};
     let on_plane = hull_on_plane(image_hull, camera, rim);
     let eye = camera.base_from_camera.translation.vector;
-    let reach: Vec<([f64; 2], f64)> = (0..DIRECTIONS)
-        .map(|k| k as f64 * std::f64::consts::TAU / DIRECTIONS as f64)
-        .filter_map(|angle| {
-            let (s, c) = angle.sin_cos();
+    let reach: Vec<([f64; 2], f64)> = (directions().iter())
+        .filter_map(|d| {
+            let (s, c) = (d.sin, d.cos);
             let (far, cut) = on_plane
                 .iter()
                 .map(|(p, cut)| (p[0] * c + p[1] * s, *cut))

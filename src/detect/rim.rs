@@ -71,10 +71,10 @@ fn score(
     centre: [f64; 2],
     rim: f64,
 ) -> (f64, f64) {
-    let projected: Vec<Option<[f64; 2]>> = circle
-        .iter()
-        .map(|p| camera.project([centre[0] + p[0], centre[1] + p[1], rim]))
-        .collect();
+    let mut projected = [None; POINTS];
+    for (to, p) in projected.iter_mut().zip(circle) {
+        *to = camera.project([centre[0] + p[0], centre[1] + p[1], rim]);
+    }
     let (mut sum, mut on_edge) = (0.0, 0usize);
     let n = projected.len();
     for k in 0..n {

@@ -196,6 +196,7 @@ struct Row {
 
 impl Explained<'_> {
     /// `TableModel::explains(p)`.
+    #[inline]
     pub fn explains(&mut self, p: [u8; 3]) -> bool {
         let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
         if sum < DARK {
@@ -215,6 +216,7 @@ impl Explained<'_> {
     }
 
     /// The runs at brightness `sum`, as `explains` computes its test.
+    #[cold]
     fn find(&mut self, sum: u32) -> Row {
         let m = self.model;
         let s = sum as f32;
