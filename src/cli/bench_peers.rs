@@ -26,6 +26,11 @@ use std::time::Instant;
 
 /// The numpy twin of the probe and the outcome map.
 const NUMPY_SCRIPT: &str = include_str!("../../benches/numpy_rollout.py");
+/// The OpenCV pipeline beside the detector.
+const OPENCV_SCRIPT: &str = include_str!("../../benches/opencv_detect.py");
+/// Each of `bench --detect`'s frames is detected this many times a round, by
+/// ours and by the OpenCV peer.
+const DETECT_REPEATS: usize = 3;
 
 /// Rounds of ours and the peers, interleaved.
 const ROUNDS: usize = 3;
@@ -50,7 +55,8 @@ enum Task {
     OutcomeMap,
     /// One full IBC-DMP update at the preset's batch sizes.
     Update,
-    // The detector's frame (`bench --detect`) joins here with its OpenCV peer.
+    /// One 640x480 frame through the detector (`bench --detect`'s frames).
+    Detection,
 }
 
 impl Task {
@@ -59,28 +65,30 @@ impl Task {
         match self {
             Task::Probe | Task::OutcomeMap => Peer::Numpy,
             Task::Update => Peer::Pytorch,
+            Task::Detection => Peer::Opencv,
         }
     }
 }
 
-/// The peers: a script each, run with `--peers PYTHON`. The detector's OpenCV
-/// peer belongs here too (a `Peer::Opencv` timing `ibcdmp bench --detect`'s
-/// frames), once its owner writes it.
+/// The peers: a script each, run with `--peers PYTHON`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Peer {
     /// `benches/numpy_rollout.py`: the probe and the outcome map.
     Numpy,
     /// `benches/pytorch_update.py`: the update.
     Pytorch,
+    /// `benches/opencv_detect.py`: the detector's frame.
+    Opencv,
 }
 
 impl Peer {
-    const ALL: [Peer; 2] = [Peer::Numpy, Peer::Pytorch];
+    const ALL: [Peer; 3] = [Peer::Numpy, Peer::Pytorch, Peer::Opencv];
 
     fn name(self) -> &'static str {
         match self {
             Peer::Numpy => "numpy",
             Peer::Pytorch => "PyTorch",
+            Peer::Opencv => "OpenCV",
         }
     }
 
@@ -89,6 +97,7 @@ impl Peer {
         match self {
             Peer::Numpy => "numpy",
             Peer::Pytorch => "torch",
+            Peer::Opencv => "cv2",
         }
     }
 }
@@ -143,6 +152,9 @@ struct PeersReport {
     /// and the map's rollouts whose collision flag differs.
     #[serde(skip_serializing_if = "Option::is_none")]
     numpy_check: Option<Check>,
+    /// The OpenCV peer's centres against our detections on the same frames.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    opencv_agreement: Option<detection::Agreement>,
 }
 
 #[derive(Serialize)]
@@ -202,6 +214,7 @@ struct Ours {
     map: Vec<f64>,
     update: Vec<f64>,
     sgemm: Vec<f64>,
+    detection: Vec<f64>,
 }
 
 pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Result<()> {
@@ -227,9 +240,16 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         job: write_job(&policy, probe_scenes[0], &map_scenes)?,
         numpy: available(Peer::Numpy),
         pytorch: available(Peer::Pytorch),
+        opencv: available(Peer::Opencv),
+        detection: detection::Frames::write()?,
         updates,
     };
     let measured = bench.rounds(Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?)?;
+    let opencv_agreement = measured
+        .opencv
+        .first()
+        .map(|peer| bench.detection.agreement(peer))
+        .transpose()?;
     drop(bench);
     let optimise = optimise_times(&preset, task::fixed_scene(&preset.task));
 
@@ -254,6 +274,7 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
         forward_us: ForwardTimes::measure(),
         numpy_check,
+        opencv_agreement,
     };
     if json {
         emit(&serde_json::to_string(&report)?);
@@ -282,6 +303,8 @@ struct Bench<'a> {
     job: JobFile,
     numpy: bool,
     pytorch: bool,
+    opencv: bool,
+    detection: detection::Frames,
     updates: usize,
 }
 
@@ -290,16 +313,19 @@ struct Measured {
     ours: Ours,
     numpy: Vec<NumpyReport>,
     pytorch: Vec<PytorchReport>,
+    opencv: Vec<detection::OpencvReport>,
 }
 
 impl Bench<'_> {
     /// Each round: ours (the sgemm rate, a map and a share of the probes, three
-    /// times), the numpy peer, our update, the PyTorch peer.
+    /// times), the numpy peer, our update, the PyTorch peer, our detector,
+    /// the OpenCV peer.
     fn rounds(&self, mut trainer: Trainer) -> Result<Measured> {
         let mut m = Measured {
             ours: Ours::default(),
             numpy: Vec::new(),
             pytorch: Vec::new(),
+            opencv: Vec::new(),
         };
         for round in 0..ROUNDS {
             // The rate beside each map, so both see the same load on a shared machine.
@@ -326,6 +352,10 @@ impl Bench<'_> {
                 m.pytorch
                     .push(time_pytorch(self.python, self.preset, self.updates)?);
             }
+            m.ours.detection.extend(self.detection.time_ours()?);
+            if self.opencv {
+                m.opencv.push(self.detection.run_opencv(self.python)?);
+            }
         }
         Ok(m)
     }
@@ -351,6 +381,7 @@ fn rows(
         (Task::Probe, &m.ours.probe, Some(1)),
         (Task::OutcomeMap, &m.ours.map, Some(map_rollouts)),
         (Task::Update, &m.ours.update, None),
+        (Task::Detection, &m.ours.detection, None),
     ]
     .into_iter()
     .map(|(task, times, rollouts)| {
@@ -359,6 +390,7 @@ fn rows(
             Task::Probe => numpy_times(|n| &n.probe_times_ms),
             Task::OutcomeMap => numpy_times(|n| &n.outcome_map_times_ms),
             Task::Update => m.pytorch.iter().map(|p| p.full_update_ms).collect(),
+            Task::Detection => m.opencv.iter().flat_map(|o| o.times_ms.clone()).collect(),
         };
         let peer = task.peer();
         let version = versions.iter().find(|(p, _)| *p == peer);
@@ -554,6 +586,7 @@ fn print_peers(report: &PeersReport) {
             Task::Probe => "probe (1 rollout, batch 1)",
             Task::OutcomeMap => "outcome map (500 rollouts)",
             Task::Update => "full IBC update",
+            Task::Detection => "detection (640x480 frame)",
         };
         let floor = match (row.floor_ms, row.ours_over_floor) {
             (Some(f), Some(r)) => format!("; {r:.2}x its floor of {f:.3} ms"),
@@ -596,5 +629,217 @@ fn print_peers(report: &PeersReport) {
         )),
         None => emit("numpy against ours: not checked (numpy unavailable)"),
     }
-    emit("detection peer (OpenCV): none yet");
+    if let Some(a) = &report.opencv_agreement {
+        emit(&format!(
+            "OpenCV against ours: {} of {} objects we took placed within {:.0} mm by it (its thresholds, no white balance)",
+            a.within, a.taken_by_ours, a.within_mm
+        ));
+    }
+}
+
+/// The detector's task: `bench --detect`'s frames, ours and the OpenCV peer's.
+mod detection {
+    use super::DETECT_REPEATS;
+    use super::OPENCV_SCRIPT;
+    use crate::cli::bench_detect;
+    use anyhow::{Context, Result};
+    use ibc_dmp::detect::camera::Camera;
+    use ibc_dmp::detect::preset::DetectPreset;
+    use ibc_dmp::detect::render::{self, Render};
+    use ibc_dmp::detect::Detector;
+    use ibc_dmp::geom::scene::COLOURS;
+    use ibc_dmp::stack::proposal::Object;
+    use serde::{Deserialize, Serialize};
+    use std::io::Write;
+    use std::path::{Path, PathBuf};
+    use std::process::{Command, Stdio};
+    use std::time::Instant;
+
+    /// The frames, written as PNG files with their job for the peer (the
+    /// folder removed when dropped).
+    pub struct Frames {
+        renders: Vec<Render>,
+        cameras: Vec<Camera>,
+        detector: Detector,
+        dir: PathBuf,
+    }
+
+    /// What the OpenCV script prints.
+    #[derive(Deserialize)]
+    pub struct OpencvReport {
+        pub times_ms: Vec<f64>,
+        /// Per frame, the red, orange and blue cubes' and the cup's centres (m).
+        found: Vec<Vec<Option<[f64; 2]>>>,
+    }
+
+    /// How many of the objects ours took the peer placed within `within_mm` of ours.
+    #[derive(Serialize)]
+    pub struct Agreement {
+        pub taken_by_ours: usize,
+        pub within: usize,
+        pub within_mm: f64,
+    }
+
+    #[derive(Serialize)]
+    struct Job<'a> {
+        frames: Vec<JobFrame>,
+        cubes: &'a ibc_dmp::detect::preset::Cubes,
+        cup: &'a ibc_dmp::detect::preset::CupClass,
+    }
+
+    #[derive(Serialize)]
+    struct JobFrame {
+        path: String,
+        camera: JobCamera,
+    }
+
+    /// The pinhole and its pose, as camera.rs has them.
+    #[derive(Serialize)]
+    struct JobCamera {
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+        /// base_from_camera's rotation (rows) and translation.
+        rotation: [[f64; 3]; 3],
+        translation: [f64; 3],
+    }
+
+    impl Frames {
+        pub fn write() -> Result<Frames> {
+            let renders = bench_detect::frames();
+            let cameras: Vec<Camera> = renders
+                .iter()
+                .map(|r| render::gen3().camera(&r.pose))
+                .collect();
+            let dir =
+                std::env::temp_dir().join(format!("ibcdmp-peers-detect-{}", std::process::id()));
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot make {}", dir.display()))?;
+            let preset = DetectPreset::default();
+            let mut frames = Vec::new();
+            for (k, (r, camera)) in renders.iter().zip(&cameras).enumerate() {
+                let path = dir.join(format!("frame{k:02}.png"));
+                r.image
+                    .save(&path)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+                let m = camera.base_from_camera.rotation.to_rotation_matrix();
+                let i = camera.intrinsics;
+                let t = camera.base_from_camera.translation.vector;
+                frames.push(JobFrame {
+                    path: path.display().to_string(),
+                    camera: JobCamera {
+                        fx: i.fx,
+                        fy: i.fy,
+                        cx: i.cx,
+                        cy: i.cy,
+                        rotation: std::array::from_fn(|row| {
+                            std::array::from_fn(|col| m.matrix()[(row, col)])
+                        }),
+                        translation: [t.x, t.y, t.z],
+                    },
+                });
+            }
+            let job = Job {
+                frames,
+                cubes: &preset.cubes,
+                cup: &preset.cup,
+            };
+            std::fs::write(dir.join("job.json"), serde_json::to_vec(&job)?)
+                .with_context(|| format!("cannot write the OpenCV job in {}", dir.display()))?;
+            Ok(Frames {
+                renders,
+                cameras,
+                detector: Detector::new(preset),
+                dir,
+            })
+        }
+
+        /// Ours on every frame, `DETECT_REPEATS` times each: ms per frame.
+        pub fn time_ours(&self) -> Result<Vec<f64>> {
+            let mut times = Vec::new();
+            for (r, camera) in self.renders.iter().zip(&self.cameras) {
+                for _ in 0..DETECT_REPEATS {
+                    let t = Instant::now();
+                    std::hint::black_box(self.detector.detect(&r.image, camera, "bench")?);
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            Ok(times)
+        }
+
+        /// The OpenCV script on the same frames, one thread.
+        pub fn run_opencv(&self, python: &Path) -> Result<OpencvReport> {
+            let mut child = Command::new(python)
+                .arg("-")
+                .arg("--input")
+                .arg(self.dir.join("job.json"))
+                .args(["--repeats", &DETECT_REPEATS.to_string()])
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .with_context(|| format!("--peers {}: cannot start it", python.display()))?;
+            let sent =
+                (child.stdin.take().expect("stdin is piped")).write_all(OPENCV_SCRIPT.as_bytes());
+            if let Err(e) = sent {
+                anyhow::ensure!(
+                    e.kind() == std::io::ErrorKind::BrokenPipe,
+                    "--peers {}: cannot send it the OpenCV script: {e}",
+                    python.display()
+                );
+            }
+            let out = child.wait_with_output()?;
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            anyhow::ensure!(
+                out.status.success(),
+                "--peers {}: the OpenCV benchmark failed ({}): {}",
+                python.display(),
+                out.status,
+                stderr.lines().last().unwrap_or("no message")
+            );
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            serde_json::from_str(stdout.trim()).with_context(|| {
+                format!(
+                    "--peers {}: expected one JSON line from the OpenCV script, got {:?}",
+                    python.display(),
+                    ibc_dmp::util::excerpt::cut(stdout.trim(), 200)
+                )
+            })
+        }
+
+        /// The peer's centres against the objects ours took.
+        pub fn agreement(&self, peer: &OpencvReport) -> Result<Agreement> {
+            const WITHIN_MM: f64 = 20.0;
+            let (mut taken, mut within) = (0, 0);
+            for ((r, camera), theirs) in self.renders.iter().zip(&self.cameras).zip(&peer.found) {
+                let ours = self.detector.detect(&r.image, camera, "bench")?;
+                let objects = COLOURS
+                    .iter()
+                    .map(|&c| Object::Cube(c))
+                    .chain([Object::Cup]);
+                for (object, theirs) in objects.zip(theirs) {
+                    let Some(d) = ours.finding(object).taken() else {
+                        continue;
+                    };
+                    taken += 1;
+                    let close = theirs.is_some_and(|p| {
+                        (p[0] - d.position[0]).hypot(p[1] - d.position[1]) * 1e3 <= WITHIN_MM
+                    });
+                    within += close as usize;
+                }
+            }
+            Ok(Agreement {
+                taken_by_ours: taken,
+                within,
+                within_mm: WITHIN_MM,
+            })
+        }
+    }
+
+    impl Drop for Frames {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
 }

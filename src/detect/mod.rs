@@ -448,8 +448,11 @@ impl Scratch {
         match &model {
             Some(m) => {
                 let mut explained = m.explained();
-                self.open
-                    .extend((0..width * height).filter(|&k| !explained.explains(at(k))));
+                for (k, p) in (0u32..).zip(raw.chunks_exact(3)) {
+                    if !explained.explains([p[0], p[1], p[2]]) {
+                        self.open.push(k);
+                    }
+                }
             }
             None => self.open.extend(0..width * height),
         }

@@ -41,6 +41,7 @@ pub(super) fn search(
             [radius * c, radius * s]
         })
         .collect();
+    let view = PlaneView::new(camera, rim);
     let mut best = (f64::MIN, start);
     for (reach, step) in [(0.04f64, 0.004f64), (0.004, 0.0005), (0.0005, 0.0001)] {
         let centre = best.1;
@@ -48,14 +49,14 @@ pub(super) fn search(
         for i in -n..=n {
             for j in -n..=n {
                 let at = [centre[0] + i as f64 * step, centre[1] + j as f64 * step];
-                let (score, _) = score(image, camera, &circle, at, rim);
+                let (score, _) = score(image, &view, &circle, at);
                 if score > best.0 {
                     best = (score, at);
                 }
             }
         }
     }
-    let (_, support) = score(image, camera, &circle, best.1, rim);
+    let (_, support) = score(image, &view, &circle, best.1);
     (best.0 > f64::MIN).then_some(RimFit {
         centre: best.1,
         support,
@@ -64,16 +65,10 @@ pub(super) fn search(
 
 /// The mean change across the rim at `centre` (capped), and the share of
 /// its points on an edge.
-fn score(
-    image: &RgbImage,
-    camera: &Camera,
-    circle: &[[f64; 2]],
-    centre: [f64; 2],
-    rim: f64,
-) -> (f64, f64) {
+fn score(image: &RgbImage, view: &PlaneView, circle: &[[f64; 2]], centre: [f64; 2]) -> (f64, f64) {
     let mut projected = [None; POINTS];
     for (to, p) in projected.iter_mut().zip(circle) {
-        *to = camera.project([centre[0] + p[0], centre[1] + p[1], rim]);
+        *to = view.project([centre[0] + p[0], centre[1] + p[1]]);
     }
     let (mut sum, mut on_edge) = (0.0, 0usize);
     let n = projected.len();
@@ -101,12 +96,57 @@ fn score(
     (sum / n as f64, on_edge as f64 / n as f64)
 }
 
+/// The rim's plane z = `rim` as the camera sees it: `Camera::project` of
+/// its points with the camera's rotation as a matrix, worked out once for the
+/// search's 54,000 points (the same pixels to about 1e-13 px: the quaternion
+/// rotates in another order of operations).
+struct PlaneView {
+    /// The base-to-camera rotation's rows, and the camera's centre.
+    rows: [[f64; 3]; 3],
+    eye: [f64; 3],
+    rim: f64,
+    intrinsics: super::camera::Intrinsics,
+}
+
+impl PlaneView {
+    fn new(camera: &Camera, rim: f64) -> PlaneView {
+        let m = camera.base_from_camera.rotation.to_rotation_matrix();
+        let t = camera.base_from_camera.translation.vector;
+        PlaneView {
+            // The inverse rotation: the transpose, so the matrix's columns.
+            rows: std::array::from_fn(|r| std::array::from_fn(|c| m.matrix()[(c, r)])),
+            eye: [t.x, t.y, t.z],
+            rim,
+            intrinsics: camera.intrinsics,
+        }
+    }
+
+    /// The pixel where the plane's point `p` appears, if in front of the lens.
+    fn project(&self, p: [f64; 2]) -> Option<[f64; 2]> {
+        let d = [
+            p[0] - self.eye[0],
+            p[1] - self.eye[1],
+            self.rim - self.eye[2],
+        ];
+        let c = self.rows.map(|r| r[0] * d[0] + r[1] * d[1] + r[2] * d[2]);
+        if c[2] <= 1e-9 {
+            return None;
+        }
+        let i = &self.intrinsics;
+        Some([i.fx * c[0] / c[2] + i.cx, i.fy * c[1] / c[2] + i.cy])
+    }
+}
+
 /// The colour's change between 1.5 px either side of `p` along `normal`.
 fn change_across(image: &RgbImage, p: [f64; 2], normal: [f64; 2]) -> Option<f64> {
+    let (width, height) = (image.width() as usize, image.height() as usize);
+    let raw = image.as_raw();
     let at = |d: f64| {
         let (x, y) = (p[0] + d * normal[0], p[1] + d * normal[1]);
-        (x >= 0.0 && y >= 0.0 && x < image.width() as f64 && y < image.height() as f64)
-            .then(|| image.get_pixel(x as u32, y as u32).0)
+        (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64).then(|| {
+            let k = 3 * (y as usize * width + x as usize);
+            [raw[k], raw[k + 1], raw[k + 2]]
+        })
     };
     let (a, b) = (at(1.5)?, at(-1.5)?);
     Some((0..3).map(|c| (a[c] as f64 - b[c] as f64).abs()).sum())
