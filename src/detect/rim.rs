@@ -49,14 +49,15 @@ pub(super) fn search(
         for i in -n..=n {
             for j in -n..=n {
                 let at = [centre[0] + i as f64 * step, centre[1] + j as f64 * step];
-                let (score, _) = score(image, &view, &circle, at);
-                if score > best.0 {
-                    best = (score, at);
+                if let Some((score, _)) = score(image, &view, &circle, at, best.0) {
+                    if score > best.0 {
+                        best = (score, at);
+                    }
                 }
             }
         }
     }
-    let (_, support) = score(image, &view, &circle, best.1);
+    let (_, support) = score(image, &view, &circle, best.1, f64::MIN)?;
     (best.0 > f64::MIN).then_some(RimFit {
         centre: best.1,
         support,
@@ -64,8 +65,16 @@ pub(super) fn search(
 }
 
 /// The mean change across the rim at `centre` (capped), and the share of
-/// its points on an edge.
-fn score(image: &RgbImage, view: &PlaneView, circle: &[[f64; 2]], centre: [f64; 2]) -> (f64, f64) {
+/// its points on an edge; none as soon as the mean cannot be more than
+/// `beat` (each point adds at most `CAP`; the sums are whole numbers, so
+/// the bound is exact): the search only asks whether a place is better.
+fn score(
+    image: &RgbImage,
+    view: &PlaneView,
+    circle: &[[f64; 2]],
+    centre: [f64; 2],
+    beat: f64,
+) -> Option<(f64, f64)> {
     let mut projected = [None; POINTS];
     for (to, p) in projected.iter_mut().zip(circle) {
         *to = view.project([centre[0] + p[0], centre[1] + p[1]]);
@@ -73,6 +82,9 @@ fn score(image: &RgbImage, view: &PlaneView, circle: &[[f64; 2]], centre: [f64; 
     let (mut sum, mut on_edge) = (0.0, 0usize);
     let n = projected.len();
     for k in 0..n {
+        if (sum + CAP * (n - k) as f64) / n as f64 <= beat {
+            return None;
+        }
         let (Some(before), Some(p), Some(after)) = (
             projected[(k + n - 1) % n],
             projected[k],
@@ -93,7 +105,7 @@ fn score(image: &RgbImage, view: &PlaneView, circle: &[[f64; 2]], centre: [f64; 
         sum += change.min(CAP);
         on_edge += (change >= EDGE) as usize;
     }
-    (sum / n as f64, on_edge as f64 / n as f64)
+    Some((sum / n as f64, on_edge as f64 / n as f64))
 }
 
 /// The rim's plane z = `rim` as the camera sees it: `Camera::project` of
