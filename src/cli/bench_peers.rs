@@ -598,7 +598,18 @@ fn print_peers(report: &PeersReport) {
                 version,
                 ms,
                 ours_faster_by,
-            } => format!("{peer} {version} {ms:.3} ms: ours {ours_faster_by:.1}x faster"),
+            } if *ours_faster_by >= 1.0 => {
+                format!("{peer} {version} {ms:.3} ms: ours {ours_faster_by:.1}x faster")
+            }
+            PeerResult::Measured {
+                peer,
+                version,
+                ms,
+                ours_faster_by,
+            } => format!(
+                "{peer} {version} {ms:.3} ms: ours {:.1}x slower",
+                1.0 / ours_faster_by
+            ),
             PeerResult::Unavailable { peer, why } => format!("{peer} unavailable ({why})"),
         };
         emit(&format!(
