@@ -160,7 +160,7 @@ fn peers_without_their_python_are_reported_unavailable_and_ours_measured() {
     assert!(v["sgemm_gflops"].as_f64().unwrap() > 0.0);
     let rows = v["rows"].as_array().unwrap();
     let tasks: Vec<&str> = rows.iter().map(|r| r["task"].as_str().unwrap()).collect();
-    assert_eq!(tasks, ["probe", "outcome_map", "update"]);
+    assert_eq!(tasks, ["probe", "outcome_map", "update", "detection"]);
     for row in rows {
         assert!(row["ours_ms"].as_f64().unwrap() > 0.0, "{row}");
         assert_eq!(row["peer"]["status"], "unavailable", "{row}");
@@ -169,4 +169,5 @@ fn peers_without_their_python_are_reported_unavailable_and_ours_measured() {
     }
     assert!(rows[1]["ours_over_floor"].as_f64().unwrap() > 0.0);
     assert!(v.get("numpy_check").is_none());
+    assert!(v.get("opencv_agreement").is_none());
 }

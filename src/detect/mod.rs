@@ -1420,10 +1420,7 @@ fn fit_cup(
     let mut confidence = size * outline_score(rms, 2.0 * radius);
     // The edges decide where they follow the rim closely, or where the
     // region does not fit (the wall as pale as the table, the inside's shade).
-    let searching = std::time::Instant::now();
-    let edges = rim::search(image, camera, xy, rim, radius);
-    *rim_search += searching.elapsed();
-    let edges = edges.filter(|f| {
+    let edges = timed(rim_search, || rim::search(image, camera, xy, rim, radius)).filter(|f| {
         f.support >= STRONG_RIM
             || (f.support >= RIM_SUPPORT && confidence < preset.fit.doubtful_below)
     });
@@ -1470,6 +1467,14 @@ fn fit_cup(
         outline,
         doubts,
     })
+}
+
+/// `f`'s answer, its time added to `total`.
+fn timed<T>(total: &mut std::time::Duration, f: impl FnOnce() -> T) -> T {
+    let start = std::time::Instant::now();
+    let answer = f();
+    *total += start.elapsed();
+    answer
 }
 
 /// The cup's rim, a circle of known `radius` on the plane z = `rim`, fitted to
