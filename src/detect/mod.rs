@@ -1089,8 +1089,7 @@ fn coarse_turns() -> &'static [Turn] {
 
 /// `turn` at the fine yaws about a coarse one, worked out when first asked.
 fn fine_turns(degrees: i32) -> &'static [Turn] {
-    const NONE: std::sync::OnceLock<Vec<Turn>> = std::sync::OnceLock::new();
-    static TURNS: [std::sync::OnceLock<Vec<Turn>>; 90] = [NONE; 90];
+    static TURNS: [std::sync::OnceLock<Vec<Turn>>; 90] = [const { std::sync::OnceLock::new() }; 90];
     TURNS[(degrees - COARSE.start) as usize]
         .get_or_init(|| FINE.map(|t| turn(fine_yaw(degrees, t))).collect())
 }
