@@ -497,7 +497,7 @@ pub(crate) mod tests {
         let setup = Setup {
             calibration: None,
             pose: ToolPose::Fixed(r.pose),
-            preset: DetectPreset::default(),
+            detector: crate::detect::Detector::new(DetectPreset::default()),
             goal: [0.3, 0.35, 0.0],
         };
         Box::new(setup.frame(&path).expect("a fixed pose is known"))
