@@ -4,7 +4,9 @@
 //! their multiply-adds at the machine's one-thread sgemm rate measured in the
 //! same run.
 
-use super::bench_shared::{optimise_rollouts, optimise_times, time_pytorch, PytorchReport};
+use super::bench_shared::{
+    optimise_rollouts, optimise_times, run_script, time_pytorch, PytorchReport,
+};
 use super::emit;
 use anyhow::{Context, Result};
 use ibc_dmp::app::runtime::outcome_map;
@@ -19,9 +21,8 @@ use ibc_dmp::util::stats::{median, percentile};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Instant;
 
 /// The numpy twin of the probe and the outcome map.
@@ -481,7 +482,8 @@ fn module_version(python: &Path, module: &str) -> Result<String, String> {
 
 /// Runs the numpy script on the job with `python`, its BLAS on one thread.
 fn run_numpy(python: &Path, job: &Path) -> Result<NumpyReport> {
-    let mut child = Command::new(python)
+    let mut command = Command::new(python);
+    command
         .arg("-")
         .arg("--input")
         .arg(job)
@@ -489,37 +491,8 @@ fn run_numpy(python: &Path, job: &Path) -> Result<NumpyReport> {
         // Set on some processors for old OpenBLAS builds; they slow a current
         // one, so they are unset (both) for this command alone.
         .env_remove("OPENBLAS_CORETYPE")
-        .env_remove("OPENBLAS_L2_SIZE")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .with_context(|| format!("--peers {}: cannot start it", python.display()))?;
-    let sent = (child.stdin.take().expect("stdin is piped")).write_all(NUMPY_SCRIPT.as_bytes());
-    if let Err(e) = sent {
-        anyhow::ensure!(
-            e.kind() == std::io::ErrorKind::BrokenPipe,
-            "--peers {}: cannot send it the numpy script: {e}",
-            python.display()
-        );
-    }
-    let out = child.wait_with_output()?;
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    anyhow::ensure!(
-        out.status.success(),
-        "--peers {}: the numpy benchmark failed ({}): {}",
-        python.display(),
-        out.status,
-        stderr.lines().last().unwrap_or("no message")
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(stdout.trim()).with_context(|| {
-        format!(
-            "--peers {}: expected one JSON line from the numpy script, got {:?}",
-            python.display(),
-            ibc_dmp::util::excerpt::cut(stdout.trim(), 200)
-        )
-    })
+        .env_remove("OPENBLAS_L2_SIZE");
+    run_script(command, NUMPY_SCRIPT, "--peers", python, "numpy")
 }
 
 /// The numpy rollouts against ours on the probe's scene and the map's scenes.
@@ -654,10 +627,10 @@ mod detection {
     use ibc_dmp::detect::Detector;
     use ibc_dmp::geom::scene::COLOURS;
     use ibc_dmp::stack::proposal::Object;
+    use super::run_script;
     use serde::{Deserialize, Serialize};
-    use std::io::Write;
     use std::path::{Path, PathBuf};
-    use std::process::{Command, Stdio};
+    use std::process::Command;
     use std::time::Instant;
 
     /// The frames, written as PNG files with their job for the peer (the
@@ -775,42 +748,13 @@ mod detection {
 
         /// The OpenCV script on the same frames, one thread.
         pub fn run_opencv(&self, python: &Path) -> Result<OpencvReport> {
-            let mut child = Command::new(python)
+            let mut command = Command::new(python);
+            command
                 .arg("-")
                 .arg("--input")
                 .arg(self.dir.join("job.json"))
-                .args(["--repeats", &DETECT_REPEATS.to_string()])
-                .stdin(Stdio::piped())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .with_context(|| format!("--peers {}: cannot start it", python.display()))?;
-            let sent =
-                (child.stdin.take().expect("stdin is piped")).write_all(OPENCV_SCRIPT.as_bytes());
-            if let Err(e) = sent {
-                anyhow::ensure!(
-                    e.kind() == std::io::ErrorKind::BrokenPipe,
-                    "--peers {}: cannot send it the OpenCV script: {e}",
-                    python.display()
-                );
-            }
-            let out = child.wait_with_output()?;
-            let stderr = String::from_utf8_lossy(&out.stderr);
-            anyhow::ensure!(
-                out.status.success(),
-                "--peers {}: the OpenCV benchmark failed ({}): {}",
-                python.display(),
-                out.status,
-                stderr.lines().last().unwrap_or("no message")
-            );
-            let stdout = String::from_utf8_lossy(&out.stdout);
-            serde_json::from_str(stdout.trim()).with_context(|| {
-                format!(
-                    "--peers {}: expected one JSON line from the OpenCV script, got {:?}",
-                    python.display(),
-                    ibc_dmp::util::excerpt::cut(stdout.trim(), 200)
-                )
-            })
+                .args(["--repeats", &DETECT_REPEATS.to_string()]);
+            run_script(command, OPENCV_SCRIPT, "--peers", python, "OpenCV")
         }
 
         /// The peer's centres against the objects ours took.

@@ -1,9 +1,10 @@
 //! What `ibcdmp bench` and `bench --peers` both time: the PyTorch twin of the
 //! update, run with a given Python, and the trajectory optimiser.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{ensure, Context, Result};
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::task;
+use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -34,7 +35,8 @@ pub(super) fn time_pytorch(
             .collect::<Vec<_>>()
             .join(",")
     };
-    let mut child = Command::new(python)
+    let mut command = Command::new(python);
+    command
         .args(["-", "--json", "--updates", &updates.to_string()])
         .args(["--actor-hidden", &list(&a.actor_hidden)])
         .args(["--critic-hidden", &list(&a.critic_hidden)])
@@ -47,39 +49,49 @@ pub(super) fn time_pytorch(
                 a.actor_replay_batch,
             ]),
         ])
-        .args(["--buffer", &a.demo_size.to_string()])
+        .args(["--buffer", &a.demo_size.to_string()]);
+    run_script(command, PYTORCH_SCRIPT, "--pytorch", python, "PyTorch")
+}
+
+/// Runs a peer's Python `script`, fed on stdin to `command` (the interpreter
+/// `python` with the script's arguments): the one JSON line it prints, or an
+/// error naming `flag`, the interpreter and `what` ran.
+pub fn run_script<T: DeserializeOwned>(
+    mut command: Command,
+    script: &str,
+    flag: &str,
+    python: &Path,
+    what: &str,
+) -> Result<T> {
+    let python = python.display();
+    let mut child = command
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .with_context(|| format!("--pytorch {}: cannot start it", python.display()))?;
+        .with_context(|| format!("{flag} {python}: cannot start it"))?;
     // An interpreter that exits without reading closes the pipe: its status and
     // stderr below say why.
-    let sent = (child.stdin.take().expect("stdin is piped")).write_all(PYTORCH_SCRIPT.as_bytes());
+    let sent = (child.stdin.take().expect("stdin is piped")).write_all(script.as_bytes());
     if let Err(e) = sent {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            bail!(
-                "--pytorch {}: cannot send it the script: {e}",
-                python.display()
-            );
-        }
-    }
-    let out = child.wait_with_output()?;
-    if !out.status.success() {
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        bail!(
-            "--pytorch {}: the PyTorch benchmark failed ({}): {}",
-            python.display(),
-            out.status,
-            stderr.lines().last().unwrap_or("no message")
+        ensure!(
+            e.kind() == std::io::ErrorKind::BrokenPipe,
+            "{flag} {python}: cannot send it the {what} script: {e}"
         );
     }
+    let out = child.wait_with_output()?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    ensure!(
+        out.status.success(),
+        "{flag} {python}: the {what} benchmark failed ({}): {}",
+        out.status,
+        stderr.lines().last().unwrap_or("no message")
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(stdout.trim()).with_context(|| {
         format!(
-            "--pytorch {}: expected one JSON line with full_update_ms, got {:?}",
-            python.display(),
-            stdout.trim()
+            "{flag} {python}: expected one JSON line from the {what} script, got {:?}",
+            ibc_dmp::util::excerpt::cut(stdout.trim(), 200)
         )
     })
 }
