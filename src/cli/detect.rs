@@ -429,25 +429,8 @@ fn run_render(args: RenderArgs) -> Result<()> {
     let effects = args.effects.effects(args.seed)?;
     let r = render::random_at(args.seed, scene, pose, &calibration, effects);
     save_image(&r.image, &args.out, "--out")?;
-    if args.json {
-        let line = serde_json::json!({
-            "out": args.out.display().to_string(),
-            "pose": pose_text(&r.pose),
-            "scene": r.scene,
-            "look": r.look,
-        });
-        emit(&line.to_string());
-    } else {
-        emit(&format!(
-            "{} (640x480, Gen3 colour camera), seed {}",
-            args.out.display(),
-            args.seed
-        ));
-        emit(&format!(
-            "  detect it with: ibcdmp detect {} --pose {}",
-            args.out.display(),
-            pose_text(&r.pose)
-        ));
+    said_rendered(&args, &r.pose, &r.scene, &r.look, "seed")?;
+    if !args.json {
         if let Some(h) = hand_eye {
             emit(&format!(
                 "  the camera offset from the tool by {}: detect it with a calibration holding it (--camera)",
@@ -613,24 +596,36 @@ fn run_measure(args: MeasureArgs) -> Result<()> {
 fn run_render_field(args: RenderArgs) -> Result<()> {
     let r = ibc_dmp::detect::field::field(args.seed);
     save_image(&r.image, &args.out, "--out")?;
+    said_rendered(&args, &r.pose, &r.scene, &r.look, "field seed")
+}
+
+/// A rendered frame said: its file, pose, scene and look as one JSON line, or
+/// where it went and how to detect it.
+fn said_rendered(
+    args: &RenderArgs,
+    pose: &Pose,
+    scene: &StackScene,
+    look: &impl serde::Serialize,
+    seed: &str,
+) -> Result<()> {
     if args.json {
         let line = serde_json::json!({
             "out": args.out.display().to_string(),
-            "pose": pose_text(&r.pose),
-            "scene": r.scene,
-            "look": r.look,
+            "pose": pose_text(pose),
+            "scene": scene,
+            "look": look,
         });
         emit(&line.to_string());
     } else {
         emit(&format!(
-            "{} (640x480, Gen3 colour camera), field seed {}",
+            "{} (640x480, Gen3 colour camera), {seed} {}",
             args.out.display(),
             args.seed
         ));
         emit(&format!(
             "  detect it with: ibcdmp detect {} --pose {}",
             args.out.display(),
-            pose_text(&r.pose)
+            pose_text(pose)
         ));
     }
     Ok(())
