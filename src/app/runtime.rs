@@ -950,16 +950,7 @@ pub fn outcome_map(
 ) -> Result<OutcomeMap, String> {
     let preset = &policy.preset;
     let (goals, min, max, z) = OutcomeMap::goals(preset);
-    let mut scenes: Vec<Scene> = goals
-        .iter()
-        .map(|&goal| Scene {
-            start: preset.task.start,
-            goal,
-            obstacle,
-        })
-        .collect();
-    let tests = task::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?;
-    scenes.extend(&tests);
+    let scenes = map_scenes(preset, &goals, obstacle)?;
     let mut episodes = policy.rollout_many(&scenes);
     let tests = episodes.split_off(goals.len());
     Ok(OutcomeMap {
@@ -975,6 +966,25 @@ pub fn outcome_map(
         collided: episodes.iter().map(|e| e.collided).collect(),
         tests,
     })
+}
+
+/// The outcome map's scenes: one per goal of the grid `goals` with `obstacle`,
+/// then the first `MAP_TESTS` test scenes.
+pub fn map_scenes(
+    preset: &crate::rl::config::Preset,
+    goals: &[[f64; 3]],
+    obstacle: [f64; 3],
+) -> Result<Vec<Scene>, String> {
+    let mut scenes: Vec<Scene> = goals
+        .iter()
+        .map(|&goal| Scene {
+            start: preset.task.start,
+            goal,
+            obstacle,
+        })
+        .collect();
+    scenes.extend(task::test_scenes(preset, MAP_TESTS, 1).map_err(|e| e.to_string())?);
+    Ok(scenes)
 }
 
 /// A new run directory under `root`: `stem` (a run's `<agent>-s<seed>`), or

@@ -9,8 +9,8 @@ use super::bench_shared::{
 };
 use super::emit;
 use anyhow::{Context, Result};
-use ibc_dmp::app::runtime::outcome_map;
-use ibc_dmp::app::{OutcomeMap, MAP_TESTS};
+use ibc_dmp::app::runtime::{map_scenes, outcome_map};
+use ibc_dmp::app::OutcomeMap;
 use ibc_dmp::rl::agent::AgentKind;
 use ibc_dmp::rl::config::Preset;
 use ibc_dmp::rl::nn;
@@ -223,7 +223,8 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
     let preset = Preset::load(preset_path)?;
     let probe_scenes = task::test_scenes(&policy.preset, PROBES, 5)?;
     let obstacle = policy.preset.task.fixed_obstacle;
-    let map_scenes = map_scenes(&policy.preset, obstacle)?;
+    let goals = OutcomeMap::goals(&policy.preset).0;
+    let map_scenes = map_scenes(&policy.preset, &goals, obstacle).map_err(anyhow::Error::msg)?;
     let versions: Vec<(Peer, Result<String, String>)> = Peer::ALL
         .iter()
         .map(|&peer| (peer, module_version(python, peer.module())))
@@ -423,21 +424,6 @@ fn rows(
     .collect()
 }
 
-/// The outcome map's scenes as the server builds them: the grid of goals, then the test scenes.
-fn map_scenes(preset: &Preset, obstacle: [f64; 3]) -> Result<Vec<Scene>> {
-    let (goals, ..) = OutcomeMap::goals(preset);
-    let mut scenes: Vec<Scene> = goals
-        .iter()
-        .map(|&goal| Scene {
-            start: preset.task.start,
-            goal,
-            obstacle,
-        })
-        .collect();
-    scenes.extend(task::test_scenes(preset, MAP_TESTS, 1)?);
-    Ok(scenes)
-}
-
 /// The numpy job file, removed when dropped.
 struct JobFile(PathBuf);
 
@@ -617,6 +603,7 @@ fn print_peers(report: &PeersReport) {
 
 /// The detector's task: `bench --detect`'s frames, ours and the OpenCV peer's.
 mod detection {
+    use super::run_script;
     use super::DETECT_REPEATS;
     use super::OPENCV_SCRIPT;
     use crate::cli::bench_detect;
@@ -627,7 +614,6 @@ mod detection {
     use ibc_dmp::detect::Detector;
     use ibc_dmp::geom::scene::COLOURS;
     use ibc_dmp::stack::proposal::Object;
-    use super::run_script;
     use serde::{Deserialize, Serialize};
     use std::path::{Path, PathBuf};
     use std::process::Command;
