@@ -75,10 +75,20 @@ fn a_rendered_scene_is_detected_within_5_mm_and_stacks() {
     // Issue 32: it ends with the next command.
     let last = out.trim_end().lines().last().unwrap();
     assert!(last.starts_with("next: add --scene OUT.json"), "{out}");
-    let (ok, out, _) = ibcdmp(["detect", frame, "--pose", pose, "--scene", scene.to_str().unwrap()]);
+    let (ok, out, _) = ibcdmp([
+        "detect",
+        frame,
+        "--pose",
+        pose,
+        "--scene",
+        scene.to_str().unwrap(),
+    ]);
     assert!(ok);
     let last = out.trim_end().lines().last().unwrap();
-    assert!(last.starts_with(&format!("next: ibcdmp stack --scene {}", scene.display())), "{out}");
+    assert!(
+        last.starts_with(&format!("next: ibcdmp stack --scene {}", scene.display())),
+        "{out}"
+    );
 }
 
 #[test]
@@ -158,6 +168,25 @@ fn bad_frames_and_flags_are_one_line_errors() {
                 "-0.9",
             ],
             "--cast -0.9: expected -0.5 to 0.5",
+        ),
+        (
+            vec![
+                "detect", "measure", "--field", "held-out", "--seed", "0", "--n", "5",
+            ],
+            "--field --seed 0 --n 5: expected seeds 1 to 1000 of each set",
+        ),
+        (
+            vec![
+                "detect",
+                "measure",
+                "--field",
+                "tuning",
+                "--seed",
+                "18446744073709551615",
+                "--n",
+                "2",
+            ],
+            "expected seeds 1 to 1000 of each set",
         ),
     ] {
         let (ok, _, err) = ibcdmp(&args);

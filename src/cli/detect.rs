@@ -649,7 +649,11 @@ fn run_measure_field(
         other => bail!("--field {other}: expected both, tuning or held-out"),
     };
     let size = ibc_dmp::detect::field::TUNING.count() as u64;
-    if from == 0 || from - 1 + n as u64 > size {
+    if from == 0
+        || (from - 1)
+            .checked_add(n as u64)
+            .is_none_or(|end| end > size)
+    {
         bail!(
             "--field --seed {from} --n {n}: expected seeds 1 to {size} of each set (from 1, at most {size} in all)"
         );
