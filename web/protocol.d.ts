@@ -77,6 +77,11 @@ refused: string | null, revision: number,
  */
 duration: number, outside_training: Array<string>, 
 /**
+ * Null, or which other view of the move the policy planned it in
+ * (its own frame's path was refused).
+ */
+view: string | null, 
+/**
  * Null, or the largest distance (m) the refinement moved the policy's path.
  */
 refined: number | null, } | Record<symbol, never>);
@@ -94,6 +99,11 @@ refused: string | null, revision: number,
  * As executed (s).
  */
 duration: number, outside_training: Array<string>, 
+/**
+ * Null, or which other view of the move the policy planned it in
+ * (its own frame's path was refused).
+ */
+view: string | null, 
 /**
  * Null, or the largest distance (m) the refinement moved the policy's path.
  */

@@ -37,6 +37,20 @@ enum StackSubcommand {
     Trials(TrialsArgs),
 }
 
+/// How a scene is planned, for `stack` and `stack trials` alike.
+#[derive(clap::Args, Debug)]
+struct PlanningArgs {
+    /// The gripper lets each cube go this far above its place on the column (m;
+    /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
+    #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
+    release_height: f64,
+    /// How many other views of a refused move the policy plans before the
+    /// refinement is asked: 0 to 5 (its mirror image, then turned either way;
+    /// docs/deviations.md, D20).
+    #[arg(long, default_value_t = stack::VIEWS, value_name = "N")]
+    views: usize,
+}
+
 #[derive(clap::Args, Debug)]
 struct TrialsArgs {
     /// Trials (generated scenes).
@@ -59,10 +73,8 @@ struct TrialsArgs {
     /// Where trials.json and the figures go.
     #[arg(long, default_value = "runs/stack-trials")]
     out: PathBuf,
-    /// The gripper lets each cube go this far above its place on the column (m;
-    /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
-    #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
-    release_height: f64,
+    #[command(flatten)]
+    planning: PlanningArgs,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -123,10 +135,8 @@ pub struct StackArgs {
     /// gripper, 1 to 3, finds no cube).
     #[arg(long, value_name = "FAULT")]
     sim_fault: Option<String>,
-    /// The gripper lets each cube go this far above its place on the column (m;
-    /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
-    #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
-    release_height: f64,
+    #[command(flatten)]
+    planning: PlanningArgs,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -213,7 +223,7 @@ fn run_plan(args: StackArgs) -> Result<()> {
     let mut board = Board::new(scene, &source);
     let settings = Settings {
         planner: args.planner,
-        ..settings(args.release_height)?
+        ..settings(&args.planning)?
     };
     let checked = stack::prepare(board.scene(), &policy, &settings);
     let dir = match &args.out {
@@ -285,9 +295,7 @@ fn asked(report: &Report, arm: &ArmChoice, args: &StackArgs) -> Result<bool> {
         say(&line)?;
     }
     let pace = match (arm, args.sim_speed.0) {
-        (ArmChoice::Sim, Some(1.0)) => {
-            " (simulated, in real time; Ctrl-C is the e-stop)".into()
-        }
+        (ArmChoice::Sim, Some(1.0)) => " (simulated, in real time; Ctrl-C is the e-stop)".into(),
         (ArmChoice::Sim, Some(k)) => format!(" (simulated, {k}x real time; Ctrl-C is the e-stop)"),
         (ArmChoice::Sim, None) => " (simulated, as fast as it can)".into(),
         _ => " (Ctrl-C is the e-stop)".into(),
@@ -490,6 +498,9 @@ fn report_lines(report: &Report) -> Vec<String> {
 /// What the checks said of a trajectory, with its notes.
 fn checks(o: &stack::Outcome) -> String {
     let mut notes = Vec::new();
+    if let Some(view) = &o.view {
+        notes.push(format!("planned in another view ({view})"));
+    }
     if let Some(change) = o.refined {
         notes.push(format!("refined: moved up to {:.0} mm", change * 1e3));
     }
@@ -560,7 +571,7 @@ fn run_trials(args: TrialsArgs) -> Result<()> {
         &args.planner,
         args.n,
         args.seed,
-        &settings(args.release_height)?,
+        &settings(&args.planning)?,
         &stop,
         &mut |policy, planner, k| {
             done += 1;
@@ -751,6 +762,11 @@ fn trial_rows() -> Vec<TrialRow> {
             "-".into(),
         ),
         (
+            "of them in another view",
+            |s| of(s.passed_in_another_view, s.passed_alone),
+            "-".into(),
+        ),
+        (
             "trajectories refined",
             |s| format!("{} (in {} trials)", s.refined, s.trials_refined),
             "-".into(),
@@ -779,13 +795,18 @@ fn trial_rows() -> Vec<TrialRow> {
     ]
 }
 
-/// The settings with a release height from the command line.
-fn settings(release_height: f64) -> Result<Settings> {
+/// The settings of the command line's planning flags.
+fn settings(args: &PlanningArgs) -> Result<Settings> {
+    let release_height = args.release_height;
     if !(0.0..=0.05).contains(&release_height) {
         bail!("--release-height {release_height}: expected 0 to 0.05 m");
     }
+    if args.views > stack::VIEWS {
+        bail!("--views {}: expected 0 to {}", args.views, stack::VIEWS);
+    }
     Ok(Settings {
         release_height,
+        views: args.views,
         ..Settings::default()
     })
 }

@@ -81,6 +81,17 @@ pub struct Settings {
     /// false: the DMP's timing stretched evenly until it fits them.
     #[serde(default = "yes")]
     pub retime: bool,
+    /// How many of a refused move's other views (`plan::views`) the policy
+    /// plans before the refinement is asked (D20); 0: its own view only.
+    #[serde(default = "all_views")]
+    pub views: usize,
+}
+
+/// The views `plan::views` gives.
+pub const VIEWS: usize = 9;
+
+fn all_views() -> usize {
+    VIEWS
 }
 
 fn yes() -> bool {
@@ -95,6 +106,7 @@ impl Default for Settings {
             planner: Planner::default(),
             refine: refine::RefineConfig::default(),
             retime: true,
+            views: all_views(),
         }
     }
 }
@@ -118,6 +130,22 @@ pub fn prepare(
         // After a via point the gripper holds the cube on the way to the column.
         let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         let mut verdict = safety::check(t, scene, carried, limits);
+        if verdict.refused.is_some() {
+            // The same move as the policy sees it in its other views: the first that passes.
+            let views = plan::views(&policy.preset, t);
+            for (frame, view) in views.into_iter().take(settings.views) {
+                let other = plan::in_view(t, policy, frame);
+                let checked = safety::check(&other, scene, carried, limits);
+                if checked.refused.is_none() {
+                    *t = Trajectory {
+                        view: Some(view),
+                        ..other
+                    };
+                    verdict = checked;
+                    break;
+                }
+            }
+        }
         if let (Some(why), Planner::Refine) = (verdict.refused.clone(), settings.planner) {
             let preset = &policy.preset;
             let own = task::rollout(preset, t.canonical(preset), policy.controller());
@@ -170,6 +198,9 @@ pub struct Outcome {
     pub time_scale: f64,
     pub duration: f64,
     pub outside_training: Vec<String>,
+    /// Planned in another of the policy's views (`plan::views`): which one.
+    #[serde(default)]
+    pub view: Option<String>,
     /// The refinement replaced the policy's path: the largest distance between
     /// the two (m).
     #[serde(default)]
@@ -247,6 +278,7 @@ pub fn outcomes(checked: &Checked) -> Vec<Outcome> {
             time_scale: v.time_scale,
             duration: v.duration,
             outside_training: t.outside_training.clone(),
+            view: t.view.clone(),
             refined: t.refined.as_ref().map(|r| r.change),
         })
         .collect()

@@ -106,15 +106,14 @@ fn trajectory(
     obstacle: [f64; 3],
     (yaw_from, yaw_to): (f64, f64),
 ) -> Trajectory {
-    let frame = Frame::new(preset, from, to);
-    let mut t = Trajectory {
+    let t = Trajectory {
         label,
         cube,
         to_stack,
         from,
         to,
         obstacle,
-        frame,
+        frame: Frame::new(preset, from, to),
         positions: Vec::new(),
         velocities: Vec::new(),
         yaw: vec![yaw_from, yaw_to],
@@ -122,11 +121,51 @@ fn trajectory(
         l_ar: 0.0,
         final_error: 0.0,
         outside_training: Vec::new(),
+        view: None,
         refined: None,
     };
+    in_view(&t, policy, t.frame)
+}
+
+/// The move of `t` planned by the policy in `frame` (one of its views).
+pub fn in_view(t: &Trajectory, policy: &Policy, frame: Frame) -> Trajectory {
+    let preset = &policy.preset;
+    let mut t = Trajectory { frame, ..t.clone() };
     let scene = t.canonical(preset);
     t.outside_training = outside_training(preset, &scene);
     t.along(&task::rollout(preset, scene, policy.controller()))
+}
+
+/// The turned views aim at a point this far to the side of the goal (m): the
+/// edge of the stacking preset's goal band (+-0.02 m), and twice that (D20).
+pub const VIEW_OFFSETS: [f64; 2] = [0.02, 0.04];
+
+/// The other views of a move, in the order the planner tries them when the
+/// checks refuse its own (D20), each with its description: its mirror image
+/// about the heading, then turned either way by atan(offset / length) for each
+/// of `VIEW_OFFSETS`, unmirrored and mirrored. Each is the same move; only how
+/// the policy sees it differs.
+pub fn views(preset: &Preset, t: &Trajectory) -> Vec<(Frame, String)> {
+    let length = ((t.to[0] - t.from[0]).powi(2) + (t.to[1] - t.from[1]).powi(2)).sqrt();
+    let mut turns = vec![(0.0, true)];
+    for offset in VIEW_OFFSETS {
+        let turn = offset.atan2(length);
+        turns.extend([(turn, false), (-turn, false), (turn, true), (-turn, true)]);
+    }
+    let n = turns.len();
+    turns
+        .into_iter()
+        .enumerate()
+        .map(|(k, (by, mirror))| {
+            let how = match (by == 0.0, mirror) {
+                (true, _) => "mirrored".to_string(),
+                (false, false) => format!("turned {:+.1}°", by.to_degrees()),
+                (false, true) => format!("mirrored, turned {:+.1}°", by.to_degrees()),
+            };
+            let frame = Frame::view(preset, t.from, t.to, by, mirror);
+            (frame, format!("view {} of {n}: {how}", k + 1))
+        })
+        .collect()
 }
 
 /// What of a canonical scene lies outside the preset's training domain.
@@ -195,6 +234,71 @@ mod tests {
         }
         let v = f.vector_to_base([1.0, 0.0, 0.5]);
         assert!((v[0].hypot(v[1]) - 1.0).abs() < 1e-12 && v[2] == 0.5);
+    }
+
+    #[test]
+    fn each_view_is_a_rigid_map_that_keeps_the_move_and_puts_its_goal_where_it_says() {
+        let preset = Preset::shipped("stack").unwrap();
+        let (from, to) = ([0.356, 0.106, 0.277], [0.5, -0.2, 0.107]);
+        let own = Frame::new(&preset, from, to);
+        let t = Trajectory {
+            from,
+            to,
+            frame: own,
+            ..plan(&scene(), &Policy::shipped(), 0.0).trajectories[0].clone()
+        };
+        let views = views(&preset, &t);
+        assert_eq!(views.len(), crate::stack::VIEWS);
+        let dist =
+            |a: [f64; 3], b: [f64; 3]| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+        let (start, own_goal) = (own.to_canonical(from), own.to_canonical(to));
+        let mut sides = Vec::new();
+        for (k, (f, said)) in views.iter().enumerate() {
+            assert!(
+                said.starts_with(&format!("view {} of {}: ", k + 1, views.len())),
+                "{said}"
+            );
+            assert!(dist(f.to_canonical(from), start) < 1e-12, "{said}");
+            let g = f.to_canonical(to);
+            // The same distance and height, to the side the description says.
+            assert!(
+                (dist(g, start) - dist(own_goal, start)).abs() < 1e-12,
+                "{said}"
+            );
+            assert!((g[2] - own_goal[2]).abs() < 1e-12, "{said}");
+            let side = g[1] - start[1];
+            let length = (to[0] - from[0]).hypot(to[1] - from[1]);
+            let aimed = |o: &f64| length * o.atan2(length).sin();
+            let offset = VIEW_OFFSETS
+                .iter()
+                .find(|o| (side.abs() - aimed(o)).abs() < 1e-9);
+            assert!(
+                offset.is_some() || (k == 0 && side.abs() < 1e-12),
+                "{said}: {side}"
+            );
+            assert_eq!(said.contains("mirrored"), f.mirror.is_some(), "{said}");
+            sides.push((f.mirror.is_some(), (side * 1e6).round() as i64));
+            for p in [[0.1, 0.2, 0.3], to, [-1.0, 2.0, 0.0]] {
+                let back = f.to_base(f.to_canonical(p));
+                assert!(dist(back, p) < 1e-12, "{said}: {p:?} -> {back:?}");
+            }
+            // Directions map as points do: a mirror keeps lengths and turns sides.
+            let (p, q) = ([0.3, 0.1, 0.2], [0.31, 0.12, 0.25]);
+            let d = f.vector_to_base(std::array::from_fn(|i| {
+                f.to_canonical(q)[i] - f.to_canonical(p)[i]
+            }));
+            assert!(
+                dist(d, std::array::from_fn(|i| q[i] - p[i])) < 1e-12,
+                "{said}"
+            );
+        }
+        // The mirror of a point beside the move is on its other side.
+        let beside = [from[0] + 0.1, from[1], from[2]];
+        let (a, b) = (own.to_canonical(beside), views[0].0.to_canonical(beside));
+        assert!((a[1] - start[1] + b[1] - start[1]).abs() < 1e-12 && (a[0] - b[0]).abs() < 1e-12);
+        sides.sort();
+        sides.dedup();
+        assert_eq!(sides.len(), views.len(), "no two views alike: {sides:?}");
     }
 
     #[test]

@@ -174,6 +174,7 @@ mod tests {
                 angle: 0.0,
                 from,
                 start: from,
+                mirror: None,
             },
             velocities: vec![[0.0; 3]; positions.len()],
             yaw: vec![0.0; positions.len()],
@@ -182,6 +183,7 @@ mod tests {
             l_ar: 0.0,
             final_error: 0.0,
             outside_training: vec![],
+            view: None,
             refined: None,
         }
     }

@@ -2,13 +2,16 @@
 
 use super::*;
 use crate::arm::sim::{Fault, SimArm};
-use crate::rl::policy::Policy;
+use crate::rl::policy::{Policy, Shipped};
 use crate::stack::proposal::Board;
 
 /// A generated scene whose six trajectories all pass the checks with the shipped policy.
 const CLEAR_SEED: u64 = 2;
 /// One where the cup is too close to a planned path.
 const REFUSED_SEED: u64 = 1;
+/// One where the stacking policy's own frame gives a path the checks refuse
+/// and another view one they pass.
+const VIEWED_SEED: u64 = 4;
 
 /// The policy alone: a refused trajectory refuses the plan.
 fn alone() -> Settings {
@@ -18,10 +21,18 @@ fn alone() -> Settings {
     }
 }
 
+/// The policy alone, each move in its own frame only (no other views).
+fn own_view() -> Settings {
+    Settings {
+        views: 0,
+        ..alone()
+    }
+}
+
 fn run(seed: u64, fault: Option<Fault>) -> (Report, SimArm) {
     let policy = Policy::shipped();
     let mut board = Board::new(StackScene::generate(seed, 0.002), "generated");
-    let checked = prepare(board.scene(), &policy, &alone());
+    let checked = prepare(board.scene(), &policy, &own_view());
     board.confirm(board.revision()).unwrap();
     let scene = board.dispatch().unwrap();
     let mut arm = SimArm::new(fault);
@@ -171,7 +182,7 @@ fn a_fault_stops_the_plan_there_and_the_report_says_what_ran() {
 fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself() {
     let policy = Policy::shipped();
     let scene = StackScene::generate(REFUSED_SEED, 0.002);
-    let before = prepare(&scene, &policy, &alone());
+    let before = prepare(&scene, &policy, &own_view());
     let refused: Vec<usize> = (0..6)
         .filter(|&i| before.verdicts[i].refused.is_some())
         .collect();
@@ -179,7 +190,11 @@ fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself
         !refused.is_empty(),
         "the fixture scene is refused by the policy alone"
     );
-    let after = prepare(&scene, &policy, &Settings::default());
+    let refine = Settings {
+        views: 0,
+        ..Settings::default()
+    };
+    let after = prepare(&scene, &policy, &refine);
     assert_eq!(after.refused().count(), 0, "{:?}", after.refused().next());
     for i in 0..6 {
         let t = &after.plan.trajectories[i];
@@ -208,7 +223,44 @@ fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself
         }
         assert!(t.positions.iter().flatten().all(|x| x.is_finite()));
     }
-    assert_eq!(after, prepare(&scene, &policy, &Settings::default()));
+    assert_eq!(after, prepare(&scene, &policy, &refine));
+}
+
+#[test]
+fn a_move_its_own_frame_refuses_is_planned_in_another_view_and_the_rest_stay_as_they_were() {
+    let policy = Shipped::STACKING.load();
+    let scene = StackScene::generate(VIEWED_SEED, 0.002);
+    let before = prepare(&scene, &policy, &own_view());
+    let after = prepare(&scene, &policy, &alone());
+    assert_eq!(after.refused().count(), 0, "{:?}", after.refused().next());
+    let limits = &Settings::default().limits;
+    let mut viewed = 0;
+    for (i, t) in after.plan.trajectories.iter().enumerate() {
+        let was = &before.plan.trajectories[i];
+        assert!(t.refined.is_none(), "{}", t.label);
+        if before.verdicts[i].refused.is_none() {
+            assert!(
+                t == was,
+                "{}: a move its own frame passes is kept as it was",
+                t.label
+            );
+            continue;
+        }
+        viewed += 1;
+        let view = t.view.as_deref().expect("planned in another view");
+        assert!(view.starts_with("view "), "{view}");
+        assert_ne!(t.frame, was.frame, "{}", t.label);
+        assert_eq!((t.from, t.to, t.obstacle), (was.from, was.to, was.obstacle));
+        let reach = crate::stack::trials::paper::REACH;
+        assert!(t.final_error < reach, "{}: {}", t.label, t.final_error);
+        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+        assert_eq!(safety::check(t, &scene, carried, limits), after.verdicts[i]);
+    }
+    assert!(
+        viewed > 0,
+        "the fixture scene has a move its own frame refuses"
+    );
+    assert!(outcomes(&after).iter().any(|o| o.view.is_some()));
 }
 
 #[test]

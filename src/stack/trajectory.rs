@@ -20,54 +20,73 @@ pub struct Frame {
     pub from: [f64; 3],
     /// The preset's start, where `from` lands.
     pub start: [f64; 3],
+    /// Set for the mirror image of the move: after the rotation the canonical
+    /// frame is reflected in the vertical plane through `start` at this
+    /// heading (rad), the training domain's, which keeps the goal in place.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror: Option<f64>,
 }
 
 impl Frame {
     /// The frame for a trajectory from `from` to `to` under `preset`.
     pub fn new(preset: &Preset, from: [f64; 3], to: [f64; 3]) -> Frame {
+        Frame::view(preset, from, to, 0.0, false)
+    }
+
+    /// Another view of the same move: turned by `turn` (rad) beyond the
+    /// frame of `new`, and mirrored about the training heading when `mirror`.
+    pub fn view(preset: &Preset, from: [f64; 3], to: [f64; 3], turn: f64, mirror: bool) -> Frame {
         let start = preset.task.start;
         let c = preset.task.train.goal_centre;
         let trained = (c[1] - start[1]).atan2(c[0] - start[0]);
         let heading = (to[1] - from[1]).atan2(to[0] - from[0]);
         Frame {
-            angle: trained - heading,
+            angle: trained - heading + turn,
             from,
             start,
+            mirror: mirror.then_some(trained),
         }
     }
 
     pub fn to_canonical(&self, p: [f64; 3]) -> [f64; 3] {
-        let (s, c) = self.angle.sin_cos();
-        let d = [
+        let d = self.vector_to_canonical([
             p[0] - self.from[0],
             p[1] - self.from[1],
             p[2] - self.from[2],
-        ];
-        [
-            self.start[0] + c * d[0] - s * d[1],
-            self.start[1] + s * d[0] + c * d[1],
-            self.start[2] + d[2],
-        ]
+        ]);
+        std::array::from_fn(|i| self.start[i] + d[i])
     }
 
     pub fn to_base(&self, q: [f64; 3]) -> [f64; 3] {
-        let (s, c) = self.angle.sin_cos();
-        let d = [
+        let d = self.vector_to_base([
             q[0] - self.start[0],
             q[1] - self.start[1],
             q[2] - self.start[2],
-        ];
-        [
-            self.from[0] + c * d[0] + s * d[1],
-            self.from[1] - s * d[0] + c * d[1],
-            self.from[2] + d[2],
-        ]
+        ]);
+        std::array::from_fn(|i| self.from[i] + d[i])
     }
 
-    /// Velocities and other directions rotate only.
+    fn vector_to_canonical(&self, v: [f64; 3]) -> [f64; 3] {
+        let (s, c) = self.angle.sin_cos();
+        self.reflect([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+    }
+
+    /// Velocities and other directions rotate (and reflect) only.
     pub fn vector_to_base(&self, v: [f64; 3]) -> [f64; 3] {
+        let v = self.reflect(v);
         let (s, c) = self.angle.sin_cos();
         [c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]]
+    }
+
+    /// The mirror's reflection (its own inverse), or `v` itself.
+    fn reflect(&self, v: [f64; 3]) -> [f64; 3] {
+        match self.mirror {
+            None => v,
+            Some(heading) => {
+                let (s, c) = (2.0 * heading).sin_cos();
+                [c * v[0] + s * v[1], s * v[0] - c * v[1], v[2]]
+            }
+        }
     }
 }
 
@@ -96,6 +115,10 @@ pub struct Trajectory {
     pub final_error: f64,
     /// Where the goal or the cup maps outside the domain the policy was trained on.
     pub outside_training: Vec<String>,
+    /// Set when the checks refused the move as the policy saw it in its own
+    /// frame and it was planned in another view (`plan::views`): which one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
     /// Set when the refinement replaced the policy's own path (`refine`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refined: Option<Refined>,

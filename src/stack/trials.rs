@@ -53,6 +53,9 @@ pub struct TrialPath {
     pub reaching_error: Option<f64>,
     /// It touched the cup (or went below the table).
     pub collided: Option<bool>,
+    /// Planned in another of the policy's views: which one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
     /// The refinement replaced the policy's path: the largest change (m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refined: Option<f64>,
@@ -129,9 +132,12 @@ pub struct Summary {
     #[serde(default)]
     pub trials_refined: usize,
     /// Of every trajectory planned: those the policy's own path passed, with
-    /// no refinement (issue 36).
+    /// no refinement (issue 36), and of them those it planned in another
+    /// view (D20).
     #[serde(default)]
     pub passed_alone: usize,
+    #[serde(default)]
+    pub passed_in_another_view: usize,
     #[serde(default)]
     pub planned: usize,
     /// How far the refinement moved the paths it replaced (m): median, largest.
@@ -256,6 +262,7 @@ pub fn trial(
             l_ar: None,
             reaching_error: None,
             collided: None,
+            view: t.view.clone(),
             refined: t.refined.as_ref().map(|r| r.change),
             duration: v.duration,
         })
@@ -414,6 +421,10 @@ pub fn summarise(policy: &str, planner: Planner, trials: &[Trial]) -> Summary {
         passed_alone: planned
             .iter()
             .filter(|p| p.refused.is_none() && p.refined.is_none())
+            .count(),
+        passed_in_another_view: planned
+            .iter()
+            .filter(|p| p.refused.is_none() && p.refined.is_none() && p.view.is_some())
             .count(),
         planned: planned.len(),
         refined_change_median: (!changes.is_empty()).then(|| median(&changes)),

@@ -1778,12 +1778,13 @@ fn plan_outcome(s: &crate::app::stack::Stack, i: usize) -> (String, Color) {
         (None, None) if s.running && s.measured.get(i).is_some_and(|m| !m.is_empty()) => {
             ("running".into(), Color::Yellow)
         }
-        (None, None) => match &t.refined {
-            Some(r) => (
+        (None, None) => match (&t.refined, &t.view) {
+            (Some(r), _) => (
                 format!("ok, refined (moved up to {:.0} mm)", r.change * 1e3),
                 Color::Cyan,
             ),
-            None => ("ok".into(), Color::Reset),
+            (None, Some(view)) => (format!("ok, in another {view}"), Color::Reset),
+            (None, None) => ("ok".into(), Color::Reset),
         },
     }
 }

@@ -764,6 +764,9 @@ pub enum LineOf {
         /// As executed (s).
         duration: f64,
         outside_training: Vec<String>,
+        /// Null, or which other view of the move the policy planned it in
+        /// (its own frame's path was refused).
+        view: Option<String>,
         /// Null, or the largest distance (m) the refinement moved the policy's path.
         refined: Option<f64>,
     },

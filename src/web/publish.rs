@@ -561,6 +561,7 @@ impl Publisher {
                         revision: s.plan_revision,
                         duration: v.duration,
                         outside_training: t.outside_training.clone(),
+                        view: t.view.clone(),
                         refined: t.refined.as_ref().map(|r| r.change),
                     };
                     Node::new(path.clone(), line(color, opacity, t.label.clone(), of))
