@@ -44,11 +44,13 @@ struct PlanningArgs {
     /// 0 is Algorithm 2 as printed; docs/deviations.md, D12).
     #[arg(long, default_value_t = stack::RELEASE_HEIGHT, value_name = "M")]
     release_height: f64,
-    /// How many other views of a refused move the policy plans before the
-    /// refinement is asked: 0 to 5 (its mirror image, then turned either way;
-    /// docs/deviations.md, D20).
-    #[arg(long, default_value_t = stack::VIEWS, value_name = "N")]
-    views: usize,
+    /// Which of the policy's views of each move is kept (its own frame, its
+    /// mirror image, turned either way; docs/deviations.md, D20): `quickest`
+    /// (the one that passes the checks the arm runs quickest), `first` (its
+    /// own, or the first other that passes where its own is refused) or `own`
+    /// (its own frame only, the paper's).
+    #[arg(long, value_parser = parse_views, default_value = "quickest", value_name = "WHICH")]
+    views: stack::Views,
 }
 
 #[derive(clap::Args, Debug)]
@@ -166,6 +168,15 @@ pub fn parse_planner(text: &str) -> Result<Planner, String> {
         let names: Vec<&str> = Planner::ALL.iter().map(|p| p.name()).collect();
         format!("{}: expected {}", cut(text, MAX_CHARS), names.join(" or "))
     })
+}
+
+/// `--views WHICH`.
+fn parse_views(text: &str) -> Result<stack::Views, String> {
+    let names: Vec<&str> = stack::Views::ALL.iter().map(|v| v.name()).collect();
+    stack::Views::ALL
+        .into_iter()
+        .find(|v| v.name() == text)
+        .ok_or_else(|| format!("{}: expected {}", cut(text, MAX_CHARS), names.join(", ")))
 }
 
 fn fault(text: &str) -> Result<Fault> {
@@ -800,9 +811,6 @@ fn settings(args: &PlanningArgs) -> Result<Settings> {
     let release_height = args.release_height;
     if !(0.0..=0.05).contains(&release_height) {
         bail!("--release-height {release_height}: expected 0 to 0.05 m");
-    }
-    if args.views > stack::VIEWS {
-        bail!("--views {}: expected 0 to {}", args.views, stack::VIEWS);
     }
     Ok(Settings {
         release_height,

@@ -81,17 +81,39 @@ pub struct Settings {
     /// false: the DMP's timing stretched evenly until it fits them.
     #[serde(default = "yes")]
     pub retime: bool,
-    /// How many of a refused move's other views (`plan::views`) the policy
-    /// plans before the refinement is asked (D20); 0: its own view only.
-    #[serde(default = "all_views")]
-    pub views: usize,
+    /// Which of the policy's views of each move is kept (D20).
+    #[serde(default)]
+    pub views: Views,
 }
 
-/// The views `plan::views` gives.
+/// How many other views of a move `plan::views` gives.
 pub const VIEWS: usize = 9;
 
-fn all_views() -> usize {
-    VIEWS
+/// Which of the policy's plans of a move the planner keeps (D20): each view
+/// (`plan::views`) is the same move, seen mirrored or turned.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Views {
+    /// Its own frame only (the paper's).
+    Own,
+    /// Its own frame, or where the checks refuse that, the first other view they pass.
+    First,
+    /// Of its own frame and every other view, the one the checks pass that the
+    /// arm runs quickest.
+    #[default]
+    Quickest,
+}
+
+impl Views {
+    pub const ALL: [Views; 3] = [Views::Own, Views::First, Views::Quickest];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Views::Own => "own",
+            Views::First => "first",
+            Views::Quickest => "quickest",
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -106,7 +128,7 @@ impl Default for Settings {
             planner: Planner::default(),
             refine: refine::RefineConfig::default(),
             retime: true,
-            views: all_views(),
+            views: Views::default(),
         }
     }
 }
@@ -130,20 +152,40 @@ pub fn prepare(
         // After a via point the gripper holds the cube on the way to the column.
         let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         let mut verdict = safety::check(t, scene, carried, limits);
-        if verdict.refused.is_some() {
-            // The same move as the policy sees it in its other views: the first that passes.
-            let views = plan::views(&policy.preset, t);
-            for (frame, view) in views.into_iter().take(settings.views) {
-                let other = plan::in_view(t, policy, frame);
-                let checked = safety::check(&other, scene, carried, limits);
-                if checked.refused.is_none() {
-                    *t = Trajectory {
-                        view: Some(view),
-                        ..other
-                    };
-                    verdict = checked;
-                    break;
-                }
+        let quickest = settings.views == Views::Quickest;
+        if settings.views != Views::Own && (verdict.refused.is_some() || quickest) {
+            // The same move as the policy plans it in its other views (D20).
+            let passing = plan::views(&policy.preset, t)
+                .into_iter()
+                .map(|(frame, view)| Trajectory {
+                    view: Some(view),
+                    ..plan::in_view(t, policy, frame)
+                })
+                .map(|other| {
+                    let checked = safety::check(&other, scene, carried, limits);
+                    (other, checked)
+                })
+                .filter(|(_, checked)| checked.refused.is_none());
+            let own = verdict.refused.is_none().then(|| (t.clone(), verdict.clone()));
+            let chosen = if quickest {
+                // The arm's time as it will be sent: retimed when that passes too.
+                let sent = |(x, v): &(Trajectory, Verdict)| match settings.retime {
+                    true => {
+                        let run = safety::check(&trajectory::retimed(x, limits), scene, carried, limits);
+                        if run.refused.is_none() { run.duration } else { v.duration }
+                    }
+                    false => v.duration,
+                };
+                own.into_iter()
+                    .chain(passing)
+                    .map(|c| (sent(&c), c))
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map(|(_, c)| c)
+            } else {
+                passing.into_iter().next()
+            };
+            if let Some(c) = chosen {
+                (*t, verdict) = c;
             }
         }
         if let (Some(why), Planner::Refine) = (verdict.refused.clone(), settings.planner) {

@@ -24,7 +24,7 @@ fn alone() -> Settings {
 /// The policy alone, each move in its own frame only (no other views).
 fn own_view() -> Settings {
     Settings {
-        views: 0,
+        views: Views::Own,
         ..alone()
     }
 }
@@ -191,7 +191,7 @@ fn refinement_turns_a_refused_trajectory_into_one_that_passes_and_repeats_itself
         "the fixture scene is refused by the policy alone"
     );
     let refine = Settings {
-        views: 0,
+        views: Views::Own,
         ..Settings::default()
     };
     let after = prepare(&scene, &policy, &refine);
@@ -231,7 +231,11 @@ fn a_move_its_own_frame_refuses_is_planned_in_another_view_and_the_rest_stay_as_
     let policy = Shipped::STACKING.load();
     let scene = StackScene::generate(VIEWED_SEED, 0.002);
     let before = prepare(&scene, &policy, &own_view());
-    let after = prepare(&scene, &policy, &alone());
+    let first = Settings {
+        views: Views::First,
+        ..alone()
+    };
+    let after = prepare(&scene, &policy, &first);
     assert_eq!(after.refused().count(), 0, "{:?}", after.refused().next());
     let limits = &Settings::default().limits;
     let mut viewed = 0;
@@ -264,6 +268,31 @@ fn a_move_its_own_frame_refuses_is_planned_in_another_view_and_the_rest_stay_as_
 }
 
 #[test]
+fn the_quickest_view_runs_each_move_no_slower_than_the_first_that_passes() {
+    let policy = Shipped::STACKING.load();
+    let scene = StackScene::generate(VIEWED_SEED, 0.002);
+    let first = Settings {
+        views: Views::First,
+        ..alone()
+    };
+    let (first, quickest) = (
+        prepare(&scene, &policy, &first),
+        prepare(&scene, &policy, &alone()),
+    );
+    assert_eq!(quickest.refused().count(), 0);
+    let limits = &Settings::default().limits;
+    let mut quicker = 0;
+    for (i, t) in quickest.plan.trajectories.iter().enumerate() {
+        let (q, f) = (&quickest.verdicts[i], &first.verdicts[i]);
+        assert!(q.duration <= f.duration + 1e-12, "{}: {} > {}", t.label, q.duration, f.duration);
+        quicker += usize::from(q.duration < f.duration - 1e-3);
+        let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
+        assert_eq!(&safety::check(t, &scene, carried, limits), q, "{}", t.label);
+    }
+    assert!(quicker > 0, "some move is quicker in another view");
+}
+
+#[test]
 fn a_scene_no_planner_can_solve_is_refused_with_both_reasons() {
     // No path can start at HOME (0.277 m) under a 0.2 m ceiling.
     let mut settings = Settings::default();
@@ -293,10 +322,10 @@ fn the_retimed_paths_keep_their_ends_and_run_faster_than_the_stretched_ones() {
         &policy,
         &Settings {
             retime: false,
-            ..alone()
+            ..own_view()
         },
     );
-    let retimed = prepare(&scene, &policy, &alone());
+    let retimed = prepare(&scene, &policy, &own_view());
     for (a, b) in stretched
         .plan
         .trajectories
