@@ -87,7 +87,7 @@ pub struct Settings {
 }
 
 /// How many other views of a move `plan::views` gives.
-pub const VIEWS: usize = 9;
+pub const VIEWS: usize = 13;
 
 /// Which of the policy's plans of a move the planner keeps (D20): each view
 /// (`plan::views`) is the same move, seen mirrored or turned.

@@ -138,7 +138,7 @@ pub fn in_view(t: &Trajectory, policy: &Policy, frame: Frame) -> Trajectory {
 
 /// The turned views aim at a point this far to the side of the goal (m): the
 /// edge of the stacking preset's goal band (+-0.02 m), and twice that (D20).
-pub const VIEW_OFFSETS: [f64; 2] = [0.02, 0.04];
+pub const VIEW_OFFSETS: [f64; 3] = [0.02, 0.04, 0.06];
 
 /// The other views of a move, in the order the planner tries them when the
 /// checks refuse its own (D20), each with its description: its mirror image
