@@ -89,6 +89,11 @@ fn bad_flags_are_clear_errors_and_the_flag_form_of_stack_still_parses() {
     assert!(!ok && err.contains("--arm ur5"), "{err}");
     let (ok, _, err) = trials(&["--n", "1", "--policy", "no-such.json"], tmp.path());
     assert!(!ok && err.contains("no-such.json"), "{err}");
+    let (ok, _, err) = trials(&["--n", "1", "--views", "sideways"], tmp.path());
+    assert!(
+        !ok && err.contains("sideways: expected own, first, quickest"),
+        "{err}"
+    );
     // Flags of the one-scene form do not mix with the subcommand.
     let (ok, _, _) = common::ibcdmp(["stack", "--generate", "2", "trials"]);
     assert!(!ok);

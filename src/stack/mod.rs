@@ -166,13 +166,21 @@ pub fn prepare(
                     (other, checked)
                 })
                 .filter(|(_, checked)| checked.refused.is_none());
-            let own = verdict.refused.is_none().then(|| (t.clone(), verdict.clone()));
+            let own = verdict
+                .refused
+                .is_none()
+                .then(|| (t.clone(), verdict.clone()));
             let chosen = if quickest {
                 // The arm's time as it will be sent: retimed when that passes too.
                 let sent = |(x, v): &(Trajectory, Verdict)| match settings.retime {
                     true => {
-                        let run = safety::check(&trajectory::retimed(x, limits), scene, carried, limits);
-                        if run.refused.is_none() { run.duration } else { v.duration }
+                        let run =
+                            safety::check(&trajectory::retimed(x, limits), scene, carried, limits);
+                        if run.refused.is_none() {
+                            run.duration
+                        } else {
+                            v.duration
+                        }
                     }
                     false => v.duration,
                 };

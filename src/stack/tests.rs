@@ -284,7 +284,13 @@ fn the_quickest_view_runs_each_move_no_slower_than_the_first_that_passes() {
     let mut quicker = 0;
     for (i, t) in quickest.plan.trajectories.iter().enumerate() {
         let (q, f) = (&quickest.verdicts[i], &first.verdicts[i]);
-        assert!(q.duration <= f.duration + 1e-12, "{}: {} > {}", t.label, q.duration, f.duration);
+        assert!(
+            q.duration <= f.duration + 1e-12,
+            "{}: {} > {}",
+            t.label,
+            q.duration,
+            f.duration
+        );
         quicker += usize::from(q.duration < f.duration - 1e-3);
         let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         assert_eq!(&safety::check(t, &scene, carried, limits), q, "{}", t.label);
