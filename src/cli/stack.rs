@@ -510,7 +510,7 @@ fn report_lines(report: &Report) -> Vec<String> {
 fn checks(o: &stack::Outcome) -> String {
     let mut notes = Vec::new();
     if let Some(view) = &o.view {
-        notes.push(format!("planned in another view ({view})"));
+        notes.push(format!("planned in {view}"));
     }
     if let Some(change) = o.refined {
         notes.push(format!("refined: moved up to {:.0} mm", change * 1e3));
