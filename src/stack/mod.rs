@@ -152,49 +152,8 @@ pub fn prepare(
         // After a via point the gripper holds the cube on the way to the column.
         let carried = t.to_stack.then(|| scene.cube(t.cube).edge);
         let mut verdict = safety::check(t, scene, carried, limits);
-        let quickest = settings.views == Views::Quickest;
-        if settings.views != Views::Own && (verdict.refused.is_some() || quickest) {
-            // The same move as the policy plans it in its other views (D20).
-            let passing = plan::views(&policy.preset, t)
-                .into_iter()
-                .map(|(frame, view)| Trajectory {
-                    view: Some(view),
-                    ..plan::in_view(t, policy, frame)
-                })
-                .map(|other| {
-                    let checked = safety::check(&other, scene, carried, limits);
-                    (other, checked)
-                })
-                .filter(|(_, checked)| checked.refused.is_none());
-            let own = verdict
-                .refused
-                .is_none()
-                .then(|| (t.clone(), verdict.clone()));
-            let chosen = if quickest {
-                // The arm's time as it will be sent: retimed when that passes too.
-                let sent = |(x, v): &(Trajectory, Verdict)| match settings.retime {
-                    true => {
-                        let run =
-                            safety::check(&trajectory::retimed(x, limits), scene, carried, limits);
-                        if run.refused.is_none() {
-                            run.duration
-                        } else {
-                            v.duration
-                        }
-                    }
-                    false => v.duration,
-                };
-                own.into_iter()
-                    .chain(passing)
-                    .map(|c| (sent(&c), c))
-                    .min_by(|a, b| a.0.total_cmp(&b.0))
-                    .map(|(_, c)| c)
-            } else {
-                passing.into_iter().next()
-            };
-            if let Some(c) = chosen {
-                (*t, verdict) = c;
-            }
+        if let Some((view, checked)) = other_view(t, &verdict, scene, carried, policy, settings) {
+            (*t, verdict) = (view, checked);
         }
         if let (Some(why), Planner::Refine) = (verdict.refused.clone(), settings.planner) {
             let preset = &policy.preset;
@@ -212,18 +171,77 @@ pub fn prepare(
                 }
             }
         }
-        if settings.retime && verdict.refused.is_none() {
-            // Kept only if what the arm will get passes every check too.
-            let run = trajectory::retimed(t, limits);
-            let checked = safety::check(&run, scene, carried, limits);
-            if checked.refused.is_none() {
-                *t = run;
-                verdict = checked;
+        if verdict.refused.is_none() {
+            if let Some((run, checked)) = sent(t, scene, carried, settings) {
+                (*t, verdict) = (run, checked);
             }
         }
         verdicts.push(verdict);
     }
     Checked { plan, verdicts }
+}
+
+/// The move of `t` as the policy plans it in another view (D20), when the
+/// settings would rather have it than `t` (checked: `verdict`): under
+/// `Views::First` the first that passes if `t` does not; under
+/// `Views::Quickest` the one that passes that the arm runs quickest, if that
+/// is not `t`.
+fn other_view(
+    t: &Trajectory,
+    verdict: &Verdict,
+    scene: &StackScene,
+    carried: Option<f64>,
+    policy: &crate::rl::policy::Policy,
+    settings: &Settings,
+) -> Option<(Trajectory, Verdict)> {
+    let quickest = match settings.views {
+        Views::Own => return None,
+        Views::First if verdict.refused.is_none() => return None,
+        Views::First => false,
+        Views::Quickest => true,
+    };
+    let mut passing = plan::views(&policy.preset, t)
+        .into_iter()
+        .map(|(frame, view)| Trajectory {
+            view: Some(view),
+            ..plan::in_view(t, policy, frame)
+        })
+        .map(|other| {
+            let checked = safety::check(&other, scene, carried, &settings.limits);
+            (other, checked)
+        })
+        .filter(|(_, checked)| checked.refused.is_none());
+    if !quickest {
+        return passing.next();
+    }
+    // The arm's time as it will be sent.
+    let time = |(x, v): &(Trajectory, Verdict)| {
+        sent(x, scene, carried, settings).map_or(v.duration, |(_, run)| run.duration)
+    };
+    let own = verdict
+        .refused
+        .is_none()
+        .then(|| time(&(t.clone(), verdict.clone())));
+    let (best, fastest) = passing
+        .map(|c| (time(&c), c))
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    own.is_none_or(|o| best < o).then_some(fastest)
+}
+
+/// A passing `t` as the arm will get it: retimed to run as fast as the limits
+/// allow along it (D15), if that passes every check too.
+fn sent(
+    t: &Trajectory,
+    scene: &StackScene,
+    carried: Option<f64>,
+    settings: &Settings,
+) -> Option<(Trajectory, Verdict)> {
+    if !settings.retime {
+        return None;
+    }
+    let run = trajectory::retimed(t, &settings.limits);
+    let checked = safety::check(&run, scene, carried, &settings.limits);
+    checked.refused.is_none().then_some((run, checked))
 }
 
 /// What happened to one trajectory.
