@@ -446,14 +446,7 @@ impl Scratch {
         };
         // What the table explains is no object's.
         match &model {
-            Some(m) => {
-                let mut explained = m.explained();
-                for (k, p) in (0u32..).zip(raw.chunks_exact(3)) {
-                    if !explained.explains([p[0], p[1], p[2]]) {
-                        self.open.push(k);
-                    }
-                }
-            }
+            Some(m) => m.explained().unexplained(raw, &mut self.open),
             None => self.open.extend(0..width * height),
         }
         let gains = model
@@ -658,26 +651,24 @@ const CUP_BORDER: f64 = 0.5;
 
 /// Blur and JPEG leave a grey ring round a cube, of the cup's colour: the
 /// cup's pixels within this many of a cube's are not the cup's.
-const FRINGE: i64 = 2;
+const FRINGE: usize = 2;
 
 fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
     let classes = &s.classes;
-    let is_cube = |x: i64, y: i64| {
-        x >= 0
-            && y >= 0
-            && x < width as i64
-            && y < height as i64
-            && (1..=3).contains(&classes[y as usize * width + x as usize])
+    let near_a_cube = |k: u32| {
+        let (x, y) = (k as usize % width, k as usize / width);
+        let xs = x.saturating_sub(FRINGE)..(x + FRINGE + 1).min(width);
+        (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height)).any(|y| {
+            classes[y * width + xs.start..y * width + xs.end]
+                .iter()
+                .any(|c| (1..=3).contains(c))
+        })
     };
     let fringe: Vec<u32> = s
         .open
         .iter()
         .copied()
-        .filter(|&k| classes[k as usize] == 4)
-        .filter(|&k| {
-            let (x, y) = ((k as usize % width) as i64, (k as usize / width) as i64);
-            (-FRINGE..=FRINGE).any(|dy| (-FRINGE..=FRINGE).any(|dx| is_cube(x + dx, y + dy)))
-        })
+        .filter(|&k| classes[k as usize] == 4 && near_a_cube(k))
         .collect();
     for k in fringe {
         s.classes[k as usize] = 0;

@@ -27,7 +27,11 @@ pub(super) struct RimFit {
 }
 
 /// The search: from `start` (m, on the table) over a square `reach` wide
-/// each side, on a grid of `step`, then finer about the best.
+/// each side, on a grid of `step`, then finer about the best. Each grid's
+/// places are scored nearest its middle first: the best is usually near, and
+/// its score bounds the others' early (`score` stops once a place cannot
+/// win). Of places that score alike the first in the grid's raster order
+/// wins, as when the grid is scanned in that order.
 pub(super) fn search(
     image: &RgbImage,
     camera: &Camera,
@@ -46,18 +50,25 @@ pub(super) fn search(
     for (reach, step) in [(0.04f64, 0.004f64), (0.004, 0.0005), (0.0005, 0.0001)] {
         let centre = best.1;
         let n = (reach / step).round() as i32;
-        for i in -n..=n {
-            for j in -n..=n {
-                let at = [centre[0] + i as f64 * step, centre[1] + j as f64 * step];
-                if let Some((score, _)) = score(image, &view, &circle, at, best.0) {
-                    if score > best.0 {
-                        best = (score, at);
-                    }
+        let mut grid: Vec<(i32, i32)> = (-n..=n)
+            .flat_map(|i| (-n..=n).map(move |j| (i, j)))
+            .collect();
+        grid.sort_by_key(|&(i, j)| i * i + j * j);
+        // The best's place in raster order; none while no place of this grid beat the last's.
+        let mut best_order: Option<i32> = None;
+        for (i, j) in grid {
+            let order = (i + n) * (2 * n + 1) + j + n;
+            let wins_ties = best_order.is_some_and(|b| order < b);
+            let at = [centre[0] + i as f64 * step, centre[1] + j as f64 * step];
+            if let Some((score, _)) = score(image, &view, &circle, at, best.0, wins_ties) {
+                if score > best.0 || (wins_ties && score == best.0) {
+                    best = (score, at);
+                    best_order = Some(order);
                 }
             }
         }
     }
-    let (_, support) = score(image, &view, &circle, best.1, f64::MIN)?;
+    let (_, support) = score(image, &view, &circle, best.1, f64::MIN, false)?;
     (best.0 > f64::MIN).then_some(RimFit {
         centre: best.1,
         support,
@@ -66,23 +77,26 @@ pub(super) fn search(
 
 /// The mean change across the rim at `centre` (capped), and the share of
 /// its points on an edge; none as soon as the mean cannot be more than
-/// `beat` (each point adds at most `CAP`; the sums are whole numbers, so
-/// the bound is exact): the search only asks whether a place is better.
+/// `beat` (or as much, when `wins_ties`): the search only asks whether a
+/// place is better.
 fn score(
     image: &RgbImage,
     view: &PlaneView,
     circle: &[[f64; 2]],
     centre: [f64; 2],
     beat: f64,
+    wins_ties: bool,
 ) -> Option<(f64, f64)> {
     let mut projected = [None; POINTS];
     for (to, p) in projected.iter_mut().zip(circle) {
         *to = view.project([centre[0] + p[0], centre[1] + p[1]]);
     }
-    let (mut sum, mut on_edge) = (0.0, 0usize);
     let n = projected.len();
+    let losing = losing_sum(beat, wins_ties, n);
+    let (mut sum, mut on_edge) = (0.0, 0usize);
     for k in 0..n {
-        if (sum + CAP * (n - k) as f64) / n as f64 <= beat {
+        // Each point left adds at most `CAP`.
+        if sum + CAP * (n - k) as f64 <= losing {
             return None;
         }
         let (Some(before), Some(p), Some(after)) = (
@@ -92,20 +106,60 @@ fn score(
         ) else {
             continue;
         };
-        // Across the ellipse: perpendicular to its tangent.
-        let (tx, ty) = (after[0] - before[0], after[1] - before[1]);
-        let len = tx.hypot(ty);
-        if len <= 0.0 {
-            continue;
+        if let Some(change) = change_at(image, before, p, after) {
+            sum += change.min(CAP);
+            on_edge += (change >= EDGE) as usize;
         }
-        let normal = [ty / len, -tx / len];
-        let Some(change) = change_across(image, p, normal) else {
-            continue;
-        };
-        sum += change.min(CAP);
-        on_edge += (change >= EDGE) as usize;
     }
     Some((sum / n as f64, on_edge as f64 / n as f64))
+}
+
+/// The largest sum of `n` points' changes whose mean does not beat `beat`
+/// (is not more, or less when it `wins_ties`); -1 for none. The sums are
+/// whole numbers, so a sum loses exactly when it is at most this: a
+/// comparison a point instead of a division.
+fn losing_sum(beat: f64, wins_ties: bool, n: usize) -> f64 {
+    let loses = |sum: f64| {
+        let mean = sum / n as f64;
+        mean < beat || (mean == beat && !wins_ties)
+    };
+    let most = CAP * n as f64;
+    let mut sum = (beat * n as f64).floor().clamp(-1.0, most);
+    while sum < most && loses(sum + 1.0) {
+        sum += 1.0;
+    }
+    while sum >= 0.0 && !loses(sum) {
+        sum -= 1.0;
+    }
+    sum
+}
+
+/// The change across the ellipse at `p`, perpendicular to its tangent (from
+/// the point `before` to the point `after`).
+fn change_at(image: &RgbImage, before: [f64; 2], p: [f64; 2], after: [f64; 2]) -> Option<f64> {
+    let (tx, ty) = (after[0] - before[0], after[1] - before[1]);
+    // 1.5 px either side of `p` along the normal.
+    let sides = |len: f64| {
+        let normal = [ty / len, -tx / len];
+        [1.5, -1.5].map(|d| [p[0] + d * normal[0], p[1] + d * normal[1]])
+    };
+    // The square root of the sum is a few units in the last place off
+    // `hypot` (a call a point: a fifth of the search), which moves the sides
+    // by far less than 1e-9 px: only a side that near a pixel's edge needs `hypot`.
+    let quick = (tx * tx + ty * ty).sqrt();
+    let near_an_edge = |v: f64| {
+        let fraction = (v - v as i64 as f64).abs();
+        !(1e-9..1.0 - 1e-9).contains(&fraction)
+    };
+    let mut at = sides(quick);
+    if !(quick > 1e-100) || at.iter().flatten().any(|&v| near_an_edge(v)) {
+        let len = tx.hypot(ty);
+        if len <= 0.0 {
+            return None;
+        }
+        at = sides(len);
+    }
+    change_between(image, at[0], at[1])
 }
 
 /// The rim's plane z = `rim` as the camera sees it: `Camera::project` of
@@ -149,17 +203,16 @@ impl PlaneView {
     }
 }
 
-/// The colour's change between 1.5 px either side of `p` along `normal`.
-fn change_across(image: &RgbImage, p: [f64; 2], normal: [f64; 2]) -> Option<f64> {
+/// The colour's change between the pixels at `a` and `b`, when both are in the frame.
+fn change_between(image: &RgbImage, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
     let (width, height) = (image.width() as usize, image.height() as usize);
     let raw = image.as_raw();
-    let at = |d: f64| {
-        let (x, y) = (p[0] + d * normal[0], p[1] + d * normal[1]);
+    let at = |[x, y]: [f64; 2]| {
         (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64).then(|| {
             let k = 3 * (y as usize * width + x as usize);
             [raw[k], raw[k + 1], raw[k + 2]]
         })
     };
-    let (a, b) = (at(1.5)?, at(-1.5)?);
+    let (a, b) = (at(a)?, at(b)?);
     Some((0..3).map(|c| (a[c] as f64 - b[c] as f64).abs()).sum())
 }

@@ -54,17 +54,22 @@ fn bin(v: f32) -> usize {
     ((v * BINS as f32) as usize).min(BINS - 1)
 }
 
-/// The centre of the fullest cell of a 2-D histogram, smoothed over 3x3.
+/// The centre of the fullest cell of a 2-D histogram, smoothed over 3x3 (the
+/// first such cell in raster order). The 3x3 sums are row sums of column
+/// sums: whole numbers, so the same as summed cell by cell.
 fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
+    // Per cell, itself and its neighbours above and below.
+    let mut columns = vec![0u32; BINS * BINS];
+    for i in 1..BINS - 1 {
+        for j in 0..BINS {
+            columns[i * BINS + j] = (i - 1..=i + 1).map(|r| histogram[r * BINS + j]).sum();
+        }
+    }
     let mut best = (0, 0usize);
     for i in 1..BINS - 1 {
+        let row = &columns[i * BINS..(i + 1) * BINS];
         for j in 1..BINS - 1 {
-            let mut n = 0;
-            for di in 0..3 {
-                for dj in 0..3 {
-                    n += histogram[(i + di - 1) * BINS + j + dj - 1];
-                }
-            }
+            let n = row[j - 1] + row[j] + row[j + 1];
             if n > best.0 {
                 best = (n, i * BINS + j);
             }
@@ -86,27 +91,45 @@ impl TableModel {
     pub fn estimate(image: &RgbImage) -> Option<TableModel> {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
-        let sample = || {
-            (0..h).step_by(STRIDE).flat_map(move |y| {
+        let sample: Vec<([f32; 2], u32)> = (0..h)
+            .step_by(STRIDE)
+            .flat_map(|y| {
                 (0..w)
                     .step_by(STRIDE)
                     .filter_map(move |x| chroma_of(pixel(raw, w, x, y)))
             })
-        };
+            .collect();
         let mut histogram = vec![0u32; BINS * BINS];
-        for (c, _) in sample() {
+        for (c, _) in &sample {
             histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
         }
         let (centre, _) = mode(&histogram)?;
-        let near: Vec<([f32; 2], u32)> = sample()
+        let near: Vec<([f32; 2], u32)> = sample
+            .into_iter()
             .filter(|(c, _)| (c[0] - centre[0]).abs() < 0.05 && (c[1] - centre[1]).abs() < 0.05)
             .collect();
         let chroma = [0, 1].map(|k| median(near.iter().map(|(c, _)| c[k]).collect()));
         let spread = [0, 1]
             .map(|k| 1.4826 * median(near.iter().map(|(c, _)| (c[k] - chroma[k]).abs()).collect()));
-        let mut sums: Vec<f32> = near.iter().map(|&(_, s)| s as f32).collect();
-        let last = sums.len() as f64 - 1.0;
-        let mut at = |q: f64| nth(&mut sums, (last * q) as usize);
+        // The brightnesses are whole numbers: their order statistics by counting.
+        let mut counts = [0u32; 3 * 255 + 1];
+        for &(_, sum) in &near {
+            counts[sum as usize] += 1;
+        }
+        let last = near.len() as f64 - 1.0;
+        let at = |q: f64| {
+            let k = (last * q) as usize;
+            let mut seen = 0usize;
+            (k < near.len()).then(|| {
+                counts
+                    .iter()
+                    .position(|&n| {
+                        seen += n as usize;
+                        seen > k
+                    })
+                    .expect("k within the counts") as f32
+            })
+        };
         let brightness = [at(0.5)?, at(0.95)?];
         Some(TableModel::new(chroma, spread, brightness))
     }
@@ -137,12 +160,19 @@ impl TableModel {
     }
 
     /// `explains` for a frame's every pixel, worked out per brightness.
-    pub fn explained(&self) -> Explained<'_> {
-        Explained {
-            model: self,
-            rows: vec![Row::default(); 3 * 255 + 1],
-            spans: Vec::new(),
-        }
+    pub fn explained(&self) -> Explained {
+        // An empty run, for the reds no run takes to look at.
+        let mut spans = vec![[1, 0]];
+        let rows = (0..=3 * 255)
+            .map(|sum| {
+                if sum < DARK {
+                    Row::default()
+                } else {
+                    self.runs(sum, &mut spans)
+                }
+            })
+            .collect();
+        Explained { rows, spans }
     }
 
     /// The light's colour as gains per channel (brightness kept): the mode
@@ -175,11 +205,10 @@ impl TableModel {
 /// at one brightness the test is a distance from the table's chromaticity
 /// along red and along blue, each growing either side of its least, so it
 /// takes a run of reds and, for each, a run of blues. Each brightness's runs
-/// are found with the test itself when a pixel of it is first asked about,
-/// so the same pixels are taken, to the bit, for a few operations each.
-pub struct Explained<'a> {
-    model: &'a TableModel,
-    /// Per brightness: its runs, once found.
+/// are found with the test itself, so the same pixels are taken, to the
+/// bit, for a few operations each.
+pub struct Explained {
+    /// Per brightness: its runs.
     rows: Vec<Row>,
     /// Each red's run of blues, lowest and highest taken.
     spans: Vec<[u8; 2]>,
@@ -187,43 +216,50 @@ pub struct Explained<'a> {
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Row {
-    found: bool,
     /// The lowest red taken, how many reds from it, where their blues start in `spans`.
     red: u32,
     reds: u32,
     at: u32,
 }
 
-impl Explained<'_> {
-    /// `TableModel::explains(p)`.
+impl Explained {
+    /// `TableModel::explains(p)`, without a branch on the pixel (a frame's
+    /// pixels take both ways unpredictably).
     #[inline]
-    pub fn explains(&mut self, p: [u8; 3]) -> bool {
+    pub fn explains(&self, p: [u8; 3]) -> bool {
         let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-        if sum < DARK {
-            return true;
-        }
-        let mut row = self.rows[sum as usize];
-        if !row.found {
-            row = self.find(sum);
-            self.rows[sum as usize] = row;
-        }
+        let row = self.rows[sum as usize];
         let red = (p[0] as u32).wrapping_sub(row.red);
-        if red >= row.reds {
-            return false;
-        }
-        let [low, high] = self.spans[(row.at + red) as usize];
-        (low..=high).contains(&p[2])
+        let taken = red < row.reds;
+        // A red no run takes looks at the empty run at 0.
+        let [low, high] = self.spans[(if taken { row.at + red } else { 0 }) as usize];
+        (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
     }
 
-    /// The runs at brightness `sum`, as `explains` computes its test.
-    #[cold]
-    fn find(&mut self, sum: u32) -> Row {
-        let m = self.model;
+    /// The positions of the pixels of `rgb` the table does not explain, added
+    /// to `open`.
+    pub fn unexplained(&self, rgb: &[u8], open: &mut Vec<u32>) {
+        for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
+            // A bit a pixel, set when not explained: no branch on the pixel.
+            let mut unexplained = 0u64;
+            for (bit, p) in pixels.chunks_exact(3).enumerate() {
+                unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
+            }
+            while unexplained != 0 {
+                open.push(first + unexplained.trailing_zeros());
+                unexplained &= unexplained - 1;
+            }
+        }
+    }
+}
+
+impl TableModel {
+    /// The runs at brightness `sum` (their blues added to `spans`), as
+    /// `explains` computes its test.
+    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>) -> Row {
+        let m = self;
         let s = sum as f32;
-        let none = Row {
-            found: true,
-            ..Row::default()
-        };
+        let none = Row::default();
         if s > m.brightest {
             return none;
         }
@@ -266,9 +302,8 @@ impl Explained<'_> {
         while high_red < top && takes(term(high_red + 1, 0), nearest_blue) {
             high_red += 1;
         }
-        let at = self.spans.len();
-        self.spans
-            .resize(at + (high_red - low_red + 1) as usize, [0, 0]);
+        let at = spans.len();
+        spans.resize(at + (high_red - low_red + 1) as usize, [0, 0]);
         let (mut low, mut high) = (blue, blue);
         let nearest = term(red, 0);
         while low > 0 && takes(nearest, term(low - 1, 1)) {
@@ -277,7 +312,6 @@ impl Explained<'_> {
         while high < top && takes(nearest, term(high + 1, 1)) {
             high += 1;
         }
-        let spans = &mut self.spans;
         let mut run = |reds: &mut dyn Iterator<Item = u32>| {
             let (mut low, mut high) = (low, high);
             for r in reds {
@@ -294,7 +328,6 @@ impl Explained<'_> {
         run(&mut (red..=high_red));
         run(&mut (low_red..red).rev());
         Row {
-            found: true,
             red: low_red,
             reds: high_red - low_red + 1,
             at: at as u32,
@@ -362,7 +395,7 @@ mod tests {
         ];
         for image in &frames {
             let model = TableModel::estimate(image).expect("a table");
-            let mut explained = model.explained();
+            let explained = model.explained();
             let mut taken = 0usize;
             for k in 0..1u32 << 24 {
                 let p = [(k >> 16) as u8, (k >> 8) as u8, k as u8];
