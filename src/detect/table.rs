@@ -163,7 +163,7 @@ impl TableModel {
     pub fn explained(&self) -> Explained {
         // An empty run, for the reds no run takes to look at.
         let mut spans = vec![[1, 0]];
-        let rows = (0..=3 * 255)
+        let rows: Vec<Row> = (0..=3 * 255)
             .map(|sum| {
                 if sum < DARK {
                     Row::default()
@@ -172,7 +172,10 @@ impl TableModel {
                 }
             })
             .collect();
-        Explained { rows, spans }
+        Explained {
+            rows: rows.try_into().expect("a row a brightness"),
+            spans,
+        }
     }
 
     /// The light's colour as gains per channel (brightness kept): the mode
@@ -208,8 +211,8 @@ impl TableModel {
 /// are found with the test itself, so the same pixels are taken, to the
 /// bit, for a few operations each.
 pub struct Explained {
-    /// Per brightness: its runs.
-    rows: Vec<Row>,
+    /// Per brightness: its runs (an array: every r + g + b indexes it unchecked).
+    rows: Box<[Row; 3 * 255 + 1]>,
     /// Each red's run of blues, lowest and highest taken.
     spans: Vec<[u8; 2]>,
 }
@@ -270,7 +273,7 @@ impl TableModel {
             let d = ((v as f32 / s - m.chroma[k]).abs() / (m.reach[k] + noise)) as f64;
             d * d
         };
-        let takes = |a: f64, b: f64| ((a + b).sqrt() as f32) <= 1.0;
+        let takes = |a: f64, b: f64| a + b <= TAKEN;
         // The least is next to where the chromaticity passes the table's.
         let least = |k: usize| {
             let past = |v: u32| v as f32 / s - m.chroma[k] > 0.0;
@@ -312,14 +315,17 @@ impl TableModel {
         while high < top && takes(nearest, term(high + 1, 1)) {
             high += 1;
         }
+        // Every red's run lies within the nearest red's.
+        let blues: Vec<f64> = (low..=high).map(|b| term(b, 1)).collect();
+        let blue_term = |b: u32| blues[(b - low) as usize];
         let mut run = |reds: &mut dyn Iterator<Item = u32>| {
             let (mut low, mut high) = (low, high);
             for r in reds {
                 let a = term(r, 0);
-                while !takes(a, term(low, 1)) {
+                while !takes(a, blue_term(low)) {
                     low += 1;
                 }
-                while !takes(a, term(high, 1)) {
+                while !takes(a, blue_term(high)) {
                     high -= 1;
                 }
                 spans[at + (r - low_red) as usize] = [low as u8, high as u8];
@@ -334,6 +340,11 @@ impl TableModel {
         }
     }
 }
+
+/// The largest square that `hypot` takes to at most 1: the f64 whose square
+/// root, rounded to f32, is 1.0 (sqrt and the rounding keep order, so a sum
+/// of squares is taken exactly when it is at most this).
+const TAKEN: f64 = f64::from_bits(0x3ff0_0000_2000_0011);
 
 /// `a.hypot(b)` as glibc's `hypotf` computes it (the square root of the
 /// sum in f64, rounded once to f32; the same to the bit on 2e8 random
@@ -385,6 +396,13 @@ const WHITE_BRIGHTNESS: f32 = 0.6;
 mod tests {
     use super::*;
     use crate::detect::{field, render};
+
+    #[test]
+    fn taken_is_the_largest_square_hypot_takes() {
+        let hypot_takes = |x: f64| (x.sqrt() as f32) <= 1.0;
+        assert!(hypot_takes(TAKEN));
+        assert!(!hypot_takes(f64::from_bits(TAKEN.to_bits() + 1)));
+    }
 
     #[test]
     fn the_runs_by_brightness_take_every_colour_the_test_takes() {
