@@ -214,5 +214,6 @@ fn change_between(image: &RgbImage, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
         })
     };
     let (a, b) = (at(a)?, at(b)?);
-    Some((0..3).map(|c| (a[c] as f64 - b[c] as f64).abs()).sum())
+    // In whole numbers: the same sum.
+    Some((0..3).map(|c| a[c].abs_diff(b[c]) as u32).sum::<u32>() as f64)
 }

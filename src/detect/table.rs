@@ -234,8 +234,8 @@ impl Explained {
         let row = self.rows[sum as usize];
         let red = (p[0] as u32).wrapping_sub(row.red);
         let taken = red < row.reds;
-        // A red no run takes looks at the empty run at 0.
-        let [low, high] = self.spans[(if taken { row.at + red } else { 0 }) as usize];
+        // A red no run takes looks at the empty run at 0 (a product, not a branch).
+        let [low, high] = self.spans[(row.at.wrapping_add(red) * taken as u32) as usize];
         (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
     }
 
