@@ -10,8 +10,9 @@
 use super::camera::Camera;
 use image::RgbImage;
 
-/// Points along the rim.
+/// Points along the rim (`avx2::score` takes four at a time).
 const POINTS: usize = 64;
+const _: () = assert!(POINTS % 4 == 0);
 /// A point is on an edge when the colour across it changes by this much
 /// (the sum over the channels, of 765, across 3 px).
 const EDGE: f64 = 24.0;
@@ -39,12 +40,7 @@ pub(super) fn search(
     rim: f64,
     radius: f64,
 ) -> Option<RimFit> {
-    let circle: Vec<[f64; 2]> = (0..POINTS)
-        .map(|k| {
-            let (s, c) = (k as f64 * std::f64::consts::TAU / POINTS as f64).sin_cos();
-            [radius * c, radius * s]
-        })
-        .collect();
+    let circle = circle(radius);
     let view = PlaneView::new(camera, rim);
     let mut best = (f64::MIN, start);
     for (reach, step) in [(0.04f64, 0.004f64), (0.004, 0.0005), (0.0005, 0.0001)] {
@@ -75,6 +71,14 @@ pub(super) fn search(
     })
 }
 
+/// The rim's points about its centre.
+fn circle(radius: f64) -> [[f64; 2]; POINTS] {
+    std::array::from_fn(|k| {
+        let (s, c) = (k as f64 * std::f64::consts::TAU / POINTS as f64).sin_cos();
+        [radius * c, radius * s]
+    })
+}
+
 /// The mean change across the rim at `centre` (capped), and the share of
 /// its points on an edge; none as soon as the mean cannot be more than
 /// `beat` (or as much, when `wins_ties`): the search only asks whether a
@@ -82,7 +86,24 @@ pub(super) fn search(
 fn score(
     image: &RgbImage,
     view: &PlaneView,
-    circle: &[[f64; 2]],
+    circle: &[[f64; 2]; POINTS],
+    centre: [f64; 2],
+    beat: f64,
+    wins_ties: bool,
+) -> Option<(f64, f64)> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { avx2::score(image, view, circle, centre, beat, wins_ties) };
+    }
+    score_portable(image, view, circle, centre, beat, wins_ties)
+}
+
+/// `score`, a point at a time.
+fn score_portable(
+    image: &RgbImage,
+    view: &PlaneView,
+    circle: &[[f64; 2]; POINTS],
     centre: [f64; 2],
     beat: f64,
     wins_ties: bool,
@@ -91,7 +112,7 @@ fn score(
     for (to, p) in projected.iter_mut().zip(circle) {
         *to = view.project([centre[0] + p[0], centre[1] + p[1]]);
     }
-    let n = projected.len();
+    let n = POINTS;
     let losing = losing_sum(beat, wins_ties, n);
     let (mut sum, mut on_edge) = (0.0, 0usize);
     for k in 0..n {
@@ -112,6 +133,140 @@ fn score(
         }
     }
     Some((sum / n as f64, on_edge as f64 / n as f64))
+}
+
+/// `score_portable` four points at a time: the same operations in the same
+/// order on each, so the same bits.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn score(
+        image: &RgbImage,
+        view: &PlaneView,
+        circle: &[[f64; 2]; POINTS],
+        centre: [f64; 2],
+        beat: f64,
+        wins_ties: bool,
+    ) -> Option<(f64, f64)> {
+        let n = POINTS;
+        let set = |v: f64| _mm256_set1_pd(v);
+        let i = &view.intrinsics;
+        let r = &view.rows;
+        let d2 = view.rim - view.eye[2];
+        // Entry k + 1 is point k, with its neighbours either side (round the
+        // rim); bit k + 1 of `front`: point k is in front of the lens.
+        let (mut x, mut y) = ([0.0f64; POINTS + 2], [0.0f64; POINTS + 2]);
+        let mut front = 0u128;
+        for k in (0..n).step_by(4) {
+            let q: [[f64; 4]; 2] = [0, 1].map(|c| std::array::from_fn(|l| circle[k + l][c]));
+            let d0 = _mm256_sub_pd(
+                _mm256_add_pd(set(centre[0]), _mm256_loadu_pd(q[0].as_ptr())),
+                set(view.eye[0]),
+            );
+            let d1 = _mm256_sub_pd(
+                _mm256_add_pd(set(centre[1]), _mm256_loadu_pd(q[1].as_ptr())),
+                set(view.eye[1]),
+            );
+            let c = r.map(|r| {
+                _mm256_add_pd(
+                    _mm256_add_pd(_mm256_mul_pd(set(r[0]), d0), _mm256_mul_pd(set(r[1]), d1)),
+                    _mm256_mul_pd(set(r[2]), set(d2)),
+                )
+            });
+            let px = _mm256_add_pd(
+                _mm256_div_pd(_mm256_mul_pd(set(i.fx), c[0]), c[2]),
+                set(i.cx),
+            );
+            let py = _mm256_add_pd(
+                _mm256_div_pd(_mm256_mul_pd(set(i.fy), c[1]), c[2]),
+                set(i.cy),
+            );
+            _mm256_storeu_pd(x[k + 1..].as_mut_ptr(), px);
+            _mm256_storeu_pd(y[k + 1..].as_mut_ptr(), py);
+            let ahead = _mm256_cmp_pd::<_CMP_NLE_UQ>(c[2], set(1e-9));
+            front |= (_mm256_movemask_pd(ahead) as u128) << (k + 1);
+        }
+        for v in [&mut x, &mut y] {
+            (v[0], v[n + 1]) = (v[n], v[1]);
+        }
+        front |= (front >> n & 1) | (front >> 1 & 1) << (n + 1);
+        let (width, height) = (image.width() as usize, image.height() as usize);
+        let raw = image.as_raw();
+        let losing = losing_sum(beat, wins_ties, n);
+        let (mut sum, mut on_edge) = (0.0, 0usize);
+        for k in (0..n).step_by(4) {
+            let load = |v: &[f64; POINTS + 2], at: usize| _mm256_loadu_pd(v[at..].as_ptr());
+            let (px, py) = (load(&x, k + 1), load(&y, k + 1));
+            let tx = _mm256_sub_pd(load(&x, k + 2), load(&x, k));
+            let ty = _mm256_sub_pd(load(&y, k + 2), load(&y, k));
+            // As `change_at`: the normal of the tangent of the quick length.
+            let quick = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(tx, tx), _mm256_mul_pd(ty, ty)));
+            let nx = _mm256_div_pd(ty, quick);
+            let ny = _mm256_div_pd(_mm256_xor_pd(tx, set(-0.0)), quick);
+            let sides = [1.5, -1.5].map(|d| {
+                [
+                    _mm256_add_pd(px, _mm256_mul_pd(set(d), nx)),
+                    _mm256_add_pd(py, _mm256_mul_pd(set(d), ny)),
+                ]
+            });
+            // Lanes where the quick length decides the pixels, as `near_an_edge` says.
+            let mut quick_decides = _mm256_cmp_pd::<_CMP_GT_OQ>(quick, set(1e-100));
+            let mut in_frame = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+            for side in &sides {
+                for (v, end) in side.iter().zip([width, height]) {
+                    let whole = _mm256_round_pd::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(*v);
+                    let fraction = _mm256_andnot_pd(set(-0.0), _mm256_sub_pd(*v, whole));
+                    let far = _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(fraction, set(1e-9)),
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(fraction, set(1.0 - 1e-9)),
+                    );
+                    quick_decides = _mm256_and_pd(quick_decides, far);
+                    let inside = _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(*v, set(0.0)),
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(*v, set(end as f64)),
+                    );
+                    in_frame = _mm256_and_pd(in_frame, inside);
+                }
+            }
+            let quick_decides = _mm256_movemask_pd(quick_decides);
+            let in_frame = _mm256_movemask_pd(in_frame);
+            // The sides' pixels, where in the frame.
+            let mut whole = [[[0i32; 4]; 2]; 2];
+            for (to, side) in whole.iter_mut().zip(&sides) {
+                for (to, v) in to.iter_mut().zip(side) {
+                    _mm_storeu_si128(to.as_mut_ptr().cast(), _mm256_cvttpd_epi32(*v));
+                }
+            }
+            for lane in 0..4 {
+                let k = k + lane;
+                if sum + CAP * (n - k) as f64 <= losing {
+                    return None;
+                }
+                if front >> k & 7 != 7 {
+                    continue;
+                }
+                let change = if quick_decides >> lane & 1 == 0 {
+                    let t = [x[k + 2] - x[k], y[k + 2] - y[k]];
+                    change_exact(image, [x[k + 1], y[k + 1]], t)
+                } else if in_frame >> lane & 1 == 1 {
+                    let at = |s: usize| {
+                        3 * (whole[s][1][lane] as usize * width + whole[s][0][lane] as usize)
+                    };
+                    Some(pixels_change(raw, at(0), at(1)))
+                } else {
+                    None
+                };
+                if let Some(change) = change {
+                    sum += change.min(CAP);
+                    on_edge += (change >= EDGE) as usize;
+                }
+            }
+        }
+        Some((sum / n as f64, on_edge as f64 / n as f64))
+    }
 }
 
 /// The largest sum of `n` points' changes whose mean does not beat `beat`
@@ -135,31 +290,41 @@ fn losing_sum(beat: f64, wins_ties: bool, n: usize) -> f64 {
 }
 
 /// The change across the ellipse at `p`, perpendicular to its tangent (from
-/// the point `before` to the point `after`).
+/// the point `before` to the point `after`). The square root of the sum is
+/// a few units in the last place off `hypot` (a call a point: a fifth of the
+/// search), which moves the sides by far less than 1e-9 px: only a side that
+/// near a pixel's edge needs `hypot`.
 fn change_at(image: &RgbImage, before: [f64; 2], p: [f64; 2], after: [f64; 2]) -> Option<f64> {
-    let (tx, ty) = (after[0] - before[0], after[1] - before[1]);
-    // 1.5 px either side of `p` along the normal.
-    let sides = |len: f64| {
-        let normal = [ty / len, -tx / len];
-        [1.5, -1.5].map(|d| [p[0] + d * normal[0], p[1] + d * normal[1]])
-    };
-    // The square root of the sum is a few units in the last place off
-    // `hypot` (a call a point: a fifth of the search), which moves the sides
-    // by far less than 1e-9 px: only a side that near a pixel's edge needs `hypot`.
-    let quick = (tx * tx + ty * ty).sqrt();
-    let near_an_edge = |v: f64| {
-        let fraction = (v - v as i64 as f64).abs();
-        !(1e-9..1.0 - 1e-9).contains(&fraction)
-    };
-    let mut at = sides(quick);
-    if !(quick > 1e-100) || at.iter().flatten().any(|&v| near_an_edge(v)) {
-        let len = tx.hypot(ty);
-        if len <= 0.0 {
-            return None;
-        }
-        at = sides(len);
+    let t = [after[0] - before[0], after[1] - before[1]];
+    let quick = (t[0] * t[0] + t[1] * t[1]).sqrt();
+    let at = sides(p, t, quick);
+    if quick > 1e-100 && !at.iter().flatten().any(|&v| near_an_edge(v)) {
+        change_between(image, at[0], at[1])
+    } else {
+        change_exact(image, p, t)
     }
-    change_between(image, at[0], at[1])
+}
+
+/// `change_at` with the tangent `t`'s length by `hypot`.
+fn change_exact(image: &RgbImage, p: [f64; 2], t: [f64; 2]) -> Option<f64> {
+    let len = t[0].hypot(t[1]);
+    if len <= 0.0 {
+        return None;
+    }
+    let [a, b] = sides(p, t, len);
+    change_between(image, a, b)
+}
+
+/// 1.5 px either side of `p` along the normal of the tangent `t`, of length `len`.
+fn sides(p: [f64; 2], t: [f64; 2], len: f64) -> [[f64; 2]; 2] {
+    let normal = [t[1] / len, -t[0] / len];
+    [1.5, -1.5].map(|d| [p[0] + d * normal[0], p[1] + d * normal[1]])
+}
+
+/// Within 1e-9 of a whole number (or no number at all).
+fn near_an_edge(v: f64) -> bool {
+    let fraction = (v - v as i64 as f64).abs();
+    !(1e-9..1.0 - 1e-9).contains(&fraction)
 }
 
 /// The rim's plane z = `rim` as the camera sees it: `Camera::project` of
@@ -208,12 +373,84 @@ fn change_between(image: &RgbImage, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
     let (width, height) = (image.width() as usize, image.height() as usize);
     let raw = image.as_raw();
     let at = |[x, y]: [f64; 2]| {
-        (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64).then(|| {
-            let k = 3 * (y as usize * width + x as usize);
-            [raw[k], raw[k + 1], raw[k + 2]]
-        })
+        (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64)
+            .then(|| 3 * (y as usize * width + x as usize))
     };
     let (a, b) = (at(a)?, at(b)?);
-    // In whole numbers: the same sum.
-    Some((0..3).map(|c| a[c].abs_diff(b[c]) as u32).sum::<u32>() as f64)
+    Some(pixels_change(raw, a, b))
+}
+
+/// The colour's change between the pixels at `a` and `b` (in `raw`), in
+/// whole numbers: the sum over the channels.
+fn pixels_change(raw: &[u8], a: usize, b: usize) -> f64 {
+    (0..3)
+        .map(|c| raw[a + c].abs_diff(raw[b + c]) as u32)
+        .sum::<u32>() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detect::render;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_quick_length_takes_the_pixels_hypot_takes() {
+        let image = render::hard(1, render::Effects::random(1, &render::Effect::ALL)).image;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(38);
+        for _ in 0..1_000_000 {
+            let p = [rng.gen_range(-5.0..645.0), rng.gen_range(-5.0..485.0)];
+            // Whole and half pixels too: where the sides' pixels change.
+            let p = match rng.gen_range(0..3) {
+                0 => p,
+                1 => p.map(f64::round),
+                _ => p.map(|v: f64| v.round() + 0.5),
+            };
+            let t = [rng.gen_range(-20.0..20.0), rng.gen_range(-20.0..20.0)];
+            let t = if rng.gen_bool(0.2) {
+                t.map(f64::round)
+            } else {
+                t
+            };
+            let before = [p[0] - t[0] / 2.0, p[1] - t[1] / 2.0];
+            let after = [before[0] + t[0], before[1] + t[1]];
+            let t = [after[0] - before[0], after[1] - before[1]];
+            assert_eq!(
+                change_at(&image, before, p, after),
+                change_exact(&image, p, t),
+                "{p:?} {t:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_avx2_score_is_the_portable_one_to_the_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+            for seed in 1..=6 {
+                let r = render::hard(seed, render::Effects::random(seed, &render::Effect::ALL));
+                let camera = render::gen3().camera(&r.pose);
+                let cup = &r.scene.cup;
+                let view = PlaneView::new(&camera, cup.height);
+                let circle = circle(cup.radius);
+                for _ in 0..5000 {
+                    let centre = [0, 1].map(|k| cup.base[k] + rng.gen_range(-0.05..0.05));
+                    let beat = if rng.gen_bool(0.3) {
+                        f64::MIN
+                    } else {
+                        rng.gen_range(0.0..100.0f64).round()
+                    };
+                    let wins_ties = rng.gen_bool(0.5);
+                    let bits = |s: Option<(f64, f64)>| s.map(|(a, b)| (a.to_bits(), b.to_bits()));
+                    let portable =
+                        score_portable(&r.image, &view, &circle, centre, beat, wins_ties);
+                    // SAFETY: the CPU has AVX2.
+                    let avx2 =
+                        unsafe { avx2::score(&r.image, &view, &circle, centre, beat, wins_ties) };
+                    assert_eq!(bits(avx2), bits(portable), "seed {seed} at {centre:?}");
+                }
+            }
+        }
+    }
 }
