@@ -172,6 +172,8 @@ impl TableModel {
                 }
             })
             .collect();
+        // Room to read the last run as four bytes (`unexplained_avx2`).
+        spans.push([1, 0]);
         Explained {
             rows: rows.try_into().expect("a row a brightness"),
             spans,
@@ -217,11 +219,13 @@ pub struct Explained {
     spans: Vec<[u8; 2]>,
 }
 
+/// In C's layout: `unexplained_avx2` gathers it as two u32s.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct Row {
     /// The lowest red taken, how many reds from it, where their blues start in `spans`.
-    red: u32,
-    reds: u32,
+    red: u16,
+    reds: u16,
     at: u32,
 }
 
@@ -232,8 +236,8 @@ impl Explained {
     pub fn explains(&self, p: [u8; 3]) -> bool {
         let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
         let row = self.rows[sum as usize];
-        let red = (p[0] as u32).wrapping_sub(row.red);
-        let taken = red < row.reds;
+        let red = (p[0] as u32).wrapping_sub(row.red as u32);
+        let taken = red < row.reds as u32;
         // A red no run takes looks at the empty run at 0 (a product, not a branch).
         let [low, high] = self.spans[(row.at.wrapping_add(red) * taken as u32) as usize];
         (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
@@ -242,17 +246,87 @@ impl Explained {
     /// The positions of the pixels of `rgb` the table does not explain, added
     /// to `open`.
     pub fn unexplained(&self, rgb: &[u8], open: &mut Vec<u32>) {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
         for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
-            // A bit a pixel, set when not explained: no branch on the pixel.
-            let mut unexplained = 0u64;
-            for (bit, p) in pixels.chunks_exact(3).enumerate() {
-                unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
-            }
+            #[cfg(target_arch = "x86_64")]
+            let mut unexplained = if avx2 {
+                // SAFETY: the CPU has AVX2.
+                unsafe { self.unexplained_avx2(pixels) }
+            } else {
+                self.unexplained_portable(pixels, 0)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let mut unexplained = self.unexplained_portable(pixels, 0);
             while unexplained != 0 {
                 open.push(first + unexplained.trailing_zeros());
                 unexplained &= unexplained - 1;
             }
         }
+    }
+
+    /// A bit a pixel of `pixels` (64 or fewer) from the `from`-th on, set
+    /// when the table does not explain it: no branch on the pixel.
+    fn unexplained_portable(&self, pixels: &[u8], from: usize) -> u64 {
+        let mut unexplained = 0u64;
+        for (bit, p) in pixels.chunks_exact(3).enumerate().skip(from) {
+            unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
+        }
+        unexplained
+    }
+
+    /// `unexplained_portable(pixels, 0)` eight pixels at a time: the same
+    /// integer test, its rows and runs gathered.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn unexplained_avx2(&self, pixels: &[u8]) -> u64 {
+        use std::arch::x86_64::*;
+        // Eight pixels' bytes 0..16 in the low lane, 8..24 in the high one:
+        // each channel's byte of pixels 0..4 and 4..8 into a u32 each.
+        let channel = |c: i8| {
+            let mask: [i8; 32] = std::array::from_fn(|k| {
+                let (lane, byte) = (k / 16, k % 16);
+                let first = if lane == 0 { 0 } else { 4 };
+                if byte % 4 == 0 {
+                    first + 3 * (byte / 4) as i8 + c
+                } else {
+                    -1
+                }
+            });
+            _mm256_loadu_si256(mask.as_ptr().cast())
+        };
+        let (reds, greens, blues) = (channel(0), channel(1), channel(2));
+        let low_byte = _mm256_set1_epi32(0xff);
+        let sign = _mm256_set1_epi32(i32::MIN);
+        let rows = self.rows.as_ptr().cast::<i32>();
+        let groups = pixels.len() / 24;
+        let mut unexplained = 0u64;
+        for g in 0..groups {
+            let p = pixels.as_ptr().add(24 * g);
+            let bytes =
+                _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
+            let [r, green, b] = [reds, greens, blues].map(|m| _mm256_shuffle_epi8(bytes, m));
+            let sum = _mm256_add_epi32(_mm256_add_epi32(r, green), b);
+            // A row is two u32s: red | reds << 16, at.
+            let index = _mm256_slli_epi32::<1>(sum);
+            let red_reds = _mm256_i32gather_epi32::<4>(rows, index);
+            let at = _mm256_i32gather_epi32::<4>(rows.add(1), index);
+            let red = _mm256_sub_epi32(r, _mm256_and_si256(red_reds, _mm256_set1_epi32(0xffff)));
+            let taken = _mm256_cmpgt_epi32(
+                _mm256_xor_si256(_mm256_srli_epi32::<16>(red_reds), sign),
+                _mm256_xor_si256(red, sign),
+            );
+            let span = _mm256_and_si256(_mm256_add_epi32(at, red), taken);
+            let run = _mm256_i32gather_epi32::<2>(self.spans.as_ptr().cast(), span);
+            let low = _mm256_and_si256(run, low_byte);
+            let high = _mm256_and_si256(_mm256_srli_epi32::<8>(run), low_byte);
+            let outside = _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
+            let dark = _mm256_cmpgt_epi32(_mm256_set1_epi32(DARK as i32), sum);
+            let explained = _mm256_or_si256(dark, _mm256_andnot_si256(outside, taken));
+            let bits = _mm256_movemask_ps(_mm256_castsi256_ps(explained)) as u64;
+            unexplained |= (!bits & 0xff) << (8 * g);
+        }
+        unexplained | self.unexplained_portable(pixels, 8 * groups)
     }
 }
 
@@ -334,8 +408,8 @@ impl TableModel {
         run(&mut (red..=high_red));
         run(&mut (low_red..red).rev());
         Row {
-            red: low_red,
-            reds: high_red - low_red + 1,
+            red: low_red as u16,
+            reds: (high_red - low_red + 1) as u16,
             at: at as u32,
         }
     }
@@ -411,17 +485,27 @@ mod tests {
             field::field(7).image,
             render::hard(3, render::Effects::random(3, &render::Effect::ALL)).image,
         ];
+        let colour = |k: u32| [(k >> 16) as u8, (k >> 8) as u8, k as u8];
+        let every_colour: Vec<u8> = (0..1u32 << 24).flat_map(colour).collect();
         for image in &frames {
             let model = TableModel::estimate(image).expect("a table");
             let explained = model.explained();
             let mut taken = 0usize;
+            let mut not_taken = Vec::new();
             for k in 0..1u32 << 24 {
-                let p = [(k >> 16) as u8, (k >> 8) as u8, k as u8];
+                let p = colour(k);
                 let by_runs = explained.explains(p);
                 assert_eq!(by_runs, model.explains(p), "{p:?} of {model:?}");
                 taken += by_runs as usize;
+                if !by_runs {
+                    not_taken.push(k);
+                }
             }
             assert!(taken > 1000, "{taken} colours taken");
+            // A frame of every colour, eight pixels at a time where the CPU can.
+            let mut open = Vec::new();
+            explained.unexplained(&every_colour, &mut open);
+            assert!(open == not_taken, "unexplained differs from explains");
         }
     }
 }
