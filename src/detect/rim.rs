@@ -12,7 +12,7 @@ use image::RgbImage;
 
 /// Points along the rim (`avx2::score` takes four at a time).
 const POINTS: usize = 64;
-const _: () = assert!(POINTS % 4 == 0);
+const _: () = assert!(POINTS.is_multiple_of(4));
 /// A point is on an edge when the colour across it changes by this much
 /// (the sum over the channels, of 765, across 3 px).
 const EDGE: f64 = 24.0;
@@ -240,8 +240,7 @@ mod avx2 {
                     _mm_storeu_si128(to.as_mut_ptr().cast(), _mm256_cvttpd_epi32(*v));
                 }
             }
-            for lane in 0..4 {
-                let k = k + lane;
+            for (lane, k) in (k..k + 4).enumerate() {
                 if sum + CAP * (n - k) as f64 <= losing {
                     return None;
                 }
