@@ -54,17 +54,22 @@ fn bin(v: f32) -> usize {
     ((v * BINS as f32) as usize).min(BINS - 1)
 }
 
-/// The centre of the fullest cell of a 2-D histogram, smoothed over 3x3.
+/// The centre of the fullest cell of a 2-D histogram, smoothed over 3x3 (the
+/// first such cell in raster order). The 3x3 sums are row sums of column
+/// sums: whole numbers, so the same as summed cell by cell.
 fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
+    // Per cell, itself and its neighbours above and below.
+    let mut columns = vec![0u32; BINS * BINS];
+    for i in 1..BINS - 1 {
+        for j in 0..BINS {
+            columns[i * BINS + j] = (i - 1..=i + 1).map(|r| histogram[r * BINS + j]).sum();
+        }
+    }
     let mut best = (0, 0usize);
     for i in 1..BINS - 1 {
+        let row = &columns[i * BINS..(i + 1) * BINS];
         for j in 1..BINS - 1 {
-            let mut n = 0;
-            for di in 0..3 {
-                for dj in 0..3 {
-                    n += histogram[(i + di - 1) * BINS + j + dj - 1];
-                }
-            }
+            let n = row[j - 1] + row[j] + row[j + 1];
             if n > best.0 {
                 best = (n, i * BINS + j);
             }
@@ -86,27 +91,45 @@ impl TableModel {
     pub fn estimate(image: &RgbImage) -> Option<TableModel> {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
-        let sample = || {
-            (0..h).step_by(STRIDE).flat_map(move |y| {
+        let sample: Vec<([f32; 2], u32)> = (0..h)
+            .step_by(STRIDE)
+            .flat_map(|y| {
                 (0..w)
                     .step_by(STRIDE)
                     .filter_map(move |x| chroma_of(pixel(raw, w, x, y)))
             })
-        };
+            .collect();
         let mut histogram = vec![0u32; BINS * BINS];
-        for (c, _) in sample() {
+        for (c, _) in &sample {
             histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
         }
         let (centre, _) = mode(&histogram)?;
-        let near: Vec<([f32; 2], u32)> = sample()
+        let near: Vec<([f32; 2], u32)> = sample
+            .into_iter()
             .filter(|(c, _)| (c[0] - centre[0]).abs() < 0.05 && (c[1] - centre[1]).abs() < 0.05)
             .collect();
         let chroma = [0, 1].map(|k| median(near.iter().map(|(c, _)| c[k]).collect()));
         let spread = [0, 1]
             .map(|k| 1.4826 * median(near.iter().map(|(c, _)| (c[k] - chroma[k]).abs()).collect()));
-        let mut sums: Vec<f32> = near.iter().map(|&(_, s)| s as f32).collect();
-        let last = sums.len() as f64 - 1.0;
-        let mut at = |q: f64| nth(&mut sums, (last * q) as usize);
+        // The brightnesses are whole numbers: their order statistics by counting.
+        let mut counts = [0u32; 3 * 255 + 1];
+        for &(_, sum) in &near {
+            counts[sum as usize] += 1;
+        }
+        let last = near.len() as f64 - 1.0;
+        let at = |q: f64| {
+            let k = (last * q) as usize;
+            let mut seen = 0usize;
+            (k < near.len()).then(|| {
+                counts
+                    .iter()
+                    .position(|&n| {
+                        seen += n as usize;
+                        seen > k
+                    })
+                    .expect("k within the counts") as f32
+            })
+        };
         let brightness = [at(0.5)?, at(0.95)?];
         Some(TableModel::new(chroma, spread, brightness))
     }
@@ -137,11 +160,23 @@ impl TableModel {
     }
 
     /// `explains` for a frame's every pixel, worked out per brightness.
-    pub fn explained(&self) -> Explained<'_> {
+    pub fn explained(&self) -> Explained {
+        // An empty run, for the reds no run takes to look at.
+        let mut spans = vec![[1, 0]];
+        let rows: Vec<Row> = (0..=3 * 255)
+            .map(|sum| {
+                if sum < DARK {
+                    Row::default()
+                } else {
+                    self.runs(sum, &mut spans)
+                }
+            })
+            .collect();
+        // Room to read the last run as four bytes (`unexplained_avx2`).
+        spans.push([1, 0]);
         Explained {
-            model: self,
-            rows: vec![Row::default(); 3 * 255 + 1],
-            spans: Vec::new(),
+            rows: rows.try_into().expect("a row a brightness"),
+            spans,
         }
     }
 
@@ -175,55 +210,133 @@ impl TableModel {
 /// at one brightness the test is a distance from the table's chromaticity
 /// along red and along blue, each growing either side of its least, so it
 /// takes a run of reds and, for each, a run of blues. Each brightness's runs
-/// are found with the test itself when a pixel of it is first asked about,
-/// so the same pixels are taken, to the bit, for a few operations each.
-pub struct Explained<'a> {
-    model: &'a TableModel,
-    /// Per brightness: its runs, once found.
-    rows: Vec<Row>,
+/// are found with the test itself, so the same pixels are taken, to the
+/// bit, for a few operations each.
+pub struct Explained {
+    /// Per brightness: its runs (an array: every r + g + b indexes it unchecked).
+    rows: Box<[Row; 3 * 255 + 1]>,
     /// Each red's run of blues, lowest and highest taken.
     spans: Vec<[u8; 2]>,
 }
 
+/// In C's layout: `unexplained_avx2` gathers it as two u32s.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct Row {
-    found: bool,
     /// The lowest red taken, how many reds from it, where their blues start in `spans`.
-    red: u32,
-    reds: u32,
+    red: u16,
+    reds: u16,
     at: u32,
 }
 
-impl Explained<'_> {
-    /// `TableModel::explains(p)`.
+impl Explained {
+    /// `TableModel::explains(p)`, without a branch on the pixel (a frame's
+    /// pixels take both ways unpredictably).
     #[inline]
-    pub fn explains(&mut self, p: [u8; 3]) -> bool {
+    pub fn explains(&self, p: [u8; 3]) -> bool {
         let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-        if sum < DARK {
-            return true;
-        }
-        let mut row = self.rows[sum as usize];
-        if !row.found {
-            row = self.find(sum);
-            self.rows[sum as usize] = row;
-        }
-        let red = (p[0] as u32).wrapping_sub(row.red);
-        if red >= row.reds {
-            return false;
-        }
-        let [low, high] = self.spans[(row.at + red) as usize];
-        (low..=high).contains(&p[2])
+        let row = self.rows[sum as usize];
+        let red = (p[0] as u32).wrapping_sub(row.red as u32);
+        let taken = red < row.reds as u32;
+        // A red no run takes looks at the empty run at 0 (a product, not a branch).
+        let [low, high] = self.spans[(row.at.wrapping_add(red) * taken as u32) as usize];
+        (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
     }
 
-    /// The runs at brightness `sum`, as `explains` computes its test.
-    #[cold]
-    fn find(&mut self, sum: u32) -> Row {
-        let m = self.model;
-        let s = sum as f32;
-        let none = Row {
-            found: true,
-            ..Row::default()
+    /// The positions of the pixels of `rgb` the table does not explain, added
+    /// to `open`.
+    pub fn unexplained(&self, rgb: &[u8], open: &mut Vec<u32>) {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
+            #[cfg(target_arch = "x86_64")]
+            let mut unexplained = if avx2 {
+                // SAFETY: the CPU has AVX2.
+                unsafe { self.unexplained_avx2(pixels) }
+            } else {
+                self.unexplained_portable(pixels, 0)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let mut unexplained = self.unexplained_portable(pixels, 0);
+            while unexplained != 0 {
+                open.push(first + unexplained.trailing_zeros());
+                unexplained &= unexplained - 1;
+            }
+        }
+    }
+
+    /// A bit a pixel of `pixels` (64 or fewer) from the `from`-th on, set
+    /// when the table does not explain it: no branch on the pixel.
+    fn unexplained_portable(&self, pixels: &[u8], from: usize) -> u64 {
+        let mut unexplained = 0u64;
+        for (bit, p) in pixels.chunks_exact(3).enumerate().skip(from) {
+            unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
+        }
+        unexplained
+    }
+
+    /// `unexplained_portable(pixels, 0)` eight pixels at a time: the same
+    /// integer test, its rows and runs gathered.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn unexplained_avx2(&self, pixels: &[u8]) -> u64 {
+        use std::arch::x86_64::*;
+        // Eight pixels' bytes 0..16 in the low lane, 8..24 in the high one:
+        // each channel's byte of pixels 0..4 and 4..8 into a u32 each.
+        let channel = |c: i8| {
+            let mask: [i8; 32] = std::array::from_fn(|k| {
+                let (lane, byte) = (k / 16, k % 16);
+                let first = if lane == 0 { 0 } else { 4 };
+                if byte % 4 == 0 {
+                    first + 3 * (byte / 4) as i8 + c
+                } else {
+                    -1
+                }
+            });
+            _mm256_loadu_si256(mask.as_ptr().cast())
         };
+        let (reds, greens, blues) = (channel(0), channel(1), channel(2));
+        let low_byte = _mm256_set1_epi32(0xff);
+        let sign = _mm256_set1_epi32(i32::MIN);
+        let rows = self.rows.as_ptr().cast::<i32>();
+        let groups = pixels.len() / 24;
+        let mut unexplained = 0u64;
+        for g in 0..groups {
+            let p = pixels.as_ptr().add(24 * g);
+            let bytes =
+                _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
+            let [r, green, b] = [reds, greens, blues].map(|m| _mm256_shuffle_epi8(bytes, m));
+            let sum = _mm256_add_epi32(_mm256_add_epi32(r, green), b);
+            // A row is two u32s: red | reds << 16, at.
+            let index = _mm256_slli_epi32::<1>(sum);
+            let red_reds = _mm256_i32gather_epi32::<4>(rows, index);
+            let at = _mm256_i32gather_epi32::<4>(rows.add(1), index);
+            let red = _mm256_sub_epi32(r, _mm256_and_si256(red_reds, _mm256_set1_epi32(0xffff)));
+            let taken = _mm256_cmpgt_epi32(
+                _mm256_xor_si256(_mm256_srli_epi32::<16>(red_reds), sign),
+                _mm256_xor_si256(red, sign),
+            );
+            let span = _mm256_and_si256(_mm256_add_epi32(at, red), taken);
+            let run = _mm256_i32gather_epi32::<2>(self.spans.as_ptr().cast(), span);
+            let low = _mm256_and_si256(run, low_byte);
+            let high = _mm256_and_si256(_mm256_srli_epi32::<8>(run), low_byte);
+            let outside = _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
+            let dark = _mm256_cmpgt_epi32(_mm256_set1_epi32(DARK as i32), sum);
+            let explained = _mm256_or_si256(dark, _mm256_andnot_si256(outside, taken));
+            let bits = _mm256_movemask_ps(_mm256_castsi256_ps(explained)) as u64;
+            unexplained |= (!bits & 0xff) << (8 * g);
+        }
+        unexplained | self.unexplained_portable(pixels, 8 * groups)
+    }
+}
+
+impl TableModel {
+    /// The runs at brightness `sum` (their blues added to `spans`), as
+    /// `explains` computes its test.
+    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>) -> Row {
+        let m = self;
+        let s = sum as f32;
+        let none = Row::default();
         if s > m.brightest {
             return none;
         }
@@ -234,7 +347,7 @@ impl Explained<'_> {
             let d = ((v as f32 / s - m.chroma[k]).abs() / (m.reach[k] + noise)) as f64;
             d * d
         };
-        let takes = |a: f64, b: f64| ((a + b).sqrt() as f32) <= 1.0;
+        let takes = |a: f64, b: f64| a + b <= TAKEN;
         // The least is next to where the chromaticity passes the table's.
         let least = |k: usize| {
             let past = |v: u32| v as f32 / s - m.chroma[k] > 0.0;
@@ -266,9 +379,8 @@ impl Explained<'_> {
         while high_red < top && takes(term(high_red + 1, 0), nearest_blue) {
             high_red += 1;
         }
-        let at = self.spans.len();
-        self.spans
-            .resize(at + (high_red - low_red + 1) as usize, [0, 0]);
+        let at = spans.len();
+        spans.resize(at + (high_red - low_red + 1) as usize, [0, 0]);
         let (mut low, mut high) = (blue, blue);
         let nearest = term(red, 0);
         while low > 0 && takes(nearest, term(low - 1, 1)) {
@@ -277,15 +389,17 @@ impl Explained<'_> {
         while high < top && takes(nearest, term(high + 1, 1)) {
             high += 1;
         }
-        let spans = &mut self.spans;
+        // Every red's run lies within the nearest red's.
+        let blues: Vec<f64> = (low..=high).map(|b| term(b, 1)).collect();
+        let blue_term = |b: u32| blues[(b - low) as usize];
         let mut run = |reds: &mut dyn Iterator<Item = u32>| {
             let (mut low, mut high) = (low, high);
             for r in reds {
                 let a = term(r, 0);
-                while !takes(a, term(low, 1)) {
+                while !takes(a, blue_term(low)) {
                     low += 1;
                 }
-                while !takes(a, term(high, 1)) {
+                while !takes(a, blue_term(high)) {
                     high -= 1;
                 }
                 spans[at + (r - low_red) as usize] = [low as u8, high as u8];
@@ -294,13 +408,17 @@ impl Explained<'_> {
         run(&mut (red..=high_red));
         run(&mut (low_red..red).rev());
         Row {
-            found: true,
-            red: low_red,
-            reds: high_red - low_red + 1,
+            red: low_red as u16,
+            reds: (high_red - low_red + 1) as u16,
             at: at as u32,
         }
     }
 }
+
+/// The largest square that `hypot` takes to at most 1: the f64 whose square
+/// root, rounded to f32, is 1.0 (sqrt and the rounding keep order, so a sum
+/// of squares is taken exactly when it is at most this).
+const TAKEN: f64 = f64::from_bits(0x3ff0_0000_2000_0011);
 
 /// `a.hypot(b)` as glibc's `hypotf` computes it (the square root of the
 /// sum in f64, rounded once to f32; the same to the bit on 2e8 random
@@ -354,23 +472,40 @@ mod tests {
     use crate::detect::{field, render};
 
     #[test]
+    fn taken_is_the_largest_square_hypot_takes() {
+        let hypot_takes = |x: f64| (x.sqrt() as f32) <= 1.0;
+        assert!(hypot_takes(TAKEN));
+        assert!(!hypot_takes(f64::from_bits(TAKEN.to_bits() + 1)));
+    }
+
+    #[test]
     fn the_runs_by_brightness_take_every_colour_the_test_takes() {
         // Every 24-bit colour, for the table models of a field frame and a hard render.
         let frames = [
             field::field(7).image,
             render::hard(3, render::Effects::random(3, &render::Effect::ALL)).image,
         ];
+        let colour = |k: u32| [(k >> 16) as u8, (k >> 8) as u8, k as u8];
+        let every_colour: Vec<u8> = (0..1u32 << 24).flat_map(colour).collect();
         for image in &frames {
             let model = TableModel::estimate(image).expect("a table");
-            let mut explained = model.explained();
+            let explained = model.explained();
             let mut taken = 0usize;
+            let mut not_taken = Vec::new();
             for k in 0..1u32 << 24 {
-                let p = [(k >> 16) as u8, (k >> 8) as u8, k as u8];
+                let p = colour(k);
                 let by_runs = explained.explains(p);
                 assert_eq!(by_runs, model.explains(p), "{p:?} of {model:?}");
                 taken += by_runs as usize;
+                if !by_runs {
+                    not_taken.push(k);
+                }
             }
             assert!(taken > 1000, "{taken} colours taken");
+            // A frame of every colour, eight pixels at a time where the CPU can.
+            let mut open = Vec::new();
+            explained.unexplained(&every_colour, &mut open);
+            assert!(open == not_taken, "unexplained differs from explains");
         }
     }
 }
