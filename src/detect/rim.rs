@@ -153,46 +153,7 @@ mod avx2 {
     ) -> Option<(f64, f64)> {
         let n = POINTS;
         let set = |v: f64| _mm256_set1_pd(v);
-        let i = &view.intrinsics;
-        let r = &view.rows;
-        let d2 = view.rim - view.eye[2];
-        // Entry k + 1 is point k, with its neighbours either side (round the
-        // rim); bit k + 1 of `front`: point k is in front of the lens.
-        let (mut x, mut y) = ([0.0f64; POINTS + 2], [0.0f64; POINTS + 2]);
-        let mut front = 0u128;
-        for k in (0..n).step_by(4) {
-            let q: [[f64; 4]; 2] = [0, 1].map(|c| std::array::from_fn(|l| circle[k + l][c]));
-            let d0 = _mm256_sub_pd(
-                _mm256_add_pd(set(centre[0]), _mm256_loadu_pd(q[0].as_ptr())),
-                set(view.eye[0]),
-            );
-            let d1 = _mm256_sub_pd(
-                _mm256_add_pd(set(centre[1]), _mm256_loadu_pd(q[1].as_ptr())),
-                set(view.eye[1]),
-            );
-            let c = r.map(|r| {
-                _mm256_add_pd(
-                    _mm256_add_pd(_mm256_mul_pd(set(r[0]), d0), _mm256_mul_pd(set(r[1]), d1)),
-                    _mm256_mul_pd(set(r[2]), set(d2)),
-                )
-            });
-            let px = _mm256_add_pd(
-                _mm256_div_pd(_mm256_mul_pd(set(i.fx), c[0]), c[2]),
-                set(i.cx),
-            );
-            let py = _mm256_add_pd(
-                _mm256_div_pd(_mm256_mul_pd(set(i.fy), c[1]), c[2]),
-                set(i.cy),
-            );
-            _mm256_storeu_pd(x[k + 1..].as_mut_ptr(), px);
-            _mm256_storeu_pd(y[k + 1..].as_mut_ptr(), py);
-            let ahead = _mm256_cmp_pd::<_CMP_NLE_UQ>(c[2], set(1e-9));
-            front |= (_mm256_movemask_pd(ahead) as u128) << (k + 1);
-        }
-        for v in [&mut x, &mut y] {
-            (v[0], v[n + 1]) = (v[n], v[1]);
-        }
-        front |= (front >> n & 1) | (front >> 1 & 1) << (n + 1);
+        let (x, y, front) = project(view, circle, centre);
         let (width, height) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
         let losing = losing_sum(beat, wins_ties, n);
@@ -265,6 +226,59 @@ mod avx2 {
             }
         }
         Some((sum / n as f64, on_edge as f64 / n as f64))
+    }
+
+    /// The rim's points in the image four at a time, as `score_portable`
+    /// projects them: entry k + 1 of `x` and `y` is point k, with its
+    /// neighbours either side (round the rim); bit k + 1 of the mask: point k
+    /// is in front of the lens.
+    #[target_feature(enable = "avx2")]
+    unsafe fn project(
+        view: &PlaneView,
+        circle: &[[f64; 2]; POINTS],
+        centre: [f64; 2],
+    ) -> ([f64; POINTS + 2], [f64; POINTS + 2], u128) {
+        let n = POINTS;
+        let set = |v: f64| _mm256_set1_pd(v);
+        let i = &view.intrinsics;
+        let r = &view.rows;
+        let d2 = view.rim - view.eye[2];
+        let (mut x, mut y) = ([0.0f64; POINTS + 2], [0.0f64; POINTS + 2]);
+        let mut front = 0u128;
+        for k in (0..n).step_by(4) {
+            let q: [[f64; 4]; 2] = [0, 1].map(|c| std::array::from_fn(|l| circle[k + l][c]));
+            let d0 = _mm256_sub_pd(
+                _mm256_add_pd(set(centre[0]), _mm256_loadu_pd(q[0].as_ptr())),
+                set(view.eye[0]),
+            );
+            let d1 = _mm256_sub_pd(
+                _mm256_add_pd(set(centre[1]), _mm256_loadu_pd(q[1].as_ptr())),
+                set(view.eye[1]),
+            );
+            let c = r.map(|r| {
+                _mm256_add_pd(
+                    _mm256_add_pd(_mm256_mul_pd(set(r[0]), d0), _mm256_mul_pd(set(r[1]), d1)),
+                    _mm256_mul_pd(set(r[2]), set(d2)),
+                )
+            });
+            let px = _mm256_add_pd(
+                _mm256_div_pd(_mm256_mul_pd(set(i.fx), c[0]), c[2]),
+                set(i.cx),
+            );
+            let py = _mm256_add_pd(
+                _mm256_div_pd(_mm256_mul_pd(set(i.fy), c[1]), c[2]),
+                set(i.cy),
+            );
+            _mm256_storeu_pd(x[k + 1..].as_mut_ptr(), px);
+            _mm256_storeu_pd(y[k + 1..].as_mut_ptr(), py);
+            let ahead = _mm256_cmp_pd::<_CMP_NLE_UQ>(c[2], set(1e-9));
+            front |= (_mm256_movemask_pd(ahead) as u128) << (k + 1);
+        }
+        for v in [&mut x, &mut y] {
+            (v[0], v[n + 1]) = (v[n], v[1]);
+        }
+        front |= (front >> n & 1) | (front >> 1 & 1) << (n + 1);
+        (x, y, front)
     }
 }
 
