@@ -507,7 +507,7 @@ function trajectoryRow(s, i, p, progress) {
     const why = refusal ? `, which the checks refused: ${refusal[1]}` : '';
     notes.push(`<div class="note kind kind-note" data-note="refined">refined: moved up to ${(p.refined * 1000).toFixed(0)} mm from the policy's path${escapeHtml(why)}</div>`);
   }
-  if (p.view) notes.push(`<div class="note kind kind-note" data-note="view">planned in ${escapeHtml(p.view)} (the policy's path the arm runs quickest of those that pass the checks)</div>`);
+  if (p.view) notes.push(`<div class="note kind kind-note" data-note="view" title="the policy's path in the view of this move that the arm runs quickest of those that pass the checks (docs/deviations.md, D20)">planned in ${escapeHtml(p.view)}</div>`);
   for (const o of outside) notes.push(`<div class="note kind kind-warning" data-note="outside">outside training: ${escapeHtml(o)}</div>`);
   const badges = (refined ? badge('refined', 'refined', 'refined') : '')
     + (outside.length ? badge(`⚠ untrained ×${outside.length}`, 'outside', 'untrained',

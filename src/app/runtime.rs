@@ -748,7 +748,8 @@ impl Runtime {
         self.dispatch(Msg::Probe(ProbeMsg::Done { revision, result }));
     }
 
-    /// The stacking task's work: plans at once (six rollouts), runs on a thread.
+    /// The stacking task's work: plans at once (six moves, each in its 14
+    /// views: about 30 ms; the e-stop's flag does not wait for it), runs on a thread.
     fn stack(&mut self, effect: StackEffect) {
         let policy = |rt: &Runtime, choice: &PolicyChoice| {
             rt.app

@@ -172,11 +172,10 @@ pub fn parse_planner(text: &str) -> Result<Planner, String> {
 
 /// `--views WHICH`.
 fn parse_views(text: &str) -> Result<stack::Views, String> {
-    let names: Vec<&str> = stack::Views::ALL.iter().map(|v| v.name()).collect();
-    stack::Views::ALL
-        .into_iter()
-        .find(|v| v.name() == text)
-        .ok_or_else(|| format!("{}: expected {}", cut(text, MAX_CHARS), names.join(", ")))
+    stack::Views::parse(text).ok_or_else(|| {
+        let names: Vec<&str> = stack::Views::ALL.iter().map(|v| v.name()).collect();
+        format!("{}: expected {}", cut(text, MAX_CHARS), names.join(", "))
+    })
 }
 
 fn fault(text: &str) -> Result<Fault> {

@@ -114,6 +114,10 @@ impl Views {
             Views::Quickest => "quickest",
         }
     }
+
+    pub fn parse(text: &str) -> Option<Views> {
+        Views::ALL.into_iter().find(|v| v.name() == text)
+    }
 }
 
 fn yes() -> bool {
@@ -215,15 +219,12 @@ fn other_view(
         return passing.next();
     }
     // The arm's time as it will be sent.
-    let time = |(x, v): &(Trajectory, Verdict)| {
+    let time = |x: &Trajectory, v: &Verdict| {
         sent(x, scene, carried, settings).map_or(v.duration, |(_, run)| run.duration)
     };
-    let own = verdict
-        .refused
-        .is_none()
-        .then(|| time(&(t.clone(), verdict.clone())));
+    let own = verdict.refused.is_none().then(|| time(t, verdict));
     let (best, fastest) = passing
-        .map(|c| (time(&c), c))
+        .map(|c| (time(&c.0, &c.1), c))
         .min_by(|a, b| a.0.total_cmp(&b.0))?;
     own.is_none_or(|o| best < o).then_some(fastest)
 }

@@ -1783,7 +1783,7 @@ fn plan_outcome(s: &crate::app::stack::Stack, i: usize) -> (String, Color) {
                 format!("ok, refined (moved up to {:.0} mm)", r.change * 1e3),
                 Color::Cyan,
             ),
-            (None, Some(view)) => (format!("ok, planned in {view}"), Color::Reset),
+            (None, Some(view)) => (format!("ok, {view}"), Color::Reset),
             (None, None) => ("ok".into(), Color::Reset),
         },
     }
