@@ -694,8 +694,8 @@ fn print_measurement(m: &measure::Measurement) {
     emit(&format!("  effects: {}", effects_label(m)));
     let e = &m.cube_position_mm;
     emit(&format!(
-        "  cube positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm; {:.1} % within 5 mm (target 95 %)",
-        e.mean, e.p90, e.p95, e.max, 100.0 * m.cubes_within_5mm
+        "  cube positions: mean {:.2} mm, 90th percentile {:.2} mm, 95th {:.2} mm, largest {:.2} mm; {:.1} % of all cubes and {:.1} % of those found within 5 mm (target 99 %)",
+        e.mean, e.p90, e.p95, e.max, 100.0 * m.cubes_within_5mm, 100.0 * m.found_cubes_within_5mm
     ));
     let y = &m.cube_yaw_deg;
     emit(&format!(

@@ -57,6 +57,9 @@ pub struct Measurement {
     pub cube_position_mm: Errors,
     /// Share of cubes (of all rendered) found within 5 mm.
     pub cubes_within_5mm: f64,
+    /// Share of the cubes taken (found or doubtful) that are within 5 mm:
+    /// issue 38's "found cubes within 5 mm".
+    pub found_cubes_within_5mm: f64,
     pub cube_yaw_deg: Errors,
     /// Cup base centres (mm).
     pub cup_position_mm: Errors,
@@ -72,8 +75,9 @@ pub struct Measurement {
     pub false_cups: usize,
     /// Scenes whose three cubes were all taken (found or doubtful).
     pub scenes_with_all_cubes: usize,
-    /// Every object not taken and every false candidate, with its seed and
-    /// what the detector said.
+    /// Every object not taken, every false candidate and every object taken
+    /// beyond its target (5 mm for a cube, 10 mm for the cup), with its seed
+    /// and what the detector said.
     pub misses: Vec<String>,
 }
 
@@ -123,8 +127,17 @@ impl Tally {
             .filter(|d| off(d.position) > FALSE_BEYOND)
             .count();
         let is_cube = matches!(f.object, Object::Cube(_));
-        if f.taken().is_none() || wrong > 0 {
-            self.misses.push(format!("seed {seed}: {}", f.describe()));
+        let target = if is_cube { TARGET } else { CUP_TARGET };
+        match f.taken() {
+            _ if wrong > 0 => self.misses.push(format!("seed {seed}: {}", f.describe())),
+            None => self.misses.push(format!("seed {seed}: {}", f.describe())),
+            Some(d) if off(d.position) > target => self.misses.push(format!(
+                "seed {seed}: {}: {:.1} mm off (target {:.0} mm)",
+                f.describe(),
+                off(d.position) * 1e3,
+                target * 1e3
+            )),
+            Some(_) => {}
         }
         if is_cube {
             self.false_cubes += wrong;
@@ -158,6 +171,8 @@ impl Tally {
             pose_noise,
             cubes_within_5mm: within(&self.cube_errors, TARGET * 1e3) as f64
                 / (3 * n).max(1) as f64,
+            found_cubes_within_5mm: within(&self.cube_errors, TARGET * 1e3) as f64
+                / self.cube_errors.len().max(1) as f64,
             cups_within_10mm: within(&self.cup_errors, CUP_TARGET * 1e3) as f64 / n.max(1) as f64,
             cube_position_mm: Errors::of(self.cube_errors),
             cube_yaw_deg: Errors::of(self.yaw_errors),
