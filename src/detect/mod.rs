@@ -1208,7 +1208,12 @@ fn fit_cube(
         ));
     };
     let points = weighted_points(blob, camera, edge);
-    let position = top_centre(&square, &points, [eye.x, eye.y]).unwrap_or(square.centre);
+    let position = top_centre(&square, &points, [eye.x, eye.y])
+        .filter(|c| {
+            blob.touches_border
+                || (c[0] - square.centre[0]).hypot(c[1] - square.centre[1]) <= CENTROID_AGREES
+        })
+        .unwrap_or(square.centre);
     let side = 2.0 * square.half;
     // Mostly out of the frame: what is left cannot place it.
     if blob.touches_border && size_score(side, edge) < 1.0 - MISFIT {
@@ -1311,6 +1316,13 @@ fn top_centre(square: &Square, points: &[([f64; 2], f64)], eye: [f64; 2]) -> Opt
         });
     (total > 0.0).then(|| [sum[0] / total, sum[1] / total])
 }
+
+/// The top's centroid is taken over the square's centre only within this
+/// of it (m): farther, the region does not fill the top (a paled part of it
+/// the table explains), and the outline places it better. Where the frame's
+/// edge cuts the region, its square is fitted to what is left of the outline,
+/// and the centroid is kept.
+const CENTROID_AGREES: f64 = 0.002;
 
 /// 0..1: how well an outline fits its square, from the fit's RMS error (0 at
 /// a tenth of the edge).
