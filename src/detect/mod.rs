@@ -798,9 +798,16 @@ fn highlight_hue(seen: [f32; 3], gains: [f32; 3], preset: &DetectPreset) -> Opti
     best.map(|(_, cube)| cube)
 }
 
-/// A region of less confidence is not a candidate (a second one would make
-/// its object ambiguous).
-const MIN_CONFIDENCE: f64 = 0.02;
+/// A cube's region of less confidence is not a candidate (a second one
+/// would make its object ambiguous). On the field's tuning seeds no cube
+/// below it was within 5 mm; on the hard set a cube the frame's edge cuts
+/// can be right at 0.25 (docs/detect.md).
+const MIN_CONFIDENCE: f64 = 0.2;
+
+/// The cup's: of its candidates below it on the field's tuning seeds, three
+/// in four were a region that is not the cup (a whitened cube, the inside's
+/// shade) whose rim the grain's edges seemed to follow.
+const MIN_CUP_CONFIDENCE: f64 = 0.4;
 
 /// Beside a candidate of `fit.doubtful_below` or more, a second one of less
 /// than this confidence is not a candidate.
@@ -809,11 +816,23 @@ const BESIDE_A_FIT: f64 = 0.3;
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
+    let least = match object {
+        Object::Cup => MIN_CUP_CONFIDENCE,
+        _ => MIN_CONFIDENCE,
+    };
     let (mut candidates, mut rejected) = (Vec::new(), Vec::new());
     for fit in fits {
         match fit {
             // Nothing like the object (a white wall, a red box): not it.
-            Ok(d) if d.confidence < MIN_CONFIDENCE => rejected.push(d.doubts.join(", ")),
+            Ok(d) if d.confidence < least => rejected.push(format!(
+                "confidence {:.2}, below {least}{}",
+                d.confidence,
+                if d.doubts.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", d.doubts.join(", "))
+                }
+            )),
             Ok(d) => candidates.push(d),
             Err(why) => rejected.push(why),
         }
@@ -1422,7 +1441,7 @@ fn fit_cup(
     let mut confidence = size * outline_score(rms, 2.0 * radius);
     // The edges decide where they follow the rim closely, or where the
     // region does not fit (the wall as pale as the table, the inside's shade).
-    let edges = timed(rim_search, || rim::search(image, camera, xy, rim, radius)).filter(|f| {
+    let edges = timed(rim_search, || rim_about(image, camera, xy, d, rim, radius)).filter(|f| {
         f.support >= STRONG_RIM
             || (f.support >= RIM_SUPPORT && confidence < preset.fit.doubtful_below)
     });
@@ -1469,6 +1488,36 @@ fn fit_cup(
         outline,
         doubts,
     })
+}
+
+/// Where the search starts again while what it found is weak: this much
+/// farther along the view (m). A cup's region can be only its lit inside,
+/// its wall as dark as the table; the inside's image lies nearer the eye's
+/// foot than the rim's, beyond one search's reach of it.
+const FARTHER: f64 = 0.07;
+
+/// The rim the frame's edges follow best near `start` (`d`: the view's
+/// direction on the table): if it is not a strong rim, the search runs again
+/// `FARTHER` along the view, and the stronger wins (the first on a tie).
+fn rim_about(
+    image: &RgbImage,
+    camera: &Camera,
+    start: [f64; 2],
+    d: [f64; 2],
+    rim: f64,
+    radius: f64,
+) -> Option<rim::RimFit> {
+    let first = rim::search(image, camera, start, rim, radius);
+    if first.is_some_and(|f| f.support >= STRONG_RIM) {
+        return first;
+    }
+    let farther = [start[0] + FARTHER * d[0], start[1] + FARTHER * d[1]];
+    let again = rim::search(image, camera, farther, rim, radius);
+    match (first, again) {
+        (Some(f), Some(a)) if a.support > f.support => again,
+        (None, _) => again,
+        _ => first,
+    }
 }
 
 /// `f`'s answer, its time added to `total`.

@@ -408,6 +408,73 @@ fn a_candidate_of_next_to_no_confidence_makes_nothing_ambiguous() {
     assert!(distance(cup.candidates[0].position, r.scene.cup.base) < 0.005);
 }
 
+/// The detector's findings on field frame `seed` (a tuning seed) and the
+/// scene it shows.
+fn field_found(seed: u64) -> (Detections, crate::geom::scene::StackScene) {
+    let r = super::field::field(seed);
+    let camera = render::gen3().camera(&r.pose);
+    let found = detect(&r.image, &camera, &DetectPreset::default(), "field").unwrap();
+    (found, r.scene)
+}
+
+#[test]
+fn a_top_the_region_does_not_fill_is_placed_by_its_outline() {
+    // Field seed 219: part of the orange top is paled to the table's colour;
+    // its centroid was 12 mm off, the fitted square's centre 1.2 mm.
+    let (found, scene) = field_found(219);
+    let orange = found.finding(Object::Cube(Colour::Orange));
+    assert_eq!(orange.status, Status::Found, "{}", orange.describe());
+    let off = distance(
+        orange.candidates[0].position,
+        scene.cube(Colour::Orange).top,
+    );
+    assert!(
+        off < 0.003,
+        "{:.1} mm off: {}",
+        off * 1e3,
+        orange.describe()
+    );
+}
+
+#[test]
+fn a_cup_whose_region_is_only_its_lit_inside_is_found_farther_along_the_view() {
+    // Field seeds 369 and 149: the wall as dark as the table, the region only
+    // the inside; the rim was put 51 and 36 mm off, nearer the eye.
+    for seed in [369, 149] {
+        let (found, scene) = field_found(seed);
+        let cup = found.finding(Object::Cup);
+        let taken = cup
+            .taken()
+            .unwrap_or_else(|| panic!("seed {seed}: {}", cup.describe()));
+        let off = distance(taken.position, scene.cup.base);
+        assert!(
+            off < 0.005,
+            "seed {seed}: {:.1} mm off: {}",
+            off * 1e3,
+            cup.describe()
+        );
+    }
+}
+
+#[test]
+fn a_region_that_hardly_fits_the_cup_is_not_a_candidate_and_says_why() {
+    // Field seed 901: the whitened blue cube was taken for the cup at 0.22,
+    // 153 mm from it, the grain's edges following a rim about it.
+    let (found, scene) = field_found(901);
+    let cup = found.finding(Object::Cup);
+    assert!(
+        cup.candidates
+            .iter()
+            .all(|d| distance(d.position, scene.cup.base) < 0.02),
+        "{}",
+        cup.describe()
+    );
+    if cup.status == Status::Missing {
+        let why = cup.why.as_deref().unwrap_or("");
+        assert!(why.contains("below 0.4"), "{why}");
+    }
+}
+
 /// Writes the classes of the field frames in DUMP_SEEDS (comma-separated)
 /// to /tmp/fieldimg: a debugging aid, not a test.
 #[test]
