@@ -382,6 +382,8 @@ pub fn detect(
 /// but at the pixels of `open`, and `start` clears those before a frame.
 struct Scratch {
     lookup: Lookup,
+    /// The table model's test, made anew for each frame in the same place.
+    explained: table::Explained,
     width: usize,
     height: usize,
     /// The pixels the table's model does not explain, in raster order: the
@@ -400,6 +402,7 @@ impl Scratch {
     fn new(preset: &DetectPreset) -> Scratch {
         Scratch {
             lookup: Lookup::new(preset),
+            explained: table::Explained::default(),
             width: 0,
             height: 0,
             open: Vec::new(),
@@ -446,7 +449,10 @@ impl Scratch {
         };
         // What the table explains is no object's.
         match &model {
-            Some(m) => m.explained().unexplained(raw, &mut self.open),
+            Some(m) => {
+                m.explained_into(&mut self.explained);
+                self.explained.unexplained(raw, &mut self.open)
+            }
             None => self.open.extend(0..width * height),
         }
         let gains = model

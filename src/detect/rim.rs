@@ -152,14 +152,13 @@ mod avx2 {
         wins_ties: bool,
     ) -> Option<(f64, f64)> {
         let n = POINTS;
-        let set = |v: f64| _mm256_set1_pd(v);
+        let set = _mm256_set1_pd;
         let (x, y, front) = project(view, circle, centre);
         let (width, height) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
         let losing = losing_sum(beat, wins_ties, n);
         let (mut sum, mut on_edge) = (0.0, 0usize);
         for k in (0..n).step_by(4) {
-            let load = |v: &[f64; POINTS + 2], at: usize| _mm256_loadu_pd(v[at..].as_ptr());
             let (px, py) = (load(&x, k + 1), load(&y, k + 1));
             let tx = _mm256_sub_pd(load(&x, k + 2), load(&x, k));
             let ty = _mm256_sub_pd(load(&y, k + 2), load(&y, k));
@@ -167,12 +166,17 @@ mod avx2 {
             let quick = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(tx, tx), _mm256_mul_pd(ty, ty)));
             let nx = _mm256_div_pd(ty, quick);
             let ny = _mm256_div_pd(_mm256_xor_pd(tx, set(-0.0)), quick);
-            let sides = [1.5, -1.5].map(|d| {
+            // No closure over vectors here: one left out of line is slow.
+            let sides = [
                 [
-                    _mm256_add_pd(px, _mm256_mul_pd(set(d), nx)),
-                    _mm256_add_pd(py, _mm256_mul_pd(set(d), ny)),
-                ]
-            });
+                    _mm256_add_pd(px, _mm256_mul_pd(set(1.5), nx)),
+                    _mm256_add_pd(py, _mm256_mul_pd(set(1.5), ny)),
+                ],
+                [
+                    _mm256_add_pd(px, _mm256_mul_pd(set(-1.5), nx)),
+                    _mm256_add_pd(py, _mm256_mul_pd(set(-1.5), ny)),
+                ],
+            ];
             // Lanes where the quick length decides the pixels, as `near_an_edge` says.
             let mut quick_decides = _mm256_cmp_pd::<_CMP_GT_OQ>(quick, set(1e-100));
             let mut in_frame = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
@@ -239,28 +243,27 @@ mod avx2 {
         centre: [f64; 2],
     ) -> ([f64; POINTS + 2], [f64; POINTS + 2], u128) {
         let n = POINTS;
-        let set = |v: f64| _mm256_set1_pd(v);
+        let set = _mm256_set1_pd;
         let i = &view.intrinsics;
         let r = &view.rows;
         let d2 = view.rim - view.eye[2];
         let (mut x, mut y) = ([0.0f64; POINTS + 2], [0.0f64; POINTS + 2]);
         let mut front = 0u128;
         for k in (0..n).step_by(4) {
-            let q: [[f64; 4]; 2] = [0, 1].map(|c| std::array::from_fn(|l| circle[k + l][c]));
+            let q = |c: usize| [0, 1, 2, 3].map(|l| circle[k + l][c]);
             let d0 = _mm256_sub_pd(
-                _mm256_add_pd(set(centre[0]), _mm256_loadu_pd(q[0].as_ptr())),
+                _mm256_add_pd(set(centre[0]), _mm256_loadu_pd(q(0).as_ptr())),
                 set(view.eye[0]),
             );
             let d1 = _mm256_sub_pd(
-                _mm256_add_pd(set(centre[1]), _mm256_loadu_pd(q[1].as_ptr())),
+                _mm256_add_pd(set(centre[1]), _mm256_loadu_pd(q(1).as_ptr())),
                 set(view.eye[1]),
             );
-            let c = r.map(|r| {
-                _mm256_add_pd(
-                    _mm256_add_pd(_mm256_mul_pd(set(r[0]), d0), _mm256_mul_pd(set(r[1]), d1)),
-                    _mm256_mul_pd(set(r[2]), set(d2)),
-                )
-            });
+            let c = [
+                row(r[0], d0, d1, d2),
+                row(r[1], d0, d1, d2),
+                row(r[2], d0, d1, d2),
+            ];
             let px = _mm256_add_pd(
                 _mm256_div_pd(_mm256_mul_pd(set(i.fx), c[0]), c[2]),
                 set(i.cx),
@@ -279,6 +282,24 @@ mod avx2 {
         }
         front |= (front >> n & 1) | (front >> 1 & 1) << (n + 1);
         (x, y, front)
+    }
+
+    /// Four of `v`'s entries from `at` on.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load(v: &[f64; POINTS + 2], at: usize) -> __m256d {
+        _mm256_loadu_pd(v[at..at + 4].as_ptr())
+    }
+
+    /// One row of the rotation times the offsets from the eye (d2 the same for all four).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn row(r: [f64; 3], d0: __m256d, d1: __m256d, d2: f64) -> __m256d {
+        let set = _mm256_set1_pd;
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(set(r[0]), d0), _mm256_mul_pd(set(r[1]), d1)),
+            _mm256_mul_pd(set(r[2]), set(d2)),
+        )
     }
 }
 

@@ -161,22 +161,27 @@ impl TableModel {
 
     /// `explains` for a frame's every pixel, worked out per brightness.
     pub fn explained(&self) -> Explained {
-        // An empty run, for the reds no run takes to look at.
-        let mut spans = vec![[1, 0]];
-        let rows: Vec<Row> = (0..=3 * 255)
-            .map(|sum| {
-                if sum < DARK {
-                    Row::default()
-                } else {
-                    self.runs(sum, &mut spans)
-                }
-            })
-            .collect();
-        // Room to read the last run as four bytes (`unexplained_avx2`).
-        spans.push([1, 0]);
-        Explained {
-            rows: rows.try_into().expect("a row a brightness"),
-            spans,
+        let mut explained = Explained::default();
+        self.explained_into(&mut explained);
+        explained
+    }
+
+    /// `explained` into the table of an earlier frame (no allocation).
+    pub fn explained_into(&self, explained: &mut Explained) {
+        let Explained { blues, spans } = explained;
+        for (sum, row) in blues.chunks_exact_mut(256).enumerate() {
+            let sum = sum as u32;
+            if sum < DARK {
+                row.fill(EVERY_BLUE);
+                continue;
+            }
+            row.fill(NO_BLUE);
+            spans.clear();
+            let run = self.runs(sum, spans);
+            let reds = run.red as usize..(run.red + run.reds) as usize;
+            for (to, &[low, high]) in row[reds].iter_mut().zip(&spans[run.at as usize..]) {
+                *to = low as u16 | (high as u16) << 8;
+            }
         }
     }
 
@@ -211,17 +216,36 @@ impl TableModel {
 /// along red and along blue, each growing either side of its least, so it
 /// takes a run of reds and, for each, a run of blues. Each brightness's runs
 /// are found with the test itself, so the same pixels are taken, to the
-/// bit, for a few operations each.
+/// bit, for a look-up each.
 pub struct Explained {
-    /// Per brightness: its runs (an array: every r + g + b indexes it unchecked).
-    rows: Box<[Row; 3 * 255 + 1]>,
-    /// Each red's run of blues, lowest and highest taken.
+    /// Per brightness and red, `(r + g + b) << 8 | r`, the blues taken: the
+    /// lowest, and the highest << 8 (none: `NO_BLUE`). Two more entries: room
+    /// to read the last as four bytes (`unexplained_avx2`).
+    blues: Box<[u16; BLUES]>,
+    /// One brightness's runs of blues while they are found.
     spans: Vec<[u8; 2]>,
 }
 
-/// In C's layout: `unexplained_avx2` gathers it as two u32s.
+/// A brightness and red a row each.
+const BLUES: usize = (3 * 255 + 1) * 256 + 2;
+/// No blue (the lowest above the highest), and every blue.
+const NO_BLUE: u16 = 1;
+const EVERY_BLUE: u16 = 0xff00;
+
+impl Default for Explained {
+    fn default() -> Explained {
+        Explained {
+            blues: vec![NO_BLUE; BLUES]
+                .into_boxed_slice()
+                .try_into()
+                .expect("BLUES entries"),
+            spans: Vec::new(),
+        }
+    }
+}
+
+/// One brightness's runs (`TableModel::runs`).
 #[derive(Debug, Clone, Copy, Default)]
-#[repr(C)]
 struct Row {
     /// The lowest red taken, how many reds from it, where their blues start in `spans`.
     red: u16,
@@ -234,40 +258,32 @@ impl Explained {
     /// pixels take both ways unpredictably).
     #[inline]
     pub fn explains(&self, p: [u8; 3]) -> bool {
-        let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-        let row = self.rows[sum as usize];
-        let red = (p[0] as u32).wrapping_sub(row.red as u32);
-        let taken = red < row.reds as u32;
-        // A red no run takes looks at the empty run at 0 (a product, not a branch).
-        let [low, high] = self.spans[(row.at.wrapping_add(red) * taken as u32) as usize];
-        (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
+        let sum = p[0] as usize + p[1] as usize + p[2] as usize;
+        let blues = self.blues[sum << 8 | p[0] as usize];
+        ((blues & 0xff) as u8 <= p[2]) & (p[2] <= (blues >> 8) as u8)
     }
 
     /// The positions of the pixels of `rgb` the table does not explain, added
     /// to `open`.
     pub fn unexplained(&self, rgb: &[u8], open: &mut Vec<u32>) {
         #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.unexplained_avx2(rgb, open) };
+        }
+        self.unexplained_portable(rgb, open);
+    }
+
+    /// `unexplained`, a pixel at a time: no branch on the pixel.
+    fn unexplained_portable(&self, rgb: &[u8], open: &mut Vec<u32>) {
         for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
-            #[cfg(target_arch = "x86_64")]
-            let mut unexplained = if avx2 {
-                // SAFETY: the CPU has AVX2.
-                unsafe { self.unexplained_avx2(pixels) }
-            } else {
-                self.unexplained_portable(pixels, 0)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let mut unexplained = self.unexplained_portable(pixels, 0);
-            while unexplained != 0 {
-                open.push(first + unexplained.trailing_zeros());
-                unexplained &= unexplained - 1;
-            }
+            push_bits(first, self.unexplained_bits(pixels, 0), open);
         }
     }
 
     /// A bit a pixel of `pixels` (64 or fewer) from the `from`-th on, set
-    /// when the table does not explain it: no branch on the pixel.
-    fn unexplained_portable(&self, pixels: &[u8], from: usize) -> u64 {
+    /// when the table does not explain it.
+    fn unexplained_bits(&self, pixels: &[u8], from: usize) -> u64 {
         let mut unexplained = 0u64;
         for (bit, p) in pixels.chunks_exact(3).enumerate().skip(from) {
             unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
@@ -275,16 +291,15 @@ impl Explained {
         unexplained
     }
 
-    /// `unexplained_portable(pixels, 0)` eight pixels at a time: the same
-    /// integer test, its rows and runs gathered.
+    /// `unexplained_portable` eight pixels at a time: the same look-up, gathered.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn unexplained_avx2(&self, pixels: &[u8]) -> u64 {
+    unsafe fn unexplained_avx2(&self, rgb: &[u8], open: &mut Vec<u32>) {
         use std::arch::x86_64::*;
         // Eight pixels' bytes 0..16 in the low lane, 8..24 in the high one:
         // each channel's byte of pixels 0..4 and 4..8 into a u32 each.
-        let channel = |c: i8| {
-            let mask: [i8; 32] = std::array::from_fn(|k| {
+        let [reds, greens, blues] = [0i8, 1, 2].map(|c| -> [i8; 32] {
+            std::array::from_fn(|k| {
                 let (lane, byte) = (k / 16, k % 16);
                 let first = if lane == 0 { 0 } else { 4 };
                 if byte % 4 == 0 {
@@ -292,41 +307,46 @@ impl Explained {
                 } else {
                     -1
                 }
-            });
-            _mm256_loadu_si256(mask.as_ptr().cast())
-        };
-        let (reds, greens, blues) = (channel(0), channel(1), channel(2));
+            })
+        });
+        let reds = _mm256_loadu_si256(reds.as_ptr().cast());
+        let greens = _mm256_loadu_si256(greens.as_ptr().cast());
+        let blues = _mm256_loadu_si256(blues.as_ptr().cast());
         let low_byte = _mm256_set1_epi32(0xff);
-        let sign = _mm256_set1_epi32(i32::MIN);
-        let rows = self.rows.as_ptr().cast::<i32>();
-        let groups = pixels.len() / 24;
-        let mut unexplained = 0u64;
-        for g in 0..groups {
-            let p = pixels.as_ptr().add(24 * g);
-            let bytes =
-                _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
-            let [r, green, b] = [reds, greens, blues].map(|m| _mm256_shuffle_epi8(bytes, m));
-            let sum = _mm256_add_epi32(_mm256_add_epi32(r, green), b);
-            // A row is two u32s: red | reds << 16, at.
-            let index = _mm256_slli_epi32::<1>(sum);
-            let red_reds = _mm256_i32gather_epi32::<4>(rows, index);
-            let at = _mm256_i32gather_epi32::<4>(rows.add(1), index);
-            let red = _mm256_sub_epi32(r, _mm256_and_si256(red_reds, _mm256_set1_epi32(0xffff)));
-            let taken = _mm256_cmpgt_epi32(
-                _mm256_xor_si256(_mm256_srli_epi32::<16>(red_reds), sign),
-                _mm256_xor_si256(red, sign),
-            );
-            let span = _mm256_and_si256(_mm256_add_epi32(at, red), taken);
-            let run = _mm256_i32gather_epi32::<2>(self.spans.as_ptr().cast(), span);
-            let low = _mm256_and_si256(run, low_byte);
-            let high = _mm256_and_si256(_mm256_srli_epi32::<8>(run), low_byte);
-            let outside = _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
-            let dark = _mm256_cmpgt_epi32(_mm256_set1_epi32(DARK as i32), sum);
-            let explained = _mm256_or_si256(dark, _mm256_andnot_si256(outside, taken));
-            let bits = _mm256_movemask_ps(_mm256_castsi256_ps(explained)) as u64;
-            unexplained |= (!bits & 0xff) << (8 * g);
+        let table = self.blues.as_ptr().cast::<i32>();
+        for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
+            let groups = pixels.len() / 24;
+            let mut unexplained = 0u64;
+            for g in 0..groups {
+                let p = pixels.as_ptr().add(24 * g);
+                let bytes =
+                    _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
+                let r = _mm256_shuffle_epi8(bytes, reds);
+                let b = _mm256_shuffle_epi8(bytes, blues);
+                let sum =
+                    _mm256_add_epi32(_mm256_add_epi32(r, _mm256_shuffle_epi8(bytes, greens)), b);
+                let index = _mm256_or_si256(_mm256_slli_epi32::<8>(sum), r);
+                // Two entries from the index's on: the low one is its.
+                let taken = _mm256_i32gather_epi32::<2>(table, index);
+                let low = _mm256_and_si256(taken, low_byte);
+                let high = _mm256_and_si256(_mm256_srli_epi32::<8>(taken), low_byte);
+                let outside =
+                    _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
+                let bits = _mm256_movemask_ps(_mm256_castsi256_ps(outside)) as u64;
+                unexplained |= bits << (8 * g);
+            }
+            unexplained |= self.unexplained_bits(pixels, 8 * groups);
+            push_bits(first, unexplained, open);
         }
-        unexplained | self.unexplained_portable(pixels, 8 * groups)
+    }
+}
+
+/// The positions of the bits set in `bits`, from `first` on.
+#[inline]
+fn push_bits(first: u32, mut bits: u64, open: &mut Vec<u32>) {
+    while bits != 0 {
+        open.push(first + bits.trailing_zeros());
+        bits &= bits - 1;
     }
 }
 
@@ -506,6 +526,12 @@ mod tests {
             let mut open = Vec::new();
             explained.unexplained(&every_colour, &mut open);
             assert!(open == not_taken, "unexplained differs from explains");
+            open.clear();
+            explained.unexplained_portable(&every_colour, &mut open);
+            assert!(
+                open == not_taken,
+                "unexplained_portable differs from explains"
+            );
         }
     }
 }
