@@ -382,7 +382,8 @@ pub fn detect(
 /// but at the pixels of `open`, and `start` clears those before a frame.
 struct Scratch {
     lookup: Lookup,
-    /// The table model's test, made anew for each frame in the same place.
+    /// The table model's sample and test, made anew for each frame in the same place.
+    sample: table::Sample,
     explained: table::Explained,
     width: usize,
     height: usize,
@@ -402,6 +403,7 @@ impl Scratch {
     fn new(preset: &DetectPreset) -> Scratch {
         Scratch {
             lookup: Lookup::new(preset),
+            sample: table::Sample::default(),
             explained: table::Explained::default(),
             width: 0,
             height: 0,
@@ -441,7 +443,7 @@ impl Scratch {
     ) -> (Option<table::TableModel>, [f32; 3]) {
         let (width, height) = image.dimensions();
         self.start(width as usize, height as usize);
-        let model = table::TableModel::estimate(image);
+        let model = table::TableModel::estimate_with(image, &mut self.sample);
         let raw = image.as_raw();
         let at = |k: u32| -> [u8; 3] {
             let k = 3 * k as usize;

@@ -36,10 +36,10 @@ fn nth(values: &mut [f32], k: usize) -> Option<f32> {
     (k < values.len()).then(|| *values.select_nth_unstable_by(k, f32::total_cmp).1)
 }
 
-/// The middle value (the upper one of an even count), 0 for none.
-fn median(mut values: Vec<f32>) -> f32 {
+/// The middle value (the upper one of an even count), 0 for none; `values` reordered.
+fn median(values: &mut [f32]) -> f32 {
     let middle = values.len() / 2;
-    nth(&mut values, middle).unwrap_or(0.0)
+    nth(values, middle).unwrap_or(0.0)
 }
 
 fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
@@ -85,42 +85,87 @@ fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
 /// Pixels sampled per row and column when the table is estimated.
 const STRIDE: usize = 3;
 
+/// The estimate's buffers, kept between frames: the sample's red, blue and
+/// brightness (r + g + b), column by column, then its chromaticities.
+#[derive(Default)]
+pub struct Sample {
+    reds: Vec<f32>,
+    blues: Vec<f32>,
+    sums: Vec<u32>,
+    histogram: Vec<u32>,
+}
+
 impl TableModel {
     /// The table of `image`: the chromaticity mode of a sample of its pixels,
     /// its spread over the pixels within 0.05 of it, the brightness of those.
     pub fn estimate(image: &RgbImage) -> Option<TableModel> {
-        let (w, h) = (image.width() as usize, image.height() as usize);
-        let raw = image.as_raw();
-        let sample: Vec<([f32; 2], u32)> = (0..h)
-            .step_by(STRIDE)
-            .flat_map(|y| {
-                (0..w)
-                    .step_by(STRIDE)
-                    .filter_map(move |x| chroma_of(pixel(raw, w, x, y)))
-            })
-            .collect();
-        let mut histogram = vec![0u32; BINS * BINS];
-        for (c, _) in &sample {
-            histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
+        TableModel::estimate_with(image, &mut Sample::default())
+    }
+
+    /// `estimate` with the buffers of an earlier frame.
+    pub fn estimate_with(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
+        let w = image.width() as usize;
+        let Sample {
+            reds,
+            blues,
+            sums,
+            histogram,
+        } = sample;
+        (reds.clear(), blues.clear(), sums.clear());
+        for row in image.as_raw().chunks_exact(3 * w).step_by(STRIDE) {
+            for p in row.chunks(3 * STRIDE) {
+                let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+                if sum >= DARK {
+                    reds.push(p[0] as f32);
+                    blues.push(p[2] as f32);
+                    sums.push(sum);
+                }
+            }
         }
-        let (centre, _) = mode(&histogram)?;
-        let near: Vec<([f32; 2], u32)> = sample
-            .into_iter()
-            .filter(|(c, _)| (c[0] - centre[0]).abs() < 0.05 && (c[1] - centre[1]).abs() < 0.05)
-            .collect();
-        let chroma = [0, 1].map(|k| median(near.iter().map(|(c, _)| c[k]).collect()));
-        let spread = [0, 1]
-            .map(|k| 1.4826 * median(near.iter().map(|(c, _)| (c[k] - chroma[k]).abs()).collect()));
+        // As `chroma_of`, in a loop the compiler vectorises.
+        for ((r, b), &sum) in reds.iter_mut().zip(blues.iter_mut()).zip(sums.iter()) {
+            (*r, *b) = (*r / sum as f32, *b / sum as f32);
+        }
+        histogram.clear();
+        histogram.resize(BINS * BINS, 0);
+        for (&r, &b) in reds.iter().zip(blues.iter()) {
+            histogram[bin(r) * BINS + bin(b)] += 1;
+        }
+        let (centre, _) = mode(histogram)?;
+        // The sample near the mode, kept in place.
+        let near = |r: f32, b: f32| (r - centre[0]).abs() < 0.05 && (b - centre[1]).abs() < 0.05;
+        let mut kept = 0;
+        for k in 0..sums.len() {
+            if near(reds[k], blues[k]) {
+                (reds[kept], blues[kept], sums[kept]) = (reds[k], blues[k], sums[k]);
+                kept += 1;
+            }
+        }
+        (
+            reds.truncate(kept),
+            blues.truncate(kept),
+            sums.truncate(kept),
+        );
+        // The medians, then the deviations from them in the same buffers.
+        let mut chroma = [0.0; 2];
+        let mut spread = [0.0; 2];
+        for (k, values) in [reds, blues].into_iter().enumerate() {
+            chroma[k] = median(values);
+            for v in values.iter_mut() {
+                *v = (*v - chroma[k]).abs();
+            }
+            spread[k] = 1.4826 * median(values);
+        }
         // The brightnesses are whole numbers: their order statistics by counting.
         let mut counts = [0u32; 3 * 255 + 1];
-        for &(_, sum) in &near {
+        for &sum in sums.iter() {
             counts[sum as usize] += 1;
         }
-        let last = near.len() as f64 - 1.0;
+        let last = sums.len() as f64 - 1.0;
         let at = |q: f64| {
             let k = (last * q) as usize;
             let mut seen = 0usize;
-            (k < near.len()).then(|| {
+            (k < sums.len()).then(|| {
                 counts
                     .iter()
                     .position(|&n| {
@@ -192,17 +237,20 @@ impl TableModel {
     /// explain.
     pub fn white_point(&self, pixels: impl IntoIterator<Item = [u8; 3]>) -> Option<[f32; 3]> {
         let mut histogram = vec![0u32; BINS * BINS];
+        let darkest = WHITE_BRIGHTNESS * self.brightness[0];
         for p in pixels {
-            let Some((c, sum)) = chroma_of(p) else {
+            // The brightness first: it needs no division.
+            let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+            if (sum as f32) < darkest {
+                continue;
+            }
+            let Some((c, _)) = chroma_of(p) else {
                 continue;
             };
             // Only colours a camera's white balance could make of white: not
             // a cube's top, however bright.
             let off = hypot(c[0] - self.chroma[0], c[1] - self.chroma[1]);
-            if sum as f32 >= WHITE_BRIGHTNESS * self.brightness[0]
-                && off >= WHITE_OFF_TABLE
-                && gains_of(c).is_some()
-            {
+            if off >= WHITE_OFF_TABLE && gains_of(c).is_some() {
                 histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
             }
         }
@@ -457,11 +505,6 @@ fn gains_of(c: [f32; 2]) -> Option<[f32; 3]> {
         .iter()
         .all(|g| (MIN_GAIN..=1.0 / MIN_GAIN).contains(g))
         .then_some(gains)
-}
-
-fn pixel(raw: &[u8], w: usize, x: usize, y: usize) -> [u8; 3] {
-    let k = 3 * (y * w + x);
-    [raw[k], raw[k + 1], raw[k + 2]]
 }
 
 /// A pixel is the table's within this many spreads of its chromaticity...
