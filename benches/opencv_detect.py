@@ -90,7 +90,7 @@ def detect(bgr, camera, job):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--input", required=True, help="the job file ibcdmp bench --peers writes")
-    parser.add_argument("--repeats", type=int, default=3, help="times each frame is detected")
+    parser.add_argument("--repeats", type=int, default=3, help="timed passes over the frames")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     with open(args.input) as f:
@@ -109,14 +109,15 @@ def main():
         camera["rotation"] = np.array(camera["rotation"], dtype=np.float64)
         camera["translation"] = np.array(camera["translation"], dtype=np.float64)
         frames.append((bgr, camera))
-    detect(*frames[0], job)  # warm-up
-    times, found = [], []
-    for bgr, camera in frames:
-        for _ in range(args.repeats):
+    # As ibcdmp times ours: a pass untimed, then passes of every frame once
+    # (no frame follows itself).
+    found = [detect(bgr, camera, job) for bgr, camera in frames]
+    times = []
+    for _ in range(args.repeats):
+        for bgr, camera in frames:
             t = time.perf_counter()
-            centres = detect(bgr, camera, job)
+            detect(bgr, camera, job)
             times.append((time.perf_counter() - t) * 1e3)
-        found.append(centres)
     print(json.dumps({"times_ms": times, "version": cv2.__version__, "found": found}))
 
 

@@ -4,10 +4,12 @@
 
 use super::emit;
 use anyhow::Result;
+use ibc_dmp::detect::camera::Camera;
 use ibc_dmp::detect::preset::DetectPreset;
 use ibc_dmp::detect::render::{Effect, Effects};
 use ibc_dmp::detect::{self, render, Detector, Stages};
 use ibc_dmp::util::stats::percentile;
+use image::RgbImage;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -41,8 +43,8 @@ struct StagesMs {
     rim_search: f64,
 }
 
-/// Frames timed: 20 scenes, each detected this many times.
-const REPEATS: usize = 10;
+/// Passes over the 20 frames timed (each frame detected once a pass).
+const PASSES: usize = 10;
 
 /// The bench's frames: the hard set's first 20 seeds, with the pose each
 /// was taken from (`bench --peers` times its OpenCV peer on the same).
@@ -52,22 +54,45 @@ pub fn frames() -> Vec<render::Render> {
         .collect()
 }
 
+/// Ours on `frames` (each with its camera) as a stream gives them, and as
+/// `benches/opencv_detect.py` times its peer: one pass untimed (the
+/// detector warm: its buffers made, its colours' cache filled), then
+/// `passes` passes, each frame once a pass, so no frame follows itself (a
+/// frame detected twice in a row finds every colour cached, which a
+/// camera's next frame does not). Each detection's wall time (ms) and stages.
+pub fn time_stream(
+    detector: &Detector,
+    frames: &[(&RgbImage, &Camera)],
+    passes: usize,
+) -> Result<Vec<(f64, Stages)>> {
+    for (image, camera) in frames {
+        detector.detect(image, camera, "warm-up")?;
+    }
+    let mut times = Vec::with_capacity(passes * frames.len());
+    for _ in 0..passes {
+        for (image, camera) in frames {
+            let t = Instant::now();
+            let (found, stages) = detector.detect_timed(image, camera, "bench")?;
+            times.push((t.elapsed().as_secs_f64() * 1e3, stages));
+            std::hint::black_box(found);
+        }
+    }
+    Ok(times)
+}
+
 pub fn run(json: bool) -> Result<()> {
     let detector = Detector::new(DetectPreset::default());
     let renders = frames();
-    let mut times = Vec::new();
-    let mut stages: Vec<Stages> = Vec::new();
+    let cameras: Vec<Camera> = renders
+        .iter()
+        .map(|r| render::gen3().camera(&r.pose))
+        .collect();
+    let stream: Vec<(&RgbImage, &Camera)> =
+        renders.iter().map(|r| &r.image).zip(&cameras).collect();
+    let (times, stages): (Vec<f64>, Vec<Stages>) =
+        time_stream(&detector, &stream, PASSES)?.into_iter().unzip();
     let mut decode = Vec::new();
     for r in &renders {
-        let camera = render::gen3().camera(&r.pose);
-        detector.detect(&r.image, &camera, "warm-up")?;
-        for _ in 0..REPEATS {
-            let t = Instant::now();
-            let (found, s) = detector.detect_timed(&r.image, &camera, "bench")?;
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-            std::hint::black_box(found);
-            stages.push(s);
-        }
         let mut png = Vec::new();
         r.image
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)?;

@@ -29,8 +29,8 @@ use std::time::Instant;
 const NUMPY_SCRIPT: &str = include_str!("../../benches/numpy_rollout.py");
 /// The OpenCV pipeline beside the detector.
 const OPENCV_SCRIPT: &str = include_str!("../../benches/opencv_detect.py");
-/// Each of `bench --detect`'s frames is detected this many times a round, by
-/// ours and by the OpenCV peer.
+/// Passes over `bench --detect`'s frames a round (after one untimed), by ours
+/// and by the OpenCV peer.
 const DETECT_REPEATS: usize = 3;
 
 /// Rounds of ours and the peers, interleaved.
@@ -614,10 +614,10 @@ mod detection {
     use ibc_dmp::detect::Detector;
     use ibc_dmp::geom::scene::COLOURS;
     use ibc_dmp::stack::proposal::Object;
+    use image::RgbImage;
     use serde::{Deserialize, Serialize};
     use std::path::{Path, PathBuf};
     use std::process::Command;
-    use std::time::Instant;
 
     /// The frames, written as PNG files with their job for the peer (the
     /// folder removed when dropped).
@@ -719,17 +719,18 @@ mod detection {
             })
         }
 
-        /// Ours on every frame, `DETECT_REPEATS` times each: ms per frame.
+        /// Ours on the frames as `bench --detect` times them (a pass untimed,
+        /// then `DETECT_REPEATS` passes, no frame following itself), as the
+        /// peer is timed: ms per frame.
         pub fn time_ours(&self) -> Result<Vec<f64>> {
-            let mut times = Vec::new();
-            for (r, camera) in self.renders.iter().zip(&self.cameras) {
-                for _ in 0..DETECT_REPEATS {
-                    let t = Instant::now();
-                    std::hint::black_box(self.detector.detect(&r.image, camera, "bench")?);
-                    times.push(t.elapsed().as_secs_f64() * 1e3);
-                }
-            }
-            Ok(times)
+            let stream: Vec<(&RgbImage, &Camera)> = self
+                .renders
+                .iter()
+                .map(|r| &r.image)
+                .zip(&self.cameras)
+                .collect();
+            let times = bench_detect::time_stream(&self.detector, &stream, DETECT_REPEATS)?;
+            Ok(times.into_iter().map(|(ms, _)| ms).collect())
         }
 
         /// The OpenCV script on the same frames, one thread.
