@@ -40,6 +40,7 @@ pub mod field;
 mod label;
 pub mod measure;
 pub mod overlay;
+mod palette;
 pub mod preset;
 pub mod render;
 mod rim;
@@ -307,7 +308,7 @@ impl Detector {
         };
         let (model, gains) = scratch.sort_out(image, preset);
         lap(&mut stages.table_model);
-        scratch.classify(image, model, gains, preset);
+        scratch.classify(image, model, gains);
         absorb_highlights(scratch, image, gains, preset);
         drop_fringe(scratch, width as usize, height as usize);
         lap(&mut stages.classes);
@@ -381,7 +382,7 @@ pub fn detect(
 /// A frame's buffers, kept by its `Detector`. The frame-sized ones are zero
 /// but at the pixels of `open`, and `start` clears those before a frame.
 struct Scratch {
-    lookup: Lookup,
+    palette: palette::Palette,
     /// The table model's sample and test, made anew for each frame in the same place.
     sample: table::Sample,
     explained: table::Explained,
@@ -402,7 +403,7 @@ struct Scratch {
 impl Scratch {
     fn new(preset: &DetectPreset) -> Scratch {
         Scratch {
-            lookup: Lookup::new(preset),
+            palette: palette::Palette::new(preset),
             sample: table::Sample::default(),
             explained: table::Explained::default(),
             width: 0,
@@ -465,13 +466,7 @@ impl Scratch {
 
     /// The classes of the `open` pixels, white balance taken out, against the
     /// preset's colours; which of them are bright of no cube's colour.
-    fn classify(
-        &mut self,
-        image: &RgbImage,
-        model: Option<table::TableModel>,
-        gains: [f32; 3],
-        preset: &DetectPreset,
-    ) {
+    fn classify(&mut self, image: &RgbImage, model: Option<table::TableModel>, gains: [f32; 3]) {
         // The table's brightness, white balance taken out (only asked when
         // there is no model: a model leaves no pixel of the table's colour).
         let table_value = match model {
@@ -484,22 +479,28 @@ impl Scratch {
             }
         };
         let raw = image.as_raw();
-        for &k in &self.open {
-            let p = &raw[3 * k as usize..3 * k as usize + 3];
-            let rgb: [u8; 3] = std::array::from_fn(|c| (p[c] as f32 * gains[c]).min(255.0) as u8);
-            let (class, of_table) = self.lookup.class(rgb, preset);
-            let of_table = of_table && model.is_none();
-            let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
-            // Bright pixels of no cube's colour nor the table's (of its
-            // colour, but far brighter, is a cube's top whitened in part):
-            // highlights, or the cup.
-            let bright = !(1..=3).contains(&class)
-                && value >= MIN_HIGHLIGHT
-                && (!of_table || value >= TABLE_BRIGHTER * table_value);
-            self.classes[k as usize] = class;
-            if bright {
-                self.bright[k as usize] = 1;
-                self.bright_pixels.push(k);
+        for pixels in self.open.chunks(palette::LANES) {
+            let mut rgb = [[0u8; 3]; palette::LANES];
+            for (to, &k) in rgb.iter_mut().zip(pixels) {
+                let p = &raw[3 * k as usize..3 * k as usize + 3];
+                *to = std::array::from_fn(|c| (p[c] as f32 * gains[c]).min(255.0) as u8);
+            }
+            let entries = self.palette.entries(&rgb);
+            for ((&k, rgb), entry) in pixels.iter().zip(rgb).zip(entries) {
+                let class = entry & 7;
+                let of_table = entry & palette::OF_TABLE != 0 && model.is_none();
+                let value = rgb.into_iter().max().unwrap_or(0) as f32 / 255.0;
+                // Bright pixels of no cube's colour nor the table's (of its
+                // colour, but far brighter, is a cube's top whitened in part):
+                // highlights, or the cup.
+                let bright = !(1..=3).contains(&class)
+                    && value >= MIN_HIGHLIGHT
+                    && (!of_table || value >= TABLE_BRIGHTER * table_value);
+                self.classes[k as usize] = class;
+                if bright {
+                    self.bright[k as usize] = 1;
+                    self.bright_pixels.push(k);
+                }
             }
         }
     }
@@ -514,7 +515,7 @@ pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
     let (width, height) = image.dimensions();
     let mut s = Scratch::new(preset);
     let (model, gains) = s.sort_out(image, preset);
-    s.classify(image, model, gains, preset);
+    s.classify(image, model, gains);
     absorb_highlights(&mut s, image, gains, preset);
     drop_fringe(&mut s, width as usize, height as usize);
     GrayImage::from_raw(width, height, s.classes).expect("a class per pixel")
@@ -536,62 +537,6 @@ fn hull_on_plane(image_hull: &[[f64; 2]], camera: &Camera, height: f64) -> Vec<(
                 .map(|q| ([q[0], q[1]], cut(p)))
         })
         .collect()
-}
-
-/// Each colour's class under one preset (white balance taken out), kept as
-/// colours are first seen: a cache of 2^16 colours, each slot the last
-/// colour that fell in it. A frame's open pixels are a few thousand colours,
-/// and a lookup is far cheaper than the HSV and the range tests it stands
-/// for. Entry bits 0-2: the class (0 none, 1..=3 the cubes in `COLOURS`'
-/// order, 4 the cup); bit 3: of the table's colour. A slot holds the colour
-/// (24 bits) over its entry (8 bits).
-struct Lookup {
-    /// The preset's table colour, as HSV.
-    table: [f32; 3],
-    slots: Vec<u32>,
-}
-
-const OF_TABLE: u8 = 8;
-/// No colour yet (no entry is 0xff).
-const EMPTY: u32 = u32::MAX;
-const SLOT_BITS: u32 = 16;
-
-impl Lookup {
-    fn new(preset: &DetectPreset) -> Lookup {
-        Lookup {
-            table: preset::hsv(preset.table.colour.map(|c| c as u8)),
-            slots: vec![EMPTY; 1 << SLOT_BITS],
-        }
-    }
-
-    /// The class of a (white-balanced) colour, and whether it is the table's colour.
-    fn class(&mut self, rgb: [u8; 3], preset: &DetectPreset) -> (u8, bool) {
-        let key = (rgb[0] as u32) << 16 | (rgb[1] as u32) << 8 | rgb[2] as u32;
-        // Fibonacci hashing: neighbouring colours fall far apart.
-        let slot = (key.wrapping_mul(0x9E37_79B1) >> (32 - SLOT_BITS)) as usize;
-        let held = self.slots[slot];
-        let entry = if held != EMPTY && held >> 8 == key {
-            held as u8
-        } else {
-            let entry = classify(rgb, self.table, preset);
-            self.slots[slot] = key << 8 | entry as u32;
-            entry
-        };
-        (entry & 7, entry & OF_TABLE != 0)
-    }
-}
-
-/// What `Lookup` holds for one colour.
-fn classify(rgb: [u8; 3], table: [f32; 3], preset: &DetectPreset) -> u8 {
-    let hsv = preset::hsv(rgb);
-    let class = COLOURS
-        .iter()
-        .position(|&c| preset.cubes.get(c).contains(hsv))
-        .map(|k| k as u8 + 1)
-        .or_else(|| preset.cup.contains(hsv).then_some(4))
-        .unwrap_or(0);
-    let of_table = preset::near_in_colour(hsv, table, TABLE_HUE, TABLE_SATURATION);
-    class | if of_table { OF_TABLE } else { 0 }
 }
 
 /// The table as the frame shows it: each channel's median over the frame
@@ -637,11 +582,8 @@ const MIN_GAIN: f32 = 0.4;
 
 /// A highlight is at least this bright (value)...
 const MIN_HIGHLIGHT: f32 = 0.5;
-/// ...and not the table's colour: within this many degrees of its hue and
-/// this much of its saturation.
-const TABLE_HUE: f32 = 12.0;
-const TABLE_SATURATION: f32 = 0.15;
-/// ...or, if it is, at least this many times as bright as the table (wood's
+/// ...and not the table's colour (`palette::TABLE_HUE` and
+/// `palette::TABLE_SATURATION`)... or, if it is, at least this many times as bright as the table (wood's
 /// grain is within a third of its median).
 const TABLE_BRIGHTER: f32 = 1.5;
 
