@@ -31,15 +31,17 @@ pub struct TableModel {
     brightest: f32,
 }
 
-/// The `k`-th smallest of `values` (as if sorted), none past the end.
-fn nth(values: &mut [f32], k: usize) -> Option<f32> {
-    (k < values.len()).then(|| *values.select_nth_unstable_by(k, f32::total_cmp).1)
-}
-
-/// The middle value (the upper one of an even count), 0 for none; `values` reordered.
-fn median(values: &mut [f32]) -> f32 {
-    let middle = values.len() / 2;
-    nth(values, middle).unwrap_or(0.0)
+/// The middle value (the upper one of an even count) of `values`, 0 for
+/// none. They are never negative (nor -0): as such f32s their bits are in
+/// their order, so the selection compares integers (`keys`), not `total_cmp`s.
+fn median(values: &[f32], keys: &mut Vec<u32>) -> f32 {
+    keys.clear();
+    keys.extend(values.iter().map(|v| v.to_bits()));
+    let middle = keys.len() / 2;
+    if middle == keys.len() {
+        return 0.0;
+    }
+    f32::from_bits(*keys.select_nth_unstable(middle).1)
 }
 
 fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
@@ -93,6 +95,8 @@ pub struct Sample {
     blues: Vec<f32>,
     sums: Vec<u32>,
     histogram: Vec<u32>,
+    /// The values a median is selected among, as bits.
+    keys: Vec<u32>,
 }
 
 impl TableModel {
@@ -110,6 +114,7 @@ impl TableModel {
             blues,
             sums,
             histogram,
+            keys,
         } = sample;
         (reds.clear(), blues.clear(), sums.clear());
         for row in image.as_raw().chunks_exact(3 * w).step_by(STRIDE) {
@@ -150,11 +155,11 @@ impl TableModel {
         let mut chroma = [0.0; 2];
         let mut spread = [0.0; 2];
         for (k, values) in [reds, blues].into_iter().enumerate() {
-            chroma[k] = median(values);
+            chroma[k] = median(values, keys);
             for v in values.iter_mut() {
                 *v = (*v - chroma[k]).abs();
             }
-            spread[k] = 1.4826 * median(values);
+            spread[k] = 1.4826 * median(values, keys);
         }
         // The brightnesses are whole numbers: their order statistics by counting.
         let mut counts = [0u32; 3 * 255 + 1];
