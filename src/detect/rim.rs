@@ -43,16 +43,12 @@ pub(super) fn search(
     let circle = circle(radius);
     let view = PlaneView::new(camera, rim);
     let mut best = (f64::MIN, start);
-    for (reach, step) in [(0.04f64, 0.004f64), (0.004, 0.0005), (0.0005, 0.0001)] {
+    for (&(reach, step), grid) in GRIDS.iter().zip(places()) {
         let centre = best.1;
         let n = (reach / step).round() as i32;
-        let mut grid: Vec<(i32, i32)> = (-n..=n)
-            .flat_map(|i| (-n..=n).map(move |j| (i, j)))
-            .collect();
-        grid.sort_by_key(|&(i, j)| i * i + j * j);
         // The best's place in raster order; none while no place of this grid beat the last's.
         let mut best_order: Option<i32> = None;
-        for (i, j) in grid {
+        for &(i, j) in grid {
             let order = (i + n) * (2 * n + 1) + j + n;
             let wins_ties = best_order.is_some_and(|b| order < b);
             let at = [centre[0] + i as f64 * step, centre[1] + j as f64 * step];
@@ -68,6 +64,25 @@ pub(super) fn search(
     (best.0 > f64::MIN).then_some(RimFit {
         centre: best.1,
         support,
+    })
+}
+
+/// The search's grids, coarse to fine: how far each side (m) and the step.
+const GRIDS: [(f64, f64); 3] = [(0.04, 0.004), (0.004, 0.0005), (0.0005, 0.0001)];
+
+/// Each grid's places (i, j) from -n to n, nearest its middle first, ties in
+/// raster order: worked out once.
+fn places() -> &'static [Vec<(i32, i32)>; 3] {
+    static PLACES: std::sync::OnceLock<[Vec<(i32, i32)>; 3]> = std::sync::OnceLock::new();
+    PLACES.get_or_init(|| {
+        GRIDS.map(|(reach, step)| {
+            let n = (reach / step).round() as i32;
+            let mut grid: Vec<(i32, i32)> = (-n..=n)
+                .flat_map(|i| (-n..=n).map(move |j| (i, j)))
+                .collect();
+            grid.sort_by_key(|&(i, j)| i * i + j * j);
+            grid
+        })
     })
 }
 

@@ -218,7 +218,11 @@ impl TableModel {
 
     /// `explained` into the table of an earlier frame (no allocation).
     pub fn explained_into(&self, explained: &mut Explained) {
-        let Explained { blues, spans } = explained;
+        let Explained {
+            blues,
+            spans,
+            terms,
+        } = explained;
         for (sum, row) in blues.chunks_exact_mut(256).enumerate() {
             let sum = sum as u32;
             if sum < DARK {
@@ -227,7 +231,7 @@ impl TableModel {
             }
             row.fill(NO_BLUE);
             spans.clear();
-            let run = self.runs(sum, spans);
+            let run = self.runs(sum, spans, terms);
             let reds = run.red as usize..(run.red + run.reds) as usize;
             for (to, &[low, high]) in row[reds].iter_mut().zip(&spans[run.at as usize..]) {
                 *to = low as u16 | (high as u16) << 8;
@@ -275,8 +279,9 @@ pub struct Explained {
     /// lowest, and the highest << 8 (none: `NO_BLUE`). Two more entries: room
     /// to read the last as four bytes (`unexplained_avx2`).
     blues: Box<[u16; BLUES]>,
-    /// One brightness's runs of blues while they are found.
+    /// One brightness's runs of blues while they are found, and its blues' terms.
     spans: Vec<[u8; 2]>,
+    terms: Vec<f64>,
 }
 
 /// A brightness and red a row each.
@@ -293,6 +298,7 @@ impl Default for Explained {
                 .try_into()
                 .expect("BLUES entries"),
             spans: Vec::new(),
+            terms: Vec::new(),
         }
     }
 }
@@ -406,7 +412,7 @@ fn push_bits(first: u32, mut bits: u64, open: &mut Vec<u32>) {
 impl TableModel {
     /// The runs at brightness `sum` (their blues added to `spans`), as
     /// `explains` computes its test.
-    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>) -> Row {
+    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>, terms: &mut Vec<f64>) -> Row {
         let m = self;
         let s = sum as f32;
         let none = Row::default();
@@ -463,7 +469,9 @@ impl TableModel {
             high += 1;
         }
         // Every red's run lies within the nearest red's.
-        let blues: Vec<f64> = (low..=high).map(|b| term(b, 1)).collect();
+        let blues = terms;
+        blues.clear();
+        blues.extend((low..=high).map(|b| term(b, 1)));
         let blue_term = |b: u32| blues[(b - low) as usize];
         let mut run = |reds: &mut dyn Iterator<Item = u32>| {
             let (mut low, mut high) = (low, high);
