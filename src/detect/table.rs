@@ -116,7 +116,9 @@ impl TableModel {
             histogram,
             keys,
         } = sample;
-        (reds.clear(), blues.clear(), sums.clear());
+        reds.clear();
+        blues.clear();
+        sums.clear();
         for row in image.as_raw().chunks_exact(3 * w).step_by(STRIDE) {
             for p in row.chunks(3 * STRIDE) {
                 let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
@@ -146,11 +148,9 @@ impl TableModel {
                 kept += 1;
             }
         }
-        (
-            reds.truncate(kept),
-            blues.truncate(kept),
-            sums.truncate(kept),
-        );
+        reds.truncate(kept);
+        blues.truncate(kept);
+        sums.truncate(kept);
         // The medians, then the deviations from them in the same buffers.
         let mut chroma = [0.0; 2];
         let mut spread = [0.0; 2];
