@@ -44,6 +44,17 @@ impl Labels {
                 continue;
             }
             let x = k % width;
+            // Eight-connected, a pixel joined to the one above is joined to
+            // every neighbour of its value already (each is that one's
+            // neighbour, or its left one's, labelled before): its label will do.
+            if connectivity == Connectivity::Eight
+                && k >= width
+                && values[k - width] == v
+                && self.label[k - width] != 0
+            {
+                self.label[k] = self.label[k - width];
+                continue;
+            }
             let mut neighbours = [usize::MAX; 4];
             if x > 0 {
                 neighbours[0] = k - 1;
@@ -129,6 +140,64 @@ impl Labels {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn regions_are_the_connected_ones_of_a_flood_fill() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let (width, height) = (23, 17);
+        for _ in 0..200 {
+            let values: Vec<u8> = (0..width * height).map(|_| rng.gen_range(0..3)).collect();
+            let pixels: Vec<u32> = (0..values.len() as u32).collect();
+            for connectivity in [Connectivity::Four, Connectivity::Eight] {
+                let mut labels = Labels::default();
+                let count = labels.label(&values, width, &pixels, connectivity);
+                // By flood fill, numbered by first pixel.
+                let mut truth = vec![0u32; values.len()];
+                let mut regions = 0;
+                for start in 0..values.len() {
+                    if values[start] == 0 || truth[start] != 0 {
+                        continue;
+                    }
+                    regions += 1;
+                    truth[start] = regions;
+                    let mut todo = vec![start];
+                    while let Some(k) = todo.pop() {
+                        let (x, y) = ((k % width) as i32, (k / width) as i32);
+                        for (dx, dy) in [
+                            (-1, -1),
+                            (0, -1),
+                            (1, -1),
+                            (-1, 0),
+                            (1, 0),
+                            (-1, 1),
+                            (0, 1),
+                            (1, 1),
+                        ] {
+                            let diagonal = dx != 0 && dy != 0;
+                            let (nx, ny) = (x + dx, y + dy);
+                            if (diagonal && connectivity == Connectivity::Four)
+                                || nx < 0
+                                || ny < 0
+                                || nx >= width as i32
+                                || ny >= height as i32
+                            {
+                                continue;
+                            }
+                            let n = ny as usize * width + nx as usize;
+                            if values[n] == values[k] && truth[n] == 0 {
+                                truth[n] = regions;
+                                todo.push(n);
+                            }
+                        }
+                    }
+                }
+                assert_eq!(count, regions as usize);
+                let got: Vec<u32> = (0..values.len()).map(|k| labels.at(k)).collect();
+                assert_eq!(got, truth, "{connectivity:?}");
+            }
+        }
+    }
 
     #[test]
     fn regions_are_numbered_by_their_first_pixel_and_joined_as_connected() {
