@@ -459,7 +459,7 @@ impl Scratch {
             None => self.open.extend(0..width * height),
         }
         let gains = model
-            .and_then(|m| m.white_point(self.open.iter().map(|&k| at(k))))
+            .and_then(|m| m.white_point_with(self.open.iter().map(|&k| at(k)), &mut self.sample))
             .unwrap_or_else(|| white_balance(table_seen(image), &preset.table));
         (model, gains)
     }

@@ -60,16 +60,15 @@ fn bin(v: f32) -> usize {
 /// first such cell in raster order). The 3x3 sums are row sums of column
 /// sums: whole numbers, so the same as summed cell by cell.
 fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
-    // Per cell, itself and its neighbours above and below.
-    let mut columns = vec![0u32; BINS * BINS];
-    for i in 1..BINS - 1 {
-        for j in 0..BINS {
-            columns[i * BINS + j] = (i - 1..=i + 1).map(|r| histogram[r * BINS + j]).sum();
-        }
-    }
     let mut best = (0, 0usize);
+    let mut row = [0u32; BINS];
     for i in 1..BINS - 1 {
-        let row = &columns[i * BINS..(i + 1) * BINS];
+        // Per cell of row i, itself and its neighbours above and below.
+        let [above, middle, below] =
+            [i - 1, i, i + 1].map(|r| &histogram[r * BINS..(r + 1) * BINS]);
+        for j in 0..BINS {
+            row[j] = above[j] + middle[j] + below[j];
+        }
         for j in 1..BINS - 1 {
             let n = row[j - 1] + row[j] + row[j + 1];
             if n > best.0 {
@@ -245,7 +244,18 @@ impl TableModel {
     /// grey; none otherwise. `pixels`: those of a frame the table does not
     /// explain.
     pub fn white_point(&self, pixels: impl IntoIterator<Item = [u8; 3]>) -> Option<[f32; 3]> {
-        let mut histogram = vec![0u32; BINS * BINS];
+        self.white_point_with(pixels, &mut Sample::default())
+    }
+
+    /// `white_point` in the buffers of the estimate.
+    pub fn white_point_with(
+        &self,
+        pixels: impl IntoIterator<Item = [u8; 3]>,
+        sample: &mut Sample,
+    ) -> Option<[f32; 3]> {
+        let histogram = &mut sample.histogram;
+        histogram.clear();
+        histogram.resize(BINS * BINS, 0);
         let darkest = WHITE_BRIGHTNESS * self.brightness[0];
         for p in pixels {
             // The brightness first: it needs no division.
@@ -263,7 +273,7 @@ impl TableModel {
                 histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
             }
         }
-        let (c, n) = mode(&histogram)?;
+        let (c, n) = mode(histogram)?;
         (n >= MIN_WHITE).then_some(gains_of(c)?)
     }
 }
