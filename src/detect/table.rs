@@ -31,15 +31,17 @@ pub struct TableModel {
     brightest: f32,
 }
 
-/// The `k`-th smallest of `values` (as if sorted), none past the end.
-fn nth(values: &mut [f32], k: usize) -> Option<f32> {
-    (k < values.len()).then(|| *values.select_nth_unstable_by(k, f32::total_cmp).1)
-}
-
-/// The middle value (the upper one of an even count), 0 for none.
-fn median(mut values: Vec<f32>) -> f32 {
-    let middle = values.len() / 2;
-    nth(&mut values, middle).unwrap_or(0.0)
+/// The middle value (the upper one of an even count) of `values`, 0 for
+/// none. They are never negative (nor -0): as such f32s their bits are in
+/// their order, so the selection compares integers (`keys`), not `total_cmp`s.
+fn median(values: &[f32], keys: &mut Vec<u32>) -> f32 {
+    keys.clear();
+    keys.extend(values.iter().map(|v| v.to_bits()));
+    let middle = keys.len() / 2;
+    if middle == keys.len() {
+        return 0.0;
+    }
+    f32::from_bits(*keys.select_nth_unstable(middle).1)
 }
 
 fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
@@ -58,16 +60,15 @@ fn bin(v: f32) -> usize {
 /// first such cell in raster order). The 3x3 sums are row sums of column
 /// sums: whole numbers, so the same as summed cell by cell.
 fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
-    // Per cell, itself and its neighbours above and below.
-    let mut columns = vec![0u32; BINS * BINS];
-    for i in 1..BINS - 1 {
-        for j in 0..BINS {
-            columns[i * BINS + j] = (i - 1..=i + 1).map(|r| histogram[r * BINS + j]).sum();
-        }
-    }
     let mut best = (0, 0usize);
+    let mut row = [0u32; BINS];
     for i in 1..BINS - 1 {
-        let row = &columns[i * BINS..(i + 1) * BINS];
+        // Per cell of row i, itself and its neighbours above and below.
+        let [above, middle, below] =
+            [i - 1, i, i + 1].map(|r| &histogram[r * BINS..(r + 1) * BINS]);
+        for j in 0..BINS {
+            row[j] = above[j] + middle[j] + below[j];
+        }
         for j in 1..BINS - 1 {
             let n = row[j - 1] + row[j] + row[j + 1];
             if n > best.0 {
@@ -85,42 +86,90 @@ fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
 /// Pixels sampled per row and column when the table is estimated.
 const STRIDE: usize = 3;
 
+/// The estimate's buffers, kept between frames: the sample's red, blue and
+/// brightness (r + g + b), column by column, then its chromaticities.
+#[derive(Default)]
+pub struct Sample {
+    reds: Vec<f32>,
+    blues: Vec<f32>,
+    sums: Vec<u32>,
+    histogram: Vec<u32>,
+    /// The values a median is selected among, as bits.
+    keys: Vec<u32>,
+}
+
 impl TableModel {
     /// The table of `image`: the chromaticity mode of a sample of its pixels,
     /// its spread over the pixels within 0.05 of it, the brightness of those.
     pub fn estimate(image: &RgbImage) -> Option<TableModel> {
-        let (w, h) = (image.width() as usize, image.height() as usize);
-        let raw = image.as_raw();
-        let sample: Vec<([f32; 2], u32)> = (0..h)
-            .step_by(STRIDE)
-            .flat_map(|y| {
-                (0..w)
-                    .step_by(STRIDE)
-                    .filter_map(move |x| chroma_of(pixel(raw, w, x, y)))
-            })
-            .collect();
-        let mut histogram = vec![0u32; BINS * BINS];
-        for (c, _) in &sample {
-            histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
+        TableModel::estimate_with(image, &mut Sample::default())
+    }
+
+    /// `estimate` with the buffers of an earlier frame.
+    pub fn estimate_with(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
+        let w = image.width() as usize;
+        let Sample {
+            reds,
+            blues,
+            sums,
+            histogram,
+            keys,
+        } = sample;
+        reds.clear();
+        blues.clear();
+        sums.clear();
+        for row in image.as_raw().chunks_exact(3 * w).step_by(STRIDE) {
+            for p in row.chunks(3 * STRIDE) {
+                let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+                if sum >= DARK {
+                    reds.push(p[0] as f32);
+                    blues.push(p[2] as f32);
+                    sums.push(sum);
+                }
+            }
         }
-        let (centre, _) = mode(&histogram)?;
-        let near: Vec<([f32; 2], u32)> = sample
-            .into_iter()
-            .filter(|(c, _)| (c[0] - centre[0]).abs() < 0.05 && (c[1] - centre[1]).abs() < 0.05)
-            .collect();
-        let chroma = [0, 1].map(|k| median(near.iter().map(|(c, _)| c[k]).collect()));
-        let spread = [0, 1]
-            .map(|k| 1.4826 * median(near.iter().map(|(c, _)| (c[k] - chroma[k]).abs()).collect()));
+        // As `chroma_of`, in a loop the compiler vectorises.
+        for ((r, b), &sum) in reds.iter_mut().zip(blues.iter_mut()).zip(sums.iter()) {
+            (*r, *b) = (*r / sum as f32, *b / sum as f32);
+        }
+        histogram.clear();
+        histogram.resize(BINS * BINS, 0);
+        for (&r, &b) in reds.iter().zip(blues.iter()) {
+            histogram[bin(r) * BINS + bin(b)] += 1;
+        }
+        let (centre, _) = mode(histogram)?;
+        // The sample near the mode, kept in place.
+        let near = |r: f32, b: f32| (r - centre[0]).abs() < 0.05 && (b - centre[1]).abs() < 0.05;
+        let mut kept = 0;
+        for k in 0..sums.len() {
+            if near(reds[k], blues[k]) {
+                (reds[kept], blues[kept], sums[kept]) = (reds[k], blues[k], sums[k]);
+                kept += 1;
+            }
+        }
+        reds.truncate(kept);
+        blues.truncate(kept);
+        sums.truncate(kept);
+        // The medians, then the deviations from them in the same buffers.
+        let mut chroma = [0.0; 2];
+        let mut spread = [0.0; 2];
+        for (k, values) in [reds, blues].into_iter().enumerate() {
+            chroma[k] = median(values, keys);
+            for v in values.iter_mut() {
+                *v = (*v - chroma[k]).abs();
+            }
+            spread[k] = 1.4826 * median(values, keys);
+        }
         // The brightnesses are whole numbers: their order statistics by counting.
         let mut counts = [0u32; 3 * 255 + 1];
-        for &(_, sum) in &near {
+        for &sum in sums.iter() {
             counts[sum as usize] += 1;
         }
-        let last = near.len() as f64 - 1.0;
+        let last = sums.len() as f64 - 1.0;
         let at = |q: f64| {
             let k = (last * q) as usize;
             let mut seen = 0usize;
-            (k < near.len()).then(|| {
+            (k < sums.len()).then(|| {
                 counts
                     .iter()
                     .position(|&n| {
@@ -161,22 +210,31 @@ impl TableModel {
 
     /// `explains` for a frame's every pixel, worked out per brightness.
     pub fn explained(&self) -> Explained {
-        // An empty run, for the reds no run takes to look at.
-        let mut spans = vec![[1, 0]];
-        let rows: Vec<Row> = (0..=3 * 255)
-            .map(|sum| {
-                if sum < DARK {
-                    Row::default()
-                } else {
-                    self.runs(sum, &mut spans)
-                }
-            })
-            .collect();
-        // Room to read the last run as four bytes (`unexplained_avx2`).
-        spans.push([1, 0]);
-        Explained {
-            rows: rows.try_into().expect("a row a brightness"),
+        let mut explained = Explained::default();
+        self.explained_into(&mut explained);
+        explained
+    }
+
+    /// `explained` into the table of an earlier frame (no allocation).
+    pub fn explained_into(&self, explained: &mut Explained) {
+        let Explained {
+            blues,
             spans,
+            terms,
+        } = explained;
+        for (sum, row) in blues.chunks_exact_mut(256).enumerate() {
+            let sum = sum as u32;
+            if sum < DARK {
+                row.fill(EVERY_BLUE);
+                continue;
+            }
+            row.fill(NO_BLUE);
+            spans.clear();
+            let run = self.runs(sum, spans, terms);
+            let reds = run.red as usize..(run.red + run.reds) as usize;
+            for (to, &[low, high]) in row[reds].iter_mut().zip(&spans[run.at as usize..]) {
+                *to = low as u16 | (high as u16) << 8;
+            }
         }
     }
 
@@ -186,22 +244,36 @@ impl TableModel {
     /// grey; none otherwise. `pixels`: those of a frame the table does not
     /// explain.
     pub fn white_point(&self, pixels: impl IntoIterator<Item = [u8; 3]>) -> Option<[f32; 3]> {
-        let mut histogram = vec![0u32; BINS * BINS];
+        self.white_point_with(pixels, &mut Sample::default())
+    }
+
+    /// `white_point` in the buffers of the estimate.
+    pub fn white_point_with(
+        &self,
+        pixels: impl IntoIterator<Item = [u8; 3]>,
+        sample: &mut Sample,
+    ) -> Option<[f32; 3]> {
+        let histogram = &mut sample.histogram;
+        histogram.clear();
+        histogram.resize(BINS * BINS, 0);
+        let darkest = WHITE_BRIGHTNESS * self.brightness[0];
         for p in pixels {
-            let Some((c, sum)) = chroma_of(p) else {
+            // The brightness first: it needs no division.
+            let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+            if (sum as f32) < darkest {
+                continue;
+            }
+            let Some((c, _)) = chroma_of(p) else {
                 continue;
             };
             // Only colours a camera's white balance could make of white: not
             // a cube's top, however bright.
             let off = hypot(c[0] - self.chroma[0], c[1] - self.chroma[1]);
-            if sum as f32 >= WHITE_BRIGHTNESS * self.brightness[0]
-                && off >= WHITE_OFF_TABLE
-                && gains_of(c).is_some()
-            {
+            if off >= WHITE_OFF_TABLE && gains_of(c).is_some() {
                 histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
             }
         }
-        let (c, n) = mode(&histogram)?;
+        let (c, n) = mode(histogram)?;
         (n >= MIN_WHITE).then_some(gains_of(c)?)
     }
 }
@@ -211,17 +283,38 @@ impl TableModel {
 /// along red and along blue, each growing either side of its least, so it
 /// takes a run of reds and, for each, a run of blues. Each brightness's runs
 /// are found with the test itself, so the same pixels are taken, to the
-/// bit, for a few operations each.
+/// bit, for a look-up each.
 pub struct Explained {
-    /// Per brightness: its runs (an array: every r + g + b indexes it unchecked).
-    rows: Box<[Row; 3 * 255 + 1]>,
-    /// Each red's run of blues, lowest and highest taken.
+    /// Per brightness and red, `(r + g + b) << 8 | r`, the blues taken: the
+    /// lowest, and the highest << 8 (none: `NO_BLUE`). Two more entries: room
+    /// to read the last as four bytes (`unexplained_avx2`).
+    blues: Box<[u16; BLUES]>,
+    /// One brightness's runs of blues while they are found, and its blues' terms.
     spans: Vec<[u8; 2]>,
+    terms: Vec<f64>,
 }
 
-/// In C's layout: `unexplained_avx2` gathers it as two u32s.
+/// A brightness and red a row each.
+const BLUES: usize = (3 * 255 + 1) * 256 + 2;
+/// No blue (the lowest above the highest), and every blue.
+const NO_BLUE: u16 = 1;
+const EVERY_BLUE: u16 = 0xff00;
+
+impl Default for Explained {
+    fn default() -> Explained {
+        Explained {
+            blues: vec![NO_BLUE; BLUES]
+                .into_boxed_slice()
+                .try_into()
+                .expect("BLUES entries"),
+            spans: Vec::new(),
+            terms: Vec::new(),
+        }
+    }
+}
+
+/// One brightness's runs (`TableModel::runs`).
 #[derive(Debug, Clone, Copy, Default)]
-#[repr(C)]
 struct Row {
     /// The lowest red taken, how many reds from it, where their blues start in `spans`.
     red: u16,
@@ -234,40 +327,32 @@ impl Explained {
     /// pixels take both ways unpredictably).
     #[inline]
     pub fn explains(&self, p: [u8; 3]) -> bool {
-        let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-        let row = self.rows[sum as usize];
-        let red = (p[0] as u32).wrapping_sub(row.red as u32);
-        let taken = red < row.reds as u32;
-        // A red no run takes looks at the empty run at 0 (a product, not a branch).
-        let [low, high] = self.spans[(row.at.wrapping_add(red) * taken as u32) as usize];
-        (sum < DARK) | (taken & (low <= p[2]) & (p[2] <= high))
+        let sum = p[0] as usize + p[1] as usize + p[2] as usize;
+        let blues = self.blues[sum << 8 | p[0] as usize];
+        ((blues & 0xff) as u8 <= p[2]) & (p[2] <= (blues >> 8) as u8)
     }
 
     /// The positions of the pixels of `rgb` the table does not explain, added
     /// to `open`.
     pub fn unexplained(&self, rgb: &[u8], open: &mut Vec<u32>) {
         #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.unexplained_avx2(rgb, open) };
+        }
+        self.unexplained_portable(rgb, open);
+    }
+
+    /// `unexplained`, a pixel at a time: no branch on the pixel.
+    fn unexplained_portable(&self, rgb: &[u8], open: &mut Vec<u32>) {
         for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
-            #[cfg(target_arch = "x86_64")]
-            let mut unexplained = if avx2 {
-                // SAFETY: the CPU has AVX2.
-                unsafe { self.unexplained_avx2(pixels) }
-            } else {
-                self.unexplained_portable(pixels, 0)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let mut unexplained = self.unexplained_portable(pixels, 0);
-            while unexplained != 0 {
-                open.push(first + unexplained.trailing_zeros());
-                unexplained &= unexplained - 1;
-            }
+            push_bits(first, self.unexplained_bits(pixels, 0), open);
         }
     }
 
     /// A bit a pixel of `pixels` (64 or fewer) from the `from`-th on, set
-    /// when the table does not explain it: no branch on the pixel.
-    fn unexplained_portable(&self, pixels: &[u8], from: usize) -> u64 {
+    /// when the table does not explain it.
+    fn unexplained_bits(&self, pixels: &[u8], from: usize) -> u64 {
         let mut unexplained = 0u64;
         for (bit, p) in pixels.chunks_exact(3).enumerate().skip(from) {
             unexplained |= (!self.explains([p[0], p[1], p[2]]) as u64) << bit;
@@ -275,16 +360,15 @@ impl Explained {
         unexplained
     }
 
-    /// `unexplained_portable(pixels, 0)` eight pixels at a time: the same
-    /// integer test, its rows and runs gathered.
+    /// `unexplained_portable` eight pixels at a time: the same look-up, gathered.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn unexplained_avx2(&self, pixels: &[u8]) -> u64 {
+    unsafe fn unexplained_avx2(&self, rgb: &[u8], open: &mut Vec<u32>) {
         use std::arch::x86_64::*;
         // Eight pixels' bytes 0..16 in the low lane, 8..24 in the high one:
         // each channel's byte of pixels 0..4 and 4..8 into a u32 each.
-        let channel = |c: i8| {
-            let mask: [i8; 32] = std::array::from_fn(|k| {
+        let [reds, greens, blues] = [0i8, 1, 2].map(|c| -> [i8; 32] {
+            std::array::from_fn(|k| {
                 let (lane, byte) = (k / 16, k % 16);
                 let first = if lane == 0 { 0 } else { 4 };
                 if byte % 4 == 0 {
@@ -292,48 +376,53 @@ impl Explained {
                 } else {
                     -1
                 }
-            });
-            _mm256_loadu_si256(mask.as_ptr().cast())
-        };
-        let (reds, greens, blues) = (channel(0), channel(1), channel(2));
+            })
+        });
+        let reds = _mm256_loadu_si256(reds.as_ptr().cast());
+        let greens = _mm256_loadu_si256(greens.as_ptr().cast());
+        let blues = _mm256_loadu_si256(blues.as_ptr().cast());
         let low_byte = _mm256_set1_epi32(0xff);
-        let sign = _mm256_set1_epi32(i32::MIN);
-        let rows = self.rows.as_ptr().cast::<i32>();
-        let groups = pixels.len() / 24;
-        let mut unexplained = 0u64;
-        for g in 0..groups {
-            let p = pixels.as_ptr().add(24 * g);
-            let bytes =
-                _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
-            let [r, green, b] = [reds, greens, blues].map(|m| _mm256_shuffle_epi8(bytes, m));
-            let sum = _mm256_add_epi32(_mm256_add_epi32(r, green), b);
-            // A row is two u32s: red | reds << 16, at.
-            let index = _mm256_slli_epi32::<1>(sum);
-            let red_reds = _mm256_i32gather_epi32::<4>(rows, index);
-            let at = _mm256_i32gather_epi32::<4>(rows.add(1), index);
-            let red = _mm256_sub_epi32(r, _mm256_and_si256(red_reds, _mm256_set1_epi32(0xffff)));
-            let taken = _mm256_cmpgt_epi32(
-                _mm256_xor_si256(_mm256_srli_epi32::<16>(red_reds), sign),
-                _mm256_xor_si256(red, sign),
-            );
-            let span = _mm256_and_si256(_mm256_add_epi32(at, red), taken);
-            let run = _mm256_i32gather_epi32::<2>(self.spans.as_ptr().cast(), span);
-            let low = _mm256_and_si256(run, low_byte);
-            let high = _mm256_and_si256(_mm256_srli_epi32::<8>(run), low_byte);
-            let outside = _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
-            let dark = _mm256_cmpgt_epi32(_mm256_set1_epi32(DARK as i32), sum);
-            let explained = _mm256_or_si256(dark, _mm256_andnot_si256(outside, taken));
-            let bits = _mm256_movemask_ps(_mm256_castsi256_ps(explained)) as u64;
-            unexplained |= (!bits & 0xff) << (8 * g);
+        let table = self.blues.as_ptr().cast::<i32>();
+        for (first, pixels) in (0u32..).step_by(64).zip(rgb.chunks(3 * 64)) {
+            let groups = pixels.len() / 24;
+            let mut unexplained = 0u64;
+            for g in 0..groups {
+                let p = pixels.as_ptr().add(24 * g);
+                let bytes =
+                    _mm256_set_m128i(_mm_loadu_si128(p.add(8).cast()), _mm_loadu_si128(p.cast()));
+                let r = _mm256_shuffle_epi8(bytes, reds);
+                let b = _mm256_shuffle_epi8(bytes, blues);
+                let sum =
+                    _mm256_add_epi32(_mm256_add_epi32(r, _mm256_shuffle_epi8(bytes, greens)), b);
+                let index = _mm256_or_si256(_mm256_slli_epi32::<8>(sum), r);
+                // Two entries from the index's on: the low one is its.
+                let taken = _mm256_i32gather_epi32::<2>(table, index);
+                let low = _mm256_and_si256(taken, low_byte);
+                let high = _mm256_and_si256(_mm256_srli_epi32::<8>(taken), low_byte);
+                let outside =
+                    _mm256_or_si256(_mm256_cmpgt_epi32(low, b), _mm256_cmpgt_epi32(b, high));
+                let bits = _mm256_movemask_ps(_mm256_castsi256_ps(outside)) as u64;
+                unexplained |= bits << (8 * g);
+            }
+            unexplained |= self.unexplained_bits(pixels, 8 * groups);
+            push_bits(first, unexplained, open);
         }
-        unexplained | self.unexplained_portable(pixels, 8 * groups)
+    }
+}
+
+/// The positions of the bits set in `bits`, from `first` on.
+#[inline]
+fn push_bits(first: u32, mut bits: u64, open: &mut Vec<u32>) {
+    while bits != 0 {
+        open.push(first + bits.trailing_zeros());
+        bits &= bits - 1;
     }
 }
 
 impl TableModel {
     /// The runs at brightness `sum` (their blues added to `spans`), as
     /// `explains` computes its test.
-    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>) -> Row {
+    fn runs(&self, sum: u32, spans: &mut Vec<[u8; 2]>, terms: &mut Vec<f64>) -> Row {
         let m = self;
         let s = sum as f32;
         let none = Row::default();
@@ -390,7 +479,9 @@ impl TableModel {
             high += 1;
         }
         // Every red's run lies within the nearest red's.
-        let blues: Vec<f64> = (low..=high).map(|b| term(b, 1)).collect();
+        let blues = terms;
+        blues.clear();
+        blues.extend((low..=high).map(|b| term(b, 1)));
         let blue_term = |b: u32| blues[(b - low) as usize];
         let mut run = |reds: &mut dyn Iterator<Item = u32>| {
             let (mut low, mut high) = (low, high);
@@ -437,11 +528,6 @@ fn gains_of(c: [f32; 2]) -> Option<[f32; 3]> {
         .iter()
         .all(|g| (MIN_GAIN..=1.0 / MIN_GAIN).contains(g))
         .then_some(gains)
-}
-
-fn pixel(raw: &[u8], w: usize, x: usize, y: usize) -> [u8; 3] {
-    let k = 3 * (y * w + x);
-    [raw[k], raw[k + 1], raw[k + 2]]
 }
 
 /// A pixel is the table's within this many spreads of its chromaticity...
@@ -506,6 +592,12 @@ mod tests {
             let mut open = Vec::new();
             explained.unexplained(&every_colour, &mut open);
             assert!(open == not_taken, "unexplained differs from explains");
+            open.clear();
+            explained.unexplained_portable(&every_colour, &mut open);
+            assert!(
+                open == not_taken,
+                "unexplained_portable differs from explains"
+            );
         }
     }
 }
