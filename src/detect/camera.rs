@@ -235,6 +235,70 @@ impl Camera {
     }
 }
 
+/// A plane z = `height` as the camera sees it, for many points: the
+/// camera's rotation as a matrix, worked out once (the rim search's 54,000
+/// points, a region's every pixel). The same pixels and points as
+/// `Camera::project` and `Camera::back_project` to about 1e-13: the
+/// quaternion rotates in another order of operations.
+pub struct PlaneView {
+    /// The base-to-camera rotation's rows, and the camera's centre.
+    pub(crate) rows: [[f64; 3]; 3],
+    pub(crate) eye: [f64; 3],
+    pub(crate) height: f64,
+    pub(crate) intrinsics: Intrinsics,
+}
+
+impl PlaneView {
+    pub fn new(camera: &Camera, height: f64) -> PlaneView {
+        let m = camera.base_from_camera.rotation.to_rotation_matrix();
+        let t = camera.base_from_camera.translation.vector;
+        PlaneView {
+            // The inverse rotation: the transpose, so the matrix's columns.
+            rows: std::array::from_fn(|r| std::array::from_fn(|c| m.matrix()[(c, r)])),
+            eye: [t.x, t.y, t.z],
+            height,
+            intrinsics: camera.intrinsics,
+        }
+    }
+
+    /// The pixel where the plane's point `p` appears, if in front of the lens.
+    pub fn project(&self, p: [f64; 2]) -> Option<[f64; 2]> {
+        let d = [
+            p[0] - self.eye[0],
+            p[1] - self.eye[1],
+            self.height - self.eye[2],
+        ];
+        let c = self.rows.map(|r| r[0] * d[0] + r[1] * d[1] + r[2] * d[2]);
+        if c[2] <= 1e-9 {
+            return None;
+        }
+        let i = &self.intrinsics;
+        Some([i.fx * c[0] / c[2] + i.cx, i.fy * c[1] / c[2] + i.cy])
+    }
+
+    /// The direction of the ray through a pixel, in the base frame.
+    pub fn ray(&self, pixel: [f64; 2]) -> [f64; 3] {
+        let i = &self.intrinsics;
+        let x = [(pixel[0] - i.cx) / i.fx, (pixel[1] - i.cy) / i.fy, 1.0];
+        let r = &self.rows;
+        std::array::from_fn(|k| r[0][k] * x[0] + r[1][k] * x[1] + r[2][k] * x[2])
+    }
+
+    /// Where the ray from the eye along `d` meets the plane, if in front of the lens.
+    pub fn meet(&self, d: [f64; 3]) -> Option<[f64; 2]> {
+        let t = (self.height - self.eye[2]) / d[2];
+        if !t.is_finite() || t <= 0.0 {
+            return None;
+        }
+        Some([self.eye[0] + t * d[0], self.eye[1] + t * d[1]])
+    }
+
+    /// Where the ray through a pixel meets the plane.
+    pub fn back_project(&self, pixel: [f64; 2]) -> Option<[f64; 2]> {
+        self.meet(self.ray(pixel))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

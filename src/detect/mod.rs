@@ -49,7 +49,7 @@ pub mod watch;
 
 use crate::geom::scene::{Colour, Cube, Cup, StackScene, COLOURS};
 use crate::stack::proposal::Object;
-use camera::Camera;
+use camera::{Camera, PlaneView};
 #[cfg(test)]
 use image::GrayImage;
 use image::RgbImage;
@@ -1253,12 +1253,12 @@ fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<
 /// for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
 /// and an unweighted centroid leans to the near side.
 fn weighted_points(blob: &Blob, camera: &Camera, height: f64) -> Vec<([f64; 2], f64)> {
+    let view = PlaneView::new(camera, height);
     blob.pixels
         .iter()
         .filter_map(|&p| {
-            let q = camera.back_project(centre(p), height)?;
-            let (_, d) = camera.ray(centre(p));
-            Some(([q[0], q[1]], d[2].abs().powi(-3)))
+            let d = view.ray(centre(p));
+            Some((view.meet(d)?, d[2].abs().powi(-3)))
         })
         .collect()
 }
@@ -1329,13 +1329,21 @@ fn fit_cup(
     rim_search: &mut std::time::Duration,
 ) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
+    let view = PlaneView::new(camera, rim);
     let points: Vec<[f64; 2]> = blob
         .pixels
         .iter()
-        .filter_map(|&p| camera.back_project(centre(p), rim))
-        .map(|p| [p[0], p[1]])
+        .filter_map(|&p| view.back_project(centre(p)))
         .collect();
-    let hull = hull(&points);
+    // The region's outline on the plane: its image's, back-projected (a
+    // plane's image is a projective map of it, so hulls map to hulls).
+    let image_hull = hull(&row_ends(&blob.pixels));
+    let hull = hull(
+        &image_hull
+            .iter()
+            .filter_map(|&p| view.back_project(p))
+            .collect::<Vec<_>>(),
+    );
     if hull.len() < 3 {
         return Err(format!("{} px, none on the rim's plane", blob.pixels.len()));
     }
@@ -1379,7 +1387,6 @@ fn fit_cup(
     // the centre when no circle fits.
     let (a, c) = (far - radius, (lo + hi) / 2.0);
     let start = [a * d[0] - c * d[1], a * d[1] + c * d[0]];
-    let image_hull = self::hull(&row_ends(&blob.pixels));
     let fitted = fit_rim(&image_hull, camera, rim, radius, pixel);
     let (xy, rms) = fitted.unwrap_or((start, f64::INFINITY));
     // The rim's ellipse searched for by the frame's edges near where the

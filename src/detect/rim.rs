@@ -7,7 +7,7 @@
 //! it in brightness or colour. The region's colour is the support that
 //! starts the search, not the measure.
 
-use super::camera::Camera;
+use super::camera::{Camera, PlaneView};
 use image::RgbImage;
 
 /// Points along the rim (`avx2::score` takes four at a time).
@@ -261,7 +261,7 @@ mod avx2 {
         let set = _mm256_set1_pd;
         let i = &view.intrinsics;
         let r = &view.rows;
-        let d2 = view.rim - view.eye[2];
+        let d2 = view.height - view.eye[2];
         let (mut x, mut y) = ([0.0f64; POINTS + 2], [0.0f64; POINTS + 2]);
         let mut front = 0u128;
         for k in (0..n).step_by(4) {
@@ -374,47 +374,6 @@ fn sides(p: [f64; 2], t: [f64; 2], len: f64) -> [[f64; 2]; 2] {
 fn near_an_edge(v: f64) -> bool {
     let fraction = (v - v as i64 as f64).abs();
     !(1e-9..1.0 - 1e-9).contains(&fraction)
-}
-
-/// The rim's plane z = `rim` as the camera sees it: `Camera::project` of
-/// its points with the camera's rotation as a matrix, worked out once for the
-/// search's 54,000 points (the same pixels to about 1e-13 px: the quaternion
-/// rotates in another order of operations).
-struct PlaneView {
-    /// The base-to-camera rotation's rows, and the camera's centre.
-    rows: [[f64; 3]; 3],
-    eye: [f64; 3],
-    rim: f64,
-    intrinsics: super::camera::Intrinsics,
-}
-
-impl PlaneView {
-    fn new(camera: &Camera, rim: f64) -> PlaneView {
-        let m = camera.base_from_camera.rotation.to_rotation_matrix();
-        let t = camera.base_from_camera.translation.vector;
-        PlaneView {
-            // The inverse rotation: the transpose, so the matrix's columns.
-            rows: std::array::from_fn(|r| std::array::from_fn(|c| m.matrix()[(c, r)])),
-            eye: [t.x, t.y, t.z],
-            rim,
-            intrinsics: camera.intrinsics,
-        }
-    }
-
-    /// The pixel where the plane's point `p` appears, if in front of the lens.
-    fn project(&self, p: [f64; 2]) -> Option<[f64; 2]> {
-        let d = [
-            p[0] - self.eye[0],
-            p[1] - self.eye[1],
-            self.rim - self.eye[2],
-        ];
-        let c = self.rows.map(|r| r[0] * d[0] + r[1] * d[1] + r[2] * d[2]);
-        if c[2] <= 1e-9 {
-            return None;
-        }
-        let i = &self.intrinsics;
-        Some([i.fx * c[0] / c[2] + i.cx, i.fy * c[1] / c[2] + i.cy])
-    }
 }
 
 /// The colour's change between the pixels at `a` and `b`, when both are in the frame.
