@@ -937,6 +937,17 @@ pub(crate) fn pixel_size(camera: &Camera, at: [f64; 2], height: f64) -> f64 {
     }
 }
 
+/// A region's outline on a plane from its image's (`image_hull`): a plane's
+/// image is a projective map of it, so hulls map to hulls.
+fn on_plane(image_hull: &[[f64; 2]], view: &PlaneView) -> Vec<[f64; 2]> {
+    hull(
+        &image_hull
+            .iter()
+            .filter_map(|&p| view.back_project(p))
+            .collect::<Vec<_>>(),
+    )
+}
+
 /// The centres of each row's first and last pixel of a region: its outline's
 /// corners are among them (a corner is no row's middle), so their hull is
 /// the region's, for a fraction of the points.
@@ -1141,14 +1152,7 @@ fn fit_cube(
 ) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
     let image_hull = hull(&row_ends(&blob.pixels));
-    let outline = hull(
-        &image_hull
-            .iter()
-            .filter_map(|&p| camera.back_project(p, edge))
-            .map(|p| [p[0], p[1]])
-            .collect::<Vec<_>>(),
-    );
-    if outline.len() < 3 {
+    if on_plane(&image_hull, &PlaneView::new(camera, edge)).len() < 3 {
         return Err(format!("{} px, none on its top's plane", blob.pixels.len()));
     }
     let n = blob.pixels.len() as f64;
@@ -1335,15 +1339,8 @@ fn fit_cup(
         .iter()
         .filter_map(|&p| view.back_project(centre(p)))
         .collect();
-    // The region's outline on the plane: its image's, back-projected (a
-    // plane's image is a projective map of it, so hulls map to hulls).
     let image_hull = hull(&row_ends(&blob.pixels));
-    let hull = hull(
-        &image_hull
-            .iter()
-            .filter_map(|&p| view.back_project(p))
-            .collect::<Vec<_>>(),
-    );
+    let hull = on_plane(&image_hull, &view);
     if hull.len() < 3 {
         return Err(format!("{} px, none on the rim's plane", blob.pixels.len()));
     }
