@@ -583,8 +583,8 @@ const MIN_GAIN: f32 = 0.4;
 /// A highlight is at least this bright (value)...
 const MIN_HIGHLIGHT: f32 = 0.5;
 /// ...and not the table's colour (`palette::TABLE_HUE` and
-/// `palette::TABLE_SATURATION`)... or, if it is, at least this many times as bright as the table (wood's
-/// grain is within a third of its median).
+/// `palette::TABLE_SATURATION`) or, if it is, at least this many times as
+/// bright as the table (wood's grain is within a third of its median).
 const TABLE_BRIGHTER: f32 = 1.5;
 
 /// A highlight has at least this many pixels (fewer are a fringe's sliver,
