@@ -129,15 +129,17 @@ impl Tally {
         let is_cube = matches!(f.object, Object::Cube(_));
         let target = if is_cube { TARGET } else { CUP_TARGET };
         match f.taken() {
-            _ if wrong > 0 => self.misses.push(format!("seed {seed}: {}", f.describe())),
-            None => self.misses.push(format!("seed {seed}: {}", f.describe())),
-            Some(d) if off(d.position) > target => self.misses.push(format!(
-                "seed {seed}: {}: {:.1} mm off (target {:.0} mm)",
-                f.describe(),
-                off(d.position) * 1e3,
-                target * 1e3
-            )),
-            Some(_) => {}
+            Some(d) if wrong == 0 => {
+                if off(d.position) > target {
+                    self.misses.push(format!(
+                        "seed {seed}: {}: {:.1} mm off (target {:.0} mm)",
+                        f.describe(),
+                        off(d.position) * 1e3,
+                        target * 1e3
+                    ));
+                }
+            }
+            _ => self.misses.push(format!("seed {seed}: {}", f.describe())),
         }
         if is_cube {
             self.false_cubes += wrong;

@@ -444,7 +444,7 @@ impl Scratch {
     ) -> (Option<table::TableModel>, [f32; 3]) {
         let (width, height) = image.dimensions();
         self.start(width as usize, height as usize);
-        let model = table::TableModel::estimate_with(image, &mut self.sample);
+        let model = table::TableModel::estimate(image, &mut self.sample);
         let raw = image.as_raw();
         let at = |k: u32| -> [u8; 3] {
             let k = 3 * k as usize;
@@ -453,13 +453,13 @@ impl Scratch {
         // What the table explains is no object's.
         match &model {
             Some(m) => {
-                m.explained_into(&mut self.explained);
+                m.explained(&mut self.explained);
                 self.explained.unexplained(raw, &mut self.open)
             }
             None => self.open.extend(0..width * height),
         }
         let gains = model
-            .and_then(|m| m.white_point_with(self.open.iter().map(|&k| at(k)), &mut self.sample))
+            .and_then(|m| m.white_point(self.open.iter().map(|&k| at(k)), &mut self.sample))
             .unwrap_or_else(|| white_balance(table_seen(image), &preset.table));
         (model, gains)
     }
@@ -763,6 +763,15 @@ const MIN_CUP_CONFIDENCE: f64 = 0.4;
 /// than this confidence is not a candidate.
 const BESIDE_A_FIT: f64 = 0.3;
 
+/// A candidate's doubts as " (a, b)", or nothing when it has none.
+fn in_brackets(doubts: &[String]) -> String {
+    if doubts.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", doubts.join(", "))
+    }
+}
+
 /// The object's finding from its colour's regions: each a candidate or why not.
 fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &DetectPreset) -> Finding {
     let regions = fits.len();
@@ -777,11 +786,7 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
             Ok(d) if d.confidence < least => rejected.push(format!(
                 "confidence {:.2}, below {least}{}",
                 d.confidence,
-                if d.doubts.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ({})", d.doubts.join(", "))
-                }
+                in_brackets(&d.doubts)
             )),
             Ok(d) => candidates.push(d),
             Err(why) => rejected.push(why),
@@ -803,11 +808,7 @@ fn finding(object: Object, fits: Vec<Result<Detection, String>>, preset: &Detect
                     "confidence {:.2} beside one of {:.2}{}",
                     d.confidence,
                     kept[0].confidence,
-                    if d.doubts.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" ({})", d.doubts.join(", "))
-                    }
+                    in_brackets(&d.doubts)
                 ));
             }
         }
@@ -1152,7 +1153,8 @@ fn fit_cube(
 ) -> Result<Detection, String> {
     let edge = preset.cubes.get(colour).edge;
     let image_hull = hull(&row_ends(&blob.pixels));
-    if on_plane(&image_hull, &PlaneView::new(camera, edge)).len() < 3 {
+    let view = PlaneView::new(camera, edge);
+    if on_plane(&image_hull, &view).len() < 3 {
         return Err(format!("{} px, none on its top's plane", blob.pixels.len()));
     }
     let n = blob.pixels.len() as f64;
@@ -1180,7 +1182,7 @@ fn fit_cube(
             blob.pixels.len()
         ));
     };
-    let points = weighted_points(blob, camera, edge);
+    let points = weighted_points(blob, &view);
     let position = top_centre(&square, &points, [eye.x, eye.y])
         .filter(|c| {
             blob.touches_border
@@ -1252,12 +1254,11 @@ fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<
         .collect()
 }
 
-/// The blob's pixels on the plane z = `height`, each with its weight.
+/// The blob's pixels on `view`'s plane, each with its weight.
 /// Each pixel weighs the area it covers on the plane, (z - z_eye)^2 / |d_z|^3
 /// for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
 /// and an unweighted centroid leans to the near side.
-fn weighted_points(blob: &Blob, camera: &Camera, height: f64) -> Vec<([f64; 2], f64)> {
-    let view = PlaneView::new(camera, height);
+fn weighted_points(blob: &Blob, view: &PlaneView) -> Vec<([f64; 2], f64)> {
     blob.pixels
         .iter()
         .filter_map(|&p| {

@@ -100,13 +100,9 @@ pub struct Sample {
 
 impl TableModel {
     /// The table of `image`: the chromaticity mode of a sample of its pixels,
-    /// its spread over the pixels within 0.05 of it, the brightness of those.
-    pub fn estimate(image: &RgbImage) -> Option<TableModel> {
-        TableModel::estimate_with(image, &mut Sample::default())
-    }
-
-    /// `estimate` with the buffers of an earlier frame.
-    pub fn estimate_with(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
+    /// its spread over the pixels within 0.05 of it, the brightness of those
+    /// (`sample`: the buffers, kept from frame to frame).
+    pub fn estimate(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
         let w = image.width() as usize;
         let Sample {
             reds,
@@ -208,15 +204,9 @@ impl TableModel {
         hypot(d(0), d(1)) <= 1.0
     }
 
-    /// `explains` for a frame's every pixel, worked out per brightness.
-    pub fn explained(&self) -> Explained {
-        let mut explained = Explained::default();
-        self.explained_into(&mut explained);
-        explained
-    }
-
-    /// `explained` into the table of an earlier frame (no allocation).
-    pub fn explained_into(&self, explained: &mut Explained) {
+    /// `explains` for a frame's every pixel, worked out per brightness, into
+    /// the table of an earlier frame (no allocation).
+    pub fn explained(&self, explained: &mut Explained) {
         let Explained {
             blues,
             spans,
@@ -242,13 +232,8 @@ impl TableModel {
     /// of the chromaticity of the bright pixels the table does not explain
     /// (the white cup's), when there are enough of them and it is nearly
     /// grey; none otherwise. `pixels`: those of a frame the table does not
-    /// explain.
-    pub fn white_point(&self, pixels: impl IntoIterator<Item = [u8; 3]>) -> Option<[f32; 3]> {
-        self.white_point_with(pixels, &mut Sample::default())
-    }
-
-    /// `white_point` in the buffers of the estimate.
-    pub fn white_point_with(
+    /// explain; `sample`: the estimate's buffers.
+    pub fn white_point(
         &self,
         pixels: impl IntoIterator<Item = [u8; 3]>,
         sample: &mut Sample,
@@ -574,8 +559,9 @@ mod tests {
         let colour = |k: u32| [(k >> 16) as u8, (k >> 8) as u8, k as u8];
         let every_colour: Vec<u8> = (0..1u32 << 24).flat_map(colour).collect();
         for image in &frames {
-            let model = TableModel::estimate(image).expect("a table");
-            let explained = model.explained();
+            let model = TableModel::estimate(image, &mut Sample::default()).expect("a table");
+            let mut explained = Explained::default();
+            model.explained(&mut explained);
             let mut taken = 0usize;
             let mut not_taken = Vec::new();
             for k in 0..1u32 << 24 {
