@@ -446,10 +446,6 @@ impl Scratch {
         self.start(width as usize, height as usize);
         let model = table::TableModel::estimate(image, &mut self.sample);
         let raw = image.as_raw();
-        let at = |k: u32| -> [u8; 3] {
-            let k = 3 * k as usize;
-            [raw[k], raw[k + 1], raw[k + 2]]
-        };
         // What the table explains is no object's.
         match &model {
             Some(m) => {
@@ -459,7 +455,7 @@ impl Scratch {
             None => self.open.extend(0..width * height),
         }
         let gains = model
-            .and_then(|m| m.white_point(self.open.iter().map(|&k| at(k)), &mut self.sample))
+            .and_then(|m| m.white_point(raw, &self.open, &mut self.sample))
             .unwrap_or_else(|| white_balance(table_seen(image), &preset.table));
         (model, gains)
     }
@@ -1099,15 +1095,22 @@ impl Square {
 fn fit_square(reach: &[(usize, f64)]) -> Option<(Square, f64)> {
     use nalgebra::{Matrix3, Vector3};
     let directions = directions();
+    // The normal equations' sums that do not depend on the yaw, added up
+    // once in the order every yaw's would be: the same bits.
+    let [mut cc, mut cs, mut ss, mut cr, mut sr] = [0.0; 5];
+    for &(k, r) in reach {
+        let d = &directions[k];
+        (cc, cs, ss) = (cc + d.cos * d.cos, cs + d.cos * d.sin, ss + d.sin * d.sin);
+        (cr, sr) = (cr + d.cos * r, sr + d.sin * r);
+    }
     let solve = |yaw: f64, turn: &Turn| -> Option<(Square, f64)> {
-        let (mut a, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        let [mut ct, mut st, mut tt, mut tr] = [0.0; 4];
         for &(k, r) in reach {
-            let d = &directions[k];
-            let row = Vector3::new(d.cos, d.sin, turn[k]);
-            a += row * row.transpose();
-            b += row * r;
+            let (d, t) = (&directions[k], turn[k]);
+            (ct, st, tt, tr) = (ct + d.cos * t, st + d.sin * t, tt + t * t, tr + t * r);
         }
-        let x = a.lu().solve(&b)?;
+        let a = Matrix3::new(cc, cs, ct, cs, ss, st, ct, st, tt);
+        let x = a.lu().solve(&Vector3::new(cr, sr, tr))?;
         let square = Square {
             centre: [x[0], x[1]],
             half: x[2],

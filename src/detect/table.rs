@@ -31,12 +31,11 @@ pub struct TableModel {
     brightest: f32,
 }
 
-/// The middle value (the upper one of an even count) of `values`, 0 for
-/// none. They are never negative (nor -0): as such f32s their bits are in
-/// their order, so the selection compares integers (`keys`), not `total_cmp`s.
-fn median(values: &[f32], keys: &mut Vec<u32>) -> f32 {
-    keys.clear();
-    keys.extend(values.iter().map(|v| v.to_bits()));
+/// The middle value (the upper one of an even count) of `keys`, 0 for
+/// none. They are the bits of f32s that are never negative (nor -0): as
+/// such their bits are in their order, so the selection compares integers,
+/// not `total_cmp`s.
+fn median(keys: &mut [u32]) -> f32 {
     let middle = keys.len() / 2;
     if middle == keys.len() {
         return 0.0;
@@ -52,8 +51,10 @@ fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
     })
 }
 
+/// The bin of a chromaticity (0..=1). As an i32, not a usize: f32 to i32
+/// converts eight at a time, f32 to u64 one by one.
 fn bin(v: f32) -> usize {
-    ((v * BINS as f32) as usize).min(BINS - 1)
+    ((v * BINS as f32) as i32).min(BINS as i32 - 1) as usize
 }
 
 /// The centre of the fullest cell of a 2-D histogram, smoothed over 3x3 (the
@@ -87,74 +88,98 @@ fn mode(histogram: &[u32]) -> Option<([f32; 2], u32)> {
 const STRIDE: usize = 3;
 
 /// The estimate's buffers, kept between frames: the sample's red, blue and
-/// brightness (r + g + b), column by column, then its chromaticities.
+/// brightness (r + g + b), then its chromaticities; their bins; and the red
+/// and blue chromaticities, as bits, of the sample near the mode.
 #[derive(Default)]
 pub struct Sample {
     reds: Vec<f32>,
     blues: Vec<f32>,
     sums: Vec<u32>,
+    bins: Vec<u32>,
     histogram: Vec<u32>,
-    /// The values a median is selected among, as bits.
-    keys: Vec<u32>,
+    near: [Vec<u32>; 2],
 }
 
 impl TableModel {
     /// The table of `image`: the chromaticity mode of a sample of its pixels,
     /// its spread over the pixels within 0.05 of it, the brightness of those
-    /// (`sample`: the buffers, kept from frame to frame).
+    /// (`sample`: the buffers, kept from frame to frame). Each loop reads and
+    /// writes slices, not the buffers: a store through a buffer's `Vec` makes
+    /// the next read of it reload its length.
     pub fn estimate(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
         let w = image.width() as usize;
         let Sample {
             reds,
             blues,
             sums,
+            bins,
             histogram,
-            keys,
+            near: [near_reds, near_blues],
         } = sample;
-        reds.clear();
-        blues.clear();
-        sums.clear();
-        for row in image.as_raw().chunks_exact(3 * w).step_by(STRIDE) {
+        // Every sampled pixel is written, the dark ones over by the next.
+        let rows = image.as_raw().chunks_exact(3 * w).step_by(STRIDE);
+        let most = rows.len() * w.div_ceil(STRIDE) + 1;
+        for buffer in [&mut *reds, &mut *blues] {
+            buffer.resize(most, 0.0);
+        }
+        sums.resize(most, 0);
+        let mut n = 0;
+        let (r_, b_, s_) = (&mut reds[..], &mut blues[..], &mut sums[..]);
+        for row in rows {
             for p in row.chunks(3 * STRIDE) {
                 let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-                if sum >= DARK {
-                    reds.push(p[0] as f32);
-                    blues.push(p[2] as f32);
-                    sums.push(sum);
-                }
+                (r_[n], b_[n], s_[n]) = (p[0] as f32, p[2] as f32, sum);
+                n += (sum >= DARK) as usize;
             }
         }
-        // As `chroma_of`, in a loop the compiler vectorises.
-        for ((r, b), &sum) in reds.iter_mut().zip(blues.iter_mut()).zip(sums.iter()) {
-            (*r, *b) = (*r / sum as f32, *b / sum as f32);
+        for buffer in [&mut *reds, &mut *blues] {
+            buffer.truncate(n);
+        }
+        sums.truncate(n);
+        // As `chroma_of` (the brightness as an i32 first: it converts eight
+        // at a time), with the bins, in a loop the compiler vectorises.
+        bins.resize(n, 0);
+        for (((r, b), &sum), bin_of) in reds
+            .iter_mut()
+            .zip(blues.iter_mut())
+            .zip(&*sums)
+            .zip(&mut *bins)
+        {
+            let s = sum as i32 as f32;
+            (*r, *b) = (*r / s, *b / s);
+            *bin_of = (bin(*r) * BINS + bin(*b)) as u32;
         }
         histogram.clear();
         histogram.resize(BINS * BINS, 0);
-        for (&r, &b) in reds.iter().zip(blues.iter()) {
-            histogram[bin(r) * BINS + bin(b)] += 1;
+        let h = &mut histogram[..];
+        for &k in &*bins {
+            h[k as usize] += 1;
         }
         let (centre, _) = mode(histogram)?;
-        // The sample near the mode, kept in place.
-        let near = |r: f32, b: f32| (r - centre[0]).abs() < 0.05 && (b - centre[1]).abs() < 0.05;
-        let mut kept = 0;
-        for k in 0..sums.len() {
-            if near(reds[k], blues[k]) {
-                (reds[kept], blues[kept], sums[kept]) = (reds[k], blues[k], sums[k]);
-                kept += 1;
-            }
+        // The sample near the mode, as bits, and its brightnesses in place.
+        for buffer in [&mut *near_reds, &mut *near_blues] {
+            buffer.resize(n, 0);
         }
-        reds.truncate(kept);
-        blues.truncate(kept);
+        let mut kept = 0;
+        let (nr, nb, s_) = (&mut near_reds[..], &mut near_blues[..], &mut sums[..]);
+        for (k, (&r, &b)) in reds.iter().zip(&*blues).enumerate() {
+            (nr[kept], nb[kept], s_[kept]) = (r.to_bits(), b.to_bits(), s_[k]);
+            kept +=
+                ((r - centre[0]).abs() < 0.05) as usize & ((b - centre[1]).abs() < 0.05) as usize;
+        }
+        for buffer in [&mut *near_reds, &mut *near_blues] {
+            buffer.truncate(kept);
+        }
         sums.truncate(kept);
         // The medians, then the deviations from them in the same buffers.
         let mut chroma = [0.0; 2];
         let mut spread = [0.0; 2];
-        for (k, values) in [reds, blues].into_iter().enumerate() {
-            chroma[k] = median(values, keys);
-            for v in values.iter_mut() {
-                *v = (*v - chroma[k]).abs();
+        for (k, keys) in [near_reds, near_blues].into_iter().enumerate() {
+            chroma[k] = median(keys);
+            for v in keys.iter_mut() {
+                *v = (f32::from_bits(*v) - chroma[k]).abs().to_bits();
             }
-            spread[k] = 1.4826 * median(values, keys);
+            spread[k] = 1.4826 * median(keys);
         }
         // The brightnesses are whole numbers: their order statistics by counting.
         let mut counts = [0u32; 3 * 255 + 1];
@@ -231,34 +256,56 @@ impl TableModel {
     /// The light's colour as gains per channel (brightness kept): the mode
     /// of the chromaticity of the bright pixels the table does not explain
     /// (the white cup's), when there are enough of them and it is nearly
-    /// grey; none otherwise. `pixels`: those of a frame the table does not
-    /// explain; `sample`: the estimate's buffers.
-    pub fn white_point(
-        &self,
-        pixels: impl IntoIterator<Item = [u8; 3]>,
-        sample: &mut Sample,
-    ) -> Option<[f32; 3]> {
-        let histogram = &mut sample.histogram;
-        histogram.clear();
-        histogram.resize(BINS * BINS, 0);
+    /// grey; none otherwise. `open`: the positions of the pixels of `rgb`
+    /// (a frame) the table does not explain; `sample`: the estimate's
+    /// buffers. In passes the compiler vectorises, as `estimate`.
+    pub fn white_point(&self, rgb: &[u8], open: &[u32], sample: &mut Sample) -> Option<[f32; 3]> {
+        let Sample {
+            reds,
+            blues,
+            sums,
+            bins,
+            histogram,
+            ..
+        } = sample;
+        // The bright ones first: that needs no division. Every pixel is
+        // written, the others over by the next.
         let darkest = WHITE_BRIGHTNESS * self.brightness[0];
-        for p in pixels {
-            // The brightness first: it needs no division.
-            let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-            if (sum as f32) < darkest {
-                continue;
-            }
-            let Some((c, _)) = chroma_of(p) else {
-                continue;
-            };
-            // Only colours a camera's white balance could make of white: not
-            // a cube's top, however bright.
-            let off = hypot(c[0] - self.chroma[0], c[1] - self.chroma[1]);
-            if off >= WHITE_OFF_TABLE && gains_of(c).is_some() {
-                histogram[bin(c[0]) * BINS + bin(c[1])] += 1;
-            }
+        for buffer in [&mut *reds, &mut *blues] {
+            buffer.resize(open.len() + 1, 0.0);
         }
-        let (c, n) = mode(histogram)?;
+        sums.resize(open.len() + 1, 0);
+        let mut n = 0;
+        let (r_, b_, s_) = (&mut reds[..], &mut blues[..], &mut sums[..]);
+        for &k in open {
+            let p = &rgb[3 * k as usize..3 * k as usize + 3];
+            let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+            (r_[n], b_[n], s_[n]) = (p[0] as f32, p[2] as f32, sum);
+            n += ((sum as f32) >= darkest) as usize & (sum >= DARK) as usize;
+        }
+        // Only colours a camera's white balance could make of white (not a
+        // cube's top, however bright) are binned; the others go to a bin
+        // past the histogram's.
+        let none = (BINS * BINS) as u32;
+        bins.resize(n, 0);
+        for (((&r, &b), &sum), bin_of) in reds.iter().zip(&*blues).zip(&*sums).zip(&mut *bins) {
+            let s = sum as i32 as f32;
+            let c = [r / s, b / s];
+            let off = hypot(c[0] - self.chroma[0], c[1] - self.chroma[1]);
+            let white = (off >= WHITE_OFF_TABLE) & of_white(gains(c));
+            *bin_of = if white {
+                (bin(c[0]) * BINS + bin(c[1])) as u32
+            } else {
+                none
+            };
+        }
+        histogram.clear();
+        histogram.resize(BINS * BINS + 1, 0);
+        let h = &mut histogram[..];
+        for &k in &*bins {
+            h[k as usize] += 1;
+        }
+        let (c, n) = mode(&histogram[..BINS * BINS])?;
         (n >= MIN_WHITE).then_some(gains_of(c)?)
     }
 }
@@ -507,12 +554,21 @@ fn hypot(a: f32, b: f32) -> f32 {
 /// The gains that make a chromaticity grey, when a camera's white balance
 /// could have made it of white (each gain within `MIN_GAIN` and its inverse).
 fn gains_of(c: [f32; 2]) -> Option<[f32; 3]> {
+    let gains = gains(c);
+    of_white(gains).then_some(gains)
+}
+
+/// The gains that make a chromaticity grey.
+fn gains(c: [f32; 2]) -> [f32; 3] {
     let white = [c[0], 1.0 - c[0] - c[1], c[1]];
-    let gains = white.map(|w| 1.0 / (3.0 * w.max(1e-3)));
-    gains
-        .iter()
-        .all(|g| (MIN_GAIN..=1.0 / MIN_GAIN).contains(g))
-        .then_some(gains)
+    white.map(|w| 1.0 / (3.0 * w.max(1e-3)))
+}
+
+/// Whether a camera's white balance could have made of white the colour
+/// these gains make grey: each within `MIN_GAIN` and its inverse.
+fn of_white(gains: [f32; 3]) -> bool {
+    let within = |g: f32| (MIN_GAIN <= g) as u8 & (g <= 1.0 / MIN_GAIN) as u8;
+    within(gains[0]) & within(gains[1]) & within(gains[2]) == 1
 }
 
 /// A pixel is the table's within this many spreads of its chromaticity...
