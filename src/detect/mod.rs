@@ -397,6 +397,9 @@ struct Scratch {
     /// the cup), and those pixels in raster order.
     bright: Vec<u8>,
     bright_pixels: Vec<u32>,
+    /// `drop_fringe`'s: 1 where a cube's pixel lies within `FRINGE` along
+    /// the row, while it works; zero between frames.
+    near_cube: Vec<u8>,
     labels: label::Labels,
 }
 
@@ -412,6 +415,7 @@ impl Scratch {
             classes: Vec::new(),
             bright: Vec::new(),
             bright_pixels: Vec::new(),
+            near_cube: Vec::new(),
             labels: label::Labels::default(),
         }
     }
@@ -422,6 +426,7 @@ impl Scratch {
             (self.width, self.height) = (width, height);
             self.classes = vec![0; width * height];
             self.bright = vec![0; width * height];
+            self.near_cube = vec![0; width * height];
             self.labels = label::Labels::default();
         } else {
             for &k in &self.open {
@@ -600,24 +605,40 @@ const CUP_BORDER: f64 = 0.5;
 const FRINGE: usize = 2;
 
 fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
-    let classes = &s.classes;
-    let near_a_cube = |k: u32| {
-        let (x, y) = (k as usize % width, k as usize / width);
-        let xs = x.saturating_sub(FRINGE)..(x + FRINGE + 1).min(width);
-        (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height)).any(|y| {
-            classes[y * width + xs.start..y * width + xs.end]
-                .iter()
-                .any(|c| (1..=3).contains(c))
-        })
+    let Scratch {
+        open,
+        classes,
+        near_cube,
+        ..
+    } = s;
+    let is_cube = |c: u8| c.wrapping_sub(1) < 3;
+    // Along each row, where a cube's pixel lies within `FRINGE`; then down
+    // each column, whether such a place does: the square about each pixel
+    // in two passes of five.
+    let across = |k: usize| {
+        let (x, row) = (k % width, k - k % width);
+        row + x.saturating_sub(FRINGE)..row + (x + FRINGE + 1).min(width)
     };
-    let fringe: Vec<u32> = s
-        .open
-        .iter()
-        .copied()
-        .filter(|&k| classes[k as usize] == 4 && near_a_cube(k))
-        .collect();
-    for k in fringe {
-        s.classes[k as usize] = 0;
+    for &k in open.iter() {
+        if is_cube(classes[k as usize]) {
+            near_cube[across(k as usize)].fill(1);
+        }
+    }
+    let near = |k: usize| {
+        let (x, y) = (k % width, k / width);
+        (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height))
+            .any(|y| near_cube[y * width + x] != 0)
+    };
+    for &k in open.iter() {
+        let k = k as usize;
+        if classes[k] == 4 && near(k) {
+            classes[k] = 0;
+        }
+    }
+    for &k in open.iter() {
+        if is_cube(classes[k as usize]) {
+            near_cube[across(k as usize)].fill(0);
+        }
     }
 }
 
