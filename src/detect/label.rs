@@ -35,24 +35,27 @@ impl Labels {
         if self.label.len() < values.len() {
             self.label = vec![0; values.len()];
         }
-        self.parent.clear();
-        self.parent.push(0);
-        for &k in pixels {
-            let k = k as usize;
+        // Slices, not the buffers: a store through a `Vec` makes the next
+        // read of it reload its length.
+        let Labels {
+            label,
+            parent,
+            remap,
+        } = self;
+        let label = &mut label[..];
+        parent.clear();
+        parent.push(0);
+        let eight = connectivity == Connectivity::Eight;
+        for (k, x, _) in in_rows(pixels, width) {
             let v = values[k];
             if v == 0 {
                 continue;
             }
-            let x = k % width;
             // Eight-connected, a pixel joined to the one above is joined to
             // every neighbour of its value already (each is that one's
             // neighbour, or its left one's, labelled before): its label will do.
-            if connectivity == Connectivity::Eight
-                && k >= width
-                && values[k - width] == v
-                && self.label[k - width] != 0
-            {
-                self.label[k] = self.label[k - width];
+            if eight && k >= width && values[k - width] == v && label[k - width] != 0 {
+                label[k] = label[k - width];
                 continue;
             }
             let mut neighbours = [usize::MAX; 4];
@@ -61,7 +64,7 @@ impl Labels {
             }
             if k >= width {
                 neighbours[1] = k - width;
-                if connectivity == Connectivity::Eight {
+                if eight {
                     if x > 0 {
                         neighbours[2] = k - width - 1;
                     }
@@ -72,37 +75,43 @@ impl Labels {
             }
             let mut mine = 0;
             for n in neighbours {
-                if n == usize::MAX || values[n] != v || self.label[n] == 0 {
+                if n == usize::MAX || values[n] != v || label[n] == 0 {
                     continue;
                 }
-                let root = self.find(self.label[n]);
+                let root = find(parent, label[n]);
                 mine = match mine {
                     0 => root,
-                    m => self.union(m, root),
+                    m => union(parent, m, root),
                 };
             }
             if mine == 0 {
-                mine = self.parent.len() as u32;
-                self.parent.push(mine);
+                mine = parent.len() as u32;
+                parent.push(mine);
             }
-            self.label[k] = mine;
+            label[k] = mine;
         }
-        self.remap.clear();
-        self.remap.resize(self.parent.len(), 0);
+        remap.clear();
+        remap.resize(parent.len(), 0);
+        let remap = &mut remap[..];
         let mut count = 0;
         for &k in pixels {
             let k = k as usize;
-            if self.label[k] == 0 {
+            if label[k] == 0 {
                 continue;
             }
-            let root = self.find(self.label[k]) as usize;
-            if self.remap[root] == 0 {
+            let root = find(parent, label[k]) as usize;
+            if remap[root] == 0 {
                 count += 1;
-                self.remap[root] = count;
+                remap[root] = count;
             }
-            self.label[k] = self.remap[root];
+            label[k] = remap[root];
         }
         count as usize
+    }
+
+    /// Every pixel's region (0 for none), as long as the last frame labelled at least.
+    pub(super) fn all(&self) -> &[u32] {
+        &self.label
     }
 
     /// The region of pixel `k`, 0 for none.
@@ -118,23 +127,39 @@ impl Labels {
             }
         }
     }
+}
 
-    fn find(&mut self, mut l: u32) -> u32 {
-        while self.parent[l as usize] != l {
-            // Path halving.
-            let grand = self.parent[self.parent[l as usize] as usize];
-            self.parent[l as usize] = grand;
-            l = grand;
+/// Each of `pixels` (indices in raster order, in a frame `width` wide) with
+/// its column and row, found by following the rows, not by dividing.
+pub(super) fn in_rows(
+    pixels: &[u32],
+    width: usize,
+) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+    let (mut row, mut y) = (0, 0);
+    pixels.iter().map(move |&k| {
+        let k = k as usize;
+        while k >= row + width {
+            (row, y) = (row + width, y + 1);
         }
-        l
-    }
+        (k, k - row, y)
+    })
+}
 
-    /// Joins two roots under the smaller; returns it.
-    fn union(&mut self, a: u32, b: u32) -> u32 {
-        let (low, high) = (a.min(b), a.max(b));
-        self.parent[high as usize] = low;
-        low
+/// The root of label `l`, halving the path to it on the way.
+fn find(parent: &mut [u32], mut l: u32) -> u32 {
+    while parent[l as usize] != l {
+        let grand = parent[parent[l as usize] as usize];
+        parent[l as usize] = grand;
+        l = grand;
     }
+    l
+}
+
+/// Joins two roots under the lower; that one.
+fn union(parent: &mut [u32], a: u32, b: u32) -> u32 {
+    let (low, high) = (a.min(b), a.max(b));
+    parent[high as usize] = low;
+    low
 }
 
 #[cfg(test)]

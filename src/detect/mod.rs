@@ -480,13 +480,24 @@ impl Scratch {
             }
         };
         let raw = image.as_raw();
-        for pixels in self.open.chunks(palette::LANES) {
+        // Slices, not the buffers: a store through a `Vec` makes the next
+        // read of it reload its length.
+        let Scratch {
+            palette,
+            open,
+            classes,
+            bright,
+            bright_pixels,
+            ..
+        } = self;
+        let (classes, bright) = (&mut classes[..], &mut bright[..]);
+        for pixels in open.chunks(palette::LANES) {
             let mut rgb = [[0u8; 3]; palette::LANES];
             for (to, &k) in rgb.iter_mut().zip(pixels) {
                 let p = &raw[3 * k as usize..3 * k as usize + 3];
                 *to = std::array::from_fn(|c| (p[c] as f32 * gains[c]).min(255.0) as u8);
             }
-            let entries = self.palette.entries(&rgb);
+            let entries = palette.entries(&rgb);
             for ((&k, rgb), entry) in pixels.iter().zip(rgb).zip(entries) {
                 let class = entry & 7;
                 let of_table = entry & palette::OF_TABLE != 0 && model.is_none();
@@ -494,13 +505,13 @@ impl Scratch {
                 // Bright pixels of no cube's colour nor the table's (of its
                 // colour, but far brighter, is a cube's top whitened in part):
                 // highlights, or the cup.
-                let bright = !(1..=3).contains(&class)
+                let is_bright = !(1..=3).contains(&class)
                     && value >= MIN_HIGHLIGHT
                     && (!of_table || value >= TABLE_BRIGHTER * table_value);
-                self.classes[k as usize] = class;
-                if bright {
-                    self.bright[k as usize] = 1;
-                    self.bright_pixels.push(k);
+                classes[k as usize] = class;
+                if is_bright {
+                    bright[k as usize] = 1;
+                    bright_pixels.push(k);
                 }
             }
         }
@@ -611,35 +622,31 @@ fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
         near_cube,
         ..
     } = s;
+    let (classes, near_cube) = (&mut classes[..], &mut near_cube[..]);
     let is_cube = |c: u8| c.wrapping_sub(1) < 3;
     // Along each row, where a cube's pixel lies within `FRINGE`; then down
     // each column, whether such a place does: the square about each pixel
     // in two passes of five.
-    let across = |k: usize| {
-        let (x, row) = (k % width, k - k % width);
-        row + x.saturating_sub(FRINGE)..row + (x + FRINGE + 1).min(width)
-    };
-    for &k in open.iter() {
-        if is_cube(classes[k as usize]) {
-            near_cube[across(k as usize)].fill(1);
+    let across =
+        |k: usize, x: usize| k - x + x.saturating_sub(FRINGE)..k - x + (x + FRINGE + 1).min(width);
+    let mark = |near_cube: &mut [u8], classes: &[u8], on: u8| {
+        for (k, x, _) in label::in_rows(open, width) {
+            if is_cube(classes[k]) {
+                near_cube[across(k, x)].fill(on);
+            }
         }
-    }
-    let near = |k: usize| {
-        let (x, y) = (k % width, k / width);
-        (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height))
-            .any(|y| near_cube[y * width + x] != 0)
     };
-    for &k in open.iter() {
-        let k = k as usize;
-        if classes[k] == 4 && near(k) {
+    mark(near_cube, classes, 1);
+    for (k, x, y) in label::in_rows(open, width) {
+        let near = || {
+            (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height))
+                .any(|y| near_cube[y * width + x] != 0)
+        };
+        if classes[k] == 4 && near() {
             classes[k] = 0;
         }
     }
-    for &k in open.iter() {
-        if is_cube(classes[k as usize]) {
-            near_cube[across(k as usize)].fill(0);
-        }
-    }
+    mark(near_cube, classes, 0);
 }
 
 /// Regions of bright pixels that border mostly one cube's colour become
@@ -657,17 +664,16 @@ fn absorb_highlights(s: &mut Scratch, image: &RgbImage, gains: [f32; 3], preset:
     let mut size = vec![0u32; count + 1];
     let mut colour = vec![[0u64; 3]; count + 1];
     let raw = image.as_raw();
-    for &k in &s.bright_pixels {
-        let k = k as usize;
-        let l = s.labels.at(k) as usize;
+    let (labels, classes) = (s.labels.all(), &s.classes[..]);
+    for (k, x, y) in label::in_rows(&s.bright_pixels, width) {
+        let l = labels[k] as usize;
         size[l] += 1;
         for c in 0..3 {
             colour[l][c] += raw[3 * k + c] as u64;
         }
-        let (x, y) = (k % width, k / width);
         let mut look = |n: usize| {
-            if s.labels.at(n) as usize != l {
-                border[l][s.classes[n].min(4) as usize] += 1;
+            if labels[n] as usize != l {
+                border[l][classes[n].min(4) as usize] += 1;
             }
         };
         if x > 0 {
@@ -870,23 +876,24 @@ fn blobs(s: &mut Scratch, width: usize, height: usize, min_pixels: usize) -> Vec
     let count = s
         .labels
         .label(&s.classes, width, &s.open, Connectivity::Eight);
+    let labels = s.labels.all();
     let mut sizes = vec![0usize; count + 1];
     for &k in &s.open {
-        sizes[s.labels.at(k as usize) as usize] += 1;
+        sizes[labels[k as usize] as usize] += 1;
     }
     // Label -> index among the kept blobs.
     let mut index = vec![usize::MAX; count + 1];
     let mut kept: Vec<Blob> = Vec::new();
-    for &k in &s.open {
-        let l = s.labels.at(k as usize) as usize;
+    for (k, x, y) in label::in_rows(&s.open, width) {
+        let l = labels[k] as usize;
         if l == 0 || sizes[l] < min_pixels {
             continue;
         }
-        let (x, y) = ((k as usize % width) as u32, (k as usize / width) as u32);
+        let (x, y) = (x as u32, y as u32);
         if index[l] == usize::MAX {
             index[l] = kept.len();
             kept.push(Blob {
-                class: s.classes[k as usize],
+                class: s.classes[k],
                 pixels: Vec::with_capacity(sizes[l]),
                 touches_border: false,
             });
