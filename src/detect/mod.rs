@@ -310,7 +310,7 @@ impl Detector {
         lap(&mut stages.table_model);
         scratch.classify(image, model, gains);
         absorb_highlights(scratch, image, gains, preset);
-        drop_fringe(scratch, width as usize, height as usize);
+        drop_fringe(scratch, width as usize);
         lap(&mut stages.classes);
         let blobs = blobs(
             scratch,
@@ -398,7 +398,8 @@ struct Scratch {
     bright: Vec<u8>,
     bright_pixels: Vec<u32>,
     /// `drop_fringe`'s: 1 where a cube's pixel lies within `FRINGE` along
-    /// the row, while it works; zero between frames.
+    /// the row, while it works, on the frame with a margin of `FRINGE` all
+    /// round; zero between frames.
     near_cube: Vec<u8>,
     labels: label::Labels,
 }
@@ -426,7 +427,7 @@ impl Scratch {
             (self.width, self.height) = (width, height);
             self.classes = vec![0; width * height];
             self.bright = vec![0; width * height];
-            self.near_cube = vec![0; width * height];
+            self.near_cube = vec![0; (width + 2 * FRINGE) * (height + 2 * FRINGE)];
             self.labels = label::Labels::default();
         } else {
             for &k in &self.open {
@@ -529,7 +530,7 @@ pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
     let (model, gains) = s.sort_out(image, preset);
     s.classify(image, model, gains);
     absorb_highlights(&mut s, image, gains, preset);
-    drop_fringe(&mut s, width as usize, height as usize);
+    drop_fringe(&mut s, width as usize);
     GrayImage::from_raw(width, height, s.classes).expect("a class per pixel")
 }
 
@@ -615,7 +616,7 @@ const CUP_BORDER: f64 = 0.5;
 /// cup's pixels within this many of a cube's are not the cup's.
 const FRINGE: usize = 2;
 
-fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
+fn drop_fringe(s: &mut Scratch, width: usize) {
     let Scratch {
         open,
         classes,
@@ -626,24 +627,24 @@ fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
     let is_cube = |c: u8| c.wrapping_sub(1) < 3;
     // Along each row, where a cube's pixel lies within `FRINGE`; then down
     // each column, whether such a place does: the square about each pixel
-    // in two passes of five.
-    let across =
-        |k: usize, x: usize| k - x + x.saturating_sub(FRINGE)..k - x + (x + FRINGE + 1).min(width);
+    // in two passes of five, on a frame with a margin of `FRINGE` (so no
+    // square is cut).
+    let wide = width + 2 * FRINGE;
     let mark = |near_cube: &mut [u8], classes: &[u8], on: u8| {
-        for (k, x, _) in label::in_rows(open, width) {
+        for (k, x, y) in label::in_rows(open, width) {
             if is_cube(classes[k]) {
-                near_cube[across(k, x)].fill(on);
+                let at = (y + FRINGE) * wide + x;
+                near_cube[at..at + 2 * FRINGE + 1].copy_from_slice(&[on; 2 * FRINGE + 1]);
             }
         }
     };
     mark(near_cube, classes, 1);
     for (k, x, y) in label::in_rows(open, width) {
-        let near = || {
-            (y.saturating_sub(FRINGE)..(y + FRINGE + 1).min(height))
-                .any(|y| near_cube[y * width + x] != 0)
-        };
-        if classes[k] == 4 && near() {
-            classes[k] = 0;
+        if classes[k] == 4 {
+            let column = |dy: usize| near_cube[(y + dy) * wide + x + FRINGE];
+            if (0..=2 * FRINGE).fold(0, |any, dy| any | column(dy)) != 0 {
+                classes[k] = 0;
+            }
         }
     }
     mark(near_cube, classes, 0);
