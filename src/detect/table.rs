@@ -234,22 +234,22 @@ impl TableModel {
     pub fn explained(&self, explained: &mut Explained) {
         let Explained {
             blues,
+            written,
             spans,
             terms,
         } = explained;
-        for (sum, row) in blues.chunks_exact_mut(256).enumerate() {
-            let sum = sum as u32;
-            if sum < DARK {
-                row.fill(EVERY_BLUE);
-                continue;
-            }
-            row.fill(NO_BLUE);
+        // The rows darker than `DARK` take every blue, as made; of the
+        // others, only what the last frame wrote is cleared.
+        let rows = blues.chunks_exact_mut(256).zip(written.iter_mut());
+        for (sum, (row, written)) in (0u32..).zip(rows).skip(DARK as usize) {
+            row[written.red as usize..(written.red + written.reds) as usize].fill(NO_BLUE);
             spans.clear();
             let run = self.runs(sum, spans, terms);
             let reds = run.red as usize..(run.red + run.reds) as usize;
             for (to, &[low, high]) in row[reds].iter_mut().zip(&spans[run.at as usize..]) {
                 *to = low as u16 | (high as u16) << 8;
             }
+            *written = run;
         }
     }
 
@@ -321,6 +321,8 @@ pub struct Explained {
     /// lowest, and the highest << 8 (none: `NO_BLUE`). Two more entries: room
     /// to read the last as four bytes (`unexplained_avx2`).
     blues: Box<[u16; BLUES]>,
+    /// Per brightness, the reds its row was last written at.
+    written: Vec<Row>,
     /// One brightness's runs of blues while they are found, and its blues' terms.
     spans: Vec<[u8; 2]>,
     terms: Vec<f64>,
@@ -334,11 +336,14 @@ const EVERY_BLUE: u16 = 0xff00;
 
 impl Default for Explained {
     fn default() -> Explained {
+        let mut blues: Box<[u16; BLUES]> = vec![NO_BLUE; BLUES]
+            .into_boxed_slice()
+            .try_into()
+            .expect("BLUES entries");
+        blues[..DARK as usize * 256].fill(EVERY_BLUE);
         Explained {
-            blues: vec![NO_BLUE; BLUES]
-                .into_boxed_slice()
-                .try_into()
-                .expect("BLUES entries"),
+            blues,
+            written: vec![Row::default(); 3 * 255 + 1],
             spans: Vec::new(),
             terms: Vec::new(),
         }
@@ -614,9 +619,10 @@ mod tests {
         ];
         let colour = |k: u32| [(k >> 16) as u8, (k >> 8) as u8, k as u8];
         let every_colour: Vec<u8> = (0..1u32 << 24).flat_map(colour).collect();
+        // One table for both: the second frame's is written over the first's.
+        let mut explained = Explained::default();
         for image in &frames {
             let model = TableModel::estimate(image, &mut Sample::default()).expect("a table");
-            let mut explained = Explained::default();
             model.explained(&mut explained);
             let mut taken = 0usize;
             let mut not_taken = Vec::new();
