@@ -151,7 +151,8 @@ fn score_portable(
 }
 
 /// `score_portable` four points at a time: the same operations in the same
-/// order on each, so the same bits.
+/// order on each, so the same bits. The changes are whole numbers, so they
+/// are summed as integers, four at a time, to the same sum.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::*;
@@ -171,9 +172,16 @@ mod avx2 {
         let (x, y, front) = project(view, circle, centre);
         let (width, height) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
+        if raw.len() > i32::MAX as usize {
+            return score_portable(image, view, circle, centre, beat, wins_ties);
+        }
         let losing = losing_sum(beat, wins_ties, n);
-        let (mut sum, mut on_edge) = (0.0, 0usize);
+        let (mut sum, mut sum_to_last, mut on_edge) = (0i32, 0i32, 0u32);
         for k in (0..n).step_by(4) {
+            // As the portable one's check at point k.
+            if f64::from(sum) + CAP * (n - k) as f64 <= losing {
+                return None;
+            }
             let (px, py) = (load(&x, k + 1), load(&y, k + 1));
             let tx = _mm256_sub_pd(load(&x, k + 2), load(&x, k));
             let ty = _mm256_sub_pd(load(&y, k + 2), load(&y, k));
@@ -213,38 +221,86 @@ mod avx2 {
             }
             let quick_decides = _mm256_movemask_pd(quick_decides);
             let in_frame = _mm256_movemask_pd(in_frame);
-            // The sides' pixels, where in the frame.
-            let mut whole = [[[0i32; 4]; 2]; 2];
-            for (to, side) in whole.iter_mut().zip(&sides) {
-                for (to, v) in to.iter_mut().zip(side) {
-                    _mm_storeu_si128(to.as_mut_ptr().cast(), _mm256_cvttpd_epi32(*v));
+            // The lanes whose point and both neighbours are in front of the lens.
+            let f = (front >> k) as i32;
+            let fronts = f & f >> 1 & f >> 2 & 0xf;
+            // The sides' pixels' offsets in `raw`, where in the frame.
+            let (a, b) = (offsets(sides[0], width), offsets(sides[1], width));
+            // A pixel is read as 4 bytes: the last one's take the scalar path.
+            let last = _mm_set1_epi32(raw.len() as i32 - 4);
+            let past = _mm_or_si128(_mm_cmpgt_epi32(a, last), _mm_cmpgt_epi32(b, last));
+            let fits = !_mm_movemask_ps(_mm_castsi128_ps(past));
+            let by_pixels = fronts & quick_decides & in_frame;
+            let mut change = pixels_changes(raw, a, b, lanes(by_pixels & fits));
+            let exact = fronts & !quick_decides;
+            if exact | (by_pixels & !fits) != 0 {
+                let mut lane_changes = [0i32; 4];
+                _mm_storeu_si128(lane_changes.as_mut_ptr().cast(), change);
+                let (mut at_a, mut at_b) = ([0i32; 4], [0i32; 4]);
+                _mm_storeu_si128(at_a.as_mut_ptr().cast(), a);
+                _mm_storeu_si128(at_b.as_mut_ptr().cast(), b);
+                for (lane, k) in (k..k + 4).enumerate() {
+                    if exact >> lane & 1 == 1 {
+                        let t = [x[k + 2] - x[k], y[k + 2] - y[k]];
+                        let change = change_exact(image, [x[k + 1], y[k + 1]], t);
+                        lane_changes[lane] = change.map_or(0, |c| c as i32);
+                    } else if (by_pixels & !fits) >> lane & 1 == 1 {
+                        let (a, b) = (at_a[lane] as usize, at_b[lane] as usize);
+                        lane_changes[lane] = pixels_change(raw, a, b) as i32;
+                    }
                 }
+                change = _mm_loadu_si128(lane_changes.as_ptr().cast());
             }
-            for (lane, k) in (k..k + 4).enumerate() {
-                if sum + CAP * (n - k) as f64 <= losing {
-                    return None;
-                }
-                if front >> k & 7 != 7 {
-                    continue;
-                }
-                let change = if quick_decides >> lane & 1 == 0 {
-                    let t = [x[k + 2] - x[k], y[k + 2] - y[k]];
-                    change_exact(image, [x[k + 1], y[k + 1]], t)
-                } else if in_frame >> lane & 1 == 1 {
-                    let at = |s: usize| {
-                        3 * (whole[s][1][lane] as usize * width + whole[s][0][lane] as usize)
-                    };
-                    Some(pixels_change(raw, at(0), at(1)))
-                } else {
-                    None
-                };
-                if let Some(change) = change {
-                    sum += change.min(CAP);
-                    on_edge += (change >= EDGE) as usize;
-                }
-            }
+            let capped = _mm_min_epi32(change, _mm_set1_epi32(CAP as i32));
+            let edges = _mm_cmpgt_epi32(change, _mm_set1_epi32(EDGE as i32 - 1));
+            // The point before the last is summed apart for the last check.
+            sum_to_last = sum
+                + _mm_extract_epi32::<0>(capped)
+                + _mm_extract_epi32::<1>(capped)
+                + _mm_extract_epi32::<2>(capped);
+            sum = sum_to_last + _mm_extract_epi32::<3>(capped);
+            on_edge += _mm_movemask_ps(_mm_castsi128_ps(edges)).count_ones();
         }
-        Some((sum / n as f64, on_edge as f64 / n as f64))
+        // The portable one checks each point; the bound falls point by point,
+        // so it holds at some point exactly when it holds at the last.
+        if f64::from(sum_to_last) + CAP <= losing {
+            return None;
+        }
+        Some((f64::from(sum) / n as f64, f64::from(on_edge) / n as f64))
+    }
+
+    /// The offsets in the image's bytes of the pixels at `[x, y]`, for the
+    /// lanes in the frame (a row `width` px).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn offsets([x, y]: [__m256d; 2], width: usize) -> __m128i {
+        let (x, y) = (_mm256_cvttpd_epi32(x), _mm256_cvttpd_epi32(y));
+        let at = _mm_add_epi32(_mm_mullo_epi32(y, _mm_set1_epi32(width as i32)), x);
+        _mm_mullo_epi32(at, _mm_set1_epi32(3))
+    }
+
+    /// The lanes of a 4-bit mask, as all ones or all zeros.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn lanes(mask: i32) -> __m128i {
+        let bits = _mm_setr_epi32(1, 2, 4, 8);
+        _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(mask), bits), bits)
+    }
+
+    /// `pixels_change` in each lane of `read` for the pixels at offsets `a`
+    /// and `b` in `raw`; 0 in the others, whose bytes are not read. Each
+    /// pixel is read as 4 bytes, its 3 and the next one's first: the offsets
+    /// read must be at most `raw.len() - 4`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pixels_changes(raw: &[u8], a: __m128i, b: __m128i, read: __m128i) -> __m128i {
+        let zero = _mm_setzero_si128();
+        let a = _mm_mask_i32gather_epi32::<1>(zero, raw.as_ptr().cast(), a, read);
+        let b = _mm_mask_i32gather_epi32::<1>(zero, raw.as_ptr().cast(), b, read);
+        let difference = _mm_sub_epi8(_mm_max_epu8(a, b), _mm_min_epu8(a, b));
+        // Each lane's first 3 bytes summed (the 4th times 0), in pairs then the pairs.
+        let pairs = _mm_maddubs_epi16(difference, _mm_set1_epi32(0x00_01_01_01));
+        _mm_madd_epi16(pairs, _mm_set1_epi16(1))
     }
 
     /// The rim's points in the image four at a time, as `score_portable`
@@ -431,6 +487,28 @@ mod tests {
         }
     }
 
+    /// The AVX2 score and the portable one give the same bits at `centre`.
+    #[cfg(target_arch = "x86_64")]
+    fn assert_the_same_bits(
+        image: &RgbImage,
+        view: &PlaneView,
+        circle: &[[f64; 2]; POINTS],
+        centre: [f64; 2],
+        rng: &mut impl Rng,
+    ) {
+        let beat = if rng.gen_bool(0.3) {
+            f64::MIN
+        } else {
+            rng.gen_range(0.0..100.0f64).round()
+        };
+        let wins_ties = rng.gen_bool(0.5);
+        let bits = |s: Option<(f64, f64)>| s.map(|(a, b)| (a.to_bits(), b.to_bits()));
+        let portable = score_portable(image, view, circle, centre, beat, wins_ties);
+        // SAFETY: the caller found the CPU has AVX2.
+        let avx2 = unsafe { avx2::score(image, view, circle, centre, beat, wins_ties) };
+        assert_eq!(bits(avx2), bits(portable), "at {centre:?}");
+    }
+
     #[test]
     fn the_avx2_score_is_the_portable_one_to_the_bit() {
         #[cfg(target_arch = "x86_64")]
@@ -444,20 +522,38 @@ mod tests {
                 let circle = circle(cup.radius);
                 for _ in 0..5000 {
                     let centre = [0, 1].map(|k| cup.base[k] + rng.gen_range(-0.05..0.05));
-                    let beat = if rng.gen_bool(0.3) {
-                        f64::MIN
-                    } else {
-                        rng.gen_range(0.0..100.0f64).round()
-                    };
-                    let wins_ties = rng.gen_bool(0.5);
-                    let bits = |s: Option<(f64, f64)>| s.map(|(a, b)| (a.to_bits(), b.to_bits()));
-                    let portable =
-                        score_portable(&r.image, &view, &circle, centre, beat, wins_ties);
-                    // SAFETY: the CPU has AVX2.
-                    let avx2 =
-                        unsafe { avx2::score(&r.image, &view, &circle, centre, beat, wins_ties) };
-                    assert_eq!(bits(avx2), bits(portable), "seed {seed} at {centre:?}");
+                    assert_the_same_bits(&r.image, &view, &circle, centre, &mut rng);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_avx2_score_is_the_portable_one_at_the_frame_s_edges() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(6);
+            let r = render::hard(1, render::Effects::random(1, &render::Effect::ALL));
+            let camera = render::gen3().camera(&r.pose);
+            let cup = &r.scene.cup;
+            let view = PlaneView::new(&camera, cup.height);
+            let circle = circle(cup.radius);
+            let (width, height) = (r.image.width() as f64, r.image.height() as f64);
+            for _ in 0..20_000 {
+                // A rim point a few pixels about a corner or along a side,
+                // the last pixel's corner most: it is read apart.
+                let near = |end: f64, rng: &mut rand::rngs::StdRng| match rng.gen_range(0..4) {
+                    0 => rng.gen_range(-4.0..4.0),
+                    1 => rng.gen_range(0.0..end),
+                    _ => end + rng.gen_range(-4.0..4.0),
+                };
+                let pixel = [near(width, &mut rng), near(height, &mut rng)];
+                let Some(on_rim) = camera.back_project(pixel, cup.height) else {
+                    continue;
+                };
+                let p = circle[rng.gen_range(0..POINTS)];
+                let centre = [on_rim[0] - p[0], on_rim[1] - p[1]];
+                assert_the_same_bits(&r.image, &view, &circle, centre, &mut rng);
             }
         }
     }
