@@ -172,7 +172,7 @@ mod avx2 {
         let (x, y, front) = project(view, circle, centre);
         let (width, height) = (image.width() as usize, image.height() as usize);
         let raw = image.as_raw();
-        if raw.len() > i32::MAX as usize {
+        if !(4..=i32::MAX as usize).contains(&raw.len()) {
             return score_portable(image, view, circle, centre, beat, wins_ties);
         }
         let losing = losing_sum(beat, wins_ties, n);
@@ -288,19 +288,40 @@ mod avx2 {
     }
 
     /// `pixels_change` in each lane of `read` for the pixels at offsets `a`
-    /// and `b` in `raw`; 0 in the others, whose bytes are not read. Each
+    /// and `b` in `raw`; 0 in the others, whose offsets are not read. Each
     /// pixel is read as 4 bytes, its 3 and the next one's first: the offsets
     /// read must be at most `raw.len() - 4`.
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn pixels_changes(raw: &[u8], a: __m128i, b: __m128i, read: __m128i) -> __m128i {
-        let zero = _mm_setzero_si128();
-        let a = _mm_mask_i32gather_epi32::<1>(zero, raw.as_ptr().cast(), a, read);
-        let b = _mm_mask_i32gather_epi32::<1>(zero, raw.as_ptr().cast(), b, read);
+        let (a, b) = (pixels(raw, a, read), pixels(raw, b, read));
         let difference = _mm_sub_epi8(_mm_max_epu8(a, b), _mm_min_epu8(a, b));
         // Each lane's first 3 bytes summed (the 4th times 0), in pairs then the pairs.
         let pairs = _mm_maddubs_epi16(difference, _mm_set1_epi32(0x00_01_01_01));
         _mm_madd_epi16(pairs, _mm_set1_epi16(1))
+    }
+
+    /// The 4 bytes at each offset in `at` in `raw`, in the lanes of `read`;
+    /// 0 in the others, whose offsets are not read (the first pixel is read
+    /// in their place: `raw` holds at least 4 bytes). Loaded one by one: a
+    /// gather of 4 was a little slower on AMD's Zen 3.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pixels(raw: &[u8], at: __m128i, read: __m128i) -> __m128i {
+        let at = _mm_and_si128(at, read);
+        let word = |offset: i32| {
+            raw.as_ptr()
+                .add(offset as usize)
+                .cast::<i32>()
+                .read_unaligned()
+        };
+        let words = _mm_setr_epi32(
+            word(_mm_cvtsi128_si32(at)),
+            word(_mm_extract_epi32::<1>(at)),
+            word(_mm_extract_epi32::<2>(at)),
+            word(_mm_extract_epi32::<3>(at)),
+        );
+        _mm_and_si128(words, read)
     }
 
     /// The rim's points in the image four at a time, as `score_portable`
