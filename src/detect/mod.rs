@@ -310,7 +310,7 @@ impl Detector {
         lap(&mut stages.table_model);
         scratch.classify(image, model, gains);
         absorb_highlights(scratch, image, gains, preset);
-        drop_fringe(scratch, width as usize);
+        drop_fringe(scratch, width as usize, height as usize);
         lap(&mut stages.classes);
         let blobs = blobs(
             scratch,
@@ -397,10 +397,10 @@ struct Scratch {
     /// the cup), and those pixels in raster order.
     bright: Vec<u8>,
     bright_pixels: Vec<u32>,
-    /// `drop_fringe`'s: 1 where a cube's pixel lies within `FRINGE` along
-    /// the row, while it works, on the frame with a margin of `FRINGE` all
-    /// round; zero between frames.
-    near_cube: Vec<u8>,
+    /// `drop_fringe`'s: a bit a place of the frame with a margin of
+    /// `FRINGE` all round, set where a cube's pixel lies within `FRINGE`
+    /// along the row.
+    near_cube: Vec<u64>,
     labels: label::Labels,
 }
 
@@ -427,7 +427,6 @@ impl Scratch {
             (self.width, self.height) = (width, height);
             self.classes = vec![0; width * height];
             self.bright = vec![0; width * height];
-            self.near_cube = vec![0; (width + 2 * FRINGE) * (height + 2 * FRINGE)];
             self.labels = label::Labels::default();
         } else {
             for &k in &self.open {
@@ -530,7 +529,7 @@ pub(crate) fn classes_of(image: &RgbImage, preset: &DetectPreset) -> GrayImage {
     let (model, gains) = s.sort_out(image, preset);
     s.classify(image, model, gains);
     absorb_highlights(&mut s, image, gains, preset);
-    drop_fringe(&mut s, width as usize);
+    drop_fringe(&mut s, width as usize, height as usize);
     GrayImage::from_raw(width, height, s.classes).expect("a class per pixel")
 }
 
@@ -616,38 +615,40 @@ const CUP_BORDER: f64 = 0.5;
 /// cup's pixels within this many of a cube's are not the cup's.
 const FRINGE: usize = 2;
 
-fn drop_fringe(s: &mut Scratch, width: usize) {
+fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
     let Scratch {
         open,
         classes,
         near_cube,
         ..
     } = s;
-    let (classes, near_cube) = (&mut classes[..], &mut near_cube[..]);
+    let classes = &mut classes[..];
     let is_cube = |c: u8| c.wrapping_sub(1) < 3;
     // Along each row, where a cube's pixel lies within `FRINGE`; then down
     // each column, whether such a place does: the square about each pixel
     // in two passes of five, on a frame with a margin of `FRINGE` (so no
-    // square is cut).
-    let wide = width + 2 * FRINGE;
-    let mark = |near_cube: &mut [u8], classes: &[u8], on: u8| {
-        for (k, x, y) in label::in_rows(open, width) {
-            if is_cube(classes[k]) {
-                let at = (y + FRINGE) * wide + x;
-                near_cube[at..at + 2 * FRINGE + 1].copy_from_slice(&[on; 2 * FRINGE + 1]);
+    // square is cut), a bit a place.
+    let words = (width + 2 * FRINGE).div_ceil(64);
+    near_cube.clear();
+    near_cube.resize((height + 2 * FRINGE) * words, 0);
+    let near_cube = &mut near_cube[..];
+    for (k, x, y) in label::in_rows(open, width) {
+        if is_cube(classes[k]) {
+            let row = (y + FRINGE) * words;
+            for at in x..=x + 2 * FRINGE {
+                near_cube[row + at / 64] |= 1 << (at % 64);
             }
         }
-    };
-    mark(near_cube, classes, 1);
+    }
     for (k, x, y) in label::in_rows(open, width) {
         if classes[k] == 4 {
-            let column = |dy: usize| near_cube[(y + dy) * wide + x + FRINGE];
-            if (0..=2 * FRINGE).fold(0, |any, dy| any | column(dy)) != 0 {
+            let at = x + FRINGE;
+            let column = |dy: usize| near_cube[(y + dy) * words + at / 64] >> (at % 64);
+            if (0..=2 * FRINGE).fold(0, |any, dy| any | column(dy)) & 1 != 0 {
                 classes[k] = 0;
             }
         }
     }
-    mark(near_cube, classes, 0);
 }
 
 /// Regions of bright pixels that border mostly one cube's colour become
