@@ -491,11 +491,15 @@ impl Scratch {
             ..
         } = self;
         let (classes, bright) = (&mut classes[..], &mut bright[..]);
+        // The white balance of each channel's 256 values, worked out once.
+        let balanced: [[u8; 256]; 3] = std::array::from_fn(|c| {
+            std::array::from_fn(|v| (v as f32 * gains[c]).min(255.0) as u8)
+        });
         for pixels in open.chunks(palette::LANES) {
             let mut rgb = [[0u8; 3]; palette::LANES];
             for (to, &k) in rgb.iter_mut().zip(pixels) {
                 let p = &raw[3 * k as usize..3 * k as usize + 3];
-                *to = std::array::from_fn(|c| (p[c] as f32 * gains[c]).min(255.0) as u8);
+                *to = std::array::from_fn(|c| balanced[c][p[c] as usize]);
             }
             let entries = palette.entries(&rgb);
             for ((&k, rgb), entry) in pixels.iter().zip(rgb).zip(entries) {
