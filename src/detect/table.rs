@@ -51,6 +51,34 @@ fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
     })
 }
 
+/// Of `pixels` (at most `most`), the red, blue and brightness (r + g + b) of
+/// those whose brightness `takes`, into the buffers; how many. Every pixel is
+/// written, the others over by the next: no branch on the pixel. The loop
+/// writes slices, not the buffers (a store through a `Vec` makes the next
+/// read of it reload its length).
+fn keep<'a>(
+    pixels: impl Iterator<Item = &'a [u8]>,
+    most: usize,
+    takes: impl Fn(u32) -> bool,
+    [reds, blues]: [&mut Vec<f32>; 2],
+    sums: &mut Vec<u32>,
+) -> usize {
+    reds.resize(most + 1, 0.0);
+    blues.resize(most + 1, 0.0);
+    sums.resize(most + 1, 0);
+    let mut n = 0;
+    let (r_, b_, s_) = (&mut reds[..], &mut blues[..], &mut sums[..]);
+    for p in pixels {
+        let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
+        (r_[n], b_[n], s_[n]) = (p[0] as f32, p[2] as f32, sum);
+        n += takes(sum) as usize;
+    }
+    reds.truncate(n);
+    blues.truncate(n);
+    sums.truncate(n);
+    n
+}
+
 /// The bin of a chromaticity (0..=1). As an i32, not a usize: f32 to i32
 /// converts eight at a time, f32 to u64 one by one.
 fn bin(v: f32) -> usize {
@@ -104,8 +132,7 @@ impl TableModel {
     /// The table of `image`: the chromaticity mode of a sample of its pixels,
     /// its spread over the pixels within 0.05 of it, the brightness of those
     /// (`sample`: the buffers, kept from frame to frame). Each loop reads and
-    /// writes slices, not the buffers: a store through a buffer's `Vec` makes
-    /// the next read of it reload its length.
+    /// writes slices, not the buffers, as `keep`.
     pub fn estimate(image: &RgbImage, sample: &mut Sample) -> Option<TableModel> {
         let w = image.width() as usize;
         let Sample {
@@ -116,26 +143,10 @@ impl TableModel {
             histogram,
             near: [near_reds, near_blues],
         } = sample;
-        // Every sampled pixel is written, the dark ones over by the next.
         let rows = image.as_raw().chunks_exact(3 * w).step_by(STRIDE);
-        let most = rows.len() * w.div_ceil(STRIDE) + 1;
-        for buffer in [&mut *reds, &mut *blues] {
-            buffer.resize(most, 0.0);
-        }
-        sums.resize(most, 0);
-        let mut n = 0;
-        let (r_, b_, s_) = (&mut reds[..], &mut blues[..], &mut sums[..]);
-        for row in rows {
-            for p in row.chunks(3 * STRIDE) {
-                let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-                (r_[n], b_[n], s_[n]) = (p[0] as f32, p[2] as f32, sum);
-                n += (sum >= DARK) as usize;
-            }
-        }
-        for buffer in [&mut *reds, &mut *blues] {
-            buffer.truncate(n);
-        }
-        sums.truncate(n);
+        let most = rows.len() * w.div_ceil(STRIDE);
+        let pixels = rows.flat_map(|row| row.chunks(3 * STRIDE));
+        let n = keep(pixels, most, |sum| sum >= DARK, [reds, blues], sums);
         // As `chroma_of` (the brightness as an i32 first: it converts eight
         // at a time), with the bins, in a loop the compiler vectorises.
         bins.resize(n, 0);
@@ -268,21 +279,13 @@ impl TableModel {
             histogram,
             ..
         } = sample;
-        // The bright ones first: that needs no division. Every pixel is
-        // written, the others over by the next.
+        // The bright ones first: that needs no division.
         let darkest = WHITE_BRIGHTNESS * self.brightness[0];
-        for buffer in [&mut *reds, &mut *blues] {
-            buffer.resize(open.len() + 1, 0.0);
-        }
-        sums.resize(open.len() + 1, 0);
-        let mut n = 0;
-        let (r_, b_, s_) = (&mut reds[..], &mut blues[..], &mut sums[..]);
-        for &k in open {
-            let p = &rgb[3 * k as usize..3 * k as usize + 3];
-            let sum = p[0] as u32 + p[1] as u32 + p[2] as u32;
-            (r_[n], b_[n], s_[n]) = (p[0] as f32, p[2] as f32, sum);
-            n += ((sum as f32) >= darkest) as usize & (sum >= DARK) as usize;
-        }
+        let pixels = open
+            .iter()
+            .map(|&k| &rgb[3 * k as usize..3 * k as usize + 3]);
+        let bright = |sum: u32| ((sum as f32) >= darkest) & (sum >= DARK);
+        let n = keep(pixels, open.len(), bright, [reds, blues], sums);
         // Only colours a camera's white balance could make of white (not a
         // cube's top, however bright) are binned; the others go to a bin
         // past the histogram's.
