@@ -627,7 +627,7 @@ fn drop_fringe(s: &mut Scratch, width: usize, height: usize) {
         ..
     } = s;
     let classes = &mut classes[..];
-    let is_cube = |c: u8| c.wrapping_sub(1) < 3;
+    let is_cube = |c: u8| (1..=3).contains(&c);
     // Along each row, where a cube's pixel lies within `FRINGE`; then down
     // each column, whether such a place does: the square about each pixel
     // in two passes of five, on a frame with a margin of `FRINGE` (so no

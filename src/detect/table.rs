@@ -79,6 +79,16 @@ fn keep<'a>(
     n
 }
 
+/// How many of `bins` fall in each of `cells` bins, into `histogram`.
+fn count(bins: &[u32], cells: usize, histogram: &mut Vec<u32>) {
+    histogram.clear();
+    histogram.resize(cells, 0);
+    let h = &mut histogram[..];
+    for &k in bins {
+        h[k as usize] += 1;
+    }
+}
+
 /// The bin of a chromaticity (0..=1). As an i32, not a usize: f32 to i32
 /// converts eight at a time, f32 to u64 one by one.
 fn bin(v: f32) -> usize {
@@ -160,12 +170,7 @@ impl TableModel {
             (*r, *b) = (*r / s, *b / s);
             *bin_of = (bin(*r) * BINS + bin(*b)) as u32;
         }
-        histogram.clear();
-        histogram.resize(BINS * BINS, 0);
-        let h = &mut histogram[..];
-        for &k in &*bins {
-            h[k as usize] += 1;
-        }
+        count(bins, BINS * BINS, histogram);
         let (centre, _) = mode(histogram)?;
         // The sample near the mode, as bits, and its brightnesses in place.
         for buffer in [&mut *near_reds, &mut *near_blues] {
@@ -302,12 +307,7 @@ impl TableModel {
                 none
             };
         }
-        histogram.clear();
-        histogram.resize(BINS * BINS + 1, 0);
-        let h = &mut histogram[..];
-        for &k in &*bins {
-            h[k as usize] += 1;
-        }
+        count(bins, BINS * BINS + 1, histogram);
         let (c, n) = mode(&histogram[..BINS * BINS])?;
         (n >= MIN_WHITE).then_some(gains_of(c)?)
     }
