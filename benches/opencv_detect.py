@@ -9,10 +9,17 @@ base frame) onto the cube's top plane z = edge or the rim's plane z = height.
 No white balance, highlights, fringe or confidence: only the work such a
 pipeline does, timed on one thread.
 
-Run by `ibcdmp bench --peers PYTHON` with a job file it writes (the bench's
-frames as PNG files, each with its camera, and the preset's ranges); it
-prints one JSON line: the time per frame (ms, decoded frames in memory),
-OpenCV's version and each frame's centres (m; null where none).
+Run by `ibcdmp bench --peers PYTHON` (and `bench --detect --peers PYTHON`)
+with a job file it writes (the bench's frames as PNG files, each with its
+camera, and the preset's ranges). It stays alive for the whole bench, so
+that ibcdmp can time its passes and ours alternately, each pair a moment
+apart (the machine's speed drifts between pairs, hardly within one). Its
+lines, each one JSON object:
+- first, after an untimed pass over the frames: OpenCV's version and each
+  frame's centres (m; null where none);
+- then, for each line `pass` read on stdin: one timed pass, each frame once
+  (decoded frames in memory), as `times_ms`.
+It exits at the end of stdin.
 """
 
 import argparse
@@ -90,7 +97,6 @@ def detect(bgr, camera, job):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--input", required=True, help="the job file ibcdmp bench --peers writes")
-    parser.add_argument("--repeats", type=int, default=3, help="timed passes over the frames")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     with open(args.input) as f:
@@ -112,13 +118,16 @@ def main():
     # As ibcdmp times ours: a pass untimed, then passes of every frame once
     # (no frame follows itself).
     found = [detect(bgr, camera, job) for bgr, camera in frames]
-    times = []
-    for _ in range(args.repeats):
+    print(json.dumps({"version": cv2.__version__, "found": found}), flush=True)
+    for line in sys.stdin:
+        if line.strip() != "pass":
+            sys.exit(f"expected the line 'pass' on stdin, got {line.strip()!r}")
+        times = []
         for bgr, camera in frames:
             t = time.perf_counter()
             detect(bgr, camera, job)
             times.append((time.perf_counter() - t) * 1e3)
-    print(json.dumps({"times_ms": times, "version": cv2.__version__, "found": found}))
+        print(json.dumps({"times_ms": times}), flush=True)
 
 
 if __name__ == "__main__":

@@ -171,3 +171,105 @@ fn peers_without_their_python_are_reported_unavailable_and_ours_measured() {
     assert!(v.get("numpy_check").is_none());
     assert!(v.get("opencv_agreement").is_none());
 }
+
+/// A stand-in for a Python with OpenCV: it says its version, copies the
+/// script it is given, answers its untimed pass with no object found in
+/// `frames` frames, then `per_pass` for each line `pass` it reads.
+fn opencv_stand_in(dir: &std::path::Path, frames: usize, per_pass: &str) -> std::path::PathBuf {
+    let path = dir.join("python");
+    let found = vec!["[null,null,null,null]"; frames].join(",");
+    let script = format!(
+        "#!/bin/sh\n\
+         if [ \"$1\" = -c ]; then echo 9.9.9; exit 0; fi\n\
+         echo \"$@\" > '{args}'\n\
+         cp \"$1\" '{copy}'\n\
+         echo '{{\"found\":[{found}]}}'\n\
+         while read line; do\n\
+         [ \"$line\" = pass ] || exit 3\n\
+         {per_pass}\n\
+         done\n",
+        args = dir.join("args").display(),
+        copy = dir.join("script.py").display(),
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+/// `bench --detect --peers`: one peer process for all passes, each pair a
+/// pass of ours and one of its, each pair's ratio of medians.
+#[test]
+fn detection_beside_opencv_is_timed_pass_by_pass_in_pairs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let times = vec!["1000.0"; 20].join(",");
+    let python = opencv_stand_in(
+        tmp.path(),
+        20,
+        &format!("echo '{{\"times_ms\":[{times}]}}'"),
+    );
+    let o = bench(&["--json", "--detect", "--peers", python.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["opencv_version"], "9.9.9");
+    assert_eq!(v["opencv_ms"], 1000.0);
+    let ours = v["ours_ms"].as_f64().unwrap();
+    assert!(ours > 0.0 && ours < 1000.0, "{v}");
+    let p = &v["paired"];
+    assert_eq!(
+        (p["pairs"].as_u64(), p["frames_a_pass"].as_u64()),
+        (Some(40), Some(20))
+    );
+    assert_eq!(p["ours_faster_in"], 40);
+    let (p10, median, p90) = (
+        p["p10"].as_f64().unwrap(),
+        p["median"].as_f64().unwrap(),
+        p["p90"].as_f64().unwrap(),
+    );
+    assert!(1.0 < p10 && p10 <= median && median <= p90, "{p}");
+    // The stand-in found nothing: none of ours is within 20 mm of it.
+    assert!(v["agreement"]["taken_by_ours"].as_u64().unwrap() > 0);
+    assert_eq!(v["agreement"]["within"], 0);
+    let args = std::fs::read_to_string(tmp.path().join("args")).unwrap();
+    let args: Vec<&str> = args.split_whitespace().collect();
+    assert!(
+        args[0].ends_with("opencv_detect.py") && args[1] == "--input",
+        "{args:?}"
+    );
+    assert!(args[2].ends_with("job.json"), "{args:?}");
+    let script = std::fs::read_to_string(tmp.path().join("script.py")).unwrap();
+    assert!(script.contains("cv2.setNumThreads(1)"));
+}
+
+/// A peer that ends mid-way, or none at all, is an error that says so.
+#[test]
+fn a_detection_peer_that_ends_or_is_missing_is_named_with_why() {
+    let tmp = tempfile::tempdir().unwrap();
+    let python = opencv_stand_in(
+        tmp.path(),
+        20,
+        "echo 'cv2.error: out of memory' >&2; exit 4",
+    );
+    let o = bench(&["--detect", "--peers", python.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("the OpenCV script ended (exit status: 4) before a pass's times"),
+        "{err}"
+    );
+    assert!(err.contains("cv2.error: out of memory"), "{err}");
+
+    let python = opencv_stand_in(tmp.path(), 3, "exit 0");
+    let o = bench(&["--detect", "--peers", python.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("found objects in 3 frames, expected 20"),
+        "{err}"
+    );
+
+    let o = bench(&["--detect", "--peers", "/nonexistent/python"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--peers /nonexistent/python: no OpenCV: cannot start"),
+        "{err}"
+    );
+}

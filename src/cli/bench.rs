@@ -52,8 +52,10 @@ pub struct BenchArgs {
     /// Instead: ours beside what a user would write instead, with this Python
     /// (numpy rollouts, the PyTorch update; a peer whose module is missing is
     /// reported unavailable), interleaved on one thread, each as a ratio, and
-    /// the probe and the outcome map against their FLOP floor.
-    #[arg(long, value_name = "PYTHON", conflicts_with_all = ["pytorch", "console", "web", "detect", "stack"])]
+    /// the probe and the outcome map against their FLOP floor. With
+    /// --detect: the detector beside the OpenCV pipeline alone, in more
+    /// pairs of passes.
+    #[arg(long, value_name = "PYTHON", conflicts_with_all = ["pytorch", "console", "web", "stack"])]
     peers: Option<PathBuf>,
 }
 
@@ -95,7 +97,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         bail!("--repeats 0: expected at least 1 headless and console phase");
     }
     if args.detect {
-        return super::bench_detect::run(args.json);
+        return match &args.peers {
+            Some(python) => super::bench_peers::run_detection(python, args.json),
+            None => super::bench_detect::run(args.json),
+        };
     }
     if args.stack {
         return super::bench_stack::run(args.json);

@@ -55,27 +55,43 @@ pub fn frames() -> Vec<render::Render> {
 }
 
 /// Ours on `frames` (each with its camera) as a stream gives them, and as
-/// `benches/opencv_detect.py` times its peer: one pass untimed (the
-/// detector warm: its buffers made, its colours' cache filled), then
-/// `passes` passes, each frame once a pass, so no frame follows itself (a
-/// frame detected twice in a row finds every colour cached, which a
-/// camera's next frame does not). Each detection's wall time (ms) and stages.
+/// `benches/opencv_detect.py` times its peer: one pass untimed (`warm`),
+/// then `passes` passes (`time_pass`). Each detection's wall time (ms) and
+/// stages.
 pub fn time_stream(
     detector: &Detector,
     frames: &[(&RgbImage, &Camera)],
     passes: usize,
 ) -> Result<Vec<(f64, Stages)>> {
+    warm(detector, frames)?;
+    let mut times = Vec::with_capacity(passes * frames.len());
+    for _ in 0..passes {
+        times.extend(time_pass(detector, frames)?);
+    }
+    Ok(times)
+}
+
+/// One untimed pass: the detector's buffers made, its colours' cache filled.
+pub fn warm(detector: &Detector, frames: &[(&RgbImage, &Camera)]) -> Result<()> {
     for (image, camera) in frames {
         detector.detect(image, camera, "warm-up")?;
     }
-    let mut times = Vec::with_capacity(passes * frames.len());
-    for _ in 0..passes {
-        for (image, camera) in frames {
-            let t = Instant::now();
-            let (found, stages) = detector.detect_timed(image, camera, "bench")?;
-            times.push((t.elapsed().as_secs_f64() * 1e3, stages));
-            std::hint::black_box(found);
-        }
+    Ok(())
+}
+
+/// One timed pass, each frame once, so no frame follows itself (a frame
+/// detected twice in a row finds every colour cached, which a camera's next
+/// frame does not).
+pub fn time_pass(
+    detector: &Detector,
+    frames: &[(&RgbImage, &Camera)],
+) -> Result<Vec<(f64, Stages)>> {
+    let mut times = Vec::with_capacity(frames.len());
+    for (image, camera) in frames {
+        let t = Instant::now();
+        let (found, stages) = detector.detect_timed(image, camera, "bench")?;
+        times.push((t.elapsed().as_secs_f64() * 1e3, stages));
+        std::hint::black_box(found);
     }
     Ok(times)
 }

@@ -29,9 +29,11 @@ use std::time::Instant;
 const NUMPY_SCRIPT: &str = include_str!("../../benches/numpy_rollout.py");
 /// The OpenCV pipeline beside the detector.
 const OPENCV_SCRIPT: &str = include_str!("../../benches/opencv_detect.py");
-/// Passes over `bench --detect`'s frames a round (after one untimed), by ours
-/// and by the OpenCV peer.
-const DETECT_REPEATS: usize = 3;
+/// Pairs of passes over `bench --detect`'s frames a round (after one
+/// untimed each), one by ours and one by the OpenCV peer; with `--detect`,
+/// all the bench does, `DETECT_ONLY_PAIRS` in all.
+const DETECT_PAIRS: usize = 4;
+const DETECT_ONLY_PAIRS: usize = 40;
 
 /// Rounds of ours and the peers, interleaved.
 const ROUNDS: usize = 3;
@@ -116,6 +118,9 @@ struct Row {
     #[serde(skip_serializing_if = "Option::is_none")]
     ours_over_floor: Option<f64>,
     peer: PeerResult,
+    /// The detection's passes, ours and the peer's, in pairs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    paired: Option<detection::PairedRatio>,
 }
 
 #[derive(Serialize)]
@@ -215,7 +220,6 @@ struct Ours {
     map: Vec<f64>,
     update: Vec<f64>,
     sgemm: Vec<f64>,
-    detection: Vec<f64>,
 }
 
 pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Result<()> {
@@ -242,16 +246,21 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
         job: write_job(&policy, probe_scenes[0], &map_scenes)?,
         numpy: available(Peer::Numpy),
         pytorch: available(Peer::Pytorch),
-        opencv: available(Peer::Opencv),
         detection: detection::Frames::write()?,
         updates,
     };
-    let measured = bench.rounds(Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?)?;
-    let opencv_agreement = measured
-        .opencv
-        .first()
+    let mut opencv = match available(Peer::Opencv) {
+        true => Some(bench.detection.start_opencv(python)?),
+        false => None,
+    };
+    let trainer = Trainer::new(&preset, AgentKind::Ibc, 0, &demos)?;
+    let measured = bench.rounds(trainer, opencv.as_mut())?;
+    let opencv_agreement = opencv
+        .as_ref()
         .map(|peer| bench.detection.agreement(peer))
         .transpose()?;
+    let frames_a_pass = bench.detection.len();
+    drop(opencv);
     drop(bench);
     let optimise = optimise_times(&preset, task::fixed_scene(&preset.task));
 
@@ -272,6 +281,7 @@ pub fn run(python: &Path, preset_path: &Path, updates: usize, json: bool) -> Res
             &policy,
             map_scenes.len(),
             sgemm_gflops,
+            frames_a_pass,
         ),
         optimise_rollouts_per_s: optimise_rollouts() as f64 / percentile(&optimise, 0.5) * 1e3,
         forward_us: ForwardTimes::measure(),
@@ -305,7 +315,6 @@ struct Bench<'a> {
     job: JobFile,
     numpy: bool,
     pytorch: bool,
-    opencv: bool,
     detection: detection::Frames,
     updates: usize,
 }
@@ -315,19 +324,23 @@ struct Measured {
     ours: Ours,
     numpy: Vec<NumpyReport>,
     pytorch: Vec<PytorchReport>,
-    opencv: Vec<detection::OpencvReport>,
+    detection: detection::Pairs,
 }
 
 impl Bench<'_> {
     /// Each round: ours (the sgemm rate, a map and a share of the probes, three
-    /// times), the numpy peer, our update, the PyTorch peer, our detector,
-    /// the OpenCV peer.
-    fn rounds(&self, mut trainer: Trainer) -> Result<Measured> {
+    /// times), the numpy peer, our update, the PyTorch peer, our detector
+    /// and the OpenCV peer pass by pass.
+    fn rounds(
+        &self,
+        mut trainer: Trainer,
+        mut opencv: Option<&mut detection::OpencvPeer>,
+    ) -> Result<Measured> {
         let mut m = Measured {
             ours: Ours::default(),
             numpy: Vec::new(),
             pytorch: Vec::new(),
-            opencv: Vec::new(),
+            detection: detection::Pairs::default(),
         };
         for round in 0..ROUNDS {
             // The rate beside each map, so both see the same load on a shared machine.
@@ -354,9 +367,11 @@ impl Bench<'_> {
                 m.pytorch
                     .push(time_pytorch(self.python, self.preset, self.updates)?);
             }
-            m.ours.detection.extend(self.detection.time_ours()?);
-            if self.opencv {
-                m.opencv.push(self.detection.run_opencv(self.python)?);
+            match opencv.as_deref_mut() {
+                Some(peer) => self
+                    .detection
+                    .time_pairs(peer, DETECT_PAIRS, &mut m.detection)?,
+                None => (m.detection.ours).extend(self.detection.time_ours(DETECT_PAIRS)?),
             }
         }
         Ok(m)
@@ -370,6 +385,7 @@ fn rows(
     policy: &Policy,
     map_rollouts: usize,
     sgemm_gflops: f64,
+    frames_a_pass: usize,
 ) -> Vec<Row> {
     let steps = policy.preset.dmp.steps;
     let floor_ms = |rollouts: usize| {
@@ -383,7 +399,7 @@ fn rows(
         (Task::Probe, &m.ours.probe, Some(1)),
         (Task::OutcomeMap, &m.ours.map, Some(map_rollouts)),
         (Task::Update, &m.ours.update, None),
-        (Task::Detection, &m.ours.detection, None),
+        (Task::Detection, &m.detection.ours, None),
     ]
     .into_iter()
     .map(|(task, times, rollouts)| {
@@ -392,7 +408,7 @@ fn rows(
             Task::Probe => numpy_times(|n| &n.probe_times_ms),
             Task::OutcomeMap => numpy_times(|n| &n.outcome_map_times_ms),
             Task::Update => m.pytorch.iter().map(|p| p.full_update_ms).collect(),
-            Task::Detection => m.opencv.iter().flat_map(|o| o.times_ms.clone()).collect(),
+            Task::Detection => m.detection.peer.clone(),
         };
         let peer = task.peer();
         let version = versions.iter().find(|(p, _)| *p == peer);
@@ -413,12 +429,14 @@ fn rows(
             },
         };
         let floor = rollouts.map(floor_ms);
+        let measured = matches!(peer, PeerResult::Measured { .. });
         Row {
             task,
             ours_ms,
             floor_ms: floor,
             ours_over_floor: floor.map(|f| ours_ms / f),
             peer,
+            paired: (task == Task::Detection && measured).then(|| m.detection.ratio(frames_a_pass)),
         }
     })
     .collect()
@@ -569,6 +587,9 @@ fn print_peers(report: &PeersReport) {
             "  {name:<28} ours {:>9.3} ms{floor}; {peer}",
             row.ours_ms
         ));
+        if let Some(p) = &row.paired {
+            emit(&format!("  {:<28} {}", "", paired_line(p)));
+        }
     }
     emit(&format!(
         "  trajectory optimiser        {:.0} rollouts a second (no peer)",
@@ -601,26 +622,80 @@ fn print_peers(report: &PeersReport) {
     }
 }
 
-/// The detector's task: `bench --detect`'s frames, ours and the OpenCV peer's.
+/// A detection pairing in one line.
+fn paired_line(p: &detection::PairedRatio) -> String {
+    format!(
+        "paired, {} passes of {} frames each: OpenCV's median over ours {:.2} (p10 {:.2}, p90 {:.2}); ours faster in {} of {}",
+        p.pairs, p.frames_a_pass, p.median, p.p10, p.p90, p.ours_faster_in, p.pairs
+    )
+}
+
+/// The detector against the OpenCV peer alone (`bench --detect --peers`).
+#[derive(Serialize)]
+struct DetectPeersReport {
+    /// Medians over all passes, ms per frame.
+    ours_ms: f64,
+    opencv_ms: f64,
+    opencv_version: String,
+    paired: detection::PairedRatio,
+    agreement: detection::Agreement,
+}
+
+/// `bench --detect --peers PYTHON`: `DETECT_ONLY_PAIRS` pairs of passes,
+/// ours and the OpenCV peer's, and how far they agree.
+pub fn run_detection(python: &Path, json: bool) -> Result<()> {
+    let version = module_version(python, Peer::Opencv.module())
+        .map_err(|why| anyhow::anyhow!("--peers {}: no OpenCV: {why}", python.display()))?;
+    let frames = detection::Frames::write()?;
+    let mut peer = frames.start_opencv(python)?;
+    let mut pairs = detection::Pairs::default();
+    frames.time_pairs(&mut peer, DETECT_ONLY_PAIRS, &mut pairs)?;
+    let report = DetectPeersReport {
+        ours_ms: median(&pairs.ours),
+        opencv_ms: median(&pairs.peer),
+        opencv_version: version,
+        paired: pairs.ratio(frames.len()),
+        agreement: frames.agreement(&peer)?,
+    };
+    if json {
+        emit(&serde_json::to_string(&report)?);
+    } else {
+        emit(&format!(
+            "detection, 640x480 frame, one thread: ours {:.3} ms, OpenCV {} {:.3} ms (medians over all passes)",
+            report.ours_ms, report.opencv_version, report.opencv_ms
+        ));
+        emit(&format!("  {}", paired_line(&report.paired)));
+        let a = &report.agreement;
+        emit(&format!(
+            "  OpenCV against ours: {} of {} objects we took placed within {:.0} mm by it",
+            a.within, a.taken_by_ours, a.within_mm
+        ));
+    }
+    Ok(())
+}
+
+/// The detector's task: `bench --detect`'s frames, ours and the OpenCV
+/// peer's, timed pass by pass in pairs.
 mod detection {
-    use super::run_script;
-    use super::DETECT_REPEATS;
-    use super::OPENCV_SCRIPT;
     use crate::cli::bench_detect;
-    use anyhow::{Context, Result};
+    use anyhow::{bail, Context, Result};
     use ibc_dmp::detect::camera::Camera;
     use ibc_dmp::detect::preset::DetectPreset;
     use ibc_dmp::detect::render::{self, Render};
     use ibc_dmp::detect::Detector;
     use ibc_dmp::geom::scene::COLOURS;
     use ibc_dmp::stack::proposal::Object;
+    use ibc_dmp::util::excerpt;
+    use ibc_dmp::util::stats::{median, quantile};
     use image::RgbImage;
+    use serde::de::DeserializeOwned;
     use serde::{Deserialize, Serialize};
+    use std::io::{BufRead, BufReader, Write};
     use std::path::{Path, PathBuf};
-    use std::process::Command;
+    use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
     /// The frames, written as PNG files with their job for the peer (the
-    /// folder removed when dropped).
+    /// folder removed when dropped), and our detector, warm.
     pub struct Frames {
         renders: Vec<Render>,
         cameras: Vec<Camera>,
@@ -628,12 +703,68 @@ mod detection {
         dir: PathBuf,
     }
 
-    /// What the OpenCV script prints.
-    #[derive(Deserialize)]
-    pub struct OpencvReport {
-        pub times_ms: Vec<f64>,
-        /// Per frame, the red, orange and blue cubes' and the cup's centres (m).
+    /// The OpenCV script, alive from its first line until dropped: a timed
+    /// pass of the frames for each `pass` it is sent.
+    pub struct OpencvPeer {
+        child: Child,
+        stdin: Option<ChildStdin>,
+        stdout: BufReader<ChildStdout>,
+        stderr: PathBuf,
+        python: String,
+        frames: usize,
+        /// Per frame, the red, orange and blue cubes' and the cup's centres
+        /// (m), from its untimed pass.
         found: Vec<Vec<Option<[f64; 2]>>>,
+    }
+
+    /// The script's first line.
+    #[derive(Deserialize)]
+    struct First {
+        found: Vec<Vec<Option<[f64; 2]>>>,
+    }
+
+    /// The script's line for a pass: each frame's time, ms.
+    #[derive(Deserialize)]
+    struct Pass {
+        times_ms: Vec<f64>,
+    }
+
+    /// Passes of ours and of the peer in pairs, a moment apart, which one
+    /// first in turn: every frame's time, and each pair's ratio of medians
+    /// (the peer's over ours), in which the machine's drift between pairs
+    /// cancels.
+    #[derive(Default)]
+    pub struct Pairs {
+        pub ours: Vec<f64>,
+        pub peer: Vec<f64>,
+        ratios: Vec<f64>,
+    }
+
+    /// The pairs' ratios (the peer's pass median over ours).
+    #[derive(Serialize, Clone, Copy)]
+    pub struct PairedRatio {
+        pub pairs: usize,
+        pub frames_a_pass: usize,
+        pub median: f64,
+        pub p10: f64,
+        pub p90: f64,
+        /// Pairs where ours took less time than the peer.
+        pub ours_faster_in: usize,
+    }
+
+    impl Pairs {
+        pub fn ratio(&self, frames_a_pass: usize) -> PairedRatio {
+            let mut sorted = self.ratios.clone();
+            sorted.sort_by(f64::total_cmp);
+            PairedRatio {
+                pairs: sorted.len(),
+                frames_a_pass,
+                median: median(&sorted),
+                p10: quantile(&sorted, 0.1),
+                p90: quantile(&sorted, 0.9),
+                ours_faster_in: sorted.iter().filter(|&&r| r > 1.0).count(),
+            }
+        }
     }
 
     /// How many of the objects ours took the peer placed within `within_mm` of ours.
@@ -711,41 +842,102 @@ mod detection {
             };
             std::fs::write(dir.join("job.json"), serde_json::to_vec(&job)?)
                 .with_context(|| format!("cannot write the OpenCV job in {}", dir.display()))?;
-            Ok(Frames {
+            let frames = Frames {
                 renders,
                 cameras,
                 detector: Detector::new(preset),
                 dir,
-            })
+            };
+            bench_detect::warm(&frames.detector, &frames.stream())?;
+            Ok(frames)
         }
 
-        /// Ours on the frames as `bench --detect` times them (a pass untimed,
-        /// then `DETECT_REPEATS` passes, no frame following itself), as the
-        /// peer is timed: ms per frame.
-        pub fn time_ours(&self) -> Result<Vec<f64>> {
-            let stream: Vec<(&RgbImage, &Camera)> = self
-                .renders
-                .iter()
-                .map(|r| &r.image)
+        pub fn len(&self) -> usize {
+            self.renders.len()
+        }
+
+        fn stream(&self) -> Vec<(&RgbImage, &Camera)> {
+            (self.renders.iter().map(|r| &r.image))
                 .zip(&self.cameras)
-                .collect();
-            let times = bench_detect::time_stream(&self.detector, &stream, DETECT_REPEATS)?;
+                .collect()
+        }
+
+        /// Ours alone: `passes` passes as `bench --detect` times them, ms
+        /// per frame.
+        pub fn time_ours(&self, passes: usize) -> Result<Vec<f64>> {
+            let stream = self.stream();
+            let mut times = Vec::new();
+            for _ in 0..passes {
+                times.extend(self.pass(&stream)?);
+            }
+            Ok(times)
+        }
+
+        fn pass(&self, stream: &[(&RgbImage, &Camera)]) -> Result<Vec<f64>> {
+            let times = bench_detect::time_pass(&self.detector, stream)?;
             Ok(times.into_iter().map(|(ms, _)| ms).collect())
         }
 
-        /// The OpenCV script on the same frames, one thread.
-        pub fn run_opencv(&self, python: &Path) -> Result<OpencvReport> {
-            let mut command = Command::new(python);
-            command
-                .arg("-")
+        /// `n` more pairs of a pass of ours and one of the peer's, into `pairs`.
+        pub fn time_pairs(&self, peer: &mut OpencvPeer, n: usize, pairs: &mut Pairs) -> Result<()> {
+            let stream = self.stream();
+            for _ in 0..n {
+                let (ours, theirs) = if pairs.ratios.len().is_multiple_of(2) {
+                    let ours = self.pass(&stream)?;
+                    (ours, peer.pass()?)
+                } else {
+                    let theirs = peer.pass()?;
+                    (self.pass(&stream)?, theirs)
+                };
+                pairs.ratios.push(median(&theirs) / median(&ours));
+                pairs.ours.extend(ours);
+                pairs.peer.extend(theirs);
+            }
+            Ok(())
+        }
+
+        /// The OpenCV script on the same frames, one thread, started.
+        pub fn start_opencv(&self, python: &Path) -> Result<OpencvPeer> {
+            let script = self.dir.join("opencv_detect.py");
+            std::fs::write(&script, super::OPENCV_SCRIPT)
+                .with_context(|| format!("cannot write {}", script.display()))?;
+            let stderr = self.dir.join("opencv.stderr");
+            let shown = python.display().to_string();
+            let mut child = Command::new(python)
+                .arg(&script)
                 .arg("--input")
                 .arg(self.dir.join("job.json"))
-                .args(["--repeats", &DETECT_REPEATS.to_string()]);
-            run_script(command, OPENCV_SCRIPT, "--peers", python, "OpenCV")
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .stderr(std::fs::File::create(&stderr)?)
+                .spawn()
+                .with_context(|| format!("--peers {shown}: cannot start it"))?;
+            let stdin = child.stdin.take();
+            let stdout = BufReader::new(child.stdout.take().expect("stdout is piped"));
+            let mut peer = OpencvPeer {
+                child,
+                stdin,
+                stdout,
+                stderr,
+                python: shown,
+                frames: self.len(),
+                found: Vec::new(),
+            };
+            let first: First = peer.line("its untimed pass")?;
+            if first.found.len() != peer.frames {
+                bail!(
+                    "--peers {}: the OpenCV script found objects in {} frames, expected {}",
+                    peer.python,
+                    first.found.len(),
+                    peer.frames
+                );
+            }
+            peer.found = first.found;
+            Ok(peer)
         }
 
         /// The peer's centres against the objects ours took.
-        pub fn agreement(&self, peer: &OpencvReport) -> Result<Agreement> {
+        pub fn agreement(&self, peer: &OpencvPeer) -> Result<Agreement> {
             const WITHIN_MM: f64 = 20.0;
             let (mut taken, mut within) = (0, 0);
             for ((r, camera), theirs) in self.renders.iter().zip(&self.cameras).zip(&peer.found) {
@@ -770,6 +962,55 @@ mod detection {
                 within,
                 within_mm: WITHIN_MM,
             })
+        }
+    }
+
+    impl OpencvPeer {
+        /// One timed pass of the frames, ms per frame.
+        fn pass(&mut self) -> Result<Vec<f64>> {
+            let stdin = self.stdin.as_mut().expect("open until dropped");
+            // A script that has ended closes the pipe: `line` says why.
+            let _ = stdin.write_all(b"pass\n").and_then(|_| stdin.flush());
+            let pass: Pass = self.line("a pass's times")?;
+            if pass.times_ms.len() != self.frames {
+                bail!(
+                    "--peers {}: the OpenCV script timed {} frames in a pass, expected {}",
+                    self.python,
+                    pass.times_ms.len(),
+                    self.frames
+                );
+            }
+            Ok(pass.times_ms)
+        }
+
+        /// The script's next line, as `T`.
+        fn line<T: DeserializeOwned>(&mut self, what: &str) -> Result<T> {
+            let mut line = String::new();
+            let read = self.stdout.read_line(&mut line);
+            if read.as_ref().map_or(true, |&n| n == 0) {
+                let status = self.child.wait()?;
+                let stderr = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+                bail!(
+                    "--peers {}: the OpenCV script ended ({status}) before {what}: {}",
+                    self.python,
+                    excerpt::message(stderr.lines().last().unwrap_or("no message"))
+                );
+            }
+            serde_json::from_str(line.trim()).with_context(|| {
+                format!(
+                    "--peers {}: expected one JSON line ({what}) from the OpenCV script, got {}",
+                    self.python,
+                    excerpt::quoted(line.trim())
+                )
+            })
+        }
+    }
+
+    impl Drop for OpencvPeer {
+        fn drop(&mut self) {
+            self.stdin.take();
+            let _ = self.child.kill();
+            let _ = self.child.wait();
         }
     }
 
