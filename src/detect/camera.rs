@@ -279,7 +279,30 @@ impl PlaneView {
     /// The direction of the ray through a pixel, in the base frame.
     pub fn ray(&self, pixel: [f64; 2]) -> [f64; 3] {
         let i = &self.intrinsics;
-        let x = [(pixel[0] - i.cx) / i.fx, (pixel[1] - i.cy) / i.fy, 1.0];
+        self.rotate([(pixel[0] - i.cx) / i.fx, (pixel[1] - i.cy) / i.fy, 1.0])
+    }
+
+    /// `ray` through the centre of each of `pixels` (column, row), in turn:
+    /// each column's and row's division made once, not once a pixel (the
+    /// same bits).
+    pub fn rays<'a>(&'a self, pixels: &'a [(u32, u32)]) -> impl Iterator<Item = [f64; 3]> + 'a {
+        let i = &self.intrinsics;
+        let first = pixels.iter().map(|p| p.0).min().unwrap_or(0);
+        let last = pixels.iter().map(|p| p.0).max().unwrap_or(0);
+        let columns: Vec<f64> = (first..=last)
+            .map(|u| (u as f64 + 0.5 - i.cx) / i.fx)
+            .collect();
+        let mut row = (u32::MAX, 0.0);
+        pixels.iter().map(move |&(u, v)| {
+            if row.0 != v {
+                row = (v, (v as f64 + 0.5 - i.cy) / i.fy);
+            }
+            self.rotate([columns[(u - first) as usize], row.1, 1.0])
+        })
+    }
+
+    /// A direction in the camera's frame, in the base frame.
+    fn rotate(&self, x: [f64; 3]) -> [f64; 3] {
         let r = &self.rows;
         std::array::from_fn(|k| r[0][k] * x[0] + r[1][k] * x[1] + r[2][k] * x[2])
     }

@@ -1075,25 +1075,32 @@ fn fine_yaw(degrees: i32, tenths: i32) -> f64 {
 /// square of half side 1 turned by `yaw` reaches along it past its centre.
 type Turn = [f64; DIRECTIONS];
 
-fn turn(yaw: f64) -> Turn {
-    std::array::from_fn(|k| {
+/// A yaw a square is fitted at, and its `Turn`.
+struct Yaw {
+    yaw: f64,
+    turn: Turn,
+}
+
+fn yaw(yaw: f64) -> Yaw {
+    let turn = std::array::from_fn(|k| {
         let angle = k as f64 * std::f64::consts::TAU / DIRECTIONS as f64;
         let (s, c) = (angle - yaw).sin_cos();
         c.abs() + s.abs()
-    })
+    });
+    Yaw { yaw, turn }
 }
 
-/// `turn` at the coarse yaws, worked out once.
-fn coarse_turns() -> &'static [Turn] {
-    static TURNS: std::sync::OnceLock<Vec<Turn>> = std::sync::OnceLock::new();
-    TURNS.get_or_init(|| COARSE.map(|d| turn(coarse_yaw(d))).collect())
+/// The coarse yaws, worked out once.
+fn coarse_yaws() -> &'static [Yaw] {
+    static YAWS: std::sync::OnceLock<Vec<Yaw>> = std::sync::OnceLock::new();
+    YAWS.get_or_init(|| COARSE.map(|d| yaw(coarse_yaw(d))).collect())
 }
 
-/// `turn` at the fine yaws about a coarse one, worked out when first asked.
-fn fine_turns(degrees: i32) -> &'static [Turn] {
-    static TURNS: [std::sync::OnceLock<Vec<Turn>>; 90] = [const { std::sync::OnceLock::new() }; 90];
-    TURNS[(degrees - COARSE.start) as usize]
-        .get_or_init(|| FINE.map(|t| turn(fine_yaw(degrees, t))).collect())
+/// The fine yaws about a coarse one, worked out when first asked.
+fn fine_yaws(degrees: i32) -> &'static [Yaw] {
+    static YAWS: [std::sync::OnceLock<Vec<Yaw>>; 90] = [const { std::sync::OnceLock::new() }; 90];
+    YAWS[(degrees - COARSE.start) as usize]
+        .get_or_init(|| FINE.map(|t| yaw(fine_yaw(degrees, t))).collect())
 }
 
 /// A square on a plane: its centre, half its side, and its yaw (-45..45 deg).
@@ -1105,12 +1112,6 @@ struct Square {
 }
 
 impl Square {
-    /// How far it reaches along direction `d`: its farthest corner's
-    /// distance from the origin along it (`turn`: its yaw's, at `d`).
-    fn reach(&self, d: &Direction, turn: f64) -> f64 {
-        self.centre[0] * d.cos + self.centre[1] * d.sin + self.half * turn
-    }
-
     fn corners(&self) -> [[f64; 2]; 4] {
         let (s, c) = self.yaw.sin_cos();
         let h = self.half;
@@ -1127,7 +1128,6 @@ impl Square {
 /// least squares, and the RMS of what is left. For a yaw the reach is linear
 /// in the centre and the half side; the yaw is searched on a grid, then refined.
 fn fit_square(reach: &[(usize, f64)]) -> Option<(Square, f64)> {
-    use nalgebra::{Matrix3, Vector3};
     let directions = directions();
     // The normal equations' sums that do not depend on the yaw, added up
     // once in the order every yaw's would be: the same bits.
@@ -1137,35 +1137,24 @@ fn fit_square(reach: &[(usize, f64)]) -> Option<(Square, f64)> {
         (cc, cs, ss) = (cc + d.cos * d.cos, cs + d.cos * d.sin, ss + d.sin * d.sin);
         (cr, sr) = (cr + d.cos * r, sr + d.sin * r);
     }
-    let solve = |yaw: f64, turn: &Turn| -> Option<(Square, f64)> {
-        let [mut ct, mut st, mut tt, mut tr] = [0.0; 4];
-        for &(k, r) in reach {
-            let (d, t) = (&directions[k], turn[k]);
-            (ct, st, tt, tr) = (ct + d.cos * t, st + d.sin * t, tt + t * t, tr + t * r);
+    let fixed = [cc, cs, ss, cr, sr];
+    // The first of the least RMS, and where it is among `yaws`.
+    let first_least = |yaws: &[Yaw]| {
+        let mut best: Option<(usize, (Square, f64))> = None;
+        for (c, lanes) in yaws.chunks(LANES).enumerate() {
+            for (l, fit) in fit_yaws(reach, &fixed, lanes).into_iter().enumerate() {
+                let Some((square, rms)) = fit else {
+                    continue;
+                };
+                if best.is_none_or(|(_, (_, least))| rms.total_cmp(&least).is_lt()) {
+                    best = Some((c * LANES + l, (square, rms)));
+                }
+            }
         }
-        let a = Matrix3::new(cc, cs, ct, cs, ss, st, ct, st, tt);
-        let x = a.lu().solve(&Vector3::new(cr, sr, tr))?;
-        let square = Square {
-            centre: [x[0], x[1]],
-            half: x[2],
-            yaw,
-        };
-        let sum: f64 = reach
-            .iter()
-            .map(|&(k, r)| (r - square.reach(&directions[k], turn[k])).powi(2))
-            .sum();
-        Some((square, (sum / reach.len() as f64).sqrt()))
+        best
     };
-    let by_rms = |a: &(Square, f64), b: &(Square, f64)| a.1.total_cmp(&b.1);
-    let (coarse, _) = COARSE
-        .zip(coarse_turns())
-        .filter_map(|(d, turn)| solve(coarse_yaw(d), turn).map(|fit| (d, fit)))
-        .min_by(|a, b| by_rms(&a.1, &b.1))?;
-    let fine = FINE
-        .zip(fine_turns(coarse))
-        .filter_map(|(t, turn)| solve(fine_yaw(coarse, t), turn))
-        .min_by(by_rms)?;
-    let (square, rms) = fine;
+    let (coarse, _) = first_least(coarse_yaws())?;
+    let (_, (square, rms)) = first_least(fine_yaws(COARSE.start + coarse as i32))?;
     Some((
         Square {
             yaw: quarter_turn(square.yaw),
@@ -1173,6 +1162,56 @@ fn fit_square(reach: &[(usize, f64)]) -> Option<(Square, f64)> {
         },
         rms,
     ))
+}
+
+/// Yaws a square is fitted at side by side (`fit_yaws`).
+const LANES: usize = 4;
+
+/// The squares at up to `LANES` yaws, each with its RMS (none where the
+/// normal equations have no solution). Each yaw's sums are a chain of their
+/// own, added in `reach`'s order as one yaw alone would be (the same bits);
+/// side by side, no add waits on another yaw's.
+fn fit_yaws(
+    reach: &[(usize, f64)],
+    fixed: &[f64; 5],
+    yaws: &[Yaw],
+) -> [Option<(Square, f64)>; LANES] {
+    use nalgebra::{Matrix3, Vector3};
+    let directions = directions();
+    let turns: [&Turn; LANES] = std::array::from_fn(|l| &yaws[l.min(yaws.len() - 1)].turn);
+    let [mut ct, mut st, mut tt, mut tr] = [[0.0; LANES]; 4];
+    for &(k, r) in reach {
+        let d = &directions[k];
+        for l in 0..LANES {
+            let t = turns[l][k];
+            (ct[l], st[l]) = (ct[l] + d.cos * t, st[l] + d.sin * t);
+            (tt[l], tr[l]) = (tt[l] + t * t, tr[l] + t * r);
+        }
+    }
+    let [cc, cs, ss, cr, sr] = *fixed;
+    let squares: [Option<Square>; LANES] = std::array::from_fn(|l| {
+        let yaw = yaws.get(l)?.yaw;
+        let a = Matrix3::new(cc, cs, ct[l], cs, ss, st[l], ct[l], st[l], tt[l]);
+        let x = a.lu().solve(&Vector3::new(cr, sr, tr[l]))?;
+        Some(Square {
+            centre: [x[0], x[1]],
+            half: x[2],
+            yaw,
+        })
+    });
+    // What is left of each direction's reach past the square's (its farthest
+    // corner's distance from the origin along it), squared.
+    let parts = squares.map(|s| s.map_or([0.0; 3], |s| [s.centre[0], s.centre[1], s.half]));
+    let mut left = [0.0; LANES];
+    for &(k, r) in reach {
+        let d = &directions[k];
+        for l in 0..LANES {
+            let [x, y, half] = parts[l];
+            let e = r - (x * d.cos + y * d.sin + half * turns[l][k]);
+            left[l] += e * e;
+        }
+    }
+    std::array::from_fn(|l| squares[l].map(|s| (s, (left[l] / reach.len() as f64).sqrt())))
 }
 
 /// A cube's top is a square of known edge on the plane z = edge. Its region
@@ -1296,12 +1335,8 @@ fn top_reaches(on_plane: &[([f64; 2], bool)], eye: [f64; 2], pixel: f64) -> Vec<
 /// for its ray d = R (u, v, 1): in a tilted view the far pixels cover more,
 /// and an unweighted centroid leans to the near side.
 fn weighted_points(blob: &Blob, view: &PlaneView) -> Vec<([f64; 2], f64)> {
-    blob.pixels
-        .iter()
-        .filter_map(|&p| {
-            let d = view.ray(centre(p));
-            Some((view.meet(d)?, d[2].abs().powi(-3)))
-        })
+    view.rays(&blob.pixels)
+        .filter_map(|d| Some((view.meet(d)?, d[2].abs().powi(-3))))
         .collect()
 }
 
@@ -1372,10 +1407,9 @@ fn fit_cup(
 ) -> Result<Detection, String> {
     let (radius, rim) = (preset.cup.radius, preset.cup.height);
     let view = PlaneView::new(camera, rim);
-    let points: Vec<[f64; 2]> = blob
-        .pixels
-        .iter()
-        .filter_map(|&p| view.back_project(centre(p)))
+    let points: Vec<[f64; 2]> = view
+        .rays(&blob.pixels)
+        .filter_map(|d| view.meet(d))
         .collect();
     let image_hull = hull(&row_ends(&blob.pixels));
     let hull = on_plane(&image_hull, &view);
