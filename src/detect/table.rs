@@ -523,21 +523,25 @@ impl TableModel {
         blues.clear();
         blues.extend((low..=high).map(|b| term(b, 1)));
         let blue_term = |b: u32| blues[(b - low) as usize];
-        let mut run = |reds: &mut dyn Iterator<Item = u32>| {
-            let (mut low, mut high) = (low, high);
-            for r in reds {
-                let a = term(r, 0);
-                while !takes(a, blue_term(low)) {
-                    low += 1;
-                }
-                while !takes(a, blue_term(high)) {
-                    high -= 1;
-                }
-                spans[at + (r - low_red) as usize] = [low as u8, high as u8];
+        // From the nearest red outwards, each red's blues within the last's.
+        let mut narrow = |r: u32, [low, high]: &mut [u32; 2]| {
+            let a = term(r, 0);
+            while !takes(a, blue_term(*low)) {
+                *low += 1;
             }
+            while !takes(a, blue_term(*high)) {
+                *high -= 1;
+            }
+            spans[at + (r - low_red) as usize] = [*low as u8, *high as u8];
         };
-        run(&mut (red..=high_red));
-        run(&mut (low_red..red).rev());
+        let mut within = [low, high];
+        for r in red..=high_red {
+            narrow(r, &mut within);
+        }
+        let mut within = [low, high];
+        for r in (low_red..red).rev() {
+            narrow(r, &mut within);
+        }
         Row {
             red: low_red as u16,
             reds: (high_red - low_red + 1) as u16,
