@@ -585,7 +585,7 @@ pub fn white_balance(seen: [f32; 3], table: &TableClass) -> [f32; 3] {
     // A frame far from any table (black, white, one colour) is left as it is.
     std::array::from_fn(|c| {
         let gain = (table.colour[c] / truth) / (seen[c] / sum);
-        if (MIN_GAIN..=1.0 / MIN_GAIN).contains(&gain) {
+        if (MIN_TABLE_GAIN..=1.0 / MIN_TABLE_GAIN).contains(&gain) {
             gain
         } else {
             1.0
@@ -593,8 +593,11 @@ pub fn white_balance(seen: [f32; 3], table: &TableClass) -> [f32; 3] {
     })
 }
 
-/// No white balance gain is smaller than this, nor larger than its inverse.
-const MIN_GAIN: f32 = 0.4;
+/// No gain of the balance from the preset's table colour (`white_balance`)
+/// is smaller than this, nor larger than its inverse; beyond, that channel
+/// is left as it is. (The white point's gains have their own bound,
+/// `table::MIN_WHITE_GAIN`.)
+const MIN_TABLE_GAIN: f32 = 0.4;
 
 /// A highlight is at least this bright (value)...
 const MIN_HIGHLIGHT: f32 = 0.5;

@@ -564,7 +564,7 @@ fn hypot(a: f32, b: f32) -> f32 {
 }
 
 /// The gains that make a chromaticity grey, when a camera's white balance
-/// could have made it of white (each gain within `MIN_GAIN` and its inverse).
+/// could have made it of white (each gain within `MIN_WHITE_GAIN` and its inverse).
 fn gains_of(c: [f32; 2]) -> Option<[f32; 3]> {
     let gains = gains(c);
     of_white(gains).then_some(gains)
@@ -577,9 +577,9 @@ fn gains(c: [f32; 2]) -> [f32; 3] {
 }
 
 /// Whether a camera's white balance could have made of white the colour
-/// these gains make grey: each within `MIN_GAIN` and its inverse.
+/// these gains make grey: each within `MIN_WHITE_GAIN` and its inverse.
 fn of_white(gains: [f32; 3]) -> bool {
-    let within = |g: f32| (MIN_GAIN <= g) as u8 & (g <= 1.0 / MIN_GAIN) as u8;
+    let within = |g: f32| (MIN_WHITE_GAIN <= g) as u8 & (g <= 1.0 / MIN_WHITE_GAIN) as u8;
     within(gains[0]) & within(gains[1]) & within(gains[2]) == 1
 }
 
@@ -600,7 +600,7 @@ const WHITE_OFF_TABLE: f32 = 0.03;
 /// The white point needs this many pixels (of a sample) behind it...
 const MIN_WHITE: u32 = 600;
 /// ...and gains within this and its inverse (a cast stronger than any camera's is no white).
-const MIN_GAIN: f32 = 0.65;
+const MIN_WHITE_GAIN: f32 = 0.65;
 /// The white's pixels are at least this share of the table's median
 /// brightness (a pale table can outshine the cup's shaded inside).
 const WHITE_BRIGHTNESS: f32 = 0.6;

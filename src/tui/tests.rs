@@ -1206,10 +1206,20 @@ fn the_help_is_grouped_and_the_stack_tab_says_what_is_watched() {
     ui.watching = Some(PathBuf::from("frames"));
     let s = screen(&app, &ui, 80, 24);
     assert!(
-        s.contains("Watching frames for the gripper camera's frames"),
+        s.contains("Watching frames for the gripper camera's frames: none detected yet"),
         "{s}"
     );
     assert!(!s.contains("stack --scene"), "{s}");
+    // A frame came and made no scene: not "none detected".
+    let mut app = app;
+    app.camera = Some(Box::new(crate::detect::watch::Frame::failed(
+        std::path::Path::new("frames/f1.png"),
+        "the cup is missing".into(),
+    )));
+    let s = screen(&app, &ui, 80, 24);
+    assert!(s.contains("the last one made no scene"), "{s}");
+    assert!(s.contains("the cup is missing"), "{s}");
+    assert!(!s.contains("none detected yet"), "{s}");
 }
 
 fn view_help(width: usize) -> Vec<String> {

@@ -1706,12 +1706,16 @@ fn draw_lines(f: &mut Frame, area: Rect, title: &str, mut lines: Vec<Line<'stati
 /// The Stack tab before a scene: what makes one, and what is running (the
 /// arm, the scan, a camera folder watched).
 fn draw_no_stack(f: &mut Frame, app: &App, ui: &Ui, area: Rect) {
-    let text = match &ui.watching {
-        Some(dir) => format!(
+    let text = match (&ui.watching, &app.camera) {
+        (Some(dir), None) => format!(
             "Watching {} for the gripper camera's frames: none detected yet. The first frame detected makes the scene here; g generates one meanwhile (section VII-A's placements).",
             dir.display()
         ),
-        None => "No stacking scene yet: g generates one (section VII-A's placements), or start the console with `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) for the gripper camera's frames.".into(),
+        (Some(dir), Some(_)) => format!(
+            "Watching {} for the gripper camera's frames: the last one made no scene (why: below). The next frame that makes one makes the scene here; g generates one meanwhile (section VII-A's placements).",
+            dir.display()
+        ),
+        (None, _) => "No stacking scene yet: g generates one (section VII-A's placements), or start the console with `ibcdmp tui --detect IMAGE|DIR --pose ...` (or `--detect DIR --arm kortex://HOST`, at the pose the arm measures) for the gripper camera's frames.".into(),
     };
     let mut lines = vec![Line::from(text), Line::from(arm_line(app, None))];
     lines.extend(scan_lines(app));
