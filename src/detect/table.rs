@@ -34,13 +34,118 @@ pub struct TableModel {
 /// The middle value (the upper one of an even count) of `keys`, 0 for
 /// none. They are the bits of f32s that are never negative (nor -0): as
 /// such their bits are in their order, so the selection compares integers,
-/// not `total_cmp`s.
-fn median(keys: &mut [u32]) -> f32 {
+/// not `total_cmp`s. As Floyd and Rivest select: a sample of the keys
+/// (every `SPARSE`-th) gives two values its middle lies between by a wide
+/// margin; the keys between them are gathered into `between` in one pass,
+/// which counts those below, and the middle is selected among the few
+/// gathered. Where the middle of all is not between them (a sample far
+/// from the whole), it is selected among all: the same value either way.
+fn median(keys: &[u32], between: &mut Vec<u32>) -> f32 {
     let middle = keys.len() / 2;
     if middle == keys.len() {
         return 0.0;
     }
-    f32::from_bits(*keys.select_nth_unstable(middle).1)
+    between.clear();
+    between.extend(keys.iter().step_by(SPARSE));
+    let m = between.len();
+    if m >= 64 {
+        // The sample's middle is within about sqrt(m) / 2 of where the
+        // middle of all falls in it: 4 of those either side.
+        let margin = 2 * m.isqrt();
+        let high = *between.select_nth_unstable(m / 2 + margin).1;
+        let low = *between[..m / 2 + margin]
+            .select_nth_unstable(m / 2 - margin)
+            .1;
+        between.resize(keys.len() + 8, 0);
+        let gathered = &mut between[..];
+        let (n, below) = gather(keys, [low, high], gathered);
+        if (below..below + n).contains(&middle) {
+            return f32::from_bits(*gathered[..n].select_nth_unstable(middle - below).1);
+        }
+    }
+    between.clear();
+    between.extend_from_slice(keys);
+    f32::from_bits(*between.select_nth_unstable(middle).1)
+}
+
+/// `median`'s sample: every this-many-th key.
+const SPARSE: usize = 16;
+
+/// The keys within `low..=high` into the front of `gathered` (room for
+/// eight more than `keys`), in their order: how many, and how many keys are
+/// below `low`. The keys are `median`'s, below 2^31.
+fn gather(keys: &[u32], [low, high]: [u32; 2], gathered: &mut [u32]) -> (usize, usize) {
+    assert!(gathered.len() >= keys.len() + 8);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, and `gathered` the room.
+        return unsafe { gather_avx2(keys, [low, high], gathered) };
+    }
+    gather_portable(keys, [low, high], gathered, (0, 0))
+}
+
+/// `gather` a key at a time, counting on from `(n, below)`.
+fn gather_portable(
+    keys: &[u32],
+    [low, high]: [u32; 2],
+    gathered: &mut [u32],
+    (mut n, mut below): (usize, usize),
+) -> (usize, usize) {
+    for &k in keys {
+        gathered[n] = k;
+        n += ((low <= k) & (k <= high)) as usize;
+        below += (k < low) as usize;
+    }
+    (n, below)
+}
+
+/// `gather` eight keys at a time: the lanes within moved to the front by a
+/// permutation looked up by their mask, all eight stored, the next store
+/// where the kept ones end. The keys are below 2^31, so signed comparisons
+/// order them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gather_avx2(keys: &[u32], [low, high]: [u32; 2], gathered: &mut [u32]) -> (usize, usize) {
+    use std::arch::x86_64::*;
+    static COMPRESS: [[i32; 8]; 256] = {
+        let mut lut = [[0; 8]; 256];
+        let mut mask = 0;
+        while mask < 256 {
+            let (mut n, mut lane) = (0, 0);
+            while lane < 8 {
+                if mask >> lane & 1 == 1 {
+                    lut[mask][n] = lane;
+                    n += 1;
+                }
+                lane += 1;
+            }
+            mask += 1;
+        }
+        lut
+    };
+    let (lows, highs) = (
+        _mm256_set1_epi32(low as i32),
+        _mm256_set1_epi32(high as i32),
+    );
+    let mut belows = _mm256_setzero_si256();
+    let mut n = 0;
+    let blocks = keys.chunks_exact(8);
+    let rest = blocks.remainder();
+    for block in blocks {
+        let k = _mm256_loadu_si256(block.as_ptr().cast());
+        let below = _mm256_cmpgt_epi32(lows, k);
+        let outside = _mm256_or_si256(below, _mm256_cmpgt_epi32(k, highs));
+        let within = !_mm256_movemask_ps(_mm256_castsi256_ps(outside)) & 0xff;
+        let order = _mm256_loadu_si256(COMPRESS[within as usize].as_ptr().cast());
+        let kept = _mm256_permutevar8x32_epi32(k, order);
+        _mm256_storeu_si256(gathered.as_mut_ptr().add(n).cast(), kept);
+        n += within.count_ones() as usize;
+        belows = _mm256_sub_epi32(belows, below);
+    }
+    let mut lanes = [0u32; 8];
+    _mm256_storeu_si256(lanes.as_mut_ptr().cast(), belows);
+    let below = lanes.iter().map(|&b| b as usize).sum();
+    gather_portable(rest, [low, high], gathered, (n, below))
 }
 
 fn chroma_of(p: [u8; 3]) -> Option<([f32; 2], u32)> {
@@ -187,15 +292,16 @@ impl TableModel {
             buffer.truncate(kept);
         }
         sums.truncate(kept);
-        // The medians, then the deviations from them in the same buffers.
+        // The medians, then the deviations from them in the same buffers
+        // (the bins, counted, make room for `median`'s work).
         let mut chroma = [0.0; 2];
         let mut spread = [0.0; 2];
         for (k, keys) in [near_reds, near_blues].into_iter().enumerate() {
-            chroma[k] = median(keys);
+            chroma[k] = median(keys, bins);
             for v in keys.iter_mut() {
                 *v = (f32::from_bits(*v) - chroma[k]).abs().to_bits();
             }
-            spread[k] = 1.4826 * median(keys);
+            spread[k] = 1.4826 * median(keys, bins);
         }
         // The brightnesses are whole numbers: their order statistics by counting.
         let mut counts = [0u32; 3 * 255 + 1];
@@ -609,6 +715,58 @@ const WHITE_BRIGHTNESS: f32 = 0.6;
 mod tests {
     use super::*;
     use crate::detect::{field, render};
+
+    /// `gather` eight at a time is `gather` one at a time.
+    #[test]
+    fn the_avx2_gathering_is_the_portable_one() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for n in [0, 7, 8, 9, 1000, 1003] {
+            let keys: Vec<u32> = (0..n).map(|_| rng.gen_range(0..100u32)).collect();
+            for bounds in [[20, 40], [0, 99], [50, 49], [100, 200]] {
+                let mut fast = vec![0; n + 8];
+                let mut slow = vec![0; n + 8];
+                let counts = gather(&keys, bounds, &mut fast);
+                let expected = gather_portable(&keys, bounds, &mut slow, (0, 0));
+                assert_eq!(counts, expected, "n {n}, {bounds:?}");
+                assert_eq!(fast[..counts.0], slow[..counts.0], "n {n}, {bounds:?}");
+            }
+        }
+    }
+
+    /// `median` is the sorted keys' middle: by the sample's bounds, and
+    /// where the sample is far from the whole (every 16th key the largest).
+    #[test]
+    fn the_median_is_the_sorted_middle_whatever_the_sample() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut between = Vec::new();
+        for n in [0, 1, 2, 63, 64 * SPARSE - 1, 64 * SPARSE, 5000, 25_001] {
+            let uniform: Vec<u32> = (0..n)
+                .map(|_| rng.gen_range(0.2f32..0.4).to_bits())
+                .collect();
+            let few: Vec<u32> = (0..n).map(|_| rng.gen_range(0..3u32)).collect();
+            let skewed: Vec<u32> = (0..n)
+                .map(|k| {
+                    if k % SPARSE == 0 {
+                        u32::MAX >> 2
+                    } else {
+                        k as u32
+                    }
+                })
+                .collect();
+            for keys in [uniform, few, skewed] {
+                let mut sorted = keys.clone();
+                sorted.sort_unstable();
+                let expected = sorted.get(n / 2).map_or(0.0, |&k| f32::from_bits(k));
+                assert_eq!(
+                    median(&keys, &mut between).to_bits(),
+                    expected.to_bits(),
+                    "n {n}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn taken_is_the_largest_square_hypot_takes() {
