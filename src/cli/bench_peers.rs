@@ -924,14 +924,7 @@ mod detection {
                 found: Vec::new(),
             };
             let first: First = peer.line("its untimed pass")?;
-            if first.found.len() != peer.frames {
-                bail!(
-                    "--peers {}: the OpenCV script found objects in {} frames, expected {}",
-                    peer.python,
-                    first.found.len(),
-                    peer.frames
-                );
-            }
+            peer.check_frames(first.found.len(), "found objects in")?;
             peer.found = first.found;
             Ok(peer)
         }
@@ -972,15 +965,20 @@ mod detection {
             // A script that has ended closes the pipe: `line` says why.
             let _ = stdin.write_all(b"pass\n").and_then(|_| stdin.flush());
             let pass: Pass = self.line("a pass's times")?;
-            if pass.times_ms.len() != self.frames {
+            self.check_frames(pass.times_ms.len(), "timed a pass of")?;
+            Ok(pass.times_ms)
+        }
+
+        /// That the script gave one entry a frame (`did`: what it did with them).
+        fn check_frames(&self, got: usize, did: &str) -> Result<()> {
+            if got != self.frames {
                 bail!(
-                    "--peers {}: the OpenCV script timed {} frames in a pass, expected {}",
+                    "--peers {}: the OpenCV script {did} {got} frames, expected {}",
                     self.python,
-                    pass.times_ms.len(),
                     self.frames
                 );
             }
-            Ok(pass.times_ms)
+            Ok(())
         }
 
         /// The script's next line, as `T`.
