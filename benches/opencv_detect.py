@@ -15,8 +15,8 @@ camera, and the preset's ranges). It stays alive for the whole bench, so
 that ibcdmp can time its passes and ours alternately, each pair a moment
 apart (the machine's speed drifts between pairs, hardly within one). Its
 lines, each one JSON object:
-- first, after an untimed pass over the frames: OpenCV's version and each
-  frame's centres (m; null where none);
+- first, after an untimed pass over the frames: each frame's centres (m;
+  null where none);
 - then, for each line `pass` read on stdin: one timed pass, each frame once
   (decoded frames in memory), as `times_ms`.
 It exits at the end of stdin.
@@ -118,7 +118,7 @@ def main():
     # As ibcdmp times ours: a pass untimed, then passes of every frame once
     # (no frame follows itself).
     found = [detect(bgr, camera, job) for bgr, camera in frames]
-    print(json.dumps({"version": cv2.__version__, "found": found}), flush=True)
+    print(json.dumps({"found": found}), flush=True)
     for line in sys.stdin:
         if line.strip() != "pass":
             sys.exit(f"expected the line 'pass' on stdin, got {line.strip()!r}")

@@ -759,7 +759,7 @@ mod detection {
             PairedRatio {
                 pairs: sorted.len(),
                 frames_a_pass,
-                median: median(&sorted),
+                median: quantile(&sorted, 0.5),
                 p10: quantile(&sorted, 0.1),
                 p90: quantile(&sorted, 0.9),
                 ours_faster_in: sorted.iter().filter(|&&r| r > 1.0).count(),
@@ -909,7 +909,10 @@ mod detection {
                 .arg(self.dir.join("job.json"))
                 .stdin(Stdio::piped())
                 .stdout(Stdio::piped())
-                .stderr(std::fs::File::create(&stderr)?)
+                .stderr(
+                    std::fs::File::create(&stderr)
+                        .with_context(|| format!("cannot make {}", stderr.display()))?,
+                )
                 .spawn()
                 .with_context(|| format!("--peers {shown}: cannot start it"))?;
             let stdin = child.stdin.take();
